@@ -1,1 +1,223 @@
-//! (in progress)
+//! Visual motion observer of SPEC section 6 (paper eqs. (5), (7), (8)).
+//!
+//! The observer keeps the estimate `gbar` of the relative pose `g_co`. It is driven by the
+//! camera velocity `V_wc` and its own input `u_e`, and it never sees `g_co` itself: the
+//! estimation error is recovered from the image by `e_e = J^+(gbar) (f - f(gbar))`.
+
+use core::fmt;
+
+use nalgebra::Vector3;
+
+use crate::camera::{CameraError, CameraModel, Features, pseudo_inverse_apply};
+use crate::se3::{self, ErrorState, Pose, Twist};
+
+/// Failure to turn an image into an estimation error.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObserverError {
+    /// `J_L(gbar)` is rank deficient (fewer than three usable points, or a degenerate
+    /// configuration), so `J^+` does not exist.
+    Jacobian(CameraError),
+    /// A measured or estimated feature is not a finite number.
+    NonFiniteFeature {
+        /// Index in the stacked feature vector.
+        index: usize,
+        /// Its value.
+        value: f64,
+        /// Whether it was the measured (`true`) or the estimated feature.
+        measured: bool,
+    },
+}
+
+impl fmt::Display for ObserverError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ObserverError::Jacobian(e) => write!(f, "observer: {e}"),
+            ObserverError::NonFiniteFeature {
+                index,
+                value,
+                measured,
+            } => write!(
+                f,
+                "observer: {} feature {index} is not finite ({value})",
+                if *measured { "measured" } else { "estimated" }
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ObserverError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ObserverError::Jacobian(e) => Some(e),
+            ObserverError::NonFiniteFeature { .. } => None,
+        }
+    }
+}
+
+/// What the observer extracts from one image, everything the controllers need.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// `e_e = J^+(gbar) (f - fbar)`, eq. (8).
+    pub e_e: Twist,
+    /// Estimation error pose `g_ee = gbar^-1 g_co` rebuilt from `e_e`.
+    pub g_ee: Pose,
+    /// Control error pose `g_ec = g_cd^-1 gbar g_ee`.
+    pub g_ec: Pose,
+    /// `x = [e(g_ec); e_e]`, the output of the passive error system.
+    pub x: ErrorState,
+    /// The predicted features `fbar = f(gbar)`.
+    pub f_bar: Features,
+}
+
+/// Rebuilds `g_ee` from `e_e = [p; r]` with `r = sin(theta) xi` (SPEC section 6); `|r|` is
+/// clipped at 1, the largest value `sin` can explain.
+pub fn reconstruct_g_ee(e_e: &Twist) -> Pose {
+    let p = Vector3::new(e_e[0], e_e[1], e_e[2]);
+    let r = Vector3::new(e_e[3], e_e[4], e_e[5]);
+    let n = r.norm();
+    if n == 0.0 || !n.is_finite() {
+        return Pose::new(nalgebra::Matrix3::identity(), p);
+    }
+    let theta = n.min(1.0).asin();
+    Pose::from_rotation_vector(p, r * (theta / n))
+}
+
+/// `g_ec = g_cd^-1 gbar g_ee`: the control error as the observer sees it.
+pub fn reconstruct_g_ec(g_cd: &Pose, g_bar: &Pose, g_ee: &Pose) -> Pose {
+    g_cd.inverse_compose(&g_bar.compose(g_ee))
+}
+
+/// The observer state `gbar` with its exact zero-order-hold propagation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VisualMotionObserver {
+    g_bar: Pose,
+    steps: u64,
+}
+
+/// Re-orthonormalise the estimate this often: each product of two rotations adds ~1e-16 of
+/// drift, so even 1e6 steps stay far below any tolerance, but the cost is negligible.
+const RENORMALIZE_EVERY: u64 = 1000;
+
+impl VisualMotionObserver {
+    /// Starts from the initial estimate `gbar(0)`.
+    pub fn new(g_bar0: Pose) -> Self {
+        Self {
+            g_bar: g_bar0,
+            steps: 0,
+        }
+    }
+
+    /// The current estimate `gbar` of `g_co`.
+    pub fn estimate(&self) -> &Pose {
+        &self.g_bar
+    }
+
+    /// Overwrites the estimate (re-initialisation after a lost target, for instance).
+    pub fn set_estimate(&mut self, g_bar: Pose) {
+        self.g_bar = g_bar;
+    }
+
+    /// Advances `gbar` over a period `dt` with `V_wc` and `u_e` held constant:
+    /// `gbar <- exp(-V_wc^ dt) gbar exp(u_e^ dt)`, the exact solution of (5) under ZOH.
+    pub fn propagate(&mut self, v_wc: &Twist, u_e: &Twist, dt: f64) {
+        let left = se3::exp(&(-v_wc * dt));
+        let right = se3::exp(&(u_e * dt));
+        self.g_bar = left.compose(&self.g_bar.compose(&right));
+        self.steps += 1;
+        if self.steps % RENORMALIZE_EVERY == 0 {
+            self.g_bar.renormalize();
+        }
+    }
+
+    /// Estimation error from an image: `e_e = J^+(gbar) (f - f(gbar))`, eq. (8).
+    pub fn estimation_error(
+        &self,
+        camera: &CameraModel,
+        measured: &Features,
+    ) -> Result<(Twist, Features), ObserverError> {
+        let f_bar = camera.project(&self.g_bar);
+        for (index, (&m, &e)) in measured.iter().zip(f_bar.iter()).enumerate() {
+            if !m.is_finite() {
+                return Err(ObserverError::NonFiniteFeature {
+                    index,
+                    value: m,
+                    measured: true,
+                });
+            }
+            if !e.is_finite() {
+                return Err(ObserverError::NonFiniteFeature {
+                    index,
+                    value: e,
+                    measured: false,
+                });
+            }
+        }
+        let j = camera.jacobian(&self.g_bar);
+        let e_e = pseudo_inverse_apply(&j, &(measured - f_bar)).map_err(ObserverError::Jacobian)?;
+        Ok((e_e, f_bar))
+    }
+
+    /// Everything derived from one image: `e_e`, `g_ee`, `g_ec` (against the desired pose
+    /// `g_cd`) and the error vector `x`.
+    pub fn estimate_errors(
+        &self,
+        camera: &CameraModel,
+        measured: &Features,
+        g_cd: &Pose,
+    ) -> Result<Estimate, ObserverError> {
+        let (e_e, f_bar) = self.estimation_error(camera, measured)?;
+        let g_ee = reconstruct_g_ee(&e_e);
+        let g_ec = reconstruct_g_ec(g_cd, &self.g_bar, &g_ee);
+        let mut x = ErrorState::zeros();
+        x.fixed_rows_mut::<6>(0).copy_from(&g_ec.error_vector());
+        x.fixed_rows_mut::<6>(6).copy_from(&e_e);
+        Ok(Estimate {
+            e_e,
+            g_ee,
+            g_ec,
+            x,
+            f_bar,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reconstruction_inverts_error_vector() {
+        let g = Pose::from_rotation_vector(
+            Vector3::new(0.01, -0.02, 0.03),
+            Vector3::new(0.2, -0.1, 0.4),
+        );
+        let back = reconstruct_g_ee(&g.error_vector());
+        assert!((back.r - g.r).amax() < 1e-14);
+        assert!((back.p - g.p).amax() == 0.0);
+        // Clipping: |r| > 1 maps to theta = pi/2.
+        let e = Twist::new(0.0, 0.0, 0.0, 0.0, 0.0, 2.0);
+        assert!((reconstruct_g_ee(&e).rotation_angle() - core::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn zoh_propagation_is_the_flow_of_eq5() {
+        // With V_wc and u_e constant, (5) integrated by many tiny exact steps of the two
+        // factors must agree with the one-shot ZOH formula (they commute as left/right actions).
+        let g0 = Pose::from_rotation_vector(Vector3::new(0.1, 0.2, -1.3), Vector3::new(0.1, 0.0, 0.3));
+        let v = Twist::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2);
+        let u = Twist::new(-0.05, 0.02, 0.1, 0.0, 0.2, -0.1);
+        let mut a = VisualMotionObserver::new(g0);
+        a.propagate(&v, &u, 0.5);
+        let mut b = VisualMotionObserver::new(g0);
+        for _ in 0..500 {
+            // Euler on the body velocity of (5): Vbar = -Ad_{gbar^-1} V_wc + u_e.
+            let vb = -b.estimate().adjoint_inv_apply(&v) + u;
+            let g = b.estimate().compose(&se3::exp(&(vb * 1e-3)));
+            b.set_estimate(g);
+        }
+        // Lie-Euler is first order: error ~ dt/2 * |V|^2 * T ~ 1e-3 * 0.5 * 0.2 = 1e-4.
+        let d = se3::log(&a.estimate().inverse_compose(b.estimate()));
+        assert!(d.amax() < 2e-4, "{d}");
+        assert!(d.amax() > 0.0);
+    }
+}

@@ -1,1 +1,738 @@
-//! (in progress)
+//! Rigid-body geometry on SE(3) with the conventions of SPEC section 1.
+//!
+//! A pose is the plain pair [`Pose`] `{ r, p }` (rotation matrix and translation) rather than
+//! nalgebra's `Isometry3`: the paper's formulas (adjoints, `sk(R)`, `phi(R)`, the Jacobian of
+//! eq. (23)) are all written on the matrix `R`, so keeping the matrix avoids a quaternion round
+//! trip on every evaluation and keeps the code one-to-one with the equations.
+//!
+//! Twists are `[v; w]` (linear part first) and body velocities satisfy `dg/dt = g V^`.
+//! Every function here is allocation free and total: none of them panics on any input, and
+//! the closed forms switch to Taylor series where the textbook expressions lose precision
+//! (near `theta = 0`) or become ill-conditioned (near `theta = pi` for the logarithm).
+
+use core::fmt;
+use core::ops::Mul;
+
+use nalgebra::{Matrix3, Matrix4, Matrix6, SVector, Vector3, Vector4, Vector6};
+
+/// A twist or body velocity `[v; w]`, linear part first (SPEC section 1).
+pub type Twist = Vector6<f64>;
+
+/// The 12-dim error vector `x = [e_c; e_e]` of the visual motion error system (9).
+pub type ErrorState = SVector<f64, 12>;
+
+/// The 14-dim prediction state `X = [p_ec, q_ec, p_ee, q_ee]` of SPEC section 3.
+pub type PackedState = [f64; 14];
+
+/// A unit quaternion stored Hamilton, scalar first: `[w, x, y, z]`.
+pub type Quaternion = Vector4<f64>;
+
+/// Below this angle the trigonometric ratios are replaced by their Taylor series, where the
+/// closed forms would divide tiny differences of nearly equal numbers.
+const SMALL_ANGLE: f64 = 0.1;
+
+/// Rigid transformation `g = (R, p)` acting as `g q = R q + p`.
+///
+/// `r` is expected to be a rotation matrix; the constructors below produce one, and the
+/// validation module checks poses that come from user data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Rotation part `R` (orthonormal, det +1).
+    pub r: Matrix3<f64>,
+    /// Translation part `p`.
+    pub p: Vector3<f64>,
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Self::identity()
+    }
+}
+
+impl Pose {
+    /// The identity pose, the equilibrium of every error pose.
+    pub fn identity() -> Self {
+        Self {
+            r: Matrix3::identity(),
+            p: Vector3::zeros(),
+        }
+    }
+
+    /// Builds a pose from its two parts; no orthonormality check (see the validation module).
+    pub fn new(r: Matrix3<f64>, p: Vector3<f64>) -> Self {
+        Self { r, p }
+    }
+
+    /// Builds `(exp(hat(xi_theta)), p)`: the paper gives orientations as `xi * theta`.
+    pub fn from_rotation_vector(p: Vector3<f64>, xi_theta: Vector3<f64>) -> Self {
+        Self {
+            r: exp_so3(&xi_theta),
+            p,
+        }
+    }
+
+    /// Builds a pose from a position and a (not necessarily unit) quaternion `[w, x, y, z]`.
+    pub fn from_quaternion(p: Vector3<f64>, q: &Quaternion) -> Result<Self, Se3Error> {
+        Ok(Self {
+            r: quaternion_to_rotation(q)?,
+            p,
+        })
+    }
+
+    /// Composition `self * other` (apply `other` first).
+    pub fn compose(&self, other: &Pose) -> Pose {
+        Pose {
+            r: self.r * other.r,
+            p: self.r * other.p + self.p,
+        }
+    }
+
+    /// Inverse `(R^T, -R^T p)`.
+    pub fn inverse(&self) -> Pose {
+        let rt = self.r.transpose();
+        Pose {
+            r: rt,
+            p: -(rt * self.p),
+        }
+    }
+
+    /// `self^-1 * other` without forming the inverse explicitly.
+    pub fn inverse_compose(&self, other: &Pose) -> Pose {
+        let rt = self.r.transpose();
+        Pose {
+            r: rt * other.r,
+            p: rt * (other.p - self.p),
+        }
+    }
+
+    /// `g q = R q + p` for a point `q`.
+    pub fn transform_point(&self, q: &Vector3<f64>) -> Vector3<f64> {
+        self.r * q + self.p
+    }
+
+    /// `Ad_g = [[R, hat(p) R], [0, R]]`, which maps body twists of the child frame to the
+    /// parent frame: `hat(Ad_g V) = g hat(V) g^-1`.
+    pub fn adjoint(&self) -> Matrix6<f64> {
+        let mut a = Matrix6::zeros();
+        let phr = hat(&self.p) * self.r;
+        a.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.r);
+        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&phr);
+        a.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.r);
+        a
+    }
+
+    /// `Ad_{g^-1} = [[R^T, -R^T hat(p)], [0, R^T]]`, computed without inverting `Ad_g`.
+    pub fn adjoint_inv(&self) -> Matrix6<f64> {
+        let mut a = Matrix6::zeros();
+        let rt = self.r.transpose();
+        let m = -(rt * hat(&self.p));
+        a.fixed_view_mut::<3, 3>(0, 0).copy_from(&rt);
+        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&m);
+        a.fixed_view_mut::<3, 3>(3, 3).copy_from(&rt);
+        a
+    }
+
+    /// `Ad_g V` without building the 6x6 matrix (the per-period path uses this).
+    pub fn adjoint_apply(&self, v: &Twist) -> Twist {
+        let lin = Vector3::new(v[0], v[1], v[2]);
+        let ang = Vector3::new(v[3], v[4], v[5]);
+        let rw = self.r * ang;
+        let top = self.r * lin + self.p.cross(&rw);
+        Twist::new(top[0], top[1], top[2], rw[0], rw[1], rw[2])
+    }
+
+    /// `Ad_{g^-1} V` without building the 6x6 matrix.
+    pub fn adjoint_inv_apply(&self, v: &Twist) -> Twist {
+        let lin = Vector3::new(v[0], v[1], v[2]);
+        let ang = Vector3::new(v[3], v[4], v[5]);
+        let rt = self.r.transpose();
+        let top = rt * (lin - self.p.cross(&ang));
+        let bot = rt * ang;
+        Twist::new(top[0], top[1], top[2], bot[0], bot[1], bot[2])
+    }
+
+    /// Error vector `e(g) = [p; sk(R)^vee]` used as the output of the passive error system.
+    pub fn error_vector(&self) -> Twist {
+        let r = vee(&sk(&self.r));
+        Twist::new(self.p[0], self.p[1], self.p[2], r[0], r[1], r[2])
+    }
+
+    /// Rotation error function `phi(R) = tr(I - R)/2 = 1 - cos(theta)`.
+    pub fn phi(&self) -> f64 {
+        phi(&self.r)
+    }
+
+    /// Energy `E(g) = |p|^2/2 + phi(R)`, the storage function (11) of the error system.
+    pub fn energy(&self) -> f64 {
+        0.5 * self.p.norm_squared() + self.phi()
+    }
+
+    /// Rotation angle `theta` in `[0, pi]`, the quantity bounded by Theorem 1.
+    pub fn rotation_angle(&self) -> f64 {
+        rotation_angle(&self.r)
+    }
+
+    /// Quaternion `[w, x, y, z]` of the rotation part, with `w >= 0`.
+    pub fn quaternion(&self) -> Quaternion {
+        rotation_to_quaternion(&self.r)
+    }
+
+    /// The 4x4 homogeneous matrix of eq. (1).
+    pub fn to_homogeneous(&self) -> Matrix4<f64> {
+        let mut m = Matrix4::identity();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.r);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&self.p);
+        m
+    }
+
+    /// Largest entry of `|R^T R - I|`, plus `|det R - 1|`: how far `r` is from a rotation.
+    pub fn orthonormality_defect(&self) -> f64 {
+        let d = self.r.transpose() * self.r - Matrix3::identity();
+        d.amax() + (self.r.determinant() - 1.0).abs()
+    }
+
+    /// True when every entry of `r` and `p` is a finite number.
+    pub fn is_finite(&self) -> bool {
+        self.r.iter().chain(self.p.iter()).all(|x| x.is_finite())
+    }
+
+    /// Re-orthonormalises `r` (polar projection by a few Newton steps on `R (3I - R^T R)/2`),
+    /// to remove the drift that long products of rotations accumulate.
+    pub fn renormalize(&mut self) {
+        for _ in 0..2 {
+            let rtr = self.r.transpose() * self.r;
+            self.r = self.r * (Matrix3::identity() * 3.0 - rtr) * 0.5;
+        }
+    }
+}
+
+impl Mul for Pose {
+    type Output = Pose;
+    fn mul(self, rhs: Pose) -> Pose {
+        self.compose(&rhs)
+    }
+}
+
+impl Mul<&Pose> for &Pose {
+    type Output = Pose;
+    fn mul(self, rhs: &Pose) -> Pose {
+        self.compose(rhs)
+    }
+}
+
+/// Errors of the conversions that take user numbers (quaternions, packed states).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Se3Error {
+    /// A quaternion of zero (or non-finite) norm, which encodes no rotation.
+    DegenerateQuaternion {
+        /// Offset of the quaternion in its container (0 when it stands alone).
+        offset: usize,
+        /// Its norm.
+        norm: f64,
+    },
+    /// A non-finite entry in a packed state.
+    NonFinite {
+        /// Index of the entry.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl fmt::Display for Se3Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Se3Error::DegenerateQuaternion { offset, norm } => write!(
+                f,
+                "quaternion at offset {offset} has norm {norm:e}, which encodes no rotation"
+            ),
+            Se3Error::NonFinite { index, value } => {
+                write!(f, "state entry {index} is not finite ({value})")
+            }
+        }
+    }
+}
+
+impl std::error::Error for Se3Error {}
+
+/// `hat(w)`: the skew matrix with `hat(w) q = w x q`.
+pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0)
+}
+
+/// `vee(M)`: inverse of [`hat`]; reads the skew part only, so `vee(hat(w)) = w` exactly and
+/// a non-skew input is first projected onto the skew matrices.
+pub fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        0.5 * (m[(2, 1)] - m[(1, 2)]),
+        0.5 * (m[(0, 2)] - m[(2, 0)]),
+        0.5 * (m[(1, 0)] - m[(0, 1)]),
+    )
+}
+
+/// `hat` of a twist: the 4x4 matrix `[[hat(w), v], [0, 0]]` of se(3).
+pub fn hat_twist(v: &Twist) -> Matrix4<f64> {
+    let w = hat(&Vector3::new(v[3], v[4], v[5]));
+    let mut m = Matrix4::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+    m[(0, 3)] = v[0];
+    m[(1, 3)] = v[1];
+    m[(2, 3)] = v[2];
+    m
+}
+
+/// `vee` of a 4x4 element of se(3), inverse of [`hat_twist`].
+pub fn vee_twist(m: &Matrix4<f64>) -> Twist {
+    let w = vee(&m.fixed_view::<3, 3>(0, 0).into_owned());
+    Twist::new(m[(0, 3)], m[(1, 3)], m[(2, 3)], w[0], w[1], w[2])
+}
+
+/// `sk(R) = (R - R^T)/2`; `sk(R)^vee = sin(theta) xi`.
+pub fn sk(r: &Matrix3<f64>) -> Matrix3<f64> {
+    (r - r.transpose()) * 0.5
+}
+
+/// `phi(R) = tr(I - R)/2`.
+pub fn phi(r: &Matrix3<f64>) -> f64 {
+    0.5 * (3.0 - r.trace())
+}
+
+/// Rotation angle in `[0, pi]`, from `atan2(|sk(R)^vee|, (tr R - 1)/2)`, which stays accurate
+/// at both ends where `acos` of the trace alone would not.
+pub fn rotation_angle(r: &Matrix3<f64>) -> f64 {
+    let s = vee(&sk(r)).norm();
+    let c = 0.5 * (r.trace() - 1.0);
+    s.atan2(c)
+}
+
+/// The matrix `ad_V = [[hat(w), hat(v)], [0, hat(w)]]` of the Lie bracket on se(3):
+/// `hat(ad_V U) = [hat(V), hat(U)]`.
+pub fn ad(v: &Twist) -> Matrix6<f64> {
+    let hv = hat(&Vector3::new(v[0], v[1], v[2]));
+    let hw = hat(&Vector3::new(v[3], v[4], v[5]));
+    let mut a = Matrix6::zeros();
+    a.fixed_view_mut::<3, 3>(0, 0).copy_from(&hw);
+    a.fixed_view_mut::<3, 3>(0, 3).copy_from(&hv);
+    a.fixed_view_mut::<3, 3>(3, 3).copy_from(&hw);
+    a
+}
+
+/// `sin(x)/x`, by series near 0.
+fn sinc(x: f64) -> f64 {
+    if x.abs() < SMALL_ANGLE {
+        let x2 = x * x;
+        1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0))
+    } else {
+        x.sin() / x
+    }
+}
+
+/// The coefficients `A = sin(t)/t`, `B = (1 - cos t)/t^2`, `C = (t - sin t)/t^3` of the
+/// Rodrigues formula and of the left Jacobian of SO(3).
+fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64) {
+    let a = sinc(theta);
+    let h = sinc(0.5 * theta);
+    // 1 - cos t = 2 sin^2(t/2): no cancellation at small t.
+    let b = 0.5 * h * h;
+    let c = if theta < SMALL_ANGLE {
+        let t2 = theta * theta;
+        1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362_880.0
+    } else {
+        (theta - theta.sin()) / (theta * theta * theta)
+    };
+    (a, b, c)
+}
+
+/// `exp(hat(w))` by the Rodrigues formula.
+pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = w.norm();
+    let (a, b, _) = rodrigues_coefficients(theta);
+    let k = hat(w);
+    Matrix3::identity() + k * a + k * k * b
+}
+
+/// Rotation vector `xi theta` of `R` with `theta` in `[0, pi]`.
+///
+/// For `theta > pi/2` the axis is taken from the symmetric part `(R + R^T)/2 - cos(theta) I =
+/// (1 - cos theta) xi xi^T`, whose largest column is well conditioned, and only its sign from
+/// `sk(R)`; this keeps full precision up to and at `theta = pi` (where either sign is valid).
+pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
+    let s = vee(&sk(r));
+    let sin_t = s.norm();
+    let cos_t = 0.5 * (r.trace() - 1.0);
+    let theta = sin_t.atan2(cos_t);
+    if cos_t >= 0.0 {
+        // theta <= pi/2: theta / sin(theta) is bounded and smooth.
+        s / sinc(theta)
+    } else {
+        let b = (r + r.transpose()) * 0.5 - Matrix3::identity() * cos_t;
+        let one_minus_cos = 1.0 - cos_t;
+        let k = if b[(0, 0)] >= b[(1, 1)] && b[(0, 0)] >= b[(2, 2)] {
+            0
+        } else if b[(1, 1)] >= b[(2, 2)] {
+            1
+        } else {
+            2
+        };
+        let col: Vector3<f64> = b.column(k).into_owned();
+        let denom = (b[(k, k)].max(0.0) * one_minus_cos).sqrt();
+        if denom <= 0.0 {
+            return s / sinc(theta);
+        }
+        let mut axis = col / denom;
+        if axis.dot(&s) < 0.0 {
+            axis = -axis;
+        }
+        axis * theta
+    }
+}
+
+/// Left Jacobian of SO(3), `I + B hat(w) + C hat(w)^2`: the map from `v` to the translation of
+/// `exp([v; w]^)`.
+fn left_jacobian_so3(w: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = w.norm();
+    let (_, b, c) = rodrigues_coefficients(theta);
+    let k = hat(w);
+    Matrix3::identity() + k * b + k * k * c
+}
+
+/// Inverse of the left Jacobian, `I - hat(w)/2 + D hat(w)^2` with
+/// `D = (1 - (t/2) cot(t/2)) / t^2`, finite on `[0, pi]`.
+fn left_jacobian_so3_inv(w: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = w.norm();
+    let d = if theta < SMALL_ANGLE {
+        let t2 = theta * theta;
+        1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30_240.0
+    } else {
+        let h = 0.5 * theta;
+        (1.0 - h * h.cos() / h.sin()) / (theta * theta)
+    };
+    let k = hat(w);
+    Matrix3::identity() - k * 0.5 + k * k * d
+}
+
+/// `exp(hat(V))` for a twist `V = [v; w]` (exact closed form).
+pub fn exp(v: &Twist) -> Pose {
+    let lin = Vector3::new(v[0], v[1], v[2]);
+    let ang = Vector3::new(v[3], v[4], v[5]);
+    Pose {
+        r: exp_so3(&ang),
+        p: left_jacobian_so3(&ang) * lin,
+    }
+}
+
+/// Principal logarithm: the twist `V` with `|w| <= pi` and `exp(hat(V)) = g`.
+pub fn log(g: &Pose) -> Twist {
+    let w = log_so3(&g.r);
+    let v = left_jacobian_so3_inv(&w) * g.p;
+    Twist::new(v[0], v[1], v[2], w[0], w[1], w[2])
+}
+
+/// Rotation matrix of a quaternion `[w, x, y, z]`; the quaternion is normalised first, so
+/// any non-zero multiple of a unit quaternion gives the same rotation.
+pub fn quaternion_to_rotation(q: &Quaternion) -> Result<Matrix3<f64>, Se3Error> {
+    let n = q.norm();
+    if !(n.is_finite() && n > 0.0) {
+        return Err(Se3Error::DegenerateQuaternion { offset: 0, norm: n });
+    }
+    let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    Ok(Matrix3::new(
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    ))
+}
+
+/// Unit quaternion `[w, x, y, z]` with `w >= 0` of a rotation matrix (Shepperd's method:
+/// the largest of the four squared components is extracted first, so no division by a small
+/// number occurs).
+pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
+    let tr = r.trace();
+    let (m00, m11, m22) = (r[(0, 0)], r[(1, 1)], r[(2, 2)]);
+    let q = if tr >= m00 && tr >= m11 && tr >= m22 {
+        let s = 2.0 * (1.0 + tr).max(0.0).sqrt();
+        Quaternion::new(
+            0.25 * s,
+            (r[(2, 1)] - r[(1, 2)]) / s,
+            (r[(0, 2)] - r[(2, 0)]) / s,
+            (r[(1, 0)] - r[(0, 1)]) / s,
+        )
+    } else if m00 >= m11 && m00 >= m22 {
+        let s = 2.0 * (1.0 + m00 - m11 - m22).max(0.0).sqrt();
+        Quaternion::new(
+            (r[(2, 1)] - r[(1, 2)]) / s,
+            0.25 * s,
+            (r[(0, 1)] + r[(1, 0)]) / s,
+            (r[(0, 2)] + r[(2, 0)]) / s,
+        )
+    } else if m11 >= m22 {
+        let s = 2.0 * (1.0 + m11 - m00 - m22).max(0.0).sqrt();
+        Quaternion::new(
+            (r[(0, 2)] - r[(2, 0)]) / s,
+            (r[(0, 1)] + r[(1, 0)]) / s,
+            0.25 * s,
+            (r[(1, 2)] + r[(2, 1)]) / s,
+        )
+    } else {
+        let s = 2.0 * (1.0 + m22 - m00 - m11).max(0.0).sqrt();
+        Quaternion::new(
+            (r[(1, 0)] - r[(0, 1)]) / s,
+            (r[(0, 2)] + r[(2, 0)]) / s,
+            (r[(1, 2)] + r[(2, 1)]) / s,
+            0.25 * s,
+        )
+    };
+    let q = q / q.norm();
+    if q[0] < 0.0 { -q } else { q }
+}
+
+/// `phi` on a quaternion, `2 |q_v|^2 / |q|^2` (SPEC section 3), equal to `phi(R(q))`.
+pub fn phi_quaternion(q: &Quaternion) -> f64 {
+    let n2 = q.norm_squared();
+    2.0 * (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) / n2
+}
+
+/// Packs `(g_ec, g_ee)` into the prediction state `X = [p_ec, q_ec, p_ee, q_ee]`.
+pub fn pack_state(g_ec: &Pose, g_ee: &Pose) -> PackedState {
+    let mut x = [0.0; 14];
+    for (offset, g) in [(0usize, g_ec), (7, g_ee)] {
+        let q = g.quaternion();
+        x[offset..offset + 3].copy_from_slice(g.p.as_slice());
+        x[offset + 3..offset + 7].copy_from_slice(q.as_slice());
+    }
+    x
+}
+
+/// Unpacks `X` into `(g_ec, g_ee)`; quaternions are normalised (a prediction drifts off the
+/// unit sphere), and zero or non-finite entries are errors.
+pub fn unpack_state(x: &PackedState) -> Result<(Pose, Pose), Se3Error> {
+    if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(Se3Error::NonFinite { index, value });
+    }
+    let one = |offset: usize| -> Result<Pose, Se3Error> {
+        let p = Vector3::new(x[offset], x[offset + 1], x[offset + 2]);
+        let q = Quaternion::new(x[offset + 3], x[offset + 4], x[offset + 5], x[offset + 6]);
+        quaternion_to_rotation(&q)
+            .map(|r| Pose { r, p })
+            .map_err(|e| match e {
+                Se3Error::DegenerateQuaternion { norm, .. } => Se3Error::DegenerateQuaternion {
+                    offset: offset + 3,
+                    norm,
+                },
+                other => other,
+            })
+    };
+    Ok((one(0)?, one(7)?))
+}
+
+/// The error vector `x = [e(g_ec); e(g_ee)]` of the visual motion error system.
+pub fn error_state(g_ec: &Pose, g_ee: &Pose) -> ErrorState {
+    let mut x = ErrorState::zeros();
+    x.fixed_rows_mut::<6>(0).copy_from(&g_ec.error_vector());
+    x.fixed_rows_mut::<6>(6).copy_from(&g_ee.error_vector());
+    x
+}
+
+/// The error vector of SPEC section 3 computed from a packed state:
+/// `[p_ec; 2 w q_v (ec); p_ee; 2 w q_v (ee)]` (equal to [`error_state`] for unit quaternions).
+pub fn error_state_packed(x: &PackedState) -> ErrorState {
+    let mut e = ErrorState::zeros();
+    for (src, dst) in [(0usize, 0usize), (7, 6)] {
+        let q = Quaternion::new(x[src + 3], x[src + 4], x[src + 5], x[src + 6]);
+        let n2 = q.norm_squared();
+        let s = if n2 > 0.0 { 2.0 * q[0] / n2 } else { 0.0 };
+        for k in 0..3 {
+            e[dst + k] = x[src + k];
+            e[dst + 3 + k] = s * q[1 + k];
+        }
+    }
+    e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use core::f64::consts::PI;
+    use proptest::prelude::*;
+
+    fn vec3(range: f64) -> impl Strategy<Value = Vector3<f64>> {
+        prop::array::uniform3(-range..range).prop_map(Vector3::from)
+    }
+
+    /// A rotation vector with angle in `[0, max_angle]` and a random axis.
+    fn rotvec(max_angle: f64) -> impl Strategy<Value = Vector3<f64>> {
+        (vec3(1.0), 0.0..max_angle).prop_filter_map("axis too short", |(a, t)| {
+            let n = a.norm();
+            (n > 1e-3).then(|| a / n * t)
+        })
+    }
+
+    fn pose() -> impl Strategy<Value = Pose> {
+        (vec3(2.0), rotvec(PI)).prop_map(|(p, w)| Pose::from_rotation_vector(p, w))
+    }
+
+    fn twist(max_angle: f64) -> impl Strategy<Value = Twist> {
+        (vec3(2.0), rotvec(max_angle))
+            .prop_map(|(v, w)| Twist::new(v[0], v[1], v[2], w[0], w[1], w[2]))
+    }
+
+    /// exp by the matrix power series, an implementation independent of the closed form.
+    fn exp_series(v: &Twist) -> Matrix4<f64> {
+        let x = hat_twist(v);
+        let mut term = Matrix4::identity();
+        let mut sum = Matrix4::identity();
+        for k in 1..60 {
+            term = term * x / k as f64;
+            sum += term;
+        }
+        sum
+    }
+
+    proptest! {
+        #[test]
+        fn exp_matches_power_series(v in twist(3.0)) {
+            let g = exp(&v).to_homogeneous();
+            let s = exp_series(&v);
+            prop_assert!((g - s).amax() < 1e-12, "{}", (g - s).amax());
+        }
+
+        #[test]
+        fn log_exp_round_trip(v in twist(PI - 1e-6)) {
+            let back = log(&exp(&v));
+            // The conditioning of log worsens like 1/(pi - theta) only through the axis sign,
+            // which is resolved exactly away from pi; 1e-9 absolute covers |v| <= 3.5.
+            prop_assert!((back - v).amax() < 1e-9, "{} vs {}", back, v);
+        }
+
+        #[test]
+        fn exp_log_round_trip(g in pose()) {
+            let h = exp(&log(&g));
+            prop_assert!((h.r - g.r).amax() < 1e-12);
+            prop_assert!((h.p - g.p).amax() < 1e-11);
+        }
+
+        #[test]
+        fn exp_log_round_trip_near_pi(p in vec3(2.0), axis in rotvec(1.0), d in 0.0..1e-6f64) {
+            let w = axis.normalize() * (PI - d);
+            let g = Pose::from_rotation_vector(p, w);
+            let h = exp(&log(&g));
+            prop_assert!((h.r - g.r).amax() < 1e-12);
+            prop_assert!((h.p - g.p).amax() < 1e-10);
+        }
+
+        #[test]
+        fn log_small_angles(p in vec3(1.0), axis in rotvec(1.0), e in -14.0..-1.0f64) {
+            let w = axis.normalize() * 10f64.powf(e);
+            let v = Twist::new(p[0], p[1], p[2], w[0], w[1], w[2]);
+            let back = log(&exp(&v));
+            prop_assert!((back - v).amax() < 1e-14 * (1.0 + v.amax()));
+        }
+
+        #[test]
+        fn adjoint_of_product_is_product_of_adjoints(a in pose(), b in pose()) {
+            let lhs = (a * b).adjoint();
+            let rhs = a.adjoint() * b.adjoint();
+            prop_assert!((lhs - rhs).amax() < 1e-12);
+        }
+
+        #[test]
+        fn adjoint_conjugates_twists(g in pose(), v in twist(3.0)) {
+            let lhs = hat_twist(&(g.adjoint() * v));
+            let gm = g.to_homogeneous();
+            let rhs = gm * hat_twist(&v) * g.inverse().to_homogeneous();
+            prop_assert!((lhs - rhs).amax() < 1e-12);
+            prop_assert!((g.adjoint_apply(&v) - g.adjoint() * v).amax() < 1e-12);
+        }
+
+        #[test]
+        fn adjoint_inverse_forms_agree(g in pose(), v in twist(3.0)) {
+            let a = g.adjoint_inv();
+            prop_assert!((a - g.inverse().adjoint()).amax() < 1e-12);
+            prop_assert!((a * g.adjoint() - Matrix6::identity()).amax() < 1e-12);
+            prop_assert!((g.adjoint_inv_apply(&v) - a * v).amax() < 1e-12);
+        }
+
+        #[test]
+        fn quaternion_and_matrix_agree(w in rotvec(PI)) {
+            let r = exp_so3(&w);
+            let q = rotation_to_quaternion(&r);
+            prop_assert!(q[0] >= 0.0);
+            prop_assert!((q.norm() - 1.0).abs() < 1e-15);
+            // Independent reference: q = (cos(t/2), sin(t/2) xi).
+            let t = w.norm();
+            let mut qref = Quaternion::new(
+                (0.5 * t).cos(), 0.0, 0.0, 0.0,
+            );
+            let s = (0.5 * t).sin() / t;
+            qref[1] = w[0] * s; qref[2] = w[1] * s; qref[3] = w[2] * s;
+            // Near w = 0 the two signs coincide; near pi either sign is valid.
+            let d = (q - qref).amax().min((q + qref).amax());
+            prop_assert!(d < 1e-12, "{} vs {}", q, qref);
+            let back = quaternion_to_rotation(&q).unwrap();
+            prop_assert!((back - r).amax() < 1e-12);
+            // nalgebra as a third opinion (its storage is [x, y, z, w]).
+            let nq = nalgebra::UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_matrix_unchecked(r));
+            let nq = Quaternion::new(nq.w, nq.i, nq.j, nq.k);
+            prop_assert!((q - nq).amax().min((q + nq).amax()) < 1e-12);
+            prop_assert!((phi_quaternion(&(q * 3.0)) - phi(&r)).abs() < 1e-12);
+        }
+
+        #[test]
+        fn pack_unpack_round_trip(a in pose(), b in pose()) {
+            let x = pack_state(&a, &b);
+            let (a2, b2) = unpack_state(&x).unwrap();
+            prop_assert!((a2.r - a.r).amax() < 1e-12 && (a2.p - a.p).amax() == 0.0);
+            prop_assert!((b2.r - b.r).amax() < 1e-12 && (b2.p - b.p).amax() == 0.0);
+            let e1 = error_state(&a, &b);
+            let e2 = error_state_packed(&x);
+            prop_assert!((e1 - e2).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn log_at_exactly_pi() {
+        for axis in [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(1.0, -2.0, 0.5)] {
+            let w = axis.normalize() * PI;
+            let g = Pose::from_rotation_vector(Vector3::new(0.3, -0.1, 2.0), w);
+            let v = log(&g);
+            let back = Vector3::new(v[3], v[4], v[5]);
+            assert_relative_eq!(back.norm(), PI, epsilon = 1e-12);
+            assert!((back - w).amax().min((back + w).amax()) < 1e-12);
+            let h = exp(&v);
+            assert!((h.r - g.r).amax() < 1e-12 && (h.p - g.p).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn error_vector_and_phi() {
+        let w = Vector3::new(0.1, -0.4, 0.3);
+        let g = Pose::from_rotation_vector(Vector3::new(1.0, 2.0, 3.0), w);
+        let e = g.error_vector();
+        let t = w.norm();
+        let expect = w / t * t.sin();
+        assert_relative_eq!(Vector3::new(e[3], e[4], e[5]), expect, epsilon = 1e-15);
+        assert_relative_eq!(g.phi(), 1.0 - t.cos(), epsilon = 1e-15);
+        assert_relative_eq!(g.rotation_angle(), t, epsilon = 1e-15);
+        assert_relative_eq!(g.energy(), 7.0 + 1.0 - t.cos(), epsilon = 1e-14);
+    }
+
+    #[test]
+    fn degenerate_quaternions_are_errors() {
+        let mut x = pack_state(&Pose::identity(), &Pose::identity());
+        x[10..14].copy_from_slice(&[0.0; 4]);
+        assert_eq!(
+            unpack_state(&x),
+            Err(Se3Error::DegenerateQuaternion { offset: 10, norm: 0.0 })
+        );
+        x[10] = f64::NAN;
+        assert!(matches!(unpack_state(&x), Err(Se3Error::NonFinite { index: 10, .. })));
+    }
+}

@@ -1,0 +1,468 @@
+//! Rust source for one model: SSA `let` bindings from a typed tape, one `#[inline]` function
+//! per kernel over fixed-size arrays, the dynamic kernel table, and (for "ocp" models) the
+//! `OcpModel` impl.
+
+use proc_macro2::{Ident, Span, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::error::{CodegenError, Result};
+use crate::export::{Export, Function};
+use crate::literal::float_tokens;
+use crate::tape::{Binary, Instr, Tape, Unary};
+
+/// What a work slot currently holds. CasADi reuses slots; each write rebinds the slot to a
+/// fresh name, so the emitted code never reassigns a variable.
+#[derive(Clone)]
+enum Value {
+    /// A `let` temporary.
+    Temp(Ident),
+    /// An element of an input array, read in place.
+    Input(Ident, usize),
+    /// A non-negative (or non-finite) constant written inline.
+    Literal(f64),
+}
+
+impl Value {
+    fn tokens(&self) -> TokenStream {
+        match self {
+            Value::Temp(id) => quote!(#id),
+            Value::Input(arg, i) => {
+                let i = proc_macro2::Literal::usize_unsuffixed(*i);
+                quote!(#arg[#i])
+            }
+            Value::Literal(v) => float_tokens(*v),
+        }
+    }
+}
+
+fn ident(name: &str) -> Ident {
+    Ident::new(name, Span::call_site())
+}
+
+fn doc(text: &str) -> TokenStream {
+    let text = format!(" {text}");
+    quote!(#[doc = #text])
+}
+
+fn len_lit(n: usize) -> proc_macro2::Literal {
+    proc_macro2::Literal::usize_unsuffixed(n)
+}
+
+fn unary_expr(op: Unary, a: TokenStream) -> TokenStream {
+    let call = |f: &str| {
+        let f = ident(f);
+        quote!(libm::#f(#a))
+    };
+    match op {
+        Unary::Neg => quote!(-#a),
+        Unary::Sq => quote!(#a * #a),
+        Unary::Twice => quote!(2.0 * #a),
+        Unary::Inv => quote!(1.0 / #a),
+        Unary::Sign => quote!(if #a > 0.0 { 1.0 } else if #a < 0.0 { -1.0 } else { #a }),
+        Unary::Not => quote!(if #a == 0.0 { 1.0 } else { 0.0 }),
+        Unary::Sqrt => call("sqrt"),
+        Unary::Exp => call("exp"),
+        Unary::Log => call("log"),
+        Unary::Sin => call("sin"),
+        Unary::Cos => call("cos"),
+        Unary::Tan => call("tan"),
+        Unary::Asin => call("asin"),
+        Unary::Acos => call("acos"),
+        Unary::Atan => call("atan"),
+        Unary::Sinh => call("sinh"),
+        Unary::Cosh => call("cosh"),
+        Unary::Tanh => call("tanh"),
+        Unary::Asinh => call("asinh"),
+        Unary::Acosh => call("acosh"),
+        Unary::Atanh => call("atanh"),
+        Unary::Fabs => call("fabs"),
+        Unary::Floor => call("floor"),
+        Unary::Ceil => call("ceil"),
+        Unary::Erf => call("erf"),
+        Unary::Log1p => call("log1p"),
+        Unary::Expm1 => call("expm1"),
+    }
+}
+
+fn binary_expr(op: Binary, a: TokenStream, b: TokenStream) -> TokenStream {
+    let call = |f: &str| {
+        let f = ident(f);
+        quote!(libm::#f(#a, #b))
+    };
+    let test = |cond: TokenStream| quote!(if #cond { 1.0 } else { 0.0 });
+    match op {
+        Binary::Add => quote!(#a + #b),
+        Binary::Sub => quote!(#a - #b),
+        Binary::Mul => quote!(#a * #b),
+        Binary::Div => quote!(#a / #b),
+        Binary::Pow | Binary::ConstPow => call("pow"),
+        Binary::Lt => test(quote!(#a < #b)),
+        Binary::Le => test(quote!(#a <= #b)),
+        Binary::Eq => test(quote!(#a == #b)),
+        Binary::Ne => test(quote!(#a != #b)),
+        Binary::And => test(quote!(#a != 0.0 && #b != 0.0)),
+        Binary::Or => test(quote!(#a != 0.0 || #b != 0.0)),
+        Binary::Fmin => call("fmin"),
+        Binary::Fmax => call("fmax"),
+        Binary::Fmod => call("fmod"),
+        Binary::Atan2 => call("atan2"),
+        Binary::Copysign => call("copysign"),
+        Binary::Hypot => call("hypot"),
+        Binary::Remainder => call("remainder"),
+        Binary::IfElseZero => quote!(if #a != 0.0 { #b } else { 0.0 }),
+    }
+}
+
+/// The statements of one kernel body, and which inputs it reads.
+fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
+    let input_names: Vec<Ident> = function.inputs.iter().map(|a| ident(&a.name)).collect();
+    let output_names: Vec<Ident> = function.outputs.iter().map(|a| ident(&a.name)).collect();
+    let mut slots: Vec<Option<Value>> = vec![None; function.work_size];
+    let mut used_inputs = vec![false; function.inputs.len()];
+    let mut statements = Vec::new();
+    let mut temps = 0usize;
+    let mut fresh = || {
+        let id = format_ident!("t{}", temps);
+        temps += 1;
+        id
+    };
+    // `Tape::from_function` guarantees every read slot holds a value.
+    let get = |slots: &[Option<Value>], s: usize| {
+        slots[s]
+            .clone()
+            .expect("validated tape reads written slots")
+            .tokens()
+    };
+    for (instr, live) in tape.instrs.iter().zip(&tape.live) {
+        if !live {
+            continue;
+        }
+        match *instr {
+            Instr::Input { slot, arg, element } => {
+                used_inputs[arg] = true;
+                slots[slot] = Some(Value::Input(input_names[arg].clone(), element));
+            }
+            Instr::Const { slot, value } => {
+                if value.is_sign_negative() && !value.is_nan() && value.is_finite() {
+                    // A negative constant gets a name so that no operator ever sits next to a
+                    // negated literal (`a - -0.5`, `--0.5`).
+                    let id = fresh();
+                    let lit = float_tokens(-value);
+                    statements.push(quote!(let #id = -#lit;));
+                    slots[slot] = Some(Value::Temp(id));
+                } else {
+                    slots[slot] = Some(Value::Literal(value));
+                }
+            }
+            Instr::Assign { slot, src } => slots[slot] = slots[src].clone(),
+            Instr::Unary { slot, op, a } => {
+                let expr = unary_expr(op, get(&slots, a));
+                let id = fresh();
+                statements.push(quote!(let #id = #expr;));
+                slots[slot] = Some(Value::Temp(id));
+            }
+            Instr::Binary { slot, op, a, b } => {
+                let expr = binary_expr(op, get(&slots, a), get(&slots, b));
+                let id = fresh();
+                statements.push(quote!(let #id = #expr;));
+                slots[slot] = Some(Value::Temp(id));
+            }
+            Instr::Output { slot, arg, element } => {
+                let out = &output_names[arg];
+                let i = len_lit(element);
+                let v = get(&slots, slot);
+                statements.push(quote!(#out[#i] = #v;));
+            }
+        }
+    }
+    (statements, used_inputs)
+}
+
+fn arg_doc(name: &str, rows: usize, cols: usize, text: &str, unused: bool) -> String {
+    let note = if unused {
+        " (not read by this kernel)"
+    } else {
+        ""
+    };
+    format!("* `{name}` ({rows}x{cols}): {text}{note}")
+}
+
+/// One `#[inline] pub fn` for a kernel.
+fn kernel_fn(function: &Function, tape: &Tape) -> TokenStream {
+    let (statements, used) = body(function, tape);
+    let name = ident(&function.name);
+    let mut docs = vec![doc(&function.doc), doc(""), doc("Inputs:")];
+    let mut params = Vec::new();
+    for (arg, used) in function.inputs.iter().zip(&used) {
+        docs.push(doc(&arg_doc(
+            &arg.name, arg.rows, arg.cols, &arg.doc, !used,
+        )));
+        let id = if *used {
+            ident(&arg.name)
+        } else {
+            format_ident!("_{}", arg.name)
+        };
+        let n = len_lit(arg.len());
+        params.push(quote!(#id: &[f64; #n]));
+    }
+    docs.push(doc(""));
+    docs.push(doc("Outputs (every element is written):"));
+    for arg in &function.outputs {
+        docs.push(doc(&arg_doc(
+            &arg.name, arg.rows, arg.cols, &arg.doc, false,
+        )));
+        let id = ident(&arg.name);
+        let n = len_lit(arg.len());
+        params.push(quote!(#id: &mut [f64; #n]));
+    }
+    quote! {
+        #(#docs)*
+        #[inline]
+        pub fn #name(#(#params),*) {
+            #(#statements)*
+        }
+    }
+}
+
+/// A slice-based wrapper for the kernel table: checks argument count and lengths, then calls
+/// the fixed-size kernel.
+fn dynamic_wrapper(model: &str, function: &Function) -> TokenStream {
+    let name = ident(&function.name);
+    let wrapper = format_ident!("eval_{}", function.name);
+    let kernel = &function.name;
+    let ins: Vec<Ident> = function.inputs.iter().map(|a| ident(&a.name)).collect();
+    let outs: Vec<Ident> = function.outputs.iter().map(|a| ident(&a.name)).collect();
+    let in_names: Vec<&str> = function.inputs.iter().map(|a| a.name.as_str()).collect();
+    let out_names: Vec<&str> = function.outputs.iter().map(|a| a.name.as_str()).collect();
+    let (n_in, n_out) = (len_lit(ins.len()), len_lit(outs.len()));
+    let full = format!("{model}::{kernel}");
+    let text = format!("Slice form of [`{}`] for the kernel table.", function.name);
+    quote! {
+        #[doc = #text]
+        fn #wrapper(inputs: &[&[f64]], outputs: &mut [&mut [f64]]) -> Result<(), crate::ArgError> {
+            let [#(#ins),*] = inputs else {
+                return Err(crate::ArgError::Count { kernel: #full, what: "inputs", expected: #n_in, got: inputs.len() });
+            };
+            let got = outputs.len();
+            let [#(#outs),*] = outputs else {
+                return Err(crate::ArgError::Count { kernel: #full, what: "outputs", expected: #n_out, got });
+            };
+            #(let #ins = crate::fixed(#ins, #full, #in_names)?;)*
+            #(let #outs = crate::fixed_mut(#outs, #full, #out_names)?;)*
+            self::#name(#(#ins,)* #(#outs),*);
+            Ok(())
+        }
+    }
+}
+
+fn arg_table(args: &[crate::export::Arg]) -> TokenStream {
+    let entries = args.iter().map(|a| {
+        let (name, rows, cols) = (&a.name, len_lit(a.rows), len_lit(a.cols));
+        quote!(crate::Arg { name: #name, rows: #rows, cols: #cols })
+    });
+    quote!(&[#(#entries),*])
+}
+
+/// `CamelCase` type name of a snake_case model name.
+pub fn type_name(model: &str) -> String {
+    model
+        .split('_')
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            let mut c = s.chars();
+            c.next()
+                .map(|f| f.to_ascii_uppercase().to_string() + c.as_str())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
+/// The kernels an "ocp" model must export, with the lengths the `OcpModel` impl expects,
+/// in terms of (NX, NU, NP); `1` is a scalar.
+fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>, Vec<usize>); 8] {
+    [
+        ("f", vec![nx, nu, np], vec![nx]),
+        ("l", vec![nx, nu, np], vec![1]),
+        ("terminal", vec![nx, np], vec![1]),
+        ("phix", vec![nx, np], vec![nx]),
+        ("hamiltonian", vec![nx, nu, nx, np], vec![1]),
+        ("hx", vec![nx, nu, nx, np], vec![nx]),
+        ("hu", vec![nx, nu, nx, np], vec![nu]),
+        ("stage", vec![nx, nu, nx, np], vec![nx, nx, nu]),
+    ]
+}
+
+fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
+    let missing = |name: &str| {
+        CodegenError::invalid(
+            source,
+            None,
+            None,
+            format!("kind \"ocp\" needs a function `{name}`"),
+        )
+    };
+    let f = export.function("f").ok_or_else(|| missing("f"))?;
+    if f.inputs.len() != 3 {
+        return Err(CodegenError::invalid(
+            source,
+            Some("f"),
+            None,
+            format!("needs inputs (x, u, p), found {}", f.inputs.len()),
+        ));
+    }
+    let (nx, nu, np) = (f.inputs[0].len(), f.inputs[1].len(), f.inputs[2].len());
+    for (name, ins, outs) in ocp_signatures(nx, nu, np) {
+        let func = export.function(name).ok_or_else(|| missing(name))?;
+        let got_in: Vec<usize> = func.inputs.iter().map(|a| a.len()).collect();
+        let got_out: Vec<usize> = func.outputs.iter().map(|a| a.len()).collect();
+        if got_in != ins || got_out != outs {
+            return Err(CodegenError::invalid(
+                source,
+                Some(name),
+                None,
+                format!(
+                    "argument lengths {got_in:?} -> {got_out:?}; the OcpModel impl with NX = {nx}, NU = {nu}, NP = {np} needs {ins:?} -> {outs:?}"
+                ),
+            ));
+        }
+    }
+    for (constant, value) in [("NX", nx), ("NU", nu), ("NP", np)] {
+        if let Some(&declared) = export.constants.get(constant)
+            && declared != value
+        {
+            return Err(CodegenError::invalid(
+                source,
+                None,
+                None,
+                format!("constant {constant} = {declared} but the kernels have {value}"),
+            ));
+        }
+    }
+    let ty = ident(&type_name(&export.model));
+    let model = &export.model;
+    let (nx, nu, np) = (len_lit(nx), len_lit(nu), len_lit(np));
+    let type_doc = format!(
+        " The `{model}` model as a zero-sized type, for solvers generic over [`crate::OcpModel`]."
+    );
+    Ok(quote! {
+        #[doc = #type_doc]
+        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+        pub struct #ty;
+
+        impl crate::OcpModel<#nx, #nu, #np> for #ty {
+            const NAME: &'static str = #model;
+            #[inline]
+            fn f(x: &[f64; #nx], u: &[f64; #nu], p: &[f64; #np], dx: &mut [f64; #nx]) {
+                self::f(x, u, p, dx)
+            }
+            #[inline]
+            fn l(x: &[f64; #nx], u: &[f64; #nu], p: &[f64; #np]) -> f64 {
+                let mut out = [0.0];
+                self::l(x, u, p, &mut out);
+                out[0]
+            }
+            #[inline]
+            fn terminal(x: &[f64; #nx], p: &[f64; #np]) -> f64 {
+                let mut out = [0.0];
+                self::terminal(x, p, &mut out);
+                out[0]
+            }
+            #[inline]
+            fn phix(x: &[f64; #nx], p: &[f64; #np], phix: &mut [f64; #nx]) {
+                self::phix(x, p, phix)
+            }
+            #[inline]
+            fn hamiltonian(x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np]) -> f64 {
+                let mut out = [0.0];
+                self::hamiltonian(x, u, lmd, p, &mut out);
+                out[0]
+            }
+            #[inline]
+            fn hx(x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np], hx: &mut [f64; #nx]) {
+                self::hx(x, u, lmd, p, hx)
+            }
+            #[inline]
+            fn hu(x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np], hu: &mut [f64; #nu]) {
+                self::hu(x, u, lmd, p, hu)
+            }
+            #[inline]
+            fn stage(
+                x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np],
+                dx: &mut [f64; #nx], hx: &mut [f64; #nx], hu: &mut [f64; #nu],
+            ) {
+                self::stage(x, u, lmd, p, dx, hx, hu)
+            }
+        }
+    })
+}
+
+/// The header every generated file starts with.
+pub fn header(what: &str) -> TokenStream {
+    let lines = [
+        format!(" @generated by `cargo xtask regen` from {what}."),
+        " Do not edit: change `derivations/` (or `codegen/`) and run `cargo xtask regen`;"
+            .to_string(),
+        " `cargo xtask regen --check` fails while this file is stale.".to_string(),
+    ];
+    quote!(#(#![doc = #lines])*)
+}
+
+/// The complete source of `generated/src/<model>.rs`. `source` labels the export in errors
+/// and in the header (a path relative to the workspace root).
+pub fn model_source(export: &Export, source: &str) -> Result<String> {
+    let mut items = Vec::new();
+    for (name, value) in &export.constants {
+        let id = ident(name);
+        let v = len_lit(*value);
+        let text = format!(
+            " `{name}` of the `{}` model, fixed at export time.",
+            export.model
+        );
+        items.push(quote!(#[doc = #text] pub const #id: usize = #v;));
+    }
+    for function in &export.functions {
+        let tape = Tape::from_function(function, source)?;
+        items.push(kernel_fn(function, &tape));
+    }
+    if export.kind == "ocp" {
+        items.push(ocp_impl(export, source)?);
+    }
+    for function in &export.functions {
+        items.push(dynamic_wrapper(&export.model, function));
+    }
+    let entries = export.functions.iter().map(|f| {
+        let name = &f.name;
+        let (ins, outs) = (arg_table(&f.inputs), arg_table(&f.outputs));
+        let eval = format_ident!("eval_{}", f.name);
+        quote!(crate::Kernel { name: #name, inputs: #ins, outputs: #outs, eval: #eval })
+    });
+    items.push(quote! {
+        /// Every kernel of this model with its argument shapes, callable with slices.
+        pub const KERNELS: &[crate::Kernel] = &[#(#entries),*];
+    });
+    let head = header(&format!(
+        "`{source}` (CasADi {} tape, schema v{})",
+        export.casadi_version, export.schema_version
+    ));
+    let model_doc = format!(" {}", export.doc);
+    let tokens = quote! {
+        #head
+        #![doc = ""]
+        #![doc = #model_doc]
+        #![cfg_attr(rustfmt, rustfmt::skip)]
+        // Generated arithmetic is written exactly as the tape computes it.
+        #![allow(clippy::approx_constant, clippy::too_many_arguments, clippy::float_cmp, clippy::excessive_precision)]
+        #(#items)*
+    };
+    unparse(tokens, source)
+}
+
+/// Formats tokens through syn and prettyplease (the only formatter the generated crate sees).
+pub fn unparse(tokens: TokenStream, source: &str) -> Result<String> {
+    let file: syn::File = syn::parse2(tokens).map_err(|e| {
+        CodegenError::Step(format!(
+            "internal error: emitted Rust for {source} does not parse: {e}"
+        ))
+    })?;
+    Ok(prettyplease::unparse(&file))
+}

@@ -1,0 +1,309 @@
+//! The `pvfc-tape` JSON schema (version 1, documented in `derivations/SCHEMA.md`) as Rust
+//! types, with the structural checks that serde alone cannot express.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::error::{CodegenError, Result};
+use crate::tape::Tape;
+
+/// The schema name every export must carry.
+pub const SCHEMA: &str = "pvfc-tape";
+/// The only schema version this generator reads.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// A JSON number, or one of the strings "inf", "-inf", "nan" (JSON has no non-finite numbers).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Number(pub f64);
+
+impl<'de> Deserialize<'de> for Number {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Num(f64),
+            Text(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Num(v) => Ok(Number(v)),
+            Raw::Text(t) => match t.as_str() {
+                "inf" => Ok(Number(f64::INFINITY)),
+                "-inf" => Ok(Number(f64::NEG_INFINITY)),
+                "nan" => Ok(Number(f64::NAN)),
+                other => Err(serde::de::Error::custom(format!(
+                    "bad number {other:?}: expected a JSON number or one of \"inf\", \"-inf\", \"nan\""
+                ))),
+            },
+        }
+    }
+}
+
+/// One dense argument (input or output) of a function.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Arg {
+    /// Argument name; becomes the Rust parameter name.
+    pub name: String,
+    /// Rows of the dense matrix.
+    pub rows: usize,
+    /// Columns of the dense matrix (column-major storage).
+    pub cols: usize,
+    /// One-line description for the doc comment.
+    pub doc: String,
+}
+
+impl Arg {
+    /// Number of scalars, the length of the Rust array.
+    pub fn len(&self) -> usize {
+        self.rows * self.cols
+    }
+
+    /// True for a 0x0 argument (never produced by the derivations; rejected by validation).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One instruction as CasADi's instruction API reports it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawInstruction {
+    /// Operation name without the `OP_` prefix.
+    pub op: String,
+    /// `instruction_input`: work slots read (for INPUT: argument index and element).
+    #[serde(rename = "in")]
+    pub inputs: Vec<usize>,
+    /// `instruction_output`: work slot written (for OUTPUT: argument index and element).
+    #[serde(rename = "out")]
+    pub outputs: Vec<usize>,
+    /// `instruction_constant`, present for CONST only.
+    pub value: Option<Number>,
+}
+
+/// Reference evaluation by CasADi at one input point.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fixture {
+    /// One dense column-major vector per input.
+    pub inputs: Vec<Vec<Number>>,
+    /// One dense column-major vector per output.
+    pub outputs: Vec<Vec<Number>>,
+}
+
+/// One exported CasADi function.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Function {
+    /// Function name; becomes the Rust function name.
+    pub name: String,
+    /// Description for the doc comment.
+    pub doc: String,
+    /// Inputs in call order.
+    pub inputs: Vec<Arg>,
+    /// Outputs in call order.
+    pub outputs: Vec<Arg>,
+    /// CasADi's work vector size (`sz_w`); slots are indices below it.
+    pub work_size: usize,
+    /// The instruction tape.
+    pub instructions: Vec<RawInstruction>,
+    /// Reference values from CasADi.
+    pub fixtures: Vec<Fixture>,
+}
+
+/// One model file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Export {
+    /// Must be [`SCHEMA`].
+    pub schema: String,
+    /// Must be [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// CasADi version that produced the tape.
+    pub casadi_version: String,
+    /// Model name; becomes the Rust module name.
+    pub model: String,
+    /// "ocp" (implements `OcpModel`) or "camera" (free functions only).
+    pub kind: String,
+    /// Description for the module doc comment.
+    pub doc: String,
+    /// Export options (for example the number of feature points).
+    pub options: BTreeMap<String, i64>,
+    /// Dimension constants emitted as `pub const`.
+    pub constants: BTreeMap<String, usize>,
+    /// The functions.
+    pub functions: Vec<Function>,
+}
+
+/// The model kinds the generator knows.
+pub const KINDS: [&str; 2] = ["ocp", "camera"];
+
+impl Export {
+    /// Parses and validates an export; `source` names it in errors.
+    pub fn parse(text: &str, source: &str) -> Result<Export> {
+        let export: Export = serde_json::from_str(text).map_err(|e| CodegenError::Parse {
+            source: source.to_string(),
+            message: e.to_string(),
+        })?;
+        export.validate(source)?;
+        Ok(export)
+    }
+
+    /// Reads, parses and validates an export file.
+    pub fn load(path: &Path) -> Result<Export> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CodegenError::io(format!("reading {}", path.display()), e))?;
+        Export::parse(&text, &path.display().to_string())
+    }
+
+    /// Looks a function up by name.
+    pub fn function(&self, name: &str) -> Option<&Function> {
+        self.functions.iter().find(|f| f.name == name)
+    }
+
+    fn validate(&self, source: &str) -> Result<()> {
+        let bad = |function: Option<&str>, message: String| {
+            CodegenError::invalid(source, function, None, message)
+        };
+        if self.schema != SCHEMA {
+            return Err(bad(
+                None,
+                format!("field `schema` is {:?}, expected {SCHEMA:?}", self.schema),
+            ));
+        }
+        if self.schema_version != SCHEMA_VERSION {
+            return Err(bad(
+                None,
+                format!(
+                    "field `schema_version` is {}, this generator reads {SCHEMA_VERSION}",
+                    self.schema_version
+                ),
+            ));
+        }
+        check_identifier(&self.model).map_err(|m| bad(None, format!("field `model`: {m}")))?;
+        if !KINDS.contains(&self.kind.as_str()) {
+            return Err(bad(
+                None,
+                format!("field `kind` is {:?}, expected one of {KINDS:?}", self.kind),
+            ));
+        }
+        for name in self.constants.keys() {
+            if name.is_empty()
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+            {
+                return Err(bad(
+                    None,
+                    format!("constant name {name:?} is not SCREAMING_SNAKE_CASE"),
+                ));
+            }
+        }
+        if self.functions.is_empty() {
+            return Err(bad(None, "field `functions` is empty".to_string()));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for function in &self.functions {
+            let fname = Some(function.name.as_str());
+            if !seen.insert(function.name.as_str()) {
+                return Err(bad(fname, "function name used twice".to_string()));
+            }
+            check_identifier(&function.name)
+                .map_err(|m| bad(fname, format!("field `name`: {m}")))?;
+            let mut names = std::collections::BTreeSet::new();
+            for arg in function.inputs.iter().chain(&function.outputs) {
+                check_identifier(&arg.name)
+                    .map_err(|m| bad(fname, format!("argument name: {m}")))?;
+                if is_temporary_name(&arg.name) {
+                    return Err(bad(
+                        fname,
+                        format!(
+                            "argument name `{}` collides with the generator's temporaries t<N>",
+                            arg.name
+                        ),
+                    ));
+                }
+                if !names.insert(arg.name.as_str()) {
+                    return Err(bad(
+                        fname,
+                        format!("argument name `{}` used twice", arg.name),
+                    ));
+                }
+                if arg.is_empty() {
+                    return Err(bad(
+                        fname,
+                        format!(
+                            "argument `{}` has shape {}x{}: empty arguments are not supported",
+                            arg.name, arg.rows, arg.cols
+                        ),
+                    ));
+                }
+            }
+            if function.outputs.is_empty() {
+                return Err(bad(fname, "function has no outputs".to_string()));
+            }
+            for (k, fixture) in function.fixtures.iter().enumerate() {
+                check_shapes(&function.inputs, &fixture.inputs)
+                    .and_then(|_| check_shapes(&function.outputs, &fixture.outputs))
+                    .map_err(|m| bad(fname, format!("fixture {k}: {m}")))?;
+            }
+            Tape::from_function(function, source)?;
+        }
+        Ok(())
+    }
+}
+
+fn check_shapes(args: &[Arg], values: &[Vec<Number>]) -> std::result::Result<(), String> {
+    if args.len() != values.len() {
+        return Err(format!(
+            "{} vectors for {} arguments",
+            values.len(),
+            args.len()
+        ));
+    }
+    for (arg, v) in args.iter().zip(values) {
+        if v.len() != arg.len() {
+            return Err(format!(
+                "argument `{}` has {} values, its shape {}x{} needs {}",
+                arg.name,
+                v.len(),
+                arg.rows,
+                arg.cols,
+                arg.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Names of the form `t123` are reserved for the generator's SSA temporaries.
+fn is_temporary_name(name: &str) -> bool {
+    name.len() > 1 && name.starts_with('t') && name[1..].chars().all(|c| c.is_ascii_digit())
+}
+
+/// Rust keywords that cannot be used as plain identifiers.
+const KEYWORDS: &[&str] = &[
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
+    "false", "fn", "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut",
+    "pub", "ref", "return", "self", "Self", "static", "struct", "super", "trait", "true", "type",
+    "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "try", "typeof", "unsized", "virtual", "yield",
+];
+
+fn check_identifier(name: &str) -> std::result::Result<(), String> {
+    let mut chars = name.chars();
+    let first_ok = chars.next().is_some_and(|c| c.is_ascii_lowercase());
+    if !first_ok
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+    {
+        return Err(format!(
+            "{name:?} is not a snake_case identifier (a-z, 0-9, _; starting with a letter)"
+        ));
+    }
+    if KEYWORDS.contains(&name) {
+        return Err(format!("{name:?} is a Rust keyword"));
+    }
+    Ok(())
+}

@@ -1,0 +1,213 @@
+//! `cargo xtask regen`: run the Python export, generate the Rust, and either write both into
+//! `generated/` or (with `--check`) compare them with what is checked in. Everything is
+//! produced in memory first, so a failure at any step leaves `generated/` untouched.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::emit::model_source;
+use crate::error::{CodegenError, Result};
+use crate::export::Export;
+use crate::root::crate_root;
+
+/// Default number of feature points when no export is checked in yet.
+pub const DEFAULT_POINTS: i64 = 4;
+
+/// What `regen` is asked to do.
+#[derive(Debug, Clone, Default)]
+pub struct RegenOptions {
+    /// Compare instead of writing.
+    pub check: bool,
+    /// Feature point count; `None` keeps the checked-in count.
+    pub points: Option<i64>,
+    /// Skip the Python export and generate Rust from the checked-in JSON only.
+    pub skip_export: bool,
+}
+
+/// Files `regen` would write, relative to the workspace root, with their contents.
+pub type FileSet = BTreeMap<PathBuf, String>;
+
+const EXPORT_DIR: &str = "generated/export";
+const SRC_DIR: &str = "generated/src";
+
+/// The Python interpreter: `$PVFC_PYTHON`, else the workspace's `.venv`, else `python3`.
+pub fn python(root: &Path) -> PathBuf {
+    if let Some(p) = std::env::var_os("PVFC_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = root.join(".venv/bin/python");
+    if venv.exists() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    }
+}
+
+/// The point count of the checked-in camera export, or [`DEFAULT_POINTS`].
+pub fn checked_in_points(root: &Path) -> Result<i64> {
+    let path = root.join(EXPORT_DIR).join("camera.json");
+    if !path.exists() {
+        return Ok(DEFAULT_POINTS);
+    }
+    let export = Export::load(&path)?;
+    Ok(export
+        .options
+        .get("points")
+        .copied()
+        .unwrap_or(DEFAULT_POINTS))
+}
+
+/// Runs `derivations/export.py` into a fresh temporary directory and returns the JSON files.
+pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
+    let out = std::env::temp_dir().join(format!("pvfc-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let python = python(root);
+    let script = root.join("derivations/export.py");
+    let status = Command::new(&python)
+        .arg(&script)
+        .arg("--out")
+        .arg(&out)
+        .arg("--points")
+        .arg(points.to_string())
+        .status()
+        .map_err(|e| {
+            CodegenError::io(
+                format!("running {} (install the derivations' requirements: python3 -m venv .venv && .venv/bin/pip install -r derivations/requirements.txt, or set PVFC_PYTHON)", python.display()),
+                e,
+            )
+        })?;
+    if !status.success() {
+        return Err(CodegenError::Step(format!(
+            "{} {} failed ({status})",
+            python.display(),
+            script.display()
+        )));
+    }
+    let files = read_dir_files(&out, "json", Path::new(EXPORT_DIR))?;
+    let _ = std::fs::remove_dir_all(&out);
+    if files.is_empty() {
+        return Err(CodegenError::Step(format!(
+            "{} wrote no .json files",
+            script.display()
+        )));
+    }
+    Ok(files)
+}
+
+/// Every `*.ext` file in `dir`, keyed by `label_dir/<file name>`.
+pub fn read_dir_files(dir: &Path, ext: &str, label_dir: &Path) -> Result<FileSet> {
+    let mut files = FileSet::new();
+    if !dir.exists() {
+        return Ok(files);
+    }
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| CodegenError::io(format!("listing {}", dir.display()), e))?;
+    for entry in entries {
+        let path = entry
+            .map_err(|e| CodegenError::io(format!("listing {}", dir.display()), e))?
+            .path();
+        if path.extension().and_then(|e| e.to_str()) == Some(ext) {
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| CodegenError::io(format!("reading {}", path.display()), e))?;
+            let name = path.file_name().expect("listed file has a name");
+            files.insert(label_dir.join(name), text);
+        }
+    }
+    Ok(files)
+}
+
+/// Generates `generated/src/*.rs` from export files (keyed by their workspace-relative path).
+pub fn generate(exports: &FileSet) -> Result<FileSet> {
+    let mut parsed = Vec::new();
+    let mut out = FileSet::new();
+    for (path, text) in exports {
+        let label = path.display().to_string();
+        let export = Export::parse(text, &label)?;
+        out.insert(
+            Path::new(SRC_DIR).join(format!("{}.rs", export.model)),
+            model_source(&export, &label)?,
+        );
+        parsed.push(export);
+    }
+    out.insert(Path::new(SRC_DIR).join("lib.rs"), crate_root(&parsed)?);
+    Ok(out)
+}
+
+/// Files that differ between `expected` and what is on disk under `root`, including files on
+/// disk (in the same directory, same extension) that would not be generated at all.
+pub fn stale_files(root: &Path, expected: &FileSet, dir: &str, ext: &str) -> Result<Vec<PathBuf>> {
+    let on_disk = read_dir_files(&root.join(dir), ext, Path::new(dir))?;
+    let mut stale: Vec<PathBuf> = expected
+        .iter()
+        .filter(|(p, text)| on_disk.get(*p) != Some(text))
+        .map(|(p, _)| p.clone())
+        .collect();
+    stale.extend(
+        on_disk
+            .keys()
+            .filter(|p| !expected.contains_key(*p))
+            .cloned(),
+    );
+    stale.sort();
+    Ok(stale)
+}
+
+fn write_files(root: &Path, files: &FileSet, dir: &str, ext: &str) -> Result<usize> {
+    let stale = stale_files(root, files, dir, ext)?;
+    std::fs::create_dir_all(root.join(dir))
+        .map_err(|e| CodegenError::io(format!("creating {dir}"), e))?;
+    for path in &stale {
+        let full = root.join(path);
+        match files.get(path) {
+            Some(text) => std::fs::write(&full, text)
+                .map_err(|e| CodegenError::io(format!("writing {}", full.display()), e))?,
+            None => std::fs::remove_file(&full)
+                .map_err(|e| CodegenError::io(format!("removing {}", full.display()), e))?,
+        }
+    }
+    Ok(stale.len())
+}
+
+/// Runs the regeneration; returns a human-readable summary.
+pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
+    let points = match options.points {
+        Some(p) => p,
+        None => checked_in_points(root)?,
+    };
+    let checked_in_exports = read_dir_files(&root.join(EXPORT_DIR), "json", Path::new(EXPORT_DIR))?;
+    let fresh_exports = if options.skip_export {
+        checked_in_exports.clone()
+    } else {
+        run_export(root, points)?
+    };
+    if options.check {
+        let mut stale = Vec::new();
+        if !options.skip_export {
+            stale.extend(stale_files(root, &fresh_exports, EXPORT_DIR, "json")?);
+        }
+        // The Rust level is checked against the checked-in exports, so a hand edit of a
+        // generated .rs file is reported as such even when the derivations are current.
+        let sources = generate(&checked_in_exports)?;
+        stale.extend(stale_files(root, &sources, SRC_DIR, "rs")?);
+        if stale.is_empty() {
+            return Ok(format!("generated/ is current ({points} feature points)"));
+        }
+        let list: Vec<String> = stale.iter().map(|p| format!("  {}", p.display())).collect();
+        let flag = if options.points.is_some() {
+            format!(" --points {points}")
+        } else {
+            String::new()
+        };
+        return Err(CodegenError::Step(format!(
+            "stale generated files (not what the derivations and the generator produce now):\n{}\nrun `cargo xtask regen{flag}` and commit the result",
+            list.join("\n")
+        )));
+    }
+    let sources = generate(&fresh_exports)?;
+    let n_json = write_files(root, &fresh_exports, EXPORT_DIR, "json")?;
+    let n_rs = write_files(root, &sources, SRC_DIR, "rs")?;
+    Ok(format!(
+        "regenerated generated/ for {points} feature points: {n_json} export and {n_rs} source files changed"
+    ))
+}

@@ -1,0 +1,171 @@
+//! `generated/src/lib.rs`: the module list, the `OcpModel` trait the runtime is generic
+//! over, and the slice-based kernel table types. Emitted rather than hand-written so that
+//! adding a model to the derivations needs no glue code anywhere.
+
+use quote::{format_ident, quote};
+
+use crate::emit::{header, unparse};
+use crate::error::Result;
+use crate::export::Export;
+
+/// The source of `generated/src/lib.rs` for these exports (in any order; sorted here).
+pub fn crate_root(exports: &[Export]) -> Result<String> {
+    let mut models: Vec<&Export> = exports.iter().collect();
+    models.sort_by(|a, b| a.model.cmp(&b.model));
+    let mods = models.iter().map(|e| {
+        let m = format_ident!("{}", e.model);
+        let text = format!(" {}", e.doc);
+        quote!(#[doc = #text] pub mod #m;)
+    });
+    let table = models.iter().map(|e| {
+        let m = format_ident!("{}", e.model);
+        let (name, kind) = (&e.model, &e.kind);
+        quote!(Model { name: #name, kind: #kind, kernels: #m::KERNELS })
+    });
+    let head = header("the exports in `generated/export/`");
+    let tokens = quote! {
+        #head
+        #![doc = ""]
+        #![doc = " Symbolically derived kernels of the predictive visual feedback controller, as"]
+        #![doc = " unrolled, allocation-free Rust over fixed-size arrays. `no_std`; transcendental"]
+        #![doc = " functions come from `libm`."]
+        #![no_std]
+        #![cfg_attr(rustfmt, rustfmt::skip)]
+
+        #(#mods)*
+
+        /// A continuous-time optimal control problem with the derivatives C/GMRES needs.
+        ///
+        /// `NX` states, `NU` inputs, `NP` runtime parameters. Kernels are associated functions
+        /// of a zero-sized model type, so a solver generic over `M: OcpModel` calls them with
+        /// no dynamic dispatch.
+        pub trait OcpModel<const NX: usize, const NU: usize, const NP: usize> {
+            /// Model name as exported by the derivations.
+            const NAME: &'static str;
+            /// State equation `dx = f(x, u, p)`.
+            fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]);
+            /// Stage cost `l(x, u, p)`.
+            fn l(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP]) -> f64;
+            /// Terminal cost `F(x, p)`.
+            fn terminal(x: &[f64; NX], p: &[f64; NP]) -> f64;
+            /// Gradient of the terminal cost, `F_x(x, p)`.
+            fn phix(x: &[f64; NX], p: &[f64; NP], phix: &mut [f64; NX]);
+            /// Hamiltonian `H = l + lmd^T f`.
+            fn hamiltonian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP]) -> f64;
+            /// `H_x(x, u, lmd, p)`.
+            fn hx(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hx: &mut [f64; NX]);
+            /// `H_u(x, u, lmd, p)`.
+            fn hu(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hu: &mut [f64; NU]);
+            /// `f`, `H_x` and `H_u` of one stage in one pass: they share most subexpressions.
+            #[allow(clippy::too_many_arguments)]
+            fn stage(
+                x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
+                dx: &mut [f64; NX], hx: &mut [f64; NX], hu: &mut [f64; NU],
+            );
+        }
+
+        /// Name and dense shape of one kernel argument (column-major storage).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub struct Arg {
+            /// Argument name.
+            pub name: &'static str,
+            /// Rows.
+            pub rows: usize,
+            /// Columns.
+            pub cols: usize,
+        }
+
+        impl Arg {
+            /// Number of scalars.
+            pub const fn len(&self) -> usize {
+                self.rows * self.cols
+            }
+            /// True for an argument with no scalars (never emitted).
+            pub const fn is_empty(&self) -> bool {
+                self.len() == 0
+            }
+        }
+
+        /// A kernel callable with slices, for tests, bindings and tools that pick kernels by name.
+        #[derive(Debug, Clone, Copy)]
+        pub struct Kernel {
+            /// Function name.
+            pub name: &'static str,
+            /// Inputs in call order.
+            pub inputs: &'static [Arg],
+            /// Outputs in call order.
+            pub outputs: &'static [Arg],
+            /// Checks the slices against the shapes, then evaluates.
+            pub eval: EvalFn,
+        }
+
+        /// Signature of [`Kernel::eval`]: input slices, output slices.
+        pub type EvalFn = fn(&[&[f64]], &mut [&mut [f64]]) -> Result<(), ArgError>;
+
+        /// One exported model.
+        #[derive(Debug, Clone, Copy)]
+        pub struct Model {
+            /// Module name.
+            pub name: &'static str,
+            /// "ocp" or "camera".
+            pub kind: &'static str,
+            /// Its kernels.
+            pub kernels: &'static [Kernel],
+        }
+
+        /// Every model in this crate.
+        pub const MODELS: &[Model] = &[#(#table),*];
+
+        /// Wrong arguments passed to [`Kernel::eval`].
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum ArgError {
+            /// Wrong number of input or output slices.
+            Count {
+                /// `model::kernel`.
+                kernel: &'static str,
+                /// "inputs" or "outputs".
+                what: &'static str,
+                /// Expected count.
+                expected: usize,
+                /// Count passed.
+                got: usize,
+            },
+            /// A slice of the wrong length.
+            Length {
+                /// `model::kernel`.
+                kernel: &'static str,
+                /// Argument name.
+                arg: &'static str,
+                /// Expected length.
+                expected: usize,
+                /// Length passed.
+                got: usize,
+            },
+        }
+
+        impl core::fmt::Display for ArgError {
+            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                match self {
+                    ArgError::Count { kernel, what, expected, got } => {
+                        write!(f, "{kernel}: expected {expected} {what}, got {got}")
+                    }
+                    ArgError::Length { kernel, arg, expected, got } => {
+                        write!(f, "{kernel}: argument `{arg}` needs {expected} values, got {got}")
+                    }
+                }
+            }
+        }
+
+        impl core::error::Error for ArgError {}
+
+        fn fixed<'a, const N: usize>(s: &'a [f64], kernel: &'static str, arg: &'static str) -> Result<&'a [f64; N], ArgError> {
+            s.try_into().map_err(|_| ArgError::Length { kernel, arg, expected: N, got: s.len() })
+        }
+
+        fn fixed_mut<'a, const N: usize>(s: &'a mut [f64], kernel: &'static str, arg: &'static str) -> Result<&'a mut [f64; N], ArgError> {
+            let got = s.len();
+            s.try_into().map_err(|_| ArgError::Length { kernel, arg, expected: N, got })
+        }
+    };
+    unparse(tokens, "generated/src/lib.rs")
+}

@@ -1,0 +1,120 @@
+#!/usr/bin/env python3
+"""Export every model's CasADi functions as JSON tapes for the Rust code generator.
+
+    python derivations/export.py --out generated/export [--points 4]
+
+Run through `cargo xtask regen`, which also runs the generator. The output is
+byte-deterministic: fixed sampling seed, fixed key order, shortest round-trip floats.
+"""
+
+import argparse
+import os
+import random
+import sys
+
+import casadi as ca
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from pvfc import camera, lq, visual_servo  # noqa: E402
+from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # noqa: E402
+
+MODELS = [visual_servo, lq, camera]
+FIXTURE_POINTS = 24
+SEED = 20130101
+
+
+def arg_json(a):
+    rows, cols = a.symbol.shape
+    return '{"name": "%s", "rows": %d, "cols": %d, "doc": %s}' % (a.name, rows, cols, quote(a.doc))
+
+
+def quote(text):
+    import json
+
+    return json.dumps(text)
+
+
+def instruction_json(rec):
+    body = '"op": "%s", "in": [%s], "out": [%s]' % (
+        rec["op"],
+        ", ".join(str(i) for i in rec["in"]),
+        ", ".join(str(i) for i in rec["out"]),
+    )
+    if "value" in rec:
+        body += ', "value": ' + number(rec["value"])
+    return "{" + body + "}"
+
+
+def vector_json(values):
+    return "[" + ", ".join(number(v) for v in values) + "]"
+
+
+def model_json(model):
+    rng = random.Random(f"{SEED}-{model.name}")
+    points = [model.sampler(rng) for _ in range(FIXTURE_POINTS)]
+    lines = [
+        "{",
+        f'  "schema": "{SCHEMA}",',
+        f'  "schema_version": {SCHEMA_VERSION},',
+        f'  "casadi_version": "{ca.__version__}",',
+        f'  "model": "{model.name}",',
+        f'  "kind": "{model.kind}",',
+        f'  "doc": {quote(model.doc)},',
+        '  "options": {' + ", ".join(f'"{k}": {v}' for k, v in sorted(model.options.items())) + "},",
+        '  "constants": {' + ", ".join(f'"{k}": {v}' for k, v in model.constants.items()) + "},",
+        '  "functions": [',
+    ]
+    for index, kernel in enumerate(model.kernels):
+        fn = kernel.function()
+        tape = instructions(fn)
+        fixtures = []
+        for point in points:
+            outs = evaluate(fn, kernel, point)
+            ins = [point[a.name] for a in kernel.inputs]
+            fixtures.append(
+                '        {"inputs": [%s], "outputs": [%s]}'
+                % (", ".join(vector_json(v) for v in ins), ", ".join(vector_json(v) for v in outs))
+            )
+        lines += [
+            "    {",
+            f'      "name": "{kernel.name}",',
+            f'      "doc": {quote(kernel.doc)},',
+            '      "inputs": [' + ", ".join(arg_json(a) for a in kernel.inputs) + "],",
+            '      "outputs": [' + ", ".join(arg_json(a) for a in kernel.outputs) + "],",
+            f'      "work_size": {fn.sz_w()},',
+            '      "instructions": [',
+            ",\n".join("        " + instruction_json(r) for r in tape),
+            "      ],",
+            '      "fixtures": [',
+            ",\n".join(fixtures),
+            "      ]",
+            "    }" + ("," if index + 1 < len(model.kernels) else ""),
+        ]
+    lines += ["  ]", "}", ""]
+    return "\n".join(lines)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, help="directory for the <model>.json files")
+    parser.add_argument("--points", type=int, default=4, help="number of feature points (default 4)")
+    args = parser.parse_args()
+    if args.points < 3:
+        parser.error(f"--points must be at least 3 (pose from image needs three points), got {args.points}")
+    os.makedirs(args.out, exist_ok=True)
+    options = {"points": args.points}
+    for module in MODELS:
+        model = module.build(options)
+        path = os.path.join(args.out, model.name + ".json")
+        text = model_json(model)
+        # Write to a temporary file first so a failed export never leaves half a file.
+        tmp = path + ".tmp"
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+        print(f"exported {path} ({len(model.kernels)} functions)", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

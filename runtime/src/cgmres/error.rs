@@ -1,0 +1,121 @@
+//! Errors of the C/GMRES solver.
+
+use core::fmt;
+
+use super::settings::SettingsError;
+
+/// Why a solver could not be built or an update could not produce an input.
+///
+/// After [`Diverged`](SolverError::Diverged), [`NonFinite`](SolverError::NonFinite) or
+/// [`InitialSolveFailed`](SolverError::InitialSolveFailed) the solver refuses further updates
+/// with [`NeedsReset`](SolverError::NeedsReset) until [`reset`](super::Cgmres::reset) is
+/// called, so that no poisoned iterate is ever continued silently.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SolverError {
+    /// A setting is out of range.
+    InvalidSettings(SettingsError),
+    /// The model has a zero state or input dimension, which leaves nothing to solve.
+    EmptyModel {
+        /// State dimension of the model.
+        nx: usize,
+        /// Input dimension of the model.
+        nu: usize,
+    },
+    /// A caller-supplied value (time, state or parameter) is NaN or infinite. The solver's
+    /// state is left untouched.
+    NonFiniteInput {
+        /// Which argument: `"t"`, `"x"` or `"p"`.
+        what: &'static str,
+        /// Index of the bad component (0 for a scalar).
+        index: usize,
+        /// The bad value.
+        value: f64,
+    },
+    /// The iteration produced a NaN or infinity.
+    NonFinite {
+        /// Where it was detected.
+        stage: &'static str,
+        /// Time of the update.
+        t: f64,
+    },
+    /// The residual exceeded [`Settings::divergence_bound`](super::Settings::divergence_bound).
+    Diverged {
+        /// Residual norm reached.
+        residual: f64,
+        /// The configured bound.
+        bound: f64,
+        /// Time of the update.
+        t: f64,
+    },
+    /// The damped Newton-GMRES solve did not reach its tolerance.
+    InitialSolveFailed {
+        /// Newton iterations performed.
+        iterations: usize,
+        /// Final `|F|`.
+        residual: f64,
+        /// Requested tolerance.
+        tolerance: f64,
+        /// True when the line search found no decrease (the iteration stalled) rather than
+        /// running out of iterations.
+        stalled: bool,
+    },
+    /// A previous update failed; call [`reset`](super::Cgmres::reset) first.
+    NeedsReset,
+}
+
+impl fmt::Display for SolverError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::InvalidSettings(e) => write!(f, "{e}"),
+            Self::EmptyModel { nx, nu } => write!(
+                f,
+                "C/GMRES needs at least one state and one input, model has NX = {nx}, NU = {nu}"
+            ),
+            Self::NonFiniteInput { what, index, value } => {
+                write!(f, "C/GMRES input `{what}[{index}]` is not finite: {value}")
+            }
+            Self::NonFinite { stage, t } => {
+                write!(f, "C/GMRES produced a non-finite value in {stage} at t = {t}")
+            }
+            Self::Diverged { residual, bound, t } => write!(
+                f,
+                "C/GMRES diverged at t = {t}: residual |F| = {residual:e} exceeds the bound {bound:e}"
+            ),
+            Self::InitialSolveFailed {
+                iterations,
+                residual,
+                tolerance,
+                stalled,
+            } => {
+                write!(
+                    f,
+                    "initial Newton-GMRES solve did not converge: |F| = {residual:e} after \
+                     {iterations} iterations (tolerance {tolerance:e})"
+                )?;
+                if *stalled {
+                    write!(f, "; the line search found no decrease")?;
+                }
+                Ok(())
+            }
+            Self::NeedsReset => write!(
+                f,
+                "C/GMRES solver is in a failed state; call reset() before updating again"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SolverError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::InvalidSettings(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<SettingsError> for SolverError {
+    fn from(e: SettingsError) -> Self {
+        Self::InvalidSettings(e)
+    }
+}

@@ -1,0 +1,282 @@
+//! Matrix-free GMRES with a workspace allocated once.
+//!
+//! The operator is only available as a function (a forward-difference Jacobian product), so
+//! GMRES is the natural Krylov method: it needs products only, no transpose, and minimises the
+//! residual over the Krylov space, so a truncated run (the continuation uses a fixed small
+//! `kmax`) still returns the best step it has seen.
+//!
+//! Breakdown is the normal end of a converged closed loop: at the equilibrium the right-hand
+//! side is exactly zero, and near it Krylov vectors underflow. Norms are therefore computed
+//! with scaling (no underflow to zero of a nonzero vector), a zero initial residual returns at
+//! once, and a new direction that vanishes (happy breakdown) or a singular Hessenberg column
+//! ends the iteration with the least-squares solution over the directions already found,
+//! never with a division by zero.
+
+/// A linear map given only through its action on a vector.
+pub(crate) trait LinearOperator {
+    /// Writes `A v` into `out` (both of the solver's dimension).
+    fn apply(&mut self, v: &[f64], out: &mut [f64]);
+}
+
+/// Outcome of one GMRES run.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GmresReport {
+    /// Residual `|b - A x|` as estimated by the Givens recurrence.
+    pub residual: f64,
+    /// Krylov directions used.
+    pub iterations: usize,
+}
+
+/// Preallocated GMRES workspace for a fixed dimension and maximal Krylov dimension.
+#[derive(Debug, Clone)]
+pub(crate) struct Gmres {
+    dim: usize,
+    kmax: usize,
+    /// Krylov basis, `kmax + 1` vectors of length `dim`, stored one after another.
+    basis: Vec<f64>,
+    /// Hessenberg matrix, column `j` at `j * (kmax + 1)`.
+    hess: Vec<f64>,
+    cs: Vec<f64>,
+    sn: Vec<f64>,
+    g: Vec<f64>,
+    y: Vec<f64>,
+    w: Vec<f64>,
+}
+
+impl Gmres {
+    /// Workspace for vectors of length `dim` and at most `kmax` directions (`kmax` is capped
+    /// at `dim`: an exact solve never needs more).
+    pub(crate) fn new(dim: usize, kmax: usize) -> Self {
+        let kmax = kmax.min(dim).max(1);
+        Self {
+            dim,
+            kmax,
+            basis: vec![0.0; (kmax + 1) * dim],
+            hess: vec![0.0; (kmax + 1) * kmax],
+            cs: vec![0.0; kmax],
+            sn: vec![0.0; kmax],
+            g: vec![0.0; kmax + 1],
+            y: vec![0.0; kmax],
+            w: vec![0.0; dim],
+        }
+    }
+
+    /// Improves `x` towards `A x = b` with at most `k` directions (capped at the workspace's
+    /// `kmax`), starting from the given `x` (warm start), stopping early once the residual
+    /// estimate is `<= tol`.
+    pub(crate) fn solve<A: LinearOperator>(
+        &mut self,
+        op: &mut A,
+        b: &[f64],
+        x: &mut [f64],
+        k: usize,
+        tol: f64,
+    ) -> GmresReport {
+        let dim = self.dim;
+        let kmax = self.kmax;
+        let k = k.min(kmax);
+        let ld = kmax + 1;
+
+        // r0 = b - A x, skipping the product for a zero start (A 0 = 0 exactly).
+        let (v0, _) = self.basis.split_at_mut(dim);
+        if x.iter().all(|&xi| xi == 0.0) {
+            v0.copy_from_slice(b);
+        } else {
+            op.apply(x, &mut self.w);
+            for ((v, &bi), &wi) in v0.iter_mut().zip(b).zip(&self.w) {
+                *v = bi - wi;
+            }
+        }
+        let beta = norm(v0);
+        if !(beta > tol) || beta == 0.0 {
+            // Converged already, or non-finite: the caller checks the residual.
+            return GmresReport {
+                residual: beta,
+                iterations: 0,
+            };
+        }
+        scale(v0, 1.0 / beta);
+        self.g.iter_mut().for_each(|gi| *gi = 0.0);
+        self.g[0] = beta;
+
+        let mut m = 0;
+        for j in 0..k {
+            let (done, rest) = self.basis.split_at_mut((j + 1) * dim);
+            let vj = &done[j * dim..];
+            op.apply(vj, &mut self.w);
+            let norm_w = norm(&self.w);
+            let col = &mut self.hess[j * ld..(j + 1) * ld];
+            // Modified Gram-Schmidt against v_0..v_j.
+            for (i, hij) in col.iter_mut().enumerate().take(j + 1) {
+                let vi = &done[i * dim..(i + 1) * dim];
+                let d = dot(&self.w, vi);
+                *hij = d;
+                axpy(-d, vi, &mut self.w);
+            }
+            let h_next = norm(&self.w);
+            col[j + 1] = h_next;
+            // Previous rotations, then a new one annihilating the subdiagonal.
+            for i in 0..j {
+                let (c, s) = (self.cs[i], self.sn[i]);
+                let (a, bb) = (col[i], col[i + 1]);
+                col[i] = c * a + s * bb;
+                col[i + 1] = -s * a + c * bb;
+            }
+            let (a, bb) = (col[j], col[j + 1]);
+            let r = a.hypot(bb);
+            if r == 0.0 {
+                // The new column lies in the span of the previous ones: the operator is
+                // singular on the Krylov space; keep the solution over v_0..v_{j-1}.
+                break;
+            }
+            let (c, s) = (a / r, bb / r);
+            self.cs[j] = c;
+            self.sn[j] = s;
+            col[j] = r;
+            col[j + 1] = 0.0;
+            self.g[j + 1] = -s * self.g[j];
+            self.g[j] *= c;
+            m = j + 1;
+            let breakdown = !(h_next > f64::EPSILON * norm_w);
+            if breakdown || !(self.g[j + 1].abs() > tol) {
+                break;
+            }
+            let vnext = &mut rest[..dim];
+            vnext.copy_from_slice(&self.w);
+            scale(vnext, 1.0 / h_next);
+        }
+
+        // Back substitution R y = g on the m x m upper triangle.
+        for i in (0..m).rev() {
+            let mut acc = self.g[i];
+            for l in i + 1..m {
+                acc -= self.hess[l * ld + i] * self.y[l];
+            }
+            self.y[i] = acc / self.hess[i * ld + i];
+        }
+        for (i, &yi) in self.y.iter().enumerate().take(m) {
+            axpy(yi, &self.basis[i * dim..(i + 1) * dim], x);
+        }
+        GmresReport {
+            residual: self.g[m].abs(),
+            iterations: m,
+        }
+    }
+}
+
+/// Euclidean norm that neither underflows nor overflows: the plain sum of squares when it
+/// is safely in range (the common case), a rescaled one otherwise. NaN propagates.
+pub(crate) fn norm(v: &[f64]) -> f64 {
+    let s: f64 = v.iter().map(|x| x * x).sum();
+    if s.is_nan() {
+        return f64::NAN;
+    }
+    if s > 1e-280 && s < 1e280 {
+        return s.sqrt();
+    }
+    let m = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    if m == 0.0 || m.is_infinite() {
+        return m;
+    }
+    let inv = 1.0 / m;
+    let s: f64 = v.iter().map(|x| (x * inv) * (x * inv)).sum();
+    m * s.sqrt()
+}
+
+/// Dot product.
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `y += a x`.
+pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+fn scale(v: &mut [f64], a: f64) {
+    v.iter_mut().for_each(|x| *x *= a);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dense matrix as an operator, for checking GMRES against known solutions.
+    struct Dense<'a> {
+        a: &'a [f64],
+        n: usize,
+    }
+
+    impl LinearOperator for Dense<'_> {
+        fn apply(&mut self, v: &[f64], out: &mut [f64]) {
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = dot(&self.a[i * self.n..(i + 1) * self.n], v);
+            }
+        }
+    }
+
+    #[test]
+    fn solves_nonsymmetric_system_exactly_with_full_krylov_space() {
+        let a = [4.0, 1.0, 0.0, -2.0, 3.0, 1.0, 0.5, 0.0, 2.0];
+        let x_true = [1.0, -2.0, 0.5];
+        let mut b = [0.0; 3];
+        Dense { a: &a, n: 3 }.apply(&x_true, &mut b);
+        let mut gm = Gmres::new(3, 3);
+        let mut x = [0.0; 3];
+        let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, 0.0);
+        // A well-conditioned 3x3 system: GMRES in 3 steps is a direct solve, exact to
+        // a few rounding errors of entries of size ~4.
+        for (xi, ti) in x.iter().zip(&x_true) {
+            assert!((xi - ti).abs() < 1e-14, "{x:?}");
+        }
+        assert!(rep.residual < 1e-14);
+    }
+
+    #[test]
+    fn zero_rhs_and_zero_start_return_zero_without_nan() {
+        let a = [1.0, 0.0, 0.0, 1.0];
+        let mut gm = Gmres::new(2, 2);
+        let mut x = [0.0; 2];
+        let rep = gm.solve(&mut Dense { a: &a, n: 2 }, &[0.0; 2], &mut x, 2, 0.0);
+        assert_eq!(x, [0.0; 2]);
+        assert_eq!(rep.iterations, 0);
+        assert_eq!(rep.residual, 0.0);
+    }
+
+    #[test]
+    fn happy_breakdown_on_invariant_subspace_is_exact() {
+        // b is an eigenvector: the Krylov space is one-dimensional, the second direction
+        // vanishes exactly, and GMRES must stop with the exact solution, not divide by zero.
+        let a = [2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 5.0];
+        let b = [0.0, 6.0, 0.0];
+        let mut gm = Gmres::new(3, 3);
+        let mut x = [0.0; 3];
+        let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, 0.0);
+        assert_eq!(rep.iterations, 1);
+        assert_eq!(x, [0.0, 2.0, 0.0]);
+    }
+
+    #[test]
+    fn singular_operator_gives_finite_least_squares_step() {
+        let a = [0.0; 4];
+        let mut gm = Gmres::new(2, 2);
+        let mut x = [0.0; 2];
+        let rep = gm.solve(&mut Dense { a: &a, n: 2 }, &[1.0, 1.0], &mut x, 2, 0.0);
+        assert_eq!(x, [0.0, 0.0]);
+        assert_eq!(rep.iterations, 0);
+        assert_eq!(rep.residual, 2f64.sqrt());
+    }
+
+    #[test]
+    fn norm_survives_subnormal_and_huge_vectors() {
+        // Subnormals near 4e-310 still carry about 46 significant bits (relative 2e-14).
+        let tiny = [3e-310, 4e-310];
+        assert!((norm(&tiny) / 5e-310 - 1.0).abs() < 1e-13);
+        let huge = [3e200, 4e200];
+        assert!((norm(&huge) / 5e200 - 1.0).abs() < 1e-15);
+        assert!(norm(&[0.0, f64::NAN]).is_nan());
+        assert_eq!(norm(&[0.0, 0.0]), 0.0);
+    }
+}

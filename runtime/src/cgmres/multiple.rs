@@ -1,0 +1,153 @@
+//! Multiple shooting with condensing (after Ohtsuka's multiple-shooting C/GMRES).
+//!
+//! Unknowns are `U`, the states `X = (x_1 .. x_N)` and the costates `Lambda = (l_1 .. l_N)`.
+//! Besides `F_i = H_u(x_i, u_i, l_{i+1})` (with `x_0` the measured state) there are defects
+//!
+//! ```text
+//! ex_{i+1} = x_{i+1} - x_i - f(x_i, u_i) dtau                 i = 0 .. N-1
+//! el_i     = l_i - l_{i+1} - H_x(x_i, u_i, l_{i+1}) dtau      i = 1 .. N-1
+//! el_N     = l_N - F_x(x_N)
+//! ```
+//!
+//! Evaluating all of them at the unknowns is one fused `stage` call per stage, with no
+//! dependence between stages ([`defects`]). The defects are made to decay like the
+//! optimality residual, `d(e)/dt = -zeta e`. Because the defect equations have an identity
+//! leading term in `x_{i+1}` and `l_i`, the states and costates that produce a prescribed
+//! defect `E` for given inputs follow from one sweep ([`sweep`]): states forward, costates
+//! backward, with `E` added at each stage. That eliminates `X` and `Lambda` (condensing), so
+//! GMRES runs over `U` only, on the map `W -> [F~(U + h W) - F~(U)] / h` where `F~` is the
+//! optimality residual after a sweep injecting `(1 - h zeta) E`. Single shooting is the
+//! special case `E = 0`.
+
+use generated::OcpModel;
+
+use super::gmres::LinearOperator;
+use super::single::add_scaled;
+
+/// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
+/// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
+    p: &[f64; NP],
+    x0: &[f64; NX],
+    dtau: f64,
+    u: &[[f64; NU]],
+    xs: &[[f64; NX]],
+    lmds: &[[f64; NX]],
+    ex: &mut [[f64; NX]],
+    el: &mut [[f64; NX]],
+    out: &mut [[f64; NU]],
+) where
+    M: OcpModel<NX, NU, NP>,
+{
+    let n = u.len();
+    let mut dx = [0.0; NX];
+    let mut hx = [0.0; NX];
+    ex[0] = [0.0; NX];
+    el[0] = [0.0; NX];
+    for i in 0..n {
+        let xi = if i == 0 { x0 } else { &xs[i] };
+        M::stage(xi, &u[i], &lmds[i + 1], p, &mut dx, &mut hx, &mut out[i]);
+        let mut pred = [0.0; NX];
+        add_scaled(&mut pred, xi, &dx, dtau);
+        add_scaled(&mut ex[i + 1], &xs[i + 1], &pred, -1.0);
+        if i >= 1 {
+            add_scaled(&mut pred, &lmds[i + 1], &hx, dtau);
+            add_scaled(&mut el[i], &lmds[i], &pred, -1.0);
+        }
+    }
+    let mut phix = [0.0; NX];
+    M::phix(&xs[n], p, &mut phix);
+    add_scaled(&mut el[n], &lmds[n], &phix, -1.0);
+}
+
+/// States and costates whose defects are `scale * (ex, el)` for inputs `u` and initial state
+/// `x0`, into `xs`, `lmds`, with the resulting optimality residual in `out`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
+    p: &[f64; NP],
+    x0: &[f64; NX],
+    dtau: f64,
+    u: &[[f64; NU]],
+    ex: &[[f64; NX]],
+    el: &[[f64; NX]],
+    scale: f64,
+    xs: &mut [[f64; NX]],
+    lmds: &mut [[f64; NX]],
+    out: &mut [[f64; NU]],
+) where
+    M: OcpModel<NX, NU, NP>,
+{
+    let n = u.len();
+    let mut dx = [0.0; NX];
+    let mut hx = [0.0; NX];
+    xs[0] = *x0;
+    for i in 0..n {
+        M::f(&xs[i], &u[i], p, &mut dx);
+        let mut pred = [0.0; NX];
+        add_scaled(&mut pred, &xs[i], &dx, dtau);
+        add_scaled(&mut xs[i + 1], &pred, &ex[i + 1], scale);
+    }
+    let mut phix = [0.0; NX];
+    M::phix(&xs[n], p, &mut phix);
+    add_scaled(&mut lmds[n], &phix, &el[n], scale);
+    for i in (0..n).rev() {
+        let (cur, next) = lmds.split_at_mut(i + 1);
+        M::stage(&xs[i], &u[i], &next[0], p, &mut dx, &mut hx, &mut out[i]);
+        if i >= 1 {
+            let mut pred = [0.0; NX];
+            add_scaled(&mut pred, &next[0], &hx, dtau);
+            add_scaled(&mut cur[i], &pred, &el[i], scale);
+        }
+    }
+}
+
+/// `W -> [F~(U + h W) - F~(U)] / h`, the condensed Jacobian product (module docs).
+pub(crate) struct CondensedProduct<'a, M, const NX: usize, const NU: usize, const NP: usize> {
+    pub(crate) p: &'a [f64; NP],
+    pub(crate) x0: &'a [f64; NX],
+    pub(crate) dtau: f64,
+    pub(crate) h: f64,
+    pub(crate) u: &'a [[f64; NU]],
+    pub(crate) ex: &'a [[f64; NX]],
+    pub(crate) el: &'a [[f64; NX]],
+    pub(crate) scale: f64,
+    /// `F~(U)`, computed once by the caller.
+    pub(crate) f_base: &'a [[f64; NU]],
+    pub(crate) u_pert: &'a mut [[f64; NU]],
+    pub(crate) xs: &'a mut [[f64; NX]],
+    pub(crate) lmds: &'a mut [[f64; NX]],
+    pub(crate) f_pert: &'a mut [[f64; NU]],
+    pub(crate) model: core::marker::PhantomData<fn() -> M>,
+}
+
+impl<M, const NX: usize, const NU: usize, const NP: usize> LinearOperator
+    for CondensedProduct<'_, M, NX, NU, NP>
+where
+    M: OcpModel<NX, NU, NP>,
+{
+    fn apply(&mut self, v: &[f64], out: &mut [f64]) {
+        let (v, _) = v.as_chunks::<NU>();
+        for ((up, u), vi) in self.u_pert.iter_mut().zip(self.u).zip(v) {
+            add_scaled(up, u, vi, self.h);
+        }
+        sweep::<M, NX, NU, NP>(
+            self.p,
+            self.x0,
+            self.dtau,
+            self.u_pert,
+            self.ex,
+            self.el,
+            self.scale,
+            self.xs,
+            self.lmds,
+            self.f_pert,
+        );
+        let inv_h = 1.0 / self.h;
+        let fp = self.f_pert.as_flattened();
+        let fb = self.f_base.as_flattened();
+        for ((o, a), b) in out.iter_mut().zip(fp).zip(fb) {
+            *o = (a - b) * inv_h;
+        }
+    }
+}

@@ -1,0 +1,162 @@
+//! Solver settings and their validation.
+//!
+//! Everything that sizes a workspace (horizon steps, Krylov dimension) lives here, so a
+//! solver is built once from a validated [`Settings`] and never reallocates afterwards.
+
+use core::fmt;
+
+/// How the two-point boundary-value problem over the horizon is discretised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shooting {
+    /// Ohtsuka's original scheme: the unknowns are the inputs only; states and costates are
+    /// recomputed by a forward/backward sweep each time (SPEC section 4).
+    Single,
+    /// States and costates along the horizon are unknowns too. Their defects (the state and
+    /// costate equations' errors) are driven to zero with the same rate `zeta` as the
+    /// optimality residual, and eliminated (condensed) so GMRES still runs over the inputs
+    /// only. A defect injected at every stage keeps a bad stage from being amplified through
+    /// the whole sweep, which is what makes the scheme more robust on long horizons.
+    Multiple,
+}
+
+/// Settings of a [`Cgmres`](super::Cgmres) solver. Build with [`Settings::new`] and adjust
+/// fields; [`Settings::validate`] (called by the solver's constructor) checks them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Number of discretisation steps `N` over the horizon (>= 1).
+    pub n: usize,
+    /// Final horizon length `T_f` in seconds (> 0).
+    pub tf: f64,
+    /// Horizon growth rate `alpha` in 1/s (>= 0): `T(t) = T_f (1 - exp(-alpha (t - t0)))`,
+    /// with `t0` the time of the initial solve; `0` means a fixed horizon `T_f`. Growing the
+    /// horizon from zero makes the initial problem trivial (zero horizon) and is the usual
+    /// remedy for a poor initial guess.
+    pub alpha: f64,
+    /// Control period `dt` in seconds (> 0): the continuation integrates `U` over it.
+    pub dt: f64,
+    /// Stabilisation rate `zeta` of the residual dynamics `dF/dt = -zeta F` (> 0); `1/dt` is
+    /// the usual choice.
+    pub zeta: f64,
+    /// Forward-difference step `h` of the matrix-free Jacobian products (> 0).
+    pub h: f64,
+    /// Krylov dimension of the continuation's GMRES (>= 1); it is capped at the number of
+    /// unknowns `N * NU`, beyond which GMRES has nothing left to add.
+    pub kmax: usize,
+    /// Tolerance on `|F|` for the initial Newton solve (> 0).
+    pub init_tol: f64,
+    /// Newton iteration limit of the initial solve (>= 1).
+    pub init_max_iter: usize,
+    /// Krylov dimension of each (restarted) GMRES inside a Newton step (>= 1); larger than
+    /// `kmax` because a Newton step must be accurate, not just a good direction.
+    pub init_kmax: usize,
+    /// `|F|` above which an update reports divergence instead of continuing (> 0; may be
+    /// `f64::INFINITY` to disable the check). For multiple shooting the bound applies to the
+    /// whole residual, optimality and defects together.
+    pub divergence_bound: f64,
+    /// Single or multiple shooting.
+    pub shooting: Shooting,
+}
+
+impl Settings {
+    /// Settings for a final horizon `tf` and control period `dt`, with the defaults that the
+    /// paper leaves unstated written down here: `N = 10`, `zeta = 1/dt` (the residual is
+    /// driven to zero within about one period), `h = 1e-6` (close to the optimum of
+    /// forward-difference truncation against rounding for residuals of order one),
+    /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
+    /// single shooting, initial solve to `|F| <= 1e-10` in at most 50 damped Newton steps
+    /// with 50-dimensional Krylov spaces, and a divergence bound of `1e6` on `|F|`.
+    pub fn new(tf: f64, dt: f64) -> Self {
+        Self {
+            n: 10,
+            tf,
+            alpha: 10.0,
+            dt,
+            zeta: 1.0 / dt,
+            h: 1e-6,
+            kmax: 10,
+            init_tol: 1e-10,
+            init_max_iter: 50,
+            init_kmax: 50,
+            divergence_bound: 1e6,
+            shooting: Shooting::Single,
+        }
+    }
+
+    /// Checks every field, reporting the first bad one by name and value.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        at_least_one("n", self.n)?;
+        positive_finite("tf", self.tf)?;
+        if !(self.alpha >= 0.0 && self.alpha.is_finite()) {
+            return Err(SettingsError::new(
+                "alpha",
+                self.alpha,
+                "must be finite and >= 0",
+            ));
+        }
+        positive_finite("dt", self.dt)?;
+        positive_finite("zeta", self.zeta)?;
+        positive_finite("h", self.h)?;
+        at_least_one("kmax", self.kmax)?;
+        positive_finite("init_tol", self.init_tol)?;
+        at_least_one("init_max_iter", self.init_max_iter)?;
+        at_least_one("init_kmax", self.init_kmax)?;
+        if !(self.divergence_bound > 0.0) {
+            return Err(SettingsError::new(
+                "divergence_bound",
+                self.divergence_bound,
+                "must be > 0 (infinity disables the check)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn at_least_one(field: &'static str, value: usize) -> Result<(), SettingsError> {
+    if value >= 1 {
+        Ok(())
+    } else {
+        Err(SettingsError::new(field, value as f64, "must be at least 1"))
+    }
+}
+
+fn positive_finite(field: &'static str, value: f64) -> Result<(), SettingsError> {
+    if value > 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(SettingsError::new(field, value, "must be finite and > 0"))
+    }
+}
+
+/// A rejected setting. The value is carried as `f64` (exact for every count a workspace
+/// could hold) so one type serves both integer and real fields.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SettingsError {
+    /// Name of the offending [`Settings`] field.
+    pub field: &'static str,
+    /// The rejected value.
+    pub value: f64,
+    /// What the field must satisfy.
+    pub requirement: &'static str,
+}
+
+impl SettingsError {
+    fn new(field: &'static str, value: f64, requirement: &'static str) -> Self {
+        Self {
+            field,
+            value,
+            requirement,
+        }
+    }
+}
+
+impl fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "invalid C/GMRES setting `{}` = {}: {}",
+            self.field, self.value, self.requirement
+        )
+    }
+}
+
+impl std::error::Error for SettingsError {}

@@ -1,0 +1,93 @@
+//! Single shooting (SPEC section 4): the optimality residual `F(U, x, t)` by one forward
+//! sweep of the states and one backward sweep of the costates, and the forward-difference
+//! Jacobian product built on it.
+//!
+//! The backward sweep calls the model's fused `stage` kernel, which returns `H_x` and `H_u`
+//! of a stage together (they share most subexpressions); its `f` output is not needed there
+//! and is discarded, which is still cheaper than two separate kernel calls.
+
+use generated::OcpModel;
+
+use super::gmres::LinearOperator;
+
+/// `F(U, x0, dtau)` into `out`, leaving the predicted states (`n + 1`) and costates
+/// (`n + 1`, index 0 unused by the residual) in `xs` and `lmds`.
+pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
+    p: &[f64; NP],
+    x0: &[f64; NX],
+    dtau: f64,
+    u: &[[f64; NU]],
+    xs: &mut [[f64; NX]],
+    lmds: &mut [[f64; NX]],
+    out: &mut [[f64; NU]],
+) where
+    M: OcpModel<NX, NU, NP>,
+{
+    let n = u.len();
+    let mut dx = [0.0; NX];
+    let mut hx = [0.0; NX];
+    xs[0] = *x0;
+    for i in 0..n {
+        M::f(&xs[i], &u[i], p, &mut dx);
+        let (cur, next) = xs.split_at_mut(i + 1);
+        add_scaled(&mut next[0], &cur[i], &dx, dtau);
+    }
+    M::phix(&xs[n], p, &mut lmds[n]);
+    for i in (0..n).rev() {
+        let (cur, next) = lmds.split_at_mut(i + 1);
+        M::stage(&xs[i], &u[i], &next[0], p, &mut dx, &mut hx, &mut out[i]);
+        add_scaled(&mut cur[i], &next[0], &hx, dtau);
+    }
+}
+
+/// `out = a + s d`, the Euler step shared by every sweep.
+#[inline]
+pub(crate) fn add_scaled<const K: usize>(out: &mut [f64; K], a: &[f64; K], d: &[f64; K], s: f64) {
+    for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {
+        *o = ai + s * di;
+    }
+}
+
+/// `W -> [F(U + h W, x0, dtau) - F(U, x0, dtau)] / h`, the matrix-free `F_U W`.
+pub(crate) struct JacobianProduct<'a, M, const NX: usize, const NU: usize, const NP: usize> {
+    pub(crate) p: &'a [f64; NP],
+    pub(crate) x0: &'a [f64; NX],
+    pub(crate) dtau: f64,
+    pub(crate) h: f64,
+    pub(crate) u: &'a [[f64; NU]],
+    /// `F(U, x0, dtau)`, computed once by the caller.
+    pub(crate) f_base: &'a [[f64; NU]],
+    pub(crate) u_pert: &'a mut [[f64; NU]],
+    pub(crate) xs: &'a mut [[f64; NX]],
+    pub(crate) lmds: &'a mut [[f64; NX]],
+    pub(crate) f_pert: &'a mut [[f64; NU]],
+    pub(crate) model: core::marker::PhantomData<fn() -> M>,
+}
+
+impl<M, const NX: usize, const NU: usize, const NP: usize> LinearOperator
+    for JacobianProduct<'_, M, NX, NU, NP>
+where
+    M: OcpModel<NX, NU, NP>,
+{
+    fn apply(&mut self, v: &[f64], out: &mut [f64]) {
+        let (v, _) = v.as_chunks::<NU>();
+        for ((up, u), vi) in self.u_pert.iter_mut().zip(self.u).zip(v) {
+            add_scaled(up, u, vi, self.h);
+        }
+        residual::<M, NX, NU, NP>(
+            self.p,
+            self.x0,
+            self.dtau,
+            self.u_pert,
+            self.xs,
+            self.lmds,
+            self.f_pert,
+        );
+        let inv_h = 1.0 / self.h;
+        let fp = self.f_pert.as_flattened();
+        let fb = self.f_base.as_flattened();
+        for ((o, a), b) in out.iter_mut().zip(fp).zip(fb) {
+            *o = (a - b) * inv_h;
+        }
+    }
+}
