@@ -95,7 +95,20 @@ def model_json(model):
     return "\n".join(lines)
 
 
+def check_pinned_casadi():
+    """The tapes and fixtures are only reproducible with the pinned CasADi."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    with open(os.path.join(here, "requirements.txt"), encoding="utf-8") as fh:
+        pins = dict(line.strip().split("==", 1) for line in fh if "==" in line and not line.startswith("#"))
+    if ca.__version__ != pins["casadi"]:
+        sys.exit(
+            f"error: CasADi {ca.__version__} is installed but derivations/requirements.txt pins {pins['casadi']}; "
+            "run: python3 -m venv .venv && .venv/bin/pip install -r derivations/requirements.txt"
+        )
+
+
 def main():
+    check_pinned_casadi()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="directory for the <model>.json files")
     parser.add_argument("--points", type=int, default=4, help="number of feature points (default 4)")

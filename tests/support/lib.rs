@@ -1,1 +1,110 @@
-//! Helpers shared by the cross-crate integration tests in `tests/`.
+//! Helpers shared by the cross-crate integration tests in `tests/`: a deterministic random
+//! source, the exact SE(3) exponential for body-frame perturbations, and array plumbing.
+//!
+//! Kept independent of `runtime` on purpose: the kernel tests check the generated code
+//! against mathematics written out here, not against other code of this project.
+
+use nalgebra::{Matrix3, Vector3};
+use std::path::PathBuf;
+
+/// Workspace root (the directory holding the root `Cargo.toml`).
+pub fn workspace_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// xorshift64* with a Box-Muller normal: reproducible across platforms and runs.
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from a non-zero seed.
+    pub fn new(seed: u64) -> Self {
+        Rng(seed.max(1))
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let bits = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
+        bits as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [lo, hi).
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+
+    /// Standard normal.
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    /// An array of normals scaled by `sigma`.
+    pub fn normals<const N: usize>(&mut self, sigma: f64) -> [f64; N] {
+        std::array::from_fn(|_| sigma * self.normal())
+    }
+
+    /// A uniformly random unit quaternion (w, x, y, z), w >= 0.
+    pub fn unit_quaternion(&mut self) -> [f64; 4] {
+        let mut q: [f64; 4] = self.normals(1.0);
+        let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let sign = if q[0] < 0.0 { -1.0 } else { 1.0 };
+        q.iter_mut().for_each(|c| *c *= sign / n);
+        q
+    }
+}
+
+/// hat(w): the skew matrix with hat(w) v = w x v.
+pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
+}
+
+/// Rotation matrix of a quaternion (w, x, y, z), normalised first.
+pub fn rotation_of(q: &[f64; 4]) -> Matrix3<f64> {
+    let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    Matrix3::new(
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    )
+}
+
+/// exp(eps^) for eps = [v; w]: (exp(hat(w)), V(w) v), Rodrigues' formulas.
+pub fn se3_exp(eps: &[f64; 6]) -> (Matrix3<f64>, Vector3<f64>) {
+    let v = Vector3::new(eps[0], eps[1], eps[2]);
+    let w = Vector3::new(eps[3], eps[4], eps[5]);
+    let theta = w.norm();
+    let k = hat(&w);
+    let (a, b, c) = if theta < 1e-4 {
+        // Taylor series; the first omitted terms are below 1e-17 at this theta.
+        let t2 = theta * theta;
+        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta), (theta - theta.sin()) / (theta * theta * theta))
+    };
+    let r = Matrix3::identity() + a * k + b * k * k;
+    let vmat = Matrix3::identity() + b * k + c * k * k;
+    (r, vmat * v)
+}
+
+/// Column-major copy of a 3x3 matrix.
+pub fn col_major(m: &Matrix3<f64>) -> [f64; 9] {
+    std::array::from_fn(|i| m[(i % 3, i / 3)])
+}
+
+/// Largest |a_i - b_i| over max(|b|_inf, floor): a norm-wise relative error.
+pub fn relative_error(a: &[f64], b: &[f64], floor: f64) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = b.iter().fold(floor, |m, v| m.max(v.abs()));
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
+}
