@@ -107,18 +107,33 @@ def check_pinned_casadi():
         )
 
 
+def write_casadi_c(models, out_dir):
+    """CasADi's C code generator on the same functions, named <model>_<kernel>, in one file
+    (CasADi's helper symbols would clash across several files linked together)."""
+    os.makedirs(out_dir, exist_ok=True)
+    cg = ca.CodeGenerator("casadi_kernels.c", {"with_header": False})
+    for model in models:
+        for kernel in model.kernels:
+            cg.add(kernel.function(f"{model.name}_{kernel.name}"))
+    cg.generate(out_dir.rstrip("/") + "/")
+    print(f"exported {os.path.join(out_dir, 'casadi_kernels.c')}", file=sys.stderr)
+
+
 def main():
     check_pinned_casadi()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="directory for the <model>.json files")
     parser.add_argument("--points", type=int, default=4, help="number of feature points (default 4)")
+    parser.add_argument("--c-out", help="also write CasADi's own C code for every kernel here (benchmark reference)")
     args = parser.parse_args()
     if args.points < 3:
         parser.error(f"--points must be at least 3 (pose from image needs three points), got {args.points}")
     os.makedirs(args.out, exist_ok=True)
     options = {"points": args.points}
-    for module in MODELS:
-        model = module.build(options)
+    models = [module.build(options) for module in MODELS]
+    if args.c_out:
+        write_casadi_c(models, args.c_out)
+    for model in models:
         path = os.path.join(args.out, model.name + ".json")
         text = model_json(model)
         # Write to a temporary file first so a failed export never leaves half a file.

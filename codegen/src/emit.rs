@@ -51,7 +51,7 @@ fn len_lit(n: usize) -> proc_macro2::Literal {
 fn unary_expr(op: Unary, a: TokenStream) -> TokenStream {
     let call = |f: &str| {
         let f = ident(f);
-        quote!(libm::#f(#a))
+        quote!(crate::math::#f(#a))
     };
     match op {
         Unary::Neg => quote!(-#a),
@@ -87,7 +87,7 @@ fn unary_expr(op: Unary, a: TokenStream) -> TokenStream {
 fn binary_expr(op: Binary, a: TokenStream, b: TokenStream) -> TokenStream {
     let call = |f: &str| {
         let f = ident(f);
-        quote!(libm::#f(#a, #b))
+        quote!(crate::math::#f(#a, #b))
     };
     let test = |cond: TokenStream| quote!(if #cond { 1.0 } else { 0.0 });
     match op {
@@ -226,7 +226,7 @@ fn kernel_fn(function: &Function, tape: &Tape) -> TokenStream {
 
 /// A slice-based wrapper for the kernel table: checks argument count and lengths, then calls
 /// the fixed-size kernel.
-fn dynamic_wrapper(model: &str, function: &Function) -> TokenStream {
+pub(crate) fn dynamic_wrapper(model: &str, function: &Function, krate: &TokenStream) -> TokenStream {
     let name = ident(&function.name);
     let wrapper = format_ident!("eval_{}", function.name);
     let kernel = &function.name;
@@ -239,26 +239,26 @@ fn dynamic_wrapper(model: &str, function: &Function) -> TokenStream {
     let text = format!("Slice form of [`{}`] for the kernel table.", function.name);
     quote! {
         #[doc = #text]
-        fn #wrapper(inputs: &[&[f64]], outputs: &mut [&mut [f64]]) -> Result<(), crate::ArgError> {
+        fn #wrapper(inputs: &[&[f64]], outputs: &mut [&mut [f64]]) -> Result<(), #krate::ArgError> {
             let [#(#ins),*] = inputs else {
-                return Err(crate::ArgError::Count { kernel: #full, what: "inputs", expected: #n_in, got: inputs.len() });
+                return Err(#krate::ArgError::Count { kernel: #full, what: "inputs", expected: #n_in, got: inputs.len() });
             };
             let got = outputs.len();
             let [#(#outs),*] = outputs else {
-                return Err(crate::ArgError::Count { kernel: #full, what: "outputs", expected: #n_out, got });
+                return Err(#krate::ArgError::Count { kernel: #full, what: "outputs", expected: #n_out, got });
             };
-            #(let #ins = crate::fixed(#ins, #full, #in_names)?;)*
-            #(let #outs = crate::fixed_mut(#outs, #full, #out_names)?;)*
+            #(let #ins = #krate::fixed(#ins, #full, #in_names)?;)*
+            #(let #outs = #krate::fixed_mut(#outs, #full, #out_names)?;)*
             self::#name(#(#ins,)* #(#outs),*);
             Ok(())
         }
     }
 }
 
-fn arg_table(args: &[crate::export::Arg]) -> TokenStream {
+fn arg_table(args: &[crate::export::Arg], krate: &TokenStream) -> TokenStream {
     let entries = args.iter().map(|a| {
         let (name, rows, cols) = (&a.name, len_lit(a.rows), len_lit(a.cols));
-        quote!(crate::Arg { name: #name, rows: #rows, cols: #cols })
+        quote!(#krate::Arg { name: #name, rows: #rows, cols: #cols })
     });
     quote!(&[#(#entries),*])
 }
@@ -396,6 +396,23 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
     })
 }
 
+/// The slice wrappers and the `KERNELS` table; `krate` is the path of the `generated` crate
+/// (`crate` inside it, `generated` from the CasADi C bindings).
+pub(crate) fn kernel_table(export: &Export, krate: &TokenStream) -> TokenStream {
+    let wrappers = export.functions.iter().map(|f| dynamic_wrapper(&export.model, f, krate));
+    let entries = export.functions.iter().map(|f| {
+        let name = &f.name;
+        let (ins, outs) = (arg_table(&f.inputs, krate), arg_table(&f.outputs, krate));
+        let eval = format_ident!("eval_{}", f.name);
+        quote!(#krate::Kernel { name: #name, inputs: #ins, outputs: #outs, eval: #eval })
+    });
+    quote! {
+        #(#wrappers)*
+        /// Every kernel of this model with its argument shapes, callable with slices.
+        pub const KERNELS: &[#krate::Kernel] = &[#(#entries),*];
+    }
+}
+
 /// The header every generated file starts with.
 pub fn header(what: &str) -> TokenStream {
     let lines = [
@@ -427,19 +444,7 @@ pub fn model_source(export: &Export, source: &str) -> Result<String> {
     if export.kind == "ocp" {
         items.push(ocp_impl(export, source)?);
     }
-    for function in &export.functions {
-        items.push(dynamic_wrapper(&export.model, function));
-    }
-    let entries = export.functions.iter().map(|f| {
-        let name = &f.name;
-        let (ins, outs) = (arg_table(&f.inputs), arg_table(&f.outputs));
-        let eval = format_ident!("eval_{}", f.name);
-        quote!(crate::Kernel { name: #name, inputs: #ins, outputs: #outs, eval: #eval })
-    });
-    items.push(quote! {
-        /// Every kernel of this model with its argument shapes, callable with slices.
-        pub const KERNELS: &[crate::Kernel] = &[#(#entries),*];
-    });
+    items.push(kernel_table(export, &quote!(crate)));
     let head = header(&format!(
         "`{source}` (CasADi {} tape, schema v{})",
         export.casadi_version, export.schema_version

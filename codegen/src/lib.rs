@@ -1,6 +1,7 @@
 //! The code generator: reads the JSON tapes that `derivations/export.py` writes and emits
 //! the `generated` crate. The `xtask` binary (`cargo xtask regen`) drives it.
 
+pub mod c_bindings;
 pub mod emit;
 pub mod error;
 pub mod export;

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use crate::c_bindings::bindings_source;
 use crate::emit::model_source;
 use crate::error::{CodegenError, Result};
 use crate::export::Export;
@@ -30,6 +31,13 @@ pub type FileSet = BTreeMap<PathBuf, String>;
 
 const EXPORT_DIR: &str = "generated/export";
 const SRC_DIR: &str = "generated/src";
+const C_DIR: &str = "generated/casadi-c/c";
+const C_SRC_DIR: &str = "generated/casadi-c/src";
+
+/// The directories `regen` owns, with the file extension it manages in each. Derivation
+/// outputs first, then generator outputs.
+const EXPORT_OUTPUTS: [(&str, &str); 2] = [(EXPORT_DIR, "json"), (C_DIR, "c")];
+const GENERATOR_OUTPUTS: [(&str, &str); 2] = [(SRC_DIR, "rs"), (C_SRC_DIR, "rs")];
 
 /// The Python interpreter: `$PVFC_PYTHON`, else the workspace's `.venv`, else `python3`.
 pub fn python(root: &Path) -> PathBuf {
@@ -58,7 +66,8 @@ pub fn checked_in_points(root: &Path) -> Result<i64> {
         .unwrap_or(DEFAULT_POINTS))
 }
 
-/// Runs `derivations/export.py` into a fresh temporary directory and returns the JSON files.
+/// Runs `derivations/export.py` into a fresh temporary directory and returns the JSON tapes
+/// and CasADi's C code.
 pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
     let out = std::env::temp_dir().join(format!("pvfc-export-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
@@ -70,6 +79,8 @@ pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
         .arg(&out)
         .arg("--points")
         .arg(points.to_string())
+        .arg("--c-out")
+        .arg(out.join("c"))
         .status()
         .map_err(|e| {
             CodegenError::io(
@@ -84,14 +95,12 @@ pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
             script.display()
         )));
     }
-    let files = read_dir_files(&out, "json", Path::new(EXPORT_DIR))?;
-    let _ = std::fs::remove_dir_all(&out);
+    let mut files = read_dir_files(&out, "json", Path::new(EXPORT_DIR))?;
     if files.is_empty() {
-        return Err(CodegenError::Step(format!(
-            "{} wrote no .json files",
-            script.display()
-        )));
+        return Err(CodegenError::Step(format!("{} wrote no .json files", script.display())));
     }
+    files.extend(read_dir_files(&out.join("c"), "c", Path::new(C_DIR))?);
+    let _ = std::fs::remove_dir_all(&out);
     Ok(files)
 }
 
@@ -117,11 +126,12 @@ pub fn read_dir_files(dir: &Path, ext: &str, label_dir: &Path) -> Result<FileSet
     Ok(files)
 }
 
-/// Generates `generated/src/*.rs` from export files (keyed by their workspace-relative path).
+/// Generates `generated/src/*.rs` and the CasADi C bindings from the export files (keyed by
+/// their workspace-relative path; files other than `.json` are ignored).
 pub fn generate(exports: &FileSet) -> Result<FileSet> {
     let mut parsed = Vec::new();
     let mut out = FileSet::new();
-    for (path, text) in exports {
+    for (path, text) in exports.iter().filter(|(p, _)| p.extension().and_then(|e| e.to_str()) == Some("json")) {
         let label = path.display().to_string();
         let export = Export::parse(text, &label)?;
         out.insert(
@@ -131,12 +141,16 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
         parsed.push(export);
     }
     out.insert(Path::new(SRC_DIR).join("lib.rs"), crate_root(&parsed)?);
+    out.insert(Path::new(C_SRC_DIR).join("lib.rs"), bindings_source(&parsed)?);
     Ok(out)
 }
 
-/// Files that differ between `expected` and what is on disk under `root`, including files on
-/// disk (in the same directory, same extension) that would not be generated at all.
+/// Files in `dir` that differ between `expected` (entries of other directories are ignored)
+/// and what is on disk under `root`, including files on disk (same directory, same extension)
+/// that would not be generated at all.
 pub fn stale_files(root: &Path, expected: &FileSet, dir: &str, ext: &str) -> Result<Vec<PathBuf>> {
+    let expected: FileSet = expected.iter().filter(|(p, _)| p.parent() == Some(Path::new(dir))).map(|(p, t)| (p.clone(), t.clone())).collect();
+    let expected = &expected;
     let on_disk = read_dir_files(&root.join(dir), ext, Path::new(dir))?;
     let mut stale: Vec<PathBuf> = expected
         .iter()
@@ -175,7 +189,10 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
         Some(p) => p,
         None => checked_in_points(root)?,
     };
-    let checked_in_exports = read_dir_files(&root.join(EXPORT_DIR), "json", Path::new(EXPORT_DIR))?;
+    let mut checked_in_exports = FileSet::new();
+    for (dir, ext) in EXPORT_OUTPUTS {
+        checked_in_exports.extend(read_dir_files(&root.join(dir), ext, Path::new(dir))?);
+    }
     let fresh_exports = if options.skip_export {
         checked_in_exports.clone()
     } else {
@@ -184,12 +201,16 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
     if options.check {
         let mut stale = Vec::new();
         if !options.skip_export {
-            stale.extend(stale_files(root, &fresh_exports, EXPORT_DIR, "json")?);
+            for (dir, ext) in EXPORT_OUTPUTS {
+                stale.extend(stale_files(root, &fresh_exports, dir, ext)?);
+            }
         }
         // The Rust level is checked against the checked-in exports, so a hand edit of a
         // generated .rs file is reported as such even when the derivations are current.
         let sources = generate(&checked_in_exports)?;
-        stale.extend(stale_files(root, &sources, SRC_DIR, "rs")?);
+        for (dir, ext) in GENERATOR_OUTPUTS {
+            stale.extend(stale_files(root, &sources, dir, ext)?);
+        }
         if stale.is_empty() {
             return Ok(format!("generated/ is current ({points} feature points)"));
         }
@@ -205,9 +226,12 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
         )));
     }
     let sources = generate(&fresh_exports)?;
-    let n_json = write_files(root, &fresh_exports, EXPORT_DIR, "json")?;
-    let n_rs = write_files(root, &sources, SRC_DIR, "rs")?;
-    Ok(format!(
-        "regenerated generated/ for {points} feature points: {n_json} export and {n_rs} source files changed"
-    ))
+    let mut changed = 0;
+    for (dir, ext) in EXPORT_OUTPUTS {
+        changed += write_files(root, &fresh_exports, dir, ext)?;
+    }
+    for (dir, ext) in GENERATOR_OUTPUTS {
+        changed += write_files(root, &sources, dir, ext)?;
+    }
+    Ok(format!("regenerated generated/ for {points} feature points: {changed} files changed"))
 }

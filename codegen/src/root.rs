@@ -8,6 +8,77 @@ use crate::emit::{header, unparse};
 use crate::error::Result;
 use crate::export::Export;
 
+/// Math functions the kernels may call: (name, arity, std method or `None` where std has none).
+/// With the `std` feature (default) they are the platform's, as CasADi's C code uses the C
+/// library; without it, `libm`'s portable implementations.
+const MATH: &[(&str, usize, Option<&str>)] = &[
+    ("sqrt", 1, Some("sqrt")),
+    ("exp", 1, Some("exp")),
+    ("log", 1, Some("ln")),
+    ("sin", 1, Some("sin")),
+    ("cos", 1, Some("cos")),
+    ("tan", 1, Some("tan")),
+    ("asin", 1, Some("asin")),
+    ("acos", 1, Some("acos")),
+    ("atan", 1, Some("atan")),
+    ("sinh", 1, Some("sinh")),
+    ("cosh", 1, Some("cosh")),
+    ("tanh", 1, Some("tanh")),
+    ("asinh", 1, Some("asinh")),
+    ("acosh", 1, Some("acosh")),
+    ("atanh", 1, Some("atanh")),
+    ("fabs", 1, Some("abs")),
+    ("floor", 1, Some("floor")),
+    ("ceil", 1, Some("ceil")),
+    ("erf", 1, None),
+    ("log1p", 1, Some("ln_1p")),
+    ("expm1", 1, Some("exp_m1")),
+    ("pow", 2, Some("powf")),
+    ("fmin", 2, Some("min")),
+    ("fmax", 2, Some("max")),
+    ("fmod", 2, None),
+    ("atan2", 2, Some("atan2")),
+    ("copysign", 2, Some("copysign")),
+    ("hypot", 2, Some("hypot")),
+    ("remainder", 2, None),
+];
+
+fn math_module() -> proc_macro2::TokenStream {
+    let fns = MATH.iter().map(|(name, arity, std_name)| {
+        let f = format_ident!("{}", name);
+        let (params, args) = if *arity == 1 { (quote!(a: f64), quote!(a)) } else { (quote!(a: f64, b: f64), quote!(a, b)) };
+        let method_args = if *arity == 1 { quote!() } else { quote!(b) };
+        let doc = format!(" `{name}` as in C's math library.");
+        match std_name {
+            Some(m) => {
+                let m = format_ident!("{}", m);
+                quote! {
+                    #[doc = #doc]
+                    #[cfg(feature = "std")]
+                    #[inline(always)]
+                    pub fn #f(#params) -> f64 { a.#m(#method_args) }
+                    #[doc = #doc]
+                    #[cfg(not(feature = "std"))]
+                    #[inline(always)]
+                    pub fn #f(#params) -> f64 { libm::#f(#args) }
+                }
+            }
+            None => quote! {
+                #[doc = #doc]
+                #[inline(always)]
+                pub fn #f(#params) -> f64 { libm::#f(#args) }
+            },
+        }
+    });
+    quote! {
+        /// Math functions called by the kernels: the platform's with the `std` feature (the
+        /// default, as CasADi's C code uses the C library), `libm`'s without it.
+        pub mod math {
+            #(#fns)*
+        }
+    }
+}
+
 /// The source of `generated/src/lib.rs` for these exports (in any order; sorted here).
 pub fn crate_root(exports: &[Export]) -> Result<String> {
     let mut models: Vec<&Export> = exports.iter().collect();
@@ -23,16 +94,22 @@ pub fn crate_root(exports: &[Export]) -> Result<String> {
         quote!(Model { name: #name, kind: #kind, kernels: #m::KERNELS })
     });
     let head = header("the exports in `generated/export/`");
+    let math = math_module();
     let tokens = quote! {
         #head
         #![doc = ""]
         #![doc = " Symbolically derived kernels of the predictive visual feedback controller, as"]
-        #![doc = " unrolled, allocation-free Rust over fixed-size arrays. `no_std`; transcendental"]
-        #![doc = " functions come from `libm`."]
+        #![doc = " unrolled, allocation-free Rust over fixed-size arrays. `no_std`: with the default"]
+        #![doc = " `std` feature transcendental functions are the platform's, without it `libm`'s."]
         #![no_std]
         #![cfg_attr(rustfmt, rustfmt::skip)]
 
+        #[cfg(feature = "std")]
+        extern crate std;
+
         #(#mods)*
+
+        #math
 
         /// A continuous-time optimal control problem with the derivatives C/GMRES needs.
         ///
@@ -158,11 +235,15 @@ pub fn crate_root(exports: &[Export]) -> Result<String> {
 
         impl core::error::Error for ArgError {}
 
-        fn fixed<'a, const N: usize>(s: &'a [f64], kernel: &'static str, arg: &'static str) -> Result<&'a [f64; N], ArgError> {
+        #[doc(hidden)]
+        /// Slice to array reference, for the kernel tables.
+        pub fn fixed<'a, const N: usize>(s: &'a [f64], kernel: &'static str, arg: &'static str) -> Result<&'a [f64; N], ArgError> {
             s.try_into().map_err(|_| ArgError::Length { kernel, arg, expected: N, got: s.len() })
         }
 
-        fn fixed_mut<'a, const N: usize>(s: &'a mut [f64], kernel: &'static str, arg: &'static str) -> Result<&'a mut [f64; N], ArgError> {
+        #[doc(hidden)]
+        /// Mutable slice to array reference, for the kernel tables.
+        pub fn fixed_mut<'a, const N: usize>(s: &'a mut [f64], kernel: &'static str, arg: &'static str) -> Result<&'a mut [f64; N], ArgError> {
             let got = s.len();
             s.try_into().map_err(|_| ArgError::Length { kernel, arg, expected: N, got })
         }

@@ -25,11 +25,11 @@ class Kernel:
     inputs: List[Arg]
     outputs: List[Arg]  # Arg.symbol holds the output expression here
 
-    def function(self) -> ca.Function:
+    def function(self, name=None) -> ca.Function:
         # Outputs are densified so that every output entry is an explicit instruction:
         # the Rust side then writes every element of its fixed-size output array.
         return ca.Function(
-            self.name,
+            name or self.name,
             [a.symbol for a in self.inputs],
             [ca.densify(a.symbol) for a in self.outputs],
             [a.name for a in self.inputs],

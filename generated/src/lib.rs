@@ -3,16 +3,349 @@
 //! `cargo xtask regen --check` fails while this file is stale.
 //!
 //! Symbolically derived kernels of the predictive visual feedback controller, as
-//! unrolled, allocation-free Rust over fixed-size arrays. `no_std`; transcendental
-//! functions come from `libm`.
+//! unrolled, allocation-free Rust over fixed-size arrays. `no_std`: with the default
+//! `std` feature transcendental functions are the platform's, without it `libm`'s.
 #![no_std]
 #![cfg_attr(rustfmt, rustfmt::skip)]
+#[cfg(feature = "std")]
+extern crate std;
 /// Pinhole camera and image-space navigation function for 4 feature points.
 pub mod camera;
 /// Double integrator with quadratic cost: the linear-quadratic reference problem.
 pub mod lq;
 /// Visual motion error system (9) with the stage cost (13) and terminal cost (14) of Murao et al. (2013), on the quaternion state of SPEC section 3.
 pub mod visual_servo;
+/// Math functions called by the kernels: the platform's with the `std` feature (the
+/// default, as CasADi's C code uses the C library), `libm`'s without it.
+pub mod math {
+    /// `sqrt` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn sqrt(a: f64) -> f64 {
+        a.sqrt()
+    }
+    /// `sqrt` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn sqrt(a: f64) -> f64 {
+        libm::sqrt(a)
+    }
+    /// `exp` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn exp(a: f64) -> f64 {
+        a.exp()
+    }
+    /// `exp` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn exp(a: f64) -> f64 {
+        libm::exp(a)
+    }
+    /// `log` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn log(a: f64) -> f64 {
+        a.ln()
+    }
+    /// `log` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn log(a: f64) -> f64 {
+        libm::log(a)
+    }
+    /// `sin` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn sin(a: f64) -> f64 {
+        a.sin()
+    }
+    /// `sin` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn sin(a: f64) -> f64 {
+        libm::sin(a)
+    }
+    /// `cos` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn cos(a: f64) -> f64 {
+        a.cos()
+    }
+    /// `cos` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn cos(a: f64) -> f64 {
+        libm::cos(a)
+    }
+    /// `tan` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn tan(a: f64) -> f64 {
+        a.tan()
+    }
+    /// `tan` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn tan(a: f64) -> f64 {
+        libm::tan(a)
+    }
+    /// `asin` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn asin(a: f64) -> f64 {
+        a.asin()
+    }
+    /// `asin` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn asin(a: f64) -> f64 {
+        libm::asin(a)
+    }
+    /// `acos` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn acos(a: f64) -> f64 {
+        a.acos()
+    }
+    /// `acos` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn acos(a: f64) -> f64 {
+        libm::acos(a)
+    }
+    /// `atan` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn atan(a: f64) -> f64 {
+        a.atan()
+    }
+    /// `atan` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn atan(a: f64) -> f64 {
+        libm::atan(a)
+    }
+    /// `sinh` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn sinh(a: f64) -> f64 {
+        a.sinh()
+    }
+    /// `sinh` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn sinh(a: f64) -> f64 {
+        libm::sinh(a)
+    }
+    /// `cosh` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn cosh(a: f64) -> f64 {
+        a.cosh()
+    }
+    /// `cosh` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn cosh(a: f64) -> f64 {
+        libm::cosh(a)
+    }
+    /// `tanh` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn tanh(a: f64) -> f64 {
+        a.tanh()
+    }
+    /// `tanh` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn tanh(a: f64) -> f64 {
+        libm::tanh(a)
+    }
+    /// `asinh` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn asinh(a: f64) -> f64 {
+        a.asinh()
+    }
+    /// `asinh` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn asinh(a: f64) -> f64 {
+        libm::asinh(a)
+    }
+    /// `acosh` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn acosh(a: f64) -> f64 {
+        a.acosh()
+    }
+    /// `acosh` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn acosh(a: f64) -> f64 {
+        libm::acosh(a)
+    }
+    /// `atanh` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn atanh(a: f64) -> f64 {
+        a.atanh()
+    }
+    /// `atanh` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn atanh(a: f64) -> f64 {
+        libm::atanh(a)
+    }
+    /// `fabs` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn fabs(a: f64) -> f64 {
+        a.abs()
+    }
+    /// `fabs` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn fabs(a: f64) -> f64 {
+        libm::fabs(a)
+    }
+    /// `floor` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn floor(a: f64) -> f64 {
+        a.floor()
+    }
+    /// `floor` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn floor(a: f64) -> f64 {
+        libm::floor(a)
+    }
+    /// `ceil` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn ceil(a: f64) -> f64 {
+        a.ceil()
+    }
+    /// `ceil` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn ceil(a: f64) -> f64 {
+        libm::ceil(a)
+    }
+    /// `erf` as in C's math library.
+    #[inline(always)]
+    pub fn erf(a: f64) -> f64 {
+        libm::erf(a)
+    }
+    /// `log1p` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn log1p(a: f64) -> f64 {
+        a.ln_1p()
+    }
+    /// `log1p` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn log1p(a: f64) -> f64 {
+        libm::log1p(a)
+    }
+    /// `expm1` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn expm1(a: f64) -> f64 {
+        a.exp_m1()
+    }
+    /// `expm1` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn expm1(a: f64) -> f64 {
+        libm::expm1(a)
+    }
+    /// `pow` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn pow(a: f64, b: f64) -> f64 {
+        a.powf(b)
+    }
+    /// `pow` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn pow(a: f64, b: f64) -> f64 {
+        libm::pow(a, b)
+    }
+    /// `fmin` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn fmin(a: f64, b: f64) -> f64 {
+        a.min(b)
+    }
+    /// `fmin` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn fmin(a: f64, b: f64) -> f64 {
+        libm::fmin(a, b)
+    }
+    /// `fmax` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn fmax(a: f64, b: f64) -> f64 {
+        a.max(b)
+    }
+    /// `fmax` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn fmax(a: f64, b: f64) -> f64 {
+        libm::fmax(a, b)
+    }
+    /// `fmod` as in C's math library.
+    #[inline(always)]
+    pub fn fmod(a: f64, b: f64) -> f64 {
+        libm::fmod(a, b)
+    }
+    /// `atan2` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn atan2(a: f64, b: f64) -> f64 {
+        a.atan2(b)
+    }
+    /// `atan2` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn atan2(a: f64, b: f64) -> f64 {
+        libm::atan2(a, b)
+    }
+    /// `copysign` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn copysign(a: f64, b: f64) -> f64 {
+        a.copysign(b)
+    }
+    /// `copysign` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn copysign(a: f64, b: f64) -> f64 {
+        libm::copysign(a, b)
+    }
+    /// `hypot` as in C's math library.
+    #[cfg(feature = "std")]
+    #[inline(always)]
+    pub fn hypot(a: f64, b: f64) -> f64 {
+        a.hypot(b)
+    }
+    /// `hypot` as in C's math library.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub fn hypot(a: f64, b: f64) -> f64 {
+        libm::hypot(a, b)
+    }
+    /// `remainder` as in C's math library.
+    #[inline(always)]
+    pub fn remainder(a: f64, b: f64) -> f64 {
+        libm::remainder(a, b)
+    }
+}
 /// A continuous-time optimal control problem with the derivatives C/GMRES needs.
 ///
 /// `NX` states, `NU` inputs, `NP` runtime parameters. Kernels are associated functions
@@ -162,7 +495,9 @@ impl core::fmt::Display for ArgError {
     }
 }
 impl core::error::Error for ArgError {}
-fn fixed<'a, const N: usize>(
+#[doc(hidden)]
+/// Slice to array reference, for the kernel tables.
+pub fn fixed<'a, const N: usize>(
     s: &'a [f64],
     kernel: &'static str,
     arg: &'static str,
@@ -175,7 +510,9 @@ fn fixed<'a, const N: usize>(
             got: s.len(),
         })
 }
-fn fixed_mut<'a, const N: usize>(
+#[doc(hidden)]
+/// Mutable slice to array reference, for the kernel tables.
+pub fn fixed_mut<'a, const N: usize>(
     s: &'a mut [f64],
     kernel: &'static str,
     arg: &'static str,
