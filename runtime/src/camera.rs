@@ -21,6 +21,16 @@ pub use generated::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
 
 pub(crate) use generated::camera::{nav_gradient, nav_potential};
 
+// The generated kernels' sizes must be consistent with one another; checked at compile time
+// so a regenerated crate with a different `n` cannot silently misalign the buffers.
+const _: () = assert!(
+    N_FEATURES == 2 * N_POINTS && N_POINT_COORDS == 3 * N_POINTS && N_JACOBIAN == 6 * N_FEATURES
+);
+
+/// Frames the latency buffer may hold: far beyond any real camera (a 1 s latency at 1 kHz),
+/// small enough that a mistyped latency cannot request an absurd allocation.
+const MAX_PENDING_FRAMES: f64 = 1e5;
+
 /// Stacked image features `[fx1, fy1, fx2, fy2, ...]` in pixels.
 pub type Features = SVector<f64, N_FEATURES>;
 
@@ -178,7 +188,7 @@ pub fn pseudo_inverse_apply(j: &ImageJacobian, r: &Features) -> Result<Twist, Ca
         hi = hi.max(l[(k, k)].abs());
     }
     let ratio = (lo / hi) * (lo / hi);
-    if !(ratio >= PIVOT_RATIO_MIN) {
+    if ratio.is_nan() || ratio < PIVOT_RATIO_MIN {
         return Err(CameraError::SingularJacobian { pivot_ratio: ratio });
     }
     Ok(ch.solve(&jtr))
@@ -420,8 +430,17 @@ impl Camera {
         if let Some(p) = config.frame_period {
             check("frame_period", p, p > 0.0)?;
         }
-        let interval = config.frame_period.map_or(call_period, |p| p.min(call_period));
-        let capacity = ((config.latency / interval).ceil() as usize).saturating_add(2);
+        let interval = config
+            .frame_period
+            .map_or(call_period, |p| p.min(call_period));
+        let pending = (config.latency / interval).ceil();
+        if pending.is_nan() || pending > MAX_PENDING_FRAMES {
+            return Err(CameraError::Parameter {
+                field: "latency",
+                value: config.latency,
+            });
+        }
+        let capacity = pending as usize + 2;
         Ok(Self {
             rng: NoiseGenerator::new(config.seed),
             model,
@@ -566,10 +585,7 @@ mod tests {
     }
 
     fn pose() -> Pose {
-        Pose::from_rotation_vector(
-            Vector3::new(0.2, -0.1, -1.35),
-            Vector3::new(0.3, -0.2, 1.1),
-        )
+        Pose::from_rotation_vector(Vector3::new(0.2, -0.1, -1.35), Vector3::new(0.3, -0.2, 1.1))
     }
 
     #[test]
@@ -600,6 +616,57 @@ mod tests {
             let col = (fp - fm) / (2.0 * h);
             let err = (col - j.column(k)).amax();
             assert!(err < 1e-5 * (1.0 + col.amax()), "column {k}: {err}");
+        }
+    }
+
+    #[test]
+    fn generated_kernels_agree_with_hand_written_formulas() {
+        let m = model();
+        let (rot, pos) = flatten(&pose());
+        let (mut f1, mut f2) = ([0.0; N_FEATURES], [0.0; N_FEATURES]);
+        kernels::projection(&rot, &pos, m.points_flat(), &m.intrinsics, &mut f1);
+        reference::projection(&rot, &pos, m.points_flat(), &m.intrinsics, &mut f2);
+        for (a, b) in f1.iter().zip(&f2) {
+            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()));
+        }
+        let (mut j1, mut j2) = ([0.0; N_JACOBIAN], [0.0; N_JACOBIAN]);
+        kernels::image_jacobian(&rot, &pos, m.points_flat(), &m.intrinsics, &mut j1);
+        reference::image_jacobian(&rot, &pos, m.points_flat(), &m.intrinsics, &mut j2);
+        for (a, b) in j1.iter().zip(&j2) {
+            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()));
+        }
+        let ff = m.project(&Pose::from_rotation_vector(
+            Vector3::new(-0.1, 0.05, -1.2),
+            Vector3::new(0.0, 0.1, -0.4),
+        ));
+        let fov = m.fov.as_array();
+        let gains: [f64; N_FEATURES] = core::array::from_fn(|j| 0.1 + 0.01 * j as f64);
+        for kappa in [1.0, 2.0, 2.5] {
+            let (mut p1, mut p2) = ([0.0], [0.0]);
+            kernels::nav_potential(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut p1);
+            reference::nav_potential(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut p2);
+            assert!((p1[0] - p2[0]).abs() < 1e-12, "{p1:?} {p2:?}");
+            let (mut g1, mut g2) = ([0.0; N_FEATURES], [0.0; N_FEATURES]);
+            kernels::nav_gradient(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut g1);
+            reference::nav_gradient(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut g2);
+            // And both against central differences of the potential (h = 1e-4 px; the
+            // potential's third derivative is O(1e-9 / px^3) here, so truncation ~1e-17).
+            for j in 0..N_FEATURES {
+                let h = 1e-4;
+                let (mut fp, mut fm) = (f1, f1);
+                fp[j] += h;
+                fm[j] -= h;
+                let (mut pp, mut pm) = ([0.0], [0.0]);
+                kernels::nav_potential(&fp, ff.as_ref(), &fov, &[kappa], &gains, &mut pp);
+                kernels::nav_potential(&fm, ff.as_ref(), &fov, &[kappa], &gains, &mut pm);
+                let fd = (pp[0] - pm[0]) / (2.0 * h);
+                assert!((g1[j] - g2[j]).abs() < 1e-12 * (1.0 + g2[j].abs()));
+                assert!(
+                    (g1[j] - fd).abs() < 1e-8 * g1[j].abs().max(1e-6),
+                    "{j}: {} vs {fd}",
+                    g1[j]
+                );
+            }
         }
     }
 
@@ -674,6 +741,51 @@ mod tests {
     }
 
     #[test]
+    fn latency_without_frame_rate_and_buffer_overflow() {
+        let cfg = CameraConfig {
+            latency: 0.02,
+            ..CameraConfig::default()
+        };
+        let at = |t: f64| {
+            Pose::from_rotation_vector(Vector3::new(0.1 * t, 0.0, -1.35), Vector3::zeros())
+        };
+        let mut cam = Camera::new(model(), cfg, 0.01).unwrap();
+        let m = model();
+        for k in 0..6 {
+            let t = k as f64 * 0.01;
+            let f = cam.measure(t, &at(t)).unwrap();
+            // Each call takes a frame, seen two periods later (the first at once).
+            let seen = (t - 0.02).max(0.0);
+            assert!((f - m.project(&at(seen))).amax() < 1e-12, "k = {k}");
+        }
+        // Called ten times faster than it was sized for: the buffer (latency / period + 2
+        // = 4 frames) overflows instead of allocating.
+        let mut cam = Camera::new(model(), cfg, 0.01).unwrap();
+        let mut result = Ok(Features::zeros());
+        for k in 0..10 {
+            result = cam.measure(k as f64 * 0.001, &at(0.0));
+            if result.is_err() {
+                break;
+            }
+        }
+        assert!(matches!(
+            result,
+            Err(CameraError::LatencyBufferFull { capacity: 4, .. })
+        ));
+        assert!(
+            Camera::new(
+                model(),
+                CameraConfig {
+                    latency: 1e9,
+                    ..cfg
+                },
+                0.01
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
     fn noise_is_seeded_and_has_the_requested_spread() {
         let mut a = NoiseGenerator::new(7);
         let mut b = NoiseGenerator::new(7);
@@ -690,6 +802,9 @@ mod tests {
         // Standard errors: 1/sqrt(n) = 0.007 for the mean, sqrt(2/n) = 0.01 for the variance.
         assert!(mean.abs() < 0.03, "{mean}");
         assert!((var - 1.0).abs() < 0.05, "{var}");
-        assert_ne!(NoiseGenerator::new(8).next_u64(), NoiseGenerator::new(7).next_u64());
+        assert_ne!(
+            NoiseGenerator::new(8).next_u64(),
+            NoiseGenerator::new(7).next_u64()
+        );
     }
 }

@@ -8,3 +8,4 @@ pub mod controller;
 pub mod observer;
 pub mod planner;
 pub mod se3;
+pub mod validation;

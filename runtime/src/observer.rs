@@ -124,7 +124,7 @@ impl VisualMotionObserver {
         let right = se3::exp(&(u_e * dt));
         self.g_bar = left.compose(&self.g_bar.compose(&right));
         self.steps += 1;
-        if self.steps % RENORMALIZE_EVERY == 0 {
+        if self.steps.is_multiple_of(RENORMALIZE_EVERY) {
             self.g_bar.renormalize();
         }
     }
@@ -196,28 +196,34 @@ mod tests {
         assert!((back.p - g.p).amax() == 0.0);
         // Clipping: |r| > 1 maps to theta = pi/2.
         let e = Twist::new(0.0, 0.0, 0.0, 0.0, 0.0, 2.0);
-        assert!((reconstruct_g_ee(&e).rotation_angle() - core::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!(
+            (reconstruct_g_ee(&e).rotation_angle() - core::f64::consts::FRAC_PI_2).abs() < 1e-15
+        );
     }
 
     #[test]
     fn zoh_propagation_is_the_flow_of_eq5() {
-        // With V_wc and u_e constant, (5) integrated by many tiny exact steps of the two
-        // factors must agree with the one-shot ZOH formula (they commute as left/right actions).
-        let g0 = Pose::from_rotation_vector(Vector3::new(0.1, 0.2, -1.3), Vector3::new(0.1, 0.0, 0.3));
+        // With V_wc and u_e constant, Lie-Euler steps of (5) (gbar <- gbar exp(Vbar dt),
+        // Vbar = -Ad_{gbar^-1} V_wc + u_e) converge at first order to the one-shot formula:
+        // refining the step 10x must cut the gap ~10x.
+        let g0 =
+            Pose::from_rotation_vector(Vector3::new(0.1, 0.2, -1.3), Vector3::new(0.1, 0.0, 0.3));
         let v = Twist::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2);
         let u = Twist::new(-0.05, 0.02, 0.1, 0.0, 0.2, -0.1);
-        let mut a = VisualMotionObserver::new(g0);
-        a.propagate(&v, &u, 0.5);
-        let mut b = VisualMotionObserver::new(g0);
-        for _ in 0..500 {
-            // Euler on the body velocity of (5): Vbar = -Ad_{gbar^-1} V_wc + u_e.
-            let vb = -b.estimate().adjoint_inv_apply(&v) + u;
-            let g = b.estimate().compose(&se3::exp(&(vb * 1e-3)));
-            b.set_estimate(g);
-        }
-        // Lie-Euler is first order: error ~ dt/2 * |V|^2 * T ~ 1e-3 * 0.5 * 0.2 = 1e-4.
-        let d = se3::log(&a.estimate().inverse_compose(b.estimate()));
-        assert!(d.amax() < 2e-4, "{d}");
-        assert!(d.amax() > 0.0);
+        let mut exact = VisualMotionObserver::new(g0);
+        exact.propagate(&v, &u, 0.5);
+        let gap = |n: usize| {
+            let h = 0.5 / n as f64;
+            let mut g = g0;
+            for _ in 0..n {
+                let vb = -g.adjoint_inv_apply(&v) + u;
+                g = g.compose(&se3::exp(&(vb * h)));
+            }
+            se3::log(&exact.estimate().inverse_compose(&g)).amax()
+        };
+        let (coarse, fine) = (gap(100), gap(1000));
+        let ratio = coarse / fine;
+        assert!((8.0..12.0).contains(&ratio), "{coarse:e} / {fine:e}");
+        assert!(fine < 1e-4, "{fine:e}");
     }
 }

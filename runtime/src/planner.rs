@@ -1,1 +1,618 @@
-//! (in progress)
+//! Image-space navigation-function path planner (paper Section 3 and Appendix, SPEC section 5).
+//!
+//! The planner flows the desired pose along `dg_cd/dt = g_cd V_cd^` with
+//! `V_cd = -k_cd J_L(g_cd)^+ grad phi(f(g_cd))` (eq. (24)). The flow is integrated on the group
+//! by a Runge-Kutta-Munthe-Kaas method built on the Dormand-Prince 5(4) pair with adaptive
+//! steps: the stages live in the Lie algebra (`g = g0 exp(Theta^)`, `Theta' =
+//! dexp^-1_{-Theta}(V)`), so every accepted pose is exactly a rigid motion and the local error
+//! estimate controls the step through the very fast start (`k_cd = 6e6` gives tens of rad/s in
+//! the first milliseconds) and the slow approach alike.
+//!
+//! A stage that would put a feature on or beyond the FOV boundary (where the navigation
+//! function is undefined) is treated as a rejected step; Theorem 2 guarantees the exact flow
+//! never gets there.
+//!
+//! Stall detection: along the flow `dphi/dt = (J^T grad phi) . V_cd <= 0`. Near the true
+//! minimum `phi` decays exponentially, so the relative rate `-phi'/phi` tends to a positive
+//! constant; at a spurious critical point (`J_L^T grad phi = 0` with `phi > 0`, e.g. the
+//! planar-pose ambiguity of a coplanar target) `phi` stays put and the rate tends to zero.
+//! The planner reports [`PlannerStatus::Stalled`] when the rate falls below
+//! [`PlannerConfig::stall_rate`] while `phi` is above [`PlannerConfig::converged_phi`].
+
+use core::fmt;
+
+use nalgebra::Matrix6;
+
+use crate::camera::{
+    CameraError, CameraModel, Features, N_FEATURES, nav_gradient, nav_potential,
+    pseudo_inverse_apply,
+};
+use crate::se3::{self, Pose, Twist};
+
+/// Gains and numerical settings of the planner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannerConfig {
+    /// `k_cd` of eq. (24).
+    pub k_cd: f64,
+    /// `kappa` of eq. (31).
+    pub kappa: f64,
+    /// Diagonal of `K_s` in eq. (33).
+    pub gains: [f64; N_FEATURES],
+    /// Relative tolerance of the local error per step (on the Lie-algebra increment).
+    pub rtol: f64,
+    /// Absolute tolerance of the local error per step (metres / radians).
+    pub atol: f64,
+    /// Largest number of accepted plus rejected steps within one [`Planner::advance`].
+    pub max_steps_per_advance: usize,
+    /// `phi` below which the plan counts as converged (1e-12 keeps the image within ~1e-3 px
+    /// of the final one for `K_s = 0.1 I` on a 480 px wide FOV).
+    pub converged_phi: f64,
+    /// Relative decay rate `-phi'/phi` (1/s) below which a non-converged plan counts as
+    /// stalled: at 1e-3 /s halving `phi` would take ~700 s, i.e. the planned motion has stopped.
+    pub stall_rate: f64,
+}
+
+impl PlannerConfig {
+    /// The paper's simulation gains (Section 4): `k_cd = 6e6`, `K_s = 0.1 I`, `kappa = 2`.
+    pub fn paper_simulation() -> Self {
+        Self {
+            k_cd: 6e6,
+            kappa: 2.0,
+            gains: [0.1; N_FEATURES],
+            ..Self::default()
+        }
+    }
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            k_cd: 6e6,
+            kappa: 2.0,
+            gains: [0.1; N_FEATURES],
+            rtol: 1e-8,
+            atol: 1e-10,
+            max_steps_per_advance: 200_000,
+            converged_phi: 1e-12,
+            stall_rate: 1e-3,
+        }
+    }
+}
+
+/// Where the plan stands.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlannerStatus {
+    /// Still descending the navigation function.
+    Moving,
+    /// `phi` is below [`PlannerConfig::converged_phi`]: `f(g_cd) = f(g_cd_f)` to tolerance.
+    Converged,
+    /// A spurious critical point: the gradient has vanished while `phi` has not, so the plan
+    /// will not reach `g_cd_f` (Theorem 2's assumption fails, e.g. a coplanar target).
+    Stalled {
+        /// `phi` where the flow stopped.
+        phi: f64,
+        /// `|J_L^T grad phi|` there.
+        gradient_norm: f64,
+        /// Time the stall was first detected.
+        since: f64,
+    },
+}
+
+/// Snapshot of the planner, reported after every advance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannerReport {
+    /// Planner time.
+    pub time: f64,
+    /// Navigation function `phi(f(g_cd))`.
+    pub phi: f64,
+    /// `|J_L^T grad phi|`, which vanishes exactly at critical points.
+    pub gradient_norm: f64,
+    /// Relative decay rate `-phi'/phi` in 1/s (see the module docs).
+    pub decay_rate: f64,
+    /// Smallest distance in pixels from a planned feature to the FOV edge (negative outside).
+    pub fov_margin: f64,
+    /// `max |eta|` of the planned features (1 on the FOV edge).
+    pub max_abs_eta: f64,
+    /// Smallest FOV margin seen at any accepted step so far.
+    pub min_fov_margin: f64,
+    /// Largest `max |eta|` seen at any accepted step so far.
+    pub max_abs_eta_seen: f64,
+    /// Status derived from the above.
+    pub status: PlannerStatus,
+    /// `V_cd` of eq. (24) at the current pose.
+    pub velocity: Twist,
+    /// Constant body velocity that moves `g_cd` exactly from its pose at the start of the
+    /// last advance to its pose at the end: `log(g_start^-1 g_end) / dt`. A camera driven by
+    /// this velocity under zero-order hold lands exactly on the plan.
+    pub mean_velocity: Twist,
+    /// Steps taken (accepted and rejected) in the last advance.
+    pub steps: usize,
+}
+
+/// Errors of the planner.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlannerError {
+    /// The starting or final pose puts a feature on or outside the FOV, where the navigation
+    /// function is not defined.
+    OutsideFov {
+        /// Which pose (`"start"` or `"final"`).
+        which: &'static str,
+        /// Its FOV margin in pixels.
+        margin: f64,
+    },
+    /// `J_L(g_cd)` is rank deficient.
+    Jacobian {
+        /// Planner time.
+        time: f64,
+        /// The underlying error.
+        source: CameraError,
+    },
+    /// The step size collapsed: no step, however small, kept the features inside the FOV
+    /// and within tolerance.
+    StepSizeUnderflow {
+        /// Planner time.
+        time: f64,
+        /// The last step size tried.
+        step: f64,
+    },
+    /// The step budget of one advance was exhausted.
+    TooManySteps {
+        /// Planner time reached.
+        time: f64,
+        /// The budget.
+        steps: usize,
+    },
+    /// A configuration value is out of range.
+    Parameter {
+        /// Field name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl fmt::Display for PlannerError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlannerError::OutsideFov { which, margin } => write!(
+                f,
+                "planner: the {which} pose has a feature {:.3} px outside the field of view",
+                -margin
+            ),
+            PlannerError::Jacobian { time, source } => {
+                write!(f, "planner at t = {time} s: {source}")
+            }
+            PlannerError::StepSizeUnderflow { time, step } => write!(
+                f,
+                "planner at t = {time} s: step size fell to {step:e} s without an acceptable step"
+            ),
+            PlannerError::TooManySteps { time, steps } => write!(
+                f,
+                "planner at t = {time} s: {steps} steps within one advance"
+            ),
+            PlannerError::Parameter { field, value } => {
+                write!(f, "planner: {field} = {value} is out of range")
+            }
+        }
+    }
+}
+
+impl std::error::Error for PlannerError {}
+
+/// Everything the flow needs at one pose.
+#[derive(Clone, Copy, Debug)]
+struct Point {
+    velocity: Twist,
+    phi: f64,
+    gradient_norm: f64,
+    /// `dphi/dt = (J^T grad phi) . V`.
+    dphi: f64,
+    features: Features,
+}
+
+/// Why a stage evaluation failed.
+enum EvalFailure {
+    /// A feature on or beyond the FOV edge, or a non-finite value: shrink the step.
+    Outside,
+    /// Rank-deficient Jacobian.
+    Singular(CameraError),
+}
+
+/// The navigation-function planner. Allocation free after construction.
+#[derive(Clone, Debug)]
+pub struct Planner {
+    camera: CameraModel,
+    config: PlannerConfig,
+    fov: [f64; 4],
+    g: Pose,
+    g_final: Pose,
+    f_final: Features,
+    time: f64,
+    step: f64,
+    current: Point,
+    min_margin: f64,
+    max_eta: f64,
+    stalled_since: Option<f64>,
+    mean_velocity: Twist,
+    last_steps: usize,
+}
+
+// Dormand-Prince 5(4) tableau (the flow is autonomous, so the nodes `c` are not needed).
+const A: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
+];
+/// Fifth-order weights minus the embedded fourth-order ones.
+const E: [f64; 7] = [
+    35.0 / 384.0 - 5179.0 / 57600.0,
+    0.0,
+    500.0 / 1113.0 - 7571.0 / 16695.0,
+    125.0 / 192.0 - 393.0 / 640.0,
+    -2187.0 / 6784.0 + 92097.0 / 339200.0,
+    11.0 / 84.0 - 187.0 / 2100.0,
+    -1.0 / 40.0,
+];
+
+/// `dexp^-1_{-Theta}(V) = V + ad_Theta V / 2 + ad_Theta^2 V / 12 - ad_Theta^4 V / 720`: the
+/// Bernoulli series through the fourth power, which is all a fifth-order method needs (the
+/// third-power coefficient is zero).
+fn dexpinv(theta: &Twist, v: &Twist) -> Twist {
+    let a: Matrix6<f64> = se3::ad(theta);
+    let a1 = a * v;
+    let a2 = a * a1;
+    let a4 = a * (a * a2);
+    v + a1 * 0.5 + a2 * (1.0 / 12.0) - a4 * (1.0 / 720.0)
+}
+
+impl Planner {
+    /// Starts a plan at `g_start` (the estimated pose at the start) towards `g_final`.
+    pub fn new(
+        camera: CameraModel,
+        g_start: Pose,
+        g_final: Pose,
+        config: PlannerConfig,
+    ) -> Result<Self, PlannerError> {
+        let positive = |field: &'static str, value: f64| {
+            if value > 0.0 && value.is_finite() {
+                Ok(())
+            } else {
+                Err(PlannerError::Parameter { field, value })
+            }
+        };
+        positive("k_cd", config.k_cd)?;
+        positive("kappa", config.kappa)?;
+        positive("rtol", config.rtol)?;
+        positive("atol", config.atol)?;
+        positive("converged_phi", config.converged_phi)?;
+        positive("stall_rate", config.stall_rate)?;
+        for &g in &config.gains {
+            positive("gains (K_s)", g)?;
+        }
+        let fov = camera.fov().as_array();
+        let f_final = camera.project(&g_final);
+        let final_margin = camera.fov().margin(&f_final);
+        if final_margin.is_nan() || final_margin <= 0.0 {
+            return Err(PlannerError::OutsideFov {
+                which: "final",
+                margin: final_margin,
+            });
+        }
+        let f_start = camera.project(&g_start);
+        let start_margin = camera.fov().margin(&f_start);
+        if start_margin.is_nan() || start_margin <= 0.0 {
+            return Err(PlannerError::OutsideFov {
+                which: "start",
+                margin: start_margin,
+            });
+        }
+        let mut planner = Self {
+            camera,
+            config,
+            fov,
+            g: g_start,
+            g_final,
+            f_final,
+            time: 0.0,
+            step: 0.0,
+            current: Point {
+                velocity: Twist::zeros(),
+                phi: 0.0,
+                gradient_norm: 0.0,
+                dphi: 0.0,
+                features: f_start,
+            },
+            min_margin: start_margin,
+            max_eta: 0.0,
+            stalled_since: None,
+            mean_velocity: Twist::zeros(),
+            last_steps: 0,
+        };
+        planner.current = match planner.evaluate_at(&g_start) {
+            Ok(p) => p,
+            Err(EvalFailure::Outside) => {
+                return Err(PlannerError::OutsideFov {
+                    which: "start",
+                    margin: start_margin,
+                });
+            }
+            Err(EvalFailure::Singular(source)) => {
+                return Err(PlannerError::Jacobian { time: 0.0, source });
+            }
+        };
+        planner.max_eta = planner.camera.fov().max_abs_eta(&f_start);
+        // First step from the local time scale |phi / phi'|, capped so the error controller
+        // starts from a sensible size either way.
+        let scale = (planner.current.phi / planner.current.dphi.abs().max(1e-300)).abs();
+        planner.step = (0.01 * scale).clamp(1e-9, 1e-3);
+        planner.update_status();
+        Ok(planner)
+    }
+
+    /// Desired pose `g_cd(t)`.
+    pub fn pose(&self) -> &Pose {
+        &self.g
+    }
+
+    /// Final desired pose `g_cd_f`.
+    pub fn final_pose(&self) -> &Pose {
+        &self.g_final
+    }
+
+    /// Final features `f(g_cd_f)`.
+    pub fn final_features(&self) -> &Features {
+        &self.f_final
+    }
+
+    /// Planned features `f(g_cd(t))`.
+    pub fn features(&self) -> &Features {
+        &self.current.features
+    }
+
+    /// Planner time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Configuration in use.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// `V_cd` of eq. (24) at the current desired pose.
+    pub fn velocity(&self) -> Twist {
+        self.current.velocity
+    }
+
+    /// `V_cd` of eq. (24) and `phi` at an arbitrary pose (for analysis and tests).
+    pub fn velocity_at(&self, g: &Pose) -> Result<(Twist, f64), PlannerError> {
+        match self.evaluate_at(g) {
+            Ok(p) => Ok((p.velocity, p.phi)),
+            Err(EvalFailure::Outside) => Err(PlannerError::OutsideFov {
+                which: "queried",
+                margin: self.camera.fov().margin(&self.camera.project(g)),
+            }),
+            Err(EvalFailure::Singular(source)) => Err(PlannerError::Jacobian {
+                time: self.time,
+                source,
+            }),
+        }
+    }
+
+    fn evaluate_at(&self, g: &Pose) -> Result<Point, EvalFailure> {
+        let f = self.camera.project(g);
+        let eta = self.camera.fov().eta(&f);
+        if !eta.iter().all(|e| e.abs() < 1.0) {
+            return Err(EvalFailure::Outside);
+        }
+        let fa: [f64; N_FEATURES] = f.into();
+        let fin: [f64; N_FEATURES] = self.f_final.into();
+        let mut phi = [0.0];
+        let mut grad = [0.0; N_FEATURES];
+        nav_potential(
+            &fa,
+            &fin,
+            &self.fov,
+            &[self.config.kappa],
+            &self.config.gains,
+            &mut phi,
+        );
+        nav_gradient(
+            &fa,
+            &fin,
+            &self.fov,
+            &[self.config.kappa],
+            &self.config.gains,
+            &mut grad,
+        );
+        let grad = Features::from(grad);
+        let j = self.camera.jacobian(g);
+        let b: Twist = j.tr_mul(&grad);
+        let v = -pseudo_inverse_apply(&j, &grad).map_err(EvalFailure::Singular)? * self.config.k_cd;
+        if !(phi[0].is_finite() && v.iter().all(|x| x.is_finite())) {
+            return Err(EvalFailure::Outside);
+        }
+        Ok(Point {
+            velocity: v,
+            phi: phi[0],
+            gradient_norm: b.norm(),
+            dphi: b.dot(&v),
+            features: f,
+        })
+    }
+
+    /// One RKMK-DP5(4) attempt of size `h` from the current pose. Returns the new pose, the
+    /// evaluation there (FSAL) and the scaled error norm.
+    fn attempt(&self, h: f64) -> Result<(Pose, Point, f64), EvalFailure> {
+        let mut k = [Twist::zeros(); 7];
+        k[0] = self.current.velocity;
+        let mut last = self.current;
+        let mut theta = Twist::zeros();
+        for i in 1..7 {
+            theta = Twist::zeros();
+            for (kj, aij) in k.iter().zip(A[i].iter()).take(i) {
+                theta += kj * (aij * h);
+            }
+            let gi = self.g.compose(&se3::exp(&theta));
+            last = self.evaluate_at(&gi)?;
+            k[i] = dexpinv(&theta, &last.velocity);
+        }
+        // Stage 7 sits at the fifth-order solution (A[6] are the fifth-order weights).
+        let mut err = Twist::zeros();
+        for (ki, ei) in k.iter().zip(E.iter()) {
+            err += ki * (ei * h);
+        }
+        let mut norm = 0.0f64;
+        for (e, t) in err.iter().zip(theta.iter()) {
+            norm = norm.max(e.abs() / (self.config.atol + self.config.rtol * t.abs()));
+        }
+        Ok((self.g.compose(&se3::exp(&theta)), last, norm))
+    }
+
+    /// Integrates the plan over `dt`, with as many adaptive steps as the error control needs.
+    pub fn advance(&mut self, dt: f64) -> Result<PlannerReport, PlannerError> {
+        if !(dt >= 0.0 && dt.is_finite()) {
+            return Err(PlannerError::Parameter {
+                field: "dt",
+                value: dt,
+            });
+        }
+        let g_start = self.g;
+        let t_end = self.time + dt;
+        let mut steps = 0usize;
+        while self.time < t_end {
+            if steps >= self.config.max_steps_per_advance {
+                return Err(PlannerError::TooManySteps {
+                    time: self.time,
+                    steps,
+                });
+            }
+            steps += 1;
+            let remaining = t_end - self.time;
+            let clipped = self.step >= remaining;
+            let h = if clipped { remaining } else { self.step };
+            match self.attempt(h) {
+                Ok((g, point, err)) if err <= 1.0 => {
+                    self.g = g;
+                    self.current = point;
+                    self.time = if clipped { t_end } else { self.time + h };
+                    let margin = self.camera.fov().margin(&point.features);
+                    self.min_margin = self.min_margin.min(margin);
+                    self.max_eta = self
+                        .max_eta
+                        .max(self.camera.fov().max_abs_eta(&point.features));
+                    let grow = if err > 0.0 {
+                        (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+                    } else {
+                        5.0
+                    };
+                    // A step shortened to hit t_end says nothing about the natural size.
+                    if !clipped || h * grow > self.step {
+                        self.step = h * grow;
+                    }
+                }
+                Ok((_, _, err)) => {
+                    self.step = h * (0.9 * err.powf(-0.2)).clamp(0.1, 0.9);
+                }
+                Err(EvalFailure::Outside) => {
+                    self.step = h * 0.25;
+                }
+                Err(EvalFailure::Singular(source)) => {
+                    return Err(PlannerError::Jacobian {
+                        time: self.time,
+                        source,
+                    });
+                }
+            }
+            if self.step < 1e-14 * (1.0 + self.time) {
+                return Err(PlannerError::StepSizeUnderflow {
+                    time: self.time,
+                    step: self.step,
+                });
+            }
+        }
+        self.g.renormalize();
+        self.mean_velocity = if dt > 0.0 {
+            se3::log(&g_start.inverse_compose(&self.g)) / dt
+        } else {
+            self.current.velocity
+        };
+        self.last_steps = steps;
+        self.update_status();
+        Ok(self.report())
+    }
+
+    fn update_status(&mut self) {
+        let p = &self.current;
+        let rate = self.decay_rate();
+        if p.phi < self.config.converged_phi || rate >= self.config.stall_rate {
+            self.stalled_since = None;
+        } else if self.stalled_since.is_none() {
+            self.stalled_since = Some(self.time);
+        }
+    }
+
+    fn decay_rate(&self) -> f64 {
+        let p = &self.current;
+        if p.phi > 0.0 {
+            -p.dphi / p.phi
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Current status and figures.
+    pub fn report(&self) -> PlannerReport {
+        let p = &self.current;
+        let status = if p.phi < self.config.converged_phi {
+            PlannerStatus::Converged
+        } else if let Some(since) = self.stalled_since {
+            PlannerStatus::Stalled {
+                phi: p.phi,
+                gradient_norm: p.gradient_norm,
+                since,
+            }
+        } else {
+            PlannerStatus::Moving
+        };
+        PlannerReport {
+            time: self.time,
+            phi: p.phi,
+            gradient_norm: p.gradient_norm,
+            decay_rate: self.decay_rate(),
+            fov_margin: self.camera.fov().margin(&p.features),
+            max_abs_eta: self.camera.fov().max_abs_eta(&p.features),
+            min_fov_margin: self.min_margin,
+            max_abs_eta_seen: self.max_eta,
+            status,
+            velocity: p.velocity,
+            mean_velocity: self.mean_velocity,
+            steps: self.last_steps,
+        }
+    }
+}

@@ -492,7 +492,8 @@ pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
     if q[0] < 0.0 { -q } else { q }
 }
 
-/// `phi` on a quaternion, `2 |q_v|^2 / |q|^2` (SPEC section 3), equal to `phi(R(q))`.
+/// `phi` on a quaternion, `2 |q_v|^2 / |q|^2` (SPEC section 3), equal to `phi(R(q))` for
+/// any non-zero `q` (NaN for the zero quaternion, which encodes no rotation).
 pub fn phi_quaternion(q: &Quaternion) -> f64 {
     let n2 = q.norm_squared();
     2.0 * (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) / n2
@@ -699,7 +700,12 @@ mod tests {
 
     #[test]
     fn log_at_exactly_pi() {
-        for axis in [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(1.0, -2.0, 0.5)] {
+        for axis in [
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::z(),
+            Vector3::new(1.0, -2.0, 0.5),
+        ] {
             let w = axis.normalize() * PI;
             let g = Pose::from_rotation_vector(Vector3::new(0.3, -0.1, 2.0), w);
             let v = log(&g);
@@ -730,9 +736,15 @@ mod tests {
         x[10..14].copy_from_slice(&[0.0; 4]);
         assert_eq!(
             unpack_state(&x),
-            Err(Se3Error::DegenerateQuaternion { offset: 10, norm: 0.0 })
+            Err(Se3Error::DegenerateQuaternion {
+                offset: 10,
+                norm: 0.0
+            })
         );
         x[10] = f64::NAN;
-        assert!(matches!(unpack_state(&x), Err(Se3Error::NonFinite { index: 10, .. })));
+        assert!(matches!(
+            unpack_state(&x),
+            Err(Se3Error::NonFinite { index: 10, .. })
+        ));
     }
 }

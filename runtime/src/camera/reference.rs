@@ -5,7 +5,12 @@
 use super::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
 
 /// Camera-frame coordinates `R p_oi + p` of point `i`.
-fn camera_point(rotation: &[f64; 9], position: &[f64; 3], points: &[f64; N_POINT_COORDS], i: usize) -> [f64; 3] {
+fn camera_point(
+    rotation: &[f64; 9],
+    position: &[f64; 3],
+    points: &[f64; N_POINT_COORDS],
+    i: usize,
+) -> [f64; 3] {
     let q = &points[3 * i..3 * i + 3];
     let mut out = *position;
     for (row, o) in out.iter_mut().enumerate() {
@@ -44,7 +49,10 @@ pub fn image_jacobian(
         let [x, y, z] = camera_point(rotation, position, points, i);
         let (lx, ly) = (intrinsics[0], intrinsics[1]);
         // P_i, the 2x3 derivative of the projection w.r.t. the camera-frame point.
-        let p = [[lx / z, 0.0, -lx * x / (z * z)], [0.0, ly / z, -ly * y / (z * z)]];
+        let p = [
+            [lx / z, 0.0, -lx * x / (z * z)],
+            [0.0, ly / z, -ly * y / (z * z)],
+        ];
         // P_i R (2x3).
         let mut pr = [[0.0; 3]; 2];
         for (a, pra) in pr.iter_mut().enumerate() {
@@ -55,11 +63,11 @@ pub fn image_jacobian(
         // [I, -hat(q)] with hat(q) = [[0, -q3, q2], [q3, 0, -q1], [-q2, q1, 0]].
         let q = &points[3 * i..3 * i + 3];
         let mhat = [[0.0, q[2], -q[1]], [-q[2], 0.0, q[0]], [q[1], -q[0], 0.0]];
-        for a in 0..2 {
+        for (a, pra) in pr.iter().enumerate() {
             let row = 2 * i + a;
             for b in 0..3 {
-                jacobian[b * N_FEATURES + row] = pr[a][b];
-                jacobian[(3 + b) * N_FEATURES + row] = (0..3).map(|k| pr[a][k] * mhat[k][b]).sum();
+                jacobian[b * N_FEATURES + row] = pra[b];
+                jacobian[(3 + b) * N_FEATURES + row] = (0..3).map(|k| pra[k] * mhat[k][b]).sum();
             }
         }
     }
@@ -67,7 +75,11 @@ pub fn image_jacobian(
 
 /// `eta` of eq. (30) for coordinate `j` (even: x, odd: y).
 fn eta(v: f64, j: usize, fov: &[f64; 4]) -> (f64, f64) {
-    let (lo, hi) = if j % 2 == 0 { (fov[0], fov[1]) } else { (fov[2], fov[3]) };
+    let (lo, hi) = if j.is_multiple_of(2) {
+        (fov[0], fov[1])
+    } else {
+        (fov[2], fov[3])
+    };
     (2.0 * v / (hi - lo) - (hi + lo) / (hi - lo), 2.0 / (hi - lo))
 }
 

@@ -75,7 +75,10 @@ impl fmt::Display for SolverError {
                 write!(f, "C/GMRES input `{what}[{index}]` is not finite: {value}")
             }
             Self::NonFinite { stage, t } => {
-                write!(f, "C/GMRES produced a non-finite value in {stage} at t = {t}")
+                write!(
+                    f,
+                    "C/GMRES produced a non-finite value in {stage} at t = {t}"
+                )
             }
             Self::Diverged { residual, bound, t } => write!(
                 f,

@@ -88,14 +88,15 @@ impl Gmres {
             }
         }
         let beta = norm(v0);
-        if !(beta > tol) || beta == 0.0 {
+        if beta.is_nan() || beta <= tol || beta == 0.0 {
             // Converged already, or non-finite: the caller checks the residual.
             return GmresReport {
                 residual: beta,
                 iterations: 0,
             };
         }
-        scale(v0, 1.0 / beta);
+        // Divide rather than multiply by the reciprocal: 1/beta overflows for subnormal beta.
+        unscale(v0, beta);
         self.g.iter_mut().for_each(|gi| *gi = 0.0);
         self.g[0] = beta;
 
@@ -137,13 +138,13 @@ impl Gmres {
             self.g[j + 1] = -s * self.g[j];
             self.g[j] *= c;
             m = j + 1;
-            let breakdown = !(h_next > f64::EPSILON * norm_w);
-            if breakdown || !(self.g[j + 1].abs() > tol) {
+            let breakdown = h_next.is_nan() || h_next <= f64::EPSILON * norm_w;
+            if breakdown || self.g[j + 1].abs() <= tol {
                 break;
             }
             let vnext = &mut rest[..dim];
             vnext.copy_from_slice(&self.w);
-            scale(vnext, 1.0 / h_next);
+            unscale(vnext, h_next);
         }
 
         // Back substitution R y = g on the m x m upper triangle.
@@ -178,8 +179,8 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
     if m == 0.0 || m.is_infinite() {
         return m;
     }
-    let inv = 1.0 / m;
-    let s: f64 = v.iter().map(|x| (x * inv) * (x * inv)).sum();
+    // Divide by m (its reciprocal overflows for subnormal m).
+    let s: f64 = v.iter().map(|x| (x / m) * (x / m)).sum();
     m * s.sqrt()
 }
 
@@ -195,8 +196,9 @@ pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-fn scale(v: &mut [f64], a: f64) {
-    v.iter_mut().for_each(|x| *x *= a);
+/// `v /= d` componentwise; safe for subnormal `d` since every `|v_i| <= |v| = d`.
+fn unscale(v: &mut [f64], d: f64) {
+    v.iter_mut().for_each(|x| *x /= d);
 }
 
 #[cfg(test)]

@@ -1,1 +1,42 @@
-//! (in progress)
+//! Continuation/GMRES receding-horizon solver (Ohtsuka, Automatica 40(4), 2004).
+//!
+//! Instead of solving the horizon's optimal control problem from scratch every period,
+//! C/GMRES tracks its solution `U(t)` by integrating `dF/dt = -zeta F`, where `F(U, x, t)` is
+//! the optimality residual of the discretised problem: one small linear solve (matrix-free
+//! GMRES on forward differences) per period instead of a Newton iteration. The solver is
+//! generic over any [`generated::OcpModel`], so each model's kernels are inlined.
+//!
+//! Modules, one job each: [`settings`](Settings) (validated configuration), `gmres`
+//! (matrix-free GMRES with breakdown handling), `single` and `multiple` (the two shooting
+//! discretisations of `F` and their Jacobian products), `newton` (damped Newton-GMRES for
+//! the initial solution), `solver` (the [`Cgmres`] type that owns all buffers), `error`.
+//!
+//! ```
+//! use generated::lq::Lq;
+//! use runtime::cgmres::{Cgmres, Settings};
+//!
+//! // Double integrator, weights [q1, q2, r, s1, s2]; 1 s horizon, 10 ms period.
+//! let mut solver = Cgmres::<Lq, 2, 1, 5>::new(Settings::new(1.0, 0.01), [1.0, 1.0, 0.1, 1.0, 1.0])?;
+//! let mut x = [1.0, 0.0];
+//! for k in 0..100 {
+//!     let status = solver.update(k as f64 * 0.01, &x)?;
+//!     assert!(status.optimality < 1e-2);
+//!     let u = solver.u0()[0];
+//!     x = [x[0] + 0.01 * x[1], x[1] + 0.01 * u]; // the plant, one Euler step
+//! }
+//! assert!(x[0].abs() < 1.0);
+//! # Ok::<(), runtime::cgmres::SolverError>(())
+//! ```
+
+mod error;
+mod gmres;
+mod multiple;
+mod newton;
+mod settings;
+mod single;
+mod solver;
+
+pub use error::SolverError;
+pub use newton::NewtonReport;
+pub use settings::{Settings, SettingsError, Shooting};
+pub use solver::{Cgmres, Status};

@@ -1,4 +1,5 @@
-//! Multiple shooting with condensing (after Ohtsuka's multiple-shooting C/GMRES).
+//! Multiple shooting with condensing, after Shimizu, Ohtsuka and Diehl (Int. J. Robust
+//! Nonlinear Control 19(8), 2009) and the multiple-shooting C/GMRES of autogenu.
 //!
 //! Unknowns are `U`, the states `X = (x_1 .. x_N)` and the costates `Lambda = (l_1 .. l_N)`.
 //! Besides `F_i = H_u(x_i, u_i, l_{i+1})` (with `x_0` the measured state) there are defects

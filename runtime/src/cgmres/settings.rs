@@ -86,7 +86,7 @@ impl Settings {
     pub fn validate(&self) -> Result<(), SettingsError> {
         at_least_one("n", self.n)?;
         positive_finite("tf", self.tf)?;
-        if !(self.alpha >= 0.0 && self.alpha.is_finite()) {
+        if self.alpha.is_nan() || self.alpha < 0.0 || self.alpha.is_infinite() {
             return Err(SettingsError::new(
                 "alpha",
                 self.alpha,
@@ -100,7 +100,7 @@ impl Settings {
         positive_finite("init_tol", self.init_tol)?;
         at_least_one("init_max_iter", self.init_max_iter)?;
         at_least_one("init_kmax", self.init_kmax)?;
-        if !(self.divergence_bound > 0.0) {
+        if self.divergence_bound.is_nan() || self.divergence_bound <= 0.0 {
             return Err(SettingsError::new(
                 "divergence_bound",
                 self.divergence_bound,
@@ -115,7 +115,11 @@ fn at_least_one(field: &'static str, value: usize) -> Result<(), SettingsError> 
     if value >= 1 {
         Ok(())
     } else {
-        Err(SettingsError::new(field, value as f64, "must be at least 1"))
+        Err(SettingsError::new(
+            field,
+            value as f64,
+            "must be at least 1",
+        ))
     }
 }
 

@@ -1,0 +1,90 @@
+//! One C/GMRES update on the visual-servo model at the paper's setting (T = 0.04 s, N = 10,
+//! kmax = 10, 2 ms period) and at T = 10 s, N = 200 (which the paper could not compute
+//! within a period), for both shooting methods.
+//!
+//! Each measured update is part of a closed loop (the plant is advanced between updates,
+//! outside the timed region), after a warm-up that grows the horizon to its final length,
+//! so the timings are of representative iterates, not of a frozen or converged state.
+//!
+//! Run: `cargo bench -p runtime --bench cgmres -- --warm-up-time 1 --measurement-time 3`.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use generated::OcpModel;
+use generated::visual_servo::VisualServo;
+use runtime::cgmres::{Cgmres, Settings, Shooting};
+
+const P_SIM: [f64; 17] = [
+    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
+    30.0, 300.0, 1.0,
+];
+const DT: f64 = 0.002;
+
+fn initial_state() -> [f64; 14] {
+    let c = core::f64::consts::FRAC_1_SQRT_2;
+    [
+        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ]
+}
+
+/// Explicit Euler step of the plant under the held input (cheap; only keeps x moving).
+fn plant(x: &mut [f64; 14], u: &[f64; 12]) {
+    let mut dx = [0.0; 14];
+    VisualServo::f(x, u, &P_SIM, &mut dx);
+    for (a, d) in x.iter_mut().zip(&dx) {
+        *a += DT * d;
+    }
+}
+
+fn bench_updates(c: &mut Criterion) {
+    let cases = [("T=0.04s N=10", 0.04, 10), ("T=10s N=200", 10.0, 200)];
+    let mut group = c.benchmark_group("cgmres_update");
+    for (label, tf, n) in cases {
+        for shooting in [Shooting::Single, Shooting::Multiple] {
+            let mut s = Settings::new(tf, DT);
+            s.n = n;
+            s.kmax = 10;
+            s.shooting = shooting;
+            let mut solver = Cgmres::<VisualServo, 14, 12, 17>::new(s, P_SIM).unwrap();
+            let mut x = initial_state();
+            let mut t = 0.0;
+            // Warm-up: 0.5 s of closed loop, the horizon reaches 99% of T_f.
+            for _ in 0..250 {
+                solver.update(t, &x).unwrap();
+                plant(&mut x, solver.u0());
+                t += DT;
+            }
+            // Measured updates cover 0.5 s .. 1.5 s of the scenario, then restart from the
+            // warm snapshot: a longer run would converge into subnormal numbers, whose slow
+            // arithmetic is not representative of a working controller.
+            let snapshot = (solver.clone(), x, t);
+            let mut since = 0;
+            let name = format!("{label} {shooting:?}");
+            group.bench_function(name, |b| {
+                b.iter_custom(|iters| {
+                    let mut total = Duration::ZERO;
+                    for _ in 0..iters {
+                        if since == 500 {
+                            solver.clone_from(&snapshot.0);
+                            (x, t, since) = (snapshot.1, snapshot.2, 0);
+                        }
+                        let start = Instant::now();
+                        let status = solver.update(black_box(t), black_box(&x)).unwrap();
+                        total += start.elapsed();
+                        black_box(status);
+                        plant(&mut x, solver.u0());
+                        t += DT;
+                        since += 1;
+                    }
+                    total
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_updates);
+criterion_main!(benches);

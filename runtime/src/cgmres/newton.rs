@@ -1,0 +1,162 @@
+//! Damped Newton-GMRES on `F(U, x, t) = 0` for the initial solution (and for refining a
+//! continuation iterate).
+//!
+//! An undamped Newton start from `U = 0` on a long fixed horizon overshoots into a region
+//! where the single-shooting residual is huge and the loop never recovers (SPEC section 4).
+//! A backtracking line search on `|F|` makes every accepted step decrease the residual: the
+//! inexact Newton direction `d` with `|F + J d| < |F|` is a descent direction of `|F|^2`, so
+//! a small enough step always satisfies the Armijo condition unless rounding (the residual
+//! floor) or a wrong Jacobian prevents it, which is then reported as a stall.
+
+use generated::OcpModel;
+
+use super::error::SolverError;
+use super::gmres::{Gmres, norm};
+use super::single::{JacobianProduct, add_scaled, residual};
+use super::solver::Workspace;
+
+/// Restarts of the inner GMRES per Newton step; with the restart length `init_kmax` this
+/// bounds the work of one step.
+const MAX_RESTARTS: usize = 20;
+/// Step halvings before the line search gives up (a step of `2^-40` is no progress).
+const MAX_HALVINGS: usize = 40;
+/// Armijo sufficient-decrease constant on `|F|`.
+const ARMIJO: f64 = 1e-4;
+
+/// Outcome of a Newton-GMRES solve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NewtonReport {
+    /// Newton iterations performed.
+    pub iterations: usize,
+    /// Final `|F|`.
+    pub residual: f64,
+    /// Iterations whose full step was rejected by the line search (damped steps).
+    pub damped_steps: usize,
+    /// Total inner GMRES iterations.
+    pub gmres_iterations: usize,
+}
+
+/// Problem data of one Newton solve.
+pub(crate) struct Problem<'a, const NX: usize, const NP: usize> {
+    pub(crate) p: &'a [f64; NP],
+    pub(crate) x0: &'a [f64; NX],
+    pub(crate) dtau: f64,
+    pub(crate) h: f64,
+    pub(crate) t: f64,
+    pub(crate) kmax: usize,
+    pub(crate) tol: f64,
+    pub(crate) max_iter: usize,
+}
+
+/// Runs damped Newton from the given `u`, which holds the last accepted iterate on return
+/// (also on error).
+pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
+    prob: &Problem<'_, NX, NP>,
+    u: &mut Vec<[f64; NU]>,
+    w: &mut Workspace<NX, NU>,
+    gmres: &mut Gmres,
+) -> Result<NewtonReport, SolverError>
+where
+    M: OcpModel<NX, NU, NP>,
+{
+    let non_finite = |stage| SolverError::NonFinite { stage, t: prob.t };
+    residual::<M, NX, NU, NP>(
+        prob.p,
+        prob.x0,
+        prob.dtau,
+        u,
+        &mut w.xs,
+        &mut w.lmds,
+        &mut w.f1,
+    );
+    let mut r = norm(w.f1.as_flattened());
+    if !r.is_finite() {
+        return Err(non_finite("the initial Newton residual"));
+    }
+    let mut report = NewtonReport {
+        residual: r,
+        ..NewtonReport::default()
+    };
+    while r > prob.tol {
+        if report.iterations >= prob.max_iter {
+            return Err(SolverError::InitialSolveFailed {
+                iterations: report.iterations,
+                residual: r,
+                tolerance: prob.tol,
+                stalled: false,
+            });
+        }
+        for (bi, fi) in w.b.iter_mut().zip(w.f1.as_flattened()) {
+            *bi = -fi;
+        }
+        w.step.iter_mut().for_each(|s| *s = 0.0);
+        // Inexact Newton forcing term min(0.1, |F|): superlinear convergence without solving
+        // the early, far-from-optimal steps accurately.
+        let target = r.min(0.1) * r;
+        {
+            let mut op = JacobianProduct::<M, NX, NU, NP> {
+                p: prob.p,
+                x0: prob.x0,
+                dtau: prob.dtau,
+                h: prob.h,
+                u,
+                f_base: &w.f1,
+                u_pert: &mut w.u_pert,
+                xs: &mut w.xs_p,
+                lmds: &mut w.lmds_p,
+                f_pert: &mut w.f_pert,
+                model: core::marker::PhantomData,
+            };
+            for _ in 0..MAX_RESTARTS {
+                let rep = gmres.solve(&mut op, &w.b, &mut w.step, prob.kmax, target);
+                report.gmres_iterations += rep.iterations;
+                if rep.residual.is_nan() || rep.residual <= target || rep.iterations == 0 {
+                    break;
+                }
+            }
+        }
+        if !w.step.iter().all(|s| s.is_finite()) {
+            return Err(non_finite("the Newton step"));
+        }
+        let (step, _) = w.step.as_chunks::<NU>();
+        let mut s = 1.0;
+        let mut accepted = false;
+        for _ in 0..MAX_HALVINGS {
+            for ((ut, ui), di) in w.u_try.iter_mut().zip(u.iter()).zip(step) {
+                add_scaled(ut, ui, di, s);
+            }
+            residual::<M, NX, NU, NP>(
+                prob.p,
+                prob.x0,
+                prob.dtau,
+                &w.u_try,
+                &mut w.xs,
+                &mut w.lmds,
+                &mut w.f_pert,
+            );
+            let r_try = norm(w.f_pert.as_flattened());
+            if r_try <= (1.0 - ARMIJO * s) * r {
+                core::mem::swap(u, &mut w.u_try);
+                core::mem::swap(&mut w.f1, &mut w.f_pert);
+                r = r_try;
+                accepted = true;
+                break;
+            }
+            s *= 0.5;
+        }
+        report.iterations += 1;
+        report.residual = r;
+        if !accepted {
+            return Err(SolverError::InitialSolveFailed {
+                iterations: report.iterations,
+                residual: r,
+                tolerance: prob.tol,
+                stalled: true,
+            });
+        }
+        if s < 1.0 {
+            report.damped_steps += 1;
+        }
+    }
+    Ok(report)
+}

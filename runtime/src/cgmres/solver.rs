@@ -1,0 +1,515 @@
+//! The C/GMRES solver type: owns the iterate and every buffer, so an update only reads and
+//! writes memory allocated by the constructor.
+
+use core::marker::PhantomData;
+
+use generated::OcpModel;
+
+use super::error::SolverError;
+use super::gmres::{Gmres, norm};
+use super::multiple::{self, CondensedProduct};
+use super::newton::{self, NewtonReport, Problem};
+use super::settings::{Settings, Shooting};
+use super::single::{self, JacobianProduct, add_scaled};
+
+/// Health of one continuation update.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Status {
+    /// Time of the update.
+    pub t: f64,
+    /// Horizon length `T(t)` used.
+    pub horizon: f64,
+    /// Optimality residual `|F(U, x, t)|` of the iterate at the measured state, before the
+    /// step: the continuation's tracking error, and the solver's health.
+    pub optimality: f64,
+    /// Norm of the state and costate defects (multiple shooting; always 0 for single).
+    pub defect: f64,
+    /// Residual of the linear system left by GMRES.
+    pub gmres_residual: f64,
+    /// Krylov directions GMRES used (fewer than `kmax` after a breakdown, 0 when the
+    /// right-hand side was already solved, as at an exact equilibrium).
+    pub gmres_iterations: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Uninitialized,
+    Running,
+    Failed,
+}
+
+/// Scratch buffers shared by the shooting sweeps, the continuation and Newton.
+#[derive(Debug, Clone)]
+pub(crate) struct Workspace<const NX: usize, const NU: usize> {
+    pub(crate) xs: Vec<[f64; NX]>,
+    pub(crate) lmds: Vec<[f64; NX]>,
+    pub(crate) xs_p: Vec<[f64; NX]>,
+    pub(crate) lmds_p: Vec<[f64; NX]>,
+    pub(crate) u_pert: Vec<[f64; NU]>,
+    pub(crate) u_try: Vec<[f64; NU]>,
+    pub(crate) f1: Vec<[f64; NU]>,
+    pub(crate) f_base: Vec<[f64; NU]>,
+    pub(crate) f_pert: Vec<[f64; NU]>,
+    pub(crate) b: Vec<f64>,
+    pub(crate) step: Vec<f64>,
+}
+
+impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
+    fn new(n: usize) -> Self {
+        Self {
+            xs: vec![[0.0; NX]; n + 1],
+            lmds: vec![[0.0; NX]; n + 1],
+            xs_p: vec![[0.0; NX]; n + 1],
+            lmds_p: vec![[0.0; NX]; n + 1],
+            u_pert: vec![[0.0; NU]; n],
+            u_try: vec![[0.0; NU]; n],
+            f1: vec![[0.0; NU]; n],
+            f_base: vec![[0.0; NU]; n],
+            f_pert: vec![[0.0; NU]; n],
+            b: vec![0.0; n * NU],
+            step: vec![0.0; n * NU],
+        }
+    }
+}
+
+/// Continuation/GMRES receding-horizon solver (Ohtsuka 2004) for a model `M`.
+///
+/// Lifecycle: [`new`](Self::new) allocates everything; the first [`update`](Self::update)
+/// (or an explicit [`initialize`](Self::initialize)) solves the initial problem by damped
+/// Newton-GMRES; each further update advances the iterate by one control period without
+/// allocating. Any failure leaves the solver refusing updates until [`reset`](Self::reset).
+#[derive(Debug, Clone)]
+pub struct Cgmres<M, const NX: usize, const NU: usize, const NP: usize> {
+    settings: Settings,
+    p: [f64; NP],
+    phase: Phase,
+    t0: f64,
+    u: Vec<[f64; NU]>,
+    du: Vec<[f64; NU]>,
+    xs: Vec<[f64; NX]>,
+    lmds: Vec<[f64; NX]>,
+    ex: Vec<[f64; NX]>,
+    el: Vec<[f64; NX]>,
+    work: Workspace<NX, NU>,
+    gmres: Gmres,
+    u0: [f64; NU],
+    status: Status,
+    model: PhantomData<fn() -> M>,
+}
+
+impl<M, const NX: usize, const NU: usize, const NP: usize> Cgmres<M, NX, NU, NP>
+where
+    M: OcpModel<NX, NU, NP>,
+{
+    /// Validates the settings and parameters and allocates every buffer the solver will
+    /// ever use.
+    pub fn new(settings: Settings, p: [f64; NP]) -> Result<Self, SolverError> {
+        settings.validate()?;
+        if NX == 0 || NU == 0 {
+            return Err(SolverError::EmptyModel { nx: NX, nu: NU });
+        }
+        check_finite("p", &p)?;
+        let n = settings.n;
+        Ok(Self {
+            settings,
+            p,
+            phase: Phase::Uninitialized,
+            t0: 0.0,
+            u: vec![[0.0; NU]; n],
+            du: vec![[0.0; NU]; n],
+            xs: vec![[0.0; NX]; n + 1],
+            lmds: vec![[0.0; NX]; n + 1],
+            ex: vec![[0.0; NX]; n + 1],
+            el: vec![[0.0; NX]; n + 1],
+            work: Workspace::new(n),
+            gmres: Gmres::new(n * NU, settings.kmax.max(settings.init_kmax)),
+            u0: [0.0; NU],
+            status: Status::default(),
+            model: PhantomData,
+        })
+    }
+
+    /// The settings the solver was built with (fixed: they size the workspace).
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Current model parameters.
+    pub fn params(&self) -> &[f64; NP] {
+        &self.p
+    }
+
+    /// Changes the model parameters (e.g. weights) between updates; the continuation then
+    /// tracks the new optimum. Rejects non-finite values, leaving the old ones in place.
+    pub fn set_params(&mut self, p: &[f64; NP]) -> Result<(), SolverError> {
+        check_finite("p", p)?;
+        self.p = *p;
+        Ok(())
+    }
+
+    /// Horizon length `T(t)`; time is measured from the initial solve.
+    pub fn horizon(&self, t: f64) -> f64 {
+        let s = &self.settings;
+        if s.alpha > 0.0 {
+            let elapsed = (t - self.t0).max(0.0);
+            -s.tf * (-s.alpha * elapsed).exp_m1()
+        } else {
+            s.tf
+        }
+    }
+
+    /// Whether an initial solution exists and updates continue from it.
+    pub fn is_initialized(&self) -> bool {
+        self.phase == Phase::Running
+    }
+
+    /// Input `u_0` to apply over the coming period: the first element of the sequence
+    /// advanced by the last successful update (as in Ohtsuka's and autogenu's codes); zero
+    /// before the first update. Errors never overwrite it with a non-finite value.
+    pub fn u0(&self) -> &[f64; NU] {
+        &self.u0
+    }
+
+    /// The whole input sequence `U = (u_0 .. u_{N-1})` of the current iterate.
+    pub fn solution(&self) -> &[[f64; NU]] {
+        &self.u
+    }
+
+    /// Status of the last successful update.
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+
+    /// Forgets the iterate, its rate and every defect, so that nothing from a failed or
+    /// finished run can leak into the next; the next update solves the initial problem again.
+    pub fn reset(&mut self) {
+        let zero_u = |v: &mut Vec<[f64; NU]>| v.iter_mut().for_each(|a| *a = [0.0; NU]);
+        let zero_x = |v: &mut Vec<[f64; NX]>| v.iter_mut().for_each(|a| *a = [0.0; NX]);
+        zero_u(&mut self.u);
+        zero_u(&mut self.du);
+        zero_x(&mut self.xs);
+        zero_x(&mut self.lmds);
+        zero_x(&mut self.ex);
+        zero_x(&mut self.el);
+        self.u0 = [0.0; NU];
+        self.status = Status::default();
+        self.t0 = 0.0;
+        self.phase = Phase::Uninitialized;
+    }
+
+    /// Solves `F(U, x0, t0) = 0` by damped Newton-GMRES from the current `U` (zero after
+    /// construction or reset) and makes `t0` the origin of the horizon growth. With
+    /// `alpha > 0` the horizon at `t0` is zero and this is the pointwise problem
+    /// `H_u(x0, u, F_x(x0)) = 0` at every stage.
+    pub fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<NewtonReport, SolverError> {
+        check_finite("t", &[t0])?;
+        check_finite("x", x0)?;
+        self.t0 = t0;
+        let (tol, max_iter) = (self.settings.init_tol, self.settings.init_max_iter);
+        let report = self.newton(t0, x0, tol, max_iter)?;
+        self.du.iter_mut().for_each(|a| *a = [0.0; NU]);
+        self.u0 = self.u[0];
+        self.phase = Phase::Running;
+        Ok(report)
+    }
+
+    /// Runs damped Newton-GMRES at `(t, x)` from the current iterate without moving the
+    /// horizon origin: a check that the continuation tracks the true optimum (it should
+    /// converge in a few full steps), or a way to re-converge after a disturbance.
+    pub fn refine(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<NewtonReport, SolverError> {
+        if self.phase == Phase::Failed {
+            return Err(SolverError::NeedsReset);
+        }
+        check_finite("t", &[t])?;
+        check_finite("x", x)?;
+        if tol.is_nan() || tol < 0.0 {
+            return Err(SolverError::NonFiniteInput {
+                what: "tol",
+                index: 0,
+                value: tol,
+            });
+        }
+        self.newton(t, x, tol, max_iter)
+    }
+
+    fn newton(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<NewtonReport, SolverError> {
+        let dtau = self.horizon(t) / self.settings.n as f64;
+        let prob = Problem {
+            p: &self.p,
+            x0: x,
+            dtau,
+            h: self.settings.h,
+            t,
+            kmax: self.settings.init_kmax,
+            tol,
+            max_iter,
+        };
+        match newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres) {
+            Ok(report) => {
+                // Multiple shooting starts from the consistent trajectory (zero defects).
+                single::residual::<M, NX, NU, NP>(
+                    &self.p,
+                    x,
+                    dtau,
+                    &self.u,
+                    &mut self.xs,
+                    &mut self.lmds,
+                    &mut self.work.f1,
+                );
+                Ok(report)
+            }
+            Err(e) => {
+                self.phase = Phase::Failed;
+                Err(e)
+            }
+        }
+    }
+
+    /// `|F(U, x, t)|` of the current iterate by single shooting, whatever the method: the
+    /// true optimality of the inputs, for monitoring and tests.
+    pub fn optimality_at(&mut self, t: f64, x: &[f64; NX]) -> Result<f64, SolverError> {
+        check_finite("t", &[t])?;
+        check_finite("x", x)?;
+        let dtau = self.horizon(t) / self.settings.n as f64;
+        let w = &mut self.work;
+        single::residual::<M, NX, NU, NP>(
+            &self.p,
+            x,
+            dtau,
+            &self.u,
+            &mut w.xs,
+            &mut w.lmds,
+            &mut w.f1,
+        );
+        Ok(norm(w.f1.as_flattened()))
+    }
+
+    /// One control period: measures the residual at `(t, x)`, solves
+    /// `F_U dU = -zeta F - (F_x xdot + F_t)` by matrix-free GMRES warm-started from the last
+    /// `dU`, advances `U <- U + dU dt` and makes the new `u_0` available from
+    /// [`u0`](Self::u0). Solves the initial problem first if needed. Never allocates.
+    pub fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        if self.phase == Phase::Failed {
+            return Err(SolverError::NeedsReset);
+        }
+        check_finite("t", &[t])?;
+        check_finite("x", x)?;
+        if self.phase == Phase::Uninitialized {
+            self.initialize(t, x)?;
+        }
+        match self.step(t, x) {
+            Ok(status) => {
+                self.status = status;
+                Ok(status)
+            }
+            Err(e) => {
+                self.phase = Phase::Failed;
+                Err(e)
+            }
+        }
+    }
+
+    fn step(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        let s = self.settings;
+        let n = s.n as f64;
+        let non_finite = |stage| SolverError::NonFinite { stage, t };
+        let horizon = self.horizon(t);
+        let dtau = horizon / n;
+        let dtau_h = self.horizon(t + s.h) / n;
+        let mut xdot = [0.0; NX];
+        M::f(x, &self.u[0], &self.p, &mut xdot);
+        let mut x_h = [0.0; NX];
+        add_scaled(&mut x_h, x, &xdot, s.h);
+        // Defect decay over the difference step: a sweep injecting (1 - h zeta) E moves the
+        // defects at rate -zeta E.
+        let keep = 1.0 - s.h * s.zeta;
+        let w = &mut self.work;
+
+        let defect = match s.shooting {
+            Shooting::Single => {
+                single::residual::<M, NX, NU, NP>(
+                    &self.p,
+                    x,
+                    dtau,
+                    &self.u,
+                    &mut w.xs,
+                    &mut w.lmds,
+                    &mut w.f1,
+                );
+                single::residual::<M, NX, NU, NP>(
+                    &self.p,
+                    &x_h,
+                    dtau_h,
+                    &self.u,
+                    &mut w.xs,
+                    &mut w.lmds,
+                    &mut w.f_base,
+                );
+                0.0
+            }
+            Shooting::Multiple => {
+                multiple::defects::<M, NX, NU, NP>(
+                    &self.p,
+                    x,
+                    dtau,
+                    &self.u,
+                    &self.xs,
+                    &self.lmds,
+                    &mut self.ex,
+                    &mut self.el,
+                    &mut w.f1,
+                );
+                multiple::sweep::<M, NX, NU, NP>(
+                    &self.p,
+                    &x_h,
+                    dtau_h,
+                    &self.u,
+                    &self.ex,
+                    &self.el,
+                    keep,
+                    &mut w.xs,
+                    &mut w.lmds,
+                    &mut w.f_base,
+                );
+                norm(self.ex.as_flattened()).hypot(norm(self.el.as_flattened()))
+            }
+        };
+        let optimality = norm(w.f1.as_flattened());
+        let total = optimality.hypot(defect);
+        if !total.is_finite() {
+            return Err(non_finite("the residual"));
+        }
+        if total > s.divergence_bound {
+            return Err(SolverError::Diverged {
+                residual: total,
+                bound: s.divergence_bound,
+                t,
+            });
+        }
+        let inv_h = 1.0 / s.h;
+        for ((bi, f1), fb) in
+            w.b.iter_mut()
+                .zip(w.f1.as_flattened())
+                .zip(w.f_base.as_flattened())
+        {
+            *bi = -s.zeta * f1 - (fb - f1) * inv_h;
+        }
+
+        let du = self.du.as_flattened_mut();
+        let rep = match s.shooting {
+            Shooting::Single => {
+                let mut op = JacobianProduct::<M, NX, NU, NP> {
+                    p: &self.p,
+                    x0: &x_h,
+                    dtau: dtau_h,
+                    h: s.h,
+                    u: &self.u,
+                    f_base: &w.f_base,
+                    u_pert: &mut w.u_pert,
+                    xs: &mut w.xs_p,
+                    lmds: &mut w.lmds_p,
+                    f_pert: &mut w.f_pert,
+                    model: PhantomData,
+                };
+                self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
+            }
+            Shooting::Multiple => {
+                let mut op = CondensedProduct::<M, NX, NU, NP> {
+                    p: &self.p,
+                    x0: &x_h,
+                    dtau: dtau_h,
+                    h: s.h,
+                    u: &self.u,
+                    ex: &self.ex,
+                    el: &self.el,
+                    scale: keep,
+                    f_base: &w.f_base,
+                    u_pert: &mut w.u_pert,
+                    xs: &mut w.xs_p,
+                    lmds: &mut w.lmds_p,
+                    f_pert: &mut w.f_pert,
+                    model: PhantomData,
+                };
+                self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
+            }
+        };
+        if !rep.residual.is_finite() || !du.iter().all(|d| d.is_finite()) {
+            return Err(non_finite("the GMRES step"));
+        }
+
+        // New iterate into scratch, committed only once everything is finite.
+        for ((ut, ui), di) in w.u_try.iter_mut().zip(&self.u).zip(&self.du) {
+            add_scaled(ut, ui, di, s.dt);
+        }
+        if !w.u_try.as_flattened().iter().all(|v| v.is_finite()) {
+            return Err(non_finite("the updated inputs"));
+        }
+        if s.shooting == Shooting::Multiple {
+            // X' = [X~(U + h dU, (1 - h zeta) E) - X] / h, likewise for the costates.
+            for ((up, ui), di) in w.u_pert.iter_mut().zip(&self.u).zip(&self.du) {
+                add_scaled(up, ui, di, s.h);
+            }
+            multiple::sweep::<M, NX, NU, NP>(
+                &self.p,
+                &x_h,
+                dtau_h,
+                &w.u_pert,
+                &self.ex,
+                &self.el,
+                keep,
+                &mut w.xs_p,
+                &mut w.lmds_p,
+                &mut w.f_pert,
+            );
+            let rate = s.dt * inv_h;
+            let advance = |new: &mut Vec<[f64; NX]>, old: &Vec<[f64; NX]>| {
+                for (a, o) in new.iter_mut().zip(old).skip(1) {
+                    for (ak, ok) in a.iter_mut().zip(o) {
+                        *ak = ok + rate * (*ak - ok);
+                    }
+                }
+            };
+            advance(&mut w.xs_p, &self.xs);
+            advance(&mut w.lmds_p, &self.lmds);
+            let finite = |v: &Vec<[f64; NX]>| v.as_flattened().iter().all(|a| a.is_finite());
+            if !finite(&w.xs_p) || !finite(&w.lmds_p) {
+                return Err(non_finite("the updated states and costates"));
+            }
+            core::mem::swap(&mut self.xs, &mut w.xs_p);
+            core::mem::swap(&mut self.lmds, &mut w.lmds_p);
+        }
+        core::mem::swap(&mut self.u, &mut w.u_try);
+        self.u0 = self.u[0];
+        Ok(Status {
+            t,
+            horizon,
+            optimality,
+            defect,
+            gmres_residual: rep.residual,
+            gmres_iterations: rep.iterations,
+        })
+    }
+}
+
+fn check_finite(what: &'static str, v: &[f64]) -> Result<(), SolverError> {
+    match v.iter().position(|a| !a.is_finite()) {
+        Some(index) => Err(SolverError::NonFiniteInput {
+            what,
+            index,
+            value: v[index],
+        }),
+        None => Ok(()),
+    }
+}

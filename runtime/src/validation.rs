@@ -1,0 +1,525 @@
+//! Checks of a problem configuration at load time, before anything runs.
+//!
+//! [`validate`] collects every error (not just the first) so a user fixes a file in one go;
+//! each names the offending field and its value. Conditions that void a guarantee without
+//! making the run meaningless (|theta| > pi/2 at the start, outside Theorem 1's assumption)
+//! are warnings.
+
+use core::f64::consts::FRAC_PI_2;
+use core::fmt;
+
+use nalgebra::Vector3;
+
+use crate::camera::{CameraModel, Fov, N_FEATURES, N_POINTS};
+use crate::controller::Weights;
+use crate::se3::Pose;
+
+/// The parts of a configuration the components depend on. Sizes are dynamic here because the
+/// numbers come from a file: a wrong count is a validation error, not a type error.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProblemConfig {
+    /// Object points `p_oi` (m); must number [`N_POINTS`].
+    pub points: Vec<[f64; 3]>,
+    /// `[lx, ly]` in pixels.
+    pub intrinsics: [f64; 2],
+    /// Field of view.
+    pub fov: Fov,
+    /// Cost weights.
+    pub weights: Weights,
+    /// Passivity gain diagonal, when not the default `(rho/2) diag(r)^-1`.
+    pub passivity_gain: Option<[f64; 12]>,
+    /// Planner gains, when the planner is used (otherwise the constant-target scheme).
+    pub planner: Option<PlannerGains>,
+    /// True initial relative pose `g_co(0)`.
+    pub g_co0: Pose,
+    /// Initial estimate `gbar(0)`.
+    pub g_bar0: Pose,
+    /// Final desired pose `g_cd_f`.
+    pub g_cd_f: Pose,
+    /// Control period (s).
+    pub dt: f64,
+}
+
+/// Planner gains as loaded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannerGains {
+    /// `k_cd`.
+    pub k_cd: f64,
+    /// `kappa`.
+    pub kappa: f64,
+    /// Diagonal of `K_s`; must number [`N_FEATURES`].
+    pub ks: Vec<f64>,
+}
+
+/// One pair `(q_k, r_j)` acting on the same block with `rho^2 < 4 q_k r_j`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Theorem1Violation {
+    /// Name of the state weight (`"q_pc"`, ...).
+    pub q_name: &'static str,
+    /// Its value.
+    pub q: f64,
+    /// Index `j` of the input weight, 1-based as in the paper (`r_1..r_12`).
+    pub r_index: usize,
+    /// Its value.
+    pub r: f64,
+    /// `4 q r`.
+    pub product: f64,
+    /// `rho^2`.
+    pub rho_squared: f64,
+}
+
+/// A configuration error.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ValidationError {
+    /// NaN or infinity.
+    NonFinite {
+        /// Field.
+        field: String,
+        /// Value.
+        value: f64,
+    },
+    /// Must be > 0.
+    NotPositive {
+        /// Field.
+        field: String,
+        /// Value.
+        value: f64,
+    },
+    /// Must be >= 0.
+    Negative {
+        /// Field.
+        field: String,
+        /// Value.
+        value: f64,
+    },
+    /// Wrong number of entries.
+    Count {
+        /// Field.
+        field: &'static str,
+        /// Required count.
+        expected: usize,
+        /// Given count.
+        got: usize,
+    },
+    /// `min >= max` on an FOV axis.
+    EmptyFov {
+        /// `"fov.x"` or `"fov.y"`.
+        field: &'static str,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// A pose whose rotation part is not a rotation.
+    NotARotation {
+        /// Field.
+        field: &'static str,
+        /// `max |R^T R - I| + |det R - 1|`.
+        defect: f64,
+    },
+    /// Theorem 1's condition `rho^2 >= 4 q r` fails for these pairs.
+    Theorem1 {
+        /// Every failing pair.
+        violations: Vec<Theorem1Violation>,
+    },
+    /// Fewer than three non-collinear points: the pose is not observable from the image.
+    CollinearPoints {
+        /// Largest triangle area over the squared largest point distance (0 for collinear).
+        spread: f64,
+    },
+    /// A point at zero depth (or behind the camera relative to the others).
+    Depth {
+        /// Pose field.
+        pose: &'static str,
+        /// Point index.
+        point: usize,
+        /// Depth `z`.
+        depth: f64,
+    },
+    /// A point's feature outside the field of view.
+    OutsideFov {
+        /// Pose field.
+        pose: &'static str,
+        /// Point index.
+        point: usize,
+        /// Feature `fx`.
+        fx: f64,
+        /// Feature `fy`.
+        fy: f64,
+    },
+}
+
+impl fmt::Display for ValidationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use ValidationError as E;
+        match self {
+            E::NonFinite { field, value } => write!(f, "{field} = {value} is not a finite number"),
+            E::NotPositive { field, value } => write!(f, "{field} = {value} must be positive"),
+            E::Negative { field, value } => write!(f, "{field} = {value} must not be negative"),
+            E::Count {
+                field,
+                expected,
+                got,
+            } => write!(f, "{field} has {got} entries, {expected} required"),
+            E::EmptyFov { field, min, max } => {
+                write!(f, "{field}: minimum {min} is not below maximum {max}")
+            }
+            E::NotARotation { field, defect } => write!(
+                f,
+                "{field}: rotation part is not a rotation matrix (defect {defect:e})"
+            ),
+            E::Theorem1 { violations } => {
+                write!(f, "Theorem 1 condition rho^2 >= 4 q r fails for")?;
+                for (i, v) in violations.iter().enumerate() {
+                    write!(
+                        f,
+                        "{} ({} = {}, r_{} = {}): 4 q r = {} > rho^2 = {}",
+                        if i == 0 { " " } else { "; " },
+                        v.q_name,
+                        v.q,
+                        v.r_index,
+                        v.r,
+                        v.product,
+                        v.rho_squared
+                    )?;
+                }
+                Ok(())
+            }
+            E::CollinearPoints { spread } => write!(
+                f,
+                "points: fewer than three non-collinear points (spread {spread:e})"
+            ),
+            E::Depth { pose, point, depth } => write!(
+                f,
+                "{pose}: point {point} has depth {depth}, on or across the image plane"
+            ),
+            E::OutsideFov {
+                pose,
+                point,
+                fx,
+                fy,
+            } => write!(
+                f,
+                "{pose}: point {point} projects to ({fx:.2}, {fy:.2}) px, outside the field of view"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ValidationError {}
+
+/// Every error found in one configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ValidationErrors(pub Vec<ValidationError>);
+
+impl fmt::Display for ValidationErrors {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} configuration error(s):", self.0.len())?;
+        for e in &self.0 {
+            write!(f, "\n  - {e}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ValidationErrors {}
+
+/// A condition outside a theorem's assumptions that does not stop the run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ValidationWarning {
+    /// An initial error rotation beyond pi/2, outside Theorem 1's assumption.
+    LargeInitialRotation {
+        /// `"theta_ec(0)"` or `"theta_ee(0)"`.
+        field: &'static str,
+        /// The angle in radians.
+        theta: f64,
+    },
+}
+
+impl fmt::Display for ValidationWarning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ValidationWarning::LargeInitialRotation { field, theta } => write!(
+                f,
+                "{field} = {theta} rad exceeds pi/2: Theorem 1 does not guarantee stability"
+            ),
+        }
+    }
+}
+
+/// Theorem 1's condition per block: `rho^2 >= 4 q_pc r_j (j = 1..3)`, `4 q_rc r_j (4..6)`,
+/// `4 q_pe r_j (7..9)`, `4 q_re r_j (10..12)`. Returns the failing pairs.
+pub fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
+    const NAMES: [&str; 4] = ["q_pc", "q_rc", "q_pe", "q_re"];
+    let rho2 = w.rho * w.rho;
+    let mut out = Vec::new();
+    for (j, &r) in w.r.iter().enumerate() {
+        let k = j / 3;
+        let product = 4.0 * w.q[k] * r;
+        if rho2.is_nan() || product.is_nan() || rho2 < product {
+            out.push(Theorem1Violation {
+                q_name: NAMES[k],
+                q: w.q[k],
+                r_index: j + 1,
+                r,
+                product,
+                rho_squared: rho2,
+            });
+        }
+    }
+    out
+}
+
+/// Slack on `|theta| <= pi/2`: the paper's own constant-target start has exactly pi/2.
+const ANGLE_SLACK: f64 = 1e-9;
+/// Largest accepted orthonormality defect of a given rotation: far above rounding of a
+/// matrix built from angles, far below any deliberate error.
+const ROTATION_DEFECT_MAX: f64 = 1e-9;
+/// Smallest accepted spread (triangle area / squared extent): below it the pose estimate
+/// would lose more than half its significant digits.
+const SPREAD_MIN: f64 = 1e-8;
+
+/// Checks a configuration; on success returns the warnings.
+pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationErrors> {
+    let mut errors = Vec::new();
+    let mut finite = |field: String, value: f64| {
+        if value.is_finite() {
+            true
+        } else {
+            errors.push(ValidationError::NonFinite { field, value });
+            false
+        }
+    };
+    let mut positives: Vec<(String, f64)> = Vec::new();
+    let mut nonnegatives: Vec<(String, f64)> = Vec::new();
+
+    for (i, p) in c.points.iter().enumerate() {
+        for (k, &v) in p.iter().enumerate() {
+            finite(format!("points[{i}][{k}]"), v);
+        }
+    }
+    for (i, &v) in c.intrinsics.iter().enumerate() {
+        if finite(format!("intrinsics[{i}]"), v) {
+            positives.push((format!("intrinsics[{i}] ({})", ["lx", "ly"][i]), v));
+        }
+    }
+    let fov = [
+        ("fov.x_min", c.fov.x_min),
+        ("fov.x_max", c.fov.x_max),
+        ("fov.y_min", c.fov.y_min),
+        ("fov.y_max", c.fov.y_max),
+    ];
+    let fov_finite = fov
+        .iter()
+        .map(|(n, v)| finite((*n).to_string(), *v))
+        .filter(|ok| !ok)
+        .count()
+        == 0;
+    const Q: [&str; 4] = ["q_pc", "q_rc", "q_pe", "q_re"];
+    let mut weights_finite = true;
+    for (k, &q) in c.weights.q.iter().enumerate() {
+        if finite(format!("weights.{}", Q[k]), q) {
+            nonnegatives.push((format!("weights.{}", Q[k]), q));
+        } else {
+            weights_finite = false;
+        }
+    }
+    for (j, &r) in c.weights.r.iter().enumerate() {
+        if finite(format!("weights.r_{}", j + 1), r) {
+            positives.push((format!("weights.r_{}", j + 1), r));
+        } else {
+            weights_finite = false;
+        }
+    }
+    if finite("weights.rho".into(), c.weights.rho) {
+        positives.push(("weights.rho".into(), c.weights.rho));
+    } else {
+        weights_finite = false;
+    }
+    if let Some(k) = &c.passivity_gain {
+        for (i, &v) in k.iter().enumerate() {
+            if finite(format!("passivity_gain[{i}]"), v) {
+                positives.push((format!("passivity_gain[{i}]"), v));
+            }
+        }
+    }
+    if let Some(p) = &c.planner {
+        if finite("planner.k_cd".into(), p.k_cd) {
+            positives.push(("planner.k_cd".into(), p.k_cd));
+        }
+        if finite("planner.kappa".into(), p.kappa) {
+            positives.push(("planner.kappa".into(), p.kappa));
+        }
+        for (i, &v) in p.ks.iter().enumerate() {
+            if finite(format!("planner.ks[{i}]"), v) {
+                positives.push((format!("planner.ks[{i}]"), v));
+            }
+        }
+    }
+    let poses = [
+        ("g_co0", &c.g_co0),
+        ("g_bar0", &c.g_bar0),
+        ("g_cd_f", &c.g_cd_f),
+    ];
+    let mut poses_ok = true;
+    for (name, g) in poses {
+        for (i, &v) in g.r.iter().enumerate() {
+            poses_ok &= finite(format!("{name}.r[{}][{}]", i % 3, i / 3), v);
+        }
+        for (i, &v) in g.p.iter().enumerate() {
+            poses_ok &= finite(format!("{name}.p[{i}]"), v);
+        }
+    }
+    if finite("dt".into(), c.dt) {
+        positives.push(("dt".into(), c.dt));
+    }
+
+    for (field, value) in positives {
+        if value.is_nan() || value <= 0.0 {
+            errors.push(ValidationError::NotPositive { field, value });
+        }
+    }
+    for (field, value) in nonnegatives {
+        if value < 0.0 {
+            errors.push(ValidationError::Negative { field, value });
+        }
+    }
+    if c.points.len() != N_POINTS {
+        errors.push(ValidationError::Count {
+            field: "points",
+            expected: N_POINTS,
+            got: c.points.len(),
+        });
+    }
+    if let Some(p) = &c.planner
+        && p.ks.len() != N_FEATURES
+    {
+        errors.push(ValidationError::Count {
+            field: "planner.ks",
+            expected: N_FEATURES,
+            got: p.ks.len(),
+        });
+    }
+    if fov_finite {
+        if c.fov.x_min >= c.fov.x_max {
+            errors.push(ValidationError::EmptyFov {
+                field: "fov.x",
+                min: c.fov.x_min,
+                max: c.fov.x_max,
+            });
+        }
+        if c.fov.y_min >= c.fov.y_max {
+            errors.push(ValidationError::EmptyFov {
+                field: "fov.y",
+                min: c.fov.y_min,
+                max: c.fov.y_max,
+            });
+        }
+    }
+    if weights_finite {
+        let violations = check_theorem1(&c.weights);
+        if !violations.is_empty() {
+            errors.push(ValidationError::Theorem1 { violations });
+        }
+    }
+    if poses_ok {
+        for (name, g) in poses {
+            let defect = g.orthonormality_defect();
+            if defect.is_nan() || defect > ROTATION_DEFECT_MAX {
+                errors.push(ValidationError::NotARotation {
+                    field: name,
+                    defect,
+                });
+                poses_ok = false;
+            }
+        }
+    }
+    let points_ok = c.points.iter().flatten().all(|v| v.is_finite());
+    if points_ok && c.points.len() >= 3 {
+        let spread = spread(&c.points);
+        if spread.is_nan() || spread <= SPREAD_MIN {
+            errors.push(ValidationError::CollinearPoints { spread });
+        }
+    } else if points_ok {
+        errors.push(ValidationError::CollinearPoints { spread: 0.0 });
+    }
+
+    // Geometry checks need a usable camera model.
+    let fov_ok = fov_finite && c.fov.x_min < c.fov.x_max && c.fov.y_min < c.fov.y_max;
+    if poses_ok
+        && points_ok
+        && fov_ok
+        && c.intrinsics.iter().all(|v| v.is_finite() && *v > 0.0)
+        && let Ok(camera) = CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov)
+    {
+        let mut checked: Vec<(&'static str, &Pose)> =
+            vec![("g_co0", &c.g_co0), ("g_cd_f", &c.g_cd_f)];
+        if c.planner.is_some() {
+            // The plan starts at the estimate, so its image must be inside too.
+            checked.push(("g_bar0", &c.g_bar0));
+        }
+        let start_signs = camera.depths(&c.g_co0).map(f64::signum);
+        for (pose, g) in checked {
+            let z = camera.depths(g);
+            let mut depth_ok = true;
+            for (point, &depth) in z.iter().enumerate() {
+                if depth == 0.0 || depth.signum() != start_signs[point] || start_signs[point] == 0.0
+                {
+                    errors.push(ValidationError::Depth { pose, point, depth });
+                    depth_ok = false;
+                }
+            }
+            if !depth_ok {
+                continue;
+            }
+            let f = camera.project(g);
+            for point in 0..N_POINTS {
+                let (fx, fy) = (f[2 * point], f[2 * point + 1]);
+                let margin = c.fov.point_margin(fx, fy);
+                if margin.is_nan() || margin <= 0.0 {
+                    errors.push(ValidationError::OutsideFov {
+                        pose,
+                        point,
+                        fx,
+                        fy,
+                    });
+                }
+            }
+        }
+    }
+
+    if !errors.is_empty() {
+        return Err(ValidationErrors(errors));
+    }
+    let mut warnings = Vec::new();
+    let g_cd0 = if c.planner.is_some() {
+        &c.g_bar0
+    } else {
+        &c.g_cd_f
+    };
+    let theta_ec = g_cd0.inverse_compose(&c.g_co0).rotation_angle();
+    let theta_ee = c.g_bar0.inverse_compose(&c.g_co0).rotation_angle();
+    for (field, theta) in [("theta_ec(0)", theta_ec), ("theta_ee(0)", theta_ee)] {
+        if theta > FRAC_PI_2 + ANGLE_SLACK {
+            warnings.push(ValidationWarning::LargeInitialRotation { field, theta });
+        }
+    }
+    Ok(warnings)
+}
+
+/// Largest triangle area over all point triples, over the squared largest pairwise
+/// distance: scale free, 0 for collinear points, ~0.5 for a well-spread target.
+fn spread(points: &[[f64; 3]]) -> f64 {
+    let v: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
+    let mut extent: f64 = 0.0;
+    let mut area: f64 = 0.0;
+    for i in 0..v.len() {
+        for j in i + 1..v.len() {
+            extent = extent.max((v[j] - v[i]).norm_squared());
+            for k in j + 1..v.len() {
+                area = area.max(0.5 * (v[j] - v[i]).cross(&(v[k] - v[i])).norm());
+            }
+        }
+    }
+    if extent > 0.0 { area / extent } else { 0.0 }
+}

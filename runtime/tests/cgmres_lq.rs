@@ -1,0 +1,351 @@
+//! C/GMRES on the linear-quadratic model exported through the kernel pipeline
+//! (`generated::lq::Lq`), checked against the exact discrete Riccati solution of the same
+//! Euler-discretised problem, plus the solver's settings, error and breakdown handling.
+//!
+//! Why the Riccati comparison has an exact error bound: for this problem `F(U)` is
+//! `(1/dtau)` times the gradient of the discretised cost (the single-shooting costate
+//! recursion is exactly the adjoint of the Euler map), so `F` is affine in `U` with the
+//! symmetric Jacobian `F_U = r I + G^T W G`, `W >= 0`. Hence `F_U >= r I` and
+//! `|U - U*| <= |F(U)| / r` for any `U`, with `U*` the Riccati optimum.
+
+mod cgmres_common;
+
+use cgmres_common::{LQ_P, dist, lq_riccati, plant};
+use generated::lq::Lq;
+use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError};
+
+type LqSolver = Cgmres<Lq, 2, 1, 5>;
+
+const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
+
+/// Rounding allowance of the residual and Riccati evaluations: terms of size <= 10 over at
+/// most 40 stages in double precision give errors of a few 1e-15; 1e-13 leaves a margin.
+const ROUNDING: f64 = 1e-13;
+
+fn settings(shooting: Shooting, n: usize, tf: f64, alpha: f64, dt: f64) -> Settings {
+    let mut s = Settings::new(tf, dt);
+    s.n = n;
+    s.alpha = alpha;
+    s.shooting = shooting;
+    s.init_tol = 1e-12;
+    s
+}
+
+#[test]
+fn newton_solution_matches_discrete_riccati() {
+    let x0 = [1.0, -0.5];
+    for shooting in BOTH {
+        for n in [1, 10, 40] {
+            let tf = 1.5;
+            let mut solver = LqSolver::new(settings(shooting, n, tf, 0.0, 0.01), LQ_P).unwrap();
+            let report = solver.initialize(0.0, &x0).unwrap();
+            assert!(report.residual <= 1e-12, "{report:?}");
+            let ustar = lq_riccati(&LQ_P, &x0, tf / n as f64, n);
+            let err = dist(solver.solution().as_flattened(), &ustar);
+            let bound = (report.residual + ROUNDING) / LQ_P[2];
+            assert!(err <= bound, "n = {n}: |U - U*| = {err:e} > {bound:e}");
+            // The optimum is far from zero, so the comparison is not vacuous.
+            assert!(ustar[0].abs() > 0.1);
+        }
+    }
+}
+
+/// Closed loop (plant = the model's own `f`, RK4): after every update, the predicted
+/// iterate at the next sampling instant is within `|F| / r` of the exact optimum there.
+#[test]
+fn continuation_stays_within_the_riccati_bound() {
+    let n = 20;
+    let dt = 0.01;
+    for shooting in BOTH {
+        for alpha in [0.0, 2.0] {
+            let mut solver = LqSolver::new(settings(shooting, n, 1.0, alpha, dt), LQ_P).unwrap();
+            let mut x = [1.0, 0.0];
+            for k in 0..300 {
+                let t = k as f64 * dt;
+                solver.update(t, &x).unwrap();
+                x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
+                let f = solver.optimality_at(t + dt, &x).unwrap();
+                let ustar = lq_riccati(&LQ_P, &x, solver.horizon(t + dt) / n as f64, n);
+                let err = dist(solver.solution().as_flattened(), &ustar);
+                let bound = (f + ROUNDING) / LQ_P[2];
+                assert!(
+                    err <= bound,
+                    "{shooting:?} alpha {alpha} t {t}: {err:e} > {bound:e}"
+                );
+            }
+        }
+    }
+}
+
+/// With `zeta = 1/dt` the continuation removes the residual within a period, and what is
+/// left after the plant moves is the zero-order-hold error of the period, `O(dt^2)`.
+/// Halving `dt` must divide the largest residual by about 4; a first-order (or broken)
+/// scheme would give 2 or less. The threshold 3 sits between the two orders.
+#[test]
+fn continuation_error_is_second_order_in_the_period() {
+    for shooting in BOTH {
+        let mut peaks = [0.0; 2];
+        for (peak, dt) in peaks.iter_mut().zip([0.01, 0.005]) {
+            let mut solver = LqSolver::new(settings(shooting, 20, 1.0, 2.0, dt), LQ_P).unwrap();
+            let mut x = [1.0, 0.0];
+            for k in 0..(2.0 / dt) as usize {
+                let t = k as f64 * dt;
+                solver.update(t, &x).unwrap();
+                x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
+                let f = solver.optimality_at(t + dt, &x).unwrap();
+                *peak = f64::max(*peak, f);
+            }
+        }
+        let ratio = peaks[0] / peaks[1];
+        assert!(ratio > 3.0, "{shooting:?}: peaks {peaks:?}, ratio {ratio}");
+    }
+}
+
+/// Changing weights between updates: the continuation moves to the new optimum. Run A uses
+/// the new weights throughout; run B switches to them at 0.5 s. After the switch B's
+/// residual must come back within the range A shows over its whole run (A's own start-up
+/// transient included): with `zeta dt = 1` a residual jump is cancelled within a period or
+/// two, leaving only the `O(dt^2)` hold error both runs share.
+#[test]
+fn parameter_change_is_tracked() {
+    let dt = 0.01;
+    let new_p = [4.0, 1.0, 0.05, 1.0, 1.0];
+    for shooting in BOTH {
+        let run = |switch_at: Option<usize>| {
+            let p0 = if switch_at.is_some() { LQ_P } else { new_p };
+            let mut solver = LqSolver::new(settings(shooting, 10, 1.0, 0.0, dt), p0).unwrap();
+            let mut x = [1.0, 0.0];
+            let mut residuals = Vec::new();
+            for k in 0..100 {
+                if Some(k) == switch_at {
+                    solver.set_params(&new_p).unwrap();
+                }
+                let t = k as f64 * dt;
+                solver.update(t, &x).unwrap();
+                x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &new_p, dt, 4);
+                residuals.push(solver.optimality_at(t + dt, &x).unwrap());
+            }
+            (solver, x, residuals)
+        };
+        let (_, _, res_a) = run(None);
+        let (mut solver, x, res_b) = run(Some(50));
+        let worst_a = res_a.iter().copied().fold(0.0, f64::max);
+        let late_b = res_b[75..].iter().copied().fold(0.0, f64::max);
+        assert!(late_b <= worst_a, "{late_b:e} > {worst_a:e}");
+        // And B's iterate is within the exact bound of the new optimum.
+        let f = solver.optimality_at(1.0, &x).unwrap();
+        let ustar = lq_riccati(&new_p, &x, 0.1, 10);
+        let err = dist(solver.solution().as_flattened(), &ustar);
+        assert!(err <= (f + ROUNDING) / new_p[2], "{err:e}, |F| = {f:e}");
+        assert!(solver.set_params(&[f64::NAN; 5]).is_err());
+        assert_eq!(solver.params(), &new_p);
+    }
+}
+
+/// At the exact equilibrium the residual, the right-hand side and every Krylov vector are
+/// exactly zero: the update must return exactly zero input, not 0/0.
+#[test]
+fn exact_equilibrium_gives_exactly_zero_input() {
+    for shooting in BOTH {
+        let mut solver = LqSolver::new(settings(shooting, 10, 1.0, 1.0, 0.01), LQ_P).unwrap();
+        for k in 0..100 {
+            let st = solver.update(k as f64 * 0.01, &[0.0, 0.0]).unwrap();
+            assert_eq!(st.optimality, 0.0);
+            assert_eq!(st.gmres_iterations, 0);
+            assert_eq!(solver.u0(), &[0.0]);
+        }
+    }
+}
+
+#[test]
+fn settings_are_validated_with_field_and_value() {
+    let good = Settings::new(1.0, 0.01);
+    assert!(good.validate().is_ok());
+    let cases: Vec<(&str, Settings, f64)> = vec![
+        ("n", Settings { n: 0, ..good }, 0.0),
+        ("tf", Settings { tf: 0.0, ..good }, 0.0),
+        (
+            "tf",
+            Settings {
+                tf: f64::INFINITY,
+                ..good
+            },
+            f64::INFINITY,
+        ),
+        (
+            "alpha",
+            Settings {
+                alpha: -1.0,
+                ..good
+            },
+            -1.0,
+        ),
+        ("dt", Settings { dt: -0.5, ..good }, -0.5),
+        ("zeta", Settings { zeta: 0.0, ..good }, 0.0),
+        ("h", Settings { h: 0.0, ..good }, 0.0),
+        ("kmax", Settings { kmax: 0, ..good }, 0.0),
+        (
+            "init_tol",
+            Settings {
+                init_tol: -1e-3,
+                ..good
+            },
+            -1e-3,
+        ),
+        (
+            "init_max_iter",
+            Settings {
+                init_max_iter: 0,
+                ..good
+            },
+            0.0,
+        ),
+        (
+            "init_kmax",
+            Settings {
+                init_kmax: 0,
+                ..good
+            },
+            0.0,
+        ),
+        (
+            "divergence_bound",
+            Settings {
+                divergence_bound: 0.0,
+                ..good
+            },
+            0.0,
+        ),
+    ];
+    for (field, s, value) in cases {
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.field, field);
+        assert_eq!(e.value, value);
+        let msg = e.to_string();
+        assert!(
+            msg.contains(field) && msg.contains(&value.to_string()),
+            "{msg}"
+        );
+        match LqSolver::new(s, LQ_P) {
+            Err(SolverError::InvalidSettings(e2)) => assert_eq!(e2, e),
+            other => panic!("{field}: {other:?}"),
+        }
+    }
+    let nan = Settings {
+        h: f64::NAN,
+        ..good
+    }
+    .validate()
+    .unwrap_err();
+    assert_eq!(nan.field, "h");
+    assert!(nan.value.is_nan());
+    assert!(matches!(
+        LqSolver::new(good, [1.0, f64::NAN, 1.0, 1.0, 1.0]),
+        Err(SolverError::NonFiniteInput {
+            what: "p",
+            index: 1,
+            ..
+        })
+    ));
+}
+
+/// A disturbance that throws the residual past the bound is reported as divergence, the
+/// solver then refuses to continue, and `reset` brings back a clean, working solver.
+#[test]
+fn divergence_is_detected_and_reset_recovers() {
+    for shooting in BOTH {
+        let mut s = settings(shooting, 10, 1.0, 0.0, 0.01);
+        s.divergence_bound = 1.0;
+        let mut solver = LqSolver::new(s, LQ_P).unwrap();
+        solver.update(0.0, &[0.1, 0.0]).unwrap();
+        // |F| here is about p3 * x1 = 2e3, far past the bound of 1.
+        match solver.update(0.01, &[1e3, 0.0]) {
+            Err(SolverError::Diverged {
+                residual, bound, ..
+            }) => {
+                assert!(residual > bound && bound == 1.0, "{residual}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            solver.update(0.02, &[0.1, 0.0]),
+            Err(SolverError::NeedsReset)
+        );
+        solver.reset();
+        assert!(!solver.is_initialized());
+        assert_eq!(solver.solution(), &[[0.0]; 10][..]);
+        // After reset the solver behaves exactly like a new one.
+        let mut fresh = LqSolver::new(s, LQ_P).unwrap();
+        for k in 0..5 {
+            let t = 0.02 + k as f64 * 0.01;
+            let a = solver.update(t, &[0.1, 0.0]).unwrap();
+            let b = fresh.update(t, &[0.1, 0.0]).unwrap();
+            assert_eq!(a, b);
+            assert_eq!(solver.u0(), fresh.u0());
+        }
+    }
+}
+
+#[test]
+fn non_finite_values_are_errors() {
+    for shooting in BOTH {
+        let mut solver = LqSolver::new(settings(shooting, 10, 1.0, 0.0, 0.01), LQ_P).unwrap();
+        solver.update(0.0, &[1.0, 0.0]).unwrap();
+        let u_before = solver.solution().to_vec();
+        // Bad caller data: rejected without touching the solver.
+        assert!(matches!(
+            solver.update(0.01, &[1.0, f64::NAN]),
+            Err(SolverError::NonFiniteInput {
+                what: "x",
+                index: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            solver.update(f64::INFINITY, &[1.0, 0.0]),
+            Err(SolverError::NonFiniteInput { what: "t", .. })
+        ));
+        assert_eq!(solver.solution(), &u_before[..]);
+        solver.update(0.01, &[1.0, 0.0]).unwrap();
+        // A finite state whose prediction overflows: the iteration itself goes non-finite.
+        let mut s = settings(shooting, 10, 1.0, 0.0, 0.01);
+        s.divergence_bound = f64::INFINITY;
+        let mut solver = LqSolver::new(s, LQ_P).unwrap();
+        solver.update(0.0, &[1.0, 0.0]).unwrap();
+        let e = solver.update(0.01, &[f64::MAX, f64::MAX]).unwrap_err();
+        assert!(matches!(e, SolverError::NonFinite { .. }), "{e:?}");
+        assert!(solver.u0().iter().all(|u| u.is_finite()));
+        assert_eq!(
+            solver.update(0.02, &[1.0, 0.0]),
+            Err(SolverError::NeedsReset)
+        );
+    }
+}
+
+#[test]
+fn failed_initial_solve_names_iterations_and_residual() {
+    let mut s = settings(Shooting::Single, 10, 1.0, 0.0, 0.01);
+    s.init_tol = 1e-300; // below the rounding floor: unreachable
+    s.init_max_iter = 3;
+    let mut solver = LqSolver::new(s, LQ_P).unwrap();
+    let e = solver.update(0.0, &[1.0, 0.0]).unwrap_err();
+    match e {
+        SolverError::InitialSolveFailed {
+            iterations,
+            residual,
+            tolerance,
+            ..
+        } => {
+            assert!((1..=3).contains(&iterations));
+            assert!(residual > tolerance);
+            let msg = e.to_string();
+            assert!(msg.contains(&format!("{iterations} iterations")), "{msg}");
+            assert!(msg.contains(&format!("{residual:e}")), "{msg}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        solver.update(0.0, &[1.0, 0.0]),
+        Err(SolverError::NeedsReset)
+    );
+}

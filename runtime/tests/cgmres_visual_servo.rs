@@ -1,0 +1,281 @@
+//! C/GMRES on the visual-servo prediction model (`generated::visual_servo::VisualServo`,
+//! SPEC section 3) from the paper's initial states (SPEC section 8), closed around a plant
+//! that integrates the model's own `f` with the applied `u_0`.
+//!
+//! "The residual stays small" is checked three ways that do not depend on tuned numbers:
+//! the residual is a small fraction of the residual of doing nothing (`U = 0`), it shrinks
+//! like `dt^2` when the period is halved (the order of the zero-order-hold error the
+//! continuation leaves), and a Newton re-solve started from the continuation's `U` converges
+//! to rounding level in a few undamped steps, i.e. the iterate sits in the quadratic
+//! convergence basin of the true optimum.
+
+mod cgmres_common;
+
+use cgmres_common::plant;
+use generated::OcpModel;
+use generated::visual_servo::VisualServo;
+use runtime::cgmres::{Cgmres, Settings, Shooting};
+
+type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
+
+const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
+
+/// Paper simulation (Section 4): q_pc, q_rc, q_pe, q_re, r_1..r_12, rho.
+const P_SIM: [f64; 17] = [
+    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
+    30.0, 300.0, 1.0,
+];
+
+/// Paper experiment (Section 5).
+const P_EXP: [f64; 17] = [
+    0.008, 0.005, 0.2, 0.15, 1.5, 1.5, 1.75, 0.8, 0.8, 0.8, 0.05, 0.05, 0.05, 0.06, 0.06, 0.06, 1.0,
+];
+
+/// Simulation start with `g_cd = g_cd_f` and an exact estimate (`g_ee = I`):
+/// `p_co = (0.2, 0.2, -1.35)`, `R_co = I`, `p_cd = (-0.22, -0.31, -1.35)`,
+/// `R_cd = rot_z(pi/2)`, so `p_ec = R_cd^T (p_co - p_cd) = (0.51, -0.42, 0)` and
+/// `R_ec = R_cd^T R_co = rot_z(-pi/2)`.
+fn sim_initial_state() -> [f64; 14] {
+    let c = core::f64::consts::FRAC_1_SQRT_2;
+    [
+        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ]
+}
+
+/// Experiment start: `p_co = (0.2, 0, -1.3)`, `R_co = rot_y(pi/12)`, `p_cd = (0.03, 0, -0.6)`,
+/// `R_cd = I`, so `p_ec = (0.17, 0, -0.7)` and `q_ec = (cos(pi/24), 0, sin(pi/24), 0)`.
+fn exp_initial_state() -> [f64; 14] {
+    let a = core::f64::consts::PI / 24.0;
+    [
+        0.17,
+        0.0,
+        -0.7,
+        a.cos(),
+        0.0,
+        a.sin(),
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+        0.0,
+        0.0,
+        0.0,
+    ]
+}
+
+/// `|F(0, x, t)|`, the optimality residual of applying no input, by an independent
+/// single-shooting sweep written here: the natural scale of `F` (at the optimum its two
+/// terms `2 R u` and `f_u^T lambda` cancel, each being about this large).
+fn zero_input_residual(p: &[f64; 17], x: &[f64; 14], dtau: f64, n: usize) -> f64 {
+    let u = [0.0; 12];
+    let mut xs = vec![*x];
+    for i in 0..n {
+        let mut dx = [0.0; 14];
+        VisualServo::f(&xs[i], &u, p, &mut dx);
+        let mut next = xs[i];
+        for (a, d) in next.iter_mut().zip(&dx) {
+            *a += dtau * d;
+        }
+        xs.push(next);
+    }
+    let mut lmd = [0.0; 14];
+    VisualServo::phix(&xs[n], p, &mut lmd);
+    let mut sum = 0.0;
+    for xi in xs[..n].iter().rev() {
+        let (mut hu, mut hx) = ([0.0; 12], [0.0; 14]);
+        VisualServo::hu(xi, &u, &lmd, p, &mut hu);
+        VisualServo::hx(xi, &u, &lmd, p, &mut hx);
+        sum += hu.iter().map(|v| v * v).sum::<f64>();
+        for (l, h) in lmd.iter_mut().zip(&hx) {
+            *l += dtau * h;
+        }
+    }
+    sum.sqrt()
+}
+
+/// Newton from a copy of the continuation's iterate must reach rounding level in at most
+/// three full (undamped) steps. Rounding level: `F` is a sum over ~`N` stages of terms of
+/// size `scale`, evaluated in `N * NU` components, so its floor is a modest multiple of
+/// `eps * scale * sqrt(N * NU)`; 64 covers the per-component operation count.
+fn assert_newton_confirms(solver: &VsSolver, t: f64, x: &[f64; 14], scale: f64, what: &str) {
+    let n = solver.settings().n;
+    let tol = 64.0 * f64::EPSILON * scale * ((n * 12) as f64).sqrt();
+    let mut copy = solver.clone();
+    let before = copy.optimality_at(t, x).unwrap();
+    let report = copy
+        .refine(t, x, tol, 3)
+        .unwrap_or_else(|e| panic!("{what}: {e} (|F| before {before:e})"));
+    assert!(report.residual <= tol, "{what}: {report:?}");
+    assert_eq!(report.damped_steps, 0, "{what}: {report:?}");
+}
+
+#[test]
+fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
+    let dt = 0.002;
+    for shooting in BOTH {
+        let mut s = Settings::new(0.04, dt);
+        s.shooting = shooting;
+        let mut solver = VsSolver::new(s, P_SIM).unwrap();
+        let mut x = sim_initial_state();
+        for k in 0..1000 {
+            let t = k as f64 * dt;
+            solver.update(t, &x).unwrap();
+            x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+            let t1 = t + dt;
+            let f = solver.optimality_at(t1, &x).unwrap();
+            let scale = zero_input_residual(&P_SIM, &x, solver.horizon(t1) / 10.0, 10);
+            assert!(
+                f < scale,
+                "{shooting:?} t {t1}: |F| {f:e} >= |F(U=0)| {scale:e}"
+            );
+            if [1, 50, 250, 500, 1000].contains(&(k + 1)) {
+                assert_newton_confirms(&solver, t1, &x, scale, &format!("{shooting:?} t {t1}"));
+            }
+        }
+        // The loop converged (the paper's Fig. 4): the error state fell by orders.
+        assert!(x[..3].iter().map(|v| v * v).sum::<f64>().sqrt() < 1e-3);
+    }
+}
+
+/// The residual left by the continuation is the zero-order-hold error of one period,
+/// `O(dt^2)`: halving `dt` must divide the peak residual by about 4 (3 separates second
+/// from first order). Checked on the shortest and the longest simulation horizon.
+#[test]
+fn closed_loop_residual_is_second_order_in_the_period() {
+    for tf in [0.04, 1.0] {
+        let mut peaks = [0.0; 2];
+        for (peak, dt) in peaks.iter_mut().zip([0.002, 0.001]) {
+            let mut solver = VsSolver::new(Settings::new(tf, dt), P_SIM).unwrap();
+            let mut x = sim_initial_state();
+            for k in 0..(0.6 / dt) as usize {
+                let t = k as f64 * dt;
+                solver.update(t, &x).unwrap();
+                x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+                *peak = f64::max(*peak, solver.optimality_at(t + dt, &x).unwrap());
+            }
+        }
+        let ratio = peaks[0] / peaks[1];
+        assert!(ratio > 3.0, "tf {tf}: peaks {peaks:?} ratio {ratio}");
+    }
+}
+
+/// Every horizon of the paper, with a growing horizon and with the fixed horizon from
+/// t = 0 that made an undamped single-shooting start diverge (SPEC section 4), in both
+/// shooting variants: each run completes, the residual stays below that of doing nothing
+/// and a Newton re-solve at the end confirms the iterate tracks the optimum.
+#[test]
+fn all_paper_horizons_run_with_bounded_residual() {
+    let sim = (P_SIM, sim_initial_state(), 0.002, &[0.04, 0.4, 1.0][..]);
+    let exp = (
+        P_EXP,
+        exp_initial_state(),
+        0.01,
+        &[0.01, 0.05, 0.5, 1.0][..],
+    );
+    for (p, x0, dt, horizons) in [sim, exp] {
+        for &tf in horizons {
+            for alpha in [0.0, 10.0] {
+                for shooting in BOTH {
+                    let what = format!("dt {dt} T {tf} alpha {alpha} {shooting:?}");
+                    let mut s = Settings::new(tf, dt);
+                    s.alpha = alpha;
+                    s.shooting = shooting;
+                    let mut solver = VsSolver::new(s, p).unwrap();
+                    let init = solver.initialize(0.0, &x0).unwrap();
+                    assert!(init.residual <= s.init_tol, "{what}: {init:?}");
+                    let mut x = x0;
+                    let steps = (1.5 / dt) as usize;
+                    let mut scale = 0.0;
+                    for k in 0..steps {
+                        let t = k as f64 * dt;
+                        solver
+                            .update(t, &x)
+                            .unwrap_or_else(|e| panic!("{what}: {e}"));
+                        x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &p, dt, 1);
+                        let t1 = t + dt;
+                        let f = solver.optimality_at(t1, &x).unwrap();
+                        scale = zero_input_residual(&p, &x, solver.horizon(t1) / 10.0, 10);
+                        assert!(f < scale, "{what} t {t1}: |F| {f:e} >= {scale:e}");
+                    }
+                    let t_end = steps as f64 * dt;
+                    assert_newton_confirms(&solver, t_end, &x, scale, &what);
+                }
+            }
+        }
+    }
+}
+
+/// SPEC section 4's failing case: T = 1 s fixed, N = 10, from U = 0 at t = 0. The full
+/// Newton step overshoots (the line search has to shorten at least one step) and the damped
+/// iteration still converges.
+#[test]
+fn fixed_one_second_horizon_start_needs_and_gets_damping() {
+    let mut s = Settings::new(1.0, 0.002);
+    s.alpha = 0.0;
+    let mut solver = VsSolver::new(s, P_SIM).unwrap();
+    let report = solver.initialize(0.0, &sim_initial_state()).unwrap();
+    assert!(report.residual <= s.init_tol, "{report:?}");
+    assert!(report.damped_steps >= 1, "{report:?}");
+}
+
+/// At the goal (identity poses) the costates, the residual and the right-hand side are all
+/// exactly zero; the input must be exactly zero, with no 0/0 anywhere.
+#[test]
+fn exact_equilibrium_gives_exactly_zero_input() {
+    let goal = [
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ];
+    for shooting in BOTH {
+        let mut s = Settings::new(0.04, 0.002);
+        s.shooting = shooting;
+        let mut solver = VsSolver::new(s, P_SIM).unwrap();
+        for k in 0..200 {
+            let st = solver.update(k as f64 * 0.002, &goal).unwrap();
+            assert_eq!(st.optimality, 0.0);
+            assert_eq!(st.gmres_iterations, 0);
+            assert_eq!(solver.u0(), &[0.0; 12]);
+        }
+    }
+}
+
+/// Minutes of closed loop: the error decays exponentially through the whole double range
+/// into subnormal numbers, where Krylov vectors lose precision and GMRES breaks down early
+/// (a mature C++ implementation turned this into NaN after about 90 s). Every update must
+/// stay finite, and the run must really have reached that regime.
+#[test]
+fn long_closed_loop_stays_finite_through_convergence() {
+    let dt = 0.002;
+    for shooting in BOTH {
+        let mut s = Settings::new(0.04, dt);
+        s.shooting = shooting;
+        let mut solver = VsSolver::new(s, P_SIM).unwrap();
+        let mut x = sim_initial_state();
+        let mut early_stops = 0;
+        let steps = (200.0 / dt) as usize;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let st = solver
+                .update(t, &x)
+                .unwrap_or_else(|e| panic!("{shooting:?}: {e}"));
+            if st.gmres_iterations < s.kmax {
+                early_stops += 1;
+            }
+            assert!(solver.u0().iter().all(|u| u.is_finite()));
+            x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+        }
+        let err = x[..3]
+            .iter()
+            .chain(&x[4..7])
+            .map(|v| v.abs())
+            .fold(0.0, f64::max);
+        assert!(
+            err < f64::MIN_POSITIVE,
+            "{shooting:?}: not subnormal yet, {err:e}"
+        );
+        assert!(
+            early_stops > 0,
+            "{shooting:?}: the breakdown path was not exercised"
+        );
+    }
+}

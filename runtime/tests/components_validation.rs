@@ -1,0 +1,223 @@
+//! Each validation rule rejects a bad configuration with a message naming field and value.
+
+use nalgebra::{Matrix3, Vector3};
+use runtime::camera::{Fov, N_FEATURES, N_POINTS};
+use runtime::controller::Weights;
+use runtime::se3::Pose;
+use runtime::validation::{
+    PlannerGains, ProblemConfig, ValidationError, ValidationWarning, check_theorem1, validate,
+};
+
+/// The paper's simulation scenario (SPEC section 8) with the lifted fourth point, extended
+/// to the generated point count by further points on the same 5 cm square's circle.
+fn paper() -> ProblemConfig {
+    let mut points = vec![
+        [0.05, 0.05, 0.0],
+        [-0.05, 0.05, 0.0],
+        [-0.05, -0.05, 0.0],
+        [0.05, -0.05, 0.05],
+    ];
+    while points.len() < N_POINTS {
+        let a = points.len() as f64;
+        points.push([0.03 * a.cos(), 0.03 * a.sin(), 0.01]);
+    }
+    points.truncate(N_POINTS);
+    let g_co0 = Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros());
+    ProblemConfig {
+        points,
+        intrinsics: [1000.0, 1000.0],
+        fov: Fov {
+            x_min: -240.0,
+            x_max: 240.0,
+            y_min: -320.0,
+            y_max: 320.0,
+        },
+        weights: Weights::paper_simulation(),
+        passivity_gain: None,
+        planner: Some(PlannerGains {
+            k_cd: 6e6,
+            kappa: 2.0,
+            ks: vec![0.1; N_FEATURES],
+        }),
+        g_co0,
+        g_bar0: g_co0,
+        g_cd_f: Pose::from_rotation_vector(
+            Vector3::new(-0.22, -0.31, -1.35),
+            Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
+        ),
+        dt: 0.002,
+    }
+}
+
+/// Validates, expects failure, returns the full message after checking it mentions each
+/// fragment.
+fn rejects(c: &ProblemConfig, fragments: &[&str]) -> Vec<ValidationError> {
+    let err = validate(c).expect_err("configuration should be rejected");
+    let msg = err.to_string();
+    for f in fragments {
+        assert!(msg.contains(f), "message {msg:?} lacks {f:?}");
+    }
+    err.0
+}
+
+#[test]
+fn paper_configuration_is_accepted_in_both_modes() {
+    assert_eq!(validate(&paper()), Ok(vec![]));
+    // Constant target: theta_ec(0) is exactly pi/2, on the boundary Theorem 1 allows.
+    let mut c = paper();
+    c.planner = None;
+    assert_eq!(validate(&c), Ok(vec![]));
+}
+
+#[test]
+fn theorem1_reports_exactly_the_failing_pairs() {
+    let mut c = paper();
+    c.weights.r[7] = 900.0; // 4 * 0.0003 * 900 = 1.08 > 1
+    c.weights.r[10] = 3000.0; // 4 * 0.0001 * 3000 = 1.2 > 1
+    let v = check_theorem1(&c.weights);
+    let pairs: Vec<_> = v.iter().map(|v| (v.q_name, v.r_index)).collect();
+    assert_eq!(pairs, vec![("q_pe", 8), ("q_re", 11)]);
+    rejects(
+        &c,
+        &["q_pe = 0.0003, r_8 = 900", "q_re = 0.0001, r_11 = 3000"],
+    );
+    // Exactly on the boundary passes: rho^2 = 4 q r.
+    let mut c = paper();
+    c.weights.r[..3].copy_from_slice(&[0.5; 3]);
+    c.weights.q[0] = 0.5;
+    assert!(check_theorem1(&c.weights).is_empty());
+}
+
+#[test]
+fn large_initial_rotation_is_a_warning() {
+    let mut c = paper();
+    c.planner = None;
+    c.g_cd_f = Pose::from_rotation_vector(c.g_cd_f.p, Vector3::new(0.0, 0.0, 1.7));
+    let w = validate(&c).unwrap();
+    assert_eq!(w.len(), 1);
+    assert!(
+        matches!(w[0], ValidationWarning::LargeInitialRotation { field: "theta_ec(0)", theta } if (theta - 1.7).abs() < 1e-12)
+    );
+    assert!(w[0].to_string().contains("theta_ec(0) = 1.7"));
+    let mut c = paper();
+    c.g_bar0 = Pose::from_rotation_vector(c.g_co0.p, Vector3::new(1.6, 0.0, 0.0));
+    c.planner = None;
+    // The estimate's image is not checked without the planner; theta_ee(0) = 1.6 warns.
+    let w = validate(&c).unwrap();
+    assert!(w.iter().any(|w| matches!(
+        w,
+        ValidationWarning::LargeInitialRotation {
+            field: "theta_ee(0)",
+            ..
+        }
+    )));
+}
+
+#[test]
+fn features_outside_the_fov_are_rejected() {
+    let mut c = paper();
+    c.g_co0.p[0] = 0.4; // |x| = 1000 * 0.45 / 1.35 = 333 px > 240 (negative depth flips the sign)
+    rejects(
+        &c,
+        &[
+            "g_co0: point 0 projects to (-333.33",
+            "outside the field of view",
+        ],
+    );
+    let mut c = paper();
+    c.g_cd_f.p[1] = -0.6;
+    rejects(&c, &["g_cd_f: point"]);
+    let mut c = paper();
+    c.g_bar0.p[1] = 0.6;
+    rejects(&c, &["g_bar0: point"]);
+}
+
+#[test]
+fn depth_across_the_image_plane_is_rejected() {
+    let mut c = paper();
+    c.g_cd_f.p[2] = 1.35;
+    let e = rejects(&c, &["g_cd_f: point 0 has depth 1.35"]);
+    assert!(
+        e.iter()
+            .all(|e| matches!(e, ValidationError::Depth { pose: "g_cd_f", .. }))
+    );
+}
+
+#[test]
+fn collinear_points_are_rejected() {
+    let mut c = paper();
+    for (i, p) in c.points.iter_mut().enumerate() {
+        *p = [0.01 * i as f64, 0.02 * i as f64, 0.0];
+    }
+    rejects(&c, &["fewer than three non-collinear points"]);
+    let mut c = paper();
+    c.points.truncate(2);
+    let e = rejects(&c, &[&format!("points has 2 entries, {N_POINTS} required")]);
+    assert!(
+        e.iter()
+            .any(|e| matches!(e, ValidationError::CollinearPoints { .. }))
+    );
+}
+
+#[test]
+fn non_positive_weights_and_gains_are_rejected() {
+    let mut c = paper();
+    c.weights.r[2] = 0.0;
+    c.weights.rho = -1.0;
+    c.weights.q[1] = -0.5;
+    c.intrinsics[1] = -1000.0;
+    c.passivity_gain = Some([1.0; 12]);
+    if let Some(k) = c.passivity_gain.as_mut() {
+        k[4] = 0.0;
+    }
+    c.dt = 0.0;
+    let p = c.planner.as_mut().unwrap();
+    p.k_cd = 0.0;
+    p.kappa = -2.0;
+    p.ks[3] = -0.1;
+    rejects(
+        &c,
+        &[
+            "weights.r_3 = 0 must be positive",
+            "weights.rho = -1 must be positive",
+            "weights.q_rc = -0.5 must not be negative",
+            "intrinsics[1] (ly) = -1000 must be positive",
+            "passivity_gain[4] = 0 must be positive",
+            "dt = 0 must be positive",
+            "planner.k_cd = 0 must be positive",
+            "planner.kappa = -2 must be positive",
+            "planner.ks[3] = -0.1 must be positive",
+        ],
+    );
+    let mut c = paper();
+    c.planner.as_mut().unwrap().ks.push(0.1);
+    rejects(&c, &[&format!("planner.ks has {} entries", N_FEATURES + 1)]);
+}
+
+#[test]
+fn non_finite_numbers_are_rejected() {
+    let mut c = paper();
+    c.points[1][2] = f64::NAN;
+    c.weights.r[11] = f64::INFINITY;
+    c.fov.y_max = f64::NEG_INFINITY;
+    c.g_co0.p[2] = f64::NAN;
+    rejects(
+        &c,
+        &[
+            "points[1][2] = NaN is not a finite number",
+            "weights.r_12 = inf is not a finite number",
+            "fov.y_max = -inf is not a finite number",
+            "g_co0.p[2] = NaN is not a finite number",
+        ],
+    );
+}
+
+#[test]
+fn empty_fov_and_bad_rotations_are_rejected() {
+    let mut c = paper();
+    c.fov.x_min = 240.0;
+    rejects(&c, &["fov.x: minimum 240 is not below maximum 240"]);
+    let mut c = paper();
+    c.g_bar0.r = Matrix3::identity() * 1.01;
+    rejects(&c, &["g_bar0: rotation part is not a rotation matrix"]);
+}
