@@ -16,7 +16,11 @@ const FD_TOLERANCE: f64 = 1e-6;
 const SAMPLES: usize = 25;
 
 /// Central difference of a scalar function of an array along each coordinate.
-fn gradient_fd<const N: usize>(x: &[f64; N], h: f64, mut g: impl FnMut(&[f64; N]) -> f64) -> [f64; N] {
+fn gradient_fd<const N: usize>(
+    x: &[f64; N],
+    h: f64,
+    mut g: impl FnMut(&[f64; N]) -> f64,
+) -> [f64; N] {
     std::array::from_fn(|i| {
         let (mut xp, mut xm) = (*x, *x);
         xp[i] += h;
@@ -32,7 +36,9 @@ struct Point<const NX: usize, const NU: usize, const NP: usize> {
     p: [f64; NP],
 }
 
-fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP: usize>(points: &[Point<NX, NU, NP>]) {
+fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP: usize>(
+    points: &[Point<NX, NU, NP>],
+) {
     for (k, Point { x, u, lmd, p }) in points.iter().enumerate() {
         let name = M::NAME;
         let ham = |x: &[f64; NX], u: &[f64; NU], l: &[f64; NX]| M::hamiltonian(x, u, l, p);
@@ -40,34 +46,56 @@ fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP
         let mut hx = [0.0; NX];
         M::hx(x, u, lmd, p, &mut hx);
         let fd = gradient_fd(x, H, |xx| ham(xx, u, lmd));
-        assert!(relative_error(&hx, &fd, 1.0) < FD_TOLERANCE, "{name} H_x at point {k}: {hx:?} vs {fd:?}");
+        assert!(
+            relative_error(&hx, &fd, 1.0) < FD_TOLERANCE,
+            "{name} H_x at point {k}: {hx:?} vs {fd:?}"
+        );
 
         let mut hu = [0.0; NU];
         M::hu(x, u, lmd, p, &mut hu);
         let fd = gradient_fd(u, H, |uu| ham(x, uu, lmd));
-        assert!(relative_error(&hu, &fd, 1.0) < FD_TOLERANCE, "{name} H_u at point {k}: {hu:?} vs {fd:?}");
+        assert!(
+            relative_error(&hu, &fd, 1.0) < FD_TOLERANCE,
+            "{name} H_u at point {k}: {hu:?} vs {fd:?}"
+        );
 
         // H is linear in lmd with slope f: the difference is exact up to rounding.
         let mut dx = [0.0; NX];
         M::f(x, u, p, &mut dx);
         let fd = gradient_fd(lmd, H, |ll| ham(x, u, ll));
-        assert!(relative_error(&dx, &fd, 1.0) < FD_TOLERANCE, "{name} f vs H_lmd at point {k}");
+        assert!(
+            relative_error(&dx, &fd, 1.0) < FD_TOLERANCE,
+            "{name} f vs H_lmd at point {k}"
+        );
 
         let mut phix = [0.0; NX];
         M::phix(x, p, &mut phix);
         let fd = gradient_fd(x, H, |xx| M::terminal(xx, p));
-        assert!(relative_error(&phix, &fd, 1.0) < FD_TOLERANCE, "{name} F_x at point {k}: {phix:?} vs {fd:?}");
+        assert!(
+            relative_error(&phix, &fd, 1.0) < FD_TOLERANCE,
+            "{name} F_x at point {k}: {phix:?} vs {fd:?}"
+        );
 
         // H = l + lmd^T f, from three separately generated kernels.
         let h = M::hamiltonian(x, u, lmd, p);
         let sum = M::l(x, u, p) + lmd.iter().zip(&dx).map(|(a, b)| a * b).sum::<f64>();
-        assert!((h - sum).abs() <= 1e-12 * (1.0 + h.abs()), "{name} H != l + lmd^T f at point {k}");
+        assert!(
+            (h - sum).abs() <= 1e-12 * (1.0 + h.abs()),
+            "{name} H != l + lmd^T f at point {k}"
+        );
 
         // The fused stage kernel is a separate tape; it must agree with the single ones.
         let (mut sdx, mut shx, mut shu) = ([0.0; NX], [0.0; NX], [0.0; NU]);
         M::stage(x, u, lmd, p, &mut sdx, &mut shx, &mut shu);
-        for (fused, single, what) in [(&sdx[..], &dx[..], "f"), (&shx[..], &hx[..], "H_x"), (&shu[..], &hu[..], "H_u")] {
-            assert!(relative_error(fused, single, 1.0) < 1e-13, "{name} fused stage {what} differs at point {k}");
+        for (fused, single, what) in [
+            (&sdx[..], &dx[..], "f"),
+            (&shx[..], &hx[..], "H_x"),
+            (&shu[..], &hu[..], "H_u"),
+        ] {
+            assert!(
+                relative_error(fused, single, 1.0) < 1e-13,
+                "{name} fused stage {what} differs at point {k}"
+            );
         }
     }
 }
@@ -84,7 +112,12 @@ fn visual_servo_points(seed: u64) -> Vec<Point<14, 12, 17>> {
             x[7..10].copy_from_slice(&rng.normals::<3>(0.3));
             let s2 = rng.range(0.7, 1.3);
             x[10..14].copy_from_slice(&rng.unit_quaternion().map(|c| c * s2));
-            Point { x, u: rng.normals(1.0), lmd: rng.normals(1.0), p: std::array::from_fn(|_| rng.range(0.01, 2.0)) }
+            Point {
+                x,
+                u: rng.normals(1.0),
+                lmd: rng.normals(1.0),
+                p: std::array::from_fn(|_| rng.range(0.01, 2.0)),
+            }
         })
         .collect()
 }
@@ -98,7 +131,12 @@ fn visual_servo_derivatives_match_finite_differences() {
 fn lq_derivatives_match_finite_differences() {
     let mut rng = Rng::new(11);
     let points: Vec<Point<2, 1, 5>> = (0..SAMPLES)
-        .map(|_| Point { x: rng.normals(1.0), u: rng.normals(1.0), lmd: rng.normals(1.0), p: std::array::from_fn(|_| rng.range(0.1, 2.0)) })
+        .map(|_| Point {
+            x: rng.normals(1.0),
+            u: rng.normals(1.0),
+            lmd: rng.normals(1.0),
+            p: std::array::from_fn(|_| rng.range(0.1, 2.0)),
+        })
         .collect();
     check_ocp::<generated::lq::Lq, 2, 1, 5>(&points);
 }
@@ -128,7 +166,13 @@ fn camera_points(seed: u64) -> Vec<CameraPoint> {
 
 fn project(rotation: &Matrix3<f64>, position: &Vector3<f64>, c: &CameraPoint) -> [f64; N_FEATURES] {
     let mut f = [0.0; N_FEATURES];
-    camera::projection(&col_major(rotation), &position.clone().into(), &c.points, &c.intrinsics, &mut f);
+    camera::projection(
+        &col_major(rotation),
+        &(*position).into(),
+        &c.points,
+        &c.intrinsics,
+        &mut f,
+    );
     f
 }
 
@@ -139,11 +183,20 @@ fn jacobian_eq23(c: &CameraPoint) -> SMatrix<f64, N_FEATURES, 6> {
         let po = Vector3::new(c.points[3 * i], c.points[3 * i + 1], c.points[3 * i + 2]);
         let pc = c.rotation * po + c.position;
         let (lx, ly) = (c.intrinsics[0], c.intrinsics[1]);
-        let proj = SMatrix::<f64, 2, 3>::new(lx / pc.z, 0.0, -lx * pc.x / (pc.z * pc.z), 0.0, ly / pc.z, -ly * pc.y / (pc.z * pc.z));
+        let proj = SMatrix::<f64, 2, 3>::new(
+            lx / pc.z,
+            0.0,
+            -lx * pc.x / (pc.z * pc.z),
+            0.0,
+            ly / pc.z,
+            -ly * pc.y / (pc.z * pc.z),
+        );
         let mut lift = SMatrix::<f64, 3, 6>::zeros();
-        lift.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+        lift.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
         lift.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat(&po)));
-        j.fixed_view_mut::<2, 6>(2 * i, 0).copy_from(&(proj * c.rotation * lift));
+        j.fixed_view_mut::<2, 6>(2 * i, 0)
+            .copy_from(&(proj * c.rotation * lift));
     }
     j
 }
@@ -152,7 +205,13 @@ fn jacobian_eq23(c: &CameraPoint) -> SMatrix<f64, N_FEATURES, 6> {
 fn image_jacobian_is_the_body_frame_derivative_of_the_projection() {
     for (k, c) in camera_points(3).iter().enumerate() {
         let mut jac = [0.0; N_JACOBIAN];
-        camera::image_jacobian(&col_major(&c.rotation), &c.position.clone().into(), &c.points, &c.intrinsics, &mut jac);
+        camera::image_jacobian(
+            &col_major(&c.rotation),
+            &c.position.into(),
+            &c.points,
+            &c.intrinsics,
+            &mut jac,
+        );
         let generated = SMatrix::<f64, N_FEATURES, 6>::from_column_slice(&jac);
 
         // d/d(eps) f(g exp(eps^)) by central differences with the exact exponential.
@@ -170,11 +229,17 @@ fn image_jacobian_is_the_body_frame_derivative_of_the_projection() {
             }
         }
         let err = relative_error(generated.as_slice(), fd.as_slice(), 1.0);
-        assert!(err < FD_TOLERANCE, "point {k}: J_L vs finite differences, relative error {err:e}");
+        assert!(
+            err < FD_TOLERANCE,
+            "point {k}: J_L vs finite differences, relative error {err:e}"
+        );
 
         let closed = jacobian_eq23(c);
         let err = relative_error(generated.as_slice(), closed.as_slice(), 1.0);
-        assert!(err < 1e-13, "point {k}: J_L vs eq. (23), relative error {err:e}");
+        assert!(
+            err < 1e-13,
+            "point {k}: J_L vs eq. (23), relative error {err:e}"
+        );
     }
 }
 
@@ -190,31 +255,60 @@ fn nav_points(seed: u64) -> Vec<NavPoint> {
     let mut rng = Rng::new(seed);
     (0..SAMPLES)
         .map(|k| {
-            let fov = [-240.0 + rng.range(-20.0, 20.0), 240.0 + rng.range(-20.0, 20.0), -320.0 + rng.range(-20.0, 20.0), 320.0 + rng.range(-20.0, 20.0)];
+            let fov = [
+                -240.0 + rng.range(-20.0, 20.0),
+                240.0 + rng.range(-20.0, 20.0),
+                -320.0 + rng.range(-20.0, 20.0),
+                320.0 + rng.range(-20.0, 20.0),
+            ];
             let inside = |rng: &mut Rng| -> [f64; N_FEATURES] {
                 std::array::from_fn(|j| {
-                    let (lo, hi) = if j % 2 == 0 { (fov[0], fov[1]) } else { (fov[2], fov[3]) };
+                    let (lo, hi) = if j % 2 == 0 {
+                        (fov[0], fov[1])
+                    } else {
+                        (fov[2], fov[3])
+                    };
                     lo + (hi - lo) * rng.range(0.05, 0.95)
                 })
             };
             // Integer kappa (the paper's 2) and non-integer ones.
             let kappa = if k % 2 == 0 { 2.0 } else { rng.range(1.0, 3.0) };
-            NavPoint { features: inside(&mut rng), final_features: inside(&mut rng), fov, kappa, gains: std::array::from_fn(|_| rng.range(0.05, 0.2)) }
+            NavPoint {
+                features: inside(&mut rng),
+                final_features: inside(&mut rng),
+                fov,
+                kappa,
+                gains: std::array::from_fn(|_| rng.range(0.05, 0.2)),
+            }
         })
         .collect()
 }
 
 fn potential(n: &NavPoint, features: &[f64; N_FEATURES]) -> f64 {
     let mut phi = [0.0];
-    camera::nav_potential(features, &n.final_features, &n.fov, &[n.kappa], &n.gains, &mut phi);
+    camera::nav_potential(
+        features,
+        &n.final_features,
+        &n.fov,
+        &[n.kappa],
+        &n.gains,
+        &mut phi,
+    );
     phi[0]
 }
 
 /// grad phi of eq. (35), with eta^(2 kappa - 1) written eta (eta^2)^(kappa - 1).
 fn gradient_eq35(n: &NavPoint) -> SVector<f64, N_FEATURES> {
     let eta = |f: &[f64; N_FEATURES], j: usize| {
-        let (lo, hi) = if j % 2 == 0 { (n.fov[0], n.fov[1]) } else { (n.fov[2], n.fov[3]) };
-        (2.0 * f[j] / (hi - lo) - (hi + lo) / (hi - lo), 2.0 / (hi - lo))
+        let (lo, hi) = if j.is_multiple_of(2) {
+            (n.fov[0], n.fov[1])
+        } else {
+            (n.fov[2], n.fov[3])
+        };
+        (
+            2.0 * f[j] / (hi - lo) - (hi + lo) / (hi - lo),
+            2.0 / (hi - lo),
+        )
     };
     let k = n.kappa;
     let mut s = SVector::<f64, N_FEATURES>::zeros();
@@ -224,9 +318,13 @@ fn gradient_eq35(n: &NavPoint) -> SVector<f64, N_FEATURES> {
         let (ef, _) = eta(&n.final_features, j);
         let e2k = (e * e).powf(k);
         s[j] = (e - ef) / (1.0 - e2k).powf(1.0 / (2.0 * k));
-        ds[j] = scale * (1.0 - e * (e * e).powf(k - 1.0) * ef) / (1.0 - e2k).powf((2.0 * k + 1.0) / (2.0 * k));
+        ds[j] = scale * (1.0 - e * (e * e).powf(k - 1.0) * ef)
+            / (1.0 - e2k).powf((2.0 * k + 1.0) / (2.0 * k));
     }
-    let phibar = 0.5 * (0..N_FEATURES).map(|j| n.gains[j] * s[j] * s[j]).sum::<f64>();
+    let phibar = 0.5
+        * (0..N_FEATURES)
+            .map(|j| n.gains[j] * s[j] * s[j])
+            .sum::<f64>();
     SVector::from_fn(|j, _| ds[j] * n.gains[j] * s[j] / ((1.0 + phibar) * (1.0 + phibar)))
 }
 
@@ -234,16 +332,29 @@ fn gradient_eq35(n: &NavPoint) -> SVector<f64, N_FEATURES> {
 fn navigation_gradient_matches_finite_differences_and_eq35() {
     for (k, n) in nav_points(5).iter().enumerate() {
         let mut grad = [0.0; N_FEATURES];
-        camera::nav_gradient(&n.features, &n.final_features, &n.fov, &[n.kappa], &n.gains, &mut grad);
+        camera::nav_gradient(
+            &n.features,
+            &n.final_features,
+            &n.fov,
+            &[n.kappa],
+            &n.gains,
+            &mut grad,
+        );
         // phi is O(1) over pixel coordinates of O(100): a step of 1e-3 px keeps the
         // truncation (h^2 |phi'''| ~ 1e-6 * 1e-6) and rounding (eps / h ~ 1e-13) far below
         // the gradient's size of about 1e-3.
         let fd = gradient_fd(&n.features, 1e-3, |f| potential(n, f));
         let err = relative_error(&grad, &fd, 1e-3);
-        assert!(err < FD_TOLERANCE, "point {k}: grad phi vs finite differences, relative error {err:e}");
+        assert!(
+            err < FD_TOLERANCE,
+            "point {k}: grad phi vs finite differences, relative error {err:e}"
+        );
         let closed = gradient_eq35(n);
         let err = relative_error(&grad, closed.as_slice(), 1e-3);
-        assert!(err < 1e-12, "point {k}: grad phi vs eq. (35), relative error {err:e}");
+        assert!(
+            err < 1e-12,
+            "point {k}: grad phi vs eq. (35), relative error {err:e}"
+        );
     }
 }
 
@@ -252,7 +363,17 @@ fn navigation_potential_is_zero_exactly_at_the_goal() {
     for n in nav_points(9) {
         assert_eq!(potential(&n, &n.final_features), 0.0);
         let mut grad = [1.0; N_FEATURES];
-        camera::nav_gradient(&n.final_features, &n.final_features, &n.fov, &[n.kappa], &n.gains, &mut grad);
-        assert!(grad.iter().all(|g| *g == 0.0), "gradient at the goal: {grad:?}");
+        camera::nav_gradient(
+            &n.final_features,
+            &n.final_features,
+            &n.fov,
+            &[n.kappa],
+            &n.gains,
+            &mut grad,
+        );
+        assert!(
+            grad.iter().all(|g| *g == 0.0),
+            "gradient at the goal: {grad:?}"
+        );
     }
 }

@@ -67,7 +67,10 @@ fn error_system_is_passive_from_u_to_x() {
         let e = error_vector(&x);
         let supplied: f64 = -e.iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
         let rate = lyapunov_rate(&x, &u);
-        assert!((rate - supplied).abs() <= 1e-12 * (1.0 + supplied.abs()), "sample {k}: dV/dt = {rate}, -x^T u = {supplied}");
+        assert!(
+            (rate - supplied).abs() <= 1e-12 * (1.0 + supplied.abs()),
+            "sample {k}: dV/dt = {rate}, -x^T u = {supplied}"
+        );
     }
 }
 
@@ -75,9 +78,16 @@ fn error_system_is_passive_from_u_to_x() {
 fn stabilising_weights(rng: &mut Rng, rho: f64) -> ([f64; 4], [f64; 12]) {
     let r: [f64; 12] = std::array::from_fn(|_| rng.range(0.05, 3.0));
     let q: [f64; 4] = std::array::from_fn(|block| {
-        let rmax = r[3 * block..3 * block + 3].iter().copied().fold(0.0, f64::max);
+        let rmax = r[3 * block..3 * block + 3]
+            .iter()
+            .copied()
+            .fold(0.0, f64::max);
         let bound = rho * rho / (4.0 * rmax);
-        if rng.uniform() < 0.3 { bound } else { bound * rng.range(0.0, 1.0) }
+        if rng.uniform() < 0.3 {
+            bound
+        } else {
+            bound * rng.range(0.0, 1.0)
+        }
     });
     (q, r)
 }
@@ -97,7 +107,10 @@ fn terminal_cost_is_a_control_lyapunov_function_under_theorem_1() {
         let (q, r) = stabilising_weights(&mut rng, rho);
         let x = random_state(&mut rng, std::f64::consts::FRAC_PI_2);
         let value = clf_decrease(&x, q, r, rho);
-        assert!(value <= 1e-12, "sample {k}: l + dF/dt = {value:e} > 0 with q = {q:?}, r = {r:?}, rho = {rho}");
+        assert!(
+            value <= 1e-12,
+            "sample {k}: l + dF/dt = {value:e} > 0 with q = {q:?}, r = {r:?}, rho = {rho}"
+        );
     }
 }
 
@@ -106,8 +119,13 @@ fn theorem_1_inequality_fails_when_its_assumptions_do() {
     // Without this the test above could pass for a kernel that made everything negative.
     let mut rng = Rng::new(9);
     let (q, r) = ([4.0; 4], [1.0; 12]); // rho^2 = 1 < 4 q r = 16
-    let violated = (0..100).filter(|_| clf_decrease(&random_state(&mut rng, 1.0), q, r, 1.0) > 0.0).count();
-    assert!(violated > 50, "only {violated} of 100 states violate the inequality");
+    let violated = (0..100)
+        .filter(|_| clf_decrease(&random_state(&mut rng, 1.0), q, r, 1.0) > 0.0)
+        .count();
+    assert!(
+        violated > 50,
+        "only {violated} of 100 states violate the inequality"
+    );
     // And with the gains fine but |theta| near pi (phi ~ 2 while sin(theta) ~ 0).
     let (q, r) = ([0.25, 0.25, 0.25, 0.25], [1.0; 12]);
     let mut x = random_state(&mut rng, 0.1);

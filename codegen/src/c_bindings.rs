@@ -21,9 +21,18 @@ fn wrapper(model: &str, function: &Function) -> TokenStream {
     let c = c_name(model, function);
     let ins: Vec<Ident> = function.inputs.iter().map(|a| ident(&a.name)).collect();
     let outs: Vec<Ident> = function.outputs.iter().map(|a| ident(&a.name)).collect();
-    let in_lens = function.inputs.iter().map(|a| proc_macro2::Literal::usize_unsuffixed(a.len()));
-    let out_lens = function.outputs.iter().map(|a| proc_macro2::Literal::usize_unsuffixed(a.len()));
-    let text = format!(" `{c}` from CasADi's C code generator: the reference for `generated::{model}::{}`.", function.name);
+    let in_lens = function
+        .inputs
+        .iter()
+        .map(|a| proc_macro2::Literal::usize_unsuffixed(a.len()));
+    let out_lens = function
+        .outputs
+        .iter()
+        .map(|a| proc_macro2::Literal::usize_unsuffixed(a.len()));
+    let text = format!(
+        " `{c}` from CasADi's C code generator: the reference for `generated::{model}::{}`.",
+        function.name
+    );
     let safety = " The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).";
     quote! {
         #[doc = #text]
@@ -74,7 +83,8 @@ pub fn bindings_source(exports: &[Export]) -> Result<String> {
         let (name, kind) = (&e.model, &e.kind);
         quote!(generated::Model { name: #name, kind: #kind, kernels: #m::KERNELS })
     });
-    let head = header("the exports in `generated/export/` and `generated/casadi-c/c/casadi_kernels.c`");
+    let head =
+        header("the exports in `generated/export/` and `generated/casadi-c/c/casadi_kernels.c`");
     let tokens = quote! {
         #head
         #![doc = ""]

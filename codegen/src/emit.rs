@@ -226,7 +226,11 @@ fn kernel_fn(function: &Function, tape: &Tape) -> TokenStream {
 
 /// A slice-based wrapper for the kernel table: checks argument count and lengths, then calls
 /// the fixed-size kernel.
-pub(crate) fn dynamic_wrapper(model: &str, function: &Function, krate: &TokenStream) -> TokenStream {
+pub(crate) fn dynamic_wrapper(
+    model: &str,
+    function: &Function,
+    krate: &TokenStream,
+) -> TokenStream {
     let name = ident(&function.name);
     let wrapper = format_ident!("eval_{}", function.name);
     let kernel = &function.name;
@@ -399,7 +403,10 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
 /// The slice wrappers and the `KERNELS` table; `krate` is the path of the `generated` crate
 /// (`crate` inside it, `generated` from the CasADi C bindings).
 pub(crate) fn kernel_table(export: &Export, krate: &TokenStream) -> TokenStream {
-    let wrappers = export.functions.iter().map(|f| dynamic_wrapper(&export.model, f, krate));
+    let wrappers = export
+        .functions
+        .iter()
+        .map(|f| dynamic_wrapper(&export.model, f, krate));
     let entries = export.functions.iter().map(|f| {
         let name = &f.name;
         let (ins, outs) = (arg_table(&f.inputs, krate), arg_table(&f.outputs, krate));

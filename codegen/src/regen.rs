@@ -97,7 +97,10 @@ pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
     }
     let mut files = read_dir_files(&out, "json", Path::new(EXPORT_DIR))?;
     if files.is_empty() {
-        return Err(CodegenError::Step(format!("{} wrote no .json files", script.display())));
+        return Err(CodegenError::Step(format!(
+            "{} wrote no .json files",
+            script.display()
+        )));
     }
     files.extend(read_dir_files(&out.join("c"), "c", Path::new(C_DIR))?);
     let _ = std::fs::remove_dir_all(&out);
@@ -131,7 +134,10 @@ pub fn read_dir_files(dir: &Path, ext: &str, label_dir: &Path) -> Result<FileSet
 pub fn generate(exports: &FileSet) -> Result<FileSet> {
     let mut parsed = Vec::new();
     let mut out = FileSet::new();
-    for (path, text) in exports.iter().filter(|(p, _)| p.extension().and_then(|e| e.to_str()) == Some("json")) {
+    for (path, text) in exports
+        .iter()
+        .filter(|(p, _)| p.extension().and_then(|e| e.to_str()) == Some("json"))
+    {
         let label = path.display().to_string();
         let export = Export::parse(text, &label)?;
         out.insert(
@@ -141,7 +147,10 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
         parsed.push(export);
     }
     out.insert(Path::new(SRC_DIR).join("lib.rs"), crate_root(&parsed)?);
-    out.insert(Path::new(C_SRC_DIR).join("lib.rs"), bindings_source(&parsed)?);
+    out.insert(
+        Path::new(C_SRC_DIR).join("lib.rs"),
+        bindings_source(&parsed)?,
+    );
     Ok(out)
 }
 
@@ -149,7 +158,11 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
 /// and what is on disk under `root`, including files on disk (same directory, same extension)
 /// that would not be generated at all.
 pub fn stale_files(root: &Path, expected: &FileSet, dir: &str, ext: &str) -> Result<Vec<PathBuf>> {
-    let expected: FileSet = expected.iter().filter(|(p, _)| p.parent() == Some(Path::new(dir))).map(|(p, t)| (p.clone(), t.clone())).collect();
+    let expected: FileSet = expected
+        .iter()
+        .filter(|(p, _)| p.parent() == Some(Path::new(dir)))
+        .map(|(p, t)| (p.clone(), t.clone()))
+        .collect();
     let expected = &expected;
     let on_disk = read_dir_files(&root.join(dir), ext, Path::new(dir))?;
     let mut stale: Vec<PathBuf> = expected
@@ -233,5 +246,7 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
     for (dir, ext) in GENERATOR_OUTPUTS {
         changed += write_files(root, &sources, dir, ext)?;
     }
-    Ok(format!("regenerated generated/ for {points} feature points: {changed} files changed"))
+    Ok(format!(
+        "regenerated generated/ for {points} feature points: {changed} files changed"
+    ))
 }

@@ -46,7 +46,11 @@ const MATH: &[(&str, usize, Option<&str>)] = &[
 fn math_module() -> proc_macro2::TokenStream {
     let fns = MATH.iter().map(|(name, arity, std_name)| {
         let f = format_ident!("{}", name);
-        let (params, args) = if *arity == 1 { (quote!(a: f64), quote!(a)) } else { (quote!(a: f64, b: f64), quote!(a, b)) };
+        let (params, args) = if *arity == 1 {
+            (quote!(a: f64), quote!(a))
+        } else {
+            (quote!(a: f64, b: f64), quote!(a, b))
+        };
         let method_args = if *arity == 1 { quote!() } else { quote!(b) };
         let doc = format!(" `{name}` as in C's math library.");
         match std_name {

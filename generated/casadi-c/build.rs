@@ -6,7 +6,10 @@ fn main() {
     println!("cargo:rerun-if-env-changed=PVFC_NATIVE");
     println!("cargo:rerun-if-changed=c/casadi_kernels.c");
     let mut build = cc::Build::new();
-    build.file("c/casadi_kernels.c").opt_level(3).warnings(false);
+    build
+        .file("c/casadi_kernels.c")
+        .opt_level(3)
+        .warnings(false);
     if native {
         build.flag("-march=native");
     }

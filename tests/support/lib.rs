@@ -90,7 +90,11 @@ pub fn se3_exp(eps: &[f64; 6]) -> (Matrix3<f64>, Vector3<f64>) {
         let t2 = theta * theta;
         (1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
-        (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta), (theta - theta.sin()) / (theta * theta * theta))
+        (
+            theta.sin() / theta,
+            (1.0 - theta.cos()) / (theta * theta),
+            (theta - theta.sin()) / (theta * theta * theta),
+        )
     };
     let r = Matrix3::identity() + a * k + b * k * k;
     let vmat = Matrix3::identity() + b * k + c * k * k;
@@ -106,5 +110,9 @@ pub fn col_major(m: &Matrix3<f64>) -> [f64; 9] {
 pub fn relative_error(a: &[f64], b: &[f64], floor: f64) -> f64 {
     assert_eq!(a.len(), b.len());
     let scale = b.iter().fold(floor, |m, v| m.max(v.abs()));
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+        / scale
 }

@@ -15,7 +15,11 @@ use generated as rust;
 fn fixture_inputs(model: &str, function: &str) -> Vec<Vec<f64>> {
     let path = pvfc_tests::workspace_root().join(format!("generated/export/{model}.json"));
     let export = codegen::Export::load(&path).unwrap();
-    export.function(function).unwrap().fixtures[0].inputs.iter().map(|v| v.iter().map(|n| n.0).collect()).collect()
+    export.function(function).unwrap().fixtures[0]
+        .inputs
+        .iter()
+        .map(|v| v.iter().map(|n| n.0).collect())
+        .collect()
 }
 
 fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
@@ -23,28 +27,74 @@ fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
 }
 
 fn same(a: &[f64], b: &[f64], what: &str) {
-    assert!(pvfc_tests::relative_error(a, b, 1.0) <= 1e-12, "{what}: Rust and C differ");
+    assert!(
+        pvfc_tests::relative_error(a, b, 1.0) <= 1e-12,
+        "{what}: Rust and C differ"
+    );
 }
 
 fn ocp_kernels(crit: &mut Criterion) {
     let i = fixture_inputs("visual_servo", "stage");
-    let (x, u, l, p) = (arr::<14>(&i[0]), arr::<12>(&i[1]), arr::<14>(&i[2]), arr::<17>(&i[3]));
+    let (x, u, l, p) = (
+        arr::<14>(&i[0]),
+        arr::<12>(&i[1]),
+        arr::<14>(&i[2]),
+        arr::<17>(&i[3]),
+    );
 
     let (mut a, mut b) = ([0.0; 14], [0.0; 14]);
     rust::visual_servo::f(&x, &u, &p, &mut a);
     c::visual_servo::f(&x, &u, &p, &mut b);
     same(&a, &b, "f");
     let mut g = crit.benchmark_group("visual_servo/f");
-    g.bench_function("rust", |bn| bn.iter(|| rust::visual_servo::f(black_box(&x), black_box(&u), black_box(&p), black_box(&mut a))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::visual_servo::f(black_box(&x), black_box(&u), black_box(&p), black_box(&mut b))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::visual_servo::f(
+                black_box(&x),
+                black_box(&u),
+                black_box(&p),
+                black_box(&mut a),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::visual_servo::f(
+                black_box(&x),
+                black_box(&u),
+                black_box(&p),
+                black_box(&mut b),
+            )
+        })
+    });
     g.finish();
 
     rust::visual_servo::hx(&x, &u, &l, &p, &mut a);
     c::visual_servo::hx(&x, &u, &l, &p, &mut b);
     same(&a, &b, "hx");
     let mut g = crit.benchmark_group("visual_servo/hx");
-    g.bench_function("rust", |bn| bn.iter(|| rust::visual_servo::hx(black_box(&x), black_box(&u), black_box(&l), black_box(&p), black_box(&mut a))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::visual_servo::hx(black_box(&x), black_box(&u), black_box(&l), black_box(&p), black_box(&mut b))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::visual_servo::hx(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut a),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::visual_servo::hx(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut b),
+            )
+        })
+    });
     g.finish();
 
     let (mut ua, mut ub) = ([0.0; 12], [0.0; 12]);
@@ -52,16 +102,40 @@ fn ocp_kernels(crit: &mut Criterion) {
     c::visual_servo::hu(&x, &u, &l, &p, &mut ub);
     same(&ua, &ub, "hu");
     let mut g = crit.benchmark_group("visual_servo/hu");
-    g.bench_function("rust", |bn| bn.iter(|| rust::visual_servo::hu(black_box(&x), black_box(&u), black_box(&l), black_box(&p), black_box(&mut ua))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::visual_servo::hu(black_box(&x), black_box(&u), black_box(&l), black_box(&p), black_box(&mut ub))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::visual_servo::hu(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut ua),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::visual_servo::hu(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut ub),
+            )
+        })
+    });
     g.finish();
 
     rust::visual_servo::phix(&x, &p, &mut a);
     c::visual_servo::phix(&x, &p, &mut b);
     same(&a, &b, "phix");
     let mut g = crit.benchmark_group("visual_servo/phix");
-    g.bench_function("rust", |bn| bn.iter(|| rust::visual_servo::phix(black_box(&x), black_box(&p), black_box(&mut a))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::visual_servo::phix(black_box(&x), black_box(&p), black_box(&mut b))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| rust::visual_servo::phix(black_box(&x), black_box(&p), black_box(&mut a)))
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| c::visual_servo::phix(black_box(&x), black_box(&p), black_box(&mut b)))
+    });
     g.finish();
 
     let (mut da, mut db, mut ha, mut hb) = ([0.0; 14], [0.0; 14], [0.0; 14], [0.0; 14]);
@@ -70,10 +144,30 @@ fn ocp_kernels(crit: &mut Criterion) {
     same(&ha, &hb, "stage");
     let mut g = crit.benchmark_group("visual_servo/stage");
     g.bench_function("rust", |bn| {
-        bn.iter(|| rust::visual_servo::stage(black_box(&x), black_box(&u), black_box(&l), black_box(&p), black_box(&mut da), black_box(&mut ha), black_box(&mut ua)))
+        bn.iter(|| {
+            rust::visual_servo::stage(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut da),
+                black_box(&mut ha),
+                black_box(&mut ua),
+            )
+        })
     });
     g.bench_function("casadi_c", |bn| {
-        bn.iter(|| c::visual_servo::stage(black_box(&x), black_box(&u), black_box(&l), black_box(&p), black_box(&mut db), black_box(&mut hb), black_box(&mut ub)))
+        bn.iter(|| {
+            c::visual_servo::stage(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut db),
+                black_box(&mut hb),
+                black_box(&mut ub),
+            )
+        })
     });
     g.finish();
 }
@@ -81,15 +175,40 @@ fn ocp_kernels(crit: &mut Criterion) {
 fn camera_kernels(crit: &mut Criterion) {
     use generated::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS};
     let i = fixture_inputs("camera", "projection");
-    let (r, t, pts, k) = (arr::<9>(&i[0]), arr::<3>(&i[1]), arr::<N_POINT_COORDS>(&i[2]), arr::<2>(&i[3]));
+    let (r, t, pts, k) = (
+        arr::<9>(&i[0]),
+        arr::<3>(&i[1]),
+        arr::<N_POINT_COORDS>(&i[2]),
+        arr::<2>(&i[3]),
+    );
 
     let (mut a, mut b) = ([0.0; N_FEATURES], [0.0; N_FEATURES]);
     rust::camera::projection(&r, &t, &pts, &k, &mut a);
     c::camera::projection(&r, &t, &pts, &k, &mut b);
     same(&a, &b, "projection");
     let mut g = crit.benchmark_group("camera/projection");
-    g.bench_function("rust", |bn| bn.iter(|| rust::camera::projection(black_box(&r), black_box(&t), black_box(&pts), black_box(&k), black_box(&mut a))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::camera::projection(black_box(&r), black_box(&t), black_box(&pts), black_box(&k), black_box(&mut b))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::camera::projection(
+                black_box(&r),
+                black_box(&t),
+                black_box(&pts),
+                black_box(&k),
+                black_box(&mut a),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::camera::projection(
+                black_box(&r),
+                black_box(&t),
+                black_box(&pts),
+                black_box(&k),
+                black_box(&mut b),
+            )
+        })
+    });
     g.finish();
 
     let (mut ja, mut jb) = ([0.0; N_JACOBIAN], [0.0; N_JACOBIAN]);
@@ -97,18 +216,66 @@ fn camera_kernels(crit: &mut Criterion) {
     c::camera::image_jacobian(&r, &t, &pts, &k, &mut jb);
     same(&ja, &jb, "image_jacobian");
     let mut g = crit.benchmark_group("camera/image_jacobian");
-    g.bench_function("rust", |bn| bn.iter(|| rust::camera::image_jacobian(black_box(&r), black_box(&t), black_box(&pts), black_box(&k), black_box(&mut ja))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::camera::image_jacobian(black_box(&r), black_box(&t), black_box(&pts), black_box(&k), black_box(&mut jb))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::camera::image_jacobian(
+                black_box(&r),
+                black_box(&t),
+                black_box(&pts),
+                black_box(&k),
+                black_box(&mut ja),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::camera::image_jacobian(
+                black_box(&r),
+                black_box(&t),
+                black_box(&pts),
+                black_box(&k),
+                black_box(&mut jb),
+            )
+        })
+    });
     g.finish();
 
     let i = fixture_inputs("camera", "nav_gradient");
-    let (f, ff, fov, kap, gains) = (arr::<N_FEATURES>(&i[0]), arr::<N_FEATURES>(&i[1]), arr::<4>(&i[2]), arr::<1>(&i[3]), arr::<N_FEATURES>(&i[4]));
+    let (f, ff, fov, kap, gains) = (
+        arr::<N_FEATURES>(&i[0]),
+        arr::<N_FEATURES>(&i[1]),
+        arr::<4>(&i[2]),
+        arr::<1>(&i[3]),
+        arr::<N_FEATURES>(&i[4]),
+    );
     rust::camera::nav_gradient(&f, &ff, &fov, &kap, &gains, &mut a);
     c::camera::nav_gradient(&f, &ff, &fov, &kap, &gains, &mut b);
     same(&a, &b, "nav_gradient");
     let mut g = crit.benchmark_group("camera/nav_gradient");
-    g.bench_function("rust", |bn| bn.iter(|| rust::camera::nav_gradient(black_box(&f), black_box(&ff), black_box(&fov), black_box(&kap), black_box(&gains), black_box(&mut a))));
-    g.bench_function("casadi_c", |bn| bn.iter(|| c::camera::nav_gradient(black_box(&f), black_box(&ff), black_box(&fov), black_box(&kap), black_box(&gains), black_box(&mut b))));
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::camera::nav_gradient(
+                black_box(&f),
+                black_box(&ff),
+                black_box(&fov),
+                black_box(&kap),
+                black_box(&gains),
+                black_box(&mut a),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::camera::nav_gradient(
+                black_box(&f),
+                black_box(&ff),
+                black_box(&fov),
+                black_box(&kap),
+                black_box(&gains),
+                black_box(&mut b),
+            )
+        })
+    });
     g.finish();
 }
 
