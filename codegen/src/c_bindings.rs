@@ -68,7 +68,7 @@ pub fn bindings_source(exports: &[Export]) -> Result<String> {
             work_checks.push(quote!((#label, ffi::#work as WorkFn)));
             items.push(wrapper(&export.model, function));
         }
-        items.push(kernel_table(export, &quote!(generated)));
+        items.push(kernel_table(export, &quote!(generated))?);
         let m = ident(&export.model);
         let doc = format!(" CasADi's C code for the `{}` model.", export.model);
         modules.push(quote! {

@@ -402,22 +402,24 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
 
 /// The slice wrappers and the `KERNELS` table; `krate` is the path of the `generated` crate
 /// (`crate` inside it, `generated` from the CasADi C bindings).
-pub(crate) fn kernel_table(export: &Export, krate: &TokenStream) -> TokenStream {
+pub(crate) fn kernel_table(export: &Export, krate: &TokenStream) -> Result<TokenStream> {
     let wrappers = export
         .functions
         .iter()
         .map(|f| dynamic_wrapper(&export.model, f, krate));
-    let entries = export.functions.iter().map(|f| {
+    let mut entries = Vec::new();
+    for f in &export.functions {
         let name = &f.name;
         let (ins, outs) = (arg_table(&f.inputs, krate), arg_table(&f.outputs, krate));
         let eval = format_ident!("eval_{}", f.name);
-        quote!(#krate::Kernel { name: #name, inputs: #ins, outputs: #outs, eval: #eval })
-    });
-    quote! {
+        let flops = len_lit(Tape::from_function(f, &export.model)?.flops());
+        entries.push(quote!(#krate::Kernel { name: #name, inputs: #ins, outputs: #outs, flops: #flops, eval: #eval }));
+    }
+    Ok(quote! {
         #(#wrappers)*
         /// Every kernel of this model with its argument shapes, callable with slices.
         pub const KERNELS: &[#krate::Kernel] = &[#(#entries),*];
-    }
+    })
 }
 
 /// The header every generated file starts with.
@@ -451,7 +453,7 @@ pub fn model_source(export: &Export, source: &str) -> Result<String> {
     if export.kind == "ocp" {
         items.push(ocp_impl(export, source)?);
     }
-    items.push(kernel_table(export, &quote!(crate)));
+    items.push(kernel_table(export, &quote!(crate))?);
     let head = header(&format!(
         "`{source}` (CasADi {} tape, schema v{})",
         export.casadi_version, export.schema_version

@@ -176,6 +176,9 @@ pub fn crate_root(exports: &[Export]) -> Result<String> {
             pub inputs: &'static [Arg],
             /// Outputs in call order.
             pub outputs: &'static [Arg],
+            /// Floating-point operations per call: the live unary and binary instructions of
+            /// the tape (a `sqrt` or `pow` counts as one).
+            pub flops: usize,
             /// Checks the slices against the shapes, then evaluates.
             pub eval: EvalFn,
         }

@@ -332,6 +332,17 @@ impl Tape {
     }
 }
 
+impl Tape {
+    /// Floating-point operations per evaluation: live unary and binary instructions.
+    pub fn flops(&self) -> usize {
+        self.instrs
+            .iter()
+            .zip(&self.live)
+            .filter(|(i, live)| **live && matches!(i, Instr::Unary { .. } | Instr::Binary { .. }))
+            .count()
+    }
+}
+
 impl Instr {
     /// The work slot this instruction writes, if any.
     pub fn written_slot(&self) -> Option<usize> {

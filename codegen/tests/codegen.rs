@@ -44,7 +44,7 @@ const SMALL_G: &str = "/// Test function.
 #[inline]
 pub fn g(a: &[f64; 2], y: &mut [f64; 1], z: &mut [f64; 2]) {
     let t0 = a[0] * a[1];
-    let t1 = libm::sin(a[0]);
+    let t1 = crate::math::sin(a[0]);
     let t2 = t0 + t1;
     y[0] = t2;
     let t3 = -0.5;
@@ -71,6 +71,8 @@ fn small_tape_becomes_the_expected_ssa_function() {
     );
     assert!(source.contains("pub const N_A: usize = 2;"));
     assert!(source.contains("pub const KERNELS: &[crate::Kernel]"));
+    // MUL, SIN, ADD, MUL: inputs, constants and outputs are not arithmetic.
+    assert!(source.contains("flops: 4,"), "{source}");
 }
 
 #[test]
@@ -80,7 +82,7 @@ fn generation_is_deterministic() {
     let first = generate(&exports).unwrap();
     let second = generate(&exports).unwrap();
     assert_eq!(first, second);
-    assert_eq!(first.len(), 2, "lib.rs and small.rs");
+    assert_eq!(first.len(), 3, "lib.rs, small.rs and the CasADi C bindings");
 }
 
 #[test]

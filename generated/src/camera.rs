@@ -1202,6 +1202,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 88,
         eval: eval_projection,
     },
     crate::Kernel {
@@ -1235,6 +1236,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 6,
             },
         ],
+        flops: 378,
         eval: eval_image_jacobian,
     },
     crate::Kernel {
@@ -1273,6 +1275,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 130,
         eval: eval_nav_potential,
     },
     crate::Kernel {
@@ -1311,6 +1314,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 280,
         eval: eval_nav_gradient,
     },
 ];

@@ -421,6 +421,9 @@ pub struct Kernel {
     pub inputs: &'static [Arg],
     /// Outputs in call order.
     pub outputs: &'static [Arg],
+    /// Floating-point operations per call: the live unary and binary instructions of
+    /// the tape (a `sqrt` or `pow` counts as one).
+    pub flops: usize,
     /// Checks the slices against the shapes, then evaluates.
     pub eval: EvalFn,
 }

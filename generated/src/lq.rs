@@ -511,6 +511,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 0,
         eval: eval_f,
     },
     crate::Kernel {
@@ -539,6 +540,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 9,
         eval: eval_l,
     },
     crate::Kernel {
@@ -562,6 +564,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 6,
         eval: eval_terminal,
     },
     crate::Kernel {
@@ -585,6 +588,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 6,
         eval: eval_phix,
     },
     crate::Kernel {
@@ -618,6 +622,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 13,
         eval: eval_hamiltonian,
     },
     crate::Kernel {
@@ -651,6 +656,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 7,
         eval: eval_hx,
     },
     crate::Kernel {
@@ -684,6 +690,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 4,
         eval: eval_hu,
     },
     crate::Kernel {
@@ -727,6 +734,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 11,
         eval: eval_stage,
     },
 ];

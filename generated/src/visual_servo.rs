@@ -1587,6 +1587,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 74,
         eval: eval_f,
     },
     crate::Kernel {
@@ -1615,6 +1616,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 75,
         eval: eval_l,
     },
     crate::Kernel {
@@ -1638,6 +1640,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 38,
         eval: eval_terminal,
     },
     crate::Kernel {
@@ -1661,6 +1664,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 73,
         eval: eval_phix,
     },
     crate::Kernel {
@@ -1694,6 +1698,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 175,
         eval: eval_hamiltonian,
     },
     crate::Kernel {
@@ -1727,6 +1732,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 150,
         eval: eval_hx,
     },
     crate::Kernel {
@@ -1760,6 +1766,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 110,
         eval: eval_hu,
     },
     crate::Kernel {
@@ -1803,6 +1810,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
+        flops: 326,
         eval: eval_stage,
     },
 ];

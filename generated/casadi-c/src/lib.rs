@@ -306,6 +306,7 @@ pub mod camera {
                     cols: 1,
                 },
             ],
+            flops: 88,
             eval: eval_projection,
         },
         generated::Kernel {
@@ -339,6 +340,7 @@ pub mod camera {
                     cols: 6,
                 },
             ],
+            flops: 378,
             eval: eval_image_jacobian,
         },
         generated::Kernel {
@@ -377,6 +379,7 @@ pub mod camera {
                     cols: 1,
                 },
             ],
+            flops: 130,
             eval: eval_nav_potential,
         },
         generated::Kernel {
@@ -415,6 +418,7 @@ pub mod camera {
                     cols: 1,
                 },
             ],
+            flops: 280,
             eval: eval_nav_gradient,
         },
     ];
@@ -855,6 +859,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 0,
             eval: eval_f,
         },
         generated::Kernel {
@@ -883,6 +888,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 9,
             eval: eval_l,
         },
         generated::Kernel {
@@ -906,6 +912,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 6,
             eval: eval_terminal,
         },
         generated::Kernel {
@@ -929,6 +936,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 6,
             eval: eval_phix,
         },
         generated::Kernel {
@@ -962,6 +970,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 13,
             eval: eval_hamiltonian,
         },
         generated::Kernel {
@@ -995,6 +1004,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 7,
             eval: eval_hx,
         },
         generated::Kernel {
@@ -1028,6 +1038,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 4,
             eval: eval_hu,
         },
         generated::Kernel {
@@ -1071,6 +1082,7 @@ pub mod lq {
                     cols: 1,
                 },
             ],
+            flops: 11,
             eval: eval_stage,
         },
     ];
@@ -1515,6 +1527,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 74,
             eval: eval_f,
         },
         generated::Kernel {
@@ -1543,6 +1556,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 75,
             eval: eval_l,
         },
         generated::Kernel {
@@ -1566,6 +1580,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 38,
             eval: eval_terminal,
         },
         generated::Kernel {
@@ -1589,6 +1604,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 73,
             eval: eval_phix,
         },
         generated::Kernel {
@@ -1622,6 +1638,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 175,
             eval: eval_hamiltonian,
         },
         generated::Kernel {
@@ -1655,6 +1672,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 150,
             eval: eval_hx,
         },
         generated::Kernel {
@@ -1688,6 +1706,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 110,
             eval: eval_hu,
         },
         generated::Kernel {
@@ -1731,6 +1750,7 @@ pub mod visual_servo {
                     cols: 1,
                 },
             ],
+            flops: 326,
             eval: eval_stage,
         },
     ];
