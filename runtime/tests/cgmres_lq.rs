@@ -231,6 +231,15 @@ fn settings_are_validated_with_field_and_value() {
             other => panic!("{field}: {other:?}"),
         }
     }
+    // A horizon whose workspace cannot be addressed is an error, not a panic.
+    let huge = Settings {
+        n: usize::MAX / 2,
+        ..good
+    };
+    match LqSolver::new(huge, LQ_P) {
+        Err(SolverError::InvalidSettings(e)) => assert_eq!(e.field, "n"),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
     let nan = Settings {
         h: f64::NAN,
         ..good
@@ -348,4 +357,28 @@ fn failed_initial_solve_names_iterations_and_residual() {
         solver.update(0.0, &[1.0, 0.0]),
         Err(SolverError::NeedsReset)
     );
+}
+
+/// Multiple shooting keeps states and costates as unknowns; changing the weights makes the
+/// costate defects jump (the old costates no longer satisfy the new adjoint equations).
+/// The defects obey `dE/dt = -zeta E` with `zeta dt = 1`, so the jump is cancelled within a
+/// period up to the `O(dt^2)` hold error: five periods later it must be down by far more
+/// than the factor 10 asserted (a wrong sign or a missing injection would leave it or grow).
+#[test]
+fn multiple_shooting_defects_decay_after_a_jump() {
+    let dt = 0.01;
+    let mut solver = LqSolver::new(settings(Shooting::Multiple, 10, 1.0, 0.0, dt), LQ_P).unwrap();
+    let mut x = [1.0, 0.0];
+    let mut defects = Vec::new();
+    for k in 0..60 {
+        if k == 50 {
+            solver.set_params(&[4.0, 1.0, 0.05, 5.0, 3.0]).unwrap();
+        }
+        let st = solver.update(k as f64 * dt, &x).unwrap();
+        defects.push(st.defect);
+        x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
+    }
+    let (before, jump, after) = (defects[49], defects[50], defects[55]);
+    assert!(jump > 10.0 * before, "no jump: {before:e} -> {jump:e}");
+    assert!(after < 0.1 * jump, "no decay: {jump:e} -> {after:e}");
 }

@@ -168,7 +168,7 @@ impl Gmres {
 /// Euclidean norm that neither underflows nor overflows: the plain sum of squares when it
 /// is safely in range (the common case), a rescaled one otherwise. NaN propagates.
 pub(crate) fn norm(v: &[f64]) -> f64 {
-    let s: f64 = v.iter().map(|x| x * x).sum();
+    let s = dot(v, v);
     if s.is_nan() {
         return f64::NAN;
     }
@@ -185,8 +185,21 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
 }
 
 /// Dot product.
+///
+/// Four independent partial sums: a single running sum is one long dependency chain
+/// (latency-bound, not vectorisable under strict floating-point order), and the Gram-Schmidt
+/// loop spends most of its time here.
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let (ca, ra) = a.as_chunks::<4>();
+    let (cb, rb) = b.as_chunks::<4>();
+    let mut acc = [0.0; 4];
+    for (x, y) in ca.iter().zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// `y += a x`.
@@ -196,9 +209,16 @@ pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `v /= d` componentwise; safe for subnormal `d` since every `|v_i| <= |v| = d`.
+/// `v /= d` for `d = |v|`: multiplies by the reciprocal (a division per element is several
+/// times slower) unless `d` is so small that `1/d` overflows; dividing is then still safe
+/// because every `|v_i| <= d`.
 fn unscale(v: &mut [f64], d: f64) {
-    v.iter_mut().for_each(|x| *x /= d);
+    let inv = 1.0 / d;
+    if inv.is_finite() {
+        v.iter_mut().for_each(|x| *x *= inv);
+    } else {
+        v.iter_mut().for_each(|x| *x /= d);
+    }
 }
 
 #[cfg(test)]

@@ -19,8 +19,8 @@
 //! let mut solver = Cgmres::<Lq, 2, 1, 5>::new(Settings::new(1.0, 0.01), [1.0, 1.0, 0.1, 1.0, 1.0])?;
 //! let mut x = [1.0, 0.0];
 //! for k in 0..100 {
-//!     let status = solver.update(k as f64 * 0.01, &x)?;
-//!     assert!(status.optimality < 1e-2);
+//!     // Err on divergence or non-finite values; `status.optimality` is the health to log.
+//!     let _status = solver.update(k as f64 * 0.01, &x)?;
 //!     let u = solver.u0()[0];
 //!     x = [x[0] + 0.01 * x[1], x[1] + 0.01 * u]; // the plant, one Euler step
 //! }

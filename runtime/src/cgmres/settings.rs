@@ -11,11 +11,14 @@ pub enum Shooting {
     /// Ohtsuka's original scheme: the unknowns are the inputs only; states and costates are
     /// recomputed by a forward/backward sweep each time (SPEC section 4).
     Single,
-    /// States and costates along the horizon are unknowns too. Their defects (the state and
-    /// costate equations' errors) are driven to zero with the same rate `zeta` as the
-    /// optimality residual, and eliminated (condensed) so GMRES still runs over the inputs
-    /// only. A defect injected at every stage keeps a bad stage from being amplified through
-    /// the whole sweep, which is what makes the scheme more robust on long horizons.
+    /// States and costates along the horizon are unknowns too, continued along with the
+    /// inputs; their defects (the state and costate equations' errors) decay at the same
+    /// rate `zeta` as the optimality residual and are eliminated (condensed), so GMRES still
+    /// runs over the inputs only. With zero defects the linearisation equals single
+    /// shooting's, so on well-conditioned problems both behave alike (as in this crate's
+    /// tests); the predicted trajectory being an iterate rather than a function of the
+    /// inputs is what Shimizu, Ohtsuka and Diehl (2009) found more robust for unstable
+    /// dynamics and long horizons. Costs one extra sweep and a defect pass per update.
     Multiple,
 }
 
@@ -108,6 +111,26 @@ impl Settings {
             ));
         }
         Ok(())
+    }
+}
+
+impl Settings {
+    /// Rejects horizons whose workspace for a model with `nx` states and `nu` inputs cannot
+    /// even be addressed (the largest buffer is the Krylov basis, `(kmax + 1) N nu` values),
+    /// so that absurd settings give an error rather than a capacity-overflow panic.
+    pub(crate) fn check_workspace(&self, nx: usize, nu: usize) -> Result<(), SettingsError> {
+        let dim = self.n.checked_mul(nu.max(nx));
+        let k = self.kmax.max(self.init_kmax).min(dim.unwrap_or(usize::MAX));
+        let basis = dim.and_then(|d| d.checked_mul(k.saturating_add(1)));
+        let limit = isize::MAX as usize / core::mem::size_of::<f64>();
+        match basis {
+            Some(len) if len <= limit => Ok(()),
+            _ => Err(SettingsError::new(
+                "n",
+                self.n as f64,
+                "too large: the workspace size overflows",
+            )),
+        }
     }
 }
 

@@ -24,6 +24,9 @@ pub struct Status {
     pub optimality: f64,
     /// Norm of the state and costate defects (multiple shooting; always 0 for single).
     pub defect: f64,
+    /// Norm of the whole residual, `hypot(optimality, defect)`: the quantity checked against
+    /// the divergence bound (equal to `optimality` for single shooting).
+    pub residual: f64,
     /// Residual of the linear system left by GMRES.
     pub gmres_residual: f64,
     /// Krylov directions GMRES used (fewer than `kmax` after a breakdown, 0 when the
@@ -108,6 +111,7 @@ where
         if NX == 0 || NU == 0 {
             return Err(SolverError::EmptyModel { nx: NX, nu: NU });
         }
+        settings.check_workspace(NX, NU)?;
         check_finite("p", &p)?;
         let n = settings.n;
         Ok(Self {
@@ -215,7 +219,8 @@ where
 
     /// Runs damped Newton-GMRES at `(t, x)` from the current iterate without moving the
     /// horizon origin: a check that the continuation tracks the true optimum (it should
-    /// converge in a few full steps), or a way to re-converge after a disturbance.
+    /// converge in a few full steps), or a way to re-converge after a disturbance. Like the
+    /// initial solve, a failure leaves the solver needing [`reset`](Self::reset).
     pub fn refine(
         &mut self,
         t: f64,
@@ -497,6 +502,7 @@ where
             horizon,
             optimality,
             defect,
+            residual: total,
             gmres_residual: rep.residual,
             gmres_iterations: rep.iterations,
         })

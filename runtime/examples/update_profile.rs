@@ -1,0 +1,171 @@
+//! Work of one C/GMRES update at the paper's setting, for BENCHMARKS.md: kernel calls per
+//! update, floating-point operations per update (kernel calls times the flop counts that
+//! the generator read off the tapes), and, under callgrind, instructions per update.
+//!
+//! cargo build --release -p runtime --example update_profile
+//! target/release/examples/update_profile count          # kernel calls and flops per update
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 1200
+//!
+//! Instructions per update are the difference of the two callgrind totals over 1000: setup
+//! and warm-up cancel. Callgrind counts instructions, not time, so it is stable on a shared
+//! machine.
+
+use std::cell::Cell;
+
+use generated::OcpModel;
+use generated::visual_servo::{NP, NU, NX, VisualServo};
+use runtime::cgmres::{Cgmres, Settings, Shooting};
+
+const DT: f64 = 0.002;
+const P_SIM: [f64; NP] = [
+    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
+    30.0, 300.0, 1.0,
+];
+
+thread_local! {
+    static CALLS: [Cell<u64>; 8] = Default::default();
+}
+
+fn count(kernel: usize) {
+    CALLS.with(|c| c[kernel].set(c[kernel].get() + 1));
+}
+
+/// Names in the order of the counters; they match the kernel table's names.
+const NAMES: [&str; 8] = [
+    "f",
+    "l",
+    "terminal",
+    "phix",
+    "hamiltonian",
+    "hx",
+    "hu",
+    "stage",
+];
+
+/// The visual-servo model with every kernel call counted.
+struct Counting;
+
+impl OcpModel<NX, NU, NP> for Counting {
+    const NAME: &'static str = "counting visual_servo";
+    fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {
+        count(0);
+        VisualServo::f(x, u, p, dx)
+    }
+    fn l(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP]) -> f64 {
+        count(1);
+        VisualServo::l(x, u, p)
+    }
+    fn terminal(x: &[f64; NX], p: &[f64; NP]) -> f64 {
+        count(2);
+        VisualServo::terminal(x, p)
+    }
+    fn phix(x: &[f64; NX], p: &[f64; NP], phix: &mut [f64; NX]) {
+        count(3);
+        VisualServo::phix(x, p, phix)
+    }
+    fn hamiltonian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP]) -> f64 {
+        count(4);
+        VisualServo::hamiltonian(x, u, lmd, p)
+    }
+    fn hx(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hx: &mut [f64; NX]) {
+        count(5);
+        VisualServo::hx(x, u, lmd, p, hx)
+    }
+    fn hu(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hu: &mut [f64; NU]) {
+        count(6);
+        VisualServo::hu(x, u, lmd, p, hu)
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn stage(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &mut [f64; NX],
+        hx: &mut [f64; NX],
+        hu: &mut [f64; NU],
+    ) {
+        count(7);
+        VisualServo::stage(x, u, lmd, p, dx, hx, hu)
+    }
+}
+
+fn initial_state() -> [f64; NX] {
+    // g_ec(0) = g_cd_f^-1 g_co(0) of the paper's simulation; g_ee(0) = I.
+    let c = std::f64::consts::FRAC_1_SQRT_2;
+    [
+        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ]
+}
+
+fn settings(shooting: Shooting) -> Settings {
+    let mut s = Settings::new(0.04, DT);
+    s.n = 10;
+    s.kmax = 10;
+    s.shooting = shooting;
+    s
+}
+
+/// Closed loop (Euler plant on the model's own f) for `updates` periods.
+fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usize) -> f64 {
+    let mut x = initial_state();
+    let mut t = 0.0;
+    let mut worst: f64 = 0.0;
+    for _ in 0..updates {
+        let status = solver.update(t, &x).expect("update");
+        worst = worst.max(status.optimality);
+        let mut dx = [0.0; NX];
+        VisualServo::f(&x, solver.u0(), &P_SIM, &mut dx);
+        x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
+        t += DT;
+    }
+    worst
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("run") => {
+            let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
+            let mut solver =
+                Cgmres::<VisualServo, NX, NU, NP>::new(settings(Shooting::Single), P_SIM).unwrap();
+            let worst = run(&mut solver, updates);
+            println!("{updates} updates, max |F| = {worst:e}");
+        }
+        Some("count") | None => {
+            for shooting in [Shooting::Single, Shooting::Multiple] {
+                let mut solver =
+                    Cgmres::<Counting, NX, NU, NP>::new(settings(shooting), P_SIM).unwrap();
+                run(&mut solver, 200);
+                CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
+                let updates = 1000;
+                run(&mut solver, updates);
+                let flops_of = |name: &str| {
+                    generated::visual_servo::KERNELS
+                        .iter()
+                        .find(|k| k.name == name)
+                        .map_or(0, |k| k.flops) as f64
+                };
+                let mut total = 0.0;
+                println!(
+                    "{shooting:?} shooting, T = 0.04 s, N = 10, kmax = 10: kernel calls per update"
+                );
+                CALLS.with(|c| {
+                    for (name, calls) in NAMES.iter().zip(c.iter()) {
+                        let per = calls.get() as f64 / updates as f64;
+                        if per > 0.0 {
+                            println!("  {name:<12} {per:8.2} calls x {:5} flops", flops_of(name));
+                        }
+                        total += per * flops_of(name);
+                    }
+                });
+                println!("  kernel flops per update: {total:.0}");
+            }
+        }
+        Some(other) => {
+            eprintln!("usage: update_profile [count | run UPDATES], got `{other}`");
+            std::process::exit(2);
+        }
+    }
+}
