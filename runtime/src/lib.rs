@@ -8,4 +8,5 @@ pub mod controller;
 pub mod observer;
 pub mod planner;
 pub mod se3;
+pub mod sim;
 pub mod validation;

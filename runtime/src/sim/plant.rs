@@ -1,0 +1,108 @@
+//! The true plant: the relative pose `g_co` under the camera velocity the robot actually
+//! executes.
+//!
+//! With a static target and the velocity held over a period (zero-order hold) the flow
+//! `dg_co/dt = -V_wc^ g_co` is solved exactly by `g_co <- exp(-V_wc^ dt) g_co`, so the plant
+//! adds no integration error of its own. A robot that cannot execute every component of
+//! `V_wc` (the paper's omnidirectional base moves only `v_x, v_z, w_y` of the camera) is
+//! modelled by dropping the others, and speed limits by scaling.
+
+use crate::se3::{self, Pose, Twist};
+
+use super::scenario::PlantConfig;
+
+/// The relative pose and the robot's kinematic limits.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    config: PlantConfig,
+    g_co: Pose,
+    steps: u64,
+}
+
+/// Re-orthonormalise the pose this often, as the observer does: each product adds ~1e-16 of
+/// drift, negligible but free to remove.
+const RENORMALIZE_EVERY: u64 = 1000;
+
+impl Plant {
+    /// Starts at `g_co(0)`.
+    pub fn new(config: PlantConfig, g_co0: Pose) -> Self {
+        Self {
+            config,
+            g_co: g_co0,
+            steps: 0,
+        }
+    }
+
+    /// The true relative pose.
+    pub fn pose(&self) -> &Pose {
+        &self.g_co
+    }
+
+    /// The velocity the robot executes for a command: unactuated components set to zero, the
+    /// linear part scaled down (keeping its direction) to the speed limit, each angular
+    /// component clipped to its limit.
+    pub fn executed(&self, v_wc: &Twist) -> Twist {
+        let mut v = *v_wc;
+        for (i, &on) in self.config.actuated.iter().enumerate() {
+            if !on {
+                v[i] = 0.0;
+            }
+        }
+        let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if speed > self.config.max_linear_speed {
+            let s = self.config.max_linear_speed / speed;
+            for vi in v.iter_mut().take(3) {
+                *vi *= s;
+            }
+        }
+        let w = self.config.max_angular_speed;
+        for vi in v.iter_mut().skip(3) {
+            *vi = vi.clamp(-w, w);
+        }
+        v
+    }
+
+    /// Moves the pose over `dt` with the executed velocity `v` held constant.
+    pub fn propagate(&mut self, v: &Twist, dt: f64) {
+        self.g_co = se3::exp(&(-v * dt)).compose(&self.g_co);
+        self.steps += 1;
+        if self.steps.is_multiple_of(RENORMALIZE_EVERY) {
+            self.g_co.renormalize();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::scenario::ObserverVelocity;
+
+    fn plant(actuated: [bool; 6], vmax: f64, wmax: f64) -> Plant {
+        Plant::new(
+            PlantConfig {
+                actuated,
+                max_linear_speed: vmax,
+                max_angular_speed: wmax,
+                observer_velocity: ObserverVelocity::Applied,
+            },
+            Pose::identity(),
+        )
+    }
+
+    #[test]
+    fn planar_base_drops_and_limits() {
+        let p = plant([true, false, true, false, true, false], 0.5, 1.0);
+        let v = p.executed(&Twist::new(0.6, 0.3, 0.8, 2.0, -3.0, 0.7));
+        assert_eq!((v[1], v[3], v[5]), (0.0, 0.0, 0.0));
+        assert!((v[0] / v[2] - 0.75).abs() < 1e-15, "direction kept");
+        assert!(((v[0] * v[0] + v[2] * v[2]).sqrt() - 0.5).abs() < 1e-15);
+        assert_eq!(v[4], -1.0);
+    }
+
+    #[test]
+    fn unlimited_plant_passes_through() {
+        let p = plant([true; 6], f64::INFINITY, f64::INFINITY);
+        let c = Twist::new(0.6, 0.3, 0.8, 2.0, -3.0, 0.7);
+        assert_eq!(p.executed(&c), c);
+    }
+}

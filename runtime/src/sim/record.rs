@@ -1,0 +1,153 @@
+//! Time series of one run, one [`Sample`] per control period, and their CSV form.
+//!
+//! Samples are plain fixed-size records pushed into a vector reserved for the whole run, so
+//! recording never allocates inside the loop.
+
+use core::fmt::Write as _;
+
+use crate::camera::{N_FEATURES, N_POINTS};
+
+/// Everything observable about one control period, taken at its start `t`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// True error state `x = [e(g_cd^-1 g_co); e(gbar^-1 g_co)]`.
+    pub x: [f64; 12],
+    /// The observer's `x`, what the law saw.
+    pub x_est: [f64; 12],
+    /// `|x|` of the true state.
+    pub x_norm: f64,
+    /// Input `u = [u_c; u_e]` of the error system.
+    pub u: [f64; 12],
+    /// Camera velocity commanded by (16).
+    pub v_wc: [f64; 6],
+    /// Camera velocity the plant executed.
+    pub v_applied: [f64; 6],
+    /// True features `f(g_co)` (px).
+    pub f: [f64; N_FEATURES],
+    /// Features the controller received (noise, frame hold).
+    pub f_meas: [f64; N_FEATURES],
+    /// Desired pose `g_cd` as `[p; xi theta]`.
+    pub g_cd: [f64; 6],
+    /// Estimate `gbar` as `[p; xi theta]`.
+    pub g_bar: [f64; 6],
+    /// True pose `g_co` as `[p; xi theta]`.
+    pub g_co: [f64; 6],
+    /// Pose error against the task, `e(g_cd_f^-1 g_co) = [p; sk(R)^vee]` (Fig. 6).
+    pub e_f: [f64; 6],
+    /// Optimality residual `|F|` of the receding-horizon update (0 for the passivity law).
+    pub residual: f64,
+    /// Wall time of the controller update (observer, reference, law) in microseconds.
+    pub update_us: f64,
+    /// Navigation function `phi(f(g_cd))` (NaN without the planner).
+    pub phi: f64,
+}
+
+impl Default for Sample {
+    fn default() -> Self {
+        Self {
+            t: 0.0,
+            x: [0.0; 12],
+            x_est: [0.0; 12],
+            x_norm: 0.0,
+            u: [0.0; 12],
+            v_wc: [0.0; 6],
+            v_applied: [0.0; 6],
+            f: [0.0; N_FEATURES],
+            f_meas: [0.0; N_FEATURES],
+            g_cd: [0.0; 6],
+            g_bar: [0.0; 6],
+            g_co: [0.0; 6],
+            e_f: [0.0; 6],
+            residual: 0.0,
+            update_us: 0.0,
+            phi: f64::NAN,
+        }
+    }
+}
+
+/// Column names of a 6-vector `[p; w]` signal.
+const POSE6: [&str; 6] = ["px", "py", "pz", "rx", "ry", "rz"];
+/// Column names of a twist.
+const TWIST6: [&str; 6] = ["vx", "vy", "vz", "wx", "wy", "wz"];
+
+/// The CSV header, every signal in [`Sample`] order.
+pub fn csv_header() -> String {
+    let mut h = String::from("t");
+    for block in ["x", "x_est"] {
+        for half in ["c", "e"] {
+            for c in POSE6 {
+                let _ = write!(h, ",{block}_{half}_{c}");
+            }
+        }
+    }
+    h.push_str(",x_norm");
+    for half in ["c", "e"] {
+        for c in TWIST6 {
+            let _ = write!(h, ",u_{half}_{c}");
+        }
+    }
+    for c in TWIST6 {
+        let _ = write!(h, ",vwc_{c}");
+    }
+    for c in TWIST6 {
+        let _ = write!(h, ",vapplied_{c}");
+    }
+    for name in ["f", "fmeas"] {
+        for i in 1..=N_POINTS {
+            let _ = write!(h, ",{name}{i}_x,{name}{i}_y");
+        }
+    }
+    for block in ["gcd", "gbar", "gco", "ef"] {
+        for c in POSE6 {
+            let _ = write!(h, ",{block}_{c}");
+        }
+    }
+    h.push_str(",residual,update_us,phi\n");
+    h
+}
+
+/// The samples as CSV (full precision, `nan` where a signal does not exist).
+pub fn to_csv(samples: &[Sample]) -> String {
+    let mut out = csv_header();
+    for s in samples {
+        let _ = write!(out, "{}", s.t);
+        let blocks: [&[f64]; 13] = [
+            &s.x,
+            &s.x_est,
+            core::slice::from_ref(&s.x_norm),
+            &s.u,
+            &s.v_wc,
+            &s.v_applied,
+            &s.f,
+            &s.f_meas,
+            &s.g_cd,
+            &s.g_bar,
+            &s.g_co,
+            &s.e_f,
+            &[s.residual, s.update_us, s.phi],
+        ];
+        for b in blocks {
+            for v in b {
+                let _ = write!(out, ",{v}");
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_and_rows_have_the_same_width() {
+        let csv = to_csv(&[Sample::default(), Sample::default()]);
+        let widths: Vec<usize> = csv.lines().map(|l| l.split(',').count()).collect();
+        assert_eq!(widths.len(), 3);
+        assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}");
+        assert_eq!(widths[0], 1 + 24 + 1 + 12 + 12 + 4 * N_POINTS + 24 + 3);
+    }
+}

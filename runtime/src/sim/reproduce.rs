@@ -1,0 +1,358 @@
+//! Every comparison of the paper's Sections 4 and 5: each law (passivity, RHC at every
+//! horizon of Tables 1 and 2) with and without the planner, plus the coplanar-square stall;
+//! then Tables 1 and 2 beside the paper's numbers, the CSVs and Figures 4, 5, 6, 8, 9, 10.
+//!
+//! Everything is produced in memory and returned as [`Files`]; the caller writes it only
+//! once all runs have succeeded.
+
+use core::fmt::Write as _;
+
+use super::figures;
+use super::output::Files;
+use super::record::to_csv;
+use super::scenario::{LawKind, Scenario};
+use super::simulator::{RunResult, SimError, Summary, run};
+
+/// Where `pvfc reproduce` stands, for a progress display.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress<'a> {
+    /// Index of the current run (0-based).
+    pub run: usize,
+    /// Number of runs.
+    pub total: usize,
+    /// What is running.
+    pub label: &'a str,
+    /// Fraction of the current run done.
+    pub fraction: f64,
+}
+
+/// One planned run.
+#[derive(Clone, Debug)]
+struct Job {
+    scenario: Scenario,
+    label: String,
+    file: String,
+}
+
+fn job(base: &Scenario, law: LawKind, planner: bool, horizon: Option<f64>) -> Job {
+    let scenario = base.variant(law, planner, horizon);
+    let t = match law {
+        LawKind::Passivity => String::new(),
+        LawKind::Rhc => format!("_T{}", scenario.rhc.tf),
+    };
+    let p = if planner { "planner" } else { "constant" };
+    Job {
+        label: format!("{} {}{} {}", base.name, law.name(), t.replace('_', " "), p),
+        file: format!("{}_{}{}_{}.csv", base.name, law.name(), t, p),
+        scenario,
+    }
+}
+
+/// The table's jobs for one scenario: passivity, then RHC at each horizon; each with the
+/// planner and with the constant target.
+fn table_jobs(base: &Scenario) -> Vec<Job> {
+    let mut horizons: Vec<f64> = base
+        .paper
+        .as_ref()
+        .map(|p| p.rhc.iter().map(|(h, _)| *h).collect())
+        .unwrap_or_default();
+    // The figures use the file's own horizon; run it even if the table does not list it.
+    if !horizons.contains(&base.rhc.tf) {
+        horizons.push(base.rhc.tf);
+    }
+    let mut jobs = Vec::new();
+    for planner in [true, false] {
+        jobs.push(job(base, LawKind::Passivity, planner, None));
+        for &h in &horizons {
+            jobs.push(job(base, LawKind::Rhc, planner, Some(h)));
+        }
+    }
+    jobs
+}
+
+/// Why a reproduction stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ReproduceError {
+    /// A run failed.
+    Run {
+        /// Which run.
+        label: String,
+        /// Its failure.
+        source: SimError,
+    },
+    /// A run a figure needs was not planned (cannot happen with the jobs built here; kept
+    /// as an error so that a future change cannot turn it into a panic).
+    MissingRun(String),
+}
+
+impl core::fmt::Display for ReproduceError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ReproduceError::Run { label, source } => write!(f, "run `{label}` failed: {source}"),
+            ReproduceError::MissingRun(w) => write!(f, "internal: no run for {w}"),
+        }
+    }
+}
+
+impl std::error::Error for ReproduceError {}
+
+/// All results of a reproduction.
+#[derive(Clone, Debug)]
+pub struct Reproduction {
+    /// Output files (tables, figures, CSVs, `summary.json`).
+    pub files: Files,
+    /// `table1.md`.
+    pub table1: String,
+    /// `table2.md`.
+    pub table2: String,
+    /// Every run's summary, in run order.
+    pub summaries: Vec<Summary>,
+}
+
+fn find<'a>(
+    results: &'a [(Job, RunResult)],
+    name: &str,
+    law: LawKind,
+    planner: bool,
+    horizon: Option<f64>,
+) -> Option<&'a RunResult> {
+    results
+        .iter()
+        .find(|(j, _)| {
+            j.scenario.name == name
+                && j.scenario.law == law
+                && j.scenario.planner.is_some() == planner
+                && (law == LawKind::Passivity || horizon.is_none_or(|h| j.scenario.rhc.tf == h))
+        })
+        .map(|(_, r)| r)
+}
+
+fn g(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e-3 && v.abs() < 1e4 {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
+    let mut t = String::new();
+    let paper = base.paper.as_ref();
+    let name = paper.map_or("Table", |p| p.table.as_str());
+    let _ = writeln!(
+        t,
+        "# {name}: integral cost (29) over I = {} s, scenario `{}`\n",
+        base.cost_interval, base.name
+    );
+    let _ = writeln!(t, "{}\n", base.description);
+    t.push_str(
+        "| Control scheme | Paper | This project, constant target (ref. [13]) | This project, planner: cost vs g_cd(t) | planner: cost vs g_cd_f | max abs(eta), planner / constant | time outside FOV [s], planner / constant | final error [mm, deg], planner / constant | max abs(F), planner / constant |\n",
+    );
+    t.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    let mut rows: Vec<(String, Option<f64>, LawKind, Option<f64>)> = vec![(
+        "Passivity-based control".into(),
+        paper.map(|p| p.passivity_cost),
+        LawKind::Passivity,
+        None,
+    )];
+    for &(h, c) in paper.map(|p| p.rhc.as_slice()).unwrap_or(&[]) {
+        rows.push((
+            format!("Receding horizon control (T = {h} s)"),
+            Some(c),
+            LawKind::Rhc,
+            Some(h),
+        ));
+    }
+    for (label, paper_cost, law, h) in rows {
+        let on = find(results, &base.name, law, true, h);
+        let off = find(results, &base.name, law, false, h);
+        let (Some(on), Some(off)) = (on, off) else {
+            continue;
+        };
+        let (a, b) = (&on.summary, &off.summary);
+        let res = |s: &Summary| {
+            if s.controller == "passivity" {
+                "-".to_string()
+            } else {
+                g(s.max_residual)
+            }
+        };
+        let _ = writeln!(
+            t,
+            "| {label} | {} | {} | {} | {} | {:.3} / {:.3} | {:.3} / {:.3} | {:.1}, {:.2} / {:.1}, {:.2} | {} / {} |",
+            paper_cost.map_or("-".into(), |c| format!("{c:.4}")),
+            g(b.cost_planned),
+            g(a.cost_planned),
+            g(a.cost_final),
+            a.max_abs_eta,
+            b.max_abs_eta,
+            a.seconds_outside_fov,
+            b.seconds_outside_fov,
+            1e3 * a.final_position_error,
+            a.final_rotation_error_deg,
+            1e3 * b.final_position_error,
+            b.final_rotation_error_deg,
+            res(a),
+            res(b),
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nCost (29): `l(x, u)` of eq. (13) with the true errors and the law's input `u`; the \
+         input term is exact for the held input, the state term uses the trapezoid rule per \
+         {} s period. \"vs g_cd(t)\" uses the planned pose (the controller's objective), \"vs \
+         g_cd_f\" the final one (the task); with the constant target both are the same. \
+         FOV figures are on the true (noise-free) image; abs(eta) = 1 is the FOV edge. \
+         Final errors are those of g_cd_f^-1 g_co at t = {} s.",
+        base.dt, base.duration
+    );
+    if let Some(r) = find(results, &base.name, LawKind::Rhc, true, Some(base.rhc.tf)) {
+        let _ = writeln!(
+            t,
+            "\nPlanner at the end of the run: status `{}`, phi = {}.",
+            r.summary.planner_status,
+            r.summary.planner_phi.map_or("-".into(), g)
+        );
+    }
+    t
+}
+
+/// Runs everything. `simulation`, `experiment` and `coplanar` are the three scenario files;
+/// the laws, horizons and planner settings are taken from them and varied as the tables
+/// need.
+pub fn reproduce(
+    simulation: &Scenario,
+    experiment: &Scenario,
+    coplanar: &Scenario,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<Reproduction, ReproduceError> {
+    let mut jobs = table_jobs(simulation);
+    jobs.extend(table_jobs(experiment));
+    jobs.push(job(coplanar, LawKind::Rhc, true, Some(coplanar.rhc.tf)));
+    let total = jobs.len();
+    let mut results: Vec<(Job, RunResult)> = Vec::with_capacity(total);
+    for (i, j) in jobs.into_iter().enumerate() {
+        let label = j.label.clone();
+        let r = run(&j.scenario, &mut |fraction| {
+            progress(Progress {
+                run: i,
+                total,
+                label: &label,
+                fraction,
+            })
+        })
+        .map_err(|source| ReproduceError::Run {
+            label: label.clone(),
+            source,
+        })?;
+        results.push((j, r));
+    }
+
+    let mut table1 = table(simulation, &results);
+    if let Some(r) = find(&results, &coplanar.name, LawKind::Rhc, true, None) {
+        let s = &r.summary;
+        let _ = writeln!(
+            table1,
+            "\nCoplanar square (`{}`, SPEC section 5): planner status `{}` (phi = {}), final \
+             error against g_cd_f {:.1} mm, {:.1} deg; planner_stalled = {}.",
+            coplanar.name,
+            s.planner_status,
+            s.planner_phi.map_or("-".into(), g),
+            1e3 * s.final_position_error,
+            s.final_rotation_error_deg,
+            s.planner_stalled
+        );
+    }
+    let table2 = table(experiment, &results);
+
+    let mut files: Files = Vec::new();
+    let missing = |what: &str| ReproduceError::MissingRun(what.to_string());
+    let (s_h, e_h) = (Some(simulation.rhc.tf), Some(experiment.rhc.tf));
+    let sim_on = find(&results, &simulation.name, LawKind::Rhc, true, s_h)
+        .ok_or_else(|| missing("simulation rhc planner"))?;
+    let sim_off = find(&results, &simulation.name, LawKind::Rhc, false, s_h)
+        .ok_or_else(|| missing("simulation rhc constant"))?;
+    let sim_pass_off = find(&results, &simulation.name, LawKind::Passivity, false, None)
+        .ok_or_else(|| missing("simulation passivity constant"))?;
+    let exp_on = find(&results, &experiment.name, LawKind::Rhc, true, e_h)
+        .ok_or_else(|| missing("experiment rhc planner"))?;
+    let exp_off = find(&results, &experiment.name, LawKind::Rhc, false, e_h)
+        .ok_or_else(|| missing("experiment rhc constant"))?;
+    let sh = simulation.rhc.tf;
+    let eh = experiment.rhc.tf;
+    let figs = [
+        (
+            "fig4.svg",
+            figures::fig4(
+                &format!("Fig. 4: norm of the state (simulation, RHC T = {sh} s)"),
+                &[
+                    ("proposed (planner)", sim_on),
+                    ("constant target, ref. [13]", sim_off),
+                    ("passivity, constant target", sim_pass_off),
+                ],
+            ),
+        ),
+        (
+            "fig5.svg",
+            figures::fig5(
+                &format!("Fig. 5: image trajectories (simulation, RHC T = {sh} s)"),
+                simulation.camera.fov(),
+                sim_on,
+                sim_off,
+            ),
+        ),
+        (
+            "fig6.svg",
+            figures::fig6(
+                &format!("Fig. 6: pose error against g_cd_f (simulation, proposed, T = {sh} s)"),
+                sim_on,
+            ),
+        ),
+        (
+            "fig8.svg",
+            figures::fig8(
+                &format!(
+                    "Fig. 8: pose control and estimation errors (experiment emulation, proposed, T = {eh} s)"
+                ),
+                exp_on,
+            ),
+        ),
+        (
+            "fig9.svg",
+            figures::fig9(
+                &format!(
+                    "Fig. 9: estimated and desired relative pose (experiment emulation, T = {eh} s)"
+                ),
+                exp_on,
+            ),
+        ),
+        (
+            "fig10.svg",
+            figures::fig10(
+                &format!("Fig. 10: image trajectories (experiment emulation, T = {eh} s)"),
+                experiment.camera.fov(),
+                exp_off,
+                exp_on,
+            ),
+        ),
+    ];
+    for (name, svg) in figs {
+        files.push((name.to_string(), svg.into_bytes()));
+    }
+    files.push(("table1.md".into(), table1.clone().into_bytes()));
+    files.push(("table2.md".into(), table2.clone().into_bytes()));
+    let summaries: Vec<Summary> = results.iter().map(|(_, r)| r.summary.clone()).collect();
+    let json = serde_json::to_string_pretty(&summaries).unwrap_or_else(|_| "[]".into());
+    files.push(("summary.json".into(), (json + "\n").into_bytes()));
+    for (j, r) in &results {
+        files.push((j.file.clone(), to_csv(&r.samples).into_bytes()));
+    }
+    Ok(Reproduction {
+        files,
+        table1,
+        table2,
+        summaries,
+    })
+}

@@ -1,0 +1,342 @@
+//! The closed loop of SPEC section 7, period by period.
+//!
+//! Each period at `t = k dt`: the camera measures the true pose (noise, frame hold) -> the
+//! observer extracts `e_e, g_ee, g_ec, x` against the current `g_cd` -> the law computes `u`
+//! -> the reference (planner or constant target) advances and gives `V_cd` -> (16) gives the
+//! commanded `V_wc` -> the plant executes what it can of it -> observer and plant are
+//! propagated exactly under zero-order hold -> the cost is accumulated with the true errors.
+//!
+//! The period is assembled here from the components rather than through
+//! [`crate::controller::VisualFeedbackLoop`] because the observer must be propagated with
+//! the velocity the plant actually executed when the scenario says so; that velocity only
+//! exists after the plant has seen the command.
+
+use core::fmt;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::camera::{Camera, CameraError, Features, N_POINTS};
+use crate::controller::{
+    ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
+    camera_velocity, split_input,
+};
+use crate::observer::{Estimate, VisualMotionObserver};
+use crate::planner::{Planner, PlannerError, PlannerStatus};
+use crate::se3::{self, ErrorState, Pose, Twist};
+
+use super::metrics::{CostIntegral, FovStats, input_cost, state_cost};
+use super::plant::Plant;
+use super::record::Sample;
+use super::scenario::{LawKind, ObserverVelocity, Scenario};
+
+/// Why a run stopped early.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimError {
+    /// The camera failed (a point crossed the image plane).
+    Camera(CameraError),
+    /// The controller, observer or solver failed.
+    Controller {
+        /// Time of the failing period.
+        time: f64,
+        /// The failure.
+        source: ControllerError,
+    },
+    /// The planner could not be built or advanced.
+    Planner(PlannerError),
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimError::Camera(e) => write!(f, "camera: {e}"),
+            SimError::Controller { time, source } => write!(f, "at t = {time} s: {source}"),
+            SimError::Planner(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// The law of a run, one type for the loop.
+#[derive(Clone, Debug)]
+enum Law {
+    Passivity(PassivityController),
+    Rhc(Box<RecedingHorizonController>),
+}
+
+impl Law {
+    fn residual(&self) -> f64 {
+        match self {
+            Law::Passivity(_) => 0.0,
+            Law::Rhc(c) => c.status().optimality,
+        }
+    }
+}
+
+impl ControlLaw for Law {
+    fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
+        match self {
+            Law::Passivity(c) => c.input(t, estimate),
+            Law::Rhc(c) => c.input(t, estimate),
+        }
+    }
+}
+
+/// One line of per-point FOV figures.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PointFov {
+    /// `max |eta|` of the point.
+    pub max_abs_eta: f64,
+    /// Time outside the FOV (s).
+    pub seconds_outside: f64,
+}
+
+/// The figures of one run (the JSON of `pvfc simulate --json`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// `"passivity"` or `"rhc"`.
+    pub controller: String,
+    /// `"on"` (proposed) or `"off"` (constant target, ref. \[13\]).
+    pub planner: String,
+    /// RHC final horizon (s); `null` for the passivity law.
+    pub horizon: Option<f64>,
+    /// Cost (29) over `[0, I]` against the planned `g_cd(t)`.
+    pub cost_planned: f64,
+    /// Cost (29) over `[0, I]` against the task `g_cd_f`.
+    pub cost_final: f64,
+    /// Cost interval `I` (s).
+    pub cost_interval: f64,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// `max |eta|` over all points and times (1 on the FOV edge).
+    pub max_abs_eta: f64,
+    /// Time at least one point was outside the FOV (s).
+    pub seconds_outside_fov: f64,
+    /// Per-point FOV figures.
+    pub points: Vec<PointFov>,
+    /// `|p|` of `g_cd_f^-1 g_co` at the end (m).
+    pub final_position_error: f64,
+    /// Rotation angle of `g_cd_f^-1 g_co` at the end (degrees).
+    pub final_rotation_error_deg: f64,
+    /// Largest optimality residual `|F|` (0 for the passivity law).
+    pub max_residual: f64,
+    /// Mean `|F|`.
+    pub mean_residual: f64,
+    /// Mean controller update time (µs).
+    pub mean_update_us: f64,
+    /// Largest controller update time (µs).
+    pub max_update_us: f64,
+    /// Whether the planner ended at a spurious critical point.
+    pub planner_stalled: bool,
+    /// Planner time at which the stall was first detected (`null` if it was not).
+    pub planner_stalled_since: Option<f64>,
+    /// The planner's final status (`"moving"`, `"converged"`, `"stalled"`, `"off"`).
+    pub planner_status: String,
+    /// Final navigation function value (`null` without the planner).
+    pub planner_phi: Option<f64>,
+    /// Pixel noise standard deviation.
+    pub noise_std: f64,
+    /// Noise seed.
+    pub seed: u64,
+}
+
+/// A completed run.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// The figures.
+    pub summary: Summary,
+    /// One sample per period.
+    pub samples: Vec<Sample>,
+    /// The final desired image `f(g_cd_f)`.
+    pub f_final: Features,
+}
+
+fn pose6(g: &Pose) -> [f64; 6] {
+    let w = se3::log_so3(&g.r);
+    [g.p[0], g.p[1], g.p[2], w[0], w[1], w[2]]
+}
+
+fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
+    let mut a = [0.0; N];
+    a.copy_from_slice(&v[..N]);
+    a
+}
+
+/// Runs a scenario to its end. `progress` is called with the fraction done, about every
+/// hundredth of the run.
+pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
+    let sc = scenario;
+    let model = sc.camera.clone();
+    let dt = sc.dt;
+    let steps = sc.steps();
+    let mut law = match sc.law {
+        LawKind::Passivity => {
+            let c = match sc.passivity_gain {
+                Some(k) => PassivityController::with_gain(k),
+                None => PassivityController::from_weights(&sc.weights),
+            }
+            .map_err(|source| SimError::Controller { time: 0.0, source })?;
+            Law::Passivity(c)
+        }
+        LawKind::Rhc => Law::Rhc(Box::new(
+            RecedingHorizonController::new(sc.rhc, &sc.weights)
+                .map_err(|source| SimError::Controller { time: 0.0, source })?,
+        )),
+    };
+    let mut reference = match &sc.planner {
+        Some(cfg) => Reference::Planned(Box::new(
+            Planner::new(model.clone(), sc.g_bar0, sc.g_cd_f, *cfg).map_err(SimError::Planner)?,
+        )),
+        None => Reference::Constant(sc.g_cd_f),
+    };
+    let mut sensor = Camera::new(model.clone(), sc.sensor, dt).map_err(SimError::Camera)?;
+    let mut observer = VisualMotionObserver::new(sc.g_bar0);
+    let mut plant = Plant::new(sc.plant, sc.g_co0);
+    let f_final = model.project(&sc.g_cd_f);
+
+    let mut samples = Vec::with_capacity(steps);
+    let mut cost_planned = CostIntegral::default();
+    let mut cost_final = CostIntegral::default();
+    let mut fov = FovStats::default();
+    let (mut max_res, mut sum_res, mut sum_us, mut max_us) = (0.0f64, 0.0, 0.0, 0.0f64);
+    let report_every = (steps / 100).max(1);
+    let w = &sc.weights;
+
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let g_co = *plant.pose();
+        let f_meas = sensor.measure(t, &g_co).map_err(SimError::Camera)?;
+        let f_true = model.project(&g_co);
+        let g_bar = *observer.estimate();
+        let g_cd = *reference.pose();
+
+        // The controller's work of one period, timed: observer, law, reference, (16).
+        let t0 = Instant::now();
+        let ctl = |source| SimError::Controller { time: t, source };
+        let estimate = observer
+            .estimate_errors(&model, &f_meas, &g_cd)
+            .map_err(|e| ctl(e.into()))?;
+        let u = law.input(t, &estimate).map_err(ctl)?;
+        let (v_cd, report) = reference
+            .advance(dt)
+            .map_err(|e| ctl(ControllerError::Planner(e)))?;
+        let (u_c, u_e) = split_input(&u);
+        let v_wc = camera_velocity(&g_cd, &u_c, &v_cd);
+        let update_us = t0.elapsed().as_secs_f64() * 1e6;
+
+        let v_exec = plant.executed(&v_wc);
+        let v_obs: Twist = match sc.plant.observer_velocity {
+            ObserverVelocity::Applied => v_exec,
+            ObserverVelocity::Commanded => v_wc,
+        };
+        observer.propagate(&v_obs, &u_e, dt);
+        plant.propagate(&v_exec, dt);
+
+        // True errors at both ends of the period.
+        let g_ec0 = g_cd.inverse_compose(&g_co);
+        let g_ee0 = g_bar.inverse_compose(&g_co);
+        let g_ef0 = sc.g_cd_f.inverse_compose(&g_co);
+        let g_co1 = plant.pose();
+        let g_ee1 = observer.estimate().inverse_compose(g_co1);
+        let g_ec1 = reference.pose().inverse_compose(g_co1);
+        let g_ef1 = sc.g_cd_f.inverse_compose(g_co1);
+        let su = input_cost(w, &u);
+        cost_planned.add(
+            t,
+            dt,
+            state_cost(w, &g_ec0, &g_ee0),
+            state_cost(w, &g_ec1, &g_ee1),
+            su,
+            sc.cost_interval,
+        );
+        cost_final.add(
+            t,
+            dt,
+            state_cost(w, &g_ef0, &g_ee0),
+            state_cost(w, &g_ef1, &g_ee1),
+            su,
+            sc.cost_interval,
+        );
+        fov.add(model.fov(), f_true.as_slice(), dt);
+
+        let x = se3::error_state(&g_ec0, &g_ee0);
+        let residual = law.residual();
+        max_res = max_res.max(residual);
+        sum_res += residual;
+        sum_us += update_us;
+        max_us = max_us.max(update_us);
+        samples.push(Sample {
+            t,
+            x: arr(x.as_slice()),
+            x_est: arr(estimate.x.as_slice()),
+            x_norm: x.norm(),
+            u: arr(u.as_slice()),
+            v_wc: arr(v_wc.as_slice()),
+            v_applied: arr(v_exec.as_slice()),
+            f: arr(f_true.as_slice()),
+            f_meas: arr(f_meas.as_slice()),
+            g_cd: pose6(&g_cd),
+            g_bar: pose6(&g_bar),
+            g_co: pose6(&g_co),
+            e_f: arr(g_ef0.error_vector().as_slice()),
+            residual,
+            update_us,
+            phi: report.map_or(f64::NAN, |r| r.phi),
+        });
+        if (k + 1) % report_every == 0 {
+            progress((k + 1) as f64 / steps as f64);
+        }
+    }
+
+    let g_err = sc.g_cd_f.inverse_compose(plant.pose());
+    let (planner_status, stalled_since, planner_phi) = match reference.planner() {
+        None => ("off", None, None),
+        Some(p) => {
+            let r = p.report();
+            match r.status {
+                PlannerStatus::Moving => ("moving", None, Some(r.phi)),
+                PlannerStatus::Converged => ("converged", None, Some(r.phi)),
+                PlannerStatus::Stalled { since, .. } => ("stalled", Some(since), Some(r.phi)),
+            }
+        }
+    };
+    let n = steps.max(1) as f64;
+    let summary = Summary {
+        scenario: sc.name.clone(),
+        controller: sc.law.name().to_string(),
+        planner: if sc.planner.is_some() { "on" } else { "off" }.to_string(),
+        horizon: (sc.law == LawKind::Rhc).then_some(sc.rhc.tf),
+        cost_planned: cost_planned.value,
+        cost_final: cost_final.value,
+        cost_interval: sc.cost_interval,
+        duration: steps as f64 * dt,
+        max_abs_eta: fov.max(),
+        seconds_outside_fov: fov.seconds_any_outside,
+        points: (0..N_POINTS)
+            .map(|i| PointFov {
+                max_abs_eta: fov.max_abs_eta[i],
+                seconds_outside: fov.seconds_outside[i],
+            })
+            .collect(),
+        final_position_error: g_err.p.norm(),
+        final_rotation_error_deg: g_err.rotation_angle().to_degrees(),
+        max_residual: max_res,
+        mean_residual: sum_res / n,
+        mean_update_us: sum_us / n,
+        max_update_us: max_us,
+        planner_stalled: stalled_since.is_some(),
+        planner_stalled_since: stalled_since,
+        planner_status: planner_status.to_string(),
+        planner_phi,
+        noise_std: sc.sensor.noise_std,
+        seed: sc.sensor.seed,
+    };
+    Ok(RunResult {
+        summary,
+        samples,
+        f_final,
+    })
+}

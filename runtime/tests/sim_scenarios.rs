@@ -1,0 +1,415 @@
+//! Shortened closed-loop runs of the three scenario files: the reported figures, the
+//! field-of-view outcomes of SPEC sections 8-9, the planner stall of section 5, and
+//! determinism under a seed. Also the rejection of bad scenario files.
+//!
+//! The scenario files describe four points. When the kernels are regenerated for another
+//! count, the tests that run those files skip themselves (loading them is then an error,
+//! which `point_count_mismatch_is_a_clear_error` checks for any count).
+
+use std::path::PathBuf;
+
+use runtime::camera::N_POINTS;
+use runtime::sim::{LawKind, Overrides, Scenario, ScenarioError, run};
+
+fn path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+}
+
+fn text(name: &str) -> String {
+    std::fs::read_to_string(path(name)).unwrap()
+}
+
+/// The scenario files are four-point files.
+fn four_points(test: &str) -> bool {
+    if N_POINTS != 4 {
+        eprintln!("{test}: skipped, the kernels are generated for {N_POINTS} points, not 4");
+        return false;
+    }
+    true
+}
+
+fn load(name: &str, o: Overrides) -> Scenario {
+    Scenario::load(&path(name), &o).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn short(law: LawKind, planner: bool, duration: f64) -> Overrides {
+    Overrides {
+        law: Some(law),
+        planner: Some(planner),
+        duration: Some(duration),
+        ..Overrides::default()
+    }
+}
+
+#[test]
+fn json_fields_present_and_finite() {
+    if !four_points("json_fields_present_and_finite") {
+        return;
+    }
+    const NUMBERS: [&str; 10] = [
+        "cost_planned",
+        "cost_final",
+        "max_abs_eta",
+        "seconds_outside_fov",
+        "final_position_error",
+        "final_rotation_error_deg",
+        "max_residual",
+        "mean_update_us",
+        "cost_interval",
+        "duration",
+    ];
+    for (file, duration) in [
+        ("paper-simulation.toml", 0.2),
+        ("paper-experiment.toml", 1.0),
+        ("coplanar-square.toml", 0.2),
+    ] {
+        for law in [LawKind::Rhc, LawKind::Passivity] {
+            let sc = load(file, short(law, true, duration));
+            let r = run(&sc, &mut |_| {}).unwrap();
+            let v = serde_json::to_value(&r.summary).unwrap();
+            for key in NUMBERS {
+                let x = v[key].as_f64();
+                assert!(
+                    x.is_some_and(f64::is_finite),
+                    "{file} {law:?}: {key} = {}",
+                    v[key]
+                );
+            }
+            assert_eq!(v["scenario"].as_str(), Some(sc.name.as_str()));
+            assert_eq!(v["controller"].as_str(), Some(law.name()));
+            assert_eq!(v["planner"].as_str(), Some("on"));
+            assert!(v["planner_stalled"].is_boolean());
+            match law {
+                LawKind::Rhc => {
+                    assert_eq!(v["horizon"].as_f64(), Some(sc.rhc.tf));
+                    // The solver ran and reported its residual every period.
+                    assert!(r.samples.iter().all(|s| s.residual.is_finite()));
+                }
+                LawKind::Passivity => assert!(v["horizon"].is_null()),
+            }
+            // The run covers the requested time with one sample per period.
+            assert_eq!(r.samples.len(), sc.steps());
+            assert!((v["duration"].as_f64().unwrap() - duration).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn simulation_fov_planner_keeps_constant_target_leaves() {
+    if !four_points("simulation_fov_planner_keeps_constant_target_leaves") {
+        return;
+    }
+    // SPEC section 8: the constant target takes a feature to |eta| ~ 1.08 near t = 0.3 s,
+    // so 0.6 s covers it; the planner keeps every feature inside (|eta| ~ 0.83). |eta| = 1 is
+    // the FOV edge itself, so the thresholds are the definition, not fitted margins.
+    for law in [LawKind::Passivity, LawKind::Rhc] {
+        let planned = run(
+            &load("paper-simulation.toml", short(law, true, 0.6)),
+            &mut |_| {},
+        )
+        .unwrap()
+        .summary;
+        assert!(
+            planned.max_abs_eta < 1.0,
+            "{law:?}: {}",
+            planned.max_abs_eta
+        );
+        assert_eq!(planned.seconds_outside_fov, 0.0);
+        let constant = run(
+            &load("paper-simulation.toml", short(law, false, 0.6)),
+            &mut |_| {},
+        )
+        .unwrap()
+        .summary;
+        assert!(
+            constant.max_abs_eta > 1.0,
+            "{law:?}: {}",
+            constant.max_abs_eta
+        );
+        assert!(constant.seconds_outside_fov > 0.0);
+    }
+}
+
+#[test]
+fn simulation_planner_tracks_the_plan_exactly() {
+    if !four_points("simulation_planner_tracks_the_plan_exactly") {
+        return;
+    }
+    // Exact initial estimate, no noise: e_c stays at rounding level, so the cost against the
+    // plan is ~0 (SPEC section 9) while the cost against g_cd_f is not.
+    let r = run(
+        &load("paper-simulation.toml", short(LawKind::Rhc, true, 0.5)),
+        &mut |_| {},
+    )
+    .unwrap();
+    let max_x = r.samples.iter().map(|s| s.x_norm).fold(0.0, f64::max);
+    assert!(max_x < 1e-9, "|x| reached {max_x:e}");
+    assert!(r.summary.cost_planned < 1e-12, "{}", r.summary.cost_planned);
+    assert!(r.summary.cost_final > 1e-5, "{}", r.summary.cost_final);
+}
+
+#[test]
+fn experiment_planner_keeps_features_in_view() {
+    if !four_points("experiment_planner_keeps_features_in_view") {
+        return;
+    }
+    // Noise, 30 frames/s hold, a planar base and speed limits: the camera cannot follow the
+    // plan exactly, but the features must stay inside the FOV.
+    let r = run(
+        &load("paper-experiment.toml", short(LawKind::Rhc, true, 4.0)),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(r.summary.max_abs_eta < 1.0, "{}", r.summary.max_abs_eta);
+    assert_eq!(r.summary.seconds_outside_fov, 0.0);
+    // The base executes only v_x, v_z and w_y.
+    for s in &r.samples {
+        assert_eq!([s.v_applied[1], s.v_applied[3], s.v_applied[5]], [0.0; 3]);
+        let v = (s.v_applied[0].powi(2) + s.v_applied[2].powi(2)).sqrt();
+        assert!(v <= 0.5 + 1e-12 && s.v_applied[4].abs() <= 1.0 + 1e-12);
+    }
+    // It does approach the plan: the error against g_cd_f shrinks.
+    let first = r.samples.first().unwrap();
+    let last = r.samples.last().unwrap();
+    let pos = |e: &[f64; 6]| (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    assert!(pos(&last.e_f) < 0.5 * pos(&first.e_f));
+}
+
+#[test]
+fn coplanar_square_stalls_and_lifted_point_does_not() {
+    if !four_points("coplanar_square_stalls_and_lifted_point_does_not") {
+        return;
+    }
+    // SPEC section 5: the coplanar square's flow stops ~31 degrees from g_cd_f (detected
+    // at ~1.75 s with the file's stall rate); with one point lifted it keeps converging.
+    let o = short(LawKind::Passivity, true, 2.2);
+    let stalled = run(&load("coplanar-square.toml", o), &mut |_| {})
+        .unwrap()
+        .summary;
+    assert!(stalled.planner_stalled, "{}", stalled.planner_status);
+    assert!(
+        stalled.final_rotation_error_deg > 20.0,
+        "{}",
+        stalled.final_rotation_error_deg
+    );
+    let fine = run(&load("paper-simulation.toml", o), &mut |_| {})
+        .unwrap()
+        .summary;
+    assert!(!fine.planner_stalled, "{}", fine.planner_status);
+    assert!(fine.final_rotation_error_deg < 0.1);
+}
+
+#[test]
+fn identical_seeds_give_identical_output() {
+    if !four_points("identical_seeds_give_identical_output") {
+        return;
+    }
+    let o = |seed| Overrides {
+        seed: Some(seed),
+        ..short(LawKind::Rhc, true, 1.0)
+    };
+    let sc = load("paper-experiment.toml", o(7));
+    assert!(sc.sensor.noise_std > 0.0, "the experiment file has noise");
+    let a = run(&sc, &mut |_| {}).unwrap();
+    let b = run(&load("paper-experiment.toml", o(7)), &mut |_| {}).unwrap();
+    let c = run(&load("paper-experiment.toml", o(8)), &mut |_| {}).unwrap();
+    // Everything but the wall-clock update time must repeat bit for bit.
+    let strip = |r: &runtime::sim::RunResult| {
+        let mut s = r.samples.clone();
+        for x in &mut s {
+            x.update_us = 0.0;
+        }
+        let mut m = r.summary.clone();
+        m.mean_update_us = 0.0;
+        m.max_update_us = 0.0;
+        (s, serde_json::to_string(&m).unwrap())
+    };
+    assert_eq!(strip(&a), strip(&b));
+    assert_ne!(strip(&a).0, strip(&c).0, "another seed, other noise");
+}
+
+fn reject(modified: &str) -> String {
+    match Scenario::from_toml(modified, "test.toml", &Overrides::default()) {
+        Ok(_) => panic!("accepted:\n{modified}"),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(!m.contains('\n'), "one line: {m}");
+            m
+        }
+    }
+}
+
+#[test]
+fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
+    let base = text("paper-simulation.toml");
+    let sub = |from: &str, to: &str| {
+        assert!(base.contains(from), "{from}");
+        base.replacen(from, to, 1)
+    };
+    // Unknown key: named, with its position.
+    let m = reject(&sub("dt = 0.002", "dt = 0.002\ndtt = 1.0"));
+    assert!(m.contains("dtt") && m.contains("test.toml:"), "{m}");
+    // Unknown section.
+    let m = reject(&format!("{base}\n[extra]\nx = 1\n"));
+    assert!(m.contains("extra"), "{m}");
+    // Wrong type: key and value.
+    let m = reject(&sub("dt = 0.002", "dt = \"fast\""));
+    assert!(m.contains("time.dt") && m.contains("fast"), "{m}");
+    // Out of range: key, value, reason.
+    let m = reject(&sub("dt = 0.002", "dt = -0.002"));
+    assert!(
+        m.contains("time.dt") && m.contains("-0.002") && m.contains("> 0"),
+        "{m}"
+    );
+    let m = reject(&sub("kmax = 10", "kmax = 0"));
+    assert!(m.contains("rhc.kmax") && m.contains("at least 1"), "{m}");
+    let m = reject(&sub("noise_std = 0.0", "noise_std = -1.0"));
+    assert!(m.contains("camera.noise_std") && m.contains("-1"), "{m}");
+    let m = reject(&sub("law = \"rhc\"", "law = \"pid\""));
+    assert!(m.contains("controller.law") && m.contains("pid"), "{m}");
+    // Sizes that would exhaust memory are refused before anything is allocated.
+    let m = reject(&sub("n = 10 ", "n = 100000000 "));
+    assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");
+    let m = reject(&sub("duration = 1.5 ", "duration = 1e9 "));
+    assert!(m.contains("time.duration"), "{m}");
+    // Wrong array length.
+    let m = reject(&sub("r = [0.105, 0.105, 15.0,", "r = [0.105, 15.0,"));
+    assert!(m.contains("weights.r"), "{m}");
+    // Theorem 1's condition, checked at load (validation.rs).
+    let m = reject(&sub("rho = 1.0", "rho = 0.1"));
+    assert!(m.contains("Theorem 1"), "{m}");
+    // The cost interval cannot exceed the run.
+    let m = reject(&sub("cost_interval = 1.5", "cost_interval = 2.5"));
+    assert!(m.contains("time.cost_interval") && m.contains("2.5"), "{m}");
+    // Not a TOML file at all.
+    let m = reject("this is not toml");
+    assert!(m.starts_with("test.toml:"), "{m}");
+    // A missing file.
+    let e = Scenario::load(&path("no-such-file.toml"), &Overrides::default()).unwrap_err();
+    assert!(matches!(e, ScenarioError::Io { .. }), "{e}");
+}
+
+#[test]
+fn point_count_mismatch_is_a_clear_error() {
+    // Works for any generated count: give one point too many.
+    let base = text("paper-simulation.toml");
+    let start = base.find("points = [").unwrap();
+    let end = start + base[start..].find("]\n").unwrap() + 2;
+    let pts: Vec<String> = (0..=N_POINTS)
+        .map(|i| {
+            let a = i as f64 * 0.7;
+            format!(
+                "[{:.3}, {:.3}, {:.3}]",
+                0.05 * a.cos(),
+                0.05 * a.sin(),
+                0.01 * i as f64
+            )
+        })
+        .collect();
+    let modified = format!(
+        "{}points = [{}]\n{}",
+        &base[..start],
+        pts.join(", "),
+        &base[end..]
+    );
+    let m = reject(&modified);
+    assert!(
+        m.contains("camera.points") && m.contains(&format!("{} required", N_POINTS)),
+        "{m}"
+    );
+}
+
+#[test]
+fn overrides_reach_the_run() {
+    if !four_points("overrides_reach_the_run") {
+        return;
+    }
+    let o = Overrides {
+        law: Some(LawKind::Rhc),
+        planner: Some(false),
+        horizon: Some(0.4),
+        duration: Some(0.1),
+        seed: Some(3),
+    };
+    let sc = load("paper-simulation.toml", o);
+    assert_eq!(sc.law, LawKind::Rhc);
+    assert!(sc.planner.is_none());
+    assert_eq!(sc.rhc.tf, 0.4);
+    assert_eq!(sc.cost_interval, 0.1, "clipped to the shortened run");
+    assert_eq!(sc.sensor.seed, 3);
+    // A bad override is rejected like a bad file value.
+    let bad = Overrides {
+        horizon: Some(-1.0),
+        ..o
+    };
+    let e = Scenario::load(&path("paper-simulation.toml"), &bad).unwrap_err();
+    assert!(e.to_string().contains("rhc.horizon"), "{e}");
+}
+
+#[test]
+fn a_point_crossing_the_image_plane_stops_the_run() {
+    if !four_points("a_point_crossing_the_image_plane_stops_the_run") {
+        return;
+    }
+    // Start (bypassing the load-time checks) with the camera 2 cm in front of the target's
+    // plane, so the lifted point (5 cm out of it) is behind the camera; the constant-target
+    // law then pulls the camera back to 1.35 m and that point's depth must change sign.
+    let mut sc = load(
+        "paper-simulation.toml",
+        short(LawKind::Passivity, false, 1.5),
+    );
+    let start = runtime::se3::Pose::from_rotation_vector(
+        nalgebra::Vector3::new(0.0, 0.0, -0.02),
+        nalgebra::Vector3::zeros(),
+    );
+    sc.g_co0 = start;
+    sc.g_bar0 = start;
+    match run(&sc, &mut |_| {}) {
+        Err(runtime::sim::SimError::Camera(runtime::camera::CameraError::Depth {
+            point, ..
+        })) => assert_eq!(point, 3),
+        other => panic!("expected a depth error, got {:?}", other.map(|r| r.summary)),
+    }
+}
+
+#[test]
+fn cost_matches_an_independent_sum_over_the_recorded_signals() {
+    if !four_points("cost_matches_an_independent_sum_over_the_recorded_signals") {
+        return;
+    }
+    // Rebuild (29) from the recorded true x and u alone: |p|^2 from the position parts and
+    // phi = 1 - cos(theta) = 1 - sqrt(1 - |r|^2) from r = sin(theta) xi (|theta| <= pi/2
+    // throughout: the run starts at exactly pi/2 and converges). The recorded sum is a left
+    // rectangle rule; the simulator's trapezoid differs from it by (s(T) - s(0)) dt / 2,
+    // ~1e-6 here against a cost of ~0.6, hence the 1e-4 relative tolerance.
+    let sc = load(
+        "paper-simulation.toml",
+        short(LawKind::Passivity, false, 1.5),
+    );
+    let r = run(&sc, &mut |_| {}).unwrap();
+    let w = &sc.weights;
+    let phi = |r: &[f64]| 1.0 - (1.0 - (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).min(1.0)).sqrt();
+    let sq = |p: &[f64]| p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+    let mut cost = 0.0;
+    for s in &r.samples {
+        let x = &s.x;
+        let mut l = w.q[0] * sq(&x[0..3])
+            + w.q[1] * phi(&x[3..6])
+            + w.q[2] * sq(&x[6..9])
+            + w.q[3] * phi(&x[9..12]);
+        for (u, rr) in s.u.iter().zip(&w.r) {
+            l += rr * u * u;
+        }
+        cost += l * sc.dt;
+    }
+    let rel = (cost - r.summary.cost_planned).abs() / r.summary.cost_planned;
+    assert!(
+        rel < 1e-4,
+        "independent {cost} vs simulator {}",
+        r.summary.cost_planned
+    );
+    // Constant target: both costs are the same integral.
+    assert_eq!(r.summary.cost_planned, r.summary.cost_final);
+}
