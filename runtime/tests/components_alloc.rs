@@ -1,101 +1,24 @@
 //! The per-period update paths (camera measurement, observer, planner, passivity and
 //! receding-horizon laws, the assembled loop step) do not allocate once constructed.
 //!
-//! Checked with a counting global allocator, which needs `unsafe` (implementing
-//! `GlobalAlloc`); it only forwards to the system allocator and counts calls made on the
-//! armed thread, so tests running in parallel do not disturb each other.
-#![allow(unsafe_code)]
+//! Counted with the allocator in `alloc_counter`.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+mod alloc_counter;
+mod paper;
 
-use nalgebra::Vector3;
-use runtime::camera::{Camera, CameraConfig, CameraModel, Fov};
+use runtime::camera::{Camera, CameraConfig};
 use runtime::cgmres::Settings;
 use runtime::controller::{
     PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop, Weights,
 };
 use runtime::observer::VisualMotionObserver;
 use runtime::planner::{Planner, PlannerConfig};
-use runtime::se3::{self, Pose};
+use runtime::se3;
 
-struct Counting;
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    // try_with: the allocator may run during thread teardown, after the TLS is gone.
-    let _ = ARMED.try_with(|a| {
-        if a.get() {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations made by `f` on this thread.
-fn allocations(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    ARMED.with(|a| a.set(true));
-    f();
-    ARMED.with(|a| a.set(false));
-    COUNT.with(|c| c.get())
-}
+use alloc_counter::allocations;
+use paper::{camera, g_cd_f, g_co0};
 
 const DT: f64 = 0.002;
-
-fn camera() -> CameraModel {
-    CameraModel::new(
-        &[
-            [0.05, 0.05, 0.0],
-            [-0.05, 0.05, 0.0],
-            [-0.05, -0.05, 0.0],
-            [0.05, -0.05, 0.05],
-        ],
-        1000.0,
-        1000.0,
-        Fov {
-            x_min: -240.0,
-            x_max: 240.0,
-            y_min: -320.0,
-            y_max: 320.0,
-        },
-    )
-    .unwrap()
-}
-
-fn g_co0() -> Pose {
-    Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros())
-}
-
-fn g_cd_f() -> Pose {
-    Pose::from_rotation_vector(
-        Vector3::new(-0.22, -0.31, -1.35),
-        Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
-    )
-}
 
 fn run_loop<L: runtime::controller::ControlLaw>(
     mut lp: VisualFeedbackLoop<L>,

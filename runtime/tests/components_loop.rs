@@ -1,8 +1,9 @@
 //! Camera input (16) against the error system (9), and the assembled control loop of SPEC
 //! section 7 on the paper's simulation scenario.
 
-use nalgebra::Vector3;
-use runtime::camera::{Camera, CameraConfig, CameraModel, Fov, NoiseGenerator};
+mod paper;
+
+use runtime::camera::{Camera, CameraConfig, NoiseGenerator};
 use runtime::cgmres::Settings;
 use runtime::controller::{
     ControlLaw, PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop,
@@ -10,40 +11,11 @@ use runtime::controller::{
 };
 use runtime::observer::VisualMotionObserver;
 use runtime::planner::{Planner, PlannerConfig};
-use runtime::se3::{self, Pose, Twist};
+use runtime::se3::{self, Twist};
 
 const DT: f64 = 0.002;
 
-fn camera() -> CameraModel {
-    CameraModel::new(
-        &[
-            [0.05, 0.05, 0.0],
-            [-0.05, 0.05, 0.0],
-            [-0.05, -0.05, 0.0],
-            [0.05, -0.05, 0.05],
-        ],
-        1000.0,
-        1000.0,
-        Fov {
-            x_min: -240.0,
-            x_max: 240.0,
-            y_min: -320.0,
-            y_max: 320.0,
-        },
-    )
-    .unwrap()
-}
-
-fn g_co0() -> Pose {
-    Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros())
-}
-
-fn g_cd_f() -> Pose {
-    Pose::from_rotation_vector(
-        Vector3::new(-0.22, -0.31, -1.35),
-        Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
-    )
-}
+use paper::{camera, g_cd_f, g_co0};
 
 fn random_twist(rng: &mut NoiseGenerator, scale: f64) -> Twist {
     Twist::from_fn(|_, _| scale * rng.gaussian())

@@ -1,30 +1,13 @@
 //! The visual motion observer converges from a perturbed initial estimate, with the camera
 //! static and moving (SPEC section 6).
 
+mod paper;
+
 use nalgebra::Vector3;
-use runtime::camera::{Camera, CameraConfig, CameraModel, Fov};
+use paper::camera;
+use runtime::camera::{Camera, CameraConfig};
 use runtime::observer::VisualMotionObserver;
 use runtime::se3::{self, Pose, Twist};
-
-fn camera() -> CameraModel {
-    CameraModel::new(
-        &[
-            [0.05, 0.05, 0.0],
-            [-0.05, 0.05, 0.0],
-            [-0.05, -0.05, 0.0],
-            [0.05, -0.05, 0.05],
-        ],
-        1000.0,
-        1000.0,
-        Fov {
-            x_min: -240.0,
-            x_max: 240.0,
-            y_min: -320.0,
-            y_max: 320.0,
-        },
-    )
-    .unwrap()
-}
 
 fn g_co0() -> Pose {
     Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::new(0.05, -0.1, 0.3))

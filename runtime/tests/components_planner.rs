@@ -1,44 +1,18 @@
 //! Planner alone on the paper's simulation scenario (SPEC section 8, lifted fourth point) and
 //! on the coplanar square of SPEC section 5.
 
+mod paper;
+
 use nalgebra::Vector3;
+use paper::{g_cd_f as target, g_co0 as start};
 use runtime::camera::{CameraModel, Fov};
 use runtime::planner::{Planner, PlannerConfig, PlannerStatus};
 use runtime::se3::{self, Pose};
 
-const FOV: Fov = Fov {
-    x_min: -240.0,
-    x_max: 240.0,
-    y_min: -320.0,
-    y_max: 320.0,
-};
 const DT: f64 = 0.002;
 
-fn start() -> Pose {
-    Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros())
-}
-
-fn target() -> Pose {
-    Pose::from_rotation_vector(
-        Vector3::new(-0.22, -0.31, -1.35),
-        Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
-    )
-}
-
-/// The paper's four points with the fourth lifted by `lift` out of the plane.
 fn camera(lift: f64) -> CameraModel {
-    CameraModel::new(
-        &[
-            [0.05, 0.05, 0.0],
-            [-0.05, 0.05, 0.0],
-            [-0.05, -0.05, 0.0],
-            [0.05, -0.05, lift],
-        ],
-        1000.0,
-        1000.0,
-        FOV,
-    )
-    .unwrap()
+    paper::camera_with(lift, paper::SIM_FOV)
 }
 
 #[test]
@@ -177,18 +151,7 @@ fn paper_experiment_scenario_converges_inside_its_fov() {
         y_min: -200.0,
         y_max: 200.0,
     };
-    let cam = CameraModel::new(
-        &[
-            [0.05, 0.05, 0.0],
-            [-0.05, 0.05, 0.0],
-            [-0.05, -0.05, 0.0],
-            [0.05, -0.05, 0.05],
-        ],
-        1000.0,
-        1000.0,
-        fov,
-    )
-    .unwrap();
+    let cam = paper::camera_with(0.05, fov);
     let start = Pose::from_rotation_vector(
         Vector3::new(0.2, 0.0, -1.3),
         Vector3::new(0.0, core::f64::consts::PI / 12.0, 0.0),

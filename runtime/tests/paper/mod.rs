@@ -1,0 +1,49 @@
+//! The paper's simulation scenario (Section 4; SPEC section 8), shared by the integration
+//! tests that exercise the components on it.
+#![allow(dead_code)] // each test crate uses a different subset
+
+use nalgebra::Vector3;
+use runtime::camera::{CameraModel, Fov};
+use runtime::se3::Pose;
+
+/// Field of view of the simulation: x in [-240, 240], y in [-320, 320] px.
+pub const SIM_FOV: Fov = Fov {
+    x_min: -240.0,
+    x_max: 240.0,
+    y_min: -320.0,
+    y_max: 320.0,
+};
+
+/// The 10 cm square target with its fourth point lifted `lift` out of the plane (0.05 m in
+/// the paper scenario, 0 for the coplanar square of SPEC section 5).
+pub fn points(lift: f64) -> [[f64; 3]; 4] {
+    [
+        [0.05, 0.05, 0.0],
+        [-0.05, 0.05, 0.0],
+        [-0.05, -0.05, 0.0],
+        [0.05, -0.05, lift],
+    ]
+}
+
+/// lx = ly = 1000 px (assumed; the paper does not give them) on `points(lift)`.
+pub fn camera_with(lift: f64, fov: Fov) -> CameraModel {
+    CameraModel::new(&points(lift), 1000.0, 1000.0, fov).unwrap()
+}
+
+/// The simulation's camera: lifted fourth point, simulation field of view.
+pub fn camera() -> CameraModel {
+    camera_with(0.05, SIM_FOV)
+}
+
+/// g_co(0): p = (0.2, 0.2, -1.35) m, R = I.
+pub fn g_co0() -> Pose {
+    Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros())
+}
+
+/// g_cd_f: p = (-0.22, -0.31, -1.35) m, a quarter turn about the optical axis.
+pub fn g_cd_f() -> Pose {
+    Pose::from_rotation_vector(
+        Vector3::new(-0.22, -0.31, -1.35),
+        Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
+    )
+}
