@@ -97,6 +97,15 @@ fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP
                 "{name} fused stage {what} differs at point {k}"
             );
         }
+        // So is the fused costate kernel of the backward sweep.
+        let (mut chx, mut chu) = ([0.0; NX], [0.0; NU]);
+        M::costate(x, u, lmd, p, &mut chx, &mut chu);
+        for (fused, single, what) in [(&chx[..], &hx[..], "H_x"), (&chu[..], &hu[..], "H_u")] {
+            assert!(
+                relative_error(fused, single, 1.0) < 1e-13,
+                "{name} fused costate {what} differs at point {k}"
+            );
+        }
     }
 }
 

@@ -283,7 +283,7 @@ pub fn type_name(model: &str) -> String {
 
 /// The kernels an "ocp" model must export, with the lengths the `OcpModel` impl expects,
 /// in terms of (NX, NU, NP); `1` is a scalar.
-fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>, Vec<usize>); 8] {
+fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>, Vec<usize>); 9] {
     [
         ("f", vec![nx, nu, np], vec![nx]),
         ("l", vec![nx, nu, np], vec![1]),
@@ -293,6 +293,7 @@ fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>
         ("hx", vec![nx, nu, nx, np], vec![nx]),
         ("hu", vec![nx, nu, nx, np], vec![nu]),
         ("stage", vec![nx, nu, nx, np], vec![nx, nx, nu]),
+        ("costate", vec![nx, nu, nx, np], vec![nx, nu]),
     ]
 }
 
@@ -395,6 +396,13 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
                 dx: &mut [f64; #nx], hx: &mut [f64; #nx], hu: &mut [f64; #nu],
             ) {
                 self::stage(x, u, lmd, p, dx, hx, hu)
+            }
+            #[inline]
+            fn costate(
+                x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np],
+                hx: &mut [f64; #nx], hu: &mut [f64; #nu],
+            ) {
+                self::costate(x, u, lmd, p, hx, hu)
             }
         }
     })

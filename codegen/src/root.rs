@@ -143,6 +143,12 @@ pub fn crate_root(exports: &[Export]) -> Result<String> {
                 x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
                 dx: &mut [f64; NX], hx: &mut [f64; NX], hu: &mut [f64; NU],
             );
+            /// `H_x` and `H_u` of one stage in one pass: the backward sweep's kernel, which
+            /// needs no `f` (the forward sweep already evaluated it).
+            fn costate(
+                x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
+                hx: &mut [f64; NX], hu: &mut [f64; NU],
+            );
         }
 
         /// Name and dense shape of one kernel argument (column-major storage).

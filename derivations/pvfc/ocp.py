@@ -2,7 +2,9 @@
 
 They are exactly what C/GMRES needs (Ohtsuka 2004): the state equation, the costate
 equation's right-hand side H_x, the optimality condition H_u, the terminal costate F_x,
-and a fused `stage` kernel because f, H_x and H_u of one stage share most of their work.
+a fused `stage` kernel because f, H_x and H_u of one stage share most of their work, and
+a fused `costate` kernel (H_x and H_u without f) for the backward sweep, which has the
+stage's f already from the forward sweep and would otherwise recompute and discard it.
 """
 
 import casadi as ca
@@ -42,5 +44,11 @@ def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
             "f, H_x and H_u of one stage in one pass (shared subexpressions computed once).",
             [ax, au, al, ap],
             [out_dx, out_hx, out_hu],
+        ),
+        Kernel(
+            "costate",
+            "H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).",
+            [ax, au, al, ap],
+            [out_hx, out_hu],
         ),
     ]

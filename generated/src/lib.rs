@@ -391,6 +391,16 @@ pub trait OcpModel<const NX: usize, const NU: usize, const NP: usize> {
         hx: &mut [f64; NX],
         hu: &mut [f64; NU],
     );
+    /// `H_x` and `H_u` of one stage in one pass: the backward sweep's kernel, which
+    /// needs no `f` (the forward sweep already evaluated it).
+    fn costate(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        hx: &mut [f64; NX],
+        hu: &mut [f64; NU],
+    );
 }
 /// Name and dense shape of one kernel argument (column-major storage).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

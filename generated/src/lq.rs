@@ -201,6 +201,41 @@ pub fn stage(
     let t10 = lmd[1] + t9;
     hu[0] = t10;
 }
+/// H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).
+///
+/// Inputs:
+/// * `x` (2x1): state [position, velocity]
+/// * `u` (1x1): input [acceleration]
+/// * `lmd` (2x1): costate, same layout as x
+/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+///
+/// Outputs (every element is written):
+/// * `hx` (2x1): dH/dx
+/// * `hu` (1x1): dH/du
+#[inline]
+pub fn costate(
+    x: &[f64; 2],
+    u: &[f64; 1],
+    lmd: &[f64; 2],
+    p: &[f64; 5],
+    hx: &mut [f64; 2],
+    hu: &mut [f64; 1],
+) {
+    let t0 = 2.0 * x[0];
+    let t1 = 0.5 * p[0];
+    let t2 = t0 * t1;
+    hx[0] = t2;
+    let t3 = 2.0 * x[1];
+    let t4 = 0.5 * p[1];
+    let t5 = t3 * t4;
+    let t6 = lmd[0] + t5;
+    hx[1] = t6;
+    let t7 = 2.0 * u[0];
+    let t8 = 0.5 * p[2];
+    let t9 = t7 * t8;
+    let t10 = lmd[1] + t9;
+    hu[0] = t10;
+}
 /// The `lq` model as a zero-sized type, for solvers generic over [`crate::OcpModel`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Lq;
@@ -251,6 +286,17 @@ impl crate::OcpModel<2, 1, 5> for Lq {
         hu: &mut [f64; 1],
     ) {
         self::stage(x, u, lmd, p, dx, hx, hu)
+    }
+    #[inline]
+    fn costate(
+        x: &[f64; 2],
+        u: &[f64; 1],
+        lmd: &[f64; 2],
+        p: &[f64; 5],
+        hx: &mut [f64; 2],
+        hu: &mut [f64; 1],
+    ) {
+        self::costate(x, u, lmd, p, hx, hu)
     }
 }
 ///Slice form of [`f`] for the kernel table.
@@ -481,6 +527,37 @@ fn eval_stage(
     let hx = crate::fixed_mut(hx, "lq::stage", "hx")?;
     let hu = crate::fixed_mut(hu, "lq::stage", "hu")?;
     self::stage(x, u, lmd, p, dx, hx, hu);
+    Ok(())
+}
+///Slice form of [`costate`] for the kernel table.
+fn eval_costate(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::costate",
+            what: "inputs",
+            expected: 4,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [hx, hu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::costate",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "lq::costate", "x")?;
+    let u = crate::fixed(u, "lq::costate", "u")?;
+    let lmd = crate::fixed(lmd, "lq::costate", "lmd")?;
+    let p = crate::fixed(p, "lq::costate", "p")?;
+    let hx = crate::fixed_mut(hx, "lq::costate", "hx")?;
+    let hu = crate::fixed_mut(hu, "lq::costate", "hu")?;
+    self::costate(x, u, lmd, p, hx, hu);
     Ok(())
 }
 /// Every kernel of this model with its argument shapes, callable with slices.
@@ -736,5 +813,44 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 11,
         eval: eval_stage,
+    },
+    crate::Kernel {
+        name: "costate",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 5,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "hx",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "hu",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        flops: 11,
+        eval: eval_costate,
     },
 ];

@@ -1265,6 +1265,306 @@ pub fn stage(
     let t326 = t323 + t325;
     hu[11] = t326;
 }
+/// H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).
+///
+/// Inputs:
+/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
+/// * `lmd` (14x1): costate, same layout as x
+/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+///
+/// Outputs (every element is written):
+/// * `hx` (14x1): dH/dx
+/// * `hu` (12x1): dH/du
+#[inline]
+pub fn costate(
+    x: &[f64; 14],
+    u: &[f64; 12],
+    lmd: &[f64; 14],
+    p: &[f64; 17],
+    hx: &mut [f64; 14],
+    hu: &mut [f64; 12],
+) {
+    let t0 = u[4] * lmd[2];
+    let t1 = u[5] * lmd[1];
+    let t2 = t0 - t1;
+    let t3 = 2.0 * x[0];
+    let t4 = t3 * p[0];
+    let t5 = t2 + t4;
+    hx[0] = t5;
+    let t6 = u[5] * lmd[0];
+    let t7 = u[3] * lmd[2];
+    let t8 = t6 - t7;
+    let t9 = 2.0 * x[1];
+    let t10 = t9 * p[0];
+    let t11 = t8 + t10;
+    hx[1] = t11;
+    let t12 = u[3] * lmd[1];
+    let t13 = u[4] * lmd[0];
+    let t14 = t12 - t13;
+    let t15 = 2.0 * x[2];
+    let t16 = t15 * p[0];
+    let t17 = t14 + t16;
+    hx[2] = t17;
+    let t18 = -0.5;
+    let t19 = t18 * lmd[6];
+    let t20 = u[5] * t19;
+    let t21 = t18 * lmd[5];
+    let t22 = u[4] * t21;
+    let t23 = t20 + t22;
+    let t24 = t18 * lmd[4];
+    let t25 = u[3] * t24;
+    let t26 = t23 + t25;
+    let t27 = 2.0 * x[3];
+    let t28 = x[4] * x[4];
+    let t29 = x[5] * x[5];
+    let t30 = t28 + t29;
+    let t31 = x[6] * x[6];
+    let t32 = t30 + t31;
+    let t33 = 2.0 * t32;
+    let t34 = x[3] * x[3];
+    let t35 = t34 + t28;
+    let t36 = t35 + t29;
+    let t37 = t36 + t31;
+    let t38 = t33 / t37;
+    let t39 = t38 / t37;
+    let t40 = t39 * p[1];
+    let t41 = t27 * t40;
+    let t42 = t26 - t41;
+    hx[3] = t42;
+    let t43 = u[5] * t21;
+    let t44 = u[4] * t19;
+    let t45 = t43 - t44;
+    let t46 = t18 * lmd[3];
+    let t47 = u[3] * t46;
+    let t48 = t45 - t47;
+    let t49 = 2.0 * x[4];
+    let t50 = t49 * t40;
+    let t51 = t48 - t50;
+    let t52 = p[1] / t37;
+    let t53 = 2.0 * t52;
+    let t54 = t49 * t53;
+    let t55 = t51 + t54;
+    hx[4] = t55;
+    let t56 = u[3] * t19;
+    let t57 = u[5] * t24;
+    let t58 = t56 - t57;
+    let t59 = u[4] * t46;
+    let t60 = t58 - t59;
+    let t61 = 2.0 * x[5];
+    let t62 = t61 * t40;
+    let t63 = t60 - t62;
+    let t64 = t61 * t53;
+    let t65 = t63 + t64;
+    hx[5] = t65;
+    let t66 = u[4] * t24;
+    let t67 = u[3] * t21;
+    let t68 = t66 - t67;
+    let t69 = u[5] * t46;
+    let t70 = t68 - t69;
+    let t71 = 2.0 * x[6];
+    let t72 = t71 * t40;
+    let t73 = t70 - t72;
+    let t74 = t71 * t53;
+    let t75 = t73 + t74;
+    hx[6] = t75;
+    let t76 = u[10] * lmd[9];
+    let t77 = u[11] * lmd[8];
+    let t78 = t76 - t77;
+    let t79 = 2.0 * x[7];
+    let t80 = t79 * p[2];
+    let t81 = t78 + t80;
+    hx[7] = t81;
+    let t82 = u[11] * lmd[7];
+    let t83 = u[9] * lmd[9];
+    let t84 = t82 - t83;
+    let t85 = 2.0 * x[8];
+    let t86 = t85 * p[2];
+    let t87 = t84 + t86;
+    hx[8] = t87;
+    let t88 = u[9] * lmd[8];
+    let t89 = u[10] * lmd[7];
+    let t90 = t88 - t89;
+    let t91 = 2.0 * x[9];
+    let t92 = t91 * p[2];
+    let t93 = t90 + t92;
+    hx[9] = t93;
+    let t94 = t18 * lmd[13];
+    let t95 = u[11] * t94;
+    let t96 = t18 * lmd[12];
+    let t97 = u[10] * t96;
+    let t98 = t95 + t97;
+    let t99 = t18 * lmd[11];
+    let t100 = u[9] * t99;
+    let t101 = t98 + t100;
+    let t102 = 2.0 * x[10];
+    let t103 = x[11] * x[11];
+    let t104 = x[12] * x[12];
+    let t105 = t103 + t104;
+    let t106 = x[13] * x[13];
+    let t107 = t105 + t106;
+    let t108 = 2.0 * t107;
+    let t109 = x[10] * x[10];
+    let t110 = t109 + t103;
+    let t111 = t110 + t104;
+    let t112 = t111 + t106;
+    let t113 = t108 / t112;
+    let t114 = t113 / t112;
+    let t115 = t114 * p[3];
+    let t116 = t102 * t115;
+    let t117 = t101 - t116;
+    hx[10] = t117;
+    let t118 = u[11] * t96;
+    let t119 = u[10] * t94;
+    let t120 = t118 - t119;
+    let t121 = t18 * lmd[10];
+    let t122 = u[9] * t121;
+    let t123 = t120 - t122;
+    let t124 = 2.0 * x[11];
+    let t125 = t124 * t115;
+    let t126 = t123 - t125;
+    let t127 = p[3] / t112;
+    let t128 = 2.0 * t127;
+    let t129 = t124 * t128;
+    let t130 = t126 + t129;
+    hx[11] = t130;
+    let t131 = u[9] * t94;
+    let t132 = u[11] * t99;
+    let t133 = t131 - t132;
+    let t134 = u[10] * t121;
+    let t135 = t133 - t134;
+    let t136 = 2.0 * x[12];
+    let t137 = t136 * t115;
+    let t138 = t135 - t137;
+    let t139 = t136 * t128;
+    let t140 = t138 + t139;
+    hx[12] = t140;
+    let t141 = u[10] * t99;
+    let t142 = u[9] * t96;
+    let t143 = t141 - t142;
+    let t144 = u[11] * t121;
+    let t145 = t143 - t144;
+    let t146 = 2.0 * x[13];
+    let t147 = t146 * t115;
+    let t148 = t145 - t147;
+    let t149 = t146 * t128;
+    let t150 = t148 + t149;
+    hx[13] = t150;
+    let t151 = 2.0 * u[0];
+    let t152 = t151 * p[4];
+    let t153 = t152 - lmd[0];
+    hu[0] = t153;
+    let t154 = 2.0 * u[1];
+    let t155 = t154 * p[5];
+    let t156 = t155 - lmd[1];
+    hu[1] = t156;
+    let t157 = 2.0 * u[2];
+    let t158 = t157 * p[6];
+    let t159 = t158 - lmd[2];
+    hu[2] = t159;
+    let t160 = x[5] * t19;
+    let t161 = x[6] * t21;
+    let t162 = t160 - t161;
+    let t163 = x[3] * t24;
+    let t164 = t162 + t163;
+    let t165 = x[4] * t46;
+    let t166 = t164 - t165;
+    let t167 = x[1] * lmd[2];
+    let t168 = t166 - t167;
+    let t169 = x[2] * lmd[1];
+    let t170 = t168 + t169;
+    let t171 = 2.0 * u[3];
+    let t172 = t171 * p[7];
+    let t173 = t170 + t172;
+    hu[3] = t173;
+    let t174 = x[3] * t21;
+    let t175 = x[4] * t19;
+    let t176 = t174 - t175;
+    let t177 = x[6] * t24;
+    let t178 = t176 + t177;
+    let t179 = x[5] * t46;
+    let t180 = t178 - t179;
+    let t181 = x[0] * lmd[2];
+    let t182 = t180 + t181;
+    let t183 = x[2] * lmd[0];
+    let t184 = t182 - t183;
+    let t185 = 2.0 * u[4];
+    let t186 = t185 * p[8];
+    let t187 = t184 + t186;
+    hu[4] = t187;
+    let t188 = x[3] * t19;
+    let t189 = x[4] * t21;
+    let t190 = t188 + t189;
+    let t191 = x[5] * t24;
+    let t192 = t190 - t191;
+    let t193 = x[6] * t46;
+    let t194 = t192 - t193;
+    let t195 = x[0] * lmd[1];
+    let t196 = t194 - t195;
+    let t197 = x[1] * lmd[0];
+    let t198 = t196 + t197;
+    let t199 = 2.0 * u[5];
+    let t200 = t199 * p[9];
+    let t201 = t198 + t200;
+    hu[5] = t201;
+    let t202 = 2.0 * u[6];
+    let t203 = t202 * p[10];
+    let t204 = t203 - lmd[7];
+    hu[6] = t204;
+    let t205 = 2.0 * u[7];
+    let t206 = t205 * p[11];
+    let t207 = t206 - lmd[8];
+    hu[7] = t207;
+    let t208 = 2.0 * u[8];
+    let t209 = t208 * p[12];
+    let t210 = t209 - lmd[9];
+    hu[8] = t210;
+    let t211 = x[12] * t94;
+    let t212 = x[13] * t96;
+    let t213 = t211 - t212;
+    let t214 = x[10] * t99;
+    let t215 = t213 + t214;
+    let t216 = x[11] * t121;
+    let t217 = t215 - t216;
+    let t218 = x[8] * lmd[9];
+    let t219 = t217 - t218;
+    let t220 = x[9] * lmd[8];
+    let t221 = t219 + t220;
+    let t222 = 2.0 * u[9];
+    let t223 = t222 * p[13];
+    let t224 = t221 + t223;
+    hu[9] = t224;
+    let t225 = x[10] * t96;
+    let t226 = x[11] * t94;
+    let t227 = t225 - t226;
+    let t228 = x[13] * t99;
+    let t229 = t227 + t228;
+    let t230 = x[12] * t121;
+    let t231 = t229 - t230;
+    let t232 = x[7] * lmd[9];
+    let t233 = t231 + t232;
+    let t234 = x[9] * lmd[7];
+    let t235 = t233 - t234;
+    let t236 = 2.0 * u[10];
+    let t237 = t236 * p[14];
+    let t238 = t235 + t237;
+    hu[10] = t238;
+    let t239 = x[10] * t94;
+    let t240 = x[11] * t96;
+    let t241 = t239 + t240;
+    let t242 = x[12] * t99;
+    let t243 = t241 - t242;
+    let t244 = x[13] * t121;
+    let t245 = t243 - t244;
+    let t246 = x[7] * lmd[8];
+    let t247 = t245 - t246;
+    let t248 = x[8] * lmd[7];
+    let t249 = t247 + t248;
+    let t250 = 2.0 * u[11];
+    let t251 = t250 * p[15];
+    let t252 = t249 + t251;
+    hu[11] = t252;
+}
 /// The `visual_servo` model as a zero-sized type, for solvers generic over [`crate::OcpModel`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct VisualServo;
@@ -1327,6 +1627,17 @@ impl crate::OcpModel<14, 12, 17> for VisualServo {
         hu: &mut [f64; 12],
     ) {
         self::stage(x, u, lmd, p, dx, hx, hu)
+    }
+    #[inline]
+    fn costate(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 17],
+        hx: &mut [f64; 14],
+        hu: &mut [f64; 12],
+    ) {
+        self::costate(x, u, lmd, p, hx, hu)
     }
 }
 ///Slice form of [`f`] for the kernel table.
@@ -1557,6 +1868,37 @@ fn eval_stage(
     let hx = crate::fixed_mut(hx, "visual_servo::stage", "hx")?;
     let hu = crate::fixed_mut(hu, "visual_servo::stage", "hu")?;
     self::stage(x, u, lmd, p, dx, hx, hu);
+    Ok(())
+}
+///Slice form of [`costate`] for the kernel table.
+fn eval_costate(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::costate",
+            what: "inputs",
+            expected: 4,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [hx, hu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::costate",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo::costate", "x")?;
+    let u = crate::fixed(u, "visual_servo::costate", "u")?;
+    let lmd = crate::fixed(lmd, "visual_servo::costate", "lmd")?;
+    let p = crate::fixed(p, "visual_servo::costate", "p")?;
+    let hx = crate::fixed_mut(hx, "visual_servo::costate", "hx")?;
+    let hu = crate::fixed_mut(hu, "visual_servo::costate", "hu")?;
+    self::costate(x, u, lmd, p, hx, hu);
     Ok(())
 }
 /// Every kernel of this model with its argument shapes, callable with slices.
@@ -1812,5 +2154,44 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 326,
         eval: eval_stage,
+    },
+    crate::Kernel {
+        name: "costate",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 17,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "hx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "hu",
+                rows: 12,
+                cols: 1,
+            },
+        ],
+        flops: 252,
+        eval: eval_costate,
     },
 ];

@@ -1,15 +1,17 @@
-//! Work of one C/GMRES update at the paper's setting, for BENCHMARKS.md: kernel calls per
-//! update, floating-point operations per update (kernel calls times the flop counts that
-//! the generator read off the tapes), and, under callgrind, instructions per update.
+//! Work of one C/GMRES update, for BENCHMARKS.md: kernel calls per update, floating-point
+//! operations per update (kernel calls times the flop counts that the generator read off
+//! the tapes), and, under callgrind, instructions per update. The paper's setting
+//! (T = 0.04 s, N = 10) and single shooting by default; the flags `long` (T = 10 s,
+//! N = 200) and `multiple` (multiple shooting, for `run`) select the other cases.
 //!
 //! cargo build --release -p runtime --example update_profile
-//! target/release/examples/update_profile count          # kernel calls and flops per update
-//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200
-//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 1200
+//! target/release/examples/update_profile count [long]   # kernel calls and flops per update
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200 [long] [multiple]
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 1200 [long] [multiple]
 //!
 //! Instructions per update are the difference of the two callgrind totals over 1000: setup
 //! and warm-up cancel. Callgrind counts instructions, not time, so it is stable on a shared
-//! machine.
+//! machine. (Valgrind 3.19 cannot run AVX-512 code: count a generic or x86-64-v3 build.)
 
 use std::cell::Cell;
 
@@ -24,7 +26,7 @@ const P_SIM: [f64; NP] = [
 ];
 
 thread_local! {
-    static CALLS: [Cell<u64>; 8] = Default::default();
+    static CALLS: [Cell<u64>; 9] = Default::default();
 }
 
 fn count(kernel: usize) {
@@ -32,7 +34,7 @@ fn count(kernel: usize) {
 }
 
 /// Names in the order of the counters; they match the kernel table's names.
-const NAMES: [&str; 8] = [
+const NAMES: [&str; 9] = [
     "f",
     "l",
     "terminal",
@@ -41,6 +43,7 @@ const NAMES: [&str; 8] = [
     "hx",
     "hu",
     "stage",
+    "costate",
 ];
 
 /// The visual-servo model with every kernel call counted.
@@ -89,6 +92,17 @@ impl OcpModel<NX, NU, NP> for Counting {
         count(7);
         VisualServo::stage(x, u, lmd, p, dx, hx, hu)
     }
+    fn costate(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        hx: &mut [f64; NX],
+        hu: &mut [f64; NU],
+    ) {
+        count(8);
+        VisualServo::costate(x, u, lmd, p, hx, hu)
+    }
 }
 
 fn initial_state() -> [f64; NX] {
@@ -99,9 +113,10 @@ fn initial_state() -> [f64; NX] {
     ]
 }
 
-fn settings(shooting: Shooting) -> Settings {
-    let mut s = Settings::new(0.04, DT);
-    s.n = 10;
+fn settings(shooting: Shooting, long: bool) -> Settings {
+    let (tf, n) = if long { (10.0, 200) } else { (0.04, 10) };
+    let mut s = Settings::new(tf, DT);
+    s.n = n;
     s.kmax = 10;
     s.shooting = shooting;
     s
@@ -124,19 +139,35 @@ fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usi
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut flag = |name: &str| {
+        let found = args.iter().any(|a| a == name);
+        args.retain(|a| a != name);
+        found
+    };
+    let long = flag("long");
+    let shooting = if flag("multiple") {
+        Shooting::Multiple
+    } else {
+        Shooting::Single
+    };
+    let case = if long {
+        "T = 10 s, N = 200"
+    } else {
+        "T = 0.04 s, N = 10"
+    };
     match args.first().map(String::as_str) {
         Some("run") => {
             let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
             let mut solver =
-                Cgmres::<VisualServo, NX, NU, NP>::new(settings(Shooting::Single), P_SIM).unwrap();
+                Cgmres::<VisualServo, NX, NU, NP>::new(settings(shooting, long), P_SIM).unwrap();
             let worst = run(&mut solver, updates);
-            println!("{updates} updates, max |F| = {worst:e}");
+            println!("{shooting:?} shooting, {case}: {updates} updates, max |F| = {worst:e}");
         }
         Some("count") | None => {
             for shooting in [Shooting::Single, Shooting::Multiple] {
                 let mut solver =
-                    Cgmres::<Counting, NX, NU, NP>::new(settings(shooting), P_SIM).unwrap();
+                    Cgmres::<Counting, NX, NU, NP>::new(settings(shooting, long), P_SIM).unwrap();
                 run(&mut solver, 200);
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
@@ -148,9 +179,7 @@ fn main() {
                         .map_or(0, |k| k.flops) as f64
                 };
                 let mut total = 0.0;
-                println!(
-                    "{shooting:?} shooting, T = 0.04 s, N = 10, kmax = 10: kernel calls per update"
-                );
+                println!("{shooting:?} shooting, {case}, kmax = 10: kernel calls per update");
                 CALLS.with(|c| {
                     for (name, calls) in NAMES.iter().zip(c.iter()) {
                         let per = calls.get() as f64 / updates as f64;
@@ -164,7 +193,9 @@ fn main() {
             }
         }
         Some(other) => {
-            eprintln!("usage: update_profile [count | run UPDATES], got `{other}`");
+            eprintln!(
+                "usage: update_profile [count | run UPDATES] [long] [multiple], got `{other}`"
+            );
             std::process::exit(2);
         }
     }

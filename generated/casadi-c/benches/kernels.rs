@@ -138,6 +138,36 @@ fn ocp_kernels(crit: &mut Criterion) {
     });
     g.finish();
 
+    rust::visual_servo::costate(&x, &u, &l, &p, &mut a, &mut ua);
+    c::visual_servo::costate(&x, &u, &l, &p, &mut b, &mut ub);
+    same(&a, &b, "costate");
+    let mut g = crit.benchmark_group("visual_servo/costate");
+    g.bench_function("rust", |bn| {
+        bn.iter(|| {
+            rust::visual_servo::costate(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut a),
+                black_box(&mut ua),
+            )
+        })
+    });
+    g.bench_function("casadi_c", |bn| {
+        bn.iter(|| {
+            c::visual_servo::costate(
+                black_box(&x),
+                black_box(&u),
+                black_box(&l),
+                black_box(&p),
+                black_box(&mut b),
+                black_box(&mut ub),
+            )
+        })
+    });
+    g.finish();
+
     let (mut da, mut db, mut ha, mut hb) = ([0.0; 14], [0.0; 14], [0.0; 14], [0.0; 14]);
     rust::visual_servo::stage(&x, &u, &l, &p, &mut da, &mut ha, &mut ua);
     c::visual_servo::stage(&x, &u, &l, &p, &mut db, &mut hb, &mut ub);

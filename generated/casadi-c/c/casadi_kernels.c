@@ -42,6 +42,8 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
+#define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -2190,8 +2192,431 @@ CASADI_SYMBOL_EXPORT int visual_servo_stage_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* lq_f:(x[2],u,p[5])->(dx[2]) */
+/* visual_servo_costate:(x[14],u[12],lmd[14],p[17])->(hx[14],hu[12]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[2]? arg[2][2] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][5] : 0;
+  a04=arg[2]? arg[2][1] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[0]? arg[0][0] : 0;
+  a06=(2.*a05);
+  a07=arg[3]? arg[3][0] : 0;
+  a06=(a06*a07);
+  a02=(a02+a06);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][0] : 0;
+  a06=(a03*a02);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=(a08*a01);
+  a06=(a06-a09);
+  a09=arg[0]? arg[0][1] : 0;
+  a10=(2.*a09);
+  a10=(a10*a07);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=(a08*a04);
+  a10=(a00*a02);
+  a06=(a06-a10);
+  a10=arg[0]? arg[0][2] : 0;
+  a11=(2.*a10);
+  a11=(a11*a07);
+  a06=(a06+a11);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=-5.0000000000000000e-01;
+  a11=arg[2]? arg[2][6] : 0;
+  a11=(a06*a11);
+  a07=(a03*a11);
+  a12=arg[2]? arg[2][5] : 0;
+  a12=(a06*a12);
+  a13=(a00*a12);
+  a07=(a07+a13);
+  a13=arg[2]? arg[2][4] : 0;
+  a13=(a06*a13);
+  a14=(a08*a13);
+  a07=(a07+a14);
+  a14=arg[0]? arg[0][3] : 0;
+  a15=(2.*a14);
+  a16=arg[0]? arg[0][4] : 0;
+  a17=casadi_sq(a16);
+  a18=arg[0]? arg[0][5] : 0;
+  a19=casadi_sq(a18);
+  a20=(a17+a19);
+  a21=arg[0]? arg[0][6] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20+a22);
+  a20=(2.*a20);
+  a23=casadi_sq(a14);
+  a23=(a23+a17);
+  a23=(a23+a19);
+  a23=(a23+a22);
+  a20=(a20/a23);
+  a20=(a20/a23);
+  a22=arg[3]? arg[3][1] : 0;
+  a20=(a20*a22);
+  a15=(a15*a20);
+  a07=(a07-a15);
+  if (res[0]!=0) res[0][3]=a07;
+  a07=(a03*a12);
+  a15=(a00*a11);
+  a07=(a07-a15);
+  a15=arg[2]? arg[2][3] : 0;
+  a15=(a06*a15);
+  a19=(a08*a15);
+  a07=(a07-a19);
+  a19=(2.*a16);
+  a17=(a19*a20);
+  a07=(a07-a17);
+  a22=(a22/a23);
+  a22=(2.*a22);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][4]=a07;
+  a07=(a08*a11);
+  a19=(a03*a13);
+  a07=(a07-a19);
+  a19=(a00*a15);
+  a07=(a07-a19);
+  a19=(2.*a18);
+  a23=(a19*a20);
+  a07=(a07-a23);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][5]=a07;
+  a07=(a00*a13);
+  a19=(a08*a12);
+  a07=(a07-a19);
+  a19=(a03*a15);
+  a07=(a07-a19);
+  a19=(2.*a21);
+  a20=(a19*a20);
+  a07=(a07-a20);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=arg[1]? arg[1][10] : 0;
+  a19=arg[2]? arg[2][9] : 0;
+  a22=(a07*a19);
+  a20=arg[1]? arg[1][11] : 0;
+  a23=arg[2]? arg[2][8] : 0;
+  a17=(a20*a23);
+  a22=(a22-a17);
+  a17=arg[0]? arg[0][7] : 0;
+  a24=(2.*a17);
+  a25=arg[3]? arg[3][2] : 0;
+  a24=(a24*a25);
+  a22=(a22+a24);
+  if (res[0]!=0) res[0][7]=a22;
+  a22=arg[2]? arg[2][7] : 0;
+  a24=(a20*a22);
+  a26=arg[1]? arg[1][9] : 0;
+  a27=(a26*a19);
+  a24=(a24-a27);
+  a27=arg[0]? arg[0][8] : 0;
+  a28=(2.*a27);
+  a28=(a28*a25);
+  a24=(a24+a28);
+  if (res[0]!=0) res[0][8]=a24;
+  a24=(a26*a23);
+  a28=(a07*a22);
+  a24=(a24-a28);
+  a28=arg[0]? arg[0][9] : 0;
+  a29=(2.*a28);
+  a29=(a29*a25);
+  a24=(a24+a29);
+  if (res[0]!=0) res[0][9]=a24;
+  a24=arg[2]? arg[2][13] : 0;
+  a24=(a06*a24);
+  a29=(a20*a24);
+  a25=arg[2]? arg[2][12] : 0;
+  a25=(a06*a25);
+  a30=(a07*a25);
+  a29=(a29+a30);
+  a30=arg[2]? arg[2][11] : 0;
+  a30=(a06*a30);
+  a31=(a26*a30);
+  a29=(a29+a31);
+  a31=arg[0]? arg[0][10] : 0;
+  a32=(2.*a31);
+  a33=arg[0]? arg[0][11] : 0;
+  a34=casadi_sq(a33);
+  a35=arg[0]? arg[0][12] : 0;
+  a36=casadi_sq(a35);
+  a37=(a34+a36);
+  a38=arg[0]? arg[0][13] : 0;
+  a39=casadi_sq(a38);
+  a37=(a37+a39);
+  a37=(2.*a37);
+  a40=casadi_sq(a31);
+  a40=(a40+a34);
+  a40=(a40+a36);
+  a40=(a40+a39);
+  a37=(a37/a40);
+  a37=(a37/a40);
+  a39=arg[3]? arg[3][3] : 0;
+  a37=(a37*a39);
+  a32=(a32*a37);
+  a29=(a29-a32);
+  if (res[0]!=0) res[0][10]=a29;
+  a29=(a20*a25);
+  a32=(a07*a24);
+  a29=(a29-a32);
+  a32=arg[2]? arg[2][10] : 0;
+  a06=(a06*a32);
+  a32=(a26*a06);
+  a29=(a29-a32);
+  a32=(2.*a33);
+  a36=(a32*a37);
+  a29=(a29-a36);
+  a39=(a39/a40);
+  a39=(2.*a39);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][11]=a29;
+  a29=(a26*a24);
+  a32=(a20*a30);
+  a29=(a29-a32);
+  a32=(a07*a06);
+  a29=(a29-a32);
+  a32=(2.*a35);
+  a40=(a32*a37);
+  a29=(a29-a40);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][12]=a29;
+  a29=(a07*a30);
+  a32=(a26*a25);
+  a29=(a29-a32);
+  a32=(a20*a06);
+  a29=(a29-a32);
+  a32=(2.*a38);
+  a37=(a32*a37);
+  a29=(a29-a37);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][13]=a29;
+  a29=arg[1]? arg[1][0] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][4] : 0;
+  a29=(a29*a32);
+  a29=(a29-a02);
+  if (res[1]!=0) res[1][0]=a29;
+  a29=arg[1]? arg[1][1] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][5] : 0;
+  a29=(a29*a32);
+  a29=(a29-a04);
+  if (res[1]!=0) res[1][1]=a29;
+  a29=arg[1]? arg[1][2] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][6] : 0;
+  a29=(a29*a32);
+  a29=(a29-a01);
+  if (res[1]!=0) res[1][2]=a29;
+  a29=(a18*a11);
+  a32=(a21*a12);
+  a29=(a29-a32);
+  a32=(a14*a13);
+  a29=(a29+a32);
+  a32=(a16*a15);
+  a29=(a29-a32);
+  a32=(a09*a01);
+  a29=(a29-a32);
+  a32=(a10*a04);
+  a29=(a29+a32);
+  a08=(2.*a08);
+  a32=arg[3]? arg[3][7] : 0;
+  a08=(a08*a32);
+  a29=(a29+a08);
+  if (res[1]!=0) res[1][3]=a29;
+  a29=(a14*a12);
+  a08=(a16*a11);
+  a29=(a29-a08);
+  a08=(a21*a13);
+  a29=(a29+a08);
+  a08=(a18*a15);
+  a29=(a29-a08);
+  a01=(a05*a01);
+  a29=(a29+a01);
+  a10=(a10*a02);
+  a29=(a29-a10);
+  a00=(2.*a00);
+  a10=arg[3]? arg[3][8] : 0;
+  a00=(a00*a10);
+  a29=(a29+a00);
+  if (res[1]!=0) res[1][4]=a29;
+  a14=(a14*a11);
+  a16=(a16*a12);
+  a14=(a14+a16);
+  a18=(a18*a13);
+  a14=(a14-a18);
+  a21=(a21*a15);
+  a14=(a14-a21);
+  a05=(a05*a04);
+  a14=(a14-a05);
+  a09=(a09*a02);
+  a14=(a14+a09);
+  a03=(2.*a03);
+  a09=arg[3]? arg[3][9] : 0;
+  a03=(a03*a09);
+  a14=(a14+a03);
+  if (res[1]!=0) res[1][5]=a14;
+  a14=arg[1]? arg[1][6] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][10] : 0;
+  a14=(a14*a03);
+  a14=(a14-a22);
+  if (res[1]!=0) res[1][6]=a14;
+  a14=arg[1]? arg[1][7] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][11] : 0;
+  a14=(a14*a03);
+  a14=(a14-a23);
+  if (res[1]!=0) res[1][7]=a14;
+  a14=arg[1]? arg[1][8] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][12] : 0;
+  a14=(a14*a03);
+  a14=(a14-a19);
+  if (res[1]!=0) res[1][8]=a14;
+  a14=(a35*a24);
+  a03=(a38*a25);
+  a14=(a14-a03);
+  a03=(a31*a30);
+  a14=(a14+a03);
+  a03=(a33*a06);
+  a14=(a14-a03);
+  a03=(a27*a19);
+  a14=(a14-a03);
+  a03=(a28*a23);
+  a14=(a14+a03);
+  a26=(2.*a26);
+  a03=arg[3]? arg[3][13] : 0;
+  a26=(a26*a03);
+  a14=(a14+a26);
+  if (res[1]!=0) res[1][9]=a14;
+  a14=(a31*a25);
+  a26=(a33*a24);
+  a14=(a14-a26);
+  a26=(a38*a30);
+  a14=(a14+a26);
+  a26=(a35*a06);
+  a14=(a14-a26);
+  a19=(a17*a19);
+  a14=(a14+a19);
+  a28=(a28*a22);
+  a14=(a14-a28);
+  a07=(2.*a07);
+  a28=arg[3]? arg[3][14] : 0;
+  a07=(a07*a28);
+  a14=(a14+a07);
+  if (res[1]!=0) res[1][10]=a14;
+  a31=(a31*a24);
+  a33=(a33*a25);
+  a31=(a31+a33);
+  a35=(a35*a30);
+  a31=(a31-a35);
+  a38=(a38*a06);
+  a31=(a31-a38);
+  a17=(a17*a23);
+  a31=(a31-a17);
+  a27=(a27*a22);
+  a31=(a31+a27);
+  a20=(2.*a20);
+  a27=arg[3]? arg[3][15] : 0;
+  a20=(a20*a27);
+  a31=(a31+a20);
+  if (res[1]!=0) res[1][11]=a31;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_costate_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_costate_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_costate_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_costate_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_costate_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hx";
+    case 1: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_costate_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_costate_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* lq_f:(x[2],u,p[5])->(dx[2]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -2201,7 +2626,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int lq_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_checkout(void) {
@@ -2276,7 +2701,7 @@ CASADI_SYMBOL_EXPORT int lq_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_l:(x[2],u,p[5])->(l) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -2299,7 +2724,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int lq_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_l_checkout(void) {
@@ -2374,7 +2799,7 @@ CASADI_SYMBOL_EXPORT int lq_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_terminal:(x[2],p[5])->(terminal) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][3] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -2392,7 +2817,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal_checkout(void) {
@@ -2465,7 +2890,7 @@ CASADI_SYMBOL_EXPORT int lq_terminal_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* lq_phix:(x[2],p[5])->(phix[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -2484,7 +2909,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_checkout(void) {
@@ -2557,7 +2982,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 /* lq_hamiltonian:(x[2],u,lmd[2],p[5])->(h) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -2586,7 +3011,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian_checkout(void) {
@@ -2663,7 +3088,7 @@ CASADI_SYMBOL_EXPORT int lq_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* lq_hx:(x[2],u,lmd[2],p[5])->(hx[2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -2684,7 +3109,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx_checkout(void) {
@@ -2761,7 +3186,7 @@ CASADI_SYMBOL_EXPORT int lq_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_hu:(x[2],u,lmd[2],p[5])->(hu) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[2]? arg[2][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -2776,7 +3201,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu_checkout(void) {
@@ -2853,7 +3278,7 @@ CASADI_SYMBOL_EXPORT int lq_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_stage:(x[2],u,lmd[2],p[5])->(dx[2],hx[2],hu) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -2884,7 +3309,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage_checkout(void) {
@@ -2964,8 +3389,116 @@ CASADI_SYMBOL_EXPORT int lq_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
+/* lq_costate:(x[2],u,lmd[2],p[5])->(hx[2],hu) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][0] : 0;
+  a0=(2.*a0);
+  a1=5.0000000000000000e-01;
+  a2=arg[3]? arg[3][0] : 0;
+  a2=(a1*a2);
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[2]? arg[2][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a2=(2.*a2);
+  a3=arg[3]? arg[3][1] : 0;
+  a3=(a1*a3);
+  a2=(a2*a3);
+  a0=(a0+a2);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[2]? arg[2][1] : 0;
+  a2=arg[1]? arg[1][0] : 0;
+  a2=(2.*a2);
+  a3=arg[3]? arg[3][2] : 0;
+  a1=(a1*a3);
+  a2=(a2*a1);
+  a0=(a0+a2);
+  if (res[1]!=0) res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_costate_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_costate_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real lq_costate_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_costate_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_costate_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hx";
+    case 1: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s4;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* camera_projection:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(features[8]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[3]? arg[3][0] : 0;
@@ -3094,7 +3627,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection_checkout(void) {
@@ -3171,7 +3704,7 @@ CASADI_SYMBOL_EXPORT int camera_projection_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* camera_image_jacobian:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(jacobian[8x6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3632,7 +4165,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian_checkout(void) {
@@ -3709,7 +4242,7 @@ CASADI_SYMBOL_EXPORT int camera_image_jacobian_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* camera_nav_potential:(features[8],final_features[8],fov[4],kappa,gains[8])->(phi) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -3877,7 +4410,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential_checkout(void) {
@@ -3956,7 +4489,7 @@ CASADI_SYMBOL_EXPORT int camera_nav_potential_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* camera_nav_gradient:(features[8],final_features[8],fov[4],kappa,gains[8])->(gradient[8]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4287,7 +4820,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient_checkout(void) {

@@ -595,6 +595,31 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
+    /// `lq_costate` from CasADi's C code generator: the reference for `generated::lq::costate`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate(
+        x: &[f64; 2],
+        u: &[f64; 1],
+        lmd: &[f64; 2],
+        p: &[f64; 5],
+        hx: &mut [f64; 2],
+        hu: &mut [f64; 1],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hx.as_mut_ptr(), hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::lq_costate(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
     ///Slice form of [`f`] for the kernel table.
     fn eval_f(
         inputs: &[&[f64]],
@@ -829,6 +854,37 @@ pub mod lq {
         let hx = generated::fixed_mut(hx, "lq::stage", "hx")?;
         let hu = generated::fixed_mut(hu, "lq::stage", "hu")?;
         self::stage(x, u, lmd, p, dx, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`costate`] for the kernel table.
+    fn eval_costate(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), generated::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(generated::ArgError::Count {
+                kernel: "lq::costate",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hx, hu] = outputs else {
+            return Err(generated::ArgError::Count {
+                kernel: "lq::costate",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = generated::fixed(x, "lq::costate", "x")?;
+        let u = generated::fixed(u, "lq::costate", "u")?;
+        let lmd = generated::fixed(lmd, "lq::costate", "lmd")?;
+        let p = generated::fixed(p, "lq::costate", "p")?;
+        let hx = generated::fixed_mut(hx, "lq::costate", "hx")?;
+        let hu = generated::fixed_mut(hu, "lq::costate", "hu")?;
+        self::costate(x, u, lmd, p, hx, hu);
         Ok(())
     }
     /// Every kernel of this model with its argument shapes, callable with slices.
@@ -1085,6 +1141,45 @@ pub mod lq {
             flops: 11,
             eval: eval_stage,
         },
+        generated::Kernel {
+            name: "costate",
+            inputs: &[
+                generated::Arg {
+                    name: "x",
+                    rows: 2,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "u",
+                    rows: 1,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "lmd",
+                    rows: 2,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "p",
+                    rows: 5,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                generated::Arg {
+                    name: "hx",
+                    rows: 2,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "hu",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 11,
+            eval: eval_costate,
+        },
     ];
 }
 /// CasADi's C code for the `visual_servo` model.
@@ -1250,6 +1345,31 @@ pub mod visual_servo {
         let res = [dx.as_mut_ptr(), hx.as_mut_ptr(), hu.as_mut_ptr()];
         let status = unsafe {
             super::ffi::visual_servo_stage(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_costate` from CasADi's C code generator: the reference for `generated::visual_servo::costate`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 17],
+        hx: &mut [f64; 14],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hx.as_mut_ptr(), hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_costate(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -1497,6 +1617,37 @@ pub mod visual_servo {
         let hx = generated::fixed_mut(hx, "visual_servo::stage", "hx")?;
         let hu = generated::fixed_mut(hu, "visual_servo::stage", "hu")?;
         self::stage(x, u, lmd, p, dx, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`costate`] for the kernel table.
+    fn eval_costate(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), generated::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(generated::ArgError::Count {
+                kernel: "visual_servo::costate",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hx, hu] = outputs else {
+            return Err(generated::ArgError::Count {
+                kernel: "visual_servo::costate",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = generated::fixed(x, "visual_servo::costate", "x")?;
+        let u = generated::fixed(u, "visual_servo::costate", "u")?;
+        let lmd = generated::fixed(lmd, "visual_servo::costate", "lmd")?;
+        let p = generated::fixed(p, "visual_servo::costate", "p")?;
+        let hx = generated::fixed_mut(hx, "visual_servo::costate", "hx")?;
+        let hu = generated::fixed_mut(hu, "visual_servo::costate", "hu")?;
+        self::costate(x, u, lmd, p, hx, hu);
         Ok(())
     }
     /// Every kernel of this model with its argument shapes, callable with slices.
@@ -1753,6 +1904,45 @@ pub mod visual_servo {
             flops: 326,
             eval: eval_stage,
         },
+        generated::Kernel {
+            name: "costate",
+            inputs: &[
+                generated::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "p",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                generated::Arg {
+                    name: "hx",
+                    rows: 14,
+                    cols: 1,
+                },
+                generated::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 252,
+            eval: eval_costate,
+        },
     ];
 }
 /// Every model, as in `generated::MODELS`, evaluated by CasADi's C code.
@@ -1789,6 +1979,7 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("lq_hx", ffi::lq_hx_work as WorkFn),
     ("lq_hu", ffi::lq_hu_work as WorkFn),
     ("lq_stage", ffi::lq_stage_work as WorkFn),
+    ("lq_costate", ffi::lq_costate_work as WorkFn),
     ("visual_servo_f", ffi::visual_servo_f_work as WorkFn),
     ("visual_servo_l", ffi::visual_servo_l_work as WorkFn),
     ("visual_servo_terminal", ffi::visual_servo_terminal_work as WorkFn),
@@ -1797,6 +1988,7 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("visual_servo_hx", ffi::visual_servo_hx_work as WorkFn),
     ("visual_servo_hu", ffi::visual_servo_hu_work as WorkFn),
     ("visual_servo_stage", ffi::visual_servo_stage_work as WorkFn),
+    ("visual_servo_costate", ffi::visual_servo_costate_work as WorkFn),
 ];
 /// `(sz_iw, sz_w)` of a C kernel.
 pub fn work_sizes(query: WorkFn) -> (i64, i64) {
@@ -1962,6 +2154,19 @@ mod ffi {
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
+        pub fn lq_costate(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn lq_costate_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
         pub fn visual_servo_f(
             arg: *const *const f64,
             res: *const *mut f64,
@@ -2061,6 +2266,19 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_stage_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_costate(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_costate_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

@@ -32,7 +32,9 @@ pub(crate) struct GmresReport {
 pub(crate) struct Gmres {
     dim: usize,
     kmax: usize,
-    /// Krylov basis, `kmax + 1` vectors of length `dim`, stored one after another.
+    /// Krylov basis, `kmax + 1` vectors of length `dim`, stored one after another; the
+    /// operator writes each new direction straight into its slot and Gram-Schmidt works on
+    /// it in place, so no vector is ever copied.
     basis: Vec<f64>,
     /// Hessenberg matrix, column `j` at `j * (kmax + 1)`.
     hess: Vec<f64>,
@@ -40,7 +42,6 @@ pub(crate) struct Gmres {
     sn: Vec<f64>,
     g: Vec<f64>,
     y: Vec<f64>,
-    w: Vec<f64>,
 }
 
 impl Gmres {
@@ -57,7 +58,6 @@ impl Gmres {
             sn: vec![0.0; kmax],
             g: vec![0.0; kmax + 1],
             y: vec![0.0; kmax],
-            w: vec![0.0; dim],
         }
     }
 
@@ -82,9 +82,9 @@ impl Gmres {
         if x.iter().all(|&xi| xi == 0.0) {
             v0.copy_from_slice(b);
         } else {
-            op.apply(x, &mut self.w);
-            for ((v, &bi), &wi) in v0.iter_mut().zip(b).zip(&self.w) {
-                *v = bi - wi;
+            op.apply(x, v0);
+            for (v, &bi) in v0.iter_mut().zip(b) {
+                *v = bi - *v;
             }
         }
         let beta = norm(v0);
@@ -103,19 +103,30 @@ impl Gmres {
         let mut m = 0;
         for j in 0..k {
             let (done, rest) = self.basis.split_at_mut((j + 1) * dim);
-            let vj = &done[j * dim..];
-            op.apply(vj, &mut self.w);
-            let norm_w = norm(&self.w);
+            let w = &mut rest[..dim];
+            op.apply(&done[j * dim..], w);
             let col = &mut self.hess[j * ld..(j + 1) * ld];
-            // Modified Gram-Schmidt against v_0..v_j.
-            for (i, hij) in col.iter_mut().enumerate().take(j + 1) {
+            // Modified Gram-Schmidt against v_0..v_j, one pass over w per basis vector: each
+            // pass subtracts the projection on v_i and already takes the dot product with
+            // v_{i+1} (or w's squared norm after the last one) from the updated values. The
+            // arithmetic is exactly that of separate axpy and dot passes, with one pass over
+            // w per basis vector instead of two.
+            let mut d = dot(w, &done[..dim]);
+            let mut sq_next = 0.0;
+            for i in 0..=j {
+                col[i] = d;
                 let vi = &done[i * dim..(i + 1) * dim];
-                let d = dot(&self.w, vi);
-                *hij = d;
-                axpy(-d, vi, &mut self.w);
+                if i < j {
+                    d = axpy_dot(-d, vi, w, &done[(i + 1) * dim..(i + 2) * dim]);
+                } else {
+                    sq_next = axpy_sq(-d, vi, w);
+                }
             }
-            let h_next = norm(&self.w);
+            let h_next = norm_from_sq(sq_next, w);
             col[j + 1] = h_next;
+            // |A v_j| for the breakdown test, by Pythagoras on the orthonormal basis rather
+            // than by another pass over A v_j: A v_j = sum_i h_ij v_i + h_next v_{j+1}.
+            let norm_w = norm(&col[..j + 2]);
             // Previous rotations, then a new one annihilating the subdiagonal.
             for i in 0..j {
                 let (c, s) = (self.cs[i], self.sn[i]);
@@ -142,9 +153,7 @@ impl Gmres {
             if breakdown || self.g[j + 1].abs() <= tol {
                 break;
             }
-            let vnext = &mut rest[..dim];
-            vnext.copy_from_slice(&self.w);
-            unscale(vnext, h_next);
+            unscale(w, h_next);
         }
 
         // Back substitution R y = g on the m x m upper triangle.
@@ -155,9 +164,7 @@ impl Gmres {
             }
             self.y[i] = acc / self.hess[i * ld + i];
         }
-        for (i, &yi) in self.y.iter().enumerate().take(m) {
-            axpy(yi, &self.basis[i * dim..(i + 1) * dim], x);
-        }
+        combine(&self.y[..m], &self.basis[..m * dim], x);
         GmresReport {
             residual: self.g[m].abs(),
             iterations: m,
@@ -168,7 +175,12 @@ impl Gmres {
 /// Euclidean norm that neither underflows nor overflows: the plain sum of squares when it
 /// is safely in range (the common case), a rescaled one otherwise. NaN propagates.
 pub(crate) fn norm(v: &[f64]) -> f64 {
-    let s = dot(v, v);
+    norm_from_sq(dot(v, v), v)
+}
+
+/// [`norm`] of `v` given its plain sum of squares `s`, so that fused passes that already
+/// produced `s` pay for the rescaled sum only when it is needed.
+fn norm_from_sq(s: f64, v: &[f64]) -> f64 {
     if s.is_nan() {
         return f64::NAN;
     }
@@ -184,28 +196,137 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
     m * s.sqrt()
 }
 
-/// Dot product.
-///
-/// Four independent partial sums: a single running sum is one long dependency chain
-/// (latency-bound, not vectorisable under strict floating-point order), and the Gram-Schmidt
-/// loop spends most of its time here.
+/// Lanes of the dot products: independent partial sums. A single running sum is one long
+/// dependency chain (latency-bound, and not vectorisable under strict floating-point
+/// order). LLVM packs the lanes in pairs into 128-bit registers (on x86-64, x86-64-v3 and
+/// native alike, as measured here), so sixteen lanes are eight independent chains: enough
+/// that a Gram-Schmidt pass is bound by its loads and arithmetic, not by the latency of its
+/// additions. The assignment of elements to lanes is fixed here, not by the compiler, so
+/// every CPU target computes bit-for-bit the same sums.
+const LANES: usize = 16;
+
+/// Half of [`LANES`]: the block size of the remainder.
+const HALF: usize = LANES / 2;
+
+/// Sum of eight lanes in the order that maps onto vector registers without shuffles
+/// (halves added first).
+#[inline(always)]
+fn reduce8(a: [f64; HALF]) -> f64 {
+    ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]))
+}
+
+/// Sum of all lanes: the two halves lane by lane, then [`reduce8`].
+#[inline(always)]
+fn reduce(acc: [f64; LANES]) -> f64 {
+    reduce8(core::array::from_fn(|k| acc[k] + acc[k + HALF]))
+}
+
+/// Dot product: element `k` of each full block of [`LANES`] into lane `k`, a remaining
+/// block of [`HALF`] into the low lanes, then the last few elements one by one.
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let (ca, ra) = a.as_chunks::<4>();
-    let (cb, rb) = b.as_chunks::<4>();
-    let mut acc = [0.0; 4];
+    let (ca, ra) = a.as_chunks::<LANES>();
+    let (cb, rb) = b.as_chunks::<LANES>();
+    let mut acc = [0.0; LANES];
     for (x, y) in ca.iter().zip(cb) {
-        for k in 0..4 {
+        for k in 0..LANES {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let (ca, ra) = ra.as_chunks::<HALF>();
+    let (cb, rb) = rb.as_chunks::<HALF>();
+    for (x, y) in ca.iter().zip(cb) {
+        for k in 0..HALF {
             acc[k] += x[k] * y[k];
         }
     }
     let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    reduce(acc) + tail
+}
+
+/// `w += a v`, then returns `w . z` of the updated `w`: an [`axpy`] and a [`dot`] in one
+/// pass, with their exact arithmetic.
+fn axpy_dot(a: f64, v: &[f64], w: &mut [f64], z: &[f64]) -> f64 {
+    let (cv, rv) = v.as_chunks::<LANES>();
+    let (cw, rw) = w.as_chunks_mut::<LANES>();
+    let (cz, rz) = z.as_chunks::<LANES>();
+    let mut acc = [0.0; LANES];
+    for ((x, y), zz) in cv.iter().zip(cw.iter_mut()).zip(cz) {
+        for k in 0..LANES {
+            y[k] += a * x[k];
+            acc[k] += y[k] * zz[k];
+        }
+    }
+    let (cv, rv) = rv.as_chunks::<HALF>();
+    let (cw, rw) = rw.as_chunks_mut::<HALF>();
+    let (cz, rz) = rz.as_chunks::<HALF>();
+    for ((x, y), zz) in cv.iter().zip(cw.iter_mut()).zip(cz) {
+        for k in 0..HALF {
+            y[k] += a * x[k];
+            acc[k] += y[k] * zz[k];
+        }
+    }
+    let mut tail = 0.0;
+    for ((x, y), zz) in rv.iter().zip(rw.iter_mut()).zip(rz) {
+        *y += a * x;
+        tail += *y * zz;
+    }
+    reduce(acc) + tail
+}
+
+/// `w += a v`, then returns `w . w` of the updated `w` (summed as [`dot`] does).
+fn axpy_sq(a: f64, v: &[f64], w: &mut [f64]) -> f64 {
+    let (cv, rv) = v.as_chunks::<LANES>();
+    let (cw, rw) = w.as_chunks_mut::<LANES>();
+    let mut acc = [0.0; LANES];
+    for (x, y) in cv.iter().zip(cw.iter_mut()) {
+        for k in 0..LANES {
+            y[k] += a * x[k];
+            acc[k] += y[k] * y[k];
+        }
+    }
+    let (cv, rv) = rv.as_chunks::<HALF>();
+    let (cw, rw) = rw.as_chunks_mut::<HALF>();
+    for (x, y) in cv.iter().zip(cw.iter_mut()) {
+        for k in 0..HALF {
+            y[k] += a * x[k];
+            acc[k] += y[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in rv.iter().zip(rw.iter_mut()) {
+        *y += a * x;
+        tail += *y * *y;
+    }
+    reduce(acc) + tail
 }
 
 /// `y += a x`.
 pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += a * xi;
+    }
+}
+
+/// `x += sum_i c_i v_i` over the first `c.len()` vectors of `basis`, adding the terms to
+/// each element in order `i = 0, 1, ..` (as successive axpys would) but in one pass over
+/// `x`, a block of [`HALF`] elements at a time.
+fn combine(c: &[f64], basis: &[f64], x: &mut [f64]) {
+    let dim = x.len();
+    let (cx, _) = x.as_chunks_mut::<HALF>();
+    let full = cx.len() * HALF;
+    for (blk, xb) in cx.iter_mut().enumerate() {
+        let at = blk * HALF;
+        for (i, &ci) in c.iter().enumerate() {
+            let v: &[f64; HALF] = basis[i * dim + at..i * dim + at + HALF]
+                .try_into()
+                .expect("a full block");
+            for k in 0..HALF {
+                xb[k] += ci * v[k];
+            }
+        }
+    }
+    for (i, &ci) in c.iter().enumerate() {
+        axpy(ci, &basis[i * dim + full..(i + 1) * dim], &mut x[full..]);
     }
 }
 

@@ -23,7 +23,7 @@
 use generated::OcpModel;
 
 use super::gmres::LinearOperator;
-use super::single::add_scaled;
+use super::single::{add_scaled, add_scaled_slice, difference};
 
 /// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
 /// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`.
@@ -94,7 +94,7 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     add_scaled(&mut lmds[n], &phix, &el[n], scale);
     for i in (0..n).rev() {
         let (cur, next) = lmds.split_at_mut(i + 1);
-        M::stage(&xs[i], &u[i], &next[0], p, &mut dx, &mut hx, &mut out[i]);
+        M::costate(&xs[i], &u[i], &next[0], p, &mut hx, &mut out[i]);
         if i >= 1 {
             let mut pred = [0.0; NX];
             add_scaled(&mut pred, &next[0], &hx, dtau);
@@ -128,10 +128,12 @@ where
     M: OcpModel<NX, NU, NP>,
 {
     fn apply(&mut self, v: &[f64], out: &mut [f64]) {
-        let (v, _) = v.as_chunks::<NU>();
-        for ((up, u), vi) in self.u_pert.iter_mut().zip(self.u).zip(v) {
-            add_scaled(up, u, vi, self.h);
-        }
+        add_scaled_slice(
+            self.u_pert.as_flattened_mut(),
+            self.u.as_flattened(),
+            v,
+            self.h,
+        );
         sweep::<M, NX, NU, NP>(
             self.p,
             self.x0,
@@ -144,11 +146,11 @@ where
             self.lmds,
             self.f_pert,
         );
-        let inv_h = 1.0 / self.h;
-        let fp = self.f_pert.as_flattened();
-        let fb = self.f_base.as_flattened();
-        for ((o, a), b) in out.iter_mut().zip(fp).zip(fb) {
-            *o = (a - b) * inv_h;
-        }
+        difference(
+            out,
+            self.f_pert.as_flattened(),
+            self.f_base.as_flattened(),
+            1.0 / self.h,
+        );
     }
 }

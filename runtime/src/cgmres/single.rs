@@ -2,9 +2,10 @@
 //! sweep of the states and one backward sweep of the costates, and the forward-difference
 //! Jacobian product built on it.
 //!
-//! The backward sweep calls the model's fused `stage` kernel, which returns `H_x` and `H_u`
-//! of a stage together (they share most subexpressions); its `f` output is not needed there
-//! and is discarded, which is still cheaper than two separate kernel calls.
+//! The backward sweep calls the model's fused `costate` kernel, which returns `H_x` and
+//! `H_u` of a stage together (they share most subexpressions) without `f`: the forward
+//! sweep has already evaluated `f` at every stage, and recomputing it there (74 of the
+//! fused `stage` kernel's 326 flops) is work the compiler can only partly discard.
 
 use generated::OcpModel;
 
@@ -35,7 +36,7 @@ pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
     M::phix(&xs[n], p, &mut lmds[n]);
     for i in (0..n).rev() {
         let (cur, next) = lmds.split_at_mut(i + 1);
-        M::stage(&xs[i], &u[i], &next[0], p, &mut dx, &mut hx, &mut out[i]);
+        M::costate(&xs[i], &u[i], &next[0], p, &mut hx, &mut out[i]);
         add_scaled(&mut cur[i], &next[0], &hx, dtau);
     }
 }
@@ -45,6 +46,25 @@ pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
 pub(crate) fn add_scaled<const K: usize>(out: &mut [f64; K], a: &[f64; K], d: &[f64; K], s: f64) {
     for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {
         *o = ai + s * di;
+    }
+}
+
+/// `out = a + s d` on whole sequences. The Jacobian products reach their buffers through
+/// `self`, where LLVM cannot see that they do not overlap and leaves the loop scalar; as
+/// function arguments the slices are known not to alias, and the loop vectorises.
+#[inline]
+pub(crate) fn add_scaled_slice(out: &mut [f64], a: &[f64], d: &[f64], s: f64) {
+    for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {
+        *o = ai + s * di;
+    }
+}
+
+/// `out = (a - b) * inv_h`, the forward difference of two residuals (vectorised for the
+/// reason given at [`add_scaled_slice`]).
+#[inline]
+pub(crate) fn difference(out: &mut [f64], a: &[f64], b: &[f64], inv_h: f64) {
+    for ((o, ai), bi) in out.iter_mut().zip(a).zip(b) {
+        *o = (ai - bi) * inv_h;
     }
 }
 
@@ -70,10 +90,12 @@ where
     M: OcpModel<NX, NU, NP>,
 {
     fn apply(&mut self, v: &[f64], out: &mut [f64]) {
-        let (v, _) = v.as_chunks::<NU>();
-        for ((up, u), vi) in self.u_pert.iter_mut().zip(self.u).zip(v) {
-            add_scaled(up, u, vi, self.h);
-        }
+        add_scaled_slice(
+            self.u_pert.as_flattened_mut(),
+            self.u.as_flattened(),
+            v,
+            self.h,
+        );
         residual::<M, NX, NU, NP>(
             self.p,
             self.x0,
@@ -83,11 +105,11 @@ where
             self.lmds,
             self.f_pert,
         );
-        let inv_h = 1.0 / self.h;
-        let fp = self.f_pert.as_flattened();
-        let fb = self.f_base.as_flattened();
-        for ((o, a), b) in out.iter_mut().zip(fp).zip(fb) {
-            *o = (a - b) * inv_h;
-        }
+        difference(
+            out,
+            self.f_pert.as_flattened(),
+            self.f_base.as_flattened(),
+            1.0 / self.h,
+        );
     }
 }
