@@ -39,6 +39,12 @@ fn ident(name: &str) -> Ident {
     Ident::new(name, Span::call_site())
 }
 
+/// Text from an export as Markdown prose: brackets are escaped so that rustdoc does not
+/// read `[v; w]` or `[acceleration]` as intra-doc links.
+pub(crate) fn escape_doc(text: &str) -> String {
+    text.replace('[', "\\[").replace(']', "\\]")
+}
+
 fn doc(text: &str) -> TokenStream {
     let text = format!(" {text}");
     quote!(#[doc = #text])
@@ -184,14 +190,14 @@ fn arg_doc(name: &str, rows: usize, cols: usize, text: &str, unused: bool) -> St
     } else {
         ""
     };
-    format!("* `{name}` ({rows}x{cols}): {text}{note}")
+    format!("* `{name}` ({rows}x{cols}): {}{note}", escape_doc(text))
 }
 
 /// One `#[inline] pub fn` for a kernel.
 fn kernel_fn(function: &Function, tape: &Tape) -> TokenStream {
     let (statements, used) = body(function, tape);
     let name = ident(&function.name);
-    let mut docs = vec![doc(&function.doc), doc(""), doc("Inputs:")];
+    let mut docs = vec![doc(&escape_doc(&function.doc)), doc(""), doc("Inputs:")];
     let mut params = Vec::new();
     for (arg, used) in function.inputs.iter().zip(&used) {
         docs.push(doc(&arg_doc(
@@ -466,7 +472,7 @@ pub fn model_source(export: &Export, source: &str) -> Result<String> {
         "`{source}` (CasADi {} tape, schema v{})",
         export.casadi_version, export.schema_version
     ));
-    let model_doc = format!(" {}", export.doc);
+    let model_doc = format!(" {}", escape_doc(&export.doc));
     let tokens = quote! {
         #head
         #![doc = ""]

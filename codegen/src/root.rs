@@ -89,7 +89,7 @@ pub fn crate_root(exports: &[Export]) -> Result<String> {
     models.sort_by(|a, b| a.model.cmp(&b.model));
     let mods = models.iter().map(|e| {
         let m = format_ident!("{}", e.model);
-        let text = format!(" {}", e.doc);
+        let text = format!(" {}", crate::emit::escape_doc(&e.doc));
         quote!(#[doc = #text] pub mod #m;)
     });
     let table = models.iter().map(|e| {

@@ -24,10 +24,10 @@ pub const N_POINT_COORDS: usize = 12;
 /// * `rotation` (3x3): R_co, 3x3 column-major
 /// * `position` (3x1): p_co in m
 /// * `points` (3x4): feature points p_oi in the object frame, 3 x n column-major (m)
-/// * `intrinsics` (2x1): [lx, ly] = lambda [alpha_x, alpha_y] in px
+/// * `intrinsics` (2x1): \[lx, ly\] = lambda \[alpha_x, alpha_y\] in px
 ///
 /// Outputs (every element is written):
-/// * `features` (8x1): [fx_1, fy_1, ..] in px
+/// * `features` (8x1): \[fx_1, fy_1, ..\] in px
 #[inline]
 pub fn projection(
     rotation: &[f64; 9],
@@ -133,13 +133,13 @@ pub fn projection(
     let t87 = t86 / t78;
     features[7] = t87;
 }
-/// Image Jacobian J_L of eq. (23): features per body velocity [v; w].
+/// Image Jacobian J_L of eq. (23): features per body velocity \[v; w\].
 ///
 /// Inputs:
 /// * `rotation` (3x3): R_co, 3x3 column-major
 /// * `position` (3x1): p_co in m
 /// * `points` (3x4): feature points p_oi in the object frame, 3 x n column-major (m)
-/// * `intrinsics` (2x1): [lx, ly] = lambda [alpha_x, alpha_y] in px
+/// * `intrinsics` (2x1): \[lx, ly\] = lambda \[alpha_x, alpha_y\] in px
 ///
 /// Outputs (every element is written):
 /// * `jacobian` (8x6): J_L, 2n x 6 column-major
@@ -581,14 +581,14 @@ pub fn image_jacobian(
 /// Image-space navigation function phi of eq. (34).
 ///
 /// Inputs:
-/// * `features` (8x1): image features [fx_1, fy_1, ..] in px
+/// * `features` (8x1): image features \[fx_1, fy_1, ..\] in px
 /// * `final_features` (8x1): final desired features f(g_cd_f) in px
-/// * `fov` (4x1): field of view [fx_min, fx_max, fy_min, fy_max] in px
+/// * `fov` (4x1): field of view \[fx_min, fx_max, fy_min, fy_max\] in px
 /// * `kappa` (1x1): navigation-function shape parameter kappa > 0
 /// * `gains` (8x1): diagonal of K_s
 ///
 /// Outputs (every element is written):
-/// * `phi` (1x1): potential in [0, 1)
+/// * `phi` (1x1): potential in \[0, 1)
 #[inline]
 pub fn nav_potential(
     features: &[f64; 8],
@@ -733,9 +733,9 @@ pub fn nav_potential(
 /// Gradient of phi with respect to the features, eq. (35).
 ///
 /// Inputs:
-/// * `features` (8x1): image features [fx_1, fy_1, ..] in px
+/// * `features` (8x1): image features \[fx_1, fy_1, ..\] in px
 /// * `final_features` (8x1): final desired features f(g_cd_f) in px
-/// * `fov` (4x1): field of view [fx_min, fx_max, fy_min, fy_max] in px
+/// * `fov` (4x1): field of view \[fx_min, fx_max, fy_min, fy_max\] in px
 /// * `kappa` (1x1): navigation-function shape parameter kappa > 0
 /// * `gains` (8x1): diagonal of K_s
 ///

@@ -19,9 +19,9 @@ pub const NX: usize = 2;
 /// State equation dx/dt = f(x, u, p).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `u` (1x1): input [acceleration]
-/// * `p` (5x1): weights [q1, q2, r, s1, s2] (not read by this kernel)
+/// * `x` (2x1): state \[position, velocity\]
+/// * `u` (1x1): input \[acceleration\]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\] (not read by this kernel)
 ///
 /// Outputs (every element is written):
 /// * `dx` (2x1): state derivative f(x, u, p)
@@ -33,9 +33,9 @@ pub fn f(x: &[f64; 2], u: &[f64; 1], _p: &[f64; 5], dx: &mut [f64; 2]) {
 /// Stage cost l(x, u, p).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `u` (1x1): input [acceleration]
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `x` (2x1): state \[position, velocity\]
+/// * `u` (1x1): input \[acceleration\]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `l` (1x1): stage cost
@@ -55,8 +55,8 @@ pub fn l(x: &[f64; 2], u: &[f64; 1], p: &[f64; 5], l: &mut [f64; 1]) {
 /// Terminal cost F(x, p).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `x` (2x1): state \[position, velocity\]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `terminal` (1x1): terminal cost
@@ -73,8 +73,8 @@ pub fn terminal(x: &[f64; 2], p: &[f64; 5], terminal: &mut [f64; 1]) {
 /// Gradient of the terminal cost, F_x(x, p).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `x` (2x1): state \[position, velocity\]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `phix` (2x1): dF/dx
@@ -92,10 +92,10 @@ pub fn phix(x: &[f64; 2], p: &[f64; 5], phix: &mut [f64; 2]) {
 /// Hamiltonian H = l + lmd^T f (exported so that tests can difference it).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `u` (1x1): input [acceleration]
+/// * `x` (2x1): state \[position, velocity\]
+/// * `u` (1x1): input \[acceleration\]
 /// * `lmd` (2x1): costate, same layout as x
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `h` (1x1): Hamiltonian
@@ -125,10 +125,10 @@ pub fn hamiltonian(
 /// Costate right-hand side H_x(x, u, lmd, p).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `u` (1x1): input [acceleration] (not read by this kernel)
+/// * `x` (2x1): state \[position, velocity\]
+/// * `u` (1x1): input \[acceleration\] (not read by this kernel)
 /// * `lmd` (2x1): costate, same layout as x
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `hx` (2x1): dH/dx
@@ -147,10 +147,10 @@ pub fn hx(x: &[f64; 2], _u: &[f64; 1], lmd: &[f64; 2], p: &[f64; 5], hx: &mut [f
 /// Optimality condition H_u(x, u, lmd, p).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity] (not read by this kernel)
-/// * `u` (1x1): input [acceleration]
+/// * `x` (2x1): state \[position, velocity\] (not read by this kernel)
+/// * `u` (1x1): input \[acceleration\]
 /// * `lmd` (2x1): costate, same layout as x
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `hu` (1x1): dH/du
@@ -165,10 +165,10 @@ pub fn hu(_x: &[f64; 2], u: &[f64; 1], lmd: &[f64; 2], p: &[f64; 5], hu: &mut [f
 /// f, H_x and H_u of one stage in one pass (shared subexpressions computed once).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `u` (1x1): input [acceleration]
+/// * `x` (2x1): state \[position, velocity\]
+/// * `u` (1x1): input \[acceleration\]
 /// * `lmd` (2x1): costate, same layout as x
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `dx` (2x1): state derivative f(x, u, p)
@@ -204,10 +204,10 @@ pub fn stage(
 /// H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).
 ///
 /// Inputs:
-/// * `x` (2x1): state [position, velocity]
-/// * `u` (1x1): input [acceleration]
+/// * `x` (2x1): state \[position, velocity\]
+/// * `u` (1x1): input \[acceleration\]
 /// * `lmd` (2x1): costate, same layout as x
-/// * `p` (5x1): weights [q1, q2, r, s1, s2]
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
 ///
 /// Outputs (every element is written):
 /// * `hx` (2x1): dH/dx

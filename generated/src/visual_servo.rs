@@ -19,9 +19,9 @@ pub const NX: usize = 14;
 /// State equation dx/dt = f(x, u, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho] (not read by this kernel)
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\] (not read by this kernel)
 ///
 /// Outputs (every element is written):
 /// * `dx` (14x1): state derivative f(x, u, p)
@@ -120,9 +120,9 @@ pub fn f(x: &[f64; 14], u: &[f64; 12], _p: &[f64; 17], dx: &mut [f64; 14]) {
 /// Stage cost l(x, u, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `l` (1x1): stage cost
@@ -208,8 +208,8 @@ pub fn l(x: &[f64; 14], u: &[f64; 12], p: &[f64; 17], l: &mut [f64; 1]) {
 /// Terminal cost F(x, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `terminal` (1x1): terminal cost
@@ -258,8 +258,8 @@ pub fn terminal(x: &[f64; 14], p: &[f64; 17], terminal: &mut [f64; 1]) {
 /// Gradient of the terminal cost, F_x(x, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `phix` (14x1): dF/dx
@@ -356,10 +356,10 @@ pub fn phix(x: &[f64; 14], p: &[f64; 17], phix: &mut [f64; 14]) {
 /// Hamiltonian H = l + lmd^T f (exported so that tests can difference it).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `h` (1x1): Hamiltonian
@@ -552,10 +552,10 @@ pub fn hamiltonian(
 /// Costate right-hand side H_x(x, u, lmd, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `hx` (14x1): dH/dx
@@ -736,10 +736,10 @@ pub fn hx(
 /// Optimality condition H_u(x, u, lmd, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `hu` (12x1): dH/du
@@ -878,10 +878,10 @@ pub fn hu(
 /// f, H_x and H_u of one stage in one pass (shared subexpressions computed once).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `dx` (14x1): state derivative f(x, u, p)
@@ -1268,10 +1268,10 @@ pub fn stage(
 /// H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).
 ///
 /// Inputs:
-/// * `x` (14x1): state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input [u_c; u_e], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
-/// * `p` (17x1): parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho\]
 ///
 /// Outputs (every element is written):
 /// * `hx` (14x1): dH/dx
