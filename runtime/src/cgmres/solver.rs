@@ -263,16 +263,19 @@ where
         };
         match newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres) {
             Ok(report) => {
-                // Multiple shooting starts from the consistent trajectory (zero defects).
-                single::residual::<M, NX, NU, NP>(
-                    &self.p,
-                    x,
-                    dtau,
-                    &self.u,
-                    &mut self.xs,
-                    &mut self.lmds,
-                    &mut self.work.f1,
-                );
+                // Multiple shooting starts from the consistent trajectory (zero defects);
+                // single shooting keeps no trajectory between updates.
+                if self.settings.shooting == Shooting::Multiple {
+                    single::residual::<M, NX, NU, NP>(
+                        &self.p,
+                        x,
+                        dtau,
+                        &self.u,
+                        &mut self.xs,
+                        &mut self.lmds,
+                        &mut self.work.f1,
+                    );
+                }
                 Ok(report)
             }
             Err(e) => {

@@ -19,7 +19,7 @@ use serde::Serialize;
 use crate::camera::{Camera, CameraError, Features, N_POINTS};
 use crate::controller::{
     ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
-    camera_velocity, split_input,
+    Weights, camera_velocity, split_input,
 };
 use crate::observer::{Estimate, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerStatus};
@@ -154,6 +154,31 @@ pub struct RunResult {
     pub f_final: Features,
 }
 
+/// The true pose errors at one instant and their state costs (13) against the planned and
+/// the final desired pose.
+struct TrueErrors {
+    g_ec: Pose,
+    g_ee: Pose,
+    g_ef: Pose,
+    cost_planned: f64,
+    cost_final: f64,
+}
+
+impl TrueErrors {
+    fn at(g_cd: &Pose, g_bar: &Pose, g_cd_f: &Pose, g_co: &Pose, w: &Weights) -> Self {
+        let g_ec = g_cd.inverse_compose(g_co);
+        let g_ee = g_bar.inverse_compose(g_co);
+        let g_ef = g_cd_f.inverse_compose(g_co);
+        Self {
+            cost_planned: state_cost(w, &g_ec, &g_ee),
+            cost_final: state_cost(w, &g_ef, &g_ee),
+            g_ec,
+            g_ee,
+            g_ef,
+        }
+    }
+}
+
 fn pose6(g: &Pose) -> [f64; 6] {
     let w = se3::log_so3(&g.r);
     [g.p[0], g.p[1], g.p[2], w[0], w[1], w[2]]
@@ -205,6 +230,15 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     let report_every = (steps / 100).max(1);
     let w = &sc.weights;
 
+    // The true errors at the end of one period are those at the start of the next, so each
+    // instant is evaluated once.
+    let mut start = TrueErrors::at(
+        reference.pose(),
+        observer.estimate(),
+        &sc.g_cd_f,
+        plant.pose(),
+        w,
+    );
     for k in 0..steps {
         let t = k as f64 * dt;
         let g_co = *plant.pose();
@@ -236,33 +270,33 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         plant.propagate(&v_exec, dt);
 
         // True errors at both ends of the period.
-        let g_ec0 = g_cd.inverse_compose(&g_co);
-        let g_ee0 = g_bar.inverse_compose(&g_co);
-        let g_ef0 = sc.g_cd_f.inverse_compose(&g_co);
-        let g_co1 = plant.pose();
-        let g_ee1 = observer.estimate().inverse_compose(g_co1);
-        let g_ec1 = reference.pose().inverse_compose(g_co1);
-        let g_ef1 = sc.g_cd_f.inverse_compose(g_co1);
+        let end = TrueErrors::at(
+            reference.pose(),
+            observer.estimate(),
+            &sc.g_cd_f,
+            plant.pose(),
+            w,
+        );
         let su = input_cost(w, &u);
         cost_planned.add(
             t,
             dt,
-            state_cost(w, &g_ec0, &g_ee0),
-            state_cost(w, &g_ec1, &g_ee1),
+            start.cost_planned,
+            end.cost_planned,
             su,
             sc.cost_interval,
         );
         cost_final.add(
             t,
             dt,
-            state_cost(w, &g_ef0, &g_ee0),
-            state_cost(w, &g_ef1, &g_ee1),
+            start.cost_final,
+            end.cost_final,
             su,
             sc.cost_interval,
         );
         fov.add(model.fov(), f_true.as_slice(), dt);
 
-        let x = se3::error_state(&g_ec0, &g_ee0);
+        let x = se3::error_state(&start.g_ec, &start.g_ee);
         let residual = law.residual();
         max_res = max_res.max(residual);
         sum_res += residual;
@@ -281,7 +315,7 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
             g_cd: pose6(&g_cd),
             g_bar: pose6(&g_bar),
             g_co: pose6(&g_co),
-            e_f: arr(g_ef0.error_vector().as_slice()),
+            e_f: arr(start.g_ef.error_vector().as_slice()),
             residual,
             update_us,
             phi: report.map_or(f64::NAN, |r| r.phi),
@@ -289,6 +323,7 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         if (k + 1) % report_every == 0 {
             progress((k + 1) as f64 / steps as f64);
         }
+        start = end;
     }
 
     let g_err = sc.g_cd_f.inverse_compose(plant.pose());
