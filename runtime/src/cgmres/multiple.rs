@@ -22,8 +22,7 @@
 
 use generated::OcpModel;
 
-use super::gmres::LinearOperator;
-use super::single::{add_scaled, add_scaled_slice, difference};
+use super::single::add_scaled;
 
 /// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
 /// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`.
@@ -100,57 +99,5 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
             add_scaled(&mut pred, &next[0], &hx, dtau);
             add_scaled(&mut cur[i], &pred, &el[i], scale);
         }
-    }
-}
-
-/// `W -> [F~(U + h W) - F~(U)] / h`, the condensed Jacobian product (module docs).
-pub(crate) struct CondensedProduct<'a, M, const NX: usize, const NU: usize, const NP: usize> {
-    pub(crate) p: &'a [f64; NP],
-    pub(crate) x0: &'a [f64; NX],
-    pub(crate) dtau: f64,
-    pub(crate) h: f64,
-    pub(crate) u: &'a [[f64; NU]],
-    pub(crate) ex: &'a [[f64; NX]],
-    pub(crate) el: &'a [[f64; NX]],
-    pub(crate) scale: f64,
-    /// `F~(U)`, computed once by the caller.
-    pub(crate) f_base: &'a [[f64; NU]],
-    pub(crate) u_pert: &'a mut [[f64; NU]],
-    pub(crate) xs: &'a mut [[f64; NX]],
-    pub(crate) lmds: &'a mut [[f64; NX]],
-    pub(crate) f_pert: &'a mut [[f64; NU]],
-    pub(crate) model: core::marker::PhantomData<fn() -> M>,
-}
-
-impl<M, const NX: usize, const NU: usize, const NP: usize> LinearOperator
-    for CondensedProduct<'_, M, NX, NU, NP>
-where
-    M: OcpModel<NX, NU, NP>,
-{
-    fn apply(&mut self, v: &[f64], out: &mut [f64]) {
-        add_scaled_slice(
-            self.u_pert.as_flattened_mut(),
-            self.u.as_flattened(),
-            v,
-            self.h,
-        );
-        sweep::<M, NX, NU, NP>(
-            self.p,
-            self.x0,
-            self.dtau,
-            self.u_pert,
-            self.ex,
-            self.el,
-            self.scale,
-            self.xs,
-            self.lmds,
-            self.f_pert,
-        );
-        difference(
-            out,
-            self.f_pert.as_flattened(),
-            self.f_base.as_flattened(),
-            1.0 / self.h,
-        );
     }
 }

@@ -12,7 +12,7 @@ use generated::OcpModel;
 
 use super::error::SolverError;
 use super::gmres::{Gmres, norm};
-use super::single::{JacobianProduct, add_scaled, residual};
+use super::single::{ForwardDifference, add_scaled, residual};
 use super::solver::Workspace;
 
 /// Restarts of the inner GMRES per Newton step; with the restart length `init_kmax` this
@@ -94,18 +94,16 @@ where
         // the early, far-from-optimal steps accurately.
         let target = r.min(0.1) * r;
         {
-            let mut op = JacobianProduct::<M, NX, NU, NP> {
-                p: prob.p,
-                x0: prob.x0,
-                dtau: prob.dtau,
+            let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+            let mut op = ForwardDifference {
                 h: prob.h,
                 u,
                 f_base: &w.f1,
                 u_pert: &mut w.u_pert,
-                xs: &mut w.xs_p,
-                lmds: &mut w.lmds_p,
                 f_pert: &mut w.f_pert,
-                model: core::marker::PhantomData,
+                sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
+                    residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, xs, lmds, f)
+                },
             };
             for _ in 0..MAX_RESTARTS {
                 let rep = gmres.solve(&mut op, &w.b, &mut w.step, prob.kmax, target);

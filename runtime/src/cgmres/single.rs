@@ -68,26 +68,22 @@ pub(crate) fn difference(out: &mut [f64], a: &[f64], b: &[f64], inv_h: f64) {
     }
 }
 
-/// `W -> [F(U + h W, x0, dtau) - F(U, x0, dtau)] / h`, the matrix-free `F_U W`.
-pub(crate) struct JacobianProduct<'a, M, const NX: usize, const NU: usize, const NP: usize> {
-    pub(crate) p: &'a [f64; NP],
-    pub(crate) x0: &'a [f64; NX],
-    pub(crate) dtau: f64,
+/// `W -> [F(U + h W) - F(U)] / h`, the matrix-free `F_U W` of any residual sweep: single
+/// shooting's `F(U, x0, dtau)` ([`residual`]) or multiple shooting's condensed `F~(U)`.
+pub(crate) struct ForwardDifference<'a, const NU: usize, S> {
     pub(crate) h: f64,
     pub(crate) u: &'a [[f64; NU]],
-    /// `F(U, x0, dtau)`, computed once by the caller.
+    /// `F(U)`, computed once by the caller.
     pub(crate) f_base: &'a [[f64; NU]],
     pub(crate) u_pert: &'a mut [[f64; NU]],
-    pub(crate) xs: &'a mut [[f64; NX]],
-    pub(crate) lmds: &'a mut [[f64; NX]],
     pub(crate) f_pert: &'a mut [[f64; NU]],
-    pub(crate) model: core::marker::PhantomData<fn() -> M>,
+    /// `(U, out) -> out = F(U)` with everything but the inputs fixed.
+    pub(crate) sweep: S,
 }
 
-impl<M, const NX: usize, const NU: usize, const NP: usize> LinearOperator
-    for JacobianProduct<'_, M, NX, NU, NP>
+impl<const NU: usize, S> LinearOperator for ForwardDifference<'_, NU, S>
 where
-    M: OcpModel<NX, NU, NP>,
+    S: FnMut(&[[f64; NU]], &mut [[f64; NU]]),
 {
     fn apply(&mut self, v: &[f64], out: &mut [f64]) {
         add_scaled_slice(
@@ -96,15 +92,7 @@ where
             v,
             self.h,
         );
-        residual::<M, NX, NU, NP>(
-            self.p,
-            self.x0,
-            self.dtau,
-            self.u_pert,
-            self.xs,
-            self.lmds,
-            self.f_pert,
-        );
+        (self.sweep)(self.u_pert, self.f_pert);
         difference(
             out,
             self.f_pert.as_flattened(),

@@ -7,10 +7,10 @@ use generated::OcpModel;
 
 use super::error::SolverError;
 use super::gmres::{Gmres, norm};
-use super::multiple::{self, CondensedProduct};
+use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
 use super::settings::{Settings, Shooting};
-use super::single::{self, JacobianProduct, add_scaled};
+use super::single::{self, ForwardDifference, add_scaled};
 
 /// Health of one continuation update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -418,37 +418,33 @@ where
         let du = self.du.as_flattened_mut();
         let rep = match s.shooting {
             Shooting::Single => {
-                let mut op = JacobianProduct::<M, NX, NU, NP> {
-                    p: &self.p,
-                    x0: &x_h,
-                    dtau: dtau_h,
+                let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+                let mut op = ForwardDifference {
                     h: s.h,
                     u: &self.u,
                     f_base: &w.f_base,
                     u_pert: &mut w.u_pert,
-                    xs: &mut w.xs_p,
-                    lmds: &mut w.lmds_p,
                     f_pert: &mut w.f_pert,
-                    model: PhantomData,
+                    sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
+                        single::residual::<M, NX, NU, NP>(&self.p, &x_h, dtau_h, u, xs, lmds, f)
+                    },
                 };
                 self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
             }
             Shooting::Multiple => {
-                let mut op = CondensedProduct::<M, NX, NU, NP> {
-                    p: &self.p,
-                    x0: &x_h,
-                    dtau: dtau_h,
+                let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+                let (ex, el) = (&self.ex, &self.el);
+                let mut op = ForwardDifference {
                     h: s.h,
                     u: &self.u,
-                    ex: &self.ex,
-                    el: &self.el,
-                    scale: keep,
                     f_base: &w.f_base,
                     u_pert: &mut w.u_pert,
-                    xs: &mut w.xs_p,
-                    lmds: &mut w.lmds_p,
                     f_pert: &mut w.f_pert,
-                    model: PhantomData,
+                    sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
+                        multiple::sweep::<M, NX, NU, NP>(
+                            &self.p, &x_h, dtau_h, u, ex, el, keep, xs, lmds, f,
+                        )
+                    },
                 };
                 self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
             }
