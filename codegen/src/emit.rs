@@ -119,7 +119,46 @@ fn binary_expr(op: Binary, a: TokenStream, b: TokenStream) -> TokenStream {
     }
 }
 
+/// For each instruction, how many live divisions divide by the value it defines (values
+/// are followed through `ASSIGN`, which only renames them).
+fn divisor_uses(tape: &Tape, work_size: usize) -> Vec<usize> {
+    let mut def = vec![usize::MAX; work_size];
+    let mut uses = vec![0; tape.instrs.len()];
+    for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
+        if !live {
+            continue;
+        }
+        match *instr {
+            Instr::Assign { slot, src } => def[slot] = def[src],
+            Instr::Binary {
+                slot,
+                op: Binary::Div,
+                b,
+                ..
+            } => {
+                uses[def[b]] += 1;
+                def[slot] = k;
+            }
+            _ => {
+                if let Some(slot) = instr.written_slot() {
+                    def[slot] = k;
+                }
+            }
+        }
+    }
+    uses
+}
+
 /// The statements of one kernel body, and which inputs it reads.
+///
+/// One rewrite is applied to the tape: a value that two or more divisions divide by gets
+/// its reciprocal computed once, and those divisions become multiplications by it
+/// (`a / d` -> `a * (1 / d)`). A division takes several times as long as a multiplication
+/// and cannot overlap with the next one on most cores; CasADi's derivatives of a quotient
+/// divide by the same denominator repeatedly (`(a / d) / d` in the gradient of `a / d`). It
+/// is the only place where the emitted arithmetic differs from the tape's: each rewritten
+/// quotient carries one more rounding (relative change at most about 2^-52), within the
+/// tolerance every fixture and cross-check applies.
 fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
     let input_names: Vec<Ident> = function.inputs.iter().map(|a| ident(&a.name)).collect();
     let output_names: Vec<Ident> = function.outputs.iter().map(|a| ident(&a.name)).collect();
@@ -139,9 +178,63 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
             .expect("validated tape reads written slots")
             .tokens()
     };
-    for (instr, live) in tape.instrs.iter().zip(&tape.live) {
+    let divisor_uses = divisor_uses(tape, function.work_size);
+    // The defining instruction of each slot's value, and the reciprocals emitted so far,
+    // by defining instruction.
+    let mut def = vec![usize::MAX; function.work_size];
+    let mut reciprocal: Vec<Option<Ident>> = vec![None; tape.instrs.len()];
+    for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
         if !live {
             continue;
+        }
+        let divisor = match *instr {
+            Instr::Assign { src, .. } => def[src],
+            Instr::Binary {
+                op: Binary::Div, b, ..
+            } => def[b],
+            _ => usize::MAX,
+        };
+        match *instr {
+            Instr::Assign { slot, .. } => def[slot] = divisor,
+            _ => {
+                if let Some(slot) = instr.written_slot() {
+                    def[slot] = k;
+                }
+            }
+        }
+        match *instr {
+            Instr::Binary {
+                slot,
+                op: Binary::Div,
+                a,
+                b,
+            } if divisor_uses[divisor] >= 2 => {
+                let r = match &reciprocal[divisor] {
+                    Some(r) => r.clone(),
+                    None => {
+                        let r = fresh();
+                        let d = get(&slots, b);
+                        statements.push(quote!(let #r = 1.0 / #d;));
+                        reciprocal[divisor] = Some(r.clone());
+                        r
+                    }
+                };
+                let numerator = slots[a]
+                    .clone()
+                    .expect("validated tape reads written slots");
+                slots[slot] = Some(match numerator {
+                    // 1 * r = r exactly.
+                    Value::Literal(1.0) => Value::Temp(r),
+                    numerator => {
+                        let id = fresh();
+                        let n = numerator.tokens();
+                        statements.push(quote!(let #id = #n * #r;));
+                        Value::Temp(id)
+                    }
+                });
+                continue;
+            }
+            _ => {}
         }
         match *instr {
             Instr::Input { slot, arg, element } => {
@@ -478,7 +571,7 @@ pub fn model_source(export: &Export, source: &str) -> Result<String> {
         #![doc = ""]
         #![doc = #model_doc]
         #![cfg_attr(rustfmt, rustfmt::skip)]
-        // Generated arithmetic is written exactly as the tape computes it.
+        // Generated arithmetic is written as the tape computes it (repeated divisors aside).
         #![allow(clippy::approx_constant, clippy::too_many_arguments, clippy::float_cmp, clippy::excessive_precision)]
         #(#items)*
     };

@@ -75,6 +75,54 @@ fn small_tape_becomes_the_expected_ssa_function() {
     assert!(source.contains("flops: 4,"), "{source}");
 }
 
+/// q = (a0 / a1, (a0 / a1) / a1, 1 / a1, a1 / a0): three divisions by the value a1 (one
+/// through a renaming ASSIGN, one of them `1 / a1`), one by a0.
+const DIVISIONS: &str = r#"{
+  "schema": "pvfc-tape", "schema_version": 1, "casadi_version": "3.8.2",
+  "model": "div", "kind": "camera", "doc": "Divisions.",
+  "options": {}, "constants": {},
+  "functions": [{
+    "name": "q", "doc": "Quotients.",
+    "inputs": [{"name": "a", "rows": 2, "cols": 1, "doc": "input a"}],
+    "outputs": [{"name": "q", "rows": 4, "cols": 1, "doc": "q"}],
+    "work_size": 4,
+    "instructions": [
+      {"op": "INPUT", "in": [0, 0], "out": [0]},
+      {"op": "INPUT", "in": [0, 1], "out": [1]},
+      {"op": "DIV", "in": [0, 1], "out": [2]},
+      {"op": "OUTPUT", "in": [2], "out": [0, 0]},
+      {"op": "ASSIGN", "in": [1], "out": [3]},
+      {"op": "DIV", "in": [2, 3], "out": [2]},
+      {"op": "OUTPUT", "in": [2], "out": [0, 1]},
+      {"op": "CONST", "in": [], "out": [2], "value": 1.0},
+      {"op": "DIV", "in": [2, 1], "out": [2]},
+      {"op": "OUTPUT", "in": [2], "out": [0, 2]},
+      {"op": "DIV", "in": [1, 0], "out": [2]},
+      {"op": "OUTPUT", "in": [2], "out": [0, 3]}
+    ],
+    "fixtures": [{"inputs": [[3.0, 2.0]], "outputs": [[1.5, 0.75, 0.5, 0.6666666666666666]]}]
+  }]
+}"#;
+
+#[test]
+fn repeated_divisors_become_one_reciprocal() {
+    let source = model_source(&Export::parse(DIVISIONS, "div.json").unwrap(), "x").unwrap();
+    // Written by hand: one reciprocal of a1 at its first use, products for the three
+    // divisions by it (`1 / a1` is the reciprocal itself), the lone division by a0 kept.
+    let expected = "    let t0 = 1.0 / a[1];
+    let t1 = a[0] * t0;
+    q[0] = t1;
+    let t2 = t1 * t0;
+    q[1] = t2;
+    q[2] = t0;
+    let t3 = a[1] / a[0];
+    q[3] = t3;
+}";
+    assert!(source.contains(expected), "emitted:\n{source}");
+    // The tape's arithmetic count: four divisions.
+    assert!(source.contains("flops: 4,"), "{source}");
+}
+
 #[test]
 fn generation_is_deterministic() {
     let mut exports = FileSet::new();
