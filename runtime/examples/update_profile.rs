@@ -6,6 +6,7 @@
 //!
 //! cargo build --release -p runtime --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
+//! target/release/examples/update_profile time 20 [long] [multiple]   # min/median wall time per update
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200 [long] [multiple]
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 1200 [long] [multiple]
 //!
@@ -138,6 +139,28 @@ fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usi
     worst
 }
 
+/// Mean wall time of the updates between 0.5 s and 1.5 s of one closed loop from the
+/// start (the window the criterion benchmark samples). The minimum over several loops is a
+/// steadier A/B comparison on a shared machine than one long measurement: interference
+/// only ever adds time.
+fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> f64 {
+    let mut x = initial_state();
+    let mut spent = 0.0;
+    let (from, to) = ((0.5 / DT) as usize, (1.5 / DT) as usize);
+    for k in 0..to {
+        let t = k as f64 * DT;
+        let start = std::time::Instant::now();
+        solver.update(t, &x).expect("update");
+        if k >= from {
+            spent += start.elapsed().as_secs_f64();
+        }
+        let mut dx = [0.0; NX];
+        VisualServo::f(&x, solver.u0(), &P_SIM, &mut dx);
+        x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
+    }
+    spent / (to - from) as f64
+}
+
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let mut flag = |name: &str| {
@@ -192,9 +215,25 @@ fn main() {
                 println!("  kernel flops per update: {total:.0}");
             }
         }
+        Some("time") => {
+            let batches: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(20);
+            let mut means = Vec::with_capacity(batches);
+            for _ in 0..batches {
+                let mut solver =
+                    Cgmres::<VisualServo, NX, NU, NP>::new(settings(shooting, long), P_SIM)
+                        .unwrap();
+                means.push(timed_run(&mut solver));
+            }
+            means.sort_by(f64::total_cmp);
+            println!(
+                "{shooting:?} shooting, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}",
+                means[0] * 1e6,
+                means[batches / 2] * 1e6
+            );
+        }
         Some(other) => {
             eprintln!(
-                "usage: update_profile [count | run UPDATES] [long] [multiple], got `{other}`"
+                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple], got `{other}`"
             );
             std::process::exit(2);
         }

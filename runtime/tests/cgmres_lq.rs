@@ -12,7 +12,7 @@ mod cgmres_common;
 
 use cgmres_common::{LQ_P, dist, lq_riccati, plant};
 use generated::lq::Lq;
-use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError};
+use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
 
 type LqSolver = Cgmres<Lq, 2, 1, 5>;
 
@@ -56,9 +56,16 @@ fn newton_solution_matches_discrete_riccati() {
 fn continuation_stays_within_the_riccati_bound() {
     let n = 20;
     let dt = 0.01;
-    for shooting in BOTH {
+    let schemes = [
+        (Shooting::Single, JacobianPoint::Current),
+        (Shooting::Single, JacobianPoint::Shifted),
+        (Shooting::Multiple, JacobianPoint::Shifted),
+    ];
+    for (shooting, jacobian_at) in schemes {
         for alpha in [0.0, 2.0] {
-            let mut solver = LqSolver::new(settings(shooting, n, 1.0, alpha, dt), LQ_P).unwrap();
+            let mut s = settings(shooting, n, 1.0, alpha, dt);
+            s.jacobian_at = jacobian_at;
+            let mut solver = LqSolver::new(s, LQ_P).unwrap();
             let mut x = [1.0, 0.0];
             for k in 0..300 {
                 let t = k as f64 * dt;
@@ -70,11 +77,46 @@ fn continuation_stays_within_the_riccati_bound() {
                 let bound = (f + ROUNDING) / LQ_P[2];
                 assert!(
                     err <= bound,
-                    "{shooting:?} alpha {alpha} t {t}: {err:e} > {bound:e}"
+                    "{shooting:?} {jacobian_at:?} alpha {alpha} t {t}: {err:e} > {bound:e}"
                 );
             }
         }
     }
+}
+
+/// The two places for single shooting's Jacobian products differ only where `F_U` depends
+/// on the state or time. For this problem with a fixed horizon it depends on neither (`F`
+/// is affine in `U`, and the horizon, hence `dtau`, is constant), so both schemes compute
+/// the same update and may differ only by rounding: each forward difference carries about
+/// `eps |F| / h` ~ 2e-16 * 10 / 1e-6 = 2e-9 of it, which GMRES scales by at most
+/// `1 / r = 10` (`F_U >= r I`) into `dU`, and `U` moves by `dt dU`. Over 300 updates that
+/// is at most 300 * 0.01 * 2e-8 = 6e-8 even without the loop's contraction; 1e-6 is the
+/// bound. (With a growing horizon the schemes differ at first order in `h`.)
+#[test]
+fn jacobian_points_agree_where_the_jacobian_is_constant() {
+    let dt = 0.01;
+    let run = |jacobian_at| {
+        let mut s = settings(Shooting::Single, 20, 1.0, 0.0, dt);
+        s.jacobian_at = jacobian_at;
+        let mut solver = LqSolver::new(s, LQ_P).unwrap();
+        let mut x = [1.0, 0.0];
+        let mut inputs = Vec::new();
+        for k in 0..300 {
+            solver.update(k as f64 * dt, &x).unwrap();
+            inputs.extend_from_slice(solver.solution().as_flattened());
+            x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
+        }
+        inputs
+    };
+    let (current, shifted) = (run(JacobianPoint::Current), run(JacobianPoint::Shifted));
+    let worst = current
+        .iter()
+        .zip(&shifted)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-6, "largest input difference {worst:e}");
+    // The inputs are of order one, so the comparison is not vacuous.
+    assert!(current.iter().any(|u| u.abs() > 0.1));
 }
 
 /// With `zeta = 1/dt` the continuation removes the residual within a period, and what is

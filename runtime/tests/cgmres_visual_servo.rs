@@ -14,7 +14,7 @@ mod cgmres_common;
 use cgmres_common::plant;
 use generated::OcpModel;
 use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, Settings, Shooting};
+use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
 
 type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
 
@@ -113,9 +113,15 @@ fn assert_newton_confirms(solver: &VsSolver, t: f64, x: &[f64; 14], scale: f64, 
 #[test]
 fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
     let dt = 0.002;
-    for shooting in BOTH {
+    let schemes = [
+        (Shooting::Single, JacobianPoint::Current),
+        (Shooting::Single, JacobianPoint::Shifted),
+        (Shooting::Multiple, JacobianPoint::Shifted),
+    ];
+    for (shooting, jacobian_at) in schemes {
         let mut s = Settings::new(0.04, dt);
         s.shooting = shooting;
+        s.jacobian_at = jacobian_at;
         let mut solver = VsSolver::new(s, P_SIM).unwrap();
         let mut x = sim_initial_state();
         for k in 0..1000 {
@@ -127,10 +133,11 @@ fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
             let scale = zero_input_residual(&P_SIM, &x, solver.horizon(t1) / 10.0, 10);
             assert!(
                 f < scale,
-                "{shooting:?} t {t1}: |F| {f:e} >= |F(U=0)| {scale:e}"
+                "{shooting:?} {jacobian_at:?} t {t1}: |F| {f:e} >= |F(U=0)| {scale:e}"
             );
             if [1, 50, 250, 500, 1000].contains(&(k + 1)) {
-                assert_newton_confirms(&solver, t1, &x, scale, &format!("{shooting:?} t {t1}"));
+                let what = format!("{shooting:?} {jacobian_at:?} t {t1}");
+                assert_newton_confirms(&solver, t1, &x, scale, &what);
             }
         }
         // The loop converged (the paper's Fig. 4): the error state fell by orders.

@@ -72,13 +72,8 @@ impl Gmres {
         k: usize,
         tol: f64,
     ) -> GmresReport {
-        let dim = self.dim;
-        let kmax = self.kmax;
-        let k = k.min(kmax);
-        let ld = kmax + 1;
-
         // r0 = b - A x, skipping the product for a zero start (A 0 = 0 exactly).
-        let (v0, _) = self.basis.split_at_mut(dim);
+        let (v0, _) = self.basis.split_at_mut(self.dim);
         if x.iter().all(|&xi| xi == 0.0) {
             v0.copy_from_slice(b);
         } else {
@@ -87,6 +82,38 @@ impl Gmres {
                 *v = bi - *v;
             }
         }
+        self.iterate(op, x, k, tol)
+    }
+
+    /// Like [`solve`](Self::solve), but the caller writes the initial residual `b - A x`
+    /// itself (into the slice `r0` is given): when the residual can be formed from
+    /// evaluations the caller needs anyway, that saves the product `A x`. Adds the
+    /// correction to `x`.
+    pub(crate) fn solve_from_residual<A: LinearOperator>(
+        &mut self,
+        op: &mut A,
+        r0: impl FnOnce(&mut [f64]),
+        x: &mut [f64],
+        k: usize,
+        tol: f64,
+    ) -> GmresReport {
+        r0(&mut self.basis[..self.dim]);
+        self.iterate(op, x, k, tol)
+    }
+
+    /// The Arnoldi iteration from the initial residual in the first basis slot.
+    fn iterate<A: LinearOperator>(
+        &mut self,
+        op: &mut A,
+        x: &mut [f64],
+        k: usize,
+        tol: f64,
+    ) -> GmresReport {
+        let dim = self.dim;
+        let kmax = self.kmax;
+        let k = k.min(kmax);
+        let ld = kmax + 1;
+        let (v0, _) = self.basis.split_at_mut(dim);
         let beta = norm(v0);
         if beta.is_nan() || beta <= tol || beta == 0.0 {
             // Converged already, or non-finite: the caller checks the residual.
@@ -135,7 +162,7 @@ impl Gmres {
                 col[i + 1] = -s * a + c * bb;
             }
             let (a, bb) = (col[j], col[j + 1]);
-            let r = a.hypot(bb);
+            let r = hypot(a, bb);
             if r == 0.0 {
                 // The new column lies in the span of the previous ones: the operator is
                 // singular on the Krylov space; keep the solution over v_0..v_{j-1}.
@@ -196,12 +223,25 @@ fn norm_from_sq(s: f64, v: &[f64]) -> f64 {
     m * s.sqrt()
 }
 
+/// `sqrt(a^2 + b^2)` without overflow or underflow: the plain formula when the sum of
+/// squares is safely in range, as it is in all but degenerate cases, and `f64::hypot`
+/// otherwise. The library `hypot` is exact to within an ulp in every case but takes a
+/// slow path always (about 20 ns here, a few percent of an update at the paper's setting
+/// with one call per Krylov direction); the plain formula is within about an ulp.
+fn hypot(a: f64, b: f64) -> f64 {
+    let s = a * a + b * b;
+    if s > 1e-280 && s < 1e280 {
+        s.sqrt()
+    } else {
+        a.hypot(b)
+    }
+}
+
 /// Lanes of the dot products: independent partial sums. A single running sum is one long
 /// dependency chain (latency-bound, and not vectorisable under strict floating-point
-/// order). LLVM packs the lanes in pairs into 128-bit registers (on x86-64, x86-64-v3 and
-/// native alike, as measured here), so sixteen lanes are eight independent chains: enough
-/// that a Gram-Schmidt pass is bound by its loads and arithmetic, not by the latency of its
-/// additions. The assignment of elements to lanes is fixed here, not by the compiler, so
+/// order). Sixteen lanes are eight independent 2-wide chains on SSE2 and four 4-wide ones
+/// with AVX (see [`reduce`]): enough that a Gram-Schmidt pass is bound by its loads and
+/// arithmetic, not by the latency of its additions. The assignment of elements to lanes is fixed here, not by the compiler, so
 /// every CPU target computes bit-for-bit the same sums.
 const LANES: usize = 16;
 
@@ -216,8 +256,17 @@ fn reduce8(a: [f64; HALF]) -> f64 {
 }
 
 /// Sum of all lanes: the two halves lane by lane, then [`reduce8`].
+///
+/// The lanes pass through `black_box` first. Without it LLVM's SLP vectoriser plans the
+/// loop that fills `acc` together with this reduction tree, whose pairwise shape leads it
+/// to 128-bit registers on every target; behind the barrier the loop is vectorised on its
+/// own and uses the full 256-bit registers of AVX targets (four independent chains of
+/// four lanes), while SSE2 builds keep their eight 2-wide chains. The barrier costs one
+/// spill of the sixteen lanes per dot product; the arithmetic, and so the result, is the
+/// same on every target.
 #[inline(always)]
 fn reduce(acc: [f64; LANES]) -> f64 {
+    let acc = core::hint::black_box(acc);
     reduce8(core::array::from_fn(|k| acc[k] + acc[k + HALF]))
 }
 
@@ -375,6 +424,33 @@ mod tests {
             assert!((xi - ti).abs() < 1e-14, "{x:?}");
         }
         assert!(rep.residual < 1e-14);
+    }
+
+    #[test]
+    fn caller_formed_residual_continues_a_warm_start_like_solve() {
+        // The same system from a nonzero start: solve() forms b - A x0 itself,
+        // solve_from_residual() is handed it; both must add the same correction to x0.
+        let a = [4.0, 1.0, 0.0, -2.0, 3.0, 1.0, 0.5, 0.0, 2.0];
+        let b = [1.0, 2.0, 3.0];
+        let x0 = [0.3, -0.1, 0.2];
+        let mut r0 = [0.0; 3];
+        Dense { a: &a, n: 3 }.apply(&x0, &mut r0);
+        r0.iter_mut().zip(&b).for_each(|(r, bi)| *r = bi - *r);
+        let (mut x_solve, mut x_from) = (x0, x0);
+        let mut gm = Gmres::new(3, 3);
+        gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x_solve, 2, 0.0);
+        let rep = gm.solve_from_residual(
+            &mut Dense { a: &a, n: 3 },
+            |v0| v0.copy_from_slice(&r0),
+            &mut x_from,
+            2,
+            0.0,
+        );
+        // The residual was formed with solve()'s own arithmetic, so the results are equal
+        // to the bit.
+        assert_eq!(x_solve, x_from);
+        assert_eq!(rep.iterations, 2);
+        assert!(x_from != x0);
     }
 
     #[test]

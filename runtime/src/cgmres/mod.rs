@@ -38,5 +38,5 @@ mod solver;
 
 pub use error::SolverError;
 pub use newton::NewtonReport;
-pub use settings::{Settings, SettingsError, Shooting};
+pub use settings::{JacobianPoint, Settings, SettingsError, Shooting};
 pub use solver::{Cgmres, Status};

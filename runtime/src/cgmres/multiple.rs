@@ -81,23 +81,29 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     let n = u.len();
     let mut dx = [0.0; NX];
     let mut hx = [0.0; NX];
-    xs[0] = *x0;
+    // Running values in locals, as in the single-shooting sweep (no store-to-load forward
+    // on the recursion's critical path).
+    let mut x = *x0;
+    xs[0] = x;
     for i in 0..n {
-        M::f(&xs[i], &u[i], p, &mut dx);
+        M::f(&x, &u[i], p, &mut dx);
         let mut pred = [0.0; NX];
-        add_scaled(&mut pred, &xs[i], &dx, dtau);
-        add_scaled(&mut xs[i + 1], &pred, &ex[i + 1], scale);
+        add_scaled(&mut pred, &x, &dx, dtau);
+        add_scaled(&mut x, &pred, &ex[i + 1], scale);
+        xs[i + 1] = x;
     }
     let mut phix = [0.0; NX];
-    M::phix(&xs[n], p, &mut phix);
-    add_scaled(&mut lmds[n], &phix, &el[n], scale);
+    M::phix(&x, p, &mut phix);
+    let mut lmd = [0.0; NX];
+    add_scaled(&mut lmd, &phix, &el[n], scale);
+    lmds[n] = lmd;
     for i in (0..n).rev() {
-        let (cur, next) = lmds.split_at_mut(i + 1);
-        M::costate(&xs[i], &u[i], &next[0], p, &mut hx, &mut out[i]);
+        M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
         if i >= 1 {
             let mut pred = [0.0; NX];
-            add_scaled(&mut pred, &next[0], &hx, dtau);
-            add_scaled(&mut cur[i], &pred, &el[i], scale);
+            add_scaled(&mut pred, &lmd, &hx, dtau);
+            add_scaled(&mut lmd, &pred, &el[i], scale);
+            lmds[i] = lmd;
         }
     }
 }

@@ -22,6 +22,23 @@ pub enum Shooting {
     Multiple,
 }
 
+/// Where single shooting takes the forward-difference Jacobian products `F_U W`. Both are
+/// first-order approximations of the same `F_U(U, x, t)` with the same truncation order in
+/// `h`; they differ in how many residual sweeps an update costs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JacobianPoint {
+    /// At the measured state and time: `F_U W ~ [F(U + h W, x, t) - F(U, x, t)] / h`.
+    /// GMRES then starts from the residual `b - F_U dU0` of the warm start `dU0` formed as
+    /// one directional difference, `-zeta F - [F(U + h dU0, x + h xdot, t + h) - F(U, x,
+    /// t)] / h` (the telescoped sum of SPEC section 4's two differences), so an update
+    /// costs `kmax + 2` sweeps. The default.
+    Current,
+    /// At the shifted point, `F_U W ~ [F(U + h W, x + h xdot, t + h) - F(U, x + h xdot, t +
+    /// h)] / h`, exactly as written in Ohtsuka (2004) and SPEC section 4: `kmax + 3` sweeps
+    /// (the shifted base is one more). Multiple shooting always uses this form.
+    Shifted,
+}
+
 /// Settings of a [`Cgmres`](super::Cgmres) solver. Build with [`Settings::new`] and adjust
 /// fields; [`Settings::validate`] (called by the solver's constructor) checks them.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +75,8 @@ pub struct Settings {
     pub divergence_bound: f64,
     /// Single or multiple shooting.
     pub shooting: Shooting,
+    /// Where single shooting's Jacobian products are taken (ignored by multiple shooting).
+    pub jacobian_at: JacobianPoint,
 }
 
 impl Settings {
@@ -66,8 +85,9 @@ impl Settings {
     /// driven to zero within about one period), `h = 1e-6` (close to the optimum of
     /// forward-difference truncation against rounding for residuals of order one),
     /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
-    /// single shooting, initial solve to `|F| <= 1e-10` in at most 50 damped Newton steps
-    /// with 50-dimensional Krylov spaces, and a divergence bound of `1e6` on `|F|`.
+    /// single shooting with Jacobian products at the current point
+    /// ([`JacobianPoint::Current`]), initial solve to `|F| <= 1e-10` in at most 50 damped
+    /// Newton steps with 50-dimensional Krylov spaces, and a divergence bound of `1e6` on `|F|`.
     pub fn new(tf: f64, dt: f64) -> Self {
         Self {
             n: 10,
@@ -82,6 +102,7 @@ impl Settings {
             init_kmax: 50,
             divergence_bound: 1e6,
             shooting: Shooting::Single,
+            jacobian_at: JacobianPoint::Current,
         }
     }
 

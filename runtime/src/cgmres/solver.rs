@@ -9,7 +9,7 @@ use super::error::SolverError;
 use super::gmres::{Gmres, norm};
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
-use super::settings::{Settings, Shooting};
+use super::settings::{JacobianPoint, Settings, Shooting};
 use super::single::{self, ForwardDifference, add_scaled};
 
 /// Health of one continuation update.
@@ -345,6 +345,9 @@ where
         let keep = 1.0 - s.h * s.zeta;
         let w = &mut self.work;
 
+        // Single shooting at the current point needs F(U + h dU, x + h xdot, t + h) with
+        // the warm start dU; at the shifted point, F(U, x + h xdot, t + h).
+        let current = s.shooting == Shooting::Single && s.jacobian_at == JacobianPoint::Current;
         let defect = match s.shooting {
             Shooting::Single => {
                 single::residual::<M, NX, NU, NP>(
@@ -356,11 +359,19 @@ where
                     &mut w.lmds,
                     &mut w.f1,
                 );
+                let shifted_inputs = if current {
+                    for ((up, ui), di) in w.u_pert.iter_mut().zip(&self.u).zip(&self.du) {
+                        add_scaled(up, ui, di, s.h);
+                    }
+                    &w.u_pert
+                } else {
+                    &self.u
+                };
                 single::residual::<M, NX, NU, NP>(
                     &self.p,
                     &x_h,
                     dtau_h,
-                    &self.u,
+                    shifted_inputs,
                     &mut w.xs,
                     &mut w.lmds,
                     &mut w.f_base,
@@ -395,7 +406,12 @@ where
             }
         };
         let optimality = norm(w.f1.as_flattened());
-        let total = optimality.hypot(defect);
+        // hypot(x, 0) = |x| exactly; skipping the library call matters at small horizons.
+        let total = if defect == 0.0 {
+            optimality
+        } else {
+            optimality.hypot(defect)
+        };
         if !total.is_finite() {
             return Err(non_finite("the residual"));
         }
@@ -407,18 +423,36 @@ where
             });
         }
         let inv_h = 1.0 / s.h;
-        for ((bi, f1), fb) in
-            w.b.iter_mut()
-                .zip(w.f1.as_flattened())
-                .zip(w.f_base.as_flattened())
-        {
-            *bi = -s.zeta * f1 - (fb - f1) * inv_h;
-        }
+        // -zeta F1 - (F~ - F1) / h with F1 = F(U, x, t) and F~ the sweep at (x + h xdot,
+        // t + h) in w.f_base. With F~ at the same U (shifted point, multiple shooting) this
+        // is the right-hand side b of F_U dU = b; with F~ at U + h dU (current point) it is
+        // already the initial residual b - F_U dU of the warm start.
+        let combine = |b: &mut [f64], f1: &[f64], f_shifted: &[f64]| {
+            for ((bi, f1), fs) in b.iter_mut().zip(f1).zip(f_shifted) {
+                *bi = -s.zeta * f1 - (fs - f1) * inv_h;
+            }
+        };
 
         let du = self.du.as_flattened_mut();
+        let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
         let rep = match s.shooting {
+            Shooting::Single if current => {
+                let (f1, f_shifted) = (&w.f1, &w.f_base);
+                let mut op = ForwardDifference {
+                    h: s.h,
+                    u: &self.u,
+                    f_base: f1,
+                    u_pert: &mut w.u_pert,
+                    f_pert: &mut w.f_pert,
+                    sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
+                        single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, xs, lmds, f)
+                    },
+                };
+                let r0 = |r0: &mut [f64]| combine(r0, f1.as_flattened(), f_shifted.as_flattened());
+                self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
+            }
             Shooting::Single => {
-                let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+                combine(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
                 let mut op = ForwardDifference {
                     h: s.h,
                     u: &self.u,
@@ -432,7 +466,7 @@ where
                 self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
             }
             Shooting::Multiple => {
-                let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+                combine(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
                 let (ex, el) = (&self.ex, &self.el);
                 let mut op = ForwardDifference {
                     h: s.h,

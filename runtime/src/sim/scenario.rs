@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use serde::Deserialize;
 
 use crate::camera::{CameraConfig, CameraModel, Fov, N_FEATURES};
-use crate::cgmres::{Settings, Shooting};
+use crate::cgmres::{JacobianPoint, Settings, Shooting};
 use crate::controller::Weights;
 use crate::planner::PlannerConfig;
 use crate::se3::Pose;
@@ -67,6 +67,14 @@ pub enum ObserverVelocity {
 enum ShootingName {
     Single,
     Multiple,
+}
+
+/// Where single shooting takes its Jacobian products, as spelled in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum JacobianName {
+    Current,
+    Shifted,
 }
 
 /// A pose as written in a file: translation and rotation vector `xi theta`.
@@ -191,6 +199,8 @@ pub struct RhcSection {
     pub divergence_bound: f64,
     /// `"single"` or `"multiple"`.
     shooting: ShootingName,
+    /// `"current"` or `"shifted"`: where single shooting takes its Jacobian products.
+    jacobian_at: JacobianName,
 }
 
 /// `[planner]`.
@@ -590,6 +600,10 @@ impl Scenario {
             shooting: match r.shooting {
                 ShootingName::Single => Shooting::Single,
                 ShootingName::Multiple => Shooting::Multiple,
+            },
+            jacobian_at: match r.jacobian_at {
+                JacobianName::Current => JacobianPoint::Current,
+                JacobianName::Shifted => JacobianPoint::Shifted,
             },
         };
         if let Err(e) = settings.validate() {
