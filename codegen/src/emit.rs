@@ -20,6 +20,8 @@ enum Value {
     Input(Ident, usize),
     /// A non-negative (or non-finite) constant written inline.
     Literal(f64),
+    /// A product not yet emitted: its only use is a sum, which takes it as a `mul_add`.
+    Product(TokenStream, TokenStream),
 }
 
 impl Value {
@@ -31,6 +33,7 @@ impl Value {
                 quote!(#arg[#i])
             }
             Value::Literal(v) => float_tokens(*v),
+            Value::Product(a, b) => quote!(#a * #b),
         }
     }
 }
@@ -149,9 +152,60 @@ fn divisor_uses(tape: &Tape, work_size: usize) -> Vec<usize> {
     uses
 }
 
+/// For each instruction, whether it is a product whose value is read exactly once, by an
+/// addition or subtraction (so the two can become one `mul_add`).
+fn fusable_products(tape: &Tape, work_size: usize) -> Vec<bool> {
+    let mut def = vec![usize::MAX; work_size];
+    let mut uses = vec![0usize; tape.instrs.len()];
+    let mut read_by_sum = vec![false; tape.instrs.len()];
+    for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
+        if !live {
+            continue;
+        }
+        if let Instr::Assign { slot, src } = *instr {
+            def[slot] = def[src];
+            continue;
+        }
+        let is_sum = matches!(
+            instr,
+            Instr::Binary {
+                op: Binary::Add | Binary::Sub,
+                ..
+            }
+        );
+        for slot in instr.read_slots().into_iter().flatten() {
+            uses[def[slot]] += 1;
+            read_by_sum[def[slot]] = is_sum;
+        }
+        if let Some(slot) = instr.written_slot() {
+            def[slot] = k;
+        }
+    }
+    tape.instrs
+        .iter()
+        .enumerate()
+        .map(|(k, instr)| {
+            matches!(
+                instr,
+                Instr::Binary {
+                    op: Binary::Mul,
+                    ..
+                }
+            ) && uses[k] == 1
+                && read_by_sum[k]
+        })
+        .collect()
+}
+
 /// The statements of one kernel body, and which inputs it reads.
 ///
-/// One rewrite is applied to the tape: a value that two or more divisions divide by gets
+/// Products whose value is read only by one addition or subtraction are emitted as
+/// `crate::math::mul_add` (see [`fusable_products`]): a single FMA instruction on targets
+/// that have it, shortening the kernels' dependency chains and removing an operation; a
+/// product and a sum, exactly the tape's arithmetic, elsewhere. Negations needed to fold a
+/// subtraction in (`a b - c = mul_add(a, b, -c)`, `c - a b = mul_add(-a, b, c)`) are exact.
+///
+/// One further rewrite is applied to the tape: a value that two or more divisions divide by gets
 /// its reciprocal computed once, and those divisions become multiplications by it
 /// (`a / d` -> `a * (1 / d)`). A division takes several times as long as a multiplication
 /// and cannot overlap with the next one on most cores; CasADi's derivatives of a quotient
@@ -179,6 +233,7 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
             .tokens()
     };
     let divisor_uses = divisor_uses(tape, function.work_size);
+    let fusable = fusable_products(tape, function.work_size);
     // The defining instruction of each slot's value, and the reciprocals emitted so far,
     // by defining instruction.
     let mut def = vec![usize::MAX; function.work_size];
@@ -256,6 +311,43 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
             Instr::Assign { slot, src } => slots[slot] = slots[src].clone(),
             Instr::Unary { slot, op, a } => {
                 let expr = unary_expr(op, get(&slots, a));
+                let id = fresh();
+                statements.push(quote!(let #id = #expr;));
+                slots[slot] = Some(Value::Temp(id));
+            }
+            Instr::Binary {
+                slot,
+                op: Binary::Mul,
+                a,
+                b,
+            } if fusable[k] => {
+                slots[slot] = Some(Value::Product(get(&slots, a), get(&slots, b)));
+            }
+            Instr::Binary {
+                slot,
+                op: op @ (Binary::Add | Binary::Sub),
+                a,
+                b,
+            } if matches!(slots[a], Some(Value::Product(..)))
+                || matches!(slots[b], Some(Value::Product(..))) =>
+            {
+                let (va, vb) = (slots[a].clone(), slots[b].clone());
+                let expr = match (op, va, vb) {
+                    (Binary::Add, Some(Value::Product(x, y)), Some(c))
+                    | (Binary::Add, Some(c), Some(Value::Product(x, y))) => {
+                        let c = c.tokens();
+                        quote!(crate::math::mul_add(#x, #y, #c))
+                    }
+                    (Binary::Sub, Some(Value::Product(x, y)), Some(c)) => {
+                        let c = c.tokens();
+                        quote!(crate::math::mul_add(#x, #y, -#c))
+                    }
+                    (_, Some(c), Some(Value::Product(x, y))) => {
+                        let c = c.tokens();
+                        quote!(crate::math::mul_add(-#x, #y, #c))
+                    }
+                    _ => unreachable!("one operand is a pending product"),
+                };
                 let id = fresh();
                 statements.push(quote!(let #id = #expr;));
                 slots[slot] = Some(Value::Temp(id));
@@ -571,7 +663,7 @@ pub fn model_source(export: &Export, source: &str) -> Result<String> {
         #![doc = ""]
         #![doc = #model_doc]
         #![cfg_attr(rustfmt, rustfmt::skip)]
-        // Generated arithmetic is written as the tape computes it (repeated divisors aside).
+        // Generated arithmetic follows the tape (reciprocals of repeated divisors and fused multiply-adds aside).
         #![allow(clippy::approx_constant, clippy::too_many_arguments, clippy::float_cmp, clippy::excessive_precision)]
         #(#items)*
     };

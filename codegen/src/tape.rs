@@ -356,7 +356,7 @@ impl Instr {
         }
     }
 
-    fn read_slots(&self) -> [Option<usize>; 2] {
+    pub(crate) fn read_slots(&self) -> [Option<usize>; 2] {
         match *self {
             Instr::Output { slot, .. } => [Some(slot), None],
             Instr::Assign { src, .. } => [Some(src), None],

@@ -43,13 +43,12 @@ const SMALL_G: &str = "/// Test function.
 /// * `z` (2x1): z
 #[inline]
 pub fn g(a: &[f64; 2], y: &mut [f64; 1], z: &mut [f64; 2]) {
-    let t0 = a[0] * a[1];
-    let t1 = crate::math::sin(a[0]);
-    let t2 = t0 + t1;
-    y[0] = t2;
-    let t3 = -0.5;
-    let t4 = t3 * a[1];
-    z[0] = t4;
+    let t0 = crate::math::sin(a[0]);
+    let t1 = crate::math::mul_add(a[0], a[1], t0);
+    y[0] = t1;
+    let t2 = -0.5;
+    let t3 = t2 * a[1];
+    z[0] = t3;
     z[1] = 2.5;
 }
 ";
@@ -121,6 +120,60 @@ fn repeated_divisors_become_one_reciprocal() {
     assert!(source.contains(expected), "emitted:\n{source}");
     // The tape's arithmetic count: four divisions.
     assert!(source.contains("flops: 4,"), "{source}");
+}
+
+/// y = (a0 a1 - a1, a0 - a1 a1, a0 a1, a0 a1 + a0, a0 a1 + a1 a1): products read once by a
+/// sum in either operand position, one read twice, and a sum of two products.
+const PRODUCTS: &str = r#"{
+  "schema": "pvfc-tape", "schema_version": 1, "casadi_version": "3.8.2",
+  "model": "prod", "kind": "camera", "doc": "Products.",
+  "options": {}, "constants": {},
+  "functions": [{
+    "name": "m", "doc": "Multiply-adds.",
+    "inputs": [{"name": "a", "rows": 2, "cols": 1, "doc": "input a"}],
+    "outputs": [{"name": "y", "rows": 5, "cols": 1, "doc": "y"}],
+    "work_size": 5,
+    "instructions": [
+      {"op": "INPUT", "in": [0, 0], "out": [0]},
+      {"op": "INPUT", "in": [0, 1], "out": [1]},
+      {"op": "MUL", "in": [0, 1], "out": [2]},
+      {"op": "SUB", "in": [2, 1], "out": [3]},
+      {"op": "OUTPUT", "in": [3], "out": [0, 0]},
+      {"op": "MUL", "in": [1, 1], "out": [2]},
+      {"op": "SUB", "in": [0, 2], "out": [3]},
+      {"op": "OUTPUT", "in": [3], "out": [0, 1]},
+      {"op": "MUL", "in": [0, 1], "out": [2]},
+      {"op": "OUTPUT", "in": [2], "out": [0, 2]},
+      {"op": "ADD", "in": [2, 0], "out": [3]},
+      {"op": "OUTPUT", "in": [3], "out": [0, 3]},
+      {"op": "MUL", "in": [0, 1], "out": [2]},
+      {"op": "MUL", "in": [1, 1], "out": [4]},
+      {"op": "ADD", "in": [2, 4], "out": [3]},
+      {"op": "OUTPUT", "in": [3], "out": [0, 4]}
+    ],
+    "fixtures": [{"inputs": [[3.0, 2.0]], "outputs": [[4.0, -1.0, 6.0, 9.0, 10.0]]}]
+  }]
+}"#;
+
+#[test]
+fn products_read_once_by_a_sum_become_multiply_adds() {
+    let source = model_source(&Export::parse(PRODUCTS, "prod.json").unwrap(), "x").unwrap();
+    // Written by hand: a b - c = mul_add(a, b, -c), c - a b = mul_add(-a, b, c) (negation
+    // is exact, so each is the product and sum with one rounding where FMA is used and
+    // exactly the tape's two roundings elsewhere); a product that is also an output stays
+    // a product; of two products in one sum, one is fused and one passed as its addend.
+    let expected = "    let t0 = crate::math::mul_add(a[0], a[1], -a[1]);
+    y[0] = t0;
+    let t1 = crate::math::mul_add(-a[1], a[1], a[0]);
+    y[1] = t1;
+    let t2 = a[0] * a[1];
+    y[2] = t2;
+    let t3 = t2 + a[0];
+    y[3] = t3;
+    let t4 = crate::math::mul_add(a[0], a[1], a[1] * a[1]);
+    y[4] = t4;
+}";
+    assert!(source.contains(expected), "emitted:\n{source}");
 }
 
 #[test]

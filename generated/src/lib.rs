@@ -345,6 +345,22 @@ pub mod math {
     pub fn remainder(a: f64, b: f64) -> f64 {
         libm::remainder(a, b)
     }
+    /// `a * b + c`, fused into one rounding where the target has FMA instructions
+    /// (and `std`, whose `mul_add` emits them); two roundings elsewhere. The
+    /// kernels call it for each product whose only use is a sum.
+    #[cfg(all(feature = "std", target_feature = "fma"))]
+    #[inline(always)]
+    pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+    /// `a * b + c`, fused into one rounding where the target has FMA instructions
+    /// (and `std`, whose `mul_add` emits them); two roundings elsewhere. The
+    /// kernels call it for each product whose only use is a sum.
+    #[cfg(not(all(feature = "std", target_feature = "fma")))]
+    #[inline(always)]
+    pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
 }
 /// A continuous-time optimal control problem with the derivatives C/GMRES needs.
 ///

@@ -42,15 +42,12 @@ pub fn f(x: &[f64; 2], u: &[f64; 1], _p: &[f64; 5], dx: &mut [f64; 2]) {
 #[inline]
 pub fn l(x: &[f64; 2], u: &[f64; 1], p: &[f64; 5], l: &mut [f64; 1]) {
     let t0 = x[0] * x[0];
-    let t1 = p[0] * t0;
-    let t2 = x[1] * x[1];
-    let t3 = p[1] * t2;
-    let t4 = t1 + t3;
-    let t5 = u[0] * u[0];
-    let t6 = p[2] * t5;
-    let t7 = t4 + t6;
-    let t8 = t7 / 2.0;
-    l[0] = t8;
+    let t1 = x[1] * x[1];
+    let t2 = crate::math::mul_add(p[0], t0, p[1] * t1);
+    let t3 = u[0] * u[0];
+    let t4 = crate::math::mul_add(p[2], t3, t2);
+    let t5 = t4 / 2.0;
+    l[0] = t5;
 }
 /// Terminal cost F(x, p).
 ///
@@ -63,12 +60,10 @@ pub fn l(x: &[f64; 2], u: &[f64; 1], p: &[f64; 5], l: &mut [f64; 1]) {
 #[inline]
 pub fn terminal(x: &[f64; 2], p: &[f64; 5], terminal: &mut [f64; 1]) {
     let t0 = x[0] * x[0];
-    let t1 = p[3] * t0;
-    let t2 = x[1] * x[1];
-    let t3 = p[4] * t2;
-    let t4 = t1 + t3;
-    let t5 = t4 / 2.0;
-    terminal[0] = t5;
+    let t1 = x[1] * x[1];
+    let t2 = crate::math::mul_add(p[3], t0, p[4] * t1);
+    let t3 = t2 / 2.0;
+    terminal[0] = t3;
 }
 /// Gradient of the terminal cost, F_x(x, p).
 ///
@@ -108,19 +103,14 @@ pub fn hamiltonian(
     h: &mut [f64; 1],
 ) {
     let t0 = x[0] * x[0];
-    let t1 = p[0] * t0;
-    let t2 = x[1] * x[1];
-    let t3 = p[1] * t2;
-    let t4 = t1 + t3;
-    let t5 = u[0] * u[0];
-    let t6 = p[2] * t5;
-    let t7 = t4 + t6;
-    let t8 = t7 / 2.0;
-    let t9 = lmd[0] * x[1];
-    let t10 = lmd[1] * u[0];
-    let t11 = t9 + t10;
-    let t12 = t8 + t11;
-    h[0] = t12;
+    let t1 = x[1] * x[1];
+    let t2 = crate::math::mul_add(p[0], t0, p[1] * t1);
+    let t3 = u[0] * u[0];
+    let t4 = crate::math::mul_add(p[2], t3, t2);
+    let t5 = t4 / 2.0;
+    let t6 = crate::math::mul_add(lmd[0], x[1], lmd[1] * u[0]);
+    let t7 = t5 + t6;
+    h[0] = t7;
 }
 /// Costate right-hand side H_x(x, u, lmd, p).
 ///
@@ -140,9 +130,8 @@ pub fn hx(x: &[f64; 2], _u: &[f64; 1], lmd: &[f64; 2], p: &[f64; 5], hx: &mut [f
     hx[0] = t2;
     let t3 = 2.0 * x[1];
     let t4 = 0.5 * p[1];
-    let t5 = t3 * t4;
-    let t6 = lmd[0] + t5;
-    hx[1] = t6;
+    let t5 = crate::math::mul_add(t3, t4, lmd[0]);
+    hx[1] = t5;
 }
 /// Optimality condition H_u(x, u, lmd, p).
 ///
@@ -158,9 +147,8 @@ pub fn hx(x: &[f64; 2], _u: &[f64; 1], lmd: &[f64; 2], p: &[f64; 5], hx: &mut [f
 pub fn hu(_x: &[f64; 2], u: &[f64; 1], lmd: &[f64; 2], p: &[f64; 5], hu: &mut [f64; 1]) {
     let t0 = 2.0 * u[0];
     let t1 = 0.5 * p[2];
-    let t2 = t0 * t1;
-    let t3 = lmd[1] + t2;
-    hu[0] = t3;
+    let t2 = crate::math::mul_add(t0, t1, lmd[1]);
+    hu[0] = t2;
 }
 /// f, H_x and H_u of one stage in one pass (shared subexpressions computed once).
 ///
@@ -192,14 +180,12 @@ pub fn stage(
     hx[0] = t2;
     let t3 = 2.0 * x[1];
     let t4 = 0.5 * p[1];
-    let t5 = t3 * t4;
-    let t6 = lmd[0] + t5;
-    hx[1] = t6;
-    let t7 = 2.0 * u[0];
-    let t8 = 0.5 * p[2];
-    let t9 = t7 * t8;
-    let t10 = lmd[1] + t9;
-    hu[0] = t10;
+    let t5 = crate::math::mul_add(t3, t4, lmd[0]);
+    hx[1] = t5;
+    let t6 = 2.0 * u[0];
+    let t7 = 0.5 * p[2];
+    let t8 = crate::math::mul_add(t6, t7, lmd[1]);
+    hu[0] = t8;
 }
 /// H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).
 ///
@@ -227,14 +213,12 @@ pub fn costate(
     hx[0] = t2;
     let t3 = 2.0 * x[1];
     let t4 = 0.5 * p[1];
-    let t5 = t3 * t4;
-    let t6 = lmd[0] + t5;
-    hx[1] = t6;
-    let t7 = 2.0 * u[0];
-    let t8 = 0.5 * p[2];
-    let t9 = t7 * t8;
-    let t10 = lmd[1] + t9;
-    hu[0] = t10;
+    let t5 = crate::math::mul_add(t3, t4, lmd[0]);
+    hx[1] = t5;
+    let t6 = 2.0 * u[0];
+    let t7 = 0.5 * p[2];
+    let t8 = crate::math::mul_add(t6, t7, lmd[1]);
+    hu[0] = t8;
 }
 /// The `lq` model as a zero-sized type, for solvers generic over [`crate::OcpModel`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -47,11 +47,13 @@ pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
     }
 }
 
-/// `y += s d` in place: [`add_scaled`] for a running value.
+/// `y += s d` in place: [`add_scaled`] for a running value, as one fused multiply-add per
+/// element where the target has FMA (like the generated kernels; it shortens the sweep's
+/// dependency chain), a product and a sum elsewhere.
 #[inline]
 fn step<const K: usize>(y: &mut [f64; K], d: &[f64; K], s: f64) {
     for (yi, di) in y.iter_mut().zip(d) {
-        *yi += s * di;
+        *yi = generated::math::mul_add(s, *di, *yi);
     }
 }
 
