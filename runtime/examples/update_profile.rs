@@ -2,7 +2,9 @@
 //! operations per update (kernel calls times the flop counts that the generator read off
 //! the tapes), and, under callgrind, instructions per update. The paper's setting
 //! (T = 0.04 s, N = 10) and single shooting by default; the flags `long` (T = 10 s,
-//! N = 200) and `multiple` (multiple shooting, for `run`) select the other cases.
+//! N = 200), `multiple` (multiple shooting, for `run` and `time`) and `shifted` (single
+//! shooting's Jacobian products at the shifted point, SPEC section 4's form) select the
+//! other cases.
 //!
 //! cargo build --release -p runtime --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
@@ -18,7 +20,7 @@ use std::cell::Cell;
 
 use generated::OcpModel;
 use generated::visual_servo::{NP, NU, NX, VisualServo};
-use runtime::cgmres::{Cgmres, Settings, Shooting};
+use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
 
 const DT: f64 = 0.002;
 const P_SIM: [f64; NP] = [
@@ -114,12 +116,13 @@ fn initial_state() -> [f64; NX] {
     ]
 }
 
-fn settings(shooting: Shooting, long: bool) -> Settings {
+fn settings(shooting: Shooting, long: bool, jacobian_at: JacobianPoint) -> Settings {
     let (tf, n) = if long { (10.0, 200) } else { (0.04, 10) };
     let mut s = Settings::new(tf, DT);
     s.n = n;
     s.kmax = 10;
     s.shooting = shooting;
+    s.jacobian_at = jacobian_at;
     s
 }
 
@@ -169,6 +172,11 @@ fn main() {
         found
     };
     let long = flag("long");
+    let jacobian_at = if flag("shifted") {
+        JacobianPoint::Shifted
+    } else {
+        JacobianPoint::Current
+    };
     let shooting = if flag("multiple") {
         Shooting::Multiple
     } else {
@@ -182,15 +190,21 @@ fn main() {
     match args.first().map(String::as_str) {
         Some("run") => {
             let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
-            let mut solver =
-                Cgmres::<VisualServo, NX, NU, NP>::new(settings(shooting, long), P_SIM).unwrap();
+            let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(
+                settings(shooting, long, jacobian_at),
+                P_SIM,
+            )
+            .unwrap();
             let worst = run(&mut solver, updates);
             println!("{shooting:?} shooting, {case}: {updates} updates, max |F| = {worst:e}");
         }
         Some("count") | None => {
             for shooting in [Shooting::Single, Shooting::Multiple] {
-                let mut solver =
-                    Cgmres::<Counting, NX, NU, NP>::new(settings(shooting, long), P_SIM).unwrap();
+                let mut solver = Cgmres::<Counting, NX, NU, NP>::new(
+                    settings(shooting, long, jacobian_at),
+                    P_SIM,
+                )
+                .unwrap();
                 run(&mut solver, 200);
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
@@ -219,9 +233,11 @@ fn main() {
             let batches: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(20);
             let mut means = Vec::with_capacity(batches);
             for _ in 0..batches {
-                let mut solver =
-                    Cgmres::<VisualServo, NX, NU, NP>::new(settings(shooting, long), P_SIM)
-                        .unwrap();
+                let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(
+                    settings(shooting, long, jacobian_at),
+                    P_SIM,
+                )
+                .unwrap();
                 means.push(timed_run(&mut solver));
             }
             means.sort_by(f64::total_cmp);
@@ -233,7 +249,7 @@ fn main() {
         }
         Some(other) => {
             eprintln!(
-                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple], got `{other}`"
+                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted], got `{other}`"
             );
             std::process::exit(2);
         }
