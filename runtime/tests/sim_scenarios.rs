@@ -269,6 +269,14 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     assert!(m.contains("camera.noise_std") && m.contains("-1"), "{m}");
     let m = reject(&sub("law = \"rhc\"", "law = \"pid\""));
     assert!(m.contains("controller.law") && m.contains("pid"), "{m}");
+    let m = reject(&sub(
+        "jacobian_at = \"current\"",
+        "jacobian_at = \"midpoint\"",
+    ));
+    assert!(
+        m.contains("rhc.jacobian_at") && m.contains("midpoint"),
+        "{m}"
+    );
     // Sizes that would exhaust memory are refused before anything is allocated.
     let m = reject(&sub("n = 10 ", "n = 100000000 "));
     assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");

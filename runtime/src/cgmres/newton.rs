@@ -60,15 +60,7 @@ where
     M: OcpModel<NX, NU, NP>,
 {
     let non_finite = |stage| SolverError::NonFinite { stage, t: prob.t };
-    residual::<M, NX, NU, NP>(
-        prob.p,
-        prob.x0,
-        prob.dtau,
-        u,
-        &mut w.xs,
-        &mut w.lmds,
-        &mut w.f1,
-    );
+    residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, &mut w.xs, &mut w.f1);
     let mut r = norm(w.f1.as_flattened());
     if !r.is_finite() {
         return Err(non_finite("the initial Newton residual"));
@@ -94,7 +86,7 @@ where
         // the early, far-from-optimal steps accurately.
         let target = r.min(0.1) * r;
         {
-            let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+            let xs = &mut w.xs_p;
             let mut op = ForwardDifference {
                 h: prob.h,
                 u,
@@ -102,7 +94,7 @@ where
                 u_pert: &mut w.u_pert,
                 f_pert: &mut w.f_pert,
                 sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
-                    residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, xs, lmds, f)
+                    residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, xs, f)
                 },
             };
             for _ in 0..MAX_RESTARTS {
@@ -129,7 +121,6 @@ where
                 prob.dtau,
                 &w.u_try,
                 &mut w.xs,
-                &mut w.lmds,
                 &mut w.f_pert,
             );
             let r_try = norm(w.f_pert.as_flattened());

@@ -11,15 +11,20 @@ use generated::OcpModel;
 
 use super::gmres::LinearOperator;
 
-/// `F(U, x0, dtau)` into `out`, leaving the predicted states (`n + 1`) and costates
-/// (`n + 1`, index 0 unused by the residual) in `xs` and `lmds`.
+/// `F(U, x0, dtau)` into `out`, leaving the predicted states (`n + 1`) in `xs`.
+///
+/// The running state and costate live in locals and are only copied out: read back from
+/// the trajectory buffers, every stage would wait for a store-to-load forward on the
+/// sweep's critical path (measured: about 15 % of the forward sweep's time). The costates
+/// are not stored at all, as nothing reads them (multiple shooting, which needs them,
+/// has its own sweep); that saves, measured with fused multiply-adds at native, about 7 %
+/// of an update at N = 10 and 8 % at N = 200.
 pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
     p: &[f64; NP],
     x0: &[f64; NX],
     dtau: f64,
     u: &[[f64; NU]],
     xs: &mut [[f64; NX]],
-    lmds: &mut [[f64; NX]],
     out: &mut [[f64; NU]],
 ) where
     M: OcpModel<NX, NU, NP>,
@@ -27,9 +32,6 @@ pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
     let n = u.len();
     let mut dx = [0.0; NX];
     let mut hx = [0.0; NX];
-    // The running state and costate live in locals and are only copied out: read back
-    // from the trajectory buffers, every stage would wait for a store-to-load forward on
-    // the sweep's critical path (measured: about 15 % of the forward sweep's time).
     let mut x = *x0;
     xs[0] = x;
     for (ui, next) in u.iter().zip(&mut xs[1..]) {
@@ -39,11 +41,9 @@ pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
     }
     let mut lmd = [0.0; NX];
     M::phix(&x, p, &mut lmd);
-    lmds[n] = lmd;
     for i in (0..n).rev() {
         M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
         step(&mut lmd, &hx, dtau);
-        lmds[i] = lmd;
     }
 }
 

@@ -263,14 +263,20 @@ where
         };
         match newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres) {
             Ok(report) => {
-                // Multiple shooting starts from the consistent trajectory (zero defects);
-                // single shooting keeps no trajectory between updates.
+                // Multiple shooting starts from the consistent trajectory of U (zero
+                // defects): its own sweep, injecting nothing. Single shooting keeps no
+                // trajectory between updates.
                 if self.settings.shooting == Shooting::Multiple {
-                    single::residual::<M, NX, NU, NP>(
+                    self.ex.iter_mut().for_each(|a| *a = [0.0; NX]);
+                    self.el.iter_mut().for_each(|a| *a = [0.0; NX]);
+                    multiple::sweep::<M, NX, NU, NP>(
                         &self.p,
                         x,
                         dtau,
                         &self.u,
+                        &self.ex,
+                        &self.el,
+                        0.0,
                         &mut self.xs,
                         &mut self.lmds,
                         &mut self.work.f1,
@@ -292,15 +298,7 @@ where
         check_finite("x", x)?;
         let dtau = self.horizon(t) / self.settings.n as f64;
         let w = &mut self.work;
-        single::residual::<M, NX, NU, NP>(
-            &self.p,
-            x,
-            dtau,
-            &self.u,
-            &mut w.xs,
-            &mut w.lmds,
-            &mut w.f1,
-        );
+        single::residual::<M, NX, NU, NP>(&self.p, x, dtau, &self.u, &mut w.xs, &mut w.f1);
         Ok(norm(w.f1.as_flattened()))
     }
 
@@ -350,15 +348,7 @@ where
         let current = s.shooting == Shooting::Single && s.jacobian_at == JacobianPoint::Current;
         let defect = match s.shooting {
             Shooting::Single => {
-                single::residual::<M, NX, NU, NP>(
-                    &self.p,
-                    x,
-                    dtau,
-                    &self.u,
-                    &mut w.xs,
-                    &mut w.lmds,
-                    &mut w.f1,
-                );
+                single::residual::<M, NX, NU, NP>(&self.p, x, dtau, &self.u, &mut w.xs, &mut w.f1);
                 let shifted_inputs = if current {
                     for ((up, ui), di) in w.u_pert.iter_mut().zip(&self.u).zip(&self.du) {
                         add_scaled(up, ui, di, s.h);
@@ -373,7 +363,6 @@ where
                     dtau_h,
                     shifted_inputs,
                     &mut w.xs,
-                    &mut w.lmds,
                     &mut w.f_base,
                 );
                 0.0
@@ -445,7 +434,7 @@ where
                     u_pert: &mut w.u_pert,
                     f_pert: &mut w.f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
-                        single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, xs, lmds, f)
+                        single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, xs, f)
                     },
                 };
                 let r0 = |r0: &mut [f64]| combine(r0, f1.as_flattened(), f_shifted.as_flattened());
@@ -460,7 +449,7 @@ where
                     u_pert: &mut w.u_pert,
                     f_pert: &mut w.f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
-                        single::residual::<M, NX, NU, NP>(&self.p, &x_h, dtau_h, u, xs, lmds, f)
+                        single::residual::<M, NX, NU, NP>(&self.p, &x_h, dtau_h, u, xs, f)
                     },
                 };
                 self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
