@@ -122,42 +122,25 @@ fn binary_expr(op: Binary, a: TokenStream, b: TokenStream) -> TokenStream {
     }
 }
 
-/// For each instruction, how many live divisions divide by the value it defines (values
-/// are followed through `ASSIGN`, which only renames them).
-fn divisor_uses(tape: &Tape, work_size: usize) -> Vec<usize> {
-    let mut def = vec![usize::MAX; work_size];
-    let mut uses = vec![0; tape.instrs.len()];
-    for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
-        if !live {
-            continue;
-        }
-        match *instr {
-            Instr::Assign { slot, src } => def[slot] = def[src],
-            Instr::Binary {
-                slot,
-                op: Binary::Div,
-                b,
-                ..
-            } => {
-                uses[def[b]] += 1;
-                def[slot] = k;
-            }
-            _ => {
-                if let Some(slot) = instr.written_slot() {
-                    def[slot] = k;
-                }
-            }
-        }
-    }
-    uses
+/// How the tape's live values are used, each value indexed by the instruction that defines
+/// it and followed through `ASSIGN` (which only renames a value).
+struct ValueUses {
+    /// For a division, the value it divides by (`usize::MAX` for every other instruction).
+    divisor: Vec<usize>,
+    /// How many live divisions divide by each value.
+    divisions: Vec<usize>,
+    /// Whether each value is a product read exactly once, by an addition or subtraction (so
+    /// the two can become one `mul_add`).
+    fusable: Vec<bool>,
 }
 
-/// For each instruction, whether it is a product whose value is read exactly once, by an
-/// addition or subtraction (so the two can become one `mul_add`).
-fn fusable_products(tape: &Tape, work_size: usize) -> Vec<bool> {
+fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
+    let n = tape.instrs.len();
     let mut def = vec![usize::MAX; work_size];
-    let mut uses = vec![0usize; tape.instrs.len()];
-    let mut read_by_sum = vec![false; tape.instrs.len()];
+    let mut divisor = vec![usize::MAX; n];
+    let mut divisions = vec![0usize; n];
+    let mut reads = vec![0usize; n];
+    let mut read_by_sum = vec![false; n];
     for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
         if !live {
             continue;
@@ -174,14 +157,22 @@ fn fusable_products(tape: &Tape, work_size: usize) -> Vec<bool> {
             }
         );
         for slot in instr.read_slots().into_iter().flatten() {
-            uses[def[slot]] += 1;
+            reads[def[slot]] += 1;
             read_by_sum[def[slot]] = is_sum;
+        }
+        if let Instr::Binary {
+            op: Binary::Div, b, ..
+        } = *instr
+        {
+            divisor[k] = def[b];
+            divisions[def[b]] += 1;
         }
         if let Some(slot) = instr.written_slot() {
             def[slot] = k;
         }
     }
-    tape.instrs
+    let fusable = tape
+        .instrs
         .iter()
         .enumerate()
         .map(|(k, instr)| {
@@ -191,16 +182,21 @@ fn fusable_products(tape: &Tape, work_size: usize) -> Vec<bool> {
                     op: Binary::Mul,
                     ..
                 }
-            ) && uses[k] == 1
+            ) && reads[k] == 1
                 && read_by_sum[k]
         })
-        .collect()
+        .collect();
+    ValueUses {
+        divisor,
+        divisions,
+        fusable,
+    }
 }
 
 /// The statements of one kernel body, and which inputs it reads.
 ///
 /// Products whose value is read only by one addition or subtraction are emitted as
-/// `crate::math::mul_add` (see [`fusable_products`]): a single FMA instruction on targets
+/// `crate::math::mul_add` (see [`ValueUses::fusable`]): a single FMA instruction on targets
 /// that have it, shortening the kernels' dependency chains and removing an operation; a
 /// product and a sum, exactly the tape's arithmetic, elsewhere. Negations needed to fold a
 /// subtraction in (`a b - c = mul_add(a, b, -c)`, `c - a b = mul_add(-a, b, c)`) are exact.
@@ -210,8 +206,9 @@ fn fusable_products(tape: &Tape, work_size: usize) -> Vec<bool> {
 /// (`a / d` -> `a * (1 / d)`). A division takes several times as long as a multiplication
 /// and cannot overlap with the next one on most cores; CasADi's derivatives of a quotient
 /// divide by the same denominator repeatedly (`(a / d) / d` in the gradient of `a / d`). It
-/// is the only place where the emitted arithmetic differs from the tape's: each rewritten
-/// quotient carries one more rounding (relative change at most about 2^-52), within the
+/// is the only place where the emitted arithmetic differs from the tape's on every target
+/// (the multiply-adds differ only where they are fused): each rewritten quotient carries
+/// one more rounding (relative change at most about 2^-52), within the
 /// tolerance every fixture and cross-check applies.
 fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
     let input_names: Vec<Ident> = function.inputs.iter().map(|a| ident(&a.name)).collect();
@@ -232,38 +229,21 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
             .expect("validated tape reads written slots")
             .tokens()
     };
-    let divisor_uses = divisor_uses(tape, function.work_size);
-    let fusable = fusable_products(tape, function.work_size);
-    // The defining instruction of each slot's value, and the reciprocals emitted so far,
-    // by defining instruction.
-    let mut def = vec![usize::MAX; function.work_size];
+    let uses = value_uses(tape, function.work_size);
+    // The reciprocals emitted so far, by the instruction defining the divisor.
     let mut reciprocal: Vec<Option<Ident>> = vec![None; tape.instrs.len()];
     for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
         if !live {
             continue;
         }
-        let divisor = match *instr {
-            Instr::Assign { src, .. } => def[src],
-            Instr::Binary {
-                op: Binary::Div, b, ..
-            } => def[b],
-            _ => usize::MAX,
-        };
-        match *instr {
-            Instr::Assign { slot, .. } => def[slot] = divisor,
-            _ => {
-                if let Some(slot) = instr.written_slot() {
-                    def[slot] = k;
-                }
-            }
-        }
+        let divisor = uses.divisor[k];
         match *instr {
             Instr::Binary {
                 slot,
                 op: Binary::Div,
                 a,
                 b,
-            } if divisor_uses[divisor] >= 2 => {
+            } if uses.divisions[divisor] >= 2 => {
                 let r = match &reciprocal[divisor] {
                     Some(r) => r.clone(),
                     None => {
@@ -320,7 +300,7 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
                 op: Binary::Mul,
                 a,
                 b,
-            } if fusable[k] => {
+            } if uses.fusable[k] => {
                 slots[slot] = Some(Value::Product(get(&slots, a), get(&slots, b)));
             }
             Instr::Binary {

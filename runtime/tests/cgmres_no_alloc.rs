@@ -2,57 +2,16 @@
 //! system one, and the count over many updates (including the first, which runs the
 //! initial Newton solve) must be exactly zero.
 //!
-//! Implementing `GlobalAlloc` needs `unsafe impl`; the workspace denies unsafe code, so it
-//! is allowed here only, for this test-only allocator that forwards to `System` unchanged.
-#![allow(unsafe_code)]
+//! Counted with the allocator in `alloc_counter`.
 
+mod alloc_counter;
 mod cgmres_common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use alloc_counter::allocations;
 use cgmres_common::plant;
 use generated::lq::Lq;
 use generated::visual_servo::VisualServo;
 use runtime::cgmres::{Cgmres, Settings, Shooting};
-
-thread_local! {
-    // Per thread, so allocations by the test harness or by other tests running in parallel
-    // are not counted. Const-initialised: reading it never allocates.
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-struct Counting;
-
-// SAFETY: every method forwards to `System` with the caller's arguments unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
 
 /// Runs `steps` closed-loop updates and returns the allocations they made.
 fn count_updates<M, const NX: usize, const NU: usize, const NP: usize>(
@@ -60,34 +19,32 @@ fn count_updates<M, const NX: usize, const NU: usize, const NP: usize>(
     p: [f64; NP],
     x0: [f64; NX],
     steps: usize,
-) -> usize
+) -> u64
 where
     M: generated::OcpModel<NX, NU, NP>,
 {
     let mut solver = Cgmres::<M, NX, NU, NP>::new(settings, p).unwrap();
     let mut x = x0;
     let dt = settings.dt;
-    let before = allocations();
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        let st = solver.update(t, &x).unwrap();
-        assert!(st.optimality.is_finite());
-        x = plant::<M, NX, NU, NP>(&x, solver.u0(), &p, dt, 1);
-    }
-    // Also the non-hot-path entry points: reset and an explicit re-initialisation.
-    solver.reset();
-    solver.initialize(0.0, &x0).unwrap();
-    solver.update(0.0, &x0).unwrap();
-    allocations() - before
+    allocations(|| {
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let st = solver.update(t, &x).unwrap();
+            assert!(st.optimality.is_finite());
+            x = plant::<M, NX, NU, NP>(&x, solver.u0(), &p, dt, 1);
+        }
+        // Also the non-hot-path entry points: reset and an explicit re-initialisation.
+        solver.reset();
+        solver.initialize(0.0, &x0).unwrap();
+        solver.update(0.0, &x0).unwrap();
+    })
 }
 
 #[test]
 fn counter_sees_allocations() {
     // Guards against a counter that never counts (which would make the test below vacuous).
-    let before = allocations();
-    let v = std::hint::black_box(vec![1.0_f64; 16]);
-    assert!(allocations() > before);
-    drop(v);
+    let counted = allocations(|| drop(std::hint::black_box(vec![1.0_f64; 16])));
+    assert!(counted > 0);
 }
 
 #[test]

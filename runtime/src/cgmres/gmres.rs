@@ -162,7 +162,9 @@ impl Gmres {
                 col[i + 1] = -s * a + c * bb;
             }
             let (a, bb) = (col[j], col[j + 1]);
-            let r = hypot(a, bb);
+            // sqrt(a^2 + b^2) guarded against over- and underflow, without the library
+            // hypot's slow path (about 20 ns per call, a few percent of an update at N = 10).
+            let r = norm_from_sq(a * a + bb * bb, &[a, bb]);
             if r == 0.0 {
                 // The new column lies in the span of the previous ones: the operator is
                 // singular on the Krylov space; keep the solution over v_0..v_{j-1}.
@@ -221,20 +223,6 @@ fn norm_from_sq(s: f64, v: &[f64]) -> f64 {
     // Divide by m (its reciprocal overflows for subnormal m).
     let s: f64 = v.iter().map(|x| (x / m) * (x / m)).sum();
     m * s.sqrt()
-}
-
-/// `sqrt(a^2 + b^2)` without overflow or underflow: the plain formula when the sum of
-/// squares is safely in range, as it is in all but degenerate cases, and `f64::hypot`
-/// otherwise. The library `hypot` is exact to within an ulp in every case but takes a
-/// slow path always (about 20 ns here, a few percent of an update at the paper's setting
-/// with one call per Krylov direction); the plain formula is within about an ulp.
-fn hypot(a: f64, b: f64) -> f64 {
-    let s = a * a + b * b;
-    if s > 1e-280 && s < 1e280 {
-        s.sqrt()
-    } else {
-        a.hypot(b)
-    }
 }
 
 /// Lanes of the dot products: independent partial sums. A single running sum is one long

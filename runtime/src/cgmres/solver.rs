@@ -350,9 +350,7 @@ where
             Shooting::Single => {
                 single::residual::<M, NX, NU, NP>(&self.p, x, dtau, &self.u, &mut w.xs, &mut w.f1);
                 let shifted_inputs = if current {
-                    for ((up, ui), di) in w.u_pert.iter_mut().zip(&self.u).zip(&self.du) {
-                        add_scaled(up, ui, di, s.h);
-                    }
+                    perturb(&mut w.u_pert, &self.u, &self.du, s.h);
                     &w.u_pert
                 } else {
                     &self.u
@@ -425,34 +423,33 @@ where
         let du = self.du.as_flattened_mut();
         let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
         let rep = match s.shooting {
-            Shooting::Single if current => {
-                let (f1, f_shifted) = (&w.f1, &w.f_base);
-                let mut op = ForwardDifference {
-                    h: s.h,
-                    u: &self.u,
-                    f_base: f1,
-                    u_pert: &mut w.u_pert,
-                    f_pert: &mut w.f_pert,
-                    sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
-                        single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, xs, f)
-                    },
-                };
-                let r0 = |r0: &mut [f64]| combine(r0, f1.as_flattened(), f_shifted.as_flattened());
-                self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
-            }
             Shooting::Single => {
-                combine(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
+                // The Jacobian products' base point: F(U, x, t) itself (current point) or
+                // F(U, x + h xdot, t + h) (shifted point).
+                let (f1, f_shifted) = (&w.f1, &w.f_base);
+                let (x0, dtau0, f_base) = if current {
+                    (x, dtau, f1)
+                } else {
+                    (&x_h, dtau_h, f_shifted)
+                };
                 let mut op = ForwardDifference {
                     h: s.h,
                     u: &self.u,
-                    f_base: &w.f_base,
+                    f_base,
                     u_pert: &mut w.u_pert,
                     f_pert: &mut w.f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
-                        single::residual::<M, NX, NU, NP>(&self.p, &x_h, dtau_h, u, xs, f)
+                        single::residual::<M, NX, NU, NP>(&self.p, x0, dtau0, u, xs, f)
                     },
                 };
-                self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
+                let (f1, f_shifted) = (f1.as_flattened(), f_shifted.as_flattened());
+                if current {
+                    let r0 = |r0: &mut [f64]| combine(r0, f1, f_shifted);
+                    self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
+                } else {
+                    combine(&mut w.b, f1, f_shifted);
+                    self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
+                }
             }
             Shooting::Multiple => {
                 combine(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
@@ -477,17 +474,13 @@ where
         }
 
         // New iterate into scratch, committed only once everything is finite.
-        for ((ut, ui), di) in w.u_try.iter_mut().zip(&self.u).zip(&self.du) {
-            add_scaled(ut, ui, di, s.dt);
-        }
+        perturb(&mut w.u_try, &self.u, &self.du, s.dt);
         if !w.u_try.as_flattened().iter().all(|v| v.is_finite()) {
             return Err(non_finite("the updated inputs"));
         }
         if s.shooting == Shooting::Multiple {
             // X' = [X~(U + h dU, (1 - h zeta) E) - X] / h, likewise for the costates.
-            for ((up, ui), di) in w.u_pert.iter_mut().zip(&self.u).zip(&self.du) {
-                add_scaled(up, ui, di, s.h);
-            }
+            perturb(&mut w.u_pert, &self.u, &self.du, s.h);
             multiple::sweep::<M, NX, NU, NP>(
                 &self.p,
                 &x_h,
@@ -529,6 +522,16 @@ where
             gmres_iterations: rep.iterations,
         })
     }
+}
+
+/// `out = u + s du` over a whole input sequence.
+fn perturb<const NU: usize>(out: &mut [[f64; NU]], u: &[[f64; NU]], du: &[[f64; NU]], s: f64) {
+    single::add_scaled_slice(
+        out.as_flattened_mut(),
+        u.as_flattened(),
+        du.as_flattened(),
+        s,
+    );
 }
 
 fn check_finite(what: &'static str, v: &[f64]) -> Result<(), SolverError> {
