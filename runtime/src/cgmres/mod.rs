@@ -9,7 +9,8 @@
 //! Modules, one job each: [`settings`](Settings) (validated configuration), `gmres`
 //! (matrix-free GMRES with breakdown handling), `single` and `multiple` (the two shooting
 //! discretisations of `F` and their Jacobian products), `newton` (damped Newton-GMRES for
-//! the initial solution), `solver` (the [`Cgmres`] type that owns all buffers), `error`.
+//! the initial solution), `solver` (the [`Cgmres`] type that owns all buffers), `error`,
+//! `vector` (GMRES's vector kernels, with summation orders fixed for every CPU target).
 //!
 //! ```
 //! use generated::lq::Lq;
@@ -35,6 +36,7 @@ mod newton;
 mod settings;
 mod single;
 mod solver;
+mod vector;
 
 pub use error::SolverError;
 pub use newton::NewtonReport;

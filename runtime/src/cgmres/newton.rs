@@ -11,9 +11,10 @@
 use generated::OcpModel;
 
 use super::error::SolverError;
-use super::gmres::{Gmres, norm};
+use super::gmres::Gmres;
 use super::single::{ForwardDifference, add_scaled, residual};
 use super::solver::Workspace;
+use super::vector::norm;
 
 /// Restarts of the inner GMRES per Newton step; with the restart length `init_kmax` this
 /// bounds the work of one step.

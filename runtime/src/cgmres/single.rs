@@ -71,7 +71,7 @@ pub(crate) fn add_scaled<const K: usize>(out: &mut [f64; K], a: &[f64; K], d: &[
 #[inline]
 pub(crate) fn add_scaled_slice(out: &mut [f64], a: &[f64], d: &[f64], s: f64) {
     for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {
-        *o = ai + s * di;
+        *o = generated::math::mul_add(s, *di, *ai);
     }
 }
 

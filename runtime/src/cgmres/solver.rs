@@ -6,11 +6,12 @@ use core::marker::PhantomData;
 use generated::OcpModel;
 
 use super::error::SolverError;
-use super::gmres::{Gmres, norm};
+use super::gmres::Gmres;
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
 use super::settings::{JacobianPoint, Settings, Shooting};
 use super::single::{self, ForwardDifference, add_scaled};
+use super::vector::norm;
 
 /// Health of one continuation update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
