@@ -14,7 +14,7 @@ mod cgmres_common;
 use cgmres_common::plant;
 use generated::OcpModel;
 use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
+use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
 
 type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
 
@@ -224,6 +224,41 @@ fn fixed_one_second_horizon_start_needs_and_gets_damping() {
     let report = solver.initialize(0.0, &sim_initial_state()).unwrap();
     assert!(report.residual <= s.init_tol, "{report:?}");
     assert!(report.damped_steps >= 1, "{report:?}");
+}
+
+/// The same start with the line search switched off, every Newton step taken in full: the
+/// first step overshoots, raising `|F|` from order one to millions (SPEC section 4's
+/// prototype, undamped, ended its start at |F| ~ 8e3), and ten full steps are still far from
+/// the solution that six damped ones reach. (Here the undamped iteration does find its way
+/// back, after 56 steps; the test does not depend on that.)
+#[test]
+fn fixed_one_second_horizon_start_overshoots_without_damping() {
+    let mut s = Settings::new(1.0, 0.002);
+    s.alpha = 0.0;
+    s.newton_line_search = false;
+    let x0 = sim_initial_state();
+    let mut first = s;
+    first.init_max_iter = 1;
+    let mut solver = VsSolver::new(first, P_SIM).unwrap();
+    let r0 = solver.optimality_at(0.0, &x0).unwrap();
+    let Err(SolverError::InitialSolveFailed { residual: r1, .. }) = solver.initialize(0.0, &x0)
+    else {
+        panic!("one Newton step cannot reach 1e-10 from U = 0");
+    };
+    assert!(r1 > 1e3 * r0, "|F| {r0:e} -> {r1:e} after one full step");
+
+    s.init_max_iter = 10;
+    let undamped = VsSolver::new(s, P_SIM).unwrap().initialize(0.0, &x0);
+    assert!(
+        matches!(undamped, Err(SolverError::InitialSolveFailed { residual, stalled: false, .. }) if residual > 1.0),
+        "{undamped:?}"
+    );
+    s.newton_line_search = true;
+    let damped = VsSolver::new(s, P_SIM)
+        .unwrap()
+        .initialize(0.0, &x0)
+        .unwrap();
+    assert!(damped.residual <= s.init_tol, "{damped:?}");
 }
 
 /// At the goal (identity poses) the costates, the residual and the right-hand side are all

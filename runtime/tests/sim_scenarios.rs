@@ -277,6 +277,8 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
         m.contains("rhc.jacobian_at") && m.contains("midpoint"),
         "{m}"
     );
+    let m = reject(&sub("newton_line_search = true", "newton_line_search = 1"));
+    assert!(m.contains("rhc.newton_line_search"), "{m}");
     // Sizes that would exhaust memory are refused before anything is allocated.
     let m = reject(&sub("n = 10 ", "n = 100000000 "));
     assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");

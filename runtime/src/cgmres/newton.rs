@@ -6,7 +6,9 @@
 //! A backtracking line search on `|F|` makes every accepted step decrease the residual: the
 //! inexact Newton direction `d` with `|F + J d| < |F|` is a descent direction of `|F|^2`, so
 //! a small enough step always satisfies the Armijo condition unless rounding (the residual
-//! floor) or a wrong Jacobian prevents it, which is then reported as a stall.
+//! floor) or a wrong Jacobian prevents it, which is then reported as a stall. The search
+//! can be switched off (`Settings::newton_line_search`): every step is then taken in full,
+//! which is SPEC section 4's undamped start.
 
 use generated::OcpModel;
 
@@ -47,9 +49,12 @@ pub(crate) struct Problem<'a, const NX: usize, const NP: usize> {
     pub(crate) kmax: usize,
     pub(crate) tol: f64,
     pub(crate) max_iter: usize,
+    /// Backtrack on `|F|` ([`Settings::newton_line_search`](super::Settings)); `false` takes
+    /// every step in full.
+    pub(crate) line_search: bool,
 }
 
-/// Runs damped Newton from the given `u`, which holds the last accepted iterate on return
+/// Runs (by default damped) Newton from the given `u`, which holds the last accepted iterate on return
 /// (also on error).
 pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
     prob: &Problem<'_, NX, NP>,
@@ -125,7 +130,10 @@ where
                 &mut w.f_pert,
             );
             let r_try = norm(w.f_pert.as_flattened());
-            if r_try <= (1.0 - ARMIJO * s) * r {
+            if !prob.line_search && !r_try.is_finite() {
+                return Err(non_finite("the full Newton step's residual"));
+            }
+            if !prob.line_search || r_try <= (1.0 - ARMIJO * s) * r {
                 core::mem::swap(u, &mut w.u_try);
                 core::mem::swap(&mut w.f1, &mut w.f_pert);
                 r = r_try;

@@ -77,6 +77,11 @@ pub struct Settings {
     pub shooting: Shooting,
     /// Where single shooting's Jacobian products are taken (ignored by multiple shooting).
     pub jacobian_at: JacobianPoint,
+    /// Whether the Newton-GMRES solves (the initial one and re-solves) shorten a step by
+    /// backtracking until `|F|` decreases enough. Without it every Newton step is taken in
+    /// full, which converges quadratically near a solution but, from a poor start such as
+    /// `U = 0` on a long fixed horizon, overshoots and fails (SPEC section 4).
+    pub newton_line_search: bool,
 }
 
 impl Settings {
@@ -87,7 +92,7 @@ impl Settings {
     /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
     /// single shooting with Jacobian products at the current point
     /// ([`JacobianPoint::Current`]), initial solve to `|F| <= 1e-10` in at most 50 damped
-    /// Newton steps with 50-dimensional Krylov spaces, and a divergence bound of `1e6` on `|F|`.
+    /// (line-search) Newton steps with 50-dimensional Krylov spaces, and a divergence bound of `1e6` on `|F|`.
     pub fn new(tf: f64, dt: f64) -> Self {
         Self {
             n: 10,
@@ -103,6 +108,7 @@ impl Settings {
             divergence_bound: 1e6,
             shooting: Shooting::Single,
             jacobian_at: JacobianPoint::Current,
+            newton_line_search: true,
         }
     }
 

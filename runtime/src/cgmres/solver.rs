@@ -261,6 +261,7 @@ where
             kmax: self.settings.init_kmax,
             tol,
             max_iter,
+            line_search: self.settings.newton_line_search,
         };
         match newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres) {
             Ok(report) => {

@@ -201,6 +201,8 @@ pub struct RhcSection {
     shooting: ShootingName,
     /// `"current"` or `"shifted"`: where single shooting takes its Jacobian products.
     jacobian_at: JacobianName,
+    /// Backtracking line search in the Newton solves (`false`: full steps).
+    pub newton_line_search: bool,
 }
 
 /// `[planner]`.
@@ -605,6 +607,7 @@ impl Scenario {
                 JacobianName::Current => JacobianPoint::Current,
                 JacobianName::Shifted => JacobianPoint::Shifted,
             },
+            newton_line_search: r.newton_line_search,
         };
         if let Err(e) = settings.validate() {
             let key = match e.field {
