@@ -54,8 +54,8 @@ pub(crate) struct Problem<'a, const NX: usize, const NP: usize> {
     pub(crate) line_search: bool,
 }
 
-/// Runs (by default damped) Newton from the given `u`, which holds the last accepted iterate on return
-/// (also on error).
+/// Runs Newton (damped unless the line search is off) from the given `u`, which holds the
+/// last accepted iterate on return (also on error).
 pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
     prob: &Problem<'_, NX, NP>,
     u: &mut Vec<[f64; NU]>,
