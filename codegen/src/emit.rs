@@ -236,14 +236,14 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
         if !live {
             continue;
         }
-        let divisor = uses.divisor[k];
         match *instr {
             Instr::Binary {
                 slot,
                 op: Binary::Div,
                 a,
                 b,
-            } if uses.divisions[divisor] >= 2 => {
+            } if uses.divisions[uses.divisor[k]] >= 2 => {
+                let divisor = uses.divisor[k];
                 let r = match &reciprocal[divisor] {
                     Some(r) => r.clone(),
                     None => {
@@ -267,11 +267,7 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
                         Value::Temp(id)
                     }
                 });
-                continue;
             }
-            _ => {}
-        }
-        match *instr {
             Instr::Input { slot, arg, element } => {
                 used_inputs[arg] = true;
                 slots[slot] = Some(Value::Input(input_names[arg].clone(), element));

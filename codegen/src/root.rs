@@ -82,15 +82,13 @@ fn math_module() -> proc_macro2::TokenStream {
             /// `a * b + c`, fused into one rounding where the target has FMA instructions
             /// (and `std`, whose `mul_add` emits them); two roundings elsewhere. The
             /// kernels call it for each product whose only use is a sum.
-            #[cfg(all(feature = "std", target_feature = "fma"))]
             #[inline(always)]
-            pub fn mul_add(a: f64, b: f64, c: f64) -> f64 { a.mul_add(b, c) }
-            /// `a * b + c`, fused into one rounding where the target has FMA instructions
-            /// (and `std`, whose `mul_add` emits them); two roundings elsewhere. The
-            /// kernels call it for each product whose only use is a sum.
-            #[cfg(not(all(feature = "std", target_feature = "fma")))]
-            #[inline(always)]
-            pub fn mul_add(a: f64, b: f64, c: f64) -> f64 { a * b + c }
+            pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+                #[cfg(all(feature = "std", target_feature = "fma"))]
+                return a.mul_add(b, c);
+                #[cfg(not(all(feature = "std", target_feature = "fma")))]
+                return a * b + c;
+            }
         }
     }
 }

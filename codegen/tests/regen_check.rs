@@ -13,10 +13,8 @@ fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// A scratch copy of `generated/src` as the generator produces it from the checked-in exports.
-fn scratch_tree(name: &str) -> (PathBuf, FileSet) {
-    let root = std::env::temp_dir().join(format!("pvfc-regen-check-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
+/// The Rust the generator produces from the checked-in exports.
+fn generated_from_exports() -> FileSet {
     let exports = read_dir_files(
         &workspace_root().join("generated/export"),
         "json",
@@ -24,7 +22,14 @@ fn scratch_tree(name: &str) -> (PathBuf, FileSet) {
     )
     .unwrap();
     assert!(exports.len() >= 3, "checked-in exports missing");
-    let sources = generate(&exports).unwrap();
+    generate(&exports).unwrap()
+}
+
+/// A scratch copy of `generated/src` as the generator produces it from the checked-in exports.
+fn scratch_tree(name: &str) -> (PathBuf, FileSet) {
+    let root = std::env::temp_dir().join(format!("pvfc-regen-check-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let sources = generated_from_exports();
     for (path, text) in &sources {
         let full = root.join(path);
         std::fs::create_dir_all(full.parent().unwrap()).unwrap();
@@ -35,15 +40,8 @@ fn scratch_tree(name: &str) -> (PathBuf, FileSet) {
 
 #[test]
 fn checked_in_sources_are_what_the_generator_produces() {
-    let root = workspace_root();
-    let exports = read_dir_files(
-        &root.join("generated/export"),
-        "json",
-        Path::new("generated/export"),
-    )
-    .unwrap();
-    let sources = generate(&exports).unwrap();
-    let stale = stale_files(&root, &sources, "generated/src", "rs").unwrap();
+    let sources = generated_from_exports();
+    let stale = stale_files(&workspace_root(), &sources, "generated/src", "rs").unwrap();
     assert!(
         stale.is_empty(),
         "stale: {stale:?}; run `cargo xtask regen`"

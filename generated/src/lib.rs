@@ -348,18 +348,10 @@ pub mod math {
     /// `a * b + c`, fused into one rounding where the target has FMA instructions
     /// (and `std`, whose `mul_add` emits them); two roundings elsewhere. The
     /// kernels call it for each product whose only use is a sum.
-    #[cfg(all(feature = "std", target_feature = "fma"))]
     #[inline(always)]
     pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
-        a.mul_add(b, c)
-    }
-    /// `a * b + c`, fused into one rounding where the target has FMA instructions
-    /// (and `std`, whose `mul_add` emits them); two roundings elsewhere. The
-    /// kernels call it for each product whose only use is a sum.
-    #[cfg(not(all(feature = "std", target_feature = "fma")))]
-    #[inline(always)]
-    pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
-        a * b + c
+        #[cfg(all(feature = "std", target_feature = "fma"))] return a.mul_add(b, c);
+        #[cfg(not(all(feature = "std", target_feature = "fma")))] return a * b + c;
     }
 }
 /// A continuous-time optimal control problem with the derivatives C/GMRES needs.

@@ -126,6 +126,13 @@ fn settings(shooting: Shooting, long: bool, jacobian_at: JacobianPoint) -> Setti
     s
 }
 
+/// The plant: one Euler step of the model's own `f` over a period.
+fn plant_step(x: &mut [f64; NX], u: &[f64; NU]) {
+    let mut dx = [0.0; NX];
+    VisualServo::f(x, u, &P_SIM, &mut dx);
+    x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
+}
+
 /// Closed loop (Euler plant on the model's own f) for `updates` periods.
 fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usize) -> f64 {
     let mut x = initial_state();
@@ -134,9 +141,7 @@ fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usi
     for _ in 0..updates {
         let status = solver.update(t, &x).expect("update");
         worst = worst.max(status.optimality);
-        let mut dx = [0.0; NX];
-        VisualServo::f(&x, solver.u0(), &P_SIM, &mut dx);
-        x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
+        plant_step(&mut x, solver.u0());
         t += DT;
     }
     worst
@@ -157,9 +162,7 @@ fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> f64 {
         if k >= from {
             spent += start.elapsed().as_secs_f64();
         }
-        let mut dx = [0.0; NX];
-        VisualServo::f(&x, solver.u0(), &P_SIM, &mut dx);
-        x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
+        plant_step(&mut x, solver.u0());
     }
     spent / (to - from) as f64
 }
@@ -182,6 +185,7 @@ fn main() {
     } else {
         Shooting::Single
     };
+    let settings_for = |shooting| settings(shooting, long, jacobian_at);
     let case = if long {
         "T = 10 s, N = 200"
     } else {
@@ -190,21 +194,15 @@ fn main() {
     match args.first().map(String::as_str) {
         Some("run") => {
             let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
-            let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(
-                settings(shooting, long, jacobian_at),
-                P_SIM,
-            )
-            .unwrap();
+            let mut solver =
+                Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), P_SIM).unwrap();
             let worst = run(&mut solver, updates);
             println!("{shooting:?} shooting, {case}: {updates} updates, max |F| = {worst:e}");
         }
         Some("count") | None => {
             for shooting in [Shooting::Single, Shooting::Multiple] {
-                let mut solver = Cgmres::<Counting, NX, NU, NP>::new(
-                    settings(shooting, long, jacobian_at),
-                    P_SIM,
-                )
-                .unwrap();
+                let mut solver =
+                    Cgmres::<Counting, NX, NU, NP>::new(settings_for(shooting), P_SIM).unwrap();
                 run(&mut solver, 200);
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
@@ -230,14 +228,15 @@ fn main() {
             }
         }
         Some("time") => {
-            let batches: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(20);
+            let batches: usize = args
+                .get(1)
+                .and_then(|a| a.parse().ok())
+                .unwrap_or(20)
+                .max(1);
             let mut means = Vec::with_capacity(batches);
             for _ in 0..batches {
-                let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(
-                    settings(shooting, long, jacobian_at),
-                    P_SIM,
-                )
-                .unwrap();
+                let mut solver =
+                    Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), P_SIM).unwrap();
                 means.push(timed_run(&mut solver));
             }
             means.sort_by(f64::total_cmp);

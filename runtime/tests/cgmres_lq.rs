@@ -10,7 +10,7 @@
 
 mod cgmres_common;
 
-use cgmres_common::{LQ_P, dist, lq_riccati, plant};
+use cgmres_common::{LQ_P, SCHEMES, dist, lq_riccati, plant};
 use generated::lq::Lq;
 use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
 
@@ -56,12 +56,7 @@ fn newton_solution_matches_discrete_riccati() {
 fn continuation_stays_within_the_riccati_bound() {
     let n = 20;
     let dt = 0.01;
-    let schemes = [
-        (Shooting::Single, JacobianPoint::Current),
-        (Shooting::Single, JacobianPoint::Shifted),
-        (Shooting::Multiple, JacobianPoint::Shifted),
-    ];
-    for (shooting, jacobian_at) in schemes {
+    for (shooting, jacobian_at) in SCHEMES {
         for alpha in [0.0, 2.0] {
             let mut s = settings(shooting, n, 1.0, alpha, dt);
             s.jacobian_at = jacobian_at;

@@ -11,10 +11,10 @@
 
 mod cgmres_common;
 
-use cgmres_common::plant;
+use cgmres_common::{SCHEMES, plant};
 use generated::OcpModel;
 use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
+use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError};
 
 type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
 
@@ -113,12 +113,7 @@ fn assert_newton_confirms(solver: &VsSolver, t: f64, x: &[f64; 14], scale: f64, 
 #[test]
 fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
     let dt = 0.002;
-    let schemes = [
-        (Shooting::Single, JacobianPoint::Current),
-        (Shooting::Single, JacobianPoint::Shifted),
-        (Shooting::Multiple, JacobianPoint::Shifted),
-    ];
-    for (shooting, jacobian_at) in schemes {
+    for (shooting, jacobian_at) in SCHEMES {
         let mut s = Settings::new(0.04, dt);
         s.shooting = shooting;
         s.jacobian_at = jacobian_at;

@@ -92,7 +92,8 @@ impl Settings {
     /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
     /// single shooting with Jacobian products at the current point
     /// ([`JacobianPoint::Current`]), initial solve to `|F| <= 1e-10` in at most 50 damped
-    /// (line-search) Newton steps with 50-dimensional Krylov spaces, and a divergence bound of `1e6` on `|F|`.
+    /// (line-search) Newton steps with 50-dimensional Krylov spaces, and a divergence
+    /// bound of `1e6` on `|F|`.
     pub fn new(tf: f64, dt: f64) -> Self {
         Self {
             n: 10,

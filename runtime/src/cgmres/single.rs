@@ -10,6 +10,7 @@
 use generated::OcpModel;
 
 use super::gmres::LinearOperator;
+use super::vector::axpy;
 
 /// `F(U, x0, dtau)` into `out`, leaving the predicted states (`n + 1`) in `xs`.
 ///
@@ -36,28 +37,20 @@ pub(crate) fn residual<M, const NX: usize, const NU: usize, const NP: usize>(
     xs[0] = x;
     for (ui, next) in u.iter().zip(&mut xs[1..]) {
         M::f(&x, ui, p, &mut dx);
-        step(&mut x, &dx, dtau);
+        axpy(dtau, &dx, &mut x);
         *next = x;
     }
     let mut lmd = [0.0; NX];
     M::phix(&x, p, &mut lmd);
     for i in (0..n).rev() {
         M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
-        step(&mut lmd, &hx, dtau);
+        axpy(dtau, &hx, &mut lmd);
     }
 }
 
-/// `y += s d` in place: [`add_scaled`] for a running value, as one fused multiply-add per
-/// element where the target has FMA (like the generated kernels; it shortens the sweep's
-/// dependency chain), a product and a sum elsewhere.
-#[inline]
-fn step<const K: usize>(y: &mut [f64; K], d: &[f64; K], s: f64) {
-    for (yi, di) in y.iter_mut().zip(d) {
-        *yi = generated::math::mul_add(s, *di, *yi);
-    }
-}
-
-/// `out = a + s d`, the Euler step shared by every sweep.
+/// `out = a + s d` as a product and a sum on every target: multiple shooting's Euler steps
+/// (fused multiply-adds there made its update 28 % slower at native, BENCHMARKS.md) and
+/// Newton's trial iterates.
 #[inline]
 pub(crate) fn add_scaled<const K: usize>(out: &mut [f64; K], a: &[f64; K], d: &[f64; K], s: f64) {
     for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {

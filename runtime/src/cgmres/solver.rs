@@ -416,7 +416,7 @@ where
         // t + h) in w.f_base. With F~ at the same U (shifted point, multiple shooting) this
         // is the right-hand side b of F_U dU = b; with F~ at U + h dU (current point) it is
         // already the initial residual b - F_U dU of the warm start.
-        let combine = |b: &mut [f64], f1: &[f64], f_shifted: &[f64]| {
+        let continuation_rhs = |b: &mut [f64], f1: &[f64], f_shifted: &[f64]| {
             for ((bi, f1), fs) in b.iter_mut().zip(f1).zip(f_shifted) {
                 *bi = -s.zeta * f1 - (fs - f1) * inv_h;
             }
@@ -446,15 +446,15 @@ where
                 };
                 let (f1, f_shifted) = (f1.as_flattened(), f_shifted.as_flattened());
                 if current {
-                    let r0 = |r0: &mut [f64]| combine(r0, f1, f_shifted);
+                    let r0 = |r0: &mut [f64]| continuation_rhs(r0, f1, f_shifted);
                     self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
                 } else {
-                    combine(&mut w.b, f1, f_shifted);
+                    continuation_rhs(&mut w.b, f1, f_shifted);
                     self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
                 }
             }
             Shooting::Multiple => {
-                combine(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
+                continuation_rhs(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
                 let (ex, el) = (&self.ex, &self.el);
                 let mut op = ForwardDifference {
                     h: s.h,

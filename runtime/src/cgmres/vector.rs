@@ -147,7 +147,9 @@ pub(crate) fn axpy_sq(a: f64, v: &[f64], w: &mut [f64]) -> f64 {
     reduce(acc) + tail
 }
 
-/// `y += a x`.
+/// `y += a x`; also the Euler step of the single-shooting sweep, where the fused form
+/// shortens the state and costate recursions' dependency chains.
+#[inline]
 pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi = generated::math::mul_add(a, *xi, *yi);

@@ -3,6 +3,15 @@
 #![allow(dead_code)]
 
 use generated::OcpModel;
+use runtime::cgmres::{JacobianPoint, Shooting};
+
+/// Every discretisation the solver offers: single shooting with its Jacobian products at
+/// either point, and multiple shooting (which always takes them at the shifted point).
+pub const SCHEMES: [(Shooting, JacobianPoint); 3] = [
+    (Shooting::Single, JacobianPoint::Current),
+    (Shooting::Single, JacobianPoint::Shifted),
+    (Shooting::Multiple, JacobianPoint::Shifted),
+];
 
 /// Integrates the model's own state equation over `dt` with the input held (zero-order hold),
 /// by classical RK4 on `substeps` substeps: the plant the controller is closed around.
