@@ -12,14 +12,19 @@ import os
 import random
 import sys
 
-import casadi as ca
+INSTALL = "python3 -m venv .venv && .venv/bin/pip install -r derivations/requirements.txt"
+
+try:
+    import casadi as ca
+except ImportError as missing:  # one line, not a traceback: the fix is always the same
+    sys.exit(f"error: the derivations need the Python package `{missing.name}` (pinned in derivations/requirements.txt); install it with: {INSTALL}")
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from pvfc import camera, lq, visual_servo  # noqa: E402
+from pvfc import camera, lq, visual_servo, visual_servo_depth  # noqa: E402
 from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # noqa: E402
 
-MODELS = [visual_servo, lq, camera]
+MODELS = [visual_servo, visual_servo_depth, lq, camera]
 FIXTURE_POINTS = 24
 SEED = 20130101
 
@@ -33,6 +38,16 @@ def quote(text):
     import json
 
     return json.dumps(text)
+
+
+def component_json(c):
+    default = "null" if c.default is None else number(c.default)
+    return '{"name": "%s", "size": %d, "kind": "%s", "doc": %s, "default": %s}' % (
+        c.name, c.size, c.kind, quote(c.doc), default)
+
+
+def components_json(key, components):
+    return f'  "{key}": [' + ", ".join(component_json(c) for c in components) + "],"
 
 
 def instruction_json(rec):
@@ -63,6 +78,9 @@ def model_json(model):
         f'  "doc": {quote(model.doc)},',
         '  "options": {' + ", ".join(f'"{k}": {v}' for k, v in sorted(model.options.items())) + "},",
         '  "constants": {' + ", ".join(f'"{k}": {v}' for k, v in model.constants.items()) + "},",
+        components_json("states", model.states),
+        components_json("inputs", model.inputs),
+        components_json("parameters", model.parameters),
         '  "functions": [',
     ]
     for index, kernel in enumerate(model.kernels):
@@ -103,7 +121,7 @@ def check_pinned_casadi():
     if ca.__version__ != pins["casadi"]:
         sys.exit(
             f"error: CasADi {ca.__version__} is installed but derivations/requirements.txt pins {pins['casadi']}; "
-            "run: python3 -m venv .venv && .venv/bin/pip install -r derivations/requirements.txt"
+            f"install the pinned one with: {INSTALL}"
         )
 
 

@@ -6,9 +6,9 @@
 //! norm-wise relative tolerance of 1e-6 keeps three orders of margin while a wrong term
 //! (a sign, a factor 2, a missing product) shows up at 1e-2 or more.
 
-use generated::OcpModel;
-use generated::camera::{self, N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use pvfc_kernels::OcpModel;
+use pvfc_kernels::camera::{self, N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
 use pvfc_tests::{Rng, col_major, hat, relative_error, rotation_of, se3_exp};
 
 const H: f64 = 1e-5;
@@ -133,7 +133,7 @@ fn visual_servo_points(seed: u64) -> Vec<Point<14, 12, 17>> {
 
 #[test]
 fn visual_servo_derivatives_match_finite_differences() {
-    check_ocp::<generated::visual_servo::VisualServo, 14, 12, 17>(&visual_servo_points(7));
+    check_ocp::<pvfc_kernels::visual_servo::VisualServo, 14, 12, 17>(&visual_servo_points(7));
 }
 
 #[test]
@@ -147,7 +147,7 @@ fn lq_derivatives_match_finite_differences() {
             p: std::array::from_fn(|_| rng.range(0.1, 2.0)),
         })
         .collect();
-    check_ocp::<generated::lq::Lq, 2, 1, 5>(&points);
+    check_ocp::<pvfc_kernels::lq::Lq, 2, 1, 5>(&points);
 }
 
 /// A pose with every point at depth 1..1.6 m of either sign, and random intrinsics.

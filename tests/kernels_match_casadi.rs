@@ -13,7 +13,7 @@ const TOLERANCE: f64 = 1e-12;
 #[test]
 fn every_kernel_matches_every_casadi_fixture() {
     let mut checked = 0;
-    for model in generated::MODELS {
+    for model in pvfc_kernels::MODELS {
         let path = workspace_root()
             .join("generated/export")
             .join(format!("{}.json", model.name));
@@ -72,7 +72,7 @@ fn every_kernel_matches_every_casadi_fixture() {
 
 #[test]
 fn kernel_table_rejects_wrong_argument_shapes() {
-    let kernel = generated::lq::KERNELS
+    let kernel = pvfc_kernels::lq::KERNELS
         .iter()
         .find(|k| k.name == "hx")
         .unwrap();

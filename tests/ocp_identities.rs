@@ -5,8 +5,8 @@
 //! identities are exact for unit quaternions, so they hold to rounding: the products summed
 //! are O(1), and 1e-12 allows for the roughly 100 roundings per evaluation.
 
-use generated::OcpModel;
-use generated::visual_servo::VisualServo;
+use pvfc_kernels::OcpModel;
+use pvfc_kernels::visual_servo::VisualServo;
 use pvfc_tests::Rng;
 
 type State = [f64; 14];

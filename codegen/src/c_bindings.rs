@@ -30,7 +30,7 @@ fn wrapper(model: &str, function: &Function) -> TokenStream {
         .iter()
         .map(|a| proc_macro2::Literal::usize_unsuffixed(a.len()));
     let text = format!(
-        " `{c}` from CasADi's C code generator: the reference for `generated::{model}::{}`.",
+        " `{c}` from CasADi's C code generator: the reference for `pvfc_kernels::{model}::{}`.",
         function.name
     );
     let safety = " The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).";
@@ -68,7 +68,7 @@ pub fn bindings_source(exports: &[Export]) -> Result<String> {
             work_checks.push(quote!((#label, ffi::#work as WorkFn)));
             items.push(wrapper(&export.model, function));
         }
-        items.push(kernel_table(export, &quote!(generated))?);
+        items.push(kernel_table(export, &quote!(pvfc_kernels))?);
         let m = ident(&export.model);
         let doc = format!(" CasADi's C code for the `{}` model.", export.model);
         modules.push(quote! {
@@ -81,7 +81,7 @@ pub fn bindings_source(exports: &[Export]) -> Result<String> {
     let table = models.iter().map(|e| {
         let m = ident(&e.model);
         let (name, kind) = (&e.model, &e.kind);
-        quote!(generated::Model { name: #name, kind: #kind, kernels: #m::KERNELS })
+        quote!(pvfc_kernels::Model { name: #name, kind: #kind, kernels: #m::KERNELS })
     });
     let head =
         header("the exports in `generated/export/` and `generated/casadi-c/c/casadi_kernels.c`");
@@ -94,8 +94,8 @@ pub fn bindings_source(exports: &[Export]) -> Result<String> {
 
         #(#modules)*
 
-        /// Every model, as in `generated::MODELS`, evaluated by CasADi's C code.
-        pub const MODELS: &[generated::Model] = &[#(#table),*];
+        /// Every model, as in `pvfc_kernels::MODELS`, evaluated by CasADi's C code.
+        pub const MODELS: &[pvfc_kernels::Model] = &[#(#table),*];
 
         /// Signature of CasADi's `<name>_work` size queries.
         pub type WorkFn = unsafe extern "C" fn(*mut i64, *mut i64, *mut i64, *mut i64) -> i32;

@@ -6,7 +6,7 @@ use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::error::{CodegenError, Result};
-use crate::export::{Export, Function};
+use crate::export::{Component, Export, Function, Number};
 use crate::literal::float_tokens;
 use crate::tape::{Binary, Instr, Tape, Unary};
 
@@ -499,84 +499,238 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         }
     }
     for (constant, value) in [("NX", nx), ("NU", nu), ("NP", np)] {
-        if let Some(&declared) = export.constants.get(constant)
-            && declared != value
-        {
+        match export.constants.get(constant) {
+            Some(&declared) if declared == value => {}
+            Some(&declared) => {
+                return Err(CodegenError::invalid(
+                    source,
+                    None,
+                    None,
+                    format!("constant {constant} = {declared} but the kernels have {value}"),
+                ));
+            }
+            None => {
+                return Err(CodegenError::invalid(
+                    source,
+                    None,
+                    None,
+                    format!("kind \"ocp\" needs the constant {constant} (= {value})"),
+                ));
+            }
+        }
+    }
+    for (field, blocks, len) in [
+        ("states", &export.states, nx),
+        ("inputs", &export.inputs, nu),
+        ("parameters", &export.parameters, np),
+    ] {
+        let total: usize = blocks.iter().map(|c| c.size).sum();
+        if total != len {
             return Err(CodegenError::invalid(
                 source,
                 None,
                 None,
-                format!("constant {constant} = {declared} but the kernels have {value}"),
+                format!(
+                    "`{field}` describes {total} scalars but the kernels take {len}: every scalar of an ocp model's x, u and p must belong to a named block"
+                ),
             ));
         }
     }
     let ty = ident(&type_name(&export.model));
     let model = &export.model;
-    let (nx, nu, np) = (len_lit(nx), len_lit(nu), len_lit(np));
+    let names = |blocks: &[Component]| -> Vec<String> {
+        blocks.iter().flat_map(Component::scalar_names).collect()
+    };
+    let (state_names, input_names, param_names) = (
+        names(&export.states),
+        names(&export.inputs),
+        names(&export.parameters),
+    );
+    let quaternions = quaternion_checks(&export.states);
+    let check_state = if quaternions.is_empty() {
+        quote!()
+    } else {
+        quote! {
+            #[inline]
+            fn check_state(x: &[f64; NX]) -> Result<(), crate::StateError> {
+                crate::check_finite(x, &STATE_NAMES)?;
+                #(#quaternions)*
+                Ok(())
+            }
+        }
+    };
+    let params = params_struct(export);
     let type_doc = format!(
         " The `{model}` model as a zero-sized type, for solvers generic over [`crate::OcpModel`]."
     );
+    let names_doc = |what: &str| {
+        format!(
+            " Names of the {what} of the `{model}` model, one per scalar in vector order (blocks of more than one scalar are indexed `name[k]`)."
+        )
+    };
+    let (doc_x, doc_u, doc_p) = (
+        names_doc("states"),
+        names_doc("inputs"),
+        names_doc("parameters"),
+    );
     Ok(quote! {
+        #[doc = #doc_x]
+        pub const STATE_NAMES: [&str; NX] = [#(#state_names),*];
+        #[doc = #doc_u]
+        pub const INPUT_NAMES: [&str; NU] = [#(#input_names),*];
+        #[doc = #doc_p]
+        pub const PARAMETER_NAMES: [&str; NP] = [#(#param_names),*];
+
+        #params
+
         #[doc = #type_doc]
         #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
         pub struct #ty;
 
-        impl crate::OcpModel<#nx, #nu, #np> for #ty {
+        impl crate::OcpModel<NX, NU, NP> for #ty {
             const NAME: &'static str = #model;
+            const STATE_NAMES: [&'static str; NX] = STATE_NAMES;
+            const INPUT_NAMES: [&'static str; NU] = INPUT_NAMES;
+            const PARAMETER_NAMES: [&'static str; NP] = PARAMETER_NAMES;
+            type Params = Params;
             #[inline]
-            fn f(x: &[f64; #nx], u: &[f64; #nu], p: &[f64; #np], dx: &mut [f64; #nx]) {
+            fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {
                 self::f(x, u, p, dx)
             }
             #[inline]
-            fn l(x: &[f64; #nx], u: &[f64; #nu], p: &[f64; #np]) -> f64 {
+            fn l(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP]) -> f64 {
                 let mut out = [0.0];
                 self::l(x, u, p, &mut out);
                 out[0]
             }
             #[inline]
-            fn terminal(x: &[f64; #nx], p: &[f64; #np]) -> f64 {
+            fn terminal(x: &[f64; NX], p: &[f64; NP]) -> f64 {
                 let mut out = [0.0];
                 self::terminal(x, p, &mut out);
                 out[0]
             }
             #[inline]
-            fn phix(x: &[f64; #nx], p: &[f64; #np], phix: &mut [f64; #nx]) {
+            fn phix(x: &[f64; NX], p: &[f64; NP], phix: &mut [f64; NX]) {
                 self::phix(x, p, phix)
             }
             #[inline]
-            fn hamiltonian(x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np]) -> f64 {
-                let mut out = [0.0];
-                self::hamiltonian(x, u, lmd, p, &mut out);
-                out[0]
-            }
-            #[inline]
-            fn hx(x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np], hx: &mut [f64; #nx]) {
-                self::hx(x, u, lmd, p, hx)
-            }
-            #[inline]
-            fn hu(x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np], hu: &mut [f64; #nu]) {
-                self::hu(x, u, lmd, p, hu)
-            }
-            #[inline]
             fn stage(
-                x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np],
-                dx: &mut [f64; #nx], hx: &mut [f64; #nx], hu: &mut [f64; #nu],
+                x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
+                dx: &mut [f64; NX], hx: &mut [f64; NX], hu: &mut [f64; NU],
             ) {
                 self::stage(x, u, lmd, p, dx, hx, hu)
             }
             #[inline]
             fn costate(
-                x: &[f64; #nx], u: &[f64; #nu], lmd: &[f64; #nx], p: &[f64; #np],
-                hx: &mut [f64; #nx], hu: &mut [f64; #nu],
+                x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
+                hx: &mut [f64; NX], hu: &mut [f64; NU],
             ) {
                 self::costate(x, u, lmd, p, hx, hu)
             }
+            #check_state
         }
     })
 }
 
-/// The slice wrappers and the `KERNELS` table; `krate` is the path of the `generated` crate
-/// (`crate` inside it, `generated` from the CasADi C bindings).
+/// `crate::check_quaternion(x, offset, name)?;` for every unit-quaternion state block.
+fn quaternion_checks(states: &[Component]) -> Vec<TokenStream> {
+    let mut at = 0usize;
+    let mut checks = Vec::new();
+    for c in states {
+        if c.kind == "unit_quaternion" {
+            let (offset, name) = (len_lit(at), &c.name);
+            checks.push(quote!(crate::check_quaternion(x, #offset, #name)?;));
+        }
+        at += c.size;
+    }
+    checks
+}
+
+/// The model's `Params`: one field per parameter block, with the conversions to and from the
+/// kernels' `p`. With the kernels crate's `serde` feature it is also a configuration table
+/// (unknown keys rejected; a block with a default may be omitted, any other is required).
+fn params_struct(export: &Export) -> TokenStream {
+    let model = &export.model;
+    let mut fields = Vec::new();
+    let mut to_array = Vec::new();
+    let mut from_array = Vec::new();
+    let mut defaults = Vec::new();
+    let mut at = 0usize;
+    for c in &export.parameters {
+        let name = ident(&c.name);
+        let n = len_lit(c.size);
+        let start = len_lit(at);
+        let (ty, to, from) = if c.size == 1 {
+            (
+                quote!(f64),
+                quote!(p[#start] = self.#name;),
+                quote!(#name: p[#start]),
+            )
+        } else {
+            let end = len_lit(at + c.size);
+            (
+                quote!([f64; #n]),
+                quote!(p[#start..#end].copy_from_slice(&self.#name);),
+                quote!(#name: core::array::from_fn(|k| p[#start + k])),
+            )
+        };
+        let mut attrs = vec![doc(&escape_doc(&c.doc))];
+        if let Some(Number(v)) = c.default {
+            let default_fn = format_ident!("default_{}", c.name);
+            let fn_path = default_fn.to_string();
+            let lit = float_tokens(v);
+            let value = if c.size == 1 {
+                quote!(#lit)
+            } else {
+                quote!([#lit; #n])
+            };
+            attrs.push(doc(""));
+            attrs.push(doc(&format!("Optional in configurations, default {v:?}.")));
+            attrs.push(quote!(#[cfg_attr(feature = "serde", serde(default = #fn_path))]));
+            defaults.push(quote! {
+                #[cfg(feature = "serde")]
+                fn #default_fn() -> #ty { #value }
+            });
+        }
+        fields.push(quote!(#(#attrs)* pub #name: #ty,));
+        to_array.push(to);
+        from_array.push(from);
+        at += c.size;
+    }
+    let struct_doc = format!(
+        " Named parameters of the `{model}` model, in the order of the kernels' `p` (see [`PARAMETER_NAMES`])."
+    );
+    quote! {
+        #[doc = #struct_doc]
+        #[doc = ""]
+        #[doc = " With the `serde` feature it (de)serialises as a table of these fields: unknown keys are"]
+        #[doc = " rejected, and every field without a stated default is required."]
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+        #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+        pub struct Params {
+            #(#fields)*
+        }
+
+        impl crate::Parameters<NP> for Params {
+            #[inline]
+            fn to_array(&self) -> [f64; NP] {
+                let mut p = [0.0; NP];
+                #(#to_array)*
+                p
+            }
+            #[inline]
+            fn from_array(p: &[f64; NP]) -> Self {
+                Self { #(#from_array),* }
+            }
+        }
+
+        #(#defaults)*
+    }
+}
+
+/// The slice wrappers and the `KERNELS` table; `krate` is the path of the kernels crate
+/// (`crate` inside it, `pvfc_kernels` from the CasADi C bindings).
 pub(crate) fn kernel_table(export: &Export, krate: &TokenStream) -> Result<TokenStream> {
     let wrappers = export
         .functions
@@ -608,7 +762,7 @@ pub fn header(what: &str) -> TokenStream {
     quote!(#(#![doc = #lines])*)
 }
 
-/// The complete source of `generated/src/<model>.rs`. `source` labels the export in errors
+/// The complete source of `generated/src/gen/<model>.rs`. `source` labels the export in errors
 /// and in the header (a path relative to the workspace root).
 pub fn model_source(export: &Export, source: &str) -> Result<String> {
     let mut items = Vec::new();

@@ -1,4 +1,4 @@
-//! The `pvfc-tape` JSON schema (version 1, documented in `derivations/SCHEMA.md`) as Rust
+//! The `pvfc-tape` JSON schema (version 2, documented in `derivations/SCHEMA.md`) as Rust
 //! types, with the structural checks that serde alone cannot express.
 
 use serde::Deserialize;
@@ -11,7 +11,7 @@ use crate::tape::Tape;
 /// The schema name every export must carry.
 pub const SCHEMA: &str = "pvfc-tape";
 /// The only schema version this generator reads.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// A JSON number, or one of the strings "inf", "-inf", "nan" (JSON has no non-finite numbers).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,6 +64,40 @@ impl Arg {
         self.len() == 0
     }
 }
+
+/// One named block of a model's state, input or parameter vector, in vector order.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Component {
+    /// Block name; a field of the parameter struct, the stem of the component names.
+    pub name: String,
+    /// Number of scalars in the block.
+    pub size: usize,
+    /// `"real"`, or `"unit_quaternion"` for a state block encoding a rotation (size 4,
+    /// scalar first): the model's state check rejects it when zero or not finite.
+    pub kind: String,
+    /// One-line description for the doc comment.
+    pub doc: String,
+    /// Parameters only: the value used when a configuration omits the block (`null`: the
+    /// block is required).
+    pub default: Option<Number>,
+}
+
+impl Component {
+    /// Names of the scalars: the block name, with `[k]` for blocks of more than one.
+    pub fn scalar_names(&self) -> Vec<String> {
+        if self.size == 1 {
+            vec![self.name.clone()]
+        } else {
+            (0..self.size)
+                .map(|k| format!("{}[{k}]", self.name))
+                .collect()
+        }
+    }
+}
+
+/// Block kinds the generator knows.
+pub const COMPONENT_KINDS: [&str; 2] = ["real", "unit_quaternion"];
 
 /// One instruction as CasADi's instruction API reports it.
 #[derive(Debug, Clone, Deserialize)]
@@ -131,6 +165,15 @@ pub struct Export {
     pub options: BTreeMap<String, i64>,
     /// Dimension constants emitted as `pub const`.
     pub constants: BTreeMap<String, usize>,
+    /// Layout of the state `x` ("ocp" models).
+    #[serde(default)]
+    pub states: Vec<Component>,
+    /// Layout of the input `u` ("ocp" models).
+    #[serde(default)]
+    pub inputs: Vec<Component>,
+    /// Layout of the parameters `p` ("ocp" models).
+    #[serde(default)]
+    pub parameters: Vec<Component>,
     /// The functions.
     pub functions: Vec<Function>,
 }
@@ -199,6 +242,13 @@ impl Export {
                 ));
             }
         }
+        for (field, blocks) in [
+            ("states", &self.states),
+            ("inputs", &self.inputs),
+            ("parameters", &self.parameters),
+        ] {
+            check_components(field, blocks).map_err(|m| bad(None, m))?;
+        }
         if self.functions.is_empty() {
             return Err(bad(None, "field `functions` is empty".to_string()));
         }
@@ -251,6 +301,48 @@ impl Export {
         }
         Ok(())
     }
+}
+
+/// Names, sizes, kinds and defaults of one layout.
+fn check_components(field: &str, blocks: &[Component]) -> std::result::Result<(), String> {
+    let mut names = std::collections::BTreeSet::new();
+    for c in blocks {
+        check_identifier(&c.name).map_err(|m| format!("`{field}`: {m}"))?;
+        if !names.insert(c.name.as_str()) {
+            return Err(format!("`{field}`: block `{}` named twice", c.name));
+        }
+        if c.size == 0 {
+            return Err(format!("`{field}`: block `{}` has size 0", c.name));
+        }
+        if !COMPONENT_KINDS.contains(&c.kind.as_str()) {
+            return Err(format!(
+                "`{field}`: block `{}` has kind {:?}, expected one of {COMPONENT_KINDS:?}",
+                c.name, c.kind
+            ));
+        }
+        if c.kind == "unit_quaternion" && (field != "states" || c.size != 4) {
+            return Err(format!(
+                "`{field}`: block `{}` is a unit quaternion, which must be a state block of size 4",
+                c.name
+            ));
+        }
+        match c.default {
+            Some(_) if field != "parameters" => {
+                return Err(format!(
+                    "`{field}`: block `{}` has a default, which only parameters may have",
+                    c.name
+                ));
+            }
+            Some(Number(v)) if !v.is_finite() => {
+                return Err(format!(
+                    "`{field}`: block `{}` has the non-finite default {v}",
+                    c.name
+                ));
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 fn check_shapes(args: &[Arg], values: &[Vec<Number>]) -> std::result::Result<(), String> {

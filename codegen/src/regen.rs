@@ -10,9 +10,11 @@ use crate::c_bindings::bindings_source;
 use crate::emit::model_source;
 use crate::error::{CodegenError, Result};
 use crate::export::Export;
-use crate::root::crate_root;
+use crate::root::{GEN_DIR, models_module};
 
-/// Default number of feature points when no export is checked in yet.
+/// The number of feature points the checked-in kernels are generated for: the paper's four.
+/// `--points N` regenerates for another count; it is never remembered, so a later plain
+/// `regen` (or `regen --check`) returns to this count.
 pub const DEFAULT_POINTS: i64 = 4;
 
 /// What `regen` is asked to do.
@@ -20,7 +22,7 @@ pub const DEFAULT_POINTS: i64 = 4;
 pub struct RegenOptions {
     /// Compare instead of writing.
     pub check: bool,
-    /// Feature point count; `None` keeps the checked-in count.
+    /// Feature point count; `None` means [`DEFAULT_POINTS`].
     pub points: Option<i64>,
     /// Skip the Python export and generate Rust from the checked-in JSON only.
     pub skip_export: bool,
@@ -30,7 +32,7 @@ pub struct RegenOptions {
 pub type FileSet = BTreeMap<PathBuf, String>;
 
 const EXPORT_DIR: &str = "generated/export";
-const SRC_DIR: &str = "generated/src";
+const SRC_DIR: &str = GEN_DIR;
 const C_DIR: &str = "generated/casadi-c/c";
 const C_SRC_DIR: &str = "generated/casadi-c/src";
 
@@ -50,20 +52,6 @@ pub fn python(root: &Path) -> PathBuf {
     } else {
         PathBuf::from("python3")
     }
-}
-
-/// The point count of the checked-in camera export, or [`DEFAULT_POINTS`].
-pub fn checked_in_points(root: &Path) -> Result<i64> {
-    let path = root.join(EXPORT_DIR).join("camera.json");
-    if !path.exists() {
-        return Ok(DEFAULT_POINTS);
-    }
-    let export = Export::load(&path)?;
-    Ok(export
-        .options
-        .get("points")
-        .copied()
-        .unwrap_or(DEFAULT_POINTS))
 }
 
 /// Runs `derivations/export.py` into a fresh temporary directory and returns the JSON tapes
@@ -146,7 +134,7 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
         );
         parsed.push(export);
     }
-    out.insert(Path::new(SRC_DIR).join("lib.rs"), crate_root(&parsed)?);
+    out.insert(Path::new(SRC_DIR).join("mod.rs"), models_module(&parsed)?);
     out.insert(
         Path::new(C_SRC_DIR).join("lib.rs"),
         bindings_source(&parsed)?,
@@ -198,10 +186,7 @@ fn write_files(root: &Path, files: &FileSet, dir: &str, ext: &str) -> Result<usi
 
 /// Runs the regeneration; returns a human-readable summary.
 pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
-    let points = match options.points {
-        Some(p) => p,
-        None => checked_in_points(root)?,
-    };
+    let points = options.points.unwrap_or(DEFAULT_POINTS);
     let mut checked_in_exports = FileSet::new();
     for (dir, ext) in EXPORT_OUTPUTS {
         checked_in_exports.extend(read_dir_files(&root.join(dir), ext, Path::new(dir))?);

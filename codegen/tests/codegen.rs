@@ -7,7 +7,7 @@ use codegen::{CodegenError, Export};
 
 /// y = a0 a1 + sin(a0), z = (-0.5 a1, 2.5). Slot 0 is reused by CasADi-style allocation.
 const SMALL: &str = r#"{
-  "schema": "pvfc-tape", "schema_version": 1, "casadi_version": "3.8.2",
+  "schema": "pvfc-tape", "schema_version": 2, "casadi_version": "3.8.2",
   "model": "small", "kind": "camera", "doc": "A small test model.",
   "options": {}, "constants": {"N_A": 2},
   "functions": [{
@@ -77,7 +77,7 @@ fn small_tape_becomes_the_expected_ssa_function() {
 /// q = (a0 / a1, (a0 / a1) / a1, 1 / a1, a1 / a0): three divisions by the value a1 (one
 /// through a renaming ASSIGN, one of them `1 / a1`), one by a0.
 const DIVISIONS: &str = r#"{
-  "schema": "pvfc-tape", "schema_version": 1, "casadi_version": "3.8.2",
+  "schema": "pvfc-tape", "schema_version": 2, "casadi_version": "3.8.2",
   "model": "div", "kind": "camera", "doc": "Divisions.",
   "options": {}, "constants": {},
   "functions": [{
@@ -125,7 +125,7 @@ fn repeated_divisors_become_one_reciprocal() {
 /// y = (a0 a1 - a1, a0 - a1 a1, a0 a1, a0 a1 + a0, a0 a1 + a1 a1): products read once by a
 /// sum in either operand position, one read twice, and a sum of two products.
 const PRODUCTS: &str = r#"{
-  "schema": "pvfc-tape", "schema_version": 1, "casadi_version": "3.8.2",
+  "schema": "pvfc-tape", "schema_version": 2, "casadi_version": "3.8.2",
   "model": "prod", "kind": "camera", "doc": "Products.",
   "options": {}, "constants": {},
   "functions": [{
@@ -304,10 +304,10 @@ fn broken_data_flow_is_rejected() {
 
 #[test]
 fn schema_version_and_names_are_checked() {
-    let message = error_of(&SMALL.replace(r#""schema_version": 1"#, r#""schema_version": 2"#));
+    let message = error_of(&SMALL.replace(r#""schema_version": 2"#, r#""schema_version": 1"#));
     assert_eq!(
         message,
-        "bad.json: field `schema_version` is 2, this generator reads 1"
+        "bad.json: field `schema_version` is 1, this generator reads 2"
     );
     let message = error_of(&SMALL.replace(r#""name": "a""#, r#""name": "t3""#));
     assert!(
@@ -327,5 +327,96 @@ fn ocp_kind_requires_the_solver_kernels() {
             assert_eq!(message, "kind \"ocp\" needs a function `f`")
         }
         other => panic!("{other:?}"),
+    }
+}
+
+/// The checked-in LQ export, the smallest real ocp model, with its `parameters` layout
+/// replaced by `blocks` (JSON text).
+fn lq_with_parameters(blocks: &str) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/export/lq.json");
+    let text = std::fs::read_to_string(path).unwrap();
+    let start = text.find("  \"parameters\": [").unwrap();
+    let end = start + text[start..].find("],\n").unwrap() + 3;
+    format!(
+        "{}  \"parameters\": [{blocks}],\n{}",
+        &text[..start],
+        &text[end..]
+    )
+}
+
+fn block(name: &str, size: usize, default: &str) -> String {
+    format!(
+        r#"{{"name": "{name}", "size": {size}, "kind": "real", "doc": "{name} doc", "default": {default}}}"#
+    )
+}
+
+#[test]
+fn named_parameters_become_a_struct_with_required_and_defaulted_fields() {
+    // The LQ weights regrouped: q = (q1, q2) as one block, r, and s2 with a default.
+    let blocks = [
+        block("q", 2, "null"),
+        block("r", 1, "null"),
+        block("s1", 1, "null"),
+        block("s2", 1, "0.25"),
+    ]
+    .join(", ");
+    let export = Export::parse(&lq_with_parameters(&blocks), "lq.json").unwrap();
+    let src = model_source(&export, "lq.json").unwrap();
+    for expected in [
+        "pub const PARAMETER_NAMES: [&str; NP] = [\"q[0]\", \"q[1]\", \"r\", \"s1\", \"s2\"];",
+        "pub q: [f64; 2],",
+        "pub r: f64,",
+        "p[0..2].copy_from_slice(&self.q);",
+        "p[2] = self.r;",
+        "q: core::array::from_fn(|k| p[0 + k])",
+        "s2: p[4]",
+        "#[cfg_attr(feature = \"serde\", serde(default = \"default_s2\"))]",
+        "fn default_s2() -> f64 {",
+        "/// Optional in configurations, default 0.25.",
+        "type Params = Params;",
+    ] {
+        assert!(src.contains(expected), "missing `{expected}` in\n{src}");
+    }
+    // Only the defaulted block gets a default; the others are required keys.
+    assert_eq!(src.matches("serde(default").count(), 1);
+}
+
+#[test]
+fn a_parameter_layout_that_does_not_cover_p_is_rejected() {
+    let blocks = [block("q1", 1, "null"), block("q2", 1, "null")].join(", ");
+    let export = Export::parse(&lq_with_parameters(&blocks), "lq.json").unwrap();
+    match model_source(&export, "lq.json") {
+        Err(CodegenError::Invalid { message, .. }) => assert_eq!(
+            message,
+            "`parameters` describes 2 scalars but the kernels take 5: every scalar of an ocp model's x, u and p must belong to a named block"
+        ),
+        other => panic!("{other:?}"),
+    }
+    let twice = [block("q", 4, "null"), block("q", 1, "null")].join(", ");
+    let message = error_of(&lq_with_parameters(&twice));
+    assert!(message.contains("block `q` named twice"), "{message}");
+    let bad_default = [block("q", 4, "null"), block("s", 1, "\"nan\"")].join(", ");
+    let message = error_of(&lq_with_parameters(&bad_default));
+    assert!(message.contains("non-finite default"), "{message}");
+}
+
+#[test]
+fn math_module_defines_every_function_the_emitter_calls() {
+    // The emitter writes `crate::math::NAME(..)` for these operations; the hand-written
+    // `generated/src/math.rs` must define each (a kernel using a missing one would only
+    // fail to compile once a derivation first uses that operation).
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let emit = std::fs::read_to_string(root.join("src/emit.rs")).unwrap();
+    let math = std::fs::read_to_string(root.join("../generated/src/math.rs")).unwrap();
+    let called: Vec<&str> = emit
+        .split("call(\"")
+        .skip(1)
+        .map(|rest| &rest[..rest.find('"').unwrap()])
+        .collect();
+    assert!(called.len() > 20, "{called:?}");
+    for name in called {
+        let defined =
+            math.contains(&format!("    {name}(a")) || math.contains(&format!(" {name}(a"));
+        assert!(defined, "math.rs does not define `{name}`");
     }
 }

@@ -25,7 +25,7 @@ fn generated_from_exports() -> FileSet {
     generate(&exports).unwrap()
 }
 
-/// A scratch copy of `generated/src` as the generator produces it from the checked-in exports.
+/// A scratch copy of `generated/src/gen` as the generator produces it from the checked-in exports.
 fn scratch_tree(name: &str) -> (PathBuf, FileSet) {
     let root = std::env::temp_dir().join(format!("pvfc-regen-check-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
@@ -41,7 +41,7 @@ fn scratch_tree(name: &str) -> (PathBuf, FileSet) {
 #[test]
 fn checked_in_sources_are_what_the_generator_produces() {
     let sources = generated_from_exports();
-    let stale = stale_files(&workspace_root(), &sources, "generated/src", "rs").unwrap();
+    let stale = stale_files(&workspace_root(), &sources, "generated/src/gen", "rs").unwrap();
     assert!(
         stale.is_empty(),
         "stale: {stale:?}; run `cargo xtask regen`"
@@ -52,25 +52,29 @@ fn checked_in_sources_are_what_the_generator_produces() {
 fn hand_edits_extra_and_missing_files_are_named() {
     let (root, sources) = scratch_tree("edits");
     assert!(
-        stale_files(&root, &sources, "generated/src", "rs")
+        stale_files(&root, &sources, "generated/src/gen", "rs")
             .unwrap()
             .is_empty()
     );
 
-    let edited = root.join("generated/src/lq.rs");
+    let edited = root.join("generated/src/gen/lq.rs");
     let text = std::fs::read_to_string(&edited).unwrap();
     std::fs::write(&edited, text.replacen("t0", "t0 ", 1)).unwrap();
-    std::fs::write(root.join("generated/src/extra.rs"), "// not generated\n").unwrap();
-    std::fs::remove_file(root.join("generated/src/camera.rs")).unwrap();
+    std::fs::write(
+        root.join("generated/src/gen/extra.rs"),
+        "// not generated\n",
+    )
+    .unwrap();
+    std::fs::remove_file(root.join("generated/src/gen/camera.rs")).unwrap();
 
-    let stale = stale_files(&root, &sources, "generated/src", "rs").unwrap();
+    let stale = stale_files(&root, &sources, "generated/src/gen", "rs").unwrap();
     let names: Vec<String> = stale.iter().map(|p| p.display().to_string()).collect();
     assert_eq!(
         names,
         [
-            "generated/src/camera.rs",
-            "generated/src/extra.rs",
-            "generated/src/lq.rs"
+            "generated/src/gen/camera.rs",
+            "generated/src/gen/extra.rs",
+            "generated/src/gen/lq.rs"
         ]
     );
     std::fs::remove_dir_all(&root).unwrap();

@@ -1,4 +1,5 @@
-"""Camera and planner functions of SPEC sections 2 and 5 for n feature points.
+"""Camera and planner functions for n feature points: projection, image Jacobian and the
+image-space navigation function of the paper (docs/notes/camera.md, docs/notes/planner.md).
 
 projection      f_i = (lx x_i / z_i, ly y_i / z_i), p_ci = R p_oi + p          eq. (4)
 image_jacobian  J_L = d/d(eps) f(g exp(eps^)) at eps = 0, eps = [v; w]          eq. (23)

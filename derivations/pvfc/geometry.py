@@ -1,4 +1,4 @@
-"""Rigid-body helpers on CasADi expressions (SPEC section 1 conventions)."""
+"""Rigid-body helpers on CasADi expressions, with the conventions of docs/notes/conventions.md."""
 
 import casadi as ca
 

@@ -1,22 +1,32 @@
 """A linear-quadratic test problem (double integrator) exported through the same
 pipeline, so that the solver can be checked against an exact discrete Riccati solution.
 
-x1' = x2, x2' = u;  l = (p0 x1^2 + p1 x2^2 + p2 u^2) / 2;  F = (p3 x1^2 + p4 x2^2) / 2.
+x1' = x2, x2' = u;  l = (q1 x1^2 + q2 x2^2 + r u^2) / 2;  F = (s1 x1^2 + s2 x2^2) / 2.
 """
 
 import casadi as ca
 
-from .model import Model
+from .model import Component, Model, vector
 from .ocp import ocp_kernels
+
+STATES = [Component("position", 1, "position x1"), Component("velocity", 1, "velocity x2")]
+INPUTS = [Component("acceleration", 1, "input u = x2'")]
+PARAMETERS = [
+    Component("q1", 1, "weight of x1^2 / 2 in the stage cost"),
+    Component("q2", 1, "weight of x2^2 / 2 in the stage cost"),
+    Component("r", 1, "weight of u^2 / 2 in the stage cost"),
+    Component("s1", 1, "weight of x1^2 / 2 in the terminal cost"),
+    Component("s2", 1, "weight of x2^2 / 2 in the terminal cost"),
+]
 
 
 def build(_options):
-    x = ca.SX.sym("x", 2)
-    u = ca.SX.sym("u", 1)
-    p = ca.SX.sym("p", 5)
+    x, _ = vector("x", STATES)
+    u, _ = vector("u", INPUTS)
+    p, pb = vector("p", PARAMETERS)
     f = ca.vertcat(x[1], u[0])
-    stage_cost = (p[0] * x[0] ** 2 + p[1] * x[1] ** 2 + p[2] * u[0] ** 2) / 2
-    terminal_cost = (p[3] * x[0] ** 2 + p[4] * x[1] ** 2) / 2
+    stage_cost = (pb["q1"] * x[0] ** 2 + pb["q2"] * x[1] ** 2 + pb["r"] * u[0] ** 2) / 2
+    terminal_cost = (pb["s1"] * x[0] ** 2 + pb["s2"] * x[1] ** 2) / 2
     kernels = ocp_kernels(
         x, u, p, f, stage_cost, terminal_cost,
         x_doc="state [position, velocity]",
@@ -35,4 +45,7 @@ def build(_options):
             "lmd": [rng.gauss(0, 1) for _ in range(2)],
             "p": [rng.uniform(0.1, 2.0) for _ in range(5)],
         },
+        states=STATES,
+        inputs=INPUTS,
+        parameters=PARAMETERS,
     )

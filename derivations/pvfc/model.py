@@ -2,7 +2,7 @@
 arguments, and a model that groups functions under a name and a kind."""
 
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List
+from typing import Callable, Dict, List, Optional
 
 import casadi as ca
 
@@ -39,6 +39,34 @@ class Kernel:
 
 
 @dataclass
+class Component:
+    """A named block of a state, input or parameter vector. The generator turns the
+    blocks into names (`STATE_NAMES`, ...), a parameter struct with one field per block,
+    and, for `kind="unit_quaternion"` state blocks, a check that rejects a zero or
+    non-finite quaternion before any kernel sees it."""
+
+    name: str
+    size: int
+    doc: str
+    # "real" for any block; "unit_quaternion" (size 4, scalar first) for state blocks
+    # that encode a rotation.
+    kind: str = "real"
+    # Parameters only: the value a scenario file may omit (None: the key is required).
+    default: Optional[float] = None
+
+
+def vector(name, components):
+    """One CasADi vector symbol laid out as `components`, and its blocks by name."""
+    total = sum(c.size for c in components)
+    sym = ca.SX.sym(name, total)
+    blocks, at = {}, 0
+    for c in components:
+        blocks[c.name] = sym[at] if c.size == 1 else sym[at : at + c.size]
+        at += c.size
+    return sym, blocks
+
+
+@dataclass
 class Model:
     """A named group of kernels. `kind` tells the generator which trait impl to emit:
     "ocp" models implement `OcpModel`, "camera" models export free functions."""
@@ -52,3 +80,7 @@ class Model:
     # every kernel of the model (e.g. positive depth, features inside the field of view).
     sampler: Callable
     options: Dict[str, int] = field(default_factory=dict)
+    # "ocp" models: the layout of x, u and p, block by block, in vector order.
+    states: List[Component] = field(default_factory=list)
+    inputs: List[Component] = field(default_factory=list)
+    parameters: List[Component] = field(default_factory=list)

@@ -1,18 +1,40 @@
-"""The receding-horizon problem of SPEC section 3: the visual motion error system (9)
-with a static target on the 14-dim quaternion state, stage cost (13), terminal cost (14).
+"""The receding-horizon problem: the visual motion error system (9) of the paper with a
+static target, on a 14-dim state whose rotations are quaternions, with the stage cost (13)
+and the terminal cost (14). docs/notes/model.md explains the model.
 
 State  X = [p_ec (3), q_ec (4, scalar first), p_ee (3), q_ee (4)]
 Input  u = [u_c (6) = (v, w); u_e (6) = (v, w)]
-Params p = [q_pc, q_rc, q_pe, q_re, r_1 .. r_12, rho]   (17, all runtime values)
+Params p = [q_pc, q_rc, q_pe, q_re, r (12), rho]   (all runtime values)
+
+The blocks below are the single source of these layouts: the generator turns them into
+the names, the parameter struct (`visual_servo::Params`, the scenario files' `[weights]`
+table) and the state check, so a block added here reaches every user without glue.
 """
 
 import casadi as ca
 
 from .geometry import quat_mul, quat_phi
-from .model import Model
+from .model import Arg, Component, Kernel, Model, vector
 from .ocp import ocp_kernels
 
-NX, NU, NP = 14, 12, 17
+STATES = [
+    Component("p_ec", 3, "position of the control error g_ec = g_cd^-1 g_co (m)"),
+    Component("q_ec", 4, "rotation of g_ec, unit quaternion scalar first", kind="unit_quaternion"),
+    Component("p_ee", 3, "position of the estimation error g_ee = gbar^-1 g_co (m)"),
+    Component("q_ee", 4, "rotation of g_ee, unit quaternion scalar first", kind="unit_quaternion"),
+]
+INPUTS = [
+    Component("u_c", 6, "control input of the g_ec block, (v, w) in m/s and rad/s"),
+    Component("u_e", 6, "observer input of the g_ee block, (v, w) in m/s and rad/s"),
+]
+PARAMETERS = [
+    Component("q_pc", 1, "weight of |p_ec|^2 in the stage cost (13)"),
+    Component("q_rc", 1, "weight of phi(R_ec) in the stage cost (13)"),
+    Component("q_pe", 1, "weight of |p_ee|^2 in the stage cost (13)"),
+    Component("q_re", 1, "weight of phi(R_ee) in the stage cost (13)"),
+    Component("r", 12, "diagonal of the input weight R, ordered as u = [u_c; u_e]"),
+    Component("rho", 1, "weight of the terminal cost (14), rho V(x)"),
+]
 
 
 def pose_error_rates(p, q, u):
@@ -24,47 +46,67 @@ def pose_error_rates(p, q, u):
     return dp, dq
 
 
-def build(_options):
-    x = ca.SX.sym("x", NX)
-    u = ca.SX.sym("u", NU)
-    p = ca.SX.sym("p", NP)
-    p_ec, q_ec, p_ee, q_ee = x[0:3], x[3:7], x[7:10], x[10:14]
-    q_pc, q_rc, q_pe, q_re = p[0], p[1], p[2], p[3]
-    r = p[4:16]
-    rho = p[16]
+def error_vector(p, q):
+    """e(g) = [p; sk(R)^vee] with sk(R)^vee = 2 w q_v / |q|^2 for the rotation of any q != 0."""
+    return ca.vertcat(p, 2 * q[0] * q[1:4] / ca.sumsqr(q))
 
-    dp_c, dq_c = pose_error_rates(p_ec, q_ec, u[0:6])
-    dp_e, dq_e = pose_error_rates(p_ee, q_ee, u[6:12])
+
+def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_servo", doc=None):
+    """The model; `extra_stage_cost(x_blocks, u_blocks, p_blocks)` and `extra_parameters`
+    let a variant add a cost term without copying this file (see visual_servo_depth.py)."""
+    params = PARAMETERS + list(extra_parameters)
+    x, xb = vector("x", STATES)
+    u, ub = vector("u", INPUTS)
+    p, pb = vector("p", params)
+
+    dp_c, dq_c = pose_error_rates(xb["p_ec"], xb["q_ec"], ub["u_c"])
+    dp_e, dq_e = pose_error_rates(xb["p_ee"], xb["q_ee"], ub["u_e"])
     f = ca.vertcat(dp_c, dq_c, dp_e, dq_e)
 
     stage_cost = (
-        q_pc * ca.sumsqr(p_ec)
-        + q_rc * quat_phi(q_ec)
-        + q_pe * ca.sumsqr(p_ee)
-        + q_re * quat_phi(q_ee)
-        + ca.dot(r, u * u)
+        pb["q_pc"] * ca.sumsqr(xb["p_ec"])
+        + pb["q_rc"] * quat_phi(xb["q_ec"])
+        + pb["q_pe"] * ca.sumsqr(xb["p_ee"])
+        + pb["q_re"] * quat_phi(xb["q_ee"])
+        + ca.dot(pb["r"], u * u)
     )
-    terminal_cost = rho * (
-        ca.sumsqr(p_ec) / 2 + quat_phi(q_ec) + ca.sumsqr(p_ee) / 2 + quat_phi(q_ee)
+    if extra_stage_cost is not None:
+        stage_cost = stage_cost + extra_stage_cost(xb, ub, pb)
+    terminal_cost = pb["rho"] * (
+        ca.sumsqr(xb["p_ec"]) / 2 + quat_phi(xb["q_ec"]) + ca.sumsqr(xb["p_ee"]) / 2 + quat_phi(xb["q_ee"])
     )
+    p_doc = "parameters [" + ", ".join(c.name if c.size == 1 else f"{c.name} ({c.size})" for c in params) + "]"
     kernels = ocp_kernels(
         x, u, p, f, stage_cost, terminal_cost,
         x_doc="state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)",
         u_doc="input [u_c; u_e], each (v, w) in m/s and rad/s",
-        p_doc="parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]",
+        p_doc=p_doc,
+    )
+    e = ca.vertcat(error_vector(xb["p_ec"], xb["q_ec"]), error_vector(xb["p_ee"], xb["q_ee"]))
+    kernels.append(
+        Kernel(
+            "error_vector",
+            "The error vector x = [e(g_ec); e(g_ee)] of the passive error system, e(g) = [p; sk(R)^vee].",
+            [Arg("x", x, "state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)")],
+            [Arg("e", e, "[p_ec; r_ec; p_ee; r_ee], r = sk(R)^vee = sin(theta) xi")],
+        )
     )
     return Model(
-        name="visual_servo",
+        name=name,
         kind="ocp",
-        doc="Visual motion error system (9) with the stage cost (13) and terminal cost (14) "
-        "of Murao et al. (2013), on the quaternion state of SPEC section 3.",
-        constants={"NX": NX, "NU": NU, "NP": NP},
+        doc=doc
+        or "Visual motion error system (9) with the stage cost (13) and terminal cost (14) "
+        "of Murao et al. (2013), on a state whose rotations are unit quaternions.",
+        constants={"NX": x.shape[0], "NU": u.shape[0], "NP": p.shape[0]},
         kernels=kernels,
-        sampler=sample,
+        sampler=lambda rng: sample(rng, p.shape[0]),
+        states=STATES,
+        inputs=INPUTS,
+        parameters=params,
     )
 
 
-def sample(rng):
+def sample(rng, np_):
     """Random states with non-unit quaternions (the kernels are exact for any q != 0),
     inputs and costates of unit scale, and positive weights."""
 
@@ -77,7 +119,7 @@ def sample(rng):
     x = [rng.gauss(0, 0.3) for _ in range(3)] + quat() + [rng.gauss(0, 0.3) for _ in range(3)] + quat()
     return {
         "x": x,
-        "u": [rng.gauss(0, 1) for _ in range(NU)],
-        "lmd": [rng.gauss(0, 1) for _ in range(NX)],
-        "p": [rng.uniform(0.01, 2.0) for _ in range(NP)],
+        "u": [rng.gauss(0, 1) for _ in range(12)],
+        "lmd": [rng.gauss(0, 1) for _ in range(14)],
+        "p": [rng.uniform(0.01, 2.0) for _ in range(np_)],
     }

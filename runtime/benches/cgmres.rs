@@ -12,9 +12,9 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use generated::OcpModel;
-use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, Settings, Shooting};
+use pvfc::cgmres::{Cgmres, Settings, Shooting};
+use pvfc::kernels::OcpModel;
+use pvfc::kernels::visual_servo::VisualServo;
 
 const P_SIM: [f64; 17] = [
     0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,

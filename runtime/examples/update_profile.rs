@@ -6,7 +6,7 @@
 //! shooting's Jacobian products at the shifted point, SPEC section 4's form) select the
 //! other cases.
 //!
-//! cargo build --release -p runtime --example update_profile
+//! cargo build --release -p pvfc --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
 //! target/release/examples/update_profile time 20 [long] [multiple]   # min/median wall time per update
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200 [long] [multiple]
@@ -18,9 +18,9 @@
 
 use std::cell::Cell;
 
-use generated::OcpModel;
-use generated::visual_servo::{NP, NU, NX, VisualServo};
-use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
+use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
+use pvfc::kernels::OcpModel;
+use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 
 const DT: f64 = 0.002;
 const P_SIM: [f64; NP] = [
@@ -54,6 +54,10 @@ struct Counting;
 
 impl OcpModel<NX, NU, NP> for Counting {
     const NAME: &'static str = "counting visual_servo";
+    const STATE_NAMES: [&'static str; NX] = VisualServo::STATE_NAMES;
+    const INPUT_NAMES: [&'static str; NU] = VisualServo::INPUT_NAMES;
+    const PARAMETER_NAMES: [&'static str; NP] = VisualServo::PARAMETER_NAMES;
+    type Params = <VisualServo as OcpModel<NX, NU, NP>>::Params;
     fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {
         count(0);
         VisualServo::f(x, u, p, dx)
@@ -208,7 +212,7 @@ fn main() {
                 let updates = 1000;
                 run(&mut solver, updates);
                 let flops_of = |name: &str| {
-                    generated::visual_servo::KERNELS
+                    pvfc::kernels::visual_servo::KERNELS
                         .iter()
                         .find(|k| k.name == name)
                         .map_or(0, |k| k.flops) as f64

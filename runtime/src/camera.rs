@@ -1,7 +1,7 @@
-//! Pinhole camera of SPEC section 2: the geometric model ([`CameraModel`], projection (4) and
-//! image Jacobian (23) through the generated kernels) and the sensor ([`Camera`]: pixel noise
-//! from a seeded generator, a frame rate with features held between frames, a latency, and
-//! the depth-sign watchdog).
+//! The pinhole camera as a geometric model (docs/notes/camera.md): projection (4) and image
+//! Jacobian (23) through the generated kernels, the field of view, and the least-squares
+//! pseudo-inverse the observer and the planner share. A sensor (noise, frame rate, latency)
+//! is the application's: the simulator has one.
 //!
 //! The point count is fixed when the kernels are generated; everything here is sized by
 //! [`N_POINTS`] and [`N_FEATURES`], so regenerating with another `n` needs no edit.
@@ -12,24 +12,20 @@ use nalgebra::{Matrix6, SMatrix, SVector, Vector3};
 
 use crate::se3::{Pose, Twist};
 
-use generated::camera as kernels;
+use pvfc_kernels::camera as kernels;
 
 #[cfg(test)]
 mod reference;
 
-pub use generated::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
+pub use pvfc_kernels::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
 
-pub(crate) use generated::camera::{nav_gradient, nav_potential};
+pub(crate) use pvfc_kernels::camera::{nav_gradient, nav_potential};
 
 // The generated kernels' sizes must be consistent with one another; checked at compile time
 // so a regenerated crate with a different `n` cannot silently misalign the buffers.
 const _: () = assert!(
     N_FEATURES == 2 * N_POINTS && N_POINT_COORDS == 3 * N_POINTS && N_JACOBIAN == 6 * N_FEATURES
 );
-
-/// Frames the latency buffer may hold: far beyond any real camera (a 1 s latency at 1 kHz),
-/// small enough that a mistyped latency cannot request an absurd allocation.
-const MAX_PENDING_FRAMES: f64 = 1e5;
 
 /// Stacked image features `[fx1, fy1, fx2, fy2, ...]` in pixels.
 pub type Features = SVector<f64, N_FEATURES>;
@@ -80,7 +76,7 @@ impl Fov {
         eta
     }
 
-    /// `max |eta|`: 1 on the FOV boundary, the figure SPEC section 9 reports.
+    /// `max |eta|`: 1 on the FOV boundary, 0 at its centre.
     pub fn max_abs_eta(&self, f: &Features) -> f64 {
         self.eta(f).amax()
     }
@@ -90,7 +86,7 @@ fn normalise(v: f64, lo: f64, hi: f64) -> f64 {
     2.0 * v / (hi - lo) - (hi + lo) / (hi - lo)
 }
 
-/// Errors of the camera model and sensor.
+/// Errors of the camera model.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CameraError {
     /// The configuration gives a number of points the kernels were not generated for.
@@ -118,21 +114,6 @@ pub enum CameraError {
         /// Ratio of the smallest to the largest Cholesky pivot of `J^T J` (0 when it failed).
         pivot_ratio: f64,
     },
-    /// More frames are waiting behind the latency than the buffer sized at construction holds:
-    /// the camera is being called more often than the period it was built for.
-    LatencyBufferFull {
-        /// Time of the call.
-        time: f64,
-        /// Capacity of the buffer.
-        capacity: usize,
-    },
-    /// A sensor parameter is out of range.
-    Parameter {
-        /// Name of the parameter.
-        field: &'static str,
-        /// Its value.
-        value: f64,
-    },
 }
 
 impl fmt::Display for CameraError {
@@ -156,18 +137,11 @@ impl fmt::Display for CameraError {
                 f,
                 "image Jacobian is rank deficient (J^T J pivot ratio {pivot_ratio:e})"
             ),
-            CameraError::LatencyBufferFull { time, capacity } => write!(
-                f,
-                "camera latency buffer of {capacity} frames full at t = {time} s"
-            ),
-            CameraError::Parameter { field, value } => {
-                write!(f, "camera parameter {field} = {value} is out of range")
-            }
         }
     }
 }
 
-impl std::error::Error for CameraError {}
+impl core::error::Error for CameraError {}
 
 /// Relative pivot size below which `J^T J` counts as singular: at 1e-12 the solve would lose
 /// all but ~4 significant digits, which no downstream use of `J^+` can tolerate.
@@ -260,7 +234,7 @@ impl CameraModel {
     }
 
     /// Projection `f(g_co)` of eq. (4). No depth check: a zero depth yields non-finite
-    /// features; use [`CameraModel::project_checked`] or the [`Camera`] sensor on user paths.
+    /// features; use [`CameraModel::project_checked`] on user paths.
     pub fn project(&self, g_co: &Pose) -> Features {
         let (rot, pos) = flatten(g_co);
         let mut f = [0.0; N_FEATURES];
@@ -303,256 +277,6 @@ fn flatten(g: &Pose) -> ([f64; 9], [f64; 3]) {
     (rot, [g.p[0], g.p[1], g.p[2]])
 }
 
-/// Small deterministic pseudo-random generator for pixel noise: xoshiro256++ seeded by
-/// splitmix64, Gaussian samples by Box-Muller. Reproducible across platforms by construction,
-/// so a seeded simulation replays bit for bit.
-#[derive(Clone, Debug)]
-pub struct NoiseGenerator {
-    s: [u64; 4],
-    spare: Option<f64>,
-}
-
-impl NoiseGenerator {
-    /// Seeds the state by four splitmix64 outputs (never all zero).
-    pub fn new(seed: u64) -> Self {
-        let mut x = seed;
-        let mut next = || {
-            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = x;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        };
-        Self {
-            s: [next(), next(), next(), next()],
-            spare: None,
-        }
-    }
-
-    /// Next 64 random bits (xoshiro256++).
-    pub fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
-    }
-
-    /// Uniform in `[0, 1)` with 53 random bits.
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Standard normal sample.
-    pub fn gaussian(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        // 1 - uniform is in (0, 1], so the logarithm is finite.
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let a = core::f64::consts::TAU * u2;
-        self.spare = Some(r * a.sin());
-        r * a.cos()
-    }
-}
-
-/// Sensor options beyond the geometry.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CameraConfig {
-    /// Standard deviation of the additive Gaussian pixel noise (0 for none).
-    pub noise_std: f64,
-    /// Seed of the noise generator.
-    pub seed: u64,
-    /// Time between frames; `None` takes a frame at every call. Between frames the last
-    /// features are held, as a real frame grabber does.
-    pub frame_period: Option<f64>,
-    /// Delay from exposure to availability of a frame.
-    pub latency: f64,
-}
-
-impl Default for CameraConfig {
-    fn default() -> Self {
-        Self {
-            noise_std: 0.0,
-            seed: 0,
-            frame_period: None,
-            latency: 0.0,
-        }
-    }
-}
-
-/// The camera as a sensor: returns, at each control instant, the features the controller can
-/// actually see, and checks that no point crosses the image plane.
-///
-/// The first call defines the depth signs and is assumed to have been visible since before
-/// the start (its frame is available immediately, as if the camera had been watching the
-/// static scene); after that a frame taken at `t` becomes available at `t + latency`.
-#[derive(Clone, Debug)]
-pub struct Camera {
-    model: CameraModel,
-    config: CameraConfig,
-    rng: NoiseGenerator,
-    initial_sign: [f64; N_POINTS],
-    started: bool,
-    next_frame: f64,
-    held: Features,
-    /// Ring buffer of frames waiting behind the latency: (availability time, features).
-    queue: Vec<(f64, Features)>,
-    head: usize,
-    len: usize,
-}
-
-impl Camera {
-    /// Builds the sensor. `call_period` is the shortest interval between calls to
-    /// [`Camera::measure`]; it sizes the latency buffer so that measuring never allocates.
-    pub fn new(
-        model: CameraModel,
-        config: CameraConfig,
-        call_period: f64,
-    ) -> Result<Self, CameraError> {
-        let check = |field: &'static str, value: f64, ok: bool| {
-            if ok && value.is_finite() {
-                Ok(())
-            } else {
-                Err(CameraError::Parameter { field, value })
-            }
-        };
-        check("noise_std", config.noise_std, config.noise_std >= 0.0)?;
-        check("latency", config.latency, config.latency >= 0.0)?;
-        check("call_period", call_period, call_period > 0.0)?;
-        if let Some(p) = config.frame_period {
-            check("frame_period", p, p > 0.0)?;
-        }
-        let interval = config
-            .frame_period
-            .map_or(call_period, |p| p.min(call_period));
-        let pending = (config.latency / interval).ceil();
-        if pending.is_nan() || pending > MAX_PENDING_FRAMES {
-            return Err(CameraError::Parameter {
-                field: "latency",
-                value: config.latency,
-            });
-        }
-        let capacity = pending as usize + 2;
-        Ok(Self {
-            rng: NoiseGenerator::new(config.seed),
-            model,
-            config,
-            initial_sign: [0.0; N_POINTS],
-            started: false,
-            next_frame: 0.0,
-            held: Features::zeros(),
-            queue: vec![(0.0, Features::zeros()); capacity],
-            head: 0,
-            len: 0,
-        })
-    }
-
-    /// The geometric model.
-    pub fn model(&self) -> &CameraModel {
-        &self.model
-    }
-
-    /// The sensor options.
-    pub fn config(&self) -> &CameraConfig {
-        &self.config
-    }
-
-    /// Forgets the depth signs and pending frames, so the next call starts afresh.
-    pub fn reset(&mut self) {
-        self.started = false;
-        self.len = 0;
-        self.head = 0;
-        self.rng = NoiseGenerator::new(self.config.seed);
-    }
-
-    /// Features visible at time `t` when the true relative pose is `g_co`.
-    ///
-    /// Errors if a point's depth is zero or has changed sign since the first call (checked on
-    /// the true pose at every call, frame or not).
-    pub fn measure(&mut self, t: f64, g_co: &Pose) -> Result<Features, CameraError> {
-        let z = self.model.depths(g_co);
-        for (point, &depth) in z.iter().enumerate() {
-            let sign = if self.started {
-                self.initial_sign[point]
-            } else {
-                depth.signum()
-            };
-            if !(depth != 0.0 && depth.is_finite() && depth.signum() == sign) {
-                return Err(CameraError::Depth {
-                    point,
-                    time: t,
-                    depth,
-                    initial_sign: if self.started { sign } else { 0.0 },
-                });
-            }
-        }
-        if !self.started {
-            self.started = true;
-            for (s, &depth) in self.initial_sign.iter_mut().zip(&z) {
-                *s = depth.signum();
-            }
-            self.held = self.capture(g_co);
-            self.next_frame = t + self.config.frame_period.unwrap_or(0.0);
-            return Ok(self.held);
-        }
-        let take = match self.config.frame_period {
-            None => true,
-            Some(p) => {
-                // A frame is due when t reaches its time, up to rounding of the caller's clock.
-                if t + 1e-9 * p >= self.next_frame {
-                    while self.next_frame <= t + 1e-9 * p {
-                        self.next_frame += p;
-                    }
-                    true
-                } else {
-                    false
-                }
-            }
-        };
-        if take {
-            let f = self.capture(g_co);
-            if self.len == self.queue.len() {
-                return Err(CameraError::LatencyBufferFull {
-                    time: t,
-                    capacity: self.queue.len(),
-                });
-            }
-            let cap = self.queue.len();
-            self.queue[(self.head + self.len) % cap] = (t + self.config.latency, f);
-            self.len += 1;
-        }
-        let tol = 1e-9 * self.config.latency.max(1e-3);
-        while self.len > 0 {
-            let (avail, f) = self.queue[self.head];
-            if avail > t + tol {
-                break;
-            }
-            self.held = f;
-            self.head = (self.head + 1) % self.queue.len();
-            self.len -= 1;
-        }
-        Ok(self.held)
-    }
-
-    fn capture(&mut self, g_co: &Pose) -> Features {
-        let mut f = self.model.project(g_co);
-        if self.config.noise_std > 0.0 {
-            for v in f.iter_mut() {
-                *v += self.config.noise_std * self.rng.gaussian();
-            }
-        }
-        f
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -560,13 +284,11 @@ mod tests {
 
     /// `N_POINTS` points on a circle of radius 5 cm with alternating heights, so that any
     /// generated point count gives a non-degenerate target.
-    pub(crate) fn test_points() -> Vec<[f64; 3]> {
-        (0..N_POINTS)
-            .map(|i| {
-                let a = core::f64::consts::TAU * (i as f64 + 0.5) / N_POINTS as f64;
-                [0.05 * a.cos(), 0.05 * a.sin(), 0.02 * (i % 3) as f64]
-            })
-            .collect()
+    pub(crate) fn test_points() -> [[f64; 3]; N_POINTS] {
+        core::array::from_fn(|i| {
+            let a = core::f64::consts::TAU * (i as f64 + 0.5) / N_POINTS as f64;
+            [0.05 * a.cos(), 0.05 * a.sin(), 0.02 * (i % 3) as f64]
+        })
     }
 
     fn model() -> CameraModel {
@@ -683,128 +405,5 @@ mod tests {
             pseudo_inverse_apply(&j0, &(j * v)),
             Err(CameraError::SingularJacobian { .. })
         ));
-    }
-
-    #[test]
-    fn depth_sign_change_is_an_error_naming_point_and_time() {
-        let mut cam = Camera::new(model(), CameraConfig::default(), 0.01).unwrap();
-        let g0 = Pose::from_rotation_vector(Vector3::new(0.0, 0.0, -1.0), Vector3::zeros());
-        assert!(cam.measure(0.0, &g0).is_ok());
-        // Move the camera so the object passes to positive depth.
-        let g1 = Pose::from_rotation_vector(Vector3::new(0.0, 0.0, 0.02), Vector3::zeros());
-        let err = cam.measure(0.5, &g1).unwrap_err();
-        match &err {
-            CameraError::Depth { time, depth, .. } => {
-                assert_eq!(*time, 0.5);
-                assert!(*depth > 0.0);
-            }
-            other => panic!("unexpected {other:?}"),
-        }
-        assert!(err.to_string().contains("t = 0.5 s"), "{err}");
-        let z0 = Pose::from_rotation_vector(Vector3::new(0.0, 0.0, 0.0), Vector3::zeros());
-        let mut cam = Camera::new(model(), CameraConfig::default(), 0.01).unwrap();
-        assert!(matches!(
-            cam.measure(0.0, &z0),
-            Err(CameraError::Depth { point: 0, .. })
-        ));
-    }
-
-    #[test]
-    fn frames_are_held_and_delayed() {
-        let cfg = CameraConfig {
-            frame_period: Some(0.03),
-            latency: 0.02,
-            ..CameraConfig::default()
-        };
-        let mut cam = Camera::new(model(), cfg, 0.01).unwrap();
-        let at = |t: f64| {
-            Pose::from_rotation_vector(Vector3::new(0.1 * t, 0.0, -1.35), Vector3::zeros())
-        };
-        let mut out = Vec::new();
-        for k in 0..10 {
-            let t = k as f64 * 0.01;
-            out.push(cam.measure(t, &at(t)).unwrap());
-        }
-        let m = model();
-        // Frames at 0, 0.03, 0.06 become visible at 0, 0.05, 0.08.
-        for (k, f) in out.iter().enumerate() {
-            let t = k as f64 * 0.01;
-            let frame_t = if t >= 0.08 - 1e-12 {
-                0.06
-            } else if t >= 0.05 - 1e-12 {
-                0.03
-            } else {
-                0.0
-            };
-            assert!((f - m.project(&at(frame_t))).amax() < 1e-12, "k = {k}");
-        }
-    }
-
-    #[test]
-    fn latency_without_frame_rate_and_buffer_overflow() {
-        let cfg = CameraConfig {
-            latency: 0.02,
-            ..CameraConfig::default()
-        };
-        let at = |t: f64| {
-            Pose::from_rotation_vector(Vector3::new(0.1 * t, 0.0, -1.35), Vector3::zeros())
-        };
-        let mut cam = Camera::new(model(), cfg, 0.01).unwrap();
-        let m = model();
-        for k in 0..6 {
-            let t = k as f64 * 0.01;
-            let f = cam.measure(t, &at(t)).unwrap();
-            // Each call takes a frame, seen two periods later (the first at once).
-            let seen = (t - 0.02).max(0.0);
-            assert!((f - m.project(&at(seen))).amax() < 1e-12, "k = {k}");
-        }
-        // Called ten times faster than it was sized for: the buffer (latency / period + 2
-        // = 4 frames) overflows instead of allocating.
-        let mut cam = Camera::new(model(), cfg, 0.01).unwrap();
-        let mut result = Ok(Features::zeros());
-        for k in 0..10 {
-            result = cam.measure(k as f64 * 0.001, &at(0.0));
-            if result.is_err() {
-                break;
-            }
-        }
-        assert!(matches!(
-            result,
-            Err(CameraError::LatencyBufferFull { capacity: 4, .. })
-        ));
-        assert!(
-            Camera::new(
-                model(),
-                CameraConfig {
-                    latency: 1e9,
-                    ..cfg
-                },
-                0.01
-            )
-            .is_err()
-        );
-    }
-
-    #[test]
-    fn noise_is_seeded_and_has_the_requested_spread() {
-        let mut a = NoiseGenerator::new(7);
-        let mut b = NoiseGenerator::new(7);
-        let n = 20_000;
-        let (mut s1, mut s2) = (0.0, 0.0);
-        for _ in 0..n {
-            let z = a.gaussian();
-            assert_eq!(z.to_bits(), b.gaussian().to_bits());
-            s1 += z;
-            s2 += z * z;
-        }
-        let mean = s1 / n as f64;
-        let var = s2 / n as f64 - mean * mean;
-        // Standard errors: 1/sqrt(n) = 0.007 for the mean, sqrt(2/n) = 0.01 for the variance.
-        assert!(mean.abs() < 0.03, "{mean}");
-        assert!((var - 1.0).abs() < 0.05, "{var}");
-        assert_ne!(
-            NoiseGenerator::new(8).next_u64(),
-            NoiseGenerator::new(7).next_u64()
-        );
     }
 }

@@ -1,78 +1,104 @@
-//! Controllers of the visual motion error system (9) and the camera input (16).
+//! Controllers of the visual motion error system (9) and the control loop that joins them
+//! to the observer and the reference (docs/notes/model.md, docs/notes/observer.md).
 //!
 //! * [`PassivityController`]: `u = K x`, default `K = (rho/2) diag(r)^-1` (the control
 //!   Lyapunov law of Theorem 1), or any positive diagonal gain.
-//! * [`RecedingHorizonController`]: the C/GMRES solver on the generated `visual_servo`
-//!   model (SPEC sections 3-4), fed with the packed state `X = [p_ec, q_ec, p_ee, q_ee]`.
+//! * [`RecedingHorizonController`]: the C/GMRES solver on a generated model of the
+//!   visual-servo state layout (the paper's `visual_servo` by default), fed with the packed
+//!   state `X = [p_ec, q_ec, p_ee, q_ee]`.
 //! * [`Reference`]: the desired relative pose, either constant (`g_cd = g_cd_f`, `V_cd = 0`,
 //!   the scheme of ref. \[13\]) or planned by the navigation-function [`Planner`].
 //! * [`camera_velocity`]: eq. (16), `V_wc = Ad_{g_cd}(u_c - V_cd)`.
-//! * [`VisualFeedbackLoop`]: one control period of SPEC section 7 from measured features to
-//!   the camera velocity, for any [`ControlLaw`]; the plant is the caller's.
+//! * [`VisualFeedbackLoop`]: one control period from measured features to the camera
+//!   velocity, for any [`ControlLaw`]. The plant is the caller's; a caller whose robot
+//!   cannot execute every command splits the period into [`command`](VisualFeedbackLoop::command)
+//!   and [`commit`](VisualFeedbackLoop::commit) and commits what the robot executed.
+//!
+//! Every evaluation of the cost (13), the terminal cost (14) and the error vector goes
+//! through the generated kernels ([`stage_cost`], [`error_state`]), so a change of the
+//! model in `derivations/` reaches the laws, the loop and the reported costs alike.
 
+use alloc::boxed::Box;
 use core::fmt;
 
-use generated::visual_servo::{NP, NU, NX, VisualServo};
+use pvfc_kernels::visual_servo::{self, NU, NX, VisualServo};
+use pvfc_kernels::{OcpModel, Parameters};
 
 use crate::camera::{CameraModel, Features};
 use crate::cgmres::{Cgmres, Settings, SolverError, Status};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
-use crate::se3::{self, ErrorState, Pose, Twist};
+use crate::se3::{ErrorState, PackedState, Pose, Twist};
 
-/// Weights of the cost (13)-(14): `q = [q_pc, q_rc, q_pe, q_re]`, `r` the diagonal of `R`
-/// (ordered as `u = [u_c; u_e]`, each `[v; w]`) and `rho`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Weights {
-    /// `[q_pc, q_rc, q_pe, q_re]`.
-    pub q: [f64; 4],
-    /// Diagonal of `R`.
-    pub r: [f64; 12],
-    /// Terminal weight `rho`.
-    pub rho: f64,
+/// The weights of the cost (13)-(14) of the paper's model: `q_pc, q_rc, q_pe, q_re`, the
+/// diagonal `r` of `R` (ordered as `u = [u_c; u_e]`, each `[v; w]`) and `rho`. This is the
+/// generated parameter struct of `visual_servo`: a parameter added in the derivation is a
+/// new field here.
+pub type Weights = visual_servo::Params;
+
+/// The error vector `x = [e(g_ec); e(g_ee)]`, `e(g) = [p; sk(R)^vee]`, of a packed state, by
+/// the generated `error_vector` kernel: the one place it is computed, for the laws, the
+/// observer's estimate and the simulator's records.
+pub fn error_state(x: &PackedState) -> ErrorState {
+    let mut e = [0.0; 12];
+    visual_servo::error_vector(x, &mut e);
+    ErrorState::from(e)
 }
 
-impl Weights {
-    /// The paper's simulation weights (Section 4).
-    pub fn paper_simulation() -> Self {
-        Self {
-            q: [0.003, 0.001, 0.0003, 0.0001],
-            r: [
-                0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
-            ],
-            rho: 1.0,
-        }
-    }
+/// The stage cost (13) `l(X, u)` with the paper's weights, by the generated kernel.
+pub fn stage_cost(weights: &Weights, x: &PackedState, u: &ErrorState) -> f64 {
+    let u: &[f64; NU] = u.as_ref();
+    VisualServo::l(x, u, &weights.to_array())
+}
 
-    /// The parameter vector of the generated model, `[q_pc, q_rc, q_pe, q_re, r_1..r_12, rho]`.
-    pub fn model_parameters(&self) -> [f64; NP] {
-        let mut p = [0.0; NP];
-        p[..4].copy_from_slice(&self.q);
-        p[4..16].copy_from_slice(&self.r);
-        p[16] = self.rho;
-        p
-    }
+/// One pair `(q_k, r_j)` acting on the same block with `rho^2 < 4 q_k r_j`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Theorem1Violation {
+    /// Name of the state weight (`"q_pc"`, ...).
+    pub q_name: &'static str,
+    /// Its value.
+    pub q: f64,
+    /// Index `j` of the input weight, 1-based as in the paper (`r_1..r_12`).
+    pub r_index: usize,
+    /// Its value.
+    pub r: f64,
+    /// `4 q r`.
+    pub product: f64,
+    /// `rho^2`.
+    pub rho_squared: f64,
+}
 
-    /// Stage cost (13) at the error poses and input, with `phi` on the rotation matrices.
-    pub fn stage_cost(&self, g_ec: &Pose, g_ee: &Pose, u: &ErrorState) -> f64 {
-        let q = &self.q;
-        let mut l = q[0] * g_ec.p.norm_squared()
-            + q[1] * g_ec.phi()
-            + q[2] * g_ee.p.norm_squared()
-            + q[3] * g_ee.phi();
-        for (ui, ri) in u.iter().zip(&self.r) {
-            l += ri * ui * ui;
-        }
-        l
-    }
+/// Theorem 1's condition per block: `rho^2 >= 4 q_pc r_j (j = 1..3)`, `4 q_rc r_j (4..6)`,
+/// `4 q_pe r_j (7..9)`, `4 q_re r_j (10..12)`. Yields the failing pairs (NaN fails).
+pub fn theorem1_violations(w: &Weights) -> impl Iterator<Item = Theorem1Violation> + '_ {
+    let q = [
+        ("q_pc", w.q_pc),
+        ("q_rc", w.q_rc),
+        ("q_pe", w.q_pe),
+        ("q_re", w.q_re),
+    ];
+    let rho_squared = w.rho * w.rho;
+    w.r.iter().enumerate().filter_map(move |(j, &r)| {
+        let (q_name, q) = q[j / 3];
+        let product = 4.0 * q * r;
+        let holds = rho_squared >= product;
+        (!holds).then_some(Theorem1Violation {
+            q_name,
+            q,
+            r_index: j + 1,
+            r,
+            product,
+            rho_squared,
+        })
+    })
 }
 
 /// Errors of the controllers and of the control loop.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ControllerError {
-    /// A gain or weight is out of range.
+    /// A gain, weight or period is out of range.
     Parameter {
-        /// Field name (with index).
+        /// Field name.
         field: &'static str,
         /// Index within the field (0 for scalars).
         index: usize,
@@ -92,6 +118,29 @@ pub enum ControllerError {
         /// Its value.
         value: f64,
     },
+    /// A velocity handed to [`VisualFeedbackLoop::commit`] is not finite.
+    NonFiniteVelocity {
+        /// Index in `V_wc`.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A control period was asked for at a time before the previous one (or at a time that
+    /// is not a number).
+    TimeWentBackwards {
+        /// The time given.
+        t: f64,
+        /// The time of the previous period.
+        previous: f64,
+    },
+    /// [`VisualFeedbackLoop::command`] and [`VisualFeedbackLoop::commit`] were not called
+    /// in turn.
+    OutOfOrder {
+        /// The call that was made.
+        called: &'static str,
+        /// The call that was due.
+        expected: &'static str,
+    },
 }
 
 impl fmt::Display for ControllerError {
@@ -108,12 +157,29 @@ impl fmt::Display for ControllerError {
             ControllerError::NonFiniteInput { index, value } => {
                 write!(f, "controller: input u[{index}] = {value} is not finite")
             }
+            ControllerError::NonFiniteVelocity { index, value } => {
+                write!(
+                    f,
+                    "control loop: executed velocity V_wc[{index}] = {value} is not finite"
+                )
+            }
+            ControllerError::TimeWentBackwards { t, .. } if !t.is_finite() => {
+                write!(f, "control loop: time t = {t} s is not a finite number")
+            }
+            ControllerError::TimeWentBackwards { t, previous } => write!(
+                f,
+                "control loop: time t = {t} s is before the previous period's t = {previous} s"
+            ),
+            ControllerError::OutOfOrder { called, expected } => write!(
+                f,
+                "control loop: {called}() called where {expected}() was due (command and commit alternate)"
+            ),
         }
     }
 }
 
-impl std::error::Error for ControllerError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+impl core::error::Error for ControllerError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             ControllerError::Solver(e) => Some(e),
             ControllerError::Observer(e) => Some(e),
@@ -146,6 +212,12 @@ impl From<PlannerError> for ControllerError {
 pub trait ControlLaw {
     /// Input `u = [u_c; u_e]` for the current estimate at time `t`.
     fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError>;
+
+    /// The optimisation's health after the last input, for laws that solve one (`None`
+    /// for a static law).
+    fn solver_status(&self) -> Option<&Status> {
+        None
+    }
 }
 
 /// Passivity-based law `u = K x` with a positive diagonal `K`.
@@ -206,22 +278,34 @@ fn check_positive(field: &'static str, index: usize, value: f64) -> Result<(), C
     }
 }
 
-/// The generated prediction model with its dimensions: `X` in R^14, `u` in R^12.
-pub type VisualServoSolver = Cgmres<VisualServo, NX, NU, NP>;
+/// The C/GMRES solver on the paper's generated model: `X` in R^14, `u` in R^12.
+pub type VisualServoSolver = Cgmres<VisualServo, NX, NU, { visual_servo::NP }>;
 
-/// Receding-horizon law: C/GMRES on the generated visual-motion model. Each call packs
-/// `(g_ec, g_ee)` into `X`, advances the continuation by one period and applies `u_0`.
+/// Receding-horizon law: C/GMRES on a generated model with the visual-servo state and
+/// input layout (`M` = the paper's `visual_servo` by default; any model derived with the
+/// same `X` and `u`, e.g. one with an extra cost term, runs unchanged). Each call takes the
+/// packed state `X` of the estimate, advances the continuation by one period and applies
+/// `u_0` of the updated input sequence.
 #[derive(Clone, Debug)]
-pub struct RecedingHorizonController {
-    solver: VisualServoSolver,
+pub struct RecedingHorizonController<M = VisualServo, const NP: usize = { visual_servo::NP }> {
+    solver: Cgmres<M, NX, NU, NP>,
     last: Status,
 }
 
 impl RecedingHorizonController {
-    /// Builds the solver with `settings` (horizon, period, ...) and the cost `weights`.
+    /// The law on the paper's model: the solver with `settings` (horizon, period, ...) and
+    /// the cost `weights`.
     pub fn new(settings: Settings, weights: &Weights) -> Result<Self, ControllerError> {
+        Self::for_model(settings, weights)
+    }
+}
+
+impl<M: OcpModel<NX, NU, NP>, const NP: usize> RecedingHorizonController<M, NP> {
+    /// The law on any model `M` of the visual-servo layout, with its named parameters
+    /// (`RecedingHorizonController::<OtherModel, { other::NP }>::for_model(..)`).
+    pub fn for_model(settings: Settings, params: &M::Params) -> Result<Self, ControllerError> {
         Ok(Self {
-            solver: Cgmres::new(settings, weights.model_parameters())?,
+            solver: Cgmres::new(settings, params.to_array())?,
             last: Status::default(),
         })
     }
@@ -231,8 +315,13 @@ impl RecedingHorizonController {
         &self.last
     }
 
-    /// The underlying solver (for its settings, full input sequence or a refine).
-    pub fn solver_mut(&mut self) -> &mut VisualServoSolver {
+    /// The underlying solver (for its settings, the full input sequence or a refine).
+    pub fn solver(&self) -> &Cgmres<M, NX, NU, NP> {
+        &self.solver
+    }
+
+    /// The underlying solver, mutably.
+    pub fn solver_mut(&mut self) -> &mut Cgmres<M, NX, NU, NP> {
         &mut self.solver
     }
 
@@ -242,15 +331,18 @@ impl RecedingHorizonController {
     }
 }
 
-impl ControlLaw for RecedingHorizonController {
+impl<M: OcpModel<NX, NU, NP>, const NP: usize> ControlLaw for RecedingHorizonController<M, NP> {
     fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
-        let x = se3::pack_state(&estimate.g_ec, &estimate.g_ee);
-        self.last = self.solver.update(t, &x)?;
+        self.last = self.solver.update(t, &estimate.state)?;
         let u = ErrorState::from(*self.solver.u0());
         if let Some((index, &value)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(ControllerError::NonFiniteInput { index, value });
         }
         Ok(u)
+    }
+
+    fn solver_status(&self) -> Option<&Status> {
+        Some(&self.last)
     }
 }
 
@@ -327,29 +419,53 @@ pub struct StepOutput {
     pub planner: Option<PlannerReport>,
 }
 
-/// One control loop of SPEC section 7 minus the plant: observer, reference and a law.
+/// The control loop minus the plant: observer, reference and a law, one period at a time.
+///
+/// A period is [`command`](Self::command) (estimate from the image, input, reference
+/// advance, camera velocity (16)) then [`commit`](Self::commit) (the observer advanced with
+/// the camera velocity the robot actually executed). [`step`](Self::step) does both with
+/// the commanded velocity. The loop owns the period `dt`; times must not go backwards.
 #[derive(Clone, Debug)]
 pub struct VisualFeedbackLoop<L: ControlLaw> {
     camera: CameraModel,
     observer: VisualMotionObserver,
     reference: Reference,
     law: L,
+    dt: f64,
+    previous: Option<f64>,
+    /// `u_e` of a commanded period awaiting its commit.
+    pending: Option<Twist>,
 }
 
 impl<L: ControlLaw> VisualFeedbackLoop<L> {
-    /// Assembles the loop.
+    /// Assembles the loop for control period `dt` (finite, > 0).
     pub fn new(
         camera: CameraModel,
         observer: VisualMotionObserver,
         reference: Reference,
         law: L,
-    ) -> Self {
-        Self {
+        dt: f64,
+    ) -> Result<Self, ControllerError> {
+        check_positive("dt", 0, dt)?;
+        Ok(Self {
             camera,
             observer,
             reference,
             law,
-        }
+            dt,
+            previous: None,
+            pending: None,
+        })
+    }
+
+    /// The control period.
+    pub fn period(&self) -> f64 {
+        self.dt
+    }
+
+    /// The camera model.
+    pub fn camera(&self) -> &CameraModel {
+        &self.camera
     }
 
     /// The observer.
@@ -372,17 +488,31 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
         &mut self.law
     }
 
-    /// One period at time `t` with measured features `f`: estimate `x`, compute `u`, move the
-    /// reference, form `V_wc` by (16) and propagate the observer over `dt`. The caller
-    /// applies `v_wc` to the plant for `dt`.
-    pub fn step(&mut self, t: f64, f: &Features, dt: f64) -> Result<StepOutput, ControllerError> {
+    /// The first half of a period at time `t` with measured features `f`: estimate `x`
+    /// against the current `g_cd`, compute `u`, move the reference over the period and
+    /// form `V_wc` by (16). The caller applies `v_wc` (or what its robot can of it) for
+    /// `dt`, then calls [`commit`](Self::commit).
+    pub fn command(&mut self, t: f64, f: &Features) -> Result<StepOutput, ControllerError> {
+        if self.pending.is_some() {
+            return Err(ControllerError::OutOfOrder {
+                called: "command",
+                expected: "commit",
+            });
+        }
+        let previous = self.previous.unwrap_or(f64::NEG_INFINITY);
+        // Also false for a NaN time, which is as unusable as one in the past.
+        let forward = t.is_finite() && t >= previous;
+        if !forward {
+            return Err(ControllerError::TimeWentBackwards { t, previous });
+        }
         let g_cd = *self.reference.pose();
         let estimate = self.observer.estimate_errors(&self.camera, f, &g_cd)?;
         let u = self.law.input(t, &estimate)?;
-        let (v_cd, planner) = self.reference.advance(dt)?;
+        let (v_cd, planner) = self.reference.advance(self.dt)?;
         let (u_c, u_e) = split_input(&u);
         let v_wc = camera_velocity(&g_cd, &u_c, &v_cd);
-        self.observer.propagate(&v_wc, &u_e, dt);
+        self.previous = Some(t);
+        self.pending = Some(u_e);
         Ok(StepOutput {
             estimate,
             g_cd,
@@ -392,15 +522,57 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
             planner,
         })
     }
+
+    /// The second half of a period: advances the observer over `dt` with the camera
+    /// velocity that was executed (the commanded one if the robot executes every command).
+    pub fn commit(&mut self, v_wc_executed: &Twist) -> Result<(), ControllerError> {
+        let Some(u_e) = self.pending else {
+            return Err(ControllerError::OutOfOrder {
+                called: "commit",
+                expected: "command",
+            });
+        };
+        if let Some((index, &value)) = v_wc_executed
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(ControllerError::NonFiniteVelocity { index, value });
+        }
+        self.observer.propagate(v_wc_executed, &u_e, self.dt);
+        self.pending = None;
+        Ok(())
+    }
+
+    /// One whole period with the commanded velocity executed: [`command`](Self::command)
+    /// then [`commit`](Self::commit) with its `v_wc`.
+    pub fn step(&mut self, t: f64, f: &Features) -> Result<StepOutput, ControllerError> {
+        let out = self.command(t, f)?;
+        self.commit(&out.v_wc)?;
+        Ok(out)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn weights() -> Weights {
+        Weights {
+            q_pc: 0.003,
+            q_rc: 0.001,
+            q_pe: 0.0003,
+            q_re: 0.0001,
+            r: [
+                0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
+            ],
+            rho: 1.0,
+        }
+    }
+
     #[test]
     fn default_gain_is_half_rho_over_r() {
-        let w = Weights::paper_simulation();
+        let w = weights();
         let k = PassivityController::from_weights(&w).unwrap();
         for i in 0..12 {
             assert_eq!(k.gain()[i], 0.5 / w.r[i]);
@@ -420,12 +592,16 @@ mod tests {
     }
 
     #[test]
-    fn model_parameter_layout() {
-        let p = Weights::paper_simulation().model_parameters();
-        assert_eq!(p[0], 0.003);
-        assert_eq!(p[3], 0.0001);
-        assert_eq!(p[4], 0.105);
-        assert_eq!(p[15], 300.0);
-        assert_eq!(p[16], 1.0);
+    fn theorem1_holds_for_the_paper_weights_and_names_each_failing_pair() {
+        assert_eq!(theorem1_violations(&weights()).count(), 0);
+        let mut w = weights();
+        // 4 q_pe r_8 = 4 * 0.0003 * 300 = 0.36 <= 1; raise q_pe until it fails for r_7, r_8.
+        w.q_pe = 0.001;
+        let v: alloc::vec::Vec<_> = theorem1_violations(&w).collect();
+        assert_eq!(v.len(), 2, "{v:?}");
+        assert_eq!((v[0].q_name, v[0].r_index), ("q_pe", 7));
+        assert_eq!((v[1].q_name, v[1].r_index), ("q_pe", 8));
+        w.rho = f64::NAN;
+        assert_eq!(theorem1_violations(&w).count(), 12);
     }
 }

@@ -1,6 +1,20 @@
-//! Runtime of the predictive visual feedback controller: the C/GMRES receding-horizon
-//! solver, SE(3) and camera geometry, the visual motion observer, the navigation-function
-//! planner and the controllers, all linked against the kernels in the `generated` crate.
+//! The predictive visual feedback controller as a library: the C/GMRES receding-horizon
+//! solver, SE(3) geometry, the camera model, the visual motion observer, the
+//! navigation-function planner, the passivity-based and receding-horizon laws, and the one
+//! control loop that joins them. The plant, the camera sensor and everything about files
+//! belong to the application (the simulator in `sim/` is one).
+//!
+//! `no_std` with `alloc` (the solver sizes its workspace at run time, once, when it is
+//! built); with the default `std` feature the math functions are the platform's. The
+//! symbolically derived kernels are re-exported as [`kernels`] and the linear algebra as
+//! [`nalgebra`], so one dependency line is enough. The technical notes in `docs/notes/`
+//! explain the conventions, the model and every algorithm.
+#![no_std]
+
+extern crate alloc;
+
+pub use nalgebra;
+pub use pvfc_kernels as kernels;
 
 pub mod camera;
 pub mod cgmres;
@@ -8,5 +22,3 @@ pub mod controller;
 pub mod observer;
 pub mod planner;
 pub mod se3;
-pub mod sim;
-pub mod validation;

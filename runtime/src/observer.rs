@@ -1,4 +1,4 @@
-//! Visual motion observer of SPEC section 6 (paper eqs. (5), (7), (8)).
+//! The visual motion observer (paper eqs. (5), (7), (8); docs/notes/observer.md).
 //!
 //! The observer keeps the estimate `gbar` of the relative pose `g_co`. It is driven by the
 //! camera velocity `V_wc` and its own input `u_e`, and it never sees `g_co` itself: the
@@ -9,7 +9,8 @@ use core::fmt;
 use nalgebra::Vector3;
 
 use crate::camera::{CameraError, CameraModel, Features, pseudo_inverse_apply};
-use crate::se3::{self, ErrorState, Pose, Twist};
+use crate::controller::error_state;
+use crate::se3::{self, ErrorState, PackedState, Pose, Twist};
 
 /// Failure to turn an image into an estimation error.
 #[derive(Clone, Debug, PartialEq)]
@@ -45,8 +46,8 @@ impl fmt::Display for ObserverError {
     }
 }
 
-impl std::error::Error for ObserverError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+impl core::error::Error for ObserverError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             ObserverError::Jacobian(e) => Some(e),
             ObserverError::NonFiniteFeature { .. } => None,
@@ -63,14 +64,18 @@ pub struct Estimate {
     pub g_ee: Pose,
     /// Control error pose `g_ec = g_cd^-1 gbar g_ee`.
     pub g_ec: Pose,
-    /// `x = [e(g_ec); e_e]`, the output of the passive error system.
+    /// The prediction state `X = [p_ec, q_ec, p_ee, q_ee]` of `(g_ec, g_ee)`, what the
+    /// receding-horizon law predicts from.
+    pub state: PackedState,
+    /// `x = [e(g_ec); e(g_ee)]` of `X`, the output of the passive error system (its
+    /// estimation half equals `e_e` whenever `|r_ee| <= 1`, where `g_ee` is rebuilt exactly).
     pub x: ErrorState,
     /// The predicted features `fbar = f(gbar)`.
     pub f_bar: Features,
 }
 
-/// Rebuilds `g_ee` from `e_e = [p; r]` with `r = sin(theta) xi` (SPEC section 6); `|r|` is
-/// clipped at 1, the largest value `sin` can explain.
+/// Rebuilds `g_ee` from `e_e = [p; r]` with `r = sin(theta) xi`; `|r|` is clipped at 1, the
+/// largest value `sin` can explain.
 pub fn reconstruct_g_ee(e_e: &Twist) -> Pose {
     let p = Vector3::new(e_e[0], e_e[1], e_e[2]);
     let r = Vector3::new(e_e[3], e_e[4], e_e[5]);
@@ -78,7 +83,7 @@ pub fn reconstruct_g_ee(e_e: &Twist) -> Pose {
     if n == 0.0 || !n.is_finite() {
         return Pose::new(nalgebra::Matrix3::identity(), p);
     }
-    let theta = n.min(1.0).asin();
+    let theta = pvfc_kernels::math::asin(n.min(1.0));
     Pose::from_rotation_vector(p, r * (theta / n))
 }
 
@@ -158,7 +163,7 @@ impl VisualMotionObserver {
     }
 
     /// Everything derived from one image: `e_e`, `g_ee`, `g_ec` (against the desired pose
-    /// `g_cd`) and the error vector `x`.
+    /// `g_cd`), the packed state `X` and the error vector `x`.
     pub fn estimate_errors(
         &self,
         camera: &CameraModel,
@@ -168,14 +173,13 @@ impl VisualMotionObserver {
         let (e_e, f_bar) = self.estimation_error(camera, measured)?;
         let g_ee = reconstruct_g_ee(&e_e);
         let g_ec = reconstruct_g_ec(g_cd, &self.g_bar, &g_ee);
-        let mut x = ErrorState::zeros();
-        x.fixed_rows_mut::<6>(0).copy_from(&g_ec.error_vector());
-        x.fixed_rows_mut::<6>(6).copy_from(&e_e);
+        let state = se3::pack_state(&g_ec, &g_ee);
         Ok(Estimate {
             e_e,
             g_ee,
             g_ec,
-            x,
+            state,
+            x: error_state(&state),
             f_bar,
         })
     }

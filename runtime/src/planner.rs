@@ -22,6 +22,7 @@
 use core::fmt;
 
 use nalgebra::Matrix6;
+use pvfc_kernels::math;
 
 use crate::camera::{
     CameraError, CameraModel, Features, N_FEATURES, nav_gradient, nav_potential,
@@ -197,7 +198,7 @@ impl fmt::Display for PlannerError {
     }
 }
 
-impl std::error::Error for PlannerError {}
+impl core::error::Error for PlannerError {}
 
 /// Everything the flow needs at one pose.
 #[derive(Clone, Copy, Debug)]
@@ -527,7 +528,7 @@ impl Planner {
                         .max_eta
                         .max(self.camera.fov().max_abs_eta(&point.features));
                     let grow = if err > 0.0 {
-                        (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+                        (0.9 * math::pow(err, -0.2)).clamp(0.2, 5.0)
                     } else {
                         5.0
                     };
@@ -537,7 +538,7 @@ impl Planner {
                     }
                 }
                 Ok((_, _, err)) => {
-                    self.step = h * (0.9 * err.powf(-0.2)).clamp(0.1, 0.9);
+                    self.step = h * (0.9 * math::pow(err, -0.2)).clamp(0.1, 0.9);
                 }
                 Err(EvalFailure::Outside) => {
                     self.step = h * 0.25;

@@ -14,6 +14,7 @@ use core::fmt;
 use core::ops::Mul;
 
 use nalgebra::{Matrix3, Matrix4, Matrix6, SVector, Vector3, Vector4, Vector6};
+use pvfc_kernels::math;
 
 /// A twist or body velocity `[v; w]`, linear part first (SPEC section 1).
 pub type Twist = Vector6<f64>;
@@ -253,7 +254,7 @@ impl fmt::Display for Se3Error {
     }
 }
 
-impl std::error::Error for Se3Error {}
+impl core::error::Error for Se3Error {}
 
 /// `hat(w)`: the skew matrix with `hat(w) q = w x q`.
 pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
@@ -302,7 +303,7 @@ pub fn phi(r: &Matrix3<f64>) -> f64 {
 pub fn rotation_angle(r: &Matrix3<f64>) -> f64 {
     let s = vee(&sk(r)).norm();
     let c = 0.5 * (r.trace() - 1.0);
-    s.atan2(c)
+    math::atan2(s, c)
 }
 
 /// The matrix `ad_V = [[hat(w), hat(v)], [0, hat(w)]]` of the Lie bracket on se(3):
@@ -323,7 +324,7 @@ fn sinc(x: f64) -> f64 {
         let x2 = x * x;
         1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0))
     } else {
-        x.sin() / x
+        math::sin(x) / x
     }
 }
 
@@ -338,7 +339,7 @@ fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64) {
         let t2 = theta * theta;
         1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362_880.0
     } else {
-        (theta - theta.sin()) / (theta * theta * theta)
+        (theta - math::sin(theta)) / (theta * theta * theta)
     };
     (a, b, c)
 }
@@ -360,7 +361,7 @@ pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
     let s = vee(&sk(r));
     let sin_t = s.norm();
     let cos_t = 0.5 * (r.trace() - 1.0);
-    let theta = sin_t.atan2(cos_t);
+    let theta = math::atan2(sin_t, cos_t);
     if cos_t >= 0.0 {
         // theta <= pi/2: theta / sin(theta) is bounded and smooth.
         s / sinc(theta)
@@ -375,7 +376,7 @@ pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
             2
         };
         let col: Vector3<f64> = b.column(k).into_owned();
-        let denom = (b[(k, k)].max(0.0) * one_minus_cos).sqrt();
+        let denom = math::sqrt(b[(k, k)].max(0.0) * one_minus_cos);
         if denom <= 0.0 {
             return s / sinc(theta);
         }
@@ -405,7 +406,7 @@ fn left_jacobian_so3_inv(w: &Vector3<f64>) -> Matrix3<f64> {
         1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30_240.0
     } else {
         let h = 0.5 * theta;
-        (1.0 - h * h.cos() / h.sin()) / (theta * theta)
+        (1.0 - h * math::cos(h) / math::sin(h)) / (theta * theta)
     };
     let k = hat(w);
     Matrix3::identity() - k * 0.5 + k * k * d
@@ -456,7 +457,7 @@ pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
     let tr = r.trace();
     let (m00, m11, m22) = (r[(0, 0)], r[(1, 1)], r[(2, 2)]);
     let q = if tr >= m00 && tr >= m11 && tr >= m22 {
-        let s = 2.0 * (1.0 + tr).max(0.0).sqrt();
+        let s = 2.0 * math::sqrt((1.0 + tr).max(0.0));
         Quaternion::new(
             0.25 * s,
             (r[(2, 1)] - r[(1, 2)]) / s,
@@ -464,7 +465,7 @@ pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
             (r[(1, 0)] - r[(0, 1)]) / s,
         )
     } else if m00 >= m11 && m00 >= m22 {
-        let s = 2.0 * (1.0 + m00 - m11 - m22).max(0.0).sqrt();
+        let s = 2.0 * math::sqrt((1.0 + m00 - m11 - m22).max(0.0));
         Quaternion::new(
             (r[(2, 1)] - r[(1, 2)]) / s,
             0.25 * s,
@@ -472,7 +473,7 @@ pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
             (r[(0, 2)] + r[(2, 0)]) / s,
         )
     } else if m11 >= m22 {
-        let s = 2.0 * (1.0 + m11 - m00 - m22).max(0.0).sqrt();
+        let s = 2.0 * math::sqrt((1.0 + m11 - m00 - m22).max(0.0));
         Quaternion::new(
             (r[(0, 2)] - r[(2, 0)]) / s,
             (r[(0, 1)] + r[(1, 0)]) / s,
@@ -480,7 +481,7 @@ pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
             (r[(1, 2)] + r[(2, 1)]) / s,
         )
     } else {
-        let s = 2.0 * (1.0 + m22 - m00 - m11).max(0.0).sqrt();
+        let s = 2.0 * math::sqrt((1.0 + m22 - m00 - m11).max(0.0));
         Quaternion::new(
             (r[(1, 0)] - r[(0, 1)]) / s,
             (r[(0, 2)] + r[(2, 0)]) / s,

@@ -1,5 +1,5 @@
 //! C/GMRES on the linear-quadratic model exported through the kernel pipeline
-//! (`generated::lq::Lq`), checked against the exact discrete Riccati solution of the same
+//! (`pvfc::kernels::lq::Lq`), checked against the exact discrete Riccati solution of the same
 //! Euler-discretised problem, plus the solver's settings, error and breakdown handling.
 //!
 //! Why the Riccati comparison has an exact error bound: for this problem `F(U)` is
@@ -11,8 +11,8 @@
 mod cgmres_common;
 
 use cgmres_common::{LQ_P, SCHEMES, dist, lq_riccati, plant};
-use generated::lq::Lq;
-use runtime::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
+use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
+use pvfc::kernels::lq::Lq;
 
 type LqSolver = Cgmres<Lq, 2, 1, 5>;
 

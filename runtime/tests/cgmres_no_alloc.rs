@@ -4,14 +4,13 @@
 //!
 //! Counted with the allocator in `alloc_counter`.
 
-mod alloc_counter;
 mod cgmres_common;
 
-use alloc_counter::allocations;
 use cgmres_common::plant;
-use generated::lq::Lq;
-use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, Settings, Shooting};
+use pvfc::cgmres::{Cgmres, Settings, Shooting};
+use pvfc::kernels::lq::Lq;
+use pvfc::kernels::visual_servo::VisualServo;
+use pvfc_tests::alloc_counter::allocations;
 
 /// Runs `steps` closed-loop updates and returns the allocations they made.
 fn count_updates<M, const NX: usize, const NU: usize, const NP: usize>(
@@ -21,7 +20,7 @@ fn count_updates<M, const NX: usize, const NU: usize, const NP: usize>(
     steps: usize,
 ) -> u64
 where
-    M: generated::OcpModel<NX, NU, NP>,
+    M: pvfc::kernels::OcpModel<NX, NU, NP>,
 {
     let mut solver = Cgmres::<M, NX, NU, NP>::new(settings, p).unwrap();
     let mut x = x0;

@@ -1,4 +1,4 @@
-//! C/GMRES on the visual-servo prediction model (`generated::visual_servo::VisualServo`,
+//! C/GMRES on the visual-servo prediction model (`pvfc::kernels::visual_servo::VisualServo`,
 //! SPEC section 3) from the paper's initial states (SPEC section 8), closed around a plant
 //! that integrates the model's own `f` with the applied `u_0`.
 //!
@@ -12,9 +12,9 @@
 mod cgmres_common;
 
 use cgmres_common::{SCHEMES, plant};
-use generated::OcpModel;
-use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError};
+use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError};
+use pvfc::kernels::OcpModel;
+use pvfc::kernels::visual_servo::VisualServo;
 
 type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
 

@@ -1,24 +1,25 @@
-//! Camera input (16) against the error system (9), and the assembled control loop of SPEC
-//! section 7 on the paper's simulation scenario.
+//! Camera input (16) against the error system (9), and the assembled control loop
+//! (docs/notes/observer.md, "one control period") on the paper's simulation scenario, with
+//! the exact projection as the camera.
 
 mod paper;
 
-use runtime::camera::{Camera, CameraConfig, NoiseGenerator};
-use runtime::cgmres::Settings;
-use runtime::controller::{
-    ControlLaw, PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop,
-    Weights, camera_velocity,
+use pvfc::cgmres::Settings;
+use pvfc::controller::{
+    ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
+    VisualFeedbackLoop, camera_velocity, stage_cost,
 };
-use runtime::observer::VisualMotionObserver;
-use runtime::planner::{Planner, PlannerConfig};
-use runtime::se3::{self, Twist};
+use pvfc::observer::VisualMotionObserver;
+use pvfc::planner::{Planner, PlannerConfig};
+use pvfc::se3::{self, Twist};
 
 const DT: f64 = 0.002;
 
-use paper::{camera, g_cd_f, g_co0};
+use paper::{camera, g_cd_f, g_co0, weights};
+use pvfc_tests::Rng;
 
-fn random_twist(rng: &mut NoiseGenerator, scale: f64) -> Twist {
-    Twist::from_fn(|_, _| scale * rng.gaussian())
+fn random_twist(rng: &mut Rng, scale: f64) -> Twist {
+    Twist::from_fn(|_, _| scale * rng.normal())
 }
 
 #[test]
@@ -27,7 +28,7 @@ fn camera_input_16_drives_g_ec_as_the_error_system_9() {
     // dg_cd/dt = g_cd V_cd^. With V_wc from (16), the body velocity of g_ec must be
     // -Ad_{g_ec^-1} u_c. Central differences of the exact flows with h = 1e-4: the
     // truncation error is ~h^2 |V|^3 / 6 ~ 1e-8 for |V| ~ 1, rounding ~1e-16 / h ~ 1e-12.
-    let mut rng = NoiseGenerator::new(2024);
+    let mut rng = Rng::new(2024);
     let h = 1e-4;
     for case in 0..50 {
         let g_co = se3::exp(&random_twist(&mut rng, 0.8));
@@ -67,7 +68,7 @@ fn simulate<L: ControlLaw>(
     mut optimality: impl FnMut(&L) -> f64,
 ) -> Summary {
     let model = camera();
-    let weights = Weights::paper_simulation();
+    let weights = weights();
     let reference = if planned {
         Reference::Planned(Box::new(
             Planner::new(
@@ -81,13 +82,14 @@ fn simulate<L: ControlLaw>(
     } else {
         Reference::Constant(g_cd_f())
     };
-    let mut sensor = Camera::new(model.clone(), CameraConfig::default(), DT).unwrap();
     let mut lp = VisualFeedbackLoop::new(
         model.clone(),
         VisualMotionObserver::new(g_co0()),
         reference,
         law,
-    );
+        DT,
+    )
+    .unwrap();
     let mut g_co = g_co0();
     let mut s = Summary {
         cost_vs_plan: 0.0,
@@ -99,15 +101,16 @@ fn simulate<L: ControlLaw>(
     let steps = (t_end / DT).round() as usize;
     for k in 0..steps {
         let t = k as f64 * DT;
-        let f = sensor.measure(t, &g_co).unwrap();
+        let f = model.project(&g_co);
         s.max_eta = s.max_eta.max(model.fov().max_abs_eta(&f));
         let g_bar = *lp.observer().estimate();
-        let out = lp.step(t, &f, DT).unwrap();
+        let out = lp.step(t, &f).unwrap();
         s.max_optimality = s.max_optimality.max(optimality(lp.law()));
         let g_ec = out.g_cd.inverse_compose(&g_co);
         let g_ee = g_bar.inverse_compose(&g_co);
         s.max_e_c = s.max_e_c.max(g_ec.error_vector().amax());
-        s.cost_vs_plan += weights.stage_cost(&g_ec, &g_ee, &out.u) * DT;
+        let x = pvfc::se3::pack_state(&g_ec, &g_ee);
+        s.cost_vs_plan += stage_cost(&weights, &x, &out.u) * DT;
         g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
     }
     s.final_error = se3::log(&g_cd_f().inverse_compose(&g_co)).amax();
@@ -115,7 +118,7 @@ fn simulate<L: ControlLaw>(
 }
 
 fn passivity() -> PassivityController {
-    PassivityController::from_weights(&Weights::paper_simulation()).unwrap()
+    PassivityController::from_weights(&weights()).unwrap()
 }
 
 #[test]
@@ -145,9 +148,7 @@ fn receding_horizon_constant_target_runs_healthy() {
     // does not state. The longer horizons are only checked for health here: their costs
     // depend on solver settings (N = 10 steps over the horizon) owned elsewhere.
     for tf in [0.04, 0.4, 1.0] {
-        let law =
-            RecedingHorizonController::new(Settings::new(tf, DT), &Weights::paper_simulation())
-                .unwrap();
+        let law = RecedingHorizonController::new(Settings::new(tf, DT), &weights()).unwrap();
         let s = simulate(law, false, 1.5, |l| l.status().optimality);
         eprintln!(
             "RHC T={tf} constant target: cost {} max eta {} max |F| {:e} final {:e}",
@@ -179,8 +180,7 @@ fn receding_horizon_constant_target_runs_healthy() {
 
 #[test]
 fn receding_horizon_planner_mode_keeps_features_visible() {
-    let law = RecedingHorizonController::new(Settings::new(0.04, DT), &Weights::paper_simulation())
-        .unwrap();
+    let law = RecedingHorizonController::new(Settings::new(0.04, DT), &weights()).unwrap();
     let s = simulate(law, true, 1.5, |l| l.status().optimality);
     eprintln!(
         "RHC T=0.04 planner: cost {:e} max eta {} max |F| {:e} max e_c {:e}",
@@ -188,4 +188,66 @@ fn receding_horizon_planner_mode_keeps_features_visible() {
     );
     assert!(s.max_eta < 0.9, "max |eta| {}", s.max_eta);
     assert!(s.max_e_c < 1e-6, "e_c reached {:e}", s.max_e_c);
+}
+
+/// The two halves of a period must alternate, and time must not run backwards: each misuse
+/// is an error naming it, and the loop is usable again once the due call is made.
+#[test]
+fn command_and_commit_alternate_and_time_moves_forward() {
+    let model = camera();
+    let mut lp = VisualFeedbackLoop::new(
+        model.clone(),
+        VisualMotionObserver::new(g_co0()),
+        Reference::Constant(g_cd_f()),
+        passivity(),
+        DT,
+    )
+    .unwrap();
+    let f = model.project(&g_co0());
+    assert!(matches!(
+        lp.commit(&Twist::zeros()),
+        Err(ControllerError::OutOfOrder {
+            called: "commit",
+            ..
+        })
+    ));
+    let out = lp.command(0.1, &f).unwrap();
+    assert!(matches!(
+        lp.command(0.1 + DT, &f),
+        Err(ControllerError::OutOfOrder {
+            called: "command",
+            ..
+        })
+    ));
+    let mut bad = out.v_wc;
+    bad[4] = f64::NAN;
+    assert!(matches!(
+        lp.commit(&bad),
+        Err(ControllerError::NonFiniteVelocity { index: 4, .. })
+    ));
+    lp.commit(&out.v_wc).unwrap();
+    let err = lp.command(0.05, &f).unwrap_err();
+    assert_eq!(
+        err,
+        ControllerError::TimeWentBackwards {
+            t: 0.05,
+            previous: 0.1
+        }
+    );
+    assert!(err.to_string().contains("t = 0.05 s"), "{err}");
+    assert!(matches!(
+        lp.command(f64::NAN, &f),
+        Err(ControllerError::TimeWentBackwards { .. })
+    ));
+    lp.step(0.1 + DT, &f).unwrap();
+    assert!(
+        VisualFeedbackLoop::new(
+            model,
+            VisualMotionObserver::new(g_co0()),
+            Reference::Constant(g_cd_f()),
+            passivity(),
+            0.0
+        )
+        .is_err()
+    );
 }

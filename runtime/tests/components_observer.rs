@@ -5,9 +5,8 @@ mod paper;
 
 use nalgebra::Vector3;
 use paper::camera;
-use runtime::camera::{Camera, CameraConfig};
-use runtime::observer::VisualMotionObserver;
-use runtime::se3::{self, Pose, Twist};
+use pvfc::observer::VisualMotionObserver;
+use pvfc::se3::{self, Pose, Twist};
 
 fn g_co0() -> Pose {
     Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::new(0.05, -0.1, 0.3))
@@ -27,22 +26,13 @@ const STEPS: usize = 300;
 /// Runs plant and observer; returns the estimation error `|log(gbar^-1 g_co)|` per step.
 fn run(mut v_wc: impl FnMut(f64) -> Twist, noise_std: f64, steps: usize) -> Vec<f64> {
     let model = camera();
-    let mut sensor = Camera::new(
-        model.clone(),
-        CameraConfig {
-            noise_std,
-            seed: 42,
-            ..CameraConfig::default()
-        },
-        DT,
-    )
-    .unwrap();
+    let mut rng = pvfc_tests::Rng::new(42);
     let mut g_co = g_co0();
     let mut obs = VisualMotionObserver::new(g_co.compose(&se3::exp(&perturbation())));
     let mut errs = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * DT;
-        let f = sensor.measure(t, &g_co).unwrap();
+        let f = model.project(&g_co).map(|v| v + noise_std * rng.normal());
         let (e_e, _) = obs.estimation_error(&model, &f).unwrap();
         let v = v_wc(t);
         obs.propagate(&v, &(e_e * K_E), DT);

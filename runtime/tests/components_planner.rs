@@ -5,9 +5,9 @@ mod paper;
 
 use nalgebra::Vector3;
 use paper::{g_cd_f as target, g_co0 as start};
-use runtime::camera::{CameraModel, Fov};
-use runtime::planner::{Planner, PlannerConfig, PlannerStatus};
-use runtime::se3::{self, Pose};
+use pvfc::camera::{CameraModel, Fov};
+use pvfc::planner::{Planner, PlannerConfig, PlannerStatus};
+use pvfc::se3::{self, Pose};
 
 const DT: f64 = 0.002;
 

@@ -1,8 +1,12 @@
-//! Helpers shared by the cross-crate integration tests in `tests/`: a deterministic random
-//! source, the exact SE(3) exponential for body-frame perturbations, and array plumbing.
+//! Helpers shared by the integration tests of every crate: a deterministic random source,
+//! the exact SE(3) exponential for body-frame perturbations, array plumbing, and the
+//! counting allocator of the zero-allocation tests ([`alloc_counter`]).
 //!
-//! Kept independent of `runtime` on purpose: the kernel tests check the generated code
-//! against mathematics written out here, not against other code of this project.
+//! Kept independent of the controller library on purpose: the kernel tests check the
+//! generated code against mathematics written out here, not against other code of this
+//! project.
+
+pub mod alloc_counter;
 
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;

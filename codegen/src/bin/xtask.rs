@@ -12,7 +12,8 @@ use codegen::regen::{RegenOptions, regen};
 const USAGE: &str = "usage: cargo xtask regen [--check] [--points N] [--skip-export]
 
   --check        write nothing; fail naming every stale file
-  --points N     number of image feature points (default: the checked-in count, 4 at first)
+  --points N     number of image feature points (default 4, the paper's; never remembered:
+                 a later `regen` without it returns to 4)
   --skip-export  do not run the Python export; generate Rust from generated/export/*.json";
 
 fn parse(args: &[String]) -> Result<RegenOptions, String> {

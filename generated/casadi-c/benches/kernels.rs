@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 use casadi_c_kernels as c;
-use generated as rust;
+use pvfc_kernels as rust;
 
 fn fixture_inputs(model: &str, function: &str) -> Vec<Vec<f64>> {
     let path = pvfc_tests::workspace_root().join(format!("generated/export/{model}.json"));
@@ -203,7 +203,7 @@ fn ocp_kernels(crit: &mut Criterion) {
 }
 
 fn camera_kernels(crit: &mut Criterion) {
-    use generated::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS};
+    use pvfc_kernels::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS};
     let i = fixture_inputs("camera", "projection");
     let (r, t, pts, k) = (
         arr::<9>(&i[0]),

@@ -44,7 +44,18 @@ extern "C" {
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
+#define casadi_f22 CASADI_PREFIX(f22)
+#define casadi_f23 CASADI_PREFIX(f23)
+#define casadi_f24 CASADI_PREFIX(f24)
+#define casadi_f25 CASADI_PREFIX(f25)
+#define casadi_f26 CASADI_PREFIX(f26)
+#define casadi_f27 CASADI_PREFIX(f27)
+#define casadi_f28 CASADI_PREFIX(f28)
+#define casadi_f29 CASADI_PREFIX(f29)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f30 CASADI_PREFIX(f30)
+#define casadi_f31 CASADI_PREFIX(f31)
+#define casadi_f32 CASADI_PREFIX(f32)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
@@ -55,6 +66,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -95,14 +107,15 @@ static const casadi_int casadi_s0[3] = {14, 1, 1};
 static const casadi_int casadi_s1[3] = {12, 1, 1};
 static const casadi_int casadi_s2[3] = {17, 1, 1};
 static const casadi_int casadi_s3[3] = {1, 1, 1};
-static const casadi_int casadi_s4[3] = {2, 1, 1};
-static const casadi_int casadi_s5[3] = {5, 1, 1};
-static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {3, 1, 1};
-static const casadi_int casadi_s8[3] = {3, 4, 1};
-static const casadi_int casadi_s9[3] = {8, 1, 1};
-static const casadi_int casadi_s10[3] = {8, 6, 1};
-static const casadi_int casadi_s11[3] = {4, 1, 1};
+static const casadi_int casadi_s4[3] = {18, 1, 1};
+static const casadi_int casadi_s5[3] = {2, 1, 1};
+static const casadi_int casadi_s6[3] = {5, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 3, 1};
+static const casadi_int casadi_s8[3] = {3, 1, 1};
+static const casadi_int casadi_s9[3] = {3, 4, 1};
+static const casadi_int casadi_s10[3] = {8, 1, 1};
+static const casadi_int casadi_s11[3] = {8, 6, 1};
+static const casadi_int casadi_s12[3] = {4, 1, 1};
 
 /* visual_servo_f:(x[14],u[12],p[17])->(dx[14]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2615,8 +2628,2796 @@ CASADI_SYMBOL_EXPORT int visual_servo_costate_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* lq_f:(x[2],u,p[5])->(dx[2]) */
+/* visual_servo_error_vector:(x[14])->(e[12]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  a1=(2.*a0);
+  a2=arg[0]? arg[0][4] : 0;
+  a3=(a1*a2);
+  a0=casadi_sq(a0);
+  a2=casadi_sq(a2);
+  a0=(a0+a2);
+  a2=arg[0]? arg[0][5] : 0;
+  a4=casadi_sq(a2);
+  a0=(a0+a4);
+  a4=arg[0]? arg[0][6] : 0;
+  a5=casadi_sq(a4);
+  a0=(a0+a5);
+  a3=(a3/a0);
+  if (res[0]!=0) res[0][3]=a3;
+  a2=(a1*a2);
+  a2=(a2/a0);
+  if (res[0]!=0) res[0][4]=a2;
+  a1=(a1*a4);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][5]=a1;
+  a1=arg[0]? arg[0][7] : 0;
+  if (res[0]!=0) res[0][6]=a1;
+  a1=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][7]=a1;
+  a1=arg[0]? arg[0][9] : 0;
+  if (res[0]!=0) res[0][8]=a1;
+  a1=arg[0]? arg[0][10] : 0;
+  a0=(2.*a1);
+  a4=arg[0]? arg[0][11] : 0;
+  a2=(a0*a4);
+  a1=casadi_sq(a1);
+  a4=casadi_sq(a4);
+  a1=(a1+a4);
+  a4=arg[0]? arg[0][12] : 0;
+  a3=casadi_sq(a4);
+  a1=(a1+a3);
+  a3=arg[0]? arg[0][13] : 0;
+  a5=casadi_sq(a3);
+  a1=(a1+a5);
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][9]=a2;
+  a4=(a0*a4);
+  a4=(a4/a1);
+  if (res[0]!=0) res[0][10]=a4;
+  a0=(a0*a3);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][11]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_error_vector_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_error_vector_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_error_vector_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_error_vector_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_error_vector_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_error_vector_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_error_vector_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_error_vector_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_error_vector_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "e";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_error_vector_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_error_vector_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_error_vector_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_error_vector_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_f:(x[14],u[12],p[18])->(dx[14]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=arg[1]? arg[1][5] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=arg[1]? arg[1][4] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a02=(a02-a05);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=(a03*a02);
+  a05=arg[0]? arg[0][0] : 0;
+  a06=(a05*a01);
+  a03=(a03-a06);
+  a06=arg[1]? arg[1][1] : 0;
+  a03=(a03-a06);
+  if (res[0]!=0) res[0][1]=a03;
+  a05=(a05*a04);
+  a00=(a00*a02);
+  a05=(a05-a00);
+  a00=arg[1]? arg[1][2] : 0;
+  a05=(a05-a00);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=-5.0000000000000000e-01;
+  a00=arg[0]? arg[0][4] : 0;
+  a03=(a02*a00);
+  a06=arg[0]? arg[0][5] : 0;
+  a07=(a04*a06);
+  a03=(a03+a07);
+  a07=arg[0]? arg[0][6] : 0;
+  a08=(a01*a07);
+  a03=(a03+a08);
+  a03=(a05*a03);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=arg[0]? arg[0][3] : 0;
+  a08=(a03*a02);
+  a09=(a04*a07);
+  a10=(a01*a06);
+  a09=(a09-a10);
+  a08=(a08+a09);
+  a08=(a05*a08);
+  if (res[0]!=0) res[0][4]=a08;
+  a08=(a03*a04);
+  a09=(a01*a00);
+  a07=(a02*a07);
+  a09=(a09-a07);
+  a08=(a08+a09);
+  a08=(a05*a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a03=(a03*a01);
+  a02=(a02*a06);
+  a04=(a04*a00);
+  a02=(a02-a04);
+  a03=(a03+a02);
+  a03=(a05*a03);
+  if (res[0]!=0) res[0][6]=a03;
+  a03=arg[0]? arg[0][8] : 0;
+  a02=arg[1]? arg[1][11] : 0;
+  a04=(a03*a02);
+  a00=arg[0]? arg[0][9] : 0;
+  a06=arg[1]? arg[1][10] : 0;
+  a01=(a00*a06);
+  a04=(a04-a01);
+  a01=arg[1]? arg[1][6] : 0;
+  a04=(a04-a01);
+  if (res[0]!=0) res[0][7]=a04;
+  a04=arg[1]? arg[1][9] : 0;
+  a00=(a00*a04);
+  a01=arg[0]? arg[0][7] : 0;
+  a08=(a01*a02);
+  a00=(a00-a08);
+  a08=arg[1]? arg[1][7] : 0;
+  a00=(a00-a08);
+  if (res[0]!=0) res[0][8]=a00;
+  a01=(a01*a06);
+  a03=(a03*a04);
+  a01=(a01-a03);
+  a03=arg[1]? arg[1][8] : 0;
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][9]=a01;
+  a01=arg[0]? arg[0][11] : 0;
+  a03=(a04*a01);
+  a00=arg[0]? arg[0][12] : 0;
+  a08=(a06*a00);
+  a03=(a03+a08);
+  a08=arg[0]? arg[0][13] : 0;
+  a09=(a02*a08);
+  a03=(a03+a09);
+  a03=(a05*a03);
+  a03=(-a03);
+  if (res[0]!=0) res[0][10]=a03;
+  a03=arg[0]? arg[0][10] : 0;
+  a09=(a03*a04);
+  a07=(a06*a08);
+  a10=(a02*a00);
+  a07=(a07-a10);
+  a09=(a09+a07);
+  a09=(a05*a09);
+  if (res[0]!=0) res[0][11]=a09;
+  a09=(a03*a06);
+  a07=(a02*a01);
+  a08=(a04*a08);
+  a07=(a07-a08);
+  a09=(a09+a07);
+  a09=(a05*a09);
+  if (res[0]!=0) res[0][12]=a09;
+  a03=(a03*a02);
+  a04=(a04*a00);
+  a06=(a06*a01);
+  a04=(a04-a06);
+  a03=(a03+a04);
+  a05=(a05*a03);
+  if (res[0]!=0) res[0][13]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_f_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_f_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_l:(x[14],u[12],p[18])->(l) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[2]? arg[2][0] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a1=casadi_sq(a1);
+  a2=arg[0]? arg[0][1] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a2=arg[0]? arg[0][2] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a0=(a0*a1);
+  a1=arg[2]? arg[2][1] : 0;
+  a3=arg[0]? arg[0][4] : 0;
+  a3=casadi_sq(a3);
+  a4=arg[0]? arg[0][5] : 0;
+  a4=casadi_sq(a4);
+  a5=(a3+a4);
+  a6=arg[0]? arg[0][6] : 0;
+  a6=casadi_sq(a6);
+  a5=(a5+a6);
+  a5=(2.*a5);
+  a7=arg[0]? arg[0][3] : 0;
+  a7=casadi_sq(a7);
+  a7=(a7+a3);
+  a7=(a7+a4);
+  a7=(a7+a6);
+  a5=(a5/a7);
+  a1=(a1*a5);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][2] : 0;
+  a5=arg[0]? arg[0][7] : 0;
+  a5=casadi_sq(a5);
+  a7=arg[0]? arg[0][8] : 0;
+  a7=casadi_sq(a7);
+  a5=(a5+a7);
+  a7=arg[0]? arg[0][9] : 0;
+  a7=casadi_sq(a7);
+  a5=(a5+a7);
+  a1=(a1*a5);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][3] : 0;
+  a5=arg[0]? arg[0][11] : 0;
+  a5=casadi_sq(a5);
+  a7=arg[0]? arg[0][12] : 0;
+  a7=casadi_sq(a7);
+  a6=(a5+a7);
+  a4=arg[0]? arg[0][13] : 0;
+  a4=casadi_sq(a4);
+  a6=(a6+a4);
+  a6=(2.*a6);
+  a3=arg[0]? arg[0][10] : 0;
+  a3=casadi_sq(a3);
+  a3=(a3+a5);
+  a3=(a3+a7);
+  a3=(a3+a4);
+  a6=(a6/a3);
+  a1=(a1*a6);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][4] : 0;
+  a6=arg[1]? arg[1][0] : 0;
+  a6=casadi_sq(a6);
+  a1=(a1*a6);
+  a6=arg[2]? arg[2][5] : 0;
+  a3=arg[1]? arg[1][1] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][6] : 0;
+  a3=arg[1]? arg[1][2] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][7] : 0;
+  a3=arg[1]? arg[1][3] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][8] : 0;
+  a3=arg[1]? arg[1][4] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][9] : 0;
+  a3=arg[1]? arg[1][5] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][10] : 0;
+  a3=arg[1]? arg[1][6] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][11] : 0;
+  a3=arg[1]? arg[1][7] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][12] : 0;
+  a3=arg[1]? arg[1][8] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][13] : 0;
+  a3=arg[1]? arg[1][9] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][14] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a6=arg[2]? arg[2][15] : 0;
+  a3=arg[1]? arg[1][11] : 0;
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a1=(a1+a6);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][17] : 0;
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_l_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_l_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_l_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_l_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_l_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_l_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_l_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_l_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_l_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "l";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_l_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_l_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_l_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_terminal:(x[14],p[18])->(terminal) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[1]? arg[1][16] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a1=casadi_sq(a1);
+  a2=arg[0]? arg[0][1] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a2=arg[0]? arg[0][2] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a2=2.;
+  a1=(a1/a2);
+  a3=arg[0]? arg[0][4] : 0;
+  a3=casadi_sq(a3);
+  a4=arg[0]? arg[0][5] : 0;
+  a4=casadi_sq(a4);
+  a5=(a3+a4);
+  a6=arg[0]? arg[0][6] : 0;
+  a6=casadi_sq(a6);
+  a5=(a5+a6);
+  a5=(2.*a5);
+  a7=arg[0]? arg[0][3] : 0;
+  a7=casadi_sq(a7);
+  a7=(a7+a3);
+  a7=(a7+a4);
+  a7=(a7+a6);
+  a5=(a5/a7);
+  a1=(a1+a5);
+  a5=arg[0]? arg[0][7] : 0;
+  a5=casadi_sq(a5);
+  a7=arg[0]? arg[0][8] : 0;
+  a7=casadi_sq(a7);
+  a5=(a5+a7);
+  a7=arg[0]? arg[0][9] : 0;
+  a7=casadi_sq(a7);
+  a5=(a5+a7);
+  a5=(a5/a2);
+  a1=(a1+a5);
+  a5=arg[0]? arg[0][11] : 0;
+  a5=casadi_sq(a5);
+  a2=arg[0]? arg[0][12] : 0;
+  a2=casadi_sq(a2);
+  a7=(a5+a2);
+  a6=arg[0]? arg[0][13] : 0;
+  a6=casadi_sq(a6);
+  a7=(a7+a6);
+  a7=(2.*a7);
+  a4=arg[0]? arg[0][10] : 0;
+  a4=casadi_sq(a4);
+  a4=(a4+a5);
+  a4=(a4+a2);
+  a4=(a4+a6);
+  a7=(a7/a4);
+  a1=(a1+a7);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_terminal_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_terminal_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_terminal_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_terminal_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_terminal_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_terminal_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_terminal_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_terminal_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "terminal";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_terminal_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_terminal_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_phix:(x[14],p[18])->(phix[14]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(2.*a00);
+  a01=5.0000000000000000e-01;
+  a02=arg[1]? arg[1][16] : 0;
+  a01=(a01*a02);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a03=(2.*a00);
+  a04=arg[0]? arg[0][4] : 0;
+  a05=casadi_sq(a04);
+  a06=arg[0]? arg[0][5] : 0;
+  a07=casadi_sq(a06);
+  a08=(a05+a07);
+  a09=arg[0]? arg[0][6] : 0;
+  a10=casadi_sq(a09);
+  a08=(a08+a10);
+  a08=(2.*a08);
+  a00=casadi_sq(a00);
+  a00=(a00+a05);
+  a00=(a00+a07);
+  a00=(a00+a10);
+  a08=(a08/a00);
+  a08=(a08/a00);
+  a08=(a08*a02);
+  a03=(a03*a08);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a04=(2.*a04);
+  a00=(a02/a00);
+  a00=(2.*a00);
+  a03=(a04*a00);
+  a04=(a04*a08);
+  a03=(a03-a04);
+  if (res[0]!=0) res[0][4]=a03;
+  a06=(2.*a06);
+  a03=(a06*a00);
+  a06=(a06*a08);
+  a03=(a03-a06);
+  if (res[0]!=0) res[0][5]=a03;
+  a09=(2.*a09);
+  a00=(a09*a00);
+  a09=(a09*a08);
+  a00=(a00-a09);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=arg[0]? arg[0][7] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][7]=a00;
+  a00=arg[0]? arg[0][8] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][8]=a00;
+  a00=arg[0]? arg[0][9] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][9]=a00;
+  a00=arg[0]? arg[0][10] : 0;
+  a01=(2.*a00);
+  a09=arg[0]? arg[0][11] : 0;
+  a08=casadi_sq(a09);
+  a03=arg[0]? arg[0][12] : 0;
+  a06=casadi_sq(a03);
+  a04=(a08+a06);
+  a10=arg[0]? arg[0][13] : 0;
+  a07=casadi_sq(a10);
+  a04=(a04+a07);
+  a04=(2.*a04);
+  a00=casadi_sq(a00);
+  a00=(a00+a08);
+  a00=(a00+a06);
+  a00=(a00+a07);
+  a04=(a04/a00);
+  a04=(a04/a00);
+  a04=(a04*a02);
+  a01=(a01*a04);
+  a01=(-a01);
+  if (res[0]!=0) res[0][10]=a01;
+  a09=(2.*a09);
+  a02=(a02/a00);
+  a02=(2.*a02);
+  a00=(a09*a02);
+  a09=(a09*a04);
+  a00=(a00-a09);
+  if (res[0]!=0) res[0][11]=a00;
+  a03=(2.*a03);
+  a00=(a03*a02);
+  a03=(a03*a04);
+  a00=(a00-a03);
+  if (res[0]!=0) res[0][12]=a00;
+  a10=(2.*a10);
+  a02=(a10*a02);
+  a10=(a10*a04);
+  a02=(a02-a10);
+  if (res[0]!=0) res[0][13]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_phix_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_phix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_phix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_phix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_phix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_phix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_phix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_phix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "phix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_phix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_phix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_hamiltonian:(x[14],u[12],lmd[14],p[18])->(h) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=casadi_sq(a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=casadi_sq(a03);
+  a02=(a02+a04);
+  a04=arg[0]? arg[0][2] : 0;
+  a05=casadi_sq(a04);
+  a02=(a02+a05);
+  a00=(a00*a02);
+  a02=arg[3]? arg[3][1] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a07=casadi_sq(a06);
+  a08=arg[0]? arg[0][5] : 0;
+  a09=casadi_sq(a08);
+  a10=(a07+a09);
+  a11=arg[0]? arg[0][6] : 0;
+  a12=casadi_sq(a11);
+  a10=(a10+a12);
+  a10=(2.*a10);
+  a13=arg[0]? arg[0][3] : 0;
+  a14=casadi_sq(a13);
+  a14=(a14+a07);
+  a14=(a14+a09);
+  a14=(a14+a12);
+  a10=(a10/a14);
+  a02=(a02*a10);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][2] : 0;
+  a10=arg[0]? arg[0][7] : 0;
+  a14=casadi_sq(a10);
+  a12=arg[0]? arg[0][8] : 0;
+  a09=casadi_sq(a12);
+  a14=(a14+a09);
+  a09=arg[0]? arg[0][9] : 0;
+  a07=casadi_sq(a09);
+  a14=(a14+a07);
+  a02=(a02*a14);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][3] : 0;
+  a14=arg[0]? arg[0][11] : 0;
+  a07=casadi_sq(a14);
+  a15=arg[0]? arg[0][12] : 0;
+  a16=casadi_sq(a15);
+  a17=(a07+a16);
+  a18=arg[0]? arg[0][13] : 0;
+  a19=casadi_sq(a18);
+  a17=(a17+a19);
+  a17=(2.*a17);
+  a20=arg[0]? arg[0][10] : 0;
+  a21=casadi_sq(a20);
+  a21=(a21+a07);
+  a21=(a21+a16);
+  a21=(a21+a19);
+  a17=(a17/a21);
+  a02=(a02*a17);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][4] : 0;
+  a17=arg[1]? arg[1][0] : 0;
+  a21=casadi_sq(a17);
+  a02=(a02*a21);
+  a21=arg[3]? arg[3][5] : 0;
+  a19=arg[1]? arg[1][1] : 0;
+  a16=casadi_sq(a19);
+  a21=(a21*a16);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][6] : 0;
+  a16=arg[1]? arg[1][2] : 0;
+  a07=casadi_sq(a16);
+  a21=(a21*a07);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][7] : 0;
+  a07=arg[1]? arg[1][3] : 0;
+  a22=casadi_sq(a07);
+  a21=(a21*a22);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][8] : 0;
+  a22=arg[1]? arg[1][4] : 0;
+  a23=casadi_sq(a22);
+  a21=(a21*a23);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][9] : 0;
+  a23=arg[1]? arg[1][5] : 0;
+  a24=casadi_sq(a23);
+  a21=(a21*a24);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][10] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a25=casadi_sq(a24);
+  a21=(a21*a25);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][11] : 0;
+  a25=arg[1]? arg[1][7] : 0;
+  a26=casadi_sq(a25);
+  a21=(a21*a26);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][12] : 0;
+  a26=arg[1]? arg[1][8] : 0;
+  a27=casadi_sq(a26);
+  a21=(a21*a27);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][13] : 0;
+  a27=arg[1]? arg[1][9] : 0;
+  a28=casadi_sq(a27);
+  a21=(a21*a28);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][14] : 0;
+  a28=arg[1]? arg[1][10] : 0;
+  a29=casadi_sq(a28);
+  a21=(a21*a29);
+  a02=(a02+a21);
+  a21=arg[3]? arg[3][15] : 0;
+  a29=arg[1]? arg[1][11] : 0;
+  a30=casadi_sq(a29);
+  a21=(a21*a30);
+  a02=(a02+a21);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][17] : 0;
+  a02=(a02*a05);
+  a00=(a00+a02);
+  a02=arg[2]? arg[2][0] : 0;
+  a05=(a03*a23);
+  a21=(a04*a22);
+  a05=(a05-a21);
+  a05=(a05-a17);
+  a02=(a02*a05);
+  a05=arg[2]? arg[2][1] : 0;
+  a04=(a04*a07);
+  a17=(a01*a23);
+  a04=(a04-a17);
+  a04=(a04-a19);
+  a05=(a05*a04);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][2] : 0;
+  a01=(a01*a22);
+  a03=(a03*a07);
+  a01=(a01-a03);
+  a01=(a01-a16);
+  a05=(a05*a01);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][3] : 0;
+  a01=-5.0000000000000000e-01;
+  a16=(a07*a06);
+  a03=(a22*a08);
+  a16=(a16+a03);
+  a03=(a23*a11);
+  a16=(a16+a03);
+  a16=(a01*a16);
+  a05=(a05*a16);
+  a02=(a02-a05);
+  a05=arg[2]? arg[2][4] : 0;
+  a16=(a13*a07);
+  a03=(a22*a11);
+  a04=(a23*a08);
+  a03=(a03-a04);
+  a16=(a16+a03);
+  a16=(a01*a16);
+  a05=(a05*a16);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][5] : 0;
+  a16=(a13*a22);
+  a03=(a23*a06);
+  a11=(a07*a11);
+  a03=(a03-a11);
+  a16=(a16+a03);
+  a16=(a01*a16);
+  a05=(a05*a16);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][6] : 0;
+  a13=(a13*a23);
+  a07=(a07*a08);
+  a22=(a22*a06);
+  a07=(a07-a22);
+  a13=(a13+a07);
+  a13=(a01*a13);
+  a05=(a05*a13);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][7] : 0;
+  a13=(a12*a29);
+  a07=(a09*a28);
+  a13=(a13-a07);
+  a13=(a13-a24);
+  a05=(a05*a13);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][8] : 0;
+  a09=(a09*a27);
+  a13=(a10*a29);
+  a09=(a09-a13);
+  a09=(a09-a25);
+  a05=(a05*a09);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][9] : 0;
+  a10=(a10*a28);
+  a12=(a12*a27);
+  a10=(a10-a12);
+  a10=(a10-a26);
+  a05=(a05*a10);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][10] : 0;
+  a10=(a27*a14);
+  a26=(a28*a15);
+  a10=(a10+a26);
+  a26=(a29*a18);
+  a10=(a10+a26);
+  a10=(a01*a10);
+  a05=(a05*a10);
+  a02=(a02-a05);
+  a05=arg[2]? arg[2][11] : 0;
+  a10=(a20*a27);
+  a26=(a28*a18);
+  a12=(a29*a15);
+  a26=(a26-a12);
+  a10=(a10+a26);
+  a10=(a01*a10);
+  a05=(a05*a10);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][12] : 0;
+  a10=(a20*a28);
+  a26=(a29*a14);
+  a18=(a27*a18);
+  a26=(a26-a18);
+  a10=(a10+a26);
+  a10=(a01*a10);
+  a05=(a05*a10);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][13] : 0;
+  a20=(a20*a29);
+  a27=(a27*a15);
+  a28=(a28*a14);
+  a27=(a27-a28);
+  a20=(a20+a27);
+  a01=(a01*a20);
+  a05=(a05*a01);
+  a02=(a02+a05);
+  a00=(a00+a02);
+  if (res[0]!=0) res[0][0]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hamiltonian_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hamiltonian_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hamiltonian_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hamiltonian_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hamiltonian_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_hamiltonian_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hamiltonian_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hamiltonian_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hamiltonian_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hamiltonian_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_hx:(x[14],u[12],lmd[14],p[18])->(hx[14]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[2]? arg[2][2] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][5] : 0;
+  a04=arg[2]? arg[2][1] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[0]? arg[0][0] : 0;
+  a05=(2.*a05);
+  a06=arg[3]? arg[3][0] : 0;
+  a05=(a05*a06);
+  a02=(a02+a05);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][0] : 0;
+  a05=(a03*a02);
+  a07=arg[1]? arg[1][3] : 0;
+  a01=(a07*a01);
+  a05=(a05-a01);
+  a01=arg[0]? arg[0][1] : 0;
+  a01=(2.*a01);
+  a01=(a01*a06);
+  a05=(a05+a01);
+  if (res[0]!=0) res[0][1]=a05;
+  a04=(a07*a04);
+  a02=(a00*a02);
+  a04=(a04-a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a02=(2.*a02);
+  a05=arg[3]? arg[3][17] : 0;
+  a05=(a02*a05);
+  a04=(a04+a05);
+  a02=(a02*a06);
+  a04=(a04+a02);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=-5.0000000000000000e-01;
+  a02=arg[2]? arg[2][6] : 0;
+  a02=(a04*a02);
+  a06=(a03*a02);
+  a05=arg[2]? arg[2][5] : 0;
+  a05=(a04*a05);
+  a01=(a00*a05);
+  a06=(a06+a01);
+  a01=arg[2]? arg[2][4] : 0;
+  a01=(a04*a01);
+  a08=(a07*a01);
+  a06=(a06+a08);
+  a08=arg[0]? arg[0][3] : 0;
+  a09=(2.*a08);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=casadi_sq(a10);
+  a12=arg[0]? arg[0][5] : 0;
+  a13=casadi_sq(a12);
+  a14=(a11+a13);
+  a15=arg[0]? arg[0][6] : 0;
+  a16=casadi_sq(a15);
+  a14=(a14+a16);
+  a14=(2.*a14);
+  a08=casadi_sq(a08);
+  a08=(a08+a11);
+  a08=(a08+a13);
+  a08=(a08+a16);
+  a14=(a14/a08);
+  a14=(a14/a08);
+  a16=arg[3]? arg[3][1] : 0;
+  a14=(a14*a16);
+  a09=(a09*a14);
+  a06=(a06-a09);
+  if (res[0]!=0) res[0][3]=a06;
+  a06=(a03*a05);
+  a09=(a00*a02);
+  a06=(a06-a09);
+  a09=arg[2]? arg[2][3] : 0;
+  a09=(a04*a09);
+  a13=(a07*a09);
+  a06=(a06-a13);
+  a10=(2.*a10);
+  a13=(a10*a14);
+  a06=(a06-a13);
+  a16=(a16/a08);
+  a16=(2.*a16);
+  a10=(a10*a16);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][4]=a06;
+  a02=(a07*a02);
+  a06=(a03*a01);
+  a02=(a02-a06);
+  a06=(a00*a09);
+  a02=(a02-a06);
+  a12=(2.*a12);
+  a06=(a12*a14);
+  a02=(a02-a06);
+  a12=(a12*a16);
+  a02=(a02+a12);
+  if (res[0]!=0) res[0][5]=a02;
+  a00=(a00*a01);
+  a07=(a07*a05);
+  a00=(a00-a07);
+  a03=(a03*a09);
+  a00=(a00-a03);
+  a15=(2.*a15);
+  a14=(a15*a14);
+  a00=(a00-a14);
+  a15=(a15*a16);
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=arg[1]? arg[1][10] : 0;
+  a15=arg[2]? arg[2][9] : 0;
+  a16=(a00*a15);
+  a14=arg[1]? arg[1][11] : 0;
+  a03=arg[2]? arg[2][8] : 0;
+  a09=(a14*a03);
+  a16=(a16-a09);
+  a09=arg[0]? arg[0][7] : 0;
+  a09=(2.*a09);
+  a07=arg[3]? arg[3][2] : 0;
+  a09=(a09*a07);
+  a16=(a16+a09);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=arg[2]? arg[2][7] : 0;
+  a09=(a14*a16);
+  a05=arg[1]? arg[1][9] : 0;
+  a15=(a05*a15);
+  a09=(a09-a15);
+  a15=arg[0]? arg[0][8] : 0;
+  a15=(2.*a15);
+  a15=(a15*a07);
+  a09=(a09+a15);
+  if (res[0]!=0) res[0][8]=a09;
+  a03=(a05*a03);
+  a16=(a00*a16);
+  a03=(a03-a16);
+  a16=arg[0]? arg[0][9] : 0;
+  a16=(2.*a16);
+  a16=(a16*a07);
+  a03=(a03+a16);
+  if (res[0]!=0) res[0][9]=a03;
+  a03=arg[2]? arg[2][13] : 0;
+  a03=(a04*a03);
+  a16=(a14*a03);
+  a07=arg[2]? arg[2][12] : 0;
+  a07=(a04*a07);
+  a09=(a00*a07);
+  a16=(a16+a09);
+  a09=arg[2]? arg[2][11] : 0;
+  a09=(a04*a09);
+  a15=(a05*a09);
+  a16=(a16+a15);
+  a15=arg[0]? arg[0][10] : 0;
+  a01=(2.*a15);
+  a02=arg[0]? arg[0][11] : 0;
+  a12=casadi_sq(a02);
+  a06=arg[0]? arg[0][12] : 0;
+  a10=casadi_sq(a06);
+  a08=(a12+a10);
+  a13=arg[0]? arg[0][13] : 0;
+  a11=casadi_sq(a13);
+  a08=(a08+a11);
+  a08=(2.*a08);
+  a15=casadi_sq(a15);
+  a15=(a15+a12);
+  a15=(a15+a10);
+  a15=(a15+a11);
+  a08=(a08/a15);
+  a08=(a08/a15);
+  a11=arg[3]? arg[3][3] : 0;
+  a08=(a08*a11);
+  a01=(a01*a08);
+  a16=(a16-a01);
+  if (res[0]!=0) res[0][10]=a16;
+  a16=(a14*a07);
+  a01=(a00*a03);
+  a16=(a16-a01);
+  a01=arg[2]? arg[2][10] : 0;
+  a04=(a04*a01);
+  a01=(a05*a04);
+  a16=(a16-a01);
+  a02=(2.*a02);
+  a01=(a02*a08);
+  a16=(a16-a01);
+  a11=(a11/a15);
+  a11=(2.*a11);
+  a02=(a02*a11);
+  a16=(a16+a02);
+  if (res[0]!=0) res[0][11]=a16;
+  a03=(a05*a03);
+  a16=(a14*a09);
+  a03=(a03-a16);
+  a16=(a00*a04);
+  a03=(a03-a16);
+  a06=(2.*a06);
+  a16=(a06*a08);
+  a03=(a03-a16);
+  a06=(a06*a11);
+  a03=(a03+a06);
+  if (res[0]!=0) res[0][12]=a03;
+  a00=(a00*a09);
+  a05=(a05*a07);
+  a00=(a00-a05);
+  a14=(a14*a04);
+  a00=(a00-a14);
+  a13=(2.*a13);
+  a08=(a13*a08);
+  a00=(a00-a08);
+  a13=(a13*a11);
+  a00=(a00+a13);
+  if (res[0]!=0) res[0][13]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hx_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hx_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hx_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hx_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hx_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_hx_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hx_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hx_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hx_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hx_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_hu:(x[14],u[12],lmd[14],p[18])->(hu[12]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][0] : 0;
+  a00=(2.*a00);
+  a01=arg[3]? arg[3][4] : 0;
+  a00=(a00*a01);
+  a01=arg[2]? arg[2][0] : 0;
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1]? arg[1][1] : 0;
+  a00=(2.*a00);
+  a02=arg[3]? arg[3][5] : 0;
+  a00=(a00*a02);
+  a02=arg[2]? arg[2][1] : 0;
+  a00=(a00-a02);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[1]? arg[1][2] : 0;
+  a00=(2.*a00);
+  a03=arg[3]? arg[3][6] : 0;
+  a00=(a00*a03);
+  a03=arg[2]? arg[2][2] : 0;
+  a00=(a00-a03);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  a04=-5.0000000000000000e-01;
+  a05=arg[2]? arg[2][6] : 0;
+  a05=(a04*a05);
+  a06=(a00*a05);
+  a07=arg[0]? arg[0][6] : 0;
+  a08=arg[2]? arg[2][5] : 0;
+  a08=(a04*a08);
+  a09=(a07*a08);
+  a06=(a06-a09);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=arg[2]? arg[2][4] : 0;
+  a10=(a04*a10);
+  a11=(a09*a10);
+  a06=(a06+a11);
+  a11=arg[0]? arg[0][4] : 0;
+  a12=arg[2]? arg[2][3] : 0;
+  a12=(a04*a12);
+  a13=(a11*a12);
+  a06=(a06-a13);
+  a13=arg[0]? arg[0][1] : 0;
+  a14=(a13*a03);
+  a06=(a06-a14);
+  a14=arg[0]? arg[0][2] : 0;
+  a15=(a14*a02);
+  a06=(a06+a15);
+  a15=arg[1]? arg[1][3] : 0;
+  a15=(2.*a15);
+  a16=arg[3]? arg[3][7] : 0;
+  a15=(a15*a16);
+  a06=(a06+a15);
+  if (res[0]!=0) res[0][3]=a06;
+  a06=(a09*a08);
+  a15=(a11*a05);
+  a06=(a06-a15);
+  a15=(a07*a10);
+  a06=(a06+a15);
+  a15=(a00*a12);
+  a06=(a06-a15);
+  a15=arg[0]? arg[0][0] : 0;
+  a03=(a15*a03);
+  a06=(a06+a03);
+  a14=(a14*a01);
+  a06=(a06-a14);
+  a14=arg[1]? arg[1][4] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][8] : 0;
+  a14=(a14*a03);
+  a06=(a06+a14);
+  if (res[0]!=0) res[0][4]=a06;
+  a09=(a09*a05);
+  a11=(a11*a08);
+  a09=(a09+a11);
+  a00=(a00*a10);
+  a09=(a09-a00);
+  a07=(a07*a12);
+  a09=(a09-a07);
+  a15=(a15*a02);
+  a09=(a09-a15);
+  a13=(a13*a01);
+  a09=(a09+a13);
+  a13=arg[1]? arg[1][5] : 0;
+  a13=(2.*a13);
+  a01=arg[3]? arg[3][9] : 0;
+  a13=(a13*a01);
+  a09=(a09+a13);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=arg[1]? arg[1][6] : 0;
+  a09=(2.*a09);
+  a13=arg[3]? arg[3][10] : 0;
+  a09=(a09*a13);
+  a13=arg[2]? arg[2][7] : 0;
+  a09=(a09-a13);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=arg[1]? arg[1][7] : 0;
+  a09=(2.*a09);
+  a01=arg[3]? arg[3][11] : 0;
+  a09=(a09*a01);
+  a01=arg[2]? arg[2][8] : 0;
+  a09=(a09-a01);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=arg[1]? arg[1][8] : 0;
+  a09=(2.*a09);
+  a15=arg[3]? arg[3][12] : 0;
+  a09=(a09*a15);
+  a15=arg[2]? arg[2][9] : 0;
+  a09=(a09-a15);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=arg[0]? arg[0][12] : 0;
+  a02=arg[2]? arg[2][13] : 0;
+  a02=(a04*a02);
+  a07=(a09*a02);
+  a12=arg[0]? arg[0][13] : 0;
+  a00=arg[2]? arg[2][12] : 0;
+  a00=(a04*a00);
+  a10=(a12*a00);
+  a07=(a07-a10);
+  a10=arg[0]? arg[0][10] : 0;
+  a11=arg[2]? arg[2][11] : 0;
+  a11=(a04*a11);
+  a08=(a10*a11);
+  a07=(a07+a08);
+  a08=arg[0]? arg[0][11] : 0;
+  a05=arg[2]? arg[2][10] : 0;
+  a04=(a04*a05);
+  a05=(a08*a04);
+  a07=(a07-a05);
+  a05=arg[0]? arg[0][8] : 0;
+  a06=(a05*a15);
+  a07=(a07-a06);
+  a06=arg[0]? arg[0][9] : 0;
+  a14=(a06*a01);
+  a07=(a07+a14);
+  a14=arg[1]? arg[1][9] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][13] : 0;
+  a14=(a14*a03);
+  a07=(a07+a14);
+  if (res[0]!=0) res[0][9]=a07;
+  a07=(a10*a00);
+  a14=(a08*a02);
+  a07=(a07-a14);
+  a14=(a12*a11);
+  a07=(a07+a14);
+  a14=(a09*a04);
+  a07=(a07-a14);
+  a14=arg[0]? arg[0][7] : 0;
+  a15=(a14*a15);
+  a07=(a07+a15);
+  a06=(a06*a13);
+  a07=(a07-a06);
+  a06=arg[1]? arg[1][10] : 0;
+  a06=(2.*a06);
+  a15=arg[3]? arg[3][14] : 0;
+  a06=(a06*a15);
+  a07=(a07+a06);
+  if (res[0]!=0) res[0][10]=a07;
+  a10=(a10*a02);
+  a08=(a08*a00);
+  a10=(a10+a08);
+  a09=(a09*a11);
+  a10=(a10-a09);
+  a12=(a12*a04);
+  a10=(a10-a12);
+  a14=(a14*a01);
+  a10=(a10-a14);
+  a05=(a05*a13);
+  a10=(a10+a05);
+  a05=arg[1]? arg[1][11] : 0;
+  a05=(2.*a05);
+  a13=arg[3]? arg[3][15] : 0;
+  a05=(a05*a13);
+  a10=(a10+a05);
+  if (res[0]!=0) res[0][11]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hu_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hu_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hu_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hu_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hu_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_hu_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hu_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hu_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hu_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hu_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_stage:(x[14],u[12],lmd[14],p[18])->(dx[14],hx[14],hu[12]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=arg[1]? arg[1][5] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=arg[1]? arg[1][4] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a02=(a02-a05);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a06=(a03*a02);
+  a07=arg[0]? arg[0][0] : 0;
+  a08=(a07*a01);
+  a06=(a06-a08);
+  a08=arg[1]? arg[1][1] : 0;
+  a06=(a06-a08);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=(a07*a04);
+  a09=(a00*a02);
+  a06=(a06-a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a06=(a06-a09);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=-5.0000000000000000e-01;
+  a10=arg[0]? arg[0][4] : 0;
+  a11=(a02*a10);
+  a12=arg[0]? arg[0][5] : 0;
+  a13=(a04*a12);
+  a11=(a11+a13);
+  a13=arg[0]? arg[0][6] : 0;
+  a14=(a01*a13);
+  a11=(a11+a14);
+  a11=(a06*a11);
+  a11=(-a11);
+  if (res[0]!=0) res[0][3]=a11;
+  a11=arg[0]? arg[0][3] : 0;
+  a14=(a11*a02);
+  a15=(a04*a13);
+  a16=(a01*a12);
+  a15=(a15-a16);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  if (res[0]!=0) res[0][4]=a14;
+  a14=(a11*a04);
+  a15=(a01*a10);
+  a16=(a02*a13);
+  a15=(a15-a16);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=(a11*a01);
+  a15=(a02*a12);
+  a16=(a04*a10);
+  a15=(a15-a16);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  if (res[0]!=0) res[0][6]=a14;
+  a14=arg[0]? arg[0][8] : 0;
+  a15=arg[1]? arg[1][11] : 0;
+  a16=(a14*a15);
+  a17=arg[0]? arg[0][9] : 0;
+  a18=arg[1]? arg[1][10] : 0;
+  a19=(a17*a18);
+  a16=(a16-a19);
+  a19=arg[1]? arg[1][6] : 0;
+  a16=(a16-a19);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=arg[1]? arg[1][9] : 0;
+  a20=(a17*a16);
+  a21=arg[0]? arg[0][7] : 0;
+  a22=(a21*a15);
+  a20=(a20-a22);
+  a22=arg[1]? arg[1][7] : 0;
+  a20=(a20-a22);
+  if (res[0]!=0) res[0][8]=a20;
+  a20=(a21*a18);
+  a23=(a14*a16);
+  a20=(a20-a23);
+  a23=arg[1]? arg[1][8] : 0;
+  a20=(a20-a23);
+  if (res[0]!=0) res[0][9]=a20;
+  a20=arg[0]? arg[0][11] : 0;
+  a24=(a16*a20);
+  a25=arg[0]? arg[0][12] : 0;
+  a26=(a18*a25);
+  a24=(a24+a26);
+  a26=arg[0]? arg[0][13] : 0;
+  a27=(a15*a26);
+  a24=(a24+a27);
+  a24=(a06*a24);
+  a24=(-a24);
+  if (res[0]!=0) res[0][10]=a24;
+  a24=arg[0]? arg[0][10] : 0;
+  a27=(a24*a16);
+  a28=(a18*a26);
+  a29=(a15*a25);
+  a28=(a28-a29);
+  a27=(a27+a28);
+  a27=(a06*a27);
+  if (res[0]!=0) res[0][11]=a27;
+  a27=(a24*a18);
+  a28=(a15*a20);
+  a29=(a16*a26);
+  a28=(a28-a29);
+  a27=(a27+a28);
+  a27=(a06*a27);
+  if (res[0]!=0) res[0][12]=a27;
+  a27=(a24*a15);
+  a28=(a16*a25);
+  a29=(a18*a20);
+  a28=(a28-a29);
+  a27=(a27+a28);
+  a27=(a06*a27);
+  if (res[0]!=0) res[0][13]=a27;
+  a27=arg[2]? arg[2][2] : 0;
+  a28=(a04*a27);
+  a29=arg[2]? arg[2][1] : 0;
+  a30=(a01*a29);
+  a28=(a28-a30);
+  a30=(2.*a07);
+  a31=arg[3]? arg[3][0] : 0;
+  a30=(a30*a31);
+  a28=(a28+a30);
+  if (res[1]!=0) res[1][0]=a28;
+  a28=arg[2]? arg[2][0] : 0;
+  a30=(a01*a28);
+  a32=(a02*a27);
+  a30=(a30-a32);
+  a32=(2.*a00);
+  a32=(a32*a31);
+  a30=(a30+a32);
+  if (res[1]!=0) res[1][1]=a30;
+  a30=(a02*a29);
+  a32=(a04*a28);
+  a30=(a30-a32);
+  a32=(2.*a03);
+  a33=arg[3]? arg[3][17] : 0;
+  a33=(a32*a33);
+  a30=(a30+a33);
+  a32=(a32*a31);
+  a30=(a30+a32);
+  if (res[1]!=0) res[1][2]=a30;
+  a30=arg[2]? arg[2][6] : 0;
+  a30=(a06*a30);
+  a32=(a01*a30);
+  a31=arg[2]? arg[2][5] : 0;
+  a31=(a06*a31);
+  a33=(a04*a31);
+  a32=(a32+a33);
+  a33=arg[2]? arg[2][4] : 0;
+  a33=(a06*a33);
+  a34=(a02*a33);
+  a32=(a32+a34);
+  a34=(2.*a11);
+  a35=casadi_sq(a10);
+  a36=casadi_sq(a12);
+  a37=(a35+a36);
+  a38=casadi_sq(a13);
+  a37=(a37+a38);
+  a37=(2.*a37);
+  a39=casadi_sq(a11);
+  a39=(a39+a35);
+  a39=(a39+a36);
+  a39=(a39+a38);
+  a37=(a37/a39);
+  a37=(a37/a39);
+  a38=arg[3]? arg[3][1] : 0;
+  a37=(a37*a38);
+  a34=(a34*a37);
+  a32=(a32-a34);
+  if (res[1]!=0) res[1][3]=a32;
+  a32=(a01*a31);
+  a34=(a04*a30);
+  a32=(a32-a34);
+  a34=arg[2]? arg[2][3] : 0;
+  a34=(a06*a34);
+  a36=(a02*a34);
+  a32=(a32-a36);
+  a36=(2.*a10);
+  a35=(a36*a37);
+  a32=(a32-a35);
+  a38=(a38/a39);
+  a38=(2.*a38);
+  a36=(a36*a38);
+  a32=(a32+a36);
+  if (res[1]!=0) res[1][4]=a32;
+  a32=(a02*a30);
+  a36=(a01*a33);
+  a32=(a32-a36);
+  a36=(a04*a34);
+  a32=(a32-a36);
+  a36=(2.*a12);
+  a39=(a36*a37);
+  a32=(a32-a39);
+  a36=(a36*a38);
+  a32=(a32+a36);
+  if (res[1]!=0) res[1][5]=a32;
+  a32=(a04*a33);
+  a36=(a02*a31);
+  a32=(a32-a36);
+  a36=(a01*a34);
+  a32=(a32-a36);
+  a36=(2.*a13);
+  a37=(a36*a37);
+  a32=(a32-a37);
+  a36=(a36*a38);
+  a32=(a32+a36);
+  if (res[1]!=0) res[1][6]=a32;
+  a32=arg[2]? arg[2][9] : 0;
+  a36=(a18*a32);
+  a38=arg[2]? arg[2][8] : 0;
+  a37=(a15*a38);
+  a36=(a36-a37);
+  a37=(2.*a21);
+  a39=arg[3]? arg[3][2] : 0;
+  a37=(a37*a39);
+  a36=(a36+a37);
+  if (res[1]!=0) res[1][7]=a36;
+  a36=arg[2]? arg[2][7] : 0;
+  a37=(a15*a36);
+  a35=(a16*a32);
+  a37=(a37-a35);
+  a35=(2.*a14);
+  a35=(a35*a39);
+  a37=(a37+a35);
+  if (res[1]!=0) res[1][8]=a37;
+  a37=(a16*a38);
+  a35=(a18*a36);
+  a37=(a37-a35);
+  a35=(2.*a17);
+  a35=(a35*a39);
+  a37=(a37+a35);
+  if (res[1]!=0) res[1][9]=a37;
+  a37=arg[2]? arg[2][13] : 0;
+  a37=(a06*a37);
+  a35=(a15*a37);
+  a39=arg[2]? arg[2][12] : 0;
+  a39=(a06*a39);
+  a40=(a18*a39);
+  a35=(a35+a40);
+  a40=arg[2]? arg[2][11] : 0;
+  a40=(a06*a40);
+  a41=(a16*a40);
+  a35=(a35+a41);
+  a41=(2.*a24);
+  a42=casadi_sq(a20);
+  a43=casadi_sq(a25);
+  a44=(a42+a43);
+  a45=casadi_sq(a26);
+  a44=(a44+a45);
+  a44=(2.*a44);
+  a46=casadi_sq(a24);
+  a46=(a46+a42);
+  a46=(a46+a43);
+  a46=(a46+a45);
+  a44=(a44/a46);
+  a44=(a44/a46);
+  a45=arg[3]? arg[3][3] : 0;
+  a44=(a44*a45);
+  a41=(a41*a44);
+  a35=(a35-a41);
+  if (res[1]!=0) res[1][10]=a35;
+  a35=(a15*a39);
+  a41=(a18*a37);
+  a35=(a35-a41);
+  a41=arg[2]? arg[2][10] : 0;
+  a06=(a06*a41);
+  a41=(a16*a06);
+  a35=(a35-a41);
+  a41=(2.*a20);
+  a43=(a41*a44);
+  a35=(a35-a43);
+  a45=(a45/a46);
+  a45=(2.*a45);
+  a41=(a41*a45);
+  a35=(a35+a41);
+  if (res[1]!=0) res[1][11]=a35;
+  a35=(a16*a37);
+  a41=(a15*a40);
+  a35=(a35-a41);
+  a41=(a18*a06);
+  a35=(a35-a41);
+  a41=(2.*a25);
+  a46=(a41*a44);
+  a35=(a35-a46);
+  a41=(a41*a45);
+  a35=(a35+a41);
+  if (res[1]!=0) res[1][12]=a35;
+  a35=(a18*a40);
+  a41=(a16*a39);
+  a35=(a35-a41);
+  a41=(a15*a06);
+  a35=(a35-a41);
+  a41=(2.*a26);
+  a44=(a41*a44);
+  a35=(a35-a44);
+  a41=(a41*a45);
+  a35=(a35+a41);
+  if (res[1]!=0) res[1][13]=a35;
+  a05=(2.*a05);
+  a35=arg[3]? arg[3][4] : 0;
+  a05=(a05*a35);
+  a05=(a05-a28);
+  if (res[2]!=0) res[2][0]=a05;
+  a08=(2.*a08);
+  a05=arg[3]? arg[3][5] : 0;
+  a08=(a08*a05);
+  a08=(a08-a29);
+  if (res[2]!=0) res[2][1]=a08;
+  a09=(2.*a09);
+  a08=arg[3]? arg[3][6] : 0;
+  a09=(a09*a08);
+  a09=(a09-a27);
+  if (res[2]!=0) res[2][2]=a09;
+  a09=(a12*a30);
+  a08=(a13*a31);
+  a09=(a09-a08);
+  a08=(a11*a33);
+  a09=(a09+a08);
+  a08=(a10*a34);
+  a09=(a09-a08);
+  a08=(a00*a27);
+  a09=(a09-a08);
+  a08=(a03*a29);
+  a09=(a09+a08);
+  a02=(2.*a02);
+  a08=arg[3]? arg[3][7] : 0;
+  a02=(a02*a08);
+  a09=(a09+a02);
+  if (res[2]!=0) res[2][3]=a09;
+  a09=(a11*a31);
+  a02=(a10*a30);
+  a09=(a09-a02);
+  a02=(a13*a33);
+  a09=(a09+a02);
+  a02=(a12*a34);
+  a09=(a09-a02);
+  a27=(a07*a27);
+  a09=(a09+a27);
+  a03=(a03*a28);
+  a09=(a09-a03);
+  a04=(2.*a04);
+  a03=arg[3]? arg[3][8] : 0;
+  a04=(a04*a03);
+  a09=(a09+a04);
+  if (res[2]!=0) res[2][4]=a09;
+  a11=(a11*a30);
+  a10=(a10*a31);
+  a11=(a11+a10);
+  a12=(a12*a33);
+  a11=(a11-a12);
+  a13=(a13*a34);
+  a11=(a11-a13);
+  a07=(a07*a29);
+  a11=(a11-a07);
+  a00=(a00*a28);
+  a11=(a11+a00);
+  a01=(2.*a01);
+  a00=arg[3]? arg[3][9] : 0;
+  a01=(a01*a00);
+  a11=(a11+a01);
+  if (res[2]!=0) res[2][5]=a11;
+  a19=(2.*a19);
+  a11=arg[3]? arg[3][10] : 0;
+  a19=(a19*a11);
+  a19=(a19-a36);
+  if (res[2]!=0) res[2][6]=a19;
+  a22=(2.*a22);
+  a19=arg[3]? arg[3][11] : 0;
+  a22=(a22*a19);
+  a22=(a22-a38);
+  if (res[2]!=0) res[2][7]=a22;
+  a23=(2.*a23);
+  a22=arg[3]? arg[3][12] : 0;
+  a23=(a23*a22);
+  a23=(a23-a32);
+  if (res[2]!=0) res[2][8]=a23;
+  a23=(a25*a37);
+  a22=(a26*a39);
+  a23=(a23-a22);
+  a22=(a24*a40);
+  a23=(a23+a22);
+  a22=(a20*a06);
+  a23=(a23-a22);
+  a22=(a14*a32);
+  a23=(a23-a22);
+  a22=(a17*a38);
+  a23=(a23+a22);
+  a16=(2.*a16);
+  a22=arg[3]? arg[3][13] : 0;
+  a16=(a16*a22);
+  a23=(a23+a16);
+  if (res[2]!=0) res[2][9]=a23;
+  a23=(a24*a39);
+  a16=(a20*a37);
+  a23=(a23-a16);
+  a16=(a26*a40);
+  a23=(a23+a16);
+  a16=(a25*a06);
+  a23=(a23-a16);
+  a32=(a21*a32);
+  a23=(a23+a32);
+  a17=(a17*a36);
+  a23=(a23-a17);
+  a18=(2.*a18);
+  a17=arg[3]? arg[3][14] : 0;
+  a18=(a18*a17);
+  a23=(a23+a18);
+  if (res[2]!=0) res[2][10]=a23;
+  a24=(a24*a37);
+  a20=(a20*a39);
+  a24=(a24+a20);
+  a25=(a25*a40);
+  a24=(a24-a25);
+  a26=(a26*a06);
+  a24=(a24-a26);
+  a21=(a21*a38);
+  a24=(a24-a21);
+  a14=(a14*a36);
+  a24=(a24+a14);
+  a15=(2.*a15);
+  a14=arg[3]? arg[3][15] : 0;
+  a15=(a15*a14);
+  a24=(a24+a15);
+  if (res[2]!=0) res[2][11]=a24;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_stage_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_stage_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_stage_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_stage_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_stage_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_stage_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_stage_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_stage_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dx";
+    case 1: return "hx";
+    case 2: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_stage_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_stage_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_costate:(x[14],u[12],lmd[14],p[18])->(hx[14],hu[12]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[2]? arg[2][2] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][5] : 0;
+  a04=arg[2]? arg[2][1] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[0]? arg[0][0] : 0;
+  a06=(2.*a05);
+  a07=arg[3]? arg[3][0] : 0;
+  a06=(a06*a07);
+  a02=(a02+a06);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][0] : 0;
+  a06=(a03*a02);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=(a08*a01);
+  a06=(a06-a09);
+  a09=arg[0]? arg[0][1] : 0;
+  a10=(2.*a09);
+  a10=(a10*a07);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=(a08*a04);
+  a10=(a00*a02);
+  a06=(a06-a10);
+  a10=arg[0]? arg[0][2] : 0;
+  a11=(2.*a10);
+  a12=arg[3]? arg[3][17] : 0;
+  a12=(a11*a12);
+  a06=(a06+a12);
+  a11=(a11*a07);
+  a06=(a06+a11);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=-5.0000000000000000e-01;
+  a11=arg[2]? arg[2][6] : 0;
+  a11=(a06*a11);
+  a07=(a03*a11);
+  a12=arg[2]? arg[2][5] : 0;
+  a12=(a06*a12);
+  a13=(a00*a12);
+  a07=(a07+a13);
+  a13=arg[2]? arg[2][4] : 0;
+  a13=(a06*a13);
+  a14=(a08*a13);
+  a07=(a07+a14);
+  a14=arg[0]? arg[0][3] : 0;
+  a15=(2.*a14);
+  a16=arg[0]? arg[0][4] : 0;
+  a17=casadi_sq(a16);
+  a18=arg[0]? arg[0][5] : 0;
+  a19=casadi_sq(a18);
+  a20=(a17+a19);
+  a21=arg[0]? arg[0][6] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20+a22);
+  a20=(2.*a20);
+  a23=casadi_sq(a14);
+  a23=(a23+a17);
+  a23=(a23+a19);
+  a23=(a23+a22);
+  a20=(a20/a23);
+  a20=(a20/a23);
+  a22=arg[3]? arg[3][1] : 0;
+  a20=(a20*a22);
+  a15=(a15*a20);
+  a07=(a07-a15);
+  if (res[0]!=0) res[0][3]=a07;
+  a07=(a03*a12);
+  a15=(a00*a11);
+  a07=(a07-a15);
+  a15=arg[2]? arg[2][3] : 0;
+  a15=(a06*a15);
+  a19=(a08*a15);
+  a07=(a07-a19);
+  a19=(2.*a16);
+  a17=(a19*a20);
+  a07=(a07-a17);
+  a22=(a22/a23);
+  a22=(2.*a22);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][4]=a07;
+  a07=(a08*a11);
+  a19=(a03*a13);
+  a07=(a07-a19);
+  a19=(a00*a15);
+  a07=(a07-a19);
+  a19=(2.*a18);
+  a23=(a19*a20);
+  a07=(a07-a23);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][5]=a07;
+  a07=(a00*a13);
+  a19=(a08*a12);
+  a07=(a07-a19);
+  a19=(a03*a15);
+  a07=(a07-a19);
+  a19=(2.*a21);
+  a20=(a19*a20);
+  a07=(a07-a20);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=arg[1]? arg[1][10] : 0;
+  a19=arg[2]? arg[2][9] : 0;
+  a22=(a07*a19);
+  a20=arg[1]? arg[1][11] : 0;
+  a23=arg[2]? arg[2][8] : 0;
+  a17=(a20*a23);
+  a22=(a22-a17);
+  a17=arg[0]? arg[0][7] : 0;
+  a24=(2.*a17);
+  a25=arg[3]? arg[3][2] : 0;
+  a24=(a24*a25);
+  a22=(a22+a24);
+  if (res[0]!=0) res[0][7]=a22;
+  a22=arg[2]? arg[2][7] : 0;
+  a24=(a20*a22);
+  a26=arg[1]? arg[1][9] : 0;
+  a27=(a26*a19);
+  a24=(a24-a27);
+  a27=arg[0]? arg[0][8] : 0;
+  a28=(2.*a27);
+  a28=(a28*a25);
+  a24=(a24+a28);
+  if (res[0]!=0) res[0][8]=a24;
+  a24=(a26*a23);
+  a28=(a07*a22);
+  a24=(a24-a28);
+  a28=arg[0]? arg[0][9] : 0;
+  a29=(2.*a28);
+  a29=(a29*a25);
+  a24=(a24+a29);
+  if (res[0]!=0) res[0][9]=a24;
+  a24=arg[2]? arg[2][13] : 0;
+  a24=(a06*a24);
+  a29=(a20*a24);
+  a25=arg[2]? arg[2][12] : 0;
+  a25=(a06*a25);
+  a30=(a07*a25);
+  a29=(a29+a30);
+  a30=arg[2]? arg[2][11] : 0;
+  a30=(a06*a30);
+  a31=(a26*a30);
+  a29=(a29+a31);
+  a31=arg[0]? arg[0][10] : 0;
+  a32=(2.*a31);
+  a33=arg[0]? arg[0][11] : 0;
+  a34=casadi_sq(a33);
+  a35=arg[0]? arg[0][12] : 0;
+  a36=casadi_sq(a35);
+  a37=(a34+a36);
+  a38=arg[0]? arg[0][13] : 0;
+  a39=casadi_sq(a38);
+  a37=(a37+a39);
+  a37=(2.*a37);
+  a40=casadi_sq(a31);
+  a40=(a40+a34);
+  a40=(a40+a36);
+  a40=(a40+a39);
+  a37=(a37/a40);
+  a37=(a37/a40);
+  a39=arg[3]? arg[3][3] : 0;
+  a37=(a37*a39);
+  a32=(a32*a37);
+  a29=(a29-a32);
+  if (res[0]!=0) res[0][10]=a29;
+  a29=(a20*a25);
+  a32=(a07*a24);
+  a29=(a29-a32);
+  a32=arg[2]? arg[2][10] : 0;
+  a06=(a06*a32);
+  a32=(a26*a06);
+  a29=(a29-a32);
+  a32=(2.*a33);
+  a36=(a32*a37);
+  a29=(a29-a36);
+  a39=(a39/a40);
+  a39=(2.*a39);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][11]=a29;
+  a29=(a26*a24);
+  a32=(a20*a30);
+  a29=(a29-a32);
+  a32=(a07*a06);
+  a29=(a29-a32);
+  a32=(2.*a35);
+  a40=(a32*a37);
+  a29=(a29-a40);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][12]=a29;
+  a29=(a07*a30);
+  a32=(a26*a25);
+  a29=(a29-a32);
+  a32=(a20*a06);
+  a29=(a29-a32);
+  a32=(2.*a38);
+  a37=(a32*a37);
+  a29=(a29-a37);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][13]=a29;
+  a29=arg[1]? arg[1][0] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][4] : 0;
+  a29=(a29*a32);
+  a29=(a29-a02);
+  if (res[1]!=0) res[1][0]=a29;
+  a29=arg[1]? arg[1][1] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][5] : 0;
+  a29=(a29*a32);
+  a29=(a29-a04);
+  if (res[1]!=0) res[1][1]=a29;
+  a29=arg[1]? arg[1][2] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][6] : 0;
+  a29=(a29*a32);
+  a29=(a29-a01);
+  if (res[1]!=0) res[1][2]=a29;
+  a29=(a18*a11);
+  a32=(a21*a12);
+  a29=(a29-a32);
+  a32=(a14*a13);
+  a29=(a29+a32);
+  a32=(a16*a15);
+  a29=(a29-a32);
+  a32=(a09*a01);
+  a29=(a29-a32);
+  a32=(a10*a04);
+  a29=(a29+a32);
+  a08=(2.*a08);
+  a32=arg[3]? arg[3][7] : 0;
+  a08=(a08*a32);
+  a29=(a29+a08);
+  if (res[1]!=0) res[1][3]=a29;
+  a29=(a14*a12);
+  a08=(a16*a11);
+  a29=(a29-a08);
+  a08=(a21*a13);
+  a29=(a29+a08);
+  a08=(a18*a15);
+  a29=(a29-a08);
+  a01=(a05*a01);
+  a29=(a29+a01);
+  a10=(a10*a02);
+  a29=(a29-a10);
+  a00=(2.*a00);
+  a10=arg[3]? arg[3][8] : 0;
+  a00=(a00*a10);
+  a29=(a29+a00);
+  if (res[1]!=0) res[1][4]=a29;
+  a14=(a14*a11);
+  a16=(a16*a12);
+  a14=(a14+a16);
+  a18=(a18*a13);
+  a14=(a14-a18);
+  a21=(a21*a15);
+  a14=(a14-a21);
+  a05=(a05*a04);
+  a14=(a14-a05);
+  a09=(a09*a02);
+  a14=(a14+a09);
+  a03=(2.*a03);
+  a09=arg[3]? arg[3][9] : 0;
+  a03=(a03*a09);
+  a14=(a14+a03);
+  if (res[1]!=0) res[1][5]=a14;
+  a14=arg[1]? arg[1][6] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][10] : 0;
+  a14=(a14*a03);
+  a14=(a14-a22);
+  if (res[1]!=0) res[1][6]=a14;
+  a14=arg[1]? arg[1][7] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][11] : 0;
+  a14=(a14*a03);
+  a14=(a14-a23);
+  if (res[1]!=0) res[1][7]=a14;
+  a14=arg[1]? arg[1][8] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][12] : 0;
+  a14=(a14*a03);
+  a14=(a14-a19);
+  if (res[1]!=0) res[1][8]=a14;
+  a14=(a35*a24);
+  a03=(a38*a25);
+  a14=(a14-a03);
+  a03=(a31*a30);
+  a14=(a14+a03);
+  a03=(a33*a06);
+  a14=(a14-a03);
+  a03=(a27*a19);
+  a14=(a14-a03);
+  a03=(a28*a23);
+  a14=(a14+a03);
+  a26=(2.*a26);
+  a03=arg[3]? arg[3][13] : 0;
+  a26=(a26*a03);
+  a14=(a14+a26);
+  if (res[1]!=0) res[1][9]=a14;
+  a14=(a31*a25);
+  a26=(a33*a24);
+  a14=(a14-a26);
+  a26=(a38*a30);
+  a14=(a14+a26);
+  a26=(a35*a06);
+  a14=(a14-a26);
+  a19=(a17*a19);
+  a14=(a14+a19);
+  a28=(a28*a22);
+  a14=(a14-a28);
+  a07=(2.*a07);
+  a28=arg[3]? arg[3][14] : 0;
+  a07=(a07*a28);
+  a14=(a14+a07);
+  if (res[1]!=0) res[1][10]=a14;
+  a31=(a31*a24);
+  a33=(a33*a25);
+  a31=(a31+a33);
+  a35=(a35*a30);
+  a31=(a31-a35);
+  a38=(a38*a06);
+  a31=(a31-a38);
+  a17=(a17*a23);
+  a31=(a31-a17);
+  a27=(a27*a22);
+  a31=(a31+a27);
+  a20=(2.*a20);
+  a27=arg[3]? arg[3][15] : 0;
+  a20=(a20*a27);
+  a31=(a31+a20);
+  if (res[1]!=0) res[1][11]=a31;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_costate_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_costate_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_costate_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_costate_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_costate_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hx";
+    case 1: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_error_vector:(x[14])->(e[12]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  a1=(2.*a0);
+  a2=arg[0]? arg[0][4] : 0;
+  a3=(a1*a2);
+  a0=casadi_sq(a0);
+  a2=casadi_sq(a2);
+  a0=(a0+a2);
+  a2=arg[0]? arg[0][5] : 0;
+  a4=casadi_sq(a2);
+  a0=(a0+a4);
+  a4=arg[0]? arg[0][6] : 0;
+  a5=casadi_sq(a4);
+  a0=(a0+a5);
+  a3=(a3/a0);
+  if (res[0]!=0) res[0][3]=a3;
+  a2=(a1*a2);
+  a2=(a2/a0);
+  if (res[0]!=0) res[0][4]=a2;
+  a1=(a1*a4);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][5]=a1;
+  a1=arg[0]? arg[0][7] : 0;
+  if (res[0]!=0) res[0][6]=a1;
+  a1=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][7]=a1;
+  a1=arg[0]? arg[0][9] : 0;
+  if (res[0]!=0) res[0][8]=a1;
+  a1=arg[0]? arg[0][10] : 0;
+  a0=(2.*a1);
+  a4=arg[0]? arg[0][11] : 0;
+  a2=(a0*a4);
+  a1=casadi_sq(a1);
+  a4=casadi_sq(a4);
+  a1=(a1+a4);
+  a4=arg[0]? arg[0][12] : 0;
+  a3=casadi_sq(a4);
+  a1=(a1+a3);
+  a3=arg[0]? arg[0][13] : 0;
+  a5=casadi_sq(a3);
+  a1=(a1+a5);
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][9]=a2;
+  a4=(a0*a4);
+  a4=(a4/a1);
+  if (res[0]!=0) res[0][10]=a4;
+  a0=(a0*a3);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][11]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_error_vector_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_error_vector_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_error_vector_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_error_vector_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_error_vector_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_error_vector_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_error_vector_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_error_vector_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "e";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_error_vector_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_error_vector_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* lq_f:(x[2],u,p[5])->(dx[2]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -2626,7 +5427,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int lq_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_checkout(void) {
@@ -2670,16 +5471,16 @@ CASADI_SYMBOL_EXPORT const char* lq_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
+    case 2: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2701,7 +5502,7 @@ CASADI_SYMBOL_EXPORT int lq_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_l:(x[2],u,p[5])->(l) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -2724,7 +5525,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_l_checkout(void) {
@@ -2768,9 +5569,9 @@ CASADI_SYMBOL_EXPORT const char* lq_l_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_l_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
+    case 2: return casadi_s6;
     default: return 0;
   }
 }
@@ -2799,7 +5600,7 @@ CASADI_SYMBOL_EXPORT int lq_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_terminal:(x[2],p[5])->(terminal) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][3] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -2817,7 +5618,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal_checkout(void) {
@@ -2860,8 +5661,8 @@ CASADI_SYMBOL_EXPORT const char* lq_terminal_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_terminal_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s5;
+    case 0: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -2890,7 +5691,7 @@ CASADI_SYMBOL_EXPORT int lq_terminal_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* lq_phix:(x[2],p[5])->(phix[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -2909,7 +5710,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_checkout(void) {
@@ -2952,15 +5753,15 @@ CASADI_SYMBOL_EXPORT const char* lq_phix_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s5;
+    case 0: return casadi_s5;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2982,7 +5783,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 /* lq_hamiltonian:(x[2],u,lmd[2],p[5])->(h) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -3011,7 +5812,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian_checkout(void) {
@@ -3056,10 +5857,10 @@ CASADI_SYMBOL_EXPORT const char* lq_hamiltonian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hamiltonian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s4;
-    case 3: return casadi_s5;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
@@ -3088,7 +5889,7 @@ CASADI_SYMBOL_EXPORT int lq_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* lq_hx:(x[2],u,lmd[2],p[5])->(hx[2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -3109,7 +5910,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx_checkout(void) {
@@ -3154,17 +5955,17 @@ CASADI_SYMBOL_EXPORT const char* lq_hx_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hx_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s4;
-    case 3: return casadi_s5;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hx_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -3186,7 +5987,7 @@ CASADI_SYMBOL_EXPORT int lq_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_hu:(x[2],u,lmd[2],p[5])->(hu) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[2]? arg[2][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -3201,7 +6002,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu_checkout(void) {
@@ -3246,10 +6047,10 @@ CASADI_SYMBOL_EXPORT const char* lq_hu_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hu_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s4;
-    case 3: return casadi_s5;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
@@ -3278,7 +6079,7 @@ CASADI_SYMBOL_EXPORT int lq_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_stage:(x[2],u,lmd[2],p[5])->(dx[2],hx[2],hu) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -3309,7 +6110,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage_checkout(void) {
@@ -3356,18 +6157,18 @@ CASADI_SYMBOL_EXPORT const char* lq_stage_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_stage_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s4;
-    case 3: return casadi_s5;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_stage_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s4;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     case 2: return casadi_s3;
     default: return 0;
   }
@@ -3390,7 +6191,7 @@ CASADI_SYMBOL_EXPORT int lq_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* lq_costate:(x[2],u,lmd[2],p[5])->(hx[2],hu) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -3419,7 +6220,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_checkout(void) {
@@ -3465,17 +6266,17 @@ CASADI_SYMBOL_EXPORT const char* lq_costate_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
-    case 2: return casadi_s4;
-    case 3: return casadi_s5;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -3498,7 +6299,7 @@ CASADI_SYMBOL_EXPORT int lq_costate_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 /* camera_projection:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(features[8]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[3]? arg[3][0] : 0;
@@ -3627,7 +6428,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection_checkout(void) {
@@ -3672,17 +6473,17 @@ CASADI_SYMBOL_EXPORT const char* camera_projection_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_projection_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
-    case 2: return casadi_s8;
-    case 3: return casadi_s4;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
+    case 2: return casadi_s9;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_projection_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3704,7 +6505,7 @@ CASADI_SYMBOL_EXPORT int camera_projection_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* camera_image_jacobian:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(jacobian[8x6]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4165,7 +6966,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian_checkout(void) {
@@ -4210,17 +7011,17 @@ CASADI_SYMBOL_EXPORT const char* camera_image_jacobian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_image_jacobian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
-    case 2: return casadi_s8;
-    case 3: return casadi_s4;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
+    case 2: return casadi_s9;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_image_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -4242,7 +7043,7 @@ CASADI_SYMBOL_EXPORT int camera_image_jacobian_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* camera_nav_potential:(features[8],final_features[8],fov[4],kappa,gains[8])->(phi) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -4410,7 +7211,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential_checkout(void) {
@@ -4456,11 +7257,11 @@ CASADI_SYMBOL_EXPORT const char* camera_nav_potential_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_potential_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
-    case 2: return casadi_s11;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
+    case 2: return casadi_s12;
     case 3: return casadi_s3;
-    case 4: return casadi_s9;
+    case 4: return casadi_s10;
     default: return 0;
   }
 }
@@ -4489,7 +7290,7 @@ CASADI_SYMBOL_EXPORT int camera_nav_potential_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* camera_nav_gradient:(features[8],final_features[8],fov[4],kappa,gains[8])->(gradient[8]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4820,7 +7621,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient_checkout(void) {
@@ -4866,18 +7667,18 @@ CASADI_SYMBOL_EXPORT const char* camera_nav_gradient_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_gradient_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
-    case 2: return casadi_s11;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
+    case 2: return casadi_s12;
     case 3: return casadi_s3;
-    case 4: return casadi_s9;
+    case 4: return casadi_s10;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_gradient_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }

@@ -7,7 +7,7 @@
 #![allow(unsafe_code, clippy::too_many_arguments)]
 /// CasADi's C code for the `camera` model.
 pub mod camera {
-    /// `camera_projection` from CasADi's C code generator: the reference for `generated::camera::projection`.
+    /// `camera_projection` from CasADi's C code generator: the reference for `pvfc_kernels::camera::projection`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -36,7 +36,7 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_image_jacobian` from CasADi's C code generator: the reference for `generated::camera::image_jacobian`.
+    /// `camera_image_jacobian` from CasADi's C code generator: the reference for `pvfc_kernels::camera::image_jacobian`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -65,7 +65,7 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_nav_potential` from CasADi's C code generator: the reference for `generated::camera::nav_potential`.
+    /// `camera_nav_potential` from CasADi's C code generator: the reference for `pvfc_kernels::camera::nav_potential`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -96,7 +96,7 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_nav_gradient` from CasADi's C code generator: the reference for `generated::camera::nav_gradient`.
+    /// `camera_nav_gradient` from CasADi's C code generator: the reference for `pvfc_kernels::camera::nav_gradient`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -131,9 +131,9 @@ pub mod camera {
     fn eval_projection(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [rotation, position, points, intrinsics] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::projection",
                 what: "inputs",
                 expected: 4,
@@ -142,22 +142,26 @@ pub mod camera {
         };
         let got = outputs.len();
         let [features] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::projection",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let rotation = generated::fixed(rotation, "camera::projection", "rotation")?;
-        let position = generated::fixed(position, "camera::projection", "position")?;
-        let points = generated::fixed(points, "camera::projection", "points")?;
-        let intrinsics = generated::fixed(
+        let rotation = pvfc_kernels::fixed(rotation, "camera::projection", "rotation")?;
+        let position = pvfc_kernels::fixed(position, "camera::projection", "position")?;
+        let points = pvfc_kernels::fixed(points, "camera::projection", "points")?;
+        let intrinsics = pvfc_kernels::fixed(
             intrinsics,
             "camera::projection",
             "intrinsics",
         )?;
-        let features = generated::fixed_mut(features, "camera::projection", "features")?;
+        let features = pvfc_kernels::fixed_mut(
+            features,
+            "camera::projection",
+            "features",
+        )?;
         self::projection(rotation, position, points, intrinsics, features);
         Ok(())
     }
@@ -165,9 +169,9 @@ pub mod camera {
     fn eval_image_jacobian(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [rotation, position, points, intrinsics] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::image_jacobian",
                 what: "inputs",
                 expected: 4,
@@ -176,22 +180,30 @@ pub mod camera {
         };
         let got = outputs.len();
         let [jacobian] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::image_jacobian",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let rotation = generated::fixed(rotation, "camera::image_jacobian", "rotation")?;
-        let position = generated::fixed(position, "camera::image_jacobian", "position")?;
-        let points = generated::fixed(points, "camera::image_jacobian", "points")?;
-        let intrinsics = generated::fixed(
+        let rotation = pvfc_kernels::fixed(
+            rotation,
+            "camera::image_jacobian",
+            "rotation",
+        )?;
+        let position = pvfc_kernels::fixed(
+            position,
+            "camera::image_jacobian",
+            "position",
+        )?;
+        let points = pvfc_kernels::fixed(points, "camera::image_jacobian", "points")?;
+        let intrinsics = pvfc_kernels::fixed(
             intrinsics,
             "camera::image_jacobian",
             "intrinsics",
         )?;
-        let jacobian = generated::fixed_mut(
+        let jacobian = pvfc_kernels::fixed_mut(
             jacobian,
             "camera::image_jacobian",
             "jacobian",
@@ -203,9 +215,9 @@ pub mod camera {
     fn eval_nav_potential(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [features, final_features, fov, kappa, gains] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::nav_potential",
                 what: "inputs",
                 expected: 5,
@@ -214,23 +226,27 @@ pub mod camera {
         };
         let got = outputs.len();
         let [phi] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::nav_potential",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let features = generated::fixed(features, "camera::nav_potential", "features")?;
-        let final_features = generated::fixed(
+        let features = pvfc_kernels::fixed(
+            features,
+            "camera::nav_potential",
+            "features",
+        )?;
+        let final_features = pvfc_kernels::fixed(
             final_features,
             "camera::nav_potential",
             "final_features",
         )?;
-        let fov = generated::fixed(fov, "camera::nav_potential", "fov")?;
-        let kappa = generated::fixed(kappa, "camera::nav_potential", "kappa")?;
-        let gains = generated::fixed(gains, "camera::nav_potential", "gains")?;
-        let phi = generated::fixed_mut(phi, "camera::nav_potential", "phi")?;
+        let fov = pvfc_kernels::fixed(fov, "camera::nav_potential", "fov")?;
+        let kappa = pvfc_kernels::fixed(kappa, "camera::nav_potential", "kappa")?;
+        let gains = pvfc_kernels::fixed(gains, "camera::nav_potential", "gains")?;
+        let phi = pvfc_kernels::fixed_mut(phi, "camera::nav_potential", "phi")?;
         self::nav_potential(features, final_features, fov, kappa, gains, phi);
         Ok(())
     }
@@ -238,9 +254,9 @@ pub mod camera {
     fn eval_nav_gradient(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [features, final_features, fov, kappa, gains] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::nav_gradient",
                 what: "inputs",
                 expected: 5,
@@ -249,23 +265,27 @@ pub mod camera {
         };
         let got = outputs.len();
         let [gradient] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "camera::nav_gradient",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let features = generated::fixed(features, "camera::nav_gradient", "features")?;
-        let final_features = generated::fixed(
+        let features = pvfc_kernels::fixed(
+            features,
+            "camera::nav_gradient",
+            "features",
+        )?;
+        let final_features = pvfc_kernels::fixed(
             final_features,
             "camera::nav_gradient",
             "final_features",
         )?;
-        let fov = generated::fixed(fov, "camera::nav_gradient", "fov")?;
-        let kappa = generated::fixed(kappa, "camera::nav_gradient", "kappa")?;
-        let gains = generated::fixed(gains, "camera::nav_gradient", "gains")?;
-        let gradient = generated::fixed_mut(
+        let fov = pvfc_kernels::fixed(fov, "camera::nav_gradient", "fov")?;
+        let kappa = pvfc_kernels::fixed(kappa, "camera::nav_gradient", "kappa")?;
+        let gains = pvfc_kernels::fixed(gains, "camera::nav_gradient", "gains")?;
+        let gradient = pvfc_kernels::fixed_mut(
             gradient,
             "camera::nav_gradient",
             "gradient",
@@ -274,33 +294,33 @@ pub mod camera {
         Ok(())
     }
     /// Every kernel of this model with its argument shapes, callable with slices.
-    pub const KERNELS: &[generated::Kernel] = &[
-        generated::Kernel {
+    pub const KERNELS: &[pvfc_kernels::Kernel] = &[
+        pvfc_kernels::Kernel {
             name: "projection",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "rotation",
                     rows: 3,
                     cols: 3,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "position",
                     rows: 3,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "points",
                     rows: 3,
                     cols: 4,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "intrinsics",
                     rows: 2,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "features",
                     rows: 8,
                     cols: 1,
@@ -309,32 +329,32 @@ pub mod camera {
             flops: 88,
             eval: eval_projection,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "image_jacobian",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "rotation",
                     rows: 3,
                     cols: 3,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "position",
                     rows: 3,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "points",
                     rows: 3,
                     cols: 4,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "intrinsics",
                     rows: 2,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "jacobian",
                     rows: 8,
                     cols: 6,
@@ -343,37 +363,37 @@ pub mod camera {
             flops: 378,
             eval: eval_image_jacobian,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "nav_potential",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "features",
                     rows: 8,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "final_features",
                     rows: 8,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "fov",
                     rows: 4,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "kappa",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "gains",
                     rows: 8,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "phi",
                     rows: 1,
                     cols: 1,
@@ -382,37 +402,37 @@ pub mod camera {
             flops: 130,
             eval: eval_nav_potential,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "nav_gradient",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "features",
                     rows: 8,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "final_features",
                     rows: 8,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "fov",
                     rows: 4,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "kappa",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "gains",
                     rows: 8,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "gradient",
                     rows: 8,
                     cols: 1,
@@ -425,7 +445,7 @@ pub mod camera {
 }
 /// CasADi's C code for the `lq` model.
 pub mod lq {
-    /// `lq_f` from CasADi's C code generator: the reference for `generated::lq::f`.
+    /// `lq_f` from CasADi's C code generator: the reference for `pvfc_kernels::lq::f`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -443,7 +463,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_l` from CasADi's C code generator: the reference for `generated::lq::l`.
+    /// `lq_l` from CasADi's C code generator: the reference for `pvfc_kernels::lq::l`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -461,7 +481,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_terminal` from CasADi's C code generator: the reference for `generated::lq::terminal`.
+    /// `lq_terminal` from CasADi's C code generator: the reference for `pvfc_kernels::lq::terminal`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -479,7 +499,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_phix` from CasADi's C code generator: the reference for `generated::lq::phix`.
+    /// `lq_phix` from CasADi's C code generator: the reference for `pvfc_kernels::lq::phix`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -497,7 +517,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_hamiltonian` from CasADi's C code generator: the reference for `generated::lq::hamiltonian`.
+    /// `lq_hamiltonian` from CasADi's C code generator: the reference for `pvfc_kernels::lq::hamiltonian`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -521,7 +541,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_hx` from CasADi's C code generator: the reference for `generated::lq::hx`.
+    /// `lq_hx` from CasADi's C code generator: the reference for `pvfc_kernels::lq::hx`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -545,7 +565,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_hu` from CasADi's C code generator: the reference for `generated::lq::hu`.
+    /// `lq_hu` from CasADi's C code generator: the reference for `pvfc_kernels::lq::hu`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -569,7 +589,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_stage` from CasADi's C code generator: the reference for `generated::lq::stage`.
+    /// `lq_stage` from CasADi's C code generator: the reference for `pvfc_kernels::lq::stage`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -595,7 +615,7 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `lq_costate` from CasADi's C code generator: the reference for `generated::lq::costate`.
+    /// `lq_costate` from CasADi's C code generator: the reference for `pvfc_kernels::lq::costate`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -624,9 +644,9 @@ pub mod lq {
     fn eval_f(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::f",
                 what: "inputs",
                 expected: 3,
@@ -635,17 +655,17 @@ pub mod lq {
         };
         let got = outputs.len();
         let [dx] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::f",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::f", "x")?;
-        let u = generated::fixed(u, "lq::f", "u")?;
-        let p = generated::fixed(p, "lq::f", "p")?;
-        let dx = generated::fixed_mut(dx, "lq::f", "dx")?;
+        let x = pvfc_kernels::fixed(x, "lq::f", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::f", "u")?;
+        let p = pvfc_kernels::fixed(p, "lq::f", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "lq::f", "dx")?;
         self::f(x, u, p, dx);
         Ok(())
     }
@@ -653,9 +673,9 @@ pub mod lq {
     fn eval_l(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::l",
                 what: "inputs",
                 expected: 3,
@@ -664,17 +684,17 @@ pub mod lq {
         };
         let got = outputs.len();
         let [l] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::l",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::l", "x")?;
-        let u = generated::fixed(u, "lq::l", "u")?;
-        let p = generated::fixed(p, "lq::l", "p")?;
-        let l = generated::fixed_mut(l, "lq::l", "l")?;
+        let x = pvfc_kernels::fixed(x, "lq::l", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::l", "u")?;
+        let p = pvfc_kernels::fixed(p, "lq::l", "p")?;
+        let l = pvfc_kernels::fixed_mut(l, "lq::l", "l")?;
         self::l(x, u, p, l);
         Ok(())
     }
@@ -682,9 +702,9 @@ pub mod lq {
     fn eval_terminal(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::terminal",
                 what: "inputs",
                 expected: 2,
@@ -693,16 +713,16 @@ pub mod lq {
         };
         let got = outputs.len();
         let [terminal] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::terminal",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::terminal", "x")?;
-        let p = generated::fixed(p, "lq::terminal", "p")?;
-        let terminal = generated::fixed_mut(terminal, "lq::terminal", "terminal")?;
+        let x = pvfc_kernels::fixed(x, "lq::terminal", "x")?;
+        let p = pvfc_kernels::fixed(p, "lq::terminal", "p")?;
+        let terminal = pvfc_kernels::fixed_mut(terminal, "lq::terminal", "terminal")?;
         self::terminal(x, p, terminal);
         Ok(())
     }
@@ -710,9 +730,9 @@ pub mod lq {
     fn eval_phix(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::phix",
                 what: "inputs",
                 expected: 2,
@@ -721,16 +741,16 @@ pub mod lq {
         };
         let got = outputs.len();
         let [phix] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::phix",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::phix", "x")?;
-        let p = generated::fixed(p, "lq::phix", "p")?;
-        let phix = generated::fixed_mut(phix, "lq::phix", "phix")?;
+        let x = pvfc_kernels::fixed(x, "lq::phix", "x")?;
+        let p = pvfc_kernels::fixed(p, "lq::phix", "p")?;
+        let phix = pvfc_kernels::fixed_mut(phix, "lq::phix", "phix")?;
         self::phix(x, p, phix);
         Ok(())
     }
@@ -738,9 +758,9 @@ pub mod lq {
     fn eval_hamiltonian(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::hamiltonian",
                 what: "inputs",
                 expected: 4,
@@ -749,18 +769,18 @@ pub mod lq {
         };
         let got = outputs.len();
         let [h] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::hamiltonian",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::hamiltonian", "x")?;
-        let u = generated::fixed(u, "lq::hamiltonian", "u")?;
-        let lmd = generated::fixed(lmd, "lq::hamiltonian", "lmd")?;
-        let p = generated::fixed(p, "lq::hamiltonian", "p")?;
-        let h = generated::fixed_mut(h, "lq::hamiltonian", "h")?;
+        let x = pvfc_kernels::fixed(x, "lq::hamiltonian", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::hamiltonian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::hamiltonian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::hamiltonian", "p")?;
+        let h = pvfc_kernels::fixed_mut(h, "lq::hamiltonian", "h")?;
         self::hamiltonian(x, u, lmd, p, h);
         Ok(())
     }
@@ -768,9 +788,9 @@ pub mod lq {
     fn eval_hx(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::hx",
                 what: "inputs",
                 expected: 4,
@@ -779,18 +799,18 @@ pub mod lq {
         };
         let got = outputs.len();
         let [hx] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::hx",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::hx", "x")?;
-        let u = generated::fixed(u, "lq::hx", "u")?;
-        let lmd = generated::fixed(lmd, "lq::hx", "lmd")?;
-        let p = generated::fixed(p, "lq::hx", "p")?;
-        let hx = generated::fixed_mut(hx, "lq::hx", "hx")?;
+        let x = pvfc_kernels::fixed(x, "lq::hx", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::hx", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::hx", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::hx", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "lq::hx", "hx")?;
         self::hx(x, u, lmd, p, hx);
         Ok(())
     }
@@ -798,9 +818,9 @@ pub mod lq {
     fn eval_hu(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::hu",
                 what: "inputs",
                 expected: 4,
@@ -809,18 +829,18 @@ pub mod lq {
         };
         let got = outputs.len();
         let [hu] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::hu",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::hu", "x")?;
-        let u = generated::fixed(u, "lq::hu", "u")?;
-        let lmd = generated::fixed(lmd, "lq::hu", "lmd")?;
-        let p = generated::fixed(p, "lq::hu", "p")?;
-        let hu = generated::fixed_mut(hu, "lq::hu", "hu")?;
+        let x = pvfc_kernels::fixed(x, "lq::hu", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::hu", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::hu", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::hu", "p")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "lq::hu", "hu")?;
         self::hu(x, u, lmd, p, hu);
         Ok(())
     }
@@ -828,9 +848,9 @@ pub mod lq {
     fn eval_stage(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::stage",
                 what: "inputs",
                 expected: 4,
@@ -839,20 +859,20 @@ pub mod lq {
         };
         let got = outputs.len();
         let [dx, hx, hu] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::stage",
                 what: "outputs",
                 expected: 3,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::stage", "x")?;
-        let u = generated::fixed(u, "lq::stage", "u")?;
-        let lmd = generated::fixed(lmd, "lq::stage", "lmd")?;
-        let p = generated::fixed(p, "lq::stage", "p")?;
-        let dx = generated::fixed_mut(dx, "lq::stage", "dx")?;
-        let hx = generated::fixed_mut(hx, "lq::stage", "hx")?;
-        let hu = generated::fixed_mut(hu, "lq::stage", "hu")?;
+        let x = pvfc_kernels::fixed(x, "lq::stage", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::stage", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::stage", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::stage", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "lq::stage", "dx")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "lq::stage", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "lq::stage", "hu")?;
         self::stage(x, u, lmd, p, dx, hx, hu);
         Ok(())
     }
@@ -860,9 +880,9 @@ pub mod lq {
     fn eval_costate(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::costate",
                 what: "inputs",
                 expected: 4,
@@ -871,45 +891,45 @@ pub mod lq {
         };
         let got = outputs.len();
         let [hx, hu] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "lq::costate",
                 what: "outputs",
                 expected: 2,
                 got,
             });
         };
-        let x = generated::fixed(x, "lq::costate", "x")?;
-        let u = generated::fixed(u, "lq::costate", "u")?;
-        let lmd = generated::fixed(lmd, "lq::costate", "lmd")?;
-        let p = generated::fixed(p, "lq::costate", "p")?;
-        let hx = generated::fixed_mut(hx, "lq::costate", "hx")?;
-        let hu = generated::fixed_mut(hu, "lq::costate", "hu")?;
+        let x = pvfc_kernels::fixed(x, "lq::costate", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::costate", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::costate", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::costate", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "lq::costate", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "lq::costate", "hu")?;
         self::costate(x, u, lmd, p, hx, hu);
         Ok(())
     }
     /// Every kernel of this model with its argument shapes, callable with slices.
-    pub const KERNELS: &[generated::Kernel] = &[
-        generated::Kernel {
+    pub const KERNELS: &[pvfc_kernels::Kernel] = &[
+        pvfc_kernels::Kernel {
             name: "f",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "dx",
                     rows: 2,
                     cols: 1,
@@ -918,27 +938,27 @@ pub mod lq {
             flops: 0,
             eval: eval_f,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "l",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "l",
                     rows: 1,
                     cols: 1,
@@ -947,22 +967,22 @@ pub mod lq {
             flops: 9,
             eval: eval_l,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "terminal",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "terminal",
                     rows: 1,
                     cols: 1,
@@ -971,22 +991,22 @@ pub mod lq {
             flops: 6,
             eval: eval_terminal,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "phix",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "phix",
                     rows: 2,
                     cols: 1,
@@ -995,32 +1015,32 @@ pub mod lq {
             flops: 6,
             eval: eval_phix,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "hamiltonian",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "h",
                     rows: 1,
                     cols: 1,
@@ -1029,32 +1049,32 @@ pub mod lq {
             flops: 13,
             eval: eval_hamiltonian,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "hx",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hx",
                     rows: 2,
                     cols: 1,
@@ -1063,32 +1083,32 @@ pub mod lq {
             flops: 7,
             eval: eval_hx,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "hu",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hu",
                     rows: 1,
                     cols: 1,
@@ -1097,42 +1117,42 @@ pub mod lq {
             flops: 4,
             eval: eval_hu,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "stage",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "dx",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hx",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hu",
                     rows: 1,
                     cols: 1,
@@ -1141,37 +1161,37 @@ pub mod lq {
             flops: 11,
             eval: eval_stage,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "costate",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 1,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 5,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hx",
                     rows: 2,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hu",
                     rows: 1,
                     cols: 1,
@@ -1184,7 +1204,7 @@ pub mod lq {
 }
 /// CasADi's C code for the `visual_servo` model.
 pub mod visual_servo {
-    /// `visual_servo_f` from CasADi's C code generator: the reference for `generated::visual_servo::f`.
+    /// `visual_servo_f` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::f`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1202,7 +1222,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_l` from CasADi's C code generator: the reference for `generated::visual_servo::l`.
+    /// `visual_servo_l` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::l`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1220,7 +1240,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_terminal` from CasADi's C code generator: the reference for `generated::visual_servo::terminal`.
+    /// `visual_servo_terminal` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::terminal`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1238,7 +1258,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_phix` from CasADi's C code generator: the reference for `generated::visual_servo::phix`.
+    /// `visual_servo_phix` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::phix`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1256,7 +1276,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_hamiltonian` from CasADi's C code generator: the reference for `generated::visual_servo::hamiltonian`.
+    /// `visual_servo_hamiltonian` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::hamiltonian`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1280,7 +1300,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_hx` from CasADi's C code generator: the reference for `generated::visual_servo::hx`.
+    /// `visual_servo_hx` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::hx`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1304,7 +1324,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_hu` from CasADi's C code generator: the reference for `generated::visual_servo::hu`.
+    /// `visual_servo_hu` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::hu`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1328,7 +1348,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_stage` from CasADi's C code generator: the reference for `generated::visual_servo::stage`.
+    /// `visual_servo_stage` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::stage`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1354,7 +1374,7 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `visual_servo_costate` from CasADi's C code generator: the reference for `generated::visual_servo::costate`.
+    /// `visual_servo_costate` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::costate`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
@@ -1379,13 +1399,31 @@ pub mod visual_servo {
         };
         debug_assert_eq!(status, 0);
     }
+    /// `visual_servo_error_vector` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::error_vector`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn error_vector(x: &[f64; 14], e: &mut [f64; 12]) {
+        let arg = [x.as_ptr()];
+        let res = [e.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_error_vector(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
     ///Slice form of [`f`] for the kernel table.
     fn eval_f(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::f",
                 what: "inputs",
                 expected: 3,
@@ -1394,17 +1432,17 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [dx] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::f",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::f", "x")?;
-        let u = generated::fixed(u, "visual_servo::f", "u")?;
-        let p = generated::fixed(p, "visual_servo::f", "p")?;
-        let dx = generated::fixed_mut(dx, "visual_servo::f", "dx")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::f", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::f", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::f", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "visual_servo::f", "dx")?;
         self::f(x, u, p, dx);
         Ok(())
     }
@@ -1412,9 +1450,9 @@ pub mod visual_servo {
     fn eval_l(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::l",
                 what: "inputs",
                 expected: 3,
@@ -1423,17 +1461,17 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [l] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::l",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::l", "x")?;
-        let u = generated::fixed(u, "visual_servo::l", "u")?;
-        let p = generated::fixed(p, "visual_servo::l", "p")?;
-        let l = generated::fixed_mut(l, "visual_servo::l", "l")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::l", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::l", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::l", "p")?;
+        let l = pvfc_kernels::fixed_mut(l, "visual_servo::l", "l")?;
         self::l(x, u, p, l);
         Ok(())
     }
@@ -1441,9 +1479,9 @@ pub mod visual_servo {
     fn eval_terminal(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::terminal",
                 what: "inputs",
                 expected: 2,
@@ -1452,16 +1490,16 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [terminal] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::terminal",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::terminal", "x")?;
-        let p = generated::fixed(p, "visual_servo::terminal", "p")?;
-        let terminal = generated::fixed_mut(
+        let x = pvfc_kernels::fixed(x, "visual_servo::terminal", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::terminal", "p")?;
+        let terminal = pvfc_kernels::fixed_mut(
             terminal,
             "visual_servo::terminal",
             "terminal",
@@ -1473,9 +1511,9 @@ pub mod visual_servo {
     fn eval_phix(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::phix",
                 what: "inputs",
                 expected: 2,
@@ -1484,16 +1522,16 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [phix] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::phix",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::phix", "x")?;
-        let p = generated::fixed(p, "visual_servo::phix", "p")?;
-        let phix = generated::fixed_mut(phix, "visual_servo::phix", "phix")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::phix", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::phix", "p")?;
+        let phix = pvfc_kernels::fixed_mut(phix, "visual_servo::phix", "phix")?;
         self::phix(x, p, phix);
         Ok(())
     }
@@ -1501,9 +1539,9 @@ pub mod visual_servo {
     fn eval_hamiltonian(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::hamiltonian",
                 what: "inputs",
                 expected: 4,
@@ -1512,18 +1550,18 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [h] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::hamiltonian",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::hamiltonian", "x")?;
-        let u = generated::fixed(u, "visual_servo::hamiltonian", "u")?;
-        let lmd = generated::fixed(lmd, "visual_servo::hamiltonian", "lmd")?;
-        let p = generated::fixed(p, "visual_servo::hamiltonian", "p")?;
-        let h = generated::fixed_mut(h, "visual_servo::hamiltonian", "h")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::hamiltonian", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::hamiltonian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::hamiltonian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::hamiltonian", "p")?;
+        let h = pvfc_kernels::fixed_mut(h, "visual_servo::hamiltonian", "h")?;
         self::hamiltonian(x, u, lmd, p, h);
         Ok(())
     }
@@ -1531,9 +1569,9 @@ pub mod visual_servo {
     fn eval_hx(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::hx",
                 what: "inputs",
                 expected: 4,
@@ -1542,18 +1580,18 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [hx] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::hx",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::hx", "x")?;
-        let u = generated::fixed(u, "visual_servo::hx", "u")?;
-        let lmd = generated::fixed(lmd, "visual_servo::hx", "lmd")?;
-        let p = generated::fixed(p, "visual_servo::hx", "p")?;
-        let hx = generated::fixed_mut(hx, "visual_servo::hx", "hx")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::hx", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::hx", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::hx", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::hx", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo::hx", "hx")?;
         self::hx(x, u, lmd, p, hx);
         Ok(())
     }
@@ -1561,9 +1599,9 @@ pub mod visual_servo {
     fn eval_hu(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::hu",
                 what: "inputs",
                 expected: 4,
@@ -1572,18 +1610,18 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [hu] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::hu",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::hu", "x")?;
-        let u = generated::fixed(u, "visual_servo::hu", "u")?;
-        let lmd = generated::fixed(lmd, "visual_servo::hu", "lmd")?;
-        let p = generated::fixed(p, "visual_servo::hu", "p")?;
-        let hu = generated::fixed_mut(hu, "visual_servo::hu", "hu")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::hu", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::hu", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::hu", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::hu", "p")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo::hu", "hu")?;
         self::hu(x, u, lmd, p, hu);
         Ok(())
     }
@@ -1591,9 +1629,9 @@ pub mod visual_servo {
     fn eval_stage(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::stage",
                 what: "inputs",
                 expected: 4,
@@ -1602,20 +1640,20 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [dx, hx, hu] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::stage",
                 what: "outputs",
                 expected: 3,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::stage", "x")?;
-        let u = generated::fixed(u, "visual_servo::stage", "u")?;
-        let lmd = generated::fixed(lmd, "visual_servo::stage", "lmd")?;
-        let p = generated::fixed(p, "visual_servo::stage", "p")?;
-        let dx = generated::fixed_mut(dx, "visual_servo::stage", "dx")?;
-        let hx = generated::fixed_mut(hx, "visual_servo::stage", "hx")?;
-        let hu = generated::fixed_mut(hu, "visual_servo::stage", "hu")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::stage", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::stage", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::stage", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::stage", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "visual_servo::stage", "dx")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo::stage", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo::stage", "hu")?;
         self::stage(x, u, lmd, p, dx, hx, hu);
         Ok(())
     }
@@ -1623,9 +1661,9 @@ pub mod visual_servo {
     fn eval_costate(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
-    ) -> Result<(), generated::ArgError> {
+    ) -> Result<(), pvfc_kernels::ArgError> {
         let [x, u, lmd, p] = inputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::costate",
                 what: "inputs",
                 expected: 4,
@@ -1634,45 +1672,72 @@ pub mod visual_servo {
         };
         let got = outputs.len();
         let [hx, hu] = outputs else {
-            return Err(generated::ArgError::Count {
+            return Err(pvfc_kernels::ArgError::Count {
                 kernel: "visual_servo::costate",
                 what: "outputs",
                 expected: 2,
                 got,
             });
         };
-        let x = generated::fixed(x, "visual_servo::costate", "x")?;
-        let u = generated::fixed(u, "visual_servo::costate", "u")?;
-        let lmd = generated::fixed(lmd, "visual_servo::costate", "lmd")?;
-        let p = generated::fixed(p, "visual_servo::costate", "p")?;
-        let hx = generated::fixed_mut(hx, "visual_servo::costate", "hx")?;
-        let hu = generated::fixed_mut(hu, "visual_servo::costate", "hu")?;
+        let x = pvfc_kernels::fixed(x, "visual_servo::costate", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::costate", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::costate", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::costate", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo::costate", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo::costate", "hu")?;
         self::costate(x, u, lmd, p, hx, hu);
         Ok(())
     }
+    ///Slice form of [`error_vector`] for the kernel table.
+    fn eval_error_vector(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::error_vector",
+                what: "inputs",
+                expected: 1,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [e] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::error_vector",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo::error_vector", "x")?;
+        let e = pvfc_kernels::fixed_mut(e, "visual_servo::error_vector", "e")?;
+        self::error_vector(x, e);
+        Ok(())
+    }
     /// Every kernel of this model with its argument shapes, callable with slices.
-    pub const KERNELS: &[generated::Kernel] = &[
-        generated::Kernel {
+    pub const KERNELS: &[pvfc_kernels::Kernel] = &[
+        pvfc_kernels::Kernel {
             name: "f",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "dx",
                     rows: 14,
                     cols: 1,
@@ -1681,27 +1746,27 @@ pub mod visual_servo {
             flops: 74,
             eval: eval_f,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "l",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "l",
                     rows: 1,
                     cols: 1,
@@ -1710,22 +1775,22 @@ pub mod visual_servo {
             flops: 75,
             eval: eval_l,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "terminal",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "terminal",
                     rows: 1,
                     cols: 1,
@@ -1734,22 +1799,22 @@ pub mod visual_servo {
             flops: 38,
             eval: eval_terminal,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "phix",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "phix",
                     rows: 14,
                     cols: 1,
@@ -1758,32 +1823,32 @@ pub mod visual_servo {
             flops: 73,
             eval: eval_phix,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "hamiltonian",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "h",
                     rows: 1,
                     cols: 1,
@@ -1792,32 +1857,32 @@ pub mod visual_servo {
             flops: 175,
             eval: eval_hamiltonian,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "hx",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hx",
                     rows: 14,
                     cols: 1,
@@ -1826,32 +1891,32 @@ pub mod visual_servo {
             flops: 150,
             eval: eval_hx,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "hu",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hu",
                     rows: 12,
                     cols: 1,
@@ -1860,42 +1925,42 @@ pub mod visual_servo {
             flops: 110,
             eval: eval_hu,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "stage",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "dx",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hx",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hu",
                     rows: 12,
                     cols: 1,
@@ -1904,37 +1969,37 @@ pub mod visual_servo {
             flops: 326,
             eval: eval_stage,
         },
-        generated::Kernel {
+        pvfc_kernels::Kernel {
             name: "costate",
             inputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "x",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "u",
                     rows: 12,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "lmd",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "p",
                     rows: 17,
                     cols: 1,
                 },
             ],
             outputs: &[
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hx",
                     rows: 14,
                     cols: 1,
                 },
-                generated::Arg {
+                pvfc_kernels::Arg {
                     name: "hu",
                     rows: 12,
                     cols: 1,
@@ -1943,24 +2008,875 @@ pub mod visual_servo {
             flops: 252,
             eval: eval_costate,
         },
+        pvfc_kernels::Kernel {
+            name: "error_vector",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "e",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 28,
+            eval: eval_error_vector,
+        },
     ];
 }
-/// Every model, as in `generated::MODELS`, evaluated by CasADi's C code.
-pub const MODELS: &[generated::Model] = &[
-    generated::Model {
+/// CasADi's C code for the `visual_servo_depth` model.
+pub mod visual_servo_depth {
+    /// `visual_servo_depth_f` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::f`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn f(x: &[f64; 14], u: &[f64; 12], p: &[f64; 18], dx: &mut [f64; 14]) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr()];
+        let res = [dx.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_f(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_l` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::l`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn l(x: &[f64; 14], u: &[f64; 12], p: &[f64; 18], l: &mut [f64; 1]) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr()];
+        let res = [l.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_l(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_terminal` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::terminal`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn terminal(x: &[f64; 14], p: &[f64; 18], terminal: &mut [f64; 1]) {
+        let arg = [x.as_ptr(), p.as_ptr()];
+        let res = [terminal.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_terminal(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_phix` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::phix`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn phix(x: &[f64; 14], p: &[f64; 18], phix: &mut [f64; 14]) {
+        let arg = [x.as_ptr(), p.as_ptr()];
+        let res = [phix.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_phix(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_hamiltonian` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::hamiltonian`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hamiltonian(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        h: &mut [f64; 1],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [h.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_hamiltonian(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_hx` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::hx`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hx(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        hx: &mut [f64; 14],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hx.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_hx(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_hu` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::hu`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hu(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_hu(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_stage` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::stage`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn stage(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        dx: &mut [f64; 14],
+        hx: &mut [f64; 14],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [dx.as_mut_ptr(), hx.as_mut_ptr(), hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_stage(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_costate` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::costate`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        hx: &mut [f64; 14],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hx.as_mut_ptr(), hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_costate(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_error_vector` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::error_vector`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn error_vector(x: &[f64; 14], e: &mut [f64; 12]) {
+        let arg = [x.as_ptr()];
+        let res = [e.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_error_vector(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    ///Slice form of [`f`] for the kernel table.
+    fn eval_f(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::f",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dx] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::f",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::f", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::f", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::f", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "visual_servo_depth::f", "dx")?;
+        self::f(x, u, p, dx);
+        Ok(())
+    }
+    ///Slice form of [`l`] for the kernel table.
+    fn eval_l(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::l",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [l] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::l",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::l", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::l", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::l", "p")?;
+        let l = pvfc_kernels::fixed_mut(l, "visual_servo_depth::l", "l")?;
+        self::l(x, u, p, l);
+        Ok(())
+    }
+    ///Slice form of [`terminal`] for the kernel table.
+    fn eval_terminal(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::terminal",
+                what: "inputs",
+                expected: 2,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [terminal] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::terminal",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::terminal", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::terminal", "p")?;
+        let terminal = pvfc_kernels::fixed_mut(
+            terminal,
+            "visual_servo_depth::terminal",
+            "terminal",
+        )?;
+        self::terminal(x, p, terminal);
+        Ok(())
+    }
+    ///Slice form of [`phix`] for the kernel table.
+    fn eval_phix(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::phix",
+                what: "inputs",
+                expected: 2,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [phix] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::phix",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::phix", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::phix", "p")?;
+        let phix = pvfc_kernels::fixed_mut(phix, "visual_servo_depth::phix", "phix")?;
+        self::phix(x, p, phix);
+        Ok(())
+    }
+    ///Slice form of [`hamiltonian`] for the kernel table.
+    fn eval_hamiltonian(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hamiltonian",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [h] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hamiltonian",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::hamiltonian", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::hamiltonian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::hamiltonian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::hamiltonian", "p")?;
+        let h = pvfc_kernels::fixed_mut(h, "visual_servo_depth::hamiltonian", "h")?;
+        self::hamiltonian(x, u, lmd, p, h);
+        Ok(())
+    }
+    ///Slice form of [`hx`] for the kernel table.
+    fn eval_hx(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hx",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hx] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hx",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::hx", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::hx", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::hx", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::hx", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_depth::hx", "hx")?;
+        self::hx(x, u, lmd, p, hx);
+        Ok(())
+    }
+    ///Slice form of [`hu`] for the kernel table.
+    fn eval_hu(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hu",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hu",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::hu", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::hu", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::hu", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::hu", "p")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_depth::hu", "hu")?;
+        self::hu(x, u, lmd, p, hu);
+        Ok(())
+    }
+    ///Slice form of [`stage`] for the kernel table.
+    fn eval_stage(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::stage",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dx, hx, hu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::stage",
+                what: "outputs",
+                expected: 3,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::stage", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::stage", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::stage", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::stage", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "visual_servo_depth::stage", "dx")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_depth::stage", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_depth::stage", "hu")?;
+        self::stage(x, u, lmd, p, dx, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`costate`] for the kernel table.
+    fn eval_costate(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::costate",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hx, hu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::costate",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::costate", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::costate", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::costate", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::costate", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_depth::costate", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_depth::costate", "hu")?;
+        self::costate(x, u, lmd, p, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`error_vector`] for the kernel table.
+    fn eval_error_vector(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::error_vector",
+                what: "inputs",
+                expected: 1,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [e] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::error_vector",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::error_vector", "x")?;
+        let e = pvfc_kernels::fixed_mut(e, "visual_servo_depth::error_vector", "e")?;
+        self::error_vector(x, e);
+        Ok(())
+    }
+    /// Every kernel of this model with its argument shapes, callable with slices.
+    pub const KERNELS: &[pvfc_kernels::Kernel] = &[
+        pvfc_kernels::Kernel {
+            name: "f",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 74,
+            eval: eval_f,
+        },
+        pvfc_kernels::Kernel {
+            name: "l",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "l",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 77,
+            eval: eval_l,
+        },
+        pvfc_kernels::Kernel {
+            name: "terminal",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "terminal",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 38,
+            eval: eval_terminal,
+        },
+        pvfc_kernels::Kernel {
+            name: "phix",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "phix",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 73,
+            eval: eval_phix,
+        },
+        pvfc_kernels::Kernel {
+            name: "hamiltonian",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "h",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 177,
+            eval: eval_hamiltonian,
+        },
+        pvfc_kernels::Kernel {
+            name: "hx",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hx",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 152,
+            eval: eval_hx,
+        },
+        pvfc_kernels::Kernel {
+            name: "hu",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 110,
+            eval: eval_hu,
+        },
+        pvfc_kernels::Kernel {
+            name: "stage",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 328,
+            eval: eval_stage,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 254,
+            eval: eval_costate,
+        },
+        pvfc_kernels::Kernel {
+            name: "error_vector",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "e",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 28,
+            eval: eval_error_vector,
+        },
+    ];
+}
+/// Every model, as in `pvfc_kernels::MODELS`, evaluated by CasADi's C code.
+pub const MODELS: &[pvfc_kernels::Model] = &[
+    pvfc_kernels::Model {
         name: "camera",
         kind: "camera",
         kernels: camera::KERNELS,
     },
-    generated::Model {
+    pvfc_kernels::Model {
         name: "lq",
         kind: "ocp",
         kernels: lq::KERNELS,
     },
-    generated::Model {
+    pvfc_kernels::Model {
         name: "visual_servo",
         kind: "ocp",
         kernels: visual_servo::KERNELS,
+    },
+    pvfc_kernels::Model {
+        name: "visual_servo_depth",
+        kind: "ocp",
+        kernels: visual_servo_depth::KERNELS,
     },
 ];
 /// Signature of CasADi's `<name>_work` size queries.
@@ -1989,6 +2905,23 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("visual_servo_hu", ffi::visual_servo_hu_work as WorkFn),
     ("visual_servo_stage", ffi::visual_servo_stage_work as WorkFn),
     ("visual_servo_costate", ffi::visual_servo_costate_work as WorkFn),
+    ("visual_servo_error_vector", ffi::visual_servo_error_vector_work as WorkFn),
+    ("visual_servo_depth_f", ffi::visual_servo_depth_f_work as WorkFn),
+    ("visual_servo_depth_l", ffi::visual_servo_depth_l_work as WorkFn),
+    ("visual_servo_depth_terminal", ffi::visual_servo_depth_terminal_work as WorkFn),
+    ("visual_servo_depth_phix", ffi::visual_servo_depth_phix_work as WorkFn),
+    (
+        "visual_servo_depth_hamiltonian",
+        ffi::visual_servo_depth_hamiltonian_work as WorkFn,
+    ),
+    ("visual_servo_depth_hx", ffi::visual_servo_depth_hx_work as WorkFn),
+    ("visual_servo_depth_hu", ffi::visual_servo_depth_hu_work as WorkFn),
+    ("visual_servo_depth_stage", ffi::visual_servo_depth_stage_work as WorkFn),
+    ("visual_servo_depth_costate", ffi::visual_servo_depth_costate_work as WorkFn),
+    (
+        "visual_servo_depth_error_vector",
+        ffi::visual_servo_depth_error_vector_work as WorkFn,
+    ),
 ];
 /// `(sz_iw, sz_w)` of a C kernel.
 pub fn work_sizes(query: WorkFn) -> (i64, i64) {
@@ -2279,6 +3212,149 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_costate_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_error_vector(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_error_vector_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_f(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_f_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_l(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_l_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_terminal(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_terminal_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_phix(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_phix_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_hamiltonian(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_hamiltonian_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_hx(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_hx_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_hu(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_hu_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_stage(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_stage_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_costate(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_costate_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_error_vector(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_error_vector_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

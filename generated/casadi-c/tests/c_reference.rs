@@ -19,7 +19,7 @@ fn work_sizes_are_zero() {
 #[test]
 fn c_kernels_match_fixtures_and_generated_rust() {
     let mut checked = 0;
-    for (c_model, rust_model) in casadi_c_kernels::MODELS.iter().zip(generated::MODELS) {
+    for (c_model, rust_model) in casadi_c_kernels::MODELS.iter().zip(pvfc_kernels::MODELS) {
         assert_eq!(c_model.name, rust_model.name);
         let export = codegen::Export::load(
             &workspace_root().join(format!("generated/export/{}.json", c_model.name)),
@@ -34,7 +34,7 @@ fn c_kernels_match_fixtures_and_generated_rust() {
                     .map(|v| v.iter().map(|n| n.0).collect())
                     .collect();
                 let refs: Vec<&[f64]> = inputs.iter().map(Vec::as_slice).collect();
-                let eval = |k: &generated::Kernel| {
+                let eval = |k: &pvfc_kernels::Kernel| {
                     let mut outs: Vec<Vec<f64>> =
                         k.outputs.iter().map(|a| vec![f64::NAN; a.len()]).collect();
                     let mut out_refs: Vec<&mut [f64]> =

@@ -1,4 +1,4 @@
-//! Hand-written reference for `generated::camera`, with exactly its API, computing the same
+//! Hand-written reference for `pvfc_kernels::camera`, with exactly its API, computing the same
 //! quantities directly from SPEC eq. (4), (23), (30)-(35). Test-only: it is the independent
 //! opinion the generated kernels are checked against (and a fallback should they go missing).
 

@@ -108,8 +108,8 @@ impl fmt::Display for SolverError {
     }
 }
 
-impl std::error::Error for SolverError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+impl core::error::Error for SolverError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             Self::InvalidSettings(e) => Some(e),
             _ => None,

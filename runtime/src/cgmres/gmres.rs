@@ -12,6 +12,9 @@
 //! ends the iteration with the least-squares solution over the directions already found,
 //! never with a division by zero.
 
+use alloc::vec;
+use alloc::vec::Vec;
+
 use super::vector::{axpy_dot, axpy_sq, combine, dot, norm, norm_from_sq, unscale};
 
 /// A linear map given only through its action on a vector.

@@ -4,7 +4,7 @@
 //! C/GMRES tracks its solution `U(t)` by integrating `dF/dt = -zeta F`, where `F(U, x, t)` is
 //! the optimality residual of the discretised problem: one small linear solve (matrix-free
 //! GMRES on forward differences) per period instead of a Newton iteration. The solver is
-//! generic over any [`generated::OcpModel`], so each model's kernels are inlined.
+//! generic over any [`pvfc_kernels::OcpModel`], so each model's kernels are inlined.
 //!
 //! Modules, one job each: [`settings`](Settings) (validated configuration), `gmres`
 //! (matrix-free GMRES with breakdown handling), `single` and `multiple` (the two shooting
@@ -13,8 +13,8 @@
 //! `vector` (GMRES's vector kernels, with summation orders fixed for every CPU target).
 //!
 //! ```
-//! use generated::lq::Lq;
-//! use runtime::cgmres::{Cgmres, Settings};
+//! use pvfc_kernels::lq::Lq;
+//! use pvfc::cgmres::{Cgmres, Settings};
 //!
 //! // Double integrator, weights [q1, q2, r, s1, s2]; 1 s horizon, 10 ms period.
 //! let mut solver = Cgmres::<Lq, 2, 1, 5>::new(Settings::new(1.0, 0.01), [1.0, 1.0, 0.1, 1.0, 1.0])?;
@@ -26,7 +26,7 @@
 //!     x = [x[0] + 0.01 * x[1], x[1] + 0.01 * u]; // the plant, one Euler step
 //! }
 //! assert!(x[0].abs() < 1.0);
-//! # Ok::<(), runtime::cgmres::SolverError>(())
+//! # Ok::<(), pvfc::cgmres::SolverError>(())
 //! ```
 
 mod error;

@@ -20,7 +20,7 @@
 //! optimality residual after a sweep injecting `(1 - h zeta) E`. Single shooting is the
 //! special case `E = 0`.
 
-use generated::OcpModel;
+use pvfc_kernels::OcpModel;
 
 use super::single::add_scaled;
 

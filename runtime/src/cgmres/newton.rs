@@ -10,7 +10,9 @@
 //! can be switched off (`Settings::newton_line_search`): every step is then taken in full,
 //! which is SPEC section 4's undamped start.
 
-use generated::OcpModel;
+use alloc::vec::Vec;
+
+use pvfc_kernels::OcpModel;
 
 use super::error::SolverError;
 use super::gmres::Gmres;

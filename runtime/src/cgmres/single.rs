@@ -7,7 +7,7 @@
 //! sweep has already evaluated `f` at every stage, and recomputing it there (74 of the
 //! fused `stage` kernel's 326 flops) is work the compiler can only partly discard.
 
-use generated::OcpModel;
+use pvfc_kernels::OcpModel;
 
 use super::gmres::LinearOperator;
 use super::vector::axpy;
@@ -64,7 +64,7 @@ pub(crate) fn add_scaled<const K: usize>(out: &mut [f64; K], a: &[f64; K], d: &[
 #[inline]
 pub(crate) fn add_scaled_slice(out: &mut [f64], a: &[f64], d: &[f64], s: f64) {
     for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {
-        *o = generated::math::mul_add(s, *di, *ai);
+        *o = pvfc_kernels::math::mul_add(s, *di, *ai);
     }
 }
 

@@ -1,9 +1,11 @@
 //! The C/GMRES solver type: owns the iterate and every buffer, so an update only reads and
 //! writes memory allocated by the constructor.
 
+use alloc::vec;
+use alloc::vec::Vec;
 use core::marker::PhantomData;
 
-use generated::OcpModel;
+use pvfc_kernels::{OcpModel, math};
 
 use super::error::SolverError;
 use super::gmres::Gmres;
@@ -157,7 +159,7 @@ where
         let s = &self.settings;
         if s.alpha > 0.0 {
             let elapsed = (t - self.t0).max(0.0);
-            -s.tf * (-s.alpha * elapsed).exp_m1()
+            -s.tf * math::expm1(-s.alpha * elapsed)
         } else {
             s.tf
         }
@@ -391,7 +393,7 @@ where
                     &mut w.lmds,
                     &mut w.f_base,
                 );
-                norm(self.ex.as_flattened()).hypot(norm(self.el.as_flattened()))
+                math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
             }
         };
         let optimality = norm(w.f1.as_flattened());
@@ -399,7 +401,7 @@ where
         let total = if defect == 0.0 {
             optimality
         } else {
-            optimality.hypot(defect)
+            math::hypot(optimality, defect)
         };
         if !total.is_finite() {
             return Err(non_finite("the residual"));

@@ -2,7 +2,7 @@
 //! fixed assignment of elements to partial sums, and the fused passes of Gram-Schmidt.
 //!
 //! Every sum is taken in an order fixed here, not by the compiler. Each product that only
-//! feeds a sum is `generated::math::mul_add`, like the generated kernels: one fused
+//! feeds a sum is `pvfc_kernels::math::mul_add`, like the generated kernels: one fused
 //! multiply-add where the target has FMA (half the floating-point instructions of
 //! Gram-Schmidt, whose passes are bound by them), the plain product and sum elsewhere. So
 //! every target without FMA computes the same bits, and every target with it the same
@@ -21,7 +21,7 @@ pub(crate) fn norm_from_sq(s: f64, v: &[f64]) -> f64 {
         return f64::NAN;
     }
     if s > 1e-280 && s < 1e280 {
-        return s.sqrt();
+        return pvfc_kernels::math::sqrt(s);
     }
     let m = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
     if m == 0.0 || m.is_infinite() {
@@ -29,7 +29,7 @@ pub(crate) fn norm_from_sq(s: f64, v: &[f64]) -> f64 {
     }
     // Divide by m (its reciprocal overflows for subnormal m).
     let s: f64 = v.iter().map(|x| (x / m) * (x / m)).sum();
-    m * s.sqrt()
+    m * pvfc_kernels::math::sqrt(s)
 }
 
 /// Lanes of the dot products: independent partial sums. A single running sum is one long
@@ -73,20 +73,20 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; LANES];
     for (x, y) in ca.iter().zip(cb) {
         for k in 0..LANES {
-            acc[k] = generated::math::mul_add(x[k], y[k], acc[k]);
+            acc[k] = pvfc_kernels::math::mul_add(x[k], y[k], acc[k]);
         }
     }
     let (ca, ra) = ra.as_chunks::<HALF>();
     let (cb, rb) = rb.as_chunks::<HALF>();
     for (x, y) in ca.iter().zip(cb) {
         for k in 0..HALF {
-            acc[k] = generated::math::mul_add(x[k], y[k], acc[k]);
+            acc[k] = pvfc_kernels::math::mul_add(x[k], y[k], acc[k]);
         }
     }
     let tail = ra
         .iter()
         .zip(rb)
-        .fold(0.0, |t, (x, y)| generated::math::mul_add(*x, *y, t));
+        .fold(0.0, |t, (x, y)| pvfc_kernels::math::mul_add(*x, *y, t));
     reduce(acc) + tail
 }
 
@@ -99,8 +99,8 @@ pub(crate) fn axpy_dot(a: f64, v: &[f64], w: &mut [f64], z: &[f64]) -> f64 {
     let mut acc = [0.0; LANES];
     for ((x, y), zz) in cv.iter().zip(cw.iter_mut()).zip(cz) {
         for k in 0..LANES {
-            y[k] = generated::math::mul_add(a, x[k], y[k]);
-            acc[k] = generated::math::mul_add(y[k], zz[k], acc[k]);
+            y[k] = pvfc_kernels::math::mul_add(a, x[k], y[k]);
+            acc[k] = pvfc_kernels::math::mul_add(y[k], zz[k], acc[k]);
         }
     }
     let (cv, rv) = rv.as_chunks::<HALF>();
@@ -108,14 +108,14 @@ pub(crate) fn axpy_dot(a: f64, v: &[f64], w: &mut [f64], z: &[f64]) -> f64 {
     let (cz, rz) = rz.as_chunks::<HALF>();
     for ((x, y), zz) in cv.iter().zip(cw.iter_mut()).zip(cz) {
         for k in 0..HALF {
-            y[k] = generated::math::mul_add(a, x[k], y[k]);
-            acc[k] = generated::math::mul_add(y[k], zz[k], acc[k]);
+            y[k] = pvfc_kernels::math::mul_add(a, x[k], y[k]);
+            acc[k] = pvfc_kernels::math::mul_add(y[k], zz[k], acc[k]);
         }
     }
     let mut tail = 0.0;
     for ((x, y), zz) in rv.iter().zip(rw.iter_mut()).zip(rz) {
-        *y = generated::math::mul_add(a, *x, *y);
-        tail = generated::math::mul_add(*y, *zz, tail);
+        *y = pvfc_kernels::math::mul_add(a, *x, *y);
+        tail = pvfc_kernels::math::mul_add(*y, *zz, tail);
     }
     reduce(acc) + tail
 }
@@ -127,22 +127,22 @@ pub(crate) fn axpy_sq(a: f64, v: &[f64], w: &mut [f64]) -> f64 {
     let mut acc = [0.0; LANES];
     for (x, y) in cv.iter().zip(cw.iter_mut()) {
         for k in 0..LANES {
-            y[k] = generated::math::mul_add(a, x[k], y[k]);
-            acc[k] = generated::math::mul_add(y[k], y[k], acc[k]);
+            y[k] = pvfc_kernels::math::mul_add(a, x[k], y[k]);
+            acc[k] = pvfc_kernels::math::mul_add(y[k], y[k], acc[k]);
         }
     }
     let (cv, rv) = rv.as_chunks::<HALF>();
     let (cw, rw) = rw.as_chunks_mut::<HALF>();
     for (x, y) in cv.iter().zip(cw.iter_mut()) {
         for k in 0..HALF {
-            y[k] = generated::math::mul_add(a, x[k], y[k]);
-            acc[k] = generated::math::mul_add(y[k], y[k], acc[k]);
+            y[k] = pvfc_kernels::math::mul_add(a, x[k], y[k]);
+            acc[k] = pvfc_kernels::math::mul_add(y[k], y[k], acc[k]);
         }
     }
     let mut tail = 0.0;
     for (x, y) in rv.iter().zip(rw.iter_mut()) {
-        *y = generated::math::mul_add(a, *x, *y);
-        tail = generated::math::mul_add(*y, *y, tail);
+        *y = pvfc_kernels::math::mul_add(a, *x, *y);
+        tail = pvfc_kernels::math::mul_add(*y, *y, tail);
     }
     reduce(acc) + tail
 }
@@ -152,7 +152,7 @@ pub(crate) fn axpy_sq(a: f64, v: &[f64], w: &mut [f64]) -> f64 {
 #[inline]
 pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
-        *yi = generated::math::mul_add(a, *xi, *yi);
+        *yi = pvfc_kernels::math::mul_add(a, *xi, *yi);
     }
 }
 
@@ -170,7 +170,7 @@ pub(crate) fn combine(c: &[f64], basis: &[f64], x: &mut [f64]) {
                 .try_into()
                 .expect("a full block");
             for k in 0..HALF {
-                xb[k] = generated::math::mul_add(ci, v[k], xb[k]);
+                xb[k] = pvfc_kernels::math::mul_add(ci, v[k], xb[k]);
             }
         }
     }

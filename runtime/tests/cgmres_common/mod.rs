@@ -2,8 +2,8 @@
 //! own `f`, and the exact discrete Riccati solution of the Euler-discretised LQ problem.
 #![allow(dead_code)]
 
-use generated::OcpModel;
-use runtime::cgmres::{JacobianPoint, Shooting};
+use pvfc::cgmres::{JacobianPoint, Shooting};
+use pvfc::kernels::OcpModel;
 
 /// Every discretisation the solver offers: single shooting with its Jacobian products at
 /// either point, and multiple shooting (which always takes them at the shifted point).

@@ -1,10 +1,25 @@
-//! The paper's simulation scenario (Section 4; SPEC section 8), shared by the integration
-//! tests that exercise the components on it.
+//! The paper's simulation scenario (Section 4; docs/notes/scenarios.md), shared by the
+//! integration tests that exercise the components on it.
 #![allow(dead_code)] // each test crate uses a different subset
 
 use nalgebra::Vector3;
-use runtime::camera::{CameraModel, Fov};
-use runtime::se3::Pose;
+use pvfc::camera::{CameraModel, Fov};
+use pvfc::controller::Weights;
+use pvfc::se3::Pose;
+
+/// The paper's Section 4 weights (q_pc, q_rc, q_pe, q_re, R = diag(r), rho).
+pub fn weights() -> Weights {
+    Weights {
+        q_pc: 0.003,
+        q_rc: 0.001,
+        q_pe: 0.0003,
+        q_re: 0.0001,
+        r: [
+            0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
+        ],
+        rho: 1.0,
+    }
+}
 
 /// Field of view of the simulation: x in [-240, 240], y in [-320, 320] px.
 pub const SIM_FOV: Fov = Fov {
@@ -15,7 +30,7 @@ pub const SIM_FOV: Fov = Fov {
 };
 
 /// The 10 cm square target with its fourth point lifted `lift` out of the plane (0.05 m in
-/// the paper scenario, 0 for the coplanar square of SPEC section 5).
+/// the paper scenario, 0 for the coplanar square whose plan stalls).
 pub fn points(lift: f64) -> [[f64; 3]; 4] {
     [
         [0.05, 0.05, 0.0],

@@ -5,7 +5,7 @@
 
 use core::fmt::Write as _;
 
-use crate::camera::{N_FEATURES, N_POINTS};
+use pvfc::camera::{N_FEATURES, N_POINTS};
 
 /// Everything observable about one control period, taken at its start `t`.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -5,11 +5,11 @@
 //! Image plots use the image coordinates as they are (`f_x` to the right, `f_y` up), with
 //! equal scales on both axes so the FOV rectangle keeps its shape.
 
-use crate::camera::{Fov, N_POINTS};
+use pvfc::camera::{Fov, N_POINTS};
 
-use super::record::Sample;
-use super::simulator::RunResult;
-use super::svg::{Marker, PALETTE, Plot, Rect, Series, Shape, render};
+use crate::record::Sample;
+use crate::simulator::RunResult;
+use crate::svg::{Marker, PALETTE, Plot, Rect, Series, Shape, render};
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
@@ -293,7 +293,7 @@ pub fn fig9(title: &str, run: &RunResult) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::Features;
+    use pvfc::camera::Features;
 
     fn fake() -> RunResult {
         let samples = (0..20)
@@ -310,7 +310,7 @@ mod tests {
             })
             .collect();
         RunResult {
-            summary: crate::sim::simulator::Summary::default(),
+            summary: crate::simulator::Summary::default(),
             samples,
             f_final: Features::zeros(),
         }

@@ -1,12 +1,30 @@
 //! Each validation rule rejects a bad configuration with a message naming field and value.
 
 use nalgebra::{Matrix3, Vector3};
-use runtime::camera::{Fov, N_FEATURES, N_POINTS};
-use runtime::controller::Weights;
-use runtime::se3::Pose;
-use runtime::validation::{
-    PlannerGains, ProblemConfig, ValidationError, ValidationWarning, check_theorem1, validate,
+use pvfc::camera::{Fov, N_FEATURES, N_POINTS};
+use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
+use pvfc::se3::Pose;
+use pvfc_sim::validation::{
+    PlannerGains, ProblemConfig, ValidationError, ValidationWarning, validate,
 };
+
+fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
+    theorem1_violations(w).collect()
+}
+
+/// The paper's Section 4 weights.
+fn paper_weights() -> Weights {
+    Weights {
+        q_pc: 0.003,
+        q_rc: 0.001,
+        q_pe: 0.0003,
+        q_re: 0.0001,
+        r: [
+            0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
+        ],
+        rho: 1.0,
+    }
+}
 
 /// The paper's simulation scenario (SPEC section 8) with the lifted fourth point, extended
 /// to the generated point count by further points on the same 5 cm square's circle.
@@ -32,7 +50,7 @@ fn paper() -> ProblemConfig {
             y_min: -320.0,
             y_max: 320.0,
         },
-        weights: Weights::paper_simulation(),
+        weights: paper_weights(),
         passivity_gain: None,
         planner: Some(PlannerGains {
             k_cd: 6e6,
@@ -84,7 +102,7 @@ fn theorem1_reports_exactly_the_failing_pairs() {
     // Exactly on the boundary passes: rho^2 = 4 q r.
     let mut c = paper();
     c.weights.r[..3].copy_from_slice(&[0.5; 3]);
-    c.weights.q[0] = 0.5;
+    c.weights.q_pc = 0.5;
     assert!(check_theorem1(&c.weights).is_empty());
 }
 
@@ -164,7 +182,7 @@ fn non_positive_weights_and_gains_are_rejected() {
     let mut c = paper();
     c.weights.r[2] = 0.0;
     c.weights.rho = -1.0;
-    c.weights.q[1] = -0.5;
+    c.weights.q_rc = -0.5;
     c.intrinsics[1] = -1000.0;
     c.passivity_gain = Some([1.0; 12]);
     if let Some(k) = c.passivity_gain.as_mut() {

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use runtime::camera::N_POINTS;
+use pvfc::camera::N_POINTS;
 
 fn pvfc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pvfc"))

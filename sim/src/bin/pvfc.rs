@@ -16,10 +16,10 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use runtime::sim::output::{Files, write_all};
-use runtime::sim::record::to_csv;
-use runtime::sim::reproduce::{Progress, reproduce};
-use runtime::sim::{LawKind, Overrides, RunResult, Scenario, figures, run};
+use pvfc_sim::output::{Files, write_all};
+use pvfc_sim::record::to_csv;
+use pvfc_sim::reproduce::{Progress, reproduce};
+use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, run};
 
 #[derive(Parser)]
 #[command(

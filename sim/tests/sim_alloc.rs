@@ -3,14 +3,12 @@
 //!
 //! Counted with the allocator in `alloc_counter`.
 
-mod alloc_counter;
-
 use std::path::PathBuf;
 
-use runtime::camera::N_POINTS;
-use runtime::sim::{LawKind, Overrides, Scenario, run};
+use pvfc::camera::N_POINTS;
+use pvfc_sim::{LawKind, Overrides, Scenario, run};
 
-use alloc_counter::allocations;
+use pvfc_tests::alloc_counter::allocations;
 
 fn scenario(file: &str, law: LawKind, planner: bool, duration: f64) -> Scenario {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

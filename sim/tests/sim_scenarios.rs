@@ -8,8 +8,8 @@
 
 use std::path::PathBuf;
 
-use runtime::camera::N_POINTS;
-use runtime::sim::{LawKind, Overrides, Scenario, ScenarioError, run};
+use pvfc::camera::N_POINTS;
+use pvfc_sim::{LawKind, Overrides, Scenario, ScenarioError, run};
 
 fn path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -216,7 +216,7 @@ fn identical_seeds_give_identical_output() {
     let b = run(&load("paper-experiment.toml", o(7)), &mut |_| {}).unwrap();
     let c = run(&load("paper-experiment.toml", o(8)), &mut |_| {}).unwrap();
     // Everything but the wall-clock update time must repeat bit for bit.
-    let strip = |r: &runtime::sim::RunResult| {
+    let strip = |r: &pvfc_sim::RunResult| {
         let mut s = r.samples.clone();
         for x in &mut s {
             x.update_us = 0.0;
@@ -370,16 +370,16 @@ fn a_point_crossing_the_image_plane_stops_the_run() {
         "paper-simulation.toml",
         short(LawKind::Passivity, false, 1.5),
     );
-    let start = runtime::se3::Pose::from_rotation_vector(
+    let start = pvfc::se3::Pose::from_rotation_vector(
         nalgebra::Vector3::new(0.0, 0.0, -0.02),
         nalgebra::Vector3::zeros(),
     );
     sc.g_co0 = start;
     sc.g_bar0 = start;
     match run(&sc, &mut |_| {}) {
-        Err(runtime::sim::SimError::Camera(runtime::camera::CameraError::Depth {
-            point, ..
-        })) => assert_eq!(point, 3),
+        Err(pvfc_sim::SimError::Camera(pvfc_sim::sensor::SensorError::Camera(
+            pvfc::camera::CameraError::Depth { point, .. },
+        ))) => assert_eq!(point, 3),
         other => panic!("expected a depth error, got {:?}", other.map(|r| r.summary)),
     }
 }
@@ -405,10 +405,10 @@ fn cost_matches_an_independent_sum_over_the_recorded_signals() {
     let mut cost = 0.0;
     for s in &r.samples {
         let x = &s.x;
-        let mut l = w.q[0] * sq(&x[0..3])
-            + w.q[1] * phi(&x[3..6])
-            + w.q[2] * sq(&x[6..9])
-            + w.q[3] * phi(&x[9..12]);
+        let mut l = w.q_pc * sq(&x[0..3])
+            + w.q_rc * phi(&x[3..6])
+            + w.q_pe * sq(&x[6..9])
+            + w.q_re * phi(&x[9..12]);
         for (u, rr) in s.u.iter().zip(&w.r) {
             l += rr * u * u;
         }

@@ -1,23 +1,12 @@
 //! Accumulated figures of a run: the integral cost (29) and the field-of-view statistics.
 //!
-//! Cost rule: the input is held over each period, so its term `u^T R u dt` is integrated
-//! exactly; the state term is integrated by the trapezoid rule between the true errors at
-//! the two ends of the period. Only periods inside `[0, I]` count.
+//! Cost rule: the input is held over each period, so the input term of `l(x, u)` is the
+//! same at both ends and is integrated exactly; the state term is integrated by the
+//! trapezoid rule between the true errors at the two ends of the period. `l` itself is the
+//! generated stage-cost kernel ([`pvfc::controller::stage_cost`]). Only periods inside
+//! `[0, I]` count.
 
-use crate::camera::{Fov, N_POINTS};
-use crate::controller::Weights;
-use crate::se3::{ErrorState, Pose};
-
-/// State part of the stage cost (13): `q_pc |p_ec|^2 + q_rc phi(R_ec) + q_pe |p_ee|^2 +
-/// q_re phi(R_ee)`.
-pub fn state_cost(w: &Weights, g_ec: &Pose, g_ee: &Pose) -> f64 {
-    w.stage_cost(g_ec, g_ee, &ErrorState::zeros())
-}
-
-/// Input part of the stage cost (13): `u^T diag(r) u`.
-pub fn input_cost(w: &Weights, u: &ErrorState) -> f64 {
-    u.iter().zip(&w.r).map(|(ui, ri)| ri * ui * ui).sum()
-}
+use pvfc::camera::{Fov, N_POINTS};
 
 /// Integral of (29) over `[0, I]`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -27,13 +16,13 @@ pub struct CostIntegral {
 }
 
 impl CostIntegral {
-    /// Adds one period `[t, t + dt]` with state costs `s0`, `s1` at its ends and input cost
-    /// `su`; the part beyond `interval` is dropped (a period straddling `I` counts in
+    /// Adds one period `[t, t + dt]` with the held input's stage costs `l0`, `l1` at its
+    /// two ends; the part beyond `interval` is dropped (a period straddling `I` counts in
     /// proportion).
-    pub fn add(&mut self, t: f64, dt: f64, s0: f64, s1: f64, su: f64, interval: f64) {
+    pub fn add(&mut self, t: f64, dt: f64, l0: f64, l1: f64, interval: f64) {
         let inside = (interval - t).clamp(0.0, dt);
         if inside > 0.0 {
-            self.value += (0.5 * (s0 + s1) + su) * inside;
+            self.value += 0.5 * (l0 + l1) * inside;
         }
     }
 }
@@ -93,9 +82,9 @@ mod tests {
     #[test]
     fn cost_is_clipped_at_the_interval() {
         let mut c = CostIntegral::default();
-        c.add(0.0, 1.0, 1.0, 3.0, 1.0, 1.5);
-        c.add(1.0, 1.0, 3.0, 3.0, 0.0, 1.5);
-        c.add(2.0, 1.0, 3.0, 3.0, 0.0, 1.5);
+        c.add(0.0, 1.0, 2.0, 4.0, 1.5);
+        c.add(1.0, 1.0, 3.0, 3.0, 1.5);
+        c.add(2.0, 1.0, 3.0, 3.0, 1.5);
         assert_eq!(c.value, 3.0 + 1.5);
     }
 

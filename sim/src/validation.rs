@@ -10,9 +10,9 @@ use core::fmt;
 
 use nalgebra::Vector3;
 
-use crate::camera::{CameraModel, Fov, N_FEATURES, N_POINTS};
-use crate::controller::Weights;
-use crate::se3::Pose;
+use pvfc::camera::{CameraModel, Fov, N_FEATURES, N_POINTS};
+use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
+use pvfc::se3::Pose;
 
 /// The parts of a configuration the components depend on. Sizes are dynamic here because the
 /// numbers come from a file: a wrong count is a validation error, not a type error.
@@ -49,23 +49,6 @@ pub struct PlannerGains {
     pub kappa: f64,
     /// Diagonal of `K_s`; must number [`N_FEATURES`].
     pub ks: Vec<f64>,
-}
-
-/// One pair `(q_k, r_j)` acting on the same block with `rho^2 < 4 q_k r_j`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Theorem1Violation {
-    /// Name of the state weight (`"q_pc"`, ...).
-    pub q_name: &'static str,
-    /// Its value.
-    pub q: f64,
-    /// Index `j` of the input weight, 1-based as in the paper (`r_1..r_12`).
-    pub r_index: usize,
-    /// Its value.
-    pub r: f64,
-    /// `4 q r`.
-    pub product: f64,
-    /// `rho^2`.
-    pub rho_squared: f64,
 }
 
 /// A configuration error.
@@ -247,29 +230,6 @@ impl fmt::Display for ValidationWarning {
     }
 }
 
-/// Theorem 1's condition per block: `rho^2 >= 4 q_pc r_j (j = 1..3)`, `4 q_rc r_j (4..6)`,
-/// `4 q_pe r_j (7..9)`, `4 q_re r_j (10..12)`. Returns the failing pairs.
-pub fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
-    const NAMES: [&str; 4] = ["q_pc", "q_rc", "q_pe", "q_re"];
-    let rho2 = w.rho * w.rho;
-    let mut out = Vec::new();
-    for (j, &r) in w.r.iter().enumerate() {
-        let k = j / 3;
-        let product = 4.0 * w.q[k] * r;
-        if rho2.is_nan() || product.is_nan() || rho2 < product {
-            out.push(Theorem1Violation {
-                q_name: NAMES[k],
-                q: w.q[k],
-                r_index: j + 1,
-                r,
-                product,
-                rho_squared: rho2,
-            });
-        }
-    }
-    out
-}
-
 /// Slack on `|theta| <= pi/2`: the paper's own constant-target start has exactly pi/2.
 const ANGLE_SLACK: f64 = 1e-9;
 /// Largest accepted orthonormality defect of a given rotation: far above rounding of a
@@ -315,11 +275,16 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         .filter(|ok| !ok)
         .count()
         == 0;
-    const Q: [&str; 4] = ["q_pc", "q_rc", "q_pe", "q_re"];
     let mut weights_finite = true;
-    for (k, &q) in c.weights.q.iter().enumerate() {
-        if finite(format!("weights.{}", Q[k]), q) {
-            nonnegatives.push((format!("weights.{}", Q[k]), q));
+    let w = &c.weights;
+    for (name, q) in [
+        ("q_pc", w.q_pc),
+        ("q_rc", w.q_rc),
+        ("q_pe", w.q_pe),
+        ("q_re", w.q_re),
+    ] {
+        if finite(format!("weights.{name}"), q) {
+            nonnegatives.push((format!("weights.{name}"), q));
         } else {
             weights_finite = false;
         }
@@ -417,7 +382,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         }
     }
     if weights_finite {
-        let violations = check_theorem1(&c.weights);
+        let violations: Vec<Theorem1Violation> = theorem1_violations(&c.weights).collect();
         if !violations.is_empty() {
             errors.push(ValidationError::Theorem1 { violations });
         }

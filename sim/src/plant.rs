@@ -7,9 +7,9 @@
 //! `V_wc` (the paper's omnidirectional base moves only `v_x, v_z, w_y` of the camera) is
 //! modelled by dropping the others, and speed limits by scaling.
 
-use crate::se3::{self, Pose, Twist};
+use pvfc::se3::{self, Pose, Twist};
 
-use super::scenario::PlantConfig;
+use crate::scenario::PlantConfig;
 
 /// The relative pose and the robot's kinematic limits.
 #[derive(Clone, Debug)]
@@ -75,7 +75,7 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::scenario::ObserverVelocity;
+    use crate::scenario::ObserverVelocity;
 
     fn plant(actuated: [bool; 6], vmax: f64, wmax: f64) -> Plant {
         Plant::new(

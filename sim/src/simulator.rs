@@ -1,40 +1,40 @@
-//! The closed loop of SPEC section 7, period by period.
+//! The library's control loop closed around the simulated sensor and plant, period by
+//! period.
 //!
-//! Each period at `t = k dt`: the camera measures the true pose (noise, frame hold) -> the
-//! observer extracts `e_e, g_ee, g_ec, x` against the current `g_cd` -> the law computes `u`
-//! -> the reference (planner or constant target) advances and gives `V_cd` -> (16) gives the
-//! commanded `V_wc` -> the plant executes what it can of it -> observer and plant are
-//! propagated exactly under zero-order hold -> the cost is accumulated with the true errors.
-//!
-//! The period is assembled here from the components rather than through
-//! [`crate::controller::VisualFeedbackLoop`] because the observer must be propagated with
-//! the velocity the plant actually executed when the scenario says so; that velocity only
-//! exists after the plant has seen the command.
+//! Each period at `t = k dt`: the sensor measures the true pose (noise, frame hold,
+//! latency) -> [`VisualFeedbackLoop::command`] (observer, law, reference, camera input
+//! (16)) -> the plant executes what it can of `V_wc` -> [`VisualFeedbackLoop::commit`] with
+//! the velocity the scenario says the observer knows (executed or commanded) -> the plant
+//! is propagated exactly under zero-order hold -> the cost (29) is accumulated with the
+//! true errors. An application embedding the controller runs exactly this loop, so the
+//! paper's tables come from the code an application links.
 
 use core::fmt;
 use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::camera::{Camera, CameraError, Features, N_POINTS};
-use crate::controller::{
+use pvfc::camera::{Features, N_POINTS};
+use pvfc::cgmres::Status;
+use pvfc::controller::{
     ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
-    Weights, camera_velocity, split_input,
+    VisualFeedbackLoop, error_state, stage_cost,
 };
-use crate::observer::{Estimate, VisualMotionObserver};
-use crate::planner::{Planner, PlannerError, PlannerStatus};
-use crate::se3::{self, ErrorState, Pose, Twist};
+use pvfc::observer::{Estimate, VisualMotionObserver};
+use pvfc::planner::{Planner, PlannerError, PlannerStatus};
+use pvfc::se3::{self, ErrorState, PackedState, Pose, Twist};
 
-use super::metrics::{CostIntegral, FovStats, input_cost, state_cost};
-use super::plant::Plant;
-use super::record::Sample;
-use super::scenario::{LawKind, ObserverVelocity, Scenario};
+use crate::metrics::{CostIntegral, FovStats};
+use crate::plant::Plant;
+use crate::record::Sample;
+use crate::scenario::{LawKind, ObserverVelocity, Scenario};
+use crate::sensor::{Camera, SensorError};
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SimError {
     /// The camera failed (a point crossed the image plane).
-    Camera(CameraError),
+    Camera(SensorError),
     /// The controller, observer or solver failed.
     Controller {
         /// Time of the failing period.
@@ -58,20 +58,11 @@ impl fmt::Display for SimError {
 
 impl std::error::Error for SimError {}
 
-/// The law of a run, one type for the loop.
+/// The law of a run, chosen by the scenario: one type for the loop.
 #[derive(Clone, Debug)]
 enum Law {
     Passivity(PassivityController),
     Rhc(Box<RecedingHorizonController>),
-}
-
-impl Law {
-    fn residual(&self) -> f64 {
-        match self {
-            Law::Passivity(_) => 0.0,
-            Law::Rhc(c) => c.status().optimality,
-        }
-    }
 }
 
 impl ControlLaw for Law {
@@ -79,6 +70,13 @@ impl ControlLaw for Law {
         match self {
             Law::Passivity(c) => c.input(t, estimate),
             Law::Rhc(c) => c.input(t, estimate),
+        }
+    }
+
+    fn solver_status(&self) -> Option<&Status> {
+        match self {
+            Law::Passivity(c) => c.solver_status(),
+            Law::Rhc(c) => c.solver_status(),
         }
     }
 }
@@ -157,23 +155,19 @@ pub struct RunResult {
 /// The true pose errors at one instant and their state costs (13) against the planned and
 /// the final desired pose.
 struct TrueErrors {
-    g_ec: Pose,
-    g_ee: Pose,
     g_ef: Pose,
-    cost_planned: f64,
-    cost_final: f64,
+    planned: PackedState,
+    fin: PackedState,
 }
 
 impl TrueErrors {
-    fn at(g_cd: &Pose, g_bar: &Pose, g_cd_f: &Pose, g_co: &Pose, w: &Weights) -> Self {
+    fn at(g_cd: &Pose, g_bar: &Pose, g_cd_f: &Pose, g_co: &Pose) -> Self {
         let g_ec = g_cd.inverse_compose(g_co);
         let g_ee = g_bar.inverse_compose(g_co);
         let g_ef = g_cd_f.inverse_compose(g_co);
         Self {
-            cost_planned: state_cost(w, &g_ec, &g_ee),
-            cost_final: state_cost(w, &g_ef, &g_ee),
-            g_ec,
-            g_ee,
+            planned: se3::pack_state(&g_ec, &g_ee),
+            fin: se3::pack_state(&g_ef, &g_ee),
             g_ef,
         }
     }
@@ -197,28 +191,34 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     let model = sc.camera.clone();
     let dt = sc.dt;
     let steps = sc.steps();
-    let mut law = match sc.law {
-        LawKind::Passivity => {
-            let c = match sc.passivity_gain {
+    let at_start = |source| SimError::Controller { time: 0.0, source };
+    let law = match sc.law {
+        LawKind::Passivity => Law::Passivity(
+            match sc.passivity_gain {
                 Some(k) => PassivityController::with_gain(k),
                 None => PassivityController::from_weights(&sc.weights),
             }
-            .map_err(|source| SimError::Controller { time: 0.0, source })?;
-            Law::Passivity(c)
-        }
+            .map_err(at_start)?,
+        ),
         LawKind::Rhc => Law::Rhc(Box::new(
-            RecedingHorizonController::new(sc.rhc, &sc.weights)
-                .map_err(|source| SimError::Controller { time: 0.0, source })?,
+            RecedingHorizonController::new(sc.rhc, &sc.weights).map_err(at_start)?,
         )),
     };
-    let mut reference = match &sc.planner {
+    let reference = match &sc.planner {
         Some(cfg) => Reference::Planned(Box::new(
             Planner::new(model.clone(), sc.g_bar0, sc.g_cd_f, *cfg).map_err(SimError::Planner)?,
         )),
         None => Reference::Constant(sc.g_cd_f),
     };
     let mut sensor = Camera::new(model.clone(), sc.sensor, dt).map_err(SimError::Camera)?;
-    let mut observer = VisualMotionObserver::new(sc.g_bar0);
+    let mut lp = VisualFeedbackLoop::new(
+        model.clone(),
+        VisualMotionObserver::new(sc.g_bar0),
+        reference,
+        law,
+        dt,
+    )
+    .map_err(at_start)?;
     let mut plant = Plant::new(sc.plant, sc.g_co0);
     let f_final = model.project(&sc.g_cd_f);
 
@@ -233,71 +233,59 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     // The true errors at the end of one period are those at the start of the next, so each
     // instant is evaluated once.
     let mut start = TrueErrors::at(
-        reference.pose(),
-        observer.estimate(),
+        lp.reference().pose(),
+        lp.observer().estimate(),
         &sc.g_cd_f,
         plant.pose(),
-        w,
     );
     for k in 0..steps {
         let t = k as f64 * dt;
         let g_co = *plant.pose();
         let f_meas = sensor.measure(t, &g_co).map_err(SimError::Camera)?;
         let f_true = model.project(&g_co);
-        let g_bar = *observer.estimate();
-        let g_cd = *reference.pose();
+        let g_bar = *lp.observer().estimate();
+        let ctl = |source| SimError::Controller { time: t, source };
 
         // The controller's work of one period, timed: observer, law, reference, (16).
         let t0 = Instant::now();
-        let ctl = |source| SimError::Controller { time: t, source };
-        let estimate = observer
-            .estimate_errors(&model, &f_meas, &g_cd)
-            .map_err(|e| ctl(e.into()))?;
-        let u = law.input(t, &estimate).map_err(ctl)?;
-        let (v_cd, report) = reference
-            .advance(dt)
-            .map_err(|e| ctl(ControllerError::Planner(e)))?;
-        let (u_c, u_e) = split_input(&u);
-        let v_wc = camera_velocity(&g_cd, &u_c, &v_cd);
+        let out = lp.command(t, &f_meas).map_err(ctl)?;
         let update_us = t0.elapsed().as_secs_f64() * 1e6;
 
-        let v_exec = plant.executed(&v_wc);
+        let v_exec = plant.executed(&out.v_wc);
         let v_obs: Twist = match sc.plant.observer_velocity {
             ObserverVelocity::Applied => v_exec,
-            ObserverVelocity::Commanded => v_wc,
+            ObserverVelocity::Commanded => out.v_wc,
         };
-        observer.propagate(&v_obs, &u_e, dt);
+        lp.commit(&v_obs).map_err(ctl)?;
         plant.propagate(&v_exec, dt);
 
         // True errors at both ends of the period.
         let end = TrueErrors::at(
-            reference.pose(),
-            observer.estimate(),
+            lp.reference().pose(),
+            lp.observer().estimate(),
             &sc.g_cd_f,
             plant.pose(),
-            w,
         );
-        let su = input_cost(w, &u);
+        // Cost (29) of the period, the input held: l(x, u) at both ends (see metrics).
+        let cost_at = |x: &PackedState| stage_cost(w, x, &out.u);
         cost_planned.add(
             t,
             dt,
-            start.cost_planned,
-            end.cost_planned,
-            su,
+            cost_at(&start.planned),
+            cost_at(&end.planned),
             sc.cost_interval,
         );
         cost_final.add(
             t,
             dt,
-            start.cost_final,
-            end.cost_final,
-            su,
+            cost_at(&start.fin),
+            cost_at(&end.fin),
             sc.cost_interval,
         );
         fov.add(model.fov(), f_true.as_slice(), dt);
 
-        let x = se3::error_state(&start.g_ec, &start.g_ee);
-        let residual = law.residual();
+        let x = error_state(&start.planned);
+        let residual = lp.law().solver_status().map_or(0.0, |s| s.optimality);
         max_res = max_res.max(residual);
         sum_res += residual;
         sum_us += update_us;
@@ -305,20 +293,20 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         samples.push(Sample {
             t,
             x: arr(x.as_slice()),
-            x_est: arr(estimate.x.as_slice()),
+            x_est: arr(out.estimate.x.as_slice()),
             x_norm: x.norm(),
-            u: arr(u.as_slice()),
-            v_wc: arr(v_wc.as_slice()),
+            u: arr(out.u.as_slice()),
+            v_wc: arr(out.v_wc.as_slice()),
             v_applied: arr(v_exec.as_slice()),
             f: arr(f_true.as_slice()),
             f_meas: arr(f_meas.as_slice()),
-            g_cd: pose6(&g_cd),
+            g_cd: pose6(&out.g_cd),
             g_bar: pose6(&g_bar),
             g_co: pose6(&g_co),
             e_f: arr(start.g_ef.error_vector().as_slice()),
             residual,
             update_us,
-            phi: report.map_or(f64::NAN, |r| r.phi),
+            phi: out.planner.map_or(f64::NAN, |r| r.phi),
         });
         if (k + 1) % report_every == 0 {
             progress((k + 1) as f64 / steps as f64);
@@ -327,7 +315,7 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     }
 
     let g_err = sc.g_cd_f.inverse_compose(plant.pose());
-    let (planner_status, stalled_since, planner_phi) = match reference.planner() {
+    let (planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
         None => ("off", None, None),
         Some(p) => {
             let r = p.report();

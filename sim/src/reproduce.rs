@@ -7,11 +7,11 @@
 
 use core::fmt::Write as _;
 
-use super::figures;
-use super::output::Files;
-use super::record::to_csv;
-use super::scenario::{LawKind, Scenario};
-use super::simulator::{RunResult, SimError, Summary, run};
+use crate::figures;
+use crate::output::Files;
+use crate::record::to_csv;
+use crate::scenario::{LawKind, Scenario};
+use crate::simulator::{RunResult, SimError, Summary, run};
 
 /// Where `pvfc reproduce` stands, for a progress display.
 #[derive(Clone, Copy, Debug)]

@@ -14,12 +14,13 @@ use std::path::Path;
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::camera::{CameraConfig, CameraModel, Fov, N_FEATURES};
-use crate::cgmres::{JacobianPoint, Settings, Shooting};
-use crate::controller::Weights;
-use crate::planner::PlannerConfig;
-use crate::se3::Pose;
+use crate::sensor::CameraConfig;
 use crate::validation::{self, PlannerGains, ProblemConfig, ValidationWarning};
+use pvfc::camera::{CameraModel, Fov, N_FEATURES};
+use pvfc::cgmres::{JacobianPoint, Settings, Shooting};
+use pvfc::controller::Weights;
+use pvfc::planner::PlannerConfig;
+use pvfc::se3::Pose;
 
 /// Most control periods a run may have: every period is recorded (~1 kB a sample), so this
 /// bounds a run's memory to about 1 GB whatever the file says.
@@ -145,24 +146,6 @@ pub struct TimeSection {
     pub cost_interval: f64,
 }
 
-/// `[weights]`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WeightsSection {
-    /// `q_pc`.
-    pub q_pc: f64,
-    /// `q_rc`.
-    pub q_rc: f64,
-    /// `q_pe`.
-    pub q_pe: f64,
-    /// `q_re`.
-    pub q_re: f64,
-    /// Diagonal of `R`.
-    pub r: [f64; 12],
-    /// `rho`.
-    pub rho: f64,
-}
-
 /// `[controller]`.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -173,7 +156,7 @@ pub struct ControllerSection {
     pub passivity_gain: Option<[f64; 12]>,
 }
 
-/// `[rhc]`: C/GMRES settings (SPEC section 4).
+/// `[rhc]`: C/GMRES settings (docs/notes/cgmres.md).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RhcSection {
@@ -273,8 +256,9 @@ pub struct ScenarioFile {
     pub target: TargetSection,
     /// Period and durations.
     pub time: TimeSection,
-    /// Cost weights.
-    pub weights: WeightsSection,
+    /// Cost weights: the paper model's generated parameter struct, field by field, so a
+    /// parameter added in the derivation is a key here (required unless it has a default).
+    pub weights: Weights,
     /// Law selection.
     pub controller: ControllerSection,
     /// C/GMRES settings.
@@ -635,16 +619,7 @@ impl Scenario {
             }
         }
 
-        let weights = Weights {
-            q: [
-                file.weights.q_pc,
-                file.weights.q_rc,
-                file.weights.q_pe,
-                file.weights.q_re,
-            ],
-            r: file.weights.r,
-            rho: file.weights.rho,
-        };
+        let weights = file.weights;
         let fov = Fov {
             x_min: c.fov_x[0],
             x_max: c.fov_x[1],

@@ -1,0 +1,26 @@
+//! Closed-loop simulation of the paper's scenarios on the `pvfc` controller library, and
+//! what is reported about them: the application side of the project.
+//!
+//! One job per module: [`scenario`] (TOML files and their checks), [`validation`] (the
+//! problem checks a configuration must pass before it runs), [`sensor`] (the camera as a
+//! sensor: noise, frame hold, latency, depth watchdog), [`plant`] (the true relative pose
+//! and the robot's kinematic limits), [`simulator`] (the library's control loop closed
+//! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
+//! and field-of-view statistics), [`svg`] (a small line-plot writer), [`figures`] (the
+//! paper's figures), [`reproduce`] (all comparisons of Sections 4 and 5 and their tables)
+//! and [`output`] (writing results so that a failed run leaves nothing half-written).
+
+pub mod figures;
+pub mod metrics;
+pub mod output;
+pub mod plant;
+pub mod record;
+pub mod reproduce;
+pub mod scenario;
+pub mod sensor;
+pub mod simulator;
+pub mod svg;
+pub mod validation;
+
+pub use scenario::{LawKind, Overrides, Scenario, ScenarioError};
+pub use simulator::{RunResult, SimError, Summary, run};
