@@ -9,6 +9,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use pvfc_kernels::OcpModel;
 use pvfc_kernels::camera::{self, N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
+use pvfc_kernels::visual_servo::{NU as VS_NU, NX as VS_NX};
 use pvfc_tests::{Rng, col_major, hat, relative_error, rotation_of, se3_exp};
 
 const H: f64 = 1e-5;
@@ -109,11 +110,13 @@ fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP
     }
 }
 
-fn visual_servo_points(seed: u64) -> Vec<Point<14, 12, 17>> {
+/// Random points of the visual-servo state layout (both visual-servo models share it), with
+/// `NP` random positive parameters.
+fn visual_servo_points<const NP: usize>(seed: u64) -> Vec<Point<VS_NX, VS_NU, NP>> {
     let mut rng = Rng::new(seed);
     (0..SAMPLES)
         .map(|_| {
-            let mut x = [0.0; 14];
+            let mut x = [0.0; VS_NX];
             x[0..3].copy_from_slice(&rng.normals::<3>(0.3));
             // Non-unit quaternions too: the kernels are exact for any q != 0.
             let s1 = rng.range(0.7, 1.3);
@@ -133,7 +136,15 @@ fn visual_servo_points(seed: u64) -> Vec<Point<14, 12, 17>> {
 
 #[test]
 fn visual_servo_derivatives_match_finite_differences() {
-    check_ocp::<pvfc_kernels::visual_servo::VisualServo, 14, 12, 17>(&visual_servo_points(7));
+    use pvfc_kernels::visual_servo::{NP, VisualServo};
+    check_ocp::<VisualServo, VS_NX, VS_NU, NP>(&visual_servo_points(7));
+}
+
+#[test]
+fn visual_servo_depth_derivatives_match_finite_differences() {
+    // The model-change example: one more parameter and cost term, the same checks.
+    use pvfc_kernels::visual_servo_depth::{NP, VisualServoDepth};
+    check_ocp::<VisualServoDepth, VS_NX, VS_NU, NP>(&visual_servo_points(11));
 }
 
 #[test]

@@ -1,30 +1,31 @@
-//! The structural identities of the visual motion error system (SPEC section 3), checked on
-//! the generated kernels at random states.
+//! The structural identities of the visual motion error system (docs/notes/model.md),
+//! checked on the generated kernels at random states.
 //!
 //! With V = E(g_ec) + E(g_ee) = F / rho, dV/dt along f is F_x(x, rho = 1) . f(x, u). Both
 //! identities are exact for unit quaternions, so they hold to rounding: the products summed
 //! are O(1), and 1e-12 allows for the roughly 100 roundings per evaluation.
 
-use pvfc_kernels::OcpModel;
-use pvfc_kernels::visual_servo::VisualServo;
+use pvfc_kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
+use pvfc_kernels::{OcpModel, Parameters};
 use pvfc_tests::Rng;
 
-type State = [f64; 14];
-type Input = [f64; 12];
+type State = [f64; NX];
+type Input = [f64; NU];
 
-/// Parameters [q_pc, q_rc, q_pe, q_re, r_1..r_12, rho].
-fn params(q: [f64; 4], r: [f64; 12], rho: f64) -> [f64; 17] {
-    let mut p = [0.0; 17];
-    p[0..4].copy_from_slice(&q);
-    p[4..16].copy_from_slice(&r);
-    p[16] = rho;
-    p
+/// The model's parameter vector with these weights by name (any parameter a derivation adds
+/// is left at zero, so these identities of the paper's cost keep their meaning).
+fn params(q: [f64; 4], r: [f64; 12], rho: f64) -> [f64; NP] {
+    let mut w = Params::from_array(&[0.0; NP]);
+    (w.q_pc, w.q_rc, w.q_pe, w.q_re) = (q[0], q[1], q[2], q[3]);
+    w.r = r;
+    w.rho = rho;
+    w.to_array()
 }
 
 /// dV/dt along the model's own f, with V read from the generated terminal-cost gradient.
 fn lyapunov_rate(x: &State, u: &Input) -> f64 {
     let p = params([1.0; 4], [1.0; 12], 1.0);
-    let (mut grad, mut dx) = ([0.0; 14], [0.0; 14]);
+    let (mut grad, mut dx) = ([0.0; NX], [0.0; NX]);
     VisualServo::phix(x, &p, &mut grad);
     VisualServo::f(x, u, &p, &mut dx);
     grad.iter().zip(&dx).map(|(a, b)| a * b).sum()
@@ -44,7 +45,7 @@ fn error_vector(x: &State) -> [f64; 12] {
 
 /// A state whose rotations have |theta| <= max_angle (unit quaternions).
 fn random_state(rng: &mut Rng, max_angle: f64) -> State {
-    let mut x = [0.0; 14];
+    let mut x = [0.0; NX];
     for (pos, quat) in [(0, 3), (7, 10)] {
         x[pos..pos + 3].copy_from_slice(&rng.normals::<3>(0.3));
         let axis: [f64; 3] = rng.normals(1.0);

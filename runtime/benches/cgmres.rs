@@ -6,23 +6,19 @@
 //! outside the timed region), after a warm-up that grows the horizon to its final length,
 //! so the timings are of representative iterates, not of a frozen or converged state.
 //!
-//! Run: `cargo bench -p runtime --bench cgmres -- --warm-up-time 1 --measurement-time 3`.
+//! Run: `cargo bench -p pvfc --bench cgmres -- --warm-up-time 1 --measurement-time 3`.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pvfc::cgmres::{Cgmres, Settings, Shooting};
-use pvfc::kernels::OcpModel;
-use pvfc::kernels::visual_servo::VisualServo;
+use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
 
-const P_SIM: [f64; 17] = [
-    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
-    30.0, 300.0, 1.0,
-];
 const DT: f64 = 0.002;
 
-fn initial_state() -> [f64; 14] {
+fn initial_state() -> [f64; NX] {
     let c = core::f64::consts::FRAC_1_SQRT_2;
     [
         0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
@@ -30,9 +26,9 @@ fn initial_state() -> [f64; 14] {
 }
 
 /// Explicit Euler step of the plant under the held input (cheap; only keeps x moving).
-fn plant(x: &mut [f64; 14], u: &[f64; 12]) {
-    let mut dx = [0.0; 14];
-    VisualServo::f(x, u, &P_SIM, &mut dx);
+fn plant(x: &mut [f64; NX], u: &[f64; NU], p: &[f64; NP]) {
+    let mut dx = [0.0; NX];
+    VisualServo::f(x, u, p, &mut dx);
     for (a, d) in x.iter_mut().zip(&dx) {
         *a += DT * d;
     }
@@ -40,6 +36,7 @@ fn plant(x: &mut [f64; 14], u: &[f64; 12]) {
 
 fn bench_updates(c: &mut Criterion) {
     let cases = [("T=0.04s N=10", 0.04, 10), ("T=10s N=200", 10.0, 200)];
+    let p = pvfc_tests::paper_weights("paper-simulation").to_array();
     let mut group = c.benchmark_group("cgmres_update");
     for (label, tf, n) in cases {
         for shooting in [Shooting::Single, Shooting::Multiple] {
@@ -47,13 +44,13 @@ fn bench_updates(c: &mut Criterion) {
             s.n = n;
             s.kmax = 10;
             s.shooting = shooting;
-            let mut solver = Cgmres::<VisualServo, 14, 12, 17>::new(s, P_SIM).unwrap();
+            let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(s, p).unwrap();
             let mut x = initial_state();
             let mut t = 0.0;
             // Warm-up: 0.5 s of closed loop, the horizon reaches 99% of T_f.
             for _ in 0..250 {
                 solver.update(t, &x).unwrap();
-                plant(&mut x, solver.u0());
+                plant(&mut x, solver.u0(), &p);
                 t += DT;
             }
             // Measured updates cover 0.5 s .. 1.5 s of the scenario, then restart from the
@@ -74,7 +71,7 @@ fn bench_updates(c: &mut Criterion) {
                         let status = solver.update(black_box(t), black_box(&x)).unwrap();
                         total += start.elapsed();
                         black_box(status);
-                        plant(&mut x, solver.u0());
+                        plant(&mut x, solver.u0(), &p);
                         t += DT;
                         since += 1;
                     }

@@ -17,16 +17,16 @@
 //! machine. (Valgrind 3.19 cannot run AVX-512 code: count a generic or x86-64-v3 build.)
 
 use std::cell::Cell;
+use std::sync::LazyLock;
 
 use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
-use pvfc::kernels::OcpModel;
+use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 
 const DT: f64 = 0.002;
-const P_SIM: [f64; NP] = [
-    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
-    30.0, 300.0, 1.0,
-];
+/// The paper's Section 4 weights, from its scenario file.
+static P_SIM: LazyLock<[f64; NP]> =
+    LazyLock::new(|| pvfc_tests::paper_weights("paper-simulation").to_array());
 
 thread_local! {
     static CALLS: [Cell<u64>; 9] = Default::default();
@@ -199,14 +199,14 @@ fn main() {
         Some("run") => {
             let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
             let mut solver =
-                Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), P_SIM).unwrap();
+                Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
             let worst = run(&mut solver, updates);
             println!("{shooting:?} shooting, {case}: {updates} updates, max |F| = {worst:e}");
         }
         Some("count") | None => {
             for shooting in [Shooting::Single, Shooting::Multiple] {
                 let mut solver =
-                    Cgmres::<Counting, NX, NU, NP>::new(settings_for(shooting), P_SIM).unwrap();
+                    Cgmres::<Counting, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
                 run(&mut solver, 200);
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
@@ -240,7 +240,7 @@ fn main() {
             let mut means = Vec::with_capacity(batches);
             for _ in 0..batches {
                 let mut solver =
-                    Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), P_SIM).unwrap();
+                    Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
                 means.push(timed_run(&mut solver));
             }
             means.sort_by(f64::total_cmp);

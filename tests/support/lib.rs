@@ -8,6 +8,26 @@
 
 pub mod alloc_counter;
 
+/// The `[weights]` table of a shipped scenario file (`"paper-simulation"` or
+/// `"paper-experiment"`) as the paper model's named parameters: the one place the tests,
+/// benchmarks and examples take the paper's weights from, so a parameter added to the
+/// model's derivation needs no edit here (it fails, naming the key, until the scenario
+/// files give it a value, or it takes its documented default).
+pub fn paper_weights(scenario: &str) -> pvfc_kernels::visual_servo::Params {
+    let path = workspace_root().join(format!("scenarios/{scenario}.toml"));
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{}: cannot read: {e}", path.display()));
+    let table: toml::Table = toml::from_str(&text)
+        .unwrap_or_else(|e| panic!("{}: not TOML: {e}", path.display()));
+    let weights = table
+        .get("weights")
+        .unwrap_or_else(|| panic!("{}: no [weights] table", path.display()))
+        .clone();
+    weights
+        .try_into()
+        .unwrap_or_else(|e| panic!("{}: [weights]: {e}", path.display()))
+}
+
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 
