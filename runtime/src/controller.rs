@@ -15,7 +15,7 @@ use core::fmt;
 use generated::visual_servo::{NP, NU, NX, VisualServo};
 
 use crate::camera::{CameraModel, Features};
-use crate::cgmres::{Cgmres, Settings, SolverError, Status};
+use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, StartSettings, Status};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
 use crate::se3::{self, ErrorState, Pose, Twist};
@@ -231,6 +231,20 @@ impl RecedingHorizonController {
         &self.last
     }
 
+    /// How the horizon problem is first solved ([`StartSettings`]: by default minimising the
+    /// cost, with a saddle start an error); applies to the next initial solve, i.e. the
+    /// first call or the first after a [`reset`](Self::reset).
+    pub fn set_start(&mut self, start: StartSettings) {
+        self.solver.set_start(start);
+    }
+
+    /// What the initial solve found: the cost `J`, `|F|`, the smallest curvature estimate,
+    /// the iterations and whether it is a local minimum (see [`StartReport`]); `None`
+    /// before the first call and after a reset.
+    pub fn start_report(&self) -> Option<&StartReport> {
+        self.solver.start_report()
+    }
+
     /// The underlying solver (for its settings, full input sequence or a refine).
     pub fn solver_mut(&mut self) -> &mut VisualServoSolver {
         &mut self.solver
@@ -417,6 +431,28 @@ mod tests {
         );
         assert!(PassivityController::with_gain([1.0; 12]).is_ok());
         assert!(PassivityController::with_gain([f64::NAN; 12]).is_err());
+    }
+
+    #[test]
+    fn start_settings_and_report_reach_the_solver() {
+        let mut rhc = RecedingHorizonController::new(
+            Settings::new(0.04, 0.002),
+            &Weights::paper_simulation(),
+        )
+        .unwrap();
+        assert!(rhc.start_report().is_none());
+        let start = StartSettings {
+            method: crate::cgmres::StartMethod::Newton,
+            accept_saddle: true,
+        };
+        rhc.set_start(start);
+        assert_eq!(rhc.solver_mut().start_settings(), &start);
+        let x = se3::pack_state(&Pose::identity(), &Pose::identity());
+        let report = rhc.solver_mut().initialize(0.0, &x).unwrap();
+        assert_eq!(rhc.start_report(), Some(&report));
+        assert_eq!(report.method, crate::cgmres::StartMethod::Newton);
+        rhc.reset();
+        assert!(rhc.start_report().is_none());
     }
 
     #[test]

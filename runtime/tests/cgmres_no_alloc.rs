@@ -1,6 +1,7 @@
 //! Proof that C/GMRES updates never touch the heap: a counting global allocator wraps the
 //! system one, and the count over many updates (including the first, which runs the
-//! initial Newton solve) must be exactly zero.
+//! initial solve) must be exactly zero, for either start method and every path of the
+//! start (trust region, Newton, curvature check, saddle escape, saddle error).
 //!
 //! Counted with the allocator in `alloc_counter`.
 
@@ -8,10 +9,10 @@ mod alloc_counter;
 mod cgmres_common;
 
 use alloc_counter::allocations;
-use cgmres_common::plant;
+use cgmres_common::{P_SIM, plant, sim_initial_state};
 use generated::lq::Lq;
 use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, Settings, Shooting};
+use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod, StartSettings};
 
 /// Runs `steps` closed-loop updates and returns the allocations they made.
 fn count_updates<M, const NX: usize, const NU: usize, const NP: usize>(
@@ -58,15 +59,41 @@ fn updates_do_not_allocate() {
 
         let mut s = Settings::new(0.04, 0.002);
         s.shooting = shooting;
-        let p = [
-            0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0,
-            30.0, 30.0, 30.0, 300.0, 1.0,
-        ];
-        let c = core::f64::consts::FRAC_1_SQRT_2;
-        let x0 = [
-            0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
-        ];
-        let vs = count_updates::<VisualServo, 14, 12, 17>(s, p, x0, 500);
+        let vs = count_updates::<VisualServo, 14, 12, 17>(s, P_SIM, sim_initial_state(), 500);
         assert_eq!(vs, 0, "visual servo {shooting:?}");
     }
+}
+
+/// The long fixed horizon, where the Newton start ends at a saddle: the minimising start
+/// from `U = 0`, the Newton start with its saddle error and with the saddle accepted, and
+/// the minimising start from that saddle (which escapes it) all run without allocating.
+#[test]
+fn initial_solves_do_not_allocate() {
+    let mut s = Settings::new(1.0, 0.002);
+    s.alpha = 0.0;
+    let x0 = sim_initial_state();
+    let mut solver = Cgmres::<VisualServo, 14, 12, 17>::new(s, P_SIM).unwrap();
+    let newton = |accept_saddle| StartSettings {
+        method: StartMethod::Newton,
+        accept_saddle,
+    };
+    let mut escapes = 0;
+    let count = allocations(|| {
+        let minimum = solver.initialize(0.0, &x0).unwrap();
+        assert!(minimum.is_minimum);
+        solver.reset();
+        solver.set_start(newton(false));
+        let e = solver.update(0.0, &x0).unwrap_err();
+        assert!(matches!(e, SolverError::SaddleStart { .. }));
+        solver.reset();
+        solver.set_start(newton(true));
+        solver.update(0.0, &x0).unwrap();
+        solver.reset();
+        solver.initialize(0.0, &x0).unwrap();
+        solver.set_start(StartSettings::default());
+        escapes = solver.initialize(0.0, &x0).unwrap().saddle_escapes;
+        solver.update(0.0, &x0).unwrap();
+    });
+    assert_eq!(count, 0);
+    assert!(escapes >= 1, "the escape path was not exercised");
 }

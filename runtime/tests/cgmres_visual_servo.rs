@@ -11,36 +11,18 @@
 
 mod cgmres_common;
 
-use cgmres_common::{SCHEMES, plant};
-use generated::OcpModel;
+use cgmres_common::{P_SIM, SCHEMES, plant, sim_initial_state, single_shooting};
 use generated::visual_servo::VisualServo;
-use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError};
+use runtime::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod, StartSettings};
 
 type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
 
 const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
 
-/// Paper simulation (Section 4): q_pc, q_rc, q_pe, q_re, r_1..r_12, rho.
-const P_SIM: [f64; 17] = [
-    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
-    30.0, 300.0, 1.0,
-];
-
 /// Paper experiment (Section 5).
 const P_EXP: [f64; 17] = [
     0.008, 0.005, 0.2, 0.15, 1.5, 1.5, 1.75, 0.8, 0.8, 0.8, 0.05, 0.05, 0.05, 0.06, 0.06, 0.06, 1.0,
 ];
-
-/// Simulation start with `g_cd = g_cd_f` and an exact estimate (`g_ee = I`):
-/// `p_co = (0.2, 0.2, -1.35)`, `R_co = I`, `p_cd = (-0.22, -0.31, -1.35)`,
-/// `R_cd = rot_z(pi/2)`, so `p_ec = R_cd^T (p_co - p_cd) = (0.51, -0.42, 0)` and
-/// `R_ec = R_cd^T R_co = rot_z(-pi/2)`.
-fn sim_initial_state() -> [f64; 14] {
-    let c = core::f64::consts::FRAC_1_SQRT_2;
-    [
-        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
-    ]
-}
 
 /// Experiment start: `p_co = (0.2, 0, -1.3)`, `R_co = rot_y(pi/12)`, `p_cd = (0.03, 0, -0.6)`,
 /// `R_cd = I`, so `p_ec = (0.17, 0, -0.7)` and `q_ec = (cos(pi/24), 0, sin(pi/24), 0)`.
@@ -64,34 +46,12 @@ fn exp_initial_state() -> [f64; 14] {
     ]
 }
 
-/// `|F(0, x, t)|`, the optimality residual of applying no input, by an independent
-/// single-shooting sweep written here: the natural scale of `F` (at the optimum its two
-/// terms `2 R u` and `f_u^T lambda` cancel, each being about this large).
+/// `|F(0, x, t)|`, the optimality residual of applying no input, by the tests' own
+/// single-shooting sweep: the natural scale of `F` (at the optimum its two terms `2 R u` and
+/// `f_u^T lambda` cancel, each being about this large).
 fn zero_input_residual(p: &[f64; 17], x: &[f64; 14], dtau: f64, n: usize) -> f64 {
-    let u = [0.0; 12];
-    let mut xs = vec![*x];
-    for i in 0..n {
-        let mut dx = [0.0; 14];
-        VisualServo::f(&xs[i], &u, p, &mut dx);
-        let mut next = xs[i];
-        for (a, d) in next.iter_mut().zip(&dx) {
-            *a += dtau * d;
-        }
-        xs.push(next);
-    }
-    let mut lmd = [0.0; 14];
-    VisualServo::phix(&xs[n], p, &mut lmd);
-    let mut sum = 0.0;
-    for xi in xs[..n].iter().rev() {
-        let (mut hu, mut hx) = ([0.0; 12], [0.0; 14]);
-        VisualServo::hu(xi, &u, &lmd, p, &mut hu);
-        VisualServo::hx(xi, &u, &lmd, p, &mut hx);
-        sum += hu.iter().map(|v| v * v).sum::<f64>();
-        for (l, h) in lmd.iter_mut().zip(&hx) {
-            *l += dtau * h;
-        }
-    }
-    sum.sqrt()
+    let (_, f) = single_shooting::<VisualServo, 14, 12, 17>(p, x, dtau, &vec![0.0; n * 12]);
+    f.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 /// Newton from a copy of the continuation's iterate must reach rounding level in at most
@@ -162,10 +122,11 @@ fn closed_loop_residual_is_second_order_in_the_period() {
     }
 }
 
-/// Every horizon of the paper, with a growing horizon and with the fixed horizon from
-/// t = 0 that made an undamped single-shooting start diverge (SPEC section 4), in both
-/// shooting variants: each run completes, the residual stays below that of doing nothing
-/// and a Newton re-solve at the end confirms the iterate tracks the optimum.
+/// Every horizon of the paper, with a growing horizon and with a fixed horizon from t = 0
+/// (where an undamped Newton start diverges and a damped one can end at a saddle), in both
+/// shooting variants, with the default start: it is a minimum, each run completes, the
+/// residual stays below that of doing nothing and a Newton re-solve at the end confirms the
+/// iterate tracks the optimum.
 #[test]
 fn all_paper_horizons_run_with_bounded_residual() {
     let sim = (P_SIM, sim_initial_state(), 0.002, &[0.04, 0.4, 1.0][..]);
@@ -186,6 +147,7 @@ fn all_paper_horizons_run_with_bounded_residual() {
                     let mut solver = VsSolver::new(s, p).unwrap();
                     let init = solver.initialize(0.0, &x0).unwrap();
                     assert!(init.residual <= s.init_tol, "{what}: {init:?}");
+                    assert!(init.is_minimum, "{what}: {init:?}");
                     let mut x = x0;
                     let steps = (1.5 / dt) as usize;
                     let mut scale = 0.0;
@@ -208,24 +170,42 @@ fn all_paper_horizons_run_with_bounded_residual() {
     }
 }
 
-/// SPEC section 4's failing case: T = 1 s fixed, N = 10, from U = 0 at t = 0. The full
-/// Newton step overshoots (the line search has to shorten at least one step) and the damped
-/// iteration still converges.
-#[test]
-fn fixed_one_second_horizon_start_needs_and_gets_damping() {
-    let mut s = Settings::new(1.0, 0.002);
-    s.alpha = 0.0;
+/// A solver with the damped Newton start (the old default) whose saddles are accepted:
+/// reported in the start report, not turned into errors.
+fn newton_start_solver(s: Settings) -> VsSolver {
     let mut solver = VsSolver::new(s, P_SIM).unwrap();
-    let report = solver.initialize(0.0, &sim_initial_state()).unwrap();
-    assert!(report.residual <= s.init_tol, "{report:?}");
-    assert!(report.damped_steps >= 1, "{report:?}");
+    solver.set_start(StartSettings {
+        method: StartMethod::Newton,
+        accept_saddle: true,
+    });
+    solver
 }
 
-/// The same start with the line search switched off, every Newton step taken in full: the
-/// first step overshoots, raising `|F|` from order one to millions (SPEC section 4's
-/// prototype, undamped, ended its start at |F| ~ 8e3), and ten full steps are still far from
-/// the solution that six damped ones reach. (Here the undamped iteration does find its way
-/// back, after 56 steps; the test does not depend on that.)
+/// The long fixed horizon (T = 1 s, N = 10, from U = 0 at t = 0) with the damped Newton
+/// start. Proves two things about that method: the full Newton step overshoots, so the line
+/// search has to shorten at least one step, after which the iteration converges in `|F|`;
+/// and `|F|` is all its line search tests, so what it converges to here is a saddle of the
+/// horizon cost, which the curvature check reports. (The default start minimises the cost
+/// instead: `cgmres_start.rs`.)
+#[test]
+fn fixed_one_second_horizon_newton_start_is_damped_and_ends_at_a_saddle() {
+    let mut s = Settings::new(1.0, 0.002);
+    s.alpha = 0.0;
+    let mut solver = newton_start_solver(s);
+    let report = solver.initialize(0.0, &sim_initial_state()).unwrap();
+    assert_eq!(report.method, StartMethod::Newton);
+    assert!(report.residual <= s.init_tol, "{report:?}");
+    assert!(report.damped_steps >= 1, "{report:?}");
+    assert!(!report.is_minimum, "{report:?}");
+}
+
+/// The same Newton start with the line search switched off, every step taken in full: the
+/// first step overshoots, raising `|F|` from order one to millions (a prototype of this
+/// controller, undamped, ended its start at |F| ~ 8e3 and the loop then diverged), and ten
+/// full steps are still far from the stationary point that six damped ones reach. (Here the
+/// undamped iteration does find its way back, after 56 steps; the test does not depend on
+/// that.) It is about Newton's convergence in `|F|` only, so the saddle it converges to is
+/// accepted.
 #[test]
 fn fixed_one_second_horizon_start_overshoots_without_damping() {
     let mut s = Settings::new(1.0, 0.002);
@@ -234,7 +214,7 @@ fn fixed_one_second_horizon_start_overshoots_without_damping() {
     let x0 = sim_initial_state();
     let mut first = s;
     first.init_max_iter = 1;
-    let mut solver = VsSolver::new(first, P_SIM).unwrap();
+    let mut solver = newton_start_solver(first);
     let r0 = solver.optimality_at(0.0, &x0).unwrap();
     let Err(SolverError::InitialSolveFailed { residual: r1, .. }) = solver.initialize(0.0, &x0)
     else {
@@ -243,16 +223,13 @@ fn fixed_one_second_horizon_start_overshoots_without_damping() {
     assert!(r1 > 1e3 * r0, "|F| {r0:e} -> {r1:e} after one full step");
 
     s.init_max_iter = 10;
-    let undamped = VsSolver::new(s, P_SIM).unwrap().initialize(0.0, &x0);
+    let undamped = newton_start_solver(s).initialize(0.0, &x0);
     assert!(
         matches!(undamped, Err(SolverError::InitialSolveFailed { residual, stalled: false, .. }) if residual > 1.0),
         "{undamped:?}"
     );
     s.newton_line_search = true;
-    let damped = VsSolver::new(s, P_SIM)
-        .unwrap()
-        .initialize(0.0, &x0)
-        .unwrap();
+    let damped = newton_start_solver(s).initialize(0.0, &x0).unwrap();
     assert!(damped.residual <= s.init_tol, "{damped:?}");
 }
 

@@ -3,13 +3,15 @@
 use core::fmt;
 
 use super::settings::SettingsError;
+use super::start::StartMethod;
 
 /// Why a solver could not be built or an update could not produce an input.
 ///
-/// After [`Diverged`](SolverError::Diverged), [`NonFinite`](SolverError::NonFinite) or
-/// [`InitialSolveFailed`](SolverError::InitialSolveFailed) the solver refuses further updates
-/// with [`NeedsReset`](SolverError::NeedsReset) until [`reset`](super::Cgmres::reset) is
-/// called, so that no poisoned iterate is ever continued silently.
+/// After [`Diverged`](SolverError::Diverged), [`NonFinite`](SolverError::NonFinite),
+/// [`InitialSolveFailed`](SolverError::InitialSolveFailed) or
+/// [`SaddleStart`](SolverError::SaddleStart) the solver refuses further updates with
+/// [`NeedsReset`](SolverError::NeedsReset) until [`reset`](super::Cgmres::reset) is called,
+/// so that no poisoned iterate is ever continued silently.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SolverError {
     /// A setting is out of range.
@@ -47,17 +49,37 @@ pub enum SolverError {
         /// Time of the update.
         t: f64,
     },
-    /// The damped Newton-GMRES solve did not reach its tolerance.
+    /// The initial solve (either start method) or a refine did not reach its tolerance.
     InitialSolveFailed {
-        /// Newton iterations performed.
+        /// Iterations performed (Newton steps or trust-region trial steps).
         iterations: usize,
         /// Final `|F|`.
         residual: f64,
         /// Requested tolerance.
         tolerance: f64,
-        /// True when the line search found no decrease (the iteration stalled) rather than
-        /// running out of iterations.
+        /// True when no step could decrease the residual (Newton's line search) or the
+        /// merit (the trust region shrank to nothing), rather than running out of
+        /// iterations.
         stalled: bool,
+    },
+    /// The initial solve converged, but to a saddle of the discretised cost, not a
+    /// minimum: the symmetric part of `F_U` has a clearly negative eigenvalue. The
+    /// continuation would track the saddle (and steer the wrong way with a healthy
+    /// residual), so the solver stops unless
+    /// [`StartSettings::accept_saddle`](super::StartSettings::accept_saddle) is set. The
+    /// full [`StartReport`](super::StartReport) is available from
+    /// [`Cgmres::start_report`](super::Cgmres::start_report).
+    SaddleStart {
+        /// The start method that converged there.
+        method: StartMethod,
+        /// Discretised cost `J` at the saddle.
+        cost: f64,
+        /// `|F|` there.
+        residual: f64,
+        /// Estimated smallest eigenvalue of the symmetric part of `F_U` (negative).
+        min_eigenvalue: f64,
+        /// Iterations of the start.
+        iterations: usize,
     },
     /// A previous update failed; call [`reset`](super::Cgmres::reset) first.
     NeedsReset,
@@ -92,14 +114,27 @@ impl fmt::Display for SolverError {
             } => {
                 write!(
                     f,
-                    "initial Newton-GMRES solve did not converge: |F| = {residual:e} after \
+                    "C/GMRES initial solve did not converge: |F| = {residual:e} after \
                      {iterations} iterations (tolerance {tolerance:e})"
                 )?;
                 if *stalled {
-                    write!(f, "; the line search found no decrease")?;
+                    write!(f, "; no step decreased it any further")?;
                 }
                 Ok(())
             }
+            Self::SaddleStart {
+                method,
+                cost,
+                residual,
+                min_eigenvalue,
+                iterations,
+            } => write!(
+                f,
+                "C/GMRES initial solve ({method}) converged to a saddle of the horizon cost, \
+                 not a minimum: J = {cost:e}, |F| = {residual:e}, smallest eigenvalue of the \
+                 symmetric part of F_U {min_eigenvalue:e}, after {iterations} iterations; the \
+                 continuation would track the saddle (StartSettings::accept_saddle runs it anyway)"
+            ),
             Self::NeedsReset => write!(
                 f,
                 "C/GMRES solver is in a failed state; call reset() before updating again"

@@ -6,11 +6,22 @@
 //! GMRES on forward differences) per period instead of a Newton iteration. The solver is
 //! generic over any [`generated::OcpModel`], so each model's kernels are inlined.
 //!
+//! Which input a period applies: each [`Cgmres::update`] at `(t, x)` computes the rate `dU`,
+//! advances `U <- U + dU dt`, and the input to hold over `[t, t + dt)` is `u_0` of that
+//! updated sequence ([`Cgmres::u0`]), as autogenu does; the very first update applies `u_0`
+//! of the initial solution advanced once in the same way.
+//!
+//! Only the stationary point the continuation starts from is tracked, so the initial solve
+//! must find a minimum of the horizon cost, not just a zero of `F`: by default it minimises
+//! the cost and then checks the curvature there ([`StartSettings`], [`StartReport`]).
+//!
 //! Modules, one job each: [`settings`](Settings) (validated configuration), `gmres`
 //! (matrix-free GMRES with breakdown handling), `single` and `multiple` (the two shooting
-//! discretisations of `F` and their Jacobian products), `newton` (damped Newton-GMRES for
-//! the initial solution), `solver` (the [`Cgmres`] type that owns all buffers), `error`,
-//! `vector` (GMRES's vector kernels, with summation orders fixed for every CPU target).
+//! discretisations of `F` and their Jacobian products; `single` also the cost), `start`
+//! (the initial solve and its report), `trust_region` (the minimising start), `newton`
+//! (damped Newton-GMRES: the other start, and refining), `lanczos` (the curvature check),
+//! `solver` (the [`Cgmres`] type that owns all buffers), `error`, `vector` (GMRES's vector
+//! kernels, with summation orders fixed for every CPU target).
 //!
 //! ```
 //! use generated::lq::Lq;
@@ -31,14 +42,18 @@
 
 mod error;
 mod gmres;
+mod lanczos;
 mod multiple;
 mod newton;
 mod settings;
 mod single;
 mod solver;
+mod start;
+mod trust_region;
 mod vector;
 
 pub use error::SolverError;
 pub use newton::NewtonReport;
 pub use settings::{JacobianPoint, Settings, SettingsError, Shooting};
 pub use solver::{Cgmres, Status};
+pub use start::{StartMethod, StartReport, StartSettings};

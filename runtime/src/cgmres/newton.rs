@@ -1,14 +1,17 @@
-//! Damped Newton-GMRES on `F(U, x, t) = 0` for the initial solution (and for refining a
-//! continuation iterate).
+//! Damped Newton-GMRES on `F(U, x, t) = 0`: the initial solution when
+//! [`StartMethod::Newton`](super::StartMethod) is chosen, and refining a continuation
+//! iterate.
 //!
 //! An undamped Newton start from `U = 0` on a long fixed horizon overshoots into a region
-//! where the single-shooting residual is huge and the loop never recovers (SPEC section 4).
-//! A backtracking line search on `|F|` makes every accepted step decrease the residual: the
-//! inexact Newton direction `d` with `|F + J d| < |F|` is a descent direction of `|F|^2`, so
-//! a small enough step always satisfies the Armijo condition unless rounding (the residual
-//! floor) or a wrong Jacobian prevents it, which is then reported as a stall. The search
-//! can be switched off (`Settings::newton_line_search`): every step is then taken in full,
-//! which is SPEC section 4's undamped start.
+//! where the single-shooting residual is huge, and the loop never recovers. A backtracking
+//! line search on `|F|` makes every accepted step decrease the residual: the inexact Newton
+//! direction `d` with `|F + J d| < |F|` is a descent direction of `|F|^2`, so a small enough
+//! step always satisfies the Armijo condition unless rounding (the residual floor) or a
+//! wrong Jacobian prevents it, which is then reported as a stall. The search can be
+//! switched off (`Settings::newton_line_search`): every step is then taken in full.
+//!
+//! Every stationary point of the horizon cost passes this line search, saddles included;
+//! the minimising start is in `trust_region`.
 
 use generated::OcpModel;
 
@@ -19,8 +22,9 @@ use super::solver::Workspace;
 use super::vector::norm;
 
 /// Restarts of the inner GMRES per Newton step; with the restart length `init_kmax` this
-/// bounds the work of one step.
-const MAX_RESTARTS: usize = 20;
+/// bounds the work of one step (and the trust-region start gives its conjugate gradients
+/// the same budget of products).
+pub(crate) const MAX_RESTARTS: usize = 20;
 /// Step halvings before the line search gives up (a step of `2^-40` is no progress).
 const MAX_HALVINGS: usize = 40;
 /// Armijo sufficient-decrease constant on `|F|`.
@@ -39,7 +43,8 @@ pub struct NewtonReport {
     pub gmres_iterations: usize,
 }
 
-/// Problem data of one Newton solve.
+/// Problem data of one Newton-type solve (Newton-GMRES, or the trust-region start, which
+/// ignores `line_search`).
 pub(crate) struct Problem<'a, const NX: usize, const NP: usize> {
     pub(crate) p: &'a [f64; NP],
     pub(crate) x0: &'a [f64; NX],
@@ -52,6 +57,13 @@ pub(crate) struct Problem<'a, const NX: usize, const NP: usize> {
     /// Backtrack on `|F|` ([`Settings::newton_line_search`](super::Settings)); `false` takes
     /// every step in full.
     pub(crate) line_search: bool,
+}
+
+/// Inexact Newton forcing: the inner solve of a step at residual `r` stops at `min(0.1, r)
+/// r`, which gives superlinear convergence without solving the early, far-from-optimal
+/// steps accurately.
+pub(crate) fn forcing(r: f64) -> f64 {
+    r.min(0.1) * r
 }
 
 /// Runs Newton (damped unless the line search is off) from the given `u`, which holds the
@@ -88,9 +100,7 @@ where
             *bi = -fi;
         }
         w.step.iter_mut().for_each(|s| *s = 0.0);
-        // Inexact Newton forcing term min(0.1, |F|): superlinear convergence without solving
-        // the early, far-from-optimal steps accurately.
-        let target = r.min(0.1) * r;
+        let target = forcing(r);
         {
             let xs = &mut w.xs_p;
             let mut op = ForwardDifference {

@@ -62,12 +62,17 @@ pub struct Settings {
     /// Krylov dimension of the continuation's GMRES (>= 1); it is capped at the number of
     /// unknowns `N * NU`, beyond which GMRES has nothing left to add.
     pub kmax: usize,
-    /// Tolerance on `|F|` for the initial Newton solve (> 0).
+    /// Tolerance on `|F|` for the initial solve, by either start method (> 0).
     pub init_tol: f64,
-    /// Newton iteration limit of the initial solve (>= 1).
+    /// Iteration limit of the initial solve (>= 1): Newton steps, or trust-region trial
+    /// steps (accepted or not) of the minimising start.
     pub init_max_iter: usize,
-    /// Krylov dimension of each (restarted) GMRES inside a Newton step (>= 1); larger than
-    /// `kmax` because a Newton step must be accurate, not just a good direction.
+    /// Krylov dimension of the initial solve's inner iterations (>= 1): each (restarted)
+    /// GMRES inside a Newton step; for the minimising start, the conjugate gradients of a
+    /// trust-region step get the same budget of products as a Newton step's restarts (20
+    /// times this). Also the number of Lanczos directions of the curvature check that
+    /// follows either start (capped at `N * NU`). Larger than `kmax` because a start must
+    /// be accurate, not just a good direction.
     pub init_kmax: usize,
     /// `|F|` above which an update reports divergence instead of continuing (> 0; may be
     /// `f64::INFINITY` to disable the check). For multiple shooting the bound applies to the
@@ -77,10 +82,11 @@ pub struct Settings {
     pub shooting: Shooting,
     /// Where single shooting's Jacobian products are taken (ignored by multiple shooting).
     pub jacobian_at: JacobianPoint,
-    /// Whether the Newton-GMRES solves (the initial one and re-solves) shorten a step by
-    /// backtracking until `|F|` decreases enough. Without it every Newton step is taken in
-    /// full, which converges quadratically near a solution but, from a poor start such as
-    /// `U = 0` on a long fixed horizon, overshoots and fails (SPEC section 4).
+    /// Whether the Newton-GMRES solves (the [`StartMethod::Newton`](super::StartMethod)
+    /// start and [`refine`](super::Cgmres::refine)) shorten a step by backtracking until
+    /// `|F|` decreases enough. Without it every Newton step is taken in full, which
+    /// converges quadratically near a solution but, from a poor start such as `U = 0` on a
+    /// long fixed horizon, overshoots and fails. Not used by the minimising start.
     pub newton_line_search: bool,
 }
 
@@ -91,9 +97,18 @@ impl Settings {
     /// forward-difference truncation against rounding for residuals of order one),
     /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
     /// single shooting with Jacobian products at the current point
-    /// ([`JacobianPoint::Current`]), initial solve to `|F| <= 1e-10` in at most 50 damped
-    /// (line-search) Newton steps with 50-dimensional Krylov spaces, and a divergence
-    /// bound of `1e6` on `|F|`.
+    /// ([`JacobianPoint::Current`]), initial solve to `|F| <= 1e-10` in at most 50 steps
+    /// with 50-dimensional Krylov spaces (and a 50-direction curvature check), the Newton
+    /// solves damped by a line search, and a divergence bound of `1e6` on `|F|`.
+    ///
+    /// How the initial problem is solved is set apart from these, by
+    /// [`StartSettings`](super::StartSettings) on the built solver
+    /// ([`Cgmres::set_start`](super::Cgmres::set_start)), because it sizes no buffer and
+    /// may change between runs. Its defaults: the start minimises the horizon cost
+    /// ([`StartMethod::Minimize`](super::StartMethod::Minimize), trust-region Newton-CG;
+    /// the old damped Newton on `|F|` is [`StartMethod::Newton`](super::StartMethod::Newton)),
+    /// and a start that the curvature check finds to be a saddle is an error
+    /// (`accept_saddle = false`).
     pub fn new(tf: f64, dt: f64) -> Self {
         Self {
             n: 10,

@@ -11,6 +11,7 @@ use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
 use super::settings::{JacobianPoint, Settings, Shooting};
 use super::single::{self, ForwardDifference, add_scaled};
+use super::start::{self, StartReport, StartSettings, StartWork};
 use super::vector::norm;
 
 /// Health of one continuation update.
@@ -79,9 +80,11 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 /// Continuation/GMRES receding-horizon solver (Ohtsuka 2004) for a model `M`.
 ///
 /// Lifecycle: [`new`](Self::new) allocates everything; the first [`update`](Self::update)
-/// (or an explicit [`initialize`](Self::initialize)) solves the initial problem by damped
-/// Newton-GMRES; each further update advances the iterate by one control period without
-/// allocating. Any failure leaves the solver refusing updates until [`reset`](Self::reset).
+/// (or an explicit [`initialize`](Self::initialize)) solves the initial problem, by default
+/// minimising the horizon cost ([`StartSettings`]), and checks that the result is a
+/// minimum; each further update advances the iterate by one control period. Neither the
+/// initial solve nor any update allocates. Any failure leaves the solver refusing updates
+/// until [`reset`](Self::reset).
 #[derive(Debug, Clone)]
 pub struct Cgmres<M, const NX: usize, const NU: usize, const NP: usize> {
     settings: Settings,
@@ -96,6 +99,9 @@ pub struct Cgmres<M, const NX: usize, const NU: usize, const NP: usize> {
     el: Vec<[f64; NX]>,
     work: Workspace<NX, NU>,
     gmres: Gmres,
+    start: StartSettings,
+    start_work: StartWork<NU>,
+    start_report: Option<StartReport>,
     u0: [f64; NU],
     status: Status,
     model: PhantomData<fn() -> M>,
@@ -128,6 +134,9 @@ where
             el: vec![[0.0; NX]; n + 1],
             work: Workspace::new(n),
             gmres: Gmres::new(n * NU, settings.kmax.max(settings.init_kmax)),
+            start: StartSettings::default(),
+            start_work: StartWork::new(n, settings.init_kmax),
+            start_report: None,
             u0: [0.0; NU],
             status: Status::default(),
             model: PhantomData,
@@ -137,6 +146,24 @@ where
     /// The settings the solver was built with (fixed: they size the workspace).
     pub fn settings(&self) -> &Settings {
         &self.settings
+    }
+
+    /// How the initial problem is solved and whether a saddle is accepted.
+    pub fn start_settings(&self) -> &StartSettings {
+        &self.start
+    }
+
+    /// Changes how the next initial solve (the first update, or after a
+    /// [`reset`](Self::reset)) is done; [`StartSettings::default`] until then.
+    pub fn set_start(&mut self, start: StartSettings) {
+        self.start = start;
+    }
+
+    /// What the last initial solve found (cost, residual, curvature, iterations, whether it
+    /// is a minimum); `None` before the first and after a [`reset`](Self::reset). Also
+    /// set when the start was rejected as a saddle.
+    pub fn start_report(&self) -> Option<&StartReport> {
+        self.start_report.as_ref()
     }
 
     /// Current model parameters.
@@ -168,9 +195,10 @@ where
         self.phase == Phase::Running
     }
 
-    /// Input `u_0` to apply over the coming period: the first element of the sequence
-    /// advanced by the last successful update (as in Ohtsuka's and autogenu's codes); zero
-    /// before the first update. Errors never overwrite it with a non-finite value.
+    /// Input `u_0` to apply over the coming period: the first element of the sequence `U`
+    /// as updated by the last successful update, i.e. after `U <- U + dU dt` (as autogenu
+    /// does), not of the sequence the update started from; zero before the first update.
+    /// Errors never overwrite it with a non-finite value.
     pub fn u0(&self) -> &[f64; NU] {
         &self.u0
     }
@@ -198,20 +226,39 @@ where
         zero_x(&mut self.el);
         self.u0 = [0.0; NU];
         self.status = Status::default();
+        self.start_report = None;
         self.t0 = 0.0;
         self.phase = Phase::Uninitialized;
     }
 
-    /// Solves `F(U, x0, t0) = 0` by damped Newton-GMRES from the current `U` (zero after
-    /// construction or reset) and makes `t0` the origin of the horizon growth. With
-    /// `alpha > 0` the horizon at `t0` is zero and this is the pointwise problem
-    /// `H_u(x0, u, F_x(x0)) = 0` at every stage.
-    pub fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<NewtonReport, SolverError> {
+    /// Solves `F(U, x0, t0) = 0` from the current `U` (zero after construction or reset)
+    /// by the [`StartSettings`]' method, checks the curvature there, and makes `t0` the
+    /// origin of the horizon growth. With `alpha > 0` the horizon at `t0` is zero and this
+    /// is the pointwise problem `H_u(x0, u, F_x(x0)) = 0` at every stage (the minimising
+    /// start minimises each stage's Hamiltonian `H(x0, u, F_x(x0))`). The report is also kept for
+    /// [`start_report`](Self::start_report). A start at a saddle is
+    /// [`SolverError::SaddleStart`] unless [`StartSettings::accept_saddle`] is set.
+    pub fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
         check_finite("t", &[t0])?;
         check_finite("x", x0)?;
         self.t0 = t0;
-        let (tol, max_iter) = (self.settings.init_tol, self.settings.init_max_iter);
-        let report = self.newton(t0, x0, tol, max_iter)?;
+        let dtau = self.horizon(t0) / self.settings.n as f64;
+        let s = self.settings;
+        let prob = problem(&s, &self.p, x0, dtau, t0, s.init_tol, s.init_max_iter);
+        let result = start::solve::<M, NX, NU, NP>(
+            &prob,
+            self.start.method,
+            &mut self.u,
+            &mut self.work,
+            &mut self.gmres,
+            &mut self.start_work,
+        );
+        let report = self.adopt(result, x0, dtau)?;
+        self.start_report = Some(report);
+        if !report.is_minimum && !self.start.accept_saddle {
+            self.phase = Phase::Failed;
+            return Err(report.saddle_error());
+        }
         self.du.iter_mut().for_each(|a| *a = [0.0; NU]);
         self.u0 = self.u[0];
         self.phase = Phase::Running;
@@ -252,18 +299,22 @@ where
         max_iter: usize,
     ) -> Result<NewtonReport, SolverError> {
         let dtau = self.horizon(t) / self.settings.n as f64;
-        let prob = Problem {
-            p: &self.p,
-            x0: x,
-            dtau,
-            h: self.settings.h,
-            t,
-            kmax: self.settings.init_kmax,
-            tol,
-            max_iter,
-            line_search: self.settings.newton_line_search,
-        };
-        match newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres) {
+        let prob = problem(&self.settings, &self.p, x, dtau, t, tol, max_iter);
+        let result =
+            newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres);
+        self.adopt(result, x, dtau)
+    }
+
+    /// Ends a solve at `(x, dtau)` that left its inputs in `self.u`: on success, gives
+    /// multiple shooting the trajectory that goes with them; on failure, leaves the solver
+    /// needing a reset.
+    fn adopt<R>(
+        &mut self,
+        result: Result<R, SolverError>,
+        x: &[f64; NX],
+        dtau: f64,
+    ) -> Result<R, SolverError> {
+        match result {
             Ok(report) => {
                 // Multiple shooting starts from the consistent trajectory of U (zero
                 // defects): its own sweep, injecting nothing. Single shooting keeps no
@@ -523,6 +574,29 @@ where
             gmres_residual: rep.residual,
             gmres_iterations: rep.iterations,
         })
+    }
+}
+
+/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit.
+fn problem<'a, const NX: usize, const NP: usize>(
+    s: &Settings,
+    p: &'a [f64; NP],
+    x: &'a [f64; NX],
+    dtau: f64,
+    t: f64,
+    tol: f64,
+    max_iter: usize,
+) -> Problem<'a, NX, NP> {
+    Problem {
+        p,
+        x0: x,
+        dtau,
+        h: s.h,
+        t,
+        kmax: s.init_kmax,
+        tol,
+        max_iter,
+        line_search: s.newton_line_search,
     }
 }
 

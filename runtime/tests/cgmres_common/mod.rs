@@ -1,5 +1,7 @@
 //! Helpers shared by the C/GMRES integration tests: a plant integrator driven by the model's
-//! own `f`, and the exact discrete Riccati solution of the Euler-discretised LQ problem.
+//! own `f`, an independent single-shooting sweep (cost and residual), the paper's
+//! simulation weights and initial state for the visual-servo model, and the exact discrete
+//! Riccati solution of the Euler-discretised LQ problem.
 #![allow(dead_code)]
 
 use generated::OcpModel;
@@ -42,6 +44,79 @@ pub fn plant<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP
         }
     }
     x
+}
+
+/// Visual-servo weights of the paper's simulation (Section 4): q_pc, q_rc, q_pe, q_re,
+/// r_1..r_12, rho.
+pub const P_SIM: [f64; 17] = [
+    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
+    30.0, 300.0, 1.0,
+];
+
+/// Visual-servo simulation start with `g_cd = g_cd_f` and an exact estimate (`g_ee = I`):
+/// `p_co = (0.2, 0.2, -1.35)`, `R_co = I`, `p_cd = (-0.22, -0.31, -1.35)`,
+/// `R_cd = rot_z(pi/2)`, so `p_ec = R_cd^T (p_co - p_cd) = (0.51, -0.42, 0)` and
+/// `R_ec = R_cd^T R_co = rot_z(-pi/2)`.
+pub fn sim_initial_state() -> [f64; 14] {
+    let c = core::f64::consts::FRAC_1_SQRT_2;
+    [
+        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ]
+}
+
+/// The discretised cost `J = sum_i l(x_i, u_i) dtau + F(x_N)` and the optimality residual
+/// `F_i = H_u(x_i, u_i, lambda_{i+1})` of the inputs `u` (`NU` per stage, flattened) by
+/// single shooting, written here with plain loops and the model's kernels only, so that
+/// tests can check the solver against it. The costate recursion is the adjoint of the
+/// Euler map, so `dtau F` is the gradient of `J`.
+pub fn single_shooting<
+    M: OcpModel<NX, NU, NP>,
+    const NX: usize,
+    const NU: usize,
+    const NP: usize,
+>(
+    p: &[f64; NP],
+    x0: &[f64; NX],
+    dtau: f64,
+    u: &[f64],
+) -> (f64, Vec<f64>) {
+    let stages: Vec<[f64; NU]> = u
+        .chunks_exact(NU)
+        .map(|c| c.try_into().expect("NU inputs per stage"))
+        .collect();
+    let n = stages.len();
+    let mut xs = vec![*x0];
+    let mut cost = 0.0;
+    for (i, ui) in stages.iter().enumerate() {
+        let mut dx = [0.0; NX];
+        M::f(&xs[i], ui, p, &mut dx);
+        cost += dtau * M::l(&xs[i], ui, p);
+        let mut next = xs[i];
+        for (a, d) in next.iter_mut().zip(&dx) {
+            *a += dtau * d;
+        }
+        xs.push(next);
+    }
+    cost += M::terminal(&xs[n], p);
+    let mut lmd = [0.0; NX];
+    M::phix(&xs[n], p, &mut lmd);
+    let mut residual = vec![0.0; n * NU];
+    for i in (0..n).rev() {
+        let (mut hu, mut hx) = ([0.0; NU], [0.0; NX]);
+        M::hu(&xs[i], &stages[i], &lmd, p, &mut hu);
+        M::hx(&xs[i], &stages[i], &lmd, p, &mut hx);
+        residual[i * NU..(i + 1) * NU].copy_from_slice(&hu);
+        for (l, h) in lmd.iter_mut().zip(&hx) {
+            *l += dtau * h;
+        }
+    }
+    (cost, residual)
+}
+
+/// Rotation angle of a quaternion's rotation in degrees, `2 acos(|w| / |q|)` (in `[0, 180]`).
+pub fn rotation_angle_deg(q: &[f64]) -> f64 {
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    (2.0 * (q[0].abs() / norm).min(1.0).acos()).to_degrees()
 }
 
 /// Weights `[q1, q2, r, s1, s2]` of the LQ test problem.
