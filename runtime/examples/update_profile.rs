@@ -20,8 +20,8 @@ use std::cell::Cell;
 use std::sync::LazyLock;
 
 use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
-use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
 
 const DT: f64 = 0.002;
 /// The paper's Section 4 weights, from its scenario file.

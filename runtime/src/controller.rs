@@ -25,7 +25,7 @@ use pvfc_kernels::visual_servo::{self, NU, NX, VisualServo};
 use pvfc_kernels::{OcpModel, Parameters};
 
 use crate::camera::{CameraModel, Features};
-use crate::cgmres::{Cgmres, Settings, SolverError, Status};
+use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, StartSettings, Status};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
 use crate::se3::{ErrorState, PackedState, Pose, Twist};
@@ -313,6 +313,20 @@ impl<M: OcpModel<NX, NU, NP>, const NP: usize> RecedingHorizonController<M, NP> 
     /// Health of the last update; `optimality` (`|F|`) must be reported every step.
     pub fn status(&self) -> &Status {
         &self.last
+    }
+
+    /// How the horizon problem is first solved ([`StartSettings`]: by default minimising the
+    /// cost, with a saddle start an error); applies to the next initial solve, i.e. the
+    /// first call or the first after a [`reset`](Self::reset).
+    pub fn set_start(&mut self, start: StartSettings) {
+        self.solver.set_start(start);
+    }
+
+    /// What the initial solve found: the cost `J`, `|F|`, the smallest curvature estimate,
+    /// the iterations and whether it is a local minimum (see [`StartReport`]); `None`
+    /// before the first call and after a reset.
+    pub fn start_report(&self) -> Option<&StartReport> {
+        self.solver.start_report()
     }
 
     /// The underlying solver (for its settings, the full input sequence or a refine).
@@ -603,5 +617,24 @@ mod tests {
         assert_eq!((v[1].q_name, v[1].r_index), ("q_pe", 8));
         w.rho = f64::NAN;
         assert_eq!(theorem1_violations(&w).count(), 12);
+    }
+
+    #[test]
+    fn start_settings_and_report_reach_the_solver() {
+        let mut rhc =
+            RecedingHorizonController::new(Settings::new(0.04, 0.002), &weights()).unwrap();
+        assert!(rhc.start_report().is_none());
+        let start = StartSettings {
+            method: crate::cgmres::StartMethod::Newton,
+            accept_saddle: true,
+        };
+        rhc.set_start(start);
+        assert_eq!(rhc.solver_mut().start_settings(), &start);
+        let x = crate::se3::pack_state(&Pose::identity(), &Pose::identity());
+        let report = rhc.solver_mut().initialize(0.0, &x).unwrap();
+        assert_eq!(rhc.start_report(), Some(&report));
+        assert_eq!(report.method, crate::cgmres::StartMethod::Newton);
+        rhc.reset();
+        assert!(rhc.start_report().is_none());
     }
 }

@@ -17,8 +17,8 @@ pub fn paper_weights(scenario: &str) -> pvfc_kernels::visual_servo::Params {
     let path = workspace_root().join(format!("scenarios/{scenario}.toml"));
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("{}: cannot read: {e}", path.display()));
-    let table: toml::Table = toml::from_str(&text)
-        .unwrap_or_else(|e| panic!("{}: not TOML: {e}", path.display()));
+    let table: toml::Table =
+        toml::from_str(&text).unwrap_or_else(|e| panic!("{}: not TOML: {e}", path.display()));
     let weights = table
         .get("weights")
         .unwrap_or_else(|| panic!("{}: no [weights] table", path.display()))
