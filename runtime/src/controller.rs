@@ -25,7 +25,7 @@ use pvfc_kernels::visual_servo::{self, NU, NX, VisualServo};
 use pvfc_kernels::{OcpModel, Parameters};
 
 use crate::camera::{CameraModel, Features};
-use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, StartSettings, Status};
+use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
 use crate::se3::{ErrorState, PackedState, Pose, Twist};
@@ -313,13 +313,6 @@ impl<M: OcpModel<NX, NU, NP>, const NP: usize> RecedingHorizonController<M, NP> 
     /// Health of the last update; `optimality` (`|F|`) must be reported every step.
     pub fn status(&self) -> &Status {
         &self.last
-    }
-
-    /// How the horizon problem is first solved ([`StartSettings`]: by default minimising the
-    /// cost, with a saddle start an error); applies to the next initial solve, i.e. the
-    /// first call or the first after a [`reset`](Self::reset).
-    pub fn set_start(&mut self, start: StartSettings) {
-        self.solver.set_start(start);
     }
 
     /// What the initial solve found: the cost `J`, `|F|`, the smallest curvature estimate,
@@ -621,15 +614,11 @@ mod tests {
 
     #[test]
     fn start_settings_and_report_reach_the_solver() {
-        let mut rhc =
-            RecedingHorizonController::new(Settings::new(0.04, 0.002), &weights()).unwrap();
+        let mut s = Settings::new(0.04, 0.002);
+        s.start = crate::cgmres::StartMethod::Newton;
+        s.accept_saddle = true;
+        let mut rhc = RecedingHorizonController::new(s, &weights()).unwrap();
         assert!(rhc.start_report().is_none());
-        let start = StartSettings {
-            method: crate::cgmres::StartMethod::Newton,
-            accept_saddle: true,
-        };
-        rhc.set_start(start);
-        assert_eq!(rhc.solver_mut().start_settings(), &start);
         let x = crate::se3::pack_state(&Pose::identity(), &Pose::identity());
         let report = rhc.solver_mut().initialize(0.0, &x).unwrap();
         assert_eq!(rhc.start_report(), Some(&report));

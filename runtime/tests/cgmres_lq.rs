@@ -12,6 +12,7 @@ mod cgmres_common;
 
 use cgmres_common::{LQ_P, SCHEMES, dist, lq_riccati, plant};
 use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
+use pvfc::kernels::StateError;
 use pvfc::kernels::lq::Lq;
 
 type LqSolver = Cgmres<Lq, 2, 1, 5>;
@@ -339,14 +340,18 @@ fn non_finite_values_are_errors() {
         solver.update(0.0, &[1.0, 0.0]).unwrap();
         let u_before = solver.solution().to_vec();
         // Bad caller data: rejected without touching the solver.
-        assert!(matches!(
-            solver.update(0.01, &[1.0, f64::NAN]),
-            Err(SolverError::NonFiniteInput {
-                what: "x",
-                index: 1,
-                ..
-            })
-        ));
+        let e = solver.update(0.01, &[1.0, f64::NAN]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SolverError::InvalidState(StateError::NonFinite {
+                    component: "velocity",
+                    ..
+                })
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("velocity = NaN"), "{e}");
         assert!(matches!(
             solver.update(f64::INFINITY, &[1.0, 0.0]),
             Err(SolverError::NonFiniteInput { what: "t", .. })
@@ -418,4 +423,57 @@ fn multiple_shooting_defects_decay_after_a_jump() {
     let (before, jump, after) = (defects[49], defects[50], defects[55]);
     assert!(jump > 10.0 * before, "no jump: {before:e} -> {jump:e}");
     assert!(after < 0.1 * jump, "no decay: {jump:e} -> {after:e}");
+}
+
+/// Time must not run backwards; the rejected update leaves the solver as it was, and the
+/// next update at a later time continues exactly as if the bad call had not been made.
+#[test]
+fn an_update_before_the_previous_one_is_rejected() {
+    for shooting in BOTH {
+        let mut solver = LqSolver::new(settings(shooting, 10, 1.0, 0.0, 0.01), LQ_P).unwrap();
+        let mut twin = solver.clone();
+        for s in [&mut solver, &mut twin] {
+            s.update(0.0, &[1.0, 0.0]).unwrap();
+            s.update(0.01, &[1.0, 0.0]).unwrap();
+        }
+        let e = solver.update(0.005, &[1.0, 0.0]).unwrap_err();
+        assert_eq!(
+            e,
+            SolverError::TimeWentBackwards {
+                t: 0.005,
+                previous: 0.01
+            }
+        );
+        assert!(e.to_string().contains("t = 0.005 s"), "{e}");
+        assert_eq!(
+            solver.update(0.02, &[1.0, 0.0]),
+            twin.update(0.02, &[1.0, 0.0])
+        );
+        assert_eq!(solver.u0(), twin.u0());
+        // After a reset any time starts afresh.
+        solver.reset();
+        solver.update(-1.0, &[1.0, 0.0]).unwrap();
+    }
+}
+
+/// A horizon too long for the machine is an error naming the bytes, not an aborted process
+/// (50 million steps: the Krylov basis alone would be 51 x 5e7 doubles, 20 GB, and the
+/// visual-servo model's 12 inputs make it 245 GB).
+#[test]
+fn a_workspace_too_large_to_allocate_is_an_error() {
+    use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
+    // With overcommit forced on (`vm.overcommit_memory = 1`) the kernel grants any size and
+    // the zero fill would be killed instead; the fallible path is then not testable.
+    if std::fs::read_to_string("/proc/sys/vm/overcommit_memory").is_ok_and(|m| m.trim() == "1") {
+        eprintln!("skipped: vm.overcommit_memory = 1 grants every allocation");
+        return;
+    }
+    let mut s = Settings::new(1.0, 0.01);
+    s.n = 50_000_000;
+    let e = Cgmres::<VisualServo, NX, NU, NP>::new(s, [1.0; NP]).unwrap_err();
+    match e {
+        SolverError::Allocation { bytes } => assert!(bytes > 100_000_000_000, "{bytes}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(e.to_string().contains("cannot allocate"), "{e}");
 }

@@ -8,9 +8,9 @@
 mod cgmres_common;
 
 use cgmres_common::{P_SIM, plant, sim_initial_state};
-use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod, StartSettings};
+use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod};
 use pvfc::kernels::lq::Lq;
-use pvfc::kernels::visual_servo::VisualServo;
+use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 use pvfc_tests::alloc_counter::allocations;
 
 /// Runs `steps` closed-loop updates and returns the allocations they made.
@@ -58,7 +58,7 @@ fn updates_do_not_allocate() {
 
         let mut s = Settings::new(0.04, 0.002);
         s.shooting = shooting;
-        let vs = count_updates::<VisualServo, 14, 12, 17>(s, P_SIM, sim_initial_state(), 500);
+        let vs = count_updates::<VisualServo, NX, NU, NP>(s, *P_SIM, sim_initial_state(), 500);
         assert_eq!(vs, 0, "visual servo {shooting:?}");
     }
 }
@@ -71,25 +71,28 @@ fn initial_solves_do_not_allocate() {
     let mut s = Settings::new(1.0, 0.002);
     s.alpha = 0.0;
     let x0 = sim_initial_state();
-    let mut solver = Cgmres::<VisualServo, 14, 12, 17>::new(s, P_SIM).unwrap();
-    let newton = |accept_saddle| StartSettings {
-        method: StartMethod::Newton,
-        accept_saddle,
-    };
+    let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(s, *P_SIM).unwrap();
+    let newton = |accept_saddle| (StartMethod::Newton, accept_saddle);
     let mut escapes = 0;
     let count = allocations(|| {
         let minimum = solver.initialize(0.0, &x0).unwrap();
         assert!(minimum.is_minimum);
         solver.reset();
-        solver.set_start(newton(false));
+        {
+            let (method, accept) = newton(false);
+            solver.set_start(method, accept);
+        };
         let e = solver.update(0.0, &x0).unwrap_err();
         assert!(matches!(e, SolverError::SaddleStart { .. }));
         solver.reset();
-        solver.set_start(newton(true));
+        {
+            let (method, accept) = newton(true);
+            solver.set_start(method, accept);
+        };
         solver.update(0.0, &x0).unwrap();
         solver.reset();
         solver.initialize(0.0, &x0).unwrap();
-        solver.set_start(StartSettings::default());
+        solver.set_start(StartMethod::Minimize, false);
         escapes = solver.initialize(0.0, &x0).unwrap().saddle_escapes;
         solver.update(0.0, &x0).unwrap();
     });

@@ -13,14 +13,12 @@ mod cgmres_common;
 
 use cgmres_common::{LQ_P, P_SIM, plant, rotation_angle_deg, sim_initial_state, single_shooting};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
-use pvfc::cgmres::{
-    Cgmres, Settings, Shooting, SolverError, StartMethod, StartReport, StartSettings,
-};
+use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod, StartReport};
 use pvfc::kernels::OcpModel;
 use pvfc::kernels::lq::Lq;
-use pvfc::kernels::visual_servo::VisualServo;
+use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 
-type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
+type VsSolver = Cgmres<VisualServo, NX, NU, NP>;
 
 /// The paper's simulation horizons.
 const PAPER_HORIZONS: [f64; 3] = [0.04, 0.4, 1.0];
@@ -38,11 +36,8 @@ fn started(
     method: StartMethod,
     accept_saddle: bool,
 ) -> (VsSolver, Result<StartReport, SolverError>) {
-    let mut solver = VsSolver::new(s, P_SIM).unwrap();
-    solver.set_start(StartSettings {
-        method,
-        accept_saddle,
-    });
+    let mut solver = VsSolver::new(s, *P_SIM).unwrap();
+    solver.set_start(method, accept_saddle);
     let report = solver.initialize(0.0, &sim_initial_state());
     (solver, report)
 }
@@ -50,7 +45,7 @@ fn started(
 /// `J(U)` and its gradient `dtau F(U)` by the tests' sweep.
 fn cost_and_gradient(dtau: f64, u: &[f64]) -> (f64, DVector<f64>) {
     let x0 = sim_initial_state();
-    let (j, f) = single_shooting::<VisualServo, 14, 12, 17>(&P_SIM, &x0, dtau, u);
+    let (j, f) = single_shooting::<VisualServo, NX, NU, NP>(&P_SIM, &x0, dtau, u);
     (j, DVector::from_vec(f) * dtau)
 }
 
@@ -267,16 +262,13 @@ fn closed_loop_of_the_long_fixed_horizon_turns_towards_the_target() {
     let run = |method, shooting| {
         let mut s = fixed_horizon(1.0);
         s.shooting = shooting;
-        let mut solver = VsSolver::new(s, P_SIM).unwrap();
-        solver.set_start(StartSettings {
-            method,
-            accept_saddle: true,
-        });
+        let mut solver = VsSolver::new(s, *P_SIM).unwrap();
+        solver.set_start(method, true);
         let mut x = sim_initial_state();
         for k in 0..750 {
             let st = solver.update(k as f64 * dt, &x).unwrap();
             assert!(st.optimality < 1e-3, "{method:?} {shooting:?}: {st:?}");
-            x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+            x = plant::<VisualServo, NX, NU, NP>(&x, solver.u0(), &P_SIM, dt, 1);
         }
         rotation_angle_deg(&x[3..7])
     };
@@ -301,11 +293,8 @@ fn closed_loop_of_the_long_fixed_horizon_turns_towards_the_target() {
 fn newton_start_at_the_saddle_is_an_error_unless_accepted() {
     let s = fixed_horizon(1.0);
     let x0 = sim_initial_state();
-    let mut solver = VsSolver::new(s, P_SIM).unwrap();
-    solver.set_start(StartSettings {
-        method: StartMethod::Newton,
-        accept_saddle: false,
-    });
+    let mut solver = VsSolver::new(s, *P_SIM).unwrap();
+    solver.set_start(StartMethod::Newton, false);
     let e = solver.update(0.0, &x0).unwrap_err();
     let SolverError::SaddleStart {
         method,
@@ -349,14 +338,11 @@ fn newton_start_at_the_saddle_is_an_error_unless_accepted() {
 
     solver.reset();
     assert!(solver.start_report().is_none());
-    solver.set_start(StartSettings {
-        method: StartMethod::Newton,
-        accept_saddle: true,
-    });
+    solver.set_start(StartMethod::Newton, true);
     let mut x = x0;
     for k in 0..10 {
         solver.update(k as f64 * s.dt, &x).unwrap();
-        x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, s.dt, 1);
+        x = plant::<VisualServo, NX, NU, NP>(&x, solver.u0(), &P_SIM, s.dt, 1);
     }
     let rep = solver.start_report().unwrap();
     assert!(!rep.is_minimum, "{rep:?}");
@@ -372,7 +358,7 @@ fn minimising_start_escapes_a_saddle_it_starts_on() {
     let (mut solver, saddle) = started(fixed_horizon(1.0), StartMethod::Newton, true);
     let saddle = saddle.unwrap();
     assert!(!saddle.is_minimum);
-    solver.set_start(StartSettings::default());
+    solver.set_start(StartMethod::Minimize, false);
     let rep = solver.initialize(0.0, &sim_initial_state()).unwrap();
     assert!(rep.is_minimum && rep.saddle_escapes >= 1, "{rep:?}");
     let (_, from_zero) = started(fixed_horizon(1.0), StartMethod::Minimize, false);

@@ -11,22 +11,17 @@
 
 mod cgmres_common;
 
-use cgmres_common::{P_SIM, SCHEMES, plant, sim_initial_state, single_shooting};
-use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod, StartSettings};
-use pvfc::kernels::visual_servo::VisualServo;
+use cgmres_common::{P_EXP, P_SIM, SCHEMES, plant, sim_initial_state, single_shooting};
+use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod};
+use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 
-type VsSolver = Cgmres<VisualServo, 14, 12, 17>;
+type VsSolver = Cgmres<VisualServo, NX, NU, NP>;
 
 const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
 
-/// Paper experiment (Section 5).
-const P_EXP: [f64; 17] = [
-    0.008, 0.005, 0.2, 0.15, 1.5, 1.5, 1.75, 0.8, 0.8, 0.8, 0.05, 0.05, 0.05, 0.06, 0.06, 0.06, 1.0,
-];
-
 /// Experiment start: `p_co = (0.2, 0, -1.3)`, `R_co = rot_y(pi/12)`, `p_cd = (0.03, 0, -0.6)`,
 /// `R_cd = I`, so `p_ec = (0.17, 0, -0.7)` and `q_ec = (cos(pi/24), 0, sin(pi/24), 0)`.
-fn exp_initial_state() -> [f64; 14] {
+fn exp_initial_state() -> [f64; NX] {
     let a = core::f64::consts::PI / 24.0;
     [
         0.17,
@@ -49,8 +44,8 @@ fn exp_initial_state() -> [f64; 14] {
 /// `|F(0, x, t)|`, the optimality residual of applying no input, by the tests' own
 /// single-shooting sweep: the natural scale of `F` (at the optimum its two terms `2 R u` and
 /// `f_u^T lambda` cancel, each being about this large).
-fn zero_input_residual(p: &[f64; 17], x: &[f64; 14], dtau: f64, n: usize) -> f64 {
-    let (_, f) = single_shooting::<VisualServo, 14, 12, 17>(p, x, dtau, &vec![0.0; n * 12]);
+fn zero_input_residual(p: &[f64; NP], x: &[f64; NX], dtau: f64, n: usize) -> f64 {
+    let (_, f) = single_shooting::<VisualServo, NX, NU, NP>(p, x, dtau, &vec![0.0; n * 12]);
     f.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
@@ -58,7 +53,7 @@ fn zero_input_residual(p: &[f64; 17], x: &[f64; 14], dtau: f64, n: usize) -> f64
 /// three full (undamped) steps. Rounding level: `F` is a sum over ~`N` stages of terms of
 /// size `scale`, evaluated in `N * NU` components, so its floor is a modest multiple of
 /// `eps * scale * sqrt(N * NU)`; 64 covers the per-component operation count.
-fn assert_newton_confirms(solver: &VsSolver, t: f64, x: &[f64; 14], scale: f64, what: &str) {
+fn assert_newton_confirms(solver: &VsSolver, t: f64, x: &[f64; NX], scale: f64, what: &str) {
     let n = solver.settings().n;
     let tol = 64.0 * f64::EPSILON * scale * ((n * 12) as f64).sqrt();
     let mut copy = solver.clone();
@@ -77,12 +72,12 @@ fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
         let mut s = Settings::new(0.04, dt);
         s.shooting = shooting;
         s.jacobian_at = jacobian_at;
-        let mut solver = VsSolver::new(s, P_SIM).unwrap();
+        let mut solver = VsSolver::new(s, *P_SIM).unwrap();
         let mut x = sim_initial_state();
         for k in 0..1000 {
             let t = k as f64 * dt;
             solver.update(t, &x).unwrap();
-            x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+            x = plant::<VisualServo, NX, NU, NP>(&x, solver.u0(), &P_SIM, dt, 1);
             let t1 = t + dt;
             let f = solver.optimality_at(t1, &x).unwrap();
             let scale = zero_input_residual(&P_SIM, &x, solver.horizon(t1) / 10.0, 10);
@@ -108,12 +103,12 @@ fn closed_loop_residual_is_second_order_in_the_period() {
     for tf in [0.04, 1.0] {
         let mut peaks = [0.0; 2];
         for (peak, dt) in peaks.iter_mut().zip([0.002, 0.001]) {
-            let mut solver = VsSolver::new(Settings::new(tf, dt), P_SIM).unwrap();
+            let mut solver = VsSolver::new(Settings::new(tf, dt), *P_SIM).unwrap();
             let mut x = sim_initial_state();
             for k in 0..(0.6 / dt) as usize {
                 let t = k as f64 * dt;
                 solver.update(t, &x).unwrap();
-                x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+                x = plant::<VisualServo, NX, NU, NP>(&x, solver.u0(), &P_SIM, dt, 1);
                 *peak = f64::max(*peak, solver.optimality_at(t + dt, &x).unwrap());
             }
         }
@@ -129,9 +124,9 @@ fn closed_loop_residual_is_second_order_in_the_period() {
 /// iterate tracks the optimum.
 #[test]
 fn all_paper_horizons_run_with_bounded_residual() {
-    let sim = (P_SIM, sim_initial_state(), 0.002, &[0.04, 0.4, 1.0][..]);
+    let sim = (*P_SIM, sim_initial_state(), 0.002, &[0.04, 0.4, 1.0][..]);
     let exp = (
-        P_EXP,
+        *P_EXP,
         exp_initial_state(),
         0.01,
         &[0.01, 0.05, 0.5, 1.0][..],
@@ -156,7 +151,7 @@ fn all_paper_horizons_run_with_bounded_residual() {
                         solver
                             .update(t, &x)
                             .unwrap_or_else(|e| panic!("{what}: {e}"));
-                        x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &p, dt, 1);
+                        x = plant::<VisualServo, NX, NU, NP>(&x, solver.u0(), &p, dt, 1);
                         let t1 = t + dt;
                         let f = solver.optimality_at(t1, &x).unwrap();
                         scale = zero_input_residual(&p, &x, solver.horizon(t1) / 10.0, 10);
@@ -173,11 +168,8 @@ fn all_paper_horizons_run_with_bounded_residual() {
 /// A solver with the damped Newton start (the old default) whose saddles are accepted:
 /// reported in the start report, not turned into errors.
 fn newton_start_solver(s: Settings) -> VsSolver {
-    let mut solver = VsSolver::new(s, P_SIM).unwrap();
-    solver.set_start(StartSettings {
-        method: StartMethod::Newton,
-        accept_saddle: true,
-    });
+    let mut solver = VsSolver::new(s, *P_SIM).unwrap();
+    solver.set_start(StartMethod::Newton, true);
     solver
 }
 
@@ -243,12 +235,12 @@ fn exact_equilibrium_gives_exactly_zero_input() {
     for shooting in BOTH {
         let mut s = Settings::new(0.04, 0.002);
         s.shooting = shooting;
-        let mut solver = VsSolver::new(s, P_SIM).unwrap();
+        let mut solver = VsSolver::new(s, *P_SIM).unwrap();
         for k in 0..200 {
             let st = solver.update(k as f64 * 0.002, &goal).unwrap();
             assert_eq!(st.optimality, 0.0);
             assert_eq!(st.gmres_iterations, 0);
-            assert_eq!(solver.u0(), &[0.0; 12]);
+            assert_eq!(solver.u0(), &[0.0; NU]);
         }
     }
 }
@@ -263,7 +255,7 @@ fn long_closed_loop_stays_finite_through_convergence() {
     for shooting in BOTH {
         let mut s = Settings::new(0.04, dt);
         s.shooting = shooting;
-        let mut solver = VsSolver::new(s, P_SIM).unwrap();
+        let mut solver = VsSolver::new(s, *P_SIM).unwrap();
         let mut x = sim_initial_state();
         let mut early_stops = 0;
         let steps = (200.0 / dt) as usize;
@@ -276,7 +268,7 @@ fn long_closed_loop_stays_finite_through_convergence() {
                 early_stops += 1;
             }
             assert!(solver.u0().iter().all(|u| u.is_finite()));
-            x = plant::<VisualServo, 14, 12, 17>(&x, solver.u0(), &P_SIM, dt, 1);
+            x = plant::<VisualServo, NX, NU, NP>(&x, solver.u0(), &P_SIM, dt, 1);
         }
         let err = x[..3]
             .iter()
@@ -292,4 +284,29 @@ fn long_closed_loop_stays_finite_through_convergence() {
             "{shooting:?}: the breakdown path was not exercised"
         );
     }
+}
+
+/// The state check of the generated model: a zero or non-finite quaternion is refused by
+/// name before any kernel sees it, and the solver is left as it was.
+#[test]
+fn degenerate_quaternions_are_named_errors() {
+    use pvfc::kernels::StateError;
+    let mut solver = VsSolver::new(Settings::new(0.04, 0.002), *P_SIM).unwrap();
+    let mut x = sim_initial_state();
+    x[10..14].copy_from_slice(&[0.0; 4]);
+    let e = solver.update(0.0, &x).unwrap_err();
+    assert_eq!(
+        e,
+        SolverError::InvalidState(StateError::DegenerateQuaternion {
+            block: "q_ee",
+            norm: 0.0
+        })
+    );
+    assert!(e.to_string().contains("q_ee"), "{e}");
+    let mut x = sim_initial_state();
+    x[5] = f64::INFINITY;
+    let e = solver.update(0.0, &x).unwrap_err();
+    assert!(e.to_string().contains("q_ec[2] = inf"), "{e}");
+    assert!(!solver.is_initialized());
+    solver.update(0.0, &sim_initial_state()).unwrap();
 }

@@ -17,7 +17,7 @@ use serde::Deserialize;
 use crate::sensor::CameraConfig;
 use crate::validation::{self, PlannerGains, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov, N_FEATURES};
-use pvfc::cgmres::{JacobianPoint, Settings, Shooting};
+use pvfc::cgmres::{JacobianPoint, Settings, Shooting, StartMethod};
 use pvfc::controller::Weights;
 use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
@@ -68,6 +68,14 @@ pub enum ObserverVelocity {
 enum ShootingName {
     Single,
     Multiple,
+}
+
+/// The initial solve's method, as spelled in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum StartName {
+    Minimize,
+    Newton,
 }
 
 /// Where single shooting takes its Jacobian products, as spelled in files.
@@ -186,6 +194,10 @@ pub struct RhcSection {
     jacobian_at: JacobianName,
     /// Backtracking line search in the Newton solves (`false`: full steps).
     pub newton_line_search: bool,
+    /// `"minimize"` (the horizon cost, the default) or `"newton"` (`|F| = 0` only).
+    start: StartName,
+    /// Whether a start at a saddle of the horizon cost is run anyway.
+    pub accept_saddle: bool,
 }
 
 /// `[planner]`.
@@ -592,6 +604,11 @@ impl Scenario {
                 JacobianName::Shifted => JacobianPoint::Shifted,
             },
             newton_line_search: r.newton_line_search,
+            start: match r.start {
+                StartName::Minimize => StartMethod::Minimize,
+                StartName::Newton => StartMethod::Newton,
+            },
+            accept_saddle: r.accept_saddle,
         };
         if let Err(e) = settings.validate() {
             let key = match e.field {

@@ -15,7 +15,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use pvfc::camera::{Features, N_POINTS};
-use pvfc::cgmres::Status;
+use pvfc::cgmres::{StartReport, Status};
 use pvfc::controller::{
     ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
     VisualFeedbackLoop, error_state, stage_cost,
@@ -63,6 +63,16 @@ impl std::error::Error for SimError {}
 enum Law {
     Passivity(PassivityController),
     Rhc(Box<RecedingHorizonController>),
+}
+
+impl Law {
+    /// What the receding-horizon law's initial solve found (`None` for passivity).
+    fn start_report(&self) -> Option<&StartReport> {
+        match self {
+            Law::Passivity(_) => None,
+            Law::Rhc(c) => c.start_report(),
+        }
+    }
 }
 
 impl ControlLaw for Law {
@@ -119,6 +129,14 @@ pub struct Summary {
     pub final_position_error: f64,
     /// Rotation angle of `g_cd_f^-1 g_co` at the end (degrees).
     pub final_rotation_error_deg: f64,
+    /// The receding-horizon law's initial solve: the discretised horizon cost `J` there
+    /// (`null` for the passivity law).
+    pub start_cost: Option<f64>,
+    /// Estimate of the smallest eigenvalue of the symmetric part of `F_U` at the start
+    /// (negative: a saddle of `J`).
+    pub start_min_eigenvalue: Option<f64>,
+    /// Whether the start is a local minimum of `J` (the curvature check).
+    pub start_is_minimum: Option<bool>,
     /// Largest optimality residual `|F|` (0 for the passivity law).
     pub max_residual: f64,
     /// Mean `|F|`.
@@ -327,6 +345,7 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         }
     };
     let n = steps.max(1) as f64;
+    let start_report = lp.law().start_report();
     let summary = Summary {
         scenario: sc.name.clone(),
         controller: sc.law.name().to_string(),
@@ -346,6 +365,9 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
             .collect(),
         final_position_error: g_err.p.norm(),
         final_rotation_error_deg: g_err.rotation_angle().to_degrees(),
+        start_cost: start_report.map(|r| r.cost),
+        start_min_eigenvalue: start_report.map(|r| r.min_eigenvalue),
+        start_is_minimum: start_report.map(|r| r.is_minimum),
         max_residual: max_res,
         mean_residual: sum_res / n,
         mean_update_us: sum_us / n,

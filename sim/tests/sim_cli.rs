@@ -78,6 +78,9 @@ fn simulate_json_and_outputs() {
         "final_rotation_error_deg",
         "max_residual",
         "mean_update_us",
+        "start_cost",
+        "start_min_eigenvalue",
+        "start_is_minimum",
         "planner_stalled",
     ] {
         assert!(v.get(key).is_some(), "missing {key}");
@@ -85,6 +88,7 @@ fn simulate_json_and_outputs() {
     assert_eq!(v["controller"], "rhc");
     assert_eq!(v["planner"], "off");
     assert_eq!(v["horizon"], 0.4);
+    assert_eq!(v["start_is_minimum"], true);
     for f in [
         "timeseries.csv",
         "summary.json",

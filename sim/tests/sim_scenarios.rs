@@ -423,3 +423,48 @@ fn cost_matches_an_independent_sum_over_the_recorded_signals() {
     // Constant target: both costs are the same integral.
     assert_eq!(r.summary.cost_planned, r.summary.cost_final);
 }
+
+/// The fixed 1 s horizon from t = 0 (alpha = 0) on the paper's simulation with the constant
+/// target: the |F|-only Newton start ends at a saddle of the horizon cost, along which the
+/// camera turns the wrong way (166 degrees from the target at 1.5 s); the default start
+/// minimises the cost, reports the minimum, and the camera ends within 30 degrees.
+#[test]
+fn fixed_horizon_start_is_a_minimum_and_the_camera_turns_the_right_way() {
+    if !four_points("fixed_horizon_start_is_a_minimum_and_the_camera_turns_the_right_way") {
+        return;
+    }
+    let text = text("paper-simulation.toml").replace("alpha = 10.0", "alpha = 0.0");
+    assert!(text.contains("alpha = 0.0"));
+    let o = Overrides {
+        law: Some(LawKind::Rhc),
+        planner: Some(false),
+        horizon: Some(1.0),
+        ..Overrides::default()
+    };
+    let sc = Scenario::from_toml(&text, "alpha0.toml", &o).unwrap();
+    let s = run(&sc, &mut |_| {}).unwrap().summary;
+    assert_eq!(s.start_is_minimum, Some(true));
+    assert!(s.start_min_eigenvalue.unwrap() > 0.0, "{s:?}");
+    // The minimiser's cost J ~ 0.26, the saddle's 2.38 (measured).
+    assert!(s.start_cost.unwrap() < 1.0, "{s:?}");
+    assert!(
+        s.final_rotation_error_deg < 30.0,
+        "{}",
+        s.final_rotation_error_deg
+    );
+
+    let newton = text.replace("start = \"minimize\"", "start = \"newton\"");
+    let sc = Scenario::from_toml(&newton, "newton.toml", &o).unwrap();
+    let e = run(&sc, &mut |_| {}).unwrap_err().to_string();
+    assert!(e.contains("saddle"), "{e}");
+    let accepted = newton.replace("accept_saddle = false", "accept_saddle = true");
+    let sc = Scenario::from_toml(&accepted, "accepted.toml", &o).unwrap();
+    let s = run(&sc, &mut |_| {}).unwrap().summary;
+    assert_eq!(s.start_is_minimum, Some(false));
+    assert!(s.start_min_eigenvalue.unwrap() < 0.0, "{s:?}");
+    assert!(
+        s.final_rotation_error_deg > 150.0,
+        "{}",
+        s.final_rotation_error_deg
+    );
+}

@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use pvfc_kernels::StateError;
+
 use super::settings::SettingsError;
 use super::start::StartMethod;
 
@@ -32,6 +34,23 @@ pub enum SolverError {
         index: usize,
         /// The bad value.
         value: f64,
+    },
+    /// A state the model refuses ([`OcpModel::check_state`](pvfc_kernels::OcpModel::check_state)):
+    /// a non-finite component or a unit quaternion that is (nearly) zero, named. The
+    /// solver's state is left untouched.
+    InvalidState(StateError),
+    /// An update was asked for at a time before the previous update's. The solver's state
+    /// is left untouched.
+    TimeWentBackwards {
+        /// The time given.
+        t: f64,
+        /// The previous update's time.
+        previous: f64,
+    },
+    /// A workspace buffer could not be allocated (settings too large for the machine).
+    Allocation {
+        /// Bytes of the buffer that failed.
+        bytes: usize,
     },
     /// The iteration produced a NaN or infinity.
     NonFinite {
@@ -66,7 +85,7 @@ pub enum SolverError {
     /// minimum: the symmetric part of `F_U` has a clearly negative eigenvalue. The
     /// continuation would track the saddle (and steer the wrong way with a healthy
     /// residual), so the solver stops unless
-    /// [`StartSettings::accept_saddle`](super::StartSettings::accept_saddle) is set. The
+    /// [`Settings::accept_saddle`](super::Settings::accept_saddle) is set. The
     /// full [`StartReport`](super::StartReport) is available from
     /// [`Cgmres::start_report`](super::Cgmres::start_report).
     SaddleStart {
@@ -96,6 +115,15 @@ impl fmt::Display for SolverError {
             Self::NonFiniteInput { what, index, value } => {
                 write!(f, "C/GMRES input `{what}[{index}]` is not finite: {value}")
             }
+            Self::InvalidState(e) => write!(f, "C/GMRES: {e}"),
+            Self::TimeWentBackwards { t, previous } => write!(
+                f,
+                "C/GMRES update at t = {t} s is before the previous one at t = {previous} s"
+            ),
+            Self::Allocation { bytes } => write!(
+                f,
+                "C/GMRES workspace: cannot allocate a buffer of {bytes} bytes (reduce n, kmax or init_kmax)"
+            ),
             Self::NonFinite { stage, t } => {
                 write!(
                     f,
@@ -133,7 +161,7 @@ impl fmt::Display for SolverError {
                 "C/GMRES initial solve ({method}) converged to a saddle of the horizon cost, \
                  not a minimum: J = {cost:e}, |F| = {residual:e}, smallest eigenvalue of the \
                  symmetric part of F_U {min_eigenvalue:e}, after {iterations} iterations; the \
-                 continuation would track the saddle (StartSettings::accept_saddle runs it anyway)"
+                 continuation would track the saddle (setting accept_saddle runs it anyway)"
             ),
             Self::NeedsReset => write!(
                 f,
@@ -147,6 +175,7 @@ impl core::error::Error for SolverError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             Self::InvalidSettings(e) => Some(e),
+            Self::InvalidState(e) => Some(e),
             _ => None,
         }
     }
@@ -155,5 +184,11 @@ impl core::error::Error for SolverError {
 impl From<SettingsError> for SolverError {
     fn from(e: SettingsError) -> Self {
         Self::InvalidSettings(e)
+    }
+}
+
+impl From<StateError> for SolverError {
+    fn from(e: StateError) -> Self {
+        Self::InvalidState(e)
     }
 }

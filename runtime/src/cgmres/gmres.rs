@@ -12,9 +12,10 @@
 //! ends the iteration with the least-squares solution over the directions already found,
 //! never with a division by zero.
 
-use alloc::vec;
 use alloc::vec::Vec;
 
+use super::buffer::filled;
+use super::error::SolverError;
 use super::vector::{axpy_dot, axpy_sq, combine, dot, norm, norm_from_sq, unscale};
 
 /// A linear map given only through its action on a vector.
@@ -52,18 +53,18 @@ pub(crate) struct Gmres {
 impl Gmres {
     /// Workspace for vectors of length `dim` and at most `kmax` directions (`kmax` is capped
     /// at `dim`: an exact solve never needs more).
-    pub(crate) fn new(dim: usize, kmax: usize) -> Self {
+    pub(crate) fn new(dim: usize, kmax: usize) -> Result<Self, SolverError> {
         let kmax = kmax.min(dim).max(1);
-        Self {
+        Ok(Self {
             dim,
             kmax,
-            basis: vec![0.0; (kmax + 1) * dim],
-            hess: vec![0.0; (kmax + 1) * kmax],
-            cs: vec![0.0; kmax],
-            sn: vec![0.0; kmax],
-            g: vec![0.0; kmax + 1],
-            y: vec![0.0; kmax],
-        }
+            basis: filled((kmax + 1) * dim, 0.0)?,
+            hess: filled((kmax + 1) * kmax, 0.0)?,
+            cs: filled(kmax, 0.0)?,
+            sn: filled(kmax, 0.0)?,
+            g: filled(kmax + 1, 0.0)?,
+            y: filled(kmax, 0.0)?,
+        })
     }
 
     /// Improves `x` towards `A x = b` with at most `k` directions (capped at the workspace's
@@ -230,7 +231,7 @@ mod tests {
         let x_true = [1.0, -2.0, 0.5];
         let mut b = [0.0; 3];
         Dense { a: &a, n: 3 }.apply(&x_true, &mut b);
-        let mut gm = Gmres::new(3, 3);
+        let mut gm = Gmres::new(3, 3).unwrap();
         let mut x = [0.0; 3];
         let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, 0.0);
         // A well-conditioned 3x3 system: GMRES in 3 steps is a direct solve, exact to
@@ -252,7 +253,7 @@ mod tests {
         Dense { a: &a, n: 3 }.apply(&x0, &mut r0);
         r0.iter_mut().zip(&b).for_each(|(r, bi)| *r = bi - *r);
         let (mut x_solve, mut x_from) = (x0, x0);
-        let mut gm = Gmres::new(3, 3);
+        let mut gm = Gmres::new(3, 3).unwrap();
         gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x_solve, 2, 0.0);
         let rep = gm.solve_from_residual(
             &mut Dense { a: &a, n: 3 },
@@ -271,7 +272,7 @@ mod tests {
     #[test]
     fn zero_rhs_and_zero_start_return_zero_without_nan() {
         let a = [1.0, 0.0, 0.0, 1.0];
-        let mut gm = Gmres::new(2, 2);
+        let mut gm = Gmres::new(2, 2).unwrap();
         let mut x = [0.0; 2];
         let rep = gm.solve(&mut Dense { a: &a, n: 2 }, &[0.0; 2], &mut x, 2, 0.0);
         assert_eq!(x, [0.0; 2]);
@@ -285,7 +286,7 @@ mod tests {
         // vanishes exactly, and GMRES must stop with the exact solution, not divide by zero.
         let a = [2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 5.0];
         let b = [0.0, 6.0, 0.0];
-        let mut gm = Gmres::new(3, 3);
+        let mut gm = Gmres::new(3, 3).unwrap();
         let mut x = [0.0; 3];
         let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, 0.0);
         assert_eq!(rep.iterations, 1);
@@ -295,7 +296,7 @@ mod tests {
     #[test]
     fn singular_operator_gives_finite_least_squares_step() {
         let a = [0.0; 4];
-        let mut gm = Gmres::new(2, 2);
+        let mut gm = Gmres::new(2, 2).unwrap();
         let mut x = [0.0; 2];
         let rep = gm.solve(&mut Dense { a: &a, n: 2 }, &[1.0, 1.0], &mut x, 2, 0.0);
         assert_eq!(x, [0.0, 0.0]);

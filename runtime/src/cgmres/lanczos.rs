@@ -15,11 +15,12 @@
 //! The small projected problem is solved by cyclic Jacobi rotations, in buffers allocated
 //! once.
 
-use alloc::vec;
 use alloc::vec::Vec;
 
 use pvfc_kernels::math::sqrt;
 
+use super::buffer::filled;
+use super::error::SolverError;
 use super::gmres::LinearOperator;
 use super::vector::{axpy, combine, dot, norm, unscale};
 
@@ -54,15 +55,15 @@ pub(crate) struct Lanczos {
 
 impl Lanczos {
     /// Workspace for vectors of length `dim` and at most `kmax` directions (capped at `dim`).
-    pub(crate) fn new(dim: usize, kmax: usize) -> Self {
+    pub(crate) fn new(dim: usize, kmax: usize) -> Result<Self, SolverError> {
         let kmax = kmax.min(dim).max(1);
-        Self {
+        Ok(Self {
             dim,
             kmax,
-            basis: vec![0.0; (kmax + 1) * dim],
-            proj: vec![0.0; kmax * kmax],
-            vecs: vec![0.0; kmax * kmax],
-        }
+            basis: filled((kmax + 1) * dim, 0.0)?,
+            proj: filled(kmax * kmax, 0.0)?,
+            vecs: filled(kmax * kmax, 0.0)?,
+        })
     }
 
     /// Runs up to `k` directions (capped at the workspace's `kmax`) from a fixed
@@ -245,7 +246,7 @@ mod tests {
         // -I plus the path graph's adjacency (eigenvalues 0, +-sqrt 2): eigenvalues
         // -1 - sqrt 2, -1 and -1 + sqrt 2.
         let a = [-1.0, 1.0, 0.0, 1.0, -1.0, 1.0, 0.0, 1.0, -1.0];
-        let mut l = Lanczos::new(3, 3);
+        let mut l = Lanczos::new(3, 3).unwrap();
         let mut ritz = [0.0; 3];
         let c = l
             .smallest(&mut Dense { a: &a, n: 3 }, 3, &mut ritz)
@@ -268,6 +269,7 @@ mod tests {
         let a = [2.0, 3.0, -3.0, -0.5];
         let mut ritz = [0.0; 2];
         let c = Lanczos::new(2, 2)
+            .unwrap()
             .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz)
             .unwrap();
         assert!((c.min + 0.5).abs() < 1e-14, "{c:?}");
@@ -277,7 +279,9 @@ mod tests {
     fn non_finite_products_are_reported() {
         let a = [f64::NAN, 0.0, 0.0, 1.0];
         let mut ritz = [0.0; 2];
-        let c = Lanczos::new(2, 2).smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz);
+        let c = Lanczos::new(2, 2)
+            .unwrap()
+            .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz);
         assert!(c.is_none());
     }
 }

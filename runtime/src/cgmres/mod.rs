@@ -13,7 +13,7 @@
 //!
 //! Only the stationary point the continuation starts from is tracked, so the initial solve
 //! must find a minimum of the horizon cost, not just a zero of `F`: by default it minimises
-//! the cost and then checks the curvature there ([`StartSettings`], [`StartReport`]).
+//! the cost and then checks the curvature there ([`Settings::start`], [`StartReport`]).
 //!
 //! Modules, one job each: [`settings`](Settings) (validated configuration), `gmres`
 //! (matrix-free GMRES with breakdown handling), `single` and `multiple` (the two shooting
@@ -40,6 +40,7 @@
 //! # Ok::<(), pvfc::cgmres::SolverError>(())
 //! ```
 
+mod buffer;
 mod error;
 mod gmres;
 mod lanczos;
@@ -56,4 +57,4 @@ pub use error::SolverError;
 pub use newton::NewtonReport;
 pub use settings::{JacobianPoint, Settings, SettingsError, Shooting};
 pub use solver::{Cgmres, Status};
-pub use start::{StartMethod, StartReport, StartSettings};
+pub use start::{StartMethod, StartReport};

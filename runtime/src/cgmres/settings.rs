@@ -5,6 +5,8 @@
 
 use core::fmt;
 
+use super::start::StartMethod;
+
 /// How the two-point boundary-value problem over the horizon is discretised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shooting {
@@ -88,6 +90,16 @@ pub struct Settings {
     /// converges quadratically near a solution but, from a poor start such as `U = 0` on a
     /// long fixed horizon, overshoots and fails. Not used by the minimising start.
     pub newton_line_search: bool,
+    /// How the initial problem is solved: by default minimising the horizon cost
+    /// ([`StartMethod::Minimize`], a trust-region Newton-CG that follows negative
+    /// curvature), or [`StartMethod::Newton`], damped Newton-GMRES on `|F| = 0`, which may
+    /// end at any stationary point. Either start is followed by a curvature check.
+    pub start: StartMethod,
+    /// Whether a start that the curvature check finds to be a saddle is used anyway
+    /// (default `false`: it is an error, [`SolverError::SaddleStart`](super::SolverError),
+    /// because the continuation would track the saddle). The report says what was found
+    /// either way.
+    pub accept_saddle: bool,
 }
 
 impl Settings {
@@ -101,14 +113,8 @@ impl Settings {
     /// with 50-dimensional Krylov spaces (and a 50-direction curvature check), the Newton
     /// solves damped by a line search, and a divergence bound of `1e6` on `|F|`.
     ///
-    /// How the initial problem is solved is set apart from these, by
-    /// [`StartSettings`](super::StartSettings) on the built solver
-    /// ([`Cgmres::set_start`](super::Cgmres::set_start)), because it sizes no buffer and
-    /// may change between runs. Its defaults: the start minimises the horizon cost
-    /// ([`StartMethod::Minimize`](super::StartMethod::Minimize), trust-region Newton-CG;
-    /// the old damped Newton on `|F|` is [`StartMethod::Newton`](super::StartMethod::Newton)),
-    /// and a start that the curvature check finds to be a saddle is an error
-    /// (`accept_saddle = false`).
+    /// The start minimises the horizon cost ([`StartMethod::Minimize`]) and a start that
+    /// the curvature check finds to be a saddle is an error (`accept_saddle = false`).
     pub fn new(tf: f64, dt: f64) -> Self {
         Self {
             n: 10,
@@ -125,6 +131,8 @@ impl Settings {
             shooting: Shooting::Single,
             jacobian_at: JacobianPoint::Current,
             newton_line_search: true,
+            start: StartMethod::Minimize,
+            accept_saddle: false,
         }
     }
 

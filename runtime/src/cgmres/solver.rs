@@ -1,19 +1,19 @@
 //! The C/GMRES solver type: owns the iterate and every buffer, so an update only reads and
 //! writes memory allocated by the constructor.
 
-use alloc::vec;
 use alloc::vec::Vec;
 use core::marker::PhantomData;
 
 use pvfc_kernels::{OcpModel, math};
 
+use super::buffer::filled;
 use super::error::SolverError;
 use super::gmres::Gmres;
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
 use super::settings::{JacobianPoint, Settings, Shooting};
 use super::single::{self, ForwardDifference, add_scaled};
-use super::start::{self, StartReport, StartSettings, StartWork};
+use super::start::{self, StartMethod, StartReport, StartWork};
 use super::vector::norm;
 
 /// Health of one continuation update.
@@ -62,20 +62,20 @@ pub(crate) struct Workspace<const NX: usize, const NU: usize> {
 }
 
 impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
-    fn new(n: usize) -> Self {
-        Self {
-            xs: vec![[0.0; NX]; n + 1],
-            lmds: vec![[0.0; NX]; n + 1],
-            xs_p: vec![[0.0; NX]; n + 1],
-            lmds_p: vec![[0.0; NX]; n + 1],
-            u_pert: vec![[0.0; NU]; n],
-            u_try: vec![[0.0; NU]; n],
-            f1: vec![[0.0; NU]; n],
-            f_base: vec![[0.0; NU]; n],
-            f_pert: vec![[0.0; NU]; n],
-            b: vec![0.0; n * NU],
-            step: vec![0.0; n * NU],
-        }
+    fn new(n: usize) -> Result<Self, SolverError> {
+        Ok(Self {
+            xs: filled(n + 1, [0.0; NX])?,
+            lmds: filled(n + 1, [0.0; NX])?,
+            xs_p: filled(n + 1, [0.0; NX])?,
+            lmds_p: filled(n + 1, [0.0; NX])?,
+            u_pert: filled(n, [0.0; NU])?,
+            u_try: filled(n, [0.0; NU])?,
+            f1: filled(n, [0.0; NU])?,
+            f_base: filled(n, [0.0; NU])?,
+            f_pert: filled(n, [0.0; NU])?,
+            b: filled(n * NU, 0.0)?,
+            step: filled(n * NU, 0.0)?,
+        })
     }
 }
 
@@ -83,7 +83,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
 ///
 /// Lifecycle: [`new`](Self::new) allocates everything; the first [`update`](Self::update)
 /// (or an explicit [`initialize`](Self::initialize)) solves the initial problem, by default
-/// minimising the horizon cost ([`StartSettings`]), and checks that the result is a
+/// minimising the horizon cost ([`Settings::start`]), and checks that the result is a
 /// minimum; each further update advances the iterate by one control period. Neither the
 /// initial solve nor any update allocates. Any failure leaves the solver refusing updates
 /// until [`reset`](Self::reset).
@@ -93,6 +93,9 @@ pub struct Cgmres<M, const NX: usize, const NU: usize, const NP: usize> {
     p: [f64; NP],
     phase: Phase,
     t0: f64,
+    /// Time of the last initial solve or update (`-inf` before the first): updates must not
+    /// go back before it.
+    last_t: f64,
     u: Vec<[f64; NU]>,
     du: Vec<[f64; NU]>,
     xs: Vec<[f64; NX]>,
@@ -101,7 +104,6 @@ pub struct Cgmres<M, const NX: usize, const NU: usize, const NP: usize> {
     el: Vec<[f64; NX]>,
     work: Workspace<NX, NU>,
     gmres: Gmres,
-    start: StartSettings,
     start_work: StartWork<NU>,
     start_report: Option<StartReport>,
     u0: [f64; NU],
@@ -123,21 +125,26 @@ where
         settings.check_workspace(NX, NU)?;
         check_finite("p", &p)?;
         let n = settings.n;
+        // The Krylov bases are by far the largest buffers ((init_)kmax + 1 vectors of
+        // N NU): they are requested first, so that settings too large for the machine fail
+        // before anything else has been allocated and zeroed.
+        let gmres = Gmres::new(n * NU, settings.kmax.max(settings.init_kmax))?;
+        let start_work = StartWork::new(n, settings.init_kmax)?;
         Ok(Self {
             settings,
             p,
             phase: Phase::Uninitialized,
             t0: 0.0,
-            u: vec![[0.0; NU]; n],
-            du: vec![[0.0; NU]; n],
-            xs: vec![[0.0; NX]; n + 1],
-            lmds: vec![[0.0; NX]; n + 1],
-            ex: vec![[0.0; NX]; n + 1],
-            el: vec![[0.0; NX]; n + 1],
-            work: Workspace::new(n),
-            gmres: Gmres::new(n * NU, settings.kmax.max(settings.init_kmax)),
-            start: StartSettings::default(),
-            start_work: StartWork::new(n, settings.init_kmax),
+            last_t: f64::NEG_INFINITY,
+            u: filled(n, [0.0; NU])?,
+            du: filled(n, [0.0; NU])?,
+            xs: filled(n + 1, [0.0; NX])?,
+            lmds: filled(n + 1, [0.0; NX])?,
+            ex: filled(n + 1, [0.0; NX])?,
+            el: filled(n + 1, [0.0; NX])?,
+            work: Workspace::new(n)?,
+            gmres,
+            start_work,
             start_report: None,
             u0: [0.0; NU],
             status: Status::default(),
@@ -150,15 +157,12 @@ where
         &self.settings
     }
 
-    /// How the initial problem is solved and whether a saddle is accepted.
-    pub fn start_settings(&self) -> &StartSettings {
-        &self.start
-    }
-
-    /// Changes how the next initial solve (the first update, or after a
-    /// [`reset`](Self::reset)) is done; [`StartSettings::default`] until then.
-    pub fn set_start(&mut self, start: StartSettings) {
-        self.start = start;
+    /// Changes how the next initial solve (the first update, or the first after a
+    /// [`reset`](Self::reset)) is done: [`Settings::start`] and [`Settings::accept_saddle`],
+    /// the only settings that size nothing and so may change on a built solver.
+    pub fn set_start(&mut self, method: StartMethod, accept_saddle: bool) {
+        self.settings.start = method;
+        self.settings.accept_saddle = accept_saddle;
     }
 
     /// What the last initial solve found (cost, residual, curvature, iterations, whether it
@@ -230,26 +234,28 @@ where
         self.status = Status::default();
         self.start_report = None;
         self.t0 = 0.0;
+        self.last_t = f64::NEG_INFINITY;
         self.phase = Phase::Uninitialized;
     }
 
     /// Solves `F(U, x0, t0) = 0` from the current `U` (zero after construction or reset)
-    /// by the [`StartSettings`]' method, checks the curvature there, and makes `t0` the
+    /// by the method of [`Settings::start`], checks the curvature there, and makes `t0` the
     /// origin of the horizon growth. With `alpha > 0` the horizon at `t0` is zero and this
     /// is the pointwise problem `H_u(x0, u, F_x(x0)) = 0` at every stage (the minimising
     /// start minimises each stage's Hamiltonian `H(x0, u, F_x(x0))`). The report is also kept for
     /// [`start_report`](Self::start_report). A start at a saddle is
-    /// [`SolverError::SaddleStart`] unless [`StartSettings::accept_saddle`] is set.
+    /// [`SolverError::SaddleStart`] unless [`Settings::accept_saddle`] is set.
     pub fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
         check_finite("t", &[t0])?;
-        check_finite("x", x0)?;
+        M::check_state(x0)?;
         self.t0 = t0;
+        self.last_t = t0;
         let dtau = self.horizon(t0) / self.settings.n as f64;
         let s = self.settings;
         let prob = problem(&s, &self.p, x0, dtau, t0, s.init_tol, s.init_max_iter);
         let result = start::solve::<M, NX, NU, NP>(
             &prob,
-            self.start.method,
+            self.settings.start,
             &mut self.u,
             &mut self.work,
             &mut self.gmres,
@@ -257,7 +263,7 @@ where
         );
         let report = self.adopt(result, x0, dtau)?;
         self.start_report = Some(report);
-        if !report.is_minimum && !self.start.accept_saddle {
+        if !report.is_minimum && !self.settings.accept_saddle {
             self.phase = Phase::Failed;
             return Err(report.saddle_error());
         }
@@ -282,7 +288,7 @@ where
             return Err(SolverError::NeedsReset);
         }
         check_finite("t", &[t])?;
-        check_finite("x", x)?;
+        M::check_state(x)?;
         if tol.is_nan() || tol < 0.0 {
             return Err(SolverError::NonFiniteInput {
                 what: "tol",
@@ -350,7 +356,7 @@ where
     /// true optimality of the inputs, for monitoring and tests.
     pub fn optimality_at(&mut self, t: f64, x: &[f64; NX]) -> Result<f64, SolverError> {
         check_finite("t", &[t])?;
-        check_finite("x", x)?;
+        M::check_state(x)?;
         let dtau = self.horizon(t) / self.settings.n as f64;
         let w = &mut self.work;
         single::residual::<M, NX, NU, NP>(&self.p, x, dtau, &self.u, &mut w.xs, &mut w.f1);
@@ -361,18 +367,30 @@ where
     /// `F_U dU = -zeta F - (F_x xdot + F_t)` by matrix-free GMRES warm-started from the last
     /// `dU`, advances `U <- U + dU dt` and makes the new `u_0` available from
     /// [`u0`](Self::u0). Solves the initial problem first if needed. Never allocates.
+    ///
+    /// Rejected without touching the solver: a time that is not finite or earlier than the
+    /// previous update's ([`SolverError::TimeWentBackwards`]), and a state the model's
+    /// check refuses ([`SolverError::InvalidState`]: a non-finite component or a zero
+    /// quaternion, named).
     pub fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
         if self.phase == Phase::Failed {
             return Err(SolverError::NeedsReset);
         }
         check_finite("t", &[t])?;
-        check_finite("x", x)?;
+        if t < self.last_t {
+            return Err(SolverError::TimeWentBackwards {
+                t,
+                previous: self.last_t,
+            });
+        }
+        M::check_state(x)?;
         if self.phase == Phase::Uninitialized {
             self.initialize(t, x)?;
         }
         match self.step(t, x) {
             Ok(status) => {
                 self.status = status;
+                self.last_t = t;
                 Ok(status)
             }
             Err(e) => {

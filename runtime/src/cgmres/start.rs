@@ -9,12 +9,12 @@
 //! central-difference `F_U`, `lanczos`) whose verdict is reported and, for a saddle, turned
 //! into an error unless the caller accepts it.
 
-use alloc::vec;
 use alloc::vec::Vec;
 use core::fmt;
 
 use pvfc_kernels::OcpModel;
 
+use super::buffer::filled;
 use super::error::SolverError;
 use super::gmres::Gmres;
 use super::lanczos::{Curvature, Lanczos};
@@ -61,19 +61,6 @@ impl fmt::Display for StartMethod {
             Self::Newton => "damped Newton",
         })
     }
-}
-
-/// Settings of the initial solve that size no buffer, so they can be changed on a built
-/// solver ([`Cgmres::set_start`](super::Cgmres::set_start)). Tolerance, iteration limit
-/// and Krylov dimension are the [`Settings`](super::Settings)' `init_*` fields.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct StartSettings {
-    /// The method; default [`StartMethod::Minimize`].
-    pub method: StartMethod,
-    /// Whether a start that the curvature check finds to be a saddle is used anyway
-    /// (default `false`: it is an error, [`SolverError::SaddleStart`], because the
-    /// continuation would track the saddle). The report says what was found either way.
-    pub accept_saddle: bool,
 }
 
 /// What the initial solve found: the cost and residual there, and whether it is a local
@@ -138,13 +125,16 @@ pub(crate) struct StartWork<const NU: usize> {
 
 impl<const NU: usize> StartWork<NU> {
     /// For `n` stages and curvature checks of up to `kmax` directions.
-    pub(crate) fn new(n: usize, kmax: usize) -> Self {
-        Self {
-            cg: CgWork::new(n * NU),
-            lanczos: Lanczos::new(n * NU, kmax),
-            f_minus: vec![[0.0; NU]; n],
-            ritz: vec![0.0; n * NU],
-        }
+    pub(crate) fn new(n: usize, kmax: usize) -> Result<Self, SolverError> {
+        // The Lanczos basis, the largest buffer here, first: an allocation that fails
+        // should fail before the smaller ones have been zeroed.
+        let lanczos = Lanczos::new(n * NU, kmax)?;
+        Ok(Self {
+            lanczos,
+            cg: CgWork::new(n * NU)?,
+            f_minus: filled(n, [0.0; NU])?,
+            ritz: filled(n * NU, 0.0)?,
+        })
     }
 }
 

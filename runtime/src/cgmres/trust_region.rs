@@ -17,12 +17,12 @@
 //! decrease is then noise, and a step is accepted when it decreases `|F|` instead, as a
 //! Newton step does there.
 
-use alloc::vec;
 use alloc::vec::Vec;
 
 use pvfc_kernels::OcpModel;
 use pvfc_kernels::math::sqrt;
 
+use super::buffer::filled;
 use super::error::SolverError;
 use super::gmres::LinearOperator;
 use super::newton::{MAX_RESTARTS, Problem, forcing};
@@ -54,13 +54,13 @@ pub(crate) struct CgWork {
 }
 
 impl CgWork {
-    pub(crate) fn new(dim: usize) -> Self {
-        Self {
-            r: vec![0.0; dim],
-            d: vec![0.0; dim],
-            hd: vec![0.0; dim],
-            unit: vec![0.0; dim],
-        }
+    pub(crate) fn new(dim: usize) -> Result<Self, SolverError> {
+        Ok(Self {
+            r: filled(dim, 0.0)?,
+            d: filled(dim, 0.0)?,
+            hd: filled(dim, 0.0)?,
+            unit: filled(dim, 0.0)?,
+        })
     }
 }
 
@@ -399,7 +399,7 @@ mod tests {
         let a = [4.0, 1.0, 1.0, 3.0];
         let g = [1.0, 2.0];
         let mut s = [0.0; 2];
-        let mut cg = CgWork::new(2);
+        let mut cg = CgWork::new(2).unwrap();
         let st = steihaug(
             &mut Dense { a: &a, n: 2 },
             &g,
@@ -423,7 +423,7 @@ mod tests {
         let a = [-1.0, 0.0, 0.0, 2.0];
         let g = [1.0, 0.0];
         let mut s = [0.0; 2];
-        let mut cg = CgWork::new(2);
+        let mut cg = CgWork::new(2).unwrap();
         let st = steihaug(
             &mut Dense { a: &a, n: 2 },
             &g,

@@ -5,7 +5,10 @@
 #![allow(dead_code)]
 
 use pvfc::cgmres::{JacobianPoint, Shooting};
-use pvfc::kernels::OcpModel;
+use std::sync::LazyLock;
+
+use pvfc::kernels::visual_servo::{NP, NX};
+use pvfc::kernels::{OcpModel, Parameters};
 
 /// Every discretisation the solver offers: single shooting with its Jacobian products at
 /// either point, and multiple shooting (which always takes them at the shifted point).
@@ -48,16 +51,18 @@ pub fn plant<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP
 
 /// Visual-servo weights of the paper's simulation (Section 4): q_pc, q_rc, q_pe, q_re,
 /// r_1..r_12, rho.
-pub const P_SIM: [f64; 17] = [
-    0.003, 0.001, 0.0003, 0.0001, 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0,
-    30.0, 300.0, 1.0,
-];
+pub static P_SIM: LazyLock<[f64; NP]> =
+    LazyLock::new(|| pvfc_tests::paper_weights("paper-simulation").to_array());
+
+/// The paper's Section 5 (experiment) weights, from its scenario file.
+pub static P_EXP: LazyLock<[f64; NP]> =
+    LazyLock::new(|| pvfc_tests::paper_weights("paper-experiment").to_array());
 
 /// Visual-servo simulation start with `g_cd = g_cd_f` and an exact estimate (`g_ee = I`):
 /// `p_co = (0.2, 0.2, -1.35)`, `R_co = I`, `p_cd = (-0.22, -0.31, -1.35)`,
 /// `R_cd = rot_z(pi/2)`, so `p_ec = R_cd^T (p_co - p_cd) = (0.51, -0.42, 0)` and
 /// `R_ec = R_cd^T R_co = rot_z(-pi/2)`.
-pub fn sim_initial_state() -> [f64; 14] {
+pub fn sim_initial_state() -> [f64; NX] {
     let c = core::f64::consts::FRAC_1_SQRT_2;
     [
         0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,

@@ -1,0 +1,19 @@
+//! Workspace buffers allocated fallibly, so that settings too large for the machine are an
+//! error ([`SolverError::Allocation`]) instead of an aborted process.
+
+use alloc::vec::Vec;
+
+use super::error::SolverError;
+
+/// `len` copies of `value` in a vector that owns exactly that much memory. The capacity is
+/// reserved with `try_reserve_exact`, whose failure (an address space or allocator that
+/// cannot provide the bytes) is returned, never turned into an abort.
+pub(crate) fn filled<T: Copy>(len: usize, value: T) -> Result<Vec<T>, SolverError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)
+        .map_err(|_| SolverError::Allocation {
+            bytes: len.saturating_mul(core::mem::size_of::<T>()),
+        })?;
+    v.resize(len, value);
+    Ok(v)
+}
