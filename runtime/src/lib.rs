@@ -22,3 +22,9 @@ pub mod controller;
 pub mod observer;
 pub mod planner;
 pub mod se3;
+
+/// The README's library examples, compiled and run as doctests so that what a new user
+/// copies keeps working.
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+struct ReadmeExamples;
