@@ -75,7 +75,7 @@ fn error_system_is_passive_from_u_to_x() {
     }
 }
 
-/// Weights with rho^2 >= 4 q_k r_j on every block (SPEC section 3), some exactly at the bound.
+/// Weights with rho^2 >= 4 q_k r_j on every block (Theorem 1's condition), some exactly at the bound.
 fn stabilising_weights(rng: &mut Rng, rho: f64) -> ([f64; 4], [f64; 12]) {
     let r: [f64; 12] = std::array::from_fn(|_| rng.range(0.05, 3.0));
     let q: [f64; 4] = std::array::from_fn(|block| {

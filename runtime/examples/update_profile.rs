@@ -3,7 +3,7 @@
 //! the tapes), and, under callgrind, instructions per update. The paper's setting
 //! (T = 0.04 s, N = 10) and single shooting by default; the flags `long` (T = 10 s,
 //! N = 200), `multiple` (multiple shooting, for `run` and `time`) and `shifted` (single
-//! shooting's Jacobian products at the shifted point, SPEC section 4's form) select the
+//! shooting's Jacobian products at the shifted point, Ohtsuka's original form) select the
 //! other cases.
 //!
 //! cargo build --release -p pvfc --example update_profile

@@ -324,7 +324,7 @@ mod tests {
 
     #[test]
     fn jacobian_is_derivative_along_body_twists() {
-        // SPEC section 2: J_L = d/d eps f(g exp(eps^)) at 0; central differences with
+        // J_L = d/d eps f(g exp(eps^)) at 0 (docs/notes/camera.md); central differences with
         // h = 1e-6 have truncation error ~h^2 |f'''| ~ 1e-9 px and rounding ~1e-16*300/h.
         let m = model();
         let g = pose();

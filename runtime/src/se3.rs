@@ -1,4 +1,4 @@
-//! Rigid-body geometry on SE(3) with the conventions of SPEC section 1.
+//! Rigid-body geometry on SE(3) with the conventions of docs/notes/conventions.md.
 //!
 //! A pose is the plain pair [`Pose`] `{ r, p }` (rotation matrix and translation) rather than
 //! nalgebra's `Isometry3`: the paper's formulas (adjoints, `sk(R)`, `phi(R)`, the Jacobian of
@@ -16,13 +16,13 @@ use core::ops::Mul;
 use nalgebra::{Matrix3, Matrix4, Matrix6, SVector, Vector3, Vector4, Vector6};
 use pvfc_kernels::math;
 
-/// A twist or body velocity `[v; w]`, linear part first (SPEC section 1).
+/// A twist or body velocity `[v; w]`, linear part first.
 pub type Twist = Vector6<f64>;
 
 /// The 12-dim error vector `x = [e_c; e_e]` of the visual motion error system (9).
 pub type ErrorState = SVector<f64, 12>;
 
-/// The 14-dim prediction state `X = [p_ec, q_ec, p_ee, q_ee]` of SPEC section 3.
+/// The 14-dim prediction state `X = [p_ec, q_ec, p_ee, q_ee]` (docs/notes/model.md).
 pub type PackedState = [f64; 14];
 
 /// A unit quaternion stored Hamilton, scalar first: `[w, x, y, z]`.
@@ -493,7 +493,7 @@ pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
     if q[0] < 0.0 { -q } else { q }
 }
 
-/// `phi` on a quaternion, `2 |q_v|^2 / |q|^2` (SPEC section 3), equal to `phi(R(q))` for
+/// `phi` on a quaternion, `2 |q_v|^2 / |q|^2`, equal to `phi(R(q))` for
 /// any non-zero `q` (NaN for the zero quaternion, which encodes no rotation).
 pub fn phi_quaternion(q: &Quaternion) -> f64 {
     let n2 = q.norm_squared();
@@ -541,7 +541,7 @@ pub fn error_state(g_ec: &Pose, g_ee: &Pose) -> ErrorState {
     x
 }
 
-/// The error vector of SPEC section 3 computed from a packed state:
+/// The error vector computed from a packed state:
 /// `[p_ec; 2 w q_v (ec); p_ee; 2 w q_v (ee)]` (equal to [`error_state`] for unit quaternions).
 pub fn error_state_packed(x: &PackedState) -> ErrorState {
     let mut e = ErrorState::zeros();

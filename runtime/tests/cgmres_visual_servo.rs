@@ -1,5 +1,5 @@
 //! C/GMRES on the visual-servo prediction model (`pvfc::kernels::visual_servo::VisualServo`,
-//! SPEC section 3) from the paper's initial states (SPEC section 8), closed around a plant
+//! docs/notes/model.md) from the paper's initial states, closed around a plant
 //! that integrates the model's own `f` with the applied `u_0`.
 //!
 //! "The residual stays small" is checked three ways that do not depend on tuned numbers:

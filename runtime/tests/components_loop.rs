@@ -134,7 +134,7 @@ fn planner_mode_tracks_the_plan_and_keeps_features_visible() {
 
 #[test]
 fn constant_target_passivity_leaves_the_fov() {
-    // SPEC section 8: without the planner the features leave the FOV (|eta| ~ 1.08 near
+    // Without the planner the features leave the FOV (|eta| ~ 1.08 near
     // t = 0.3 s). The camera model keeps projecting outside the FOV, so this is measurable.
     let s = simulate(passivity(), false, 0.6, |_| 0.0);
     assert!(s.max_eta > 1.0, "max |eta| {}", s.max_eta);
@@ -142,7 +142,7 @@ fn constant_target_passivity_leaves_the_fov() {
 
 #[test]
 fn receding_horizon_constant_target_runs_healthy() {
-    // SPEC sections 8-9: constant target, I = 1.5 s; the prototype's cost at T = 0.04 s was
+    // Constant target, I = 1.5 s; the prototype's cost at T = 0.04 s was
     // 0.545 and the paper's Table 1 gives ~0.58 for all three horizons. The band 0.4..0.7
     // allows for the solver's horizon growth (alpha = 10 /s by default), which the paper
     // does not state. The longer horizons are only checked for health here: their costs

@@ -1,5 +1,5 @@
 //! The visual motion observer converges from a perturbed initial estimate, with the camera
-//! static and moving (SPEC section 6).
+//! static and moving (docs/notes/observer.md).
 
 mod paper;
 

@@ -1,5 +1,5 @@
 //! Hand-written reference for `pvfc_kernels::camera`, with exactly its API, computing the same
-//! quantities directly from SPEC eq. (4), (23), (30)-(35). Test-only: it is the independent
+//! quantities directly from the paper's eqs. (4), (23), (30)-(35). Test-only: it is the independent
 //! opinion the generated kernels are checked against (and a fallback should they go missing).
 
 use super::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};

@@ -11,7 +11,7 @@ use super::start::StartMethod;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shooting {
     /// Ohtsuka's original scheme: the unknowns are the inputs only; states and costates are
-    /// recomputed by a forward/backward sweep each time (SPEC section 4).
+    /// recomputed by a forward/backward sweep each time (docs/notes/cgmres.md).
     Single,
     /// States and costates along the horizon are unknowns too, continued along with the
     /// inputs; their defects (the state and costate equations' errors) decay at the same
@@ -32,11 +32,11 @@ pub enum JacobianPoint {
     /// At the measured state and time: `F_U W ~ [F(U + h W, x, t) - F(U, x, t)] / h`.
     /// GMRES then starts from the residual `b - F_U dU0` of the warm start `dU0` formed as
     /// one directional difference, `-zeta F - [F(U + h dU0, x + h xdot, t + h) - F(U, x,
-    /// t)] / h` (the telescoped sum of SPEC section 4's two differences), so an update
+    /// t)] / h` (the telescoped sum of Ohtsuka's two differences), so an update
     /// costs `kmax + 2` sweeps. The default.
     Current,
     /// At the shifted point, `F_U W ~ [F(U + h W, x + h xdot, t + h) - F(U, x + h xdot, t +
-    /// h)] / h`, exactly as written in Ohtsuka (2004) and SPEC section 4: `kmax + 3` sweeps
+    /// h)] / h`, exactly as written in Ohtsuka (2004): `kmax + 3` sweeps
     /// (the shifted base is one more). Multiple shooting always uses this form.
     Shifted,
 }
