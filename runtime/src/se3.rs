@@ -1,19 +1,27 @@
 //! Rigid-body geometry on SE(3) with the conventions of docs/notes/conventions.md.
 //!
-//! A pose is the plain pair [`Pose`] `{ r, p }` (rotation matrix and translation) rather than
-//! nalgebra's `Isometry3`: the paper's formulas (adjoints, `sk(R)`, `phi(R)`, the Jacobian of
-//! eq. (23)) are all written on the matrix `R`, so keeping the matrix avoids a quaternion round
-//! trip on every evaluation and keeps the code one-to-one with the equations.
+//! A pose is the plain pair [`Pose`] `{ r, p }` (rotation matrix and translation), the data
+//! of nalgebra's `IsometryMatrix3` with the fields named as the paper names them: the
+//! paper's formulas (adjoints, `sk(R)`, `phi(R)`, the Jacobian of eq. (23)) are all written
+//! on the matrix `R`, so keeping the matrix avoids a quaternion round trip on every
+//! evaluation and keeps the code one-to-one with the equations. Conversions to and from
+//! `IsometryMatrix3` are provided; nalgebra computes the skew matrices and the
+//! matrix-quaternion conversion. The exponential and logarithm of SE(3) (which nalgebra does
+//! not provide) and of SO(3) are written here: nalgebra's `Rotation3::scaled_axis` takes the
+//! angle from `acos` of the trace and loses most digits below about 1e-7 rad (a test below
+//! shows it), where the closed forms here switch to their Taylor series.
 //!
 //! Twists are `[v; w]` (linear part first) and body velocities satisfy `dg/dt = g V^`.
 //! Every function here is allocation free and total: none of them panics on any input, and
 //! the closed forms switch to Taylor series where the textbook expressions lose precision
 //! (near `theta = 0`) or become ill-conditioned (near `theta = pi` for the logarithm).
 
-use core::fmt;
 use core::ops::Mul;
 
-use nalgebra::{Matrix3, Matrix4, Matrix6, SVector, Vector3, Vector4, Vector6};
+use nalgebra::{
+    IsometryMatrix3, Matrix3, Matrix6, Rotation3, SVector, Translation3, UnitQuaternion, Vector3,
+    Vector4, Vector6,
+};
 use pvfc_kernels::math;
 
 /// A twist or body velocity `[v; w]`, linear part first.
@@ -70,14 +78,6 @@ impl Pose {
             r: exp_so3(&xi_theta),
             p,
         }
-    }
-
-    /// Builds a pose from a position and a (not necessarily unit) quaternion `[w, x, y, z]`.
-    pub fn from_quaternion(p: Vector3<f64>, q: &Quaternion) -> Result<Self, Se3Error> {
-        Ok(Self {
-            r: quaternion_to_rotation(q)?,
-            p,
-        })
     }
 
     /// Composition `self * other` (apply `other` first).
@@ -163,11 +163,6 @@ impl Pose {
         phi(&self.r)
     }
 
-    /// Energy `E(g) = |p|^2/2 + phi(R)`, the storage function (11) of the error system.
-    pub fn energy(&self) -> f64 {
-        0.5 * self.p.norm_squared() + self.phi()
-    }
-
     /// Rotation angle `theta` in `[0, pi]`, the quantity bounded by Theorem 1.
     pub fn rotation_angle(&self) -> f64 {
         rotation_angle(&self.r)
@@ -176,14 +171,6 @@ impl Pose {
     /// Quaternion `[w, x, y, z]` of the rotation part, with `w >= 0`.
     pub fn quaternion(&self) -> Quaternion {
         rotation_to_quaternion(&self.r)
-    }
-
-    /// The 4x4 homogeneous matrix of eq. (1).
-    pub fn to_homogeneous(&self) -> Matrix4<f64> {
-        let mut m = Matrix4::identity();
-        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.r);
-        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&self.p);
-        m
     }
 
     /// Largest entry of `|R^T R - I|`, plus `|det R - 1|`: how far `r` is from a rotation.
@@ -207,6 +194,23 @@ impl Pose {
     }
 }
 
+impl From<IsometryMatrix3<f64>> for Pose {
+    fn from(g: IsometryMatrix3<f64>) -> Self {
+        Self::new(*g.rotation.matrix(), g.translation.vector)
+    }
+}
+
+impl From<Pose> for IsometryMatrix3<f64> {
+    /// The pose as nalgebra's isometry; `r` is taken as a rotation unchecked (the
+    /// constructors here produce rotations, and the simulator validates user poses).
+    fn from(g: Pose) -> Self {
+        IsometryMatrix3::from_parts(
+            Translation3::from(g.p),
+            Rotation3::from_matrix_unchecked(g.r),
+        )
+    }
+}
+
 impl Mul for Pose {
     type Output = Pose;
     fn mul(self, rhs: Pose) -> Pose {
@@ -221,44 +225,9 @@ impl Mul<&Pose> for &Pose {
     }
 }
 
-/// Errors of the conversions that take user numbers (quaternions, packed states).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Se3Error {
-    /// A quaternion of zero (or non-finite) norm, which encodes no rotation.
-    DegenerateQuaternion {
-        /// Offset of the quaternion in its container (0 when it stands alone).
-        offset: usize,
-        /// Its norm.
-        norm: f64,
-    },
-    /// A non-finite entry in a packed state.
-    NonFinite {
-        /// Index of the entry.
-        index: usize,
-        /// Its value.
-        value: f64,
-    },
-}
-
-impl fmt::Display for Se3Error {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Se3Error::DegenerateQuaternion { offset, norm } => write!(
-                f,
-                "quaternion at offset {offset} has norm {norm:e}, which encodes no rotation"
-            ),
-            Se3Error::NonFinite { index, value } => {
-                write!(f, "state entry {index} is not finite ({value})")
-            }
-        }
-    }
-}
-
-impl core::error::Error for Se3Error {}
-
-/// `hat(w)`: the skew matrix with `hat(w) q = w x q`.
+/// `hat(w)`: the skew matrix with `hat(w) q = w x q` (nalgebra's cross matrix).
 pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0)
+    w.cross_matrix()
 }
 
 /// `vee(M)`: inverse of [`hat`]; reads the skew part only, so `vee(hat(w)) = w` exactly and
@@ -269,23 +238,6 @@ pub fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
         0.5 * (m[(0, 2)] - m[(2, 0)]),
         0.5 * (m[(1, 0)] - m[(0, 1)]),
     )
-}
-
-/// `hat` of a twist: the 4x4 matrix `[[hat(w), v], [0, 0]]` of se(3).
-pub fn hat_twist(v: &Twist) -> Matrix4<f64> {
-    let w = hat(&Vector3::new(v[3], v[4], v[5]));
-    let mut m = Matrix4::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
-    m[(0, 3)] = v[0];
-    m[(1, 3)] = v[1];
-    m[(2, 3)] = v[2];
-    m
-}
-
-/// `vee` of a 4x4 element of se(3), inverse of [`hat_twist`].
-pub fn vee_twist(m: &Matrix4<f64>) -> Twist {
-    let w = vee(&m.fixed_view::<3, 3>(0, 0).into_owned());
-    Twist::new(m[(0, 3)], m[(1, 3)], m[(2, 3)], w[0], w[1], w[2])
 }
 
 /// `sk(R) = (R - R^T)/2`; `sk(R)^vee = sin(theta) xi`.
@@ -344,7 +296,10 @@ fn rodrigues_coefficients(theta: f64) -> (f64, f64, f64) {
     (a, b, c)
 }
 
-/// `exp(hat(w))` by the Rodrigues formula.
+/// `exp(hat(w))` by the Rodrigues formula, with the same coefficients as the translation
+/// part of [`exp`] (nalgebra's `Rotation3::from_scaled_axis` agrees to about 3e-15; it is
+/// not used so that the rotation and the translation of an SE(3) exponential come from one
+/// evaluation of the coefficients, and the reproduction keeps its digits).
 pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
     let theta = w.norm();
     let (a, b, _) = rodrigues_coefficients(theta);
@@ -429,75 +384,13 @@ pub fn log(g: &Pose) -> Twist {
     Twist::new(v[0], v[1], v[2], w[0], w[1], w[2])
 }
 
-/// Rotation matrix of a quaternion `[w, x, y, z]`; the quaternion is normalised first, so
-/// any non-zero multiple of a unit quaternion gives the same rotation.
-pub fn quaternion_to_rotation(q: &Quaternion) -> Result<Matrix3<f64>, Se3Error> {
-    let n = q.norm();
-    if !(n.is_finite() && n > 0.0) {
-        return Err(Se3Error::DegenerateQuaternion { offset: 0, norm: n });
-    }
-    let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
-    Ok(Matrix3::new(
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - w * z),
-        2.0 * (x * z + w * y),
-        2.0 * (x * y + w * z),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - w * x),
-        2.0 * (x * z - w * y),
-        2.0 * (y * z + w * x),
-        1.0 - 2.0 * (x * x + y * y),
-    ))
-}
-
-/// Unit quaternion `[w, x, y, z]` with `w >= 0` of a rotation matrix (Shepperd's method:
-/// the largest of the four squared components is extracted first, so no division by a small
-/// number occurs).
+/// Unit quaternion `[w, x, y, z]` (scalar first) with `w >= 0` of a rotation matrix, by
+/// nalgebra's conversion (which extracts the largest component first, so no division by a
+/// small number occurs).
 pub fn rotation_to_quaternion(r: &Matrix3<f64>) -> Quaternion {
-    let tr = r.trace();
-    let (m00, m11, m22) = (r[(0, 0)], r[(1, 1)], r[(2, 2)]);
-    let q = if tr >= m00 && tr >= m11 && tr >= m22 {
-        let s = 2.0 * math::sqrt((1.0 + tr).max(0.0));
-        Quaternion::new(
-            0.25 * s,
-            (r[(2, 1)] - r[(1, 2)]) / s,
-            (r[(0, 2)] - r[(2, 0)]) / s,
-            (r[(1, 0)] - r[(0, 1)]) / s,
-        )
-    } else if m00 >= m11 && m00 >= m22 {
-        let s = 2.0 * math::sqrt((1.0 + m00 - m11 - m22).max(0.0));
-        Quaternion::new(
-            (r[(2, 1)] - r[(1, 2)]) / s,
-            0.25 * s,
-            (r[(0, 1)] + r[(1, 0)]) / s,
-            (r[(0, 2)] + r[(2, 0)]) / s,
-        )
-    } else if m11 >= m22 {
-        let s = 2.0 * math::sqrt((1.0 + m11 - m00 - m22).max(0.0));
-        Quaternion::new(
-            (r[(0, 2)] - r[(2, 0)]) / s,
-            (r[(0, 1)] + r[(1, 0)]) / s,
-            0.25 * s,
-            (r[(1, 2)] + r[(2, 1)]) / s,
-        )
-    } else {
-        let s = 2.0 * math::sqrt((1.0 + m22 - m00 - m11).max(0.0));
-        Quaternion::new(
-            (r[(1, 0)] - r[(0, 1)]) / s,
-            (r[(0, 2)] + r[(2, 0)]) / s,
-            (r[(1, 2)] + r[(2, 1)]) / s,
-            0.25 * s,
-        )
-    };
-    let q = q / q.norm();
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    let q = Quaternion::new(q.w, q.i, q.j, q.k);
     if q[0] < 0.0 { -q } else { q }
-}
-
-/// `phi` on a quaternion, `2 |q_v|^2 / |q|^2`, equal to `phi(R(q))` for
-/// any non-zero `q` (NaN for the zero quaternion, which encodes no rotation).
-pub fn phi_quaternion(q: &Quaternion) -> f64 {
-    let n2 = q.norm_squared();
-    2.0 * (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) / n2
 }
 
 /// Packs `(g_ec, g_ee)` into the prediction state `X = [p_ec, q_ec, p_ee, q_ee]`.
@@ -511,57 +404,12 @@ pub fn pack_state(g_ec: &Pose, g_ee: &Pose) -> PackedState {
     x
 }
 
-/// Unpacks `X` into `(g_ec, g_ee)`; quaternions are normalised (a prediction drifts off the
-/// unit sphere), and zero or non-finite entries are errors.
-pub fn unpack_state(x: &PackedState) -> Result<(Pose, Pose), Se3Error> {
-    if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(Se3Error::NonFinite { index, value });
-    }
-    let one = |offset: usize| -> Result<Pose, Se3Error> {
-        let p = Vector3::new(x[offset], x[offset + 1], x[offset + 2]);
-        let q = Quaternion::new(x[offset + 3], x[offset + 4], x[offset + 5], x[offset + 6]);
-        quaternion_to_rotation(&q)
-            .map(|r| Pose { r, p })
-            .map_err(|e| match e {
-                Se3Error::DegenerateQuaternion { norm, .. } => Se3Error::DegenerateQuaternion {
-                    offset: offset + 3,
-                    norm,
-                },
-                other => other,
-            })
-    };
-    Ok((one(0)?, one(7)?))
-}
-
-/// The error vector `x = [e(g_ec); e(g_ee)]` of the visual motion error system.
-pub fn error_state(g_ec: &Pose, g_ee: &Pose) -> ErrorState {
-    let mut x = ErrorState::zeros();
-    x.fixed_rows_mut::<6>(0).copy_from(&g_ec.error_vector());
-    x.fixed_rows_mut::<6>(6).copy_from(&g_ee.error_vector());
-    x
-}
-
-/// The error vector computed from a packed state:
-/// `[p_ec; 2 w q_v (ec); p_ee; 2 w q_v (ee)]` (equal to [`error_state`] for unit quaternions).
-pub fn error_state_packed(x: &PackedState) -> ErrorState {
-    let mut e = ErrorState::zeros();
-    for (src, dst) in [(0usize, 0usize), (7, 6)] {
-        let q = Quaternion::new(x[src + 3], x[src + 4], x[src + 5], x[src + 6]);
-        let n2 = q.norm_squared();
-        let s = if n2 > 0.0 { 2.0 * q[0] / n2 } else { 0.0 };
-        for k in 0..3 {
-            e[dst + k] = x[src + k];
-            e[dst + 3 + k] = s * q[1 + k];
-        }
-    }
-    e
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
     use core::f64::consts::PI;
+    use nalgebra::Matrix4;
     use proptest::prelude::*;
 
     fn vec3(range: f64) -> impl Strategy<Value = Vector3<f64>> {
@@ -585,6 +433,22 @@ mod tests {
             .prop_map(|(v, w)| Twist::new(v[0], v[1], v[2], w[0], w[1], w[2]))
     }
 
+    /// `[[hat(w), v], [0, 0]]`, the 4x4 element of se(3) of a twist.
+    fn hat_twist(v: &Twist) -> Matrix4<f64> {
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&hat(&Vector3::new(v[3], v[4], v[5])));
+        m[(0, 3)] = v[0];
+        m[(1, 3)] = v[1];
+        m[(2, 3)] = v[2];
+        m
+    }
+
+    /// The 4x4 homogeneous matrix of a pose, through nalgebra's isometry.
+    fn homogeneous(g: &Pose) -> Matrix4<f64> {
+        IsometryMatrix3::from(*g).to_homogeneous()
+    }
+
     /// exp by the matrix power series, an implementation independent of the closed form.
     fn exp_series(v: &Twist) -> Matrix4<f64> {
         let x = hat_twist(v);
@@ -600,7 +464,7 @@ mod tests {
     proptest! {
         #[test]
         fn exp_matches_power_series(v in twist(3.0)) {
-            let g = exp(&v).to_homogeneous();
+            let g = homogeneous(&exp(&v));
             let s = exp_series(&v);
             prop_assert!((g - s).amax() < 1e-12, "{}", (g - s).amax());
         }
@@ -647,8 +511,8 @@ mod tests {
         #[test]
         fn adjoint_conjugates_twists(g in pose(), v in twist(3.0)) {
             let lhs = hat_twist(&(g.adjoint() * v));
-            let gm = g.to_homogeneous();
-            let rhs = gm * hat_twist(&v) * g.inverse().to_homogeneous();
+            let gm = homogeneous(&g);
+            let rhs = gm * hat_twist(&v) * homogeneous(&g.inverse());
             prop_assert!((lhs - rhs).amax() < 1e-12);
             prop_assert!((g.adjoint_apply(&v) - g.adjoint() * v).amax() < 1e-12);
         }
@@ -677,26 +541,44 @@ mod tests {
             // Near w = 0 the two signs coincide; near pi either sign is valid.
             let d = (q - qref).amax().min((q + qref).amax());
             prop_assert!(d < 1e-12, "{} vs {}", q, qref);
-            let back = quaternion_to_rotation(&q).unwrap();
-            prop_assert!((back - r).amax() < 1e-12);
-            // nalgebra as a third opinion (its storage is [x, y, z, w]).
-            let nq = nalgebra::UnitQuaternion::from_rotation_matrix(
-                &nalgebra::Rotation3::from_matrix_unchecked(r));
-            let nq = Quaternion::new(nq.w, nq.i, nq.j, nq.k);
-            prop_assert!((q - nq).amax().min((q + nq).amax()) < 1e-12);
-            prop_assert!((phi_quaternion(&(q * 3.0)) - phi(&r)).abs() < 1e-12);
+            let back = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+                .to_rotation_matrix();
+            prop_assert!((back.matrix() - r).amax() < 1e-12);
         }
 
         #[test]
-        fn pack_unpack_round_trip(a in pose(), b in pose()) {
+        fn packed_state_holds_the_positions_and_the_rotations(a in pose(), b in pose()) {
             let x = pack_state(&a, &b);
-            let (a2, b2) = unpack_state(&x).unwrap();
-            prop_assert!((a2.r - a.r).amax() < 1e-12 && (a2.p - a.p).amax() == 0.0);
-            prop_assert!((b2.r - b.r).amax() < 1e-12 && (b2.p - b.p).amax() == 0.0);
-            let e1 = error_state(&a, &b);
-            let e2 = error_state_packed(&x);
-            prop_assert!((e1 - e2).amax() < 1e-12);
+            for (g, at) in [(&a, 0), (&b, 7)] {
+                prop_assert!(x[at..at + 3] == *g.p.as_slice());
+                let q = nalgebra::Quaternion::new(x[at + 3], x[at + 4], x[at + 5], x[at + 6]);
+                let r = UnitQuaternion::from_quaternion(q).to_rotation_matrix();
+                prop_assert!((r.matrix() - g.r).amax() < 1e-12);
+                prop_assert!(x[at + 3] >= 0.0);
+            }
+            // The generated error vector of the packed state is e(g) = [p; sk(R)^vee] of each.
+            let e = crate::controller::error_state(&x);
+            let direct = [a.error_vector(), b.error_vector()];
+            for k in 0..12 {
+                prop_assert!((e[k] - direct[k / 6][k % 6]).abs() < 1e-12);
+            }
         }
+    }
+
+    /// Why `log_so3` is not nalgebra's `scaled_axis`: for small angles the latter takes the
+    /// angle from `acos((tr R - 1) / 2)`, which has lost most digits below ~1e-7 rad, while
+    /// the closed form here keeps full relative precision.
+    #[test]
+    fn log_keeps_small_angles_that_nalgebra_loses() {
+        let w = Vector3::new(3.0, -2.0, 1.0).normalize() * 1e-8;
+        let r = exp_so3(&w);
+        let own = (log_so3(&r) - w).norm() / w.norm();
+        let theirs = (Rotation3::from_matrix_unchecked(r).scaled_axis() - w).norm() / w.norm();
+        assert!(own < 1e-14, "{own:e}");
+        assert!(
+            theirs > 1e-3,
+            "nalgebra now keeps small angles ({theirs:e}): use it"
+        );
     }
 
     #[test]
@@ -728,24 +610,18 @@ mod tests {
         assert_relative_eq!(Vector3::new(e[3], e[4], e[5]), expect, epsilon = 1e-15);
         assert_relative_eq!(g.phi(), 1.0 - t.cos(), epsilon = 1e-15);
         assert_relative_eq!(g.rotation_angle(), t, epsilon = 1e-15);
-        assert_relative_eq!(g.energy(), 7.0 + 1.0 - t.cos(), epsilon = 1e-14);
     }
 
     #[test]
-    fn degenerate_quaternions_are_errors() {
-        let mut x = pack_state(&Pose::identity(), &Pose::identity());
-        x[10..14].copy_from_slice(&[0.0; 4]);
-        assert_eq!(
-            unpack_state(&x),
-            Err(Se3Error::DegenerateQuaternion {
-                offset: 10,
-                norm: 0.0
-            })
-        );
-        x[10] = f64::NAN;
-        assert!(matches!(
-            unpack_state(&x),
-            Err(Se3Error::NonFinite { index: 10, .. })
-        ));
+    fn isometry_conversions_round_trip_and_compose_alike() {
+        let a =
+            Pose::from_rotation_vector(Vector3::new(0.1, -0.2, 1.3), Vector3::new(0.3, 0.2, -0.9));
+        let b =
+            Pose::from_rotation_vector(Vector3::new(-0.4, 0.5, 0.2), Vector3::new(-1.2, 0.4, 2.0));
+        assert_eq!(Pose::from(IsometryMatrix3::from(a)), a);
+        let ab = Pose::from(IsometryMatrix3::from(a) * IsometryMatrix3::from(b));
+        assert!((ab.r - a.compose(&b).r).amax() < 1e-15 && (ab.p - a.compose(&b).p).amax() < 1e-15);
+        let inv = Pose::from(IsometryMatrix3::from(a).inverse());
+        assert!((inv.r - a.inverse().r).amax() < 1e-15 && (inv.p - a.inverse().p).amax() < 1e-15);
     }
 }
