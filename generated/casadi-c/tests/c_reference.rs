@@ -1,7 +1,7 @@
 //! CasADi's C code, compiled here, against the same fixtures and against the generated Rust.
 //! Both evaluate the same tape in the same order; the C side calls the C library's `pow` and
 //! `sqrt` where the Rust side calls `libm`, so they agree to rounding (see the tolerance
-//! argument in `tests/kernels_match_casadi.rs`).
+//! argument in `tests/kernel_proof_casadi_fixtures.rs`).
 
 use pvfc_tests::{relative_error, workspace_root};
 

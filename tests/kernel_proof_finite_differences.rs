@@ -1,10 +1,12 @@
-//! Every derivative the code generator emits agrees with central finite differences of the
-//! function it differentiates, and with the paper's closed forms written out by hand.
+//! Kernel proof (valid for any model: a failure here means a generated derivative is wrong,
+//! not that a model changed). Every derivative the code generator emits agrees with central
+//! finite differences of the function it differentiates, and with the paper's closed forms
+//! written out by hand.
 //!
 //! Central differences with step h have truncation error h^2 |f'''| / 6 and rounding error
 //! about eps |f| / h. With h = 1e-5 on O(1)-scaled quantities both stay below 1e-9, so a
-//! norm-wise relative tolerance of 1e-6 keeps three orders of margin while a wrong term
-//! (a sign, a factor 2, a missing product) shows up at 1e-2 or more.
+//! norm-wise relative tolerance of 1e-6 keeps three orders of margin while a wrong term (a
+//! sign, a factor 2, a missing product) shows up at 1e-2 or more.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use pvfc_kernels::OcpModel;

@@ -1,5 +1,7 @@
-//! The structural identities of the visual motion error system (docs/notes/model.md),
-//! checked on the generated kernels at random states.
+//! Kernel proof of the paper model's structure (a failure means the derived visual-servo
+//! model no longer has the structure the paper's theory rests on). The structural
+//! identities of the visual motion error system (docs/notes/model.md), checked on the
+//! generated kernels at random states.
 //!
 //! With V = E(g_ec) + E(g_ee) = F / rho, dV/dt along f is F_x(x, rho = 1) . f(x, u). Both
 //! identities are exact for unit quaternions, so they hold to rounding: the products summed
@@ -135,4 +137,30 @@ fn theorem_1_inequality_fails_when_its_assumptions_do() {
     x[10..14].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
     x[3..7].copy_from_slice(&[(3.0f64 / 2.0).cos(), (3.0f64 / 2.0).sin(), 0.0, 0.0]); // theta = 3 rad
     assert!(clf_decrease(&x, q, r, 1.0) > 0.0);
+}
+
+/// The generated `error_vector` kernel (the output the passivity law and the simulator's
+/// records use) is the passive output written out above, for unit quaternions, and is
+/// unchanged by scaling a quaternion (it encodes the rotation of any non-zero q).
+#[test]
+fn generated_error_vector_is_the_passive_output() {
+    let mut rng = Rng::new(13);
+    for k in 0..200 {
+        let x = random_state(&mut rng, std::f64::consts::PI);
+        let mut e = [0.0; 12];
+        pvfc_kernels::visual_servo::error_vector(&x, &mut e);
+        let expected = error_vector(&x);
+        let mut scaled = x;
+        scaled[3..7].iter_mut().for_each(|c| *c *= 2.5);
+        scaled[10..14].iter_mut().for_each(|c| *c *= 0.4);
+        let mut e_scaled = [0.0; 12];
+        pvfc_kernels::visual_servo::error_vector(&scaled, &mut e_scaled);
+        for j in 0..12 {
+            assert!((e[j] - expected[j]).abs() < 1e-15, "sample {k}, e[{j}]");
+            assert!(
+                (e_scaled[j] - expected[j]).abs() < 1e-15,
+                "sample {k}, scaled e[{j}]"
+            );
+        }
+    }
 }

@@ -1,9 +1,11 @@
-//! Every generated kernel reproduces CasADi's own evaluation at the fixture points stored in
-//! the export. The Rust code evaluates the same tape in the same operation order, so the
-//! results agree to rounding; only `libm` against the C library's `pow`/`sqrt` may differ by
-//! an ulp per call. 1e-12 norm-wise relative error, with the norm floored at 1 so that
-//! outputs near zero are compared absolutely, leaves room for that amplified by a condition
-//! number of 1e3 while any wrong operation, index or constant misses by far more.
+//! Kernel proof (valid for any model: a failure here means the generated code is wrong, not
+//! that a model changed). Every generated kernel reproduces CasADi's own evaluation at the
+//! fixture points stored in the export. The Rust code evaluates the same tape in the same
+//! operation order, so the results agree to rounding; only `libm` against the C library's
+//! `pow`/`sqrt` may differ by an ulp per call. 1e-12 norm-wise relative error, with the
+//! norm floored at 1 so that outputs near zero are compared absolutely, leaves room for
+//! that amplified by a condition number of 1e3 while any wrong operation, index or constant
+//! misses by far more.
 
 use codegen::Export;
 use pvfc_tests::{relative_error, workspace_root};
