@@ -35,6 +35,8 @@ pub type ImageJacobian = SMatrix<f64, N_FEATURES, 6>;
 
 /// Field of view: the open rectangle `x_min < fx < x_max`, `y_min < fy < y_max` in pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Fov {
     /// Smallest visible `fx`.
     pub x_min: f64,

@@ -32,12 +32,15 @@ use crate::se3::{self, Pose, Twist};
 
 /// Gains and numerical settings of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct PlannerConfig {
     /// `k_cd` of eq. (24).
     pub k_cd: f64,
     /// `kappa` of eq. (31).
     pub kappa: f64,
     /// Diagonal of `K_s` in eq. (33).
+    #[cfg_attr(feature = "serde", serde(rename = "ks"))]
     pub gains: [f64; N_FEATURES],
     /// Relative tolerance of the local error per step (on the Lie-algebra increment).
     pub rtol: f64,

@@ -8,7 +8,8 @@
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
 //! and field-of-view statistics), [`svg`] (a small line-plot writer), [`figures`] (the
 //! paper's figures), [`reproduce`] (all comparisons of Sections 4 and 5 and their tables)
-//! and [`output`] (writing results so that a failed run leaves nothing half-written).
+//! [`output`] (an output folder that is never half-written) and [`text`] (one-line
+//! messages).
 
 pub mod figures;
 pub mod metrics;
@@ -20,7 +21,8 @@ pub mod scenario;
 pub mod sensor;
 pub mod simulator;
 pub mod svg;
+pub mod text;
 pub mod validation;
 
 pub use scenario::{LawKind, Overrides, Scenario, ScenarioError};
-pub use simulator::{RunResult, SimError, Summary, run};
+pub use simulator::{Recording, RunResult, SimError, Summary, run, run_recorded};

@@ -7,9 +7,42 @@
 //! `V_wc` (the paper's omnidirectional base moves only `v_x, v_z, w_y` of the camera) is
 //! modelled by dropping the others, and speed limits by scaling.
 
+use serde::{Deserialize, Serialize};
+
 use pvfc::se3::{self, Pose, Twist};
 
-use crate::scenario::PlantConfig;
+/// Which camera velocity the observer is propagated with when the plant cannot execute the
+/// commanded one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObserverVelocity {
+    /// The velocity after the plant's projection and limits: the controller knows what it
+    /// sent to the robot.
+    Applied,
+    /// The velocity the law asked for: the loss is unmodelled.
+    Commanded,
+}
+
+/// Robot model: which components of the camera velocity are executed, and the limits. Also
+/// the scenario file's `[plant]` table, key for key.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConfig {
+    /// Executed components of `[v_x, v_y, v_z, w_x, w_y, w_z]`; the others are lost.
+    pub actuated: [bool; 6],
+    /// Linear speed limit (m/s); omitted in a file: unlimited (`INFINITY`).
+    #[serde(default = "unlimited")]
+    pub max_linear_speed: f64,
+    /// Angular speed limit per axis (rad/s); omitted in a file: unlimited (`INFINITY`).
+    #[serde(default = "unlimited")]
+    pub max_angular_speed: f64,
+    /// Velocity fed to the observer.
+    pub observer_velocity: ObserverVelocity,
+}
+
+fn unlimited() -> f64 {
+    f64::INFINITY
+}
 
 /// The relative pose and the robot's kinematic limits.
 #[derive(Clone, Debug)]
@@ -75,7 +108,6 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::ObserverVelocity;
 
     fn plant(actuated: [bool; 6], vmax: f64, wmax: f64) -> Plant {
         Plant::new(

@@ -1,9 +1,12 @@
 //! Time series of one run, one [`Sample`] per control period, and their CSV form.
 //!
-//! Samples are plain fixed-size records pushed into a vector reserved for the whole run, so
-//! recording never allocates inside the loop.
+//! A run streams every sample as one CSV row ([`write_row`]) to a writer as it is produced,
+//! so the CSV of a run of any length needs no memory beyond the writer's buffer; the samples
+//! a run also keeps in memory (for figures) are a fixed-size record pushed into a vector
+//! reserved for the whole run, so recording never allocates inside the loop.
 
 use core::fmt::Write as _;
+use std::io;
 
 use pvfc::camera::{N_FEATURES, N_POINTS};
 
@@ -108,34 +111,40 @@ pub fn csv_header() -> String {
     h
 }
 
-/// The samples as CSV (full precision, `nan` where a signal does not exist).
-pub fn to_csv(samples: &[Sample]) -> String {
-    let mut out = csv_header();
-    for s in samples {
-        let _ = write!(out, "{}", s.t);
-        let blocks: [&[f64]; 13] = [
-            &s.x,
-            &s.x_est,
-            core::slice::from_ref(&s.x_norm),
-            &s.u,
-            &s.v_wc,
-            &s.v_applied,
-            &s.f,
-            &s.f_meas,
-            &s.g_cd,
-            &s.g_bar,
-            &s.g_co,
-            &s.e_f,
-            &[s.residual, s.update_us, s.phi],
-        ];
-        for b in blocks {
-            for v in b {
-                let _ = write!(out, ",{v}");
-            }
+/// One sample as a CSV row (full precision, `nan` where a signal does not exist).
+pub fn write_row(out: &mut dyn io::Write, s: &Sample) -> io::Result<()> {
+    write!(out, "{}", s.t)?;
+    let blocks: [&[f64]; 13] = [
+        &s.x,
+        &s.x_est,
+        core::slice::from_ref(&s.x_norm),
+        &s.u,
+        &s.v_wc,
+        &s.v_applied,
+        &s.f,
+        &s.f_meas,
+        &s.g_cd,
+        &s.g_bar,
+        &s.g_co,
+        &s.e_f,
+        &[s.residual, s.update_us, s.phi],
+    ];
+    for b in blocks {
+        for v in b {
+            write!(out, ",{v}")?;
         }
-        out.push('\n');
     }
-    out
+    out.write_all(b"\n")
+}
+
+/// The samples as CSV: [`csv_header`] and one [`write_row`] per sample.
+pub fn to_csv(samples: &[Sample]) -> String {
+    let mut out = csv_header().into_bytes();
+    for s in samples {
+        // Writing into a vector cannot fail.
+        let _ = write_row(&mut out, s);
+    }
+    String::from_utf8(out).unwrap_or_default()
 }
 
 #[cfg(test)]

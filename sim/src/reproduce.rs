@@ -11,7 +11,7 @@ use crate::figures;
 use crate::output::Files;
 use crate::record::to_csv;
 use crate::scenario::{LawKind, Scenario};
-use crate::simulator::{RunResult, SimError, Summary, run};
+use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
 
 /// Where `pvfc reproduce` stands, for a progress display.
 #[derive(Clone, Copy, Debug)]
@@ -54,7 +54,7 @@ fn table_jobs(base: &Scenario) -> Vec<Job> {
     let mut horizons: Vec<f64> = base
         .paper
         .as_ref()
-        .map(|p| p.rhc.iter().map(|(h, _)| *h).collect())
+        .map(|p| p.horizons.clone())
         .unwrap_or_default();
     // The figures use the file's own horizon; run it even if the table does not list it.
     if !horizons.contains(&base.rhc.tf) {
@@ -153,11 +153,11 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
     t.push_str("|---|---|---|---|---|---|---|---|---|\n");
     let mut rows: Vec<(String, Option<f64>, LawKind, Option<f64>)> = vec![(
         "Passivity-based control".into(),
-        paper.map(|p| p.passivity_cost),
+        paper.map(|p| p.paper_passivity_cost),
         LawKind::Passivity,
         None,
     )];
-    for &(h, c) in paper.map(|p| p.rhc.as_slice()).unwrap_or(&[]) {
+    for (h, c) in paper.into_iter().flat_map(|p| p.rhc()) {
         rows.push((
             format!("Receding horizon control (T = {h} s)"),
             Some(c),
@@ -221,11 +221,13 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
 
 /// Runs everything. `simulation`, `experiment` and `coplanar` are the three scenario files;
 /// the laws, horizons and planner settings are taken from them and varied as the tables
-/// need.
+/// need. Every run keeps every sample in memory (the figures are drawn from all of them;
+/// the paper's runs are 750 and 1500 periods); `stop` is asked before every period.
 pub fn reproduce(
     simulation: &Scenario,
     experiment: &Scenario,
     coplanar: &Scenario,
+    stop: &dyn Fn() -> bool,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Reproduction, ReproduceError> {
     let mut jobs = table_jobs(simulation);
@@ -235,7 +237,12 @@ pub fn reproduce(
     let mut results: Vec<(Job, RunResult)> = Vec::with_capacity(total);
     for (i, j) in jobs.into_iter().enumerate() {
         let label = j.label.clone();
-        let r = run(&j.scenario, &mut |fraction| {
+        let recording = Recording {
+            csv: None,
+            keep_every: 1,
+            stop,
+        };
+        let r = run_recorded(&j.scenario, recording, &mut |fraction| {
             progress(Progress {
                 run: i,
                 total,

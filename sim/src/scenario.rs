@@ -2,36 +2,63 @@
 //! [`Scenario`].
 //!
 //! Every number a run depends on, solver settings included, lives in the file, so that a
-//! result can always be traced back to one file and its command-line overrides. The schema
-//! is strict (`deny_unknown_fields`, no defaults except for the few genuinely optional
-//! limits): a misspelt key is an error rather than a silently ignored setting. Errors are
-//! one line and name the key, the value and the reason; after the schema checks the
-//! configuration goes through [`crate::validation::validate`].
+//! result can always be traced back to one file and its command-line overrides.
+//!
+//! The schema is the configuration types themselves: `[weights]` is the model's generated
+//! parameter struct, `[planner]` the library's [`PlannerConfig`], `camera.fov` its [`Fov`],
+//! `[sensor]` the simulated camera's [`CameraConfig`], `[plant]` the robot's
+//! [`PlantConfig`] (all through serde), so a field added to one of them is a key of the
+//! file at once and the two cannot drift. (`[rhc]` is still read through [`RhcSection`]
+//! until the solver's settings carry serde themselves.) The schema is strict: unknown keys
+//! are errors, every key is required except the few genuinely optional limits, and an array
+//! with more elements than its type holds is an error (serde's fixed-size arrays stop
+//! reading at their length, so [`extra_elements`] compares the document with what was
+//! read).
+//!
+//! Errors are one line: the file, the line and column from the TOML parser's spans, the
+//! full key path (from `serde_path_to_error`; a missing key is named with its table), the
+//! value as written, and the reason. Numbers are printed compactly and control characters
+//! escaped ([`crate::text`]). After the schema and range checks the configuration goes
+//! through [`crate::validation::validate`].
 
 use core::fmt;
+use core::ops::Range;
+use std::io::Read as _;
 use std::path::Path;
 
 use nalgebra::Vector3;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
-use crate::sensor::CameraConfig;
-use crate::validation::{self, PlannerGains, ProblemConfig, ValidationWarning};
-use pvfc::camera::{CameraModel, Fov, N_FEATURES};
+use crate::plant::PlantConfig;
+use crate::sensor::{CameraConfig, MAX_PENDING_FRAMES};
+use crate::text;
+use crate::validation::{self, ProblemConfig, ValidationWarning};
+use pvfc::camera::{CameraModel, Fov};
 use pvfc::cgmres::{JacobianPoint, Settings, Shooting};
 use pvfc::controller::Weights;
 use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
 
-/// Most control periods a run may have: every period is recorded (~1 kB a sample), so this
-/// bounds a run's memory to about 1 GB whatever the file says.
+/// Largest scenario file read: far beyond any real scenario (a few kB), and checked before
+/// reading, so a device or a huge file cannot exhaust memory.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Most control periods a run may have: each writes a CSV row of about 2 kB, so this bounds
+/// a run's output to about 2 GB and its time to minutes, whatever the file says.
 const MAX_STEPS: f64 = 1e6;
 
 /// Largest horizon step count or Krylov dimension accepted: far beyond any useful value
 /// (the paper's problems need tens), small enough that a typo cannot request gigabytes.
 const MAX_WORKSPACE: usize = 10_000;
 
+/// Relative slack on "a whole number of control periods": `duration / dt` may differ from
+/// an integer by rounding of the two decimal numbers, never by a fraction of a period.
+const WHOLE_PERIODS_SLACK: f64 = 1e-6;
+
 /// The control law of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LawKind {
     /// Passivity-based `u = K x`.
@@ -50,20 +77,8 @@ impl LawKind {
     }
 }
 
-/// Which camera velocity the observer is propagated with when the plant cannot execute the
-/// commanded one.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ObserverVelocity {
-    /// The velocity after the plant's projection and limits: the controller knows what it
-    /// sent to the robot.
-    Applied,
-    /// The velocity the law asked for: the loss is unmodelled.
-    Commanded,
-}
-
 /// Shooting scheme as spelled in files.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 enum ShootingName {
     Single,
@@ -71,7 +86,7 @@ enum ShootingName {
 }
 
 /// Where single shooting takes its Jacobian products, as spelled in files.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 enum JacobianName {
     Current,
@@ -79,7 +94,7 @@ enum JacobianName {
 }
 
 /// A pose as written in a file: translation and rotation vector `xi theta`.
-#[derive(Clone, Copy, Debug, Deserialize)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseSpec {
     /// Translation (m).
@@ -94,32 +109,23 @@ impl PoseSpec {
     }
 }
 
-/// `[camera]`.
-#[derive(Clone, Debug, Deserialize)]
+/// `[camera]`: the geometry the camera model is built from.
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct CameraSection {
+pub struct CameraGeometry {
     /// `[lx, ly]` in pixels.
     pub intrinsics: [f64; 2],
-    /// `[f_xm, f_xM]` in pixels.
-    pub fov_x: [f64; 2],
-    /// `[f_ym, f_yM]` in pixels.
-    pub fov_y: [f64; 2],
-    /// Object points `p_oi` (m).
+    /// Field of view (px).
+    pub fov: Fov,
+    /// Object points `p_oi` (m); a list, so that a wrong count is a validation error that
+    /// states the generated count.
     pub points: Vec<[f64; 3]>,
-    /// Standard deviation of the pixel noise.
-    pub noise_std: f64,
-    /// Seed of the pixel noise.
-    pub seed: u64,
-    /// Frames per second; omitted: a frame at every control period.
-    pub frame_rate: Option<f64>,
-    /// Delay from exposure to use (s).
-    pub latency: f64,
 }
 
 /// `[initial]`.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct InitialSection {
+pub struct Initial {
     /// True relative pose `g_co(0)`.
     pub g_co: PoseSpec,
     /// Observer's initial estimate `gbar(0)`.
@@ -127,37 +133,40 @@ pub struct InitialSection {
 }
 
 /// `[target]`.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct TargetSection {
+pub struct Target {
     /// Final desired relative pose `g_cd_f`.
     pub g_cd: PoseSpec,
 }
 
 /// `[time]`.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct TimeSection {
+pub struct Timing {
     /// Control period (s).
     pub dt: f64,
-    /// Simulated time (s).
+    /// Simulated time (s): a whole number of periods.
     pub duration: f64,
     /// Interval `I` of the cost (29) (s).
     pub cost_interval: f64,
 }
 
-/// `[controller]`.
-#[derive(Clone, Debug, Deserialize)]
+/// `[controller]`: which law and which reference run.
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct ControllerSection {
+pub struct ControllerChoice {
     /// Law used by `pvfc simulate` unless overridden.
     pub law: LawKind,
+    /// Whether `pvfc simulate` plans (the proposed scheme) or holds `g_cd_f` (ref. \[13\]).
+    pub planner: bool,
     /// Passivity gain diagonal; omitted: `(rho/2) diag(r)^-1`.
     pub passivity_gain: Option<[f64; 12]>,
 }
 
-/// `[rhc]`: C/GMRES settings (docs/notes/cgmres.md).
-#[derive(Clone, Debug, Deserialize)]
+/// `[rhc]`: C/GMRES settings (docs/notes/cgmres.md), as spelled in files; converted into the
+/// solver's own settings type by [`RhcSection::settings`].
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RhcSection {
     /// Final horizon `T_f` (s).
@@ -188,48 +197,38 @@ pub struct RhcSection {
     pub newton_line_search: bool,
 }
 
-/// `[planner]`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlannerSection {
-    /// Whether `pvfc simulate` plans (the proposed scheme) or holds `g_cd_f` (ref. \[13\]).
-    pub enabled: bool,
-    /// `k_cd`.
-    pub k_cd: f64,
-    /// `kappa`.
-    pub kappa: f64,
-    /// Diagonal of `K_s`.
-    pub ks: Vec<f64>,
-    /// Relative tolerance of the integrator.
-    pub rtol: f64,
-    /// Absolute tolerance of the integrator.
-    pub atol: f64,
-    /// Step budget per control period.
-    pub max_steps_per_advance: usize,
-    /// `phi` counted as converged.
-    pub converged_phi: f64,
-    /// Decay rate below which the plan counts as stalled (1/s).
-    pub stall_rate: f64,
-}
-
-/// `[plant]`: what of `V_wc` the robot executes.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantSection {
-    /// Which of `[v_x, v_y, v_z, w_x, w_y, w_z]` reach the camera; the others are lost.
-    pub actuated: [bool; 6],
-    /// Largest linear speed (m/s); omitted: unlimited.
-    pub max_linear_speed: Option<f64>,
-    /// Largest angular speed per axis (rad/s); omitted: unlimited.
-    pub max_angular_speed: Option<f64>,
-    /// Velocity the observer is propagated with.
-    pub observer_velocity: ObserverVelocity,
+impl RhcSection {
+    /// The solver's settings at control period `dt`.
+    fn settings(&self, dt: f64) -> Settings {
+        Settings {
+            n: self.n,
+            tf: self.horizon,
+            alpha: self.alpha,
+            dt,
+            zeta: self.zeta,
+            h: self.h,
+            kmax: self.kmax,
+            init_tol: self.init_tol,
+            init_max_iter: self.init_max_iter,
+            init_kmax: self.init_kmax,
+            divergence_bound: self.divergence_bound,
+            shooting: match self.shooting {
+                ShootingName::Single => Shooting::Single,
+                ShootingName::Multiple => Shooting::Multiple,
+            },
+            jacobian_at: match self.jacobian_at {
+                JacobianName::Current => JacobianPoint::Current,
+                JacobianName::Shifted => JacobianPoint::Shifted,
+            },
+            newton_line_search: self.newton_line_search,
+        }
+    }
 }
 
 /// `[reproduce]`: the paper's table this scenario reproduces.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct ReproduceSection {
+pub struct PaperTable {
     /// Table name, e.g. `"Table 1"`.
     pub table: String,
     /// The paper's passivity-based cost.
@@ -240,35 +239,47 @@ pub struct ReproduceSection {
     pub paper_rhc_costs: Vec<f64>,
 }
 
+impl PaperTable {
+    /// `(horizon, paper's cost)` pairs.
+    pub fn rhc(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.horizons
+            .iter()
+            .copied()
+            .zip(self.paper_rhc_costs.iter().copied())
+    }
+}
+
 /// A scenario file as parsed, before any check beyond the types.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
     /// Short name, used in outputs.
     pub name: String,
     /// One-line description.
     pub description: String,
-    /// Camera and target geometry, sensor.
-    pub camera: CameraSection,
+    /// Camera geometry and target points.
+    pub camera: CameraGeometry,
+    /// The simulated camera: noise, frame rate, latency.
+    pub sensor: CameraConfig,
     /// Initial poses.
-    pub initial: InitialSection,
+    pub initial: Initial,
     /// Final desired pose.
-    pub target: TargetSection,
+    pub target: Target,
     /// Period and durations.
-    pub time: TimeSection,
+    pub time: Timing,
     /// Cost weights: the paper model's generated parameter struct, field by field, so a
     /// parameter added in the derivation is a key here (required unless it has a default).
     pub weights: Weights,
-    /// Law selection.
-    pub controller: ControllerSection,
+    /// Law and reference selection.
+    pub controller: ControllerChoice,
     /// C/GMRES settings.
     pub rhc: RhcSection,
-    /// Planner gains and numerics.
-    pub planner: PlannerSection,
+    /// Planner gains and numerics: the library's planner configuration.
+    pub planner: PlannerConfig,
     /// Plant (robot) model.
-    pub plant: PlantSection,
+    pub plant: PlantConfig,
     /// Reference numbers for `pvfc reproduce`; optional.
-    pub reproduce: Option<ReproduceSection>,
+    pub reproduce: Option<PaperTable>,
 }
 
 /// Command-line changes applied to a file before it is checked, so the checks see exactly
@@ -287,39 +298,39 @@ pub struct Overrides {
     pub seed: Option<u64>,
 }
 
+impl Overrides {
+    /// The command-line flag that set `key`, if one did: an error in that value is the
+    /// flag's, not the file's, so it gets no file position.
+    fn flag_for(&self, key: &str) -> Option<&'static str> {
+        match key {
+            "rhc.horizon" if self.horizon.is_some() => Some("--horizon"),
+            "time.duration" if self.duration.is_some() => Some("--duration"),
+            "time.cost_interval" if self.duration.is_some() => Some("--duration"),
+            _ => None,
+        }
+    }
+}
+
 /// A loading error, one line when displayed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ScenarioError {
-    /// The file could not be read.
+    /// The file could not be read, or is not something this program reads.
     Io {
         /// Path.
         path: String,
-        /// OS message.
+        /// Why.
         message: String,
     },
-    /// TOML syntax or a type error.
-    Parse {
-        /// Path (or `<string>`).
+    /// One key (or, for a syntax error, one place) of the file is wrong.
+    Key {
+        /// Path of the file (or `<string>`).
         path: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// Dotted key where the error sits, when it could be located.
+        /// 1-based line and column in the file, when the error has a place there.
+        at: Option<(usize, usize)>,
+        /// Full dotted key path, when known.
         key: Option<String>,
-        /// Source text at the error, when located.
+        /// The value as written or as overridden, when there is one.
         value: Option<String>,
-        /// The parser's reason.
-        reason: String,
-    },
-    /// A value outside its range.
-    Value {
-        /// Path.
-        path: String,
-        /// Dotted key.
-        key: String,
-        /// The value.
-        value: String,
         /// Why it is rejected.
         reason: String,
     },
@@ -334,64 +345,38 @@ pub enum ScenarioError {
 
 impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ScenarioError::Io { path, message } => write!(f, "{path}: cannot read: {message}"),
-            ScenarioError::Parse {
+        let raw = match self {
+            ScenarioError::Io { path, message } => format!("{path}: {message}"),
+            ScenarioError::Key {
                 path,
-                line,
-                column,
+                at,
                 key,
                 value,
                 reason,
             } => {
-                write!(f, "{path}:{line}:{column}: ")?;
-                if let Some(k) = key {
-                    write!(f, "key `{k}`")?;
-                    if let Some(v) = value {
-                        write!(f, " = {v}")?;
-                    }
-                    write!(f, ": ")?;
+                let mut s = path.clone();
+                if let Some((line, column)) = at {
+                    s.push_str(&format!(":{line}:{column}"));
                 }
-                write!(f, "{reason}")
+                s.push_str(": ");
+                if let Some(k) = key {
+                    s.push_str(k);
+                    if let Some(v) = value {
+                        s.push_str(" = ");
+                        s.push_str(v);
+                    }
+                    s.push_str(": ");
+                }
+                s.push_str(reason);
+                s
             }
-            ScenarioError::Value {
-                path,
-                key,
-                value,
-                reason,
-            } => write!(f, "{path}: key `{key}` = {value}: {reason}"),
-            ScenarioError::Validation { path, errors } => {
-                write!(f, "{path}: {}", errors.join("; "))
-            }
-        }
+            ScenarioError::Validation { path, errors } => format!("{path}: {}", errors.join("; ")),
+        };
+        f.write_str(&text::one_line(&raw))
     }
 }
 
 impl std::error::Error for ScenarioError {}
-
-/// Robot model: which components of the camera velocity are executed, and the limits.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlantConfig {
-    /// Executed components of `[v; w]`.
-    pub actuated: [bool; 6],
-    /// Linear speed limit (m/s), `INFINITY` for none.
-    pub max_linear_speed: f64,
-    /// Angular speed limit per axis (rad/s), `INFINITY` for none.
-    pub max_angular_speed: f64,
-    /// Velocity fed to the observer.
-    pub observer_velocity: ObserverVelocity,
-}
-
-/// The paper's table for this scenario.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PaperTable {
-    /// Table name.
-    pub table: String,
-    /// Passivity-based cost.
-    pub passivity_cost: f64,
-    /// `(horizon, cost)` pairs.
-    pub rhc: Vec<(f64, f64)>,
-}
 
 /// A checked scenario, ready to run.
 #[derive(Clone, Debug)]
@@ -412,7 +397,7 @@ pub struct Scenario {
     pub g_cd_f: Pose,
     /// Control period.
     pub dt: f64,
-    /// Simulated time.
+    /// Simulated time, a whole number of periods.
     pub duration: f64,
     /// Cost interval `I`.
     pub cost_interval: f64,
@@ -436,51 +421,263 @@ pub struct Scenario {
     pub warnings: Vec<String>,
 }
 
+/// Reads a file that must be a regular file of at most [`MAX_FILE_BYTES`]: checked before
+/// reading (a device such as `/dev/zero` never ends) and again while reading (the file may
+/// grow in between).
+fn read_bounded(path: &Path) -> Result<String, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read: {e}"))?;
+    if !meta.is_file() {
+        return Err("cannot read: not a regular file (a scenario is a TOML file)".into());
+    }
+    let too_big = |n: u64| format!("cannot read: {n} bytes; a scenario file has at most 1 MiB");
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(too_big(meta.len()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read: {e}"))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_big(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "cannot read: not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+/// The text of a file and its parsed document, for placing an error on a line.
+struct Source<'a> {
+    text: &'a str,
+    doc: &'a DeTable<'a>,
+}
+
+impl Source<'_> {
+    /// 1-based line and column of a byte offset.
+    fn line_column(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let offset = (0..=offset)
+            .rev()
+            .find(|&i| self.text.is_char_boundary(i))
+            .unwrap_or(0);
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        (line, before[line_start..].chars().count() + 1)
+    }
+
+    /// The text under a span, as quoted in a message.
+    fn snippet(&self, span: &Range<usize>) -> Option<String> {
+        let s = self.text.get(span.clone())?;
+        (!s.trim().is_empty()).then(|| text::snippet(s))
+    }
+
+    /// The span of the value at a dotted key path such as `camera.points[1]`.
+    fn span_of(&self, key: &str) -> Option<Range<usize>> {
+        let mut table = self.doc;
+        let mut value: Option<&Spanned<DeValue<'_>>> = None;
+        for segment in key.split('.') {
+            let (name, indices) = match segment.find('[') {
+                Some(i) => (&segment[..i], &segment[i..]),
+                None => (segment, ""),
+            };
+            if let Some(v) = value {
+                table = v.get_ref().as_table()?;
+            }
+            let mut v = table.get(name)?;
+            for index in indices.split(['[', ']']).filter(|s| !s.is_empty()) {
+                v = v.get_ref().as_array()?.get(index.parse::<usize>().ok()?)?;
+            }
+            value = Some(v);
+        }
+        value.map(Spanned::span)
+    }
+}
+
+/// The first array of the document with more elements than the parsed value holds: serde's
+/// fixed-size arrays read their length and silently leave the rest. Returns the key path,
+/// the span of the first extra element, the count written and the count read.
+fn extra_elements(
+    doc: &DeTable<'_>,
+    read: &toml::Table,
+    prefix: &str,
+) -> Option<(String, Range<usize>, usize, usize)> {
+    fn walk(
+        key: String,
+        doc: &Spanned<DeValue<'_>>,
+        read: &toml::Value,
+    ) -> Option<(String, Range<usize>, usize, usize)> {
+        match (doc.get_ref(), read) {
+            (DeValue::Array(a), toml::Value::Array(b)) => {
+                if a.len() > b.len() {
+                    return Some((key, a[b.len()].span(), a.len(), b.len()));
+                }
+                a.iter()
+                    .zip(b)
+                    .enumerate()
+                    .find_map(|(i, (x, y))| walk(format!("{key}[{i}]"), x, y))
+            }
+            (DeValue::Table(t), toml::Value::Table(r)) => extra_elements(t, r, &key),
+            _ => None,
+        }
+    }
+    doc.iter().find_map(|(k, v)| {
+        let name: &str = k.get_ref();
+        let key = if prefix.is_empty() {
+            name.to_string()
+        } else {
+            format!("{prefix}.{name}")
+        };
+        walk(key, v, read.get(name)?)
+    })
+}
+
+/// Parses scenario text into the file's types, with every error located.
+fn parse<'t>(
+    text: &'t str,
+    path: &str,
+) -> Result<(ScenarioFile, Spanned<DeTable<'t>>), ScenarioError> {
+    let doc = DeTable::parse(text).map_err(|e| {
+        let placeholder = DeTable::default();
+        let src = Source {
+            text,
+            doc: &placeholder,
+        };
+        ScenarioError::Key {
+            path: path.to_string(),
+            at: Some(src.line_column(e.span().map_or(0, |s| s.start))),
+            key: None,
+            value: e.span().and_then(|s| src.snippet(&s)),
+            reason: e.message().trim().to_string(),
+        }
+    })?;
+    let src = Source {
+        text,
+        doc: doc.get_ref(),
+    };
+    let deserializer = toml::de::Deserializer::from(doc.clone());
+    let file: ScenarioFile = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+        let at_key = e.path().to_string();
+        let mut key = (at_key != ".").then_some(at_key);
+        let message = e.inner().message().trim().to_string();
+        let span = e.inner().span();
+        let mut value = span.as_ref().and_then(|s| src.snippet(s));
+        let mut reason = message.clone();
+        if let Some(field) = message
+            .strip_prefix("missing field `")
+            .and_then(|r| r.strip_suffix('`'))
+        {
+            key = Some(match key {
+                Some(table) => format!("{table}.{field}"),
+                None => field.to_string(),
+            });
+            value = None;
+            reason = "missing: every key is required except the optional limits \
+                      (docs/notes/scenarios.md)"
+                .into();
+        } else if message.starts_with("unknown field") {
+            // The span is the key itself: repeating it as a value says nothing.
+            value = None;
+        }
+        ScenarioError::Key {
+            path: path.to_string(),
+            at: span.map(|s| src.line_column(s.start)),
+            key,
+            value,
+            reason,
+        }
+    })?;
+    let read = toml::Table::try_from(&file).map_err(|e| ScenarioError::Key {
+        path: path.to_string(),
+        at: None,
+        key: None,
+        value: None,
+        reason: format!("internal: the parsed file does not serialize back: {e}"),
+    })?;
+    if let Some((key, span, written, held)) = extra_elements(doc.get_ref(), &read, "") {
+        return Err(ScenarioError::Key {
+            path: path.to_string(),
+            at: Some(src.line_column(span.start)),
+            value: src.span_of(&key).and_then(|s| src.snippet(&s)),
+            key: Some(key),
+            reason: format!("{written} elements where {held} are expected"),
+        });
+    }
+    Ok((file, doc))
+}
+
 impl Scenario {
     /// Reads, parses and checks a scenario file.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ScenarioError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        let text = read_bounded(path).map_err(|message| ScenarioError::Io {
             path: name.clone(),
-            message: e.to_string(),
+            message,
         })?;
         Self::from_toml(&text, &name, overrides)
     }
 
     /// Parses and checks scenario text; `path` only labels the errors.
     pub fn from_toml(text: &str, path: &str, overrides: &Overrides) -> Result<Self, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| parse_error(&e, text, path))?;
-        Self::from_file(file, path, overrides)
+        let (file, doc) = parse(text, path)?;
+        let src = Source {
+            text,
+            doc: doc.get_ref(),
+        };
+        Self::check(file, path, overrides, Some(&src))
     }
 
     /// Checks a parsed file with the overrides applied.
     pub fn from_file(
+        file: ScenarioFile,
+        path: &str,
+        overrides: &Overrides,
+    ) -> Result<Self, ScenarioError> {
+        Self::check(file, path, overrides, None)
+    }
+
+    fn check(
         mut file: ScenarioFile,
         path: &str,
         overrides: &Overrides,
+        src: Option<&Source<'_>>,
     ) -> Result<Self, ScenarioError> {
         if let Some(l) = overrides.law {
             file.controller.law = l;
         }
         if let Some(p) = overrides.planner {
-            file.planner.enabled = p;
+            file.controller.planner = p;
         }
         if let Some(h) = overrides.horizon {
             file.rhc.horizon = h;
         }
         if let Some(s) = overrides.seed {
-            file.camera.seed = s;
+            file.sensor.seed = s;
         }
         if let Some(d) = overrides.duration {
             file.time.duration = d;
             file.time.cost_interval = file.time.cost_interval.min(d);
         }
-        let value_err = |key: &str, value: f64, reason: &str| ScenarioError::Value {
-            path: path.to_string(),
-            key: key.to_string(),
-            value: value.to_string(),
-            reason: reason.to_string(),
+        let err = |key: &str, value: String, reason: String| {
+            let flag = overrides.flag_for(key);
+            ScenarioError::Key {
+                path: path.to_string(),
+                at: src
+                    .filter(|_| flag.is_none())
+                    .and_then(|s| Some(s.line_column(s.span_of(key)?.start))),
+                key: Some(match flag {
+                    Some(f) => format!("{key} ({f})"),
+                    None => key.to_string(),
+                }),
+                value: Some(value),
+                reason,
+            }
         };
+        let value_err =
+            |key: &str, value: f64, reason: &str| err(key, text::num(value), reason.into());
         let positive = |key: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
@@ -499,51 +696,109 @@ impl Scenario {
         positive("time.dt", t.dt)?;
         positive("time.duration", t.duration)?;
         positive("time.cost_interval", t.cost_interval)?;
-        if t.cost_interval > t.duration * (1.0 + 1e-12) {
-            return Err(value_err(
-                "time.cost_interval",
-                t.cost_interval,
-                &format!("exceeds time.duration = {}", t.duration),
-            ));
-        }
         if t.dt > t.duration {
             return Err(value_err(
                 "time.dt",
                 t.dt,
-                &format!("exceeds time.duration = {}", t.duration),
+                &format!("exceeds time.duration = {}", text::num(t.duration)),
             ));
         }
-        let steps = (t.duration / t.dt).round();
+        let periods = t.duration / t.dt;
+        let steps = periods.round();
         if steps > MAX_STEPS {
             return Err(value_err(
                 "time.duration",
                 t.duration,
                 &format!(
-                    "needs {steps:e} control periods of {} s; at most {MAX_STEPS:e} are recorded",
-                    t.dt
+                    "needs {} control periods of {} s; at most {} are run",
+                    text::num(steps),
+                    text::num(t.dt),
+                    text::num(MAX_STEPS)
                 ),
             ));
         }
-        let c = &file.camera;
-        non_negative("camera.noise_std", c.noise_std)?;
-        non_negative("camera.latency", c.latency)?;
-        if let Some(r) = c.frame_rate {
-            positive("camera.frame_rate", r)?;
+        if (periods - steps).abs() > WHOLE_PERIODS_SLACK * steps.max(1.0) {
+            return Err(value_err(
+                "time.duration",
+                t.duration,
+                &format!(
+                    "is {} control periods of time.dt = {} s, not a whole number; a run \
+                     covers whole periods (e.g. {} or {} s)",
+                    text::num(periods),
+                    text::num(t.dt),
+                    text::num(periods.floor().max(1.0) * t.dt),
+                    text::num(periods.ceil() * t.dt)
+                ),
+            ));
+        }
+        if t.cost_interval > t.duration * (1.0 + 1e-12) {
+            return Err(value_err(
+                "time.cost_interval",
+                t.cost_interval,
+                &format!("exceeds time.duration = {}", text::num(t.duration)),
+            ));
+        }
+        let s = &file.sensor;
+        non_negative("sensor.noise_std", s.noise_std)?;
+        non_negative("sensor.latency", s.latency)?;
+        if s.latency >= t.duration {
+            return Err(value_err(
+                "sensor.latency",
+                s.latency,
+                &format!(
+                    "must be below time.duration = {} s: no frame after the first would \
+                     arrive within the run",
+                    text::num(t.duration)
+                ),
+            ));
+        }
+        let frame_period = match s.frame_rate {
+            Some(r) => {
+                positive("sensor.frame_rate", r)?;
+                // At most one frame per control period can be used: the controller reads the
+                // camera once a period, so faster frames would only be thrown away.
+                if r * t.dt > 1.0 + 1e-9 {
+                    return Err(value_err(
+                        "sensor.frame_rate",
+                        r,
+                        &format!(
+                            "exceeds 1/time.dt = {} frames/s: the controller reads one frame \
+                             per control period; omit the key for a frame every period",
+                            text::num(1.0 / t.dt)
+                        ),
+                    ));
+                }
+                1.0 / r
+            }
+            None => t.dt,
+        };
+        let pending = (s.latency / frame_period.min(t.dt)).ceil();
+        if pending > MAX_PENDING_FRAMES {
+            return Err(value_err(
+                "sensor.latency",
+                s.latency,
+                &format!(
+                    "holds {} frames in flight; at most {} (the latency buffer's bound)",
+                    text::num(pending),
+                    text::num(MAX_PENDING_FRAMES)
+                ),
+            ));
         }
         let pl = &file.plant;
-        if let Some(v) = pl.max_linear_speed {
-            positive("plant.max_linear_speed", v)?;
-        }
-        if let Some(v) = pl.max_angular_speed {
-            positive("plant.max_angular_speed", v)?;
+        for (key, v) in [
+            ("plant.max_linear_speed", pl.max_linear_speed),
+            ("plant.max_angular_speed", pl.max_angular_speed),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(value_err(key, v, "must be > 0 (omit the key for no limit)"));
+            }
         }
         if pl.actuated.iter().all(|a| !a) {
-            return Err(ScenarioError::Value {
-                path: path.to_string(),
-                key: "plant.actuated".into(),
-                value: format!("{:?}", pl.actuated),
-                reason: "no velocity component reaches the camera".into(),
-            });
+            return Err(err(
+                "plant.actuated",
+                format!("{:?}", pl.actuated),
+                "no velocity component reaches the camera".into(),
+            ));
         }
         let p = &file.planner;
         positive("planner.rtol", p.rtol)?;
@@ -562,37 +817,17 @@ impl Scenario {
             ("rhc.n", r.n),
             ("rhc.kmax", r.kmax),
             ("rhc.init_kmax", r.init_kmax),
+            ("rhc.init_max_iter", r.init_max_iter),
         ] {
             if v > MAX_WORKSPACE {
-                return Err(value_err(
+                return Err(err(
                     key,
-                    v as f64,
-                    &format!("sizes a solver workspace; at most {MAX_WORKSPACE}"),
+                    v.to_string(),
+                    format!("sizes a solver workspace or loop; at most {MAX_WORKSPACE}"),
                 ));
             }
         }
-        let settings = Settings {
-            n: r.n,
-            tf: r.horizon,
-            alpha: r.alpha,
-            dt: t.dt,
-            zeta: r.zeta,
-            h: r.h,
-            kmax: r.kmax,
-            init_tol: r.init_tol,
-            init_max_iter: r.init_max_iter,
-            init_kmax: r.init_kmax,
-            divergence_bound: r.divergence_bound,
-            shooting: match r.shooting {
-                ShootingName::Single => Shooting::Single,
-                ShootingName::Multiple => Shooting::Multiple,
-            },
-            jacobian_at: match r.jacobian_at {
-                JacobianName::Current => JacobianPoint::Current,
-                JacobianName::Shifted => JacobianPoint::Shifted,
-            },
-            newton_line_search: r.newton_line_search,
-        };
+        let settings = r.settings(t.dt);
         if let Err(e) = settings.validate() {
             let key = match e.field {
                 "tf" => "rhc.horizon".to_string(),
@@ -603,40 +838,29 @@ impl Scenario {
         }
         if let Some(rep) = &file.reproduce {
             if rep.horizons.len() != rep.paper_rhc_costs.len() {
-                return Err(ScenarioError::Value {
-                    path: path.to_string(),
-                    key: "reproduce.paper_rhc_costs".into(),
-                    value: format!("{:?}", rep.paper_rhc_costs),
-                    reason: format!(
+                return Err(err(
+                    "reproduce.paper_rhc_costs",
+                    text::nums(&rep.paper_rhc_costs),
+                    format!(
                         "has {} entries but reproduce.horizons has {}",
                         rep.paper_rhc_costs.len(),
                         rep.horizons.len()
                     ),
-                });
+                ));
             }
             for &h in &rep.horizons {
                 positive("reproduce.horizons", h)?;
             }
         }
 
-        let weights = file.weights;
-        let fov = Fov {
-            x_min: c.fov_x[0],
-            x_max: c.fov_x[1],
-            y_min: c.fov_y[0],
-            y_max: c.fov_y[1],
-        };
+        let c = &file.camera;
         let problem = ProblemConfig {
             points: c.points.clone(),
             intrinsics: c.intrinsics,
-            fov,
-            weights,
+            fov: c.fov,
+            weights: file.weights,
             passivity_gain: file.controller.passivity_gain,
-            planner: file.planner.enabled.then(|| PlannerGains {
-                k_cd: p.k_cd,
-                kappa: p.kappa,
-                ks: p.ks.clone(),
-            }),
+            planner: file.controller.planner.then_some(file.planner),
             g_co0: file.initial.g_co.pose(),
             g_bar0: file.initial.g_bar.pose(),
             g_cd_f: file.target.g_cd.pose(),
@@ -644,74 +868,42 @@ impl Scenario {
         };
         // The planner's gains are checked even when it is off, so that switching it on from
         // the command line cannot meet a bad file value for the first time mid-run.
-        let mut with_planner = problem.clone();
-        with_planner.planner = Some(PlannerGains {
-            k_cd: p.k_cd,
-            kappa: p.kappa,
-            ks: p.ks.clone(),
-        });
+        let with_planner = ProblemConfig {
+            planner: Some(file.planner),
+            ..problem.clone()
+        };
         let warnings = validation::validate(&problem)
             .and_then(|w| validation::validate(&with_planner).map(|_| w))
             .map_err(|errs| ScenarioError::Validation {
                 path: path.to_string(),
-                errors: errs
-                    .0
-                    .iter()
-                    .map(|e| rename_fields(&e.to_string()))
-                    .collect(),
+                errors: errs.0.iter().map(ToString::to_string).collect(),
             })?;
         let camera =
-            CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], fov).map_err(|e| {
+            CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov).map_err(|e| {
                 ScenarioError::Validation {
                     path: path.to_string(),
                     errors: vec![format!("camera.points: {e}")],
                 }
             })?;
-        let mut gains = [0.0; N_FEATURES];
-        gains.copy_from_slice(&p.ks);
-        let planner_config = PlannerConfig {
-            k_cd: p.k_cd,
-            kappa: p.kappa,
-            gains,
-            rtol: p.rtol,
-            atol: p.atol,
-            max_steps_per_advance: p.max_steps_per_advance,
-            converged_phi: p.converged_phi,
-            stall_rate: p.stall_rate,
-        };
         Ok(Scenario {
             name: file.name,
             description: file.description,
             camera,
-            sensor: CameraConfig {
-                noise_std: c.noise_std,
-                seed: c.seed,
-                frame_period: c.frame_rate.map(|r| 1.0 / r),
-                latency: c.latency,
-            },
+            sensor: file.sensor,
             g_co0: problem.g_co0,
             g_bar0: problem.g_bar0,
             g_cd_f: problem.g_cd_f,
             dt: t.dt,
             duration: t.duration,
             cost_interval: t.cost_interval,
-            weights,
+            weights: file.weights,
             law: file.controller.law,
             passivity_gain: file.controller.passivity_gain,
             rhc: settings,
-            planner: file.planner.enabled.then_some(planner_config),
-            planner_config,
-            plant: PlantConfig {
-                actuated: pl.actuated,
-                max_linear_speed: pl.max_linear_speed.unwrap_or(f64::INFINITY),
-                max_angular_speed: pl.max_angular_speed.unwrap_or(f64::INFINITY),
-                observer_velocity: pl.observer_velocity,
-            },
-            paper: file.reproduce.map(|r| PaperTable {
-                table: r.table,
-                passivity_cost: r.paper_passivity_cost,
-                rhc: r.horizons.into_iter().zip(r.paper_rhc_costs).collect(),
-            }),
+            planner: problem.planner,
+            planner_config: file.planner,
+            plant: file.plant,
+            paper: file.reproduce,
             warnings: warnings.iter().map(ValidationWarning::to_string).collect(),
         })
     }
@@ -731,106 +923,5 @@ impl Scenario {
     /// Number of control periods simulated.
     pub fn steps(&self) -> usize {
         (self.duration / self.dt).round() as usize
-    }
-}
-
-/// Maps the validation module's field names onto the file's keys.
-fn rename_fields(message: &str) -> String {
-    const MAP: [(&str, &str); 10] = [
-        ("points", "camera.points"),
-        ("intrinsics", "camera.intrinsics"),
-        ("fov.x_min", "camera.fov_x[0]"),
-        ("fov.x_max", "camera.fov_x[1]"),
-        ("fov.y_min", "camera.fov_y[0]"),
-        ("fov.y_max", "camera.fov_y[1]"),
-        ("passivity_gain", "controller.passivity_gain"),
-        ("g_co0", "initial.g_co"),
-        ("g_bar0", "initial.g_bar"),
-        ("g_cd_f", "target.g_cd"),
-    ];
-    for (from, to) in MAP {
-        if let Some(rest) = message.strip_prefix(from) {
-            return format!("{to}{rest}");
-        }
-    }
-    if let Some(rest) = message.strip_prefix("fov.") {
-        return format!("camera.fov_{rest}");
-    }
-    if let Some(rest) = message.strip_prefix("dt ") {
-        return format!("time.dt {rest}");
-    }
-    message.to_string()
-}
-
-/// Turns a TOML error into one line naming the key and the offending text.
-fn parse_error(e: &toml::de::Error, text: &str, path: &str) -> ScenarioError {
-    let reason = e.message().trim().replace('\n', " ");
-    let Some(span) = e.span() else {
-        return ScenarioError::Parse {
-            path: path.to_string(),
-            line: 1,
-            column: 1,
-            key: None,
-            value: None,
-            reason,
-        };
-    };
-    let start = span.start.min(text.len());
-    let end = span.end.clamp(start, text.len());
-    let before = &text[..start];
-    let line = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let column = before[line_start..].chars().count() + 1;
-    let snippet: String = text[start..end].chars().take(80).collect();
-    let snippet = snippet.split_whitespace().collect::<Vec<_>>().join(" ");
-    let key = locate_key(text, line_start);
-    // For an unknown key the span is the key itself: repeating it as a value says nothing.
-    let value = (!snippet.is_empty() && !reason.starts_with("unknown field")).then_some(snippet);
-    ScenarioError::Parse {
-        path: path.to_string(),
-        line,
-        column,
-        key,
-        value,
-        reason,
-    }
-}
-
-/// The dotted key of the assignment on or above the line starting at `line_start`: the last
-/// `[table]` header above it plus the key of the last `key =` line within that table.
-fn locate_key(text: &str, line_start: usize) -> Option<String> {
-    let mut key: Option<String> = None;
-    let mut table: Option<String> = None;
-    // Walk lines backwards from the error's line.
-    let upto = text[line_start..]
-        .find('\n')
-        .map_or(text.len(), |i| line_start + i);
-    for l in text[..upto].lines().rev() {
-        let l = l.trim();
-        if l.starts_with('#') || l.is_empty() {
-            continue;
-        }
-        if l.starts_with('[') {
-            let name = l.trim_start_matches('[').split(']').next().unwrap_or("");
-            table = Some(name.trim().to_string());
-            break;
-        }
-        if key.is_none()
-            && let Some((k, _)) = l.split_once('=')
-        {
-            let k = k.trim();
-            if !k.is_empty()
-                && k.chars()
-                    .all(|ch| ch.is_alphanumeric() || "_-.".contains(ch))
-            {
-                key = Some(k.to_string());
-            }
-        }
-    }
-    match (table, key) {
-        (Some(t), Some(k)) => Some(format!("{t}.{k}")),
-        (None, Some(k)) => Some(k),
-        (Some(t), None) => Some(t),
-        (None, None) => None,
     }
 }

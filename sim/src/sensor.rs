@@ -3,6 +3,8 @@
 //! frames, delays each frame by a latency, and stops the run when a point reaches the image
 //! plane or changes the side it started on.
 
+use serde::{Deserialize, Serialize};
+
 use pvfc::camera::{CameraError, CameraModel, Features, N_POINTS};
 use pvfc::se3::Pose;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -105,17 +107,19 @@ impl NoiseGenerator {
     }
 }
 
-/// Sensor options beyond the geometry.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Sensor options beyond the geometry; also the scenario file's `[sensor]` table, key for
+/// key.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct CameraConfig {
     /// Standard deviation of the additive Gaussian pixel noise (0 for none).
     pub noise_std: f64,
     /// Seed of the noise generator.
     pub seed: u64,
-    /// Time between frames; `None` takes a frame at every call. Between frames the last
-    /// features are held, as a real frame grabber does.
-    pub frame_period: Option<f64>,
-    /// Delay from exposure to availability of a frame.
+    /// Frames per second; `None` (omitted in a file) takes a frame at every call. Between
+    /// frames the last features are held, as a real frame grabber does.
+    pub frame_rate: Option<f64>,
+    /// Delay from exposure to availability of a frame (s).
     pub latency: f64,
 }
 
@@ -124,7 +128,7 @@ impl Default for CameraConfig {
         Self {
             noise_std: 0.0,
             seed: 0,
-            frame_period: None,
+            frame_rate: None,
             latency: 0.0,
         }
     }
@@ -188,12 +192,12 @@ impl Camera {
             non_negative,
         )?;
         check("call_period", call_period, call_period > 0.0, positive)?;
-        if let Some(p) = config.frame_period {
-            check("frame_period", p, p > 0.0, positive)?;
+        if let Some(r) = config.frame_rate {
+            check("frame_rate", r, r > 0.0, positive)?;
         }
         let interval = config
-            .frame_period
-            .map_or(call_period, |p| p.min(call_period));
+            .frame_rate
+            .map_or(call_period, |r| (1.0 / r).min(call_period));
         let pending = (config.latency / interval).ceil();
         if pending.is_nan() || pending > MAX_PENDING_FRAMES {
             return Err(SensorError::Parameter {
@@ -267,9 +271,10 @@ impl Camera {
             self.last_frame = 0.0;
             return Ok(self.held);
         }
-        let take = match self.config.frame_period {
+        let take = match self.config.frame_rate {
             None => true,
-            Some(p) => {
+            Some(rate) => {
+                let p = 1.0 / rate;
                 // Frame k is due at start + k p, up to rounding of the caller's clock. The
                 // index is computed, never counted up to, so any rate costs the same.
                 let k = ((t - self.start) / p + 1e-9).floor();
@@ -373,7 +378,7 @@ mod tests {
     #[test]
     fn frames_are_held_and_delayed() {
         let cfg = CameraConfig {
-            frame_period: Some(0.03),
+            frame_rate: Some(1.0 / 0.03),
             latency: 0.02,
             ..CameraConfig::default()
         };

@@ -10,6 +10,7 @@
 //! paper's tables come from the code an application links.
 
 use core::fmt;
+use std::io;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -24,10 +25,10 @@ use pvfc::observer::{Estimate, VisualMotionObserver};
 use pvfc::planner::{Planner, PlannerError, PlannerStatus};
 use pvfc::se3::{self, ErrorState, PackedState, Pose, Twist};
 
-use crate::metrics::{CostIntegral, FovStats};
-use crate::plant::Plant;
-use crate::record::Sample;
-use crate::scenario::{LawKind, ObserverVelocity, Scenario};
+use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
+use crate::plant::{ObserverVelocity, Plant};
+use crate::record::{Sample, write_row};
+use crate::scenario::{LawKind, Scenario};
 use crate::sensor::{Camera, SensorError};
 
 /// Why a run stopped early.
@@ -44,6 +45,13 @@ pub enum SimError {
     },
     /// The planner could not be built or advanced.
     Planner(PlannerError),
+    /// The streamed time series could not be written.
+    Write(String),
+    /// The caller asked the run to stop (a signal).
+    Interrupted {
+        /// Time of the period at which the run stopped.
+        time: f64,
+    },
 }
 
 impl fmt::Display for SimError {
@@ -52,6 +60,8 @@ impl fmt::Display for SimError {
             SimError::Camera(e) => write!(f, "camera: {e}"),
             SimError::Controller { time, source } => write!(f, "at t = {time} s: {source}"),
             SimError::Planner(e) => write!(f, "{e}"),
+            SimError::Write(e) => write!(f, "writing the time series: {e}"),
+            SimError::Interrupted { time } => write!(f, "interrupted at t = {time} s"),
         }
     }
 }
@@ -123,9 +133,13 @@ pub struct Summary {
     pub max_residual: f64,
     /// Mean `|F|`.
     pub mean_residual: f64,
-    /// Mean controller update time (µs).
+    /// Mean controller update time (µs, wall time).
     pub mean_update_us: f64,
-    /// Largest controller update time (µs).
+    /// Median controller update time (µs, within 1.8 %: [`UpdateTimes`]).
+    pub median_update_us: f64,
+    /// 99th percentile of the controller update time (µs, within 1.8 %).
+    pub p99_update_us: f64,
+    /// Largest controller update time (µs, wall time: includes preemption by the OS).
     pub max_update_us: f64,
     /// Whether the planner ended at a spurious critical point.
     pub planner_stalled: bool,
@@ -146,7 +160,8 @@ pub struct Summary {
 pub struct RunResult {
     /// The figures.
     pub summary: Summary,
-    /// One sample per period.
+    /// The samples kept: every period with [`run`], every [`Recording::keep_every`]-th and
+    /// the last with [`run_recorded`].
     pub samples: Vec<Sample>,
     /// The final desired image `f(g_cd_f)`.
     pub f_final: Features,
@@ -184,10 +199,37 @@ fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
     a
 }
 
-/// Runs a scenario to its end. `progress` is called with the fraction done, about every
+/// What a run does with its samples besides the summary, and who may stop it.
+pub struct Recording<'a> {
+    /// Every sample as a CSV row, as it is produced (no header: the caller writes it).
+    pub csv: Option<&'a mut dyn io::Write>,
+    /// Keep every `keep_every`-th sample in memory, and the last (1: all of them).
+    pub keep_every: usize,
+    /// Asked before every period; `true` stops the run with [`SimError::Interrupted`].
+    pub stop: &'a dyn Fn() -> bool,
+}
+
+/// Runs a scenario to its end, keeping every sample in memory (short runs, tests, the
+/// paper's reproduction). `progress` is called with the fraction done, about every
 /// hundredth of the run.
 pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
+    let recording = Recording {
+        csv: None,
+        keep_every: 1,
+        stop: &|| false,
+    };
+    run_recorded(scenario, recording, progress)
+}
+
+/// Runs a scenario to its end, streaming its samples as [`Recording`] says; memory does not
+/// grow with the duration beyond the samples it is asked to keep.
+pub fn run_recorded(
+    scenario: &Scenario,
+    mut recording: Recording<'_>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunResult, SimError> {
     let sc = scenario;
+    let keep_every = recording.keep_every.max(1);
     let model = sc.camera.clone();
     let dt = sc.dt;
     let steps = sc.steps();
@@ -222,11 +264,12 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     let mut plant = Plant::new(sc.plant, sc.g_co0);
     let f_final = model.project(&sc.g_cd_f);
 
-    let mut samples = Vec::with_capacity(steps);
+    let mut samples = Vec::with_capacity(steps.div_ceil(keep_every) + 1);
     let mut cost_planned = CostIntegral::default();
     let mut cost_final = CostIntegral::default();
     let mut fov = FovStats::default();
-    let (mut max_res, mut sum_res, mut sum_us, mut max_us) = (0.0f64, 0.0, 0.0, 0.0f64);
+    let mut times = Box::<UpdateTimes>::default();
+    let (mut max_res, mut sum_res) = (0.0f64, 0.0);
     let report_every = (steps / 100).max(1);
     let w = &sc.weights;
 
@@ -240,6 +283,9 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     );
     for k in 0..steps {
         let t = k as f64 * dt;
+        if (recording.stop)() {
+            return Err(SimError::Interrupted { time: t });
+        }
         let g_co = *plant.pose();
         let f_meas = sensor.measure(t, &g_co).map_err(SimError::Camera)?;
         let f_true = model.project(&g_co);
@@ -288,9 +334,8 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         let residual = lp.law().solver_status().map_or(0.0, |s| s.optimality);
         max_res = max_res.max(residual);
         sum_res += residual;
-        sum_us += update_us;
-        max_us = max_us.max(update_us);
-        samples.push(Sample {
+        times.add(update_us);
+        let sample = Sample {
             t,
             x: arr(x.as_slice()),
             x_est: arr(out.estimate.x.as_slice()),
@@ -307,7 +352,13 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
             residual,
             update_us,
             phi: out.planner.map_or(f64::NAN, |r| r.phi),
-        });
+        };
+        if let Some(w) = recording.csv.as_deref_mut() {
+            write_row(w, &sample).map_err(|e| SimError::Write(e.to_string()))?;
+        }
+        if k % keep_every == 0 || k + 1 == steps {
+            samples.push(sample);
+        }
         if (k + 1) % report_every == 0 {
             progress((k + 1) as f64 / steps as f64);
         }
@@ -348,8 +399,10 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         final_rotation_error_deg: g_err.rotation_angle().to_degrees(),
         max_residual: max_res,
         mean_residual: sum_res / n,
-        mean_update_us: sum_us / n,
-        max_update_us: max_us,
+        mean_update_us: times.mean(),
+        median_update_us: times.quantile(0.5),
+        p99_update_us: times.quantile(0.99),
+        max_update_us: times.max(),
         planner_stalled: stalled_since.is_some(),
         planner_stalled_since: stalled_since,
         planner_status: planner_status.to_string(),

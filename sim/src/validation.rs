@@ -1,18 +1,30 @@
 //! Checks of a problem configuration at load time, before anything runs.
 //!
 //! [`validate`] collects every error (not just the first) so a user fixes a file in one go;
-//! each names the offending field and its value. Conditions that void a guarantee without
+//! each names the offending field by its scenario-file key (`camera.points[3]`,
+//! `planner.ks[2]`, `initial.g_bar`) and its value. Conditions that void a guarantee without
 //! making the run meaningless (|theta| > pi/2 at the start, outside Theorem 1's assumption)
 //! are warnings.
+//!
+//! Depth sign: every point must lie on one side of the image plane, the side of
+//! `camera.points[0]` at `initial.g_co`, at every pose the configuration defines (the start
+//! `initial.g_co`, the estimate `initial.g_bar`, the target `target.g_cd`). A point behind
+//! the camera cannot be seen, and the observer, the planner and the law all project every
+//! point, so a mixed-sign target is meaningless. Which side is free: the projection, the
+//! image Jacobian and the navigation function hold for either sign (the paper's scenarios
+//! put the target at negative depth, docs/notes/conventions.md).
 
 use core::f64::consts::FRAC_PI_2;
 use core::fmt;
 
 use nalgebra::Vector3;
 
-use pvfc::camera::{CameraModel, Fov, N_FEATURES, N_POINTS};
+use pvfc::camera::{CameraModel, Fov, N_POINTS};
 use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
+use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
+
+use crate::text::num;
 
 /// The parts of a configuration the components depend on. Sizes are dynamic here because the
 /// numbers come from a file: a wrong count is a validation error, not a type error.
@@ -28,8 +40,8 @@ pub struct ProblemConfig {
     pub weights: Weights,
     /// Passivity gain diagonal, when not the default `(rho/2) diag(r)^-1`.
     pub passivity_gain: Option<[f64; 12]>,
-    /// Planner gains, when the planner is used (otherwise the constant-target scheme).
-    pub planner: Option<PlannerGains>,
+    /// Planner settings, when the planner is used (otherwise the constant-target scheme).
+    pub planner: Option<PlannerConfig>,
     /// True initial relative pose `g_co(0)`.
     pub g_co0: Pose,
     /// Initial estimate `gbar(0)`.
@@ -38,17 +50,6 @@ pub struct ProblemConfig {
     pub g_cd_f: Pose,
     /// Control period (s).
     pub dt: f64,
-}
-
-/// Planner gains as loaded.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PlannerGains {
-    /// `k_cd`.
-    pub k_cd: f64,
-    /// `kappa`.
-    pub kappa: f64,
-    /// Diagonal of `K_s`; must number [`N_FEATURES`].
-    pub ks: Vec<f64>,
 }
 
 /// A configuration error.
@@ -110,14 +111,17 @@ pub enum ValidationError {
         /// Largest triangle area over the squared largest point distance (0 for collinear).
         spread: f64,
     },
-    /// A point at zero depth (or behind the camera relative to the others).
+    /// A point on the image plane, or on the other side of it than `camera.points[0]` at
+    /// the start.
     Depth {
-        /// Pose field.
+        /// Pose key.
         pose: &'static str,
         /// Point index.
         point: usize,
-        /// Depth `z`.
+        /// Depth `z` (m).
         depth: f64,
+        /// Depth of `camera.points[0]` at `initial.g_co`, whose sign every point must share.
+        reference: f64,
     },
     /// A point's feature outside the field of view.
     OutsideFov {
@@ -136,16 +140,27 @@ impl fmt::Display for ValidationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use ValidationError as E;
         match self {
-            E::NonFinite { field, value } => write!(f, "{field} = {value} is not a finite number"),
-            E::NotPositive { field, value } => write!(f, "{field} = {value} must be positive"),
-            E::Negative { field, value } => write!(f, "{field} = {value} must not be negative"),
+            E::NonFinite { field, value } => {
+                write!(f, "{field} = {} is not a finite number", num(*value))
+            }
+            E::NotPositive { field, value } => {
+                write!(f, "{field} = {} must be positive", num(*value))
+            }
+            E::Negative { field, value } => {
+                write!(f, "{field} = {} must not be negative", num(*value))
+            }
             E::Count {
                 field,
                 expected,
                 got,
             } => write!(f, "{field} has {got} entries, {expected} required"),
             E::EmptyFov { field, min, max } => {
-                write!(f, "{field}: minimum {min} is not below maximum {max}")
+                write!(
+                    f,
+                    "{field}: minimum {} is not below maximum {}",
+                    num(*min),
+                    num(*max)
+                )
             }
             E::NotARotation { field, defect } => write!(
                 f,
@@ -156,25 +171,43 @@ impl fmt::Display for ValidationError {
                 for (i, v) in violations.iter().enumerate() {
                     write!(
                         f,
-                        "{} ({} = {}, r_{} = {}): 4 q r = {} > rho^2 = {}",
+                        "{}({} = {}, r_{} = {}): 4 q r = {} > rho^2 = {}",
                         if i == 0 { " " } else { "; " },
                         v.q_name,
-                        v.q,
+                        num(v.q),
                         v.r_index,
-                        v.r,
-                        v.product,
-                        v.rho_squared
+                        num(v.r),
+                        num(v.product),
+                        num(v.rho_squared)
                     )?;
                 }
                 Ok(())
             }
             E::CollinearPoints { spread } => write!(
                 f,
-                "points: fewer than three non-collinear points (spread {spread:e})"
+                "camera.points: fewer than three non-collinear points (spread {spread:e})"
             ),
-            E::Depth { pose, point, depth } => write!(
+            E::Depth {
+                pose,
+                point,
+                depth: 0.0,
+                ..
+            } => write!(
                 f,
-                "{pose}: point {point} has depth {depth}, on or across the image plane"
+                "{pose}: camera.points[{point}] has depth 0 m: on the image plane"
+            ),
+            E::Depth {
+                pose,
+                point,
+                depth,
+                reference,
+            } => write!(
+                f,
+                "{pose}: camera.points[{point}] has depth {} m but camera.points[0] has depth \
+                 {} m at initial.g_co: every point must be on the same side of the image plane \
+                 at every pose",
+                num(*depth),
+                num(*reference)
             ),
             E::OutsideFov {
                 pose,
@@ -183,7 +216,7 @@ impl fmt::Display for ValidationError {
                 fy,
             } => write!(
                 f,
-                "{pose}: point {point} projects to ({fx:.2}, {fy:.2}) px, outside the field of view"
+                "{pose}: camera.points[{point}] projects to ({fx:.2}, {fy:.2}) px, outside the field of view"
             ),
         }
     }
@@ -255,19 +288,19 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
 
     for (i, p) in c.points.iter().enumerate() {
         for (k, &v) in p.iter().enumerate() {
-            finite(format!("points[{i}][{k}]"), v);
+            finite(format!("camera.points[{i}][{k}]"), v);
         }
     }
     for (i, &v) in c.intrinsics.iter().enumerate() {
-        if finite(format!("intrinsics[{i}]"), v) {
-            positives.push((format!("intrinsics[{i}] ({})", ["lx", "ly"][i]), v));
+        if finite(format!("camera.intrinsics[{i}]"), v) {
+            positives.push((format!("camera.intrinsics[{i}] ({})", ["lx", "ly"][i]), v));
         }
     }
     let fov = [
-        ("fov.x_min", c.fov.x_min),
-        ("fov.x_max", c.fov.x_max),
-        ("fov.y_min", c.fov.y_min),
-        ("fov.y_max", c.fov.y_max),
+        ("camera.fov.x_min", c.fov.x_min),
+        ("camera.fov.x_max", c.fov.x_max),
+        ("camera.fov.y_min", c.fov.y_min),
+        ("camera.fov.y_max", c.fov.y_max),
     ];
     let fov_finite = fov
         .iter()
@@ -290,8 +323,8 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         }
     }
     for (j, &r) in c.weights.r.iter().enumerate() {
-        if finite(format!("weights.r_{}", j + 1), r) {
-            positives.push((format!("weights.r_{}", j + 1), r));
+        if finite(format!("weights.r[{j}]"), r) {
+            positives.push((format!("weights.r[{j}]"), r));
         } else {
             weights_finite = false;
         }
@@ -303,8 +336,8 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     }
     if let Some(k) = &c.passivity_gain {
         for (i, &v) in k.iter().enumerate() {
-            if finite(format!("passivity_gain[{i}]"), v) {
-                positives.push((format!("passivity_gain[{i}]"), v));
+            if finite(format!("controller.passivity_gain[{i}]"), v) {
+                positives.push((format!("controller.passivity_gain[{i}]"), v));
             }
         }
     }
@@ -315,16 +348,16 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         if finite("planner.kappa".into(), p.kappa) {
             positives.push(("planner.kappa".into(), p.kappa));
         }
-        for (i, &v) in p.ks.iter().enumerate() {
+        for (i, &v) in p.gains.iter().enumerate() {
             if finite(format!("planner.ks[{i}]"), v) {
                 positives.push((format!("planner.ks[{i}]"), v));
             }
         }
     }
     let poses = [
-        ("g_co0", &c.g_co0),
-        ("g_bar0", &c.g_bar0),
-        ("g_cd_f", &c.g_cd_f),
+        ("initial.g_co", &c.g_co0),
+        ("initial.g_bar", &c.g_bar0),
+        ("target.g_cd", &c.g_cd_f),
     ];
     let mut poses_ok = true;
     for (name, g) in poses {
@@ -335,8 +368,8 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
             poses_ok &= finite(format!("{name}.p[{i}]"), v);
         }
     }
-    if finite("dt".into(), c.dt) {
-        positives.push(("dt".into(), c.dt));
+    if finite("time.dt".into(), c.dt) {
+        positives.push(("time.dt".into(), c.dt));
     }
 
     for (field, value) in positives {
@@ -351,31 +384,22 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     }
     if c.points.len() != N_POINTS {
         errors.push(ValidationError::Count {
-            field: "points",
+            field: "camera.points",
             expected: N_POINTS,
             got: c.points.len(),
-        });
-    }
-    if let Some(p) = &c.planner
-        && p.ks.len() != N_FEATURES
-    {
-        errors.push(ValidationError::Count {
-            field: "planner.ks",
-            expected: N_FEATURES,
-            got: p.ks.len(),
         });
     }
     if fov_finite {
         if c.fov.x_min >= c.fov.x_max {
             errors.push(ValidationError::EmptyFov {
-                field: "fov.x",
+                field: "camera.fov.x",
                 min: c.fov.x_min,
                 max: c.fov.x_max,
             });
         }
         if c.fov.y_min >= c.fov.y_max {
             errors.push(ValidationError::EmptyFov {
-                field: "fov.y",
+                field: "camera.fov.y",
                 min: c.fov.y_min,
                 max: c.fov.y_max,
             });
@@ -417,20 +441,19 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         && c.intrinsics.iter().all(|v| v.is_finite() && *v > 0.0)
         && let Ok(camera) = CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov)
     {
-        let mut checked: Vec<(&'static str, &Pose)> =
-            vec![("g_co0", &c.g_co0), ("g_cd_f", &c.g_cd_f)];
-        if c.planner.is_some() {
-            // The plan starts at the estimate, so its image must be inside too.
-            checked.push(("g_bar0", &c.g_bar0));
-        }
-        let start_signs = camera.depths(&c.g_co0).map(f64::signum);
-        for (pose, g) in checked {
-            let z = camera.depths(g);
+        // Every pose is checked, the estimate too: the observer projects every point from
+        // the first period on, and the plan starts there.
+        let reference = camera.depths(&c.g_co0)[0];
+        for (pose, g) in poses {
             let mut depth_ok = true;
-            for (point, &depth) in z.iter().enumerate() {
-                if depth == 0.0 || depth.signum() != start_signs[point] || start_signs[point] == 0.0
-                {
-                    errors.push(ValidationError::Depth { pose, point, depth });
+            for (point, &depth) in camera.depths(g).iter().enumerate() {
+                if depth == 0.0 || depth.signum() != reference.signum() || reference == 0.0 {
+                    errors.push(ValidationError::Depth {
+                        pose,
+                        point,
+                        depth,
+                        reference,
+                    });
                     depth_ok = false;
                 }
             }

@@ -3,10 +3,9 @@
 use nalgebra::{Matrix3, Vector3};
 use pvfc::camera::{Fov, N_FEATURES, N_POINTS};
 use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
+use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
-use pvfc_sim::validation::{
-    PlannerGains, ProblemConfig, ValidationError, ValidationWarning, validate,
-};
+use pvfc_sim::validation::{ProblemConfig, ValidationError, ValidationWarning, validate};
 
 fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
     theorem1_violations(w).collect()
@@ -26,7 +25,7 @@ fn paper_weights() -> Weights {
     }
 }
 
-/// The paper's simulation scenario (SPEC section 8) with the lifted fourth point, extended
+/// The paper's simulation scenario (docs/notes/scenarios.md) with the lifted fourth point, extended
 /// to the generated point count by further points on the same 5 cm square's circle.
 fn paper() -> ProblemConfig {
     let mut points = vec![
@@ -52,10 +51,9 @@ fn paper() -> ProblemConfig {
         },
         weights: paper_weights(),
         passivity_gain: None,
-        planner: Some(PlannerGains {
-            k_cd: 6e6,
-            kappa: 2.0,
-            ks: vec![0.1; N_FEATURES],
+        planner: Some(PlannerConfig {
+            gains: [0.1; N_FEATURES],
+            ..PlannerConfig::paper_simulation()
         }),
         g_co0,
         g_bar0: g_co0,
@@ -138,27 +136,45 @@ fn features_outside_the_fov_are_rejected() {
     rejects(
         &c,
         &[
-            "g_co0: point 0 projects to (-333.33",
+            "initial.g_co: camera.points[0] projects to (-333.33",
             "outside the field of view",
         ],
     );
     let mut c = paper();
     c.g_cd_f.p[1] = -0.6;
-    rejects(&c, &["g_cd_f: point"]);
+    rejects(&c, &["target.g_cd: camera.points["]);
     let mut c = paper();
     c.g_bar0.p[1] = 0.6;
-    rejects(&c, &["g_bar0: point"]);
+    rejects(&c, &["initial.g_bar: camera.points["]);
 }
 
 #[test]
 fn depth_across_the_image_plane_is_rejected() {
     let mut c = paper();
     c.g_cd_f.p[2] = 1.35;
-    let e = rejects(&c, &["g_cd_f: point 0 has depth 1.35"]);
-    assert!(
-        e.iter()
-            .all(|e| matches!(e, ValidationError::Depth { pose: "g_cd_f", .. }))
+    let e = rejects(
+        &c,
+        &["target.g_cd: camera.points[0] has depth 1.35 m but camera.points[0] has depth -1.35 m"],
     );
+    assert!(e.iter().all(|e| matches!(
+        e,
+        ValidationError::Depth {
+            pose: "target.g_cd",
+            ..
+        }
+    )));
+    // One point behind the camera at the start, the others in front.
+    let mut c = paper();
+    c.points[1] = [0.0, 0.0, 10.0];
+    let e = rejects(&c, &["initial.g_co: camera.points[1] has depth 8.65 m"]);
+    assert!(e.iter().any(|e| matches!(
+        e,
+        ValidationError::Depth {
+            pose: "initial.g_co",
+            point: 1,
+            ..
+        }
+    )));
 }
 
 #[test]
@@ -170,7 +186,10 @@ fn collinear_points_are_rejected() {
     rejects(&c, &["fewer than three non-collinear points"]);
     let mut c = paper();
     c.points.truncate(2);
-    let e = rejects(&c, &[&format!("points has 2 entries, {N_POINTS} required")]);
+    let e = rejects(
+        &c,
+        &[&format!("camera.points has 2 entries, {N_POINTS} required")],
+    );
     assert!(
         e.iter()
             .any(|e| matches!(e, ValidationError::CollinearPoints { .. }))
@@ -192,24 +211,21 @@ fn non_positive_weights_and_gains_are_rejected() {
     let p = c.planner.as_mut().unwrap();
     p.k_cd = 0.0;
     p.kappa = -2.0;
-    p.ks[3] = -0.1;
+    p.gains[3] = -0.1;
     rejects(
         &c,
         &[
-            "weights.r_3 = 0 must be positive",
+            "weights.r[2] = 0 must be positive",
             "weights.rho = -1 must be positive",
             "weights.q_rc = -0.5 must not be negative",
-            "intrinsics[1] (ly) = -1000 must be positive",
-            "passivity_gain[4] = 0 must be positive",
-            "dt = 0 must be positive",
+            "camera.intrinsics[1] (ly) = -1000 must be positive",
+            "controller.passivity_gain[4] = 0 must be positive",
+            "time.dt = 0 must be positive",
             "planner.k_cd = 0 must be positive",
             "planner.kappa = -2 must be positive",
             "planner.ks[3] = -0.1 must be positive",
         ],
     );
-    let mut c = paper();
-    c.planner.as_mut().unwrap().ks.push(0.1);
-    rejects(&c, &[&format!("planner.ks has {} entries", N_FEATURES + 1)]);
 }
 
 #[test]
@@ -222,10 +238,10 @@ fn non_finite_numbers_are_rejected() {
     rejects(
         &c,
         &[
-            "points[1][2] = NaN is not a finite number",
-            "weights.r_12 = inf is not a finite number",
-            "fov.y_max = -inf is not a finite number",
-            "g_co0.p[2] = NaN is not a finite number",
+            "camera.points[1][2] = NaN is not a finite number",
+            "weights.r[11] = inf is not a finite number",
+            "camera.fov.y_max = -inf is not a finite number",
+            "initial.g_co.p[2] = NaN is not a finite number",
         ],
     );
 }
@@ -234,8 +250,11 @@ fn non_finite_numbers_are_rejected() {
 fn empty_fov_and_bad_rotations_are_rejected() {
     let mut c = paper();
     c.fov.x_min = 240.0;
-    rejects(&c, &["fov.x: minimum 240 is not below maximum 240"]);
+    rejects(&c, &["camera.fov.x: minimum 240 is not below maximum 240"]);
     let mut c = paper();
     c.g_bar0.r = Matrix3::identity() * 1.01;
-    rejects(&c, &["g_bar0: rotation part is not a rotation matrix"]);
+    rejects(
+        &c,
+        &["initial.g_bar: rotation part is not a rotation matrix"],
+    );
 }

@@ -141,7 +141,7 @@ fn bad_files_and_failing_runs_exit_non_zero_and_write_nothing() {
     expect_rejected(
         &["simulate", &bad, "--out", o],
         2,
-        &["planner.k_cd", "-6000000", "positive"],
+        &["planner.k_cd", "-6e6", "positive"],
         &out,
     );
     expect_rejected(

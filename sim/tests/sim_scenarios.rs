@@ -1,6 +1,7 @@
 //! Shortened closed-loop runs of the three scenario files: the reported figures, the
-//! field-of-view outcomes of SPEC sections 8-9, the planner stall of section 5, and
-//! determinism under a seed. Also the rejection of bad scenario files.
+//! field-of-view outcomes of the paper's Section 4 (docs/notes/scenarios.md), the planner
+//! stall (docs/notes/planner.md), and determinism under a seed. Also the rejection of bad
+//! scenario files (more in scenario_errors.rs).
 //!
 //! The scenario files describe four points. When the kernels are regenerated for another
 //! count, the tests that run those files skip themselves (loading them is then an error,
@@ -101,7 +102,7 @@ fn simulation_fov_planner_keeps_constant_target_leaves() {
     if !four_points("simulation_fov_planner_keeps_constant_target_leaves") {
         return;
     }
-    // SPEC section 8: the constant target takes a feature to |eta| ~ 1.08 near t = 0.3 s,
+    // The paper's Section 4: the constant target takes a feature to |eta| ~ 1.08 near t = 0.3 s,
     // so 0.6 s covers it; the planner keeps every feature inside (|eta| ~ 0.83). |eta| = 1 is
     // the FOV edge itself, so the thresholds are the definition, not fitted margins.
     for law in [LawKind::Passivity, LawKind::Rhc] {
@@ -138,7 +139,7 @@ fn simulation_planner_tracks_the_plan_exactly() {
         return;
     }
     // Exact initial estimate, no noise: e_c stays at rounding level, so the cost against the
-    // plan is ~0 (SPEC section 9) while the cost against g_cd_f is not.
+    // plan is ~0 (docs/notes/scenarios.md, difference 1) while the cost against g_cd_f is not.
     let r = run(
         &load("paper-simulation.toml", short(LawKind::Rhc, true, 0.5)),
         &mut |_| {},
@@ -182,7 +183,7 @@ fn coplanar_square_stalls_and_lifted_point_does_not() {
     if !four_points("coplanar_square_stalls_and_lifted_point_does_not") {
         return;
     }
-    // SPEC section 5: the coplanar square's flow stops ~31 degrees from g_cd_f (detected
+    // docs/notes/planner.md: the coplanar square's flow stops ~31 degrees from g_cd_f (detected
     // at ~1.75 s with the file's stall rate); with one point lifted it keeps converging.
     let o = short(LawKind::Passivity, true, 2.2);
     let stalled = run(&load("coplanar-square.toml", o), &mut |_| {})
@@ -223,6 +224,8 @@ fn identical_seeds_give_identical_output() {
         }
         let mut m = r.summary.clone();
         m.mean_update_us = 0.0;
+        m.median_update_us = 0.0;
+        m.p99_update_us = 0.0;
         m.max_update_us = 0.0;
         (s, serde_json::to_string(&m).unwrap())
     };
@@ -266,7 +269,7 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     let m = reject(&sub("kmax = 10", "kmax = 0"));
     assert!(m.contains("rhc.kmax") && m.contains("at least 1"), "{m}");
     let m = reject(&sub("noise_std = 0.0", "noise_std = -1.0"));
-    assert!(m.contains("camera.noise_std") && m.contains("-1"), "{m}");
+    assert!(m.contains("sensor.noise_std") && m.contains("-1"), "{m}");
     let m = reject(&sub("law = \"rhc\"", "law = \"pid\""));
     assert!(m.contains("controller.law") && m.contains("pid"), "{m}");
     let m = reject(&sub(

@@ -6,20 +6,33 @@
 //! pvfc reproduce [--out DIR] [--scenarios DIR]
 //! ```
 //!
-//! Errors (bad file, bad value, a point crossing the image plane, a solver failure) are one
-//! line on stderr and a non-zero exit: 2 for a rejected scenario or command line, 1 for a run
-//! or write failure. Outputs are written only after the runs have completed.
+//! Errors (bad file, bad value, bad command line, a point crossing the image plane, a solver
+//! failure) are one line on stderr and a non-zero exit: 2 for a rejected scenario or command
+//! line, 1 for a run or write failure, 128 + the signal's number (130, 143) when SIGINT or
+//! SIGTERM stopped it. The output folder changes only when everything has been written: it
+//! then holds the complete new set, otherwise exactly its old contents (see
+//! `pvfc_sim::output`).
 
+use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
+use clap::error::ErrorKind;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use pvfc_sim::output::{Files, write_all};
-use pvfc_sim::record::to_csv;
+use pvfc_sim::output::{Staging, check_destination};
+use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{Progress, reproduce};
-use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, run};
+use pvfc_sim::simulator::{Recording, SimError, run_recorded};
+use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
+
+/// Samples `pvfc simulate` keeps in memory for its figures at most: a longer run keeps every
+/// k-th period (and the last), so memory stays bounded for any duration while the CSV has
+/// every period.
+const FIGURE_SAMPLES: usize = 5000;
 
 #[derive(Parser)]
 #[command(
@@ -98,8 +111,74 @@ fn fail(code: u8, message: impl ToString) -> Failure {
     }
 }
 
+/// The signal (SIGINT, SIGTERM) that asked the program to stop, 0 while none has.
+#[derive(Clone)]
+struct Signals(Arc<AtomicUsize>);
+
+impl Signals {
+    /// Replaces the default action of SIGINT and SIGTERM (terminate at once) by recording
+    /// the signal, so that a run stops at its next period and removes what it staged.
+    fn install() -> Self {
+        let flag = Arc::new(AtomicUsize::new(0));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // Without the handler a signal still ends the program, only less tidily.
+            let _ = signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize);
+        }
+        Self(flag)
+    }
+
+    fn caught(&self) -> usize {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// The failure to report when a signal was caught.
+    fn check(&self) -> Result<(), Failure> {
+        match self.caught() {
+            0 => Ok(()),
+            sig => Err(interrupted(sig)),
+        }
+    }
+}
+
+fn interrupted(sig: usize) -> Failure {
+    let name = match sig {
+        2 => "SIGINT",
+        15 => "SIGTERM",
+        _ => "a signal",
+    };
+    fail(
+        (128 + sig).min(255) as u8,
+        format!("interrupted by {name}; the output folder is unchanged"),
+    )
+}
+
+/// A command-line error as one line: clap's first line without its `error: ` prefix.
+fn clap_line(e: &clap::Error) -> String {
+    if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+        return "a subcommand is required: simulate or reproduce (see pvfc --help)".into();
+    }
+    let rendered = e.render().to_string();
+    let first = rendered
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty())
+        .unwrap_or("invalid command line");
+    let first = first.strip_prefix("error: ").unwrap_or(first);
+    format!("{first} (see pvfc --help)")
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let signals = Signals::install();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) => {
+            e.exit()
+        }
+        Err(e) => {
+            eprintln!("pvfc: error: {}", text::one_line(&clap_line(&e)));
+            return ExitCode::from(2);
+        }
+    };
     let result = match cli.command {
         Command::Simulate {
             scenario,
@@ -124,13 +203,16 @@ fn main() -> ExitCode {
             },
             &out,
             json,
+            &signals,
         ),
-        Command::Reproduce { out, scenarios } => reproduce_all(&out, scenarios.as_deref()),
+        Command::Reproduce { out, scenarios } => {
+            reproduce_all(&out, scenarios.as_deref(), &signals)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("pvfc: error: {}", f.message.replace('\n', " "));
+            eprintln!("pvfc: error: {}", text::one_line(&f.message));
             ExitCode::from(f.code)
         }
     }
@@ -145,18 +227,52 @@ fn bar(len: u64) -> ProgressBar {
     pb
 }
 
-fn simulate(path: &Path, overrides: Overrides, out: &Path, json: bool) -> Result<(), Failure> {
+fn simulate(
+    path: &Path,
+    overrides: Overrides,
+    out: &Path,
+    json: bool,
+    signals: &Signals,
+) -> Result<(), Failure> {
+    check_destination(out).map_err(|m| fail(2, m))?;
     let scenario = Scenario::load(path, &overrides).map_err(|e| fail(2, e))?;
     for w in &scenario.warnings {
-        eprintln!("pvfc: warning: {w}");
+        eprintln!("pvfc: warning: {}", text::one_line(w));
     }
+    signals.check()?;
+    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    let csv_path = staging.path("timeseries.csv");
+    let mut csv = std::fs::File::create(&csv_path)
+        .map(|f| BufWriter::with_capacity(1 << 16, f))
+        .map_err(|e| fail(1, format!("{}: {e}", csv_path.display())))?;
+    let write_err = |e: std::io::Error| fail(1, format!("{}: {e}", csv_path.display()));
+    csv.write_all(csv_header().as_bytes()).map_err(write_err)?;
     let pb = bar(1000);
     pb.set_message(scenario.name.clone());
-    let result = run(&scenario, &mut |f| pb.set_position((1000.0 * f) as u64));
+    let stop = || signals.caught() != 0;
+    let recording = Recording {
+        csv: Some(&mut csv),
+        keep_every: scenario.steps().div_ceil(FIGURE_SAMPLES).max(1),
+        stop: &stop,
+    };
+    let result = run_recorded(&scenario, recording, &mut |f| {
+        pb.set_position((1000.0 * f) as u64)
+    });
     pb.finish_and_clear();
-    let r = result.map_err(|e| fail(1, format!("{}: {e}", scenario.name)))?;
-    let files = simulate_files(&scenario, &r);
-    let written = write_all(out, &files).map_err(|e| fail(1, e))?;
+    let r = match result {
+        Err(SimError::Interrupted { .. }) => return Err(interrupted(signals.caught())),
+        Err(e) => return Err(fail(1, format!("{}: {e}", scenario.name))),
+        Ok(r) => r,
+    };
+    csv.into_inner()
+        .map_err(|e| write_err(e.into_error()))?
+        .sync_all()
+        .map_err(write_err)?;
+    for (name, data) in simulate_files(&scenario, &r) {
+        staging.write(&name, &data).map_err(|e| fail(1, e))?;
+    }
+    signals.check()?;
+    let written = staging.commit().map_err(|e| fail(1, e))?;
     let s = &r.summary;
     if json {
         let text = serde_json::to_string(s).map_err(|e| fail(1, e))?;
@@ -178,25 +294,28 @@ fn simulate(path: &Path, overrides: Overrides, out: &Path, json: bool) -> Result
             s.max_abs_eta, s.seconds_outside_fov
         );
         println!(
-            "  final error {:.3} mm, {:.4} deg; max |F| {:.3e}; {:.1} us per update; planner {}",
+            "  final error {:.3} mm, {:.4} deg; max |F| {:.3e}; planner {}",
             1e3 * s.final_position_error,
             s.final_rotation_error_deg,
             s.max_residual,
-            s.mean_update_us,
             s.planner_status
         );
-        println!("  wrote {} files to {}", written.len(), out.display());
+        println!(
+            "  update (wall time) {:.1} us median, {:.1} us 99th percentile, {:.1} us max",
+            s.median_update_us, s.p99_update_us, s.max_update_us
+        );
+        println!("  wrote {written} files to {}", out.display());
     }
     Ok(())
 }
 
-fn simulate_files(sc: &Scenario, r: &RunResult) -> Files {
-    let mut files: Files = Vec::new();
+/// The figures and the summary of a run (the CSV was streamed during the run).
+fn simulate_files(sc: &Scenario, r: &RunResult) -> pvfc_sim::output::Files {
+    let mut files = Vec::new();
     let tag = format!(
         "{} ({} law, planner {})",
         sc.name, r.summary.controller, r.summary.planner
     );
-    files.push(("timeseries.csv".into(), to_csv(&r.samples).into_bytes()));
     let json = serde_json::to_string_pretty(&r.summary).unwrap_or_else(|_| "{}".into());
     files.push(("summary.json".into(), (json + "\n").into_bytes()));
     let figs = [
@@ -238,7 +357,8 @@ fn scenario_dir(given: Option<&Path>) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
 }
 
-fn reproduce_all(out: &Path, scenarios: Option<&Path>) -> Result<(), Failure> {
+fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Result<(), Failure> {
+    check_destination(out).map_err(|m| fail(2, m))?;
     let dir = scenario_dir(scenarios);
     let load =
         |name: &str| Scenario::load(&dir.join(name), &Overrides::default()).map_err(|e| fail(2, e));
@@ -251,13 +371,14 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>) -> Result<(), Failure> {
         .chain(&exp.warnings)
         .chain(&cop.warnings)
     {
-        eprintln!("pvfc: warning: {w}");
+        eprintln!("pvfc: warning: {}", text::one_line(w));
     }
     let started = std::time::Instant::now();
     let pb = bar(1000);
     let hidden = pb.is_hidden();
     let mut last_run = usize::MAX;
-    let result = reproduce(&sim, &exp, &cop, &mut |p: Progress<'_>| {
+    let stop = || signals.caught() != 0;
+    let result = reproduce(&sim, &exp, &cop, &stop, &mut |p: Progress<'_>| {
         let pos = (1000.0 * (p.run as f64 + p.fraction) / p.total as f64) as u64;
         pb.set_position(pos);
         if p.run != last_run {
@@ -269,15 +390,19 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>) -> Result<(), Failure> {
         }
     });
     pb.finish_and_clear();
+    signals.check()?;
     let rep = result.map_err(|e| fail(1, e))?;
-    let written = write_all(out, &rep.files).map_err(|e| fail(1, e))?;
+    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    staging.write_all(&rep.files).map_err(|e| fail(1, e))?;
+    signals.check()?;
+    let written = staging.commit().map_err(|e| fail(1, e))?;
     println!("{}", rep.table1);
     println!("{}", rep.table2);
     println!(
         "pvfc: {} runs in {:.1} s; wrote {} files to {}",
         rep.summaries.len(),
         started.elapsed().as_secs_f64(),
-        written.len(),
+        written,
         out.display()
     );
     Ok(())

@@ -1,0 +1,99 @@
+//! Text of one-line messages: compact numbers, escaped control characters, bounded length.
+//!
+//! Error messages quote values from files and the command line. A message must stay one
+//! short line whatever the input holds: `1e300` is printed as `1e300`, not as 301 digits;
+//! a control character from the file (an escape sequence, a carriage return) is shown
+//! escaped, never sent to the terminal; and a quoted piece of the file is cut short.
+
+use core::fmt::Write as _;
+
+/// Longest quoted piece of a file, in characters.
+const SNIPPET_CHARS: usize = 60;
+/// Longest message, in characters: far beyond any real error, a bound for a pathological one.
+const MESSAGE_CHARS: usize = 1000;
+
+/// A number as a human writes it: plain between 1e-4 and 1e6, else in exponent form (the
+/// shortest text that reads back to the same `f64` either way).
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// `[a, b, ...]` with [`num`] for each entry.
+pub fn nums(v: &[f64]) -> String {
+    let mut s = String::from("[");
+    for (i, x) in v.iter().enumerate() {
+        if i > 0 {
+            s.push_str(", ");
+        }
+        s.push_str(&num(*x));
+    }
+    s.push(']');
+    snippet(&s)
+}
+
+/// A piece of a file quoted in a message: whitespace runs (line breaks included) become one
+/// space, control characters are escaped, and it is cut to [`SNIPPET_CHARS`].
+pub fn snippet(text: &str) -> String {
+    let joined = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let mut out = escape(&joined);
+    if out.chars().count() > SNIPPET_CHARS {
+        out = out.chars().take(SNIPPET_CHARS).collect();
+        out.push_str(" ...");
+    }
+    out
+}
+
+/// Control characters as `\u{..}` escapes, everything else as it is.
+pub fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            let _ = write!(out, "\\u{{{:x}}}", c as u32);
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// A complete message: one line (this program's own line breaks become spaces; any other
+/// control character is escaped) of at most [`MESSAGE_CHARS`] characters.
+pub fn one_line(message: &str) -> String {
+    let mut out = escape(&message.replace(['\n', '\r'], " "));
+    if out.chars().count() > MESSAGE_CHARS {
+        out = out.chars().take(MESSAGE_CHARS).collect();
+        out.push_str(" ...");
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_compact_and_exact() {
+        assert_eq!(num(1e300), "1e300");
+        assert_eq!(num(-6e6), "-6e6");
+        assert_eq!(num(0.002), "0.002");
+        assert_eq!(num(1e-4), "0.0001");
+        assert_eq!(num(1e-5), "1e-5");
+        assert_eq!(num(1.5), "1.5");
+        assert_eq!(num(f64::NAN), "NaN");
+        assert_eq!(num(1e-300).parse::<f64>().unwrap(), 1e-300);
+        assert!(nums(&[1e300; 13]).len() < 80);
+    }
+
+    #[test]
+    fn control_characters_are_escaped_and_length_is_bounded() {
+        assert_eq!(escape("a\u{1b}[31mb"), "a\\u{1b}[31mb");
+        assert_eq!(one_line("x\ny"), "x y");
+        assert_eq!(snippet("[1,\n   2]"), "[1, 2]");
+        assert!(one_line(&"z".repeat(5000)).chars().count() < MESSAGE_CHARS + 5);
+    }
+}

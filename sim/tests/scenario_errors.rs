@@ -1,0 +1,354 @@
+//! Every rejection of a scenario file names the full key path, the value as written and the
+//! reason, on one line with the file position; numbers are compact and control characters
+//! escaped. Each test changes the shipped `paper-simulation.toml` in one place.
+
+use std::path::PathBuf;
+
+use pvfc::camera::N_POINTS;
+use pvfc_sim::{Overrides, Scenario, run};
+
+fn path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+}
+
+fn base() -> String {
+    std::fs::read_to_string(path("paper-simulation.toml")).unwrap()
+}
+
+/// The shipped file with `from` replaced by `to` once.
+fn sub(from: &str, to: &str) -> String {
+    let b = base();
+    assert!(b.contains(from), "{from:?} not in the file");
+    b.replacen(from, to, 1)
+}
+
+/// The one-line message of a rejected text, checked to contain every fragment.
+fn rejected(text: &str, overrides: &Overrides, fragments: &[&str]) -> String {
+    match Scenario::from_toml(text, "test.toml", overrides) {
+        Ok(_) => panic!("accepted; expected {fragments:?}"),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(!m.contains('\n'), "one line: {m}");
+            for f in fragments {
+                assert!(m.contains(f), "{f:?} not in {m:?}");
+            }
+            m
+        }
+    }
+}
+
+fn reject(text: &str, fragments: &[&str]) -> String {
+    rejected(text, &Overrides::default(), fragments)
+}
+
+/// 1-based line of the first occurrence of `needle` in `text`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text[..text.find(needle).unwrap()].matches('\n').count() + 1
+}
+
+#[test]
+fn keys_after_a_multi_line_array_are_named_by_their_table() {
+    let t = sub("seed = 1\n", "seed = 1.5\n");
+    let m = reject(&t, &["sensor.seed = 1.5", "expected u64"]);
+    assert!(
+        m.starts_with(&format!("test.toml:{}:", line_of(&t, "seed = 1.5"))),
+        "{m}"
+    );
+    // A key right after the points array, inside [camera].
+    let t = sub("]\n\n[sensor]", "]\nseed = 1.5\n\n[sensor]");
+    reject(&t, &["camera.seed", "unknown field"]);
+}
+
+#[test]
+fn a_missing_table_or_key_is_named_by_its_full_path() {
+    let b = base();
+    let start = b.find("[initial.g_bar]").unwrap();
+    let end = start + b[start..].find("\n\n").unwrap();
+    let t = format!("{}{}", &b[..start], &b[end..]);
+    reject(&t, &["initial.g_bar: missing"]);
+    // A parameter added to the model's derivation surfaces as a required key of [weights].
+    reject(&sub("rho = 1.0\n", ""), &["weights.rho: missing"]);
+    reject(&sub("kappa = 2.0\n", ""), &["planner.kappa: missing"]);
+    reject(&sub("dt = 0.002 ", "# dt "), &["time.dt: missing"]);
+}
+
+#[test]
+fn a_unicode_key_is_not_reported_as_its_neighbour() {
+    let t = sub("dt = 0.002 ", "dté = 0.002 ");
+    let m = reject(&t, &[&format!("test.toml:{}:", line_of(&t, "dté"))]);
+    assert!(!m.contains("time.dt "), "{m}");
+    // Quoted, it is a valid key and an unknown one.
+    reject(
+        &sub("dt = 0.002 ", "\"dté\" = 0.002\ndt = 0.002 "),
+        &["time.dté", "unknown field"],
+    );
+}
+
+#[test]
+fn extra_array_elements_are_rejected_with_key_value_and_count() {
+    let cases = [
+        (
+            "xi_theta = [0.0, 0.0, 0.0]\n",
+            "xi_theta = [0.0, 0.0, 0.0, \"junk\", 7]\n",
+            "initial.g_co.xi_theta",
+            "5 elements where 3",
+        ),
+        (
+            "p = [0.2, 0.2, -1.35]\n",
+            "p = [0.2, 0.2, -1.35, 4.0]\n",
+            "initial.g_co.p",
+            "4 elements where 3",
+        ),
+        (
+            "300.0, 30.0, 30.0, 30.0, 300.0]",
+            "300.0, 30.0, 30.0, 30.0, 300.0, 1.0]",
+            "weights.r",
+            "13 elements where 12",
+        ),
+        (
+            "intrinsics = [1000.0, 1000.0]",
+            "intrinsics = [1000.0, 1000.0, 1000.0]",
+            "camera.intrinsics",
+            "3 elements where 2",
+        ),
+        (
+            "actuated = [true, true, true, true, true, true]",
+            "actuated = [true, true, true, true, true, true, true]",
+            "plant.actuated",
+            "7 elements where 6",
+        ),
+        (
+            "[-0.05, 0.05, 0.0],",
+            "[-0.05, 0.05, 0.0, 1.0],",
+            "camera.points[1]",
+            "4 elements where 3",
+        ),
+        (
+            "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
+            "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
+            "planner.ks",
+            "elements where",
+        ),
+    ];
+    for (from, to, key, reason) in cases {
+        let t = sub(from, to);
+        let m = reject(&t, &[&format!("{key} = ["), reason]);
+        assert!(m.starts_with("test.toml:"), "{m}");
+    }
+    // The field of view is a table: an extra or a missing bound is a key error.
+    reject(
+        &sub("y_max = 320.0 }", "y_max = 320.0, z_max = 1.0 }"),
+        &["camera.fov.z_max", "unknown field"],
+    );
+    reject(
+        &sub("y_max = 320.0 }", "}").replace(", y_min = -320.0 }", " }"),
+        &["camera.fov"],
+    );
+    // Too few is serde's own length error.
+    reject(
+        &sub("p = [0.2, 0.2, -1.35]\n", "p = [0.2, 0.2]\n"),
+        &["initial.g_co.p", "invalid length 2"],
+    );
+}
+
+#[test]
+fn wrong_types_name_the_key_and_the_value() {
+    reject(
+        &sub("dt = 0.002", "dt = \"fast\""),
+        &["time.dt = \"fast\"", "expected f64"],
+    );
+    reject(
+        &sub("[-0.05, -0.05, 0.0],", "[-0.05, \"x\", 0.0],"),
+        &["camera.points[2][1] = \"x\""],
+    );
+    reject(
+        &sub("law = \"rhc\"", "law = \"pid\""),
+        &["controller.law = \"pid\"", "unknown variant"],
+    );
+    reject(
+        &sub("planner = true ", "planner = 1 "),
+        &["controller.planner = 1", "expected a boolean"],
+    );
+}
+
+#[test]
+fn numbers_are_compact_and_control_characters_escaped() {
+    let m = reject(
+        &sub(
+            "r = [0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0]",
+            &format!("r = [{}]", ["1e300"; 12].join(", ")),
+        ),
+        &["1e300"],
+    );
+    assert!(m.len() < 1100, "{} bytes: {m}", m.len());
+    let m = reject(&sub("k_cd = 6e6", "k_cd = -6e6"), &["planner.k_cd = -6e6"]);
+    assert!(!m.contains("6000000"), "{m}");
+    let m = reject(
+        &sub("law = \"rhc\"", "law = \"\\u001b[2J\\r\""),
+        &["controller.law", "\\u{1b}[2J"],
+    );
+    assert!(!m.chars().any(char::is_control), "{m:?}");
+}
+
+#[test]
+fn frame_rate_is_bounded_by_the_control_rate() {
+    let t = sub(
+        "# frame_rate omitted",
+        "frame_rate = 1e12\n# frame_rate omitted",
+    );
+    let m = reject(
+        &t,
+        &["sensor.frame_rate = 1e12", "1/time.dt = 500", "one frame"],
+    );
+    assert!(
+        m.starts_with(&format!("test.toml:{}:", line_of(&t, "frame_rate = 1e12"))),
+        "{m}"
+    );
+    // Exactly one frame per period is accepted.
+    let ok = sub(
+        "# frame_rate omitted",
+        "frame_rate = 500.0\n# frame_rate omitted",
+    );
+    Scenario::from_toml(&ok, "ok.toml", &Overrides::default()).unwrap();
+    reject(
+        &sub(
+            "# frame_rate omitted",
+            "frame_rate = 0.0\n# frame_rate omitted",
+        ),
+        &["sensor.frame_rate = 0", "> 0"],
+    );
+}
+
+#[test]
+fn latency_must_be_below_the_duration() {
+    reject(
+        &sub("latency = 0.0 ", "latency = 10.0 "),
+        &["sensor.latency = 10", "below time.duration = 1.5"],
+    );
+    reject(
+        &sub("latency = 0.0 ", "latency = 1.5 "),
+        &["sensor.latency = 1.5", "below time.duration"],
+    );
+    let shorter = Overrides {
+        duration: Some(0.1),
+        ..Overrides::default()
+    };
+    rejected(
+        &sub("latency = 0.0 ", "latency = 0.2 "),
+        &shorter,
+        &["sensor.latency = 0.2", "below time.duration = 0.1"],
+    );
+    // A latency far beyond the frame buffer, in a long run.
+    reject(
+        &sub("latency = 0.0 ", "latency = 900.0 ").replace("duration = 1.5 ", "duration = 1000.0 "),
+        &["sensor.latency = 900", "frames in flight"],
+    );
+}
+
+#[test]
+fn duration_must_be_a_whole_number_of_periods() {
+    let o = Overrides {
+        duration: Some(0.003),
+        ..Overrides::default()
+    };
+    let m = rejected(
+        &base(),
+        &o,
+        &[
+            "time.duration (--duration) = 0.003",
+            "1.5 control periods",
+            "0.002 or 0.004",
+        ],
+    );
+    assert!(m.starts_with("test.toml: "), "no file position: {m}");
+    reject(
+        &sub("duration = 1.5 ", "duration = 1.5005 "),
+        &["time.duration = 1.5005", "not a whole number"],
+    );
+    // Rounding of decimal numbers is not a fraction of a period.
+    let o = Overrides {
+        duration: Some(0.3),
+        ..Overrides::default()
+    };
+    let sc = Scenario::from_toml(&base(), "ok.toml", &o).unwrap();
+    assert_eq!(sc.steps(), 150);
+}
+
+#[test]
+fn every_point_shares_the_depth_sign_at_every_pose() {
+    // One point behind the camera while the others are in front.
+    reject(
+        &sub("[0.05, -0.05, 0.05],", "[0.0, 0.0, 10.0],"),
+        &[
+            "initial.g_co: camera.points[3] has depth 8.65 m",
+            "camera.points[0] has depth -1.35 m",
+            "same side",
+        ],
+    );
+    // The estimate on the other side of the target than the start.
+    reject(
+        &sub(
+            "[initial.g_bar]                      # observer's initial estimate. ASSUMED: exact.\np = [0.2, 0.2, -1.35]",
+            "[initial.g_bar]\np = [0.2, 0.2, 1.35]",
+        ),
+        &["initial.g_bar: camera.points[0] has depth 1.35 m"],
+    );
+    // A point on the image plane.
+    reject(
+        &sub("[0.05, -0.05, 0.05],", "[0.05, -0.05, 1.35],"),
+        &["camera.points[3] has depth 0 m: on the image plane"],
+    );
+}
+
+#[test]
+fn a_target_at_positive_depth_everywhere_is_accepted_and_runs() {
+    if N_POINTS != 4 {
+        return;
+    }
+    // The paper's simulation mirrored to positive depth: either sign works as long as it is
+    // one sign (docs/notes/conventions.md).
+    let t = base()
+        .replace("p = [0.2, 0.2, -1.35]", "p = [0.2, 0.2, 1.35]")
+        .replace("p = [-0.22, -0.31, -1.35]", "p = [-0.22, -0.31, 1.35]");
+    let o = Overrides {
+        duration: Some(1.0),
+        ..Overrides::default()
+    };
+    let sc = Scenario::from_toml(&t, "positive.toml", &o).unwrap_or_else(|e| panic!("{e}"));
+    let r = run(&sc, &mut |_| {}).unwrap();
+    assert!(r.summary.max_abs_eta < 1.0, "{}", r.summary.max_abs_eta);
+    assert!(
+        r.summary.final_position_error < 0.05,
+        "{}",
+        r.summary.final_position_error
+    );
+}
+
+#[test]
+fn only_small_regular_files_are_read() {
+    let load = |p: &str| {
+        Scenario::load(std::path::Path::new(p), &Overrides::default())
+            .unwrap_err()
+            .to_string()
+    };
+    for device in ["/dev/zero", "/dev/urandom"] {
+        if std::path::Path::new(device).exists() {
+            let m = load(device);
+            assert!(m.contains("not a regular file"), "{m}");
+        }
+    }
+    let m = load(env!("CARGO_MANIFEST_DIR"));
+    assert!(m.contains("not a regular file"), "{m}");
+    let big = std::env::temp_dir().join(format!("pvfc-big-{}.toml", std::process::id()));
+    std::fs::write(&big, vec![b'#'; (1 << 20) + 1]).unwrap();
+    let m = load(big.to_str().unwrap());
+    std::fs::remove_file(&big).unwrap();
+    assert!(m.contains("1048577 bytes") && m.contains("1 MiB"), "{m}");
+    let bin = std::env::temp_dir().join(format!("pvfc-bin-{}.toml", std::process::id()));
+    std::fs::write(&bin, [0xff, 0xfe, 0x00]).unwrap();
+    let m = load(bin.to_str().unwrap());
+    std::fs::remove_file(&bin).unwrap();
+    assert!(m.contains("not UTF-8"), "{m}");
+}
