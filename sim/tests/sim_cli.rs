@@ -218,3 +218,200 @@ fn reproduce_writes_tables_and_figures() {
     assert_eq!(s.as_array().map(Vec::len), Some(19));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn command_line_errors_are_one_line_with_exit_2() {
+    let s = scenario("paper-simulation.toml");
+    let dir = scratch("clap");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["simulate", &s, "--foo"], "--foo"),
+        (vec!["simulate", &s, "--seed", "-1"], "-1"),
+        (vec!["simulate", &s, "--seed", "x"], "--seed"),
+        (
+            vec!["simulate", &s, "--controller", "pid"],
+            "passivity, rhc",
+        ),
+        (vec!["simulate", &s, "--seed", "1", "--seed", "2"], "--seed"),
+        (vec!["simulate", &s, "--horizon"], "--horizon"),
+        (vec!["simulate"], "SCENARIO"),
+        (vec!["bogus"], "bogus"),
+        (vec![], "subcommand"),
+    ] {
+        let mut a = args.clone();
+        if a.first() == Some(&"simulate") {
+            a.extend(["--out", o]);
+        }
+        expect_rejected(&a, 2, &[needle, "pvfc --help"], &out);
+    }
+    for flag in ["--help", "--version"] {
+        let o = pvfc(&[flag]);
+        assert_eq!(o.status.code(), Some(0), "{flag}");
+        assert!(!o.stdout.is_empty(), "{flag}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn out_at_or_below_a_file_is_a_command_line_error() {
+    let dir = scratch("outfile");
+    let file = dir.join("f.txt");
+    std::fs::write(&file, "mine").unwrap();
+    let s = scenario("paper-simulation.toml");
+    let below = file.join("out");
+    for (out, needle) in [(&file, "not a folder"), (&below, "f.txt is not a folder")] {
+        let o = pvfc(&[
+            "simulate",
+            &s,
+            "--duration",
+            "0.02",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2));
+        let e = stderr(&o);
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(
+            e.contains(needle) && e.contains(&out.display().to_string()),
+            "{e}"
+        );
+        let o = pvfc(&["reproduce", "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sensor_limits_and_devices_are_scenario_errors_with_exit_2() {
+    let dir = scratch("sensor");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let base = std::fs::read_to_string(scenario("paper-simulation.toml")).unwrap();
+    let write = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let late = write(
+        "late.toml",
+        base.replacen("latency = 0.0 ", "latency = 201.0 ", 1),
+    );
+    expect_rejected(
+        &["simulate", &late, "--out", o],
+        2,
+        &["sensor.latency = 201", "below time.duration = 1.5"],
+        &out,
+    );
+    let fast = write(
+        "fast.toml",
+        base.replacen("# frame_rate omitted", "frame_rate = 1e12\n#", 1),
+    );
+    expect_rejected(
+        &["simulate", &fast, "--out", o],
+        2,
+        &["sensor.frame_rate = 1e12", "1/time.dt = 500"],
+        &out,
+    );
+    for device in ["/dev/zero", "/dev/urandom"] {
+        expect_rejected(
+            &["simulate", device, "--out", o],
+            2,
+            &[device, "not a regular file"],
+            &out,
+        );
+    }
+    expect_rejected(
+        &[
+            "simulate",
+            &scenario("paper-simulation.toml"),
+            "--duration",
+            "0.003",
+            "--out",
+            o,
+        ],
+        2,
+        &["time.duration (--duration) = 0.003", "whole number"],
+        &out,
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Name and contents of every file below `dir`, sorted.
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() {
+            for (n, d) in snapshot(&e.path()) {
+                v.push((format!("{name}/{n}"), d));
+            }
+        } else {
+            v.push((name, std::fs::read(e.path()).unwrap()));
+        }
+    }
+    v.sort();
+    v
+}
+
+#[test]
+fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
+    if !four_points("a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files") {
+        return;
+    }
+    let dir = scratch("integrity");
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("notes")).unwrap();
+    std::fs::write(out.join("timeseries.csv"), "old").unwrap();
+    std::fs::write(out.join("mine.txt"), "keep").unwrap();
+    std::fs::write(out.join("notes/n.txt"), "keep too").unwrap();
+    let before = snapshot(&out);
+    let base = std::fs::read_to_string(scenario("paper-simulation.toml")).unwrap();
+    let diverge = dir.join("diverge.toml");
+    std::fs::write(
+        &diverge,
+        base.replacen("divergence_bound = 1e6", "divergence_bound = 1e-30", 1),
+    )
+    .unwrap();
+    let o = out.to_str().unwrap();
+    let r = pvfc(&["simulate", diverge.to_str().unwrap(), "--out", o]);
+    assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    assert_eq!(snapshot(&out), before, "a failed run changes nothing");
+    // A folder where the summary goes is replaced with the rest of the set.
+    std::fs::create_dir(out.join("summary.json")).unwrap();
+    let r = pvfc(&[
+        "simulate",
+        &scenario("paper-simulation.toml"),
+        "--duration",
+        "0.02",
+        "--out",
+        o,
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let after = snapshot(&out);
+    let names: Vec<&str> = after.iter().map(|(n, _)| n.as_str()).collect();
+    for f in [
+        "timeseries.csv",
+        "summary.json",
+        "state_norm.svg",
+        "mine.txt",
+        "notes/n.txt",
+    ] {
+        assert!(names.contains(&f), "{f} missing from {names:?}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("mine.txt")).unwrap(),
+        "keep"
+    );
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 11, "header and 10 periods");
+    // Nothing is left beside the folder.
+    let beside: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside.len(), 2, "{beside:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -152,19 +152,22 @@ fn interrupted(sig: usize) -> Failure {
     )
 }
 
-/// A command-line error as one line: clap's first line without its `error: ` prefix.
+/// A command-line error as one line: clap's message and tips (possible values, a similar
+/// flag) without its `error: ` prefix and its usage block.
 fn clap_line(e: &clap::Error) -> String {
     if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
         return "a subcommand is required: simulate or reproduce (see pvfc --help)".into();
     }
     let rendered = e.render().to_string();
-    let first = rendered
+    let parts: Vec<&str> = rendered
         .lines()
         .map(str::trim)
-        .find(|l| !l.is_empty())
-        .unwrap_or("invalid command line");
-    let first = first.strip_prefix("error: ").unwrap_or(first);
-    format!("{first} (see pvfc --help)")
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+        .collect();
+    let message = parts.join("; ");
+    let message = message.strip_prefix("error: ").unwrap_or(&message);
+    format!("{message} (see pvfc --help)")
 }
 
 fn main() -> ExitCode {

@@ -1,0 +1,133 @@
+//! SIGINT and SIGTERM at seeded random moments of a `simulate` or `reproduce` run: the output
+//! folder holds either its old contents or the complete new set (with the old files of other
+//! names), and nothing temporary is left beside it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use pvfc::camera::N_POINTS;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rand_xoshiro::rand_core::{Rng, SeedableRng};
+
+fn scenario(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// Name and contents of every file in `dir`, sorted.
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Runs `args` with `--out out`, sends `signal` after `delay`, waits for the end.
+fn interrupt(args: &[&str], out: &Path, signal: &str, delay: Duration) -> Option<i32> {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("pvfc starts");
+    std::thread::sleep(delay);
+    let _ = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status();
+    let started = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status.code();
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "pvfc did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn interrupted_runs_leave_the_old_or_the_complete_new_set() {
+    if N_POINTS != 4 {
+        eprintln!("skipped: the scenario files have 4 points, the kernels {N_POINTS}");
+        return;
+    }
+    let root = std::env::temp_dir().join(format!("pvfc-interrupt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let sim = scenario("paper-simulation.toml");
+    // A simulate run of some seconds in this build, and the 19 runs of reproduce.
+    let simulate: Vec<&str> = vec![
+        "simulate",
+        &sim,
+        "--controller",
+        "passivity",
+        "--planner",
+        "off",
+        "--duration",
+        "30",
+    ];
+    let reproduce: Vec<&str> = vec!["reproduce"];
+    let simulate_set = [
+        "timeseries.csv",
+        "summary.json",
+        "state_norm.svg",
+        "image.svg",
+    ];
+    let reproduce_set = ["table1.md", "table2.md", "summary.json", "fig10.svg"];
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
+    let mut outcomes = Vec::new();
+    for attempt in 0..6 {
+        let (args, set, span_ms) = if attempt < 4 {
+            (&simulate, &simulate_set[..], 800)
+        } else {
+            (&reproduce, &reproduce_set[..], 1500)
+        };
+        let signal = ["INT", "TERM"][attempt % 2];
+        let delay = Duration::from_millis(rng.next_u64() % span_ms);
+        let dir = root.join(format!("try{attempt}"));
+        let out = dir.join("out");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("summary.json"), "old").unwrap();
+        std::fs::write(out.join("mine.txt"), "keep").unwrap();
+        let old = snapshot(&out);
+        let code = interrupt(args, &out, signal, delay);
+        let now = snapshot(&out);
+        let names: Vec<&str> = now.iter().map(|(n, _)| n.as_str()).collect();
+        let complete = set.iter().all(|f| names.contains(f))
+            && names.contains(&"mine.txt")
+            && std::fs::read(out.join("summary.json")).unwrap() != b"old";
+        assert!(
+            now == old || complete,
+            "try {attempt} (SIG{signal} after {delay:?}, exit {code:?}): {names:?}"
+        );
+        if now == old {
+            assert_ne!(code, Some(0), "unchanged folder but success");
+        }
+        let beside: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(beside, ["out"], "try {attempt}: left beside the folder");
+        outcomes.push((signal, delay, code, now == old));
+    }
+    eprintln!("(signal, delay, exit code, unchanged): {outcomes:?}");
+    // The seeded delays interrupt at least one run mid-way.
+    assert!(outcomes.iter().any(|o| o.3), "{outcomes:?}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
