@@ -19,6 +19,10 @@
 //!    destination that does not exist yet is a single rename either way.
 //! 4. The old folder, now at the staging name, is removed.
 //!
+//! The destination is replaced by a new folder of the same name (a new inode): a shell whose
+//! current folder is the destination stays in the removed old one until it changes folder
+//! (`cd .` reaches the new one).
+//!
 //! A `Staging` that is dropped without a commit (an error, an early return, a panic)
 //! removes its folder. Signals are not handled here: the program turns SIGINT and SIGTERM
 //! into a flag that stops the run ([`crate::simulator::Recording::stop`]), so the staging

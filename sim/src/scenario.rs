@@ -12,8 +12,7 @@
 //! until the solver's settings carry serde themselves.) The schema is strict: unknown keys
 //! are errors, every key is required except the few genuinely optional limits, and an array
 //! with more elements than its type holds is an error (serde's fixed-size arrays stop
-//! reading at their length, so [`extra_elements`] compares the document with what was
-//! read).
+//! reading at their length, so the parsed document is compared with what serde read).
 //!
 //! Errors are one line: the file, the line and column from the TOML parser's spans, the
 //! full key path (from `serde_path_to_error`; a missing key is named with its table), the
@@ -45,7 +44,7 @@ use pvfc::se3::Pose;
 /// reading, so a device or a huge file cannot exhaust memory.
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
-/// Most control periods a run may have: each writes a CSV row of about 2 kB, so this bounds
+/// Most control periods a run may have: each writes a CSV row of 1 to 2 kB, so this bounds
 /// a run's output to about 2 GB and its time to minutes, whatever the file says.
 const MAX_STEPS: f64 = 1e6;
 
@@ -165,7 +164,7 @@ pub struct ControllerChoice {
 }
 
 /// `[rhc]`: C/GMRES settings (docs/notes/cgmres.md), as spelled in files; converted into the
-/// solver's own settings type by [`RhcSection::settings`].
+/// solver's own settings type at load time.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RhcSection {

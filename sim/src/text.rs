@@ -37,7 +37,7 @@ pub fn nums(v: &[f64]) -> String {
 }
 
 /// A piece of a file quoted in a message: whitespace runs (line breaks included) become one
-/// space, control characters are escaped, and it is cut to [`SNIPPET_CHARS`].
+/// space, control characters are escaped, and it is cut to 60 characters.
 pub fn snippet(text: &str) -> String {
     let joined = text.split_whitespace().collect::<Vec<_>>().join(" ");
     let mut out = escape(&joined);
@@ -62,7 +62,7 @@ pub fn escape(text: &str) -> String {
 }
 
 /// A complete message: one line (this program's own line breaks become spaces; any other
-/// control character is escaped) of at most [`MESSAGE_CHARS`] characters.
+/// control character is escaped) of at most 1000 characters.
 pub fn one_line(message: &str) -> String {
     let mut out = escape(&message.replace(['\n', '\r'], " "));
     if out.chars().count() > MESSAGE_CHARS {
