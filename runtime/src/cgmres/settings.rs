@@ -7,8 +7,11 @@ use core::fmt;
 
 use super::start::StartMethod;
 
-/// How the two-point boundary-value problem over the horizon is discretised.
+/// How the two-point boundary-value problem over the horizon is discretised (in files:
+/// `"single"`, `"multiple"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum Shooting {
     /// Ohtsuka's original scheme: the unknowns are the inputs only; states and costates are
     /// recomputed by a forward/backward sweep each time (docs/notes/cgmres.md).
@@ -26,8 +29,11 @@ pub enum Shooting {
 
 /// Where single shooting takes the forward-difference Jacobian products `F_U W`. Both are
 /// first-order approximations of the same `F_U(U, x, t)` with the same truncation order in
-/// `h`; they differ in how many residual sweeps an update costs.
+/// `h`; they differ in how many residual sweeps an update costs (in files: `"current"`,
+/// `"shifted"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum JacobianPoint {
     /// At the measured state and time: `F_U W ~ [F(U + h W, x, t) - F(U, x, t)] / h`.
     /// GMRES then starts from the residual `b - F_U dU0` of the warm start `dU0` formed as
@@ -43,18 +49,29 @@ pub enum JacobianPoint {
 
 /// Settings of a [`Cgmres`](super::Cgmres) solver. Build with [`Settings::new`] and adjust
 /// fields; [`Settings::validate`] (called by the solver's constructor) checks them.
+///
+/// With the `serde` feature this is also the configuration table of a solver (the
+/// simulator's `[rhc]`): every field by its name, except `tf`, spelled `horizon`, and `dt`,
+/// which is not part of the table (the control period belongs to the loop; a reader sets it,
+/// e.g. from the simulator's `time.dt`). Unknown keys are rejected and every key is
+/// required, so a file states each setting it runs with.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Settings {
     /// Number of discretisation steps `N` over the horizon (>= 1).
     pub n: usize,
     /// Final horizon length `T_f` in seconds (> 0).
+    #[cfg_attr(feature = "serde", serde(rename = "horizon"))]
     pub tf: f64,
     /// Horizon growth rate `alpha` in 1/s (>= 0): `T(t) = T_f (1 - exp(-alpha (t - t0)))`,
     /// with `t0` the time of the initial solve; `0` means a fixed horizon `T_f`. Growing the
     /// horizon from zero makes the initial problem trivial (zero horizon) and is the usual
     /// remedy for a poor initial guess.
     pub alpha: f64,
-    /// Control period `dt` in seconds (> 0): the continuation integrates `U` over it.
+    /// Control period `dt` in seconds (> 0): the continuation integrates `U` over it. Not
+    /// part of the serialised table (see the type's docs); 0 after deserialising.
+    #[cfg_attr(feature = "serde", serde(skip))]
     pub dt: f64,
     /// Stabilisation rate `zeta` of the residual dynamics `dF/dt = -zeta F` (> 0); `1/dt` is
     /// the usual choice.

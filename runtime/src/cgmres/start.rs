@@ -39,6 +39,8 @@ const MAX_ESCAPES: usize = 3;
 
 /// How the initial problem `F(U, x(t0), t0) = 0` is solved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum StartMethod {
     /// Minimise the discretised cost `J(U) = sum_i l(x_i, u_i) dtau + F(x_N)` by a
     /// trust-region Newton-CG (Steihaug-Toint), which follows directions of negative
