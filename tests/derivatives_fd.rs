@@ -386,3 +386,188 @@ fn navigation_potential_is_zero_exactly_at_the_goal() {
         );
     }
 }
+
+/// One evaluation point of the hybrid navigation function: a camera pose, a final pose on
+/// the same side of the image plane, and a field of view that contains both images.
+struct HybridPoint {
+    camera: CameraPoint,
+    final_rotation: Matrix3<f64>,
+    final_position: Vector3<f64>,
+    fov: [f64; 4],
+    kappa: f64,
+    gains: [f64; N_FEATURES],
+    pose_weight: f64,
+}
+
+/// The pinhole projection written out, independently of the generated kernel.
+fn project_by_hand(
+    rotation: &Matrix3<f64>,
+    position: &Vector3<f64>,
+    c: &CameraPoint,
+) -> [f64; N_FEATURES] {
+    let mut f = [0.0; N_FEATURES];
+    for i in 0..N_POINTS {
+        let po = Vector3::new(c.points[3 * i], c.points[3 * i + 1], c.points[3 * i + 2]);
+        let pc = rotation * po + position;
+        f[2 * i] = c.intrinsics[0] * pc.x / pc.z;
+        f[2 * i + 1] = c.intrinsics[1] * pc.y / pc.z;
+    }
+    f
+}
+
+fn hybrid_points(seed: u64) -> Vec<HybridPoint> {
+    let mut rng = Rng::new(seed);
+    camera_points(seed)
+        .into_iter()
+        .enumerate()
+        .map(|(k, camera)| {
+            let final_rotation = rotation_of(&rng.unit_quaternion());
+            let final_position = Vector3::new(
+                rng.range(-0.2, 0.2),
+                rng.range(-0.2, 0.2),
+                camera.position.z * rng.range(0.8, 1.2),
+            );
+            // The FOV reaches 5..60 px beyond the outermost feature of either image, so the
+            // potential is defined and the wall term (1 - eta^2k) is not negligible.
+            let mut both = project_by_hand(&camera.rotation, &camera.position, &camera).to_vec();
+            both.extend(project_by_hand(&final_rotation, &final_position, &camera));
+            let (xs, ys): (Vec<f64>, Vec<f64>) = both.chunks(2).map(|p| (p[0], p[1])).unzip();
+            let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let fov = [
+                min(&xs) - rng.range(5.0, 60.0),
+                max(&xs) + rng.range(5.0, 60.0),
+                min(&ys) - rng.range(5.0, 60.0),
+                max(&ys) + rng.range(5.0, 60.0),
+            ];
+            HybridPoint {
+                camera,
+                final_rotation,
+                final_position,
+                fov,
+                kappa: if k % 2 == 0 { 2.0 } else { rng.range(1.0, 3.0) },
+                gains: std::array::from_fn(|_| rng.range(0.05, 0.2)),
+                // Zero (the paper's potential) on a few points, positive on the others.
+                pose_weight: if k % 5 == 0 {
+                    0.0
+                } else {
+                    rng.range(0.01, 2.0)
+                },
+            }
+        })
+        .collect()
+}
+
+/// The hybrid potential written out: eqs. (30)-(33) on the projected image, plus
+/// beta (|p_err|^2 / 2 + (3 - tr R_err) / 2) for g_err = g_f^-1 g, through phibar / (1 + phibar).
+fn hybrid_by_hand(h: &HybridPoint, rotation: &Matrix3<f64>, position: &Vector3<f64>) -> f64 {
+    let f = project_by_hand(rotation, position, &h.camera);
+    let ff = project_by_hand(&h.final_rotation, &h.final_position, &h.camera);
+    let eta = |v: f64, j: usize| {
+        let (lo, hi) = if j.is_multiple_of(2) {
+            (h.fov[0], h.fov[1])
+        } else {
+            (h.fov[2], h.fov[3])
+        };
+        2.0 * v / (hi - lo) - (hi + lo) / (hi - lo)
+    };
+    let mut phibar = 0.0;
+    for j in 0..N_FEATURES {
+        let (e, ef) = (eta(f[j], j), eta(ff[j], j));
+        let s = (e - ef) / (1.0 - (e * e).powf(h.kappa)).powf(1.0 / (2.0 * h.kappa));
+        phibar += 0.5 * h.gains[j] * s * s;
+    }
+    let r_err = h.final_rotation.transpose() * rotation;
+    let p_err = h.final_rotation.transpose() * (position - h.final_position);
+    phibar += h.pose_weight * (0.5 * p_err.norm_squared() + 0.5 * (3.0 - r_err.trace()));
+    phibar / (1.0 + phibar)
+}
+
+fn hybrid_kernel(h: &HybridPoint) -> (f64, [f64; 6]) {
+    let (mut phi, mut grad) = ([0.0], [0.0; 6]);
+    camera::hybrid_nav(
+        &col_major(&h.camera.rotation),
+        &h.camera.position.into(),
+        &h.camera.points,
+        &h.camera.intrinsics,
+        &h.fov,
+        &[h.kappa],
+        &h.gains,
+        &col_major(&h.final_rotation),
+        &h.final_position.into(),
+        &[h.pose_weight],
+        &mut phi,
+        &mut grad,
+    );
+    (phi[0], grad)
+}
+
+#[test]
+fn hybrid_navigation_gradient_is_the_body_frame_derivative_of_the_potential() {
+    for (k, h) in hybrid_points(13).iter().enumerate() {
+        let c = &h.camera;
+        let (phi, grad) = hybrid_kernel(h);
+        let by_hand = hybrid_by_hand(h, &c.rotation, &c.position);
+        assert!(
+            (phi - by_hand).abs() < 1e-13,
+            "point {k}: phi' {phi} vs written out {by_hand}"
+        );
+        // d/d(eps) phi'(g exp(eps^)) by central differences with the exact exponential.
+        let fd: [f64; 6] = gradient_fd(&[0.0; 6], H, |e| {
+            let (r, t) = se3_exp(e);
+            hybrid_by_hand(h, &(c.rotation * r), &(c.position + c.rotation * t))
+        });
+        let err = relative_error(&grad, &fd, 1e-3);
+        assert!(
+            err < FD_TOLERANCE,
+            "point {k}: grad_V phi' vs finite differences, relative error {err:e}\n{grad:?}\n{fd:?}"
+        );
+    }
+}
+
+#[test]
+fn hybrid_gradient_splits_into_the_image_chain_rule_and_the_pose_energy_gradient() {
+    // phi' = phibar' / (1 + phibar') with phibar' = phibar_img + beta E, so
+    // grad_V phi' = (J_L^T grad_f phibar_img + beta [R_e^T p_e; sk(R_e)^vee]) / (1 + phibar')^2
+    // for g_e = g_f^-1 g = (R_e, p_e); grad_f phibar_img = (1 + phibar_img)^2 grad_f phi, the
+    // latter from the paper's eq. (35) kernel. Every piece here is another kernel or a
+    // closed form, so a wrong chain rule or a transposed rotation in the hybrid shows.
+    for (k, h) in hybrid_points(17).iter().enumerate() {
+        let c = &h.camera;
+        let rot = col_major(&c.rotation);
+        let pos: [f64; 3] = c.position.into();
+        let f = project(&c.rotation, &c.position, c);
+        let ff = project(&h.final_rotation, &h.final_position, c);
+        let (mut phi_img, mut grad_img) = ([0.0], [0.0; N_FEATURES]);
+        let nav_args = (&[h.kappa], &h.gains);
+        camera::nav_potential(&f, &ff, &h.fov, nav_args.0, nav_args.1, &mut phi_img);
+        camera::nav_gradient(&f, &ff, &h.fov, nav_args.0, nav_args.1, &mut grad_img);
+        let phibar_img = phi_img[0] / (1.0 - phi_img[0]);
+        let mut jac = [0.0; N_JACOBIAN];
+        camera::image_jacobian(&rot, &pos, &c.points, &c.intrinsics, &mut jac);
+        let j = SMatrix::<f64, N_FEATURES, 6>::from_column_slice(&jac);
+        let image_part =
+            j.transpose() * SVector::<f64, N_FEATURES>::from(grad_img) * (1.0 + phibar_img).powi(2);
+        let r_e = h.final_rotation.transpose() * c.rotation;
+        let p_e = h.final_rotation.transpose() * (c.position - h.final_position);
+        let energy = 0.5 * p_e.norm_squared() + 0.5 * (3.0 - r_e.trace());
+        let lin = r_e.transpose() * p_e;
+        let sk = (r_e - r_e.transpose()) * 0.5;
+        let ang = Vector3::new(sk[(2, 1)], sk[(0, 2)], sk[(1, 0)]);
+        let total = phibar_img + h.pose_weight * energy;
+        let expected: [f64; 6] = std::array::from_fn(|i| {
+            let pose = if i < 3 { lin[i] } else { ang[i - 3] };
+            (image_part[i] + h.pose_weight * pose) / (1.0 + total).powi(2)
+        });
+        let (phi, grad) = hybrid_kernel(h);
+        assert!(
+            (phi - total / (1.0 + total)).abs() < 1e-13,
+            "point {k}: phi' {phi}"
+        );
+        let err = relative_error(&grad, &expected, 1e-3);
+        assert!(
+            err < 1e-10,
+            "point {k}: hybrid gradient vs its parts, relative error {err:e}"
+        );
+    }
+}

@@ -5,9 +5,14 @@ projection      f_i = (lx x_i / z_i, ly y_i / z_i), p_ci = R p_oi + p          e
 image_jacobian  J_L = d/d(eps) f(g exp(eps^)) at eps = 0, eps = [v; w]          eq. (23)
 nav_potential   phi = phibar / (1 + phibar), phibar = s^T K_s s / 2             eq. (30)-(34)
 nav_gradient    grad phi with respect to the features                          eq. (35)
+hybrid_nav      phi' = phibar' / (1 + phibar'), phibar' = phibar(f(g)) + beta E(g_f^-1 g),
+                and its gradient with respect to a body-frame twist at g      (planner.md)
 
 J_L is derived here as the first-order term of the body-frame perturbation, not typed
-in from eq. (23): the tests compare it with eq. (23) written out by hand.
+in from eq. (23): the tests compare it with eq. (23) written out by hand. The hybrid
+potential's pose gradient is derived the same way: the potential is evaluated at the
+perturbed pose g exp(eps^) and differentiated at eps = 0, so the image part's chain rule
+through J_L and the pose energy's gradient both come from CasADi.
 """
 
 import math
@@ -52,13 +57,41 @@ def build(options):
             out.append(2 * f[j] / (hi - lo) - (hi + lo) / (hi - lo))
         return ca.vertcat(*out)
 
-    eta = normalise(feat)
-    eta_f = normalise(final)
-    # eq. (31) with eta^(2 kappa) written as (eta^2)^kappa, real for negative eta.
-    s = (eta - eta_f) / (1 - (eta**2) ** kappa) ** (1 / (2 * kappa))
-    phibar = ca.dot(s, gains * s) / 2
+    def image_objective(f, f_final):
+        """phibar of eq. (33): the FOV-inflated image error s of eq. (31), weighted by K_s."""
+        eta = normalise(f)
+        eta_f = normalise(f_final)
+        # eq. (31) with eta^(2 kappa) written as (eta^2)^kappa, real for negative eta.
+        s = (eta - eta_f) / (1 - (eta**2) ** kappa) ** (1 / (2 * kappa))
+        return ca.dot(s, gains * s) / 2
+
+    phibar = image_objective(feat, final)
     phi = phibar / (1 + phibar)
     grad = ca.gradient(phi, feat)
+
+    # Hybrid navigation function (docs/notes/planner.md): the pose energy of the error to
+    # the final pose is added to phibar BEFORE the map phibar / (1 + phibar), so the FOV
+    # barrier (s -> infinity on the edge, hence phi' -> 1) is untouched.
+    final_rotation = ca.SX.sym("final_rotation", 3, 3)
+    final_position = ca.SX.sym("final_position", 3)
+    pose_weight = ca.SX.sym("pose_weight", 1)
+
+    def pose_energy(rot, pos):
+        """E(g_f^-1 g) = |p_err|^2 / 2 + (1 - cos theta), theta the angle of R_f^T R:
+        tr(I - R_err) / 2 = (3 - tr(R_f^T R)) / 2 (SPEC section 1's phi)."""
+        p_err = ca.mtimes(final_rotation.T, pos - final_position)
+        r_err = ca.mtimes(final_rotation.T, rot)
+        return ca.dot(p_err, p_err) / 2 + (3 - ca.trace(r_err)) / 2
+
+    def hybrid(rot, pos):
+        total = image_objective(project(rot, pos), project(final_rotation, final_position))
+        total = total + pose_weight * pose_energy(rot, pos)
+        return total / (1 + total)
+
+    # First order in eps is exact for the gradient at eps = 0 (as for J_L above).
+    hybrid_phi = hybrid(rotation, position)
+    hybrid_perturbed = hybrid(ca.mtimes(rotation, ca.SX.eye(3) + hat(eps[3:6])), position + ca.mtimes(rotation, eps[0:3]))
+    hybrid_grad = ca.substitute(ca.gradient(hybrid_perturbed, eps), eps, ca.SX.zeros(6))
 
     pose_args = [
         Arg("rotation", rotation, "R_co, 3x3 column-major"),
@@ -82,6 +115,19 @@ def build(options):
                [Arg("phi", phi, "potential in [0, 1)")]),
         Kernel("nav_gradient", "Gradient of phi with respect to the features, eq. (35).", nav_args,
                [Arg("gradient", grad, "d phi / d features")]),
+        Kernel("hybrid_nav",
+               "Hybrid navigation function phi' = phibar' / (1 + phibar'), phibar' = s^T K_s s / 2 "
+               "+ beta E(g_f^-1 g), and its gradient with respect to a body-frame twist at g.",
+               pose_args + [
+                   Arg("fov", fov, "field of view [fx_min, fx_max, fy_min, fy_max] in px"),
+                   Arg("kappa", kappa, "navigation-function shape parameter kappa > 0"),
+                   Arg("gains", gains, "diagonal of K_s"),
+                   Arg("final_rotation", final_rotation, "R of the final desired pose g_cd_f, 3x3 column-major"),
+                   Arg("final_position", final_position, "p of the final desired pose g_cd_f in m"),
+                   Arg("pose_weight", pose_weight, "beta >= 0, weight of the pose energy"),
+               ],
+               [Arg("phi", hybrid_phi, "hybrid potential in [0, 1)"),
+                Arg("gradient", hybrid_grad, "d phi' / d eps at eps = 0 for g exp(eps^), eps = [v; w]")]),
     ]
     return Model(
         name="camera",
@@ -107,29 +153,50 @@ def _rotation(rng):
     return [rows[r][c] for c in range(3) for r in range(3)]
 
 
+def _project(rotation, position, points, intrinsics):
+    """The pinhole projection of `build`, in plain Python on column-major lists."""
+    out = []
+    for i in range(len(points) // 3):
+        q = points[3 * i : 3 * i + 3]
+        c = [sum(rotation[r + 3 * k] * q[k] for k in range(3)) + position[r] for r in range(3)]
+        out += [intrinsics[0] * c[0] / c[2], intrinsics[1] * c[1] / c[2]]
+    return out
+
+
 def sample(rng, n):
     """Poses whose points all lie at depth between 0.5 and 2 m (either sign, as the paper's
-    scenarios use negative depth), and features strictly inside a random field of view."""
-    half_x, half_y = rng.uniform(200, 400), rng.uniform(200, 400)
-    cx, cy = rng.uniform(-50, 50), rng.uniform(-50, 50)
-    fov = [cx - half_x, cx + half_x, cy - half_y, cy + half_y]
-
-    def inside():
-        out = []
-        for _ in range(n):
-            out += [cx + rng.uniform(-0.9, 0.9) * half_x, cy + rng.uniform(-0.9, 0.9) * half_y]
-        return out
-
+    scenarios use negative depth), a final pose on the same side, and a random field of view
+    that strictly contains the images of both poses (so the hybrid potential, which projects
+    them, is defined) and the independently drawn features of the image-space kernels."""
     depth = rng.choice([-1.0, 1.0]) * rng.uniform(1.0, 1.6)
-    return {
+    final_depth = depth * rng.uniform(0.8, 1.2)
+    point = {
         "rotation": _rotation(rng),
         "position": [rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), depth],
         # points within 0.1 m of the origin keep every depth within 0.5 m of p_z.
         "points": [rng.uniform(-0.1, 0.1) for _ in range(3 * n)],
         "intrinsics": [rng.uniform(800, 1200), rng.uniform(800, 1200)],
-        "features": inside(),
-        "final_features": inside(),
-        "fov": fov,
+        "final_rotation": _rotation(rng),
+        "final_position": [rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), final_depth],
         "kappa": [rng.uniform(1.0, 3.0)],
         "gains": [rng.uniform(0.05, 0.2) for _ in range(2 * n)],
+        "pose_weight": [rng.uniform(0.0, 2.0)],
     }
+    images = _project(point["rotation"], point["position"], point["points"], point["intrinsics"])
+    images += _project(point["final_rotation"], point["final_position"], point["points"], point["intrinsics"])
+    xs, ys = images[0::2], images[1::2]
+    # A margin of 5 to 100 px beyond the outermost projected feature on each side.
+    fov = [min(xs) - rng.uniform(5, 100), max(xs) + rng.uniform(5, 100),
+           min(ys) - rng.uniform(5, 100), max(ys) + rng.uniform(5, 100)]
+
+    def inside():
+        out = []
+        for _ in range(n):
+            out += [rng.uniform(0.05, 0.95) * (fov[1] - fov[0]) + fov[0],
+                    rng.uniform(0.05, 0.95) * (fov[3] - fov[2]) + fov[2]]
+        return out
+
+    point["fov"] = fov
+    point["features"] = inside()
+    point["final_features"] = inside()
+    return point

@@ -19,7 +19,7 @@ mod reference;
 
 pub use pvfc_kernels::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
 
-pub(crate) use pvfc_kernels::camera::{nav_gradient, nav_potential};
+pub(crate) use pvfc_kernels::camera::{hybrid_nav, nav_gradient, nav_potential};
 
 // The generated kernels' sizes must be consistent with one another; checked at compile time
 // so a regenerated crate with a different `n` cannot silently misalign the buffers.
@@ -150,8 +150,14 @@ const PIVOT_RATIO_MIN: f64 = 1e-12;
 /// Least-squares twist `J^+ r = (J^T J)^-1 J^T r` by a Cholesky solve of the normal equations
 /// (6x6, on the stack); an error if `J^T J` is singular.
 pub fn pseudo_inverse_apply(j: &ImageJacobian, r: &Features) -> Result<Twist, CameraError> {
+    normal_solve(j, &j.tr_mul(r))
+}
+
+/// `(J^T J)^-1 b` by a Cholesky solve (6x6, on the stack): the metric in which the planner
+/// turns a gradient over body twists into a velocity. `pseudo_inverse_apply` is this with
+/// `b = J^T r`. An error if `J^T J` is singular or numerically rank deficient.
+pub fn normal_solve(j: &ImageJacobian, b: &Twist) -> Result<Twist, CameraError> {
     let jtj: Matrix6<f64> = j.tr_mul(j);
-    let jtr: Twist = j.tr_mul(r);
     let Some(ch) = jtj.cholesky() else {
         return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
     };
@@ -165,7 +171,7 @@ pub fn pseudo_inverse_apply(j: &ImageJacobian, r: &Features) -> Result<Twist, Ca
     if ratio.is_nan() || ratio < PIVOT_RATIO_MIN {
         return Err(CameraError::SingularJacobian { pivot_ratio: ratio });
     }
-    Ok(ch.solve(&jtr))
+    Ok(ch.solve(b))
 }
 
 /// Geometry of the camera and the target: `n` object points, the intrinsics `lx, ly` and the
@@ -271,7 +277,8 @@ impl CameraModel {
     }
 }
 
-fn flatten(g: &Pose) -> ([f64; 9], [f64; 3]) {
+/// A pose as the kernels take it: `R` column-major and `p`.
+pub(crate) fn flatten(g: &Pose) -> ([f64; 9], [f64; 3]) {
     let mut rot = [0.0; 9];
     rot.copy_from_slice(g.r.as_slice());
     (rot, [g.p[0], g.p[1], g.p[2]])

@@ -18,6 +18,20 @@
 //! planar-pose ambiguity of a coplanar target) `phi` stays put and the rate tends to zero.
 //! The planner reports [`PlannerStatus::Stalled`] when the rate falls below
 //! [`PlannerConfig::stall_rate`] while `phi` is above [`PlannerConfig::converged_phi`].
+//!
+//! Two potentials ([`PlannerMode`]): the paper's image-space `phi` (the default), and a
+//! hybrid one that adds the pose energy of `g_cd_f^-1 g_cd` before the barrier map
+//! (`phibar' = s^T K_s s / 2 + beta E`, `phi' = phibar' / (1 + phibar')`), whose pose
+//! gradient does not vanish at the planar-pose ambiguity's spurious critical point. Both keep
+//! the features in view for the same reason: the flow never increases a potential that tends
+//! to 1 on the FOV boundary. The velocity is `V_cd = -k_cd (J_L^T J_L)^-1 grad_V phi` in
+//! either mode (for the image mode `grad_V phi = J_L^T grad_f phi`, which is eq. (24)).
+//!
+//! Optional camera speed limits act by time scaling: the field is multiplied by
+//! `sigma = min(1, v_max / |v_c|, w_max / |w_c|) > 0` for the camera velocity
+//! `[v_c; w_c] = Ad_{g_cd} V_cd` the plan asks for, so the path is the same and only its speed
+//! is limited (the FOV argument needs only `dphi/dt <= 0`, which `sigma > 0` keeps).
+//! docs/notes/planner.md has the derivations and the measurements.
 
 use core::fmt;
 
@@ -25,10 +39,37 @@ use nalgebra::Matrix6;
 use pvfc_kernels::math;
 
 use crate::camera::{
-    CameraError, CameraModel, Features, N_FEATURES, nav_gradient, nav_potential,
-    pseudo_inverse_apply,
+    CameraError, CameraModel, Features, ImageJacobian, N_FEATURES, flatten, hybrid_nav,
+    nav_gradient, nav_potential, normal_solve,
 };
 use crate::se3::{self, Pose, Twist};
+
+/// The potential the planned flow descends.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Deserialize, serde::Serialize),
+    serde(rename_all = "lowercase")
+)]
+pub enum PlannerMode {
+    /// The paper's image-space navigation function `phi` of eq. (34) (Section 3, Appendix).
+    /// Converges when Theorem 2's assumption holds; stalls on coplanar targets.
+    #[default]
+    Image,
+    /// `phi' = phibar' / (1 + phibar')`, `phibar' = s^T K_s s / 2 + beta E(g_cd_f^-1 g_cd)`
+    /// with `beta` = [`PlannerConfig::pose_weight`]: converges on coplanar targets too.
+    Hybrid,
+}
+
+impl PlannerMode {
+    /// The name used in scenario files and outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerMode::Image => "image",
+            PlannerMode::Hybrid => "hybrid",
+        }
+    }
+}
 
 /// Gains and numerical settings of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,6 +92,22 @@ pub struct PlannerConfig {
     /// Relative decay rate `-phi'/phi` (1/s) below which a non-converged plan counts as
     /// stalled: at 1e-3 /s halving `phi` would take ~700 s, i.e. the planned motion has stopped.
     pub stall_rate: f64,
+    /// Which potential the flow descends; default [`PlannerMode::Image`], the paper's.
+    pub mode: PlannerMode,
+    /// `beta`, the weight of the pose energy `E = |p|^2/2 + (1 - cos theta)` (`E` in m^2 on
+    /// the position part, dimensionless on the rotation part) in [`PlannerMode::Hybrid`];
+    /// unused in the image mode. Default 0.01: at the coplanar square's spurious point (31
+    /// degrees of tilt) `beta E ~ 1.4e-3` dwarfs the image term (`~2e-6`); every value from
+    /// 3e-4 to 0.3 converged on 100 seeded coplanar pairs, and larger values stiffen the flow
+    /// (more integrator steps; 0.01 stays within twice the paper's planner's,
+    /// docs/notes/planner.md).
+    pub pose_weight: f64,
+    /// Largest linear speed (m/s) of the camera velocity the plan asks for,
+    /// `|R_cd v + p_cd x R_cd w|` of `Ad_{g_cd} V_cd`; `None` (default): unlimited.
+    pub max_linear_speed: Option<f64>,
+    /// Largest angular speed (rad/s) of the planned camera velocity, `|w|`; `None`
+    /// (default): unlimited.
+    pub max_angular_speed: Option<f64>,
 }
 
 impl PlannerConfig {
@@ -76,6 +133,10 @@ impl Default for PlannerConfig {
             max_steps_per_advance: 200_000,
             converged_phi: 1e-12,
             stall_rate: 1e-3,
+            mode: PlannerMode::Image,
+            pose_weight: 0.01,
+            max_linear_speed: None,
+            max_angular_speed: None,
         }
     }
 }
@@ -104,11 +165,14 @@ pub enum PlannerStatus {
 pub struct PlannerReport {
     /// Planner time.
     pub time: f64,
-    /// Navigation function `phi(f(g_cd))`.
+    /// The potential the flow descends: `phi(f(g_cd))` of eq. (34) in the image mode,
+    /// `phi'` in the hybrid mode.
     pub phi: f64,
-    /// `|J_L^T grad phi|`, which vanishes exactly at critical points.
+    /// `|grad_V phi|` over body twists (`|J_L^T grad phi|` in the image mode), which vanishes
+    /// exactly at critical points.
     pub gradient_norm: f64,
-    /// Relative decay rate `-phi'/phi` in 1/s (see the module docs).
+    /// Relative decay rate `-phi'/phi` in 1/s of the flow before time scaling (see the
+    /// module docs): the speed limits slow the plan down, they do not make it stall.
     pub decay_rate: f64,
     /// Smallest distance in pixels from a planned feature to the FOV edge (negative outside).
     pub fov_margin: f64,
@@ -120,8 +184,17 @@ pub struct PlannerReport {
     pub max_abs_eta_seen: f64,
     /// Status derived from the above.
     pub status: PlannerStatus,
-    /// `V_cd` of eq. (24) at the current pose.
+    /// `V_cd` of eq. (24) at the current pose (after time scaling).
     pub velocity: Twist,
+    /// Time scaling `sigma` in `(0, 1]` applied to the field at the current pose (1 without
+    /// speed limits, or where the plan is slower than them).
+    pub time_scale: f64,
+    /// Largest linear speed of the planned camera velocity `Ad_{g_cd} V_cd` at any accepted
+    /// step so far (m/s), after time scaling.
+    pub max_linear_speed_seen: f64,
+    /// Largest angular speed of the planned camera velocity at any accepted step so far
+    /// (rad/s), after time scaling.
+    pub max_angular_speed_seen: f64,
     /// Constant body velocity that moves `g_cd` exactly from its pose at the start of the
     /// last advance to its pose at the end: `log(g_start^-1 g_end) / dt`. A camera driven by
     /// this velocity under zero-order hold lands exactly on the plan.
@@ -203,11 +276,16 @@ impl core::error::Error for PlannerError {}
 /// Everything the flow needs at one pose.
 #[derive(Clone, Copy, Debug)]
 struct Point {
+    /// `V_cd` after time scaling: the field the integrator sees.
     velocity: Twist,
     phi: f64,
     gradient_norm: f64,
-    /// `dphi/dt = (J^T grad phi) . V`.
+    /// `dphi/dt = grad_V phi . V` along the field before time scaling.
     dphi: f64,
+    /// `sigma` of the time scaling.
+    time_scale: f64,
+    /// `(|v_c|, |w_c|)` of the planned camera velocity `Ad_{g_cd} V_cd` (scaled).
+    camera_speeds: (f64, f64),
     features: Features,
 }
 
@@ -227,12 +305,16 @@ pub struct Planner {
     fov: [f64; 4],
     g: Pose,
     g_final: Pose,
+    /// `g_cd_f` as the hybrid kernel takes it (`R` column-major, `p`).
+    g_final_flat: ([f64; 9], [f64; 3]),
     f_final: Features,
     time: f64,
     step: f64,
     current: Point,
     min_margin: f64,
     max_eta: f64,
+    /// Largest `(|v_c|, |w_c|)` of the planned camera velocity at accepted steps.
+    max_speeds: (f64, f64),
     stalled_since: Option<f64>,
     mean_velocity: Twist,
     last_steps: usize,
@@ -280,6 +362,14 @@ const E: [f64; 7] = [
     -1.0 / 40.0,
 ];
 
+/// `(|v_c|, |w_c|)` of the camera velocity `[v_c; w_c] = Ad_{g_cd} V_cd` that tracks the plan
+/// (eq. (16) with `u_c = 0`, up to the sign): `V_cd` is a body velocity of `g_cd` expressed at
+/// the object, so the camera's linear speed carries the lever arm `p_cd x R_cd w`.
+fn camera_speeds(g: &Pose, v: &Twist) -> (f64, f64) {
+    let c = g.adjoint_apply(v);
+    (c.fixed_rows::<3>(0).norm(), c.fixed_rows::<3>(3).norm())
+}
+
 /// `dexp^-1_{-Theta}(V) = V + ad_Theta V / 2 + ad_Theta^2 V / 12 - ad_Theta^4 V / 720`: the
 /// Bernoulli series through the fourth power, which is all a fifth-order method needs (the
 /// third-power coefficient is zero).
@@ -315,6 +405,16 @@ impl Planner {
         for &g in &config.gains {
             positive("gains (K_s)", g)?;
         }
+        // beta = 0 would be the image mode under another name, stall included.
+        if config.mode == PlannerMode::Hybrid {
+            positive("pose_weight", config.pose_weight)?;
+        }
+        if let Some(v) = config.max_linear_speed {
+            positive("max_linear_speed", v)?;
+        }
+        if let Some(w) = config.max_angular_speed {
+            positive("max_angular_speed", w)?;
+        }
         let fov = camera.fov().as_array();
         let f_final = camera.project(&g_final);
         let final_margin = camera.fov().margin(&f_final);
@@ -338,6 +438,7 @@ impl Planner {
             fov,
             g: g_start,
             g_final,
+            g_final_flat: flatten(&g_final),
             f_final,
             time: 0.0,
             step: 0.0,
@@ -346,10 +447,13 @@ impl Planner {
                 phi: 0.0,
                 gradient_norm: 0.0,
                 dphi: 0.0,
+                time_scale: 1.0,
+                camera_speeds: (0.0, 0.0),
                 features: f_start,
             },
             min_margin: start_margin,
             max_eta: 0.0,
+            max_speeds: (0.0, 0.0),
             stalled_since: None,
             mean_velocity: Twist::zeros(),
             last_steps: 0,
@@ -367,6 +471,7 @@ impl Planner {
             }
         };
         planner.max_eta = planner.camera.fov().max_abs_eta(&f_start);
+        planner.max_speeds = planner.current.camera_speeds;
         // First step from the local time scale |phi / phi'|, capped so the error controller
         // starts from a sensible size either way.
         let scale = (planner.current.phi / planner.current.dphi.abs().max(1e-300)).abs();
@@ -410,7 +515,8 @@ impl Planner {
         self.current.velocity
     }
 
-    /// `V_cd` of eq. (24) and `phi` at an arbitrary pose (for analysis and tests).
+    /// `V_cd` (after time scaling) and the potential at an arbitrary pose (for analysis and
+    /// tests).
     pub fn velocity_at(&self, g: &Pose) -> Result<(Twist, f64), PlannerError> {
         match self.evaluate_at(g) {
             Ok(p) => Ok((p.velocity, p.phi)),
@@ -425,44 +531,97 @@ impl Planner {
         }
     }
 
+    /// The potential and its gradient over body twists at `g` (image `f`, image Jacobian
+    /// `j`), in the configured mode.
+    fn potential(&self, g: &Pose, f: &Features, j: &ImageJacobian) -> (f64, Twist) {
+        let mut phi = [0.0];
+        match self.config.mode {
+            PlannerMode::Image => {
+                let fa: [f64; N_FEATURES] = (*f).into();
+                let fin: [f64; N_FEATURES] = self.f_final.into();
+                let mut grad = [0.0; N_FEATURES];
+                nav_potential(
+                    &fa,
+                    &fin,
+                    &self.fov,
+                    &[self.config.kappa],
+                    &self.config.gains,
+                    &mut phi,
+                );
+                nav_gradient(
+                    &fa,
+                    &fin,
+                    &self.fov,
+                    &[self.config.kappa],
+                    &self.config.gains,
+                    &mut grad,
+                );
+                // The chain rule through the body-frame derivative J_L of the image.
+                (phi[0], j.tr_mul(&Features::from(grad)))
+            }
+            PlannerMode::Hybrid => {
+                let (rot, pos) = flatten(g);
+                let (rot_f, pos_f) = &self.g_final_flat;
+                let mut grad = [0.0; 6];
+                hybrid_nav(
+                    &rot,
+                    &pos,
+                    self.camera.points_flat(),
+                    &self.camera.intrinsics(),
+                    &self.fov,
+                    &[self.config.kappa],
+                    &self.config.gains,
+                    rot_f,
+                    pos_f,
+                    &[self.config.pose_weight],
+                    &mut phi,
+                    &mut grad,
+                );
+                (phi[0], Twist::from(grad))
+            }
+        }
+    }
+
+    /// Time scaling `sigma = min(1, v_max / |v_c|, w_max / |w_c|)` for the planned camera
+    /// velocity `(|v_c|, |w_c|)`; exactly 1 without limits, so an unlimited plan is the
+    /// unscaled one to the bit.
+    fn time_scale(&self, speeds: (f64, f64)) -> f64 {
+        let mut sigma = 1.0f64;
+        if let Some(v_max) = self.config.max_linear_speed
+            && speeds.0 > v_max
+        {
+            sigma = sigma.min(v_max / speeds.0);
+        }
+        if let Some(w_max) = self.config.max_angular_speed
+            && speeds.1 > w_max
+        {
+            sigma = sigma.min(w_max / speeds.1);
+        }
+        sigma
+    }
+
     fn evaluate_at(&self, g: &Pose) -> Result<Point, EvalFailure> {
         let f = self.camera.project(g);
         let eta = self.camera.fov().eta(&f);
         if !eta.iter().all(|e| e.abs() < 1.0) {
             return Err(EvalFailure::Outside);
         }
-        let fa: [f64; N_FEATURES] = f.into();
-        let fin: [f64; N_FEATURES] = self.f_final.into();
-        let mut phi = [0.0];
-        let mut grad = [0.0; N_FEATURES];
-        nav_potential(
-            &fa,
-            &fin,
-            &self.fov,
-            &[self.config.kappa],
-            &self.config.gains,
-            &mut phi,
-        );
-        nav_gradient(
-            &fa,
-            &fin,
-            &self.fov,
-            &[self.config.kappa],
-            &self.config.gains,
-            &mut grad,
-        );
-        let grad = Features::from(grad);
         let j = self.camera.jacobian(g);
-        let b: Twist = j.tr_mul(&grad);
-        let v = -pseudo_inverse_apply(&j, &grad).map_err(EvalFailure::Singular)? * self.config.k_cd;
-        if !(phi[0].is_finite() && v.iter().all(|x| x.is_finite())) {
+        let (phi, b) = self.potential(g, &f, &j);
+        // V = -k_cd (J^T J)^-1 grad_V phi, the paper's metric (eq. (24) in the image mode).
+        let v = -normal_solve(&j, &b).map_err(EvalFailure::Singular)? * self.config.k_cd;
+        if !(phi.is_finite() && v.iter().all(|x| x.is_finite())) {
             return Err(EvalFailure::Outside);
         }
+        let speeds = camera_speeds(g, &v);
+        let sigma = self.time_scale(speeds);
         Ok(Point {
-            velocity: v,
-            phi: phi[0],
+            velocity: v * sigma,
+            phi,
             gradient_norm: b.norm(),
             dphi: b.dot(&v),
+            time_scale: sigma,
+            camera_speeds: (speeds.0 * sigma, speeds.1 * sigma),
             features: f,
         })
     }
@@ -527,6 +686,8 @@ impl Planner {
                     self.max_eta = self
                         .max_eta
                         .max(self.camera.fov().max_abs_eta(&point.features));
+                    self.max_speeds.0 = self.max_speeds.0.max(point.camera_speeds.0);
+                    self.max_speeds.1 = self.max_speeds.1.max(point.camera_speeds.1);
                     let grow = if err > 0.0 {
                         (0.9 * math::pow(err, -0.2)).clamp(0.2, 5.0)
                     } else {
@@ -612,6 +773,9 @@ impl Planner {
             max_abs_eta_seen: self.max_eta,
             status,
             velocity: p.velocity,
+            time_scale: p.time_scale,
+            max_linear_speed_seen: self.max_speeds.0,
+            max_angular_speed_seen: self.max_speeds.1,
             mean_velocity: self.mean_velocity,
             steps: self.last_steps,
         }

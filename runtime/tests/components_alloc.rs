@@ -11,7 +11,7 @@ use pvfc::controller::{
     PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop,
 };
 use pvfc::observer::VisualMotionObserver;
-use pvfc::planner::{Planner, PlannerConfig};
+use pvfc::planner::{Planner, PlannerConfig, PlannerMode};
 use pvfc::se3;
 
 use paper::{camera, g_cd_f, g_co0, weights};
@@ -38,14 +38,12 @@ fn run_loop<L: pvfc::controller::ControlLaw>(mut lp: VisualFeedbackLoop<L>, step
 }
 
 fn planned() -> Reference {
+    planned_with(PlannerConfig::paper_simulation())
+}
+
+fn planned_with(config: PlannerConfig) -> Reference {
     Reference::Planned(Box::new(
-        Planner::new(
-            camera(),
-            g_co0(),
-            g_cd_f(),
-            PlannerConfig::paper_simulation(),
-        )
-        .unwrap(),
+        Planner::new(camera(), g_co0(), g_cd_f(), config).unwrap(),
     ))
 }
 
@@ -61,6 +59,25 @@ fn loop_steps_do_not_allocate() {
     )
     .unwrap();
     assert_eq!(run_loop(passivity, 200), 0, "passivity + planner");
+    // The hybrid potential and the time scaling (limits that bind from the first period).
+    let hybrid = VisualFeedbackLoop::new(
+        camera(),
+        VisualMotionObserver::new(g_co0()),
+        planned_with(PlannerConfig {
+            mode: PlannerMode::Hybrid,
+            max_linear_speed: Some(0.5),
+            max_angular_speed: Some(1.0),
+            ..PlannerConfig::paper_simulation()
+        }),
+        PassivityController::from_weights(&w).unwrap(),
+        DT,
+    )
+    .unwrap();
+    assert_eq!(
+        run_loop(hybrid, 200),
+        0,
+        "passivity + hybrid, time-scaled planner"
+    );
     let rhc = VisualFeedbackLoop::new(
         camera(),
         VisualMotionObserver::new(g_co0()),

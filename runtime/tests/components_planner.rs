@@ -1,13 +1,16 @@
-//! Planner alone on the paper's simulation scenario (SPEC section 8, lifted fourth point) and
-//! on the coplanar square of SPEC section 5.
+//! Planner alone on the paper's simulation scenario (lifted fourth point) and on the coplanar
+//! square: the paper's image-space potential stalls on the square, the hybrid one converges;
+//! time scaling to speed limits keeps the planned path; a seeded study of random coplanar
+//! start/goal pairs.
 
 mod paper;
 
 use nalgebra::Vector3;
 use paper::{g_cd_f as target, g_co0 as start};
 use pvfc::camera::{CameraModel, Fov};
-use pvfc::planner::{Planner, PlannerConfig, PlannerStatus};
+use pvfc::planner::{Planner, PlannerConfig, PlannerMode, PlannerStatus};
 use pvfc::se3::{self, Pose};
+use pvfc_tests::Rng;
 
 const DT: f64 = 0.002;
 
@@ -182,4 +185,212 @@ fn paper_experiment_scenario_converges_inside_its_fov() {
         last_phi = r.phi;
     }
     assert!(last_phi < 0.05 * phi0, "phi {phi0} -> {last_phi} in 15 s");
+}
+
+/// The paper's simulation gains with the hybrid potential at its default weight.
+fn hybrid() -> PlannerConfig {
+    PlannerConfig {
+        mode: PlannerMode::Hybrid,
+        ..PlannerConfig::paper_simulation()
+    }
+}
+
+#[test]
+fn hybrid_mode_converges_on_the_coplanar_square() {
+    let mut planner = Planner::new(camera(0.0), start(), target(), hybrid()).unwrap();
+    // 3 s as the scenario file: measured, the plan is within 1 mm and 0.1 degrees of g_cd_f
+    // at 1.1 s and converged (phi' < 1e-12) at 2.03 s.
+    for _ in 0..1500 {
+        let r = planner.advance(DT).unwrap();
+        assert!(r.fov_margin > 0.0, "left the FOV at t = {}", r.time);
+        assert!(
+            !matches!(r.status, PlannerStatus::Stalled { .. }),
+            "stalled at t = {}: {:?}",
+            r.time,
+            r.status
+        );
+    }
+    let r = planner.report();
+    assert_eq!(r.status, PlannerStatus::Converged, "{r:?}");
+    // max |eta| 0.833 measured, the paper's planner on the lifted target reaches 0.834.
+    assert!(r.max_abs_eta_seen < 0.9, "max |eta| {}", r.max_abs_eta_seen);
+    // phi' < 1e-12 bounds the pose energy by 1e-10 / beta: |p| < 1.5e-4 m, theta < 0.01
+    // degrees at beta = 0.01; the decay goes on to ~1e-9 m by 3 s (measured).
+    let err = target().inverse_compose(planner.pose());
+    assert!(err.p.norm() < 1e-6, "position error {} m", err.p.norm());
+    assert!(
+        err.rotation_angle().to_degrees() < 1e-4,
+        "rotation error {} deg",
+        err.rotation_angle().to_degrees()
+    );
+}
+
+#[test]
+fn image_mode_ignores_the_hybrid_weight_and_limits_that_do_not_bind() {
+    // The paper's plan on the lifted target must not move: in the image mode the pose weight
+    // is unused, and speed limits above the plan's peak (57.6 m/s and 34.3 rad/s measured)
+    // give sigma = 1 exactly, hence the same poses to the bit.
+    let other = PlannerConfig {
+        pose_weight: 5.0,
+        max_linear_speed: Some(1e3),
+        max_angular_speed: Some(1e3),
+        ..PlannerConfig::paper_simulation()
+    };
+    let mut a = Planner::new(
+        camera(0.05),
+        start(),
+        target(),
+        PlannerConfig::paper_simulation(),
+    )
+    .unwrap();
+    let mut b = Planner::new(camera(0.05), start(), target(), other).unwrap();
+    for _ in 0..300 {
+        let (ra, rb) = (a.advance(DT).unwrap(), b.advance(DT).unwrap());
+        assert_eq!(ra.phi, rb.phi);
+        assert_eq!(rb.time_scale, 1.0);
+    }
+    assert_eq!(a.pose(), b.pose());
+    assert!(a.report().max_linear_speed_seen > 10.0, "{:?}", a.report());
+}
+
+/// The pose where `phi` first drops below `threshold`: advance by periods, then bisect the
+/// period that crosses (the flow never increases `phi`, so the crossing is unique) on clones
+/// of the planner, to within 1e-15 s or so of planner time.
+fn crossing(mut planner: Planner, threshold: f64) -> (Pose, f64) {
+    loop {
+        let before = planner.clone();
+        if planner.advance(DT).unwrap().phi >= threshold {
+            continue;
+        }
+        let (mut lo, mut hi) = (0.0, DT);
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            let mut q = before.clone();
+            if q.advance(mid).unwrap().phi < threshold {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let mut q = before;
+        q.advance(hi).unwrap();
+        return (*q.pose(), q.time());
+    }
+}
+
+#[test]
+fn time_scaling_keeps_the_path_and_bounds_the_planned_speed() {
+    // The experiment base's limits on the simulation's plan, whose unscaled start reaches
+    // 57.6 m/s and 34.3 rad/s (measured): the field is scaled by a positive sigma, which only
+    // reparametrises time, so the poses at equal phi agree to the integrator's tolerance
+    // (~1e-11 measured with rtol 1e-8) while the limited plan arrives much later. A
+    // direction change (clipping components, scaling v and w apart) would move them by mm.
+    let (v_max, w_max) = (0.5, 1.0);
+    for (lift, base) in [(0.05, PlannerConfig::paper_simulation()), (0.0, hybrid())] {
+        let limited = PlannerConfig {
+            max_linear_speed: Some(v_max),
+            max_angular_speed: Some(w_max),
+            ..base
+        };
+        for threshold in [1e-1, 1e-2, 1e-4] {
+            let free = Planner::new(camera(lift), start(), target(), base).unwrap();
+            let slow = Planner::new(camera(lift), start(), target(), limited).unwrap();
+            let (g_free, t_free) = crossing(free, threshold);
+            let (g_slow, t_slow) = crossing(slow, threshold);
+            let d = se3::log(&g_free.inverse_compose(&g_slow)).amax();
+            assert!(
+                d < 1e-8,
+                "lift {lift}, phi = {threshold}: poses differ by {d}"
+            );
+            assert!(t_slow > 3.0 * t_free, "{t_slow} s vs {t_free} s");
+        }
+        let mut p = Planner::new(camera(lift), start(), target(), limited).unwrap();
+        let mut q = Planner::new(camera(lift), start(), target(), base).unwrap();
+        for _ in 0..500 {
+            let r = p.advance(DT).unwrap();
+            q.advance(DT).unwrap();
+            assert!(r.time_scale > 0.0 && r.time_scale <= 1.0);
+        }
+        let (r, free) = (p.report(), q.report());
+        assert!(r.max_linear_speed_seen <= v_max * (1.0 + 1e-12), "{r:?}");
+        assert!(r.max_angular_speed_seen <= w_max * (1.0 + 1e-12), "{r:?}");
+        // The limits did bind: the unscaled plan is far faster.
+        assert!(free.max_linear_speed_seen > 10.0 * v_max, "{free:?}");
+        assert!(free.max_angular_speed_seen > 10.0 * w_max, "{free:?}");
+    }
+}
+
+/// A random pose of the coplanar square in front of the simulation camera: 1 to 1.6 m away,
+/// up to 0.3 m off axis, tilted up to ~0.5 rad about x and y and turned freely about the
+/// optical axis, with every feature at |eta| < 0.8.
+fn random_visible_pose(rng: &mut Rng, cam: &CameraModel) -> Pose {
+    loop {
+        let p = Vector3::new(
+            rng.range(-0.3, 0.3),
+            rng.range(-0.3, 0.3),
+            -rng.range(1.0, 1.6),
+        );
+        let w = Vector3::new(
+            rng.range(-0.5, 0.5),
+            rng.range(-0.5, 0.5),
+            rng.range(-core::f64::consts::PI, core::f64::consts::PI),
+        );
+        let g = Pose::from_rotation_vector(p, w);
+        if cam.fov().max_abs_eta(&cam.project(&g)) < 0.8 {
+            return g;
+        }
+    }
+}
+
+/// Runs a plan until it converges or stalls, at most 10 s of planner time (the slowest
+/// hybrid plan of the study converges at 2.2 s); the planner's report has the outcome.
+fn run_until_settled(cam: &CameraModel, a: Pose, b: Pose, cfg: PlannerConfig) -> Planner {
+    let mut p = Planner::new(cam.clone(), a, b, cfg).unwrap();
+    for _ in 0..1000 {
+        let r = p.advance(0.01).unwrap();
+        if !matches!(r.status, PlannerStatus::Moving) {
+            break;
+        }
+    }
+    p
+}
+
+#[test]
+fn seeded_coplanar_pairs_converge_with_the_hybrid_planner() {
+    // 20 seeded start/goal pairs of the 10 cm coplanar square, the simulation's camera and
+    // planner gains. Measured: the paper's planner stalls on 7 (21 to 43 degrees from the
+    // goal; 44 of 100 pairs with this generator), the hybrid one converges on all 20 (and on
+    // all 100, for every beta from 3e-4 to 0.3), never above |eta| 0.79 (0.80 over the 100).
+    let cam = camera(0.0);
+    let mut rng = Rng::new(2013);
+    let mut stalls = 0;
+    for k in 0..20 {
+        let (a, b) = (
+            random_visible_pose(&mut rng, &cam),
+            random_visible_pose(&mut rng, &cam),
+        );
+        let paper = run_until_settled(&cam, a, b, PlannerConfig::paper_simulation());
+        if matches!(paper.report().status, PlannerStatus::Stalled { .. }) {
+            stalls += 1;
+        }
+        let h = run_until_settled(&cam, a, b, hybrid());
+        let r = h.report();
+        assert_eq!(r.status, PlannerStatus::Converged, "pair {k}: {r:?}");
+        assert!(
+            r.max_abs_eta_seen < 1.0 && r.min_fov_margin > 0.0,
+            "pair {k}: {r:?}"
+        );
+        let err = b.inverse_compose(h.pose());
+        assert!(
+            err.p.norm() < 1e-4 && err.rotation_angle().to_degrees() < 0.01,
+            "pair {k}: {} m, {} deg",
+            err.p.norm(),
+            err.rotation_angle().to_degrees()
+        );
+    }
+    // The study is only a test of the hybrid mode if the paper's planner fails on some pairs.
+    assert!(
+        stalls >= 3,
+        "the paper's planner stalled on only {stalls} of 20"
+    );
 }

@@ -1,5 +1,6 @@
 //! Every comparison of the paper's Sections 4 and 5: each law (passivity, RHC at every
-//! horizon of Tables 1 and 2) with and without the planner, plus the coplanar-square stall;
+//! horizon of Tables 1 and 2) with and without the planner, plus the coplanar-square runs
+//! (the paper's planner's stall and the hybrid planner's convergence);
 //! then Tables 1 and 2 beside the paper's numbers, the CSVs and Figures 4, 5, 6, 8, 9, 10.
 //!
 //! Everything is produced in memory and returned as [`Files`]; the caller writes it only
@@ -219,18 +220,48 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
     t
 }
 
-/// Runs everything. `simulation`, `experiment` and `coplanar` are the three scenario files;
-/// the laws, horizons and planner settings are taken from them and varied as the tables
-/// need.
+/// The Table 1 footnote of one coplanar-square run: the planner's outcome and the task error.
+fn coplanar_line(c: &Scenario, s: &Summary) -> String {
+    let mode = s.planner_mode.as_deref().unwrap_or("off");
+    let final_error = if s.final_rotation_error_deg < 0.1 {
+        format!(
+            "{:.2e} mm, {:.2e} deg",
+            1e3 * s.final_position_error,
+            s.final_rotation_error_deg
+        )
+    } else {
+        format!(
+            "{:.1} mm, {:.1} deg",
+            1e3 * s.final_position_error,
+            s.final_rotation_error_deg
+        )
+    };
+    format!(
+        "\nCoplanar square (`{}`, {mode} planner): planner status `{}` (phi = {}), final error \
+         against g_cd_f {final_error}, max abs(eta) {:.3}; planner_stalled = {}.\n",
+        c.name,
+        s.planner_status,
+        s.planner_phi.map_or("-".into(), g),
+        s.max_abs_eta,
+        s.planner_stalled
+    )
+}
+
+/// Runs everything. `simulation` and `experiment` are the two tables' scenario files; the
+/// laws, horizons and planner settings are taken from them and varied as the tables need.
+/// Each of `coplanar` (the coplanar square with the paper's planner, then with the hybrid
+/// one) is run once as its file says (RHC, planner on) and reported under Table 1.
 pub fn reproduce(
     simulation: &Scenario,
     experiment: &Scenario,
-    coplanar: &Scenario,
+    coplanar: &[Scenario],
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Reproduction, ReproduceError> {
     let mut jobs = table_jobs(simulation);
     jobs.extend(table_jobs(experiment));
-    jobs.push(job(coplanar, LawKind::Rhc, true, Some(coplanar.rhc.tf)));
+    for c in coplanar {
+        jobs.push(job(c, LawKind::Rhc, true, Some(c.rhc.tf)));
+    }
     let total = jobs.len();
     let mut results: Vec<(Job, RunResult)> = Vec::with_capacity(total);
     for (i, j) in jobs.into_iter().enumerate() {
@@ -251,19 +282,10 @@ pub fn reproduce(
     }
 
     let mut table1 = table(simulation, &results);
-    if let Some(r) = find(&results, &coplanar.name, LawKind::Rhc, true, None) {
-        let s = &r.summary;
-        let _ = writeln!(
-            table1,
-            "\nCoplanar square (`{}`, SPEC section 5): planner status `{}` (phi = {}), final \
-             error against g_cd_f {:.1} mm, {:.1} deg; planner_stalled = {}.",
-            coplanar.name,
-            s.planner_status,
-            s.planner_phi.map_or("-".into(), g),
-            1e3 * s.final_position_error,
-            s.final_rotation_error_deg,
-            s.planner_stalled
-        );
+    for c in coplanar {
+        if let Some(r) = find(&results, &c.name, LawKind::Rhc, true, None) {
+            table1.push_str(&coplanar_line(c, &r.summary));
+        }
     }
     let table2 = table(experiment, &results);
 

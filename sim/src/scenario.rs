@@ -19,7 +19,7 @@ use crate::validation::{self, PlannerGains, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov, N_FEATURES};
 use pvfc::cgmres::{JacobianPoint, Settings, Shooting};
 use pvfc::controller::Weights;
-use pvfc::planner::PlannerConfig;
+use pvfc::planner::{PlannerConfig, PlannerMode};
 use pvfc::se3::Pose;
 
 /// Most control periods a run may have: every period is recorded (~1 kB a sample), so this
@@ -210,6 +210,15 @@ pub struct PlannerSection {
     pub converged_phi: f64,
     /// Decay rate below which the plan counts as stalled (1/s).
     pub stall_rate: f64,
+    /// `"image"` (the paper's navigation function) or `"hybrid"`; omitted: `"image"`.
+    #[serde(default)]
+    pub mode: PlannerMode,
+    /// `beta` of the hybrid mode; omitted: [`PlannerConfig::default`]'s.
+    pub pose_weight: Option<f64>,
+    /// Largest planned camera linear speed (m/s), by time scaling; omitted: unlimited.
+    pub max_linear_speed: Option<f64>,
+    /// Largest planned camera angular speed (rad/s), by time scaling; omitted: unlimited.
+    pub max_angular_speed: Option<f64>,
 }
 
 /// `[plant]`: what of `V_wc` the robot executes.
@@ -550,6 +559,15 @@ impl Scenario {
         positive("planner.atol", p.atol)?;
         positive("planner.converged_phi", p.converged_phi)?;
         positive("planner.stall_rate", p.stall_rate)?;
+        for (key, v) in [
+            ("planner.pose_weight", p.pose_weight),
+            ("planner.max_linear_speed", p.max_linear_speed),
+            ("planner.max_angular_speed", p.max_angular_speed),
+        ] {
+            if let Some(v) = v {
+                positive(key, v)?;
+            }
+        }
         if p.max_steps_per_advance == 0 {
             return Err(value_err(
                 "planner.max_steps_per_advance",
@@ -678,6 +696,12 @@ impl Scenario {
             max_steps_per_advance: p.max_steps_per_advance,
             converged_phi: p.converged_phi,
             stall_rate: p.stall_rate,
+            mode: p.mode,
+            pose_weight: p
+                .pose_weight
+                .unwrap_or(PlannerConfig::default().pose_weight),
+            max_linear_speed: p.max_linear_speed,
+            max_angular_speed: p.max_angular_speed,
         };
         Ok(Scenario {
             name: file.name,

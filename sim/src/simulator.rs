@@ -135,6 +135,18 @@ pub struct Summary {
     pub planner_status: String,
     /// Final navigation function value (`null` without the planner).
     pub planner_phi: Option<f64>,
+    /// `"image"` or `"hybrid"`: the potential the planner descended (`null` without it).
+    pub planner_mode: Option<String>,
+    /// Largest linear speed (m/s) of the camera velocity the plan asked for,
+    /// `Ad_{g_cd} V_cd` at the planner's accepted steps (`null` without the planner).
+    pub max_planned_speed: Option<f64>,
+    /// Largest angular speed (rad/s) of the planned camera velocity (`null` without it).
+    pub max_planned_angular_speed: Option<f64>,
+    /// Largest `|v|` of the commanded camera velocity `V_wc` of eq. (16), before the plant's
+    /// projection and limits (m/s).
+    pub max_commanded_speed: f64,
+    /// Largest `|w|` of the commanded `V_wc` (rad/s).
+    pub max_commanded_angular_speed: f64,
     /// Pixel noise standard deviation.
     pub noise_std: f64,
     /// Noise seed.
@@ -170,6 +182,20 @@ impl TrueErrors {
             fin: se3::pack_state(&g_ef, &g_ee),
             g_ef,
         }
+    }
+}
+
+/// Largest linear and angular speed of a sequence of twists `[v; w]`.
+#[derive(Clone, Copy, Debug, Default)]
+struct SpeedMax {
+    linear: f64,
+    angular: f64,
+}
+
+impl SpeedMax {
+    fn add(&mut self, v: &Twist) {
+        self.linear = self.linear.max(v.fixed_rows::<3>(0).norm());
+        self.angular = self.angular.max(v.fixed_rows::<3>(3).norm());
     }
 }
 
@@ -227,6 +253,7 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     let mut cost_final = CostIntegral::default();
     let mut fov = FovStats::default();
     let (mut max_res, mut sum_res, mut sum_us, mut max_us) = (0.0f64, 0.0, 0.0, 0.0f64);
+    let mut commanded = SpeedMax::default();
     let report_every = (steps / 100).max(1);
     let w = &sc.weights;
 
@@ -251,6 +278,7 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         let out = lp.command(t, &f_meas).map_err(ctl)?;
         let update_us = t0.elapsed().as_secs_f64() * 1e6;
 
+        commanded.add(&out.v_wc);
         let v_exec = plant.executed(&out.v_wc);
         let v_obs: Twist = match sc.plant.observer_velocity {
             ObserverVelocity::Applied => v_exec,
@@ -315,6 +343,14 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
     }
 
     let g_err = sc.g_cd_f.inverse_compose(plant.pose());
+    let planned = lp.reference().planner().map(|p| {
+        let r = p.report();
+        (
+            p.config().mode.name().to_string(),
+            r.max_linear_speed_seen,
+            r.max_angular_speed_seen,
+        )
+    });
     let (planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
         None => ("off", None, None),
         Some(p) => {
@@ -354,6 +390,11 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
         planner_stalled_since: stalled_since,
         planner_status: planner_status.to_string(),
         planner_phi,
+        planner_mode: planned.as_ref().map(|p| p.0.clone()),
+        max_planned_speed: planned.as_ref().map(|p| p.1),
+        max_planned_angular_speed: planned.as_ref().map(|p| p.2),
+        max_commanded_speed: commanded.linear,
+        max_commanded_angular_speed: commanded.angular,
         noise_std: sc.sensor.noise_std,
         seed: sc.sensor.seed,
     };

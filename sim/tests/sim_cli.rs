@@ -212,9 +212,11 @@ fn reproduce_writes_tables_and_figures() {
     }
     assert_eq!(t1.matches("| Receding horizon control").count(), 3);
     assert_eq!(t2.matches("| Receding horizon control").count(), 4);
-    // 8 + 10 table runs and the coplanar stall.
+    // 8 + 10 table runs, the coplanar stall and the coplanar hybrid plan, both under Table 1.
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s.as_array().map(Vec::len), Some(19));
+    assert_eq!(s.as_array().map(Vec::len), Some(20));
+    assert!(t1.contains("`coplanar-square`, image planner): planner status `stalled`"));
+    assert!(t1.contains("`coplanar-square-hybrid`, hybrid planner): planner status `converged`"));
     std::fs::remove_dir_all(&dir).unwrap();
 }

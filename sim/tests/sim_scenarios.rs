@@ -48,7 +48,11 @@ fn json_fields_present_and_finite() {
     if !four_points("json_fields_present_and_finite") {
         return;
     }
-    const NUMBERS: [&str; 10] = [
+    const NUMBERS: [&str; 14] = [
+        "max_planned_speed",
+        "max_planned_angular_speed",
+        "max_commanded_speed",
+        "max_commanded_angular_speed",
         "cost_planned",
         "cost_final",
         "max_abs_eta",
@@ -64,6 +68,7 @@ fn json_fields_present_and_finite() {
         ("paper-simulation.toml", 0.2),
         ("paper-experiment.toml", 1.0),
         ("coplanar-square.toml", 0.2),
+        ("coplanar-square-hybrid.toml", 0.2),
     ] {
         for law in [LawKind::Rhc, LawKind::Passivity] {
             let sc = load(file, short(law, true, duration));
@@ -80,6 +85,10 @@ fn json_fields_present_and_finite() {
             assert_eq!(v["scenario"].as_str(), Some(sc.name.as_str()));
             assert_eq!(v["controller"].as_str(), Some(law.name()));
             assert_eq!(v["planner"].as_str(), Some("on"));
+            assert_eq!(
+                v["planner_mode"].as_str(),
+                Some(sc.planner_config.mode.name())
+            );
             assert!(v["planner_stalled"].is_boolean());
             match law {
                 LawKind::Rhc => {
@@ -164,6 +173,15 @@ fn experiment_planner_keeps_features_in_view() {
     .unwrap();
     assert!(r.summary.max_abs_eta < 1.0, "{}", r.summary.max_abs_eta);
     assert_eq!(r.summary.seconds_outside_fov, 0.0);
+    // The plan itself respects the base's limits (time scaling, [planner] keys = [plant]'s).
+    let planned = (
+        r.summary.max_planned_speed.unwrap(),
+        r.summary.max_planned_angular_speed.unwrap(),
+    );
+    assert!(
+        planned.0 <= 0.5 * (1.0 + 1e-12) && planned.1 <= 1.0 * (1.0 + 1e-12),
+        "{planned:?}"
+    );
     // The base executes only v_x, v_z and w_y.
     for s in &r.samples {
         assert_eq!([s.v_applied[1], s.v_applied[3], s.v_applied[5]], [0.0; 3]);
@@ -199,6 +217,37 @@ fn coplanar_square_stalls_and_lifted_point_does_not() {
         .summary;
     assert!(!fine.planner_stalled, "{}", fine.planner_status);
     assert!(fine.final_rotation_error_deg < 0.1);
+}
+
+#[test]
+fn coplanar_square_converges_with_the_hybrid_planner() {
+    if !four_points("coplanar_square_converges_with_the_hybrid_planner") {
+        return;
+    }
+    // The file as it stands (receding horizon, 3 s): the hybrid potential has no critical
+    // point where the paper's stalls, so the camera reaches g_cd_f (measured 1.1e-9 m and
+    // 1.7e-8 degrees at 3 s) with every feature inside the view (max |eta| 0.833).
+    let s = run(
+        &load("coplanar-square-hybrid.toml", Overrides::default()),
+        &mut |_| {},
+    )
+    .unwrap()
+    .summary;
+    assert_eq!(s.planner_mode.as_deref(), Some("hybrid"));
+    assert!(!s.planner_stalled, "{}", s.planner_status);
+    assert_eq!(s.planner_status, "converged");
+    assert!(
+        s.final_position_error < 1e-3,
+        "{} m",
+        s.final_position_error
+    );
+    assert!(
+        s.final_rotation_error_deg < 0.1,
+        "{} deg",
+        s.final_rotation_error_deg
+    );
+    assert!(s.max_abs_eta < 1.0, "{}", s.max_abs_eta);
+    assert_eq!(s.seconds_outside_fov, 0.0);
 }
 
 #[test]
@@ -279,6 +328,25 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     );
     let m = reject(&sub("newton_line_search = true", "newton_line_search = 1"));
     assert!(m.contains("rhc.newton_line_search"), "{m}");
+    // The planner's mode and its optional keys.
+    let m = reject(&sub("mode = \"image\"", "mode = \"pose\""));
+    assert!(m.contains("planner.mode") && m.contains("pose"), "{m}");
+    let m = reject(&sub(
+        "mode = \"image\"",
+        "mode = \"hybrid\"\npose_weight = -0.1",
+    ));
+    assert!(
+        m.contains("planner.pose_weight") && m.contains("-0.1"),
+        "{m}"
+    );
+    let m = reject(&sub(
+        "mode = \"image\"",
+        "mode = \"image\"\nmax_linear_speed = 0",
+    ));
+    assert!(
+        m.contains("planner.max_linear_speed") && m.contains("> 0"),
+        "{m}"
+    );
     // Sizes that would exhaust memory are refused before anything is allocated.
     let m = reject(&sub("n = 10 ", "n = 100000000 "));
     assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");
@@ -299,6 +367,39 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     // A missing file.
     let e = Scenario::load(&path("no-such-file.toml"), &Overrides::default()).unwrap_err();
     assert!(matches!(e, ScenarioError::Io { .. }), "{e}");
+}
+
+#[test]
+fn omitted_planner_keys_take_the_library_defaults() {
+    // Without `mode`, `pose_weight` and the speed limits a file plans as the paper does,
+    // unscaled; the hybrid file's keys reach the configuration.
+    let base = text("paper-simulation.toml");
+    let line = base
+        .lines()
+        .find(|l| l.starts_with("mode = "))
+        .expect("the file sets planner.mode");
+    let without = base.replacen(line, "", 1);
+    let sc = Scenario::from_toml(&without, "test.toml", &Overrides::default()).unwrap();
+    let defaults = pvfc::planner::PlannerConfig::default();
+    let c = sc.planner_config;
+    assert_eq!(c.mode, pvfc::planner::PlannerMode::Image);
+    assert_eq!(c.pose_weight, defaults.pose_weight);
+    assert_eq!((c.max_linear_speed, c.max_angular_speed), (None, None));
+    let hybrid = load("coplanar-square-hybrid.toml", Overrides::default()).planner_config;
+    assert_eq!(hybrid.mode, pvfc::planner::PlannerMode::Hybrid);
+    assert_eq!(hybrid.pose_weight, 0.01);
+    let experiment = load("paper-experiment.toml", Overrides::default());
+    assert_eq!(
+        (
+            experiment.planner_config.max_linear_speed,
+            experiment.planner_config.max_angular_speed
+        ),
+        (
+            Some(experiment.plant.max_linear_speed),
+            Some(experiment.plant.max_angular_speed)
+        ),
+        "the experiment's plan is limited to what its base can do"
+    );
 }
 
 #[test]

@@ -127,6 +127,48 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
+    /// `camera_hybrid_nav` from CasADi's C code generator: the reference for `pvfc_kernels::camera::hybrid_nav`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hybrid_nav(
+        rotation: &[f64; 9],
+        position: &[f64; 3],
+        points: &[f64; 12],
+        intrinsics: &[f64; 2],
+        fov: &[f64; 4],
+        kappa: &[f64; 1],
+        gains: &[f64; 8],
+        final_rotation: &[f64; 9],
+        final_position: &[f64; 3],
+        pose_weight: &[f64; 1],
+        phi: &mut [f64; 1],
+        gradient: &mut [f64; 6],
+    ) {
+        let arg = [
+            rotation.as_ptr(),
+            position.as_ptr(),
+            points.as_ptr(),
+            intrinsics.as_ptr(),
+            fov.as_ptr(),
+            kappa.as_ptr(),
+            gains.as_ptr(),
+            final_rotation.as_ptr(),
+            final_position.as_ptr(),
+            pose_weight.as_ptr(),
+        ];
+        let res = [phi.as_mut_ptr(), gradient.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::camera_hybrid_nav(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
     ///Slice form of [`projection`] for the kernel table.
     fn eval_projection(
         inputs: &[&[f64]],
@@ -293,6 +335,77 @@ pub mod camera {
         self::nav_gradient(features, final_features, fov, kappa, gains, gradient);
         Ok(())
     }
+    ///Slice form of [`hybrid_nav`] for the kernel table.
+    fn eval_hybrid_nav(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [rotation, position, points, intrinsics, fov, kappa, gains, final_rotation,
+        final_position, pose_weight] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "camera::hybrid_nav",
+                what: "inputs",
+                expected: 10,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [phi, gradient] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "camera::hybrid_nav",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let rotation = pvfc_kernels::fixed(rotation, "camera::hybrid_nav", "rotation")?;
+        let position = pvfc_kernels::fixed(position, "camera::hybrid_nav", "position")?;
+        let points = pvfc_kernels::fixed(points, "camera::hybrid_nav", "points")?;
+        let intrinsics = pvfc_kernels::fixed(
+            intrinsics,
+            "camera::hybrid_nav",
+            "intrinsics",
+        )?;
+        let fov = pvfc_kernels::fixed(fov, "camera::hybrid_nav", "fov")?;
+        let kappa = pvfc_kernels::fixed(kappa, "camera::hybrid_nav", "kappa")?;
+        let gains = pvfc_kernels::fixed(gains, "camera::hybrid_nav", "gains")?;
+        let final_rotation = pvfc_kernels::fixed(
+            final_rotation,
+            "camera::hybrid_nav",
+            "final_rotation",
+        )?;
+        let final_position = pvfc_kernels::fixed(
+            final_position,
+            "camera::hybrid_nav",
+            "final_position",
+        )?;
+        let pose_weight = pvfc_kernels::fixed(
+            pose_weight,
+            "camera::hybrid_nav",
+            "pose_weight",
+        )?;
+        let phi = pvfc_kernels::fixed_mut(phi, "camera::hybrid_nav", "phi")?;
+        let gradient = pvfc_kernels::fixed_mut(
+            gradient,
+            "camera::hybrid_nav",
+            "gradient",
+        )?;
+        self::hybrid_nav(
+            rotation,
+            position,
+            points,
+            intrinsics,
+            fov,
+            kappa,
+            gains,
+            final_rotation,
+            final_position,
+            pose_weight,
+            phi,
+            gradient,
+        );
+        Ok(())
+    }
     /// Every kernel of this model with its argument shapes, callable with slices.
     pub const KERNELS: &[pvfc_kernels::Kernel] = &[
         pvfc_kernels::Kernel {
@@ -440,6 +553,75 @@ pub mod camera {
             ],
             flops: 280,
             eval: eval_nav_gradient,
+        },
+        pvfc_kernels::Kernel {
+            name: "hybrid_nav",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "rotation",
+                    rows: 3,
+                    cols: 3,
+                },
+                pvfc_kernels::Arg {
+                    name: "position",
+                    rows: 3,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "points",
+                    rows: 3,
+                    cols: 4,
+                },
+                pvfc_kernels::Arg {
+                    name: "intrinsics",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "fov",
+                    rows: 4,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "kappa",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "gains",
+                    rows: 8,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "final_rotation",
+                    rows: 3,
+                    cols: 3,
+                },
+                pvfc_kernels::Arg {
+                    name: "final_position",
+                    rows: 3,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "pose_weight",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "phi",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "gradient",
+                    rows: 6,
+                    cols: 1,
+                },
+            ],
+            flops: 702,
+            eval: eval_hybrid_nav,
         },
     ];
 }
@@ -2887,6 +3069,7 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("camera_image_jacobian", ffi::camera_image_jacobian_work as WorkFn),
     ("camera_nav_potential", ffi::camera_nav_potential_work as WorkFn),
     ("camera_nav_gradient", ffi::camera_nav_gradient_work as WorkFn),
+    ("camera_hybrid_nav", ffi::camera_hybrid_nav_work as WorkFn),
     ("lq_f", ffi::lq_f_work as WorkFn),
     ("lq_l", ffi::lq_l_work as WorkFn),
     ("lq_terminal", ffi::lq_terminal_work as WorkFn),
@@ -2978,6 +3161,19 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn camera_nav_gradient_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn camera_hybrid_nav(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn camera_hybrid_nav_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

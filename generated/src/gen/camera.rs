@@ -829,6 +829,617 @@ pub fn nav_gradient(
     let t259 = 2.0 * t258;
     gradient[7] = t259;
 }
+/// Hybrid navigation function phi' = phibar' / (1 + phibar'), phibar' = s^T K_s s / 2 + beta E(g_f^-1 g), and its gradient with respect to a body-frame twist at g.
+///
+/// Inputs:
+/// * `rotation` (3x3): R_co, 3x3 column-major
+/// * `position` (3x1): p_co in m
+/// * `points` (3x4): feature points p_oi in the object frame, 3 x n column-major (m)
+/// * `intrinsics` (2x1): \[lx, ly\] = lambda \[alpha_x, alpha_y\] in px
+/// * `fov` (4x1): field of view \[fx_min, fx_max, fy_min, fy_max\] in px
+/// * `kappa` (1x1): navigation-function shape parameter kappa > 0
+/// * `gains` (8x1): diagonal of K_s
+/// * `final_rotation` (3x3): R of the final desired pose g_cd_f, 3x3 column-major
+/// * `final_position` (3x1): p of the final desired pose g_cd_f in m
+/// * `pose_weight` (1x1): beta >= 0, weight of the pose energy
+///
+/// Outputs (every element is written):
+/// * `phi` (1x1): hybrid potential in \[0, 1)
+/// * `gradient` (6x1): d phi' / d eps at eps = 0 for g exp(eps^), eps = \[v; w\]
+#[inline]
+pub fn hybrid_nav(
+    rotation: &[f64; 9],
+    position: &[f64; 3],
+    points: &[f64; 12],
+    intrinsics: &[f64; 2],
+    fov: &[f64; 4],
+    kappa: &[f64; 1],
+    gains: &[f64; 8],
+    final_rotation: &[f64; 9],
+    final_position: &[f64; 3],
+    pose_weight: &[f64; 1],
+    phi: &mut [f64; 1],
+    gradient: &mut [f64; 6],
+) {
+    let t0 = crate::math::mul_add(rotation[0], points[0], rotation[3] * points[1]);
+    let t1 = crate::math::mul_add(rotation[6], points[2], t0);
+    let t2 = t1 + position[0];
+    let t3 = intrinsics[0] * t2;
+    let t4 = crate::math::mul_add(rotation[2], points[0], rotation[5] * points[1]);
+    let t5 = crate::math::mul_add(rotation[8], points[2], t4);
+    let t6 = t5 + position[2];
+    let t7 = 1.0 / t6;
+    let t8 = t3 * t7;
+    let t9 = 2.0 * t8;
+    let t10 = fov[1] - fov[0];
+    let t11 = 1.0 / t10;
+    let t12 = t9 * t11;
+    let t13 = fov[1] + fov[0];
+    let t14 = t13 * t11;
+    let t15 = t12 - t14;
+    let t16 = crate::math::mul_add(
+        final_rotation[0],
+        points[0],
+        final_rotation[3] * points[1],
+    );
+    let t17 = crate::math::mul_add(final_rotation[6], points[2], t16);
+    let t18 = t17 + final_position[0];
+    let t19 = intrinsics[0] * t18;
+    let t20 = crate::math::mul_add(
+        final_rotation[2],
+        points[0],
+        final_rotation[5] * points[1],
+    );
+    let t21 = crate::math::mul_add(final_rotation[8], points[2], t20);
+    let t22 = t21 + final_position[2];
+    let t23 = 1.0 / t22;
+    let t24 = t19 * t23;
+    let t25 = 2.0 * t24;
+    let t26 = t25 * t11;
+    let t27 = t26 - t14;
+    let t28 = t15 - t27;
+    let t29 = t15 * t15;
+    let t30 = crate::math::pow(t29, kappa[0]);
+    let t31 = 1.0 - t30;
+    let t32 = 2.0 * kappa[0];
+    let t33 = 1.0 / t32;
+    let t34 = crate::math::pow(t31, t33);
+    let t35 = 1.0 / t34;
+    let t36 = t28 * t35;
+    let t37 = gains[0] * t36;
+    let t38 = crate::math::mul_add(rotation[1], points[0], rotation[4] * points[1]);
+    let t39 = crate::math::mul_add(rotation[7], points[2], t38);
+    let t40 = t39 + position[1];
+    let t41 = intrinsics[1] * t40;
+    let t42 = t41 * t7;
+    let t43 = 2.0 * t42;
+    let t44 = fov[3] - fov[2];
+    let t45 = 1.0 / t44;
+    let t46 = t43 * t45;
+    let t47 = fov[3] + fov[2];
+    let t48 = t47 * t45;
+    let t49 = t46 - t48;
+    let t50 = crate::math::mul_add(
+        final_rotation[1],
+        points[0],
+        final_rotation[4] * points[1],
+    );
+    let t51 = crate::math::mul_add(final_rotation[7], points[2], t50);
+    let t52 = t51 + final_position[1];
+    let t53 = intrinsics[1] * t52;
+    let t54 = t53 * t23;
+    let t55 = 2.0 * t54;
+    let t56 = t55 * t45;
+    let t57 = t56 - t48;
+    let t58 = t49 - t57;
+    let t59 = t49 * t49;
+    let t60 = crate::math::pow(t59, kappa[0]);
+    let t61 = 1.0 - t60;
+    let t62 = crate::math::pow(t61, t33);
+    let t63 = 1.0 / t62;
+    let t64 = t58 * t63;
+    let t65 = gains[1] * t64;
+    let t66 = crate::math::mul_add(t36, t37, t64 * t65);
+    let t67 = crate::math::mul_add(rotation[0], points[3], rotation[3] * points[4]);
+    let t68 = crate::math::mul_add(rotation[6], points[5], t67);
+    let t69 = t68 + position[0];
+    let t70 = intrinsics[0] * t69;
+    let t71 = crate::math::mul_add(rotation[2], points[3], rotation[5] * points[4]);
+    let t72 = crate::math::mul_add(rotation[8], points[5], t71);
+    let t73 = t72 + position[2];
+    let t74 = 1.0 / t73;
+    let t75 = t70 * t74;
+    let t76 = 2.0 * t75;
+    let t77 = t76 * t11;
+    let t78 = t77 - t14;
+    let t79 = crate::math::mul_add(
+        final_rotation[0],
+        points[3],
+        final_rotation[3] * points[4],
+    );
+    let t80 = crate::math::mul_add(final_rotation[6], points[5], t79);
+    let t81 = t80 + final_position[0];
+    let t82 = intrinsics[0] * t81;
+    let t83 = crate::math::mul_add(
+        final_rotation[2],
+        points[3],
+        final_rotation[5] * points[4],
+    );
+    let t84 = crate::math::mul_add(final_rotation[8], points[5], t83);
+    let t85 = t84 + final_position[2];
+    let t86 = 1.0 / t85;
+    let t87 = t82 * t86;
+    let t88 = 2.0 * t87;
+    let t89 = t88 * t11;
+    let t90 = t89 - t14;
+    let t91 = t78 - t90;
+    let t92 = t78 * t78;
+    let t93 = crate::math::pow(t92, kappa[0]);
+    let t94 = 1.0 - t93;
+    let t95 = crate::math::pow(t94, t33);
+    let t96 = 1.0 / t95;
+    let t97 = t91 * t96;
+    let t98 = gains[2] * t97;
+    let t99 = crate::math::mul_add(t97, t98, t66);
+    let t100 = crate::math::mul_add(rotation[1], points[3], rotation[4] * points[4]);
+    let t101 = crate::math::mul_add(rotation[7], points[5], t100);
+    let t102 = t101 + position[1];
+    let t103 = intrinsics[1] * t102;
+    let t104 = t103 * t74;
+    let t105 = 2.0 * t104;
+    let t106 = t105 * t45;
+    let t107 = t106 - t48;
+    let t108 = crate::math::mul_add(
+        final_rotation[1],
+        points[3],
+        final_rotation[4] * points[4],
+    );
+    let t109 = crate::math::mul_add(final_rotation[7], points[5], t108);
+    let t110 = t109 + final_position[1];
+    let t111 = intrinsics[1] * t110;
+    let t112 = t111 * t86;
+    let t113 = 2.0 * t112;
+    let t114 = t113 * t45;
+    let t115 = t114 - t48;
+    let t116 = t107 - t115;
+    let t117 = t107 * t107;
+    let t118 = crate::math::pow(t117, kappa[0]);
+    let t119 = 1.0 - t118;
+    let t120 = crate::math::pow(t119, t33);
+    let t121 = 1.0 / t120;
+    let t122 = t116 * t121;
+    let t123 = gains[3] * t122;
+    let t124 = crate::math::mul_add(t122, t123, t99);
+    let t125 = crate::math::mul_add(rotation[0], points[6], rotation[3] * points[7]);
+    let t126 = crate::math::mul_add(rotation[6], points[8], t125);
+    let t127 = t126 + position[0];
+    let t128 = intrinsics[0] * t127;
+    let t129 = crate::math::mul_add(rotation[2], points[6], rotation[5] * points[7]);
+    let t130 = crate::math::mul_add(rotation[8], points[8], t129);
+    let t131 = t130 + position[2];
+    let t132 = 1.0 / t131;
+    let t133 = t128 * t132;
+    let t134 = 2.0 * t133;
+    let t135 = t134 * t11;
+    let t136 = t135 - t14;
+    let t137 = crate::math::mul_add(
+        final_rotation[0],
+        points[6],
+        final_rotation[3] * points[7],
+    );
+    let t138 = crate::math::mul_add(final_rotation[6], points[8], t137);
+    let t139 = t138 + final_position[0];
+    let t140 = intrinsics[0] * t139;
+    let t141 = crate::math::mul_add(
+        final_rotation[2],
+        points[6],
+        final_rotation[5] * points[7],
+    );
+    let t142 = crate::math::mul_add(final_rotation[8], points[8], t141);
+    let t143 = t142 + final_position[2];
+    let t144 = 1.0 / t143;
+    let t145 = t140 * t144;
+    let t146 = 2.0 * t145;
+    let t147 = t146 * t11;
+    let t148 = t147 - t14;
+    let t149 = t136 - t148;
+    let t150 = t136 * t136;
+    let t151 = crate::math::pow(t150, kappa[0]);
+    let t152 = 1.0 - t151;
+    let t153 = crate::math::pow(t152, t33);
+    let t154 = 1.0 / t153;
+    let t155 = t149 * t154;
+    let t156 = gains[4] * t155;
+    let t157 = crate::math::mul_add(t155, t156, t124);
+    let t158 = crate::math::mul_add(rotation[1], points[6], rotation[4] * points[7]);
+    let t159 = crate::math::mul_add(rotation[7], points[8], t158);
+    let t160 = t159 + position[1];
+    let t161 = intrinsics[1] * t160;
+    let t162 = t161 * t132;
+    let t163 = 2.0 * t162;
+    let t164 = t163 * t45;
+    let t165 = t164 - t48;
+    let t166 = crate::math::mul_add(
+        final_rotation[1],
+        points[6],
+        final_rotation[4] * points[7],
+    );
+    let t167 = crate::math::mul_add(final_rotation[7], points[8], t166);
+    let t168 = t167 + final_position[1];
+    let t169 = intrinsics[1] * t168;
+    let t170 = t169 * t144;
+    let t171 = 2.0 * t170;
+    let t172 = t171 * t45;
+    let t173 = t172 - t48;
+    let t174 = t165 - t173;
+    let t175 = t165 * t165;
+    let t176 = crate::math::pow(t175, kappa[0]);
+    let t177 = 1.0 - t176;
+    let t178 = crate::math::pow(t177, t33);
+    let t179 = 1.0 / t178;
+    let t180 = t174 * t179;
+    let t181 = gains[5] * t180;
+    let t182 = crate::math::mul_add(t180, t181, t157);
+    let t183 = crate::math::mul_add(rotation[0], points[9], rotation[3] * points[10]);
+    let t184 = crate::math::mul_add(rotation[6], points[11], t183);
+    let t185 = t184 + position[0];
+    let t186 = intrinsics[0] * t185;
+    let t187 = crate::math::mul_add(rotation[2], points[9], rotation[5] * points[10]);
+    let t188 = crate::math::mul_add(rotation[8], points[11], t187);
+    let t189 = t188 + position[2];
+    let t190 = 1.0 / t189;
+    let t191 = t186 * t190;
+    let t192 = 2.0 * t191;
+    let t193 = t192 * t11;
+    let t194 = t193 - t14;
+    let t195 = crate::math::mul_add(
+        final_rotation[0],
+        points[9],
+        final_rotation[3] * points[10],
+    );
+    let t196 = crate::math::mul_add(final_rotation[6], points[11], t195);
+    let t197 = t196 + final_position[0];
+    let t198 = intrinsics[0] * t197;
+    let t199 = crate::math::mul_add(
+        final_rotation[2],
+        points[9],
+        final_rotation[5] * points[10],
+    );
+    let t200 = crate::math::mul_add(final_rotation[8], points[11], t199);
+    let t201 = t200 + final_position[2];
+    let t202 = 1.0 / t201;
+    let t203 = t198 * t202;
+    let t204 = 2.0 * t203;
+    let t205 = t204 * t11;
+    let t206 = t205 - t14;
+    let t207 = t194 - t206;
+    let t208 = t194 * t194;
+    let t209 = crate::math::pow(t208, kappa[0]);
+    let t210 = 1.0 - t209;
+    let t211 = crate::math::pow(t210, t33);
+    let t212 = 1.0 / t211;
+    let t213 = t207 * t212;
+    let t214 = gains[6] * t213;
+    let t215 = crate::math::mul_add(t213, t214, t182);
+    let t216 = crate::math::mul_add(rotation[1], points[9], rotation[4] * points[10]);
+    let t217 = crate::math::mul_add(rotation[7], points[11], t216);
+    let t218 = t217 + position[1];
+    let t219 = intrinsics[1] * t218;
+    let t220 = t219 * t190;
+    let t221 = 2.0 * t220;
+    let t222 = t221 * t45;
+    let t223 = t222 - t48;
+    let t224 = crate::math::mul_add(
+        final_rotation[1],
+        points[9],
+        final_rotation[4] * points[10],
+    );
+    let t225 = crate::math::mul_add(final_rotation[7], points[11], t224);
+    let t226 = t225 + final_position[1];
+    let t227 = intrinsics[1] * t226;
+    let t228 = t227 * t202;
+    let t229 = 2.0 * t228;
+    let t230 = t229 * t45;
+    let t231 = t230 - t48;
+    let t232 = t223 - t231;
+    let t233 = t223 * t223;
+    let t234 = crate::math::pow(t233, kappa[0]);
+    let t235 = 1.0 - t234;
+    let t236 = crate::math::pow(t235, t33);
+    let t237 = 1.0 / t236;
+    let t238 = t232 * t237;
+    let t239 = gains[7] * t238;
+    let t240 = crate::math::mul_add(t238, t239, t215);
+    let t241 = 1.0 / 2.0;
+    let t242 = t240 * t241;
+    let t243 = position[0] - final_position[0];
+    let t244 = position[1] - final_position[1];
+    let t245 = crate::math::mul_add(final_rotation[0], t243, final_rotation[1] * t244);
+    let t246 = position[2] - final_position[2];
+    let t247 = crate::math::mul_add(final_rotation[2], t246, t245);
+    let t248 = t247 * t247;
+    let t249 = crate::math::mul_add(final_rotation[3], t243, final_rotation[4] * t244);
+    let t250 = crate::math::mul_add(final_rotation[5], t246, t249);
+    let t251 = t250 * t250;
+    let t252 = t248 + t251;
+    let t253 = crate::math::mul_add(final_rotation[6], t243, final_rotation[7] * t244);
+    let t254 = crate::math::mul_add(final_rotation[8], t246, t253);
+    let t255 = t254 * t254;
+    let t256 = t252 + t255;
+    let t257 = t256 * t241;
+    let t258 = crate::math::mul_add(
+        final_rotation[0],
+        rotation[0],
+        final_rotation[1] * rotation[1],
+    );
+    let t259 = crate::math::mul_add(final_rotation[2], rotation[2], t258);
+    let t260 = crate::math::mul_add(
+        final_rotation[3],
+        rotation[3],
+        final_rotation[4] * rotation[4],
+    );
+    let t261 = crate::math::mul_add(final_rotation[5], rotation[5], t260);
+    let t262 = t259 + t261;
+    let t263 = crate::math::mul_add(
+        final_rotation[6],
+        rotation[6],
+        final_rotation[7] * rotation[7],
+    );
+    let t264 = crate::math::mul_add(final_rotation[8], rotation[8], t263);
+    let t265 = t262 + t264;
+    let t266 = 3.0 - t265;
+    let t267 = t266 * t241;
+    let t268 = t257 + t267;
+    let t269 = crate::math::mul_add(pose_weight[0], t268, t242);
+    let t270 = 1.0 + t269;
+    let t271 = 1.0 / t270;
+    let t272 = t269 * t271;
+    phi[0] = t272;
+    let t273 = 2.0 * t254;
+    let t274 = 1.0 / t270;
+    let t275 = t272 * t271;
+    let t276 = t274 - t275;
+    let t277 = pose_weight[0] * t276;
+    let t278 = 0.5 * t277;
+    let t279 = t273 * t278;
+    let t280 = 2.0 * t250;
+    let t281 = t280 * t278;
+    let t282 = crate::math::mul_add(final_rotation[7], t279, final_rotation[4] * t281);
+    let t283 = 2.0 * t247;
+    let t284 = t283 * t278;
+    let t285 = crate::math::mul_add(final_rotation[1], t284, t282);
+    let t286 = 2.0 * t223;
+    let t287 = kappa[0] - 1.0;
+    let t288 = crate::math::pow(t233, t287);
+    let t289 = kappa[0] * t288;
+    let t290 = t33 - 1.0;
+    let t291 = crate::math::pow(t235, t290);
+    let t292 = 1.0 / t32;
+    let t293 = t291 * t292;
+    let t294 = t238 * t237;
+    let t295 = 0.5 * t276;
+    let t296 = t238 * t295;
+    let t297 = crate::math::mul_add(t239, t295, gains[7] * t296);
+    let t298 = t294 * t297;
+    let t299 = t293 * t298;
+    let t300 = t289 * t299;
+    let t301 = t297 * t237;
+    let t302 = crate::math::mul_add(t286, t300, t301);
+    let t303 = t302 * t45;
+    let t304 = 2.0 * t303;
+    let t305 = t304 * t190;
+    let t306 = intrinsics[1] * t305;
+    let t307 = t285 + t306;
+    let t308 = 2.0 * t165;
+    let t309 = crate::math::pow(t175, t287);
+    let t310 = kappa[0] * t309;
+    let t311 = crate::math::pow(t177, t290);
+    let t312 = t311 * t292;
+    let t313 = t180 * t179;
+    let t314 = t180 * t295;
+    let t315 = crate::math::mul_add(t181, t295, gains[5] * t314);
+    let t316 = t313 * t315;
+    let t317 = t312 * t316;
+    let t318 = t310 * t317;
+    let t319 = t315 * t179;
+    let t320 = crate::math::mul_add(t308, t318, t319);
+    let t321 = t320 * t45;
+    let t322 = 2.0 * t321;
+    let t323 = t322 * t132;
+    let t324 = intrinsics[1] * t323;
+    let t325 = t307 + t324;
+    let t326 = 2.0 * t107;
+    let t327 = crate::math::pow(t117, t287);
+    let t328 = kappa[0] * t327;
+    let t329 = crate::math::pow(t119, t290);
+    let t330 = t329 * t292;
+    let t331 = t122 * t121;
+    let t332 = t122 * t295;
+    let t333 = crate::math::mul_add(t123, t295, gains[3] * t332);
+    let t334 = t331 * t333;
+    let t335 = t330 * t334;
+    let t336 = t328 * t335;
+    let t337 = t333 * t121;
+    let t338 = crate::math::mul_add(t326, t336, t337);
+    let t339 = t338 * t45;
+    let t340 = 2.0 * t339;
+    let t341 = t340 * t74;
+    let t342 = intrinsics[1] * t341;
+    let t343 = t325 + t342;
+    let t344 = 2.0 * t49;
+    let t345 = crate::math::pow(t59, t287);
+    let t346 = kappa[0] * t345;
+    let t347 = crate::math::pow(t61, t290);
+    let t348 = t347 * t292;
+    let t349 = t64 * t63;
+    let t350 = t64 * t295;
+    let t351 = crate::math::mul_add(t65, t295, gains[1] * t350);
+    let t352 = t349 * t351;
+    let t353 = t348 * t352;
+    let t354 = t346 * t353;
+    let t355 = t351 * t63;
+    let t356 = crate::math::mul_add(t344, t354, t355);
+    let t357 = t356 * t45;
+    let t358 = 2.0 * t357;
+    let t359 = t358 * t7;
+    let t360 = intrinsics[1] * t359;
+    let t361 = t343 + t360;
+    let t362 = crate::math::mul_add(final_rotation[8], t279, final_rotation[5] * t281);
+    let t363 = crate::math::mul_add(final_rotation[2], t284, t362);
+    let t364 = t220 * t190;
+    let t365 = t191 * t190;
+    let t366 = 2.0 * t194;
+    let t367 = crate::math::pow(t208, t287);
+    let t368 = kappa[0] * t367;
+    let t369 = crate::math::pow(t210, t290);
+    let t370 = t369 * t292;
+    let t371 = t213 * t212;
+    let t372 = t213 * t295;
+    let t373 = crate::math::mul_add(t214, t295, gains[6] * t372);
+    let t374 = t371 * t373;
+    let t375 = t370 * t374;
+    let t376 = t368 * t375;
+    let t377 = t373 * t212;
+    let t378 = crate::math::mul_add(t366, t376, t377);
+    let t379 = t378 * t11;
+    let t380 = 2.0 * t379;
+    let t381 = crate::math::mul_add(t364, t304, t365 * t380);
+    let t382 = t363 - t381;
+    let t383 = t162 * t132;
+    let t384 = t133 * t132;
+    let t385 = 2.0 * t136;
+    let t386 = crate::math::pow(t150, t287);
+    let t387 = kappa[0] * t386;
+    let t388 = crate::math::pow(t152, t290);
+    let t389 = t388 * t292;
+    let t390 = t155 * t154;
+    let t391 = t155 * t295;
+    let t392 = crate::math::mul_add(t156, t295, gains[4] * t391);
+    let t393 = t390 * t392;
+    let t394 = t389 * t393;
+    let t395 = t387 * t394;
+    let t396 = t392 * t154;
+    let t397 = crate::math::mul_add(t385, t395, t396);
+    let t398 = t397 * t11;
+    let t399 = 2.0 * t398;
+    let t400 = crate::math::mul_add(t383, t322, t384 * t399);
+    let t401 = t382 - t400;
+    let t402 = t104 * t74;
+    let t403 = t75 * t74;
+    let t404 = 2.0 * t78;
+    let t405 = crate::math::pow(t92, t287);
+    let t406 = kappa[0] * t405;
+    let t407 = crate::math::pow(t94, t290);
+    let t408 = t407 * t292;
+    let t409 = t97 * t96;
+    let t410 = t97 * t295;
+    let t411 = crate::math::mul_add(t98, t295, gains[2] * t410);
+    let t412 = t409 * t411;
+    let t413 = t408 * t412;
+    let t414 = t406 * t413;
+    let t415 = t411 * t96;
+    let t416 = crate::math::mul_add(t404, t414, t415);
+    let t417 = t416 * t11;
+    let t418 = 2.0 * t417;
+    let t419 = crate::math::mul_add(t402, t340, t403 * t418);
+    let t420 = t401 - t419;
+    let t421 = t42 * t7;
+    let t422 = t8 * t7;
+    let t423 = 2.0 * t15;
+    let t424 = crate::math::pow(t29, t287);
+    let t425 = kappa[0] * t424;
+    let t426 = crate::math::pow(t31, t290);
+    let t427 = t426 * t292;
+    let t428 = t36 * t35;
+    let t429 = t36 * t295;
+    let t430 = crate::math::mul_add(t37, t295, gains[0] * t429);
+    let t431 = t428 * t430;
+    let t432 = t427 * t431;
+    let t433 = t425 * t432;
+    let t434 = t430 * t35;
+    let t435 = crate::math::mul_add(t423, t433, t434);
+    let t436 = t435 * t11;
+    let t437 = 2.0 * t436;
+    let t438 = crate::math::mul_add(t421, t358, t422 * t437);
+    let t439 = t420 - t438;
+    let t440 = crate::math::mul_add(rotation[1], t361, rotation[2] * t439);
+    let t441 = crate::math::mul_add(final_rotation[6], t279, final_rotation[3] * t281);
+    let t442 = crate::math::mul_add(final_rotation[0], t284, t441);
+    let t443 = t380 * t190;
+    let t444 = intrinsics[0] * t443;
+    let t445 = t442 + t444;
+    let t446 = t399 * t132;
+    let t447 = intrinsics[0] * t446;
+    let t448 = t445 + t447;
+    let t449 = t418 * t74;
+    let t450 = intrinsics[0] * t449;
+    let t451 = t448 + t450;
+    let t452 = t437 * t7;
+    let t453 = intrinsics[0] * t452;
+    let t454 = t451 + t453;
+    let t455 = crate::math::mul_add(rotation[0], t454, t440);
+    gradient[0] = t455;
+    let t456 = crate::math::mul_add(rotation[4], t361, rotation[5] * t439);
+    let t457 = crate::math::mul_add(rotation[3], t454, t456);
+    gradient[1] = t457;
+    let t458 = crate::math::mul_add(rotation[7], t361, rotation[8] * t439);
+    let t459 = crate::math::mul_add(rotation[6], t454, t458);
+    gradient[2] = t459;
+    let t460 = crate::math::mul_add(points[10], t306, -final_rotation[4] * t278);
+    let t461 = crate::math::mul_add(points[7], t324, t460);
+    let t462 = crate::math::mul_add(points[4], t342, t461);
+    let t463 = crate::math::mul_add(points[1], t360, t462);
+    let t464 = crate::math::mul_add(points[11], t306, -final_rotation[7] * t278);
+    let t465 = crate::math::mul_add(points[8], t324, t464);
+    let t466 = crate::math::mul_add(points[5], t342, t465);
+    let t467 = crate::math::mul_add(points[2], t360, t466);
+    let t468 = crate::math::mul_add(rotation[7], t463, -rotation[4] * t467);
+    let t469 = crate::math::mul_add(final_rotation[8], t278, points[11] * t381);
+    let t470 = crate::math::mul_add(points[8], t400, t469);
+    let t471 = crate::math::mul_add(points[5], t419, t470);
+    let t472 = crate::math::mul_add(points[2], t438, t471);
+    let t473 = crate::math::mul_add(rotation[5], t472, t468);
+    let t474 = crate::math::mul_add(final_rotation[5], t278, points[10] * t381);
+    let t475 = crate::math::mul_add(points[7], t400, t474);
+    let t476 = crate::math::mul_add(points[4], t419, t475);
+    let t477 = crate::math::mul_add(points[1], t438, t476);
+    let t478 = crate::math::mul_add(-rotation[8], t477, t473);
+    let t479 = crate::math::mul_add(points[11], t444, -final_rotation[6] * t278);
+    let t480 = crate::math::mul_add(points[8], t447, t479);
+    let t481 = crate::math::mul_add(points[5], t450, t480);
+    let t482 = crate::math::mul_add(points[2], t453, t481);
+    let t483 = crate::math::mul_add(-rotation[3], t482, t478);
+    let t484 = crate::math::mul_add(points[10], t444, -final_rotation[3] * t278);
+    let t485 = crate::math::mul_add(points[7], t447, t484);
+    let t486 = crate::math::mul_add(points[4], t450, t485);
+    let t487 = crate::math::mul_add(points[1], t453, t486);
+    let t488 = crate::math::mul_add(rotation[6], t487, t483);
+    gradient[3] = t488;
+    let t489 = crate::math::mul_add(points[9], t306, -final_rotation[1] * t278);
+    let t490 = crate::math::mul_add(points[6], t324, t489);
+    let t491 = crate::math::mul_add(points[3], t342, t490);
+    let t492 = crate::math::mul_add(points[0], t360, t491);
+    let t493 = crate::math::mul_add(rotation[1], t467, -rotation[7] * t492);
+    let t494 = crate::math::mul_add(-rotation[2], t472, t493);
+    let t495 = crate::math::mul_add(final_rotation[2], t278, points[9] * t381);
+    let t496 = crate::math::mul_add(points[6], t400, t495);
+    let t497 = crate::math::mul_add(points[3], t419, t496);
+    let t498 = crate::math::mul_add(points[0], t438, t497);
+    let t499 = crate::math::mul_add(rotation[8], t498, t494);
+    let t500 = crate::math::mul_add(rotation[0], t482, t499);
+    let t501 = crate::math::mul_add(points[9], t444, -final_rotation[0] * t278);
+    let t502 = crate::math::mul_add(points[6], t447, t501);
+    let t503 = crate::math::mul_add(points[3], t450, t502);
+    let t504 = crate::math::mul_add(points[0], t453, t503);
+    let t505 = crate::math::mul_add(-rotation[6], t504, t500);
+    gradient[4] = t505;
+    let t506 = crate::math::mul_add(rotation[4], t492, -rotation[1] * t463);
+    let t507 = crate::math::mul_add(rotation[2], t477, t506);
+    let t508 = crate::math::mul_add(-rotation[5], t498, t507);
+    let t509 = crate::math::mul_add(-rotation[0], t487, t508);
+    let t510 = crate::math::mul_add(rotation[3], t504, t509);
+    gradient[5] = t510;
+}
 ///Slice form of [`projection`] for the kernel table.
 fn eval_projection(
     inputs: &[&[f64]],
@@ -957,6 +1568,65 @@ fn eval_nav_gradient(
     let gains = crate::fixed(gains, "camera::nav_gradient", "gains")?;
     let gradient = crate::fixed_mut(gradient, "camera::nav_gradient", "gradient")?;
     self::nav_gradient(features, final_features, fov, kappa, gains, gradient);
+    Ok(())
+}
+///Slice form of [`hybrid_nav`] for the kernel table.
+fn eval_hybrid_nav(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [rotation, position, points, intrinsics, fov, kappa, gains, final_rotation,
+    final_position, pose_weight] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "camera::hybrid_nav",
+            what: "inputs",
+            expected: 10,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [phi, gradient] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "camera::hybrid_nav",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let rotation = crate::fixed(rotation, "camera::hybrid_nav", "rotation")?;
+    let position = crate::fixed(position, "camera::hybrid_nav", "position")?;
+    let points = crate::fixed(points, "camera::hybrid_nav", "points")?;
+    let intrinsics = crate::fixed(intrinsics, "camera::hybrid_nav", "intrinsics")?;
+    let fov = crate::fixed(fov, "camera::hybrid_nav", "fov")?;
+    let kappa = crate::fixed(kappa, "camera::hybrid_nav", "kappa")?;
+    let gains = crate::fixed(gains, "camera::hybrid_nav", "gains")?;
+    let final_rotation = crate::fixed(
+        final_rotation,
+        "camera::hybrid_nav",
+        "final_rotation",
+    )?;
+    let final_position = crate::fixed(
+        final_position,
+        "camera::hybrid_nav",
+        "final_position",
+    )?;
+    let pose_weight = crate::fixed(pose_weight, "camera::hybrid_nav", "pose_weight")?;
+    let phi = crate::fixed_mut(phi, "camera::hybrid_nav", "phi")?;
+    let gradient = crate::fixed_mut(gradient, "camera::hybrid_nav", "gradient")?;
+    self::hybrid_nav(
+        rotation,
+        position,
+        points,
+        intrinsics,
+        fov,
+        kappa,
+        gains,
+        final_rotation,
+        final_position,
+        pose_weight,
+        phi,
+        gradient,
+    );
     Ok(())
 }
 /// Every kernel of this model with its argument shapes, callable with slices.
@@ -1106,5 +1776,74 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 280,
         eval: eval_nav_gradient,
+    },
+    crate::Kernel {
+        name: "hybrid_nav",
+        inputs: &[
+            crate::Arg {
+                name: "rotation",
+                rows: 3,
+                cols: 3,
+            },
+            crate::Arg {
+                name: "position",
+                rows: 3,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "points",
+                rows: 3,
+                cols: 4,
+            },
+            crate::Arg {
+                name: "intrinsics",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "fov",
+                rows: 4,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "kappa",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "gains",
+                rows: 8,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "final_rotation",
+                rows: 3,
+                cols: 3,
+            },
+            crate::Arg {
+                name: "final_position",
+                rows: 3,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "pose_weight",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "phi",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "gradient",
+                rows: 6,
+                cols: 1,
+            },
+        ],
+        flops: 702,
+        eval: eval_hybrid_nav,
     },
 ];

@@ -78,8 +78,8 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
-        /// Folder with paper-simulation.toml, paper-experiment.toml and coplanar-square.toml
-        /// (default: ./scenarios, else the workspace's).
+        /// Folder with paper-simulation.toml, paper-experiment.toml, coplanar-square.toml and
+        /// coplanar-square-hybrid.toml (default: ./scenarios, else the workspace's).
         #[arg(long)]
         scenarios: Option<PathBuf>,
     },
@@ -244,12 +244,15 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>) -> Result<(), Failure> {
         |name: &str| Scenario::load(&dir.join(name), &Overrides::default()).map_err(|e| fail(2, e));
     let sim = load("paper-simulation.toml")?;
     let exp = load("paper-experiment.toml")?;
-    let cop = load("coplanar-square.toml")?;
+    let cop = [
+        load("coplanar-square.toml")?,
+        load("coplanar-square-hybrid.toml")?,
+    ];
     for w in sim
         .warnings
         .iter()
         .chain(&exp.warnings)
-        .chain(&cop.warnings)
+        .chain(cop.iter().flat_map(|c| &c.warnings))
     {
         eprintln!("pvfc: warning: {w}");
     }
