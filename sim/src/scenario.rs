@@ -728,6 +728,15 @@ impl Scenario {
         positive("planner.atol", p.atol)?;
         positive("planner.converged_phi", p.converged_phi)?;
         positive("planner.stall_rate", p.stall_rate)?;
+        positive("planner.pose_weight", p.pose_weight)?;
+        for (key, v) in [
+            ("planner.max_linear_speed", p.max_linear_speed),
+            ("planner.max_angular_speed", p.max_angular_speed),
+        ] {
+            if let Some(v) = v {
+                positive(key, v)?;
+            }
+        }
         if p.max_steps_per_advance == 0 {
             return Err(value_err(
                 "planner.max_steps_per_advance",
