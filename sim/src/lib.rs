@@ -6,9 +6,9 @@
 //! sensor: noise, frame hold, latency, depth watchdog), [`plant`] (the true relative pose
 //! and the robot's kinematic limits), [`simulator`] (the library's control loop closed
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
-//! and field-of-view statistics), [`svg`] (a small line-plot writer), [`figures`] (the
-//! paper's figures), [`reproduce`] (all comparisons of Sections 4 and 5 and their tables)
-//! and [`output`] (writing results so that a failed run leaves nothing half-written).
+//! and field-of-view statistics), [`figures`] (the paper's figures, drawn with `plotters`),
+//! [`reproduce`] (all comparisons of Sections 4 and 5 and their tables) and [`output`]
+//! (writing results so that a failed run leaves nothing half-written).
 
 pub mod figures;
 pub mod metrics;
@@ -19,7 +19,6 @@ pub mod reproduce;
 pub mod scenario;
 pub mod sensor;
 pub mod simulator;
-pub mod svg;
 pub mod validation;
 
 pub use scenario::{LawKind, Overrides, Scenario, ScenarioError};
