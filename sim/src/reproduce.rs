@@ -316,7 +316,9 @@ pub fn reproduce(
         (
             "fig4.svg",
             figures::fig4(
-                &format!("Fig. 4: norm of the state (simulation, RHC T = {sh} s)"),
+                &format!(
+                    "Fig. 4: norm of the state (simulation; RHC T = {sh} s and passivity law)"
+                ),
                 &[
                     ("proposed (planner)", sim_on),
                     ("constant target, ref. [13]", sim_off),
@@ -353,7 +355,7 @@ pub fn reproduce(
             "fig9.svg",
             figures::fig9(
                 &format!(
-                    "Fig. 9: estimated and desired relative pose (experiment emulation, T = {eh} s)"
+                    "Fig. 9: estimated and planned relative pose (experiment emulation, T = {eh} s)"
                 ),
                 exp_on,
             ),
