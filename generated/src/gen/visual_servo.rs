@@ -1204,6 +1204,10 @@ pub const PARAMETER_NAMES: [&str; NP] = [
 ///
 /// With the `serde` feature it (de)serialises as a table of these fields: unknown keys are
 /// rejected, and every field without a stated default is required.
+///
+/// Laid out as in C, so a C interface takes it as is: `capi/include/pvfc.h` declares the
+/// paper model's as `PvfcWeights`, generated from this struct.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
