@@ -1,7 +1,9 @@
 //! The code generator: reads the JSON tapes that `derivations/export.py` writes and emits
-//! the `generated` crate. The `xtask` binary (`cargo xtask regen`) drives it.
+//! the `generated` crate and the C interface's header. The `xtask` binary (`cargo xtask
+//! regen`) drives it.
 
 pub mod c_bindings;
+pub mod c_header;
 pub mod emit;
 pub mod error;
 pub mod export;

@@ -1,12 +1,14 @@
-//! `cargo xtask regen`: run the Python export, generate the Rust, and either write both into
-//! `generated/` or (with `--check`) compare them with what is checked in. Everything is
-//! produced in memory first, so a failure at any step leaves `generated/` untouched.
+//! `cargo xtask regen`: run the Python export, generate the Rust and the C interface's
+//! header, and either write them into `generated/` and `capi/include/` or (with `--check`)
+//! compare them with what is checked in. Everything is produced in memory first, so a
+//! failure at any step leaves the checked-in files untouched.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::c_bindings::bindings_source;
+use crate::c_header::{HEADER_DIR, c_header};
 use crate::emit::model_source;
 use crate::error::{CodegenError, Result};
 use crate::export::Export;
@@ -37,9 +39,11 @@ const C_DIR: &str = "generated/casadi-c/c";
 const C_SRC_DIR: &str = "generated/casadi-c/src";
 
 /// The directories `regen` owns, with the file extension it manages in each. Derivation
-/// outputs first, then generator outputs.
+/// outputs first, then generator outputs (the kernels, the CasADi bindings, the C header).
 const EXPORT_OUTPUTS: [(&str, &str); 2] = [(EXPORT_DIR, "json"), (C_DIR, "c")];
-const GENERATOR_OUTPUTS: [(&str, &str); 2] = [(SRC_DIR, "rs"), (C_SRC_DIR, "rs")];
+/// The generator's outputs, likewise.
+const GENERATOR_OUTPUTS: [(&str, &str); 3] =
+    [(SRC_DIR, "rs"), (C_SRC_DIR, "rs"), (HEADER_DIR, "h")];
 
 /// The Python interpreter: `$PVFC_PYTHON`, else the workspace's `.venv`, else `python3`.
 pub fn python(root: &Path) -> PathBuf {
@@ -142,6 +146,16 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
     Ok(out)
 }
 
+/// Everything the generator writes: [`generate`]'s Rust and the C interface's header
+/// (which also reads the interface's hand-written source and cbindgen configuration under
+/// `root`).
+pub fn generate_all(root: &Path, exports: &FileSet) -> Result<FileSet> {
+    let mut sources = generate(exports)?;
+    let header = c_header(root, &sources)?;
+    sources.extend(header);
+    Ok(sources)
+}
+
 /// Files in `dir` that differ between `expected` (entries of other directories are ignored)
 /// and what is on disk under `root`, including files on disk (same directory, same extension)
 /// that would not be generated at all.
@@ -205,12 +219,14 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
         }
         // The Rust level is checked against the checked-in exports, so a hand edit of a
         // generated .rs file is reported as such even when the derivations are current.
-        let sources = generate(&checked_in_exports)?;
+        let sources = generate_all(root, &checked_in_exports)?;
         for (dir, ext) in GENERATOR_OUTPUTS {
             stale.extend(stale_files(root, &sources, dir, ext)?);
         }
         if stale.is_empty() {
-            return Ok(format!("generated/ is current ({points} feature points)"));
+            return Ok(format!(
+                "generated/ and {HEADER_DIR}/ are current ({points} feature points)"
+            ));
         }
         let list: Vec<String> = stale.iter().map(|p| format!("  {}", p.display())).collect();
         let flag = if options.points.is_some() {
@@ -223,7 +239,7 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
             list.join("\n")
         )));
     }
-    let sources = generate(&fresh_exports)?;
+    let sources = generate_all(root, &fresh_exports)?;
     let mut changed = 0;
     for (dir, ext) in EXPORT_OUTPUTS {
         changed += write_files(root, &fresh_exports, dir, ext)?;
@@ -232,6 +248,6 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
         changed += write_files(root, &sources, dir, ext)?;
     }
     Ok(format!(
-        "regenerated generated/ for {points} feature points: {changed} files changed"
+        "regenerated generated/ and {HEADER_DIR}/ for {points} feature points: {changed} files changed"
     ))
 }

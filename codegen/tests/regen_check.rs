@@ -1,10 +1,13 @@
 //! The drift check that `cargo xtask regen --check` relies on: after the checked-in
-//! exports are turned into Rust, a hand edit of any generated file, a file that should not
-//! exist, and a missing file are each reported by name.
+//! exports are turned into Rust (and the C interface's header), a hand edit of any generated
+//! file, a file that should not exist, and a missing file are each reported by name.
 
 use std::path::{Path, PathBuf};
 
-use codegen::regen::{FileSet, generate, read_dir_files, stale_files};
+use codegen::c_header::c_header;
+use codegen::regen::{
+    FileSet, RegenOptions, generate, generate_all, read_dir_files, regen, stale_files,
+};
 
 fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -77,5 +80,133 @@ fn hand_edits_extra_and_missing_files_are_named() {
             "generated/src/gen/lq.rs"
         ]
     );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// The C interface's header as `regen` produces it from the checked-in exports.
+fn generated_with_header() -> FileSet {
+    let exports = read_dir_files(
+        &workspace_root().join("generated/export"),
+        "json",
+        Path::new("generated/export"),
+    )
+    .unwrap();
+    generate_all(&workspace_root(), &exports).unwrap()
+}
+
+#[test]
+fn checked_in_c_header_is_what_cbindgen_produces() {
+    let sources = generated_with_header();
+    let stale = stale_files(&workspace_root(), &sources, "capi/include", "h").unwrap();
+    assert!(
+        stale.is_empty(),
+        "stale: {stale:?}; run `cargo xtask regen`"
+    );
+    let header = &sources[Path::new("capi/include/pvfc.h")];
+    // The weights struct and the dimensions come from the generated model module.
+    for line in [
+        "typedef struct PvfcWeights {",
+        "  double r[12];",
+        "#define PVFC_NX 14",
+        "#define PVFC_NU 12",
+        "#define PVFC_NP 17",
+        "enum PvfcStatus pvfc_controller_update(struct PvfcController *ctrl,",
+    ] {
+        assert!(
+            header.lines().any(|l| l == line),
+            "no `{line}` in the header"
+        );
+    }
+    // Only the dimensions and the weights of the model module belong in C.
+    for absent in ["STATE_NAMES", "KERNELS", "VisualServo"] {
+        assert!(!header.contains(absent), "{absent} in the header");
+    }
+}
+
+/// A parameter added to the derivation appears in the generated `Params`, and so in the
+/// header's weights struct, with no edit of the C interface.
+#[test]
+fn the_header_follows_the_generated_weights_struct() {
+    let mut sources = generated_from_exports();
+    let model = sources
+        .get_mut(Path::new("generated/src/gen/visual_servo.rs"))
+        .unwrap();
+    let field = "    pub rho: f64,\n";
+    assert!(model.contains(field));
+    *model = model.replacen(
+        field,
+        &format!("{field}    /// a weight added to the derivation\n    pub q_new: [f64; 3],\n"),
+        1,
+    );
+    let header = c_header(&workspace_root(), &sources).unwrap();
+    let text = &header[Path::new("capi/include/pvfc.h")];
+    assert!(
+        text.contains("  double rho;\n  /**\n   * a weight added to the derivation\n   */\n  double q_new[3];\n} PvfcWeights;"),
+        "{text}"
+    );
+}
+
+/// `regen --check` names a stale header (a hand edit, and an extra header in the directory
+/// it owns) like any other generated file, in a scratch copy of the files it reads.
+#[test]
+fn regen_check_names_a_stale_header() {
+    let root = std::env::temp_dir().join(format!("pvfc-regen-check-header-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let ws = workspace_root();
+    let mut files = read_dir_files(
+        &ws.join("generated/export"),
+        "json",
+        Path::new("generated/export"),
+    )
+    .unwrap();
+    files.extend(generated_with_header());
+    for rel in ["capi/src/lib.rs", "capi/cbindgen.toml"] {
+        files.insert(
+            PathBuf::from(rel),
+            std::fs::read_to_string(ws.join(rel)).unwrap(),
+        );
+    }
+    for (path, text) in &files {
+        let full = root.join(path);
+        std::fs::create_dir_all(full.parent().unwrap()).unwrap();
+        std::fs::write(full, text).unwrap();
+    }
+    let check = RegenOptions {
+        check: true,
+        skip_export: true,
+        ..RegenOptions::default()
+    };
+    let summary = regen(&root, &check).unwrap();
+    assert!(summary.contains("current"), "{summary}");
+
+    let header = root.join("capi/include/pvfc.h");
+    let text = std::fs::read_to_string(&header).unwrap();
+    std::fs::write(
+        &header,
+        text.replacen("double rho;", "double rho; /* edited */", 1),
+    )
+    .unwrap();
+    std::fs::write(root.join("capi/include/extra.h"), "/* not generated */\n").unwrap();
+    let error = regen(&root, &check).unwrap_err().to_string();
+    assert!(
+        error.contains("  capi/include/extra.h\n  capi/include/pvfc.h\n"),
+        "{error}"
+    );
+    // A change of the interface's source makes the checked-in header stale too.
+    std::fs::write(&header, text).unwrap();
+    std::fs::remove_file(root.join("capi/include/extra.h")).unwrap();
+    let lib = root.join("capi/src/lib.rs");
+    let source = std::fs::read_to_string(&lib).unwrap();
+    std::fs::write(
+        &lib,
+        source.replacen(
+            "pub extern \"C\" fn pvfc_status_name",
+            "pub extern \"C\" fn pvfc_status_label",
+            1,
+        ),
+    )
+    .unwrap();
+    let error = regen(&root, &check).unwrap_err().to_string();
+    assert!(error.contains("  capi/include/pvfc.h\n"), "{error}");
     std::fs::remove_dir_all(&root).unwrap();
 }

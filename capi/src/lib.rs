@@ -1,0 +1,955 @@
+//! The C interface to the controller library on the paper's model
+//! (`pvfc::kernels::visual_servo`): the C/GMRES solver behind an opaque handle, built once
+//! from a plain settings struct and the weights, then updated every control period with the
+//! time and the packed state to give the input.
+//!
+//! The header `capi/include/pvfc.h` is generated from this file and from the generated
+//! weights struct by `cargo xtask regen` (cbindgen, configured by `capi/cbindgen.toml`), so
+//! the documentation written here is the header's. Conventions, stated once in the header's
+//! preamble too:
+//!
+//! * Every function that can fail returns a [`PvfcStatus`]; `PVFC_STATUS_OK` is 0. On any
+//!   other code, [`pvfc_last_error_message`] says what went wrong, naming the function, the
+//!   argument and the value.
+//! * Pointers are checked for NULL (`PVFC_STATUS_NULL_POINTER`); other invalid pointers are
+//!   the caller's error, as everywhere in C.
+//! * No Rust panic crosses the boundary: each entry point catches it and returns
+//!   `PVFC_STATUS_PANIC` (a bug; the controller then refuses updates until it is reset).
+//! * [`pvfc_controller_update`] allocates nothing, also when it fails.
+//! * A controller may move between threads but must not be used by two at once.
+// The whole crate is the foreign-function boundary: raw pointers from C are read and
+// written here, and nowhere else in the workspace.
+#![allow(unsafe_code)]
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+
+use std::ffi::{CStr, c_char, c_int};
+use std::fmt;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ptr;
+
+use pvfc::cgmres::{
+    Cgmres, JacobianPoint, Settings, Shooting, SolverError, StartMethod, StartReport, Status,
+};
+use pvfc::kernels::visual_servo::{NP, NU, NX, PARAMETER_NAMES, Params, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
+
+mod message;
+
+#[cfg(test)]
+mod tests;
+
+/// Result of a call. 0 is success; every other code comes with a message from
+/// `pvfc_last_error_message()`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PvfcStatus {
+    /// Success.
+    Ok = 0,
+    /// A required pointer argument is NULL. Nothing was changed.
+    NullPointer = 1,
+    /// An argument is out of range in a way no code below names.
+    InvalidArgument = 2,
+    /// A settings field is out of range, or an enum field holds no value of its enum.
+    InvalidSettings = 3,
+    /// A weight is NaN or infinite. Nothing was changed.
+    InvalidWeights = 4,
+    /// The time given to an update is NaN or infinite. The controller is unchanged.
+    InvalidTime = 5,
+    /// The update time is before the previous update's. The controller is unchanged.
+    TimeWentBackwards = 6,
+    /// The state is refused: a component is not finite, or a quaternion is (nearly) zero.
+    /// The controller is unchanged.
+    InvalidState = 7,
+    /// A workspace buffer could not be allocated (settings too large for the machine).
+    Allocation = 8,
+    /// The iteration produced a NaN or an infinity. The controller needs a reset.
+    NonFinite = 9,
+    /// The residual `|F|` exceeded `divergence_bound`. The controller needs a reset.
+    Diverged = 10,
+    /// The initial solve (first update after creation or reset) did not converge. The
+    /// controller needs a reset.
+    InitialSolveFailed = 11,
+    /// The initial solve converged to a saddle of the horizon cost, not a minimum (see
+    /// `accept_saddle`). The controller needs a reset.
+    SaddleStart = 12,
+    /// A previous update failed; call `pvfc_controller_reset` before updating again.
+    NeedsReset = 13,
+    /// What was asked for does not exist yet (a start report before any initial solve).
+    Unavailable = 14,
+    /// A Rust panic was caught at the boundary: a bug, please report it with the message.
+    /// A controller it happened in refuses updates until it is reset.
+    Panic = 15,
+}
+
+impl PvfcStatus {
+    /// Every code, in order.
+    const ALL: [PvfcStatus; 16] = [
+        Self::Ok,
+        Self::NullPointer,
+        Self::InvalidArgument,
+        Self::InvalidSettings,
+        Self::InvalidWeights,
+        Self::InvalidTime,
+        Self::TimeWentBackwards,
+        Self::InvalidState,
+        Self::Allocation,
+        Self::NonFinite,
+        Self::Diverged,
+        Self::InitialSolveFailed,
+        Self::SaddleStart,
+        Self::NeedsReset,
+        Self::Unavailable,
+        Self::Panic,
+    ];
+
+    /// The header's name of the code.
+    fn name(self) -> &'static CStr {
+        match self {
+            Self::Ok => c"PVFC_STATUS_OK",
+            Self::NullPointer => c"PVFC_STATUS_NULL_POINTER",
+            Self::InvalidArgument => c"PVFC_STATUS_INVALID_ARGUMENT",
+            Self::InvalidSettings => c"PVFC_STATUS_INVALID_SETTINGS",
+            Self::InvalidWeights => c"PVFC_STATUS_INVALID_WEIGHTS",
+            Self::InvalidTime => c"PVFC_STATUS_INVALID_TIME",
+            Self::TimeWentBackwards => c"PVFC_STATUS_TIME_WENT_BACKWARDS",
+            Self::InvalidState => c"PVFC_STATUS_INVALID_STATE",
+            Self::Allocation => c"PVFC_STATUS_ALLOCATION",
+            Self::NonFinite => c"PVFC_STATUS_NON_FINITE",
+            Self::Diverged => c"PVFC_STATUS_DIVERGED",
+            Self::InitialSolveFailed => c"PVFC_STATUS_INITIAL_SOLVE_FAILED",
+            Self::SaddleStart => c"PVFC_STATUS_SADDLE_START",
+            Self::NeedsReset => c"PVFC_STATUS_NEEDS_RESET",
+            Self::Unavailable => c"PVFC_STATUS_UNAVAILABLE",
+            Self::Panic => c"PVFC_STATUS_PANIC",
+        }
+    }
+
+    /// The code of a solver error. Exhaustive: a new error kind is a compile error here.
+    fn of(e: &SolverError) -> Self {
+        match e {
+            SolverError::InvalidSettings(_) => Self::InvalidSettings,
+            SolverError::EmptyModel { .. } => Self::InvalidArgument,
+            SolverError::NonFiniteInput { what, .. } => match *what {
+                "t" => Self::InvalidTime,
+                "x" => Self::InvalidState,
+                "p" => Self::InvalidWeights,
+                _ => Self::InvalidArgument,
+            },
+            SolverError::InvalidState(_) => Self::InvalidState,
+            SolverError::TimeWentBackwards { .. } => Self::TimeWentBackwards,
+            SolverError::Allocation { .. } => Self::Allocation,
+            SolverError::NonFinite { .. } => Self::NonFinite,
+            SolverError::Diverged { .. } => Self::Diverged,
+            SolverError::InitialSolveFailed { .. } => Self::InitialSolveFailed,
+            SolverError::SaddleStart { .. } => Self::SaddleStart,
+            SolverError::NeedsReset => Self::NeedsReset,
+        }
+    }
+}
+
+/// How the boundary-value problem over the horizon is discretised (see the Rust
+/// `pvfc::cgmres::Shooting` and docs/notes/cgmres.md).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PvfcShooting {
+    /// The inputs are the only unknowns (Ohtsuka's original scheme). The default.
+    Single = 0,
+    /// States and costates along the horizon are continued too.
+    Multiple = 1,
+}
+
+/// Where single shooting takes its forward-difference Jacobian products.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PvfcJacobianPoint {
+    /// At the measured state and time (`kmax + 2` sweeps an update). The default.
+    Current = 0,
+    /// At the shifted point, as in Ohtsuka (2004) (`kmax + 3` sweeps).
+    Shifted = 1,
+}
+
+/// How the initial problem is solved.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PvfcStartMethod {
+    /// Minimise the horizon cost (trust-region Newton-CG). The default.
+    Minimize = 0,
+    /// Damped Newton-GMRES on `|F| = 0`, which may end at any stationary point.
+    Newton = 1,
+}
+
+// The enum fields of a settings struct written by C are read as integers of the enum's
+// size, so that a value outside the enum is an error rather than undefined behaviour.
+const _: () = assert!(size_of::<PvfcShooting>() == size_of::<u32>());
+const _: () = assert!(size_of::<PvfcJacobianPoint>() == size_of::<u32>());
+const _: () = assert!(size_of::<PvfcStartMethod>() == size_of::<u32>());
+const _: () = assert!(size_of::<bool>() == size_of::<u8>());
+
+impl From<Shooting> for PvfcShooting {
+    fn from(s: Shooting) -> Self {
+        match s {
+            Shooting::Single => Self::Single,
+            Shooting::Multiple => Self::Multiple,
+        }
+    }
+}
+
+impl From<PvfcShooting> for Shooting {
+    fn from(s: PvfcShooting) -> Self {
+        match s {
+            PvfcShooting::Single => Self::Single,
+            PvfcShooting::Multiple => Self::Multiple,
+        }
+    }
+}
+
+impl From<JacobianPoint> for PvfcJacobianPoint {
+    fn from(j: JacobianPoint) -> Self {
+        match j {
+            JacobianPoint::Current => Self::Current,
+            JacobianPoint::Shifted => Self::Shifted,
+        }
+    }
+}
+
+impl From<PvfcJacobianPoint> for JacobianPoint {
+    fn from(j: PvfcJacobianPoint) -> Self {
+        match j {
+            PvfcJacobianPoint::Current => Self::Current,
+            PvfcJacobianPoint::Shifted => Self::Shifted,
+        }
+    }
+}
+
+impl From<StartMethod> for PvfcStartMethod {
+    fn from(m: StartMethod) -> Self {
+        match m {
+            StartMethod::Minimize => Self::Minimize,
+            StartMethod::Newton => Self::Newton,
+        }
+    }
+}
+
+impl From<PvfcStartMethod> for StartMethod {
+    fn from(m: PvfcStartMethod) -> Self {
+        match m {
+            PvfcStartMethod::Minimize => Self::Minimize,
+            PvfcStartMethod::Newton => Self::Newton,
+        }
+    }
+}
+
+/// An enum of the header, read back from an integer written by C.
+trait CEnum: Copy + 'static {
+    /// Every value.
+    const VALUES: &'static [Self];
+    /// The header's name of each value, in the same order.
+    const NAMES: &'static [&'static str];
+    fn code(self) -> u32;
+    fn decode(code: u32) -> Option<Self> {
+        Self::VALUES.iter().copied().find(|v| v.code() == code)
+    }
+}
+
+impl CEnum for PvfcShooting {
+    const VALUES: &'static [Self] = &[Self::Single, Self::Multiple];
+    const NAMES: &'static [&'static str] = &["PVFC_SHOOTING_SINGLE", "PVFC_SHOOTING_MULTIPLE"];
+    fn code(self) -> u32 {
+        self as u32
+    }
+}
+
+impl CEnum for PvfcJacobianPoint {
+    const VALUES: &'static [Self] = &[Self::Current, Self::Shifted];
+    const NAMES: &'static [&'static str] =
+        &["PVFC_JACOBIAN_POINT_CURRENT", "PVFC_JACOBIAN_POINT_SHIFTED"];
+    fn code(self) -> u32 {
+        self as u32
+    }
+}
+
+impl CEnum for PvfcStartMethod {
+    const VALUES: &'static [Self] = &[Self::Minimize, Self::Newton];
+    const NAMES: &'static [&'static str] =
+        &["PVFC_START_METHOD_MINIMIZE", "PVFC_START_METHOD_NEWTON"];
+    fn code(self) -> u32 {
+        self as u32
+    }
+}
+
+// A field added to `pvfc::cgmres::Settings` is a compile error in `From<Settings>` below and
+// in `read_settings` until it is mirrored: add it here (a number, a `bool` read with
+// `flag!`, or a `#[repr(C)]` enum with a `CEnum` impl read with `choice!`), add it to those
+// two, and run `cargo xtask regen` for the header (`regen --check` fails until then).
+/// Settings of the C/GMRES solver: the C mirror of the Rust `pvfc::cgmres::Settings`, field
+/// for field (each is documented there at length). Fill it with `pvfc_settings_default`,
+/// then change fields. `pvfc_controller_new` checks every field and names the first bad one.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PvfcSettings {
+    /// Discretisation steps `N` over the horizon (>= 1). Default 10.
+    pub n: usize,
+    /// Final horizon length `T_f` in s (> 0).
+    pub tf: f64,
+    /// Horizon growth rate `alpha` in 1/s (>= 0): `T(t) = T_f (1 - exp(-alpha (t - t0)))`;
+    /// 0 is a fixed horizon. Default 10.
+    pub alpha: f64,
+    /// Control period `dt` in s (> 0).
+    pub dt: f64,
+    /// Stabilisation rate `zeta` of `dF/dt = -zeta F` in 1/s (> 0). Default `1 / dt`.
+    pub zeta: f64,
+    /// Forward-difference step `h` of the Jacobian products (> 0). Default 1e-6.
+    pub h: f64,
+    /// Krylov dimension of the continuation's GMRES (>= 1). Default 10.
+    pub kmax: usize,
+    /// Tolerance on `|F|` of the initial solve (> 0). Default 1e-10.
+    pub init_tol: f64,
+    /// Iteration limit of the initial solve (>= 1). Default 50.
+    pub init_max_iter: usize,
+    /// Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
+    pub init_kmax: usize,
+    /// `|F|` above which an update reports divergence (> 0; `INFINITY` disables the check).
+    /// Default 1e6.
+    pub divergence_bound: f64,
+    /// Single or multiple shooting. Default `PVFC_SHOOTING_SINGLE`.
+    pub shooting: PvfcShooting,
+    /// Where single shooting's Jacobian products are taken. Default
+    /// `PVFC_JACOBIAN_POINT_CURRENT`.
+    pub jacobian_at: PvfcJacobianPoint,
+    /// Whether the Newton solves backtrack until `|F|` decreases. Default true.
+    pub newton_line_search: bool,
+    /// How the initial problem is solved. Default `PVFC_START_METHOD_MINIMIZE`.
+    pub start: PvfcStartMethod,
+    /// Whether a start the curvature check finds to be a saddle is used anyway (default
+    /// false: it is `PVFC_STATUS_SADDLE_START`).
+    pub accept_saddle: bool,
+}
+
+impl From<Settings> for PvfcSettings {
+    fn from(s: Settings) -> Self {
+        // Destructured without `..`: a field added to `Settings` is a compile error here
+        // (and in `read_settings`), never a silent default on the C side.
+        let Settings {
+            n,
+            tf,
+            alpha,
+            dt,
+            zeta,
+            h,
+            kmax,
+            init_tol,
+            init_max_iter,
+            init_kmax,
+            divergence_bound,
+            shooting,
+            jacobian_at,
+            newton_line_search,
+            start,
+            accept_saddle,
+        } = s;
+        Self {
+            n,
+            tf,
+            alpha,
+            dt,
+            zeta,
+            h,
+            kmax,
+            init_tol,
+            init_max_iter,
+            init_kmax,
+            divergence_bound,
+            shooting: shooting.into(),
+            jacobian_at: jacobian_at.into(),
+            newton_line_search,
+            start: start.into(),
+            accept_saddle,
+        }
+    }
+}
+
+/// Reads a settings struct written by C into `Settings`, field by field through raw
+/// pointers, so that no Rust value with an invalid bit pattern (an enum or bool field C
+/// filled with something else) is ever formed.
+///
+/// # Safety
+///
+/// `s` is non-NULL, aligned and valid for reads of a `PvfcSettings` (any bytes).
+unsafe fn read_settings(s: *const PvfcSettings) -> Result<Settings, Failure> {
+    macro_rules! number {
+        ($field:ident) => {
+            // SAFETY: the caller guarantees `s` is valid for reads; the field is a number,
+            // valid for every bit pattern.
+            unsafe { (&raw const (*s).$field).read() }
+        };
+    }
+    macro_rules! flag {
+        ($field:ident) => {
+            // SAFETY: as above; a `bool` field is one byte (asserted), read as `u8`.
+            unsafe { (&raw const (*s).$field).cast::<u8>().read() != 0 }
+        };
+    }
+    macro_rules! choice {
+        ($field:ident, $enum:ty) => {{
+            // SAFETY: as above; an enum field has the size of a `u32` (asserted), read as one.
+            let code = unsafe { (&raw const (*s).$field).cast::<u32>().read() };
+            <$enum>::decode(code)
+                .ok_or(Failure::Choice {
+                    field: stringify!($field),
+                    code,
+                    names: <$enum>::NAMES,
+                })?
+                .into()
+        }};
+    }
+    Ok(Settings {
+        n: number!(n),
+        tf: number!(tf),
+        alpha: number!(alpha),
+        dt: number!(dt),
+        zeta: number!(zeta),
+        h: number!(h),
+        kmax: number!(kmax),
+        init_tol: number!(init_tol),
+        init_max_iter: number!(init_max_iter),
+        init_kmax: number!(init_kmax),
+        divergence_bound: number!(divergence_bound),
+        shooting: choice!(shooting, PvfcShooting),
+        jacobian_at: choice!(jacobian_at, PvfcJacobianPoint),
+        newton_line_search: flag!(newton_line_search),
+        start: choice!(start, PvfcStartMethod),
+        accept_saddle: flag!(accept_saddle),
+    })
+}
+
+/// Health of one update: the C mirror of the Rust `pvfc::cgmres::Status`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PvfcSolverStatus {
+    /// Time of the update in s.
+    pub t: f64,
+    /// Horizon length `T(t)` used, in s.
+    pub horizon: f64,
+    /// Optimality residual `|F(U, x, t)|` at the measured state, before the step: the
+    /// controller's tracking error and health. Log it.
+    pub optimality: f64,
+    /// Norm of the state and costate defects (multiple shooting; 0 for single).
+    pub defect: f64,
+    /// `hypot(optimality, defect)`: what is checked against `divergence_bound`.
+    pub residual: f64,
+    /// Residual of the linear system left by GMRES.
+    pub gmres_residual: f64,
+    /// Krylov directions GMRES used.
+    pub gmres_iterations: usize,
+}
+
+impl From<Status> for PvfcSolverStatus {
+    fn from(s: Status) -> Self {
+        // Without `..`, like the settings: a new field is a compile error here.
+        let Status {
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual,
+            gmres_residual,
+            gmres_iterations,
+        } = s;
+        Self {
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual,
+            gmres_residual,
+            gmres_iterations,
+        }
+    }
+}
+
+/// What the initial solve found: the C mirror of the Rust `pvfc::cgmres::StartReport`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PvfcStartReport {
+    /// The method that produced it.
+    pub method: PvfcStartMethod,
+    /// Horizon length of the initial problem in s (0 at the start of a growing horizon).
+    pub horizon: f64,
+    /// Discretised horizon cost `J` at the solution.
+    pub cost: f64,
+    /// `|F|` at the solution.
+    pub residual: f64,
+    /// Estimated smallest eigenvalue of the symmetric part of `F_U`.
+    pub min_eigenvalue: f64,
+    /// Largest eigenvalue estimate in magnitude: the scale of the tolerance below.
+    pub max_abs_eigenvalue: f64,
+    /// `min_eigenvalue < -curvature_tolerance` means a saddle.
+    pub curvature_tolerance: f64,
+    /// Whether the solution is a local minimum.
+    pub is_minimum: bool,
+    /// Newton steps or trust-region trial steps.
+    pub iterations: usize,
+    /// Steps the line search shortened, or trust-region steps rejected.
+    pub damped_steps: usize,
+    /// Inner Krylov iterations (Jacobian or Hessian products).
+    pub inner_iterations: usize,
+    /// Krylov directions of the curvature check.
+    pub lanczos_steps: usize,
+    /// Steps along negative curvature out of a saddle (minimising start only).
+    pub saddle_escapes: usize,
+}
+
+impl From<StartReport> for PvfcStartReport {
+    fn from(r: StartReport) -> Self {
+        let StartReport {
+            method,
+            horizon,
+            cost,
+            residual,
+            min_eigenvalue,
+            max_abs_eigenvalue,
+            curvature_tolerance,
+            is_minimum,
+            iterations,
+            damped_steps,
+            inner_iterations,
+            lanczos_steps,
+            saddle_escapes,
+        } = r;
+        Self {
+            method: method.into(),
+            horizon,
+            cost,
+            residual,
+            min_eigenvalue,
+            max_abs_eigenvalue,
+            curvature_tolerance,
+            is_minimum,
+            iterations,
+            damped_steps,
+            inner_iterations,
+            lanczos_steps,
+            saddle_escapes,
+        }
+    }
+}
+
+/// A controller: the C/GMRES solver on the paper's model with every buffer it will ever
+/// use. Opaque; created by `pvfc_controller_new`, released by `pvfc_controller_free`.
+pub struct PvfcController {
+    solver: Cgmres<VisualServo, NX, NU, NP>,
+    /// Set when a panic was caught inside an update: updates are refused until a reset.
+    poisoned: bool,
+}
+
+/// Why a call failed, with what the message says.
+#[derive(Debug)]
+enum Failure {
+    /// A required pointer argument is NULL.
+    Null(&'static str),
+    /// An enum field of the settings holds no value of its enum.
+    Choice {
+        field: &'static str,
+        code: u32,
+        /// The enum's names; each one's code is its index (tested).
+        names: &'static [&'static str],
+    },
+    /// The solver refused.
+    Solver(SolverError),
+    /// No start report exists.
+    NoStartReport,
+}
+
+impl Failure {
+    fn status(&self) -> PvfcStatus {
+        match self {
+            Self::Null(_) => PvfcStatus::NullPointer,
+            Self::Choice { .. } => PvfcStatus::InvalidSettings,
+            Self::Solver(e) => PvfcStatus::of(e),
+            Self::NoStartReport => PvfcStatus::Unavailable,
+        }
+    }
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Null(arg) => write!(f, "argument `{arg}` is NULL"),
+            Self::Choice { field, code, names } => {
+                write!(f, "invalid setting `{field}` = {code}: must be one of")?;
+                for (i, name) in names.iter().enumerate() {
+                    let sep = if i == 0 { " " } else { ", " };
+                    write!(f, "{sep}{name} ({i})")?;
+                }
+                Ok(())
+            }
+            Self::Solver(SolverError::NonFiniteInput {
+                what: "p",
+                index,
+                value,
+            }) => {
+                let name = PARAMETER_NAMES.get(*index).copied().unwrap_or("?");
+                write!(f, "weight `{name}` (p[{index}]) = {value} is not finite")
+            }
+            Self::Solver(e) => write!(f, "{e}"),
+            Self::NoStartReport => f.write_str(
+                "no start report: no initial solve has converged since the controller was \
+                 created or reset",
+            ),
+        }
+    }
+}
+
+/// Runs an entry point's body: no panic escapes, and a failure becomes its status code with
+/// the message kept for `pvfc_last_error_message`.
+fn guard(function: &'static str, body: impl FnOnce() -> Result<(), Failure>) -> PvfcStatus {
+    match catch_unwind(AssertUnwindSafe(body)) {
+        Ok(Ok(())) => PvfcStatus::Ok,
+        Ok(Err(failure)) => {
+            message::set(function, &failure);
+            failure.status()
+        }
+        Err(payload) => {
+            message::set_panic(function, payload.as_ref());
+            PvfcStatus::Panic
+        }
+    }
+}
+
+/// `*p` after a NULL check.
+///
+/// # Safety
+///
+/// `p` is NULL or aligned and valid for reads of a `T` whose every bit pattern is valid.
+unsafe fn read<T: Copy>(p: *const T, name: &'static str) -> Result<T, Failure> {
+    if p.is_null() {
+        return Err(Failure::Null(name));
+    }
+    // SAFETY: non-NULL here, valid for reads by the caller's guarantee.
+    Ok(unsafe { p.read() })
+}
+
+/// Fills `*out` with the default settings for a final horizon `tf` and a control period
+/// `dt` (both in s): `N = 10`, `zeta = 1/dt`, `h = 1e-6`, `kmax = 10`, horizon growth
+/// `alpha = 10`, single shooting, the minimising start, an initial solve to `|F| <= 1e-10`.
+/// The paper's simulation uses `tf = 0.04`, `dt = 0.002`.
+///
+/// Returns `PVFC_STATUS_INVALID_SETTINGS` (with `*out` still filled) when `tf` or `dt` is
+/// not finite and positive.
+///
+/// # Safety
+///
+/// `out` is NULL or valid for writes of a `PvfcSettings`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_settings_default(
+    tf: f64,
+    dt: f64,
+    out: *mut PvfcSettings,
+) -> PvfcStatus {
+    guard("pvfc_settings_default", || {
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let settings = Settings::new(tf, dt);
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(settings.into()) };
+        settings
+            .validate()
+            .map_err(|e| Failure::Solver(SolverError::InvalidSettings(e)))
+    })
+}
+
+/// Creates a controller from the settings and the weights, allocating every buffer it will
+/// ever use, and stores it in `*out` (NULL on failure). Release it with
+/// `pvfc_controller_free`.
+///
+/// Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
+/// `PVFC_STATUS_INVALID_WEIGHTS` naming a non-finite weight, or `PVFC_STATUS_ALLOCATION`.
+///
+/// # Safety
+///
+/// Each pointer is NULL or valid: `settings` and `weights` for reads of their struct,
+/// `out` for a write of a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_new(
+    settings: *const PvfcSettings,
+    weights: *const Params,
+    out: *mut *mut PvfcController,
+) -> PvfcStatus {
+    guard("pvfc_controller_new", || {
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(ptr::null_mut()) };
+        if settings.is_null() {
+            return Err(Failure::Null("settings"));
+        }
+        // SAFETY: non-NULL, valid for reads by the caller's guarantee.
+        let settings = unsafe { read_settings(settings) }?;
+        // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
+        let weights = unsafe { read(weights, "weights") }?;
+        let solver = Cgmres::new(settings, weights.to_array()).map_err(Failure::Solver)?;
+        let controller = Box::new(PvfcController {
+            solver,
+            poisoned: false,
+        });
+        // SAFETY: as above.
+        unsafe { out.write(Box::into_raw(controller)) };
+        Ok(())
+    })
+}
+
+/// Releases a controller. NULL is allowed (nothing happens).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a controller from `pvfc_controller_new` not yet freed; it must not be
+/// used afterwards.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
+    if ctrl.is_null() {
+        return;
+    }
+    // Dropping the buffers cannot panic; the guard keeps it that way if that ever changes.
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: by the caller's guarantee `ctrl` came from `Box::into_raw` in
+        // `pvfc_controller_new` and is released only here, once.
+        drop(unsafe { Box::from_raw(ctrl) });
+    }));
+}
+
+/// One control period: updates the controller with the time `t` (s, not before the
+/// previous update's) and the state `x`, and writes the input to apply over the coming
+/// period to `u`. The first update (after creation or a reset) solves the initial problem.
+/// Allocates nothing, also when it fails.
+///
+/// State, `PVFC_NX = 14` doubles: `x = [p_ec (3), q_ec (4), p_ee (3), q_ee (4)]`, the
+/// control error `g_ec = g_cd^-1 g_co` and the estimation error `g_ee = gbar^-1 g_co` as
+/// positions in m and unit quaternions, scalar first.
+/// Input, `PVFC_NU = 12` doubles: `u = [u_c (6); u_e (6)]`, each a body velocity `(v, w)` in
+/// m/s and rad/s.
+///
+/// `status` may be NULL; otherwise it receives the update's health (log `optimality`).
+/// On failure `u` is set to zero (a stop) and `status` is not written; the error codes say
+/// whether the controller is unchanged (time, state) or needs `pvfc_controller_reset`.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `x` is NULL or
+/// valid for reads of 14 doubles; `u` is NULL or valid for writes of 12 doubles; `status`
+/// is NULL or valid for writes of a `PvfcSolverStatus`. `x` and `u` may overlap.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_update(
+    ctrl: *mut PvfcController,
+    t: f64,
+    x: *const f64,
+    u: *mut f64,
+    status: *mut PvfcSolverStatus,
+) -> PvfcStatus {
+    let code = guard("pvfc_controller_update", || {
+        // SAFETY: NULL or a live controller not used elsewhere meanwhile (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        if u.is_null() {
+            return Err(Failure::Null("u"));
+        }
+        // SAFETY: NULL or valid for reads of NX doubles; copied, so `u` may alias it.
+        let x = unsafe { read(x.cast::<[f64; NX]>(), "x") }?;
+        if ctrl.poisoned {
+            return Err(Failure::Solver(SolverError::NeedsReset));
+        }
+        let st = ctrl.solver.update(t, &x).map_err(Failure::Solver)?;
+        // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
+        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
+        if !status.is_null() {
+            // SAFETY: non-NULL, valid for writes (caller's guarantee).
+            unsafe { status.write(st.into()) };
+        }
+        Ok(())
+    });
+    if code != PvfcStatus::Ok {
+        if code == PvfcStatus::Panic {
+            // SAFETY: as in the body, whose borrow has ended with it.
+            if let Some(ctrl) = unsafe { ctrl.as_mut() } {
+                ctrl.poisoned = true;
+            }
+        }
+        if !u.is_null() {
+            // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
+            unsafe { u.cast::<[f64; NU]>().write([0.0; NU]) };
+        }
+    }
+    code
+}
+
+/// Writes to `u` (12 doubles) the input of the last successful update: zero before the
+/// first and after a reset; a failed update leaves it as it was.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of 12 doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_input(
+    ctrl: *const PvfcController,
+    u: *mut f64,
+) -> PvfcStatus {
+    guard("pvfc_controller_input", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if u.is_null() {
+            return Err(Failure::Null("u"));
+        }
+        // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
+        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
+        Ok(())
+    })
+}
+
+/// Writes to `*out` the health of the last successful update (all zero before the first
+/// and after a reset).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `out` is NULL or valid for writes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_status(
+    ctrl: *const PvfcController,
+    out: *mut PvfcSolverStatus,
+) -> PvfcStatus {
+    guard("pvfc_controller_status", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        // SAFETY: non-NULL, valid for writes (caller's guarantee).
+        unsafe { out.write((*ctrl.solver.status()).into()) };
+        Ok(())
+    })
+}
+
+/// Writes to `*out` what the last initial solve found: the cost, `|F|`, the smallest
+/// curvature and whether it is a minimum. Also available after a `PVFC_STATUS_SADDLE_START`.
+/// `PVFC_STATUS_UNAVAILABLE` before the first update, after a reset, and after an initial
+/// solve that did not converge.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `out` is NULL or valid for writes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_start_report(
+    ctrl: *const PvfcController,
+    out: *mut PvfcStartReport,
+) -> PvfcStatus {
+    guard("pvfc_controller_start_report", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let report = ctrl.solver.start_report().ok_or(Failure::NoStartReport)?;
+        // SAFETY: non-NULL, valid for writes (caller's guarantee).
+        unsafe { out.write((*report).into()) };
+        Ok(())
+    })
+}
+
+/// Forgets the iterate and every trace of a failure: the next update solves the initial
+/// problem again, at its own time (which may then be earlier than before). Allocates
+/// nothing.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> PvfcStatus {
+    guard("pvfc_controller_reset", || {
+        // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        ctrl.solver.reset();
+        ctrl.poisoned = false;
+        Ok(())
+    })
+}
+
+/// Changes the weights between updates; the continuation then tracks the new optimum.
+/// A non-finite weight is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `weights` is NULL
+/// or valid for reads.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_set_weights(
+    ctrl: *mut PvfcController,
+    weights: *const Params,
+) -> PvfcStatus {
+    guard("pvfc_controller_set_weights", || {
+        // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
+        let weights = unsafe { read(weights, "weights") }?;
+        ctrl.solver
+            .set_params(&weights.to_array())
+            .map_err(Failure::Solver)
+    })
+}
+
+/// The paper model's state equation `dx = f(x, u)` (the weights are part of the model's
+/// signature; `f` reads none of them): the same generated kernel the controller predicts
+/// with, for a simulated plant or a prediction on the C side. The state is checked as by an
+/// update (`PVFC_STATUS_INVALID_STATE`). Allocates nothing.
+///
+/// # Safety
+///
+/// `weights` is NULL or valid for reads; `x` (14 doubles) and `u` (12) are NULL or valid for
+/// reads; `dx` (14) is NULL or valid for writes. They may overlap.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_model_f(
+    weights: *const Params,
+    x: *const f64,
+    u: *const f64,
+    dx: *mut f64,
+) -> PvfcStatus {
+    guard("pvfc_model_f", || {
+        // SAFETY: each NULL or valid for reads of its type (caller's guarantee); copies.
+        let weights = unsafe { read(weights, "weights") }?;
+        // SAFETY: as above.
+        let x = unsafe { read(x.cast::<[f64; NX]>(), "x") }?;
+        // SAFETY: as above.
+        let u = unsafe { read(u.cast::<[f64; NU]>(), "u") }?;
+        if dx.is_null() {
+            return Err(Failure::Null("dx"));
+        }
+        VisualServo::check_state(&x).map_err(|e| Failure::Solver(e.into()))?;
+        let mut out = [0.0; NX];
+        VisualServo::f(&x, &u, &weights.to_array(), &mut out);
+        // SAFETY: non-NULL, valid for writes of NX doubles (caller's guarantee).
+        unsafe { dx.cast::<[f64; NX]>().write(out) };
+        Ok(())
+    })
+}
+
+/// The message of the last call on this thread that did not return `PVFC_STATUS_OK`
+/// (naming the function, the argument and the value), or "" if there was none. A successful
+/// call leaves it as it was. Never NULL.
+///
+/// The string lives in a fixed buffer of this thread (1024 bytes; longer messages are cut),
+/// so writing it never allocates: it stays readable until the thread exits, and its
+/// contents change at this thread's next failing call. Copy it to keep it.
+#[unsafe(no_mangle)]
+pub extern "C" fn pvfc_last_error_message() -> *const c_char {
+    message::last()
+}
+
+/// The name of a status code, such as "PVFC_STATUS_DIVERGED" (a static string; never
+/// NULL: "PVFC_STATUS_UNKNOWN" for a value that is no code).
+#[unsafe(no_mangle)]
+pub extern "C" fn pvfc_status_name(status: c_int) -> *const c_char {
+    PvfcStatus::ALL
+        .iter()
+        .find(|s| **s as c_int == status)
+        .map_or(c"PVFC_STATUS_UNKNOWN", |s| s.name())
+        .as_ptr()
+}

@@ -1,0 +1,321 @@
+//! The C and C++ examples (`capi/examples/paper_start.{c,cpp}`) compiled with gcc and g++
+//! against the static library and run: 1,000 updates of the paper's simulation start, every
+//! input equal to the bit to the Rust controller's on the same closed loop, computed here
+//! with the controller library directly.
+//!
+//! Where the static library comes from: the package's library has the crate types
+//! `staticlib`, `cdylib` and `rlib`, so the one rustc invocation that writes the rlib this
+//! test links writes `libpvfc_capi.a` too, and `cargo test` always builds it. Because the
+//! package has a `cdylib`, cargo gives the library's files no hash suffix: they sit in the
+//! `deps/` directory beside this test's own executable, whatever the target directory,
+//! profile or `--target`. Cargo keeps one fingerprint for those unhashed files, so a build
+//! of the library under another profile in between makes it rebuild them for this run.
+//! The archive next to the executable is therefore the library of this build; the
+//! bit-for-bit comparison below would also catch any other.
+//!
+//! Bits, not a tolerance: the C side only calls the library and takes the Euler step
+//! `x += dt * dx`, which gcc is told not to fuse (`-ffp-contract=off`), exactly as Rust
+//! computes it; everything else is the same Rust code in both runs.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use pvfc::cgmres::{Cgmres, Settings};
+use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
+
+const STEPS: usize = 1000;
+const DT: f64 = 0.002;
+
+fn capi_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `libpvfc_capi.a` of this build (see the module documentation).
+fn static_library() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test knows its executable");
+    let deps = exe.parent().expect("the executable is in a directory");
+    let lib = deps.join("libpvfc_capi.a");
+    assert!(
+        lib.is_file(),
+        "{} is missing: cargo builds the static library beside the test executables \
+         because the package's library is also an rlib and a cdylib; has Cargo.toml's \
+         crate-type changed?",
+        lib.display()
+    );
+    lib
+}
+
+/// The libraries Rust's standard library needs when linked statically on Linux (what
+/// `rustc --print native-static-libs` lists; gcc adds libgcc_s and libc itself).
+const SYSTEM_LIBS: [&str; 3] = ["-lm", "-lpthread", "-ldl"];
+
+/// Compiles `example` with `compiler` (`gcc` or `g++`) into the test's scratch directory
+/// as `name` (unique per test: the tests run in parallel), linked against `library` (a
+/// path, so that the archive is used, never a shared library of the same name); returns the
+/// executable.
+fn compile(
+    name: &str,
+    compiler: &str,
+    standard: &str,
+    example: &str,
+    library: &Path,
+    extra: &[&str],
+) -> PathBuf {
+    let out_dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("capi-examples");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let exe = out_dir.join(name);
+    let source = capi_dir().join("examples").join(example);
+    let output = Command::new(compiler)
+        .arg(standard)
+        .args([
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-pedantic",
+            "-Werror",
+            "-ffp-contract=off",
+        ])
+        .arg("-I")
+        .arg(capi_dir().join("include"))
+        .arg(&source)
+        .arg(library)
+        .args(SYSTEM_LIBS)
+        .args(extra)
+        .arg("-o")
+        .arg(&exe)
+        .output()
+        .unwrap_or_else(|e| {
+            panic!("cannot run {compiler} (the C interface's tests need gcc and g++): {e}")
+        });
+    assert!(
+        output.status.success(),
+        "{compiler} {} failed:\n{}",
+        source.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    exe
+}
+
+/// Runs an example and returns what it printed.
+fn run(exe: &Path) -> String {
+    let output = Command::new(exe).output().unwrap();
+    assert!(
+        output.status.success(),
+        "{} failed ({}):\n{}",
+        exe.display(),
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8(output.stdout).unwrap()
+}
+
+/// The paper's weights as the examples write them, checked against the paper scenario.
+fn paper_weights() -> Params {
+    let weights = Params {
+        q_pc: 0.003,
+        q_rc: 0.001,
+        q_pe: 0.0003,
+        q_re: 0.0001,
+        r: [
+            0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
+        ],
+        rho: 1.0,
+    };
+    assert_eq!(weights, pvfc_tests::paper_weights("paper-simulation"));
+    weights
+}
+
+/// One update as printed: time, optimality and input.
+#[derive(Debug, PartialEq)]
+struct Update {
+    t: f64,
+    optimality: f64,
+    u: [f64; NU],
+}
+
+/// A run: every update, the state after the last, the start's cost and residual.
+#[derive(Debug)]
+struct Run {
+    updates: Vec<Update>,
+    x: [f64; NX],
+    start: [f64; 2],
+}
+
+/// The examples' loop in Rust, on the controller library itself.
+fn rust_run() -> Run {
+    let p = paper_weights().to_array();
+    let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(Settings::new(0.04, DT), p).unwrap();
+    let c = (0.5_f64).sqrt();
+    let mut x = [
+        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ];
+    let mut updates = Vec::new();
+    for k in 0..STEPS {
+        let t = k as f64 * DT;
+        let status = solver.update(t, &x).unwrap();
+        let u = *solver.u0();
+        updates.push(Update {
+            t,
+            optimality: status.optimality,
+            u,
+        });
+        let mut dx = [0.0; NX];
+        VisualServo::f(&x, &u, &p, &mut dx);
+        x.iter_mut().zip(&dx).for_each(|(xi, di)| *xi += DT * di);
+    }
+    let report = solver.start_report().unwrap();
+    Run {
+        updates,
+        x,
+        start: [report.cost, report.residual],
+    }
+}
+
+fn numbers(fields: &[&str]) -> Vec<f64> {
+    fields
+        .iter()
+        .map(|f| f.parse().unwrap_or_else(|_| panic!("not a number: {f}")))
+        .collect()
+}
+
+/// Reads an example's output back (the numbers were printed with `%.17g`, which parses to
+/// the same doubles).
+fn parse(text: &str) -> (Run, String) {
+    let mut updates = Vec::new();
+    let mut x = None;
+    let mut start = None;
+    let mut error = None;
+    for line in text.lines() {
+        let fields: Vec<&str> = line.split(' ').collect();
+        match fields[0] {
+            "u" => {
+                assert_eq!(fields[1], updates.len().to_string(), "{line}");
+                let v = numbers(&fields[2..]);
+                assert_eq!(v.len(), 2 + NU, "{line}");
+                updates.push(Update {
+                    t: v[0],
+                    optimality: v[1],
+                    u: v[2..].try_into().unwrap(),
+                });
+            }
+            "x" => x = Some(numbers(&fields[1..]).try_into().unwrap()),
+            "start" => {
+                assert_eq!(
+                    (fields[1], fields[3], fields[5]),
+                    ("cost", "residual", "minimum")
+                );
+                assert_eq!(fields[6], "1", "the start is a minimum");
+                start = Some([numbers(&fields[2..3])[0], numbers(&fields[4..5])[0]]);
+            }
+            "error" => error = Some(fields[1..].join(" ")),
+            other => panic!("unexpected line `{other} ...`"),
+        }
+    }
+    let run = Run {
+        updates,
+        x: x.expect("the state line"),
+        start: start.expect("the start line"),
+    };
+    (run, error.expect("the error line"))
+}
+
+fn bits_equal(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[test]
+fn c_example_gives_the_rust_controllers_inputs_to_the_bit() {
+    let exe = compile(
+        "c-static",
+        "gcc",
+        "-std=c99",
+        "paper_start.c",
+        &static_library(),
+        &[],
+    );
+    let (c, error) = parse(&run(&exe));
+    let rust = rust_run();
+    assert_eq!(c.updates.len(), STEPS);
+    let mut max_diff = 0.0_f64;
+    let mut first_mismatch = None;
+    for (k, (cu, ru)) in c.updates.iter().zip(&rust.updates).enumerate() {
+        let same = bits_equal(&cu.u, &ru.u)
+            && cu.t.to_bits() == ru.t.to_bits()
+            && cu.optimality.to_bits() == ru.optimality.to_bits();
+        if !same && first_mismatch.is_none() {
+            first_mismatch = Some(k);
+        }
+        for (a, b) in cu.u.iter().zip(&ru.u) {
+            max_diff = max_diff.max((a - b).abs());
+        }
+    }
+    assert_eq!(
+        first_mismatch, None,
+        "C and Rust differ from update {first_mismatch:?} on (largest input difference {max_diff:e})"
+    );
+    assert!(
+        bits_equal(&c.x, &rust.x),
+        "final states {:?} and {:?}",
+        c.x,
+        rust.x
+    );
+    assert!(bits_equal(&c.start, &rust.start));
+    // The loop closed (the example checks it too), and the refused state was named.
+    assert!(c.x[0].abs() < 1e-3 && c.x[1].abs() < 1e-3);
+    assert!(
+        error.starts_with("PVFC_STATUS_INVALID_STATE pvfc_controller_update: ")
+            && error.contains("q_ec"),
+        "{error}"
+    );
+}
+
+#[test]
+fn cpp_example_prints_what_the_c_example_prints() {
+    let lib = static_library();
+    let c = run(&compile(
+        "c-for-cpp",
+        "gcc",
+        "-std=c99",
+        "paper_start.c",
+        &lib,
+        &[],
+    ));
+    let cpp = run(&compile(
+        "cpp-static",
+        "g++",
+        "-std=c++17",
+        "paper_start.cpp",
+        &lib,
+        &[],
+    ));
+    assert_eq!(c.lines().count(), STEPS + 3);
+    assert!(
+        c == cpp,
+        "the C++ example's output differs from the C example's"
+    );
+}
+
+#[test]
+fn shared_library_gives_the_same_run() {
+    let so = static_library().with_file_name("libpvfc_capi.so");
+    assert!(so.is_file(), "{} is missing", so.display());
+    let rpath = format!("-Wl,-rpath,{}", so.parent().unwrap().display());
+    let from_archive = run(&compile(
+        "c-for-shared",
+        "gcc",
+        "-std=c99",
+        "paper_start.c",
+        &static_library(),
+        &[],
+    ));
+    let from_shared = run(&compile(
+        "c-shared",
+        "gcc",
+        "-std=c99",
+        "paper_start.c",
+        &so,
+        &[&rpath],
+    ));
+    assert!(from_archive == from_shared);
+}
