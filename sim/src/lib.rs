@@ -8,9 +8,11 @@
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
 //! and field-of-view statistics), [`svg`] (a small line-plot writer), [`figures`] (the
 //! paper's figures), [`reproduce`] (all comparisons of Sections 4 and 5 and their tables)
-//! [`output`] (an output folder that is never half-written) and [`text`] (one-line
-//! messages).
+//! [`output`] (an output folder that is never half-written), [`text`] (one-line
+//! messages), [`sweep`] (Monte Carlo field-of-view studies and the assumption study) and
+//! [`sweep_figures`] (their figures).
 
+pub mod assumptions;
 pub mod figures;
 pub mod metrics;
 pub mod output;
@@ -21,6 +23,8 @@ pub mod scenario;
 pub mod sensor;
 pub mod simulator;
 pub mod svg;
+pub mod sweep;
+pub mod sweep_figures;
 pub mod text;
 pub mod validation;
 

@@ -32,6 +32,7 @@ use toml::de::{DeTable, DeValue};
 
 use crate::plant::PlantConfig;
 use crate::sensor::{CameraConfig, MAX_PENDING_FRAMES};
+use crate::sweep::SweepConfig;
 use crate::text;
 use crate::validation::{self, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov};
@@ -77,7 +78,7 @@ impl LawKind {
 }
 
 /// A pose as written in a file: translation and rotation vector `xi theta`.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseSpec {
     /// Translation (m).
@@ -87,7 +88,8 @@ pub struct PoseSpec {
 }
 
 impl PoseSpec {
-    fn pose(&self) -> Pose {
+    /// The pose.
+    pub fn pose(&self) -> Pose {
         Pose::from_rotation_vector(Vector3::from(self.p), Vector3::from(self.xi_theta))
     }
 }
@@ -203,6 +205,9 @@ pub struct ScenarioFile {
     pub plant: PlantConfig,
     /// Reference numbers for `pvfc reproduce`; optional.
     pub reproduce: Option<PaperTable>,
+    /// Ranges, schemes and success tolerances of `pvfc sweep` (and the assumption study of
+    /// `pvfc assumptions`); optional.
+    pub sweep: Option<SweepConfig>,
 }
 
 /// Command-line changes applied to a file before it is checked, so the checks see exactly
@@ -340,6 +345,8 @@ pub struct Scenario {
     pub plant: PlantConfig,
     /// The paper's numbers, when given.
     pub paper: Option<PaperTable>,
+    /// The `[sweep]` table, when given.
+    pub sweep: Option<SweepConfig>,
     /// Warnings of the validation (outside a theorem's assumptions, but runnable).
     pub warnings: Vec<String>,
 }
@@ -788,6 +795,10 @@ impl Scenario {
             }
         }
 
+        if let Some(sw) = &file.sweep {
+            crate::sweep::check(sw, &err)?;
+        }
+
         let c = &file.camera;
         let problem = ProblemConfig {
             points: c.points.clone(),
@@ -839,6 +850,7 @@ impl Scenario {
             planner_config: file.planner,
             plant: file.plant,
             paper: file.reproduce,
+            sweep: file.sweep,
             warnings: warnings.iter().map(ValidationWarning::to_string).collect(),
         })
     }

@@ -247,10 +247,42 @@ fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
 pub struct Recording<'a> {
     /// Every sample as a CSV row, as it is produced (no header: the caller writes it).
     pub csv: Option<&'a mut dyn io::Write>,
-    /// Keep every `keep_every`-th sample in memory, and the last (1: all of them).
+    /// Keep every `keep_every`-th sample in memory, and the last (1: all of them; 0: none,
+    /// and without a CSV no sample is even assembled: the summary alone, as a sweep needs).
     pub keep_every: usize,
     /// Asked before every period; `true` stops the run with [`SimError::Interrupted`].
     pub stop: &'a dyn Fn() -> bool,
+}
+
+impl<'a> Recording<'a> {
+    /// The summary only: no CSV, no samples kept (`keep_every = 0`), so a run's memory and
+    /// time are those of the loop alone (used by `pvfc sweep`, which runs thousands).
+    pub fn summary_only(stop: &'a dyn Fn() -> bool) -> Self {
+        Self {
+            csv: None,
+            keep_every: 0,
+            stop,
+        }
+    }
+}
+
+/// Streams a sample to the CSV, if there is one, and keeps it if it is every
+/// `keep_every`-th (`k` its period index) or the `last`.
+fn record_sample(
+    recording: &mut Recording<'_>,
+    samples: &mut Vec<Sample>,
+    keep_every: usize,
+    last: bool,
+    sample: Sample,
+    k: usize,
+) -> Result<(), SimError> {
+    if let Some(w) = recording.csv.as_deref_mut() {
+        write_row(w, &sample).map_err(|e| SimError::Write(e.to_string()))?;
+    }
+    if keep_every > 0 && (k % keep_every == 0 || last) {
+        samples.push(sample);
+    }
+    Ok(())
 }
 
 /// Runs a scenario to its end, keeping every sample in memory (short runs, tests, the
@@ -273,7 +305,8 @@ pub fn run_recorded(
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, SimError> {
     let sc = scenario;
-    let keep_every = recording.keep_every.max(1);
+    let keep_every = recording.keep_every;
+    let assemble = keep_every > 0 || recording.csv.is_some();
     let model = sc.camera.clone();
     let dt = sc.dt;
     let steps = sc.steps();
@@ -308,7 +341,10 @@ pub fn run_recorded(
     let mut plant = Plant::new(sc.plant, sc.g_co0);
     let f_final = model.project(&sc.g_cd_f);
 
-    let mut samples = Vec::with_capacity(steps.div_ceil(keep_every) + 1);
+    let mut samples = Vec::with_capacity(match keep_every {
+        0 => 0,
+        k => steps.div_ceil(k) + 1,
+    });
     let mut cost_planned = CostIntegral::default();
     let mut cost_final = CostIntegral::default();
     let mut fov = FovStats::default();
@@ -376,34 +412,37 @@ pub fn run_recorded(
         );
         fov.add(model.fov(), f_true.as_slice(), dt);
 
-        let x = error_state(&start.planned);
         let residual = lp.law().solver_status().map_or(0.0, |s| s.optimality);
         max_res = max_res.max(residual);
         sum_res += residual;
         times.add(update_us);
-        let sample = Sample {
-            t,
-            x: arr(x.as_slice()),
-            x_est: arr(out.estimate.x.as_slice()),
-            x_norm: x.norm(),
-            u: arr(out.u.as_slice()),
-            v_wc: arr(out.v_wc.as_slice()),
-            v_applied: arr(v_exec.as_slice()),
-            f: arr(f_true.as_slice()),
-            f_meas: arr(f_meas.as_slice()),
-            g_cd: pose6(&out.g_cd),
-            g_bar: pose6(&g_bar),
-            g_co: pose6(&g_co),
-            e_f: arr(start.g_ef.error_vector().as_slice()),
-            residual,
-            update_us,
-            phi: out.planner.map_or(f64::NAN, |r| r.phi),
-        };
-        if let Some(w) = recording.csv.as_deref_mut() {
-            write_row(w, &sample).map_err(|e| SimError::Write(e.to_string()))?;
-        }
-        if k % keep_every == 0 || k + 1 == steps {
-            samples.push(sample);
+        if assemble {
+            let x = error_state(&start.planned);
+            record_sample(
+                &mut recording,
+                &mut samples,
+                keep_every,
+                k + 1 == steps,
+                Sample {
+                    t,
+                    x: arr(x.as_slice()),
+                    x_est: arr(out.estimate.x.as_slice()),
+                    x_norm: x.norm(),
+                    u: arr(out.u.as_slice()),
+                    v_wc: arr(out.v_wc.as_slice()),
+                    v_applied: arr(v_exec.as_slice()),
+                    f: arr(f_true.as_slice()),
+                    f_meas: arr(f_meas.as_slice()),
+                    g_cd: pose6(&out.g_cd),
+                    g_bar: pose6(&g_bar),
+                    g_co: pose6(&g_co),
+                    e_f: arr(start.g_ef.error_vector().as_slice()),
+                    residual,
+                    update_us,
+                    phi: out.planner.map_or(f64::NAN, |r| r.phi),
+                },
+                k,
+            )?;
         }
         if (k + 1) % report_every == 0 {
             progress((k + 1) as f64 / steps as f64);

@@ -4,6 +4,8 @@
 //! pvfc simulate SCENARIO [--controller passivity|rhc] [--planner on|off] [--horizon T]
 //!               [--duration S] [--seed N] [--out DIR] [--json]
 //! pvfc reproduce [--out DIR] [--scenarios DIR]
+//! pvfc sweep SCENARIO --samples N --seed S [--out DIR] [--threads N] [--duration S]
+//! pvfc assumptions SCENARIO [--out DIR] [--threads N]
 //! ```
 //!
 //! Errors (bad file, bad value, bad command line, a point crossing the image plane, a solver
@@ -85,6 +87,39 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Monte Carlo field-of-view study: random starts from the file's [sweep] ranges, every
+    /// scheme of the table run on each; write sweep.json, sweep.csv, sweep.md and figures.
+    Sweep {
+        /// Scenario file (TOML) with a [sweep] table, e.g. scenarios/paper-simulation.toml.
+        scenario: PathBuf,
+        /// Number of samples (each runs every scheme).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=pvfc_sim::sweep::MAX_SAMPLES as u64))]
+        samples: u64,
+        /// Seed of the samples' draws (sample i uses a seed derived from this and i).
+        #[arg(long)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Worker threads (default: one per core); the results do not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        threads: Option<u64>,
+        /// Simulated time of each run in seconds (default: the file's).
+        #[arg(long, allow_negative_numbers = true)]
+        duration: Option<f64>,
+    },
+    /// The paper's table under each of its unstated assumptions, one at a time, from the
+    /// file's [sweep.assumptions] table; write assumptions.md, .csv and .json.
+    Assumptions {
+        /// Scenario file (TOML) with [reproduce] and [sweep.assumptions] tables.
+        scenario: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Worker threads (default: one per core); the results do not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        threads: Option<u64>,
+    },
     /// Run every comparison of the paper's Sections 4 and 5; write Tables 1 and 2, the CSVs
     /// and Figures 4, 5, 6, 8, 9, 10.
     Reproduce {
@@ -156,7 +191,9 @@ fn interrupted(sig: usize) -> Failure {
 /// flag) without its `error: ` prefix and its usage block.
 fn clap_line(e: &clap::Error) -> String {
     if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
-        return "a subcommand is required: simulate or reproduce (see pvfc --help)".into();
+        return "a subcommand is required: simulate, reproduce, sweep or assumptions (see pvfc \
+                --help)"
+            .into();
     }
     let rendered = e.render().to_string();
     let parts: Vec<&str> = rendered
@@ -211,6 +248,29 @@ fn main() -> ExitCode {
         Command::Reproduce { out, scenarios } => {
             reproduce_all(&out, scenarios.as_deref(), &signals)
         }
+        Command::Sweep {
+            scenario,
+            samples,
+            seed,
+            out,
+            threads,
+            duration,
+        } => sweep(
+            &scenario,
+            SweepArgs {
+                samples: samples as usize,
+                seed,
+                threads,
+                duration,
+            },
+            &out,
+            &signals,
+        ),
+        Command::Assumptions {
+            scenario,
+            out,
+            threads,
+        } => assumptions(&scenario, &out, threads, &signals),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -409,6 +469,132 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
         rep.summaries.len(),
         started.elapsed().as_secs_f64(),
         written,
+        out.display()
+    );
+    Ok(())
+}
+
+/// The numbers of `pvfc sweep`.
+struct SweepArgs {
+    samples: usize,
+    seed: u64,
+    threads: Option<u64>,
+    duration: Option<f64>,
+}
+
+/// A rayon pool of `threads` workers (default: rayon's, one per core).
+fn pool(threads: Option<u64>) -> Result<rayon::ThreadPool, Failure> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        b = b.num_threads(n as usize);
+    }
+    b.build()
+        .map_err(|e| fail(1, format!("cannot start the worker threads: {e}")))
+}
+
+fn load_for_study(path: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
+    let scenario = Scenario::load(path, overrides).map_err(|e| fail(2, e))?;
+    for w in &scenario.warnings {
+        eprintln!("pvfc: warning: {}", text::one_line(w));
+    }
+    Ok(scenario)
+}
+
+fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<(), Failure> {
+    use pvfc_sim::sweep::{self, SweepError};
+    check_destination(out).map_err(|m| fail(2, m))?;
+    let overrides = Overrides {
+        duration: args.duration,
+        ..Overrides::default()
+    };
+    let scenario = load_for_study(path, &overrides)?;
+    let runs = sweep::run_count(&scenario, args.samples).map_err(|e| fail(2, e))?;
+    let pool = pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    signals.check()?;
+    let pb = bar(runs as u64);
+    pb.set_message(format!(
+        "{}: {} samples x {} schemes, {threads} threads",
+        scenario.name,
+        args.samples,
+        runs / args.samples.max(1)
+    ));
+    let stop = || signals.caught() != 0;
+    let started = std::time::Instant::now();
+    let result =
+        pool.install(|| sweep::sweep(&scenario, args.seed, args.samples, &stop, &|| pb.inc(1)));
+    let wall = started.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let sw = match result {
+        Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
+        Err(e @ (SweepError::NotConfigured(_) | SweepError::NoValidDraw { .. })) => {
+            return Err(fail(2, format!("{}: {e}", path.display())));
+        }
+        Ok(s) => s,
+    };
+    signals.check()?;
+    let mut files = sweep::sweep_files(&sw);
+    let timing = serde_json::json!({
+        "wall_seconds": wall,
+        "samples": args.samples,
+        "runs": runs,
+        "threads": threads,
+        "samples_per_second": args.samples as f64 / wall,
+        "runs_per_second": runs as f64 / wall,
+    });
+    files.push((
+        "timing.json".into(),
+        (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
+    ));
+    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    staging.write_all(&files).map_err(|e| fail(1, e))?;
+    signals.check()?;
+    let written = staging.commit().map_err(|e| fail(1, e))?;
+    print!("{}", sw.table());
+    println!(
+        "pvfc: {} samples ({runs} runs) in {wall:.1} s on {threads} threads: {:.1} samples/s; \
+         wrote {written} files to {}",
+        args.samples,
+        args.samples as f64 / wall,
+        out.display()
+    );
+    Ok(())
+}
+
+fn assumptions(
+    path: &Path,
+    out: &Path,
+    threads: Option<u64>,
+    signals: &Signals,
+) -> Result<(), Failure> {
+    use pvfc_sim::assumptions as study;
+    use pvfc_sim::sweep::SweepError;
+    check_destination(out).map_err(|m| fail(2, m))?;
+    let scenario = load_for_study(path, &Overrides::default())?;
+    let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
+    let pool = pool(threads)?;
+    signals.check()?;
+    let pb = bar(plan.run_count() as u64);
+    pb.set_message(format!("{}: assumption study", scenario.name));
+    let stop = || signals.caught() != 0;
+    let started = std::time::Instant::now();
+    let result = pool.install(|| plan.run(&stop, &|| pb.inc(1)));
+    pb.finish_and_clear();
+    let st = match result {
+        Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
+        Err(e) => return Err(fail(1, e)),
+        Ok(s) => s,
+    };
+    signals.check()?;
+    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    staging.write_all(&st.files()).map_err(|e| fail(1, e))?;
+    signals.check()?;
+    let written = staging.commit().map_err(|e| fail(1, e))?;
+    print!("{}", st.table());
+    println!(
+        "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
+        plan.run_count(),
+        started.elapsed().as_secs_f64(),
         out.display()
     );
     Ok(())

@@ -1,0 +1,1206 @@
+//! Monte Carlo field-of-view studies (`pvfc sweep`) and the study of the paper's unstated
+//! assumptions (`pvfc assumptions`), both on the scenario file's `[sweep]` table.
+//!
+//! **Sampling** ([`draw_samples`]). Sample `i` of a sweep with seed `S` has its own random
+//! stream, xoshiro256++ seeded with [`sample_seed`]`(S, i)`, so what it draws does not depend
+//! on which thread runs it or in what order. From that stream it draws the initial pose
+//! `g_co(0)` (position uniform in the box `[sweep.g_co] position_min..position_max`,
+//! rotation vector uniform by volume in the ball around `rotation_center` with semi-axes
+//! `rotation_radius`, a ball scaled per axis), then, when the optional tables are present, an initial estimate error
+//! `g_ee(0) = gbar(0)^-1 g_co(0)` (position and rotation vector uniform in balls of radii
+//! `[sweep.g_ee] position_radius`, `rotation_radius`; without the table the estimate is
+//! exact and `initial.g_bar` is not used) and a target geometry (each coordinate of each
+//! object point moved uniformly by up to `[sweep.points] xy` in x and y and `z` in z), and
+//! last the pixel-noise seed of the sample's runs (noise only with `sensor.noise_std > 0`).
+//! Balls are sampled by rejection from the cube (arithmetic only, no library functions), so
+//! a stream replays bit for bit. A draw for which the problem is undefined (a point outside
+//! the field of view or on the wrong side of the image plane at the start, the estimate or
+//! the target; a degenerate target) is rejected with the validation module's reason and
+//! redrawn from the same stream, up to [`MAX_DRAWS`] times; every rejection is counted by
+//! reason and reported.
+//!
+//! **Schemes.** Every sample runs every reference of `sweep.references` (`"constant"`: the
+//! constant target of ref. \[13\]; `"image"`: the paper's planner; `"hybrid"`: the
+//! planar-capable planner, `planner.pose_weight` from the file) under every law of
+//! `sweep.laws`, with the rest of the file as it is.
+//!
+//! **Success** ([`Outcome`]): the run completed (no camera, solver, observer or planner
+//! failure), every feature stayed inside the field of view at every control period
+//! (`max |eta| < 1` on the true image), a planner did not stall, and at the end of the run
+//! the pose error against `g_cd_f` is below `sweep.position_tolerance` (m) and
+//! `sweep.rotation_tolerance_deg`. A run that fails several criteria is listed under the
+//! first of: failure, FOV violation, stall, not converged; the report also counts each
+//! criterion on its own.
+//!
+//! Runs go in parallel on rayon's current pool; results are collected in sample order and
+//! carry no wall times, so the outputs ([`sweep_files`]) are the same bytes for any thread
+//! count. Each run keeps its summary only ([`Recording::summary_only`]).
+
+use core::fmt::Write as _;
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::output::Files;
+use crate::scenario::{LawKind, PoseSpec, Scenario, ScenarioError};
+use crate::sensor::NoiseGenerator;
+use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
+use crate::sweep_figures;
+use crate::text;
+use crate::validation::{self, ProblemConfig, ValidationError};
+use pvfc::camera::CameraModel;
+use pvfc::controller::ControllerError;
+use pvfc::planner::PlannerMode;
+use pvfc::se3::Pose;
+
+/// Draws per sample before the sweep gives up on its ranges.
+pub const MAX_DRAWS: usize = 1000;
+/// Most samples one sweep runs (`--samples`): bounds its time and the output's size.
+pub const MAX_SAMPLES: usize = 1_000_000;
+
+/// The reference a scheme tracks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceKind {
+    /// The constant target `g_cd = g_cd_f` of ref. \[13\].
+    Constant,
+    /// The paper's image-space navigation function.
+    Image,
+    /// The hybrid (planar-capable) navigation function.
+    Hybrid,
+}
+
+impl ReferenceKind {
+    /// The name used in files and outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            ReferenceKind::Constant => "constant",
+            ReferenceKind::Image => "image",
+            ReferenceKind::Hybrid => "hybrid",
+        }
+    }
+}
+
+/// `[sweep.g_co]`: where the initial pose is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseRange {
+    /// Lower corner of the position box (m).
+    pub position_min: [f64; 3],
+    /// Upper corner of the position box (m).
+    pub position_max: [f64; 3],
+    /// Centre of the rotation-vector ball (rad).
+    pub rotation_center: [f64; 3],
+    /// Semi-axes of the rotation-vector ball along x, y, z (rad), each at most pi: a ball
+    /// when equal, an ellipsoid otherwise (`[0, 0, r]`: rotations about the optical axis
+    /// only).
+    pub rotation_radius: [f64; 3],
+}
+
+/// `[sweep.g_ee]`: the initial estimate error `gbar(0)^-1 g_co(0)`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimateRange {
+    /// Radius of the position ball (m).
+    pub position_radius: f64,
+    /// Radius of the rotation-vector ball (rad), at most pi.
+    pub rotation_radius: f64,
+}
+
+/// `[sweep.points]`: the target geometry, each point moved in the object frame.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointJitter {
+    /// Largest move of a point's x and y (m).
+    pub xy: f64,
+    /// Largest move of a point's z (m); 0 keeps a coplanar target coplanar.
+    pub z: f64,
+}
+
+/// `[sweep.assumptions]`: `pvfc assumptions` runs the paper's table (passivity and every
+/// `reproduce.horizons`, constant target and planner) once with the file as it is and once
+/// per value listed here, one assumption changed at a time.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AssumptionStudy {
+    /// Initial estimates `gbar(0)` to try instead of `initial.g_bar`.
+    pub g_bar: Vec<PoseSpec>,
+    /// Passivity gain diagonals to try instead of `controller.passivity_gain`.
+    pub passivity_gains: Vec<[f64; 12]>,
+    /// `lx = ly` (px) to try instead of `camera.intrinsics`.
+    pub intrinsics: Vec<f64>,
+    /// Horizon growth rates `rhc.alpha` (1/s) to try.
+    pub alpha: Vec<f64>,
+}
+
+/// `[sweep]`: the ranges a sweep draws from, the schemes it compares and what counts as
+/// success (docs/notes/sweeps.md).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepConfig {
+    /// References compared (each under every law).
+    pub references: Vec<ReferenceKind>,
+    /// Laws compared.
+    pub laws: Vec<LawKind>,
+    /// Final position error below which a run has converged (m).
+    pub position_tolerance: f64,
+    /// Final rotation error below which a run has converged (degrees).
+    pub rotation_tolerance_deg: f64,
+    /// Initial pose ranges.
+    pub g_co: PoseRange,
+    /// Initial estimate error ranges; omitted: an exact estimate.
+    pub g_ee: Option<EstimateRange>,
+    /// Target geometry; omitted: the file's points.
+    pub points: Option<PointJitter>,
+    /// The assumption study of `pvfc assumptions`; omitted: that command refuses the file.
+    pub assumptions: Option<AssumptionStudy>,
+}
+
+/// Range checks of a `[sweep]` table; `err(key, value, reason)` builds the error at the key.
+pub(crate) fn check(
+    s: &SweepConfig,
+    err: &dyn Fn(&str, String, String) -> ScenarioError,
+) -> Result<(), ScenarioError> {
+    let num_err = |key: &str, v: f64, reason: &str| err(key, text::num(v), reason.into());
+    let finite = |key: &str, v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(num_err(key, v, "must be a finite number"))
+        }
+    };
+    let positive = |key: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(num_err(key, v, "must be a finite number > 0"))
+        }
+    };
+    let radius = |key: &str, v: f64, max: f64, unit: &str| {
+        if v.is_finite() && (0.0..=max).contains(&v) {
+            Ok(())
+        } else {
+            Err(num_err(
+                key,
+                v,
+                &format!("must be a number from 0 to {} {unit}", text::num(max)),
+            ))
+        }
+    };
+    let distinct = |key: &str, names: Vec<&str>| {
+        for (i, n) in names.iter().enumerate() {
+            if names[..i].contains(n) {
+                return Err(err(key, format!("{names:?}"), format!("lists {n} twice")));
+            }
+        }
+        if names.is_empty() {
+            return Err(err(key, "[]".into(), "must list at least one".into()));
+        }
+        Ok(())
+    };
+    distinct(
+        "sweep.references",
+        s.references.iter().map(|r| r.name()).collect(),
+    )?;
+    distinct("sweep.laws", s.laws.iter().map(|l| l.name()).collect())?;
+    positive("sweep.position_tolerance", s.position_tolerance)?;
+    positive("sweep.rotation_tolerance_deg", s.rotation_tolerance_deg)?;
+    let g = &s.g_co;
+    for i in 0..3 {
+        finite(&format!("sweep.g_co.position_min[{i}]"), g.position_min[i])?;
+        finite(&format!("sweep.g_co.position_max[{i}]"), g.position_max[i])?;
+        finite(
+            &format!("sweep.g_co.rotation_center[{i}]"),
+            g.rotation_center[i],
+        )?;
+        if g.position_min[i] > g.position_max[i] {
+            return Err(num_err(
+                &format!("sweep.g_co.position_min[{i}]"),
+                g.position_min[i],
+                &format!(
+                    "exceeds sweep.g_co.position_max[{i}] = {}",
+                    text::num(g.position_max[i])
+                ),
+            ));
+        }
+    }
+    let pi = core::f64::consts::PI;
+    for (i, &r) in g.rotation_radius.iter().enumerate() {
+        radius(&format!("sweep.g_co.rotation_radius[{i}]"), r, pi, "rad")?;
+    }
+    if let Some(e) = &s.g_ee {
+        radius("sweep.g_ee.position_radius", e.position_radius, 1e3, "m")?;
+        radius("sweep.g_ee.rotation_radius", e.rotation_radius, pi, "rad")?;
+    }
+    if let Some(p) = &s.points {
+        radius("sweep.points.xy", p.xy, 1e3, "m")?;
+        radius("sweep.points.z", p.z, 1e3, "m")?;
+    }
+    if let Some(a) = &s.assumptions {
+        for (i, spec) in a.g_bar.iter().enumerate() {
+            for k in 0..3 {
+                finite(&format!("sweep.assumptions.g_bar[{i}].p[{k}]"), spec.p[k])?;
+                finite(
+                    &format!("sweep.assumptions.g_bar[{i}].xi_theta[{k}]"),
+                    spec.xi_theta[k],
+                )?;
+            }
+        }
+        for (i, k) in a.passivity_gains.iter().enumerate() {
+            for (j, &v) in k.iter().enumerate() {
+                positive(&format!("sweep.assumptions.passivity_gains[{i}][{j}]"), v)?;
+            }
+        }
+        for (i, &v) in a.intrinsics.iter().enumerate() {
+            positive(&format!("sweep.assumptions.intrinsics[{i}]"), v)?;
+        }
+        for (i, &v) in a.alpha.iter().enumerate() {
+            positive(&format!("sweep.assumptions.alpha[{i}]"), v)?;
+        }
+    }
+    Ok(())
+}
+
+/// SplitMix64's output function: a bijection of `u64` that mixes every input bit into
+/// every output bit.
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The seed of sample `index` of a sweep with seed `seed`: distinct samples of one sweep
+/// get distinct seeds (a bijection of the index for each seed).
+pub fn sample_seed(seed: u64, index: u64) -> u64 {
+    splitmix64(splitmix64(seed) ^ index)
+}
+
+/// A point uniform by volume in the unit ball: rejection from the cube, arithmetic only.
+fn unit_ball(rng: &mut NoiseGenerator) -> Vector3<f64> {
+    loop {
+        let v = Vector3::new(
+            2.0 * rng.uniform() - 1.0,
+            2.0 * rng.uniform() - 1.0,
+            2.0 * rng.uniform() - 1.0,
+        );
+        if v.norm_squared() <= 1.0 {
+            return v;
+        }
+    }
+}
+
+/// Uniform in `[lo, hi]`.
+fn between(rng: &mut NoiseGenerator, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.uniform()
+}
+
+/// Why draws were rejected: the validation error's kind, with the pose it concerns.
+fn rejection_reason(e: &ValidationError) -> String {
+    match e {
+        ValidationError::OutsideFov { pose, .. } => format!("{pose}: outside the field of view"),
+        ValidationError::Depth { pose, .. } => format!("{pose}: wrong depth sign"),
+        ValidationError::CollinearPoints { .. } => "camera.points: degenerate target".into(),
+        other => format!("other: {other}"),
+    }
+}
+
+/// One accepted sample: what was drawn, and the draws it took.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleDraw {
+    /// Sample index.
+    pub index: usize,
+    /// Draws taken (1: the first was accepted).
+    pub draws: usize,
+    /// `g_co(0)`.
+    pub g_co0: Pose,
+    /// `gbar(0)`.
+    pub g_bar0: Pose,
+    /// Object points (m).
+    pub points: Vec<[f64; 3]>,
+    /// Pixel-noise seed of its runs.
+    pub noise_seed: u64,
+}
+
+/// The samples of a sweep, and the rejected draws by reason.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Draws {
+    /// Accepted samples, in index order.
+    pub samples: Vec<SampleDraw>,
+    /// Rejected draws by reason (sorted by reason).
+    pub rejected: BTreeMap<String, usize>,
+}
+
+/// Why a sweep could not run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepError {
+    /// The scenario file has no `[sweep]` table (or no `[sweep.assumptions]`, or no
+    /// `[reproduce]` for the assumption study).
+    NotConfigured(String),
+    /// A sample found no valid draw within [`MAX_DRAWS`].
+    NoValidDraw {
+        /// Sample index.
+        index: usize,
+        /// Rejections of that sample, by reason.
+        rejected: BTreeMap<String, usize>,
+    },
+    /// The caller asked the sweep to stop.
+    Interrupted,
+}
+
+impl core::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SweepError::NotConfigured(m) => f.write_str(m),
+            SweepError::NoValidDraw { index, rejected } => {
+                write!(
+                    f,
+                    "sample {index}: no valid draw in {MAX_DRAWS}: the [sweep] ranges put \
+                     the problem outside its domain ("
+                )?;
+                for (i, (r, n)) in rejected.iter().enumerate() {
+                    write!(f, "{}{r}: {n}", if i == 0 { "" } else { "; " })?;
+                }
+                f.write_str(")")
+            }
+            SweepError::Interrupted => f.write_str("interrupted"),
+        }
+    }
+}
+
+impl std::error::Error for SweepError {}
+
+/// The `[sweep]` table of a scenario, or the error saying it is missing.
+pub fn config(sc: &Scenario) -> Result<&SweepConfig, SweepError> {
+    sc.sweep.as_ref().ok_or_else(|| {
+        SweepError::NotConfigured(format!(
+            "scenario `{}` has no [sweep] table: add one (docs/notes/sweeps.md, e.g. \
+             scenarios/paper-simulation.toml)",
+            sc.name
+        ))
+    })
+}
+
+/// The problem of a scenario with another start, estimate and target geometry, for the
+/// validation module.
+pub(crate) fn problem(
+    sc: &Scenario,
+    points: &[[f64; 3]],
+    g_co0: Pose,
+    g_bar0: Pose,
+) -> ProblemConfig {
+    ProblemConfig {
+        points: points.to_vec(),
+        intrinsics: sc.camera.intrinsics(),
+        fov: *sc.camera.fov(),
+        weights: sc.weights,
+        passivity_gain: sc.passivity_gain,
+        planner: Some(sc.planner_config),
+        g_co0,
+        g_bar0,
+        g_cd_f: sc.g_cd_f,
+        dt: sc.dt,
+    }
+}
+
+/// The object points of a scenario's camera model.
+pub(crate) fn points_of(camera: &CameraModel) -> Vec<[f64; 3]> {
+    (0..)
+        .map_while(|i| camera.point(i))
+        .map(|p| [p[0], p[1], p[2]])
+        .collect()
+}
+
+/// Draws the accepted samples `0..n` of a sweep (see the module documentation).
+pub fn draw_samples(sc: &Scenario, seed: u64, n: usize) -> Result<Draws, SweepError> {
+    let cfg = config(sc)?;
+    let base_points = points_of(&sc.camera);
+    let mut rejected = BTreeMap::new();
+    let mut samples = Vec::with_capacity(n);
+    for index in 0..n {
+        let mut rng = NoiseGenerator::new(sample_seed(seed, index as u64));
+        let mut mine = BTreeMap::new();
+        let mut accepted = None;
+        for draw in 1..=MAX_DRAWS {
+            let g = &cfg.g_co;
+            let p =
+                Vector3::from_fn(|i, _| between(&mut rng, g.position_min[i], g.position_max[i]));
+            let w = Vector3::from(g.rotation_center)
+                + Vector3::from(g.rotation_radius).component_mul(&unit_ball(&mut rng));
+            let g_co0 = Pose::from_rotation_vector(p, w);
+            let g_bar0 = match &cfg.g_ee {
+                None => g_co0,
+                Some(e) => {
+                    let dp = e.position_radius * unit_ball(&mut rng);
+                    let dw = e.rotation_radius * unit_ball(&mut rng);
+                    g_co0.compose(&Pose::from_rotation_vector(dp, dw).inverse())
+                }
+            };
+            let points: Vec<[f64; 3]> = match &cfg.points {
+                None => base_points.clone(),
+                Some(j) => base_points
+                    .iter()
+                    .map(|q| {
+                        let mut q = *q;
+                        for (k, c) in q.iter_mut().enumerate() {
+                            let r = if k < 2 { j.xy } else { j.z };
+                            *c += r * (2.0 * rng.uniform() - 1.0);
+                        }
+                        q
+                    })
+                    .collect(),
+            };
+            let noise_seed = rng.next_u64();
+            match validation::validate(&problem(sc, &points, g_co0, g_bar0)) {
+                Ok(_) => {
+                    accepted = Some(SampleDraw {
+                        index,
+                        draws: draw,
+                        g_co0,
+                        g_bar0,
+                        points,
+                        noise_seed,
+                    });
+                    break;
+                }
+                Err(errors) => {
+                    let reason = errors
+                        .0
+                        .first()
+                        .map_or_else(|| "other".into(), rejection_reason);
+                    *mine.entry(reason).or_insert(0) += 1;
+                }
+            }
+        }
+        for (r, k) in &mine {
+            *rejected.entry(r.clone()).or_insert(0) += k;
+        }
+        match accepted {
+            Some(s) => samples.push(s),
+            None => {
+                return Err(SweepError::NoValidDraw {
+                    index,
+                    rejected: mine,
+                });
+            }
+        }
+    }
+    Ok(Draws { samples, rejected })
+}
+
+/// The scenario of one scheme: `base` with a reference and a law.
+pub fn scheme_scenario(base: &Scenario, reference: ReferenceKind, law: LawKind) -> Scenario {
+    let mut s = base.variant(law, reference != ReferenceKind::Constant, None);
+    if let Some(p) = s.planner.as_mut() {
+        p.mode = match reference {
+            ReferenceKind::Hybrid => PlannerMode::Hybrid,
+            _ => PlannerMode::Image,
+        };
+    }
+    s
+}
+
+/// The scenario of one sample (geometry checked when it was drawn).
+fn sample_scenario(base: &Scenario, d: &SampleDraw) -> Scenario {
+    let mut s = base.clone();
+    let [lx, ly] = base.camera.intrinsics();
+    // The points passed the validation module, which builds the same camera model.
+    if let Ok(c) = CameraModel::new(&d.points, lx, ly, *base.camera.fov()) {
+        s.camera = c;
+    }
+    s.g_co0 = d.g_co0;
+    s.g_bar0 = d.g_bar0;
+    s.sensor.seed = d.noise_seed;
+    s
+}
+
+/// How one run ended, by the first criterion it failed (module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Every criterion met.
+    Success,
+    /// Completed in view without a stall, but outside the tolerances at the end.
+    NotConverged,
+    /// The planner stalled (and the run kept every feature in view).
+    Stall,
+    /// A feature left the field of view (`max |eta| >= 1`).
+    FovViolation,
+    /// The receding-horizon solver failed (divergence, a start at a saddle, ...).
+    SolverFailure,
+    /// The planner failed (step size, step budget, Jacobian).
+    PlannerFailure,
+    /// The observer failed (the image Jacobian lost rank).
+    ObserverFailure,
+    /// A point reached the image plane (the camera failed).
+    CameraFailure,
+    /// Any other run failure (a non-finite input, ...).
+    OtherFailure,
+}
+
+impl Outcome {
+    /// Every outcome, in report order.
+    pub const ALL: [Outcome; 9] = [
+        Outcome::Success,
+        Outcome::NotConverged,
+        Outcome::Stall,
+        Outcome::FovViolation,
+        Outcome::SolverFailure,
+        Outcome::PlannerFailure,
+        Outcome::ObserverFailure,
+        Outcome::CameraFailure,
+        Outcome::OtherFailure,
+    ];
+
+    /// The name used in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::NotConverged => "not_converged",
+            Outcome::Stall => "stall",
+            Outcome::FovViolation => "fov_violation",
+            Outcome::SolverFailure => "solver_failure",
+            Outcome::PlannerFailure => "planner_failure",
+            Outcome::ObserverFailure => "observer_failure",
+            Outcome::CameraFailure => "camera_failure",
+            Outcome::OtherFailure => "other_failure",
+        }
+    }
+
+    /// Whether the run stopped early.
+    pub fn is_failure(self) -> bool {
+        self >= Outcome::SolverFailure
+    }
+
+    fn of_error(e: &SimError) -> Outcome {
+        match e {
+            SimError::Camera(_) => Outcome::CameraFailure,
+            SimError::Planner(_) => Outcome::PlannerFailure,
+            SimError::Controller { source, .. } => match source {
+                ControllerError::Solver(_) => Outcome::SolverFailure,
+                ControllerError::Planner(_) => Outcome::PlannerFailure,
+                ControllerError::Observer(_) => Outcome::ObserverFailure,
+                _ => Outcome::OtherFailure,
+            },
+            SimError::Write(_) | SimError::Interrupted { .. } => Outcome::OtherFailure,
+        }
+    }
+}
+
+/// Success tolerances.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerances {
+    /// Final position error (m).
+    pub position: f64,
+    /// Final rotation error (degrees).
+    pub rotation_deg: f64,
+}
+
+/// What one run contributes to a study: the summary's figures (NaN for a failed run) and
+/// its outcome.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunRecord {
+    /// Outcome.
+    pub outcome: Outcome,
+    /// Every feature inside the FOV at every period (`false` for a failed run that left it
+    /// before failing, `true` if it failed in view).
+    pub fov_kept: bool,
+    /// The planner stalled.
+    pub stalled: bool,
+    /// Within the tolerances at the end.
+    pub converged: bool,
+    /// Final position error (m).
+    pub final_position_error: f64,
+    /// Final rotation error (degrees).
+    pub final_rotation_error_deg: f64,
+    /// `max |eta|`.
+    pub max_abs_eta: f64,
+    /// Time with a feature outside the FOV (s).
+    pub seconds_outside_fov: f64,
+    /// Cost (29) against `g_cd(t)`.
+    pub cost_planned: f64,
+    /// Cost (29) against `g_cd_f`.
+    pub cost_final: f64,
+    /// Largest `|F|`.
+    pub max_residual: f64,
+    /// The planner's final status (`"off"` without one, `""` after a failure).
+    pub planner_status: String,
+    /// When the failure happened (s), for a failed run.
+    pub failure_time: Option<f64>,
+    /// The failure, one line, for a failed run.
+    pub failure: Option<String>,
+}
+
+impl RunRecord {
+    /// Classifies a finished run.
+    pub fn new(result: &Result<RunResult, SimError>, tol: Tolerances) -> Self {
+        match result {
+            Ok(r) => Self::of_summary(&r.summary, tol),
+            Err(e) => {
+                let time = match e {
+                    SimError::Controller { time, .. } | SimError::Interrupted { time } => {
+                        Some(*time)
+                    }
+                    SimError::Camera(c) => camera_error_time(c),
+                    SimError::Planner(_) | SimError::Write(_) => None,
+                };
+                RunRecord {
+                    outcome: Outcome::of_error(e),
+                    fov_kept: true,
+                    stalled: false,
+                    converged: false,
+                    final_position_error: f64::NAN,
+                    final_rotation_error_deg: f64::NAN,
+                    max_abs_eta: f64::NAN,
+                    seconds_outside_fov: f64::NAN,
+                    cost_planned: f64::NAN,
+                    cost_final: f64::NAN,
+                    max_residual: f64::NAN,
+                    planner_status: String::new(),
+                    failure_time: time,
+                    failure: Some(text::one_line(&e.to_string())),
+                }
+            }
+        }
+    }
+
+    fn of_summary(s: &Summary, tol: Tolerances) -> Self {
+        let fov_kept = s.max_abs_eta < 1.0 && s.seconds_outside_fov == 0.0;
+        let converged =
+            s.final_position_error < tol.position && s.final_rotation_error_deg < tol.rotation_deg;
+        let outcome = if !fov_kept {
+            Outcome::FovViolation
+        } else if s.planner_stalled {
+            Outcome::Stall
+        } else if !converged {
+            Outcome::NotConverged
+        } else {
+            Outcome::Success
+        };
+        RunRecord {
+            outcome,
+            fov_kept,
+            stalled: s.planner_stalled,
+            converged,
+            final_position_error: s.final_position_error,
+            final_rotation_error_deg: s.final_rotation_error_deg,
+            max_abs_eta: s.max_abs_eta,
+            seconds_outside_fov: s.seconds_outside_fov,
+            cost_planned: s.cost_planned,
+            cost_final: s.cost_final,
+            max_residual: s.max_residual,
+            planner_status: s.planner_status.clone(),
+            failure_time: None,
+            failure: None,
+        }
+    }
+}
+
+fn camera_error_time(e: &crate::sensor::SensorError) -> Option<f64> {
+    match e {
+        crate::sensor::SensorError::LatencyBufferFull { time, .. } => Some(*time),
+        crate::sensor::SensorError::Camera(c) => match c {
+            pvfc::camera::CameraError::Depth { time, .. } => Some(*time),
+            _ => None,
+        },
+        crate::sensor::SensorError::Parameter { .. } => None,
+    }
+}
+
+/// Runs scenarios in parallel on rayon's current pool, each keeping its summary only;
+/// `stop` is asked before every period of every run, `done` called after each run. The
+/// records come back in the order of `jobs`.
+pub fn run_parallel<J: Sync>(
+    jobs: &[J],
+    scenario: &(dyn Fn(&J) -> Scenario + Sync),
+    tol: Tolerances,
+    stop: &(dyn Fn() -> bool + Sync),
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<RunRecord>, SweepError> {
+    jobs.par_iter()
+        .map(|j| {
+            if stop() {
+                return Err(SweepError::Interrupted);
+            }
+            let sc = scenario(j);
+            let result = run_recorded(&sc, Recording::summary_only(&|| stop()), &mut |_| {});
+            if matches!(result, Err(SimError::Interrupted { .. })) {
+                return Err(SweepError::Interrupted);
+            }
+            done();
+            Ok(RunRecord::new(&result, tol))
+        })
+        .collect()
+}
+
+/// One scheme: a reference under a law.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Scheme {
+    /// Reference.
+    pub reference: ReferenceKind,
+    /// Law.
+    pub law: LawKind,
+}
+
+impl Scheme {
+    /// `reference/law`, e.g. `image/rhc`.
+    pub fn label(&self) -> String {
+        format!("{}/{}", self.reference.name(), self.law.name())
+    }
+}
+
+/// The schemes of a `[sweep]` table: every reference under every law, references first.
+pub fn schemes(cfg: &SweepConfig) -> Vec<Scheme> {
+    cfg.references
+        .iter()
+        .flat_map(|&reference| cfg.laws.iter().map(move |&law| Scheme { reference, law }))
+        .collect()
+}
+
+/// A completed sweep.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// Scenario name.
+    pub scenario: String,
+    /// The sweep's seed.
+    pub seed: u64,
+    /// The `[sweep]` table.
+    pub config: SweepConfig,
+    /// Schemes, in column order.
+    pub schemes: Vec<Scheme>,
+    /// The samples drawn.
+    pub draws: Draws,
+    /// `records[sample][scheme]`.
+    pub records: Vec<Vec<RunRecord>>,
+    /// The target `g_cd_f`, for describing starts.
+    pub g_cd_f: Pose,
+    /// Simulated time of each run (s).
+    pub duration: f64,
+}
+
+/// Total runs of a sweep of `n` samples.
+pub fn run_count(sc: &Scenario, n: usize) -> Result<usize, SweepError> {
+    Ok(n * schemes(config(sc)?).len())
+}
+
+/// Runs a sweep of `n` samples with seed `seed` on rayon's current pool.
+pub fn sweep(
+    sc: &Scenario,
+    seed: u64,
+    n: usize,
+    stop: &(dyn Fn() -> bool + Sync),
+    done: &(dyn Fn() + Sync),
+) -> Result<Sweep, SweepError> {
+    let cfg = config(sc)?.clone();
+    let draws = draw_samples(sc, seed, n)?;
+    let schemes = schemes(&cfg);
+    let bases: Vec<Scenario> = schemes
+        .iter()
+        .map(|s| scheme_scenario(sc, s.reference, s.law))
+        .collect();
+    let jobs: Vec<(usize, usize)> = (0..draws.samples.len())
+        .flat_map(|i| (0..schemes.len()).map(move |k| (i, k)))
+        .collect();
+    let tol = Tolerances {
+        position: cfg.position_tolerance,
+        rotation_deg: cfg.rotation_tolerance_deg,
+    };
+    let make = |&(i, k): &(usize, usize)| sample_scenario(&bases[k], &draws.samples[i]);
+    let flat = run_parallel(&jobs, &make, tol, stop, done)?;
+    let records = flat
+        .chunks(schemes.len().max(1))
+        .map(<[RunRecord]>::to_vec)
+        .collect();
+    Ok(Sweep {
+        scenario: sc.name.clone(),
+        seed,
+        config: cfg,
+        schemes,
+        draws,
+        records,
+        g_cd_f: sc.g_cd_f,
+        duration: sc.steps() as f64 * sc.dt,
+    })
+}
+
+/// Order statistics of the finite values of a figure.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Distribution {
+    /// Number of finite values (completed runs).
+    pub count: usize,
+    /// Smallest.
+    pub min: f64,
+    /// 10th percentile (nearest rank).
+    pub p10: f64,
+    /// Median (nearest rank).
+    pub median: f64,
+    /// 90th percentile (nearest rank).
+    pub p90: f64,
+    /// Largest.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl Distribution {
+    /// Of the finite values among `v` (all zero-count NaN when there are none).
+    pub fn of(v: impl Iterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = v.filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n == 0 {
+            return Distribution {
+                count: 0,
+                min: f64::NAN,
+                p10: f64::NAN,
+                median: f64::NAN,
+                p90: f64::NAN,
+                max: f64::NAN,
+                mean: f64::NAN,
+            };
+        }
+        let q = |p: f64| v[((p * (n - 1) as f64).round() as usize).min(n - 1)];
+        Distribution {
+            count: n,
+            min: v[0],
+            p10: q(0.1),
+            median: q(0.5),
+            p90: q(0.9),
+            max: v[n - 1],
+            mean: v.iter().sum::<f64>() / n as f64,
+        }
+    }
+}
+
+/// A failed run, described.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FailureNote {
+    /// Sample index.
+    pub sample: usize,
+    /// Outcome.
+    pub outcome: Outcome,
+    /// When (s), if known.
+    pub time: Option<f64>,
+    /// The error.
+    pub message: String,
+}
+
+/// The results of one scheme over all samples.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SchemeReport {
+    /// `reference/law`.
+    pub scheme: String,
+    /// Reference.
+    pub reference: ReferenceKind,
+    /// Law.
+    pub law: LawKind,
+    /// Runs (one per sample; none is dropped).
+    pub runs: usize,
+    /// Successful runs.
+    pub successes: usize,
+    /// `successes / runs`.
+    pub success_rate: f64,
+    /// Runs by outcome (each run counted once, by the first criterion it failed).
+    pub outcomes: BTreeMap<String, usize>,
+    /// Runs in which a feature left the FOV (whatever else happened).
+    pub fov_violations: usize,
+    /// Runs whose planner stalled.
+    pub stalls: usize,
+    /// Runs that stopped early (any failure kind).
+    pub run_failures: usize,
+    /// Runs that completed outside the tolerances.
+    pub not_converged: usize,
+    /// Final position error (m) of the completed runs.
+    pub final_position_error: Distribution,
+    /// Final rotation error (degrees) of the completed runs.
+    pub final_rotation_error_deg: Distribution,
+    /// `max |eta|` of the completed runs.
+    pub max_abs_eta: Distribution,
+    /// Cost (29) against `g_cd_f` of the completed runs.
+    pub cost_final: Distribution,
+    /// Cost (29) against `g_cd(t)` of the completed runs.
+    pub cost_planned: Distribution,
+    /// Every failed run (at most 100 listed; `run_failures` counts them all).
+    pub failures: Vec<FailureNote>,
+}
+
+/// Failed runs described per scheme in `sweep.json`; `sweep.csv` has every one.
+const LISTED_FAILURES: usize = 100;
+
+impl Sweep {
+    /// Per-scheme results.
+    pub fn reports(&self) -> Vec<SchemeReport> {
+        self.schemes
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let recs: Vec<(usize, &RunRecord)> = self
+                    .records
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| (i, &r[k]))
+                    .collect();
+                let mut outcomes = BTreeMap::new();
+                for o in Outcome::ALL {
+                    outcomes.insert(o.name().to_string(), 0);
+                }
+                for (_, r) in &recs {
+                    *outcomes.entry(r.outcome.name().to_string()).or_insert(0) += 1;
+                }
+                let count =
+                    |f: &dyn Fn(&RunRecord) -> bool| recs.iter().filter(|(_, r)| f(r)).count();
+                let runs = recs.len();
+                let successes = count(&|r| r.outcome == Outcome::Success);
+                let dist = |f: &dyn Fn(&RunRecord) -> f64| {
+                    Distribution::of(recs.iter().map(|(_, r)| f(r)))
+                };
+                SchemeReport {
+                    scheme: s.label(),
+                    reference: s.reference,
+                    law: s.law,
+                    runs,
+                    successes,
+                    success_rate: if runs == 0 {
+                        0.0
+                    } else {
+                        successes as f64 / runs as f64
+                    },
+                    outcomes,
+                    fov_violations: count(&|r| !r.fov_kept),
+                    stalls: count(&|r| r.stalled),
+                    run_failures: count(&|r| r.outcome.is_failure()),
+                    not_converged: count(&|r| !r.outcome.is_failure() && !r.converged),
+                    final_position_error: dist(&|r| r.final_position_error),
+                    final_rotation_error_deg: dist(&|r| r.final_rotation_error_deg),
+                    max_abs_eta: dist(&|r| r.max_abs_eta),
+                    cost_final: dist(&|r| r.cost_final),
+                    cost_planned: dist(&|r| r.cost_planned),
+                    failures: recs
+                        .iter()
+                        .filter(|(_, r)| r.outcome.is_failure())
+                        .take(LISTED_FAILURES)
+                        .map(|(i, r)| FailureNote {
+                            sample: *i,
+                            outcome: r.outcome,
+                            time: r.failure_time,
+                            message: r.failure.clone().unwrap_or_default(),
+                        })
+                        .collect(),
+                }
+            })
+            .collect()
+    }
+
+    /// The start of a sample relative to the target: `|p|` (m) and angle (degrees) of
+    /// `g_cd_f^-1 g_co(0)`.
+    pub fn start_offset(&self, d: &SampleDraw) -> (f64, f64) {
+        let e = self.g_cd_f.inverse_compose(&d.g_co0);
+        (e.p.norm(), e.rotation_angle().to_degrees())
+    }
+
+    /// The results table (markdown): one row per scheme.
+    pub fn table(&self) -> String {
+        let mut t = String::new();
+        let rejected: usize = self.draws.rejected.values().sum();
+        let _ = writeln!(
+            t,
+            "Sweep of `{}`: {} samples, seed {}, {} s per run; {} draws rejected and redrawn. \
+             Success: completed, max |eta| < 1 at every period, no stall, final error below \
+             {} mm and {} deg.\n",
+            self.scenario,
+            self.draws.samples.len(),
+            self.seed,
+            self.duration,
+            rejected,
+            text::num(1e3 * self.config.position_tolerance),
+            text::num(self.config.rotation_tolerance_deg),
+        );
+        t.push_str(
+            "Each run is counted once, under the first criterion it fails (failure, FOV, stall, \
+             convergence); sweep.json also counts each criterion on its own.\n\n",
+        );
+        t.push_str(
+            "| scheme | success | FOV violation | stall | not converged | run failure | final error median / p90 [mm] | final error median / p90 [deg] | cost vs g_cd_f median / p90 |\n",
+        );
+        t.push_str("|---|---|---|---|---|---|---|---|---|\n");
+        let pct = |k: usize, n: usize| {
+            if n == 0 {
+                "-".to_string()
+            } else {
+                format!("{:.1} %", 100.0 * k as f64 / n as f64)
+            }
+        };
+        for r in self.reports() {
+            let n = |o: Outcome| r.outcomes.get(o.name()).copied().unwrap_or(0);
+            let _ = writeln!(
+                t,
+                "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} / {} |",
+                r.scheme,
+                pct(r.successes, r.runs),
+                pct(n(Outcome::FovViolation), r.runs),
+                pct(n(Outcome::Stall), r.runs),
+                pct(n(Outcome::NotConverged), r.runs),
+                pct(r.run_failures, r.runs),
+                g(1e3 * r.final_position_error.median),
+                g(1e3 * r.final_position_error.p90),
+                g(r.final_rotation_error_deg.median),
+                g(r.final_rotation_error_deg.p90),
+                g(r.cost_final.median),
+                g(r.cost_final.p90),
+            );
+        }
+        if !self.draws.rejected.is_empty() {
+            t.push_str("\nRejected draws: ");
+            let parts: Vec<String> = self
+                .draws
+                .rejected
+                .iter()
+                .map(|(r, n)| format!("{r}: {n}"))
+                .collect();
+            t.push_str(&parts.join("; "));
+            t.push('\n');
+        }
+        t
+    }
+
+    /// `sweep.csv`: one row per sample and scheme.
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "sample,draws,scheme,reference,law,outcome,success,fov_kept,stalled,converged,\
+             p0_x,p0_y,p0_z,w0_x,w0_y,w0_z,start_distance,start_angle_deg,\
+             estimate_position_error,estimate_angle_deg,max_out_of_plane,noise_seed,\
+             final_position_error,final_rotation_error_deg,max_abs_eta,seconds_outside_fov,\
+             cost_planned,cost_final,max_residual,planner_status,failure_time,failure\n",
+        );
+        for (d, recs) in self.draws.samples.iter().zip(&self.records) {
+            let w = pvfc::se3::log_so3(&d.g_co0.r);
+            let (dist, angle) = self.start_offset(d);
+            let ee = d.g_bar0.inverse_compose(&d.g_co0);
+            let start = format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{}",
+                d.g_co0.p[0],
+                d.g_co0.p[1],
+                d.g_co0.p[2],
+                w[0],
+                w[1],
+                w[2],
+                dist,
+                angle,
+                ee.p.norm(),
+                ee.rotation_angle().to_degrees(),
+                out_of_plane(&d.points),
+                d.noise_seed
+            );
+            for (scheme, r) in self.schemes.iter().zip(recs) {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    d.index,
+                    d.draws,
+                    scheme.label(),
+                    scheme.reference.name(),
+                    scheme.law.name(),
+                    r.outcome.name(),
+                    r.outcome == Outcome::Success,
+                    r.fov_kept,
+                    r.stalled,
+                    r.converged,
+                    start,
+                    r.final_position_error,
+                    r.final_rotation_error_deg,
+                    r.max_abs_eta,
+                    r.seconds_outside_fov,
+                    r.cost_planned,
+                    r.cost_final,
+                    r.max_residual,
+                    r.planner_status,
+                    r.failure_time.map_or(String::new(), |t| t.to_string()),
+                    csv_text(r.failure.as_deref().unwrap_or("")),
+                );
+            }
+        }
+        s
+    }
+
+    /// `sweep.json`: the configuration, the draws and every scheme's report.
+    pub fn json(&self) -> String {
+        #[derive(Serialize)]
+        struct Out<'a> {
+            scenario: &'a str,
+            seed: u64,
+            samples: usize,
+            duration: f64,
+            sweep: &'a SweepConfig,
+            draws_total: usize,
+            draws_rejected: BTreeMap<String, usize>,
+            schemes: Vec<SchemeReport>,
+        }
+        let out = Out {
+            scenario: &self.scenario,
+            seed: self.seed,
+            samples: self.draws.samples.len(),
+            duration: self.duration,
+            sweep: &self.config,
+            draws_total: self.draws.samples.iter().map(|d| d.draws).sum(),
+            draws_rejected: self.draws.rejected.clone(),
+            schemes: self.reports(),
+        };
+        serde_json::to_string_pretty(&out).unwrap_or_else(|_| "{}".into()) + "\n"
+    }
+}
+
+/// Largest distance of a point from the plane of the first three (m); 0 for a coplanar
+/// target.
+fn out_of_plane(points: &[[f64; 3]]) -> f64 {
+    let v: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
+    if v.len() < 4 {
+        return 0.0;
+    }
+    let n = (v[1] - v[0]).cross(&(v[2] - v[0]));
+    let len = n.norm();
+    if len == 0.0 {
+        return f64::NAN;
+    }
+    v[3..]
+        .iter()
+        .map(|q| ((q - v[0]).dot(&n) / len).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A free-text CSV field: quoted, inner quotes doubled.
+fn csv_text(s: &str) -> String {
+    if s.is_empty() {
+        String::new()
+    } else {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    }
+}
+
+/// A table number: four decimals in the middle range, exponent form outside.
+fn g(v: f64) -> String {
+    if !v.is_finite() {
+        "-".into()
+    } else if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e-3 && v.abs() < 1e4 {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// The output files of a sweep: `sweep.json`, `sweep.csv`, `sweep.md` and the figures. The
+/// same bytes for the same scenario, seed and sample count, whatever the thread count.
+pub fn sweep_files(s: &Sweep) -> Files {
+    let mut files: Files = vec![
+        ("sweep.json".into(), s.json().into_bytes()),
+        ("sweep.csv".into(), s.csv().into_bytes()),
+        ("sweep.md".into(), s.table().into_bytes()),
+    ];
+    for (name, svg) in sweep_figures::figures(s) {
+        files.push((name, svg.into_bytes()));
+    }
+    files
+}

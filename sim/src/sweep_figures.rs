@@ -1,0 +1,291 @@
+//! Figures of a sweep ([`crate::sweep`]): the success rate per scheme, histograms of the
+//! final errors, and the start of every sample against its outcome.
+//!
+//! Drawn with the project's own SVG writer ([`crate::svg`], unchanged; the paper's figures
+//! are moving to `plotters`, and these can follow once that dependency is in), so identical
+//! sweeps give identical files.
+
+use crate::scenario::LawKind;
+use crate::svg::{Marker, PALETTE, Plot, Rect, Series, Shape, render};
+use crate::sweep::{Outcome, ReferenceKind, Scheme, Sweep};
+
+/// Histogram bins of `log10` of a final error: quarter decades over the whole decades the
+/// values span.
+const BINS_PER_DECADE: f64 = 4.0;
+
+/// A scheme's line: the colour names the reference, dashes the receding-horizon law.
+fn line(sch: &Scheme, points: Vec<(f64, f64)>) -> Series {
+    let color = match sch.reference {
+        ReferenceKind::Constant => PALETTE[0],
+        ReferenceKind::Image => PALETTE[1],
+        ReferenceKind::Hybrid => PALETTE[2],
+    };
+    let l = Series::new(sch.label(), points, color);
+    if sch.law == LawKind::Rhc {
+        l.dashed()
+    } else {
+        l
+    }
+}
+
+/// The figures: `(file name, SVG)`.
+pub fn figures(s: &Sweep) -> Vec<(String, String)> {
+    vec![
+        ("success_rate.svg".into(), success_rate(s)),
+        ("final_error.svg".into(), final_error(s)),
+        ("start_outcome.svg".into(), start_outcome(s)),
+    ]
+}
+
+fn title(s: &Sweep, what: &str) -> String {
+    format!(
+        "{what}: sweep of {}, {} samples, seed {}",
+        s.scenario,
+        s.draws.samples.len(),
+        s.seed
+    )
+}
+
+/// Bars of the success rate and of the FOV-violation rate per scheme.
+fn success_rate(s: &Sweep) -> String {
+    let reports = s.reports();
+    let n = reports.len();
+    let notes: Vec<String> = reports
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            format!(
+                "{}: {} ({} of {} runs succeed, {} leave the FOV)",
+                k + 1,
+                r.scheme,
+                r.successes,
+                r.runs,
+                r.fov_violations
+            )
+        })
+        .collect();
+    let panel = |what: &str, rate: &dyn Fn(usize) -> f64| Plot {
+        title: what.into(),
+        x_label: "scheme (numbered below)".into(),
+        y_label: "fraction of samples".into(),
+        rects: (0..n)
+            .map(|k| {
+                let r = rate(k);
+                Rect {
+                    x0: k as f64 + 0.65,
+                    x1: k as f64 + 1.35,
+                    y0: 0.0,
+                    y1: r,
+                    label: format!("{:.1} %", 100.0 * r),
+                }
+            })
+            .collect(),
+        x_range: Some((0.4, n as f64 + 0.6)),
+        y_range: Some((0.0, 1.1)),
+        notes: notes.clone(),
+        ..Plot::default()
+    };
+    let runs = |k: usize| reports[k].runs.max(1) as f64;
+    let plots = [
+        panel(
+            "Success rate (converged, every feature in view, no stall, no failure)",
+            &|k| reports[k].successes as f64 / runs(k),
+        ),
+        panel("Runs in which a feature left the FOV", &|k| {
+            reports[k].fov_violations as f64 / runs(k)
+        }),
+    ];
+    render(
+        &title(s, "Success rate per scheme"),
+        &plots,
+        2,
+        640.0,
+        520.0,
+    )
+}
+
+/// Step line of a histogram of `log10 v` over `[lo, hi]` (decades) of the finite values;
+/// zeros and values below count in the first bin, values above in the last.
+fn histogram(values: impl Iterator<Item = f64>, lo: f64, hi: f64) -> Vec<(f64, f64)> {
+    let bins = (((hi - lo) * BINS_PER_DECADE) as usize).max(1);
+    let mut counts = vec![0usize; bins];
+    for v in values.filter(|v| v.is_finite()) {
+        let l = if v > 0.0 { v.log10() } else { lo };
+        let b = ((l - lo) * BINS_PER_DECADE).floor();
+        let b = if b.is_nan() {
+            0.0
+        } else {
+            b.clamp(0.0, (bins - 1) as f64)
+        };
+        counts[b as usize] += 1;
+    }
+    let mut pts = Vec::with_capacity(2 * bins + 2);
+    for (b, &c) in counts.iter().enumerate() {
+        let x0 = lo + b as f64 / BINS_PER_DECADE;
+        pts.push((x0, c as f64));
+        pts.push((x0 + 1.0 / BINS_PER_DECADE, c as f64));
+    }
+    pts
+}
+
+/// Histograms of the final position and rotation errors of the completed runs, per scheme,
+/// with the success tolerances.
+fn final_error(s: &Sweep) -> String {
+    let panel =
+        |what: &str, unit: &str, scale: f64, tol: f64, get: &dyn Fn(usize, usize) -> f64| {
+            let t = (scale * tol).log10();
+            let all = || {
+                (0..s.records.len())
+                    .flat_map(move |i| (0..s.schemes.len()).map(move |k| scale * get(i, k)))
+                    .filter(|v| v.is_finite() && *v > 0.0)
+                    .map(f64::log10)
+            };
+            let lo = all().fold(t, f64::min).floor().max(-16.0);
+            let hi = all().fold(t, f64::max).ceil().min(16.0).max(lo + 1.0);
+            let mut series: Vec<Series> = s
+                .schemes
+                .iter()
+                .enumerate()
+                .map(|(k, sch)| {
+                    let vals = (0..s.records.len()).map(|i| scale * get(i, k));
+                    line(sch, histogram(vals, lo, hi))
+                })
+                .collect();
+            let top = series
+                .iter()
+                .flat_map(|l| l.points.iter().map(|p| p.1))
+                .fold(1.0, f64::max);
+            series.push(Series::new("tolerance", vec![(t, 0.0), (t, top)], "#888888").dashed());
+            Plot {
+                title: what.into(),
+                x_label: format!("log10 final error [{unit}]"),
+                y_label: "runs".into(),
+                series,
+                x_range: Some((lo, hi)),
+                y_range: Some((0.0, 1.05 * top)),
+                notes: vec![
+                    "completed runs only, quarter-decade bins; dashed: receding-horizon law".into(),
+                    "(identical errors draw one line over another: with the planner and an exact \
+                 estimate both laws follow the plan alike)"
+                        .into(),
+                ],
+                ..Plot::default()
+            }
+        };
+    let tol = &s.config;
+    let plots = [
+        panel(
+            "Final position error |p(g_cd_f^-1 g_co)|",
+            "mm",
+            1e3,
+            tol.position_tolerance,
+            &|i, k| s.records[i][k].final_position_error,
+        ),
+        panel(
+            "Final rotation error",
+            "deg",
+            1.0,
+            tol.rotation_tolerance_deg,
+            &|i, k| s.records[i][k].final_rotation_error_deg,
+        ),
+    ];
+    render(&title(s, "Final errors"), &plots, 2, 640.0, 520.0)
+}
+
+fn marker_style(o: Outcome) -> (Shape, &'static str) {
+    match o {
+        Outcome::Success => (Shape::Circle, PALETTE[2]),
+        Outcome::NotConverged => (Shape::Square, PALETTE[0]),
+        Outcome::Stall => (Shape::Square, PALETTE[4]),
+        Outcome::FovViolation => (Shape::Cross, PALETTE[1]),
+        _ => (Shape::Cross, PALETTE[6]),
+    }
+}
+
+/// One panel per scheme: each sample's start (angle and distance to the target) marked by
+/// its outcome.
+fn start_outcome(s: &Sweep) -> String {
+    let starts: Vec<(f64, f64)> = s
+        .draws
+        .samples
+        .iter()
+        .map(|d| {
+            let (dist, angle) = s.start_offset(d);
+            (angle, dist)
+        })
+        .collect();
+    let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
+        let (lo, hi) = starts
+            .iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        if lo.is_finite() && hi > lo {
+            let pad = 0.05 * (hi - lo);
+            Some((lo - pad, hi + pad))
+        } else if lo.is_finite() {
+            Some((lo - 1.0, lo + 1.0))
+        } else {
+            None
+        }
+    };
+    let (xr, yr) = (range(&|p| p.0), range(&|p| p.1));
+    let plots: Vec<Plot> = s
+        .schemes
+        .iter()
+        .enumerate()
+        .map(|(k, sch)| {
+            let mut counts = [0usize; Outcome::ALL.len()];
+            let markers = starts
+                .iter()
+                .zip(&s.records)
+                .map(|(&(x, y), r)| {
+                    let o = r[k].outcome;
+                    counts[Outcome::ALL.iter().position(|&a| a == o).unwrap_or(0)] += 1;
+                    let (shape, color) = marker_style(o);
+                    Marker {
+                        x,
+                        y,
+                        shape,
+                        color: color.into(),
+                    }
+                })
+                .collect();
+            let failures: usize = Outcome::ALL
+                .iter()
+                .zip(counts)
+                .filter(|(o, _)| o.is_failure())
+                .map(|(_, c)| c)
+                .sum();
+            Plot {
+                title: sch.label(),
+                x_label: "start angle to g_cd_f [deg]".into(),
+                y_label: "start distance to g_cd_f [m]".into(),
+                markers,
+                x_range: xr,
+                y_range: yr,
+                notes: vec![
+                    format!(
+                        "green dot: success {}; blue square: not converged {}",
+                        counts[0], counts[1]
+                    ),
+                    format!(
+                        "orange square: stall {}; red cross: FOV violation {}",
+                        counts[2], counts[3]
+                    ),
+                    format!("black cross: run failure {failures}"),
+                ],
+                ..Plot::default()
+            }
+        })
+        .collect();
+    let cols = if plots.len() > 4 { 3 } else { 2 };
+    render(
+        &title(s, "Start against outcome"),
+        &plots,
+        cols,
+        560.0,
+        440.0,
+    )
+}

@@ -1,0 +1,386 @@
+//! `pvfc sweep` and `pvfc assumptions`: the same outputs for one seed whatever the thread
+//! count (rayon pools of 1 and 2 threads, byte for byte, wall times aside), failed runs
+//! counted and described, rejected draws counted, the `[sweep]` table's errors on one line
+//! with the key, and the command line's exit codes.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use pvfc::camera::N_POINTS;
+use pvfc_sim::output::Files;
+use pvfc_sim::sweep::{self, EstimateRange, Outcome, PointJitter, Sweep, SweepError, sweep_files};
+use pvfc_sim::{Overrides, Scenario};
+
+fn path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+}
+
+fn four_points(test: &str) -> bool {
+    if N_POINTS != 4 {
+        eprintln!("{test}: skipped, the kernels are generated for {N_POINTS} points, not 4");
+        return false;
+    }
+    true
+}
+
+/// The paper's simulation shortened to `duration`, with every optional range switched on
+/// (estimate errors, target geometry, pixel noise) so that every draw is exercised.
+fn noisy_scenario(duration: f64) -> Scenario {
+    let o = Overrides {
+        duration: Some(duration),
+        ..Overrides::default()
+    };
+    let mut sc = Scenario::load(&path("paper-simulation.toml"), &o).unwrap();
+    sc.sensor.noise_std = 0.5;
+    let cfg = sc.sweep.as_mut().unwrap();
+    cfg.g_ee = Some(EstimateRange {
+        position_radius: 0.02,
+        rotation_radius: 0.05,
+    });
+    cfg.points = Some(PointJitter { xy: 0.01, z: 0.02 });
+    sc
+}
+
+fn in_pool(threads: usize, sc: &Scenario, seed: u64, n: usize) -> Result<Sweep, SweepError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| sweep::sweep(sc, seed, n, &|| false, &|| {}))
+}
+
+fn as_map(files: Files) -> BTreeMap<String, Vec<u8>> {
+    files.into_iter().collect()
+}
+
+#[test]
+fn a_sweep_is_the_same_bytes_with_one_and_two_threads() {
+    if !four_points("a_sweep_is_the_same_bytes_with_one_and_two_threads") {
+        return;
+    }
+    let sc = noisy_scenario(0.1);
+    let one = as_map(sweep_files(&in_pool(1, &sc, 7, 6).unwrap()));
+    let two = as_map(sweep_files(&in_pool(2, &sc, 7, 6).unwrap()));
+    assert_eq!(
+        one.keys().collect::<Vec<_>>(),
+        [
+            "final_error.svg",
+            "start_outcome.svg",
+            "success_rate.svg",
+            "sweep.csv",
+            "sweep.json",
+            "sweep.md"
+        ]
+    );
+    for (name, bytes) in &one {
+        assert!(
+            bytes == &two[name],
+            "{name} differs between 1 and 2 threads"
+        );
+    }
+    // One row per sample and scheme, plus the header.
+    let csv = String::from_utf8(one["sweep.csv"].clone()).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 6 * 6);
+    // Another seed draws other samples.
+    let other = as_map(sweep_files(&in_pool(2, &sc, 8, 6).unwrap()));
+    assert_ne!(one["sweep.csv"], other["sweep.csv"]);
+}
+
+#[test]
+fn samples_do_not_depend_on_the_sample_count() {
+    if !four_points("samples_do_not_depend_on_the_sample_count") {
+        return;
+    }
+    let sc = noisy_scenario(0.1);
+    let few = sweep::draw_samples(&sc, 3, 4).unwrap();
+    let many = sweep::draw_samples(&sc, 3, 9).unwrap();
+    assert_eq!(few.samples[..], many.samples[..4]);
+    // The estimate errors and the target geometry were drawn.
+    let d = &few.samples[0];
+    assert_ne!(d.g_bar0, d.g_co0);
+    assert_ne!(d.points[3][2], 0.05);
+    assert_ne!(few.samples[0].noise_seed, few.samples[1].noise_seed);
+}
+
+#[test]
+fn failed_runs_are_counted_and_described() {
+    if !four_points("failed_runs_are_counted_and_described") {
+        return;
+    }
+    let o = Overrides {
+        duration: Some(0.05),
+        ..Overrides::default()
+    };
+    let mut sc = Scenario::load(&path("paper-simulation.toml"), &o).unwrap();
+    // |F| is never below this, so every receding-horizon run fails in its first period.
+    sc.rhc.divergence_bound = 1e-30;
+    let s = in_pool(2, &sc, 1, 3).unwrap();
+    for r in s.reports() {
+        assert_eq!(r.runs, 3, "{}: no run is dropped", r.scheme);
+        if r.law == pvfc_sim::LawKind::Rhc {
+            assert_eq!(r.run_failures, 3, "{}", r.scheme);
+            assert_eq!(r.outcomes["solver_failure"], 3);
+            assert_eq!(r.failures.len(), 3);
+            assert!(
+                r.failures[0].message.contains("t = 0"),
+                "{:?}",
+                r.failures[0]
+            );
+            assert_eq!(r.successes, 0);
+            assert_eq!(r.final_position_error.count, 0);
+        } else {
+            assert_eq!(r.run_failures, 0, "{}", r.scheme);
+        }
+    }
+    let csv = s.csv();
+    assert_eq!(csv.matches(",solver_failure,").count(), 9);
+    // Outcomes partition the runs.
+    for r in s.reports() {
+        assert_eq!(r.outcomes.values().sum::<usize>(), r.runs);
+        assert!(
+            Outcome::ALL
+                .iter()
+                .all(|o| r.outcomes.contains_key(o.name()))
+        );
+    }
+}
+
+#[test]
+fn draws_outside_the_domain_are_redrawn_and_counted() {
+    if !four_points("draws_outside_the_domain_are_redrawn_and_counted") {
+        return;
+    }
+    let mut sc = Scenario::load(&path("paper-simulation.toml"), &Overrides::default()).unwrap();
+    let g = &mut sc.sweep.as_mut().unwrap().g_co;
+    // x up to 0.6 m at 1.35 m: about half the draws put a point beyond f_x = 240 px.
+    g.position_max[0] = 0.6;
+    let d = sweep::draw_samples(&sc, 5, 40).unwrap();
+    assert_eq!(d.samples.len(), 40);
+    let rejected: usize = d.rejected.values().sum();
+    assert!(rejected > 5, "{:?}", d.rejected);
+    assert_eq!(
+        rejected,
+        d.samples.iter().map(|s| s.draws - 1).sum::<usize>(),
+        "every extra draw is a counted rejection"
+    );
+    assert!(
+        d.rejected
+            .keys()
+            .all(|k| k == "initial.g_co: outside the field of view"),
+        "{:?}",
+        d.rejected
+    );
+    // Entirely outside: the sweep refuses, naming the reason.
+    let g = &mut sc.sweep.as_mut().unwrap().g_co;
+    g.position_min[0] = 2.0;
+    g.position_max[0] = 3.0;
+    let e = sweep::draw_samples(&sc, 5, 2).unwrap_err().to_string();
+    assert!(e.contains("sample 0: no valid draw in 1000"), "{e}");
+    assert!(e.contains("outside the field of view: 1000"), "{e}");
+}
+
+fn pvfc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(args)
+        .output()
+        .expect("pvfc runs")
+}
+
+fn scratch(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pvfc-sweep-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn folder(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn the_command_writes_the_same_files_with_one_and_two_threads() {
+    if !four_points("the_command_writes_the_same_files_with_one_and_two_threads") {
+        return;
+    }
+    let dir = scratch("threads");
+    let file = path("coplanar-square.toml").display().to_string();
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.join(format!("t{threads}"));
+        let o = pvfc(&[
+            "sweep",
+            &file,
+            "--samples",
+            "4",
+            "--seed",
+            "11",
+            "--duration",
+            "0.1",
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(stdout.contains("| image/rhc |"), "{stdout}");
+        assert!(stdout.contains("samples/s"), "{stdout}");
+        let mut files = folder(&out);
+        let timing = files.remove("timing.json").expect("timing.json written");
+        let timing: serde_json::Value = serde_json::from_slice(&timing).unwrap();
+        assert_eq!(timing["threads"], threads.parse::<u64>().unwrap());
+        assert!(timing["samples_per_second"].as_f64().unwrap() > 0.0);
+        outs.push(files);
+    }
+    assert_eq!(outs[0].len(), 6);
+    for (name, bytes) in &outs[0] {
+        assert!(
+            bytes == &outs[1][name],
+            "{name} differs between --threads 1 and 2"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn command_line_and_file_errors_are_one_line_with_exit_2() {
+    let dir = scratch("errors");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    let one_line_2 = |o: &Output, needle: &str| {
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(o));
+        let e = stderr(o);
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(e.contains(needle), "{e}");
+    };
+    let sim = path("paper-simulation.toml").display().to_string();
+    let exp = path("paper-experiment.toml").display().to_string();
+    one_line_2(
+        &pvfc(&["sweep", &exp, "--samples", "2", "--seed", "1", "--out", out]),
+        "has no [sweep] table",
+    );
+    one_line_2(
+        &pvfc(&["sweep", &sim, "--samples", "0", "--seed", "1", "--out", out]),
+        "--samples",
+    );
+    one_line_2(&pvfc(&["sweep", &sim, "--samples", "3"]), "--seed");
+    one_line_2(
+        &pvfc(&["assumptions", &exp, "--out", out]),
+        "has no [sweep] table",
+    );
+    assert!(!Path::new(out).exists(), "nothing written on an error");
+
+    // The [sweep] table is checked like every other table.
+    let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
+    let cases = [
+        (
+            text.replace("position_tolerance = 0.002", "position_tolerance = -1"),
+            "sweep.position_tolerance = -1: must be a finite number > 0",
+        ),
+        (
+            text.replace(
+                "position_max = [0.25, 0.35, -1.35]",
+                "position_max = [-0.3, 0.35, -1.35]",
+            ),
+            "sweep.g_co.position_min[0] = -0.25: exceeds sweep.g_co.position_max[0] = -0.3",
+        ),
+        (
+            text.replace(
+                "rotation_radius = [0.0, 0.0, 1.5707963267948966]",
+                "rotation_radius = [0.0, 0.0, 4.0]",
+            ),
+            "sweep.g_co.rotation_radius[2] = 4: must be a number from 0 to 3.14",
+        ),
+        (
+            text.replace(
+                "laws = [\"passivity\", \"rhc\"]",
+                "laws = [\"rhc\", \"rhc\"]",
+            ),
+            "sweep.laws",
+        ),
+        (
+            text.replace("references = [\"constant\",", "references = [\"planned\","),
+            "sweep.references[0]",
+        ),
+        (
+            text.replace("[sweep.g_co]", "[sweep.g_co]\nrotation_scale = 1.0"),
+            "unknown field `rotation_scale`",
+        ),
+        (
+            text.replace("alpha = [1.0, 2.0,", "alpha = [-1.0, 2.0,"),
+            "sweep.assumptions.alpha[0] = -1: must be a finite number > 0",
+        ),
+    ];
+    for (i, (body, needle)) in cases.iter().enumerate() {
+        assert_ne!(body, &text, "case {i} changed nothing");
+        let f = dir.join(format!("case{i}.toml"));
+        std::fs::write(&f, body).unwrap();
+        let o = pvfc(&[
+            "sweep",
+            f.to_str().unwrap(),
+            "--samples",
+            "1",
+            "--seed",
+            "1",
+            "--out",
+            out,
+        ]);
+        one_line_2(&o, needle);
+        // A file position is given for a value of the file.
+        assert!(
+            stderr(&o).contains(&format!("case{i}.toml:")),
+            "{}",
+            stderr(&o)
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_assumption_study_lists_every_variant() {
+    if !four_points("the_assumption_study_lists_every_variant") {
+        return;
+    }
+    let o = Overrides {
+        duration: Some(0.05),
+        ..Overrides::default()
+    };
+    let sc = Scenario::load(&path("paper-simulation.toml"), &o).unwrap();
+    let plan = pvfc_sim::assumptions::plan(&sc).unwrap();
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| plan.run(&|| false, &|| {}))
+            .unwrap()
+    };
+    let a = run(1);
+    assert_eq!(as_map(a.files()), as_map(run(2).files()));
+    let table = a.table();
+    for needle in [
+        "| the paper | - | 10.3159 | 0.5826 | 0.5813 | 0.5799 |",
+        "| passivity gain K | I |",
+        "| lx = ly [px] | 1300 | not run: initial.g_co: camera.points[",
+        "| rhc.alpha [1/s] | 100 | = |",
+        "| initial estimate gbar(0) | p = [0, 0, -1.35]",
+    ] {
+        assert!(table.contains(needle), "{needle} not in\n{table}");
+    }
+}
