@@ -83,15 +83,17 @@ pub struct Study {
     records: Vec<RunRecord>,
 }
 
-/// The scenario with its checks run again (a changed value may leave the domain).
+/// The scenario with its checks run again (a changed value may leave the domain); the
+/// reason is the first error and the count of the others.
 fn checked(s: Scenario) -> Result<Scenario, String> {
     validation::validate(&problem(&s, &points_of(&s.camera), s.g_co0, s.g_bar0))
         .map(|_| s)
         .map_err(|e| {
-            e.0.iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join("; ")
+            let first = e.0.first().map_or_else(String::new, ToString::to_string);
+            match e.0.len() {
+                0 | 1 => first,
+                n => format!("{first} (and {} more)", n - 1),
+            }
         })
 }
 
@@ -179,6 +181,41 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
                 .validate()
                 .map(|()| s.clone())
                 .map_err(|e| format!("rhc.{} {}", e.field, e.requirement)),
+        });
+    }
+    for c in &study.combinations {
+        let mut s = sc.clone();
+        let mut parts = Vec::new();
+        if let Some(g) = &c.g_bar {
+            s.g_bar0 = g.pose();
+            parts.push(format!("gbar(0).p = {}", text::nums(&g.p)));
+        }
+        if let Some(k) = &c.passivity_gain {
+            s.passivity_gain = Some(*k);
+            parts.push(format!("K = {}", gain_name(sc, k)));
+        }
+        if let Some(a) = c.alpha {
+            s.rhc.alpha = a;
+            parts.push(format!("alpha = {}", text::num(a)));
+        }
+        let mut scenario = Ok(());
+        if let Some(l) = c.intrinsics {
+            parts.push(format!("lx = ly = {}", text::num(l)));
+            match CameraModel::new(&points_of(&sc.camera), l, l, *sc.camera.fov()) {
+                Ok(cam) => s.camera = cam,
+                Err(e) => scenario = Err(e.to_string()),
+            }
+        }
+        variants.push(Variant {
+            assumption: "combined",
+            value: parts.join(", "),
+            rows: Rows::All,
+            scenario: scenario.and_then(|()| {
+                s.rhc
+                    .validate()
+                    .map_err(|e| format!("rhc.{} {}", e.field, e.requirement))?;
+                checked(s)
+            }),
         });
     }
     let mut jobs = Vec::new();

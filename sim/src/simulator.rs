@@ -191,7 +191,7 @@ pub struct RunResult {
     /// The figures.
     pub summary: Summary,
     /// The samples kept: every period with [`run`], every [`Recording::keep_every`]-th and
-    /// the last with [`run_recorded`].
+    /// the last with [`run_recorded`] (none with [`Recording::summary_only`]).
     pub samples: Vec<Sample>,
     /// The final desired image `f(g_cd_f)`.
     pub f_final: Features,

@@ -133,6 +133,23 @@ pub struct AssumptionStudy {
     pub intrinsics: Vec<f64>,
     /// Horizon growth rates `rhc.alpha` (1/s) to try.
     pub alpha: Vec<f64>,
+    /// Several assumptions changed at once, each entry one variant (whole table).
+    pub combinations: Vec<Combination>,
+}
+
+/// One entry of `sweep.assumptions.combinations`: the values it gives replace the file's,
+/// the others stay.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Combination {
+    /// Initial estimate `gbar(0)`.
+    pub g_bar: Option<PoseSpec>,
+    /// Passivity gain diagonal.
+    pub passivity_gain: Option<[f64; 12]>,
+    /// `lx = ly` (px).
+    pub intrinsics: Option<f64>,
+    /// `rhc.alpha` (1/s).
+    pub alpha: Option<f64>,
 }
 
 /// `[sweep]`: the ranges a sweep draws from, the schemes it compares and what counts as
@@ -258,6 +275,24 @@ pub(crate) fn check(
         }
         for (i, &v) in a.alpha.iter().enumerate() {
             positive(&format!("sweep.assumptions.alpha[{i}]"), v)?;
+        }
+        for (i, c) in a.combinations.iter().enumerate() {
+            let key = |k: &str| format!("sweep.assumptions.combinations[{i}].{k}");
+            if let Some(spec) = &c.g_bar {
+                for k in 0..3 {
+                    finite(&key(&format!("g_bar.p[{k}]")), spec.p[k])?;
+                    finite(&key(&format!("g_bar.xi_theta[{k}]")), spec.xi_theta[k])?;
+                }
+            }
+            for (j, &v) in c.passivity_gain.iter().flatten().enumerate() {
+                positive(&key(&format!("passivity_gain[{j}]")), v)?;
+            }
+            if let Some(v) = c.intrinsics {
+                positive(&key("intrinsics"), v)?;
+            }
+            if let Some(v) = c.alpha {
+                positive(&key("alpha"), v)?;
+            }
         }
     }
     Ok(())
