@@ -7,8 +7,8 @@
 //! The schema is the configuration types themselves: `[weights]` is the model's generated
 //! parameter struct, `[planner]` the library's [`PlannerConfig`], `camera.fov` its [`Fov`],
 //! `[sensor]` the simulated camera's [`CameraConfig`], `[plant]` the robot's
-//! [`PlantConfig`] (all through serde), so a field added to one of them is a key of the
-//! file at once and the two cannot drift; `[rhc]` is the solver's [`Settings`] (its `tf` is
+//! [`PlantConfig`], the optional `[sweep]` the sweep's [`SweepConfig`] (all through serde),
+//! so a field added to one of them is a key of the file at once and the two cannot drift; `[rhc]` is the solver's [`Settings`] (its `tf` is
 //! spelled `horizon`, its `dt` is `time.dt`). The schema is strict: unknown keys
 //! are errors, every key is required except the few genuinely optional limits, and an array
 //! with more elements than its type holds is an error (serde's fixed-size arrays stop

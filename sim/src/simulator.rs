@@ -279,7 +279,7 @@ fn record_sample(
     if let Some(w) = recording.csv.as_deref_mut() {
         write_row(w, &sample).map_err(|e| SimError::Write(e.to_string()))?;
     }
-    if keep_every > 0 && (k % keep_every == 0 || last) {
+    if keep_every > 0 && (k.is_multiple_of(keep_every) || last) {
         samples.push(sample);
     }
     Ok(())

@@ -639,8 +639,9 @@ pub struct Tolerances {
 pub struct RunRecord {
     /// Outcome.
     pub outcome: Outcome,
-    /// Every feature inside the FOV at every period (`false` for a failed run that left it
-    /// before failing, `true` if it failed in view).
+    /// Every feature inside the FOV at every period (`true` for a failed run: a run that
+    /// stops early returns no summary, so its FOV history is not known; its outcome is the
+    /// failure).
     pub fov_kept: bool,
     /// The planner stalled.
     pub stalled: bool,
@@ -1238,4 +1239,48 @@ pub fn sweep_files(s: &Sweep) -> Files {
         files.push((name, svg.into_bytes()));
     }
     files
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_seeds_are_distinct_and_fixed() {
+        let seeds: std::collections::BTreeSet<u64> =
+            (0..10_000).map(|i| sample_seed(7, i)).collect();
+        assert_eq!(seeds.len(), 10_000);
+        assert_eq!(sample_seed(7, 3), sample_seed(7, 3));
+        assert_ne!(sample_seed(7, 3), sample_seed(8, 3));
+    }
+
+    #[test]
+    fn the_unit_ball_is_filled_uniformly() {
+        let mut rng = NoiseGenerator::new(1);
+        let v: Vec<Vector3<f64>> = (0..20_000).map(|_| unit_ball(&mut rng)).collect();
+        assert!(v.iter().all(|p| p.norm() <= 1.0));
+        // Uniform by volume: a fraction 1/8 lies within radius 1/2.
+        let inner = v.iter().filter(|p| p.norm() < 0.5).count() as f64 / v.len() as f64;
+        assert!((inner - 0.125).abs() < 0.01, "{inner}");
+        let mean: Vector3<f64> = v.iter().sum::<Vector3<f64>>() / v.len() as f64;
+        assert!(mean.norm() < 0.02, "{mean}");
+    }
+
+    #[test]
+    fn distributions_use_the_finite_values_by_nearest_rank() {
+        let d = Distribution::of([3.0, f64::NAN, 1.0, 2.0, 4.0, 5.0].into_iter());
+        assert_eq!(
+            (d.count, d.min, d.median, d.max, d.mean),
+            (5, 1.0, 3.0, 5.0, 3.0)
+        );
+        assert_eq!((d.p10, d.p90), (1.0, 5.0));
+        assert_eq!(Distribution::of(core::iter::empty()).count, 0);
+    }
+
+    #[test]
+    fn outcomes_are_ordered_failures_last() {
+        assert!(!Outcome::FovViolation.is_failure());
+        assert!(Outcome::SolverFailure.is_failure() && Outcome::OtherFailure.is_failure());
+        assert_eq!(Outcome::ALL.len(), 9);
+    }
 }

@@ -1,7 +1,7 @@
 //! `pvfc sweep` and `pvfc assumptions`: the same outputs for one seed whatever the thread
 //! count (rayon pools of 1 and 2 threads, byte for byte, wall times aside), failed runs
 //! counted and described, rejected draws counted, the `[sweep]` table's errors on one line
-//! with the key, and the command line's exit codes.
+//! with the key, the command line's exit codes, and SIGINT leaving the folder unchanged.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -323,12 +323,16 @@ fn command_line_and_file_errors_are_one_line_with_exit_2() {
             "unknown field `rotation_scale`",
         ),
         (
-            text.replace("alpha = [1.0, 2.0,", "alpha = [-1.0, 2.0,"),
-            "sweep.assumptions.alpha[0] = -1: must be a finite number > 0",
+            text.replace("alpha = [0.1, 0.3,", "alpha = [-0.1, 0.3,"),
+            "sweep.assumptions.alpha[0] = -0.1: must be a finite number > 0",
+        ),
+        (
+            text.replace("alpha = 0.1 },\n]", "alpha = 0.0 },\n]"),
+            "sweep.assumptions.combinations[3].alpha = 0: must be a finite number > 0",
         ),
     ];
     for (i, (body, needle)) in cases.iter().enumerate() {
-        assert_ne!(body, &text, "case {i} changed nothing");
+        assert!(body != &text, "case {i} changed nothing");
         let f = dir.join(format!("case{i}.toml"));
         std::fs::write(&f, body).unwrap();
         let o = pvfc(&[
@@ -377,10 +381,59 @@ fn the_assumption_study_lists_every_variant() {
     for needle in [
         "| the paper | - | 10.3159 | 0.5826 | 0.5813 | 0.5799 |",
         "| passivity gain K | I |",
-        "| lx = ly [px] | 1300 | not run: initial.g_co: camera.points[",
+        "| lx = ly [px] | 1200 | not run: target.g_cd: camera.points[0] projects to (240.00,",
+        "| combined | gbar(0).p = [0, 0, -1], K = I, alpha = 0.1 |",
         "| rhc.alpha [1/s] | 100 | = |",
         "| initial estimate gbar(0) | p = [0, 0, -1.35]",
     ] {
         assert!(table.contains(needle), "{needle} not in\n{table}");
     }
+}
+
+#[test]
+fn sigint_stops_a_sweep_and_leaves_the_folder_unchanged() {
+    if !four_points("sigint_stops_a_sweep_and_leaves_the_folder_unchanged") {
+        return;
+    }
+    let dir = scratch("sigint");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("sweep.json"), "old").unwrap();
+    let before = folder(&out);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(["sweep", path("paper-simulation.toml").to_str().unwrap()])
+        .args([
+            "--samples",
+            "2000",
+            "--seed",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+    let started = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(started.elapsed().as_secs() < 60, "the sweep did not stop");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    // Well within the time the 12000 runs would take.
+    assert!(started.elapsed().as_secs() < 10, "{:?}", started.elapsed());
+    assert_eq!(status.code(), Some(130));
+    assert_eq!(folder(&out), before);
+    let beside: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside, ["out"], "nothing left beside the folder");
+    let _ = std::fs::remove_dir_all(&dir);
 }
