@@ -30,7 +30,7 @@ use crate::simulator::RunResult;
 const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// Colours for series, in order (a colour-blind-safe palette).
-const PALETTE: [RGBColor; 8] = [
+pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(0x00, 0x72, 0xb2),
     RGBColor(0xd5, 0x5e, 0x00),
     RGBColor(0x00, 0x9e, 0x73),
@@ -40,7 +40,7 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(0x00, 0x00, 0x00),
     RGBColor(0xf0, 0xe4, 0x42),
 ];
-const INK: RGBColor = RGBColor(0x22, 0x22, 0x22);
+pub(crate) const INK: RGBColor = RGBColor(0x22, 0x22, 0x22);
 const GRID: RGBColor = RGBColor(0xdd, 0xdd, 0xdd);
 
 /// Drawing units per pixel shown. `plotters` places everything on whole units, so the
@@ -118,7 +118,7 @@ impl<R: Ranged<ValueType = f64>> Ranged for Ticked<R> {
 
 /// Marker shapes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Shape {
+pub(crate) enum Shape {
     /// Filled dot (start).
     Dot,
     /// Open square (end).
@@ -129,15 +129,15 @@ enum Shape {
 
 /// One line of a panel.
 #[derive(Clone, Debug)]
-struct Line {
-    points: Vec<(f64, f64)>,
-    color: RGBColor,
-    dashed: bool,
-    width: u32,
+pub(crate) struct Line {
+    pub(crate) points: Vec<(f64, f64)>,
+    pub(crate) color: RGBColor,
+    pub(crate) dashed: bool,
+    pub(crate) width: u32,
 }
 
 impl Line {
-    fn new(points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+    pub(crate) fn new(points: Vec<(f64, f64)>, color: RGBColor) -> Self {
         Self {
             points,
             color,
@@ -146,7 +146,7 @@ impl Line {
         }
     }
 
-    fn dashed(mut self) -> Self {
+    pub(crate) fn dashed(mut self) -> Self {
         self.dashed = true;
         self
     }
@@ -154,15 +154,15 @@ impl Line {
 
 /// A point marker in data coordinates.
 #[derive(Clone, Copy, Debug)]
-struct Mark {
-    at: (f64, f64),
-    shape: Shape,
-    color: RGBColor,
+pub(crate) struct Mark {
+    pub(crate) at: (f64, f64),
+    pub(crate) shape: Shape,
+    pub(crate) color: RGBColor,
 }
 
 /// A legend entry: a line sample or a marker, and its text.
 #[derive(Clone, Debug)]
-enum Key {
+pub(crate) enum Key {
     Line {
         text: String,
         color: RGBColor,
@@ -173,10 +173,12 @@ enum Key {
         shape: Shape,
         color: RGBColor,
     },
+    /// A line of text only (a count, a note on the data).
+    Note(String),
 }
 
 impl Key {
-    fn line(text: impl Into<String>, color: RGBColor, dashed: bool) -> Self {
+    pub(crate) fn line(text: impl Into<String>, color: RGBColor, dashed: bool) -> Self {
         Key::Line {
             text: text.into(),
             color,
@@ -186,28 +188,28 @@ impl Key {
 
     fn text(&self) -> &str {
         match self {
-            Key::Line { text, .. } | Key::Mark { text, .. } => text,
+            Key::Line { text, .. } | Key::Mark { text, .. } | Key::Note(text) => text,
         }
     }
 }
 
 /// One panel: a chart with its caption above and its legend below.
 #[derive(Clone, Debug, Default)]
-struct Panel {
-    title: String,
-    x_label: String,
-    y_label: String,
-    lines: Vec<Line>,
-    marks: Vec<Mark>,
+pub(crate) struct Panel {
+    pub(crate) title: String,
+    pub(crate) x_label: String,
+    pub(crate) y_label: String,
+    pub(crate) lines: Vec<Line>,
+    pub(crate) marks: Vec<Mark>,
     /// The field of view, drawn as a labelled rectangle.
-    fov: Option<Fov>,
-    log_y: bool,
+    pub(crate) fov: Option<Fov>,
+    pub(crate) log_y: bool,
     /// Same data units per pixel on both axes (image plots).
-    equal_aspect: bool,
-    x_range: Option<(f64, f64)>,
-    y_range: Option<(f64, f64)>,
+    pub(crate) equal_aspect: bool,
+    pub(crate) x_range: Option<(f64, f64)>,
+    pub(crate) y_range: Option<(f64, f64)>,
     /// Legend groups; each starts a new row.
-    legend: Vec<Vec<Key>>,
+    pub(crate) legend: Vec<Vec<Key>>,
 }
 
 /// A short number (the end time in the legend).
@@ -473,6 +475,10 @@ fn draw_legend(area: &Area, placed: &[Placed<'_>]) -> DrawResult {
             Key::Mark { shape, color, .. } => {
                 draw_mark(area, ((x0 + x1) / 2, y), *shape, *color)?;
             }
+            Key::Note(text) => {
+                area.draw(&Text::new(text.as_str(), (x0, y), &text_style))?;
+                continue;
+            }
         }
         area.draw(&Text::new(p.key.text(), (x1 + 8 * S, y), &text_style))?;
     }
@@ -698,7 +704,13 @@ impl Panel {
 
 /// Renders panels on a grid of `cols` columns, each `panel_w x panel_h` pixels, under a
 /// figure title.
-fn render(title: &str, panels: &[Panel], cols: usize, panel_w: u32, panel_h: u32) -> String {
+pub(crate) fn render(
+    title: &str,
+    panels: &[Panel],
+    cols: usize,
+    panel_w: u32,
+    panel_h: u32,
+) -> String {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
     let shown = (

@@ -8,8 +8,11 @@
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
 //! and field-of-view statistics), [`figures`] (the paper's figures, drawn with `plotters`),
 //! [`reproduce`] (all comparisons of Sections 4 and 5 and their tables), [`output`] (an
-//! output folder that is never half-written) and [`text`] (one-line messages).
+//! output folder that is never half-written), [`text`] (one-line messages), [`sweep`]
+//! (Monte Carlo field-of-view studies), [`assumptions`] (the study of the paper's unstated
+//! assumptions) and [`sweep_figures`] (the sweeps' figures, with the same plotting code).
 
+pub mod assumptions;
 pub mod figures;
 pub mod metrics;
 pub mod output;
@@ -19,6 +22,8 @@ pub mod reproduce;
 pub mod scenario;
 pub mod sensor;
 pub mod simulator;
+pub mod sweep;
+pub mod sweep_figures;
 pub mod text;
 pub mod validation;
 

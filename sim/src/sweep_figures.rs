@@ -1,0 +1,312 @@
+//! Figures of a sweep ([`crate::sweep`]): the success rate per scheme, histograms of the
+//! final errors, and the start of every sample against its outcome.
+//!
+//! Drawn with the paper figures' plotting code ([`crate::figures`]'s panels, lines, marks
+//! and legends on `plotters`), so they look alike and identical sweeps give identical
+//! files.
+
+use plotters::style::RGBColor;
+
+use crate::figures::{INK, Key, Line, Mark, PALETTE, Panel, Shape, render};
+use crate::scenario::LawKind;
+use crate::sweep::{Outcome, ReferenceKind, Scheme, Sweep};
+
+/// Histogram bins of `log10` of a final error: quarter decades over the whole decades the
+/// values span.
+const BINS_PER_DECADE: f64 = 4.0;
+
+/// Grey of the tolerance lines.
+const TOLERANCE: RGBColor = RGBColor(0x88, 0x88, 0x88);
+
+/// A scheme's colour names the reference; the receding-horizon law is drawn dashed.
+fn scheme_color(sch: &Scheme) -> RGBColor {
+    match sch.reference {
+        ReferenceKind::Constant => PALETTE[0],
+        ReferenceKind::Image => PALETTE[1],
+        ReferenceKind::Hybrid => PALETTE[2],
+    }
+}
+
+fn scheme_line(sch: &Scheme, points: Vec<(f64, f64)>) -> Line {
+    let l = Line::new(points, scheme_color(sch));
+    if sch.law == LawKind::Rhc {
+        l.dashed()
+    } else {
+        l
+    }
+}
+
+fn scheme_key(sch: &Scheme) -> Key {
+    Key::line(sch.label(), scheme_color(sch), sch.law == LawKind::Rhc)
+}
+
+/// The figures: `(file name, SVG)`.
+pub fn figures(s: &Sweep) -> Vec<(String, String)> {
+    vec![
+        ("success_rate.svg".into(), success_rate(s)),
+        ("final_error.svg".into(), final_error(s)),
+        ("start_outcome.svg".into(), start_outcome(s)),
+    ]
+}
+
+fn title(s: &Sweep, what: &str) -> String {
+    format!(
+        "{what}: sweep of {}, {} samples, seed {}",
+        s.scenario,
+        s.draws.samples.len(),
+        s.seed
+    )
+}
+
+/// The outline of a bar from `y = 0` to `top` centred on `x`, as a closed line.
+fn bar(x: f64, top: f64) -> Vec<(f64, f64)> {
+    let (a, b) = (x - 0.35, x + 0.35);
+    vec![(a, 0.0), (a, top), (b, top), (b, 0.0), (a, 0.0)]
+}
+
+/// Bars of the success rate and of the FOV-violation rate per scheme.
+fn success_rate(s: &Sweep) -> String {
+    let reports = s.reports();
+    let n = reports.len();
+    let runs = |k: usize| reports[k].runs.max(1) as f64;
+    let panel = |what: &str, rate: &dyn Fn(usize) -> f64| {
+        let lines = s
+            .schemes
+            .iter()
+            .enumerate()
+            .map(|(k, sch)| {
+                let mut l = Line::new(bar(k as f64 + 1.0, rate(k)), scheme_color(sch));
+                l.dashed = sch.law == LawKind::Rhc;
+                l
+            })
+            .collect();
+        let notes = reports
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                Key::Note(format!(
+                    "{}: {} {:.1} % ({} of {} runs succeed, {} leave the FOV)",
+                    k + 1,
+                    r.scheme,
+                    100.0 * rate(k),
+                    r.successes,
+                    r.runs,
+                    r.fov_violations
+                ))
+            })
+            .collect();
+        Panel {
+            title: what.into(),
+            x_label: "scheme (numbered below)".into(),
+            y_label: "fraction of runs".into(),
+            lines,
+            x_range: Some((0.4, n as f64 + 0.6)),
+            y_range: Some((0.0, 1.1)),
+            legend: vec![notes],
+            ..Panel::default()
+        }
+    };
+    let panels = [
+        panel(
+            "Success rate (converged, every feature in view, no stall, no failure)",
+            &|k| reports[k].successes as f64 / runs(k),
+        ),
+        panel("Runs in which a feature left the FOV", &|k| {
+            reports[k].fov_violations as f64 / runs(k)
+        }),
+    ];
+    render(&title(s, "Success rate per scheme"), &panels, 2, 640, 560)
+}
+
+/// Step line of a histogram of `log10 v` over `[lo, hi]` (decades) of the finite values;
+/// zeros and values below count in the first bin, values above in the last.
+fn histogram(values: impl Iterator<Item = f64>, lo: f64, hi: f64) -> Vec<(f64, f64)> {
+    let bins = (((hi - lo) * BINS_PER_DECADE) as usize).max(1);
+    let mut counts = vec![0usize; bins];
+    for v in values.filter(|v| v.is_finite()) {
+        let l = if v > 0.0 { v.log10() } else { lo };
+        let b = ((l - lo) * BINS_PER_DECADE).floor();
+        let b = if b.is_nan() {
+            0.0
+        } else {
+            b.clamp(0.0, (bins - 1) as f64)
+        };
+        counts[b as usize] += 1;
+    }
+    let mut pts = Vec::with_capacity(2 * bins + 2);
+    for (b, &c) in counts.iter().enumerate() {
+        let x0 = lo + b as f64 / BINS_PER_DECADE;
+        pts.push((x0, c as f64));
+        pts.push((x0 + 1.0 / BINS_PER_DECADE, c as f64));
+    }
+    pts
+}
+
+/// Histograms of the final position and rotation errors of the completed runs, per scheme,
+/// with the success tolerances.
+fn final_error(s: &Sweep) -> String {
+    let panel =
+        |what: &str, unit: &str, scale: f64, tol: f64, get: &dyn Fn(usize, usize) -> f64| {
+            let t = (scale * tol).log10();
+            let all = || {
+                (0..s.records.len())
+                    .flat_map(move |i| (0..s.schemes.len()).map(move |k| scale * get(i, k)))
+                    .filter(|v| v.is_finite() && *v > 0.0)
+                    .map(f64::log10)
+            };
+            let lo = all().fold(t, f64::min).floor().max(-16.0);
+            let hi = all().fold(t, f64::max).ceil().min(16.0).max(lo + 1.0);
+            let mut lines: Vec<Line> = s
+                .schemes
+                .iter()
+                .enumerate()
+                .map(|(k, sch)| {
+                    let vals = (0..s.records.len()).map(|i| scale * get(i, k));
+                    scheme_line(sch, histogram(vals, lo, hi))
+                })
+                .collect();
+            let top = lines
+                .iter()
+                .flat_map(|l| l.points.iter().map(|p| p.1))
+                .fold(1.0, f64::max);
+            lines.push(Line::new(vec![(t, 0.0), (t, top)], TOLERANCE).dashed());
+            let mut keys: Vec<Key> = s.schemes.iter().map(scheme_key).collect();
+            keys.push(Key::line("success tolerance", TOLERANCE, true));
+            Panel {
+                title: what.into(),
+                x_label: format!("log10 final error [{unit}]"),
+                y_label: "runs".into(),
+                lines,
+                x_range: Some((lo, hi)),
+                y_range: Some((0.0, 1.05 * top)),
+                legend: vec![
+                    keys,
+                    vec![
+                    Key::Note(
+                        "completed runs only, quarter-decade bins; dashed: receding-horizon law"
+                            .into(),
+                    ),
+                    Key::Note(
+                        "identical errors draw one line over another (with the planner and an \
+                         exact estimate both laws follow the plan alike)"
+                            .into(),
+                    ),
+                ],
+                ],
+                ..Panel::default()
+            }
+        };
+    let tol = &s.config;
+    let panels = [
+        panel(
+            "Final position error |p(g_cd_f^-1 g_co)|",
+            "mm",
+            1e3,
+            tol.position_tolerance,
+            &|i, k| s.records[i][k].final_position_error,
+        ),
+        panel(
+            "Final rotation error",
+            "deg",
+            1.0,
+            tol.rotation_tolerance_deg,
+            &|i, k| s.records[i][k].final_rotation_error_deg,
+        ),
+    ];
+    render(&title(s, "Final errors"), &panels, 2, 640, 560)
+}
+
+/// How an outcome is marked: success green dots, not converged blue squares, stalls
+/// orange squares, FOV violations red crosses, run failures black crosses.
+fn marker_style(o: Outcome) -> (Shape, RGBColor) {
+    match o {
+        Outcome::Success => (Shape::Dot, PALETTE[2]),
+        Outcome::NotConverged => (Shape::Square, PALETTE[0]),
+        Outcome::Stall => (Shape::Square, PALETTE[4]),
+        Outcome::FovViolation => (Shape::Cross, PALETTE[1]),
+        _ => (Shape::Cross, INK),
+    }
+}
+
+/// One panel per scheme: each sample's start (angle and distance to the target) marked by
+/// its outcome.
+fn start_outcome(s: &Sweep) -> String {
+    let starts: Vec<(f64, f64)> = s
+        .draws
+        .samples
+        .iter()
+        .map(|d| {
+            let (dist, angle) = s.start_offset(d);
+            (angle, dist)
+        })
+        .collect();
+    let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
+        let (lo, hi) = starts
+            .iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        if lo.is_finite() && hi > lo {
+            let pad = 0.05 * (hi - lo);
+            Some((lo - pad, hi + pad))
+        } else if lo.is_finite() {
+            Some((lo - 1.0, lo + 1.0))
+        } else {
+            None
+        }
+    };
+    let (xr, yr) = (range(&|p| p.0), range(&|p| p.1));
+    let panels: Vec<Panel> = s
+        .schemes
+        .iter()
+        .enumerate()
+        .map(|(k, sch)| {
+            let mut counts = [0usize; Outcome::ALL.len()];
+            let marks = starts
+                .iter()
+                .zip(&s.records)
+                .map(|(&at, r)| {
+                    let o = r[k].outcome;
+                    counts[Outcome::ALL.iter().position(|&a| a == o).unwrap_or(0)] += 1;
+                    let (shape, color) = marker_style(o);
+                    Mark { at, shape, color }
+                })
+                .collect();
+            let failures: usize = Outcome::ALL
+                .iter()
+                .zip(counts)
+                .filter(|(o, _)| o.is_failure())
+                .map(|(_, c)| c)
+                .sum();
+            let key = |text: String, o: Outcome| {
+                let (shape, color) = marker_style(o);
+                Key::Mark { text, shape, color }
+            };
+            Panel {
+                title: sch.label(),
+                x_label: "start angle to g_cd_f [deg]".into(),
+                y_label: "start distance to g_cd_f [m]".into(),
+                marks,
+                x_range: xr,
+                y_range: yr,
+                legend: vec![vec![
+                    key(format!("success {}", counts[0]), Outcome::Success),
+                    key(
+                        format!("not converged {}", counts[1]),
+                        Outcome::NotConverged,
+                    ),
+                    key(format!("stall {}", counts[2]), Outcome::Stall),
+                    key(
+                        format!("FOV violation {}", counts[3]),
+                        Outcome::FovViolation,
+                    ),
+                    key(format!("run failure {failures}"), Outcome::SolverFailure),
+                ]],
+                ..Panel::default()
+            }
+        })
+        .collect();
+    let cols = if panels.len() > 4 { 3 } else { 2 };
+    render(&title(s, "Start against outcome"), &panels, cols, 560, 480)
+}
