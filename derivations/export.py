@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """Export every model's CasADi functions as JSON tapes for the Rust code generator.
 
-    python derivations/export.py --out generated/export [--points 4]
+    python derivations/export.py --out generated/export [--c-out DIR]
 
-Run through `cargo xtask regen`, which also runs the generator. The output is
-byte-deterministic: fixed sampling seed, fixed key order, shortest round-trip floats.
+Run through `cargo xtask regen`, which also runs the generator. Besides one tape per
+model it writes `reference/camera_n<n>.json`: CasADi's stacked camera and navigation
+functions for several point counts, as fixtures only (no code is generated from them;
+the tests check the library's per-point combination against them). The output is
+byte-deterministic: fixed sampling seeds, fixed key order, shortest round-trip floats.
 """
 
 import argparse
@@ -27,6 +30,8 @@ from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # 
 MODELS = [visual_servo, visual_servo_depth, lq, camera]
 FIXTURE_POINTS = 24
 SEED = 20130101
+REFERENCE_SCHEMA = "pvfc-reference"
+REFERENCE_SCHEMA_VERSION = 1
 
 
 def arg_json(a):
@@ -113,6 +118,47 @@ def model_json(model):
     return "\n".join(lines)
 
 
+def reference_json(n):
+    """Schema `pvfc-reference` v1 (SCHEMA.md): one function's arguments and its fixtures."""
+    kernel, sampler = camera.reference(n)
+    fn = kernel.function()
+    rng = random.Random(f"{SEED}-camera-reference-{n}")
+    fixtures = []
+    for _ in range(camera.REFERENCE_FIXTURES):
+        point = sampler(rng)
+        outs = evaluate(fn, kernel, point)
+        ins = [point[a.name] for a in kernel.inputs]
+        fixtures.append(
+            '    {"inputs": [%s], "outputs": [%s]}'
+            % (", ".join(vector_json(v) for v in ins), ", ".join(vector_json(v) for v in outs))
+        )
+    lines = [
+        "{",
+        f'  "schema": "{REFERENCE_SCHEMA}",',
+        f'  "schema_version": {REFERENCE_SCHEMA_VERSION},',
+        f'  "casadi_version": "{ca.__version__}",',
+        f'  "name": "{kernel.name}",',
+        f'  "doc": {quote(kernel.doc)},',
+        f'  "points": {n},',
+        '  "inputs": [' + ", ".join(arg_json(a) for a in kernel.inputs) + "],",
+        '  "outputs": [' + ", ".join(arg_json(a) for a in kernel.outputs) + "],",
+        '  "fixtures": [',
+        ",\n".join(fixtures),
+        "  ]",
+        "}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_atomically(path, text):
+    # A temporary file first so a failed export never leaves half a file.
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
 def check_pinned_casadi():
     """The tapes and fixtures are only reproducible with the pinned CasADi."""
     here = os.path.dirname(os.path.abspath(__file__))
@@ -141,25 +187,22 @@ def main():
     check_pinned_casadi()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="directory for the <model>.json files")
-    parser.add_argument("--points", type=int, default=4, help="number of feature points (default 4)")
     parser.add_argument("--c-out", help="also write CasADi's own C code for every kernel here (benchmark reference)")
     args = parser.parse_args()
-    if args.points < 3:
-        parser.error(f"--points must be at least 3 (pose from image needs three points), got {args.points}")
     os.makedirs(args.out, exist_ok=True)
-    options = {"points": args.points}
-    models = [module.build(options) for module in MODELS]
+    models = [module.build({}) for module in MODELS]
     if args.c_out:
         write_casadi_c(models, args.c_out)
     for model in models:
         path = os.path.join(args.out, model.name + ".json")
-        text = model_json(model)
-        # Write to a temporary file first so a failed export never leaves half a file.
-        tmp = path + ".tmp"
-        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
+        write_atomically(path, model_json(model))
         print(f"exported {path} ({len(model.kernels)} functions)", file=sys.stderr)
+    reference_dir = os.path.join(args.out, "reference")
+    os.makedirs(reference_dir, exist_ok=True)
+    for n in camera.REFERENCE_POINTS:
+        path = os.path.join(reference_dir, f"camera_n{n}.json")
+        write_atomically(path, reference_json(n))
+        print(f"exported {path} (reference fixtures, {n} points)", file=sys.stderr)
 
 
 if __name__ == "__main__":

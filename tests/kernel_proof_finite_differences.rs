@@ -8,9 +8,9 @@
 //! norm-wise relative tolerance of 1e-6 keeps three orders of margin while a wrong term (a
 //! sign, a factor 2, a missing product) shows up at 1e-2 or more.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use pvfc_kernels::OcpModel;
-use pvfc_kernels::camera::{self, N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
+use pvfc_kernels::camera;
 use pvfc_kernels::visual_servo::{NU as VS_NU, NX as VS_NX};
 use pvfc_tests::{Rng, col_major, hat, relative_error, rotation_of, se3_exp};
 
@@ -163,11 +163,11 @@ fn lq_derivatives_match_finite_differences() {
     check_ocp::<pvfc_kernels::lq::Lq, 2, 1, 5>(&points);
 }
 
-/// A pose with every point at depth 1..1.6 m of either sign, and random intrinsics.
+/// A pose with its point at depth 1..1.6 m of either sign, and random intrinsics.
 struct CameraPoint {
     rotation: Matrix3<f64>,
     position: Vector3<f64>,
-    points: [f64; N_POINT_COORDS],
+    point: [f64; 3],
     intrinsics: [f64; 2],
 }
 
@@ -179,65 +179,61 @@ fn camera_points(seed: u64) -> Vec<CameraPoint> {
             CameraPoint {
                 rotation: rotation_of(&rng.unit_quaternion()),
                 position: Vector3::new(rng.range(-0.2, 0.2), rng.range(-0.2, 0.2), depth),
-                points: std::array::from_fn(|_| rng.range(-0.1, 0.1)),
+                point: std::array::from_fn(|_| rng.range(-0.1, 0.1)),
                 intrinsics: [rng.range(800.0, 1200.0), rng.range(800.0, 1200.0)],
             }
         })
         .collect()
 }
 
-fn project(rotation: &Matrix3<f64>, position: &Vector3<f64>, c: &CameraPoint) -> [f64; N_FEATURES] {
-    let mut f = [0.0; N_FEATURES];
-    camera::projection(
+fn project(rotation: &Matrix3<f64>, position: &Vector3<f64>, c: &CameraPoint) -> [f64; 2] {
+    let mut f = [0.0; 2];
+    camera::point_projection(
         &col_major(rotation),
         &(*position).into(),
-        &c.points,
+        &c.point,
         &c.intrinsics,
         &mut f,
     );
     f
 }
 
-/// J_L of eq. (23), written out: [[lx/z, 0, -lx x/z^2], [0, ly/z, -ly y/z^2]] R [I, -hat(p_oi)].
-fn jacobian_eq23(c: &CameraPoint) -> SMatrix<f64, N_FEATURES, 6> {
-    let mut j = SMatrix::<f64, N_FEATURES, 6>::zeros();
-    for i in 0..N_POINTS {
-        let po = Vector3::new(c.points[3 * i], c.points[3 * i + 1], c.points[3 * i + 2]);
-        let pc = c.rotation * po + c.position;
-        let (lx, ly) = (c.intrinsics[0], c.intrinsics[1]);
-        let proj = SMatrix::<f64, 2, 3>::new(
-            lx / pc.z,
-            0.0,
-            -lx * pc.x / (pc.z * pc.z),
-            0.0,
-            ly / pc.z,
-            -ly * pc.y / (pc.z * pc.z),
-        );
-        let mut lift = SMatrix::<f64, 3, 6>::zeros();
-        lift.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&Matrix3::identity());
-        lift.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat(&po)));
-        j.fixed_view_mut::<2, 6>(2 * i, 0)
-            .copy_from(&(proj * c.rotation * lift));
-    }
-    j
+/// One point's rows of J_L in eq. (23), written out:
+/// [[lx/z, 0, -lx x/z^2], [0, ly/z, -ly y/z^2]] R [I, -hat(p_oi)].
+fn jacobian_eq23(c: &CameraPoint) -> SMatrix<f64, 2, 6> {
+    let po = Vector3::from(c.point);
+    let pc = c.rotation * po + c.position;
+    let (lx, ly) = (c.intrinsics[0], c.intrinsics[1]);
+    let proj = SMatrix::<f64, 2, 3>::new(
+        lx / pc.z,
+        0.0,
+        -lx * pc.x / (pc.z * pc.z),
+        0.0,
+        ly / pc.z,
+        -ly * pc.y / (pc.z * pc.z),
+    );
+    let mut lift = SMatrix::<f64, 3, 6>::zeros();
+    lift.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&Matrix3::identity());
+    lift.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat(&po)));
+    proj * c.rotation * lift
 }
 
 #[test]
-fn image_jacobian_is_the_body_frame_derivative_of_the_projection() {
+fn point_jacobian_is_the_body_frame_derivative_of_the_projection() {
     for (k, c) in camera_points(3).iter().enumerate() {
-        let mut jac = [0.0; N_JACOBIAN];
-        camera::image_jacobian(
+        let mut jac = [0.0; 12];
+        camera::point_jacobian(
             &col_major(&c.rotation),
             &c.position.into(),
-            &c.points,
+            &c.point,
             &c.intrinsics,
             &mut jac,
         );
-        let generated = SMatrix::<f64, N_FEATURES, 6>::from_column_slice(&jac);
+        let generated = SMatrix::<f64, 2, 6>::from_column_slice(&jac);
 
         // d/d(eps) f(g exp(eps^)) by central differences with the exact exponential.
-        let mut fd = SMatrix::<f64, N_FEATURES, 6>::zeros();
+        let mut fd = SMatrix::<f64, 2, 6>::zeros();
         for j in 0..6 {
             let mut e = [0.0; 6];
             let side = |sign: f64, e: &mut [f64; 6]| {
@@ -246,341 +242,198 @@ fn image_jacobian_is_the_body_frame_derivative_of_the_projection() {
                 project(&(c.rotation * r), &(c.position + c.rotation * t), c)
             };
             let (fp, fm) = (side(1.0, &mut e), side(-1.0, &mut e));
-            for i in 0..N_FEATURES {
+            for i in 0..2 {
                 fd[(i, j)] = (fp[i] - fm[i]) / (2.0 * H);
             }
         }
         let err = relative_error(generated.as_slice(), fd.as_slice(), 1.0);
         assert!(
             err < FD_TOLERANCE,
-            "point {k}: J_L vs finite differences, relative error {err:e}"
+            "point {k}: J_i vs finite differences, relative error {err:e}"
         );
 
         let closed = jacobian_eq23(c);
         let err = relative_error(generated.as_slice(), closed.as_slice(), 1.0);
         assert!(
             err < 1e-13,
-            "point {k}: J_L vs eq. (23), relative error {err:e}"
+            "point {k}: J_i vs eq. (23), relative error {err:e}"
         );
     }
 }
 
-struct NavPoint {
-    features: [f64; N_FEATURES],
-    final_features: [f64; N_FEATURES],
-    fov: [f64; 4],
+/// One image coordinate with its final value strictly inside random bounds.
+struct TermPoint {
+    feature: f64,
+    final_feature: f64,
+    bounds: [f64; 2],
     kappa: f64,
-    gains: [f64; N_FEATURES],
+    gain: f64,
 }
 
-fn nav_points(seed: u64) -> Vec<NavPoint> {
+fn term_points(seed: u64) -> Vec<TermPoint> {
     let mut rng = Rng::new(seed);
-    (0..SAMPLES)
+    (0..4 * SAMPLES)
         .map(|k| {
-            let fov = [
-                -240.0 + rng.range(-20.0, 20.0),
-                240.0 + rng.range(-20.0, 20.0),
-                -320.0 + rng.range(-20.0, 20.0),
-                320.0 + rng.range(-20.0, 20.0),
-            ];
-            let inside = |rng: &mut Rng| -> [f64; N_FEATURES] {
-                std::array::from_fn(|j| {
-                    let (lo, hi) = if j % 2 == 0 {
-                        (fov[0], fov[1])
-                    } else {
-                        (fov[2], fov[3])
-                    };
-                    lo + (hi - lo) * rng.range(0.05, 0.95)
-                })
-            };
-            // Integer kappa (the paper's 2) and non-integer ones.
-            let kappa = if k % 2 == 0 { 2.0 } else { rng.range(1.0, 3.0) };
-            NavPoint {
-                features: inside(&mut rng),
-                final_features: inside(&mut rng),
-                fov,
-                kappa,
-                gains: std::array::from_fn(|_| rng.range(0.05, 0.2)),
+            let lo = rng.range(-400.0, 0.0);
+            let hi = lo + rng.range(100.0, 800.0);
+            let inside = |rng: &mut Rng| lo + (hi - lo) * rng.range(0.02, 0.98);
+            TermPoint {
+                feature: inside(&mut rng),
+                final_feature: inside(&mut rng),
+                bounds: [lo, hi],
+                // Integer kappa (the paper's 2) and non-integer ones.
+                kappa: if k % 2 == 0 { 2.0 } else { rng.range(1.0, 3.0) },
+                gain: rng.range(0.05, 0.2),
             }
         })
         .collect()
 }
 
-fn potential(n: &NavPoint, features: &[f64; N_FEATURES]) -> f64 {
-    let mut phi = [0.0];
-    camera::nav_potential(
-        features,
-        &n.final_features,
-        &n.fov,
-        &[n.kappa],
-        &n.gains,
-        &mut phi,
+/// `(s, k s, ds/df)` of the coordinate at `feature`.
+fn term(t: &TermPoint, feature: f64) -> [f64; 3] {
+    let (mut s, mut ks, mut slope) = ([0.0], [0.0], [0.0]);
+    camera::nav_term(
+        &[feature],
+        &[t.final_feature],
+        &t.bounds,
+        &[t.kappa],
+        &[t.gain],
+        &mut s,
+        &mut ks,
+        &mut slope,
     );
-    phi[0]
+    [s[0], ks[0], slope[0]]
 }
 
-/// grad phi of eq. (35), with eta^(2 kappa - 1) written eta (eta^2)^(kappa - 1).
-fn gradient_eq35(n: &NavPoint) -> SVector<f64, N_FEATURES> {
-    let eta = |f: &[f64; N_FEATURES], j: usize| {
-        let (lo, hi) = if j.is_multiple_of(2) {
-            (n.fov[0], n.fov[1])
-        } else {
-            (n.fov[2], n.fov[3])
-        };
-        (
-            2.0 * f[j] / (hi - lo) - (hi + lo) / (hi - lo),
-            2.0 / (hi - lo),
-        )
-    };
-    let k = n.kappa;
-    let mut s = SVector::<f64, N_FEATURES>::zeros();
-    let mut ds = SVector::<f64, N_FEATURES>::zeros();
-    for j in 0..N_FEATURES {
-        let (e, scale) = eta(&n.features, j);
-        let (ef, _) = eta(&n.final_features, j);
-        let e2k = (e * e).powf(k);
-        s[j] = (e - ef) / (1.0 - e2k).powf(1.0 / (2.0 * k));
-        ds[j] = scale * (1.0 - e * (e * e).powf(k - 1.0) * ef)
-            / (1.0 - e2k).powf((2.0 * k + 1.0) / (2.0 * k));
-    }
-    let phibar = 0.5
-        * (0..N_FEATURES)
-            .map(|j| n.gains[j] * s[j] * s[j])
-            .sum::<f64>();
-    SVector::from_fn(|j, _| ds[j] * n.gains[j] * s[j] / ((1.0 + phibar) * (1.0 + phibar)))
+/// `s` of eq. (31) and `ds/df`, eq. (35)'s factor, written out with eta^(2 kappa - 1) as
+/// eta (eta^2)^(kappa - 1).
+fn term_eq31_35(t: &TermPoint) -> (f64, f64) {
+    let [lo, hi] = t.bounds;
+    let eta = |v: f64| 2.0 * v / (hi - lo) - (hi + lo) / (hi - lo);
+    let (e, ef, k) = (eta(t.feature), eta(t.final_feature), t.kappa);
+    let e2k = (e * e).powf(k);
+    let s = (e - ef) / (1.0 - e2k).powf(1.0 / (2.0 * k));
+    let ds = 2.0 / (hi - lo) * (1.0 - e * (e * e).powf(k - 1.0) * ef)
+        / (1.0 - e2k).powf((2.0 * k + 1.0) / (2.0 * k));
+    (s, ds)
 }
 
 #[test]
-fn navigation_gradient_matches_finite_differences_and_eq35() {
-    for (k, n) in nav_points(5).iter().enumerate() {
-        let mut grad = [0.0; N_FEATURES];
-        camera::nav_gradient(
-            &n.features,
-            &n.final_features,
-            &n.fov,
-            &[n.kappa],
-            &n.gains,
-            &mut grad,
-        );
-        // phi is O(1) over pixel coordinates of O(100): a step of 1e-3 px keeps the
-        // truncation (h^2 |phi'''| ~ 1e-6 * 1e-6) and rounding (eps / h ~ 1e-13) far below
-        // the gradient's size of about 1e-3.
-        let fd = gradient_fd(&n.features, 1e-3, |f| potential(n, f));
-        let err = relative_error(&grad, &fd, 1e-3);
-        assert!(
-            err < FD_TOLERANCE,
-            "point {k}: grad phi vs finite differences, relative error {err:e}"
-        );
-        let closed = gradient_eq35(n);
-        let err = relative_error(&grad, closed.as_slice(), 1e-3);
+fn navigation_term_and_its_slope_match_eqs_31_and_35_and_finite_differences() {
+    for (k, t) in term_points(5).iter().enumerate() {
+        let [s, ks, slope] = term(t, t.feature);
+        let (s_eq, ds_eq) = term_eq31_35(t);
+        let err = relative_error(&[s, slope], &[s_eq, ds_eq], 1e-3);
         assert!(
             err < 1e-12,
-            "point {k}: grad phi vs eq. (35), relative error {err:e}"
+            "point {k}: s, ds/df vs eqs. (31), (35): {err:e}"
+        );
+        assert_eq!(ks, t.gain * s, "point {k}: k s");
+        // ds/df by central differences of s: h = 1e-3 px keeps the truncation (h^2 times the
+        // third derivative) and the rounding (1e-16 / h) far below the slope's ~1e-3 / px.
+        let fd = gradient_fd(&[t.feature], 1e-3, |f| term(t, f[0])[0])[0];
+        let err = relative_error(&[slope], &[fd], 1e-3);
+        assert!(
+            err < FD_TOLERANCE,
+            "point {k}: ds/df vs finite differences, relative error {err:e}"
         );
     }
 }
 
 #[test]
-fn navigation_potential_is_zero_exactly_at_the_goal() {
-    for n in nav_points(9) {
-        assert_eq!(potential(&n, &n.final_features), 0.0);
-        let mut grad = [1.0; N_FEATURES];
-        camera::nav_gradient(
-            &n.final_features,
-            &n.final_features,
-            &n.fov,
-            &[n.kappa],
-            &n.gains,
-            &mut grad,
-        );
+fn navigation_term_is_zero_exactly_at_the_goal() {
+    for t in term_points(9) {
+        let [s, ks, slope] = term(&t, t.final_feature);
+        assert_eq!((s, ks), (0.0, 0.0));
+        // The gradient (k s) ds/df vanishes with it; the slope itself does not.
+        assert!(slope.is_finite() && slope != 0.0);
+    }
+}
+
+#[test]
+fn navigation_map_and_its_derivative_match_the_closed_forms() {
+    let mut rng = Rng::new(21);
+    for k in 0..SAMPLES {
+        let phibar = if k == 0 { 0.0 } else { rng.range(0.0, 4.0) };
+        let (mut phi, mut phi_phibar) = ([0.0], [0.0]);
+        camera::nav_map(&[phibar], &mut phi, &mut phi_phibar);
+        assert!((phi[0] - phibar / (1.0 + phibar)).abs() < 1e-15, "{k}: phi");
         assert!(
-            grad.iter().all(|g| *g == 0.0),
-            "gradient at the goal: {grad:?}"
+            (phi_phibar[0] - 1.0 / ((1.0 + phibar) * (1.0 + phibar))).abs() < 1e-15,
+            "{k}: d phi / d phibar"
+        );
+        let fd = gradient_fd(&[phibar], H, |x| {
+            let mut phi = [0.0];
+            camera::nav_map(&[x[0]], &mut phi, &mut [0.0]);
+            phi[0]
+        });
+        let err = relative_error(&phi_phibar, &fd, 1e-3);
+        assert!(
+            err < FD_TOLERANCE,
+            "{k}: nav_map vs finite differences {err:e}"
         );
     }
 }
 
-/// One evaluation point of the hybrid navigation function: a camera pose, a final pose on
-/// the same side of the image plane, and a field of view that contains both images.
-struct HybridPoint {
-    camera: CameraPoint,
+/// A pose and a final pose for the pose energy of the hybrid navigation function.
+struct PosePair {
+    rotation: Matrix3<f64>,
+    position: Vector3<f64>,
     final_rotation: Matrix3<f64>,
     final_position: Vector3<f64>,
-    fov: [f64; 4],
-    kappa: f64,
-    gains: [f64; N_FEATURES],
-    pose_weight: f64,
 }
 
-/// The pinhole projection written out, independently of the generated kernel.
-fn project_by_hand(
-    rotation: &Matrix3<f64>,
-    position: &Vector3<f64>,
-    c: &CameraPoint,
-) -> [f64; N_FEATURES] {
-    let mut f = [0.0; N_FEATURES];
-    for i in 0..N_POINTS {
-        let po = Vector3::new(c.points[3 * i], c.points[3 * i + 1], c.points[3 * i + 2]);
-        let pc = rotation * po + position;
-        f[2 * i] = c.intrinsics[0] * pc.x / pc.z;
-        f[2 * i + 1] = c.intrinsics[1] * pc.y / pc.z;
-    }
-    f
-}
-
-fn hybrid_points(seed: u64) -> Vec<HybridPoint> {
+fn pose_pairs(seed: u64) -> Vec<PosePair> {
     let mut rng = Rng::new(seed);
-    camera_points(seed)
-        .into_iter()
-        .enumerate()
-        .map(|(k, camera)| {
-            let final_rotation = rotation_of(&rng.unit_quaternion());
-            let final_position = Vector3::new(
-                rng.range(-0.2, 0.2),
-                rng.range(-0.2, 0.2),
-                camera.position.z * rng.range(0.8, 1.2),
-            );
-            // The FOV reaches 5..60 px beyond the outermost feature of either image, so the
-            // potential is defined and the wall term (1 - eta^2k) is not negligible.
-            let mut both = project_by_hand(&camera.rotation, &camera.position, &camera).to_vec();
-            both.extend(project_by_hand(&final_rotation, &final_position, &camera));
-            let (xs, ys): (Vec<f64>, Vec<f64>) = both.chunks(2).map(|p| (p[0], p[1])).unzip();
-            let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
-            let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let fov = [
-                min(&xs) - rng.range(5.0, 60.0),
-                max(&xs) + rng.range(5.0, 60.0),
-                min(&ys) - rng.range(5.0, 60.0),
-                max(&ys) + rng.range(5.0, 60.0),
-            ];
-            HybridPoint {
-                camera,
-                final_rotation,
-                final_position,
-                fov,
-                kappa: if k % 2 == 0 { 2.0 } else { rng.range(1.0, 3.0) },
-                gains: std::array::from_fn(|_| rng.range(0.05, 0.2)),
-                // Zero (the paper's potential) on a few points, positive on the others.
-                pose_weight: if k % 5 == 0 {
-                    0.0
-                } else {
-                    rng.range(0.01, 2.0)
-                },
-            }
+    (0..SAMPLES)
+        .map(|_| PosePair {
+            rotation: rotation_of(&rng.unit_quaternion()),
+            position: Vector3::from(rng.normals::<3>(0.5)),
+            final_rotation: rotation_of(&rng.unit_quaternion()),
+            final_position: Vector3::from(rng.normals::<3>(0.5)),
         })
         .collect()
 }
 
-/// The hybrid potential written out: eqs. (30)-(33) on the projected image, plus
-/// beta (|p_err|^2 / 2 + (3 - tr R_err) / 2) for g_err = g_f^-1 g, through phibar / (1 + phibar).
-fn hybrid_by_hand(h: &HybridPoint, rotation: &Matrix3<f64>, position: &Vector3<f64>) -> f64 {
-    let f = project_by_hand(rotation, position, &h.camera);
-    let ff = project_by_hand(&h.final_rotation, &h.final_position, &h.camera);
-    let eta = |v: f64, j: usize| {
-        let (lo, hi) = if j.is_multiple_of(2) {
-            (h.fov[0], h.fov[1])
-        } else {
-            (h.fov[2], h.fov[3])
-        };
-        2.0 * v / (hi - lo) - (hi + lo) / (hi - lo)
-    };
-    let mut phibar = 0.0;
-    for j in 0..N_FEATURES {
-        let (e, ef) = (eta(f[j], j), eta(ff[j], j));
-        let s = (e - ef) / (1.0 - (e * e).powf(h.kappa)).powf(1.0 / (2.0 * h.kappa));
-        phibar += 0.5 * h.gains[j] * s * s;
-    }
-    let r_err = h.final_rotation.transpose() * rotation;
-    let p_err = h.final_rotation.transpose() * (position - h.final_position);
-    phibar += h.pose_weight * (0.5 * p_err.norm_squared() + 0.5 * (3.0 - r_err.trace()));
-    phibar / (1.0 + phibar)
-}
-
-fn hybrid_kernel(h: &HybridPoint) -> (f64, [f64; 6]) {
-    let (mut phi, mut grad) = ([0.0], [0.0; 6]);
-    camera::hybrid_nav(
-        &col_major(&h.camera.rotation),
-        &h.camera.position.into(),
-        &h.camera.points,
-        &h.camera.intrinsics,
-        &h.fov,
-        &[h.kappa],
-        &h.gains,
-        &col_major(&h.final_rotation),
-        &h.final_position.into(),
-        &[h.pose_weight],
-        &mut phi,
-        &mut grad,
+fn pose_energy(p: &PosePair, rotation: &Matrix3<f64>, position: &Vector3<f64>) -> (f64, [f64; 6]) {
+    let (mut e, mut g) = ([0.0], [0.0; 6]);
+    camera::pose_energy(
+        &col_major(rotation),
+        &(*position).into(),
+        &col_major(&p.final_rotation),
+        &p.final_position.into(),
+        &mut e,
+        &mut g,
     );
-    (phi[0], grad)
+    (e[0], g)
 }
 
 #[test]
-fn hybrid_navigation_gradient_is_the_body_frame_derivative_of_the_potential() {
-    for (k, h) in hybrid_points(13).iter().enumerate() {
-        let c = &h.camera;
-        let (phi, grad) = hybrid_kernel(h);
-        let by_hand = hybrid_by_hand(h, &c.rotation, &c.position);
+fn pose_energy_gradient_is_the_body_frame_derivative_of_the_energy() {
+    // E = |p_e|^2 / 2 + (3 - tr R_e) / 2 for g_e = g_f^-1 g = (R_e, p_e), whose body-frame
+    // gradient is [R_e^T p_e; sk(R_e)^vee].
+    for (k, p) in pose_pairs(17).iter().enumerate() {
+        let (energy, grad) = pose_energy(p, &p.rotation, &p.position);
+        let r_e = p.final_rotation.transpose() * p.rotation;
+        let p_e = p.final_rotation.transpose() * (p.position - p.final_position);
+        let by_hand = 0.5 * p_e.norm_squared() + 0.5 * (3.0 - r_e.trace());
         assert!(
-            (phi - by_hand).abs() < 1e-13,
-            "point {k}: phi' {phi} vs written out {by_hand}"
+            (energy - by_hand).abs() < 1e-13 * (1.0 + by_hand),
+            "point {k}: E"
         );
-        // d/d(eps) phi'(g exp(eps^)) by central differences with the exact exponential.
         let fd: [f64; 6] = gradient_fd(&[0.0; 6], H, |e| {
             let (r, t) = se3_exp(e);
-            hybrid_by_hand(h, &(c.rotation * r), &(c.position + c.rotation * t))
+            pose_energy(p, &(p.rotation * r), &(p.position + p.rotation * t)).0
         });
-        let err = relative_error(&grad, &fd, 1e-3);
+        let err = relative_error(&grad, &fd, 1.0);
         assert!(
             err < FD_TOLERANCE,
-            "point {k}: grad_V phi' vs finite differences, relative error {err:e}\n{grad:?}\n{fd:?}"
+            "point {k}: grad E vs finite differences, relative error {err:e}"
         );
-    }
-}
-
-#[test]
-fn hybrid_gradient_splits_into_the_image_chain_rule_and_the_pose_energy_gradient() {
-    // phi' = phibar' / (1 + phibar') with phibar' = phibar_img + beta E, so
-    // grad_V phi' = (J_L^T grad_f phibar_img + beta [R_e^T p_e; sk(R_e)^vee]) / (1 + phibar')^2
-    // for g_e = g_f^-1 g = (R_e, p_e); grad_f phibar_img = (1 + phibar_img)^2 grad_f phi, the
-    // latter from the paper's eq. (35) kernel. Every piece here is another kernel or a
-    // closed form, so a wrong chain rule or a transposed rotation in the hybrid shows.
-    for (k, h) in hybrid_points(17).iter().enumerate() {
-        let c = &h.camera;
-        let rot = col_major(&c.rotation);
-        let pos: [f64; 3] = c.position.into();
-        let f = project(&c.rotation, &c.position, c);
-        let ff = project(&h.final_rotation, &h.final_position, c);
-        let (mut phi_img, mut grad_img) = ([0.0], [0.0; N_FEATURES]);
-        let nav_args = (&[h.kappa], &h.gains);
-        camera::nav_potential(&f, &ff, &h.fov, nav_args.0, nav_args.1, &mut phi_img);
-        camera::nav_gradient(&f, &ff, &h.fov, nav_args.0, nav_args.1, &mut grad_img);
-        let phibar_img = phi_img[0] / (1.0 - phi_img[0]);
-        let mut jac = [0.0; N_JACOBIAN];
-        camera::image_jacobian(&rot, &pos, &c.points, &c.intrinsics, &mut jac);
-        let j = SMatrix::<f64, N_FEATURES, 6>::from_column_slice(&jac);
-        let image_part =
-            j.transpose() * SVector::<f64, N_FEATURES>::from(grad_img) * (1.0 + phibar_img).powi(2);
-        let r_e = h.final_rotation.transpose() * c.rotation;
-        let p_e = h.final_rotation.transpose() * (c.position - h.final_position);
-        let energy = 0.5 * p_e.norm_squared() + 0.5 * (3.0 - r_e.trace());
         let lin = r_e.transpose() * p_e;
         let sk = (r_e - r_e.transpose()) * 0.5;
-        let ang = Vector3::new(sk[(2, 1)], sk[(0, 2)], sk[(1, 0)]);
-        let total = phibar_img + h.pose_weight * energy;
-        let expected: [f64; 6] = std::array::from_fn(|i| {
-            let pose = if i < 3 { lin[i] } else { ang[i - 3] };
-            (image_part[i] + h.pose_weight * pose) / (1.0 + total).powi(2)
-        });
-        let (phi, grad) = hybrid_kernel(h);
-        assert!(
-            (phi - total / (1.0 + total)).abs() < 1e-13,
-            "point {k}: phi' {phi}"
-        );
-        let err = relative_error(&grad, &expected, 1e-3);
-        assert!(
-            err < 1e-10,
-            "point {k}: hybrid gradient vs its parts, relative error {err:e}"
-        );
+        let closed = [lin.x, lin.y, lin.z, sk[(2, 1)], sk[(0, 2)], sk[(1, 0)]];
+        let err = relative_error(&grad, &closed, 1.0);
+        assert!(err < 1e-13, "point {k}: grad E vs closed form {err:e}");
     }
 }

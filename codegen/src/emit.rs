@@ -129,6 +129,11 @@ struct ValueUses {
     divisor: Vec<usize>,
     /// How many live divisions divide by each value.
     divisions: Vec<usize>,
+    /// For a reciprocal (`INV`), the value it inverts (`usize::MAX` for every other
+    /// instruction).
+    inverse_of: Vec<usize>,
+    /// Whether a live reciprocal (`INV`) of each value is computed.
+    inverted: Vec<bool>,
     /// Whether each value is a product read exactly once, by an addition or subtraction (so
     /// the two can become one `mul_add`).
     fusable: Vec<bool>,
@@ -139,6 +144,8 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
     let mut def = vec![usize::MAX; work_size];
     let mut divisor = vec![usize::MAX; n];
     let mut divisions = vec![0usize; n];
+    let mut inverse_of = vec![usize::MAX; n];
+    let mut inverted = vec![false; n];
     let mut reads = vec![0usize; n];
     let mut read_by_sum = vec![false; n];
     for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
@@ -167,6 +174,13 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
             divisor[k] = def[b];
             divisions[def[b]] += 1;
         }
+        if let Instr::Unary {
+            op: Unary::Inv, a, ..
+        } = *instr
+        {
+            inverse_of[k] = def[a];
+            inverted[def[a]] = true;
+        }
         if let Some(slot) = instr.written_slot() {
             def[slot] = k;
         }
@@ -189,6 +203,8 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
     ValueUses {
         divisor,
         divisions,
+        inverse_of,
+        inverted,
         fusable,
     }
 }
@@ -201,11 +217,14 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
 /// product and a sum, exactly the tape's arithmetic, elsewhere. Negations needed to fold a
 /// subtraction in (`a b - c = mul_add(a, b, -c)`, `c - a b = mul_add(-a, b, c)`) are exact.
 ///
-/// One further rewrite is applied to the tape: a value that two or more divisions divide by gets
+/// One further rewrite is applied to the tape: a value that two or more divisions divide by,
+/// or that one division divides by while the tape also computes its reciprocal (`INV`), gets
 /// its reciprocal computed once, and those divisions become multiplications by it
-/// (`a / d` -> `a * (1 / d)`). A division takes several times as long as a multiplication
-/// and cannot overlap with the next one on most cores; CasADi's derivatives of a quotient
-/// divide by the same denominator repeatedly (`(a / d) / d` in the gradient of `a / d`). It
+/// (`a / d` -> `a * (1 / d)`; the `INV` is that same reciprocal). A division takes several
+/// times as long as a multiplication and cannot overlap with the next one on most cores;
+/// CasADi's derivatives of a quotient divide by the same denominator repeatedly (`(a / d) /
+/// d` in the gradient of `a / d`), and its derivative of `x^(1 / d)` divides by `d` next to
+/// the exponent's `1 / d`. It
 /// is the only place where the emitted arithmetic differs from the tape's on every target
 /// (the multiply-adds differ only where they are fused): each rewritten quotient carries
 /// one more rounding (relative change at most about 2^-52), within the
@@ -242,7 +261,7 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
                 op: Binary::Div,
                 a,
                 b,
-            } if uses.divisions[uses.divisor[k]] >= 2 => {
+            } if uses.divisions[uses.divisor[k]] >= 2 || uses.inverted[uses.divisor[k]] => {
                 let divisor = uses.divisor[k];
                 let r = match &reciprocal[divisor] {
                     Some(r) => r.clone(),
@@ -267,6 +286,25 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
                         Value::Temp(id)
                     }
                 });
+            }
+            Instr::Unary {
+                slot,
+                op: Unary::Inv,
+                a,
+            } if uses.divisions[uses.inverse_of[k]] >= 1 => {
+                // The reciprocal the rewritten divisions multiply by: computed once.
+                let value = uses.inverse_of[k];
+                let r = match &reciprocal[value] {
+                    Some(r) => r.clone(),
+                    None => {
+                        let r = fresh();
+                        let d = get(&slots, a);
+                        statements.push(quote!(let #r = 1.0 / #d;));
+                        reciprocal[value] = Some(r.clone());
+                        r
+                    }
+                };
+                slots[slot] = Some(Value::Temp(r));
             }
             Instr::Input { slot, arg, element } => {
                 used_inputs[arg] = true;

@@ -161,7 +161,7 @@ pub struct Export {
     pub kind: String,
     /// Description for the module doc comment.
     pub doc: String,
-    /// Export options (for example the number of feature points).
+    /// Export options (none of the current models has any).
     pub options: BTreeMap<String, i64>,
     /// Dimension constants emitted as `pub const`.
     pub constants: BTreeMap<String, usize>,
@@ -398,4 +398,94 @@ fn check_identifier(name: &str) -> std::result::Result<(), String> {
         return Err(format!("{name:?} is a Rust keyword"));
     }
     Ok(())
+}
+
+/// The schema name of the reference fixture files (`generated/export/reference/`).
+pub const REFERENCE_SCHEMA: &str = "pvfc-reference";
+/// The only reference schema version read here.
+pub const REFERENCE_SCHEMA_VERSION: u32 = 1;
+
+/// CasADi's evaluation of one function that no code is generated from: the stacked camera
+/// and navigation functions for one point count, against which the library's combination
+/// of the per-point kernels is checked (`derivations/SCHEMA.md`, schema `pvfc-reference`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reference {
+    /// Must be [`REFERENCE_SCHEMA`].
+    pub schema: String,
+    /// Must be [`REFERENCE_SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// CasADi version that produced the fixtures.
+    pub casadi_version: String,
+    /// Function name (`camera_n<points>`).
+    pub name: String,
+    /// What it is.
+    pub doc: String,
+    /// The number of feature points it stacks.
+    pub points: usize,
+    /// Inputs in call order.
+    pub inputs: Vec<Arg>,
+    /// Outputs in call order.
+    pub outputs: Vec<Arg>,
+    /// CasADi's evaluations.
+    pub fixtures: Vec<Fixture>,
+}
+
+impl Reference {
+    /// Reads and checks a reference file: schema, version, and every fixture's vectors of
+    /// the arguments' lengths.
+    pub fn load(path: &Path) -> Result<Reference> {
+        let source = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CodegenError::io(format!("reading {source}"), e))?;
+        let reference: Reference =
+            serde_json::from_str(&text).map_err(|e| CodegenError::Parse {
+                source: source.clone(),
+                message: e.to_string(),
+            })?;
+        let bad = |message: String| CodegenError::invalid(&source, None, None, message);
+        if reference.schema != REFERENCE_SCHEMA
+            || reference.schema_version != REFERENCE_SCHEMA_VERSION
+        {
+            return Err(bad(format!(
+                "schema {:?} version {}, expected {REFERENCE_SCHEMA:?} version {REFERENCE_SCHEMA_VERSION}",
+                reference.schema, reference.schema_version
+            )));
+        }
+        for (k, fixture) in reference.fixtures.iter().enumerate() {
+            for (values, args, what) in [
+                (&fixture.inputs, &reference.inputs, "inputs"),
+                (&fixture.outputs, &reference.outputs, "outputs"),
+            ] {
+                let lengths: Vec<usize> = values.iter().map(Vec::len).collect();
+                let expected: Vec<usize> = args.iter().map(Arg::len).collect();
+                if lengths != expected {
+                    return Err(bad(format!(
+                        "fixture {k}: {what} of lengths {lengths:?}, the arguments have {expected:?}"
+                    )));
+                }
+            }
+        }
+        Ok(reference)
+    }
+
+    /// Input `name` of fixture `k` (panics on an unknown name: a test's typo).
+    pub fn input(&self, k: usize, name: &str) -> Vec<f64> {
+        let i = self
+            .inputs
+            .iter()
+            .position(|a| a.name == name)
+            .unwrap_or_else(|| panic!("{}: no input `{name}`", self.name));
+        self.fixtures[k].inputs[i].iter().map(|n| n.0).collect()
+    }
+
+    /// Output `name` of fixture `k` (panics on an unknown name).
+    pub fn output(&self, k: usize, name: &str) -> Vec<f64> {
+        let i = self
+            .outputs
+            .iter()
+            .position(|a| a.name == name)
+            .unwrap_or_else(|| panic!("{}: no output `{name}`", self.name));
+        self.fixtures[k].outputs[i].iter().map(|n| n.0).collect()
+    }
 }

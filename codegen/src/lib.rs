@@ -11,4 +11,4 @@ pub mod root;
 pub mod tape;
 
 pub use error::{CodegenError, Result};
-pub use export::Export;
+pub use export::{Export, Reference};

@@ -12,18 +12,11 @@ use crate::error::{CodegenError, Result};
 use crate::export::Export;
 use crate::root::{GEN_DIR, models_module};
 
-/// The number of feature points the checked-in kernels are generated for: the paper's four.
-/// `--points N` regenerates for another count; it is never remembered, so a later plain
-/// `regen` (or `regen --check`) returns to this count.
-pub const DEFAULT_POINTS: i64 = 4;
-
 /// What `regen` is asked to do.
 #[derive(Debug, Clone, Default)]
 pub struct RegenOptions {
     /// Compare instead of writing.
     pub check: bool,
-    /// Feature point count; `None` means [`DEFAULT_POINTS`].
-    pub points: Option<i64>,
     /// Skip the Python export and generate Rust from the checked-in JSON only.
     pub skip_export: bool,
 }
@@ -32,13 +25,17 @@ pub struct RegenOptions {
 pub type FileSet = BTreeMap<PathBuf, String>;
 
 const EXPORT_DIR: &str = "generated/export";
+/// CasADi's stacked camera functions for several point counts, fixtures only: the export
+/// writes them, nothing is generated from them, the tests read them.
+const REFERENCE_DIR: &str = "generated/export/reference";
 const SRC_DIR: &str = GEN_DIR;
 const C_DIR: &str = "generated/casadi-c/c";
 const C_SRC_DIR: &str = "generated/casadi-c/src";
 
 /// The directories `regen` owns, with the file extension it manages in each. Derivation
 /// outputs first, then generator outputs.
-const EXPORT_OUTPUTS: [(&str, &str); 2] = [(EXPORT_DIR, "json"), (C_DIR, "c")];
+const EXPORT_OUTPUTS: [(&str, &str); 3] =
+    [(EXPORT_DIR, "json"), (REFERENCE_DIR, "json"), (C_DIR, "c")];
 const GENERATOR_OUTPUTS: [(&str, &str); 2] = [(SRC_DIR, "rs"), (C_SRC_DIR, "rs")];
 
 /// The Python interpreter: `$PVFC_PYTHON`, else the workspace's `.venv`, else `python3`.
@@ -54,9 +51,9 @@ pub fn python(root: &Path) -> PathBuf {
     }
 }
 
-/// Runs `derivations/export.py` into a fresh temporary directory and returns the JSON tapes
-/// and CasADi's C code.
-pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
+/// Runs `derivations/export.py` into a fresh temporary directory and returns the JSON tapes,
+/// the reference fixtures and CasADi's C code.
+pub fn run_export(root: &Path) -> Result<FileSet> {
     let out = std::env::temp_dir().join(format!("pvfc-export-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let python = python(root);
@@ -65,8 +62,6 @@ pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
         .arg(&script)
         .arg("--out")
         .arg(&out)
-        .arg("--points")
-        .arg(points.to_string())
         .arg("--c-out")
         .arg(out.join("c"))
         .status()
@@ -90,6 +85,11 @@ pub fn run_export(root: &Path, points: i64) -> Result<FileSet> {
             script.display()
         )));
     }
+    files.extend(read_dir_files(
+        &out.join("reference"),
+        "json",
+        Path::new(REFERENCE_DIR),
+    )?);
     files.extend(read_dir_files(&out.join("c"), "c", Path::new(C_DIR))?);
     let _ = std::fs::remove_dir_all(&out);
     Ok(files)
@@ -118,14 +118,15 @@ pub fn read_dir_files(dir: &Path, ext: &str, label_dir: &Path) -> Result<FileSet
 }
 
 /// Generates `generated/src/*.rs` and the CasADi C bindings from the export files (keyed by
-/// their workspace-relative path; files other than `.json` are ignored).
+/// their workspace-relative path; only the `.json` tapes directly in `generated/export/` are
+/// read, so the reference fixtures and the C code are ignored).
 pub fn generate(exports: &FileSet) -> Result<FileSet> {
     let mut parsed = Vec::new();
     let mut out = FileSet::new();
-    for (path, text) in exports
-        .iter()
-        .filter(|(p, _)| p.extension().and_then(|e| e.to_str()) == Some("json"))
-    {
+    for (path, text) in exports.iter().filter(|(p, _)| {
+        p.extension().and_then(|e| e.to_str()) == Some("json")
+            && p.parent() == Some(Path::new(EXPORT_DIR))
+    }) {
         let label = path.display().to_string();
         let export = Export::parse(text, &label)?;
         out.insert(
@@ -186,7 +187,6 @@ fn write_files(root: &Path, files: &FileSet, dir: &str, ext: &str) -> Result<usi
 
 /// Runs the regeneration; returns a human-readable summary.
 pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
-    let points = options.points.unwrap_or(DEFAULT_POINTS);
     let mut checked_in_exports = FileSet::new();
     for (dir, ext) in EXPORT_OUTPUTS {
         checked_in_exports.extend(read_dir_files(&root.join(dir), ext, Path::new(dir))?);
@@ -194,7 +194,7 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
     let fresh_exports = if options.skip_export {
         checked_in_exports.clone()
     } else {
-        run_export(root, points)?
+        run_export(root)?
     };
     if options.check {
         let mut stale = Vec::new();
@@ -210,16 +210,11 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
             stale.extend(stale_files(root, &sources, dir, ext)?);
         }
         if stale.is_empty() {
-            return Ok(format!("generated/ is current ({points} feature points)"));
+            return Ok("generated/ is current".to_string());
         }
         let list: Vec<String> = stale.iter().map(|p| format!("  {}", p.display())).collect();
-        let flag = if options.points.is_some() {
-            format!(" --points {points}")
-        } else {
-            String::new()
-        };
         return Err(CodegenError::Step(format!(
-            "stale generated files (not what the derivations and the generator produce now):\n{}\nrun `cargo xtask regen{flag}` and commit the result",
+            "stale generated files (not what the derivations and the generator produce now):\n{}\nrun `cargo xtask regen` and commit the result",
             list.join("\n")
         )));
     }
@@ -231,7 +226,5 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
     for (dir, ext) in GENERATOR_OUTPUTS {
         changed += write_files(root, &sources, dir, ext)?;
     }
-    Ok(format!(
-        "regenerated generated/ for {points} feature points: {changed} files changed"
-    ))
+    Ok(format!("regenerated generated/: {changed} files changed"))
 }

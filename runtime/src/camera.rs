@@ -1,37 +1,340 @@
 //! The pinhole camera as a geometric model (docs/notes/camera.md): projection (4) and image
-//! Jacobian (23) through the generated kernels, the field of view, and the least-squares
-//! pseudo-inverse the observer and the planner share. A sensor (noise, frame rate, latency)
-//! is the application's: the simulator has one.
+//! Jacobian (23) through the generated per-point kernels, the field of view, and the
+//! least-squares pseudo-inverse the observer and the planner share. A sensor (noise, frame
+//! rate, latency) is the application's: the simulator has one.
 //!
-//! The point count is fixed when the kernels are generated; everything here is sized by
-//! [`N_POINTS`] and [`N_FEATURES`], so regenerating with another `n` needs no edit.
+//! The number of points `n` is a run-time value, from [`MIN_POINTS`] up to a compile-time
+//! capacity `P` (the const parameter of [`CameraModel`], [`Features`] and
+//! [`ImageJacobian`], [`DEFAULT_CAPACITY`] unless named). Every buffer holds `P` points and
+//! uses the first `n`, so nothing allocates; the kernels are per point, so no kernel depends
+//! on `n`, and `J^T J` is 6x6 whatever `n` is.
 
 use core::fmt;
+use core::ops::{Deref, DerefMut, Sub};
 
-use nalgebra::{Matrix6, SMatrix, SVector, Vector3};
+use nalgebra::{Dyn, Matrix6, MatrixView, MatrixViewMut, SMatrix, U6, Vector3};
 
 use crate::se3::{Pose, Twist};
 
 use pvfc_kernels::camera as kernels;
 
 #[cfg(test)]
-mod reference;
+pub(crate) mod reference;
 
-pub use pvfc_kernels::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
+/// The point capacity of the library's types when none is named: 16 points, 32 features.
+/// A control period costs time linear in the points actually used (`n`), but every buffer
+/// is sized for the capacity (a [`Features`] is `16 P + 8` bytes, an [`ImageJacobian`]
+/// `96 P + 8`), so a larger capacity costs stack space and copies, not arithmetic. Name
+/// another one as the const parameter: `CameraModel::<32>::with_capacity(..)`.
+pub const DEFAULT_CAPACITY: usize = 16;
 
-pub(crate) use pvfc_kernels::camera::{hybrid_nav, nav_gradient, nav_potential};
+/// The fewest points the controller works with. The observer recovers the 6-DOF pose error
+/// by the least-squares solve with `J^T J = sum_i J_i^T J_i`, a sum of rank-2 blocks, which
+/// can be invertible only from three points on (2n >= 6); three non-collinear points give
+/// an invertible `J^T J` away from the degenerate poses (the camera on the cylinder through
+/// them), which [`normal_solve`] detects. The pose from three points is only locally unique
+/// (P3P has up to four solutions), which the observer and planner, both local, do not need;
+/// four or more points (the paper uses four) remove the ambiguity.
+pub const MIN_POINTS: usize = 3;
 
-// The generated kernels' sizes must be consistent with one another; checked at compile time
-// so a regenerated crate with a different `n` cannot silently misalign the buffers.
-const _: () = assert!(
-    N_FEATURES == 2 * N_POINTS && N_POINT_COORDS == 3 * N_POINTS && N_JACOBIAN == 6 * N_FEATURES
-);
+/// Per-feature values of up to `P` points: the stacked image features
+/// `[fx1, fy1, fx2, fy2, ...]` in pixels, or anything indexed like them (the planner's gains
+/// `K_s`). A fixed-capacity buffer (nalgebra storage, a `2 x P` matrix whose column `i` is
+/// point `i`) with a length of `2n`; it dereferences to the slice of its `2n` values, so it
+/// indexes and iterates like one.
+#[derive(Clone, Copy)]
+pub struct Features<const P: usize = DEFAULT_CAPACITY> {
+    data: SMatrix<f64, 2, P>,
+    points: usize,
+}
 
-/// Stacked image features `[fx1, fy1, fx2, fy2, ...]` in pixels.
-pub type Features = SVector<f64, N_FEATURES>;
+impl<const P: usize> Features<P> {
+    /// The capacity in points.
+    pub const CAPACITY: usize = P;
 
-/// Image Jacobian `J_L(g)` of eq. (23), `2n x 6`: `d f(g exp(eps^)) / d eps` at `eps = 0`.
-pub type ImageJacobian = SMatrix<f64, N_FEATURES, 6>;
+    /// `n` points' worth of zeros.
+    ///
+    /// # Panics
+    /// If `points > P` (the capacity is a type parameter, so this is a programming error;
+    /// [`Features::from_slice`] checks values of unknown length instead).
+    pub fn zeros(points: usize) -> Self {
+        assert!(
+            points <= P,
+            "{points} points exceed the capacity of {P} points"
+        );
+        Self {
+            data: SMatrix::zeros(),
+            points,
+        }
+    }
+
+    /// `n` points' worth of one value (a uniform gain, for instance).
+    ///
+    /// # Panics
+    /// If `points > P`, as [`Features::zeros`].
+    pub fn repeat(points: usize, value: f64) -> Self {
+        let mut f = Self::zeros(points);
+        f.fill(value);
+        f
+    }
+
+    /// The values `[fx1, fy1, ...]`: an even number, at most `2 P`.
+    pub fn from_slice(values: &[f64]) -> Result<Self, CameraError> {
+        if !values.len().is_multiple_of(2) || values.len() > 2 * P {
+            return Err(CameraError::FeatureCount {
+                got: values.len(),
+                expected: None,
+                capacity: P,
+            });
+        }
+        let mut f = Self::zeros(values.len() / 2);
+        f.copy_from_slice(values);
+        Ok(f)
+    }
+
+    /// The number of points `n` (half the number of values).
+    pub fn points(&self) -> usize {
+        self.points
+    }
+
+    /// The values as a slice of `2n`.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.data.as_slice()[..2 * self.points]
+    }
+
+    /// The values as a mutable slice of `2n`.
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        &mut self.data.as_mut_slice()[..2 * self.points]
+    }
+
+    /// `(fx, fy)` of point `i`.
+    ///
+    /// # Panics
+    /// If `i >= n`.
+    pub fn point(&self, i: usize) -> (f64, f64) {
+        assert!(i < self.points, "point {i} of {}", self.points);
+        (self.data[(0, i)], self.data[(1, i)])
+    }
+
+    /// The values as a nalgebra column vector view (`2n x 1`), for linear algebra.
+    pub fn as_vector(&self) -> MatrixView<'_, f64, Dyn, nalgebra::U1> {
+        MatrixView::from_slice_generic(self.as_slice(), Dyn(2 * self.points), nalgebra::U1)
+    }
+
+    /// `max |value|` (0 for no points).
+    pub fn amax(&self) -> f64 {
+        self.iter().fold(0.0, |m, v| m.max(v.abs()))
+    }
+
+    /// The Euclidean norm.
+    pub fn norm(&self) -> f64 {
+        self.as_vector().norm()
+    }
+}
+
+impl<const P: usize> Deref for Features<P> {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        self.as_slice()
+    }
+}
+
+impl<const P: usize> DerefMut for Features<P> {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        self.as_mut_slice()
+    }
+}
+
+impl<const P: usize> PartialEq for Features<P> {
+    fn eq(&self, other: &Self) -> bool {
+        self.as_slice() == other.as_slice()
+    }
+}
+
+impl<const P: usize> fmt::Debug for Features<P> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
+impl<const P: usize> Sub for Features<P> {
+    type Output = Features<P>;
+
+    /// The difference of two images of the same point count.
+    ///
+    /// # Panics
+    /// If the point counts differ.
+    fn sub(mut self, rhs: Features<P>) -> Features<P> {
+        assert_eq!(
+            self.points, rhs.points,
+            "feature vectors of different sizes"
+        );
+        for (o, r) in self.iter_mut().zip(rhs.iter()) {
+            *o -= r;
+        }
+        self
+    }
+}
+
+impl<const P: usize> Sub for &Features<P> {
+    type Output = Features<P>;
+    fn sub(self, rhs: &Features<P>) -> Features<P> {
+        *self - *rhs
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<const P: usize> serde::Serialize for Features<P> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.iter())
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de, const P: usize> serde::Deserialize<'de> for Features<P> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_seq(FeaturesVisitor::<P>)
+    }
+}
+
+/// Reads an array of at most `2 P` numbers, two per point.
+#[cfg(feature = "serde")]
+pub(crate) struct FeaturesVisitor<const P: usize>;
+
+#[cfg(feature = "serde")]
+impl<'de, const P: usize> serde::de::Visitor<'de> for FeaturesVisitor<P> {
+    type Value = Features<P>;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "an array of an even number of values (two per point), at most {} ({P} points, the controller's capacity)",
+            2 * P
+        )
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut values = [0.0; 2];
+        let mut f = Features::<P>::zeros(0);
+        let mut len = 0usize;
+        while let Some(v) = seq.next_element::<f64>()? {
+            if len >= 2 * P {
+                return Err(serde::de::Error::invalid_length(len + 1, &self));
+            }
+            values[len % 2] = v;
+            len += 1;
+            if len.is_multiple_of(2) {
+                f.points += 1;
+                f.as_mut_slice()[len - 2..].copy_from_slice(&values);
+            }
+        }
+        if !len.is_multiple_of(2) {
+            return Err(serde::de::Error::invalid_length(len, &self));
+        }
+        Ok(f)
+    }
+}
+
+/// Image Jacobian `J_L(g)` of eq. (23), `2n x 6`: `d f(g exp(eps^)) / d eps` at `eps = 0`,
+/// for up to `P` points. Stored column-major in a fixed-capacity buffer (the first `12 n`
+/// values of a nalgebra `12 x P` matrix), viewed as a `2n x 6` nalgebra matrix.
+#[derive(Clone, Copy)]
+pub struct ImageJacobian<const P: usize = DEFAULT_CAPACITY> {
+    data: SMatrix<f64, 12, P>,
+    points: usize,
+}
+
+impl<const P: usize> ImageJacobian<P> {
+    /// A zero Jacobian of `n` points.
+    ///
+    /// # Panics
+    /// If `points > P`.
+    pub fn zeros(points: usize) -> Self {
+        assert!(
+            points <= P,
+            "{points} points exceed the capacity of {P} points"
+        );
+        Self {
+            data: SMatrix::zeros(),
+            points,
+        }
+    }
+
+    /// The number of points `n` (half the number of rows).
+    pub fn points(&self) -> usize {
+        self.points
+    }
+
+    /// The `2n x 6` matrix as a nalgebra view.
+    pub fn view(&self) -> MatrixView<'_, f64, Dyn, U6> {
+        let rows = 2 * self.points;
+        MatrixView::from_slice_generic(&self.data.as_slice()[..6 * rows], Dyn(rows), U6)
+    }
+
+    /// The `2n x 6` matrix as a mutable nalgebra view.
+    pub fn view_mut(&mut self) -> MatrixViewMut<'_, f64, Dyn, U6> {
+        let rows = 2 * self.points;
+        MatrixViewMut::from_slice_generic(&mut self.data.as_mut_slice()[..6 * rows], Dyn(rows), U6)
+    }
+
+    /// `J^T r` for a feature-space vector `r` of the same point count (the columns' dot
+    /// products with `r`, in row order).
+    ///
+    /// # Panics
+    /// If the point counts differ.
+    pub fn tr_mul(&self, r: &Features<P>) -> Twist {
+        assert_eq!(self.points, r.points, "J^T r of different sizes");
+        self.view().tr_mul(&r.as_vector())
+    }
+
+    /// `J^T J`, 6x6 whatever `n`: the columns' dot products over the `2n` rows, each entry
+    /// of the upper triangle computed once and mirrored (`J^T J` is exactly symmetric, as
+    /// `a_k b_k = b_k a_k`).
+    pub fn gram(&self) -> Matrix6<f64> {
+        let v = self.view();
+        let mut m = Matrix6::zeros();
+        for i in 0..6 {
+            for k in i..6 {
+                let d = v.column(i).dot(&v.column(k));
+                m[(i, k)] = d;
+                m[(k, i)] = d;
+            }
+        }
+        m
+    }
+
+    /// `J v`: the feature velocity of the body twist `v`.
+    pub fn apply(&self, v: &Twist) -> Features<P> {
+        let mut out = Features::zeros(self.points);
+        let j = self.view();
+        for (row, o) in out.iter_mut().enumerate() {
+            *o = j.row(row).transpose().dot(v);
+        }
+        out
+    }
+
+    /// Writes point `i`'s 2x6 block (column-major, as the kernel gives it) into rows
+    /// `2i, 2i + 1`.
+    fn set_block(&mut self, i: usize, block: &[f64; 12]) {
+        let rows = 2 * self.points;
+        let columns = self.data.as_mut_slice()[..6 * rows].chunks_exact_mut(rows);
+        for (column, pair) in columns.zip(block.as_chunks::<2>().0) {
+            column[2 * i..2 * i + 2].copy_from_slice(pair);
+        }
+    }
+}
+
+impl<const P: usize> PartialEq for ImageJacobian<P> {
+    fn eq(&self, other: &Self) -> bool {
+        self.view() == other.view()
+    }
+}
+
+impl<const P: usize> fmt::Debug for ImageJacobian<P> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&self.view(), f)
+    }
+}
 
 /// Field of view: the open rectangle `x_min < fx < x_max`, `y_min < fy < y_max` in pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -54,6 +357,16 @@ impl Fov {
         [self.x_min, self.x_max, self.y_min, self.y_max]
     }
 
+    /// `[min, max]` along feature coordinate `j` (even: x, odd: y), as the navigation
+    /// kernels take it.
+    pub fn bounds(&self, j: usize) -> [f64; 2] {
+        if j.is_multiple_of(2) {
+            [self.x_min, self.x_max]
+        } else {
+            [self.y_min, self.y_max]
+        }
+    }
+
     /// Signed distance in pixels from one feature to the nearest edge; negative outside.
     pub fn point_margin(&self, fx: f64, fy: f64) -> f64 {
         let mx = (fx - self.x_min).min(self.x_max - fx);
@@ -62,25 +375,32 @@ impl Fov {
     }
 
     /// Smallest [`Fov::point_margin`] over all features: positive iff all are visible.
-    pub fn margin(&self, f: &Features) -> f64 {
-        (0..N_POINTS)
+    pub fn margin<const P: usize>(&self, f: &Features<P>) -> f64 {
+        (0..f.points())
             .map(|i| self.point_margin(f[2 * i], f[2 * i + 1]))
             .fold(f64::INFINITY, f64::min)
     }
 
     /// Normalised coordinates `eta` of eq. (30): the FOV maps onto `(-1, 1)` per coordinate.
-    pub fn eta(&self, f: &Features) -> Features {
-        let mut eta = Features::zeros();
-        for i in 0..N_POINTS {
-            eta[2 * i] = normalise(f[2 * i], self.x_min, self.x_max);
-            eta[2 * i + 1] = normalise(f[2 * i + 1], self.y_min, self.y_max);
+    pub fn eta<const P: usize>(&self, f: &Features<P>) -> Features<P> {
+        let mut eta = *f;
+        for (e, v) in eta.iter_mut().zip(self.etas(f)) {
+            *e = v;
         }
         eta
     }
 
+    /// The values of [`Fov::eta`], one by one, without a copy of the image.
+    pub fn etas<'a>(&'a self, f: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+        f.iter().enumerate().map(|(j, &v)| {
+            let [lo, hi] = self.bounds(j);
+            normalise(v, lo, hi)
+        })
+    }
+
     /// `max |eta|`: 1 on the FOV boundary, 0 at its centre.
-    pub fn max_abs_eta(&self, f: &Features) -> f64 {
-        self.eta(f).amax()
+    pub fn max_abs_eta<const P: usize>(&self, f: &Features<P>) -> f64 {
+        self.etas(f).fold(0.0, |m, e| m.max(e.abs()))
     }
 }
 
@@ -91,12 +411,24 @@ fn normalise(v: f64, lo: f64, hi: f64) -> f64 {
 /// Errors of the camera model.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CameraError {
-    /// The configuration gives a number of points the kernels were not generated for.
+    /// A number of points outside `MIN_POINTS..=P`.
     PointCount {
-        /// Points in the configuration.
+        /// Points given.
         got: usize,
-        /// [`N_POINTS`].
-        expected: usize,
+        /// [`MIN_POINTS`].
+        min: usize,
+        /// The capacity `P`.
+        capacity: usize,
+    },
+    /// A feature vector of the wrong length: odd, above the capacity, or not two values per
+    /// point of the camera model it meets.
+    FeatureCount {
+        /// Values given.
+        got: usize,
+        /// `2n` of the camera model, when there is one.
+        expected: Option<usize>,
+        /// The capacity `P` in points.
+        capacity: usize,
     },
     /// A point's depth reached zero or changed sign relative to the first measurement,
     /// after which the projection is meaningless.
@@ -121,9 +453,27 @@ pub enum CameraError {
 impl fmt::Display for CameraError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CameraError::PointCount { got, expected } => write!(
+            CameraError::PointCount { got, min, capacity } => write!(
                 f,
-                "points: {got} given, but the kernels were generated for {expected}"
+                "{got} points given; {min} to {capacity} are supported ({min}: the fewest that \
+                 fix a pose; {capacity}: the controller's capacity)"
+            ),
+            CameraError::FeatureCount {
+                got,
+                expected: Some(expected),
+                ..
+            } => write!(
+                f,
+                "{got} feature values given, {expected} expected (two per point)"
+            ),
+            CameraError::FeatureCount {
+                got,
+                expected: None,
+                capacity,
+            } => write!(
+                f,
+                "{got} feature values given: two per point are needed, at most {} ({capacity} points)",
+                2 * capacity
             ),
             CameraError::Depth {
                 point,
@@ -151,15 +501,18 @@ const PIVOT_RATIO_MIN: f64 = 1e-12;
 
 /// Least-squares twist `J^+ r = (J^T J)^-1 J^T r` by a Cholesky solve of the normal equations
 /// (6x6, on the stack); an error if `J^T J` is singular.
-pub fn pseudo_inverse_apply(j: &ImageJacobian, r: &Features) -> Result<Twist, CameraError> {
+pub fn pseudo_inverse_apply<const P: usize>(
+    j: &ImageJacobian<P>,
+    r: &Features<P>,
+) -> Result<Twist, CameraError> {
     normal_solve(j, &j.tr_mul(r))
 }
 
 /// `(J^T J)^-1 b` by a Cholesky solve (6x6, on the stack): the metric in which the planner
 /// turns a gradient over body twists into a velocity. `pseudo_inverse_apply` is this with
 /// `b = J^T r`. An error if `J^T J` is singular or numerically rank deficient.
-pub fn normal_solve(j: &ImageJacobian, b: &Twist) -> Result<Twist, CameraError> {
-    let jtj: Matrix6<f64> = j.tr_mul(j);
+pub fn normal_solve<const P: usize>(j: &ImageJacobian<P>, b: &Twist) -> Result<Twist, CameraError> {
+    let jtj = j.gram();
     let Some(ch) = jtj.cholesky() else {
         return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
     };
@@ -176,45 +529,73 @@ pub fn normal_solve(j: &ImageJacobian, b: &Twist) -> Result<Twist, CameraError> 
     Ok(ch.solve(b))
 }
 
-/// Geometry of the camera and the target: `n` object points, the intrinsics `lx, ly` and the
-/// field of view. All evaluations go through the generated kernels.
+/// Geometry of the camera and the target: `n` object points (`MIN_POINTS <= n <= P`), the
+/// intrinsics `lx, ly` and the field of view. All evaluations go through the generated
+/// per-point kernels, point by point in order.
 #[derive(Clone, Debug, PartialEq)]
-pub struct CameraModel {
-    points: [f64; N_POINT_COORDS],
+pub struct CameraModel<const P: usize = DEFAULT_CAPACITY> {
+    points: [[f64; 3]; P],
+    n: usize,
     intrinsics: [f64; 2],
     fov: Fov,
 }
 
 impl CameraModel {
-    /// Builds the model; `points` are `p_oi` in the object frame and must number [`N_POINTS`].
+    /// Builds the model at the [`DEFAULT_CAPACITY`]: `points` are `p_oi` in the object
+    /// frame, from [`MIN_POINTS`] to [`DEFAULT_CAPACITY`] of them.
+    /// [`CameraModel::with_capacity`] builds one of another capacity.
     pub fn new(points: &[[f64; 3]], lx: f64, ly: f64, fov: Fov) -> Result<Self, CameraError> {
-        if points.len() != N_POINTS {
+        Self::with_capacity(points, lx, ly, fov)
+    }
+}
+
+impl<const P: usize> CameraModel<P> {
+    /// The capacity in points.
+    pub const CAPACITY: usize = P;
+
+    /// Builds the model with capacity `P` (`CameraModel::<32>::with_capacity(..)`): from
+    /// [`MIN_POINTS`] to `P` points.
+    pub fn with_capacity(
+        points: &[[f64; 3]],
+        lx: f64,
+        ly: f64,
+        fov: Fov,
+    ) -> Result<Self, CameraError> {
+        if points.len() < MIN_POINTS || points.len() > P {
             return Err(CameraError::PointCount {
                 got: points.len(),
-                expected: N_POINTS,
+                min: MIN_POINTS,
+                capacity: P,
             });
         }
-        let mut flat = [0.0; N_POINT_COORDS];
-        for (dst, src) in flat.chunks_exact_mut(3).zip(points) {
-            dst.copy_from_slice(src);
-        }
+        let mut stored = [[0.0; 3]; P];
+        stored[..points.len()].copy_from_slice(points);
         Ok(Self {
-            points: flat,
+            points: stored,
+            n: points.len(),
             intrinsics: [lx, ly],
             fov,
         })
     }
 
-    /// Object point `p_oi`.
-    pub fn point(&self, i: usize) -> Option<Vector3<f64>> {
-        self.points
-            .get(3 * i..3 * i + 3)
-            .map(|s| Vector3::new(s[0], s[1], s[2]))
+    /// The number of points `n`.
+    pub fn point_count(&self) -> usize {
+        self.n
     }
 
-    /// The object points flattened as the kernels take them.
-    pub fn points_flat(&self) -> &[f64; N_POINT_COORDS] {
-        &self.points
+    /// The number of feature values `2n`.
+    pub fn feature_count(&self) -> usize {
+        2 * self.n
+    }
+
+    /// Object point `p_oi`.
+    pub fn point(&self, i: usize) -> Option<Vector3<f64>> {
+        self.points().get(i).map(|p| Vector3::from(*p))
+    }
+
+    /// The `n` object points.
+    pub fn points(&self) -> &[[f64; 3]] {
+        &self.points[..self.n]
     }
 
     /// `[lx, ly]` in pixels.
@@ -227,32 +608,32 @@ impl CameraModel {
         &self.fov
     }
 
-    /// Depths `z_i` of the points in the camera frame for the relative pose `g_co`.
-    pub fn depths(&self, g_co: &Pose) -> [f64; N_POINTS] {
-        let mut z = [0.0; N_POINTS];
-        for (i, zi) in z.iter_mut().enumerate() {
-            let q = Vector3::new(
-                self.points[3 * i],
-                self.points[3 * i + 1],
-                self.points[3 * i + 2],
-            );
-            *zi = g_co.transform_point(&q)[2];
-        }
-        z
+    /// Depth `z_i` of point `i` in the camera frame for the relative pose `g_co`.
+    pub fn depth(&self, g_co: &Pose, i: usize) -> f64 {
+        g_co.transform_point(&Vector3::from(self.points()[i]))[2]
+    }
+
+    /// Depths `z_i` of the points in the camera frame for the relative pose `g_co`, in
+    /// point order.
+    pub fn depths<'a>(&'a self, g_co: &'a Pose) -> impl ExactSizeIterator<Item = f64> + 'a {
+        (0..self.n).map(move |i| self.depth(g_co, i))
     }
 
     /// Projection `f(g_co)` of eq. (4). No depth check: a zero depth yields non-finite
     /// features; use [`CameraModel::project_checked`] on user paths.
-    pub fn project(&self, g_co: &Pose) -> Features {
+    pub fn project(&self, g_co: &Pose) -> Features<P> {
         let (rot, pos) = flatten(g_co);
-        let mut f = [0.0; N_FEATURES];
-        kernels::projection(&rot, &pos, &self.points, &self.intrinsics, &mut f);
-        Features::from(f)
+        let mut f = Features::<P>::zeros(self.n);
+        let (pairs, _) = f.data.as_mut_slice().as_chunks_mut::<2>();
+        for (pair, point) in pairs.iter_mut().zip(self.points()) {
+            kernels::point_projection(&rot, &pos, point, &self.intrinsics, pair);
+        }
+        f
     }
 
     /// Projection with the depths checked to be non-zero and finite features.
-    pub fn project_checked(&self, g_co: &Pose, time: f64) -> Result<Features, CameraError> {
-        for (point, &depth) in self.depths(g_co).iter().enumerate() {
+    pub fn project_checked(&self, g_co: &Pose, time: f64) -> Result<Features<P>, CameraError> {
+        for (point, depth) in self.depths(g_co).enumerate() {
             if !(depth != 0.0 && depth.is_finite()) {
                 return Err(CameraError::Depth {
                     point,
@@ -266,16 +647,40 @@ impl CameraModel {
     }
 
     /// Image Jacobian `J_L(g)` of eq. (23).
-    pub fn jacobian(&self, g_co: &Pose) -> ImageJacobian {
+    pub fn jacobian(&self, g_co: &Pose) -> ImageJacobian<P> {
+        let mut j = ImageJacobian::zeros(self.n);
+        self.jacobian_into(g_co, &mut j);
+        j
+    }
+
+    /// [`CameraModel::jacobian`] written into `j` (the form without a copy of the
+    /// capacity-sized buffer, for loops that evaluate it often).
+    pub fn jacobian_into(&self, g_co: &Pose, j: &mut ImageJacobian<P>) {
         let (rot, pos) = flatten(g_co);
-        let mut j = [0.0; N_JACOBIAN];
-        kernels::image_jacobian(&rot, &pos, &self.points, &self.intrinsics, &mut j);
-        ImageJacobian::from_column_slice(&j)
+        j.points = self.n;
+        let mut block = [0.0; 12];
+        for (i, point) in self.points().iter().enumerate() {
+            kernels::point_jacobian(&rot, &pos, point, &self.intrinsics, &mut block);
+            j.set_block(i, &block);
+        }
     }
 
     /// True when every feature is strictly inside the field of view.
-    pub fn in_fov(&self, f: &Features) -> bool {
+    pub fn in_fov(&self, f: &Features<P>) -> bool {
         self.fov.margin(f) > 0.0
+    }
+
+    /// Checks that `f` has two values per point of this model.
+    pub fn check_features(&self, f: &Features<P>) -> Result<(), CameraError> {
+        if f.points() == self.n {
+            Ok(())
+        } else {
+            Err(CameraError::FeatureCount {
+                got: f.len(),
+                expected: Some(2 * self.n),
+                capacity: P,
+            })
+        }
     }
 }
 
@@ -291,43 +696,73 @@ mod tests {
     use super::*;
     use crate::se3;
 
-    /// `N_POINTS` points on a circle of radius 5 cm with alternating heights, so that any
-    /// generated point count gives a non-degenerate target.
-    pub(crate) fn test_points() -> [[f64; 3]; N_POINTS] {
-        core::array::from_fn(|i| {
-            let a = core::f64::consts::TAU * (i as f64 + 0.5) / N_POINTS as f64;
-            [0.05 * a.cos(), 0.05 * a.sin(), 0.02 * (i % 3) as f64]
-        })
+    /// `n` points on a circle of radius 5 cm with alternating heights, a non-degenerate
+    /// target for any count.
+    pub(crate) fn test_points(n: usize) -> alloc::vec::Vec<[f64; 3]> {
+        (0..n)
+            .map(|i| {
+                let a = core::f64::consts::TAU * (i as f64 + 0.5) / n as f64;
+                [0.05 * a.cos(), 0.05 * a.sin(), 0.02 * (i % 3) as f64]
+            })
+            .collect()
     }
 
-    fn model() -> CameraModel {
-        CameraModel::new(
-            &test_points(),
-            1000.0,
-            900.0,
-            Fov {
-                x_min: -240.0,
-                x_max: 240.0,
-                y_min: -320.0,
-                y_max: 320.0,
-            },
-        )
-        .unwrap()
+    const FOV: Fov = Fov {
+        x_min: -240.0,
+        x_max: 240.0,
+        y_min: -320.0,
+        y_max: 320.0,
+    };
+
+    fn model(n: usize) -> CameraModel {
+        CameraModel::new(&test_points(n), 1000.0, 900.0, FOV).unwrap()
     }
 
     fn pose() -> Pose {
         Pose::from_rotation_vector(Vector3::new(0.2, -0.1, -1.35), Vector3::new(0.3, -0.2, 1.1))
     }
 
+    const COUNTS: [usize; 5] = [3, 4, 5, 8, 16];
+
+    #[test]
+    fn point_counts_outside_the_supported_range_are_rejected() {
+        for n in [0, 1, 2, 17, 40] {
+            let e = CameraModel::new(&test_points(n), 1000.0, 900.0, FOV).unwrap_err();
+            assert_eq!(
+                e,
+                CameraError::PointCount {
+                    got: n,
+                    min: 3,
+                    capacity: 16
+                }
+            );
+        }
+        assert!(CameraModel::<40>::with_capacity(&test_points(40), 1000.0, 900.0, FOV).is_ok());
+        assert_eq!(
+            Features::<4>::from_slice(&[0.0; 9]),
+            Err(CameraError::FeatureCount {
+                got: 9,
+                expected: None,
+                capacity: 4
+            })
+        );
+        let m = model(4);
+        assert!(m.check_features(&Features::zeros(3)).is_err());
+        assert!(m.check_features(&Features::zeros(4)).is_ok());
+    }
+
     #[test]
     fn projection_matches_pinhole_formula() {
-        let m = model();
-        let g = pose();
-        let f = m.project(&g);
-        for i in 0..N_POINTS {
-            let q = g.transform_point(&m.point(i).unwrap());
-            assert!((f[2 * i] - 1000.0 * q[0] / q[2]).abs() < 1e-10);
-            assert!((f[2 * i + 1] - 900.0 * q[1] / q[2]).abs() < 1e-10);
+        for n in COUNTS {
+            let m = model(n);
+            let g = pose();
+            let f = m.project(&g);
+            assert_eq!(f.len(), 2 * n);
+            for i in 0..n {
+                let q = g.transform_point(&m.point(i).unwrap());
+                assert!((f[2 * i] - 1000.0 * q[0] / q[2]).abs() < 1e-10);
+                assert!((f[2 * i + 1] - 900.0 * q[1] / q[2]).abs() < 1e-10);
+            }
         }
     }
 
@@ -335,84 +770,94 @@ mod tests {
     fn jacobian_is_derivative_along_body_twists() {
         // J_L = d/d eps f(g exp(eps^)) at 0 (docs/notes/camera.md); central differences with
         // h = 1e-6 have truncation error ~h^2 |f'''| ~ 1e-9 px and rounding ~1e-16*300/h.
-        let m = model();
-        let g = pose();
-        let j = m.jacobian(&g);
-        let h = 1e-6;
-        for k in 0..6 {
-            let mut e = Twist::zeros();
-            e[k] = h;
-            let fp = m.project(&(g * se3::exp(&e)));
-            let fm = m.project(&(g * se3::exp(&(-e))));
-            let col = (fp - fm) / (2.0 * h);
-            let err = (col - j.column(k)).amax();
-            assert!(err < 1e-5 * (1.0 + col.amax()), "column {k}: {err}");
-        }
-    }
-
-    #[test]
-    fn generated_kernels_agree_with_hand_written_formulas() {
-        let m = model();
-        let (rot, pos) = flatten(&pose());
-        let (mut f1, mut f2) = ([0.0; N_FEATURES], [0.0; N_FEATURES]);
-        kernels::projection(&rot, &pos, m.points_flat(), &m.intrinsics, &mut f1);
-        reference::projection(&rot, &pos, m.points_flat(), &m.intrinsics, &mut f2);
-        for (a, b) in f1.iter().zip(&f2) {
-            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()));
-        }
-        let (mut j1, mut j2) = ([0.0; N_JACOBIAN], [0.0; N_JACOBIAN]);
-        kernels::image_jacobian(&rot, &pos, m.points_flat(), &m.intrinsics, &mut j1);
-        reference::image_jacobian(&rot, &pos, m.points_flat(), &m.intrinsics, &mut j2);
-        for (a, b) in j1.iter().zip(&j2) {
-            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()));
-        }
-        let ff = m.project(&Pose::from_rotation_vector(
-            Vector3::new(-0.1, 0.05, -1.2),
-            Vector3::new(0.0, 0.1, -0.4),
-        ));
-        let fov = m.fov.as_array();
-        let gains: [f64; N_FEATURES] = core::array::from_fn(|j| 0.1 + 0.01 * j as f64);
-        for kappa in [1.0, 2.0, 2.5] {
-            let (mut p1, mut p2) = ([0.0], [0.0]);
-            kernels::nav_potential(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut p1);
-            reference::nav_potential(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut p2);
-            assert!((p1[0] - p2[0]).abs() < 1e-12, "{p1:?} {p2:?}");
-            let (mut g1, mut g2) = ([0.0; N_FEATURES], [0.0; N_FEATURES]);
-            kernels::nav_gradient(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut g1);
-            reference::nav_gradient(&f1, ff.as_ref(), &fov, &[kappa], &gains, &mut g2);
-            // And both against central differences of the potential (h = 1e-4 px; the
-            // potential's third derivative is O(1e-9 / px^3) here, so truncation ~1e-17).
-            for j in 0..N_FEATURES {
-                let h = 1e-4;
-                let (mut fp, mut fm) = (f1, f1);
-                fp[j] += h;
-                fm[j] -= h;
-                let (mut pp, mut pm) = ([0.0], [0.0]);
-                kernels::nav_potential(&fp, ff.as_ref(), &fov, &[kappa], &gains, &mut pp);
-                kernels::nav_potential(&fm, ff.as_ref(), &fov, &[kappa], &gains, &mut pm);
-                let fd = (pp[0] - pm[0]) / (2.0 * h);
-                assert!((g1[j] - g2[j]).abs() < 1e-12 * (1.0 + g2[j].abs()));
-                assert!(
-                    (g1[j] - fd).abs() < 1e-8 * g1[j].abs().max(1e-6),
-                    "{j}: {} vs {fd}",
-                    g1[j]
-                );
+        for n in COUNTS {
+            let m = model(n);
+            let g = pose();
+            let j = m.jacobian(&g);
+            let h = 1e-6;
+            for k in 0..6 {
+                let mut e = Twist::zeros();
+                e[k] = h;
+                let fp = m.project(&(g * se3::exp(&e)));
+                let fm = m.project(&(g * se3::exp(&(-e))));
+                for (row, (p, q)) in fp.iter().zip(fm.iter()).enumerate() {
+                    let fd = (p - q) / (2.0 * h);
+                    let err = (fd - j.view()[(row, k)]).abs();
+                    assert!(err < 1e-5 * (1.0 + fd.abs()), "n {n} ({row}, {k}): {err}");
+                }
             }
         }
     }
 
     #[test]
-    fn pseudo_inverse_recovers_twist_and_rejects_rank_deficiency() {
-        let m = model();
+    fn combined_kernels_agree_with_hand_written_formulas() {
+        for n in COUNTS {
+            let m = model(n);
+            let g = pose();
+            let (rot, pos) = flatten(&g);
+            let mut f = alloc::vec![0.0; 2 * n];
+            reference::projection(&rot, &pos, m.points(), &m.intrinsics, &mut f);
+            for (a, b) in m.project(&g).iter().zip(&f) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()));
+            }
+            let mut j = alloc::vec![0.0; 12 * n];
+            reference::image_jacobian(&rot, &pos, m.points(), &m.intrinsics, &mut j);
+            for (a, b) in m.jacobian(&g).view().iter().zip(&j) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn jacobian_products_are_the_stacked_matrix_products() {
+        let m = model(5);
         let j = m.jacobian(&pose());
+        let dense = nalgebra::DMatrix::from_iterator(10, 6, j.view().iter().copied());
+        let r = Features::<16>::from_slice(&[0.5, -1.0, 2.0, 0.25, -3.0, 1.5, 0.0, 4.0, 1.0, -2.0])
+            .unwrap();
+        let rd = nalgebra::DVector::from_column_slice(&r);
+        assert_eq!(
+            j.tr_mul(&r),
+            Twist::from_iterator((dense.tr_mul(&rd)).iter().copied())
+        );
+        assert_eq!(
+            j.gram(),
+            Matrix6::from_iterator(dense.tr_mul(&dense).iter().copied())
+        );
         let v = Twist::new(0.01, -0.02, 0.03, 0.1, -0.05, 0.2);
-        let back = pseudo_inverse_apply(&j, &(j * v)).unwrap();
-        assert!((back - v).amax() < 1e-10);
-        let mut j0 = j;
-        j0.column_mut(2).fill(0.0);
-        assert!(matches!(
-            pseudo_inverse_apply(&j0, &(j * v)),
-            Err(CameraError::SingularJacobian { .. })
-        ));
+        let jv = j.apply(&v);
+        for (a, b) in jv.iter().zip((&dense * v).iter()) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn pseudo_inverse_recovers_twist_and_rejects_rank_deficiency() {
+        for n in COUNTS {
+            let m = model(n);
+            let j = m.jacobian(&pose());
+            let v = Twist::new(0.01, -0.02, 0.03, 0.1, -0.05, 0.2);
+            let back = pseudo_inverse_apply(&j, &j.apply(&v)).unwrap();
+            assert!((back - v).amax() < 1e-10, "n {n}");
+            let mut j0 = j;
+            j0.view_mut().column_mut(2).fill(0.0);
+            assert!(matches!(
+                pseudo_inverse_apply(&j0, &j.apply(&v)),
+                Err(CameraError::SingularJacobian { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn features_behave_as_a_slice_of_two_values_per_point() {
+        let mut f = Features::<4>::from_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
+        assert_eq!((f.points(), f.len()), (3, 6));
+        assert_eq!(f.point(1), (3.0, 4.0));
+        f[5] = -7.0;
+        assert_eq!(f.amax(), 7.0);
+        let d = f - Features::repeat(3, 1.0);
+        assert_eq!(&d[..], &[0.0, 1.0, 2.0, 3.0, 4.0, -8.0]);
+        assert_eq!(Features::<4>::zeros(0).amax(), 0.0);
+        assert_eq!(FOV.margin(&Features::<4>::repeat(2, 10.0)), 230.0);
     }
 }

@@ -24,7 +24,7 @@ use core::fmt;
 use pvfc_kernels::visual_servo::{self, NU, NX, VisualServo};
 use pvfc_kernels::{OcpModel, Parameters};
 
-use crate::camera::{CameraModel, Features};
+use crate::camera::{CameraModel, DEFAULT_CAPACITY, Features};
 use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
@@ -367,16 +367,16 @@ pub fn split_input(u: &ErrorState) -> (Twist, Twist) {
     )
 }
 
-/// The desired relative pose `g_cd(t)`.
+/// The desired relative pose `g_cd(t)`, for a camera of up to `P` points.
 #[derive(Clone, Debug)]
-pub enum Reference {
+pub enum Reference<const P: usize = DEFAULT_CAPACITY> {
     /// Constant target `g_cd = g_cd_f`, `V_cd = 0` (the scheme of ref. \[13\]).
     Constant(Pose),
     /// Planned by the navigation function (the proposed scheme).
-    Planned(Box<Planner>),
+    Planned(Box<Planner<P>>),
 }
 
-impl Reference {
+impl<const P: usize> Reference<P> {
     /// `g_cd` now.
     pub fn pose(&self) -> &Pose {
         match self {
@@ -386,7 +386,7 @@ impl Reference {
     }
 
     /// The planner, if any.
-    pub fn planner(&self) -> Option<&Planner> {
+    pub fn planner(&self) -> Option<&Planner<P>> {
         match self {
             Reference::Constant(_) => None,
             Reference::Planned(p) => Some(p),
@@ -411,9 +411,11 @@ impl Reference {
 
 /// What one control period produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepOutput {
+pub struct StepOutput<const P: usize = DEFAULT_CAPACITY> {
     /// The observer's view of the errors at the start of the period.
     pub estimate: Estimate,
+    /// The image the observer predicted, `fbar = f(gbar)`.
+    pub f_bar: Features<P>,
     /// `g_cd` at the start of the period.
     pub g_cd: Pose,
     /// Input `u = [u_c; u_e]` of the error system.
@@ -432,11 +434,14 @@ pub struct StepOutput {
 /// advance, camera velocity (16)) then [`commit`](Self::commit) (the observer advanced with
 /// the camera velocity the robot actually executed). [`step`](Self::step) does both with
 /// the commanded velocity. The loop owns the period `dt`; times must not go backwards.
+///
+/// The camera has `n` points up to the capacity `P` ([`DEFAULT_CAPACITY`] unless named), so
+/// one program runs targets of any count; a period allocates nothing.
 #[derive(Clone, Debug)]
-pub struct VisualFeedbackLoop<L: ControlLaw> {
-    camera: CameraModel,
+pub struct VisualFeedbackLoop<L: ControlLaw, const P: usize = DEFAULT_CAPACITY> {
+    camera: CameraModel<P>,
     observer: VisualMotionObserver,
-    reference: Reference,
+    reference: Reference<P>,
     law: L,
     dt: f64,
     previous: Option<f64>,
@@ -444,12 +449,12 @@ pub struct VisualFeedbackLoop<L: ControlLaw> {
     pending: Option<Twist>,
 }
 
-impl<L: ControlLaw> VisualFeedbackLoop<L> {
+impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// Assembles the loop for control period `dt` (finite, > 0).
     pub fn new(
-        camera: CameraModel,
+        camera: CameraModel<P>,
         observer: VisualMotionObserver,
-        reference: Reference,
+        reference: Reference<P>,
         law: L,
         dt: f64,
     ) -> Result<Self, ControllerError> {
@@ -471,7 +476,7 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
     }
 
     /// The camera model.
-    pub fn camera(&self) -> &CameraModel {
+    pub fn camera(&self) -> &CameraModel<P> {
         &self.camera
     }
 
@@ -481,7 +486,7 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
     }
 
     /// The reference.
-    pub fn reference(&self) -> &Reference {
+    pub fn reference(&self) -> &Reference<P> {
         &self.reference
     }
 
@@ -495,11 +500,11 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
         &mut self.law
     }
 
-    /// The first half of a period at time `t` with measured features `f`: estimate `x`
-    /// against the current `g_cd`, compute `u`, move the reference over the period and
-    /// form `V_wc` by (16). The caller applies `v_wc` (or what its robot can of it) for
-    /// `dt`, then calls [`commit`](Self::commit).
-    pub fn command(&mut self, t: f64, f: &Features) -> Result<StepOutput, ControllerError> {
+    /// The first half of a period at time `t` with measured features `f` (two values per
+    /// point of the camera): estimate `x` against the current `g_cd`, compute `u`, move the
+    /// reference over the period and form `V_wc` by (16). The caller applies `v_wc` (or
+    /// what its robot can of it) for `dt`, then calls [`commit`](Self::commit).
+    pub fn command(&mut self, t: f64, f: &Features<P>) -> Result<StepOutput<P>, ControllerError> {
         if self.pending.is_some() {
             return Err(ControllerError::OutOfOrder {
                 called: "command",
@@ -513,7 +518,7 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
             return Err(ControllerError::TimeWentBackwards { t, previous });
         }
         let g_cd = *self.reference.pose();
-        let estimate = self.observer.estimate_errors(&self.camera, f, &g_cd)?;
+        let (estimate, f_bar) = self.observer.estimate_errors(&self.camera, f, &g_cd)?;
         let u = self.law.input(t, &estimate)?;
         let (v_cd, planner) = self.reference.advance(self.dt)?;
         let (u_c, u_e) = split_input(&u);
@@ -522,6 +527,7 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
         self.pending = Some(u_e);
         Ok(StepOutput {
             estimate,
+            f_bar,
             g_cd,
             u,
             v_cd,
@@ -553,7 +559,7 @@ impl<L: ControlLaw> VisualFeedbackLoop<L> {
 
     /// One whole period with the commanded velocity executed: [`command`](Self::command)
     /// then [`commit`](Self::commit) with its `v_wc`.
-    pub fn step(&mut self, t: f64, f: &Features) -> Result<StepOutput, ControllerError> {
+    pub fn step(&mut self, t: f64, f: &Features<P>) -> Result<StepOutput<P>, ControllerError> {
         let out = self.command(t, f)?;
         self.commit(&out.v_wc)?;
         Ok(out)

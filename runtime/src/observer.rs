@@ -27,6 +27,13 @@ pub enum ObserverError {
         /// Whether it was the measured (`true`) or the estimated feature.
         measured: bool,
     },
+    /// The measured image does not have two values per point of the camera model.
+    FeatureCount {
+        /// Values measured.
+        got: usize,
+        /// `2n`.
+        expected: usize,
+    },
 }
 
 impl fmt::Display for ObserverError {
@@ -42,6 +49,10 @@ impl fmt::Display for ObserverError {
                 "observer: {} feature {index} is not finite ({value})",
                 if *measured { "measured" } else { "estimated" }
             ),
+            ObserverError::FeatureCount { got, expected } => write!(
+                f,
+                "observer: {got} measured feature values, {expected} expected (two per point)"
+            ),
         }
     }
 }
@@ -50,12 +61,14 @@ impl core::error::Error for ObserverError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             ObserverError::Jacobian(e) => Some(e),
-            ObserverError::NonFiniteFeature { .. } => None,
+            ObserverError::NonFiniteFeature { .. } | ObserverError::FeatureCount { .. } => None,
         }
     }
 }
 
-/// What the observer extracts from one image, everything the controllers need.
+/// What the observer extracts from one image, everything the controllers need. It does not
+/// depend on the number of points: the predicted image is returned beside it
+/// ([`VisualMotionObserver::estimate_errors`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimate {
     /// `e_e = J^+(gbar) (f - fbar)`, eq. (8).
@@ -70,8 +83,6 @@ pub struct Estimate {
     /// `x = [e(g_ec); e(g_ee)]` of `X`, the output of the passive error system (its
     /// estimation half equals `e_e` whenever `|r_ee| <= 1`, where `g_ee` is rebuilt exactly).
     pub x: ErrorState,
-    /// The predicted features `fbar = f(gbar)`.
-    pub f_bar: Features,
 }
 
 /// Rebuilds `g_ee` from `e_e = [p; r]` with `r = sin(theta) xi`; `|r|` is clipped at 1, the
@@ -134,12 +145,19 @@ impl VisualMotionObserver {
         }
     }
 
-    /// Estimation error from an image: `e_e = J^+(gbar) (f - f(gbar))`, eq. (8).
-    pub fn estimation_error(
+    /// Estimation error from an image: `e_e = J^+(gbar) (f - f(gbar))`, eq. (8), and the
+    /// predicted image `f(gbar)`. `measured` must have two values per point of `camera`.
+    pub fn estimation_error<const P: usize>(
         &self,
-        camera: &CameraModel,
-        measured: &Features,
-    ) -> Result<(Twist, Features), ObserverError> {
+        camera: &CameraModel<P>,
+        measured: &Features<P>,
+    ) -> Result<(Twist, Features<P>), ObserverError> {
+        if measured.points() != camera.point_count() {
+            return Err(ObserverError::FeatureCount {
+                got: measured.len(),
+                expected: camera.feature_count(),
+            });
+        }
         let f_bar = camera.project(&self.g_bar);
         for (index, (&m, &e)) in measured.iter().zip(f_bar.iter()).enumerate() {
             if !m.is_finite() {
@@ -158,30 +176,32 @@ impl VisualMotionObserver {
             }
         }
         let j = camera.jacobian(&self.g_bar);
-        let e_e = pseudo_inverse_apply(&j, &(measured - f_bar)).map_err(ObserverError::Jacobian)?;
+        let e_e =
+            pseudo_inverse_apply(&j, &(*measured - f_bar)).map_err(ObserverError::Jacobian)?;
         Ok((e_e, f_bar))
     }
 
     /// Everything derived from one image: `e_e`, `g_ee`, `g_ec` (against the desired pose
-    /// `g_cd`), the packed state `X` and the error vector `x`.
-    pub fn estimate_errors(
+    /// `g_cd`), the packed state `X` and the error vector `x`; and the predicted image
+    /// `fbar = f(gbar)`.
+    pub fn estimate_errors<const P: usize>(
         &self,
-        camera: &CameraModel,
-        measured: &Features,
+        camera: &CameraModel<P>,
+        measured: &Features<P>,
         g_cd: &Pose,
-    ) -> Result<Estimate, ObserverError> {
+    ) -> Result<(Estimate, Features<P>), ObserverError> {
         let (e_e, f_bar) = self.estimation_error(camera, measured)?;
         let g_ee = reconstruct_g_ee(&e_e);
         let g_ec = reconstruct_g_ec(g_cd, &self.g_bar, &g_ee);
         let state = se3::pack_state(&g_ec, &g_ee);
-        Ok(Estimate {
+        let estimate = Estimate {
             e_e,
             g_ee,
             g_ec,
             state,
             x: error_state(&state),
-            f_bar,
-        })
+        };
+        Ok((estimate, f_bar))
     }
 }
 

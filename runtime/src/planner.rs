@@ -31,7 +31,8 @@
 //! `sigma = min(1, v_max / |v_c|, w_max / |w_c|) > 0` for the camera velocity
 //! `[v_c; w_c] = Ad_{g_cd} V_cd` the plan asks for, so the path is the same and only its speed
 //! is limited (the FOV argument needs only `dphi/dt <= 0`, which `sigma > 0` keeps).
-//! docs/notes/planner.md has the derivations and the measurements.
+//! docs/notes/planner.md has the derivations and the measurements. The potentials are
+//! evaluated for any number of points by [`crate::navigation`].
 
 use core::fmt;
 
@@ -39,10 +40,89 @@ use nalgebra::Matrix6;
 use pvfc_kernels::math;
 
 use crate::camera::{
-    CameraError, CameraModel, Features, ImageJacobian, N_FEATURES, flatten, hybrid_nav,
-    nav_gradient, nav_potential, normal_solve,
+    CameraError, CameraModel, DEFAULT_CAPACITY, Features, ImageJacobian, normal_solve,
 };
+use crate::navigation::{HybridNavigation, NavigationFunction};
 use crate::se3::{self, Pose, Twist};
+
+/// The diagonal of `K_s` in eq. (33): one gain for every image coordinate, or one per
+/// coordinate. In a configuration file a number is [`Gains::Uniform`] and an array of
+/// `2n` numbers [`Gains::PerFeature`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Gains<const P: usize = DEFAULT_CAPACITY> {
+    /// `K_s = k I` for any number of points.
+    Uniform(f64),
+    /// `[k_x1, k_y1, k_x2, ...]`: two gains per point, as many as the camera has points.
+    PerFeature(Features<P>),
+}
+
+impl<const P: usize> Gains<P> {
+    /// The `2n` gains for `n` points; an error naming the count when per-feature gains are
+    /// not two per point.
+    pub fn for_points(&self, points: usize) -> Result<Features<P>, PlannerError> {
+        match self {
+            Gains::Uniform(k) => Ok(Features::repeat(points, *k)),
+            Gains::PerFeature(f) if f.points() == points => Ok(*f),
+            Gains::PerFeature(f) => Err(PlannerError::GainCount {
+                got: f.len(),
+                expected: 2 * points,
+            }),
+        }
+    }
+
+    /// Every gain given (one for [`Gains::Uniform`]).
+    pub fn values(&self) -> &[f64] {
+        match self {
+            Gains::Uniform(k) => core::slice::from_ref(k),
+            Gains::PerFeature(f) => f,
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<const P: usize> serde::Serialize for Gains<P> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Gains::Uniform(k) => s.serialize_f64(*k),
+            Gains::PerFeature(f) => f.serialize(s),
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de, const P: usize> serde::Deserialize<'de> for Gains<P> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor<const P: usize>;
+        impl<'de, const P: usize> serde::de::Visitor<'de> for Visitor<P> {
+            type Value = Gains<P>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(
+                    f,
+                    "a number (the same gain for every coordinate) or an array of two gains per                      point, at most {} ({P} points, the controller's capacity)",
+                    2 * P
+                )
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Self::Value, E> {
+                Ok(Gains::Uniform(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Self::Value, E> {
+                Ok(Gains::Uniform(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Self::Value, E> {
+                Ok(Gains::Uniform(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                seq: A,
+            ) -> Result<Self::Value, A::Error> {
+                crate::camera::FeaturesVisitor::<P>
+                    .visit_seq(seq)
+                    .map(Gains::PerFeature)
+            }
+        }
+        d.deserialize_any(Visitor::<P>)
+    }
+}
 
 /// The potential the planned flow descends.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -75,14 +155,14 @@ impl PlannerMode {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
-pub struct PlannerConfig {
+pub struct PlannerConfig<const P: usize = DEFAULT_CAPACITY> {
     /// `k_cd` of eq. (24).
     pub k_cd: f64,
     /// `kappa` of eq. (31).
     pub kappa: f64,
-    /// Diagonal of `K_s` in eq. (33).
+    /// Diagonal of `K_s` in eq. (33): one gain, or two per point of the camera.
     #[cfg_attr(feature = "serde", serde(rename = "ks"))]
-    pub gains: [f64; N_FEATURES],
+    pub gains: Gains<P>,
     /// Relative tolerance of the local error per step (on the Lie-algebra increment).
     pub rtol: f64,
     /// Absolute tolerance of the local error per step (metres / radians).
@@ -117,13 +197,14 @@ pub struct PlannerConfig {
     pub max_angular_speed: Option<f64>,
 }
 
-impl PlannerConfig {
-    /// The paper's simulation gains (Section 4): `k_cd = 6e6`, `K_s = 0.1 I`, `kappa = 2`.
+impl<const P: usize> PlannerConfig<P> {
+    /// The paper's simulation gains (Section 4): `k_cd = 6e6`, `K_s = 0.1 I`, `kappa = 2`,
+    /// for any number of points.
     pub fn paper_simulation() -> Self {
         Self {
             k_cd: 6e6,
             kappa: 2.0,
-            gains: [0.1; N_FEATURES],
+            gains: Gains::Uniform(0.1),
             ..Self::default()
         }
     }
@@ -139,12 +220,12 @@ fn default_pose_weight() -> f64 {
     DEFAULT_POSE_WEIGHT
 }
 
-impl Default for PlannerConfig {
+impl<const P: usize> Default for PlannerConfig<P> {
     fn default() -> Self {
         Self {
             k_cd: 6e6,
             kappa: 2.0,
-            gains: [0.1; N_FEATURES],
+            gains: Gains::Uniform(0.1),
             rtol: 1e-8,
             atol: 1e-10,
             max_steps_per_advance: 200_000,
@@ -260,6 +341,13 @@ pub enum PlannerError {
         /// Its value.
         value: f64,
     },
+    /// The per-feature gains `K_s` are not two per point of the camera.
+    GainCount {
+        /// Gains given.
+        got: usize,
+        /// `2n`.
+        expected: usize,
+    },
 }
 
 impl fmt::Display for PlannerError {
@@ -284,6 +372,10 @@ impl fmt::Display for PlannerError {
             PlannerError::Parameter { field, value } => {
                 write!(f, "planner: {field} = {value} is out of range")
             }
+            PlannerError::GainCount { got, expected } => write!(
+                f,
+                "planner: K_s has {got} gains, {expected} expected (two per point)"
+            ),
         }
     }
 }
@@ -292,7 +384,7 @@ impl core::error::Error for PlannerError {}
 
 /// Everything the flow needs at one pose.
 #[derive(Clone, Copy, Debug)]
-struct Point {
+struct Point<const P: usize> {
     /// `V_cd` after time scaling: the field the integrator sees.
     velocity: Twist,
     phi: f64,
@@ -303,7 +395,7 @@ struct Point {
     time_scale: f64,
     /// `(|v_c|, |w_c|)` of the planned camera velocity `Ad_{g_cd} V_cd` (scaled).
     camera_speeds: (f64, f64),
-    features: Features,
+    features: Features<P>,
 }
 
 /// Why a stage evaluation failed.
@@ -314,20 +406,25 @@ enum EvalFailure {
     Singular(CameraError),
 }
 
-/// The navigation-function planner. Allocation free after construction.
+/// The potential the flow descends, for the configured mode.
+#[derive(Clone, Copy, Debug)]
+enum Potential<const P: usize> {
+    Image(NavigationFunction<P>),
+    Hybrid(HybridNavigation<P>),
+}
+
+/// The navigation-function planner for up to `P` points. Allocation free after
+/// construction.
 #[derive(Clone, Debug)]
-pub struct Planner {
-    camera: CameraModel,
-    config: PlannerConfig,
-    fov: [f64; 4],
+pub struct Planner<const P: usize = DEFAULT_CAPACITY> {
+    camera: CameraModel<P>,
+    config: PlannerConfig<P>,
+    potential: Potential<P>,
     g: Pose,
     g_final: Pose,
-    /// `g_cd_f` as the hybrid kernel takes it (`R` column-major, `p`).
-    g_final_flat: ([f64; 9], [f64; 3]),
-    f_final: Features,
     time: f64,
     step: f64,
-    current: Point,
+    current: Point<P>,
     min_margin: f64,
     max_eta: f64,
     /// Largest `(|v_c|, |w_c|)` of the planned camera velocity at accepted steps.
@@ -398,13 +495,13 @@ fn dexpinv(theta: &Twist, v: &Twist) -> Twist {
     v + a1 * 0.5 + a2 * (1.0 / 12.0) - a4 * (1.0 / 720.0)
 }
 
-impl Planner {
+impl<const P: usize> Planner<P> {
     /// Starts a plan at `g_start` (the estimated pose at the start) towards `g_final`.
     pub fn new(
-        camera: CameraModel,
+        camera: CameraModel<P>,
         g_start: Pose,
         g_final: Pose,
-        config: PlannerConfig,
+        config: PlannerConfig<P>,
     ) -> Result<Self, PlannerError> {
         let positive = |field: &'static str, value: f64| {
             if value > 0.0 && value.is_finite() {
@@ -419,9 +516,10 @@ impl Planner {
         positive("atol", config.atol)?;
         positive("converged_phi", config.converged_phi)?;
         positive("stall_rate", config.stall_rate)?;
-        for &g in &config.gains {
+        for &g in config.gains.values() {
             positive("gains (K_s)", g)?;
         }
+        let gains = config.gains.for_points(camera.point_count())?;
         // beta = 0 would be the image mode under another name, stall included.
         if config.mode == PlannerMode::Hybrid {
             positive("pose_weight", config.pose_weight)?;
@@ -432,8 +530,23 @@ impl Planner {
         if let Some(w) = config.max_angular_speed {
             positive("max_angular_speed", w)?;
         }
-        let fov = camera.fov().as_array();
         let f_final = camera.project(&g_final);
+        // `for_points` gave the gains the camera's count, the count of its final image.
+        const SIZED: &str = "gains sized by Gains::for_points";
+        let image = NavigationFunction::new(*camera.fov(), config.kappa, gains, f_final);
+        let potential = match config.mode {
+            PlannerMode::Image => Potential::Image(image.expect(SIZED)),
+            PlannerMode::Hybrid => Potential::Hybrid(
+                HybridNavigation::towards(
+                    &camera,
+                    &g_final,
+                    config.kappa,
+                    gains,
+                    config.pose_weight,
+                )
+                .expect(SIZED),
+            ),
+        };
         let final_margin = camera.fov().margin(&f_final);
         if final_margin.is_nan() || final_margin <= 0.0 {
             return Err(PlannerError::OutsideFov {
@@ -452,11 +565,9 @@ impl Planner {
         let mut planner = Self {
             camera,
             config,
-            fov,
+            potential,
             g: g_start,
             g_final,
-            g_final_flat: flatten(&g_final),
-            f_final,
             time: 0.0,
             step: 0.0,
             current: Point {
@@ -508,12 +619,15 @@ impl Planner {
     }
 
     /// Final features `f(g_cd_f)`.
-    pub fn final_features(&self) -> &Features {
-        &self.f_final
+    pub fn final_features(&self) -> &Features<P> {
+        match &self.potential {
+            Potential::Image(nav) => nav.final_features(),
+            Potential::Hybrid(nav) => nav.image().final_features(),
+        }
     }
 
     /// Planned features `f(g_cd(t))`.
-    pub fn features(&self) -> &Features {
+    pub fn features(&self) -> &Features<P> {
         &self.current.features
     }
 
@@ -523,7 +637,7 @@ impl Planner {
     }
 
     /// Configuration in use.
-    pub fn config(&self) -> &PlannerConfig {
+    pub fn config(&self) -> &PlannerConfig<P> {
         &self.config
     }
 
@@ -550,52 +664,14 @@ impl Planner {
 
     /// The potential and its gradient over body twists at `g` (image `f`, image Jacobian
     /// `j`), in the configured mode.
-    fn potential(&self, g: &Pose, f: &Features, j: &ImageJacobian) -> (f64, Twist) {
-        let mut phi = [0.0];
-        match self.config.mode {
-            PlannerMode::Image => {
-                let fa: [f64; N_FEATURES] = (*f).into();
-                let fin: [f64; N_FEATURES] = self.f_final.into();
-                let mut grad = [0.0; N_FEATURES];
-                nav_potential(
-                    &fa,
-                    &fin,
-                    &self.fov,
-                    &[self.config.kappa],
-                    &self.config.gains,
-                    &mut phi,
-                );
-                nav_gradient(
-                    &fa,
-                    &fin,
-                    &self.fov,
-                    &[self.config.kappa],
-                    &self.config.gains,
-                    &mut grad,
-                );
+    fn potential(&self, g: &Pose, f: &Features<P>, j: &ImageJacobian<P>) -> (f64, Twist) {
+        match &self.potential {
+            Potential::Image(nav) => {
+                let (phi, grad) = nav.potential_and_gradient(f);
                 // The chain rule through the body-frame derivative J_L of the image.
-                (phi[0], j.tr_mul(&Features::from(grad)))
+                (phi, j.tr_mul(&grad))
             }
-            PlannerMode::Hybrid => {
-                let (rot, pos) = flatten(g);
-                let (rot_f, pos_f) = &self.g_final_flat;
-                let mut grad = [0.0; 6];
-                hybrid_nav(
-                    &rot,
-                    &pos,
-                    self.camera.points_flat(),
-                    &self.camera.intrinsics(),
-                    &self.fov,
-                    &[self.config.kappa],
-                    &self.config.gains,
-                    rot_f,
-                    pos_f,
-                    &[self.config.pose_weight],
-                    &mut phi,
-                    &mut grad,
-                );
-                (phi[0], Twist::from(grad))
-            }
+            Potential::Hybrid(nav) => nav.potential_and_gradient(g, f, j),
         }
     }
 
@@ -617,13 +693,13 @@ impl Planner {
         sigma
     }
 
-    fn evaluate_at(&self, g: &Pose) -> Result<Point, EvalFailure> {
+    fn evaluate_at(&self, g: &Pose) -> Result<Point<P>, EvalFailure> {
         let f = self.camera.project(g);
-        let eta = self.camera.fov().eta(&f);
-        if !eta.iter().all(|e| e.abs() < 1.0) {
+        if !self.camera.fov().etas(&f).all(|e| e.abs() < 1.0) {
             return Err(EvalFailure::Outside);
         }
-        let j = self.camera.jacobian(g);
+        let mut j = ImageJacobian::zeros(f.points());
+        self.camera.jacobian_into(g, &mut j);
         let (phi, b) = self.potential(g, &f, &j);
         // V = -k_cd (J^T J)^-1 grad_V phi, the paper's metric (eq. (24) in the image mode).
         let v = -normal_solve(&j, &b).map_err(EvalFailure::Singular)? * self.config.k_cd;
@@ -645,7 +721,7 @@ impl Planner {
 
     /// One RKMK-DP5(4) attempt of size `h` from the current pose. Returns the new pose, the
     /// evaluation there (FSAL) and the scaled error norm.
-    fn attempt(&self, h: f64) -> Result<(Pose, Point, f64), EvalFailure> {
+    fn attempt(&self, h: f64) -> Result<(Pose, Point<P>, f64), EvalFailure> {
         let mut k = [Twist::zeros(); 7];
         k[0] = self.current.velocity;
         let mut last = self.current;

@@ -1,6 +1,6 @@
 //! The per-period update paths (observer, planner, passivity and receding-horizon laws, the
-//! assembled loop step) do not allocate once constructed. (The simulator's sensor and
-//! whole loop are counted in the sim crate's `sim_alloc`.)
+//! assembled loop step) do not allocate once constructed, for any point count. (The
+//! simulator's sensor and whole loop are counted in the sim crate's `sim_alloc`.)
 //!
 //! Counted with the allocator in `alloc_counter`.
 
@@ -89,4 +89,61 @@ fn loop_steps_do_not_allocate() {
     assert_eq!(run_loop(rhc, 200), 0, "receding horizon + constant target");
     // The counter works: a deliberate allocation is seen.
     assert_eq!(allocations(|| drop(std::hint::black_box(vec![1u8; 16]))), 1);
+}
+
+/// Allocations of 19 periods after a first one.
+fn count<L: pvfc::controller::ControlLaw>(
+    mut lp: VisualFeedbackLoop<L>,
+    model: &pvfc::camera::CameraModel,
+) -> u64 {
+    let mut g_co = g_co0();
+    let out = lp.step(0.0, &model.project(&g_co)).unwrap();
+    g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
+    allocations(|| {
+        for k in 1..20 {
+            let out = lp.step(k as f64 * DT, &model.project(&g_co)).unwrap();
+            g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
+        }
+    })
+}
+
+#[test]
+fn loop_steps_do_not_allocate_for_any_point_count() {
+    // The buffers hold the capacity's 16 points whatever the count: 3 and 16 points, the
+    // hybrid planner, both laws.
+    let w = weights();
+    for n in [3, 16] {
+        let points: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let a = core::f64::consts::TAU * (i as f64 + 0.125) / n as f64;
+                [0.05 * a.cos(), 0.05 * a.sin(), 0.0]
+            })
+            .collect();
+        let model =
+            pvfc::camera::CameraModel::new(&points, 1000.0, 1000.0, paper::SIM_FOV).unwrap();
+        let planner = || {
+            let config = PlannerConfig {
+                mode: PlannerMode::Hybrid,
+                ..PlannerConfig::paper_simulation()
+            };
+            Reference::Planned(Box::new(
+                Planner::new(model.clone(), g_co0(), g_cd_f(), config).unwrap(),
+            ))
+        };
+        let observer = VisualMotionObserver::new(g_co0());
+        let passivity = PassivityController::from_weights(&w).unwrap();
+        let lp = VisualFeedbackLoop::new(model.clone(), observer.clone(), planner(), passivity, DT);
+        assert_eq!(
+            count(lp.unwrap(), &model),
+            0,
+            "{n} points, passivity + hybrid planner"
+        );
+        let rhc = RecedingHorizonController::new(Settings::new(0.04, DT), &w).unwrap();
+        let lp = VisualFeedbackLoop::new(model.clone(), observer, planner(), rhc, DT);
+        assert_eq!(
+            count(lp.unwrap(), &model),
+            0,
+            "{n} points, RHC + hybrid planner"
+        );
+    }
 }

@@ -32,7 +32,8 @@ fn run(mut v_wc: impl FnMut(f64) -> Twist, noise_std: f64, steps: usize) -> Vec<
     let mut errs = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * DT;
-        let f = model.project(&g_co).map(|v| v + noise_std * rng.normal());
+        let mut f = model.project(&g_co);
+        f.iter_mut().for_each(|v| *v += noise_std * rng.normal());
         let (e_e, _) = obs.estimation_error(&model, &f).unwrap();
         let v = v_wc(t);
         obs.propagate(&v, &(e_e * K_E), DT);
@@ -96,7 +97,7 @@ fn pixel_noise_gives_the_predicted_error_spread() {
     let tail = &errs[300..];
     let rms = (tail.iter().map(|e| e * e).sum::<f64>() / tail.len() as f64).sqrt();
     let j = camera().jacobian(&g_co0());
-    let cov = (j.transpose() * j).try_inverse().unwrap();
+    let cov = j.gram().try_inverse().unwrap();
     let a = K_E * DT;
     let predicted = (a / (2.0 - a) * sigma * sigma * cov.trace()).sqrt();
     let ratio = rms / predicted;

@@ -7,8 +7,8 @@ mod paper;
 
 use nalgebra::Vector3;
 use paper::{g_cd_f as target, g_co0 as start};
-use pvfc::camera::{CameraModel, Fov};
-use pvfc::planner::{Planner, PlannerConfig, PlannerMode, PlannerStatus};
+use pvfc::camera::{CameraModel, Features, Fov};
+use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerMode, PlannerStatus};
 use pvfc::se3::{self, Pose};
 use pvfc_tests::Rng;
 
@@ -162,7 +162,9 @@ fn paper_experiment_scenario_converges_inside_its_fov() {
     let target = Pose::from_rotation_vector(Vector3::new(0.03, 0.0, -0.6), Vector3::zeros());
     let cfg = PlannerConfig {
         k_cd: 1.4e5,
-        gains: core::array::from_fn(|j| if j % 2 == 0 { 0.1 } else { 0.05 }),
+        gains: Gains::PerFeature(
+            Features::from_slice(&[0.1, 0.05, 0.1, 0.05, 0.1, 0.05, 0.1, 0.05]).unwrap(),
+        ),
         ..PlannerConfig::paper_simulation()
     };
     let mut p = Planner::new(cam, start, target, cfg).unwrap();

@@ -22,7 +22,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use pvfc::camera::{Fov, N_POINTS};
+use pvfc::camera::Fov;
 
 use crate::record::Sample;
 use crate::simulator::RunResult;
@@ -845,7 +845,7 @@ fn image_view(fov: &Fov, runs: &[&RunResult]) -> ((f64, f64), (f64, f64)) {
     let mut ys = None;
     for r in runs {
         for s in &r.samples {
-            for i in 0..N_POINTS {
+            for i in 0..s.f.points() {
                 xs = union(xs, extent([s.f[2 * i]]));
                 ys = union(ys, extent([s.f[2 * i + 1]]));
             }
@@ -864,11 +864,14 @@ fn image_view(fov: &Fov, runs: &[&RunResult]) -> ((f64, f64), (f64, f64)) {
     )
 }
 
+/// One image panel: every point's trajectory in the colour of its index (the palette
+/// repeats beyond eight points, and the legend names the points of each colour).
 fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunResult) -> Panel {
+    let n = goal.f_final.points();
     let mut lines = Vec::new();
     let mut marks = Vec::new();
     for &(run, dashed) in runs {
-        for i in 0..N_POINTS {
+        for i in 0..n {
             let pts: Vec<(f64, f64)> = run
                 .samples
                 .iter()
@@ -891,7 +894,7 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
             lines.push(if dashed { l.dashed() } else { l });
         }
     }
-    for i in 0..N_POINTS {
+    for i in 0..n {
         marks.push(Mark {
             at: (goal.f_final[2 * i], goal.f_final[2 * i + 1]),
             shape: Shape::Cross,
@@ -900,13 +903,18 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
     }
     let all: Vec<&RunResult> = runs.iter().map(|(r, _)| *r).collect();
     let (xr, yr) = image_view(fov, &all);
-    let points = (0..N_POINTS)
+    let points = (0..n.min(PALETTE.len()))
         .map(|i| {
-            Key::line(
-                format!("point {}", i + 1),
-                PALETTE[i % PALETTE.len()],
-                false,
-            )
+            let same: Vec<String> = (i..n)
+                .step_by(PALETTE.len())
+                .map(|k| (k + 1).to_string())
+                .collect();
+            let label = if same.len() == 1 {
+                format!("point {}", same[0])
+            } else {
+                format!("points {}", same.join(", "))
+            };
+            Key::line(label, PALETTE[i], false)
         })
         .collect();
     let end = runs
@@ -1112,11 +1120,16 @@ mod tests {
     use pvfc::camera::Features;
 
     fn fake() -> RunResult {
+        fake_with(4)
+    }
+
+    fn fake_with(points: usize) -> RunResult {
         let samples = (0..20)
             .map(|k| {
                 let mut s = Sample {
                     t: k as f64 * 0.1,
                     x_norm: 1.0 / (1.0 + k as f64),
+                    f: Features::zeros(points),
                     ..Sample::default()
                 };
                 for i in 0..s.f.len() {
@@ -1136,7 +1149,7 @@ mod tests {
         RunResult {
             summary: crate::simulator::Summary::default(),
             samples,
-            f_final: Features::zeros(),
+            f_final: Features::zeros(points),
         }
     }
 
@@ -1232,6 +1245,27 @@ mod tests {
         let svg = fig5("5", &fov, &r, &r);
         for text in ["proposed (planner)", "constant target, ref. [13]"] {
             assert!(svg.contains(text), "legend lacks {text}");
+        }
+    }
+
+    #[test]
+    fn image_plots_follow_the_point_count() {
+        let fov = fov();
+        for (n, keys, absent) in [
+            (3, vec!["point 1", "point 3"], "point 4"),
+            (8, vec!["point 1", "point 8"], "point 9"),
+            (16, vec!["points 1, 9", "points 8, 16"], "point 1<"),
+        ] {
+            let r = fake_with(n);
+            let svg = image("i", &fov, &r);
+            valid(&svg);
+            for k in keys {
+                assert!(svg.contains(k), "{n} points: legend lacks {k}");
+            }
+            assert!(!svg.contains(absent), "{n} points: legend has {absent}");
+            // One trajectory per point, one goal cross per point.
+            let goal_crosses = svg.matches("#000000").count();
+            assert!(goal_crosses >= n, "{n} points: {goal_crosses} black marks");
         }
     }
 

@@ -8,7 +8,7 @@
 //! generated stage-cost kernel ([`pvfc::controller::stage_cost`]). Only periods inside
 //! `[0, I]` count.
 
-use pvfc::camera::{Fov, N_POINTS};
+use pvfc::camera::{DEFAULT_CAPACITY, Fov};
 
 /// Integral of (29) over `[0, I]`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -29,34 +29,49 @@ impl CostIntegral {
     }
 }
 
-/// Per-point field-of-view statistics on the true (noise-free) image.
+/// Per-point field-of-view statistics on the true (noise-free) image of `n` points (fixed
+/// arrays of the controller's capacity, the first `n` entries used).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FovStats {
-    /// `max |eta|` per point over both coordinates (1 on the FOV edge).
-    pub max_abs_eta: [f64; N_POINTS],
-    /// Time each point spent on or outside the FOV edge (s).
-    pub seconds_outside: [f64; N_POINTS],
+    points: usize,
+    max_abs_eta: [f64; DEFAULT_CAPACITY],
+    seconds_outside: [f64; DEFAULT_CAPACITY],
     /// Time at least one point was outside (s).
     pub seconds_any_outside: f64,
 }
 
-impl Default for FovStats {
-    fn default() -> Self {
+impl FovStats {
+    /// Statistics of `points` points, none recorded yet.
+    ///
+    /// # Panics
+    /// If `points` exceeds the controller's capacity (the camera model cannot have more).
+    pub fn new(points: usize) -> Self {
+        assert!(points <= DEFAULT_CAPACITY, "{points} points");
         Self {
-            max_abs_eta: [0.0; N_POINTS],
-            seconds_outside: [0.0; N_POINTS],
+            points,
+            max_abs_eta: [0.0; DEFAULT_CAPACITY],
+            seconds_outside: [0.0; DEFAULT_CAPACITY],
             seconds_any_outside: 0.0,
         }
     }
-}
 
-impl FovStats {
-    /// Records the image `f` held for `dt`: the sample at the start of a period stands for the
-    /// whole period.
+    /// `max |eta|` per point over both coordinates (1 on the FOV edge).
+    pub fn max_abs_eta(&self) -> &[f64] {
+        &self.max_abs_eta[..self.points]
+    }
+
+    /// Time each point spent on or outside the FOV edge (s).
+    pub fn seconds_outside(&self) -> &[f64] {
+        &self.seconds_outside[..self.points]
+    }
+
+    /// Records the image `f` (two values per point) held for `dt`: the sample at the start
+    /// of a period stands for the whole period.
     pub fn add(&mut self, fov: &Fov, f: &[f64], dt: f64) {
+        assert_eq!(f.len(), 2 * self.points, "image of another point count");
         let mut any = false;
         let eta = |v: f64, lo: f64, hi: f64| (2.0 * v / (hi - lo) - (hi + lo) / (hi - lo)).abs();
-        for i in 0..N_POINTS {
+        for i in 0..self.points {
             let (fx, fy) = (f[2 * i], f[2 * i + 1]);
             let e = eta(fx, fov.x_min, fov.x_max).max(eta(fy, fov.y_min, fov.y_max));
             self.max_abs_eta[i] = self.max_abs_eta[i].max(e);
@@ -73,7 +88,7 @@ impl FovStats {
 
     /// `max |eta|` over all points.
     pub fn max(&self) -> f64 {
-        self.max_abs_eta.iter().copied().fold(0.0, f64::max)
+        self.max_abs_eta().iter().copied().fold(0.0, f64::max)
     }
 }
 
@@ -205,16 +220,21 @@ mod tests {
             y_min: -2.0,
             y_max: 2.0,
         };
-        let mut s = FovStats::default();
-        let mut f = [0.0; 2 * N_POINTS];
-        f[0] = 1.5;
-        s.add(&fov, &f, 0.1);
-        s.add(&fov, &[0.0; 2 * N_POINTS], 0.1);
-        assert_eq!(s.max_abs_eta[0], 1.5);
-        assert_eq!(s.seconds_outside[0], 0.1);
-        assert_eq!(s.seconds_any_outside, 0.1);
-        if N_POINTS > 1 {
-            assert_eq!(s.seconds_outside[1], 0.0);
+        for n in [3, 8, 16] {
+            let mut s = FovStats::new(n);
+            let mut f = vec![0.0; 2 * n];
+            f[0] = 1.5;
+            f[2 * n - 1] = -2.5;
+            s.add(&fov, &f, 0.1);
+            s.add(&fov, &vec![0.0; 2 * n], 0.1);
+            assert_eq!(s.max_abs_eta().len(), n);
+            assert_eq!(s.max_abs_eta()[0], 1.5);
+            assert_eq!(s.max_abs_eta()[n - 1], 1.25);
+            assert_eq!(s.seconds_outside()[0], 0.1);
+            assert_eq!(s.seconds_outside()[n - 1], 0.1);
+            assert_eq!(s.seconds_outside()[1], 0.0);
+            assert_eq!(s.seconds_any_outside, 0.1);
+            assert_eq!(s.max(), 1.5);
         }
     }
 }

@@ -3,12 +3,14 @@
 //! A run streams every sample as one CSV row ([`write_row`]) to a writer as it is produced,
 //! so the CSV of a run of any length needs no memory beyond the writer's buffer; the samples
 //! a run also keeps in memory (for figures) are a fixed-size record pushed into a vector
-//! reserved for the whole run, so recording never allocates inside the loop.
+//! reserved for the whole run, so recording never allocates inside the loop. The feature
+//! columns follow the scenario's point count: `f1_x, f1_y, .., fn_x, fn_y` and the same for
+//! `fmeas`.
 
 use core::fmt::Write as _;
 use std::io;
 
-use pvfc::camera::{N_FEATURES, N_POINTS};
+use pvfc::camera::Features;
 
 /// Everything observable about one control period, taken at its start `t`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,10 +29,10 @@ pub struct Sample {
     pub v_wc: [f64; 6],
     /// Camera velocity the plant executed.
     pub v_applied: [f64; 6],
-    /// True features `f(g_co)` (px).
-    pub f: [f64; N_FEATURES],
+    /// True features `f(g_co)` (px), two per point.
+    pub f: Features,
     /// Features the controller received (noise, frame hold).
-    pub f_meas: [f64; N_FEATURES],
+    pub f_meas: Features,
     /// Desired pose `g_cd` as `[p; xi theta]`.
     pub g_cd: [f64; 6],
     /// Estimate `gbar` as `[p; xi theta]`.
@@ -57,8 +59,8 @@ impl Default for Sample {
             u: [0.0; 12],
             v_wc: [0.0; 6],
             v_applied: [0.0; 6],
-            f: [0.0; N_FEATURES],
-            f_meas: [0.0; N_FEATURES],
+            f: Features::zeros(0),
+            f_meas: Features::zeros(0),
             g_cd: [0.0; 6],
             g_bar: [0.0; 6],
             g_co: [0.0; 6],
@@ -75,8 +77,8 @@ const POSE6: [&str; 6] = ["px", "py", "pz", "rx", "ry", "rz"];
 /// Column names of a twist.
 const TWIST6: [&str; 6] = ["vx", "vy", "vz", "wx", "wy", "wz"];
 
-/// The CSV header, every signal in [`Sample`] order.
-pub fn csv_header() -> String {
+/// The CSV header of a run with `points` feature points, every signal in [`Sample`] order.
+pub fn csv_header(points: usize) -> String {
     let mut h = String::from("t");
     for block in ["x", "x_est"] {
         for half in ["c", "e"] {
@@ -98,7 +100,7 @@ pub fn csv_header() -> String {
         let _ = write!(h, ",vapplied_{c}");
     }
     for name in ["f", "fmeas"] {
-        for i in 1..=N_POINTS {
+        for i in 1..=points {
             let _ = write!(h, ",{name}{i}_x,{name}{i}_y");
         }
     }
@@ -111,7 +113,8 @@ pub fn csv_header() -> String {
     h
 }
 
-/// One sample as a CSV row (full precision, `nan` where a signal does not exist).
+/// One sample as a CSV row (full precision, `nan` where a signal does not exist); as many
+/// feature columns as the sample has points.
 pub fn write_row(out: &mut dyn io::Write, s: &Sample) -> io::Result<()> {
     write!(out, "{}", s.t)?;
     let blocks: [&[f64]; 13] = [
@@ -137,9 +140,10 @@ pub fn write_row(out: &mut dyn io::Write, s: &Sample) -> io::Result<()> {
     out.write_all(b"\n")
 }
 
-/// The samples as CSV: [`csv_header`] and one [`write_row`] per sample.
-pub fn to_csv(samples: &[Sample]) -> String {
-    let mut out = csv_header().into_bytes();
+/// The samples of a run with `points` feature points as CSV: [`csv_header`] and one
+/// [`write_row`] per sample.
+pub fn to_csv(samples: &[Sample], points: usize) -> String {
+    let mut out = csv_header(points).into_bytes();
     for s in samples {
         // Writing into a vector cannot fail.
         let _ = write_row(&mut out, s);
@@ -152,11 +156,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn header_and_rows_have_the_same_width() {
-        let csv = to_csv(&[Sample::default(), Sample::default()]);
-        let widths: Vec<usize> = csv.lines().map(|l| l.split(',').count()).collect();
-        assert_eq!(widths.len(), 3);
-        assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}");
-        assert_eq!(widths[0], 1 + 24 + 1 + 12 + 12 + 4 * N_POINTS + 24 + 3);
+    fn header_and_rows_have_the_same_width_for_every_point_count() {
+        for n in [3, 4, 8, 16] {
+            let s = Sample {
+                f: Features::repeat(n, 1.0),
+                f_meas: Features::repeat(n, 2.0),
+                ..Sample::default()
+            };
+            let csv = to_csv(&[s, s], n);
+            let widths: Vec<usize> = csv.lines().map(|l| l.split(',').count()).collect();
+            assert_eq!(widths.len(), 3);
+            assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}");
+            assert_eq!(widths[0], 1 + 24 + 1 + 12 + 12 + 4 * n + 24 + 3);
+            let header = csv.lines().next().unwrap();
+            assert!(header.contains(&format!(",f{n}_y,fmeas1_x,")), "{header}");
+        }
     }
 }

@@ -379,7 +379,10 @@ pub fn reproduce(
     let json = serde_json::to_string_pretty(&summaries).unwrap_or_else(|_| "[]".into());
     files.push(("summary.json".into(), (json + "\n").into_bytes()));
     for (j, r) in &results {
-        files.push((j.file.clone(), to_csv(&r.samples).into_bytes()));
+        files.push((
+            j.file.clone(),
+            to_csv(&r.samples, r.f_final.points()).into_bytes(),
+        ));
     }
     Ok(Reproduction {
         files,

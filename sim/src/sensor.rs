@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use pvfc::camera::{CameraError, CameraModel, Features, N_POINTS};
+use pvfc::camera::{CameraError, CameraModel, DEFAULT_CAPACITY, Features};
 use pvfc::se3::Pose;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -145,7 +145,8 @@ pub struct Camera {
     model: CameraModel,
     config: CameraConfig,
     rng: NoiseGenerator,
-    initial_sign: [f64; N_POINTS],
+    /// The depth sign of each point at the first call (the first `n` entries are used).
+    initial_sign: [f64; DEFAULT_CAPACITY],
     started: bool,
     /// Time of the first call, frame 0.
     start: f64,
@@ -207,16 +208,17 @@ impl Camera {
             });
         }
         let capacity = pending as usize + 2;
+        let none = Features::zeros(model.point_count());
         Ok(Self {
             rng: NoiseGenerator::new(config.seed),
             model,
             config,
-            initial_sign: [0.0; N_POINTS],
+            initial_sign: [0.0; DEFAULT_CAPACITY],
             started: false,
             start: 0.0,
             last_frame: 0.0,
-            held: Features::zeros(),
-            queue: vec![(0.0, Features::zeros()); capacity],
+            held: none,
+            queue: vec![(0.0, none); capacity],
             head: 0,
             len: 0,
         })
@@ -245,8 +247,7 @@ impl Camera {
     /// Errors if a point's depth is zero or has changed sign since the first call (checked on
     /// the true pose at every call, frame or not).
     pub fn measure(&mut self, t: f64, g_co: &Pose) -> Result<Features, SensorError> {
-        let z = self.model.depths(g_co);
-        for (point, &depth) in z.iter().enumerate() {
+        for (point, depth) in self.model.depths(g_co).enumerate() {
             let sign = if self.started {
                 self.initial_sign[point]
             } else {
@@ -263,7 +264,7 @@ impl Camera {
         }
         if !self.started {
             self.started = true;
-            for (s, &depth) in self.initial_sign.iter_mut().zip(&z) {
+            for (s, depth) in self.initial_sign.iter_mut().zip(self.model.depths(g_co)) {
                 *s = depth.signum();
             }
             self.held = self.capture(g_co);
@@ -327,11 +328,10 @@ mod tests {
     use nalgebra::Vector3;
     use pvfc::camera::Fov;
 
-    /// `N_POINTS` points on a circle of radius 5 cm with alternating heights, so that any
-    /// generated point count gives a non-degenerate target.
-    fn test_points() -> [[f64; 3]; N_POINTS] {
+    /// Five points on a circle of radius 5 cm with alternating heights.
+    fn test_points() -> [[f64; 3]; 5] {
         core::array::from_fn(|i| {
-            let a = core::f64::consts::TAU * (i as f64 + 0.5) / N_POINTS as f64;
+            let a = core::f64::consts::TAU * (i as f64 + 0.5) / 5.0;
             [0.05 * a.cos(), 0.05 * a.sin(), 0.02 * (i % 3) as f64]
         })
     }
@@ -402,7 +402,7 @@ mod tests {
             } else {
                 0.0
             };
-            assert!((f - m.project(&at(frame_t))).amax() < 1e-12, "k = {k}");
+            assert!((*f - m.project(&at(frame_t))).amax() < 1e-12, "k = {k}");
         }
     }
 
@@ -422,12 +422,13 @@ mod tests {
             let f = cam.measure(t, &at(t)).unwrap();
             // Each call takes a frame, seen two periods later (the first at once).
             let seen = (t - 0.02).max(0.0);
+            assert_eq!(f.points(), 5);
             assert!((f - m.project(&at(seen))).amax() < 1e-12, "k = {k}");
         }
         // Called ten times faster than it was sized for: the buffer (latency / period + 2
         // = 4 frames) overflows instead of allocating.
         let mut cam = Camera::new(model(), cfg, 0.01).unwrap();
-        let mut result = Ok(Features::zeros());
+        let mut result = Ok(Features::zeros(5));
         for k in 0..10 {
             result = cam.measure(k as f64 * 0.001, &at(0.0));
             if result.is_err() {

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use pvfc::camera::{Features, N_POINTS};
+use pvfc::camera::Features;
 use pvfc::cgmres::{StartReport, Status};
 use pvfc::controller::{
     ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
@@ -311,7 +311,7 @@ pub fn run_recorded(
     let mut samples = Vec::with_capacity(steps.div_ceil(keep_every) + 1);
     let mut cost_planned = CostIntegral::default();
     let mut cost_final = CostIntegral::default();
-    let mut fov = FovStats::default();
+    let mut fov = FovStats::new(model.point_count());
     let mut times = Box::<UpdateTimes>::default();
     let (mut max_res, mut sum_res) = (0.0f64, 0.0);
     let mut commanded = SpeedMax::default();
@@ -389,8 +389,8 @@ pub fn run_recorded(
             u: arr(out.u.as_slice()),
             v_wc: arr(out.v_wc.as_slice()),
             v_applied: arr(v_exec.as_slice()),
-            f: arr(f_true.as_slice()),
-            f_meas: arr(f_meas.as_slice()),
+            f: f_true,
+            f_meas,
             g_cd: pose6(&out.g_cd),
             g_bar: pose6(&g_bar),
             g_co: pose6(&g_co),
@@ -444,10 +444,13 @@ pub fn run_recorded(
         duration: steps as f64 * dt,
         max_abs_eta: fov.max(),
         seconds_outside_fov: fov.seconds_any_outside,
-        points: (0..N_POINTS)
-            .map(|i| PointFov {
-                max_abs_eta: fov.max_abs_eta[i],
-                seconds_outside: fov.seconds_outside[i],
+        points: fov
+            .max_abs_eta()
+            .iter()
+            .zip(fov.seconds_outside())
+            .map(|(&max_abs_eta, &seconds_outside)| PointFov {
+                max_abs_eta,
+                seconds_outside,
             })
             .collect(),
         final_position_error: g_err.p.norm(),

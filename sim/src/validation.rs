@@ -19,9 +19,9 @@ use core::fmt;
 
 use nalgebra::Vector3;
 
-use pvfc::camera::{CameraModel, Fov, N_POINTS};
+use pvfc::camera::{CameraModel, DEFAULT_CAPACITY, Fov, MIN_POINTS};
 use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
-use pvfc::planner::PlannerConfig;
+use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::Pose;
 
 use crate::text::num;
@@ -30,7 +30,7 @@ use crate::text::num;
 /// numbers come from a file: a wrong count is a validation error, not a type error.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProblemConfig {
-    /// Object points `p_oi` (m); must number [`N_POINTS`].
+    /// Object points `p_oi` (m); from [`MIN_POINTS`] to [`DEFAULT_CAPACITY`] of them.
     pub points: Vec<[f64; 3]>,
     /// `[lx, ly]` in pixels.
     pub intrinsics: [f64; 2],
@@ -76,11 +76,22 @@ pub enum ValidationError {
         /// Value.
         value: f64,
     },
-    /// Wrong number of entries.
-    Count {
+    /// A number of points outside what the controller supports.
+    PointCount {
         /// Field.
         field: &'static str,
-        /// Required count.
+        /// Given count.
+        got: usize,
+        /// Fewest supported ([`MIN_POINTS`]).
+        min: usize,
+        /// Most supported (the controller's capacity, [`DEFAULT_CAPACITY`]).
+        max: usize,
+    },
+    /// Per-feature gains that are not two per point.
+    GainCount {
+        /// Field.
+        field: &'static str,
+        /// Required count, twice the number of points.
         expected: usize,
         /// Given count.
         got: usize,
@@ -149,11 +160,25 @@ impl fmt::Display for ValidationError {
             E::Negative { field, value } => {
                 write!(f, "{field} = {} must not be negative", num(*value))
             }
-            E::Count {
+            E::PointCount {
+                field,
+                got,
+                min,
+                max,
+            } => write!(
+                f,
+                "{field} has {got} entries; {min} to {max} are supported ({min}: the fewest \
+                 that fix a pose; {max}: the controller's capacity)"
+            ),
+            E::GainCount {
                 field,
                 expected,
                 got,
-            } => write!(f, "{field} has {got} entries, {expected} required"),
+            } => write!(
+                f,
+                "{field} has {got} entries, {expected} required (two per point of \
+                 camera.points; or one number for every coordinate)"
+            ),
             E::EmptyFov { field, min, max } => {
                 write!(
                     f,
@@ -348,9 +373,13 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         if finite("planner.kappa".into(), p.kappa) {
             positives.push(("planner.kappa".into(), p.kappa));
         }
-        for (i, &v) in p.gains.iter().enumerate() {
-            if finite(format!("planner.ks[{i}]"), v) {
-                positives.push((format!("planner.ks[{i}]"), v));
+        let key = |i: usize| match p.gains {
+            Gains::Uniform(_) => "planner.ks".to_string(),
+            Gains::PerFeature(_) => format!("planner.ks[{i}]"),
+        };
+        for (i, &v) in p.gains.values().iter().enumerate() {
+            if finite(key(i), v) {
+                positives.push((key(i), v));
             }
         }
     }
@@ -382,11 +411,25 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
             errors.push(ValidationError::Negative { field, value });
         }
     }
-    if c.points.len() != N_POINTS {
-        errors.push(ValidationError::Count {
+    let n = c.points.len();
+    if !(MIN_POINTS..=DEFAULT_CAPACITY).contains(&n) {
+        errors.push(ValidationError::PointCount {
             field: "camera.points",
-            expected: N_POINTS,
-            got: c.points.len(),
+            got: n,
+            min: MIN_POINTS,
+            max: DEFAULT_CAPACITY,
+        });
+    }
+    if let Some(PlannerConfig {
+        gains: Gains::PerFeature(k),
+        ..
+    }) = &c.planner
+        && k.len() != 2 * n
+    {
+        errors.push(ValidationError::GainCount {
+            field: "planner.ks",
+            expected: 2 * n,
+            got: k.len(),
         });
     }
     if fov_finite {
@@ -443,10 +486,10 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     {
         // Every pose is checked, the estimate too: the observer projects every point from
         // the first period on, and the plan starts there.
-        let reference = camera.depths(&c.g_co0)[0];
+        let reference = camera.depth(&c.g_co0, 0);
         for (pose, g) in poses {
             let mut depth_ok = true;
-            for (point, &depth) in camera.depths(g).iter().enumerate() {
+            for (point, depth) in camera.depths(g).enumerate() {
                 if depth == 0.0 || depth.signum() != reference.signum() || reference == 0.0 {
                     errors.push(ValidationError::Depth {
                         pose,
@@ -461,7 +504,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
                 continue;
             }
             let f = camera.project(g);
-            for point in 0..N_POINTS {
+            for point in 0..n {
                 let (fx, fy) = (f[2 * point], f[2 * point + 1]);
                 let margin = c.fov.point_margin(fx, fy);
                 if margin.is_nan() || margin <= 0.0 {

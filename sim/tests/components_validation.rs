@@ -1,9 +1,9 @@
 //! Each validation rule rejects a bad configuration with a message naming field and value.
 
 use nalgebra::{Matrix3, Vector3};
-use pvfc::camera::{Fov, N_FEATURES, N_POINTS};
+use pvfc::camera::{Features, Fov};
 use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
-use pvfc::planner::PlannerConfig;
+use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::Pose;
 use pvfc_sim::validation::{ProblemConfig, ValidationError, ValidationWarning, validate};
 
@@ -25,20 +25,14 @@ fn paper_weights() -> Weights {
     }
 }
 
-/// The paper's simulation scenario (docs/notes/scenarios.md) with the lifted fourth point, extended
-/// to the generated point count by further points on the same 5 cm square's circle.
+/// The paper's simulation scenario (docs/notes/scenarios.md) with the lifted fourth point.
 fn paper() -> ProblemConfig {
-    let mut points = vec![
+    let points = vec![
         [0.05, 0.05, 0.0],
         [-0.05, 0.05, 0.0],
         [-0.05, -0.05, 0.0],
         [0.05, -0.05, 0.05],
     ];
-    while points.len() < N_POINTS {
-        let a = points.len() as f64;
-        points.push([0.03 * a.cos(), 0.03 * a.sin(), 0.01]);
-    }
-    points.truncate(N_POINTS);
     let g_co0 = Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros());
     ProblemConfig {
         points,
@@ -52,7 +46,7 @@ fn paper() -> ProblemConfig {
         weights: paper_weights(),
         passivity_gain: None,
         planner: Some(PlannerConfig {
-            gains: [0.1; N_FEATURES],
+            gains: Gains::PerFeature(Features::repeat(4, 0.1)),
             ..PlannerConfig::paper_simulation()
         }),
         g_co0,
@@ -188,7 +182,9 @@ fn collinear_points_are_rejected() {
     c.points.truncate(2);
     let e = rejects(
         &c,
-        &[&format!("camera.points has 2 entries, {N_POINTS} required")],
+        &[
+            "camera.points has 2 entries; 3 to 16 are supported (3: the fewest that fix a pose; 16: the controller's capacity)",
+        ],
     );
     assert!(
         e.iter()
@@ -211,7 +207,9 @@ fn non_positive_weights_and_gains_are_rejected() {
     let p = c.planner.as_mut().unwrap();
     p.k_cd = 0.0;
     p.kappa = -2.0;
-    p.gains[3] = -0.1;
+    if let Gains::PerFeature(k) = &mut p.gains {
+        k[3] = -0.1;
+    }
     rejects(
         &c,
         &[
@@ -224,6 +222,35 @@ fn non_positive_weights_and_gains_are_rejected() {
             "planner.k_cd = 0 must be positive",
             "planner.kappa = -2 must be positive",
             "planner.ks[3] = -0.1 must be positive",
+        ],
+    );
+    // One gain for every coordinate is named without an index.
+    let mut c = paper();
+    c.planner.as_mut().unwrap().gains = Gains::Uniform(f64::NAN);
+    rejects(&c, &["planner.ks = NaN is not a finite number"]);
+}
+
+#[test]
+fn point_and_gain_counts_are_checked_against_the_capacity_and_each_other() {
+    let supported =
+        "3 to 16 are supported (3: the fewest that fix a pose; 16: the controller's capacity)";
+    let mut c = paper();
+    c.points = (0..17)
+        .map(|i| {
+            let a = 0.4 * i as f64;
+            [0.05 * a.cos(), 0.05 * a.sin(), 0.001 * i as f64]
+        })
+        .collect();
+    c.planner.as_mut().unwrap().gains = Gains::Uniform(0.1);
+    rejects(&c, &[&format!("camera.points has 17 entries; {supported}")]);
+    c.points.truncate(16);
+    assert!(validate(&c).is_ok(), "{:?}", validate(&c));
+    let mut c = paper();
+    c.planner.as_mut().unwrap().gains = Gains::PerFeature(Features::repeat(3, 0.1));
+    rejects(
+        &c,
+        &[
+            "planner.ks has 6 entries, 8 required (two per point of camera.points; or one number for every coordinate)",
         ],
     );
 }

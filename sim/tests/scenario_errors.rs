@@ -4,7 +4,6 @@
 
 use std::path::PathBuf;
 
-use pvfc::camera::N_POINTS;
 use pvfc_sim::{Overrides, Scenario, run};
 
 fn path(name: &str) -> PathBuf {
@@ -125,18 +124,32 @@ fn extra_array_elements_are_rejected_with_key_value_and_count() {
             "camera.points[1]",
             "4 elements where 3",
         ),
-        (
-            "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
-            "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
-            "planner.ks",
-            "elements where",
-        ),
     ];
     for (from, to, key, reason) in cases {
         let t = sub(from, to);
         let m = reject(&t, &[&format!("{key} = ["), reason]);
         assert!(m.starts_with("test.toml:"), "{m}");
     }
+    // planner.ks holds two gains per point up to the controller's capacity: more is the
+    // parser's error at the key, a count that does not match the points a validation error.
+    let ks = "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]";
+    let many = format!("ks = [{}]", vec!["0.1"; 34].join(", "));
+    let m = reject(
+        &sub(ks, &many),
+        &["planner.ks = [", "at most 32 (16 points"],
+    );
+    assert!(m.starts_with("test.toml:"), "{m}");
+    reject(
+        &sub(
+            ks,
+            "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
+        ),
+        &["planner.ks has 10 entries, 8 required (two per point of camera.points"],
+    );
+    reject(
+        &sub(ks, "ks = [0.1, 0.1, 0.1]"),
+        &["planner.ks = [", "an even number of values (two per point)"],
+    );
     // The field of view is a table: an extra or a missing bound is a key error.
     reject(
         &sub("y_max = 320.0 }", "y_max = 320.0, z_max = 1.0 }"),
@@ -304,9 +317,6 @@ fn every_point_shares_the_depth_sign_at_every_pose() {
 
 #[test]
 fn a_target_at_positive_depth_everywhere_is_accepted_and_runs() {
-    if N_POINTS != 4 {
-        return;
-    }
     // The paper's simulation mirrored to positive depth: either sign works as long as it is
     // one sign (docs/notes/conventions.md).
     let t = base()

@@ -5,7 +5,6 @@
 
 use std::path::PathBuf;
 
-use pvfc::camera::N_POINTS;
 use pvfc_sim::{LawKind, Overrides, Scenario, run};
 
 use pvfc_tests::alloc_counter::allocations;
@@ -25,10 +24,6 @@ fn scenario(file: &str, law: LawKind, planner: bool, duration: f64) -> Scenario 
 
 #[test]
 fn allocations_do_not_grow_with_the_run_length() {
-    if N_POINTS != 4 {
-        eprintln!("skipped: the scenario files have 4 points, the kernels {N_POINTS}");
-        return;
-    }
     for (file, short, long) in [
         ("paper-simulation.toml", 0.1, 0.4),
         ("paper-experiment.toml", 0.5, 2.0),

@@ -4,8 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use pvfc::camera::N_POINTS;
-
 fn pvfc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pvfc"))
         .args(args)
@@ -29,23 +27,12 @@ fn scratch(test: &str) -> PathBuf {
     d
 }
 
-fn four_points(test: &str) -> bool {
-    if N_POINTS != 4 {
-        eprintln!("{test}: skipped, the kernels are generated for {N_POINTS} points, not 4");
-        return false;
-    }
-    true
-}
-
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]
 fn simulate_json_and_outputs() {
-    if !four_points("simulate_json_and_outputs") {
-        return;
-    }
     let dir = scratch("simulate");
     let out = dir.join("out");
     let o = pvfc(&[
@@ -121,9 +108,6 @@ fn expect_rejected(args: &[&str], code: i32, needles: &[&str], out: &Path) {
 
 #[test]
 fn bad_files_and_failing_runs_exit_non_zero_and_write_nothing() {
-    if !four_points("bad_files_and_failing_runs_exit_non_zero_and_write_nothing") {
-        return;
-    }
     let dir = scratch("errors");
     let out = dir.join("out");
     let base = std::fs::read_to_string(scenario("paper-simulation.toml")).unwrap();
@@ -185,9 +169,6 @@ fn bad_files_and_failing_runs_exit_non_zero_and_write_nothing() {
 
 #[test]
 fn reproduce_writes_tables_and_figures() {
-    if !four_points("reproduce_writes_tables_and_figures") {
-        return;
-    }
     let dir = scratch("reproduce");
     let out = dir.join("out");
     let o = pvfc(&["reproduce", "--out", out.to_str().unwrap()]);
@@ -364,9 +345,6 @@ fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
-    if !four_points("a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files") {
-        return;
-    }
     let dir = scratch("integrity");
     let out = dir.join("out");
     std::fs::create_dir_all(out.join("notes")).unwrap();

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use pvfc::camera::N_POINTS;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
@@ -63,10 +62,6 @@ fn interrupt(args: &[&str], out: &Path, signal: &str, delay: Duration) -> Option
 
 #[test]
 fn interrupted_runs_leave_the_old_or_the_complete_new_set() {
-    if N_POINTS != 4 {
-        eprintln!("skipped: the scenario files have 4 points, the kernels {N_POINTS}");
-        return;
-    }
     let root = std::env::temp_dir().join(format!("pvfc-interrupt-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();

@@ -7,8 +7,6 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use pvfc::camera::N_POINTS;
-
 /// Runs `pvfc simulate` for `duration` seconds of the paper's simulation and returns the
 /// peak resident memory in kB seen while it ran.
 fn peak_kb(duration: &str, out: &std::path::Path) -> Option<u64> {
@@ -54,8 +52,8 @@ fn peak_kb(duration: &str, out: &std::path::Path) -> Option<u64> {
 
 #[test]
 fn peak_memory_is_independent_of_the_duration() {
-    if N_POINTS != 4 || !std::path::Path::new("/proc/self/status").exists() {
-        eprintln!("skipped: needs the 4-point kernels and /proc");
+    if !std::path::Path::new("/proc/self/status").exists() {
+        eprintln!("skipped: needs /proc");
         return;
     }
     let root = std::env::temp_dir().join(format!("pvfc-memory-{}", std::process::id()));

@@ -9,7 +9,6 @@
 
 use std::path::PathBuf;
 
-use pvfc::camera::N_POINTS;
 use pvfc_sim::{LawKind, Overrides, Scenario, ScenarioError, run};
 
 fn path(name: &str) -> PathBuf {
@@ -20,15 +19,6 @@ fn path(name: &str) -> PathBuf {
 
 fn text(name: &str) -> String {
     std::fs::read_to_string(path(name)).unwrap()
-}
-
-/// The scenario files are four-point files.
-fn four_points(test: &str) -> bool {
-    if N_POINTS != 4 {
-        eprintln!("{test}: skipped, the kernels are generated for {N_POINTS} points, not 4");
-        return false;
-    }
-    true
 }
 
 fn load(name: &str, o: Overrides) -> Scenario {
@@ -46,9 +36,6 @@ fn short(law: LawKind, planner: bool, duration: f64) -> Overrides {
 
 #[test]
 fn json_fields_present_and_finite() {
-    if !four_points("json_fields_present_and_finite") {
-        return;
-    }
     const NUMBERS: [&str; 14] = [
         "max_planned_speed",
         "max_planned_angular_speed",
@@ -70,6 +57,7 @@ fn json_fields_present_and_finite() {
         ("paper-experiment.toml", 1.0),
         ("coplanar-square.toml", 0.2),
         ("coplanar-square-hybrid.toml", 0.2),
+        ("planar-marker-8.toml", 0.2),
     ] {
         for law in [LawKind::Rhc, LawKind::Passivity] {
             let sc = load(file, short(law, true, duration));
@@ -108,9 +96,6 @@ fn json_fields_present_and_finite() {
 
 #[test]
 fn simulation_fov_planner_keeps_constant_target_leaves() {
-    if !four_points("simulation_fov_planner_keeps_constant_target_leaves") {
-        return;
-    }
     // The paper's Section 4: the constant target takes a feature to |eta| ~ 1.08 near t = 0.3 s,
     // so 0.6 s covers it; the planner keeps every feature inside (|eta| ~ 0.83). |eta| = 1 is
     // the FOV edge itself, so the thresholds are the definition, not fitted margins.
@@ -144,9 +129,6 @@ fn simulation_fov_planner_keeps_constant_target_leaves() {
 
 #[test]
 fn simulation_planner_tracks_the_plan_exactly() {
-    if !four_points("simulation_planner_tracks_the_plan_exactly") {
-        return;
-    }
     // Exact initial estimate, no noise: e_c stays at rounding level, so the cost against the
     // plan is ~0 (docs/notes/scenarios.md, difference 1) while the cost against g_cd_f is not.
     let r = run(
@@ -162,9 +144,6 @@ fn simulation_planner_tracks_the_plan_exactly() {
 
 #[test]
 fn experiment_planner_keeps_features_in_view() {
-    if !four_points("experiment_planner_keeps_features_in_view") {
-        return;
-    }
     // Noise, 30 frames/s hold, a planar base and speed limits: the camera cannot follow the
     // plan exactly, but the features must stay inside the FOV.
     let r = run(
@@ -198,9 +177,6 @@ fn experiment_planner_keeps_features_in_view() {
 
 #[test]
 fn coplanar_square_stalls_and_lifted_point_does_not() {
-    if !four_points("coplanar_square_stalls_and_lifted_point_does_not") {
-        return;
-    }
     // docs/notes/planner.md: the coplanar square's flow stops ~31 degrees from g_cd_f (detected
     // at ~1.75 s with the file's stall rate); with one point lifted it keeps converging.
     let o = short(LawKind::Passivity, true, 2.2);
@@ -222,9 +198,6 @@ fn coplanar_square_stalls_and_lifted_point_does_not() {
 
 #[test]
 fn coplanar_square_converges_with_the_hybrid_planner() {
-    if !four_points("coplanar_square_converges_with_the_hybrid_planner") {
-        return;
-    }
     // The file as it stands (receding horizon, 3 s): the hybrid potential has no critical
     // point where the paper's stalls, so the camera reaches g_cd_f (measured 1.1e-9 m and
     // 1.7e-8 degrees at 3 s) with every feature inside the view (max |eta| 0.833).
@@ -252,10 +225,50 @@ fn coplanar_square_converges_with_the_hybrid_planner() {
 }
 
 #[test]
+fn eight_point_planar_marker_converges_with_the_hybrid_planner() {
+    // The shipped 8-point file (RHC, 3 s): the same binary as the 4-point files runs it, the
+    // hybrid plan converges with every feature inside the view, and the summary, the CSV and
+    // the FOV statistics have eight points (measured: 3.8e-9 m at 3 s, max |eta| 0.834).
+    let sc = load("planar-marker-8.toml", Overrides::default());
+    assert_eq!(sc.camera.point_count(), 8);
+    let r = run(&sc, &mut |_| {}).unwrap();
+    let s = &r.summary;
+    assert_eq!(s.planner_mode.as_deref(), Some("hybrid"));
+    assert_eq!(s.planner_status, "converged");
+    assert!(!s.planner_stalled);
+    assert!(
+        s.final_position_error < 1e-6,
+        "{} m",
+        s.final_position_error
+    );
+    assert!(
+        s.final_rotation_error_deg < 1e-4,
+        "{} deg",
+        s.final_rotation_error_deg
+    );
+    assert!(s.max_abs_eta < 0.9, "{}", s.max_abs_eta);
+    assert_eq!(s.seconds_outside_fov, 0.0);
+    assert_eq!(s.points.len(), 8);
+    assert!(
+        s.points
+            .iter()
+            .all(|p| p.max_abs_eta < 0.9 && p.seconds_outside == 0.0)
+    );
+    assert_eq!(r.f_final.points(), 8);
+    assert!(
+        r.samples
+            .iter()
+            .all(|x| x.f.points() == 8 && x.f_meas.points() == 8)
+    );
+    let csv = pvfc_sim::record::to_csv(&r.samples[..2], 8);
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(header.contains(&"f8_y") && header.contains(&"fmeas8_x"));
+    assert!(!header.contains(&"f9_x"));
+    assert!(csv.lines().all(|l| l.split(',').count() == header.len()));
+}
+
+#[test]
 fn identical_seeds_give_identical_output() {
-    if !four_points("identical_seeds_give_identical_output") {
-        return;
-    }
     let o = |seed| Overrides {
         seed: Some(seed),
         ..short(LawKind::Rhc, true, 1.0)
@@ -383,7 +396,7 @@ fn omitted_planner_keys_take_the_library_defaults() {
         .expect("the file sets planner.mode");
     let without = base.replacen(line, "", 1);
     let sc = Scenario::from_toml(&without, "test.toml", &Overrides::default()).unwrap();
-    let defaults = pvfc::planner::PlannerConfig::default();
+    let defaults: pvfc::planner::PlannerConfig = Default::default();
     let c = sc.planner_config;
     assert_eq!(c.mode, pvfc::planner::PlannerMode::Image);
     assert_eq!(c.pose_weight, defaults.pose_weight);
@@ -405,13 +418,12 @@ fn omitted_planner_keys_take_the_library_defaults() {
     );
 }
 
-#[test]
-fn point_count_mismatch_is_a_clear_error() {
-    // Works for any generated count: give one point too many.
+/// `paper-simulation.toml` with `n` points on a tilted circle and `ks` as given.
+fn with_points(n: usize, ks: &str) -> String {
     let base = text("paper-simulation.toml");
     let start = base.find("points = [").unwrap();
     let end = start + base[start..].find("]\n").unwrap() + 2;
-    let pts: Vec<String> = (0..=N_POINTS)
+    let pts: Vec<String> = (0..n)
         .map(|i| {
             let a = i as f64 * 0.7;
             format!(
@@ -428,18 +440,44 @@ fn point_count_mismatch_is_a_clear_error() {
         pts.join(", "),
         &base[end..]
     );
-    let m = reject(&modified);
+    let ks_line = modified.lines().find(|l| l.starts_with("ks = ")).unwrap();
+    modified.replacen(ks_line, &format!("ks = {ks}"), 1)
+}
+
+#[test]
+fn point_counts_outside_the_supported_range_are_one_line_errors() {
+    let supported =
+        "3 to 16 are supported (3: the fewest that fix a pose; 16: the controller's capacity)";
+    for n in [0, 2, 17, 40] {
+        let m = reject(&with_points(n, "0.1"));
+        assert!(
+            m.contains(&format!("camera.points has {n} entries; {supported}")),
+            "{n} points: {m}"
+        );
+    }
+    // Per-feature gains: two per point.
+    let m = reject(&with_points(5, "[0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]"));
     assert!(
-        m.contains("camera.points") && m.contains(&format!("{} required", N_POINTS)),
+        m.contains("planner.ks has 8 entries, 10 required (two per point of camera.points"),
         "{m}"
     );
+    // More gains than the capacity holds: the parser names the key and the limit.
+    let many = format!("[{}]", vec!["0.1"; 34].join(", "));
+    let m = reject(&with_points(16, &many));
+    assert!(m.contains("planner.ks") && m.contains("at most 32"), "{m}");
+    // Every count in range loads, with one gain for all or two per point.
+    for n in [3, 5, 8, 16] {
+        let per_point = format!("[{}]", vec!["0.1"; 2 * n].join(", "));
+        for ks in ["0.1", per_point.as_str()] {
+            let sc = Scenario::from_toml(&with_points(n, ks), "test.toml", &Overrides::default())
+                .unwrap_or_else(|e| panic!("{n} points, ks = {ks}: {e}"));
+            assert_eq!(sc.camera.point_count(), n);
+        }
+    }
 }
 
 #[test]
 fn overrides_reach_the_run() {
-    if !four_points("overrides_reach_the_run") {
-        return;
-    }
     let o = Overrides {
         law: Some(LawKind::Rhc),
         planner: Some(false),
@@ -464,9 +502,6 @@ fn overrides_reach_the_run() {
 
 #[test]
 fn a_point_crossing_the_image_plane_stops_the_run() {
-    if !four_points("a_point_crossing_the_image_plane_stops_the_run") {
-        return;
-    }
     // Start (bypassing the load-time checks) with the camera 2 cm in front of the target's
     // plane, so the lifted point (5 cm out of it) is behind the camera; the constant-target
     // law then pulls the camera back to 1.35 m and that point's depth must change sign.
@@ -490,9 +525,6 @@ fn a_point_crossing_the_image_plane_stops_the_run() {
 
 #[test]
 fn cost_matches_an_independent_sum_over_the_recorded_signals() {
-    if !four_points("cost_matches_an_independent_sum_over_the_recorded_signals") {
-        return;
-    }
     // Rebuild (29) from the recorded true x and u alone: |p|^2 from the position parts and
     // phi = 1 - cos(theta) = 1 - sqrt(1 - |r|^2) from r = sin(theta) xi (|theta| <= pi/2
     // throughout: the run starts at exactly pi/2 and converges). The recorded sum is a left
@@ -534,9 +566,6 @@ fn cost_matches_an_independent_sum_over_the_recorded_signals() {
 /// minimises the cost, reports the minimum, and the camera ends within 30 degrees.
 #[test]
 fn fixed_horizon_start_is_a_minimum_and_the_camera_turns_the_right_way() {
-    if !four_points("fixed_horizon_start_is_a_minimum_and_the_camera_turns_the_right_way") {
-        return;
-    }
     let text = text("paper-simulation.toml").replace("alpha = 10.0", "alpha = 0.0");
     assert!(text.contains("alpha = 0.0"));
     let o = Overrides {

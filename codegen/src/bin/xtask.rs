@@ -1,4 +1,4 @@
-//! `cargo xtask regen [--check] [--points N] [--skip-export]`
+//! `cargo xtask regen [--check] [--skip-export]`
 //!
 //! Regenerates `generated/` from `derivations/`: runs the CasADi export (Python), then the
 //! Rust generator. `--check` writes nothing and fails, naming each stale file, when the
@@ -9,11 +9,9 @@ use std::process::ExitCode;
 
 use codegen::regen::{RegenOptions, regen};
 
-const USAGE: &str = "usage: cargo xtask regen [--check] [--points N] [--skip-export]
+const USAGE: &str = "usage: cargo xtask regen [--check] [--skip-export]
 
   --check        write nothing; fail naming every stale file
-  --points N     number of image feature points (default 4, the paper's; never remembered:
-                 a later `regen` without it returns to 4)
   --skip-export  do not run the Python export; generate Rust from generated/export/*.json";
 
 fn parse(args: &[String]) -> Result<RegenOptions, String> {
@@ -24,22 +22,10 @@ fn parse(args: &[String]) -> Result<RegenOptions, String> {
         Some(other) => return Err(format!("unknown command `{other}`")),
         None => return Err("missing command".to_string()),
     }
-    while let Some(arg) = it.next() {
+    for arg in it {
         match arg.as_str() {
             "--check" => options.check = true,
             "--skip-export" => options.skip_export = true,
-            "--points" => {
-                let value = it.next().ok_or("--points needs a value")?;
-                let n: i64 = value
-                    .parse()
-                    .map_err(|_| format!("--points: `{value}` is not an integer"))?;
-                if n < 3 {
-                    return Err(format!(
-                        "--points: {n} is too few (at least 3 points are needed to recover a pose)"
-                    ));
-                }
-                options.points = Some(n);
-            }
             "-h" | "--help" => return Err(String::new()),
             other => return Err(format!("unknown argument `{other}`")),
         }

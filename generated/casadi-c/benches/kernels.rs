@@ -202,27 +202,28 @@ fn ocp_kernels(crit: &mut Criterion) {
     g.finish();
 }
 
+/// The per-point camera kernels: one point's projection and Jacobian rows, one coordinate's
+/// navigation term (a control period calls each once per point or coordinate).
 fn camera_kernels(crit: &mut Criterion) {
-    use pvfc_kernels::camera::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS};
-    let i = fixture_inputs("camera", "projection");
-    let (r, t, pts, k) = (
+    let i = fixture_inputs("camera", "point_projection");
+    let (r, t, pt, k) = (
         arr::<9>(&i[0]),
         arr::<3>(&i[1]),
-        arr::<N_POINT_COORDS>(&i[2]),
+        arr::<3>(&i[2]),
         arr::<2>(&i[3]),
     );
 
-    let (mut a, mut b) = ([0.0; N_FEATURES], [0.0; N_FEATURES]);
-    rust::camera::projection(&r, &t, &pts, &k, &mut a);
-    c::camera::projection(&r, &t, &pts, &k, &mut b);
-    same(&a, &b, "projection");
-    let mut g = crit.benchmark_group("camera/projection");
+    let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+    rust::camera::point_projection(&r, &t, &pt, &k, &mut a);
+    c::camera::point_projection(&r, &t, &pt, &k, &mut b);
+    same(&a, &b, "point_projection");
+    let mut g = crit.benchmark_group("camera/point_projection");
     g.bench_function("rust", |bn| {
         bn.iter(|| {
-            rust::camera::projection(
+            rust::camera::point_projection(
                 black_box(&r),
                 black_box(&t),
-                black_box(&pts),
+                black_box(&pt),
                 black_box(&k),
                 black_box(&mut a),
             )
@@ -230,10 +231,10 @@ fn camera_kernels(crit: &mut Criterion) {
     });
     g.bench_function("casadi_c", |bn| {
         bn.iter(|| {
-            c::camera::projection(
+            c::camera::point_projection(
                 black_box(&r),
                 black_box(&t),
-                black_box(&pts),
+                black_box(&pt),
                 black_box(&k),
                 black_box(&mut b),
             )
@@ -241,17 +242,17 @@ fn camera_kernels(crit: &mut Criterion) {
     });
     g.finish();
 
-    let (mut ja, mut jb) = ([0.0; N_JACOBIAN], [0.0; N_JACOBIAN]);
-    rust::camera::image_jacobian(&r, &t, &pts, &k, &mut ja);
-    c::camera::image_jacobian(&r, &t, &pts, &k, &mut jb);
-    same(&ja, &jb, "image_jacobian");
-    let mut g = crit.benchmark_group("camera/image_jacobian");
+    let (mut ja, mut jb) = ([0.0; 12], [0.0; 12]);
+    rust::camera::point_jacobian(&r, &t, &pt, &k, &mut ja);
+    c::camera::point_jacobian(&r, &t, &pt, &k, &mut jb);
+    same(&ja, &jb, "point_jacobian");
+    let mut g = crit.benchmark_group("camera/point_jacobian");
     g.bench_function("rust", |bn| {
         bn.iter(|| {
-            rust::camera::image_jacobian(
+            rust::camera::point_jacobian(
                 black_box(&r),
                 black_box(&t),
-                black_box(&pts),
+                black_box(&pt),
                 black_box(&k),
                 black_box(&mut ja),
             )
@@ -259,10 +260,10 @@ fn camera_kernels(crit: &mut Criterion) {
     });
     g.bench_function("casadi_c", |bn| {
         bn.iter(|| {
-            c::camera::image_jacobian(
+            c::camera::point_jacobian(
                 black_box(&r),
                 black_box(&t),
-                black_box(&pts),
+                black_box(&pt),
                 black_box(&k),
                 black_box(&mut jb),
             )
@@ -270,39 +271,50 @@ fn camera_kernels(crit: &mut Criterion) {
     });
     g.finish();
 
-    let i = fixture_inputs("camera", "nav_gradient");
-    let (f, ff, fov, kap, gains) = (
-        arr::<N_FEATURES>(&i[0]),
-        arr::<N_FEATURES>(&i[1]),
-        arr::<4>(&i[2]),
+    let i = fixture_inputs("camera", "nav_term");
+    let (f, ff, bounds, kap, gain) = (
+        arr::<1>(&i[0]),
+        arr::<1>(&i[1]),
+        arr::<2>(&i[2]),
         arr::<1>(&i[3]),
-        arr::<N_FEATURES>(&i[4]),
+        arr::<1>(&i[4]),
     );
-    rust::camera::nav_gradient(&f, &ff, &fov, &kap, &gains, &mut a);
-    c::camera::nav_gradient(&f, &ff, &fov, &kap, &gains, &mut b);
-    same(&a, &b, "nav_gradient");
-    let mut g = crit.benchmark_group("camera/nav_gradient");
+    let (mut a, mut b) = ([[0.0; 1]; 3], [[0.0; 1]; 3]);
+    {
+        let [s, k, d] = &mut a;
+        rust::camera::nav_term(&f, &ff, &bounds, &kap, &gain, s, k, d);
+        let [s, k, d] = &mut b;
+        c::camera::nav_term(&f, &ff, &bounds, &kap, &gain, s, k, d);
+    }
+    same(a.as_flattened(), b.as_flattened(), "nav_term");
+    let mut g = crit.benchmark_group("camera/nav_term");
     g.bench_function("rust", |bn| {
         bn.iter(|| {
-            rust::camera::nav_gradient(
+            let [s, k, d] = &mut a;
+            rust::camera::nav_term(
                 black_box(&f),
                 black_box(&ff),
-                black_box(&fov),
+                black_box(&bounds),
                 black_box(&kap),
-                black_box(&gains),
-                black_box(&mut a),
+                black_box(&gain),
+                black_box(s),
+                black_box(k),
+                black_box(d),
             )
         })
     });
     g.bench_function("casadi_c", |bn| {
         bn.iter(|| {
-            c::camera::nav_gradient(
+            let [s, k, d] = &mut b;
+            c::camera::nav_term(
                 black_box(&f),
                 black_box(&ff),
-                black_box(&fov),
+                black_box(&bounds),
                 black_box(&kap),
-                black_box(&gains),
-                black_box(&mut b),
+                black_box(&gain),
+                black_box(s),
+                black_box(k),
+                black_box(d),
             )
         })
     });

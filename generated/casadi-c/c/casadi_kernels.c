@@ -66,9 +66,6 @@ extern "C" {
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
-#define casadi_s11 CASADI_PREFIX(s11)
-#define casadi_s12 CASADI_PREFIX(s12)
-#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -114,11 +111,8 @@ static const casadi_int casadi_s5[3] = {2, 1, 1};
 static const casadi_int casadi_s6[3] = {5, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 3, 1};
 static const casadi_int casadi_s8[3] = {3, 1, 1};
-static const casadi_int casadi_s9[3] = {3, 4, 1};
-static const casadi_int casadi_s10[3] = {8, 1, 1};
-static const casadi_int casadi_s11[3] = {8, 6, 1};
-static const casadi_int casadi_s12[3] = {4, 1, 1};
-static const casadi_int casadi_s13[3] = {6, 1, 1};
+static const casadi_int casadi_s9[3] = {2, 6, 1};
+static const casadi_int casadi_s10[3] = {6, 1, 1};
 
 /* visual_servo_f:(x[14],u[12],p[17])->(dx[14]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -6301,197 +6295,115 @@ CASADI_SYMBOL_EXPORT int lq_costate_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* camera_projection:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(features[8]) */
+/* camera_point_projection:(rotation[3x3],position[3],point[3],intrinsics[2])->(feature[2]) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
-  a00=arg[3]? arg[3][0] : 0;
-  a01=arg[0]? arg[0][0] : 0;
-  a02=arg[2]? arg[2][0] : 0;
-  a03=(a01*a02);
-  a04=arg[0]? arg[0][3] : 0;
-  a05=arg[2]? arg[2][1] : 0;
-  a06=(a04*a05);
-  a03=(a03+a06);
-  a06=arg[0]? arg[0][6] : 0;
-  a07=arg[2]? arg[2][2] : 0;
-  a08=(a06*a07);
-  a03=(a03+a08);
-  a08=arg[1]? arg[1][0] : 0;
-  a03=(a03+a08);
-  a03=(a00*a03);
-  a09=arg[0]? arg[0][2] : 0;
-  a10=(a09*a02);
-  a11=arg[0]? arg[0][5] : 0;
-  a12=(a11*a05);
-  a10=(a10+a12);
-  a12=arg[0]? arg[0][8] : 0;
-  a13=(a12*a07);
-  a10=(a10+a13);
-  a13=arg[1]? arg[1][2] : 0;
-  a10=(a10+a13);
-  a03=(a03/a10);
-  if (res[0]!=0) res[0][0]=a03;
-  a03=arg[3]? arg[3][1] : 0;
-  a14=arg[0]? arg[0][1] : 0;
-  a02=(a14*a02);
-  a15=arg[0]? arg[0][4] : 0;
-  a05=(a15*a05);
-  a02=(a02+a05);
-  a05=arg[0]? arg[0][7] : 0;
-  a07=(a05*a07);
-  a02=(a02+a07);
-  a07=arg[1]? arg[1][1] : 0;
-  a02=(a02+a07);
-  a02=(a03*a02);
-  a02=(a02/a10);
-  if (res[0]!=0) res[0][1]=a02;
-  a02=arg[2]? arg[2][3] : 0;
-  a10=(a01*a02);
-  a16=arg[2]? arg[2][4] : 0;
-  a17=(a04*a16);
-  a10=(a10+a17);
-  a17=arg[2]? arg[2][5] : 0;
-  a18=(a06*a17);
-  a10=(a10+a18);
-  a10=(a10+a08);
-  a10=(a00*a10);
-  a18=(a09*a02);
-  a19=(a11*a16);
-  a18=(a18+a19);
-  a19=(a12*a17);
-  a18=(a18+a19);
-  a18=(a18+a13);
-  a10=(a10/a18);
-  if (res[0]!=0) res[0][2]=a10;
-  a02=(a14*a02);
-  a16=(a15*a16);
-  a02=(a02+a16);
-  a17=(a05*a17);
-  a02=(a02+a17);
-  a02=(a02+a07);
-  a02=(a03*a02);
-  a02=(a02/a18);
-  if (res[0]!=0) res[0][3]=a02;
-  a02=arg[2]? arg[2][6] : 0;
-  a18=(a01*a02);
-  a17=arg[2]? arg[2][7] : 0;
-  a16=(a04*a17);
-  a18=(a18+a16);
-  a16=arg[2]? arg[2][8] : 0;
-  a10=(a06*a16);
-  a18=(a18+a10);
-  a18=(a18+a08);
-  a18=(a00*a18);
-  a10=(a09*a02);
-  a19=(a11*a17);
-  a10=(a10+a19);
-  a19=(a12*a16);
-  a10=(a10+a19);
-  a10=(a10+a13);
-  a18=(a18/a10);
-  if (res[0]!=0) res[0][4]=a18;
-  a02=(a14*a02);
-  a17=(a15*a17);
-  a02=(a02+a17);
-  a16=(a05*a16);
-  a02=(a02+a16);
-  a02=(a02+a07);
-  a02=(a03*a02);
-  a02=(a02/a10);
-  if (res[0]!=0) res[0][5]=a02;
-  a02=arg[2]? arg[2][9] : 0;
-  a01=(a01*a02);
-  a10=arg[2]? arg[2][10] : 0;
-  a04=(a04*a10);
-  a01=(a01+a04);
-  a04=arg[2]? arg[2][11] : 0;
-  a06=(a06*a04);
-  a01=(a01+a06);
-  a01=(a01+a08);
-  a00=(a00*a01);
-  a09=(a09*a02);
-  a11=(a11*a10);
-  a09=(a09+a11);
-  a12=(a12*a04);
-  a09=(a09+a12);
-  a09=(a09+a13);
-  a00=(a00/a09);
-  if (res[0]!=0) res[0][6]=a00;
-  a14=(a14*a02);
-  a15=(a15*a10);
-  a14=(a14+a15);
-  a05=(a05*a04);
-  a14=(a14+a05);
-  a14=(a14+a07);
-  a03=(a03*a14);
-  a03=(a03/a09);
-  if (res[0]!=0) res[0][7]=a03;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[3]? arg[3][0] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[2]? arg[2][0] : 0;
+  a1=(a1*a2);
+  a3=arg[0]? arg[0][3] : 0;
+  a4=arg[2]? arg[2][1] : 0;
+  a3=(a3*a4);
+  a1=(a1+a3);
+  a3=arg[0]? arg[0][6] : 0;
+  a5=arg[2]? arg[2][2] : 0;
+  a3=(a3*a5);
+  a1=(a1+a3);
+  a3=arg[1]? arg[1][0] : 0;
+  a1=(a1+a3);
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][2] : 0;
+  a1=(a1*a2);
+  a3=arg[0]? arg[0][5] : 0;
+  a3=(a3*a4);
+  a1=(a1+a3);
+  a3=arg[0]? arg[0][8] : 0;
+  a3=(a3*a5);
+  a1=(a1+a3);
+  a3=arg[1]? arg[1][2] : 0;
+  a1=(a1+a3);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[3]? arg[3][1] : 0;
+  a3=arg[0]? arg[0][1] : 0;
+  a3=(a3*a2);
+  a2=arg[0]? arg[0][4] : 0;
+  a2=(a2*a4);
+  a3=(a3+a2);
+  a2=arg[0]? arg[0][7] : 0;
+  a2=(a2*a5);
+  a3=(a3+a2);
+  a2=arg[1]? arg[1][1] : 0;
+  a3=(a3+a2);
+  a0=(a0*a3);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int camera_point_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f29(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int camera_projection_checkout(void) {
+CASADI_SYMBOL_EXPORT int camera_point_projection_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void camera_projection_release(int mem) {
+CASADI_SYMBOL_EXPORT void camera_point_projection_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_projection_incref(void) {
+CASADI_SYMBOL_EXPORT void camera_point_projection_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_projection_decref(void) {
+CASADI_SYMBOL_EXPORT void camera_point_projection_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int camera_projection_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int camera_point_projection_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int camera_projection_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int camera_point_projection_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real camera_projection_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real camera_point_projection_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_projection_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_point_projection_name_in(casadi_int i) {
   switch (i) {
     case 0: return "rotation";
     case 1: return "position";
-    case 2: return "points";
+    case 2: return "point";
     case 3: return "intrinsics";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_projection_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_point_projection_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "features";
+    case 0: return "feature";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_projection_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_point_projection_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s7;
     case 1: return casadi_s8;
-    case 2: return casadi_s9;
+    case 2: return casadi_s8;
     case 3: return casadi_s5;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_projection_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_point_projection_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int camera_projection_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int camera_point_projection_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -6499,7 +6411,7 @@ CASADI_SYMBOL_EXPORT int camera_projection_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_projection_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int camera_point_projection_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -6507,12 +6419,10 @@ CASADI_SYMBOL_EXPORT int camera_projection_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* camera_image_jacobian:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(jacobian[8x6]) */
+/* camera_point_jacobian:(rotation[3x3],position[3],point[3],intrinsics[2])->(jacobian[2x6]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[3]? arg[3][0] : 0;
   a01=arg[0]? arg[0][0] : 0;
   a02=(a00*a01);
@@ -6529,507 +6439,183 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05+a10);
   a10=arg[1]? arg[1][2] : 0;
   a05=(a05+a10);
-  a11=(a02/a05);
-  a12=(a01*a04);
-  a13=arg[0]? arg[0][3] : 0;
-  a14=(a13*a07);
-  a12=(a12+a14);
-  a14=arg[0]? arg[0][6] : 0;
-  a15=(a14*a09);
-  a12=(a12+a15);
-  a15=arg[1]? arg[1][0] : 0;
-  a12=(a12+a15);
-  a12=(a00*a12);
-  a12=(a12/a05);
-  a12=(a12/a05);
-  a16=(a12*a03);
-  a11=(a11-a16);
-  if (res[0]!=0) res[0][0]=a11;
-  a11=arg[3]? arg[3][1] : 0;
-  a16=arg[0]? arg[0][1] : 0;
-  a17=(a11*a16);
-  a18=(a17/a05);
-  a19=(a16*a04);
-  a20=arg[0]? arg[0][4] : 0;
-  a21=(a20*a07);
-  a19=(a19+a21);
-  a21=arg[0]? arg[0][7] : 0;
-  a22=(a21*a09);
-  a19=(a19+a22);
-  a22=arg[1]? arg[1][1] : 0;
-  a19=(a19+a22);
-  a19=(a11*a19);
-  a19=(a19/a05);
-  a19=(a19/a05);
-  a23=(a19*a03);
-  a18=(a18-a23);
-  if (res[0]!=0) res[0][1]=a18;
-  a18=arg[2]? arg[2][3] : 0;
-  a23=(a03*a18);
-  a24=arg[2]? arg[2][4] : 0;
-  a25=(a06*a24);
-  a23=(a23+a25);
-  a25=arg[2]? arg[2][5] : 0;
-  a26=(a08*a25);
-  a23=(a23+a26);
-  a23=(a23+a10);
-  a26=(a02/a23);
-  a27=(a01*a18);
-  a28=(a13*a24);
-  a27=(a27+a28);
-  a28=(a14*a25);
-  a27=(a27+a28);
-  a27=(a27+a15);
-  a27=(a00*a27);
-  a27=(a27/a23);
-  a27=(a27/a23);
-  a28=(a27*a03);
-  a26=(a26-a28);
-  if (res[0]!=0) res[0][2]=a26;
-  a26=(a17/a23);
-  a28=(a16*a18);
-  a29=(a20*a24);
-  a28=(a28+a29);
-  a29=(a21*a25);
-  a28=(a28+a29);
-  a28=(a28+a22);
-  a28=(a11*a28);
-  a28=(a28/a23);
-  a28=(a28/a23);
-  a29=(a28*a03);
-  a26=(a26-a29);
-  if (res[0]!=0) res[0][3]=a26;
-  a26=arg[2]? arg[2][6] : 0;
-  a29=(a03*a26);
-  a30=arg[2]? arg[2][7] : 0;
-  a31=(a06*a30);
-  a29=(a29+a31);
-  a31=arg[2]? arg[2][8] : 0;
-  a32=(a08*a31);
-  a29=(a29+a32);
-  a29=(a29+a10);
-  a32=(a02/a29);
-  a33=(a01*a26);
-  a34=(a13*a30);
-  a33=(a33+a34);
-  a34=(a14*a31);
-  a33=(a33+a34);
-  a33=(a33+a15);
-  a33=(a00*a33);
-  a33=(a33/a29);
-  a33=(a33/a29);
-  a34=(a33*a03);
-  a32=(a32-a34);
-  if (res[0]!=0) res[0][4]=a32;
-  a32=(a17/a29);
-  a34=(a16*a26);
-  a35=(a20*a30);
-  a34=(a34+a35);
-  a35=(a21*a31);
-  a34=(a34+a35);
-  a34=(a34+a22);
-  a34=(a11*a34);
-  a34=(a34/a29);
-  a34=(a34/a29);
-  a35=(a34*a03);
-  a32=(a32-a35);
-  if (res[0]!=0) res[0][5]=a32;
-  a32=arg[2]? arg[2][9] : 0;
-  a35=(a03*a32);
-  a36=arg[2]? arg[2][10] : 0;
-  a37=(a06*a36);
-  a35=(a35+a37);
-  a37=arg[2]? arg[2][11] : 0;
-  a38=(a08*a37);
-  a35=(a35+a38);
-  a35=(a35+a10);
-  a02=(a02/a35);
-  a10=(a01*a32);
-  a38=(a13*a36);
-  a10=(a10+a38);
-  a38=(a14*a37);
-  a10=(a10+a38);
-  a10=(a10+a15);
+  a02=(a02/a05);
+  a10=(a01*a04);
+  a11=arg[0]? arg[0][3] : 0;
+  a12=(a11*a07);
+  a10=(a10+a12);
+  a12=arg[0]? arg[0][6] : 0;
+  a13=(a12*a09);
+  a10=(a10+a13);
+  a13=arg[1]? arg[1][0] : 0;
+  a10=(a10+a13);
   a10=(a00*a10);
-  a10=(a10/a35);
-  a10=(a10/a35);
-  a15=(a10*a03);
-  a02=(a02-a15);
-  if (res[0]!=0) res[0][6]=a02;
-  a17=(a17/a35);
-  a02=(a16*a32);
-  a15=(a20*a36);
-  a02=(a02+a15);
-  a15=(a21*a37);
-  a02=(a02+a15);
-  a02=(a02+a22);
-  a02=(a11*a02);
-  a02=(a02/a35);
-  a02=(a02/a35);
-  a22=(a02*a03);
-  a17=(a17-a22);
-  if (res[0]!=0) res[0][7]=a17;
-  a17=(a00*a13);
-  a22=(a17/a05);
-  a15=(a12*a06);
-  a22=(a22-a15);
-  if (res[0]!=0) res[0][8]=a22;
-  a22=(a11*a20);
-  a15=(a22/a05);
-  a38=(a19*a06);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][9]=a15;
-  a15=(a17/a23);
-  a38=(a27*a06);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][10]=a15;
-  a15=(a22/a23);
-  a38=(a28*a06);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][11]=a15;
-  a15=(a17/a29);
-  a38=(a33*a06);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][12]=a15;
-  a15=(a22/a29);
-  a38=(a34*a06);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][13]=a15;
-  a17=(a17/a35);
-  a15=(a10*a06);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][14]=a17;
-  a22=(a22/a35);
-  a17=(a02*a06);
-  a22=(a22-a17);
-  if (res[0]!=0) res[0][15]=a22;
-  a22=(a00*a14);
-  a17=(a22/a05);
-  a15=(a12*a08);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][16]=a17;
-  a17=(a11*a21);
-  a15=(a17/a05);
-  a38=(a19*a08);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][17]=a15;
-  a15=(a22/a23);
-  a38=(a27*a08);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][18]=a15;
-  a15=(a17/a23);
-  a38=(a28*a08);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][19]=a15;
-  a15=(a22/a29);
-  a38=(a33*a08);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][20]=a15;
-  a15=(a17/a29);
-  a38=(a34*a08);
-  a15=(a15-a38);
-  if (res[0]!=0) res[0][21]=a15;
-  a22=(a22/a35);
-  a15=(a10*a08);
-  a22=(a22-a15);
-  if (res[0]!=0) res[0][22]=a22;
-  a17=(a17/a35);
-  a22=(a02*a08);
-  a17=(a17-a22);
-  if (res[0]!=0) res[0][23]=a17;
-  a17=(a07*a14);
-  a22=(a09*a13);
-  a17=(a17-a22);
-  a17=(a00*a17);
-  a17=(a17/a05);
-  a22=(a07*a08);
-  a15=(a09*a06);
-  a22=(a22-a15);
-  a15=(a12*a22);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][24]=a17;
-  a17=(a07*a21);
-  a15=(a09*a20);
-  a17=(a17-a15);
-  a17=(a11*a17);
-  a17=(a17/a05);
-  a22=(a19*a22);
-  a17=(a17-a22);
-  if (res[0]!=0) res[0][25]=a17;
-  a17=(a24*a14);
-  a22=(a25*a13);
-  a17=(a17-a22);
-  a17=(a00*a17);
-  a17=(a17/a23);
-  a22=(a24*a08);
-  a15=(a25*a06);
-  a22=(a22-a15);
-  a15=(a27*a22);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][26]=a17;
-  a17=(a24*a21);
-  a15=(a25*a20);
-  a17=(a17-a15);
-  a17=(a11*a17);
-  a17=(a17/a23);
-  a22=(a28*a22);
-  a17=(a17-a22);
-  if (res[0]!=0) res[0][27]=a17;
-  a17=(a30*a14);
-  a22=(a31*a13);
-  a17=(a17-a22);
-  a17=(a00*a17);
-  a17=(a17/a29);
-  a22=(a30*a08);
-  a15=(a31*a06);
-  a22=(a22-a15);
-  a15=(a33*a22);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][28]=a17;
-  a17=(a30*a21);
-  a15=(a31*a20);
-  a17=(a17-a15);
-  a17=(a11*a17);
-  a17=(a17/a29);
-  a22=(a34*a22);
-  a17=(a17-a22);
-  if (res[0]!=0) res[0][29]=a17;
-  a17=(a36*a14);
-  a22=(a37*a13);
-  a17=(a17-a22);
-  a17=(a00*a17);
-  a17=(a17/a35);
-  a22=(a36*a08);
-  a15=(a37*a06);
-  a22=(a22-a15);
-  a15=(a10*a22);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][30]=a17;
-  a17=(a36*a21);
-  a15=(a37*a20);
-  a17=(a17-a15);
-  a17=(a11*a17);
-  a17=(a17/a35);
-  a22=(a02*a22);
-  a17=(a17-a22);
-  if (res[0]!=0) res[0][31]=a17;
-  a17=(a09*a01);
-  a22=(a04*a14);
-  a17=(a17-a22);
-  a17=(a00*a17);
-  a17=(a17/a05);
-  a22=(a09*a03);
-  a15=(a04*a08);
-  a22=(a22-a15);
-  a15=(a12*a22);
-  a17=(a17-a15);
-  if (res[0]!=0) res[0][32]=a17;
-  a09=(a09*a16);
-  a17=(a04*a21);
-  a09=(a09-a17);
-  a09=(a11*a09);
-  a09=(a09/a05);
-  a22=(a19*a22);
-  a09=(a09-a22);
-  if (res[0]!=0) res[0][33]=a09;
-  a09=(a25*a01);
-  a22=(a18*a14);
-  a09=(a09-a22);
-  a09=(a00*a09);
-  a09=(a09/a23);
-  a22=(a25*a03);
-  a17=(a18*a08);
-  a22=(a22-a17);
-  a17=(a27*a22);
-  a09=(a09-a17);
-  if (res[0]!=0) res[0][34]=a09;
-  a25=(a25*a16);
-  a09=(a18*a21);
-  a25=(a25-a09);
-  a25=(a11*a25);
-  a25=(a25/a23);
-  a22=(a28*a22);
-  a25=(a25-a22);
-  if (res[0]!=0) res[0][35]=a25;
-  a25=(a31*a01);
-  a22=(a26*a14);
-  a25=(a25-a22);
-  a25=(a00*a25);
-  a25=(a25/a29);
-  a22=(a31*a03);
-  a09=(a26*a08);
-  a22=(a22-a09);
-  a09=(a33*a22);
-  a25=(a25-a09);
-  if (res[0]!=0) res[0][36]=a25;
-  a31=(a31*a16);
-  a25=(a26*a21);
-  a31=(a31-a25);
-  a31=(a11*a31);
-  a31=(a31/a29);
-  a22=(a34*a22);
-  a31=(a31-a22);
-  if (res[0]!=0) res[0][37]=a31;
-  a31=(a37*a01);
-  a14=(a32*a14);
-  a31=(a31-a14);
-  a31=(a00*a31);
-  a31=(a31/a35);
-  a14=(a37*a03);
-  a08=(a32*a08);
-  a14=(a14-a08);
-  a08=(a10*a14);
-  a31=(a31-a08);
-  if (res[0]!=0) res[0][38]=a31;
-  a37=(a37*a16);
-  a21=(a32*a21);
-  a37=(a37-a21);
-  a37=(a11*a37);
-  a37=(a37/a35);
+  a10=(a10/a05);
+  a10=(a10/a05);
+  a13=(a10*a03);
+  a02=(a02-a13);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[3]? arg[3][1] : 0;
+  a13=arg[0]? arg[0][1] : 0;
+  a14=(a02*a13);
+  a14=(a14/a05);
+  a15=(a13*a04);
+  a16=arg[0]? arg[0][4] : 0;
+  a17=(a16*a07);
+  a15=(a15+a17);
+  a17=arg[0]? arg[0][7] : 0;
+  a18=(a17*a09);
+  a15=(a15+a18);
+  a18=arg[1]? arg[1][1] : 0;
+  a15=(a15+a18);
+  a15=(a02*a15);
+  a15=(a15/a05);
+  a15=(a15/a05);
+  a18=(a15*a03);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][1]=a14;
+  a14=(a00*a11);
+  a14=(a14/a05);
+  a18=(a10*a06);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][2]=a14;
+  a14=(a02*a16);
+  a14=(a14/a05);
+  a18=(a15*a06);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][3]=a14;
+  a14=(a00*a12);
+  a14=(a14/a05);
+  a18=(a10*a08);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][4]=a14;
+  a14=(a02*a17);
+  a14=(a14/a05);
+  a18=(a15*a08);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=(a07*a12);
+  a18=(a09*a11);
+  a14=(a14-a18);
+  a14=(a00*a14);
+  a14=(a14/a05);
+  a18=(a07*a08);
+  a19=(a09*a06);
+  a18=(a18-a19);
+  a19=(a10*a18);
+  a14=(a14-a19);
+  if (res[0]!=0) res[0][6]=a14;
+  a14=(a07*a17);
+  a19=(a09*a16);
+  a14=(a14-a19);
   a14=(a02*a14);
-  a37=(a37-a14);
-  if (res[0]!=0) res[0][39]=a37;
-  a37=(a04*a13);
-  a14=(a07*a01);
-  a37=(a37-a14);
-  a37=(a00*a37);
-  a37=(a37/a05);
-  a14=(a04*a06);
-  a21=(a07*a03);
-  a14=(a14-a21);
-  a12=(a12*a14);
-  a37=(a37-a12);
-  if (res[0]!=0) res[0][40]=a37;
-  a04=(a04*a20);
-  a07=(a07*a16);
-  a04=(a04-a07);
-  a04=(a11*a04);
-  a04=(a04/a05);
-  a19=(a19*a14);
-  a04=(a04-a19);
-  if (res[0]!=0) res[0][41]=a04;
-  a04=(a18*a13);
-  a19=(a24*a01);
-  a04=(a04-a19);
-  a04=(a00*a04);
-  a04=(a04/a23);
-  a19=(a18*a06);
-  a14=(a24*a03);
-  a19=(a19-a14);
-  a27=(a27*a19);
-  a04=(a04-a27);
-  if (res[0]!=0) res[0][42]=a04;
-  a18=(a18*a20);
-  a24=(a24*a16);
-  a18=(a18-a24);
-  a18=(a11*a18);
-  a18=(a18/a23);
-  a28=(a28*a19);
-  a18=(a18-a28);
-  if (res[0]!=0) res[0][43]=a18;
-  a18=(a26*a13);
-  a28=(a30*a01);
-  a18=(a18-a28);
-  a18=(a00*a18);
-  a18=(a18/a29);
-  a28=(a26*a06);
-  a19=(a30*a03);
-  a28=(a28-a19);
-  a33=(a33*a28);
-  a18=(a18-a33);
-  if (res[0]!=0) res[0][44]=a18;
-  a26=(a26*a20);
-  a30=(a30*a16);
-  a26=(a26-a30);
-  a26=(a11*a26);
-  a26=(a26/a29);
-  a34=(a34*a28);
-  a26=(a26-a34);
-  if (res[0]!=0) res[0][45]=a26;
-  a13=(a32*a13);
-  a01=(a36*a01);
-  a13=(a13-a01);
-  a00=(a00*a13);
-  a00=(a00/a35);
-  a06=(a32*a06);
-  a03=(a36*a03);
+  a14=(a14/a05);
+  a18=(a15*a18);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][7]=a14;
+  a14=(a09*a01);
+  a12=(a04*a12);
+  a14=(a14-a12);
+  a14=(a00*a14);
+  a14=(a14/a05);
+  a12=(a09*a03);
+  a08=(a04*a08);
+  a12=(a12-a08);
+  a08=(a10*a12);
+  a14=(a14-a08);
+  if (res[0]!=0) res[0][8]=a14;
+  a09=(a09*a13);
+  a17=(a04*a17);
+  a09=(a09-a17);
+  a09=(a02*a09);
+  a09=(a09/a05);
+  a12=(a15*a12);
+  a09=(a09-a12);
+  if (res[0]!=0) res[0][9]=a09;
+  a11=(a04*a11);
+  a01=(a07*a01);
+  a11=(a11-a01);
+  a00=(a00*a11);
+  a00=(a00/a05);
+  a06=(a04*a06);
+  a03=(a07*a03);
   a06=(a06-a03);
   a10=(a10*a06);
   a00=(a00-a10);
-  if (res[0]!=0) res[0][46]=a00;
-  a32=(a32*a20);
-  a36=(a36*a16);
-  a32=(a32-a36);
-  a11=(a11*a32);
-  a11=(a11/a35);
-  a02=(a02*a06);
-  a11=(a11-a02);
-  if (res[0]!=0) res[0][47]=a11;
+  if (res[0]!=0) res[0][10]=a00;
+  a04=(a04*a16);
+  a07=(a07*a13);
+  a04=(a04-a07);
+  a02=(a02*a04);
+  a02=(a02/a05);
+  a15=(a15*a06);
+  a02=(a02-a15);
+  if (res[0]!=0) res[0][11]=a02;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_image_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int camera_point_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f30(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int camera_image_jacobian_checkout(void) {
+CASADI_SYMBOL_EXPORT int camera_point_jacobian_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void camera_image_jacobian_release(int mem) {
+CASADI_SYMBOL_EXPORT void camera_point_jacobian_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_image_jacobian_incref(void) {
+CASADI_SYMBOL_EXPORT void camera_point_jacobian_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_image_jacobian_decref(void) {
+CASADI_SYMBOL_EXPORT void camera_point_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int camera_image_jacobian_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int camera_point_jacobian_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int camera_image_jacobian_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int camera_point_jacobian_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real camera_image_jacobian_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real camera_point_jacobian_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_image_jacobian_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_point_jacobian_name_in(casadi_int i) {
   switch (i) {
     case 0: return "rotation";
     case 1: return "position";
-    case 2: return "points";
+    case 2: return "point";
     case 3: return "intrinsics";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_image_jacobian_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_point_jacobian_name_out(casadi_int i) {
   switch (i) {
     case 0: return "jacobian";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_image_jacobian_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_point_jacobian_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s7;
     case 1: return casadi_s8;
-    case 2: return casadi_s9;
+    case 2: return casadi_s8;
     case 3: return casadi_s5;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_image_jacobian_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_point_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int camera_image_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int camera_point_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -7037,7 +6623,7 @@ CASADI_SYMBOL_EXPORT int camera_image_jacobian_work(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_image_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int camera_point_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -7045,261 +6631,9 @@ CASADI_SYMBOL_EXPORT int camera_image_jacobian_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* camera_nav_potential:(features[8],final_features[8],fov[4],kappa,gains[8])->(phi) */
+/* camera_nav_term:(feature,final_feature,bounds[2],kappa,gain)->(s,weighted,slope) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=arg[0]? arg[0][0] : 0;
-  a0=(2.*a0);
-  a1=arg[2]? arg[2][1] : 0;
-  a2=arg[2]? arg[2][0] : 0;
-  a3=(a1-a2);
-  a0=(a0/a3);
-  a1=(a1+a2);
-  a1=(a1/a3);
-  a0=(a0-a1);
-  a2=arg[1]? arg[1][0] : 0;
-  a2=(2.*a2);
-  a2=(a2/a3);
-  a2=(a2-a1);
-  a2=(a0-a2);
-  a4=1.;
-  a0=casadi_sq(a0);
-  a5=arg[3]? arg[3][0] : 0;
-  a0=pow(a0,a5);
-  a0=(a4-a0);
-  a6=(2.*a5);
-  a6=(1./a6);
-  a0=pow(a0,a6);
-  a2=(a2/a0);
-  a0=arg[4]? arg[4][0] : 0;
-  a0=(a0*a2);
-  a2=(a2*a0);
-  a0=arg[0]? arg[0][1] : 0;
-  a0=(2.*a0);
-  a7=arg[2]? arg[2][3] : 0;
-  a8=arg[2]? arg[2][2] : 0;
-  a9=(a7-a8);
-  a0=(a0/a9);
-  a7=(a7+a8);
-  a7=(a7/a9);
-  a0=(a0-a7);
-  a8=arg[1]? arg[1][1] : 0;
-  a8=(2.*a8);
-  a8=(a8/a9);
-  a8=(a8-a7);
-  a8=(a0-a8);
-  a0=casadi_sq(a0);
-  a0=pow(a0,a5);
-  a0=(a4-a0);
-  a0=pow(a0,a6);
-  a8=(a8/a0);
-  a0=arg[4]? arg[4][1] : 0;
-  a0=(a0*a8);
-  a8=(a8*a0);
-  a2=(a2+a8);
-  a8=arg[0]? arg[0][2] : 0;
-  a8=(2.*a8);
-  a8=(a8/a3);
-  a8=(a8-a1);
-  a0=arg[1]? arg[1][2] : 0;
-  a0=(2.*a0);
-  a0=(a0/a3);
-  a0=(a0-a1);
-  a0=(a8-a0);
-  a8=casadi_sq(a8);
-  a8=pow(a8,a5);
-  a8=(a4-a8);
-  a8=pow(a8,a6);
-  a0=(a0/a8);
-  a8=arg[4]? arg[4][2] : 0;
-  a8=(a8*a0);
-  a0=(a0*a8);
-  a2=(a2+a0);
-  a0=arg[0]? arg[0][3] : 0;
-  a0=(2.*a0);
-  a0=(a0/a9);
-  a0=(a0-a7);
-  a8=arg[1]? arg[1][3] : 0;
-  a8=(2.*a8);
-  a8=(a8/a9);
-  a8=(a8-a7);
-  a8=(a0-a8);
-  a0=casadi_sq(a0);
-  a0=pow(a0,a5);
-  a0=(a4-a0);
-  a0=pow(a0,a6);
-  a8=(a8/a0);
-  a0=arg[4]? arg[4][3] : 0;
-  a0=(a0*a8);
-  a8=(a8*a0);
-  a2=(a2+a8);
-  a8=arg[0]? arg[0][4] : 0;
-  a8=(2.*a8);
-  a8=(a8/a3);
-  a8=(a8-a1);
-  a0=arg[1]? arg[1][4] : 0;
-  a0=(2.*a0);
-  a0=(a0/a3);
-  a0=(a0-a1);
-  a0=(a8-a0);
-  a8=casadi_sq(a8);
-  a8=pow(a8,a5);
-  a8=(a4-a8);
-  a8=pow(a8,a6);
-  a0=(a0/a8);
-  a8=arg[4]? arg[4][4] : 0;
-  a8=(a8*a0);
-  a0=(a0*a8);
-  a2=(a2+a0);
-  a0=arg[0]? arg[0][5] : 0;
-  a0=(2.*a0);
-  a0=(a0/a9);
-  a0=(a0-a7);
-  a8=arg[1]? arg[1][5] : 0;
-  a8=(2.*a8);
-  a8=(a8/a9);
-  a8=(a8-a7);
-  a8=(a0-a8);
-  a0=casadi_sq(a0);
-  a0=pow(a0,a5);
-  a0=(a4-a0);
-  a0=pow(a0,a6);
-  a8=(a8/a0);
-  a0=arg[4]? arg[4][5] : 0;
-  a0=(a0*a8);
-  a8=(a8*a0);
-  a2=(a2+a8);
-  a8=arg[0]? arg[0][6] : 0;
-  a8=(2.*a8);
-  a8=(a8/a3);
-  a8=(a8-a1);
-  a0=arg[1]? arg[1][6] : 0;
-  a0=(2.*a0);
-  a0=(a0/a3);
-  a0=(a0-a1);
-  a0=(a8-a0);
-  a8=casadi_sq(a8);
-  a8=pow(a8,a5);
-  a8=(a4-a8);
-  a8=pow(a8,a6);
-  a0=(a0/a8);
-  a8=arg[4]? arg[4][6] : 0;
-  a8=(a8*a0);
-  a0=(a0*a8);
-  a2=(a2+a0);
-  a0=arg[0]? arg[0][7] : 0;
-  a0=(2.*a0);
-  a0=(a0/a9);
-  a0=(a0-a7);
-  a8=arg[1]? arg[1][7] : 0;
-  a8=(2.*a8);
-  a8=(a8/a9);
-  a8=(a8-a7);
-  a8=(a0-a8);
-  a0=casadi_sq(a0);
-  a0=pow(a0,a5);
-  a0=(a4-a0);
-  a0=pow(a0,a6);
-  a8=(a8/a0);
-  a0=arg[4]? arg[4][7] : 0;
-  a0=(a0*a8);
-  a8=(a8*a0);
-  a2=(a2+a8);
-  a8=2.;
-  a2=(a2/a8);
-  a4=(a4+a2);
-  a2=(a2/a4);
-  if (res[0]!=0) res[0][0]=a2;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int camera_nav_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int camera_nav_potential_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void camera_nav_potential_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void camera_nav_potential_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void camera_nav_potential_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int camera_nav_potential_n_in(void) { return 5;}
-
-CASADI_SYMBOL_EXPORT casadi_int camera_nav_potential_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real camera_nav_potential_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* camera_nav_potential_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "features";
-    case 1: return "final_features";
-    case 2: return "fov";
-    case 3: return "kappa";
-    case 4: return "gains";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* camera_nav_potential_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "phi";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_potential_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
-    case 2: return casadi_s12;
-    case 3: return casadi_s3;
-    case 4: return casadi_s10;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_potential_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s3;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int camera_nav_potential_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int camera_nav_potential_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* camera_nav_gradient:(features[8],final_features[8],fov[4],kappa,gains[8])->(gradient[8]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[0]? arg[0][0] : 0;
   a00=(2.*a00);
   a01=arg[2]? arg[2][1] : 0;
@@ -7309,1264 +6643,445 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a01+a02);
   a01=(a01/a03);
   a00=(a00-a01);
-  a02=(2.*a00);
-  a04=arg[3]? arg[3][0] : 0;
-  a05=casadi_sq(a00);
-  a06=1.;
-  a07=(a04-a06);
-  a08=pow(a05,a07);
-  a08=(a04*a08);
-  a05=pow(a05,a04);
-  a05=(a06-a05);
-  a09=(2.*a04);
-  a10=(1./a09);
-  a11=(a10-a06);
-  a12=pow(a05,a11);
-  a12=(a12/a09);
-  a13=arg[1]? arg[1][0] : 0;
-  a13=(2.*a13);
-  a13=(a13/a03);
-  a13=(a13-a01);
-  a00=(a00-a13);
-  a05=pow(a05,a10);
-  a00=(a00/a05);
-  a13=(a00/a05);
-  a14=arg[4]? arg[4][0] : 0;
-  a15=(a14*a00);
-  a16=5.0000000000000000e-01;
-  a17=(a00*a15);
-  a18=arg[0]? arg[0][1] : 0;
-  a18=(2.*a18);
-  a19=arg[2]? arg[2][3] : 0;
-  a20=arg[2]? arg[2][2] : 0;
-  a21=(a19-a20);
-  a18=(a18/a21);
-  a19=(a19+a20);
-  a19=(a19/a21);
-  a18=(a18-a19);
-  a20=arg[1]? arg[1][1] : 0;
-  a20=(2.*a20);
-  a20=(a20/a21);
-  a20=(a20-a19);
-  a20=(a18-a20);
-  a22=casadi_sq(a18);
-  a23=pow(a22,a04);
-  a23=(a06-a23);
-  a24=pow(a23,a10);
-  a20=(a20/a24);
-  a25=arg[4]? arg[4][1] : 0;
-  a26=(a25*a20);
-  a27=(a20*a26);
-  a17=(a17+a27);
-  a27=arg[0]? arg[0][2] : 0;
-  a27=(2.*a27);
-  a27=(a27/a03);
-  a27=(a27-a01);
-  a28=arg[1]? arg[1][2] : 0;
-  a28=(2.*a28);
-  a28=(a28/a03);
-  a28=(a28-a01);
-  a28=(a27-a28);
-  a29=casadi_sq(a27);
-  a30=pow(a29,a04);
-  a30=(a06-a30);
-  a31=pow(a30,a10);
-  a28=(a28/a31);
-  a32=arg[4]? arg[4][2] : 0;
-  a33=(a32*a28);
-  a34=(a28*a33);
-  a17=(a17+a34);
-  a34=arg[0]? arg[0][3] : 0;
-  a34=(2.*a34);
-  a34=(a34/a21);
-  a34=(a34-a19);
-  a35=arg[1]? arg[1][3] : 0;
-  a35=(2.*a35);
-  a35=(a35/a21);
-  a35=(a35-a19);
-  a35=(a34-a35);
-  a36=casadi_sq(a34);
-  a37=pow(a36,a04);
-  a37=(a06-a37);
-  a38=pow(a37,a10);
-  a35=(a35/a38);
-  a39=arg[4]? arg[4][3] : 0;
-  a40=(a39*a35);
-  a41=(a35*a40);
-  a17=(a17+a41);
-  a41=arg[0]? arg[0][4] : 0;
-  a41=(2.*a41);
-  a41=(a41/a03);
-  a41=(a41-a01);
-  a42=arg[1]? arg[1][4] : 0;
-  a42=(2.*a42);
-  a42=(a42/a03);
-  a42=(a42-a01);
-  a42=(a41-a42);
-  a43=casadi_sq(a41);
-  a44=pow(a43,a04);
-  a44=(a06-a44);
-  a45=pow(a44,a10);
-  a42=(a42/a45);
-  a46=arg[4]? arg[4][4] : 0;
-  a47=(a46*a42);
-  a48=(a42*a47);
-  a17=(a17+a48);
-  a48=arg[0]? arg[0][5] : 0;
-  a48=(2.*a48);
-  a48=(a48/a21);
-  a48=(a48-a19);
-  a49=arg[1]? arg[1][5] : 0;
-  a49=(2.*a49);
-  a49=(a49/a21);
-  a49=(a49-a19);
-  a49=(a48-a49);
-  a50=casadi_sq(a48);
-  a51=pow(a50,a04);
-  a51=(a06-a51);
-  a52=pow(a51,a10);
-  a49=(a49/a52);
-  a53=arg[4]? arg[4][5] : 0;
-  a54=(a53*a49);
-  a55=(a49*a54);
-  a17=(a17+a55);
-  a55=arg[0]? arg[0][6] : 0;
-  a55=(2.*a55);
-  a55=(a55/a03);
-  a55=(a55-a01);
-  a56=arg[1]? arg[1][6] : 0;
-  a56=(2.*a56);
-  a56=(a56/a03);
-  a56=(a56-a01);
-  a56=(a55-a56);
-  a01=casadi_sq(a55);
-  a57=pow(a01,a04);
-  a57=(a06-a57);
-  a58=pow(a57,a10);
-  a56=(a56/a58);
-  a59=arg[4]? arg[4][6] : 0;
-  a60=(a59*a56);
-  a61=(a56*a60);
-  a17=(a17+a61);
-  a61=arg[0]? arg[0][7] : 0;
-  a61=(2.*a61);
-  a61=(a61/a21);
-  a61=(a61-a19);
-  a62=arg[1]? arg[1][7] : 0;
-  a62=(2.*a62);
-  a62=(a62/a21);
-  a62=(a62-a19);
-  a62=(a61-a62);
-  a19=casadi_sq(a61);
-  a63=pow(a19,a04);
-  a63=(a06-a63);
-  a10=pow(a63,a10);
-  a62=(a62/a10);
-  a64=arg[4]? arg[4][7] : 0;
-  a65=(a64*a62);
-  a66=(a62*a65);
-  a17=(a17+a66);
-  a66=2.;
-  a17=(a17/a66);
-  a06=(a06+a17);
-  a66=(1./a06);
-  a17=(a17/a06);
-  a17=(a17/a06);
-  a66=(a66-a17);
-  a16=(a16*a66);
-  a15=(a15*a16);
-  a00=(a00*a16);
-  a14=(a14*a00);
-  a15=(a15+a14);
-  a13=(a13*a15);
-  a12=(a12*a13);
-  a08=(a08*a12);
-  a02=(a02*a08);
-  a15=(a15/a05);
-  a02=(a02+a15);
-  a02=(a02/a03);
+  a02=arg[1]? arg[1][0] : 0;
   a02=(2.*a02);
+  a02=(a02/a03);
+  a02=(a02-a01);
+  a02=(a00-a02);
+  a01=1.;
+  a04=casadi_sq(a00);
+  a05=arg[3]? arg[3][0] : 0;
+  a06=pow(a04,a05);
+  a06=(a01-a06);
+  a07=(2.*a05);
+  a08=(1./a07);
+  a09=pow(a06,a08);
+  a02=(a02/a09);
   if (res[0]!=0) res[0][0]=a02;
-  a18=(2.*a18);
-  a22=pow(a22,a07);
-  a22=(a04*a22);
-  a23=pow(a23,a11);
-  a23=(a23/a09);
-  a02=(a20/a24);
-  a26=(a26*a16);
-  a20=(a20*a16);
-  a25=(a25*a20);
-  a26=(a26+a25);
-  a02=(a02*a26);
-  a23=(a23*a02);
-  a22=(a22*a23);
-  a18=(a18*a22);
-  a26=(a26/a24);
-  a18=(a18+a26);
-  a18=(a18/a21);
-  a18=(2.*a18);
-  if (res[0]!=0) res[0][1]=a18;
-  a27=(2.*a27);
-  a29=pow(a29,a07);
-  a29=(a04*a29);
-  a30=pow(a30,a11);
-  a30=(a30/a09);
-  a18=(a28/a31);
-  a33=(a33*a16);
-  a28=(a28*a16);
-  a32=(a32*a28);
-  a33=(a33+a32);
-  a18=(a18*a33);
-  a30=(a30*a18);
-  a29=(a29*a30);
-  a27=(a27*a29);
-  a33=(a33/a31);
-  a27=(a27+a33);
-  a27=(a27/a03);
-  a27=(2.*a27);
-  if (res[0]!=0) res[0][2]=a27;
-  a34=(2.*a34);
-  a36=pow(a36,a07);
-  a36=(a04*a36);
-  a37=pow(a37,a11);
-  a37=(a37/a09);
-  a27=(a35/a38);
-  a40=(a40*a16);
-  a35=(a35*a16);
-  a39=(a39*a35);
-  a40=(a40+a39);
-  a27=(a27*a40);
-  a37=(a37*a27);
-  a36=(a36*a37);
-  a34=(a34*a36);
-  a40=(a40/a38);
-  a34=(a34+a40);
-  a34=(a34/a21);
-  a34=(2.*a34);
-  if (res[0]!=0) res[0][3]=a34;
-  a41=(2.*a41);
-  a43=pow(a43,a07);
-  a43=(a04*a43);
-  a44=pow(a44,a11);
-  a44=(a44/a09);
-  a34=(a42/a45);
-  a47=(a47*a16);
-  a42=(a42*a16);
-  a46=(a46*a42);
-  a47=(a47+a46);
-  a34=(a34*a47);
-  a44=(a44*a34);
-  a43=(a43*a44);
-  a41=(a41*a43);
-  a47=(a47/a45);
-  a41=(a41+a47);
-  a41=(a41/a03);
-  a41=(2.*a41);
-  if (res[0]!=0) res[0][4]=a41;
-  a48=(2.*a48);
-  a50=pow(a50,a07);
-  a50=(a04*a50);
-  a51=pow(a51,a11);
-  a51=(a51/a09);
-  a41=(a49/a52);
-  a54=(a54*a16);
-  a49=(a49*a16);
-  a53=(a53*a49);
-  a54=(a54+a53);
-  a41=(a41*a54);
-  a51=(a51*a41);
-  a50=(a50*a51);
-  a48=(a48*a50);
-  a54=(a54/a52);
-  a48=(a48+a54);
-  a48=(a48/a21);
-  a48=(2.*a48);
-  if (res[0]!=0) res[0][5]=a48;
-  a55=(2.*a55);
-  a01=pow(a01,a07);
-  a01=(a04*a01);
-  a57=pow(a57,a11);
-  a57=(a57/a09);
-  a48=(a56/a58);
-  a60=(a60*a16);
-  a56=(a56*a16);
-  a59=(a59*a56);
-  a60=(a60+a59);
-  a48=(a48*a60);
-  a57=(a57*a48);
-  a01=(a01*a57);
-  a55=(a55*a01);
-  a60=(a60/a58);
-  a55=(a55+a60);
-  a55=(a55/a03);
-  a55=(2.*a55);
-  if (res[0]!=0) res[0][6]=a55;
-  a61=(2.*a61);
-  a19=pow(a19,a07);
-  a04=(a04*a19);
-  a63=pow(a63,a11);
-  a63=(a63/a09);
-  a09=(a62/a10);
-  a65=(a65*a16);
-  a62=(a62*a16);
-  a64=(a64*a62);
-  a65=(a65+a64);
-  a09=(a09*a65);
-  a63=(a63*a09);
-  a04=(a04*a63);
-  a61=(a61*a04);
-  a65=(a65/a10);
-  a61=(a61+a65);
-  a61=(a61/a21);
-  a61=(2.*a61);
-  if (res[0]!=0) res[0][7]=a61;
+  a10=arg[4]? arg[4][0] : 0;
+  a10=(a10*a02);
+  if (res[1]!=0) res[1][0]=a10;
+  a00=(2.*a00);
+  a10=(a05-a01);
+  a04=pow(a04,a10);
+  a05=(a05*a04);
+  a08=(a08-a01);
+  a06=pow(a06,a08);
+  a06=(a06/a07);
+  a02=(a02/a09);
+  a06=(a06*a02);
+  a05=(a05*a06);
+  a00=(a00*a05);
+  a09=(1./a09);
+  a00=(a00+a09);
+  a00=(a00/a03);
+  a00=(2.*a00);
+  if (res[2]!=0) res[2][0]=a00;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_nav_gradient(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int camera_nav_term(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int camera_nav_gradient_checkout(void) {
+CASADI_SYMBOL_EXPORT int camera_nav_term_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void camera_nav_gradient_release(int mem) {
+CASADI_SYMBOL_EXPORT void camera_nav_term_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_nav_gradient_incref(void) {
+CASADI_SYMBOL_EXPORT void camera_nav_term_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_nav_gradient_decref(void) {
+CASADI_SYMBOL_EXPORT void camera_nav_term_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int camera_nav_gradient_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int camera_nav_term_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int camera_nav_gradient_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int camera_nav_term_n_out(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_real camera_nav_gradient_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real camera_nav_term_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_nav_gradient_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_nav_term_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "features";
-    case 1: return "final_features";
-    case 2: return "fov";
+    case 0: return "feature";
+    case 1: return "final_feature";
+    case 2: return "bounds";
     case 3: return "kappa";
-    case 4: return "gains";
+    case 4: return "gain";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_nav_gradient_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_nav_term_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "gradient";
+    case 0: return "s";
+    case 1: return "weighted";
+    case 2: return "slope";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_gradient_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_term_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
-    case 2: return casadi_s12;
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s5;
     case 3: return casadi_s3;
-    case 4: return casadi_s10;
+    case 4: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_gradient_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_term_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int camera_nav_gradient_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int camera_nav_term_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
-  if (sz_res) *sz_res = 1;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_nav_gradient_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int camera_nav_term_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* camera_hybrid_nav:(rotation[3x3],position[3],points[3x4],intrinsics[2],fov[4],kappa,gains[8],final_rotation[3x3],final_position[3],pose_weight)->(phi,gradient[6]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
-  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
-  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
-  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
-  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
-  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
-  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
-  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
-  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116;
-  a000=arg[3]? arg[3][0] : 0;
-  a001=arg[0]? arg[0][0] : 0;
-  a002=arg[2]? arg[2][0] : 0;
-  a003=(a001*a002);
-  a004=arg[0]? arg[0][3] : 0;
-  a005=arg[2]? arg[2][1] : 0;
-  a006=(a004*a005);
-  a003=(a003+a006);
-  a006=arg[0]? arg[0][6] : 0;
-  a007=arg[2]? arg[2][2] : 0;
-  a008=(a006*a007);
-  a003=(a003+a008);
-  a008=arg[1]? arg[1][0] : 0;
-  a003=(a003+a008);
-  a003=(a000*a003);
-  a009=arg[0]? arg[0][2] : 0;
-  a010=(a009*a002);
-  a011=arg[0]? arg[0][5] : 0;
-  a012=(a011*a005);
-  a010=(a010+a012);
-  a012=arg[0]? arg[0][8] : 0;
-  a013=(a012*a007);
-  a010=(a010+a013);
-  a013=arg[1]? arg[1][2] : 0;
-  a010=(a010+a013);
-  a003=(a003/a010);
-  a014=(2.*a003);
-  a015=arg[4]? arg[4][1] : 0;
-  a016=arg[4]? arg[4][0] : 0;
-  a017=(a015-a016);
-  a014=(a014/a017);
-  a015=(a015+a016);
-  a015=(a015/a017);
-  a014=(a014-a015);
-  a016=arg[7]? arg[7][0] : 0;
-  a018=(a016*a002);
-  a019=arg[7]? arg[7][3] : 0;
-  a020=(a019*a005);
-  a018=(a018+a020);
-  a020=arg[7]? arg[7][6] : 0;
-  a021=(a020*a007);
-  a018=(a018+a021);
-  a021=arg[8]? arg[8][0] : 0;
-  a018=(a018+a021);
-  a018=(a000*a018);
-  a022=arg[7]? arg[7][2] : 0;
-  a023=(a022*a002);
-  a024=arg[7]? arg[7][5] : 0;
-  a025=(a024*a005);
-  a023=(a023+a025);
-  a025=arg[7]? arg[7][8] : 0;
-  a026=(a025*a007);
-  a023=(a023+a026);
-  a026=arg[8]? arg[8][2] : 0;
-  a023=(a023+a026);
-  a018=(a018/a023);
-  a018=(2.*a018);
-  a018=(a018/a017);
-  a018=(a018-a015);
-  a018=(a014-a018);
-  a027=1.;
-  a028=casadi_sq(a014);
-  a029=arg[5]? arg[5][0] : 0;
-  a030=pow(a028,a029);
-  a030=(a027-a030);
-  a031=(2.*a029);
-  a032=(1./a031);
-  a033=pow(a030,a032);
-  a018=(a018/a033);
-  a034=arg[6]? arg[6][0] : 0;
-  a035=(a034*a018);
-  a036=(a018*a035);
-  a037=arg[3]? arg[3][1] : 0;
-  a038=arg[0]? arg[0][1] : 0;
-  a039=(a038*a002);
-  a040=arg[0]? arg[0][4] : 0;
-  a041=(a040*a005);
-  a039=(a039+a041);
-  a041=arg[0]? arg[0][7] : 0;
-  a042=(a041*a007);
-  a039=(a039+a042);
-  a042=arg[1]? arg[1][1] : 0;
-  a039=(a039+a042);
-  a039=(a037*a039);
-  a039=(a039/a010);
-  a043=(2.*a039);
-  a044=arg[4]? arg[4][3] : 0;
-  a045=arg[4]? arg[4][2] : 0;
-  a046=(a044-a045);
-  a043=(a043/a046);
-  a044=(a044+a045);
-  a044=(a044/a046);
-  a043=(a043-a044);
-  a045=arg[7]? arg[7][1] : 0;
-  a047=(a045*a002);
-  a048=arg[7]? arg[7][4] : 0;
-  a049=(a048*a005);
-  a047=(a047+a049);
-  a049=arg[7]? arg[7][7] : 0;
-  a050=(a049*a007);
-  a047=(a047+a050);
-  a050=arg[8]? arg[8][1] : 0;
-  a047=(a047+a050);
-  a047=(a037*a047);
-  a047=(a047/a023);
-  a047=(2.*a047);
-  a047=(a047/a046);
-  a047=(a047-a044);
-  a047=(a043-a047);
-  a023=casadi_sq(a043);
-  a051=pow(a023,a029);
-  a051=(a027-a051);
-  a052=pow(a051,a032);
-  a047=(a047/a052);
-  a053=arg[6]? arg[6][1] : 0;
-  a054=(a053*a047);
-  a055=(a047*a054);
-  a036=(a036+a055);
-  a055=arg[2]? arg[2][3] : 0;
-  a056=(a001*a055);
-  a057=arg[2]? arg[2][4] : 0;
-  a058=(a004*a057);
-  a056=(a056+a058);
-  a058=arg[2]? arg[2][5] : 0;
-  a059=(a006*a058);
-  a056=(a056+a059);
-  a056=(a056+a008);
-  a056=(a000*a056);
-  a059=(a009*a055);
-  a060=(a011*a057);
-  a059=(a059+a060);
-  a060=(a012*a058);
-  a059=(a059+a060);
-  a059=(a059+a013);
-  a056=(a056/a059);
-  a060=(2.*a056);
-  a060=(a060/a017);
-  a060=(a060-a015);
-  a061=(a016*a055);
-  a062=(a019*a057);
-  a061=(a061+a062);
-  a062=(a020*a058);
-  a061=(a061+a062);
-  a061=(a061+a021);
-  a061=(a000*a061);
-  a062=(a022*a055);
-  a063=(a024*a057);
-  a062=(a062+a063);
-  a063=(a025*a058);
-  a062=(a062+a063);
-  a062=(a062+a026);
-  a061=(a061/a062);
-  a061=(2.*a061);
-  a061=(a061/a017);
-  a061=(a061-a015);
-  a061=(a060-a061);
-  a063=casadi_sq(a060);
-  a064=pow(a063,a029);
-  a064=(a027-a064);
-  a065=pow(a064,a032);
-  a061=(a061/a065);
-  a066=arg[6]? arg[6][2] : 0;
-  a067=(a066*a061);
-  a068=(a061*a067);
-  a036=(a036+a068);
-  a068=(a038*a055);
-  a069=(a040*a057);
-  a068=(a068+a069);
-  a069=(a041*a058);
-  a068=(a068+a069);
-  a068=(a068+a042);
-  a068=(a037*a068);
-  a068=(a068/a059);
-  a069=(2.*a068);
-  a069=(a069/a046);
-  a069=(a069-a044);
-  a070=(a045*a055);
-  a071=(a048*a057);
-  a070=(a070+a071);
-  a071=(a049*a058);
-  a070=(a070+a071);
-  a070=(a070+a050);
-  a070=(a037*a070);
-  a070=(a070/a062);
-  a070=(2.*a070);
-  a070=(a070/a046);
-  a070=(a070-a044);
-  a070=(a069-a070);
-  a062=casadi_sq(a069);
-  a071=pow(a062,a029);
-  a071=(a027-a071);
-  a072=pow(a071,a032);
-  a070=(a070/a072);
-  a073=arg[6]? arg[6][3] : 0;
-  a074=(a073*a070);
-  a075=(a070*a074);
-  a036=(a036+a075);
-  a075=arg[2]? arg[2][6] : 0;
-  a076=(a001*a075);
-  a077=arg[2]? arg[2][7] : 0;
-  a078=(a004*a077);
-  a076=(a076+a078);
-  a078=arg[2]? arg[2][8] : 0;
-  a079=(a006*a078);
-  a076=(a076+a079);
-  a076=(a076+a008);
-  a076=(a000*a076);
-  a079=(a009*a075);
-  a080=(a011*a077);
-  a079=(a079+a080);
-  a080=(a012*a078);
-  a079=(a079+a080);
-  a079=(a079+a013);
-  a076=(a076/a079);
-  a080=(2.*a076);
-  a080=(a080/a017);
-  a080=(a080-a015);
-  a081=(a016*a075);
-  a082=(a019*a077);
-  a081=(a081+a082);
-  a082=(a020*a078);
-  a081=(a081+a082);
-  a081=(a081+a021);
-  a081=(a000*a081);
-  a082=(a022*a075);
-  a083=(a024*a077);
-  a082=(a082+a083);
-  a083=(a025*a078);
-  a082=(a082+a083);
-  a082=(a082+a026);
-  a081=(a081/a082);
-  a081=(2.*a081);
-  a081=(a081/a017);
-  a081=(a081-a015);
-  a081=(a080-a081);
-  a083=casadi_sq(a080);
-  a084=pow(a083,a029);
-  a084=(a027-a084);
-  a085=pow(a084,a032);
-  a081=(a081/a085);
-  a086=arg[6]? arg[6][4] : 0;
-  a087=(a086*a081);
-  a088=(a081*a087);
-  a036=(a036+a088);
-  a088=(a038*a075);
-  a089=(a040*a077);
-  a088=(a088+a089);
-  a089=(a041*a078);
-  a088=(a088+a089);
-  a088=(a088+a042);
-  a088=(a037*a088);
-  a088=(a088/a079);
-  a089=(2.*a088);
-  a089=(a089/a046);
-  a089=(a089-a044);
-  a090=(a045*a075);
-  a091=(a048*a077);
-  a090=(a090+a091);
-  a091=(a049*a078);
-  a090=(a090+a091);
-  a090=(a090+a050);
-  a090=(a037*a090);
-  a090=(a090/a082);
-  a090=(2.*a090);
-  a090=(a090/a046);
-  a090=(a090-a044);
-  a090=(a089-a090);
-  a082=casadi_sq(a089);
-  a091=pow(a082,a029);
-  a091=(a027-a091);
-  a092=pow(a091,a032);
-  a090=(a090/a092);
-  a093=arg[6]? arg[6][5] : 0;
-  a094=(a093*a090);
-  a095=(a090*a094);
-  a036=(a036+a095);
-  a095=arg[2]? arg[2][9] : 0;
-  a096=(a001*a095);
-  a097=arg[2]? arg[2][10] : 0;
-  a098=(a004*a097);
-  a096=(a096+a098);
-  a098=arg[2]? arg[2][11] : 0;
-  a099=(a006*a098);
-  a096=(a096+a099);
-  a096=(a096+a008);
-  a096=(a000*a096);
-  a099=(a009*a095);
-  a100=(a011*a097);
-  a099=(a099+a100);
-  a100=(a012*a098);
-  a099=(a099+a100);
-  a099=(a099+a013);
-  a096=(a096/a099);
-  a100=(2.*a096);
-  a100=(a100/a017);
-  a100=(a100-a015);
-  a101=(a016*a095);
-  a102=(a019*a097);
-  a101=(a101+a102);
-  a102=(a020*a098);
-  a101=(a101+a102);
-  a101=(a101+a021);
-  a101=(a000*a101);
-  a102=(a022*a095);
-  a103=(a024*a097);
-  a102=(a102+a103);
-  a103=(a025*a098);
-  a102=(a102+a103);
-  a102=(a102+a026);
-  a101=(a101/a102);
-  a101=(2.*a101);
-  a101=(a101/a017);
-  a101=(a101-a015);
-  a101=(a100-a101);
-  a015=casadi_sq(a100);
-  a103=pow(a015,a029);
-  a103=(a027-a103);
-  a104=pow(a103,a032);
-  a101=(a101/a104);
-  a105=arg[6]? arg[6][6] : 0;
-  a106=(a105*a101);
-  a107=(a101*a106);
-  a036=(a036+a107);
-  a107=(a038*a095);
-  a108=(a040*a097);
-  a107=(a107+a108);
-  a108=(a041*a098);
-  a107=(a107+a108);
-  a107=(a107+a042);
-  a107=(a037*a107);
-  a107=(a107/a099);
-  a108=(2.*a107);
-  a108=(a108/a046);
-  a108=(a108-a044);
-  a109=(a045*a095);
-  a110=(a048*a097);
-  a109=(a109+a110);
-  a110=(a049*a098);
-  a109=(a109+a110);
-  a109=(a109+a050);
-  a109=(a037*a109);
-  a109=(a109/a102);
-  a109=(2.*a109);
-  a109=(a109/a046);
-  a109=(a109-a044);
-  a109=(a108-a109);
-  a044=casadi_sq(a108);
-  a102=pow(a044,a029);
-  a102=(a027-a102);
-  a110=pow(a102,a032);
-  a109=(a109/a110);
-  a111=arg[6]? arg[6][7] : 0;
-  a112=(a111*a109);
-  a113=(a109*a112);
-  a036=(a036+a113);
-  a113=2.;
-  a036=(a036/a113);
-  a114=arg[9]? arg[9][0] : 0;
-  a008=(a008-a021);
-  a021=(a016*a008);
-  a042=(a042-a050);
-  a050=(a045*a042);
-  a021=(a021+a050);
-  a013=(a013-a026);
-  a026=(a022*a013);
-  a021=(a021+a026);
-  a026=casadi_sq(a021);
-  a050=(a019*a008);
-  a115=(a048*a042);
-  a050=(a050+a115);
-  a115=(a024*a013);
-  a050=(a050+a115);
-  a115=casadi_sq(a050);
-  a026=(a026+a115);
-  a008=(a020*a008);
-  a042=(a049*a042);
-  a008=(a008+a042);
-  a013=(a025*a013);
-  a008=(a008+a013);
-  a013=casadi_sq(a008);
-  a026=(a026+a013);
-  a026=(a026/a113);
-  a013=3.;
-  a042=(a016*a001);
-  a115=(a045*a038);
-  a042=(a042+a115);
-  a115=(a022*a009);
-  a042=(a042+a115);
-  a115=(a019*a004);
-  a116=(a048*a040);
-  a115=(a115+a116);
-  a116=(a024*a011);
-  a115=(a115+a116);
-  a042=(a042+a115);
-  a115=(a020*a006);
-  a116=(a049*a041);
-  a115=(a115+a116);
-  a116=(a025*a012);
-  a115=(a115+a116);
-  a042=(a042+a115);
-  a013=(a013-a042);
-  a013=(a013/a113);
-  a026=(a026+a013);
-  a026=(a114*a026);
-  a036=(a036+a026);
-  a026=(a027+a036);
-  a036=(a036/a026);
-  if (res[0]!=0) res[0][0]=a036;
-  a008=(2.*a008);
-  a013=5.0000000000000000e-01;
-  a113=(1./a026);
-  a036=(a036/a026);
-  a113=(a113-a036);
-  a114=(a114*a113);
-  a114=(a013*a114);
-  a008=(a008*a114);
-  a036=(a049*a008);
-  a050=(2.*a050);
-  a050=(a050*a114);
-  a026=(a048*a050);
-  a036=(a036+a026);
-  a021=(2.*a021);
-  a021=(a021*a114);
-  a026=(a045*a021);
-  a036=(a036+a026);
-  a108=(2.*a108);
-  a026=(a029-a027);
-  a044=pow(a044,a026);
-  a044=(a029*a044);
-  a032=(a032-a027);
-  a102=pow(a102,a032);
-  a102=(a102/a031);
-  a027=(a109/a110);
-  a013=(a013*a113);
-  a112=(a112*a013);
-  a109=(a109*a013);
-  a111=(a111*a109);
-  a112=(a112+a111);
-  a027=(a027*a112);
-  a102=(a102*a027);
-  a044=(a044*a102);
-  a108=(a108*a044);
-  a112=(a112/a110);
-  a108=(a108+a112);
-  a108=(a108/a046);
-  a108=(2.*a108);
-  a112=(a108/a099);
-  a112=(a037*a112);
-  a036=(a036+a112);
-  a089=(2.*a089);
-  a082=pow(a082,a026);
-  a082=(a029*a082);
-  a091=pow(a091,a032);
-  a091=(a091/a031);
-  a110=(a090/a092);
-  a094=(a094*a013);
-  a090=(a090*a013);
-  a093=(a093*a090);
-  a094=(a094+a093);
-  a110=(a110*a094);
-  a091=(a091*a110);
-  a082=(a082*a091);
-  a089=(a089*a082);
-  a094=(a094/a092);
-  a089=(a089+a094);
-  a089=(a089/a046);
-  a089=(2.*a089);
-  a094=(a089/a079);
-  a094=(a037*a094);
-  a036=(a036+a094);
-  a069=(2.*a069);
-  a062=pow(a062,a026);
-  a062=(a029*a062);
-  a071=pow(a071,a032);
-  a071=(a071/a031);
-  a092=(a070/a072);
-  a074=(a074*a013);
-  a070=(a070*a013);
-  a073=(a073*a070);
-  a074=(a074+a073);
-  a092=(a092*a074);
-  a071=(a071*a092);
-  a062=(a062*a071);
-  a069=(a069*a062);
-  a074=(a074/a072);
-  a069=(a069+a074);
-  a069=(a069/a046);
-  a069=(2.*a069);
-  a074=(a069/a059);
-  a074=(a037*a074);
-  a036=(a036+a074);
-  a043=(2.*a043);
-  a023=pow(a023,a026);
-  a023=(a029*a023);
-  a051=pow(a051,a032);
-  a051=(a051/a031);
-  a072=(a047/a052);
-  a054=(a054*a013);
-  a047=(a047*a013);
-  a053=(a053*a047);
-  a054=(a054+a053);
-  a072=(a072*a054);
-  a051=(a051*a072);
-  a023=(a023*a051);
-  a043=(a043*a023);
-  a054=(a054/a052);
-  a043=(a043+a054);
-  a043=(a043/a046);
-  a043=(2.*a043);
-  a046=(a043/a010);
-  a037=(a037*a046);
-  a036=(a036+a037);
-  a046=(a038*a036);
-  a054=(a025*a008);
-  a052=(a024*a050);
-  a054=(a054+a052);
-  a052=(a022*a021);
-  a054=(a054+a052);
-  a107=(a107/a099);
-  a107=(a107*a108);
-  a096=(a096/a099);
-  a100=(2.*a100);
-  a015=pow(a015,a026);
-  a015=(a029*a015);
-  a103=pow(a103,a032);
-  a103=(a103/a031);
-  a108=(a101/a104);
-  a106=(a106*a013);
-  a101=(a101*a013);
-  a105=(a105*a101);
-  a106=(a106+a105);
-  a108=(a108*a106);
-  a103=(a103*a108);
-  a015=(a015*a103);
-  a100=(a100*a015);
-  a106=(a106/a104);
-  a100=(a100+a106);
-  a100=(a100/a017);
-  a100=(2.*a100);
-  a096=(a096*a100);
-  a107=(a107+a096);
-  a054=(a054-a107);
-  a088=(a088/a079);
-  a088=(a088*a089);
-  a076=(a076/a079);
-  a080=(2.*a080);
-  a083=pow(a083,a026);
-  a083=(a029*a083);
-  a084=pow(a084,a032);
-  a084=(a084/a031);
-  a089=(a081/a085);
-  a087=(a087*a013);
-  a081=(a081*a013);
-  a086=(a086*a081);
-  a087=(a087+a086);
-  a089=(a089*a087);
-  a084=(a084*a089);
-  a083=(a083*a084);
-  a080=(a080*a083);
-  a087=(a087/a085);
-  a080=(a080+a087);
-  a080=(a080/a017);
-  a080=(2.*a080);
-  a076=(a076*a080);
-  a088=(a088+a076);
-  a054=(a054-a088);
-  a068=(a068/a059);
-  a068=(a068*a069);
-  a056=(a056/a059);
-  a060=(2.*a060);
-  a063=pow(a063,a026);
-  a063=(a029*a063);
-  a064=pow(a064,a032);
-  a064=(a064/a031);
-  a069=(a061/a065);
-  a067=(a067*a013);
-  a061=(a061*a013);
-  a066=(a066*a061);
-  a067=(a067+a066);
-  a069=(a069*a067);
-  a064=(a064*a069);
-  a063=(a063*a064);
-  a060=(a060*a063);
-  a067=(a067/a065);
-  a060=(a060+a067);
-  a060=(a060/a017);
-  a060=(2.*a060);
-  a056=(a056*a060);
-  a068=(a068+a056);
-  a054=(a054-a068);
-  a039=(a039/a010);
-  a039=(a039*a043);
-  a003=(a003/a010);
-  a014=(2.*a014);
-  a028=pow(a028,a026);
-  a029=(a029*a028);
-  a030=pow(a030,a032);
-  a030=(a030/a031);
-  a031=(a018/a033);
-  a035=(a035*a013);
-  a018=(a018*a013);
-  a034=(a034*a018);
-  a035=(a035+a034);
-  a031=(a031*a035);
-  a030=(a030*a031);
-  a029=(a029*a030);
-  a014=(a014*a029);
-  a035=(a035/a033);
-  a014=(a014+a035);
-  a014=(a014/a017);
-  a014=(2.*a014);
-  a003=(a003*a014);
-  a039=(a039+a003);
-  a054=(a054-a039);
-  a003=(a009*a054);
-  a046=(a046+a003);
-  a008=(a020*a008);
-  a050=(a019*a050);
-  a008=(a008+a050);
-  a021=(a016*a021);
-  a008=(a008+a021);
-  a100=(a100/a099);
-  a100=(a000*a100);
-  a008=(a008+a100);
-  a080=(a080/a079);
-  a080=(a000*a080);
-  a008=(a008+a080);
-  a060=(a060/a059);
-  a060=(a000*a060);
-  a008=(a008+a060);
-  a014=(a014/a010);
-  a000=(a000*a014);
-  a008=(a008+a000);
-  a014=(a001*a008);
-  a046=(a046+a014);
-  if (res[1]!=0) res[1][0]=a046;
-  a046=(a040*a036);
-  a014=(a011*a054);
-  a046=(a046+a014);
-  a014=(a004*a008);
-  a046=(a046+a014);
-  if (res[1]!=0) res[1][1]=a046;
-  a036=(a041*a036);
-  a054=(a012*a054);
-  a036=(a036+a054);
-  a008=(a006*a008);
-  a036=(a036+a008);
-  if (res[1]!=0) res[1][2]=a036;
-  a036=(a097*a112);
-  a048=(a048*a114);
-  a036=(a036-a048);
-  a048=(a077*a094);
-  a036=(a036+a048);
-  a048=(a057*a074);
-  a036=(a036+a048);
-  a048=(a005*a037);
-  a036=(a036+a048);
-  a048=(a041*a036);
-  a008=(a098*a112);
-  a049=(a049*a114);
-  a008=(a008-a049);
-  a049=(a078*a094);
-  a008=(a008+a049);
-  a049=(a058*a074);
-  a008=(a008+a049);
-  a049=(a007*a037);
-  a008=(a008+a049);
-  a049=(a040*a008);
-  a048=(a048-a049);
-  a025=(a025*a114);
-  a049=(a098*a107);
-  a025=(a025+a049);
-  a049=(a078*a088);
-  a025=(a025+a049);
-  a049=(a058*a068);
-  a025=(a025+a049);
-  a049=(a007*a039);
-  a025=(a025+a049);
-  a049=(a011*a025);
-  a048=(a048+a049);
-  a024=(a024*a114);
-  a049=(a097*a107);
-  a024=(a024+a049);
-  a049=(a077*a088);
-  a024=(a024+a049);
-  a049=(a057*a068);
-  a024=(a024+a049);
-  a049=(a005*a039);
-  a024=(a024+a049);
-  a049=(a012*a024);
-  a048=(a048-a049);
-  a098=(a098*a100);
-  a020=(a020*a114);
-  a098=(a098-a020);
-  a078=(a078*a080);
-  a098=(a098+a078);
-  a058=(a058*a060);
-  a098=(a098+a058);
-  a007=(a007*a000);
-  a098=(a098+a007);
-  a007=(a004*a098);
-  a048=(a048-a007);
-  a097=(a097*a100);
-  a019=(a019*a114);
-  a097=(a097-a019);
-  a077=(a077*a080);
-  a097=(a097+a077);
-  a057=(a057*a060);
-  a097=(a097+a057);
-  a005=(a005*a000);
-  a097=(a097+a005);
-  a005=(a006*a097);
-  a048=(a048+a005);
-  if (res[1]!=0) res[1][3]=a048;
-  a008=(a038*a008);
-  a112=(a095*a112);
-  a045=(a045*a114);
-  a112=(a112-a045);
-  a094=(a075*a094);
-  a112=(a112+a094);
-  a074=(a055*a074);
-  a112=(a112+a074);
-  a037=(a002*a037);
-  a112=(a112+a037);
-  a041=(a041*a112);
-  a008=(a008-a041);
-  a025=(a009*a025);
-  a008=(a008-a025);
-  a022=(a022*a114);
-  a107=(a095*a107);
-  a022=(a022+a107);
-  a088=(a075*a088);
-  a022=(a022+a088);
-  a068=(a055*a068);
-  a022=(a022+a068);
-  a039=(a002*a039);
-  a022=(a022+a039);
-  a012=(a012*a022);
-  a008=(a008+a012);
-  a098=(a001*a098);
-  a008=(a008+a098);
-  a095=(a095*a100);
-  a016=(a016*a114);
-  a095=(a095-a016);
-  a075=(a075*a080);
-  a095=(a095+a075);
-  a055=(a055*a060);
-  a095=(a095+a055);
-  a002=(a002*a000);
-  a095=(a095+a002);
-  a006=(a006*a095);
-  a008=(a008-a006);
-  if (res[1]!=0) res[1][4]=a008;
-  a040=(a040*a112);
-  a038=(a038*a036);
-  a040=(a040-a038);
-  a009=(a009*a024);
-  a040=(a040+a009);
-  a011=(a011*a022);
-  a040=(a040-a011);
-  a001=(a001*a097);
-  a040=(a040-a001);
-  a004=(a004*a095);
-  a040=(a040+a004);
-  if (res[1]!=0) res[1][5]=a040;
+/* camera_nav_map:(phibar)->(phi,phi_phibar) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=1.;
+  a1=(a1+a0);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a2=(1./a1);
+  a0=(a0/a1);
+  a2=(a2-a0);
+  if (res[1]!=0) res[1][0]=a2;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_hybrid_nav(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int camera_nav_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int camera_hybrid_nav_checkout(void) {
+CASADI_SYMBOL_EXPORT int camera_nav_map_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void camera_hybrid_nav_release(int mem) {
+CASADI_SYMBOL_EXPORT void camera_nav_map_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_hybrid_nav_incref(void) {
+CASADI_SYMBOL_EXPORT void camera_nav_map_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void camera_hybrid_nav_decref(void) {
+CASADI_SYMBOL_EXPORT void camera_nav_map_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int camera_hybrid_nav_n_in(void) { return 10;}
+CASADI_SYMBOL_EXPORT casadi_int camera_nav_map_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int camera_hybrid_nav_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int camera_nav_map_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real camera_hybrid_nav_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real camera_nav_map_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_hybrid_nav_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_nav_map_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "rotation";
-    case 1: return "position";
-    case 2: return "points";
-    case 3: return "intrinsics";
-    case 4: return "fov";
-    case 5: return "kappa";
-    case 6: return "gains";
-    case 7: return "final_rotation";
-    case 8: return "final_position";
-    case 9: return "pose_weight";
+    case 0: return "phibar";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* camera_hybrid_nav_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* camera_nav_map_name_out(casadi_int i) {
   switch (i) {
     case 0: return "phi";
-    case 1: return "gradient";
+    case 1: return "phi_phibar";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* camera_hybrid_nav_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s8;
-    case 2: return casadi_s9;
-    case 3: return casadi_s5;
-    case 4: return casadi_s12;
-    case 5: return casadi_s3;
-    case 6: return casadi_s10;
-    case 7: return casadi_s7;
-    case 8: return casadi_s8;
-    case 9: return casadi_s3;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* camera_hybrid_nav_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_map_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
-    case 1: return casadi_s13;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int camera_hybrid_nav_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
+CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_map_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int camera_nav_map_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int camera_hybrid_nav_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+CASADI_SYMBOL_EXPORT int camera_nav_map_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* camera_pose_energy:(rotation[3x3],position[3],final_rotation[3x3],final_position[3])->(energy,gradient[6]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[3]? arg[3][0] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[2]? arg[2][1] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=arg[3]? arg[3][1] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][2] : 0;
+  a06=arg[1]? arg[1][2] : 0;
+  a07=arg[3]? arg[3][2] : 0;
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a02=(a02+a07);
+  a07=casadi_sq(a02);
+  a08=arg[2]? arg[2][3] : 0;
+  a09=(a08*a01);
+  a10=arg[2]? arg[2][4] : 0;
+  a11=(a10*a04);
+  a09=(a09+a11);
+  a11=arg[2]? arg[2][5] : 0;
+  a12=(a11*a06);
+  a09=(a09+a12);
+  a12=casadi_sq(a09);
+  a07=(a07+a12);
+  a12=arg[2]? arg[2][6] : 0;
+  a01=(a12*a01);
+  a13=arg[2]? arg[2][7] : 0;
+  a04=(a13*a04);
+  a01=(a01+a04);
+  a04=arg[2]? arg[2][8] : 0;
+  a06=(a04*a06);
+  a01=(a01+a06);
+  a06=casadi_sq(a01);
+  a07=(a07+a06);
+  a06=2.;
+  a07=(a07/a06);
+  a14=3.;
+  a15=arg[0]? arg[0][0] : 0;
+  a16=(a00*a15);
+  a17=arg[0]? arg[0][1] : 0;
+  a18=(a03*a17);
+  a16=(a16+a18);
+  a18=arg[0]? arg[0][2] : 0;
+  a19=(a05*a18);
+  a16=(a16+a19);
+  a19=arg[0]? arg[0][3] : 0;
+  a20=(a08*a19);
+  a21=arg[0]? arg[0][4] : 0;
+  a22=(a10*a21);
+  a20=(a20+a22);
+  a22=arg[0]? arg[0][5] : 0;
+  a23=(a11*a22);
+  a20=(a20+a23);
+  a16=(a16+a20);
+  a20=arg[0]? arg[0][6] : 0;
+  a23=(a12*a20);
+  a24=arg[0]? arg[0][7] : 0;
+  a25=(a13*a24);
+  a23=(a23+a25);
+  a25=arg[0]? arg[0][8] : 0;
+  a26=(a04*a25);
+  a23=(a23+a26);
+  a16=(a16+a23);
+  a14=(a14-a16);
+  a14=(a14/a06);
+  a07=(a07+a14);
+  if (res[0]!=0) res[0][0]=a07;
+  a07=(a04*a01);
+  a14=(a11*a09);
+  a07=(a07+a14);
+  a14=(a05*a02);
+  a07=(a07+a14);
+  a14=(a18*a07);
+  a06=(a13*a01);
+  a16=(a10*a09);
+  a06=(a06+a16);
+  a16=(a03*a02);
+  a06=(a06+a16);
+  a16=(a17*a06);
+  a14=(a14+a16);
+  a01=(a12*a01);
+  a09=(a08*a09);
+  a01=(a01+a09);
+  a02=(a00*a02);
+  a01=(a01+a02);
+  a02=(a15*a01);
+  a14=(a14+a02);
+  if (res[1]!=0) res[1][0]=a14;
+  a14=(a22*a07);
+  a02=(a21*a06);
+  a14=(a14+a02);
+  a02=(a19*a01);
+  a14=(a14+a02);
+  if (res[1]!=0) res[1][1]=a14;
+  a07=(a25*a07);
+  a06=(a24*a06);
+  a07=(a07+a06);
+  a01=(a20*a01);
+  a07=(a07+a01);
+  if (res[1]!=0) res[1][2]=a07;
+  a07=-5.0000000000000000e-01;
+  a11=(a07*a11);
+  a01=(a25*a11);
+  a04=(a07*a04);
+  a06=(a22*a04);
+  a13=(a07*a13);
+  a14=(a21*a13);
+  a06=(a06+a14);
+  a12=(a07*a12);
+  a14=(a19*a12);
+  a06=(a06+a14);
+  a01=(a01-a06);
+  a10=(a07*a10);
+  a06=(a24*a10);
+  a01=(a01+a06);
+  a08=(a07*a08);
+  a06=(a20*a08);
+  a01=(a01+a06);
+  if (res[1]!=0) res[1][3]=a01;
+  a04=(a18*a04);
+  a13=(a17*a13);
+  a04=(a04+a13);
+  a12=(a15*a12);
+  a04=(a04+a12);
+  a05=(a07*a05);
+  a25=(a25*a05);
+  a04=(a04-a25);
+  a03=(a07*a03);
+  a24=(a24*a03);
+  a04=(a04-a24);
+  a07=(a07*a00);
+  a20=(a20*a07);
+  a04=(a04-a20);
+  if (res[1]!=0) res[1][4]=a04;
+  a22=(a22*a05);
+  a18=(a18*a11);
+  a17=(a17*a10);
+  a18=(a18+a17);
+  a15=(a15*a08);
+  a18=(a18+a15);
+  a22=(a22-a18);
+  a21=(a21*a03);
+  a22=(a22+a21);
+  a19=(a19*a07);
+  a22=(a22+a19);
+  if (res[1]!=0) res[1][5]=a22;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int camera_pose_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int camera_pose_energy_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void camera_pose_energy_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void camera_pose_energy_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void camera_pose_energy_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int camera_pose_energy_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int camera_pose_energy_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real camera_pose_energy_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* camera_pose_energy_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "rotation";
+    case 1: return "position";
+    case 2: return "final_rotation";
+    case 3: return "final_position";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* camera_pose_energy_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "energy";
+    case 1: return "gradient";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* camera_pose_energy_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* camera_pose_energy_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int camera_pose_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int camera_pose_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

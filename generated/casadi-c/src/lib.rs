@@ -7,26 +7,26 @@
 #![allow(unsafe_code, clippy::too_many_arguments)]
 /// CasADi's C code for the `camera` model.
 pub mod camera {
-    /// `camera_projection` from CasADi's C code generator: the reference for `pvfc_kernels::camera::projection`.
+    /// `camera_point_projection` from CasADi's C code generator: the reference for `pvfc_kernels::camera::point_projection`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
-    pub fn projection(
+    pub fn point_projection(
         rotation: &[f64; 9],
         position: &[f64; 3],
-        points: &[f64; 12],
+        point: &[f64; 3],
         intrinsics: &[f64; 2],
-        features: &mut [f64; 8],
+        feature: &mut [f64; 2],
     ) {
         let arg = [
             rotation.as_ptr(),
             position.as_ptr(),
-            points.as_ptr(),
+            point.as_ptr(),
             intrinsics.as_ptr(),
         ];
-        let res = [features.as_mut_ptr()];
+        let res = [feature.as_mut_ptr()];
         let status = unsafe {
-            super::ffi::camera_projection(
+            super::ffi::camera_point_projection(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -36,26 +36,26 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_image_jacobian` from CasADi's C code generator: the reference for `pvfc_kernels::camera::image_jacobian`.
+    /// `camera_point_jacobian` from CasADi's C code generator: the reference for `pvfc_kernels::camera::point_jacobian`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
-    pub fn image_jacobian(
+    pub fn point_jacobian(
         rotation: &[f64; 9],
         position: &[f64; 3],
-        points: &[f64; 12],
+        point: &[f64; 3],
         intrinsics: &[f64; 2],
-        jacobian: &mut [f64; 48],
+        jacobian: &mut [f64; 12],
     ) {
         let arg = [
             rotation.as_ptr(),
             position.as_ptr(),
-            points.as_ptr(),
+            point.as_ptr(),
             intrinsics.as_ptr(),
         ];
         let res = [jacobian.as_mut_ptr()];
         let status = unsafe {
-            super::ffi::camera_image_jacobian(
+            super::ffi::camera_point_jacobian(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -65,28 +65,30 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_nav_potential` from CasADi's C code generator: the reference for `pvfc_kernels::camera::nav_potential`.
+    /// `camera_nav_term` from CasADi's C code generator: the reference for `pvfc_kernels::camera::nav_term`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
-    pub fn nav_potential(
-        features: &[f64; 8],
-        final_features: &[f64; 8],
-        fov: &[f64; 4],
+    pub fn nav_term(
+        feature: &[f64; 1],
+        final_feature: &[f64; 1],
+        bounds: &[f64; 2],
         kappa: &[f64; 1],
-        gains: &[f64; 8],
-        phi: &mut [f64; 1],
+        gain: &[f64; 1],
+        s: &mut [f64; 1],
+        weighted: &mut [f64; 1],
+        slope: &mut [f64; 1],
     ) {
         let arg = [
-            features.as_ptr(),
-            final_features.as_ptr(),
-            fov.as_ptr(),
+            feature.as_ptr(),
+            final_feature.as_ptr(),
+            bounds.as_ptr(),
             kappa.as_ptr(),
-            gains.as_ptr(),
+            gain.as_ptr(),
         ];
-        let res = [phi.as_mut_ptr()];
+        let res = [s.as_mut_ptr(), weighted.as_mut_ptr(), slope.as_mut_ptr()];
         let status = unsafe {
-            super::ffi::camera_nav_potential(
+            super::ffi::camera_nav_term(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -96,28 +98,15 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_nav_gradient` from CasADi's C code generator: the reference for `pvfc_kernels::camera::nav_gradient`.
+    /// `camera_nav_map` from CasADi's C code generator: the reference for `pvfc_kernels::camera::nav_map`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
-    pub fn nav_gradient(
-        features: &[f64; 8],
-        final_features: &[f64; 8],
-        fov: &[f64; 4],
-        kappa: &[f64; 1],
-        gains: &[f64; 8],
-        gradient: &mut [f64; 8],
-    ) {
-        let arg = [
-            features.as_ptr(),
-            final_features.as_ptr(),
-            fov.as_ptr(),
-            kappa.as_ptr(),
-            gains.as_ptr(),
-        ];
-        let res = [gradient.as_mut_ptr()];
+    pub fn nav_map(phibar: &[f64; 1], phi: &mut [f64; 1], phi_phibar: &mut [f64; 1]) {
+        let arg = [phibar.as_ptr()];
+        let res = [phi.as_mut_ptr(), phi_phibar.as_mut_ptr()];
         let status = unsafe {
-            super::ffi::camera_nav_gradient(
+            super::ffi::camera_nav_map(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -127,39 +116,27 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    /// `camera_hybrid_nav` from CasADi's C code generator: the reference for `pvfc_kernels::camera::hybrid_nav`.
+    /// `camera_pose_energy` from CasADi's C code generator: the reference for `pvfc_kernels::camera::pose_energy`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
     #[inline]
-    pub fn hybrid_nav(
+    pub fn pose_energy(
         rotation: &[f64; 9],
         position: &[f64; 3],
-        points: &[f64; 12],
-        intrinsics: &[f64; 2],
-        fov: &[f64; 4],
-        kappa: &[f64; 1],
-        gains: &[f64; 8],
         final_rotation: &[f64; 9],
         final_position: &[f64; 3],
-        pose_weight: &[f64; 1],
-        phi: &mut [f64; 1],
+        energy: &mut [f64; 1],
         gradient: &mut [f64; 6],
     ) {
         let arg = [
             rotation.as_ptr(),
             position.as_ptr(),
-            points.as_ptr(),
-            intrinsics.as_ptr(),
-            fov.as_ptr(),
-            kappa.as_ptr(),
-            gains.as_ptr(),
             final_rotation.as_ptr(),
             final_position.as_ptr(),
-            pose_weight.as_ptr(),
         ];
-        let res = [phi.as_mut_ptr(), gradient.as_mut_ptr()];
+        let res = [energy.as_mut_ptr(), gradient.as_mut_ptr()];
         let status = unsafe {
-            super::ffi::camera_hybrid_nav(
+            super::ffi::camera_pose_energy(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -169,52 +146,60 @@ pub mod camera {
         };
         debug_assert_eq!(status, 0);
     }
-    ///Slice form of [`projection`] for the kernel table.
-    fn eval_projection(
+    ///Slice form of [`point_projection`] for the kernel table.
+    fn eval_point_projection(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
     ) -> Result<(), pvfc_kernels::ArgError> {
-        let [rotation, position, points, intrinsics] = inputs else {
+        let [rotation, position, point, intrinsics] = inputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::projection",
+                kernel: "camera::point_projection",
                 what: "inputs",
                 expected: 4,
                 got: inputs.len(),
             });
         };
         let got = outputs.len();
-        let [features] = outputs else {
+        let [feature] = outputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::projection",
+                kernel: "camera::point_projection",
                 what: "outputs",
                 expected: 1,
                 got,
             });
         };
-        let rotation = pvfc_kernels::fixed(rotation, "camera::projection", "rotation")?;
-        let position = pvfc_kernels::fixed(position, "camera::projection", "position")?;
-        let points = pvfc_kernels::fixed(points, "camera::projection", "points")?;
+        let rotation = pvfc_kernels::fixed(
+            rotation,
+            "camera::point_projection",
+            "rotation",
+        )?;
+        let position = pvfc_kernels::fixed(
+            position,
+            "camera::point_projection",
+            "position",
+        )?;
+        let point = pvfc_kernels::fixed(point, "camera::point_projection", "point")?;
         let intrinsics = pvfc_kernels::fixed(
             intrinsics,
-            "camera::projection",
+            "camera::point_projection",
             "intrinsics",
         )?;
-        let features = pvfc_kernels::fixed_mut(
-            features,
-            "camera::projection",
-            "features",
+        let feature = pvfc_kernels::fixed_mut(
+            feature,
+            "camera::point_projection",
+            "feature",
         )?;
-        self::projection(rotation, position, points, intrinsics, features);
+        self::point_projection(rotation, position, point, intrinsics, feature);
         Ok(())
     }
-    ///Slice form of [`image_jacobian`] for the kernel table.
-    fn eval_image_jacobian(
+    ///Slice form of [`point_jacobian`] for the kernel table.
+    fn eval_point_jacobian(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
     ) -> Result<(), pvfc_kernels::ArgError> {
-        let [rotation, position, points, intrinsics] = inputs else {
+        let [rotation, position, point, intrinsics] = inputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::image_jacobian",
+                kernel: "camera::point_jacobian",
                 what: "inputs",
                 expected: 4,
                 got: inputs.len(),
@@ -223,7 +208,7 @@ pub mod camera {
         let got = outputs.len();
         let [jacobian] = outputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::image_jacobian",
+                kernel: "camera::point_jacobian",
                 what: "outputs",
                 expected: 1,
                 got,
@@ -231,177 +216,147 @@ pub mod camera {
         };
         let rotation = pvfc_kernels::fixed(
             rotation,
-            "camera::image_jacobian",
+            "camera::point_jacobian",
             "rotation",
         )?;
         let position = pvfc_kernels::fixed(
             position,
-            "camera::image_jacobian",
+            "camera::point_jacobian",
             "position",
         )?;
-        let points = pvfc_kernels::fixed(points, "camera::image_jacobian", "points")?;
+        let point = pvfc_kernels::fixed(point, "camera::point_jacobian", "point")?;
         let intrinsics = pvfc_kernels::fixed(
             intrinsics,
-            "camera::image_jacobian",
+            "camera::point_jacobian",
             "intrinsics",
         )?;
         let jacobian = pvfc_kernels::fixed_mut(
             jacobian,
-            "camera::image_jacobian",
+            "camera::point_jacobian",
             "jacobian",
         )?;
-        self::image_jacobian(rotation, position, points, intrinsics, jacobian);
+        self::point_jacobian(rotation, position, point, intrinsics, jacobian);
         Ok(())
     }
-    ///Slice form of [`nav_potential`] for the kernel table.
-    fn eval_nav_potential(
+    ///Slice form of [`nav_term`] for the kernel table.
+    fn eval_nav_term(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
     ) -> Result<(), pvfc_kernels::ArgError> {
-        let [features, final_features, fov, kappa, gains] = inputs else {
+        let [feature, final_feature, bounds, kappa, gain] = inputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::nav_potential",
+                kernel: "camera::nav_term",
                 what: "inputs",
                 expected: 5,
                 got: inputs.len(),
             });
         };
         let got = outputs.len();
-        let [phi] = outputs else {
+        let [s, weighted, slope] = outputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::nav_potential",
+                kernel: "camera::nav_term",
                 what: "outputs",
-                expected: 1,
+                expected: 3,
                 got,
             });
         };
-        let features = pvfc_kernels::fixed(
-            features,
-            "camera::nav_potential",
-            "features",
+        let feature = pvfc_kernels::fixed(feature, "camera::nav_term", "feature")?;
+        let final_feature = pvfc_kernels::fixed(
+            final_feature,
+            "camera::nav_term",
+            "final_feature",
         )?;
-        let final_features = pvfc_kernels::fixed(
-            final_features,
-            "camera::nav_potential",
-            "final_features",
+        let bounds = pvfc_kernels::fixed(bounds, "camera::nav_term", "bounds")?;
+        let kappa = pvfc_kernels::fixed(kappa, "camera::nav_term", "kappa")?;
+        let gain = pvfc_kernels::fixed(gain, "camera::nav_term", "gain")?;
+        let s = pvfc_kernels::fixed_mut(s, "camera::nav_term", "s")?;
+        let weighted = pvfc_kernels::fixed_mut(
+            weighted,
+            "camera::nav_term",
+            "weighted",
         )?;
-        let fov = pvfc_kernels::fixed(fov, "camera::nav_potential", "fov")?;
-        let kappa = pvfc_kernels::fixed(kappa, "camera::nav_potential", "kappa")?;
-        let gains = pvfc_kernels::fixed(gains, "camera::nav_potential", "gains")?;
-        let phi = pvfc_kernels::fixed_mut(phi, "camera::nav_potential", "phi")?;
-        self::nav_potential(features, final_features, fov, kappa, gains, phi);
+        let slope = pvfc_kernels::fixed_mut(slope, "camera::nav_term", "slope")?;
+        self::nav_term(feature, final_feature, bounds, kappa, gain, s, weighted, slope);
         Ok(())
     }
-    ///Slice form of [`nav_gradient`] for the kernel table.
-    fn eval_nav_gradient(
+    ///Slice form of [`nav_map`] for the kernel table.
+    fn eval_nav_map(
         inputs: &[&[f64]],
         outputs: &mut [&mut [f64]],
     ) -> Result<(), pvfc_kernels::ArgError> {
-        let [features, final_features, fov, kappa, gains] = inputs else {
+        let [phibar] = inputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::nav_gradient",
+                kernel: "camera::nav_map",
                 what: "inputs",
-                expected: 5,
+                expected: 1,
                 got: inputs.len(),
             });
         };
         let got = outputs.len();
-        let [gradient] = outputs else {
+        let [phi, phi_phibar] = outputs else {
             return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::nav_gradient",
-                what: "outputs",
-                expected: 1,
-                got,
-            });
-        };
-        let features = pvfc_kernels::fixed(
-            features,
-            "camera::nav_gradient",
-            "features",
-        )?;
-        let final_features = pvfc_kernels::fixed(
-            final_features,
-            "camera::nav_gradient",
-            "final_features",
-        )?;
-        let fov = pvfc_kernels::fixed(fov, "camera::nav_gradient", "fov")?;
-        let kappa = pvfc_kernels::fixed(kappa, "camera::nav_gradient", "kappa")?;
-        let gains = pvfc_kernels::fixed(gains, "camera::nav_gradient", "gains")?;
-        let gradient = pvfc_kernels::fixed_mut(
-            gradient,
-            "camera::nav_gradient",
-            "gradient",
-        )?;
-        self::nav_gradient(features, final_features, fov, kappa, gains, gradient);
-        Ok(())
-    }
-    ///Slice form of [`hybrid_nav`] for the kernel table.
-    fn eval_hybrid_nav(
-        inputs: &[&[f64]],
-        outputs: &mut [&mut [f64]],
-    ) -> Result<(), pvfc_kernels::ArgError> {
-        let [rotation, position, points, intrinsics, fov, kappa, gains, final_rotation,
-        final_position, pose_weight] = inputs else {
-            return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::hybrid_nav",
-                what: "inputs",
-                expected: 10,
-                got: inputs.len(),
-            });
-        };
-        let got = outputs.len();
-        let [phi, gradient] = outputs else {
-            return Err(pvfc_kernels::ArgError::Count {
-                kernel: "camera::hybrid_nav",
+                kernel: "camera::nav_map",
                 what: "outputs",
                 expected: 2,
                 got,
             });
         };
-        let rotation = pvfc_kernels::fixed(rotation, "camera::hybrid_nav", "rotation")?;
-        let position = pvfc_kernels::fixed(position, "camera::hybrid_nav", "position")?;
-        let points = pvfc_kernels::fixed(points, "camera::hybrid_nav", "points")?;
-        let intrinsics = pvfc_kernels::fixed(
-            intrinsics,
-            "camera::hybrid_nav",
-            "intrinsics",
+        let phibar = pvfc_kernels::fixed(phibar, "camera::nav_map", "phibar")?;
+        let phi = pvfc_kernels::fixed_mut(phi, "camera::nav_map", "phi")?;
+        let phi_phibar = pvfc_kernels::fixed_mut(
+            phi_phibar,
+            "camera::nav_map",
+            "phi_phibar",
         )?;
-        let fov = pvfc_kernels::fixed(fov, "camera::hybrid_nav", "fov")?;
-        let kappa = pvfc_kernels::fixed(kappa, "camera::hybrid_nav", "kappa")?;
-        let gains = pvfc_kernels::fixed(gains, "camera::hybrid_nav", "gains")?;
+        self::nav_map(phibar, phi, phi_phibar);
+        Ok(())
+    }
+    ///Slice form of [`pose_energy`] for the kernel table.
+    fn eval_pose_energy(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [rotation, position, final_rotation, final_position] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "camera::pose_energy",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [energy, gradient] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "camera::pose_energy",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let rotation = pvfc_kernels::fixed(rotation, "camera::pose_energy", "rotation")?;
+        let position = pvfc_kernels::fixed(position, "camera::pose_energy", "position")?;
         let final_rotation = pvfc_kernels::fixed(
             final_rotation,
-            "camera::hybrid_nav",
+            "camera::pose_energy",
             "final_rotation",
         )?;
         let final_position = pvfc_kernels::fixed(
             final_position,
-            "camera::hybrid_nav",
+            "camera::pose_energy",
             "final_position",
         )?;
-        let pose_weight = pvfc_kernels::fixed(
-            pose_weight,
-            "camera::hybrid_nav",
-            "pose_weight",
-        )?;
-        let phi = pvfc_kernels::fixed_mut(phi, "camera::hybrid_nav", "phi")?;
+        let energy = pvfc_kernels::fixed_mut(energy, "camera::pose_energy", "energy")?;
         let gradient = pvfc_kernels::fixed_mut(
             gradient,
-            "camera::hybrid_nav",
+            "camera::pose_energy",
             "gradient",
         )?;
-        self::hybrid_nav(
+        self::pose_energy(
             rotation,
             position,
-            points,
-            intrinsics,
-            fov,
-            kappa,
-            gains,
             final_rotation,
             final_position,
-            pose_weight,
-            phi,
+            energy,
             gradient,
         );
         Ok(())
@@ -409,7 +364,7 @@ pub mod camera {
     /// Every kernel of this model with its argument shapes, callable with slices.
     pub const KERNELS: &[pvfc_kernels::Kernel] = &[
         pvfc_kernels::Kernel {
-            name: "projection",
+            name: "point_projection",
             inputs: &[
                 pvfc_kernels::Arg {
                     name: "rotation",
@@ -422,9 +377,9 @@ pub mod camera {
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
-                    name: "points",
+                    name: "point",
                     rows: 3,
-                    cols: 4,
+                    cols: 1,
                 },
                 pvfc_kernels::Arg {
                     name: "intrinsics",
@@ -434,16 +389,16 @@ pub mod camera {
             ],
             outputs: &[
                 pvfc_kernels::Arg {
-                    name: "features",
-                    rows: 8,
+                    name: "feature",
+                    rows: 2,
                     cols: 1,
                 },
             ],
-            flops: 88,
-            eval: eval_projection,
+            flops: 22,
+            eval: eval_point_projection,
         },
         pvfc_kernels::Kernel {
-            name: "image_jacobian",
+            name: "point_jacobian",
             inputs: &[
                 pvfc_kernels::Arg {
                     name: "rotation",
@@ -456,9 +411,9 @@ pub mod camera {
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
-                    name: "points",
+                    name: "point",
                     rows: 3,
-                    cols: 4,
+                    cols: 1,
                 },
                 pvfc_kernels::Arg {
                     name: "intrinsics",
@@ -469,29 +424,29 @@ pub mod camera {
             outputs: &[
                 pvfc_kernels::Arg {
                     name: "jacobian",
-                    rows: 8,
+                    rows: 2,
                     cols: 6,
                 },
             ],
-            flops: 378,
-            eval: eval_image_jacobian,
+            flops: 99,
+            eval: eval_point_jacobian,
         },
         pvfc_kernels::Kernel {
-            name: "nav_potential",
+            name: "nav_term",
             inputs: &[
                 pvfc_kernels::Arg {
-                    name: "features",
-                    rows: 8,
+                    name: "feature",
+                    rows: 1,
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
-                    name: "final_features",
-                    rows: 8,
+                    name: "final_feature",
+                    rows: 1,
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
-                    name: "fov",
-                    rows: 4,
+                    name: "bounds",
+                    rows: 2,
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
@@ -500,8 +455,37 @@ pub mod camera {
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
-                    name: "gains",
-                    rows: 8,
+                    name: "gain",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "s",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "weighted",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "slope",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 33,
+            eval: eval_nav_term,
+        },
+        pvfc_kernels::Kernel {
+            name: "nav_map",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "phibar",
+                    rows: 1,
                     cols: 1,
                 },
             ],
@@ -511,51 +495,17 @@ pub mod camera {
                     rows: 1,
                     cols: 1,
                 },
-            ],
-            flops: 130,
-            eval: eval_nav_potential,
-        },
-        pvfc_kernels::Kernel {
-            name: "nav_gradient",
-            inputs: &[
                 pvfc_kernels::Arg {
-                    name: "features",
-                    rows: 8,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "final_features",
-                    rows: 8,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "fov",
-                    rows: 4,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "kappa",
+                    name: "phi_phibar",
                     rows: 1,
                     cols: 1,
                 },
-                pvfc_kernels::Arg {
-                    name: "gains",
-                    rows: 8,
-                    cols: 1,
-                },
             ],
-            outputs: &[
-                pvfc_kernels::Arg {
-                    name: "gradient",
-                    rows: 8,
-                    cols: 1,
-                },
-            ],
-            flops: 280,
-            eval: eval_nav_gradient,
+            flops: 5,
+            eval: eval_nav_map,
         },
         pvfc_kernels::Kernel {
-            name: "hybrid_nav",
+            name: "pose_energy",
             inputs: &[
                 pvfc_kernels::Arg {
                     name: "rotation",
@@ -565,31 +515,6 @@ pub mod camera {
                 pvfc_kernels::Arg {
                     name: "position",
                     rows: 3,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "points",
-                    rows: 3,
-                    cols: 4,
-                },
-                pvfc_kernels::Arg {
-                    name: "intrinsics",
-                    rows: 2,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "fov",
-                    rows: 4,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "kappa",
-                    rows: 1,
-                    cols: 1,
-                },
-                pvfc_kernels::Arg {
-                    name: "gains",
-                    rows: 8,
                     cols: 1,
                 },
                 pvfc_kernels::Arg {
@@ -602,15 +527,10 @@ pub mod camera {
                     rows: 3,
                     cols: 1,
                 },
-                pvfc_kernels::Arg {
-                    name: "pose_weight",
-                    rows: 1,
-                    cols: 1,
-                },
             ],
             outputs: &[
                 pvfc_kernels::Arg {
-                    name: "phi",
+                    name: "energy",
                     rows: 1,
                     cols: 1,
                 },
@@ -620,8 +540,8 @@ pub mod camera {
                     cols: 1,
                 },
             ],
-            flops: 702,
-            eval: eval_hybrid_nav,
+            flops: 116,
+            eval: eval_pose_energy,
         },
     ];
 }
@@ -3065,11 +2985,11 @@ pub const MODELS: &[pvfc_kernels::Model] = &[
 pub type WorkFn = unsafe extern "C" fn(*mut i64, *mut i64, *mut i64, *mut i64) -> i32;
 /// The work-size query of every C kernel, by C name.
 pub const WORK_SIZES: &[(&str, WorkFn)] = &[
-    ("camera_projection", ffi::camera_projection_work as WorkFn),
-    ("camera_image_jacobian", ffi::camera_image_jacobian_work as WorkFn),
-    ("camera_nav_potential", ffi::camera_nav_potential_work as WorkFn),
-    ("camera_nav_gradient", ffi::camera_nav_gradient_work as WorkFn),
-    ("camera_hybrid_nav", ffi::camera_hybrid_nav_work as WorkFn),
+    ("camera_point_projection", ffi::camera_point_projection_work as WorkFn),
+    ("camera_point_jacobian", ffi::camera_point_jacobian_work as WorkFn),
+    ("camera_nav_term", ffi::camera_nav_term_work as WorkFn),
+    ("camera_nav_map", ffi::camera_nav_map_work as WorkFn),
+    ("camera_pose_energy", ffi::camera_pose_energy_work as WorkFn),
     ("lq_f", ffi::lq_f_work as WorkFn),
     ("lq_l", ffi::lq_l_work as WorkFn),
     ("lq_terminal", ffi::lq_terminal_work as WorkFn),
@@ -3114,66 +3034,66 @@ pub fn work_sizes(query: WorkFn) -> (i64, i64) {
 }
 mod ffi {
     unsafe extern "C" {
-        pub fn camera_projection(
+        pub fn camera_point_projection(
             arg: *const *const f64,
             res: *const *mut f64,
             iw: *mut i64,
             w: *mut f64,
             mem: i32,
         ) -> i32;
-        pub fn camera_projection_work(
+        pub fn camera_point_projection_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
-        pub fn camera_image_jacobian(
+        pub fn camera_point_jacobian(
             arg: *const *const f64,
             res: *const *mut f64,
             iw: *mut i64,
             w: *mut f64,
             mem: i32,
         ) -> i32;
-        pub fn camera_image_jacobian_work(
+        pub fn camera_point_jacobian_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
-        pub fn camera_nav_potential(
+        pub fn camera_nav_term(
             arg: *const *const f64,
             res: *const *mut f64,
             iw: *mut i64,
             w: *mut f64,
             mem: i32,
         ) -> i32;
-        pub fn camera_nav_potential_work(
+        pub fn camera_nav_term_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
-        pub fn camera_nav_gradient(
+        pub fn camera_nav_map(
             arg: *const *const f64,
             res: *const *mut f64,
             iw: *mut i64,
             w: *mut f64,
             mem: i32,
         ) -> i32;
-        pub fn camera_nav_gradient_work(
+        pub fn camera_nav_map_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
-        pub fn camera_hybrid_nav(
+        pub fn camera_pose_energy(
             arg: *const *const f64,
             res: *const *mut f64,
             iw: *mut i64,
             w: *mut f64,
             mem: i32,
         ) -> i32;
-        pub fn camera_hybrid_nav_work(
+        pub fn camera_pose_energy_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

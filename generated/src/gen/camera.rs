@@ -2,7 +2,7 @@
 //! Do not edit: change `derivations/` (or `codegen/`) and run `cargo xtask regen`;
 //! `cargo xtask regen --check` fails while this file is stale.
 //!
-//! Pinhole camera and image-space navigation function for 4 feature points.
+//! Pinhole camera and navigation-function kernels per feature point or image coordinate; the controller library combines them for any number of points.
 #![cfg_attr(rustfmt, rustfmt::skip)]
 #![allow(
     clippy::approx_constant,
@@ -10,123 +10,67 @@
     clippy::float_cmp,
     clippy::excessive_precision
 )]
-/// `N_FEATURES` of the `camera` model, fixed at export time.
-pub const N_FEATURES: usize = 8;
-/// `N_JACOBIAN` of the `camera` model, fixed at export time.
-pub const N_JACOBIAN: usize = 48;
-/// `N_POINTS` of the `camera` model, fixed at export time.
-pub const N_POINTS: usize = 4;
-/// `N_POINT_COORDS` of the `camera` model, fixed at export time.
-pub const N_POINT_COORDS: usize = 12;
-/// Perspective projection of every point, eq. (4).
+/// Perspective projection of one point, eq. (4).
 ///
 /// Inputs:
 /// * `rotation` (3x3): R_co, 3x3 column-major
 /// * `position` (3x1): p_co in m
-/// * `points` (3x4): feature points p_oi in the object frame, 3 x n column-major (m)
+/// * `point` (3x1): one feature point p_oi in the object frame (m)
 /// * `intrinsics` (2x1): \[lx, ly\] = lambda \[alpha_x, alpha_y\] in px
 ///
 /// Outputs (every element is written):
-/// * `features` (8x1): \[fx_1, fy_1, ..\] in px
+/// * `feature` (2x1): \[fx_i, fy_i\] in px
 #[inline]
-pub fn projection(
+pub fn point_projection(
     rotation: &[f64; 9],
     position: &[f64; 3],
-    points: &[f64; 12],
+    point: &[f64; 3],
     intrinsics: &[f64; 2],
-    features: &mut [f64; 8],
+    feature: &mut [f64; 2],
 ) {
-    let t0 = crate::math::mul_add(rotation[0], points[0], rotation[3] * points[1]);
-    let t1 = crate::math::mul_add(rotation[6], points[2], t0);
+    let t0 = crate::math::mul_add(rotation[0], point[0], rotation[3] * point[1]);
+    let t1 = crate::math::mul_add(rotation[6], point[2], t0);
     let t2 = t1 + position[0];
     let t3 = intrinsics[0] * t2;
-    let t4 = crate::math::mul_add(rotation[2], points[0], rotation[5] * points[1]);
-    let t5 = crate::math::mul_add(rotation[8], points[2], t4);
+    let t4 = crate::math::mul_add(rotation[2], point[0], rotation[5] * point[1]);
+    let t5 = crate::math::mul_add(rotation[8], point[2], t4);
     let t6 = t5 + position[2];
     let t7 = 1.0 / t6;
     let t8 = t3 * t7;
-    features[0] = t8;
-    let t9 = crate::math::mul_add(rotation[1], points[0], rotation[4] * points[1]);
-    let t10 = crate::math::mul_add(rotation[7], points[2], t9);
+    feature[0] = t8;
+    let t9 = crate::math::mul_add(rotation[1], point[0], rotation[4] * point[1]);
+    let t10 = crate::math::mul_add(rotation[7], point[2], t9);
     let t11 = t10 + position[1];
     let t12 = intrinsics[1] * t11;
     let t13 = t12 * t7;
-    features[1] = t13;
-    let t14 = crate::math::mul_add(rotation[0], points[3], rotation[3] * points[4]);
-    let t15 = crate::math::mul_add(rotation[6], points[5], t14);
-    let t16 = t15 + position[0];
-    let t17 = intrinsics[0] * t16;
-    let t18 = crate::math::mul_add(rotation[2], points[3], rotation[5] * points[4]);
-    let t19 = crate::math::mul_add(rotation[8], points[5], t18);
-    let t20 = t19 + position[2];
-    let t21 = 1.0 / t20;
-    let t22 = t17 * t21;
-    features[2] = t22;
-    let t23 = crate::math::mul_add(rotation[1], points[3], rotation[4] * points[4]);
-    let t24 = crate::math::mul_add(rotation[7], points[5], t23);
-    let t25 = t24 + position[1];
-    let t26 = intrinsics[1] * t25;
-    let t27 = t26 * t21;
-    features[3] = t27;
-    let t28 = crate::math::mul_add(rotation[0], points[6], rotation[3] * points[7]);
-    let t29 = crate::math::mul_add(rotation[6], points[8], t28);
-    let t30 = t29 + position[0];
-    let t31 = intrinsics[0] * t30;
-    let t32 = crate::math::mul_add(rotation[2], points[6], rotation[5] * points[7]);
-    let t33 = crate::math::mul_add(rotation[8], points[8], t32);
-    let t34 = t33 + position[2];
-    let t35 = 1.0 / t34;
-    let t36 = t31 * t35;
-    features[4] = t36;
-    let t37 = crate::math::mul_add(rotation[1], points[6], rotation[4] * points[7]);
-    let t38 = crate::math::mul_add(rotation[7], points[8], t37);
-    let t39 = t38 + position[1];
-    let t40 = intrinsics[1] * t39;
-    let t41 = t40 * t35;
-    features[5] = t41;
-    let t42 = crate::math::mul_add(rotation[0], points[9], rotation[3] * points[10]);
-    let t43 = crate::math::mul_add(rotation[6], points[11], t42);
-    let t44 = t43 + position[0];
-    let t45 = intrinsics[0] * t44;
-    let t46 = crate::math::mul_add(rotation[2], points[9], rotation[5] * points[10]);
-    let t47 = crate::math::mul_add(rotation[8], points[11], t46);
-    let t48 = t47 + position[2];
-    let t49 = 1.0 / t48;
-    let t50 = t45 * t49;
-    features[6] = t50;
-    let t51 = crate::math::mul_add(rotation[1], points[9], rotation[4] * points[10]);
-    let t52 = crate::math::mul_add(rotation[7], points[11], t51);
-    let t53 = t52 + position[1];
-    let t54 = intrinsics[1] * t53;
-    let t55 = t54 * t49;
-    features[7] = t55;
+    feature[1] = t13;
 }
-/// Image Jacobian J_L of eq. (23): features per body velocity \[v; w\].
+/// One point's rows of the image Jacobian J_L of eq. (23): its features per body velocity \[v; w\].
 ///
 /// Inputs:
 /// * `rotation` (3x3): R_co, 3x3 column-major
 /// * `position` (3x1): p_co in m
-/// * `points` (3x4): feature points p_oi in the object frame, 3 x n column-major (m)
+/// * `point` (3x1): one feature point p_oi in the object frame (m)
 /// * `intrinsics` (2x1): \[lx, ly\] = lambda \[alpha_x, alpha_y\] in px
 ///
 /// Outputs (every element is written):
-/// * `jacobian` (8x6): J_L, 2n x 6 column-major
+/// * `jacobian` (2x6): J_i, 2 x 6 column-major
 #[inline]
-pub fn image_jacobian(
+pub fn point_jacobian(
     rotation: &[f64; 9],
     position: &[f64; 3],
-    points: &[f64; 12],
+    point: &[f64; 3],
     intrinsics: &[f64; 2],
-    jacobian: &mut [f64; 48],
+    jacobian: &mut [f64; 12],
 ) {
     let t0 = intrinsics[0] * rotation[0];
-    let t1 = crate::math::mul_add(rotation[2], points[0], rotation[5] * points[1]);
-    let t2 = crate::math::mul_add(rotation[8], points[2], t1);
+    let t1 = crate::math::mul_add(rotation[2], point[0], rotation[5] * point[1]);
+    let t2 = crate::math::mul_add(rotation[8], point[2], t1);
     let t3 = t2 + position[2];
     let t4 = 1.0 / t3;
     let t5 = t0 * t4;
-    let t6 = crate::math::mul_add(rotation[0], points[0], rotation[3] * points[1]);
-    let t7 = crate::math::mul_add(rotation[6], points[2], t6);
+    let t6 = crate::math::mul_add(rotation[0], point[0], rotation[3] * point[1]);
+    let t7 = crate::math::mul_add(rotation[6], point[2], t6);
     let t8 = t7 + position[0];
     let t9 = intrinsics[0] * t8;
     let t10 = t9 * t4;
@@ -135,293 +79,96 @@ pub fn image_jacobian(
     jacobian[0] = t12;
     let t13 = intrinsics[1] * rotation[1];
     let t14 = t13 * t4;
-    let t15 = crate::math::mul_add(rotation[1], points[0], rotation[4] * points[1]);
-    let t16 = crate::math::mul_add(rotation[7], points[2], t15);
+    let t15 = crate::math::mul_add(rotation[1], point[0], rotation[4] * point[1]);
+    let t16 = crate::math::mul_add(rotation[7], point[2], t15);
     let t17 = t16 + position[1];
     let t18 = intrinsics[1] * t17;
     let t19 = t18 * t4;
     let t20 = t19 * t4;
     let t21 = crate::math::mul_add(-t20, rotation[2], t14);
     jacobian[1] = t21;
-    let t22 = crate::math::mul_add(rotation[2], points[3], rotation[5] * points[4]);
-    let t23 = crate::math::mul_add(rotation[8], points[5], t22);
-    let t24 = t23 + position[2];
-    let t25 = 1.0 / t24;
-    let t26 = t0 * t25;
-    let t27 = crate::math::mul_add(rotation[0], points[3], rotation[3] * points[4]);
-    let t28 = crate::math::mul_add(rotation[6], points[5], t27);
-    let t29 = t28 + position[0];
-    let t30 = intrinsics[0] * t29;
-    let t31 = t30 * t25;
-    let t32 = t31 * t25;
-    let t33 = crate::math::mul_add(-t32, rotation[2], t26);
-    jacobian[2] = t33;
-    let t34 = t13 * t25;
-    let t35 = crate::math::mul_add(rotation[1], points[3], rotation[4] * points[4]);
-    let t36 = crate::math::mul_add(rotation[7], points[5], t35);
-    let t37 = t36 + position[1];
-    let t38 = intrinsics[1] * t37;
-    let t39 = t38 * t25;
-    let t40 = t39 * t25;
-    let t41 = crate::math::mul_add(-t40, rotation[2], t34);
-    jacobian[3] = t41;
-    let t42 = crate::math::mul_add(rotation[2], points[6], rotation[5] * points[7]);
-    let t43 = crate::math::mul_add(rotation[8], points[8], t42);
-    let t44 = t43 + position[2];
-    let t45 = 1.0 / t44;
-    let t46 = t0 * t45;
-    let t47 = crate::math::mul_add(rotation[0], points[6], rotation[3] * points[7]);
-    let t48 = crate::math::mul_add(rotation[6], points[8], t47);
-    let t49 = t48 + position[0];
-    let t50 = intrinsics[0] * t49;
-    let t51 = t50 * t45;
-    let t52 = t51 * t45;
-    let t53 = crate::math::mul_add(-t52, rotation[2], t46);
-    jacobian[4] = t53;
-    let t54 = t13 * t45;
-    let t55 = crate::math::mul_add(rotation[1], points[6], rotation[4] * points[7]);
-    let t56 = crate::math::mul_add(rotation[7], points[8], t55);
-    let t57 = t56 + position[1];
+    let t22 = intrinsics[0] * rotation[3];
+    let t23 = t22 * t4;
+    let t24 = crate::math::mul_add(-t11, rotation[5], t23);
+    jacobian[2] = t24;
+    let t25 = intrinsics[1] * rotation[4];
+    let t26 = t25 * t4;
+    let t27 = crate::math::mul_add(-t20, rotation[5], t26);
+    jacobian[3] = t27;
+    let t28 = intrinsics[0] * rotation[6];
+    let t29 = t28 * t4;
+    let t30 = crate::math::mul_add(-t11, rotation[8], t29);
+    jacobian[4] = t30;
+    let t31 = intrinsics[1] * rotation[7];
+    let t32 = t31 * t4;
+    let t33 = crate::math::mul_add(-t20, rotation[8], t32);
+    jacobian[5] = t33;
+    let t34 = crate::math::mul_add(point[1], rotation[6], -point[2] * rotation[3]);
+    let t35 = intrinsics[0] * t34;
+    let t36 = t35 * t4;
+    let t37 = crate::math::mul_add(point[1], rotation[8], -point[2] * rotation[5]);
+    let t38 = crate::math::mul_add(-t11, t37, t36);
+    jacobian[6] = t38;
+    let t39 = crate::math::mul_add(point[1], rotation[7], -point[2] * rotation[4]);
+    let t40 = intrinsics[1] * t39;
+    let t41 = t40 * t4;
+    let t42 = crate::math::mul_add(-t20, t37, t41);
+    jacobian[7] = t42;
+    let t43 = crate::math::mul_add(point[2], rotation[0], -point[0] * rotation[6]);
+    let t44 = intrinsics[0] * t43;
+    let t45 = t44 * t4;
+    let t46 = crate::math::mul_add(point[2], rotation[2], -point[0] * rotation[8]);
+    let t47 = crate::math::mul_add(-t11, t46, t45);
+    jacobian[8] = t47;
+    let t48 = crate::math::mul_add(point[2], rotation[1], -point[0] * rotation[7]);
+    let t49 = intrinsics[1] * t48;
+    let t50 = t49 * t4;
+    let t51 = crate::math::mul_add(-t20, t46, t50);
+    jacobian[9] = t51;
+    let t52 = crate::math::mul_add(point[0], rotation[3], -point[1] * rotation[0]);
+    let t53 = intrinsics[0] * t52;
+    let t54 = t53 * t4;
+    let t55 = crate::math::mul_add(point[0], rotation[5], -point[1] * rotation[2]);
+    let t56 = crate::math::mul_add(-t11, t55, t54);
+    jacobian[10] = t56;
+    let t57 = crate::math::mul_add(point[0], rotation[4], -point[1] * rotation[1]);
     let t58 = intrinsics[1] * t57;
-    let t59 = t58 * t45;
-    let t60 = t59 * t45;
-    let t61 = crate::math::mul_add(-t60, rotation[2], t54);
-    jacobian[5] = t61;
-    let t62 = crate::math::mul_add(rotation[2], points[9], rotation[5] * points[10]);
-    let t63 = crate::math::mul_add(rotation[8], points[11], t62);
-    let t64 = t63 + position[2];
-    let t65 = 1.0 / t64;
-    let t66 = t0 * t65;
-    let t67 = crate::math::mul_add(rotation[0], points[9], rotation[3] * points[10]);
-    let t68 = crate::math::mul_add(rotation[6], points[11], t67);
-    let t69 = t68 + position[0];
-    let t70 = intrinsics[0] * t69;
-    let t71 = t70 * t65;
-    let t72 = t71 * t65;
-    let t73 = crate::math::mul_add(-t72, rotation[2], t66);
-    jacobian[6] = t73;
-    let t74 = t13 * t65;
-    let t75 = crate::math::mul_add(rotation[1], points[9], rotation[4] * points[10]);
-    let t76 = crate::math::mul_add(rotation[7], points[11], t75);
-    let t77 = t76 + position[1];
-    let t78 = intrinsics[1] * t77;
-    let t79 = t78 * t65;
-    let t80 = t79 * t65;
-    let t81 = crate::math::mul_add(-t80, rotation[2], t74);
-    jacobian[7] = t81;
-    let t82 = intrinsics[0] * rotation[3];
-    let t83 = t82 * t4;
-    let t84 = crate::math::mul_add(-t11, rotation[5], t83);
-    jacobian[8] = t84;
-    let t85 = intrinsics[1] * rotation[4];
-    let t86 = t85 * t4;
-    let t87 = crate::math::mul_add(-t20, rotation[5], t86);
-    jacobian[9] = t87;
-    let t88 = t82 * t25;
-    let t89 = crate::math::mul_add(-t32, rotation[5], t88);
-    jacobian[10] = t89;
-    let t90 = t85 * t25;
-    let t91 = crate::math::mul_add(-t40, rotation[5], t90);
-    jacobian[11] = t91;
-    let t92 = t82 * t45;
-    let t93 = crate::math::mul_add(-t52, rotation[5], t92);
-    jacobian[12] = t93;
-    let t94 = t85 * t45;
-    let t95 = crate::math::mul_add(-t60, rotation[5], t94);
-    jacobian[13] = t95;
-    let t96 = t82 * t65;
-    let t97 = crate::math::mul_add(-t72, rotation[5], t96);
-    jacobian[14] = t97;
-    let t98 = t85 * t65;
-    let t99 = crate::math::mul_add(-t80, rotation[5], t98);
-    jacobian[15] = t99;
-    let t100 = intrinsics[0] * rotation[6];
-    let t101 = t100 * t4;
-    let t102 = crate::math::mul_add(-t11, rotation[8], t101);
-    jacobian[16] = t102;
-    let t103 = intrinsics[1] * rotation[7];
-    let t104 = t103 * t4;
-    let t105 = crate::math::mul_add(-t20, rotation[8], t104);
-    jacobian[17] = t105;
-    let t106 = t100 * t25;
-    let t107 = crate::math::mul_add(-t32, rotation[8], t106);
-    jacobian[18] = t107;
-    let t108 = t103 * t25;
-    let t109 = crate::math::mul_add(-t40, rotation[8], t108);
-    jacobian[19] = t109;
-    let t110 = t100 * t45;
-    let t111 = crate::math::mul_add(-t52, rotation[8], t110);
-    jacobian[20] = t111;
-    let t112 = t103 * t45;
-    let t113 = crate::math::mul_add(-t60, rotation[8], t112);
-    jacobian[21] = t113;
-    let t114 = t100 * t65;
-    let t115 = crate::math::mul_add(-t72, rotation[8], t114);
-    jacobian[22] = t115;
-    let t116 = t103 * t65;
-    let t117 = crate::math::mul_add(-t80, rotation[8], t116);
-    jacobian[23] = t117;
-    let t118 = crate::math::mul_add(points[1], rotation[6], -points[2] * rotation[3]);
-    let t119 = intrinsics[0] * t118;
-    let t120 = t119 * t4;
-    let t121 = crate::math::mul_add(points[1], rotation[8], -points[2] * rotation[5]);
-    let t122 = crate::math::mul_add(-t11, t121, t120);
-    jacobian[24] = t122;
-    let t123 = crate::math::mul_add(points[1], rotation[7], -points[2] * rotation[4]);
-    let t124 = intrinsics[1] * t123;
-    let t125 = t124 * t4;
-    let t126 = crate::math::mul_add(-t20, t121, t125);
-    jacobian[25] = t126;
-    let t127 = crate::math::mul_add(points[4], rotation[6], -points[5] * rotation[3]);
-    let t128 = intrinsics[0] * t127;
-    let t129 = t128 * t25;
-    let t130 = crate::math::mul_add(points[4], rotation[8], -points[5] * rotation[5]);
-    let t131 = crate::math::mul_add(-t32, t130, t129);
-    jacobian[26] = t131;
-    let t132 = crate::math::mul_add(points[4], rotation[7], -points[5] * rotation[4]);
-    let t133 = intrinsics[1] * t132;
-    let t134 = t133 * t25;
-    let t135 = crate::math::mul_add(-t40, t130, t134);
-    jacobian[27] = t135;
-    let t136 = crate::math::mul_add(points[7], rotation[6], -points[8] * rotation[3]);
-    let t137 = intrinsics[0] * t136;
-    let t138 = t137 * t45;
-    let t139 = crate::math::mul_add(points[7], rotation[8], -points[8] * rotation[5]);
-    let t140 = crate::math::mul_add(-t52, t139, t138);
-    jacobian[28] = t140;
-    let t141 = crate::math::mul_add(points[7], rotation[7], -points[8] * rotation[4]);
-    let t142 = intrinsics[1] * t141;
-    let t143 = t142 * t45;
-    let t144 = crate::math::mul_add(-t60, t139, t143);
-    jacobian[29] = t144;
-    let t145 = crate::math::mul_add(points[10], rotation[6], -points[11] * rotation[3]);
-    let t146 = intrinsics[0] * t145;
-    let t147 = t146 * t65;
-    let t148 = crate::math::mul_add(points[10], rotation[8], -points[11] * rotation[5]);
-    let t149 = crate::math::mul_add(-t72, t148, t147);
-    jacobian[30] = t149;
-    let t150 = crate::math::mul_add(points[10], rotation[7], -points[11] * rotation[4]);
-    let t151 = intrinsics[1] * t150;
-    let t152 = t151 * t65;
-    let t153 = crate::math::mul_add(-t80, t148, t152);
-    jacobian[31] = t153;
-    let t154 = crate::math::mul_add(points[2], rotation[0], -points[0] * rotation[6]);
-    let t155 = intrinsics[0] * t154;
-    let t156 = t155 * t4;
-    let t157 = crate::math::mul_add(points[2], rotation[2], -points[0] * rotation[8]);
-    let t158 = crate::math::mul_add(-t11, t157, t156);
-    jacobian[32] = t158;
-    let t159 = crate::math::mul_add(points[2], rotation[1], -points[0] * rotation[7]);
-    let t160 = intrinsics[1] * t159;
-    let t161 = t160 * t4;
-    let t162 = crate::math::mul_add(-t20, t157, t161);
-    jacobian[33] = t162;
-    let t163 = crate::math::mul_add(points[5], rotation[0], -points[3] * rotation[6]);
-    let t164 = intrinsics[0] * t163;
-    let t165 = t164 * t25;
-    let t166 = crate::math::mul_add(points[5], rotation[2], -points[3] * rotation[8]);
-    let t167 = crate::math::mul_add(-t32, t166, t165);
-    jacobian[34] = t167;
-    let t168 = crate::math::mul_add(points[5], rotation[1], -points[3] * rotation[7]);
-    let t169 = intrinsics[1] * t168;
-    let t170 = t169 * t25;
-    let t171 = crate::math::mul_add(-t40, t166, t170);
-    jacobian[35] = t171;
-    let t172 = crate::math::mul_add(points[8], rotation[0], -points[6] * rotation[6]);
-    let t173 = intrinsics[0] * t172;
-    let t174 = t173 * t45;
-    let t175 = crate::math::mul_add(points[8], rotation[2], -points[6] * rotation[8]);
-    let t176 = crate::math::mul_add(-t52, t175, t174);
-    jacobian[36] = t176;
-    let t177 = crate::math::mul_add(points[8], rotation[1], -points[6] * rotation[7]);
-    let t178 = intrinsics[1] * t177;
-    let t179 = t178 * t45;
-    let t180 = crate::math::mul_add(-t60, t175, t179);
-    jacobian[37] = t180;
-    let t181 = crate::math::mul_add(points[11], rotation[0], -points[9] * rotation[6]);
-    let t182 = intrinsics[0] * t181;
-    let t183 = t182 * t65;
-    let t184 = crate::math::mul_add(points[11], rotation[2], -points[9] * rotation[8]);
-    let t185 = crate::math::mul_add(-t72, t184, t183);
-    jacobian[38] = t185;
-    let t186 = crate::math::mul_add(points[11], rotation[1], -points[9] * rotation[7]);
-    let t187 = intrinsics[1] * t186;
-    let t188 = t187 * t65;
-    let t189 = crate::math::mul_add(-t80, t184, t188);
-    jacobian[39] = t189;
-    let t190 = crate::math::mul_add(points[0], rotation[3], -points[1] * rotation[0]);
-    let t191 = intrinsics[0] * t190;
-    let t192 = t191 * t4;
-    let t193 = crate::math::mul_add(points[0], rotation[5], -points[1] * rotation[2]);
-    let t194 = crate::math::mul_add(-t11, t193, t192);
-    jacobian[40] = t194;
-    let t195 = crate::math::mul_add(points[0], rotation[4], -points[1] * rotation[1]);
-    let t196 = intrinsics[1] * t195;
-    let t197 = t196 * t4;
-    let t198 = crate::math::mul_add(-t20, t193, t197);
-    jacobian[41] = t198;
-    let t199 = crate::math::mul_add(points[3], rotation[3], -points[4] * rotation[0]);
-    let t200 = intrinsics[0] * t199;
-    let t201 = t200 * t25;
-    let t202 = crate::math::mul_add(points[3], rotation[5], -points[4] * rotation[2]);
-    let t203 = crate::math::mul_add(-t32, t202, t201);
-    jacobian[42] = t203;
-    let t204 = crate::math::mul_add(points[3], rotation[4], -points[4] * rotation[1]);
-    let t205 = intrinsics[1] * t204;
-    let t206 = t205 * t25;
-    let t207 = crate::math::mul_add(-t40, t202, t206);
-    jacobian[43] = t207;
-    let t208 = crate::math::mul_add(points[6], rotation[3], -points[7] * rotation[0]);
-    let t209 = intrinsics[0] * t208;
-    let t210 = t209 * t45;
-    let t211 = crate::math::mul_add(points[6], rotation[5], -points[7] * rotation[2]);
-    let t212 = crate::math::mul_add(-t52, t211, t210);
-    jacobian[44] = t212;
-    let t213 = crate::math::mul_add(points[6], rotation[4], -points[7] * rotation[1]);
-    let t214 = intrinsics[1] * t213;
-    let t215 = t214 * t45;
-    let t216 = crate::math::mul_add(-t60, t211, t215);
-    jacobian[45] = t216;
-    let t217 = crate::math::mul_add(points[9], rotation[3], -points[10] * rotation[0]);
-    let t218 = intrinsics[0] * t217;
-    let t219 = t218 * t65;
-    let t220 = crate::math::mul_add(points[9], rotation[5], -points[10] * rotation[2]);
-    let t221 = crate::math::mul_add(-t72, t220, t219);
-    jacobian[46] = t221;
-    let t222 = crate::math::mul_add(points[9], rotation[4], -points[10] * rotation[1]);
-    let t223 = intrinsics[1] * t222;
-    let t224 = t223 * t65;
-    let t225 = crate::math::mul_add(-t80, t220, t224);
-    jacobian[47] = t225;
+    let t59 = t58 * t4;
+    let t60 = crate::math::mul_add(-t20, t55, t59);
+    jacobian[11] = t60;
 }
-/// Image-space navigation function phi of eq. (34).
+/// One coordinate's term of the navigation function: s_j of eq. (31), k_j s_j, and the slope ds_j/df_j of eq. (35), so that d phibar / d f_j = (k_j s_j) ds_j/df_j.
 ///
 /// Inputs:
-/// * `features` (8x1): image features \[fx_1, fy_1, ..\] in px
-/// * `final_features` (8x1): final desired features f(g_cd_f) in px
-/// * `fov` (4x1): field of view \[fx_min, fx_max, fy_min, fy_max\] in px
+/// * `feature` (1x1): one image coordinate f_j in px
+/// * `final_feature` (1x1): the same coordinate of the final desired image f(g_cd_f) in px
+/// * `bounds` (2x1): the field of view along this coordinate, \[f_min, f_max\] in px
 /// * `kappa` (1x1): navigation-function shape parameter kappa > 0
-/// * `gains` (8x1): diagonal of K_s
+/// * `gain` (1x1): k_j, this coordinate's entry of the diagonal of K_s
 ///
 /// Outputs (every element is written):
-/// * `phi` (1x1): potential in \[0, 1)
+/// * `s` (1x1): s_j, the FOV-inflated image error
+/// * `weighted` (1x1): k_j s_j
+/// * `slope` (1x1): ds_j / df_j in 1/px
 #[inline]
-pub fn nav_potential(
-    features: &[f64; 8],
-    final_features: &[f64; 8],
-    fov: &[f64; 4],
+pub fn nav_term(
+    feature: &[f64; 1],
+    final_feature: &[f64; 1],
+    bounds: &[f64; 2],
     kappa: &[f64; 1],
-    gains: &[f64; 8],
-    phi: &mut [f64; 1],
+    gain: &[f64; 1],
+    s: &mut [f64; 1],
+    weighted: &mut [f64; 1],
+    slope: &mut [f64; 1],
 ) {
-    let t0 = 2.0 * features[0];
-    let t1 = fov[1] - fov[0];
+    let t0 = 2.0 * feature[0];
+    let t1 = bounds[1] - bounds[0];
     let t2 = 1.0 / t1;
     let t3 = t0 * t2;
-    let t4 = fov[1] + fov[0];
+    let t4 = bounds[1] + bounds[0];
     let t5 = t4 * t2;
     let t6 = t3 - t5;
-    let t7 = 2.0 * final_features[0];
+    let t7 = 2.0 * final_feature[0];
     let t8 = t7 * t2;
     let t9 = t8 - t5;
     let t10 = t6 - t9;
@@ -431,1053 +178,186 @@ pub fn nav_potential(
     let t14 = 2.0 * kappa[0];
     let t15 = 1.0 / t14;
     let t16 = crate::math::pow(t13, t15);
-    let t17 = t10 / t16;
-    let t18 = gains[0] * t17;
-    let t19 = 2.0 * features[1];
-    let t20 = fov[3] - fov[2];
-    let t21 = 1.0 / t20;
-    let t22 = t19 * t21;
-    let t23 = fov[3] + fov[2];
-    let t24 = t23 * t21;
-    let t25 = t22 - t24;
-    let t26 = 2.0 * final_features[1];
-    let t27 = t26 * t21;
-    let t28 = t27 - t24;
-    let t29 = t25 - t28;
-    let t30 = t25 * t25;
-    let t31 = crate::math::pow(t30, kappa[0]);
-    let t32 = 1.0 - t31;
-    let t33 = crate::math::pow(t32, t15);
-    let t34 = t29 / t33;
-    let t35 = gains[1] * t34;
-    let t36 = crate::math::mul_add(t17, t18, t34 * t35);
-    let t37 = 2.0 * features[2];
-    let t38 = t37 * t2;
-    let t39 = t38 - t5;
-    let t40 = 2.0 * final_features[2];
-    let t41 = t40 * t2;
-    let t42 = t41 - t5;
-    let t43 = t39 - t42;
-    let t44 = t39 * t39;
-    let t45 = crate::math::pow(t44, kappa[0]);
-    let t46 = 1.0 - t45;
-    let t47 = crate::math::pow(t46, t15);
-    let t48 = t43 / t47;
-    let t49 = gains[2] * t48;
-    let t50 = crate::math::mul_add(t48, t49, t36);
-    let t51 = 2.0 * features[3];
-    let t52 = t51 * t21;
-    let t53 = t52 - t24;
-    let t54 = 2.0 * final_features[3];
-    let t55 = t54 * t21;
-    let t56 = t55 - t24;
-    let t57 = t53 - t56;
-    let t58 = t53 * t53;
-    let t59 = crate::math::pow(t58, kappa[0]);
-    let t60 = 1.0 - t59;
-    let t61 = crate::math::pow(t60, t15);
-    let t62 = t57 / t61;
-    let t63 = gains[3] * t62;
-    let t64 = crate::math::mul_add(t62, t63, t50);
-    let t65 = 2.0 * features[4];
-    let t66 = t65 * t2;
-    let t67 = t66 - t5;
-    let t68 = 2.0 * final_features[4];
-    let t69 = t68 * t2;
-    let t70 = t69 - t5;
-    let t71 = t67 - t70;
-    let t72 = t67 * t67;
-    let t73 = crate::math::pow(t72, kappa[0]);
-    let t74 = 1.0 - t73;
-    let t75 = crate::math::pow(t74, t15);
-    let t76 = t71 / t75;
-    let t77 = gains[4] * t76;
-    let t78 = crate::math::mul_add(t76, t77, t64);
-    let t79 = 2.0 * features[5];
-    let t80 = t79 * t21;
-    let t81 = t80 - t24;
-    let t82 = 2.0 * final_features[5];
-    let t83 = t82 * t21;
-    let t84 = t83 - t24;
-    let t85 = t81 - t84;
-    let t86 = t81 * t81;
-    let t87 = crate::math::pow(t86, kappa[0]);
-    let t88 = 1.0 - t87;
-    let t89 = crate::math::pow(t88, t15);
-    let t90 = t85 / t89;
-    let t91 = gains[5] * t90;
-    let t92 = crate::math::mul_add(t90, t91, t78);
-    let t93 = 2.0 * features[6];
-    let t94 = t93 * t2;
-    let t95 = t94 - t5;
-    let t96 = 2.0 * final_features[6];
-    let t97 = t96 * t2;
-    let t98 = t97 - t5;
-    let t99 = t95 - t98;
-    let t100 = t95 * t95;
-    let t101 = crate::math::pow(t100, kappa[0]);
-    let t102 = 1.0 - t101;
-    let t103 = crate::math::pow(t102, t15);
-    let t104 = t99 / t103;
-    let t105 = gains[6] * t104;
-    let t106 = crate::math::mul_add(t104, t105, t92);
-    let t107 = 2.0 * features[7];
-    let t108 = t107 * t21;
-    let t109 = t108 - t24;
-    let t110 = 2.0 * final_features[7];
-    let t111 = t110 * t21;
-    let t112 = t111 - t24;
-    let t113 = t109 - t112;
-    let t114 = t109 * t109;
-    let t115 = crate::math::pow(t114, kappa[0]);
-    let t116 = 1.0 - t115;
-    let t117 = crate::math::pow(t116, t15);
-    let t118 = t113 / t117;
-    let t119 = gains[7] * t118;
-    let t120 = crate::math::mul_add(t118, t119, t106);
-    let t121 = t120 / 2.0;
-    let t122 = 1.0 + t121;
-    let t123 = t121 / t122;
-    phi[0] = t123;
+    let t17 = 1.0 / t16;
+    let t18 = t10 * t17;
+    s[0] = t18;
+    let t19 = gain[0] * t18;
+    weighted[0] = t19;
+    let t20 = 2.0 * t6;
+    let t21 = kappa[0] - 1.0;
+    let t22 = crate::math::pow(t11, t21);
+    let t23 = kappa[0] * t22;
+    let t24 = t15 - 1.0;
+    let t25 = crate::math::pow(t13, t24);
+    let t26 = t25 * t15;
+    let t27 = t18 * t17;
+    let t28 = t26 * t27;
+    let t29 = t23 * t28;
+    let t30 = crate::math::mul_add(t20, t29, t17);
+    let t31 = t30 * t2;
+    let t32 = 2.0 * t31;
+    slope[0] = t32;
 }
-/// Gradient of phi with respect to the features, eq. (35).
+/// The navigation function phi = phibar / (1 + phibar) of eq. (34) and its derivative.
 ///
 /// Inputs:
-/// * `features` (8x1): image features \[fx_1, fy_1, ..\] in px
-/// * `final_features` (8x1): final desired features f(g_cd_f) in px
-/// * `fov` (4x1): field of view \[fx_min, fx_max, fy_min, fy_max\] in px
-/// * `kappa` (1x1): navigation-function shape parameter kappa > 0
-/// * `gains` (8x1): diagonal of K_s
+/// * `phibar` (1x1): phibar >= 0: s^T K_s s / 2 (eq. (33)), plus beta E in the hybrid mode
 ///
 /// Outputs (every element is written):
-/// * `gradient` (8x1): d phi / d features
+/// * `phi` (1x1): potential in \[0, 1)
+/// * `phi_phibar` (1x1): d phi / d phibar = 1 / (1 + phibar)^2
 #[inline]
-pub fn nav_gradient(
-    features: &[f64; 8],
-    final_features: &[f64; 8],
-    fov: &[f64; 4],
-    kappa: &[f64; 1],
-    gains: &[f64; 8],
-    gradient: &mut [f64; 8],
-) {
-    let t0 = 2.0 * features[0];
-    let t1 = fov[1] - fov[0];
-    let t2 = 1.0 / t1;
-    let t3 = t0 * t2;
-    let t4 = fov[1] + fov[0];
-    let t5 = t4 * t2;
-    let t6 = t3 - t5;
-    let t7 = 2.0 * t6;
-    let t8 = t6 * t6;
-    let t9 = kappa[0] - 1.0;
-    let t10 = crate::math::pow(t8, t9);
-    let t11 = kappa[0] * t10;
-    let t12 = crate::math::pow(t8, kappa[0]);
-    let t13 = 1.0 - t12;
-    let t14 = 2.0 * kappa[0];
-    let t15 = 1.0 / t14;
-    let t16 = t15 - 1.0;
-    let t17 = crate::math::pow(t13, t16);
-    let t18 = 1.0 / t14;
-    let t19 = t17 * t18;
-    let t20 = 2.0 * final_features[0];
-    let t21 = t20 * t2;
-    let t22 = t21 - t5;
-    let t23 = t6 - t22;
-    let t24 = crate::math::pow(t13, t15);
-    let t25 = 1.0 / t24;
-    let t26 = t23 * t25;
-    let t27 = t26 * t25;
-    let t28 = gains[0] * t26;
-    let t29 = 2.0 * features[1];
-    let t30 = fov[3] - fov[2];
-    let t31 = 1.0 / t30;
-    let t32 = t29 * t31;
-    let t33 = fov[3] + fov[2];
-    let t34 = t33 * t31;
-    let t35 = t32 - t34;
-    let t36 = 2.0 * final_features[1];
-    let t37 = t36 * t31;
-    let t38 = t37 - t34;
-    let t39 = t35 - t38;
-    let t40 = t35 * t35;
-    let t41 = crate::math::pow(t40, kappa[0]);
-    let t42 = 1.0 - t41;
-    let t43 = crate::math::pow(t42, t15);
-    let t44 = 1.0 / t43;
-    let t45 = t39 * t44;
-    let t46 = gains[1] * t45;
-    let t47 = crate::math::mul_add(t26, t28, t45 * t46);
-    let t48 = 2.0 * features[2];
-    let t49 = t48 * t2;
-    let t50 = t49 - t5;
-    let t51 = 2.0 * final_features[2];
-    let t52 = t51 * t2;
-    let t53 = t52 - t5;
-    let t54 = t50 - t53;
-    let t55 = t50 * t50;
-    let t56 = crate::math::pow(t55, kappa[0]);
-    let t57 = 1.0 - t56;
-    let t58 = crate::math::pow(t57, t15);
-    let t59 = 1.0 / t58;
-    let t60 = t54 * t59;
-    let t61 = gains[2] * t60;
-    let t62 = crate::math::mul_add(t60, t61, t47);
-    let t63 = 2.0 * features[3];
-    let t64 = t63 * t31;
-    let t65 = t64 - t34;
-    let t66 = 2.0 * final_features[3];
-    let t67 = t66 * t31;
-    let t68 = t67 - t34;
-    let t69 = t65 - t68;
-    let t70 = t65 * t65;
-    let t71 = crate::math::pow(t70, kappa[0]);
-    let t72 = 1.0 - t71;
-    let t73 = crate::math::pow(t72, t15);
-    let t74 = 1.0 / t73;
-    let t75 = t69 * t74;
-    let t76 = gains[3] * t75;
-    let t77 = crate::math::mul_add(t75, t76, t62);
-    let t78 = 2.0 * features[4];
-    let t79 = t78 * t2;
-    let t80 = t79 - t5;
-    let t81 = 2.0 * final_features[4];
-    let t82 = t81 * t2;
-    let t83 = t82 - t5;
-    let t84 = t80 - t83;
-    let t85 = t80 * t80;
-    let t86 = crate::math::pow(t85, kappa[0]);
-    let t87 = 1.0 - t86;
-    let t88 = crate::math::pow(t87, t15);
-    let t89 = 1.0 / t88;
-    let t90 = t84 * t89;
-    let t91 = gains[4] * t90;
-    let t92 = crate::math::mul_add(t90, t91, t77);
-    let t93 = 2.0 * features[5];
-    let t94 = t93 * t31;
-    let t95 = t94 - t34;
-    let t96 = 2.0 * final_features[5];
-    let t97 = t96 * t31;
-    let t98 = t97 - t34;
-    let t99 = t95 - t98;
-    let t100 = t95 * t95;
-    let t101 = crate::math::pow(t100, kappa[0]);
-    let t102 = 1.0 - t101;
-    let t103 = crate::math::pow(t102, t15);
-    let t104 = 1.0 / t103;
-    let t105 = t99 * t104;
-    let t106 = gains[5] * t105;
-    let t107 = crate::math::mul_add(t105, t106, t92);
-    let t108 = 2.0 * features[6];
-    let t109 = t108 * t2;
-    let t110 = t109 - t5;
-    let t111 = 2.0 * final_features[6];
-    let t112 = t111 * t2;
-    let t113 = t112 - t5;
-    let t114 = t110 - t113;
-    let t115 = t110 * t110;
-    let t116 = crate::math::pow(t115, kappa[0]);
-    let t117 = 1.0 - t116;
-    let t118 = crate::math::pow(t117, t15);
-    let t119 = 1.0 / t118;
-    let t120 = t114 * t119;
-    let t121 = gains[6] * t120;
-    let t122 = crate::math::mul_add(t120, t121, t107);
-    let t123 = 2.0 * features[7];
-    let t124 = t123 * t31;
-    let t125 = t124 - t34;
-    let t126 = 2.0 * final_features[7];
-    let t127 = t126 * t31;
-    let t128 = t127 - t34;
-    let t129 = t125 - t128;
-    let t130 = t125 * t125;
-    let t131 = crate::math::pow(t130, kappa[0]);
-    let t132 = 1.0 - t131;
-    let t133 = crate::math::pow(t132, t15);
-    let t134 = 1.0 / t133;
-    let t135 = t129 * t134;
-    let t136 = gains[7] * t135;
-    let t137 = crate::math::mul_add(t135, t136, t122);
-    let t138 = t137 / 2.0;
-    let t139 = 1.0 + t138;
-    let t140 = 1.0 / t139;
-    let t141 = 1.0 / t139;
-    let t142 = t138 * t141;
-    let t143 = t142 * t141;
-    let t144 = t140 - t143;
-    let t145 = 0.5 * t144;
-    let t146 = t26 * t145;
-    let t147 = crate::math::mul_add(t28, t145, gains[0] * t146);
-    let t148 = t27 * t147;
-    let t149 = t19 * t148;
-    let t150 = t11 * t149;
-    let t151 = t147 * t25;
-    let t152 = crate::math::mul_add(t7, t150, t151);
-    let t153 = t152 * t2;
-    let t154 = 2.0 * t153;
-    gradient[0] = t154;
-    let t155 = 2.0 * t35;
-    let t156 = crate::math::pow(t40, t9);
-    let t157 = kappa[0] * t156;
-    let t158 = crate::math::pow(t42, t16);
-    let t159 = t158 * t18;
-    let t160 = t45 * t44;
-    let t161 = t45 * t145;
-    let t162 = crate::math::mul_add(t46, t145, gains[1] * t161);
-    let t163 = t160 * t162;
-    let t164 = t159 * t163;
-    let t165 = t157 * t164;
-    let t166 = t162 * t44;
-    let t167 = crate::math::mul_add(t155, t165, t166);
-    let t168 = t167 * t31;
-    let t169 = 2.0 * t168;
-    gradient[1] = t169;
-    let t170 = 2.0 * t50;
-    let t171 = crate::math::pow(t55, t9);
-    let t172 = kappa[0] * t171;
-    let t173 = crate::math::pow(t57, t16);
-    let t174 = t173 * t18;
-    let t175 = t60 * t59;
-    let t176 = t60 * t145;
-    let t177 = crate::math::mul_add(t61, t145, gains[2] * t176);
-    let t178 = t175 * t177;
-    let t179 = t174 * t178;
-    let t180 = t172 * t179;
-    let t181 = t177 * t59;
-    let t182 = crate::math::mul_add(t170, t180, t181);
-    let t183 = t182 * t2;
-    let t184 = 2.0 * t183;
-    gradient[2] = t184;
-    let t185 = 2.0 * t65;
-    let t186 = crate::math::pow(t70, t9);
-    let t187 = kappa[0] * t186;
-    let t188 = crate::math::pow(t72, t16);
-    let t189 = t188 * t18;
-    let t190 = t75 * t74;
-    let t191 = t75 * t145;
-    let t192 = crate::math::mul_add(t76, t145, gains[3] * t191);
-    let t193 = t190 * t192;
-    let t194 = t189 * t193;
-    let t195 = t187 * t194;
-    let t196 = t192 * t74;
-    let t197 = crate::math::mul_add(t185, t195, t196);
-    let t198 = t197 * t31;
-    let t199 = 2.0 * t198;
-    gradient[3] = t199;
-    let t200 = 2.0 * t80;
-    let t201 = crate::math::pow(t85, t9);
-    let t202 = kappa[0] * t201;
-    let t203 = crate::math::pow(t87, t16);
-    let t204 = t203 * t18;
-    let t205 = t90 * t89;
-    let t206 = t90 * t145;
-    let t207 = crate::math::mul_add(t91, t145, gains[4] * t206);
-    let t208 = t205 * t207;
-    let t209 = t204 * t208;
-    let t210 = t202 * t209;
-    let t211 = t207 * t89;
-    let t212 = crate::math::mul_add(t200, t210, t211);
-    let t213 = t212 * t2;
-    let t214 = 2.0 * t213;
-    gradient[4] = t214;
-    let t215 = 2.0 * t95;
-    let t216 = crate::math::pow(t100, t9);
-    let t217 = kappa[0] * t216;
-    let t218 = crate::math::pow(t102, t16);
-    let t219 = t218 * t18;
-    let t220 = t105 * t104;
-    let t221 = t105 * t145;
-    let t222 = crate::math::mul_add(t106, t145, gains[5] * t221);
-    let t223 = t220 * t222;
-    let t224 = t219 * t223;
-    let t225 = t217 * t224;
-    let t226 = t222 * t104;
-    let t227 = crate::math::mul_add(t215, t225, t226);
-    let t228 = t227 * t31;
-    let t229 = 2.0 * t228;
-    gradient[5] = t229;
-    let t230 = 2.0 * t110;
-    let t231 = crate::math::pow(t115, t9);
-    let t232 = kappa[0] * t231;
-    let t233 = crate::math::pow(t117, t16);
-    let t234 = t233 * t18;
-    let t235 = t120 * t119;
-    let t236 = t120 * t145;
-    let t237 = crate::math::mul_add(t121, t145, gains[6] * t236);
-    let t238 = t235 * t237;
-    let t239 = t234 * t238;
-    let t240 = t232 * t239;
-    let t241 = t237 * t119;
-    let t242 = crate::math::mul_add(t230, t240, t241);
-    let t243 = t242 * t2;
-    let t244 = 2.0 * t243;
-    gradient[6] = t244;
-    let t245 = 2.0 * t125;
-    let t246 = crate::math::pow(t130, t9);
-    let t247 = kappa[0] * t246;
-    let t248 = crate::math::pow(t132, t16);
-    let t249 = t248 * t18;
-    let t250 = t135 * t134;
-    let t251 = t135 * t145;
-    let t252 = crate::math::mul_add(t136, t145, gains[7] * t251);
-    let t253 = t250 * t252;
-    let t254 = t249 * t253;
-    let t255 = t247 * t254;
-    let t256 = t252 * t134;
-    let t257 = crate::math::mul_add(t245, t255, t256);
-    let t258 = t257 * t31;
-    let t259 = 2.0 * t258;
-    gradient[7] = t259;
+pub fn nav_map(phibar: &[f64; 1], phi: &mut [f64; 1], phi_phibar: &mut [f64; 1]) {
+    let t0 = 1.0 + phibar[0];
+    let t1 = 1.0 / t0;
+    let t2 = phibar[0] * t1;
+    phi[0] = t2;
+    let t3 = t2 * t1;
+    let t4 = t1 - t3;
+    phi_phibar[0] = t4;
 }
-/// Hybrid navigation function phi' = phibar' / (1 + phibar'), phibar' = s^T K_s s / 2 + beta E(g_f^-1 g), and its gradient with respect to a body-frame twist at g.
+/// Pose energy E(g_f^-1 g) = |p_err|^2 / 2 + (3 - tr R_err) / 2 of the hybrid navigation function, and its gradient with respect to a body-frame twist at g.
 ///
 /// Inputs:
 /// * `rotation` (3x3): R_co, 3x3 column-major
 /// * `position` (3x1): p_co in m
-/// * `points` (3x4): feature points p_oi in the object frame, 3 x n column-major (m)
-/// * `intrinsics` (2x1): \[lx, ly\] = lambda \[alpha_x, alpha_y\] in px
-/// * `fov` (4x1): field of view \[fx_min, fx_max, fy_min, fy_max\] in px
-/// * `kappa` (1x1): navigation-function shape parameter kappa > 0
-/// * `gains` (8x1): diagonal of K_s
 /// * `final_rotation` (3x3): R of the final desired pose g_cd_f, 3x3 column-major
 /// * `final_position` (3x1): p of the final desired pose g_cd_f in m
-/// * `pose_weight` (1x1): beta >= 0, weight of the pose energy
 ///
 /// Outputs (every element is written):
-/// * `phi` (1x1): hybrid potential in \[0, 1)
-/// * `gradient` (6x1): d phi' / d eps at eps = 0 for g exp(eps^), eps = \[v; w\]
+/// * `energy` (1x1): E >= 0
+/// * `gradient` (6x1): d E(g_f^-1 g exp(eps^)) / d eps at eps = 0, eps = \[v; w\]
 #[inline]
-pub fn hybrid_nav(
+pub fn pose_energy(
     rotation: &[f64; 9],
     position: &[f64; 3],
-    points: &[f64; 12],
-    intrinsics: &[f64; 2],
-    fov: &[f64; 4],
-    kappa: &[f64; 1],
-    gains: &[f64; 8],
     final_rotation: &[f64; 9],
     final_position: &[f64; 3],
-    pose_weight: &[f64; 1],
-    phi: &mut [f64; 1],
+    energy: &mut [f64; 1],
     gradient: &mut [f64; 6],
 ) {
-    let t0 = crate::math::mul_add(rotation[0], points[0], rotation[3] * points[1]);
-    let t1 = crate::math::mul_add(rotation[6], points[2], t0);
-    let t2 = t1 + position[0];
-    let t3 = intrinsics[0] * t2;
-    let t4 = crate::math::mul_add(rotation[2], points[0], rotation[5] * points[1]);
-    let t5 = crate::math::mul_add(rotation[8], points[2], t4);
-    let t6 = t5 + position[2];
-    let t7 = 1.0 / t6;
-    let t8 = t3 * t7;
-    let t9 = 2.0 * t8;
-    let t10 = fov[1] - fov[0];
-    let t11 = 1.0 / t10;
-    let t12 = t9 * t11;
-    let t13 = fov[1] + fov[0];
-    let t14 = t13 * t11;
-    let t15 = t12 - t14;
+    let t0 = position[0] - final_position[0];
+    let t1 = position[1] - final_position[1];
+    let t2 = crate::math::mul_add(final_rotation[0], t0, final_rotation[1] * t1);
+    let t3 = position[2] - final_position[2];
+    let t4 = crate::math::mul_add(final_rotation[2], t3, t2);
+    let t5 = t4 * t4;
+    let t6 = crate::math::mul_add(final_rotation[3], t0, final_rotation[4] * t1);
+    let t7 = crate::math::mul_add(final_rotation[5], t3, t6);
+    let t8 = t7 * t7;
+    let t9 = t5 + t8;
+    let t10 = crate::math::mul_add(final_rotation[6], t0, final_rotation[7] * t1);
+    let t11 = crate::math::mul_add(final_rotation[8], t3, t10);
+    let t12 = t11 * t11;
+    let t13 = t9 + t12;
+    let t14 = 1.0 / 2.0;
+    let t15 = t13 * t14;
     let t16 = crate::math::mul_add(
-        final_rotation[0],
-        points[0],
-        final_rotation[3] * points[1],
-    );
-    let t17 = crate::math::mul_add(final_rotation[6], points[2], t16);
-    let t18 = t17 + final_position[0];
-    let t19 = intrinsics[0] * t18;
-    let t20 = crate::math::mul_add(
-        final_rotation[2],
-        points[0],
-        final_rotation[5] * points[1],
-    );
-    let t21 = crate::math::mul_add(final_rotation[8], points[2], t20);
-    let t22 = t21 + final_position[2];
-    let t23 = 1.0 / t22;
-    let t24 = t19 * t23;
-    let t25 = 2.0 * t24;
-    let t26 = t25 * t11;
-    let t27 = t26 - t14;
-    let t28 = t15 - t27;
-    let t29 = t15 * t15;
-    let t30 = crate::math::pow(t29, kappa[0]);
-    let t31 = 1.0 - t30;
-    let t32 = 2.0 * kappa[0];
-    let t33 = 1.0 / t32;
-    let t34 = crate::math::pow(t31, t33);
-    let t35 = 1.0 / t34;
-    let t36 = t28 * t35;
-    let t37 = gains[0] * t36;
-    let t38 = crate::math::mul_add(rotation[1], points[0], rotation[4] * points[1]);
-    let t39 = crate::math::mul_add(rotation[7], points[2], t38);
-    let t40 = t39 + position[1];
-    let t41 = intrinsics[1] * t40;
-    let t42 = t41 * t7;
-    let t43 = 2.0 * t42;
-    let t44 = fov[3] - fov[2];
-    let t45 = 1.0 / t44;
-    let t46 = t43 * t45;
-    let t47 = fov[3] + fov[2];
-    let t48 = t47 * t45;
-    let t49 = t46 - t48;
-    let t50 = crate::math::mul_add(
-        final_rotation[1],
-        points[0],
-        final_rotation[4] * points[1],
-    );
-    let t51 = crate::math::mul_add(final_rotation[7], points[2], t50);
-    let t52 = t51 + final_position[1];
-    let t53 = intrinsics[1] * t52;
-    let t54 = t53 * t23;
-    let t55 = 2.0 * t54;
-    let t56 = t55 * t45;
-    let t57 = t56 - t48;
-    let t58 = t49 - t57;
-    let t59 = t49 * t49;
-    let t60 = crate::math::pow(t59, kappa[0]);
-    let t61 = 1.0 - t60;
-    let t62 = crate::math::pow(t61, t33);
-    let t63 = 1.0 / t62;
-    let t64 = t58 * t63;
-    let t65 = gains[1] * t64;
-    let t66 = crate::math::mul_add(t36, t37, t64 * t65);
-    let t67 = crate::math::mul_add(rotation[0], points[3], rotation[3] * points[4]);
-    let t68 = crate::math::mul_add(rotation[6], points[5], t67);
-    let t69 = t68 + position[0];
-    let t70 = intrinsics[0] * t69;
-    let t71 = crate::math::mul_add(rotation[2], points[3], rotation[5] * points[4]);
-    let t72 = crate::math::mul_add(rotation[8], points[5], t71);
-    let t73 = t72 + position[2];
-    let t74 = 1.0 / t73;
-    let t75 = t70 * t74;
-    let t76 = 2.0 * t75;
-    let t77 = t76 * t11;
-    let t78 = t77 - t14;
-    let t79 = crate::math::mul_add(
-        final_rotation[0],
-        points[3],
-        final_rotation[3] * points[4],
-    );
-    let t80 = crate::math::mul_add(final_rotation[6], points[5], t79);
-    let t81 = t80 + final_position[0];
-    let t82 = intrinsics[0] * t81;
-    let t83 = crate::math::mul_add(
-        final_rotation[2],
-        points[3],
-        final_rotation[5] * points[4],
-    );
-    let t84 = crate::math::mul_add(final_rotation[8], points[5], t83);
-    let t85 = t84 + final_position[2];
-    let t86 = 1.0 / t85;
-    let t87 = t82 * t86;
-    let t88 = 2.0 * t87;
-    let t89 = t88 * t11;
-    let t90 = t89 - t14;
-    let t91 = t78 - t90;
-    let t92 = t78 * t78;
-    let t93 = crate::math::pow(t92, kappa[0]);
-    let t94 = 1.0 - t93;
-    let t95 = crate::math::pow(t94, t33);
-    let t96 = 1.0 / t95;
-    let t97 = t91 * t96;
-    let t98 = gains[2] * t97;
-    let t99 = crate::math::mul_add(t97, t98, t66);
-    let t100 = crate::math::mul_add(rotation[1], points[3], rotation[4] * points[4]);
-    let t101 = crate::math::mul_add(rotation[7], points[5], t100);
-    let t102 = t101 + position[1];
-    let t103 = intrinsics[1] * t102;
-    let t104 = t103 * t74;
-    let t105 = 2.0 * t104;
-    let t106 = t105 * t45;
-    let t107 = t106 - t48;
-    let t108 = crate::math::mul_add(
-        final_rotation[1],
-        points[3],
-        final_rotation[4] * points[4],
-    );
-    let t109 = crate::math::mul_add(final_rotation[7], points[5], t108);
-    let t110 = t109 + final_position[1];
-    let t111 = intrinsics[1] * t110;
-    let t112 = t111 * t86;
-    let t113 = 2.0 * t112;
-    let t114 = t113 * t45;
-    let t115 = t114 - t48;
-    let t116 = t107 - t115;
-    let t117 = t107 * t107;
-    let t118 = crate::math::pow(t117, kappa[0]);
-    let t119 = 1.0 - t118;
-    let t120 = crate::math::pow(t119, t33);
-    let t121 = 1.0 / t120;
-    let t122 = t116 * t121;
-    let t123 = gains[3] * t122;
-    let t124 = crate::math::mul_add(t122, t123, t99);
-    let t125 = crate::math::mul_add(rotation[0], points[6], rotation[3] * points[7]);
-    let t126 = crate::math::mul_add(rotation[6], points[8], t125);
-    let t127 = t126 + position[0];
-    let t128 = intrinsics[0] * t127;
-    let t129 = crate::math::mul_add(rotation[2], points[6], rotation[5] * points[7]);
-    let t130 = crate::math::mul_add(rotation[8], points[8], t129);
-    let t131 = t130 + position[2];
-    let t132 = 1.0 / t131;
-    let t133 = t128 * t132;
-    let t134 = 2.0 * t133;
-    let t135 = t134 * t11;
-    let t136 = t135 - t14;
-    let t137 = crate::math::mul_add(
-        final_rotation[0],
-        points[6],
-        final_rotation[3] * points[7],
-    );
-    let t138 = crate::math::mul_add(final_rotation[6], points[8], t137);
-    let t139 = t138 + final_position[0];
-    let t140 = intrinsics[0] * t139;
-    let t141 = crate::math::mul_add(
-        final_rotation[2],
-        points[6],
-        final_rotation[5] * points[7],
-    );
-    let t142 = crate::math::mul_add(final_rotation[8], points[8], t141);
-    let t143 = t142 + final_position[2];
-    let t144 = 1.0 / t143;
-    let t145 = t140 * t144;
-    let t146 = 2.0 * t145;
-    let t147 = t146 * t11;
-    let t148 = t147 - t14;
-    let t149 = t136 - t148;
-    let t150 = t136 * t136;
-    let t151 = crate::math::pow(t150, kappa[0]);
-    let t152 = 1.0 - t151;
-    let t153 = crate::math::pow(t152, t33);
-    let t154 = 1.0 / t153;
-    let t155 = t149 * t154;
-    let t156 = gains[4] * t155;
-    let t157 = crate::math::mul_add(t155, t156, t124);
-    let t158 = crate::math::mul_add(rotation[1], points[6], rotation[4] * points[7]);
-    let t159 = crate::math::mul_add(rotation[7], points[8], t158);
-    let t160 = t159 + position[1];
-    let t161 = intrinsics[1] * t160;
-    let t162 = t161 * t132;
-    let t163 = 2.0 * t162;
-    let t164 = t163 * t45;
-    let t165 = t164 - t48;
-    let t166 = crate::math::mul_add(
-        final_rotation[1],
-        points[6],
-        final_rotation[4] * points[7],
-    );
-    let t167 = crate::math::mul_add(final_rotation[7], points[8], t166);
-    let t168 = t167 + final_position[1];
-    let t169 = intrinsics[1] * t168;
-    let t170 = t169 * t144;
-    let t171 = 2.0 * t170;
-    let t172 = t171 * t45;
-    let t173 = t172 - t48;
-    let t174 = t165 - t173;
-    let t175 = t165 * t165;
-    let t176 = crate::math::pow(t175, kappa[0]);
-    let t177 = 1.0 - t176;
-    let t178 = crate::math::pow(t177, t33);
-    let t179 = 1.0 / t178;
-    let t180 = t174 * t179;
-    let t181 = gains[5] * t180;
-    let t182 = crate::math::mul_add(t180, t181, t157);
-    let t183 = crate::math::mul_add(rotation[0], points[9], rotation[3] * points[10]);
-    let t184 = crate::math::mul_add(rotation[6], points[11], t183);
-    let t185 = t184 + position[0];
-    let t186 = intrinsics[0] * t185;
-    let t187 = crate::math::mul_add(rotation[2], points[9], rotation[5] * points[10]);
-    let t188 = crate::math::mul_add(rotation[8], points[11], t187);
-    let t189 = t188 + position[2];
-    let t190 = 1.0 / t189;
-    let t191 = t186 * t190;
-    let t192 = 2.0 * t191;
-    let t193 = t192 * t11;
-    let t194 = t193 - t14;
-    let t195 = crate::math::mul_add(
-        final_rotation[0],
-        points[9],
-        final_rotation[3] * points[10],
-    );
-    let t196 = crate::math::mul_add(final_rotation[6], points[11], t195);
-    let t197 = t196 + final_position[0];
-    let t198 = intrinsics[0] * t197;
-    let t199 = crate::math::mul_add(
-        final_rotation[2],
-        points[9],
-        final_rotation[5] * points[10],
-    );
-    let t200 = crate::math::mul_add(final_rotation[8], points[11], t199);
-    let t201 = t200 + final_position[2];
-    let t202 = 1.0 / t201;
-    let t203 = t198 * t202;
-    let t204 = 2.0 * t203;
-    let t205 = t204 * t11;
-    let t206 = t205 - t14;
-    let t207 = t194 - t206;
-    let t208 = t194 * t194;
-    let t209 = crate::math::pow(t208, kappa[0]);
-    let t210 = 1.0 - t209;
-    let t211 = crate::math::pow(t210, t33);
-    let t212 = 1.0 / t211;
-    let t213 = t207 * t212;
-    let t214 = gains[6] * t213;
-    let t215 = crate::math::mul_add(t213, t214, t182);
-    let t216 = crate::math::mul_add(rotation[1], points[9], rotation[4] * points[10]);
-    let t217 = crate::math::mul_add(rotation[7], points[11], t216);
-    let t218 = t217 + position[1];
-    let t219 = intrinsics[1] * t218;
-    let t220 = t219 * t190;
-    let t221 = 2.0 * t220;
-    let t222 = t221 * t45;
-    let t223 = t222 - t48;
-    let t224 = crate::math::mul_add(
-        final_rotation[1],
-        points[9],
-        final_rotation[4] * points[10],
-    );
-    let t225 = crate::math::mul_add(final_rotation[7], points[11], t224);
-    let t226 = t225 + final_position[1];
-    let t227 = intrinsics[1] * t226;
-    let t228 = t227 * t202;
-    let t229 = 2.0 * t228;
-    let t230 = t229 * t45;
-    let t231 = t230 - t48;
-    let t232 = t223 - t231;
-    let t233 = t223 * t223;
-    let t234 = crate::math::pow(t233, kappa[0]);
-    let t235 = 1.0 - t234;
-    let t236 = crate::math::pow(t235, t33);
-    let t237 = 1.0 / t236;
-    let t238 = t232 * t237;
-    let t239 = gains[7] * t238;
-    let t240 = crate::math::mul_add(t238, t239, t215);
-    let t241 = 1.0 / 2.0;
-    let t242 = t240 * t241;
-    let t243 = position[0] - final_position[0];
-    let t244 = position[1] - final_position[1];
-    let t245 = crate::math::mul_add(final_rotation[0], t243, final_rotation[1] * t244);
-    let t246 = position[2] - final_position[2];
-    let t247 = crate::math::mul_add(final_rotation[2], t246, t245);
-    let t248 = t247 * t247;
-    let t249 = crate::math::mul_add(final_rotation[3], t243, final_rotation[4] * t244);
-    let t250 = crate::math::mul_add(final_rotation[5], t246, t249);
-    let t251 = t250 * t250;
-    let t252 = t248 + t251;
-    let t253 = crate::math::mul_add(final_rotation[6], t243, final_rotation[7] * t244);
-    let t254 = crate::math::mul_add(final_rotation[8], t246, t253);
-    let t255 = t254 * t254;
-    let t256 = t252 + t255;
-    let t257 = t256 * t241;
-    let t258 = crate::math::mul_add(
         final_rotation[0],
         rotation[0],
         final_rotation[1] * rotation[1],
     );
-    let t259 = crate::math::mul_add(final_rotation[2], rotation[2], t258);
-    let t260 = crate::math::mul_add(
+    let t17 = crate::math::mul_add(final_rotation[2], rotation[2], t16);
+    let t18 = crate::math::mul_add(
         final_rotation[3],
         rotation[3],
         final_rotation[4] * rotation[4],
     );
-    let t261 = crate::math::mul_add(final_rotation[5], rotation[5], t260);
-    let t262 = t259 + t261;
-    let t263 = crate::math::mul_add(
+    let t19 = crate::math::mul_add(final_rotation[5], rotation[5], t18);
+    let t20 = t17 + t19;
+    let t21 = crate::math::mul_add(
         final_rotation[6],
         rotation[6],
         final_rotation[7] * rotation[7],
     );
-    let t264 = crate::math::mul_add(final_rotation[8], rotation[8], t263);
-    let t265 = t262 + t264;
-    let t266 = 3.0 - t265;
-    let t267 = t266 * t241;
-    let t268 = t257 + t267;
-    let t269 = crate::math::mul_add(pose_weight[0], t268, t242);
-    let t270 = 1.0 + t269;
-    let t271 = 1.0 / t270;
-    let t272 = t269 * t271;
-    phi[0] = t272;
-    let t273 = 2.0 * t254;
-    let t274 = 1.0 / t270;
-    let t275 = t272 * t271;
-    let t276 = t274 - t275;
-    let t277 = pose_weight[0] * t276;
-    let t278 = 0.5 * t277;
-    let t279 = t273 * t278;
-    let t280 = 2.0 * t250;
-    let t281 = t280 * t278;
-    let t282 = crate::math::mul_add(final_rotation[7], t279, final_rotation[4] * t281);
-    let t283 = 2.0 * t247;
-    let t284 = t283 * t278;
-    let t285 = crate::math::mul_add(final_rotation[1], t284, t282);
-    let t286 = 2.0 * t223;
-    let t287 = kappa[0] - 1.0;
-    let t288 = crate::math::pow(t233, t287);
-    let t289 = kappa[0] * t288;
-    let t290 = t33 - 1.0;
-    let t291 = crate::math::pow(t235, t290);
-    let t292 = 1.0 / t32;
-    let t293 = t291 * t292;
-    let t294 = t238 * t237;
-    let t295 = 0.5 * t276;
-    let t296 = t238 * t295;
-    let t297 = crate::math::mul_add(t239, t295, gains[7] * t296);
-    let t298 = t294 * t297;
-    let t299 = t293 * t298;
-    let t300 = t289 * t299;
-    let t301 = t297 * t237;
-    let t302 = crate::math::mul_add(t286, t300, t301);
-    let t303 = t302 * t45;
-    let t304 = 2.0 * t303;
-    let t305 = t304 * t190;
-    let t306 = intrinsics[1] * t305;
-    let t307 = t285 + t306;
-    let t308 = 2.0 * t165;
-    let t309 = crate::math::pow(t175, t287);
-    let t310 = kappa[0] * t309;
-    let t311 = crate::math::pow(t177, t290);
-    let t312 = t311 * t292;
-    let t313 = t180 * t179;
-    let t314 = t180 * t295;
-    let t315 = crate::math::mul_add(t181, t295, gains[5] * t314);
-    let t316 = t313 * t315;
-    let t317 = t312 * t316;
-    let t318 = t310 * t317;
-    let t319 = t315 * t179;
-    let t320 = crate::math::mul_add(t308, t318, t319);
-    let t321 = t320 * t45;
-    let t322 = 2.0 * t321;
-    let t323 = t322 * t132;
-    let t324 = intrinsics[1] * t323;
-    let t325 = t307 + t324;
-    let t326 = 2.0 * t107;
-    let t327 = crate::math::pow(t117, t287);
-    let t328 = kappa[0] * t327;
-    let t329 = crate::math::pow(t119, t290);
-    let t330 = t329 * t292;
-    let t331 = t122 * t121;
-    let t332 = t122 * t295;
-    let t333 = crate::math::mul_add(t123, t295, gains[3] * t332);
-    let t334 = t331 * t333;
-    let t335 = t330 * t334;
-    let t336 = t328 * t335;
-    let t337 = t333 * t121;
-    let t338 = crate::math::mul_add(t326, t336, t337);
-    let t339 = t338 * t45;
-    let t340 = 2.0 * t339;
-    let t341 = t340 * t74;
-    let t342 = intrinsics[1] * t341;
-    let t343 = t325 + t342;
-    let t344 = 2.0 * t49;
-    let t345 = crate::math::pow(t59, t287);
-    let t346 = kappa[0] * t345;
-    let t347 = crate::math::pow(t61, t290);
-    let t348 = t347 * t292;
-    let t349 = t64 * t63;
-    let t350 = t64 * t295;
-    let t351 = crate::math::mul_add(t65, t295, gains[1] * t350);
-    let t352 = t349 * t351;
-    let t353 = t348 * t352;
-    let t354 = t346 * t353;
-    let t355 = t351 * t63;
-    let t356 = crate::math::mul_add(t344, t354, t355);
-    let t357 = t356 * t45;
-    let t358 = 2.0 * t357;
-    let t359 = t358 * t7;
-    let t360 = intrinsics[1] * t359;
-    let t361 = t343 + t360;
-    let t362 = crate::math::mul_add(final_rotation[8], t279, final_rotation[5] * t281);
-    let t363 = crate::math::mul_add(final_rotation[2], t284, t362);
-    let t364 = t220 * t190;
-    let t365 = t191 * t190;
-    let t366 = 2.0 * t194;
-    let t367 = crate::math::pow(t208, t287);
-    let t368 = kappa[0] * t367;
-    let t369 = crate::math::pow(t210, t290);
-    let t370 = t369 * t292;
-    let t371 = t213 * t212;
-    let t372 = t213 * t295;
-    let t373 = crate::math::mul_add(t214, t295, gains[6] * t372);
-    let t374 = t371 * t373;
-    let t375 = t370 * t374;
-    let t376 = t368 * t375;
-    let t377 = t373 * t212;
-    let t378 = crate::math::mul_add(t366, t376, t377);
-    let t379 = t378 * t11;
-    let t380 = 2.0 * t379;
-    let t381 = crate::math::mul_add(t364, t304, t365 * t380);
-    let t382 = t363 - t381;
-    let t383 = t162 * t132;
-    let t384 = t133 * t132;
-    let t385 = 2.0 * t136;
-    let t386 = crate::math::pow(t150, t287);
-    let t387 = kappa[0] * t386;
-    let t388 = crate::math::pow(t152, t290);
-    let t389 = t388 * t292;
-    let t390 = t155 * t154;
-    let t391 = t155 * t295;
-    let t392 = crate::math::mul_add(t156, t295, gains[4] * t391);
-    let t393 = t390 * t392;
-    let t394 = t389 * t393;
-    let t395 = t387 * t394;
-    let t396 = t392 * t154;
-    let t397 = crate::math::mul_add(t385, t395, t396);
-    let t398 = t397 * t11;
-    let t399 = 2.0 * t398;
-    let t400 = crate::math::mul_add(t383, t322, t384 * t399);
-    let t401 = t382 - t400;
-    let t402 = t104 * t74;
-    let t403 = t75 * t74;
-    let t404 = 2.0 * t78;
-    let t405 = crate::math::pow(t92, t287);
-    let t406 = kappa[0] * t405;
-    let t407 = crate::math::pow(t94, t290);
-    let t408 = t407 * t292;
-    let t409 = t97 * t96;
-    let t410 = t97 * t295;
-    let t411 = crate::math::mul_add(t98, t295, gains[2] * t410);
-    let t412 = t409 * t411;
-    let t413 = t408 * t412;
-    let t414 = t406 * t413;
-    let t415 = t411 * t96;
-    let t416 = crate::math::mul_add(t404, t414, t415);
-    let t417 = t416 * t11;
-    let t418 = 2.0 * t417;
-    let t419 = crate::math::mul_add(t402, t340, t403 * t418);
-    let t420 = t401 - t419;
-    let t421 = t42 * t7;
-    let t422 = t8 * t7;
-    let t423 = 2.0 * t15;
-    let t424 = crate::math::pow(t29, t287);
-    let t425 = kappa[0] * t424;
-    let t426 = crate::math::pow(t31, t290);
-    let t427 = t426 * t292;
-    let t428 = t36 * t35;
-    let t429 = t36 * t295;
-    let t430 = crate::math::mul_add(t37, t295, gains[0] * t429);
-    let t431 = t428 * t430;
-    let t432 = t427 * t431;
-    let t433 = t425 * t432;
-    let t434 = t430 * t35;
-    let t435 = crate::math::mul_add(t423, t433, t434);
-    let t436 = t435 * t11;
-    let t437 = 2.0 * t436;
-    let t438 = crate::math::mul_add(t421, t358, t422 * t437);
-    let t439 = t420 - t438;
-    let t440 = crate::math::mul_add(rotation[1], t361, rotation[2] * t439);
-    let t441 = crate::math::mul_add(final_rotation[6], t279, final_rotation[3] * t281);
-    let t442 = crate::math::mul_add(final_rotation[0], t284, t441);
-    let t443 = t380 * t190;
-    let t444 = intrinsics[0] * t443;
-    let t445 = t442 + t444;
-    let t446 = t399 * t132;
-    let t447 = intrinsics[0] * t446;
-    let t448 = t445 + t447;
-    let t449 = t418 * t74;
-    let t450 = intrinsics[0] * t449;
-    let t451 = t448 + t450;
-    let t452 = t437 * t7;
-    let t453 = intrinsics[0] * t452;
-    let t454 = t451 + t453;
-    let t455 = crate::math::mul_add(rotation[0], t454, t440);
-    gradient[0] = t455;
-    let t456 = crate::math::mul_add(rotation[4], t361, rotation[5] * t439);
-    let t457 = crate::math::mul_add(rotation[3], t454, t456);
-    gradient[1] = t457;
-    let t458 = crate::math::mul_add(rotation[7], t361, rotation[8] * t439);
-    let t459 = crate::math::mul_add(rotation[6], t454, t458);
-    gradient[2] = t459;
-    let t460 = crate::math::mul_add(points[10], t306, -final_rotation[4] * t278);
-    let t461 = crate::math::mul_add(points[7], t324, t460);
-    let t462 = crate::math::mul_add(points[4], t342, t461);
-    let t463 = crate::math::mul_add(points[1], t360, t462);
-    let t464 = crate::math::mul_add(points[11], t306, -final_rotation[7] * t278);
-    let t465 = crate::math::mul_add(points[8], t324, t464);
-    let t466 = crate::math::mul_add(points[5], t342, t465);
-    let t467 = crate::math::mul_add(points[2], t360, t466);
-    let t468 = crate::math::mul_add(rotation[7], t463, -rotation[4] * t467);
-    let t469 = crate::math::mul_add(final_rotation[8], t278, points[11] * t381);
-    let t470 = crate::math::mul_add(points[8], t400, t469);
-    let t471 = crate::math::mul_add(points[5], t419, t470);
-    let t472 = crate::math::mul_add(points[2], t438, t471);
-    let t473 = crate::math::mul_add(rotation[5], t472, t468);
-    let t474 = crate::math::mul_add(final_rotation[5], t278, points[10] * t381);
-    let t475 = crate::math::mul_add(points[7], t400, t474);
-    let t476 = crate::math::mul_add(points[4], t419, t475);
-    let t477 = crate::math::mul_add(points[1], t438, t476);
-    let t478 = crate::math::mul_add(-rotation[8], t477, t473);
-    let t479 = crate::math::mul_add(points[11], t444, -final_rotation[6] * t278);
-    let t480 = crate::math::mul_add(points[8], t447, t479);
-    let t481 = crate::math::mul_add(points[5], t450, t480);
-    let t482 = crate::math::mul_add(points[2], t453, t481);
-    let t483 = crate::math::mul_add(-rotation[3], t482, t478);
-    let t484 = crate::math::mul_add(points[10], t444, -final_rotation[3] * t278);
-    let t485 = crate::math::mul_add(points[7], t447, t484);
-    let t486 = crate::math::mul_add(points[4], t450, t485);
-    let t487 = crate::math::mul_add(points[1], t453, t486);
-    let t488 = crate::math::mul_add(rotation[6], t487, t483);
-    gradient[3] = t488;
-    let t489 = crate::math::mul_add(points[9], t306, -final_rotation[1] * t278);
-    let t490 = crate::math::mul_add(points[6], t324, t489);
-    let t491 = crate::math::mul_add(points[3], t342, t490);
-    let t492 = crate::math::mul_add(points[0], t360, t491);
-    let t493 = crate::math::mul_add(rotation[1], t467, -rotation[7] * t492);
-    let t494 = crate::math::mul_add(-rotation[2], t472, t493);
-    let t495 = crate::math::mul_add(final_rotation[2], t278, points[9] * t381);
-    let t496 = crate::math::mul_add(points[6], t400, t495);
-    let t497 = crate::math::mul_add(points[3], t419, t496);
-    let t498 = crate::math::mul_add(points[0], t438, t497);
-    let t499 = crate::math::mul_add(rotation[8], t498, t494);
-    let t500 = crate::math::mul_add(rotation[0], t482, t499);
-    let t501 = crate::math::mul_add(points[9], t444, -final_rotation[0] * t278);
-    let t502 = crate::math::mul_add(points[6], t447, t501);
-    let t503 = crate::math::mul_add(points[3], t450, t502);
-    let t504 = crate::math::mul_add(points[0], t453, t503);
-    let t505 = crate::math::mul_add(-rotation[6], t504, t500);
-    gradient[4] = t505;
-    let t506 = crate::math::mul_add(rotation[4], t492, -rotation[1] * t463);
-    let t507 = crate::math::mul_add(rotation[2], t477, t506);
-    let t508 = crate::math::mul_add(-rotation[5], t498, t507);
-    let t509 = crate::math::mul_add(-rotation[0], t487, t508);
-    let t510 = crate::math::mul_add(rotation[3], t504, t509);
-    gradient[5] = t510;
+    let t22 = crate::math::mul_add(final_rotation[8], rotation[8], t21);
+    let t23 = t20 + t22;
+    let t24 = 3.0 - t23;
+    let t25 = t24 * t14;
+    let t26 = t15 + t25;
+    energy[0] = t26;
+    let t27 = crate::math::mul_add(final_rotation[8], t11, final_rotation[5] * t7);
+    let t28 = crate::math::mul_add(final_rotation[2], t4, t27);
+    let t29 = crate::math::mul_add(final_rotation[7], t11, final_rotation[4] * t7);
+    let t30 = crate::math::mul_add(final_rotation[1], t4, t29);
+    let t31 = crate::math::mul_add(rotation[2], t28, rotation[1] * t30);
+    let t32 = crate::math::mul_add(final_rotation[6], t11, final_rotation[3] * t7);
+    let t33 = crate::math::mul_add(final_rotation[0], t4, t32);
+    let t34 = crate::math::mul_add(rotation[0], t33, t31);
+    gradient[0] = t34;
+    let t35 = crate::math::mul_add(rotation[5], t28, rotation[4] * t30);
+    let t36 = crate::math::mul_add(rotation[3], t33, t35);
+    gradient[1] = t36;
+    let t37 = crate::math::mul_add(rotation[8], t28, rotation[7] * t30);
+    let t38 = crate::math::mul_add(rotation[6], t33, t37);
+    gradient[2] = t38;
+    let t39 = -0.5;
+    let t40 = t39 * final_rotation[5];
+    let t41 = t39 * final_rotation[8];
+    let t42 = t39 * final_rotation[7];
+    let t43 = crate::math::mul_add(rotation[5], t41, rotation[4] * t42);
+    let t44 = t39 * final_rotation[6];
+    let t45 = crate::math::mul_add(rotation[3], t44, t43);
+    let t46 = crate::math::mul_add(rotation[8], t40, -t45);
+    let t47 = t39 * final_rotation[4];
+    let t48 = crate::math::mul_add(rotation[7], t47, t46);
+    let t49 = t39 * final_rotation[3];
+    let t50 = crate::math::mul_add(rotation[6], t49, t48);
+    gradient[3] = t50;
+    let t51 = crate::math::mul_add(rotation[2], t41, rotation[1] * t42);
+    let t52 = crate::math::mul_add(rotation[0], t44, t51);
+    let t53 = t39 * final_rotation[2];
+    let t54 = crate::math::mul_add(-rotation[8], t53, t52);
+    let t55 = t39 * final_rotation[1];
+    let t56 = crate::math::mul_add(-rotation[7], t55, t54);
+    let t57 = t39 * final_rotation[0];
+    let t58 = crate::math::mul_add(-rotation[6], t57, t56);
+    gradient[4] = t58;
+    let t59 = crate::math::mul_add(rotation[2], t40, rotation[1] * t47);
+    let t60 = crate::math::mul_add(rotation[0], t49, t59);
+    let t61 = crate::math::mul_add(rotation[5], t53, -t60);
+    let t62 = crate::math::mul_add(rotation[4], t55, t61);
+    let t63 = crate::math::mul_add(rotation[3], t57, t62);
+    gradient[5] = t63;
 }
-///Slice form of [`projection`] for the kernel table.
-fn eval_projection(
+///Slice form of [`point_projection`] for the kernel table.
+fn eval_point_projection(
     inputs: &[&[f64]],
     outputs: &mut [&mut [f64]],
 ) -> Result<(), crate::ArgError> {
-    let [rotation, position, points, intrinsics] = inputs else {
+    let [rotation, position, point, intrinsics] = inputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::projection",
+            kernel: "camera::point_projection",
             what: "inputs",
             expected: 4,
             got: inputs.len(),
         });
     };
     let got = outputs.len();
-    let [features] = outputs else {
+    let [feature] = outputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::projection",
+            kernel: "camera::point_projection",
             what: "outputs",
             expected: 1,
             got,
         });
     };
-    let rotation = crate::fixed(rotation, "camera::projection", "rotation")?;
-    let position = crate::fixed(position, "camera::projection", "position")?;
-    let points = crate::fixed(points, "camera::projection", "points")?;
-    let intrinsics = crate::fixed(intrinsics, "camera::projection", "intrinsics")?;
-    let features = crate::fixed_mut(features, "camera::projection", "features")?;
-    self::projection(rotation, position, points, intrinsics, features);
+    let rotation = crate::fixed(rotation, "camera::point_projection", "rotation")?;
+    let position = crate::fixed(position, "camera::point_projection", "position")?;
+    let point = crate::fixed(point, "camera::point_projection", "point")?;
+    let intrinsics = crate::fixed(intrinsics, "camera::point_projection", "intrinsics")?;
+    let feature = crate::fixed_mut(feature, "camera::point_projection", "feature")?;
+    self::point_projection(rotation, position, point, intrinsics, feature);
     Ok(())
 }
-///Slice form of [`image_jacobian`] for the kernel table.
-fn eval_image_jacobian(
+///Slice form of [`point_jacobian`] for the kernel table.
+fn eval_point_jacobian(
     inputs: &[&[f64]],
     outputs: &mut [&mut [f64]],
 ) -> Result<(), crate::ArgError> {
-    let [rotation, position, points, intrinsics] = inputs else {
+    let [rotation, position, point, intrinsics] = inputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::image_jacobian",
+            kernel: "camera::point_jacobian",
             what: "inputs",
             expected: 4,
             got: inputs.len(),
@@ -1486,145 +366,127 @@ fn eval_image_jacobian(
     let got = outputs.len();
     let [jacobian] = outputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::image_jacobian",
+            kernel: "camera::point_jacobian",
             what: "outputs",
             expected: 1,
             got,
         });
     };
-    let rotation = crate::fixed(rotation, "camera::image_jacobian", "rotation")?;
-    let position = crate::fixed(position, "camera::image_jacobian", "position")?;
-    let points = crate::fixed(points, "camera::image_jacobian", "points")?;
-    let intrinsics = crate::fixed(intrinsics, "camera::image_jacobian", "intrinsics")?;
-    let jacobian = crate::fixed_mut(jacobian, "camera::image_jacobian", "jacobian")?;
-    self::image_jacobian(rotation, position, points, intrinsics, jacobian);
+    let rotation = crate::fixed(rotation, "camera::point_jacobian", "rotation")?;
+    let position = crate::fixed(position, "camera::point_jacobian", "position")?;
+    let point = crate::fixed(point, "camera::point_jacobian", "point")?;
+    let intrinsics = crate::fixed(intrinsics, "camera::point_jacobian", "intrinsics")?;
+    let jacobian = crate::fixed_mut(jacobian, "camera::point_jacobian", "jacobian")?;
+    self::point_jacobian(rotation, position, point, intrinsics, jacobian);
     Ok(())
 }
-///Slice form of [`nav_potential`] for the kernel table.
-fn eval_nav_potential(
+///Slice form of [`nav_term`] for the kernel table.
+fn eval_nav_term(
     inputs: &[&[f64]],
     outputs: &mut [&mut [f64]],
 ) -> Result<(), crate::ArgError> {
-    let [features, final_features, fov, kappa, gains] = inputs else {
+    let [feature, final_feature, bounds, kappa, gain] = inputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::nav_potential",
+            kernel: "camera::nav_term",
             what: "inputs",
             expected: 5,
             got: inputs.len(),
         });
     };
     let got = outputs.len();
-    let [phi] = outputs else {
+    let [s, weighted, slope] = outputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::nav_potential",
+            kernel: "camera::nav_term",
             what: "outputs",
-            expected: 1,
+            expected: 3,
             got,
         });
     };
-    let features = crate::fixed(features, "camera::nav_potential", "features")?;
-    let final_features = crate::fixed(
-        final_features,
-        "camera::nav_potential",
-        "final_features",
+    let feature = crate::fixed(feature, "camera::nav_term", "feature")?;
+    let final_feature = crate::fixed(
+        final_feature,
+        "camera::nav_term",
+        "final_feature",
     )?;
-    let fov = crate::fixed(fov, "camera::nav_potential", "fov")?;
-    let kappa = crate::fixed(kappa, "camera::nav_potential", "kappa")?;
-    let gains = crate::fixed(gains, "camera::nav_potential", "gains")?;
-    let phi = crate::fixed_mut(phi, "camera::nav_potential", "phi")?;
-    self::nav_potential(features, final_features, fov, kappa, gains, phi);
+    let bounds = crate::fixed(bounds, "camera::nav_term", "bounds")?;
+    let kappa = crate::fixed(kappa, "camera::nav_term", "kappa")?;
+    let gain = crate::fixed(gain, "camera::nav_term", "gain")?;
+    let s = crate::fixed_mut(s, "camera::nav_term", "s")?;
+    let weighted = crate::fixed_mut(weighted, "camera::nav_term", "weighted")?;
+    let slope = crate::fixed_mut(slope, "camera::nav_term", "slope")?;
+    self::nav_term(feature, final_feature, bounds, kappa, gain, s, weighted, slope);
     Ok(())
 }
-///Slice form of [`nav_gradient`] for the kernel table.
-fn eval_nav_gradient(
+///Slice form of [`nav_map`] for the kernel table.
+fn eval_nav_map(
     inputs: &[&[f64]],
     outputs: &mut [&mut [f64]],
 ) -> Result<(), crate::ArgError> {
-    let [features, final_features, fov, kappa, gains] = inputs else {
+    let [phibar] = inputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::nav_gradient",
+            kernel: "camera::nav_map",
             what: "inputs",
-            expected: 5,
+            expected: 1,
             got: inputs.len(),
         });
     };
     let got = outputs.len();
-    let [gradient] = outputs else {
+    let [phi, phi_phibar] = outputs else {
         return Err(crate::ArgError::Count {
-            kernel: "camera::nav_gradient",
-            what: "outputs",
-            expected: 1,
-            got,
-        });
-    };
-    let features = crate::fixed(features, "camera::nav_gradient", "features")?;
-    let final_features = crate::fixed(
-        final_features,
-        "camera::nav_gradient",
-        "final_features",
-    )?;
-    let fov = crate::fixed(fov, "camera::nav_gradient", "fov")?;
-    let kappa = crate::fixed(kappa, "camera::nav_gradient", "kappa")?;
-    let gains = crate::fixed(gains, "camera::nav_gradient", "gains")?;
-    let gradient = crate::fixed_mut(gradient, "camera::nav_gradient", "gradient")?;
-    self::nav_gradient(features, final_features, fov, kappa, gains, gradient);
-    Ok(())
-}
-///Slice form of [`hybrid_nav`] for the kernel table.
-fn eval_hybrid_nav(
-    inputs: &[&[f64]],
-    outputs: &mut [&mut [f64]],
-) -> Result<(), crate::ArgError> {
-    let [rotation, position, points, intrinsics, fov, kappa, gains, final_rotation,
-    final_position, pose_weight] = inputs else {
-        return Err(crate::ArgError::Count {
-            kernel: "camera::hybrid_nav",
-            what: "inputs",
-            expected: 10,
-            got: inputs.len(),
-        });
-    };
-    let got = outputs.len();
-    let [phi, gradient] = outputs else {
-        return Err(crate::ArgError::Count {
-            kernel: "camera::hybrid_nav",
+            kernel: "camera::nav_map",
             what: "outputs",
             expected: 2,
             got,
         });
     };
-    let rotation = crate::fixed(rotation, "camera::hybrid_nav", "rotation")?;
-    let position = crate::fixed(position, "camera::hybrid_nav", "position")?;
-    let points = crate::fixed(points, "camera::hybrid_nav", "points")?;
-    let intrinsics = crate::fixed(intrinsics, "camera::hybrid_nav", "intrinsics")?;
-    let fov = crate::fixed(fov, "camera::hybrid_nav", "fov")?;
-    let kappa = crate::fixed(kappa, "camera::hybrid_nav", "kappa")?;
-    let gains = crate::fixed(gains, "camera::hybrid_nav", "gains")?;
+    let phibar = crate::fixed(phibar, "camera::nav_map", "phibar")?;
+    let phi = crate::fixed_mut(phi, "camera::nav_map", "phi")?;
+    let phi_phibar = crate::fixed_mut(phi_phibar, "camera::nav_map", "phi_phibar")?;
+    self::nav_map(phibar, phi, phi_phibar);
+    Ok(())
+}
+///Slice form of [`pose_energy`] for the kernel table.
+fn eval_pose_energy(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [rotation, position, final_rotation, final_position] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "camera::pose_energy",
+            what: "inputs",
+            expected: 4,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [energy, gradient] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "camera::pose_energy",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let rotation = crate::fixed(rotation, "camera::pose_energy", "rotation")?;
+    let position = crate::fixed(position, "camera::pose_energy", "position")?;
     let final_rotation = crate::fixed(
         final_rotation,
-        "camera::hybrid_nav",
+        "camera::pose_energy",
         "final_rotation",
     )?;
     let final_position = crate::fixed(
         final_position,
-        "camera::hybrid_nav",
+        "camera::pose_energy",
         "final_position",
     )?;
-    let pose_weight = crate::fixed(pose_weight, "camera::hybrid_nav", "pose_weight")?;
-    let phi = crate::fixed_mut(phi, "camera::hybrid_nav", "phi")?;
-    let gradient = crate::fixed_mut(gradient, "camera::hybrid_nav", "gradient")?;
-    self::hybrid_nav(
+    let energy = crate::fixed_mut(energy, "camera::pose_energy", "energy")?;
+    let gradient = crate::fixed_mut(gradient, "camera::pose_energy", "gradient")?;
+    self::pose_energy(
         rotation,
         position,
-        points,
-        intrinsics,
-        fov,
-        kappa,
-        gains,
         final_rotation,
         final_position,
-        pose_weight,
-        phi,
+        energy,
         gradient,
     );
     Ok(())
@@ -1632,7 +494,7 @@ fn eval_hybrid_nav(
 /// Every kernel of this model with its argument shapes, callable with slices.
 pub const KERNELS: &[crate::Kernel] = &[
     crate::Kernel {
-        name: "projection",
+        name: "point_projection",
         inputs: &[
             crate::Arg {
                 name: "rotation",
@@ -1645,9 +507,9 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
             crate::Arg {
-                name: "points",
+                name: "point",
                 rows: 3,
-                cols: 4,
+                cols: 1,
             },
             crate::Arg {
                 name: "intrinsics",
@@ -1657,16 +519,16 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         outputs: &[
             crate::Arg {
-                name: "features",
-                rows: 8,
+                name: "feature",
+                rows: 2,
                 cols: 1,
             },
         ],
-        flops: 88,
-        eval: eval_projection,
+        flops: 22,
+        eval: eval_point_projection,
     },
     crate::Kernel {
-        name: "image_jacobian",
+        name: "point_jacobian",
         inputs: &[
             crate::Arg {
                 name: "rotation",
@@ -1679,9 +541,9 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
             crate::Arg {
-                name: "points",
+                name: "point",
                 rows: 3,
-                cols: 4,
+                cols: 1,
             },
             crate::Arg {
                 name: "intrinsics",
@@ -1692,29 +554,29 @@ pub const KERNELS: &[crate::Kernel] = &[
         outputs: &[
             crate::Arg {
                 name: "jacobian",
-                rows: 8,
+                rows: 2,
                 cols: 6,
             },
         ],
-        flops: 378,
-        eval: eval_image_jacobian,
+        flops: 99,
+        eval: eval_point_jacobian,
     },
     crate::Kernel {
-        name: "nav_potential",
+        name: "nav_term",
         inputs: &[
             crate::Arg {
-                name: "features",
-                rows: 8,
+                name: "feature",
+                rows: 1,
                 cols: 1,
             },
             crate::Arg {
-                name: "final_features",
-                rows: 8,
+                name: "final_feature",
+                rows: 1,
                 cols: 1,
             },
             crate::Arg {
-                name: "fov",
-                rows: 4,
+                name: "bounds",
+                rows: 2,
                 cols: 1,
             },
             crate::Arg {
@@ -1723,8 +585,37 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
             crate::Arg {
-                name: "gains",
-                rows: 8,
+                name: "gain",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "s",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "weighted",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "slope",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        flops: 33,
+        eval: eval_nav_term,
+    },
+    crate::Kernel {
+        name: "nav_map",
+        inputs: &[
+            crate::Arg {
+                name: "phibar",
+                rows: 1,
                 cols: 1,
             },
         ],
@@ -1734,51 +625,17 @@ pub const KERNELS: &[crate::Kernel] = &[
                 rows: 1,
                 cols: 1,
             },
-        ],
-        flops: 130,
-        eval: eval_nav_potential,
-    },
-    crate::Kernel {
-        name: "nav_gradient",
-        inputs: &[
             crate::Arg {
-                name: "features",
-                rows: 8,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "final_features",
-                rows: 8,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "fov",
-                rows: 4,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "kappa",
+                name: "phi_phibar",
                 rows: 1,
                 cols: 1,
             },
-            crate::Arg {
-                name: "gains",
-                rows: 8,
-                cols: 1,
-            },
         ],
-        outputs: &[
-            crate::Arg {
-                name: "gradient",
-                rows: 8,
-                cols: 1,
-            },
-        ],
-        flops: 280,
-        eval: eval_nav_gradient,
+        flops: 5,
+        eval: eval_nav_map,
     },
     crate::Kernel {
-        name: "hybrid_nav",
+        name: "pose_energy",
         inputs: &[
             crate::Arg {
                 name: "rotation",
@@ -1788,31 +645,6 @@ pub const KERNELS: &[crate::Kernel] = &[
             crate::Arg {
                 name: "position",
                 rows: 3,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "points",
-                rows: 3,
-                cols: 4,
-            },
-            crate::Arg {
-                name: "intrinsics",
-                rows: 2,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "fov",
-                rows: 4,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "kappa",
-                rows: 1,
-                cols: 1,
-            },
-            crate::Arg {
-                name: "gains",
-                rows: 8,
                 cols: 1,
             },
             crate::Arg {
@@ -1825,15 +657,10 @@ pub const KERNELS: &[crate::Kernel] = &[
                 rows: 3,
                 cols: 1,
             },
-            crate::Arg {
-                name: "pose_weight",
-                rows: 1,
-                cols: 1,
-            },
         ],
         outputs: &[
             crate::Arg {
-                name: "phi",
+                name: "energy",
                 rows: 1,
                 cols: 1,
             },
@@ -1843,7 +670,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
-        flops: 702,
-        eval: eval_hybrid_nav,
+        flops: 116,
+        eval: eval_pose_energy,
     },
 ];

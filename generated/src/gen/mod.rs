@@ -4,7 +4,7 @@
 //!
 //! One module per exported model, and the table of all of them.
 #![cfg_attr(rustfmt, rustfmt::skip)]
-/// Pinhole camera and image-space navigation function for 4 feature points.
+/// Pinhole camera and navigation-function kernels per feature point or image coordinate; the controller library combines them for any number of points.
 pub mod camera;
 /// Double integrator with quadratic cost: the linear-quadratic reference problem.
 pub mod lq;

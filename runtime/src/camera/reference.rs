@@ -1,17 +1,16 @@
-//! Hand-written reference for `pvfc_kernels::camera`, with exactly its API, computing the same
-//! quantities directly from the paper's eqs. (4), (23), (30)-(35). Test-only: it is the independent
-//! opinion the generated kernels are checked against (and a fallback should they go missing).
-
-use super::{N_FEATURES, N_JACOBIAN, N_POINT_COORDS, N_POINTS};
+//! Hand-written reference for the stacked camera and navigation functions of `n` points
+//! (the library combines the generated per-point kernels into them), computing the same
+//! quantities directly from the paper's eqs. (4), (23), (30)-(35) on slices of any length.
+//! Test-only: it is the independent opinion the combination is checked against.
 
 /// Camera-frame coordinates `R p_oi + p` of point `i`.
 fn camera_point(
     rotation: &[f64; 9],
     position: &[f64; 3],
-    points: &[f64; N_POINT_COORDS],
+    points: &[[f64; 3]],
     i: usize,
 ) -> [f64; 3] {
-    let q = &points[3 * i..3 * i + 3];
+    let q = &points[i];
     let mut out = *position;
     for (row, o) in out.iter_mut().enumerate() {
         for (col, qc) in q.iter().enumerate() {
@@ -25,11 +24,11 @@ fn camera_point(
 pub fn projection(
     rotation: &[f64; 9],
     position: &[f64; 3],
-    points: &[f64; N_POINT_COORDS],
+    points: &[[f64; 3]],
     intrinsics: &[f64; 2],
-    features: &mut [f64; N_FEATURES],
+    features: &mut [f64],
 ) {
-    for i in 0..N_POINTS {
+    for i in 0..points.len() {
         let [x, y, z] = camera_point(rotation, position, points, i);
         features[2 * i] = intrinsics[0] * x / z;
         features[2 * i + 1] = intrinsics[1] * y / z;
@@ -40,12 +39,13 @@ pub fn projection(
 pub fn image_jacobian(
     rotation: &[f64; 9],
     position: &[f64; 3],
-    points: &[f64; N_POINT_COORDS],
+    points: &[[f64; 3]],
     intrinsics: &[f64; 2],
-    jacobian: &mut [f64; N_JACOBIAN],
+    jacobian: &mut [f64],
 ) {
     let r = |row: usize, col: usize| rotation[3 * col + row];
-    for i in 0..N_POINTS {
+    let rows = 2 * points.len();
+    for i in 0..points.len() {
         let [x, y, z] = camera_point(rotation, position, points, i);
         let (lx, ly) = (intrinsics[0], intrinsics[1]);
         // P_i, the 2x3 derivative of the projection w.r.t. the camera-frame point.
@@ -61,13 +61,13 @@ pub fn image_jacobian(
             }
         }
         // [I, -hat(q)] with hat(q) = [[0, -q3, q2], [q3, 0, -q1], [-q2, q1, 0]].
-        let q = &points[3 * i..3 * i + 3];
+        let q = &points[i];
         let mhat = [[0.0, q[2], -q[1]], [-q[2], 0.0, q[0]], [q[1], -q[0], 0.0]];
         for (a, pra) in pr.iter().enumerate() {
             let row = 2 * i + a;
             for b in 0..3 {
-                jacobian[b * N_FEATURES + row] = pra[b];
-                jacobian[(3 + b) * N_FEATURES + row] = (0..3).map(|k| pra[k] * mhat[k][b]).sum();
+                jacobian[b * rows + row] = pra[b];
+                jacobian[(3 + b) * rows + row] = (0..3).map(|k| pra[k] * mhat[k][b]).sum();
             }
         }
     }
@@ -95,13 +95,13 @@ fn s_and_derivative(e: f64, ef: f64, kappa: f64) -> (f64, f64) {
 }
 
 fn phibar(
-    features: &[f64; N_FEATURES],
-    final_features: &[f64; N_FEATURES],
+    features: &[f64],
+    final_features: &[f64],
     fov: &[f64; 4],
     kappa: f64,
-    gains: &[f64; N_FEATURES],
+    gains: &[f64],
 ) -> f64 {
-    (0..N_FEATURES)
+    (0..features.len())
         .map(|j| {
             let (e, _) = eta(features[j], j, fov);
             let (ef, _) = eta(final_features[j], j, fov);
@@ -113,32 +113,31 @@ fn phibar(
 
 /// Navigation function (32)-(34), `phi = phibar / (1 + phibar)`.
 pub fn nav_potential(
-    features: &[f64; N_FEATURES],
-    final_features: &[f64; N_FEATURES],
+    features: &[f64],
+    final_features: &[f64],
     fov: &[f64; 4],
-    kappa: &[f64; 1],
-    gains: &[f64; N_FEATURES],
-    phi: &mut [f64; 1],
-) {
-    let pb = phibar(features, final_features, fov, kappa[0], gains);
-    phi[0] = pb / (1.0 + pb);
+    kappa: f64,
+    gains: &[f64],
+) -> f64 {
+    let pb = phibar(features, final_features, fov, kappa, gains);
+    pb / (1.0 + pb)
 }
 
 /// Gradient (35) of the navigation function with respect to the features.
 pub fn nav_gradient(
-    features: &[f64; N_FEATURES],
-    final_features: &[f64; N_FEATURES],
+    features: &[f64],
+    final_features: &[f64],
     fov: &[f64; 4],
-    kappa: &[f64; 1],
-    gains: &[f64; N_FEATURES],
-    gradient: &mut [f64; N_FEATURES],
+    kappa: f64,
+    gains: &[f64],
+    gradient: &mut [f64],
 ) {
-    let pb = phibar(features, final_features, fov, kappa[0], gains);
+    let pb = phibar(features, final_features, fov, kappa, gains);
     let outer = 1.0 / ((1.0 + pb) * (1.0 + pb));
-    for j in 0..N_FEATURES {
+    for j in 0..features.len() {
         let (e, de) = eta(features[j], j, fov);
         let (ef, _) = eta(final_features[j], j, fov);
-        let (s, ds) = s_and_derivative(e, ef, kappa[0]);
+        let (s, ds) = s_and_derivative(e, ef, kappa);
         gradient[j] = outer * de * ds * gains[j] * s;
     }
 }

@@ -249,7 +249,8 @@ fn simulate(
         .map(|f| BufWriter::with_capacity(1 << 16, f))
         .map_err(|e| fail(1, format!("{}: {e}", csv_path.display())))?;
     let write_err = |e: std::io::Error| fail(1, format!("{}: {e}", csv_path.display()));
-    csv.write_all(csv_header().as_bytes()).map_err(write_err)?;
+    csv.write_all(csv_header(scenario.camera.point_count()).as_bytes())
+        .map_err(write_err)?;
     let pb = bar(1000);
     pb.set_message(scenario.name.clone());
     let stop = || signals.caught() != 0;
