@@ -13,4 +13,4 @@ pub mod root;
 pub mod tape;
 
 pub use error::{CodegenError, Result};
-pub use export::Export;
+pub use export::{Export, Reference};

@@ -7,7 +7,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use pvfc::camera::N_POINTS;
 use pvfc_sim::output::Files;
 use pvfc_sim::sweep::{self, EstimateRange, Outcome, PointJitter, Sweep, SweepError, sweep_files};
 use pvfc_sim::{Overrides, Scenario};
@@ -16,14 +15,6 @@ fn path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios")
         .join(name)
-}
-
-fn four_points(test: &str) -> bool {
-    if N_POINTS != 4 {
-        eprintln!("{test}: skipped, the kernels are generated for {N_POINTS} points, not 4");
-        return false;
-    }
-    true
 }
 
 /// The paper's simulation shortened to `duration`, with every optional range switched on
@@ -58,9 +49,6 @@ fn as_map(files: Files) -> BTreeMap<String, Vec<u8>> {
 
 #[test]
 fn a_sweep_is_the_same_bytes_with_one_and_two_threads() {
-    if !four_points("a_sweep_is_the_same_bytes_with_one_and_two_threads") {
-        return;
-    }
     let sc = noisy_scenario(0.1);
     let one = as_map(sweep_files(&in_pool(1, &sc, 7, 6).unwrap()));
     let two = as_map(sweep_files(&in_pool(2, &sc, 7, 6).unwrap()));
@@ -91,9 +79,6 @@ fn a_sweep_is_the_same_bytes_with_one_and_two_threads() {
 
 #[test]
 fn samples_do_not_depend_on_the_sample_count() {
-    if !four_points("samples_do_not_depend_on_the_sample_count") {
-        return;
-    }
     let sc = noisy_scenario(0.1);
     let few = sweep::draw_samples(&sc, 3, 4).unwrap();
     let many = sweep::draw_samples(&sc, 3, 9).unwrap();
@@ -107,9 +92,6 @@ fn samples_do_not_depend_on_the_sample_count() {
 
 #[test]
 fn failed_runs_are_counted_and_described() {
-    if !four_points("failed_runs_are_counted_and_described") {
-        return;
-    }
     let o = Overrides {
         duration: Some(0.05),
         ..Overrides::default()
@@ -150,9 +132,6 @@ fn failed_runs_are_counted_and_described() {
 
 #[test]
 fn draws_outside_the_domain_are_redrawn_and_counted() {
-    if !four_points("draws_outside_the_domain_are_redrawn_and_counted") {
-        return;
-    }
     let mut sc = Scenario::load(&path("paper-simulation.toml"), &Overrides::default()).unwrap();
     let g = &mut sc.sweep.as_mut().unwrap().g_co;
     // x up to 0.6 m at 1.35 m: about half the draws put a point beyond f_x = 240 px.
@@ -215,9 +194,6 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn the_command_writes_the_same_files_with_one_and_two_threads() {
-    if !four_points("the_command_writes_the_same_files_with_one_and_two_threads") {
-        return;
-    }
     let dir = scratch("threads");
     let file = path("coplanar-square.toml").display().to_string();
     let mut outs = Vec::new();
@@ -358,9 +334,6 @@ fn command_line_and_file_errors_are_one_line_with_exit_2() {
 
 #[test]
 fn the_assumption_study_lists_every_variant() {
-    if !four_points("the_assumption_study_lists_every_variant") {
-        return;
-    }
     let o = Overrides {
         duration: Some(0.05),
         ..Overrides::default()
@@ -392,9 +365,6 @@ fn the_assumption_study_lists_every_variant() {
 
 #[test]
 fn sigint_stops_a_sweep_and_leaves_the_folder_unchanged() {
-    if !four_points("sigint_stops_a_sweep_and_leaves_the_folder_unchanged") {
-        return;
-    }
     let dir = scratch("sigint");
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
