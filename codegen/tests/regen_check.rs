@@ -174,7 +174,6 @@ fn regen_check_names_a_stale_header() {
     let check = RegenOptions {
         check: true,
         skip_export: true,
-        ..RegenOptions::default()
     };
     let summary = regen(&root, &check).unwrap();
     assert!(summary.contains("current"), "{summary}");
