@@ -111,28 +111,44 @@ pub fn csv_header() -> String {
     h
 }
 
+/// Number of signal blocks of a [`Sample`] ([`Sample::blocks`]).
+pub const N_BLOCKS: usize = 16;
+
+impl Sample {
+    /// Every signal of the sample in CSV column order, each as `(field name, values)`: the
+    /// one place that order is written, shared by [`write_row`] and by readers that want
+    /// the signals as arrays (the Python package), so a signal added here reaches both.
+    /// The values of block `i` are the columns of [`csv_header`] that follow those of the
+    /// blocks before it.
+    pub fn blocks(&self) -> [(&'static str, &[f64]); N_BLOCKS] {
+        [
+            ("t", core::slice::from_ref(&self.t)),
+            ("x", &self.x),
+            ("x_est", &self.x_est),
+            ("x_norm", core::slice::from_ref(&self.x_norm)),
+            ("u", &self.u),
+            ("v_wc", &self.v_wc),
+            ("v_applied", &self.v_applied),
+            ("f", &self.f),
+            ("f_meas", &self.f_meas),
+            ("g_cd", &self.g_cd),
+            ("g_bar", &self.g_bar),
+            ("g_co", &self.g_co),
+            ("e_f", &self.e_f),
+            ("residual", core::slice::from_ref(&self.residual)),
+            ("update_us", core::slice::from_ref(&self.update_us)),
+            ("phi", core::slice::from_ref(&self.phi)),
+        ]
+    }
+}
+
 /// One sample as a CSV row (full precision, `nan` where a signal does not exist).
 pub fn write_row(out: &mut dyn io::Write, s: &Sample) -> io::Result<()> {
-    write!(out, "{}", s.t)?;
-    let blocks: [&[f64]; 13] = [
-        &s.x,
-        &s.x_est,
-        core::slice::from_ref(&s.x_norm),
-        &s.u,
-        &s.v_wc,
-        &s.v_applied,
-        &s.f,
-        &s.f_meas,
-        &s.g_cd,
-        &s.g_bar,
-        &s.g_co,
-        &s.e_f,
-        &[s.residual, s.update_us, s.phi],
-    ];
-    for b in blocks {
-        for v in b {
-            write!(out, ",{v}")?;
+    for (i, v) in s.blocks().iter().flat_map(|(_, b)| b.iter()).enumerate() {
+        if i > 0 {
+            out.write_all(b",")?;
         }
+        write!(out, "{v}")?;
     }
     out.write_all(b"\n")
 }
@@ -158,5 +174,8 @@ mod tests {
         assert_eq!(widths.len(), 3);
         assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}");
         assert_eq!(widths[0], 1 + 24 + 1 + 12 + 12 + 4 * N_POINTS + 24 + 3);
+        let s = Sample::default();
+        let blocks: usize = s.blocks().iter().map(|(_, b)| b.len()).sum();
+        assert_eq!(blocks, widths[0]);
     }
 }

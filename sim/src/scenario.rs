@@ -372,6 +372,16 @@ fn read_bounded(path: &Path) -> Result<String, String> {
     })
 }
 
+/// Reads a scenario file's text with the checks of [`Scenario::load`] (a regular file of at
+/// most [`MAX_FILE_BYTES`], UTF-8), for a reader that also wants the text itself (the Python
+/// package keeps the parsed file to edit it).
+pub fn read_text(path: &Path) -> Result<String, ScenarioError> {
+    read_bounded(path).map_err(|message| ScenarioError::Io {
+        path: path.display().to_string(),
+        message,
+    })
+}
+
 /// The text of a file and its parsed document, for placing an error on a line.
 struct Source<'a> {
     text: &'a str,
@@ -535,12 +545,8 @@ fn parse<'t>(
 impl Scenario {
     /// Reads, parses and checks a scenario file.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ScenarioError> {
-        let name = path.display().to_string();
-        let text = read_bounded(path).map_err(|message| ScenarioError::Io {
-            path: name.clone(),
-            message,
-        })?;
-        Self::from_toml(&text, &name, overrides)
+        let text = read_text(path)?;
+        Self::from_toml(&text, &path.display().to_string(), overrides)
     }
 
     /// Parses and checks scenario text; `path` only labels the errors.

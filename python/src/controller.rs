@@ -1,0 +1,470 @@
+//! `pvfc.Controller`: the C/GMRES solver on the paper's model for a user's own loop, and
+//! the helpers around it (the state layout, `pack_state`, an in-process reference run).
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2, PyArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde::Deserialize;
+
+use pvfc::cgmres::{Settings, SolverError as RustSolverError, StartReport, Status};
+use pvfc::controller::{VisualServoSolver, Weights};
+use pvfc::kernels::visual_servo::{NU, NX, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
+use pvfc::nalgebra::{Matrix3, Vector3};
+use pvfc::se3::{self, Pose};
+
+use crate::convert;
+use crate::errors::{internal_error, solver_error};
+use crate::scenario::PyScenario;
+
+/// Deserialises a Python mapping into a serde type, errors naming `prefix.key`.
+fn from_mapping<T: for<'de> Deserialize<'de>>(value: toml::Value, prefix: &str) -> PyResult<T> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let key = if path == "." {
+            prefix.to_string()
+        } else {
+            format!("{prefix}.{path}")
+        };
+        let message = e.inner().message().trim().to_string();
+        let message = match message
+            .strip_prefix("missing field `")
+            .and_then(|r| r.strip_suffix('`'))
+        {
+            Some(field) => return PyValueError::new_err(format!("{key}.{field}: missing")),
+            None => message,
+        };
+        PyValueError::new_err(format!("{key}: {message}"))
+    })
+}
+
+fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
+    match convert::from_py(obj, what)? {
+        Some(toml::Value::Table(t)) => Ok(t),
+        _ => Err(PyValueError::new_err(format!(
+            "{what}: expected a mapping of names to values"
+        ))),
+    }
+}
+
+/// The paper's weights from a mapping (`q_pc`, `q_rc`, `q_pe`, `q_re`, `r`, `rho`).
+fn weights_from(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
+    let w: Weights = from_mapping(toml::Value::Table(mapping(obj, "weights")?), "weights")?;
+    if let Some((i, v)) = w
+        .to_array()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+    {
+        return Err(PyValueError::new_err(format!(
+            "weights: parameter {} ({}) = {v} is not finite",
+            i,
+            pvfc::kernels::visual_servo::PARAMETER_NAMES[i]
+        )));
+    }
+    Ok(w)
+}
+
+/// Solver settings: `Settings::new(horizon, dt)`'s defaults under the keys given (the
+/// scenario file's `[rhc]` names: `horizon`, `n`, `alpha`, ...), checked.
+fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
+    let given = mapping(obj, "settings")?;
+    let horizon = match given.get("horizon") {
+        Some(toml::Value::Float(h)) => *h,
+        Some(toml::Value::Integer(h)) => *h as f64,
+        Some(other) => {
+            return Err(PyValueError::new_err(format!(
+                "settings.horizon = {other}: must be a number (s)"
+            )));
+        }
+        None => {
+            return Err(PyValueError::new_err(
+                "settings.horizon: missing (the final horizon T_f in seconds; every other \
+                 setting has a default)",
+            ));
+        }
+    };
+    let mut table = toml::Table::try_from(Settings::new(horizon, dt))
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error (settings): {e}")))?;
+    for (k, v) in given {
+        table.insert(k, v);
+    }
+    let mut s: Settings = from_mapping(toml::Value::Table(table), "settings")?;
+    s.dt = dt;
+    s.validate().map_err(|e| {
+        let key = match e.field {
+            "tf" => "settings.horizon".to_string(),
+            "dt" => "dt".to_string(),
+            f => format!("settings.{f}"),
+        };
+        PyValueError::new_err(format!("{key} = {}: {}", e.value, e.requirement))
+    })?;
+    Ok(s)
+}
+
+fn settings_to_py<'py>(py: Python<'py>, s: &Settings) -> PyResult<Bound<'py, PyDict>> {
+    let t = toml::Table::try_from(*s)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error (settings): {e}")))?;
+    convert::table_to_py(py, &t)
+}
+
+/// Health of the last update: `|F|`, the horizon and GMRES's work.
+#[pyclass(module = "pvfc", name = "Status", frozen, get_all)]
+#[derive(Clone)]
+pub struct PyStatus {
+    /// Time of the update (s).
+    t: f64,
+    /// Horizon length `T(t)` used (s).
+    horizon: f64,
+    /// Optimality residual `|F(U, x, t)|` before the step: the solver's health.
+    optimality: f64,
+    /// Norm of the multiple-shooting defects (0 for single shooting).
+    defect: f64,
+    /// `hypot(optimality, defect)`, the value checked against the divergence bound.
+    residual: f64,
+    /// Residual left by GMRES.
+    gmres_residual: f64,
+    /// Krylov directions GMRES used.
+    gmres_iterations: usize,
+}
+
+impl From<&Status> for PyStatus {
+    fn from(s: &Status) -> Self {
+        Self {
+            t: s.t,
+            horizon: s.horizon,
+            optimality: s.optimality,
+            defect: s.defect,
+            residual: s.residual,
+            gmres_residual: s.gmres_residual,
+            gmres_iterations: s.gmres_iterations,
+        }
+    }
+}
+
+#[pymethods]
+impl PyStatus {
+    fn __repr__(&self) -> String {
+        format!(
+            "Status(t={}, horizon={}, optimality={:e}, residual={:e}, gmres_iterations={})",
+            self.t, self.horizon, self.optimality, self.residual, self.gmres_iterations
+        )
+    }
+}
+
+fn start_report_to_py<'py>(py: Python<'py>, r: &StartReport) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let method = toml::Value::try_from(r.method)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| r.method.to_string());
+    d.set_item("method", method)?;
+    d.set_item("horizon", r.horizon)?;
+    d.set_item("cost", r.cost)?;
+    d.set_item("residual", r.residual)?;
+    d.set_item("min_eigenvalue", r.min_eigenvalue)?;
+    d.set_item("max_abs_eigenvalue", r.max_abs_eigenvalue)?;
+    d.set_item("curvature_tolerance", r.curvature_tolerance)?;
+    d.set_item("is_minimum", r.is_minimum)?;
+    d.set_item("iterations", r.iterations)?;
+    d.set_item("damped_steps", r.damped_steps)?;
+    d.set_item("inner_iterations", r.inner_iterations)?;
+    d.set_item("lanczos_steps", r.lanczos_steps)?;
+    d.set_item("saddle_escapes", r.saddle_escapes)?;
+    Ok(d)
+}
+
+fn state_array(state: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<[f64; NX]> {
+    let a = state.as_array();
+    if a.len() != NX {
+        return Err(PyValueError::new_err(format!(
+            "state has {} components; the paper's model has {NX}: \
+             [p_ec, q_ec, p_ee, q_ee] (pvfc.STATE_NAMES; pvfc.pack_state builds it)",
+            a.len()
+        )));
+    }
+    let mut x = [0.0; NX];
+    x.iter_mut().zip(a.iter()).for_each(|(xi, v)| *xi = *v);
+    Ok(x)
+}
+
+/// The receding-horizon controller of the paper's model (C/GMRES on `visual_servo`), for
+/// a simulator or robot loop of one's own: each `update(t, X)` takes the prediction state
+/// `X = [p_ec, q_ec, p_ee, q_ee]` (14 values, quaternions scalar first) and returns the
+/// input `u = [u_c; u_e]` (12 values, m/s and rad/s) to hold over the coming period.
+#[pyclass(module = "pvfc", name = "Controller")]
+pub struct Controller {
+    solver: VisualServoSolver,
+    weights: Weights,
+}
+
+impl Controller {
+    fn guarded<T>(
+        &mut self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut VisualServoSolver) -> Result<T, RustSolverError>,
+    ) -> PyResult<T> {
+        match catch_unwind(AssertUnwindSafe(|| f(&mut self.solver))) {
+            Ok(Ok(v)) => Ok(v),
+            Ok(Err(e)) => Err(solver_error(py, &e)),
+            Err(p) => Err(internal_error("the controller", p)),
+        }
+    }
+}
+
+#[pymethods]
+impl Controller {
+    /// Builds the solver once, with all its memory: `weights` by name (`q_pc`, `q_rc`,
+    /// `q_pe`, `q_re`, `r` (12), `rho`), `settings` by the scenario file's `[rhc]` names
+    /// (`horizon` required; the others default as `Settings::new` documents), `dt` the
+    /// control period in seconds.
+    #[new]
+    #[pyo3(signature = (weights, settings, dt))]
+    fn new(
+        py: Python<'_>,
+        weights: &Bound<'_, PyAny>,
+        settings: &Bound<'_, PyAny>,
+        dt: f64,
+    ) -> PyResult<Self> {
+        let weights = weights_from(weights)?;
+        let settings = settings_from(settings, dt)?;
+        let p = weights.to_array();
+        let solver = catch_unwind(|| VisualServoSolver::new(settings, p))
+            .map_err(|e| internal_error("building the controller", e))?
+            .map_err(|e| solver_error(py, &e))?;
+        Ok(Self { solver, weights })
+    }
+
+    /// The controller a scenario's receding-horizon runs use: its `[weights]`, its `[rhc]`
+    /// settings and its `time.dt`.
+    #[staticmethod]
+    fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
+        let sc = &scenario.borrow().checked;
+        let (settings, weights) = (sc.rhc, sc.weights);
+        let solver = catch_unwind(|| VisualServoSolver::new(settings, weights.to_array()))
+            .map_err(|e| internal_error("building the controller", e))?
+            .map_err(|e| solver_error(py, &e))?;
+        Ok(Self { solver, weights })
+    }
+
+    /// One control period: the input `u` (12 values) to apply over `[t, t + dt)` for the
+    /// measured or estimated state `X` (14 values). The first call (and the first after
+    /// `reset()`) solves the initial problem. Raises `pvfc.SolverError` on divergence, a
+    /// non-finite value, a saddle start, an invalid state or a time before the previous
+    /// update; after such an error call `reset()`.
+    fn update<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        state: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = state_array(&state)?;
+        let u = self.guarded(py, |s| {
+            s.update(t, &x)?;
+            Ok(*s.u0())
+        })?;
+        if let Some((index, value)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(crate::errors::SolverError::new_err(format!(
+                "controller: input u[{index}] = {value} is not finite"
+            )));
+        }
+        Ok(PyArray1::from_slice(py, &u))
+    }
+
+    /// Forgets the iterate: the next `update` solves the initial problem again (needed
+    /// after a failed update).
+    fn reset(&mut self) {
+        self.solver.reset();
+    }
+
+    /// Status of the last successful update (None before the first).
+    #[getter]
+    fn status(&self) -> Option<PyStatus> {
+        self.solver
+            .is_initialized()
+            .then(|| PyStatus::from(self.solver.status()))
+    }
+
+    /// What the initial solve found (cost `J`, `|F|`, smallest curvature, whether it is a
+    /// minimum, iterations) as a dict; None before the first update and after `reset()`.
+    #[getter]
+    fn start_report<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        self.solver
+            .start_report()
+            .map(|r| start_report_to_py(py, r))
+            .transpose()
+    }
+
+    /// Whether an initial solution exists and updates continue from it.
+    #[getter]
+    fn initialized(&self) -> bool {
+        self.solver.is_initialized()
+    }
+
+    /// The input applied last, `u_0` (zeros before the first update).
+    #[getter]
+    fn u0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.solver.u0())
+    }
+
+    /// The whole input sequence `U` over the horizon, shape `(n, 12)`.
+    #[getter]
+    fn solution<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let u = self.solver.solution();
+        let flat: Vec<f64> = u.iter().flatten().copied().collect();
+        PyArray1::from_vec(py, flat).reshape([u.len(), NU])
+    }
+
+    /// Horizon length `T(t)` at time `t` (s), measured from the initial solve.
+    fn horizon_at(&self, t: f64) -> f64 {
+        self.solver.horizon(t)
+    }
+
+    /// The settings the solver was built with, by the `[rhc]` names (`dt` not included).
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        settings_to_py(py, self.solver.settings())
+    }
+
+    /// The weights, by name.
+    #[getter]
+    fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = toml::Table::try_from(self.weights)
+            .map_err(|e| PyRuntimeError::new_err(format!("internal error (weights): {e}")))?;
+        convert::table_to_py(py, &t)
+    }
+
+    /// Changes the weights between updates (the continuation then tracks the new optimum).
+    #[setter]
+    fn set_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
+        let w = weights_from(weights)?;
+        self.guarded(py, |s| s.set_params(&w.to_array()))?;
+        self.weights = w;
+        Ok(())
+    }
+
+    /// Control period (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.solver.settings().dt
+    }
+
+    /// An independent copy (same iterate, same settings).
+    fn copy(&self) -> Self {
+        Self {
+            solver: self.solver.clone(),
+            weights: self.weights,
+        }
+    }
+
+    fn __copy__(&self) -> Self {
+        self.copy()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.copy()
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.solver.settings();
+        format!(
+            "<pvfc.Controller horizon={} s, n={}, dt={} s, {}>",
+            s.tf,
+            s.n,
+            s.dt,
+            if self.solver.is_initialized() {
+                "running"
+            } else {
+                "not started"
+            }
+        )
+    }
+}
+
+fn pose_from(m: &PyArrayLike2<'_, f64, AllowTypeChange>, what: &str) -> PyResult<Pose> {
+    let a = m.as_array();
+    if a.shape() != [4, 4] {
+        return Err(PyValueError::new_err(format!(
+            "{what}: a homogeneous transform is 4 x 4, got {:?}",
+            a.shape()
+        )));
+    }
+    let r = Matrix3::from_fn(|i, j| a[[i, j]]);
+    let p = Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]);
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!("{what}: not finite")));
+    }
+    let defect = (r.transpose() * r - Matrix3::identity()).abs().max();
+    if defect > 1e-9 || r.determinant() <= 0.0 {
+        return Err(PyValueError::new_err(format!(
+            "{what}: the upper-left 3 x 3 block is not a rotation (|R^T R - I| = {defect:e}, det {})",
+            r.determinant()
+        )));
+    }
+    Ok(Pose::new(r, p))
+}
+
+/// The prediction state `X = [p_ec, q_ec, p_ee, q_ee]` of a control error `g_ec` and an
+/// estimation error `g_ee`, each a 4 x 4 homogeneous transform.
+#[pyfunction]
+pub fn pack_state<'py>(
+    py: Python<'py>,
+    g_ec: PyArrayLike2<'py, f64, AllowTypeChange>,
+    g_ee: PyArrayLike2<'py, f64, AllowTypeChange>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let x = se3::pack_state(&pose_from(&g_ec, "g_ec")?, &pose_from(&g_ee, "g_ee")?);
+    Ok(PyArray1::from_slice(py, &x))
+}
+
+/// `(times, states, inputs)` of [`_reference_loop`].
+type ReferenceRun<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+/// A reference for the tests, computed by Rust alone: the README's first library example,
+/// the solver on the paper's model in a loop that integrates the model's own equation
+/// (`X <- X + dt f(X, u)`) for `steps` periods from `x0`. Returns `(times, states, inputs)`:
+/// the state each update saw and the input it returned.
+#[pyfunction]
+pub fn _reference_loop<'py>(
+    py: Python<'py>,
+    weights: &Bound<'py, PyAny>,
+    settings: &Bound<'py, PyAny>,
+    dt: f64,
+    x0: PyArrayLike1<'py, f64, AllowTypeChange>,
+    steps: usize,
+) -> PyResult<ReferenceRun<'py>> {
+    let w = weights_from(weights)?;
+    let s = settings_from(settings, dt)?;
+    let mut x = state_array(&x0)?;
+    let p = w.to_array();
+    let run = || -> Result<_, RustSolverError> {
+        let mut solver = VisualServoSolver::new(s, p)?;
+        let (mut ts, mut xs, mut us) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            solver.update(t, &x)?;
+            let u = *solver.u0();
+            ts.push(t);
+            xs.extend_from_slice(&x);
+            us.extend_from_slice(&u);
+            let mut dx = [0.0; NX];
+            VisualServo::f(&x, &u, &p, &mut dx);
+            x.iter_mut().zip(&dx).for_each(|(xi, di)| *xi += dt * di);
+        }
+        Ok((ts, xs, us))
+    };
+    let (ts, xs, us) = catch_unwind(AssertUnwindSafe(run))
+        .map_err(|e| internal_error("the reference loop", e))?
+        .map_err(|e| solver_error(py, &e))?;
+    Ok((
+        PyArray1::from_vec(py, ts),
+        PyArray1::from_vec(py, xs).reshape([steps, NX])?,
+        PyArray1::from_vec(py, us).reshape([steps, NU])?,
+    ))
+}

@@ -1,0 +1,259 @@
+//! Python values to and from TOML values, and dotted key paths into a TOML table.
+//!
+//! A scenario lives on the Python side as the serde types' own TOML document, so every key
+//! the schema has is reachable by its file name with no field mirrored here.
+
+use pyo3::exceptions::{PyKeyError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+/// One step of a key path: a table key or an array index.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Step {
+    /// `name` in `a.name`.
+    Key(String),
+    /// `i` in `a[i]`.
+    Index(usize),
+}
+
+/// Parses `camera.points[1][2]` into its steps (the form the scenario errors print).
+pub fn parse_path(key: &str) -> PyResult<Vec<Step>> {
+    let bad = |why: &str| PyKeyError::new_err(format!("key `{key}`: {why}"));
+    let mut steps = Vec::new();
+    for segment in key.split('.') {
+        let (name, mut rest) = match segment.find('[') {
+            Some(i) => (&segment[..i], &segment[i..]),
+            None => (segment, ""),
+        };
+        if name.is_empty() {
+            return Err(bad("empty name (keys are dotted names, e.g. rhc.horizon)"));
+        }
+        steps.push(Step::Key(name.to_string()));
+        while !rest.is_empty() {
+            let close = rest
+                .find(']')
+                .filter(|_| rest.starts_with('['))
+                .ok_or_else(|| bad("malformed index (write e.g. camera.points[1])"))?;
+            let index = rest[1..close]
+                .parse::<usize>()
+                .map_err(|_| bad("an index is a non-negative integer"))?;
+            steps.push(Step::Index(index));
+            rest = &rest[close + 1..];
+        }
+    }
+    Ok(steps)
+}
+
+/// The value at a path, `None` when a step is absent.
+pub fn get<'a>(table: &'a toml::Table, steps: &[Step]) -> Option<&'a toml::Value> {
+    let (first, rest) = steps.split_first()?;
+    let Step::Key(k) = first else { return None };
+    let mut v = table.get(k)?;
+    for s in rest {
+        v = match (s, v) {
+            (Step::Key(k), toml::Value::Table(t)) => t.get(k)?,
+            (Step::Index(i), toml::Value::Array(a)) => a.get(*i)?,
+            _ => return None,
+        };
+    }
+    Some(v)
+}
+
+/// Sets (`Some`) or removes (`None`) the value at a path. Missing tables on the way are
+/// created; an index must name an existing element. Returns a message when the path does
+/// not fit the document (indexing a number, an index past the end).
+pub fn set(
+    table: &mut toml::Table,
+    steps: &[Step],
+    value: Option<toml::Value>,
+) -> Result<(), String> {
+    if !matches!(steps.first(), Some(Step::Key(_))) {
+        return Err("a key starts with a name".into());
+    }
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let result = set_at(&mut root, steps, 0, value);
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
+    result
+}
+
+fn set_at(
+    here: &mut toml::Value,
+    steps: &[Step],
+    depth: usize,
+    value: Option<toml::Value>,
+) -> Result<(), String> {
+    let last = depth + 1 == steps.len();
+    match (&steps[depth], here) {
+        (Step::Key(k), toml::Value::Table(t)) if last => {
+            match value {
+                Some(v) => {
+                    t.insert(k.clone(), v);
+                }
+                None => {
+                    t.remove(k);
+                }
+            }
+            Ok(())
+        }
+        (Step::Key(k), toml::Value::Table(t)) => {
+            if value.is_none() && !t.contains_key(k) {
+                return Ok(()); // removing below an absent table: nothing to do
+            }
+            let next = t
+                .entry(k.clone())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            set_at(next, steps, depth + 1, value)
+        }
+        (Step::Index(i), toml::Value::Array(a)) => {
+            let n = a.len();
+            let slot = a
+                .get_mut(*i)
+                .ok_or_else(|| format!("index {i} is past the end ({n} elements)"))?;
+            if last {
+                match value {
+                    Some(v) => *slot = v,
+                    None => {
+                        return Err(
+                            "an array element cannot be removed; assign the whole array".into()
+                        );
+                    }
+                }
+                Ok(())
+            } else {
+                set_at(slot, steps, depth + 1, value)
+            }
+        }
+        (Step::Key(_), _) => Err(format!("{} is not a table", describe(&steps[..depth]))),
+        (Step::Index(_), _) => Err(format!("{} is not an array", describe(&steps[..depth]))),
+    }
+}
+
+/// A path as printed: `camera.points[1]`.
+pub fn describe(steps: &[Step]) -> String {
+    let mut s = String::new();
+    for step in steps {
+        match step {
+            Step::Key(k) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(k);
+            }
+            Step::Index(i) => s.push_str(&format!("[{i}]")),
+        }
+    }
+    s
+}
+
+/// A TOML value as a Python object: tables are dicts, arrays lists, datetimes strings.
+pub fn to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        toml::Value::String(s) => PyString::new(py, s).into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => PyFloat::new(py, *f).into_any(),
+        toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
+        toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
+        toml::Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        toml::Value::Table(t) => table_to_py(py, t)?.into_any(),
+    })
+}
+
+/// A TOML table as a Python dict.
+pub fn table_to_py<'py>(py: Python<'py>, t: &toml::Table) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in t {
+        d.set_item(k, to_py(py, v)?)?;
+    }
+    Ok(d)
+}
+
+/// A Python object as a TOML value; `None` is "absent" (an omitted optional key). Accepts
+/// bool, int, float, str, mappings (anything with `items()`, or a `to_dict()` such as a
+/// scenario section), sequences (list, tuple, and NumPy arrays and scalars through
+/// `tolist()`).
+pub fn from_py(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Option<toml::Value>> {
+    if obj.is_none() {
+        return Ok(None);
+    }
+    Ok(Some(value_from_py(obj, what, 0)?))
+}
+
+fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<toml::Value> {
+    if depth > 32 {
+        return Err(PyValueError::new_err(format!("{what}: nested too deeply")));
+    }
+    if obj.is_none() {
+        return Err(PyTypeError::new_err(format!(
+            "{what}: None inside a value (None is only accepted for a whole key, to omit it)"
+        )));
+    }
+    if let Ok(b) = obj.cast::<PyBool>() {
+        return Ok(toml::Value::Boolean(b.is_true()));
+    }
+    if obj.is_instance_of::<PyInt>() {
+        let i: i64 = obj.extract().map_err(|_| {
+            PyValueError::new_err(format!(
+                "{what}: integer {obj} does not fit a TOML integer (64 bits)"
+            ))
+        })?;
+        return Ok(toml::Value::Integer(i));
+    }
+    if let Ok(f) = obj.cast::<PyFloat>() {
+        return Ok(toml::Value::Float(f.value()));
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        return Ok(toml::Value::String(s.to_str()?.to_string()));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, v) in d.iter() {
+            let k: String = k
+                .extract()
+                .map_err(|_| PyTypeError::new_err(format!("{what}: table keys are strings")))?;
+            let sub = format!("{what}.{k}");
+            // None inside a table omits that key, as at the top.
+            if !v.is_none() {
+                t.insert(k, value_from_py(&v, &sub, depth + 1)?);
+            }
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let mut a = Vec::new();
+        for (i, item) in obj.try_iter()?.enumerate() {
+            a.push(value_from_py(&item?, &format!("{what}[{i}]"), depth + 1)?);
+        }
+        return Ok(toml::Value::Array(a));
+    }
+    // NumPy arrays and scalars: their Python equivalents.
+    if let Ok(tolist) = obj.getattr("tolist") {
+        let plain = tolist.call0()?;
+        if !plain.is(obj) {
+            return value_from_py(&plain, what, depth + 1);
+        }
+    }
+    // Other mappings (a scenario section, MappingProxy, ...).
+    if let Ok(to_dict) = obj.getattr("to_dict") {
+        return value_from_py(&to_dict.call0()?, what, depth + 1);
+    }
+    if obj.hasattr("items")? {
+        let d = PyDict::new(obj.py());
+        for pair in obj.call_method0("items")?.try_iter()? {
+            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair?.extract()?;
+            d.set_item(k, v)?;
+        }
+        return value_from_py(d.as_any(), what, depth + 1);
+    }
+    Err(PyTypeError::new_err(format!(
+        "{what}: cannot store a {} in a scenario (bool, int, float, str, list, dict or a NumPy array)",
+        obj.get_type().name()?
+    )))
+}

@@ -1,0 +1,167 @@
+//! The package's exceptions and how the Rust errors become them.
+//!
+//! Every message is the Rust error's own one-line text, the one the `pvfc` program prints
+//! after `pvfc: error: `; the structured parts are attributes as well.
+
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+use pvfc::cgmres::SolverError as RustSolverError;
+use pvfc_sim::{ScenarioError as RustScenarioError, SimError};
+
+create_exception!(
+    pvfc,
+    ScenarioError,
+    PyValueError,
+    "A scenario (a file, or a value set from Python) was rejected: the same one-line message \
+     as the `pvfc` program's, `path[:line:column]: key = value: reason`. Attributes: `path`, \
+     `line`, `column` (None for values set from Python), `key`, `value` (as written), \
+     `reason`, and `errors` (every problem of a failed problem check, else `[reason]`)."
+);
+
+create_exception!(
+    pvfc,
+    SimulationError,
+    PyRuntimeError,
+    "A run stopped early: a point crossed the image plane, the solver diverged, the planner \
+     failed. The message is the `pvfc` program's; attributes `kind` (`\"camera\"`, \
+     `\"controller\"`, `\"planner\"`) and `time` (s, None when not known)."
+);
+
+create_exception!(
+    pvfc,
+    SolverError,
+    PyRuntimeError,
+    "A C/GMRES update or construction failed (divergence, a non-finite value, a saddle start, \
+     a bad state, time going backwards). The message is the solver's; attribute `kind` names \
+     the Rust variant (e.g. `\"Diverged\"`, `\"NeedsReset\"`). After a failed update the \
+     controller needs `reset()`."
+);
+
+/// A scenario error as a `ScenarioError`. `from_python`: the value came from Python, not
+/// from a file, so the line and column (which would point into a regenerated text) are
+/// dropped, as the program drops them for a command-line value.
+pub fn scenario_error(py: Python<'_>, e: RustScenarioError, from_python: bool) -> PyErr {
+    let e = match e {
+        RustScenarioError::Key {
+            path,
+            at,
+            key,
+            value,
+            reason,
+        } => RustScenarioError::Key {
+            path,
+            at: if from_python { None } else { at },
+            key,
+            value,
+            reason,
+        },
+        other => other,
+    };
+    let err = ScenarioError::new_err(e.to_string());
+    let set = |name: &str, v: Bound<'_, PyAny>| {
+        // Setting an attribute on a fresh exception cannot fail in practice; if it did the
+        // message still carries everything.
+        let _ = err.value(py).setattr(name, v);
+    };
+    let none = || py.None().into_bound(py);
+    let s = |x: &str| {
+        x.into_pyobject(py)
+            .map_or_else(|_| none(), |v| v.into_any())
+    };
+    let opt = |x: &Option<String>| x.as_deref().map_or_else(none, s);
+    let n = |x: usize| {
+        x.into_pyobject(py)
+            .map_or_else(|_| none(), |v| v.into_any())
+    };
+    let list =
+        |xs: &[String]| pyo3::types::PyList::new(py, xs).map_or_else(|_| none(), |l| l.into_any());
+    match &e {
+        RustScenarioError::Io { path, message } => {
+            set("path", s(path));
+            set("line", none());
+            set("column", none());
+            set("key", none());
+            set("value", none());
+            set("reason", s(message));
+            set("errors", list(std::slice::from_ref(message)));
+        }
+        RustScenarioError::Key {
+            path,
+            at,
+            key,
+            value,
+            reason,
+        } => {
+            set("path", s(path));
+            set("line", at.map_or_else(none, |a| n(a.0)));
+            set("column", at.map_or_else(none, |a| n(a.1)));
+            set("key", opt(key));
+            set("value", opt(value));
+            set("reason", s(reason));
+            set("errors", list(std::slice::from_ref(reason)));
+        }
+        RustScenarioError::Validation { path, errors } => {
+            set("path", s(path));
+            set("line", none());
+            set("column", none());
+            // A problem check's line starts with the key it concerns: `camera.points has ..`,
+            // `weights.rho = -1 must be positive`, `camera.fov: minimum ...`.
+            let first = errors.first().cloned().unwrap_or_default();
+            let head: String = first
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || "_.[]".contains(*c))
+                .collect();
+            let key = (head.contains('.') || head.contains('_')).then_some(head);
+            let reason = errors.join("; ");
+            set("key", opt(&key));
+            set("value", none());
+            set("reason", s(&reason));
+            set("errors", list(errors));
+        }
+    }
+    err
+}
+
+/// A failed run as a `SimulationError`, with the program's message `scenario: error`.
+pub fn simulation_error(py: Python<'_>, scenario: &str, e: &SimError) -> PyErr {
+    let err = SimulationError::new_err(format!("{scenario}: {e}"));
+    let (kind, time) = match e {
+        SimError::Camera(_) => ("camera", None),
+        SimError::Controller { time, .. } => ("controller", Some(*time)),
+        SimError::Planner(_) => ("planner", None),
+        SimError::Write(_) => ("write", None),
+        SimError::Interrupted { time } => ("interrupted", Some(*time)),
+    };
+    let v = err.value(py);
+    let _ = v.setattr("kind", kind);
+    let _ = v.setattr("time", time);
+    err
+}
+
+/// A solver error as a `SolverError`.
+pub fn solver_error(py: Python<'_>, e: &RustSolverError) -> PyErr {
+    let err = SolverError::new_err(e.to_string());
+    let kind = format!("{e:?}");
+    let kind = kind
+        .split(|c: char| !c.is_alphanumeric())
+        .next()
+        .unwrap_or_default()
+        .to_string();
+    let _ = err.value(py).setattr("kind", kind);
+    err
+}
+
+/// A panic caught at the boundary (a bug): a `RuntimeError` with its message rather than
+/// PyO3's `PanicException`, which is not an `Exception`.
+pub fn internal_error(what: &str, payload: Box<dyn std::any::Any + Send>) -> PyErr {
+    let msg = payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into());
+    PyRuntimeError::new_err(format!(
+        "internal error in {what} (a bug in pvfc, please report it): {msg}"
+    ))
+}

@@ -1,0 +1,235 @@
+//! Running scenarios: one run with its time series as one NumPy table, and the paper's
+//! reproduction written to a folder.
+//!
+//! Both run with the interpreter released (other Python threads go on) and look at
+//! Python's signal handlers every few milliseconds, so Ctrl-C stops a run with
+//! `KeyboardInterrupt` as it stops the `pvfc` program, leaving no file behind.
+
+use std::cell::{Cell, RefCell};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use pvfc_sim::output::{Staging, check_destination};
+use pvfc_sim::record::{Sample, csv_header};
+use pvfc_sim::reproduce::reproduce as rust_reproduce;
+use pvfc_sim::simulator::{Recording, SimError, run_recorded};
+use pvfc_sim::{Overrides, Scenario};
+
+use crate::errors::{internal_error, scenario_error, simulation_error};
+use crate::scenario::{BUILTIN, PyScenario};
+
+/// Periods between two looks at Python's signal handlers (a few milliseconds of run).
+const SIGNAL_EVERY: usize = 256;
+
+/// A `stop` closure for a run: every `SIGNAL_EVERY` calls it attaches to the interpreter
+/// and runs the signal handlers; an exception they raise (KeyboardInterrupt) stops the run
+/// and is kept to be raised afterwards.
+struct SignalWatch {
+    calls: Cell<usize>,
+    raised: RefCell<Option<PyErr>>,
+}
+
+impl SignalWatch {
+    fn new() -> Self {
+        Self {
+            calls: Cell::new(0),
+            raised: RefCell::new(None),
+        }
+    }
+
+    fn stop(&self) -> bool {
+        if self.raised.borrow().is_some() {
+            return true;
+        }
+        let n = self.calls.get() + 1;
+        self.calls.set(n);
+        if !n.is_multiple_of(SIGNAL_EVERY) {
+            return false;
+        }
+        match Python::attach(|py| py.check_signals()) {
+            Ok(()) => false,
+            Err(e) => {
+                *self.raised.borrow_mut() = Some(e);
+                true
+            }
+        }
+    }
+}
+
+/// Runs `f` with the interpreter released and a panic turned into an error value.
+fn detached<T: Send>(
+    py: Python<'_>,
+    what: &str,
+    f: impl FnOnce(&SignalWatch) -> T + Send,
+) -> PyResult<(T, Option<PyErr>)> {
+    py.detach(|| {
+        let watch = SignalWatch::new();
+        let out = catch_unwind(AssertUnwindSafe(|| f(&watch)));
+        let raised = watch.raised.into_inner();
+        out.map(|v| (v, raised))
+    })
+    .map_err(|p| internal_error(what, p))
+}
+
+/// `json.loads` of a serde serialisation: the same dict a reader of the program's
+/// `summary.json` gets.
+fn json_to_py<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(v)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error (summary to JSON): {e}")))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// Runs a checked scenario; returns the pieces `pvfc.SimulationResult` is built from.
+#[pyfunction]
+#[pyo3(signature = (scenario, keep_every = 1))]
+pub fn run<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyScenario>,
+    keep_every: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    if keep_every == 0 {
+        return Err(PyValueError::new_err("keep_every must be at least 1"));
+    }
+    let sc: Scenario = scenario.borrow().checked.clone();
+    let (result, raised) = detached(py, "simulate", |watch| {
+        let stop = || watch.stop();
+        let recording = Recording {
+            csv: None,
+            keep_every,
+            stop: &stop,
+        };
+        run_recorded(&sc, recording, &mut |_| {})
+    })?;
+    let r = match result {
+        Ok(r) => r,
+        Err(SimError::Interrupted { .. }) if raised.is_some() => {
+            return Err(raised.unwrap_or_else(|| PyRuntimeError::new_err("interrupted")));
+        }
+        Err(e) => return Err(simulation_error(py, &sc.name, &e)),
+    };
+
+    let out = PyDict::new(py);
+    out.set_item("summary", json_to_py(py, &r.summary)?)?;
+    // The samples as one (periods, columns) table in CSV column order; the blocks say
+    // which columns are which signal.
+    let first = r.samples.first().copied().unwrap_or_default();
+    let blocks = first.blocks();
+    let width: usize = blocks.iter().map(|(_, b)| b.len()).sum();
+    let columns: Vec<String> = csv_header()
+        .trim_end()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    if columns.len() != width {
+        return Err(PyRuntimeError::new_err(format!(
+            "internal error: {} CSV columns but {width} sample values",
+            columns.len()
+        )));
+    }
+    let mut values = Vec::with_capacity(r.samples.len() * width);
+    for s in &r.samples {
+        values.extend(s.blocks().iter().flat_map(|(_, b)| b.iter().copied()));
+    }
+    let table = PyArray1::from_vec(py, values).reshape([r.samples.len(), width])?;
+    out.set_item("table", table)?;
+    out.set_item("columns", columns)?;
+    let mut start = 0;
+    let spans = PyList::empty(py);
+    for (name, b) in blocks {
+        spans.append((name, start, b.len()))?;
+        start += b.len();
+    }
+    out.set_item("blocks", spans)?;
+    out.set_item("f_final", PyArray1::from_slice(py, r.f_final.as_slice()))?;
+    let fov = sc.camera.fov();
+    out.set_item("fov", (fov.x_min, fov.x_max, fov.y_min, fov.y_max))?;
+    out.set_item("dt", sc.dt)?;
+    out.set_item("name", sc.name.clone())?;
+    out.set_item("warnings", sc.warnings.clone())?;
+    Ok(out)
+}
+
+/// Checks that the blocks of a sample still cover the CSV header (used by the tests).
+#[pyfunction]
+pub fn _sample_blocks() -> Vec<(String, usize)> {
+    Sample::default()
+        .blocks()
+        .iter()
+        .map(|(n, b)| (n.to_string(), b.len()))
+        .collect()
+}
+
+/// The four files `pvfc reproduce` runs: from `dir`, or the compiled-in copies.
+fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<Scenario>> {
+    BUILTIN
+        .iter()
+        .map(|(name, text)| match dir {
+            Some(d) => Scenario::load(&d.join(format!("{name}.toml")), &Overrides::default()),
+            None => Scenario::from_toml(
+                text,
+                &format!("scenarios/{name}.toml"),
+                &Overrides::default(),
+            ),
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| scenario_error(py, e, false))
+}
+
+/// Runs every comparison of the paper and writes the program's output set into `out`
+/// (atomically: the folder holds its old contents or the complete new set).
+#[pyfunction]
+#[pyo3(signature = (out, scenarios = None))]
+pub fn reproduce<'py>(
+    py: Python<'py>,
+    out: PathBuf,
+    scenarios: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    check_destination(&out).map_err(|m| PyValueError::new_err(m.replacen("--out ", "out ", 1)))?;
+    let dir = scenarios.or_else(|| {
+        let local = PathBuf::from("scenarios");
+        local
+            .join("paper-simulation.toml")
+            .is_file()
+            .then_some(local)
+    });
+    let inputs = reproduce_inputs(py, dir.as_deref())?;
+    let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(inputs)
+        .map_err(|_| PyRuntimeError::new_err("internal error: four scenarios expected"))?;
+    let warnings: Vec<String> = [&sim, &exp, &cop, &hyb]
+        .iter()
+        .flat_map(|s| s.warnings.iter().cloned())
+        .collect();
+    let coplanar = [cop, hyb];
+    let (result, raised) = detached(py, "reproduce", |watch| {
+        let stop = || watch.stop();
+        rust_reproduce(&sim, &exp, &coplanar, &stop, &mut |_| {})
+    })?;
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    let rep = result.map_err(|e| crate::errors::SimulationError::new_err(e.to_string()))?;
+    let written = {
+        let staging = Staging::new(&out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        staging
+            .write_all(&rep.files)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        staging
+            .commit()
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?
+    };
+    let d = PyDict::new(py);
+    d.set_item("table1", rep.table1.clone())?;
+    d.set_item("table2", rep.table2.clone())?;
+    d.set_item("summaries", json_to_py(py, &rep.summaries)?)?;
+    let names: Vec<String> = rep.files.iter().map(|(n, _)| n.clone()).collect();
+    d.set_item("files", names)?;
+    d.set_item("written", written)?;
+    d.set_item("out", std::path::absolute(&out).unwrap_or(out))?;
+    d.set_item("warnings", warnings)?;
+    Ok(d)
+}

@@ -1,0 +1,603 @@
+//! `pvfc.Scenario` and its sections: a scenario file as its TOML document, edited by key
+//! path and checked after every edit by the simulator's own loader.
+//!
+//! The document is the serde types' serialisation (`ScenarioFile` -> TOML table), so the
+//! keys, their types and their checks are the schema's and nothing is mirrored here. An
+//! edit is applied to a copy of the document, which is written out as TOML text and loaded
+//! by `Scenario::from_toml` exactly as the `pvfc` program loads a file: the same parse, the
+//! same type and range checks, the same problem checks and the same one-line errors (with
+//! no line and column, which would point into the regenerated text). Only a document that
+//! passes replaces the old one, so a `Scenario` object is always runnable.
+
+use std::path::PathBuf;
+
+use pyo3::exceptions::{PyAttributeError, PyKeyError, PyRuntimeError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use pvfc_sim::scenario::{ScenarioFile, read_text};
+use pvfc_sim::{Overrides, Scenario, ScenarioError as RustScenarioError};
+
+use crate::convert::{self, Step};
+use crate::errors::scenario_error;
+
+/// The shipped scenario files, compiled in so that `pvfc.builtin_scenario` and
+/// `pvfc.reproduce` work wherever the package is installed.
+pub const BUILTIN: [(&str, &str); 4] = [
+    (
+        "paper-simulation",
+        include_str!("../../scenarios/paper-simulation.toml"),
+    ),
+    (
+        "paper-experiment",
+        include_str!("../../scenarios/paper-experiment.toml"),
+    ),
+    (
+        "coplanar-square",
+        include_str!("../../scenarios/coplanar-square.toml"),
+    ),
+    (
+        "coplanar-square-hybrid",
+        include_str!("../../scenarios/coplanar-square-hybrid.toml"),
+    ),
+];
+
+fn internal(what: &str, e: impl std::fmt::Display) -> PyErr {
+    PyRuntimeError::new_err(format!("internal error ({what}): {e}"))
+}
+
+/// Loads checked scenario text: the checked scenario and the canonical document.
+fn check_text(
+    py: Python<'_>,
+    text: &str,
+    label: &str,
+    from_python: bool,
+) -> PyResult<(Scenario, toml::Table)> {
+    let checked = Scenario::from_toml(text, label, &Overrides::default())
+        .map_err(|e| scenario_error(py, e, from_python))?;
+    let file: ScenarioFile =
+        toml::from_str(text).map_err(|e| internal("re-reading a checked scenario", e))?;
+    let doc = toml::Table::try_from(&file).map_err(|e| internal("serialising a scenario", e))?;
+    Ok((checked, doc))
+}
+
+/// A scenario: every parameter of a run, by the scenario file's key names.
+///
+/// Read and change values as attributes (`sc.rhc.horizon = 0.4`, `sc.weights.rho`) or by
+/// dotted key (`sc["rhc.horizon"] = 0.4`, `sc["camera.points[1]"]`); tables are returned as
+/// live `Section` views, other values as plain Python values (lists for arrays). Every
+/// change is checked at once, with the `pvfc` program's checks and messages, and a change
+/// that fails (`pvfc.ScenarioError`, a `ValueError`) leaves the scenario as it was; use
+/// `update({...})` for changes that are only valid together. Assigning `None` omits an
+/// optional key (e.g. `sc.sensor.frame_rate = None`).
+#[pyclass(module = "pvfc", name = "Scenario")]
+pub struct PyScenario {
+    label: String,
+    doc: toml::Table,
+    /// The checked scenario the simulator runs.
+    pub checked: Scenario,
+}
+
+impl PyScenario {
+    fn from_text(py: Python<'_>, text: &str, label: &str, from_python: bool) -> PyResult<Self> {
+        let (checked, doc) = check_text(py, text, label, from_python)?;
+        Ok(Self {
+            label: label.to_string(),
+            doc,
+            checked,
+        })
+    }
+
+    /// Applies edits `(key, value or None)` together, or none of them.
+    fn apply(&mut self, py: Python<'_>, edits: Vec<(String, Option<toml::Value>)>) -> PyResult<()> {
+        let mut doc = self.doc.clone();
+        for (key, value) in edits {
+            let steps = convert::parse_path(&key)?;
+            convert::set(&mut doc, &steps, value).map_err(|reason| {
+                scenario_error(
+                    py,
+                    RustScenarioError::Key {
+                        path: self.label.clone(),
+                        at: None,
+                        key: Some(key.clone()),
+                        value: None,
+                        reason,
+                    },
+                    true,
+                )
+            })?;
+        }
+        let text = toml::to_string(&doc).map_err(|e| internal("writing a scenario", e))?;
+        let (checked, doc) = check_text(py, &text, &self.label, true)?;
+        self.doc = doc;
+        self.checked = checked;
+        Ok(())
+    }
+
+    /// Whether `steps` (absent from the document) is a key of the schema: an optional key
+    /// left out. Answered by the loader itself: with a placeholder value there, an unknown
+    /// key is reported as `unknown field`, a known one as something else.
+    fn schema_has(&self, steps: &[Step]) -> bool {
+        if steps.iter().any(|s| matches!(s, Step::Index(_))) {
+            return false;
+        }
+        let mut doc = self.doc.clone();
+        if convert::set(
+            &mut doc,
+            steps,
+            Some(toml::Value::Table(toml::Table::new())),
+        )
+        .is_err()
+        {
+            return false;
+        }
+        let Ok(text) = toml::to_string(&doc) else {
+            return false;
+        };
+        let key = convert::describe(steps);
+        let unknown = matches!(
+            Scenario::from_toml(&text, "", &Overrides::default()),
+            Err(RustScenarioError::Key { key: Some(k), reason, .. })
+                if reason.starts_with("unknown field")
+                    && (key == k || key.starts_with(&format!("{k}.")))
+        );
+        !unknown
+    }
+
+    /// The schema's key names of the table at `prefix` (`""`: the top level), in schema
+    /// order: the list the loader's "unknown field" message gives.
+    fn schema_keys(&self, prefix: &str) -> Vec<String> {
+        let probe = "__pvfc_probe__";
+        let key = if prefix.is_empty() {
+            probe.to_string()
+        } else {
+            format!("{prefix}.{probe}")
+        };
+        let mut doc = self.doc.clone();
+        let Ok(steps) = convert::parse_path(&key) else {
+            return Vec::new();
+        };
+        if convert::set(&mut doc, &steps, Some(toml::Value::Boolean(true))).is_err() {
+            return Vec::new();
+        }
+        let Ok(text) = toml::to_string(&doc) else {
+            return Vec::new();
+        };
+        match Scenario::from_toml(&text, "", &Overrides::default()) {
+            Err(RustScenarioError::Key { reason, .. }) if reason.starts_with("unknown field") => {
+                let expected = reason.split_once("expected").map_or("", |(_, r)| r);
+                expected
+                    .split('`')
+                    .skip(1)
+                    .step_by(2)
+                    .map(str::to_string)
+                    .collect()
+            }
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// What a key path holds.
+enum Found<'py> {
+    /// A table: a live section.
+    Table(String),
+    /// Any other value, converted.
+    Value(Bound<'py, PyAny>),
+    /// An optional key of the schema, omitted.
+    Omitted,
+}
+
+fn lookup<'py>(slf: &Bound<'py, PyScenario>, key: &str) -> PyResult<Found<'py>> {
+    let py = slf.py();
+    let steps = convert::parse_path(key)?;
+    let this = slf.borrow();
+    match convert::get(&this.doc, &steps) {
+        Some(toml::Value::Table(_)) => Ok(Found::Table(convert::describe(&steps))),
+        Some(v) => Ok(Found::Value(convert::to_py(py, v)?)),
+        None if this.schema_has(&steps) => Ok(Found::Omitted),
+        None => Err(PyKeyError::new_err(format!(
+            "`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)"
+        ))),
+    }
+}
+
+fn found_to_py<'py>(
+    slf: &Bound<'py, PyScenario>,
+    found: Found<'py>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = slf.py();
+    Ok(match found {
+        Found::Table(prefix) => Bound::new(
+            py,
+            Section {
+                scenario: slf.clone().unbind(),
+                prefix,
+            },
+        )?
+        .into_any(),
+        Found::Value(v) => v,
+        Found::Omitted => py.None().into_bound(py),
+    })
+}
+
+fn get_item<'py>(slf: &Bound<'py, PyScenario>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+    let found = lookup(slf, key)?;
+    found_to_py(slf, found)
+}
+
+fn get_attr<'py>(
+    slf: &Bound<'py, PyScenario>,
+    key: &str,
+    name: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    if name.starts_with('_') {
+        return Err(PyAttributeError::new_err(name.to_string()));
+    }
+    match lookup(slf, key) {
+        Ok(found) => found_to_py(slf, found),
+        Err(e) if e.is_instance_of::<PyKeyError>(slf.py()) => Err(PyAttributeError::new_err(
+            format!("`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)"),
+        )),
+        Err(e) => Err(e),
+    }
+}
+
+fn set_item(slf: &Bound<'_, PyScenario>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    let v = convert::from_py(value, key)?;
+    slf.borrow_mut().apply(slf.py(), vec![(key.to_string(), v)])
+}
+
+fn join(prefix: &str, key: &str) -> String {
+    if prefix.is_empty() {
+        key.to_string()
+    } else {
+        format!("{prefix}.{key}")
+    }
+}
+
+#[pymethods]
+impl PyScenario {
+    /// Reads and checks a scenario file, as `pvfc simulate FILE` does.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let label = path.display().to_string();
+        let text = read_text(&path).map_err(|e| scenario_error(py, e, false))?;
+        Self::from_text(py, &text, &label, false)
+    }
+
+    /// Parses and checks scenario text; `label` names it in errors.
+    #[staticmethod]
+    #[pyo3(signature = (text, label = "<string>"))]
+    fn from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<Self> {
+        Self::from_text(py, text, label, false)
+    }
+
+    /// Builds a scenario from a nested dict of the file's tables (as `to_dict()` returns).
+    #[staticmethod]
+    #[pyo3(signature = (data, label = "<dict>"))]
+    fn from_dict(py: Python<'_>, data: &Bound<'_, PyAny>, label: &str) -> PyResult<Self> {
+        let Some(toml::Value::Table(t)) = convert::from_py(data, "scenario")? else {
+            return Err(PyTypeError::new_err("a scenario is a dict of tables"));
+        };
+        let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
+        Self::from_text(py, &text, label, true)
+    }
+
+    /// Where the scenario came from (its file's path, or the label given).
+    #[getter]
+    fn path(&self) -> &str {
+        &self.label
+    }
+
+    /// Warnings of the problem checks (outside a theorem's assumptions, but runnable), as
+    /// the `pvfc` program prints them.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.checked.warnings.clone()
+    }
+
+    /// Number of control periods a run has.
+    #[getter]
+    fn steps(&self) -> usize {
+        self.checked.steps()
+    }
+
+    fn __getattr__<'py>(slf: &Bound<'py, Self>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        get_attr(slf, name, name)
+    }
+
+    fn __setattr__(slf: &Bound<'_, Self>, name: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        set_item(slf, name, value)
+    }
+
+    fn __delattr__(slf: &Bound<'_, Self>, name: &str) -> PyResult<()> {
+        slf.borrow_mut()
+            .apply(slf.py(), vec![(name.to_string(), None)])
+    }
+
+    fn __getitem__<'py>(slf: &Bound<'py, Self>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+        get_item(slf, key)
+    }
+
+    fn __setitem__(slf: &Bound<'_, Self>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        set_item(slf, key, value)
+    }
+
+    fn __delitem__(slf: &Bound<'_, Self>, key: &str) -> PyResult<()> {
+        slf.borrow_mut()
+            .apply(slf.py(), vec![(key.to_string(), None)])
+    }
+
+    fn __contains__(&self, key: &str) -> PyResult<bool> {
+        let steps = convert::parse_path(key)?;
+        Ok(convert::get(&self.doc, &steps).is_some())
+    }
+
+    /// The value at a dotted key, or `default` when it is omitted or not a key.
+    #[pyo3(signature = (key, default = None))]
+    fn get<'py>(
+        slf: &Bound<'py, Self>,
+        key: &str,
+        default: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        let default = || default.clone().unwrap_or_else(|| py.None().into_bound(py));
+        match lookup(slf, key) {
+            Ok(Found::Omitted) => Ok(default()),
+            Ok(found) => found_to_py(slf, found),
+            Err(e) if e.is_instance_of::<PyKeyError>(py) => Ok(default()),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Changes several keys at once, checked together: `{"time.dt": 0.001, ...}`.
+    #[pyo3(signature = (changes = None, **kwargs))]
+    fn update(
+        slf: &Bound<'_, Self>,
+        changes: Option<&Bound<'_, PyAny>>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<()> {
+        let mut edits = Vec::new();
+        let mut add = |mapping: &Bound<'_, PyAny>| -> PyResult<()> {
+            let items = if let Ok(d) = mapping.cast::<PyDict>() {
+                d.items().into_any()
+            } else {
+                mapping.call_method0("items")?
+            };
+            for pair in items.try_iter()? {
+                let (k, v): (String, Bound<'_, PyAny>) = pair?.extract()?;
+                let value = convert::from_py(&v, &k)?;
+                edits.push((k, value));
+            }
+            Ok(())
+        };
+        if let Some(c) = changes {
+            add(c)?;
+        }
+        if let Some(k) = kwargs {
+            add(k.as_any())?;
+        }
+        slf.borrow_mut().apply(slf.py(), edits)
+    }
+
+    /// The whole scenario as a nested dict of the file's tables (a copy).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        convert::table_to_py(py, &self.doc)
+    }
+
+    /// The scenario as TOML text (the file's keys and values; comments are not kept).
+    fn to_toml(&self) -> PyResult<String> {
+        toml::to_string(&self.doc).map_err(|e| internal("writing a scenario", e))
+    }
+
+    /// The top-level keys present (tables and values).
+    fn keys(&self) -> Vec<String> {
+        self.doc.keys().cloned().collect()
+    }
+
+    /// An independent copy.
+    fn copy(&self) -> Self {
+        Self {
+            label: self.label.clone(),
+            doc: self.doc.clone(),
+            checked: self.checked.clone(),
+        }
+    }
+
+    fn __copy__(&self) -> Self {
+        self.copy()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.copy()
+    }
+
+    /// Pickles as its TOML text and label (for multiprocessing).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let rebuild = py.import("pvfc")?.getattr("_scenario_from_toml")?;
+        let args = (self.to_toml()?, self.label.clone());
+        PyTuple::new(py, [rebuild, args.into_pyobject(py)?.into_any()])
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PyScenario>()
+            .is_ok_and(|o| o.borrow().doc == self.doc)
+    }
+
+    fn __dir__(&self) -> Vec<String> {
+        let mut names = self.schema_keys("");
+        for extra in [
+            "copy",
+            "from_dict",
+            "from_toml",
+            "get",
+            "keys",
+            "load",
+            "path",
+            "steps",
+            "to_dict",
+            "to_toml",
+            "update",
+            "warnings",
+        ] {
+            names.push(extra.to_string());
+        }
+        names
+    }
+
+    fn __repr__(&self) -> String {
+        let name = self
+            .doc
+            .get("name")
+            .and_then(toml::Value::as_str)
+            .unwrap_or("?");
+        format!("<pvfc.Scenario {name:?} from {}>", self.label)
+    }
+}
+
+/// A table of a scenario (`sc.rhc`, `sc.camera.fov`): a live view, reading and writing the
+/// scenario it came from by the same rules.
+#[pyclass(module = "pvfc", name = "Section", frozen)]
+pub struct Section {
+    scenario: Py<PyScenario>,
+    prefix: String,
+}
+
+impl Section {
+    fn bound<'py>(&self, py: Python<'py>) -> &Bound<'py, PyScenario> {
+        self.scenario.bind(py)
+    }
+
+    fn table(&self, py: Python<'_>) -> PyResult<toml::Table> {
+        let sc = self.bound(py).borrow();
+        let steps = convert::parse_path(&self.prefix)?;
+        match convert::get(&sc.doc, &steps) {
+            Some(toml::Value::Table(t)) => Ok(t.clone()),
+            _ => Err(PyKeyError::new_err(format!(
+                "`{}` is no longer a table of the scenario",
+                self.prefix
+            ))),
+        }
+    }
+}
+
+#[pymethods]
+impl Section {
+    fn __getattr__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        get_attr(self.bound(py), &join(&self.prefix, name), name)
+    }
+
+    fn __setattr__(&self, py: Python<'_>, name: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        set_item(self.bound(py), &join(&self.prefix, name), value)
+    }
+
+    fn __delattr__(&self, py: Python<'_>, name: &str) -> PyResult<()> {
+        let sc = self.bound(py);
+        sc.borrow_mut()
+            .apply(py, vec![(join(&self.prefix, name), None)])
+    }
+
+    fn __getitem__<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+        get_item(self.bound(py), &join(&self.prefix, key))
+    }
+
+    fn __setitem__(&self, py: Python<'_>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        set_item(self.bound(py), &join(&self.prefix, key), value)
+    }
+
+    fn __delitem__(&self, py: Python<'_>, key: &str) -> PyResult<()> {
+        let sc = self.bound(py);
+        sc.borrow_mut()
+            .apply(py, vec![(join(&self.prefix, key), None)])
+    }
+
+    fn __contains__(&self, py: Python<'_>, key: &str) -> PyResult<bool> {
+        Ok(self.table(py)?.contains_key(key))
+    }
+
+    fn __len__(&self, py: Python<'_>) -> PyResult<usize> {
+        Ok(self.table(py)?.len())
+    }
+
+    fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        PyList::new(py, self.table(py)?.keys())?
+            .try_iter()
+            .map(Bound::into_any)
+    }
+
+    /// The keys present in this table.
+    fn keys(&self, py: Python<'_>) -> PyResult<Vec<String>> {
+        Ok(self.table(py)?.keys().cloned().collect())
+    }
+
+    /// `(key, value)` pairs of this table (values as plain Python values, tables as dicts).
+    fn items<'py>(&self, py: Python<'py>) -> PyResult<Vec<(String, Bound<'py, PyAny>)>> {
+        self.table(py)?
+            .iter()
+            .map(|(k, v)| Ok((k.clone(), convert::to_py(py, v)?)))
+            .collect()
+    }
+
+    /// The value of a key of this table, or `default`.
+    #[pyo3(signature = (key, default = None))]
+    fn get<'py>(
+        &self,
+        py: Python<'py>,
+        key: &str,
+        default: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        PyScenario::get(self.bound(py), &join(&self.prefix, key), default)
+    }
+
+    /// This table as a dict (a copy).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        convert::table_to_py(py, &self.table(py)?)
+    }
+
+    fn __eq__(&self, py: Python<'_>, other: &Bound<'_, PyAny>) -> PyResult<bool> {
+        let mine = self.to_dict(py)?;
+        if let Ok(o) = other.cast::<Section>() {
+            return mine.eq(o.get().to_dict(py)?);
+        }
+        if other.is_instance_of::<PyDict>() {
+            return mine.eq(other);
+        }
+        Ok(false)
+    }
+
+    fn __dir__(&self, py: Python<'_>) -> Vec<String> {
+        let mut names = self.bound(py).borrow().schema_keys(&self.prefix);
+        for extra in ["get", "items", "keys", "to_dict"] {
+            names.push(extra.to_string());
+        }
+        names
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!(
+            "<pvfc.Section {}: {}>",
+            self.prefix,
+            self.to_dict(py)?.repr()?
+        ))
+    }
+}
+
+/// Rebuilds a pickled scenario.
+#[pyfunction]
+pub fn _scenario_from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<PyScenario> {
+    PyScenario::from_text(py, text, label, true)
+}
+
+/// One of the shipped scenario files, compiled into the package.
+#[pyfunction]
+pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<PyScenario> {
+    let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+        PyKeyError::new_err(format!(
+            "no built-in scenario `{name}`; there are {}",
+            BUILTIN.map(|(n, _)| n).join(", ")
+        ))
+    })?;
+    PyScenario::from_text(py, text, &format!("scenarios/{name}.toml"), false)
+}

@@ -1,0 +1,160 @@
+"""The controller object against the Rust solver, its status, reset and errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import pvfc
+from conftest import PAPER
+
+C = math.sqrt(0.5)
+# The paper's simulation start (README): g_ec 0.66 m and a quarter turn away, exact estimate.
+X0 = [0.51, -0.42, 0.0, C, 0.0, 0.0, -C, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+
+
+@pytest.fixture(scope="module")
+def paper() -> pvfc.Scenario:
+    return pvfc.load_scenario(PAPER)
+
+
+@pytest.fixture(scope="module")
+def weights(paper) -> dict:
+    return paper.weights.to_dict()
+
+
+def test_model_layout() -> None:
+    assert (pvfc.NX, pvfc.NU) == (14, 12)
+    assert len(pvfc.STATE_NAMES) == 14 and len(pvfc.INPUT_NAMES) == 12
+    assert len(pvfc.PARAMETER_NAMES) == pvfc.NP
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [{"horizon": 0.04}, {"horizon": 1.0, "shooting": "multiple", "n": 5}, {"horizon": 0.4, "alpha": 0.0}],
+    ids=["paper", "multiple-shooting", "fixed-horizon"],
+)
+def test_inputs_equal_the_rust_solver_on_the_same_states(weights, settings) -> None:
+    """A Rust-only loop (the README's example) records the states it fed the solver and the
+    inputs it got; the Python object, fed the same states, returns the same inputs bit for
+    bit."""
+    dt = 0.002
+    ts, xs, us = pvfc._native._reference_loop(weights, settings, dt, X0, 300)
+    ctl = pvfc.Controller(weights, settings, dt)
+    got = np.array([ctl.update(t, x) for t, x in zip(ts, xs)])
+    assert got.shape == (300, 12) and got.dtype == np.float64
+    np.testing.assert_array_equal(got, us)
+    # The loop closes the error, so the comparison is of a working controller.
+    assert np.linalg.norm(xs[-1, :3]) < 0.6 * np.linalg.norm(xs[0, :3])
+
+
+def test_from_scenario_is_the_scenarios_controller(paper, weights) -> None:
+    a = pvfc.Controller.from_scenario(paper)
+    b = pvfc.Controller(weights, paper.rhc.to_dict(), paper.time.dt)
+    assert a.settings == b.settings == paper.rhc.to_dict()
+    assert a.weights == weights and a.dt == 0.002
+    for k in range(50):
+        np.testing.assert_array_equal(a.update(k * 0.002, X0), b.update(k * 0.002, X0))
+
+
+def test_status_reset_and_solution(weights) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    assert ctl.status is None and ctl.start_report is None and not ctl.initialized
+    np.testing.assert_array_equal(ctl.u0, np.zeros(12))
+    u_first = ctl.update(0.0, np.array(X0))
+    s = ctl.status
+    assert s is not None and s.t == 0.0 and s.optimality < 1e-6 and s.gmres_iterations >= 0
+    r = ctl.start_report
+    assert r["method"] == "minimize" and r["is_minimum"] and r["residual"] <= 1e-10
+    assert ctl.solution.shape == (10, 12)
+    np.testing.assert_array_equal(ctl.solution[0], u_first)
+    np.testing.assert_array_equal(ctl.u0, u_first)
+    ctl.update(0.002, X0)
+    assert ctl.status.t == 0.002 and ctl.status.horizon == pytest.approx(ctl.horizon_at(0.002))
+    ctl.reset()
+    assert ctl.status is None and not ctl.initialized
+    np.testing.assert_array_equal(ctl.update(0.0, X0), u_first)
+    # A copy continues independently.
+    twin = ctl.copy()
+    np.testing.assert_array_equal(twin.update(0.002, X0), ctl.update(0.002, X0))
+
+
+def test_bad_states_and_times(weights) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    with pytest.raises(ValueError, match="state has 12 components; the paper's model has 14"):
+        ctl.update(0.0, np.zeros(12))
+    zero_q = list(X0)
+    zero_q[3:7] = [0.0, 0.0, 0.0, 0.0]
+    with pytest.raises(pvfc.SolverError) as e:
+        ctl.update(0.0, zero_q)
+    assert e.value.kind == "InvalidState" and "quaternion" in str(e.value)
+    nan = list(X0)
+    nan[0] = float("nan")
+    with pytest.raises(pvfc.SolverError):
+        ctl.update(0.0, nan)
+    ctl.update(1.0, X0)
+    with pytest.raises(pvfc.SolverError, match="before the previous one") as e:
+        ctl.update(0.5, X0)
+    assert e.value.kind == "TimeWentBackwards"
+    assert isinstance(e.value, RuntimeError)
+
+
+def test_divergence_needs_a_reset(weights) -> None:
+    # |F| is 4e-16 after the start and 3e-2 at the next update (the same state held).
+    ctl = pvfc.Controller(weights, {"horizon": 0.04, "divergence_bound": 1e-3}, 0.002)
+    ctl.update(0.0, X0)
+    with pytest.raises(pvfc.SolverError, match="diverged at t = 0.002") as e:
+        ctl.update(0.002, X0)
+    assert e.value.kind == "Diverged"
+    with pytest.raises(pvfc.SolverError, match="reset") as e:
+        ctl.update(0.004, X0)
+    assert e.value.kind == "NeedsReset"
+    ctl.reset()
+    ctl.update(0.0, X0)
+    assert ctl.status.optimality < 1e-10
+
+
+def test_bad_weights_and_settings(weights) -> None:
+    with pytest.raises(ValueError, match=r"settings\.kmax = 0: must be at least 1"):
+        pvfc.Controller(weights, {"horizon": 0.04, "kmax": 0}, 0.002)
+    with pytest.raises(ValueError, match=r"settings\.horizon: missing"):
+        pvfc.Controller(weights, {}, 0.002)
+    with pytest.raises(ValueError, match=r"settings\.horizon = -1: must be finite and > 0"):
+        pvfc.Controller(weights, {"horizon": -1}, 0.002)
+    with pytest.raises(ValueError, match=r"dt = 0: must be finite and > 0"):
+        pvfc.Controller(weights, {"horizon": 0.04}, 0.0)
+    with pytest.raises(ValueError, match=r"settings\.bogus: unknown field `bogus`"):
+        pvfc.Controller(weights, {"horizon": 0.04, "bogus": 1}, 0.002)
+    with pytest.raises(ValueError, match=r"settings\.shooting: unknown variant `triple`"):
+        pvfc.Controller(weights, {"horizon": 0.04, "shooting": "triple"}, 0.002)
+    partial = dict(weights)
+    del partial["rho"]
+    with pytest.raises(ValueError, match=r"weights\.rho: missing"):
+        pvfc.Controller(partial, {"horizon": 0.04}, 0.002)
+    with pytest.raises(ValueError, match=r"weights\.r: invalid length 2"):
+        pvfc.Controller({**weights, "r": [1.0, 2.0]}, {"horizon": 0.04}, 0.002)
+    with pytest.raises(ValueError, match="not finite"):
+        pvfc.Controller({**weights, "rho": float("inf")}, {"horizon": 0.04}, 0.002)
+
+
+def test_weights_change_between_updates(weights) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    ctl.update(0.0, X0)
+    ctl.weights = {**weights, "rho": 2.0}
+    assert ctl.weights["rho"] == 2.0
+    ctl.update(0.002, X0)
+
+
+def test_pack_state() -> None:
+    x = pvfc.pack_state(np.eye(4), np.eye(4))
+    np.testing.assert_array_equal(x, [0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0])
+    g = np.eye(4)
+    g[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # a quarter turn about z
+    g[:3, 3] = [0.51, -0.42, 0.0]
+    np.testing.assert_allclose(pvfc.pack_state(g, np.eye(4))[:7], [0.51, -0.42, 0.0, C, 0.0, 0.0, C], atol=1e-15)
+    with pytest.raises(ValueError, match="not a rotation"):
+        pvfc.pack_state(2 * np.eye(4), np.eye(4))
+    with pytest.raises(ValueError, match="4 x 4"):
+        pvfc.pack_state(np.eye(3), np.eye(4))

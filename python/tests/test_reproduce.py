@@ -1,0 +1,43 @@
+"""`pvfc.reproduce` against `pvfc reproduce`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import pvfc
+from conftest import REPO, SCENARIOS, strip_timing_all
+
+
+def test_reproduce_writes_what_the_cli_writes(cli, tmp_path: Path, monkeypatch) -> None:
+    p = cli.run("reproduce", "--out", str(tmp_path / "cli"))
+    assert p.returncode == 0, p.stderr
+    monkeypatch.chdir(tmp_path)  # no ./scenarios here: the compiled-in copies are used
+    rep = pvfc.reproduce(tmp_path / "py")
+    assert Path(rep.out) == tmp_path / "py"
+    cli_files = sorted(f.name for f in (tmp_path / "cli").iterdir())
+    assert sorted(rep.files) == cli_files
+    assert sorted(f.name for f in (tmp_path / "py").iterdir()) == cli_files
+    for name in ("table1.md", "table2.md"):
+        assert (tmp_path / "py" / name).read_text() == (tmp_path / "cli" / name).read_text()
+    assert rep.table1 == (tmp_path / "cli" / "table1.md").read_text()
+    with open(tmp_path / "cli" / "summary.json") as f:
+        expected = json.load(f)
+    assert len(rep.summaries) == len(expected) == 20
+    assert strip_timing_all(rep.summaries) == strip_timing_all(expected)
+
+
+def test_reproduce_refuses_a_file_as_out(tmp_path: Path) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ValueError, match="exists and is not a folder"):
+        pvfc.reproduce(f)
+    assert f.read_text() == "x"
+
+
+def test_reproduce_reports_a_bad_scenario_folder(tmp_path: Path) -> None:
+    with pytest.raises(pvfc.ScenarioError, match="paper-simulation.toml: cannot read"):
+        pvfc.reproduce(tmp_path / "out", scenarios=tmp_path)
+    assert not (tmp_path / "out").exists()

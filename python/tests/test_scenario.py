@@ -1,0 +1,203 @@
+"""Scenarios: reading and changing values by their TOML key names, and the errors."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pvfc
+from conftest import PAPER, SCENARIOS, REPO
+
+LABEL = "scenarios/paper-simulation.toml"
+
+
+@pytest.fixture
+def sc(monkeypatch: pytest.MonkeyPatch) -> pvfc.Scenario:
+    monkeypatch.chdir(REPO)
+    return pvfc.load_scenario(LABEL)
+
+
+def flatten(table: dict, prefix: str = ""):
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            yield from flatten(v, key + ".")
+        else:
+            yield key, v
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.name)
+def test_every_key_of_every_file_reads_by_its_name(path: Path) -> None:
+    """The scenario object has exactly the file's keys, by the file's names, with its values:
+    nothing is mirrored by hand, so the two cannot drift."""
+    tomllib = pytest.importorskip("tomllib")
+    with open(path, "rb") as f:
+        written = tomllib.load(f)
+    sc = pvfc.load_scenario(path)
+    for key, value in flatten(written):
+        assert sc[key] == value, key
+        # The same by attribute, section by section.
+        obj = sc
+        for part in key.split("."):
+            obj = getattr(obj, part)
+        assert obj == value, key
+    # Beyond the file's keys, only those with a default in the schema (filled in).
+    extra = set(dict(flatten(sc.to_dict()))) - set(dict(flatten(written)))
+    assert extra <= {"planner.pose_weight", "plant.max_linear_speed", "plant.max_angular_speed"}
+
+
+def test_values_by_attribute_and_by_key(sc: pvfc.Scenario) -> None:
+    assert sc.name == "paper-simulation"
+    assert sc.rhc.horizon == 0.04 == sc["rhc.horizon"]
+    assert sc.weights.rho == 1.0
+    assert sc.weights.r[2] == 15.0
+    assert sc.camera.fov.x_max == 240.0 == sc["camera.fov"]["x_max"]
+    assert sc["camera.points[3]"] == [0.05, -0.05, 0.05]
+    assert sc["camera.points[3][2]"] == 0.05
+    assert sc.sensor.noise_std == 0.0
+    # Optional keys that the file omits read as None.
+    assert sc.sensor.frame_rate is None
+    assert sc.controller.passivity_gain is None
+    assert sc.plant.max_linear_speed == float("inf")  # a default of the schema
+    assert "frame_rate" in dir(sc.sensor)
+    assert {"rhc", "weights", "camera", "sensor"} <= set(dir(sc))
+    assert sc.steps == 750
+    assert sc.path == LABEL
+
+
+def test_changes_are_checked_and_kept(sc: pvfc.Scenario) -> None:
+    sc.rhc.horizon = 0.4
+    assert sc["rhc.horizon"] == 0.4
+    sc["weights.rho"] = 2
+    assert sc.weights.rho == 2.0 and isinstance(sc.weights.rho, float)
+    sc.sensor.noise_std = np.float64(0.5)
+    assert sc.sensor.noise_std == 0.5
+    sc.weights.r = np.full(12, 3.0)
+    assert sc.weights.r == [3.0] * 12
+    sc["camera.points[0]"] = (0.06, 0.05, 0.0)
+    assert sc.camera.points[0] == [0.06, 0.05, 0.0]
+    sc.sensor.frame_rate = 100
+    assert sc.sensor.frame_rate == 100.0
+    sc.sensor.frame_rate = None
+    assert sc.sensor.frame_rate is None
+    sc.controller.law = "passivity"
+    assert sc.controller.law == "passivity"
+    sc.update({"time.dt": 0.001, "rhc.zeta": 1000.0})
+    assert sc.time.dt == 0.001 and sc.steps == 1500
+
+
+def test_a_rejected_change_is_the_cli_message_and_changes_nothing(sc: pvfc.Scenario) -> None:
+    before = sc.to_toml()
+    with pytest.raises(pvfc.ScenarioError) as e:
+        sc.rhc.horizon = -1
+    assert str(e.value) == f"{LABEL}: rhc.horizon = -1: must be finite and > 0"
+    assert isinstance(e.value, ValueError)
+    assert (e.value.key, e.value.value, e.value.reason) == (
+        "rhc.horizon",
+        "-1",
+        "must be finite and > 0",
+    )
+    assert e.value.line is None and e.value.path == LABEL
+    assert sc.to_toml() == before
+
+    with pytest.raises(pvfc.ScenarioError, match=r"rhc\.n = 10\.5: invalid type: floating point `10\.5`, expected usize"):
+        sc.rhc.n = 10.5
+    with pytest.raises(pvfc.ScenarioError, match=r"sensor\.bogus: unknown field `bogus`, expected one of `noise_std`"):
+        sc.sensor.bogus = 1
+    with pytest.raises(pvfc.ScenarioError, match=r"weights\.r.*invalid length 3"):
+        sc.weights.r = [1.0, 2.0, 3.0]
+    with pytest.raises(pvfc.ScenarioError, match=r"weights\.r = .*13 elements where 12 are expected"):
+        sc.weights.r = [1.0] * 13
+    with pytest.raises(pvfc.ScenarioError, match=r'controller\.law = "mpc": unknown variant `mpc`, expected `passivity` or `rhc`'):
+        sc.controller.law = "mpc"
+    with pytest.raises(pvfc.ScenarioError, match=r"rhc\.horizon: missing"):
+        del sc.rhc.horizon
+    with pytest.raises(pvfc.ScenarioError, match=r"time\.duration = 1\.5: is 750\.5 control periods|time\.dt = 0\.001998"):
+        sc.time.dt = 0.001998
+    # A check across keys: the change is valid only with another one, so update() takes both.
+    with pytest.raises(pvfc.ScenarioError, match=r"sensor\.frame_rate = 1000: exceeds 1/time\.dt = 500"):
+        sc.sensor.frame_rate = 1000
+    sc.update({"sensor.frame_rate": 1000, "time.dt": 0.001, "rhc.zeta": 1000.0})
+    assert sc.sensor.frame_rate == 1000.0
+    with pytest.raises(pvfc.ScenarioError):
+        sc.update({"time.dt": 0.002, "rhc.horizon": 0.5})  # frame_rate is now too high
+    assert sc.time.dt == 0.001 and sc.rhc.horizon == 0.04
+
+
+def test_problem_checks_raise_with_every_error(sc: pvfc.Scenario) -> None:
+    with pytest.raises(pvfc.ScenarioError) as e:
+        sc.camera.points = [[0.05, 0.05, 0.0]]
+    assert e.value.errors and "camera.points" in str(e.value)
+    assert sc.camera.points[0] == [0.05, 0.05, 0.0] and len(sc.camera.points) == 4
+
+
+def test_unknown_keys_read_as_errors(sc: pvfc.Scenario) -> None:
+    with pytest.raises(AttributeError):
+        sc.sensor.bogus
+    with pytest.raises(KeyError):
+        sc["rhc.nope"]
+    with pytest.raises(KeyError):
+        sc["camera.points[9]"]
+    with pytest.raises(KeyError):
+        sc["rhc..horizon"]
+    assert sc.get("rhc.nope", 5) == 5
+    assert sc.get("sensor.frame_rate", 30) == 30
+
+
+def test_copies_round_trips_and_pickles(sc: pvfc.Scenario) -> None:
+    other = sc.copy()
+    other.rhc.horizon = 1.0
+    assert sc.rhc.horizon == 0.04
+    assert copy.deepcopy(sc) == sc
+    assert pvfc.Scenario.from_toml(sc.to_toml()) == sc
+    assert pvfc.Scenario.from_dict(sc.to_dict()) == sc
+    back = pickle.loads(pickle.dumps(other))
+    assert back == other and back.rhc.horizon == 1.0 and back.path == LABEL
+    assert sc.rhc == sc.rhc.to_dict() and sc.rhc != other.rhc
+
+
+def test_builtin_scenarios_equal_the_files() -> None:
+    assert sorted(pvfc.BUILTIN_SCENARIOS) == sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+    for name in pvfc.BUILTIN_SCENARIOS:
+        assert pvfc.builtin_scenario(name) == pvfc.load_scenario(SCENARIOS / f"{name}.toml")
+    with pytest.raises(KeyError, match="paper-simulation"):
+        pvfc.builtin_scenario("nope")
+
+
+# Edits of the paper's file, each rejected by the program; the package must say the same.
+BAD_FILES = {
+    "unknown-key": ("seed = 1\n", "seed = 1\nbogus = 2\n"),
+    "negative-horizon": ("horizon = 0.04 ", "horizon = -1 "),
+    "float-count": ("n = 10 ", "n = 10.0 "),
+    "missing-key": ("rho = 1.0\n", ""),
+    "long-array": ("intrinsics = [1000.0, 1000.0]", "intrinsics = [1000.0, 1000.0, 5.0]"),
+    "syntax": ("[time]", "[time"),
+    "whole-periods": ("duration = 1.5 ", "duration = 1.5003 "),
+    "validation": ("[0.05, -0.05, 0.05],", ""),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_files_fail_as_in_the_cli(cli, tmp_path: Path, case: str) -> None:
+    old, new = BAD_FILES[case]
+    text = PAPER.read_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    expected = cli.error("simulate", str(path), "--out", str(tmp_path / "out"))
+    with pytest.raises(pvfc.ScenarioError) as e:
+        pvfc.load_scenario(path)
+    assert str(e.value) == expected
+    if e.value.line is not None:
+        assert expected.startswith(f"{path}:{e.value.line}:{e.value.column}: ")
+
+
+def test_unreadable_files(tmp_path: Path) -> None:
+    with pytest.raises(pvfc.ScenarioError, match="cannot read"):
+        pvfc.load_scenario(tmp_path / "missing.toml")
+    with pytest.raises(pvfc.ScenarioError, match="not a regular file"):
+        pvfc.load_scenario(tmp_path)

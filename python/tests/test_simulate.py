@@ -1,0 +1,197 @@
+"""Simulation from Python against the `pvfc` program, shapes and units, run errors."""
+
+from __future__ import annotations
+
+import _thread
+import math
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pvfc
+from conftest import PAPER, REPO, strip_timing
+
+
+@pytest.fixture(scope="module")
+def paper() -> pvfc.Scenario:
+    return pvfc.load_scenario(PAPER)
+
+
+@pytest.fixture(scope="module")
+def run(paper: pvfc.Scenario) -> pvfc.SimulationResult:
+    return pvfc.simulate(paper)
+
+
+def read_csv(path: Path):
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return header, data
+
+
+@pytest.mark.parametrize(
+    "flags",
+    [(), ("--planner", "off"), ("--controller", "passivity"), ("--horizon", "0.4", "--planner", "off")],
+    ids=["paper", "constant-target", "passivity", "T0.4-constant"],
+)
+def test_summary_and_time_series_equal_the_cli(cli, tmp_path: Path, paper, flags) -> None:
+    """The same numbers as `pvfc simulate`, to the last bit, update times aside."""
+    expected = cli.simulate(PAPER, tmp_path, *flags)
+    kwargs = {}
+    it = iter(flags)
+    for flag, value in zip(it, it):
+        name = flag.lstrip("-")
+        kwargs[name] = float(value) if name == "horizon" else value
+    r = pvfc.simulate(paper, **kwargs)
+    assert strip_timing(r.summary) == strip_timing(expected)
+    header, data = read_csv(tmp_path / "timeseries.csv")
+    assert r.column_names == header
+    assert r.table.shape == data.shape
+    for i, name in enumerate(header):
+        if name != "update_us":
+            np.testing.assert_array_equal(r.column(name), data[:, i], err_msg=name)
+
+
+def test_the_readme_command_prints_the_cli_cost(cli, tmp_path: Path) -> None:
+    expected = cli.simulate(PAPER, tmp_path)["cost_final"]
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import pvfc; print(pvfc.simulate(pvfc.load_scenario("
+            "'scenarios/paper-simulation.toml')).summary['cost_final'])",
+        ],
+        cwd=str(REPO),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    assert out == repr(expected)
+
+
+def test_shapes_and_units(paper: pvfc.Scenario, run: pvfc.SimulationResult) -> None:
+    k, n = paper.steps, pvfc.N_POINTS
+    assert k == 750 and n == 4
+    for name in ("t", "x_norm", "residual", "update_us", "phi"):
+        assert getattr(run, name).shape == (k,), name
+    for name, width in (("x", 12), ("x_est", 12), ("u", 12), ("v_wc", 6), ("v_applied", 6),
+                        ("g_cd", 6), ("g_bar", 6), ("g_co", 6), ("e_f", 6)):
+        assert getattr(run, name).shape == (k, width), name
+    assert run.f.shape == run.f_meas.shape == (k, n, 2)
+    assert run.f_final.shape == (n, 2)
+    assert run.table.shape == (k, len(run.column_names))
+    assert sum(w for _, w in pvfc._native._sample_blocks()) == len(run.column_names)
+    assert all(a.dtype == np.float64 for a in run.signals.values())
+    # Seconds: one row per 2 ms period, starting at 0.
+    np.testing.assert_allclose(run.t, np.arange(k) * paper.time.dt, rtol=0, atol=1e-15)
+    assert run.dt == 0.002
+    # Metres and radians: the first row is the file's initial pose, the last is near g_cd_f.
+    np.testing.assert_allclose(run.g_co[0, :3], paper.initial.g_co.p)
+    np.testing.assert_allclose(run.g_co[0, 3:], paper.initial.g_co.xi_theta, atol=1e-15)
+    assert np.linalg.norm(run.g_co[-1, :3] - np.array(paper.target.g_cd.p)) < 0.01
+    assert abs(run.g_co[-1, 5] - math.pi / 2) < 0.01
+    np.testing.assert_allclose(run.x_norm, np.linalg.norm(run.x, axis=1), rtol=1e-12)
+    # Pixels: x = lx X / Z of the first point, and the image ends on f(g_cd_f).
+    p = np.array(paper.camera.points[0]) + np.array(paper.initial.g_co.p)
+    lx, ly = paper.camera.intrinsics
+    np.testing.assert_allclose(run.f[0, 0], [lx * p[0] / p[2], ly * p[1] / p[2]], rtol=1e-12)
+    assert np.abs(run.f[-1] - run.f_final).max() < 2.0
+    # The FOV statistics of the summary are those of the arrays.
+    fov = run.fov
+    assert fov == paper.camera.fov.to_dict()
+    half = np.array([(fov["x_max"] - fov["x_min"]) / 2, (fov["y_max"] - fov["y_min"]) / 2])
+    mid = np.array([(fov["x_max"] + fov["x_min"]) / 2, (fov["y_max"] + fov["y_min"]) / 2])
+    eta = np.abs((run.f - mid) / half).max()
+    assert eta == pytest.approx(run.summary["max_abs_eta"], rel=1e-12)
+    # Microseconds: positive and far below a second.
+    assert (run.update_us > 0).all() and run.update_us.max() < 1e6
+    # Views, not copies.
+    assert np.shares_memory(run.u, run.table) and np.shares_memory(run.f, run.table)
+    assert run.summary["scenario"] == run.name == "paper-simulation"
+
+
+def test_overrides_change_a_copy(paper: pvfc.Scenario) -> None:
+    r = pvfc.simulate(paper, controller="passivity", planner="off", duration=0.5, seed=7)
+    s = r.summary
+    assert (s["controller"], s["planner"], s["horizon"], s["seed"]) == ("passivity", "off", None, 7)
+    assert s["duration"] == 0.5 and s["cost_interval"] == 0.5 and r.t.shape == (250,)
+    r = pvfc.simulate(paper, horizon=0.4, planner=False, duration=0.2)
+    assert (r.summary["horizon"], r.summary["planner"]) == (0.4, "off")
+    assert paper.rhc.horizon == 0.04 and paper.controller.planner is True
+    assert paper.time.duration == 1.5
+
+
+def test_keep_every_thins_the_arrays_not_the_summary(paper, run) -> None:
+    r = pvfc.simulate(paper, keep_every=10)
+    assert r.t.shape == (76,)  # every 10th period and the last
+    np.testing.assert_array_equal(r.t[:-1], run.t[::10])
+    assert r.t[-1] == run.t[-1]
+    assert strip_timing(r.summary) == strip_timing(run.summary)
+    with pytest.raises(ValueError, match="keep_every"):
+        pvfc.simulate(paper, keep_every=0)
+
+
+def test_bad_overrides_raise_scenario_errors(paper) -> None:
+    with pytest.raises(pvfc.ScenarioError, match=r"rhc\.horizon = -1: must be finite and > 0"):
+        pvfc.simulate(paper, horizon=-1.0)
+    with pytest.raises(pvfc.ScenarioError, match=r'controller\.law = "mpc": unknown variant `mpc`'):
+        pvfc.simulate(paper, controller="mpc")
+    with pytest.raises(pvfc.ScenarioError, match=r"time\.duration = 0\.0031: is 1\.5\d* control periods"):
+        pvfc.simulate(paper, duration=0.0031)
+    with pytest.raises(ValueError, match="planner"):
+        pvfc.simulate(paper, planner="maybe")
+
+
+def test_a_diverging_solver_raises_the_cli_message(cli, tmp_path: Path, paper) -> None:
+    sc = paper.copy()
+    sc.controller.planner = False  # |F| about 6e-4 after the start
+    sc.rhc.divergence_bound = 1e-5
+    path = tmp_path / "diverging.toml"
+    path.write_text(sc.to_toml())
+    expected = cli.error("simulate", str(path), "--out", str(tmp_path / "out"))
+    with pytest.raises(pvfc.SimulationError) as e:
+        pvfc.simulate(sc)
+    assert str(e.value) == expected
+    assert "diverged" in str(e.value)
+    assert e.value.kind == "controller" and e.value.time is not None
+
+
+def test_a_point_crossing_the_image_plane_raises_the_cli_message(cli, tmp_path: Path) -> None:
+    # A gain of 1500 /s at dt = 2 ms moves the camera three times the error in one period:
+    # from 0.6 m in front of the points to 0.3 m behind them.
+    sc = pvfc.load_scenario(PAPER)
+    sc.update(CROSSING)
+    path = tmp_path / "crossing.toml"
+    path.write_text(sc.to_toml())
+    expected = cli.error("simulate", str(path), "--out", str(tmp_path / "out"))
+    with pytest.raises(pvfc.SimulationError) as e:
+        pvfc.simulate(sc)
+    assert str(e.value) == expected
+    assert e.value.kind == "camera"
+
+
+CROSSING = {
+    "controller.law": "passivity",
+    "controller.planner": False,
+    "controller.passivity_gain": [1500.0] * 12,
+    "initial.g_co.p": [0.0, 0.0, -0.6],
+    "initial.g_bar.p": [0.0, 0.0, -0.6],
+    "target.g_cd.p": [0.0, 0.0, -0.3],
+    "target.g_cd.xi_theta": [0.0, 0.0, 0.0],
+}
+
+
+def test_ctrl_c_stops_a_run() -> None:
+    sc = pvfc.load_scenario(PAPER)
+    sc.update({"time.duration": 600.0, "controller.planner": False})
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pvfc.simulate(sc, keep_every=1000)
+    finally:
+        timer.cancel()
