@@ -158,3 +158,48 @@ def test_pack_state() -> None:
         pvfc.pack_state(2 * np.eye(4), np.eye(4))
     with pytest.raises(ValueError, match="4 x 4"):
         pvfc.pack_state(np.eye(3), np.eye(4))
+
+
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    theta = np.linalg.norm(w)
+    k = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if theta < 1e-12:
+        return np.eye(3) + k
+    return np.eye(3) + math.sin(theta) / theta * k + (1 - math.cos(theta)) / theta**2 * (k @ k)
+
+
+def _pose(v: np.ndarray) -> np.ndarray:
+    g = np.eye(4)
+    g[:3, :3] = _exp_so3(v[3:])
+    g[:3, 3] = v[:3]
+    return g
+
+
+def _g_ee(e: np.ndarray) -> np.ndarray:
+    """The observer's g_ee from e = [p; sin(theta) xi] (observer::reconstruct_g_ee)."""
+    r = e[3:]
+    n = np.linalg.norm(r)
+    w = r * (math.asin(min(n, 1.0)) / n) if n > 0 else np.zeros(3)
+    return _pose(np.concatenate([e[:3], w]))
+
+
+@pytest.mark.parametrize("horizon", [0.04, 0.4])
+def test_inputs_equal_the_simulators_law(paper, horizon) -> None:
+    """The state the simulator's law saw each period, rebuilt from the recorded g_cd, gbar
+    and x_est as the observer builds it (g_ee from e_e, g_ec = g_cd^-1 gbar g_ee), fed to a
+    Controller from the same scenario, gives the recorded u up to the rounding of the
+    rebuild (the recorded poses are rotation vectors, not the matrices the loop used). The
+    constant target: with the planner the camera follows the plan and u stays ~1e-15."""
+    sc = paper.copy()
+    sc.update({"controller.planner": False, "rhc.horizon": horizon})
+    r = pvfc.simulate(sc)
+    ctl = pvfc.Controller.from_scenario(sc)
+    got = []
+    for k in range(len(r.t)):
+        g_ee = _g_ee(r.x_est[k, 6:])
+        g_ec = np.linalg.inv(_pose(r.g_cd[k])) @ _pose(r.g_bar[k]) @ g_ee
+        got.append(ctl.update(r.t[k], pvfc.pack_state(g_ec, g_ee)))
+    got = np.array(got)
+    scale = np.abs(r.u).max()
+    assert scale > 1.0
+    assert np.abs(got - r.u).max() <= 1e-9 * scale
