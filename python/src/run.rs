@@ -16,7 +16,7 @@ use pyo3::types::{PyDict, PyList};
 
 use pvfc_sim::output::{Staging, check_destination};
 use pvfc_sim::record::{Sample, csv_header};
-use pvfc_sim::reproduce::reproduce as rust_reproduce;
+use pvfc_sim::reproduce::{ReproduceError, reproduce as rust_reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{Overrides, Scenario};
 
@@ -212,7 +212,12 @@ pub fn reproduce<'py>(
     if let Some(e) = raised {
         return Err(e);
     }
-    let rep = result.map_err(|e| crate::errors::SimulationError::new_err(e.to_string()))?;
+    let rep = result.map_err(|e| match &e {
+        ReproduceError::Run { label, source } => {
+            simulation_error(py, &format!("run `{label}` failed"), source)
+        }
+        ReproduceError::MissingRun(_) => PyRuntimeError::new_err(e.to_string()),
+    })?;
     let written = {
         let staging = Staging::new(&out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         staging

@@ -9,6 +9,7 @@
 //! no line and column, which would point into the regenerated text). Only a document that
 //! passes replaces the old one, so a `Scenario` object is always runnable.
 
+use std::panic::catch_unwind;
 use std::path::PathBuf;
 
 use pyo3::exceptions::{PyAttributeError, PyKeyError, PyRuntimeError, PyTypeError};
@@ -19,7 +20,7 @@ use pvfc_sim::scenario::{ScenarioFile, read_text};
 use pvfc_sim::{Overrides, Scenario, ScenarioError as RustScenarioError};
 
 use crate::convert::{self, Step};
-use crate::errors::scenario_error;
+use crate::errors::{internal_error, scenario_error};
 
 /// The shipped scenario files, compiled in so that `pvfc.builtin_scenario` and
 /// `pvfc.reproduce` work wherever the package is installed.
@@ -53,7 +54,8 @@ fn check_text(
     label: &str,
     from_python: bool,
 ) -> PyResult<(Scenario, toml::Table)> {
-    let checked = Scenario::from_toml(text, label, &Overrides::default())
+    let checked = catch_unwind(|| Scenario::from_toml(text, label, &Overrides::default()))
+        .map_err(|p| internal_error("reading a scenario", p))?
         .map_err(|e| scenario_error(py, e, from_python))?;
     let file: ScenarioFile =
         toml::from_str(text).map_err(|e| internal("re-reading a checked scenario", e))?;
@@ -136,8 +138,8 @@ impl PyScenario {
         };
         let key = convert::describe(steps);
         let unknown = matches!(
-            Scenario::from_toml(&text, "", &Overrides::default()),
-            Err(RustScenarioError::Key { key: Some(k), reason, .. })
+            catch_unwind(|| Scenario::from_toml(&text, "", &Overrides::default())),
+            Ok(Err(RustScenarioError::Key { key: Some(k), reason, .. }))
                 if reason.starts_with("unknown field")
                     && (key == k || key.starts_with(&format!("{k}.")))
         );
@@ -163,8 +165,10 @@ impl PyScenario {
         let Ok(text) = toml::to_string(&doc) else {
             return Vec::new();
         };
-        match Scenario::from_toml(&text, "", &Overrides::default()) {
-            Err(RustScenarioError::Key { reason, .. }) if reason.starts_with("unknown field") => {
+        match catch_unwind(|| Scenario::from_toml(&text, "", &Overrides::default())) {
+            Ok(Err(RustScenarioError::Key { reason, .. }))
+                if reason.starts_with("unknown field") =>
+            {
                 let expected = reason.split_once("expected").map_or("", |(_, r)| r);
                 expected
                     .split('`')
