@@ -66,6 +66,7 @@ __all__ = [
     "STATE_NAMES",
     "Controller",
     "Reproduction",
+    "SweepResult",
     "Scenario",
     "ScenarioError",
     "Section",
@@ -78,6 +79,7 @@ __all__ = [
     "load_scenario",
     "pack_state",
     "reproduce",
+    "sweep",
     "simulate",
 ]
 
@@ -314,3 +316,29 @@ def reproduce(out: PathLike = "out", *, scenarios: Optional[PathLike] = None) ->
         warnings=list(raw["warnings"]),
     )
 
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What :func:`sweep` found: ``sweep.json`` of ``pvfc sweep`` as a dict, and its table
+    and CSV as text (the CSV has one row per sample and scheme)."""
+
+    #: ``sweep.json``: per scheme the success rate, outcomes, failures and distributions.
+    report: Dict[str, Any]
+    #: ``sweep.md``: the results table.
+    table: str
+    #: ``sweep.csv``.
+    csv: str
+
+
+def sweep(scenario: Scenario, samples: int, *, seed: int = 0) -> SweepResult:
+    """Runs a Monte Carlo field-of-view study as ``pvfc sweep`` does: ``samples`` random
+    starts from the ranges of the scenario's ``[sweep]`` table, every scheme of it (constant
+    target, the paper's planner, the hybrid planner, under the passivity law and RHC) on
+    each, on all cores. Sample ``i`` draws from its own stream seeded by ``(seed, i)``, so
+    the result does not depend on the number of threads.
+
+    Raises ``ValueError`` if the scenario has no ``[sweep]`` table or its ranges give no
+    valid start; Ctrl-C stops it with ``KeyboardInterrupt``.
+    """
+    raw = _native.sweep(scenario, samples, seed)
+    return SweepResult(report=raw["report"], table=raw["table"], csv=raw["csv"])

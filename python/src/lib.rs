@@ -33,6 +33,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario::_scenario_from_toml, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(run::reproduce, m)?)?;
+    m.add_function(wrap_pyfunction!(run::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(run::_sample_blocks, m)?)?;
     m.add_function(wrap_pyfunction!(controller::pack_state, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_reference_loop, m)?)?;

@@ -154,20 +154,33 @@ pub fn run<'py>(
     Ok(out)
 }
 
-/// Checks that the blocks of a sample still cover the CSV header (used by the tests).
+/// Checks that the blocks of a sample of `points` feature points still cover the CSV
+/// header (used by the tests).
 #[pyfunction]
-pub fn _sample_blocks() -> Vec<(String, usize)> {
-    Sample::default()
-        .blocks()
-        .iter()
-        .map(|(n, b)| (n.to_string(), b.len()))
-        .collect()
+pub fn _sample_blocks(points: usize) -> Vec<(String, usize)> {
+    let f = pvfc::camera::Features::zeros(points);
+    Sample {
+        f,
+        f_meas: f,
+        ..Sample::default()
+    }
+    .blocks()
+    .iter()
+    .map(|(n, b)| (n.to_string(), b.len()))
+    .collect()
 }
 
 /// The four files `pvfc reproduce` runs: from `dir`, or the compiled-in copies.
 fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<Scenario>> {
+    const REPRODUCED: [&str; 4] = [
+        "paper-simulation",
+        "paper-experiment",
+        "coplanar-square",
+        "coplanar-square-hybrid",
+    ];
     BUILTIN
         .iter()
+        .filter(|(name, _)| REPRODUCED.contains(name))
         .map(|(name, text)| match dir {
             Some(d) => Scenario::load(&d.join(format!("{name}.toml")), &Overrides::default()),
             None => Scenario::from_toml(
@@ -237,4 +250,68 @@ pub fn reproduce<'py>(
     d.set_item("out", std::path::absolute(&out).unwrap_or(out))?;
     d.set_item("warnings", warnings)?;
     Ok(d)
+}
+
+/// Runs a sweep (`pvfc sweep`) of `samples` samples with seed `seed` on rayon's threads and
+/// returns its `sweep.json` as a dict with the table (`sweep.md`) and the CSV. The sweep
+/// runs on a thread of its own while this thread looks at Python's signal handlers, so
+/// Ctrl-C stops it with `KeyboardInterrupt`.
+#[pyfunction]
+#[pyo3(signature = (scenario, samples, seed = 0))]
+pub fn sweep<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyScenario>,
+    samples: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    use pvfc_sim::sweep::{self, SweepError};
+
+    let sc: Scenario = scenario.borrow().checked.clone();
+    if samples == 0 || samples > sweep::MAX_SAMPLES {
+        return Err(PyValueError::new_err(format!(
+            "samples = {samples}: must be 1 to {}",
+            sweep::MAX_SAMPLES
+        )));
+    }
+    let refused = |e: SweepError| PyValueError::new_err(format!("{}: {e}", sc.name));
+    sweep::run_count(&sc, samples).map_err(refused)?;
+    let stop = AtomicBool::new(false);
+    let (result, raised) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| {
+                catch_unwind(AssertUnwindSafe(|| {
+                    sweep::sweep(&sc, seed, samples, &|| stop.load(Ordering::Relaxed), &|| {})
+                }))
+            });
+            let mut raised = None;
+            while !worker.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    raised = Some(e);
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+            (worker.join(), raised)
+        })
+    });
+    let sw = match result {
+        Ok(Ok(Ok(sw))) => sw,
+        Ok(Ok(Err(SweepError::Interrupted))) if raised.is_some() => {
+            return Err(raised.unwrap_or_else(|| PyRuntimeError::new_err("interrupted")));
+        }
+        Ok(Ok(Err(e))) => return Err(refused(e)),
+        Ok(Err(p)) | Err(p) => return Err(internal_error("sweep", p)),
+    };
+    let out = PyDict::new(py);
+    out.set_item(
+        "report",
+        py.import("json")?.call_method1("loads", (sw.json(),))?,
+    )?;
+    out.set_item("table", sw.table())?;
+    out.set_item("csv", sw.csv())?;
+    Ok(out)
 }

@@ -85,7 +85,7 @@ def test_shapes_and_units(paper: pvfc.Scenario, run: pvfc.SimulationResult) -> N
     assert run.f.shape == run.f_meas.shape == (k, n, 2)
     assert run.f_final.shape == (n, 2)
     assert run.table.shape == (k, len(run.column_names))
-    assert sum(w for _, w in pvfc._native._sample_blocks()) == len(run.column_names)
+    assert sum(w for _, w in pvfc._native._sample_blocks(n)) == len(run.column_names)
     assert all(a.dtype == np.float64 for a in run.signals.values())
     # Seconds: one row per 2 ms period, starting at 0.
     np.testing.assert_allclose(run.t, np.arange(k) * paper.time.dt, rtol=0, atol=1e-15)
@@ -196,3 +196,40 @@ def test_ctrl_c_stops_a_run() -> None:
             pvfc.simulate(sc, keep_every=1000)
     finally:
         timer.cancel()
+
+
+def test_sweep_matches_itself_and_counts_every_scheme() -> None:
+    sc = pvfc.load_scenario(PAPER)
+    sc["time.cost_interval"] = 0.2
+    sc["time.duration"] = 0.2
+    a = pvfc.sweep(sc, 3, seed=11)
+    b = pvfc.sweep(sc, 3, seed=11)
+    assert a == b
+    schemes = a.report["schemes"]
+    assert len(schemes) == 6
+    for s in schemes:
+        assert s["runs"] == 3
+    # One CSV row per sample and scheme, and a header.
+    assert len(a.csv.strip().splitlines()) == 1 + 3 * 6
+    assert "constant/passivity" in a.table
+
+
+def test_sweep_equals_the_cli(cli, tmp_path: Path) -> None:
+    """The same samples, outcomes and CSV as `pvfc sweep` on the same file and seed."""
+    sc = pvfc.load_scenario(PAPER)
+    sc["time.cost_interval"] = 0.2
+    sc["time.duration"] = 0.2
+    path = tmp_path / "short.toml"
+    path.write_text(sc.to_toml())
+    out = tmp_path / "out"
+    p = cli.run("sweep", str(path), "--samples", "3", "--seed", "11", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    r = pvfc.sweep(sc, 3, seed=11)
+    assert r.csv == (out / "sweep.csv").read_text()
+    assert r.table == (out / "sweep.md").read_text()
+
+
+def test_sweep_without_a_sweep_table_is_a_value_error() -> None:
+    sc = pvfc.load_scenario(REPO / "scenarios" / "paper-experiment.toml")
+    with pytest.raises(ValueError, match="sweep"):
+        pvfc.sweep(sc, 2)
