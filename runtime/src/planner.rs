@@ -1,4 +1,5 @@
-//! Image-space navigation-function path planner (paper Section 3 and Appendix, SPEC section 5).
+//! Image-space navigation-function path planner (paper Section 3 and Appendix;
+//! docs/notes/planner.md).
 //!
 //! The planner flows the desired pose along `dg_cd/dt = g_cd V_cd^` with
 //! `V_cd = -k_cd J_L(g_cd)^+ grad phi(f(g_cd))` (eq. (24)). The flow is integrated on the group

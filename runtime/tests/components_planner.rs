@@ -47,8 +47,8 @@ fn paper_scenario_stays_in_fov_and_reaches_target() {
             r.status
         );
     }
-    // The start is stiff: the first period needs several adaptive steps (SPEC: tens of
-    // rad/s in the first milliseconds).
+    // The start is stiff: the first period needs several adaptive steps (tens of rad/s in
+    // the first milliseconds, docs/notes/planner.md).
     let first = first.unwrap();
     assert!(first.steps > 3, "{} steps in the first period", first.steps);
     assert!(first.velocity.norm() > 10.0);
@@ -120,8 +120,8 @@ fn coplanar_square_stall_is_detected() {
     else {
         panic!("no stall detected: {:?}", planner.report());
     };
-    // SPEC section 5: the spurious point is ~31 degrees of tilt from g_cd_f while the image
-    // is close to the final one (phi ~ 2e-6 measured).
+    // The coplanar-square finding (docs/notes/planner.md): the spurious point is ~31 degrees
+    // of tilt from g_cd_f while the image is close to the final one (phi ~ 2e-6 measured).
     let tilt = planner
         .pose()
         .inverse_compose(&target())
@@ -147,7 +147,8 @@ fn coplanar_square_stall_is_detected() {
 
 #[test]
 fn paper_experiment_scenario_converges_inside_its_fov() {
-    // SPEC section 8, experiment: narrower FOV, k_cd = 1.4e5, K_s alternating 0.1 / 0.05.
+    // The experiment's values (docs/notes/scenarios.md): narrower FOV, k_cd = 1.4e5, K_s
+    // alternating 0.1 / 0.05.
     let fov = Fov {
         x_min: -350.0,
         x_max: 350.0,
