@@ -22,6 +22,7 @@ except ImportError as missing:  # one line, not a traceback: the fix is always t
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from pvfc import camera, lq, visual_servo, visual_servo_depth  # noqa: E402
+from pvfc.ocp import sample_tangents  # noqa: E402
 from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # noqa: E402
 
 MODELS = [visual_servo, visual_servo_depth, lq, camera]
@@ -68,6 +69,13 @@ def vector_json(values):
 def model_json(model):
     rng = random.Random(f"{SEED}-{model.name}")
     points = [model.sampler(rng) for _ in range(FIXTURE_POINTS)]
+    if model.kind == "ocp":
+        # The jvp kernels' directions come from a stream of their own, so adding them left
+        # every other kernel's fixture points as they were.
+        trng = random.Random(f"{SEED}-{model.name}-tangents")
+        nx, nu = model.constants["NX"], model.constants["NU"]
+        for point in points:
+            point.update(sample_tangents(trng, nx, nu))
     lines = [
         "{",
         f'  "schema": "{SCHEMA}",',

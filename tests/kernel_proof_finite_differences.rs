@@ -39,9 +39,79 @@ struct Point<const NX: usize, const NU: usize, const NP: usize> {
     p: [f64; NP],
 }
 
+/// Central difference of an array-valued function along the line `s -> g(s)` at `s = 0`.
+fn directional_fd<const N: usize>(h: f64, mut g: impl FnMut(f64) -> [f64; N]) -> [f64; N] {
+    let (plus, minus) = (g(h), g(-h));
+    std::array::from_fn(|i| (plus[i] - minus[i]) / (2.0 * h))
+}
+
+/// `a + s d` element by element.
+fn along<const N: usize>(a: &[f64; N], d: &[f64; N], s: f64) -> [f64; N] {
+    std::array::from_fn(|i| a[i] + s * d[i])
+}
+
+/// The tangent (jvp) kernels against central differences of the functions they
+/// differentiate, along random directions of unit scale in every argument at once.
+fn check_tangents<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP: usize>(
+    k: usize,
+    Point { x, u, lmd, p }: &Point<NX, NU, NP>,
+) {
+    let name = M::NAME;
+    // Directions from a stream of their own, so the points the other checks use stay put.
+    let mut rng = Rng::new(1000 + k as u64);
+    let (dx, du, dlmd): ([f64; NX], [f64; NU], [f64; NX]) =
+        (rng.normals(1.0), rng.normals(1.0), rng.normals(1.0));
+
+    let mut df = [0.0; NX];
+    M::f_jvp(x, u, p, &dx, &du, &mut df);
+    let fd = directional_fd(H, |s| {
+        let mut out = [0.0; NX];
+        M::f(&along(x, &dx, s), &along(u, &du, s), p, &mut out);
+        out
+    });
+    assert!(
+        relative_error(&df, &fd, 1.0) < FD_TOLERANCE,
+        "{name} f_jvp at point {k}: {df:?} vs {fd:?}"
+    );
+
+    let (mut dhx, mut dhu) = ([0.0; NX], [0.0; NU]);
+    M::costate_jvp(x, u, lmd, p, &dx, &du, &dlmd, &mut dhx, &mut dhu);
+    let costate_at = |s: f64| {
+        let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
+        let (xs, us, ls) = (along(x, &dx, s), along(u, &du, s), along(lmd, &dlmd, s));
+        M::costate(&xs, &us, &ls, p, &mut hx, &mut hu);
+        (hx, hu)
+    };
+    let fd_hx = directional_fd(H, |s| costate_at(s).0);
+    let fd_hu = directional_fd(H, |s| costate_at(s).1);
+    assert!(
+        relative_error(&dhx, &fd_hx, 1.0) < FD_TOLERANCE,
+        "{name} costate_jvp H_x at point {k}: {dhx:?} vs {fd_hx:?}"
+    );
+    assert!(
+        relative_error(&dhu, &fd_hu, 1.0) < FD_TOLERANCE,
+        "{name} costate_jvp H_u at point {k}: {dhu:?} vs {fd_hu:?}"
+    );
+
+    let mut dphix = [0.0; NX];
+    M::phix_jvp(x, p, &dx, &mut dphix);
+    let fd = directional_fd(H, |s| {
+        let mut out = [0.0; NX];
+        M::phix(&along(x, &dx, s), p, &mut out);
+        out
+    });
+    assert!(
+        relative_error(&dphix, &fd, 1.0) < FD_TOLERANCE,
+        "{name} phix_jvp at point {k}: {dphix:?} vs {fd:?}"
+    );
+}
+
 fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP: usize>(
     points: &[Point<NX, NU, NP>],
 ) {
+    for (k, point) in points.iter().enumerate() {
+        check_tangents::<M, NX, NU, NP>(k, point);
+    }
     for (k, Point { x, u, lmd, p }) in points.iter().enumerate() {
         let name = M::NAME;
         let ham = |x: &[f64; NX], u: &[f64; NU], l: &[f64; NX]| M::hamiltonian(x, u, l, p);

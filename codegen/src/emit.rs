@@ -450,7 +450,7 @@ pub fn type_name(model: &str) -> String {
 
 /// The kernels an "ocp" model must export, with the lengths the `OcpModel` impl expects,
 /// in terms of (NX, NU, NP); `1` is a scalar.
-fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>, Vec<usize>); 9] {
+fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>, Vec<usize>); 12] {
     [
         ("f", vec![nx, nu, np], vec![nx]),
         ("l", vec![nx, nu, np], vec![1]),
@@ -461,6 +461,9 @@ fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>
         ("hu", vec![nx, nu, nx, np], vec![nu]),
         ("stage", vec![nx, nu, nx, np], vec![nx, nx, nu]),
         ("costate", vec![nx, nu, nx, np], vec![nx, nu]),
+        ("f_jvp", vec![nx, nu, np, nx, nu], vec![nx]),
+        ("costate_jvp", vec![nx, nu, nx, np, nx, nu, nx], vec![nx, nu]),
+        ("phix_jvp", vec![nx, np, nx], vec![nx]),
     ]
 }
 
@@ -626,6 +629,25 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
                 hx: &mut [f64; NX], hu: &mut [f64; NU],
             ) {
                 self::costate(x, u, lmd, p, hx, hu)
+            }
+            #[inline]
+            fn f_jvp(
+                x: &[f64; NX], u: &[f64; NU], p: &[f64; NP],
+                dx: &[f64; NX], du: &[f64; NU], df: &mut [f64; NX],
+            ) {
+                self::f_jvp(x, u, p, dx, du, df)
+            }
+            #[inline]
+            fn costate_jvp(
+                x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
+                dx: &[f64; NX], du: &[f64; NU], dlmd: &[f64; NX],
+                dhx: &mut [f64; NX], dhu: &mut [f64; NU],
+            ) {
+                self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
+            }
+            #[inline]
+            fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
+                self::phix_jvp(x, p, dx, dphix)
             }
             #check_state
         }

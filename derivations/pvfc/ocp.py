@@ -5,11 +5,23 @@ equation's right-hand side H_x, the optimality condition H_u, the terminal costa
 a fused `stage` kernel because f, H_x and H_u of one stage share most of their work, and
 a fused `costate` kernel (H_x and H_u without f) for the backward sweep, which has the
 stage's f already from the forward sweep and would otherwise recompute and discard it.
+
+For the solver's exact Jacobian products (`Products::Exact`) they also include the
+forward-mode directional derivatives (tangents) of the sweep's three stage functions,
+by CasADi's `jtimes` on the same expressions: `f_jvp` (the tangent of the state
+equation, for the linearised forward sweep), `costate_jvp` (of H_x and H_u together, for
+the linearised backward sweep) and `phix_jvp` (F_xx times a direction, the linearised
+terminal costate). A tangent sweep through them is the exact product F_U W of the
+single-shooting residual, with no step to choose.
 """
 
 import casadi as ca
 
 from .model import Arg, Kernel
+
+# The tangent directions of the jvp kernels, by argument name (sampled for the fixtures
+# by `sample_tangents`).
+TANGENT_ARGS = ("dx", "du", "dlmd")
 
 
 def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
@@ -19,10 +31,24 @@ def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
     hu = ca.gradient(hamiltonian, u)
     phix = ca.gradient(terminal_cost, x)
 
+    # Tangent directions and the directional derivatives along them. Forward mode on the
+    # expressions themselves (jtimes with tr = False), which CasADi's common-subexpression
+    # elimination then shares with nothing else: each jvp kernel is its own tape.
+    nx, nu = x.shape[0], u.shape[0]
+    dx = ca.SX.sym("dx", nx)
+    du = ca.SX.sym("du", nu)
+    dlmd = ca.SX.sym("dlmd", nx)
+    df = ca.jtimes(f, ca.vertcat(x, u), ca.vertcat(dx, du))
+    dhxu = ca.jtimes(ca.vertcat(hx, hu), ca.vertcat(x, u, lmd), ca.vertcat(dx, du, dlmd))
+    dphix = ca.jtimes(phix, x, dx)
+
     ax = Arg("x", x, x_doc)
     au = Arg("u", u, u_doc)
     al = Arg("lmd", lmd, "costate, same layout as x")
     ap = Arg("p", p, p_doc)
+    adx = Arg("dx", dx, "state tangent (direction), same layout as x")
+    adu = Arg("du", du, "input tangent (direction), same layout as u")
+    adl = Arg("dlmd", dlmd, "costate tangent (direction), same layout as x")
     out_dx = Arg("dx", f, "state derivative f(x, u, p)")
     out_hx = Arg("hx", hx, "dH/dx")
     out_hu = Arg("hu", hu, "dH/du")
@@ -51,4 +77,35 @@ def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
             [ax, au, al, ap],
             [out_hx, out_hu],
         ),
+        Kernel(
+            "f_jvp",
+            "Tangent of the state equation at (x, u): df = f_x dx + f_u du (forward mode).",
+            [ax, au, ap, adx, adu],
+            [Arg("df", df, "directional derivative of f along (dx, du)")],
+        ),
+        Kernel(
+            "costate_jvp",
+            "Tangent of H_x and H_u at (x, u, lmd) along (dx, du, dlmd), in one pass: "
+            "dhx = H_xx dx + H_xu du + f_x^T dlmd, dhu = H_ux dx + H_uu du + f_u^T dlmd.",
+            [ax, au, al, ap, adx, adu, adl],
+            [
+                Arg("dhx", dhxu[:nx], "directional derivative of H_x"),
+                Arg("dhu", dhxu[nx:], "directional derivative of H_u"),
+            ],
+        ),
+        Kernel(
+            "phix_jvp",
+            "Tangent of the terminal costate: dphix = F_xx(x, p) dx.",
+            [ax, ap, adx],
+            [Arg("dphix", dphix, "directional derivative of F_x along dx")],
+        ),
     ]
+
+
+def sample_tangents(rng, nx, nu):
+    """Random tangent directions of unit scale for the jvp kernels' fixtures."""
+    return {
+        "dx": [rng.gauss(0, 1) for _ in range(nx)],
+        "du": [rng.gauss(0, 1) for _ in range(nu)],
+        "dlmd": [rng.gauss(0, 1) for _ in range(nx)],
+    }

@@ -71,6 +71,35 @@ pub trait OcpModel<const NX: usize, const NU: usize, const NP: usize> {
         hu: &mut [f64; NU],
     );
 
+    /// Tangent of the state equation at `(x, u)` along `(dx, du)`: `df = f_x dx + f_u du`,
+    /// CasADi's forward mode on `f` (the linearised forward sweep of the exact Jacobian
+    /// products).
+    fn f_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        df: &mut [f64; NX],
+    );
+    /// Tangent of `H_x` and `H_u` at `(x, u, lmd)` along `(dx, du, dlmd)` in one pass:
+    /// `dhx = H_xx dx + H_xu du + f_x^T dlmd`, `dhu = H_ux dx + H_uu du + f_u^T dlmd`
+    /// (the linearised backward sweep).
+    #[allow(clippy::too_many_arguments)]
+    fn costate_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    );
+    /// Tangent of the terminal costate along `dx`: `dphix = F_xx(x, p) dx`.
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]);
+
     /// `H_x(x, u, lmd, p)`, from [`costate`](Self::costate).
     fn hx(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hx: &mut [f64; NX]) {
         let mut hu = [0.0; NU];

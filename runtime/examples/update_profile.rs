@@ -29,7 +29,7 @@ static P_SIM: LazyLock<[f64; NP]> =
     LazyLock::new(|| pvfc_tests::paper_weights("paper-simulation").to_array());
 
 thread_local! {
-    static CALLS: [Cell<u64>; 9] = Default::default();
+    static CALLS: [Cell<u64>; 12] = Default::default();
 }
 
 fn count(kernel: usize) {
@@ -37,7 +37,7 @@ fn count(kernel: usize) {
 }
 
 /// Names in the order of the counters; they match the kernel table's names.
-const NAMES: [&str; 9] = [
+const NAMES: [&str; 12] = [
     "f",
     "l",
     "terminal",
@@ -47,6 +47,9 @@ const NAMES: [&str; 9] = [
     "hu",
     "stage",
     "costate",
+    "f_jvp",
+    "costate_jvp",
+    "phix_jvp",
 ];
 
 /// The visual-servo model with every kernel call counted.
@@ -109,6 +112,36 @@ impl OcpModel<NX, NU, NP> for Counting {
     ) {
         count(8);
         VisualServo::costate(x, u, lmd, p, hx, hu)
+    }
+    fn f_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        df: &mut [f64; NX],
+    ) {
+        count(9);
+        VisualServo::f_jvp(x, u, p, dx, du, df)
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn costate_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        count(10);
+        VisualServo::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
+    }
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
+        count(11);
+        VisualServo::phix_jvp(x, p, dx, dphix)
     }
 }
 
