@@ -56,7 +56,16 @@ extern "C" {
 #define casadi_f30 CASADI_PREFIX(f30)
 #define casadi_f31 CASADI_PREFIX(f31)
 #define casadi_f32 CASADI_PREFIX(f32)
+#define casadi_f33 CASADI_PREFIX(f33)
+#define casadi_f34 CASADI_PREFIX(f34)
+#define casadi_f35 CASADI_PREFIX(f35)
+#define casadi_f36 CASADI_PREFIX(f36)
+#define casadi_f37 CASADI_PREFIX(f37)
+#define casadi_f38 CASADI_PREFIX(f38)
+#define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f40 CASADI_PREFIX(f40)
+#define casadi_f41 CASADI_PREFIX(f41)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -2628,8 +2637,1272 @@ CASADI_SYMBOL_EXPORT int visual_servo_costate_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* visual_servo_error_vector:(x[14])->(e[12]) */
+/* visual_servo_f_jvp:(x[14],u[12],p[17],dx[14],du[12])->(df[14]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[3]? arg[3][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[4]? arg[4][5] : 0;
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[1]? arg[1][4] : 0;
+  a06=arg[3]? arg[3][2] : 0;
+  a07=(a05*a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=arg[4]? arg[4][4] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a02=(a02-a07);
+  a07=arg[4]? arg[4][0] : 0;
+  a02=(a02-a07);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a06=(a02*a06);
+  a07=arg[4]? arg[4][3] : 0;
+  a08=(a08*a07);
+  a06=(a06+a08);
+  a08=arg[3]? arg[3][0] : 0;
+  a10=(a00*a08);
+  a11=arg[0]? arg[0][0] : 0;
+  a12=(a11*a04);
+  a10=(a10+a12);
+  a06=(a06-a10);
+  a10=arg[4]? arg[4][1] : 0;
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][1]=a06;
+  a08=(a05*a08);
+  a11=(a11*a09);
+  a08=(a08+a11);
+  a01=(a02*a01);
+  a03=(a03*a07);
+  a01=(a01+a03);
+  a08=(a08-a01);
+  a01=arg[4]? arg[4][2] : 0;
+  a08=(a08-a01);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=-5.0000000000000000e-01;
+  a01=arg[0]? arg[0][4] : 0;
+  a03=(a01*a07);
+  a11=arg[3]? arg[3][4] : 0;
+  a06=(a02*a11);
+  a03=(a03+a06);
+  a06=arg[0]? arg[0][5] : 0;
+  a10=(a06*a09);
+  a12=arg[3]? arg[3][5] : 0;
+  a13=(a05*a12);
+  a10=(a10+a13);
+  a03=(a03+a10);
+  a10=arg[0]? arg[0][6] : 0;
+  a13=(a10*a04);
+  a14=arg[3]? arg[3][6] : 0;
+  a15=(a00*a14);
+  a13=(a13+a15);
+  a03=(a03+a13);
+  a03=(a08*a03);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=arg[3]? arg[3][3] : 0;
+  a13=(a02*a03);
+  a15=arg[0]? arg[0][3] : 0;
+  a16=(a15*a07);
+  a13=(a13+a16);
+  a16=(a10*a09);
+  a17=(a05*a14);
+  a16=(a16+a17);
+  a17=(a06*a04);
+  a18=(a00*a12);
+  a17=(a17+a18);
+  a16=(a16-a17);
+  a13=(a13+a16);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][4]=a13;
+  a13=(a05*a03);
+  a16=(a15*a09);
+  a13=(a13+a16);
+  a16=(a01*a04);
+  a17=(a00*a11);
+  a16=(a16+a17);
+  a10=(a10*a07);
+  a14=(a02*a14);
+  a10=(a10+a14);
+  a16=(a16-a10);
+  a13=(a13+a16);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][5]=a13;
+  a00=(a00*a03);
+  a15=(a15*a04);
+  a00=(a00+a15);
+  a06=(a06*a07);
+  a02=(a02*a12);
+  a06=(a06+a02);
+  a01=(a01*a09);
+  a05=(a05*a11);
+  a01=(a01+a05);
+  a06=(a06-a01);
+  a00=(a00+a06);
+  a00=(a08*a00);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=arg[1]? arg[1][11] : 0;
+  a06=arg[3]? arg[3][8] : 0;
+  a01=(a00*a06);
+  a05=arg[0]? arg[0][8] : 0;
+  a11=arg[4]? arg[4][11] : 0;
+  a09=(a05*a11);
+  a01=(a01+a09);
+  a09=arg[1]? arg[1][10] : 0;
+  a02=arg[3]? arg[3][9] : 0;
+  a12=(a09*a02);
+  a07=arg[0]? arg[0][9] : 0;
+  a15=arg[4]? arg[4][10] : 0;
+  a04=(a07*a15);
+  a12=(a12+a04);
+  a01=(a01-a12);
+  a12=arg[4]? arg[4][6] : 0;
+  a01=(a01-a12);
+  if (res[0]!=0) res[0][7]=a01;
+  a01=arg[1]? arg[1][9] : 0;
+  a02=(a01*a02);
+  a12=arg[4]? arg[4][9] : 0;
+  a07=(a07*a12);
+  a02=(a02+a07);
+  a07=arg[3]? arg[3][7] : 0;
+  a04=(a00*a07);
+  a03=arg[0]? arg[0][7] : 0;
+  a13=(a03*a11);
+  a04=(a04+a13);
+  a02=(a02-a04);
+  a04=arg[4]? arg[4][7] : 0;
+  a02=(a02-a04);
+  if (res[0]!=0) res[0][8]=a02;
+  a07=(a09*a07);
+  a03=(a03*a15);
+  a07=(a07+a03);
+  a06=(a01*a06);
+  a05=(a05*a12);
+  a06=(a06+a05);
+  a07=(a07-a06);
+  a06=arg[4]? arg[4][8] : 0;
+  a07=(a07-a06);
+  if (res[0]!=0) res[0][9]=a07;
+  a07=arg[0]? arg[0][11] : 0;
+  a06=(a07*a12);
+  a05=arg[3]? arg[3][11] : 0;
+  a03=(a01*a05);
+  a06=(a06+a03);
+  a03=arg[0]? arg[0][12] : 0;
+  a02=(a03*a15);
+  a04=arg[3]? arg[3][12] : 0;
+  a13=(a09*a04);
+  a02=(a02+a13);
+  a06=(a06+a02);
+  a02=arg[0]? arg[0][13] : 0;
+  a13=(a02*a11);
+  a16=arg[3]? arg[3][13] : 0;
+  a10=(a00*a16);
+  a13=(a13+a10);
+  a06=(a06+a13);
+  a06=(a08*a06);
+  a06=(-a06);
+  if (res[0]!=0) res[0][10]=a06;
+  a06=arg[3]? arg[3][10] : 0;
+  a13=(a01*a06);
+  a10=arg[0]? arg[0][10] : 0;
+  a14=(a10*a12);
+  a13=(a13+a14);
+  a14=(a02*a15);
+  a17=(a09*a16);
+  a14=(a14+a17);
+  a17=(a03*a11);
+  a18=(a00*a04);
+  a17=(a17+a18);
+  a14=(a14-a17);
+  a13=(a13+a14);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][11]=a13;
+  a13=(a09*a06);
+  a14=(a10*a15);
+  a13=(a13+a14);
+  a14=(a07*a11);
+  a17=(a00*a05);
+  a14=(a14+a17);
+  a02=(a02*a12);
+  a16=(a01*a16);
+  a02=(a02+a16);
+  a14=(a14-a02);
+  a13=(a13+a14);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][12]=a13;
+  a00=(a00*a06);
+  a10=(a10*a11);
+  a00=(a00+a10);
+  a03=(a03*a12);
+  a01=(a01*a04);
+  a03=(a03+a01);
+  a07=(a07*a15);
+  a09=(a09*a05);
+  a07=(a07+a09);
+  a03=(a03-a07);
+  a00=(a00+a03);
+  a08=(a08*a00);
+  if (res[0]!=0) res[0][13]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_f_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_f_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_f_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_f_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_f_jvp_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_f_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_f_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_f_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "dx";
+    case 4: return "du";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_f_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_f_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s0;
+    case 4: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_f_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_f_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_f_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_costate_jvp:(x[14],u[12],lmd[14],p[17],dx[14],du[12],dlmd[14])->(dhx[14],dhu[12]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72;
+  a00=arg[2]? arg[2][2] : 0;
+  a01=arg[5]? arg[5][4] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][4] : 0;
+  a04=arg[6]? arg[6][2] : 0;
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][1] : 0;
+  a06=arg[5]? arg[5][5] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[6]? arg[6][1] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a02=(a02-a07);
+  a07=arg[3]? arg[3][0] : 0;
+  a10=arg[4]? arg[4][0] : 0;
+  a11=(2.*a10);
+  a11=(a07*a11);
+  a02=(a02+a11);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][0] : 0;
+  a11=(a02*a06);
+  a12=arg[6]? arg[6][0] : 0;
+  a13=(a08*a12);
+  a11=(a11+a13);
+  a13=arg[5]? arg[5][3] : 0;
+  a14=(a00*a13);
+  a15=arg[1]? arg[1][3] : 0;
+  a16=(a15*a04);
+  a14=(a14+a16);
+  a11=(a11-a14);
+  a14=arg[4]? arg[4][1] : 0;
+  a16=(2.*a14);
+  a16=(a07*a16);
+  a11=(a11+a16);
+  if (res[0]!=0) res[0][1]=a11;
+  a11=(a05*a13);
+  a16=(a15*a09);
+  a11=(a11+a16);
+  a16=(a02*a01);
+  a17=(a03*a12);
+  a16=(a16+a17);
+  a11=(a11-a16);
+  a16=arg[4]? arg[4][2] : 0;
+  a17=(2.*a16);
+  a07=(a07*a17);
+  a11=(a11+a07);
+  if (res[0]!=0) res[0][2]=a11;
+  a11=-5.0000000000000000e-01;
+  a07=arg[2]? arg[2][6] : 0;
+  a07=(a11*a07);
+  a17=(a07*a06);
+  a18=arg[6]? arg[6][6] : 0;
+  a18=(a11*a18);
+  a19=(a08*a18);
+  a17=(a17+a19);
+  a19=arg[2]? arg[2][5] : 0;
+  a19=(a11*a19);
+  a20=(a19*a01);
+  a21=arg[6]? arg[6][5] : 0;
+  a21=(a11*a21);
+  a22=(a03*a21);
+  a20=(a20+a22);
+  a17=(a17+a20);
+  a20=arg[2]? arg[2][4] : 0;
+  a20=(a11*a20);
+  a22=(a20*a13);
+  a23=arg[6]? arg[6][4] : 0;
+  a23=(a11*a23);
+  a24=(a15*a23);
+  a22=(a22+a24);
+  a17=(a17+a22);
+  a22=arg[0]? arg[0][4] : 0;
+  a24=casadi_sq(a22);
+  a25=arg[0]? arg[0][5] : 0;
+  a26=casadi_sq(a25);
+  a27=(a24+a26);
+  a28=arg[0]? arg[0][6] : 0;
+  a29=casadi_sq(a28);
+  a27=(a27+a29);
+  a27=(2.*a27);
+  a30=arg[0]? arg[0][3] : 0;
+  a31=casadi_sq(a30);
+  a31=(a31+a24);
+  a31=(a31+a26);
+  a31=(a31+a29);
+  a27=(a27/a31);
+  a27=(a27/a31);
+  a29=arg[3]? arg[3][1] : 0;
+  a26=(a27*a29);
+  a24=arg[4]? arg[4][3] : 0;
+  a32=(2.*a24);
+  a32=(a26*a32);
+  a33=(2.*a30);
+  a34=(2.*a22);
+  a35=arg[4]? arg[4][4] : 0;
+  a36=(a34*a35);
+  a37=(2.*a25);
+  a38=arg[4]? arg[4][5] : 0;
+  a39=(a37*a38);
+  a40=(a36+a39);
+  a41=(2.*a28);
+  a42=arg[4]? arg[4][6] : 0;
+  a43=(a41*a42);
+  a40=(a40+a43);
+  a40=(2.*a40);
+  a40=(a40/a31);
+  a44=(a33*a24);
+  a44=(a44+a36);
+  a44=(a44+a39);
+  a44=(a44+a43);
+  a43=(a27*a44);
+  a40=(a40-a43);
+  a40=(a40/a31);
+  a27=(a27/a31);
+  a27=(a27*a44);
+  a40=(a40-a27);
+  a40=(a29*a40);
+  a33=(a33*a40);
+  a32=(a32+a33);
+  a17=(a17-a32);
+  if (res[0]!=0) res[0][3]=a17;
+  a17=(a19*a06);
+  a32=(a08*a21);
+  a17=(a17+a32);
+  a32=(a07*a01);
+  a33=(a03*a18);
+  a32=(a32+a33);
+  a17=(a17-a32);
+  a32=arg[2]? arg[2][3] : 0;
+  a32=(a11*a32);
+  a33=(a32*a13);
+  a27=arg[6]? arg[6][3] : 0;
+  a27=(a11*a27);
+  a43=(a15*a27);
+  a33=(a33+a43);
+  a17=(a17-a33);
+  a33=(2.*a35);
+  a43=(a26*a33);
+  a39=(a34*a40);
+  a43=(a43+a39);
+  a17=(a17-a43);
+  a29=(a29/a31);
+  a43=(2.*a29);
+  a33=(a43*a33);
+  a29=(a29/a31);
+  a29=(a29*a44);
+  a29=(-a29);
+  a29=(2.*a29);
+  a34=(a34*a29);
+  a33=(a33+a34);
+  a17=(a17+a33);
+  if (res[0]!=0) res[0][4]=a17;
+  a17=(a07*a13);
+  a33=(a15*a18);
+  a17=(a17+a33);
+  a33=(a20*a06);
+  a34=(a08*a23);
+  a33=(a33+a34);
+  a17=(a17-a33);
+  a33=(a32*a01);
+  a34=(a03*a27);
+  a33=(a33+a34);
+  a17=(a17-a33);
+  a33=(2.*a38);
+  a34=(a26*a33);
+  a44=(a37*a40);
+  a34=(a34+a44);
+  a17=(a17-a34);
+  a33=(a43*a33);
+  a37=(a37*a29);
+  a33=(a33+a37);
+  a17=(a17+a33);
+  if (res[0]!=0) res[0][5]=a17;
+  a17=(a20*a01);
+  a03=(a03*a23);
+  a17=(a17+a03);
+  a03=(a19*a13);
+  a15=(a15*a21);
+  a03=(a03+a15);
+  a17=(a17-a03);
+  a03=(a32*a06);
+  a08=(a08*a27);
+  a03=(a03+a08);
+  a17=(a17-a03);
+  a03=(2.*a42);
+  a26=(a26*a03);
+  a40=(a41*a40);
+  a26=(a26+a40);
+  a17=(a17-a26);
+  a43=(a43*a03);
+  a41=(a41*a29);
+  a43=(a43+a41);
+  a17=(a17+a43);
+  if (res[0]!=0) res[0][6]=a17;
+  a17=arg[2]? arg[2][9] : 0;
+  a43=arg[5]? arg[5][10] : 0;
+  a41=(a17*a43);
+  a29=arg[1]? arg[1][10] : 0;
+  a03=arg[6]? arg[6][9] : 0;
+  a26=(a29*a03);
+  a41=(a41+a26);
+  a26=arg[2]? arg[2][8] : 0;
+  a40=arg[5]? arg[5][11] : 0;
+  a08=(a26*a40);
+  a15=arg[1]? arg[1][11] : 0;
+  a33=arg[6]? arg[6][8] : 0;
+  a37=(a15*a33);
+  a08=(a08+a37);
+  a41=(a41-a08);
+  a08=arg[3]? arg[3][2] : 0;
+  a37=arg[4]? arg[4][7] : 0;
+  a34=(2.*a37);
+  a34=(a08*a34);
+  a41=(a41+a34);
+  if (res[0]!=0) res[0][7]=a41;
+  a41=arg[2]? arg[2][7] : 0;
+  a34=(a41*a40);
+  a44=arg[6]? arg[6][7] : 0;
+  a31=(a15*a44);
+  a34=(a34+a31);
+  a31=arg[5]? arg[5][9] : 0;
+  a39=(a17*a31);
+  a36=arg[1]? arg[1][9] : 0;
+  a45=(a36*a03);
+  a39=(a39+a45);
+  a34=(a34-a39);
+  a39=arg[4]? arg[4][8] : 0;
+  a45=(2.*a39);
+  a45=(a08*a45);
+  a34=(a34+a45);
+  if (res[0]!=0) res[0][8]=a34;
+  a34=(a26*a31);
+  a45=(a36*a33);
+  a34=(a34+a45);
+  a45=(a41*a43);
+  a46=(a29*a44);
+  a45=(a45+a46);
+  a34=(a34-a45);
+  a45=arg[4]? arg[4][9] : 0;
+  a46=(2.*a45);
+  a08=(a08*a46);
+  a34=(a34+a08);
+  if (res[0]!=0) res[0][9]=a34;
+  a34=arg[2]? arg[2][13] : 0;
+  a34=(a11*a34);
+  a08=(a34*a40);
+  a46=arg[6]? arg[6][13] : 0;
+  a46=(a11*a46);
+  a47=(a15*a46);
+  a08=(a08+a47);
+  a47=arg[2]? arg[2][12] : 0;
+  a47=(a11*a47);
+  a48=(a47*a43);
+  a49=arg[6]? arg[6][12] : 0;
+  a49=(a11*a49);
+  a50=(a29*a49);
+  a48=(a48+a50);
+  a08=(a08+a48);
+  a48=arg[2]? arg[2][11] : 0;
+  a48=(a11*a48);
+  a50=(a48*a31);
+  a51=arg[6]? arg[6][11] : 0;
+  a51=(a11*a51);
+  a52=(a36*a51);
+  a50=(a50+a52);
+  a08=(a08+a50);
+  a50=arg[0]? arg[0][11] : 0;
+  a52=casadi_sq(a50);
+  a53=arg[0]? arg[0][12] : 0;
+  a54=casadi_sq(a53);
+  a55=(a52+a54);
+  a56=arg[0]? arg[0][13] : 0;
+  a57=casadi_sq(a56);
+  a55=(a55+a57);
+  a55=(2.*a55);
+  a58=arg[0]? arg[0][10] : 0;
+  a59=casadi_sq(a58);
+  a59=(a59+a52);
+  a59=(a59+a54);
+  a59=(a59+a57);
+  a55=(a55/a59);
+  a55=(a55/a59);
+  a57=arg[3]? arg[3][3] : 0;
+  a54=(a55*a57);
+  a52=arg[4]? arg[4][10] : 0;
+  a60=(2.*a52);
+  a60=(a54*a60);
+  a61=(2.*a58);
+  a62=(2.*a50);
+  a63=arg[4]? arg[4][11] : 0;
+  a64=(a62*a63);
+  a65=(2.*a53);
+  a66=arg[4]? arg[4][12] : 0;
+  a67=(a65*a66);
+  a68=(a64+a67);
+  a69=(2.*a56);
+  a70=arg[4]? arg[4][13] : 0;
+  a71=(a69*a70);
+  a68=(a68+a71);
+  a68=(2.*a68);
+  a68=(a68/a59);
+  a72=(a61*a52);
+  a72=(a72+a64);
+  a72=(a72+a67);
+  a72=(a72+a71);
+  a71=(a55*a72);
+  a68=(a68-a71);
+  a68=(a68/a59);
+  a55=(a55/a59);
+  a55=(a55*a72);
+  a68=(a68-a55);
+  a68=(a57*a68);
+  a61=(a61*a68);
+  a60=(a60+a61);
+  a08=(a08-a60);
+  if (res[0]!=0) res[0][10]=a08;
+  a08=(a47*a40);
+  a60=(a15*a49);
+  a08=(a08+a60);
+  a60=(a34*a43);
+  a61=(a29*a46);
+  a60=(a60+a61);
+  a08=(a08-a60);
+  a60=arg[2]? arg[2][10] : 0;
+  a60=(a11*a60);
+  a61=(a60*a31);
+  a55=arg[6]? arg[6][10] : 0;
+  a11=(a11*a55);
+  a55=(a36*a11);
+  a61=(a61+a55);
+  a08=(a08-a61);
+  a61=(2.*a63);
+  a55=(a54*a61);
+  a71=(a62*a68);
+  a55=(a55+a71);
+  a08=(a08-a55);
+  a57=(a57/a59);
+  a55=(2.*a57);
+  a61=(a55*a61);
+  a57=(a57/a59);
+  a57=(a57*a72);
+  a57=(-a57);
+  a57=(2.*a57);
+  a62=(a62*a57);
+  a61=(a61+a62);
+  a08=(a08+a61);
+  if (res[0]!=0) res[0][11]=a08;
+  a08=(a34*a31);
+  a61=(a36*a46);
+  a08=(a08+a61);
+  a61=(a48*a40);
+  a62=(a15*a51);
+  a61=(a61+a62);
+  a08=(a08-a61);
+  a61=(a60*a43);
+  a62=(a29*a11);
+  a61=(a61+a62);
+  a08=(a08-a61);
+  a61=(2.*a66);
+  a62=(a54*a61);
+  a72=(a65*a68);
+  a62=(a62+a72);
+  a08=(a08-a62);
+  a61=(a55*a61);
+  a65=(a65*a57);
+  a61=(a61+a65);
+  a08=(a08+a61);
+  if (res[0]!=0) res[0][12]=a08;
+  a08=(a48*a43);
+  a29=(a29*a51);
+  a08=(a08+a29);
+  a29=(a47*a31);
+  a36=(a36*a49);
+  a29=(a29+a36);
+  a08=(a08-a29);
+  a29=(a60*a40);
+  a15=(a15*a11);
+  a29=(a29+a15);
+  a08=(a08-a29);
+  a29=(2.*a70);
+  a54=(a54*a29);
+  a68=(a69*a68);
+  a54=(a54+a68);
+  a08=(a08-a54);
+  a55=(a55*a29);
+  a69=(a69*a57);
+  a55=(a55+a69);
+  a08=(a08+a55);
+  if (res[0]!=0) res[0][13]=a08;
+  a08=arg[3]? arg[3][4] : 0;
+  a55=arg[5]? arg[5][0] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a12);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=arg[3]? arg[3][5] : 0;
+  a55=arg[5]? arg[5][1] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a09);
+  if (res[1]!=0) res[1][1]=a08;
+  a08=arg[3]? arg[3][6] : 0;
+  a55=arg[5]? arg[5][2] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a04);
+  if (res[1]!=0) res[1][2]=a08;
+  a08=(a07*a38);
+  a55=(a25*a18);
+  a08=(a08+a55);
+  a55=(a19*a42);
+  a69=(a28*a21);
+  a55=(a55+a69);
+  a08=(a08-a55);
+  a55=(a20*a24);
+  a69=(a30*a23);
+  a55=(a55+a69);
+  a08=(a08+a55);
+  a55=(a32*a35);
+  a69=(a22*a27);
+  a55=(a55+a69);
+  a08=(a08-a55);
+  a55=(a00*a14);
+  a69=arg[0]? arg[0][1] : 0;
+  a57=(a69*a04);
+  a55=(a55+a57);
+  a08=(a08-a55);
+  a55=(a05*a16);
+  a57=arg[0]? arg[0][2] : 0;
+  a29=(a57*a09);
+  a55=(a55+a29);
+  a08=(a08+a55);
+  a55=arg[3]? arg[3][7] : 0;
+  a13=(2.*a13);
+  a55=(a55*a13);
+  a08=(a08+a55);
+  if (res[1]!=0) res[1][3]=a08;
+  a08=(a19*a24);
+  a55=(a30*a21);
+  a08=(a08+a55);
+  a55=(a07*a35);
+  a13=(a22*a18);
+  a55=(a55+a13);
+  a08=(a08-a55);
+  a55=(a20*a42);
+  a13=(a28*a23);
+  a55=(a55+a13);
+  a08=(a08+a55);
+  a55=(a32*a38);
+  a13=(a25*a27);
+  a55=(a55+a13);
+  a08=(a08-a55);
+  a00=(a00*a10);
+  a55=arg[0]? arg[0][0] : 0;
+  a04=(a55*a04);
+  a00=(a00+a04);
+  a08=(a08+a00);
+  a16=(a02*a16);
+  a57=(a57*a12);
+  a16=(a16+a57);
+  a08=(a08-a16);
+  a16=arg[3]? arg[3][8] : 0;
+  a01=(2.*a01);
+  a16=(a16*a01);
+  a08=(a08+a16);
+  if (res[1]!=0) res[1][4]=a08;
+  a07=(a07*a24);
+  a30=(a30*a18);
+  a07=(a07+a30);
+  a19=(a19*a35);
+  a22=(a22*a21);
+  a19=(a19+a22);
+  a07=(a07+a19);
+  a20=(a20*a38);
+  a25=(a25*a23);
+  a20=(a20+a25);
+  a07=(a07-a20);
+  a32=(a32*a42);
+  a28=(a28*a27);
+  a32=(a32+a28);
+  a07=(a07-a32);
+  a05=(a05*a10);
+  a55=(a55*a09);
+  a05=(a05+a55);
+  a07=(a07-a05);
+  a02=(a02*a14);
+  a69=(a69*a12);
+  a02=(a02+a69);
+  a07=(a07+a02);
+  a02=arg[3]? arg[3][9] : 0;
+  a06=(2.*a06);
+  a02=(a02*a06);
+  a07=(a07+a02);
+  if (res[1]!=0) res[1][5]=a07;
+  a07=arg[3]? arg[3][10] : 0;
+  a02=arg[5]? arg[5][6] : 0;
+  a02=(2.*a02);
+  a07=(a07*a02);
+  a07=(a07-a44);
+  if (res[1]!=0) res[1][6]=a07;
+  a07=arg[3]? arg[3][11] : 0;
+  a02=arg[5]? arg[5][7] : 0;
+  a02=(2.*a02);
+  a07=(a07*a02);
+  a07=(a07-a33);
+  if (res[1]!=0) res[1][7]=a07;
+  a07=arg[3]? arg[3][12] : 0;
+  a02=arg[5]? arg[5][8] : 0;
+  a02=(2.*a02);
+  a07=(a07*a02);
+  a07=(a07-a03);
+  if (res[1]!=0) res[1][8]=a07;
+  a07=(a34*a66);
+  a02=(a53*a46);
+  a07=(a07+a02);
+  a02=(a47*a70);
+  a06=(a56*a49);
+  a02=(a02+a06);
+  a07=(a07-a02);
+  a02=(a48*a52);
+  a06=(a58*a51);
+  a02=(a02+a06);
+  a07=(a07+a02);
+  a02=(a60*a63);
+  a06=(a50*a11);
+  a02=(a02+a06);
+  a07=(a07-a02);
+  a02=(a17*a39);
+  a06=arg[0]? arg[0][8] : 0;
+  a69=(a06*a03);
+  a02=(a02+a69);
+  a07=(a07-a02);
+  a02=(a26*a45);
+  a69=arg[0]? arg[0][9] : 0;
+  a12=(a69*a33);
+  a02=(a02+a12);
+  a07=(a07+a02);
+  a02=arg[3]? arg[3][13] : 0;
+  a31=(2.*a31);
+  a02=(a02*a31);
+  a07=(a07+a02);
+  if (res[1]!=0) res[1][9]=a07;
+  a07=(a47*a52);
+  a02=(a58*a49);
+  a07=(a07+a02);
+  a02=(a34*a63);
+  a31=(a50*a46);
+  a02=(a02+a31);
+  a07=(a07-a02);
+  a02=(a48*a70);
+  a31=(a56*a51);
+  a02=(a02+a31);
+  a07=(a07+a02);
+  a02=(a60*a66);
+  a31=(a53*a11);
+  a02=(a02+a31);
+  a07=(a07-a02);
+  a17=(a17*a37);
+  a02=arg[0]? arg[0][7] : 0;
+  a03=(a02*a03);
+  a17=(a17+a03);
+  a07=(a07+a17);
+  a45=(a41*a45);
+  a69=(a69*a44);
+  a45=(a45+a69);
+  a07=(a07-a45);
+  a45=arg[3]? arg[3][14] : 0;
+  a43=(2.*a43);
+  a45=(a45*a43);
+  a07=(a07+a45);
+  if (res[1]!=0) res[1][10]=a07;
+  a34=(a34*a52);
+  a58=(a58*a46);
+  a34=(a34+a58);
+  a47=(a47*a63);
+  a50=(a50*a49);
+  a47=(a47+a50);
+  a34=(a34+a47);
+  a48=(a48*a66);
+  a53=(a53*a51);
+  a48=(a48+a53);
+  a34=(a34-a48);
+  a60=(a60*a70);
+  a56=(a56*a11);
+  a60=(a60+a56);
+  a34=(a34-a60);
+  a26=(a26*a37);
+  a02=(a02*a33);
+  a26=(a26+a02);
+  a34=(a34-a26);
+  a41=(a41*a39);
+  a06=(a06*a44);
+  a41=(a41+a06);
+  a34=(a34+a41);
+  a41=arg[3]? arg[3][15] : 0;
+  a40=(2.*a40);
+  a41=(a41*a40);
+  a34=(a34+a41);
+  if (res[1]!=0) res[1][11]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_costate_jvp_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_costate_jvp_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_costate_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_costate_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_costate_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_costate_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    case 4: return casadi_s0;
+    case 5: return casadi_s1;
+    case 6: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_costate_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_phix_jvp:(x[14],p[17],dx[14])->(dphix[14]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][16] : 0;
+  a00=(a00*a01);
+  a02=arg[2]? arg[2][0] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][1] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[2]? arg[2][2] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=casadi_sq(a02);
+  a04=arg[0]? arg[0][5] : 0;
+  a05=casadi_sq(a04);
+  a06=(a03+a05);
+  a07=arg[0]? arg[0][6] : 0;
+  a08=casadi_sq(a07);
+  a06=(a06+a08);
+  a06=(2.*a06);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10+a03);
+  a10=(a10+a05);
+  a10=(a10+a08);
+  a06=(a06/a10);
+  a06=(a06/a10);
+  a08=(a06*a01);
+  a05=arg[2]? arg[2][3] : 0;
+  a03=(2.*a05);
+  a03=(a08*a03);
+  a09=(2.*a09);
+  a02=(2.*a02);
+  a11=arg[2]? arg[2][4] : 0;
+  a12=(a02*a11);
+  a04=(2.*a04);
+  a13=arg[2]? arg[2][5] : 0;
+  a14=(a04*a13);
+  a15=(a12+a14);
+  a07=(2.*a07);
+  a16=arg[2]? arg[2][6] : 0;
+  a17=(a07*a16);
+  a15=(a15+a17);
+  a15=(2.*a15);
+  a15=(a15/a10);
+  a05=(a09*a05);
+  a05=(a05+a12);
+  a05=(a05+a14);
+  a05=(a05+a17);
+  a17=(a06*a05);
+  a15=(a15-a17);
+  a15=(a15/a10);
+  a06=(a06/a10);
+  a06=(a06*a05);
+  a15=(a15-a06);
+  a15=(a01*a15);
+  a09=(a09*a15);
+  a03=(a03+a09);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=(a01/a10);
+  a09=(2.*a03);
+  a11=(2.*a11);
+  a06=(a09*a11);
+  a03=(a03/a10);
+  a03=(a03*a05);
+  a03=(-a03);
+  a03=(2.*a03);
+  a05=(a02*a03);
+  a06=(a06+a05);
+  a11=(a08*a11);
+  a02=(a02*a15);
+  a11=(a11+a02);
+  a06=(a06-a11);
+  if (res[0]!=0) res[0][4]=a06;
+  a13=(2.*a13);
+  a06=(a09*a13);
+  a11=(a04*a03);
+  a06=(a06+a11);
+  a13=(a08*a13);
+  a04=(a04*a15);
+  a13=(a13+a04);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][5]=a06;
+  a16=(2.*a16);
+  a09=(a09*a16);
+  a03=(a07*a03);
+  a09=(a09+a03);
+  a08=(a08*a16);
+  a07=(a07*a15);
+  a08=(a08+a07);
+  a09=(a09-a08);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=arg[2]? arg[2][7] : 0;
+  a09=(2.*a09);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=arg[2]? arg[2][8] : 0;
+  a09=(2.*a09);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=arg[2]? arg[2][9] : 0;
+  a09=(2.*a09);
+  a00=(a00*a09);
+  if (res[0]!=0) res[0][9]=a00;
+  a00=arg[0]? arg[0][11] : 0;
+  a09=casadi_sq(a00);
+  a08=arg[0]? arg[0][12] : 0;
+  a07=casadi_sq(a08);
+  a15=(a09+a07);
+  a16=arg[0]? arg[0][13] : 0;
+  a03=casadi_sq(a16);
+  a15=(a15+a03);
+  a15=(2.*a15);
+  a06=arg[0]? arg[0][10] : 0;
+  a13=casadi_sq(a06);
+  a13=(a13+a09);
+  a13=(a13+a07);
+  a13=(a13+a03);
+  a15=(a15/a13);
+  a15=(a15/a13);
+  a03=(a15*a01);
+  a07=arg[2]? arg[2][10] : 0;
+  a09=(2.*a07);
+  a09=(a03*a09);
+  a06=(2.*a06);
+  a00=(2.*a00);
+  a04=arg[2]? arg[2][11] : 0;
+  a11=(a00*a04);
+  a08=(2.*a08);
+  a02=arg[2]? arg[2][12] : 0;
+  a05=(a08*a02);
+  a10=(a11+a05);
+  a16=(2.*a16);
+  a17=arg[2]? arg[2][13] : 0;
+  a14=(a16*a17);
+  a10=(a10+a14);
+  a10=(2.*a10);
+  a10=(a10/a13);
+  a07=(a06*a07);
+  a07=(a07+a11);
+  a07=(a07+a05);
+  a07=(a07+a14);
+  a14=(a15*a07);
+  a10=(a10-a14);
+  a10=(a10/a13);
+  a15=(a15/a13);
+  a15=(a15*a07);
+  a10=(a10-a15);
+  a10=(a01*a10);
+  a06=(a06*a10);
+  a09=(a09+a06);
+  a09=(-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  a01=(a01/a13);
+  a09=(2.*a01);
+  a04=(2.*a04);
+  a06=(a09*a04);
+  a01=(a01/a13);
+  a01=(a01*a07);
+  a01=(-a01);
+  a01=(2.*a01);
+  a07=(a00*a01);
+  a06=(a06+a07);
+  a04=(a03*a04);
+  a00=(a00*a10);
+  a04=(a04+a00);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][11]=a06;
+  a02=(2.*a02);
+  a06=(a09*a02);
+  a04=(a08*a01);
+  a06=(a06+a04);
+  a02=(a03*a02);
+  a08=(a08*a10);
+  a02=(a02+a08);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][12]=a06;
+  a17=(2.*a17);
+  a09=(a09*a17);
+  a01=(a16*a01);
+  a09=(a09+a01);
+  a03=(a03*a17);
+  a16=(a16*a10);
+  a03=(a03+a16);
+  a09=(a09-a03);
+  if (res[0]!=0) res[0][13]=a09;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_phix_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_phix_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_phix_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_phix_jvp_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_phix_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_phix_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_phix_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    case 2: return "dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_phix_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dphix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_phix_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_phix_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_error_vector:(x[14])->(e[12]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -2689,7 +3962,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_error_vector_checkout(void) {
@@ -2760,7 +4033,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_error_vector_work_bytes(casadi_int *sz_arg
 }
 
 /* visual_servo_depth_f:(x[14],u[12],p[18])->(dx[14]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[0]? arg[0][1] : 0;
   a01=arg[1]? arg[1][5] : 0;
@@ -2881,7 +4154,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_f_checkout(void) {
@@ -2956,7 +4229,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_f_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* visual_servo_depth_l:(x[14],u[12],p[18])->(l) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -3083,7 +4356,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_l_checkout(void) {
@@ -3158,7 +4431,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_l_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* visual_servo_depth_terminal:(x[14],p[18])->(terminal) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[1]? arg[1][16] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -3219,7 +4492,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_checkout(void) {
@@ -3292,7 +4565,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_work_bytes(casadi_int *sz_a
 }
 
 /* visual_servo_depth_phix:(x[14],p[18])->(phix[14]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[0]? arg[0][0] : 0;
   a00=(2.*a00);
@@ -3401,7 +4674,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_checkout(void) {
@@ -3474,7 +4747,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* visual_servo_depth_hamiltonian:(x[14],u[12],lmd[14],p[18])->(h) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30;
@@ -3718,7 +4991,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_checkout(void) {
@@ -3795,7 +5068,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_work_bytes(casadi_int *s
 }
 
 /* visual_servo_depth_hx:(x[14],u[12],lmd[14],p[18])->(hx[14]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=arg[1]? arg[1][4] : 0;
@@ -4008,7 +5281,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_checkout(void) {
@@ -4085,7 +5358,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* visual_servo_depth_hu:(x[14],u[12],lmd[14],p[18])->(hu[12]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=arg[1]? arg[1][0] : 0;
@@ -4267,7 +5540,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_checkout(void) {
@@ -4344,7 +5617,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* visual_servo_depth_stage:(x[14],u[12],lmd[14],p[18])->(dx[14],hx[14],hu[12]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -4779,7 +6052,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_checkout(void) {
@@ -4860,7 +6133,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_work_bytes(casadi_int *sz_arg,
 }
 
 /* visual_servo_depth_costate:(x[14],u[12],lmd[14],p[18])->(hx[14],hu[12]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -5207,7 +6480,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_checkout(void) {
@@ -5285,8 +6558,1275 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
+/* visual_servo_depth_f_jvp:(x[14],u[12],p[18],dx[14],du[12])->(df[14]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[3]? arg[3][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[4]? arg[4][5] : 0;
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[1]? arg[1][4] : 0;
+  a06=arg[3]? arg[3][2] : 0;
+  a07=(a05*a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=arg[4]? arg[4][4] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a02=(a02-a07);
+  a07=arg[4]? arg[4][0] : 0;
+  a02=(a02-a07);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a06=(a02*a06);
+  a07=arg[4]? arg[4][3] : 0;
+  a08=(a08*a07);
+  a06=(a06+a08);
+  a08=arg[3]? arg[3][0] : 0;
+  a10=(a00*a08);
+  a11=arg[0]? arg[0][0] : 0;
+  a12=(a11*a04);
+  a10=(a10+a12);
+  a06=(a06-a10);
+  a10=arg[4]? arg[4][1] : 0;
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][1]=a06;
+  a08=(a05*a08);
+  a11=(a11*a09);
+  a08=(a08+a11);
+  a01=(a02*a01);
+  a03=(a03*a07);
+  a01=(a01+a03);
+  a08=(a08-a01);
+  a01=arg[4]? arg[4][2] : 0;
+  a08=(a08-a01);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=-5.0000000000000000e-01;
+  a01=arg[0]? arg[0][4] : 0;
+  a03=(a01*a07);
+  a11=arg[3]? arg[3][4] : 0;
+  a06=(a02*a11);
+  a03=(a03+a06);
+  a06=arg[0]? arg[0][5] : 0;
+  a10=(a06*a09);
+  a12=arg[3]? arg[3][5] : 0;
+  a13=(a05*a12);
+  a10=(a10+a13);
+  a03=(a03+a10);
+  a10=arg[0]? arg[0][6] : 0;
+  a13=(a10*a04);
+  a14=arg[3]? arg[3][6] : 0;
+  a15=(a00*a14);
+  a13=(a13+a15);
+  a03=(a03+a13);
+  a03=(a08*a03);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=arg[3]? arg[3][3] : 0;
+  a13=(a02*a03);
+  a15=arg[0]? arg[0][3] : 0;
+  a16=(a15*a07);
+  a13=(a13+a16);
+  a16=(a10*a09);
+  a17=(a05*a14);
+  a16=(a16+a17);
+  a17=(a06*a04);
+  a18=(a00*a12);
+  a17=(a17+a18);
+  a16=(a16-a17);
+  a13=(a13+a16);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][4]=a13;
+  a13=(a05*a03);
+  a16=(a15*a09);
+  a13=(a13+a16);
+  a16=(a01*a04);
+  a17=(a00*a11);
+  a16=(a16+a17);
+  a10=(a10*a07);
+  a14=(a02*a14);
+  a10=(a10+a14);
+  a16=(a16-a10);
+  a13=(a13+a16);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][5]=a13;
+  a00=(a00*a03);
+  a15=(a15*a04);
+  a00=(a00+a15);
+  a06=(a06*a07);
+  a02=(a02*a12);
+  a06=(a06+a02);
+  a01=(a01*a09);
+  a05=(a05*a11);
+  a01=(a01+a05);
+  a06=(a06-a01);
+  a00=(a00+a06);
+  a00=(a08*a00);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=arg[1]? arg[1][11] : 0;
+  a06=arg[3]? arg[3][8] : 0;
+  a01=(a00*a06);
+  a05=arg[0]? arg[0][8] : 0;
+  a11=arg[4]? arg[4][11] : 0;
+  a09=(a05*a11);
+  a01=(a01+a09);
+  a09=arg[1]? arg[1][10] : 0;
+  a02=arg[3]? arg[3][9] : 0;
+  a12=(a09*a02);
+  a07=arg[0]? arg[0][9] : 0;
+  a15=arg[4]? arg[4][10] : 0;
+  a04=(a07*a15);
+  a12=(a12+a04);
+  a01=(a01-a12);
+  a12=arg[4]? arg[4][6] : 0;
+  a01=(a01-a12);
+  if (res[0]!=0) res[0][7]=a01;
+  a01=arg[1]? arg[1][9] : 0;
+  a02=(a01*a02);
+  a12=arg[4]? arg[4][9] : 0;
+  a07=(a07*a12);
+  a02=(a02+a07);
+  a07=arg[3]? arg[3][7] : 0;
+  a04=(a00*a07);
+  a03=arg[0]? arg[0][7] : 0;
+  a13=(a03*a11);
+  a04=(a04+a13);
+  a02=(a02-a04);
+  a04=arg[4]? arg[4][7] : 0;
+  a02=(a02-a04);
+  if (res[0]!=0) res[0][8]=a02;
+  a07=(a09*a07);
+  a03=(a03*a15);
+  a07=(a07+a03);
+  a06=(a01*a06);
+  a05=(a05*a12);
+  a06=(a06+a05);
+  a07=(a07-a06);
+  a06=arg[4]? arg[4][8] : 0;
+  a07=(a07-a06);
+  if (res[0]!=0) res[0][9]=a07;
+  a07=arg[0]? arg[0][11] : 0;
+  a06=(a07*a12);
+  a05=arg[3]? arg[3][11] : 0;
+  a03=(a01*a05);
+  a06=(a06+a03);
+  a03=arg[0]? arg[0][12] : 0;
+  a02=(a03*a15);
+  a04=arg[3]? arg[3][12] : 0;
+  a13=(a09*a04);
+  a02=(a02+a13);
+  a06=(a06+a02);
+  a02=arg[0]? arg[0][13] : 0;
+  a13=(a02*a11);
+  a16=arg[3]? arg[3][13] : 0;
+  a10=(a00*a16);
+  a13=(a13+a10);
+  a06=(a06+a13);
+  a06=(a08*a06);
+  a06=(-a06);
+  if (res[0]!=0) res[0][10]=a06;
+  a06=arg[3]? arg[3][10] : 0;
+  a13=(a01*a06);
+  a10=arg[0]? arg[0][10] : 0;
+  a14=(a10*a12);
+  a13=(a13+a14);
+  a14=(a02*a15);
+  a17=(a09*a16);
+  a14=(a14+a17);
+  a17=(a03*a11);
+  a18=(a00*a04);
+  a17=(a17+a18);
+  a14=(a14-a17);
+  a13=(a13+a14);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][11]=a13;
+  a13=(a09*a06);
+  a14=(a10*a15);
+  a13=(a13+a14);
+  a14=(a07*a11);
+  a17=(a00*a05);
+  a14=(a14+a17);
+  a02=(a02*a12);
+  a16=(a01*a16);
+  a02=(a02+a16);
+  a14=(a14-a02);
+  a13=(a13+a14);
+  a13=(a08*a13);
+  if (res[0]!=0) res[0][12]=a13;
+  a00=(a00*a06);
+  a10=(a10*a11);
+  a00=(a00+a10);
+  a03=(a03*a12);
+  a01=(a01*a04);
+  a03=(a03+a01);
+  a07=(a07*a15);
+  a09=(a09*a05);
+  a07=(a07+a09);
+  a03=(a03-a07);
+  a00=(a00+a03);
+  a08=(a08*a00);
+  if (res[0]!=0) res[0][13]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_f_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_f_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_f_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_f_jvp_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_f_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_f_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_f_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "dx";
+    case 4: return "du";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_f_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_f_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s4;
+    case 3: return casadi_s0;
+    case 4: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_f_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_costate_jvp:(x[14],u[12],lmd[14],p[18],dx[14],du[12],dlmd[14])->(dhx[14],dhu[12]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72;
+  a00=arg[2]? arg[2][2] : 0;
+  a01=arg[5]? arg[5][4] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][4] : 0;
+  a04=arg[6]? arg[6][2] : 0;
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[2]? arg[2][1] : 0;
+  a06=arg[5]? arg[5][5] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[6]? arg[6][1] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a02=(a02-a07);
+  a07=arg[3]? arg[3][0] : 0;
+  a10=arg[4]? arg[4][0] : 0;
+  a11=(2.*a10);
+  a11=(a07*a11);
+  a02=(a02+a11);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][0] : 0;
+  a11=(a02*a06);
+  a12=arg[6]? arg[6][0] : 0;
+  a13=(a08*a12);
+  a11=(a11+a13);
+  a13=arg[5]? arg[5][3] : 0;
+  a14=(a00*a13);
+  a15=arg[1]? arg[1][3] : 0;
+  a16=(a15*a04);
+  a14=(a14+a16);
+  a11=(a11-a14);
+  a14=arg[4]? arg[4][1] : 0;
+  a16=(2.*a14);
+  a16=(a07*a16);
+  a11=(a11+a16);
+  if (res[0]!=0) res[0][1]=a11;
+  a11=(a05*a13);
+  a16=(a15*a09);
+  a11=(a11+a16);
+  a16=(a02*a01);
+  a17=(a03*a12);
+  a16=(a16+a17);
+  a11=(a11-a16);
+  a16=arg[3]? arg[3][17] : 0;
+  a17=arg[4]? arg[4][2] : 0;
+  a18=(2.*a17);
+  a16=(a16*a18);
+  a11=(a11+a16);
+  a07=(a07*a18);
+  a11=(a11+a07);
+  if (res[0]!=0) res[0][2]=a11;
+  a11=-5.0000000000000000e-01;
+  a07=arg[2]? arg[2][6] : 0;
+  a07=(a11*a07);
+  a18=(a07*a06);
+  a16=arg[6]? arg[6][6] : 0;
+  a16=(a11*a16);
+  a19=(a08*a16);
+  a18=(a18+a19);
+  a19=arg[2]? arg[2][5] : 0;
+  a19=(a11*a19);
+  a20=(a19*a01);
+  a21=arg[6]? arg[6][5] : 0;
+  a21=(a11*a21);
+  a22=(a03*a21);
+  a20=(a20+a22);
+  a18=(a18+a20);
+  a20=arg[2]? arg[2][4] : 0;
+  a20=(a11*a20);
+  a22=(a20*a13);
+  a23=arg[6]? arg[6][4] : 0;
+  a23=(a11*a23);
+  a24=(a15*a23);
+  a22=(a22+a24);
+  a18=(a18+a22);
+  a22=arg[0]? arg[0][4] : 0;
+  a24=casadi_sq(a22);
+  a25=arg[0]? arg[0][5] : 0;
+  a26=casadi_sq(a25);
+  a27=(a24+a26);
+  a28=arg[0]? arg[0][6] : 0;
+  a29=casadi_sq(a28);
+  a27=(a27+a29);
+  a27=(2.*a27);
+  a30=arg[0]? arg[0][3] : 0;
+  a31=casadi_sq(a30);
+  a31=(a31+a24);
+  a31=(a31+a26);
+  a31=(a31+a29);
+  a27=(a27/a31);
+  a27=(a27/a31);
+  a29=arg[3]? arg[3][1] : 0;
+  a26=(a27*a29);
+  a24=arg[4]? arg[4][3] : 0;
+  a32=(2.*a24);
+  a32=(a26*a32);
+  a33=(2.*a30);
+  a34=(2.*a22);
+  a35=arg[4]? arg[4][4] : 0;
+  a36=(a34*a35);
+  a37=(2.*a25);
+  a38=arg[4]? arg[4][5] : 0;
+  a39=(a37*a38);
+  a40=(a36+a39);
+  a41=(2.*a28);
+  a42=arg[4]? arg[4][6] : 0;
+  a43=(a41*a42);
+  a40=(a40+a43);
+  a40=(2.*a40);
+  a40=(a40/a31);
+  a44=(a33*a24);
+  a44=(a44+a36);
+  a44=(a44+a39);
+  a44=(a44+a43);
+  a43=(a27*a44);
+  a40=(a40-a43);
+  a40=(a40/a31);
+  a27=(a27/a31);
+  a27=(a27*a44);
+  a40=(a40-a27);
+  a40=(a29*a40);
+  a33=(a33*a40);
+  a32=(a32+a33);
+  a18=(a18-a32);
+  if (res[0]!=0) res[0][3]=a18;
+  a18=(a19*a06);
+  a32=(a08*a21);
+  a18=(a18+a32);
+  a32=(a07*a01);
+  a33=(a03*a16);
+  a32=(a32+a33);
+  a18=(a18-a32);
+  a32=arg[2]? arg[2][3] : 0;
+  a32=(a11*a32);
+  a33=(a32*a13);
+  a27=arg[6]? arg[6][3] : 0;
+  a27=(a11*a27);
+  a43=(a15*a27);
+  a33=(a33+a43);
+  a18=(a18-a33);
+  a33=(2.*a35);
+  a43=(a26*a33);
+  a39=(a34*a40);
+  a43=(a43+a39);
+  a18=(a18-a43);
+  a29=(a29/a31);
+  a43=(2.*a29);
+  a33=(a43*a33);
+  a29=(a29/a31);
+  a29=(a29*a44);
+  a29=(-a29);
+  a29=(2.*a29);
+  a34=(a34*a29);
+  a33=(a33+a34);
+  a18=(a18+a33);
+  if (res[0]!=0) res[0][4]=a18;
+  a18=(a07*a13);
+  a33=(a15*a16);
+  a18=(a18+a33);
+  a33=(a20*a06);
+  a34=(a08*a23);
+  a33=(a33+a34);
+  a18=(a18-a33);
+  a33=(a32*a01);
+  a34=(a03*a27);
+  a33=(a33+a34);
+  a18=(a18-a33);
+  a33=(2.*a38);
+  a34=(a26*a33);
+  a44=(a37*a40);
+  a34=(a34+a44);
+  a18=(a18-a34);
+  a33=(a43*a33);
+  a37=(a37*a29);
+  a33=(a33+a37);
+  a18=(a18+a33);
+  if (res[0]!=0) res[0][5]=a18;
+  a18=(a20*a01);
+  a03=(a03*a23);
+  a18=(a18+a03);
+  a03=(a19*a13);
+  a15=(a15*a21);
+  a03=(a03+a15);
+  a18=(a18-a03);
+  a03=(a32*a06);
+  a08=(a08*a27);
+  a03=(a03+a08);
+  a18=(a18-a03);
+  a03=(2.*a42);
+  a26=(a26*a03);
+  a40=(a41*a40);
+  a26=(a26+a40);
+  a18=(a18-a26);
+  a43=(a43*a03);
+  a41=(a41*a29);
+  a43=(a43+a41);
+  a18=(a18+a43);
+  if (res[0]!=0) res[0][6]=a18;
+  a18=arg[2]? arg[2][9] : 0;
+  a43=arg[5]? arg[5][10] : 0;
+  a41=(a18*a43);
+  a29=arg[1]? arg[1][10] : 0;
+  a03=arg[6]? arg[6][9] : 0;
+  a26=(a29*a03);
+  a41=(a41+a26);
+  a26=arg[2]? arg[2][8] : 0;
+  a40=arg[5]? arg[5][11] : 0;
+  a08=(a26*a40);
+  a15=arg[1]? arg[1][11] : 0;
+  a33=arg[6]? arg[6][8] : 0;
+  a37=(a15*a33);
+  a08=(a08+a37);
+  a41=(a41-a08);
+  a08=arg[3]? arg[3][2] : 0;
+  a37=arg[4]? arg[4][7] : 0;
+  a34=(2.*a37);
+  a34=(a08*a34);
+  a41=(a41+a34);
+  if (res[0]!=0) res[0][7]=a41;
+  a41=arg[2]? arg[2][7] : 0;
+  a34=(a41*a40);
+  a44=arg[6]? arg[6][7] : 0;
+  a31=(a15*a44);
+  a34=(a34+a31);
+  a31=arg[5]? arg[5][9] : 0;
+  a39=(a18*a31);
+  a36=arg[1]? arg[1][9] : 0;
+  a45=(a36*a03);
+  a39=(a39+a45);
+  a34=(a34-a39);
+  a39=arg[4]? arg[4][8] : 0;
+  a45=(2.*a39);
+  a45=(a08*a45);
+  a34=(a34+a45);
+  if (res[0]!=0) res[0][8]=a34;
+  a34=(a26*a31);
+  a45=(a36*a33);
+  a34=(a34+a45);
+  a45=(a41*a43);
+  a46=(a29*a44);
+  a45=(a45+a46);
+  a34=(a34-a45);
+  a45=arg[4]? arg[4][9] : 0;
+  a46=(2.*a45);
+  a08=(a08*a46);
+  a34=(a34+a08);
+  if (res[0]!=0) res[0][9]=a34;
+  a34=arg[2]? arg[2][13] : 0;
+  a34=(a11*a34);
+  a08=(a34*a40);
+  a46=arg[6]? arg[6][13] : 0;
+  a46=(a11*a46);
+  a47=(a15*a46);
+  a08=(a08+a47);
+  a47=arg[2]? arg[2][12] : 0;
+  a47=(a11*a47);
+  a48=(a47*a43);
+  a49=arg[6]? arg[6][12] : 0;
+  a49=(a11*a49);
+  a50=(a29*a49);
+  a48=(a48+a50);
+  a08=(a08+a48);
+  a48=arg[2]? arg[2][11] : 0;
+  a48=(a11*a48);
+  a50=(a48*a31);
+  a51=arg[6]? arg[6][11] : 0;
+  a51=(a11*a51);
+  a52=(a36*a51);
+  a50=(a50+a52);
+  a08=(a08+a50);
+  a50=arg[0]? arg[0][11] : 0;
+  a52=casadi_sq(a50);
+  a53=arg[0]? arg[0][12] : 0;
+  a54=casadi_sq(a53);
+  a55=(a52+a54);
+  a56=arg[0]? arg[0][13] : 0;
+  a57=casadi_sq(a56);
+  a55=(a55+a57);
+  a55=(2.*a55);
+  a58=arg[0]? arg[0][10] : 0;
+  a59=casadi_sq(a58);
+  a59=(a59+a52);
+  a59=(a59+a54);
+  a59=(a59+a57);
+  a55=(a55/a59);
+  a55=(a55/a59);
+  a57=arg[3]? arg[3][3] : 0;
+  a54=(a55*a57);
+  a52=arg[4]? arg[4][10] : 0;
+  a60=(2.*a52);
+  a60=(a54*a60);
+  a61=(2.*a58);
+  a62=(2.*a50);
+  a63=arg[4]? arg[4][11] : 0;
+  a64=(a62*a63);
+  a65=(2.*a53);
+  a66=arg[4]? arg[4][12] : 0;
+  a67=(a65*a66);
+  a68=(a64+a67);
+  a69=(2.*a56);
+  a70=arg[4]? arg[4][13] : 0;
+  a71=(a69*a70);
+  a68=(a68+a71);
+  a68=(2.*a68);
+  a68=(a68/a59);
+  a72=(a61*a52);
+  a72=(a72+a64);
+  a72=(a72+a67);
+  a72=(a72+a71);
+  a71=(a55*a72);
+  a68=(a68-a71);
+  a68=(a68/a59);
+  a55=(a55/a59);
+  a55=(a55*a72);
+  a68=(a68-a55);
+  a68=(a57*a68);
+  a61=(a61*a68);
+  a60=(a60+a61);
+  a08=(a08-a60);
+  if (res[0]!=0) res[0][10]=a08;
+  a08=(a47*a40);
+  a60=(a15*a49);
+  a08=(a08+a60);
+  a60=(a34*a43);
+  a61=(a29*a46);
+  a60=(a60+a61);
+  a08=(a08-a60);
+  a60=arg[2]? arg[2][10] : 0;
+  a60=(a11*a60);
+  a61=(a60*a31);
+  a55=arg[6]? arg[6][10] : 0;
+  a11=(a11*a55);
+  a55=(a36*a11);
+  a61=(a61+a55);
+  a08=(a08-a61);
+  a61=(2.*a63);
+  a55=(a54*a61);
+  a71=(a62*a68);
+  a55=(a55+a71);
+  a08=(a08-a55);
+  a57=(a57/a59);
+  a55=(2.*a57);
+  a61=(a55*a61);
+  a57=(a57/a59);
+  a57=(a57*a72);
+  a57=(-a57);
+  a57=(2.*a57);
+  a62=(a62*a57);
+  a61=(a61+a62);
+  a08=(a08+a61);
+  if (res[0]!=0) res[0][11]=a08;
+  a08=(a34*a31);
+  a61=(a36*a46);
+  a08=(a08+a61);
+  a61=(a48*a40);
+  a62=(a15*a51);
+  a61=(a61+a62);
+  a08=(a08-a61);
+  a61=(a60*a43);
+  a62=(a29*a11);
+  a61=(a61+a62);
+  a08=(a08-a61);
+  a61=(2.*a66);
+  a62=(a54*a61);
+  a72=(a65*a68);
+  a62=(a62+a72);
+  a08=(a08-a62);
+  a61=(a55*a61);
+  a65=(a65*a57);
+  a61=(a61+a65);
+  a08=(a08+a61);
+  if (res[0]!=0) res[0][12]=a08;
+  a08=(a48*a43);
+  a29=(a29*a51);
+  a08=(a08+a29);
+  a29=(a47*a31);
+  a36=(a36*a49);
+  a29=(a29+a36);
+  a08=(a08-a29);
+  a29=(a60*a40);
+  a15=(a15*a11);
+  a29=(a29+a15);
+  a08=(a08-a29);
+  a29=(2.*a70);
+  a54=(a54*a29);
+  a68=(a69*a68);
+  a54=(a54+a68);
+  a08=(a08-a54);
+  a55=(a55*a29);
+  a69=(a69*a57);
+  a55=(a55+a69);
+  a08=(a08+a55);
+  if (res[0]!=0) res[0][13]=a08;
+  a08=arg[3]? arg[3][4] : 0;
+  a55=arg[5]? arg[5][0] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a12);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=arg[3]? arg[3][5] : 0;
+  a55=arg[5]? arg[5][1] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a09);
+  if (res[1]!=0) res[1][1]=a08;
+  a08=arg[3]? arg[3][6] : 0;
+  a55=arg[5]? arg[5][2] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a04);
+  if (res[1]!=0) res[1][2]=a08;
+  a08=(a07*a38);
+  a55=(a25*a16);
+  a08=(a08+a55);
+  a55=(a19*a42);
+  a69=(a28*a21);
+  a55=(a55+a69);
+  a08=(a08-a55);
+  a55=(a20*a24);
+  a69=(a30*a23);
+  a55=(a55+a69);
+  a08=(a08+a55);
+  a55=(a32*a35);
+  a69=(a22*a27);
+  a55=(a55+a69);
+  a08=(a08-a55);
+  a55=(a00*a14);
+  a69=arg[0]? arg[0][1] : 0;
+  a57=(a69*a04);
+  a55=(a55+a57);
+  a08=(a08-a55);
+  a55=(a05*a17);
+  a57=arg[0]? arg[0][2] : 0;
+  a29=(a57*a09);
+  a55=(a55+a29);
+  a08=(a08+a55);
+  a55=arg[3]? arg[3][7] : 0;
+  a13=(2.*a13);
+  a55=(a55*a13);
+  a08=(a08+a55);
+  if (res[1]!=0) res[1][3]=a08;
+  a08=(a19*a24);
+  a55=(a30*a21);
+  a08=(a08+a55);
+  a55=(a07*a35);
+  a13=(a22*a16);
+  a55=(a55+a13);
+  a08=(a08-a55);
+  a55=(a20*a42);
+  a13=(a28*a23);
+  a55=(a55+a13);
+  a08=(a08+a55);
+  a55=(a32*a38);
+  a13=(a25*a27);
+  a55=(a55+a13);
+  a08=(a08-a55);
+  a00=(a00*a10);
+  a55=arg[0]? arg[0][0] : 0;
+  a04=(a55*a04);
+  a00=(a00+a04);
+  a08=(a08+a00);
+  a17=(a02*a17);
+  a57=(a57*a12);
+  a17=(a17+a57);
+  a08=(a08-a17);
+  a17=arg[3]? arg[3][8] : 0;
+  a01=(2.*a01);
+  a17=(a17*a01);
+  a08=(a08+a17);
+  if (res[1]!=0) res[1][4]=a08;
+  a07=(a07*a24);
+  a30=(a30*a16);
+  a07=(a07+a30);
+  a19=(a19*a35);
+  a22=(a22*a21);
+  a19=(a19+a22);
+  a07=(a07+a19);
+  a20=(a20*a38);
+  a25=(a25*a23);
+  a20=(a20+a25);
+  a07=(a07-a20);
+  a32=(a32*a42);
+  a28=(a28*a27);
+  a32=(a32+a28);
+  a07=(a07-a32);
+  a05=(a05*a10);
+  a55=(a55*a09);
+  a05=(a05+a55);
+  a07=(a07-a05);
+  a02=(a02*a14);
+  a69=(a69*a12);
+  a02=(a02+a69);
+  a07=(a07+a02);
+  a02=arg[3]? arg[3][9] : 0;
+  a06=(2.*a06);
+  a02=(a02*a06);
+  a07=(a07+a02);
+  if (res[1]!=0) res[1][5]=a07;
+  a07=arg[3]? arg[3][10] : 0;
+  a02=arg[5]? arg[5][6] : 0;
+  a02=(2.*a02);
+  a07=(a07*a02);
+  a07=(a07-a44);
+  if (res[1]!=0) res[1][6]=a07;
+  a07=arg[3]? arg[3][11] : 0;
+  a02=arg[5]? arg[5][7] : 0;
+  a02=(2.*a02);
+  a07=(a07*a02);
+  a07=(a07-a33);
+  if (res[1]!=0) res[1][7]=a07;
+  a07=arg[3]? arg[3][12] : 0;
+  a02=arg[5]? arg[5][8] : 0;
+  a02=(2.*a02);
+  a07=(a07*a02);
+  a07=(a07-a03);
+  if (res[1]!=0) res[1][8]=a07;
+  a07=(a34*a66);
+  a02=(a53*a46);
+  a07=(a07+a02);
+  a02=(a47*a70);
+  a06=(a56*a49);
+  a02=(a02+a06);
+  a07=(a07-a02);
+  a02=(a48*a52);
+  a06=(a58*a51);
+  a02=(a02+a06);
+  a07=(a07+a02);
+  a02=(a60*a63);
+  a06=(a50*a11);
+  a02=(a02+a06);
+  a07=(a07-a02);
+  a02=(a18*a39);
+  a06=arg[0]? arg[0][8] : 0;
+  a69=(a06*a03);
+  a02=(a02+a69);
+  a07=(a07-a02);
+  a02=(a26*a45);
+  a69=arg[0]? arg[0][9] : 0;
+  a12=(a69*a33);
+  a02=(a02+a12);
+  a07=(a07+a02);
+  a02=arg[3]? arg[3][13] : 0;
+  a31=(2.*a31);
+  a02=(a02*a31);
+  a07=(a07+a02);
+  if (res[1]!=0) res[1][9]=a07;
+  a07=(a47*a52);
+  a02=(a58*a49);
+  a07=(a07+a02);
+  a02=(a34*a63);
+  a31=(a50*a46);
+  a02=(a02+a31);
+  a07=(a07-a02);
+  a02=(a48*a70);
+  a31=(a56*a51);
+  a02=(a02+a31);
+  a07=(a07+a02);
+  a02=(a60*a66);
+  a31=(a53*a11);
+  a02=(a02+a31);
+  a07=(a07-a02);
+  a18=(a18*a37);
+  a02=arg[0]? arg[0][7] : 0;
+  a03=(a02*a03);
+  a18=(a18+a03);
+  a07=(a07+a18);
+  a45=(a41*a45);
+  a69=(a69*a44);
+  a45=(a45+a69);
+  a07=(a07-a45);
+  a45=arg[3]? arg[3][14] : 0;
+  a43=(2.*a43);
+  a45=(a45*a43);
+  a07=(a07+a45);
+  if (res[1]!=0) res[1][10]=a07;
+  a34=(a34*a52);
+  a58=(a58*a46);
+  a34=(a34+a58);
+  a47=(a47*a63);
+  a50=(a50*a49);
+  a47=(a47+a50);
+  a34=(a34+a47);
+  a48=(a48*a66);
+  a53=(a53*a51);
+  a48=(a48+a53);
+  a34=(a34-a48);
+  a60=(a60*a70);
+  a56=(a56*a11);
+  a60=(a60+a56);
+  a34=(a34-a60);
+  a26=(a26*a37);
+  a02=(a02*a33);
+  a26=(a26+a02);
+  a34=(a34-a26);
+  a41=(a41*a39);
+  a06=(a06*a44);
+  a41=(a41+a06);
+  a34=(a34+a41);
+  a41=arg[3]? arg[3][15] : 0;
+  a40=(2.*a40);
+  a41=(a41*a40);
+  a34=(a34+a41);
+  if (res[1]!=0) res[1][11]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_costate_jvp_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_costate_jvp_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_costate_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_costate_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_costate_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s4;
+    case 4: return casadi_s0;
+    case 5: return casadi_s1;
+    case 6: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_phix_jvp:(x[14],p[18],dx[14])->(dphix[14]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][16] : 0;
+  a00=(a00*a01);
+  a02=arg[2]? arg[2][0] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][1] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[2]? arg[2][2] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=casadi_sq(a02);
+  a04=arg[0]? arg[0][5] : 0;
+  a05=casadi_sq(a04);
+  a06=(a03+a05);
+  a07=arg[0]? arg[0][6] : 0;
+  a08=casadi_sq(a07);
+  a06=(a06+a08);
+  a06=(2.*a06);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10+a03);
+  a10=(a10+a05);
+  a10=(a10+a08);
+  a06=(a06/a10);
+  a06=(a06/a10);
+  a08=(a06*a01);
+  a05=arg[2]? arg[2][3] : 0;
+  a03=(2.*a05);
+  a03=(a08*a03);
+  a09=(2.*a09);
+  a02=(2.*a02);
+  a11=arg[2]? arg[2][4] : 0;
+  a12=(a02*a11);
+  a04=(2.*a04);
+  a13=arg[2]? arg[2][5] : 0;
+  a14=(a04*a13);
+  a15=(a12+a14);
+  a07=(2.*a07);
+  a16=arg[2]? arg[2][6] : 0;
+  a17=(a07*a16);
+  a15=(a15+a17);
+  a15=(2.*a15);
+  a15=(a15/a10);
+  a05=(a09*a05);
+  a05=(a05+a12);
+  a05=(a05+a14);
+  a05=(a05+a17);
+  a17=(a06*a05);
+  a15=(a15-a17);
+  a15=(a15/a10);
+  a06=(a06/a10);
+  a06=(a06*a05);
+  a15=(a15-a06);
+  a15=(a01*a15);
+  a09=(a09*a15);
+  a03=(a03+a09);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=(a01/a10);
+  a09=(2.*a03);
+  a11=(2.*a11);
+  a06=(a09*a11);
+  a03=(a03/a10);
+  a03=(a03*a05);
+  a03=(-a03);
+  a03=(2.*a03);
+  a05=(a02*a03);
+  a06=(a06+a05);
+  a11=(a08*a11);
+  a02=(a02*a15);
+  a11=(a11+a02);
+  a06=(a06-a11);
+  if (res[0]!=0) res[0][4]=a06;
+  a13=(2.*a13);
+  a06=(a09*a13);
+  a11=(a04*a03);
+  a06=(a06+a11);
+  a13=(a08*a13);
+  a04=(a04*a15);
+  a13=(a13+a04);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][5]=a06;
+  a16=(2.*a16);
+  a09=(a09*a16);
+  a03=(a07*a03);
+  a09=(a09+a03);
+  a08=(a08*a16);
+  a07=(a07*a15);
+  a08=(a08+a07);
+  a09=(a09-a08);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=arg[2]? arg[2][7] : 0;
+  a09=(2.*a09);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=arg[2]? arg[2][8] : 0;
+  a09=(2.*a09);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=arg[2]? arg[2][9] : 0;
+  a09=(2.*a09);
+  a00=(a00*a09);
+  if (res[0]!=0) res[0][9]=a00;
+  a00=arg[0]? arg[0][11] : 0;
+  a09=casadi_sq(a00);
+  a08=arg[0]? arg[0][12] : 0;
+  a07=casadi_sq(a08);
+  a15=(a09+a07);
+  a16=arg[0]? arg[0][13] : 0;
+  a03=casadi_sq(a16);
+  a15=(a15+a03);
+  a15=(2.*a15);
+  a06=arg[0]? arg[0][10] : 0;
+  a13=casadi_sq(a06);
+  a13=(a13+a09);
+  a13=(a13+a07);
+  a13=(a13+a03);
+  a15=(a15/a13);
+  a15=(a15/a13);
+  a03=(a15*a01);
+  a07=arg[2]? arg[2][10] : 0;
+  a09=(2.*a07);
+  a09=(a03*a09);
+  a06=(2.*a06);
+  a00=(2.*a00);
+  a04=arg[2]? arg[2][11] : 0;
+  a11=(a00*a04);
+  a08=(2.*a08);
+  a02=arg[2]? arg[2][12] : 0;
+  a05=(a08*a02);
+  a10=(a11+a05);
+  a16=(2.*a16);
+  a17=arg[2]? arg[2][13] : 0;
+  a14=(a16*a17);
+  a10=(a10+a14);
+  a10=(2.*a10);
+  a10=(a10/a13);
+  a07=(a06*a07);
+  a07=(a07+a11);
+  a07=(a07+a05);
+  a07=(a07+a14);
+  a14=(a15*a07);
+  a10=(a10-a14);
+  a10=(a10/a13);
+  a15=(a15/a13);
+  a15=(a15*a07);
+  a10=(a10-a15);
+  a10=(a01*a10);
+  a06=(a06*a10);
+  a09=(a09+a06);
+  a09=(-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  a01=(a01/a13);
+  a09=(2.*a01);
+  a04=(2.*a04);
+  a06=(a09*a04);
+  a01=(a01/a13);
+  a01=(a01*a07);
+  a01=(-a01);
+  a01=(2.*a01);
+  a07=(a00*a01);
+  a06=(a06+a07);
+  a04=(a03*a04);
+  a00=(a00*a10);
+  a04=(a04+a00);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][11]=a06;
+  a02=(2.*a02);
+  a06=(a09*a02);
+  a04=(a08*a01);
+  a06=(a06+a04);
+  a02=(a03*a02);
+  a08=(a08*a10);
+  a02=(a02+a08);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][12]=a06;
+  a17=(2.*a17);
+  a09=(a09*a17);
+  a01=(a16*a01);
+  a09=(a09+a01);
+  a03=(a03*a17);
+  a16=(a16*a10);
+  a03=(a03+a16);
+  a09=(a09-a03);
+  if (res[0]!=0) res[0][13]=a09;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_phix_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_phix_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_phix_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_phix_jvp_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_phix_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_phix_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_phix_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    case 2: return "dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_phix_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dphix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_phix_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_phix_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* visual_servo_depth_error_vector:(x[14])->(e[12]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -5346,7 +7886,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_checkout(void) {
@@ -5417,7 +7957,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_work_bytes(casadi_int *
 }
 
 /* lq_f:(x[2],u,p[5])->(dx[2]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -5427,7 +7967,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_checkout(void) {
@@ -5502,7 +8042,7 @@ CASADI_SYMBOL_EXPORT int lq_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_l:(x[2],u,p[5])->(l) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -5525,7 +8065,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_l_checkout(void) {
@@ -5600,7 +8140,7 @@ CASADI_SYMBOL_EXPORT int lq_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_terminal:(x[2],p[5])->(terminal) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][3] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -5618,7 +8158,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal_checkout(void) {
@@ -5691,7 +8231,7 @@ CASADI_SYMBOL_EXPORT int lq_terminal_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* lq_phix:(x[2],p[5])->(phix[2]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -5710,7 +8250,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_checkout(void) {
@@ -5783,7 +8323,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 /* lq_hamiltonian:(x[2],u,lmd[2],p[5])->(h) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -5812,7 +8352,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian_checkout(void) {
@@ -5889,7 +8429,7 @@ CASADI_SYMBOL_EXPORT int lq_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* lq_hx:(x[2],u,lmd[2],p[5])->(hx[2]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -5910,7 +8450,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx_checkout(void) {
@@ -5987,7 +8527,7 @@ CASADI_SYMBOL_EXPORT int lq_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_hu:(x[2],u,lmd[2],p[5])->(hu) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[2]? arg[2][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -6002,7 +8542,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu_checkout(void) {
@@ -6079,7 +8619,7 @@ CASADI_SYMBOL_EXPORT int lq_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_stage:(x[2],u,lmd[2],p[5])->(dx[2],hx[2],hu) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -6110,7 +8650,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage_checkout(void) {
@@ -6191,7 +8731,7 @@ CASADI_SYMBOL_EXPORT int lq_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* lq_costate:(x[2],u,lmd[2],p[5])->(hx[2],hu) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -6220,7 +8760,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_checkout(void) {
@@ -6298,8 +8838,305 @@ CASADI_SYMBOL_EXPORT int lq_costate_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
+/* lq_f_jvp:(x[2],u,p[5],dx[2],du)->(df[2]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=arg[3]? arg[3][1] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[4]? arg[4][0] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int lq_f_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void lq_f_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_f_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_f_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_f_jvp_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_f_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real lq_f_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_f_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "dx";
+    case 4: return "du";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_f_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s3;
+    case 2: return casadi_s6;
+    case 3: return casadi_s5;
+    case 4: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int lq_f_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_f_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* lq_costate_jvp:(x[2],u,lmd[2],p[5],dx[2],du,dlmd[2])->(dhx[2],dhu) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3;
+  a0=5.0000000000000000e-01;
+  a1=arg[3]? arg[3][0] : 0;
+  a1=(a0*a1);
+  a2=arg[4]? arg[4][0] : 0;
+  a2=(2.*a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=arg[6]? arg[6][0] : 0;
+  a2=arg[3]? arg[3][1] : 0;
+  a2=(a0*a2);
+  a3=arg[4]? arg[4][1] : 0;
+  a3=(2.*a3);
+  a2=(a2*a3);
+  a1=(a1+a2);
+  if (res[0]!=0) res[0][1]=a1;
+  a1=arg[6]? arg[6][1] : 0;
+  a2=arg[3]? arg[3][2] : 0;
+  a0=(a0*a2);
+  a2=arg[5]? arg[5][0] : 0;
+  a2=(2.*a2);
+  a0=(a0*a2);
+  a1=(a1+a0);
+  if (res[1]!=0) res[1][0]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_costate_jvp_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_costate_jvp_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real lq_costate_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_costate_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_costate_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s3;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
+    case 4: return casadi_s5;
+    case 5: return casadi_s3;
+    case 6: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* lq_phix_jvp:(x[2],p[5],dx[2])->(dphix[2]) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2;
+  a0=5.0000000000000000e-01;
+  a1=arg[1]? arg[1][3] : 0;
+  a1=(a0*a1);
+  a2=arg[2]? arg[2][0] : 0;
+  a2=(2.*a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=arg[1]? arg[1][4] : 0;
+  a0=(a0*a1);
+  a1=arg[2]? arg[2][1] : 0;
+  a1=(2.*a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f37(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int lq_phix_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void lq_phix_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_phix_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_phix_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_phix_jvp_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_phix_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real lq_phix_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_phix_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    case 2: return "dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_phix_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dphix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s6;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int lq_phix_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_phix_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* camera_projection:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(features[8]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[3]? arg[3][0] : 0;
@@ -6428,7 +9265,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection_checkout(void) {
@@ -6505,7 +9342,7 @@ CASADI_SYMBOL_EXPORT int camera_projection_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* camera_image_jacobian:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(jacobian[8x6]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -6966,7 +9803,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian_checkout(void) {
@@ -7043,7 +9880,7 @@ CASADI_SYMBOL_EXPORT int camera_image_jacobian_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* camera_nav_potential:(features[8],final_features[8],fov[4],kappa,gains[8])->(phi) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -7211,7 +10048,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential_checkout(void) {
@@ -7290,7 +10127,7 @@ CASADI_SYMBOL_EXPORT int camera_nav_potential_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* camera_nav_gradient:(features[8],final_features[8],fov[4],kappa,gains[8])->(gradient[8]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -7621,7 +10458,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient_checkout(void) {

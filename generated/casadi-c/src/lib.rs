@@ -640,6 +640,85 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
+    /// `lq_f_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::lq::f_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn f_jvp(
+        x: &[f64; 2],
+        u: &[f64; 1],
+        p: &[f64; 5],
+        dx: &[f64; 2],
+        du: &[f64; 1],
+        df: &mut [f64; 2],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr(), dx.as_ptr(), du.as_ptr()];
+        let res = [df.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::lq_f_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `lq_costate_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::lq::costate_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_jvp(
+        x: &[f64; 2],
+        u: &[f64; 1],
+        lmd: &[f64; 2],
+        p: &[f64; 5],
+        dx: &[f64; 2],
+        du: &[f64; 1],
+        dlmd: &[f64; 2],
+        dhx: &mut [f64; 2],
+        dhu: &mut [f64; 1],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            lmd.as_ptr(),
+            p.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::lq_costate_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `lq_phix_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::lq::phix_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn phix_jvp(x: &[f64; 2], p: &[f64; 5], dx: &[f64; 2], dphix: &mut [f64; 2]) {
+        let arg = [x.as_ptr(), p.as_ptr(), dx.as_ptr()];
+        let res = [dphix.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::lq_phix_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
     ///Slice form of [`f`] for the kernel table.
     fn eval_f(
         inputs: &[&[f64]],
@@ -905,6 +984,100 @@ pub mod lq {
         let hx = pvfc_kernels::fixed_mut(hx, "lq::costate", "hx")?;
         let hu = pvfc_kernels::fixed_mut(hu, "lq::costate", "hu")?;
         self::costate(x, u, lmd, p, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`f_jvp`] for the kernel table.
+    fn eval_f_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, dx, du] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::f_jvp",
+                what: "inputs",
+                expected: 5,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [df] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::f_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "lq::f_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::f_jvp", "u")?;
+        let p = pvfc_kernels::fixed(p, "lq::f_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "lq::f_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "lq::f_jvp", "du")?;
+        let df = pvfc_kernels::fixed_mut(df, "lq::f_jvp", "df")?;
+        self::f_jvp(x, u, p, dx, du, df);
+        Ok(())
+    }
+    ///Slice form of [`costate_jvp`] for the kernel table.
+    fn eval_costate_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::costate_jvp",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::costate_jvp",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "lq::costate_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::costate_jvp", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::costate_jvp", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::costate_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "lq::costate_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "lq::costate_jvp", "du")?;
+        let dlmd = pvfc_kernels::fixed(dlmd, "lq::costate_jvp", "dlmd")?;
+        let dhx = pvfc_kernels::fixed_mut(dhx, "lq::costate_jvp", "dhx")?;
+        let dhu = pvfc_kernels::fixed_mut(dhu, "lq::costate_jvp", "dhu")?;
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`phix_jvp`] for the kernel table.
+    fn eval_phix_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p, dx] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::phix_jvp",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dphix] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::phix_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "lq::phix_jvp", "x")?;
+        let p = pvfc_kernels::fixed(p, "lq::phix_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "lq::phix_jvp", "dx")?;
+        let dphix = pvfc_kernels::fixed_mut(dphix, "lq::phix_jvp", "dphix")?;
+        self::phix_jvp(x, p, dx, dphix);
         Ok(())
     }
     /// Every kernel of this model with its argument shapes, callable with slices.
@@ -1200,6 +1373,128 @@ pub mod lq {
             flops: 11,
             eval: eval_costate,
         },
+        pvfc_kernels::Kernel {
+            name: "f_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 5,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "df",
+                    rows: 2,
+                    cols: 1,
+                },
+            ],
+            flops: 0,
+            eval: eval_f_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 5,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 2,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 11,
+            eval: eval_costate_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "phix_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 5,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 2,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dphix",
+                    rows: 2,
+                    cols: 1,
+                },
+            ],
+            flops: 6,
+            eval: eval_phix_jvp,
+        },
     ];
 }
 /// CasADi's C code for the `visual_servo` model.
@@ -1390,6 +1685,90 @@ pub mod visual_servo {
         let res = [hx.as_mut_ptr(), hu.as_mut_ptr()];
         let status = unsafe {
             super::ffi::visual_servo_costate(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_f_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::f_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn f_jvp(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        p: &[f64; 17],
+        dx: &[f64; 14],
+        du: &[f64; 12],
+        df: &mut [f64; 14],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr(), dx.as_ptr(), du.as_ptr()];
+        let res = [df.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_f_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_costate_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::costate_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_jvp(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 17],
+        dx: &[f64; 14],
+        du: &[f64; 12],
+        dlmd: &[f64; 14],
+        dhx: &mut [f64; 14],
+        dhu: &mut [f64; 12],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            lmd.as_ptr(),
+            p.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_costate_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_phix_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::phix_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn phix_jvp(
+        x: &[f64; 14],
+        p: &[f64; 17],
+        dx: &[f64; 14],
+        dphix: &mut [f64; 14],
+    ) {
+        let arg = [x.as_ptr(), p.as_ptr(), dx.as_ptr()];
+        let res = [dphix.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_phix_jvp(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -1686,6 +2065,100 @@ pub mod visual_servo {
         let hx = pvfc_kernels::fixed_mut(hx, "visual_servo::costate", "hx")?;
         let hu = pvfc_kernels::fixed_mut(hu, "visual_servo::costate", "hu")?;
         self::costate(x, u, lmd, p, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`f_jvp`] for the kernel table.
+    fn eval_f_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, dx, du] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::f_jvp",
+                what: "inputs",
+                expected: 5,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [df] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::f_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo::f_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::f_jvp", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::f_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo::f_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo::f_jvp", "du")?;
+        let df = pvfc_kernels::fixed_mut(df, "visual_servo::f_jvp", "df")?;
+        self::f_jvp(x, u, p, dx, du, df);
+        Ok(())
+    }
+    ///Slice form of [`costate_jvp`] for the kernel table.
+    fn eval_costate_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::costate_jvp",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::costate_jvp",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo::costate_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::costate_jvp", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::costate_jvp", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::costate_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo::costate_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo::costate_jvp", "du")?;
+        let dlmd = pvfc_kernels::fixed(dlmd, "visual_servo::costate_jvp", "dlmd")?;
+        let dhx = pvfc_kernels::fixed_mut(dhx, "visual_servo::costate_jvp", "dhx")?;
+        let dhu = pvfc_kernels::fixed_mut(dhu, "visual_servo::costate_jvp", "dhu")?;
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`phix_jvp`] for the kernel table.
+    fn eval_phix_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p, dx] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::phix_jvp",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dphix] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::phix_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo::phix_jvp", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::phix_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo::phix_jvp", "dx")?;
+        let dphix = pvfc_kernels::fixed_mut(dphix, "visual_servo::phix_jvp", "dphix")?;
+        self::phix_jvp(x, p, dx, dphix);
         Ok(())
     }
     ///Slice form of [`error_vector`] for the kernel table.
@@ -2009,6 +2482,128 @@ pub mod visual_servo {
             eval: eval_costate,
         },
         pvfc_kernels::Kernel {
+            name: "f_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "df",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 146,
+            eval: eval_f_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 484,
+            eval: eval_costate_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "phix_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dphix",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 153,
+            eval: eval_phix_jvp,
+        },
+        pvfc_kernels::Kernel {
             name: "error_vector",
             inputs: &[
                 pvfc_kernels::Arg {
@@ -2217,6 +2812,90 @@ pub mod visual_servo_depth {
         let res = [hx.as_mut_ptr(), hu.as_mut_ptr()];
         let status = unsafe {
             super::ffi::visual_servo_depth_costate(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_f_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::f_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn f_jvp(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        p: &[f64; 18],
+        dx: &[f64; 14],
+        du: &[f64; 12],
+        df: &mut [f64; 14],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr(), dx.as_ptr(), du.as_ptr()];
+        let res = [df.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_f_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_costate_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::costate_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_jvp(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        dx: &[f64; 14],
+        du: &[f64; 12],
+        dlmd: &[f64; 14],
+        dhx: &mut [f64; 14],
+        dhu: &mut [f64; 12],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            lmd.as_ptr(),
+            p.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_costate_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_phix_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::phix_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn phix_jvp(
+        x: &[f64; 14],
+        p: &[f64; 18],
+        dx: &[f64; 14],
+        dphix: &mut [f64; 14],
+    ) {
+        let arg = [x.as_ptr(), p.as_ptr(), dx.as_ptr()];
+        let res = [dphix.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_phix_jvp(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -2513,6 +3192,112 @@ pub mod visual_servo_depth {
         let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_depth::costate", "hx")?;
         let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_depth::costate", "hu")?;
         self::costate(x, u, lmd, p, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`f_jvp`] for the kernel table.
+    fn eval_f_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, dx, du] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::f_jvp",
+                what: "inputs",
+                expected: 5,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [df] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::f_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::f_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::f_jvp", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::f_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_depth::f_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo_depth::f_jvp", "du")?;
+        let df = pvfc_kernels::fixed_mut(df, "visual_servo_depth::f_jvp", "df")?;
+        self::f_jvp(x, u, p, dx, du, df);
+        Ok(())
+    }
+    ///Slice form of [`costate_jvp`] for the kernel table.
+    fn eval_costate_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::costate_jvp",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::costate_jvp",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::costate_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::costate_jvp", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::costate_jvp", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::costate_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_depth::costate_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo_depth::costate_jvp", "du")?;
+        let dlmd = pvfc_kernels::fixed(dlmd, "visual_servo_depth::costate_jvp", "dlmd")?;
+        let dhx = pvfc_kernels::fixed_mut(
+            dhx,
+            "visual_servo_depth::costate_jvp",
+            "dhx",
+        )?;
+        let dhu = pvfc_kernels::fixed_mut(
+            dhu,
+            "visual_servo_depth::costate_jvp",
+            "dhu",
+        )?;
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`phix_jvp`] for the kernel table.
+    fn eval_phix_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p, dx] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::phix_jvp",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dphix] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::phix_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::phix_jvp", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::phix_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_depth::phix_jvp", "dx")?;
+        let dphix = pvfc_kernels::fixed_mut(
+            dphix,
+            "visual_servo_depth::phix_jvp",
+            "dphix",
+        )?;
+        self::phix_jvp(x, p, dx, dphix);
         Ok(())
     }
     ///Slice form of [`error_vector`] for the kernel table.
@@ -2836,6 +3621,128 @@ pub mod visual_servo_depth {
             eval: eval_costate,
         },
         pvfc_kernels::Kernel {
+            name: "f_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "df",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 146,
+            eval: eval_f_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 486,
+            eval: eval_costate_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "phix_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dphix",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            flops: 153,
+            eval: eval_phix_jvp,
+        },
+        pvfc_kernels::Kernel {
             name: "error_vector",
             inputs: &[
                 pvfc_kernels::Arg {
@@ -2896,6 +3803,9 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("lq_hu", ffi::lq_hu_work as WorkFn),
     ("lq_stage", ffi::lq_stage_work as WorkFn),
     ("lq_costate", ffi::lq_costate_work as WorkFn),
+    ("lq_f_jvp", ffi::lq_f_jvp_work as WorkFn),
+    ("lq_costate_jvp", ffi::lq_costate_jvp_work as WorkFn),
+    ("lq_phix_jvp", ffi::lq_phix_jvp_work as WorkFn),
     ("visual_servo_f", ffi::visual_servo_f_work as WorkFn),
     ("visual_servo_l", ffi::visual_servo_l_work as WorkFn),
     ("visual_servo_terminal", ffi::visual_servo_terminal_work as WorkFn),
@@ -2905,6 +3815,9 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("visual_servo_hu", ffi::visual_servo_hu_work as WorkFn),
     ("visual_servo_stage", ffi::visual_servo_stage_work as WorkFn),
     ("visual_servo_costate", ffi::visual_servo_costate_work as WorkFn),
+    ("visual_servo_f_jvp", ffi::visual_servo_f_jvp_work as WorkFn),
+    ("visual_servo_costate_jvp", ffi::visual_servo_costate_jvp_work as WorkFn),
+    ("visual_servo_phix_jvp", ffi::visual_servo_phix_jvp_work as WorkFn),
     ("visual_servo_error_vector", ffi::visual_servo_error_vector_work as WorkFn),
     ("visual_servo_depth_f", ffi::visual_servo_depth_f_work as WorkFn),
     ("visual_servo_depth_l", ffi::visual_servo_depth_l_work as WorkFn),
@@ -2918,6 +3831,12 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("visual_servo_depth_hu", ffi::visual_servo_depth_hu_work as WorkFn),
     ("visual_servo_depth_stage", ffi::visual_servo_depth_stage_work as WorkFn),
     ("visual_servo_depth_costate", ffi::visual_servo_depth_costate_work as WorkFn),
+    ("visual_servo_depth_f_jvp", ffi::visual_servo_depth_f_jvp_work as WorkFn),
+    (
+        "visual_servo_depth_costate_jvp",
+        ffi::visual_servo_depth_costate_jvp_work as WorkFn,
+    ),
+    ("visual_servo_depth_phix_jvp", ffi::visual_servo_depth_phix_jvp_work as WorkFn),
     (
         "visual_servo_depth_error_vector",
         ffi::visual_servo_depth_error_vector_work as WorkFn,
@@ -3100,6 +4019,45 @@ mod ffi {
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
+        pub fn lq_f_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn lq_f_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn lq_costate_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn lq_costate_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn lq_phix_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn lq_phix_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
         pub fn visual_servo_f(
             arg: *const *const f64,
             res: *const *mut f64,
@@ -3212,6 +4170,45 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_costate_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_f_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_f_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_costate_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_costate_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_phix_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_phix_jvp_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,
@@ -3342,6 +4339,45 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_depth_costate_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_f_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_f_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_costate_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_costate_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_phix_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_phix_jvp_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

@@ -220,6 +220,88 @@ pub fn costate(
     let t8 = crate::math::mul_add(t6, t7, lmd[1]);
     hu[0] = t8;
 }
+/// Tangent of the state equation at (x, u): df = f_x dx + f_u du (forward mode).
+///
+/// Inputs:
+/// * `x` (2x1): state \[position, velocity\] (not read by this kernel)
+/// * `u` (1x1): input \[acceleration\] (not read by this kernel)
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\] (not read by this kernel)
+/// * `dx` (2x1): state tangent (direction), same layout as x
+/// * `du` (1x1): input tangent (direction), same layout as u
+///
+/// Outputs (every element is written):
+/// * `df` (2x1): directional derivative of f along (dx, du)
+#[inline]
+pub fn f_jvp(
+    _x: &[f64; 2],
+    _u: &[f64; 1],
+    _p: &[f64; 5],
+    dx: &[f64; 2],
+    du: &[f64; 1],
+    df: &mut [f64; 2],
+) {
+    df[0] = dx[1];
+    df[1] = du[0];
+}
+/// Tangent of H_x and H_u at (x, u, lmd) along (dx, du, dlmd), in one pass: dhx = H_xx dx + H_xu du + f_x^T dlmd, dhu = H_ux dx + H_uu du + f_u^T dlmd.
+///
+/// Inputs:
+/// * `x` (2x1): state \[position, velocity\] (not read by this kernel)
+/// * `u` (1x1): input \[acceleration\] (not read by this kernel)
+/// * `lmd` (2x1): costate, same layout as x (not read by this kernel)
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
+/// * `dx` (2x1): state tangent (direction), same layout as x
+/// * `du` (1x1): input tangent (direction), same layout as u
+/// * `dlmd` (2x1): costate tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dhx` (2x1): directional derivative of H_x
+/// * `dhu` (1x1): directional derivative of H_u
+#[inline]
+pub fn costate_jvp(
+    _x: &[f64; 2],
+    _u: &[f64; 1],
+    _lmd: &[f64; 2],
+    p: &[f64; 5],
+    dx: &[f64; 2],
+    du: &[f64; 1],
+    dlmd: &[f64; 2],
+    dhx: &mut [f64; 2],
+    dhu: &mut [f64; 1],
+) {
+    let t0 = 0.5 * p[0];
+    let t1 = 2.0 * dx[0];
+    let t2 = t0 * t1;
+    dhx[0] = t2;
+    let t3 = 0.5 * p[1];
+    let t4 = 2.0 * dx[1];
+    let t5 = crate::math::mul_add(t3, t4, dlmd[0]);
+    dhx[1] = t5;
+    let t6 = 0.5 * p[2];
+    let t7 = 2.0 * du[0];
+    let t8 = crate::math::mul_add(t6, t7, dlmd[1]);
+    dhu[0] = t8;
+}
+/// Tangent of the terminal costate: dphix = F_xx(x, p) dx.
+///
+/// Inputs:
+/// * `x` (2x1): state \[position, velocity\] (not read by this kernel)
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
+/// * `dx` (2x1): state tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dphix` (2x1): directional derivative of F_x along dx
+#[inline]
+pub fn phix_jvp(_x: &[f64; 2], p: &[f64; 5], dx: &[f64; 2], dphix: &mut [f64; 2]) {
+    let t0 = 0.5 * p[3];
+    let t1 = 2.0 * dx[0];
+    let t2 = t0 * t1;
+    dphix[0] = t2;
+    let t3 = 0.5 * p[4];
+    let t4 = 2.0 * dx[1];
+    let t5 = t3 * t4;
+    dphix[1] = t5;
+}
 /// Names of the states of the `lq` model, one per scalar in vector order (blocks of more than one scalar are indexed `name[k]`).
 pub const STATE_NAMES: [&str; NX] = ["position", "velocity"];
 /// Names of the inputs of the `lq` model, one per scalar in vector order (blocks of more than one scalar are indexed `name[k]`).
@@ -318,6 +400,35 @@ impl crate::OcpModel<NX, NU, NP> for Lq {
         hu: &mut [f64; NU],
     ) {
         self::costate(x, u, lmd, p, hx, hu)
+    }
+    #[inline]
+    fn f_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        df: &mut [f64; NX],
+    ) {
+        self::f_jvp(x, u, p, dx, du, df)
+    }
+    #[inline]
+    fn costate_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
+    }
+    #[inline]
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
+        self::phix_jvp(x, p, dx, dphix)
     }
 }
 ///Slice form of [`f`] for the kernel table.
@@ -579,6 +690,100 @@ fn eval_costate(
     let hx = crate::fixed_mut(hx, "lq::costate", "hx")?;
     let hu = crate::fixed_mut(hu, "lq::costate", "hu")?;
     self::costate(x, u, lmd, p, hx, hu);
+    Ok(())
+}
+///Slice form of [`f_jvp`] for the kernel table.
+fn eval_f_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, p, dx, du] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::f_jvp",
+            what: "inputs",
+            expected: 5,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [df] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::f_jvp",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "lq::f_jvp", "x")?;
+    let u = crate::fixed(u, "lq::f_jvp", "u")?;
+    let p = crate::fixed(p, "lq::f_jvp", "p")?;
+    let dx = crate::fixed(dx, "lq::f_jvp", "dx")?;
+    let du = crate::fixed(du, "lq::f_jvp", "du")?;
+    let df = crate::fixed_mut(df, "lq::f_jvp", "df")?;
+    self::f_jvp(x, u, p, dx, du, df);
+    Ok(())
+}
+///Slice form of [`costate_jvp`] for the kernel table.
+fn eval_costate_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::costate_jvp",
+            what: "inputs",
+            expected: 7,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dhx, dhu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::costate_jvp",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "lq::costate_jvp", "x")?;
+    let u = crate::fixed(u, "lq::costate_jvp", "u")?;
+    let lmd = crate::fixed(lmd, "lq::costate_jvp", "lmd")?;
+    let p = crate::fixed(p, "lq::costate_jvp", "p")?;
+    let dx = crate::fixed(dx, "lq::costate_jvp", "dx")?;
+    let du = crate::fixed(du, "lq::costate_jvp", "du")?;
+    let dlmd = crate::fixed(dlmd, "lq::costate_jvp", "dlmd")?;
+    let dhx = crate::fixed_mut(dhx, "lq::costate_jvp", "dhx")?;
+    let dhu = crate::fixed_mut(dhu, "lq::costate_jvp", "dhu")?;
+    self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+    Ok(())
+}
+///Slice form of [`phix_jvp`] for the kernel table.
+fn eval_phix_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, p, dx] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::phix_jvp",
+            what: "inputs",
+            expected: 3,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dphix] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::phix_jvp",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "lq::phix_jvp", "x")?;
+    let p = crate::fixed(p, "lq::phix_jvp", "p")?;
+    let dx = crate::fixed(dx, "lq::phix_jvp", "dx")?;
+    let dphix = crate::fixed_mut(dphix, "lq::phix_jvp", "dphix")?;
+    self::phix_jvp(x, p, dx, dphix);
     Ok(())
 }
 /// Every kernel of this model with its argument shapes, callable with slices.
@@ -873,5 +1078,127 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 11,
         eval: eval_costate,
+    },
+    crate::Kernel {
+        name: "f_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 5,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "df",
+                rows: 2,
+                cols: 1,
+            },
+        ],
+        flops: 0,
+        eval: eval_f_jvp,
+    },
+    crate::Kernel {
+        name: "costate_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 5,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dlmd",
+                rows: 2,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dhx",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dhu",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        flops: 11,
+        eval: eval_costate_jvp,
+    },
+    crate::Kernel {
+        name: "phix_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 5,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 2,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dphix",
+                rows: 2,
+                cols: 1,
+            },
+        ],
+        flops: 6,
+        eval: eval_phix_jvp,
     },
 ];

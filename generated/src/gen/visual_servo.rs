@@ -1096,6 +1096,607 @@ pub fn costate(
     let t150 = crate::math::mul_add(t149, p[15], t148);
     hu[11] = t150;
 }
+/// Tangent of the state equation at (x, u): df = f_x dx + f_u du (forward mode).
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\] (not read by this kernel)
+/// * `dx` (14x1): state tangent (direction), same layout as x
+/// * `du` (12x1): input tangent (direction), same layout as u
+///
+/// Outputs (every element is written):
+/// * `df` (14x1): directional derivative of f along (dx, du)
+#[inline]
+pub fn f_jvp(
+    x: &[f64; 14],
+    u: &[f64; 12],
+    _p: &[f64; 17],
+    dx: &[f64; 14],
+    du: &[f64; 12],
+    df: &mut [f64; 14],
+) {
+    let t0 = crate::math::mul_add(u[5], dx[1], x[1] * du[5]);
+    let t1 = crate::math::mul_add(u[4], dx[2], x[2] * du[4]);
+    let t2 = t0 - t1;
+    let t3 = t2 - du[0];
+    df[0] = t3;
+    let t4 = crate::math::mul_add(u[3], dx[2], x[2] * du[3]);
+    let t5 = crate::math::mul_add(u[5], dx[0], x[0] * du[5]);
+    let t6 = t4 - t5;
+    let t7 = t6 - du[1];
+    df[1] = t7;
+    let t8 = crate::math::mul_add(u[4], dx[0], x[0] * du[4]);
+    let t9 = crate::math::mul_add(u[3], dx[1], x[1] * du[3]);
+    let t10 = t8 - t9;
+    let t11 = t10 - du[2];
+    df[2] = t11;
+    let t12 = -0.5;
+    let t13 = crate::math::mul_add(x[4], du[3], u[3] * dx[4]);
+    let t14 = crate::math::mul_add(x[5], du[4], u[4] * dx[5]);
+    let t15 = t13 + t14;
+    let t16 = crate::math::mul_add(x[6], du[5], u[5] * dx[6]);
+    let t17 = t15 + t16;
+    let t18 = t12 * t17;
+    let t19 = -t18;
+    df[3] = t19;
+    let t20 = crate::math::mul_add(u[3], dx[3], x[3] * du[3]);
+    let t21 = crate::math::mul_add(x[6], du[4], u[4] * dx[6]);
+    let t22 = crate::math::mul_add(x[5], du[5], u[5] * dx[5]);
+    let t23 = t21 - t22;
+    let t24 = t20 + t23;
+    let t25 = t12 * t24;
+    df[4] = t25;
+    let t26 = crate::math::mul_add(u[4], dx[3], x[3] * du[4]);
+    let t27 = crate::math::mul_add(x[4], du[5], u[5] * dx[4]);
+    let t28 = crate::math::mul_add(x[6], du[3], u[3] * dx[6]);
+    let t29 = t27 - t28;
+    let t30 = t26 + t29;
+    let t31 = t12 * t30;
+    df[5] = t31;
+    let t32 = crate::math::mul_add(u[5], dx[3], x[3] * du[5]);
+    let t33 = crate::math::mul_add(x[5], du[3], u[3] * dx[5]);
+    let t34 = crate::math::mul_add(x[4], du[4], u[4] * dx[4]);
+    let t35 = t33 - t34;
+    let t36 = t32 + t35;
+    let t37 = t12 * t36;
+    df[6] = t37;
+    let t38 = crate::math::mul_add(u[11], dx[8], x[8] * du[11]);
+    let t39 = crate::math::mul_add(u[10], dx[9], x[9] * du[10]);
+    let t40 = t38 - t39;
+    let t41 = t40 - du[6];
+    df[7] = t41;
+    let t42 = crate::math::mul_add(u[9], dx[9], x[9] * du[9]);
+    let t43 = crate::math::mul_add(u[11], dx[7], x[7] * du[11]);
+    let t44 = t42 - t43;
+    let t45 = t44 - du[7];
+    df[8] = t45;
+    let t46 = crate::math::mul_add(u[10], dx[7], x[7] * du[10]);
+    let t47 = crate::math::mul_add(u[9], dx[8], x[8] * du[9]);
+    let t48 = t46 - t47;
+    let t49 = t48 - du[8];
+    df[9] = t49;
+    let t50 = crate::math::mul_add(x[11], du[9], u[9] * dx[11]);
+    let t51 = crate::math::mul_add(x[12], du[10], u[10] * dx[12]);
+    let t52 = t50 + t51;
+    let t53 = crate::math::mul_add(x[13], du[11], u[11] * dx[13]);
+    let t54 = t52 + t53;
+    let t55 = t12 * t54;
+    let t56 = -t55;
+    df[10] = t56;
+    let t57 = crate::math::mul_add(u[9], dx[10], x[10] * du[9]);
+    let t58 = crate::math::mul_add(x[13], du[10], u[10] * dx[13]);
+    let t59 = crate::math::mul_add(x[12], du[11], u[11] * dx[12]);
+    let t60 = t58 - t59;
+    let t61 = t57 + t60;
+    let t62 = t12 * t61;
+    df[11] = t62;
+    let t63 = crate::math::mul_add(u[10], dx[10], x[10] * du[10]);
+    let t64 = crate::math::mul_add(x[11], du[11], u[11] * dx[11]);
+    let t65 = crate::math::mul_add(x[13], du[9], u[9] * dx[13]);
+    let t66 = t64 - t65;
+    let t67 = t63 + t66;
+    let t68 = t12 * t67;
+    df[12] = t68;
+    let t69 = crate::math::mul_add(u[11], dx[10], x[10] * du[11]);
+    let t70 = crate::math::mul_add(x[12], du[9], u[9] * dx[12]);
+    let t71 = crate::math::mul_add(x[11], du[10], u[10] * dx[11]);
+    let t72 = t70 - t71;
+    let t73 = t69 + t72;
+    let t74 = t12 * t73;
+    df[13] = t74;
+}
+/// Tangent of H_x and H_u at (x, u, lmd) along (dx, du, dlmd), in one pass: dhx = H_xx dx + H_xu du + f_x^T dlmd, dhu = H_ux dx + H_uu du + f_u^T dlmd.
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `lmd` (14x1): costate, same layout as x
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
+/// * `dx` (14x1): state tangent (direction), same layout as x
+/// * `du` (12x1): input tangent (direction), same layout as u
+/// * `dlmd` (14x1): costate tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dhx` (14x1): directional derivative of H_x
+/// * `dhu` (12x1): directional derivative of H_u
+#[inline]
+pub fn costate_jvp(
+    x: &[f64; 14],
+    u: &[f64; 12],
+    lmd: &[f64; 14],
+    p: &[f64; 17],
+    dx: &[f64; 14],
+    du: &[f64; 12],
+    dlmd: &[f64; 14],
+    dhx: &mut [f64; 14],
+    dhu: &mut [f64; 12],
+) {
+    let t0 = crate::math::mul_add(lmd[2], du[4], u[4] * dlmd[2]);
+    let t1 = crate::math::mul_add(lmd[1], du[5], u[5] * dlmd[1]);
+    let t2 = t0 - t1;
+    let t3 = 2.0 * dx[0];
+    let t4 = crate::math::mul_add(p[0], t3, t2);
+    dhx[0] = t4;
+    let t5 = crate::math::mul_add(lmd[0], du[5], u[5] * dlmd[0]);
+    let t6 = crate::math::mul_add(lmd[2], du[3], u[3] * dlmd[2]);
+    let t7 = t5 - t6;
+    let t8 = 2.0 * dx[1];
+    let t9 = crate::math::mul_add(p[0], t8, t7);
+    dhx[1] = t9;
+    let t10 = crate::math::mul_add(lmd[1], du[3], u[3] * dlmd[1]);
+    let t11 = crate::math::mul_add(lmd[0], du[4], u[4] * dlmd[0]);
+    let t12 = t10 - t11;
+    let t13 = 2.0 * dx[2];
+    let t14 = crate::math::mul_add(p[0], t13, t12);
+    dhx[2] = t14;
+    let t15 = -0.5;
+    let t16 = t15 * lmd[6];
+    let t17 = t15 * dlmd[6];
+    let t18 = crate::math::mul_add(t16, du[5], u[5] * t17);
+    let t19 = t15 * lmd[5];
+    let t20 = t15 * dlmd[5];
+    let t21 = crate::math::mul_add(t19, du[4], u[4] * t20);
+    let t22 = t18 + t21;
+    let t23 = t15 * lmd[4];
+    let t24 = t15 * dlmd[4];
+    let t25 = crate::math::mul_add(t23, du[3], u[3] * t24);
+    let t26 = t22 + t25;
+    let t27 = x[4] * x[4];
+    let t28 = x[5] * x[5];
+    let t29 = t27 + t28;
+    let t30 = x[6] * x[6];
+    let t31 = t29 + t30;
+    let t32 = 2.0 * t31;
+    let t33 = x[3] * x[3];
+    let t34 = t33 + t27;
+    let t35 = t34 + t28;
+    let t36 = t35 + t30;
+    let t37 = 1.0 / t36;
+    let t38 = t32 * t37;
+    let t39 = t38 * t37;
+    let t40 = t39 * p[1];
+    let t41 = 2.0 * dx[3];
+    let t42 = 2.0 * x[3];
+    let t43 = 2.0 * x[4];
+    let t44 = t43 * dx[4];
+    let t45 = 2.0 * x[5];
+    let t46 = t45 * dx[5];
+    let t47 = t44 + t46;
+    let t48 = 2.0 * x[6];
+    let t49 = t48 * dx[6];
+    let t50 = t47 + t49;
+    let t51 = 2.0 * t50;
+    let t52 = t51 * t37;
+    let t53 = crate::math::mul_add(t42, dx[3], t44);
+    let t54 = t53 + t46;
+    let t55 = t54 + t49;
+    let t56 = crate::math::mul_add(-t39, t55, t52);
+    let t57 = t56 * t37;
+    let t58 = t39 * t37;
+    let t59 = crate::math::mul_add(-t58, t55, t57);
+    let t60 = p[1] * t59;
+    let t61 = crate::math::mul_add(t40, t41, t42 * t60);
+    let t62 = t26 - t61;
+    dhx[3] = t62;
+    let t63 = crate::math::mul_add(t19, du[5], u[5] * t20);
+    let t64 = crate::math::mul_add(t16, du[4], u[4] * t17);
+    let t65 = t63 - t64;
+    let t66 = t15 * lmd[3];
+    let t67 = t15 * dlmd[3];
+    let t68 = crate::math::mul_add(t66, du[3], u[3] * t67);
+    let t69 = t65 - t68;
+    let t70 = 2.0 * dx[4];
+    let t71 = crate::math::mul_add(t40, t70, t43 * t60);
+    let t72 = t69 - t71;
+    let t73 = p[1] * t37;
+    let t74 = 2.0 * t73;
+    let t75 = t73 * t37;
+    let t76 = t75 * t55;
+    let t77 = -t76;
+    let t78 = 2.0 * t77;
+    let t79 = crate::math::mul_add(t74, t70, t43 * t78);
+    let t80 = t72 + t79;
+    dhx[4] = t80;
+    let t81 = crate::math::mul_add(t16, du[3], u[3] * t17);
+    let t82 = crate::math::mul_add(t23, du[5], u[5] * t24);
+    let t83 = t81 - t82;
+    let t84 = crate::math::mul_add(t66, du[4], u[4] * t67);
+    let t85 = t83 - t84;
+    let t86 = 2.0 * dx[5];
+    let t87 = crate::math::mul_add(t40, t86, t45 * t60);
+    let t88 = t85 - t87;
+    let t89 = crate::math::mul_add(t74, t86, t45 * t78);
+    let t90 = t88 + t89;
+    dhx[5] = t90;
+    let t91 = crate::math::mul_add(t23, du[4], u[4] * t24);
+    let t92 = crate::math::mul_add(t19, du[3], u[3] * t20);
+    let t93 = t91 - t92;
+    let t94 = crate::math::mul_add(t66, du[5], u[5] * t67);
+    let t95 = t93 - t94;
+    let t96 = 2.0 * dx[6];
+    let t97 = crate::math::mul_add(t40, t96, t48 * t60);
+    let t98 = t95 - t97;
+    let t99 = crate::math::mul_add(t74, t96, t48 * t78);
+    let t100 = t98 + t99;
+    dhx[6] = t100;
+    let t101 = crate::math::mul_add(lmd[9], du[10], u[10] * dlmd[9]);
+    let t102 = crate::math::mul_add(lmd[8], du[11], u[11] * dlmd[8]);
+    let t103 = t101 - t102;
+    let t104 = 2.0 * dx[7];
+    let t105 = crate::math::mul_add(p[2], t104, t103);
+    dhx[7] = t105;
+    let t106 = crate::math::mul_add(lmd[7], du[11], u[11] * dlmd[7]);
+    let t107 = crate::math::mul_add(lmd[9], du[9], u[9] * dlmd[9]);
+    let t108 = t106 - t107;
+    let t109 = 2.0 * dx[8];
+    let t110 = crate::math::mul_add(p[2], t109, t108);
+    dhx[8] = t110;
+    let t111 = crate::math::mul_add(lmd[8], du[9], u[9] * dlmd[8]);
+    let t112 = crate::math::mul_add(lmd[7], du[10], u[10] * dlmd[7]);
+    let t113 = t111 - t112;
+    let t114 = 2.0 * dx[9];
+    let t115 = crate::math::mul_add(p[2], t114, t113);
+    dhx[9] = t115;
+    let t116 = t15 * lmd[13];
+    let t117 = t15 * dlmd[13];
+    let t118 = crate::math::mul_add(t116, du[11], u[11] * t117);
+    let t119 = t15 * lmd[12];
+    let t120 = t15 * dlmd[12];
+    let t121 = crate::math::mul_add(t119, du[10], u[10] * t120);
+    let t122 = t118 + t121;
+    let t123 = t15 * lmd[11];
+    let t124 = t15 * dlmd[11];
+    let t125 = crate::math::mul_add(t123, du[9], u[9] * t124);
+    let t126 = t122 + t125;
+    let t127 = x[11] * x[11];
+    let t128 = x[12] * x[12];
+    let t129 = t127 + t128;
+    let t130 = x[13] * x[13];
+    let t131 = t129 + t130;
+    let t132 = 2.0 * t131;
+    let t133 = x[10] * x[10];
+    let t134 = t133 + t127;
+    let t135 = t134 + t128;
+    let t136 = t135 + t130;
+    let t137 = 1.0 / t136;
+    let t138 = t132 * t137;
+    let t139 = t138 * t137;
+    let t140 = t139 * p[3];
+    let t141 = 2.0 * dx[10];
+    let t142 = 2.0 * x[10];
+    let t143 = 2.0 * x[11];
+    let t144 = t143 * dx[11];
+    let t145 = 2.0 * x[12];
+    let t146 = t145 * dx[12];
+    let t147 = t144 + t146;
+    let t148 = 2.0 * x[13];
+    let t149 = t148 * dx[13];
+    let t150 = t147 + t149;
+    let t151 = 2.0 * t150;
+    let t152 = t151 * t137;
+    let t153 = crate::math::mul_add(t142, dx[10], t144);
+    let t154 = t153 + t146;
+    let t155 = t154 + t149;
+    let t156 = crate::math::mul_add(-t139, t155, t152);
+    let t157 = t156 * t137;
+    let t158 = t139 * t137;
+    let t159 = crate::math::mul_add(-t158, t155, t157);
+    let t160 = p[3] * t159;
+    let t161 = crate::math::mul_add(t140, t141, t142 * t160);
+    let t162 = t126 - t161;
+    dhx[10] = t162;
+    let t163 = crate::math::mul_add(t119, du[11], u[11] * t120);
+    let t164 = crate::math::mul_add(t116, du[10], u[10] * t117);
+    let t165 = t163 - t164;
+    let t166 = t15 * lmd[10];
+    let t167 = t15 * dlmd[10];
+    let t168 = crate::math::mul_add(t166, du[9], u[9] * t167);
+    let t169 = t165 - t168;
+    let t170 = 2.0 * dx[11];
+    let t171 = crate::math::mul_add(t140, t170, t143 * t160);
+    let t172 = t169 - t171;
+    let t173 = p[3] * t137;
+    let t174 = 2.0 * t173;
+    let t175 = t173 * t137;
+    let t176 = t175 * t155;
+    let t177 = -t176;
+    let t178 = 2.0 * t177;
+    let t179 = crate::math::mul_add(t174, t170, t143 * t178);
+    let t180 = t172 + t179;
+    dhx[11] = t180;
+    let t181 = crate::math::mul_add(t116, du[9], u[9] * t117);
+    let t182 = crate::math::mul_add(t123, du[11], u[11] * t124);
+    let t183 = t181 - t182;
+    let t184 = crate::math::mul_add(t166, du[10], u[10] * t167);
+    let t185 = t183 - t184;
+    let t186 = 2.0 * dx[12];
+    let t187 = crate::math::mul_add(t140, t186, t145 * t160);
+    let t188 = t185 - t187;
+    let t189 = crate::math::mul_add(t174, t186, t145 * t178);
+    let t190 = t188 + t189;
+    dhx[12] = t190;
+    let t191 = crate::math::mul_add(t123, du[10], u[10] * t124);
+    let t192 = crate::math::mul_add(t119, du[9], u[9] * t120);
+    let t193 = t191 - t192;
+    let t194 = crate::math::mul_add(t166, du[11], u[11] * t167);
+    let t195 = t193 - t194;
+    let t196 = 2.0 * dx[13];
+    let t197 = crate::math::mul_add(t140, t196, t148 * t160);
+    let t198 = t195 - t197;
+    let t199 = crate::math::mul_add(t174, t196, t148 * t178);
+    let t200 = t198 + t199;
+    dhx[13] = t200;
+    let t201 = 2.0 * du[0];
+    let t202 = crate::math::mul_add(p[4], t201, -dlmd[0]);
+    dhu[0] = t202;
+    let t203 = 2.0 * du[1];
+    let t204 = crate::math::mul_add(p[5], t203, -dlmd[1]);
+    dhu[1] = t204;
+    let t205 = 2.0 * du[2];
+    let t206 = crate::math::mul_add(p[6], t205, -dlmd[2]);
+    dhu[2] = t206;
+    let t207 = crate::math::mul_add(t16, dx[5], x[5] * t17);
+    let t208 = crate::math::mul_add(t19, dx[6], x[6] * t20);
+    let t209 = t207 - t208;
+    let t210 = crate::math::mul_add(t23, dx[3], x[3] * t24);
+    let t211 = t209 + t210;
+    let t212 = crate::math::mul_add(t66, dx[4], x[4] * t67);
+    let t213 = t211 - t212;
+    let t214 = crate::math::mul_add(lmd[2], dx[1], x[1] * dlmd[2]);
+    let t215 = t213 - t214;
+    let t216 = crate::math::mul_add(lmd[1], dx[2], x[2] * dlmd[1]);
+    let t217 = t215 + t216;
+    let t218 = 2.0 * du[3];
+    let t219 = crate::math::mul_add(p[7], t218, t217);
+    dhu[3] = t219;
+    let t220 = crate::math::mul_add(t19, dx[3], x[3] * t20);
+    let t221 = crate::math::mul_add(t16, dx[4], x[4] * t17);
+    let t222 = t220 - t221;
+    let t223 = crate::math::mul_add(t23, dx[6], x[6] * t24);
+    let t224 = t222 + t223;
+    let t225 = crate::math::mul_add(t66, dx[5], x[5] * t67);
+    let t226 = t224 - t225;
+    let t227 = crate::math::mul_add(lmd[2], dx[0], x[0] * dlmd[2]);
+    let t228 = t226 + t227;
+    let t229 = crate::math::mul_add(lmd[0], dx[2], x[2] * dlmd[0]);
+    let t230 = t228 - t229;
+    let t231 = 2.0 * du[4];
+    let t232 = crate::math::mul_add(p[8], t231, t230);
+    dhu[4] = t232;
+    let t233 = crate::math::mul_add(t16, dx[3], x[3] * t17);
+    let t234 = crate::math::mul_add(t19, dx[4], x[4] * t20);
+    let t235 = t233 + t234;
+    let t236 = crate::math::mul_add(t23, dx[5], x[5] * t24);
+    let t237 = t235 - t236;
+    let t238 = crate::math::mul_add(t66, dx[6], x[6] * t67);
+    let t239 = t237 - t238;
+    let t240 = crate::math::mul_add(lmd[1], dx[0], x[0] * dlmd[1]);
+    let t241 = t239 - t240;
+    let t242 = crate::math::mul_add(lmd[0], dx[1], x[1] * dlmd[0]);
+    let t243 = t241 + t242;
+    let t244 = 2.0 * du[5];
+    let t245 = crate::math::mul_add(p[9], t244, t243);
+    dhu[5] = t245;
+    let t246 = 2.0 * du[6];
+    let t247 = crate::math::mul_add(p[10], t246, -dlmd[7]);
+    dhu[6] = t247;
+    let t248 = 2.0 * du[7];
+    let t249 = crate::math::mul_add(p[11], t248, -dlmd[8]);
+    dhu[7] = t249;
+    let t250 = 2.0 * du[8];
+    let t251 = crate::math::mul_add(p[12], t250, -dlmd[9]);
+    dhu[8] = t251;
+    let t252 = crate::math::mul_add(t116, dx[12], x[12] * t117);
+    let t253 = crate::math::mul_add(t119, dx[13], x[13] * t120);
+    let t254 = t252 - t253;
+    let t255 = crate::math::mul_add(t123, dx[10], x[10] * t124);
+    let t256 = t254 + t255;
+    let t257 = crate::math::mul_add(t166, dx[11], x[11] * t167);
+    let t258 = t256 - t257;
+    let t259 = crate::math::mul_add(lmd[9], dx[8], x[8] * dlmd[9]);
+    let t260 = t258 - t259;
+    let t261 = crate::math::mul_add(lmd[8], dx[9], x[9] * dlmd[8]);
+    let t262 = t260 + t261;
+    let t263 = 2.0 * du[9];
+    let t264 = crate::math::mul_add(p[13], t263, t262);
+    dhu[9] = t264;
+    let t265 = crate::math::mul_add(t119, dx[10], x[10] * t120);
+    let t266 = crate::math::mul_add(t116, dx[11], x[11] * t117);
+    let t267 = t265 - t266;
+    let t268 = crate::math::mul_add(t123, dx[13], x[13] * t124);
+    let t269 = t267 + t268;
+    let t270 = crate::math::mul_add(t166, dx[12], x[12] * t167);
+    let t271 = t269 - t270;
+    let t272 = crate::math::mul_add(lmd[9], dx[7], x[7] * dlmd[9]);
+    let t273 = t271 + t272;
+    let t274 = crate::math::mul_add(lmd[7], dx[9], x[9] * dlmd[7]);
+    let t275 = t273 - t274;
+    let t276 = 2.0 * du[10];
+    let t277 = crate::math::mul_add(p[14], t276, t275);
+    dhu[10] = t277;
+    let t278 = crate::math::mul_add(t116, dx[10], x[10] * t117);
+    let t279 = crate::math::mul_add(t119, dx[11], x[11] * t120);
+    let t280 = t278 + t279;
+    let t281 = crate::math::mul_add(t123, dx[12], x[12] * t124);
+    let t282 = t280 - t281;
+    let t283 = crate::math::mul_add(t166, dx[13], x[13] * t167);
+    let t284 = t282 - t283;
+    let t285 = crate::math::mul_add(lmd[8], dx[7], x[7] * dlmd[8]);
+    let t286 = t284 - t285;
+    let t287 = crate::math::mul_add(lmd[7], dx[8], x[8] * dlmd[7]);
+    let t288 = t286 + t287;
+    let t289 = 2.0 * du[11];
+    let t290 = crate::math::mul_add(p[15], t289, t288);
+    dhu[11] = t290;
+}
+/// Tangent of the terminal costate: dphix = F_xx(x, p) dx.
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
+/// * `dx` (14x1): state tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dphix` (14x1): directional derivative of F_x along dx
+#[inline]
+pub fn phix_jvp(x: &[f64; 14], p: &[f64; 17], dx: &[f64; 14], dphix: &mut [f64; 14]) {
+    let t0 = 0.5 * p[16];
+    let t1 = 2.0 * dx[0];
+    let t2 = t0 * t1;
+    dphix[0] = t2;
+    let t3 = 2.0 * dx[1];
+    let t4 = t0 * t3;
+    dphix[1] = t4;
+    let t5 = 2.0 * dx[2];
+    let t6 = t0 * t5;
+    dphix[2] = t6;
+    let t7 = x[4] * x[4];
+    let t8 = x[5] * x[5];
+    let t9 = t7 + t8;
+    let t10 = x[6] * x[6];
+    let t11 = t9 + t10;
+    let t12 = 2.0 * t11;
+    let t13 = x[3] * x[3];
+    let t14 = t13 + t7;
+    let t15 = t14 + t8;
+    let t16 = t15 + t10;
+    let t17 = 1.0 / t16;
+    let t18 = t12 * t17;
+    let t19 = t18 * t17;
+    let t20 = t19 * p[16];
+    let t21 = 2.0 * dx[3];
+    let t22 = 2.0 * x[3];
+    let t23 = 2.0 * x[4];
+    let t24 = t23 * dx[4];
+    let t25 = 2.0 * x[5];
+    let t26 = t25 * dx[5];
+    let t27 = t24 + t26;
+    let t28 = 2.0 * x[6];
+    let t29 = t28 * dx[6];
+    let t30 = t27 + t29;
+    let t31 = 2.0 * t30;
+    let t32 = t31 * t17;
+    let t33 = crate::math::mul_add(t22, dx[3], t24);
+    let t34 = t33 + t26;
+    let t35 = t34 + t29;
+    let t36 = crate::math::mul_add(-t19, t35, t32);
+    let t37 = t36 * t17;
+    let t38 = t19 * t17;
+    let t39 = crate::math::mul_add(-t38, t35, t37);
+    let t40 = p[16] * t39;
+    let t41 = crate::math::mul_add(t20, t21, t22 * t40);
+    let t42 = -t41;
+    dphix[3] = t42;
+    let t43 = p[16] * t17;
+    let t44 = 2.0 * t43;
+    let t45 = 2.0 * dx[4];
+    let t46 = t43 * t17;
+    let t47 = t46 * t35;
+    let t48 = -t47;
+    let t49 = 2.0 * t48;
+    let t50 = crate::math::mul_add(t44, t45, t23 * t49);
+    let t51 = crate::math::mul_add(t20, t45, t23 * t40);
+    let t52 = t50 - t51;
+    dphix[4] = t52;
+    let t53 = 2.0 * dx[5];
+    let t54 = crate::math::mul_add(t44, t53, t25 * t49);
+    let t55 = crate::math::mul_add(t20, t53, t25 * t40);
+    let t56 = t54 - t55;
+    dphix[5] = t56;
+    let t57 = 2.0 * dx[6];
+    let t58 = crate::math::mul_add(t44, t57, t28 * t49);
+    let t59 = crate::math::mul_add(t20, t57, t28 * t40);
+    let t60 = t58 - t59;
+    dphix[6] = t60;
+    let t61 = 2.0 * dx[7];
+    let t62 = t0 * t61;
+    dphix[7] = t62;
+    let t63 = 2.0 * dx[8];
+    let t64 = t0 * t63;
+    dphix[8] = t64;
+    let t65 = 2.0 * dx[9];
+    let t66 = t0 * t65;
+    dphix[9] = t66;
+    let t67 = x[11] * x[11];
+    let t68 = x[12] * x[12];
+    let t69 = t67 + t68;
+    let t70 = x[13] * x[13];
+    let t71 = t69 + t70;
+    let t72 = 2.0 * t71;
+    let t73 = x[10] * x[10];
+    let t74 = t73 + t67;
+    let t75 = t74 + t68;
+    let t76 = t75 + t70;
+    let t77 = 1.0 / t76;
+    let t78 = t72 * t77;
+    let t79 = t78 * t77;
+    let t80 = t79 * p[16];
+    let t81 = 2.0 * dx[10];
+    let t82 = 2.0 * x[10];
+    let t83 = 2.0 * x[11];
+    let t84 = t83 * dx[11];
+    let t85 = 2.0 * x[12];
+    let t86 = t85 * dx[12];
+    let t87 = t84 + t86;
+    let t88 = 2.0 * x[13];
+    let t89 = t88 * dx[13];
+    let t90 = t87 + t89;
+    let t91 = 2.0 * t90;
+    let t92 = t91 * t77;
+    let t93 = crate::math::mul_add(t82, dx[10], t84);
+    let t94 = t93 + t86;
+    let t95 = t94 + t89;
+    let t96 = crate::math::mul_add(-t79, t95, t92);
+    let t97 = t96 * t77;
+    let t98 = t79 * t77;
+    let t99 = crate::math::mul_add(-t98, t95, t97);
+    let t100 = p[16] * t99;
+    let t101 = crate::math::mul_add(t80, t81, t82 * t100);
+    let t102 = -t101;
+    dphix[10] = t102;
+    let t103 = p[16] * t77;
+    let t104 = 2.0 * t103;
+    let t105 = 2.0 * dx[11];
+    let t106 = t103 * t77;
+    let t107 = t106 * t95;
+    let t108 = -t107;
+    let t109 = 2.0 * t108;
+    let t110 = crate::math::mul_add(t104, t105, t83 * t109);
+    let t111 = crate::math::mul_add(t80, t105, t83 * t100);
+    let t112 = t110 - t111;
+    dphix[11] = t112;
+    let t113 = 2.0 * dx[12];
+    let t114 = crate::math::mul_add(t104, t113, t85 * t109);
+    let t115 = crate::math::mul_add(t80, t113, t85 * t100);
+    let t116 = t114 - t115;
+    dphix[12] = t116;
+    let t117 = 2.0 * dx[13];
+    let t118 = crate::math::mul_add(t104, t117, t88 * t109);
+    let t119 = crate::math::mul_add(t80, t117, t88 * t100);
+    let t120 = t118 - t119;
+    dphix[13] = t120;
+}
 /// The error vector x = \[e(g_ec); e(g_ee)\] of the passive error system, e(g) = \[p; sk(R)^vee\].
 ///
 /// Inputs:
@@ -1296,6 +1897,35 @@ impl crate::OcpModel<NX, NU, NP> for VisualServo {
         hu: &mut [f64; NU],
     ) {
         self::costate(x, u, lmd, p, hx, hu)
+    }
+    #[inline]
+    fn f_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        df: &mut [f64; NX],
+    ) {
+        self::f_jvp(x, u, p, dx, du, df)
+    }
+    #[inline]
+    fn costate_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
+    }
+    #[inline]
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
+        self::phix_jvp(x, p, dx, dphix)
     }
     #[inline]
     fn check_state(x: &[f64; NX]) -> Result<(), crate::StateError> {
@@ -1564,6 +2194,100 @@ fn eval_costate(
     let hx = crate::fixed_mut(hx, "visual_servo::costate", "hx")?;
     let hu = crate::fixed_mut(hu, "visual_servo::costate", "hu")?;
     self::costate(x, u, lmd, p, hx, hu);
+    Ok(())
+}
+///Slice form of [`f_jvp`] for the kernel table.
+fn eval_f_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, p, dx, du] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::f_jvp",
+            what: "inputs",
+            expected: 5,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [df] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::f_jvp",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo::f_jvp", "x")?;
+    let u = crate::fixed(u, "visual_servo::f_jvp", "u")?;
+    let p = crate::fixed(p, "visual_servo::f_jvp", "p")?;
+    let dx = crate::fixed(dx, "visual_servo::f_jvp", "dx")?;
+    let du = crate::fixed(du, "visual_servo::f_jvp", "du")?;
+    let df = crate::fixed_mut(df, "visual_servo::f_jvp", "df")?;
+    self::f_jvp(x, u, p, dx, du, df);
+    Ok(())
+}
+///Slice form of [`costate_jvp`] for the kernel table.
+fn eval_costate_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::costate_jvp",
+            what: "inputs",
+            expected: 7,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dhx, dhu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::costate_jvp",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo::costate_jvp", "x")?;
+    let u = crate::fixed(u, "visual_servo::costate_jvp", "u")?;
+    let lmd = crate::fixed(lmd, "visual_servo::costate_jvp", "lmd")?;
+    let p = crate::fixed(p, "visual_servo::costate_jvp", "p")?;
+    let dx = crate::fixed(dx, "visual_servo::costate_jvp", "dx")?;
+    let du = crate::fixed(du, "visual_servo::costate_jvp", "du")?;
+    let dlmd = crate::fixed(dlmd, "visual_servo::costate_jvp", "dlmd")?;
+    let dhx = crate::fixed_mut(dhx, "visual_servo::costate_jvp", "dhx")?;
+    let dhu = crate::fixed_mut(dhu, "visual_servo::costate_jvp", "dhu")?;
+    self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+    Ok(())
+}
+///Slice form of [`phix_jvp`] for the kernel table.
+fn eval_phix_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, p, dx] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::phix_jvp",
+            what: "inputs",
+            expected: 3,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dphix] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::phix_jvp",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo::phix_jvp", "x")?;
+    let p = crate::fixed(p, "visual_servo::phix_jvp", "p")?;
+    let dx = crate::fixed(dx, "visual_servo::phix_jvp", "dx")?;
+    let dphix = crate::fixed_mut(dphix, "visual_servo::phix_jvp", "dphix")?;
+    self::phix_jvp(x, p, dx, dphix);
     Ok(())
 }
 ///Slice form of [`error_vector`] for the kernel table.
@@ -1885,6 +2609,128 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 252,
         eval: eval_costate,
+    },
+    crate::Kernel {
+        name: "f_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 17,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 12,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "df",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        flops: 146,
+        eval: eval_f_jvp,
+    },
+    crate::Kernel {
+        name: "costate_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 17,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dlmd",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dhx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dhu",
+                rows: 12,
+                cols: 1,
+            },
+        ],
+        flops: 484,
+        eval: eval_costate_jvp,
+    },
+    crate::Kernel {
+        name: "phix_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 17,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dphix",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        flops: 153,
+        eval: eval_phix_jvp,
     },
     crate::Kernel {
         name: "error_vector",

@@ -1101,6 +1101,608 @@ pub fn costate(
     let t151 = crate::math::mul_add(t150, p[15], t149);
     hu[11] = t151;
 }
+/// Tangent of the state equation at (x, u): df = f_x dx + f_u du (forward mode).
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `p` (18x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho, q_dz\] (not read by this kernel)
+/// * `dx` (14x1): state tangent (direction), same layout as x
+/// * `du` (12x1): input tangent (direction), same layout as u
+///
+/// Outputs (every element is written):
+/// * `df` (14x1): directional derivative of f along (dx, du)
+#[inline]
+pub fn f_jvp(
+    x: &[f64; 14],
+    u: &[f64; 12],
+    _p: &[f64; 18],
+    dx: &[f64; 14],
+    du: &[f64; 12],
+    df: &mut [f64; 14],
+) {
+    let t0 = crate::math::mul_add(u[5], dx[1], x[1] * du[5]);
+    let t1 = crate::math::mul_add(u[4], dx[2], x[2] * du[4]);
+    let t2 = t0 - t1;
+    let t3 = t2 - du[0];
+    df[0] = t3;
+    let t4 = crate::math::mul_add(u[3], dx[2], x[2] * du[3]);
+    let t5 = crate::math::mul_add(u[5], dx[0], x[0] * du[5]);
+    let t6 = t4 - t5;
+    let t7 = t6 - du[1];
+    df[1] = t7;
+    let t8 = crate::math::mul_add(u[4], dx[0], x[0] * du[4]);
+    let t9 = crate::math::mul_add(u[3], dx[1], x[1] * du[3]);
+    let t10 = t8 - t9;
+    let t11 = t10 - du[2];
+    df[2] = t11;
+    let t12 = -0.5;
+    let t13 = crate::math::mul_add(x[4], du[3], u[3] * dx[4]);
+    let t14 = crate::math::mul_add(x[5], du[4], u[4] * dx[5]);
+    let t15 = t13 + t14;
+    let t16 = crate::math::mul_add(x[6], du[5], u[5] * dx[6]);
+    let t17 = t15 + t16;
+    let t18 = t12 * t17;
+    let t19 = -t18;
+    df[3] = t19;
+    let t20 = crate::math::mul_add(u[3], dx[3], x[3] * du[3]);
+    let t21 = crate::math::mul_add(x[6], du[4], u[4] * dx[6]);
+    let t22 = crate::math::mul_add(x[5], du[5], u[5] * dx[5]);
+    let t23 = t21 - t22;
+    let t24 = t20 + t23;
+    let t25 = t12 * t24;
+    df[4] = t25;
+    let t26 = crate::math::mul_add(u[4], dx[3], x[3] * du[4]);
+    let t27 = crate::math::mul_add(x[4], du[5], u[5] * dx[4]);
+    let t28 = crate::math::mul_add(x[6], du[3], u[3] * dx[6]);
+    let t29 = t27 - t28;
+    let t30 = t26 + t29;
+    let t31 = t12 * t30;
+    df[5] = t31;
+    let t32 = crate::math::mul_add(u[5], dx[3], x[3] * du[5]);
+    let t33 = crate::math::mul_add(x[5], du[3], u[3] * dx[5]);
+    let t34 = crate::math::mul_add(x[4], du[4], u[4] * dx[4]);
+    let t35 = t33 - t34;
+    let t36 = t32 + t35;
+    let t37 = t12 * t36;
+    df[6] = t37;
+    let t38 = crate::math::mul_add(u[11], dx[8], x[8] * du[11]);
+    let t39 = crate::math::mul_add(u[10], dx[9], x[9] * du[10]);
+    let t40 = t38 - t39;
+    let t41 = t40 - du[6];
+    df[7] = t41;
+    let t42 = crate::math::mul_add(u[9], dx[9], x[9] * du[9]);
+    let t43 = crate::math::mul_add(u[11], dx[7], x[7] * du[11]);
+    let t44 = t42 - t43;
+    let t45 = t44 - du[7];
+    df[8] = t45;
+    let t46 = crate::math::mul_add(u[10], dx[7], x[7] * du[10]);
+    let t47 = crate::math::mul_add(u[9], dx[8], x[8] * du[9]);
+    let t48 = t46 - t47;
+    let t49 = t48 - du[8];
+    df[9] = t49;
+    let t50 = crate::math::mul_add(x[11], du[9], u[9] * dx[11]);
+    let t51 = crate::math::mul_add(x[12], du[10], u[10] * dx[12]);
+    let t52 = t50 + t51;
+    let t53 = crate::math::mul_add(x[13], du[11], u[11] * dx[13]);
+    let t54 = t52 + t53;
+    let t55 = t12 * t54;
+    let t56 = -t55;
+    df[10] = t56;
+    let t57 = crate::math::mul_add(u[9], dx[10], x[10] * du[9]);
+    let t58 = crate::math::mul_add(x[13], du[10], u[10] * dx[13]);
+    let t59 = crate::math::mul_add(x[12], du[11], u[11] * dx[12]);
+    let t60 = t58 - t59;
+    let t61 = t57 + t60;
+    let t62 = t12 * t61;
+    df[11] = t62;
+    let t63 = crate::math::mul_add(u[10], dx[10], x[10] * du[10]);
+    let t64 = crate::math::mul_add(x[11], du[11], u[11] * dx[11]);
+    let t65 = crate::math::mul_add(x[13], du[9], u[9] * dx[13]);
+    let t66 = t64 - t65;
+    let t67 = t63 + t66;
+    let t68 = t12 * t67;
+    df[12] = t68;
+    let t69 = crate::math::mul_add(u[11], dx[10], x[10] * du[11]);
+    let t70 = crate::math::mul_add(x[12], du[9], u[9] * dx[12]);
+    let t71 = crate::math::mul_add(x[11], du[10], u[10] * dx[11]);
+    let t72 = t70 - t71;
+    let t73 = t69 + t72;
+    let t74 = t12 * t73;
+    df[13] = t74;
+}
+/// Tangent of H_x and H_u at (x, u, lmd) along (dx, du, dlmd), in one pass: dhx = H_xx dx + H_xu du + f_x^T dlmd, dhu = H_ux dx + H_uu du + f_u^T dlmd.
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `lmd` (14x1): costate, same layout as x
+/// * `p` (18x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho, q_dz\]
+/// * `dx` (14x1): state tangent (direction), same layout as x
+/// * `du` (12x1): input tangent (direction), same layout as u
+/// * `dlmd` (14x1): costate tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dhx` (14x1): directional derivative of H_x
+/// * `dhu` (12x1): directional derivative of H_u
+#[inline]
+pub fn costate_jvp(
+    x: &[f64; 14],
+    u: &[f64; 12],
+    lmd: &[f64; 14],
+    p: &[f64; 18],
+    dx: &[f64; 14],
+    du: &[f64; 12],
+    dlmd: &[f64; 14],
+    dhx: &mut [f64; 14],
+    dhu: &mut [f64; 12],
+) {
+    let t0 = crate::math::mul_add(lmd[2], du[4], u[4] * dlmd[2]);
+    let t1 = crate::math::mul_add(lmd[1], du[5], u[5] * dlmd[1]);
+    let t2 = t0 - t1;
+    let t3 = 2.0 * dx[0];
+    let t4 = crate::math::mul_add(p[0], t3, t2);
+    dhx[0] = t4;
+    let t5 = crate::math::mul_add(lmd[0], du[5], u[5] * dlmd[0]);
+    let t6 = crate::math::mul_add(lmd[2], du[3], u[3] * dlmd[2]);
+    let t7 = t5 - t6;
+    let t8 = 2.0 * dx[1];
+    let t9 = crate::math::mul_add(p[0], t8, t7);
+    dhx[1] = t9;
+    let t10 = crate::math::mul_add(lmd[1], du[3], u[3] * dlmd[1]);
+    let t11 = crate::math::mul_add(lmd[0], du[4], u[4] * dlmd[0]);
+    let t12 = t10 - t11;
+    let t13 = 2.0 * dx[2];
+    let t14 = crate::math::mul_add(p[17], t13, t12);
+    let t15 = crate::math::mul_add(p[0], t13, t14);
+    dhx[2] = t15;
+    let t16 = -0.5;
+    let t17 = t16 * lmd[6];
+    let t18 = t16 * dlmd[6];
+    let t19 = crate::math::mul_add(t17, du[5], u[5] * t18);
+    let t20 = t16 * lmd[5];
+    let t21 = t16 * dlmd[5];
+    let t22 = crate::math::mul_add(t20, du[4], u[4] * t21);
+    let t23 = t19 + t22;
+    let t24 = t16 * lmd[4];
+    let t25 = t16 * dlmd[4];
+    let t26 = crate::math::mul_add(t24, du[3], u[3] * t25);
+    let t27 = t23 + t26;
+    let t28 = x[4] * x[4];
+    let t29 = x[5] * x[5];
+    let t30 = t28 + t29;
+    let t31 = x[6] * x[6];
+    let t32 = t30 + t31;
+    let t33 = 2.0 * t32;
+    let t34 = x[3] * x[3];
+    let t35 = t34 + t28;
+    let t36 = t35 + t29;
+    let t37 = t36 + t31;
+    let t38 = 1.0 / t37;
+    let t39 = t33 * t38;
+    let t40 = t39 * t38;
+    let t41 = t40 * p[1];
+    let t42 = 2.0 * dx[3];
+    let t43 = 2.0 * x[3];
+    let t44 = 2.0 * x[4];
+    let t45 = t44 * dx[4];
+    let t46 = 2.0 * x[5];
+    let t47 = t46 * dx[5];
+    let t48 = t45 + t47;
+    let t49 = 2.0 * x[6];
+    let t50 = t49 * dx[6];
+    let t51 = t48 + t50;
+    let t52 = 2.0 * t51;
+    let t53 = t52 * t38;
+    let t54 = crate::math::mul_add(t43, dx[3], t45);
+    let t55 = t54 + t47;
+    let t56 = t55 + t50;
+    let t57 = crate::math::mul_add(-t40, t56, t53);
+    let t58 = t57 * t38;
+    let t59 = t40 * t38;
+    let t60 = crate::math::mul_add(-t59, t56, t58);
+    let t61 = p[1] * t60;
+    let t62 = crate::math::mul_add(t41, t42, t43 * t61);
+    let t63 = t27 - t62;
+    dhx[3] = t63;
+    let t64 = crate::math::mul_add(t20, du[5], u[5] * t21);
+    let t65 = crate::math::mul_add(t17, du[4], u[4] * t18);
+    let t66 = t64 - t65;
+    let t67 = t16 * lmd[3];
+    let t68 = t16 * dlmd[3];
+    let t69 = crate::math::mul_add(t67, du[3], u[3] * t68);
+    let t70 = t66 - t69;
+    let t71 = 2.0 * dx[4];
+    let t72 = crate::math::mul_add(t41, t71, t44 * t61);
+    let t73 = t70 - t72;
+    let t74 = p[1] * t38;
+    let t75 = 2.0 * t74;
+    let t76 = t74 * t38;
+    let t77 = t76 * t56;
+    let t78 = -t77;
+    let t79 = 2.0 * t78;
+    let t80 = crate::math::mul_add(t75, t71, t44 * t79);
+    let t81 = t73 + t80;
+    dhx[4] = t81;
+    let t82 = crate::math::mul_add(t17, du[3], u[3] * t18);
+    let t83 = crate::math::mul_add(t24, du[5], u[5] * t25);
+    let t84 = t82 - t83;
+    let t85 = crate::math::mul_add(t67, du[4], u[4] * t68);
+    let t86 = t84 - t85;
+    let t87 = 2.0 * dx[5];
+    let t88 = crate::math::mul_add(t41, t87, t46 * t61);
+    let t89 = t86 - t88;
+    let t90 = crate::math::mul_add(t75, t87, t46 * t79);
+    let t91 = t89 + t90;
+    dhx[5] = t91;
+    let t92 = crate::math::mul_add(t24, du[4], u[4] * t25);
+    let t93 = crate::math::mul_add(t20, du[3], u[3] * t21);
+    let t94 = t92 - t93;
+    let t95 = crate::math::mul_add(t67, du[5], u[5] * t68);
+    let t96 = t94 - t95;
+    let t97 = 2.0 * dx[6];
+    let t98 = crate::math::mul_add(t41, t97, t49 * t61);
+    let t99 = t96 - t98;
+    let t100 = crate::math::mul_add(t75, t97, t49 * t79);
+    let t101 = t99 + t100;
+    dhx[6] = t101;
+    let t102 = crate::math::mul_add(lmd[9], du[10], u[10] * dlmd[9]);
+    let t103 = crate::math::mul_add(lmd[8], du[11], u[11] * dlmd[8]);
+    let t104 = t102 - t103;
+    let t105 = 2.0 * dx[7];
+    let t106 = crate::math::mul_add(p[2], t105, t104);
+    dhx[7] = t106;
+    let t107 = crate::math::mul_add(lmd[7], du[11], u[11] * dlmd[7]);
+    let t108 = crate::math::mul_add(lmd[9], du[9], u[9] * dlmd[9]);
+    let t109 = t107 - t108;
+    let t110 = 2.0 * dx[8];
+    let t111 = crate::math::mul_add(p[2], t110, t109);
+    dhx[8] = t111;
+    let t112 = crate::math::mul_add(lmd[8], du[9], u[9] * dlmd[8]);
+    let t113 = crate::math::mul_add(lmd[7], du[10], u[10] * dlmd[7]);
+    let t114 = t112 - t113;
+    let t115 = 2.0 * dx[9];
+    let t116 = crate::math::mul_add(p[2], t115, t114);
+    dhx[9] = t116;
+    let t117 = t16 * lmd[13];
+    let t118 = t16 * dlmd[13];
+    let t119 = crate::math::mul_add(t117, du[11], u[11] * t118);
+    let t120 = t16 * lmd[12];
+    let t121 = t16 * dlmd[12];
+    let t122 = crate::math::mul_add(t120, du[10], u[10] * t121);
+    let t123 = t119 + t122;
+    let t124 = t16 * lmd[11];
+    let t125 = t16 * dlmd[11];
+    let t126 = crate::math::mul_add(t124, du[9], u[9] * t125);
+    let t127 = t123 + t126;
+    let t128 = x[11] * x[11];
+    let t129 = x[12] * x[12];
+    let t130 = t128 + t129;
+    let t131 = x[13] * x[13];
+    let t132 = t130 + t131;
+    let t133 = 2.0 * t132;
+    let t134 = x[10] * x[10];
+    let t135 = t134 + t128;
+    let t136 = t135 + t129;
+    let t137 = t136 + t131;
+    let t138 = 1.0 / t137;
+    let t139 = t133 * t138;
+    let t140 = t139 * t138;
+    let t141 = t140 * p[3];
+    let t142 = 2.0 * dx[10];
+    let t143 = 2.0 * x[10];
+    let t144 = 2.0 * x[11];
+    let t145 = t144 * dx[11];
+    let t146 = 2.0 * x[12];
+    let t147 = t146 * dx[12];
+    let t148 = t145 + t147;
+    let t149 = 2.0 * x[13];
+    let t150 = t149 * dx[13];
+    let t151 = t148 + t150;
+    let t152 = 2.0 * t151;
+    let t153 = t152 * t138;
+    let t154 = crate::math::mul_add(t143, dx[10], t145);
+    let t155 = t154 + t147;
+    let t156 = t155 + t150;
+    let t157 = crate::math::mul_add(-t140, t156, t153);
+    let t158 = t157 * t138;
+    let t159 = t140 * t138;
+    let t160 = crate::math::mul_add(-t159, t156, t158);
+    let t161 = p[3] * t160;
+    let t162 = crate::math::mul_add(t141, t142, t143 * t161);
+    let t163 = t127 - t162;
+    dhx[10] = t163;
+    let t164 = crate::math::mul_add(t120, du[11], u[11] * t121);
+    let t165 = crate::math::mul_add(t117, du[10], u[10] * t118);
+    let t166 = t164 - t165;
+    let t167 = t16 * lmd[10];
+    let t168 = t16 * dlmd[10];
+    let t169 = crate::math::mul_add(t167, du[9], u[9] * t168);
+    let t170 = t166 - t169;
+    let t171 = 2.0 * dx[11];
+    let t172 = crate::math::mul_add(t141, t171, t144 * t161);
+    let t173 = t170 - t172;
+    let t174 = p[3] * t138;
+    let t175 = 2.0 * t174;
+    let t176 = t174 * t138;
+    let t177 = t176 * t156;
+    let t178 = -t177;
+    let t179 = 2.0 * t178;
+    let t180 = crate::math::mul_add(t175, t171, t144 * t179);
+    let t181 = t173 + t180;
+    dhx[11] = t181;
+    let t182 = crate::math::mul_add(t117, du[9], u[9] * t118);
+    let t183 = crate::math::mul_add(t124, du[11], u[11] * t125);
+    let t184 = t182 - t183;
+    let t185 = crate::math::mul_add(t167, du[10], u[10] * t168);
+    let t186 = t184 - t185;
+    let t187 = 2.0 * dx[12];
+    let t188 = crate::math::mul_add(t141, t187, t146 * t161);
+    let t189 = t186 - t188;
+    let t190 = crate::math::mul_add(t175, t187, t146 * t179);
+    let t191 = t189 + t190;
+    dhx[12] = t191;
+    let t192 = crate::math::mul_add(t124, du[10], u[10] * t125);
+    let t193 = crate::math::mul_add(t120, du[9], u[9] * t121);
+    let t194 = t192 - t193;
+    let t195 = crate::math::mul_add(t167, du[11], u[11] * t168);
+    let t196 = t194 - t195;
+    let t197 = 2.0 * dx[13];
+    let t198 = crate::math::mul_add(t141, t197, t149 * t161);
+    let t199 = t196 - t198;
+    let t200 = crate::math::mul_add(t175, t197, t149 * t179);
+    let t201 = t199 + t200;
+    dhx[13] = t201;
+    let t202 = 2.0 * du[0];
+    let t203 = crate::math::mul_add(p[4], t202, -dlmd[0]);
+    dhu[0] = t203;
+    let t204 = 2.0 * du[1];
+    let t205 = crate::math::mul_add(p[5], t204, -dlmd[1]);
+    dhu[1] = t205;
+    let t206 = 2.0 * du[2];
+    let t207 = crate::math::mul_add(p[6], t206, -dlmd[2]);
+    dhu[2] = t207;
+    let t208 = crate::math::mul_add(t17, dx[5], x[5] * t18);
+    let t209 = crate::math::mul_add(t20, dx[6], x[6] * t21);
+    let t210 = t208 - t209;
+    let t211 = crate::math::mul_add(t24, dx[3], x[3] * t25);
+    let t212 = t210 + t211;
+    let t213 = crate::math::mul_add(t67, dx[4], x[4] * t68);
+    let t214 = t212 - t213;
+    let t215 = crate::math::mul_add(lmd[2], dx[1], x[1] * dlmd[2]);
+    let t216 = t214 - t215;
+    let t217 = crate::math::mul_add(lmd[1], dx[2], x[2] * dlmd[1]);
+    let t218 = t216 + t217;
+    let t219 = 2.0 * du[3];
+    let t220 = crate::math::mul_add(p[7], t219, t218);
+    dhu[3] = t220;
+    let t221 = crate::math::mul_add(t20, dx[3], x[3] * t21);
+    let t222 = crate::math::mul_add(t17, dx[4], x[4] * t18);
+    let t223 = t221 - t222;
+    let t224 = crate::math::mul_add(t24, dx[6], x[6] * t25);
+    let t225 = t223 + t224;
+    let t226 = crate::math::mul_add(t67, dx[5], x[5] * t68);
+    let t227 = t225 - t226;
+    let t228 = crate::math::mul_add(lmd[2], dx[0], x[0] * dlmd[2]);
+    let t229 = t227 + t228;
+    let t230 = crate::math::mul_add(lmd[0], dx[2], x[2] * dlmd[0]);
+    let t231 = t229 - t230;
+    let t232 = 2.0 * du[4];
+    let t233 = crate::math::mul_add(p[8], t232, t231);
+    dhu[4] = t233;
+    let t234 = crate::math::mul_add(t17, dx[3], x[3] * t18);
+    let t235 = crate::math::mul_add(t20, dx[4], x[4] * t21);
+    let t236 = t234 + t235;
+    let t237 = crate::math::mul_add(t24, dx[5], x[5] * t25);
+    let t238 = t236 - t237;
+    let t239 = crate::math::mul_add(t67, dx[6], x[6] * t68);
+    let t240 = t238 - t239;
+    let t241 = crate::math::mul_add(lmd[1], dx[0], x[0] * dlmd[1]);
+    let t242 = t240 - t241;
+    let t243 = crate::math::mul_add(lmd[0], dx[1], x[1] * dlmd[0]);
+    let t244 = t242 + t243;
+    let t245 = 2.0 * du[5];
+    let t246 = crate::math::mul_add(p[9], t245, t244);
+    dhu[5] = t246;
+    let t247 = 2.0 * du[6];
+    let t248 = crate::math::mul_add(p[10], t247, -dlmd[7]);
+    dhu[6] = t248;
+    let t249 = 2.0 * du[7];
+    let t250 = crate::math::mul_add(p[11], t249, -dlmd[8]);
+    dhu[7] = t250;
+    let t251 = 2.0 * du[8];
+    let t252 = crate::math::mul_add(p[12], t251, -dlmd[9]);
+    dhu[8] = t252;
+    let t253 = crate::math::mul_add(t117, dx[12], x[12] * t118);
+    let t254 = crate::math::mul_add(t120, dx[13], x[13] * t121);
+    let t255 = t253 - t254;
+    let t256 = crate::math::mul_add(t124, dx[10], x[10] * t125);
+    let t257 = t255 + t256;
+    let t258 = crate::math::mul_add(t167, dx[11], x[11] * t168);
+    let t259 = t257 - t258;
+    let t260 = crate::math::mul_add(lmd[9], dx[8], x[8] * dlmd[9]);
+    let t261 = t259 - t260;
+    let t262 = crate::math::mul_add(lmd[8], dx[9], x[9] * dlmd[8]);
+    let t263 = t261 + t262;
+    let t264 = 2.0 * du[9];
+    let t265 = crate::math::mul_add(p[13], t264, t263);
+    dhu[9] = t265;
+    let t266 = crate::math::mul_add(t120, dx[10], x[10] * t121);
+    let t267 = crate::math::mul_add(t117, dx[11], x[11] * t118);
+    let t268 = t266 - t267;
+    let t269 = crate::math::mul_add(t124, dx[13], x[13] * t125);
+    let t270 = t268 + t269;
+    let t271 = crate::math::mul_add(t167, dx[12], x[12] * t168);
+    let t272 = t270 - t271;
+    let t273 = crate::math::mul_add(lmd[9], dx[7], x[7] * dlmd[9]);
+    let t274 = t272 + t273;
+    let t275 = crate::math::mul_add(lmd[7], dx[9], x[9] * dlmd[7]);
+    let t276 = t274 - t275;
+    let t277 = 2.0 * du[10];
+    let t278 = crate::math::mul_add(p[14], t277, t276);
+    dhu[10] = t278;
+    let t279 = crate::math::mul_add(t117, dx[10], x[10] * t118);
+    let t280 = crate::math::mul_add(t120, dx[11], x[11] * t121);
+    let t281 = t279 + t280;
+    let t282 = crate::math::mul_add(t124, dx[12], x[12] * t125);
+    let t283 = t281 - t282;
+    let t284 = crate::math::mul_add(t167, dx[13], x[13] * t168);
+    let t285 = t283 - t284;
+    let t286 = crate::math::mul_add(lmd[8], dx[7], x[7] * dlmd[8]);
+    let t287 = t285 - t286;
+    let t288 = crate::math::mul_add(lmd[7], dx[8], x[8] * dlmd[7]);
+    let t289 = t287 + t288;
+    let t290 = 2.0 * du[11];
+    let t291 = crate::math::mul_add(p[15], t290, t289);
+    dhu[11] = t291;
+}
+/// Tangent of the terminal costate: dphix = F_xx(x, p) dx.
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `p` (18x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho, q_dz\]
+/// * `dx` (14x1): state tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dphix` (14x1): directional derivative of F_x along dx
+#[inline]
+pub fn phix_jvp(x: &[f64; 14], p: &[f64; 18], dx: &[f64; 14], dphix: &mut [f64; 14]) {
+    let t0 = 0.5 * p[16];
+    let t1 = 2.0 * dx[0];
+    let t2 = t0 * t1;
+    dphix[0] = t2;
+    let t3 = 2.0 * dx[1];
+    let t4 = t0 * t3;
+    dphix[1] = t4;
+    let t5 = 2.0 * dx[2];
+    let t6 = t0 * t5;
+    dphix[2] = t6;
+    let t7 = x[4] * x[4];
+    let t8 = x[5] * x[5];
+    let t9 = t7 + t8;
+    let t10 = x[6] * x[6];
+    let t11 = t9 + t10;
+    let t12 = 2.0 * t11;
+    let t13 = x[3] * x[3];
+    let t14 = t13 + t7;
+    let t15 = t14 + t8;
+    let t16 = t15 + t10;
+    let t17 = 1.0 / t16;
+    let t18 = t12 * t17;
+    let t19 = t18 * t17;
+    let t20 = t19 * p[16];
+    let t21 = 2.0 * dx[3];
+    let t22 = 2.0 * x[3];
+    let t23 = 2.0 * x[4];
+    let t24 = t23 * dx[4];
+    let t25 = 2.0 * x[5];
+    let t26 = t25 * dx[5];
+    let t27 = t24 + t26;
+    let t28 = 2.0 * x[6];
+    let t29 = t28 * dx[6];
+    let t30 = t27 + t29;
+    let t31 = 2.0 * t30;
+    let t32 = t31 * t17;
+    let t33 = crate::math::mul_add(t22, dx[3], t24);
+    let t34 = t33 + t26;
+    let t35 = t34 + t29;
+    let t36 = crate::math::mul_add(-t19, t35, t32);
+    let t37 = t36 * t17;
+    let t38 = t19 * t17;
+    let t39 = crate::math::mul_add(-t38, t35, t37);
+    let t40 = p[16] * t39;
+    let t41 = crate::math::mul_add(t20, t21, t22 * t40);
+    let t42 = -t41;
+    dphix[3] = t42;
+    let t43 = p[16] * t17;
+    let t44 = 2.0 * t43;
+    let t45 = 2.0 * dx[4];
+    let t46 = t43 * t17;
+    let t47 = t46 * t35;
+    let t48 = -t47;
+    let t49 = 2.0 * t48;
+    let t50 = crate::math::mul_add(t44, t45, t23 * t49);
+    let t51 = crate::math::mul_add(t20, t45, t23 * t40);
+    let t52 = t50 - t51;
+    dphix[4] = t52;
+    let t53 = 2.0 * dx[5];
+    let t54 = crate::math::mul_add(t44, t53, t25 * t49);
+    let t55 = crate::math::mul_add(t20, t53, t25 * t40);
+    let t56 = t54 - t55;
+    dphix[5] = t56;
+    let t57 = 2.0 * dx[6];
+    let t58 = crate::math::mul_add(t44, t57, t28 * t49);
+    let t59 = crate::math::mul_add(t20, t57, t28 * t40);
+    let t60 = t58 - t59;
+    dphix[6] = t60;
+    let t61 = 2.0 * dx[7];
+    let t62 = t0 * t61;
+    dphix[7] = t62;
+    let t63 = 2.0 * dx[8];
+    let t64 = t0 * t63;
+    dphix[8] = t64;
+    let t65 = 2.0 * dx[9];
+    let t66 = t0 * t65;
+    dphix[9] = t66;
+    let t67 = x[11] * x[11];
+    let t68 = x[12] * x[12];
+    let t69 = t67 + t68;
+    let t70 = x[13] * x[13];
+    let t71 = t69 + t70;
+    let t72 = 2.0 * t71;
+    let t73 = x[10] * x[10];
+    let t74 = t73 + t67;
+    let t75 = t74 + t68;
+    let t76 = t75 + t70;
+    let t77 = 1.0 / t76;
+    let t78 = t72 * t77;
+    let t79 = t78 * t77;
+    let t80 = t79 * p[16];
+    let t81 = 2.0 * dx[10];
+    let t82 = 2.0 * x[10];
+    let t83 = 2.0 * x[11];
+    let t84 = t83 * dx[11];
+    let t85 = 2.0 * x[12];
+    let t86 = t85 * dx[12];
+    let t87 = t84 + t86;
+    let t88 = 2.0 * x[13];
+    let t89 = t88 * dx[13];
+    let t90 = t87 + t89;
+    let t91 = 2.0 * t90;
+    let t92 = t91 * t77;
+    let t93 = crate::math::mul_add(t82, dx[10], t84);
+    let t94 = t93 + t86;
+    let t95 = t94 + t89;
+    let t96 = crate::math::mul_add(-t79, t95, t92);
+    let t97 = t96 * t77;
+    let t98 = t79 * t77;
+    let t99 = crate::math::mul_add(-t98, t95, t97);
+    let t100 = p[16] * t99;
+    let t101 = crate::math::mul_add(t80, t81, t82 * t100);
+    let t102 = -t101;
+    dphix[10] = t102;
+    let t103 = p[16] * t77;
+    let t104 = 2.0 * t103;
+    let t105 = 2.0 * dx[11];
+    let t106 = t103 * t77;
+    let t107 = t106 * t95;
+    let t108 = -t107;
+    let t109 = 2.0 * t108;
+    let t110 = crate::math::mul_add(t104, t105, t83 * t109);
+    let t111 = crate::math::mul_add(t80, t105, t83 * t100);
+    let t112 = t110 - t111;
+    dphix[11] = t112;
+    let t113 = 2.0 * dx[12];
+    let t114 = crate::math::mul_add(t104, t113, t85 * t109);
+    let t115 = crate::math::mul_add(t80, t113, t85 * t100);
+    let t116 = t114 - t115;
+    dphix[12] = t116;
+    let t117 = 2.0 * dx[13];
+    let t118 = crate::math::mul_add(t104, t117, t88 * t109);
+    let t119 = crate::math::mul_add(t80, t117, t88 * t100);
+    let t120 = t118 - t119;
+    dphix[13] = t120;
+}
 /// The error vector x = \[e(g_ec); e(g_ee)\] of the passive error system, e(g) = \[p; sk(R)^vee\].
 ///
 /// Inputs:
@@ -1306,6 +1908,35 @@ impl crate::OcpModel<NX, NU, NP> for VisualServoDepth {
         hu: &mut [f64; NU],
     ) {
         self::costate(x, u, lmd, p, hx, hu)
+    }
+    #[inline]
+    fn f_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        df: &mut [f64; NX],
+    ) {
+        self::f_jvp(x, u, p, dx, du, df)
+    }
+    #[inline]
+    fn costate_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
+    }
+    #[inline]
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
+        self::phix_jvp(x, p, dx, dphix)
     }
     #[inline]
     fn check_state(x: &[f64; NX]) -> Result<(), crate::StateError> {
@@ -1578,6 +2209,100 @@ fn eval_costate(
     let hx = crate::fixed_mut(hx, "visual_servo_depth::costate", "hx")?;
     let hu = crate::fixed_mut(hu, "visual_servo_depth::costate", "hu")?;
     self::costate(x, u, lmd, p, hx, hu);
+    Ok(())
+}
+///Slice form of [`f_jvp`] for the kernel table.
+fn eval_f_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, p, dx, du] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo_depth::f_jvp",
+            what: "inputs",
+            expected: 5,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [df] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo_depth::f_jvp",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo_depth::f_jvp", "x")?;
+    let u = crate::fixed(u, "visual_servo_depth::f_jvp", "u")?;
+    let p = crate::fixed(p, "visual_servo_depth::f_jvp", "p")?;
+    let dx = crate::fixed(dx, "visual_servo_depth::f_jvp", "dx")?;
+    let du = crate::fixed(du, "visual_servo_depth::f_jvp", "du")?;
+    let df = crate::fixed_mut(df, "visual_servo_depth::f_jvp", "df")?;
+    self::f_jvp(x, u, p, dx, du, df);
+    Ok(())
+}
+///Slice form of [`costate_jvp`] for the kernel table.
+fn eval_costate_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo_depth::costate_jvp",
+            what: "inputs",
+            expected: 7,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dhx, dhu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo_depth::costate_jvp",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo_depth::costate_jvp", "x")?;
+    let u = crate::fixed(u, "visual_servo_depth::costate_jvp", "u")?;
+    let lmd = crate::fixed(lmd, "visual_servo_depth::costate_jvp", "lmd")?;
+    let p = crate::fixed(p, "visual_servo_depth::costate_jvp", "p")?;
+    let dx = crate::fixed(dx, "visual_servo_depth::costate_jvp", "dx")?;
+    let du = crate::fixed(du, "visual_servo_depth::costate_jvp", "du")?;
+    let dlmd = crate::fixed(dlmd, "visual_servo_depth::costate_jvp", "dlmd")?;
+    let dhx = crate::fixed_mut(dhx, "visual_servo_depth::costate_jvp", "dhx")?;
+    let dhu = crate::fixed_mut(dhu, "visual_servo_depth::costate_jvp", "dhu")?;
+    self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+    Ok(())
+}
+///Slice form of [`phix_jvp`] for the kernel table.
+fn eval_phix_jvp(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, p, dx] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo_depth::phix_jvp",
+            what: "inputs",
+            expected: 3,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dphix] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo_depth::phix_jvp",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo_depth::phix_jvp", "x")?;
+    let p = crate::fixed(p, "visual_servo_depth::phix_jvp", "p")?;
+    let dx = crate::fixed(dx, "visual_servo_depth::phix_jvp", "dx")?;
+    let dphix = crate::fixed_mut(dphix, "visual_servo_depth::phix_jvp", "dphix")?;
+    self::phix_jvp(x, p, dx, dphix);
     Ok(())
 }
 ///Slice form of [`error_vector`] for the kernel table.
@@ -1899,6 +2624,128 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 254,
         eval: eval_costate,
+    },
+    crate::Kernel {
+        name: "f_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 18,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 12,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "df",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        flops: 146,
+        eval: eval_f_jvp,
+    },
+    crate::Kernel {
+        name: "costate_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 18,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dlmd",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dhx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dhu",
+                rows: 12,
+                cols: 1,
+            },
+        ],
+        flops: 486,
+        eval: eval_costate_jvp,
+    },
+    crate::Kernel {
+        name: "phix_jvp",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 18,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dphix",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        flops: 153,
+        eval: eval_phix_jvp,
     },
     crate::Kernel {
         name: "error_vector",
