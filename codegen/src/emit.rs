@@ -354,7 +354,22 @@ fn arg_doc(name: &str, rows: usize, cols: usize, text: &str, unused: bool) -> St
     format!("* `{name}` ({rows}x{cols}): {}{note}", escape_doc(text))
 }
 
-/// One `#[inline] pub fn` for a kernel.
+/// Kernels emitted `#[inline(always)]` (every other one is `#[inline]`): the tangent
+/// kernels of an "ocp" model's exact Jacobian products. LLVM's inlining threshold leaves
+/// them out of line (`costate_jvp` has 484 operations on the visual-servo model), and each
+/// tangent sweep then pays a call per stage with its arguments passed through memory:
+/// inlined, an exact update was 8 % faster at target-cpu=native (BENCHMARKS.md).
+pub const ALWAYS_INLINE: [&str; 2] = ["f_jvp", "costate_jvp"];
+
+fn inline_attr(name: &str) -> TokenStream {
+    if ALWAYS_INLINE.contains(&name) {
+        quote!(#[inline(always)])
+    } else {
+        quote!(#[inline])
+    }
+}
+
+/// One `#[inline] pub fn` for a kernel (`#[inline(always)]` for [`ALWAYS_INLINE`]).
 fn kernel_fn(function: &Function, tape: &Tape) -> TokenStream {
     let (statements, used) = body(function, tape);
     let name = ident(&function.name);
@@ -382,9 +397,10 @@ fn kernel_fn(function: &Function, tape: &Tape) -> TokenStream {
         let n = len_lit(arg.len());
         params.push(quote!(#id: &mut [f64; #n]));
     }
+    let inline = inline_attr(&function.name);
     quote! {
         #(#docs)*
-        #[inline]
+        #inline
         pub fn #name(#(#params),*) {
             #(#statements)*
         }
@@ -576,6 +592,7 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         names_doc("inputs"),
         names_doc("parameters"),
     );
+    let (f_jvp_inline, costate_jvp_inline) = (inline_attr("f_jvp"), inline_attr("costate_jvp"));
     Ok(quote! {
         #[doc = #doc_x]
         pub const STATE_NAMES: [&str; NX] = [#(#state_names),*];
@@ -630,14 +647,14 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
             ) {
                 self::costate(x, u, lmd, p, hx, hu)
             }
-            #[inline]
+            #f_jvp_inline
             fn f_jvp(
                 x: &[f64; NX], u: &[f64; NU], p: &[f64; NP],
                 dx: &[f64; NX], du: &[f64; NU], df: &mut [f64; NX],
             ) {
                 self::f_jvp(x, u, p, dx, du, df)
             }
-            #[inline]
+            #costate_jvp_inline
             fn costate_jvp(
                 x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP],
                 dx: &[f64; NX], du: &[f64; NU], dlmd: &[f64; NX],
