@@ -231,7 +231,7 @@ pub fn costate(
 ///
 /// Outputs (every element is written):
 /// * `df` (2x1): directional derivative of f along (dx, du)
-#[inline]
+#[inline(always)]
 pub fn f_jvp(
     _x: &[f64; 2],
     _u: &[f64; 1],
@@ -257,7 +257,7 @@ pub fn f_jvp(
 /// Outputs (every element is written):
 /// * `dhx` (2x1): directional derivative of H_x
 /// * `dhu` (1x1): directional derivative of H_u
-#[inline]
+#[inline(always)]
 pub fn costate_jvp(
     _x: &[f64; 2],
     _u: &[f64; 1],
@@ -401,7 +401,7 @@ impl crate::OcpModel<NX, NU, NP> for Lq {
     ) {
         self::costate(x, u, lmd, p, hx, hu)
     }
-    #[inline]
+    #[inline(always)]
     fn f_jvp(
         x: &[f64; NX],
         u: &[f64; NU],
@@ -412,7 +412,7 @@ impl crate::OcpModel<NX, NU, NP> for Lq {
     ) {
         self::f_jvp(x, u, p, dx, du, df)
     }
-    #[inline]
+    #[inline(always)]
     fn costate_jvp(
         x: &[f64; NX],
         u: &[f64; NU],

@@ -1112,7 +1112,7 @@ pub fn costate(
 ///
 /// Outputs (every element is written):
 /// * `df` (14x1): directional derivative of f along (dx, du)
-#[inline]
+#[inline(always)]
 pub fn f_jvp(
     x: &[f64; 14],
     u: &[f64; 12],
@@ -1225,7 +1225,7 @@ pub fn f_jvp(
 /// Outputs (every element is written):
 /// * `dhx` (14x1): directional derivative of H_x
 /// * `dhu` (12x1): directional derivative of H_u
-#[inline]
+#[inline(always)]
 pub fn costate_jvp(
     x: &[f64; 14],
     u: &[f64; 12],
@@ -1909,7 +1909,7 @@ impl crate::OcpModel<NX, NU, NP> for VisualServoDepth {
     ) {
         self::costate(x, u, lmd, p, hx, hu)
     }
-    #[inline]
+    #[inline(always)]
     fn f_jvp(
         x: &[f64; NX],
         u: &[f64; NU],
@@ -1920,7 +1920,7 @@ impl crate::OcpModel<NX, NU, NP> for VisualServoDepth {
     ) {
         self::f_jvp(x, u, p, dx, du, df)
     }
-    #[inline]
+    #[inline(always)]
     fn costate_jvp(
         x: &[f64; NX],
         u: &[f64; NU],
