@@ -2,9 +2,9 @@
 //! operations per update (kernel calls times the flop counts that the generator read off
 //! the tapes), and, under callgrind, instructions per update. The paper's setting
 //! (T = 0.04 s, N = 10) and single shooting by default; the flags `long` (T = 10 s,
-//! N = 200), `multiple` (multiple shooting, for `run` and `time`) and `shifted` (single
-//! shooting's Jacobian products at the shifted point, Ohtsuka's original form) select the
-//! other cases.
+//! N = 200), `multiple` (multiple shooting, for `run` and `time`), `shifted` (single
+//! shooting's Jacobian products at the shifted point, Ohtsuka's original form) and `exact`
+//! (exact Jacobian products by tangent sweeps, `Products::Exact`) select the other cases.
 //!
 //! cargo build --release -p pvfc --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
@@ -19,7 +19,7 @@
 use std::cell::Cell;
 use std::sync::LazyLock;
 
-use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
+use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 
@@ -153,13 +153,19 @@ fn initial_state() -> [f64; NX] {
     ]
 }
 
-fn settings(shooting: Shooting, long: bool, jacobian_at: JacobianPoint) -> Settings {
+fn settings(
+    shooting: Shooting,
+    long: bool,
+    jacobian_at: JacobianPoint,
+    products: Products,
+) -> Settings {
     let (tf, n) = if long { (10.0, 200) } else { (0.04, 10) };
     let mut s = Settings::new(tf, DT);
     s.n = n;
     s.kmax = 10;
     s.shooting = shooting;
     s.jacobian_at = jacobian_at;
+    s.products = products;
     s
 }
 
@@ -170,18 +176,35 @@ fn plant_step(x: &mut [f64; NX], u: &[f64; NU]) {
     x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
 }
 
-/// Closed loop (Euler plant on the model's own f) for `updates` periods.
-fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usize) -> f64 {
-    let mut x = initial_state();
-    let mut t = 0.0;
-    let mut worst: f64 = 0.0;
-    for _ in 0..updates {
-        let status = solver.update(t, &x).expect("update");
-        worst = worst.max(status.optimality);
-        plant_step(&mut x, solver.u0());
-        t += DT;
+/// A closed loop (Euler plant on the model's own f) from the paper's initial state.
+struct Loop {
+    x: [f64; NX],
+    t: f64,
+}
+
+impl Loop {
+    fn new() -> Self {
+        Self {
+            x: initial_state(),
+            t: 0.0,
+        }
     }
-    worst
+
+    /// `updates` more periods; the largest `|F|` among them.
+    fn run<M: OcpModel<NX, NU, NP>>(
+        &mut self,
+        solver: &mut Cgmres<M, NX, NU, NP>,
+        updates: usize,
+    ) -> f64 {
+        let mut worst: f64 = 0.0;
+        for _ in 0..updates {
+            let status = solver.update(self.t, &self.x).expect("update");
+            worst = worst.max(status.optimality);
+            plant_step(&mut self.x, solver.u0());
+            self.t += DT;
+        }
+        worst
+    }
 }
 
 /// Mean wall time of the updates between 0.5 s and 1.5 s of one closed loop from the
@@ -222,7 +245,12 @@ fn main() {
     } else {
         Shooting::Single
     };
-    let settings_for = |shooting| settings(shooting, long, jacobian_at);
+    let products = if flag("exact") {
+        Products::Exact
+    } else {
+        Products::ForwardDifference
+    };
+    let settings_for = |shooting| settings(shooting, long, jacobian_at, products);
     let case = if long {
         "T = 10 s, N = 200"
     } else {
@@ -233,17 +261,22 @@ fn main() {
             let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
             let mut solver =
                 Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-            let worst = run(&mut solver, updates);
-            println!("{shooting:?} shooting, {case}: {updates} updates, max |F| = {worst:e}");
+            let worst = Loop::new().run(&mut solver, updates);
+            println!(
+                "{shooting:?} shooting, {products:?} products, {case}: {updates} updates, max |F| = {worst:e}"
+            );
         }
         Some("count") | None => {
             for shooting in [Shooting::Single, Shooting::Multiple] {
                 let mut solver =
                     Cgmres::<Counting, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-                run(&mut solver, 200);
+                // Counted over 1000 updates after 200 of warm-up (the initial solve and the
+                // horizon's growth), continuing the same loop.
+                let mut closed_loop = Loop::new();
+                closed_loop.run(&mut solver, 200);
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
-                run(&mut solver, updates);
+                closed_loop.run(&mut solver, updates);
                 let flops_of = |name: &str| {
                     pvfc::kernels::visual_servo::KERNELS
                         .iter()
@@ -251,7 +284,9 @@ fn main() {
                         .map_or(0, |k| k.flops) as f64
                 };
                 let mut total = 0.0;
-                println!("{shooting:?} shooting, {case}, kmax = 10: kernel calls per update");
+                println!(
+                    "{shooting:?} shooting, {products:?} products, {case}, kmax = 10: kernel calls per update"
+                );
                 CALLS.with(|c| {
                     for (name, calls) in NAMES.iter().zip(c.iter()) {
                         let per = calls.get() as f64 / updates as f64;
@@ -278,14 +313,14 @@ fn main() {
             }
             means.sort_by(f64::total_cmp);
             println!(
-                "{shooting:?} shooting, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}",
+                "{shooting:?} shooting, {products:?} products, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}",
                 means[0] * 1e6,
                 means[batches / 2] * 1e6
             );
         }
         Some(other) => {
             eprintln!(
-                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted], got `{other}`"
+                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted] [exact], got `{other}`"
             );
             std::process::exit(2);
         }

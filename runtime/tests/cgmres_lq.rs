@@ -57,10 +57,11 @@ fn newton_solution_matches_discrete_riccati() {
 fn continuation_stays_within_the_riccati_bound() {
     let n = 20;
     let dt = 0.01;
-    for (shooting, jacobian_at) in SCHEMES {
+    for (shooting, jacobian_at, products) in SCHEMES {
         for alpha in [0.0, 2.0] {
             let mut s = settings(shooting, n, 1.0, alpha, dt);
             s.jacobian_at = jacobian_at;
+            s.products = products;
             let mut solver = LqSolver::new(s, LQ_P).unwrap();
             let mut x = [1.0, 0.0];
             for k in 0..300 {
@@ -73,7 +74,7 @@ fn continuation_stays_within_the_riccati_bound() {
                 let bound = (f + ROUNDING) / LQ_P[2];
                 assert!(
                     err <= bound,
-                    "{shooting:?} {jacobian_at:?} alpha {alpha} t {t}: {err:e} > {bound:e}"
+                    "{shooting:?} {jacobian_at:?} {products:?} alpha {alpha} t {t}: {err:e} > {bound:e}"
                 );
             }
         }

@@ -8,7 +8,7 @@
 mod cgmres_common;
 
 use cgmres_common::{P_SIM, plant, sim_initial_state};
-use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod};
+use pvfc::cgmres::{Cgmres, Products, Settings, Shooting, SolverError, StartMethod};
 use pvfc::kernels::lq::Lq;
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 use pvfc_tests::alloc_counter::allocations;
@@ -49,17 +49,42 @@ fn counter_sees_allocations() {
 
 #[test]
 fn updates_do_not_allocate() {
-    for shooting in [Shooting::Single, Shooting::Multiple] {
-        let mut s = Settings::new(1.0, 0.01);
-        s.shooting = shooting;
-        s.n = 20;
-        let lq = count_updates::<Lq, 2, 1, 5>(s, [1.0, 0.5, 0.1, 2.0, 1.0], [1.0, 0.0], 500);
-        assert_eq!(lq, 0, "lq {shooting:?}");
+    for products in [Products::ForwardDifference, Products::Exact] {
+        for shooting in [Shooting::Single, Shooting::Multiple] {
+            let mut s = Settings::new(1.0, 0.01);
+            s.shooting = shooting;
+            s.products = products;
+            s.n = 20;
+            let lq = count_updates::<Lq, 2, 1, 5>(s, [1.0, 0.5, 0.1, 2.0, 1.0], [1.0, 0.0], 500);
+            assert_eq!(lq, 0, "lq {shooting:?} {products:?}");
 
+            let mut s = Settings::new(0.04, 0.002);
+            s.shooting = shooting;
+            s.products = products;
+            let vs =
+                count_updates::<VisualServo, NX, NU, NP>(s, *P_SIM, sim_initial_state(), 500);
+            assert_eq!(vs, 0, "visual servo {shooting:?} {products:?}");
+        }
+    }
+}
+
+/// The diagnostics that evaluate residuals and exact products outside an update use the
+/// solver's workspace too.
+#[test]
+fn product_diagnostics_do_not_allocate() {
+    for shooting in [Shooting::Single, Shooting::Multiple] {
         let mut s = Settings::new(0.04, 0.002);
         s.shooting = shooting;
-        let vs = count_updates::<VisualServo, NX, NU, NP>(s, *P_SIM, sim_initial_state(), 500);
-        assert_eq!(vs, 0, "visual servo {shooting:?}");
+        let x = sim_initial_state();
+        let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(s, *P_SIM).unwrap();
+        solver.update(0.0, &x).unwrap();
+        let w = vec![[0.5; NU]; s.n];
+        let mut out = vec![[0.0; NU]; s.n];
+        let count = allocations(|| {
+            solver.jacobian_product(0.002, &x, &w, &mut out).unwrap();
+            solver.residual_of(0.002, &x, &w, &mut out).unwrap();
+        });
+        assert_eq!(count, 0, "{shooting:?}");
     }
 }
 

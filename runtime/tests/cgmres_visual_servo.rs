@@ -68,10 +68,11 @@ fn assert_newton_confirms(solver: &VsSolver, t: f64, x: &[f64; NX], scale: f64, 
 #[test]
 fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
     let dt = 0.002;
-    for (shooting, jacobian_at) in SCHEMES {
+    for (shooting, jacobian_at, products) in SCHEMES {
         let mut s = Settings::new(0.04, dt);
         s.shooting = shooting;
         s.jacobian_at = jacobian_at;
+        s.products = products;
         let mut solver = VsSolver::new(s, *P_SIM).unwrap();
         let mut x = sim_initial_state();
         for k in 0..1000 {
@@ -83,10 +84,10 @@ fn closed_loop_from_paper_initial_state_tracks_the_optimum() {
             let scale = zero_input_residual(&P_SIM, &x, solver.horizon(t1) / 10.0, 10);
             assert!(
                 f < scale,
-                "{shooting:?} {jacobian_at:?} t {t1}: |F| {f:e} >= |F(U=0)| {scale:e}"
+                "{shooting:?} {jacobian_at:?} {products:?} t {t1}: |F| {f:e} >= |F(U=0)| {scale:e}"
             );
             if [1, 50, 250, 500, 1000].contains(&(k + 1)) {
-                let what = format!("{shooting:?} {jacobian_at:?} t {t1}");
+                let what = format!("{shooting:?} {jacobian_at:?} {products:?} t {t1}");
                 assert_newton_confirms(&solver, t1, &x, scale, &what);
             }
         }

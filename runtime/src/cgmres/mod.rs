@@ -3,7 +3,8 @@
 //! Instead of solving the horizon's optimal control problem from scratch every period,
 //! C/GMRES tracks its solution `U(t)` by integrating `dF/dt = -zeta F`, where `F(U, x, t)` is
 //! the optimality residual of the discretised problem: one small linear solve (matrix-free
-//! GMRES on forward differences) per period instead of a Newton iteration. The solver is
+//! GMRES on forward differences, or on exact products by tangent sweeps,
+//! [`Settings::products`]) per period instead of a Newton iteration. The solver is
 //! generic over any [`pvfc_kernels::OcpModel`], so each model's kernels are inlined.
 //!
 //! Which input a period applies: each [`Cgmres::update`] at `(t, x)` computes the rate `dU`,
@@ -17,7 +18,8 @@
 //!
 //! Modules, one job each: [`settings`](Settings) (validated configuration), `gmres`
 //! (matrix-free GMRES with breakdown handling), `single` and `multiple` (the two shooting
-//! discretisations of `F` and their Jacobian products; `single` also the cost), `start`
+//! discretisations of `F` and their forward-difference Jacobian products; `single` also the
+//! cost), `exact` (the exact products and right-hand side by tangent sweeps), `start`
 //! (the initial solve and its report), `trust_region` (the minimising start), `newton`
 //! (damped Newton-GMRES: the other start, and refining), `lanczos` (the curvature check),
 //! `solver` (the [`Cgmres`] type that owns all buffers), `error`, `vector` (GMRES's vector
@@ -42,6 +44,7 @@
 
 mod buffer;
 mod error;
+mod exact;
 mod gmres;
 mod lanczos;
 mod multiple;
@@ -55,6 +58,6 @@ mod vector;
 
 pub use error::SolverError;
 pub use newton::NewtonReport;
-pub use settings::{JacobianPoint, Settings, SettingsError, Shooting};
+pub use settings::{JacobianPoint, Products, Settings, SettingsError, Shooting};
 pub use solver::{Cgmres, Status};
 pub use start::{StartMethod, StartReport};

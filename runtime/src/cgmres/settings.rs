@@ -26,7 +26,8 @@ pub enum Shooting {
 
 /// Where single shooting takes the forward-difference Jacobian products `F_U W`. Both are
 /// first-order approximations of the same `F_U(U, x, t)` with the same truncation order in
-/// `h`; they differ in how many residual sweeps an update costs.
+/// `h`; they differ in how many residual sweeps an update costs. Exact products
+/// ([`Products::Exact`]) are always taken at the current point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JacobianPoint {
     /// At the measured state and time: `F_U W ~ [F(U + h W, x, t) - F(U, x, t)] / h`.
@@ -39,6 +40,27 @@ pub enum JacobianPoint {
     /// h)] / h`, exactly as written in Ohtsuka (2004): `kmax + 3` sweeps
     /// (the shifted base is one more). Multiple shooting always uses this form.
     Shifted,
+}
+
+/// How the update forms the Jacobian products `F_U W` of GMRES and the continuation's
+/// right-hand side `F_x xdot + F_t` (docs/notes/cgmres.md, "Jacobian products").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Products {
+    /// Forward differences of residual sweeps with the step [`Settings::h`]: one sweep per
+    /// product. The error of a product is about `h |F_UU| |W|^2 / 2` plus a rounding error
+    /// of about `eps |F| / h`, which bounds how small the tracked `|F|` can get. The
+    /// default.
+    #[default]
+    ForwardDifference,
+    /// Exact products by tangent sweeps through the model's generated forward-mode
+    /// kernels (`f_jvp`, `costate_jvp`, `phix_jvp`): the derivative of the whole
+    /// discretised sweep, forward recursion, terminal costate and backward recursion, to
+    /// rounding, with no step. The right-hand side is exact too: `F_x xdot` is the tangent
+    /// along the measured state's rate and `F_t` the tangent along the horizon's growth
+    /// `d(dtau)/dt` (it is in the same sweep). A tangent sweep costs about twice the
+    /// floating-point work of a residual sweep (the tangent of each product is two
+    /// products). The update then does not use `h` (the initial solve still does).
+    Exact,
 }
 
 /// Settings of a [`Cgmres`](super::Cgmres) solver. Build with [`Settings::new`] and adjust
@@ -59,7 +81,9 @@ pub struct Settings {
     /// Stabilisation rate `zeta` of the residual dynamics `dF/dt = -zeta F` (> 0); `1/dt` is
     /// the usual choice.
     pub zeta: f64,
-    /// Forward-difference step `h` of the matrix-free Jacobian products (> 0).
+    /// Forward-difference step `h` of the matrix-free Jacobian products (> 0): of every
+    /// update's with [`Products::ForwardDifference`], and of the initial solve's (its
+    /// Hessian products and central-difference curvature check) in either mode.
     pub h: f64,
     /// Krylov dimension of the continuation's GMRES (>= 1); it is capped at the number of
     /// unknowns `N * NU`, beyond which GMRES has nothing left to add.
@@ -82,8 +106,11 @@ pub struct Settings {
     pub divergence_bound: f64,
     /// Single or multiple shooting.
     pub shooting: Shooting,
-    /// Where single shooting's Jacobian products are taken (ignored by multiple shooting).
+    /// Where single shooting's Jacobian products are taken (ignored by multiple shooting
+    /// and by exact products, which linearise at the current point).
     pub jacobian_at: JacobianPoint,
+    /// Forward-difference or exact Jacobian products in the update.
+    pub products: Products,
     /// Whether the Newton-GMRES solves (the [`StartMethod::Newton`](super::StartMethod)
     /// start and [`refine`](super::Cgmres::refine)) shorten a step by backtracking until
     /// `|F|` decreases enough. Without it every Newton step is taken in full, which
@@ -108,8 +135,9 @@ impl Settings {
     /// driven to zero within about one period), `h = 1e-6` (close to the optimum of
     /// forward-difference truncation against rounding for residuals of order one),
     /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
-    /// single shooting with Jacobian products at the current point
-    /// ([`JacobianPoint::Current`]), initial solve to `|F| <= 1e-10` in at most 50 steps
+    /// single shooting with forward-difference Jacobian products
+    /// ([`Products::ForwardDifference`]) at the current point ([`JacobianPoint::Current`]),
+    /// initial solve to `|F| <= 1e-10` in at most 50 steps
     /// with 50-dimensional Krylov spaces (and a 50-direction curvature check), the Newton
     /// solves damped by a line search, and a divergence bound of `1e6` on `|F|`.
     ///
@@ -130,6 +158,7 @@ impl Settings {
             divergence_bound: 1e6,
             shooting: Shooting::Single,
             jacobian_at: JacobianPoint::Current,
+            products: Products::ForwardDifference,
             newton_line_search: true,
             start: StartMethod::Minimize,
             accept_saddle: false,

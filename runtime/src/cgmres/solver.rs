@@ -8,10 +8,11 @@ use pvfc_kernels::{OcpModel, math};
 
 use super::buffer::filled;
 use super::error::SolverError;
+use super::exact::{self, Base, Injection, Tangent};
 use super::gmres::Gmres;
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
-use super::settings::{JacobianPoint, Settings, Shooting};
+use super::settings::{JacobianPoint, Products, Settings, Shooting};
 use super::single::{self, ForwardDifference, add_scaled};
 use super::start::{self, StartMethod, StartReport, StartWork};
 use super::vector::norm;
@@ -59,6 +60,12 @@ pub(crate) struct Workspace<const NX: usize, const NU: usize> {
     pub(crate) f_pert: Vec<[f64; NU]>,
     pub(crate) b: Vec<f64>,
     pub(crate) step: Vec<f64>,
+    /// Each stage's `f` and `H_x` at the linearisation point, and the state and costate
+    /// tangents: the exact products' sweeps.
+    pub(crate) fs: Vec<[f64; NX]>,
+    pub(crate) hxs: Vec<[f64; NX]>,
+    pub(crate) dxs: Vec<[f64; NX]>,
+    pub(crate) dlmds: Vec<[f64; NX]>,
 }
 
 impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
@@ -75,6 +82,10 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             f_pert: filled(n, [0.0; NU])?,
             b: filled(n * NU, 0.0)?,
             step: filled(n * NU, 0.0)?,
+            fs: filled(n, [0.0; NX])?,
+            hxs: filled(n, [0.0; NX])?,
+            dxs: filled(n + 1, [0.0; NX])?,
+            dlmds: filled(n + 1, [0.0; NX])?,
         })
     }
 }
@@ -193,6 +204,18 @@ where
             -s.tf * math::expm1(-s.alpha * elapsed)
         } else {
             s.tf
+        }
+    }
+
+    /// `dT/dt`, the horizon's growth rate (from the right at `t0`); zero for a fixed
+    /// horizon.
+    fn horizon_rate(&self, t: f64) -> f64 {
+        let s = &self.settings;
+        if s.alpha > 0.0 {
+            let elapsed = (t - self.t0).max(0.0);
+            s.tf * s.alpha * math::exp(-s.alpha * elapsed)
+        } else {
+            0.0
         }
     }
 
@@ -363,6 +386,85 @@ where
         Ok(norm(w.f1.as_flattened()))
     }
 
+    /// The residual the update drives to zero, of any input sequence `u` (`N` stages) at
+    /// `(t, x)`, into `out`: by single shooting `F(U, x, t)`; by multiple shooting the
+    /// condensed `F~(U)`, the optimality residual after a sweep from `x` that injects the
+    /// defects the current unknowns have at `(t, x)` (so that `F~` of the current iterate
+    /// is `F` at the unknowns, and its derivative is the condensed Jacobian). For checking
+    /// [`jacobian_product`](Self::jacobian_product) against differences; never allocates.
+    ///
+    /// # Panics
+    ///
+    /// If `u` or `out` does not have `N` stages.
+    pub fn residual_of(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        u: &[[f64; NU]],
+        out: &mut [[f64; NU]],
+    ) -> Result<(), SolverError> {
+        let n = self.settings.n;
+        assert!(u.len() == n && out.len() == n, "residual_of needs {n} stages");
+        check_finite("t", &[t])?;
+        M::check_state(x)?;
+        let dtau = self.horizon(t) / n as f64;
+        let w = &mut self.work;
+        match self.settings.shooting {
+            Shooting::Single => single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, &mut w.xs, out),
+            Shooting::Multiple => {
+                multiple::defects::<M, NX, NU, NP>(
+                    &self.p, x, dtau, &self.u, &self.xs, &self.lmds, &mut self.ex, &mut self.el,
+                    &mut w.f1, None,
+                );
+                multiple::sweep::<M, NX, NU, NP>(
+                    &self.p, x, dtau, u, &self.ex, &self.el, 1.0, &mut w.xs_p, &mut w.lmds_p, out,
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The exact Jacobian product `F_U W` of the current iterate at `(t, x)` into `out`, as
+    /// the update forms it with [`Products::Exact`] (whatever [`Settings::products`] is):
+    /// a tangent sweep linearised about single shooting's sweep of the iterate, or about
+    /// multiple shooting's unknowns. It is the derivative of
+    /// [`residual_of`](Self::residual_of) at the current iterate. Never allocates.
+    ///
+    /// # Panics
+    ///
+    /// If `w` or `out` does not have `N` stages.
+    pub fn jacobian_product(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        w: &[[f64; NU]],
+        out: &mut [[f64; NU]],
+    ) -> Result<(), SolverError> {
+        let n = self.settings.n;
+        assert!(w.len() == n && out.len() == n, "jacobian_product needs {n} stages");
+        check_finite("t", &[t])?;
+        M::check_state(x)?;
+        let dtau = self.horizon(t) / n as f64;
+        let work = &mut self.work;
+        let multiple = self.settings.shooting == Shooting::Multiple;
+        if multiple {
+            self.xs[0] = *x;
+        } else {
+            exact::primal::<M, NX, NU, NP>(
+                &self.p, x, dtau, &self.u, &mut work.xs, &mut work.lmds, &mut work.fs,
+                &mut work.hxs, &mut work.f1,
+            );
+        }
+        let (xs, lmds) = if multiple {
+            (&self.xs, &self.lmds)
+        } else {
+            (&work.xs, &work.lmds)
+        };
+        let base = Base { p: &self.p, dtau, u: &self.u, xs, lmds };
+        exact::product::<M, NX, NU, NP>(&base, w, &mut work.dxs, out);
+        Ok(())
+    }
+
     /// One control period: measures the residual at `(t, x)`, solves
     /// `F_U dU = -zeta F - (F_x xdot + F_t)` by matrix-free GMRES warm-started from the last
     /// `dU`, advances `U <- U + dU dt` and makes the new `u_0` available from
@@ -401,6 +503,9 @@ where
     }
 
     fn step(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        if self.settings.products == Products::Exact {
+            return self.step_exact(t, x);
+        }
         let s = self.settings;
         let n = s.n as f64;
         let non_finite = |stage| SolverError::NonFinite { stage, t };
@@ -449,6 +554,7 @@ where
                     &mut self.ex,
                     &mut self.el,
                     &mut w.f1,
+                    None,
                 );
                 multiple::sweep::<M, NX, NU, NP>(
                     &self.p,
@@ -465,23 +571,7 @@ where
                 math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
             }
         };
-        let optimality = norm(w.f1.as_flattened());
-        // hypot(x, 0) = |x| exactly; skipping the library call matters at small horizons.
-        let total = if defect == 0.0 {
-            optimality
-        } else {
-            math::hypot(optimality, defect)
-        };
-        if !total.is_finite() {
-            return Err(non_finite("the residual"));
-        }
-        if total > s.divergence_bound {
-            return Err(SolverError::Diverged {
-                residual: total,
-                bound: s.divergence_bound,
-                t,
-            });
-        }
+        let (optimality, total) = checked_residual(&s, &w.f1, defect, t)?;
         let inv_h = 1.0 / s.h;
         // -zeta F1 - (F~ - F1) / h with F1 = F(U, x, t) and F~ the sweep at (x + h xdot,
         // t + h) in w.f_base. With F~ at the same U (shifted point, multiple shooting) this
@@ -595,6 +685,187 @@ where
             gmres_iterations: rep.iterations,
         })
     }
+
+    /// [`step`](Self::step) with exact products ([`Products::Exact`], module `exact`):
+    /// one residual evaluation that keeps its linearisation point (single shooting's
+    /// sweep, or multiple shooting's defect pass at the unknowns), one tangent sweep along
+    /// `(xdot, dU0, dtau')` for GMRES's initial residual `-zeta F - (F_x xdot + F_t + F_U
+    /// dU0)`, `kmax` tangent sweeps for the products and, for multiple shooting, one more
+    /// tangent sweep for the rates of the states and costates.
+    fn step_exact(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        let s = self.settings;
+        let n = s.n as f64;
+        let non_finite = |stage| SolverError::NonFinite { stage, t };
+        let horizon = self.horizon(t);
+        let dtau = horizon / n;
+        let ddtau = self.horizon_rate(t) / n;
+        let multiple = s.shooting == Shooting::Multiple;
+        let w = &mut self.work;
+        let defect = if multiple {
+            // The linearisation point is the unknowns, with the measured state first.
+            self.xs[0] = *x;
+            multiple::defects::<M, NX, NU, NP>(
+                &self.p,
+                x,
+                dtau,
+                &self.u,
+                &self.xs,
+                &self.lmds,
+                &mut self.ex,
+                &mut self.el,
+                &mut w.f1,
+                Some((&mut w.fs, &mut w.hxs)),
+            );
+            math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
+        } else {
+            exact::primal::<M, NX, NU, NP>(
+                &self.p,
+                x,
+                dtau,
+                &self.u,
+                &mut w.xs,
+                &mut w.lmds,
+                &mut w.fs,
+                &mut w.hxs,
+                &mut w.f1,
+            );
+            0.0
+        };
+        let (optimality, total) = checked_residual(&s, &w.f1, defect, t)?;
+
+        // xdot = f(x, u_0) is stage 0's f. The defects decay as -zeta E.
+        let xdot = w.fs[0];
+        let injection = Injection {
+            ex: &self.ex,
+            el: &self.el,
+            scale: -s.zeta,
+        };
+        let inject = multiple.then_some(&injection);
+        let (xs, lmds) = if multiple {
+            (&self.xs, &self.lmds)
+        } else {
+            (&w.xs, &w.lmds)
+        };
+        let base = Base {
+            p: &self.p,
+            dtau,
+            u: &self.u,
+            xs,
+            lmds,
+        };
+        // GMRES's initial residual b - F_U dU0 = -zeta F - (F_x xdot + F_t + F_U dU0): the
+        // bracket is one tangent sweep, linear in its direction.
+        {
+            let (r0, _) = w.b.as_chunks_mut::<NU>();
+            exact::affine::<M, NX, NU, NP>(
+                &base, &xdot, &self.du, ddtau, &w.fs, &w.hxs, inject, &mut w.dxs, None, r0,
+            );
+        }
+        for (bi, fi) in w.b.iter_mut().zip(w.f1.as_flattened()) {
+            *bi = -s.zeta * fi - *bi;
+        }
+        let du = self.du.as_flattened_mut();
+        let r0 = &w.b;
+        let mut op = Tangent::<M, NX, NU, NP> {
+            base,
+            dxs: &mut w.dxs,
+            model: PhantomData,
+        };
+        let rep = self.gmres.solve_from_residual(
+            &mut op,
+            |v0: &mut [f64]| v0.copy_from_slice(r0),
+            du,
+            s.kmax,
+            0.0,
+        );
+        if !rep.residual.is_finite() || !du.iter().all(|d| d.is_finite()) {
+            return Err(non_finite("the GMRES step"));
+        }
+
+        perturb(&mut w.u_try, &self.u, &self.du, s.dt);
+        if !w.u_try.as_flattened().iter().all(|v| v.is_finite()) {
+            return Err(non_finite("the updated inputs"));
+        }
+        if multiple {
+            // The rates of the unknowns: the tangent sweep along (xdot, dU, dtau') with the
+            // defect decay injected; X <- X + dt X', Lambda <- Lambda + dt Lambda'.
+            let base = Base {
+                p: &self.p,
+                dtau,
+                u: &self.u,
+                xs: &self.xs,
+                lmds: &self.lmds,
+            };
+            exact::affine::<M, NX, NU, NP>(
+                &base,
+                &xdot,
+                &self.du,
+                ddtau,
+                &w.fs,
+                &w.hxs,
+                inject,
+                &mut w.dxs,
+                Some(&mut w.dlmds),
+                &mut w.f_pert,
+            );
+            let advance = |new: &mut [[f64; NX]], old: &[[f64; NX]], rate: &[[f64; NX]]| {
+                for ((a, o), r) in new.iter_mut().zip(old).zip(rate).skip(1) {
+                    add_scaled(a, o, r, s.dt);
+                }
+            };
+            advance(&mut w.xs_p, &self.xs, &w.dxs);
+            advance(&mut w.lmds_p, &self.lmds, &w.dlmds);
+            let finite = |v: &Vec<[f64; NX]>| v.as_flattened().iter().all(|a| a.is_finite());
+            if !finite(&w.xs_p) || !finite(&w.lmds_p) {
+                return Err(non_finite("the updated states and costates"));
+            }
+            w.xs_p[0] = *x;
+            core::mem::swap(&mut self.xs, &mut w.xs_p);
+            core::mem::swap(&mut self.lmds, &mut w.lmds_p);
+        }
+        core::mem::swap(&mut self.u, &mut w.u_try);
+        self.u0 = self.u[0];
+        Ok(Status {
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual: total,
+            gmres_residual: rep.residual,
+            gmres_iterations: rep.iterations,
+        })
+    }
+}
+
+/// `|F|` of the residual in `f1` and the whole residual with the defect norm, checked to be
+/// finite and within the divergence bound.
+fn checked_residual<const NU: usize>(
+    s: &Settings,
+    f1: &[[f64; NU]],
+    defect: f64,
+    t: f64,
+) -> Result<(f64, f64), SolverError> {
+    let optimality = norm(f1.as_flattened());
+    // hypot(x, 0) = |x| exactly; skipping the library call matters at small horizons.
+    let total = if defect == 0.0 {
+        optimality
+    } else {
+        math::hypot(optimality, defect)
+    };
+    if !total.is_finite() {
+        return Err(SolverError::NonFinite {
+            stage: "the residual",
+            t,
+        });
+    }
+    if total > s.divergence_bound {
+        return Err(SolverError::Diverged {
+            residual: total,
+            bound: s.divergence_bound,
+            t,
+        });
+    }
+    Ok((optimality, total))
 }
 
 /// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit.

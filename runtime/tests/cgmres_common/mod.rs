@@ -4,18 +4,22 @@
 //! Riccati solution of the Euler-discretised LQ problem.
 #![allow(dead_code)]
 
-use pvfc::cgmres::{JacobianPoint, Shooting};
+use pvfc::cgmres::{JacobianPoint, Products, Shooting};
 use std::sync::LazyLock;
 
 use pvfc::kernels::visual_servo::{NP, NX};
 use pvfc::kernels::{OcpModel, Parameters};
 
-/// Every discretisation the solver offers: single shooting with its Jacobian products at
-/// either point, and multiple shooting (which always takes them at the shifted point).
-pub const SCHEMES: [(Shooting, JacobianPoint); 3] = [
-    (Shooting::Single, JacobianPoint::Current),
-    (Shooting::Single, JacobianPoint::Shifted),
-    (Shooting::Multiple, JacobianPoint::Shifted),
+/// Every discretisation the solver offers: single shooting with its forward-difference
+/// Jacobian products at either point, multiple shooting (which always takes them at the
+/// shifted point), and both shootings with exact products (which linearise at the current
+/// point whatever `jacobian_at` says).
+pub const SCHEMES: [(Shooting, JacobianPoint, Products); 5] = [
+    (Shooting::Single, JacobianPoint::Current, Products::ForwardDifference),
+    (Shooting::Single, JacobianPoint::Shifted, Products::ForwardDifference),
+    (Shooting::Multiple, JacobianPoint::Shifted, Products::ForwardDifference),
+    (Shooting::Single, JacobianPoint::Current, Products::Exact),
+    (Shooting::Multiple, JacobianPoint::Current, Products::Exact),
 ];
 
 /// Integrates the model's own state equation over `dt` with the input held (zero-order hold),
