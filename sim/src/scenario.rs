@@ -17,7 +17,7 @@ use serde::Deserialize;
 use crate::sensor::CameraConfig;
 use crate::validation::{self, PlannerGains, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov, N_FEATURES};
-use pvfc::cgmres::{JacobianPoint, Settings, Shooting, StartMethod};
+use pvfc::cgmres::{JacobianPoint, Products, Settings, Shooting, StartMethod};
 use pvfc::controller::Weights;
 use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
@@ -84,6 +84,14 @@ enum StartName {
 enum JacobianName {
     Current,
     Shifted,
+}
+
+/// How the update forms its Jacobian products, as spelled in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum ProductsName {
+    ForwardDifference,
+    Exact,
 }
 
 /// A pose as written in a file: translation and rotation vector `xi theta`.
@@ -192,6 +200,8 @@ pub struct RhcSection {
     shooting: ShootingName,
     /// `"current"` or `"shifted"`: where single shooting takes its Jacobian products.
     jacobian_at: JacobianName,
+    /// `"forward-difference"` or `"exact"`: the update's Jacobian products.
+    products: ProductsName,
     /// Backtracking line search in the Newton solves (`false`: full steps).
     pub newton_line_search: bool,
     /// `"minimize"` (the horizon cost, the default) or `"newton"` (`|F| = 0` only).
@@ -602,6 +612,10 @@ impl Scenario {
             jacobian_at: match r.jacobian_at {
                 JacobianName::Current => JacobianPoint::Current,
                 JacobianName::Shifted => JacobianPoint::Shifted,
+            },
+            products: match r.products {
+                ProductsName::ForwardDifference => Products::ForwardDifference,
+                ProductsName::Exact => Products::Exact,
             },
             newton_line_search: r.newton_line_search,
             start: match r.start {
