@@ -23,6 +23,7 @@
 use pvfc_kernels::OcpModel;
 
 use super::single::add_scaled;
+use super::vector::axpy;
 
 /// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
 /// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`. With `keep`,
@@ -89,13 +90,17 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     let mut hx = [0.0; NX];
     // Running values in locals, as in the single-shooting sweep (no store-to-load forward
     // on the recursion's critical path).
+    //
+    // The defect is added to the running value before the Euler step, `x_{i+1} = (x_i +
+    // scale ex_{i+1}) + dtau f_i` as one fused multiply-add on the value that does not
+    // wait for `f_i`: the recursion's critical path is then `f` and one multiply-add, as in
+    // single shooting, instead of `f`, a product and two sums.
     let mut x = *x0;
     xs[0] = x;
     for i in 0..n {
         M::f(&x, &u[i], p, &mut dx);
-        let mut pred = [0.0; NX];
-        add_scaled(&mut pred, &x, &dx, dtau);
-        add_scaled(&mut x, &pred, &ex[i + 1], scale);
+        axpy(scale, &ex[i + 1], &mut x);
+        axpy(dtau, &dx, &mut x);
         xs[i + 1] = x;
     }
     let mut phix = [0.0; NX];
@@ -106,9 +111,8 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     for i in (0..n).rev() {
         M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
         if i >= 1 {
-            let mut pred = [0.0; NX];
-            add_scaled(&mut pred, &lmd, &hx, dtau);
-            add_scaled(&mut lmd, &pred, &el[i], scale);
+            axpy(scale, &el[i], &mut lmd);
+            axpy(dtau, &hx, &mut lmd);
             lmds[i] = lmd;
         }
     }

@@ -24,21 +24,25 @@ pub enum Shooting {
     Multiple,
 }
 
-/// Where single shooting takes the forward-difference Jacobian products `F_U W`. Both are
-/// first-order approximations of the same `F_U(U, x, t)` with the same truncation order in
-/// `h`; they differ in how many residual sweeps an update costs. Exact products
-/// ([`Products::Exact`]) are always taken at the current point.
+/// Where the forward-difference Jacobian products `F_U W` are taken. Both are first-order
+/// approximations of the same `F_U(U, x, t)` with the same truncation order in `h`; they
+/// differ in how many residual sweeps an update costs. For multiple shooting `F` is the
+/// condensed residual `F~` (docs/notes/cgmres.md): at the current point it injects the
+/// defects `E` themselves, which reproduces the unknowns, at the shifted one `(1 - h zeta)
+/// E`. Exact products ([`Products::Exact`]) are always taken at the current point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JacobianPoint {
     /// At the measured state and time: `F_U W ~ [F(U + h W, x, t) - F(U, x, t)] / h`.
     /// GMRES then starts from the residual `b - F_U dU0` of the warm start `dU0` formed as
     /// one directional difference, `-zeta F - [F(U + h dU0, x + h xdot, t + h) - F(U, x,
     /// t)] / h` (the telescoped sum of Ohtsuka's two differences), so an update
-    /// costs `kmax + 2` sweeps. The default.
+    /// costs `kmax + 2` sweeps (multiple shooting: `kmax + 2` and its defect pass). The
+    /// default.
     Current,
     /// At the shifted point, `F_U W ~ [F(U + h W, x + h xdot, t + h) - F(U, x + h xdot, t +
     /// h)] / h`, exactly as written in Ohtsuka (2004): `kmax + 3` sweeps
-    /// (the shifted base is one more). Multiple shooting always uses this form.
+    /// (the shifted base is one more; multiple shooting: `kmax + 3` and its defect pass,
+    /// its form before the current point was offered for it).
     Shifted,
 }
 
@@ -106,8 +110,8 @@ pub struct Settings {
     pub divergence_bound: f64,
     /// Single or multiple shooting.
     pub shooting: Shooting,
-    /// Where single shooting's Jacobian products are taken (ignored by multiple shooting
-    /// and by exact products, which linearise at the current point).
+    /// Where the forward-difference Jacobian products are taken (ignored by exact
+    /// products, which linearise at the current point).
     pub jacobian_at: JacobianPoint,
     /// Forward-difference or exact Jacobian products in the update.
     pub products: Products,

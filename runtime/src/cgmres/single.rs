@@ -118,9 +118,11 @@ where
     }
 }
 
-/// `out = a + s d` as a product and a sum on every target: multiple shooting's Euler steps
-/// (fused multiply-adds there made its update 28 % slower at native, BENCHMARKS.md) and
-/// Newton's trial iterates.
+/// `out = a + s d` as a product and a sum on every target: multiple shooting's defects
+/// and terminal costate, the advance of its unknowns, and Newton's trial iterates. (Its
+/// sweep's Euler steps are fused multiply-adds since the defect is added off the
+/// recursion's critical path, `multiple::sweep`; fusing the two steps as they were, a
+/// product and a sum each on that path, had made the update 28 % slower at native.)
 #[inline]
 pub(crate) fn add_scaled<const K: usize>(out: &mut [f64; K], a: &[f64; K], d: &[f64; K], s: f64) {
     for ((o, ai), di) in out.iter_mut().zip(a).zip(d) {

@@ -521,18 +521,19 @@ where
         let keep = 1.0 - s.h * s.zeta;
         let w = &mut self.work;
 
-        // Single shooting at the current point needs F(U + h dU, x + h xdot, t + h) with
-        // the warm start dU; at the shifted point, F(U, x + h xdot, t + h).
-        let current = s.shooting == Shooting::Single && s.jacobian_at == JacobianPoint::Current;
+        // The products at the current point need F(U + h dU, x + h xdot, t + h) with the
+        // warm start dU; at the shifted point, F(U, x + h xdot, t + h) (for multiple
+        // shooting, the condensed F~ injecting (1 - h zeta) E at either).
+        let current = s.jacobian_at == JacobianPoint::Current;
+        let shifted_inputs = if current {
+            perturb(&mut w.u_pert, &self.u, &self.du, s.h);
+            &w.u_pert
+        } else {
+            &self.u
+        };
         let defect = match s.shooting {
             Shooting::Single => {
                 single::residual::<M, NX, NU, NP>(&self.p, x, dtau, &self.u, &mut w.xs, &mut w.f1);
-                let shifted_inputs = if current {
-                    perturb(&mut w.u_pert, &self.u, &self.du, s.h);
-                    &w.u_pert
-                } else {
-                    &self.u
-                };
                 single::residual::<M, NX, NU, NP>(
                     &self.p,
                     &x_h,
@@ -560,7 +561,7 @@ where
                     &self.p,
                     &x_h,
                     dtau_h,
-                    &self.u,
+                    shifted_inputs,
                     &self.ex,
                     &self.el,
                     keep,
@@ -574,7 +575,7 @@ where
         let (optimality, total) = checked_residual(&s, &w.f1, defect, t)?;
         let inv_h = 1.0 / s.h;
         // -zeta F1 - (F~ - F1) / h with F1 = F(U, x, t) and F~ the sweep at (x + h xdot,
-        // t + h) in w.f_base. With F~ at the same U (shifted point, multiple shooting) this
+        // t + h) in w.f_base. With F~ at the same U (shifted point) this
         // is the right-hand side b of F_U dU = b; with F~ at U + h dU (current point) it is
         // already the initial residual b - F_U dU of the warm start.
         let continuation_rhs = |b: &mut [f64], f1: &[f64], f_shifted: &[f64]| {
@@ -615,21 +616,37 @@ where
                 }
             }
             Shooting::Multiple => {
-                continuation_rhs(&mut w.b, w.f1.as_flattened(), w.f_base.as_flattened());
+                // At the current point the products difference the condensed F~(U, x, t)
+                // injecting the defects E themselves, which reproduces the unknowns, so its
+                // base is F at the unknowns (the defect pass's F1, equal to rounding); at
+                // the shifted point, F~ at (x + h xdot, t + h) injecting (1 - h zeta) E.
                 let (ex, el) = (&self.ex, &self.el);
+                let (f1, f_shifted) = (&w.f1, &w.f_base);
+                let (x0, dtau0, scale, f_base) = if current {
+                    (x, dtau, 1.0, f1)
+                } else {
+                    (&x_h, dtau_h, keep, f_shifted)
+                };
                 let mut op = ForwardDifference {
                     h: s.h,
                     u: &self.u,
-                    f_base: &w.f_base,
+                    f_base,
                     u_pert: &mut w.u_pert,
                     f_pert: &mut w.f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
                         multiple::sweep::<M, NX, NU, NP>(
-                            &self.p, &x_h, dtau_h, u, ex, el, keep, xs, lmds, f,
+                            &self.p, x0, dtau0, u, ex, el, scale, xs, lmds, f,
                         )
                     },
                 };
-                self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
+                let (f1, f_shifted) = (f1.as_flattened(), f_shifted.as_flattened());
+                if current {
+                    let r0 = |r0: &mut [f64]| continuation_rhs(r0, f1, f_shifted);
+                    self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
+                } else {
+                    continuation_rhs(&mut w.b, f1, f_shifted);
+                    self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
+                }
             }
         };
         if !rep.residual.is_finite() || !du.iter().all(|d| d.is_finite()) {

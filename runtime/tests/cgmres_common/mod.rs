@@ -10,13 +10,13 @@ use std::sync::LazyLock;
 use pvfc::kernels::visual_servo::{NP, NX};
 use pvfc::kernels::{OcpModel, Parameters};
 
-/// Every discretisation the solver offers: single shooting with its forward-difference
-/// Jacobian products at either point, multiple shooting (which always takes them at the
-/// shifted point), and both shootings with exact products (which linearise at the current
-/// point whatever `jacobian_at` says).
-pub const SCHEMES: [(Shooting, JacobianPoint, Products); 5] = [
+/// Every discretisation the solver offers: both shootings with their forward-difference
+/// Jacobian products at either point, and both with exact products (which linearise at
+/// the current point whatever `jacobian_at` says).
+pub const SCHEMES: [(Shooting, JacobianPoint, Products); 6] = [
     (Shooting::Single, JacobianPoint::Current, Products::ForwardDifference),
     (Shooting::Single, JacobianPoint::Shifted, Products::ForwardDifference),
+    (Shooting::Multiple, JacobianPoint::Current, Products::ForwardDifference),
     (Shooting::Multiple, JacobianPoint::Shifted, Products::ForwardDifference),
     (Shooting::Single, JacobianPoint::Current, Products::Exact),
     (Shooting::Multiple, JacobianPoint::Current, Products::Exact),
