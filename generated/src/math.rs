@@ -51,7 +51,7 @@ routed! {
     ceil(a) => ceil,
     log1p(a) => ln_1p,
     expm1(a) => exp_m1,
-    pow(a, b) => powf,
+    pow_lib(a, b) => powf,
     fmin(a, b) => min,
     fmax(a, b) => max,
     atan2(a, b) => atan2,
@@ -60,6 +60,23 @@ routed! {
 }
 
 routed! { libm: erf(a), fmod(a, b), remainder(a, b) }
+
+/// `pow` as in C's math library, with the exponents 1 and 2 taken as `a` and `a * a`: the
+/// exact power and its correctly rounded square, which the library's `pow` (error below
+/// one unit in the last place) returns too, in all but the rarest last-bit cases. The
+/// camera kernels raise to a runtime `kappa` and `kappa - 1` (2 and 1 in every shipped
+/// scenario) besides `1 / (2 kappa)`: half their `pow` calls, about 20 ns each, were 40 %
+/// of the planner's time (BENCHMARKS.md).
+#[inline(always)]
+pub fn pow(a: f64, b: f64) -> f64 {
+    if b == 2.0 {
+        a * a
+    } else if b == 1.0 {
+        a
+    } else {
+        pow_lib(a, b)
+    }
+}
 
 /// `a * b + c`, fused into one rounding where the target has FMA instructions (and `std`,
 /// whose `mul_add` emits them); two roundings elsewhere. The kernels call it for each
