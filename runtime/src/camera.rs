@@ -8,7 +8,7 @@
 
 use core::fmt;
 
-use nalgebra::{Matrix6, SMatrix, SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::se3::{Pose, Twist};
 
@@ -149,23 +149,68 @@ const PIVOT_RATIO_MIN: f64 = 1e-12;
 
 /// Least-squares twist `J^+ r = (J^T J)^-1 J^T r` by a Cholesky solve of the normal equations
 /// (6x6, on the stack); an error if `J^T J` is singular.
+///
+/// Written out over fixed-size arrays (the lower triangle of `J^T J`, `L L^T`, the two
+/// triangular solves), which the compiler unrolls: nalgebra's generic product, factorisation
+/// and solves took about a third of the planner's time, which calls this at every stage of
+/// its integrator (BENCHMARKS.md). The arithmetic is the textbook order; the result agrees
+/// with nalgebra's to rounding.
 pub fn pseudo_inverse_apply(j: &ImageJacobian, r: &Features) -> Result<Twist, CameraError> {
-    let jtj: Matrix6<f64> = j.tr_mul(j);
-    let jtr: Twist = j.tr_mul(r);
-    let Some(ch) = jtj.cholesky() else {
-        return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
+    // Columns of J as arrays (nalgebra stores column-major).
+    let c: [[f64; N_FEATURES]; 6] = core::array::from_fn(|k| core::array::from_fn(|i| j[(i, k)]));
+    let dot = |a: &[f64; N_FEATURES], b: &[f64; N_FEATURES]| {
+        a.iter().zip(b).fold(0.0, |s, (x, y)| s + x * y)
     };
-    let l = ch.l_dirty();
+    let r: [f64; N_FEATURES] = (*r).into();
+    // L L^T = J^T J, column by column of the lower triangle; the divisions by the
+    // diagonal are products with its reciprocals (six divisions instead of 27).
+    let mut l = [[0.0f64; 6]; 6];
+    let mut inv = [0.0f64; 6];
+    for col in 0..6 {
+        let mut d = dot(&c[col], &c[col]);
+        for k in 0..col {
+            d -= l[col][k] * l[col][k];
+        }
+        if !(d > 0.0) {
+            return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
+        }
+        l[col][col] = pvfc_kernels::math::sqrt(d);
+        inv[col] = 1.0 / l[col][col];
+        for row in col + 1..6 {
+            let mut a = dot(&c[row], &c[col]);
+            for k in 0..col {
+                a -= l[row][k] * l[col][k];
+            }
+            l[row][col] = a * inv[col];
+        }
+    }
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for k in 0..6 {
-        lo = lo.min(l[(k, k)].abs());
-        hi = hi.max(l[(k, k)].abs());
+    for (k, lk) in l.iter().enumerate() {
+        lo = lo.min(lk[k].abs());
+        hi = hi.max(lk[k].abs());
     }
     let ratio = (lo / hi) * (lo / hi);
     if ratio.is_nan() || ratio < PIVOT_RATIO_MIN {
         return Err(CameraError::SingularJacobian { pivot_ratio: ratio });
     }
-    Ok(ch.solve(&jtr))
+    // L y = J^T r, then L^T x = y.
+    let mut y = [0.0f64; 6];
+    for i in 0..6 {
+        let mut a = dot(&c[i], &r);
+        for k in 0..i {
+            a -= l[i][k] * y[k];
+        }
+        y[i] = a * inv[i];
+    }
+    let mut x = [0.0f64; 6];
+    for i in (0..6).rev() {
+        let mut a = y[i];
+        for k in i + 1..6 {
+            a -= l[k][i] * x[k];
+        }
+        x[i] = a * inv[i];
+    }
+    Ok(Twist::from(x))
 }
 
 /// Geometry of the camera and the target: `n` object points, the intrinsics `lx, ly` and the
