@@ -12,21 +12,21 @@
 //! its eigenvalues are Rayleigh-Ritz values of `sym(A)` on the Krylov space: the smallest
 //! is an upper bound on the smallest eigenvalue of `sym(A)` (Cauchy interlacing), which
 //! it approaches from above as the space grows, and is exact once the space is invariant.
-//! The small projected problem is solved by cyclic Jacobi rotations, in buffers allocated
-//! once.
+//! The small projected problem is solved by Householder tridiagonalisation and the QL
+//! iteration, in buffers allocated once.
 
 use alloc::vec::Vec;
 
-use pvfc_kernels::math::sqrt;
+use pvfc_kernels::math::{hypot, sqrt};
 
 use super::buffer::filled;
 use super::error::SolverError;
 use super::gmres::LinearOperator;
 use super::vector::{axpy, combine, dot, norm, unscale};
 
-/// Jacobi sweeps before giving up on the last digits (each sweep roughly squares the
-/// off-diagonal mass; a dozen suffice for any size that fits the buffers).
-const MAX_SWEEPS: usize = 50;
+/// QL iterations per eigenvalue before the eigen-solver gives up (it converges cubically:
+/// two or three are usual, and 30 is EISPACK's limit).
+const MAX_QL_ITERATIONS: usize = 30;
 
 /// What a curvature run found.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,10 +47,13 @@ pub(crate) struct Lanczos {
     /// Orthonormal basis, `kmax + 1` vectors of length `dim` one after another.
     basis: Vec<f64>,
     /// Projected matrix, `kmax x kmax`, column `j` at `j * kmax` (entry `(i, j)` is
-    /// `v_i . A v_j`); symmetrised and diagonalised in place.
+    /// `v_i . A v_j`); symmetrised in place.
     proj: Vec<f64>,
     /// Eigenvectors of the projected matrix, same layout.
     vecs: Vec<f64>,
+    /// Eigenvalues of the projected matrix, and the eigen-solver's scratch.
+    values: Vec<f64>,
+    scratch: Vec<f64>,
 }
 
 impl Lanczos {
@@ -63,6 +66,8 @@ impl Lanczos {
             basis: filled((kmax + 1) * dim, 0.0)?,
             proj: filled(kmax * kmax, 0.0)?,
             vecs: filled(kmax * kmax, 0.0)?,
+            values: filled(kmax, 0.0)?,
+            scratch: filled(kmax, 0.0)?,
         })
     }
 
@@ -116,8 +121,17 @@ impl Lanczos {
             unscale(w, beta);
         }
         symmetrise(&mut self.proj, m, ld);
-        jacobi(&mut self.proj, &mut self.vecs, m, ld);
-        let diag = |i: usize| self.proj[i * ld + i];
+        if !eigen(
+            &self.proj,
+            &mut self.vecs,
+            &mut self.values,
+            &mut self.scratch,
+            m,
+            ld,
+        ) {
+            return None;
+        }
+        let diag = |i: usize| self.values[i];
         let (mut imin, mut max_abs) = (0, 0.0_f64);
         for i in 0..m {
             if diag(i) < diag(imin) {
@@ -164,69 +178,195 @@ fn symmetrise(a: &mut [f64], m: usize, ld: usize) {
     }
 }
 
-/// Diagonalises the symmetric leading `m x m` block of `a` by cyclic Jacobi rotations,
-/// accumulating them in `v` (so `a_in = V diag(a_out) V^T`). Jacobi is the simplest
-/// method that is accurate for every eigenvalue and needs no workspace beyond the two
-/// matrices; at the sizes here (tens) its cubic cost per sweep is negligible.
-fn jacobi(a: &mut [f64], v: &mut [f64], m: usize, ld: usize) {
-    for j in 0..m {
-        for i in 0..m {
-            v[j * ld + i] = if i == j { 1.0 } else { 0.0 };
+/// Eigenvalues `d[..m]` and orthonormal eigenvectors (columns of `v`, stride `ld`) of the
+/// symmetric leading `m x m` block of `a`, which is left as it was: Householder reduction
+/// to tridiagonal form, then the tridiagonal QL iteration with implicit shifts, the
+/// eigenvectors accumulated through both (EISPACK's `tred2` and `tql2`, in the form of
+/// the public-domain JAMA library). About `9 m^3` operations, against several times that
+/// per sweep for the cyclic Jacobi rotations this replaced, which took most of an initial
+/// solve's time at `m = 50` (BENCHMARKS.md). `e` is scratch of length `m`. Returns `false`
+/// when the matrix is not finite or the iteration does not converge.
+fn eigen(a: &[f64], v: &mut [f64], d: &mut [f64], e: &mut [f64], m: usize, ld: usize) -> bool {
+    let n = m;
+    if n == 0 {
+        return true;
+    }
+    let at = |r: usize, c: usize| c * ld + r;
+    for c in 0..n {
+        for r in 0..n {
+            let x = a[at(r, c)];
+            if !x.is_finite() {
+                return false;
+            }
+            v[at(r, c)] = x;
         }
     }
-    for _ in 0..MAX_SWEEPS {
-        let (mut off, mut total) = (0.0, 0.0);
-        for j in 0..m {
-            for i in 0..m {
-                let x = a[j * ld + i] * a[j * ld + i];
-                total += x;
-                if i != j {
-                    off += x;
+    // tred2: V holds the matrix; afterwards d the diagonal, e the subdiagonal (e[0] = 0)
+    // and V the orthogonal transformation.
+    for j in 0..n {
+        d[j] = v[at(n - 1, j)];
+    }
+    for i in (1..n).rev() {
+        let mut scale = 0.0;
+        let mut h = 0.0;
+        for dk in d.iter().take(i) {
+            scale += dk.abs();
+        }
+        if scale == 0.0 {
+            e[i] = d[i - 1];
+            for j in 0..i {
+                d[j] = v[at(i - 1, j)];
+                v[at(i, j)] = 0.0;
+                v[at(j, i)] = 0.0;
+            }
+        } else {
+            for dk in d.iter_mut().take(i) {
+                *dk /= scale;
+                h += *dk * *dk;
+            }
+            let mut f = d[i - 1];
+            let mut g = sqrt(h);
+            if f > 0.0 {
+                g = -g;
+            }
+            e[i] = scale * g;
+            h -= f * g;
+            d[i - 1] = f - g;
+            e[..i].iter_mut().for_each(|x| *x = 0.0);
+            for j in 0..i {
+                f = d[j];
+                v[at(j, i)] = f;
+                g = e[j] + v[at(j, j)] * f;
+                for k in j + 1..i {
+                    g += v[at(k, j)] * d[k];
+                    e[k] += v[at(k, j)] * f;
+                }
+                e[j] = g;
+            }
+            f = 0.0;
+            for j in 0..i {
+                e[j] /= h;
+                f += e[j] * d[j];
+            }
+            let hh = f / (h + h);
+            for j in 0..i {
+                e[j] -= hh * d[j];
+            }
+            for j in 0..i {
+                f = d[j];
+                g = e[j];
+                for k in j..i {
+                    v[at(k, j)] -= f * e[k] + g * d[k];
+                }
+                d[j] = v[at(i - 1, j)];
+                v[at(i, j)] = 0.0;
+            }
+        }
+        d[i] = h;
+    }
+    for i in 0..n - 1 {
+        v[at(n - 1, i)] = v[at(i, i)];
+        v[at(i, i)] = 1.0;
+        let h = d[i + 1];
+        if h != 0.0 {
+            for k in 0..=i {
+                d[k] = v[at(k, i + 1)] / h;
+            }
+            for j in 0..=i {
+                let mut g = 0.0;
+                for k in 0..=i {
+                    g += v[at(k, i + 1)] * v[at(k, j)];
+                }
+                for k in 0..=i {
+                    v[at(k, j)] -= g * d[k];
                 }
             }
         }
-        // Converged (or not a number, which no rotation would fix).
-        if off.is_nan() || off <= f64::EPSILON * f64::EPSILON * total {
-            return;
+        for k in 0..=i {
+            v[at(k, i + 1)] = 0.0;
         }
-        for p in 0..m {
-            for q in p + 1..m {
-                let apq = a[q * ld + p];
-                if apq == 0.0 {
-                    continue;
+    }
+    for j in 0..n {
+        d[j] = v[at(n - 1, j)];
+        v[at(n - 1, j)] = 0.0;
+    }
+    v[at(n - 1, n - 1)] = 1.0;
+    e[0] = 0.0;
+
+    // tql2: QL with implicit shifts on (d, e), rotations applied to V's columns.
+    for i in 1..n {
+        e[i - 1] = e[i];
+    }
+    e[n - 1] = 0.0;
+    let mut f = 0.0;
+    let mut tst1 = 0.0_f64;
+    for l in 0..n {
+        tst1 = tst1.max(d[l].abs() + e[l].abs());
+        let mut mm = l;
+        while mm < n - 1 && e[mm].abs() > f64::EPSILON * tst1 {
+            mm += 1;
+        }
+        if mm > l {
+            let mut iterations = 0;
+            loop {
+                iterations += 1;
+                if iterations > MAX_QL_ITERATIONS {
+                    return false;
                 }
-                // The rotation that zeroes a_pq (Golub and Van Loan's symmetric Schur
-                // decomposition of the 2x2 block), with the smaller of the two angles.
-                let theta = (a[q * ld + q] - a[p * ld + p]) / (2.0 * apq);
-                let t = if theta.abs() > 1e150 {
-                    0.5 / theta
-                } else {
-                    theta.signum() / (theta.abs() + sqrt(theta * theta + 1.0))
-                };
-                let c = 1.0 / sqrt(t * t + 1.0);
-                let s = t * c;
-                let rotate = |x: &mut [f64], i: usize, j: usize| {
-                    let (xi, xj) = (x[i], x[j]);
-                    x[i] = c * xi - s * xj;
-                    x[j] = s * xi + c * xj;
-                };
-                // Columns p and q of A and V, then rows p and q of A.
-                for r in 0..m {
-                    let (cp, cq) = (p * ld + r, q * ld + r);
-                    rotate(a, cp, cq);
-                    rotate(v, cp, cq);
+                let g = d[l];
+                let mut p = (d[l + 1] - g) / (2.0 * e[l]);
+                let mut r = hypot(p, 1.0);
+                if p < 0.0 {
+                    r = -r;
                 }
-                for col in 0..m {
-                    rotate(a, col * ld + p, col * ld + q);
+                d[l] = e[l] / (p + r);
+                d[l + 1] = e[l] * (p + r);
+                let dl1 = d[l + 1];
+                let mut h = g - d[l];
+                for di in d.iter_mut().take(n).skip(l + 2) {
+                    *di -= h;
+                }
+                f += h;
+                p = d[mm];
+                let (mut c, mut c2, mut c3) = (1.0, 1.0, 1.0);
+                let el1 = e[l + 1];
+                let (mut s, mut s2) = (0.0, 0.0);
+                for i in (l..mm).rev() {
+                    c3 = c2;
+                    c2 = c;
+                    s2 = s;
+                    let g = c * e[i];
+                    h = c * p;
+                    r = hypot(p, e[i]);
+                    e[i + 1] = s * r;
+                    s = e[i] / r;
+                    c = p / r;
+                    p = c * d[i] - s * g;
+                    d[i + 1] = h + s * (c * g + s * d[i]);
+                    for k in 0..n {
+                        let h = v[at(k, i + 1)];
+                        v[at(k, i + 1)] = s * v[at(k, i)] + c * h;
+                        v[at(k, i)] = c * v[at(k, i)] - s * h;
+                    }
+                }
+                p = -s * s2 * c3 * el1 * e[l] / dl1;
+                e[l] = s * p;
+                d[l] = c * p;
+                if !(e[l].abs() > f64::EPSILON * tst1) {
+                    break;
                 }
             }
         }
+        d[l] += f;
+        e[l] = 0.0;
     }
+    d[..n].iter().all(|x| x.is_finite())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use alloc::vec;
 
     struct Dense<'a> {
         a: &'a [f64],
@@ -273,6 +413,82 @@ mod tests {
             .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz)
             .unwrap();
         assert!((c.min + 0.5).abs() < 1e-14, "{c:?}");
+    }
+
+    /// `A = Q diag(lambda) Q^T` with `Q` from Gram-Schmidt on pseudo-random vectors.
+    fn with_spectrum(lambda: &[f64]) -> Vec<f64> {
+        let n = lambda.len();
+        let mut q = vec![0.0; n * n];
+        pseudo_random(&mut q);
+        for j in 0..n {
+            for i in 0..j {
+                let c = dot(&q[i * n..(i + 1) * n], &q[j * n..(j + 1) * n]);
+                let (done, rest) = q.split_at_mut(j * n);
+                axpy(-c, &done[i * n..(i + 1) * n], &mut rest[..n]);
+            }
+            let l = norm(&q[j * n..(j + 1) * n]);
+            unscale(&mut q[j * n..(j + 1) * n], l);
+        }
+        let mut a = vec![0.0; n * n];
+        for c in 0..n {
+            for r in 0..n {
+                a[c * n + r] = (0..n)
+                    .map(|k| q[k * n + r] * lambda[k] * q[k * n + c])
+                    .sum();
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn eigen_solver_recovers_known_spectra() {
+        let cases: [Vec<f64>; 4] = [
+            vec![3.5],
+            (0..40).map(|k| (k as f64 - 12.3) * 0.37).collect(),
+            // Repeated and clustered values, and one far away.
+            vec![1.0, 1.0, 1.0, 1.0 + 1e-12, -2.0, 1e6, 0.0],
+            // Already diagonal: the Householder steps have nothing to do.
+            vec![4.0, -1.0, 2.0, 0.5],
+        ];
+        for (case, lambda) in cases.iter().enumerate() {
+            let n = lambda.len();
+            let a = if case == 3 {
+                let mut a = vec![0.0; n * n];
+                (0..n).for_each(|i| a[i * n + i] = lambda[i]);
+                a
+            } else {
+                with_spectrum(lambda)
+            };
+            let (mut v, mut d, mut e) = (vec![0.0; n * n], vec![0.0; n], vec![0.0; n]);
+            assert!(eigen(&a, &mut v, &mut d, &mut e, n, n));
+            let scale = lambda.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+            let mut got = d.clone();
+            got.sort_by(f64::total_cmp);
+            let mut want = lambda.clone();
+            want.sort_by(f64::total_cmp);
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g - w).abs() <= 1e-13 * scale,
+                    "case {case}: {got:?} vs {want:?}"
+                );
+            }
+            for j in 0..n {
+                let vj = &v[j * n..(j + 1) * n];
+                assert!((norm(vj) - 1.0).abs() < 1e-13, "case {case}");
+                for r in 0..n {
+                    let av: f64 = (0..n).map(|c| a[c * n + r] * vj[c]).sum();
+                    assert!((av - d[j] * vj[r]).abs() <= 1e-12 * scale, "case {case}");
+                }
+                for i in 0..j {
+                    let vi = &v[i * n..(i + 1) * n];
+                    assert!(dot(vi, vj).abs() < 1e-13, "case {case}");
+                }
+            }
+        }
+        let mut nan = with_spectrum(&[1.0, 2.0]);
+        nan[1] = f64::NAN;
+        let (mut v, mut d, mut e) = ([0.0; 4], [0.0; 2], [0.0; 2]);
+        assert!(!eigen(&nan, &mut v, &mut d, &mut e, 2, 2));
     }
 
     #[test]
