@@ -478,7 +478,11 @@ fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>
         ("stage", vec![nx, nu, nx, np], vec![nx, nx, nu]),
         ("costate", vec![nx, nu, nx, np], vec![nx, nu]),
         ("f_jvp", vec![nx, nu, np, nx, nu], vec![nx]),
-        ("costate_jvp", vec![nx, nu, nx, np, nx, nu, nx], vec![nx, nu]),
+        (
+            "costate_jvp",
+            vec![nx, nu, nx, np, nx, nu, nx],
+            vec![nx, nu],
+        ),
         ("phix_jvp", vec![nx, np, nx], vec![nx]),
     ]
 }

@@ -127,7 +127,11 @@ fn main() {
     };
     let planned = !flag("constant");
     let exact = flag("exact");
-    let rounds: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(20).max(1);
+    let rounds: usize = args
+        .first()
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(20)
+        .max(1);
 
     let mut whole = vec![f64::INFINITY; PERIODS];
     let mut part = vec![[f64::INFINITY; 4]; PERIODS];
@@ -159,7 +163,10 @@ fn main() {
         quantile(&sorted, 0.5) * us,
         quantile(&sorted, 0.99) * us,
         sorted[PERIODS - 1] * us,
-        whole.iter().position(|&t| t == sorted[PERIODS - 1]).unwrap_or(0),
+        whole
+            .iter()
+            .position(|&t| t == sorted[PERIODS - 1])
+            .unwrap_or(0),
         whole[0] * us,
     );
     let names = [

@@ -61,8 +61,7 @@ fn updates_do_not_allocate() {
             let mut s = Settings::new(0.04, 0.002);
             s.shooting = shooting;
             s.products = products;
-            let vs =
-                count_updates::<VisualServo, NX, NU, NP>(s, *P_SIM, sim_initial_state(), 500);
+            let vs = count_updates::<VisualServo, NX, NU, NP>(s, *P_SIM, sim_initial_state(), 500);
             assert_eq!(vs, 0, "visual servo {shooting:?} {products:?}");
         }
     }

@@ -134,7 +134,10 @@ fn lq_exact_product_is_the_constant_jacobian() {
             .flat_map(|i| (0..n).map(move |j| (i, j)))
             .map(|(i, j)| (columns[j][i] - columns[i][j]).abs())
             .fold(0.0, f64::max);
-        assert!(asym <= 1e-13 * scale, "{shooting:?}: F_U asymmetric by {asym:e}");
+        assert!(
+            asym <= 1e-13 * scale,
+            "{shooting:?}: F_U asymmetric by {asym:e}"
+        );
         let mut rng = Rng::new(5);
         for k in 0..8 {
             let w: Vec<[f64; 1]> = (0..n).map(|_| [rng.normal()]).collect();
@@ -175,7 +178,10 @@ fn visual_servo_exact_product_agrees_with_central_differences() {
     for shooting in BOTH {
         let (mut solver, t, x) = visual_servo_loop(shooting);
         if shooting == Shooting::Multiple {
-            assert!(solver.status().defect > 0.0, "the defects should be nonzero");
+            assert!(
+                solver.status().defect > 0.0,
+                "the defects should be nonzero"
+            );
         }
         let n = solver.settings().n;
         let mut rng = Rng::new(17);
@@ -252,7 +258,10 @@ fn exact_and_forward_difference_loops_agree_where_differences_are_exact() {
             .zip(&ex)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        assert!(worst <= 1e-6, "{shooting:?}: largest input difference {worst:e}");
+        assert!(
+            worst <= 1e-6,
+            "{shooting:?}: largest input difference {worst:e}"
+        );
         assert!(ex.iter().any(|u| u.abs() > 0.1));
     }
 }
@@ -292,6 +301,9 @@ fn exact_products_track_the_visual_servo_optimum() {
             "{shooting:?}: max |F| forward difference {fd_worst:e}, exact {ex_worst:e}; largest u0 difference {gap:e} (inputs up to {scale:e})"
         );
         assert!(gap <= 1e-4 * scale, "{shooting:?}: {gap:e}");
-        assert!(ex_worst <= 1.01 * fd_worst, "{shooting:?}: {ex_worst:e} vs {fd_worst:e}");
+        assert!(
+            ex_worst <= 1.01 * fd_worst,
+            "{shooting:?}: {ex_worst:e} vs {fd_worst:e}"
+        );
     }
 }

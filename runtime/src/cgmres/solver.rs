@@ -404,20 +404,42 @@ where
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
         let n = self.settings.n;
-        assert!(u.len() == n && out.len() == n, "residual_of needs {n} stages");
+        assert!(
+            u.len() == n && out.len() == n,
+            "residual_of needs {n} stages"
+        );
         check_finite("t", &[t])?;
         M::check_state(x)?;
         let dtau = self.horizon(t) / n as f64;
         let w = &mut self.work;
         match self.settings.shooting {
-            Shooting::Single => single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, &mut w.xs, out),
+            Shooting::Single => {
+                single::residual::<M, NX, NU, NP>(&self.p, x, dtau, u, &mut w.xs, out)
+            }
             Shooting::Multiple => {
                 multiple::defects::<M, NX, NU, NP>(
-                    &self.p, x, dtau, &self.u, &self.xs, &self.lmds, &mut self.ex, &mut self.el,
-                    &mut w.f1, None,
+                    &self.p,
+                    x,
+                    dtau,
+                    &self.u,
+                    &self.xs,
+                    &self.lmds,
+                    &mut self.ex,
+                    &mut self.el,
+                    &mut w.f1,
+                    None,
                 );
                 multiple::sweep::<M, NX, NU, NP>(
-                    &self.p, x, dtau, u, &self.ex, &self.el, 1.0, &mut w.xs_p, &mut w.lmds_p, out,
+                    &self.p,
+                    x,
+                    dtau,
+                    u,
+                    &self.ex,
+                    &self.el,
+                    1.0,
+                    &mut w.xs_p,
+                    &mut w.lmds_p,
+                    out,
                 );
             }
         }
@@ -441,7 +463,10 @@ where
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
         let n = self.settings.n;
-        assert!(w.len() == n && out.len() == n, "jacobian_product needs {n} stages");
+        assert!(
+            w.len() == n && out.len() == n,
+            "jacobian_product needs {n} stages"
+        );
         check_finite("t", &[t])?;
         M::check_state(x)?;
         let dtau = self.horizon(t) / n as f64;
@@ -451,8 +476,15 @@ where
             self.xs[0] = *x;
         } else {
             exact::primal::<M, NX, NU, NP>(
-                &self.p, x, dtau, &self.u, &mut work.xs, &mut work.lmds, &mut work.fs,
-                &mut work.hxs, &mut work.f1,
+                &self.p,
+                x,
+                dtau,
+                &self.u,
+                &mut work.xs,
+                &mut work.lmds,
+                &mut work.fs,
+                &mut work.hxs,
+                &mut work.f1,
             );
         }
         let (xs, lmds) = if multiple {
@@ -460,7 +492,13 @@ where
         } else {
             (&work.xs, &work.lmds)
         };
-        let base = Base { p: &self.p, dtau, u: &self.u, xs, lmds };
+        let base = Base {
+            p: &self.p,
+            dtau,
+            u: &self.u,
+            xs,
+            lmds,
+        };
         exact::product::<M, NX, NU, NP>(&base, w, &mut work.dxs, out);
         Ok(())
     }

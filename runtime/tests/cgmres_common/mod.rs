@@ -14,10 +14,26 @@ use pvfc::kernels::{OcpModel, Parameters};
 /// Jacobian products at either point, and both with exact products (which linearise at
 /// the current point whatever `jacobian_at` says).
 pub const SCHEMES: [(Shooting, JacobianPoint, Products); 6] = [
-    (Shooting::Single, JacobianPoint::Current, Products::ForwardDifference),
-    (Shooting::Single, JacobianPoint::Shifted, Products::ForwardDifference),
-    (Shooting::Multiple, JacobianPoint::Current, Products::ForwardDifference),
-    (Shooting::Multiple, JacobianPoint::Shifted, Products::ForwardDifference),
+    (
+        Shooting::Single,
+        JacobianPoint::Current,
+        Products::ForwardDifference,
+    ),
+    (
+        Shooting::Single,
+        JacobianPoint::Shifted,
+        Products::ForwardDifference,
+    ),
+    (
+        Shooting::Multiple,
+        JacobianPoint::Current,
+        Products::ForwardDifference,
+    ),
+    (
+        Shooting::Multiple,
+        JacobianPoint::Shifted,
+        Products::ForwardDifference,
+    ),
     (Shooting::Single, JacobianPoint::Current, Products::Exact),
     (Shooting::Multiple, JacobianPoint::Current, Products::Exact),
 ];
