@@ -69,7 +69,9 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
 }
 
 /// States and costates whose defects are `scale * (ex, el)` for inputs `u` and initial state
-/// `x0`, into `xs`, `lmds`, with the resulting optimality residual in `out`.
+/// `x0`, into `xs` and (when given) `lmds`, with the resulting optimality residual in `out`.
+/// The residual alone (GMRES's products, the base of the differences) needs no costates:
+/// not storing them saves the stores, as in single shooting's sweep.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     p: &[f64; NP],
@@ -80,7 +82,7 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     el: &[[f64; NX]],
     scale: f64,
     xs: &mut [[f64; NX]],
-    lmds: &mut [[f64; NX]],
+    mut lmds: Option<&mut [[f64; NX]]>,
     out: &mut [[f64; NU]],
 ) where
     M: OcpModel<NX, NU, NP>,
@@ -107,13 +109,17 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     M::phix(&x, p, &mut phix);
     let mut lmd = [0.0; NX];
     add_scaled(&mut lmd, &phix, &el[n], scale);
-    lmds[n] = lmd;
+    if let Some(l) = lmds.as_deref_mut() {
+        l[n] = lmd;
+    }
     for i in (0..n).rev() {
         M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
         if i >= 1 {
             axpy(scale, &el[i], &mut lmd);
             axpy(dtau, &hx, &mut lmd);
-            lmds[i] = lmd;
+            if let Some(l) = lmds.as_deref_mut() {
+                l[i] = lmd;
+            }
         }
     }
 }

@@ -362,7 +362,7 @@ where
                         &self.el,
                         0.0,
                         &mut self.xs,
-                        &mut self.lmds,
+                        Some(&mut self.lmds),
                         &mut self.work.f1,
                     );
                 }
@@ -438,7 +438,7 @@ where
                     &self.el,
                     1.0,
                     &mut w.xs_p,
-                    &mut w.lmds_p,
+                    None,
                     out,
                 );
             }
@@ -604,7 +604,7 @@ where
                     &self.el,
                     keep,
                     &mut w.xs,
-                    &mut w.lmds,
+                    None,
                     &mut w.f_base,
                 );
                 math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
@@ -623,7 +623,7 @@ where
         };
 
         let du = self.du.as_flattened_mut();
-        let (xs, lmds) = (&mut w.xs_p, &mut w.lmds_p);
+        let xs = &mut w.xs_p;
         let rep = match s.shooting {
             Shooting::Single => {
                 // The Jacobian products' base point: F(U, x, t) itself (current point) or
@@ -673,7 +673,7 @@ where
                     f_pert: &mut w.f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
                         multiple::sweep::<M, NX, NU, NP>(
-                            &self.p, x0, dtau0, u, ex, el, scale, xs, lmds, f,
+                            &self.p, x0, dtau0, u, ex, el, scale, xs, None, f,
                         )
                     },
                 };
@@ -708,7 +708,7 @@ where
                 &self.el,
                 keep,
                 &mut w.xs_p,
-                &mut w.lmds_p,
+                Some(&mut w.lmds_p),
                 &mut w.f_pert,
             );
             let rate = s.dt * inv_h;
