@@ -1,6 +1,6 @@
 //! One C/GMRES update on the visual-servo model at the paper's setting (T = 0.04 s, N = 10,
 //! kmax = 10, 2 ms period) and at T = 10 s, N = 200 (which the paper could not compute
-//! within a period), for both shooting methods.
+//! within a period), for both shooting methods and both kinds of Jacobian products.
 //!
 //! Each measured update is part of a closed loop (the plant is advanced between updates,
 //! outside the timed region), after a warm-up that grows the horizon to its final length,
@@ -12,7 +12,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use pvfc::cgmres::{Cgmres, Settings, Shooting};
+use pvfc::cgmres::{Cgmres, Products, Settings, Shooting};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 
@@ -39,11 +39,17 @@ fn bench_updates(c: &mut Criterion) {
     let p = pvfc_tests::paper_weights("paper-simulation").to_array();
     let mut group = c.benchmark_group("cgmres_update");
     for (label, tf, n) in cases {
-        for shooting in [Shooting::Single, Shooting::Multiple] {
+        for (shooting, products) in [
+            (Shooting::Single, Products::ForwardDifference),
+            (Shooting::Multiple, Products::ForwardDifference),
+            (Shooting::Single, Products::Exact),
+            (Shooting::Multiple, Products::Exact),
+        ] {
             let mut s = Settings::new(tf, DT);
             s.n = n;
             s.kmax = 10;
             s.shooting = shooting;
+            s.products = products;
             let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(s, p).unwrap();
             let mut x = initial_state();
             let mut t = 0.0;
@@ -58,7 +64,10 @@ fn bench_updates(c: &mut Criterion) {
             // arithmetic is not representative of a working controller.
             let snapshot = (solver.clone(), x, t);
             let mut since = 0;
-            let name = format!("{label} {shooting:?}");
+            let name = match products {
+                Products::ForwardDifference => format!("{label} {shooting:?}"),
+                Products::Exact => format!("{label} {shooting:?} exact"),
+            };
             group.bench_function(name, |b| {
                 b.iter_custom(|iters| {
                     let mut total = Duration::ZERO;
