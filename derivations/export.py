@@ -76,6 +76,12 @@ def model_json(model):
         nx, nu = model.constants["NX"], model.constants["NU"]
         for point in points:
             point.update(sample_tangents(trng, nx, nu))
+        # costate_tangent reads the Hessian nonzeros of its point: the fixtures give it
+        # those of the same point, so that it must reproduce costate_jvp's fixture.
+        hessian = next(k for k in model.kernels if k.name == "hessian")
+        fn = hessian.function()
+        for point in points:
+            point["hzz"] = evaluate(fn, hessian, point)[0]
     lines = [
         "{",
         f'  "schema": "{SCHEMA}",',

@@ -93,6 +93,61 @@ fn check_tangents<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, con
         "{name} costate_jvp H_u at point {k}: {dhu:?} vs {fd_hu:?}"
     );
 
+    // The stored-Hessian form of the same tangent, from the point's own Hessian: equal to
+    // rounding (two tapes of the same derivative).
+    let mut hzz = vec![0.0; M::NH];
+    M::hessian(x, u, lmd, p, &mut hzz);
+    let (mut thx, mut thu) = ([0.0; NX], [0.0; NU]);
+    M::costate_tangent(x, u, p, &hzz, &dx, &du, &dlmd, &mut thx, &mut thu);
+    for (stored, direct, what) in [(&thx[..], &dhx[..], "H_x"), (&thu[..], &dhu[..], "H_u")] {
+        assert!(
+            relative_error(stored, direct, 1.0) < 1e-13,
+            "{name} costate_tangent {what} differs from costate_jvp at point {k}"
+        );
+    }
+    // And hessian is the Hessian: its lower triangle against central differences of H_x
+    // and H_u along each coordinate of z = (x, u), read back through costate_tangent on the
+    // unit vectors (with dlmd = 0 it is H_zz times the direction).
+    for j in 0..NX + NU {
+        let (mut ex, mut eu) = ([0.0; NX], [0.0; NU]);
+        if j < NX {
+            ex[j] = 1.0;
+        } else {
+            eu[j - NX] = 1.0;
+        }
+        let (mut col_x, mut col_u) = ([0.0; NX], [0.0; NU]);
+        M::costate_tangent(x, u, p, &hzz, &ex, &eu, &[0.0; NX], &mut col_x, &mut col_u);
+        let fd_x = directional_fd(H, |s| {
+            let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
+            M::costate(
+                &along(x, &ex, s),
+                &along(u, &eu, s),
+                lmd,
+                p,
+                &mut hx,
+                &mut hu,
+            );
+            hx
+        });
+        let fd_u = directional_fd(H, |s| {
+            let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
+            M::costate(
+                &along(x, &ex, s),
+                &along(u, &eu, s),
+                lmd,
+                p,
+                &mut hx,
+                &mut hu,
+            );
+            hu
+        });
+        assert!(
+            relative_error(&col_x, &fd_x, 1.0) < FD_TOLERANCE
+                && relative_error(&col_u, &fd_u, 1.0) < FD_TOLERANCE,
+            "{name} hessian column {j} at point {k}"
+        );
+    }
+
     let mut dphix = [0.0; NX];
     M::phix_jvp(x, p, &dx, &mut dphix);
     let fd = directional_fd(H, |s| {

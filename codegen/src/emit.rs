@@ -355,11 +355,12 @@ fn arg_doc(name: &str, rows: usize, cols: usize, text: &str, unused: bool) -> St
 }
 
 /// Kernels emitted `#[inline(always)]` (every other one is `#[inline]`): the tangent
-/// kernels of an "ocp" model's exact Jacobian products. LLVM's inlining threshold leaves
+/// kernels of an "ocp" model's exact Jacobian products (`costate_tangent` for the same
+/// reason as `costate_jvp`). LLVM's inlining threshold leaves
 /// them out of line (`costate_jvp` has 484 operations on the visual-servo model), and each
 /// tangent sweep then pays a call per stage with its arguments passed through memory:
 /// inlined, an exact update was 8 % faster at target-cpu=native (BENCHMARKS.md).
-pub const ALWAYS_INLINE: [&str; 2] = ["f_jvp", "costate_jvp"];
+pub const ALWAYS_INLINE: [&str; 3] = ["f_jvp", "costate_jvp", "costate_tangent"];
 
 fn inline_attr(name: &str) -> TokenStream {
     if ALWAYS_INLINE.contains(&name) {
@@ -465,8 +466,13 @@ pub fn type_name(model: &str) -> String {
 }
 
 /// The kernels an "ocp" model must export, with the lengths the `OcpModel` impl expects,
-/// in terms of (NX, NU, NP); `1` is a scalar.
-fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>, Vec<usize>); 12] {
+/// in terms of (NX, NU, NP) and the number NH of stored Hessian nonzeros; `1` is a scalar.
+fn ocp_signatures(
+    nx: usize,
+    nu: usize,
+    np: usize,
+    nh: usize,
+) -> [(&'static str, Vec<usize>, Vec<usize>); 14] {
     [
         ("f", vec![nx, nu, np], vec![nx]),
         ("l", vec![nx, nu, np], vec![1]),
@@ -484,6 +490,12 @@ fn ocp_signatures(nx: usize, nu: usize, np: usize) -> [(&'static str, Vec<usize>
             vec![nx, nu],
         ),
         ("phix_jvp", vec![nx, np, nx], vec![nx]),
+        ("hessian", vec![nx, nu, nx, np], vec![nh]),
+        (
+            "costate_tangent",
+            vec![nx, nu, np, nh, nx, nu, nx],
+            vec![nx, nu],
+        ),
     ]
 }
 
@@ -506,7 +518,14 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         ));
     }
     let (nx, nu, np) = (f.inputs[0].len(), f.inputs[1].len(), f.inputs[2].len());
-    for (name, ins, outs) in ocp_signatures(nx, nu, np) {
+    // The number of stored Hessian nonzeros is the model's: `hessian` says it.
+    let nh = export
+        .function("hessian")
+        .ok_or_else(|| missing("hessian"))?
+        .outputs
+        .first()
+        .map_or(0, |a| a.len());
+    for (name, ins, outs) in ocp_signatures(nx, nu, np, nh) {
         let func = export.function(name).ok_or_else(|| missing(name))?;
         let got_in: Vec<usize> = func.inputs.iter().map(|a| a.len()).collect();
         let got_out: Vec<usize> = func.outputs.iter().map(|a| a.len()).collect();
@@ -597,6 +616,8 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         names_doc("parameters"),
     );
     let (f_jvp_inline, costate_jvp_inline) = (inline_attr("f_jvp"), inline_attr("costate_jvp"));
+    let costate_tangent_inline = inline_attr("costate_tangent");
+    let nh_lit = len_lit(nh);
     Ok(quote! {
         #[doc = #doc_x]
         pub const STATE_NAMES: [&str; NX] = [#(#state_names),*];
@@ -669,6 +690,21 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
             #[inline]
             fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
                 self::phix_jvp(x, p, dx, dphix)
+            }
+            const NH: usize = #nh_lit;
+            #[inline]
+            fn hessian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hzz: &mut [f64]) {
+                let hzz: &mut [f64; #nh_lit] = hzz.try_into().expect("hessian: NH values");
+                self::hessian(x, u, lmd, p, hzz)
+            }
+            #costate_tangent_inline
+            fn costate_tangent(
+                x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], hzz: &[f64],
+                dx: &[f64; NX], du: &[f64; NU], dlmd: &[f64; NX],
+                dhx: &mut [f64; NX], dhu: &mut [f64; NU],
+            ) {
+                let hzz: &[f64; #nh_lit] = hzz.try_into().expect("costate_tangent: NH values");
+                self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu)
             }
             #check_state
         }

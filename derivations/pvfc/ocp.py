@@ -13,6 +13,13 @@ equation, for the linearised forward sweep), `costate_jvp` (of H_x and H_u toget
 the linearised backward sweep) and `phix_jvp` (F_xx times a direction, the linearised
 terminal costate). A tangent sweep through them is the exact product F_U W of the
 single-shooting residual, with no step to choose.
+
+GMRES takes `kmax` products at one linearisation point, so the second derivatives of H,
+which `costate_jvp` recomputes at every call, are also exported once: `hessian` gives the
+nonzeros of the lower triangle of H_zz, z = (x, u), and `costate_tangent` is the same
+tangent as `costate_jvp` from those stored values (the f_x^T dlmd part, bilinear in the
+inputs, is still formed from x and u): on the visual-servo model 182 against 288
+operations per product once multiply-adds are fused.
 """
 
 import casadi as ca
@@ -41,6 +48,15 @@ def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
     df = ca.jtimes(f, ca.vertcat(x, u), ca.vertcat(dx, du))
     dhxu = ca.jtimes(ca.vertcat(hx, hu), ca.vertcat(x, u, lmd), ca.vertcat(dx, du, dlmd))
     dphix = ca.jtimes(phix, x, dx)
+
+    # The stored-Hessian form of the costate tangent: the lower triangle of H_zz as values
+    # (its sparsity is fixed by the model), the full symmetric matrix rebuilt from them.
+    z = ca.vertcat(x, u)
+    h_zz = ca.tril(ca.hessian(hamiltonian, z)[0])
+    hzz = ca.SX.sym("hzz", h_zz.nnz())
+    stored = ca.SX(h_zz.sparsity(), hzz)
+    stored = stored + ca.tril(stored, False).T
+    dhxu_stored = ca.mtimes(stored, ca.vertcat(dx, du)) + ca.jtimes(ca.vertcat(hx, hu), lmd, dlmd)
 
     ax = Arg("x", x, x_doc)
     au = Arg("u", u, u_doc)
@@ -91,6 +107,23 @@ def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
             [
                 Arg("dhx", dhxu[:nx], "directional derivative of H_x"),
                 Arg("dhu", dhxu[nx:], "directional derivative of H_u"),
+            ],
+        ),
+        Kernel(
+            "hessian",
+            "Nonzeros of the lower triangle of the Hessian H_zz of H with respect to z = (x, u), "
+            "column by column (the values costate_tangent reads).",
+            [ax, au, al, ap],
+            [Arg("hzz", ca.vertcat(*h_zz.nonzeros()), "nonzeros of tril(H_zz)")],
+        ),
+        Kernel(
+            "costate_tangent",
+            "costate_jvp from the stored Hessian nonzeros hzz of the same point: dhx, dhu = H_zz (dx, du) "
+            "+ (f_x^T dlmd, f_u^T dlmd).",
+            [ax, au, ap, Arg("hzz", hzz, "nonzeros of tril(H_zz) from hessian"), adx, adu, adl],
+            [
+                Arg("dhx", dhxu_stored[:nx], "directional derivative of H_x"),
+                Arg("dhu", dhxu_stored[nx:], "directional derivative of H_u"),
             ],
         ),
         Kernel(

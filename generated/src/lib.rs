@@ -99,6 +99,36 @@ pub trait OcpModel<const NX: usize, const NU: usize, const NP: usize> {
     );
     /// Tangent of the terminal costate along `dx`: `dphix = F_xx(x, p) dx`.
     fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]);
+    /// Number of values [`hessian`](Self::hessian) stores: the nonzeros of the lower
+    /// triangle of `H_zz`, `z = (x, u)` (its sparsity is the model's).
+    const NH: usize;
+    /// The nonzeros of the lower triangle of `H_zz(x, u, lmd, p)`, `z = (x, u)`, into `hzz`
+    /// ([`NH`](Self::NH) values): what [`costate_tangent`](Self::costate_tangent) reads, so
+    /// that the second derivatives of a linearisation point used for many products are
+    /// computed once.
+    ///
+    /// # Panics
+    ///
+    /// If `hzz` does not hold `NH` values.
+    fn hessian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hzz: &mut [f64]);
+    /// [`costate_jvp`](Self::costate_jvp) at the point whose [`hessian`](Self::hessian) is
+    /// `hzz`: `dhx, dhu = H_zz (dx, du) + (f_x^T dlmd, f_u^T dlmd)`.
+    ///
+    /// # Panics
+    ///
+    /// If `hzz` does not hold `NH` values.
+    #[allow(clippy::too_many_arguments)]
+    fn costate_tangent(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        hzz: &[f64],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    );
 
     /// `H_x(x, u, lmd, p)`, from [`costate`](Self::costate).
     fn hx(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hx: &mut [f64; NX]) {

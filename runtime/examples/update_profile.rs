@@ -29,7 +29,7 @@ static P_SIM: LazyLock<[f64; NP]> =
     LazyLock::new(|| pvfc_tests::paper_weights("paper-simulation").to_array());
 
 thread_local! {
-    static CALLS: [Cell<u64>; 12] = Default::default();
+    static CALLS: [Cell<u64>; 14] = Default::default();
 }
 
 fn count(kernel: usize) {
@@ -37,7 +37,7 @@ fn count(kernel: usize) {
 }
 
 /// Names in the order of the counters; they match the kernel table's names.
-const NAMES: [&str; 12] = [
+const NAMES: [&str; 14] = [
     "f",
     "l",
     "terminal",
@@ -50,6 +50,8 @@ const NAMES: [&str; 12] = [
     "f_jvp",
     "costate_jvp",
     "phix_jvp",
+    "hessian",
+    "costate_tangent",
 ];
 
 /// The visual-servo model with every kernel call counted.
@@ -142,6 +144,26 @@ impl OcpModel<NX, NU, NP> for Counting {
     fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
         count(11);
         VisualServo::phix_jvp(x, p, dx, dphix)
+    }
+    const NH: usize = <VisualServo as OcpModel<NX, NU, NP>>::NH;
+    fn hessian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hzz: &mut [f64]) {
+        count(12);
+        VisualServo::hessian(x, u, lmd, p, hzz)
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn costate_tangent(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        hzz: &[f64],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        count(13);
+        VisualServo::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu)
     }
 }
 
