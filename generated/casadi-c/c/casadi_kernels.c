@@ -66,6 +66,12 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f40 CASADI_PREFIX(f40)
 #define casadi_f41 CASADI_PREFIX(f41)
+#define casadi_f42 CASADI_PREFIX(f42)
+#define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
+#define casadi_f45 CASADI_PREFIX(f45)
+#define casadi_f46 CASADI_PREFIX(f46)
+#define casadi_f47 CASADI_PREFIX(f47)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -76,6 +82,7 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -116,15 +123,16 @@ static const casadi_int casadi_s0[3] = {14, 1, 1};
 static const casadi_int casadi_s1[3] = {12, 1, 1};
 static const casadi_int casadi_s2[3] = {17, 1, 1};
 static const casadi_int casadi_s3[3] = {1, 1, 1};
-static const casadi_int casadi_s4[3] = {18, 1, 1};
-static const casadi_int casadi_s5[3] = {2, 1, 1};
-static const casadi_int casadi_s6[3] = {5, 1, 1};
-static const casadi_int casadi_s7[3] = {3, 3, 1};
+static const casadi_int casadi_s4[3] = {74, 1, 1};
+static const casadi_int casadi_s5[3] = {18, 1, 1};
+static const casadi_int casadi_s6[3] = {2, 1, 1};
+static const casadi_int casadi_s7[3] = {5, 1, 1};
 static const casadi_int casadi_s8[3] = {3, 1, 1};
-static const casadi_int casadi_s9[3] = {3, 4, 1};
-static const casadi_int casadi_s10[3] = {8, 1, 1};
-static const casadi_int casadi_s11[3] = {8, 6, 1};
-static const casadi_int casadi_s12[3] = {4, 1, 1};
+static const casadi_int casadi_s9[3] = {3, 3, 1};
+static const casadi_int casadi_s10[3] = {3, 4, 1};
+static const casadi_int casadi_s11[3] = {8, 1, 1};
+static const casadi_int casadi_s12[3] = {8, 6, 1};
+static const casadi_int casadi_s13[3] = {4, 1, 1};
 
 /* visual_servo_f:(x[14],u[12],p[17])->(dx[14]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -3628,8 +3636,1062 @@ CASADI_SYMBOL_EXPORT int visual_servo_costate_jvp_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* visual_servo_phix_jvp:(x[14],p[17],dx[14])->(dphix[14]) */
+/* visual_servo_hessian:(x[14],u[12],lmd[14],p[17])->(hzz[74]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[3]? arg[3][0] : 0;
+  a00=(2.*a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[2]? arg[2][2] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[2]? arg[2][1] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  if (res[0]!=0) res[0][3]=a00;
+  a01=(-a01);
+  if (res[0]!=0) res[0][4]=a01;
+  a01=arg[2]? arg[2][0] : 0;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a02;
+  a01=(-a01);
+  if (res[0]!=0) res[0][8]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a01);
+  a00=arg[0]? arg[0][5] : 0;
+  a03=casadi_sq(a00);
+  a04=(a02+a03);
+  a05=arg[0]? arg[0][6] : 0;
+  a06=casadi_sq(a05);
+  a04=(a04+a06);
+  a04=(2.*a04);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08+a02);
+  a08=(a08+a03);
+  a08=(a08+a06);
+  a04=(a04/a08);
+  a04=(a04/a08);
+  a06=arg[3]? arg[3][1] : 0;
+  a03=(a04*a06);
+  a03=(2.*a03);
+  a07=(2.*a07);
+  a02=(a04*a07);
+  a02=(a02/a08);
+  a09=(a04/a08);
+  a10=(a09*a07);
+  a02=(a02+a10);
+  a02=(a06*a02);
+  a02=(a07*a02);
+  a02=(a03-a02);
+  a02=(-a02);
+  if (res[0]!=0) res[0][9]=a02;
+  a02=4.;
+  a10=(a02*a01);
+  a10=(a10/a08);
+  a01=(2.*a01);
+  a11=(a04*a01);
+  a10=(a10-a11);
+  a10=(a10/a08);
+  a11=(a09*a01);
+  a10=(a10-a11);
+  a10=(a06*a10);
+  a11=(a07*a10);
+  a11=(-a11);
+  if (res[0]!=0) res[0][10]=a11;
+  a11=(a02*a00);
+  a11=(a11/a08);
+  a00=(2.*a00);
+  a12=(a04*a00);
+  a11=(a11-a12);
+  a11=(a11/a08);
+  a12=(a09*a00);
+  a11=(a11-a12);
+  a11=(a06*a11);
+  a12=(a07*a11);
+  a12=(-a12);
+  if (res[0]!=0) res[0][11]=a12;
+  a12=(a02*a05);
+  a12=(a12/a08);
+  a05=(2.*a05);
+  a04=(a04*a05);
+  a12=(a12-a04);
+  a12=(a12/a08);
+  a09=(a09*a05);
+  a12=(a12-a09);
+  a12=(a06*a12);
+  a07=(a07*a12);
+  a07=(-a07);
+  if (res[0]!=0) res[0][12]=a07;
+  a07=-5.0000000000000000e-01;
+  a09=arg[2]? arg[2][4] : 0;
+  a09=(a07*a09);
+  if (res[0]!=0) res[0][13]=a09;
+  a04=arg[2]? arg[2][5] : 0;
+  a04=(a07*a04);
+  if (res[0]!=0) res[0][14]=a04;
+  a13=arg[2]? arg[2][6] : 0;
+  a13=(a07*a13);
+  if (res[0]!=0) res[0][15]=a13;
+  a06=(a06/a08);
+  a14=(a02*a06);
+  a06=(a06/a08);
+  a08=(a06*a01);
+  a08=(-a08);
+  a08=(2.*a08);
+  a08=(a01*a08);
+  a08=(a14+a08);
+  a10=(a01*a10);
+  a10=(a03+a10);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][16]=a08;
+  a08=(a06*a00);
+  a08=(-a08);
+  a08=(2.*a08);
+  a10=(a01*a08);
+  a15=(a01*a11);
+  a10=(a10-a15);
+  if (res[0]!=0) res[0][17]=a10;
+  a06=(a06*a05);
+  a06=(-a06);
+  a06=(2.*a06);
+  a10=(a01*a06);
+  a01=(a01*a12);
+  a10=(a10-a01);
+  if (res[0]!=0) res[0][18]=a10;
+  a10=arg[2]? arg[2][3] : 0;
+  a10=(a07*a10);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  a01=(-a13);
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a04;
+  a08=(a00*a08);
+  a08=(a14+a08);
+  a11=(a00*a11);
+  a11=(a03+a11);
+  a08=(a08-a11);
+  if (res[0]!=0) res[0][22]=a08;
+  a08=(a00*a06);
+  a00=(a00*a12);
+  a08=(a08-a00);
+  if (res[0]!=0) res[0][23]=a08;
+  if (res[0]!=0) res[0][24]=a13;
+  if (res[0]!=0) res[0][25]=a10;
+  a13=(-a09);
+  if (res[0]!=0) res[0][26]=a13;
+  a06=(a05*a06);
+  a14=(a14+a06);
+  a05=(a05*a12);
+  a03=(a03+a05);
+  a14=(a14-a03);
+  if (res[0]!=0) res[0][27]=a14;
+  a04=(-a04);
+  if (res[0]!=0) res[0][28]=a04;
+  if (res[0]!=0) res[0][29]=a09;
+  if (res[0]!=0) res[0][30]=a10;
+  a10=arg[3]? arg[3][2] : 0;
+  a10=(2.*a10);
+  if (res[0]!=0) res[0][31]=a10;
+  a09=arg[2]? arg[2][9] : 0;
+  if (res[0]!=0) res[0][32]=a09;
+  a04=arg[2]? arg[2][8] : 0;
+  a14=(-a04);
+  if (res[0]!=0) res[0][33]=a14;
+  if (res[0]!=0) res[0][34]=a10;
+  a09=(-a09);
+  if (res[0]!=0) res[0][35]=a09;
+  a09=arg[2]? arg[2][7] : 0;
+  if (res[0]!=0) res[0][36]=a09;
+  if (res[0]!=0) res[0][37]=a10;
+  if (res[0]!=0) res[0][38]=a04;
+  a09=(-a09);
+  if (res[0]!=0) res[0][39]=a09;
+  a09=arg[0]? arg[0][11] : 0;
+  a04=casadi_sq(a09);
+  a10=arg[0]? arg[0][12] : 0;
+  a14=casadi_sq(a10);
+  a03=(a04+a14);
+  a05=arg[0]? arg[0][13] : 0;
+  a12=casadi_sq(a05);
+  a03=(a03+a12);
+  a03=(2.*a03);
+  a06=arg[0]? arg[0][10] : 0;
+  a13=casadi_sq(a06);
+  a13=(a13+a04);
+  a13=(a13+a14);
+  a13=(a13+a12);
+  a03=(a03/a13);
+  a03=(a03/a13);
+  a12=arg[3]? arg[3][3] : 0;
+  a14=(a03*a12);
+  a14=(2.*a14);
+  a06=(2.*a06);
+  a04=(a03*a06);
+  a04=(a04/a13);
+  a08=(a03/a13);
+  a00=(a08*a06);
+  a04=(a04+a00);
+  a04=(a12*a04);
+  a04=(a06*a04);
+  a04=(a14-a04);
+  a04=(-a04);
+  if (res[0]!=0) res[0][40]=a04;
+  a04=(a02*a09);
+  a04=(a04/a13);
+  a09=(2.*a09);
+  a00=(a03*a09);
+  a04=(a04-a00);
+  a04=(a04/a13);
+  a00=(a08*a09);
+  a04=(a04-a00);
+  a04=(a12*a04);
+  a00=(a06*a04);
+  a00=(-a00);
+  if (res[0]!=0) res[0][41]=a00;
+  a00=(a02*a10);
+  a00=(a00/a13);
+  a10=(2.*a10);
+  a11=(a03*a10);
+  a00=(a00-a11);
+  a00=(a00/a13);
+  a11=(a08*a10);
+  a00=(a00-a11);
+  a00=(a12*a00);
+  a11=(a06*a00);
+  a11=(-a11);
+  if (res[0]!=0) res[0][42]=a11;
+  a11=(a02*a05);
+  a11=(a11/a13);
+  a05=(2.*a05);
+  a03=(a03*a05);
+  a11=(a11-a03);
+  a11=(a11/a13);
+  a08=(a08*a05);
+  a11=(a11-a08);
+  a11=(a12*a11);
+  a06=(a06*a11);
+  a06=(-a06);
+  if (res[0]!=0) res[0][43]=a06;
+  a06=arg[2]? arg[2][11] : 0;
+  a06=(a07*a06);
+  if (res[0]!=0) res[0][44]=a06;
+  a08=arg[2]? arg[2][12] : 0;
+  a08=(a07*a08);
+  if (res[0]!=0) res[0][45]=a08;
+  a03=arg[2]? arg[2][13] : 0;
+  a03=(a07*a03);
+  if (res[0]!=0) res[0][46]=a03;
+  a12=(a12/a13);
+  a02=(a02*a12);
+  a12=(a12/a13);
+  a13=(a12*a09);
+  a13=(-a13);
+  a13=(2.*a13);
+  a13=(a09*a13);
+  a13=(a02+a13);
+  a04=(a09*a04);
+  a04=(a14+a04);
+  a13=(a13-a04);
+  if (res[0]!=0) res[0][47]=a13;
+  a13=(a12*a10);
+  a13=(-a13);
+  a13=(2.*a13);
+  a04=(a09*a13);
+  a01=(a09*a00);
+  a04=(a04-a01);
+  if (res[0]!=0) res[0][48]=a04;
+  a12=(a12*a05);
+  a12=(-a12);
+  a12=(2.*a12);
+  a04=(a09*a12);
+  a09=(a09*a11);
+  a04=(a04-a09);
+  if (res[0]!=0) res[0][49]=a04;
+  a04=arg[2]? arg[2][10] : 0;
+  a07=(a07*a04);
+  a07=(-a07);
+  if (res[0]!=0) res[0][50]=a07;
+  a04=(-a03);
+  if (res[0]!=0) res[0][51]=a04;
+  if (res[0]!=0) res[0][52]=a08;
+  a13=(a10*a13);
+  a13=(a02+a13);
+  a00=(a10*a00);
+  a00=(a14+a00);
+  a13=(a13-a00);
+  if (res[0]!=0) res[0][53]=a13;
+  a13=(a10*a12);
+  a10=(a10*a11);
+  a13=(a13-a10);
+  if (res[0]!=0) res[0][54]=a13;
+  if (res[0]!=0) res[0][55]=a03;
+  if (res[0]!=0) res[0][56]=a07;
+  a03=(-a06);
+  if (res[0]!=0) res[0][57]=a03;
+  a12=(a05*a12);
+  a02=(a02+a12);
+  a05=(a05*a11);
+  a14=(a14+a05);
+  a02=(a02-a14);
+  if (res[0]!=0) res[0][58]=a02;
+  a08=(-a08);
+  if (res[0]!=0) res[0][59]=a08;
+  if (res[0]!=0) res[0][60]=a06;
+  if (res[0]!=0) res[0][61]=a07;
+  a07=arg[3]? arg[3][4] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][62]=a07;
+  a07=arg[3]? arg[3][5] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][63]=a07;
+  a07=arg[3]? arg[3][6] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][64]=a07;
+  a07=arg[3]? arg[3][7] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][65]=a07;
+  a07=arg[3]? arg[3][8] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][66]=a07;
+  a07=arg[3]? arg[3][9] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][67]=a07;
+  a07=arg[3]? arg[3][10] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][68]=a07;
+  a07=arg[3]? arg[3][11] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][69]=a07;
+  a07=arg[3]? arg[3][12] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][70]=a07;
+  a07=arg[3]? arg[3][13] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][71]=a07;
+  a07=arg[3]? arg[3][14] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][72]=a07;
+  a07=arg[3]? arg[3][15] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][73]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_hessian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_hessian_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_hessian_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_hessian_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_hessian_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_hessian_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_hessian_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_hessian_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_hessian_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_hessian_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hzz";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_hessian_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_hessian_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_hessian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_hessian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_costate_tangent:(x[14],u[12],p[17],hzz[74],dx[14],du[12],dlmd[14])->(dhx[14],dhu[12]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[4]? arg[4][0] : 0;
+  a00=(a00*a01);
+  a02=arg[3]? arg[3][1] : 0;
+  a03=arg[5]? arg[5][4] : 0;
+  a04=(a02*a03);
+  a00=(a00+a04);
+  a04=arg[3]? arg[3][2] : 0;
+  a05=arg[5]? arg[5][5] : 0;
+  a06=(a04*a05);
+  a00=(a00+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[6]? arg[6][2] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[6]? arg[6][1] : 0;
+  a11=(a09*a10);
+  a08=(a08-a11);
+  a00=(a00+a08);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[3]? arg[3][3] : 0;
+  a08=arg[4]? arg[4][1] : 0;
+  a00=(a00*a08);
+  a11=arg[3]? arg[3][4] : 0;
+  a12=arg[5]? arg[5][3] : 0;
+  a13=(a11*a12);
+  a00=(a00+a13);
+  a13=arg[3]? arg[3][5] : 0;
+  a14=(a13*a05);
+  a00=(a00+a14);
+  a14=arg[6]? arg[6][0] : 0;
+  a15=(a09*a14);
+  a16=arg[1]? arg[1][3] : 0;
+  a17=(a16*a07);
+  a15=(a15-a17);
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[3]? arg[3][6] : 0;
+  a15=arg[4]? arg[4][2] : 0;
+  a00=(a00*a15);
+  a17=arg[3]? arg[3][7] : 0;
+  a18=(a17*a12);
+  a00=(a00+a18);
+  a18=arg[3]? arg[3][8] : 0;
+  a19=(a18*a03);
+  a00=(a00+a19);
+  a19=(a16*a10);
+  a20=(a06*a14);
+  a19=(a19-a20);
+  a00=(a00+a19);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[3]? arg[3][9] : 0;
+  a19=arg[4]? arg[4][3] : 0;
+  a00=(a00*a19);
+  a20=arg[3]? arg[3][10] : 0;
+  a21=arg[4]? arg[4][4] : 0;
+  a22=(a20*a21);
+  a00=(a00+a22);
+  a22=arg[3]? arg[3][11] : 0;
+  a23=arg[4]? arg[4][5] : 0;
+  a24=(a22*a23);
+  a00=(a00+a24);
+  a24=arg[3]? arg[3][12] : 0;
+  a25=arg[4]? arg[4][6] : 0;
+  a26=(a24*a25);
+  a00=(a00+a26);
+  a26=arg[3]? arg[3][13] : 0;
+  a27=(a26*a12);
+  a00=(a00+a27);
+  a27=arg[3]? arg[3][14] : 0;
+  a28=(a27*a03);
+  a00=(a00+a28);
+  a28=arg[3]? arg[3][15] : 0;
+  a29=(a28*a05);
+  a00=(a00+a29);
+  a29=-5.0000000000000000e-01;
+  a30=arg[6]? arg[6][6] : 0;
+  a30=(a29*a30);
+  a31=(a09*a30);
+  a32=arg[6]? arg[6][5] : 0;
+  a32=(a29*a32);
+  a33=(a06*a32);
+  a31=(a31+a33);
+  a33=arg[6]? arg[6][4] : 0;
+  a33=(a29*a33);
+  a34=(a16*a33);
+  a31=(a31+a34);
+  a00=(a00+a31);
+  if (res[0]!=0) res[0][3]=a00;
+  a20=(a20*a19);
+  a00=arg[3]? arg[3][16] : 0;
+  a00=(a00*a21);
+  a20=(a20+a00);
+  a00=arg[3]? arg[3][17] : 0;
+  a31=(a00*a23);
+  a20=(a20+a31);
+  a31=arg[3]? arg[3][18] : 0;
+  a34=(a31*a25);
+  a20=(a20+a34);
+  a34=arg[3]? arg[3][19] : 0;
+  a35=(a34*a12);
+  a20=(a20+a35);
+  a35=arg[3]? arg[3][20] : 0;
+  a36=(a35*a03);
+  a20=(a20+a36);
+  a36=arg[3]? arg[3][21] : 0;
+  a37=(a36*a05);
+  a20=(a20+a37);
+  a37=(a09*a32);
+  a38=(a06*a30);
+  a37=(a37-a38);
+  a38=arg[6]? arg[6][3] : 0;
+  a38=(a29*a38);
+  a39=(a16*a38);
+  a37=(a37-a39);
+  a20=(a20+a37);
+  if (res[0]!=0) res[0][4]=a20;
+  a22=(a22*a19);
+  a00=(a00*a21);
+  a22=(a22+a00);
+  a00=arg[3]? arg[3][22] : 0;
+  a00=(a00*a23);
+  a22=(a22+a00);
+  a00=arg[3]? arg[3][23] : 0;
+  a20=(a00*a25);
+  a22=(a22+a20);
+  a20=arg[3]? arg[3][24] : 0;
+  a37=(a20*a12);
+  a22=(a22+a37);
+  a37=arg[3]? arg[3][25] : 0;
+  a39=(a37*a03);
+  a22=(a22+a39);
+  a39=arg[3]? arg[3][26] : 0;
+  a40=(a39*a05);
+  a22=(a22+a40);
+  a40=(a16*a30);
+  a41=(a09*a33);
+  a40=(a40-a41);
+  a41=(a06*a38);
+  a40=(a40-a41);
+  a22=(a22+a40);
+  if (res[0]!=0) res[0][5]=a22;
+  a24=(a24*a19);
+  a31=(a31*a21);
+  a24=(a24+a31);
+  a00=(a00*a23);
+  a24=(a24+a00);
+  a00=arg[3]? arg[3][27] : 0;
+  a00=(a00*a25);
+  a24=(a24+a00);
+  a00=arg[3]? arg[3][28] : 0;
+  a31=(a00*a12);
+  a24=(a24+a31);
+  a31=arg[3]? arg[3][29] : 0;
+  a22=(a31*a03);
+  a24=(a24+a22);
+  a22=arg[3]? arg[3][30] : 0;
+  a40=(a22*a05);
+  a24=(a24+a40);
+  a06=(a06*a33);
+  a16=(a16*a32);
+  a06=(a06-a16);
+  a09=(a09*a38);
+  a06=(a06-a09);
+  a24=(a24+a06);
+  if (res[0]!=0) res[0][6]=a24;
+  a24=arg[3]? arg[3][31] : 0;
+  a06=arg[4]? arg[4][7] : 0;
+  a24=(a24*a06);
+  a09=arg[3]? arg[3][32] : 0;
+  a16=arg[5]? arg[5][10] : 0;
+  a40=(a09*a16);
+  a24=(a24+a40);
+  a40=arg[3]? arg[3][33] : 0;
+  a41=arg[5]? arg[5][11] : 0;
+  a42=(a40*a41);
+  a24=(a24+a42);
+  a42=arg[1]? arg[1][10] : 0;
+  a43=arg[6]? arg[6][9] : 0;
+  a44=(a42*a43);
+  a45=arg[1]? arg[1][11] : 0;
+  a46=arg[6]? arg[6][8] : 0;
+  a47=(a45*a46);
+  a44=(a44-a47);
+  a24=(a24+a44);
+  if (res[0]!=0) res[0][7]=a24;
+  a24=arg[3]? arg[3][34] : 0;
+  a44=arg[4]? arg[4][8] : 0;
+  a24=(a24*a44);
+  a47=arg[3]? arg[3][35] : 0;
+  a48=arg[5]? arg[5][9] : 0;
+  a49=(a47*a48);
+  a24=(a24+a49);
+  a49=arg[3]? arg[3][36] : 0;
+  a50=(a49*a41);
+  a24=(a24+a50);
+  a50=arg[6]? arg[6][7] : 0;
+  a51=(a45*a50);
+  a52=arg[1]? arg[1][9] : 0;
+  a53=(a52*a43);
+  a51=(a51-a53);
+  a24=(a24+a51);
+  if (res[0]!=0) res[0][8]=a24;
+  a24=arg[3]? arg[3][37] : 0;
+  a51=arg[4]? arg[4][9] : 0;
+  a24=(a24*a51);
+  a53=arg[3]? arg[3][38] : 0;
+  a54=(a53*a48);
+  a24=(a24+a54);
+  a54=arg[3]? arg[3][39] : 0;
+  a55=(a54*a16);
+  a24=(a24+a55);
+  a55=(a52*a46);
+  a56=(a42*a50);
+  a55=(a55-a56);
+  a24=(a24+a55);
+  if (res[0]!=0) res[0][9]=a24;
+  a24=arg[3]? arg[3][40] : 0;
+  a55=arg[4]? arg[4][10] : 0;
+  a24=(a24*a55);
+  a56=arg[3]? arg[3][41] : 0;
+  a57=arg[4]? arg[4][11] : 0;
+  a58=(a56*a57);
+  a24=(a24+a58);
+  a58=arg[3]? arg[3][42] : 0;
+  a59=arg[4]? arg[4][12] : 0;
+  a60=(a58*a59);
+  a24=(a24+a60);
+  a60=arg[3]? arg[3][43] : 0;
+  a61=arg[4]? arg[4][13] : 0;
+  a62=(a60*a61);
+  a24=(a24+a62);
+  a62=arg[3]? arg[3][44] : 0;
+  a63=(a62*a48);
+  a24=(a24+a63);
+  a63=arg[3]? arg[3][45] : 0;
+  a64=(a63*a16);
+  a24=(a24+a64);
+  a64=arg[3]? arg[3][46] : 0;
+  a65=(a64*a41);
+  a24=(a24+a65);
+  a65=arg[6]? arg[6][13] : 0;
+  a65=(a29*a65);
+  a66=(a45*a65);
+  a67=arg[6]? arg[6][12] : 0;
+  a67=(a29*a67);
+  a68=(a42*a67);
+  a66=(a66+a68);
+  a68=arg[6]? arg[6][11] : 0;
+  a68=(a29*a68);
+  a69=(a52*a68);
+  a66=(a66+a69);
+  a24=(a24+a66);
+  if (res[0]!=0) res[0][10]=a24;
+  a56=(a56*a55);
+  a24=arg[3]? arg[3][47] : 0;
+  a24=(a24*a57);
+  a56=(a56+a24);
+  a24=arg[3]? arg[3][48] : 0;
+  a66=(a24*a59);
+  a56=(a56+a66);
+  a66=arg[3]? arg[3][49] : 0;
+  a69=(a66*a61);
+  a56=(a56+a69);
+  a69=arg[3]? arg[3][50] : 0;
+  a70=(a69*a48);
+  a56=(a56+a70);
+  a70=arg[3]? arg[3][51] : 0;
+  a71=(a70*a16);
+  a56=(a56+a71);
+  a71=arg[3]? arg[3][52] : 0;
+  a72=(a71*a41);
+  a56=(a56+a72);
+  a72=(a45*a67);
+  a73=(a42*a65);
+  a72=(a72-a73);
+  a73=arg[6]? arg[6][10] : 0;
+  a29=(a29*a73);
+  a73=(a52*a29);
+  a72=(a72-a73);
+  a56=(a56+a72);
+  if (res[0]!=0) res[0][11]=a56;
+  a58=(a58*a55);
+  a24=(a24*a57);
+  a58=(a58+a24);
+  a24=arg[3]? arg[3][53] : 0;
+  a24=(a24*a59);
+  a58=(a58+a24);
+  a24=arg[3]? arg[3][54] : 0;
+  a56=(a24*a61);
+  a58=(a58+a56);
+  a56=arg[3]? arg[3][55] : 0;
+  a72=(a56*a48);
+  a58=(a58+a72);
+  a72=arg[3]? arg[3][56] : 0;
+  a73=(a72*a16);
+  a58=(a58+a73);
+  a73=arg[3]? arg[3][57] : 0;
+  a74=(a73*a41);
+  a58=(a58+a74);
+  a74=(a52*a65);
+  a75=(a45*a68);
+  a74=(a74-a75);
+  a75=(a42*a29);
+  a74=(a74-a75);
+  a58=(a58+a74);
+  if (res[0]!=0) res[0][12]=a58;
+  a60=(a60*a55);
+  a66=(a66*a57);
+  a60=(a60+a66);
+  a24=(a24*a59);
+  a60=(a60+a24);
+  a24=arg[3]? arg[3][58] : 0;
+  a24=(a24*a61);
+  a60=(a60+a24);
+  a24=arg[3]? arg[3][59] : 0;
+  a66=(a24*a48);
+  a60=(a60+a66);
+  a66=arg[3]? arg[3][60] : 0;
+  a58=(a66*a16);
+  a60=(a60+a58);
+  a58=arg[3]? arg[3][61] : 0;
+  a74=(a58*a41);
+  a60=(a60+a74);
+  a42=(a42*a68);
+  a52=(a52*a67);
+  a42=(a42-a52);
+  a45=(a45*a29);
+  a42=(a42-a45);
+  a60=(a60+a42);
+  if (res[0]!=0) res[0][13]=a60;
+  a60=arg[3]? arg[3][62] : 0;
+  a42=arg[5]? arg[5][0] : 0;
+  a60=(a60*a42);
+  a60=(a60-a14);
+  if (res[1]!=0) res[1][0]=a60;
+  a60=arg[3]? arg[3][63] : 0;
+  a42=arg[5]? arg[5][1] : 0;
+  a60=(a60*a42);
+  a60=(a60-a10);
+  if (res[1]!=0) res[1][1]=a60;
+  a60=arg[3]? arg[3][64] : 0;
+  a42=arg[5]? arg[5][2] : 0;
+  a60=(a60*a42);
+  a60=(a60-a07);
+  if (res[1]!=0) res[1][2]=a60;
+  a11=(a11*a08);
+  a17=(a17*a15);
+  a11=(a11+a17);
+  a26=(a26*a19);
+  a11=(a11+a26);
+  a34=(a34*a21);
+  a11=(a11+a34);
+  a20=(a20*a23);
+  a11=(a11+a20);
+  a00=(a00*a25);
+  a11=(a11+a00);
+  a00=arg[3]? arg[3][65] : 0;
+  a00=(a00*a12);
+  a11=(a11+a00);
+  a00=arg[0]? arg[0][5] : 0;
+  a12=(a00*a30);
+  a20=arg[0]? arg[0][6] : 0;
+  a34=(a20*a32);
+  a12=(a12-a34);
+  a34=arg[0]? arg[0][3] : 0;
+  a26=(a34*a33);
+  a12=(a12+a26);
+  a26=arg[0]? arg[0][4] : 0;
+  a17=(a26*a38);
+  a12=(a12-a17);
+  a17=arg[0]? arg[0][1] : 0;
+  a60=(a17*a07);
+  a12=(a12-a60);
+  a60=arg[0]? arg[0][2] : 0;
+  a42=(a60*a10);
+  a12=(a12+a42);
+  a11=(a11+a12);
+  if (res[1]!=0) res[1][3]=a11;
+  a02=(a02*a01);
+  a18=(a18*a15);
+  a02=(a02+a18);
+  a27=(a27*a19);
+  a02=(a02+a27);
+  a35=(a35*a21);
+  a02=(a02+a35);
+  a37=(a37*a23);
+  a02=(a02+a37);
+  a31=(a31*a25);
+  a02=(a02+a31);
+  a31=arg[3]? arg[3][66] : 0;
+  a31=(a31*a03);
+  a02=(a02+a31);
+  a31=(a34*a32);
+  a03=(a26*a30);
+  a31=(a31-a03);
+  a03=(a20*a33);
+  a31=(a31+a03);
+  a03=(a00*a38);
+  a31=(a31-a03);
+  a03=arg[0]? arg[0][0] : 0;
+  a07=(a03*a07);
+  a31=(a31+a07);
+  a60=(a60*a14);
+  a31=(a31-a60);
+  a02=(a02+a31);
+  if (res[1]!=0) res[1][4]=a02;
+  a04=(a04*a01);
+  a13=(a13*a08);
+  a04=(a04+a13);
+  a28=(a28*a19);
+  a04=(a04+a28);
+  a36=(a36*a21);
+  a04=(a04+a36);
+  a39=(a39*a23);
+  a04=(a04+a39);
+  a22=(a22*a25);
+  a04=(a04+a22);
+  a22=arg[3]? arg[3][67] : 0;
+  a22=(a22*a05);
+  a04=(a04+a22);
+  a34=(a34*a30);
+  a26=(a26*a32);
+  a34=(a34+a26);
+  a00=(a00*a33);
+  a34=(a34-a00);
+  a20=(a20*a38);
+  a34=(a34-a20);
+  a03=(a03*a10);
+  a34=(a34-a03);
+  a17=(a17*a14);
+  a34=(a34+a17);
+  a04=(a04+a34);
+  if (res[1]!=0) res[1][5]=a04;
+  a04=arg[3]? arg[3][68] : 0;
+  a34=arg[5]? arg[5][6] : 0;
+  a04=(a04*a34);
+  a04=(a04-a50);
+  if (res[1]!=0) res[1][6]=a04;
+  a04=arg[3]? arg[3][69] : 0;
+  a34=arg[5]? arg[5][7] : 0;
+  a04=(a04*a34);
+  a04=(a04-a46);
+  if (res[1]!=0) res[1][7]=a04;
+  a04=arg[3]? arg[3][70] : 0;
+  a34=arg[5]? arg[5][8] : 0;
+  a04=(a04*a34);
+  a04=(a04-a43);
+  if (res[1]!=0) res[1][8]=a04;
+  a47=(a47*a44);
+  a53=(a53*a51);
+  a47=(a47+a53);
+  a62=(a62*a55);
+  a47=(a47+a62);
+  a69=(a69*a57);
+  a47=(a47+a69);
+  a56=(a56*a59);
+  a47=(a47+a56);
+  a24=(a24*a61);
+  a47=(a47+a24);
+  a24=arg[3]? arg[3][71] : 0;
+  a24=(a24*a48);
+  a47=(a47+a24);
+  a24=arg[0]? arg[0][12] : 0;
+  a48=(a24*a65);
+  a56=arg[0]? arg[0][13] : 0;
+  a69=(a56*a67);
+  a48=(a48-a69);
+  a69=arg[0]? arg[0][10] : 0;
+  a62=(a69*a68);
+  a48=(a48+a62);
+  a62=arg[0]? arg[0][11] : 0;
+  a53=(a62*a29);
+  a48=(a48-a53);
+  a53=arg[0]? arg[0][8] : 0;
+  a04=(a53*a43);
+  a48=(a48-a04);
+  a04=arg[0]? arg[0][9] : 0;
+  a34=(a04*a46);
+  a48=(a48+a34);
+  a47=(a47+a48);
+  if (res[1]!=0) res[1][9]=a47;
+  a09=(a09*a06);
+  a54=(a54*a51);
+  a09=(a09+a54);
+  a63=(a63*a55);
+  a09=(a09+a63);
+  a70=(a70*a57);
+  a09=(a09+a70);
+  a72=(a72*a59);
+  a09=(a09+a72);
+  a66=(a66*a61);
+  a09=(a09+a66);
+  a66=arg[3]? arg[3][72] : 0;
+  a66=(a66*a16);
+  a09=(a09+a66);
+  a66=(a69*a67);
+  a16=(a62*a65);
+  a66=(a66-a16);
+  a16=(a56*a68);
+  a66=(a66+a16);
+  a16=(a24*a29);
+  a66=(a66-a16);
+  a16=arg[0]? arg[0][7] : 0;
+  a43=(a16*a43);
+  a66=(a66+a43);
+  a04=(a04*a50);
+  a66=(a66-a04);
+  a09=(a09+a66);
+  if (res[1]!=0) res[1][10]=a09;
+  a40=(a40*a06);
+  a49=(a49*a44);
+  a40=(a40+a49);
+  a64=(a64*a55);
+  a40=(a40+a64);
+  a71=(a71*a57);
+  a40=(a40+a71);
+  a73=(a73*a59);
+  a40=(a40+a73);
+  a58=(a58*a61);
+  a40=(a40+a58);
+  a58=arg[3]? arg[3][73] : 0;
+  a58=(a58*a41);
+  a40=(a40+a58);
+  a69=(a69*a65);
+  a62=(a62*a67);
+  a69=(a69+a62);
+  a24=(a24*a68);
+  a69=(a69-a24);
+  a56=(a56*a29);
+  a69=(a69-a56);
+  a16=(a16*a46);
+  a69=(a69-a16);
+  a53=(a53*a50);
+  a69=(a69+a53);
+  a40=(a40+a69);
+  if (res[1]!=0) res[1][11]=a40;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_tangent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_tangent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_tangent_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_tangent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_costate_tangent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_costate_tangent_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_costate_tangent_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_costate_tangent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_costate_tangent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "hzz";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_costate_tangent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_costate_tangent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s4;
+    case 4: return casadi_s0;
+    case 5: return casadi_s1;
+    case 6: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_costate_tangent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_tangent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_costate_tangent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_phix_jvp:(x[14],p[17],dx[14])->(dphix[14]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=5.0000000000000000e-01;
@@ -3827,7 +4889,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp_checkout(void) {
@@ -3902,7 +4964,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_phix_jvp_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* visual_servo_error_vector:(x[14])->(e[12]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -3962,7 +5024,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_error_vector_checkout(void) {
@@ -4033,7 +5095,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_error_vector_work_bytes(casadi_int *sz_arg
 }
 
 /* visual_servo_depth_f:(x[14],u[12],p[18])->(dx[14]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[0]? arg[0][1] : 0;
   a01=arg[1]? arg[1][5] : 0;
@@ -4154,7 +5216,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_f_checkout(void) {
@@ -4200,7 +5262,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_f_sparsity_in(casadi_i
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
-    case 2: return casadi_s4;
+    case 2: return casadi_s5;
     default: return 0;
   }
 }
@@ -4229,7 +5291,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_f_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* visual_servo_depth_l:(x[14],u[12],p[18])->(l) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -4356,7 +5418,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_l_checkout(void) {
@@ -4402,7 +5464,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_l_sparsity_in(casadi_i
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
-    case 2: return casadi_s4;
+    case 2: return casadi_s5;
     default: return 0;
   }
 }
@@ -4431,7 +5493,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_l_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* visual_servo_depth_terminal:(x[14],p[18])->(terminal) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[1]? arg[1][16] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -4492,7 +5554,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_checkout(void) {
@@ -4536,7 +5598,7 @@ CASADI_SYMBOL_EXPORT const char* visual_servo_depth_terminal_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_terminal_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -4565,7 +5627,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_terminal_work_bytes(casadi_int *sz_a
 }
 
 /* visual_servo_depth_phix:(x[14],p[18])->(phix[14]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[0]? arg[0][0] : 0;
   a00=(2.*a00);
@@ -4674,7 +5736,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_checkout(void) {
@@ -4718,7 +5780,7 @@ CASADI_SYMBOL_EXPORT const char* visual_servo_depth_phix_name_out(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_phix_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -4747,7 +5809,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* visual_servo_depth_hamiltonian:(x[14],u[12],lmd[14],p[18])->(h) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30;
@@ -4991,7 +6053,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_checkout(void) {
@@ -5039,7 +6101,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hamiltonian_sparsity_i
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s0;
-    case 3: return casadi_s4;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -5068,7 +6130,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_hamiltonian_work_bytes(casadi_int *s
 }
 
 /* visual_servo_depth_hx:(x[14],u[12],lmd[14],p[18])->(hx[14]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=arg[1]? arg[1][4] : 0;
@@ -5281,7 +6343,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_checkout(void) {
@@ -5329,7 +6391,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hx_sparsity_in(casadi_
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s0;
-    case 3: return casadi_s4;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -5358,7 +6420,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_hx_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* visual_servo_depth_hu:(x[14],u[12],lmd[14],p[18])->(hu[12]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=arg[1]? arg[1][0] : 0;
@@ -5540,7 +6602,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_checkout(void) {
@@ -5588,7 +6650,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hu_sparsity_in(casadi_
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s0;
-    case 3: return casadi_s4;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -5617,7 +6679,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_hu_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* visual_servo_depth_stage:(x[14],u[12],lmd[14],p[18])->(dx[14],hx[14],hu[12]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -6052,7 +7114,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_checkout(void) {
@@ -6102,7 +7164,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_stage_sparsity_in(casa
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s0;
-    case 3: return casadi_s4;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -6133,7 +7195,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_stage_work_bytes(casadi_int *sz_arg,
 }
 
 /* visual_servo_depth_costate:(x[14],u[12],lmd[14],p[18])->(hx[14],hu[12]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -6480,7 +7542,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_checkout(void) {
@@ -6529,7 +7591,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_sparsity_in(ca
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s0;
-    case 3: return casadi_s4;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -6559,7 +7621,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_work_bytes(casadi_int *sz_ar
 }
 
 /* visual_servo_depth_f_jvp:(x[14],u[12],p[18],dx[14],du[12])->(df[14]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=arg[1]? arg[1][5] : 0;
@@ -6773,7 +7835,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp_checkout(void) {
@@ -6821,7 +7883,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_f_jvp_sparsity_in(casa
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
-    case 2: return casadi_s4;
+    case 2: return casadi_s5;
     case 3: return casadi_s0;
     case 4: return casadi_s1;
     default: return 0;
@@ -6852,7 +7914,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_f_jvp_work_bytes(casadi_int *sz_arg,
 }
 
 /* visual_servo_depth_costate_jvp:(x[14],u[12],lmd[14],p[18],dx[14],du[12],dlmd[14])->(dhx[14],dhu[12]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -7468,7 +8530,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp_checkout(void) {
@@ -7520,7 +8582,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_jvp_sparsity_i
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s0;
-    case 3: return casadi_s4;
+    case 3: return casadi_s5;
     case 4: return casadi_s0;
     case 5: return casadi_s1;
     case 6: return casadi_s0;
@@ -7552,8 +8614,1065 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_jvp_work_bytes(casadi_int *s
   return 0;
 }
 
+/* visual_servo_depth_hessian:(x[14],u[12],lmd[14],p[18])->(hzz[74]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[3]? arg[3][0] : 0;
+  a00=(2.*a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[2]? arg[2][2] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[2]? arg[2][1] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  if (res[0]!=0) res[0][3]=a00;
+  a01=(-a01);
+  if (res[0]!=0) res[0][4]=a01;
+  a01=arg[2]? arg[2][0] : 0;
+  if (res[0]!=0) res[0][5]=a01;
+  a03=arg[3]? arg[3][17] : 0;
+  a03=(2.*a03);
+  a03=(a03+a00);
+  if (res[0]!=0) res[0][6]=a03;
+  if (res[0]!=0) res[0][7]=a02;
+  a01=(-a01);
+  if (res[0]!=0) res[0][8]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a01);
+  a03=arg[0]? arg[0][5] : 0;
+  a00=casadi_sq(a03);
+  a04=(a02+a00);
+  a05=arg[0]? arg[0][6] : 0;
+  a06=casadi_sq(a05);
+  a04=(a04+a06);
+  a04=(2.*a04);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08+a02);
+  a08=(a08+a00);
+  a08=(a08+a06);
+  a04=(a04/a08);
+  a04=(a04/a08);
+  a06=arg[3]? arg[3][1] : 0;
+  a00=(a04*a06);
+  a00=(2.*a00);
+  a07=(2.*a07);
+  a02=(a04*a07);
+  a02=(a02/a08);
+  a09=(a04/a08);
+  a10=(a09*a07);
+  a02=(a02+a10);
+  a02=(a06*a02);
+  a02=(a07*a02);
+  a02=(a00-a02);
+  a02=(-a02);
+  if (res[0]!=0) res[0][9]=a02;
+  a02=4.;
+  a10=(a02*a01);
+  a10=(a10/a08);
+  a01=(2.*a01);
+  a11=(a04*a01);
+  a10=(a10-a11);
+  a10=(a10/a08);
+  a11=(a09*a01);
+  a10=(a10-a11);
+  a10=(a06*a10);
+  a11=(a07*a10);
+  a11=(-a11);
+  if (res[0]!=0) res[0][10]=a11;
+  a11=(a02*a03);
+  a11=(a11/a08);
+  a03=(2.*a03);
+  a12=(a04*a03);
+  a11=(a11-a12);
+  a11=(a11/a08);
+  a12=(a09*a03);
+  a11=(a11-a12);
+  a11=(a06*a11);
+  a12=(a07*a11);
+  a12=(-a12);
+  if (res[0]!=0) res[0][11]=a12;
+  a12=(a02*a05);
+  a12=(a12/a08);
+  a05=(2.*a05);
+  a04=(a04*a05);
+  a12=(a12-a04);
+  a12=(a12/a08);
+  a09=(a09*a05);
+  a12=(a12-a09);
+  a12=(a06*a12);
+  a07=(a07*a12);
+  a07=(-a07);
+  if (res[0]!=0) res[0][12]=a07;
+  a07=-5.0000000000000000e-01;
+  a09=arg[2]? arg[2][4] : 0;
+  a09=(a07*a09);
+  if (res[0]!=0) res[0][13]=a09;
+  a04=arg[2]? arg[2][5] : 0;
+  a04=(a07*a04);
+  if (res[0]!=0) res[0][14]=a04;
+  a13=arg[2]? arg[2][6] : 0;
+  a13=(a07*a13);
+  if (res[0]!=0) res[0][15]=a13;
+  a06=(a06/a08);
+  a14=(a02*a06);
+  a06=(a06/a08);
+  a08=(a06*a01);
+  a08=(-a08);
+  a08=(2.*a08);
+  a08=(a01*a08);
+  a08=(a14+a08);
+  a10=(a01*a10);
+  a10=(a00+a10);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][16]=a08;
+  a08=(a06*a03);
+  a08=(-a08);
+  a08=(2.*a08);
+  a10=(a01*a08);
+  a15=(a01*a11);
+  a10=(a10-a15);
+  if (res[0]!=0) res[0][17]=a10;
+  a06=(a06*a05);
+  a06=(-a06);
+  a06=(2.*a06);
+  a10=(a01*a06);
+  a01=(a01*a12);
+  a10=(a10-a01);
+  if (res[0]!=0) res[0][18]=a10;
+  a10=arg[2]? arg[2][3] : 0;
+  a10=(a07*a10);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  a01=(-a13);
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a04;
+  a08=(a03*a08);
+  a08=(a14+a08);
+  a11=(a03*a11);
+  a11=(a00+a11);
+  a08=(a08-a11);
+  if (res[0]!=0) res[0][22]=a08;
+  a08=(a03*a06);
+  a03=(a03*a12);
+  a08=(a08-a03);
+  if (res[0]!=0) res[0][23]=a08;
+  if (res[0]!=0) res[0][24]=a13;
+  if (res[0]!=0) res[0][25]=a10;
+  a13=(-a09);
+  if (res[0]!=0) res[0][26]=a13;
+  a06=(a05*a06);
+  a14=(a14+a06);
+  a05=(a05*a12);
+  a00=(a00+a05);
+  a14=(a14-a00);
+  if (res[0]!=0) res[0][27]=a14;
+  a04=(-a04);
+  if (res[0]!=0) res[0][28]=a04;
+  if (res[0]!=0) res[0][29]=a09;
+  if (res[0]!=0) res[0][30]=a10;
+  a10=arg[3]? arg[3][2] : 0;
+  a10=(2.*a10);
+  if (res[0]!=0) res[0][31]=a10;
+  a09=arg[2]? arg[2][9] : 0;
+  if (res[0]!=0) res[0][32]=a09;
+  a04=arg[2]? arg[2][8] : 0;
+  a14=(-a04);
+  if (res[0]!=0) res[0][33]=a14;
+  if (res[0]!=0) res[0][34]=a10;
+  a09=(-a09);
+  if (res[0]!=0) res[0][35]=a09;
+  a09=arg[2]? arg[2][7] : 0;
+  if (res[0]!=0) res[0][36]=a09;
+  if (res[0]!=0) res[0][37]=a10;
+  if (res[0]!=0) res[0][38]=a04;
+  a09=(-a09);
+  if (res[0]!=0) res[0][39]=a09;
+  a09=arg[0]? arg[0][11] : 0;
+  a04=casadi_sq(a09);
+  a10=arg[0]? arg[0][12] : 0;
+  a14=casadi_sq(a10);
+  a00=(a04+a14);
+  a05=arg[0]? arg[0][13] : 0;
+  a12=casadi_sq(a05);
+  a00=(a00+a12);
+  a00=(2.*a00);
+  a06=arg[0]? arg[0][10] : 0;
+  a13=casadi_sq(a06);
+  a13=(a13+a04);
+  a13=(a13+a14);
+  a13=(a13+a12);
+  a00=(a00/a13);
+  a00=(a00/a13);
+  a12=arg[3]? arg[3][3] : 0;
+  a14=(a00*a12);
+  a14=(2.*a14);
+  a06=(2.*a06);
+  a04=(a00*a06);
+  a04=(a04/a13);
+  a08=(a00/a13);
+  a03=(a08*a06);
+  a04=(a04+a03);
+  a04=(a12*a04);
+  a04=(a06*a04);
+  a04=(a14-a04);
+  a04=(-a04);
+  if (res[0]!=0) res[0][40]=a04;
+  a04=(a02*a09);
+  a04=(a04/a13);
+  a09=(2.*a09);
+  a03=(a00*a09);
+  a04=(a04-a03);
+  a04=(a04/a13);
+  a03=(a08*a09);
+  a04=(a04-a03);
+  a04=(a12*a04);
+  a03=(a06*a04);
+  a03=(-a03);
+  if (res[0]!=0) res[0][41]=a03;
+  a03=(a02*a10);
+  a03=(a03/a13);
+  a10=(2.*a10);
+  a11=(a00*a10);
+  a03=(a03-a11);
+  a03=(a03/a13);
+  a11=(a08*a10);
+  a03=(a03-a11);
+  a03=(a12*a03);
+  a11=(a06*a03);
+  a11=(-a11);
+  if (res[0]!=0) res[0][42]=a11;
+  a11=(a02*a05);
+  a11=(a11/a13);
+  a05=(2.*a05);
+  a00=(a00*a05);
+  a11=(a11-a00);
+  a11=(a11/a13);
+  a08=(a08*a05);
+  a11=(a11-a08);
+  a11=(a12*a11);
+  a06=(a06*a11);
+  a06=(-a06);
+  if (res[0]!=0) res[0][43]=a06;
+  a06=arg[2]? arg[2][11] : 0;
+  a06=(a07*a06);
+  if (res[0]!=0) res[0][44]=a06;
+  a08=arg[2]? arg[2][12] : 0;
+  a08=(a07*a08);
+  if (res[0]!=0) res[0][45]=a08;
+  a00=arg[2]? arg[2][13] : 0;
+  a00=(a07*a00);
+  if (res[0]!=0) res[0][46]=a00;
+  a12=(a12/a13);
+  a02=(a02*a12);
+  a12=(a12/a13);
+  a13=(a12*a09);
+  a13=(-a13);
+  a13=(2.*a13);
+  a13=(a09*a13);
+  a13=(a02+a13);
+  a04=(a09*a04);
+  a04=(a14+a04);
+  a13=(a13-a04);
+  if (res[0]!=0) res[0][47]=a13;
+  a13=(a12*a10);
+  a13=(-a13);
+  a13=(2.*a13);
+  a04=(a09*a13);
+  a01=(a09*a03);
+  a04=(a04-a01);
+  if (res[0]!=0) res[0][48]=a04;
+  a12=(a12*a05);
+  a12=(-a12);
+  a12=(2.*a12);
+  a04=(a09*a12);
+  a09=(a09*a11);
+  a04=(a04-a09);
+  if (res[0]!=0) res[0][49]=a04;
+  a04=arg[2]? arg[2][10] : 0;
+  a07=(a07*a04);
+  a07=(-a07);
+  if (res[0]!=0) res[0][50]=a07;
+  a04=(-a00);
+  if (res[0]!=0) res[0][51]=a04;
+  if (res[0]!=0) res[0][52]=a08;
+  a13=(a10*a13);
+  a13=(a02+a13);
+  a03=(a10*a03);
+  a03=(a14+a03);
+  a13=(a13-a03);
+  if (res[0]!=0) res[0][53]=a13;
+  a13=(a10*a12);
+  a10=(a10*a11);
+  a13=(a13-a10);
+  if (res[0]!=0) res[0][54]=a13;
+  if (res[0]!=0) res[0][55]=a00;
+  if (res[0]!=0) res[0][56]=a07;
+  a00=(-a06);
+  if (res[0]!=0) res[0][57]=a00;
+  a12=(a05*a12);
+  a02=(a02+a12);
+  a05=(a05*a11);
+  a14=(a14+a05);
+  a02=(a02-a14);
+  if (res[0]!=0) res[0][58]=a02;
+  a08=(-a08);
+  if (res[0]!=0) res[0][59]=a08;
+  if (res[0]!=0) res[0][60]=a06;
+  if (res[0]!=0) res[0][61]=a07;
+  a07=arg[3]? arg[3][4] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][62]=a07;
+  a07=arg[3]? arg[3][5] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][63]=a07;
+  a07=arg[3]? arg[3][6] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][64]=a07;
+  a07=arg[3]? arg[3][7] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][65]=a07;
+  a07=arg[3]? arg[3][8] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][66]=a07;
+  a07=arg[3]? arg[3][9] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][67]=a07;
+  a07=arg[3]? arg[3][10] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][68]=a07;
+  a07=arg[3]? arg[3][11] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][69]=a07;
+  a07=arg[3]? arg[3][12] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][70]=a07;
+  a07=arg[3]? arg[3][13] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][71]=a07;
+  a07=arg[3]? arg[3][14] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][72]=a07;
+  a07=arg[3]? arg[3][15] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][73]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hessian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hessian_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hessian_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hessian_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_hessian_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hessian_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_hessian_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_hessian_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hessian_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_hessian_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hzz";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hessian_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_hessian_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hessian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_hessian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_depth_costate_tangent:(x[14],u[12],p[18],hzz[74],dx[14],du[12],dlmd[14])->(dhx[14],dhu[12]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[4]? arg[4][0] : 0;
+  a00=(a00*a01);
+  a02=arg[3]? arg[3][1] : 0;
+  a03=arg[5]? arg[5][4] : 0;
+  a04=(a02*a03);
+  a00=(a00+a04);
+  a04=arg[3]? arg[3][2] : 0;
+  a05=arg[5]? arg[5][5] : 0;
+  a06=(a04*a05);
+  a00=(a00+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[6]? arg[6][2] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[6]? arg[6][1] : 0;
+  a11=(a09*a10);
+  a08=(a08-a11);
+  a00=(a00+a08);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[3]? arg[3][3] : 0;
+  a08=arg[4]? arg[4][1] : 0;
+  a00=(a00*a08);
+  a11=arg[3]? arg[3][4] : 0;
+  a12=arg[5]? arg[5][3] : 0;
+  a13=(a11*a12);
+  a00=(a00+a13);
+  a13=arg[3]? arg[3][5] : 0;
+  a14=(a13*a05);
+  a00=(a00+a14);
+  a14=arg[6]? arg[6][0] : 0;
+  a15=(a09*a14);
+  a16=arg[1]? arg[1][3] : 0;
+  a17=(a16*a07);
+  a15=(a15-a17);
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[3]? arg[3][6] : 0;
+  a15=arg[4]? arg[4][2] : 0;
+  a00=(a00*a15);
+  a17=arg[3]? arg[3][7] : 0;
+  a18=(a17*a12);
+  a00=(a00+a18);
+  a18=arg[3]? arg[3][8] : 0;
+  a19=(a18*a03);
+  a00=(a00+a19);
+  a19=(a16*a10);
+  a20=(a06*a14);
+  a19=(a19-a20);
+  a00=(a00+a19);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[3]? arg[3][9] : 0;
+  a19=arg[4]? arg[4][3] : 0;
+  a00=(a00*a19);
+  a20=arg[3]? arg[3][10] : 0;
+  a21=arg[4]? arg[4][4] : 0;
+  a22=(a20*a21);
+  a00=(a00+a22);
+  a22=arg[3]? arg[3][11] : 0;
+  a23=arg[4]? arg[4][5] : 0;
+  a24=(a22*a23);
+  a00=(a00+a24);
+  a24=arg[3]? arg[3][12] : 0;
+  a25=arg[4]? arg[4][6] : 0;
+  a26=(a24*a25);
+  a00=(a00+a26);
+  a26=arg[3]? arg[3][13] : 0;
+  a27=(a26*a12);
+  a00=(a00+a27);
+  a27=arg[3]? arg[3][14] : 0;
+  a28=(a27*a03);
+  a00=(a00+a28);
+  a28=arg[3]? arg[3][15] : 0;
+  a29=(a28*a05);
+  a00=(a00+a29);
+  a29=-5.0000000000000000e-01;
+  a30=arg[6]? arg[6][6] : 0;
+  a30=(a29*a30);
+  a31=(a09*a30);
+  a32=arg[6]? arg[6][5] : 0;
+  a32=(a29*a32);
+  a33=(a06*a32);
+  a31=(a31+a33);
+  a33=arg[6]? arg[6][4] : 0;
+  a33=(a29*a33);
+  a34=(a16*a33);
+  a31=(a31+a34);
+  a00=(a00+a31);
+  if (res[0]!=0) res[0][3]=a00;
+  a20=(a20*a19);
+  a00=arg[3]? arg[3][16] : 0;
+  a00=(a00*a21);
+  a20=(a20+a00);
+  a00=arg[3]? arg[3][17] : 0;
+  a31=(a00*a23);
+  a20=(a20+a31);
+  a31=arg[3]? arg[3][18] : 0;
+  a34=(a31*a25);
+  a20=(a20+a34);
+  a34=arg[3]? arg[3][19] : 0;
+  a35=(a34*a12);
+  a20=(a20+a35);
+  a35=arg[3]? arg[3][20] : 0;
+  a36=(a35*a03);
+  a20=(a20+a36);
+  a36=arg[3]? arg[3][21] : 0;
+  a37=(a36*a05);
+  a20=(a20+a37);
+  a37=(a09*a32);
+  a38=(a06*a30);
+  a37=(a37-a38);
+  a38=arg[6]? arg[6][3] : 0;
+  a38=(a29*a38);
+  a39=(a16*a38);
+  a37=(a37-a39);
+  a20=(a20+a37);
+  if (res[0]!=0) res[0][4]=a20;
+  a22=(a22*a19);
+  a00=(a00*a21);
+  a22=(a22+a00);
+  a00=arg[3]? arg[3][22] : 0;
+  a00=(a00*a23);
+  a22=(a22+a00);
+  a00=arg[3]? arg[3][23] : 0;
+  a20=(a00*a25);
+  a22=(a22+a20);
+  a20=arg[3]? arg[3][24] : 0;
+  a37=(a20*a12);
+  a22=(a22+a37);
+  a37=arg[3]? arg[3][25] : 0;
+  a39=(a37*a03);
+  a22=(a22+a39);
+  a39=arg[3]? arg[3][26] : 0;
+  a40=(a39*a05);
+  a22=(a22+a40);
+  a40=(a16*a30);
+  a41=(a09*a33);
+  a40=(a40-a41);
+  a41=(a06*a38);
+  a40=(a40-a41);
+  a22=(a22+a40);
+  if (res[0]!=0) res[0][5]=a22;
+  a24=(a24*a19);
+  a31=(a31*a21);
+  a24=(a24+a31);
+  a00=(a00*a23);
+  a24=(a24+a00);
+  a00=arg[3]? arg[3][27] : 0;
+  a00=(a00*a25);
+  a24=(a24+a00);
+  a00=arg[3]? arg[3][28] : 0;
+  a31=(a00*a12);
+  a24=(a24+a31);
+  a31=arg[3]? arg[3][29] : 0;
+  a22=(a31*a03);
+  a24=(a24+a22);
+  a22=arg[3]? arg[3][30] : 0;
+  a40=(a22*a05);
+  a24=(a24+a40);
+  a06=(a06*a33);
+  a16=(a16*a32);
+  a06=(a06-a16);
+  a09=(a09*a38);
+  a06=(a06-a09);
+  a24=(a24+a06);
+  if (res[0]!=0) res[0][6]=a24;
+  a24=arg[3]? arg[3][31] : 0;
+  a06=arg[4]? arg[4][7] : 0;
+  a24=(a24*a06);
+  a09=arg[3]? arg[3][32] : 0;
+  a16=arg[5]? arg[5][10] : 0;
+  a40=(a09*a16);
+  a24=(a24+a40);
+  a40=arg[3]? arg[3][33] : 0;
+  a41=arg[5]? arg[5][11] : 0;
+  a42=(a40*a41);
+  a24=(a24+a42);
+  a42=arg[1]? arg[1][10] : 0;
+  a43=arg[6]? arg[6][9] : 0;
+  a44=(a42*a43);
+  a45=arg[1]? arg[1][11] : 0;
+  a46=arg[6]? arg[6][8] : 0;
+  a47=(a45*a46);
+  a44=(a44-a47);
+  a24=(a24+a44);
+  if (res[0]!=0) res[0][7]=a24;
+  a24=arg[3]? arg[3][34] : 0;
+  a44=arg[4]? arg[4][8] : 0;
+  a24=(a24*a44);
+  a47=arg[3]? arg[3][35] : 0;
+  a48=arg[5]? arg[5][9] : 0;
+  a49=(a47*a48);
+  a24=(a24+a49);
+  a49=arg[3]? arg[3][36] : 0;
+  a50=(a49*a41);
+  a24=(a24+a50);
+  a50=arg[6]? arg[6][7] : 0;
+  a51=(a45*a50);
+  a52=arg[1]? arg[1][9] : 0;
+  a53=(a52*a43);
+  a51=(a51-a53);
+  a24=(a24+a51);
+  if (res[0]!=0) res[0][8]=a24;
+  a24=arg[3]? arg[3][37] : 0;
+  a51=arg[4]? arg[4][9] : 0;
+  a24=(a24*a51);
+  a53=arg[3]? arg[3][38] : 0;
+  a54=(a53*a48);
+  a24=(a24+a54);
+  a54=arg[3]? arg[3][39] : 0;
+  a55=(a54*a16);
+  a24=(a24+a55);
+  a55=(a52*a46);
+  a56=(a42*a50);
+  a55=(a55-a56);
+  a24=(a24+a55);
+  if (res[0]!=0) res[0][9]=a24;
+  a24=arg[3]? arg[3][40] : 0;
+  a55=arg[4]? arg[4][10] : 0;
+  a24=(a24*a55);
+  a56=arg[3]? arg[3][41] : 0;
+  a57=arg[4]? arg[4][11] : 0;
+  a58=(a56*a57);
+  a24=(a24+a58);
+  a58=arg[3]? arg[3][42] : 0;
+  a59=arg[4]? arg[4][12] : 0;
+  a60=(a58*a59);
+  a24=(a24+a60);
+  a60=arg[3]? arg[3][43] : 0;
+  a61=arg[4]? arg[4][13] : 0;
+  a62=(a60*a61);
+  a24=(a24+a62);
+  a62=arg[3]? arg[3][44] : 0;
+  a63=(a62*a48);
+  a24=(a24+a63);
+  a63=arg[3]? arg[3][45] : 0;
+  a64=(a63*a16);
+  a24=(a24+a64);
+  a64=arg[3]? arg[3][46] : 0;
+  a65=(a64*a41);
+  a24=(a24+a65);
+  a65=arg[6]? arg[6][13] : 0;
+  a65=(a29*a65);
+  a66=(a45*a65);
+  a67=arg[6]? arg[6][12] : 0;
+  a67=(a29*a67);
+  a68=(a42*a67);
+  a66=(a66+a68);
+  a68=arg[6]? arg[6][11] : 0;
+  a68=(a29*a68);
+  a69=(a52*a68);
+  a66=(a66+a69);
+  a24=(a24+a66);
+  if (res[0]!=0) res[0][10]=a24;
+  a56=(a56*a55);
+  a24=arg[3]? arg[3][47] : 0;
+  a24=(a24*a57);
+  a56=(a56+a24);
+  a24=arg[3]? arg[3][48] : 0;
+  a66=(a24*a59);
+  a56=(a56+a66);
+  a66=arg[3]? arg[3][49] : 0;
+  a69=(a66*a61);
+  a56=(a56+a69);
+  a69=arg[3]? arg[3][50] : 0;
+  a70=(a69*a48);
+  a56=(a56+a70);
+  a70=arg[3]? arg[3][51] : 0;
+  a71=(a70*a16);
+  a56=(a56+a71);
+  a71=arg[3]? arg[3][52] : 0;
+  a72=(a71*a41);
+  a56=(a56+a72);
+  a72=(a45*a67);
+  a73=(a42*a65);
+  a72=(a72-a73);
+  a73=arg[6]? arg[6][10] : 0;
+  a29=(a29*a73);
+  a73=(a52*a29);
+  a72=(a72-a73);
+  a56=(a56+a72);
+  if (res[0]!=0) res[0][11]=a56;
+  a58=(a58*a55);
+  a24=(a24*a57);
+  a58=(a58+a24);
+  a24=arg[3]? arg[3][53] : 0;
+  a24=(a24*a59);
+  a58=(a58+a24);
+  a24=arg[3]? arg[3][54] : 0;
+  a56=(a24*a61);
+  a58=(a58+a56);
+  a56=arg[3]? arg[3][55] : 0;
+  a72=(a56*a48);
+  a58=(a58+a72);
+  a72=arg[3]? arg[3][56] : 0;
+  a73=(a72*a16);
+  a58=(a58+a73);
+  a73=arg[3]? arg[3][57] : 0;
+  a74=(a73*a41);
+  a58=(a58+a74);
+  a74=(a52*a65);
+  a75=(a45*a68);
+  a74=(a74-a75);
+  a75=(a42*a29);
+  a74=(a74-a75);
+  a58=(a58+a74);
+  if (res[0]!=0) res[0][12]=a58;
+  a60=(a60*a55);
+  a66=(a66*a57);
+  a60=(a60+a66);
+  a24=(a24*a59);
+  a60=(a60+a24);
+  a24=arg[3]? arg[3][58] : 0;
+  a24=(a24*a61);
+  a60=(a60+a24);
+  a24=arg[3]? arg[3][59] : 0;
+  a66=(a24*a48);
+  a60=(a60+a66);
+  a66=arg[3]? arg[3][60] : 0;
+  a58=(a66*a16);
+  a60=(a60+a58);
+  a58=arg[3]? arg[3][61] : 0;
+  a74=(a58*a41);
+  a60=(a60+a74);
+  a42=(a42*a68);
+  a52=(a52*a67);
+  a42=(a42-a52);
+  a45=(a45*a29);
+  a42=(a42-a45);
+  a60=(a60+a42);
+  if (res[0]!=0) res[0][13]=a60;
+  a60=arg[3]? arg[3][62] : 0;
+  a42=arg[5]? arg[5][0] : 0;
+  a60=(a60*a42);
+  a60=(a60-a14);
+  if (res[1]!=0) res[1][0]=a60;
+  a60=arg[3]? arg[3][63] : 0;
+  a42=arg[5]? arg[5][1] : 0;
+  a60=(a60*a42);
+  a60=(a60-a10);
+  if (res[1]!=0) res[1][1]=a60;
+  a60=arg[3]? arg[3][64] : 0;
+  a42=arg[5]? arg[5][2] : 0;
+  a60=(a60*a42);
+  a60=(a60-a07);
+  if (res[1]!=0) res[1][2]=a60;
+  a11=(a11*a08);
+  a17=(a17*a15);
+  a11=(a11+a17);
+  a26=(a26*a19);
+  a11=(a11+a26);
+  a34=(a34*a21);
+  a11=(a11+a34);
+  a20=(a20*a23);
+  a11=(a11+a20);
+  a00=(a00*a25);
+  a11=(a11+a00);
+  a00=arg[3]? arg[3][65] : 0;
+  a00=(a00*a12);
+  a11=(a11+a00);
+  a00=arg[0]? arg[0][5] : 0;
+  a12=(a00*a30);
+  a20=arg[0]? arg[0][6] : 0;
+  a34=(a20*a32);
+  a12=(a12-a34);
+  a34=arg[0]? arg[0][3] : 0;
+  a26=(a34*a33);
+  a12=(a12+a26);
+  a26=arg[0]? arg[0][4] : 0;
+  a17=(a26*a38);
+  a12=(a12-a17);
+  a17=arg[0]? arg[0][1] : 0;
+  a60=(a17*a07);
+  a12=(a12-a60);
+  a60=arg[0]? arg[0][2] : 0;
+  a42=(a60*a10);
+  a12=(a12+a42);
+  a11=(a11+a12);
+  if (res[1]!=0) res[1][3]=a11;
+  a02=(a02*a01);
+  a18=(a18*a15);
+  a02=(a02+a18);
+  a27=(a27*a19);
+  a02=(a02+a27);
+  a35=(a35*a21);
+  a02=(a02+a35);
+  a37=(a37*a23);
+  a02=(a02+a37);
+  a31=(a31*a25);
+  a02=(a02+a31);
+  a31=arg[3]? arg[3][66] : 0;
+  a31=(a31*a03);
+  a02=(a02+a31);
+  a31=(a34*a32);
+  a03=(a26*a30);
+  a31=(a31-a03);
+  a03=(a20*a33);
+  a31=(a31+a03);
+  a03=(a00*a38);
+  a31=(a31-a03);
+  a03=arg[0]? arg[0][0] : 0;
+  a07=(a03*a07);
+  a31=(a31+a07);
+  a60=(a60*a14);
+  a31=(a31-a60);
+  a02=(a02+a31);
+  if (res[1]!=0) res[1][4]=a02;
+  a04=(a04*a01);
+  a13=(a13*a08);
+  a04=(a04+a13);
+  a28=(a28*a19);
+  a04=(a04+a28);
+  a36=(a36*a21);
+  a04=(a04+a36);
+  a39=(a39*a23);
+  a04=(a04+a39);
+  a22=(a22*a25);
+  a04=(a04+a22);
+  a22=arg[3]? arg[3][67] : 0;
+  a22=(a22*a05);
+  a04=(a04+a22);
+  a34=(a34*a30);
+  a26=(a26*a32);
+  a34=(a34+a26);
+  a00=(a00*a33);
+  a34=(a34-a00);
+  a20=(a20*a38);
+  a34=(a34-a20);
+  a03=(a03*a10);
+  a34=(a34-a03);
+  a17=(a17*a14);
+  a34=(a34+a17);
+  a04=(a04+a34);
+  if (res[1]!=0) res[1][5]=a04;
+  a04=arg[3]? arg[3][68] : 0;
+  a34=arg[5]? arg[5][6] : 0;
+  a04=(a04*a34);
+  a04=(a04-a50);
+  if (res[1]!=0) res[1][6]=a04;
+  a04=arg[3]? arg[3][69] : 0;
+  a34=arg[5]? arg[5][7] : 0;
+  a04=(a04*a34);
+  a04=(a04-a46);
+  if (res[1]!=0) res[1][7]=a04;
+  a04=arg[3]? arg[3][70] : 0;
+  a34=arg[5]? arg[5][8] : 0;
+  a04=(a04*a34);
+  a04=(a04-a43);
+  if (res[1]!=0) res[1][8]=a04;
+  a47=(a47*a44);
+  a53=(a53*a51);
+  a47=(a47+a53);
+  a62=(a62*a55);
+  a47=(a47+a62);
+  a69=(a69*a57);
+  a47=(a47+a69);
+  a56=(a56*a59);
+  a47=(a47+a56);
+  a24=(a24*a61);
+  a47=(a47+a24);
+  a24=arg[3]? arg[3][71] : 0;
+  a24=(a24*a48);
+  a47=(a47+a24);
+  a24=arg[0]? arg[0][12] : 0;
+  a48=(a24*a65);
+  a56=arg[0]? arg[0][13] : 0;
+  a69=(a56*a67);
+  a48=(a48-a69);
+  a69=arg[0]? arg[0][10] : 0;
+  a62=(a69*a68);
+  a48=(a48+a62);
+  a62=arg[0]? arg[0][11] : 0;
+  a53=(a62*a29);
+  a48=(a48-a53);
+  a53=arg[0]? arg[0][8] : 0;
+  a04=(a53*a43);
+  a48=(a48-a04);
+  a04=arg[0]? arg[0][9] : 0;
+  a34=(a04*a46);
+  a48=(a48+a34);
+  a47=(a47+a48);
+  if (res[1]!=0) res[1][9]=a47;
+  a09=(a09*a06);
+  a54=(a54*a51);
+  a09=(a09+a54);
+  a63=(a63*a55);
+  a09=(a09+a63);
+  a70=(a70*a57);
+  a09=(a09+a70);
+  a72=(a72*a59);
+  a09=(a09+a72);
+  a66=(a66*a61);
+  a09=(a09+a66);
+  a66=arg[3]? arg[3][72] : 0;
+  a66=(a66*a16);
+  a09=(a09+a66);
+  a66=(a69*a67);
+  a16=(a62*a65);
+  a66=(a66-a16);
+  a16=(a56*a68);
+  a66=(a66+a16);
+  a16=(a24*a29);
+  a66=(a66-a16);
+  a16=arg[0]? arg[0][7] : 0;
+  a43=(a16*a43);
+  a66=(a66+a43);
+  a04=(a04*a50);
+  a66=(a66-a04);
+  a09=(a09+a66);
+  if (res[1]!=0) res[1][10]=a09;
+  a40=(a40*a06);
+  a49=(a49*a44);
+  a40=(a40+a49);
+  a64=(a64*a55);
+  a40=(a40+a64);
+  a71=(a71*a57);
+  a40=(a40+a71);
+  a73=(a73*a59);
+  a40=(a40+a73);
+  a58=(a58*a61);
+  a40=(a40+a58);
+  a58=arg[3]? arg[3][73] : 0;
+  a58=(a58*a41);
+  a40=(a40+a58);
+  a69=(a69*a65);
+  a62=(a62*a67);
+  a69=(a69+a62);
+  a24=(a24*a68);
+  a69=(a69-a24);
+  a56=(a56*a29);
+  a69=(a69-a56);
+  a16=(a16*a46);
+  a69=(a69-a16);
+  a53=(a53*a50);
+  a69=(a69+a53);
+  a40=(a40+a69);
+  if (res[1]!=0) res[1][11]=a40;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_tangent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_tangent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_tangent_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_tangent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_depth_costate_tangent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_costate_tangent_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_depth_costate_tangent_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_depth_costate_tangent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_costate_tangent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "hzz";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_depth_costate_tangent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_tangent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s5;
+    case 3: return casadi_s4;
+    case 4: return casadi_s0;
+    case 5: return casadi_s1;
+    case 6: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_costate_tangent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_tangent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_depth_costate_tangent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* visual_servo_depth_phix_jvp:(x[14],p[18],dx[14])->(dphix[14]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=5.0000000000000000e-01;
@@ -7751,7 +9870,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp_checkout(void) {
@@ -7796,7 +9915,7 @@ CASADI_SYMBOL_EXPORT const char* visual_servo_depth_phix_jvp_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_depth_phix_jvp_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     case 2: return casadi_s0;
     default: return 0;
   }
@@ -7826,7 +9945,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_phix_jvp_work_bytes(casadi_int *sz_a
 }
 
 /* visual_servo_depth_error_vector:(x[14])->(e[12]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -7886,7 +10005,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_checkout(void) {
@@ -7957,7 +10076,7 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_work_bytes(casadi_int *
 }
 
 /* lq_f:(x[2],u,p[5])->(dx[2]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -7967,7 +10086,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_checkout(void) {
@@ -8011,16 +10130,16 @@ CASADI_SYMBOL_EXPORT const char* lq_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -8042,7 +10161,7 @@ CASADI_SYMBOL_EXPORT int lq_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_l:(x[2],u,p[5])->(l) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8065,7 +10184,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_l_checkout(void) {
@@ -8109,9 +10228,9 @@ CASADI_SYMBOL_EXPORT const char* lq_l_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_l_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
@@ -8140,7 +10259,7 @@ CASADI_SYMBOL_EXPORT int lq_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_terminal:(x[2],p[5])->(terminal) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][3] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8158,7 +10277,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal_checkout(void) {
@@ -8201,8 +10320,8 @@ CASADI_SYMBOL_EXPORT const char* lq_terminal_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_terminal_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s6;
+    case 0: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -8231,7 +10350,7 @@ CASADI_SYMBOL_EXPORT int lq_terminal_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* lq_phix:(x[2],p[5])->(phix[2]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -8250,7 +10369,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_checkout(void) {
@@ -8293,15 +10412,15 @@ CASADI_SYMBOL_EXPORT const char* lq_phix_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s6;
+    case 0: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -8323,7 +10442,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 /* lq_hamiltonian:(x[2],u,lmd[2],p[5])->(h) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8352,7 +10471,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian_checkout(void) {
@@ -8397,10 +10516,10 @@ CASADI_SYMBOL_EXPORT const char* lq_hamiltonian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hamiltonian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
-    case 3: return casadi_s6;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -8429,7 +10548,7 @@ CASADI_SYMBOL_EXPORT int lq_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* lq_hx:(x[2],u,lmd[2],p[5])->(hx[2]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -8450,7 +10569,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx_checkout(void) {
@@ -8495,17 +10614,17 @@ CASADI_SYMBOL_EXPORT const char* lq_hx_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hx_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
-    case 3: return casadi_s6;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hx_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -8527,7 +10646,7 @@ CASADI_SYMBOL_EXPORT int lq_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_hu:(x[2],u,lmd[2],p[5])->(hu) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[2]? arg[2][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -8542,7 +10661,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu_checkout(void) {
@@ -8587,10 +10706,10 @@ CASADI_SYMBOL_EXPORT const char* lq_hu_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hu_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
-    case 3: return casadi_s6;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
@@ -8619,7 +10738,7 @@ CASADI_SYMBOL_EXPORT int lq_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_stage:(x[2],u,lmd[2],p[5])->(dx[2],hx[2],hu) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -8650,7 +10769,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage_checkout(void) {
@@ -8697,18 +10816,18 @@ CASADI_SYMBOL_EXPORT const char* lq_stage_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_stage_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
-    case 3: return casadi_s6;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_stage_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s5;
+    case 0: return casadi_s6;
+    case 1: return casadi_s6;
     case 2: return casadi_s3;
     default: return 0;
   }
@@ -8731,7 +10850,7 @@ CASADI_SYMBOL_EXPORT int lq_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* lq_costate:(x[2],u,lmd[2],p[5])->(hx[2],hu) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -8760,7 +10879,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_checkout(void) {
@@ -8806,17 +10925,17 @@ CASADI_SYMBOL_EXPORT const char* lq_costate_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
-    case 3: return casadi_s6;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -8839,7 +10958,7 @@ CASADI_SYMBOL_EXPORT int lq_costate_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 /* lq_f_jvp:(x[2],u,p[5],dx[2],du)->(df[2]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[3]? arg[3][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -8849,7 +10968,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_jvp_checkout(void) {
@@ -8895,10 +11014,10 @@ CASADI_SYMBOL_EXPORT const char* lq_f_jvp_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s5;
+    case 2: return casadi_s7;
+    case 3: return casadi_s6;
     case 4: return casadi_s3;
     default: return 0;
   }
@@ -8906,7 +11025,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -8928,7 +11047,7 @@ CASADI_SYMBOL_EXPORT int lq_f_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* lq_costate_jvp:(x[2],u,lmd[2],p[5],dx[2],du,dlmd[2])->(dhx[2],dhu) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=5.0000000000000000e-01;
   a1=arg[3]? arg[3][0] : 0;
@@ -8957,7 +11076,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_jvp_checkout(void) {
@@ -9006,20 +11125,20 @@ CASADI_SYMBOL_EXPORT const char* lq_costate_jvp_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_jvp_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
-    case 2: return casadi_s5;
-    case 3: return casadi_s6;
-    case 4: return casadi_s5;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
+    case 4: return casadi_s6;
     case 5: return casadi_s3;
-    case 6: return casadi_s5;
+    case 6: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_jvp_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -9041,8 +11160,204 @@ CASADI_SYMBOL_EXPORT int lq_costate_jvp_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
+/* lq_hessian:(x[2],u,lmd[2],p[5])->(hzz[3]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=arg[3]? arg[3][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[3]? arg[3][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[3]? arg[3][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_hessian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int lq_hessian_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void lq_hessian_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_hessian_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_hessian_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_hessian_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_hessian_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real lq_hessian_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_hessian_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_hessian_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hzz";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_hessian_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s3;
+    case 2: return casadi_s6;
+    case 3: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_hessian_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int lq_hessian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_hessian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* lq_costate_tangent:(x[2],u,p[5],hzz[3],dx[2],du,dlmd[2])->(dhx[2],dhu) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1;
+  a0=arg[3]? arg[3][0] : 0;
+  a1=arg[4]? arg[4][0] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[3]? arg[3][1] : 0;
+  a1=arg[4]? arg[4][1] : 0;
+  a0=(a0*a1);
+  a1=arg[6]? arg[6][0] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[3]? arg[3][2] : 0;
+  a1=arg[5]? arg[5][0] : 0;
+  a0=(a0*a1);
+  a1=arg[6]? arg[6][1] : 0;
+  a0=(a0+a1);
+  if (res[1]!=0) res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_tangent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_tangent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_tangent_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_tangent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void lq_costate_tangent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_costate_tangent_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int lq_costate_tangent_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real lq_costate_tangent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_costate_tangent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "hzz";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* lq_costate_tangent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_tangent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s3;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
+    case 4: return casadi_s6;
+    case 5: return casadi_s3;
+    case 6: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_tangent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_tangent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int lq_costate_tangent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* lq_phix_jvp:(x[2],p[5],dx[2])->(dphix[2]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=5.0000000000000000e-01;
   a1=arg[1]? arg[1][3] : 0;
@@ -9061,7 +11376,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_jvp_checkout(void) {
@@ -9105,16 +11420,16 @@ CASADI_SYMBOL_EXPORT const char* lq_phix_jvp_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_jvp_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s6;
-    case 2: return casadi_s5;
+    case 0: return casadi_s6;
+    case 1: return casadi_s7;
+    case 2: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_jvp_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -9136,7 +11451,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_jvp_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* camera_projection:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(features[8]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[3]? arg[3][0] : 0;
@@ -9265,7 +11580,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_projection_checkout(void) {
@@ -9310,17 +11625,17 @@ CASADI_SYMBOL_EXPORT const char* camera_projection_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_projection_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     case 1: return casadi_s8;
-    case 2: return casadi_s9;
-    case 3: return casadi_s5;
+    case 2: return casadi_s10;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_projection_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -9342,7 +11657,7 @@ CASADI_SYMBOL_EXPORT int camera_projection_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* camera_image_jacobian:(rotation[3x3],position[3],points[3x4],intrinsics[2])->(jacobian[8x6]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -9803,7 +12118,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_image_jacobian_checkout(void) {
@@ -9848,17 +12163,17 @@ CASADI_SYMBOL_EXPORT const char* camera_image_jacobian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_image_jacobian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     case 1: return casadi_s8;
-    case 2: return casadi_s9;
-    case 3: return casadi_s5;
+    case 2: return casadi_s10;
+    case 3: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_image_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -9880,7 +12195,7 @@ CASADI_SYMBOL_EXPORT int camera_image_jacobian_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* camera_nav_potential:(features[8],final_features[8],fov[4],kappa,gains[8])->(phi) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -10048,7 +12363,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_potential_checkout(void) {
@@ -10094,11 +12409,11 @@ CASADI_SYMBOL_EXPORT const char* camera_nav_potential_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_potential_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
-    case 2: return casadi_s12;
+    case 0: return casadi_s11;
+    case 1: return casadi_s11;
+    case 2: return casadi_s13;
     case 3: return casadi_s3;
-    case 4: return casadi_s10;
+    case 4: return casadi_s11;
     default: return 0;
   }
 }
@@ -10127,7 +12442,7 @@ CASADI_SYMBOL_EXPORT int camera_nav_potential_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* camera_nav_gradient:(features[8],final_features[8],fov[4],kappa,gains[8])->(gradient[8]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -10458,7 +12773,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_gradient_checkout(void) {
@@ -10504,18 +12819,18 @@ CASADI_SYMBOL_EXPORT const char* camera_nav_gradient_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_gradient_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
-    case 2: return casadi_s12;
+    case 0: return casadi_s11;
+    case 1: return casadi_s11;
+    case 2: return casadi_s13;
     case 3: return casadi_s3;
-    case 4: return casadi_s10;
+    case 4: return casadi_s11;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_gradient_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }

@@ -701,6 +701,66 @@ pub mod lq {
         };
         debug_assert_eq!(status, 0);
     }
+    /// `lq_hessian` from CasADi's C code generator: the reference for `pvfc_kernels::lq::hessian`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hessian(
+        x: &[f64; 2],
+        u: &[f64; 1],
+        lmd: &[f64; 2],
+        p: &[f64; 5],
+        hzz: &mut [f64; 3],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hzz.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::lq_hessian(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `lq_costate_tangent` from CasADi's C code generator: the reference for `pvfc_kernels::lq::costate_tangent`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_tangent(
+        x: &[f64; 2],
+        u: &[f64; 1],
+        p: &[f64; 5],
+        hzz: &[f64; 3],
+        dx: &[f64; 2],
+        du: &[f64; 1],
+        dlmd: &[f64; 2],
+        dhx: &mut [f64; 2],
+        dhu: &mut [f64; 1],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            p.as_ptr(),
+            hzz.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::lq_costate_tangent(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
     /// `lq_phix_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::lq::phix_jvp`.
     ///
     /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
@@ -1049,6 +1109,70 @@ pub mod lq {
         let dhx = pvfc_kernels::fixed_mut(dhx, "lq::costate_jvp", "dhx")?;
         let dhu = pvfc_kernels::fixed_mut(dhu, "lq::costate_jvp", "dhu")?;
         self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`hessian`] for the kernel table.
+    fn eval_hessian(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::hessian",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hzz] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::hessian",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "lq::hessian", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::hessian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "lq::hessian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "lq::hessian", "p")?;
+        let hzz = pvfc_kernels::fixed_mut(hzz, "lq::hessian", "hzz")?;
+        self::hessian(x, u, lmd, p, hzz);
+        Ok(())
+    }
+    ///Slice form of [`costate_tangent`] for the kernel table.
+    fn eval_costate_tangent(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, hzz, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::costate_tangent",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "lq::costate_tangent",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "lq::costate_tangent", "x")?;
+        let u = pvfc_kernels::fixed(u, "lq::costate_tangent", "u")?;
+        let p = pvfc_kernels::fixed(p, "lq::costate_tangent", "p")?;
+        let hzz = pvfc_kernels::fixed(hzz, "lq::costate_tangent", "hzz")?;
+        let dx = pvfc_kernels::fixed(dx, "lq::costate_tangent", "dx")?;
+        let du = pvfc_kernels::fixed(du, "lq::costate_tangent", "du")?;
+        let dlmd = pvfc_kernels::fixed(dlmd, "lq::costate_tangent", "dlmd")?;
+        let dhx = pvfc_kernels::fixed_mut(dhx, "lq::costate_tangent", "dhx")?;
+        let dhu = pvfc_kernels::fixed_mut(dhu, "lq::costate_tangent", "dhu")?;
+        self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu);
         Ok(())
     }
     ///Slice form of [`phix_jvp`] for the kernel table.
@@ -1467,6 +1591,94 @@ pub mod lq {
             eval: eval_costate_jvp,
         },
         pvfc_kernels::Kernel {
+            name: "hessian",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 5,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 3,
+                    cols: 1,
+                },
+            ],
+            flops: 0,
+            eval: eval_hessian,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_tangent",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 5,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 3,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 1,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 2,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 2,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 5,
+            eval: eval_costate_tangent,
+        },
+        pvfc_kernels::Kernel {
             name: "phix_jvp",
             inputs: &[
                 pvfc_kernels::Arg {
@@ -1746,6 +1958,66 @@ pub mod visual_servo {
         let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
         let status = unsafe {
             super::ffi::visual_servo_costate_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_hessian` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::hessian`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hessian(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 17],
+        hzz: &mut [f64; 74],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hzz.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_hessian(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_costate_tangent` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo::costate_tangent`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_tangent(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        p: &[f64; 17],
+        hzz: &[f64; 74],
+        dx: &[f64; 14],
+        du: &[f64; 12],
+        dlmd: &[f64; 14],
+        dhx: &mut [f64; 14],
+        dhu: &mut [f64; 12],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            p.as_ptr(),
+            hzz.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_costate_tangent(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -2130,6 +2402,70 @@ pub mod visual_servo {
         let dhx = pvfc_kernels::fixed_mut(dhx, "visual_servo::costate_jvp", "dhx")?;
         let dhu = pvfc_kernels::fixed_mut(dhu, "visual_servo::costate_jvp", "dhu")?;
         self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`hessian`] for the kernel table.
+    fn eval_hessian(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::hessian",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hzz] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::hessian",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo::hessian", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::hessian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo::hessian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::hessian", "p")?;
+        let hzz = pvfc_kernels::fixed_mut(hzz, "visual_servo::hessian", "hzz")?;
+        self::hessian(x, u, lmd, p, hzz);
+        Ok(())
+    }
+    ///Slice form of [`costate_tangent`] for the kernel table.
+    fn eval_costate_tangent(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, hzz, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::costate_tangent",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo::costate_tangent",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo::costate_tangent", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo::costate_tangent", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo::costate_tangent", "p")?;
+        let hzz = pvfc_kernels::fixed(hzz, "visual_servo::costate_tangent", "hzz")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo::costate_tangent", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo::costate_tangent", "du")?;
+        let dlmd = pvfc_kernels::fixed(dlmd, "visual_servo::costate_tangent", "dlmd")?;
+        let dhx = pvfc_kernels::fixed_mut(dhx, "visual_servo::costate_tangent", "dhx")?;
+        let dhu = pvfc_kernels::fixed_mut(dhu, "visual_servo::costate_tangent", "dhu")?;
+        self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu);
         Ok(())
     }
     ///Slice form of [`phix_jvp`] for the kernel table.
@@ -2575,6 +2911,94 @@ pub mod visual_servo {
             eval: eval_costate_jvp,
         },
         pvfc_kernels::Kernel {
+            name: "hessian",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 74,
+                    cols: 1,
+                },
+            ],
+            flops: 222,
+            eval: eval_hessian,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_tangent",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 74,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 376,
+            eval: eval_costate_tangent,
+        },
+        pvfc_kernels::Kernel {
             name: "phix_jvp",
             inputs: &[
                 pvfc_kernels::Arg {
@@ -2873,6 +3297,66 @@ pub mod visual_servo_depth {
         let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
         let status = unsafe {
             super::ffi::visual_servo_depth_costate_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_hessian` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::hessian`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hessian(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        lmd: &[f64; 14],
+        p: &[f64; 18],
+        hzz: &mut [f64; 74],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hzz.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_hessian(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_depth_costate_tangent` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_depth::costate_tangent`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_tangent(
+        x: &[f64; 14],
+        u: &[f64; 12],
+        p: &[f64; 18],
+        hzz: &[f64; 74],
+        dx: &[f64; 14],
+        du: &[f64; 12],
+        dlmd: &[f64; 14],
+        dhx: &mut [f64; 14],
+        dhu: &mut [f64; 12],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            p.as_ptr(),
+            hzz.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_depth_costate_tangent(
                 arg.as_ptr(),
                 res.as_ptr(),
                 core::ptr::null_mut(),
@@ -3265,6 +3749,86 @@ pub mod visual_servo_depth {
             "dhu",
         )?;
         self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`hessian`] for the kernel table.
+    fn eval_hessian(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hessian",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hzz] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::hessian",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::hessian", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::hessian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_depth::hessian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::hessian", "p")?;
+        let hzz = pvfc_kernels::fixed_mut(hzz, "visual_servo_depth::hessian", "hzz")?;
+        self::hessian(x, u, lmd, p, hzz);
+        Ok(())
+    }
+    ///Slice form of [`costate_tangent`] for the kernel table.
+    fn eval_costate_tangent(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, hzz, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::costate_tangent",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_depth::costate_tangent",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_depth::costate_tangent", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_depth::costate_tangent", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_depth::costate_tangent", "p")?;
+        let hzz = pvfc_kernels::fixed(
+            hzz,
+            "visual_servo_depth::costate_tangent",
+            "hzz",
+        )?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_depth::costate_tangent", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo_depth::costate_tangent", "du")?;
+        let dlmd = pvfc_kernels::fixed(
+            dlmd,
+            "visual_servo_depth::costate_tangent",
+            "dlmd",
+        )?;
+        let dhx = pvfc_kernels::fixed_mut(
+            dhx,
+            "visual_servo_depth::costate_tangent",
+            "dhx",
+        )?;
+        let dhu = pvfc_kernels::fixed_mut(
+            dhu,
+            "visual_servo_depth::costate_tangent",
+            "dhu",
+        )?;
+        self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu);
         Ok(())
     }
     ///Slice form of [`phix_jvp`] for the kernel table.
@@ -3714,6 +4278,94 @@ pub mod visual_servo_depth {
             eval: eval_costate_jvp,
         },
         pvfc_kernels::Kernel {
+            name: "hessian",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 74,
+                    cols: 1,
+                },
+            ],
+            flops: 224,
+            eval: eval_hessian,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_tangent",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 74,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 14,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 14,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 376,
+            eval: eval_costate_tangent,
+        },
+        pvfc_kernels::Kernel {
             name: "phix_jvp",
             inputs: &[
                 pvfc_kernels::Arg {
@@ -3805,6 +4457,8 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("lq_costate", ffi::lq_costate_work as WorkFn),
     ("lq_f_jvp", ffi::lq_f_jvp_work as WorkFn),
     ("lq_costate_jvp", ffi::lq_costate_jvp_work as WorkFn),
+    ("lq_hessian", ffi::lq_hessian_work as WorkFn),
+    ("lq_costate_tangent", ffi::lq_costate_tangent_work as WorkFn),
     ("lq_phix_jvp", ffi::lq_phix_jvp_work as WorkFn),
     ("visual_servo_f", ffi::visual_servo_f_work as WorkFn),
     ("visual_servo_l", ffi::visual_servo_l_work as WorkFn),
@@ -3817,6 +4471,8 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     ("visual_servo_costate", ffi::visual_servo_costate_work as WorkFn),
     ("visual_servo_f_jvp", ffi::visual_servo_f_jvp_work as WorkFn),
     ("visual_servo_costate_jvp", ffi::visual_servo_costate_jvp_work as WorkFn),
+    ("visual_servo_hessian", ffi::visual_servo_hessian_work as WorkFn),
+    ("visual_servo_costate_tangent", ffi::visual_servo_costate_tangent_work as WorkFn),
     ("visual_servo_phix_jvp", ffi::visual_servo_phix_jvp_work as WorkFn),
     ("visual_servo_error_vector", ffi::visual_servo_error_vector_work as WorkFn),
     ("visual_servo_depth_f", ffi::visual_servo_depth_f_work as WorkFn),
@@ -3835,6 +4491,11 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     (
         "visual_servo_depth_costate_jvp",
         ffi::visual_servo_depth_costate_jvp_work as WorkFn,
+    ),
+    ("visual_servo_depth_hessian", ffi::visual_servo_depth_hessian_work as WorkFn),
+    (
+        "visual_servo_depth_costate_tangent",
+        ffi::visual_servo_depth_costate_tangent_work as WorkFn,
     ),
     ("visual_servo_depth_phix_jvp", ffi::visual_servo_depth_phix_jvp_work as WorkFn),
     (
@@ -4045,6 +4706,32 @@ mod ffi {
             sz_iw: *mut i64,
             sz_w: *mut i64,
         ) -> i32;
+        pub fn lq_hessian(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn lq_hessian_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn lq_costate_tangent(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn lq_costate_tangent_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
         pub fn lq_phix_jvp(
             arg: *const *const f64,
             res: *const *mut f64,
@@ -4196,6 +4883,32 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_costate_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_hessian(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_hessian_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_costate_tangent(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_costate_tangent_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,
@@ -4365,6 +5078,32 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_depth_costate_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_hessian(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_hessian_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_depth_costate_tangent(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_depth_costate_tangent_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

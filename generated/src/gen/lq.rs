@@ -282,6 +282,61 @@ pub fn costate_jvp(
     let t8 = crate::math::mul_add(t6, t7, dlmd[1]);
     dhu[0] = t8;
 }
+/// Nonzeros of the lower triangle of the Hessian H_zz of H with respect to z = (x, u), column by column (the values costate_tangent reads).
+///
+/// Inputs:
+/// * `x` (2x1): state \[position, velocity\] (not read by this kernel)
+/// * `u` (1x1): input \[acceleration\] (not read by this kernel)
+/// * `lmd` (2x1): costate, same layout as x (not read by this kernel)
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\]
+///
+/// Outputs (every element is written):
+/// * `hzz` (3x1): nonzeros of tril(H_zz)
+#[inline]
+pub fn hessian(
+    _x: &[f64; 2],
+    _u: &[f64; 1],
+    _lmd: &[f64; 2],
+    p: &[f64; 5],
+    hzz: &mut [f64; 3],
+) {
+    hzz[0] = p[0];
+    hzz[1] = p[1];
+    hzz[2] = p[2];
+}
+/// costate_jvp from the stored Hessian nonzeros hzz of the same point: dhx, dhu = H_zz (dx, du) + (f_x^T dlmd, f_u^T dlmd).
+///
+/// Inputs:
+/// * `x` (2x1): state \[position, velocity\] (not read by this kernel)
+/// * `u` (1x1): input \[acceleration\] (not read by this kernel)
+/// * `p` (5x1): weights \[q1, q2, r, s1, s2\] (not read by this kernel)
+/// * `hzz` (3x1): nonzeros of tril(H_zz) from hessian
+/// * `dx` (2x1): state tangent (direction), same layout as x
+/// * `du` (1x1): input tangent (direction), same layout as u
+/// * `dlmd` (2x1): costate tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dhx` (2x1): directional derivative of H_x
+/// * `dhu` (1x1): directional derivative of H_u
+#[inline(always)]
+pub fn costate_tangent(
+    _x: &[f64; 2],
+    _u: &[f64; 1],
+    _p: &[f64; 5],
+    hzz: &[f64; 3],
+    dx: &[f64; 2],
+    du: &[f64; 1],
+    dlmd: &[f64; 2],
+    dhx: &mut [f64; 2],
+    dhu: &mut [f64; 1],
+) {
+    let t0 = hzz[0] * dx[0];
+    dhx[0] = t0;
+    let t1 = crate::math::mul_add(hzz[1], dx[1], dlmd[0]);
+    dhx[1] = t1;
+    let t2 = crate::math::mul_add(hzz[2], du[0], dlmd[1]);
+    dhu[0] = t2;
+}
 /// Tangent of the terminal costate: dphix = F_xx(x, p) dx.
 ///
 /// Inputs:
@@ -429,6 +484,33 @@ impl crate::OcpModel<NX, NU, NP> for Lq {
     #[inline]
     fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
         self::phix_jvp(x, p, dx, dphix)
+    }
+    const NH: usize = 3;
+    #[inline]
+    fn hessian(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        hzz: &mut [f64],
+    ) {
+        let hzz: &mut [f64; 3] = hzz.try_into().expect("hessian: NH values");
+        self::hessian(x, u, lmd, p, hzz)
+    }
+    #[inline(always)]
+    fn costate_tangent(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        hzz: &[f64],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        let hzz: &[f64; 3] = hzz.try_into().expect("costate_tangent: NH values");
+        self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu)
     }
 }
 ///Slice form of [`f`] for the kernel table.
@@ -755,6 +837,70 @@ fn eval_costate_jvp(
     let dhx = crate::fixed_mut(dhx, "lq::costate_jvp", "dhx")?;
     let dhu = crate::fixed_mut(dhu, "lq::costate_jvp", "dhu")?;
     self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+    Ok(())
+}
+///Slice form of [`hessian`] for the kernel table.
+fn eval_hessian(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::hessian",
+            what: "inputs",
+            expected: 4,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [hzz] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::hessian",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "lq::hessian", "x")?;
+    let u = crate::fixed(u, "lq::hessian", "u")?;
+    let lmd = crate::fixed(lmd, "lq::hessian", "lmd")?;
+    let p = crate::fixed(p, "lq::hessian", "p")?;
+    let hzz = crate::fixed_mut(hzz, "lq::hessian", "hzz")?;
+    self::hessian(x, u, lmd, p, hzz);
+    Ok(())
+}
+///Slice form of [`costate_tangent`] for the kernel table.
+fn eval_costate_tangent(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, p, hzz, dx, du, dlmd] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::costate_tangent",
+            what: "inputs",
+            expected: 7,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dhx, dhu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "lq::costate_tangent",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "lq::costate_tangent", "x")?;
+    let u = crate::fixed(u, "lq::costate_tangent", "u")?;
+    let p = crate::fixed(p, "lq::costate_tangent", "p")?;
+    let hzz = crate::fixed(hzz, "lq::costate_tangent", "hzz")?;
+    let dx = crate::fixed(dx, "lq::costate_tangent", "dx")?;
+    let du = crate::fixed(du, "lq::costate_tangent", "du")?;
+    let dlmd = crate::fixed(dlmd, "lq::costate_tangent", "dlmd")?;
+    let dhx = crate::fixed_mut(dhx, "lq::costate_tangent", "dhx")?;
+    let dhu = crate::fixed_mut(dhu, "lq::costate_tangent", "dhu")?;
+    self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu);
     Ok(())
 }
 ///Slice form of [`phix_jvp`] for the kernel table.
@@ -1171,6 +1317,94 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 11,
         eval: eval_costate_jvp,
+    },
+    crate::Kernel {
+        name: "hessian",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 5,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "hzz",
+                rows: 3,
+                cols: 1,
+            },
+        ],
+        flops: 0,
+        eval: eval_hessian,
+    },
+    crate::Kernel {
+        name: "costate_tangent",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 5,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "hzz",
+                rows: 3,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 1,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dlmd",
+                rows: 2,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dhx",
+                rows: 2,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dhu",
+                rows: 1,
+                cols: 1,
+            },
+        ],
+        flops: 5,
+        eval: eval_costate_tangent,
     },
     crate::Kernel {
         name: "phix_jvp",

@@ -1550,6 +1550,520 @@ pub fn costate_jvp(
     let t290 = crate::math::mul_add(p[15], t289, t288);
     dhu[11] = t290;
 }
+/// Nonzeros of the lower triangle of the Hessian H_zz of H with respect to z = (x, u), column by column (the values costate_tangent reads).
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s (not read by this kernel)
+/// * `lmd` (14x1): costate, same layout as x
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
+///
+/// Outputs (every element is written):
+/// * `hzz` (74x1): nonzeros of tril(H_zz)
+#[inline]
+pub fn hessian(
+    x: &[f64; 14],
+    _u: &[f64; 12],
+    lmd: &[f64; 14],
+    p: &[f64; 17],
+    hzz: &mut [f64; 74],
+) {
+    let t0 = 2.0 * p[0];
+    hzz[0] = t0;
+    hzz[1] = lmd[2];
+    let t1 = -lmd[1];
+    hzz[2] = t1;
+    hzz[3] = t0;
+    let t2 = -lmd[2];
+    hzz[4] = t2;
+    hzz[5] = lmd[0];
+    hzz[6] = t0;
+    hzz[7] = lmd[1];
+    let t3 = -lmd[0];
+    hzz[8] = t3;
+    let t4 = x[4] * x[4];
+    let t5 = x[5] * x[5];
+    let t6 = t4 + t5;
+    let t7 = x[6] * x[6];
+    let t8 = t6 + t7;
+    let t9 = 2.0 * t8;
+    let t10 = x[3] * x[3];
+    let t11 = t10 + t4;
+    let t12 = t11 + t5;
+    let t13 = t12 + t7;
+    let t14 = 1.0 / t13;
+    let t15 = t9 * t14;
+    let t16 = t15 * t14;
+    let t17 = t16 * p[1];
+    let t18 = 2.0 * t17;
+    let t19 = 2.0 * x[3];
+    let t20 = t16 * t19;
+    let t21 = t20 * t14;
+    let t22 = t16 * t14;
+    let t23 = crate::math::mul_add(t22, t19, t21);
+    let t24 = p[1] * t23;
+    let t25 = crate::math::mul_add(-t19, t24, t18);
+    let t26 = -t25;
+    hzz[9] = t26;
+    let t27 = 4.0 * x[4];
+    let t28 = t27 * t14;
+    let t29 = 2.0 * x[4];
+    let t30 = crate::math::mul_add(-t16, t29, t28);
+    let t31 = t30 * t14;
+    let t32 = crate::math::mul_add(-t22, t29, t31);
+    let t33 = p[1] * t32;
+    let t34 = t19 * t33;
+    let t35 = -t34;
+    hzz[10] = t35;
+    let t36 = 4.0 * x[5];
+    let t37 = t36 * t14;
+    let t38 = 2.0 * x[5];
+    let t39 = crate::math::mul_add(-t16, t38, t37);
+    let t40 = t39 * t14;
+    let t41 = crate::math::mul_add(-t22, t38, t40);
+    let t42 = p[1] * t41;
+    let t43 = t19 * t42;
+    let t44 = -t43;
+    hzz[11] = t44;
+    let t45 = 4.0 * x[6];
+    let t46 = t45 * t14;
+    let t47 = 2.0 * x[6];
+    let t48 = crate::math::mul_add(-t16, t47, t46);
+    let t49 = t48 * t14;
+    let t50 = crate::math::mul_add(-t22, t47, t49);
+    let t51 = p[1] * t50;
+    let t52 = t19 * t51;
+    let t53 = -t52;
+    hzz[12] = t53;
+    let t54 = -0.5;
+    let t55 = t54 * lmd[4];
+    hzz[13] = t55;
+    let t56 = t54 * lmd[5];
+    hzz[14] = t56;
+    let t57 = t54 * lmd[6];
+    hzz[15] = t57;
+    let t58 = p[1] * t14;
+    let t59 = 4.0 * t58;
+    let t60 = t58 * t14;
+    let t61 = t60 * t29;
+    let t62 = -t61;
+    let t63 = 2.0 * t62;
+    let t64 = crate::math::mul_add(t29, t63, t59);
+    let t65 = crate::math::mul_add(t29, t33, t18);
+    let t66 = t64 - t65;
+    hzz[16] = t66;
+    let t67 = t60 * t38;
+    let t68 = -t67;
+    let t69 = 2.0 * t68;
+    let t70 = crate::math::mul_add(t29, t69, -t29 * t42);
+    hzz[17] = t70;
+    let t71 = t60 * t47;
+    let t72 = -t71;
+    let t73 = 2.0 * t72;
+    let t74 = crate::math::mul_add(t29, t73, -t29 * t51);
+    hzz[18] = t74;
+    let t75 = t54 * lmd[3];
+    let t76 = -t75;
+    hzz[19] = t76;
+    let t77 = -t57;
+    hzz[20] = t77;
+    hzz[21] = t56;
+    let t78 = crate::math::mul_add(t38, t69, t59);
+    let t79 = crate::math::mul_add(t38, t42, t18);
+    let t80 = t78 - t79;
+    hzz[22] = t80;
+    let t81 = crate::math::mul_add(t38, t73, -t38 * t51);
+    hzz[23] = t81;
+    hzz[24] = t57;
+    hzz[25] = t76;
+    let t82 = -t55;
+    hzz[26] = t82;
+    let t83 = crate::math::mul_add(t47, t73, t59);
+    let t84 = crate::math::mul_add(t47, t51, t18);
+    let t85 = t83 - t84;
+    hzz[27] = t85;
+    let t86 = -t56;
+    hzz[28] = t86;
+    hzz[29] = t55;
+    hzz[30] = t76;
+    let t87 = 2.0 * p[2];
+    hzz[31] = t87;
+    hzz[32] = lmd[9];
+    let t88 = -lmd[8];
+    hzz[33] = t88;
+    hzz[34] = t87;
+    let t89 = -lmd[9];
+    hzz[35] = t89;
+    hzz[36] = lmd[7];
+    hzz[37] = t87;
+    hzz[38] = lmd[8];
+    let t90 = -lmd[7];
+    hzz[39] = t90;
+    let t91 = x[11] * x[11];
+    let t92 = x[12] * x[12];
+    let t93 = t91 + t92;
+    let t94 = x[13] * x[13];
+    let t95 = t93 + t94;
+    let t96 = 2.0 * t95;
+    let t97 = x[10] * x[10];
+    let t98 = t97 + t91;
+    let t99 = t98 + t92;
+    let t100 = t99 + t94;
+    let t101 = 1.0 / t100;
+    let t102 = t96 * t101;
+    let t103 = t102 * t101;
+    let t104 = t103 * p[3];
+    let t105 = 2.0 * t104;
+    let t106 = 2.0 * x[10];
+    let t107 = t103 * t106;
+    let t108 = t107 * t101;
+    let t109 = t103 * t101;
+    let t110 = crate::math::mul_add(t109, t106, t108);
+    let t111 = p[3] * t110;
+    let t112 = crate::math::mul_add(-t106, t111, t105);
+    let t113 = -t112;
+    hzz[40] = t113;
+    let t114 = 4.0 * x[11];
+    let t115 = t114 * t101;
+    let t116 = 2.0 * x[11];
+    let t117 = crate::math::mul_add(-t103, t116, t115);
+    let t118 = t117 * t101;
+    let t119 = crate::math::mul_add(-t109, t116, t118);
+    let t120 = p[3] * t119;
+    let t121 = t106 * t120;
+    let t122 = -t121;
+    hzz[41] = t122;
+    let t123 = 4.0 * x[12];
+    let t124 = t123 * t101;
+    let t125 = 2.0 * x[12];
+    let t126 = crate::math::mul_add(-t103, t125, t124);
+    let t127 = t126 * t101;
+    let t128 = crate::math::mul_add(-t109, t125, t127);
+    let t129 = p[3] * t128;
+    let t130 = t106 * t129;
+    let t131 = -t130;
+    hzz[42] = t131;
+    let t132 = 4.0 * x[13];
+    let t133 = t132 * t101;
+    let t134 = 2.0 * x[13];
+    let t135 = crate::math::mul_add(-t103, t134, t133);
+    let t136 = t135 * t101;
+    let t137 = crate::math::mul_add(-t109, t134, t136);
+    let t138 = p[3] * t137;
+    let t139 = t106 * t138;
+    let t140 = -t139;
+    hzz[43] = t140;
+    let t141 = t54 * lmd[11];
+    hzz[44] = t141;
+    let t142 = t54 * lmd[12];
+    hzz[45] = t142;
+    let t143 = t54 * lmd[13];
+    hzz[46] = t143;
+    let t144 = p[3] * t101;
+    let t145 = 4.0 * t144;
+    let t146 = t144 * t101;
+    let t147 = t146 * t116;
+    let t148 = -t147;
+    let t149 = 2.0 * t148;
+    let t150 = crate::math::mul_add(t116, t149, t145);
+    let t151 = crate::math::mul_add(t116, t120, t105);
+    let t152 = t150 - t151;
+    hzz[47] = t152;
+    let t153 = t146 * t125;
+    let t154 = -t153;
+    let t155 = 2.0 * t154;
+    let t156 = crate::math::mul_add(t116, t155, -t116 * t129);
+    hzz[48] = t156;
+    let t157 = t146 * t134;
+    let t158 = -t157;
+    let t159 = 2.0 * t158;
+    let t160 = crate::math::mul_add(t116, t159, -t116 * t138);
+    hzz[49] = t160;
+    let t161 = t54 * lmd[10];
+    let t162 = -t161;
+    hzz[50] = t162;
+    let t163 = -t143;
+    hzz[51] = t163;
+    hzz[52] = t142;
+    let t164 = crate::math::mul_add(t125, t155, t145);
+    let t165 = crate::math::mul_add(t125, t129, t105);
+    let t166 = t164 - t165;
+    hzz[53] = t166;
+    let t167 = crate::math::mul_add(t125, t159, -t125 * t138);
+    hzz[54] = t167;
+    hzz[55] = t143;
+    hzz[56] = t162;
+    let t168 = -t141;
+    hzz[57] = t168;
+    let t169 = crate::math::mul_add(t134, t159, t145);
+    let t170 = crate::math::mul_add(t134, t138, t105);
+    let t171 = t169 - t170;
+    hzz[58] = t171;
+    let t172 = -t142;
+    hzz[59] = t172;
+    hzz[60] = t141;
+    hzz[61] = t162;
+    let t173 = 2.0 * p[4];
+    hzz[62] = t173;
+    let t174 = 2.0 * p[5];
+    hzz[63] = t174;
+    let t175 = 2.0 * p[6];
+    hzz[64] = t175;
+    let t176 = 2.0 * p[7];
+    hzz[65] = t176;
+    let t177 = 2.0 * p[8];
+    hzz[66] = t177;
+    let t178 = 2.0 * p[9];
+    hzz[67] = t178;
+    let t179 = 2.0 * p[10];
+    hzz[68] = t179;
+    let t180 = 2.0 * p[11];
+    hzz[69] = t180;
+    let t181 = 2.0 * p[12];
+    hzz[70] = t181;
+    let t182 = 2.0 * p[13];
+    hzz[71] = t182;
+    let t183 = 2.0 * p[14];
+    hzz[72] = t183;
+    let t184 = 2.0 * p[15];
+    hzz[73] = t184;
+}
+/// costate_jvp from the stored Hessian nonzeros hzz of the same point: dhx, dhu = H_zz (dx, du) + (f_x^T dlmd, f_u^T dlmd).
+///
+/// Inputs:
+/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\] (not read by this kernel)
+/// * `hzz` (74x1): nonzeros of tril(H_zz) from hessian
+/// * `dx` (14x1): state tangent (direction), same layout as x
+/// * `du` (12x1): input tangent (direction), same layout as u
+/// * `dlmd` (14x1): costate tangent (direction), same layout as x
+///
+/// Outputs (every element is written):
+/// * `dhx` (14x1): directional derivative of H_x
+/// * `dhu` (12x1): directional derivative of H_u
+#[inline(always)]
+pub fn costate_tangent(
+    x: &[f64; 14],
+    u: &[f64; 12],
+    _p: &[f64; 17],
+    hzz: &[f64; 74],
+    dx: &[f64; 14],
+    du: &[f64; 12],
+    dlmd: &[f64; 14],
+    dhx: &mut [f64; 14],
+    dhu: &mut [f64; 12],
+) {
+    let t0 = crate::math::mul_add(hzz[0], dx[0], hzz[1] * du[4]);
+    let t1 = crate::math::mul_add(hzz[2], du[5], t0);
+    let t2 = crate::math::mul_add(u[4], dlmd[2], -u[5] * dlmd[1]);
+    let t3 = t1 + t2;
+    dhx[0] = t3;
+    let t4 = crate::math::mul_add(hzz[3], dx[1], hzz[4] * du[3]);
+    let t5 = crate::math::mul_add(hzz[5], du[5], t4);
+    let t6 = crate::math::mul_add(u[5], dlmd[0], -u[3] * dlmd[2]);
+    let t7 = t5 + t6;
+    dhx[1] = t7;
+    let t8 = crate::math::mul_add(hzz[6], dx[2], hzz[7] * du[3]);
+    let t9 = crate::math::mul_add(hzz[8], du[4], t8);
+    let t10 = crate::math::mul_add(u[3], dlmd[1], -u[4] * dlmd[0]);
+    let t11 = t9 + t10;
+    dhx[2] = t11;
+    let t12 = crate::math::mul_add(hzz[9], dx[3], hzz[10] * dx[4]);
+    let t13 = crate::math::mul_add(hzz[11], dx[5], t12);
+    let t14 = crate::math::mul_add(hzz[12], dx[6], t13);
+    let t15 = crate::math::mul_add(hzz[13], du[3], t14);
+    let t16 = crate::math::mul_add(hzz[14], du[4], t15);
+    let t17 = crate::math::mul_add(hzz[15], du[5], t16);
+    let t18 = -0.5;
+    let t19 = t18 * dlmd[6];
+    let t20 = t18 * dlmd[5];
+    let t21 = crate::math::mul_add(u[5], t19, u[4] * t20);
+    let t22 = t18 * dlmd[4];
+    let t23 = crate::math::mul_add(u[3], t22, t21);
+    let t24 = t17 + t23;
+    dhx[3] = t24;
+    let t25 = crate::math::mul_add(hzz[10], dx[3], hzz[16] * dx[4]);
+    let t26 = crate::math::mul_add(hzz[17], dx[5], t25);
+    let t27 = crate::math::mul_add(hzz[18], dx[6], t26);
+    let t28 = crate::math::mul_add(hzz[19], du[3], t27);
+    let t29 = crate::math::mul_add(hzz[20], du[4], t28);
+    let t30 = crate::math::mul_add(hzz[21], du[5], t29);
+    let t31 = crate::math::mul_add(u[5], t20, -u[4] * t19);
+    let t32 = t18 * dlmd[3];
+    let t33 = crate::math::mul_add(-u[3], t32, t31);
+    let t34 = t30 + t33;
+    dhx[4] = t34;
+    let t35 = crate::math::mul_add(hzz[11], dx[3], hzz[17] * dx[4]);
+    let t36 = crate::math::mul_add(hzz[22], dx[5], t35);
+    let t37 = crate::math::mul_add(hzz[23], dx[6], t36);
+    let t38 = crate::math::mul_add(hzz[24], du[3], t37);
+    let t39 = crate::math::mul_add(hzz[25], du[4], t38);
+    let t40 = crate::math::mul_add(hzz[26], du[5], t39);
+    let t41 = crate::math::mul_add(u[3], t19, -u[5] * t22);
+    let t42 = crate::math::mul_add(-u[4], t32, t41);
+    let t43 = t40 + t42;
+    dhx[5] = t43;
+    let t44 = crate::math::mul_add(hzz[12], dx[3], hzz[18] * dx[4]);
+    let t45 = crate::math::mul_add(hzz[23], dx[5], t44);
+    let t46 = crate::math::mul_add(hzz[27], dx[6], t45);
+    let t47 = crate::math::mul_add(hzz[28], du[3], t46);
+    let t48 = crate::math::mul_add(hzz[29], du[4], t47);
+    let t49 = crate::math::mul_add(hzz[30], du[5], t48);
+    let t50 = crate::math::mul_add(u[4], t22, -u[3] * t20);
+    let t51 = crate::math::mul_add(-u[5], t32, t50);
+    let t52 = t49 + t51;
+    dhx[6] = t52;
+    let t53 = crate::math::mul_add(hzz[31], dx[7], hzz[32] * du[10]);
+    let t54 = crate::math::mul_add(hzz[33], du[11], t53);
+    let t55 = crate::math::mul_add(u[10], dlmd[9], -u[11] * dlmd[8]);
+    let t56 = t54 + t55;
+    dhx[7] = t56;
+    let t57 = crate::math::mul_add(hzz[34], dx[8], hzz[35] * du[9]);
+    let t58 = crate::math::mul_add(hzz[36], du[11], t57);
+    let t59 = crate::math::mul_add(u[11], dlmd[7], -u[9] * dlmd[9]);
+    let t60 = t58 + t59;
+    dhx[8] = t60;
+    let t61 = crate::math::mul_add(hzz[37], dx[9], hzz[38] * du[9]);
+    let t62 = crate::math::mul_add(hzz[39], du[10], t61);
+    let t63 = crate::math::mul_add(u[9], dlmd[8], -u[10] * dlmd[7]);
+    let t64 = t62 + t63;
+    dhx[9] = t64;
+    let t65 = crate::math::mul_add(hzz[40], dx[10], hzz[41] * dx[11]);
+    let t66 = crate::math::mul_add(hzz[42], dx[12], t65);
+    let t67 = crate::math::mul_add(hzz[43], dx[13], t66);
+    let t68 = crate::math::mul_add(hzz[44], du[9], t67);
+    let t69 = crate::math::mul_add(hzz[45], du[10], t68);
+    let t70 = crate::math::mul_add(hzz[46], du[11], t69);
+    let t71 = t18 * dlmd[13];
+    let t72 = t18 * dlmd[12];
+    let t73 = crate::math::mul_add(u[11], t71, u[10] * t72);
+    let t74 = t18 * dlmd[11];
+    let t75 = crate::math::mul_add(u[9], t74, t73);
+    let t76 = t70 + t75;
+    dhx[10] = t76;
+    let t77 = crate::math::mul_add(hzz[41], dx[10], hzz[47] * dx[11]);
+    let t78 = crate::math::mul_add(hzz[48], dx[12], t77);
+    let t79 = crate::math::mul_add(hzz[49], dx[13], t78);
+    let t80 = crate::math::mul_add(hzz[50], du[9], t79);
+    let t81 = crate::math::mul_add(hzz[51], du[10], t80);
+    let t82 = crate::math::mul_add(hzz[52], du[11], t81);
+    let t83 = crate::math::mul_add(u[11], t72, -u[10] * t71);
+    let t84 = t18 * dlmd[10];
+    let t85 = crate::math::mul_add(-u[9], t84, t83);
+    let t86 = t82 + t85;
+    dhx[11] = t86;
+    let t87 = crate::math::mul_add(hzz[42], dx[10], hzz[48] * dx[11]);
+    let t88 = crate::math::mul_add(hzz[53], dx[12], t87);
+    let t89 = crate::math::mul_add(hzz[54], dx[13], t88);
+    let t90 = crate::math::mul_add(hzz[55], du[9], t89);
+    let t91 = crate::math::mul_add(hzz[56], du[10], t90);
+    let t92 = crate::math::mul_add(hzz[57], du[11], t91);
+    let t93 = crate::math::mul_add(u[9], t71, -u[11] * t74);
+    let t94 = crate::math::mul_add(-u[10], t84, t93);
+    let t95 = t92 + t94;
+    dhx[12] = t95;
+    let t96 = crate::math::mul_add(hzz[43], dx[10], hzz[49] * dx[11]);
+    let t97 = crate::math::mul_add(hzz[54], dx[12], t96);
+    let t98 = crate::math::mul_add(hzz[58], dx[13], t97);
+    let t99 = crate::math::mul_add(hzz[59], du[9], t98);
+    let t100 = crate::math::mul_add(hzz[60], du[10], t99);
+    let t101 = crate::math::mul_add(hzz[61], du[11], t100);
+    let t102 = crate::math::mul_add(u[10], t74, -u[9] * t72);
+    let t103 = crate::math::mul_add(-u[11], t84, t102);
+    let t104 = t101 + t103;
+    dhx[13] = t104;
+    let t105 = crate::math::mul_add(hzz[62], du[0], -dlmd[0]);
+    dhu[0] = t105;
+    let t106 = crate::math::mul_add(hzz[63], du[1], -dlmd[1]);
+    dhu[1] = t106;
+    let t107 = crate::math::mul_add(hzz[64], du[2], -dlmd[2]);
+    dhu[2] = t107;
+    let t108 = crate::math::mul_add(hzz[4], dx[1], hzz[7] * dx[2]);
+    let t109 = crate::math::mul_add(hzz[13], dx[3], t108);
+    let t110 = crate::math::mul_add(hzz[19], dx[4], t109);
+    let t111 = crate::math::mul_add(hzz[24], dx[5], t110);
+    let t112 = crate::math::mul_add(hzz[28], dx[6], t111);
+    let t113 = crate::math::mul_add(hzz[65], du[3], t112);
+    let t114 = crate::math::mul_add(x[5], t19, -x[6] * t20);
+    let t115 = crate::math::mul_add(x[3], t22, t114);
+    let t116 = crate::math::mul_add(-x[4], t32, t115);
+    let t117 = crate::math::mul_add(-x[1], dlmd[2], t116);
+    let t118 = crate::math::mul_add(x[2], dlmd[1], t117);
+    let t119 = t113 + t118;
+    dhu[3] = t119;
+    let t120 = crate::math::mul_add(hzz[1], dx[0], hzz[8] * dx[2]);
+    let t121 = crate::math::mul_add(hzz[14], dx[3], t120);
+    let t122 = crate::math::mul_add(hzz[20], dx[4], t121);
+    let t123 = crate::math::mul_add(hzz[25], dx[5], t122);
+    let t124 = crate::math::mul_add(hzz[29], dx[6], t123);
+    let t125 = crate::math::mul_add(hzz[66], du[4], t124);
+    let t126 = crate::math::mul_add(x[3], t20, -x[4] * t19);
+    let t127 = crate::math::mul_add(x[6], t22, t126);
+    let t128 = crate::math::mul_add(-x[5], t32, t127);
+    let t129 = crate::math::mul_add(x[0], dlmd[2], t128);
+    let t130 = crate::math::mul_add(-x[2], dlmd[0], t129);
+    let t131 = t125 + t130;
+    dhu[4] = t131;
+    let t132 = crate::math::mul_add(hzz[2], dx[0], hzz[5] * dx[1]);
+    let t133 = crate::math::mul_add(hzz[15], dx[3], t132);
+    let t134 = crate::math::mul_add(hzz[21], dx[4], t133);
+    let t135 = crate::math::mul_add(hzz[26], dx[5], t134);
+    let t136 = crate::math::mul_add(hzz[30], dx[6], t135);
+    let t137 = crate::math::mul_add(hzz[67], du[5], t136);
+    let t138 = crate::math::mul_add(x[3], t19, x[4] * t20);
+    let t139 = crate::math::mul_add(-x[5], t22, t138);
+    let t140 = crate::math::mul_add(-x[6], t32, t139);
+    let t141 = crate::math::mul_add(-x[0], dlmd[1], t140);
+    let t142 = crate::math::mul_add(x[1], dlmd[0], t141);
+    let t143 = t137 + t142;
+    dhu[5] = t143;
+    let t144 = crate::math::mul_add(hzz[68], du[6], -dlmd[7]);
+    dhu[6] = t144;
+    let t145 = crate::math::mul_add(hzz[69], du[7], -dlmd[8]);
+    dhu[7] = t145;
+    let t146 = crate::math::mul_add(hzz[70], du[8], -dlmd[9]);
+    dhu[8] = t146;
+    let t147 = crate::math::mul_add(hzz[35], dx[8], hzz[38] * dx[9]);
+    let t148 = crate::math::mul_add(hzz[44], dx[10], t147);
+    let t149 = crate::math::mul_add(hzz[50], dx[11], t148);
+    let t150 = crate::math::mul_add(hzz[55], dx[12], t149);
+    let t151 = crate::math::mul_add(hzz[59], dx[13], t150);
+    let t152 = crate::math::mul_add(hzz[71], du[9], t151);
+    let t153 = crate::math::mul_add(x[12], t71, -x[13] * t72);
+    let t154 = crate::math::mul_add(x[10], t74, t153);
+    let t155 = crate::math::mul_add(-x[11], t84, t154);
+    let t156 = crate::math::mul_add(-x[8], dlmd[9], t155);
+    let t157 = crate::math::mul_add(x[9], dlmd[8], t156);
+    let t158 = t152 + t157;
+    dhu[9] = t158;
+    let t159 = crate::math::mul_add(hzz[32], dx[7], hzz[39] * dx[9]);
+    let t160 = crate::math::mul_add(hzz[45], dx[10], t159);
+    let t161 = crate::math::mul_add(hzz[51], dx[11], t160);
+    let t162 = crate::math::mul_add(hzz[56], dx[12], t161);
+    let t163 = crate::math::mul_add(hzz[60], dx[13], t162);
+    let t164 = crate::math::mul_add(hzz[72], du[10], t163);
+    let t165 = crate::math::mul_add(x[10], t72, -x[11] * t71);
+    let t166 = crate::math::mul_add(x[13], t74, t165);
+    let t167 = crate::math::mul_add(-x[12], t84, t166);
+    let t168 = crate::math::mul_add(x[7], dlmd[9], t167);
+    let t169 = crate::math::mul_add(-x[9], dlmd[7], t168);
+    let t170 = t164 + t169;
+    dhu[10] = t170;
+    let t171 = crate::math::mul_add(hzz[33], dx[7], hzz[36] * dx[8]);
+    let t172 = crate::math::mul_add(hzz[46], dx[10], t171);
+    let t173 = crate::math::mul_add(hzz[52], dx[11], t172);
+    let t174 = crate::math::mul_add(hzz[57], dx[12], t173);
+    let t175 = crate::math::mul_add(hzz[61], dx[13], t174);
+    let t176 = crate::math::mul_add(hzz[73], du[11], t175);
+    let t177 = crate::math::mul_add(x[10], t71, x[11] * t72);
+    let t178 = crate::math::mul_add(-x[12], t74, t177);
+    let t179 = crate::math::mul_add(-x[13], t84, t178);
+    let t180 = crate::math::mul_add(-x[7], dlmd[8], t179);
+    let t181 = crate::math::mul_add(x[8], dlmd[7], t180);
+    let t182 = t176 + t181;
+    dhu[11] = t182;
+}
 /// Tangent of the terminal costate: dphix = F_xx(x, p) dx.
 ///
 /// Inputs:
@@ -1927,6 +2441,33 @@ impl crate::OcpModel<NX, NU, NP> for VisualServo {
     fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
         self::phix_jvp(x, p, dx, dphix)
     }
+    const NH: usize = 74;
+    #[inline]
+    fn hessian(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        hzz: &mut [f64],
+    ) {
+        let hzz: &mut [f64; 74] = hzz.try_into().expect("hessian: NH values");
+        self::hessian(x, u, lmd, p, hzz)
+    }
+    #[inline(always)]
+    fn costate_tangent(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        hzz: &[f64],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        let hzz: &[f64; 74] = hzz.try_into().expect("costate_tangent: NH values");
+        self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu)
+    }
     #[inline]
     fn check_state(x: &[f64; NX]) -> Result<(), crate::StateError> {
         crate::check_finite(x, &STATE_NAMES)?;
@@ -2259,6 +2800,70 @@ fn eval_costate_jvp(
     let dhx = crate::fixed_mut(dhx, "visual_servo::costate_jvp", "dhx")?;
     let dhu = crate::fixed_mut(dhu, "visual_servo::costate_jvp", "dhu")?;
     self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+    Ok(())
+}
+///Slice form of [`hessian`] for the kernel table.
+fn eval_hessian(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, lmd, p] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::hessian",
+            what: "inputs",
+            expected: 4,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [hzz] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::hessian",
+            what: "outputs",
+            expected: 1,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo::hessian", "x")?;
+    let u = crate::fixed(u, "visual_servo::hessian", "u")?;
+    let lmd = crate::fixed(lmd, "visual_servo::hessian", "lmd")?;
+    let p = crate::fixed(p, "visual_servo::hessian", "p")?;
+    let hzz = crate::fixed_mut(hzz, "visual_servo::hessian", "hzz")?;
+    self::hessian(x, u, lmd, p, hzz);
+    Ok(())
+}
+///Slice form of [`costate_tangent`] for the kernel table.
+fn eval_costate_tangent(
+    inputs: &[&[f64]],
+    outputs: &mut [&mut [f64]],
+) -> Result<(), crate::ArgError> {
+    let [x, u, p, hzz, dx, du, dlmd] = inputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::costate_tangent",
+            what: "inputs",
+            expected: 7,
+            got: inputs.len(),
+        });
+    };
+    let got = outputs.len();
+    let [dhx, dhu] = outputs else {
+        return Err(crate::ArgError::Count {
+            kernel: "visual_servo::costate_tangent",
+            what: "outputs",
+            expected: 2,
+            got,
+        });
+    };
+    let x = crate::fixed(x, "visual_servo::costate_tangent", "x")?;
+    let u = crate::fixed(u, "visual_servo::costate_tangent", "u")?;
+    let p = crate::fixed(p, "visual_servo::costate_tangent", "p")?;
+    let hzz = crate::fixed(hzz, "visual_servo::costate_tangent", "hzz")?;
+    let dx = crate::fixed(dx, "visual_servo::costate_tangent", "dx")?;
+    let du = crate::fixed(du, "visual_servo::costate_tangent", "du")?;
+    let dlmd = crate::fixed(dlmd, "visual_servo::costate_tangent", "dlmd")?;
+    let dhx = crate::fixed_mut(dhx, "visual_servo::costate_tangent", "dhx")?;
+    let dhu = crate::fixed_mut(dhu, "visual_servo::costate_tangent", "dhu")?;
+    self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu);
     Ok(())
 }
 ///Slice form of [`phix_jvp`] for the kernel table.
@@ -2702,6 +3307,94 @@ pub const KERNELS: &[crate::Kernel] = &[
         ],
         flops: 484,
         eval: eval_costate_jvp,
+    },
+    crate::Kernel {
+        name: "hessian",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "lmd",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 17,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "hzz",
+                rows: 74,
+                cols: 1,
+            },
+        ],
+        flops: 222,
+        eval: eval_hessian,
+    },
+    crate::Kernel {
+        name: "costate_tangent",
+        inputs: &[
+            crate::Arg {
+                name: "x",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "u",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "p",
+                rows: 17,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "hzz",
+                rows: 74,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "du",
+                rows: 12,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dlmd",
+                rows: 14,
+                cols: 1,
+            },
+        ],
+        outputs: &[
+            crate::Arg {
+                name: "dhx",
+                rows: 14,
+                cols: 1,
+            },
+            crate::Arg {
+                name: "dhu",
+                rows: 12,
+                cols: 1,
+            },
+        ],
+        flops: 376,
+        eval: eval_costate_tangent,
     },
     crate::Kernel {
         name: "phix_jvp",
