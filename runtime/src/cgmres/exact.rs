@@ -14,6 +14,11 @@
 //! dF_i = dhu_i,         (dhx_i, dhu_i) = costate_jvp(x_i, u_i, lambda_{i+1}; dx_i, du_i, dlmd_{i+1})
 //! ```
 //!
+//! The sweeps call `costate_jvp` in its stored-Hessian form, `costate_tangent` with the
+//! stage's `H_zz` nonzeros from `hessian`, which the residual evaluation that fixes the
+//! linearisation point stores: the second derivatives are formed once per update instead
+//! of once per product.
+//!
 //! With `dX = 0`, `ddtau = 0` it is `F_U dU` to rounding, with no step to choose
 //! ([`product`]); with `dX = xdot`, `ddtau = dtau'(t)` and `dU = 0` it is the continuation's
 //! `F_x xdot + F_t` ([`affine`]). The tangent is linear in the direction, so one sweep along
@@ -31,19 +36,33 @@ use pvfc_kernels::OcpModel;
 use super::gmres::LinearOperator;
 use super::vector::axpy;
 
-/// The linearisation point of a tangent sweep: inputs, states `xs[0..=n]` and the costates
-/// `lmds[1..=n]` that each stage's `H` is evaluated with (`lmds[i + 1]` at stage `i`).
+/// The linearisation point of a tangent sweep: inputs, states `xs[0..=n]` and each stage's
+/// stored Hessian nonzeros (`OcpModel::hessian` at `(x_i, u_i, lambda_{i+1})`, `NH` per
+/// stage), which carry the costates' part.
 pub(crate) struct Base<'a, const NX: usize, const NU: usize, const NP: usize> {
     pub(crate) p: &'a [f64; NP],
     pub(crate) dtau: f64,
     pub(crate) u: &'a [[f64; NU]],
     pub(crate) xs: &'a [[f64; NX]],
-    pub(crate) lmds: &'a [[f64; NX]],
+    pub(crate) hzz: &'a [f64],
+}
+
+/// Stage `i`'s slice of the stored Hessian nonzeros.
+#[inline(always)]
+fn stage_hessian<M, const NX: usize, const NU: usize, const NP: usize>(
+    hzz: &[f64],
+    i: usize,
+) -> &[f64]
+where
+    M: OcpModel<NX, NU, NP>,
+{
+    &hzz[i * M::NH..(i + 1) * M::NH]
 }
 
 /// `F(U, x0, dtau)` into `out` like [`single::residual`](super::single::residual), keeping
-/// what the tangent sweeps need: the states `xs[0..=n]`, the costates `lmds[1..=n]`, and each
-/// stage's `f` and `H_x` (the derivative of the Euler steps with respect to `dtau`).
+/// what the tangent sweeps need: the states `xs[0..=n]`, each stage's `f` and `H_x` (the
+/// derivative of the Euler steps with respect to `dtau`) and its Hessian nonzeros in `hzz`
+/// (`NH` per stage).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn primal<M, const NX: usize, const NU: usize, const NP: usize>(
     p: &[f64; NP],
@@ -51,9 +70,9 @@ pub(crate) fn primal<M, const NX: usize, const NU: usize, const NP: usize>(
     dtau: f64,
     u: &[[f64; NU]],
     xs: &mut [[f64; NX]],
-    lmds: &mut [[f64; NX]],
     fs: &mut [[f64; NX]],
     hxs: &mut [[f64; NX]],
+    hzz: &mut [f64],
     out: &mut [[f64; NU]],
 ) where
     M: OcpModel<NX, NU, NP>,
@@ -74,8 +93,8 @@ pub(crate) fn primal<M, const NX: usize, const NU: usize, const NP: usize>(
     let mut lmd = [0.0; NX];
     M::phix(&x, p, &mut lmd);
     for i in (0..n).rev() {
-        lmds[i + 1] = lmd;
         M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
+        M::hessian(&xs[i], &u[i], &lmd, p, &mut hzz[i * M::NH..(i + 1) * M::NH]);
         hxs[i] = hx;
         axpy(dtau, &hx, &mut lmd);
     }
@@ -96,7 +115,7 @@ pub(crate) fn product<M, const NX: usize, const NU: usize, const NP: usize>(
         dtau,
         u,
         xs,
-        lmds,
+        hzz,
     } = *base;
     let n = u.len();
     let mut df = [0.0; NX];
@@ -111,11 +130,11 @@ pub(crate) fn product<M, const NX: usize, const NU: usize, const NP: usize>(
     let mut dlmd = [0.0; NX];
     M::phix_jvp(&xs[n], p, &dx, &mut dlmd);
     for i in (0..n).rev() {
-        M::costate_jvp(
+        M::costate_tangent(
             &xs[i],
             &u[i],
-            &lmds[i + 1],
             p,
+            stage_hessian::<M, NX, NU, NP>(hzz, i),
             &dxs[i],
             &du[i],
             &dlmd,
@@ -158,7 +177,7 @@ pub(crate) fn affine<M, const NX: usize, const NU: usize, const NP: usize>(
         dtau,
         u,
         xs,
-        lmds,
+        hzz,
     } = *base;
     let n = u.len();
     let mut df = [0.0; NX];
@@ -183,11 +202,11 @@ pub(crate) fn affine<M, const NX: usize, const NU: usize, const NP: usize>(
         d[n] = dlmd;
     }
     for i in (0..n).rev() {
-        M::costate_jvp(
+        M::costate_tangent(
             &xs[i],
             &u[i],
-            &lmds[i + 1],
             p,
+            stage_hessian::<M, NX, NU, NP>(hzz, i),
             &dxs[i],
             &du[i],
             &dlmd,

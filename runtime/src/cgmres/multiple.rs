@@ -27,7 +27,8 @@ use super::vector::axpy;
 
 /// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
 /// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`. With `keep`,
-/// each stage's `f` and `H_x` are also stored there (the exact products' `dtau` terms).
+/// each stage's `f`, `H_x` and Hessian nonzeros are also stored there (the exact products'
+/// `dtau` terms and second derivatives).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     p: &[f64; NP],
@@ -39,7 +40,7 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     ex: &mut [[f64; NX]],
     el: &mut [[f64; NX]],
     out: &mut [[f64; NU]],
-    mut keep: Option<(&mut [[f64; NX]], &mut [[f64; NX]])>,
+    mut keep: Option<(&mut [[f64; NX]], &mut [[f64; NX]], &mut [f64])>,
 ) where
     M: OcpModel<NX, NU, NP>,
 {
@@ -51,9 +52,16 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     for i in 0..n {
         let xi = if i == 0 { x0 } else { &xs[i] };
         M::stage(xi, &u[i], &lmds[i + 1], p, &mut dx, &mut hx, &mut out[i]);
-        if let Some((fs, hxs)) = keep.as_mut() {
+        if let Some((fs, hxs, hzz)) = keep.as_mut() {
             fs[i] = dx;
             hxs[i] = hx;
+            M::hessian(
+                xi,
+                &u[i],
+                &lmds[i + 1],
+                p,
+                &mut hzz[i * M::NH..(i + 1) * M::NH],
+            );
         }
         let mut pred = [0.0; NX];
         add_scaled(&mut pred, xi, &dx, dtau);

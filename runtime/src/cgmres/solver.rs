@@ -50,7 +50,6 @@ enum Phase {
 #[derive(Debug, Clone)]
 pub(crate) struct Workspace<const NX: usize, const NU: usize> {
     pub(crate) xs: Vec<[f64; NX]>,
-    pub(crate) lmds: Vec<[f64; NX]>,
     pub(crate) xs_p: Vec<[f64; NX]>,
     pub(crate) lmds_p: Vec<[f64; NX]>,
     pub(crate) u_pert: Vec<[f64; NU]>,
@@ -66,13 +65,15 @@ pub(crate) struct Workspace<const NX: usize, const NU: usize> {
     pub(crate) hxs: Vec<[f64; NX]>,
     pub(crate) dxs: Vec<[f64; NX]>,
     pub(crate) dlmds: Vec<[f64; NX]>,
+    /// Each stage's stored Hessian nonzeros (`OcpModel::NH` per stage).
+    pub(crate) hzz: Vec<f64>,
 }
 
 impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
-    fn new(n: usize) -> Result<Self, SolverError> {
+    /// For `n` stages of a model with `nh` stored Hessian nonzeros per stage.
+    fn new(n: usize, nh: usize) -> Result<Self, SolverError> {
         Ok(Self {
             xs: filled(n + 1, [0.0; NX])?,
-            lmds: filled(n + 1, [0.0; NX])?,
             xs_p: filled(n + 1, [0.0; NX])?,
             lmds_p: filled(n + 1, [0.0; NX])?,
             u_pert: filled(n, [0.0; NU])?,
@@ -86,6 +87,7 @@ impl<const NX: usize, const NU: usize> Workspace<NX, NU> {
             hxs: filled(n, [0.0; NX])?,
             dxs: filled(n + 1, [0.0; NX])?,
             dlmds: filled(n + 1, [0.0; NX])?,
+            hzz: filled(n.saturating_mul(nh), 0.0)?,
         })
     }
 }
@@ -153,7 +155,7 @@ where
             lmds: filled(n + 1, [0.0; NX])?,
             ex: filled(n + 1, [0.0; NX])?,
             el: filled(n + 1, [0.0; NX])?,
-            work: Workspace::new(n)?,
+            work: Workspace::new(n, M::NH)?,
             gmres,
             start_work,
             start_report: None,
@@ -473,7 +475,21 @@ where
         let work = &mut self.work;
         let multiple = self.settings.shooting == Shooting::Multiple;
         if multiple {
+            // The unknowns' defect pass keeps each stage's Hessian (the defects it also
+            // writes are recomputed by every update before use).
             self.xs[0] = *x;
+            multiple::defects::<M, NX, NU, NP>(
+                &self.p,
+                x,
+                dtau,
+                &self.u,
+                &self.xs,
+                &self.lmds,
+                &mut self.ex,
+                &mut self.el,
+                &mut work.f1,
+                Some((&mut work.fs, &mut work.hxs, &mut work.hzz)),
+            );
         } else {
             exact::primal::<M, NX, NU, NP>(
                 &self.p,
@@ -481,23 +497,19 @@ where
                 dtau,
                 &self.u,
                 &mut work.xs,
-                &mut work.lmds,
                 &mut work.fs,
                 &mut work.hxs,
+                &mut work.hzz,
                 &mut work.f1,
             );
         }
-        let (xs, lmds) = if multiple {
-            (&self.xs, &self.lmds)
-        } else {
-            (&work.xs, &work.lmds)
-        };
+        let xs = if multiple { &self.xs } else { &work.xs };
         let base = Base {
             p: &self.p,
             dtau,
             u: &self.u,
             xs,
-            lmds,
+            hzz: &work.hzz,
         };
         exact::product::<M, NX, NU, NP>(&base, w, &mut work.dxs, out);
         Ok(())
@@ -769,20 +781,12 @@ where
                 &mut self.ex,
                 &mut self.el,
                 &mut w.f1,
-                Some((&mut w.fs, &mut w.hxs)),
+                Some((&mut w.fs, &mut w.hxs, &mut w.hzz)),
             );
             math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
         } else {
             exact::primal::<M, NX, NU, NP>(
-                &self.p,
-                x,
-                dtau,
-                &self.u,
-                &mut w.xs,
-                &mut w.lmds,
-                &mut w.fs,
-                &mut w.hxs,
-                &mut w.f1,
+                &self.p, x, dtau, &self.u, &mut w.xs, &mut w.fs, &mut w.hxs, &mut w.hzz, &mut w.f1,
             );
             0.0
         };
@@ -796,17 +800,13 @@ where
             scale: -s.zeta,
         };
         let inject = multiple.then_some(&injection);
-        let (xs, lmds) = if multiple {
-            (&self.xs, &self.lmds)
-        } else {
-            (&w.xs, &w.lmds)
-        };
+        let xs = if multiple { &self.xs } else { &w.xs };
         let base = Base {
             p: &self.p,
             dtau,
             u: &self.u,
             xs,
-            lmds,
+            hzz: &w.hzz,
         };
         // GMRES's initial residual b - F_U dU0 = -zeta F - (F_x xdot + F_t + F_U dU0): the
         // bracket is one tangent sweep, linear in its direction.
@@ -849,7 +849,7 @@ where
                 dtau,
                 u: &self.u,
                 xs: &self.xs,
-                lmds: &self.lmds,
+                hzz: &w.hzz,
             };
             exact::affine::<M, NX, NU, NP>(
                 &base,
