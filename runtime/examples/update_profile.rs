@@ -8,7 +8,7 @@
 //!
 //! cargo build --release -p pvfc --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
-//! target/release/examples/update_profile time 20 [long] [multiple]   # min/median wall time per update
+//! target/release/examples/update_profile time 20 [long] [multiple] [exact]   # wall time per update (three statistics)
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200 [long] [multiple]
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 1200 [long] [multiple]
 //!
@@ -229,24 +229,22 @@ impl Loop {
     }
 }
 
-/// Mean wall time of the updates between 0.5 s and 1.5 s of one closed loop from the
-/// start (the window the criterion benchmark samples). The minimum over several loops is a
-/// steadier A/B comparison on a shared machine than one long measurement: interference
-/// only ever adds time.
-fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> f64 {
+/// Wall time of each update between 0.5 s and 1.5 s of one closed loop from the start
+/// (the window the criterion benchmark samples).
+fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> Vec<f64> {
     let mut x = initial_state();
-    let mut spent = 0.0;
     let (from, to) = ((0.5 / DT) as usize, (1.5 / DT) as usize);
+    let mut times = Vec::with_capacity(to - from);
     for k in 0..to {
         let t = k as f64 * DT;
         let start = std::time::Instant::now();
         solver.update(t, &x).expect("update");
         if k >= from {
-            spent += start.elapsed().as_secs_f64();
+            times.push(start.elapsed().as_secs_f64());
         }
         plant_step(&mut x, solver.u0());
     }
-    spent / (to - from) as f64
+    times
 }
 
 fn main() {
@@ -327,17 +325,32 @@ fn main() {
                 .and_then(|a| a.parse().ok())
                 .unwrap_or(20)
                 .max(1);
+            // Two statistics that interference can only make larger: the smallest of the
+            // loops' mean times per update, and the mean over the window of each update's
+            // smallest time over the loops (every loop computes the same updates, so the
+            // latter needs only that each update ran undisturbed once, which a loaded
+            // machine still grants where it spoils every whole loop of N = 200).
             let mut means = Vec::with_capacity(batches);
+            let mut each: Vec<f64> = Vec::new();
             for _ in 0..batches {
                 let mut solver =
                     Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-                means.push(timed_run(&mut solver));
+                let times = timed_run(&mut solver);
+                means.push(times.iter().sum::<f64>() / times.len() as f64);
+                if each.is_empty() {
+                    each = times;
+                } else {
+                    each.iter_mut()
+                        .zip(&times)
+                        .for_each(|(m, t)| *m = m.min(*t));
+                }
             }
             means.sort_by(f64::total_cmp);
             println!(
-                "{shooting:?} shooting, {products:?} products, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}",
+                "{shooting:?} shooting, {products:?} products, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}, per-update min {:.3}",
                 means[0] * 1e6,
-                means[batches / 2] * 1e6
+                means[batches / 2] * 1e6,
+                each.iter().sum::<f64>() / each.len() as f64 * 1e6
             );
         }
         Some(other) => {

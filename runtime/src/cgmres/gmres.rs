@@ -33,15 +33,25 @@ pub(crate) struct GmresReport {
     pub iterations: usize,
 }
 
+/// Alignment in elements of every Krylov vector: 64 bytes, a cache line.
+const ALIGN: usize = 8;
+
 /// Preallocated GMRES workspace for a fixed dimension and maximal Krylov dimension.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct Gmres {
     dim: usize,
     kmax: usize,
-    /// Krylov basis, `kmax + 1` vectors of length `dim`, stored one after another; the
-    /// operator writes each new direction straight into its slot and Gram-Schmidt works on
-    /// it in place, so no vector is ever copied.
+    /// Krylov basis, `kmax + 1` vectors of length `dim`, stored one after another every
+    /// `stride` elements from `basis[offset]`; the operator writes each new direction
+    /// straight into its slot and Gram-Schmidt works on it in place, so no vector is ever
+    /// copied. Every vector starts on a cache line (`offset` and `stride` are chosen for
+    /// that): where the allocator happened to put the basis 16 bytes off a line, every
+    /// other 32-byte load of Gram-Schmidt's passes straddled two lines, and the update at
+    /// N = 200 took 121 us instead of 107 us at target-cpu=native, by the binary's
+    /// allocation pattern alone (BENCHMARKS.md).
     basis: Vec<f64>,
+    offset: usize,
+    stride: usize,
     /// Hessenberg matrix, column `j` at `j * (kmax + 1)`.
     hess: Vec<f64>,
     cs: Vec<f64>,
@@ -55,16 +65,26 @@ impl Gmres {
     /// at `dim`: an exact solve never needs more).
     pub(crate) fn new(dim: usize, kmax: usize) -> Result<Self, SolverError> {
         let kmax = kmax.min(dim).max(1);
+        let stride = dim.next_multiple_of(ALIGN);
+        let basis = filled((kmax + 1) * stride + ALIGN - 1, 0.0)?;
         Ok(Self {
             dim,
             kmax,
-            basis: filled((kmax + 1) * dim, 0.0)?,
+            offset: aligned_offset(&basis),
+            stride,
+            basis,
             hess: filled((kmax + 1) * kmax, 0.0)?,
             cs: filled(kmax, 0.0)?,
             sn: filled(kmax, 0.0)?,
             g: filled(kmax + 1, 0.0)?,
             y: filled(kmax, 0.0)?,
         })
+    }
+
+    /// The aligned basis slots, `kmax + 1` of `stride` elements.
+    fn slots(&mut self) -> &mut [f64] {
+        let len = (self.kmax + 1) * self.stride;
+        &mut self.basis[self.offset..self.offset + len]
     }
 
     /// Improves `x` towards `A x = b` with at most `k` directions (capped at the workspace's
@@ -79,7 +99,8 @@ impl Gmres {
         tol: f64,
     ) -> GmresReport {
         // r0 = b - A x, skipping the product for a zero start (A 0 = 0 exactly).
-        let (v0, _) = self.basis.split_at_mut(self.dim);
+        let dim = self.dim;
+        let (v0, _) = self.slots().split_at_mut(dim);
         if x.iter().all(|&xi| xi == 0.0) {
             v0.copy_from_slice(b);
         } else {
@@ -103,7 +124,8 @@ impl Gmres {
         k: usize,
         tol: f64,
     ) -> GmresReport {
-        r0(&mut self.basis[..self.dim]);
+        let dim = self.dim;
+        r0(&mut self.slots()[..dim]);
         self.iterate(op, x, k, tol)
     }
 
@@ -119,7 +141,10 @@ impl Gmres {
         let kmax = self.kmax;
         let k = k.min(kmax);
         let ld = kmax + 1;
-        let (v0, _) = self.basis.split_at_mut(dim);
+        let st = self.stride;
+        let basis_len = (kmax + 1) * st;
+        let basis = &mut self.basis[self.offset..self.offset + basis_len];
+        let (v0, _) = basis.split_at_mut(dim);
         let beta = norm(v0);
         if beta.is_nan() || beta <= tol || beta == 0.0 {
             // Converged already, or non-finite: the caller checks the residual.
@@ -135,9 +160,9 @@ impl Gmres {
 
         let mut m = 0;
         for j in 0..k {
-            let (done, rest) = self.basis.split_at_mut((j + 1) * dim);
+            let (done, rest) = basis.split_at_mut((j + 1) * st);
             let w = &mut rest[..dim];
-            op.apply(&done[j * dim..], w);
+            op.apply(&done[j * st..j * st + dim], w);
             let col = &mut self.hess[j * ld..(j + 1) * ld];
             // Modified Gram-Schmidt against v_0..v_j, one pass over w per basis vector: each
             // pass subtracts the projection on v_i and already takes the dot product with
@@ -148,9 +173,10 @@ impl Gmres {
             let mut sq_next = 0.0;
             for i in 0..=j {
                 col[i] = d;
-                let vi = &done[i * dim..(i + 1) * dim];
+                let vi = &done[i * st..i * st + dim];
                 if i < j {
-                    d = axpy_dot(-d, vi, w, &done[(i + 1) * dim..(i + 2) * dim]);
+                    let next = &done[(i + 1) * st..(i + 1) * st + dim];
+                    d = axpy_dot(-d, vi, w, next);
                 } else {
                     sq_next = axpy_sq(-d, vi, w);
                 }
@@ -199,10 +225,38 @@ impl Gmres {
             }
             self.y[i] = acc / self.hess[i * ld + i];
         }
-        combine(&self.y[..m], &self.basis[..m * dim], x);
+        combine(&self.y[..m], basis, st, x);
         GmresReport {
             residual: self.g[m].abs(),
             iterations: m,
+        }
+    }
+}
+
+/// The index of the first element of `v` on a cache line. Only an address is read (no
+/// pointer is formed from it), so this is safe code; a clone re-aligns its own copy.
+fn aligned_offset(v: &[f64]) -> usize {
+    let misalign = (v.as_ptr() as usize / core::mem::size_of::<f64>()) % ALIGN;
+    (ALIGN - misalign) % ALIGN
+}
+
+impl Clone for Gmres {
+    fn clone(&self) -> Self {
+        let mut basis = self.basis.clone();
+        let offset = aligned_offset(&basis);
+        let len = (self.kmax + 1) * self.stride;
+        basis.copy_within(self.offset..self.offset + len, offset);
+        Self {
+            dim: self.dim,
+            kmax: self.kmax,
+            basis,
+            offset,
+            stride: self.stride,
+            hess: self.hess.clone(),
+            cs: self.cs.clone(),
+            sn: self.sn.clone(),
+            g: self.g.clone(),
+            y: self.y.clone(),
         }
     }
 }
@@ -267,6 +321,31 @@ mod tests {
         assert_eq!(x_solve, x_from);
         assert_eq!(rep.iterations, 2);
         assert!(x_from != x0);
+    }
+
+    #[test]
+    fn basis_vectors_start_on_cache_lines_also_in_a_clone() {
+        // An odd dimension (vectors padded to the stride), and a clone whose allocation the
+        // allocator places anew: both align every slot, and solve alike to the bit.
+        let a = [4.0, 1.0, 0.0, -2.0, 3.0, 1.0, 0.5, 0.0, 2.0];
+        let b = [1.0, 2.0, 3.0];
+        let mut gm = Gmres::new(3, 3).unwrap();
+        let twin = gm.clone();
+        for g in [&gm, &twin] {
+            let first = g.basis[g.offset..].as_ptr() as usize;
+            assert_eq!(first % 64, 0);
+            assert_eq!((g.stride * 8) % 64, 0);
+        }
+        let (mut x1, mut x2) = ([0.0; 3], [0.0; 3]);
+        gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x1, 3, 0.0);
+        let mut twin = twin;
+        twin.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x2, 3, 0.0);
+        assert_eq!(x1, x2);
+        let again = gm.clone();
+        assert_eq!(
+            again.basis[again.offset..again.offset + 3],
+            gm.basis[gm.offset..gm.offset + 3]
+        );
     }
 
     #[test]

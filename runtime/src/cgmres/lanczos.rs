@@ -143,6 +143,7 @@ impl Lanczos {
         combine(
             &self.vecs[imin * ld..imin * ld + m],
             &self.basis[..m * dim],
+            dim,
             ritz,
         );
         Some(Curvature {

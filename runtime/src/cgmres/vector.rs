@@ -156,17 +156,17 @@ pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `x += sum_i c_i v_i` over the first `c.len()` vectors of `basis`, adding the terms to
-/// each element in order `i = 0, 1, ..` (as successive axpys would) but in one pass over
-/// `x`, a block of [`HALF`] elements at a time.
-pub(crate) fn combine(c: &[f64], basis: &[f64], x: &mut [f64]) {
+/// `x += sum_i c_i v_i` over the first `c.len()` vectors of `basis` (vector `i` at
+/// `i * stride`), adding the terms to each element in order `i = 0, 1, ..` (as successive
+/// axpys would) but in one pass over `x`, a block of [`HALF`] elements at a time.
+pub(crate) fn combine(c: &[f64], basis: &[f64], stride: usize, x: &mut [f64]) {
     let dim = x.len();
     let (cx, _) = x.as_chunks_mut::<HALF>();
     let full = cx.len() * HALF;
     for (blk, xb) in cx.iter_mut().enumerate() {
         let at = blk * HALF;
         for (i, &ci) in c.iter().enumerate() {
-            let v: &[f64; HALF] = basis[i * dim + at..i * dim + at + HALF]
+            let v: &[f64; HALF] = basis[i * stride + at..i * stride + at + HALF]
                 .try_into()
                 .expect("a full block");
             for k in 0..HALF {
@@ -175,7 +175,11 @@ pub(crate) fn combine(c: &[f64], basis: &[f64], x: &mut [f64]) {
         }
     }
     for (i, &ci) in c.iter().enumerate() {
-        axpy(ci, &basis[i * dim + full..(i + 1) * dim], &mut x[full..]);
+        axpy(
+            ci,
+            &basis[i * stride + full..i * stride + dim],
+            &mut x[full..],
+        );
     }
 }
 
