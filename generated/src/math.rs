@@ -51,7 +51,6 @@ routed! {
     ceil(a) => ceil,
     log1p(a) => ln_1p,
     expm1(a) => exp_m1,
-    pow_lib(a, b) => powf,
     fmin(a, b) => min,
     fmax(a, b) => max,
     atan2(a, b) => atan2,
@@ -74,7 +73,10 @@ pub fn pow(a: f64, b: f64) -> f64 {
     } else if b == 1.0 {
         a
     } else {
-        pow_lib(a, b)
+        #[cfg(feature = "std")]
+        return a.powf(b);
+        #[cfg(not(feature = "std"))]
+        return libm::pow(a, b);
     }
 }
 

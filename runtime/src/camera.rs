@@ -168,18 +168,19 @@ pub fn pseudo_inverse_apply(j: &ImageJacobian, r: &Features) -> Result<Twist, Ca
     let mut inv = [0.0f64; 6];
     for col in 0..6 {
         let mut d = dot(&c[col], &c[col]);
-        for k in 0..col {
-            d -= l[col][k] * l[col][k];
+        for lk in &l[col][..col] {
+            d -= lk * lk;
         }
-        if !(d > 0.0) {
+        // Not positive, or NaN: singular.
+        if d.is_nan() || d <= 0.0 {
             return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
         }
         l[col][col] = pvfc_kernels::math::sqrt(d);
         inv[col] = 1.0 / l[col][col];
         for row in col + 1..6 {
             let mut a = dot(&c[row], &c[col]);
-            for k in 0..col {
-                a -= l[row][k] * l[col][k];
+            for (lr, lc) in l[row][..col].iter().zip(&l[col][..col]) {
+                a -= lr * lc;
             }
             l[row][col] = a * inv[col];
         }

@@ -353,7 +353,8 @@ fn eigen(a: &[f64], v: &mut [f64], d: &mut [f64], e: &mut [f64], m: usize, ld: u
                 p = -s * s2 * c3 * el1 * e[l] / dl1;
                 e[l] = s * p;
                 d[l] = c * p;
-                if !(e[l].abs() > f64::EPSILON * tst1) {
+                let rest = e[l].abs();
+                if rest.is_nan() || rest <= f64::EPSILON * tst1 {
                     break;
                 }
             }

@@ -25,6 +25,11 @@ use pvfc_kernels::OcpModel;
 use super::single::add_scaled;
 use super::vector::axpy;
 
+/// Each stage's `f`, `H_x` and Hessian nonzeros at the unknowns, kept by the defect pass
+/// for the exact products.
+pub(crate) type Keep<'a, const NX: usize> =
+    (&'a mut [[f64; NX]], &'a mut [[f64; NX]], &'a mut [f64]);
+
 /// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
 /// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`. With `keep`,
 /// each stage's `f`, `H_x` and Hessian nonzeros are also stored there (the exact products'
@@ -40,7 +45,7 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     ex: &mut [[f64; NX]],
     el: &mut [[f64; NX]],
     out: &mut [[f64; NU]],
-    mut keep: Option<(&mut [[f64; NX]], &mut [[f64; NX]], &mut [f64])>,
+    mut keep: Option<Keep<'_, NX>>,
 ) where
     M: OcpModel<NX, NU, NP>,
 {
