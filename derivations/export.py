@@ -25,6 +25,7 @@ except ImportError as missing:  # one line, not a traceback: the fix is always t
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from pvfc import camera, lq, visual_servo, visual_servo_depth  # noqa: E402
+from pvfc.ocp import sample_tangents  # noqa: E402
 from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # noqa: E402
 
 MODELS = [visual_servo, visual_servo_depth, lq, camera]
@@ -73,6 +74,19 @@ def vector_json(values):
 def model_json(model):
     rng = random.Random(f"{SEED}-{model.name}")
     points = [model.sampler(rng) for _ in range(FIXTURE_POINTS)]
+    if model.kind == "ocp":
+        # The jvp kernels' directions come from a stream of their own, so adding them left
+        # every other kernel's fixture points as they were.
+        trng = random.Random(f"{SEED}-{model.name}-tangents")
+        nx, nu = model.constants["NX"], model.constants["NU"]
+        for point in points:
+            point.update(sample_tangents(trng, nx, nu))
+        # costate_tangent reads the Hessian nonzeros of its point: the fixtures give it
+        # those of the same point, so that it must reproduce costate_jvp's fixture.
+        hessian = next(k for k in model.kernels if k.name == "hessian")
+        fn = hessian.function()
+        for point in points:
+            point["hzz"] = evaluate(fn, hessian, point)[0]
     lines = [
         "{",
         f'  "schema": "{SCHEMA}",',

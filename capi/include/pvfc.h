@@ -159,6 +159,21 @@ typedef enum PvfcJacobianPoint {
 } PvfcJacobianPoint;
 
 /**
+ * How an update forms its Jacobian products (see the Rust `pvfc::cgmres::Products`).
+ */
+typedef enum PvfcProducts {
+  /**
+   * Forward differences of residual sweeps with the step `h`. The default.
+   */
+  PVFC_PRODUCTS_FORWARD_DIFFERENCE = 0,
+  /**
+   * Exact products by tangent sweeps through the generated forward-mode kernels (no `h`
+   * in the update; about 1.3 to 1.5 times the time of an update).
+   */
+  PVFC_PRODUCTS_EXACT = 1,
+} PvfcProducts;
+
+/**
  * How the initial problem is solved.
  */
 typedef enum PvfcStartMethod {
@@ -239,6 +254,11 @@ typedef struct PvfcSettings {
    * `PVFC_JACOBIAN_POINT_CURRENT`.
    */
   enum PvfcJacobianPoint jacobian_at;
+  /**
+   * Forward-difference or exact Jacobian products in the update. Default
+   * `PVFC_PRODUCTS_FORWARD_DIFFERENCE`.
+   */
+  enum PvfcProducts products;
   /**
    * Whether the Newton solves backtrack until `|F|` decreases. Default true.
    */

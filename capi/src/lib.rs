@@ -29,7 +29,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
 use pvfc::cgmres::{
-    Cgmres, JacobianPoint, Settings, Shooting, SolverError, StartMethod, StartReport, Status,
+    Cgmres, JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod, StartReport,
+    Status,
 };
 use pvfc::kernels::visual_servo::{NP, NU, NX, PARAMETER_NAMES, Params, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
@@ -169,6 +170,17 @@ pub enum PvfcJacobianPoint {
     Shifted = 1,
 }
 
+/// How an update forms its Jacobian products (see the Rust `pvfc::cgmres::Products`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PvfcProducts {
+    /// Forward differences of residual sweeps with the step `h`. The default.
+    ForwardDifference = 0,
+    /// Exact products by tangent sweeps through the generated forward-mode kernels (no `h`
+    /// in the update; about 1.3 to 1.5 times the time of an update).
+    Exact = 1,
+}
+
 /// How the initial problem is solved.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -183,62 +195,9 @@ pub enum PvfcStartMethod {
 // size, so that a value outside the enum is an error rather than undefined behaviour.
 const _: () = assert!(size_of::<PvfcShooting>() == size_of::<u32>());
 const _: () = assert!(size_of::<PvfcJacobianPoint>() == size_of::<u32>());
+const _: () = assert!(size_of::<PvfcProducts>() == size_of::<u32>());
 const _: () = assert!(size_of::<PvfcStartMethod>() == size_of::<u32>());
 const _: () = assert!(size_of::<bool>() == size_of::<u8>());
-
-impl From<Shooting> for PvfcShooting {
-    fn from(s: Shooting) -> Self {
-        match s {
-            Shooting::Single => Self::Single,
-            Shooting::Multiple => Self::Multiple,
-        }
-    }
-}
-
-impl From<PvfcShooting> for Shooting {
-    fn from(s: PvfcShooting) -> Self {
-        match s {
-            PvfcShooting::Single => Self::Single,
-            PvfcShooting::Multiple => Self::Multiple,
-        }
-    }
-}
-
-impl From<JacobianPoint> for PvfcJacobianPoint {
-    fn from(j: JacobianPoint) -> Self {
-        match j {
-            JacobianPoint::Current => Self::Current,
-            JacobianPoint::Shifted => Self::Shifted,
-        }
-    }
-}
-
-impl From<PvfcJacobianPoint> for JacobianPoint {
-    fn from(j: PvfcJacobianPoint) -> Self {
-        match j {
-            PvfcJacobianPoint::Current => Self::Current,
-            PvfcJacobianPoint::Shifted => Self::Shifted,
-        }
-    }
-}
-
-impl From<StartMethod> for PvfcStartMethod {
-    fn from(m: StartMethod) -> Self {
-        match m {
-            StartMethod::Minimize => Self::Minimize,
-            StartMethod::Newton => Self::Newton,
-        }
-    }
-}
-
-impl From<PvfcStartMethod> for StartMethod {
-    fn from(m: PvfcStartMethod) -> Self {
-        match m {
-            PvfcStartMethod::Minimize => Self::Minimize,
-            PvfcStartMethod::Newton => Self::Newton,
-        }
-    }
-}
 
 /// An enum of the header, read back from an integer written by C.
 trait CEnum: Copy + 'static {
@@ -252,31 +211,52 @@ trait CEnum: Copy + 'static {
     }
 }
 
-impl CEnum for PvfcShooting {
-    const VALUES: &'static [Self] = &[Self::Single, Self::Multiple];
-    const NAMES: &'static [&'static str] = &["PVFC_SHOOTING_SINGLE", "PVFC_SHOOTING_MULTIPLE"];
-    fn code(self) -> u32 {
-        self as u32
-    }
+/// The conversions of a C enum and its Rust original both ways, and its [`CEnum`] impl:
+/// every variant with the same name on both sides, and the header's name of each.
+macro_rules! mirror_enum {
+    ($c:ident <=> $rust:ident { $($variant:ident = $name:literal),+ $(,)? }) => {
+        impl From<$rust> for $c {
+            fn from(v: $rust) -> Self {
+                match v {
+                    $($rust::$variant => Self::$variant,)+
+                }
+            }
+        }
+
+        impl From<$c> for $rust {
+            fn from(v: $c) -> Self {
+                match v {
+                    $($c::$variant => Self::$variant,)+
+                }
+            }
+        }
+
+        impl CEnum for $c {
+            const VALUES: &'static [Self] = &[$(Self::$variant),+];
+            const NAMES: &'static [&'static str] = &[$($name),+];
+            fn code(self) -> u32 {
+                self as u32
+            }
+        }
+    };
 }
 
-impl CEnum for PvfcJacobianPoint {
-    const VALUES: &'static [Self] = &[Self::Current, Self::Shifted];
-    const NAMES: &'static [&'static str] =
-        &["PVFC_JACOBIAN_POINT_CURRENT", "PVFC_JACOBIAN_POINT_SHIFTED"];
-    fn code(self) -> u32 {
-        self as u32
-    }
-}
-
-impl CEnum for PvfcStartMethod {
-    const VALUES: &'static [Self] = &[Self::Minimize, Self::Newton];
-    const NAMES: &'static [&'static str] =
-        &["PVFC_START_METHOD_MINIMIZE", "PVFC_START_METHOD_NEWTON"];
-    fn code(self) -> u32 {
-        self as u32
-    }
-}
+mirror_enum!(PvfcShooting <=> Shooting {
+    Single = "PVFC_SHOOTING_SINGLE",
+    Multiple = "PVFC_SHOOTING_MULTIPLE",
+});
+mirror_enum!(PvfcJacobianPoint <=> JacobianPoint {
+    Current = "PVFC_JACOBIAN_POINT_CURRENT",
+    Shifted = "PVFC_JACOBIAN_POINT_SHIFTED",
+});
+mirror_enum!(PvfcProducts <=> Products {
+    ForwardDifference = "PVFC_PRODUCTS_FORWARD_DIFFERENCE",
+    Exact = "PVFC_PRODUCTS_EXACT",
+});
+mirror_enum!(PvfcStartMethod <=> StartMethod {
+    Minimize = "PVFC_START_METHOD_MINIMIZE",
+    Newton = "PVFC_START_METHOD_NEWTON",
+});
 
 // A field added to `pvfc::cgmres::Settings` is a compile error in `From<Settings>` below and
 // in `read_settings` until it is mirrored: add it here (a number, a `bool` read with
@@ -317,6 +297,9 @@ pub struct PvfcSettings {
     /// Where single shooting's Jacobian products are taken. Default
     /// `PVFC_JACOBIAN_POINT_CURRENT`.
     pub jacobian_at: PvfcJacobianPoint,
+    /// Forward-difference or exact Jacobian products in the update. Default
+    /// `PVFC_PRODUCTS_FORWARD_DIFFERENCE`.
+    pub products: PvfcProducts,
     /// Whether the Newton solves backtrack until `|F|` decreases. Default true.
     pub newton_line_search: bool,
     /// How the initial problem is solved. Default `PVFC_START_METHOD_MINIMIZE`.
@@ -344,6 +327,7 @@ impl From<Settings> for PvfcSettings {
             divergence_bound,
             shooting,
             jacobian_at,
+            products,
             newton_line_search,
             start,
             accept_saddle,
@@ -362,6 +346,7 @@ impl From<Settings> for PvfcSettings {
             divergence_bound,
             shooting: shooting.into(),
             jacobian_at: jacobian_at.into(),
+            products: products.into(),
             newton_line_search,
             start: start.into(),
             accept_saddle,
@@ -417,6 +402,7 @@ unsafe fn read_settings(s: *const PvfcSettings) -> Result<Settings, Failure> {
         divergence_bound: number!(divergence_bound),
         shooting: choice!(shooting, PvfcShooting),
         jacobian_at: choice!(jacobian_at, PvfcJacobianPoint),
+        products: choice!(products, PvfcProducts),
         newton_line_search: flag!(newton_line_search),
         start: choice!(start, PvfcStartMethod),
         accept_saddle: flag!(accept_saddle),

@@ -2,13 +2,13 @@
 //! operations per update (kernel calls times the flop counts that the generator read off
 //! the tapes), and, under callgrind, instructions per update. The paper's setting
 //! (T = 0.04 s, N = 10) and single shooting by default; the flags `long` (T = 10 s,
-//! N = 200), `multiple` (multiple shooting, for `run` and `time`) and `shifted` (single
-//! shooting's Jacobian products at the shifted point, Ohtsuka's original form) select the
-//! other cases.
+//! N = 200), `multiple` (multiple shooting, for `run` and `time`), `shifted` (single
+//! shooting's Jacobian products at the shifted point, Ohtsuka's original form) and `exact`
+//! (exact Jacobian products by tangent sweeps, `Products::Exact`) select the other cases.
 //!
 //! cargo build --release -p pvfc --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
-//! target/release/examples/update_profile time 20 [long] [multiple]   # min/median wall time per update
+//! target/release/examples/update_profile time 20 [long] [multiple] [exact]   # wall time per update (three statistics)
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 200 [long] [multiple]
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/update_profile run 1200 [long] [multiple]
 //!
@@ -19,7 +19,7 @@
 use std::cell::Cell;
 use std::sync::LazyLock;
 
-use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting};
+use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 
@@ -29,7 +29,7 @@ static P_SIM: LazyLock<[f64; NP]> =
     LazyLock::new(|| pvfc_tests::paper_weights("paper-simulation").to_array());
 
 thread_local! {
-    static CALLS: [Cell<u64>; 9] = Default::default();
+    static CALLS: [Cell<u64>; 14] = Default::default();
 }
 
 fn count(kernel: usize) {
@@ -37,7 +37,7 @@ fn count(kernel: usize) {
 }
 
 /// Names in the order of the counters; they match the kernel table's names.
-const NAMES: [&str; 9] = [
+const NAMES: [&str; 14] = [
     "f",
     "l",
     "terminal",
@@ -47,6 +47,11 @@ const NAMES: [&str; 9] = [
     "hu",
     "stage",
     "costate",
+    "f_jvp",
+    "costate_jvp",
+    "phix_jvp",
+    "hessian",
+    "costate_tangent",
 ];
 
 /// The visual-servo model with every kernel call counted.
@@ -110,6 +115,56 @@ impl OcpModel<NX, NU, NP> for Counting {
         count(8);
         VisualServo::costate(x, u, lmd, p, hx, hu)
     }
+    fn f_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        df: &mut [f64; NX],
+    ) {
+        count(9);
+        VisualServo::f_jvp(x, u, p, dx, du, df)
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn costate_jvp(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lmd: &[f64; NX],
+        p: &[f64; NP],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        count(10);
+        VisualServo::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
+    }
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
+        count(11);
+        VisualServo::phix_jvp(x, p, dx, dphix)
+    }
+    const NH: usize = <VisualServo as OcpModel<NX, NU, NP>>::NH;
+    fn hessian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hzz: &mut [f64]) {
+        count(12);
+        VisualServo::hessian(x, u, lmd, p, hzz)
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn costate_tangent(
+        x: &[f64; NX],
+        u: &[f64; NU],
+        p: &[f64; NP],
+        hzz: &[f64],
+        dx: &[f64; NX],
+        du: &[f64; NU],
+        dlmd: &[f64; NX],
+        dhx: &mut [f64; NX],
+        dhu: &mut [f64; NU],
+    ) {
+        count(13);
+        VisualServo::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu)
+    }
 }
 
 fn initial_state() -> [f64; NX] {
@@ -120,13 +175,19 @@ fn initial_state() -> [f64; NX] {
     ]
 }
 
-fn settings(shooting: Shooting, long: bool, jacobian_at: JacobianPoint) -> Settings {
+fn settings(
+    shooting: Shooting,
+    long: bool,
+    jacobian_at: JacobianPoint,
+    products: Products,
+) -> Settings {
     let (tf, n) = if long { (10.0, 200) } else { (0.04, 10) };
     let mut s = Settings::new(tf, DT);
     s.n = n;
     s.kmax = 10;
     s.shooting = shooting;
     s.jacobian_at = jacobian_at;
+    s.products = products;
     s
 }
 
@@ -137,38 +198,53 @@ fn plant_step(x: &mut [f64; NX], u: &[f64; NU]) {
     x.iter_mut().zip(&dx).for_each(|(a, d)| *a += DT * d);
 }
 
-/// Closed loop (Euler plant on the model's own f) for `updates` periods.
-fn run<M: OcpModel<NX, NU, NP>>(solver: &mut Cgmres<M, NX, NU, NP>, updates: usize) -> f64 {
-    let mut x = initial_state();
-    let mut t = 0.0;
-    let mut worst: f64 = 0.0;
-    for _ in 0..updates {
-        let status = solver.update(t, &x).expect("update");
-        worst = worst.max(status.optimality);
-        plant_step(&mut x, solver.u0());
-        t += DT;
-    }
-    worst
+/// A closed loop (Euler plant on the model's own f) from the paper's initial state.
+struct Loop {
+    x: [f64; NX],
+    t: f64,
 }
 
-/// Mean wall time of the updates between 0.5 s and 1.5 s of one closed loop from the
-/// start (the window the criterion benchmark samples). The minimum over several loops is a
-/// steadier A/B comparison on a shared machine than one long measurement: interference
-/// only ever adds time.
-fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> f64 {
+impl Loop {
+    fn new() -> Self {
+        Self {
+            x: initial_state(),
+            t: 0.0,
+        }
+    }
+
+    /// `updates` more periods; the largest `|F|` among them.
+    fn run<M: OcpModel<NX, NU, NP>>(
+        &mut self,
+        solver: &mut Cgmres<M, NX, NU, NP>,
+        updates: usize,
+    ) -> f64 {
+        let mut worst: f64 = 0.0;
+        for _ in 0..updates {
+            let status = solver.update(self.t, &self.x).expect("update");
+            worst = worst.max(status.optimality);
+            plant_step(&mut self.x, solver.u0());
+            self.t += DT;
+        }
+        worst
+    }
+}
+
+/// Wall time of each update between 0.5 s and 1.5 s of one closed loop from the start
+/// (the window the criterion benchmark samples).
+fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> Vec<f64> {
     let mut x = initial_state();
-    let mut spent = 0.0;
     let (from, to) = ((0.5 / DT) as usize, (1.5 / DT) as usize);
+    let mut times = Vec::with_capacity(to - from);
     for k in 0..to {
         let t = k as f64 * DT;
         let start = std::time::Instant::now();
         solver.update(t, &x).expect("update");
         if k >= from {
-            spent += start.elapsed().as_secs_f64();
+            times.push(start.elapsed().as_secs_f64());
         }
         plant_step(&mut x, solver.u0());
     }
-    spent / (to - from) as f64
+    times
 }
 
 fn main() {
@@ -189,7 +265,12 @@ fn main() {
     } else {
         Shooting::Single
     };
-    let settings_for = |shooting| settings(shooting, long, jacobian_at);
+    let products = if flag("exact") {
+        Products::Exact
+    } else {
+        Products::ForwardDifference
+    };
+    let settings_for = |shooting| settings(shooting, long, jacobian_at, products);
     let case = if long {
         "T = 10 s, N = 200"
     } else {
@@ -200,17 +281,22 @@ fn main() {
             let updates: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1000);
             let mut solver =
                 Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-            let worst = run(&mut solver, updates);
-            println!("{shooting:?} shooting, {case}: {updates} updates, max |F| = {worst:e}");
+            let worst = Loop::new().run(&mut solver, updates);
+            println!(
+                "{shooting:?} shooting, {products:?} products, {case}: {updates} updates, max |F| = {worst:e}"
+            );
         }
         Some("count") | None => {
             for shooting in [Shooting::Single, Shooting::Multiple] {
                 let mut solver =
                     Cgmres::<Counting, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-                run(&mut solver, 200);
+                // Counted over 1000 updates after 200 of warm-up (the initial solve and the
+                // horizon's growth), continuing the same loop.
+                let mut closed_loop = Loop::new();
+                closed_loop.run(&mut solver, 200);
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
-                run(&mut solver, updates);
+                closed_loop.run(&mut solver, updates);
                 let flops_of = |name: &str| {
                     pvfc::kernels::visual_servo::KERNELS
                         .iter()
@@ -218,7 +304,9 @@ fn main() {
                         .map_or(0, |k| k.flops) as f64
                 };
                 let mut total = 0.0;
-                println!("{shooting:?} shooting, {case}, kmax = 10: kernel calls per update");
+                println!(
+                    "{shooting:?} shooting, {products:?} products, {case}, kmax = 10: kernel calls per update"
+                );
                 CALLS.with(|c| {
                     for (name, calls) in NAMES.iter().zip(c.iter()) {
                         let per = calls.get() as f64 / updates as f64;
@@ -237,22 +325,37 @@ fn main() {
                 .and_then(|a| a.parse().ok())
                 .unwrap_or(20)
                 .max(1);
+            // Two statistics that interference can only make larger: the smallest of the
+            // loops' mean times per update, and the mean over the window of each update's
+            // smallest time over the loops (every loop computes the same updates, so the
+            // latter needs only that each update ran undisturbed once, which a loaded
+            // machine still grants where it spoils every whole loop of N = 200).
             let mut means = Vec::with_capacity(batches);
+            let mut each: Vec<f64> = Vec::new();
             for _ in 0..batches {
                 let mut solver =
                     Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-                means.push(timed_run(&mut solver));
+                let times = timed_run(&mut solver);
+                means.push(times.iter().sum::<f64>() / times.len() as f64);
+                if each.is_empty() {
+                    each = times;
+                } else {
+                    each.iter_mut()
+                        .zip(&times)
+                        .for_each(|(m, t)| *m = m.min(*t));
+                }
             }
             means.sort_by(f64::total_cmp);
             println!(
-                "{shooting:?} shooting, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}",
+                "{shooting:?} shooting, {products:?} products, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}, per-update min {:.3}",
                 means[0] * 1e6,
-                means[batches / 2] * 1e6
+                means[batches / 2] * 1e6,
+                each.iter().sum::<f64>() / each.len() as f64 * 1e6
             );
         }
         Some(other) => {
             eprintln!(
-                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted], got `{other}`"
+                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted] [exact], got `{other}`"
             );
             std::process::exit(2);
         }

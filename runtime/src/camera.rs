@@ -511,22 +511,63 @@ pub fn pseudo_inverse_apply<const P: usize>(
 /// `(J^T J)^-1 b` by a Cholesky solve (6x6, on the stack): the metric in which the planner
 /// turns a gradient over body twists into a velocity. `pseudo_inverse_apply` is this with
 /// `b = J^T r`. An error if `J^T J` is singular or numerically rank deficient.
+///
+/// The factorisation and the two triangular solves are written out over fixed-size arrays,
+/// which the compiler unrolls: nalgebra's generic Cholesky and solves took about a third of
+/// the planner's time, which calls this at every stage of its integrator (BENCHMARKS.md).
+/// The arithmetic is the textbook order, the divisions by the diagonal products with its
+/// reciprocals (six divisions instead of 27); the result agrees with nalgebra's to rounding.
 pub fn normal_solve<const P: usize>(j: &ImageJacobian<P>, b: &Twist) -> Result<Twist, CameraError> {
     let jtj = j.gram();
-    let Some(ch) = jtj.cholesky() else {
-        return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
-    };
-    let l = ch.l_dirty();
+    // L L^T = J^T J, column by column of the lower triangle.
+    let mut l = [[0.0f64; 6]; 6];
+    let mut inv = [0.0f64; 6];
+    for col in 0..6 {
+        let mut d = jtj[(col, col)];
+        for lk in &l[col][..col] {
+            d -= lk * lk;
+        }
+        // Not positive, or NaN: singular.
+        if d.is_nan() || d <= 0.0 {
+            return Err(CameraError::SingularJacobian { pivot_ratio: 0.0 });
+        }
+        l[col][col] = pvfc_kernels::math::sqrt(d);
+        inv[col] = 1.0 / l[col][col];
+        for row in col + 1..6 {
+            let mut a = jtj[(row, col)];
+            for (lr, lc) in l[row][..col].iter().zip(&l[col][..col]) {
+                a -= lr * lc;
+            }
+            l[row][col] = a * inv[col];
+        }
+    }
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for k in 0..6 {
-        lo = lo.min(l[(k, k)].abs());
-        hi = hi.max(l[(k, k)].abs());
+    for (k, lk) in l.iter().enumerate() {
+        lo = lo.min(lk[k].abs());
+        hi = hi.max(lk[k].abs());
     }
     let ratio = (lo / hi) * (lo / hi);
     if ratio.is_nan() || ratio < PIVOT_RATIO_MIN {
         return Err(CameraError::SingularJacobian { pivot_ratio: ratio });
     }
-    Ok(ch.solve(b))
+    // L y = b, then L^T x = y.
+    let mut y = [0.0f64; 6];
+    for i in 0..6 {
+        let mut a = b[i];
+        for k in 0..i {
+            a -= l[i][k] * y[k];
+        }
+        y[i] = a * inv[i];
+    }
+    let mut x = [0.0f64; 6];
+    for i in (0..6).rev() {
+        let mut a = y[i];
+        for k in i + 1..6 {
+            a -= l[k][i] * x[k];
+        }
+        x[i] = a * inv[i];
+    }
+    Ok(Twist::from(x))
 }
 
 /// Geometry of the camera and the target: `n` object points (`MIN_POINTS <= n <= P`), the

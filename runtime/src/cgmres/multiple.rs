@@ -23,9 +23,17 @@
 use pvfc_kernels::OcpModel;
 
 use super::single::add_scaled;
+use super::vector::axpy;
+
+/// Each stage's `f`, `H_x` and Hessian nonzeros at the unknowns, kept by the defect pass
+/// for the exact products.
+pub(crate) type Keep<'a, const NX: usize> =
+    (&'a mut [[f64; NX]], &'a mut [[f64; NX]], &'a mut [f64]);
 
 /// Optimality residual `F` and defects `ex`, `el` (index 0 of each is set to zero) at the
-/// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`.
+/// unknowns `xs[1..=n]`, `lmds[1..=n]`; `xs[0]` is ignored in favour of `x0`. With `keep`,
+/// each stage's `f`, `H_x` and Hessian nonzeros are also stored there (the exact products'
+/// `dtau` terms and second derivatives).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     p: &[f64; NP],
@@ -37,6 +45,7 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     ex: &mut [[f64; NX]],
     el: &mut [[f64; NX]],
     out: &mut [[f64; NU]],
+    mut keep: Option<Keep<'_, NX>>,
 ) where
     M: OcpModel<NX, NU, NP>,
 {
@@ -48,6 +57,17 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
     for i in 0..n {
         let xi = if i == 0 { x0 } else { &xs[i] };
         M::stage(xi, &u[i], &lmds[i + 1], p, &mut dx, &mut hx, &mut out[i]);
+        if let Some((fs, hxs, hzz)) = keep.as_mut() {
+            fs[i] = dx;
+            hxs[i] = hx;
+            M::hessian(
+                xi,
+                &u[i],
+                &lmds[i + 1],
+                p,
+                &mut hzz[i * M::NH..(i + 1) * M::NH],
+            );
+        }
         let mut pred = [0.0; NX];
         add_scaled(&mut pred, xi, &dx, dtau);
         add_scaled(&mut ex[i + 1], &xs[i + 1], &pred, -1.0);
@@ -62,7 +82,9 @@ pub(crate) fn defects<M, const NX: usize, const NU: usize, const NP: usize>(
 }
 
 /// States and costates whose defects are `scale * (ex, el)` for inputs `u` and initial state
-/// `x0`, into `xs`, `lmds`, with the resulting optimality residual in `out`.
+/// `x0`, into `xs` and (when given) `lmds`, with the resulting optimality residual in `out`.
+/// The residual alone (GMRES's products, the base of the differences) needs no costates:
+/// not storing them saves the stores, as in single shooting's sweep.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     p: &[f64; NP],
@@ -73,7 +95,7 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     el: &[[f64; NX]],
     scale: f64,
     xs: &mut [[f64; NX]],
-    lmds: &mut [[f64; NX]],
+    mut lmds: Option<&mut [[f64; NX]]>,
     out: &mut [[f64; NU]],
 ) where
     M: OcpModel<NX, NU, NP>,
@@ -83,27 +105,34 @@ pub(crate) fn sweep<M, const NX: usize, const NU: usize, const NP: usize>(
     let mut hx = [0.0; NX];
     // Running values in locals, as in the single-shooting sweep (no store-to-load forward
     // on the recursion's critical path).
+    //
+    // The defect is added to the running value before the Euler step, `x_{i+1} = (x_i +
+    // scale ex_{i+1}) + dtau f_i` as one fused multiply-add on the value that does not
+    // wait for `f_i`: the recursion's critical path is then `f` and one multiply-add, as in
+    // single shooting, instead of `f`, a product and two sums.
     let mut x = *x0;
     xs[0] = x;
     for i in 0..n {
         M::f(&x, &u[i], p, &mut dx);
-        let mut pred = [0.0; NX];
-        add_scaled(&mut pred, &x, &dx, dtau);
-        add_scaled(&mut x, &pred, &ex[i + 1], scale);
+        axpy(scale, &ex[i + 1], &mut x);
+        axpy(dtau, &dx, &mut x);
         xs[i + 1] = x;
     }
     let mut phix = [0.0; NX];
     M::phix(&x, p, &mut phix);
     let mut lmd = [0.0; NX];
     add_scaled(&mut lmd, &phix, &el[n], scale);
-    lmds[n] = lmd;
+    if let Some(l) = lmds.as_deref_mut() {
+        l[n] = lmd;
+    }
     for i in (0..n).rev() {
         M::costate(&xs[i], &u[i], &lmd, p, &mut hx, &mut out[i]);
         if i >= 1 {
-            let mut pred = [0.0; NX];
-            add_scaled(&mut pred, &lmd, &hx, dtau);
-            add_scaled(&mut lmd, &pred, &el[i], scale);
-            lmds[i] = lmd;
+            axpy(scale, &el[i], &mut lmd);
+            axpy(dtau, &hx, &mut lmd);
+            if let Some(l) = lmds.as_deref_mut() {
+                l[i] = lmd;
+            }
         }
     }
 }
