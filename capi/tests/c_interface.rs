@@ -9,9 +9,9 @@ use std::ffi::CStr;
 use std::mem::MaybeUninit;
 use std::ptr;
 
-use pvfc::cgmres::Settings;
-use pvfc::kernels::OcpModel;
+use pvfc::cgmres::{Cgmres, Products, Settings};
 use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
 use pvfc_capi::*;
 
 fn message() -> String {
@@ -345,6 +345,18 @@ fn bad_settings_are_named() {
         "pvfc_controller_new: invalid setting `jacobian_at` = 2: must be one of PVFC_JACOBIAN_POINT_CURRENT (0), PVFC_JACOBIAN_POINT_SHIFTED (1)"
     );
     let mut raw = MaybeUninit::new(default_settings(0.04, 0.002));
+    // SAFETY: as above.
+    unsafe {
+        (&raw mut (*raw.as_mut_ptr()).products)
+            .cast::<u32>()
+            .write(5)
+    };
+    fails!(
+        pvfc_controller_new(raw.as_ptr(), &w, &mut out),
+        invalid,
+        "pvfc_controller_new: invalid setting `products` = 5: must be one of PVFC_PRODUCTS_FORWARD_DIFFERENCE (0), PVFC_PRODUCTS_EXACT (1)"
+    );
+    let mut raw = MaybeUninit::new(default_settings(0.04, 0.002));
     // SAFETY: as above; a bool byte C filled with 2 reads as true.
     unsafe {
         (&raw mut (*raw.as_mut_ptr()).accept_saddle)
@@ -593,4 +605,40 @@ fn messages_belong_to_their_thread() {
         )
     );
     assert_eq!(message(), "pvfc_controller_reset: argument `ctrl` is NULL");
+}
+
+/// `products = PVFC_PRODUCTS_EXACT` reaches the solver: over 100 periods of the paper's
+/// start the C controller's inputs are the Rust solver's with `Products::Exact` to the bit,
+/// and they are not the forward-difference controller's (which differ from them by the
+/// differences' error, about 1e-6 of the inputs at the first update).
+#[test]
+fn exact_products_are_the_rust_solvers() {
+    let mut settings = default_settings(0.4, 0.002);
+    assert_eq!(settings.products, PvfcProducts::ForwardDifference);
+    settings.products = PvfcProducts::Exact;
+    let c = Controller::new(&settings, &weights()).unwrap();
+    let forward = Controller::new(&default_settings(0.4, 0.002), &weights()).unwrap();
+    let mut rust = Cgmres::<VisualServo, NX, NU, NP>::new(
+        Settings {
+            products: Products::Exact,
+            ..Settings::new(0.4, 0.002)
+        },
+        weights().to_array(),
+    )
+    .unwrap();
+    let mut x = x0();
+    let mut largest_gap: f64 = 0.0;
+    for k in 0..100 {
+        let t = k as f64 * 0.002;
+        let (code, u) = c.update(t, &x);
+        assert_eq!(code, PvfcStatus::Ok, "{}", message());
+        rust.update(t, &x).unwrap();
+        assert_eq!(bits(&u), bits(rust.u0()), "period {k}");
+        let (_, u_forward) = forward.update(t, &x);
+        for (a, b) in u.iter().zip(&u_forward) {
+            largest_gap = largest_gap.max((a - b).abs());
+        }
+        x = plant(&x, &u);
+    }
+    assert!(largest_gap > 1e-9 && largest_gap < 1e-4, "{largest_gap}");
 }

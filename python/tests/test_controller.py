@@ -33,8 +33,13 @@ def test_model_layout() -> None:
 
 @pytest.mark.parametrize(
     "settings",
-    [{"horizon": 0.04}, {"horizon": 1.0, "shooting": "multiple", "n": 5}, {"horizon": 0.4, "alpha": 0.0}],
-    ids=["paper", "multiple-shooting", "fixed-horizon"],
+    [
+        {"horizon": 0.04},
+        {"horizon": 1.0, "shooting": "multiple", "n": 5},
+        {"horizon": 0.4, "alpha": 0.0},
+        {"horizon": 0.4, "products": "exact"},
+    ],
+    ids=["paper", "multiple-shooting", "fixed-horizon", "exact-products"],
 )
 def test_inputs_equal_the_rust_solver_on_the_same_states(weights, settings) -> None:
     """A Rust-only loop (the README's example) records the states it fed the solver and the
@@ -48,6 +53,25 @@ def test_inputs_equal_the_rust_solver_on_the_same_states(weights, settings) -> N
     np.testing.assert_array_equal(got, us)
     # The loop closes the error, so the comparison is of a working controller.
     assert np.linalg.norm(xs[-1, :3]) < 0.6 * np.linalg.norm(xs[0, :3])
+
+
+@pytest.mark.parametrize("shooting", ["single", "multiple"])
+def test_exact_products_reach_the_solver(weights, shooting) -> None:
+    """`products = "exact"` is taken, not ignored: on the states of a forward-difference
+    loop the exact controller's inputs differ from the forward-difference ones by the
+    differences' own error (step h = 1e-6; 7.7e-7 of the inputs' size at the first update,
+    where the horizon grows fastest, 2e-9 after 0.4 s), far above rounding and far below
+    a wrong product, and the settings report the mode."""
+    dt = 0.002
+    base = {"horizon": 0.4, "shooting": shooting}
+    ts, xs, us = pvfc._native._reference_loop(weights, base, dt, X0, 200)
+    ctl = pvfc.Controller(weights, {**base, "products": "exact"}, dt)
+    assert ctl.settings["products"] == "exact"
+    assert pvfc.Controller(weights, base, dt).settings["products"] == "forward-difference"
+    got = np.array([ctl.update(t, x) for t, x in zip(ts, xs)])
+    scale = np.abs(us).max()
+    assert np.abs(got - us).max() <= 2e-6 * scale
+    assert np.abs(got - us).max() > 1e-8 * scale
 
 
 def test_from_scenario_is_the_scenarios_controller(paper, weights) -> None:
@@ -129,6 +153,8 @@ def test_bad_weights_and_settings(weights) -> None:
         pvfc.Controller(weights, {"horizon": 0.04, "bogus": 1}, 0.002)
     with pytest.raises(ValueError, match=r"settings\.shooting: unknown variant `triple`"):
         pvfc.Controller(weights, {"horizon": 0.04, "shooting": "triple"}, 0.002)
+    with pytest.raises(ValueError, match=r"settings\.products: unknown variant `central`"):
+        pvfc.Controller(weights, {"horizon": 0.04, "products": "central"}, 0.002)
     partial = dict(weights)
     del partial["rho"]
     with pytest.raises(ValueError, match=r"weights\.rho: missing"):

@@ -405,14 +405,7 @@ where
         u: &[[f64; NU]],
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
-        let n = self.settings.n;
-        assert!(
-            u.len() == n && out.len() == n,
-            "residual_of needs {n} stages"
-        );
-        check_finite("t", &[t])?;
-        M::check_state(x)?;
-        let dtau = self.horizon(t) / n as f64;
+        let dtau = self.probe_step("residual_of", t, x, u.len(), out.len())?;
         let w = &mut self.work;
         match self.settings.shooting {
             Shooting::Single => {
@@ -448,6 +441,25 @@ where
         Ok(())
     }
 
+    /// The shared checks of the probes [`residual_of`](Self::residual_of) and
+    /// [`jacobian_product`](Self::jacobian_product): both slices have `N` stages (else a
+    /// panic naming `caller`), `t` is finite and the state passes the model's check; gives
+    /// the stage length `dtau` at `t`.
+    fn probe_step(
+        &self,
+        caller: &str,
+        t: f64,
+        x: &[f64; NX],
+        input_len: usize,
+        out_len: usize,
+    ) -> Result<f64, SolverError> {
+        let n = self.settings.n;
+        assert!(input_len == n && out_len == n, "{caller} needs {n} stages");
+        check_finite("t", &[t])?;
+        M::check_state(x)?;
+        Ok(self.horizon(t) / n as f64)
+    }
+
     /// The exact Jacobian product `F_U W` of the current iterate at `(t, x)` into `out`, as
     /// the update forms it with [`Products::Exact`] (whatever [`Settings::products`] is):
     /// a tangent sweep linearised about single shooting's sweep of the iterate, or about
@@ -464,14 +476,7 @@ where
         w: &[[f64; NU]],
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
-        let n = self.settings.n;
-        assert!(
-            w.len() == n && out.len() == n,
-            "jacobian_product needs {n} stages"
-        );
-        check_finite("t", &[t])?;
-        M::check_state(x)?;
-        let dtau = self.horizon(t) / n as f64;
+        let dtau = self.probe_step("jacobian_product", t, x, w.len(), out.len())?;
         let work = &mut self.work;
         let multiple = self.settings.shooting == Shooting::Multiple;
         if multiple {
