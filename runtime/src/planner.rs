@@ -7,7 +7,9 @@
 //! steps: the stages live in the Lie algebra (`g = g0 exp(Theta^)`, `Theta' =
 //! dexp^-1_{-Theta}(V)`), so every accepted pose is exactly a rigid motion and the local error
 //! estimate controls the step through the very fast start (`k_cd = 6e6` gives tens of rad/s in
-//! the first milliseconds) and the slow approach alike.
+//! the first milliseconds) and the slow approach alike. Steps are not cut at the control
+//! periods' ends: a period's end inside a step is served from the pair's continuous extension
+//! (module `dormand_prince`).
 //!
 //! A stage that would put a feature on or beyond the FOV boundary (where the navigation
 //! function is undefined) is treated as a rejected step; Theorem 2 guarantees the exact flow
@@ -45,6 +47,10 @@ use crate::camera::{
 };
 use crate::navigation::{HybridNavigation, NavigationFunction};
 use crate::se3::{self, Pose, Twist};
+
+mod dormand_prince;
+
+use dormand_prince::{A, DenseStep, E};
 
 /// The diagonal of `K_s` in eq. (33): one gain for every image coordinate, or one per
 /// coordinate. In a configuration file a number is [`Gains::Uniform`] and an array of
@@ -277,9 +283,11 @@ pub struct PlannerReport {
     pub fov_margin: f64,
     /// `max |eta|` of the planned features (1 on the FOV edge).
     pub max_abs_eta: f64,
-    /// Smallest FOV margin seen at any accepted step so far.
+    /// Smallest FOV margin seen so far at the accepted steps and period ends the plan has
+    /// reached.
     pub min_fov_margin: f64,
-    /// Largest `max |eta|` seen at any accepted step so far.
+    /// Largest `max |eta|` seen so far at the accepted steps and period ends the plan has
+    /// reached.
     pub max_abs_eta_seen: f64,
     /// Status derived from the above.
     pub status: PlannerStatus,
@@ -288,17 +296,18 @@ pub struct PlannerReport {
     /// Time scaling `sigma` in `(0, 1]` applied to the field at the current pose (1 without
     /// speed limits, or where the plan is slower than them).
     pub time_scale: f64,
-    /// Largest linear speed of the planned camera velocity `Ad_{g_cd} V_cd` at any accepted
-    /// step so far (m/s), after time scaling.
+    /// Largest linear speed of the planned camera velocity `Ad_{g_cd} V_cd` so far (m/s), after
+    /// time scaling, at the points `max_abs_eta_seen` covers.
     pub max_linear_speed_seen: f64,
-    /// Largest angular speed of the planned camera velocity at any accepted step so far
-    /// (rad/s), after time scaling.
+    /// Largest angular speed of the planned camera velocity so far (rad/s), after time
+    /// scaling, at the points `max_abs_eta_seen` covers.
     pub max_angular_speed_seen: f64,
     /// Constant body velocity that moves `g_cd` exactly from its pose at the start of the
     /// last advance to its pose at the end: `log(g_start^-1 g_end) / dt`. A camera driven by
     /// this velocity under zero-order hold lands exactly on the plan.
     pub mean_velocity: Twist,
-    /// Steps taken (accepted and rejected) in the last advance.
+    /// Steps taken (accepted and rejected) in the last advance: zero where the period's end
+    /// lies inside a step taken before.
     pub steps: usize,
 }
 
@@ -414,6 +423,35 @@ enum Potential<const P: usize> {
     Hybrid(HybridNavigation<P>),
 }
 
+/// The integrator's own state: the end of the last accepted step, at or after the plan's
+/// output time (steps are not shortened to land on period ends).
+#[derive(Clone, Copy, Debug)]
+struct StepEnd<const P: usize> {
+    g: Pose,
+    time: f64,
+    point: Point<P>,
+    /// Whether the figures (margin, |eta|, speeds) have seen this point: only once the plan's
+    /// time has reached it.
+    recorded: bool,
+}
+
+/// The last accepted step, from which period ends inside it are interpolated.
+#[derive(Clone, Copy, Debug)]
+struct LastStep<const P: usize> {
+    start: StepEnd<P>,
+    h: f64,
+    dense: DenseStep,
+}
+
+/// One step attempt's result.
+struct Attempt<const P: usize> {
+    g: Pose,
+    point: Point<P>,
+    /// Scaled local error norm: accepted at most 1.
+    error: f64,
+    dense: DenseStep,
+}
+
 /// The navigation-function planner for up to `P` points. Allocation free after
 /// construction.
 #[derive(Clone, Debug)]
@@ -421,61 +459,25 @@ pub struct Planner<const P: usize = DEFAULT_CAPACITY> {
     camera: CameraModel<P>,
     config: PlannerConfig<P>,
     potential: Potential<P>,
+    /// `g_cd` at `time`, the end of the last [`Planner::advance`].
     g: Pose,
     g_final: Pose,
     time: f64,
+    /// The step size the error control proposes next.
     step: f64,
+    /// The evaluation at `g`.
     current: Point<P>,
+    ahead: StepEnd<P>,
+    last: Option<LastStep<P>>,
     min_margin: f64,
     max_eta: f64,
-    /// Largest `(|v_c|, |w_c|)` of the planned camera velocity at accepted steps.
+    /// Largest `(|v_c|, |w_c|)` of the planned camera velocity at accepted steps and period
+    /// ends.
     max_speeds: (f64, f64),
     stalled_since: Option<f64>,
     mean_velocity: Twist,
     last_steps: usize,
 }
-
-// Dormand-Prince 5(4) tableau (the flow is autonomous, so the nodes `c` are not needed).
-const A: [[f64; 6]; 7] = [
-    [0.0; 6],
-    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
-    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [
-        19372.0 / 6561.0,
-        -25360.0 / 2187.0,
-        64448.0 / 6561.0,
-        -212.0 / 729.0,
-        0.0,
-        0.0,
-    ],
-    [
-        9017.0 / 3168.0,
-        -355.0 / 33.0,
-        46732.0 / 5247.0,
-        49.0 / 176.0,
-        -5103.0 / 18656.0,
-        0.0,
-    ],
-    [
-        35.0 / 384.0,
-        0.0,
-        500.0 / 1113.0,
-        125.0 / 192.0,
-        -2187.0 / 6784.0,
-        11.0 / 84.0,
-    ],
-];
-/// Fifth-order weights minus the embedded fourth-order ones.
-const E: [f64; 7] = [
-    35.0 / 384.0 - 5179.0 / 57600.0,
-    0.0,
-    500.0 / 1113.0 - 7571.0 / 16695.0,
-    125.0 / 192.0 - 393.0 / 640.0,
-    -2187.0 / 6784.0 + 92097.0 / 339200.0,
-    11.0 / 84.0 - 187.0 / 2100.0,
-    -1.0 / 40.0,
-];
 
 /// `(|v_c|, |w_c|)` of the camera velocity `[v_c; w_c] = Ad_{g_cd} V_cd` that tracks the plan
 /// (eq. (16) with `u_c = 0`, up to the sign): `V_cd` is a body velocity of `g_cd` expressed at
@@ -580,6 +582,21 @@ impl<const P: usize> Planner<P> {
                 camera_speeds: (0.0, 0.0),
                 features: f_start,
             },
+            ahead: StepEnd {
+                g: g_start,
+                time: 0.0,
+                point: Point {
+                    velocity: Twist::zeros(),
+                    phi: 0.0,
+                    gradient_norm: 0.0,
+                    dphi: 0.0,
+                    time_scale: 1.0,
+                    camera_speeds: (0.0, 0.0),
+                    features: f_start,
+                },
+                recorded: true,
+            },
+            last: None,
             min_margin: start_margin,
             max_eta: 0.0,
             max_speeds: (0.0, 0.0),
@@ -599,6 +616,7 @@ impl<const P: usize> Planner<P> {
                 return Err(PlannerError::Jacobian { time: 0.0, source });
             }
         };
+        planner.ahead.point = planner.current;
         planner.max_eta = planner.camera.fov().max_abs_eta(&f_start);
         planner.max_speeds = planner.current.camera_speeds;
         // First step from the local time scale |phi / phi'|, capped so the error controller
@@ -720,19 +738,18 @@ impl<const P: usize> Planner<P> {
         })
     }
 
-    /// One RKMK-DP5(4) attempt of size `h` from the current pose. Returns the new pose, the
-    /// evaluation there (FSAL) and the scaled error norm.
-    fn attempt(&self, h: f64) -> Result<(Pose, Point<P>, f64), EvalFailure> {
+    /// One RKMK-DP5(4) attempt of size `h` from `from`.
+    fn attempt(&self, from: &StepEnd<P>, h: f64) -> Result<Attempt<P>, EvalFailure> {
         let mut k = [Twist::zeros(); 7];
-        k[0] = self.current.velocity;
-        let mut last = self.current;
+        k[0] = from.point.velocity;
+        let mut last = from.point;
         let mut theta = Twist::zeros();
         for i in 1..7 {
             theta = Twist::zeros();
             for (kj, aij) in k.iter().zip(A[i].iter()).take(i) {
                 theta += kj * (aij * h);
             }
-            let gi = self.g.compose(&se3::exp(&theta));
+            let gi = from.g.compose(&se3::exp(&theta));
             last = self.evaluate_at(&gi)?;
             k[i] = dexpinv(&theta, &last.velocity);
         }
@@ -745,10 +762,106 @@ impl<const P: usize> Planner<P> {
         for (e, t) in err.iter().zip(theta.iter()) {
             norm = norm.max(e.abs() / (self.config.atol + self.config.rtol * t.abs()));
         }
-        Ok((self.g.compose(&se3::exp(&theta)), last, norm))
+        Ok(Attempt {
+            g: from.g.compose(&se3::exp(&theta)),
+            point: last,
+            error: norm,
+            dense: DenseStep::new(&k, h, &theta),
+        })
     }
 
-    /// Integrates the plan over `dt`, with as many adaptive steps as the error control needs.
+    /// Folds a point of the plan into the run's figures.
+    fn record(&mut self, point: &Point<P>) {
+        let margin = self.camera.fov().margin(&point.features);
+        self.min_margin = self.min_margin.min(margin);
+        self.max_eta = self
+            .max_eta
+            .max(self.camera.fov().max_abs_eta(&point.features));
+        self.max_speeds.0 = self.max_speeds.0.max(point.camera_speeds.0);
+        self.max_speeds.1 = self.max_speeds.1.max(point.camera_speeds.1);
+    }
+
+    /// Steps the integrator until its step end reaches `t_end`: with `clip`, the last step is
+    /// shortened to end on `t_end` exactly; without, it may end beyond it.
+    fn integrate_to(
+        &mut self,
+        t_end: f64,
+        clip: bool,
+        steps: &mut usize,
+    ) -> Result<(), PlannerError> {
+        loop {
+            if !self.ahead.recorded && self.ahead.time <= t_end {
+                let point = self.ahead.point;
+                self.record(&point);
+                self.ahead.recorded = true;
+            }
+            if self.ahead.time >= t_end {
+                return Ok(());
+            }
+            if *steps >= self.config.max_steps_per_advance {
+                return Err(PlannerError::TooManySteps {
+                    time: self.ahead.time,
+                    steps: *steps,
+                });
+            }
+            *steps += 1;
+            let remaining = t_end - self.ahead.time;
+            let clipped = clip && self.step >= remaining;
+            let h = if clipped { remaining } else { self.step };
+            match self.attempt(&self.ahead, h) {
+                Ok(step) if step.error <= 1.0 => {
+                    let start = self.ahead;
+                    let mut g = step.g;
+                    g.renormalize();
+                    self.ahead = StepEnd {
+                        g,
+                        time: if clipped { t_end } else { start.time + h },
+                        point: step.point,
+                        recorded: false,
+                    };
+                    self.last = Some(LastStep {
+                        start,
+                        h,
+                        dense: step.dense,
+                    });
+                    let grow = if step.error > 0.0 {
+                        (0.9 * math::pow(step.error, -0.2)).clamp(0.2, 5.0)
+                    } else {
+                        5.0
+                    };
+                    // A step shortened to hit t_end says nothing about the natural size.
+                    if !clipped || h * grow > self.step {
+                        self.step = h * grow;
+                    }
+                }
+                Ok(step) => {
+                    self.step = h * (0.9 * math::pow(step.error, -0.2)).clamp(0.1, 0.9);
+                }
+                Err(EvalFailure::Outside) => {
+                    self.step = h * 0.25;
+                }
+                Err(EvalFailure::Singular(source)) => {
+                    return Err(PlannerError::Jacobian {
+                        time: self.ahead.time,
+                        source,
+                    });
+                }
+            }
+            if self.step < 1e-14 * (1.0 + self.ahead.time) {
+                return Err(PlannerError::StepSizeUnderflow {
+                    time: self.ahead.time,
+                    step: self.step,
+                });
+            }
+        }
+    }
+
+    /// Integrates the plan over `dt`. The error control chooses the steps; the end of the
+    /// period is served from the continuous extension of the step that contains it (one
+    /// evaluation of the field there, for the image, the velocity and the FOV check). Should
+    /// that pose fail the check (the interpolant is not the flow, and the flow keeps the
+    /// features in view, not the interpolant), the step is taken again shortened to end on the
+    /// period end, as the stages of every step are checked.
     pub fn advance(&mut self, dt: f64) -> Result<PlannerReport, PlannerError> {
         if !(dt >= 0.0 && dt.is_finite()) {
             return Err(PlannerError::Parameter {
@@ -759,60 +872,30 @@ impl<const P: usize> Planner<P> {
         let g_start = self.g;
         let t_end = self.time + dt;
         let mut steps = 0usize;
-        while self.time < t_end {
-            if steps >= self.config.max_steps_per_advance {
-                return Err(PlannerError::TooManySteps {
-                    time: self.time,
-                    steps,
-                });
-            }
-            steps += 1;
-            let remaining = t_end - self.time;
-            let clipped = self.step >= remaining;
-            let h = if clipped { remaining } else { self.step };
-            match self.attempt(h) {
-                Ok((g, point, err)) if err <= 1.0 => {
-                    self.g = g;
-                    self.current = point;
-                    self.time = if clipped { t_end } else { self.time + h };
-                    let margin = self.camera.fov().margin(&point.features);
-                    self.min_margin = self.min_margin.min(margin);
-                    self.max_eta = self
-                        .max_eta
-                        .max(self.camera.fov().max_abs_eta(&point.features));
-                    self.max_speeds.0 = self.max_speeds.0.max(point.camera_speeds.0);
-                    self.max_speeds.1 = self.max_speeds.1.max(point.camera_speeds.1);
-                    let grow = if err > 0.0 {
-                        (0.9 * math::pow(err, -0.2)).clamp(0.2, 5.0)
-                    } else {
-                        5.0
-                    };
-                    // A step shortened to hit t_end says nothing about the natural size.
-                    if !clipped || h * grow > self.step {
-                        self.step = h * grow;
-                    }
-                }
-                Ok((_, _, err)) => {
-                    self.step = h * (0.9 * math::pow(err, -0.2)).clamp(0.1, 0.9);
-                }
-                Err(EvalFailure::Outside) => {
-                    self.step = h * 0.25;
-                }
-                Err(EvalFailure::Singular(source)) => {
-                    return Err(PlannerError::Jacobian {
-                        time: self.time,
-                        source,
-                    });
-                }
-            }
-            if self.step < 1e-14 * (1.0 + self.time) {
-                return Err(PlannerError::StepSizeUnderflow {
-                    time: self.time,
-                    step: self.step,
-                });
+        self.integrate_to(t_end, false, &mut steps)?;
+        let mut end = None;
+        if self.ahead.time > t_end
+            && let Some(last) = self.last
+        {
+            let s = (t_end - last.start.time) / last.h;
+            let mut g = last.start.g.compose(&se3::exp(&last.dense.at(s)));
+            g.renormalize();
+            if let Ok(point) = self.evaluate_at(&g) {
+                end = Some((g, point));
+            } else {
+                self.ahead = last.start;
+                self.ahead.recorded = true;
+                self.last = None;
+                self.integrate_to(t_end, true, &mut steps)?;
             }
         }
-        self.g.renormalize();
+        let (g, point) = end.unwrap_or((self.ahead.g, self.ahead.point));
+        if self.ahead.time > t_end {
+            self.record(&point);
+        }
+        self.g = g;
+        self.current = point;
+        self.time = t_end;
         self.mean_velocity = if dt > 0.0 {
             se3::log(&g_start.inverse_compose(&self.g)) / dt
         } else {

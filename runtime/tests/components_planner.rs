@@ -82,6 +82,34 @@ fn integration_is_converged_in_the_tolerance() {
 }
 
 #[test]
+fn period_ends_do_not_cut_the_steps() {
+    // Period ends inside a step are served from the step's continuous extension, so the
+    // integrator's steps do not depend on the periods: advancing in 2 ms periods takes the
+    // 220 steps of one advance over the whole 1.5 s (780 when every step was cut at a period
+    // end) and lands where the long advance does, but for the rounding of the two poses'
+    // renormalisation (measured 2.5e-18).
+    let new = || {
+        Planner::new(
+            camera(0.05),
+            start(),
+            target(),
+            PlannerConfig::paper_simulation(),
+        )
+        .unwrap()
+    };
+    let mut periods = new();
+    let mut steps = 0;
+    for _ in 0..750 {
+        steps += periods.advance(DT).unwrap().steps;
+    }
+    let mut whole = new();
+    let once = whole.advance(1.5).unwrap().steps;
+    assert_eq!(steps, once, "steps in 750 periods against one advance");
+    let d = se3::log(&whole.pose().inverse_compose(periods.pose()));
+    assert!(d.amax() < 1e-15, "{d}");
+}
+
+#[test]
 fn mean_velocity_reproduces_the_planned_displacement() {
     let mut p = Planner::new(
         camera(0.05),

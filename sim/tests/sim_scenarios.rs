@@ -200,7 +200,7 @@ fn coplanar_square_stalls_and_lifted_point_does_not() {
 fn coplanar_square_converges_with_the_hybrid_planner() {
     // The file as it stands (receding horizon, 3 s): the hybrid potential has no critical
     // point where the paper's stalls, so the camera reaches g_cd_f (measured 1.1e-9 m and
-    // 1.7e-8 degrees at 3 s) with every feature inside the view (max |eta| 0.833).
+    // 1.9e-8 degrees at 3 s) with every feature inside the view (max |eta| 0.833).
     let s = run(
         &load("coplanar-square-hybrid.toml", Overrides::default()),
         &mut |_| {},
