@@ -53,10 +53,14 @@ def _normalise(f, lo, hi):
 
 def _term(f, f_final, lo, hi, kappa):
     """s of eq. (31) for one coordinate, eta^(2 kappa) written as (eta^2)^kappa (real for
-    negative eta)."""
+    negative eta). The denominator (1 - eta^(2 kappa))^(1/(2 kappa)) is written as
+    exp(log(1 - eta^(2 kappa)) / (2 kappa)), the same value, so that its derivative reuses it
+    (d exp(y) = exp(y) dy, d log(x) = dx / x): one exp and one log per coordinate where the
+    power and its derivative's power (pow(x, 1/(2 kappa) - 1)) took two calls of pow, the
+    planner's costliest operation."""
     eta = _normalise(f, lo, hi)
     eta_f = _normalise(f_final, lo, hi)
-    return (eta - eta_f) / (1 - (eta**2) ** kappa) ** (1 / (2 * kappa))
+    return (eta - eta_f) / ca.exp(ca.log(1 - (eta**2) ** kappa) / (2 * kappa))
 
 
 def _pose_energy(rot, pos, final_rotation, final_position):

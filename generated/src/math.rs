@@ -64,8 +64,9 @@ routed! { libm: erf(a), fmod(a, b), remainder(a, b) }
 /// exact power and its correctly rounded square, which the library's `pow` (error below
 /// one unit in the last place) returns too, in all but the rarest last-bit cases. The
 /// camera kernels raise to a runtime `kappa` and `kappa - 1` (2 and 1 in every shipped
-/// scenario) besides `1 / (2 kappa)`: half their `pow` calls, about 20 ns each, were 40 %
-/// of the planner's time (BENCHMARKS.md).
+/// scenario); those `pow` calls, about 20 ns each, were 40 % of the planner's time
+/// (BENCHMARKS.md). Their other power, `1 / (2 kappa)`, the derivation writes as an
+/// exponential of a logarithm, whose derivative reuses its value.
 #[inline(always)]
 pub fn pow(a: f64, b: f64) -> f64 {
     if b == 2.0 {

@@ -477,7 +477,7 @@ pub mod camera {
                     cols: 1,
                 },
             ],
-            flops: 33,
+            flops: 31,
             eval: eval_nav_term,
         },
         pvfc_kernels::Kernel {

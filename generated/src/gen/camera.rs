@@ -175,28 +175,27 @@ pub fn nav_term(
     let t11 = t6 * t6;
     let t12 = crate::math::pow(t11, kappa[0]);
     let t13 = 1.0 - t12;
-    let t14 = 2.0 * kappa[0];
-    let t15 = 1.0 / t14;
-    let t16 = crate::math::pow(t13, t15);
-    let t17 = 1.0 / t16;
-    let t18 = t10 * t17;
-    s[0] = t18;
-    let t19 = gain[0] * t18;
-    weighted[0] = t19;
-    let t20 = 2.0 * t6;
-    let t21 = kappa[0] - 1.0;
-    let t22 = crate::math::pow(t11, t21);
-    let t23 = kappa[0] * t22;
-    let t24 = t15 - 1.0;
-    let t25 = crate::math::pow(t13, t24);
-    let t26 = t25 * t15;
-    let t27 = t18 * t17;
-    let t28 = t26 * t27;
-    let t29 = t23 * t28;
-    let t30 = crate::math::mul_add(t20, t29, t17);
-    let t31 = t30 * t2;
-    let t32 = 2.0 * t31;
-    slope[0] = t32;
+    let t14 = crate::math::log(t13);
+    let t15 = 2.0 * kappa[0];
+    let t16 = 1.0 / t15;
+    let t17 = t14 * t16;
+    let t18 = crate::math::exp(t17);
+    let t19 = 1.0 / t18;
+    let t20 = t10 * t19;
+    s[0] = t20;
+    let t21 = gain[0] * t20;
+    weighted[0] = t21;
+    let t22 = 2.0 * t6;
+    let t23 = kappa[0] - 1.0;
+    let t24 = crate::math::pow(t11, t23);
+    let t25 = kappa[0] * t24;
+    let t26 = t20 * t16;
+    let t27 = t26 / t13;
+    let t28 = t25 * t27;
+    let t29 = crate::math::mul_add(t22, t28, t19);
+    let t30 = t29 * t2;
+    let t31 = 2.0 * t30;
+    slope[0] = t31;
 }
 /// The navigation function phi = phibar / (1 + phibar) of eq. (34) and its derivative.
 ///
@@ -607,7 +606,7 @@ pub const KERNELS: &[crate::Kernel] = &[
                 cols: 1,
             },
         ],
-        flops: 33,
+        flops: 31,
         eval: eval_nav_term,
     },
     crate::Kernel {
