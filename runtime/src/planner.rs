@@ -565,6 +565,16 @@ impl<const P: usize> Planner<P> {
                 margin: start_margin,
             });
         }
+        // Replaced by the evaluation at the start below, which needs the planner.
+        let unevaluated = Point {
+            velocity: Twist::zeros(),
+            phi: 0.0,
+            gradient_norm: 0.0,
+            dphi: 0.0,
+            time_scale: 1.0,
+            camera_speeds: (0.0, 0.0),
+            features: f_start,
+        };
         let mut planner = Self {
             camera,
             config,
@@ -573,27 +583,11 @@ impl<const P: usize> Planner<P> {
             g_final,
             time: 0.0,
             step: 0.0,
-            current: Point {
-                velocity: Twist::zeros(),
-                phi: 0.0,
-                gradient_norm: 0.0,
-                dphi: 0.0,
-                time_scale: 1.0,
-                camera_speeds: (0.0, 0.0),
-                features: f_start,
-            },
+            current: unevaluated,
             ahead: StepEnd {
                 g: g_start,
                 time: 0.0,
-                point: Point {
-                    velocity: Twist::zeros(),
-                    phi: 0.0,
-                    gradient_norm: 0.0,
-                    dphi: 0.0,
-                    time_scale: 1.0,
-                    camera_speeds: (0.0, 0.0),
-                    features: f_start,
-                },
+                point: unevaluated,
                 recorded: true,
             },
             last: None,
@@ -873,26 +867,7 @@ impl<const P: usize> Planner<P> {
         let t_end = self.time + dt;
         let mut steps = 0usize;
         self.integrate_to(t_end, false, &mut steps)?;
-        let mut end = None;
-        if self.ahead.time > t_end
-            && let Some(last) = self.last
-        {
-            let s = (t_end - last.start.time) / last.h;
-            let mut g = last.start.g.compose(&se3::exp(&last.dense.at(s)));
-            g.renormalize();
-            if let Ok(point) = self.evaluate_at(&g) {
-                end = Some((g, point));
-            } else {
-                self.ahead = last.start;
-                self.ahead.recorded = true;
-                self.last = None;
-                self.integrate_to(t_end, true, &mut steps)?;
-            }
-        }
-        let (g, point) = end.unwrap_or((self.ahead.g, self.ahead.point));
-        if self.ahead.time > t_end {
-            self.record(&point);
-        }
+        let (g, point) = self.serve(t_end, &mut steps)?;
         self.g = g;
         self.current = point;
         self.time = t_end;
@@ -904,6 +879,39 @@ impl<const P: usize> Planner<P> {
         self.last_steps = steps;
         self.update_status();
         Ok(self.report())
+    }
+
+    /// The pose and evaluation at `t_end`, once the integrator has reached it: its step end,
+    /// or inside the last step the continuous extension; should that pose fail the check, the
+    /// step taken again cut short to end on `t_end`.
+    fn serve(&mut self, t_end: f64, steps: &mut usize) -> Result<(Pose, Point<P>), PlannerError> {
+        if self.ahead.time > t_end
+            && let Some(last) = self.last
+        {
+            let s = (t_end - last.start.time) / last.h;
+            let mut g = last.start.g.compose(&se3::exp(&last.dense.at(s)));
+            g.renormalize();
+            if let Ok(point) = self.evaluate_at(&g) {
+                self.record(&point);
+                return Ok((g, point));
+            }
+            self.retake_cut(last, t_end, steps)?;
+        }
+        Ok((self.ahead.g, self.ahead.point))
+    }
+
+    /// Rewinds the integrator to the start of `last` and steps to `t_end`, the last step cut
+    /// short to end on it: how every period ended before the continuous extension.
+    fn retake_cut(
+        &mut self,
+        last: LastStep<P>,
+        t_end: f64,
+        steps: &mut usize,
+    ) -> Result<(), PlannerError> {
+        self.ahead = last.start;
+        self.ahead.recorded = true;
+        self.last = None;
+        self.integrate_to(t_end, true, steps)
     }
 
     fn update_status(&mut self) {
@@ -955,6 +963,75 @@ impl<const P: usize> Planner<P> {
             max_angular_speed_seen: self.max_speeds.1,
             mean_velocity: self.mean_velocity,
             steps: self.last_steps,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    use super::*;
+    use crate::camera::Fov;
+
+    /// The paper's simulation: its lifted square, lx = ly = 1000 px, start and goal.
+    fn paper_planner() -> Planner {
+        let points = [
+            [0.05, 0.05, 0.0],
+            [-0.05, 0.05, 0.0],
+            [-0.05, -0.05, 0.0],
+            [0.05, -0.05, 0.05],
+        ];
+        let fov = Fov {
+            x_min: -240.0,
+            x_max: 240.0,
+            y_min: -320.0,
+            y_max: 320.0,
+        };
+        let camera = CameraModel::new(&points, 1000.0, 1000.0, fov).unwrap();
+        let start = Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros());
+        let goal = Pose::from_rotation_vector(
+            Vector3::new(-0.22, -0.31, -1.35),
+            Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
+        );
+        Planner::new(camera, start, goal, PlannerConfig::paper_simulation()).unwrap()
+    }
+
+    #[test]
+    fn a_period_end_retaken_by_cut_steps_lands_on_the_interpolated_plan() {
+        // The fallback for an interpolated pose that fails the FOV check: rewound to the
+        // step's start and stepped again, cut at the period's end, the plan lands where the
+        // continuous extension put it (to the tolerance, 1e-8 relative; measured 1.2e-11 after
+        // 0.2 s, in a step of 4.6 ms) and goes on from there.
+        let mut planner = paper_planner();
+        for _ in 0..100 {
+            planner.advance(0.002).unwrap();
+        }
+        let t_end = planner.time + 0.002;
+        let mut steps = 0;
+        planner.integrate_to(t_end, false, &mut steps).unwrap();
+        let last = planner.last.unwrap();
+        assert!(
+            planner.ahead.time > t_end && last.start.time < t_end,
+            "the period end lies inside the last step"
+        );
+        let mut cut = planner.clone();
+        let (interpolated, _) = planner.serve(t_end, &mut steps).unwrap();
+        cut.retake_cut(last, t_end, &mut steps).unwrap();
+        assert_eq!(cut.ahead.time, t_end);
+        assert!(cut.ahead.recorded);
+        let (retaken, point) = cut.serve(t_end, &mut steps).unwrap();
+        let d = se3::log(&interpolated.inverse_compose(&retaken));
+        assert!(d.amax() < 1e-9, "{d}");
+        assert!(point.phi > 0.0 && point.phi < 1.0);
+        for _ in 0..100 {
+            let (a, b) = (planner.advance(0.002).unwrap(), cut.advance(0.002).unwrap());
+            assert!(
+                (a.phi - b.phi).abs() < 1e-9 * a.phi,
+                "{} against {}",
+                a.phi,
+                b.phi
+            );
         }
     }
 }
