@@ -689,21 +689,14 @@ impl<const P: usize> CameraModel<P> {
 
     /// Image Jacobian `J_L(g)` of eq. (23).
     pub fn jacobian(&self, g_co: &Pose) -> ImageJacobian<P> {
-        let mut j = ImageJacobian::zeros(self.n);
-        self.jacobian_into(g_co, &mut j);
-        j
-    }
-
-    /// [`CameraModel::jacobian`] written into `j` (the form without a copy of the
-    /// capacity-sized buffer, for loops that evaluate it often).
-    pub fn jacobian_into(&self, g_co: &Pose, j: &mut ImageJacobian<P>) {
         let (rot, pos) = flatten(g_co);
-        j.points = self.n;
+        let mut j = ImageJacobian::zeros(self.n);
         let mut block = [0.0; 12];
         for (i, point) in self.points().iter().enumerate() {
             kernels::point_jacobian(&rot, &pos, point, &self.intrinsics, &mut block);
             j.set_block(i, &block);
         }
+        j
     }
 
     /// True when every feature is strictly inside the field of view.

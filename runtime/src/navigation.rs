@@ -163,11 +163,17 @@ impl<const P: usize> HybridNavigation<P> {
         gains: Features<P>,
         pose_weight: f64,
     ) -> Result<Self, CameraError> {
-        Ok(Self {
-            image: NavigationFunction::towards(camera, g_final, kappa, gains)?,
+        let image = NavigationFunction::towards(camera, g_final, kappa, gains)?;
+        Ok(Self::new(image, g_final, pose_weight))
+    }
+
+    /// `phi'` from its image part (towards `f(g_final)`), the final pose and `beta`.
+    pub fn new(image: NavigationFunction<P>, g_final: &Pose, pose_weight: f64) -> Self {
+        Self {
+            image,
             final_pose: flatten(g_final),
             pose_weight,
-        })
+        }
     }
 
     /// The image part.

@@ -152,12 +152,12 @@ impl VisualMotionObserver {
         camera: &CameraModel<P>,
         measured: &Features<P>,
     ) -> Result<(Twist, Features<P>), ObserverError> {
-        if measured.points() != camera.point_count() {
-            return Err(ObserverError::FeatureCount {
+        camera
+            .check_features(measured)
+            .map_err(|_| ObserverError::FeatureCount {
                 got: measured.len(),
                 expected: camera.feature_count(),
-            });
-        }
+            })?;
         let f_bar = camera.project(&self.g_bar);
         for (index, (&m, &e)) in measured.iter().zip(f_bar.iter()).enumerate() {
             if !m.is_finite() {

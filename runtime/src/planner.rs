@@ -105,7 +105,8 @@ impl<'de, const P: usize> serde::Deserialize<'de> for Gains<P> {
             fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                 write!(
                     f,
-                    "a number (the same gain for every coordinate) or an array of two gains per                      point, at most {} ({P} points, the controller's capacity)",
+                    "a number (the same gain for every coordinate) or an array of two gains per \
+                     point, at most {} ({P} points, the controller's capacity)",
                     2 * P
                 )
             }
@@ -449,7 +450,10 @@ struct Attempt<const P: usize> {
     point: Point<P>,
     /// Scaled local error norm: accepted at most 1.
     error: f64,
-    dense: DenseStep,
+    /// The stage derivatives and the increment, for the continuous extension of an accepted
+    /// step.
+    stages: [Twist; 7],
+    theta: Twist,
 }
 
 /// The navigation-function planner for up to `P` points. Allocation free after
@@ -536,19 +540,13 @@ impl<const P: usize> Planner<P> {
         let f_final = camera.project(&g_final);
         // `for_points` gave the gains the camera's count, the count of its final image.
         const SIZED: &str = "gains sized by Gains::for_points";
-        let image = NavigationFunction::new(*camera.fov(), config.kappa, gains, f_final);
+        let image =
+            NavigationFunction::new(*camera.fov(), config.kappa, gains, f_final).expect(SIZED);
         let potential = match config.mode {
-            PlannerMode::Image => Potential::Image(image.expect(SIZED)),
-            PlannerMode::Hybrid => Potential::Hybrid(
-                HybridNavigation::towards(
-                    &camera,
-                    &g_final,
-                    config.kappa,
-                    gains,
-                    config.pose_weight,
-                )
-                .expect(SIZED),
-            ),
+            PlannerMode::Image => Potential::Image(image),
+            PlannerMode::Hybrid => {
+                Potential::Hybrid(HybridNavigation::new(image, &g_final, config.pose_weight))
+            }
         };
         let final_margin = camera.fov().margin(&f_final);
         if final_margin.is_nan() || final_margin <= 0.0 {
@@ -591,7 +589,8 @@ impl<const P: usize> Planner<P> {
                 recorded: true,
             },
             last: None,
-            min_margin: start_margin,
+            // The figures start from the start's evaluation (`record` below).
+            min_margin: f64::INFINITY,
             max_eta: 0.0,
             max_speeds: (0.0, 0.0),
             stalled_since: None,
@@ -611,8 +610,8 @@ impl<const P: usize> Planner<P> {
             }
         };
         planner.ahead.point = planner.current;
-        planner.max_eta = planner.camera.fov().max_abs_eta(&f_start);
-        planner.max_speeds = planner.current.camera_speeds;
+        let start = planner.current;
+        planner.record(&start);
         // First step from the local time scale |phi / phi'|, capped so the error controller
         // starts from a sensible size either way.
         let scale = (planner.current.phi / planner.current.dphi.abs().max(1e-300)).abs();
@@ -711,8 +710,7 @@ impl<const P: usize> Planner<P> {
         if !self.camera.fov().etas(&f).all(|e| e.abs() < 1.0) {
             return Err(EvalFailure::Outside);
         }
-        let mut j = ImageJacobian::zeros(f.points());
-        self.camera.jacobian_into(g, &mut j);
+        let j = self.camera.jacobian(g);
         let (phi, b) = self.potential(g, &f, &j);
         // V = -k_cd (J^T J)^-1 grad_V phi, the paper's metric (eq. (24) in the image mode).
         let v = -normal_solve(&j, &b).map_err(EvalFailure::Singular)? * self.config.k_cd;
@@ -738,13 +736,14 @@ impl<const P: usize> Planner<P> {
         k[0] = from.point.velocity;
         let mut last = from.point;
         let mut theta = Twist::zeros();
+        let mut g = from.g;
         for i in 1..7 {
             theta = Twist::zeros();
             for (kj, aij) in k.iter().zip(A[i].iter()).take(i) {
                 theta += kj * (aij * h);
             }
-            let gi = from.g.compose(&se3::exp(&theta));
-            last = self.evaluate_at(&gi)?;
+            g = from.g.compose(&se3::exp(&theta));
+            last = self.evaluate_at(&g)?;
             k[i] = dexpinv(&theta, &last.velocity);
         }
         // Stage 7 sits at the fifth-order solution (A[6] are the fifth-order weights).
@@ -756,11 +755,13 @@ impl<const P: usize> Planner<P> {
         for (e, t) in err.iter().zip(theta.iter()) {
             norm = norm.max(e.abs() / (self.config.atol + self.config.rtol * t.abs()));
         }
+        // The last stage's pose is the new solution.
         Ok(Attempt {
-            g: from.g.compose(&se3::exp(&theta)),
+            g,
             point: last,
             error: norm,
-            dense: DenseStep::new(&k, h, &theta),
+            stages: k,
+            theta,
         })
     }
 
@@ -816,7 +817,7 @@ impl<const P: usize> Planner<P> {
                     self.last = Some(LastStep {
                         start,
                         h,
-                        dense: step.dense,
+                        dense: DenseStep::new(&step.stages, h, &step.theta),
                     });
                     let grow = if step.error > 0.0 {
                         (0.9 * math::pow(step.error, -0.2)).clamp(0.2, 5.0)
@@ -886,7 +887,7 @@ impl<const P: usize> Planner<P> {
     /// step taken again cut short to end on `t_end`.
     fn serve(&mut self, t_end: f64, steps: &mut usize) -> Result<(Pose, Point<P>), PlannerError> {
         if self.ahead.time > t_end
-            && let Some(last) = self.last
+            && let Some(last) = &self.last
         {
             let s = (t_end - last.start.time) / last.h;
             let mut g = last.start.g.compose(&se3::exp(&last.dense.at(s)));
@@ -895,6 +896,7 @@ impl<const P: usize> Planner<P> {
                 self.record(&point);
                 return Ok((g, point));
             }
+            let last = *last;
             self.retake_cut(last, t_end, steps)?;
         }
         Ok((self.ahead.g, self.ahead.point))

@@ -39,6 +39,7 @@ use super::vector::axpy;
 /// The linearisation point of a tangent sweep: inputs, states `xs[0..=n]` and each stage's
 /// stored Hessian nonzeros (`OcpModel::hessian` at `(x_i, u_i, lambda_{i+1})`, `NH` per
 /// stage), which carry the costates' part.
+#[derive(Clone, Copy)]
 pub(crate) struct Base<'a, const NX: usize, const NU: usize, const NP: usize> {
     pub(crate) p: &'a [f64; NP],
     pub(crate) dtau: f64,

@@ -9,7 +9,7 @@ use pvfc_kernels::{OcpModel, math};
 use super::buffer::filled;
 use super::error::SolverError;
 use super::exact::{self, Base, Injection, Tangent};
-use super::gmres::Gmres;
+use super::gmres::{Gmres, GmresReport};
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
 use super::settings::{JacobianPoint, Products, Settings, Shooting};
@@ -477,37 +477,11 @@ where
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
         let dtau = self.probe_step("jacobian_product", t, x, w.len(), out.len())?;
+        // For multiple shooting the defects it also writes are recomputed by every update
+        // before use.
+        self.linearise(x, dtau);
         let work = &mut self.work;
         let multiple = self.settings.shooting == Shooting::Multiple;
-        if multiple {
-            // The unknowns' defect pass keeps each stage's Hessian (the defects it also
-            // writes are recomputed by every update before use).
-            self.xs[0] = *x;
-            multiple::defects::<M, NX, NU, NP>(
-                &self.p,
-                x,
-                dtau,
-                &self.u,
-                &self.xs,
-                &self.lmds,
-                &mut self.ex,
-                &mut self.el,
-                &mut work.f1,
-                Some((&mut work.fs, &mut work.hxs, &mut work.hzz)),
-            );
-        } else {
-            exact::primal::<M, NX, NU, NP>(
-                &self.p,
-                x,
-                dtau,
-                &self.u,
-                &mut work.xs,
-                &mut work.fs,
-                &mut work.hxs,
-                &mut work.hzz,
-                &mut work.f1,
-            );
-        }
         let xs = if multiple { &self.xs } else { &work.xs };
         let base = Base {
             p: &self.p,
@@ -518,6 +492,35 @@ where
         };
         exact::product::<M, NX, NU, NP>(&base, w, &mut work.dxs, out);
         Ok(())
+    }
+
+    /// Fixes the exact products' linearisation point at `(x, dtau)`: multiple shooting's
+    /// defect pass at the unknowns (the measured state first), or single shooting's sweep,
+    /// either keeping each stage's `f`, `H_x` and stored Hessian in the workspace (module
+    /// `exact`); `F` into `work.f1`. Returns the defect norm (0 for single shooting).
+    fn linearise(&mut self, x: &[f64; NX], dtau: f64) -> f64 {
+        let w = &mut self.work;
+        if self.settings.shooting == Shooting::Multiple {
+            self.xs[0] = *x;
+            multiple::defects::<M, NX, NU, NP>(
+                &self.p,
+                x,
+                dtau,
+                &self.u,
+                &self.xs,
+                &self.lmds,
+                &mut self.ex,
+                &mut self.el,
+                &mut w.f1,
+                Some((&mut w.fs, &mut w.hxs, &mut w.hzz)),
+            );
+            math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
+        } else {
+            exact::primal::<M, NX, NU, NP>(
+                &self.p, x, dtau, &self.u, &mut w.xs, &mut w.fs, &mut w.hxs, &mut w.hzz, &mut w.f1,
+            );
+            0.0
+        }
     }
 
     /// One control period: measures the residual at `(t, x)`, solves
@@ -544,17 +547,15 @@ where
         if self.phase == Phase::Uninitialized {
             self.initialize(t, x)?;
         }
-        match self.step(t, x) {
-            Ok(status) => {
-                self.status = status;
-                self.last_t = t;
-                Ok(status)
-            }
-            Err(e) => {
-                self.phase = Phase::Failed;
-                Err(e)
-            }
-        }
+        // Failed until the step completes: a step that fails, or panics half-way through the
+        // iterate (a binding may catch the panic and call again), leaves a solver that asks
+        // for a reset.
+        self.phase = Phase::Failed;
+        let status = self.step(t, x)?;
+        self.phase = Phase::Running;
+        self.status = status;
+        self.last_t = t;
+        Ok(status)
     }
 
     fn step(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
@@ -563,7 +564,6 @@ where
         }
         let s = self.settings;
         let n = s.n as f64;
-        let non_finite = |stage| SolverError::NonFinite { stage, t };
         let horizon = self.horizon(t);
         let dtau = horizon / n;
         let dtau_h = self.horizon(t + s.h) / n;
@@ -639,80 +639,56 @@ where
             }
         };
 
-        let du = self.du.as_flattened_mut();
-        let xs = &mut w.xs_p;
+        // The Jacobian products' base point: F(U, x, t) itself (current point) or the sweep
+        // at (x + h xdot, t + h) (shifted point). For multiple shooting at the current point
+        // the products difference the condensed F~(U, x, t) injecting the defects E
+        // themselves, which reproduces the unknowns, so its base is F at the unknowns (the
+        // defect pass's F1, equal to rounding); at the shifted point, F~ at (x + h xdot,
+        // t + h) injecting (1 - h zeta) E.
+        let (f1, f_shifted) = (&w.f1, &w.f_base);
+        let (x0, dtau0, scale, f_base) = if current {
+            (x, dtau, 1.0, f1)
+        } else {
+            (&x_h, dtau_h, keep, f_shifted)
+        };
+        let (f1, f_shifted) = (f1.as_flattened(), f_shifted.as_flattened());
+        let rhs = |b: &mut [f64]| continuation_rhs(b, f1, f_shifted);
+        let (p, u, ex, el) = (&self.p, &self.u, &self.ex, &self.el);
+        let (gmres, du, xs) = (&mut self.gmres, self.du.as_flattened_mut(), &mut w.xs_p);
+        let (u_pert, f_pert, b) = (&mut w.u_pert, &mut w.f_pert, &mut w.b[..]);
         let rep = match s.shooting {
             Shooting::Single => {
-                // The Jacobian products' base point: F(U, x, t) itself (current point) or
-                // F(U, x + h xdot, t + h) (shifted point).
-                let (f1, f_shifted) = (&w.f1, &w.f_base);
-                let (x0, dtau0, f_base) = if current {
-                    (x, dtau, f1)
-                } else {
-                    (&x_h, dtau_h, f_shifted)
-                };
-                let mut op = ForwardDifference {
+                let op = ForwardDifference {
                     h: s.h,
-                    u: &self.u,
+                    u,
                     f_base,
-                    u_pert: &mut w.u_pert,
-                    f_pert: &mut w.f_pert,
+                    u_pert,
+                    f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
-                        single::residual::<M, NX, NU, NP>(&self.p, x0, dtau0, u, xs, f)
+                        single::residual::<M, NX, NU, NP>(p, x0, dtau0, u, xs, f)
                     },
                 };
-                let (f1, f_shifted) = (f1.as_flattened(), f_shifted.as_flattened());
-                if current {
-                    let r0 = |r0: &mut [f64]| continuation_rhs(r0, f1, f_shifted);
-                    self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
-                } else {
-                    continuation_rhs(&mut w.b, f1, f_shifted);
-                    self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
-                }
+                forward_difference_solve(gmres, op, current, rhs, b, du, s.kmax)
             }
             Shooting::Multiple => {
-                // At the current point the products difference the condensed F~(U, x, t)
-                // injecting the defects E themselves, which reproduces the unknowns, so its
-                // base is F at the unknowns (the defect pass's F1, equal to rounding); at
-                // the shifted point, F~ at (x + h xdot, t + h) injecting (1 - h zeta) E.
-                let (ex, el) = (&self.ex, &self.el);
-                let (f1, f_shifted) = (&w.f1, &w.f_base);
-                let (x0, dtau0, scale, f_base) = if current {
-                    (x, dtau, 1.0, f1)
-                } else {
-                    (&x_h, dtau_h, keep, f_shifted)
-                };
-                let mut op = ForwardDifference {
+                let op = ForwardDifference {
                     h: s.h,
-                    u: &self.u,
+                    u,
                     f_base,
-                    u_pert: &mut w.u_pert,
-                    f_pert: &mut w.f_pert,
+                    u_pert,
+                    f_pert,
                     sweep: |u: &[[f64; NU]], f: &mut [[f64; NU]]| {
                         multiple::sweep::<M, NX, NU, NP>(
-                            &self.p, x0, dtau0, u, ex, el, scale, xs, None, f,
+                            p, x0, dtau0, u, ex, el, scale, xs, None, f,
                         )
                     },
                 };
-                let (f1, f_shifted) = (f1.as_flattened(), f_shifted.as_flattened());
-                if current {
-                    let r0 = |r0: &mut [f64]| continuation_rhs(r0, f1, f_shifted);
-                    self.gmres.solve_from_residual(&mut op, r0, du, s.kmax, 0.0)
-                } else {
-                    continuation_rhs(&mut w.b, f1, f_shifted);
-                    self.gmres.solve(&mut op, &w.b, du, s.kmax, 0.0)
-                }
+                forward_difference_solve(gmres, op, current, rhs, b, du, s.kmax)
             }
         };
-        if !rep.residual.is_finite() || !du.iter().all(|d| d.is_finite()) {
-            return Err(non_finite("the GMRES step"));
-        }
-
         // New iterate into scratch, committed only once everything is finite.
-        perturb(&mut w.u_try, &self.u, &self.du, s.dt);
-        if !w.u_try.as_flattened().iter().all(|v| v.is_finite()) {
-            return Err(non_finite("the updated inputs"));
-        }
+        let w = &mut self.work;
+        checked_inputs(&rep, &self.u, &self.du, s.dt, &mut w.u_try, t)?;
         if s.shooting == Shooting::Multiple {
             // X' = [X~(U + h dU, (1 - h zeta) E) - X] / h, likewise for the costates.
             perturb(&mut w.u_pert, &self.u, &self.du, s.h);
@@ -738,16 +714,8 @@ where
             };
             advance(&mut w.xs_p, &self.xs);
             advance(&mut w.lmds_p, &self.lmds);
-            let finite = |v: &Vec<[f64; NX]>| v.as_flattened().iter().all(|a| a.is_finite());
-            if !finite(&w.xs_p) || !finite(&w.lmds_p) {
-                return Err(non_finite("the updated states and costates"));
-            }
-            core::mem::swap(&mut self.xs, &mut w.xs_p);
-            core::mem::swap(&mut self.lmds, &mut w.lmds_p);
         }
-        core::mem::swap(&mut self.u, &mut w.u_try);
-        self.u0 = self.u[0];
-        Ok(Status {
+        self.commit(Status {
             t,
             horizon,
             optimality,
@@ -756,6 +724,27 @@ where
             gmres_residual: rep.residual,
             gmres_iterations: rep.iterations,
         })
+    }
+
+    /// Commits the update the work buffers hold: the inputs `work.u_try` and, for multiple
+    /// shooting, the states and costates `work.xs_p`, `work.lmds_p`, once they are checked
+    /// finite. Returns `status`.
+    fn commit(&mut self, status: Status) -> Result<Status, SolverError> {
+        let w = &mut self.work;
+        if self.settings.shooting == Shooting::Multiple {
+            let finite = |v: &Vec<[f64; NX]>| v.as_flattened().iter().all(|a| a.is_finite());
+            if !finite(&w.xs_p) || !finite(&w.lmds_p) {
+                return Err(SolverError::NonFinite {
+                    stage: "the updated states and costates",
+                    t: status.t,
+                });
+            }
+            core::mem::swap(&mut self.xs, &mut w.xs_p);
+            core::mem::swap(&mut self.lmds, &mut w.lmds_p);
+        }
+        core::mem::swap(&mut self.u, &mut w.u_try);
+        self.u0 = self.u[0];
+        Ok(status)
     }
 
     /// [`step`](Self::step) with exact products ([`Products::Exact`], module `exact`):
@@ -767,34 +756,12 @@ where
     fn step_exact(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
         let s = self.settings;
         let n = s.n as f64;
-        let non_finite = |stage| SolverError::NonFinite { stage, t };
         let horizon = self.horizon(t);
         let dtau = horizon / n;
         let ddtau = self.horizon_rate(t) / n;
         let multiple = s.shooting == Shooting::Multiple;
+        let defect = self.linearise(x, dtau);
         let w = &mut self.work;
-        let defect = if multiple {
-            // The linearisation point is the unknowns, with the measured state first.
-            self.xs[0] = *x;
-            multiple::defects::<M, NX, NU, NP>(
-                &self.p,
-                x,
-                dtau,
-                &self.u,
-                &self.xs,
-                &self.lmds,
-                &mut self.ex,
-                &mut self.el,
-                &mut w.f1,
-                Some((&mut w.fs, &mut w.hxs, &mut w.hzz)),
-            );
-            math::hypot(norm(self.ex.as_flattened()), norm(self.el.as_flattened()))
-        } else {
-            exact::primal::<M, NX, NU, NP>(
-                &self.p, x, dtau, &self.u, &mut w.xs, &mut w.fs, &mut w.hxs, &mut w.hzz, &mut w.f1,
-            );
-            0.0
-        };
         let (optimality, total) = checked_residual(&s, &w.f1, defect, t)?;
 
         // xdot = f(x, u_0) is stage 0's f. The defects decay as -zeta E.
@@ -838,24 +805,10 @@ where
             s.kmax,
             0.0,
         );
-        if !rep.residual.is_finite() || !du.iter().all(|d| d.is_finite()) {
-            return Err(non_finite("the GMRES step"));
-        }
-
-        perturb(&mut w.u_try, &self.u, &self.du, s.dt);
-        if !w.u_try.as_flattened().iter().all(|v| v.is_finite()) {
-            return Err(non_finite("the updated inputs"));
-        }
+        checked_inputs(&rep, &self.u, &self.du, s.dt, &mut w.u_try, t)?;
         if multiple {
             // The rates of the unknowns: the tangent sweep along (xdot, dU, dtau') with the
             // defect decay injected; X <- X + dt X', Lambda <- Lambda + dt Lambda'.
-            let base = Base {
-                p: &self.p,
-                dtau,
-                u: &self.u,
-                xs: &self.xs,
-                hzz: &w.hzz,
-            };
             exact::affine::<M, NX, NU, NP>(
                 &base,
                 &xdot,
@@ -875,17 +828,9 @@ where
             };
             advance(&mut w.xs_p, &self.xs, &w.dxs);
             advance(&mut w.lmds_p, &self.lmds, &w.dlmds);
-            let finite = |v: &Vec<[f64; NX]>| v.as_flattened().iter().all(|a| a.is_finite());
-            if !finite(&w.xs_p) || !finite(&w.lmds_p) {
-                return Err(non_finite("the updated states and costates"));
-            }
             w.xs_p[0] = *x;
-            core::mem::swap(&mut self.xs, &mut w.xs_p);
-            core::mem::swap(&mut self.lmds, &mut w.lmds_p);
         }
-        core::mem::swap(&mut self.u, &mut w.u_try);
-        self.u0 = self.u[0];
-        Ok(Status {
+        self.commit(Status {
             t,
             horizon,
             optimality,
@@ -894,6 +839,50 @@ where
             gmres_residual: rep.residual,
             gmres_iterations: rep.iterations,
         })
+    }
+}
+
+/// Checks GMRES's step `du` (report `rep`) and forms the updated inputs `u + dt du` in
+/// `u_try`, checked finite too.
+fn checked_inputs<const NU: usize>(
+    rep: &GmresReport,
+    u: &[[f64; NU]],
+    du: &[[f64; NU]],
+    dt: f64,
+    u_try: &mut [[f64; NU]],
+    t: f64,
+) -> Result<(), SolverError> {
+    let non_finite = |stage| SolverError::NonFinite { stage, t };
+    if !rep.residual.is_finite() || !du.as_flattened().iter().all(|d| d.is_finite()) {
+        return Err(non_finite("the GMRES step"));
+    }
+    perturb(u_try, u, du, dt);
+    if !u_try.as_flattened().iter().all(|v| v.is_finite()) {
+        return Err(non_finite("the updated inputs"));
+    }
+    Ok(())
+}
+
+/// GMRES on forward-difference products `op`: from the initial residual `rhs` writes at the
+/// current point (there it is already `b - F_U dU` of the warm start), or on the right-hand
+/// side `rhs` writes into `b` at the shifted point.
+fn forward_difference_solve<const NU: usize, S>(
+    gmres: &mut Gmres,
+    mut op: ForwardDifference<'_, NU, S>,
+    current: bool,
+    rhs: impl Fn(&mut [f64]),
+    b: &mut [f64],
+    du: &mut [f64],
+    kmax: usize,
+) -> GmresReport
+where
+    S: FnMut(&[[f64; NU]], &mut [[f64; NU]]),
+{
+    if current {
+        gmres.solve_from_residual(&mut op, rhs, du, kmax, 0.0)
+    } else {
+        rhs(b);
+        gmres.solve(&mut op, b, du, kmax, 0.0)
     }
 }
 
