@@ -71,6 +71,16 @@ def vector_json(values):
     return "[" + ", ".join(number(v) for v in values) + "]"
 
 
+def fixture_json(fn, kernel, point, indent):
+    """One fixture: the kernel's inputs at `point` and CasADi's outputs there, on one line."""
+    outs = evaluate(fn, kernel, point)
+    ins = [point[a.name] for a in kernel.inputs]
+    return indent + '{"inputs": [%s], "outputs": [%s]}' % (
+        ", ".join(vector_json(v) for v in ins),
+        ", ".join(vector_json(v) for v in outs),
+    )
+
+
 def model_json(model):
     rng = random.Random(f"{SEED}-{model.name}")
     points = [model.sampler(rng) for _ in range(FIXTURE_POINTS)]
@@ -105,14 +115,7 @@ def model_json(model):
     for index, kernel in enumerate(model.kernels):
         fn = kernel.function()
         tape = instructions(fn)
-        fixtures = []
-        for point in points:
-            outs = evaluate(fn, kernel, point)
-            ins = [point[a.name] for a in kernel.inputs]
-            fixtures.append(
-                '        {"inputs": [%s], "outputs": [%s]}'
-                % (", ".join(vector_json(v) for v in ins), ", ".join(vector_json(v) for v in outs))
-            )
+        fixtures = [fixture_json(fn, kernel, point, "        ") for point in points]
         lines += [
             "    {",
             f'      "name": "{kernel.name}",',
@@ -139,13 +142,7 @@ def reference_json(n):
     rng = random.Random(f"{SEED}-camera-reference-{n}")
     fixtures = []
     for _ in range(camera.REFERENCE_FIXTURES):
-        point = sampler(rng)
-        outs = evaluate(fn, kernel, point)
-        ins = [point[a.name] for a in kernel.inputs]
-        fixtures.append(
-            '    {"inputs": [%s], "outputs": [%s]}'
-            % (", ".join(vector_json(v) for v in ins), ", ".join(vector_json(v) for v in outs))
-        )
+        fixtures.append(fixture_json(fn, kernel, sampler(rng), "    "))
     lines = [
         "{",
         f'  "schema": "{REFERENCE_SCHEMA}",',

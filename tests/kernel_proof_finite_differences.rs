@@ -50,6 +50,21 @@ fn along<const N: usize>(a: &[f64; N], d: &[f64; N], s: f64) -> [f64; N] {
     std::array::from_fn(|i| a[i] + s * d[i])
 }
 
+/// `(H_x, H_u)` at `(x, u, lmd) + s (dx, du, dlmd)`.
+fn costate_along<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP: usize>(
+    x: &[f64; NX],
+    u: &[f64; NU],
+    lmd: &[f64; NX],
+    p: &[f64; NP],
+    (dx, du, dlmd): (&[f64; NX], &[f64; NU], &[f64; NX]),
+    s: f64,
+) -> ([f64; NX], [f64; NU]) {
+    let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
+    let (xs, us, ls) = (along(x, dx, s), along(u, du, s), along(lmd, dlmd, s));
+    M::costate(&xs, &us, &ls, p, &mut hx, &mut hu);
+    (hx, hu)
+}
+
 /// The tangent (jvp) kernels against central differences of the functions they
 /// differentiate, along random directions of unit scale in every argument at once.
 fn check_tangents<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP: usize>(
@@ -76,12 +91,7 @@ fn check_tangents<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, con
 
     let (mut dhx, mut dhu) = ([0.0; NX], [0.0; NU]);
     M::costate_jvp(x, u, lmd, p, &dx, &du, &dlmd, &mut dhx, &mut dhu);
-    let costate_at = |s: f64| {
-        let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
-        let (xs, us, ls) = (along(x, &dx, s), along(u, &du, s), along(lmd, &dlmd, s));
-        M::costate(&xs, &us, &ls, p, &mut hx, &mut hu);
-        (hx, hu)
-    };
+    let costate_at = |s: f64| costate_along::<M, NX, NU, NP>(x, u, lmd, p, (&dx, &du, &dlmd), s);
     let fd_hx = directional_fd(H, |s| costate_at(s).0);
     let fd_hu = directional_fd(H, |s| costate_at(s).1);
     assert!(
@@ -117,30 +127,10 @@ fn check_tangents<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, con
         }
         let (mut col_x, mut col_u) = ([0.0; NX], [0.0; NU]);
         M::costate_tangent(x, u, p, &hzz, &ex, &eu, &[0.0; NX], &mut col_x, &mut col_u);
-        let fd_x = directional_fd(H, |s| {
-            let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
-            M::costate(
-                &along(x, &ex, s),
-                &along(u, &eu, s),
-                lmd,
-                p,
-                &mut hx,
-                &mut hu,
-            );
-            hx
-        });
-        let fd_u = directional_fd(H, |s| {
-            let (mut hx, mut hu) = ([0.0; NX], [0.0; NU]);
-            M::costate(
-                &along(x, &ex, s),
-                &along(u, &eu, s),
-                lmd,
-                p,
-                &mut hx,
-                &mut hu,
-            );
-            hu
-        });
+        let column_at =
+            |s: f64| costate_along::<M, NX, NU, NP>(x, u, lmd, p, (&ex, &eu, &[0.0; NX]), s);
+        let fd_x = directional_fd(H, |s| column_at(s).0);
+        let fd_u = directional_fd(H, |s| column_at(s).1);
         assert!(
             relative_error(&col_x, &fd_x, 1.0) < FD_TOLERANCE
                 && relative_error(&col_u, &fd_u, 1.0) < FD_TOLERANCE,

@@ -125,15 +125,11 @@ fn binary_expr(op: Binary, a: TokenStream, b: TokenStream) -> TokenStream {
 /// How the tape's live values are used, each value indexed by the instruction that defines
 /// it and followed through `ASSIGN` (which only renames a value).
 struct ValueUses {
-    /// For a division, the value it divides by (`usize::MAX` for every other instruction).
+    /// For a division, the value it divides by (`usize::MAX` for every other instruction). A
+    /// reciprocal (`INV`) counts as the division of 1 by its argument.
     divisor: Vec<usize>,
-    /// How many live divisions divide by each value.
+    /// How many live divisions (reciprocals included) divide by each value.
     divisions: Vec<usize>,
-    /// For a reciprocal (`INV`), the value it inverts (`usize::MAX` for every other
-    /// instruction).
-    inverse_of: Vec<usize>,
-    /// Whether a live reciprocal (`INV`) of each value is computed.
-    inverted: Vec<bool>,
     /// Whether each value is a product read exactly once, by an addition or subtraction (so
     /// the two can become one `mul_add`).
     fusable: Vec<bool>,
@@ -144,8 +140,6 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
     let mut def = vec![usize::MAX; work_size];
     let mut divisor = vec![usize::MAX; n];
     let mut divisions = vec![0usize; n];
-    let mut inverse_of = vec![usize::MAX; n];
-    let mut inverted = vec![false; n];
     let mut reads = vec![0usize; n];
     let mut read_by_sum = vec![false; n];
     for (k, (instr, live)) in tape.instrs.iter().zip(&tape.live).enumerate() {
@@ -169,17 +163,15 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
         }
         if let Instr::Binary {
             op: Binary::Div, b, ..
+        }
+        | Instr::Unary {
+            op: Unary::Inv,
+            a: b,
+            ..
         } = *instr
         {
             divisor[k] = def[b];
             divisions[def[b]] += 1;
-        }
-        if let Instr::Unary {
-            op: Unary::Inv, a, ..
-        } = *instr
-        {
-            inverse_of[k] = def[a];
-            inverted[def[a]] = true;
         }
         if let Some(slot) = instr.written_slot() {
             def[slot] = k;
@@ -203,8 +195,6 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
     ValueUses {
         divisor,
         divisions,
-        inverse_of,
-        inverted,
         fusable,
     }
 }
@@ -217,10 +207,10 @@ fn value_uses(tape: &Tape, work_size: usize) -> ValueUses {
 /// product and a sum, exactly the tape's arithmetic, elsewhere. Negations needed to fold a
 /// subtraction in (`a b - c = mul_add(a, b, -c)`, `c - a b = mul_add(-a, b, c)`) are exact.
 ///
-/// One further rewrite is applied to the tape: a value that two or more divisions divide by,
-/// or that one division divides by while the tape also computes its reciprocal (`INV`), gets
-/// its reciprocal computed once, and those divisions become multiplications by it
-/// (`a / d` -> `a * (1 / d)`; the `INV` is that same reciprocal). A division takes several
+/// One further rewrite is applied to the tape: a value that two or more divisions divide by
+/// (a reciprocal, `INV`, counting as the division of 1 by it) gets its reciprocal computed
+/// once, and those divisions become multiplications by it (`a / d` -> `a * (1 / d)`; an
+/// `INV` is that same reciprocal). A division takes several
 /// times as long as a multiplication and cannot overlap with the next one on most cores;
 /// CasADi's derivatives of a quotient divide by the same denominator repeatedly (`(a / d) /
 /// d` in the gradient of `a / d`), and its derivative of `x^(1 / d)` divides by `d` next to
@@ -259,9 +249,14 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
             Instr::Binary {
                 slot,
                 op: Binary::Div,
-                a,
+                a: _,
                 b,
-            } if uses.divisions[uses.divisor[k]] >= 2 || uses.inverted[uses.divisor[k]] => {
+            }
+            | Instr::Unary {
+                slot,
+                op: Unary::Inv,
+                a: b,
+            } if uses.divisions[uses.divisor[k]] >= 2 => {
                 let divisor = uses.divisor[k];
                 let r = match &reciprocal[divisor] {
                     Some(r) => r.clone(),
@@ -273,9 +268,12 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
                         r
                     }
                 };
-                let numerator = slots[a]
-                    .clone()
-                    .expect("validated tape reads written slots");
+                let numerator = match *instr {
+                    Instr::Binary { a, .. } => slots[a]
+                        .clone()
+                        .expect("validated tape reads written slots"),
+                    _ => Value::Literal(1.0),
+                };
                 slots[slot] = Some(match numerator {
                     // 1 * r = r exactly.
                     Value::Literal(1.0) => Value::Temp(r),
@@ -286,25 +284,6 @@ fn body(function: &Function, tape: &Tape) -> (Vec<TokenStream>, Vec<bool>) {
                         Value::Temp(id)
                     }
                 });
-            }
-            Instr::Unary {
-                slot,
-                op: Unary::Inv,
-                a,
-            } if uses.divisions[uses.inverse_of[k]] >= 1 => {
-                // The reciprocal the rewritten divisions multiply by: computed once.
-                let value = uses.inverse_of[k];
-                let r = match &reciprocal[value] {
-                    Some(r) => r.clone(),
-                    None => {
-                        let r = fresh();
-                        let d = get(&slots, a);
-                        statements.push(quote!(let #r = 1.0 / #d;));
-                        reciprocal[value] = Some(r.clone());
-                        r
-                    }
-                };
-                slots[slot] = Some(Value::Temp(r));
             }
             Instr::Input { slot, arg, element } => {
                 used_inputs[arg] = true;

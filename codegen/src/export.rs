@@ -453,39 +453,36 @@ impl Reference {
             )));
         }
         for (k, fixture) in reference.fixtures.iter().enumerate() {
-            for (values, args, what) in [
-                (&fixture.inputs, &reference.inputs, "inputs"),
-                (&fixture.outputs, &reference.outputs, "outputs"),
-            ] {
-                let lengths: Vec<usize> = values.iter().map(Vec::len).collect();
-                let expected: Vec<usize> = args.iter().map(Arg::len).collect();
-                if lengths != expected {
-                    return Err(bad(format!(
-                        "fixture {k}: {what} of lengths {lengths:?}, the arguments have {expected:?}"
-                    )));
-                }
-            }
+            check_shapes(&reference.inputs, &fixture.inputs)
+                .and_then(|_| check_shapes(&reference.outputs, &fixture.outputs))
+                .map_err(|m| bad(format!("fixture {k}: {m}")))?;
         }
         Ok(reference)
     }
 
     /// Input `name` of fixture `k` (panics on an unknown name: a test's typo).
     pub fn input(&self, k: usize, name: &str) -> Vec<f64> {
-        let i = self
-            .inputs
-            .iter()
-            .position(|a| a.name == name)
-            .unwrap_or_else(|| panic!("{}: no input `{name}`", self.name));
-        self.fixtures[k].inputs[i].iter().map(|n| n.0).collect()
+        self.value(&self.inputs, |f| &f.inputs, "input", k, name)
     }
 
     /// Output `name` of fixture `k` (panics on an unknown name).
     pub fn output(&self, k: usize, name: &str) -> Vec<f64> {
-        let i = self
-            .outputs
+        self.value(&self.outputs, |f| &f.outputs, "output", k, name)
+    }
+
+    /// Argument `name` of `args` in fixture `k`, whose vectors `values` picks.
+    fn value(
+        &self,
+        args: &[Arg],
+        values: impl Fn(&Fixture) -> &Vec<Vec<Number>>,
+        what: &str,
+        k: usize,
+        name: &str,
+    ) -> Vec<f64> {
+        let i = args
             .iter()
             .position(|a| a.name == name)
-            .unwrap_or_else(|| panic!("{}: no output `{name}`", self.name));
-        self.fixtures[k].outputs[i].iter().map(|n| n.0).collect()
+            .unwrap_or_else(|| panic!("{}: no {what} `{name}`", self.name));
+        values(&self.fixtures[k])[i].iter().map(|n| n.0).collect()
     }
 }

@@ -16,14 +16,19 @@ fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// The Rust the generator produces from the checked-in exports.
-fn generated_from_exports() -> FileSet {
-    let exports = read_dir_files(
+/// The checked-in exports, by their paths relative to the workspace root.
+fn checked_in_exports() -> FileSet {
+    read_dir_files(
         &workspace_root().join("generated/export"),
         "json",
         Path::new("generated/export"),
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// The Rust the generator produces from the checked-in exports.
+fn generated_from_exports() -> FileSet {
+    let exports = checked_in_exports();
     assert!(exports.len() >= 3, "checked-in exports missing");
     generate(&exports).unwrap()
 }
@@ -85,13 +90,7 @@ fn hand_edits_extra_and_missing_files_are_named() {
 
 /// The C interface's header as `regen` produces it from the checked-in exports.
 fn generated_with_header() -> FileSet {
-    let exports = read_dir_files(
-        &workspace_root().join("generated/export"),
-        "json",
-        Path::new("generated/export"),
-    )
-    .unwrap();
-    generate_all(&workspace_root(), &exports).unwrap()
+    generate_all(&workspace_root(), &checked_in_exports()).unwrap()
 }
 
 #[test]
@@ -153,12 +152,7 @@ fn regen_check_names_a_stale_header() {
     let root = std::env::temp_dir().join(format!("pvfc-regen-check-header-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let ws = workspace_root();
-    let mut files = read_dir_files(
-        &ws.join("generated/export"),
-        "json",
-        Path::new("generated/export"),
-    )
-    .unwrap();
+    let mut files = checked_in_exports();
     files.extend(generated_with_header());
     for rel in ["capi/src/lib.rs", "capi/cbindgen.toml"] {
         files.insert(

@@ -26,10 +26,6 @@ import casadi as ca
 
 from .model import Arg, Kernel
 
-# The tangent directions of the jvp kernels, by argument name (sampled for the fixtures
-# by `sample_tangents`).
-TANGENT_ARGS = ("dx", "du", "dlmd")
-
 
 def ocp_kernels(x, u, p, f, stage_cost, terminal_cost, x_doc, u_doc, p_doc):
     lmd = ca.SX.sym("lmd", x.shape[0])

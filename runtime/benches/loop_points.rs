@@ -14,52 +14,35 @@
 //! Run: `cargo bench -p pvfc --bench loop_points` (`-- ROUNDS N..` to change the 15 rounds
 //! and the counts 4, 8, 16).
 
+#[path = "../tests/paper/mod.rs"]
+mod paper;
+
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use pvfc::camera::{CameraModel, Fov};
+use pvfc::camera::CameraModel;
 use pvfc::cgmres::Settings;
 use pvfc::controller::{
     ControlLaw, PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop,
 };
-use pvfc::nalgebra::Vector3;
 use pvfc::observer::VisualMotionObserver;
 use pvfc::planner::{Planner, PlannerConfig, PlannerMode};
-use pvfc::se3::{self, Pose};
+use pvfc::se3;
+
+use paper::{g_cd_f, g_co0};
 
 const DT: f64 = 0.002;
 const PERIODS: usize = 750;
 
-fn points(n: usize) -> Vec<[f64; 3]> {
-    (0..n)
-        .map(|i| {
-            let a = core::f64::consts::TAU * (i as f64 + 0.125) / n as f64;
-            let z = if i % 2 == 1 { 0.03 } else { 0.0 };
-            [0.05 * a.cos(), 0.05 * a.sin(), z]
-        })
-        .collect()
-}
-
-fn start() -> Pose {
-    Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros())
-}
-
-fn goal() -> Pose {
-    Pose::from_rotation_vector(
-        Vector3::new(-0.22, -0.31, -1.35),
-        Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
-    )
-}
-
 /// One run: the summed wall time of every `step` and the planner's steps.
 fn run<L: ControlLaw>(n: usize, planner: Option<PlannerMode>, law: L) -> (Duration, usize) {
-    let fov = Fov {
-        x_min: -240.0,
-        x_max: 240.0,
-        y_min: -320.0,
-        y_max: 320.0,
-    };
-    let camera = CameraModel::new(&points(n), 1000.0, 1000.0, fov).unwrap();
+    let camera = CameraModel::new(
+        &paper::target_points(n, 0.03),
+        1000.0,
+        1000.0,
+        paper::SIM_FOV,
+    )
+    .unwrap();
     let reference = match planner {
         Some(mode) => {
             let config = PlannerConfig {
@@ -67,20 +50,20 @@ fn run<L: ControlLaw>(n: usize, planner: Option<PlannerMode>, law: L) -> (Durati
                 ..PlannerConfig::paper_simulation()
             };
             Reference::Planned(Box::new(
-                Planner::new(camera.clone(), start(), goal(), config).unwrap(),
+                Planner::new(camera.clone(), g_co0(), g_cd_f(), config).unwrap(),
             ))
         }
-        None => Reference::Constant(goal()),
+        None => Reference::Constant(g_cd_f()),
     };
     let mut lp = VisualFeedbackLoop::new(
         camera.clone(),
-        VisualMotionObserver::new(start()),
+        VisualMotionObserver::new(g_co0()),
         reference,
         law,
         DT,
     )
     .unwrap();
-    let mut g_co = start();
+    let mut g_co = g_co0();
     let (mut total, mut steps) = (Duration::ZERO, 0);
     for k in 0..PERIODS {
         let f = camera.project(&g_co);

@@ -20,7 +20,7 @@ use std::cell::Cell;
 use std::sync::LazyLock;
 
 use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting};
-use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
+use pvfc::kernels::visual_servo::{KERNELS, NP, NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 
 const DT: f64 = 0.002;
@@ -29,68 +29,62 @@ static P_SIM: LazyLock<[f64; NP]> =
     LazyLock::new(|| pvfc_tests::paper_weights("paper-simulation").to_array());
 
 thread_local! {
-    static CALLS: [Cell<u64>; 14] = Default::default();
+    /// Calls of each kernel, by its position in the model's kernel table.
+    static CALLS: [Cell<u64>; KERNELS.len()] = Default::default();
 }
 
-fn count(kernel: usize) {
+/// The position of kernel `name` in the model's kernel table.
+fn kernel_index(name: &str) -> usize {
+    KERNELS
+        .iter()
+        .position(|k| k.name == name)
+        .unwrap_or_else(|| panic!("no kernel `{name}` in the table"))
+}
+
+fn count(name: &str) {
+    let kernel = kernel_index(name);
     CALLS.with(|c| c[kernel].set(c[kernel].get() + 1));
 }
 
-/// Names in the order of the counters; they match the kernel table's names.
-const NAMES: [&str; 14] = [
-    "f",
-    "l",
-    "terminal",
-    "phix",
-    "hamiltonian",
-    "hx",
-    "hu",
-    "stage",
-    "costate",
-    "f_jvp",
-    "costate_jvp",
-    "phix_jvp",
-    "hessian",
-    "costate_tangent",
-];
+/// The visual-servo model with every kernel call counted: each method, named as its kernel,
+/// counts a call and forwards to `VisualServo`. `COUNTED` lists the methods in the order of
+/// the impl, the order of the report.
+macro_rules! counting_model {
+    ($(
+        $(#[$attr:meta])*
+        fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?;
+    )*) => {
+        const COUNTED: &[&str] = &[$(stringify!($name)),*];
+
+        impl OcpModel<NX, NU, NP> for Counting {
+            const NAME: &'static str = "counting visual_servo";
+            const STATE_NAMES: [&'static str; NX] = VisualServo::STATE_NAMES;
+            const INPUT_NAMES: [&'static str; NU] = VisualServo::INPUT_NAMES;
+            const PARAMETER_NAMES: [&'static str; NP] = VisualServo::PARAMETER_NAMES;
+            type Params = <VisualServo as OcpModel<NX, NU, NP>>::Params;
+            const NH: usize = <VisualServo as OcpModel<NX, NU, NP>>::NH;
+            $(
+                $(#[$attr])*
+                fn $name($($arg: $ty),*) $(-> $ret)? {
+                    count(stringify!($name));
+                    VisualServo::$name($($arg),*)
+                }
+            )*
+        }
+    };
+}
 
 /// The visual-servo model with every kernel call counted.
 struct Counting;
 
-impl OcpModel<NX, NU, NP> for Counting {
-    const NAME: &'static str = "counting visual_servo";
-    const STATE_NAMES: [&'static str; NX] = VisualServo::STATE_NAMES;
-    const INPUT_NAMES: [&'static str; NU] = VisualServo::INPUT_NAMES;
-    const PARAMETER_NAMES: [&'static str; NP] = VisualServo::PARAMETER_NAMES;
-    type Params = <VisualServo as OcpModel<NX, NU, NP>>::Params;
-    fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {
-        count(0);
-        VisualServo::f(x, u, p, dx)
-    }
-    fn l(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP]) -> f64 {
-        count(1);
-        VisualServo::l(x, u, p)
-    }
-    fn terminal(x: &[f64; NX], p: &[f64; NP]) -> f64 {
-        count(2);
-        VisualServo::terminal(x, p)
-    }
-    fn phix(x: &[f64; NX], p: &[f64; NP], phix: &mut [f64; NX]) {
-        count(3);
-        VisualServo::phix(x, p, phix)
-    }
-    fn hamiltonian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP]) -> f64 {
-        count(4);
-        VisualServo::hamiltonian(x, u, lmd, p)
-    }
-    fn hx(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hx: &mut [f64; NX]) {
-        count(5);
-        VisualServo::hx(x, u, lmd, p, hx)
-    }
-    fn hu(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hu: &mut [f64; NU]) {
-        count(6);
-        VisualServo::hu(x, u, lmd, p, hu)
-    }
+counting_model! {
+    fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]);
+    fn l(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP]) -> f64;
+    fn terminal(x: &[f64; NX], p: &[f64; NP]) -> f64;
+    fn phix(x: &[f64; NX], p: &[f64; NP], phix: &mut [f64; NX]);
+    fn hamiltonian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP]) -> f64;
+    fn hx(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hx: &mut [f64; NX]);
+    fn hu(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hu: &mut [f64; NU]);
     #[allow(clippy::too_many_arguments)]
     fn stage(
         x: &[f64; NX],
@@ -100,10 +94,7 @@ impl OcpModel<NX, NU, NP> for Counting {
         dx: &mut [f64; NX],
         hx: &mut [f64; NX],
         hu: &mut [f64; NU],
-    ) {
-        count(7);
-        VisualServo::stage(x, u, lmd, p, dx, hx, hu)
-    }
+    );
     fn costate(
         x: &[f64; NX],
         u: &[f64; NU],
@@ -111,10 +102,7 @@ impl OcpModel<NX, NU, NP> for Counting {
         p: &[f64; NP],
         hx: &mut [f64; NX],
         hu: &mut [f64; NU],
-    ) {
-        count(8);
-        VisualServo::costate(x, u, lmd, p, hx, hu)
-    }
+    );
     fn f_jvp(
         x: &[f64; NX],
         u: &[f64; NU],
@@ -122,10 +110,7 @@ impl OcpModel<NX, NU, NP> for Counting {
         dx: &[f64; NX],
         du: &[f64; NU],
         df: &mut [f64; NX],
-    ) {
-        count(9);
-        VisualServo::f_jvp(x, u, p, dx, du, df)
-    }
+    );
     #[allow(clippy::too_many_arguments)]
     fn costate_jvp(
         x: &[f64; NX],
@@ -137,19 +122,9 @@ impl OcpModel<NX, NU, NP> for Counting {
         dlmd: &[f64; NX],
         dhx: &mut [f64; NX],
         dhu: &mut [f64; NU],
-    ) {
-        count(10);
-        VisualServo::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu)
-    }
-    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]) {
-        count(11);
-        VisualServo::phix_jvp(x, p, dx, dphix)
-    }
-    const NH: usize = <VisualServo as OcpModel<NX, NU, NP>>::NH;
-    fn hessian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hzz: &mut [f64]) {
-        count(12);
-        VisualServo::hessian(x, u, lmd, p, hzz)
-    }
+    );
+    fn phix_jvp(x: &[f64; NX], p: &[f64; NP], dx: &[f64; NX], dphix: &mut [f64; NX]);
+    fn hessian(x: &[f64; NX], u: &[f64; NU], lmd: &[f64; NX], p: &[f64; NP], hzz: &mut [f64]);
     #[allow(clippy::too_many_arguments)]
     fn costate_tangent(
         x: &[f64; NX],
@@ -161,10 +136,7 @@ impl OcpModel<NX, NU, NP> for Counting {
         dlmd: &[f64; NX],
         dhx: &mut [f64; NX],
         dhu: &mut [f64; NU],
-    ) {
-        count(13);
-        VisualServo::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu)
-    }
+    );
 }
 
 fn initial_state() -> [f64; NX] {
@@ -297,19 +269,14 @@ fn main() {
                 CALLS.with(|c| c.iter().for_each(|k| k.set(0)));
                 let updates = 1000;
                 closed_loop.run(&mut solver, updates);
-                let flops_of = |name: &str| {
-                    pvfc::kernels::visual_servo::KERNELS
-                        .iter()
-                        .find(|k| k.name == name)
-                        .map_or(0, |k| k.flops) as f64
-                };
+                let flops_of = |name: &str| KERNELS[kernel_index(name)].flops as f64;
                 let mut total = 0.0;
                 println!(
                     "{shooting:?} shooting, {products:?} products, {case}, kmax = 10: kernel calls per update"
                 );
                 CALLS.with(|c| {
-                    for (name, calls) in NAMES.iter().zip(c.iter()) {
-                        let per = calls.get() as f64 / updates as f64;
+                    for name in COUNTED {
+                        let per = c[kernel_index(name)].get() as f64 / updates as f64;
                         if per > 0.0 {
                             println!("  {name:<12} {per:8.2} calls x {:5} flops", flops_of(name));
                         }

@@ -8,6 +8,7 @@ mod paper;
 
 use codegen::Reference;
 use nalgebra::{Matrix3, Vector3};
+use paper::target_points;
 use pvfc::camera::{CameraModel, Features, Fov};
 use pvfc::cgmres::Settings;
 use pvfc::controller::{
@@ -138,8 +139,9 @@ fn twist_fd(h: f64, mut value: impl FnMut(&Pose) -> f64, g: &Pose) -> Twist {
 
 #[test]
 fn combined_derivatives_match_finite_differences_for_every_count() {
-    // Steps as in tests/kernel_proof_finite_differences.rs: truncation h^2 |f'''| and rounding
-    // eps |f| / h both far below the 1e-6 tolerance for the scales here.
+    // Steps as in tests/kernel_proof_finite_differences.rs. Truncation h^4 |f^(5)| for the
+    // twist derivatives (`twist_fd` is fourth order), h^2 |f'''| for the central differences
+    // of grad phi; rounding eps |f| / h. All far below the 1e-6 tolerance for the scales here.
     for n in COUNTS {
         let r = reference(n);
         for k in 0..r.fixtures.len() {
@@ -184,19 +186,6 @@ fn combined_derivatives_match_finite_differences_for_every_count() {
             assert!(err < 1e-6, "n = {n}, fixture {k}: grad phi': {err:e}");
         }
     }
-}
-
-/// `n` points on a 5 cm circle; `height` lifts every other point off its plane (0: a
-/// planar target, for which the paper's image-space planner may stall and the hybrid one
-/// is meant).
-fn target_points(n: usize, height: f64) -> Vec<[f64; 3]> {
-    (0..n)
-        .map(|i| {
-            let a = core::f64::consts::TAU * (i as f64 + 0.125) / n as f64;
-            let z = if i % 2 == 1 { height } else { 0.0 };
-            [0.05 * a.cos(), 0.05 * a.sin(), z]
-        })
-        .collect()
 }
 
 struct Run {

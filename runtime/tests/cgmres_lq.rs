@@ -10,27 +10,18 @@
 
 mod cgmres_common;
 
-use cgmres_common::{LQ_P, SCHEMES, dist, lq_riccati, plant};
+use cgmres_common::{
+    BOTH, LQ_P, SCHEMES, dist, lq_loop_inputs, lq_riccati, lq_settings as settings, plant,
+};
 use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
 use pvfc::kernels::StateError;
 use pvfc::kernels::lq::Lq;
 
 type LqSolver = Cgmres<Lq, 2, 1, 5>;
 
-const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
-
 /// Rounding allowance of the residual and Riccati evaluations: terms of size <= 10 over at
 /// most 40 stages in double precision give errors of a few 1e-15; 1e-13 leaves a margin.
 const ROUNDING: f64 = 1e-13;
-
-fn settings(shooting: Shooting, n: usize, tf: f64, alpha: f64, dt: f64) -> Settings {
-    let mut s = Settings::new(tf, dt);
-    s.n = n;
-    s.alpha = alpha;
-    s.shooting = shooting;
-    s.init_tol = 1e-12;
-    s
-}
 
 #[test]
 fn newton_solution_matches_discrete_riccati() {
@@ -95,15 +86,7 @@ fn jacobian_points_agree_where_the_jacobian_is_constant() {
     let run = |jacobian_at| {
         let mut s = settings(Shooting::Single, 20, 1.0, 0.0, dt);
         s.jacobian_at = jacobian_at;
-        let mut solver = LqSolver::new(s, LQ_P).unwrap();
-        let mut x = [1.0, 0.0];
-        let mut inputs = Vec::new();
-        for k in 0..300 {
-            solver.update(k as f64 * dt, &x).unwrap();
-            inputs.extend_from_slice(solver.solution().as_flattened());
-            x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
-        }
-        inputs
+        lq_loop_inputs(s)
     };
     let (current, shifted) = (run(JacobianPoint::Current), run(JacobianPoint::Shifted));
     let worst = current

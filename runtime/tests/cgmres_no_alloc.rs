@@ -7,7 +7,7 @@
 
 mod cgmres_common;
 
-use cgmres_common::{P_SIM, plant, sim_initial_state};
+use cgmres_common::{LQ_P, P_SIM, plant, sim_initial_state};
 use pvfc::cgmres::{Cgmres, Products, Settings, Shooting, SolverError, StartMethod};
 use pvfc::kernels::lq::Lq;
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
@@ -55,7 +55,7 @@ fn updates_do_not_allocate() {
             s.shooting = shooting;
             s.products = products;
             s.n = 20;
-            let lq = count_updates::<Lq, 2, 1, 5>(s, [1.0, 0.5, 0.1, 2.0, 1.0], [1.0, 0.0], 500);
+            let lq = count_updates::<Lq, 2, 1, 5>(s, LQ_P, [1.0, 0.0], 500);
             assert_eq!(lq, 0, "lq {shooting:?} {products:?}");
 
             let mut s = Settings::new(0.04, 0.002);

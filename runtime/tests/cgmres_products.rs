@@ -17,25 +17,45 @@
 
 mod cgmres_common;
 
-use cgmres_common::{LQ_P, P_SIM, plant, sim_initial_state};
+use cgmres_common::{
+    BOTH, LQ_P, P_SIM, dist, lq_loop_inputs, lq_settings, plant, sim_initial_state,
+};
 use pvfc::cgmres::{Cgmres, Products, Settings, Shooting};
 use pvfc::kernels::OcpModel;
 use pvfc::kernels::lq::Lq;
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 use pvfc_tests::Rng;
 
-const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
-
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|a| a * a).sum::<f64>().sqrt()
 }
 
-fn diff_norm(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f64>()
-        .sqrt()
+/// `F(U + s W)` of the solver's residual at `(t, x)`, `U` its current inputs (for `s = 0`
+/// `U` itself).
+fn residual_along<
+    M: OcpModel<NX_, NU_, NP_>,
+    const NX_: usize,
+    const NU_: usize,
+    const NP_: usize,
+>(
+    solver: &mut Cgmres<M, NX_, NU_, NP_>,
+    t: f64,
+    x: &[f64; NX_],
+    w: &[[f64; NU_]],
+    s: f64,
+) -> Vec<[f64; NU_]> {
+    let u: Vec<[f64; NU_]> = solver.solution().to_vec();
+    let at: Vec<[f64; NU_]> = if s == 0.0 {
+        u
+    } else {
+        u.iter()
+            .zip(w)
+            .map(|(a, d)| std::array::from_fn(|k| a[k] + s * d[k]))
+            .collect()
+    };
+    let mut f = vec![[0.0; NU_]; at.len()];
+    solver.residual_of(t, x, &at, &mut f).unwrap();
+    f
 }
 
 /// `[F(U + h W) - F(U - h W)] / (2 h)` of the solver's residual at `(t, x)`.
@@ -46,18 +66,8 @@ fn central<M: OcpModel<NX_, NU_, NP_>, const NX_: usize, const NU_: usize, const
     w: &[[f64; NU_]],
     h: f64,
 ) -> Vec<f64> {
-    let u: Vec<[f64; NU_]> = solver.solution().to_vec();
-    let shifted = |s: f64| -> Vec<[f64; NU_]> {
-        u.iter()
-            .zip(w)
-            .map(|(a, d)| std::array::from_fn(|k| a[k] + s * d[k]))
-            .collect()
-    };
-    let (plus, minus) = (shifted(h), shifted(-h));
-    let mut fp = vec![[0.0; NU_]; u.len()];
-    let mut fm = vec![[0.0; NU_]; u.len()];
-    solver.residual_of(t, x, &plus, &mut fp).unwrap();
-    solver.residual_of(t, x, &minus, &mut fm).unwrap();
+    let fp = residual_along(solver, t, x, w, h);
+    let fm = residual_along(solver, t, x, w, -h);
     fp.as_flattened()
         .iter()
         .zip(fm.as_flattened())
@@ -73,16 +83,8 @@ fn forward<M: OcpModel<NX_, NU_, NP_>, const NX_: usize, const NU_: usize, const
     w: &[[f64; NU_]],
     h: f64,
 ) -> Vec<f64> {
-    let u: Vec<[f64; NU_]> = solver.solution().to_vec();
-    let plus: Vec<[f64; NU_]> = u
-        .iter()
-        .zip(w)
-        .map(|(a, d)| std::array::from_fn(|k| a[k] + h * d[k]))
-        .collect();
-    let mut fp = vec![[0.0; NU_]; u.len()];
-    let mut f0 = vec![[0.0; NU_]; u.len()];
-    solver.residual_of(t, x, &plus, &mut fp).unwrap();
-    solver.residual_of(t, x, &u, &mut f0).unwrap();
+    let fp = residual_along(solver, t, x, w, h);
+    let f0 = residual_along(solver, t, x, w, 0.0);
     fp.as_flattened()
         .iter()
         .zip(f0.as_flattened())
@@ -145,7 +147,7 @@ fn lq_exact_product_is_the_constant_jacobian() {
                 .map(|i| (0..n).map(|j| columns[j][i] * w[j][0]).sum())
                 .collect();
             let got = exact(&mut solver, t, &x, &w);
-            let err = diff_norm(&got, &want);
+            let err = dist(&got, &want);
             let bound = 1e-13 * scale * norm(w.as_flattened());
             assert!(
                 err <= bound,
@@ -199,10 +201,10 @@ fn visual_servo_exact_product_agrees_with_central_differences() {
             );
             // The truncation error of c2 is about |c1 - c2| / 3; rounding adds about
             // eps |F| / h with |F| of the order of the product's size times the inputs'.
-            let estimate = diff_norm(&c1, &c2) / 3.0 + 1e-16 * size / h;
-            let err = diff_norm(&got, &c2);
+            let estimate = dist(&c1, &c2) / 3.0 + 1e-16 * size / h;
+            let err = dist(&got, &c2);
             let fd = forward(&mut solver, t, &x, &w, 1e-6);
-            let err_forward = diff_norm(&got, &fd);
+            let err_forward = dist(&got, &fd);
             eprintln!(
                 "{shooting:?} direction {k}: |F_U W| = {size:.3e}, |exact - central(h = 5e-4)| = {err:.2e} (central's estimated error {estimate:.2e}), |exact - forward(h = 1e-6)| = {err_forward:.2e}"
             );
@@ -236,21 +238,9 @@ fn exact_and_forward_difference_loops_agree_where_differences_are_exact() {
     let dt = 0.01;
     for shooting in BOTH {
         let run = |products| {
-            let mut s = Settings::new(1.0, dt);
-            s.n = 20;
-            s.alpha = 0.0;
-            s.shooting = shooting;
+            let mut s = lq_settings(shooting, 20, 1.0, 0.0, dt);
             s.products = products;
-            s.init_tol = 1e-12;
-            let mut solver = Cgmres::<Lq, 2, 1, 5>::new(s, LQ_P).unwrap();
-            let mut x = [1.0, 0.0];
-            let mut inputs = Vec::new();
-            for k in 0..300 {
-                solver.update(k as f64 * dt, &x).unwrap();
-                inputs.extend_from_slice(solver.solution().as_flattened());
-                x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
-            }
-            inputs
+            lq_loop_inputs(s)
         };
         let (fd, ex) = (run(Products::ForwardDifference), run(Products::Exact));
         let worst = fd

@@ -11,13 +11,11 @@
 
 mod cgmres_common;
 
-use cgmres_common::{P_EXP, P_SIM, SCHEMES, plant, sim_initial_state, single_shooting};
-use pvfc::cgmres::{Cgmres, Settings, Shooting, SolverError, StartMethod};
+use cgmres_common::{BOTH, P_EXP, P_SIM, SCHEMES, plant, sim_initial_state, single_shooting};
+use pvfc::cgmres::{Cgmres, Settings, SolverError, StartMethod};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 
 type VsSolver = Cgmres<VisualServo, NX, NU, NP>;
-
-const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
 
 /// Experiment start: `p_co = (0.2, 0, -1.3)`, `R_co = rot_y(pi/12)`, `p_cd = (0.03, 0, -0.6)`,
 /// `R_cd = I`, so `p_ec = (0.17, 0, -0.7)` and `q_ec = (cos(pi/24), 0, sin(pi/24), 0)`.

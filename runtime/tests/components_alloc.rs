@@ -6,6 +6,7 @@
 
 mod paper;
 
+use pvfc::camera::CameraModel;
 use pvfc::cgmres::Settings;
 use pvfc::controller::{
     PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop,
@@ -19,8 +20,13 @@ use pvfc_tests::alloc_counter::allocations;
 
 const DT: f64 = 0.002;
 
-fn run_loop<L: pvfc::controller::ControlLaw>(mut lp: VisualFeedbackLoop<L>, steps: usize) -> u64 {
-    let model = camera();
+/// Allocations of periods 1 to `steps - 1` of the loop from g_co(0), the camera moving as
+/// commanded and `model` giving its images (period 0 warms up).
+fn run_loop<L: pvfc::controller::ControlLaw>(
+    mut lp: VisualFeedbackLoop<L>,
+    model: &CameraModel,
+    steps: usize,
+) -> u64 {
     let mut g_co = g_co0();
     // The first period may allocate lazily (the solver's initial solve uses preallocated
     // buffers, but be generous): warm up, then count.
@@ -58,7 +64,11 @@ fn loop_steps_do_not_allocate() {
         DT,
     )
     .unwrap();
-    assert_eq!(run_loop(passivity, 200), 0, "passivity + planner");
+    assert_eq!(
+        run_loop(passivity, &camera(), 200),
+        0,
+        "passivity + planner"
+    );
     // The hybrid potential and the time scaling (limits that bind from the first period).
     let hybrid = VisualFeedbackLoop::new(
         camera(),
@@ -74,7 +84,7 @@ fn loop_steps_do_not_allocate() {
     )
     .unwrap();
     assert_eq!(
-        run_loop(hybrid, 200),
+        run_loop(hybrid, &camera(), 200),
         0,
         "passivity + hybrid, time-scaled planner"
     );
@@ -86,25 +96,13 @@ fn loop_steps_do_not_allocate() {
         DT,
     )
     .unwrap();
-    assert_eq!(run_loop(rhc, 200), 0, "receding horizon + constant target");
+    assert_eq!(
+        run_loop(rhc, &camera(), 200),
+        0,
+        "receding horizon + constant target"
+    );
     // The counter works: a deliberate allocation is seen.
     assert_eq!(allocations(|| drop(std::hint::black_box(vec![1u8; 16]))), 1);
-}
-
-/// Allocations of 19 periods after a first one.
-fn count<L: pvfc::controller::ControlLaw>(
-    mut lp: VisualFeedbackLoop<L>,
-    model: &pvfc::camera::CameraModel,
-) -> u64 {
-    let mut g_co = g_co0();
-    let out = lp.step(0.0, &model.project(&g_co)).unwrap();
-    g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
-    allocations(|| {
-        for k in 1..20 {
-            let out = lp.step(k as f64 * DT, &model.project(&g_co)).unwrap();
-            g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
-        }
-    })
 }
 
 #[test]
@@ -113,14 +111,13 @@ fn loop_steps_do_not_allocate_for_any_point_count() {
     // hybrid planner, both laws.
     let w = weights();
     for n in [3, 16] {
-        let points: Vec<[f64; 3]> = (0..n)
-            .map(|i| {
-                let a = core::f64::consts::TAU * (i as f64 + 0.125) / n as f64;
-                [0.05 * a.cos(), 0.05 * a.sin(), 0.0]
-            })
-            .collect();
-        let model =
-            pvfc::camera::CameraModel::new(&points, 1000.0, 1000.0, paper::SIM_FOV).unwrap();
+        let model = CameraModel::new(
+            &paper::target_points(n, 0.0),
+            1000.0,
+            1000.0,
+            paper::SIM_FOV,
+        )
+        .unwrap();
         let planner = || {
             let config = PlannerConfig {
                 mode: PlannerMode::Hybrid,
@@ -134,14 +131,14 @@ fn loop_steps_do_not_allocate_for_any_point_count() {
         let passivity = PassivityController::from_weights(&w).unwrap();
         let lp = VisualFeedbackLoop::new(model.clone(), observer.clone(), planner(), passivity, DT);
         assert_eq!(
-            count(lp.unwrap(), &model),
+            run_loop(lp.unwrap(), &model, 20),
             0,
             "{n} points, passivity + hybrid planner"
         );
         let rhc = RecedingHorizonController::new(Settings::new(0.04, DT), &w).unwrap();
         let lp = VisualFeedbackLoop::new(model.clone(), observer, planner(), rhc, DT);
         assert_eq!(
-            count(lp.unwrap(), &model),
+            run_loop(lp.unwrap(), &model, 20),
             0,
             "{n} points, RHC + hybrid planner"
         );

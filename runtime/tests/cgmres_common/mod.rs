@@ -4,11 +4,15 @@
 //! Riccati solution of the Euler-discretised LQ problem.
 #![allow(dead_code)]
 
-use pvfc::cgmres::{JacobianPoint, Products, Shooting};
+use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting};
 use std::sync::LazyLock;
 
+use pvfc::kernels::lq::Lq;
 use pvfc::kernels::visual_servo::{NP, NX};
 use pvfc::kernels::{OcpModel, Parameters};
+
+/// Both shootings.
+pub const BOTH: [Shooting; 2] = [Shooting::Single, Shooting::Multiple];
 
 /// Every discretisation the solver offers: both shootings with their forward-difference
 /// Jacobian products at either point, and both with exact products (which linearise at
@@ -146,6 +150,32 @@ pub fn rotation_angle_deg(q: &[f64]) -> f64 {
 
 /// Weights `[q1, q2, r, s1, s2]` of the LQ test problem.
 pub const LQ_P: [f64; 5] = [1.0, 0.5, 0.1, 2.0, 1.0];
+
+/// Settings of the LQ tests: `shooting`, `n` stages over the horizon `tf` (grown with
+/// `alpha`), period `dt`, the initial solve to 1e-12.
+pub fn lq_settings(shooting: Shooting, n: usize, tf: f64, alpha: f64, dt: f64) -> Settings {
+    let mut s = Settings::new(tf, dt);
+    s.n = n;
+    s.alpha = alpha;
+    s.shooting = shooting;
+    s.init_tol = 1e-12;
+    s
+}
+
+/// The LQ closed loop from `x = (1, 0)`: 300 updates with settings `s` (period `s.dt`), the
+/// plant the model's own `f` (RK4, 4 substeps); every update's inputs, concatenated.
+pub fn lq_loop_inputs(s: Settings) -> Vec<f64> {
+    let dt = s.dt;
+    let mut solver = Cgmres::<Lq, 2, 1, 5>::new(s, LQ_P).unwrap();
+    let mut x = [1.0, 0.0];
+    let mut inputs = Vec::new();
+    for k in 0..300 {
+        solver.update(k as f64 * dt, &x).unwrap();
+        inputs.extend_from_slice(solver.solution().as_flattened());
+        x = plant::<Lq, 2, 1, 5>(&x, solver.u0(), &LQ_P, dt, 4);
+    }
+    inputs
+}
 
 /// Optimal inputs of the Euler-discretised double integrator
 /// `x_{i+1} = x_i + (A x_i + B u_i) dtau`, cost `sum l(x_i, u_i) dtau + F(x_N)`, by the

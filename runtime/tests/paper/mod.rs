@@ -40,6 +40,19 @@ pub fn points(lift: f64) -> [[f64; 3]; 4] {
     ]
 }
 
+/// `n` points on a 5 cm circle; `height` lifts every other point off its plane (0: a
+/// planar target, for which the paper's image-space planner may stall and the hybrid one
+/// is meant).
+pub fn target_points(n: usize, height: f64) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|i| {
+            let a = core::f64::consts::TAU * (i as f64 + 0.125) / n as f64;
+            let z = if i % 2 == 1 { height } else { 0.0 };
+            [0.05 * a.cos(), 0.05 * a.sin(), z]
+        })
+        .collect()
+}
+
 /// lx = ly = 1000 px (assumed; the paper does not give them) on `points(lift)`.
 pub fn camera_with(lift: f64, fov: Fov) -> CameraModel {
     CameraModel::new(&points(lift), 1000.0, 1000.0, fov).unwrap()
