@@ -14,9 +14,7 @@ use serde::Serialize;
 
 use crate::output::Files;
 use crate::scenario::{LawKind, PaperTable, Scenario};
-use crate::sweep::{
-    self, Outcome, ReferenceKind, RunRecord, SweepError, Tolerances, points_of, problem,
-};
+use crate::sweep::{self, Outcome, ReferenceKind, RunRecord, SweepError, Tolerances, problem};
 use crate::text;
 use crate::validation;
 use pvfc::camera::CameraModel;
@@ -86,7 +84,7 @@ pub struct Study {
 /// The scenario with its checks run again (a changed value may leave the domain); the
 /// reason is the first error and the count of the others.
 fn checked(s: Scenario) -> Result<Scenario, String> {
-    validation::validate(&problem(&s, &points_of(&s.camera), s.g_co0, s.g_bar0))
+    validation::validate(&problem(&s, s.camera.points(), s.g_co0, s.g_bar0))
         .map(|_| s)
         .map_err(|e| {
             let first = e.0.first().map_or_else(String::new, ToString::to_string);
@@ -95,6 +93,18 @@ fn checked(s: Scenario) -> Result<Scenario, String> {
                 n => format!("{first} (and {} more)", n - 1),
             }
         })
+}
+
+/// The scenario's camera model with `lx = ly = l`, or why it cannot be built.
+fn with_intrinsics(sc: &Scenario, l: f64) -> Result<CameraModel, String> {
+    CameraModel::new(sc.camera.points(), l, l, *sc.camera.fov()).map_err(|e| e.to_string())
+}
+
+/// The receding-horizon settings' checks, run again after a change, as a reason.
+fn rhc_checked(s: &Scenario) -> Result<(), String> {
+    s.rhc
+        .validate()
+        .map_err(|e| format!("rhc.{} {}", e.field, e.requirement))
 }
 
 /// Plans the study of a scenario with `[reproduce]` and `[sweep.assumptions]` tables.
@@ -122,10 +132,7 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
         horizon: Some(h),
         paper: c,
     }));
-    let planner = match sc.planner_config.mode {
-        pvfc::planner::PlannerMode::Image => ReferenceKind::Image,
-        pvfc::planner::PlannerMode::Hybrid => ReferenceKind::Hybrid,
-    };
+    let planner = ReferenceKind::from(sc.planner_config.mode);
     let mut variants = vec![Variant {
         assumption: "as in the file",
         value: "-".into(),
@@ -158,12 +165,11 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
     }
     for &l in &study.intrinsics {
         let mut s = sc.clone();
-        let camera = CameraModel::new(&points_of(&sc.camera), l, l, *sc.camera.fov());
         variants.push(Variant {
             assumption: "lx = ly [px]",
             value: text::num(l),
             rows: Rows::All,
-            scenario: camera.map_err(|e| e.to_string()).and_then(|c| {
+            scenario: with_intrinsics(sc, l).and_then(|c| {
                 s.camera = c;
                 checked(s)
             }),
@@ -176,11 +182,7 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
             assumption: "rhc.alpha [1/s]",
             value: text::num(a),
             rows: Rows::Rhc,
-            scenario: s
-                .rhc
-                .validate()
-                .map(|()| s.clone())
-                .map_err(|e| format!("rhc.{} {}", e.field, e.requirement)),
+            scenario: rhc_checked(&s).map(|()| s.clone()),
         });
     }
     for c in &study.combinations {
@@ -201,9 +203,9 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
         let mut scenario = Ok(());
         if let Some(l) = c.intrinsics {
             parts.push(format!("lx = ly = {}", text::num(l)));
-            match CameraModel::new(&points_of(&sc.camera), l, l, *sc.camera.fov()) {
+            match with_intrinsics(sc, l) {
                 Ok(cam) => s.camera = cam,
-                Err(e) => scenario = Err(e.to_string()),
+                Err(e) => scenario = Err(e),
             }
         }
         variants.push(Variant {
@@ -211,9 +213,7 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
             value: parts.join(", "),
             rows: Rows::All,
             scenario: scenario.and_then(|()| {
-                s.rhc
-                    .validate()
-                    .map_err(|e| format!("rhc.{} {}", e.field, e.requirement))?;
+                rhc_checked(&s)?;
                 checked(s)
             }),
         });
@@ -297,11 +297,7 @@ impl Plan {
                 // Jobs are planned for runnable variants only.
                 Err(_) => unreachable!("a job of an undefined variant"),
             };
-            let mut s = sweep::scheme_scenario(base, j.reference, row.law);
-            if let Some(h) = row.horizon {
-                s.rhc.tf = h;
-            }
-            s
+            sweep::scheme_scenario(base, j.reference, row.law, row.horizon)
         };
         let records = sweep::run_parallel(&self.jobs, &make, self.tol, stop, done)?;
         Ok(Study {
@@ -416,9 +412,9 @@ impl Study {
             let r = l.record;
             let _ = writeln!(
                 s,
-                "\"{}\",\"{}\",{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
-                l.assumption,
-                l.value.replace('"', "\"\""),
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                text::csv_quoted(l.assumption, true),
+                text::csv_quoted(l.value, true),
                 l.row,
                 l.paper,
                 l.reference,
@@ -430,7 +426,7 @@ impl Study {
                 r.final_position_error,
                 r.final_rotation_error_deg,
                 r.max_residual,
-                r.failure.as_deref().unwrap_or("").replace('"', "\"\"")
+                text::csv_quoted(r.failure.as_deref().unwrap_or(""), true)
             );
         }
         s
@@ -480,14 +476,7 @@ fn cell(r: &RunRecord) -> String {
     if r.outcome.is_failure() {
         return r.outcome.name().replace('_', " ");
     }
-    let c = r.cost_planned;
-    let v = if c == 0.0 {
-        "0".to_string()
-    } else if c.abs() >= 1e-3 && c.abs() < 1e4 {
-        format!("{c:.4}")
-    } else {
-        format!("{c:.1e}")
-    };
+    let v = text::table_num(r.cost_planned, 1, None);
     if r.outcome == Outcome::FovViolation {
         v + "*"
     } else {

@@ -1017,26 +1017,26 @@ fn triple(
 /// Figure 6: the pose error `e(g_cd_f^-1 g_co) = [p; sin(theta) xi]` against the final
 /// desired pose.
 pub fn fig6(title: &str, run: &RunResult) -> String {
-    let (pl, pk) = triple(&run.samples, 0, |s| s.e_f, |a| format!("p_{a}"));
-    let (rl, rk) = triple(&run.samples, 3, |s| s.e_f, |a| format!("r_{a}"));
     let panels = [
+        (0, "p", "Position error p of g_cd_f^-1 g_co", "p [m]"),
+        (
+            3,
+            "r",
+            "Rotation error r = sk(R)^vee = sin(θ) ξ of g_cd_f^-1 g_co",
+            "r = sin(θ) ξ [-]",
+        ),
+    ]
+    .map(|(offset, short, what, y_label)| {
+        let (lines, keys) = triple(&run.samples, offset, |s| s.e_f, |a| format!("{short}_{a}"));
         Panel {
-            title: "Position error p of g_cd_f^-1 g_co".into(),
+            title: what.into(),
             x_label: "time [s]".into(),
-            y_label: "p [m]".into(),
-            lines: pl,
-            legend: vec![pk],
+            y_label: y_label.into(),
+            lines,
+            legend: vec![keys],
             ..Panel::default()
-        },
-        Panel {
-            title: "Rotation error r = sk(R)^vee = sin(θ) ξ of g_cd_f^-1 g_co".into(),
-            x_label: "time [s]".into(),
-            y_label: "r = sin(θ) ξ [-]".into(),
-            lines: rl,
-            legend: vec![rk],
-            ..Panel::default()
-        },
-    ];
+        }
+    });
     render(title, &panels, 2, 580, 440)
 }
 
@@ -1081,13 +1081,7 @@ pub fn fig9(title: &str, run: &RunResult) -> String {
     let mut panels = Vec::new();
     for (offset, what, unit) in [(0, "position p", "[m]"), (3, "rotation vector ξθ", "[rad]")] {
         let short = if offset == 0 { "p" } else { "ξθ" };
-        let mut lines = Vec::new();
-        let mut colors = Vec::new();
-        for (k, axis) in AXES.iter().enumerate() {
-            let c = PALETTE[k];
-            lines.push(Line::new(channel(s, |x| x.g_bar[offset + k]), c));
-            colors.push(Key::line(format!("{short}_{axis}"), c, false));
-        }
+        let (mut lines, colors) = triple(s, offset, |x| x.g_bar, |a| format!("{short}_{a}"));
         // The plan over the estimates, thin, so that where they coincide both show.
         for k in 0..3 {
             let mut l = Line::new(channel(s, |x| x.g_cd[offset + k]), INK).dashed();

@@ -69,12 +69,14 @@ impl FovStats {
     /// of a period stands for the whole period.
     pub fn add(&mut self, fov: &Fov, f: &[f64], dt: f64) {
         assert_eq!(f.len(), 2 * self.points, "image of another point count");
+        // Value j of the image belongs to point j / 2 (x, then y).
+        for (j, e) in fov.etas(f).enumerate() {
+            let m = &mut self.max_abs_eta[j / 2];
+            *m = m.max(e.abs());
+        }
         let mut any = false;
-        let eta = |v: f64, lo: f64, hi: f64| (2.0 * v / (hi - lo) - (hi + lo) / (hi - lo)).abs();
         for i in 0..self.points {
             let (fx, fy) = (f[2 * i], f[2 * i + 1]);
-            let e = eta(fx, fov.x_min, fov.x_max).max(eta(fy, fov.y_min, fov.y_max));
-            self.max_abs_eta[i] = self.max_abs_eta[i].max(e);
             let m = fov.point_margin(fx, fy);
             if m.is_nan() || m <= 0.0 {
                 self.seconds_outside[i] += dt;

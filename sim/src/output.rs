@@ -37,7 +37,8 @@ use std::path::{Path, PathBuf};
 pub type Files = Vec<(String, Vec<u8>)>;
 
 /// Checks that `out` can be an output folder: it is a folder or does not exist, and no
-/// existing ancestor is a file. Returns the message of a command-line error otherwise.
+/// existing ancestor is a file. Returns the message otherwise, `PATH: ...` without the
+/// name of any option (the caller adds one, e.g. `--out `).
 pub fn check_destination(out: &Path) -> Result<(), String> {
     for p in out.ancestors() {
         if p.as_os_str().is_empty() {
@@ -46,14 +47,11 @@ pub fn check_destination(out: &Path) -> Result<(), String> {
         match fs::metadata(p) {
             Ok(m) if m.is_dir() => return Ok(()),
             Ok(_) if p == out => {
-                return Err(format!(
-                    "--out {}: exists and is not a folder",
-                    out.display()
-                ));
+                return Err(format!("{}: exists and is not a folder", out.display()));
             }
             Ok(_) => {
                 return Err(format!(
-                    "--out {}: {} is not a folder",
+                    "{}: {} is not a folder",
                     out.display(),
                     p.display()
                 ));

@@ -13,6 +13,7 @@ use crate::output::Files;
 use crate::record::to_csv;
 use crate::scenario::{LawKind, Scenario};
 use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
+use crate::text;
 
 /// Where `pvfc reproduce` stands, for a progress display.
 #[derive(Clone, Copy, Debug)]
@@ -128,14 +129,9 @@ fn find<'a>(
         .map(|(_, r)| r)
 }
 
+/// A table number: four decimals in the middle range, exponent form outside.
 fn g(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if v.abs() >= 1e-3 && v.abs() < 1e4 {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.2e}")
-    }
+    text::table_num(v, 2, None)
 }
 
 fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
@@ -269,12 +265,7 @@ pub fn reproduce(
     let mut results: Vec<(Job, RunResult)> = Vec::with_capacity(total);
     for (i, j) in jobs.into_iter().enumerate() {
         let label = j.label.clone();
-        let recording = Recording {
-            csv: None,
-            keep_every: 1,
-            stop,
-        };
-        let r = run_recorded(&j.scenario, recording, &mut |fraction| {
+        let r = run_recorded(&j.scenario, Recording::all(stop), &mut |fraction| {
             progress(Progress {
                 run: i,
                 total,

@@ -31,7 +31,7 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 use crate::plant::PlantConfig;
-use crate::sensor::{CameraConfig, MAX_PENDING_FRAMES};
+use crate::sensor::{CameraConfig, MAX_PENDING_FRAMES, pending_frames};
 use crate::sweep::SweepConfig;
 use crate::text;
 use crate::validation::{self, ProblemConfig, ValidationWarning};
@@ -688,27 +688,23 @@ impl Scenario {
                 ),
             ));
         }
-        let frame_period = match s.frame_rate {
-            Some(r) => {
-                positive("sensor.frame_rate", r)?;
-                // At most one frame per control period can be used: the controller reads the
-                // camera once a period, so faster frames would only be thrown away.
-                if r * t.dt > 1.0 + 1e-9 {
-                    return Err(value_err(
-                        "sensor.frame_rate",
-                        r,
-                        &format!(
-                            "exceeds 1/time.dt = {} frames/s: the controller reads one frame \
-                             per control period; omit the key for a frame every period",
-                            text::num(1.0 / t.dt)
-                        ),
-                    ));
-                }
-                1.0 / r
+        if let Some(r) = s.frame_rate {
+            positive("sensor.frame_rate", r)?;
+            // At most one frame per control period can be used: the controller reads the
+            // camera once a period, so faster frames would only be thrown away.
+            if r * t.dt > 1.0 + 1e-9 {
+                return Err(value_err(
+                    "sensor.frame_rate",
+                    r,
+                    &format!(
+                        "exceeds 1/time.dt = {} frames/s: the controller reads one frame per \
+                         control period; omit the key for a frame every period",
+                        text::num(1.0 / t.dt)
+                    ),
+                ));
             }
-            None => t.dt,
-        };
-        let pending = (s.latency / frame_period.min(t.dt)).ceil();
+        }
+        let pending = pending_frames(s, t.dt);
         if pending > MAX_PENDING_FRAMES {
             return Err(value_err(
                 "sensor.latency",

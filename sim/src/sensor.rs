@@ -14,6 +14,16 @@ use rand_xoshiro::rand_core::{Rng, SeedableRng};
 /// small enough that a mistyped latency cannot request an absurd allocation.
 pub const MAX_PENDING_FRAMES: f64 = 1e5;
 
+/// Frames in flight at once for a sensor read every `call_period` (s): the latency over the
+/// shorter of the frame period and the call period, rounded up (NaN for a NaN input). The
+/// latency buffer holds two more; the callers compare it with [`MAX_PENDING_FRAMES`].
+pub(crate) fn pending_frames(config: &CameraConfig, call_period: f64) -> f64 {
+    let interval = config
+        .frame_rate
+        .map_or(call_period, |r| (1.0 / r).min(call_period));
+    (config.latency / interval).ceil()
+}
+
 /// Why the sensor could not be built or could not measure.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SensorError {
@@ -196,10 +206,7 @@ impl Camera {
         if let Some(r) = config.frame_rate {
             check("frame_rate", r, r > 0.0, positive)?;
         }
-        let interval = config
-            .frame_rate
-            .map_or(call_period, |r| (1.0 / r).min(call_period));
-        let pending = (config.latency / interval).ceil();
+        let pending = pending_frames(&config, call_period);
         if pending.is_nan() || pending > MAX_PENDING_FRAMES {
             return Err(SensorError::Parameter {
                 field: "latency",

@@ -255,6 +255,16 @@ pub struct Recording<'a> {
 }
 
 impl<'a> Recording<'a> {
+    /// Every sample kept in memory (`keep_every = 1`), no CSV: a run whose figures are
+    /// drawn from all of it.
+    pub fn all(stop: &'a dyn Fn() -> bool) -> Self {
+        Self {
+            csv: None,
+            keep_every: 1,
+            stop,
+        }
+    }
+
     /// The summary only: no CSV, no samples kept (`keep_every = 0`), so a run's memory and
     /// time are those of the loop alone (used by `pvfc sweep`, which runs thousands).
     pub fn summary_only(stop: &'a dyn Fn() -> bool) -> Self {
@@ -289,12 +299,7 @@ fn record_sample(
 /// paper's reproduction). `progress` is called with the fraction done, about every
 /// hundredth of the run.
 pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
-    let recording = Recording {
-        csv: None,
-        keep_every: 1,
-        stop: &|| false,
-    };
-    run_recorded(scenario, recording, progress)
+    run_recorded(scenario, Recording::all(&|| false), progress)
 }
 
 /// Runs a scenario to its end, streaming its samples as [`Recording`] says; memory does not
@@ -451,23 +456,21 @@ pub fn run_recorded(
     }
 
     let g_err = sc.g_cd_f.inverse_compose(plant.pose());
-    let planned = lp.reference().planner().map(|p| {
-        let r = p.report();
-        (
-            p.config().mode.name().to_string(),
-            r.max_linear_speed_seen,
-            r.max_angular_speed_seen,
-        )
-    });
-    let (planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
-        None => ("off", None, None),
+    let (planned, planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
+        None => (None, "off", None, None),
         Some(p) => {
             let r = p.report();
-            match r.status {
-                PlannerStatus::Moving => ("moving", None, Some(r.phi)),
-                PlannerStatus::Converged => ("converged", None, Some(r.phi)),
-                PlannerStatus::Stalled { since, .. } => ("stalled", Some(since), Some(r.phi)),
-            }
+            let planned = Some((
+                p.config().mode.name().to_string(),
+                r.max_linear_speed_seen,
+                r.max_angular_speed_seen,
+            ));
+            let (status, since) = match r.status {
+                PlannerStatus::Moving => ("moving", None),
+                PlannerStatus::Converged => ("converged", None),
+                PlannerStatus::Stalled { since, .. } => ("stalled", Some(since)),
+            };
+            (planned, status, since, Some(r.phi))
         }
     };
     let n = steps.max(1) as f64;

@@ -81,6 +81,25 @@ impl ReferenceKind {
             ReferenceKind::Hybrid => "hybrid",
         }
     }
+
+    /// The planner mode of the reference; `None` for the constant target (no planner).
+    pub fn planner_mode(self) -> Option<PlannerMode> {
+        match self {
+            ReferenceKind::Constant => None,
+            ReferenceKind::Image => Some(PlannerMode::Image),
+            ReferenceKind::Hybrid => Some(PlannerMode::Hybrid),
+        }
+    }
+}
+
+impl From<PlannerMode> for ReferenceKind {
+    /// The reference that follows a planner of this mode.
+    fn from(mode: PlannerMode) -> Self {
+        match mode {
+            PlannerMode::Image => ReferenceKind::Image,
+            PlannerMode::Hybrid => ReferenceKind::Hybrid,
+        }
+    }
 }
 
 /// `[sweep.g_co]`: where the initial pose is drawn.
@@ -440,18 +459,10 @@ pub(crate) fn problem(
     }
 }
 
-/// The object points of a scenario's camera model.
-pub(crate) fn points_of(camera: &CameraModel) -> Vec<[f64; 3]> {
-    (0..)
-        .map_while(|i| camera.point(i))
-        .map(|p| [p[0], p[1], p[2]])
-        .collect()
-}
-
 /// Draws the accepted samples `0..n` of a sweep (see the module documentation).
 pub fn draw_samples(sc: &Scenario, seed: u64, n: usize) -> Result<Draws, SweepError> {
     let cfg = config(sc)?;
-    let base_points = points_of(&sc.camera);
+    let base_points = sc.camera.points();
     let mut rejected = BTreeMap::new();
     let mut samples = Vec::with_capacity(n);
     for index in 0..n {
@@ -474,7 +485,7 @@ pub fn draw_samples(sc: &Scenario, seed: u64, n: usize) -> Result<Draws, SweepEr
                 }
             };
             let points: Vec<[f64; 3]> = match &cfg.points {
-                None => base_points.clone(),
+                None => base_points.to_vec(),
                 Some(j) => base_points
                     .iter()
                     .map(|q| {
@@ -525,14 +536,18 @@ pub fn draw_samples(sc: &Scenario, seed: u64, n: usize) -> Result<Draws, SweepEr
     Ok(Draws { samples, rejected })
 }
 
-/// The scenario of one scheme: `base` with a reference and a law.
-pub fn scheme_scenario(base: &Scenario, reference: ReferenceKind, law: LawKind) -> Scenario {
-    let mut s = base.variant(law, reference != ReferenceKind::Constant, None);
-    if let Some(p) = s.planner.as_mut() {
-        p.mode = match reference {
-            ReferenceKind::Hybrid => PlannerMode::Hybrid,
-            _ => PlannerMode::Image,
-        };
+/// The scenario of one scheme: `base` with a reference and a law, and the horizon
+/// `rhc.tf` replaced when `horizon` is given.
+pub fn scheme_scenario(
+    base: &Scenario,
+    reference: ReferenceKind,
+    law: LawKind,
+    horizon: Option<f64>,
+) -> Scenario {
+    let mode = reference.planner_mode();
+    let mut s = base.variant(law, mode.is_some(), horizon);
+    if let (Some(p), Some(mode)) = (s.planner.as_mut(), mode) {
+        p.mode = mode;
     }
     s
 }
@@ -814,6 +829,8 @@ pub struct Sweep {
     pub g_cd_f: Pose,
     /// Simulated time of each run (s).
     pub duration: f64,
+    /// Per-scheme results, computed once from the records ([`Sweep::reports`]).
+    reports: Vec<SchemeReport>,
 }
 
 /// Total runs of a sweep of `n` samples.
@@ -834,7 +851,7 @@ pub fn sweep(
     let schemes = schemes(&cfg);
     let bases: Vec<Scenario> = schemes
         .iter()
-        .map(|s| scheme_scenario(sc, s.reference, s.law))
+        .map(|s| scheme_scenario(sc, s.reference, s.law, None))
         .collect();
     let jobs: Vec<(usize, usize)> = (0..draws.samples.len())
         .flat_map(|i| (0..schemes.len()).map(move |k| (i, k)))
@@ -849,7 +866,7 @@ pub fn sweep(
         .chunks(schemes.len().max(1))
         .map(<[RunRecord]>::to_vec)
         .collect();
-    Ok(Sweep {
+    let mut sw = Sweep {
         scenario: sc.name.clone(),
         seed,
         config: cfg,
@@ -858,7 +875,10 @@ pub fn sweep(
         records,
         g_cd_f: sc.g_cd_f,
         duration: sc.steps() as f64 * sc.dt,
-    })
+        reports: Vec::new(),
+    };
+    sw.reports = sw.compute_reports();
+    Ok(sw)
 }
 
 /// Order statistics of the finite values of a figure.
@@ -966,8 +986,13 @@ pub struct SchemeReport {
 const LISTED_FAILURES: usize = 100;
 
 impl Sweep {
-    /// Per-scheme results.
-    pub fn reports(&self) -> Vec<SchemeReport> {
+    /// Per-scheme results, in scheme order.
+    pub fn reports(&self) -> &[SchemeReport] {
+        &self.reports
+    }
+
+    /// Per-scheme results of the records.
+    fn compute_reports(&self) -> Vec<SchemeReport> {
         self.schemes
             .iter()
             .enumerate()
@@ -1153,7 +1178,7 @@ impl Sweep {
                     r.max_residual,
                     r.planner_status,
                     r.failure_time.map_or(String::new(), |t| t.to_string()),
-                    csv_text(r.failure.as_deref().unwrap_or("")),
+                    text::csv_quoted(r.failure.as_deref().unwrap_or(""), false),
                 );
             }
         }
@@ -1171,7 +1196,7 @@ impl Sweep {
             sweep: &'a SweepConfig,
             draws_total: usize,
             draws_rejected: BTreeMap<String, usize>,
-            schemes: Vec<SchemeReport>,
+            schemes: &'a [SchemeReport],
         }
         let out = Out {
             scenario: &self.scenario,
@@ -1205,26 +1230,9 @@ fn out_of_plane(points: &[[f64; 3]]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// A free-text CSV field: quoted, inner quotes doubled.
-fn csv_text(s: &str) -> String {
-    if s.is_empty() {
-        String::new()
-    } else {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    }
-}
-
-/// A table number: four decimals in the middle range, exponent form outside.
+/// A table number: four decimals in the middle range, exponent form outside, `-` for none.
 fn g(v: f64) -> String {
-    if !v.is_finite() {
-        "-".into()
-    } else if v == 0.0 {
-        "0".into()
-    } else if v.abs() >= 1e-3 && v.abs() < 1e4 {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.2e}")
-    }
+    text::table_num(v, 2, Some("-"))
 }
 
 /// The output files of a sweep: `sweep.json`, `sweep.csv`, `sweep.md` and the figures. The

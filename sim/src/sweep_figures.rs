@@ -74,11 +74,7 @@ fn success_rate(s: &Sweep) -> String {
             .schemes
             .iter()
             .enumerate()
-            .map(|(k, sch)| {
-                let mut l = Line::new(bar(k as f64 + 1.0, rate(k)), scheme_color(sch));
-                l.dashed = sch.law == LawKind::Rhc;
-                l
-            })
+            .map(|(k, sch)| scheme_line(sch, bar(k as f64 + 1.0, rate(k))))
             .collect();
         let notes = reports
             .iter()
@@ -261,24 +257,17 @@ fn start_outcome(s: &Sweep) -> String {
         .schemes
         .iter()
         .enumerate()
-        .map(|(k, sch)| {
-            let mut counts = [0usize; Outcome::ALL.len()];
+        .zip(s.reports())
+        .map(|((k, sch), report)| {
             let marks = starts
                 .iter()
                 .zip(&s.records)
                 .map(|(&at, r)| {
-                    let o = r[k].outcome;
-                    counts[Outcome::ALL.iter().position(|&a| a == o).unwrap_or(0)] += 1;
-                    let (shape, color) = marker_style(o);
+                    let (shape, color) = marker_style(r[k].outcome);
                     Mark { at, shape, color }
                 })
                 .collect();
-            let failures: usize = Outcome::ALL
-                .iter()
-                .zip(counts)
-                .filter(|(o, _)| o.is_failure())
-                .map(|(_, c)| c)
-                .sum();
+            let count = |o: Outcome| report.outcomes.get(o.name()).copied().unwrap_or(0);
             let key = |text: String, o: Outcome| {
                 let (shape, color) = marker_style(o);
                 Key::Mark { text, shape, color }
@@ -291,17 +280,23 @@ fn start_outcome(s: &Sweep) -> String {
                 x_range: xr,
                 y_range: yr,
                 legend: vec![vec![
-                    key(format!("success {}", counts[0]), Outcome::Success),
                     key(
-                        format!("not converged {}", counts[1]),
+                        format!("success {}", count(Outcome::Success)),
+                        Outcome::Success,
+                    ),
+                    key(
+                        format!("not converged {}", count(Outcome::NotConverged)),
                         Outcome::NotConverged,
                     ),
-                    key(format!("stall {}", counts[2]), Outcome::Stall),
+                    key(format!("stall {}", count(Outcome::Stall)), Outcome::Stall),
                     key(
-                        format!("FOV violation {}", counts[3]),
+                        format!("FOV violation {}", count(Outcome::FovViolation)),
                         Outcome::FovViolation,
                     ),
-                    key(format!("run failure {failures}"), Outcome::SolverFailure),
+                    key(
+                        format!("run failure {}", report.run_failures),
+                        Outcome::SolverFailure,
+                    ),
                 ]],
                 ..Panel::default()
             }

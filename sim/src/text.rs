@@ -1,4 +1,5 @@
-//! Text of one-line messages: compact numbers, escaped control characters, bounded length.
+//! Text of one-line messages: compact numbers, escaped control characters, bounded length;
+//! and the cells of the output tables and CSVs ([`table_num`], [`csv_quoted`]).
 //!
 //! Error messages quote values from files and the command line. A message must stay one
 //! short line whatever the input holds: `1e300` is printed as `1e300`, not as 301 digits;
@@ -72,6 +73,28 @@ pub fn one_line(message: &str) -> String {
     out
 }
 
+/// A number in a results table: `0`, four decimals for magnitudes from 1e-3 to below 1e4,
+/// else exponent form with `exp_digits` decimals. A NaN or infinite value is `non_finite`
+/// when given, else as Rust prints it in exponent form (`NaN`, `inf`).
+pub fn table_num(v: f64, exp_digits: usize, non_finite: Option<&str>) -> String {
+    match non_finite {
+        Some(text) if !v.is_finite() => text.into(),
+        _ if v == 0.0 => "0".into(),
+        _ if v.abs() >= 1e-3 && v.abs() < 1e4 => format!("{v:.4}"),
+        _ => format!("{v:.exp_digits$e}"),
+    }
+}
+
+/// A free-text CSV field: quoted, inner quotes doubled; an empty text is `""` when
+/// `quote_empty`, else left empty.
+pub fn csv_quoted(s: &str, quote_empty: bool) -> String {
+    if s.is_empty() && !quote_empty {
+        String::new()
+    } else {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -87,6 +110,19 @@ mod tests {
         assert_eq!(num(f64::NAN), "NaN");
         assert_eq!(num(1e-300).parse::<f64>().unwrap(), 1e-300);
         assert!(nums(&[1e300; 13]).len() < 80);
+    }
+
+    #[test]
+    fn table_cells_are_fixed_or_exponent() {
+        assert_eq!(table_num(0.0, 2, None), "0");
+        assert_eq!(table_num(1.23456, 2, None), "1.2346");
+        assert_eq!(table_num(12345.0, 2, None), "1.23e4");
+        assert_eq!(table_num(12345.0, 1, None), "1.2e4");
+        assert_eq!(table_num(f64::NAN, 2, None), "NaN");
+        assert_eq!(table_num(f64::INFINITY, 2, Some("-")), "-");
+        assert_eq!(csv_quoted("", false), "");
+        assert_eq!(csv_quoted("", true), "\"\"");
+        assert_eq!(csv_quoted("a \"b\"", false), "\"a \"\"b\"\"\"");
     }
 
     #[test]

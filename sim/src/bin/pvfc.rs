@@ -25,7 +25,7 @@ use clap::error::ErrorKind;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use pvfc_sim::output::{Staging, check_destination};
+use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{Progress, reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
@@ -166,6 +166,11 @@ impl Signals {
         self.0.load(Ordering::Relaxed)
     }
 
+    /// The question a run asks before every period: has a signal come?
+    fn stop(&self) -> impl Fn() -> bool + Sync + '_ {
+        || self.caught() != 0
+    }
+
     /// The failure to report when a signal was caught.
     fn check(&self) -> Result<(), Failure> {
         match self.caught() {
@@ -281,6 +286,29 @@ fn main() -> ExitCode {
     }
 }
 
+/// The message of an output folder that cannot be one, naming the option that gave it.
+fn destination_error(message: String) -> Failure {
+    fail(2, format!("--out {message}"))
+}
+
+/// Writes `files` into a staging folder for `out` and moves them into place, unless a
+/// signal came meanwhile. Returns the number of files written.
+fn write_out(out: &Path, files: &Files, signals: &Signals) -> Result<usize, Failure> {
+    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    staging.write_all(files).map_err(|e| fail(1, e))?;
+    signals.check()?;
+    staging.commit().map_err(|e| fail(1, e))
+}
+
+/// The text of output file `name` among `files` (a table also printed on stdout).
+fn file_text<'a>(files: &'a Files, name: &str) -> &'a str {
+    files
+        .iter()
+        .find(|(n, _)| n == name)
+        .and_then(|(_, data)| std::str::from_utf8(data).ok())
+        .unwrap_or_default()
+}
+
 fn bar(len: u64) -> ProgressBar {
     let pb = ProgressBar::new(len);
     pb.set_style(
@@ -297,11 +325,8 @@ fn simulate(
     json: bool,
     signals: &Signals,
 ) -> Result<(), Failure> {
-    check_destination(out).map_err(|m| fail(2, m))?;
-    let scenario = Scenario::load(path, &overrides).map_err(|e| fail(2, e))?;
-    for w in &scenario.warnings {
-        eprintln!("pvfc: warning: {}", text::one_line(w));
-    }
+    check_destination(out).map_err(destination_error)?;
+    let scenario = load_scenario(path, &overrides)?;
     signals.check()?;
     let staging = Staging::new(out).map_err(|e| fail(1, e))?;
     let csv_path = staging.path("timeseries.csv");
@@ -313,7 +338,7 @@ fn simulate(
         .map_err(write_err)?;
     let pb = bar(1000);
     pb.set_message(scenario.name.clone());
-    let stop = || signals.caught() != 0;
+    let stop = signals.stop();
     let recording = Recording {
         csv: Some(&mut csv),
         keep_every: scenario.steps().div_ceil(FIGURE_SAMPLES).max(1),
@@ -374,7 +399,7 @@ fn simulate(
 }
 
 /// The figures and the summary of a run (the CSV was streamed during the run).
-fn simulate_files(sc: &Scenario, r: &RunResult) -> pvfc_sim::output::Files {
+fn simulate_files(sc: &Scenario, r: &RunResult) -> Files {
     let mut files = Vec::new();
     let tag = format!(
         "{} ({} law, planner {})",
@@ -422,7 +447,7 @@ fn scenario_dir(given: Option<&Path>) -> PathBuf {
 }
 
 fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Result<(), Failure> {
-    check_destination(out).map_err(|m| fail(2, m))?;
+    check_destination(out).map_err(destination_error)?;
     let dir = scenario_dir(scenarios);
     let load =
         |name: &str| Scenario::load(&dir.join(name), &Overrides::default()).map_err(|e| fail(2, e));
@@ -444,7 +469,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     let pb = bar(1000);
     let hidden = pb.is_hidden();
     let mut last_run = usize::MAX;
-    let stop = || signals.caught() != 0;
+    let stop = signals.stop();
     let result = reproduce(&sim, &exp, &cop, &stop, &mut |p: Progress<'_>| {
         let pos = (1000.0 * (p.run as f64 + p.fraction) / p.total as f64) as u64;
         pb.set_position(pos);
@@ -459,10 +484,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     pb.finish_and_clear();
     signals.check()?;
     let rep = result.map_err(|e| fail(1, e))?;
-    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
-    staging.write_all(&rep.files).map_err(|e| fail(1, e))?;
-    signals.check()?;
-    let written = staging.commit().map_err(|e| fail(1, e))?;
+    let written = write_out(out, &rep.files, signals)?;
     println!("{}", rep.table1);
     println!("{}", rep.table2);
     println!(
@@ -493,7 +515,8 @@ fn pool(threads: Option<u64>) -> Result<rayon::ThreadPool, Failure> {
         .map_err(|e| fail(1, format!("cannot start the worker threads: {e}")))
 }
 
-fn load_for_study(path: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
+/// Loads a scenario file (a rejected one exits with 2) and prints its warnings.
+fn load_scenario(path: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
     let scenario = Scenario::load(path, overrides).map_err(|e| fail(2, e))?;
     for w in &scenario.warnings {
         eprintln!("pvfc: warning: {}", text::one_line(w));
@@ -503,12 +526,12 @@ fn load_for_study(path: &Path, overrides: &Overrides) -> Result<Scenario, Failur
 
 fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<(), Failure> {
     use pvfc_sim::sweep::{self, SweepError};
-    check_destination(out).map_err(|m| fail(2, m))?;
+    check_destination(out).map_err(destination_error)?;
     let overrides = Overrides {
         duration: args.duration,
         ..Overrides::default()
     };
-    let scenario = load_for_study(path, &overrides)?;
+    let scenario = load_scenario(path, &overrides)?;
     let runs = sweep::run_count(&scenario, args.samples).map_err(|e| fail(2, e))?;
     let pool = pool(args.threads)?;
     let threads = pool.current_num_threads();
@@ -520,7 +543,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         args.samples,
         runs / args.samples.max(1)
     ));
-    let stop = || signals.caught() != 0;
+    let stop = signals.stop();
     let started = std::time::Instant::now();
     let result =
         pool.install(|| sweep::sweep(&scenario, args.seed, args.samples, &stop, &|| pb.inc(1)));
@@ -547,11 +570,8 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         "timing.json".into(),
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
-    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
-    staging.write_all(&files).map_err(|e| fail(1, e))?;
-    signals.check()?;
-    let written = staging.commit().map_err(|e| fail(1, e))?;
-    print!("{}", sw.table());
+    let written = write_out(out, &files, signals)?;
+    print!("{}", file_text(&files, "sweep.md"));
     println!(
         "pvfc: {} samples ({runs} runs) in {wall:.1} s on {threads} threads: {:.1} samples/s; \
          wrote {written} files to {}",
@@ -570,14 +590,14 @@ fn assumptions(
 ) -> Result<(), Failure> {
     use pvfc_sim::assumptions as study;
     use pvfc_sim::sweep::SweepError;
-    check_destination(out).map_err(|m| fail(2, m))?;
-    let scenario = load_for_study(path, &Overrides::default())?;
+    check_destination(out).map_err(destination_error)?;
+    let scenario = load_scenario(path, &Overrides::default())?;
     let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(threads)?;
     signals.check()?;
     let pb = bar(plan.run_count() as u64);
     pb.set_message(format!("{}: assumption study", scenario.name));
-    let stop = || signals.caught() != 0;
+    let stop = signals.stop();
     let started = std::time::Instant::now();
     let result = pool.install(|| plan.run(&stop, &|| pb.inc(1)));
     pb.finish_and_clear();
@@ -587,11 +607,9 @@ fn assumptions(
         Ok(s) => s,
     };
     signals.check()?;
-    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
-    staging.write_all(&st.files()).map_err(|e| fail(1, e))?;
-    signals.check()?;
-    let written = staging.commit().map_err(|e| fail(1, e))?;
-    print!("{}", st.table());
+    let files = st.files();
+    let written = write_out(out, &files, signals)?;
+    print!("{}", file_text(&files, "assumptions.md"));
     println!(
         "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
         plan.run_count(),
