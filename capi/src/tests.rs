@@ -41,6 +41,7 @@ fn settings_enums_decode_by_position() {
     codes_are_positions::<PvfcShooting>();
     codes_are_positions::<PvfcJacobianPoint>();
     codes_are_positions::<PvfcStartMethod>();
+    codes_are_positions::<PvfcProducts>();
 }
 
 #[test]

@@ -133,14 +133,24 @@ pub struct PyStatus {
 
 impl From<&Status> for PyStatus {
     fn from(s: &Status) -> Self {
+        // No `..`: a field added to the library's `Status` is a compile error here.
+        let &Status {
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual,
+            gmres_residual,
+            gmres_iterations,
+        } = s;
         Self {
-            t: s.t,
-            horizon: s.horizon,
-            optimality: s.optimality,
-            defect: s.defect,
-            residual: s.residual,
-            gmres_residual: s.gmres_residual,
-            gmres_iterations: s.gmres_iterations,
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual,
+            gmres_residual,
+            gmres_iterations,
         }
     }
 }
@@ -198,10 +208,18 @@ fn state_array(state: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<[f64;
 #[pyclass(module = "pvfc", name = "Controller")]
 pub struct Controller {
     solver: VisualServoSolver,
-    weights: Weights,
 }
 
 impl Controller {
+    /// Builds the solver, a panic in the library becoming an internal error.
+    fn build(py: Python<'_>, settings: Settings, weights: &Weights) -> PyResult<Self> {
+        let p = weights.to_array();
+        let solver = catch_unwind(|| VisualServoSolver::new(settings, p))
+            .map_err(|e| internal_error("building the controller", e))?
+            .map_err(|e| solver_error(py, &e))?;
+        Ok(Self { solver })
+    }
+
     fn guarded<T>(
         &mut self,
         py: Python<'_>,
@@ -231,11 +249,7 @@ impl Controller {
     ) -> PyResult<Self> {
         let weights = weights_from(weights)?;
         let settings = settings_from(settings, dt)?;
-        let p = weights.to_array();
-        let solver = catch_unwind(|| VisualServoSolver::new(settings, p))
-            .map_err(|e| internal_error("building the controller", e))?
-            .map_err(|e| solver_error(py, &e))?;
-        Ok(Self { solver, weights })
+        Self::build(py, settings, &weights)
     }
 
     /// The controller a scenario's receding-horizon runs use: its `[weights]`, its `[rhc]`
@@ -243,11 +257,7 @@ impl Controller {
     #[staticmethod]
     fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
         let sc = &scenario.borrow().checked;
-        let (settings, weights) = (sc.rhc, sc.weights);
-        let solver = catch_unwind(|| VisualServoSolver::new(settings, weights.to_array()))
-            .map_err(|e| internal_error("building the controller", e))?
-            .map_err(|e| solver_error(py, &e))?;
-        Ok(Self { solver, weights })
+        Self::build(py, sc.rhc, &sc.weights)
     }
 
     /// One control period: the input `u` (12 values) to apply over `[t, t + dt)` for the
@@ -266,11 +276,6 @@ impl Controller {
             s.update(t, &x)?;
             Ok(*s.u0())
         })?;
-        if let Some((index, value)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(crate::errors::SolverError::new_err(format!(
-                "controller: input u[{index}] = {value} is not finite"
-            )));
-        }
         Ok(PyArray1::from_slice(py, &u))
     }
 
@@ -332,7 +337,7 @@ impl Controller {
     /// The weights, by name.
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let t = toml::Table::try_from(self.weights)
+        let t = toml::Table::try_from(Weights::from_array(self.solver.params()))
             .map_err(|e| PyRuntimeError::new_err(format!("internal error (weights): {e}")))?;
         convert::table_to_py(py, &t)
     }
@@ -341,9 +346,7 @@ impl Controller {
     #[setter]
     fn set_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
         let w = weights_from(weights)?;
-        self.guarded(py, |s| s.set_params(&w.to_array()))?;
-        self.weights = w;
-        Ok(())
+        self.guarded(py, |s| s.set_params(&w.to_array()))
     }
 
     /// Control period (s).
@@ -356,7 +359,6 @@ impl Controller {
     fn copy(&self) -> Self {
         Self {
             solver: self.solver.clone(),
-            weights: self.weights,
         }
     }
 
@@ -392,19 +394,24 @@ fn pose_from(m: &PyArrayLike2<'_, f64, AllowTypeChange>, what: &str) -> PyResult
             a.shape()
         )));
     }
-    let r = Matrix3::from_fn(|i, j| a[[i, j]]);
-    let p = Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]);
-    if a.iter().any(|v| !v.is_finite()) {
+    let g = Pose::new(
+        Matrix3::from_fn(|i, j| a[[i, j]]),
+        Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]),
+    );
+    // The bottom row is not part of the pose, but a NaN there is refused all the same.
+    if !g.is_finite() || (0..4).any(|j| !a[[3, j]].is_finite()) {
         return Err(PyValueError::new_err(format!("{what}: not finite")));
     }
-    let defect = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if defect > 1e-9 || r.determinant() <= 0.0 {
+    // `|R^T R - I| + |det R - 1|`: a reflection (det -1) is at least 2 away.
+    let defect = g.orthonormality_defect();
+    if defect > 1e-9 {
         return Err(PyValueError::new_err(format!(
-            "{what}: the upper-left 3 x 3 block is not a rotation (|R^T R - I| = {defect:e}, det {})",
-            r.determinant()
+            "{what}: the upper-left 3 x 3 block is not a rotation (|R^T R - I| + |det R - 1| = \
+             {defect:e}, det {})",
+            g.r.determinant()
         )));
     }
-    Ok(Pose::new(r, p))
+    Ok(g)
 }
 
 /// The prediction state `X = [p_ec, q_ec, p_ee, q_ee]` of a control error `g_ec` and an

@@ -42,23 +42,10 @@ create_exception!(
 /// A scenario error as a `ScenarioError`. `from_python`: the value came from Python, not
 /// from a file, so the line and column (which would point into a regenerated text) are
 /// dropped, as the program drops them for a command-line value.
-pub fn scenario_error(py: Python<'_>, e: RustScenarioError, from_python: bool) -> PyErr {
-    let e = match e {
-        RustScenarioError::Key {
-            path,
-            at,
-            key,
-            value,
-            reason,
-        } => RustScenarioError::Key {
-            path,
-            at: if from_python { None } else { at },
-            key,
-            value,
-            reason,
-        },
-        other => other,
-    };
+pub fn scenario_error(py: Python<'_>, mut e: RustScenarioError, from_python: bool) -> PyErr {
+    if from_python && let RustScenarioError::Key { at, .. } = &mut e {
+        *at = None;
+    }
     let err = ScenarioError::new_err(e.to_string());
     let set = |name: &str, v: Bound<'_, PyAny>| {
         // Setting an attribute on a fresh exception cannot fail in practice; if it did the

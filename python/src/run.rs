@@ -202,7 +202,7 @@ pub fn reproduce<'py>(
     out: PathBuf,
     scenarios: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    check_destination(&out).map_err(|m| PyValueError::new_err(m.replacen("--out ", "out ", 1)))?;
+    check_destination(&out).map_err(|m| PyValueError::new_err(format!("out {m}")))?;
     let dir = scenarios.or_else(|| {
         let local = PathBuf::from("scenarios");
         local
