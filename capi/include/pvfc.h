@@ -229,6 +229,12 @@ typedef struct PvfcSettings {
    */
   size_t kmax;
   /**
+   * Relative tolerance of the continuation's GMRES (>= 0, < 1): an update stops adding
+   * directions once its linear residual has fallen by this factor. Default 0 (always
+   * `kmax` directions).
+   */
+  double gmres_rtol;
+  /**
    * Tolerance on `|F|` of the initial solve (> 0). Default 1e-10.
    */
   double init_tol;

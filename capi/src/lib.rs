@@ -283,6 +283,10 @@ pub struct PvfcSettings {
     pub h: f64,
     /// Krylov dimension of the continuation's GMRES (>= 1). Default 10.
     pub kmax: usize,
+    /// Relative tolerance of the continuation's GMRES (>= 0, < 1): an update stops adding
+    /// directions once its linear residual has fallen by this factor. Default 0 (always
+    /// `kmax` directions).
+    pub gmres_rtol: f64,
     /// Tolerance on `|F|` of the initial solve (> 0). Default 1e-10.
     pub init_tol: f64,
     /// Iteration limit of the initial solve (>= 1). Default 50.
@@ -321,6 +325,7 @@ impl From<Settings> for PvfcSettings {
             zeta,
             h,
             kmax,
+            gmres_rtol,
             init_tol,
             init_max_iter,
             init_kmax,
@@ -340,6 +345,7 @@ impl From<Settings> for PvfcSettings {
             zeta,
             h,
             kmax,
+            gmres_rtol,
             init_tol,
             init_max_iter,
             init_kmax,
@@ -396,6 +402,7 @@ unsafe fn read_settings(s: *const PvfcSettings) -> Result<Settings, Failure> {
         zeta: number!(zeta),
         h: number!(h),
         kmax: number!(kmax),
+        gmres_rtol: number!(gmres_rtol),
         init_tol: number!(init_tol),
         init_max_iter: number!(init_max_iter),
         init_kmax: number!(init_kmax),

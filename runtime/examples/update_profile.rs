@@ -4,7 +4,8 @@
 //! (T = 0.04 s, N = 10) and single shooting by default; the flags `long` (T = 10 s,
 //! N = 200), `multiple` (multiple shooting, for `run` and `time`), `shifted` (single
 //! shooting's Jacobian products at the shifted point, Ohtsuka's original form) and `exact`
-//! (exact Jacobian products by tangent sweeps, `Products::Exact`) select the other cases.
+//! (exact Jacobian products by tangent sweeps, `Products::Exact`) select the other cases;
+//! `rtol=VALUE` sets `Settings::gmres_rtol` (default 0, every one of the `kmax` directions).
 //!
 //! cargo build --release -p pvfc --example update_profile
 //! target/release/examples/update_profile count [long]   # kernel calls and flops per update
@@ -152,11 +153,13 @@ fn settings(
     long: bool,
     jacobian_at: JacobianPoint,
     products: Products,
+    gmres_rtol: f64,
 ) -> Settings {
     let (tf, n) = if long { (10.0, 200) } else { (0.04, 10) };
     let mut s = Settings::new(tf, DT);
     s.n = n;
     s.kmax = 10;
+    s.gmres_rtol = gmres_rtol;
     s.shooting = shooting;
     s.jacobian_at = jacobian_at;
     s.products = products;
@@ -202,21 +205,23 @@ impl Loop {
 }
 
 /// Wall time of each update between 0.5 s and 1.5 s of one closed loop from the start
-/// (the window the criterion benchmark samples).
-fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> Vec<f64> {
+/// (the window the criterion benchmark samples), and the GMRES directions each used.
+fn timed_run(solver: &mut Cgmres<VisualServo, NX, NU, NP>) -> (Vec<f64>, Vec<usize>) {
     let mut x = initial_state();
     let (from, to) = ((0.5 / DT) as usize, (1.5 / DT) as usize);
     let mut times = Vec::with_capacity(to - from);
+    let mut directions = Vec::with_capacity(to - from);
     for k in 0..to {
         let t = k as f64 * DT;
         let start = std::time::Instant::now();
-        solver.update(t, &x).expect("update");
+        let status = solver.update(t, &x).expect("update");
         if k >= from {
             times.push(start.elapsed().as_secs_f64());
+            directions.push(status.gmres_iterations);
         }
         plant_step(&mut x, solver.u0());
     }
-    times
+    (times, directions)
 }
 
 fn main() {
@@ -242,7 +247,15 @@ fn main() {
     } else {
         Products::ForwardDifference
     };
-    let settings_for = |shooting| settings(shooting, long, jacobian_at, products);
+    let rtol_arg = args.iter().position(|a| a.starts_with("rtol="));
+    let gmres_rtol = match rtol_arg.map(|i| args.remove(i)) {
+        Some(a) => a["rtol=".len()..].parse().unwrap_or_else(|_| {
+            eprintln!("update_profile: `{a}` is not rtol=<number>");
+            std::process::exit(2)
+        }),
+        None => 0.0,
+    };
+    let settings_for = |shooting| settings(shooting, long, jacobian_at, products, gmres_rtol);
     let case = if long {
         "T = 10 s, N = 200"
     } else {
@@ -299,10 +312,12 @@ fn main() {
             // machine still grants where it spoils every whole loop of N = 200).
             let mut means = Vec::with_capacity(batches);
             let mut each: Vec<f64> = Vec::new();
+            let mut directions = Vec::new();
             for _ in 0..batches {
                 let mut solver =
                     Cgmres::<VisualServo, NX, NU, NP>::new(settings_for(shooting), *P_SIM).unwrap();
-                let times = timed_run(&mut solver);
+                let (times, used) = timed_run(&mut solver);
+                directions = used;
                 means.push(times.iter().sum::<f64>() / times.len() as f64);
                 if each.is_empty() {
                     each = times;
@@ -313,16 +328,21 @@ fn main() {
                 }
             }
             means.sort_by(f64::total_cmp);
+            let slowest = each.iter().copied().fold(0.0, f64::max);
+            let mean_directions =
+                directions.iter().sum::<usize>() as f64 / directions.len().max(1) as f64;
             println!(
-                "{shooting:?} shooting, {products:?} products, {case}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}, per-update min {:.3}",
+                "{shooting:?} shooting, {products:?} products, {case}, gmres_rtol = {gmres_rtol:e}: us per update over t in [0.5, 1.5) s, {batches} closed loops: min {:.3}, median {:.3}, per-update min {:.3} (slowest update {:.3}); GMRES directions per update {mean_directions:.2} (most {})",
                 means[0] * 1e6,
                 means[batches / 2] * 1e6,
-                each.iter().sum::<f64>() / each.len() as f64 * 1e6
+                each.iter().sum::<f64>() / each.len() as f64 * 1e6,
+                slowest * 1e6,
+                directions.iter().max().unwrap_or(&0),
             );
         }
         Some(other) => {
             eprintln!(
-                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted] [exact], got `{other}`"
+                "usage: update_profile [count | run UPDATES | time BATCHES] [long] [multiple] [shifted] [exact] [rtol=GMRES_RTOL], got `{other}`"
             );
             std::process::exit(2);
         }

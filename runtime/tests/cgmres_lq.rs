@@ -207,6 +207,22 @@ fn settings_are_validated_with_field_and_value() {
         ("h", Settings { h: 0.0, ..good }, 0.0),
         ("kmax", Settings { kmax: 0, ..good }, 0.0),
         (
+            "gmres_rtol",
+            Settings {
+                gmres_rtol: 1.0,
+                ..good
+            },
+            1.0,
+        ),
+        (
+            "gmres_rtol",
+            Settings {
+                gmres_rtol: -1e-9,
+                ..good
+            },
+            -1e-9,
+        ),
+        (
             "init_tol",
             Settings {
                 init_tol: -1e-3,

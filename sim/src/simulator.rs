@@ -151,6 +151,11 @@ pub struct Summary {
     pub max_residual: f64,
     /// Mean `|F|`.
     pub mean_residual: f64,
+    /// Mean GMRES directions per update (at most `rhc.kmax`; fewer with `rhc.gmres_rtol`;
+    /// `null` for the passivity law).
+    pub mean_gmres_directions: Option<f64>,
+    /// Most GMRES directions of any update (`null` for the passivity law).
+    pub max_gmres_directions: Option<usize>,
     /// Mean controller update time (µs, wall time).
     pub mean_update_us: f64,
     /// Median controller update time (µs, within 1.8 %: [`UpdateTimes`]).
@@ -355,6 +360,8 @@ pub fn run_recorded(
     let mut fov = FovStats::new(model.point_count());
     let mut times = Box::<UpdateTimes>::default();
     let (mut max_res, mut sum_res) = (0.0f64, 0.0);
+    // GMRES directions of the receding-horizon law's updates: their sum and the most.
+    let mut directions = (0usize, 0usize);
     let mut commanded = SpeedMax::default();
     let report_every = (steps / 100).max(1);
     let w = &sc.weights;
@@ -417,7 +424,12 @@ pub fn run_recorded(
         );
         fov.add(model.fov(), f_true.as_slice(), dt);
 
-        let residual = lp.law().solver_status().map_or(0.0, |s| s.optimality);
+        let status = lp.law().solver_status();
+        let residual = status.map_or(0.0, |s| s.optimality);
+        if let Some(s) = status {
+            directions.0 += s.gmres_iterations;
+            directions.1 = directions.1.max(s.gmres_iterations);
+        }
         max_res = max_res.max(residual);
         sum_res += residual;
         times.add(update_us);
@@ -502,6 +514,8 @@ pub fn run_recorded(
         start_is_minimum: start_report.map(|r| r.is_minimum),
         max_residual: max_res,
         mean_residual: sum_res / n,
+        mean_gmres_directions: (sc.law == LawKind::Rhc).then_some(directions.0 as f64 / n),
+        max_gmres_directions: (sc.law == LawKind::Rhc).then_some(directions.1),
         mean_update_us: times.mean(),
         median_update_us: times.quantile(0.5),
         p99_update_us: times.quantile(0.99),

@@ -33,6 +33,36 @@ pub(crate) struct GmresReport {
     pub iterations: usize,
 }
 
+/// When GMRES stops adding directions before its limit: once the residual estimate is at
+/// most `absolute`, or at most `relative` times the norm of the initial residual.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Stop {
+    pub(crate) absolute: f64,
+    pub(crate) relative: f64,
+}
+
+impl Stop {
+    /// Every direction up to the limit (unless GMRES breaks down).
+    #[cfg(test)]
+    pub(crate) const NEVER: Self = Self::absolute(0.0);
+
+    /// Stop at a residual of `tol`.
+    pub(crate) const fn absolute(tol: f64) -> Self {
+        Self {
+            absolute: tol,
+            relative: 0.0,
+        }
+    }
+
+    /// Stop once the residual has fallen by the factor `rtol`.
+    pub(crate) const fn relative(rtol: f64) -> Self {
+        Self {
+            absolute: 0.0,
+            relative: rtol,
+        }
+    }
+}
+
 /// Alignment in elements of every Krylov vector: 64 bytes, a cache line.
 const ALIGN: usize = 8;
 
@@ -89,14 +119,14 @@ impl Gmres {
 
     /// Improves `x` towards `A x = b` with at most `k` directions (capped at the workspace's
     /// `kmax`), starting from the given `x` (warm start), stopping early once the residual
-    /// estimate is `<= tol`.
+    /// estimate is `<= tol` ([`Stop`]).
     pub(crate) fn solve<A: LinearOperator>(
         &mut self,
         op: &mut A,
         b: &[f64],
         x: &mut [f64],
         k: usize,
-        tol: f64,
+        tol: Stop,
     ) -> GmresReport {
         // r0 = b - A x, skipping the product for a zero start (A 0 = 0 exactly).
         let dim = self.dim;
@@ -122,7 +152,7 @@ impl Gmres {
         r0: impl FnOnce(&mut [f64]),
         x: &mut [f64],
         k: usize,
-        tol: f64,
+        tol: Stop,
     ) -> GmresReport {
         let dim = self.dim;
         r0(&mut self.slots()[..dim]);
@@ -135,7 +165,7 @@ impl Gmres {
         op: &mut A,
         x: &mut [f64],
         k: usize,
-        tol: f64,
+        tol: Stop,
     ) -> GmresReport {
         let dim = self.dim;
         let kmax = self.kmax;
@@ -146,7 +176,7 @@ impl Gmres {
         let basis = &mut self.basis[self.offset..self.offset + basis_len];
         let (v0, _) = basis.split_at_mut(dim);
         let beta = norm(v0);
-        if beta.is_nan() || beta <= tol || beta == 0.0 {
+        if beta.is_nan() || beta <= tol.absolute || beta == 0.0 {
             // Converged already, or non-finite: the caller checks the residual.
             return GmresReport {
                 residual: beta,
@@ -155,6 +185,7 @@ impl Gmres {
         }
         // Divide rather than multiply by the reciprocal: 1/beta overflows for subnormal beta.
         unscale(v0, beta);
+        let tol = tol.absolute.max(tol.relative * beta);
         self.g.iter_mut().for_each(|gi| *gi = 0.0);
         self.g[0] = beta;
 
@@ -264,6 +295,7 @@ impl Clone for Gmres {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use alloc::vec;
 
     /// A dense matrix as an operator, for checking GMRES against known solutions.
     struct Dense<'a> {
@@ -287,7 +319,7 @@ mod tests {
         Dense { a: &a, n: 3 }.apply(&x_true, &mut b);
         let mut gm = Gmres::new(3, 3).unwrap();
         let mut x = [0.0; 3];
-        let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, 0.0);
+        let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, Stop::NEVER);
         // A well-conditioned 3x3 system: GMRES in 3 steps is a direct solve, exact to
         // a few rounding errors of entries of size ~4.
         for (xi, ti) in x.iter().zip(&x_true) {
@@ -308,13 +340,13 @@ mod tests {
         r0.iter_mut().zip(&b).for_each(|(r, bi)| *r = bi - *r);
         let (mut x_solve, mut x_from) = (x0, x0);
         let mut gm = Gmres::new(3, 3).unwrap();
-        gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x_solve, 2, 0.0);
+        gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x_solve, 2, Stop::NEVER);
         let rep = gm.solve_from_residual(
             &mut Dense { a: &a, n: 3 },
             |v0| v0.copy_from_slice(&r0),
             &mut x_from,
             2,
-            0.0,
+            Stop::NEVER,
         );
         // The residual was formed with solve()'s own arithmetic, so the results are equal
         // to the bit.
@@ -337,9 +369,9 @@ mod tests {
             assert_eq!((g.stride * 8) % 64, 0);
         }
         let (mut x1, mut x2) = ([0.0; 3], [0.0; 3]);
-        gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x1, 3, 0.0);
+        gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x1, 3, Stop::NEVER);
         let mut twin = twin;
-        twin.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x2, 3, 0.0);
+        twin.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x2, 3, Stop::NEVER);
         assert_eq!(x1, x2);
         let again = gm.clone();
         assert_eq!(
@@ -353,7 +385,13 @@ mod tests {
         let a = [1.0, 0.0, 0.0, 1.0];
         let mut gm = Gmres::new(2, 2).unwrap();
         let mut x = [0.0; 2];
-        let rep = gm.solve(&mut Dense { a: &a, n: 2 }, &[0.0; 2], &mut x, 2, 0.0);
+        let rep = gm.solve(
+            &mut Dense { a: &a, n: 2 },
+            &[0.0; 2],
+            &mut x,
+            2,
+            Stop::NEVER,
+        );
         assert_eq!(x, [0.0; 2]);
         assert_eq!(rep.iterations, 0);
         assert_eq!(rep.residual, 0.0);
@@ -367,7 +405,7 @@ mod tests {
         let b = [0.0, 6.0, 0.0];
         let mut gm = Gmres::new(3, 3).unwrap();
         let mut x = [0.0; 3];
-        let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, 0.0);
+        let rep = gm.solve(&mut Dense { a: &a, n: 3 }, &b, &mut x, 3, Stop::NEVER);
         assert_eq!(rep.iterations, 1);
         assert_eq!(x, [0.0, 2.0, 0.0]);
     }
@@ -377,9 +415,59 @@ mod tests {
         let a = [0.0; 4];
         let mut gm = Gmres::new(2, 2).unwrap();
         let mut x = [0.0; 2];
-        let rep = gm.solve(&mut Dense { a: &a, n: 2 }, &[1.0, 1.0], &mut x, 2, 0.0);
+        let rep = gm.solve(
+            &mut Dense { a: &a, n: 2 },
+            &[1.0, 1.0],
+            &mut x,
+            2,
+            Stop::NEVER,
+        );
         assert_eq!(x, [0.0, 0.0]);
         assert_eq!(rep.iterations, 0);
         assert_eq!(rep.residual, 2f64.sqrt());
+    }
+    #[test]
+    fn relative_stop_ends_at_the_first_direction_that_meets_it() {
+        // A nonsymmetric 12 x 12 system whose spectrum lies in three clusters (diagonal 1, 2
+        // and 3, and a small coupling), on which GMRES falls fast but not at once.
+        let n = 12;
+        let a: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = (k / n, k % n);
+                if i == j {
+                    (1 + i % 3) as f64
+                } else {
+                    0.01 * ((3 * i + 7 * j) % 5) as f64 - 0.02
+                }
+            })
+            .collect();
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + 0.3 * (i as f64).sin()).collect();
+        let true_residual = |x: &[f64]| {
+            let mut ax = vec![0.0; n];
+            Dense { a: &a, n }.apply(x, &mut ax);
+            norm(&ax.iter().zip(&b).map(|(p, q)| q - p).collect::<Vec<_>>())
+        };
+        let rtol = 1e-6;
+        let mut gm = Gmres::new(n, n).unwrap();
+        let mut x = vec![0.0; n];
+        let rep = gm.solve(&mut Dense { a: &a, n }, &b, &mut x, n, Stop::relative(rtol));
+        let m = rep.iterations;
+        assert!(m > 3 && m < n - 2, "{rep:?}");
+        // Stopped because the residual fell by rtol: the true one, formed here, agrees.
+        let r0 = norm(&b);
+        assert!(rep.residual <= rtol * r0, "{rep:?}");
+        assert!(
+            true_residual(&x) <= rtol * r0 * (1.0 + 1e-6),
+            "{}",
+            true_residual(&x)
+        );
+        // The same arithmetic as a run limited to m directions, and one direction fewer
+        // would not have met the tolerance: it stopped at the first that does.
+        let mut x_m = vec![0.0; n];
+        gm.solve(&mut Dense { a: &a, n }, &b, &mut x_m, m, Stop::NEVER);
+        assert_eq!(x, x_m);
+        let mut x_less = vec![0.0; n];
+        gm.solve(&mut Dense { a: &a, n }, &b, &mut x_less, m - 1, Stop::NEVER);
+        assert!(true_residual(&x_less) > rtol * r0);
     }
 }

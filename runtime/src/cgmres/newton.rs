@@ -18,7 +18,7 @@ use alloc::vec::Vec;
 use pvfc_kernels::OcpModel;
 
 use super::error::SolverError;
-use super::gmres::Gmres;
+use super::gmres::{Gmres, Stop};
 use super::single::{ForwardDifference, add_scaled, residual};
 use super::solver::Workspace;
 use super::vector::norm;
@@ -116,7 +116,13 @@ where
                 },
             };
             for _ in 0..MAX_RESTARTS {
-                let rep = gmres.solve(&mut op, &w.b, &mut w.step, prob.kmax, target);
+                let rep = gmres.solve(
+                    &mut op,
+                    &w.b,
+                    &mut w.step,
+                    prob.kmax,
+                    Stop::absolute(target),
+                );
                 report.gmres_iterations += rep.iterations;
                 if rep.residual.is_nan() || rep.residual <= target || rep.iterations == 0 {
                     break;

@@ -110,6 +110,15 @@ pub struct Settings {
     /// Krylov dimension of the continuation's GMRES (>= 1); it is capped at the number of
     /// unknowns `N * NU`, beyond which GMRES has nothing left to add.
     pub kmax: usize,
+    /// Relative tolerance of the continuation's GMRES (0 <= `gmres_rtol` < 1): an update
+    /// stops adding directions once the residual estimate of its linear system is at most
+    /// `gmres_rtol` times the initial one, so `kmax` becomes a bound instead of a count.
+    /// `0` (the default) always uses `kmax` directions, as Ohtsuka's C/GMRES does. The
+    /// products themselves are only accurate to about `h |F_UU|` relative with forward
+    /// differences, so solving the linear system much beyond that buys nothing; with the
+    /// paper's settings the relative residual is below `1e-8` after about 4.4 of 10
+    /// directions on average (docs/notes/cgmres.md).
+    pub gmres_rtol: f64,
     /// Tolerance on `|F|` for the initial solve, by either start method (> 0).
     pub init_tol: f64,
     /// Iteration limit of the initial solve (>= 1): Newton steps, or trust-region trial
@@ -156,7 +165,7 @@ impl Settings {
     /// paper leaves unstated written down here: `N = 10`, `zeta = 1/dt` (the residual is
     /// driven to zero within about one period), `h = 1e-6` (close to the optimum of
     /// forward-difference truncation against rounding for residuals of order one),
-    /// `kmax = 10`, horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
+    /// `kmax = 10` directions every update (`gmres_rtol = 0`), horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
     /// single shooting with forward-difference Jacobian products
     /// ([`Products::ForwardDifference`]) at the current point ([`JacobianPoint::Current`]),
     /// initial solve to `|F| <= 1e-10` in at most 50 steps
@@ -174,6 +183,7 @@ impl Settings {
             zeta: 1.0 / dt,
             h: 1e-6,
             kmax: 10,
+            gmres_rtol: 0.0,
             init_tol: 1e-10,
             init_max_iter: 50,
             init_kmax: 50,
@@ -202,6 +212,13 @@ impl Settings {
         positive_finite("zeta", self.zeta)?;
         positive_finite("h", self.h)?;
         at_least_one("kmax", self.kmax)?;
+        if !(self.gmres_rtol >= 0.0 && self.gmres_rtol < 1.0) {
+            return Err(SettingsError::new(
+                "gmres_rtol",
+                self.gmres_rtol,
+                "must be >= 0 and < 1",
+            ));
+        }
         positive_finite("init_tol", self.init_tol)?;
         at_least_one("init_max_iter", self.init_max_iter)?;
         at_least_one("init_kmax", self.init_kmax)?;

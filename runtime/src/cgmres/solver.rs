@@ -9,7 +9,7 @@ use pvfc_kernels::{OcpModel, math};
 use super::buffer::filled;
 use super::error::SolverError;
 use super::exact::{self, Base, Injection, Tangent};
-use super::gmres::{Gmres, GmresReport};
+use super::gmres::{Gmres, GmresReport, Stop};
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
 use super::settings::{JacobianPoint, Products, Settings, Shooting};
@@ -668,7 +668,7 @@ where
                         single::residual::<M, NX, NU, NP>(p, x0, dtau0, u, xs, f)
                     },
                 };
-                forward_difference_solve(gmres, op, current, rhs, b, du, s.kmax)
+                forward_difference_solve(gmres, op, current, rhs, b, du, &s)
             }
             Shooting::Multiple => {
                 let op = ForwardDifference {
@@ -683,7 +683,7 @@ where
                         )
                     },
                 };
-                forward_difference_solve(gmres, op, current, rhs, b, du, s.kmax)
+                forward_difference_solve(gmres, op, current, rhs, b, du, &s)
             }
         };
         // New iterate into scratch, committed only once everything is finite.
@@ -803,7 +803,7 @@ where
             |v0: &mut [f64]| v0.copy_from_slice(r0),
             du,
             s.kmax,
-            0.0,
+            Stop::relative(s.gmres_rtol),
         );
         checked_inputs(&rep, &self.u, &self.du, s.dt, &mut w.u_try, t)?;
         if multiple {
@@ -865,7 +865,8 @@ fn checked_inputs<const NU: usize>(
 
 /// GMRES on forward-difference products `op`: from the initial residual `rhs` writes at the
 /// current point (there it is already `b - F_U dU` of the warm start), or on the right-hand
-/// side `rhs` writes into `b` at the shifted point.
+/// side `rhs` writes into `b` at the shifted point; at most `kmax` directions, fewer once the
+/// residual has fallen by `gmres_rtol`.
 fn forward_difference_solve<const NU: usize, S>(
     gmres: &mut Gmres,
     mut op: ForwardDifference<'_, NU, S>,
@@ -873,16 +874,17 @@ fn forward_difference_solve<const NU: usize, S>(
     rhs: impl Fn(&mut [f64]),
     b: &mut [f64],
     du: &mut [f64],
-    kmax: usize,
+    s: &Settings,
 ) -> GmresReport
 where
     S: FnMut(&[[f64; NU]], &mut [[f64; NU]]),
 {
+    let (kmax, stop) = (s.kmax, Stop::relative(s.gmres_rtol));
     if current {
-        gmres.solve_from_residual(&mut op, rhs, du, kmax, 0.0)
+        gmres.solve_from_residual(&mut op, rhs, du, kmax, stop)
     } else {
         rhs(b);
-        gmres.solve(&mut op, b, du, kmax, 0.0)
+        gmres.solve(&mut op, b, du, kmax, stop)
     }
 }
 

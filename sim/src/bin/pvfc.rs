@@ -393,6 +393,9 @@ fn simulate(
             "  update (wall time) {:.1} us median, {:.1} us 99th percentile, {:.1} us max",
             s.median_update_us, s.p99_update_us, s.max_update_us
         );
+        if let (Some(mean), Some(most)) = (s.mean_gmres_directions, s.max_gmres_directions) {
+            println!("  GMRES directions per update {mean:.2} mean, {most} most");
+        }
         println!("  wrote {written} files to {}", out.display());
     }
     Ok(())
