@@ -206,6 +206,51 @@ pub struct PlannerConfig<const P: usize = DEFAULT_CAPACITY> {
 }
 
 impl<const P: usize> PlannerConfig<P> {
+    /// Checks every value, reporting the first one out of range by its field name (the gain
+    /// count against a camera is checked by [`Planner::new`], which knows the camera). Every
+    /// gain, tolerance and rate must be finite and `> 0`; so must `pose_weight` in either
+    /// mode (in the hybrid mode `beta = 0` would be the image mode under another name, and a
+    /// configuration is meant to stay valid when its mode is switched); the speed limits,
+    /// when given; and an advance needs at least one step.
+    pub fn validate(&self) -> Result<(), PlannerError> {
+        const POSITIVE: &str = "must be finite and > 0";
+        let positive = |field: &'static str, value: f64| {
+            if value > 0.0 && value.is_finite() {
+                Ok(())
+            } else {
+                Err(PlannerError::Parameter {
+                    field,
+                    value,
+                    requirement: POSITIVE,
+                })
+            }
+        };
+        positive("k_cd", self.k_cd)?;
+        positive("kappa", self.kappa)?;
+        for &g in self.gains.values() {
+            positive("ks", g)?;
+        }
+        positive("rtol", self.rtol)?;
+        positive("atol", self.atol)?;
+        if self.max_steps_per_advance == 0 {
+            return Err(PlannerError::Parameter {
+                field: "max_steps_per_advance",
+                value: 0.0,
+                requirement: "must be at least 1",
+            });
+        }
+        positive("converged_phi", self.converged_phi)?;
+        positive("stall_rate", self.stall_rate)?;
+        positive("pose_weight", self.pose_weight)?;
+        if let Some(v) = self.max_linear_speed {
+            positive("max_linear_speed", v)?;
+        }
+        if let Some(w) = self.max_angular_speed {
+            positive("max_angular_speed", w)?;
+        }
+        Ok(())
+    }
+
     /// The paper's simulation gains (Section 4): `k_cd = 6e6`, `K_s = 0.1 I`, `kappa = 2`,
     /// for any number of points.
     pub fn paper_simulation() -> Self {
@@ -351,6 +396,8 @@ pub enum PlannerError {
         field: &'static str,
         /// Its value.
         value: f64,
+        /// What the field must satisfy.
+        requirement: &'static str,
     },
     /// The per-feature gains `K_s` are not two per point of the camera.
     GainCount {
@@ -380,9 +427,11 @@ impl fmt::Display for PlannerError {
                 f,
                 "planner at t = {time} s: {steps} steps within one advance"
             ),
-            PlannerError::Parameter { field, value } => {
-                write!(f, "planner: {field} = {value} is out of range")
-            }
+            PlannerError::Parameter {
+                field,
+                value,
+                requirement,
+            } => write!(f, "planner: {field} = {value}: {requirement}"),
             PlannerError::GainCount { got, expected } => write!(
                 f,
                 "planner: K_s has {got} gains, {expected} expected (two per point)"
@@ -510,33 +559,8 @@ impl<const P: usize> Planner<P> {
         g_final: Pose,
         config: PlannerConfig<P>,
     ) -> Result<Self, PlannerError> {
-        let positive = |field: &'static str, value: f64| {
-            if value > 0.0 && value.is_finite() {
-                Ok(())
-            } else {
-                Err(PlannerError::Parameter { field, value })
-            }
-        };
-        positive("k_cd", config.k_cd)?;
-        positive("kappa", config.kappa)?;
-        positive("rtol", config.rtol)?;
-        positive("atol", config.atol)?;
-        positive("converged_phi", config.converged_phi)?;
-        positive("stall_rate", config.stall_rate)?;
-        for &g in config.gains.values() {
-            positive("gains (K_s)", g)?;
-        }
+        config.validate()?;
         let gains = config.gains.for_points(camera.point_count())?;
-        // beta = 0 would be the image mode under another name, stall included.
-        if config.mode == PlannerMode::Hybrid {
-            positive("pose_weight", config.pose_weight)?;
-        }
-        if let Some(v) = config.max_linear_speed {
-            positive("max_linear_speed", v)?;
-        }
-        if let Some(w) = config.max_angular_speed {
-            positive("max_angular_speed", w)?;
-        }
         let f_final = camera.project(&g_final);
         // `for_points` gave the gains the camera's count, the count of its final image.
         const SIZED: &str = "gains sized by Gains::for_points";
@@ -862,6 +886,7 @@ impl<const P: usize> Planner<P> {
             return Err(PlannerError::Parameter {
                 field: "dt",
                 value: dt,
+                requirement: "must be finite and >= 0",
             });
         }
         let g_start = self.g;

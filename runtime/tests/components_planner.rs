@@ -8,7 +8,7 @@ mod paper;
 use nalgebra::Vector3;
 use paper::{g_cd_f as target, g_co0 as start};
 use pvfc::camera::{CameraModel, Features, Fov};
-use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerMode, PlannerStatus};
+use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerError, PlannerMode, PlannerStatus};
 use pvfc::se3::{self, Pose};
 use pvfc_tests::Rng;
 
@@ -282,6 +282,106 @@ fn image_mode_ignores_the_hybrid_weight_and_limits_that_do_not_bind() {
     }
     assert_eq!(a.pose(), b.pose());
     assert!(a.report().max_linear_speed_seen > 10.0, "{:?}", a.report());
+}
+
+#[test]
+fn every_bad_configuration_value_is_named_by_validate_and_by_new() {
+    let good = PlannerConfig::paper_simulation();
+    assert_eq!(good.validate(), Ok(()));
+    let cases: Vec<(&str, PlannerConfig, f64)> = vec![
+        ("k_cd", PlannerConfig { k_cd: 0.0, ..good }, 0.0),
+        (
+            "kappa",
+            PlannerConfig {
+                kappa: f64::INFINITY,
+                ..good
+            },
+            f64::INFINITY,
+        ),
+        (
+            "ks",
+            PlannerConfig {
+                gains: Gains::Uniform(-0.1),
+                ..good
+            },
+            -0.1,
+        ),
+        (
+            "rtol",
+            PlannerConfig {
+                rtol: -1e-8,
+                ..good
+            },
+            -1e-8,
+        ),
+        ("atol", PlannerConfig { atol: 0.0, ..good }, 0.0),
+        (
+            "max_steps_per_advance",
+            PlannerConfig {
+                max_steps_per_advance: 0,
+                ..good
+            },
+            0.0,
+        ),
+        (
+            "converged_phi",
+            PlannerConfig {
+                converged_phi: 0.0,
+                ..good
+            },
+            0.0,
+        ),
+        (
+            "stall_rate",
+            PlannerConfig {
+                stall_rate: -1.0,
+                ..good
+            },
+            -1.0,
+        ),
+        // In either mode, so that switching the mode cannot meet a bad weight.
+        (
+            "pose_weight",
+            PlannerConfig {
+                pose_weight: 0.0,
+                ..good
+            },
+            0.0,
+        ),
+        (
+            "max_linear_speed",
+            PlannerConfig {
+                max_linear_speed: Some(0.0),
+                ..good
+            },
+            0.0,
+        ),
+        (
+            "max_angular_speed",
+            PlannerConfig {
+                max_angular_speed: Some(-1.0),
+                ..good
+            },
+            -1.0,
+        ),
+    ];
+    for (field, config, value) in cases {
+        let e = config.validate().unwrap_err();
+        match e {
+            PlannerError::Parameter {
+                field: f,
+                value: v,
+                requirement,
+            } => {
+                assert_eq!((f, v), (field, value));
+                let msg = e.to_string();
+                assert!(msg.contains(field) && msg.contains(requirement), "{msg}");
+            }
+            other => panic!("{field}: {other:?}"),
+        }
+        let built = Planner::new(camera(0.05), start(), target(), config);
+        assert_eq!(built.err(), Some(e), "{field}");
+    }
 }
 
 /// The pose where `phi` first drops below `threshold`: advance by periods, then bisect the

@@ -38,7 +38,7 @@ use crate::validation::{self, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov};
 use pvfc::cgmres::Settings;
 use pvfc::controller::Weights;
-use pvfc::planner::PlannerConfig;
+use pvfc::planner::{PlannerConfig, PlannerError};
 use pvfc::se3::Pose;
 
 /// Largest scenario file read: far beyond any real scenario (a few kB), and checked before
@@ -732,27 +732,6 @@ impl Scenario {
                 "no velocity component reaches the camera".into(),
             ));
         }
-        let p = &file.planner;
-        positive("planner.rtol", p.rtol)?;
-        positive("planner.atol", p.atol)?;
-        positive("planner.converged_phi", p.converged_phi)?;
-        positive("planner.stall_rate", p.stall_rate)?;
-        positive("planner.pose_weight", p.pose_weight)?;
-        for (key, v) in [
-            ("planner.max_linear_speed", p.max_linear_speed),
-            ("planner.max_angular_speed", p.max_angular_speed),
-        ] {
-            if let Some(v) = v {
-                positive(key, v)?;
-            }
-        }
-        if p.max_steps_per_advance == 0 {
-            return Err(value_err(
-                "planner.max_steps_per_advance",
-                0.0,
-                "must be at least 1",
-            ));
-        }
         let r = &file.rhc;
         for (key, v) in [
             ("rhc.n", r.n),
@@ -826,6 +805,17 @@ impl Scenario {
                 path: path.to_string(),
                 errors: errs.0.iter().map(ToString::to_string).collect(),
             })?;
+        // The rest of the planner's configuration by the library's own checks, under the
+        // file's keys (its gains, k_cd and kappa were among the problem checks above, which
+        // name every bad one, per-point gains by index).
+        file.planner.validate().map_err(|e| match e {
+            PlannerError::Parameter {
+                field,
+                value,
+                requirement,
+            } => value_err(&format!("planner.{field}"), value, requirement),
+            other => err("planner", String::new(), other.to_string()),
+        })?;
         let camera =
             CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov).map_err(|e| {
                 ScenarioError::Validation {

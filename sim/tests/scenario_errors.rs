@@ -362,3 +362,34 @@ fn only_small_regular_files_are_read() {
     std::fs::remove_file(&bin).unwrap();
     assert!(m.contains("not UTF-8"), "{m}");
 }
+
+#[test]
+fn planner_and_solver_values_are_checked_by_the_library_under_the_file_keys() {
+    // The planner's own PlannerConfig::validate and the solver's Settings::validate, each
+    // reported at the key's line with the library's requirement.
+    for (from, to, fragments) in [
+        (
+            "stall_rate = 1e-3 ",
+            "stall_rate = 0.0 ",
+            ["planner.stall_rate = 0", "> 0"],
+        ),
+        (
+            "max_steps_per_advance = 200000",
+            "max_steps_per_advance = 0",
+            ["planner.max_steps_per_advance = 0", "at least 1"],
+        ),
+        (
+            "gmres_rtol = 0.0 ",
+            "gmres_rtol = 1.0 ",
+            ["rhc.gmres_rtol = 1", "< 1"],
+        ),
+    ] {
+        let t = sub(from, to);
+        let m = reject(&t, &fragments);
+        let key = to.split(" =").next().unwrap();
+        assert!(
+            m.starts_with(&format!("test.toml:{}:", line_of(&t, &format!("{key} =")))),
+            "{m}"
+        );
+    }
+}
