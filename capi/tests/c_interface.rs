@@ -298,6 +298,14 @@ fn bad_settings_are_named() {
         )
     );
     assert_eq!(with(|s| s.divergence_bound = 0.0).0, invalid);
+    assert_eq!(
+        with(|s| s.gmres_rtol = 1.0),
+        (
+            invalid,
+            "pvfc_controller_new: invalid C/GMRES setting `gmres_rtol` = 1: must be >= 0 and < 1"
+                .into()
+        )
+    );
     let (code, text) = with(|s| s.n = 50_000_000);
     assert_eq!(code, PvfcStatus::Allocation, "{text}");
     assert!(

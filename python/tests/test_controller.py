@@ -38,8 +38,9 @@ def test_model_layout() -> None:
         {"horizon": 1.0, "shooting": "multiple", "n": 5},
         {"horizon": 0.4, "alpha": 0.0},
         {"horizon": 0.4, "products": "exact"},
+        {"horizon": 0.04, "gmres_rtol": 1e-10},
     ],
-    ids=["paper", "multiple-shooting", "fixed-horizon", "exact-products"],
+    ids=["paper", "multiple-shooting", "fixed-horizon", "exact-products", "gmres-rtol"],
 )
 def test_inputs_equal_the_rust_solver_on_the_same_states(weights, settings) -> None:
     """A Rust-only loop (the README's example) records the states it fed the solver and the
@@ -140,7 +141,28 @@ def test_divergence_needs_a_reset(weights) -> None:
     assert ctl.status.optimality < 1e-10
 
 
+def test_gmres_rtol_reaches_the_solver(weights) -> None:
+    """`gmres_rtol` is taken, not ignored: on the states of the paper's closed loop it ends
+    GMRES after about half of the ten directions (docs/notes/cgmres.md), with inputs equal to
+    those of all ten to far below their size."""
+    dt = 0.002
+    ts, xs, _ = pvfc._native._reference_loop(weights, {"horizon": 0.04}, dt, X0, 300)
+    used, inputs = {}, {}
+    for rtol in (0.0, 1e-10):
+        ctl = pvfc.Controller(weights, {"horizon": 0.04, "gmres_rtol": rtol}, dt)
+        assert ctl.settings["gmres_rtol"] == rtol
+        inputs[rtol], used[rtol] = [], []
+        for t, x in zip(ts, xs):
+            inputs[rtol].append(ctl.update(t, x))
+            used[rtol].append(ctl.status.gmres_iterations)
+    assert np.mean(used[0.0]) > 9.9
+    assert np.mean(used[1e-10]) < 6.0
+    np.testing.assert_allclose(inputs[1e-10], inputs[0.0], rtol=0, atol=1e-9)
+
+
 def test_bad_weights_and_settings(weights) -> None:
+    with pytest.raises(ValueError, match=r"settings\.gmres_rtol = 1: must be >= 0 and < 1"):
+        pvfc.Controller(weights, {"horizon": 0.04, "gmres_rtol": 1.0}, 0.002)
     with pytest.raises(ValueError, match=r"settings\.kmax = 0: must be at least 1"):
         pvfc.Controller(weights, {"horizon": 0.04, "kmax": 0}, 0.002)
     with pytest.raises(ValueError, match=r"settings\.horizon: missing"):
