@@ -1,6 +1,9 @@
 //! One C/GMRES update on the visual-servo model at the paper's setting (T = 0.04 s, N = 10,
 //! kmax = 10, 2 ms period) and at T = 10 s, N = 200 (which the paper could not compute
-//! within a period), for both shooting methods and both kinds of Jacobian products.
+//! within a period), for both shooting methods and both kinds of Jacobian products, with
+//! every update taking all `kmax` directions (`gmres_rtol = 0`) and, for forward
+//! differences, stopping at a relative GMRES residual (1e-10 at N = 10, 1e-6 at N = 200,
+//! where the Krylov space fills more slowly; docs/notes/cgmres.md).
 //!
 //! Each measured update is part of a closed loop (the plant is advanced between updates,
 //! outside the timed region), after a warm-up that grows the horizon to its final length,
@@ -35,19 +38,25 @@ fn plant(x: &mut [f64; NX], u: &[f64; NU], p: &[f64; NP]) {
 }
 
 fn bench_updates(c: &mut Criterion) {
-    let cases = [("T=0.04s N=10", 0.04, 10), ("T=10s N=200", 10.0, 200)];
+    let cases = [
+        ("T=0.04s N=10", 0.04, 10, 1e-10),
+        ("T=10s N=200", 10.0, 200, 1e-6),
+    ];
     let p = pvfc_tests::paper_weights("paper-simulation").to_array();
     let mut group = c.benchmark_group("cgmres_update");
-    for (label, tf, n) in cases {
-        for (shooting, products) in [
-            (Shooting::Single, Products::ForwardDifference),
-            (Shooting::Multiple, Products::ForwardDifference),
-            (Shooting::Single, Products::Exact),
-            (Shooting::Multiple, Products::Exact),
+    for (label, tf, n, rtol) in cases {
+        for (shooting, products, gmres_rtol) in [
+            (Shooting::Single, Products::ForwardDifference, 0.0),
+            (Shooting::Multiple, Products::ForwardDifference, 0.0),
+            (Shooting::Single, Products::Exact, 0.0),
+            (Shooting::Multiple, Products::Exact, 0.0),
+            (Shooting::Single, Products::ForwardDifference, rtol),
+            (Shooting::Multiple, Products::ForwardDifference, rtol),
         ] {
             let mut s = Settings::new(tf, DT);
             s.n = n;
             s.kmax = 10;
+            s.gmres_rtol = gmres_rtol;
             s.shooting = shooting;
             s.products = products;
             let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(s, p).unwrap();
@@ -64,10 +73,13 @@ fn bench_updates(c: &mut Criterion) {
             // arithmetic is not representative of a working controller.
             let snapshot = (solver.clone(), x, t);
             let mut since = 0;
-            let name = match products {
+            let mut name = match products {
                 Products::ForwardDifference => format!("{label} {shooting:?}"),
                 Products::Exact => format!("{label} {shooting:?} exact"),
             };
+            if gmres_rtol > 0.0 {
+                name += &format!(" gmres_rtol={gmres_rtol:e}");
+            }
             group.bench_function(name, |b| {
                 b.iter_custom(|iters| {
                     let mut total = Duration::ZERO;
