@@ -4,7 +4,7 @@
 //! T = 0.04 s, N = 10, the planner with k_cd = 6e6), and the share of each part.
 //!
 //! cargo build --release -p pvfc --example control_period
-//! target/release/examples/control_period [ROUNDS] [constant] [exact]
+//! target/release/examples/control_period [ROUNDS] [constant] [exact] [rtol=GMRES_RTOL]
 //!
 //! Each round runs the whole scenario twice from the start: once through
 //! `VisualFeedbackLoop::step`, timing each call (the distribution: median, 99th
@@ -14,7 +14,7 @@
 //! the statistic of each period index is its minimum (interference only adds time), so
 //! the distribution is that of the least disturbed run of every period. `constant` holds
 //! the final target instead of planning (ref. [13]'s scheme); `exact` selects exact
-//! Jacobian products.
+//! Jacobian products; `rtol=VALUE` sets `Settings::gmres_rtol` (default 0).
 
 #[path = "../tests/paper/mod.rs"]
 mod paper;
@@ -33,11 +33,17 @@ use pvfc::se3;
 const DT: f64 = 0.002;
 const PERIODS: usize = 750;
 
-fn law(exact: bool) -> RecedingHorizonController {
+/// The paper's C/GMRES settings with the chosen products and GMRES tolerance.
+fn settings(exact: bool, gmres_rtol: f64) -> Settings {
     let mut s = Settings::new(0.04, DT);
     if exact {
         s.products = Products::Exact;
     }
+    s.gmres_rtol = gmres_rtol;
+    s
+}
+
+fn law(s: Settings) -> RecedingHorizonController {
     RecedingHorizonController::new(s, &pvfc_tests::paper_weights("paper-simulation")).unwrap()
 }
 
@@ -58,13 +64,13 @@ fn reference(planned: bool) -> Reference {
 }
 
 /// Seconds of each `step` of one closed loop.
-fn whole_periods(planned: bool, exact: bool) -> Vec<f64> {
+fn whole_periods(planned: bool, s: Settings) -> Vec<f64> {
     let camera = paper::camera();
     let mut lp = VisualFeedbackLoop::new(
         camera.clone(),
         VisualMotionObserver::new(paper::g_co0()),
         reference(planned),
-        law(exact),
+        law(s),
         DT,
     )
     .unwrap();
@@ -83,11 +89,11 @@ fn whole_periods(planned: bool, exact: bool) -> Vec<f64> {
 /// Seconds of each part of each period: observer estimate, law, reference advance,
 /// camera velocity and observer propagation together; and the planner's integration steps
 /// (accepted and rejected) of each period.
-fn parts(planned: bool, exact: bool) -> (Vec<[f64; 4]>, Vec<usize>) {
+fn parts(planned: bool, s: Settings) -> (Vec<[f64; 4]>, Vec<usize>) {
     let camera = paper::camera();
     let mut observer = VisualMotionObserver::new(paper::g_co0());
     let mut reference = reference(planned);
-    let mut law = law(exact);
+    let mut law = law(s);
     let mut g_co = paper::g_co0();
     let mut times = Vec::with_capacity(PERIODS);
     let mut steps = Vec::with_capacity(PERIODS);
@@ -127,6 +133,15 @@ fn main() {
     };
     let planned = !flag("constant");
     let exact = flag("exact");
+    let rtol_arg = args.iter().position(|a| a.starts_with("rtol="));
+    let gmres_rtol: f64 = match rtol_arg.map(|i| args.remove(i)) {
+        Some(a) => a["rtol=".len()..].parse().unwrap_or_else(|_| {
+            eprintln!("control_period: `{a}` is not rtol=<number>");
+            std::process::exit(2)
+        }),
+        None => 0.0,
+    };
+    let s = settings(exact, gmres_rtol);
     let rounds: usize = args
         .first()
         .and_then(|a| a.parse().ok())
@@ -137,10 +152,10 @@ fn main() {
     let mut part = vec![[f64::INFINITY; 4]; PERIODS];
     let mut steps = Vec::new();
     for _ in 0..rounds {
-        for (m, t) in whole.iter_mut().zip(whole_periods(planned, exact)) {
+        for (m, t) in whole.iter_mut().zip(whole_periods(planned, s)) {
             *m = m.min(t);
         }
-        let (times, s) = parts(planned, exact);
+        let (times, s) = parts(planned, s);
         steps = s;
         for (m, t) in part.iter_mut().zip(times) {
             for (mk, tk) in m.iter_mut().zip(t) {
@@ -153,7 +168,7 @@ fn main() {
     sorted.sort_by(f64::total_cmp);
     let mean = whole.iter().sum::<f64>() / PERIODS as f64;
     println!(
-        "{} target, {} products, {PERIODS} periods of 2 ms, minimum over {rounds} rounds per period",
+        "{} target, {} products, gmres_rtol = {gmres_rtol:e}, {PERIODS} periods of 2 ms, minimum over {rounds} rounds per period",
         if planned { "planned" } else { "constant" },
         if exact { "exact" } else { "forward-difference" },
     );
