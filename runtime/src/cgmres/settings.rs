@@ -165,8 +165,9 @@ impl Settings {
     /// paper leaves unstated written down here: `N = 10`, `zeta = 1/dt` (the residual is
     /// driven to zero within about one period), `h = 1e-6` (close to the optimum of
     /// forward-difference truncation against rounding for residuals of order one),
-    /// `kmax = 10` directions every update (`gmres_rtol = 0`), horizon growth `alpha = 10 /s` (full horizon after about 0.3 s),
-    /// single shooting with forward-difference Jacobian products
+    /// `kmax = 10` directions every update (`gmres_rtol = 0`), horizon growth
+    /// `alpha = 10 /s` (full horizon after about 0.3 s), single shooting with
+    /// forward-difference Jacobian products
     /// ([`Products::ForwardDifference`]) at the current point ([`JacobianPoint::Current`]),
     /// initial solve to `|F| <= 1e-10` in at most 50 steps
     /// with 50-dimensional Krylov spaces (and a 50-direction curvature check), the Newton
