@@ -32,7 +32,7 @@ use pvfc::cgmres::{
     Cgmres, JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod, StartReport,
     Status,
 };
-use pvfc::kernels::visual_servo::{NP, NU, NX, PARAMETER_NAMES, Params, VisualServo};
+use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 
 mod message;
@@ -134,9 +134,9 @@ impl PvfcStatus {
             SolverError::NonFiniteInput { what, .. } => match *what {
                 "t" => Self::InvalidTime,
                 "x" => Self::InvalidState,
-                "p" => Self::InvalidWeights,
                 _ => Self::InvalidArgument,
             },
+            SolverError::NonFiniteParameter { .. } => Self::InvalidWeights,
             SolverError::InvalidState(_) => Self::InvalidState,
             SolverError::TimeWentBackwards { .. } => Self::TimeWentBackwards,
             SolverError::Allocation { .. } => Self::Allocation,
@@ -576,14 +576,6 @@ impl fmt::Display for Failure {
                     write!(f, "{sep}{name} ({i})")?;
                 }
                 Ok(())
-            }
-            Self::Solver(SolverError::NonFiniteInput {
-                what: "p",
-                index,
-                value,
-            }) => {
-                let name = PARAMETER_NAMES.get(*index).copied().unwrap_or("?");
-                write!(f, "weight `{name}` (p[{index}]) = {value} is not finite")
             }
             Self::Solver(e) => write!(f, "{e}"),
             Self::NoStartReport => f.write_str(

@@ -389,7 +389,7 @@ fn bad_weights_are_named() {
         Controller::new(&s, &w).err(),
         Some((
             PvfcStatus::InvalidWeights,
-            "pvfc_controller_new: weight `rho` (p[16]) = NaN is not finite".into()
+            "pvfc_controller_new: C/GMRES parameter `rho` (p[16]) = NaN is not finite".into()
         ))
     );
 
@@ -401,7 +401,7 @@ fn bad_weights_are_named() {
     fails!(
         pvfc_controller_set_weights(ctrl.0, &w),
         PvfcStatus::InvalidWeights,
-        "pvfc_controller_set_weights: weight `r[3]` (p[7]) = inf is not finite"
+        "pvfc_controller_set_weights: C/GMRES parameter `r[3]` (p[7]) = inf is not finite"
     );
     let x = x0();
     assert_eq!(

@@ -52,20 +52,7 @@ fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
 
 /// The paper's weights from a mapping (`q_pc`, `q_rc`, `q_pe`, `q_re`, `r`, `rho`).
 fn weights_from(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
-    let w: Weights = from_mapping(toml::Value::Table(mapping(obj, "weights")?), "weights")?;
-    if let Some((i, v)) = w
-        .to_array()
-        .iter()
-        .enumerate()
-        .find(|(_, v)| !v.is_finite())
-    {
-        return Err(PyValueError::new_err(format!(
-            "weights: parameter {} ({}) = {v} is not finite",
-            i,
-            pvfc::kernels::visual_servo::PARAMETER_NAMES[i]
-        )));
-    }
-    Ok(w)
+    from_mapping(toml::Value::Table(mapping(obj, "weights")?), "weights")
 }
 
 /// Solver settings: `Settings::new(horizon, dt)`'s defaults under the keys given (the

@@ -127,8 +127,12 @@ pub fn simulation_error(py: Python<'_>, scenario: &str, e: &SimError) -> PyErr {
     err
 }
 
-/// A solver error as a `SolverError`.
+/// A solver error as a `SolverError`; a non-finite weight, a bad argument rather than a
+/// failure of the solver, as a `ValueError` naming the weight.
 pub fn solver_error(py: Python<'_>, e: &RustSolverError) -> PyErr {
+    if let RustSolverError::NonFiniteParameter { .. } = e {
+        return PyValueError::new_err(format!("weights: {e}"));
+    }
     let err = SolverError::new_err(e.to_string());
     let kind = format!("{e:?}");
     let kind = kind

@@ -286,14 +286,22 @@ fn settings_are_validated_with_field_and_value() {
     .unwrap_err();
     assert_eq!(nan.field, "h");
     assert!(nan.value.is_nan());
+    // A bad parameter is named by the model: the LQ model's p[1] is its weight `q2`.
+    let e = LqSolver::new(good, [1.0, f64::NAN, 1.0, 1.0, 1.0])
+        .err()
+        .unwrap();
     assert!(matches!(
-        LqSolver::new(good, [1.0, f64::NAN, 1.0, 1.0, 1.0]),
-        Err(SolverError::NonFiniteInput {
-            what: "p",
+        e,
+        SolverError::NonFiniteParameter {
+            name: "q2",
             index: 1,
             ..
-        })
+        }
     ));
+    assert_eq!(
+        e.to_string(),
+        "C/GMRES parameter `q2` (p[1]) = NaN is not finite"
+    );
 }
 
 /// A disturbance that throws the residual past the bound is reported as divergence, the

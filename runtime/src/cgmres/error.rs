@@ -25,12 +25,22 @@ pub enum SolverError {
         /// Input dimension of the model.
         nu: usize,
     },
-    /// A caller-supplied value (time, state or parameter) is NaN or infinite. The solver's
-    /// state is left untouched.
+    /// A caller-supplied time or state is NaN or infinite. The solver's state is left
+    /// untouched.
     NonFiniteInput {
-        /// Which argument: `"t"`, `"x"` or `"p"`.
+        /// Which argument: `"t"` or `"x"`.
         what: &'static str,
         /// Index of the bad component (0 for a scalar).
+        index: usize,
+        /// The bad value.
+        value: f64,
+    },
+    /// A model parameter (a weight) is NaN or infinite, named by the model's
+    /// `PARAMETER_NAMES`. The solver's parameters are left untouched.
+    NonFiniteParameter {
+        /// The parameter's name, e.g. `r[3]`.
+        name: &'static str,
+        /// Its index in the model's parameter vector `p`.
         index: usize,
         /// The bad value.
         value: f64,
@@ -115,6 +125,10 @@ impl fmt::Display for SolverError {
             Self::NonFiniteInput { what, index, value } => {
                 write!(f, "C/GMRES input `{what}[{index}]` is not finite: {value}")
             }
+            Self::NonFiniteParameter { name, index, value } => write!(
+                f,
+                "C/GMRES parameter `{name}` (p[{index}]) = {value} is not finite"
+            ),
             Self::InvalidState(e) => write!(f, "C/GMRES: {e}"),
             Self::TimeWentBackwards { t, previous } => write!(
                 f,
