@@ -168,7 +168,8 @@ typedef enum PvfcProducts {
   PVFC_PRODUCTS_FORWARD_DIFFERENCE = 0,
   /**
    * Exact products by tangent sweeps through the generated forward-mode kernels (no `h`
-   * in the update; about 1.3 to 1.5 times the time of an update).
+   * in the update; 1.3 to 1.9 times the time of a forward-difference update, by machine,
+   * BENCHMARKS.md).
    */
   PVFC_PRODUCTS_EXACT = 1,
 } PvfcProducts;

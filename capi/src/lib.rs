@@ -177,7 +177,8 @@ pub enum PvfcProducts {
     /// Forward differences of residual sweeps with the step `h`. The default.
     ForwardDifference = 0,
     /// Exact products by tangent sweeps through the generated forward-mode kernels (no `h`
-    /// in the update; about 1.3 to 1.5 times the time of an update).
+    /// in the update; 1.3 to 1.9 times the time of a forward-difference update, by machine,
+    /// BENCHMARKS.md).
     Exact = 1,
 }
 

@@ -133,14 +133,8 @@ fn main() {
     };
     let planned = !flag("constant");
     let exact = flag("exact");
-    let rtol_arg = args.iter().position(|a| a.starts_with("rtol="));
-    let gmres_rtol: f64 = match rtol_arg.map(|i| args.remove(i)) {
-        Some(a) => a["rtol=".len()..].parse().unwrap_or_else(|_| {
-            eprintln!("control_period: `{a}` is not rtol=<number>");
-            std::process::exit(2)
-        }),
-        None => 0.0,
-    };
+    let gmres_rtol =
+        pvfc_tests::take_number_arg(&mut args, "rtol", "control_period").unwrap_or(0.0);
     let s = settings(exact, gmres_rtol);
     let rounds: usize = args
         .first()

@@ -247,14 +247,8 @@ fn main() {
     } else {
         Products::ForwardDifference
     };
-    let rtol_arg = args.iter().position(|a| a.starts_with("rtol="));
-    let gmres_rtol = match rtol_arg.map(|i| args.remove(i)) {
-        Some(a) => a["rtol=".len()..].parse().unwrap_or_else(|_| {
-            eprintln!("update_profile: `{a}` is not rtol=<number>");
-            std::process::exit(2)
-        }),
-        None => 0.0,
-    };
+    let gmres_rtol =
+        pvfc_tests::take_number_arg(&mut args, "rtol", "update_profile").unwrap_or(0.0);
     let settings_for = |shooting| settings(shooting, long, jacobian_at, products, gmres_rtol);
     let case = if long {
         "T = 10 s, N = 200"

@@ -31,6 +31,22 @@ pub fn paper_weights(scenario: &str) -> pvfc_kernels::visual_servo::Params {
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 
+/// Takes the argument `key=VALUE` out of a command line (the benchmark examples' numeric
+/// options): `None` when absent; a value that is not a number ends `program` with exit
+/// code 2 and a one-line message.
+pub fn take_number_arg(args: &mut Vec<String>, key: &str, program: &str) -> Option<f64> {
+    let prefix = format!("{key}=");
+    let at = args.iter().position(|a| a.starts_with(&prefix))?;
+    let arg = args.remove(at);
+    match arg[prefix.len()..].parse() {
+        Ok(v) => Some(v),
+        Err(_) => {
+            eprintln!("{program}: `{arg}` is not {key}=<number>");
+            std::process::exit(2)
+        }
+    }
+}
+
 /// Workspace root (the directory holding the root `Cargo.toml`).
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -185,7 +185,7 @@ impl Gmres {
         }
         // Divide rather than multiply by the reciprocal: 1/beta overflows for subnormal beta.
         unscale(v0, beta);
-        let tol = tol.absolute.max(tol.relative * beta);
+        let stop_at = tol.absolute.max(tol.relative * beta);
         self.g.iter_mut().for_each(|gi| *gi = 0.0);
         self.g[0] = beta;
 
@@ -242,7 +242,7 @@ impl Gmres {
             self.g[j] *= c;
             m = j + 1;
             let breakdown = h_next.is_nan() || h_next <= f64::EPSILON * norm_w;
-            if breakdown || self.g[j + 1].abs() <= tol {
+            if breakdown || self.g[j + 1].abs() <= stop_at {
                 break;
             }
             unscale(w, h_next);

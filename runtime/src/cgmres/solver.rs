@@ -34,8 +34,9 @@ pub struct Status {
     pub residual: f64,
     /// Residual of the linear system left by GMRES.
     pub gmres_residual: f64,
-    /// Krylov directions GMRES used (fewer than `kmax` after a breakdown, 0 when the
-    /// right-hand side was already solved, as at an exact equilibrium).
+    /// Krylov directions GMRES used (fewer than `kmax` after a breakdown or once
+    /// [`Settings::gmres_rtol`] is met, 0 when the right-hand side was already solved, as at
+    /// an exact equilibrium).
     pub gmres_iterations: usize,
 }
 
@@ -803,7 +804,7 @@ where
             |v0: &mut [f64]| v0.copy_from_slice(r0),
             du,
             s.kmax,
-            Stop::relative(s.gmres_rtol),
+            update_stop(&s),
         );
         checked_inputs(&rep, &self.u, &self.du, s.dt, &mut w.u_try, t)?;
         if multiple {
@@ -879,13 +880,18 @@ fn forward_difference_solve<const NU: usize, S>(
 where
     S: FnMut(&[[f64; NU]], &mut [[f64; NU]]),
 {
-    let (kmax, stop) = (s.kmax, Stop::relative(s.gmres_rtol));
     if current {
-        gmres.solve_from_residual(&mut op, rhs, du, kmax, stop)
+        gmres.solve_from_residual(&mut op, rhs, du, s.kmax, update_stop(s))
     } else {
         rhs(b);
-        gmres.solve(&mut op, b, du, kmax, stop)
+        gmres.solve(&mut op, b, du, s.kmax, update_stop(s))
     }
+}
+
+/// When an update's GMRES stops before `kmax` directions: at `gmres_rtol` (both product
+/// kinds).
+fn update_stop(s: &Settings) -> Stop {
+    Stop::relative(s.gmres_rtol)
 }
 
 /// `|F|` of the residual in `f1` and the whole residual with the defect norm, checked to be

@@ -7,18 +7,10 @@ use pvfc::camera::{CameraModel, Fov};
 use pvfc::controller::Weights;
 use pvfc::se3::Pose;
 
-/// The paper's Section 4 weights (q_pc, q_rc, q_pe, q_re, R = diag(r), rho).
+/// The paper's Section 4 weights (q_pc, q_rc, q_pe, q_re, R = diag(r), rho), from its
+/// scenario file.
 pub fn weights() -> Weights {
-    Weights {
-        q_pc: 0.003,
-        q_rc: 0.001,
-        q_pe: 0.0003,
-        q_re: 0.0001,
-        r: [
-            0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
-        ],
-        rho: 1.0,
-    }
+    pvfc_tests::paper_weights("paper-simulation")
 }
 
 /// Field of view of the simulation: x in [-240, 240], y in [-320, 320] px.
