@@ -31,9 +31,14 @@ fn closed_loop(s: Settings, updates: usize) -> (Vec<usize>, Vec<[f64; NX]>, f64)
     (used, states, worst)
 }
 
+/// The tolerances checked, with the most directions an update may take on average with each
+/// (measured over the 1.5 s from the start, generic build: 5.3 with `1e-10` and 6.8 with
+/// `1e-15`, a few units of the double-precision epsilon, where the linear system is solved
+/// to rounding).
+const TOLERANCES: [(f64, f64); 2] = [(1e-10, 6.0), (1e-15, 7.5)];
+
 #[test]
 fn a_relative_tolerance_halves_the_directions_and_keeps_the_closed_loop() {
-    let rtol = 1e-10;
     for (shooting, jacobian_at, products) in SCHEMES {
         let what = format!("{shooting:?} {jacobian_at:?} {products:?}");
         let mut s = Settings::new(0.04, 0.002);
@@ -41,30 +46,36 @@ fn a_relative_tolerance_halves_the_directions_and_keeps_the_closed_loop() {
         s.jacobian_at = jacobian_at;
         s.products = products;
         let (all, states_all, worst_all) = closed_loop(s, 750);
-        s.gmres_rtol = rtol;
-        let (few, states_few, worst_few) = closed_loop(s, 750);
         let mean = |d: &[usize]| d.iter().sum::<usize>() as f64 / d.len() as f64;
         // Without a tolerance every update takes kmax = 10 directions (an exact product
-        // breaks down at the converged end now and then); with it about 5.3 (measured).
+        // breaks down at the converged end now and then).
         assert!(mean(&all) > 9.9, "{what}: {} directions", mean(&all));
-        assert!(
-            mean(&few) < 0.6 * s.kmax as f64,
-            "{what}: {} directions with gmres_rtol = {rtol:e}",
-            mean(&few)
-        );
-        assert!(few.iter().all(|&d| d <= s.kmax), "{what}");
-        // The same closed loop: the states of the 1.5 s agree to within 1e-10 (measured
-        // 1e-15 to 8e-13: the directions left out add nothing above rounding and the
-        // products' own error), and so does the tracking error the loop leaves.
-        let gap = states_all
-            .iter()
-            .zip(&states_few)
-            .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
-            .fold(0.0, f64::max);
-        assert!(gap < 1e-10, "{what}: states differ by {gap:e}");
-        assert!(
-            (worst_few - worst_all).abs() <= 1e-6 * worst_all,
-            "{what}: max |F| {worst_all:e} with all directions, {worst_few:e} with gmres_rtol"
-        );
+        for (rtol, most) in TOLERANCES {
+            s.gmres_rtol = rtol;
+            let (few, states_few, worst_few) = closed_loop(s, 750);
+            assert!(
+                mean(&few) < most,
+                "{what}: {} directions with gmres_rtol = {rtol:e}",
+                mean(&few)
+            );
+            assert!(few.iter().all(|&d| d <= s.kmax), "{what}");
+            // The same closed loop: the states of the 1.5 s agree to within 1e-10 (measured
+            // 1e-15 to 8e-13 with either tolerance: the directions left out add nothing
+            // above rounding and the forward-difference products' own error), and so does
+            // the tracking error the loop leaves.
+            let gap = states_all
+                .iter()
+                .zip(&states_few)
+                .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
+                .fold(0.0, f64::max);
+            assert!(
+                gap < 1e-10,
+                "{what}: states differ by {gap:e} with {rtol:e}"
+            );
+            assert!(
+                (worst_few - worst_all).abs() <= 1e-6 * worst_all,
+                "{what}: max |F| {worst_all:e} with all directions, {worst_few:e} with {rtol:e}"
+            );
+        }
     }
 }
