@@ -1,0 +1,339 @@
+//! Property test: the control loop never panics, whatever a camera, a robot or the calling
+//! program hands it. On the paper's simulation (both laws, with the planner and with a
+//! constant target) a seeded sequence of periods mixes good ones (the true plant's image,
+//! the commanded velocity executed) with hostile ones: a feature replaced by NaN, an
+//! infinity, a huge or a zero value; a time that is NaN or in the past; an executed velocity
+//! with a non-finite component; `commit` without `command` and `command` twice. Checked:
+//! every error prints as one line; a refused call (bad features, time or velocity, calls out
+//! of order) leaves the loop exactly as it was, so its next good period gives, to the bit,
+//! the velocity of a twin loop that never saw the refused call; an accepted odd image gives
+//! finite outputs; and a failed receding-horizon law answers a good period after its reset
+//! without a panic. 32 seeded cases by default; `PVFC_HOSTILE_CASES=500
+//! PVFC_HOSTILE_SEED=7` runs a longer hunt.
+
+mod paper;
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use pvfc::camera::Features;
+use pvfc::cgmres::Settings;
+use pvfc::controller::{
+    ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
+    StepOutput, VisualFeedbackLoop,
+};
+use pvfc::observer::VisualMotionObserver;
+use pvfc::planner::{Planner, PlannerConfig};
+use pvfc::se3::{self, Pose, Twist};
+
+use paper::{camera, g_cd_f, g_co0, weights};
+
+const DT: f64 = 0.002;
+
+/// What the cases did: good periods, refused calls, accepted odd images, failures of the
+/// law. The test asserts that each occurred, so the strategies reach every path.
+static SEEN: [AtomicUsize; 4] = [const { AtomicUsize::new(0) }; 4];
+const GOOD: usize = 0;
+const REFUSED: usize = 1;
+const ACCEPTED_ODD: usize = 2;
+const FAILED: usize = 3;
+
+fn seen(what: usize) {
+    SEEN[what].fetch_add(1, Ordering::Relaxed);
+}
+
+/// Numbers a broken camera or robot driver may deliver.
+fn number() -> impl Strategy<Value = f64> {
+    prop::sample::select(vec![
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        1e300,
+        -1e300,
+        0.0,
+        -0.0,
+        1e-300,
+        2000.0,
+    ])
+}
+
+/// One period of the loop.
+#[derive(Clone, Debug)]
+enum Period {
+    /// The true plant's image and the commanded velocity executed.
+    Good,
+    /// Feature `i` (modulo the count) replaced.
+    Feature(usize, f64),
+    /// The period's time replaced by one that is not a number, infinite or in the past (a
+    /// time ahead is a valid call, after which every later period's own time is in the past).
+    Time(f64),
+    /// The executed velocity's component `i` replaced in a first `commit`.
+    Velocity(usize, f64),
+    /// `commit` before `command`.
+    CommitFirst,
+    /// `command` twice.
+    CommandTwice,
+}
+
+fn period() -> impl Strategy<Value = Period> {
+    prop_oneof![
+        6 => Just(Period::Good),
+        2 => (0..usize::MAX, number()).prop_map(|(i, v)| Period::Feature(i, v)),
+        1 => prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0, -1e300, 0.0])
+            .prop_map(Period::Time),
+        1 => (0..6_usize, number()).prop_map(|(i, v)| Period::Velocity(i, v)),
+        1 => Just(Period::CommitFirst),
+        1 => Just(Period::CommandTwice),
+    ]
+}
+
+/// Whether an error refused the call (nothing changed) rather than reporting a failure.
+fn refused(e: &ControllerError) -> bool {
+    matches!(
+        e,
+        ControllerError::Observer(_)
+            | ControllerError::NonFiniteVelocity { .. }
+            | ControllerError::TimeWentBackwards { .. }
+            | ControllerError::OutOfOrder { .. }
+    )
+}
+
+fn one_line(what: &str, e: &ControllerError) -> Result<(), TestCaseError> {
+    let message = e.to_string();
+    prop_assert!(
+        !message.is_empty() && !message.contains('\n'),
+        "{what}: {message:?}"
+    );
+    Ok(())
+}
+
+fn fail(e: ControllerError) -> TestCaseError {
+    TestCaseError::fail(format!("a good call failed: {e}"))
+}
+
+fn finite(out: &StepOutput) -> bool {
+    out.v_wc.iter().chain(out.u.iter()).all(|v| v.is_finite())
+}
+
+/// The loop of a case and its plant.
+struct Case<L: ControlLaw> {
+    lp: VisualFeedbackLoop<L>,
+    g_co: Pose,
+}
+
+impl<L: ControlLaw + Clone> Case<L> {
+    fn image(&self) -> Features {
+        self.lp.camera().project(&self.g_co)
+    }
+
+    fn move_plant(&mut self, v_wc: &Twist) {
+        self.g_co = se3::exp(&(-v_wc * DT)).compose(&self.g_co);
+    }
+
+    /// Whether the plant can still produce an image (an executed velocity of 1e300 m/s
+    /// ends the case: every later image is refused, which teaches nothing more).
+    fn plant_is_finite(&self) -> bool {
+        self.g_co
+            .p
+            .iter()
+            .chain(self.g_co.r.iter())
+            .all(|v| v.is_finite())
+    }
+}
+
+fn check<L: ControlLaw + Clone>(
+    mut case: Case<L>,
+    periods: &[Period],
+    reset: impl Fn(&mut L),
+) -> Result<(), TestCaseError> {
+    let mut twin = case.lp.clone();
+    for (k, period) in periods.iter().enumerate() {
+        if !case.plant_is_finite() {
+            break;
+        }
+        let t = k as f64 * DT;
+        let f = case.image();
+        let hostile = match period {
+            Period::Good => None,
+            Period::Feature(i, v) => {
+                let mut bad = f;
+                let n = bad.len();
+                bad[i % n] = *v;
+                Some(case.lp.step(t, &bad))
+            }
+            Period::Time(v) => Some(case.lp.step(*v, &f)),
+            Period::Velocity(i, v) => match case.lp.command(t, &f) {
+                Ok(out) => {
+                    let mut bad = out.v_wc;
+                    bad[*i] = *v;
+                    // Commanded, not yet committed: what a refused commit must leave.
+                    let before = case.lp.clone();
+                    match case.lp.commit(&bad) {
+                        Err(e) => {
+                            one_line("commit", &e)?;
+                            prop_assert!(refused(&e), "{e}");
+                            seen(REFUSED);
+                            twin = before;
+                            twin.commit(&out.v_wc).map_err(fail)?;
+                            case.lp.commit(&out.v_wc).map_err(fail)?;
+                            case.move_plant(&out.v_wc);
+                        }
+                        Ok(()) => {
+                            // A finite odd velocity: the robot executed it.
+                            prop_assert!(v.is_finite());
+                            seen(ACCEPTED_ODD);
+                            twin = case.lp.clone();
+                            case.move_plant(&bad);
+                        }
+                    }
+                    continue;
+                }
+                Err(e) => Some(Err(e)),
+            },
+            Period::CommitFirst => match case.lp.commit(&Twist::zeros()) {
+                Ok(()) => return Err(TestCaseError::fail("a commit before command was taken")),
+                Err(e) => Some(Err(e)),
+            },
+            Period::CommandTwice => match case.lp.command(t, &f) {
+                Ok(out) => {
+                    let before = case.lp.clone();
+                    let e = case.lp.command(t + DT, &f).err().ok_or_else(|| {
+                        TestCaseError::fail("a second command before commit was taken")
+                    })?;
+                    one_line("command twice", &e)?;
+                    prop_assert!(matches!(e, ControllerError::OutOfOrder { .. }), "{e}");
+                    seen(REFUSED);
+                    twin = before;
+                    twin.commit(&out.v_wc).map_err(fail)?;
+                    case.lp.commit(&out.v_wc).map_err(fail)?;
+                    case.move_plant(&out.v_wc);
+                    continue;
+                }
+                Err(e) => Some(Err(e)),
+            },
+        };
+        if let Some(result) = hostile {
+            match result {
+                Ok(out) => {
+                    // An odd but finite image (or a time ahead) was accepted.
+                    prop_assert!(finite(&out), "{out:?}");
+                    seen(ACCEPTED_ODD);
+                    twin = case.lp.clone();
+                    case.move_plant(&out.v_wc);
+                    continue;
+                }
+                Err(e) => {
+                    one_line("hostile period", &e)?;
+                    if refused(&e) {
+                        seen(REFUSED);
+                    } else {
+                        seen(FAILED);
+                        reset(case.lp.law_mut());
+                        let after = case.lp.step(t, &f);
+                        if let Err(e) = &after {
+                            one_line("after reset", e)?;
+                        }
+                        return Ok(());
+                    }
+                }
+            }
+        }
+        let (a, b) = (case.lp.step(t, &f), twin.step(t, &f));
+        match (&a, &b) {
+            (Ok(a), Ok(b)) => {
+                prop_assert!(finite(a), "{a:?}");
+                prop_assert_eq!(
+                    a.v_wc.map(f64::to_bits),
+                    b.v_wc.map(f64::to_bits),
+                    "a refused call changed the loop (period {})",
+                    k
+                );
+                seen(GOOD);
+                case.move_plant(&a.v_wc);
+            }
+            (Err(a), Err(b)) => {
+                one_line("good period", a)?;
+                prop_assert_eq!(a.to_string(), b.to_string());
+                if refused(a) {
+                    // A time ahead accepted earlier makes good times refused: that is all.
+                    seen(REFUSED);
+                    continue;
+                }
+                seen(FAILED);
+                return Ok(());
+            }
+            _ => {
+                return Err(TestCaseError::fail(format!(
+                    "period {k}: {a:?} against {b:?} without the refused call"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn reference(planned: bool) -> Reference {
+    if planned {
+        Reference::Planned(Box::new(
+            Planner::new(
+                camera(),
+                g_co0(),
+                g_cd_f(),
+                PlannerConfig::paper_simulation(),
+            )
+            .unwrap(),
+        ))
+    } else {
+        Reference::Constant(g_cd_f())
+    }
+}
+
+fn new_case<L: ControlLaw>(law: L, planned: bool) -> Case<L> {
+    let lp = VisualFeedbackLoop::new(
+        camera(),
+        VisualMotionObserver::new(g_co0()),
+        reference(planned),
+        law,
+        DT,
+    )
+    .unwrap();
+    Case { lp, g_co: g_co0() }
+}
+
+#[test]
+fn hostile_images_times_velocities_and_call_orders_never_panic() {
+    let env = |name: &str, default: u64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
+    };
+    let config = Config {
+        cases: env("PVFC_HOSTILE_CASES", 32) as u32,
+        failure_persistence: None,
+        rng_seed: RngSeed::Fixed(env("PVFC_HOSTILE_SEED", 22)),
+        ..Config::default()
+    };
+    let mut runner = TestRunner::new(config);
+    let strategy = (
+        any::<bool>(),
+        any::<bool>(),
+        prop::collection::vec(period(), 1..60),
+    );
+    let result = runner.run(&strategy, |(rhc, planned, periods)| {
+        if rhc {
+            let law = RecedingHorizonController::new(Settings::new(0.04, DT), &weights()).unwrap();
+            check(new_case(law, planned), &periods, |law| law.reset())
+        } else {
+            let law = PassivityController::from_weights(&weights()).unwrap();
+            check(new_case(law, planned), &periods, |_| {})
+        }
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let seen = SEEN.each_ref().map(|c| c.load(Ordering::Relaxed));
+    eprintln!("good periods, refused calls, accepted odd images, failures: {seen:?}");
+    assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
+}
