@@ -8,8 +8,10 @@
 //! of order) leaves the loop exactly as it was, so its next good period gives, to the bit,
 //! the velocity of a twin loop that never saw the refused call; an accepted odd image gives
 //! finite outputs; and a failed receding-horizon law answers a good period after its reset
-//! without a panic. 32 seeded cases by default; `PVFC_HOSTILE_CASES=500
-//! PVFC_HOSTILE_SEED=7` runs a longer hunt.
+//! without a panic. The planner alone likewise: hostile configurations (every value drawn
+//! from the same numbers), start poses and periods `dt`; a refused period leaves it as it
+//! was, and it never panics after a failure. 32 and 64 seeded cases by default;
+//! `PVFC_HOSTILE_CASES=500 PVFC_HOSTILE_SEED=7` runs a longer hunt.
 
 mod paper;
 
@@ -24,7 +26,7 @@ use pvfc::controller::{
     StepOutput, VisualFeedbackLoop,
 };
 use pvfc::observer::VisualMotionObserver;
-use pvfc::planner::{Planner, PlannerConfig};
+use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerError, PlannerMode};
 use pvfc::se3::{self, Pose, Twist};
 
 use paper::{camera, g_cd_f, g_co0, weights};
@@ -301,21 +303,25 @@ fn new_case<L: ControlLaw>(law: L, planned: bool) -> Case<L> {
     Case { lp, g_co: g_co0() }
 }
 
-#[test]
-fn hostile_images_times_velocities_and_call_orders_never_panic() {
+/// The seeded runner of both tests, with `cases` cases unless `PVFC_HOSTILE_CASES` says.
+fn runner(cases: u64) -> TestRunner {
     let env = |name: &str, default: u64| {
         std::env::var(name)
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(default)
     };
-    let config = Config {
-        cases: env("PVFC_HOSTILE_CASES", 32) as u32,
+    TestRunner::new(Config {
+        cases: env("PVFC_HOSTILE_CASES", cases) as u32,
         failure_persistence: None,
         rng_seed: RngSeed::Fixed(env("PVFC_HOSTILE_SEED", 22)),
         ..Config::default()
-    };
-    let mut runner = TestRunner::new(config);
+    })
+}
+
+#[test]
+fn hostile_images_times_velocities_and_call_orders_never_panic() {
+    let mut runner = runner(32);
     let strategy = (
         any::<bool>(),
         any::<bool>(),
@@ -335,5 +341,140 @@ fn hostile_images_times_velocities_and_call_orders_never_panic() {
     }
     let seen = SEEN.each_ref().map(|c| c.load(Ordering::Relaxed));
     eprintln!("good periods, refused calls, accepted odd images, failures: {seen:?}");
+    assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
+}
+
+/// The paper's planner configuration with each value replaced at random.
+fn planner_config() -> impl Strategy<Value = PlannerConfig> {
+    let reals = prop::collection::vec(prop::option::weighted(0.08, number()), 10);
+    let steps = prop::option::weighted(0.4, prop::sample::select(vec![0_usize, 1, 1, 2]));
+    (reals, steps, any::<bool>()).prop_map(|(r, steps, hybrid)| {
+        let mut c = PlannerConfig::paper_simulation();
+        let real = |i: usize, d: f64| r[i].unwrap_or(d);
+        c.k_cd = real(0, c.k_cd);
+        c.kappa = real(1, c.kappa);
+        c.gains = Gains::Uniform(real(2, 0.1));
+        c.rtol = real(3, c.rtol);
+        c.atol = real(4, c.atol);
+        c.converged_phi = real(5, c.converged_phi);
+        c.stall_rate = real(6, c.stall_rate);
+        c.pose_weight = real(7, c.pose_weight);
+        c.max_linear_speed = r[8];
+        c.max_angular_speed = r[9];
+        c.max_steps_per_advance = steps.unwrap_or(c.max_steps_per_advance);
+        if hybrid {
+            c.mode = PlannerMode::Hybrid;
+        }
+        c
+    })
+}
+
+/// The paper's start pose with one position component replaced, or as it is.
+fn start_pose() -> impl Strategy<Value = Pose> {
+    prop::option::weighted(0.2, (0..3_usize, number())).prop_map(|change| {
+        let mut g = g_co0();
+        if let Some((i, v)) = change {
+            g.p[i] = v;
+        }
+        g
+    })
+}
+
+/// A period's `dt`: mostly the control period, sometimes a hostile value. Not a huge one: a
+/// period of 1e300 s is refused only after `max_steps_per_advance` steps (about 1 s at the
+/// default 200 000), which would make the test long without reaching another path.
+fn planner_dt() -> impl Strategy<Value = f64> {
+    let hostile = prop::sample::select(vec![
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        -1.0,
+        -0.0,
+        0.0,
+        1e-300,
+        0.5,
+    ]);
+    prop_oneof![4 => Just(DT), 1 => hostile]
+}
+
+/// What the planner cases did: planners built, advances that returned a report, periods
+/// refused, failures.
+static PLANNER_SEEN: [AtomicUsize; 4] = [const { AtomicUsize::new(0) }; 4];
+
+fn planner_seen(what: usize) {
+    PLANNER_SEEN[what].fetch_add(1, Ordering::Relaxed);
+}
+
+fn planner_refused(e: &PlannerError) -> bool {
+    matches!(e, PlannerError::Parameter { field: "dt", .. })
+}
+
+fn check_planner(config: PlannerConfig, start: Pose, dts: &[f64]) -> Result<(), TestCaseError> {
+    let mut planner = match Planner::new(camera(), start, g_cd_f(), config) {
+        Ok(planner) => planner,
+        Err(e) => {
+            let message = e.to_string();
+            prop_assert!(
+                !message.is_empty() && !message.contains('\n'),
+                "{message:?}"
+            );
+            return Ok(());
+        }
+    };
+    planner_seen(0);
+    let mut twin = planner.clone();
+    let mut failed = false;
+    for &dt in dts {
+        match planner.advance(dt) {
+            Ok(report) => {
+                planner_seen(1);
+                prop_assert!(
+                    report.phi.is_finite() && report.velocity.iter().all(|v| v.is_finite()),
+                    "{report:?}"
+                );
+                if !failed {
+                    // The twin, which saw no refused period, agrees to the bit.
+                    let expected = twin.advance(dt).map_err(|e| {
+                        TestCaseError::fail(format!(
+                            "the twin failed where the planner did not: {e}"
+                        ))
+                    })?;
+                    prop_assert_eq!(format!("{report:?}"), format!("{expected:?}"));
+                }
+            }
+            Err(e) => {
+                let message = e.to_string();
+                prop_assert!(
+                    !message.is_empty() && !message.contains('\n'),
+                    "{message:?}"
+                );
+                if planner_refused(&e) {
+                    planner_seen(2);
+                } else {
+                    // A failure: the planner may stay failed, but must not panic later.
+                    planner_seen(3);
+                    failed = true;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn hostile_planner_configurations_poses_and_periods_never_panic() {
+    let mut runner = runner(64);
+    let strategy = (
+        planner_config(),
+        start_pose(),
+        prop::collection::vec(planner_dt(), 1..40),
+    );
+    if let Err(e) = runner.run(&strategy, |(config, start, dts)| {
+        check_planner(config, start, &dts)
+    }) {
+        panic!("{e}");
+    }
+    let seen = PLANNER_SEEN.each_ref().map(|c| c.load(Ordering::Relaxed));
+    eprintln!("planners built, reports, periods refused, failures: {seen:?}");
     assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
 }
