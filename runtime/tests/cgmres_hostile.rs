@@ -18,7 +18,7 @@ use cgmres_common::{P_SIM, sim_initial_state};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
 
@@ -292,19 +292,7 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
 
 #[test]
 fn hostile_settings_parameters_states_and_times_never_panic() {
-    let env = |name: &str, default: u64| {
-        std::env::var(name)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default)
-    };
-    let config = Config {
-        cases: env("PVFC_HOSTILE_CASES", 48) as u32,
-        failure_persistence: None,
-        rng_seed: RngSeed::Fixed(env("PVFC_HOSTILE_SEED", 22)),
-        ..Config::default()
-    };
-    let mut runner = TestRunner::new(config);
+    let mut runner = pvfc_tests::seeded_runner("PVFC_HOSTILE", 48, 22);
     let strategy = (
         settings(),
         parameters(),

@@ -18,7 +18,7 @@ mod paper;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use pvfc::camera::Features;
 use pvfc::cgmres::Settings;
 use pvfc::controller::{
@@ -303,25 +303,9 @@ fn new_case<L: ControlLaw>(law: L, planned: bool) -> Case<L> {
     Case { lp, g_co: g_co0() }
 }
 
-/// The seeded runner of both tests, with `cases` cases unless `PVFC_HOSTILE_CASES` says.
-fn runner(cases: u64) -> TestRunner {
-    let env = |name: &str, default: u64| {
-        std::env::var(name)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default)
-    };
-    TestRunner::new(Config {
-        cases: env("PVFC_HOSTILE_CASES", cases) as u32,
-        failure_persistence: None,
-        rng_seed: RngSeed::Fixed(env("PVFC_HOSTILE_SEED", 22)),
-        ..Config::default()
-    })
-}
-
 #[test]
 fn hostile_images_times_velocities_and_call_orders_never_panic() {
-    let mut runner = runner(32);
+    let mut runner = pvfc_tests::seeded_runner("PVFC_HOSTILE", 32, 22);
     let strategy = (
         any::<bool>(),
         any::<bool>(),
@@ -463,7 +447,7 @@ fn check_planner(config: PlannerConfig, start: Pose, dts: &[f64]) -> Result<(), 
 
 #[test]
 fn hostile_planner_configurations_poses_and_periods_never_panic() {
-    let mut runner = runner(64);
+    let mut runner = pvfc_tests::seeded_runner("PVFC_HOSTILE", 64, 22);
     let strategy = (
         planner_config(),
         start_pose(),

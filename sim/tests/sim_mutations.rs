@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 
 const FILES: [&str; 3] = [
     "paper-simulation.toml",
@@ -221,19 +221,7 @@ fn mutated_scenario_files_never_panic_hang_or_half_write() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     // 64 seeded cases in CI; PVFC_MUTATION_CASES and PVFC_MUTATION_SEED run a longer hunt.
-    let env = |name: &str, default: u64| {
-        std::env::var(name)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default)
-    };
-    let config = Config {
-        cases: env("PVFC_MUTATION_CASES", 64) as u32,
-        failure_persistence: None,
-        rng_seed: RngSeed::Fixed(env("PVFC_MUTATION_SEED", 18)),
-        ..Config::default()
-    };
-    let mut runner = TestRunner::new(config);
+    let mut runner = pvfc_tests::seeded_runner("PVFC_MUTATION", 64, 18);
     let case = std::sync::atomic::AtomicUsize::new(0);
     let result = runner.run(&(0..FILES.len(), mutation()), |(f, m)| {
         let n = case.fetch_add(1, std::sync::atomic::Ordering::Relaxed);

@@ -47,6 +47,21 @@ pub fn take_number_arg(args: &mut Vec<String>, key: &str, program: &str) -> Opti
     }
 }
 
+/// The seeded runner of the property tests that feed hostile input: `cases` cases from
+/// `seed`, unless the environment variables `{prefix}_CASES` and `{prefix}_SEED` ask for a
+/// longer hunt. Failures are not persisted to files: the seed reproduces them.
+pub fn seeded_runner(prefix: &str, cases: u32, seed: u64) -> proptest::test_runner::TestRunner {
+    let env = |name: &str| std::env::var(format!("{prefix}_{name}")).ok();
+    let cases = env("CASES").and_then(|v| v.parse().ok()).unwrap_or(cases);
+    let seed = env("SEED").and_then(|v| v.parse().ok()).unwrap_or(seed);
+    proptest::test_runner::TestRunner::new(proptest::test_runner::Config {
+        cases,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
+        ..proptest::test_runner::Config::default()
+    })
+}
+
 /// Workspace root (the directory holding the root `Cargo.toml`).
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
