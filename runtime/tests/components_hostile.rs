@@ -22,14 +22,14 @@ use proptest::test_runner::TestCaseError;
 use pvfc::camera::Features;
 use pvfc::cgmres::Settings;
 use pvfc::controller::{
-    ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
-    StepOutput, VisualFeedbackLoop,
+    ControlLaw, ControllerError, PassivityController, RecedingHorizonController, StepOutput,
+    VisualFeedbackLoop,
 };
 use pvfc::observer::VisualMotionObserver;
 use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerError, PlannerMode};
 use pvfc::se3::{self, Pose, Twist};
 
-use paper::{camera, g_cd_f, g_co0, weights};
+use paper::{camera, g_cd_f, g_co0, reference, weights};
 
 const DT: f64 = 0.002;
 
@@ -273,22 +273,6 @@ fn check<L: ControlLaw + Clone>(
         }
     }
     Ok(())
-}
-
-fn reference(planned: bool) -> Reference {
-    if planned {
-        Reference::Planned(Box::new(
-            Planner::new(
-                camera(),
-                g_co0(),
-                g_cd_f(),
-                PlannerConfig::paper_simulation(),
-            )
-            .unwrap(),
-        ))
-    } else {
-        Reference::Constant(g_cd_f())
-    }
 }
 
 fn new_case<L: ControlLaw>(law: L, planned: bool) -> Case<L> {

@@ -10,7 +10,6 @@ use pvfc::controller::{
     VisualFeedbackLoop, camera_velocity, stage_cost,
 };
 use pvfc::observer::VisualMotionObserver;
-use pvfc::planner::{Planner, PlannerConfig};
 use pvfc::se3::{self, Twist};
 
 const DT: f64 = 0.002;
@@ -69,19 +68,7 @@ fn simulate<L: ControlLaw>(
 ) -> Summary {
     let model = camera();
     let weights = weights();
-    let reference = if planned {
-        Reference::Planned(Box::new(
-            Planner::new(
-                model.clone(),
-                g_co0(),
-                g_cd_f(),
-                PlannerConfig::paper_simulation(),
-            )
-            .unwrap(),
-        ))
-    } else {
-        Reference::Constant(g_cd_f())
-    };
+    let reference = paper::reference(planned);
     let mut lp = VisualFeedbackLoop::new(
         model.clone(),
         VisualMotionObserver::new(g_co0()),

@@ -67,3 +67,21 @@ pub fn g_cd_f() -> Pose {
         Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
     )
 }
+
+/// The loop's reference on this scenario: the navigation-function plan from `g_co0` to
+/// `g_cd_f` with the paper's planner settings, or the constant target `g_cd_f`.
+pub fn reference(planned: bool) -> pvfc::controller::Reference {
+    if planned {
+        pvfc::controller::Reference::Planned(Box::new(
+            pvfc::planner::Planner::new(
+                camera(),
+                g_co0(),
+                g_cd_f(),
+                pvfc::planner::PlannerConfig::paper_simulation(),
+            )
+            .unwrap(),
+        ))
+    } else {
+        pvfc::controller::Reference::Constant(g_cd_f())
+    }
+}
