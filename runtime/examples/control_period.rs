@@ -27,7 +27,6 @@ use pvfc::controller::{
     split_input,
 };
 use pvfc::observer::VisualMotionObserver;
-use pvfc::planner::{Planner, PlannerConfig};
 use pvfc::se3;
 
 const DT: f64 = 0.002;
@@ -47,29 +46,13 @@ fn law(s: Settings) -> RecedingHorizonController {
     RecedingHorizonController::new(s, &pvfc_tests::paper_weights("paper-simulation")).unwrap()
 }
 
-fn reference(planned: bool) -> Reference {
-    if planned {
-        Reference::Planned(Box::new(
-            Planner::new(
-                paper::camera(),
-                paper::g_co0(),
-                paper::g_cd_f(),
-                PlannerConfig::paper_simulation(),
-            )
-            .unwrap(),
-        ))
-    } else {
-        Reference::Constant(paper::g_cd_f())
-    }
-}
-
 /// Seconds of each `step` of one closed loop.
 fn whole_periods(planned: bool, s: Settings) -> Vec<f64> {
     let camera = paper::camera();
     let mut lp = VisualFeedbackLoop::new(
         camera.clone(),
         VisualMotionObserver::new(paper::g_co0()),
-        reference(planned),
+        paper::reference(planned),
         law(s),
         DT,
     )
@@ -92,7 +75,7 @@ fn whole_periods(planned: bool, s: Settings) -> Vec<f64> {
 fn parts(planned: bool, s: Settings) -> (Vec<[f64; 4]>, Vec<usize>) {
     let camera = paper::camera();
     let mut observer = VisualMotionObserver::new(paper::g_co0());
-    let mut reference = reference(planned);
+    let mut reference = paper::reference(planned);
     let mut law = law(s);
     let mut g_co = paper::g_co0();
     let mut times = Vec::with_capacity(PERIODS);
@@ -205,7 +188,7 @@ fn main() {
     if planned {
         // The same plan integrated by the planner alone, in periods and in one call: how
         // many steps its error control needs when no period end clips them.
-        let plan = || match reference(true) {
+        let plan = || match paper::reference(true) {
             Reference::Planned(p) => p,
             Reference::Constant(_) => unreachable!(),
         };

@@ -15,28 +15,23 @@
 mod cgmres_common;
 
 use cgmres_common::{P_SIM, sim_initial_state};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
+use pvfc_tests::{Outcomes, one_line};
 
 type VsSolver = Cgmres<VisualServo, NX, NU, NP>;
 
 /// What the cases did: settings refused, solvers built, updates that returned a status,
 /// inputs refused, failures (then reset). The test asserts that each occurred, so the
 /// strategies reach every path.
-static SEEN: [AtomicUsize; 5] = [const { AtomicUsize::new(0) }; 5];
+static SEEN: Outcomes<5> = Outcomes::new();
 const REFUSED_SETTINGS: usize = 0;
 const BUILT: usize = 1;
 const UPDATED: usize = 2;
 const REFUSED_INPUT: usize = 3;
 const FAILED: usize = 4;
-
-fn seen(what: usize) {
-    SEEN[what].fetch_add(1, Ordering::Relaxed);
-}
 
 /// Numbers that break naive code, beside a few ordinary ones.
 fn number() -> impl Strategy<Value = f64> {
@@ -66,7 +61,7 @@ fn count() -> impl Strategy<Value = usize> {
 fn settings() -> impl Strategy<Value = Settings> {
     let reals = prop::collection::vec(prop::option::weighted(0.1, number()), 8);
     let counts = prop::collection::vec(prop::option::weighted(0.1, count()), 4);
-    let choices = prop::collection::vec(any::<bool>(), 7);
+    let choices = prop::collection::vec(any::<bool>(), 6);
     (reals, counts, choices).prop_map(|(r, c, b)| {
         let mut s = Settings::new(0.04, 0.002);
         let real = |i: usize, d: f64| r[i].unwrap_or(d);
@@ -161,15 +156,6 @@ fn apply(x: &[f64; NX], change: &StateChange) -> [f64; NX] {
     y
 }
 
-/// One line, not empty: what an application prints.
-fn one_line(what: &str, message: &str) -> Result<(), TestCaseError> {
-    prop_assert!(
-        !message.is_empty() && !message.contains('\n'),
-        "{what}: {message:?}"
-    );
-    Ok(())
-}
-
 /// One Euler step of the plant over `dt` with the model's own `f`.
 fn plant(x: &[f64; NX], u: &[f64; NU], dt: f64) -> [f64; NX] {
     let mut dx = [0.0; NX];
@@ -201,11 +187,11 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
     let mut solver = match VsSolver::new(s, p) {
         Ok(solver) => solver,
         Err(e) => {
-            seen(REFUSED_SETTINGS);
-            return one_line("Cgmres::new", &e.to_string());
+            SEEN.add(REFUSED_SETTINGS);
+            return one_line("Cgmres::new", &e);
         }
     };
-    seen(BUILT);
+    SEEN.add(BUILT);
     // A twin that sees only the inputs the solver accepted: a refused input must leave the
     // solver exactly as it was.
     let mut twin = solver.clone();
@@ -218,7 +204,7 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
             let th = period.time.unwrap_or(t);
             match solver.update(th, &xh) {
                 Ok(status) => {
-                    seen(UPDATED);
+                    SEEN.add(UPDATED);
                     // Accepted after all (finite and in range): the twin takes it too.
                     prop_assert!(status.optimality.is_finite(), "{status:?}");
                     finite_inputs(&solver)?;
@@ -230,8 +216,8 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
                     continue;
                 }
                 Err(e) => {
-                    one_line("update (hostile input)", &e.to_string())?;
-                    seen(if refused(&e) { REFUSED_INPUT } else { FAILED });
+                    one_line("update (hostile input)", &e)?;
+                    SEEN.add(if refused(&e) { REFUSED_INPUT } else { FAILED });
                     if !refused(&e) {
                         // A failure on inputs it accepted: the twin fails alike.
                         twin = solver.clone();
@@ -243,7 +229,7 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
         let expected = twin.update(t, &x);
         match (&result, &expected) {
             (Ok(a), Ok(b)) => {
-                seen(UPDATED);
+                SEEN.add(UPDATED);
                 prop_assert!(a.optimality.is_finite(), "{a:?}");
                 finite_inputs(&solver)?;
                 prop_assert_eq!(
@@ -255,9 +241,9 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
                 prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
             }
             (Err(a), Err(b)) => {
-                one_line("update", &a.to_string())?;
+                one_line("update", a)?;
                 prop_assert_eq!(a.to_string(), b.to_string());
-                seen(if refused(a) { REFUSED_INPUT } else { FAILED });
+                SEEN.add(if refused(a) { REFUSED_INPUT } else { FAILED });
                 if !refused(a) {
                     failed = true;
                     break;
@@ -284,7 +270,7 @@ fn check(s: Settings, p: [f64; NP], periods: &[Period]) -> Result<(), TestCaseEr
                 prop_assert!(status.optimality.is_finite(), "{status:?}");
                 finite_inputs(&solver)?;
             }
-            Err(e) => one_line("update after reset", &e.to_string())?,
+            Err(e) => one_line("update after reset", &e)?,
         }
     }
     Ok(())
@@ -301,7 +287,11 @@ fn hostile_settings_parameters_states_and_times_never_panic() {
     if let Err(e) = runner.run(&strategy, |(s, p, periods)| check(s, p, &periods)) {
         panic!("{e}");
     }
-    let seen = SEEN.each_ref().map(|c| c.load(Ordering::Relaxed));
-    eprintln!("settings refused, solvers built, statuses, inputs refused, failures: {seen:?}");
-    assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
+    SEEN.assert_all_reached([
+        "settings refused",
+        "solvers built",
+        "statuses",
+        "inputs refused",
+        "failures",
+    ]);
 }

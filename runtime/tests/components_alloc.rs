@@ -43,10 +43,6 @@ fn run_loop<L: pvfc::controller::ControlLaw>(
     })
 }
 
-fn planned() -> Reference {
-    planned_with(PlannerConfig::paper_simulation())
-}
-
 fn planned_with(config: PlannerConfig) -> Reference {
     Reference::Planned(Box::new(
         Planner::new(camera(), g_co0(), g_cd_f(), config).unwrap(),
@@ -59,7 +55,7 @@ fn loop_steps_do_not_allocate() {
     let passivity = VisualFeedbackLoop::new(
         camera(),
         VisualMotionObserver::new(g_co0()),
-        planned(),
+        paper::reference(true),
         PassivityController::from_weights(&w).unwrap(),
         DT,
     )

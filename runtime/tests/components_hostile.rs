@@ -15,8 +15,6 @@
 
 mod paper;
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use pvfc::camera::Features;
@@ -30,20 +28,17 @@ use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerError, PlannerMode};
 use pvfc::se3::{self, Pose, Twist};
 
 use paper::{camera, g_cd_f, g_co0, reference, weights};
+use pvfc_tests::{Outcomes, one_line};
 
 const DT: f64 = 0.002;
 
-/// What the cases did: good periods, refused calls, accepted odd images, failures of the
-/// law. The test asserts that each occurred, so the strategies reach every path.
-static SEEN: [AtomicUsize; 4] = [const { AtomicUsize::new(0) }; 4];
+/// What the loop cases did: good periods, refused calls, accepted odd images, failures of
+/// the law. The test asserts that each occurred, so the strategies reach every path.
+static SEEN: Outcomes<4> = Outcomes::new();
 const GOOD: usize = 0;
 const REFUSED: usize = 1;
 const ACCEPTED_ODD: usize = 2;
 const FAILED: usize = 3;
-
-fn seen(what: usize) {
-    SEEN[what].fetch_add(1, Ordering::Relaxed);
-}
 
 /// Numbers a broken camera or robot driver may deliver.
 fn number() -> impl Strategy<Value = f64> {
@@ -99,15 +94,6 @@ fn refused(e: &ControllerError) -> bool {
             | ControllerError::TimeWentBackwards { .. }
             | ControllerError::OutOfOrder { .. }
     )
-}
-
-fn one_line(what: &str, e: &ControllerError) -> Result<(), TestCaseError> {
-    let message = e.to_string();
-    prop_assert!(
-        !message.is_empty() && !message.contains('\n'),
-        "{what}: {message:?}"
-    );
-    Ok(())
 }
 
 fn fail(e: ControllerError) -> TestCaseError {
@@ -175,7 +161,7 @@ fn check<L: ControlLaw + Clone>(
                         Err(e) => {
                             one_line("commit", &e)?;
                             prop_assert!(refused(&e), "{e}");
-                            seen(REFUSED);
+                            SEEN.add(REFUSED);
                             twin = before;
                             twin.commit(&out.v_wc).map_err(fail)?;
                             case.lp.commit(&out.v_wc).map_err(fail)?;
@@ -184,7 +170,7 @@ fn check<L: ControlLaw + Clone>(
                         Ok(()) => {
                             // A finite odd velocity: the robot executed it.
                             prop_assert!(v.is_finite());
-                            seen(ACCEPTED_ODD);
+                            SEEN.add(ACCEPTED_ODD);
                             twin = case.lp.clone();
                             case.move_plant(&bad);
                         }
@@ -205,7 +191,7 @@ fn check<L: ControlLaw + Clone>(
                     })?;
                     one_line("command twice", &e)?;
                     prop_assert!(matches!(e, ControllerError::OutOfOrder { .. }), "{e}");
-                    seen(REFUSED);
+                    SEEN.add(REFUSED);
                     twin = before;
                     twin.commit(&out.v_wc).map_err(fail)?;
                     case.lp.commit(&out.v_wc).map_err(fail)?;
@@ -220,7 +206,7 @@ fn check<L: ControlLaw + Clone>(
                 Ok(out) => {
                     // An odd but finite image (or a time ahead) was accepted.
                     prop_assert!(finite(&out), "{out:?}");
-                    seen(ACCEPTED_ODD);
+                    SEEN.add(ACCEPTED_ODD);
                     twin = case.lp.clone();
                     case.move_plant(&out.v_wc);
                     continue;
@@ -228,9 +214,9 @@ fn check<L: ControlLaw + Clone>(
                 Err(e) => {
                     one_line("hostile period", &e)?;
                     if refused(&e) {
-                        seen(REFUSED);
+                        SEEN.add(REFUSED);
                     } else {
-                        seen(FAILED);
+                        SEEN.add(FAILED);
                         reset(case.lp.law_mut());
                         let after = case.lp.step(t, &f);
                         if let Err(e) = &after {
@@ -251,7 +237,7 @@ fn check<L: ControlLaw + Clone>(
                     "a refused call changed the loop (period {})",
                     k
                 );
-                seen(GOOD);
+                SEEN.add(GOOD);
                 case.move_plant(&a.v_wc);
             }
             (Err(a), Err(b)) => {
@@ -259,10 +245,10 @@ fn check<L: ControlLaw + Clone>(
                 prop_assert_eq!(a.to_string(), b.to_string());
                 if refused(a) {
                     // A time ahead accepted earlier makes good times refused: that is all.
-                    seen(REFUSED);
+                    SEEN.add(REFUSED);
                     continue;
                 }
-                seen(FAILED);
+                SEEN.add(FAILED);
                 return Ok(());
             }
             _ => {
@@ -307,9 +293,12 @@ fn hostile_images_times_velocities_and_call_orders_never_panic() {
     if let Err(e) = result {
         panic!("{e}");
     }
-    let seen = SEEN.each_ref().map(|c| c.load(Ordering::Relaxed));
-    eprintln!("good periods, refused calls, accepted odd images, failures: {seen:?}");
-    assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
+    SEEN.assert_all_reached([
+        "good periods",
+        "refused calls",
+        "accepted odd images",
+        "failures",
+    ]);
 }
 
 /// The paper's planner configuration with each value replaced at random.
@@ -367,11 +356,11 @@ fn planner_dt() -> impl Strategy<Value = f64> {
 
 /// What the planner cases did: planners built, advances that returned a report, periods
 /// refused, failures.
-static PLANNER_SEEN: [AtomicUsize; 4] = [const { AtomicUsize::new(0) }; 4];
-
-fn planner_seen(what: usize) {
-    PLANNER_SEEN[what].fetch_add(1, Ordering::Relaxed);
-}
+static PLANNER_SEEN: Outcomes<4> = Outcomes::new();
+const PLANNER_BUILT: usize = 0;
+const REPORTED: usize = 1;
+const PERIOD_REFUSED: usize = 2;
+const PLANNER_FAILED: usize = 3;
 
 fn planner_refused(e: &PlannerError) -> bool {
     matches!(e, PlannerError::Parameter { field: "dt", .. })
@@ -380,22 +369,15 @@ fn planner_refused(e: &PlannerError) -> bool {
 fn check_planner(config: PlannerConfig, start: Pose, dts: &[f64]) -> Result<(), TestCaseError> {
     let mut planner = match Planner::new(camera(), start, g_cd_f(), config) {
         Ok(planner) => planner,
-        Err(e) => {
-            let message = e.to_string();
-            prop_assert!(
-                !message.is_empty() && !message.contains('\n'),
-                "{message:?}"
-            );
-            return Ok(());
-        }
+        Err(e) => return one_line("Planner::new", &e),
     };
-    planner_seen(0);
+    PLANNER_SEEN.add(PLANNER_BUILT);
     let mut twin = planner.clone();
     let mut failed = false;
     for &dt in dts {
         match planner.advance(dt) {
             Ok(report) => {
-                planner_seen(1);
+                PLANNER_SEEN.add(REPORTED);
                 prop_assert!(
                     report.phi.is_finite() && report.velocity.iter().all(|v| v.is_finite()),
                     "{report:?}"
@@ -411,16 +393,12 @@ fn check_planner(config: PlannerConfig, start: Pose, dts: &[f64]) -> Result<(), 
                 }
             }
             Err(e) => {
-                let message = e.to_string();
-                prop_assert!(
-                    !message.is_empty() && !message.contains('\n'),
-                    "{message:?}"
-                );
+                one_line("advance", &e)?;
                 if planner_refused(&e) {
-                    planner_seen(2);
+                    PLANNER_SEEN.add(PERIOD_REFUSED);
                 } else {
                     // A failure: the planner may stay failed, but must not panic later.
-                    planner_seen(3);
+                    PLANNER_SEEN.add(PLANNER_FAILED);
                     failed = true;
                 }
             }
@@ -442,7 +420,5 @@ fn hostile_planner_configurations_poses_and_periods_never_panic() {
     }) {
         panic!("{e}");
     }
-    let seen = PLANNER_SEEN.each_ref().map(|c| c.load(Ordering::Relaxed));
-    eprintln!("planners built, reports, periods refused, failures: {seen:?}");
-    assert!(seen.iter().all(|&n| n > 0), "{seen:?}");
+    PLANNER_SEEN.assert_all_reached(["planners built", "reports", "periods refused", "failures"]);
 }

@@ -140,8 +140,7 @@ fn mutation() -> impl Strategy<Value = Mutation> {
 }
 
 /// Exit codes seen: 0, 1, 2.
-static SEEN: [std::sync::atomic::AtomicUsize; 3] =
-    [const { std::sync::atomic::AtomicUsize::new(0) }; 3];
+static SEEN: pvfc_tests::Outcomes<3> = pvfc_tests::Outcomes::new();
 
 fn check(dir: &Path, case: usize, file: &str, m: &Mutation) -> Result<(), TestCaseError> {
     let base = std::fs::read_to_string(
@@ -186,7 +185,7 @@ fn check(dir: &Path, case: usize, file: &str, m: &Mutation) -> Result<(), TestCa
     let context = || format!("{file} {m:?}: exit {code:?}, stderr {stderr:?}");
     prop_assert!(matches!(code, Some(0..=2)), "{}", context());
     if let Some(c) = code {
-        SEEN[c as usize].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        SEEN.add(c as usize);
     }
     let errors: Vec<&str> = stderr
         .lines()
@@ -231,9 +230,7 @@ fn mutated_scenario_files_never_panic_hang_or_half_write() {
     if let Err(e) = result {
         panic!("{e}");
     }
-    let seen = SEEN
-        .each_ref()
-        .map(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    let seen = SEEN.counts();
     eprintln!("exit codes 0, 1, 2: {seen:?}");
     // Both outcomes occur: the mutations are neither all harmless nor all rejected.
     assert!(seen[0] > 0 && seen[2] > 0, "{seen:?}");

@@ -47,6 +47,57 @@ pub fn take_number_arg(args: &mut Vec<String>, key: &str, program: &str) -> Opti
     }
 }
 
+/// Fails a property-test case unless `message` prints as one non-empty line, which is what
+/// every error of the project promises an application.
+pub fn one_line(
+    what: &str,
+    message: &impl std::fmt::Display,
+) -> Result<(), proptest::test_runner::TestCaseError> {
+    let message = message.to_string();
+    if message.is_empty() || message.contains('\n') {
+        return Err(proptest::test_runner::TestCaseError::fail(format!(
+            "{what}: not one line: {message:?}"
+        )));
+    }
+    Ok(())
+}
+
+/// How often a property test's cases reached each of `N` outcomes, shared by all cases (a
+/// `static`), so that the test can assert that its strategies reach every path.
+pub struct Outcomes<const N: usize>([std::sync::atomic::AtomicUsize; N]);
+
+impl<const N: usize> Outcomes<N> {
+    /// No outcome yet.
+    pub const fn new() -> Self {
+        Self([const { std::sync::atomic::AtomicUsize::new(0) }; N])
+    }
+
+    /// One more case reached outcome `k`.
+    pub fn add(&self, k: usize) {
+        self.0[k].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// The counts so far.
+    pub fn counts(&self) -> [usize; N] {
+        self.0
+            .each_ref()
+            .map(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
+    /// Prints the counts under `labels` and panics unless every outcome occurred.
+    pub fn assert_all_reached(&self, labels: [&str; N]) {
+        let counts = self.counts();
+        eprintln!("{}: {counts:?}", labels.join(", "));
+        assert!(counts.iter().all(|&n| n > 0), "{labels:?}: {counts:?}");
+    }
+}
+
+impl<const N: usize> Default for Outcomes<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// The seeded runner of the property tests that feed hostile input: `cases` cases from
 /// `seed`, unless the environment variables `{prefix}_CASES` and `{prefix}_SEED` ask for a
 /// longer hunt. Failures are not persisted to files: the seed reproduces them.
