@@ -76,7 +76,8 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_INVALID_SETTINGS = 3,
   /**
-   * A weight is NaN or infinite. Nothing was changed.
+   * A weight is outside its domain: not finite, or a negative state weight, or an input
+   * or terminal weight that is not > 0 (the weights' doc comments). Nothing was changed.
    */
   PVFC_STATUS_INVALID_WEIGHTS = 4,
   /**
@@ -88,8 +89,8 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_TIME_WENT_BACKWARDS = 6,
   /**
-   * The state is refused: a component is not finite, or a quaternion is (nearly) zero.
-   * The controller is unchanged.
+   * The state is refused: a component is not finite, or a quaternion's norm is below
+   * 1e-6 or above 1e6. The controller is unchanged.
    */
   PVFC_STATUS_INVALID_STATE = 7,
   /**
@@ -293,26 +294,38 @@ typedef struct PvfcSettings {
 typedef struct PvfcWeights {
   /**
    * weight of |p_ec|^2 in the stage cost (13)
+   *
+   * Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
    */
   double q_pc;
   /**
    * weight of phi(R_ec) in the stage cost (13)
+   *
+   * Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
    */
   double q_rc;
   /**
    * weight of |p_ee|^2 in the stage cost (13)
+   *
+   * Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
    */
   double q_pe;
   /**
    * weight of phi(R_ee) in the stage cost (13)
+   *
+   * Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
    */
   double q_re;
   /**
    * diagonal of the input weight R, ordered as u = \[u_c; u_e\]
+   *
+   * Must be finite and > 0 (`PARAMETER_DOMAINS`; every solver checks it).
    */
   double r[12];
   /**
    * weight of the terminal cost (14), rho V(x)
+   *
+   * Must be finite and > 0 (`PARAMETER_DOMAINS`; every solver checks it).
    */
   double rho;
 } PvfcWeights;
@@ -435,7 +448,8 @@ enum PvfcStatus pvfc_settings_default(double tf, double dt, struct PvfcSettings 
  * `pvfc_controller_free`.
  *
  * Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
- * `PVFC_STATUS_INVALID_WEIGHTS` naming a non-finite weight, or `PVFC_STATUS_ALLOCATION`.
+ * `PVFC_STATUS_INVALID_WEIGHTS` naming a weight outside its domain, or
+ * `PVFC_STATUS_ALLOCATION`.
  *
  * # Safety
  *
@@ -531,7 +545,7 @@ enum PvfcStatus pvfc_controller_reset(struct PvfcController *ctrl);
 
 /**
  * Changes the weights between updates; the continuation then tracks the new optimum.
- * A non-finite weight is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+ * A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
  *
  * # Safety
  *

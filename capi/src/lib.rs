@@ -53,14 +53,15 @@ pub enum PvfcStatus {
     InvalidArgument = 2,
     /// A settings field is out of range, or an enum field holds no value of its enum.
     InvalidSettings = 3,
-    /// A weight is NaN or infinite. Nothing was changed.
+    /// A weight is outside its domain: not finite, or a negative state weight, or an input
+    /// or terminal weight that is not > 0 (the weights' doc comments). Nothing was changed.
     InvalidWeights = 4,
     /// The time given to an update is NaN or infinite. The controller is unchanged.
     InvalidTime = 5,
     /// The update time is before the previous update's. The controller is unchanged.
     TimeWentBackwards = 6,
-    /// The state is refused: a component is not finite, or a quaternion is (nearly) zero.
-    /// The controller is unchanged.
+    /// The state is refused: a component is not finite, or a quaternion's norm is below
+    /// 1e-6 or above 1e6. The controller is unchanged.
     InvalidState = 7,
     /// A workspace buffer could not be allocated (settings too large for the machine).
     Allocation = 8,
@@ -136,7 +137,7 @@ impl PvfcStatus {
                 "x" => Self::InvalidState,
                 _ => Self::InvalidArgument,
             },
-            SolverError::NonFiniteParameter { .. } => Self::InvalidWeights,
+            SolverError::InvalidParameter(_) => Self::InvalidWeights,
             SolverError::InvalidState(_) => Self::InvalidState,
             SolverError::TimeWentBackwards { .. } => Self::TimeWentBackwards,
             SolverError::Allocation { .. } => Self::Allocation,
@@ -651,7 +652,8 @@ pub unsafe extern "C" fn pvfc_settings_default(
 /// `pvfc_controller_free`.
 ///
 /// Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
-/// `PVFC_STATUS_INVALID_WEIGHTS` naming a non-finite weight, or `PVFC_STATUS_ALLOCATION`.
+/// `PVFC_STATUS_INVALID_WEIGHTS` naming a weight outside its domain, or
+/// `PVFC_STATUS_ALLOCATION`.
 ///
 /// # Safety
 ///
@@ -860,7 +862,7 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
 }
 
 /// Changes the weights between updates; the continuation then tracks the new optimum.
-/// A non-finite weight is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+/// A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
 ///
 /// # Safety
 ///

@@ -389,7 +389,8 @@ fn bad_weights_are_named() {
         Controller::new(&s, &w).err(),
         Some((
             PvfcStatus::InvalidWeights,
-            "pvfc_controller_new: C/GMRES parameter `rho` (p[16]) = NaN is not finite".into()
+            "pvfc_controller_new: C/GMRES parameter `rho` (p[16]) = NaN: must be finite and > 0"
+                .into()
         ))
     );
 
@@ -401,7 +402,7 @@ fn bad_weights_are_named() {
     fails!(
         pvfc_controller_set_weights(ctrl.0, &w),
         PvfcStatus::InvalidWeights,
-        "pvfc_controller_set_weights: C/GMRES parameter `r[3]` (p[7]) = inf is not finite"
+        "pvfc_controller_set_weights: C/GMRES parameter `r[3]` (p[7]) = inf: must be finite and > 0"
     );
     let x = x0();
     assert_eq!(
@@ -445,7 +446,7 @@ fn refused_inputs_leave_the_controller_as_it_was() {
     assert_eq!(u, [0.0; NU], "a failed update writes a stop");
     assert_eq!(
         message(),
-        "pvfc_controller_update: C/GMRES: state quaternion q_ee has norm 0e0, below 1e-6: it encodes no rotation"
+        "pvfc_controller_update: C/GMRES: state quaternion q_ee has norm 0, below 1e-6: it encodes no rotation"
     );
     let mut nan = x;
     nan[1] = f64::NAN;
@@ -457,7 +458,7 @@ fn refused_inputs_leave_the_controller_as_it_was() {
     assert_eq!(ctrl.update(f64::INFINITY, &x).0, PvfcStatus::InvalidTime);
     assert_eq!(
         message(),
-        "pvfc_controller_update: C/GMRES input `t[0]` is not finite: inf"
+        "pvfc_controller_update: C/GMRES input `t` = inf is not finite"
     );
     assert_eq!(ctrl.update(0.004, &x).0, PvfcStatus::TimeWentBackwards);
     assert_eq!(
@@ -586,7 +587,7 @@ fn model_f_is_the_generated_kernel() {
     fails!(
         pvfc_model_f(&weights(), bad.as_ptr(), u.as_ptr(), dx.as_mut_ptr()),
         PvfcStatus::InvalidState,
-        "pvfc_model_f: C/GMRES: state quaternion q_ec has norm 0e0, below 1e-6: it encodes no rotation"
+        "pvfc_model_f: C/GMRES: state quaternion q_ec has norm 0, below 1e-6: it encodes no rotation"
     );
 }
 

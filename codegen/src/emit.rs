@@ -6,7 +6,7 @@ use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::error::{CodegenError, Result};
-use crate::export::{Component, Export, Function, Number};
+use crate::export::{Component, Export, Function, Number, PARAMETER_KINDS};
 use crate::literal::float_tokens;
 use crate::tape::{Binary, Instr, Tape, Unary};
 
@@ -605,6 +605,7 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         names(&export.inputs),
         names(&export.parameters),
     );
+    let domains = parameter_domains(&export.parameters);
     let quaternions = quaternion_checks(&export.states);
     let check_state = if quaternions.is_empty() {
         quote!()
@@ -632,6 +633,9 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         names_doc("inputs"),
         names_doc("parameters"),
     );
+    let doc_domains = format!(
+        " The values each parameter of the `{model}` model may take, in the order of [`PARAMETER_NAMES`] (the kinds of the derivation's parameter blocks)."
+    );
     let (f_jvp_inline, costate_jvp_inline) = (inline_attr("f_jvp"), inline_attr("costate_jvp"));
     let costate_tangent_inline = inline_attr("costate_tangent");
     let nh_lit = len_lit(nh);
@@ -642,6 +646,8 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
         pub const INPUT_NAMES: [&str; NU] = [#(#input_names),*];
         #[doc = #doc_p]
         pub const PARAMETER_NAMES: [&str; NP] = [#(#param_names),*];
+        #[doc = #doc_domains]
+        pub const PARAMETER_DOMAINS: [crate::Domain; NP] = [#(#domains),*];
 
         #params
 
@@ -654,6 +660,7 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
             const STATE_NAMES: [&'static str; NX] = STATE_NAMES;
             const INPUT_NAMES: [&'static str; NU] = INPUT_NAMES;
             const PARAMETER_NAMES: [&'static str; NP] = PARAMETER_NAMES;
+            const PARAMETER_DOMAINS: [crate::Domain; NP] = PARAMETER_DOMAINS;
             type Params = Params;
             #[inline]
             fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {
@@ -728,6 +735,21 @@ fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
     })
 }
 
+/// `crate::Domain::..` for every scalar of the parameter blocks, from each block's kind.
+fn parameter_domains(parameters: &[Component]) -> Vec<TokenStream> {
+    parameters
+        .iter()
+        .flat_map(|c| {
+            let variant = PARAMETER_KINDS
+                .iter()
+                .find(|(kind, _)| *kind == c.kind)
+                .map_or("Real", |(_, variant)| variant);
+            let variant = ident(variant);
+            std::iter::repeat_n(quote!(crate::Domain::#variant), c.size)
+        })
+        .collect()
+}
+
 /// `crate::check_quaternion(x, offset, name)?;` for every unit-quaternion state block.
 fn quaternion_checks(states: &[Component]) -> Vec<TokenStream> {
     let mut at = 0usize;
@@ -771,6 +793,15 @@ fn params_struct(export: &Export) -> TokenStream {
             )
         };
         let mut attrs = vec![doc(&escape_doc(&c.doc))];
+        let requirement = match c.kind.as_str() {
+            "nonnegative" => "finite and >= 0",
+            "positive" => "finite and > 0",
+            _ => "finite",
+        };
+        attrs.push(doc(""));
+        attrs.push(doc(&format!(
+            "Must be {requirement} (`PARAMETER_DOMAINS`; every solver checks it)."
+        )));
         if let Some(Number(v)) = c.default {
             let default_fn = format_ident!("default_{}", c.name);
             let fn_path = default_fn.to_string();

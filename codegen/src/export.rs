@@ -73,8 +73,10 @@ pub struct Component {
     pub name: String,
     /// Number of scalars in the block.
     pub size: usize,
-    /// `"real"`, or `"unit_quaternion"` for a state block encoding a rotation (size 4,
-    /// scalar first): the model's state check rejects it when zero or not finite.
+    /// `"real"` (any finite value); `"unit_quaternion"` for a state block encoding a
+    /// rotation (size 4, scalar first): the model's state check rejects it when (nearly)
+    /// zero, huge or not finite; `"nonnegative"` or `"positive"` for a parameter block
+    /// whose values must have that sign (the model's `PARAMETER_DOMAINS`).
     pub kind: String,
     /// One-line description for the doc comment.
     pub doc: String,
@@ -97,7 +99,25 @@ impl Component {
 }
 
 /// Block kinds the generator knows.
-pub const COMPONENT_KINDS: [&str; 2] = ["real", "unit_quaternion"];
+pub const COMPONENT_KINDS: [&str; 4] = ["real", "unit_quaternion", "nonnegative", "positive"];
+
+/// The kinds that give a parameter block's domain, with the `pvfc_kernels::Domain`
+/// variant each becomes.
+pub const PARAMETER_KINDS: [(&str, &str); 3] = [
+    ("real", "Real"),
+    ("nonnegative", "NonNegative"),
+    ("positive", "Positive"),
+];
+
+/// Whether `v` lies in the domain of parameter kind `kind` (as `Domain::admits`).
+fn admits(kind: &str, v: f64) -> bool {
+    v.is_finite()
+        && match kind {
+            "nonnegative" => v >= 0.0,
+            "positive" => v > 0.0,
+            _ => true,
+        }
+}
 
 /// One instruction as CasADi's instruction API reports it.
 #[derive(Debug, Clone, Deserialize)]
@@ -326,6 +346,12 @@ fn check_components(field: &str, blocks: &[Component]) -> std::result::Result<()
                 c.name
             ));
         }
+        if matches!(c.kind.as_str(), "nonnegative" | "positive") && field != "parameters" {
+            return Err(format!(
+                "`{field}`: block `{}` has kind {:?}, which only parameter blocks may have",
+                c.name, c.kind
+            ));
+        }
         match c.default {
             Some(_) if field != "parameters" => {
                 return Err(format!(
@@ -333,10 +359,10 @@ fn check_components(field: &str, blocks: &[Component]) -> std::result::Result<()
                     c.name
                 ));
             }
-            Some(Number(v)) if !v.is_finite() => {
+            Some(Number(v)) if !admits(&c.kind, v) => {
                 return Err(format!(
-                    "`{field}`: block `{}` has the non-finite default {v}",
-                    c.name
+                    "`{field}`: block `{}` has the default {v}, outside its kind {:?}",
+                    c.name, c.kind
                 ));
             }
             _ => {}

@@ -397,7 +397,64 @@ fn a_parameter_layout_that_does_not_cover_p_is_rejected() {
     assert!(message.contains("block `q` named twice"), "{message}");
     let bad_default = [block("q", 4, "null"), block("s", 1, "\"nan\"")].join(", ");
     let message = error_of(&lq_with_parameters(&bad_default));
-    assert!(message.contains("non-finite default"), "{message}");
+    assert!(
+        message.contains("block `s` has the default NaN"),
+        "{message}"
+    );
+}
+
+fn kind_block(name: &str, size: usize, kind: &str, default: &str) -> String {
+    block(name, size, default).replace("\"kind\": \"real\"", &format!("\"kind\": \"{kind}\""))
+}
+
+#[test]
+fn parameter_kinds_become_the_models_domains_and_bound_their_defaults() {
+    let blocks = [
+        kind_block("q", 2, "nonnegative", "null"),
+        kind_block("r", 1, "positive", "null"),
+        block("s1", 1, "null"),
+        kind_block("s2", 1, "nonnegative", "0"),
+    ]
+    .join(", ");
+    let export = Export::parse(&lq_with_parameters(&blocks), "lq.json").unwrap();
+    let src = model_source(&export, "lq.json").unwrap();
+    let expected = "pub const PARAMETER_DOMAINS: [crate::Domain; NP] = [crate::Domain::NonNegative, \
+                    crate::Domain::NonNegative, crate::Domain::Positive, crate::Domain::Real, \
+                    crate::Domain::NonNegative,];";
+    // Compared without whitespace: prettyplease breaks the array over lines (and ends it
+    // with a comma).
+    let squeeze = |s: &str| s.split_whitespace().collect::<String>();
+    assert!(
+        squeeze(&src).contains(&squeeze(expected)),
+        "missing `{expected}` in\n{src}"
+    );
+    assert!(src.contains("const PARAMETER_DOMAINS: [crate::Domain; NP] = PARAMETER_DOMAINS;"));
+    // A default outside its block's domain, and a sign kind on a state block, are refused.
+    let negative = [
+        kind_block("q", 4, "real", "null"),
+        kind_block("s", 1, "positive", "0"),
+    ]
+    .join(", ");
+    let message = error_of(&lq_with_parameters(&negative));
+    assert!(
+        message.contains("block `s` has the default 0, outside its kind \"positive\""),
+        "{message}"
+    );
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/export/lq.json");
+    let text = std::fs::read_to_string(path).unwrap();
+    let signed_state = text.replacen(
+        r#""name": "position", "size": 1, "kind": "real""#,
+        r#""name": "position", "size": 1, "kind": "positive""#,
+        1,
+    );
+    assert_ne!(signed_state, text);
+    let message = error_of(&signed_state);
+    assert!(
+        message.contains(
+            "`states`: block `position` has kind \"positive\", which only parameter blocks may have"
+        ),
+        "{message}"
+    );
 }
 
 #[test]

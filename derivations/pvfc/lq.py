@@ -12,11 +12,11 @@ from .ocp import ocp_kernels
 STATES = [Component("position", 1, "position x1"), Component("velocity", 1, "velocity x2")]
 INPUTS = [Component("acceleration", 1, "input u = x2'")]
 PARAMETERS = [
-    Component("q1", 1, "weight of x1^2 / 2 in the stage cost"),
-    Component("q2", 1, "weight of x2^2 / 2 in the stage cost"),
-    Component("r", 1, "weight of u^2 / 2 in the stage cost"),
-    Component("s1", 1, "weight of x1^2 / 2 in the terminal cost"),
-    Component("s2", 1, "weight of x2^2 / 2 in the terminal cost"),
+    Component("q1", 1, "weight of x1^2 / 2 in the stage cost", kind="nonnegative"),
+    Component("q2", 1, "weight of x2^2 / 2 in the stage cost", kind="nonnegative"),
+    Component("r", 1, "weight of u^2 / 2 in the stage cost", kind="positive"),
+    Component("s1", 1, "weight of x1^2 / 2 in the terminal cost", kind="nonnegative"),
+    Component("s2", 1, "weight of x2^2 / 2 in the terminal cost", kind="nonnegative"),
 ]
 
 

@@ -42,14 +42,17 @@ class Kernel:
 class Component:
     """A named block of a state, input or parameter vector. The generator turns the
     blocks into names (`STATE_NAMES`, ...), a parameter struct with one field per block,
-    and, for `kind="unit_quaternion"` state blocks, a check that rejects a zero or
-    non-finite quaternion before any kernel sees it."""
+    for `kind="unit_quaternion"` state blocks a check that rejects a zero, huge or
+    non-finite quaternion before any kernel sees it, and for parameter blocks the domain
+    every solver, binding and scenario file checks the values against."""
 
     name: str
     size: int
     doc: str
-    # "real" for any block; "unit_quaternion" (size 4, scalar first) for state blocks
-    # that encode a rotation.
+    # "real" for any block (any finite value); "unit_quaternion" (size 4, scalar first)
+    # for state blocks that encode a rotation; "nonnegative" (>= 0) or "positive" (> 0)
+    # for parameter blocks whose sign the problem needs (a cost's weight, the input
+    # weight that makes H_uu positive definite).
     kind: str = "real"
     # Parameters only: the value a scenario file may omit (None: the key is required).
     default: Optional[float] = None

@@ -28,12 +28,12 @@ INPUTS = [
     Component("u_e", 6, "observer input of the g_ee block, (v, w) in m/s and rad/s"),
 ]
 PARAMETERS = [
-    Component("q_pc", 1, "weight of |p_ec|^2 in the stage cost (13)"),
-    Component("q_rc", 1, "weight of phi(R_ec) in the stage cost (13)"),
-    Component("q_pe", 1, "weight of |p_ee|^2 in the stage cost (13)"),
-    Component("q_re", 1, "weight of phi(R_ee) in the stage cost (13)"),
-    Component("r", 12, "diagonal of the input weight R, ordered as u = [u_c; u_e]"),
-    Component("rho", 1, "weight of the terminal cost (14), rho V(x)"),
+    Component("q_pc", 1, "weight of |p_ec|^2 in the stage cost (13)", kind="nonnegative"),
+    Component("q_rc", 1, "weight of phi(R_ec) in the stage cost (13)", kind="nonnegative"),
+    Component("q_pe", 1, "weight of |p_ee|^2 in the stage cost (13)", kind="nonnegative"),
+    Component("q_re", 1, "weight of phi(R_ee) in the stage cost (13)", kind="nonnegative"),
+    Component("r", 12, "diagonal of the input weight R, ordered as u = [u_c; u_e]", kind="positive"),
+    Component("rho", 1, "weight of the terminal cost (14), rho V(x)", kind="positive"),
 ]
 
 

@@ -11,7 +11,7 @@ loop run it with no hand-written code (runtime/tests/model_change.rs).
 from .model import Component
 from . import visual_servo
 
-EXTRA = [Component("q_dz", 1, "weight of p_ec,z^2, the depth of the control error (added to q_pc |p_ec|^2)")]
+EXTRA = [Component("q_dz", 1, "weight of p_ec,z^2, the depth of the control error (added to q_pc |p_ec|^2)", kind="nonnegative")]
 
 
 def build(options):

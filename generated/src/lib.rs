@@ -15,7 +15,15 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+mod checks;
 pub mod math;
+mod number;
+
+pub use checks::{
+    Domain, MAX_QUATERNION_NORM, MIN_QUATERNION_NORM, ParameterError, StateError, check_finite,
+    check_parameters, check_quaternion,
+};
+pub use number::Num;
 
 #[path = "gen/mod.rs"]
 mod models;
@@ -37,6 +45,9 @@ pub trait OcpModel<const NX: usize, const NU: usize, const NP: usize> {
     const INPUT_NAMES: [&'static str; NU];
     /// Name of each parameter, in the order of `p`.
     const PARAMETER_NAMES: [&'static str; NP];
+    /// The values each parameter may take, in the order of `p`: the kinds of the
+    /// derivation's parameter blocks. Any finite value unless the model says otherwise.
+    const PARAMETER_DOMAINS: [Domain; NP] = [Domain::Real; NP];
     /// The parameters with named fields; [`Parameters::to_array`] gives the kernels' `p`.
     type Params: Parameters<NP>;
 
@@ -149,10 +160,18 @@ pub trait OcpModel<const NX: usize, const NU: usize, const NP: usize> {
             .fold(Self::l(x, u, p), |h, (l, d)| math::mul_add(*l, *d, h))
     }
     /// Rejects a state the kernels cannot evaluate meaningfully: a non-finite component,
-    /// and (for models whose state holds unit quaternions) a quaternion that is zero or
-    /// too small to encode a rotation. The error names the component.
+    /// and (for models whose state holds unit quaternions) a quaternion whose norm is too
+    /// small to encode a rotation or too large to evaluate. The error names the component.
     fn check_state(x: &[f64; NX]) -> Result<(), StateError> {
         check_finite(x, &Self::STATE_NAMES)
+    }
+    /// Rejects parameters outside their [`PARAMETER_DOMAINS`](Self::PARAMETER_DOMAINS)
+    /// (every one must be finite; a weight declared `positive` must also be `> 0`): the
+    /// error names the first. A solver checks its parameters with this before any kernel
+    /// sees them, so a negative weight is refused where it is given, not found later as a
+    /// cost without a minimum.
+    fn check_params(p: &[f64; NP]) -> Result<(), ParameterError> {
+        check_parameters(p, &Self::PARAMETER_NAMES, &Self::PARAMETER_DOMAINS)
     }
 }
 
@@ -162,75 +181,6 @@ pub trait Parameters<const NP: usize>: Copy + core::fmt::Debug + PartialEq {
     fn to_array(&self) -> [f64; NP];
     /// The named parameters of a `p`.
     fn from_array(p: &[f64; NP]) -> Self;
-}
-
-/// A state the kernels must not be evaluated at.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StateError {
-    /// A component is NaN or infinite.
-    NonFinite {
-        /// Its name, e.g. `"p_ec[2]"`.
-        component: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// A unit-quaternion block is (nearly) zero and so encodes no rotation.
-    DegenerateQuaternion {
-        /// The block's name, e.g. `"q_ec"`.
-        block: &'static str,
-        /// Its Euclidean norm.
-        norm: f64,
-    },
-}
-
-impl core::fmt::Display for StateError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            StateError::NonFinite { component, value } => {
-                write!(f, "state component {component} = {value} is not finite")
-            }
-            StateError::DegenerateQuaternion { block, norm } => write!(
-                f,
-                "state quaternion {block} has norm {norm:e}, below {MIN_QUATERNION_NORM:e}: it encodes no rotation"
-            ),
-        }
-    }
-}
-
-impl core::error::Error for StateError {}
-
-/// Smallest accepted norm of a unit-quaternion state block. The kernels are exact for any
-/// non-zero quaternion (they only use its direction), so the bound only has to keep the
-/// squared norm far from underflow; a state this far from unit length is a caller's bug.
-pub const MIN_QUATERNION_NORM: f64 = 1e-6;
-
-/// The default state check: every component finite.
-pub fn check_finite<const N: usize>(
-    x: &[f64; N],
-    names: &[&'static str; N],
-) -> Result<(), StateError> {
-    match x.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(StateError::NonFinite {
-            component: names[i],
-            value: x[i],
-        }),
-        None => Ok(()),
-    }
-}
-
-/// Rejects the unit-quaternion block `x[offset..offset + 4]` when its norm is below
-/// [`MIN_QUATERNION_NORM`] (the components are assumed finite already).
-pub fn check_quaternion<const N: usize>(
-    x: &[f64; N],
-    offset: usize,
-    block: &'static str,
-) -> Result<(), StateError> {
-    let norm = math::sqrt(x[offset..offset + 4].iter().map(|v| v * v).sum());
-    if norm >= MIN_QUATERNION_NORM {
-        Ok(())
-    } else {
-        Err(StateError::DegenerateQuaternion { block, norm })
-    }
 }
 
 /// Name and dense shape of one kernel argument (column-major storage).

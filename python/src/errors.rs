@@ -127,10 +127,10 @@ pub fn simulation_error(py: Python<'_>, scenario: &str, e: &SimError) -> PyErr {
     err
 }
 
-/// A solver error as a `SolverError`; a non-finite weight, a bad argument rather than a
+/// A solver error as a `SolverError`; a weight outside its domain, a bad argument rather than a
 /// failure of the solver, as a `ValueError` naming the weight.
 pub fn solver_error(py: Python<'_>, e: &RustSolverError) -> PyErr {
-    if let RustSolverError::NonFiniteParameter { .. } = e {
+    if let RustSolverError::InvalidParameter(_) = e {
         return PyValueError::new_err(format!("weights: {e}"));
     }
     let err = SolverError::new_err(e.to_string());

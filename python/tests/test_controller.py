@@ -183,7 +183,7 @@ def test_bad_weights_and_settings(weights) -> None:
         pvfc.Controller(partial, {"horizon": 0.04}, 0.002)
     with pytest.raises(ValueError, match=r"weights\.r: invalid length 2"):
         pvfc.Controller({**weights, "r": [1.0, 2.0]}, {"horizon": 0.04}, 0.002)
-    with pytest.raises(ValueError, match=r"weights: C/GMRES parameter `rho` \(p\[16\]\) = inf is not finite"):
+    with pytest.raises(ValueError, match=r"weights: C/GMRES parameter `rho` \(p\[16\]\) = inf: must be finite and > 0"):
         pvfc.Controller({**weights, "rho": float("inf")}, {"horizon": 0.04}, 0.002)
 
 

@@ -14,8 +14,8 @@ use cgmres_common::{
     BOTH, LQ_P, SCHEMES, dist, lq_loop_inputs, lq_riccati, lq_settings as settings, plant,
 };
 use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
-use pvfc::kernels::StateError;
 use pvfc::kernels::lq::Lq;
+use pvfc::kernels::{Domain, Num, ParameterError, StateError};
 
 type LqSolver = Cgmres<Lq, 2, 1, 5>;
 
@@ -261,7 +261,7 @@ fn settings_are_validated_with_field_and_value() {
         assert_eq!(e.value, value);
         let msg = e.to_string();
         assert!(
-            msg.contains(field) && msg.contains(&value.to_string()),
+            msg.contains(field) && msg.contains(&Num(value).to_string()),
             "{msg}"
         );
         match LqSolver::new(s, LQ_P) {
@@ -292,15 +292,40 @@ fn settings_are_validated_with_field_and_value() {
         .unwrap();
     assert!(matches!(
         e,
-        SolverError::NonFiniteParameter {
+        SolverError::InvalidParameter(ParameterError {
             name: "q2",
             index: 1,
+            domain: Domain::NonNegative,
             ..
-        }
+        })
     ));
     assert_eq!(
         e.to_string(),
-        "C/GMRES parameter `q2` (p[1]) = NaN is not finite"
+        "C/GMRES parameter `q2` (p[1]) = NaN: must be finite and >= 0"
+    );
+    // The derivation's domains: the state weights may be zero, the input weight not, and
+    // neither may be negative; a refused change leaves the solver's weights as they were.
+    let mut solver = LqSolver::new(good, [0.0, 0.0, 1.0, 0.0, 0.0]).unwrap();
+    for (p, name) in [
+        ([-1.0, 1.0, 1.0, 1.0, 1.0], "q1"),
+        ([1.0, 1.0, 0.0, 1.0, 1.0], "r"),
+        ([1.0, 1.0, -1e-300, 1.0, 1.0], "r"),
+        ([1.0, 1.0, 1.0, 1.0, -2.0], "s2"),
+    ] {
+        match LqSolver::new(good, p) {
+            Err(SolverError::InvalidParameter(e)) => assert_eq!(e.name, name, "{p:?}"),
+            other => panic!("{p:?}: {:?}", other.map(|_| ())),
+        }
+        let e = solver.set_params(&p).unwrap_err();
+        assert!(e.to_string().contains(&format!("`{name}`")), "{e}");
+        assert_eq!(solver.params(), &[0.0, 0.0, 1.0, 0.0, 0.0]);
+    }
+    assert_eq!(
+        LqSolver::new(good, [1.0, 1.0, 0.0, 1.0, 1.0])
+            .err()
+            .unwrap()
+            .to_string(),
+        "C/GMRES parameter `r` (p[2]) = 0: must be finite and > 0"
     );
 }
 

@@ -285,7 +285,7 @@ fn long_closed_loop_stays_finite_through_convergence() {
     }
 }
 
-/// The state check of the generated model: a zero or non-finite quaternion is refused by
+/// The state check of the generated model: a zero, huge or non-finite quaternion is refused by
 /// name before any kernel sees it, and the solver is left as it was.
 #[test]
 fn degenerate_quaternions_are_named_errors() {
@@ -296,12 +296,24 @@ fn degenerate_quaternions_are_named_errors() {
     let e = solver.update(0.0, &x).unwrap_err();
     assert_eq!(
         e,
-        SolverError::InvalidState(StateError::DegenerateQuaternion {
+        SolverError::InvalidState(StateError::QuaternionNorm {
             block: "q_ee",
             norm: 0.0
         })
     );
     assert!(e.to_string().contains("q_ee"), "{e}");
+    // A quaternion so large that the kernels' powers of its norm overflow is refused as
+    // well, with its norm computed without overflow, and the solver is unchanged.
+    let mut x = sim_initial_state();
+    x[3..7].copy_from_slice(&[1e200, 0.0, 0.0, -1e200]);
+    match solver.update(0.0, &x).unwrap_err() {
+        SolverError::InvalidState(StateError::QuaternionNorm { block, norm }) => {
+            assert_eq!(block, "q_ec");
+            assert!((norm / (1e200 * 2f64.sqrt()) - 1.0).abs() < 1e-15, "{norm}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(!solver.is_initialized());
     let mut x = sim_initial_state();
     x[5] = f64::INFINITY;
     let e = solver.update(0.0, &x).unwrap_err();

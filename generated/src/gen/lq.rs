@@ -363,6 +363,14 @@ pub const STATE_NAMES: [&str; NX] = ["position", "velocity"];
 pub const INPUT_NAMES: [&str; NU] = ["acceleration"];
 /// Names of the parameters of the `lq` model, one per scalar in vector order (blocks of more than one scalar are indexed `name[k]`).
 pub const PARAMETER_NAMES: [&str; NP] = ["q1", "q2", "r", "s1", "s2"];
+/// The values each parameter of the `lq` model may take, in the order of [`PARAMETER_NAMES`] (the kinds of the derivation's parameter blocks).
+pub const PARAMETER_DOMAINS: [crate::Domain; NP] = [
+    crate::Domain::NonNegative,
+    crate::Domain::NonNegative,
+    crate::Domain::Positive,
+    crate::Domain::NonNegative,
+    crate::Domain::NonNegative,
+];
 /// Named parameters of the `lq` model, in the order of the kernels' `p` (see [`PARAMETER_NAMES`]).
 ///
 /// With the `serde` feature it (de)serialises as a table of these fields: unknown keys are
@@ -376,14 +384,24 @@ pub const PARAMETER_NAMES: [&str; NP] = ["q1", "q2", "r", "s1", "s2"];
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Params {
     /// weight of x1^2 / 2 in the stage cost
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q1: f64,
     /// weight of x2^2 / 2 in the stage cost
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q2: f64,
     /// weight of u^2 / 2 in the stage cost
+    ///
+    /// Must be finite and > 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub r: f64,
     /// weight of x1^2 / 2 in the terminal cost
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub s1: f64,
     /// weight of x2^2 / 2 in the terminal cost
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub s2: f64,
 }
 impl crate::Parameters<NP> for Params {
@@ -416,6 +434,7 @@ impl crate::OcpModel<NX, NU, NP> for Lq {
     const STATE_NAMES: [&'static str; NX] = STATE_NAMES;
     const INPUT_NAMES: [&'static str; NU] = INPUT_NAMES;
     const PARAMETER_NAMES: [&'static str; NP] = PARAMETER_NAMES;
+    const PARAMETER_DOMAINS: [crate::Domain; NP] = PARAMETER_DOMAINS;
     type Params = Params;
     #[inline]
     fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {

@@ -2324,6 +2324,27 @@ pub const PARAMETER_NAMES: [&str; NP] = [
     "rho",
     "q_dz",
 ];
+/// The values each parameter of the `visual_servo_depth` model may take, in the order of [`PARAMETER_NAMES`] (the kinds of the derivation's parameter blocks).
+pub const PARAMETER_DOMAINS: [crate::Domain; NP] = [
+    crate::Domain::NonNegative,
+    crate::Domain::NonNegative,
+    crate::Domain::NonNegative,
+    crate::Domain::NonNegative,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::Positive,
+    crate::Domain::NonNegative,
+];
 /// Named parameters of the `visual_servo_depth` model, in the order of the kernels' `p` (see [`PARAMETER_NAMES`]).
 ///
 /// With the `serde` feature it (de)serialises as a table of these fields: unknown keys are
@@ -2337,18 +2358,32 @@ pub const PARAMETER_NAMES: [&str; NP] = [
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Params {
     /// weight of |p_ec|^2 in the stage cost (13)
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q_pc: f64,
     /// weight of phi(R_ec) in the stage cost (13)
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q_rc: f64,
     /// weight of |p_ee|^2 in the stage cost (13)
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q_pe: f64,
     /// weight of phi(R_ee) in the stage cost (13)
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q_re: f64,
     /// diagonal of the input weight R, ordered as u = \[u_c; u_e\]
+    ///
+    /// Must be finite and > 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub r: [f64; 12],
     /// weight of the terminal cost (14), rho V(x)
+    ///
+    /// Must be finite and > 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub rho: f64,
     /// weight of p_ec,z^2, the depth of the control error (added to q_pc |p_ec|^2)
+    ///
+    /// Must be finite and >= 0 (`PARAMETER_DOMAINS`; every solver checks it).
     pub q_dz: f64,
 }
 impl crate::Parameters<NP> for Params {
@@ -2385,6 +2420,7 @@ impl crate::OcpModel<NX, NU, NP> for VisualServoDepth {
     const STATE_NAMES: [&'static str; NX] = STATE_NAMES;
     const INPUT_NAMES: [&'static str; NU] = INPUT_NAMES;
     const PARAMETER_NAMES: [&'static str; NP] = PARAMETER_NAMES;
+    const PARAMETER_DOMAINS: [crate::Domain; NP] = PARAMETER_DOMAINS;
     type Params = Params;
     #[inline]
     fn f(x: &[f64; NX], u: &[f64; NU], p: &[f64; NP], dx: &mut [f64; NX]) {

@@ -2,7 +2,7 @@
 
 use core::fmt;
 
-use pvfc_kernels::StateError;
+use pvfc_kernels::{Num, ParameterError, StateError};
 
 use super::settings::SettingsError;
 use super::start::StartMethod;
@@ -35,16 +35,11 @@ pub enum SolverError {
         /// The bad value.
         value: f64,
     },
-    /// A model parameter (a weight) is NaN or infinite, named by the model's
-    /// `PARAMETER_NAMES`. The solver's parameters are left untouched.
-    NonFiniteParameter {
-        /// The parameter's name, e.g. `r[3]`.
-        name: &'static str,
-        /// Its index in the model's parameter vector `p`.
-        index: usize,
-        /// The bad value.
-        value: f64,
-    },
+    /// A model parameter (a weight) is outside its domain: not finite, or of a sign the
+    /// model's derivation forbids (a negative cost weight, a zero input weight), named by
+    /// the model's `PARAMETER_NAMES` ([`OcpModel::check_params`](pvfc_kernels::OcpModel::check_params)).
+    /// The solver's parameters are left untouched.
+    InvalidParameter(ParameterError),
     /// A state the model refuses ([`OcpModel::check_state`](pvfc_kernels::OcpModel::check_state)):
     /// a non-finite component or a unit quaternion that is (nearly) zero, named. The
     /// solver's state is left untouched.
@@ -122,17 +117,22 @@ impl fmt::Display for SolverError {
                 f,
                 "C/GMRES needs at least one state and one input, model has NX = {nx}, NU = {nu}"
             ),
-            Self::NonFiniteInput { what, index, value } => {
-                write!(f, "C/GMRES input `{what}[{index}]` is not finite: {value}")
-            }
-            Self::NonFiniteParameter { name, index, value } => write!(
+            // A scalar input (the time) is named without an index.
+            Self::NonFiniteInput {
+                what: "t", value, ..
+            } => write!(f, "C/GMRES input `t` = {} is not finite", Num(*value)),
+            Self::NonFiniteInput { what, index, value } => write!(
                 f,
-                "C/GMRES parameter `{name}` (p[{index}]) = {value} is not finite"
+                "C/GMRES input `{what}[{index}]` = {} is not finite",
+                Num(*value)
             ),
+            Self::InvalidParameter(e) => write!(f, "C/GMRES {e}"),
             Self::InvalidState(e) => write!(f, "C/GMRES: {e}"),
             Self::TimeWentBackwards { t, previous } => write!(
                 f,
-                "C/GMRES update at t = {t} s is before the previous one at t = {previous} s"
+                "C/GMRES update at t = {} s is before the previous one at t = {} s",
+                Num(*t),
+                Num(*previous)
             ),
             Self::Allocation { bytes } => write!(
                 f,
@@ -141,12 +141,14 @@ impl fmt::Display for SolverError {
             Self::NonFinite { stage, t } => {
                 write!(
                     f,
-                    "C/GMRES produced a non-finite value in {stage} at t = {t}"
+                    "C/GMRES produced a non-finite value in {stage} at t = {}",
+                    Num(*t)
                 )
             }
             Self::Diverged { residual, bound, t } => write!(
                 f,
-                "C/GMRES diverged at t = {t}: residual |F| = {residual:e} exceeds the bound {bound:e}"
+                "C/GMRES diverged at t = {}: residual |F| = {residual:e} exceeds the bound {bound:e}",
+                Num(*t)
             ),
             Self::InitialSolveFailed {
                 iterations,
@@ -190,6 +192,7 @@ impl core::error::Error for SolverError {
         match self {
             Self::InvalidSettings(e) => Some(e),
             Self::InvalidState(e) => Some(e),
+            Self::InvalidParameter(e) => Some(e),
             _ => None,
         }
     }
@@ -198,6 +201,12 @@ impl core::error::Error for SolverError {
 impl From<SettingsError> for SolverError {
     fn from(e: SettingsError) -> Self {
         Self::InvalidSettings(e)
+    }
+}
+
+impl From<ParameterError> for SolverError {
+    fn from(e: ParameterError) -> Self {
+        Self::InvalidParameter(e)
     }
 }
 

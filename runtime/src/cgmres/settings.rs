@@ -5,6 +5,8 @@
 
 use core::fmt;
 
+use pvfc_kernels::Num;
+
 use super::start::StartMethod;
 
 /// How the two-point boundary-value problem over the horizon is discretised (in files:
@@ -301,7 +303,9 @@ impl fmt::Display for SettingsError {
         write!(
             f,
             "invalid C/GMRES setting `{}` = {}: {}",
-            self.field, self.value, self.requirement
+            self.field,
+            Num(self.value),
+            self.requirement
         )
     }
 }

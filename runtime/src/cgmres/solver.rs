@@ -137,7 +137,7 @@ where
             return Err(SolverError::EmptyModel { nx: NX, nu: NU });
         }
         settings.check_workspace(NX, NU)?;
-        check_parameters::<M, NX, NU, NP>(&p)?;
+        M::check_params(&p)?;
         let n = settings.n;
         // The Krylov bases are by far the largest buffers ((init_)kmax + 1 vectors of
         // N NU): they are requested first, so that settings too large for the machine fail
@@ -192,9 +192,11 @@ where
     }
 
     /// Changes the model parameters (e.g. weights) between updates; the continuation then
-    /// tracks the new optimum. Rejects non-finite values, leaving the old ones in place.
+    /// tracks the new optimum. Rejects values outside their domains (the model's
+    /// `PARAMETER_DOMAINS`: finite, and of the sign its derivation declares), leaving the old
+    /// ones in place.
     pub fn set_params(&mut self, p: &[f64; NP]) -> Result<(), SolverError> {
-        check_parameters::<M, NX, NU, NP>(p)?;
+        M::check_params(p)?;
         self.p = *p;
         Ok(())
     }
@@ -956,23 +958,6 @@ fn perturb<const NU: usize>(out: &mut [[f64; NU]], u: &[[f64; NU]], du: &[[f64; 
         du.as_flattened(),
         s,
     );
-}
-
-/// Every parameter finite, else the first that is not, by the model's name for it.
-fn check_parameters<M, const NX: usize, const NU: usize, const NP: usize>(
-    p: &[f64; NP],
-) -> Result<(), SolverError>
-where
-    M: OcpModel<NX, NU, NP>,
-{
-    match p.iter().position(|a| !a.is_finite()) {
-        Some(index) => Err(SolverError::NonFiniteParameter {
-            name: M::PARAMETER_NAMES[index],
-            index,
-            value: p[index],
-        }),
-        None => Ok(()),
-    }
 }
 
 fn check_finite(what: &'static str, v: &[f64]) -> Result<(), SolverError> {
