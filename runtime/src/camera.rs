@@ -16,6 +16,7 @@ use nalgebra::{Dyn, Matrix6, MatrixView, MatrixViewMut, SMatrix, U6, Vector3};
 
 use crate::se3::{Pose, Twist};
 
+use pvfc_kernels::Num;
 use pvfc_kernels::camera as kernels;
 
 #[cfg(test)]
@@ -442,6 +443,38 @@ pub enum CameraError {
         /// The sign its depth had at the first measurement.
         initial_sign: f64,
     },
+    /// An object point's coordinate is NaN or infinite.
+    NonFinitePoint {
+        /// Index of the point (0-based).
+        point: usize,
+        /// Its coordinate (0, 1, 2 for x, y, z).
+        coordinate: usize,
+        /// The value.
+        value: f64,
+    },
+    /// An intrinsic `lx` or `ly` is not finite and > 0: the image would be mirrored,
+    /// collapsed or undefined, and the controller would servo to the wrong pose.
+    Intrinsic {
+        /// `"lx"` or `"ly"`.
+        name: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A field-of-view axis whose bounds are not finite with `min < max`.
+    Fov {
+        /// `"x"` or `"y"`.
+        axis: &'static str,
+        /// Its lower bound.
+        min: f64,
+        /// Its upper bound.
+        max: f64,
+    },
+    /// The points are (nearly) collinear, or coincide: their image cannot fix a pose
+    /// ([`spread`] at most [`MIN_SPREAD`]).
+    CollinearPoints {
+        /// Their [`spread`].
+        spread: f64,
+    },
     /// The image Jacobian `J^T J` is singular or numerically rank-deficient, so the
     /// least-squares twist `J^+ r` does not exist.
     SingularJacobian {
@@ -485,6 +518,35 @@ impl fmt::Display for CameraError {
                 "point {point}: depth {depth:e} at t = {time} s has left the side of the image \
                  plane it started on (initial sign {initial_sign:+})"
             ),
+            CameraError::NonFinitePoint {
+                point,
+                coordinate,
+                value,
+            } => write!(
+                f,
+                "camera: object point {point} has coordinate {} = {} (not finite)",
+                ["x", "y", "z"][*coordinate],
+                Num(*value)
+            ),
+            CameraError::Intrinsic { name, value } => write!(
+                f,
+                "camera: intrinsic {name} = {} must be finite and > 0",
+                Num(*value)
+            ),
+            CameraError::Fov { axis, min, max } => write!(
+                f,
+                "camera: field of view along {axis} has minimum {} and maximum {}: both must \
+                 be finite with minimum < maximum",
+                Num(*min),
+                Num(*max)
+            ),
+            CameraError::CollinearPoints { spread } => write!(
+                f,
+                "camera: the object points are collinear or coincide (spread {} <= {}): \
+                 their image cannot fix a pose",
+                Num(*spread),
+                Num(MIN_SPREAD)
+            ),
             CameraError::SingularJacobian { pivot_ratio } => write!(
                 f,
                 "image Jacobian is rank deficient (J^T J pivot ratio {pivot_ratio:e})"
@@ -494,6 +556,29 @@ impl fmt::Display for CameraError {
 }
 
 impl core::error::Error for CameraError {}
+
+/// Smallest accepted [`spread`] of a target: below it the pose estimate from the image would
+/// lose more than half its significant digits.
+pub const MIN_SPREAD: f64 = 1e-8;
+
+/// Largest triangle area over all point triples, over the squared largest pairwise
+/// distance: scale free, 0 for collinear or coincident points, about 0.5 for a well-spread
+/// target. Quadratic in the triples, which is nothing at the supported point counts.
+pub fn spread(points: &[[f64; 3]]) -> f64 {
+    let mut extent: f64 = 0.0;
+    let mut area: f64 = 0.0;
+    for (i, a) in points.iter().enumerate() {
+        let a = Vector3::from(*a);
+        for (j, b) in points.iter().enumerate().skip(i + 1) {
+            let ab = Vector3::from(*b) - a;
+            extent = extent.max(ab.norm_squared());
+            for c in &points[j + 1..] {
+                area = area.max(0.5 * ab.cross(&(Vector3::from(*c) - a)).norm());
+            }
+        }
+    }
+    if extent > 0.0 { area / extent } else { 0.0 }
+}
 
 /// Relative pivot size below which `J^T J` counts as singular: at 1e-12 the solve would lose
 /// all but ~4 significant digits, which no downstream use of `J^+` can tolerate.
@@ -595,7 +680,9 @@ impl<const P: usize> CameraModel<P> {
     pub const CAPACITY: usize = P;
 
     /// Builds the model with capacity `P` (`CameraModel::<32>::with_capacity(..)`): from
-    /// [`MIN_POINTS`] to `P` points.
+    /// [`MIN_POINTS`] to `P` finite points that are not collinear ([`MIN_SPREAD`]), finite
+    /// intrinsics `lx, ly > 0`, and a field of view with finite bounds, `min < max` on each
+    /// axis. The first violation is the error, named.
     pub fn with_capacity(
         points: &[[f64; 3]],
         lx: f64,
@@ -608,6 +695,29 @@ impl<const P: usize> CameraModel<P> {
                 min: MIN_POINTS,
                 capacity: P,
             });
+        }
+        for (point, p) in points.iter().enumerate() {
+            if let Some(coordinate) = p.iter().position(|v| !v.is_finite()) {
+                return Err(CameraError::NonFinitePoint {
+                    point,
+                    coordinate,
+                    value: p[coordinate],
+                });
+            }
+        }
+        for (name, value) in [("lx", lx), ("ly", ly)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(CameraError::Intrinsic { name, value });
+            }
+        }
+        for (axis, min, max) in [("x", fov.x_min, fov.x_max), ("y", fov.y_min, fov.y_max)] {
+            if !(min.is_finite() && max.is_finite() && min < max) {
+                return Err(CameraError::Fov { axis, min, max });
+            }
+        }
+        let spread = spread(points);
+        if spread.is_nan() || spread <= MIN_SPREAD {
+            return Err(CameraError::CollinearPoints { spread });
         }
         let mut stored = [[0.0; 3]; P];
         stored[..points.len()].copy_from_slice(points);
@@ -757,6 +867,74 @@ mod tests {
     }
 
     const COUNTS: [usize; 5] = [3, 4, 5, 8, 16];
+
+    #[test]
+    fn a_camera_that_cannot_see_a_pose_is_refused_by_name() {
+        extern crate std;
+        use std::string::ToString;
+        let points = test_points(4);
+        let build = |points: &[[f64; 3]], lx, ly, fov| CameraModel::new(points, lx, ly, fov);
+        assert!(build(&points, 1000.0, 900.0, FOV).is_ok());
+        let mut bad = points.clone();
+        bad[2][1] = f64::NAN;
+        assert!(matches!(
+            build(&bad, 1000.0, 900.0, FOV),
+            Err(CameraError::NonFinitePoint {
+                point: 2,
+                coordinate: 1,
+                ..
+            })
+        ));
+        // A mirrored image (lx < 0) once ran a closed loop to a pose 16 m off target.
+        for (lx, ly, name) in [
+            (-1000.0, 900.0, "lx"),
+            (1000.0, 0.0, "ly"),
+            (f64::NAN, 1.0, "lx"),
+        ] {
+            match build(&points, lx, ly, FOV) {
+                Err(CameraError::Intrinsic { name: got, .. }) => assert_eq!(got, name),
+                other => panic!("{lx} {ly}: {other:?}"),
+            }
+        }
+        let e = build(&points, -1000.0, 900.0, FOV).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "camera: intrinsic lx = -1000 must be finite and > 0"
+        );
+        let inverted = Fov {
+            x_min: FOV.x_max,
+            x_max: FOV.x_min,
+            ..FOV
+        };
+        assert!(matches!(
+            build(&points, 1000.0, 900.0, inverted),
+            Err(CameraError::Fov { axis: "x", .. })
+        ));
+        let open = Fov {
+            y_max: f64::INFINITY,
+            ..FOV
+        };
+        assert!(matches!(
+            build(&points, 1000.0, 900.0, open),
+            Err(CameraError::Fov { axis: "y", .. })
+        ));
+        // Collinear and coincident points fix no pose.
+        let line = [
+            [0.0, 0.0, 0.0],
+            [0.1, 0.0, 0.0],
+            [0.2, 0.0, 0.0],
+            [0.3, 0.0, 0.0],
+        ];
+        assert!(matches!(
+            build(&line, 1000.0, 900.0, FOV),
+            Err(CameraError::CollinearPoints { .. })
+        ));
+        assert!(matches!(
+            build(&[[0.1, 0.2, 0.3]; 3], 1000.0, 900.0, FOV),
+            Err(CameraError::CollinearPoints { spread: 0.0 })
+        ));
+        assert!(spread(&points) > 0.1, "{}", spread(&points));
+    }
 
     #[test]
     fn point_counts_outside_the_supported_range_are_rejected() {

@@ -17,10 +17,9 @@
 use core::f64::consts::FRAC_PI_2;
 use core::fmt;
 
-use nalgebra::Vector3;
-
-use pvfc::camera::{CameraModel, DEFAULT_CAPACITY, Fov, MIN_POINTS};
+use pvfc::camera::{CameraModel, DEFAULT_CAPACITY, Fov, MIN_POINTS, MIN_SPREAD, spread};
 use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
+use pvfc::kernels::{Domain, Parameters, visual_servo};
 use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::Pose;
 
@@ -293,9 +292,6 @@ const ANGLE_SLACK: f64 = 1e-9;
 /// Largest accepted orthonormality defect of a given rotation: far above rounding of a
 /// matrix built from angles, far below any deliberate error.
 const ROTATION_DEFECT_MAX: f64 = 1e-9;
-/// Smallest accepted spread (triangle area / squared extent): below it the pose estimate
-/// would lose more than half its significant digits.
-const SPREAD_MIN: f64 = 1e-8;
 
 /// Checks a configuration; on success returns the warnings.
 pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationErrors> {
@@ -333,31 +329,25 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         .filter(|ok| !ok)
         .count()
         == 0;
+    // Every weight against the domain its derivation declares, so a weight added to the
+    // model is checked here with no change to this file.
     let mut weights_finite = true;
-    let w = &c.weights;
-    for (name, q) in [
-        ("q_pc", w.q_pc),
-        ("q_rc", w.q_rc),
-        ("q_pe", w.q_pe),
-        ("q_re", w.q_re),
-    ] {
-        if finite(format!("weights.{name}"), q) {
-            nonnegatives.push((format!("weights.{name}"), q));
-        } else {
+    let weights = c.weights.to_array();
+    for ((name, domain), &value) in visual_servo::PARAMETER_NAMES
+        .iter()
+        .zip(visual_servo::PARAMETER_DOMAINS)
+        .zip(&weights)
+    {
+        let field = format!("weights.{name}");
+        if !finite(field.clone(), value) {
             weights_finite = false;
+            continue;
         }
-    }
-    for (j, &r) in c.weights.r.iter().enumerate() {
-        if finite(format!("weights.r[{j}]"), r) {
-            positives.push((format!("weights.r[{j}]"), r));
-        } else {
-            weights_finite = false;
+        match domain {
+            Domain::Positive => positives.push((field, value)),
+            Domain::NonNegative => nonnegatives.push((field, value)),
+            Domain::Real => {}
         }
-    }
-    if finite("weights.rho".into(), c.weights.rho) {
-        positives.push(("weights.rho".into(), c.weights.rho));
-    } else {
-        weights_finite = false;
     }
     if let Some(k) = &c.passivity_gain {
         for (i, &v) in k.iter().enumerate() {
@@ -469,7 +459,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     let points_ok = c.points.iter().flatten().all(|v| v.is_finite());
     if points_ok && c.points.len() >= 3 {
         let spread = spread(&c.points);
-        if spread.is_nan() || spread <= SPREAD_MIN {
+        if spread.is_nan() || spread <= MIN_SPREAD {
             errors.push(ValidationError::CollinearPoints { spread });
         }
     } else if points_ok {
@@ -536,21 +526,4 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         }
     }
     Ok(warnings)
-}
-
-/// Largest triangle area over all point triples, over the squared largest pairwise
-/// distance: scale free, 0 for collinear points, ~0.5 for a well-spread target.
-fn spread(points: &[[f64; 3]]) -> f64 {
-    let v: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
-    let mut extent: f64 = 0.0;
-    let mut area: f64 = 0.0;
-    for i in 0..v.len() {
-        for j in i + 1..v.len() {
-            extent = extent.max((v[j] - v[i]).norm_squared());
-            for k in j + 1..v.len() {
-                area = area.max(0.5 * (v[j] - v[i]).cross(&(v[k] - v[i])).norm());
-            }
-        }
-    }
-    if extent > 0.0 { area / extent } else { 0.0 }
 }
