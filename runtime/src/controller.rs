@@ -22,7 +22,7 @@ use alloc::boxed::Box;
 use core::fmt;
 
 use pvfc_kernels::visual_servo::{self, NU, NX, VisualServo};
-use pvfc_kernels::{OcpModel, Parameters};
+use pvfc_kernels::{Num, OcpModel, ParameterError, Parameters};
 
 use crate::camera::{CameraModel, DEFAULT_CAPACITY, Features};
 use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
@@ -96,14 +96,23 @@ pub fn theorem1_violations(w: &Weights) -> impl Iterator<Item = Theorem1Violatio
 /// Errors of the controllers and of the control loop.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ControllerError {
-    /// A gain, weight or period is out of range.
+    /// A gain or period is not finite and > 0.
     Parameter {
         /// Field name.
         field: &'static str,
-        /// Index within the field (0 for scalars).
-        index: usize,
+        /// Index within the field (`None` for a scalar).
+        index: Option<usize>,
         /// Its value.
         value: f64,
+    },
+    /// A weight is outside its domain (the model's `PARAMETER_DOMAINS`).
+    Weight(ParameterError),
+    /// The loop's period is not the law's own.
+    PeriodMismatch {
+        /// The loop's period (s).
+        dt: f64,
+        /// The law's period (s).
+        law_dt: f64,
     },
     /// The receding-horizon solver failed.
     Solver(SolverError),
@@ -148,9 +157,30 @@ impl fmt::Display for ControllerError {
         match self {
             ControllerError::Parameter {
                 field,
-                index,
+                index: Some(i),
                 value,
-            } => write!(f, "controller: {field}[{index}] = {value} is out of range"),
+            } => write!(
+                f,
+                "controller: {field}[{i}] = {} must be finite and > 0",
+                Num(*value)
+            ),
+            ControllerError::Parameter {
+                field,
+                index: None,
+                value,
+            } => write!(
+                f,
+                "controller: {field} = {} must be finite and > 0",
+                Num(*value)
+            ),
+            ControllerError::Weight(e) => write!(f, "controller: weight {e}"),
+            ControllerError::PeriodMismatch { dt, law_dt } => write!(
+                f,
+                "control loop: period dt = {} s differs from the law's own period {} s \
+                 (the receding-horizon settings' dt): build both with the same period",
+                Num(*dt),
+                Num(*law_dt)
+            ),
             ControllerError::Solver(e) => write!(f, "receding-horizon controller: {e}"),
             ControllerError::Observer(e) => write!(f, "{e}"),
             ControllerError::Planner(e) => write!(f, "{e}"),
@@ -218,6 +248,13 @@ pub trait ControlLaw {
     fn solver_status(&self) -> Option<&Status> {
         None
     }
+
+    /// The control period the law was built for, for laws that predict over one (`None`
+    /// for a static law): the loop refuses a law whose period is not its own, since the
+    /// law's prediction would then run on a clock the loop does not keep.
+    fn period(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Passivity-based law `u = K x` with a positive diagonal `K`.
@@ -229,11 +266,9 @@ pub struct PassivityController {
 impl PassivityController {
     /// `K = (rho/2) diag(r)^-1`, the law with which `rho V` is a control Lyapunov function
     /// (Theorem 1), so the receding-horizon and passivity schemes share one set of weights.
+    /// The weights are checked against their domains, as the receding-horizon law's are.
     pub fn from_weights(weights: &Weights) -> Result<Self, ControllerError> {
-        check_positive("rho", 0, weights.rho)?;
-        for (i, &r) in weights.r.iter().enumerate() {
-            check_positive("r", i, r)?;
-        }
+        VisualServo::check_params(&weights.to_array()).map_err(ControllerError::Weight)?;
         Ok(Self {
             gain: ErrorState::from_fn(|i, _| 0.5 * weights.rho / weights.r[i]),
         })
@@ -242,7 +277,7 @@ impl PassivityController {
     /// Any positive diagonal gain.
     pub fn with_gain(gain: [f64; 12]) -> Result<Self, ControllerError> {
         for (i, &k) in gain.iter().enumerate() {
-            check_positive("gain", i, k)?;
+            check_positive("gain", Some(i), k)?;
         }
         Ok(Self {
             gain: ErrorState::from(gain),
@@ -266,7 +301,11 @@ impl ControlLaw for PassivityController {
     }
 }
 
-fn check_positive(field: &'static str, index: usize, value: f64) -> Result<(), ControllerError> {
+fn check_positive(
+    field: &'static str,
+    index: Option<usize>,
+    value: f64,
+) -> Result<(), ControllerError> {
     if value > 0.0 && value.is_finite() {
         Ok(())
     } else {
@@ -346,6 +385,10 @@ impl<M: OcpModel<NX, NU, NP>, const NP: usize> ControlLaw for RecedingHorizonCon
             return Err(ControllerError::NonFiniteInput { index, value });
         }
         Ok(u)
+    }
+
+    fn period(&self) -> Option<f64> {
+        Some(self.solver.settings().dt)
     }
 
     fn solver_status(&self) -> Option<&Status> {
@@ -450,7 +493,8 @@ pub struct VisualFeedbackLoop<L: ControlLaw, const P: usize = DEFAULT_CAPACITY> 
 }
 
 impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
-    /// Assembles the loop for control period `dt` (finite, > 0).
+    /// Assembles the loop for control period `dt` (finite, > 0, and the law's own period
+    /// if it has one: the receding-horizon law's `Settings::dt`).
     pub fn new(
         camera: CameraModel<P>,
         observer: VisualMotionObserver,
@@ -458,7 +502,12 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
         law: L,
         dt: f64,
     ) -> Result<Self, ControllerError> {
-        check_positive("dt", 0, dt)?;
+        check_positive("dt", None, dt)?;
+        if let Some(law_dt) = law.period()
+            && law_dt != dt
+        {
+            return Err(ControllerError::PeriodMismatch { dt, law_dt });
+        }
         Ok(Self {
             camera,
             observer,
@@ -568,6 +617,9 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
+    use std::string::ToString;
+
     use super::*;
 
     fn weights() -> Weights {
@@ -592,13 +644,29 @@ mod tests {
         }
         let mut bad = w;
         bad.r[7] = 0.0;
+        let e = PassivityController::from_weights(&bad).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ControllerError::Weight(ParameterError {
+                    name: "r[7]",
+                    index: 11,
+                    value: 0.0,
+                    ..
+                })
+            ),
+            "{e:?}"
+        );
         assert_eq!(
-            PassivityController::from_weights(&bad),
-            Err(ControllerError::Parameter {
-                field: "r",
-                index: 7,
-                value: 0.0
-            })
+            e.to_string(),
+            "controller: weight parameter `r[7]` (p[11]) = 0: must be finite and > 0"
+        );
+        let e = PassivityController::with_gain([
+            1.0, 1.0, -2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+        ]);
+        assert_eq!(
+            e.unwrap_err().to_string(),
+            "controller: gain[2] = -2 must be finite and > 0"
         );
         assert!(PassivityController::with_gain([1.0; 12]).is_ok());
         assert!(PassivityController::with_gain([f64::NAN; 12]).is_err());

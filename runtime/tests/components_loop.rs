@@ -238,3 +238,44 @@ fn command_and_commit_alternate_and_time_moves_forward() {
         .is_err()
     );
 }
+
+#[test]
+fn the_loop_refuses_a_law_built_for_another_period() {
+    // The receding-horizon law predicts on its settings' dt; a loop stepping another
+    // period would run its continuation on the wrong clock without any error.
+    let w = weights();
+    let law = |dt| RecedingHorizonController::new(Settings::new(0.04, dt), &w).unwrap();
+    let build = |law_dt, dt| {
+        VisualFeedbackLoop::new(
+            camera(),
+            VisualMotionObserver::new(g_co0()),
+            Reference::Constant(g_cd_f()),
+            law(law_dt),
+            dt,
+        )
+    };
+    assert!(build(DT, DT).is_ok());
+    let e = build(DT, 0.01).unwrap_err();
+    assert_eq!(
+        e,
+        ControllerError::PeriodMismatch {
+            dt: 0.01,
+            law_dt: DT
+        }
+    );
+    assert!(
+        e.to_string().starts_with(
+            "control loop: period dt = 0.01 s differs from the law's own period 0.002 s"
+        ),
+        "{e}"
+    );
+    // A static law has no period of its own.
+    let static_law = VisualFeedbackLoop::new(
+        camera(),
+        VisualMotionObserver::new(g_co0()),
+        Reference::Constant(g_cd_f()),
+        passivity(),
+        0.01,
+    );
+    assert!(static_law.is_ok());
+}
