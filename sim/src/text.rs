@@ -14,14 +14,10 @@ const SNIPPET_CHARS: usize = 60;
 const MESSAGE_CHARS: usize = 1000;
 
 /// A number as a human writes it: plain between 1e-4 and 1e6, else in exponent form (the
-/// shortest text that reads back to the same `f64` either way).
+/// shortest text that reads back to the same `f64` either way), as the library's errors
+/// print theirs ([`pvfc::kernels::Num`]).
 pub fn num(v: f64) -> String {
-    let a = v.abs();
-    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
+    pvfc::kernels::Num(v).to_string()
 }
 
 /// `[a, b, ...]` with [`num`] for each entry.
