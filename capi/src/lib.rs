@@ -137,6 +137,7 @@ impl PvfcStatus {
                 "x" => Self::InvalidState,
                 _ => Self::InvalidArgument,
             },
+            SolverError::InvalidArgument { .. } => Self::InvalidArgument,
             SolverError::InvalidParameter(_) => Self::InvalidWeights,
             SolverError::InvalidState(_) => Self::InvalidState,
             SolverError::TimeWentBackwards { .. } => Self::TimeWentBackwards,

@@ -510,3 +510,35 @@ fn a_workspace_too_large_to_allocate_is_an_error() {
     }
     assert!(e.to_string().contains("cannot allocate"), "{e}");
 }
+
+/// `refine`'s own arguments are checked before anything runs: a negative or NaN tolerance
+/// and zero iterations are refused by name, and the solver goes on as if not asked (zero
+/// iterations had reported a failed convergence that never ran and needed a reset).
+#[test]
+fn refine_refuses_arguments_out_of_range_and_leaves_the_solver_running() {
+    let mut solver = LqSolver::new(settings(Shooting::Single, 10, 1.0, 0.0, 0.01), LQ_P).unwrap();
+    let x = [0.1, 0.0];
+    solver.update(0.0, &x).unwrap();
+    let before = solver.clone();
+    for (tol, max_iter, name) in [
+        (-1.0, 3, "tol"),
+        (f64::NAN, 3, "tol"),
+        (1e-12, 0, "max_iter"),
+    ] {
+        match solver.refine(0.0, &x, tol, max_iter) {
+            Err(e @ SolverError::InvalidArgument { name: got, .. }) => {
+                assert_eq!(got, name);
+                assert!(
+                    e.to_string()
+                        .starts_with(&format!("C/GMRES argument `{name}` = ")),
+                    "{e}"
+                );
+            }
+            other => panic!("{tol} {max_iter}: {other:?}"),
+        }
+        assert_eq!(solver.solution(), before.solution());
+        assert!(solver.is_initialized());
+    }
+    assert!(solver.refine(0.0, &x, 1e-12, 3).is_ok());
+    solver.update(0.01, &x).unwrap();
+}

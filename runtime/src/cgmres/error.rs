@@ -35,6 +35,16 @@ pub enum SolverError {
         /// The bad value.
         value: f64,
     },
+    /// An argument of a call is out of its range (`refine`'s `tol` or `max_iter`). The
+    /// solver's state is left untouched.
+    InvalidArgument {
+        /// The argument's name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
     /// A model parameter (a weight) is outside its domain: not finite, or of a sign the
     /// model's derivation forbids (a negative cost weight, a zero input weight), named by
     /// the model's `PARAMETER_NAMES` ([`OcpModel::check_params`](pvfc_kernels::OcpModel::check_params)).
@@ -124,6 +134,15 @@ impl fmt::Display for SolverError {
             Self::NonFiniteInput { what, index, value } => write!(
                 f,
                 "C/GMRES input `{what}[{index}]` = {} is not finite",
+                Num(*value)
+            ),
+            Self::InvalidArgument {
+                name,
+                value,
+                requirement,
+            } => write!(
+                f,
+                "C/GMRES argument `{name}` = {}: {requirement}",
                 Num(*value)
             ),
             Self::InvalidParameter(e) => write!(f, "C/GMRES {e}"),

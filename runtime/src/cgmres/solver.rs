@@ -304,7 +304,9 @@ where
     /// Runs damped Newton-GMRES at `(t, x)` from the current iterate without moving the
     /// horizon origin: a check that the continuation tracks the true optimum (it should
     /// converge in a few full steps), or a way to re-converge after a disturbance. Like the
-    /// initial solve, a failure leaves the solver needing [`reset`](Self::reset).
+    /// initial solve, a failure leaves the solver needing [`reset`](Self::reset); a refused
+    /// argument (`tol` negative or NaN, `max_iter` zero, a bad time or state) leaves it as
+    /// it was.
     pub fn refine(
         &mut self,
         t: f64,
@@ -318,10 +320,19 @@ where
         check_finite("t", &[t])?;
         M::check_state(x)?;
         if tol.is_nan() || tol < 0.0 {
-            return Err(SolverError::NonFiniteInput {
-                what: "tol",
-                index: 0,
+            return Err(SolverError::InvalidArgument {
+                name: "tol",
                 value: tol,
+                requirement: "must be >= 0",
+            });
+        }
+        if max_iter == 0 {
+            // Zero iterations would report a failed convergence that never ran, and leave
+            // the solver needing a reset for it.
+            return Err(SolverError::InvalidArgument {
+                name: "max_iter",
+                value: 0.0,
+                requirement: "must be at least 1",
             });
         }
         self.newton(t, x, tol, max_iter)
