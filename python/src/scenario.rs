@@ -12,7 +12,7 @@
 use std::panic::catch_unwind;
 use std::path::PathBuf;
 
-use pyo3::exceptions::{PyAttributeError, PyKeyError, PyRuntimeError, PyTypeError};
+use pyo3::exceptions::{PyAttributeError, PyKeyError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
@@ -75,7 +75,8 @@ fn check_text(
 /// change is checked at once, with the `pvfc` program's checks and messages, and a change
 /// that fails (`pvfc.ScenarioError`, a `ValueError`) leaves the scenario as it was; use
 /// `update({...})` for changes that are only valid together. Assigning `None` omits an
-/// optional key (e.g. `sc.sensor.frame_rate = None`).
+/// optional key (e.g. `sc.sensor.frame_rate = None`); assigning a dict to a table replaces
+/// the table, while `update(rhc={...})` changes only the keys the dict names.
 #[pyclass(module = "pvfc", name = "Scenario")]
 pub struct PyScenario {
     label: String,
@@ -256,6 +257,50 @@ fn set_item(slf: &Bound<'_, PyScenario>, key: &str, value: &Bound<'_, PyAny>) ->
     slf.borrow_mut().apply(slf.py(), vec![(key.to_string(), v)])
 }
 
+/// The edits of `update` for one `key = value`: a dict value (a table) becomes one edit
+/// per key it names, recursively, so that it merges into the table there instead of
+/// replacing it; `None` in it omits that key. Every other value is one edit.
+fn merged_edits(
+    key: String,
+    value: &Bound<'_, PyAny>,
+    edits: &mut Vec<(String, Option<toml::Value>)>,
+    depth: usize,
+) -> PyResult<()> {
+    if depth > 32 {
+        return Err(PyValueError::new_err(format!("{key}: nested too deeply")));
+    }
+    if let Ok(d) = value.cast::<PyDict>() {
+        for (k, v) in d.iter() {
+            let k: String = k
+                .extract()
+                .map_err(|_| PyTypeError::new_err(format!("{key}: table keys are strings")))?;
+            merged_edits(join(&key, &k), &v, edits, depth + 1)?;
+        }
+        return Ok(());
+    }
+    // A section or another mapping: as the table it converts to.
+    match convert::from_py(value, &key)? {
+        Some(toml::Value::Table(t)) => {
+            for (k, v) in t {
+                flatten_table(join(&key, &k), v, edits);
+            }
+        }
+        other => edits.push((key, other)),
+    }
+    Ok(())
+}
+
+fn flatten_table(key: String, value: toml::Value, edits: &mut Vec<(String, Option<toml::Value>)>) {
+    match value {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                flatten_table(join(&key, &k), v, edits);
+            }
+        }
+        v => edits.push((key, Some(v))),
+    }
+}
+
 fn join(prefix: &str, key: &str) -> String {
     if prefix.is_empty() {
         key.to_string()
@@ -359,7 +404,10 @@ impl PyScenario {
         }
     }
 
-    /// Changes several keys at once, checked together: `{"time.dt": 0.001, ...}`.
+    /// Changes several keys at once, checked together: `{"time.dt": 0.001, ...}`. A dict
+    /// given for a table changes only the keys it names (`update(rhc={"horizon": 0.2})` is
+    /// `update({"rhc.horizon": 0.2})`, the other `rhc` keys stay), and `None` in it omits
+    /// that key; assigning a dict to a table (`sc.rhc = {...}`) replaces the whole table.
     #[pyo3(signature = (changes = None, **kwargs))]
     fn update(
         slf: &Bound<'_, Self>,
@@ -375,8 +423,7 @@ impl PyScenario {
             };
             for pair in items.try_iter()? {
                 let (k, v): (String, Bound<'_, PyAny>) = pair?.extract()?;
-                let value = convert::from_py(&v, &k)?;
-                edits.push((k, value));
+                merged_edits(k, &v, &mut edits, 0)?;
             }
             Ok(())
         };

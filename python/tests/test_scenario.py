@@ -201,3 +201,28 @@ def test_unreadable_files(tmp_path: Path) -> None:
         pvfc.load_scenario(tmp_path / "missing.toml")
     with pytest.raises(pvfc.ScenarioError, match="not a regular file"):
         pvfc.load_scenario(tmp_path)
+
+
+def test_update_merges_a_dict_into_its_table(sc: pvfc.Scenario) -> None:
+    """`update(rhc={...})` changes the keys named and keeps the others, as
+    `update({"rhc.horizon": ...})` does; assigning a dict to a table replaces it."""
+    rhc = sc.rhc.to_dict()
+    sc.update(rhc={"horizon": 0.2})
+    assert sc.rhc.to_dict() == {**rhc, "horizon": 0.2}
+    sc.update({"rhc": {"horizon": 0.3, "zeta": 400.0}, "camera": {"fov": {"x_max": 250.0}}})
+    assert sc.rhc.to_dict() == {**rhc, "horizon": 0.3, "zeta": 400.0}
+    assert sc.camera.fov.x_max == 250.0 and sc.camera.fov.x_min == -240.0
+    # None in the dict omits that key, as anywhere else.
+    sc.update(sensor={"frame_rate": 100.0})
+    assert sc.sensor.frame_rate == 100.0
+    sc.update(sensor={"frame_rate": None})
+    assert sc.sensor.frame_rate is None
+    # A section of another scenario merges too.
+    other = sc.copy()
+    other.rhc.horizon = 0.5
+    sc.update(rhc=other.rhc)
+    assert sc.rhc == other.rhc
+    # Assignment replaces the whole table, so a partial dict is missing keys.
+    with pytest.raises(pvfc.ScenarioError, match=r"rhc\.\w+: missing"):
+        sc.rhc = {"horizon": 0.2}
+    assert sc.rhc.horizon == 0.5
