@@ -6,6 +6,9 @@ of ref. [13] (dashed). Dots mark f(0), squares the image at the end, crosses f(g
 
     python python/examples/figure5.py                  # writes figure5.png
     python python/examples/figure5.py --out fig5.pdf --scenario scenarios/paper-simulation.toml
+
+Without --scenario it runs the copy of scenarios/paper-simulation.toml compiled into the
+package, so it works from any folder.
 """
 
 from __future__ import annotations
@@ -23,11 +26,19 @@ import pvfc
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", default="scenarios/paper-simulation.toml")
+    ap.add_argument(
+        "--scenario",
+        default=None,
+        help="scenario file (default: the built-in paper-simulation scenario)",
+    )
     ap.add_argument("--out", default="figure5.png")
     args = ap.parse_args()
 
-    sc = pvfc.load_scenario(args.scenario)
+    # A relative default path would only work from the repository root.
+    if args.scenario is None:
+        sc = pvfc.builtin_scenario("paper-simulation")
+    else:
+        sc = pvfc.load_scenario(args.scenario)
     proposed = pvfc.simulate(sc, planner=True)
     constant = pvfc.simulate(sc, planner=False)
 

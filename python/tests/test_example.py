@@ -12,11 +12,13 @@ from conftest import REPO
 
 
 def test_figure5_example(tmp_path: Path) -> None:
+    """Run from a folder other than the repository's: with no --scenario the example uses
+    the built-in copy of the paper's scenario, not a path relative to the working folder."""
     pytest.importorskip("matplotlib")
     out = tmp_path / "figure5.png"
     p = subprocess.run(
         [sys.executable, str(REPO / "python" / "examples" / "figure5.py"), "--out", str(out)],
-        cwd=str(REPO),
+        cwd=str(tmp_path),
         capture_output=True,
         text=True,
         timeout=600,
