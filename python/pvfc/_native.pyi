@@ -49,7 +49,10 @@ class SimulationError(RuntimeError):
     time: Optional[float]
 
 class SolverError(RuntimeError):
-    """A failed controller construction or update; `kind` names the Rust variant."""
+    """A failed controller construction or update; `kind` names the Rust variant:
+    NonFiniteInput, InvalidState, TimeWentBackwards (the controller is unchanged);
+    NonFinite, Diverged, InitialSolveFailed, SaddleStart (then NeedsReset until `reset()`);
+    Allocation; EmptyModel. Bad settings and weights are a ValueError instead."""
 
     kind: str
 
@@ -149,7 +152,8 @@ class Controller:
     def update(self, t: float, state: npt.ArrayLike) -> _Array: ...
     def reset(self) -> None: ...
     @property
-    def status(self) -> Optional[Status]: ...
+    def status(self) -> Optional[Status]:
+        """The last successful update's status since creation or reset (kept after a failed update)."""
     @property
     def start_report(self) -> Optional[Dict[str, Any]]: ...
     @property
@@ -164,7 +168,8 @@ class Controller:
     @property
     def weights(self) -> Dict[str, Any]: ...
     @weights.setter
-    def weights(self, weights: Mapping[str, Any]) -> None: ...
+    def weights(self, weights: Mapping[str, Any]) -> None:
+        """Changes only the weights the mapping names."""
     @property
     def dt(self) -> float: ...
     def copy(self) -> Controller: ...

@@ -3,19 +3,20 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2, PyArrayMethods};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde::Deserialize;
 
-use pvfc::cgmres::{Settings, SolverError as RustSolverError, StartReport, Status};
+use pvfc::cgmres::{Settings, SettingsError, SolverError as RustSolverError, StartReport, Status};
 use pvfc::controller::{VisualServoSolver, Weights};
 use pvfc::kernels::visual_servo::{NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::se3::{self, Pose};
 
+use crate::args::{self, num};
 use crate::convert;
 use crate::errors::{internal_error, solver_error};
 use crate::scenario::PyScenario;
@@ -42,17 +43,50 @@ fn from_mapping<T: for<'de> Deserialize<'de>>(value: toml::Value, prefix: &str) 
 }
 
 fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
+    let refused = || {
+        let given = obj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into());
+        PyTypeError::new_err(format!(
+            "{what}: expected a mapping of names to values (a dict), got {given}"
+        ))
+    };
+    if obj.is_none() {
+        return Err(refused());
+    }
     match convert::from_py(obj, what)? {
         Some(toml::Value::Table(t)) => Ok(t),
-        _ => Err(PyValueError::new_err(format!(
-            "{what}: expected a mapping of names to values"
-        ))),
+        _ => Err(refused()),
     }
 }
 
 /// The paper's weights from a mapping (`q_pc`, `q_rc`, `q_pe`, `q_re`, `r`, `rho`).
 fn weights_from(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
     from_mapping(toml::Value::Table(mapping(obj, "weights")?), "weights")
+}
+
+/// `current` with the weights a mapping names replaced: the getter returns a dict, so a
+/// user naturally sets one key (`ctl.weights = {"rho": 2.0}`) and means the others to stay.
+fn weights_over(current: &Weights, obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
+    let mut table = toml::Table::try_from(*current)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error (weights): {e}")))?;
+    table.extend(mapping(obj, "weights")?);
+    from_mapping(toml::Value::Table(table), "weights")
+}
+
+/// A settings error as the `ValueError` of every other bad setting: `settings.<key> =
+/// value: requirement`, under the `[rhc]` name (`horizon` for `tf`) and with `prefix`
+/// (`settings`, or `rhc` for a scenario's). Whether `validate` or the solver's own
+/// workspace check found it, the user sees one kind of error for one kind of mistake.
+fn settings_error(e: &SettingsError, prefix: &str) -> PyErr {
+    let key = match e.field {
+        "tf" => format!("{prefix}.horizon"),
+        "dt" => "dt".to_string(),
+        f => format!("{prefix}.{f}"),
+    };
+    PyValueError::new_err(format!("{key} = {}: {}", num(e.value), e.requirement))
 }
 
 /// Solver settings: `Settings::new(horizon, dt)`'s defaults under the keys given (the
@@ -64,7 +98,7 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
         Some(toml::Value::Integer(h)) => *h as f64,
         Some(other) => {
             return Err(PyValueError::new_err(format!(
-                "settings.horizon = {other}: must be a number (s)"
+                "settings.horizon = {other}: must be a real number (s)"
             )));
         }
         None => {
@@ -81,14 +115,7 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
     }
     let mut s: Settings = from_mapping(toml::Value::Table(table), "settings")?;
     s.dt = dt;
-    s.validate().map_err(|e| {
-        let key = match e.field {
-            "tf" => "settings.horizon".to_string(),
-            "dt" => "dt".to_string(),
-            f => format!("settings.{f}"),
-        };
-        PyValueError::new_err(format!("{key} = {}: {}", e.value, e.requirement))
-    })?;
+    s.validate().map_err(|e| settings_error(&e, "settings"))?;
     Ok(s)
 }
 
@@ -147,7 +174,11 @@ impl PyStatus {
     fn __repr__(&self) -> String {
         format!(
             "Status(t={}, horizon={}, optimality={:e}, residual={:e}, gmres_iterations={})",
-            self.t, self.horizon, self.optimality, self.residual, self.gmres_iterations
+            num(self.t),
+            num(self.horizon),
+            self.optimality,
+            self.residual,
+            self.gmres_iterations
         )
     }
 }
@@ -174,18 +205,14 @@ fn start_report_to_py<'py>(py: Python<'py>, r: &StartReport) -> PyResult<Bound<'
     Ok(d)
 }
 
-fn state_array(state: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<[f64; NX]> {
-    let a = state.as_array();
-    if a.len() != NX {
-        return Err(PyValueError::new_err(format!(
-            "state has {} components; the paper's model has {NX}: \
-             [p_ec, q_ec, p_ee, q_ee] (pvfc.STATE_NAMES; pvfc.pack_state builds it)",
-            a.len()
-        )));
-    }
-    let mut x = [0.0; NX];
-    x.iter_mut().zip(a.iter()).for_each(|(xi, v)| *xi = *v);
-    Ok(x)
+/// The prediction state of the paper's model from any real array-like, named `name`.
+fn state_array(state: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; NX]> {
+    args::real_vector::<NX>(
+        state,
+        name,
+        "the 14 real values [p_ec, q_ec, p_ee, q_ee] of the paper's model, shape (14,) \
+         (pvfc.STATE_NAMES; pvfc.pack_state builds it)",
+    )
 }
 
 /// The receding-horizon controller of the paper's model (C/GMRES on `visual_servo`), for
@@ -195,16 +222,34 @@ fn state_array(state: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<[f64;
 #[pyclass(module = "pvfc", name = "Controller")]
 pub struct Controller {
     solver: VisualServoSolver,
+    /// The status of the last successful update since creation or `reset()`, kept here so
+    /// that `status` still has it after a failed update (the solver's own is all zero
+    /// before the first update, which Python shows as None instead).
+    last_status: Option<Status>,
 }
 
 impl Controller {
-    /// Builds the solver, a panic in the library becoming an internal error.
-    fn build(py: Python<'_>, settings: Settings, weights: &Weights) -> PyResult<Self> {
+    /// Builds the solver, a panic in the library becoming an internal error. `prefix`
+    /// names the settings in errors (`settings`, or `rhc` for a scenario's).
+    fn build(
+        py: Python<'_>,
+        settings: Settings,
+        weights: &Weights,
+        prefix: &str,
+    ) -> PyResult<Self> {
         let p = weights.to_array();
         let solver = catch_unwind(|| VisualServoSolver::new(settings, p))
             .map_err(|e| internal_error("building the controller", e))?
-            .map_err(|e| solver_error(py, &e))?;
-        Ok(Self { solver })
+            .map_err(|e| match e {
+                // The workspace check of `new` (e.g. `n = 2**62`) is a bad setting like
+                // any `validate` finds.
+                RustSolverError::InvalidSettings(s) => settings_error(&s, prefix),
+                e => solver_error(py, &e),
+            })?;
+        Ok(Self {
+            solver,
+            last_status: None,
+        })
     }
 
     fn guarded<T>(
@@ -232,11 +277,12 @@ impl Controller {
         py: Python<'_>,
         weights: &Bound<'_, PyAny>,
         settings: &Bound<'_, PyAny>,
-        dt: f64,
+        dt: &Bound<'_, PyAny>,
     ) -> PyResult<Self> {
+        let dt = args::real(dt, "dt", " (s)")?;
         let weights = weights_from(weights)?;
         let settings = settings_from(settings, dt)?;
-        Self::build(py, settings, &weights)
+        Self::build(py, settings, &weights, "settings")
     }
 
     /// The controller a scenario's receding-horizon runs use: its `[weights]`, its `[rhc]`
@@ -244,7 +290,7 @@ impl Controller {
     #[staticmethod]
     fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
         let sc = &scenario.borrow().checked;
-        Self::build(py, sc.rhc, &sc.weights)
+        Self::build(py, sc.rhc, &sc.weights, "rhc")
     }
 
     /// One control period: the input `u` (12 values) to apply over `[t, t + dt)` for the
@@ -255,29 +301,32 @@ impl Controller {
     fn update<'py>(
         &mut self,
         py: Python<'py>,
-        t: f64,
-        state: PyArrayLike1<'py, f64, AllowTypeChange>,
+        t: &Bound<'py, PyAny>,
+        state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = state_array(&state)?;
-        let u = self.guarded(py, |s| {
-            s.update(t, &x)?;
-            Ok(*s.u0())
+        // A non-finite `t` is the solver's to refuse (SolverError, kind NonFiniteInput).
+        let t = args::real(t, "t", " (s)")?;
+        let x = state_array(state, "state")?;
+        let (u, status) = self.guarded(py, |s| {
+            let status = s.update(t, &x)?;
+            Ok((*s.u0(), status))
         })?;
+        self.last_status = Some(status);
         Ok(PyArray1::from_slice(py, &u))
     }
 
     /// Forgets the iterate: the next `update` solves the initial problem again (needed
-    /// after a failed update).
+    /// after a failed update); `status` is None again until it succeeds.
     fn reset(&mut self) {
         self.solver.reset();
+        self.last_status = None;
     }
 
-    /// Status of the last successful update (None before the first).
+    /// Status of the last successful update since creation or `reset()` (None before the
+    /// first), also after a failed update, as C's `pvfc_controller_status` gives it.
     #[getter]
     fn status(&self) -> Option<PyStatus> {
-        self.solver
-            .is_initialized()
-            .then(|| PyStatus::from(self.solver.status()))
+        self.last_status.as_ref().map(PyStatus::from)
     }
 
     /// What the initial solve found (cost `J`, `|F|`, smallest curvature, whether it is a
@@ -311,8 +360,10 @@ impl Controller {
     }
 
     /// Horizon length `T(t)` at time `t` (s), measured from the initial solve.
-    fn horizon_at(&self, t: f64) -> f64 {
-        self.solver.horizon(t)
+    fn horizon_at(&self, t: &Bound<'_, PyAny>) -> PyResult<f64> {
+        // `horizon` clamps a NaN elapsed time to 0 and would answer 0.0.
+        let t = args::finite_real(t, "t", " (s)")?;
+        Ok(self.solver.horizon(t))
     }
 
     /// The settings the solver was built with, by the `[rhc]` names (`dt` not included).
@@ -330,9 +381,11 @@ impl Controller {
     }
 
     /// Changes the weights between updates (the continuation then tracks the new optimum).
+    /// Only the weights the mapping names change: `ctl.weights = {"rho": 2.0}` keeps the
+    /// others.
     #[setter]
     fn set_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
-        let w = weights_from(weights)?;
+        let w = weights_over(&Weights::from_array(self.solver.params()), weights)?;
         self.guarded(py, |s| s.set_params(&w.to_array()))
     }
 
@@ -346,6 +399,7 @@ impl Controller {
     fn copy(&self) -> Self {
         Self {
             solver: self.solver.clone(),
+            last_status: self.last_status,
         }
     }
 
@@ -361,9 +415,9 @@ impl Controller {
         let s = self.solver.settings();
         format!(
             "<pvfc.Controller horizon={} s, n={}, dt={} s, {}>",
-            s.tf,
+            num(s.tf),
             s.n,
-            s.dt,
+            num(s.dt),
             if self.solver.is_initialized() {
                 "running"
             } else {
@@ -373,21 +427,35 @@ impl Controller {
     }
 }
 
-fn pose_from(m: &PyArrayLike2<'_, f64, AllowTypeChange>, what: &str) -> PyResult<Pose> {
-    let a = m.as_array();
-    if a.shape() != [4, 4] {
-        return Err(PyValueError::new_err(format!(
-            "{what}: a homogeneous transform is 4 x 4, got {:?}",
-            a.shape()
-        )));
-    }
+/// How far the bottom row of a homogeneous transform may be from `[0, 0, 0, 1]`: rounding
+/// only. A larger difference means the matrix is not a transform (often a transpose, whose
+/// translation would be dropped without a word).
+const BOTTOM_ROW_TOLERANCE: f64 = 1e-12;
+
+fn pose_from(m: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
+    let a = args::real_matrix4(
+        m,
+        what,
+        "a 4 x 4 homogeneous transform [[R, p], [0, 0, 0, 1]]",
+    )?;
     let g = Pose::new(
-        Matrix3::from_fn(|i, j| a[[i, j]]),
-        Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]),
+        Matrix3::from_fn(|i, j| a[i][j]),
+        Vector3::new(a[0][3], a[1][3], a[2][3]),
     );
-    // The bottom row is not part of the pose, but a NaN there is refused all the same.
-    if !g.is_finite() || (0..4).any(|j| !a[[3, j]].is_finite()) {
+    let bottom = a[3];
+    if !g.is_finite() || bottom.iter().any(|v| !v.is_finite()) {
         return Err(PyValueError::new_err(format!("{what}: not finite")));
+    }
+    let off = bottom
+        .iter()
+        .zip([0.0, 0.0, 0.0, 1.0])
+        .any(|(v, want)| (v - want).abs() > BOTTOM_ROW_TOLERANCE);
+    if off {
+        return Err(PyValueError::new_err(format!(
+            "{what}: the bottom row of a homogeneous transform is [0, 0, 0, 1], got [{}] \
+             (a transposed matrix?)",
+            bottom.map(num).join(", ")
+        )));
     }
     // `|R^T R - I| + |det R - 1|`: a reflection (det -1) is at least 2 away.
     let defect = g.orthonormality_defect();
@@ -406,10 +474,10 @@ fn pose_from(m: &PyArrayLike2<'_, f64, AllowTypeChange>, what: &str) -> PyResult
 #[pyfunction]
 pub fn pack_state<'py>(
     py: Python<'py>,
-    g_ec: PyArrayLike2<'py, f64, AllowTypeChange>,
-    g_ee: PyArrayLike2<'py, f64, AllowTypeChange>,
+    g_ec: &Bound<'py, PyAny>,
+    g_ee: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let x = se3::pack_state(&pose_from(&g_ec, "g_ec")?, &pose_from(&g_ee, "g_ee")?);
+    let x = se3::pack_state(&pose_from(g_ec, "g_ec")?, &pose_from(g_ee, "g_ee")?);
     Ok(PyArray1::from_slice(py, &x))
 }
 
@@ -429,13 +497,15 @@ pub fn _reference_loop<'py>(
     py: Python<'py>,
     weights: &Bound<'py, PyAny>,
     settings: &Bound<'py, PyAny>,
-    dt: f64,
-    x0: PyArrayLike1<'py, f64, AllowTypeChange>,
-    steps: usize,
+    dt: &Bound<'py, PyAny>,
+    x0: &Bound<'py, PyAny>,
+    steps: &Bound<'py, PyAny>,
 ) -> PyResult<ReferenceRun<'py>> {
+    let dt = args::real(dt, "dt", " (s)")?;
+    let steps = args::count(steps, "steps", 0, 1 << 24, "0 to 2**24")?;
     let w = weights_from(weights)?;
     let s = settings_from(settings, dt)?;
-    let mut x = state_array(&x0)?;
+    let mut x = state_array(x0, "x0")?;
     let p = w.to_array();
     let run = || -> Result<_, RustSolverError> {
         let mut solver = VisualServoSolver::new(s, p)?;

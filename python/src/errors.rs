@@ -33,10 +33,14 @@ create_exception!(
     pvfc,
     SolverError,
     PyRuntimeError,
-    "A C/GMRES update or construction failed (divergence, a non-finite value, a saddle start, \
-     a bad state, time going backwards). The message is the solver's; attribute `kind` names \
-     the Rust variant (e.g. `\"Diverged\"`, `\"NeedsReset\"`). After a failed update the \
-     controller needs `reset()`."
+    "A C/GMRES update or construction failed. The message is the solver's; attribute `kind` \
+     names the Rust variant, one of: `\"NonFiniteInput\"` (a NaN or infinite time `t`, \
+     reported as `t[0]`), `\"InvalidState\"` (a non-finite state component or a zero \
+     quaternion) and `\"TimeWentBackwards\"`, which leave the controller as it was; \
+     `\"NonFinite\"`, `\"Diverged\"`, `\"InitialSolveFailed\"` and `\"SaddleStart\"`, \
+     after which the controller needs `reset()` and until then raises `\"NeedsReset\"`; \
+     `\"Allocation\"` (settings too large for the machine); `\"EmptyModel\"` (never for \
+     the paper's model). Bad settings and weights raise `ValueError` naming the key instead."
 );
 
 /// A scenario error as a `ScenarioError`. `from_python`: the value came from Python, not
@@ -134,14 +138,27 @@ pub fn solver_error(py: Python<'_>, e: &RustSolverError) -> PyErr {
         return PyValueError::new_err(format!("weights: {e}"));
     }
     let err = SolverError::new_err(e.to_string());
-    let kind = format!("{e:?}");
-    let kind = kind
-        .split(|c: char| !c.is_alphanumeric())
-        .next()
-        .unwrap_or_default()
-        .to_string();
-    let _ = err.value(py).setattr("kind", kind);
+    let _ = err.value(py).setattr("kind", kind(e));
     err
+}
+
+/// The `kind` of a `SolverError`: the variant's name. Exhaustive, so that a new variant is
+/// a compile error here until it is added to the list in `SolverError`'s docstring.
+fn kind(e: &RustSolverError) -> &'static str {
+    match e {
+        RustSolverError::InvalidSettings(_) => "InvalidSettings",
+        RustSolverError::EmptyModel { .. } => "EmptyModel",
+        RustSolverError::NonFiniteInput { .. } => "NonFiniteInput",
+        RustSolverError::NonFiniteParameter { .. } => "NonFiniteParameter",
+        RustSolverError::InvalidState(_) => "InvalidState",
+        RustSolverError::TimeWentBackwards { .. } => "TimeWentBackwards",
+        RustSolverError::Allocation { .. } => "Allocation",
+        RustSolverError::NonFinite { .. } => "NonFinite",
+        RustSolverError::Diverged { .. } => "Diverged",
+        RustSolverError::InitialSolveFailed { .. } => "InitialSolveFailed",
+        RustSolverError::SaddleStart { .. } => "SaddleStart",
+        RustSolverError::NeedsReset => "NeedsReset",
+    }
 }
 
 /// A panic caught at the boundary (a bug): a `RuntimeError` with its message rather than

@@ -4,7 +4,8 @@
 //! [`scenario`] (scenario documents edited by key path and checked by the simulator's
 //! loader), [`run`] (one simulation as a NumPy table, the paper's reproduction),
 //! [`controller`] (the C/GMRES solver of the paper's model), [`errors`] (the exceptions)
-//! and [`convert`] (Python values to and from TOML values). No panic crosses into Python:
+//! [`convert`] (Python values to and from TOML values) and [`args`] (numbers and arrays
+//! from Python, refused by name when they are not real). No panic crosses into Python:
 //! every call into the library is guarded and a panic becomes a `RuntimeError`.
 
 use pyo3::prelude::*;
@@ -12,6 +13,7 @@ use pyo3::prelude::*;
 use pvfc::camera::{DEFAULT_CAPACITY, MIN_POINTS};
 use pvfc::kernels::visual_servo::{INPUT_NAMES, NP, NU, NX, PARAMETER_NAMES, STATE_NAMES};
 
+pub mod args;
 pub mod controller;
 pub mod convert;
 pub mod errors;

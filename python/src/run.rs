@@ -20,6 +20,7 @@ use pvfc_sim::reproduce::{ReproduceError, reproduce as rust_reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{Overrides, Scenario};
 
+use crate::args;
 use crate::errors::{internal_error, scenario_error, simulation_error};
 use crate::scenario::{BUILTIN, PyScenario};
 
@@ -86,15 +87,18 @@ fn json_to_py<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound
 
 /// Runs a checked scenario; returns the pieces `pvfc.SimulationResult` is built from.
 #[pyfunction]
-#[pyo3(signature = (scenario, keep_every = 1))]
+// The numbers are taken as objects and checked by `args` (errors naming them); `None`
+// stands for the default, which the text signature shows.
+#[pyo3(signature = (scenario, keep_every = None), text_signature = "(scenario, keep_every=1)")]
 pub fn run<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyScenario>,
-    keep_every: usize,
+    keep_every: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if keep_every == 0 {
-        return Err(PyValueError::new_err("keep_every must be at least 1"));
-    }
+    let keep_every = match keep_every {
+        Some(k) => args::count(k, "keep_every", 1, usize::MAX, "at least 1")?,
+        None => 1,
+    };
     let sc: Scenario = scenario.borrow().checked.clone();
     let (result, raised) = detached(py, "simulate", |watch| {
         let stop = || watch.stop();
@@ -257,24 +261,27 @@ pub fn reproduce<'py>(
 /// runs on a thread of its own while this thread looks at Python's signal handlers, so
 /// Ctrl-C stops it with `KeyboardInterrupt`.
 #[pyfunction]
-#[pyo3(signature = (scenario, samples, seed = 0))]
+#[pyo3(
+    signature = (scenario, samples, seed = None),
+    text_signature = "(scenario, samples, seed=0)"
+)]
 pub fn sweep<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyScenario>,
-    samples: usize,
-    seed: u64,
+    samples: &Bound<'py, PyAny>,
+    seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     use std::sync::atomic::{AtomicBool, Ordering};
 
     use pvfc_sim::sweep::{self, SweepError};
 
+    let max = sweep::MAX_SAMPLES;
+    let samples = args::count(samples, "samples", 1, max, &format!("1 to {max}"))?;
+    let seed = match seed {
+        Some(s) => args::integer(s, "seed", 0, u64::MAX, "0 to 2**64 - 1")?,
+        None => 0,
+    };
     let sc: Scenario = scenario.borrow().checked.clone();
-    if samples == 0 || samples > sweep::MAX_SAMPLES {
-        return Err(PyValueError::new_err(format!(
-            "samples = {samples}: must be 1 to {}",
-            sweep::MAX_SAMPLES
-        )));
-    }
     let refused = |e: SweepError| PyValueError::new_err(format!("{}: {e}", sc.name));
     sweep::run_count(&sc, samples).map_err(refused)?;
     let stop = AtomicBool::new(false);

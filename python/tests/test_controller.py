@@ -108,7 +108,7 @@ def test_status_reset_and_solution(weights) -> None:
 
 def test_bad_states_and_times(weights) -> None:
     ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
-    with pytest.raises(ValueError, match="state has 12 components; the paper's model has 14"):
+    with pytest.raises(ValueError, match=r"^state: expected the 14 real values .*, got shape \(12,\)$"):
         ctl.update(0.0, np.zeros(12))
     zero_q = list(X0)
     zero_q[3:7] = [0.0, 0.0, 0.0, 0.0]
@@ -130,13 +130,20 @@ def test_divergence_needs_a_reset(weights) -> None:
     # |F| is 4e-16 after the start and 3e-2 at the next update (the same state held).
     ctl = pvfc.Controller(weights, {"horizon": 0.04, "divergence_bound": 1e-3}, 0.002)
     ctl.update(0.0, X0)
+    first = ctl.status
+    assert first is not None and first.t == 0.0
     with pytest.raises(pvfc.SolverError, match="diverged at t = 0.002") as e:
         ctl.update(0.002, X0)
     assert e.value.kind == "Diverged"
+    # The status stays the last successful update's, as pvfc_controller_status gives it.
+    after = ctl.status
+    assert after is not None and (after.t, after.optimality) == (first.t, first.optimality)
     with pytest.raises(pvfc.SolverError, match="reset") as e:
         ctl.update(0.004, X0)
     assert e.value.kind == "NeedsReset"
+    assert ctl.status is not None and ctl.status.t == 0.0
     ctl.reset()
+    assert ctl.status is None
     ctl.update(0.0, X0)
     assert ctl.status.optimality < 1e-10
 
@@ -193,6 +200,19 @@ def test_weights_change_between_updates(weights) -> None:
     ctl.weights = {**weights, "rho": 2.0}
     assert ctl.weights["rho"] == 2.0
     ctl.update(0.002, X0)
+    # A mapping naming some weights changes only those.
+    ctl.weights = {"rho": 3.0}
+    assert ctl.weights == {**weights, "rho": 3.0}
+    ctl.weights = {"q_pc": 0.004, "r": [2.0] * 12}
+    assert ctl.weights == {**weights, "rho": 3.0, "q_pc": 0.004, "r": [2.0] * 12}
+    before = ctl.weights
+    with pytest.raises(ValueError, match=r"^weights\.bogus: unknown field `bogus`"):
+        ctl.weights = {"bogus": 1.0}
+    with pytest.raises(ValueError, match=r"^weights: C/GMRES parameter `rho` \(p\[16\]\) = NaN is not finite$"):
+        ctl.weights = {"rho": float("nan")}
+    with pytest.raises(TypeError, match=r"^weights: expected a mapping of names to values \(a dict\), got list$"):
+        ctl.weights = [1.0]
+    assert ctl.weights == before
 
 
 def test_pack_state() -> None:
@@ -202,10 +222,30 @@ def test_pack_state() -> None:
     g[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # a quarter turn about z
     g[:3, 3] = [0.51, -0.42, 0.0]
     np.testing.assert_allclose(pvfc.pack_state(g, np.eye(4))[:7], [0.51, -0.42, 0.0, C, 0.0, 0.0, C], atol=1e-15)
+    scaled = np.eye(4)
+    scaled[:3, :3] *= 2.0
     with pytest.raises(ValueError, match="not a rotation"):
-        pvfc.pack_state(2 * np.eye(4), np.eye(4))
-    with pytest.raises(ValueError, match="4 x 4"):
+        pvfc.pack_state(scaled, np.eye(4))
+    with pytest.raises(ValueError, match=r"^g_ec: expected a 4 x 4 homogeneous transform .*, got shape \(3, 3\)$"):
         pvfc.pack_state(np.eye(3), np.eye(4))
+    # Integer arrays and nested lists of numbers are real too.
+    np.testing.assert_array_equal(pvfc.pack_state(np.eye(4, dtype=int), np.eye(4).tolist()), x)
+
+
+def test_pack_state_refuses_a_bottom_row_that_is_not_0001() -> None:
+    """A transposed transform has its translation in the bottom row; taking the top three
+    rows alone would drop it without a word."""
+    g = np.eye(4)
+    g[:3, 3] = [0.51, -0.42, 0.0]
+    with pytest.raises(ValueError, match=r"^g_ec: the bottom row of a homogeneous transform is \[0, 0, 0, 1\], got \[0\.51, -0\.42, 0, 1\] \(a transposed matrix\?\)$"):
+        pvfc.pack_state(g.T, np.eye(4))
+    h = np.eye(4)
+    h[3, 3] = 2.0
+    with pytest.raises(ValueError, match=r"^g_ee: the bottom row .* got \[0, 0, 0, 2\]"):
+        pvfc.pack_state(np.eye(4), h)
+    # Rounding in the bottom row is accepted.
+    h[3] = [1e-13, 0.0, 0.0, 1.0 - 1e-13]
+    pvfc.pack_state(g, h)
 
 
 def _exp_so3(w: np.ndarray) -> np.ndarray:
@@ -251,3 +291,87 @@ def test_inputs_equal_the_simulators_law(paper, horizon) -> None:
     scale = np.abs(r.u).max()
     assert scale > 1.0
     assert np.abs(got - r.u).max() <= 1e-9 * scale
+
+
+@pytest.mark.parametrize(
+    "state, error, message",
+    [
+        (np.array(X0)[None, :], ValueError, r"^state: expected the 14 real values .*, got shape \(1, 14\)$"),
+        (None, TypeError, r"^state: expected the 14 real values .*, got NoneType None$"),
+        ("0" * 14, TypeError, r"^state: expected .*, got str '0000"),
+        ([str(v) for v in X0], TypeError, r"^state: expected .*, got an array of dtype <U\d+ \(only real numbers: int or float\)$"),
+        (np.ones(14, dtype=bool), TypeError, r"^state: expected .*, got an array of dtype bool "),
+        (np.array(X0, dtype=complex), TypeError, r"^state: expected .*, got an array of dtype complex128 "),
+        ([None] * 14, TypeError, r"^state: expected .*, got an array of dtype object "),
+        ([[1.0], [1.0, 2.0]], TypeError, r"^state: expected .*, got a list NumPy cannot read as an array \("),
+    ],
+    ids=["2-d", "none", "str", "numeric-strings", "bool", "complex", "objects", "ragged"],
+)
+def test_states_that_are_not_14_reals_are_refused_by_name(weights, state, error, message) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    with pytest.raises(error, match=message) as e:
+        ctl.update(0.0, state)
+    assert "\n" not in str(e.value)
+    assert not ctl.initialized
+    # The same state as a tuple of numbers is taken.
+    u = ctl.update(0.0, tuple(X0))
+    np.testing.assert_array_equal(pvfc.Controller(weights, {"horizon": 0.04}, 0.002).update(0, np.array(X0)), u)
+
+
+def test_pack_state_arguments_are_named() -> None:
+    with pytest.raises(TypeError, match=r"^g_ec: expected a 4 x 4 homogeneous transform .*, got NoneType None$"):
+        pvfc.pack_state(None, np.eye(4))
+    with pytest.raises(TypeError, match=r"^g_ee: expected .*, got an array of dtype complex128"):
+        pvfc.pack_state(np.eye(4), np.eye(4, dtype=complex))
+
+
+def test_scalar_arguments_are_named(weights) -> None:
+    with pytest.raises(TypeError, match=r"^dt = '0.002': must be a real number \(s\), not str$"):
+        pvfc.Controller(weights, {"horizon": 0.04}, "0.002")
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, np.float64(0.002))
+    with pytest.raises(TypeError, match=r"^t = '0': must be a real number \(s\), not str$"):
+        ctl.update("0", X0)
+    with pytest.raises(TypeError, match=r"^t = True: must be a real number \(s\), not bool$"):
+        ctl.update(True, X0)
+    with pytest.raises(TypeError, match=r"^weights: expected a mapping of names to values \(a dict\), got NoneType$"):
+        pvfc.Controller(None, {"horizon": 0.04}, 0.002)
+    ctl.update(np.int64(0), X0)
+    ctl.update(np.float32(0.002), X0)
+
+
+def test_horizon_at_refuses_a_time_that_is_not_finite(weights) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    ctl.update(0.0, X0)
+    for t in (float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"^t = (NaN|inf): must be finite$"):
+            ctl.horizon_at(t)
+    assert ctl.horizon_at(2.0) == pytest.approx(0.04)
+
+
+def test_a_nan_time_is_a_solver_error_that_changes_nothing(weights) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    with pytest.raises(pvfc.SolverError) as e:
+        ctl.update(float("nan"), X0)
+    assert e.value.kind == "NonFiniteInput" and "\n" not in str(e.value)
+    ctl.update(0.0, X0)
+
+
+def test_settings_errors_are_value_errors_naming_the_key(weights) -> None:
+    """`validate` refuses n = 0 and the solver's workspace check n = 2**62: both are a bad
+    setting, so both are the same ValueError."""
+    with pytest.raises(ValueError, match=r"^settings\.n = 0: must be at least 1$"):
+        pvfc.Controller(weights, {"horizon": 0.04, "n": 0}, 0.002)
+    with pytest.raises(ValueError, match=r"^settings\.n = 4\.611686018427388e18: ") as e:
+        pvfc.Controller(weights, {"horizon": 0.04, "n": 2**62}, 0.002)
+    assert not isinstance(e.value, pvfc.SolverError)
+    with pytest.raises(ValueError, match=r"^settings\.h = -1e300: must be finite and > 0$"):
+        pvfc.Controller(weights, {"horizon": 0.04, "h": -1e300}, 0.002)
+
+
+def test_reprs_print_large_and_small_times_compactly(weights) -> None:
+    ctl = pvfc.Controller(weights, {"horizon": 1e300, "alpha": 0.0}, 1e-300)
+    assert repr(ctl) == "<pvfc.Controller horizon=1e300 s, n=10, dt=1e-300 s, not started>"
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    ctl.update(1e300, X0)
+    r = repr(ctl.status)
+    assert r.startswith("Status(t=1e300, horizon=0, optimality=") and len(r) < 120, r

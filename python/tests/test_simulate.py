@@ -132,8 +132,6 @@ def test_keep_every_thins_the_arrays_not_the_summary(paper, run) -> None:
     np.testing.assert_array_equal(r.t[:-1], run.t[::10])
     assert r.t[-1] == run.t[-1]
     assert strip_timing(r.summary) == strip_timing(run.summary)
-    with pytest.raises(ValueError, match="keep_every"):
-        pvfc.simulate(paper, keep_every=0)
 
 
 def test_bad_overrides_raise_scenario_errors(paper) -> None:
@@ -233,3 +231,27 @@ def test_sweep_without_a_sweep_table_is_a_value_error() -> None:
     sc = pvfc.load_scenario(REPO / "scenarios" / "paper-experiment.toml")
     with pytest.raises(ValueError, match="sweep"):
         pvfc.sweep(sc, 2)
+
+
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (lambda sc: pvfc.simulate(sc, keep_every=0), ValueError, r"^keep_every = 0: must be at least 1$"),
+        (lambda sc: pvfc.simulate(sc, keep_every=-1), ValueError, r"^keep_every = -1: must be at least 1$"),
+        (lambda sc: pvfc.simulate(sc, keep_every="2"), TypeError, r"^keep_every = '2': must be an integer at least 1, not str$"),
+        (lambda sc: pvfc.simulate(sc, keep_every=2.0), TypeError, r"^keep_every = 2\.0: must be an integer at least 1, not float$"),
+        (lambda sc: pvfc.sweep(sc, -1), ValueError, r"^samples = -1: must be 1 to \d+$"),
+        (lambda sc: pvfc.sweep(sc, "3"), TypeError, r"^samples = '3': must be an integer 1 to \d+, not str$"),
+        (lambda sc: pvfc.sweep(sc, 3, seed=-1), ValueError, r"^seed = -1: must be 0 to 2\*\*64 - 1$"),
+        (lambda sc: pvfc.sweep(sc, 3, seed=2**64), ValueError, r"^seed = 18446744073709551616: must be 0 to 2\*\*64 - 1$"),
+    ],
+    ids=["keep-zero", "keep-negative", "keep-str", "keep-float", "samples-negative", "samples-str", "seed-negative", "seed-too-large"],
+)
+def test_count_arguments_are_named(paper, call, error, message) -> None:
+    with pytest.raises(error, match=message):
+        call(paper)
+
+
+def test_numpy_integers_are_counts(paper) -> None:
+    r = pvfc.simulate(paper, keep_every=np.int64(250))
+    assert r.t.shape == (4,)
