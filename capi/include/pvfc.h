@@ -68,7 +68,8 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_NULL_POINTER = 1,
   /**
-   * An argument is out of range in a way no code below names.
+   * An argument is out of range in a way no code below names (a non-finite input `u`
+   * of `pvfc_model_f`).
    */
   PVFC_STATUS_INVALID_ARGUMENT = 2,
   /**
@@ -222,11 +223,15 @@ typedef struct PvfcSettings {
    */
   double zeta;
   /**
-   * Forward-difference step `h` of the Jacobian products (> 0). Default 1e-6.
+   * Forward-difference step `h` of the Jacobian products (> 0). Default 1e-6. Used by
+   * every update with `PVFC_PRODUCTS_FORWARD_DIFFERENCE` and by the initial solve in
+   * either mode; updates with `PVFC_PRODUCTS_EXACT` do not read it.
    */
   double h;
   /**
-   * Krylov dimension of the continuation's GMRES (>= 1). Default 10.
+   * Krylov dimension of the continuation's GMRES (>= 1). Default 10. A value above the
+   * number of unknowns `n * PVFC_NU` is accepted and capped at it (GMRES has no further
+   * direction to add), for either shooting.
    */
   size_t kmax;
   /**
@@ -245,6 +250,7 @@ typedef struct PvfcSettings {
   size_t init_max_iter;
   /**
    * Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
+   * Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it.
    */
   size_t init_kmax;
   /**
@@ -257,8 +263,9 @@ typedef struct PvfcSettings {
    */
   enum PvfcShooting shooting;
   /**
-   * Where single shooting's Jacobian products are taken. Default
-   * `PVFC_JACOBIAN_POINT_CURRENT`.
+   * Where the forward-difference Jacobian products are taken, for either shooting.
+   * Default `PVFC_JACOBIAN_POINT_CURRENT`. Accepted but not read with
+   * `PVFC_PRODUCTS_EXACT`, which linearises at the current point.
    */
   enum PvfcJacobianPoint jacobian_at;
   /**
@@ -267,7 +274,8 @@ typedef struct PvfcSettings {
    */
   enum PvfcProducts products;
   /**
-   * Whether the Newton solves backtrack until `|F|` decreases. Default true.
+   * Whether the Newton solves backtrack until `|F|` decreases. Default true. Only the
+   * `PVFC_START_METHOD_NEWTON` start reads it; the minimising start ignores it.
    */
   bool newton_line_search;
   /**
@@ -544,8 +552,13 @@ enum PvfcStatus pvfc_controller_set_weights(struct PvfcController *ctrl,
 /**
  * The paper model's state equation `dx = f(x, u)` (the weights are part of the model's
  * signature; `f` reads none of them): the same generated kernel the controller predicts
- * with, for a simulated plant or a prediction on the C side. The state is checked as by an
- * update (`PVFC_STATUS_INVALID_STATE`). Allocates nothing.
+ * with, for a simulated plant or a prediction on the C side. Allocates nothing.
+ *
+ * Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component
+ * or a zero quaternion) and every component of `u` for finiteness
+ * (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u[3]`), since either would otherwise
+ * come back as a NaN derivative with `PVFC_STATUS_OK`. Not checked: the weights, which `f`
+ * does not read. `dx` is written only on success.
  *
  * # Safety
  *

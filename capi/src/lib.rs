@@ -49,7 +49,8 @@ pub enum PvfcStatus {
     Ok = 0,
     /// A required pointer argument is NULL. Nothing was changed.
     NullPointer = 1,
-    /// An argument is out of range in a way no code below names.
+    /// An argument is out of range in a way no code below names (a non-finite input `u`
+    /// of `pvfc_model_f`).
     InvalidArgument = 2,
     /// A settings field is out of range, or an enum field holds no value of its enum.
     InvalidSettings = 3,
@@ -280,9 +281,13 @@ pub struct PvfcSettings {
     pub dt: f64,
     /// Stabilisation rate `zeta` of `dF/dt = -zeta F` in 1/s (> 0). Default `1 / dt`.
     pub zeta: f64,
-    /// Forward-difference step `h` of the Jacobian products (> 0). Default 1e-6.
+    /// Forward-difference step `h` of the Jacobian products (> 0). Default 1e-6. Used by
+    /// every update with `PVFC_PRODUCTS_FORWARD_DIFFERENCE` and by the initial solve in
+    /// either mode; updates with `PVFC_PRODUCTS_EXACT` do not read it.
     pub h: f64,
-    /// Krylov dimension of the continuation's GMRES (>= 1). Default 10.
+    /// Krylov dimension of the continuation's GMRES (>= 1). Default 10. A value above the
+    /// number of unknowns `n * PVFC_NU` is accepted and capped at it (GMRES has no further
+    /// direction to add), for either shooting.
     pub kmax: usize,
     /// Relative tolerance of the continuation's GMRES (>= 0, < 1): an update stops adding
     /// directions once its linear residual has fallen by this factor. Default 0 (always
@@ -293,19 +298,22 @@ pub struct PvfcSettings {
     /// Iteration limit of the initial solve (>= 1). Default 50.
     pub init_max_iter: usize,
     /// Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
+    /// Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it.
     pub init_kmax: usize,
     /// `|F|` above which an update reports divergence (> 0; `INFINITY` disables the check).
     /// Default 1e6.
     pub divergence_bound: f64,
     /// Single or multiple shooting. Default `PVFC_SHOOTING_SINGLE`.
     pub shooting: PvfcShooting,
-    /// Where single shooting's Jacobian products are taken. Default
-    /// `PVFC_JACOBIAN_POINT_CURRENT`.
+    /// Where the forward-difference Jacobian products are taken, for either shooting.
+    /// Default `PVFC_JACOBIAN_POINT_CURRENT`. Accepted but not read with
+    /// `PVFC_PRODUCTS_EXACT`, which linearises at the current point.
     pub jacobian_at: PvfcJacobianPoint,
     /// Forward-difference or exact Jacobian products in the update. Default
     /// `PVFC_PRODUCTS_FORWARD_DIFFERENCE`.
     pub products: PvfcProducts,
-    /// Whether the Newton solves backtrack until `|F|` decreases. Default true.
+    /// Whether the Newton solves backtrack until `|F|` decreases. Default true. Only the
+    /// `PVFC_START_METHOD_NEWTON` start reads it; the minimising start ignores it.
     pub newton_line_search: bool,
     /// How the initial problem is solved. Default `PVFC_START_METHOD_MINIMIZE`.
     pub start: PvfcStartMethod,
@@ -884,8 +892,13 @@ pub unsafe extern "C" fn pvfc_controller_set_weights(
 
 /// The paper model's state equation `dx = f(x, u)` (the weights are part of the model's
 /// signature; `f` reads none of them): the same generated kernel the controller predicts
-/// with, for a simulated plant or a prediction on the C side. The state is checked as by an
-/// update (`PVFC_STATUS_INVALID_STATE`). Allocates nothing.
+/// with, for a simulated plant or a prediction on the C side. Allocates nothing.
+///
+/// Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component
+/// or a zero quaternion) and every component of `u` for finiteness
+/// (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u[3]`), since either would otherwise
+/// come back as a NaN derivative with `PVFC_STATUS_OK`. Not checked: the weights, which `f`
+/// does not read. `dx` is written only on success.
 ///
 /// # Safety
 ///
@@ -909,6 +922,13 @@ pub unsafe extern "C" fn pvfc_model_f(
             return Err(Failure::Null("dx"));
         }
         VisualServo::check_state(&x).map_err(|e| Failure::Solver(e.into()))?;
+        if let Some((index, &value)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Failure::Solver(SolverError::NonFiniteInput {
+                what: "u",
+                index,
+                value,
+            }));
+        }
         let mut out = [0.0; NX];
         VisualServo::f(&x, &u, &weights.to_array(), &mut out);
         // SAFETY: non-NULL, valid for writes of NX doubles (caller's guarantee).

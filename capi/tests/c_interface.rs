@@ -588,6 +588,18 @@ fn model_f_is_the_generated_kernel() {
         PvfcStatus::InvalidState,
         "pvfc_model_f: C/GMRES: state quaternion q_ec has norm 0e0, below 1e-6: it encodes no rotation"
     );
+    // A non-finite input is refused by component, and `dx` is left as it was.
+    for (index, value) in [(0, f64::NAN), (7, f64::INFINITY), (11, f64::NEG_INFINITY)] {
+        let mut bad_u = u;
+        bad_u[index] = value;
+        dx = [7.0; NX];
+        fails!(
+            pvfc_model_f(&weights(), x.as_ptr(), bad_u.as_ptr(), dx.as_mut_ptr()),
+            PvfcStatus::InvalidArgument,
+            format!("pvfc_model_f: C/GMRES input `u[{index}]` is not finite: {value}").as_str()
+        );
+        assert_eq!(dx, [7.0; NX]);
+    }
 }
 
 #[test]
