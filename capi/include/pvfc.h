@@ -4,6 +4,8 @@
  *
  * Build: `cargo build --release -p pvfc-capi` gives target/release/libpvfc_capi.a and
  * libpvfc_capi.so. Link the static library with `-lm -lpthread -ldl` (see the README).
+ * A program linked against the shared library finds it at run time by its SONAME,
+ * libpvfc_capi.so: link with -Wl,-rpath,DIR or set LD_LIBRARY_PATH=DIR.
  *
  * Use: fill a PvfcSettings with pvfc_settings_default(), a PvfcWeights, create a
  * controller with pvfc_controller_new(), then every control period call

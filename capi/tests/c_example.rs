@@ -319,3 +319,32 @@ fn shared_library_gives_the_same_run() {
     ));
     assert!(from_archive == from_shared);
 }
+
+/// The shared library names itself (`DT_SONAME`), so that a program linked against it
+/// records `libpvfc_capi.so` and the loader looks for that name on the rpath or
+/// `LD_LIBRARY_PATH`. Linux only (the build script sets it there); skipped without readelf.
+#[cfg(target_os = "linux")]
+#[test]
+fn shared_library_has_a_soname() {
+    let so = static_library().with_file_name("libpvfc_capi.so");
+    let output = match Command::new("readelf").arg("-d").arg(&so).output() {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("skipped: cannot run readelf ({e})");
+            return;
+        }
+    };
+    assert!(
+        output.status.success(),
+        "readelf -d {} failed",
+        so.display()
+    );
+    let dynamic = String::from_utf8_lossy(&output.stdout);
+    let soname: Vec<&str> = dynamic.lines().filter(|l| l.contains("(SONAME)")).collect();
+    assert_eq!(soname.len(), 1, "no SONAME in {}:\n{dynamic}", so.display());
+    assert!(
+        soname[0].contains("[libpvfc_capi.so]"),
+        "unexpected SONAME: {}",
+        soname[0]
+    );
+}
