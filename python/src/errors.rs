@@ -34,13 +34,15 @@ create_exception!(
     SolverError,
     PyRuntimeError,
     "A C/GMRES update or construction failed. The message is the solver's; attribute `kind` \
-     names the Rust variant, one of: `\"NonFiniteInput\"` (a NaN or infinite time `t`, \
-     reported as `t[0]`), `\"InvalidState\"` (a non-finite state component or a zero \
-     quaternion) and `\"TimeWentBackwards\"`, which leave the controller as it was; \
+     names the Rust variant, one of: `\"NonFiniteInput\"` (a NaN or infinite time `t`), \
+     `\"InvalidState\"` (a non-finite state component, or a quaternion of norm below 1e-6 \
+     or above 1e6) and `\"TimeWentBackwards\"`, which leave the controller as it was; \
      `\"NonFinite\"`, `\"Diverged\"`, `\"InitialSolveFailed\"` and `\"SaddleStart\"`, \
      after which the controller needs `reset()` and until then raises `\"NeedsReset\"`; \
      `\"Allocation\"` (settings too large for the machine); `\"EmptyModel\"` (never for \
-     the paper's model). Bad settings and weights raise `ValueError` naming the key instead."
+     the paper's model); `\"InvalidArgument\"` (never from the calls this package \
+     exposes). Bad settings and weights (`\"InvalidSettings\"`, `\"InvalidParameter\"`: \
+     a weight outside its domain) raise `ValueError` naming the key instead."
 );
 
 /// A scenario error as a `ScenarioError`. `from_python`: the value came from Python, not
@@ -149,7 +151,8 @@ fn kind(e: &RustSolverError) -> &'static str {
         RustSolverError::InvalidSettings(_) => "InvalidSettings",
         RustSolverError::EmptyModel { .. } => "EmptyModel",
         RustSolverError::NonFiniteInput { .. } => "NonFiniteInput",
-        RustSolverError::NonFiniteParameter { .. } => "NonFiniteParameter",
+        RustSolverError::InvalidArgument { .. } => "InvalidArgument",
+        RustSolverError::InvalidParameter(_) => "InvalidParameter",
         RustSolverError::InvalidState(_) => "InvalidState",
         RustSolverError::TimeWentBackwards { .. } => "TimeWentBackwards",
         RustSolverError::Allocation { .. } => "Allocation",
