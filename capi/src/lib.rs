@@ -33,7 +33,7 @@ use pvfc::cgmres::{
     Status,
 };
 use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
-use pvfc::kernels::{OcpModel, Parameters};
+use pvfc::kernels::{Num, OcpModel, Parameters, StateError};
 
 mod message;
 
@@ -561,6 +561,10 @@ enum Failure {
     },
     /// The solver refused.
     Solver(SolverError),
+    /// The model refused a state outside any solver (`pvfc_model_f`).
+    State(StateError),
+    /// The model refused a non-finite input component outside any solver (`pvfc_model_f`).
+    Input { name: &'static str, value: f64 },
     /// No start report exists.
     NoStartReport,
 }
@@ -571,6 +575,8 @@ impl Failure {
             Self::Null(_) => PvfcStatus::NullPointer,
             Self::Choice { .. } => PvfcStatus::InvalidSettings,
             Self::Solver(e) => PvfcStatus::of(e),
+            Self::State(_) => PvfcStatus::InvalidState,
+            Self::Input { .. } => PvfcStatus::InvalidArgument,
             Self::NoStartReport => PvfcStatus::Unavailable,
         }
     }
@@ -589,6 +595,10 @@ impl fmt::Display for Failure {
                 Ok(())
             }
             Self::Solver(e) => write!(f, "{e}"),
+            Self::State(e) => write!(f, "{e}"),
+            Self::Input { name, value } => {
+                write!(f, "input component {name} = {} is not finite", Num(*value))
+            }
             Self::NoStartReport => f.write_str(
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
@@ -924,13 +934,12 @@ pub unsafe extern "C" fn pvfc_model_f(
         if dx.is_null() {
             return Err(Failure::Null("dx"));
         }
-        VisualServo::check_state(&x).map_err(|e| Failure::Solver(e.into()))?;
+        VisualServo::check_state(&x).map_err(Failure::State)?;
         if let Some((index, &value)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(Failure::Solver(SolverError::NonFiniteInput {
-                what: "u",
-                index,
+            return Err(Failure::Input {
+                name: VisualServo::INPUT_NAMES[index],
                 value,
-            }));
+            });
         }
         let mut out = [0.0; NX];
         VisualServo::f(&x, &u, &weights.to_array(), &mut out);

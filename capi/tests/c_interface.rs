@@ -587,17 +587,22 @@ fn model_f_is_the_generated_kernel() {
     fails!(
         pvfc_model_f(&weights(), bad.as_ptr(), u.as_ptr(), dx.as_mut_ptr()),
         PvfcStatus::InvalidState,
-        "pvfc_model_f: C/GMRES: state quaternion q_ec has norm 0, below 1e-6: it encodes no rotation"
+        "pvfc_model_f: state quaternion q_ec has norm 0, below 1e-6: it encodes no rotation"
     );
-    // A non-finite input is refused by component, and `dx` is left as it was.
-    for (index, value) in [(0, f64::NAN), (7, f64::INFINITY), (11, f64::NEG_INFINITY)] {
+    // A non-finite input is refused by component, named by the model, and `dx` is left as
+    // it was.
+    for (index, value, text) in [
+        (0, f64::NAN, "u_c[0] = NaN"),
+        (7, f64::INFINITY, "u_e[1] = inf"),
+        (11, f64::NEG_INFINITY, "u_e[5] = -inf"),
+    ] {
         let mut bad_u = u;
         bad_u[index] = value;
         dx = [7.0; NX];
         fails!(
             pvfc_model_f(&weights(), x.as_ptr(), bad_u.as_ptr(), dx.as_mut_ptr()),
             PvfcStatus::InvalidArgument,
-            format!("pvfc_model_f: C/GMRES input `u[{index}]` is not finite: {value}").as_str()
+            format!("pvfc_model_f: input component {text} is not finite").as_str()
         );
         assert_eq!(dx, [7.0; NX]);
     }
