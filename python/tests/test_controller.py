@@ -208,7 +208,7 @@ def test_weights_change_between_updates(weights) -> None:
     before = ctl.weights
     with pytest.raises(ValueError, match=r"^weights\.bogus: unknown field `bogus`"):
         ctl.weights = {"bogus": 1.0}
-    with pytest.raises(ValueError, match=r"^weights: C/GMRES parameter `rho` \(p\[16\]\) = NaN is not finite$"):
+    with pytest.raises(ValueError, match=r"^weights: C/GMRES parameter `rho` \(p\[16\]\) = NaN: must be finite and > 0$"):
         ctl.weights = {"rho": float("nan")}
     with pytest.raises(TypeError, match=r"^weights: expected a mapping of names to values \(a dict\), got list$"):
         ctl.weights = [1.0]

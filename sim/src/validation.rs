@@ -227,9 +227,9 @@ impl fmt::Display for ValidationError {
                 reference,
             } => write!(
                 f,
-                "{pose}: camera.points[{point}] has depth {} m but camera.points[0] has depth \
-                 {} m at initial.g_co: every point must be on the same side of the image plane \
-                 at every pose",
+                "{pose}: camera.points[{point}] has depth {} m there, on the other side of the \
+                 image plane than camera.points[0] at the start (depth {} m at initial.g_co): \
+                 every point must stay on one side at every pose",
                 num(*depth),
                 num(*reference)
             ),
@@ -240,13 +240,47 @@ impl fmt::Display for ValidationError {
                 fy,
             } => write!(
                 f,
-                "{pose}: camera.points[{point}] projects to ({fx:.2}, {fy:.2}) px, outside the field of view"
+                "{pose}: camera.points[{point}] projects to ({}, {}) px, outside the field of view",
+                pixels(*fx),
+                pixels(*fy)
             ),
         }
     }
 }
 
 impl std::error::Error for ValidationError {}
+
+impl ValidationError {
+    /// The scenario-file key whose value the error is about, for its line and column:
+    /// the field itself, or for the geometry checks the point or table concerned.
+    pub fn key(&self) -> String {
+        use ValidationError as E;
+        match self {
+            // Positive checks name the intrinsics as `camera.intrinsics[0] (lx)`.
+            E::NonFinite { field, .. }
+            | E::NotPositive { field, .. }
+            | E::Negative { field, .. } => field.split(' ').next().unwrap_or(field).to_string(),
+            E::PointCount { field, .. } | E::GainCount { field, .. } => (*field).to_string(),
+            E::EmptyFov { field, .. } => format!("{field}_min"),
+            E::NotARotation { field, .. } => (*field).to_string(),
+            E::Theorem1 { .. } => "weights.rho".to_string(),
+            E::CollinearPoints { .. } => "camera.points".to_string(),
+            E::Depth { point, .. } | E::OutsideFov { point, .. } => {
+                format!("camera.points[{point}]")
+            }
+        }
+    }
+}
+
+/// A pixel coordinate: two decimals in the range of any real image, the compact form
+/// beyond it (a huge intrinsic projects to numbers of hundreds of digits).
+fn pixels(v: f64) -> String {
+    if v.abs() < 1e6 {
+        format!("{v:.2}")
+    } else {
+        num(v)
+    }
+}
 
 /// Every error found in one configuration.
 #[derive(Clone, Debug, PartialEq)]

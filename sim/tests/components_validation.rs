@@ -148,7 +148,9 @@ fn depth_across_the_image_plane_is_rejected() {
     c.g_cd_f.p[2] = 1.35;
     let e = rejects(
         &c,
-        &["target.g_cd: camera.points[0] has depth 1.35 m but camera.points[0] has depth -1.35 m"],
+        &[
+            "target.g_cd: camera.points[0] has depth 1.35 m there, on the other side of the image plane than camera.points[0] at the start (depth -1.35 m at initial.g_co)",
+        ],
     );
     assert!(e.iter().all(|e| matches!(
         e,

@@ -296,8 +296,8 @@ fn every_point_shares_the_depth_sign_at_every_pose() {
         &sub("[0.05, -0.05, 0.05],", "[0.0, 0.0, 10.0],"),
         &[
             "initial.g_co: camera.points[3] has depth 8.65 m",
-            "camera.points[0] has depth -1.35 m",
-            "same side",
+            "(depth -1.35 m at initial.g_co)",
+            "every point must stay on one side at every pose",
         ],
     );
     // The estimate on the other side of the target than the start.
