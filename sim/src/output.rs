@@ -7,21 +7,33 @@
 //! 1. Everything is written into a hidden staging folder beside the destination,
 //!    `.NAME.pvfc-PID.new` (same parent, so the same file system): the streamed CSV during
 //!    the run, the figures and the summary after it.
-//! 2. [`Staging::commit`] completes the staging folder with the destination's entries whose
-//!    names are not being replaced: hard links for files (no data copied; the old folder's
-//!    names still point at the same data), copies for anything else (folders, symlinks).
-//!    The destination is not touched by this.
+//! 2. [`Staging::commit`] first checks that the old folder could be removed once replaced
+//!    (write access to it and to every folder below it; also checked when the staging
+//!    folder is created, so that a run is not wasted on it): a destination that cannot be
+//!    replaced fails here, unchanged. It then completes the staging folder with the
+//!    destination's entries whose names are not being replaced: hard links for files (no
+//!    data copied; the old folder's names still point at the same data), copies for
+//!    anything else (folders, symlinks), and gives it the old folder's mode. The
+//!    destination is not touched by this.
 //! 3. It then swaps the two folders in one step: `renameat2(RENAME_EXCHANGE)` on Linux,
 //!    atomic on the file systems that have it (ext4, xfs, btrfs, tmpfs). Where the exchange
 //!    is not available, two renames (old aside as `.NAME.pvfc-PID.old`, new into place) with
 //!    the old folder renamed back if the second fails; only a crash between those two
 //!    renames can leave the destination missing (the old folder then sits beside it). A
 //!    destination that does not exist yet is a single rename either way.
-//! 4. The old folder, now at the staging name, is removed.
+//! 4. The old folder, now at the staging name, is removed. Should that still fail (a file
+//!    made immutable, a permission changed since step 2), the new set is in place and the
+//!    commit succeeds, reporting the leftover ([`Committed::leftover`]).
 //!
 //! The destination is replaced by a new folder of the same name (a new inode): a shell whose
 //! current folder is the destination stays in the removed old one until it changes folder
-//! (`cd .` reaches the new one).
+//! (`cd .` reaches the new one); the current folder itself, or a folder containing it, is
+//! refused as a destination ([`check_destination`]). A symbolic link to a folder is
+//! followed: the folder it points to is replaced, the link stays.
+//!
+//! A run killed outright (SIGKILL, a crash) leaves its staging folder behind; the next
+//! [`Staging::new`] for the same destination removes those whose process is gone
+//! ([`Staging::stale`] lists them).
 //!
 //! A `Staging` that is dropped without a commit (an error, an early return, a panic)
 //! removes its folder. Signals are not handled here: the program turns SIGINT and SIGTERM
@@ -36,10 +48,39 @@ use std::path::{Path, PathBuf};
 /// Files to write: `(name inside the folder, contents)`.
 pub type Files = Vec<(String, Vec<u8>)>;
 
-/// Checks that `out` can be an output folder: it is a folder or does not exist, and no
-/// existing ancestor is a file. Returns the message otherwise, `PATH: ...` without the
+/// Checks that `out` can be an output folder: its last part is a folder name (not `/`, `.`
+/// or `..`), it is a folder (or a symbolic link to one, which is followed) or does not
+/// exist, no existing ancestor is a file, and it is not the current folder or one of its
+/// ancestors (the output folder is replaced as a whole, so the current folder would be
+/// removed from under the shell). Returns the message otherwise, `PATH: ...` without the
 /// name of any option (the caller adds one, e.g. `--out `).
 pub fn check_destination(out: &Path) -> Result<(), String> {
+    let shown = out.display();
+    if let (Ok(dest), Ok(cwd)) = (fs::canonicalize(out), std::env::current_dir())
+        && let Ok(cwd) = fs::canonicalize(cwd)
+        && cwd.starts_with(&dest)
+    {
+        return Err(format!(
+            "{shown}: is the current folder or contains it; the output folder is replaced \
+             as a whole, so name a folder inside it (e.g. out) or run from elsewhere"
+        ));
+    }
+    if out.file_name().is_none() {
+        return Err(format!(
+            "{shown}: ends in `/`, `.` or `..`, so it names no folder of its own; give the \
+             output folder's name, e.g. out"
+        ));
+    }
+    if let Ok(m) = fs::symlink_metadata(out)
+        && m.file_type().is_symlink()
+        && fs::metadata(out).is_err()
+    {
+        let target = fs::read_link(out).unwrap_or_default();
+        return Err(format!(
+            "{shown}: is a symbolic link to {}, which does not exist",
+            target.display()
+        ));
+    }
     for p in out.ancestors() {
         if p.as_os_str().is_empty() {
             continue;
@@ -47,14 +88,10 @@ pub fn check_destination(out: &Path) -> Result<(), String> {
         match fs::metadata(p) {
             Ok(m) if m.is_dir() => return Ok(()),
             Ok(_) if p == out => {
-                return Err(format!("{}: exists and is not a folder", out.display()));
+                return Err(format!("{shown}: exists and is not a folder"));
             }
             Ok(_) => {
-                return Err(format!(
-                    "{}: {} is not a folder",
-                    out.display(),
-                    p.display()
-                ));
+                return Err(format!("{shown}: {} is not a folder", p.display()));
             }
             Err(_) => continue,
         }
@@ -66,25 +103,127 @@ pub fn check_destination(out: &Path) -> Result<(), String> {
 /// [`Staging::commit`], and is removed if it never does.
 #[derive(Debug)]
 pub struct Staging {
+    /// The destination, absolute, a symbolic link to a folder resolved to that folder.
     dest: PathBuf,
+    /// The destination as the caller gave it, for messages.
+    shown: PathBuf,
     dir: PathBuf,
+    stale: Vec<PathBuf>,
     done: bool,
 }
 
-/// `.NAME.pvfc-PID.SUFFIX` beside `dest`.
-fn beside(dest: &Path, suffix: &str) -> io::Result<PathBuf> {
+/// What [`Staging::commit_report`] did.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Committed {
+    /// Files written by this run.
+    pub written: usize,
+    /// The old folder, when it could not be removed after the new set took its place
+    /// (the new set is complete; the leftover is removed by a later run once this process
+    /// has ended, see [`Staging::new`]): its path and why.
+    pub leftover: Option<String>,
+}
+
+/// `.NAME.pvfc-` and `.SUFFIX`, the parts around the process id of a hidden name beside
+/// `dest`.
+fn hidden_parts(dest: &Path, suffix: &str) -> io::Result<(String, String)> {
     let name = dest.file_name().ok_or_else(|| {
         io::Error::new(
             io::ErrorKind::InvalidInput,
             format!("{}: not a folder name", dest.display()),
         )
     })?;
-    let hidden = format!(
-        ".{}.pvfc-{}.{suffix}",
-        name.to_string_lossy(),
-        std::process::id()
-    );
-    Ok(dest.with_file_name(hidden))
+    Ok((
+        format!(".{}.pvfc-", name.to_string_lossy()),
+        format!(".{suffix}"),
+    ))
+}
+
+/// `.NAME.pvfc-PID.SUFFIX` beside `dest`.
+fn beside(dest: &Path, suffix: &str) -> io::Result<PathBuf> {
+    let (head, tail) = hidden_parts(dest, suffix)?;
+    Ok(dest.with_file_name(format!("{head}{}{tail}", std::process::id())))
+}
+
+/// Whether process `pid` is running. Where this cannot be told (no `/proc`), every process
+/// counts as running, so that no staging folder is ever removed from under a live run.
+fn alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") && Path::new("/proc/self").exists() {
+        Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        true
+    }
+}
+
+/// Removes the staging folders of `dest` (`.NAME.pvfc-PID.new`, exactly) whose process is
+/// no longer running: left by a run killed outright (SIGKILL, a crash, a power cut), which
+/// had no chance to remove its own. Returns those removed; one that cannot be removed is
+/// left (it holds nothing of the destination's).
+fn remove_stale(dest: &Path) -> io::Result<Vec<PathBuf>> {
+    let (head, tail) = hidden_parts(dest, "new")?;
+    let Some(parent) = dest.parent() else {
+        return Ok(Vec::new());
+    };
+    let Ok(entries) = fs::read_dir(parent) else {
+        return Ok(Vec::new());
+    };
+    let mut removed = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix(head.as_str()))
+            .and_then(|n| n.strip_suffix(tail.as_str()))
+            .filter(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+            .and_then(|n| n.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+        if is_dir
+            && (pid == std::process::id() || !alive(pid))
+            && fs::remove_dir_all(entry.path()).is_ok()
+        {
+            removed.push(entry.path());
+        }
+    }
+    removed.sort();
+    Ok(removed)
+}
+
+/// Checks that this process may remove every entry of folder `dir` and of the folders
+/// below it, as the commit does with the old folder once the new one has taken its place:
+/// checked before the swap, so that an unwritable destination (e.g. mode 555) fails with
+/// the old folder untouched instead of after it was replaced.
+fn check_removable(dir: &Path) -> io::Result<()> {
+    writable_folder(dir)?;
+    for entry in fs::read_dir(dir).map_err(|e| context(dir, e))? {
+        let entry = entry.map_err(|e| context(dir, e))?;
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            check_removable(&entry.path())?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(target_os = "linux")]
+fn writable_folder(dir: &Path) -> io::Result<()> {
+    use rustix::fs::{Access, access};
+    access(dir, Access::WRITE_OK | Access::EXEC_OK).map_err(|e| context(dir, e.into()))
+}
+
+#[cfg(not(target_os = "linux"))]
+fn writable_folder(dir: &Path) -> io::Result<()> {
+    if fs::metadata(dir)
+        .map_err(|e| context(dir, e))?
+        .permissions()
+        .readonly()
+    {
+        return Err(context(
+            dir,
+            io::Error::from(io::ErrorKind::PermissionDenied),
+        ));
+    }
+    Ok(())
 }
 
 fn context(path: &Path, e: io::Error) -> io::Error {
@@ -92,23 +231,42 @@ fn context(path: &Path, e: io::Error) -> io::Error {
 }
 
 impl Staging {
-    /// Creates the staging folder for `dest` (and `dest`'s parent folders if missing).
+    /// Creates the staging folder for `dest` (and `dest`'s parent folders if missing),
+    /// after removing stale staging folders of `dest` ([`Staging::stale`]). Fails, with
+    /// nothing changed, when an existing `dest` could not be replaced (see
+    /// [`check_removable`]), so that a run does not go to waste on it.
     pub fn new(dest: &Path) -> io::Result<Self> {
-        let dest = std::path::absolute(dest)?;
+        let shown = dest.to_path_buf();
+        let mut dest = std::path::absolute(dest).map_err(|e| context(&shown, e))?;
+        if fs::symlink_metadata(&dest).is_ok_and(|m| m.file_type().is_symlink()) {
+            // A link to a folder: the folder is the destination, the link stays.
+            dest = fs::canonicalize(&dest).map_err(|e| context(&shown, e))?;
+        }
         if let Some(parent) = dest.parent() {
-            fs::create_dir_all(parent).map_err(|e| context(parent, e))?;
+            fs::create_dir_all(parent).map_err(|e| context(&shown, e))?;
         }
+        if fs::metadata(&dest).is_ok_and(|m| m.is_dir()) {
+            check_removable(&dest).map_err(|e| cannot_replace(&shown, e))?;
+        }
+        let stale = remove_stale(&dest)?;
         let dir = beside(&dest, "new")?;
-        if dir.exists() {
-            // Left by a process with this id that was killed outright (SIGKILL).
-            fs::remove_dir_all(&dir).map_err(|e| context(&dir, e))?;
-        }
-        fs::create_dir(&dir).map_err(|e| context(&dir, e))?;
+        fs::create_dir(&dir).map_err(|e| {
+            let what = format!("cannot create a folder beside it to stage the output in: {e}");
+            io::Error::new(e.kind(), format!("{}: {what}", shown.display()))
+        })?;
         Ok(Self {
             dest,
+            shown,
             dir,
+            stale,
             done: false,
         })
+    }
+
+    /// Stale staging folders of this destination that [`Staging::new`] removed: left by
+    /// runs that were killed outright and whose process is gone.
+    pub fn stale(&self) -> &[PathBuf] {
+        &self.stale
     }
 
     /// Path of a file inside the staging folder.
@@ -116,10 +274,14 @@ impl Staging {
         self.dir.join(name)
     }
 
+    /// Path of a file as it will be named in the destination, for messages.
+    pub fn shown(&self, name: &str) -> PathBuf {
+        self.shown.join(name)
+    }
+
     /// Writes one file into the staging folder.
     pub fn write(&self, name: &str, data: &[u8]) -> io::Result<()> {
-        let p = self.path(name);
-        fs::write(&p, data).map_err(|e| context(&p, e))
+        fs::write(self.path(name), data).map_err(|e| context(&self.shown(name), e))
     }
 
     /// Writes several files into the staging folder.
@@ -129,40 +291,74 @@ impl Staging {
 
     /// Moves the staged set into place (see the module documentation). Returns the number
     /// of files written by this run.
-    pub fn commit(mut self) -> io::Result<usize> {
+    pub fn commit(self) -> io::Result<usize> {
+        self.commit_report().map(|c| c.written)
+    }
+
+    /// [`Staging::commit`], also reporting an old folder that could not be removed.
+    pub fn commit_report(mut self) -> io::Result<Committed> {
+        let shown = self.shown.clone();
         let new: HashSet<_> = fs::read_dir(&self.dir)
-            .map_err(|e| context(&self.dir, e))?
+            .map_err(|e| context(&shown, e))?
             .map(|e| e.map(|e| e.file_name()))
-            .collect::<io::Result<_>>()?;
-        for f in fs::read_dir(&self.dir)? {
-            fs::File::open(f?.path())?.sync_all()?;
+            .collect::<io::Result<_>>()
+            .map_err(|e| context(&shown, e))?;
+        for name in &new {
+            let p = self.dir.join(name);
+            let named = |e| context(&shown.join(name), e);
+            fs::File::open(&p)
+                .and_then(|f| f.sync_all())
+                .map_err(named)?;
         }
+        let mut leftover = None;
         match fs::symlink_metadata(&self.dest) {
             Err(e) if e.kind() == io::ErrorKind::NotFound => {
-                fs::rename(&self.dir, &self.dest).map_err(|e| context(&self.dest, e))?;
+                fs::rename(&self.dir, &self.dest).map_err(|e| context(&shown, e))?;
             }
-            Err(e) => return Err(context(&self.dest, e)),
+            Err(e) => return Err(context(&shown, e)),
             Ok(m) if !m.is_dir() => {
                 return Err(io::Error::new(
                     io::ErrorKind::AlreadyExists,
-                    format!("{}: exists and is not a folder", self.dest.display()),
+                    format!("{}: exists and is not a folder", shown.display()),
                 ));
             }
-            Ok(_) => {
-                for entry in fs::read_dir(&self.dest).map_err(|e| context(&self.dest, e))? {
-                    let entry = entry?;
+            Ok(m) => {
+                // Everything that can fail comes before the swap, which is the one step that
+                // changes the destination; after it only the old folder's removal is left.
+                check_removable(&self.dest).map_err(|e| cannot_replace(&shown, e))?;
+                for entry in fs::read_dir(&self.dest).map_err(|e| context(&shown, e))? {
+                    let entry = entry.map_err(|e| context(&shown, e))?;
                     if !new.contains(&entry.file_name()) {
                         carry_over(&entry.path(), &self.dir.join(entry.file_name()))?;
                     }
                 }
-                swap(&self.dir, &self.dest)?;
+                // The new folder keeps the old one's mode (who may read it).
+                fs::set_permissions(&self.dir, m.permissions()).map_err(|e| context(&shown, e))?;
+                swap(&self.dir, &self.dest).map_err(|e| context(&shown, e))?;
+                self.done = true;
                 // The staging name now holds the old folder.
-                fs::remove_dir_all(&self.dir).map_err(|e| context(&self.dir, e))?;
+                if let Err(e) = fs::remove_dir_all(&self.dir) {
+                    leftover = Some(format!("{}: {e}", self.dir.display()));
+                }
             }
         }
         self.done = true;
-        Ok(new.len())
+        Ok(Committed {
+            written: new.len(),
+            leftover,
+        })
     }
+}
+
+/// The error of a destination whose old contents this process could not remove.
+fn cannot_replace(shown: &Path, e: io::Error) -> io::Error {
+    io::Error::new(
+        e.kind(),
+        format!(
+            "{}: cannot replace the folder, it is left unchanged: {e}",
+            shown.display()
+        ),
+    )
 }
 
 impl Drop for Staging {
@@ -204,7 +400,7 @@ fn copy_symlink(from: &Path, to: &Path) -> io::Result<()> {
 }
 
 /// Exchanges two folders' names: afterwards `dest` holds what was `staged` and `staged` what
-/// was `dest`.
+/// was `dest`. On an error both are as they were (the caller names the destination).
 fn swap(staged: &Path, dest: &Path) -> io::Result<()> {
     #[cfg(target_os = "linux")]
     {
@@ -212,16 +408,16 @@ fn swap(staged: &Path, dest: &Path) -> io::Result<()> {
         match renameat_with(CWD, staged, CWD, dest, RenameFlags::EXCHANGE) {
             Ok(()) => return Ok(()),
             Err(e) if e == rustix::io::Errno::INVAL || e == rustix::io::Errno::NOSYS => {}
-            Err(e) => return Err(context(dest, e.into())),
+            Err(e) => return Err(e.into()),
         }
     }
     let old = beside(dest, "old")?;
-    fs::rename(dest, &old).map_err(|e| context(dest, e))?;
+    fs::rename(dest, &old)?;
     if let Err(e) = fs::rename(staged, dest) {
         let _ = fs::rename(&old, dest);
-        return Err(context(dest, e));
+        return Err(e);
     }
-    fs::rename(&old, staged).map_err(|e| context(&old, e))
+    fs::rename(&old, staged)
 }
 
 #[cfg(test)]

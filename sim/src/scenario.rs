@@ -442,16 +442,16 @@ impl Source<'_> {
 /// the span of the first extra element, the count written and the count read.
 fn extra_elements(
     doc: &DeTable<'_>,
-    read: &toml::Table,
+    read: &serde_json::Map<String, serde_json::Value>,
     prefix: &str,
 ) -> Option<(String, Range<usize>, usize, usize)> {
     fn walk(
         key: String,
         doc: &Spanned<DeValue<'_>>,
-        read: &toml::Value,
+        read: &serde_json::Value,
     ) -> Option<(String, Range<usize>, usize, usize)> {
         match (doc.get_ref(), read) {
-            (DeValue::Array(a), toml::Value::Array(b)) => {
+            (DeValue::Array(a), serde_json::Value::Array(b)) => {
                 if a.len() > b.len() {
                     return Some((key, a[b.len()].span(), a.len(), b.len()));
                 }
@@ -460,7 +460,7 @@ fn extra_elements(
                     .enumerate()
                     .find_map(|(i, (x, y))| walk(format!("{key}[{i}]"), x, y))
             }
-            (DeValue::Table(t), toml::Value::Table(r)) => extra_elements(t, r, &key),
+            (DeValue::Table(t), serde_json::Value::Object(r)) => extra_elements(t, r, &key),
             _ => None,
         }
     }
@@ -486,12 +486,24 @@ fn parse<'t>(
             text,
             doc: &placeholder,
         };
+        let message = e.message().trim().to_string();
+        // A duplicate key's span is the second definition's key (or table header name):
+        // the parser's message does not say which key, the source text there does.
+        let key = e
+            .span()
+            .filter(|_| message.starts_with("duplicate key"))
+            .and_then(|s| src.snippet(&s));
+        let reason = if key.is_some() {
+            "duplicate key: each key and table may be defined once".to_string()
+        } else {
+            message
+        };
         ScenarioError::Key {
             path: path.to_string(),
             at: Some(src.line_column(e.span().map_or(0, |s| s.start))),
-            key: None,
-            value: e.span().and_then(|s| src.snippet(&s)),
-            reason: e.message().trim().to_string(),
+            key,
+            value: None,
+            reason,
         }
     })?;
     let src = Source {
@@ -530,13 +542,19 @@ fn parse<'t>(
             reason,
         }
     })?;
-    let read = toml::Table::try_from(&file).map_err(|e| ScenarioError::Key {
+    // Serialized through JSON, not TOML: a TOML value holds integers up to 2^63 - 1 only,
+    // while the file's unsigned keys (`sensor.seed`) read, like their flags, up to 2^64 - 1.
+    let read = serde_json::to_value(&file).map_err(|e| ScenarioError::Key {
         path: path.to_string(),
         at: None,
         key: None,
         value: None,
         reason: format!("internal: the parsed file does not serialize back: {e}"),
     })?;
+    let read = match read {
+        serde_json::Value::Object(map) => map,
+        _ => serde_json::Map::new(),
+    };
     if let Some((key, span, written, held)) = extra_elements(doc.get_ref(), &read, "") {
         return Err(ScenarioError::Key {
             path: path.to_string(),
@@ -547,6 +565,24 @@ fn parse<'t>(
         });
     }
     Ok((file, doc))
+}
+
+/// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
+/// `NAME_law_..._planner.csv` inside the output folder, so a name must be a plain file-name
+/// stem; a `/`, `\` or `..` would write elsewhere, a control character would reach the
+/// terminal in every line that prints the name.
+pub fn name_problem(name: &str) -> Option<&'static str> {
+    if name.is_empty() {
+        Some("must not be empty: it is the stem of output file names")
+    } else if name.contains(['/', '\\']) {
+        Some("must be a plain file-name stem (it names output files): no `/` or `\\`")
+    } else if name.contains("..") {
+        Some("must be a plain file-name stem (it names output files): no `..`")
+    } else if name.chars().any(char::is_control) {
+        Some("must be a plain file-name stem (it names output files): no NUL or control characters")
+    } else {
+        None
+    }
 }
 
 impl Scenario {
@@ -612,6 +648,9 @@ impl Scenario {
                 reason,
             }
         };
+        if let Some(reason) = name_problem(&file.name) {
+            return Err(err("name", format!("{:?}", file.name), reason.into()));
+        }
         let value_err =
             |key: &str, value: f64, reason: &str| err(key, text::num(value), reason.into());
         let positive = |key: &str, v: f64| {

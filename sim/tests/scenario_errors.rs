@@ -393,3 +393,59 @@ fn planner_and_solver_values_are_checked_by_the_library_under_the_file_keys() {
         );
     }
 }
+
+#[test]
+fn a_name_must_be_a_plain_file_name_stem() {
+    let t = base();
+    let line = line_of(&t, "name = \"paper-simulation\"");
+    for (name, written, reason) in [
+        (r#""../../evil""#, r#""../../evil""#, "no `/`"),
+        (r#""a\\b""#, r#""a\\b""#, "no `/` or `\\`"),
+        (r#""x..y""#, r#""x..y""#, "no `..`"),
+        (r#""""#, r#""""#, "must not be empty"),
+        (
+            r#""a\u001b[31mb""#,
+            r#""a\u{1b}[31mb""#,
+            "control characters",
+        ),
+        (r#""nul\u0000""#, r#""nul\0""#, "NUL"),
+    ] {
+        let m = reject(
+            &sub("name = \"paper-simulation\"", &format!("name = {name}")),
+            &[&format!("name = {written}: "), reason],
+        );
+        assert!(m.starts_with(&format!("test.toml:{line}:8: ")), "{m}");
+    }
+    // Spaces and dots inside a name are file-name characters.
+    let t = sub("name = \"paper-simulation\"", "name = \"paper sim.v2\"");
+    assert!(Scenario::from_toml(&t, "test.toml", &Overrides::default()).is_ok());
+}
+
+#[test]
+fn a_seed_reads_the_flag_s_whole_range() {
+    for seed in [i64::MAX as u64 + 1, u64::MAX] {
+        let t = sub("seed = 1\n", &format!("seed = {seed}\n"));
+        let s = Scenario::from_toml(&t, "test.toml", &Overrides::default()).unwrap();
+        assert_eq!(s.sensor.seed, seed);
+    }
+    let t = sub("seed = 1\n", "seed = 18446744073709551616\n");
+    let m = reject(&t, &["sensor.seed = 18446744073709551616"]);
+    assert!(
+        m.starts_with(&format!("test.toml:{}:8: ", line_of(&t, "seed = 1844"))),
+        "{m}"
+    );
+}
+
+#[test]
+fn a_duplicate_key_or_table_is_named() {
+    let t = sub("rho = 1.0\n", "rho = 1.0\nrho = 2.0\n");
+    let m = reject(&t, &["rho: duplicate key"]);
+    assert!(
+        m.starts_with(&format!("test.toml:{}:1: ", line_of(&t, "rho = 2.0"))),
+        "{m}"
+    );
+    let t = sub("[controller]\n", "[weights]\n[controller]\n");
+    let m = reject(&t, &["weights: duplicate key"]);
+    let second = t[..t.rfind("[weights]").unwrap()].matches('\n').count() + 1;
+    assert!(m.starts_with(&format!("test.toml:{second}:2: ")), "{m}");
+}

@@ -399,3 +399,298 @@ fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     assert_eq!(beside.len(), 2, "{beside:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `pvfc args` run from folder `cwd`.
+fn pvfc_in(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .expect("pvfc runs")
+}
+
+/// Names of the entries of `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A copy of the four scenario files of `reproduce` in `dir`, with `edit` applied to
+/// coplanar-square.toml.
+fn reproduce_inputs(dir: &Path, edit: impl Fn(String) -> String) {
+    std::fs::create_dir_all(dir).unwrap();
+    for f in [
+        "paper-simulation.toml",
+        "paper-experiment.toml",
+        "coplanar-square.toml",
+        "coplanar-square-hybrid.toml",
+    ] {
+        let mut text = std::fs::read_to_string(scenario(f)).unwrap();
+        if f == "coplanar-square.toml" {
+            text = edit(text);
+        }
+        std::fs::write(dir.join(f), text).unwrap();
+    }
+}
+
+#[test]
+fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
+    let root = scratch("names");
+    let work = root.join("a/b");
+    let sc = work.join("sc");
+    let out = work.join("out");
+    reproduce_inputs(&sc, |t| {
+        t.replacen("\"coplanar-square\"", "\"../../evil\"", 1)
+    });
+    let o = pvfc_in(&work, &["reproduce", "--scenarios", "sc", "--out", "out"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    assert!(
+        e.contains("coplanar-square.toml:7:8: name = \"../../evil\": "),
+        "{e}"
+    );
+    assert_eq!(names(&root), ["a"], "nothing written outside --out");
+    assert!(!out.exists());
+    // Two files of one name: the runs and CSVs of one would replace the other's.
+    reproduce_inputs(&sc, |t| {
+        t.replacen("\"coplanar-square\"", "\"paper-simulation\"", 1)
+    });
+    let o = pvfc_in(&work, &["reproduce", "--scenarios", "sc", "--out", "out"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    for n in [
+        "--scenarios sc",
+        "paper-simulation.toml and coplanar-square.toml",
+        "name = \"paper-simulation\"",
+    ] {
+        assert!(e.contains(n), "{n:?} not in {e}");
+    }
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Whether this process runs as root (its new files are owned by uid 0).
+fn is_root(dir: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt as _;
+    let probe = dir.join("uid-probe");
+    std::fs::write(&probe, "").unwrap();
+    let uid = std::fs::metadata(&probe).unwrap().uid();
+    std::fs::remove_file(&probe).unwrap();
+    uid == 0
+}
+
+#[test]
+fn an_output_folder_that_cannot_be_replaced_is_left_unchanged() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = scratch("readonly");
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("sub")).unwrap();
+    std::fs::write(out.join("summary.json"), "old").unwrap();
+    std::fs::write(out.join("sub/n.txt"), "keep").unwrap();
+    // A folder whose entries this process may not remove: mode 555, or for root (who may
+    // remove anything a mode forbids) an immutable folder inside it.
+    let chattr = |flag: &str| {
+        // Unlocked wherever it went (a failed commit may leave it in a folder beside).
+        let subs: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path().join("sub"))
+            .filter(|p| flag == "+i" || p.is_dir())
+            .filter(|p| flag == "-i" || p.starts_with(&out))
+            .collect();
+        subs.iter().all(|sub| {
+            Command::new("chattr")
+                .arg(flag)
+                .arg(sub)
+                .status()
+                .is_ok_and(|s| s.success())
+        })
+    };
+    let mode = |m: u32| std::fs::set_permissions(&out, std::fs::Permissions::from_mode(m)).is_ok();
+    let root = is_root(&dir);
+    let before = snapshot(&out);
+    if !(if root { chattr("+i") } else { mode(0o555) }) {
+        eprintln!("skipped: as root, and chattr +i is not available here");
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    }
+    let mode_locked = std::fs::metadata(&out).unwrap().permissions().mode();
+    let o = pvfc(&[
+        "simulate",
+        &scenario("paper-simulation.toml"),
+        "--duration",
+        "0.02",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let now = snapshot(&out);
+    let mode_after = std::fs::metadata(&out).unwrap().permissions().mode();
+    let beside = names(&dir);
+    if root {
+        chattr("-i");
+    } else {
+        mode(0o755);
+    }
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    let errors: Vec<&str> = e.lines().filter(|l| l.contains("error")).collect();
+    assert_eq!(errors.len(), 1, "{e}");
+    assert!(errors[0].contains("left unchanged"), "{e}");
+    assert!(!errors[0].contains(".pvfc-"), "names the user's path: {e}");
+    assert_eq!(now, before, "the old folder is unchanged");
+    assert_eq!(mode_after, mode_locked, "and keeps its mode");
+    assert_eq!(beside, ["out"], "nothing is left beside it");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn out_paths_that_are_links_the_current_folder_or_no_folder_name() {
+    let dir = scratch("outpaths");
+    let s = scenario("paper-simulation.toml");
+    let run =
+        |cwd: &Path, out: &str| pvfc_in(cwd, &["simulate", &s, "--duration", "0.02", "--out", out]);
+    // A link to a folder is followed: the folder gets the output, the link stays.
+    std::fs::create_dir(dir.join("real")).unwrap();
+    std::fs::write(dir.join("real/mine.txt"), "keep").unwrap();
+    std::os::unix::fs::symlink("real", dir.join("link")).unwrap();
+    let o = run(&dir, "link");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::symlink_metadata(dir.join("link"))
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(dir.join("real/summary.json").is_file());
+    assert_eq!(
+        std::fs::read_to_string(dir.join("real/mine.txt")).unwrap(),
+        "keep"
+    );
+    assert_eq!(names(&dir), ["link", "real"]);
+    std::os::unix::fs::symlink("nowhere", dir.join("dangling")).unwrap();
+    let sub = dir.join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    for (cwd, out, needle) in [
+        (&dir, "dangling", "symbolic link to nowhere"),
+        (&dir, "/", "--out /: "),
+        (&dir, "nothing/..", "--out nothing/..: ends in"),
+        (&dir, ".", "--out .: is the current folder"),
+        (&sub, "..", "--out ..: is the current folder or contains it"),
+        (&sub, "../sub", "--out ../sub: is the current folder"),
+    ] {
+        let o = run(cwd, out);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{out}: {e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(e.contains(needle), "{needle:?} not in {e}");
+    }
+    assert_eq!(names(&dir), ["dangling", "link", "real", "sub"]);
+    assert!(names(&sub).is_empty());
+    // A place no folder can be made: the user's path is named, not the staging folder.
+    let o = run(&dir, "/proc/pvfc-test-out");
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("/proc/pvfc-test-out: cannot create"), "{e}");
+    assert!(!e.contains(".pvfc-"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn stale_staging_folders_of_ended_runs_are_removed_and_reported() {
+    let dir = scratch("stale");
+    let out = dir.join("out");
+    // Left by a killed run whose process is gone (no process has the largest id).
+    let dead = dir.join(format!(".out.pvfc-{}.new", u32::MAX));
+    std::fs::create_dir(&dead).unwrap();
+    std::fs::write(dead.join("timeseries.csv"), "partial").unwrap();
+    // Not this output's, not the exact pattern, or a running process's (this test's).
+    let kept = [
+        format!(".other.pvfc-{}.new", u32::MAX),
+        format!(".out.pvfc-{}.new.bak", u32::MAX),
+        ".out.pvfc-x1.new".to_string(),
+        format!(".out.pvfc-{}.new", std::process::id()),
+    ];
+    for k in &kept {
+        std::fs::create_dir(dir.join(k)).unwrap();
+    }
+    let o = pvfc(&[
+        "simulate",
+        &scenario("paper-simulation.toml"),
+        "--duration",
+        "0.02",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    let notes: Vec<&str> = e.lines().filter(|l| l.contains("killed")).collect();
+    assert_eq!(notes.len(), 1, "{e}");
+    assert!(notes[0].contains(&dead.display().to_string()), "{e}");
+    let mut expected: Vec<String> = kept.to_vec();
+    expected.push("out".into());
+    expected.sort();
+    assert_eq!(names(&dir), expected);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn progress_is_plain_lines_when_stderr_is_not_a_terminal() {
+    let dir = scratch("progress");
+    let out = dir.join("out");
+    let o = pvfc(&[
+        "simulate",
+        &scenario("paper-simulation.toml"),
+        "--duration",
+        "0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    let lines: Vec<&str> = e.lines().collect();
+    assert_eq!(lines.len(), 10, "one line per tenth: {e}");
+    for (i, l) in lines.iter().enumerate() {
+        let head = format!("pvfc: paper-simulation: {}%, ", 10 * (i + 1));
+        assert!(l.starts_with(&head) && l.ends_with(" s"), "{l}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn small_command_line_mends() {
+    let dir = scratch("mends");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let s = scenario("paper-simulation.toml");
+    // A horizon for a law without one.
+    expect_rejected(
+        &[
+            "simulate",
+            &s,
+            "--controller",
+            "passivity",
+            "--horizon",
+            "0.1",
+            "--out",
+            o,
+        ],
+        2,
+        &[
+            "--horizon 0.1",
+            "passivity law has no horizon",
+            "--controller passivity",
+        ],
+        &out,
+    );
+    // clap's list of missing arguments follows its colon.
+    expect_rejected(&["simulate"], 2, &["were not provided: <SCENARIO>"], &out);
+    let help = pvfc(&["simulate", "--help"]);
+    let help = String::from_utf8_lossy(&help.stdout);
+    assert!(help.contains("ref. [13]") && !help.contains('\\'), "{help}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

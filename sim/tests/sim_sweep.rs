@@ -214,6 +214,13 @@ fn the_command_writes_the_same_files_with_one_and_two_threads() {
             out.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
+        // Not on a terminal: plain progress lines, the last at 100%.
+        let e = stderr(&o);
+        let last = e.lines().last().unwrap_or_default();
+        assert!(
+            last.starts_with("pvfc: coplanar-square: sweep: 100% ("),
+            "{e}"
+        );
         let stdout = String::from_utf8_lossy(&o.stdout);
         assert!(stdout.contains("| image/rhc |"), "{stdout}");
         assert!(stdout.contains("samples/s"), "{stdout}");
@@ -249,7 +256,7 @@ fn command_line_and_file_errors_are_one_line_with_exit_2() {
     let exp = path("paper-experiment.toml").display().to_string();
     one_line_2(
         &pvfc(&["sweep", &exp, "--samples", "2", "--seed", "1", "--out", out]),
-        "has no [sweep] table",
+        &format!("{exp}: scenario `paper-experiment` has no [sweep] table"),
     );
     one_line_2(
         &pvfc(&["sweep", &sim, "--samples", "0", "--seed", "1", "--out", out]),

@@ -19,7 +19,8 @@ use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::time::Instant;
 
 use clap::error::ErrorKind;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -68,7 +69,7 @@ enum Command {
         /// Control law (default: the file's).
         #[arg(long, value_enum)]
         controller: Option<Controller>,
-        /// Navigation-function planner on (proposed) or off (constant target, ref. \[13\]).
+        /// Navigation-function planner on (proposed) or off (constant target, ref. [13]).
         #[arg(long, value_enum)]
         planner: Option<OnOff>,
         /// Receding-horizon final horizon T in seconds (default: the file's).
@@ -207,7 +208,14 @@ fn clap_line(e: &clap::Error) -> String {
         .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
         .filter(|l| !l.is_empty())
         .collect();
-    let message = parts.join("; ");
+    // A line that ends in `:` introduces the next one (clap's list of missing arguments).
+    let mut message = String::new();
+    for part in parts {
+        if !message.is_empty() {
+            message.push_str(if message.ends_with(':') { " " } else { "; " });
+        }
+        message.push_str(part);
+    }
     let message = message.strip_prefix("error: ").unwrap_or(&message);
     format!("{message} (see pvfc --help)")
 }
@@ -291,13 +299,50 @@ fn destination_error(message: String) -> Failure {
     fail(2, format!("--out {message}"))
 }
 
-/// Writes `files` into a staging folder for `out` and moves them into place, unless a
-/// signal came meanwhile. Returns the number of files written.
-fn write_out(out: &Path, files: &Files, signals: &Signals) -> Result<usize, Failure> {
+/// The staging folder of `out`, created before a run so that an output folder that cannot
+/// be written or replaced fails at once rather than after the run; says on stderr which
+/// stale staging folders (of runs killed outright) it removed.
+fn stage(out: &Path) -> Result<Staging, Failure> {
     let staging = Staging::new(out).map_err(|e| fail(1, e))?;
-    staging.write_all(files).map_err(|e| fail(1, e))?;
+    if !staging.stale().is_empty() {
+        let names: Vec<String> = staging
+            .stale()
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+        eprintln!(
+            "pvfc: removed {} left by a run that was killed: {}",
+            if names.len() == 1 {
+                "a staging folder"
+            } else {
+                "staging folders"
+            },
+            text::one_line(&names.join(", "))
+        );
+    }
+    Ok(staging)
+}
+
+/// Moves the staged set into place unless a signal came meanwhile. Returns the number of
+/// files written.
+fn commit(staging: Staging, signals: &Signals) -> Result<usize, Failure> {
     signals.check()?;
-    staging.commit().map_err(|e| fail(1, e))
+    let done = staging.commit_report().map_err(|e| fail(1, e))?;
+    if let Some(left) = done.leftover {
+        eprintln!(
+            "pvfc: warning: the new output is in place but the old folder could not be \
+             removed (a later run removes it): {}",
+            text::one_line(&left)
+        );
+    }
+    Ok(done.written)
+}
+
+/// Writes `files` into `staging` and moves them into place, unless a signal came meanwhile.
+/// Returns the number of files written.
+fn write_out(staging: Staging, files: &Files, signals: &Signals) -> Result<usize, Failure> {
+    staging.write_all(files).map_err(|e| fail(1, e))?;
+    commit(staging, signals)
 }
 
 /// The text of output file `name` among `files` (a table also printed on stdout).
@@ -318,6 +363,77 @@ fn bar(len: u64) -> ProgressBar {
     pb
 }
 
+/// The progress of a run on stderr: a bar on a terminal; elsewhere (a pipe, a log file),
+/// where no bar is drawn, a plain line at every tenth of the run, so that a long run in a
+/// log still shows that it is alive and how far it got.
+struct Meter {
+    bar: ProgressBar,
+    /// What the plain lines call the run.
+    label: String,
+    /// Units of the plain lines (`runs`), or none for a fraction-only meter.
+    unit: Option<&'static str>,
+    total: u64,
+    done: AtomicU64,
+    /// Tenths reported by plain lines so far; `None` on a terminal.
+    tenths: Option<AtomicU64>,
+    started: Instant,
+}
+
+impl Meter {
+    fn new(total: u64, label: String, unit: Option<&'static str>, message: String) -> Self {
+        let bar = bar(total);
+        let tenths = bar.is_hidden().then(|| AtomicU64::new(0));
+        bar.set_message(message);
+        Self {
+            bar,
+            label,
+            unit,
+            total: total.max(1),
+            done: AtomicU64::new(0),
+            tenths,
+            started: Instant::now(),
+        }
+    }
+
+    /// One more unit done (from any worker thread).
+    fn inc(&self) {
+        self.bar.inc(1);
+        let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        self.plain(done);
+    }
+
+    /// `done` units done.
+    fn set(&self, done: u64) {
+        self.bar.set_position(done);
+        self.done.store(done, Ordering::Relaxed);
+        self.plain(done);
+    }
+
+    /// The plain line of a newly reached tenth, once per tenth.
+    fn plain(&self, done: u64) {
+        let Some(tenths) = &self.tenths else {
+            return;
+        };
+        let now = (done.min(self.total) * 10 / self.total).min(10);
+        if now > tenths.fetch_max(now, Ordering::Relaxed) {
+            let count = match self.unit {
+                Some(unit) => format!(" ({done}/{} {unit})", self.total),
+                None => String::new(),
+            };
+            eprintln!(
+                "pvfc: {}: {}%{count}, {:.1} s",
+                text::one_line(&self.label),
+                10 * now,
+                self.started.elapsed().as_secs_f64()
+            );
+        }
+    }
+
+    fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
 fn simulate(
     path: &Path,
     overrides: Overrides,
@@ -327,17 +443,33 @@ fn simulate(
 ) -> Result<(), Failure> {
     check_destination(out).map_err(destination_error)?;
     let scenario = load_scenario(path, &overrides)?;
+    if let Some(h) = overrides.horizon
+        && scenario.law == LawKind::Passivity
+    {
+        return Err(fail(
+            2,
+            format!(
+                "--horizon {}: the passivity law has no horizon (the law is {}); add \
+                 --controller rhc or drop --horizon",
+                text::num(h),
+                if overrides.law.is_some() {
+                    "--controller passivity"
+                } else {
+                    "the file's controller.law"
+                }
+            ),
+        ));
+    }
     signals.check()?;
-    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
-    let csv_path = staging.path("timeseries.csv");
-    let mut csv = std::fs::File::create(&csv_path)
+    let staging = stage(out)?;
+    let csv_shown = staging.shown("timeseries.csv");
+    let mut csv = std::fs::File::create(staging.path("timeseries.csv"))
         .map(|f| BufWriter::with_capacity(1 << 16, f))
-        .map_err(|e| fail(1, format!("{}: {e}", csv_path.display())))?;
-    let write_err = |e: std::io::Error| fail(1, format!("{}: {e}", csv_path.display()));
+        .map_err(|e| fail(1, format!("{}: {e}", csv_shown.display())))?;
+    let write_err = |e: std::io::Error| fail(1, format!("{}: {e}", csv_shown.display()));
     csv.write_all(csv_header(scenario.camera.point_count()).as_bytes())
         .map_err(write_err)?;
-    let pb = bar(1000);
-    pb.set_message(scenario.name.clone());
+    let meter = Meter::new(1000, scenario.name.clone(), None, scenario.name.clone());
     let stop = signals.stop();
     let recording = Recording {
         csv: Some(&mut csv),
@@ -345,9 +477,9 @@ fn simulate(
         stop: &stop,
     };
     let result = run_recorded(&scenario, recording, &mut |f| {
-        pb.set_position((1000.0 * f) as u64)
+        meter.set((1000.0 * f) as u64)
     });
-    pb.finish_and_clear();
+    meter.finish();
     let r = match result {
         Err(SimError::Interrupted { .. }) => return Err(interrupted(signals.caught())),
         Err(e) => return Err(fail(1, format!("{}: {e}", scenario.name))),
@@ -360,8 +492,7 @@ fn simulate(
     for (name, data) in simulate_files(&scenario, &r) {
         staging.write(&name, &data).map_err(|e| fail(1, e))?;
     }
-    signals.check()?;
-    let written = staging.commit().map_err(|e| fail(1, e))?;
+    let written = commit(staging, signals)?;
     let s = &r.summary;
     if json {
         let text = serde_json::to_string(s).map_err(|e| fail(1, e))?;
@@ -460,6 +591,26 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
         load("coplanar-square.toml")?,
         load("coplanar-square-hybrid.toml")?,
     ];
+    let named = [
+        ("paper-simulation.toml", &sim),
+        ("paper-experiment.toml", &exp),
+        ("coplanar-square.toml", &cop[0]),
+        ("coplanar-square-hybrid.toml", &cop[1]),
+    ];
+    // The runs, their CSVs and the tables' rows are told apart by the scenario's name.
+    for (i, (a, first)) in named.iter().enumerate() {
+        if let Some((b, _)) = named[i + 1..].iter().find(|(_, s)| s.name == first.name) {
+            return Err(fail(
+                2,
+                format!(
+                    "--scenarios {}: {a} and {b} both have name = {:?}; reproduce names its \
+                     runs and CSVs by it, so each file needs a name of its own",
+                    dir.display(),
+                    first.name
+                ),
+            ));
+        }
+    }
     for w in sim
         .warnings
         .iter()
@@ -468,7 +619,8 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     {
         eprintln!("pvfc: warning: {}", text::one_line(w));
     }
-    let started = std::time::Instant::now();
+    let staging = stage(out)?;
+    let started = Instant::now();
     let pb = bar(1000);
     let hidden = pb.is_hidden();
     let mut last_run = usize::MAX;
@@ -487,7 +639,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     pb.finish_and_clear();
     signals.check()?;
     let rep = result.map_err(|e| fail(1, e))?;
-    let written = write_out(out, &rep.files, signals)?;
+    let written = write_out(staging, &rep.files, signals)?;
     println!("{}", rep.table1);
     println!("{}", rep.table2);
     println!(
@@ -535,23 +687,29 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         ..Overrides::default()
     };
     let scenario = load_scenario(path, &overrides)?;
-    let runs = sweep::run_count(&scenario, args.samples).map_err(|e| fail(2, e))?;
+    let runs = sweep::run_count(&scenario, args.samples)
+        .map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(args.threads)?;
     let threads = pool.current_num_threads();
     signals.check()?;
-    let pb = bar(runs as u64);
-    pb.set_message(format!(
-        "{}: {} samples x {} schemes, {threads} threads",
-        scenario.name,
-        args.samples,
-        runs / args.samples.max(1)
-    ));
+    let staging = stage(out)?;
+    let meter = Meter::new(
+        runs as u64,
+        format!("{}: sweep", scenario.name),
+        Some("runs"),
+        format!(
+            "{}: {} samples x {} schemes, {threads} threads",
+            scenario.name,
+            args.samples,
+            runs / args.samples.max(1)
+        ),
+    );
     let stop = signals.stop();
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     let result =
-        pool.install(|| sweep::sweep(&scenario, args.seed, args.samples, &stop, &|| pb.inc(1)));
+        pool.install(|| sweep::sweep(&scenario, args.seed, args.samples, &stop, &|| meter.inc()));
     let wall = started.elapsed().as_secs_f64();
-    pb.finish_and_clear();
+    meter.finish();
     let sw = match result {
         Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
         Err(e @ (SweepError::NotConfigured(_) | SweepError::NoValidDraw { .. })) => {
@@ -573,7 +731,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         "timing.json".into(),
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
-    let written = write_out(out, &files, signals)?;
+    let written = write_out(staging, &files, signals)?;
     print!("{}", file_text(&files, "sweep.md"));
     println!(
         "pvfc: {} samples ({runs} runs) in {wall:.1} s on {threads} threads: {:.1} samples/s; \
@@ -598,12 +756,17 @@ fn assumptions(
     let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(threads)?;
     signals.check()?;
-    let pb = bar(plan.run_count() as u64);
-    pb.set_message(format!("{}: assumption study", scenario.name));
+    let staging = stage(out)?;
+    let meter = Meter::new(
+        plan.run_count() as u64,
+        format!("{}: assumptions", scenario.name),
+        Some("runs"),
+        format!("{}: assumption study", scenario.name),
+    );
     let stop = signals.stop();
-    let started = std::time::Instant::now();
-    let result = pool.install(|| plan.run(&stop, &|| pb.inc(1)));
-    pb.finish_and_clear();
+    let started = Instant::now();
+    let result = pool.install(|| plan.run(&stop, &|| meter.inc()));
+    meter.finish();
     let st = match result {
         Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
         Err(e) => return Err(fail(1, e)),
@@ -611,7 +774,7 @@ fn assumptions(
     };
     signals.check()?;
     let files = st.files();
-    let written = write_out(out, &files, signals)?;
+    let written = write_out(staging, &files, signals)?;
     print!("{}", file_text(&files, "assumptions.md"));
     println!(
         "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
