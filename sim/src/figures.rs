@@ -62,6 +62,8 @@ const LEGEND_PAD: i32 = 6 * S;
 const SWATCH: i32 = 28 * S;
 /// Data lines 1.5 px, the frame 1 px, the grid 0.5 px.
 const LINE_WIDTH: u32 = 3;
+/// A path drawn under another along the same stretch, 4.5 px: it shows on both sides.
+const WIDE_LINE_WIDTH: u32 = 9;
 const FRAME_WIDTH: u32 = 2;
 const GRID_WIDTH: u32 = 1;
 /// The field of view's outline, 2 px.
@@ -208,6 +210,9 @@ pub(crate) struct Panel {
     pub(crate) equal_aspect: bool,
     pub(crate) x_range: Option<(f64, f64)>,
     pub(crate) y_range: Option<(f64, f64)>,
+    /// Step of the labelled horizontal ticks, when not the automatic round one (bars of
+    /// numbered categories need a tick at every whole number).
+    pub(crate) x_step: Option<f64>,
     /// Legend groups; each starts a new row.
     pub(crate) legend: Vec<Vec<Key>>,
 }
@@ -413,15 +418,38 @@ fn pieces(
 }
 
 /// One legend entry placed: its top-left corner in the legend strip.
-struct Placed<'k> {
-    key: &'k Key,
+struct Placed {
+    key: Key,
     x: i32,
     y: i32,
 }
 
+/// `text` broken at spaces into lines of at most `width` drawing units (as `plotters`
+/// estimates them), so that a long note stays under its own panel instead of running into
+/// the next one or off the figure.
+fn wrap(area: &Area, text: &str, width: i32, style: &TextStyle<'_>) -> DrawResult<Vec<String>> {
+    let mut lines = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        let longer = if line.is_empty() {
+            word.to_string()
+        } else {
+            format!("{line} {word}")
+        };
+        if !line.is_empty() && area.estimate_text_size(&longer, style)?.0 as i32 > width {
+            lines.push(core::mem::replace(&mut line, word.to_string()));
+        } else {
+            line = longer;
+        }
+    }
+    lines.push(line);
+    Ok(lines)
+}
+
 /// Lays the legend groups out in rows under the chart, columns as wide as the group's
-/// widest entry; returns the entries and the strip's height.
-fn layout_legend<'k>(area: &Area, groups: &'k [Vec<Key>]) -> DrawResult<(Vec<Placed<'k>>, i32)> {
+/// widest entry, notes wrapped to the strip's width; returns the entries and the strip's
+/// height.
+fn layout_legend(area: &Area, groups: &[Vec<Key>]) -> DrawResult<(Vec<Placed>, i32)> {
     let style = font(12.0);
     let (w, _) = area.dim_in_pixel();
     let left = Y_AREA as i32;
@@ -429,13 +457,26 @@ fn layout_legend<'k>(area: &Area, groups: &'k [Vec<Key>]) -> DrawResult<(Vec<Pla
     let mut placed = Vec::new();
     let mut row = 0;
     for group in groups.iter().filter(|g| !g.is_empty()) {
-        let mut widest = 0;
+        let mut keys = Vec::with_capacity(group.len());
         for k in group {
+            match k {
+                Key::Note(text) => keys.extend(
+                    wrap(area, text, avail - LEGEND_PAD, &style)?
+                        .into_iter()
+                        .map(Key::Note),
+                ),
+                other => keys.push(other.clone()),
+            }
+        }
+        let group = keys;
+        let mut widest = 0;
+        for k in &group {
             widest = widest.max(area.estimate_text_size(k.text(), &style)?.0 as i32);
         }
         let col_w = SWATCH + 8 * S + widest + 22 * S;
-        let cols = (avail / col_w).clamp(1, group.len() as i32);
-        for (i, key) in group.iter().enumerate() {
+        let count = group.len() as i32;
+        let cols = (avail / col_w).clamp(1, count);
+        for (i, key) in group.into_iter().enumerate() {
             let (r, c) = (i as i32 / cols, i as i32 % cols);
             placed.push(Placed {
                 key,
@@ -443,7 +484,7 @@ fn layout_legend<'k>(area: &Area, groups: &'k [Vec<Key>]) -> DrawResult<(Vec<Pla
                 y: LEGEND_PAD + (row + r) * LEGEND_ROW,
             });
         }
-        row += (group.len() as i32 + cols - 1) / cols;
+        row += (count + cols - 1) / cols;
     }
     let height = if row == 0 {
         0
@@ -453,12 +494,12 @@ fn layout_legend<'k>(area: &Area, groups: &'k [Vec<Key>]) -> DrawResult<(Vec<Pla
     Ok((placed, height))
 }
 
-fn draw_legend(area: &Area, placed: &[Placed<'_>]) -> DrawResult {
+fn draw_legend(area: &Area, placed: &[Placed]) -> DrawResult {
     let text_style = font(12.0).pos(Pos::new(HPos::Left, VPos::Center));
     for p in placed {
         let y = p.y + LEGEND_ROW / 2;
         let (x0, x1) = (p.x, p.x + SWATCH);
-        match p.key {
+        match &p.key {
             Key::Line { color, dashed, .. } => {
                 let style = color.stroke_width(LINE_WIDTH);
                 if *dashed {
@@ -597,7 +638,10 @@ impl Panel {
             let s = step(xr.0, xr.1, 8).max(step(yr.0, yr.1, 8));
             (s, s)
         } else {
-            (step(xr.0, xr.1, 6), step(yr.0, yr.1, 5))
+            (
+                self.x_step.unwrap_or_else(|| step(xr.0, xr.1, 6)),
+                step(yr.0, yr.1, 5),
+            )
         };
         let linear = |(lo, hi): (f64, f64), step: f64| Ticked {
             inner: RangedCoordf64::from(lo..hi),
@@ -776,37 +820,15 @@ fn run_description(label: &str, r: &RunResult) -> String {
     format!("{label}: {law}; |x| against {against}")
 }
 
-/// The distinct laws of `runs`, for a caption ("RHC T = 0.04 s and passivity-based").
-fn laws(runs: &[(&str, &RunResult)]) -> String {
-    let mut names: Vec<String> = Vec::new();
-    for (_, r) in runs {
-        let n = match (r.summary.controller.as_str(), r.summary.horizon) {
-            ("rhc", Some(h)) => format!("RHC T = {h} s"),
-            ("rhc", None) => "RHC".into(),
-            ("passivity", _) => "passivity-based".into(),
-            _ => continue,
-        };
-        if !names.contains(&n) {
-            names.push(n);
-        }
-    }
-    match names.len() {
-        0 => String::new(),
-        1 => format!(": {} law", names[0]),
-        _ => {
-            let last = names.pop().unwrap_or_default();
-            format!(": {} and {last} laws", names.join(", "))
-        }
-    }
-}
-
 /// Figure 4: `|x|` over time for each labelled run (log scale: with the planner and an exact
 /// start, `|x|` stays at rounding level, which a linear axis would hide). The legend names
 /// each run's law and what its `|x|` is measured against: with the planner `x` is the error
 /// to the planned pose `g_cd(t)`, without it the error to the final `g_cd_f`.
 pub fn fig4(title: &str, runs: &[(&str, &RunResult)]) -> String {
+    // The figure's title names the quantity and the laws; the caption says what it is
+    // computed from and how it is drawn.
     let mut p = Panel {
-        title: format!("Norm of the state |x| (true errors){}", laws(runs)),
+        title: "|x| from the true (not estimated) errors, log scale".into(),
         x_label: "time [s]".into(),
         y_label: "|x|  (p in m, r = sin(θ) ξ in [-])".into(),
         log_y: true,
@@ -876,19 +898,48 @@ fn image_view(fov: &Fov, runs: &[&RunResult]) -> ((f64, f64), (f64, f64)) {
     )
 }
 
+/// Fraction of a point's samples that must lie on another point's path for the two paths
+/// to count as overlapping.
+const OVERLAP_FRACTION: f64 = 0.1;
+
+/// Whether path `b` runs along path `a` for a good part of it (within `cell` in both
+/// coordinates, on a grid of that size), so that drawn one over the other, one hides the
+/// other (e.g. two points moving along the same image line).
+fn overlaps(a: &[(f64, f64)], b: &[(f64, f64)], cell: f64) -> bool {
+    let key = |&(x, y): &(f64, f64)| ((x / cell).floor() as i64, (y / cell).floor() as i64);
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let visited: std::collections::HashSet<(i64, i64)> = a.iter().filter(finite).map(key).collect();
+    let near = b
+        .iter()
+        .filter(finite)
+        .filter(|p| {
+            let (x, y) = key(p);
+            (-1..=1).any(|dx| (-1..=1).any(|dy| visited.contains(&(x + dx, y + dy))))
+        })
+        .count();
+    near >= 10 && near as f64 >= OVERLAP_FRACTION * b.len() as f64
+}
+
 /// One image panel: every point's trajectory in the colour of its index (the palette
-/// repeats beyond eight points, and the legend names the points of each colour).
+/// repeats beyond eight points, and the legend names the points of each colour). A path
+/// that a later point's path runs along is drawn wide, so that it shows on both sides of
+/// the later one instead of being hidden under it.
 fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunResult) -> Panel {
     let n = goal.f_final.points();
     let mut lines = Vec::new();
     let mut marks = Vec::new();
+    let cell = 0.004 * (fov.x_max - fov.x_min).max(fov.y_max - fov.y_min);
+    let mut widened = false;
     for &(run, dashed) in runs {
-        for i in 0..n {
-            let pts: Vec<(f64, f64)> = run
-                .samples
-                .iter()
-                .map(|s| (s.f[2 * i], s.f[2 * i + 1]))
-                .collect();
+        let paths: Vec<Vec<(f64, f64)>> = (0..n)
+            .map(|i| {
+                run.samples
+                    .iter()
+                    .map(|s| (s.f[2 * i], s.f[2 * i + 1]))
+                    .collect()
+            })
+            .collect();
+        for (i, pts) in paths.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
             if let (Some(&a), Some(&b)) = (pts.first(), pts.last()) {
                 marks.push(Mark {
@@ -902,7 +953,14 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
                     color,
                 });
             }
-            let l = Line::new(pts, color);
+            let mut l = Line::new(pts.clone(), color);
+            if paths[i + 1..]
+                .iter()
+                .any(|later| overlaps(pts, later, cell))
+            {
+                l.width = WIDE_LINE_WIDTH;
+                widened = true;
+            }
             lines.push(if dashed { l.dashed() } else { l });
         }
     }
@@ -943,7 +1001,17 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
         equal_aspect: true,
         x_range: Some(xr),
         y_range: Some(yr),
-        legend: vec![points, marker_keys(end)],
+        legend: if widened {
+            vec![
+                points,
+                marker_keys(end),
+                vec![Key::Note(
+                    "a wide line runs under a later point's line along the same path".into(),
+                )],
+            ]
+        } else {
+            vec![points, marker_keys(end)]
+        },
         ..Panel::default()
     }
 }
@@ -1284,15 +1352,103 @@ mod tests {
         let mut b = fake();
         b.summary.controller = "passivity".into();
         b.summary.planner = "off".into();
-        let svg = fig4("4", &[("proposed", &a), ("passivity", &b)]);
+        let svg = fig4(
+            "Fig. 4: norm of the state",
+            &[("proposed", &a), ("passivity", &b)],
+        );
+        // The caption says what the title does not.
+        assert_eq!(svg.to_lowercase().matches("norm of the state").count(), 1);
         for text in [
-            "RHC T = 0.04 s and passivity-based laws",
+            "|x| from the true (not estimated) errors, log scale",
             "proposed: RHC, T = 0.04 s; |x| against the plan g_cd(t)",
             "passivity: passivity-based law; |x| against the final g_cd_f",
             "time [s]",
             "\n1e-",
         ] {
             assert!(svg.contains(text), "fig. 4 lacks {text}");
+        }
+    }
+
+    /// The texts of an SVG's `<text>` elements, in order.
+    fn texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim().into()))
+            .collect()
+    }
+
+    #[test]
+    fn a_path_another_runs_along_is_drawn_wide_under_it() {
+        let fov = fov();
+        // Points 1 and 2 apart, points 3 and 4 moving along the same line f_y = 0.
+        let mut r = fake_with(4);
+        for (k, s) in r.samples.iter_mut().enumerate() {
+            let k = k as f64;
+            let at = [
+                (-100.0, 100.0 + k),
+                (100.0, -100.0 - k),
+                (-40.0 + 4.0 * k, 0.0),
+            ];
+            for (i, (x, y)) in at.into_iter().chain([(-60.0 + 4.0 * k, 0.0)]).enumerate() {
+                s.f[2 * i] = x;
+                s.f[2 * i + 1] = y;
+            }
+        }
+        let svg = image("i", &fov, &r);
+        let wide = format!("stroke-width=\"{WIDE_LINE_WIDTH}\" points=");
+        assert_eq!(svg.matches(&wide).count(), 1, "point 3 drawn wide");
+        let green = format!(
+            "stroke=\"#{:02X}{:02X}{:02X}\" stroke-width=\"{WIDE_LINE_WIDTH}\"",
+            PALETTE[2].0, PALETTE[2].1, PALETTE[2].2
+        );
+        assert!(svg.contains(&green), "the wide one is point 3's");
+        assert!(svg.contains("a wide line runs under"));
+        // Apart: all lines alike, no note.
+        for s in &mut r.samples {
+            s.f[7] = 50.0;
+        }
+        let svg = image("i", &fov, &r);
+        assert!(!svg.contains(&wide) && !svg.contains("a wide line runs under"));
+        assert!(overlaps(&[(0.0, 0.0); 20], &[(0.5, 0.5); 20], 1.0));
+        assert!(!overlaps(&[(0.0, 0.0); 20], &[(5.0, 0.0); 20], 1.0));
+    }
+
+    #[test]
+    fn long_notes_wrap_under_their_own_panel() {
+        let note = "completed runs only, quarter-decade bins; dashed: receding-horizon law; \
+                    identical errors draw one line over another"
+            .to_string();
+        let panel = || Panel {
+            title: "p".into(),
+            lines: vec![Line::new(vec![(0.0, 0.0), (1.0, 1.0)], INK)],
+            legend: vec![vec![Key::Note(note.clone())]],
+            ..Panel::default()
+        };
+        let svg = render("t", &[panel(), panel()], 2, 320, 300);
+        let pieces: Vec<String> = texts(&svg)
+            .into_iter()
+            .filter(|t| note.contains(t.as_str()) && t.len() > 2)
+            .collect();
+        assert!(
+            pieces.len() >= 4,
+            "two panels, two lines or more each: {pieces:?}"
+        );
+        assert_eq!(pieces[..pieces.len() / 2].join(" "), note);
+        // Each line fits the panel: at 12 px, no more than 320 px of text.
+        assert!(pieces.iter().all(|t| t.chars().count() < 48), "{pieces:?}");
+    }
+
+    #[test]
+    fn a_given_tick_step_labels_every_bar() {
+        let p = Panel {
+            lines: vec![Line::new(vec![(1.0, 0.0), (6.0, 1.0)], INK)],
+            x_range: Some((0.4, 6.6)),
+            x_step: Some(1.0),
+            ..Panel::default()
+        };
+        let t = texts(&render("t", &[p], 1, 640, 400));
+        for k in 1..=6 {
+            assert!(t.contains(&k.to_string()), "no tick {k}: {t:?}");
         }
     }
 

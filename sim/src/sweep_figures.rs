@@ -98,6 +98,8 @@ fn success_rate(s: &Sweep) -> String {
             lines,
             x_range: Some((0.4, n as f64 + 0.6)),
             y_range: Some((0.0, 1.1)),
+            // One labelled tick under each bar, its number in the notes below.
+            x_step: Some(1.0),
             legend: vec![notes],
             ..Panel::default()
         }

@@ -232,6 +232,17 @@ fn the_command_writes_the_same_files_with_one_and_two_threads() {
         outs.push(files);
     }
     assert_eq!(outs[0].len(), 6);
+    // Every bar of the success rates has its number under it.
+    let svg = String::from_utf8_lossy(&outs[0]["success_rate.svg"]).into_owned();
+    let sweep: serde_json::Value = serde_json::from_slice(&outs[0]["sweep.json"]).unwrap();
+    let schemes = sweep["schemes"].as_array().map_or(0, Vec::len);
+    assert!(schemes >= 3, "{schemes} schemes");
+    for k in 1..=schemes {
+        assert!(
+            svg.contains(&format!("\n{k}\n</text>")),
+            "no tick under bar {k}"
+        );
+    }
     for (name, bytes) in &outs[0] {
         assert!(
             bytes == &outs[1][name],
