@@ -601,3 +601,23 @@ fn fixed_horizon_start_is_a_minimum_and_the_camera_turns_the_right_way() {
         s.final_rotation_error_deg
     );
 }
+
+#[test]
+fn the_rhc_table_of_the_scenario_notes_lists_every_key() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let file = std::fs::read_to_string(root.join("scenarios/paper-simulation.toml")).unwrap();
+    let file: toml::Table = file.parse().unwrap();
+    let notes = std::fs::read_to_string(root.join("docs/notes/scenarios.md")).unwrap();
+    let start = notes.find("### `[rhc]`").expect("an [rhc] section");
+    let section = &notes[start + 3..];
+    let section = &section[..section.find("\n### ").unwrap_or(section.len())];
+    let keys = file["rhc"].as_table().unwrap().keys();
+    // Every key is required, so a reader of the notes must find each one.
+    let missing: Vec<&String> = keys
+        .filter(|k| !section.contains(&format!("`{k}`")))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "docs/notes/scenarios.md [rhc] lacks {missing:?}"
+    );
+}

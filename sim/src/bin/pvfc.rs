@@ -14,6 +14,10 @@
 //! SIGTERM stopped it. The output folder changes only when everything has been written: it
 //! then holds the complete new set, otherwise exactly its old contents (see
 //! `pvfc_sim::output`).
+//!
+//! Progress goes to stderr: a bar on a terminal; otherwise (a pipe, a log, where no bar is
+//! drawn) a plain line at every tenth of a `simulate`, `sweep` or `assumptions` run and one
+//! line per run of `reproduce`, so a long run in a log shows how far it got.
 
 use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
