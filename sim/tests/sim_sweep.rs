@@ -214,6 +214,13 @@ fn the_command_writes_the_same_files_with_one_and_two_threads() {
             out.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
+        // Not on a terminal: plain progress lines, the last at 100%.
+        let e = stderr(&o);
+        let last = e.lines().last().unwrap_or_default();
+        assert!(
+            last.starts_with("pvfc: coplanar-square: sweep: 100% ("),
+            "{e}"
+        );
         let stdout = String::from_utf8_lossy(&o.stdout);
         assert!(stdout.contains("| image/rhc |"), "{stdout}");
         assert!(stdout.contains("samples/s"), "{stdout}");
@@ -225,6 +232,17 @@ fn the_command_writes_the_same_files_with_one_and_two_threads() {
         outs.push(files);
     }
     assert_eq!(outs[0].len(), 6);
+    // Every bar of the success rates has its number under it.
+    let svg = String::from_utf8_lossy(&outs[0]["success_rate.svg"]).into_owned();
+    let sweep: serde_json::Value = serde_json::from_slice(&outs[0]["sweep.json"]).unwrap();
+    let schemes = sweep["schemes"].as_array().map_or(0, Vec::len);
+    assert!(schemes >= 3, "{schemes} schemes");
+    for k in 1..=schemes {
+        assert!(
+            svg.contains(&format!("\n{k}\n</text>")),
+            "no tick under bar {k}"
+        );
+    }
     for (name, bytes) in &outs[0] {
         assert!(
             bytes == &outs[1][name],
@@ -249,7 +267,7 @@ fn command_line_and_file_errors_are_one_line_with_exit_2() {
     let exp = path("paper-experiment.toml").display().to_string();
     one_line_2(
         &pvfc(&["sweep", &exp, "--samples", "2", "--seed", "1", "--out", out]),
-        "has no [sweep] table",
+        &format!("{exp}: scenario `paper-experiment` has no [sweep] table"),
     );
     one_line_2(
         &pvfc(&["sweep", &sim, "--samples", "0", "--seed", "1", "--out", out]),
