@@ -49,8 +49,14 @@ create_exception!(
 /// from a file, so the line and column (which would point into a regenerated text) are
 /// dropped, as the program drops them for a command-line value.
 pub fn scenario_error(py: Python<'_>, mut e: RustScenarioError, from_python: bool) -> PyErr {
-    if from_python && let RustScenarioError::Key { at, .. } = &mut e {
-        *at = None;
+    if from_python {
+        match &mut e {
+            RustScenarioError::Key { at, .. } => *at = None,
+            RustScenarioError::Validation { errors, .. } => {
+                errors.iter_mut().for_each(|p| p.at = None);
+            }
+            RustScenarioError::Io { .. } => {}
+        }
     }
     let err = ScenarioError::new_err(e.to_string());
     let set = |name: &str, v: Bound<'_, PyAny>| {
@@ -96,22 +102,17 @@ pub fn scenario_error(py: Python<'_>, mut e: RustScenarioError, from_python: boo
             set("errors", list(std::slice::from_ref(reason)));
         }
         RustScenarioError::Validation { path, errors } => {
+            // The first problem's key and place; every problem's message in `errors`.
+            let first = errors.first();
+            let at = first.and_then(|p| p.at);
             set("path", s(path));
-            set("line", none());
-            set("column", none());
-            // A problem check's line starts with the key it concerns: `camera.points has ..`,
-            // `weights.rho = -1 must be positive`, `camera.fov: minimum ...`.
-            let first = errors.first().cloned().unwrap_or_default();
-            let head: String = first
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || "_.[]".contains(*c))
-                .collect();
-            let key = (head.contains('.') || head.contains('_')).then_some(head);
-            let reason = errors.join("; ");
-            set("key", opt(&key));
+            set("line", at.map_or_else(none, |a| n(a.0)));
+            set("column", at.map_or_else(none, |a| n(a.1)));
+            set("key", first.map_or_else(none, |p| s(&p.key)));
             set("value", none());
-            set("reason", s(&reason));
-            set("errors", list(errors));
+            let messages: Vec<String> = errors.iter().map(|p| p.message.clone()).collect();
+            set("reason", s(&messages.join("; ")));
+            set("errors", list(&messages));
         }
     }
     err

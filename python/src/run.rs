@@ -16,7 +16,7 @@ use pyo3::types::{PyDict, PyList};
 
 use pvfc_sim::output::{Staging, check_destination};
 use pvfc_sim::record::{Sample, csv_header};
-use pvfc_sim::reproduce::{ReproduceError, reproduce as rust_reproduce};
+use pvfc_sim::reproduce::{ReproduceError, distinct_names, reproduce as rust_reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{Overrides, Scenario};
 
@@ -217,6 +217,13 @@ pub fn reproduce<'py>(
     let inputs = reproduce_inputs(py, dir.as_deref())?;
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(inputs)
         .map_err(|_| PyRuntimeError::new_err("internal error: four scenarios expected"))?;
+    let named = [
+        ("paper-simulation.toml", &sim),
+        ("paper-experiment.toml", &exp),
+        ("coplanar-square.toml", &cop),
+        ("coplanar-square-hybrid.toml", &hyb),
+    ];
+    distinct_names(&named).map_err(|m| PyValueError::new_err(format!("scenarios: {m}")))?;
     let warnings: Vec<String> = [&sim, &exp, &cop, &hyb]
         .iter()
         .flat_map(|s| s.warnings.iter().cloned())

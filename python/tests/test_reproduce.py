@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -40,4 +42,22 @@ def test_reproduce_refuses_a_file_as_out(tmp_path: Path) -> None:
 def test_reproduce_reports_a_bad_scenario_folder(tmp_path: Path) -> None:
     with pytest.raises(pvfc.ScenarioError, match="paper-simulation.toml: cannot read"):
         pvfc.reproduce(tmp_path / "out", scenarios=tmp_path)
+    assert not (tmp_path / "out").exists()
+
+
+def test_reproduce_refuses_two_scenarios_of_one_name(tmp_path: Path) -> None:
+    # The runs and their CSVs are named by the scenario's name: a second one of the same
+    # name would overwrite the first's files.
+    folder = tmp_path / "scenarios"
+    shutil.copytree(SCENARIOS, folder)
+    hybrid = folder / "coplanar-square-hybrid.toml"
+    text = hybrid.read_text()
+    renamed = re.sub(r'(?m)^name = ".*"$', 'name = "coplanar-square"', text, count=1)
+    assert renamed != text
+    hybrid.write_text(renamed)
+    with pytest.raises(
+        ValueError,
+        match=r'^scenarios: coplanar-square\.toml and coplanar-square-hybrid\.toml both have name = "coplanar-square"',
+    ):
+        pvfc.reproduce(tmp_path / "out", scenarios=folder)
     assert not (tmp_path / "out").exists()

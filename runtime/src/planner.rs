@@ -425,7 +425,8 @@ impl fmt::Display for PlannerError {
             ),
             PlannerError::TooManySteps { time, steps } => write!(
                 f,
-                "planner at t = {time} s: {steps} steps within one advance"
+                "planner at t = {time} s: {steps} step{} within one advance without reaching the period's end",
+                if *steps == 1 { "" } else { "s" }
             ),
             PlannerError::Parameter {
                 field,
@@ -1022,6 +1023,27 @@ mod tests {
             Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
         );
         Planner::new(camera, start, goal, PlannerConfig::paper_simulation()).unwrap()
+    }
+
+    #[test]
+    fn a_step_budget_is_reported_in_words_that_fit_its_count() {
+        extern crate std;
+        use std::string::ToString;
+        let one = PlannerError::TooManySteps {
+            time: 0.5,
+            steps: 1,
+        }
+        .to_string();
+        assert_eq!(
+            one,
+            "planner at t = 0.5 s: 1 step within one advance without reaching the period's end"
+        );
+        let many = PlannerError::TooManySteps {
+            time: 0.5,
+            steps: 200000,
+        }
+        .to_string();
+        assert!(many.contains(": 200000 steps within"), "{many}");
     }
 
     #[test]

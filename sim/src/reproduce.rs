@@ -243,6 +243,22 @@ fn coplanar_line(c: &Scenario, s: &Summary) -> String {
     )
 }
 
+/// Refuses reproduce inputs (file name, scenario) of which two share a scenario name: the
+/// runs, their CSVs and the tables' rows are told apart by it, so one would overwrite the
+/// other's. The error names both files.
+pub fn distinct_names(inputs: &[(&str, &Scenario)]) -> Result<(), String> {
+    for (i, (a, first)) in inputs.iter().enumerate() {
+        if let Some((b, _)) = inputs[i + 1..].iter().find(|(_, s)| s.name == first.name) {
+            return Err(format!(
+                "{a} and {b} both have name = {:?}; reproduce names its runs and CSVs by it, \
+                 so each file needs a name of its own",
+                first.name
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Runs everything. `simulation` and `experiment` are the two tables' scenario files; the
 /// laws, horizons and planner settings are taken from them and varied as the tables need.
 /// Each of `coplanar` (the coplanar square with the paper's planner, then with the hybrid

@@ -266,9 +266,31 @@ pub enum ScenarioError {
     Validation {
         /// Path.
         path: String,
-        /// Each error, one line each.
-        errors: Vec<String>,
+        /// Each problem found, in the order of the checks.
+        errors: Vec<Problem>,
     },
+}
+
+/// One failed problem check: the key it concerns, where that key's value is in the file,
+/// and the message.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    /// The file key the check concerns (`weights.rho`, `camera.points[3]`).
+    pub key: String,
+    /// 1-based line and column of that key's value in the file, when the value came from
+    /// it (not from a command-line flag or from Python).
+    pub at: Option<(usize, usize)>,
+    /// The one-line message, which names the key itself.
+    pub message: String,
+}
+
+impl fmt::Display for Problem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some((line, column)) = self.at {
+            write!(f, "{line}:{column}: ")?;
+        }
+        f.write_str(&self.message)
+    }
 }
 
 impl fmt::Display for ScenarioError {
@@ -298,7 +320,17 @@ impl fmt::Display for ScenarioError {
                 s.push_str(reason);
                 s
             }
-            ScenarioError::Validation { path, errors } => format!("{path}: {}", errors.join("; ")),
+            // `path:LINE:COL: message` as for a key error, each further problem after `; `
+            // with its own position.
+            ScenarioError::Validation { path, errors } => {
+                let all: Vec<String> = errors.iter().map(ToString::to_string).collect();
+                let sep = if errors.first().is_some_and(|e| e.at.is_some()) {
+                    ":"
+                } else {
+                    ": "
+                };
+                format!("{path}{sep}{}", all.join("; "))
+            }
         };
         f.write_str(&text::one_line(&raw))
     }
@@ -653,6 +685,13 @@ impl Scenario {
         }
         let value_err =
             |key: &str, value: f64, reason: &str| err(key, text::num(value), reason.into());
+        let located = |key: String, message: String| Problem {
+            at: src
+                .filter(|_| overrides.flag_for(&key).is_none())
+                .and_then(|s| Some(s.line_column(s.span_of(&key)?.start))),
+            key,
+            message,
+        };
         let positive = |key: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
@@ -842,7 +881,11 @@ impl Scenario {
             .and_then(|w| validation::validate(&with_planner).map(|_| w))
             .map_err(|errs| ScenarioError::Validation {
                 path: path.to_string(),
-                errors: errs.0.iter().map(ToString::to_string).collect(),
+                errors: errs
+                    .0
+                    .iter()
+                    .map(|e| located(e.key(), e.to_string()))
+                    .collect(),
             })?;
         // The rest of the planner's configuration by the library's own checks, under the
         // file's keys (its gains, k_cd and kappa were among the problem checks above, which
@@ -859,7 +902,7 @@ impl Scenario {
             CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov).map_err(|e| {
                 ScenarioError::Validation {
                     path: path.to_string(),
-                    errors: vec![format!("camera.points: {e}")],
+                    errors: vec![located("camera".to_string(), format!("camera.points: {e}"))],
                 }
             })?;
         Ok(Scenario {

@@ -32,7 +32,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::record::csv_header;
-use pvfc_sim::reproduce::{Progress, reproduce};
+use pvfc_sim::reproduce::{Progress, distinct_names, reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
 
@@ -601,20 +601,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
         ("coplanar-square.toml", &cop[0]),
         ("coplanar-square-hybrid.toml", &cop[1]),
     ];
-    // The runs, their CSVs and the tables' rows are told apart by the scenario's name.
-    for (i, (a, first)) in named.iter().enumerate() {
-        if let Some((b, _)) = named[i + 1..].iter().find(|(_, s)| s.name == first.name) {
-            return Err(fail(
-                2,
-                format!(
-                    "--scenarios {}: {a} and {b} both have name = {:?}; reproduce names its \
-                     runs and CSVs by it, so each file needs a name of its own",
-                    dir.display(),
-                    first.name
-                ),
-            ));
-        }
-    }
+    distinct_names(&named).map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
     for w in sim
         .warnings
         .iter()
