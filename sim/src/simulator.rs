@@ -99,6 +99,13 @@ impl ControlLaw for Law {
             Law::Rhc(c) => c.solver_status(),
         }
     }
+
+    fn period(&self) -> Option<f64> {
+        match self {
+            Law::Passivity(c) => c.period(),
+            Law::Rhc(c) => c.period(),
+        }
+    }
 }
 
 /// One line of per-point FOV figures.
