@@ -233,8 +233,9 @@ fn context(path: &Path, e: io::Error) -> io::Error {
 impl Staging {
     /// Creates the staging folder for `dest` (and `dest`'s parent folders if missing),
     /// after removing stale staging folders of `dest` ([`Staging::stale`]). Fails, with
-    /// nothing changed, when an existing `dest` could not be replaced (see
-    /// [`check_removable`]), so that a run does not go to waste on it.
+    /// nothing changed, when an existing `dest` could not be replaced (this process may
+    /// not remove an entry of it or of a folder below it), so that a run does not go to
+    /// waste on it.
     pub fn new(dest: &Path) -> io::Result<Self> {
         let shown = dest.to_path_buf();
         let mut dest = std::path::absolute(dest).map_err(|e| context(&shown, e))?;
