@@ -54,7 +54,7 @@ pub enum JacobianPoint {
 }
 
 /// How the update forms the Jacobian products `F_U W` of GMRES and the continuation's
-/// right-hand side `F_x xdot + F_t` (docs/notes/cgmres.md, "Jacobian products").
+/// right-hand side `F_x xdot + F_t` (docs/notes/cgmres.md, "Exact Jacobian products").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
