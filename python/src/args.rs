@@ -15,16 +15,12 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt, PyString};
 
-/// A number as the bindings print it: Python's `repr` rule, positional digits between
-/// `1e-4` and `1e16` and the exponent form outside, so that `1e300` is not printed as a
-/// 301-digit integer. Both forms are the shortest that reads back to the same value.
+/// A number as the bindings print it: as the library's messages do
+/// ([`pvfc::kernels::Num`]: plain between `1e-4` and `1e6`, the exponent form outside), so
+/// that `1e300` is not printed as a 301-digit integer and a value reads the same in a
+/// message of the bindings and in one of the library.
 pub fn num(v: f64) -> String {
-    let a = v.abs();
-    if v == 0.0 || !v.is_finite() || (1e-4..1e16).contains(&a) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
+    pvfc::kernels::Num(v).to_string()
 }
 
 /// The value as the error message shows it: its `repr`, cut to keep the message short.
