@@ -11,7 +11,8 @@
 use numpy::{
     PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyTypeError, PyValueError};
+
+use crate::errors::{type_error, value_error};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt, PyString};
 
@@ -60,7 +61,7 @@ fn is_numpy_scalar(obj: &Bound<'_, PyAny>, abstract_type: &str) -> bool {
 /// a string (even a numeric one) or a complex number is refused, naming `name`.
 pub fn real(obj: &Bound<'_, PyAny>, name: &str, unit: &str) -> PyResult<f64> {
     let refused = || {
-        PyTypeError::new_err(format!(
+        type_error(format!(
             "{name} = {}: must be a real number{unit}, not {}",
             shown(obj),
             type_name(obj)
@@ -86,10 +87,7 @@ pub fn real(obj: &Bound<'_, PyAny>, name: &str, unit: &str) -> PyResult<f64> {
 pub fn finite_real(obj: &Bound<'_, PyAny>, name: &str, unit: &str) -> PyResult<f64> {
     let v = real(obj, name, unit)?;
     if !v.is_finite() {
-        return Err(PyValueError::new_err(format!(
-            "{name} = {}: must be finite",
-            num(v)
-        )));
+        return Err(value_error(format!("{name} = {}: must be finite", num(v))));
     }
     Ok(v)
 }
@@ -106,7 +104,7 @@ pub fn integer(
     if obj.is_instance_of::<PyBool>()
         || !(obj.is_instance_of::<PyInt>() || is_numpy_scalar(obj, "integer"))
     {
-        return Err(PyTypeError::new_err(format!(
+        return Err(type_error(format!(
             "{name} = {}: must be an integer {requirement}, not {}",
             shown(obj),
             type_name(obj)
@@ -114,7 +112,7 @@ pub fn integer(
     }
     match obj.extract::<u64>() {
         Ok(v) if (lo..=hi).contains(&v) => Ok(v),
-        _ => Err(PyValueError::new_err(format!(
+        _ => Err(value_error(format!(
             "{name} = {}: must be {requirement}",
             shown(obj)
         ))),
@@ -160,8 +158,7 @@ pub fn real_array<'py>(
     expected: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let py = obj.py();
-    let given =
-        |what: String| PyTypeError::new_err(format!("{name}: expected {expected}, got {what}"));
+    let given = |what: String| type_error(format!("{name}: expected {expected}, got {what}"));
     if obj.is_none() || obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBool>() {
         return Err(given(format!("{} {}", type_name(obj), shown(obj))));
     }
@@ -195,7 +192,7 @@ pub fn real_array<'py>(
         )));
     }
     if array.shape() != shape {
-        return Err(PyValueError::new_err(format!(
+        return Err(value_error(format!(
             "{name}: expected {expected}, got shape {}",
             shape_text(array.shape())
         )));

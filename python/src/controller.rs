@@ -4,7 +4,7 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde::Deserialize;
@@ -19,6 +19,7 @@ use pvfc::se3::{self, Pose};
 use crate::args::{self, num};
 use crate::convert;
 use crate::errors::{internal_error, solver_error};
+use crate::errors::{runtime_error, type_error, value_error};
 use crate::scenario::PyScenario;
 
 /// Deserialises a Python mapping into a serde type, errors naming `prefix.key`.
@@ -35,10 +36,10 @@ fn from_mapping<T: for<'de> Deserialize<'de>>(value: toml::Value, prefix: &str) 
             .strip_prefix("missing field `")
             .and_then(|r| r.strip_suffix('`'))
         {
-            Some(field) => return PyValueError::new_err(format!("{key}.{field}: missing")),
+            Some(field) => return value_error(format!("{key}.{field}: missing")),
             None => message,
         };
-        PyValueError::new_err(format!("{key}: {message}"))
+        value_error(format!("{key}: {message}"))
     })
 }
 
@@ -49,7 +50,7 @@ fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
             .name()
             .map(|n| n.to_string())
             .unwrap_or_else(|_| "?".into());
-        PyTypeError::new_err(format!(
+        type_error(format!(
             "{what}: expected a mapping of names to values (a dict), got {given}"
         ))
     };
@@ -71,7 +72,7 @@ fn weights_from(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
 /// user naturally sets one key (`ctl.weights = {"rho": 2.0}`) and means the others to stay.
 fn weights_over(current: &Weights, obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
     let mut table = toml::Table::try_from(*current)
-        .map_err(|e| PyRuntimeError::new_err(format!("internal error (weights): {e}")))?;
+        .map_err(|e| runtime_error(format!("internal error (weights): {e}")))?;
     table.extend(mapping(obj, "weights")?);
     from_mapping(toml::Value::Table(table), "weights")
 }
@@ -86,7 +87,7 @@ fn settings_error(e: &SettingsError, prefix: &str) -> PyErr {
         "dt" => "dt".to_string(),
         f => format!("{prefix}.{f}"),
     };
-    PyValueError::new_err(format!("{key} = {}: {}", num(e.value), e.requirement))
+    value_error(format!("{key} = {}: {}", num(e.value), e.requirement))
 }
 
 /// Solver settings: `Settings::new(horizon, dt)`'s defaults under the keys given (the
@@ -97,19 +98,19 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
         Some(toml::Value::Float(h)) => *h,
         Some(toml::Value::Integer(h)) => *h as f64,
         Some(other) => {
-            return Err(PyValueError::new_err(format!(
+            return Err(value_error(format!(
                 "settings.horizon = {other}: must be a real number (s)"
             )));
         }
         None => {
-            return Err(PyValueError::new_err(
+            return Err(value_error(
                 "settings.horizon: missing (the final horizon T_f in seconds; every other \
                  setting has a default)",
             ));
         }
     };
     let mut table = toml::Table::try_from(Settings::new(horizon, dt))
-        .map_err(|e| PyRuntimeError::new_err(format!("internal error (settings): {e}")))?;
+        .map_err(|e| runtime_error(format!("internal error (settings): {e}")))?;
     for (k, v) in given {
         table.insert(k, v);
     }
@@ -121,7 +122,7 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
 
 fn settings_to_py<'py>(py: Python<'py>, s: &Settings) -> PyResult<Bound<'py, PyDict>> {
     let t = toml::Table::try_from(*s)
-        .map_err(|e| PyRuntimeError::new_err(format!("internal error (settings): {e}")))?;
+        .map_err(|e| runtime_error(format!("internal error (settings): {e}")))?;
     convert::table_to_py(py, &t)
 }
 
@@ -376,7 +377,7 @@ impl Controller {
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = toml::Table::try_from(Weights::from_array(self.solver.params()))
-            .map_err(|e| PyRuntimeError::new_err(format!("internal error (weights): {e}")))?;
+            .map_err(|e| runtime_error(format!("internal error (weights): {e}")))?;
         convert::table_to_py(py, &t)
     }
 
@@ -444,14 +445,14 @@ fn pose_from(m: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
     );
     let bottom = a[3];
     if !g.is_finite() || bottom.iter().any(|v| !v.is_finite()) {
-        return Err(PyValueError::new_err(format!("{what}: not finite")));
+        return Err(value_error(format!("{what}: not finite")));
     }
     let off = bottom
         .iter()
         .zip([0.0, 0.0, 0.0, 1.0])
         .any(|(v, want)| (v - want).abs() > BOTTOM_ROW_TOLERANCE);
     if off {
-        return Err(PyValueError::new_err(format!(
+        return Err(value_error(format!(
             "{what}: the bottom row of a homogeneous transform is [0, 0, 0, 1], got [{}] \
              (a transposed matrix?)",
             bottom.map(num).join(", ")
@@ -460,7 +461,7 @@ fn pose_from(m: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
     // `|R^T R - I| + |det R - 1|`: a reflection (det -1) is at least 2 away.
     let defect = g.orthonormality_defect();
     if defect > 1e-9 {
-        return Err(PyValueError::new_err(format!(
+        return Err(value_error(format!(
             "{what}: the upper-left 3 x 3 block is not a rotation (|R^T R - I| + |det R - 1| = \
              {defect:e}, det {})",
             g.r.determinant()

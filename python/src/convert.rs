@@ -3,7 +3,7 @@
 //! A scenario lives on the Python side as the serde types' own TOML document, so every key
 //! the schema has is reachable by its file name with no field mirrored here.
 
-use pyo3::exceptions::{PyKeyError, PyTypeError, PyValueError};
+use crate::errors::{key_error, type_error, value_error};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -18,7 +18,7 @@ pub enum Step {
 
 /// Parses `camera.points[1][2]` into its steps (the form the scenario errors print).
 pub fn parse_path(key: &str) -> PyResult<Vec<Step>> {
-    let bad = |why: &str| PyKeyError::new_err(format!("key `{key}`: {why}"));
+    let bad = |why: &str| key_error(format!("key `{key}`: {why}"));
     let mut steps = Vec::new();
     for segment in key.split('.') {
         let (name, mut rest) = match segment.find('[') {
@@ -188,10 +188,10 @@ pub fn from_py(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Option<toml::Valu
 
 fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<toml::Value> {
     if depth > 32 {
-        return Err(PyValueError::new_err(format!("{what}: nested too deeply")));
+        return Err(value_error(format!("{what}: nested too deeply")));
     }
     if obj.is_none() {
-        return Err(PyTypeError::new_err(format!(
+        return Err(type_error(format!(
             "{what}: None inside a value (None is only accepted for a whole key, to omit it)"
         )));
     }
@@ -200,8 +200,9 @@ fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<t
     }
     if obj.is_instance_of::<PyInt>() {
         let i: i64 = obj.extract().map_err(|_| {
-            PyValueError::new_err(format!(
-                "{what}: integer {obj} does not fit a TOML integer (64 bits)"
+            value_error(format!(
+                "{what}: integer {} does not fit a TOML integer (64 bits)",
+                pvfc_sim::text::snippet(&obj.to_string())
             ))
         })?;
         return Ok(toml::Value::Integer(i));
@@ -217,8 +218,9 @@ fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<t
         for (k, v) in d.iter() {
             let k: String = k
                 .extract()
-                .map_err(|_| PyTypeError::new_err(format!("{what}: table keys are strings")))?;
-            let sub = format!("{what}.{k}");
+                .map_err(|_| type_error(format!("{what}: table keys are strings")))?;
+            // The key as the message shows it: a control character escaped, not printed.
+            let sub = format!("{what}.{}", pvfc_sim::text::escape(&k));
             // None inside a table omits that key, as at the top.
             if !v.is_none() {
                 t.insert(k, value_from_py(&v, &sub, depth + 1)?);
@@ -252,7 +254,7 @@ fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<t
         }
         return value_from_py(d.as_any(), what, depth + 1);
     }
-    Err(PyTypeError::new_err(format!(
+    Err(type_error(format!(
         "{what}: cannot store a {} in a scenario (bool, int, float, str, list, dict or a NumPy array)",
         obj.get_type().name()?
     )))

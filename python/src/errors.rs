@@ -4,10 +4,11 @@
 //! after `pvfc: error: `; the structured parts are attributes as well.
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyAttributeError, PyKeyError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 use pvfc::cgmres::SolverError as RustSolverError;
+use pvfc_sim::text::one_line;
 use pvfc_sim::{ScenarioError as RustScenarioError, SimError};
 
 create_exception!(
@@ -44,6 +45,34 @@ create_exception!(
      exposes). Bad settings and weights (`\"InvalidSettings\"`, `\"InvalidParameter\"`: \
      a weight outside its domain) raise `ValueError` naming the key instead."
 );
+
+/// The package's plain exceptions, each message made one line of bounded length
+/// (`pvfc_sim::text::one_line`: line breaks become spaces, other control characters are
+/// escaped): a message may quote a key or value from the caller, and a dict key such as
+/// `"\n"` must not break it.
+pub fn value_error(message: impl AsRef<str>) -> PyErr {
+    PyValueError::new_err(one_line(message.as_ref()))
+}
+
+/// See [`value_error`].
+pub fn type_error(message: impl AsRef<str>) -> PyErr {
+    PyTypeError::new_err(one_line(message.as_ref()))
+}
+
+/// See [`value_error`].
+pub fn key_error(message: impl AsRef<str>) -> PyErr {
+    PyKeyError::new_err(one_line(message.as_ref()))
+}
+
+/// See [`value_error`].
+pub fn attribute_error(message: impl AsRef<str>) -> PyErr {
+    PyAttributeError::new_err(one_line(message.as_ref()))
+}
+
+/// See [`value_error`].
+pub fn runtime_error(message: impl AsRef<str>) -> PyErr {
+    PyRuntimeError::new_err(one_line(message.as_ref()))
+}
 
 /// A scenario error as a `ScenarioError`. `from_python`: the value came from Python, not
 /// from a file, so the line and column (which would point into a regenerated text) are
@@ -138,7 +167,7 @@ pub fn simulation_error(py: Python<'_>, scenario: &str, e: &SimError) -> PyErr {
 /// failure of the solver, as a `ValueError` naming the weight.
 pub fn solver_error(py: Python<'_>, e: &RustSolverError) -> PyErr {
     if let RustSolverError::InvalidParameter(_) = e {
-        return PyValueError::new_err(format!("weights: {e}"));
+        return value_error(format!("weights: {e}"));
     }
     let err = SolverError::new_err(e.to_string());
     let _ = err.value(py).setattr("kind", kind(e));
@@ -173,7 +202,7 @@ pub fn internal_error(what: &str, payload: Box<dyn std::any::Any + Send>) -> PyE
         .map(|s| s.to_string())
         .or_else(|| payload.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "unknown panic".into());
-    PyRuntimeError::new_err(format!(
+    runtime_error(format!(
         "internal error in {what} (a bug in pvfc, please report it): {msg}"
     ))
 }

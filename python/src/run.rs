@@ -10,7 +10,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
 use numpy::{PyArray1, PyArrayMethods};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -22,6 +22,7 @@ use pvfc_sim::{Overrides, Scenario};
 
 use crate::args;
 use crate::errors::{internal_error, scenario_error, simulation_error};
+use crate::errors::{runtime_error, value_error};
 use crate::scenario::{BUILTIN, PyScenario};
 
 /// Periods between two looks at Python's signal handlers (a few milliseconds of run).
@@ -81,7 +82,7 @@ fn detached<T: Send>(
 /// `summary.json` gets.
 fn json_to_py<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
     let text = serde_json::to_string(v)
-        .map_err(|e| PyRuntimeError::new_err(format!("internal error (summary to JSON): {e}")))?;
+        .map_err(|e| runtime_error(format!("internal error (summary to JSON): {e}")))?;
     py.import("json")?.call_method1("loads", (text,))
 }
 
@@ -112,7 +113,7 @@ pub fn run<'py>(
     let r = match result {
         Ok(r) => r,
         Err(SimError::Interrupted { .. }) if raised.is_some() => {
-            return Err(raised.unwrap_or_else(|| PyRuntimeError::new_err("interrupted")));
+            return Err(raised.unwrap_or_else(|| runtime_error("interrupted")));
         }
         Err(e) => return Err(simulation_error(py, &sc.name, &e)),
     };
@@ -130,7 +131,7 @@ pub fn run<'py>(
         .map(str::to_string)
         .collect();
     if columns.len() != width {
-        return Err(PyRuntimeError::new_err(format!(
+        return Err(runtime_error(format!(
             "internal error: {} CSV columns but {width} sample values",
             columns.len()
         )));
@@ -206,7 +207,7 @@ pub fn reproduce<'py>(
     out: PathBuf,
     scenarios: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    check_destination(&out).map_err(|m| PyValueError::new_err(format!("out {m}")))?;
+    check_destination(&out).map_err(|m| value_error(format!("out {m}")))?;
     let dir = scenarios.or_else(|| {
         let local = PathBuf::from("scenarios");
         local
@@ -216,14 +217,14 @@ pub fn reproduce<'py>(
     });
     let inputs = reproduce_inputs(py, dir.as_deref())?;
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(inputs)
-        .map_err(|_| PyRuntimeError::new_err("internal error: four scenarios expected"))?;
+        .map_err(|_| runtime_error("internal error: four scenarios expected"))?;
     let named = [
         ("paper-simulation.toml", &sim),
         ("paper-experiment.toml", &exp),
         ("coplanar-square.toml", &cop),
         ("coplanar-square-hybrid.toml", &hyb),
     ];
-    distinct_names(&named).map_err(|m| PyValueError::new_err(format!("scenarios: {m}")))?;
+    distinct_names(&named).map_err(|m| value_error(format!("scenarios: {m}")))?;
     let warnings: Vec<String> = [&sim, &exp, &cop, &hyb]
         .iter()
         .flat_map(|s| s.warnings.iter().cloned())
@@ -240,16 +241,14 @@ pub fn reproduce<'py>(
         ReproduceError::Run { label, source } => {
             simulation_error(py, &format!("run `{label}` failed"), source)
         }
-        ReproduceError::MissingRun(_) => PyRuntimeError::new_err(e.to_string()),
+        ReproduceError::MissingRun(_) => runtime_error(e.to_string()),
     })?;
     let written = {
-        let staging = Staging::new(&out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let staging = Staging::new(&out).map_err(|e| runtime_error(e.to_string()))?;
         staging
             .write_all(&rep.files)
-            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        staging
-            .commit()
-            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?
+            .map_err(|e| runtime_error(e.to_string()))?;
+        staging.commit().map_err(|e| runtime_error(e.to_string()))?
     };
     let d = PyDict::new(py);
     d.set_item("table1", rep.table1.clone())?;
@@ -289,7 +288,7 @@ pub fn sweep<'py>(
         None => 0,
     };
     let sc: Scenario = scenario.borrow().checked.clone();
-    let refused = |e: SweepError| PyValueError::new_err(format!("{}: {e}", sc.name));
+    let refused = |e: SweepError| value_error(format!("{}: {e}", sc.name));
     sweep::run_count(&sc, samples).map_err(refused)?;
     let stop = AtomicBool::new(false);
     let (result, raised) = py.detach(|| {
@@ -315,7 +314,7 @@ pub fn sweep<'py>(
     let sw = match result {
         Ok(Ok(Ok(sw))) => sw,
         Ok(Ok(Err(SweepError::Interrupted))) if raised.is_some() => {
-            return Err(raised.unwrap_or_else(|| PyRuntimeError::new_err("interrupted")));
+            return Err(raised.unwrap_or_else(|| runtime_error("interrupted")));
         }
         Ok(Ok(Err(e))) => return Err(refused(e)),
         Ok(Err(p)) | Err(p) => return Err(internal_error("sweep", p)),

@@ -12,7 +12,7 @@
 use std::panic::catch_unwind;
 use std::path::PathBuf;
 
-use pyo3::exceptions::{PyAttributeError, PyKeyError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
@@ -20,6 +20,7 @@ use pvfc_sim::scenario::{ScenarioFile, read_text};
 use pvfc_sim::{Overrides, Scenario, ScenarioError as RustScenarioError};
 
 use crate::convert::{self, Step};
+use crate::errors::{attribute_error, key_error, runtime_error, type_error, value_error};
 use crate::errors::{internal_error, scenario_error};
 
 /// The shipped scenario files, compiled in so that `pvfc.builtin_scenario` and
@@ -48,7 +49,7 @@ pub const BUILTIN: [(&str, &str); 5] = [
 ];
 
 fn internal(what: &str, e: impl std::fmt::Display) -> PyErr {
-    PyRuntimeError::new_err(format!("internal error ({what}): {e}"))
+    runtime_error(format!("internal error ({what}): {e}"))
 }
 
 /// Loads checked scenario text: the checked scenario and the canonical document.
@@ -205,7 +206,7 @@ fn lookup<'py>(slf: &Bound<'py, PyScenario>, key: &str) -> PyResult<Found<'py>> 
         Some(toml::Value::Table(_)) => Ok(Found::Table(convert::describe(&steps))),
         Some(v) => Ok(Found::Value(convert::to_py(py, v)?)),
         None if this.schema_has(&steps) => Ok(Found::Omitted),
-        None => Err(PyKeyError::new_err(format!(
+        None => Err(key_error(format!(
             "`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)"
         ))),
     }
@@ -241,13 +242,13 @@ fn get_attr<'py>(
     name: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
     if name.starts_with('_') {
-        return Err(PyAttributeError::new_err(name.to_string()));
+        return Err(attribute_error(name));
     }
     match lookup(slf, key) {
         Ok(found) => found_to_py(slf, found),
-        Err(e) if e.is_instance_of::<PyKeyError>(slf.py()) => Err(PyAttributeError::new_err(
-            format!("`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)"),
-        )),
+        Err(e) if e.is_instance_of::<PyKeyError>(slf.py()) => Err(attribute_error(format!(
+            "`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)"
+        ))),
         Err(e) => Err(e),
     }
 }
@@ -267,13 +268,13 @@ fn merged_edits(
     depth: usize,
 ) -> PyResult<()> {
     if depth > 32 {
-        return Err(PyValueError::new_err(format!("{key}: nested too deeply")));
+        return Err(value_error(format!("{key}: nested too deeply")));
     }
     if let Ok(d) = value.cast::<PyDict>() {
         for (k, v) in d.iter() {
             let k: String = k
                 .extract()
-                .map_err(|_| PyTypeError::new_err(format!("{key}: table keys are strings")))?;
+                .map_err(|_| type_error(format!("{key}: table keys are strings")))?;
             merged_edits(join(&key, &k), &v, edits, depth + 1)?;
         }
         return Ok(());
@@ -331,7 +332,7 @@ impl PyScenario {
     #[pyo3(signature = (data, label = "<dict>"))]
     fn from_dict(py: Python<'_>, data: &Bound<'_, PyAny>, label: &str) -> PyResult<Self> {
         let Some(toml::Value::Table(t)) = convert::from_py(data, "scenario")? else {
-            return Err(PyTypeError::new_err("a scenario is a dict of tables"));
+            return Err(type_error("a scenario is a dict of tables"));
         };
         let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
         Self::from_text(py, &text, label, true)
@@ -530,7 +531,7 @@ impl Section {
         let steps = convert::parse_path(&self.prefix)?;
         match convert::get(&sc.doc, &steps) {
             Some(toml::Value::Table(t)) => Ok(t.clone()),
-            _ => Err(PyKeyError::new_err(format!(
+            _ => Err(key_error(format!(
                 "`{}` is no longer a table of the scenario",
                 self.prefix
             ))),
@@ -649,7 +650,7 @@ pub fn _scenario_from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<
 #[pyfunction]
 pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<PyScenario> {
     let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-        PyKeyError::new_err(format!(
+        key_error(format!(
             "no built-in scenario `{name}`; there are {}",
             BUILTIN.map(|(n, _)| n).join(", ")
         ))
