@@ -1,6 +1,7 @@
 //! `generated/src/gen/mod.rs`: the list of per-model modules and the table of all models.
 //! Everything else at the crate root (the `OcpModel` trait, the kernel table types, the
-//! math routing) is hand-written in `generated/src/lib.rs` and `math.rs`; only what depends
+//! state and parameter checks, the math routing) is hand-written in `generated/src/lib.rs`,
+//! `checks.rs`, `number.rs` and `math.rs`; only what depends
 //! on which models exist is emitted, so adding a model to the derivations needs no glue.
 
 use quote::{format_ident, quote};

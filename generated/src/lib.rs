@@ -1,8 +1,9 @@
 //! Symbolically derived kernels of the predictive visual feedback controller, as unrolled,
 //! allocation-free Rust over fixed-size arrays, and the interface a solver needs of them.
 //!
-//! This file and `math.rs` are written by hand: the [`OcpModel`] trait, the parameter
-//! trait, the state check, the slice-based kernel table types and the math routing. The
+//! This file, `checks.rs`, `number.rs` and `math.rs` are written by hand: the [`OcpModel`]
+//! trait, the parameter trait, the state and parameter checks and their errors, the
+//! numbers of messages, the slice-based kernel table types and the math routing. The
 //! per-model code (one module per model: its kernels, names, parameter struct and trait
 //! impl) is emitted by `cargo xtask regen` into `src/gen/` and never edited by hand, as a
 //! derivation in `derivations/` defines it.
