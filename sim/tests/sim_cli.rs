@@ -19,6 +19,18 @@ fn scenario(name: &str) -> String {
         .to_string()
 }
 
+/// A run of 0.02 s of the paper's simulation into `out`, for the tests of the output folder.
+fn short_run(out: &Path) -> Output {
+    pvfc(&[
+        "simulate",
+        &scenario("paper-simulation.toml"),
+        "--duration",
+        "0.02",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// A fresh folder under the system temp dir for one test.
 fn scratch(test: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("pvfc-cli-{test}-{}", std::process::id()));
@@ -245,17 +257,9 @@ fn out_at_or_below_a_file_is_a_command_line_error() {
     let dir = scratch("outfile");
     let file = dir.join("f.txt");
     std::fs::write(&file, "mine").unwrap();
-    let s = scenario("paper-simulation.toml");
     let below = file.join("out");
     for (out, needle) in [(&file, "not a folder"), (&below, "f.txt is not a folder")] {
-        let o = pvfc(&[
-            "simulate",
-            &s,
-            "--duration",
-            "0.02",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = short_run(out);
         assert_eq!(o.status.code(), Some(2));
         let e = stderr(&o);
         assert_eq!(e.trim_end().lines().count(), 1, "{e}");
@@ -365,14 +369,7 @@ fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     assert_eq!(snapshot(&out), before, "a failed run changes nothing");
     // A folder where the summary goes is replaced with the rest of the set.
     std::fs::create_dir(out.join("summary.json")).unwrap();
-    let r = pvfc(&[
-        "simulate",
-        &scenario("paper-simulation.toml"),
-        "--duration",
-        "0.02",
-        "--out",
-        o,
-    ]);
+    let r = short_run(&out);
     assert!(r.status.success(), "{}", stderr(&r));
     let after = snapshot(&out);
     let names: Vec<&str> = after.iter().map(|(n, _)| n.as_str()).collect();
@@ -520,14 +517,7 @@ fn an_output_folder_that_cannot_be_replaced_is_left_unchanged() {
         return;
     }
     let mode_locked = std::fs::metadata(&out).unwrap().permissions().mode();
-    let o = pvfc(&[
-        "simulate",
-        &scenario("paper-simulation.toml"),
-        "--duration",
-        "0.02",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = short_run(&out);
     let now = snapshot(&out);
     let mode_after = std::fs::metadata(&out).unwrap().permissions().mode();
     let beside = names(&dir);
@@ -618,14 +608,7 @@ fn stale_staging_folders_of_ended_runs_are_removed_and_reported() {
     for k in &kept {
         std::fs::create_dir(dir.join(k)).unwrap();
     }
-    let o = pvfc(&[
-        "simulate",
-        &scenario("paper-simulation.toml"),
-        "--duration",
-        "0.02",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = short_run(&out);
     let e = stderr(&o);
     assert!(o.status.success(), "{e}");
     let notes: Vec<&str> = e.lines().filter(|l| l.contains("killed")).collect();
