@@ -22,7 +22,7 @@ use proptest::test_runner::TestCaseError;
 use pvfc::kernels::Parameters;
 use pvfc::kernels::visual_servo::{NP, NU, NX, Params};
 use pvfc_capi::*;
-use pvfc_tests::{Outcomes, one_line};
+use pvfc_tests::{HOSTILE_NUMBERS, Outcomes, one_line};
 
 /// Constructions refused, controllers built, calls refused with the controller unchanged,
 /// calls that succeeded. The test asserts that each occurred.
@@ -32,23 +32,9 @@ const BUILT: usize = 1;
 const REFUSED_CALL: usize = 2;
 const ANSWERED: usize = 3;
 
+/// The hostile numbers, then a few ordinary ones.
 fn number() -> impl Strategy<Value = f64> {
-    prop::sample::select(vec![
-        0.0,
-        -0.0,
-        -1.0,
-        1e-300,
-        f64::MIN_POSITIVE / 4.0,
-        1e300,
-        f64::MAX,
-        f64::NAN,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        1e-6,
-        0.002,
-        0.04,
-        1.0,
-    ])
+    prop::sample::select([HOSTILE_NUMBERS.as_slice(), &[1e-6, 0.002, 0.04, 1.0]].concat())
 }
 
 fn count() -> impl Strategy<Value = usize> {

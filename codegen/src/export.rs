@@ -109,7 +109,9 @@ pub const PARAMETER_KINDS: [(&str, &str); 3] = [
     ("positive", "Positive"),
 ];
 
-/// Whether `v` lies in the domain of parameter kind `kind` (as `Domain::admits`).
+/// Whether `v` lies in the domain of parameter kind `kind` (as `Domain::admits`). Restated
+/// here rather than called: the generator must build when the generated crate does not (a
+/// broken regeneration is mended by running it again), so it does not depend on its output.
 fn admits(kind: &str, v: f64) -> bool {
     v.is_finite()
         && match kind {

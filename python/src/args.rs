@@ -39,7 +39,8 @@ fn shown(obj: &Bound<'_, PyAny>) -> String {
     }
 }
 
-fn type_name(obj: &Bound<'_, PyAny>) -> String {
+/// The name of an object's Python type, for messages.
+pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type()
         .name()
         .map(|n| n.to_string())

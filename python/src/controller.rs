@@ -45,13 +45,9 @@ fn from_mapping<T: for<'de> Deserialize<'de>>(value: toml::Value, prefix: &str) 
 
 fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
     let refused = || {
-        let given = obj
-            .get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "?".into());
         type_error(format!(
-            "{what}: expected a mapping of names to values (a dict), got {given}"
+            "{what}: expected a mapping of names to values (a dict), got {}",
+            args::type_name(obj)
         ))
     };
     if obj.is_none() {

@@ -157,22 +157,15 @@ impl fmt::Display for ControllerError {
         match self {
             ControllerError::Parameter {
                 field,
-                index: Some(i),
+                index,
                 value,
-            } => write!(
-                f,
-                "controller: {field}[{i}] = {} must be finite and > 0",
-                Num(*value)
-            ),
-            ControllerError::Parameter {
-                field,
-                index: None,
-                value,
-            } => write!(
-                f,
-                "controller: {field} = {} must be finite and > 0",
-                Num(*value)
-            ),
+            } => {
+                write!(f, "controller: {field}")?;
+                if let Some(i) = index {
+                    write!(f, "[{i}]")?;
+                }
+                write!(f, " = {} must be finite and > 0", Num(*value))
+            }
             ControllerError::Weight(e) => write!(f, "controller: weight {e}"),
             ControllerError::PeriodMismatch { dt, law_dt } => write!(
                 f,

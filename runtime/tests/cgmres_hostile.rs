@@ -19,7 +19,7 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use pvfc::cgmres::{Cgmres, JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod};
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
-use pvfc_tests::{Outcomes, one_line};
+use pvfc_tests::{HOSTILE_NUMBERS, Outcomes, one_line};
 
 type VsSolver = Cgmres<VisualServo, NX, NU, NP>;
 
@@ -36,18 +36,7 @@ const FAILED: usize = 4;
 /// Numbers that break naive code, beside a few ordinary ones.
 fn number() -> impl Strategy<Value = f64> {
     prop_oneof![
-        3 => prop::sample::select(vec![
-            0.0,
-            -0.0,
-            -1.0,
-            1e-300,
-            f64::MIN_POSITIVE / 4.0,
-            1e300,
-            f64::MAX,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ]),
+        3 => prop::sample::select(HOSTILE_NUMBERS.to_vec()),
         2 => prop::sample::select(vec![1e-12, 1e-6, 0.002, 0.04, 0.5, 1.0, 10.0, 500.0]),
     ]
 }

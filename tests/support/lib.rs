@@ -8,6 +8,22 @@
 
 pub mod alloc_counter;
 
+/// Numbers that break careless code: both zeros, a sign, the ends of the range, a
+/// subnormal, NaN and the infinities. The hostile-input property tests draw from these
+/// (beside ordinary values of their own).
+pub const HOSTILE_NUMBERS: [f64; 10] = [
+    0.0,
+    -0.0,
+    -1.0,
+    1e-300,
+    f64::MIN_POSITIVE / 4.0,
+    1e300,
+    f64::MAX,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+];
+
 /// The `[weights]` table of a shipped scenario file (`"paper-simulation"` or
 /// `"paper-experiment"`) as the paper model's named parameters: the one place the tests,
 /// benchmarks and examples take the paper's weights from, so a parameter added to the
