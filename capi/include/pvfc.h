@@ -12,10 +12,10 @@
  * pvfc_controller_update(ctrl, t, x, u, &status) and apply u; pvfc_controller_free() at
  * the end.
  *
- * State x, PVFC_NX = 14 doubles: [p_ec (3), q_ec (4), p_ee (3), q_ee (4)], the control
+ * State x, PVFC_NX doubles: [p_ec (3), q_ec (4), p_ee (3), q_ee (4)], the control
  * error g_ec = g_cd^-1 g_co and the estimation error g_ee = gbar^-1 g_co, each a position
  * in m and a unit quaternion (w, x, y, z), scalar first.
- * Input u, PVFC_NU = 12 doubles: [u_c (6); u_e (6)], each a body velocity (v, w) in m/s
+ * Input u, PVFC_NU doubles: [u_c (6); u_e (6)], each a body velocity (v, w) in m/s
  * and rad/s.
  *
  * Errors: every function that can fail returns a PvfcStatus, PVFC_STATUS_OK (0) on
@@ -486,10 +486,10 @@ void pvfc_controller_free(struct PvfcController *ctrl);
  * period to `u`. The first update (after creation or a reset) solves the initial problem.
  * Allocates nothing, also when it fails.
  *
- * State, `PVFC_NX = 14` doubles: `x = [p_ec (3), q_ec (4), p_ee (3), q_ee (4)]`, the
+ * State, `PVFC_NX` doubles: `x = [p_ec (3), q_ec (4), p_ee (3), q_ee (4)]`, the
  * control error `g_ec = g_cd^-1 g_co` and the estimation error `g_ee = gbar^-1 g_co` as
  * positions in m and unit quaternions, scalar first.
- * Input, `PVFC_NU = 12` doubles: `u = [u_c (6); u_e (6)]`, each a body velocity `(v, w)` in
+ * Input, `PVFC_NU` doubles: `u = [u_c (6); u_e (6)]`, each a body velocity `(v, w)` in
  * m/s and rad/s.
  *
  * `status` may be NULL; otherwise it receives the update's health (log `optimality`).
@@ -499,8 +499,9 @@ void pvfc_controller_free(struct PvfcController *ctrl);
  * # Safety
  *
  * `ctrl` is NULL or a live controller used by no other thread meanwhile; `x` is NULL or
- * valid for reads of 14 doubles; `u` is NULL or valid for writes of 12 doubles; `status`
- * is NULL or valid for writes of a `PvfcSolverStatus`. `x` and `u` may overlap.
+ * valid for reads of `PVFC_NX` doubles; `u` is NULL or valid for writes of `PVFC_NU`
+ * doubles; `status` is NULL or valid for writes of a `PvfcSolverStatus`. `x` and `u` may
+ * overlap.
  */
 enum PvfcStatus pvfc_controller_update(struct PvfcController *ctrl,
                                        double t,
@@ -509,12 +510,12 @@ enum PvfcStatus pvfc_controller_update(struct PvfcController *ctrl,
                                        struct PvfcSolverStatus *status);
 
 /**
- * Writes to `u` (12 doubles) the input of the last successful update: zero before the
+ * Writes to `u` (`PVFC_NU` doubles) the input of the last successful update: zero before the
  * first and after a reset; a failed update leaves it as it was.
  *
  * # Safety
  *
- * `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of 12 doubles.
+ * `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of `PVFC_NU` doubles.
  */
 enum PvfcStatus pvfc_controller_input(const struct PvfcController *ctrl, double *u);
 
@@ -578,8 +579,8 @@ enum PvfcStatus pvfc_controller_set_weights(struct PvfcController *ctrl,
  *
  * # Safety
  *
- * `weights` is NULL or valid for reads; `x` (14 doubles) and `u` (12) are NULL or valid for
- * reads; `dx` (14) is NULL or valid for writes. They may overlap.
+ * `weights` is NULL or valid for reads; `x` (`PVFC_NX` doubles) and `u` (`PVFC_NU`) are NULL or valid for
+ * reads; `dx` (`PVFC_NX`) is NULL or valid for writes. They may overlap.
  */
 enum PvfcStatus pvfc_model_f(const struct PvfcWeights *weights,
                              const double *x,

@@ -17,6 +17,36 @@ fn workspace_root() -> PathBuf {
 }
 
 /// The checked-in exports, by their paths relative to the workspace root.
+/// The value of `pub const NAME: usize = VALUE;` in a generated model module.
+fn constant(module: &str, name: &str) -> String {
+    let prefix = format!("pub const {name}: usize = ");
+    let line = module
+        .lines()
+        .find_map(|l| l.trim().strip_prefix(prefix.as_str()))
+        .unwrap_or_else(|| panic!("no `{prefix}` in the generated module"));
+    line.trim_end_matches(';').to_string()
+}
+
+/// The fields of the generated `Params` in order: each name with its array length, `None`
+/// for a scalar.
+fn weight_fields(module: &str) -> Vec<(String, Option<String>)> {
+    let body = module
+        .split("pub struct Params {")
+        .nth(1)
+        .and_then(|rest| rest.split("\n}").next())
+        .expect("a Params struct in the generated module");
+    body.lines()
+        .filter_map(|l| l.trim().strip_prefix("pub "))
+        .map(|l| {
+            let (name, ty) = l.split_once(": ").expect("a field `name: type,`");
+            let size = ty
+                .strip_prefix("[f64; ")
+                .map(|n| n.trim_end_matches("],").to_string());
+            (name.to_string(), size)
+        })
+        .collect()
+}
+
 fn checked_in_exports() -> FileSet {
     read_dir_files(
         &workspace_root().join("generated/export"),
@@ -102,15 +132,20 @@ fn checked_in_c_header_is_what_cbindgen_produces() {
         "stale: {stale:?}; run `cargo xtask regen`"
     );
     let header = &sources[Path::new("capi/include/pvfc.h")];
-    // The weights struct and the dimensions come from the generated model module.
-    for line in [
-        "typedef struct PvfcWeights {",
-        "  double r[12];",
-        "#define PVFC_NX 14",
-        "#define PVFC_NU 12",
-        "#define PVFC_NP 17",
-        "enum PvfcStatus pvfc_controller_update(struct PvfcController *ctrl,",
-    ] {
+    // The weights struct and the dimensions come from the generated model module, whatever
+    // the model's sizes are now.
+    let model = &sources[Path::new("generated/src/gen/visual_servo.rs")];
+    let mut lines: Vec<String> = ["NX", "NU", "NP"]
+        .iter()
+        .map(|name| format!("#define PVFC_{name} {}", constant(model, name)))
+        .collect();
+    lines.extend(weight_fields(model).iter().map(|(name, size)| match size {
+        Some(n) => format!("  double {name}[{n}];"),
+        None => format!("  double {name};"),
+    }));
+    lines.push("typedef struct PvfcWeights {".into());
+    lines.push("enum PvfcStatus pvfc_controller_update(struct PvfcController *ctrl,".into());
+    for line in &lines {
         assert!(
             header.lines().any(|l| l == line),
             "no `{line}` in the header"
@@ -130,18 +165,33 @@ fn the_header_follows_the_generated_weights_struct() {
     let model = sources
         .get_mut(Path::new("generated/src/gen/visual_servo.rs"))
         .unwrap();
-    let field = "    pub rho: f64,\n";
-    assert!(model.contains(field));
+    // After the struct's last field, whichever the model has now.
+    let (last, size) = weight_fields(model).pop().expect("Params has fields");
+    let field = match &size {
+        Some(n) => format!("    pub {last}: [f64; {n}],\n"),
+        None => format!("    pub {last}: f64,\n"),
+    };
+    assert!(model.contains(&field));
     *model = model.replacen(
-        field,
+        &field,
         &format!("{field}    /// a weight added to the derivation\n    pub q_new: [f64; 3],\n"),
         1,
     );
     let header = c_header(&workspace_root(), &sources).unwrap();
     let text = &header[Path::new("capi/include/pvfc.h")];
+    let c_last = match size {
+        Some(n) => format!("  double {last}[{n}];"),
+        None => format!("  double {last};"),
+    };
+    let expected = format!(
+        "{c_last}\n  /**\n   * a weight added to the derivation\n   */\n  double q_new[3];\n}} PvfcWeights;"
+    );
+    let end = text.find("} PvfcWeights;").map_or(0, |at| at + 14);
+    let start = text[..end].rfind("typedef struct PvfcWeights").unwrap_or(0);
     assert!(
-        text.contains("  double rho;\n  /**\n   * a weight added to the derivation\n   */\n  double q_new[3];\n} PvfcWeights;"),
-        "{text}"
+        text.contains(&expected),
+        "the header's weights struct does not end with the added field:\n{}",
+        &text[start..end]
     );
 }
 

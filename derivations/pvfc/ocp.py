@@ -138,3 +138,35 @@ def sample_tangents(rng, nx, nu):
         "du": [rng.gauss(0, 1) for _ in range(nu)],
         "dlmd": [rng.gauss(0, 1) for _ in range(nx)],
     }
+
+
+def layout_doc(vector_name, components):
+    """`vector_name [a (3), b (4), c]`: the layout of a vector, block by block, for doc
+    comments, so that a block added to the model is named there without an edit."""
+    blocks = ", ".join(c.name if c.size == 1 else f"{c.name} ({c.size})" for c in components)
+    return f"{vector_name} [{blocks}]"
+
+
+def sample_point(rng, states, inputs, np_):
+    """A random point for the kernels' fixtures, drawn block by block from the model's
+    layout: unit-quaternion state blocks as quaternions of norm 0.7 to 1.3 (the kernels
+    are exact for any q != 0), other state blocks at the scale 0.3, inputs and costates
+    of unit scale, and parameters in [0.01, 2] (inside every parameter domain). A block
+    added to the model is sampled with no edit here."""
+
+    def quat():
+        q = [rng.gauss(0, 1) for _ in range(4)]
+        norm = sum(c * c for c in q) ** 0.5
+        scale = rng.uniform(0.7, 1.3) / norm
+        return [c * scale for c in q]
+
+    x = []
+    for c in states:
+        x += quat() if c.kind == "unit_quaternion" else [rng.gauss(0, 0.3) for _ in range(c.size)]
+    nx, nu = len(x), sum(c.size for c in inputs)
+    return {
+        "x": x,
+        "u": [rng.gauss(0, 1) for _ in range(nu)],
+        "lmd": [rng.gauss(0, 1) for _ in range(nx)],
+        "p": [rng.uniform(0.01, 2.0) for _ in range(np_)],
+    }

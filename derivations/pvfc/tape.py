@@ -40,6 +40,15 @@ def evaluate(fn, kernel, point):
     args = []
     for a in kernel.inputs:
         rows, cols = a.symbol.shape
+        if a.name not in point:
+            raise ValueError(f"kernel {kernel.name}: the sampler gave no value for argument {a.name!r}")
+        got = len(point[a.name])
+        if got != rows * cols:
+            # Usually a sampler written for another layout than the model's blocks.
+            raise ValueError(
+                f"kernel {kernel.name}: argument {a.name!r} has {rows * cols} values "
+                f"({rows}x{cols}), the sampler gave {got}"
+            )
         args.append(ca.DM(point[a.name]).reshape((rows, cols)))
     res = fn.call(args)
     return [list(ca.densify(r).nonzeros()) for r in res]

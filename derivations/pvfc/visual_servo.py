@@ -15,7 +15,7 @@ import casadi as ca
 
 from .geometry import quat_mul, quat_phi
 from .model import Arg, Component, Kernel, Model, vector
-from .ocp import ocp_kernels
+from .ocp import layout_doc, ocp_kernels, sample_point
 
 STATES = [
     Component("p_ec", 3, "position of the control error g_ec = g_cd^-1 g_co (m)"),
@@ -75,11 +75,13 @@ def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_ser
     terminal_cost = pb["rho"] * (
         ca.sumsqr(xb["p_ec"]) / 2 + quat_phi(xb["q_ec"]) + ca.sumsqr(xb["p_ee"]) / 2 + quat_phi(xb["q_ee"])
     )
-    p_doc = "parameters [" + ", ".join(c.name if c.size == 1 else f"{c.name} ({c.size})" for c in params) + "]"
+    x_doc = layout_doc("state", STATES) + " (positions in m, quaternions scalar first)"
+    u_doc = layout_doc("input", INPUTS) + ", each (v, w) in m/s and rad/s"
+    p_doc = layout_doc("parameters", params)
     kernels = ocp_kernels(
         x, u, p, f, stage_cost, terminal_cost,
-        x_doc="state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)",
-        u_doc="input [u_c; u_e], each (v, w) in m/s and rad/s",
+        x_doc=x_doc,
+        u_doc=u_doc,
         p_doc=p_doc,
     )
     e = ca.vertcat(error_vector(xb["p_ec"], xb["q_ec"]), error_vector(xb["p_ee"], xb["q_ee"]))
@@ -87,7 +89,7 @@ def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_ser
         Kernel(
             "error_vector",
             "The error vector x = [e(g_ec); e(g_ee)] of the passive error system, e(g) = [p; sk(R)^vee].",
-            [Arg("x", x, "state [p_ec, q_ec, p_ee, q_ee] (positions in m, quaternions scalar first)")],
+            [Arg("x", x, x_doc)],
             [Arg("e", e, "[p_ec; r_ec; p_ee; r_ee], r = sk(R)^vee = sin(theta) xi")],
         )
     )
@@ -99,27 +101,8 @@ def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_ser
         "of Murao et al. (2013), on a state whose rotations are unit quaternions.",
         constants={"NX": x.shape[0], "NU": u.shape[0], "NP": p.shape[0]},
         kernels=kernels,
-        sampler=lambda rng: sample(rng, p.shape[0]),
+        sampler=lambda rng: sample_point(rng, STATES, INPUTS, p.shape[0]),
         states=STATES,
         inputs=INPUTS,
         parameters=params,
     )
-
-
-def sample(rng, np_):
-    """Random states with non-unit quaternions (the kernels are exact for any q != 0),
-    inputs and costates of unit scale, and positive weights."""
-
-    def quat():
-        q = [rng.gauss(0, 1) for _ in range(4)]
-        norm = sum(c * c for c in q) ** 0.5
-        scale = rng.uniform(0.7, 1.3) / norm
-        return [c * scale for c in q]
-
-    x = [rng.gauss(0, 0.3) for _ in range(3)] + quat() + [rng.gauss(0, 0.3) for _ in range(3)] + quat()
-    return {
-        "x": x,
-        "u": [rng.gauss(0, 1) for _ in range(12)],
-        "lmd": [rng.gauss(0, 1) for _ in range(14)],
-        "p": [rng.uniform(0.01, 2.0) for _ in range(np_)],
-    }

@@ -12,11 +12,11 @@ _Array = npt.NDArray[np.float64]
 _PathLike = Union[str, os.PathLike[str]]
 
 __version__: str
-#: State dimension of the paper's prediction model, 14.
+#: State dimension of the paper's prediction model (14 as shipped).
 NX: int
-#: Input dimension, 12.
+#: Input dimension (12 as shipped).
 NU: int
-#: Number of model parameters (the weights as a flat array), 17.
+#: Number of model parameters, the weights as a flat array (17 as shipped).
 NP: int
 #: Fewest feature points a scenario may have (three fix a pose).
 MIN_POINTS: int
@@ -142,7 +142,7 @@ class Status:
 
 @final
 class Controller:
-    """C/GMRES on the paper's model: `u = update(t, X)`, X in R^14, u in R^12."""
+    """C/GMRES on the paper's model: `u = update(t, X)`, X in R^NX, u in R^NU."""
 
     def __new__(
         cls, weights: Mapping[str, Any], settings: Mapping[str, Any], dt: float

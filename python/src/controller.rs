@@ -2,6 +2,7 @@
 //! the helpers around it (the state layout, `pack_state`, an in-process reference run).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::LazyLock;
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 
@@ -204,12 +205,14 @@ fn start_report_to_py<'py>(py: Python<'py>, r: &StartReport) -> PyResult<Bound<'
 
 /// The prediction state of the paper's model from any real array-like, named `name`.
 fn state_array(state: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; NX]> {
-    args::real_vector::<NX>(
-        state,
-        name,
-        "the 14 real values [p_ec, q_ec, p_ee, q_ee] of the paper's model, shape (14,) \
-         (pvfc.STATE_NAMES; pvfc.pack_state builds it)",
-    )
+    // The sizes come from the generated model, so the message follows a model change.
+    static EXPECTED: LazyLock<String> = LazyLock::new(|| {
+        format!(
+            "the {NX} real values of the paper's model's state, shape ({NX},) \
+             (pvfc.STATE_NAMES; pvfc.pack_state builds it)"
+        )
+    });
+    args::real_vector::<NX>(state, name, &EXPECTED)
 }
 
 /// The receding-horizon controller of the paper's model (C/GMRES on `visual_servo`), for

@@ -45,9 +45,12 @@ def test_every_key_of_every_file_reads_by_its_name(path: Path) -> None:
         for part in key.split("."):
             obj = getattr(obj, part)
         assert obj == value, key
-    # Beyond the file's keys, only those with a default in the schema (filled in).
+    # Beyond the file's keys, only those with a default in the schema (filled in). A weight
+    # the file omits loads only when its derivation gives it a default, so a weight added to
+    # the model with one is allowed here without naming it.
     extra = set(dict(flatten(sc.to_dict()))) - set(dict(flatten(written)))
-    assert extra <= {"planner.pose_weight", "plant.max_linear_speed", "plant.max_angular_speed"}
+    defaults = {"planner.pose_weight", "plant.max_linear_speed", "plant.max_angular_speed"}
+    assert {k for k in extra if not k.startswith("weights.")} <= defaults
 
 
 def test_values_by_attribute_and_by_key(sc: pvfc.Scenario) -> None:

@@ -19,8 +19,8 @@ pub const NX: usize = 14;
 /// State equation dx/dt = f(x, u, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\] (not read by this kernel)
 ///
 /// Outputs (every element is written):
@@ -84,8 +84,8 @@ pub fn f(x: &[f64; 14], u: &[f64; 12], _p: &[f64; 17], dx: &mut [f64; 14]) {
 /// Stage cost l(x, u, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
 /// Outputs (every element is written):
@@ -156,7 +156,7 @@ pub fn l(x: &[f64; 14], u: &[f64; 12], p: &[f64; 17], l: &mut [f64; 1]) {
 /// Terminal cost F(x, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
 /// Outputs (every element is written):
@@ -207,7 +207,7 @@ pub fn terminal(x: &[f64; 14], p: &[f64; 17], terminal: &mut [f64; 1]) {
 /// Gradient of the terminal cost, F_x(x, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
 /// Outputs (every element is written):
@@ -295,8 +295,8 @@ pub fn phix(x: &[f64; 14], p: &[f64; 17], phix: &mut [f64; 14]) {
 /// Hamiltonian H = l + lmd^T f (exported so that tests can difference it).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
@@ -425,8 +425,8 @@ pub fn hamiltonian(
 /// Costate right-hand side H_x(x, u, lmd, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
@@ -555,8 +555,8 @@ pub fn hx(
 /// Optimality condition H_u(x, u, lmd, p).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
@@ -649,8 +649,8 @@ pub fn hu(
 /// f, H_x and H_u of one stage in one pass (shared subexpressions computed once).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
@@ -901,8 +901,8 @@ pub fn stage(
 /// H_x and H_u of one stage in one pass, for the backward sweep (f is not recomputed).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
@@ -1099,8 +1099,8 @@ pub fn costate(
 /// Tangent of the state equation at (x, u): df = f_x dx + f_u du (forward mode).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\] (not read by this kernel)
 /// * `dx` (14x1): state tangent (direction), same layout as x
 /// * `du` (12x1): input tangent (direction), same layout as u
@@ -1209,8 +1209,8 @@ pub fn f_jvp(
 /// Tangent of H_x and H_u at (x, u, lmd) along (dx, du, dlmd), in one pass: dhx = H_xx dx + H_xu du + f_x^T dlmd, dhu = H_ux dx + H_uu du + f_u^T dlmd.
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 /// * `dx` (14x1): state tangent (direction), same layout as x
@@ -1553,8 +1553,8 @@ pub fn costate_jvp(
 /// Nonzeros of the lower triangle of the Hessian H_zz of H with respect to z = (x, u), column by column (the values costate_tangent reads).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s (not read by this kernel)
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s (not read by this kernel)
 /// * `lmd` (14x1): costate, same layout as x
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 ///
@@ -1831,8 +1831,8 @@ pub fn hessian(
 /// costate_jvp from the stored Hessian nonzeros hzz of the same point: dhx, dhu = H_zz (dx, du) + (f_x^T dlmd, f_u^T dlmd).
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
-/// * `u` (12x1): input \[u_c; u_e\], each (v, w) in m/s and rad/s
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
+/// * `u` (12x1): input \[u_c (6), u_e (6)\], each (v, w) in m/s and rad/s
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\] (not read by this kernel)
 /// * `hzz` (74x1): nonzeros of tril(H_zz) from hessian
 /// * `dx` (14x1): state tangent (direction), same layout as x
@@ -2067,7 +2067,7 @@ pub fn costate_tangent(
 /// Tangent of the terminal costate: dphix = F_xx(x, p) dx.
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
 /// * `p` (17x1): parameters \[q_pc, q_rc, q_pe, q_re, r (12), rho\]
 /// * `dx` (14x1): state tangent (direction), same layout as x
 ///
@@ -2214,7 +2214,7 @@ pub fn phix_jvp(x: &[f64; 14], p: &[f64; 17], dx: &[f64; 14], dphix: &mut [f64; 
 /// The error vector x = \[e(g_ec); e(g_ee)\] of the passive error system, e(g) = \[p; sk(R)^vee\].
 ///
 /// Inputs:
-/// * `x` (14x1): state \[p_ec, q_ec, p_ee, q_ee\] (positions in m, quaternions scalar first)
+/// * `x` (14x1): state \[p_ec (3), q_ec (4), p_ee (3), q_ee (4)\] (positions in m, quaternions scalar first)
 ///
 /// Outputs (every element is written):
 /// * `e` (12x1): \[p_ec; r_ec; p_ee; r_ee\], r = sk(R)^vee = sin(theta) xi
