@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use pvfc::cgmres::{Cgmres, Settings};
-use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
+use pvfc::kernels::visual_servo::{NP, NU, NX, Params, RequiredParams, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 
 const STEPS: usize = 1000;
@@ -112,7 +112,7 @@ fn run(exe: &Path) -> String {
 
 /// The paper's weights as the examples write them, checked against the paper scenario.
 fn paper_weights() -> Params {
-    let weights = Params {
+    let weights = Params::from(RequiredParams {
         q_pc: 0.003,
         q_rc: 0.001,
         q_pe: 0.0003,
@@ -121,7 +121,7 @@ fn paper_weights() -> Params {
             0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
         ],
         rho: 1.0,
-    };
+    });
     assert_eq!(weights, pvfc_tests::paper_weights("paper-simulation"));
     weights
 }

@@ -773,6 +773,9 @@ fn params_struct(export: &Export) -> TokenStream {
     let mut to_array = Vec::new();
     let mut from_array = Vec::new();
     let mut defaults = Vec::new();
+    // `RequiredParams`: the blocks without a default, and how `Params` is built from them.
+    let mut required_fields = Vec::new();
+    let mut from_required = Vec::new();
     let mut at = 0usize;
     for c in &export.parameters {
         let name = ident(&c.name);
@@ -802,6 +805,18 @@ fn params_struct(export: &Export) -> TokenStream {
         attrs.push(doc(&format!(
             "Must be {requirement} (`PARAMETER_DOMAINS`; every solver checks it)."
         )));
+        if let Some(Number(v)) = c.default {
+            let lit = float_tokens(v);
+            from_required.push(if c.size == 1 {
+                quote!(#name: #lit)
+            } else {
+                quote!(#name: [#lit; #n])
+            });
+        } else {
+            let field_doc = doc(&escape_doc(&c.doc));
+            required_fields.push(quote!(#field_doc pub #name: #ty,));
+            from_required.push(quote!(#name: required.#name));
+        }
         if let Some(Number(v)) = c.default {
             let default_fn = format_ident!("default_{}", c.name);
             let fn_path = default_fn.to_string();
@@ -857,6 +872,22 @@ fn params_struct(export: &Export) -> TokenStream {
         }
 
         #(#defaults)*
+
+        /// The blocks of [`Params`] that have no default: what every caller must give.
+        /// `Params::from` fills in the others at their defaults, so code that builds its
+        /// parameters this way keeps compiling when the derivation adds a block with a
+        /// default (a block without one is a new field here too, as it must be).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct RequiredParams {
+            #(#required_fields)*
+        }
+
+        impl From<RequiredParams> for Params {
+            #[inline]
+            fn from(required: RequiredParams) -> Self {
+                Self { #(#from_required),* }
+            }
+        }
     }
 }
 

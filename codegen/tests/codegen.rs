@@ -379,6 +379,21 @@ fn named_parameters_become_a_struct_with_required_and_defaulted_fields() {
     }
     // Only the defaulted block gets a default; the others are required keys.
     assert_eq!(src.matches("serde(default").count(), 1);
+    // RequiredParams has the blocks without a default, and `Params::from` fills in the
+    // defaulted one, so a literal of it survives a defaulted block added to the model.
+    let required = src
+        .split("pub struct RequiredParams {")
+        .nth(1)
+        .and_then(|rest| rest.split("\n}").next())
+        .expect("a RequiredParams struct");
+    let fields: Vec<&str> = required
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("pub "))
+        .collect();
+    assert_eq!(fields, ["q: [f64; 2],", "r: f64,", "s1: f64,"]);
+    for expected in ["q: required.q,", "s1: required.s1,", "s2: 0.25,"] {
+        assert!(src.contains(expected), "missing `{expected}` in\n{src}");
+    }
 }
 
 #[test]

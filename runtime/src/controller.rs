@@ -36,6 +36,11 @@ use crate::se3::{ErrorState, PackedState, Pose, Twist};
 /// new field here.
 pub type Weights = visual_servo::Params;
 
+/// The weights without a default, from which `Weights::from` builds [`Weights`] with every
+/// other at its default: code that writes its weights this way keeps compiling when the
+/// derivation adds a weight with a default.
+pub type RequiredWeights = visual_servo::RequiredParams;
+
 /// The error vector `x = [e(g_ec); e(g_ee)]`, `e(g) = [p; sk(R)^vee]`, of a packed state, by
 /// the generated `error_vector` kernel: the one place it is computed, for the laws, the
 /// observer's estimate and the simulator's records.
@@ -616,7 +621,7 @@ mod tests {
     use super::*;
 
     fn weights() -> Weights {
-        Weights {
+        Weights::from(RequiredWeights {
             q_pc: 0.003,
             q_rc: 0.001,
             q_pe: 0.0003,
@@ -625,7 +630,7 @@ mod tests {
                 0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
             ],
             rho: 1.0,
-        }
+        })
     }
 
     #[test]

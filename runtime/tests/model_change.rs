@@ -31,7 +31,7 @@ fn target() -> Pose {
 /// The depth model's parameters: the paper's weights, by name, plus `q_dz`.
 fn depth_params(q_dz: f64) -> visual_servo_depth::Params {
     let w = paper::weights();
-    visual_servo_depth::Params {
+    visual_servo_depth::Params::from(visual_servo_depth::RequiredParams {
         q_pc: w.q_pc,
         q_rc: w.q_rc,
         q_pe: w.q_pe,
@@ -39,7 +39,7 @@ fn depth_params(q_dz: f64) -> visual_servo_depth::Params {
         r: w.r,
         rho: w.rho,
         q_dz,
-    }
+    })
 }
 
 /// Closed loop (exact projection, exact plant) for `steps` periods with the law `law`;

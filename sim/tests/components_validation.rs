@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 use pvfc::camera::{Features, Fov};
-use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
+use pvfc::controller::{RequiredWeights, Theorem1Violation, Weights, theorem1_violations};
 use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::Pose;
 use pvfc_sim::validation::{ProblemConfig, ValidationError, ValidationWarning, validate};
@@ -13,7 +13,7 @@ fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
 
 /// The paper's Section 4 weights.
 fn paper_weights() -> Weights {
-    Weights {
+    Weights::from(RequiredWeights {
         q_pc: 0.003,
         q_rc: 0.001,
         q_pe: 0.0003,
@@ -22,7 +22,7 @@ fn paper_weights() -> Weights {
             0.105, 0.105, 15.0, 15.0, 15.0, 0.105, 300.0, 300.0, 30.0, 30.0, 30.0, 300.0,
         ],
         rho: 1.0,
-    }
+    })
 }
 
 /// The paper's simulation scenario (docs/notes/scenarios.md) with the lifted fourth point.

@@ -426,6 +426,35 @@ impl crate::Parameters<NP> for Params {
         }
     }
 }
+/// The blocks of [`Params`] that have no default: what every caller must give.
+/// `Params::from` fills in the others at their defaults, so code that builds its
+/// parameters this way keeps compiling when the derivation adds a block with a
+/// default (a block without one is a new field here too, as it must be).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RequiredParams {
+    /// weight of x1^2 / 2 in the stage cost
+    pub q1: f64,
+    /// weight of x2^2 / 2 in the stage cost
+    pub q2: f64,
+    /// weight of u^2 / 2 in the stage cost
+    pub r: f64,
+    /// weight of x1^2 / 2 in the terminal cost
+    pub s1: f64,
+    /// weight of x2^2 / 2 in the terminal cost
+    pub s2: f64,
+}
+impl From<RequiredParams> for Params {
+    #[inline]
+    fn from(required: RequiredParams) -> Self {
+        Self {
+            q1: required.q1,
+            q2: required.q2,
+            r: required.r,
+            s1: required.s1,
+            s2: required.s2,
+        }
+    }
+}
 /// The `lq` model as a zero-sized type, for solvers generic over [`crate::OcpModel`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Lq;

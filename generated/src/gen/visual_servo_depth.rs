@@ -2412,6 +2412,41 @@ impl crate::Parameters<NP> for Params {
         }
     }
 }
+/// The blocks of [`Params`] that have no default: what every caller must give.
+/// `Params::from` fills in the others at their defaults, so code that builds its
+/// parameters this way keeps compiling when the derivation adds a block with a
+/// default (a block without one is a new field here too, as it must be).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RequiredParams {
+    /// weight of |p_ec|^2 in the stage cost (13)
+    pub q_pc: f64,
+    /// weight of phi(R_ec) in the stage cost (13)
+    pub q_rc: f64,
+    /// weight of |p_ee|^2 in the stage cost (13)
+    pub q_pe: f64,
+    /// weight of phi(R_ee) in the stage cost (13)
+    pub q_re: f64,
+    /// diagonal of the input weight R, ordered as u = \[u_c; u_e\]
+    pub r: [f64; 12],
+    /// weight of the terminal cost (14), rho V(x)
+    pub rho: f64,
+    /// weight of p_ec,z^2, the depth of the control error (added to q_pc |p_ec|^2)
+    pub q_dz: f64,
+}
+impl From<RequiredParams> for Params {
+    #[inline]
+    fn from(required: RequiredParams) -> Self {
+        Self {
+            q_pc: required.q_pc,
+            q_rc: required.q_rc,
+            q_pe: required.q_pe,
+            q_re: required.q_re,
+            r: required.r,
+            rho: required.rho,
+            q_dz: required.q_dz,
+        }
+    }
+}
 /// The `visual_servo_depth` model as a zero-sized type, for solvers generic over [`crate::OcpModel`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct VisualServoDepth;
