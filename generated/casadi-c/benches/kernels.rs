@@ -11,6 +11,7 @@ use std::hint::black_box;
 
 use casadi_c_kernels as c;
 use pvfc_kernels as rust;
+use pvfc_kernels::visual_servo::{NP, NU, NX};
 
 fn fixture_inputs(model: &str, function: &str) -> Vec<Vec<f64>> {
     let path = pvfc_tests::workspace_root().join(format!("generated/export/{model}.json"));
@@ -36,13 +37,13 @@ fn same(a: &[f64], b: &[f64], what: &str) {
 fn ocp_kernels(crit: &mut Criterion) {
     let i = fixture_inputs("visual_servo", "stage");
     let (x, u, l, p) = (
-        arr::<14>(&i[0]),
-        arr::<12>(&i[1]),
-        arr::<14>(&i[2]),
-        arr::<17>(&i[3]),
+        arr::<NX>(&i[0]),
+        arr::<NU>(&i[1]),
+        arr::<NX>(&i[2]),
+        arr::<NP>(&i[3]),
     );
 
-    let (mut a, mut b) = ([0.0; 14], [0.0; 14]);
+    let (mut a, mut b) = ([0.0; NX], [0.0; NX]);
     rust::visual_servo::f(&x, &u, &p, &mut a);
     c::visual_servo::f(&x, &u, &p, &mut b);
     same(&a, &b, "f");
@@ -97,7 +98,7 @@ fn ocp_kernels(crit: &mut Criterion) {
     });
     g.finish();
 
-    let (mut ua, mut ub) = ([0.0; 12], [0.0; 12]);
+    let (mut ua, mut ub) = ([0.0; NU], [0.0; NU]);
     rust::visual_servo::hu(&x, &u, &l, &p, &mut ua);
     c::visual_servo::hu(&x, &u, &l, &p, &mut ub);
     same(&ua, &ub, "hu");
@@ -168,7 +169,7 @@ fn ocp_kernels(crit: &mut Criterion) {
     });
     g.finish();
 
-    let (mut da, mut db, mut ha, mut hb) = ([0.0; 14], [0.0; 14], [0.0; 14], [0.0; 14]);
+    let (mut da, mut db, mut ha, mut hb) = ([0.0; NX], [0.0; NX], [0.0; NX], [0.0; NX]);
     rust::visual_servo::stage(&x, &u, &l, &p, &mut da, &mut ha, &mut ua);
     c::visual_servo::stage(&x, &u, &l, &p, &mut db, &mut hb, &mut ub);
     same(&ha, &hb, "stage");
