@@ -175,21 +175,34 @@ impl fmt::Display for ParameterError {
 
 impl core::error::Error for ParameterError {}
 
-/// The first parameter outside its domain, if any.
+/// Every parameter outside its domain, in the order of `p`: the one rule
+/// [`check_parameters`] (the first of them) and a reader of a configuration file (all of
+/// them, so that one pass fixes the file) both apply. Lazy, so the first costs no more than
+/// finding it.
+pub fn parameter_problems<'a, const NP: usize>(
+    p: &'a [f64; NP],
+    names: &'a [&'static str; NP],
+    domains: &'a [Domain; NP],
+) -> impl Iterator<Item = ParameterError> + 'a {
+    (0..NP)
+        .filter(|&i| !domains[i].admits(p[i]))
+        .map(|index| ParameterError {
+            name: names[index],
+            index,
+            value: p[index],
+            domain: domains[index],
+        })
+}
+
+/// The first parameter outside its domain, if any: the first of [`parameter_problems`].
 pub fn check_parameters<const NP: usize>(
     p: &[f64; NP],
     names: &[&'static str; NP],
     domains: &[Domain; NP],
 ) -> Result<(), ParameterError> {
-    match (0..NP).find(|&i| !domains[i].admits(p[i])) {
-        Some(index) => Err(ParameterError {
-            name: names[index],
-            index,
-            value: p[index],
-            domain: domains[index],
-        }),
-        None => Ok(()),
-    }
+    parameter_problems(p, names, domains)
+        .next()
+        .map_or(Ok(()), Err)
 }
 
 #[cfg(test)]
@@ -271,5 +284,32 @@ mod tests {
         );
         let e = check_parameters(&[f64::NAN, 1.0, 0.0], &names, &domains).unwrap_err();
         assert_eq!(e.to_string(), "parameter `a` (p[0]) = NaN: must be finite");
+    }
+
+    #[test]
+    fn every_parameter_outside_its_domain_is_reported_and_the_first_is_the_error() {
+        let names = ["a", "b", "c", "d"];
+        let domains = [
+            Domain::Real,
+            Domain::NonNegative,
+            Domain::Positive,
+            Domain::Positive,
+        ];
+        let p = [f64::INFINITY, -2.0, 1.0, 0.0];
+        let all: std::vec::Vec<_> = parameter_problems(&p, &names, &domains)
+            .map(|e| (e.name, e.index, e.value, e.domain))
+            .collect();
+        assert_eq!(
+            all,
+            [
+                ("a", 0, f64::INFINITY, Domain::Real),
+                ("b", 1, -2.0, Domain::NonNegative),
+                ("d", 3, 0.0, Domain::Positive),
+            ]
+        );
+        let first = check_parameters(&p, &names, &domains).unwrap_err();
+        assert_eq!(Some(first), parameter_problems(&p, &names, &domains).next());
+        let good = [-1.0, 0.0, 1.0, 2.0];
+        assert_eq!(parameter_problems(&good, &names, &domains).count(), 0);
     }
 }

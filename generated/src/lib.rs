@@ -22,7 +22,7 @@ mod number;
 
 pub use checks::{
     Domain, MAX_QUATERNION_NORM, MIN_QUATERNION_NORM, ParameterError, StateError, check_finite,
-    check_parameters, check_quaternion,
+    check_parameters, check_quaternion, parameter_problems,
 };
 pub use number::Num;
 
