@@ -682,42 +682,15 @@ impl<const P: usize> CameraModel<P> {
     /// Builds the model with capacity `P` (`CameraModel::<32>::with_capacity(..)`): from
     /// [`MIN_POINTS`] to `P` finite points that are not collinear ([`MIN_SPREAD`]), finite
     /// intrinsics `lx, ly > 0`, and a field of view with finite bounds, `min < max` on each
-    /// axis. The first violation is the error, named.
+    /// axis. The first of [`CameraModel::problems`] is the error, named.
     pub fn with_capacity(
         points: &[[f64; 3]],
         lx: f64,
         ly: f64,
         fov: Fov,
     ) -> Result<Self, CameraError> {
-        if points.len() < MIN_POINTS || points.len() > P {
-            return Err(CameraError::PointCount {
-                got: points.len(),
-                min: MIN_POINTS,
-                capacity: P,
-            });
-        }
-        for (point, p) in points.iter().enumerate() {
-            if let Some(coordinate) = p.iter().position(|v| !v.is_finite()) {
-                return Err(CameraError::NonFinitePoint {
-                    point,
-                    coordinate,
-                    value: p[coordinate],
-                });
-            }
-        }
-        for (name, value) in [("lx", lx), ("ly", ly)] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(CameraError::Intrinsic { name, value });
-            }
-        }
-        for (axis, min, max) in [("x", fov.x_min, fov.x_max), ("y", fov.y_min, fov.y_max)] {
-            if !(min.is_finite() && max.is_finite() && min < max) {
-                return Err(CameraError::Fov { axis, min, max });
-            }
-        }
-        let spread = spread(points);
-        if spread.is_nan() || spread <= MIN_SPREAD {
-            return Err(CameraError::CollinearPoints { spread });
+        if let Some(e) = Self::problems(points, lx, ly, fov).next() {
+            return Err(e);
         }
         let mut stored = [[0.0; 3]; P];
         stored[..points.len()].copy_from_slice(points);
@@ -727,6 +700,66 @@ impl<const P: usize> CameraModel<P> {
             intrinsics: [lx, ly],
             fov,
         })
+    }
+
+    /// Every reason [`CameraModel::with_capacity`] would refuse these values, in the order
+    /// it checks them: the point count ([`CameraError::PointCount`]), then each non-finite
+    /// coordinate of each point ([`CameraError::NonFinitePoint`]), the intrinsics `lx`, `ly`
+    /// ([`CameraError::Intrinsic`]), the field of view's `x` and `y` axes
+    /// ([`CameraError::Fov`]), and last the points' [`spread`]
+    /// ([`CameraError::CollinearPoints`]). The constructor's error is the first of them; a
+    /// reader of a configuration file reports them all, so that one pass fixes the file.
+    ///
+    /// The spread is checked only when every coordinate is finite (otherwise it is not a
+    /// number and says nothing the coordinates have not said), but whatever the count: fewer
+    /// than three points are collinear (spread 0), which is reported besides the count.
+    /// Lazy: nothing after the first problem is computed until asked for, so the
+    /// constructor pays for the spread, cubic in the points, only for otherwise valid values.
+    pub fn problems(
+        points: &[[f64; 3]],
+        lx: f64,
+        ly: f64,
+        fov: Fov,
+    ) -> impl Iterator<Item = CameraError> + '_ {
+        let count =
+            (!(MIN_POINTS..=P).contains(&points.len())).then_some(CameraError::PointCount {
+                got: points.len(),
+                min: MIN_POINTS,
+                capacity: P,
+            });
+        let coordinates = points.iter().enumerate().flat_map(|(point, p)| {
+            p.iter()
+                .enumerate()
+                .filter(|(_, v)| !v.is_finite())
+                .map(move |(coordinate, &value)| CameraError::NonFinitePoint {
+                    point,
+                    coordinate,
+                    value,
+                })
+        });
+        let intrinsics = [("lx", lx), ("ly", ly)]
+            .into_iter()
+            .filter(|(_, value)| !(value.is_finite() && *value > 0.0))
+            .map(|(name, value)| CameraError::Intrinsic { name, value });
+        let axes = [("x", fov.x_min, fov.x_max), ("y", fov.y_min, fov.y_max)]
+            .into_iter()
+            .filter(|(_, min, max)| !(min.is_finite() && max.is_finite() && min < max))
+            .map(|(axis, min, max)| CameraError::Fov { axis, min, max });
+        let collinear = core::iter::once_with(move || {
+            if !points.iter().flatten().all(|v| v.is_finite()) {
+                return None;
+            }
+            let spread = spread(points);
+            (spread.is_nan() || spread <= MIN_SPREAD)
+                .then_some(CameraError::CollinearPoints { spread })
+        })
+        .flatten();
+        count
+            .into_iter()
+            .chain(coordinates)
+            .chain(intrinsics)
+            .chain(axes)
+            .chain(collinear)
     }
 
     /// The number of points `n`.
@@ -961,6 +994,110 @@ mod tests {
         let m = model(4);
         assert!(m.check_features(&Features::zeros(3)).is_err());
         assert!(m.check_features(&Features::zeros(4)).is_ok());
+    }
+
+    #[test]
+    fn problems_names_every_problem_and_the_constructor_the_first() {
+        extern crate std;
+        use std::vec::Vec;
+        // Two points (one of them not finite), both intrinsics, both FOV axes.
+        let mut points = test_points(2);
+        points[1][0] = f64::NAN;
+        points[1][2] = f64::INFINITY;
+        let fov = Fov {
+            x_min: 240.0,
+            y_max: f64::NEG_INFINITY,
+            ..FOV
+        };
+        let all: Vec<CameraError> =
+            CameraModel::<16>::problems(&points, -1000.0, f64::NAN, fov).collect();
+        let expected = [
+            CameraError::PointCount {
+                got: 2,
+                min: 3,
+                capacity: 16,
+            },
+            CameraError::NonFinitePoint {
+                point: 1,
+                coordinate: 0,
+                value: f64::NAN,
+            },
+            CameraError::NonFinitePoint {
+                point: 1,
+                coordinate: 2,
+                value: f64::INFINITY,
+            },
+            CameraError::Intrinsic {
+                name: "lx",
+                value: -1000.0,
+            },
+            CameraError::Intrinsic {
+                name: "ly",
+                value: f64::NAN,
+            },
+            CameraError::Fov {
+                axis: "x",
+                min: 240.0,
+                max: 240.0,
+            },
+            CameraError::Fov {
+                axis: "y",
+                min: -320.0,
+                max: f64::NEG_INFINITY,
+            },
+        ];
+        // NaN != NaN: compare the messages, which show every field.
+        let text = |e: &[CameraError]| {
+            e.iter()
+                .map(|e| alloc::format!("{e:?}"))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(text(&all), text(&expected));
+        // No spread for non-finite points; once they are finite, two points are collinear.
+        points[1] = [0.1, 0.0, 0.0];
+        let last = CameraModel::<16>::problems(&points, 1000.0, 900.0, FOV).collect::<Vec<_>>();
+        assert_eq!(
+            last,
+            [
+                expected[0].clone(),
+                CameraError::CollinearPoints { spread: 0.0 }
+            ]
+        );
+        // The constructor's error is the first problem, whichever it is.
+        let first = |points: &[[f64; 3]], lx, ly, fov| {
+            let e = CameraModel::<16>::with_capacity(points, lx, ly, fov).unwrap_err();
+            assert_eq!(
+                alloc::format!("{e:?}"),
+                alloc::format!(
+                    "{:?}",
+                    CameraModel::<16>::problems(points, lx, ly, fov)
+                        .next()
+                        .unwrap()
+                )
+            );
+            e
+        };
+        assert!(matches!(
+            first(&test_points(2), 1000.0, 900.0, FOV),
+            CameraError::PointCount { .. }
+        ));
+        assert!(matches!(
+            first(&test_points(4), -1.0, 900.0, fov),
+            CameraError::Intrinsic { name: "lx", .. }
+        ));
+        assert!(matches!(
+            first(&test_points(4), 1.0, 900.0, fov),
+            CameraError::Fov { axis: "x", .. }
+        ));
+        let line = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0]];
+        assert!(matches!(
+            first(&line, 1.0, 900.0, FOV),
+            CameraError::CollinearPoints { .. }
+        ));
+        assert_eq!(
+            CameraModel::<16>::problems(&test_points(4), 1000.0, 900.0, FOV).count(),
+            0
+        );
     }
 
     #[test]
