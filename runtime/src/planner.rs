@@ -207,48 +207,60 @@ pub struct PlannerConfig<const P: usize = DEFAULT_CAPACITY> {
 
 impl<const P: usize> PlannerConfig<P> {
     /// Checks every value, reporting the first one out of range by its field name (the gain
-    /// count against a camera is checked by [`Planner::new`], which knows the camera). Every
-    /// gain, tolerance and rate must be finite and `> 0`; so must `pose_weight` in either
-    /// mode (in the hybrid mode `beta = 0` would be the image mode under another name, and a
-    /// configuration is meant to stay valid when its mode is switched); the speed limits,
-    /// when given; and an advance needs at least one step.
+    /// count against a camera is checked by [`Planner::new`], which knows the camera): the
+    /// first of [`PlannerConfig::problems`], whose docs say what each value must satisfy.
     pub fn validate(&self) -> Result<(), PlannerError> {
-        const POSITIVE: &str = "must be finite and > 0";
-        let positive = |field: &'static str, value: f64| {
-            if value > 0.0 && value.is_finite() {
-                Ok(())
-            } else {
-                Err(PlannerError::Parameter {
-                    field,
-                    value,
-                    requirement: POSITIVE,
-                })
-            }
+        self.problems()
+            .next()
+            .map_or(Ok(()), |p| Err(PlannerError::from(p)))
+    }
+
+    /// Every value out of range, in the order of the fields (`k_cd`, `kappa`, each gain of
+    /// `ks`, `rtol`, `atol`, `max_steps_per_advance`, `converged_phi`, `stall_rate`,
+    /// `pose_weight`, the speed limits): [`PlannerConfig::validate`] refuses the first, a
+    /// reader of a configuration file reports them all, so that one pass fixes the file.
+    /// Every gain, tolerance and rate must be finite and `> 0`; so must `pose_weight` in
+    /// either mode (in the hybrid mode `beta = 0` would be the image mode under another
+    /// name, and a configuration is meant to stay valid when its mode is switched); the
+    /// speed limits, when given; and an advance needs at least one step.
+    pub fn problems(&self) -> impl Iterator<Item = ParameterProblem> + '_ {
+        let gain_index = |i| match self.gains {
+            Gains::Uniform(_) => None,
+            Gains::PerFeature(_) => Some(i),
         };
-        positive("k_cd", self.k_cd)?;
-        positive("kappa", self.kappa)?;
-        for &g in self.gains.values() {
-            positive("ks", g)?;
-        }
-        positive("rtol", self.rtol)?;
-        positive("atol", self.atol)?;
-        if self.max_steps_per_advance == 0 {
-            return Err(PlannerError::Parameter {
-                field: "max_steps_per_advance",
-                value: 0.0,
-                requirement: "must be at least 1",
-            });
-        }
-        positive("converged_phi", self.converged_phi)?;
-        positive("stall_rate", self.stall_rate)?;
-        positive("pose_weight", self.pose_weight)?;
-        if let Some(v) = self.max_linear_speed {
-            positive("max_linear_speed", v)?;
-        }
-        if let Some(w) = self.max_angular_speed {
-            positive("max_angular_speed", w)?;
-        }
-        Ok(())
+        let gains = self
+            .gains
+            .values()
+            .iter()
+            .enumerate()
+            .filter_map(move |(i, &g)| positive("ks", gain_index(i), g));
+        let steps = (self.max_steps_per_advance == 0).then_some(ParameterProblem {
+            field: "max_steps_per_advance",
+            index: None,
+            value: 0.0,
+            requirement: "must be at least 1",
+        });
+        [("k_cd", self.k_cd), ("kappa", self.kappa)]
+            .into_iter()
+            .filter_map(|(field, v)| positive(field, None, v))
+            .chain(gains)
+            .chain(
+                [("rtol", self.rtol), ("atol", self.atol)]
+                    .into_iter()
+                    .filter_map(|(field, v)| positive(field, None, v)),
+            )
+            .chain(steps)
+            .chain(
+                [
+                    ("converged_phi", Some(self.converged_phi)),
+                    ("stall_rate", Some(self.stall_rate)),
+                    ("pose_weight", Some(self.pose_weight)),
+                    ("max_linear_speed", self.max_linear_speed),
+                    ("max_angular_speed", self.max_angular_speed),
+                ]
+                .into_iter()
+                .filter_map(|(field, v)| positive(field, None, v?)),
+            )
     }
 
     /// The paper's simulation gains (Section 4): `k_cd = 6e6`, `K_s = 0.1 I`, `kappa = 2`,
@@ -261,6 +273,44 @@ impl<const P: usize> PlannerConfig<P> {
             ..Self::default()
         }
     }
+}
+
+/// A value of a [`PlannerConfig`] out of range, as [`PlannerConfig::problems`] names it:
+/// the field of [`PlannerError::Parameter`] and, for per-feature gains, which one, so that
+/// a configuration file's reader can point at the very element.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParameterProblem {
+    /// Field name (`ks` for the gains).
+    pub field: &'static str,
+    /// Which of [`Gains::PerFeature`]'s gains; `None` for a scalar field and for a
+    /// [`Gains::Uniform`] gain.
+    pub index: Option<usize>,
+    /// Its value (a count as a number).
+    pub value: f64,
+    /// What the field must satisfy.
+    pub requirement: &'static str,
+}
+
+/// The error [`PlannerConfig::validate`] returns for a problem: the field without the index,
+/// as it always has been.
+impl From<ParameterProblem> for PlannerError {
+    fn from(p: ParameterProblem) -> Self {
+        PlannerError::Parameter {
+            field: p.field,
+            value: p.value,
+            requirement: p.requirement,
+        }
+    }
+}
+
+/// `Some` problem unless `value` is finite and `> 0`.
+fn positive(field: &'static str, index: Option<usize>, value: f64) -> Option<ParameterProblem> {
+    (!(value > 0.0 && value.is_finite())).then_some(ParameterProblem {
+        field,
+        index,
+        value,
+        requirement: "must be finite and > 0",
+    })
 }
 
 /// Default `beta` of the hybrid mode: every value from 3e-4 to 0.3 converged on 100 seeded
@@ -1001,6 +1051,68 @@ mod tests {
 
     use super::*;
     use crate::camera::Fov;
+
+    #[test]
+    fn problems_names_every_value_out_of_range_and_validate_the_first() {
+        extern crate std;
+        use std::string::ToString;
+        use std::vec::Vec;
+        let mut gains = Features::<4>::repeat(3, 0.1);
+        gains[1] = 0.0;
+        gains[4] = f64::NAN;
+        let config = PlannerConfig::<4> {
+            kappa: -2.0,
+            gains: Gains::PerFeature(gains),
+            atol: f64::INFINITY,
+            max_steps_per_advance: 0,
+            stall_rate: 0.0,
+            max_angular_speed: Some(-1.0),
+            ..PlannerConfig::default()
+        };
+        let named = |p: &ParameterProblem| (p.field, p.index, p.requirement);
+        let all: Vec<_> = config.problems().collect();
+        let positive = "must be finite and > 0";
+        assert_eq!(
+            all.iter().map(named).collect::<Vec<_>>(),
+            [
+                ("kappa", None, positive),
+                ("ks", Some(1), positive),
+                ("ks", Some(4), positive),
+                ("atol", None, positive),
+                ("max_steps_per_advance", None, "must be at least 1"),
+                ("stall_rate", None, positive),
+                ("max_angular_speed", None, positive),
+            ]
+        );
+        assert_eq!(all[0].value, -2.0);
+        assert!(all[2].value.is_nan());
+        assert_eq!(all[3].value, f64::INFINITY);
+        assert_eq!(
+            config.validate(),
+            Err(PlannerError::Parameter {
+                field: "kappa",
+                value: -2.0,
+                requirement: positive,
+            })
+        );
+        // A uniform gain has no index; the error names the field as it always has.
+        let uniform = PlannerConfig::<4> {
+            gains: Gains::Uniform(-0.1),
+            ..config
+        };
+        let mut it = uniform.problems().skip(1);
+        assert_eq!(it.next().map(|p| named(&p)), Some(("ks", None, positive)));
+        let fixed = PlannerConfig::<4> {
+            kappa: 2.0,
+            ..uniform
+        };
+        assert_eq!(
+            fixed.validate().unwrap_err().to_string(),
+            "planner: ks = -0.1: must be finite and > 0"
+        );
+        assert_eq!(PlannerConfig::<4>::default().problems().count(), 0);
+        assert_eq!(PlannerConfig::<4>::default().validate(), Ok(()));
+    }
 
     /// The paper's simulation: its lifted square, lx = ly = 1000 px, start and goal.
     fn paper_planner() -> Planner {
