@@ -267,14 +267,24 @@ impl PassivityController {
         })
     }
 
-    /// Any positive diagonal gain.
+    /// Any positive diagonal gain: every entry finite and `> 0`, the first that is not the
+    /// error (the first of [`PassivityController::gain_problems`]).
     pub fn with_gain(gain: [f64; 12]) -> Result<Self, ControllerError> {
-        for (i, &k) in gain.iter().enumerate() {
-            check_positive("gain", Some(i), k)?;
+        if let Some(e) = Self::gain_problems(&gain).next() {
+            return Err(e);
         }
         Ok(Self {
             gain: ErrorState::from(gain),
         })
+    }
+
+    /// Every entry of a diagonal gain that [`PassivityController::with_gain`] would refuse,
+    /// each a [`ControllerError::Parameter`] of field `gain` with its index, in order: a
+    /// reader of a configuration file reports them all, so that one pass fixes the file.
+    pub fn gain_problems(gain: &[f64; 12]) -> impl Iterator<Item = ControllerError> + '_ {
+        gain.iter()
+            .enumerate()
+            .filter_map(|(i, &k)| check_positive("gain", Some(i), k).err())
     }
 
     /// The diagonal of `K`.
@@ -663,6 +673,27 @@ mod tests {
         );
         assert!(PassivityController::with_gain([1.0; 12]).is_ok());
         assert!(PassivityController::with_gain([f64::NAN; 12]).is_err());
+        // Every bad entry, by index; the constructor refuses the first.
+        let mut gain = [1.0; 12];
+        gain[3] = 0.0;
+        gain[7] = f64::NAN;
+        gain[11] = f64::INFINITY;
+        let bad: alloc::vec::Vec<_> = PassivityController::gain_problems(&gain)
+            .map(|e| match e {
+                ControllerError::Parameter {
+                    field: "gain",
+                    index: Some(i),
+                    ..
+                } => i,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert_eq!(bad, [3, 7, 11]);
+        assert_eq!(
+            PassivityController::with_gain(gain).unwrap_err(),
+            PassivityController::gain_problems(&gain).next().unwrap()
+        );
+        assert_eq!(PassivityController::gain_problems(&[1.0; 12]).count(), 0);
     }
 
     #[test]
