@@ -38,7 +38,7 @@ use crate::validation::{self, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov};
 use pvfc::cgmres::Settings;
 use pvfc::controller::Weights;
-use pvfc::planner::{PlannerConfig, PlannerError};
+use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
 
 /// Largest scenario file read: far beyond any real scenario (a few kB), and checked before
@@ -871,8 +871,9 @@ impl Scenario {
             g_cd_f: file.target.g_cd.pose(),
             dt: t.dt,
         };
-        // The planner's gains are checked even when it is off, so that switching it on from
-        // the command line cannot meet a bad file value for the first time mid-run.
+        // The planner's settings are checked even when it is off, so that switching it on
+        // from the command line cannot meet a bad file value for the first time mid-run;
+        // every one by the library's own checks (PlannerConfig::problems), under its key.
         let with_planner = ProblemConfig {
             planner: Some(file.planner),
             ..problem.clone()
@@ -887,17 +888,6 @@ impl Scenario {
                     .map(|e| located(e.key(), e.to_string()))
                     .collect(),
             })?;
-        // The rest of the planner's configuration by the library's own checks, under the
-        // file's keys (its gains, k_cd and kappa were among the problem checks above, which
-        // name every bad one, per-point gains by index).
-        file.planner.validate().map_err(|e| match e {
-            PlannerError::Parameter {
-                field,
-                value,
-                requirement,
-            } => value_err(&format!("planner.{field}"), value, requirement),
-            other => err("planner", String::new(), other.to_string()),
-        })?;
         let camera =
             CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov).map_err(|e| {
                 ScenarioError::Validation {

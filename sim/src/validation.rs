@@ -6,6 +6,11 @@
 //! making the run meaningless (|theta| > pi/2 at the start, outside Theorem 1's assumption)
 //! are warnings.
 //!
+//! The rules the library has for a part of the configuration (the camera, the weights, the
+//! passivity gain, the planner settings) are the library's, applied through the functions
+//! that list every problem of that part (`problems`) rather than refuse the first; this
+//! module only names each problem by its key. The rest is the scenario's own.
+//!
 //! Depth sign: every point must lie on one side of the image plane, the side of
 //! `camera.points[0]` at `initial.g_co`, at every pose the configuration defines (the start
 //! `initial.g_co`, the estimate `initial.g_bar`, the target `target.g_cd`). A point behind
@@ -17,10 +22,12 @@
 use core::f64::consts::FRAC_PI_2;
 use core::fmt;
 
-use pvfc::camera::{CameraModel, DEFAULT_CAPACITY, Fov, MIN_POINTS, MIN_SPREAD, spread};
-use pvfc::controller::{Theorem1Violation, Weights, theorem1_violations};
-use pvfc::kernels::{Domain, Parameters, visual_servo};
-use pvfc::planner::{Gains, PlannerConfig};
+use pvfc::camera::{CameraError, CameraModel, DEFAULT_CAPACITY, Fov};
+use pvfc::controller::{
+    ControllerError, PassivityController, Theorem1Violation, Weights, theorem1_violations,
+};
+use pvfc::kernels::{Domain, ParameterError, Parameters, parameter_problems, visual_servo};
+use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
 use pvfc::se3::Pose;
 
 use crate::text::num;
@@ -29,7 +36,8 @@ use crate::text::num;
 /// numbers come from a file: a wrong count is a validation error, not a type error.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProblemConfig {
-    /// Object points `p_oi` (m); from [`MIN_POINTS`] to [`DEFAULT_CAPACITY`] of them.
+    /// Object points `p_oi` (m); from [`MIN_POINTS`](pvfc::camera::MIN_POINTS) to
+    /// [`DEFAULT_CAPACITY`] of them.
     pub points: Vec<[f64; 3]>,
     /// `[lx, ly]` in pixels.
     pub intrinsics: [f64; 2],
@@ -75,13 +83,31 @@ pub enum ValidationError {
         /// Value.
         value: f64,
     },
+    /// A planner setting out of range, in the library's words (`must be finite and > 0`,
+    /// `must be at least 1`).
+    Parameter {
+        /// Field.
+        field: String,
+        /// Value (a count as a number).
+        value: f64,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
+    /// A problem the library names that has no wording of its own here, in the library's
+    /// words (none of its checks gives one today; a new one would show up so).
+    Other {
+        /// The key it concerns.
+        key: String,
+        /// The library's message.
+        message: String,
+    },
     /// A number of points outside what the controller supports.
     PointCount {
         /// Field.
         field: &'static str,
         /// Given count.
         got: usize,
-        /// Fewest supported ([`MIN_POINTS`]).
+        /// Fewest supported ([`MIN_POINTS`](pvfc::camera::MIN_POINTS)).
         min: usize,
         /// Most supported (the controller's capacity, [`DEFAULT_CAPACITY`]).
         max: usize,
@@ -159,6 +185,12 @@ impl fmt::Display for ValidationError {
             E::Negative { field, value } => {
                 write!(f, "{field} = {} must not be negative", num(*value))
             }
+            E::Parameter {
+                field,
+                value,
+                requirement,
+            } => write!(f, "{field} = {}: {requirement}", num(*value)),
+            E::Other { message, .. } => f.write_str(message),
             E::PointCount {
                 field,
                 got,
@@ -260,6 +292,8 @@ impl ValidationError {
             E::NonFinite { field, .. }
             | E::NotPositive { field, .. }
             | E::Negative { field, .. } => field.split(' ').next().unwrap_or(field).to_string(),
+            E::Parameter { field, .. } => field.clone(),
+            E::Other { key, .. } => key.clone(),
             E::PointCount { field, .. } | E::GainCount { field, .. } => (*field).to_string(),
             E::EmptyFov { field, .. } => format!("{field}_min"),
             E::NotARotation { field, .. } => (*field).to_string(),
@@ -328,83 +362,47 @@ const ANGLE_SLACK: f64 = 1e-9;
 const ROTATION_DEFECT_MAX: f64 = 1e-9;
 
 /// Checks a configuration; on success returns the warnings.
+///
+/// The camera, the weights, the passivity gain and the planner settings are checked by the
+/// library's own rules ([`CameraModel::problems`], [`parameter_problems`],
+/// [`PassivityController::gain_problems`], [`PlannerConfig::problems`]), every problem they
+/// name mapped to its scenario-file key, so a rule changed there is changed here. What only
+/// a scenario has is checked here: the poses, the control period, the gain count against
+/// the points, Theorem 1, and the depth and field of view of every point at every pose.
 pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationErrors> {
-    let mut errors = Vec::new();
-    let mut finite = |field: String, value: f64| {
-        if value.is_finite() {
-            true
-        } else {
-            errors.push(ValidationError::NonFinite { field, value });
-            false
-        }
-    };
-    let mut positives: Vec<(String, f64)> = Vec::new();
-    let mut nonnegatives: Vec<(String, f64)> = Vec::new();
-
-    for (i, p) in c.points.iter().enumerate() {
-        for (k, &v) in p.iter().enumerate() {
-            finite(format!("camera.points[{i}][{k}]"), v);
-        }
-    }
-    for (i, &v) in c.intrinsics.iter().enumerate() {
-        if finite(format!("camera.intrinsics[{i}]"), v) {
-            positives.push((format!("camera.intrinsics[{i}] ({})", ["lx", "ly"][i]), v));
-        }
-    }
-    let fov = [
-        ("camera.fov.x_min", c.fov.x_min),
-        ("camera.fov.x_max", c.fov.x_max),
-        ("camera.fov.y_min", c.fov.y_min),
-        ("camera.fov.y_max", c.fov.y_max),
-    ];
-    let fov_finite = fov
-        .iter()
-        .map(|(n, v)| finite((*n).to_string(), *v))
-        .filter(|ok| !ok)
-        .count()
-        == 0;
+    let mut errors: Vec<ValidationError> = CameraModel::<DEFAULT_CAPACITY>::problems(
+        &c.points,
+        c.intrinsics[0],
+        c.intrinsics[1],
+        c.fov,
+    )
+    .flat_map(camera_error)
+    .collect();
     // Every weight against the domain its derivation declares, so a weight added to the
     // model is checked here with no change to this file.
-    let mut weights_finite = true;
     let weights = c.weights.to_array();
-    for ((name, domain), &value) in visual_servo::PARAMETER_NAMES
-        .iter()
-        .zip(visual_servo::PARAMETER_DOMAINS)
-        .zip(&weights)
-    {
-        let field = format!("weights.{name}");
-        if !finite(field.clone(), value) {
-            weights_finite = false;
-            continue;
-        }
-        match domain {
-            Domain::Positive => positives.push((field, value)),
-            Domain::NonNegative => nonnegatives.push((field, value)),
-            Domain::Real => {}
-        }
-    }
+    errors.extend(
+        parameter_problems(
+            &weights,
+            &visual_servo::PARAMETER_NAMES,
+            &visual_servo::PARAMETER_DOMAINS,
+        )
+        .map(weight_error),
+    );
     if let Some(k) = &c.passivity_gain {
-        for (i, &v) in k.iter().enumerate() {
-            if finite(format!("controller.passivity_gain[{i}]"), v) {
-                positives.push((format!("controller.passivity_gain[{i}]"), v));
-            }
-        }
+        errors.extend(PassivityController::gain_problems(k).map(passivity_error));
     }
+    let n = c.points.len();
     if let Some(p) = &c.planner {
-        if finite("planner.k_cd".into(), p.k_cd) {
-            positives.push(("planner.k_cd".into(), p.k_cd));
-        }
-        if finite("planner.kappa".into(), p.kappa) {
-            positives.push(("planner.kappa".into(), p.kappa));
-        }
-        let key = |i: usize| match p.gains {
-            Gains::Uniform(_) => "planner.ks".to_string(),
-            Gains::PerFeature(_) => format!("planner.ks[{i}]"),
-        };
-        for (i, &v) in p.gains.values().iter().enumerate() {
-            if finite(key(i), v) {
-                positives.push((key(i), v));
-            }
+        errors.extend(p.problems().map(planner_error));
+        if let Gains::PerFeature(k) = &p.gains
+            && k.len() != 2 * n
+        {
+            errors.push(ValidationError::GainCount {
+                field: "planner.ks",
+                expected: 2 * n,
+                got: k.len(),
+            });
         }
     }
     let poses = [
@@ -414,65 +412,22 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     ];
     let mut poses_ok = true;
     for (name, g) in poses {
-        for (i, &v) in g.r.iter().enumerate() {
-            poses_ok &= finite(format!("{name}.r[{}][{}]", i % 3, i / 3), v);
+        let rotation = g.r.iter().enumerate();
+        for (i, &value) in rotation.filter(|(_, v)| !v.is_finite()) {
+            let field = format!("{name}.r[{}][{}]", i % 3, i / 3);
+            errors.push(ValidationError::NonFinite { field, value });
+            poses_ok = false;
         }
-        for (i, &v) in g.p.iter().enumerate() {
-            poses_ok &= finite(format!("{name}.p[{i}]"), v);
-        }
-    }
-    if finite("time.dt".into(), c.dt) {
-        positives.push(("time.dt".into(), c.dt));
-    }
-
-    for (field, value) in positives {
-        if value.is_nan() || value <= 0.0 {
-            errors.push(ValidationError::NotPositive { field, value });
+        for (i, &value) in g.p.iter().enumerate().filter(|(_, v)| !v.is_finite()) {
+            let field = format!("{name}.p[{i}]");
+            errors.push(ValidationError::NonFinite { field, value });
+            poses_ok = false;
         }
     }
-    for (field, value) in nonnegatives {
-        if value < 0.0 {
-            errors.push(ValidationError::Negative { field, value });
-        }
+    if !(c.dt.is_finite() && c.dt > 0.0) {
+        errors.push(not_positive("time.dt".into(), c.dt));
     }
-    let n = c.points.len();
-    if !(MIN_POINTS..=DEFAULT_CAPACITY).contains(&n) {
-        errors.push(ValidationError::PointCount {
-            field: "camera.points",
-            got: n,
-            min: MIN_POINTS,
-            max: DEFAULT_CAPACITY,
-        });
-    }
-    if let Some(PlannerConfig {
-        gains: Gains::PerFeature(k),
-        ..
-    }) = &c.planner
-        && k.len() != 2 * n
-    {
-        errors.push(ValidationError::GainCount {
-            field: "planner.ks",
-            expected: 2 * n,
-            got: k.len(),
-        });
-    }
-    if fov_finite {
-        if c.fov.x_min >= c.fov.x_max {
-            errors.push(ValidationError::EmptyFov {
-                field: "camera.fov.x",
-                min: c.fov.x_min,
-                max: c.fov.x_max,
-            });
-        }
-        if c.fov.y_min >= c.fov.y_max {
-            errors.push(ValidationError::EmptyFov {
-                field: "camera.fov.y",
-                min: c.fov.y_min,
-                max: c.fov.y_max,
-            });
-        }
-    }
-    if weights_finite {
+    if weights.iter().all(|v| v.is_finite()) {
         let violations: Vec<Theorem1Violation> = theorem1_violations(&c.weights).collect();
         if !violations.is_empty() {
             errors.push(ValidationError::Theorem1 { violations });
@@ -490,22 +445,9 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
             }
         }
     }
-    let points_ok = c.points.iter().flatten().all(|v| v.is_finite());
-    if points_ok && c.points.len() >= 3 {
-        let spread = spread(&c.points);
-        if spread.is_nan() || spread <= MIN_SPREAD {
-            errors.push(ValidationError::CollinearPoints { spread });
-        }
-    } else if points_ok {
-        errors.push(ValidationError::CollinearPoints { spread: 0.0 });
-    }
 
-    // Geometry checks need a usable camera model.
-    let fov_ok = fov_finite && c.fov.x_min < c.fov.x_max && c.fov.y_min < c.fov.y_max;
+    // Geometry checks need a usable camera model: one the camera checks above passed.
     if poses_ok
-        && points_ok
-        && fov_ok
-        && c.intrinsics.iter().all(|v| v.is_finite() && *v > 0.0)
         && let Ok(camera) = CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov)
     {
         // Every pose is checked, the estimate too: the observer projects every point from
@@ -560,4 +502,138 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         }
     }
     Ok(warnings)
+}
+
+/// A value that must be finite and `> 0` and is not, in the problem checks' words: not a
+/// finite number, or not positive.
+fn not_positive(field: String, value: f64) -> ValidationError {
+    if value.is_finite() {
+        ValidationError::NotPositive { field, value }
+    } else {
+        ValidationError::NonFinite { field, value }
+    }
+}
+
+/// A camera problem under its keys: `camera.points` for the count and the spread,
+/// `camera.points[i][k]` for a coordinate, `camera.intrinsics[i]` for `lx`, `ly`, and
+/// `camera.fov.x_min` ... for the field of view (a non-finite bound by itself, finite bounds
+/// out of order as the axis).
+fn camera_error(e: CameraError) -> Vec<ValidationError> {
+    let error = match e {
+        CameraError::PointCount { got, min, capacity } => ValidationError::PointCount {
+            field: "camera.points",
+            got,
+            min,
+            max: capacity,
+        },
+        CameraError::NonFinitePoint {
+            point,
+            coordinate,
+            value,
+        } => ValidationError::NonFinite {
+            field: format!("camera.points[{point}][{coordinate}]"),
+            value,
+        },
+        CameraError::Intrinsic { name, value } => {
+            // The file's `camera.intrinsics = [lx, ly]`.
+            let i = usize::from(name == "ly");
+            if value.is_finite() {
+                ValidationError::NotPositive {
+                    field: format!("camera.intrinsics[{i}] ({name})"),
+                    value,
+                }
+            } else {
+                ValidationError::NonFinite {
+                    field: format!("camera.intrinsics[{i}]"),
+                    value,
+                }
+            }
+        }
+        CameraError::Fov { axis, min, max } if min.is_finite() && max.is_finite() => {
+            ValidationError::EmptyFov {
+                field: if axis == "x" {
+                    "camera.fov.x"
+                } else {
+                    "camera.fov.y"
+                },
+                min,
+                max,
+            }
+        }
+        CameraError::Fov { axis, min, max } => {
+            return [("min", min), ("max", max)]
+                .into_iter()
+                .filter(|(_, v)| !v.is_finite())
+                .map(|(end, value)| ValidationError::NonFinite {
+                    field: format!("camera.fov.{axis}_{end}"),
+                    value,
+                })
+                .collect();
+        }
+        CameraError::CollinearPoints { spread } => ValidationError::CollinearPoints { spread },
+        other => ValidationError::Other {
+            key: "camera".into(),
+            message: other.to_string(),
+        },
+    };
+    vec![error]
+}
+
+/// A weight outside its domain under `weights.NAME`.
+fn weight_error(e: ParameterError) -> ValidationError {
+    let field = format!("weights.{}", e.name);
+    match e.domain {
+        _ if !e.value.is_finite() => ValidationError::NonFinite {
+            field,
+            value: e.value,
+        },
+        Domain::Positive => ValidationError::NotPositive {
+            field,
+            value: e.value,
+        },
+        Domain::NonNegative => ValidationError::Negative {
+            field,
+            value: e.value,
+        },
+        // A finite value is always real: not reached.
+        Domain::Real => ValidationError::Parameter {
+            field,
+            value: e.value,
+            requirement: e.domain.requirement(),
+        },
+    }
+}
+
+/// A passivity gain entry under `controller.passivity_gain[i]`.
+fn passivity_error(e: ControllerError) -> ValidationError {
+    match e {
+        ControllerError::Parameter {
+            index: Some(i),
+            value,
+            ..
+        } => not_positive(format!("controller.passivity_gain[{i}]"), value),
+        other => ValidationError::Other {
+            key: "controller.passivity_gain".into(),
+            message: other.to_string(),
+        },
+    }
+}
+
+/// A planner setting under `planner.FIELD`, a per-feature gain under `planner.ks[i]`. The
+/// gains `k_cd`, `kappa` and `ks`, checked with the weights since the first scenario files,
+/// keep those checks' words (`must be positive`); the numerical settings keep the library's
+/// requirement, as the scenario reader has always shown it (`must be finite and > 0`).
+fn planner_error(p: ParameterProblem) -> ValidationError {
+    let field = match p.index {
+        Some(i) => format!("planner.{}[{i}]", p.field),
+        None => format!("planner.{}", p.field),
+    };
+    match p.field {
+        "k_cd" | "kappa" | "ks" => not_positive(field, p.value),
+        _ => ValidationError::Parameter {
+            field,
+            value: p.value,
+            requirement: p.requirement,
+        },
+    }
 }

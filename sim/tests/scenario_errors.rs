@@ -449,3 +449,113 @@ fn a_duplicate_key_or_table_is_named() {
     let second = t[..t.rfind("[weights]").unwrap()].matches('\n').count() + 1;
     assert!(m.starts_with(&format!("test.toml:{second}:2: ")), "{m}");
 }
+
+#[test]
+fn every_camera_and_planner_problem_is_named_at_its_key() {
+    // Several problems at once, all from the library's checks: each is reported, by its key,
+    // at its value's line and column, in one message.
+    let mut t = base();
+    for (from, to) in [
+        (
+            "intrinsics = [1000.0, 1000.0]",
+            "intrinsics = [-1000.0, nan]",
+        ),
+        ("x_min = -240.0", "x_min = 240.0"),
+        ("y_max = 320.0", "y_max = inf"),
+        ("    [-0.05, 0.05, 0.0],", "    [-0.05, nan, 0.0],"),
+        ("k_cd = 6e6", "k_cd = 0.0"),
+        (
+            "ks = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
+            "ks = [0.1, 0.1, -0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
+        ),
+        ("rtol = 1e-8 ", "rtol = -1e-8 "),
+        (
+            "max_steps_per_advance = 200000",
+            "max_steps_per_advance = 0",
+        ),
+        ("stall_rate = 1e-3 ", "stall_rate = 0.0 "),
+    ] {
+        assert!(t.contains(from), "{from:?} not in the file");
+        t = t.replacen(from, to, 1);
+    }
+    // (key, message, the text right before its value, after the key's table header)
+    let expected = [
+        (
+            "camera.points[1][1]",
+            "camera.points[1][1] = NaN is not a finite number",
+            "    [-0.05, ",
+        ),
+        (
+            "camera.intrinsics[0]",
+            "camera.intrinsics[0] (lx) = -1000 must be positive",
+            "intrinsics = [",
+        ),
+        (
+            "camera.intrinsics[1]",
+            "camera.intrinsics[1] = NaN is not a finite number",
+            "intrinsics = [-1000.0, ",
+        ),
+        (
+            "camera.fov.x_min",
+            "camera.fov.x: minimum 240 is not below maximum 240",
+            "x_min = ",
+        ),
+        (
+            "camera.fov.y_max",
+            "camera.fov.y_max = inf is not a finite number",
+            "y_max = ",
+        ),
+        (
+            "planner.k_cd",
+            "planner.k_cd = 0 must be positive",
+            "k_cd = ",
+        ),
+        (
+            "planner.ks[2]",
+            "planner.ks[2] = -0.1 must be positive",
+            "ks = [0.1, 0.1, ",
+        ),
+        (
+            "planner.rtol",
+            "planner.rtol = -1e-8: must be finite and > 0",
+            "rtol = ",
+        ),
+        (
+            "planner.max_steps_per_advance",
+            "planner.max_steps_per_advance = 0: must be at least 1",
+            "max_steps_per_advance = ",
+        ),
+        (
+            "planner.stall_rate",
+            "planner.stall_rate = 0: must be finite and > 0",
+            "stall_rate = ",
+        ),
+    ];
+    let at = |before: &str, table: &str| {
+        let start = t.find(table).unwrap();
+        let offset = start + t[start..].find(before).unwrap() + before.len();
+        let line = t[..offset].matches('\n').count() + 1;
+        let column = offset - t[..offset].rfind('\n').map_or(0, |i| i + 1) + 1;
+        (line, column)
+    };
+    let errors = match Scenario::from_toml(&t, "test.toml", &Overrides::default()) {
+        Err(pvfc_sim::ScenarioError::Validation { errors, .. }) => errors,
+        other => panic!("not a validation error: {other:?}"),
+    };
+    let keys: Vec<&str> = errors.iter().map(|e| e.key.as_str()).collect();
+    assert_eq!(keys, expected.map(|(key, _, _)| key), "{errors:#?}");
+    for ((key, message, before), e) in expected.iter().zip(&errors) {
+        assert_eq!(e.message, *message, "{key}");
+        let table = if key.starts_with("planner") {
+            "[planner]"
+        } else {
+            "[camera]"
+        };
+        assert_eq!(e.at, Some(at(before, table)), "{key}: {message}");
+    }
+    let m = reject(&t, &[]);
+    assert!(m.starts_with("test.toml:"), "{m}");
+    for (_, message, _) in expected {
+        assert!(m.contains(message), "{message:?} not in {m}");
+    }
+}
