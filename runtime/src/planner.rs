@@ -291,8 +291,8 @@ pub struct ParameterProblem {
     pub requirement: &'static str,
 }
 
-/// The error [`PlannerConfig::validate`] returns for a problem: the field without the index,
-/// as it always has been.
+/// The error [`PlannerConfig::validate`] returns for a problem: the field without the index
+/// (a per-feature gain is `ks`, as the error and its message have always named it).
 impl From<ParameterProblem> for PlannerError {
     fn from(p: ParameterProblem) -> Self {
         PlannerError::Parameter {
