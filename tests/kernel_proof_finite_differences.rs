@@ -278,6 +278,28 @@ fn lq_derivatives_match_finite_differences() {
     check_ocp::<pvfc_kernels::lq::Lq, 2, 1, 5>(&points);
 }
 
+/// The `ocp` models the tests above check, by name.
+const CHECKED_OCP_MODELS: [&str; 3] = ["lq", "visual_servo", "visual_servo_depth"];
+
+/// Every `ocp` model the generator emits has its test above: a model added to the
+/// derivations fails here, by name, until it gets one (each test is one call of
+/// `check_ocp` with the model's type, which a table of models cannot give).
+#[test]
+fn every_ocp_model_has_a_finite_difference_proof() {
+    let mut generated: Vec<&str> = pvfc_kernels::MODELS
+        .iter()
+        .filter(|m| m.kind == "ocp")
+        .map(|m| m.name)
+        .collect();
+    generated.sort_unstable();
+    assert_eq!(
+        generated, CHECKED_OCP_MODELS,
+        "the generated ocp models against those with a finite-difference test in \
+         tests/kernel_proof_finite_differences.rs: add one like \
+         visual_servo_depth_derivatives_match_finite_differences for each new model"
+    );
+}
+
 /// A pose with its point at depth 1..1.6 m of either sign, and random intrinsics.
 struct CameraPoint {
     rotation: Matrix3<f64>,
