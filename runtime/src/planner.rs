@@ -65,9 +65,15 @@ pub enum Gains<const P: usize = DEFAULT_CAPACITY> {
 
 impl<const P: usize> Gains<P> {
     /// The `2n` gains for `n` points; an error naming the count when per-feature gains are
-    /// not two per point.
+    /// not two per point, or when `n` is above the capacity `P` (a uniform gain has no
+    /// count of its own to check).
     pub fn for_points(&self, points: usize) -> Result<Features<P>, PlannerError> {
         match self {
+            Gains::Uniform(_) if points > P => Err(PlannerError::Parameter {
+                field: "points",
+                value: points as f64,
+                requirement: "must be at most the gains' capacity P",
+            }),
             Gains::Uniform(k) => Ok(Features::repeat(points, *k)),
             Gains::PerFeature(f) if f.points() == points => Ok(*f),
             Gains::PerFeature(f) => Err(PlannerError::GainCount {
@@ -1051,6 +1057,28 @@ mod tests {
 
     use super::*;
     use crate::camera::Fov;
+
+    #[test]
+    fn gains_for_more_points_than_their_capacity_are_an_error_not_a_panic() {
+        let uniform = Gains::<4>::Uniform(0.1);
+        assert_eq!(uniform.for_points(4).map(|f| f.len()), Ok(8));
+        assert!(matches!(
+            uniform.for_points(5),
+            Err(PlannerError::Parameter {
+                field: "points",
+                ..
+            })
+        ));
+        assert!(uniform.for_points(usize::MAX).is_err());
+        let per_feature = Gains::<4>::PerFeature(Features::repeat(3, 0.1));
+        assert!(matches!(
+            per_feature.for_points(5),
+            Err(PlannerError::GainCount {
+                got: 6,
+                expected: 10
+            })
+        ));
+    }
 
     #[test]
     fn problems_names_every_value_out_of_range_and_validate_the_first() {
