@@ -297,3 +297,44 @@ fn exact_products_track_the_visual_servo_optimum() {
         );
     }
 }
+
+#[test]
+fn probes_refuse_slices_of_another_horizon_by_name() {
+    use pvfc::cgmres::SolverError;
+    for shooting in BOTH {
+        let mut s = Settings::new(1.5, 0.01);
+        s.n = 12;
+        s.shooting = shooting;
+        let mut solver = Cgmres::<Lq, 2, 1, 5>::new(s, LQ_P).unwrap();
+        let x = [1.0, -0.5];
+        solver.update(0.0, &x).unwrap();
+        let before = solver.solution().to_vec();
+        let (good, short, long) = (vec![[0.1]; 12], vec![[0.1]; 11], vec![[0.0]; 13]);
+        let mut out = vec![[0.0]; 12];
+        let mut out_long = long.clone();
+        let named = |r: Result<(), SolverError>| match r {
+            Err(SolverError::InvalidArgument { name, value, .. }) => (name, value),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(
+            named(solver.residual_of(0.01, &x, &short, &mut out)),
+            ("u", 11.0)
+        );
+        assert_eq!(
+            named(solver.residual_of(0.01, &x, &good, &mut out_long)),
+            ("out", 13.0)
+        );
+        assert_eq!(
+            named(solver.jacobian_product(0.01, &x, &long, &mut out)),
+            ("w", 13.0)
+        );
+        assert_eq!(
+            named(solver.jacobian_product(0.01, &x, &good, &mut out_long[..0])),
+            ("out", 0.0)
+        );
+        // Refused before anything ran: the iterate is as it was, and a good call works.
+        assert_eq!(solver.solution(), &before[..]);
+        solver.residual_of(0.01, &x, &good, &mut out).unwrap();
+        solver.jacobian_product(0.01, &x, &good, &mut out).unwrap();
+    }
+}

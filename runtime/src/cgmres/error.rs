@@ -35,8 +35,9 @@ pub enum SolverError {
         /// The bad value.
         value: f64,
     },
-    /// An argument of a call is out of its range (`refine`'s `tol` or `max_iter`). The
-    /// solver's state is left untouched.
+    /// An argument of a call is out of its range (`refine`'s `tol` or `max_iter`, a slice
+    /// of `residual_of` or `jacobian_product` with another number of stages than the
+    /// horizon's). The solver's state is left untouched.
     InvalidArgument {
         /// The argument's name.
         name: &'static str,

@@ -409,9 +409,10 @@ where
     /// is `F` at the unknowns, and its derivative is the condensed Jacobian). For checking
     /// [`jacobian_product`](Self::jacobian_product) against differences; never allocates.
     ///
-    /// # Panics
+    /// # Errors
     ///
-    /// If `u` or `out` does not have `N` stages.
+    /// [`SolverError::InvalidArgument`] when `u` or `out` does not have `N` stages, and
+    /// the errors of a non-finite `t` or an invalid state; the solver is left unchanged.
     pub fn residual_of(
         &mut self,
         t: f64,
@@ -419,7 +420,7 @@ where
         u: &[[f64; NU]],
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
-        let dtau = self.probe_step("residual_of", t, x, u.len(), out.len())?;
+        let dtau = self.probe_step("u", t, x, u.len(), out.len())?;
         let w = &mut self.work;
         match self.settings.shooting {
             Shooting::Single => {
@@ -456,19 +457,27 @@ where
     }
 
     /// The shared checks of the probes [`residual_of`](Self::residual_of) and
-    /// [`jacobian_product`](Self::jacobian_product): both slices have `N` stages (else a
-    /// panic naming `caller`), `t` is finite and the state passes the model's check; gives
-    /// the stage length `dtau` at `t`.
+    /// [`jacobian_product`](Self::jacobian_product): both slices have `N` stages (else an
+    /// error naming the slice, `input` or `out`), `t` is finite and the state passes the
+    /// model's check; gives the stage length `dtau` at `t`.
     fn probe_step(
         &self,
-        caller: &str,
+        input: &'static str,
         t: f64,
         x: &[f64; NX],
         input_len: usize,
         out_len: usize,
     ) -> Result<f64, SolverError> {
         let n = self.settings.n;
-        assert!(input_len == n && out_len == n, "{caller} needs {n} stages");
+        for (name, len) in [(input, input_len), ("out", out_len)] {
+            if len != n {
+                return Err(SolverError::InvalidArgument {
+                    name,
+                    value: len as f64,
+                    requirement: "must have as many stages as the horizon (Settings::n)",
+                });
+            }
+        }
         check_finite("t", &[t])?;
         M::check_state(x)?;
         Ok(self.horizon(t) / n as f64)
@@ -480,9 +489,9 @@ where
     /// multiple shooting's unknowns. It is the derivative of
     /// [`residual_of`](Self::residual_of) at the current iterate. Never allocates.
     ///
-    /// # Panics
+    /// # Errors
     ///
-    /// If `w` or `out` does not have `N` stages.
+    /// As [`residual_of`](Self::residual_of), for `w` and `out`.
     pub fn jacobian_product(
         &mut self,
         t: f64,
@@ -490,7 +499,7 @@ where
         w: &[[f64; NU]],
         out: &mut [[f64; NU]],
     ) -> Result<(), SolverError> {
-        let dtau = self.probe_step("jacobian_product", t, x, w.len(), out.len())?;
+        let dtau = self.probe_step("w", t, x, w.len(), out.len())?;
         // For multiple shooting the defects it also writes are recomputed by every update
         // before use.
         self.linearise(x, dtau);
