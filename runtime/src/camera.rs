@@ -711,8 +711,10 @@ impl<const P: usize> CameraModel<P> {
     /// reader of a configuration file reports them all, so that one pass fixes the file.
     ///
     /// The spread is checked only when every coordinate is finite (otherwise it is not a
-    /// number and says nothing the coordinates have not said), but whatever the count: fewer
-    /// than three points are collinear (spread 0), which is reported besides the count.
+    /// number and says nothing the coordinates have not said) and the count is at most `P`
+    /// (it is cubic in the points: a file of a hundred thousand would take hours for a
+    /// verdict the count has given already); fewer than three points are collinear (spread
+    /// 0), which is reported besides the count.
     /// Lazy: nothing after the first problem is computed until asked for, so the
     /// constructor pays for the spread, cubic in the points, only for otherwise valid values.
     pub fn problems(
@@ -746,7 +748,7 @@ impl<const P: usize> CameraModel<P> {
             .filter(|(_, min, max)| !(min.is_finite() && max.is_finite() && min < max))
             .map(|(axis, min, max)| CameraError::Fov { axis, min, max });
         let collinear = core::iter::once_with(move || {
-            if !points.iter().flatten().all(|v| v.is_finite()) {
+            if points.len() > P || !points.iter().flatten().all(|v| v.is_finite()) {
                 return None;
             }
             let spread = spread(points);
@@ -1097,6 +1099,18 @@ mod tests {
         assert_eq!(
             CameraModel::<16>::problems(&test_points(4), 1000.0, 900.0, FOV).count(),
             0
+        );
+        // Above the capacity only the count: the spread (cubic in the points) is not taken,
+        // so that a huge point list is refused at once.
+        let many: Vec<[f64; 3]> = (0..40).map(|i| [0.01 * i as f64, 0.0, 0.0]).collect();
+        let over = CameraModel::<16>::problems(&many, 1000.0, 900.0, FOV).collect::<Vec<_>>();
+        assert_eq!(
+            over,
+            [CameraError::PointCount {
+                got: 40,
+                min: 3,
+                capacity: 16
+            }]
         );
     }
 
