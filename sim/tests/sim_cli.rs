@@ -677,3 +677,37 @@ fn small_command_line_mends() {
     assert!(help.contains("ref. [13]") && !help.contains('\\'), "{help}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A reader of stdout and stderr that went away (`pvfc .. | head -1`) does not stop the run:
+/// its progress and result lines are dropped, the output folder is written and the exit
+/// is 0. The pipes are closed before the child writes anything, so every line it writes
+/// meets a closed pipe (it had panicked on the first, exit 101, nothing written).
+#[test]
+fn closed_stdout_and_stderr_do_not_stop_a_run() {
+    use std::process::Stdio;
+    let dir = scratch("closed-pipes");
+    let paper = scenario("paper-simulation.toml");
+    for (command, written) in [("sweep", "sweep.md"), ("simulate", "summary.json")] {
+        let out = dir.join(command);
+        let mut args = vec![command, paper.as_str(), "--duration", "0.02"];
+        if command == "sweep" {
+            args.extend(["--samples", "4", "--seed", "1"]);
+        } else {
+            args.push("--json");
+        }
+        args.extend(["--out", out.to_str().unwrap()]);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+            .args(&args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("pvfc runs");
+        drop(child.stdout.take());
+        drop(child.stderr.take());
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(0), "{command}: {status:?}");
+        assert!(out.join(written).is_file(), "{command}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

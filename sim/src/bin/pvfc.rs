@@ -18,6 +18,10 @@
 //! Progress goes to stderr: a bar on a terminal; otherwise (a pipe, a log, where no bar is
 //! drawn) a plain line at every tenth of a `simulate`, `sweep` or `assumptions` run and one
 //! line per run of `reproduce`, so a long run in a log shows how far it got.
+//!
+//! Text on stdout and stderr is written without ever panicking: a reader that went away
+//! (`pvfc sweep .. 2>&1 | head -1`) must not throw away the study, whose results are the
+//! output folder. A failed write of a progress or result line is ignored.
 
 use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
@@ -35,6 +39,20 @@ use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{Progress, distinct_names, reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
+
+/// `println!` that ignores a failed write (a closed pipe) instead of panicking.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
+/// `eprintln!` that ignores a failed write (a closed pipe) instead of panicking.
+macro_rules! say_err {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
 
 /// Samples `pvfc simulate` keeps in memory for its figures at most: a longer run keeps every
 /// k-th period (and the last), so memory stays bounded for any duration while the CSV has
@@ -232,7 +250,7 @@ fn main() -> ExitCode {
             e.exit()
         }
         Err(e) => {
-            eprintln!("pvfc: error: {}", text::one_line(&clap_line(&e)));
+            say_err!("pvfc: error: {}", text::one_line(&clap_line(&e)));
             return ExitCode::from(2);
         }
     };
@@ -292,7 +310,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("pvfc: error: {}", text::one_line(&f.message));
+            say_err!("pvfc: error: {}", text::one_line(&f.message));
             ExitCode::from(f.code)
         }
     }
@@ -314,7 +332,7 @@ fn stage(out: &Path) -> Result<Staging, Failure> {
             .iter()
             .map(|p| p.display().to_string())
             .collect();
-        eprintln!(
+        say_err!(
             "pvfc: removed {} left by a run that was killed: {}",
             if names.len() == 1 {
                 "a staging folder"
@@ -333,7 +351,7 @@ fn commit(staging: Staging, signals: &Signals) -> Result<usize, Failure> {
     signals.check()?;
     let done = staging.commit_report().map_err(|e| fail(1, e))?;
     if let Some(left) = done.leftover {
-        eprintln!(
+        say_err!(
             "pvfc: warning: the new output is in place but the old folder could not be \
              removed (a later run removes it): {}",
             text::one_line(&left)
@@ -424,7 +442,7 @@ impl Meter {
                 Some(unit) => format!(" ({done}/{} {unit})", self.total),
                 None => String::new(),
             };
-            eprintln!(
+            say_err!(
                 "pvfc: {}: {}%{count}, {:.1} s",
                 text::one_line(&self.label),
                 10 * now,
@@ -500,38 +518,43 @@ fn simulate(
     let s = &r.summary;
     if json {
         let text = serde_json::to_string(s).map_err(|e| fail(1, e))?;
-        println!("{text}");
+        say!("{text}");
     } else {
-        println!(
+        say!(
             "{}: {} law, planner {}{}",
             s.scenario,
             s.controller,
             s.planner,
             s.horizon.map_or(String::new(), |h| format!(", T = {h} s"))
         );
-        println!(
+        say!(
             "  cost (29) over {} s: {:.4e} vs g_cd(t), {:.4e} vs g_cd_f",
-            s.cost_interval, s.cost_planned, s.cost_final
+            s.cost_interval,
+            s.cost_planned,
+            s.cost_final
         );
-        println!(
+        say!(
             "  max |eta| {:.4}, {:.3} s with a feature outside the FOV",
-            s.max_abs_eta, s.seconds_outside_fov
+            s.max_abs_eta,
+            s.seconds_outside_fov
         );
-        println!(
+        say!(
             "  final error {:.3} mm, {:.4} deg; max |F| {:.3e}; planner {}",
             1e3 * s.final_position_error,
             s.final_rotation_error_deg,
             s.max_residual,
             s.planner_status
         );
-        println!(
+        say!(
             "  update (wall time) {:.1} us median, {:.1} us 99th percentile, {:.1} us max",
-            s.median_update_us, s.p99_update_us, s.max_update_us
+            s.median_update_us,
+            s.p99_update_us,
+            s.max_update_us
         );
         if let (Some(mean), Some(most)) = (s.mean_gmres_directions, s.max_gmres_directions) {
-            println!("  GMRES directions per update {mean:.2} mean, {most} most");
+            say!("  GMRES directions per update {mean:.2} mean, {most} most");
         }
-        println!("  wrote {written} files to {}", out.display());
+        say!("  wrote {written} files to {}", out.display());
     }
     Ok(())
 }
@@ -608,7 +631,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
         .chain(&exp.warnings)
         .chain(cop.iter().flat_map(|c| &c.warnings))
     {
-        eprintln!("pvfc: warning: {}", text::one_line(w));
+        say_err!("pvfc: warning: {}", text::one_line(w));
     }
     let staging = stage(out)?;
     let started = Instant::now();
@@ -623,7 +646,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
             last_run = p.run;
             pb.set_message(format!("[{}/{}] {}", p.run + 1, p.total, p.label));
             if hidden {
-                eprintln!("pvfc: [{}/{}] {}", p.run + 1, p.total, p.label);
+                say_err!("pvfc: [{}/{}] {}", p.run + 1, p.total, p.label);
             }
         }
     });
@@ -631,9 +654,9 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     signals.check()?;
     let rep = result.map_err(|e| fail(1, e))?;
     let written = write_out(staging, &rep.files, signals)?;
-    println!("{}", rep.table1);
-    println!("{}", rep.table2);
-    println!(
+    say!("{}", rep.table1);
+    say!("{}", rep.table2);
+    say!(
         "pvfc: {} runs in {:.1} s; wrote {} files to {}",
         rep.summaries.len(),
         started.elapsed().as_secs_f64(),
@@ -665,7 +688,7 @@ fn pool(threads: Option<u64>) -> Result<rayon::ThreadPool, Failure> {
 fn load_scenario(path: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
     let scenario = Scenario::load(path, overrides).map_err(|e| fail(2, e))?;
     for w in &scenario.warnings {
-        eprintln!("pvfc: warning: {}", text::one_line(w));
+        say_err!("pvfc: warning: {}", text::one_line(w));
     }
     Ok(scenario)
 }
@@ -723,8 +746,12 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
     let written = write_out(staging, &files, signals)?;
-    print!("{}", file_text(&files, "sweep.md"));
-    println!(
+    let _ = write!(
+        std::io::stdout().lock(),
+        "{}",
+        file_text(&files, "sweep.md")
+    );
+    say!(
         "pvfc: {} samples ({runs} runs) in {wall:.1} s on {threads} threads: {:.1} samples/s; \
          wrote {written} files to {}",
         args.samples,
@@ -766,8 +793,12 @@ fn assumptions(
     signals.check()?;
     let files = st.files();
     let written = write_out(staging, &files, signals)?;
-    print!("{}", file_text(&files, "assumptions.md"));
-    println!(
+    let _ = write!(
+        std::io::stdout().lock(),
+        "{}",
+        file_text(&files, "assumptions.md")
+    );
+    say!(
         "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
         plan.run_count(),
         started.elapsed().as_secs_f64(),
