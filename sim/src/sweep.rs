@@ -654,12 +654,12 @@ pub struct Tolerances {
 pub struct RunRecord {
     /// Outcome.
     pub outcome: Outcome,
-    /// Every feature inside the FOV at every period (`true` for a failed run: a run that
-    /// stops early returns no summary, so its FOV history is not known; its outcome is the
+    /// Every feature inside the FOV at every period; `None` for a failed run (a run that
+    /// stops early returns no summary, so its FOV history is not known: its outcome is the
     /// failure).
-    pub fov_kept: bool,
-    /// The planner stalled.
-    pub stalled: bool,
+    pub fov_kept: Option<bool>,
+    /// The planner stalled; `None` for a failed run, likewise.
+    pub stalled: Option<bool>,
     /// Within the tolerances at the end.
     pub converged: bool,
     /// Final position error (m).
@@ -699,8 +699,8 @@ impl RunRecord {
                 };
                 RunRecord {
                     outcome: Outcome::of_error(e),
-                    fov_kept: true,
-                    stalled: false,
+                    fov_kept: None,
+                    stalled: None,
                     converged: false,
                     final_position_error: f64::NAN,
                     final_rotation_error_deg: f64::NAN,
@@ -732,8 +732,8 @@ impl RunRecord {
         };
         RunRecord {
             outcome,
-            fov_kept,
-            stalled: s.planner_stalled,
+            fov_kept: Some(fov_kept),
+            stalled: Some(s.planner_stalled),
             converged,
             final_position_error: s.final_position_error,
             final_rotation_error_deg: s.final_rotation_error_deg,
@@ -1029,8 +1029,8 @@ impl Sweep {
                         successes as f64 / runs as f64
                     },
                     outcomes,
-                    fov_violations: count(&|r| !r.fov_kept),
-                    stalls: count(&|r| r.stalled),
+                    fov_violations: count(&|r| r.fov_kept == Some(false)),
+                    stalls: count(&|r| r.stalled == Some(true)),
                     run_failures: count(&|r| r.outcome.is_failure()),
                     not_converged: count(&|r| !r.outcome.is_failure() && !r.converged),
                     final_position_error: dist(&|r| r.final_position_error),
@@ -1165,8 +1165,8 @@ impl Sweep {
                     scheme.law.name(),
                     r.outcome.name(),
                     r.outcome == Outcome::Success,
-                    r.fov_kept,
-                    r.stalled,
+                    known(r.fov_kept),
+                    known(r.stalled),
                     r.converged,
                     start,
                     r.final_position_error,
@@ -1233,6 +1233,11 @@ fn out_of_plane(points: &[[f64; 3]]) -> f64 {
 /// A table number: four decimals in the middle range, exponent form outside, `-` for none.
 fn g(v: f64) -> String {
     text::table_num(v, 2, Some("-"))
+}
+
+/// A flag of `sweep.csv`: `true` or `false`, empty where it is not known (a failed run).
+fn known(flag: Option<bool>) -> String {
+    flag.map_or(String::new(), |b| b.to_string())
 }
 
 /// The output files of a sweep: `sweep.json`, `sweep.csv`, `sweep.md` and the figures. The

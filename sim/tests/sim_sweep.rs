@@ -119,6 +119,9 @@ fn failed_runs_are_counted_and_described() {
     }
     let csv = s.csv();
     assert_eq!(csv.matches(",solver_failure,").count(), 9);
+    // A failed run's FOV history and stall are not known: empty, not `true` or `false`
+    // (`outcome,success,fov_kept,stalled,converged`).
+    assert_eq!(csv.matches(",solver_failure,false,,,false,").count(), 9);
     // Outcomes partition the runs.
     for r in s.reports() {
         assert_eq!(r.outcomes.values().sum::<usize>(), r.runs);
