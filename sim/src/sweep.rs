@@ -881,6 +881,26 @@ pub fn sweep(
     Ok(sw)
 }
 
+/// Two-sided 95 % quantile of the standard normal distribution.
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// The Wilson score interval of `k` successes in `n` runs at 95 % confidence, `None` for no
+/// runs. Unlike `p +- z sqrt(p (1 - p) / n)` it stays inside `[0, 1]` and does not collapse
+/// to a point at 0 or `n` successes, where a sweep's rates often are (a scheme that never
+/// failed in 200 runs is not certain never to fail: `[0, 1.9 %]`).
+pub fn wilson_interval(k: usize, n: usize) -> Option<[f64; 2]> {
+    if n == 0 {
+        return None;
+    }
+    let (k, n) = (k.min(n) as f64, n as f64);
+    let p = k / n;
+    let z2 = Z95 * Z95;
+    let denominator = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / denominator;
+    let half = Z95 * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / denominator;
+    Some([(centre - half).max(0.0), (centre + half).min(1.0)])
+}
+
 /// Order statistics of the finite values of a figure.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Distribution {
@@ -958,6 +978,9 @@ pub struct SchemeReport {
     pub successes: usize,
     /// `successes / runs`.
     pub success_rate: f64,
+    /// The 95 % (Wilson score) interval of the success rate, `None` without runs: what the
+    /// sample count allows one to say about the scheme's rate on the sampled family.
+    pub success_interval: Option<[f64; 2]>,
     /// Runs by outcome (each run counted once, by the first criterion it failed).
     pub outcomes: BTreeMap<String, usize>,
     /// Runs in which a feature left the FOV (whatever else happened).
@@ -1028,6 +1051,7 @@ impl Sweep {
                     } else {
                         successes as f64 / runs as f64
                     },
+                    success_interval: wilson_interval(successes, runs),
                     outcomes,
                     fov_violations: count(&|r| r.fov_kept == Some(false)),
                     stalls: count(&|r| r.stalled == Some(true)),
@@ -1080,10 +1104,11 @@ impl Sweep {
         );
         t.push_str(
             "Each run is counted once, under the first criterion it fails (failure, FOV, stall, \
-             convergence); sweep.json also counts each criterion on its own.\n\n",
+             convergence); sweep.json also counts each criterion on its own. The interval of a \
+             success rate is its 95 % Wilson score interval over the sampled starts.\n\n",
         );
         t.push_str(
-            "| scheme | success | FOV violation | stall | not converged | run failure | final error median / p90 [mm] | final error median / p90 [deg] | cost vs g_cd_f median / p90 |\n",
+            "| scheme | success [95 % interval] | FOV violation | stall | not converged | run failure | final error median / p90 [mm] | final error median / p90 [deg] | cost vs g_cd_f median / p90 |\n",
         );
         t.push_str("|---|---|---|---|---|---|---|---|---|\n");
         let pct = |k: usize, n: usize| {
@@ -1099,7 +1124,7 @@ impl Sweep {
                 t,
                 "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} / {} |",
                 r.scheme,
-                pct(r.successes, r.runs),
+                success_cell(r),
                 pct(n(Outcome::FovViolation), r.runs),
                 pct(n(Outcome::Stall), r.runs),
                 pct(n(Outcome::NotConverged), r.runs),
@@ -1235,6 +1260,19 @@ fn g(v: f64) -> String {
     text::table_num(v, 2, Some("-"))
 }
 
+/// The success rate with its 95 % interval, `52.1 % [49.0, 55.2]`.
+fn success_cell(r: &SchemeReport) -> String {
+    match r.success_interval {
+        Some([lo, hi]) => format!(
+            "{:.1} % [{:.1}, {:.1}]",
+            100.0 * r.success_rate,
+            100.0 * lo,
+            100.0 * hi
+        ),
+        None => "-".to_string(),
+    }
+}
+
 /// A flag of `sweep.csv`: `true` or `false`, empty where it is not known (a failed run).
 fn known(flag: Option<bool>) -> String {
     flag.map_or(String::new(), |b| b.to_string())
@@ -1257,6 +1295,26 @@ pub fn sweep_files(s: &Sweep) -> Files {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wilson_intervals_match_the_closed_forms() {
+        // k = 0 and k = n: [0, z^2 / (n + z^2)] and its mirror; k = n / 2: symmetric about
+        // 1/2 with half-width z / (2 sqrt(n + z^2)). For n = 10: 0.27753 and 0.26341.
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-5;
+        let i = |k, n| wilson_interval(k, n).unwrap();
+        assert!(close(i(0, 10), [0.0, 0.27753]), "{:?}", i(0, 10));
+        assert!(close(i(10, 10), [0.72247, 1.0]), "{:?}", i(10, 10));
+        assert!(close(i(5, 10), [0.23659, 0.76341]), "{:?}", i(5, 10));
+        // The README's 1000-sample rate of 52.1 % (the formula evaluated separately in
+        // Python): about +- 3.1 points.
+        assert!(
+            close(i(521, 1000), [0.49002, 0.55182]),
+            "{:?}",
+            i(521, 1000)
+        );
+        assert_eq!(wilson_interval(0, 0), None);
+    }
 
     #[test]
     fn sample_seeds_are_distinct_and_fixed() {

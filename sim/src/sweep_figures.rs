@@ -64,24 +64,44 @@ fn bar(x: f64, top: f64) -> Vec<(f64, f64)> {
     vec![(a, 0.0), (a, top), (b, top), (b, 0.0), (a, 0.0)]
 }
 
-/// Bars of the success rate and of the FOV-violation rate per scheme.
+/// A vertical interval from `lo` to `hi` at `x`, with short caps at both ends.
+fn whisker(x: f64, lo: f64, hi: f64) -> Vec<(f64, f64)> {
+    let (a, b) = (x - 0.12, x + 0.12);
+    vec![(a, lo), (b, lo), (x, lo), (x, hi), (a, hi), (b, hi)]
+}
+
+/// Bars of the success rate (with its 95 % interval) and of the FOV-violation rate per
+/// scheme.
 fn success_rate(s: &Sweep) -> String {
     let reports = s.reports();
     let n = reports.len();
     let runs = |k: usize| reports[k].runs.max(1) as f64;
-    let panel = |what: &str, rate: &dyn Fn(usize) -> f64| {
-        let lines = s
+    // `interval`: the success rate's 95 % interval, drawn as a whisker on its bar.
+    let panel = |what: &str, rate: &dyn Fn(usize) -> f64, interval: bool| {
+        let mut lines: Vec<Line> = s
             .schemes
             .iter()
             .enumerate()
             .map(|(k, sch)| scheme_line(sch, bar(k as f64 + 1.0, rate(k))))
             .collect();
+        if interval {
+            lines.extend(reports.iter().enumerate().filter_map(|(k, r)| {
+                let [lo, hi] = r.success_interval?;
+                Some(Line::new(whisker(k as f64 + 1.0, lo, hi), INK))
+            }));
+        }
         let notes = reports
             .iter()
             .enumerate()
             .map(|(k, r)| {
+                let range = match (interval, r.success_interval) {
+                    (true, Some([lo, hi])) => {
+                        format!(" [{:.1}, {:.1}]", 100.0 * lo, 100.0 * hi)
+                    }
+                    _ => String::new(),
+                };
                 Key::Note(format!(
-                    "{}: {} {:.1} % ({} of {} runs succeed, {} leave the FOV)",
+                    "{}: {} {:.1} %{range} ({} of {} runs succeed, {} leave the FOV)",
                     k + 1,
                     r.scheme,
                     100.0 * rate(k),
@@ -106,12 +126,15 @@ fn success_rate(s: &Sweep) -> String {
     };
     let panels = [
         panel(
-            "Success rate (converged, every feature in view, no stall, no failure)",
+            "Success rate, 95 % interval (converged, in view, no stall, no failure)",
             &|k| reports[k].successes as f64 / runs(k),
+            true,
         ),
-        panel("Runs in which a feature left the FOV", &|k| {
-            reports[k].fov_violations as f64 / runs(k)
-        }),
+        panel(
+            "Runs in which a feature left the FOV",
+            &|k| reports[k].fov_violations as f64 / runs(k),
+            false,
+        ),
     ];
     render(&title(s, "Success rate per scheme"), &panels, 2, 640, 560)
 }
