@@ -8,7 +8,8 @@
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
 //! and field-of-view statistics), [`figures`] (the paper's figures, drawn with `plotters`),
 //! [`reproduce`] (all comparisons of Sections 4 and 5 and their tables), [`output`] (an
-//! output folder that is never half-written), [`text`] (one-line messages), [`sweep`]
+//! output folder that is never half-written), [`provenance`] (where an output folder came
+//! from: `provenance.json` and copies of the scenario files), [`text`] (one-line messages), [`sweep`]
 //! (Monte Carlo field-of-view studies), [`assumptions`] (the study of the paper's unstated
 //! assumptions) and [`sweep_figures`] (the sweeps' figures, with the same plotting code).
 
@@ -17,6 +18,7 @@ pub mod figures;
 pub mod metrics;
 pub mod output;
 pub mod plant;
+pub mod provenance;
 pub mod record;
 pub mod reproduce;
 pub mod scenario;

@@ -280,9 +280,14 @@ impl Staging {
         self.shown.join(name)
     }
 
-    /// Writes one file into the staging folder.
+    /// Writes one file into the staging folder; a `name` with folders (`scenarios/a.toml`)
+    /// creates them.
     pub fn write(&self, name: &str, data: &[u8]) -> io::Result<()> {
-        fs::write(self.path(name), data).map_err(|e| context(&self.shown(name), e))
+        let path = self.path(name);
+        if let Some(parent) = path.parent() {
+            fs::create_dir_all(parent).map_err(|e| context(&self.shown(name), e))?;
+        }
+        fs::write(path, data).map_err(|e| context(&self.shown(name), e))
     }
 
     /// Writes several files into the staging folder.
@@ -304,12 +309,10 @@ impl Staging {
             .map(|e| e.map(|e| e.file_name()))
             .collect::<io::Result<_>>()
             .map_err(|e| context(&shown, e))?;
+        let mut written = 0;
         for name in &new {
-            let p = self.dir.join(name);
-            let named = |e| context(&shown.join(name), e);
-            fs::File::open(&p)
-                .and_then(|f| f.sync_all())
-                .map_err(named)?;
+            written +=
+                sync_tree(&self.dir.join(name)).map_err(|e| context(&shown.join(name), e))?;
         }
         let mut leftover = None;
         match fs::symlink_metadata(&self.dest) {
@@ -344,11 +347,22 @@ impl Staging {
             }
         }
         self.done = true;
-        Ok(Committed {
-            written: new.len(),
-            leftover,
-        })
+        Ok(Committed { written, leftover })
     }
+}
+
+/// Flushes a staged file, or a staged folder's files and then the folder, to the disk.
+/// Returns the number of files.
+fn sync_tree(path: &Path) -> io::Result<usize> {
+    let mut files = 1;
+    if fs::symlink_metadata(path)?.is_dir() {
+        files = 0;
+        for e in fs::read_dir(path)? {
+            files += sync_tree(&e?.path())?;
+        }
+    }
+    fs::File::open(path).and_then(|f| f.sync_all())?;
+    Ok(files)
 }
 
 /// The error of a destination whose old contents this process could not remove.
@@ -469,6 +483,25 @@ mod tests {
         assert_eq!(fs::read_to_string(out.join("sub/c.txt")).unwrap(), "mine");
         // Nothing is left beside the folder.
         assert_eq!(listing(&root).len(), 1);
+        fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn names_with_folders_are_staged_and_replace_the_old_folder_whole() {
+        let root = scratch("nested");
+        let out = root.join("out");
+        fs::create_dir_all(out.join("scenarios")).unwrap();
+        fs::write(out.join("scenarios/old.toml"), "old").unwrap();
+        let s = Staging::new(&out).unwrap();
+        s.write("provenance.json", b"{}").unwrap();
+        s.write("scenarios/a.toml", b"a").unwrap();
+        s.write("scenarios/b.toml", b"b").unwrap();
+        // Files are counted, not the folder that holds two of them.
+        assert_eq!(s.commit().unwrap(), 3);
+        assert_eq!(
+            listing(&out.join("scenarios")),
+            [("a.toml".into(), "a".into()), ("b.toml".into(), "b".into())]
+        );
         fs::remove_dir_all(&root).unwrap();
     }
 

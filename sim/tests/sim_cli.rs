@@ -215,6 +215,27 @@ fn reproduce_writes_tables_and_figures() {
     assert_eq!(s.as_array().map(Vec::len), Some(20));
     assert!(t1.contains("`coplanar-square`, image planner): planner status `stalled`"));
     assert!(t1.contains("`coplanar-square-hybrid`, hybrid planner): planner status `converged`"));
+    // No --scenarios and none in the current folder (the crate's): the build tree's, said
+    // so in provenance.json, with a copy of each file read.
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("provenance.json")).unwrap())
+            .unwrap();
+    assert_eq!(p["scenarios_folder"]["chosen"], "build tree");
+    let shipped = std::fs::canonicalize(scenario("")).unwrap();
+    assert_eq!(
+        p["scenarios_folder"]["resolved"],
+        shipped.display().to_string()
+    );
+    assert_eq!(p["scenarios"].as_array().map(Vec::len), Some(4));
+    for f in [
+        "paper-simulation.toml",
+        "paper-experiment.toml",
+        "coplanar-square.toml",
+        "coplanar-square-hybrid.toml",
+    ] {
+        let copy = std::fs::read(out.join("scenarios").join(f)).unwrap();
+        assert!(copy == std::fs::read(shipped.join(f)).unwrap(), "{f}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

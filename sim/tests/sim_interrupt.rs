@@ -17,18 +17,20 @@ fn scenario(name: &str) -> String {
         .to_string()
 }
 
-/// Name and contents of every file in `dir`, sorted.
+/// Name and contents of every file in `dir` and its folders (`scenarios/NAME`), sorted.
 fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            let e = e.unwrap();
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() {
+            for (n, d) in snapshot(&e.path()) {
+                v.push((format!("{name}/{n}"), d));
+            }
+        } else {
+            v.push((name, std::fs::read(e.path()).unwrap()));
+        }
+    }
     v.sort();
     v
 }
@@ -83,8 +85,17 @@ fn interrupted_runs_leave_the_old_or_the_complete_new_set() {
         "summary.json",
         "state_norm.svg",
         "image.svg",
+        "provenance.json",
+        "scenarios/paper-simulation.toml",
     ];
-    let reproduce_set = ["table1.md", "table2.md", "summary.json", "fig10.svg"];
+    let reproduce_set = [
+        "table1.md",
+        "table2.md",
+        "summary.json",
+        "fig10.svg",
+        "provenance.json",
+        "scenarios/coplanar-square-hybrid.toml",
+    ];
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
     let mut outcomes = Vec::new();
     for attempt in 0..6 {

@@ -175,17 +175,21 @@ fn scratch(test: &str) -> PathBuf {
     d
 }
 
+/// Every file of `dir` and its folders (`scenarios/NAME`) by name.
 fn folder(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            let e = e.unwrap();
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect()
+    let mut files = BTreeMap::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() {
+            for (n, d) in folder(&e.path()) {
+                files.insert(format!("{name}/{n}"), d);
+            }
+        } else {
+            files.insert(name, std::fs::read(e.path()).unwrap());
+        }
+    }
+    files
 }
 
 fn stderr(o: &Output) -> String {
@@ -229,9 +233,17 @@ fn the_command_writes_the_same_files_with_one_and_two_threads() {
         let timing: serde_json::Value = serde_json::from_slice(&timing).unwrap();
         assert_eq!(timing["threads"], threads.parse::<u64>().unwrap());
         assert!(timing["samples_per_second"].as_f64().unwrap() > 0.0);
+        // The command line (with its --threads) is in provenance.json, the rest is the same.
+        let provenance = files
+            .remove("provenance.json")
+            .expect("provenance.json written");
+        let provenance: serde_json::Value = serde_json::from_slice(&provenance).unwrap();
+        assert_eq!(provenance["command_line"][10], threads);
         outs.push(files);
     }
-    assert_eq!(outs[0].len(), 6);
+    // The six results and the copy of the scenario file.
+    assert_eq!(outs[0].len(), 7);
+    assert!(outs[0]["scenarios/coplanar-square.toml"] == std::fs::read(&file).unwrap());
     // Every bar of the success rates has its number under it.
     let svg = String::from_utf8_lossy(&outs[0]["success_rate.svg"]).into_owned();
     let sweep: serde_json::Value = serde_json::from_slice(&outs[0]["sweep.json"]).unwrap();

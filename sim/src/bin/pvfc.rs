@@ -31,8 +31,10 @@ use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use pvfc_sim::output::{Files, Staging, check_destination};
+use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{Progress, distinct_names, reproduce};
+use pvfc_sim::scenario::read_text;
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
 
@@ -446,7 +448,7 @@ fn simulate(
     signals: &Signals,
 ) -> Result<(), Failure> {
     check_destination(out).map_err(destination_error)?;
-    let scenario = load_scenario(path, &overrides)?;
+    let (scenario, input) = load_scenario(path, &overrides)?;
     if let Some(h) = overrides.horizon
         && scenario.law == LawKind::Passivity
     {
@@ -493,9 +495,9 @@ fn simulate(
         .map_err(|e| write_err(e.into_error()))?
         .sync_all()
         .map_err(write_err)?;
-    for (name, data) in simulate_files(&scenario, &r) {
-        staging.write(&name, &data).map_err(|e| fail(1, e))?;
-    }
+    let mut files = simulate_files(&scenario, &r);
+    files.extend(provenance_files(vec![input], None));
+    staging.write_all(&files).map_err(|e| fail(1, e))?;
     let written = commit(staging, signals)?;
     let s = &r.summary;
     if json {
@@ -573,22 +575,46 @@ fn simulate_files(sc: &Scenario, r: &RunResult) -> Files {
     files
 }
 
-fn scenario_dir(given: Option<&Path>) -> PathBuf {
+/// The scenarios folder of `reproduce` and why it is that one: `--scenarios`, else
+/// `./scenarios` when it has paper-simulation.toml, else the build tree's.
+fn scenario_dir(given: Option<&Path>) -> (PathBuf, FolderChoice) {
     if let Some(d) = given {
-        return d.to_path_buf();
+        return (d.to_path_buf(), FolderChoice::Given);
     }
     let local = PathBuf::from("scenarios");
     if local.join("paper-simulation.toml").is_file() {
-        return local;
+        return (local, FolderChoice::CurrentFolder);
     }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+    (
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios"),
+        FolderChoice::BuildTree,
+    )
+}
+
+/// `provenance.json` and the copies of the scenario files read (see
+/// `pvfc_sim::provenance`), added to a command's other output files.
+fn provenance_files(inputs: Vec<Input>, folder: Option<(PathBuf, FolderChoice)>) -> Files {
+    Provenance { inputs, folder }.files(provenance::command_line())
+}
+
+/// Reads and checks scenario file `path`, keeping the bytes it parsed for the output's
+/// provenance. A rejected file is a failure with exit code 2.
+fn read_scenario(path: &Path, overrides: &Overrides) -> Result<(Scenario, Input), Failure> {
+    let text = read_text(path).map_err(|e| fail(2, e))?;
+    let scenario = Scenario::from_toml(&text, &path.display().to_string(), overrides)
+        .map_err(|e| fail(2, e))?;
+    Ok((scenario, Input::new(path, text.into_bytes())))
 }
 
 fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Result<(), Failure> {
     check_destination(out).map_err(destination_error)?;
-    let dir = scenario_dir(scenarios);
-    let load =
-        |name: &str| Scenario::load(&dir.join(name), &Overrides::default()).map_err(|e| fail(2, e));
+    let (dir, choice) = scenario_dir(scenarios);
+    let mut inputs = Vec::new();
+    let mut load = |name: &str| {
+        let (scenario, input) = read_scenario(&dir.join(name), &Overrides::default())?;
+        inputs.push(input);
+        Ok::<_, Failure>(scenario)
+    };
     let sim = load("paper-simulation.toml")?;
     let exp = load("paper-experiment.toml")?;
     let cop = [
@@ -629,7 +655,9 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     });
     pb.finish_and_clear();
     signals.check()?;
-    let rep = result.map_err(|e| fail(1, e))?;
+    let mut rep = result.map_err(|e| fail(1, e))?;
+    rep.files
+        .extend(provenance_files(inputs, Some((dir, choice))));
     let written = write_out(staging, &rep.files, signals)?;
     println!("{}", rep.table1);
     println!("{}", rep.table2);
@@ -661,13 +689,14 @@ fn pool(threads: Option<u64>) -> Result<rayon::ThreadPool, Failure> {
         .map_err(|e| fail(1, format!("cannot start the worker threads: {e}")))
 }
 
-/// Loads a scenario file (a rejected one exits with 2) and prints its warnings.
-fn load_scenario(path: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
-    let scenario = Scenario::load(path, overrides).map_err(|e| fail(2, e))?;
+/// Loads a scenario file (a rejected one exits with 2) and prints its warnings; returns
+/// the bytes read too, for the output's provenance.
+fn load_scenario(path: &Path, overrides: &Overrides) -> Result<(Scenario, Input), Failure> {
+    let (scenario, input) = read_scenario(path, overrides)?;
     for w in &scenario.warnings {
         eprintln!("pvfc: warning: {}", text::one_line(w));
     }
-    Ok(scenario)
+    Ok((scenario, input))
 }
 
 fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<(), Failure> {
@@ -677,7 +706,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         duration: args.duration,
         ..Overrides::default()
     };
-    let scenario = load_scenario(path, &overrides)?;
+    let (scenario, input) = load_scenario(path, &overrides)?;
     let runs = sweep::run_count(&scenario, args.samples)
         .map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(args.threads)?;
@@ -722,6 +751,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         "timing.json".into(),
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
+    files.extend(provenance_files(vec![input], None));
     let written = write_out(staging, &files, signals)?;
     print!("{}", file_text(&files, "sweep.md"));
     println!(
@@ -743,7 +773,7 @@ fn assumptions(
     use pvfc_sim::assumptions as study;
     use pvfc_sim::sweep::SweepError;
     check_destination(out).map_err(destination_error)?;
-    let scenario = load_scenario(path, &Overrides::default())?;
+    let (scenario, input) = load_scenario(path, &Overrides::default())?;
     let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(threads)?;
     signals.check()?;
@@ -764,7 +794,8 @@ fn assumptions(
         Ok(s) => s,
     };
     signals.check()?;
-    let files = st.files();
+    let mut files = st.files();
+    files.extend(provenance_files(vec![input], None));
     let written = write_out(staging, &files, signals)?;
     print!("{}", file_text(&files, "assumptions.md"));
     println!(

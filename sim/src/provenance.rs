@@ -1,0 +1,230 @@
+//! Where an output folder came from: `provenance.json` and a copy of every scenario file
+//! the run read, under `scenarios/` in the output folder, so that the run can be repeated
+//! from the output alone.
+//!
+//! `provenance.json` holds the program's name and version, the source commit it was built
+//! from (`git describe --always --dirty` at build time, `unknown` for a build outside a
+//! repository), the command line, the current folder, and for each scenario file the path
+//! as given, the resolved absolute path, its size, its SHA-256 and the name of its copy;
+//! `pvfc reproduce` also records the scenarios folder it used and why it chose it.
+//!
+//! These files are added beside a command's other outputs, which stay free of anything
+//! that changes from one build or one machine to the next (a checked-in copy of a table or
+//! a summary is compared byte for byte).
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use sha2::{Digest as _, Sha256};
+
+use crate::output::Files;
+
+/// The program's name in `provenance.json`.
+pub const PROGRAM: &str = "pvfc";
+/// The program's version (`CARGO_PKG_VERSION`).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The source commit the program was built from (see `sim/build.rs`), `unknown` when the
+/// build had no git repository.
+pub const COMMIT: &str = env!("PVFC_COMMIT");
+/// The output folder's subfolder that holds the copies of the scenario files.
+pub const COPIES: &str = "scenarios";
+
+/// The lowercase hexadecimal SHA-256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A scenario file a run read: where, and the exact bytes it parsed.
+#[derive(Clone, Debug)]
+pub struct Input {
+    /// The path as given (on the command line, or the scenarios folder joined with the
+    /// file's name).
+    pub given: PathBuf,
+    /// The file's name inside the output's `scenarios/` folder.
+    pub copy: String,
+    /// The bytes read.
+    pub bytes: Vec<u8>,
+}
+
+impl Input {
+    /// `bytes` read from `given`, copied as `scenarios/` + the file's name.
+    pub fn new(given: &Path, bytes: Vec<u8>) -> Self {
+        let name = given.file_name().map_or_else(
+            || "scenario.toml".into(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        Self {
+            given: given.to_path_buf(),
+            copy: format!("{COPIES}/{name}"),
+            bytes,
+        }
+    }
+}
+
+/// How `pvfc reproduce` chose its scenarios folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FolderChoice {
+    /// Given by `--scenarios`.
+    Given,
+    /// `./scenarios`, found in the current folder.
+    CurrentFolder,
+    /// The build tree's `scenarios/` (no `--scenarios`, none in the current folder).
+    BuildTree,
+}
+
+impl FolderChoice {
+    fn reason(self) -> &'static str {
+        match self {
+            Self::Given => "given by --scenarios",
+            Self::CurrentFolder => "no --scenarios; found ./scenarios in the current folder",
+            Self::BuildTree => {
+                "no --scenarios and no ./scenarios/paper-simulation.toml in the current \
+                 folder; the scenarios folder of the source tree the program was built from"
+            }
+        }
+    }
+}
+
+/// What `provenance.json` records besides the program.
+#[derive(Clone, Debug, Default)]
+pub struct Provenance {
+    /// The scenario files read, in order.
+    pub inputs: Vec<Input>,
+    /// `pvfc reproduce`'s scenarios folder and how it was chosen.
+    pub folder: Option<(PathBuf, FolderChoice)>,
+}
+
+#[derive(Serialize)]
+struct ScenarioRecord {
+    path: String,
+    resolved: String,
+    bytes: usize,
+    sha256: String,
+    copy: String,
+}
+
+#[derive(Serialize)]
+struct FolderRecord {
+    path: String,
+    resolved: String,
+    chosen: &'static str,
+    reason: &'static str,
+}
+
+#[derive(Serialize)]
+struct Record {
+    program: &'static str,
+    version: &'static str,
+    commit: &'static str,
+    command_line: Vec<String>,
+    current_folder: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    scenarios_folder: Option<FolderRecord>,
+    scenarios: Vec<ScenarioRecord>,
+}
+
+/// `path` absolute with its links resolved; absolute as it stands when it cannot be
+/// resolved (it went away); as given when not even that.
+fn resolved(path: &Path) -> String {
+    std::fs::canonicalize(path)
+        .or_else(|_| std::path::absolute(path))
+        .unwrap_or_else(|_| path.to_path_buf())
+        .display()
+        .to_string()
+}
+
+impl Provenance {
+    /// `provenance.json` for a run started with `command_line`, and the copies of the
+    /// scenario files, as output files.
+    pub fn files(&self, command_line: Vec<String>) -> Files {
+        let record = Record {
+            program: PROGRAM,
+            version: VERSION,
+            commit: COMMIT,
+            command_line,
+            current_folder: std::env::current_dir()
+                .map(|d| d.display().to_string())
+                .unwrap_or_default(),
+            scenarios_folder: self.folder.as_ref().map(|(dir, choice)| FolderRecord {
+                path: dir.display().to_string(),
+                resolved: resolved(dir),
+                chosen: match choice {
+                    FolderChoice::Given => "given",
+                    FolderChoice::CurrentFolder => "current folder",
+                    FolderChoice::BuildTree => "build tree",
+                },
+                reason: choice.reason(),
+            }),
+            scenarios: self
+                .inputs
+                .iter()
+                .map(|i| ScenarioRecord {
+                    path: i.given.display().to_string(),
+                    resolved: resolved(&i.given),
+                    bytes: i.bytes.len(),
+                    sha256: sha256_hex(&i.bytes),
+                    copy: i.copy.clone(),
+                })
+                .collect(),
+        };
+        let json = serde_json::to_string_pretty(&record).unwrap_or_else(|_| "{}".into());
+        let mut files: Files = vec![("provenance.json".into(), (json + "\n").into_bytes())];
+        files.extend(
+            self.inputs
+                .iter()
+                .map(|i| (i.copy.clone(), i.bytes.clone())),
+        );
+        files
+    }
+}
+
+/// The program's command line, each argument as text (a non-UTF-8 one lossily).
+pub fn command_line() -> Vec<String> {
+    std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sha256_of_known_bytes() {
+        // FIPS 180-2's examples.
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+        assert_eq!(
+            sha256_hex(b""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+    }
+
+    #[test]
+    fn files_hold_the_record_and_the_copies() {
+        let p = Provenance {
+            inputs: vec![Input::new(Path::new("x/abc.toml"), b"abc".to_vec())],
+            folder: Some((PathBuf::from("x"), FolderChoice::Given)),
+        };
+        let files = p.files(vec!["pvfc".into(), "reproduce".into()]);
+        assert_eq!(files.len(), 2);
+        assert_eq!(files[1], ("scenarios/abc.toml".into(), b"abc".to_vec()));
+        let v: serde_json::Value = serde_json::from_slice(&files[0].1).unwrap();
+        assert_eq!(v["program"], "pvfc");
+        assert_eq!(v["version"], VERSION);
+        assert_eq!(v["command_line"][1], "reproduce");
+        assert_eq!(v["scenarios_folder"]["chosen"], "given");
+        assert_eq!(v["scenarios"][0]["path"], "x/abc.toml");
+        assert_eq!(v["scenarios"][0]["bytes"], 3);
+        assert_eq!(v["scenarios"][0]["copy"], "scenarios/abc.toml");
+        assert_eq!(
+            v["scenarios"][0]["sha256"],
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+}
