@@ -13,7 +13,8 @@
 //! line, 1 for a run or write failure, 128 + the signal's number (130, 143) when SIGINT or
 //! SIGTERM stopped it. The output folder changes only when everything has been written: it
 //! then holds the complete new set, otherwise exactly its old contents (see
-//! `pvfc_sim::output`).
+//! `pvfc_sim::output`). Every output folder also gets `provenance.json` and a copy of each
+//! scenario file read under `scenarios/` (see `pvfc_sim::provenance`).
 //!
 //! Progress goes to stderr: a bar on a terminal; otherwise (a pipe, a log, where no bar is
 //! drawn) a plain line at every tenth of a `simulate`, `sweep` or `assumptions` run and one
