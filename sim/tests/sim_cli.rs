@@ -4,6 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// Name (`folder/name` below a folder) and contents of every file in a folder, sorted.
+use pvfc_tests::folder_files as snapshot;
+
 fn pvfc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pvfc"))
         .args(args)
@@ -350,24 +353,6 @@ fn sensor_limits_and_devices_are_scenario_errors_with_exit_2() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Name and contents of every file below `dir`, sorted.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v = Vec::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let e = e.unwrap();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if e.path().is_dir() {
-            for (n, d) in snapshot(&e.path()) {
-                v.push((format!("{name}/{n}"), d));
-            }
-        } else {
-            v.push((name, std::fs::read(e.path()).unwrap()));
-        }
-    }
-    v.sort();
-    v
-}
-
 #[test]
 fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     let dir = scratch("integrity");
@@ -420,11 +405,7 @@ fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
 
 /// `pvfc args` run from folder `cwd`.
 fn pvfc_in(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .current_dir(cwd)
-        .args(args)
-        .output()
-        .expect("pvfc runs")
+    pvfc_tests::run_in(env!("CARGO_BIN_EXE_pvfc"), cwd, args)
 }
 
 /// Names of the entries of `dir`, sorted.

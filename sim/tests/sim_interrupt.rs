@@ -6,6 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// Name (`folder/name` below a folder) and contents of every file in a folder, sorted.
+use pvfc_tests::folder_files as snapshot;
+
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
@@ -15,24 +18,6 @@ fn scenario(name: &str) -> String {
         .join(name)
         .display()
         .to_string()
-}
-
-/// Name and contents of every file in `dir` and its folders (`scenarios/NAME`), sorted.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v = Vec::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let e = e.unwrap();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if e.path().is_dir() {
-            for (n, d) in snapshot(&e.path()) {
-                v.push((format!("{name}/{n}"), d));
-            }
-        } else {
-            v.push((name, std::fs::read(e.path()).unwrap()));
-        }
-    }
-    v.sort();
-    v
 }
 
 /// Runs `args` with `--out out`, sends `signal` after `delay`, waits for the end.

@@ -4,23 +4,19 @@
 //! giving the same results.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 use sha2::{Digest as _, Sha256};
 
+/// `pvfc args` run in folder `cwd`.
 fn pvfc_in(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .current_dir(cwd)
-        .args(args)
-        .output()
-        .expect("pvfc runs")
+    pvfc_tests::run_in(env!("CARGO_BIN_EXE_pvfc"), cwd, args)
 }
 
+/// A scenario file shipped in the workspace's `scenarios/`.
 fn shipped(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name)
+    pvfc_tests::workspace_root().join("scenarios").join(name)
 }
 
 fn scratch(test: &str) -> PathBuf {
@@ -73,7 +69,7 @@ fn own_copy(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathBuf 
 
 /// Checks the program fields, the command line and, for each `(given, file)`, the
 /// scenario's record and its copy in `out`.
-fn check(out: &Path, args: &[&str], inputs: &[(&str, &Path)]) -> Value {
+fn check(out: &Path, args: &[&str], inputs: &[(String, PathBuf)]) -> Value {
     let v = provenance(out);
     assert_eq!(v["program"], "pvfc");
     assert_eq!(v["version"], env!("CARGO_PKG_VERSION"));
@@ -90,7 +86,7 @@ fn check(out: &Path, args: &[&str], inputs: &[(&str, &Path)]) -> Value {
     assert_eq!(records.len(), inputs.len());
     for (r, (given, file)) in records.iter().zip(inputs) {
         let bytes = std::fs::read(file).unwrap();
-        assert_eq!(r["path"], *given);
+        assert_eq!(r["path"], given.as_str());
         assert_eq!(
             r["resolved"],
             std::fs::canonicalize(file).unwrap().display().to_string()
@@ -129,7 +125,11 @@ fn simulate_records_its_scenario_and_reruns_from_the_copy() {
     ];
     ok(&pvfc_in(&dir, &args));
     let out = dir.join("out");
-    let v = check(&out, &args, &[("paper-simulation.toml", &file)]);
+    let v = check(
+        &out,
+        &args,
+        &[("paper-simulation.toml".into(), file.clone())],
+    );
     assert_eq!(v["current_folder"], dir.display().to_string());
     assert!(
         v.get("scenarios_folder").is_none(),
@@ -159,8 +159,8 @@ fn simulate_records_its_scenario_and_reruns_from_the_copy() {
         &dir.join("again"),
         &again,
         &[(
-            "out/scenarios/paper-simulation.toml",
-            &out.join("scenarios/paper-simulation.toml"),
+            "out/scenarios/paper-simulation.toml".into(),
+            out.join("scenarios/paper-simulation.toml"),
         )],
     );
     std::fs::remove_dir_all(&dir).unwrap();
@@ -187,7 +187,7 @@ fn sweep_and_assumptions_record_their_scenario() {
         out.to_str().unwrap(),
     ];
     ok(&pvfc_in(&dir, &args));
-    check(&out, &args, &[(&given, &file)]);
+    check(&out, &args, &[(given.clone(), file.clone())]);
     for f in ["sweep.json", "sweep.csv", "sweep.md", "timing.json"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
@@ -210,7 +210,7 @@ fn sweep_and_assumptions_record_their_scenario() {
     check(
         &dir.join("as"),
         &args,
-        &[("short/paper-simulation.toml", &short)],
+        &[("short/paper-simulation.toml".into(), short)],
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -245,19 +245,25 @@ fn short_inputs(dir: &Path) -> Vec<PathBuf> {
     .collect()
 }
 
+/// `(given, file)` for each of `files` as named by `prefix/NAME` and found in `folder`.
+fn given_as(folder: &Path, prefix: &str, files: &[PathBuf]) -> Vec<(String, PathBuf)> {
+    files
+        .iter()
+        .map(|f| {
+            let name = f.file_name().unwrap();
+            (
+                format!("{prefix}/{}", name.to_str().unwrap()),
+                folder.join(name),
+            )
+        })
+        .collect()
+}
+
 #[test]
 fn reproduce_records_its_folder_and_why_and_reruns_from_the_copies() {
     let dir = scratch("reproduce");
     let files = short_inputs(&dir.join("sc"));
-    let given: Vec<String> = files
-        .iter()
-        .map(|f| format!("sc/{}", f.file_name().unwrap().to_str().unwrap()))
-        .collect();
-    let inputs: Vec<(&str, &Path)> = given
-        .iter()
-        .map(String::as_str)
-        .zip(files.iter().map(PathBuf::as_path))
-        .collect();
+    let inputs = given_as(&dir.join("sc"), "sc", &files);
     let args = ["reproduce", "--scenarios", "sc", "--out", "out"];
     ok(&pvfc_in(&dir, &args));
     let out = dir.join("out");
@@ -271,19 +277,7 @@ fn reproduce_records_its_folder_and_why_and_reruns_from_the_copies() {
     let args = ["reproduce", "--out", "../again"];
     ok(&pvfc_in(&out, &args));
     let again = dir.join("again");
-    let copies: Vec<PathBuf> = files
-        .iter()
-        .map(|f| out.join("scenarios").join(f.file_name().unwrap()))
-        .collect();
-    let given: Vec<String> = copies
-        .iter()
-        .map(|f| format!("scenarios/{}", f.file_name().unwrap().to_str().unwrap()))
-        .collect();
-    let inputs: Vec<(&str, &Path)> = given
-        .iter()
-        .map(String::as_str)
-        .zip(copies.iter().map(PathBuf::as_path))
-        .collect();
+    let inputs = given_as(&out.join("scenarios"), "scenarios", &files);
     let v = check(&again, &args, &inputs);
     assert_eq!(v["scenarios_folder"]["chosen"], "current folder");
     assert_eq!(v["scenarios_folder"]["path"], "scenarios");

@@ -177,19 +177,7 @@ fn scratch(test: &str) -> PathBuf {
 
 /// Every file of `dir` and its folders (`scenarios/NAME`) by name.
 fn folder(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut files = BTreeMap::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let e = e.unwrap();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if e.path().is_dir() {
-            for (n, d) in folder(&e.path()) {
-                files.insert(format!("{name}/{n}"), d);
-            }
-        } else {
-            files.insert(name, std::fs::read(e.path()).unwrap());
-        }
-    }
-    files
+    pvfc_tests::folder_files(dir).into_iter().collect()
 }
 
 fn stderr(o: &Output) -> String {

@@ -45,7 +45,7 @@ pub fn paper_weights(scenario: &str) -> pvfc_kernels::visual_servo::Params {
 }
 
 use nalgebra::{Matrix3, Vector3};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Takes the argument `key=VALUE` out of a command line (the benchmark examples' numeric
 /// options): `None` when absent; a value that is not a number ends `program` with exit
@@ -127,6 +127,35 @@ pub fn seeded_runner(prefix: &str, cases: u32, seed: u64) -> proptest::test_runn
         rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
         ..proptest::test_runner::Config::default()
     })
+}
+
+/// Every file below `dir` as `(path inside dir, contents)`, sorted; a file in a folder is
+/// named `folder/name` (an output folder's `scenarios/NAME.toml`).
+pub fn folder_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() {
+            for (n, d) in folder_files(&e.path()) {
+                v.push((format!("{name}/{n}"), d));
+            }
+        } else {
+            v.push((name, std::fs::read(e.path()).unwrap()));
+        }
+    }
+    v.sort();
+    v
+}
+
+/// `program args` run in folder `cwd`, its output captured (a test's program is
+/// `env!("CARGO_BIN_EXE_NAME")`).
+pub fn run_in(program: &str, cwd: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(program)
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("{program} does not run: {e}"))
 }
 
 /// Workspace root (the directory holding the root `Cargo.toml`).
