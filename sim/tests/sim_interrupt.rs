@@ -6,6 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// Name (`folder/name` below a folder) and contents of every file in a folder, sorted.
+use pvfc_tests::folder_files as snapshot;
+
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
@@ -15,22 +18,6 @@ fn scenario(name: &str) -> String {
         .join(name)
         .display()
         .to_string()
-}
-
-/// Name and contents of every file in `dir`, sorted.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            let e = e.unwrap();
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
 }
 
 /// Runs `args` with `--out out`, sends `signal` after `delay`, waits for the end.
@@ -83,8 +70,17 @@ fn interrupted_runs_leave_the_old_or_the_complete_new_set() {
         "summary.json",
         "state_norm.svg",
         "image.svg",
+        "provenance.json",
+        "scenarios/paper-simulation.toml",
     ];
-    let reproduce_set = ["table1.md", "table2.md", "summary.json", "fig10.svg"];
+    let reproduce_set = [
+        "table1.md",
+        "table2.md",
+        "summary.json",
+        "fig10.svg",
+        "provenance.json",
+        "scenarios/coplanar-square-hybrid.toml",
+    ];
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
     let mut outcomes = Vec::new();
     for attempt in 0..6 {
