@@ -15,6 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use pvfc_sim::output::{Staging, check_destination};
+use pvfc_sim::provenance::{COPIES, FolderChoice, Input, Provenance};
 use pvfc_sim::record::{Sample, csv_header};
 use pvfc_sim::reproduce::{ReproduceError, distinct_names, reproduce as rust_reproduce};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
@@ -176,7 +177,9 @@ pub fn _sample_blocks(points: usize) -> Vec<(String, usize)> {
 }
 
 /// The four files `pvfc reproduce` runs: from `dir`, or the compiled-in copies.
-fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<Scenario>> {
+/// The four scenarios `pvfc.reproduce` runs, from `dir` or else the compiled-in copies,
+/// each with the exact bytes it was parsed from (for the output's provenance).
+fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<(Scenario, Input)>> {
     const REPRODUCED: [&str; 4] = [
         "paper-simulation",
         "paper-experiment",
@@ -186,16 +189,30 @@ fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<Scenario
     BUILTIN
         .iter()
         .filter(|(name, _)| REPRODUCED.contains(name))
-        .map(|(name, text)| match dir {
-            Some(d) => Scenario::load(&d.join(format!("{name}.toml")), &Overrides::default()),
-            None => Scenario::from_toml(
-                text,
-                &format!("scenarios/{name}.toml"),
-                &Overrides::default(),
-            ),
+        .map(|(name, text)| {
+            let file = format!("{name}.toml");
+            match dir {
+                Some(d) => {
+                    let path = d.join(&file);
+                    let text = pvfc_sim::scenario::read_text(&path)
+                        .map_err(|e| scenario_error(py, e, false))?;
+                    let sc = Scenario::from_toml(
+                        &text,
+                        &path.display().to_string(),
+                        &Overrides::default(),
+                    )
+                    .map_err(|e| scenario_error(py, e, false))?;
+                    Ok((sc, Input::new(&path, text.into_bytes())))
+                }
+                None => {
+                    let label = format!("scenarios/{file}");
+                    let sc = Scenario::from_toml(text, &label, &Overrides::default())
+                        .map_err(|e| scenario_error(py, e, false))?;
+                    Ok((sc, Input::compiled(&file, text.as_bytes().to_vec())))
+                }
+            }
         })
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| scenario_error(py, e, false))
+        .collect()
 }
 
 /// Runs every comparison of the paper and writes the program's output set into `out`
@@ -208,6 +225,7 @@ pub fn reproduce<'py>(
     scenarios: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     check_destination(&out).map_err(|m| value_error(format!("out {m}")))?;
+    let given = scenarios.as_ref().map(|d| d.display().to_string());
     let dir = scenarios.or_else(|| {
         let local = PathBuf::from("scenarios");
         local
@@ -215,8 +233,18 @@ pub fn reproduce<'py>(
             .is_file()
             .then_some(local)
     });
-    let inputs = reproduce_inputs(py, dir.as_deref())?;
-    let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(inputs)
+    let (scenarios, inputs): (Vec<Scenario>, Vec<Input>) =
+        reproduce_inputs(py, dir.as_deref())?.into_iter().unzip();
+    let folder = match (&dir, &given) {
+        (Some(d), Some(_)) => (d.clone(), FolderChoice::Given),
+        (Some(d), None) => (d.clone(), FolderChoice::CurrentFolder),
+        (None, _) => (PathBuf::from(COPIES), FolderChoice::Compiled),
+    };
+    let provenance = Provenance {
+        inputs,
+        folder: Some(folder),
+    };
+    let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
         .map_err(|_| runtime_error("internal error: four scenarios expected"))?;
     let named = [
         ("paper-simulation.toml", &sim),
@@ -237,12 +265,21 @@ pub fn reproduce<'py>(
     if let Some(e) = raised {
         return Err(e);
     }
-    let rep = result.map_err(|e| match &e {
+    let mut rep = result.map_err(|e| match &e {
         ReproduceError::Run { label, source } => {
             simulation_error(py, &format!("run `{label}` failed"), source)
         }
         ReproduceError::MissingRun(_) => runtime_error(e.to_string()),
     })?;
+    // The call as Python made it, in place of a command line.
+    let mut call = vec![
+        "pvfc.reproduce".to_string(),
+        format!("out={}", out.display()),
+    ];
+    if let Some(d) = &given {
+        call.push(format!("scenarios={d}"));
+    }
+    rep.files.extend(provenance.files(call));
     let written = {
         let staging = Staging::new(&out).map_err(|e| runtime_error(e.to_string()))?;
         staging

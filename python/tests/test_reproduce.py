@@ -19,9 +19,25 @@ def test_reproduce_writes_what_the_cli_writes(cli, tmp_path: Path, monkeypatch) 
     monkeypatch.chdir(tmp_path)  # no ./scenarios here: the compiled-in copies are used
     rep = pvfc.reproduce(tmp_path / "py")
     assert Path(rep.out) == tmp_path / "py"
-    cli_files = sorted(f.name for f in (tmp_path / "cli").iterdir())
+    def listing(d: Path) -> list:
+        return sorted(str(f.relative_to(d)) for f in d.rglob("*") if f.is_file())
+
+    cli_files = listing(tmp_path / "cli")
     assert sorted(rep.files) == cli_files
-    assert sorted(f.name for f in (tmp_path / "py").iterdir()) == cli_files
+    assert listing(tmp_path / "py") == cli_files
+    # The same provenance but for how the call was made and where the scenarios came
+    # from: here the copies compiled into the package, byte for byte the shipped files.
+    with open(tmp_path / "py" / "provenance.json") as f:
+        prov = json.load(f)
+    assert prov["command_line"][0] == "pvfc.reproduce"
+    assert prov["scenarios_folder"]["chosen"] == "compiled in"
+    assert [s["copy"] for s in prov["scenarios"]] == [
+        "scenarios/" + n
+        for n in ("paper-simulation.toml", "paper-experiment.toml", "coplanar-square.toml", "coplanar-square-hybrid.toml")
+    ]
+    for s in prov["scenarios"]:
+        assert (tmp_path / "py" / s["copy"]).read_bytes() == (SCENARIOS / Path(s["copy"]).name).read_bytes()
+        assert s["resolved"] == "(compiled into the program)"
     for name in ("table1.md", "table2.md"):
         assert (tmp_path / "py" / name).read_text() == (tmp_path / "cli" / name).read_text()
     assert rep.table1 == (tmp_path / "cli" / "table1.md").read_text()

@@ -47,6 +47,9 @@ pub struct Input {
     pub copy: String,
     /// The bytes read.
     pub bytes: Vec<u8>,
+    /// A copy compiled into the program (Python's `pvfc.reproduce` without a scenarios
+    /// folder), not a file: recorded as such instead of a resolved path.
+    pub compiled: bool,
 }
 
 impl Input {
@@ -60,9 +63,22 @@ impl Input {
             given: given.to_path_buf(),
             copy: format!("{COPIES}/{name}"),
             bytes,
+            compiled: false,
+        }
+    }
+
+    /// The copy of scenario file `name` (`paper-simulation.toml`) compiled into the
+    /// program, `bytes` its text.
+    pub fn compiled(name: &str, bytes: Vec<u8>) -> Self {
+        Self {
+            compiled: true,
+            ..Self::new(Path::new(name), bytes)
         }
     }
 }
+
+/// What `provenance.json` gives as the resolved path of a compiled-in scenario.
+const COMPILED: &str = "(compiled into the program)";
 
 /// How `pvfc reproduce` chose its scenarios folder.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,6 +89,9 @@ pub enum FolderChoice {
     CurrentFolder,
     /// The build tree's `scenarios/` (no `--scenarios`, none in the current folder).
     BuildTree,
+    /// The copies compiled into the program (Python's `pvfc.reproduce` with no scenarios
+    /// folder given or in the current folder).
+    Compiled,
 }
 
 impl FolderChoice {
@@ -83,6 +102,10 @@ impl FolderChoice {
             Self::BuildTree => {
                 "no --scenarios and no ./scenarios/paper-simulation.toml in the current \
                  folder; the scenarios folder of the source tree the program was built from"
+            }
+            Self::Compiled => {
+                "no scenarios folder given and no ./scenarios/paper-simulation.toml in the \
+                 current folder; the copies compiled into the program"
             }
         }
     }
@@ -150,11 +173,15 @@ impl Provenance {
                 .unwrap_or_default(),
             scenarios_folder: self.folder.as_ref().map(|(dir, choice)| FolderRecord {
                 path: dir.display().to_string(),
-                resolved: resolved(dir),
+                resolved: match choice {
+                    FolderChoice::Compiled => COMPILED.to_string(),
+                    _ => resolved(dir),
+                },
                 chosen: match choice {
                     FolderChoice::Given => "given",
                     FolderChoice::CurrentFolder => "current folder",
                     FolderChoice::BuildTree => "build tree",
+                    FolderChoice::Compiled => "compiled in",
                 },
                 reason: choice.reason(),
             }),
@@ -163,7 +190,11 @@ impl Provenance {
                 .iter()
                 .map(|i| ScenarioRecord {
                     path: i.given.display().to_string(),
-                    resolved: resolved(&i.given),
+                    resolved: if i.compiled {
+                        COMPILED.to_string()
+                    } else {
+                        resolved(&i.given)
+                    },
                     bytes: i.bytes.len(),
                     sha256: sha256_hex(&i.bytes),
                     copy: i.copy.clone(),
