@@ -15,9 +15,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use pvfc_sim::output::{Staging, check_destination};
-use pvfc_sim::provenance::{COPIES, FolderChoice, Input, Provenance};
+use pvfc_sim::provenance::{COPIES, FolderChoice, Input, Provenance, read_scenario};
 use pvfc_sim::record::{Sample, csv_header};
-use pvfc_sim::reproduce::{ReproduceError, distinct_names, reproduce as rust_reproduce};
+use pvfc_sim::reproduce::{
+    FILES, ReproduceError, distinct_names, reproduce as rust_reproduce, scenarios_folder,
+};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{Overrides, Scenario};
 
@@ -176,41 +178,29 @@ pub fn _sample_blocks(points: usize) -> Vec<(String, usize)> {
     .collect()
 }
 
-/// The four files `pvfc reproduce` runs: from `dir`, or the compiled-in copies.
-/// The four scenarios `pvfc.reproduce` runs, from `dir` or else the compiled-in copies,
-/// each with the exact bytes it was parsed from (for the output's provenance).
+/// The scenarios `pvfc.reproduce` runs (`reproduce::FILES`), from `dir` or else the
+/// compiled-in copies, each with the exact bytes it was parsed from (for the output's
+/// provenance).
 fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<(Scenario, Input)>> {
-    const REPRODUCED: [&str; 4] = [
-        "paper-simulation",
-        "paper-experiment",
-        "coplanar-square",
-        "coplanar-square-hybrid",
-    ];
-    BUILTIN
+    FILES
         .iter()
-        .filter(|(name, _)| REPRODUCED.contains(name))
-        .map(|(name, text)| {
-            let file = format!("{name}.toml");
-            match dir {
-                Some(d) => {
-                    let path = d.join(&file);
-                    let text = pvfc_sim::scenario::read_text(&path)
-                        .map_err(|e| scenario_error(py, e, false))?;
-                    let sc = Scenario::from_toml(
-                        &text,
-                        &path.display().to_string(),
-                        &Overrides::default(),
-                    )
-                    .map_err(|e| scenario_error(py, e, false))?;
-                    Ok((sc, Input::new(&path, text.into_bytes())))
-                }
+        .map(|file| {
+            let read = match dir {
+                Some(d) => read_scenario(&d.join(file), &Overrides::default()),
                 None => {
-                    let label = format!("scenarios/{file}");
-                    let sc = Scenario::from_toml(text, &label, &Overrides::default())
-                        .map_err(|e| scenario_error(py, e, false))?;
-                    Ok((sc, Input::compiled(&file, text.as_bytes().to_vec())))
+                    let stem = file.trim_end_matches(".toml");
+                    let (_, text) =
+                        BUILTIN
+                            .iter()
+                            .find(|(name, _)| *name == stem)
+                            .ok_or_else(|| {
+                                runtime_error(format!("internal error: {file} not compiled in"))
+                            })?;
+                    Scenario::from_toml(text, &format!("scenarios/{file}"), &Overrides::default())
+                        .map(|sc| (sc, Input::compiled(file, text.as_bytes().to_vec())))
                 }
-            }
+            };
+            read.map_err(|e| scenario_error(py, e, false))
         })
         .collect()
 }
@@ -226,37 +216,22 @@ pub fn reproduce<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     check_destination(&out).map_err(|m| value_error(format!("out {m}")))?;
     let given = scenarios.as_ref().map(|d| d.display().to_string());
-    let dir = scenarios.or_else(|| {
-        let local = PathBuf::from("scenarios");
-        local
-            .join("paper-simulation.toml")
-            .is_file()
-            .then_some(local)
-    });
+    let folder = scenarios_folder(scenarios.as_deref());
+    let dir = folder.as_ref().map(|(d, _)| d.as_path());
     let (scenarios, inputs): (Vec<Scenario>, Vec<Input>) =
-        reproduce_inputs(py, dir.as_deref())?.into_iter().unzip();
-    let folder = match (&dir, &given) {
-        (Some(d), Some(_)) => (d.clone(), FolderChoice::Given),
-        (Some(d), None) => (d.clone(), FolderChoice::CurrentFolder),
-        (None, _) => (PathBuf::from(COPIES), FolderChoice::Compiled),
-    };
-    let provenance = Provenance {
-        inputs,
-        folder: Some(folder),
-    };
-    let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
-        .map_err(|_| runtime_error("internal error: four scenarios expected"))?;
-    let named = [
-        ("paper-simulation.toml", &sim),
-        ("paper-experiment.toml", &exp),
-        ("coplanar-square.toml", &cop),
-        ("coplanar-square-hybrid.toml", &hyb),
-    ];
+        reproduce_inputs(py, dir)?.into_iter().unzip();
+    let named: Vec<(&str, &Scenario)> = FILES.iter().copied().zip(&scenarios).collect();
     distinct_names(&named).map_err(|m| value_error(format!("scenarios: {m}")))?;
-    let warnings: Vec<String> = [&sim, &exp, &cop, &hyb]
+    let warnings: Vec<String> = scenarios
         .iter()
         .flat_map(|s| s.warnings.iter().cloned())
         .collect();
+    let provenance = Provenance {
+        inputs,
+        folder: Some(folder.unwrap_or((PathBuf::from(COPIES), FolderChoice::Compiled))),
+    };
+    let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
+        .map_err(|_| runtime_error("internal error: four scenarios expected"))?;
     let coplanar = [cop, hyb];
     let (result, raised) = detached(py, "reproduce", |watch| {
         let stop = || watch.stop();

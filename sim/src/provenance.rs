@@ -18,6 +18,7 @@ use serde::Serialize;
 use sha2::{Digest as _, Sha256};
 
 use crate::output::Files;
+use crate::scenario::{Overrides, Scenario, ScenarioError, read_text};
 
 /// The program's name in `provenance.json`.
 pub const PROGRAM: &str = "pvfc";
@@ -75,6 +76,17 @@ impl Input {
             ..Self::new(Path::new(name), bytes)
         }
     }
+}
+
+/// Reads and checks scenario file `path`, keeping the bytes it parsed for the output's
+/// provenance (so that the hash and the copy are of what was parsed).
+pub fn read_scenario(
+    path: &Path,
+    overrides: &Overrides,
+) -> Result<(Scenario, Input), ScenarioError> {
+    let text = read_text(path)?;
+    let scenario = Scenario::from_toml(&text, &path.display().to_string(), overrides)?;
+    Ok((scenario, Input::new(path, text.into_bytes())))
 }
 
 /// What `provenance.json` gives as the resolved path of a compiled-in scenario.

@@ -7,9 +7,11 @@
 //! once all runs have succeeded.
 
 use core::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 use crate::figures;
 use crate::output::Files;
+use crate::provenance::FolderChoice;
 use crate::record::to_csv;
 use crate::scenario::{LawKind, Scenario};
 use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
@@ -241,6 +243,31 @@ fn coplanar_line(c: &Scenario, s: &Summary) -> String {
         s.max_abs_eta,
         s.planner_stalled
     )
+}
+
+/// The scenario files `reproduce` reads from its folder, in the order it takes them: the
+/// simulation and the experiment of the two tables, then the coplanar square with the
+/// paper's planner and with the hybrid one.
+pub const FILES: [&str; 4] = [
+    "paper-simulation.toml",
+    "paper-experiment.toml",
+    "coplanar-square.toml",
+    "coplanar-square-hybrid.toml",
+];
+
+/// The folder `reproduce` reads [`FILES`] from and how it was chosen: `given`, else
+/// `./scenarios` when it holds the first of them; `None` when neither, where each caller
+/// has its own fallback (the program the source tree's folder, Python its compiled-in
+/// copies).
+pub fn scenarios_folder(given: Option<&Path>) -> Option<(PathBuf, FolderChoice)> {
+    if let Some(d) = given {
+        return Some((d.to_path_buf(), FolderChoice::Given));
+    }
+    let local = PathBuf::from("scenarios");
+    local
+        .join(FILES[0])
+        .is_file()
+        .then_some((local, FolderChoice::CurrentFolder))
 }
 
 /// Refuses reproduce inputs (file name, scenario) of which two share a scenario name: the

@@ -579,28 +579,17 @@ fn camera_error(e: CameraError) -> Vec<ValidationError> {
     vec![error]
 }
 
-/// A weight outside its domain under `weights.NAME`.
+/// A weight outside its domain under `weights.NAME`: negative for a nonnegative one,
+/// otherwise not finite or (a positive one) not positive. A real weight is outside its
+/// domain only when it is not finite.
 fn weight_error(e: ParameterError) -> ValidationError {
     let field = format!("weights.{}", e.name);
     match e.domain {
-        _ if !e.value.is_finite() => ValidationError::NonFinite {
+        Domain::NonNegative if e.value.is_finite() => ValidationError::Negative {
             field,
             value: e.value,
         },
-        Domain::Positive => ValidationError::NotPositive {
-            field,
-            value: e.value,
-        },
-        Domain::NonNegative => ValidationError::Negative {
-            field,
-            value: e.value,
-        },
-        // A finite value is always real: not reached.
-        Domain::Real => ValidationError::Parameter {
-            field,
-            value: e.value,
-            requirement: e.domain.requirement(),
-        },
+        _ => not_positive(field, e.value),
     }
 }
 

@@ -38,8 +38,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
-use pvfc_sim::reproduce::{Progress, distinct_names, reproduce};
-use pvfc_sim::scenario::read_text;
+use pvfc_sim::reproduce::{FILES, Progress, distinct_names, reproduce, scenarios_folder};
 use pvfc_sim::simulator::{Recording, SimError, run_recorded};
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
 
@@ -48,6 +47,11 @@ macro_rules! say {
     ($($arg:tt)*) => {{
         let _ = writeln!(std::io::stdout().lock(), $($arg)*);
     }};
+}
+
+/// Text as it is (no newline added) on stdout, a failed write ignored as by `say!`.
+fn say_text(text: &str) {
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
 }
 
 /// `eprintln!` that ignores a failed write (a closed pipe) instead of panicking.
@@ -599,20 +603,15 @@ fn simulate_files(sc: &Scenario, r: &RunResult) -> Files {
     files
 }
 
-/// The scenarios folder of `reproduce` and why it is that one: `--scenarios`, else
-/// `./scenarios` when it has paper-simulation.toml, else the build tree's.
+/// The scenarios folder of `reproduce` and why it is that one
+/// ([`pvfc_sim::reproduce::scenarios_folder`]), else the build tree's.
 fn scenario_dir(given: Option<&Path>) -> (PathBuf, FolderChoice) {
-    if let Some(d) = given {
-        return (d.to_path_buf(), FolderChoice::Given);
-    }
-    let local = PathBuf::from("scenarios");
-    if local.join("paper-simulation.toml").is_file() {
-        return (local, FolderChoice::CurrentFolder);
-    }
-    (
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios"),
-        FolderChoice::BuildTree,
-    )
+    scenarios_folder(given).unwrap_or_else(|| {
+        (
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios"),
+            FolderChoice::BuildTree,
+        )
+    })
 }
 
 /// `provenance.json` and the copies of the scenario files read (see
@@ -621,45 +620,29 @@ fn provenance_files(inputs: Vec<Input>, folder: Option<(PathBuf, FolderChoice)>)
     Provenance { inputs, folder }.files(provenance::command_line())
 }
 
-/// Reads and checks scenario file `path`, keeping the bytes it parsed for the output's
-/// provenance. A rejected file is a failure with exit code 2.
+/// Reads and checks scenario file `path`, keeping its bytes for the output's provenance
+/// ([`provenance::read_scenario`]). A rejected file is a failure with exit code 2.
 fn read_scenario(path: &Path, overrides: &Overrides) -> Result<(Scenario, Input), Failure> {
-    let text = read_text(path).map_err(|e| fail(2, e))?;
-    let scenario = Scenario::from_toml(&text, &path.display().to_string(), overrides)
-        .map_err(|e| fail(2, e))?;
-    Ok((scenario, Input::new(path, text.into_bytes())))
+    provenance::read_scenario(path, overrides).map_err(|e| fail(2, e))
 }
 
 fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Result<(), Failure> {
     check_destination(out).map_err(destination_error)?;
     let (dir, choice) = scenario_dir(scenarios);
-    let mut inputs = Vec::new();
-    let mut load = |name: &str| {
-        let (scenario, input) = read_scenario(&dir.join(name), &Overrides::default())?;
-        inputs.push(input);
-        Ok::<_, Failure>(scenario)
-    };
-    let sim = load("paper-simulation.toml")?;
-    let exp = load("paper-experiment.toml")?;
-    let cop = [
-        load("coplanar-square.toml")?,
-        load("coplanar-square-hybrid.toml")?,
-    ];
-    let named = [
-        ("paper-simulation.toml", &sim),
-        ("paper-experiment.toml", &exp),
-        ("coplanar-square.toml", &cop[0]),
-        ("coplanar-square-hybrid.toml", &cop[1]),
-    ];
-    distinct_names(&named).map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
-    for w in sim
-        .warnings
+    let (scenarios, inputs): (Vec<Scenario>, Vec<Input>) = FILES
         .iter()
-        .chain(&exp.warnings)
-        .chain(cop.iter().flat_map(|c| &c.warnings))
-    {
+        .map(|name| read_scenario(&dir.join(name), &Overrides::default()))
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .unzip();
+    let named: Vec<(&str, &Scenario)> = FILES.iter().copied().zip(&scenarios).collect();
+    distinct_names(&named).map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
+    for w in scenarios.iter().flat_map(|s| &s.warnings) {
         say_err!("pvfc: warning: {}", text::one_line(w));
     }
+    let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
+        .map_err(|_| fail(1, "internal error: four scenarios expected"))?;
+    let cop = [cop, hyb];
     let staging = stage(out)?;
     let started = Instant::now();
     let pb = bar(1000);
@@ -777,11 +760,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
     ));
     files.extend(provenance_files(vec![input], None));
     let written = write_out(staging, &files, signals)?;
-    let _ = write!(
-        std::io::stdout().lock(),
-        "{}",
-        file_text(&files, "sweep.md")
-    );
+    say_text(file_text(&files, "sweep.md"));
     say!(
         "pvfc: {} samples ({runs} runs) in {wall:.1} s on {threads} threads: {:.1} samples/s; \
          wrote {written} files to {}",
@@ -825,11 +804,7 @@ fn assumptions(
     let mut files = st.files();
     files.extend(provenance_files(vec![input], None));
     let written = write_out(staging, &files, signals)?;
-    let _ = write!(
-        std::io::stdout().lock(),
-        "{}",
-        file_text(&files, "assumptions.md")
-    );
+    say_text(file_text(&files, "assumptions.md"));
     say!(
         "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
         plan.run_count(),
