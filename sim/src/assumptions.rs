@@ -246,10 +246,7 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
         rows,
         variants,
         jobs,
-        tol: Tolerances {
-            position: cfg.position_tolerance,
-            rotation_deg: cfg.rotation_tolerance_deg,
-        },
+        tol: Tolerances::of(cfg),
         scenario: sc.name.clone(),
     })
 }

@@ -30,6 +30,8 @@ use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
 use crate::scenario::{LawKind, Scenario};
 use crate::sensor::{Camera, SensorError};
+use crate::sweep::{Outcome, Tolerances};
+use crate::text;
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -195,9 +197,19 @@ pub struct Summary {
     pub noise_std: f64,
     /// Noise seed.
     pub seed: u64,
+    /// How the run ended, by the first criterion of a sweep's that it fails
+    /// ([`Outcome`]: a failure, `fov_violation`, `stall`, `not_converged`, else `success`);
+    /// convergence is judged with the scenario's `[sweep]` tolerances, so a completed run
+    /// in view and without a stall has `null` here when the file has no `[sweep]` table.
+    pub outcome: Option<Outcome>,
+    /// The failure that stopped the run before its end, one line (`null` for a run that
+    /// completed); every other figure then covers the periods before it.
+    pub failure: Option<String>,
+    /// Time of the period that failed (s; `null` for a run that completed).
+    pub failure_time: Option<f64>,
 }
 
-/// A completed run.
+/// A completed run, or the part of a run before the period that failed ([`run_until_failure`]).
 #[derive(Clone, Debug)]
 pub struct RunResult {
     /// The figures.
@@ -315,12 +327,41 @@ pub fn run(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResu
 }
 
 /// Runs a scenario to its end, streaming its samples as [`Recording`] says; memory does not
-/// grow with the duration beyond the samples it is asked to keep.
+/// grow with the duration beyond the samples it is asked to keep. A run that stops early
+/// is its error alone; [`run_until_failure`] keeps what came before.
 pub fn run_recorded(
+    scenario: &Scenario,
+    recording: Recording<'_>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunResult, SimError> {
+    let run = run_until_failure(scenario, recording, progress)?;
+    match run.failure {
+        None => Ok(run.result),
+        Some(e) => Err(e),
+    }
+}
+
+/// A run that went as far as it could: to its end (`failure` is `None`), or to a period
+/// that failed, with the summary and samples of every period before that one (the summary
+/// names the failure). A failure is often what one wants to look at, so its history is
+/// not thrown away.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// The run's figures and samples, up to its end or to the failure.
+    pub result: RunResult,
+    /// What stopped the run before its end.
+    pub failure: Option<SimError>,
+}
+
+/// Runs a scenario as [`run_recorded`] does, but keeps the periods before a failure: the
+/// error is `Err` only for a run that could not start (the law, planner, camera or loop
+/// refused to be built, or the first period failed) or was interrupted by
+/// [`Recording::stop`], since an interrupted run is abandoned, not looked at.
+pub fn run_until_failure(
     scenario: &Scenario,
     mut recording: Recording<'_>,
     progress: &mut dyn FnMut(f64),
-) -> Result<RunResult, SimError> {
+) -> Result<Run, SimError> {
     let sc = scenario;
     let keep_every = recording.keep_every;
     let assemble = keep_every > 0 || recording.csv.is_some();
@@ -381,98 +422,110 @@ pub fn run_recorded(
         &sc.g_cd_f,
         plant.pose(),
     );
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        if (recording.stop)() {
-            return Err(SimError::Interrupted { time: t });
-        }
-        let g_co = *plant.pose();
-        let f_meas = sensor.measure(t, &g_co).map_err(SimError::Camera)?;
-        let f_true = model.project(&g_co);
-        let g_bar = *lp.observer().estimate();
-        let ctl = |source| SimError::Controller { time: t, source };
+    // Periods completed; the loop's `?` ends the periods, not the function.
+    let mut periods = 0;
+    let failure = (|| -> Result<(), SimError> {
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            if (recording.stop)() {
+                return Err(SimError::Interrupted { time: t });
+            }
+            let g_co = *plant.pose();
+            let f_meas = sensor.measure(t, &g_co).map_err(SimError::Camera)?;
+            let f_true = model.project(&g_co);
+            let g_bar = *lp.observer().estimate();
+            let ctl = |source| SimError::Controller { time: t, source };
 
-        // The controller's work of one period, timed: observer, law, reference, (16).
-        let t0 = Instant::now();
-        let out = lp.command(t, &f_meas).map_err(ctl)?;
-        let update_us = t0.elapsed().as_secs_f64() * 1e6;
+            // The controller's work of one period, timed: observer, law, reference, (16).
+            let t0 = Instant::now();
+            let out = lp.command(t, &f_meas).map_err(ctl)?;
+            let update_us = t0.elapsed().as_secs_f64() * 1e6;
 
-        commanded.add(&out.v_wc);
-        let v_exec = plant.executed(&out.v_wc);
-        let v_obs: Twist = match sc.plant.observer_velocity {
-            ObserverVelocity::Applied => v_exec,
-            ObserverVelocity::Commanded => out.v_wc,
-        };
-        lp.commit(&v_obs).map_err(ctl)?;
-        plant.propagate(&v_exec, dt);
+            commanded.add(&out.v_wc);
+            let v_exec = plant.executed(&out.v_wc);
+            let v_obs: Twist = match sc.plant.observer_velocity {
+                ObserverVelocity::Applied => v_exec,
+                ObserverVelocity::Commanded => out.v_wc,
+            };
+            lp.commit(&v_obs).map_err(ctl)?;
+            plant.propagate(&v_exec, dt);
 
-        // True errors at both ends of the period.
-        let end = TrueErrors::at(
-            lp.reference().pose(),
-            lp.observer().estimate(),
-            &sc.g_cd_f,
-            plant.pose(),
-        );
-        // Cost (29) of the period, the input held: l(x, u) at both ends (see metrics).
-        let cost_at = |x: &PackedState| stage_cost(w, x, &out.u);
-        cost_planned.add(
-            t,
-            dt,
-            cost_at(&start.planned),
-            cost_at(&end.planned),
-            sc.cost_interval,
-        );
-        cost_final.add(
-            t,
-            dt,
-            cost_at(&start.fin),
-            cost_at(&end.fin),
-            sc.cost_interval,
-        );
-        fov.add(model.fov(), f_true.as_slice(), dt);
+            // True errors at both ends of the period.
+            let end = TrueErrors::at(
+                lp.reference().pose(),
+                lp.observer().estimate(),
+                &sc.g_cd_f,
+                plant.pose(),
+            );
+            // Cost (29) of the period, the input held: l(x, u) at both ends (see metrics).
+            let cost_at = |x: &PackedState| stage_cost(w, x, &out.u);
+            cost_planned.add(
+                t,
+                dt,
+                cost_at(&start.planned),
+                cost_at(&end.planned),
+                sc.cost_interval,
+            );
+            cost_final.add(
+                t,
+                dt,
+                cost_at(&start.fin),
+                cost_at(&end.fin),
+                sc.cost_interval,
+            );
+            fov.add(model.fov(), f_true.as_slice(), dt);
 
-        let status = lp.law().solver_status();
-        let residual = status.map_or(0.0, |s| s.optimality);
-        if let Some(s) = status {
-            directions.0 += s.gmres_iterations;
-            directions.1 = directions.1.max(s.gmres_iterations);
+            let status = lp.law().solver_status();
+            let residual = status.map_or(0.0, |s| s.optimality);
+            if let Some(s) = status {
+                directions.0 += s.gmres_iterations;
+                directions.1 = directions.1.max(s.gmres_iterations);
+            }
+            max_res = max_res.max(residual);
+            sum_res += residual;
+            times.add(update_us);
+            if assemble {
+                let x = error_state(&start.planned);
+                record_sample(
+                    &mut recording,
+                    &mut samples,
+                    keep_every,
+                    k + 1 == steps,
+                    Sample {
+                        t,
+                        x: arr(x.as_slice()),
+                        x_est: arr(out.estimate.x.as_slice()),
+                        x_norm: x.norm(),
+                        u: arr(out.u.as_slice()),
+                        v_wc: arr(out.v_wc.as_slice()),
+                        v_applied: arr(v_exec.as_slice()),
+                        f: f_true,
+                        f_meas,
+                        g_cd: pose6(&out.g_cd),
+                        g_bar: pose6(&g_bar),
+                        g_co: pose6(&g_co),
+                        e_f: arr(start.g_ef.error_vector().as_slice()),
+                        residual,
+                        update_us,
+                        phi: out.planner.map_or(f64::NAN, |r| r.phi),
+                    },
+                    k,
+                )?;
+            }
+            if (k + 1) % report_every == 0 {
+                progress((k + 1) as f64 / steps as f64);
+            }
+            start = end;
+            periods = k + 1;
         }
-        max_res = max_res.max(residual);
-        sum_res += residual;
-        times.add(update_us);
-        if assemble {
-            let x = error_state(&start.planned);
-            record_sample(
-                &mut recording,
-                &mut samples,
-                keep_every,
-                k + 1 == steps,
-                Sample {
-                    t,
-                    x: arr(x.as_slice()),
-                    x_est: arr(out.estimate.x.as_slice()),
-                    x_norm: x.norm(),
-                    u: arr(out.u.as_slice()),
-                    v_wc: arr(out.v_wc.as_slice()),
-                    v_applied: arr(v_exec.as_slice()),
-                    f: f_true,
-                    f_meas,
-                    g_cd: pose6(&out.g_cd),
-                    g_bar: pose6(&g_bar),
-                    g_co: pose6(&g_co),
-                    e_f: arr(start.g_ef.error_vector().as_slice()),
-                    residual,
-                    update_us,
-                    phi: out.planner.map_or(f64::NAN, |r| r.phi),
-                },
-                k,
-            )?;
-        }
-        if (k + 1) % report_every == 0 {
-            progress((k + 1) as f64 / steps as f64);
-        }
-        start = end;
-    }
+        Ok(())
+    })()
+    .err();
+    let failure = match failure {
+        Some(e @ SimError::Interrupted { .. }) => return Err(e),
+        Some(e) if periods == 0 => return Err(e),
+        other => other,
+    };
 
     let g_err = sc.g_cd_f.inverse_compose(plant.pose());
     let (planned, planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
@@ -492,9 +545,9 @@ pub fn run_recorded(
             (planned, status, since, Some(r.phi))
         }
     };
-    let n = steps.max(1) as f64;
+    let n = periods.max(1) as f64;
     let start_report = lp.law().start_report();
-    let summary = Summary {
+    let mut summary = Summary {
         scenario: sc.name.clone(),
         controller: sc.law.name().to_string(),
         planner: if sc.planner.is_some() { "on" } else { "off" }.to_string(),
@@ -502,7 +555,7 @@ pub fn run_recorded(
         cost_planned: cost_planned.value,
         cost_final: cost_final.value,
         cost_interval: sc.cost_interval,
-        duration: steps as f64 * dt,
+        duration: periods as f64 * dt,
         max_abs_eta: fov.max(),
         seconds_outside_fov: fov.seconds_any_outside,
         points: fov
@@ -538,10 +591,21 @@ pub fn run_recorded(
         max_commanded_angular_speed: commanded.angular,
         noise_std: sc.sensor.noise_std,
         seed: sc.sensor.seed,
+        outcome: None,
+        failure: failure.as_ref().map(|e| text::one_line(&e.to_string())),
+        failure_time: failure.is_some().then_some(periods as f64 * dt),
     };
-    Ok(RunResult {
-        summary,
-        samples,
-        f_final,
+    let tolerances = sc.sweep.as_ref().map(Tolerances::of);
+    summary.outcome = match &failure {
+        Some(e) => Some(Outcome::of_error(e)),
+        None => Outcome::of_completed(&summary, tolerances),
+    };
+    Ok(Run {
+        result: RunResult {
+            summary,
+            samples,
+            f_final,
+        },
+        failure,
     })
 }

@@ -624,7 +624,8 @@ impl Outcome {
         self >= Outcome::SolverFailure
     }
 
-    fn of_error(e: &SimError) -> Outcome {
+    /// The outcome of a run that a failure stopped.
+    pub fn of_error(e: &SimError) -> Outcome {
         match e {
             SimError::Camera(_) => Outcome::CameraFailure,
             SimError::Planner(_) => Outcome::PlannerFailure,
@@ -646,6 +647,46 @@ pub struct Tolerances {
     pub position: f64,
     /// Final rotation error (degrees).
     pub rotation_deg: f64,
+}
+
+impl Tolerances {
+    /// The tolerances of a `[sweep]` table.
+    pub fn of(cfg: &SweepConfig) -> Self {
+        Self {
+            position: cfg.position_tolerance,
+            rotation_deg: cfg.rotation_tolerance_deg,
+        }
+    }
+}
+
+/// Every feature inside the field of view at every period of a run.
+fn fov_kept(s: &Summary) -> bool {
+    s.max_abs_eta < 1.0 && s.seconds_outside_fov == 0.0
+}
+
+/// The pose error at the end of a run within the tolerances.
+fn converged(s: &Summary, tol: Tolerances) -> bool {
+    s.final_position_error < tol.position && s.final_rotation_error_deg < tol.rotation_deg
+}
+
+impl Outcome {
+    /// The outcome of a run that completed, by the first criterion it fails; `None` when
+    /// it kept every feature in view without a stall and there are no tolerances to judge
+    /// its convergence by.
+    pub fn of_completed(s: &Summary, tol: Option<Tolerances>) -> Option<Outcome> {
+        if !fov_kept(s) {
+            Some(Outcome::FovViolation)
+        } else if s.planner_stalled {
+            Some(Outcome::Stall)
+        } else {
+            let tol = tol?;
+            Some(if converged(s, tol) {
+                Outcome::Success
+            } else {
+                Outcome::NotConverged
+            })
+        }
+    }
 }
 
 /// What one run contributes to a study: the summary's figures (NaN for a failed run) and
@@ -718,23 +759,11 @@ impl RunRecord {
     }
 
     fn of_summary(s: &Summary, tol: Tolerances) -> Self {
-        let fov_kept = s.max_abs_eta < 1.0 && s.seconds_outside_fov == 0.0;
-        let converged =
-            s.final_position_error < tol.position && s.final_rotation_error_deg < tol.rotation_deg;
-        let outcome = if !fov_kept {
-            Outcome::FovViolation
-        } else if s.planner_stalled {
-            Outcome::Stall
-        } else if !converged {
-            Outcome::NotConverged
-        } else {
-            Outcome::Success
-        };
         RunRecord {
-            outcome,
-            fov_kept: Some(fov_kept),
+            outcome: Outcome::of_completed(s, Some(tol)).unwrap_or(Outcome::Success),
+            fov_kept: Some(fov_kept(s)),
             stalled: Some(s.planner_stalled),
-            converged,
+            converged: converged(s, tol),
             final_position_error: s.final_position_error,
             final_rotation_error_deg: s.final_rotation_error_deg,
             max_abs_eta: s.max_abs_eta,
@@ -856,10 +885,7 @@ pub fn sweep(
     let jobs: Vec<(usize, usize)> = (0..draws.samples.len())
         .flat_map(|i| (0..schemes.len()).map(move |k| (i, k)))
         .collect();
-    let tol = Tolerances {
-        position: cfg.position_tolerance,
-        rotation_deg: cfg.rotation_tolerance_deg,
-    };
+    let tol = Tolerances::of(&cfg);
     let make = |&(i, k): &(usize, usize)| sample_scenario(&bases[k], &draws.samples[i]);
     let flat = run_parallel(&jobs, &make, tol, stop, done)?;
     let records = flat

@@ -160,16 +160,17 @@ fn bad_files_and_failing_runs_exit_non_zero_and_write_nothing() {
         &["rhc.horizon", "-1"],
         &out,
     );
-    // A solver failure mid-run (an impossible divergence bound): exit 1, nothing written.
-    let diverge = write(
-        "diverge.toml",
-        "divergence_bound = 1e6",
-        "divergence_bound = 1e-30",
+    // A failure in the first period (a planner that may not take the steps its first
+    // advance needs): exit 1, nothing written, as no period came before it.
+    let stuck = write(
+        "stuck.toml",
+        "max_steps_per_advance = 200000",
+        "max_steps_per_advance = 3",
     );
     expect_rejected(
-        &["simulate", &diverge, "--out", o, "--json"],
+        &["simulate", &stuck, "--out", o, "--json"],
         1,
-        &["diverged"],
+        &["3 steps within one advance"],
         &out,
     );
     let missing = dir.join("missing.toml").display().to_string();
@@ -354,6 +355,146 @@ fn sensor_limits_and_devices_are_scenario_errors_with_exit_2() {
 }
 
 #[test]
+fn simulate_judges_its_run_by_the_sweep_criteria() {
+    let dir = scratch("verdict");
+    let out = dir.join("out");
+    let sim = scenario("paper-simulation.toml");
+    let judge = |extra: &[&str]| {
+        let mut args = vec!["simulate", &sim, "--json", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = pvfc(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+        let num = |k: &str| v[k].as_f64().unwrap();
+        // The file's [sweep] tolerances: 2 mm and 0.5 degrees.
+        let within = num("final_position_error") < 0.002 && num("final_rotation_error_deg") < 0.5;
+        (
+            v["outcome"].as_str().unwrap().to_string(),
+            num("max_abs_eta"),
+            within,
+        )
+    };
+    // The paper's proposed scheme keeps every feature in view and ends at the target.
+    let (outcome, eta, within) = judge(&[]);
+    assert_eq!(
+        (outcome.as_str(), eta < 1.0, within),
+        ("success", true, true)
+    );
+    // Without the planner a feature leaves the view (Table 1's constant target).
+    let (outcome, eta, _) = judge(&["--planner", "off"]);
+    assert_eq!((outcome.as_str(), eta >= 1.0), ("fov_violation", true));
+    // Stopped after 0.2 s the camera is in view but not yet at the target.
+    let (outcome, eta, within) = judge(&["--duration", "0.2"]);
+    assert_eq!(
+        (outcome.as_str(), eta < 1.0, within),
+        ("not_converged", true, false)
+    );
+    // The text says by which tolerances.
+    let o = pvfc(&["simulate", &sim, "--out", out.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("outcome: success (in view throughout, no stall; final error against 0.002 m and 0.5 deg"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A CSV's lines without its wall-time column `update_us`.
+fn without_wall_time(text: &str) -> Vec<String> {
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let wall = header.iter().position(|c| *c == "update_us").unwrap();
+    text.lines()
+        .map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells.remove(wall);
+            cells.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
+    // The emulated experiment's residual first exceeds 0.19 at t = 0.87 s (its pixel noise
+    // makes |F| jump), so with that divergence bound the solver fails at period 88 of 1500.
+    let dir = scratch("partial");
+    let base = std::fs::read_to_string(scenario("paper-experiment.toml")).unwrap();
+    let file = dir.join("bound.toml");
+    assert!(base.contains("divergence_bound = 1e6"));
+    std::fs::write(
+        &file,
+        base.replacen("divergence_bound = 1e6", "divergence_bound = 0.19", 1),
+    )
+    .unwrap();
+    let (partial, whole) = (dir.join("partial"), dir.join("whole"));
+    let o = pvfc(&[
+        "simulate",
+        file.to_str().unwrap(),
+        "--out",
+        partial.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    let last = e.trim_end().lines().last().unwrap();
+    for needle in ["diverged at t = 0.87", "the 87 periods before it are in"] {
+        assert!(last.contains(needle), "{needle:?} not in {last}");
+    }
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("stopped after 87 of 1500 periods") && stdout.contains("solver_failure"),
+        "{stdout}"
+    );
+    for f in [
+        "image.svg",
+        "errors.svg",
+        "provenance.json",
+        "scenarios/bound.toml",
+    ] {
+        assert!(partial.join(f).is_file(), "{f} missing");
+    }
+    let read = |out: &Path, f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    let summary = |out: &Path| -> serde_json::Value {
+        serde_json::from_str(&read(out, "summary.json")).unwrap()
+    };
+    let s = summary(&partial);
+    assert_eq!(s["outcome"], "solver_failure");
+    assert_eq!(s["failure_time"], 0.87);
+    assert!(s["failure"].as_str().unwrap().contains("diverged"), "{s}");
+    // What it kept is what a run that ends at the failure's period computes by itself.
+    let o = pvfc(&[
+        "simulate",
+        file.to_str().unwrap(),
+        "--duration",
+        "0.87",
+        "--out",
+        whole.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let w = summary(&whole);
+    assert!(w["failure"].is_null() && w["failure_time"].is_null(), "{w}");
+    // paper-experiment.toml has no [sweep] tolerances: a completed run in view is not judged.
+    assert!(w["outcome"].is_null(), "{w}");
+    let kept = without_wall_time(&read(&partial, "timeseries.csv"));
+    assert_eq!(kept.len(), 1 + 87, "header and 87 periods");
+    assert_eq!(kept, without_wall_time(&read(&whole, "timeseries.csv")));
+    for key in [
+        "duration",
+        "cost_planned",
+        "cost_final",
+        "max_abs_eta",
+        "seconds_outside_fov",
+        "final_position_error",
+        "final_rotation_error_deg",
+        "max_residual",
+        "mean_residual",
+        "mean_gmres_directions",
+        "max_commanded_speed",
+    ] {
+        assert_eq!(s[key], w[key], "{key}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     let dir = scratch("integrity");
     let out = dir.join("out");
@@ -363,16 +504,24 @@ fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     std::fs::write(out.join("notes/n.txt"), "keep too").unwrap();
     let before = snapshot(&out);
     let base = std::fs::read_to_string(scenario("paper-simulation.toml")).unwrap();
-    let diverge = dir.join("diverge.toml");
+    let stuck = dir.join("stuck.toml");
     std::fs::write(
-        &diverge,
-        base.replacen("divergence_bound = 1e6", "divergence_bound = 1e-30", 1),
+        &stuck,
+        base.replacen(
+            "max_steps_per_advance = 200000",
+            "max_steps_per_advance = 3",
+            1,
+        ),
     )
     .unwrap();
     let o = out.to_str().unwrap();
-    let r = pvfc(&["simulate", diverge.to_str().unwrap(), "--out", o]);
+    let r = pvfc(&["simulate", stuck.to_str().unwrap(), "--out", o]);
     assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
-    assert_eq!(snapshot(&out), before, "a failed run changes nothing");
+    // (Compared without printing both folders' bytes on a failure.)
+    assert!(
+        snapshot(&out) == before,
+        "a run that failed in its first period changes nothing"
+    );
     // A folder where the summary goes is replaced with the rest of the set.
     std::fs::create_dir(out.join("summary.json")).unwrap();
     let r = short_run(&out);

@@ -13,7 +13,8 @@
 //! line, 1 for a run or write failure, 128 + the signal's number (130, 143) when SIGINT or
 //! SIGTERM stopped it. The output folder changes only when everything has been written: it
 //! then holds the complete new set, otherwise exactly its old contents (see
-//! `pvfc_sim::output`). Every output folder also gets `provenance.json` and a copy of each
+//! `pvfc_sim::output`). A `simulate` run that fails after its first period writes the set of
+//! the periods before the failure (its summary names the failure) and still exits 1. Every output folder also gets `provenance.json` and a copy of each
 //! scenario file read under `scenarios/` (see `pvfc_sim::provenance`).
 //!
 //! Progress goes to stderr: a bar on a terminal; otherwise (a pipe, a log, where no bar is
@@ -39,7 +40,8 @@ use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{FILES, Progress, distinct_names, reproduce, scenarios_folder};
-use pvfc_sim::simulator::{Recording, SimError, run_recorded};
+use pvfc_sim::simulator::{Recording, Run, SimError, Summary, run_until_failure};
+use pvfc_sim::sweep::Outcome;
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
 
 /// `println!` that ignores a failed write (a closed pipe) instead of panicking.
@@ -505,15 +507,19 @@ fn simulate(
         keep_every: scenario.steps().div_ceil(FIGURE_SAMPLES).max(1),
         stop: &stop,
     };
-    let result = run_recorded(&scenario, recording, &mut |f| {
+    let result = run_until_failure(&scenario, recording, &mut |f| {
         meter.set((1000.0 * f) as u64)
     });
     meter.finish();
-    let r = match result {
+    let Run { result: r, failure } = match result {
         Err(SimError::Interrupted { .. }) => return Err(interrupted(signals.caught())),
         Err(e) => return Err(fail(1, format!("{}: {e}", scenario.name))),
-        Ok(r) => r,
+        Ok(run) => run,
     };
+    // A time series that could not be written is no record of the run.
+    if let Some(e @ SimError::Write(_)) = &failure {
+        return Err(fail(1, format!("{}: {e}", scenario.name)));
+    }
     csv.into_inner()
         .map_err(|e| write_err(e.into_error()))?
         .sync_all()
@@ -527,6 +533,14 @@ fn simulate(
         let text = serde_json::to_string(s).map_err(|e| fail(1, e))?;
         say!("{text}");
     } else {
+        if let Some(e) = &s.failure {
+            say!(
+                "{}: stopped after {} of {} periods: {e}",
+                s.scenario,
+                periods(s, &scenario),
+                scenario.steps()
+            );
+        }
         say!(
             "{}: {} law, planner {}{}",
             s.scenario,
@@ -536,7 +550,7 @@ fn simulate(
         );
         say!(
             "  cost (29) over {} s: {:.4e} vs g_cd(t), {:.4e} vs g_cd_f",
-            s.cost_interval,
+            s.cost_interval.min(s.duration),
             s.cost_planned,
             s.cost_final
         );
@@ -546,7 +560,12 @@ fn simulate(
             s.seconds_outside_fov
         );
         say!(
-            "  final error {:.3} mm, {:.4} deg; max |F| {:.3e}; planner {}",
+            "  {} {:.3} mm, {:.4} deg; max |F| {:.3e}; planner {}",
+            if s.failure.is_some() {
+                "error when it stopped"
+            } else {
+                "final error"
+            },
             1e3 * s.final_position_error,
             s.final_rotation_error_deg,
             s.max_residual,
@@ -561,9 +580,46 @@ fn simulate(
         if let (Some(mean), Some(most)) = (s.mean_gmres_directions, s.max_gmres_directions) {
             say!("  GMRES directions per update {mean:.2} mean, {most} most");
         }
+        say!("  outcome: {}", verdict(&scenario, s));
         say!("  wrote {written} files to {}", out.display());
     }
-    Ok(())
+    match failure {
+        None => Ok(()),
+        Some(e) => {
+            let before = match periods(s, &scenario) {
+                1 => "the period before it is".to_string(),
+                n => format!("the {n} periods before it are"),
+            };
+            Err(fail(
+                1,
+                format!("{}: {e}; {before} in {}", scenario.name, out.display()),
+            ))
+        }
+    }
+}
+
+/// Periods a run completed (all of them, or those before its failure).
+fn periods(s: &Summary, scenario: &Scenario) -> usize {
+    (s.duration / scenario.dt).round() as usize
+}
+
+/// The outcome line of `simulate`: the sweep's criteria applied to the run, with the
+/// tolerances it was judged by, or what could not be judged without them.
+fn verdict(scenario: &Scenario, s: &Summary) -> String {
+    match (s.outcome, &scenario.sweep) {
+        (Some(o), _) if o.is_failure() => o.name().to_string(),
+        (Some(o), Some(cfg)) if matches!(o, Outcome::Success | Outcome::NotConverged) => format!(
+            "{} (in view throughout, no stall; final error against {} m and {} deg, the \
+             file's [sweep] tolerances)",
+            o.name(),
+            text::num(cfg.position_tolerance),
+            text::num(cfg.rotation_tolerance_deg)
+        ),
+        (Some(o), _) => o.name().to_string(),
+        (None, _) => "in view throughout, no stall; convergence not judged (the file has \
+                      no [sweep] tolerances)"
+            .to_string(),
+    }
 }
 
 /// The figures and the summary of a run (the CSV was streamed during the run).
