@@ -254,7 +254,10 @@ def simulate(
     the summary always covers every period.
 
     Raises :class:`SimulationError` when the run stops early (a point crossing the image
-    plane, a solver failure), with the program's message; ``KeyboardInterrupt`` stops it.
+    plane, a solver failure), with the program's message; its ``partial`` is the
+    :class:`SimulationResult` of the periods before the failing one (``None`` when the
+    first period failed), whose summary names the failure (``failure``, ``failure_time``,
+    ``outcome``), as ``pvfc simulate`` writes them. ``KeyboardInterrupt`` stops it.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     changes: Dict[str, Any] = {}
@@ -274,7 +277,12 @@ def simulate(
     if changes:
         sc = sc.copy()
         sc.update(changes)
-    return _result(_native.run(sc, keep_every))
+    try:
+        return _result(_native.run(sc, keep_every))
+    except SimulationError as e:
+        raw = getattr(e, "_partial", None)
+        e.partial = None if raw is None else _result(raw)
+        raise
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,9 @@ class SimulationError(RuntimeError):
 
     kind: str
     time: Optional[float]
+    #: Set by ``pvfc.simulate``: the ``SimulationResult`` of the periods before the failing
+    #: one, or None when the first period failed.
+    partial: Optional[Any]
 
 class SolverError(RuntimeError):
     """A failed controller construction or update; `kind` names the Rust variant:

@@ -27,7 +27,9 @@ create_exception!(
     PyRuntimeError,
     "A run stopped early: a point crossed the image plane, the solver diverged, the planner \
      failed. The message is the `pvfc` program's; attributes `kind` (`\"camera\"`, \
-     `\"controller\"`, `\"planner\"`) and `time` (s, None when not known)."
+     `\"controller\"`, `\"planner\"`), `time` (s, None when not known) and, from \
+     `pvfc.simulate`, `partial` (the `SimulationResult` of the periods before the failing \
+     one, None when the first period failed)."
 );
 
 create_exception!(

@@ -20,7 +20,7 @@ use pvfc_sim::record::{Sample, csv_header};
 use pvfc_sim::reproduce::{
     FILES, ReproduceError, distinct_names, reproduce as rust_reproduce, scenarios_folder,
 };
-use pvfc_sim::simulator::{Recording, SimError, run_recorded};
+use pvfc_sim::simulator::{Recording, Run, RunResult, SimError, run_until_failure};
 use pvfc_sim::{Overrides, Scenario};
 
 use crate::args;
@@ -111,16 +111,34 @@ pub fn run<'py>(
             keep_every,
             stop: &stop,
         };
-        run_recorded(&sc, recording, &mut |_| {})
+        run_until_failure(&sc, recording, &mut |_| {})
     })?;
-    let r = match result {
-        Ok(r) => r,
-        Err(SimError::Interrupted { .. }) if raised.is_some() => {
-            return Err(raised.unwrap_or_else(|| runtime_error("interrupted")));
+    match result {
+        Ok(Run {
+            result,
+            failure: None,
+        }) => result_dict(py, &sc, &result),
+        // The periods before the failure go with the error, as the program writes them;
+        // `pvfc.simulate` turns them into the exception's `partial`.
+        Ok(Run {
+            result,
+            failure: Some(e),
+        }) => {
+            let err = simulation_error(py, &sc.name, &e);
+            err.value(py)
+                .setattr("_partial", result_dict(py, &sc, &result)?)?;
+            Err(err)
         }
-        Err(e) => return Err(simulation_error(py, &sc.name, &e)),
-    };
+        Err(SimError::Interrupted { .. }) if raised.is_some() => {
+            Err(raised.unwrap_or_else(|| runtime_error("interrupted")))
+        }
+        Err(e) => Err(simulation_error(py, &sc.name, &e)),
+    }
+}
 
+/// The pieces `pvfc.SimulationResult` is built from, of a run or of the part of it before
+/// its failure.
+fn result_dict<'py>(py: Python<'py>, sc: &Scenario, r: &RunResult) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item("summary", json_to_py(py, &r.summary)?)?;
     // The samples as one (periods, columns) table in CSV column order; the blocks say

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import _thread
+import json
 import math
 import subprocess
 import sys
@@ -151,12 +152,24 @@ def test_a_diverging_solver_raises_the_cli_message(cli, tmp_path: Path, paper) -
     sc.rhc.divergence_bound = 1e-5
     path = tmp_path / "diverging.toml"
     path.write_text(sc.to_toml())
-    expected = cli.error("simulate", str(path), "--out", str(tmp_path / "out"))
+    out = tmp_path / "out"
+    expected = cli.error("simulate", str(path), "--out", str(out))
     with pytest.raises(pvfc.SimulationError) as e:
         pvfc.simulate(sc)
-    assert str(e.value) == expected
+    # The program adds where it wrote the period before the failure.
+    assert expected == f"{e.value}; the period before it is in {out}"
     assert "diverged" in str(e.value)
-    assert e.value.kind == "controller" and e.value.time is not None
+    assert e.value.kind == "controller" and e.value.time == 0.002
+    # That period is the exception's `partial`, as the program wrote it.
+    part = e.value.partial
+    assert part.t.tolist() == [0.0]
+    s = part.summary
+    assert (s["outcome"], s["failure_time"], s["duration"]) == ("solver_failure", 0.002, 0.002)
+    assert s["failure"] == str(e.value)[len(sc.name) + 2 :]
+    with open(out / "summary.json") as f:
+        assert strip_timing(s) == strip_timing(json.load(f))
+    _, rows = read_csv(out / "timeseries.csv")
+    assert rows.shape[0] == 1
 
 
 def test_a_point_crossing_the_image_plane_raises_the_cli_message(cli, tmp_path: Path) -> None:
@@ -166,11 +179,13 @@ def test_a_point_crossing_the_image_plane_raises_the_cli_message(cli, tmp_path: 
     sc.update(CROSSING)
     path = tmp_path / "crossing.toml"
     path.write_text(sc.to_toml())
-    expected = cli.error("simulate", str(path), "--out", str(tmp_path / "out"))
+    out = tmp_path / "out"
+    expected = cli.error("simulate", str(path), "--out", str(out))
     with pytest.raises(pvfc.SimulationError) as e:
         pvfc.simulate(sc)
-    assert str(e.value) == expected
+    assert expected == f"{e.value}; the period before it is in {out}"
     assert e.value.kind == "camera"
+    assert e.value.partial.summary["outcome"] == "camera_failure"
 
 
 CROSSING = {
