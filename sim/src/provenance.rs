@@ -224,6 +224,32 @@ impl Provenance {
     }
 }
 
+/// The command a `command_line` record names: `pvfc SUBCOMMAND` for the program (whose
+/// first argument is its path), the call itself for Python's (`pvfc.reproduce`).
+pub fn command_name(line: &[String]) -> Option<String> {
+    let first = line.first()?;
+    if first.starts_with("pvfc.") {
+        return Some(first.clone());
+    }
+    line.get(1).map(|sub| format!("pvfc {sub}"))
+}
+
+/// The command that wrote output folder `out`, from its `provenance.json`; `None` when it
+/// has none or it names no command. Files of other names are kept when a folder is
+/// replaced (`crate::output`), so a second command's set lands beside the first's, whose
+/// record it replaces: the caller warns when the two commands differ.
+pub fn earlier_command(out: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(out.join("provenance.json")).ok()?;
+    let record: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let line: Vec<String> = record
+        .get("command_line")?
+        .as_array()?
+        .iter()
+        .filter_map(|a| a.as_str().map(str::to_string))
+        .collect();
+    command_name(&line)
+}
+
 /// The program's command line, each argument as text (a non-UTF-8 one lossily).
 pub fn command_line() -> Vec<String> {
     std::env::args_os()

@@ -399,6 +399,41 @@ fn simulate_judges_its_run_by_the_sweep_criteria() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+#[test]
+fn a_folder_of_another_command_gets_a_warning() {
+    let dir = scratch("mixed");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // What `pvfc reproduce` left there.
+    std::fs::write(
+        out.join("provenance.json"),
+        r#"{"program": "pvfc", "command_line": ["/usr/bin/pvfc", "reproduce", "--out", "out"]}"#,
+    )
+    .unwrap();
+    std::fs::write(out.join("table1.md"), "kept").unwrap();
+    let o = short_run(&out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    let warning = e
+        .lines()
+        .find(|l| l.contains("warning"))
+        .unwrap_or_default();
+    assert!(
+        warning.contains("holds the output of `pvfc reproduce`")
+            && warning.contains("give another --out"),
+        "{e}"
+    );
+    assert!(out.join("table1.md").is_file());
+    // The folder is now simulate's: a second run into it is not warned.
+    let o = short_run(&out);
+    assert!(
+        o.status.success() && !stderr(&o).contains("warning"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A CSV's lines without its wall-time column `update_us`.
 fn without_wall_time(text: &str) -> Vec<String> {
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();

@@ -332,9 +332,24 @@ fn destination_error(message: String) -> Failure {
 
 /// The staging folder of `out`, created before a run so that an output folder that cannot
 /// be written or replaced fails at once rather than after the run; says on stderr which
-/// stale staging folders (of runs killed outright) it removed.
+/// stale staging folders (of runs killed outright) it removed, and warns when `out` holds
+/// another command's output, whose files of other names would stay beside this run's
+/// without their record.
 fn stage(out: &Path) -> Result<Staging, Failure> {
     let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    if let (Some(before), Some(now)) = (
+        provenance::earlier_command(out),
+        provenance::command_name(&provenance::command_line()),
+    ) && before != now
+    {
+        say_err!(
+            "pvfc: warning: --out {} holds the output of `{}`: this run replaces its files \
+             of the same names, provenance.json among them, and keeps the others, which no \
+             record then describes; give another --out to keep the two apart",
+            text::one_line(&out.display().to_string()),
+            text::one_line(&before)
+        );
+    }
     if !staging.stale().is_empty() {
         let names: Vec<String> = staging
             .stale()
