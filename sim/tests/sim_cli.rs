@@ -511,20 +511,15 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     let kept = without_wall_time(&read(&partial, "timeseries.csv"));
     assert_eq!(kept.len(), 1 + 87, "header and 87 periods");
     assert_eq!(kept, without_wall_time(&read(&whole, "timeseries.csv")));
-    for key in [
-        "duration",
-        "cost_planned",
-        "cost_final",
-        "max_abs_eta",
-        "seconds_outside_fov",
-        "final_position_error",
-        "final_rotation_error_deg",
-        "max_residual",
-        "mean_residual",
-        "mean_gmres_directions",
-        "max_commanded_speed",
-    ] {
-        assert_eq!(s[key], w[key], "{key}");
+    // Every figure but the failure's, the wall times and the cost interval (the file's,
+    // against the shorter run's clipped one: the cost integrates to the end either way).
+    let differ = ["outcome", "failure", "failure_time", "cost_interval"];
+    let fields = s.as_object().unwrap();
+    assert_eq!(fields.len(), w.as_object().unwrap().len());
+    for (key, value) in fields {
+        if !differ.contains(&key.as_str()) && !key.ends_with("_update_us") {
+            assert_eq!(value, &w[key], "{key}");
+        }
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
