@@ -227,6 +227,26 @@ pub struct Overrides {
 }
 
 impl Overrides {
+    /// Applies the overrides to a parsed file, as [`Scenario::load`] does before its checks.
+    pub fn apply(&self, file: &mut ScenarioFile) {
+        if let Some(l) = self.law {
+            file.controller.law = l;
+        }
+        if let Some(p) = self.planner {
+            file.controller.planner = p;
+        }
+        if let Some(h) = self.horizon {
+            file.rhc.tf = h;
+        }
+        if let Some(s) = self.seed {
+            file.sensor.seed = s;
+        }
+        if let Some(d) = self.duration {
+            file.time.duration = d;
+            file.time.cost_interval = file.time.cost_interval.min(d);
+        }
+    }
+
     /// The command-line flag that set `key`, if one did: an error in that value is the
     /// flag's, not the file's, so it gets no file position.
     fn flag_for(&self, key: &str) -> Option<&'static str> {
@@ -617,6 +637,27 @@ pub fn name_problem(name: &str) -> Option<&'static str> {
     }
 }
 
+/// Parses scenario text into the file's types (errors located as by
+/// [`Scenario::from_toml`], which also checks the values) and applies `overrides`: the file
+/// as a run with those overrides sees it, for writing a variant of it ([`to_toml`]).
+pub fn parse_file(
+    text: &str,
+    path: &str,
+    overrides: &Overrides,
+) -> Result<ScenarioFile, ScenarioError> {
+    let (mut file, _) = parse(text, path)?;
+    overrides.apply(&mut file);
+    Ok(file)
+}
+
+/// A scenario file as TOML text that reads back as the same [`ScenarioFile`]: every key
+/// from the types (an omitted optional key stays omitted), numbers in the shortest form
+/// that reads back bit for bit, a `u64` seed over its whole range. The text has no
+/// comments.
+pub fn to_toml(file: &ScenarioFile) -> Result<String, String> {
+    toml::to_string(file).map_err(|e| format!("cannot write the scenario as TOML: {e}"))
+}
+
 impl Scenario {
     /// Reads, parses and checks a scenario file.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ScenarioError> {
@@ -649,22 +690,7 @@ impl Scenario {
         overrides: &Overrides,
         src: Option<&Source<'_>>,
     ) -> Result<Self, ScenarioError> {
-        if let Some(l) = overrides.law {
-            file.controller.law = l;
-        }
-        if let Some(p) = overrides.planner {
-            file.controller.planner = p;
-        }
-        if let Some(h) = overrides.horizon {
-            file.rhc.tf = h;
-        }
-        if let Some(s) = overrides.seed {
-            file.sensor.seed = s;
-        }
-        if let Some(d) = overrides.duration {
-            file.time.duration = d;
-            file.time.cost_interval = file.time.cost_interval.min(d);
-        }
+        overrides.apply(&mut file);
         let err = |key: &str, value: String, reason: String| {
             let flag = overrides.flag_for(key);
             ScenarioError::Key {
