@@ -44,7 +44,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::output::Files;
-use crate::scenario::{LawKind, PoseSpec, Scenario, ScenarioError};
+use crate::scenario::{LawKind, PoseSpec, Scenario, ScenarioError, ScenarioFile};
 use crate::sensor::NoiseGenerator;
 use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
 use crate::sweep_figures;
@@ -370,12 +370,17 @@ pub struct SampleDraw {
     pub draws: usize,
     /// `g_co(0)`.
     pub g_co0: Pose,
+    /// `g_co(0)` as drawn, position and rotation vector: a scenario file's `initial.g_co`
+    /// with these values gives `g_co0` bit for bit ([`PoseSpec::pose`]).
+    pub g_co0_spec: PoseSpec,
     /// `gbar(0)`.
     pub g_bar0: Pose,
     /// Object points (m).
     pub points: Vec<[f64; 3]>,
     /// Pixel-noise seed of its runs.
     pub noise_seed: u64,
+    /// This sample's rejected draws by reason (`draws - 1` in all).
+    pub rejected: BTreeMap<String, usize>,
 }
 
 /// The samples of a sweep, and the rejected draws by reason.
@@ -385,6 +390,20 @@ pub struct Draws {
     pub samples: Vec<SampleDraw>,
     /// Rejected draws by reason (sorted by reason).
     pub rejected: BTreeMap<String, usize>,
+}
+
+impl Draws {
+    /// The samples `0..k` with their rejections: what [`draw_samples`] gives for `k`.
+    pub fn prefix(&self, k: usize) -> Draws {
+        let samples = self.samples[..k.min(self.samples.len())].to_vec();
+        let mut rejected = BTreeMap::new();
+        for d in &samples {
+            for (r, n) in &d.rejected {
+                *rejected.entry(r.clone()).or_insert(0) += n;
+            }
+        }
+        Draws { samples, rejected }
+    }
 }
 
 /// Why a sweep could not run.
@@ -409,15 +428,7 @@ impl core::fmt::Display for SweepError {
         match self {
             SweepError::NotConfigured(m) => f.write_str(m),
             SweepError::NoValidDraw { index, rejected } => {
-                write!(
-                    f,
-                    "sample {index}: no valid draw in {MAX_DRAWS}: the [sweep] ranges put \
-                     the problem outside its domain ("
-                )?;
-                for (i, (r, n)) in rejected.iter().enumerate() {
-                    write!(f, "{}{r}: {n}", if i == 0 { "" } else { "; " })?;
-                }
-                f.write_str(")")
+                write!(f, "sample {index}: {}", no_valid_draw(rejected))
             }
             SweepError::Interrupted => f.write_str("interrupted"),
         }
@@ -425,6 +436,17 @@ impl core::fmt::Display for SweepError {
 }
 
 impl std::error::Error for SweepError {}
+
+/// Why a sample has no draw, with its rejections by reason (the words of
+/// [`SweepError::NoValidDraw`] after the sample's index).
+pub fn no_valid_draw(rejected: &BTreeMap<String, usize>) -> String {
+    let reasons: Vec<String> = rejected.iter().map(|(r, n)| format!("{r}: {n}")).collect();
+    format!(
+        "no valid draw in {MAX_DRAWS}: the [sweep] ranges put the problem outside its domain \
+         ({})",
+        reasons.join("; ")
+    )
+}
 
 /// The `[sweep]` table of a scenario, or the error saying it is missing.
 pub fn config(sc: &Scenario) -> Result<&SweepConfig, SweepError> {
@@ -461,79 +483,82 @@ pub(crate) fn problem(
 
 /// Draws the accepted samples `0..n` of a sweep (see the module documentation).
 pub fn draw_samples(sc: &Scenario, seed: u64, n: usize) -> Result<Draws, SweepError> {
-    let cfg = config(sc)?;
-    let base_points = sc.camera.points();
+    config(sc)?;
     let mut rejected = BTreeMap::new();
     let mut samples = Vec::with_capacity(n);
     for index in 0..n {
-        let mut rng = NoiseGenerator::new(sample_seed(seed, index as u64));
-        let mut mine = BTreeMap::new();
-        let mut accepted = None;
-        for draw in 1..=MAX_DRAWS {
-            let g = &cfg.g_co;
-            let p =
-                Vector3::from_fn(|i, _| between(&mut rng, g.position_min[i], g.position_max[i]));
-            let w = Vector3::from(g.rotation_center)
-                + Vector3::from(g.rotation_radius).component_mul(&unit_ball(&mut rng));
-            let g_co0 = Pose::from_rotation_vector(p, w);
-            let g_bar0 = match &cfg.g_ee {
-                None => g_co0,
-                Some(e) => {
-                    let dp = e.position_radius * unit_ball(&mut rng);
-                    let dw = e.rotation_radius * unit_ball(&mut rng);
-                    g_co0.compose(&Pose::from_rotation_vector(dp, dw).inverse())
-                }
-            };
-            let points: Vec<[f64; 3]> = match &cfg.points {
-                None => base_points.to_vec(),
-                Some(j) => base_points
-                    .iter()
-                    .map(|q| {
-                        let mut q = *q;
-                        for (k, c) in q.iter_mut().enumerate() {
-                            let r = if k < 2 { j.xy } else { j.z };
-                            *c += r * (2.0 * rng.uniform() - 1.0);
-                        }
-                        q
-                    })
-                    .collect(),
-            };
-            let noise_seed = rng.next_u64();
-            match validation::validate(&problem(sc, &points, g_co0, g_bar0)) {
-                Ok(_) => {
-                    accepted = Some(SampleDraw {
-                        index,
-                        draws: draw,
-                        g_co0,
-                        g_bar0,
-                        points,
-                        noise_seed,
-                    });
-                    break;
-                }
-                Err(errors) => {
-                    let reason = errors
-                        .0
-                        .first()
-                        .map_or_else(|| "other".into(), rejection_reason);
-                    *mine.entry(reason).or_insert(0) += 1;
-                }
-            }
-        }
-        for (r, k) in &mine {
+        let s = draw_sample(sc, seed, index)?;
+        for (r, k) in &s.rejected {
             *rejected.entry(r.clone()).or_insert(0) += k;
         }
-        match accepted {
-            Some(s) => samples.push(s),
-            None => {
-                return Err(SweepError::NoValidDraw {
+        samples.push(s);
+    }
+    Ok(Draws { samples, rejected })
+}
+
+/// Draws sample `index` of a sweep with seed `seed` from its own stream, as
+/// [`draw_samples`] does (the same value whatever the sample count).
+pub fn draw_sample(sc: &Scenario, seed: u64, index: usize) -> Result<SampleDraw, SweepError> {
+    let cfg = config(sc)?;
+    let base_points = sc.camera.points();
+    let mut rng = NoiseGenerator::new(sample_seed(seed, index as u64));
+    let mut rejected = BTreeMap::new();
+    for draw in 1..=MAX_DRAWS {
+        let g = &cfg.g_co;
+        let p = Vector3::from_fn(|i, _| between(&mut rng, g.position_min[i], g.position_max[i]));
+        let w = Vector3::from(g.rotation_center)
+            + Vector3::from(g.rotation_radius).component_mul(&unit_ball(&mut rng));
+        let g_co0_spec = PoseSpec {
+            p: p.into(),
+            xi_theta: w.into(),
+        };
+        let g_co0 = g_co0_spec.pose();
+        let g_bar0 = match &cfg.g_ee {
+            None => g_co0,
+            Some(e) => {
+                let dp = e.position_radius * unit_ball(&mut rng);
+                let dw = e.rotation_radius * unit_ball(&mut rng);
+                g_co0.compose(&Pose::from_rotation_vector(dp, dw).inverse())
+            }
+        };
+        let points: Vec<[f64; 3]> = match &cfg.points {
+            None => base_points.to_vec(),
+            Some(j) => base_points
+                .iter()
+                .map(|q| {
+                    let mut q = *q;
+                    for (k, c) in q.iter_mut().enumerate() {
+                        let r = if k < 2 { j.xy } else { j.z };
+                        *c += r * (2.0 * rng.uniform() - 1.0);
+                    }
+                    q
+                })
+                .collect(),
+        };
+        let noise_seed = rng.next_u64();
+        match validation::validate(&problem(sc, &points, g_co0, g_bar0)) {
+            Ok(_) => {
+                return Ok(SampleDraw {
                     index,
-                    rejected: mine,
+                    draws: draw,
+                    g_co0,
+                    g_co0_spec,
+                    g_bar0,
+                    points,
+                    noise_seed,
+                    rejected,
                 });
+            }
+            Err(errors) => {
+                let reason = errors
+                    .0
+                    .first()
+                    .map_or_else(|| "other".into(), rejection_reason);
+                *rejected.entry(reason).or_insert(0) += 1;
             }
         }
     }
-    Ok(Draws { samples, rejected })
+    Err(SweepError::NoValidDraw { index, rejected })
 }
 
 /// The scenario of one scheme: `base` with a reference and a law, and the horizon
@@ -564,6 +589,94 @@ fn sample_scenario(base: &Scenario, d: &SampleDraw) -> Scenario {
     s.g_bar0 = d.g_bar0;
     s.sensor.seed = d.noise_seed;
     s
+}
+
+/// The scenario file of one scheme on one sample, for `pvfc sweep --sample`: `file` (the
+/// sweep's file with its command-line overrides applied) with the sample's `g_co(0)`,
+/// `gbar(0)`, object points and noise seed, the scheme's law and reference, and neither
+/// `[sweep]` nor `[reproduce]` (the paper's numbers are not this run's). `pvfc simulate` of
+/// it runs what the sweep ran for that row of `sweep.csv`.
+///
+/// The file is re-serialised from the parsed [`ScenarioFile`] ([`crate::scenario::to_toml`])
+/// rather than edited in the original text: the noise seed is a full `u64`, which a TOML
+/// editor's integers (`i64`) cannot hold; and every value comes from the types, so no key of
+/// the original can be left behind with a value the sample replaced. The original's
+/// comments are lost; the file's first lines say where it came from.
+///
+/// `g_co(0)`, the points and the seed are written as drawn, so they read back bit for bit.
+/// `gbar(0)` is too when the estimate is exact (no `[sweep.g_ee]`); a drawn estimate error
+/// is a rotation matrix that the file can only give as a rotation vector (`log`, then `exp`
+/// when read), which agrees to about 1e-15.
+pub fn sample_file(file: &ScenarioFile, d: &SampleDraw, scheme: Scheme, seed: u64) -> ScenarioFile {
+    let mut f = file.clone();
+    let label = format!("{}-{}", scheme.reference.name(), scheme.law.name());
+    f.name = format!("{}-sample-{}-{label}", file.name, d.index);
+    f.description = format!(
+        "sample {} of the sweep of `{}` with seed {seed}, scheme {}: {}",
+        d.index,
+        file.name,
+        scheme.label(),
+        file.description
+    );
+    f.camera.points = d.points.clone();
+    f.sensor.seed = d.noise_seed;
+    f.initial.g_co = d.g_co0_spec;
+    f.initial.g_bar = if d.g_bar0 == d.g_co0 {
+        d.g_co0_spec
+    } else {
+        PoseSpec {
+            p: d.g_bar0.p.into(),
+            xi_theta: pvfc::se3::log_so3(&d.g_bar0.r).into(),
+        }
+    };
+    f.controller.law = scheme.law;
+    let mode = scheme.reference.planner_mode();
+    f.controller.planner = mode.is_some();
+    if let Some(mode) = mode {
+        f.planner.mode = mode;
+    }
+    f.reproduce = None;
+    f.sweep = None;
+    f
+}
+
+/// The file name of [`sample_file`]'s scenario: `sample-I-REFERENCE-LAW.toml`.
+pub fn sample_file_name(index: usize, scheme: Scheme) -> String {
+    format!(
+        "sample-{index}-{}-{}.toml",
+        scheme.reference.name(),
+        scheme.law.name()
+    )
+}
+
+/// The scenario files of one sample ([`draw_sample`]) of a sweep of `file` with seed
+/// `seed`, one per scheme of `schemes` ([`sample_file`], named by [`sample_file_name`]);
+/// `origin` names the sweep's file in their first lines.
+pub fn sample_files(
+    file: &ScenarioFile,
+    d: &SampleDraw,
+    schemes: &[Scheme],
+    seed: u64,
+    origin: &str,
+) -> Result<Files, String> {
+    let mut files = Files::new();
+    for &scheme in schemes {
+        let f = sample_file(file, d, scheme, seed);
+        let body = crate::scenario::to_toml(&f)?;
+        let head = format!(
+            "# Sample {} of `pvfc sweep {} --seed {seed}`, scheme {}: the sweep's file with\n\
+             # that sample's initial poses, object points and noise seed and the scheme's law\n\
+             # and reference. `pvfc simulate` on this file repeats the sample's row of sweep.csv.\n\n",
+            d.index,
+            text::one_line(origin),
+            scheme.label(),
+        );
+        files.push((
+            sample_file_name(d.index, scheme),
+            (head + &body).into_bytes(),
+        ));
+    }
+    Ok(files)
 }
 
 /// How one run ended, by the first criterion it failed (module documentation).
@@ -762,7 +875,7 @@ fn camera_error_time(e: &crate::sensor::SensorError) -> Option<f64> {
 
 /// Runs scenarios in parallel on rayon's current pool, each keeping its summary only;
 /// `stop` is asked before every period of every run, `done` called after each run. The
-/// records come back in the order of `jobs`.
+/// records come back in the order of `jobs`; a stop is [`SweepError::Interrupted`].
 pub fn run_parallel<J: Sync>(
     jobs: &[J],
     scenario: &(dyn Fn(&J) -> Scenario + Sync),
@@ -770,18 +883,35 @@ pub fn run_parallel<J: Sync>(
     stop: &(dyn Fn() -> bool + Sync),
     done: &(dyn Fn() + Sync),
 ) -> Result<Vec<RunRecord>, SweepError> {
+    run_until_stopped(jobs, scenario, tol, stop, done)
+        .into_iter()
+        .map(|r| r.ok_or(SweepError::Interrupted))
+        .collect()
+}
+
+/// [`run_parallel`] that keeps what finished: once `stop` answers yes no run starts and the
+/// runs under way end at their next period; their entries, and those of the runs never
+/// started, are `None`. A `Some` is a run that went to its end (or to its own failure), the
+/// same record whatever else was stopped.
+pub fn run_until_stopped<J: Sync>(
+    jobs: &[J],
+    scenario: &(dyn Fn(&J) -> Scenario + Sync),
+    tol: Tolerances,
+    stop: &(dyn Fn() -> bool + Sync),
+    done: &(dyn Fn() + Sync),
+) -> Vec<Option<RunRecord>> {
     jobs.par_iter()
         .map(|j| {
             if stop() {
-                return Err(SweepError::Interrupted);
+                return None;
             }
             let sc = scenario(j);
             let result = run_recorded(&sc, Recording::summary_only(&|| stop()), &mut |_| {});
             if matches!(result, Err(SimError::Interrupted { .. })) {
-                return Err(SweepError::Interrupted);
+                return None;
             }
             done();
-            Ok(RunRecord::new(&result, tol))
+            Some(RunRecord::new(&result, tol))
         })
         .collect()
 }
@@ -821,8 +951,11 @@ pub struct Sweep {
     pub config: SweepConfig,
     /// Schemes, in column order.
     pub schemes: Vec<Scheme>,
-    /// The samples drawn.
+    /// The samples whose runs all finished: all those requested unless the sweep was
+    /// stopped ([`sweep_until_stopped`]), then the first of them.
     pub draws: Draws,
+    /// The samples requested (`--samples`); more than `draws.samples.len()` when stopped.
+    pub samples_requested: usize,
     /// `records[sample][scheme]`.
     pub records: Vec<Vec<RunRecord>>,
     /// The target `g_cd_f`, for describing starts.
@@ -838,8 +971,27 @@ pub fn run_count(sc: &Scenario, n: usize) -> Result<usize, SweepError> {
     Ok(n * schemes(config(sc)?).len())
 }
 
-/// Runs a sweep of `n` samples with seed `seed` on rayon's current pool.
+/// Runs a sweep of `n` samples with seed `seed` on rayon's current pool; a stop is
+/// [`SweepError::Interrupted`], whatever had finished.
 pub fn sweep(
+    sc: &Scenario,
+    seed: u64,
+    n: usize,
+    stop: &(dyn Fn() -> bool + Sync),
+    done: &(dyn Fn() + Sync),
+) -> Result<Sweep, SweepError> {
+    let sw = sweep_until_stopped(sc, seed, n, stop, done)?;
+    if sw.interrupted() {
+        return Err(SweepError::Interrupted);
+    }
+    Ok(sw)
+}
+
+/// Runs a sweep of `n` samples with seed `seed` on rayon's current pool and, when `stop`
+/// answers yes before the end, keeps the longest prefix `0..k` of samples all of whose
+/// runs finished (module documentation): the same sweep as one of `k` samples, flagged
+/// [`Sweep::interrupted`]. [`SweepError::Interrupted`] when no sample finished.
+pub fn sweep_until_stopped(
     sc: &Scenario,
     seed: u64,
     n: usize,
@@ -861,17 +1013,18 @@ pub fn sweep(
         rotation_deg: cfg.rotation_tolerance_deg,
     };
     let make = |&(i, k): &(usize, usize)| sample_scenario(&bases[k], &draws.samples[i]);
-    let flat = run_parallel(&jobs, &make, tol, stop, done)?;
-    let records = flat
-        .chunks(schemes.len().max(1))
-        .map(<[RunRecord]>::to_vec)
-        .collect();
+    let flat = run_until_stopped(&jobs, &make, tol, stop, done);
+    let records = complete_prefix(&flat, schemes.len());
+    if records.is_empty() && n > 0 {
+        return Err(SweepError::Interrupted);
+    }
     let mut sw = Sweep {
         scenario: sc.name.clone(),
         seed,
         config: cfg,
         schemes,
-        draws,
+        draws: draws.prefix(records.len()),
+        samples_requested: n,
         records,
         g_cd_f: sc.g_cd_f,
         duration: sc.steps() as f64 * sc.dt,
@@ -879,6 +1032,15 @@ pub fn sweep(
     };
     sw.reports = sw.compute_reports();
     Ok(sw)
+}
+
+/// The runs of `flat` (`width` a sample, in sample order) sample by sample, up to the
+/// first sample with a run that did not finish: a prefix, whichever runs happened to
+/// finish after it.
+fn complete_prefix<T: Clone>(flat: &[Option<T>], width: usize) -> Vec<Vec<T>> {
+    flat.chunks(width.max(1))
+        .map_while(|runs| runs.iter().cloned().collect::<Option<Vec<T>>>())
+        .collect()
 }
 
 /// Two-sided 95 % quantile of the standard normal distribution.
@@ -1009,6 +1171,12 @@ pub struct SchemeReport {
 const LISTED_FAILURES: usize = 100;
 
 impl Sweep {
+    /// Whether the sweep was stopped before all the samples requested finished: then it
+    /// holds the first `draws.samples.len()` of `samples_requested`.
+    pub fn interrupted(&self) -> bool {
+        self.draws.samples.len() < self.samples_requested
+    }
+
     /// Per-scheme results, in scheme order.
     pub fn reports(&self) -> &[SchemeReport] {
         &self.reports
@@ -1088,6 +1256,15 @@ impl Sweep {
     /// The results table (markdown): one row per scheme.
     pub fn table(&self) -> String {
         let mut t = String::new();
+        if self.interrupted() {
+            let k = self.draws.samples.len();
+            let _ = writeln!(
+                t,
+                "interrupted: {k} of {} samples finished; rerun with --samples {k} --seed {} \
+                 to repeat exactly these\n",
+                self.samples_requested, self.seed
+            );
+        }
         let rejected: usize = self.draws.rejected.values().sum();
         let _ = writeln!(
             t,
@@ -1217,6 +1394,8 @@ impl Sweep {
             scenario: &'a str,
             seed: u64,
             samples: usize,
+            samples_requested: usize,
+            interrupted: bool,
             duration: f64,
             sweep: &'a SweepConfig,
             draws_total: usize,
@@ -1227,6 +1406,8 @@ impl Sweep {
             scenario: &self.scenario,
             seed: self.seed,
             samples: self.draws.samples.len(),
+            samples_requested: self.samples_requested,
+            interrupted: self.interrupted(),
             duration: self.duration,
             sweep: &self.config,
             draws_total: self.draws.samples.iter().map(|d| d.draws).sum(),
@@ -1314,6 +1495,17 @@ mod tests {
             i(521, 1000)
         );
         assert_eq!(wilson_interval(0, 0), None);
+    }
+
+    #[test]
+    fn the_kept_samples_are_the_prefix_of_complete_ones() {
+        let (y, n) = (Some(1), None);
+        // Sample 2 is complete but sample 1 is not: only sample 0 is kept.
+        let flat = [y, y, y, y, n, y, y, y, y];
+        assert_eq!(complete_prefix(&flat, 3), vec![vec![1, 1, 1]]);
+        assert_eq!(complete_prefix(&flat[..3], 3).len(), 1);
+        assert_eq!(complete_prefix(&[y, y, y, y, y, y], 3).len(), 2);
+        assert!(complete_prefix(&[n, y, y, y, y, y], 3).is_empty());
     }
 
     #[test]

@@ -5,7 +5,8 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 use pvfc_sim::output::Files;
 use pvfc_sim::sweep::{self, EstimateRange, Outcome, PointJitter, Sweep, SweepError, sweep_files};
@@ -384,8 +385,31 @@ fn the_assumption_study_lists_every_variant() {
     }
 }
 
+/// Waits for `child` to exit, at most `limit`.
+fn wait_for(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
+    let started = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(started.elapsed() < limit, "pvfc did not stop");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn sigint(child: &std::process::Child) {
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// A signal before the first sample's runs all finished keeps nothing: the folder is as it
+/// was. The runs are 60 s long (seconds each in this build) and the signal comes as soon
+/// as the sweep has begun (its staging folder exists), so no sample can have finished.
 #[test]
-fn sigint_stops_a_sweep_and_leaves_the_folder_unchanged() {
+fn sigint_before_a_sample_finished_leaves_the_folder_unchanged() {
     let dir = scratch("sigint");
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
@@ -393,33 +417,37 @@ fn sigint_stops_a_sweep_and_leaves_the_folder_unchanged() {
     let before = folder(&out);
     let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
         .args(["sweep", path("paper-simulation.toml").to_str().unwrap()])
-        .args([
-            "--samples",
-            "2000",
-            "--seed",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
+        .args(["--samples", "2000", "--seed", "1", "--duration", "60"])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(700));
-    let _ = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status();
-    let started = std::time::Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(started.elapsed().as_secs() < 60, "the sweep did not stop");
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    };
-    // Well within the time the 12000 runs would take.
-    assert!(started.elapsed().as_secs() < 10, "{:?}", started.elapsed());
+    let started = Instant::now();
+    while std::fs::read_dir(&dir).unwrap().count() < 2 {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no staging folder"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    sigint(&child);
+    let signalled = Instant::now();
+    let status = wait_for(&mut child, Duration::from_secs(60));
+    // Well within the time a single run would take.
+    assert!(
+        signalled.elapsed().as_secs() < 10,
+        "{:?}",
+        signalled.elapsed()
+    );
     assert_eq!(status.code(), Some(130));
+    let mut e = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut e).unwrap();
+    assert!(
+        e.ends_with("pvfc: error: interrupted by SIGINT; the output folder is unchanged\n"),
+        "{e}"
+    );
     assert_eq!(folder(&out), before);
     let beside: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
@@ -427,4 +455,185 @@ fn sigint_stops_a_sweep_and_leaves_the_folder_unchanged() {
         .collect();
     assert_eq!(beside, ["out"], "nothing left beside the folder");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGINT once a tenth of the runs finished: exit 130, and the folder holds the finished
+/// prefix of samples, flagged, the same files as a sweep of that many samples.
+#[test]
+fn sigint_keeps_the_finished_samples_as_a_shorter_sweep_would_write_them() {
+    use std::io::BufRead as _;
+    let dir = scratch("sigint-keep");
+    let out = dir.join("out");
+    let file = path("paper-simulation.toml").display().to_string();
+    let args = |samples: &str, out: &Path| {
+        let mut a: Vec<String> = ["sweep", &file, "--samples", samples, "--seed", "4"]
+            .map(String::from)
+            .to_vec();
+        a.extend(["--duration", "0.3", "--out"].map(String::from));
+        a.push(out.display().to_string());
+        a
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(args("300", &out))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The progress lines come at every tenth of the 1800 runs; signal at the first.
+    let (lines_tx, lines) = std::sync::mpsc::channel();
+    let stderr_pipe = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr_pipe).lines() {
+            let _ = lines_tx.send(line.unwrap());
+        }
+    });
+    let mut seen = Vec::new();
+    loop {
+        let line = lines
+            .recv_timeout(Duration::from_secs(300))
+            .expect("a progress line");
+        let first_tenth = line.starts_with("pvfc: paper-simulation: sweep: 10% (");
+        seen.push(line);
+        if first_tenth {
+            break;
+        }
+    }
+    sigint(&child);
+    let status = wait_for(&mut child, Duration::from_secs(120));
+    reader.join().unwrap();
+    seen.extend(lines.try_iter());
+    assert_eq!(status.code(), Some(130), "{seen:?}");
+    let last = seen.last().cloned().unwrap_or_default();
+    let kept: usize = last
+        .strip_prefix("pvfc: interrupted by SIGINT: kept the ")
+        .and_then(|r| r.split(' ').next())
+        .and_then(|k| k.parse().ok())
+        .unwrap_or_else(|| panic!("{seen:?}"));
+    assert_eq!(
+        last,
+        format!(
+            "pvfc: interrupted by SIGINT: kept the {kept} finished samples of 300 in {}",
+            out.display()
+        )
+    );
+    // A tenth of the runs is 30 samples' worth, most of it from the first samples.
+    assert!((1..300).contains(&kept), "{kept}");
+    let mut files = folder(&out);
+    let json: serde_json::Value = serde_json::from_slice(&files["sweep.json"]).unwrap();
+    assert_eq!(json["interrupted"], true);
+    assert_eq!(json["samples"], kept);
+    assert_eq!(json["samples_requested"], 300);
+    let timing: serde_json::Value = serde_json::from_slice(&files["timing.json"]).unwrap();
+    assert_eq!(timing["samples"], kept);
+    // The same files as `--samples K`, markers, timing and command line aside.
+    let again = dir.join("again");
+    let o = pvfc(
+        &args(&kept.to_string(), &again)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut expected = folder(&again);
+    for f in [&mut files, &mut expected] {
+        f.remove("timing.json").unwrap();
+        f.remove("provenance.json").unwrap();
+    }
+    let files = without_markers(&files, kept, 300);
+    assert_eq!(
+        files.keys().collect::<Vec<_>>(),
+        expected.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &expected {
+        assert!(
+            bytes == &files[name],
+            "{name} differs from --samples {kept}"
+        );
+    }
+    let mut beside: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    beside.sort();
+    assert_eq!(beside, ["again", "out"], "nothing left beside the folders");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `sweep.json` and `sweep.md` of an interrupted sweep with their markers taken out: what a
+/// sweep of the kept samples writes. Fails if a marker is missing.
+fn without_markers(
+    files: &BTreeMap<String, Vec<u8>>,
+    kept: usize,
+    requested: usize,
+) -> BTreeMap<String, Vec<u8>> {
+    let mut files = files.clone();
+    let json = String::from_utf8(files["sweep.json"].clone()).unwrap();
+    let marked = format!("  \"samples_requested\": {requested},\n  \"interrupted\": true,\n");
+    assert!(json.contains(&marked), "no markers in\n{json}");
+    let plain = format!("  \"samples_requested\": {kept},\n  \"interrupted\": false,\n");
+    files.insert(
+        "sweep.json".into(),
+        json.replace(&marked, &plain).into_bytes(),
+    );
+    let md = String::from_utf8(files["sweep.md"].clone()).unwrap();
+    let first = md.lines().next().unwrap_or_default().to_string();
+    assert!(
+        first.starts_with(&format!(
+            "interrupted: {kept} of {requested} samples finished;"
+        )),
+        "{first}"
+    );
+    let rest = md.strip_prefix(&format!("{first}\n\n")).unwrap();
+    files.insert("sweep.md".into(), rest.as_bytes().to_vec());
+    files
+}
+
+#[test]
+fn a_stopped_sweep_keeps_the_samples_whose_runs_all_finished() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let sc = noisy_scenario(0.05);
+    let schemes = sweep::schemes(sc.sweep.as_ref().unwrap()).len();
+    assert_eq!(schemes, 6);
+    // Stop once two samples and half of the third have finished: on one thread the runs go
+    // in order, so samples 0 and 1 are kept and the third's finished runs are not.
+    let runs = AtomicUsize::new(0);
+    let limit = 2 * schemes + schemes / 2;
+    let stop = || runs.load(Ordering::Relaxed) >= limit;
+    let done = || {
+        runs.fetch_add(1, Ordering::Relaxed);
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let kept = pool
+        .install(|| sweep::sweep_until_stopped(&sc, 9, 8, &stop, &done))
+        .unwrap();
+    assert!(kept.interrupted());
+    assert_eq!(kept.samples_requested, 8);
+    assert_eq!(kept.draws.samples.len(), 2);
+    assert_eq!(kept.records.len(), 2);
+    // The same sweep as one of two samples, markers aside.
+    let two = in_pool(1, &sc, 9, 2).unwrap();
+    assert!(!two.interrupted());
+    assert_eq!(two.draws, kept.draws);
+    let files = without_markers(&as_map(sweep_files(&kept)), 2, 8);
+    let expected = as_map(sweep_files(&two));
+    assert_eq!(
+        files.keys().collect::<Vec<_>>(),
+        expected.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &expected {
+        assert!(
+            bytes == &files[name],
+            "{name} differs from the two-sample sweep's"
+        );
+    }
+    // The all-or-nothing entry point refuses the partial sweep.
+    runs.store(0, Ordering::Relaxed);
+    let all = pool.install(|| sweep::sweep(&sc, 9, 8, &stop, &done));
+    assert_eq!(all.unwrap_err(), SweepError::Interrupted);
+    // A stop before any sample finished keeps nothing.
+    let none = pool.install(|| sweep::sweep_until_stopped(&sc, 9, 8, &|| true, &|| {}));
+    assert_eq!(none.unwrap_err(), SweepError::Interrupted);
 }

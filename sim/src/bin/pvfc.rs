@@ -119,12 +119,20 @@ enum Command {
     },
     /// Monte Carlo field-of-view study: random starts from the file's [sweep] ranges, every
     /// scheme of the table run on each; write sweep.json, sweep.csv, sweep.md and figures.
+    /// With --sample I instead: write sample I's scenario file for each scheme
+    /// (sample-I-REFERENCE-LAW.toml), which `pvfc simulate` runs as the sweep ran it.
+    #[command(group(clap::ArgGroup::new("count").required(true).args(["samples", "sample"])))]
     Sweep {
         /// Scenario file (TOML) with a [sweep] table, e.g. scenarios/paper-simulation.toml.
         scenario: PathBuf,
-        /// Number of samples (each runs every scheme).
+        /// Number of samples (each runs every scheme). SIGINT or SIGTERM keeps the first
+        /// samples whose runs all finished.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=pvfc_sim::sweep::MAX_SAMPLES as u64))]
-        samples: u64,
+        samples: Option<u64>,
+        /// Write the scenario files of sample I (0-based, as in sweep.csv) instead of running
+        /// the sweep.
+        #[arg(long, value_name = "I", value_parser = clap::value_parser!(u64).range(0..pvfc_sim::sweep::MAX_SAMPLES as u64))]
+        sample: Option<u64>,
         /// Seed of the samples' draws (sample i uses a seed derived from this and i).
         #[arg(long)]
         seed: u64,
@@ -132,7 +140,7 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Worker threads (default: one per core); the results do not depend on it.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        #[arg(long, conflicts_with = "sample", value_parser = clap::value_parser!(u64).range(1..=1024))]
         threads: Option<u64>,
         /// Simulated time of each run in seconds (default: the file's).
         #[arg(long, allow_negative_numbers = true)]
@@ -167,12 +175,16 @@ enum Command {
 struct Failure {
     code: u8,
     message: String,
+    /// Printed as `pvfc: error: MESSAGE`; otherwise `pvfc: MESSAGE` (an interrupted sweep
+    /// that kept its finished samples).
+    error: bool,
 }
 
 fn fail(code: u8, message: impl ToString) -> Failure {
     Failure {
         code,
         message: message.to_string(),
+        error: true,
     }
 }
 
@@ -210,15 +222,27 @@ impl Signals {
     }
 }
 
-fn interrupted(sig: usize) -> Failure {
-    let name = match sig {
+/// The name of a caught signal.
+fn signal_name(sig: usize) -> &'static str {
+    match sig {
         2 => "SIGINT",
         15 => "SIGTERM",
         _ => "a signal",
-    };
+    }
+}
+
+/// The exit code of a run stopped by signal `sig`: 128 + its number.
+fn signal_code(sig: usize) -> u8 {
+    (128 + sig).min(255) as u8
+}
+
+fn interrupted(sig: usize) -> Failure {
     fail(
-        (128 + sig).min(255) as u8,
-        format!("interrupted by {name}; the output folder is unchanged"),
+        signal_code(sig),
+        format!(
+            "interrupted by {}; the output folder is unchanged",
+            signal_name(sig)
+        ),
     )
 }
 
@@ -293,21 +317,27 @@ fn main() -> ExitCode {
         Command::Sweep {
             scenario,
             samples,
+            sample,
             seed,
             out,
             threads,
             duration,
-        } => sweep(
-            &scenario,
-            SweepArgs {
-                samples: samples as usize,
-                seed,
-                threads,
-                duration,
-            },
-            &out,
-            &signals,
-        ),
+        } => match (samples, sample) {
+            (_, Some(index)) => {
+                sweep_sample(&scenario, seed, index as usize, duration, &out, &signals)
+            }
+            (samples, None) => sweep(
+                &scenario,
+                SweepArgs {
+                    samples: samples.unwrap_or(1) as usize,
+                    seed,
+                    threads,
+                    duration,
+                },
+                &out,
+                &signals,
+            ),
+        },
         Command::Assumptions {
             scenario,
             out,
@@ -317,7 +347,8 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            say_err!("pvfc: error: {}", text::one_line(&f.message));
+            let kind = if f.error { "error: " } else { "" };
+            say_err!("pvfc: {kind}{}", text::one_line(&f.message));
             ExitCode::from(f.code)
         }
     }
@@ -356,6 +387,12 @@ fn stage(out: &Path) -> Result<Staging, Failure> {
 /// files written.
 fn commit(staging: Staging, signals: &Signals) -> Result<usize, Failure> {
     signals.check()?;
+    commit_now(staging)
+}
+
+/// Moves the staged set into place, signal or not: for the finished samples of an
+/// interrupted sweep, which are kept on purpose. Returns the number of files written.
+fn commit_now(staging: Staging) -> Result<usize, Failure> {
     let done = staging.commit_report().map_err(|e| fail(1, e))?;
     if let Some(left) = done.leftover {
         say_err!(
@@ -733,8 +770,9 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
     );
     let stop = signals.stop();
     let started = Instant::now();
-    let result =
-        pool.install(|| sweep::sweep(&scenario, args.seed, args.samples, &stop, &|| meter.inc()));
+    let result = pool.install(|| {
+        sweep::sweep_until_stopped(&scenario, args.seed, args.samples, &stop, &|| meter.inc())
+    });
     let wall = started.elapsed().as_secs_f64();
     meter.finish();
     let sw = match result {
@@ -744,28 +782,102 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         }
         Ok(s) => s,
     };
-    signals.check()?;
+    // From here on a signal does not discard the samples that finished: they are written
+    // (all of them when every run had finished) and the exit code still says that a signal
+    // came.
+    let kept = sw.draws.samples.len();
+    let kept_runs = kept * sw.schemes.len();
     let mut files = sweep::sweep_files(&sw);
     let timing = serde_json::json!({
         "wall_seconds": wall,
-        "samples": args.samples,
-        "runs": runs,
+        "samples": kept,
+        "samples_requested": args.samples,
+        "runs": kept_runs,
         "threads": threads,
-        "samples_per_second": args.samples as f64 / wall,
-        "runs_per_second": runs as f64 / wall,
+        "samples_per_second": kept as f64 / wall,
+        "runs_per_second": kept_runs as f64 / wall,
     });
     files.push((
         "timing.json".into(),
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
     files.extend(provenance_files(vec![input], None));
-    let written = write_out(staging, &files, signals)?;
+    staging.write_all(&files).map_err(|e| fail(1, e))?;
+    let written = commit_now(staging)?;
     say_text(file_text(&files, "sweep.md"));
     say!(
-        "pvfc: {} samples ({runs} runs) in {wall:.1} s on {threads} threads: {:.1} samples/s; \
-         wrote {written} files to {}",
-        args.samples,
-        args.samples as f64 / wall,
+        "pvfc: {kept} samples ({kept_runs} runs) in {wall:.1} s on {threads} threads: {:.1} \
+         samples/s; wrote {written} files to {}",
+        kept as f64 / wall,
+        out.display()
+    );
+    let sig = signals.caught();
+    if sig != 0 || sw.interrupted() {
+        return Err(Failure {
+            code: signal_code(sig),
+            message: format!(
+                "interrupted by {}: kept the {kept} finished samples of {} in {}",
+                signal_name(sig),
+                args.samples,
+                out.display()
+            ),
+            error: false,
+        });
+    }
+    Ok(())
+}
+
+/// `pvfc sweep --sample I`: the scenario files of sample `index`, one per scheme
+/// ([`pvfc_sim::sweep::sample_files`]), with provenance.json and the copy of the file read.
+fn sweep_sample(
+    path: &Path,
+    seed: u64,
+    index: usize,
+    duration: Option<f64>,
+    out: &Path,
+    signals: &Signals,
+) -> Result<(), Failure> {
+    use pvfc_sim::sweep::{self, SweepError};
+    check_destination(out).map_err(destination_error)?;
+    let overrides = Overrides {
+        duration,
+        ..Overrides::default()
+    };
+    let (scenario, input) = load_scenario(path, &overrides)?;
+    let refused = |e: SweepError| fail(2, format!("{}: {e}", path.display()));
+    let schemes = sweep::schemes(sweep::config(&scenario).map_err(refused)?);
+    let d = match sweep::draw_sample(&scenario, seed, index) {
+        Ok(d) => d,
+        Err(SweepError::NoValidDraw { rejected, .. }) => {
+            return Err(fail(
+                2,
+                format!(
+                    "--sample {index}: {} of {} with --seed {seed}",
+                    sweep::no_valid_draw(&rejected),
+                    path.display()
+                ),
+            ));
+        }
+        Err(e) => return Err(refused(e)),
+    };
+    let shown = path.display().to_string();
+    let text = std::str::from_utf8(&input.bytes).map_err(|e| fail(2, format!("{shown}: {e}")))?;
+    let file = pvfc_sim::scenario::parse_file(text, &shown, &overrides).map_err(|e| fail(2, e))?;
+    let mut files =
+        sweep::sample_files(&file, &d, &schemes, seed, &shown).map_err(|e| fail(1, e))?;
+    let names: Vec<String> = files.iter().map(|(n, _)| n.clone()).collect();
+    files.extend(provenance_files(vec![input], None));
+    signals.check()?;
+    let staging = stage(out)?;
+    let written = write_out(staging, &files, signals)?;
+    for name in &names {
+        say!("{}", out.join(name).display());
+    }
+    say!(
+        "pvfc: sample {index} of seed {seed}: {} scenario files ({} schemes); wrote {written} \
+         files to {}",
+        names.len(),
+        schemes.len(),
         out.display()
     );
     Ok(())
