@@ -637,3 +637,298 @@ fn a_stopped_sweep_keeps_the_samples_whose_runs_all_finished() {
     let none = pool.install(|| sweep::sweep_until_stopped(&sc, 9, 8, &|| true, &|| {}));
     assert_eq!(none.unwrap_err(), SweepError::Interrupted);
 }
+
+/// Column `name` of the CSV row of `sample` and `scheme` in `sweep.csv`.
+fn csv_cell(csv: &str, sample: usize, scheme: &str, name: &str) -> String {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == name).unwrap();
+    let row = lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|r| r[0] == sample.to_string() && r[2] == scheme)
+        .unwrap_or_else(|| panic!("no row {sample} {scheme}"));
+    row[col].to_string()
+}
+
+/// The paper's simulation with every optional draw switched on (estimate errors, target
+/// geometry, pixel noise), as a file.
+fn noisy_file(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
+    let body = text
+        .replace("noise_std = 0.0 ", "noise_std = 0.5 ")
+        .replace(
+            "# [sweep.g_ee] omitted: an exact initial estimate, as in [initial]\n# [sweep.points] omitted: the points of [camera]\n",
+            "[sweep.g_ee]\nposition_radius = 0.02\nrotation_radius = 0.05\n\n[sweep.points]\nxy = 0.01\nz = 0.02\n",
+        );
+    assert!(body.contains("[sweep.g_ee]") && body.contains("noise_std = 0.5"));
+    let f = dir.join("noisy.toml");
+    std::fs::write(&f, body).unwrap();
+    f
+}
+
+#[test]
+fn an_exported_sample_reruns_its_row_of_the_sweep() {
+    let dir = scratch("sample");
+    let file = noisy_file(&dir);
+    let file = file.to_str().unwrap();
+    let sweep_out = dir.join("sweep");
+    let o = pvfc(&[
+        "sweep",
+        file,
+        "--samples",
+        "3",
+        "--seed",
+        "21",
+        "--duration",
+        "0.1",
+        "--out",
+        sweep_out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(sweep_out.join("sweep.csv")).unwrap();
+    let export = dir.join("sample");
+    let o = pvfc(&[
+        "sweep",
+        file,
+        "--seed",
+        "21",
+        "--sample",
+        "2",
+        "--duration",
+        "0.1",
+        "--out",
+        export.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    let mut names: Vec<String> = folder(&export).into_keys().collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "provenance.json",
+            "sample-2-constant-passivity.toml",
+            "sample-2-constant-rhc.toml",
+            "sample-2-hybrid-passivity.toml",
+            "sample-2-hybrid-rhc.toml",
+            "sample-2-image-passivity.toml",
+            "sample-2-image-rhc.toml",
+            "scenarios/noisy.toml",
+        ]
+    );
+    assert!(stdout.contains("sample-2-image-rhc.toml"), "{stdout}");
+    for (scheme, name) in [
+        ("image/rhc", "sample-2-image-rhc.toml"),
+        ("constant/passivity", "sample-2-constant-passivity.toml"),
+    ] {
+        let exported = export.join(name);
+        let text = std::fs::read_to_string(&exported).unwrap();
+        assert!(
+            !text.contains("[sweep") && !text.contains("[reproduce]"),
+            "{text}"
+        );
+        // What was drawn is in the file as sweep.csv has it, bit for bit.
+        let sc = Scenario::load(&exported, &Overrides::default()).unwrap();
+        let cell = |n: &str| csv_cell(&csv, 2, scheme, n);
+        assert_eq!(sc.sensor.seed.to_string(), cell("noise_seed"));
+        assert_eq!(sc.sensor.noise_std, 0.5);
+        for (k, c) in ["p0_x", "p0_y", "p0_z"].iter().enumerate() {
+            assert_eq!(sc.g_co0.p[k], cell(c).parse::<f64>().unwrap(), "{c}");
+        }
+        let summary_of = |o: &Output| -> serde_json::Value {
+            assert!(o.status.success(), "{}", stderr(o));
+            serde_json::from_slice(&o.stdout).unwrap()
+        };
+        let run = dir.join(format!("run-{}", name.trim_end_matches(".toml")));
+        let s = summary_of(&pvfc(&[
+            "simulate",
+            exported.to_str().unwrap(),
+            "--json",
+            "--out",
+            run.to_str().unwrap(),
+        ]));
+        // The estimate's rotation is read back from a rotation vector (about 1e-15): the
+        // figures agree far closer than another sample's (which differ at 1e-2).
+        let close = |sample: usize| {
+            [
+                "final_position_error",
+                "final_rotation_error_deg",
+                "max_abs_eta",
+                "cost_planned",
+                "cost_final",
+            ]
+            .iter()
+            .all(|k| {
+                let row: f64 = csv_cell(&csv, sample, scheme, k).parse().unwrap();
+                let ran = s[*k].as_f64().unwrap();
+                (row - ran).abs() <= 1e-9 * row.abs().max(1e-12)
+            })
+        };
+        assert!(close(2), "{scheme}: {s} against sample 2 of\n{csv}");
+        assert!(
+            !close(1) && !close(0),
+            "{scheme}: the samples do not differ"
+        );
+        assert_eq!(
+            s["planner_status"].as_str().unwrap(),
+            csv_cell(&csv, 2, scheme, "planner_status")
+        );
+        assert_eq!(csv_cell(&csv, 2, scheme, "outcome"), "not_converged");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_sample_is_one_line_naming_the_option() {
+    let dir = scratch("bad-sample");
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    let sim = path("paper-simulation.toml").display().to_string();
+    let one_line_2 = |args: &[&str], needles: &[&str]| {
+        let o = pvfc(args);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert_eq!(e.lines().count(), 1, "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{n} not in {e}");
+        }
+    };
+    one_line_2(
+        &[
+            "sweep", &sim, "--seed", "1", "--sample", "1000000", "--out", out,
+        ],
+        &["--sample", "1000000", "not in 0..1000000"],
+    );
+    one_line_2(
+        &[
+            "sweep",
+            &sim,
+            "--seed",
+            "1",
+            "--sample",
+            "1",
+            "--samples",
+            "2",
+            "--out",
+            out,
+        ],
+        &["--sample", "cannot be used with", "--samples"],
+    );
+    one_line_2(
+        &["sweep", &sim, "--seed", "1", "--out", out],
+        &["--samples", "--sample"],
+    );
+    // Ranges that never give a valid start.
+    let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
+    let body = text
+        .replace(
+            "position_min = [-0.25, -0.35, -1.35]",
+            "position_min = [2.0, -0.35, -1.35]",
+        )
+        .replace(
+            "position_max = [0.25, 0.35, -1.35]",
+            "position_max = [3.0, 0.35, -1.35]",
+        );
+    assert_ne!(body, text);
+    let f = dir.join("far.toml");
+    std::fs::write(&f, body).unwrap();
+    one_line_2(
+        &[
+            "sweep",
+            f.to_str().unwrap(),
+            "--seed",
+            "1",
+            "--sample",
+            "7",
+            "--out",
+            out,
+        ],
+        &[
+            "--sample 7: no valid draw in 1000",
+            "outside the field of view: 1000",
+            "far.toml",
+        ],
+    );
+    assert!(!Path::new(out).exists(), "nothing written on an error");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Without `[sweep.g_ee]` the estimate is exact and every drawn value is written as drawn:
+/// the rerun's figures are those of the row bit for bit.
+#[test]
+fn an_exported_sample_with_an_exact_estimate_reruns_its_row_bit_for_bit() {
+    let dir = scratch("sample-exact");
+    let file = path("paper-simulation.toml").display().to_string();
+    let run = |args: &[&str]| {
+        let o = pvfc(args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        o
+    };
+    let sw = dir.join("sweep");
+    let ex = dir.join("sample");
+    let common = ["--seed", "8", "--duration", "0.1", "--out"];
+    run(&[
+        &["sweep", &file, "--samples", "2"][..],
+        &common,
+        &[sw.to_str().unwrap()],
+    ]
+    .concat());
+    run(&[
+        &["sweep", &file, "--sample", "1"][..],
+        &common,
+        &[ex.to_str().unwrap()],
+    ]
+    .concat());
+    let csv = std::fs::read_to_string(sw.join("sweep.csv")).unwrap();
+    let exported = ex.join("sample-1-hybrid-rhc.toml");
+    let out = dir.join("run");
+    let o = run(&[
+        "simulate",
+        exported.to_str().unwrap(),
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "final_position_error",
+        "final_rotation_error_deg",
+        "max_abs_eta",
+        "seconds_outside_fov",
+        "cost_planned",
+        "cost_final",
+        "max_residual",
+    ] {
+        let row: f64 = csv_cell(&csv, 1, "hybrid/rhc", k).parse().unwrap();
+        assert_eq!(row, s[k].as_f64().unwrap(), "{k}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The writer of the exported files: every shipped scenario reads back as the same values,
+/// a seed beyond `i64` included.
+#[test]
+fn scenario_files_read_back_as_written() {
+    use pvfc_sim::scenario::{parse_file, to_toml};
+    let mut n = 0;
+    for entry in std::fs::read_dir(path("")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        let mut file = parse_file(&text, "a.toml", &Overrides::default()).unwrap();
+        file.sensor.seed = u64::MAX - 1;
+        let written = to_toml(&file).unwrap();
+        let back = parse_file(&written, "b.toml", &Overrides::default()).unwrap();
+        assert_eq!(
+            serde_json::to_value(&file).unwrap(),
+            serde_json::to_value(&back).unwrap(),
+            "{}",
+            p.display()
+        );
+        assert!(Scenario::from_toml(&written, "b.toml", &Overrides::default()).is_ok());
+        n += 1;
+    }
+    assert!(n >= 4, "{n} scenarios");
+}
