@@ -858,7 +858,18 @@ fn a_bad_sample_is_one_line_naming_the_option() {
 #[test]
 fn an_exported_sample_with_an_exact_estimate_reruns_its_row_bit_for_bit() {
     let dir = scratch("sample-exact");
-    let file = path("paper-simulation.toml").display().to_string();
+    // Rotations about every axis, so that a rotation vector written other than as drawn
+    // (log of the matrix) would show.
+    let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
+    let body = text.replace(
+        "rotation_radius = [0.0, 0.0, 1.5707963267948966]",
+        "rotation_radius = [0.2, 0.2, 1.5707963267948966]",
+    );
+    assert_ne!(body, text);
+    let file = dir.join("tilted.toml");
+    std::fs::write(&file, body).unwrap();
+    let base = Scenario::load(&file, &Overrides::default()).unwrap();
+    let file = file.display().to_string();
     let run = |args: &[&str]| {
         let o = pvfc(args);
         assert!(o.status.success(), "{}", stderr(&o));
@@ -889,6 +900,18 @@ fn an_exported_sample_with_an_exact_estimate_reruns_its_row_bit_for_bit() {
         "--out",
         out.to_str().unwrap(),
     ]);
+    // The file gives the drawn poses bit for bit.
+    let drawn = sweep::draw_sample(&base, 8, 1).unwrap();
+    let read = Scenario::load(&exported, &Overrides::default()).unwrap();
+    assert_eq!(read.g_co0, drawn.g_co0);
+    let text = std::fs::read_to_string(&exported).unwrap();
+    let written = pvfc_sim::scenario::parse_file(&text, "f", &Overrides::default()).unwrap();
+    assert_eq!(
+        written.initial.g_co, drawn.g_co0_spec,
+        "the rotation vector as drawn"
+    );
+    assert_eq!(read.g_bar0, drawn.g_bar0);
+    assert_ne!(drawn.g_co0.r[(0, 2)], 0.0, "a tilted start");
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for k in [
         "final_position_error",
