@@ -35,6 +35,18 @@
 //! Runs go in parallel on rayon's current pool; results are collected in sample order and
 //! carry no wall times, so the outputs ([`sweep_files`]) are the same bytes for any thread
 //! count. Each run keeps its summary only ([`Recording::summary_only`]).
+//!
+//! **Stopping** ([`sweep_until_stopped`]). When `stop` answers yes, no run starts and the
+//! runs under way end at their next period; the sweep keeps the longest prefix `0..k` of
+//! samples all of whose runs finished. Since a sample's draws depend on `(S, i)` only, that
+//! is the sweep of `k` samples, whichever runs happened to finish: its outputs are those of
+//! `--samples k`, except that `sweep.json` says `"interrupted": true` with
+//! `"samples_requested"` and `sweep.md` begins with a line saying so ([`Sweep::interrupted`]).
+//! [`sweep`] is the all-or-nothing form.
+//!
+//! **One sample by itself** ([`draw_sample`], [`sample_file`]). Sample `i` is drawn alone from
+//! its stream and written as a scenario file per scheme, which `pvfc simulate` runs as the
+//! sweep ran it.
 
 use core::fmt::Write as _;
 use std::collections::BTreeMap;

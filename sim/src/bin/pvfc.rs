@@ -5,15 +5,25 @@
 //!               [--duration S] [--seed N] [--out DIR] [--json]
 //! pvfc reproduce [--out DIR] [--scenarios DIR]
 //! pvfc sweep SCENARIO --samples N --seed S [--out DIR] [--threads N] [--duration S]
+//! pvfc sweep SCENARIO --sample I --seed S [--out DIR] [--duration S]
 //! pvfc assumptions SCENARIO [--out DIR] [--threads N]
 //! ```
+//!
+//! `sweep --sample I` runs nothing: it writes sample I's scenario file per scheme
+//! (`sample-I-REFERENCE-LAW.toml`, see `pvfc_sim::sweep::sample_file`), which `simulate`
+//! runs as the sweep ran that sample.
 //!
 //! Errors (bad file, bad value, bad command line, a point crossing the image plane, a solver
 //! failure) are one line on stderr and a non-zero exit: 2 for a rejected scenario or command
 //! line, 1 for a run or write failure, 128 + the signal's number (130, 143) when SIGINT or
 //! SIGTERM stopped it. The output folder changes only when everything has been written: it
 //! then holds the complete new set, otherwise exactly its old contents (see
-//! `pvfc_sim::output`). Every output folder also gets `provenance.json` and a copy of each
+//! `pvfc_sim::output`). The one exception is a `sweep` stopped by a signal: it keeps the
+//! first samples whose runs all finished (`pvfc_sim::sweep::sweep_until_stopped`), writes
+//! their complete output set flagged as interrupted (`sweep.json`: `"interrupted": true`,
+//! `"samples_requested"`; `sweep.md`: a first line saying so), says `pvfc: interrupted by
+//! SIGINT: kept the K finished samples of N in DIR`, and still exits with 128 + the signal;
+//! with no finished sample it leaves the folder as it was. Every output folder also gets `provenance.json` and a copy of each
 //! scenario file read under `scenarios/` (see `pvfc_sim::provenance`).
 //!
 //! Progress goes to stderr: a bar on a terminal; otherwise (a pipe, a log, where no bar is
