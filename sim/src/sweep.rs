@@ -663,24 +663,26 @@ pub fn sample_file_name(index: usize, scheme: Scheme) -> String {
 
 /// The scenario files of one sample ([`draw_sample`]) of a sweep of `file` with seed
 /// `seed`, one per scheme of `schemes` ([`sample_file`], named by [`sample_file_name`]);
-/// `origin` names the sweep's file in their first lines.
+/// their first lines name the sweep, `pvfc sweep ARGS` with `args` (the file, the seed and
+/// any option that changed the file).
 pub fn sample_files(
     file: &ScenarioFile,
     d: &SampleDraw,
     schemes: &[Scheme],
     seed: u64,
-    origin: &str,
+    args: &str,
 ) -> Result<Files, String> {
     let mut files = Files::new();
     for &scheme in schemes {
         let f = sample_file(file, d, scheme, seed);
         let body = crate::scenario::to_toml(&f)?;
         let head = format!(
-            "# Sample {} of `pvfc sweep {} --seed {seed}`, scheme {}: the sweep's file with\n\
-             # that sample's initial poses, object points and noise seed and the scheme's law\n\
-             # and reference. `pvfc simulate` on this file repeats the sample's row of sweep.csv.\n\n",
+            "# Sample {} of `pvfc sweep {}`, scheme {}:\n\
+             # the sweep's file with the sample's initial poses, object points and noise seed\n\
+             # and the scheme's law and reference. `pvfc simulate` on this file reruns the\n\
+             # sample's row of sweep.csv.\n\n",
             d.index,
-            text::one_line(origin),
+            text::one_line(args),
             scheme.label(),
         );
         files.push((

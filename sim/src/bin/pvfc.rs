@@ -873,8 +873,12 @@ fn sweep_sample(
     let shown = path.display().to_string();
     let text = std::str::from_utf8(&input.bytes).map_err(|e| fail(2, format!("{shown}: {e}")))?;
     let file = pvfc_sim::scenario::parse_file(text, &shown, &overrides).map_err(|e| fail(2, e))?;
+    let args = format!(
+        "{shown} --seed {seed}{}",
+        duration.map_or(String::new(), |d| format!(" --duration {d}"))
+    );
     let mut files =
-        sweep::sample_files(&file, &d, &schemes, seed, &shown).map_err(|e| fail(1, e))?;
+        sweep::sample_files(&file, &d, &schemes, seed, &args).map_err(|e| fail(1, e))?;
     let names: Vec<String> = files.iter().map(|(n, _)| n.clone()).collect();
     files.extend(provenance_files(vec![input], None));
     signals.check()?;
