@@ -605,9 +605,10 @@ fn sample_scenario(base: &Scenario, d: &SampleDraw) -> Scenario {
 
 /// The scenario file of one scheme on one sample, for `pvfc sweep --sample`: `file` (the
 /// sweep's file with its command-line overrides applied) with the sample's `g_co(0)`,
-/// `gbar(0)`, object points and noise seed, the scheme's law and reference, and neither
-/// `[sweep]` nor `[reproduce]` (the paper's numbers are not this run's). `pvfc simulate` of
-/// it runs what the sweep ran for that row of `sweep.csv`.
+/// `gbar(0)`, object points and noise seed, the scheme's law and reference, and without
+/// `[reproduce]` (the paper's numbers are not this run's). `pvfc simulate` of it runs what
+/// the sweep ran for that row of `sweep.csv`, and judges it by the same `[sweep]`
+/// tolerances, which the file keeps for that (the verdict is the row's `outcome`).
 ///
 /// The file is re-serialised from the parsed [`ScenarioFile`] ([`crate::scenario::to_toml`])
 /// rather than edited in the original text: the noise seed is a full `u64`, which a TOML
@@ -648,7 +649,6 @@ pub fn sample_file(file: &ScenarioFile, d: &SampleDraw, scheme: Scheme, seed: u6
         f.planner.mode = mode;
     }
     f.reproduce = None;
-    f.sweep = None;
     f
 }
 

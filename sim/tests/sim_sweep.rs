@@ -723,8 +723,9 @@ fn an_exported_sample_reruns_its_row_of_the_sweep() {
     ] {
         let exported = export.join(name);
         let text = std::fs::read_to_string(&exported).unwrap();
+        // The [sweep] table stays, for simulate's verdict by the same tolerances.
         assert!(
-            !text.contains("[sweep") && !text.contains("[reproduce]"),
+            text.contains("[sweep]") && !text.contains("[reproduce]"),
             "{text}"
         );
         // What was drawn is in the file as sweep.csv has it, bit for bit.
@@ -774,6 +775,10 @@ fn an_exported_sample_reruns_its_row_of_the_sweep() {
             csv_cell(&csv, 2, scheme, "planner_status")
         );
         assert_eq!(csv_cell(&csv, 2, scheme, "outcome"), "not_converged");
+        assert_eq!(
+            s["outcome"], "not_converged",
+            "{scheme}: simulate's verdict"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
