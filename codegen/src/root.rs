@@ -6,7 +6,7 @@
 
 use quote::{format_ident, quote};
 
-use crate::emit::{escape_doc, header, unparse};
+use crate::emit::{escape_doc, header, type_name, unparse};
 use crate::error::Result;
 use crate::export::Export;
 
@@ -27,6 +27,11 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
         let (name, kind) = (&e.model, &e.kind);
         quote!(crate::Model { name: #name, kind: #kind, kernels: #m::KERNELS })
     });
+    let loop_models = loop_models(&models).map(|e| {
+        let m = format_ident!("{}", e.model);
+        let t = format_ident!("{}", type_name(&e.model));
+        quote!(#m => #m::#t)
+    });
     let head = header("the exports in `generated/export/`");
     let tokens = quote! {
         #head
@@ -38,6 +43,45 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
 
         /// Every model in this crate.
         pub const MODELS: &[crate::Model] = &[#(#table),*];
+
+        /// Calls `callback! { name => module::Type, .. }` with every optimal-control model
+        /// whose states and inputs are the `visual_servo` model's, block for block: the
+        /// models a control loop that builds that state from poses can run. A program
+        /// offers each of them by name through this list, so a model added to the
+        /// derivations needs no glue there either.
+        #[macro_export]
+        macro_rules! visual_servo_models {
+            ($callback:ident) => {
+                $callback! { #(#loop_models),* }
+            };
+        }
     };
     unparse(tokens, "generated/src/gen/mod.rs")
+}
+
+/// The model whose state and input layout the visual-servo control loop builds.
+const LOOP_MODEL: &str = "visual_servo";
+
+/// The optimal-control models with [`LOOP_MODEL`]'s states and inputs (names and sizes, in
+/// order), that model first among them when present, the others by name.
+fn loop_models<'a>(models: &[&'a Export]) -> impl Iterator<Item = &'a Export> {
+    let layout = |e: &Export| {
+        let blocks = |v: &[crate::export::Component]| {
+            v.iter()
+                .map(|c| (c.name.clone(), c.size))
+                .collect::<Vec<_>>()
+        };
+        (blocks(&e.states), blocks(&e.inputs))
+    };
+    let base = models
+        .iter()
+        .find(|e| e.model == LOOP_MODEL)
+        .map(|e| layout(e));
+    let mut chosen: Vec<&'a Export> = models
+        .iter()
+        .copied()
+        .filter(|e| e.kind == "ocp" && Some(layout(e)) == base)
+        .collect();
+    chosen.sort_by_key(|e| (e.model != LOOP_MODEL, e.model.clone()));
+    chosen.into_iter()
 }

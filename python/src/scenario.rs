@@ -16,7 +16,7 @@ use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
-use pvfc_sim::scenario::{ScenarioFile, read_text};
+use pvfc_sim::scenario::{ScenarioFile, parse_file, read_text};
 use pvfc_sim::{Overrides, Scenario, ScenarioError as RustScenarioError};
 
 use crate::convert::{self, Step};
@@ -62,8 +62,8 @@ fn check_text(
     let checked = catch_unwind(|| Scenario::from_toml(text, label, &Overrides::default()))
         .map_err(|p| internal_error("reading a scenario", p))?
         .map_err(|e| scenario_error(py, e, from_python))?;
-    let file: ScenarioFile =
-        toml::from_str(text).map_err(|e| internal("re-reading a checked scenario", e))?;
+    let file: ScenarioFile = parse_file(text, label, &Overrides::default())
+        .map_err(|e| internal("re-reading a checked scenario", e))?;
     let doc = toml::Table::try_from(&file).map_err(|e| internal("serialising a scenario", e))?;
     Ok((checked, doc))
 }

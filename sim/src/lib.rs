@@ -7,6 +7,7 @@
 //! and the robot's kinematic limits), [`simulator`] (the library's control loop closed
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
 //! and field-of-view statistics), [`figures`] (the paper's figures, drawn with `plotters`),
+//! [`model`] (the generated models a scenario's receding-horizon law can run),
 //! [`reproduce`] (all comparisons of Sections 4 and 5 and their tables), [`output`] (an
 //! output folder that is never half-written), [`provenance`] (where an output folder came
 //! from: `provenance.json` and copies of the scenario files), [`text`] (one-line messages), [`sweep`]
@@ -16,6 +17,7 @@
 pub mod assumptions;
 pub mod figures;
 pub mod metrics;
+pub mod model;
 pub mod output;
 pub mod plant;
 pub mod provenance;

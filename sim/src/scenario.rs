@@ -26,10 +26,12 @@ use std::io::Read as _;
 use std::path::Path;
 
 use nalgebra::Vector3;
+use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
+use crate::model::{Model, ModelParams};
 use crate::plant::PlantConfig;
 use crate::sensor::{CameraConfig, MAX_PENDING_FRAMES, pending_frames};
 use crate::sweep::SweepConfig;
@@ -141,6 +143,10 @@ pub struct Timing {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerChoice {
+    /// The model the receding-horizon law runs, by its name in the derivations; omitted:
+    /// the paper's, `visual_servo` ([`crate::model`]).
+    #[serde(default)]
+    pub model: Model,
     /// Law used by `pvfc simulate` unless overridden.
     pub law: LawKind,
     /// Whether `pvfc simulate` plans (the proposed scheme) or holds `g_cd_f` (ref. \[13\]).
@@ -173,10 +179,16 @@ impl PaperTable {
     }
 }
 
-/// A scenario file as parsed, before any check beyond the types.
+/// A scenario file as parsed, before any check beyond the types: `[weights]` as the
+/// chosen model's parameters.
+pub type ScenarioFile = ScenarioFileOf<ModelParams>;
+
+/// A scenario file with its `[weights]` as `W`: the file is read once with the weights left
+/// aside (`W` = [`IgnoredAny`]), then the weights as the parameters of the model the file
+/// names (`controller.model`), since which keys `[weights]` has depends on that model.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct ScenarioFile {
+pub struct ScenarioFileOf<W> {
     /// Short name, used in outputs.
     pub name: String,
     /// One-line description.
@@ -191,9 +203,9 @@ pub struct ScenarioFile {
     pub target: Target,
     /// Period and durations.
     pub time: Timing,
-    /// Cost weights: the paper model's generated parameter struct, field by field, so a
+    /// Cost weights: the chosen model's generated parameter struct, field by field, so a
     /// parameter added in the derivation is a key here (required unless it has a default).
-    pub weights: Weights,
+    pub weights: W,
     /// Law and reference selection.
     pub controller: ControllerChoice,
     /// C/GMRES settings: the solver's own settings type (`horizon` is its `tf`; its `dt` is
@@ -208,6 +220,28 @@ pub struct ScenarioFile {
     /// Ranges, schemes and success tolerances of `pvfc sweep` (and the assumption study of
     /// `pvfc assumptions`); optional.
     pub sweep: Option<SweepConfig>,
+}
+
+impl<W> ScenarioFileOf<W> {
+    /// The same file with `weights` as its `[weights]`.
+    fn with_weights<V>(self, weights: V) -> ScenarioFileOf<V> {
+        ScenarioFileOf {
+            name: self.name,
+            description: self.description,
+            camera: self.camera,
+            sensor: self.sensor,
+            initial: self.initial,
+            target: self.target,
+            time: self.time,
+            weights,
+            controller: self.controller,
+            rhc: self.rhc,
+            planner: self.planner,
+            plant: self.plant,
+            reproduce: self.reproduce,
+            sweep: self.sweep,
+        }
+    }
 }
 
 /// Command-line changes applied to a file before it is checked, so the checks see exactly
@@ -381,8 +415,11 @@ pub struct Scenario {
     pub duration: f64,
     /// Cost interval `I`.
     pub cost_interval: f64,
-    /// Weights.
+    /// The paper's weights among the model's parameters (by name): the passivity law's
+    /// default gain and the reported cost (29).
     pub weights: Weights,
+    /// The parameters of the model the receding-horizon law runs (`controller.model`).
+    pub parameters: ModelParams,
     /// Law.
     pub law: LawKind,
     /// Passivity gain, when not the default.
@@ -563,11 +600,64 @@ fn parse<'t>(
         doc: doc.get_ref(),
     };
     let deserializer = toml::de::Deserializer::from(doc.clone());
-    let file: ScenarioFile = serde_path_to_error::deserialize(deserializer).map_err(|e| {
-        let at_key = e.path().to_string();
+    let located = |at_key: String, e: &toml::de::Error| type_error(path, &src, at_key, e);
+    let file: ScenarioFileOf<IgnoredAny> = serde_path_to_error::deserialize(deserializer)
+        .map_err(|e| located(e.path().to_string(), e.inner()))?;
+    // `[weights]` as the named model's parameters (a missing table was reported above).
+    let mut track = serde_path_to_error::Track::new();
+    let weights = doc
+        .get_ref()
+        .get("weights")
+        .cloned()
+        .ok_or_else(|| located(".".into(), &serde::de::Error::missing_field("weights")))?;
+    let table = serde_path_to_error::Deserializer::new(
+        toml::de::ValueDeserializer::from(weights),
+        &mut track,
+    );
+    let params = file.controller.model.read_params(table).map_err(|e| {
+        let at = track.path().to_string();
+        located(
+            if at == "." {
+                "weights".into()
+            } else {
+                format!("weights.{at}")
+            },
+            &e,
+        )
+    })?;
+    let file = file.with_weights(params);
+    // Serialized through JSON, not TOML: a TOML value holds integers up to 2^63 - 1 only,
+    // while the file's unsigned keys (`sensor.seed`) read, like their flags, up to 2^64 - 1.
+    let read = serde_json::to_value(&file).map_err(|e| ScenarioError::Key {
+        path: path.to_string(),
+        at: None,
+        key: None,
+        value: None,
+        reason: format!("internal: the parsed file does not serialize back: {e}"),
+    })?;
+    let read = match read {
+        serde_json::Value::Object(map) => map,
+        _ => serde_json::Map::new(),
+    };
+    if let Some((key, span, written, held)) = extra_elements(doc.get_ref(), &read, "") {
+        return Err(ScenarioError::Key {
+            path: path.to_string(),
+            at: Some(src.line_column(span.start)),
+            value: src.span_of(&key).and_then(|s| src.snippet(&s)),
+            key: Some(key),
+            reason: format!("{written} elements where {held} are expected"),
+        });
+    }
+    Ok((file, doc))
+}
+
+/// A key error of the deserializer, located: `at_key` is the path it reports (`.` for the
+/// top level), `e` its error (message and span).
+fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error) -> ScenarioError {
+    {
         let mut key = (at_key != ".").then_some(at_key);
-        let message = e.inner().message().trim().to_string();
-        let span = e.inner().span();
+        let message = e.message().trim().to_string();
+        let span = e.span();
         let mut value = span.as_ref().and_then(|s| src.snippet(s));
         let mut reason = message.clone();
         if let Some(field) = message
@@ -593,30 +683,7 @@ fn parse<'t>(
             value,
             reason,
         }
-    })?;
-    // Serialized through JSON, not TOML: a TOML value holds integers up to 2^63 - 1 only,
-    // while the file's unsigned keys (`sensor.seed`) read, like their flags, up to 2^64 - 1.
-    let read = serde_json::to_value(&file).map_err(|e| ScenarioError::Key {
-        path: path.to_string(),
-        at: None,
-        key: None,
-        value: None,
-        reason: format!("internal: the parsed file does not serialize back: {e}"),
-    })?;
-    let read = match read {
-        serde_json::Value::Object(map) => map,
-        _ => serde_json::Map::new(),
-    };
-    if let Some((key, span, written, held)) = extra_elements(doc.get_ref(), &read, "") {
-        return Err(ScenarioError::Key {
-            path: path.to_string(),
-            at: Some(src.line_column(span.start)),
-            value: src.span_of(&key).and_then(|s| src.snippet(&s)),
-            key: Some(key),
-            reason: format!("{written} elements where {held} are expected"),
-        });
     }
-    Ok((file, doc))
 }
 
 /// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
@@ -884,12 +951,23 @@ impl Scenario {
             crate::sweep::check(sw, &err)?;
         }
 
+        let model = file.controller.model;
+        let weights = file.weights.paper_weights().map_err(|missing| {
+            err(
+                "controller.model",
+                model.name().into(),
+                format!(
+                    "the model has no parameter `{missing}`, which the passivity law, the \
+                     cost (29) and the Theorem 1 check take from the paper's weights"
+                ),
+            )
+        })?;
         let c = &file.camera;
         let problem = ProblemConfig {
             points: c.points.clone(),
             intrinsics: c.intrinsics,
             fov: c.fov,
-            weights: file.weights,
+            parameters: file.weights,
             passivity_gain: file.controller.passivity_gain,
             planner: file.controller.planner.then_some(file.planner),
             g_co0: file.initial.g_co.pose(),
@@ -932,7 +1010,8 @@ impl Scenario {
             dt: t.dt,
             duration: t.duration,
             cost_interval: t.cost_interval,
-            weights: file.weights,
+            weights,
+            parameters: file.weights,
             law: file.controller.law,
             passivity_gain: file.controller.passivity_gain,
             rhc: settings,

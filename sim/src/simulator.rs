@@ -18,14 +18,15 @@ use serde::Serialize;
 use pvfc::camera::Features;
 use pvfc::cgmres::{StartReport, Status};
 use pvfc::controller::{
-    ControlLaw, ControllerError, PassivityController, RecedingHorizonController, Reference,
-    VisualFeedbackLoop, error_state, stage_cost,
+    ControlLaw, ControllerError, PassivityController, Reference, VisualFeedbackLoop, error_state,
+    stage_cost,
 };
 use pvfc::observer::{Estimate, VisualMotionObserver};
 use pvfc::planner::{Planner, PlannerError, PlannerStatus};
 use pvfc::se3::{self, ErrorState, PackedState, Pose, Twist};
 
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
+use crate::model::RhcLaw;
 use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
 use crate::scenario::{LawKind, Scenario};
@@ -74,7 +75,7 @@ impl std::error::Error for SimError {}
 #[derive(Clone, Debug)]
 enum Law {
     Passivity(PassivityController),
-    Rhc(Box<RecedingHorizonController>),
+    Rhc(RhcLaw),
 }
 
 impl Law {
@@ -377,9 +378,7 @@ pub fn run_until_failure(
             }
             .map_err(at_start)?,
         ),
-        LawKind::Rhc => Law::Rhc(Box::new(
-            RecedingHorizonController::new(sc.rhc, &sc.weights).map_err(at_start)?,
-        )),
+        LawKind::Rhc => Law::Rhc(sc.parameters.law(sc.rhc).map_err(at_start)?),
     };
     let reference = match &sc.planner {
         Some(cfg) => Reference::Planned(Box::new(

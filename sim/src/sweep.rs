@@ -483,7 +483,7 @@ pub(crate) fn problem(
         points: points.to_vec(),
         intrinsics: sc.camera.intrinsics(),
         fov: *sc.camera.fov(),
-        weights: sc.weights,
+        parameters: sc.parameters,
         passivity_gain: sc.passivity_gain,
         planner: Some(sc.planner_config),
         g_co0,

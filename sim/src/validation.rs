@@ -24,12 +24,13 @@ use core::fmt;
 
 use pvfc::camera::{CameraError, CameraModel, DEFAULT_CAPACITY, Fov};
 use pvfc::controller::{
-    ControllerError, PassivityController, Theorem1Violation, Weights, theorem1_violations,
+    ControllerError, PassivityController, Theorem1Violation, theorem1_violations,
 };
-use pvfc::kernels::{Domain, ParameterError, Parameters, parameter_problems, visual_servo};
+use pvfc::kernels::{Domain, ParameterError, Parameters};
 use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
 use pvfc::se3::Pose;
 
+use crate::model::ModelParams;
 use crate::text::num;
 
 /// The parts of a configuration the components depend on. Sizes are dynamic here because the
@@ -43,8 +44,9 @@ pub struct ProblemConfig {
     pub intrinsics: [f64; 2],
     /// Field of view.
     pub fov: Fov,
-    /// Cost weights.
-    pub weights: Weights,
+    /// The cost weights: the parameters of the model the receding-horizon law runs, every
+    /// one checked against its derivation's domain (and Theorem 1 for the paper's model).
+    pub parameters: ModelParams,
     /// Passivity gain diagonal, when not the default `(rho/2) diag(r)^-1`.
     pub passivity_gain: Option<[f64; 12]>,
     /// Planner settings, when the planner is used (otherwise the constant-target scheme).
@@ -342,6 +344,12 @@ pub enum ValidationWarning {
         /// The angle in radians.
         theta: f64,
     },
+    /// A model other than the paper's: Theorem 1's condition on the weights is the paper
+    /// cost's, so it is not checked for this one.
+    Theorem1NotChecked {
+        /// The model's name.
+        model: &'static str,
+    },
 }
 
 impl fmt::Display for ValidationWarning {
@@ -350,6 +358,12 @@ impl fmt::Display for ValidationWarning {
             ValidationWarning::LargeInitialRotation { field, theta } => write!(
                 f,
                 "{field} = {theta} rad exceeds pi/2: Theorem 1 does not guarantee stability"
+            ),
+            ValidationWarning::Theorem1NotChecked { model } => write!(
+                f,
+                "controller.model = {model}: Theorem 1's condition on the weights is for the \
+                 paper's cost (visual_servo) and is not checked for this model; its \
+                 stability is the model's to show"
             ),
         }
     }
@@ -380,15 +394,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     .collect();
     // Every weight against the domain its derivation declares, so a weight added to the
     // model is checked here with no change to this file.
-    let weights = c.weights.to_array();
-    errors.extend(
-        parameter_problems(
-            &weights,
-            &visual_servo::PARAMETER_NAMES,
-            &visual_servo::PARAMETER_DOMAINS,
-        )
-        .map(weight_error),
-    );
+    errors.extend(c.parameters.problems().into_iter().map(weight_error));
     if let Some(k) = &c.passivity_gain {
         errors.extend(PassivityController::gain_problems(k).map(passivity_error));
     }
@@ -427,8 +433,12 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     if !(c.dt.is_finite() && c.dt > 0.0) {
         errors.push(not_positive("time.dt".into(), c.dt));
     }
-    if weights.iter().all(|v| v.is_finite()) {
-        let violations: Vec<Theorem1Violation> = theorem1_violations(&c.weights).collect();
+    // Theorem 1 is the paper's, on the paper's cost: another model's is its own to show.
+    let paper_model = matches!(c.parameters, ModelParams::visual_servo(_));
+    if let ModelParams::visual_servo(w) = &c.parameters
+        && w.to_array().iter().all(|v| v.is_finite())
+    {
+        let violations: Vec<Theorem1Violation> = theorem1_violations(w).collect();
         if !violations.is_empty() {
             errors.push(ValidationError::Theorem1 { violations });
         }
@@ -500,6 +510,11 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         if theta > FRAC_PI_2 + ANGLE_SLACK {
             warnings.push(ValidationWarning::LargeInitialRotation { field, theta });
         }
+    }
+    if !paper_model {
+        warnings.push(ValidationWarning::Theorem1NotChecked {
+            model: c.parameters.model().name(),
+        });
     }
     Ok(warnings)
 }

@@ -5,6 +5,7 @@ use pvfc::camera::{Features, Fov};
 use pvfc::controller::{RequiredWeights, Theorem1Violation, Weights, theorem1_violations};
 use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::Pose;
+use pvfc_sim::model::ModelParams;
 use pvfc_sim::validation::{ProblemConfig, ValidationError, ValidationWarning, validate};
 
 fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
@@ -25,6 +26,14 @@ fn paper_weights() -> Weights {
     })
 }
 
+/// The paper model's weights of a configuration.
+fn weights(c: &mut ProblemConfig) -> &mut Weights {
+    match &mut c.parameters {
+        ModelParams::visual_servo(w) => w,
+        other => panic!("the paper's model expected, not {:?}", other.model()),
+    }
+}
+
 /// The paper's simulation scenario (docs/notes/scenarios.md) with the lifted fourth point.
 fn paper() -> ProblemConfig {
     let points = vec![
@@ -43,7 +52,7 @@ fn paper() -> ProblemConfig {
             y_min: -320.0,
             y_max: 320.0,
         },
-        weights: paper_weights(),
+        parameters: ModelParams::visual_servo(paper_weights()),
         passivity_gain: None,
         planner: Some(PlannerConfig {
             gains: Gains::PerFeature(Features::repeat(4, 0.1)),
@@ -82,9 +91,9 @@ fn paper_configuration_is_accepted_in_both_modes() {
 #[test]
 fn theorem1_reports_exactly_the_failing_pairs() {
     let mut c = paper();
-    c.weights.r[7] = 900.0; // 4 * 0.0003 * 900 = 1.08 > 1
-    c.weights.r[10] = 3000.0; // 4 * 0.0001 * 3000 = 1.2 > 1
-    let v = check_theorem1(&c.weights);
+    weights(&mut c).r[7] = 900.0; // 4 * 0.0003 * 900 = 1.08 > 1
+    weights(&mut c).r[10] = 3000.0; // 4 * 0.0001 * 3000 = 1.2 > 1
+    let v = check_theorem1(weights(&mut c));
     let pairs: Vec<_> = v.iter().map(|v| (v.q_name, v.r_index)).collect();
     assert_eq!(pairs, vec![("q_pe", 8), ("q_re", 11)]);
     rejects(
@@ -93,9 +102,9 @@ fn theorem1_reports_exactly_the_failing_pairs() {
     );
     // Exactly on the boundary passes: rho^2 = 4 q r.
     let mut c = paper();
-    c.weights.r[..3].copy_from_slice(&[0.5; 3]);
-    c.weights.q_pc = 0.5;
-    assert!(check_theorem1(&c.weights).is_empty());
+    weights(&mut c).r[..3].copy_from_slice(&[0.5; 3]);
+    weights(&mut c).q_pc = 0.5;
+    assert!(check_theorem1(weights(&mut c)).is_empty());
 }
 
 #[test]
@@ -197,9 +206,9 @@ fn collinear_points_are_rejected() {
 #[test]
 fn non_positive_weights_and_gains_are_rejected() {
     let mut c = paper();
-    c.weights.r[2] = 0.0;
-    c.weights.rho = -1.0;
-    c.weights.q_rc = -0.5;
+    weights(&mut c).r[2] = 0.0;
+    weights(&mut c).rho = -1.0;
+    weights(&mut c).q_rc = -0.5;
     c.intrinsics[1] = -1000.0;
     c.passivity_gain = Some([1.0; 12]);
     if let Some(k) = c.passivity_gain.as_mut() {
@@ -261,7 +270,7 @@ fn point_and_gain_counts_are_checked_against_the_capacity_and_each_other() {
 fn non_finite_numbers_are_rejected() {
     let mut c = paper();
     c.points[1][2] = f64::NAN;
-    c.weights.r[11] = f64::INFINITY;
+    weights(&mut c).r[11] = f64::INFINITY;
     c.fov.y_max = f64::NEG_INFINITY;
     c.g_co0.p[2] = f64::NAN;
     rejects(

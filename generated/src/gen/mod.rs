@@ -35,3 +35,15 @@ pub const MODELS: &[crate::Model] = &[
         kernels: visual_servo_depth::KERNELS,
     },
 ];
+/// Calls `callback! { name => module::Type, .. }` with every optimal-control model
+/// whose states and inputs are the `visual_servo` model's, block for block: the
+/// models a control loop that builds that state from poses can run. A program
+/// offers each of them by name through this list, so a model added to the
+/// derivations needs no glue there either.
+#[macro_export]
+macro_rules! visual_servo_models {
+    ($callback:ident) => {
+        $callback ! { visual_servo => visual_servo::VisualServo, visual_servo_depth =>
+        visual_servo_depth::VisualServoDepth }
+    };
+}

@@ -1,0 +1,219 @@
+//! The model a scenario's receding-horizon law runs (`controller.model`): any generated
+//! model whose states and inputs are the `visual_servo` model's, the state the control loop
+//! builds from poses. The list comes from the kernels crate
+//! (`pvfc::kernels::visual_servo_models!`, emitted by the generator from the exports), so a
+//! model added to the derivations with that layout is a name a scenario file can give,
+//! with its own parameters as `[weights]`, after `cargo xtask regen` and nothing else.
+//!
+//! What does not depend on the model keeps the paper's weights ([`Weights`]), taken from
+//! the model's parameters by name: the passivity law's default gain, the reported cost
+//! (29) and the Theorem 1 check. A model that lacks one of those names cannot be chosen.
+
+use serde::{Deserialize, Serialize};
+
+use pvfc::cgmres::{Settings, StartReport, Status};
+use pvfc::controller::{ControlLaw, ControllerError, RecedingHorizonController, Weights};
+use pvfc::kernels::{ParameterError, Parameters, parameter_problems, visual_servo};
+use pvfc::observer::Estimate;
+use pvfc::se3::ErrorState;
+
+macro_rules! loop_models {
+    ($($name:ident => $module:ident :: $ty:ident),* $(,)?) => {
+        /// A model the control loop can run, by its name in the derivations (a scenario's
+        /// `controller.model`).
+        #[allow(non_camel_case_types)]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+        pub enum Model {
+            $(
+                #[doc = concat!("The generated `", stringify!($name), "` model.")]
+                $name,
+            )*
+        }
+
+        /// The parameters of a [`Model`]: its generated parameter struct, which is the
+        /// scenario file's `[weights]` table for that model.
+        #[allow(non_camel_case_types)]
+        #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+        #[serde(untagged)]
+        pub enum ModelParams {
+            $(
+                #[doc = concat!("Parameters of the `", stringify!($name), "` model.")]
+                $name(pvfc::kernels::$module::Params),
+            )*
+        }
+
+        /// The receding-horizon law on a [`Model`].
+        #[allow(non_camel_case_types)]
+        #[derive(Clone, Debug)]
+        pub enum RhcLaw {
+            $(
+                #[doc = concat!("The law on the `", stringify!($name), "` model.")]
+                $name(
+                    Box<
+                        RecedingHorizonController<
+                            pvfc::kernels::$module::$ty,
+                            { pvfc::kernels::$module::NP },
+                        >,
+                    >,
+                ),
+            )*
+        }
+
+        impl Model {
+            /// Every model, the paper's first.
+            pub const ALL: &[Model] = &[$(Model::$name),*];
+
+            /// The model's name, as in the derivations and the scenario file.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Model::$name => stringify!($name),)*
+                }
+            }
+
+            /// Reads a `[weights]` table as this model's parameters: unknown, missing and
+            /// mistyped keys are errors of the deserializer, as for every other table.
+            pub fn read_params<'de, D: serde::Deserializer<'de>>(
+                self,
+                table: D,
+            ) -> Result<ModelParams, D::Error> {
+                Ok(match self {
+                    $(Model::$name => ModelParams::$name(
+                        pvfc::kernels::$module::Params::deserialize(table)?,
+                    ),)*
+                })
+            }
+        }
+
+        impl ModelParams {
+            /// The model these parameters are for.
+            pub fn model(&self) -> Model {
+                match self {
+                    $(ModelParams::$name(_) => Model::$name,)*
+                }
+            }
+
+            /// The parameters by name, in the model's vector order.
+            fn named(&self) -> Vec<(&'static str, f64)> {
+                match self {
+                    $(ModelParams::$name(p) => pvfc::kernels::$module::PARAMETER_NAMES
+                        .into_iter()
+                        .zip(p.to_array())
+                        .collect(),)*
+                }
+            }
+
+            /// Every parameter outside the domain its derivation declares, by name.
+            pub fn problems(&self) -> Vec<ParameterError> {
+                match self {
+                    $(ModelParams::$name(p) => parameter_problems(
+                        &p.to_array(),
+                        &pvfc::kernels::$module::PARAMETER_NAMES,
+                        &pvfc::kernels::$module::PARAMETER_DOMAINS,
+                    )
+                    .collect(),)*
+                }
+            }
+
+            /// The receding-horizon law on this model with these parameters.
+            pub fn law(&self, settings: Settings) -> Result<RhcLaw, ControllerError> {
+                Ok(match self {
+                    $(ModelParams::$name(p) => RhcLaw::$name(Box::new(
+                        RecedingHorizonController::for_model(settings, p)?,
+                    )),)*
+                })
+            }
+        }
+
+        impl RhcLaw {
+            /// What the initial solve found (see [`RecedingHorizonController::start_report`]).
+            pub fn start_report(&self) -> Option<&StartReport> {
+                match self {
+                    $(RhcLaw::$name(c) => c.start_report(),)*
+                }
+            }
+        }
+
+        impl ControlLaw for RhcLaw {
+            fn input(
+                &mut self,
+                t: f64,
+                estimate: &Estimate,
+            ) -> Result<ErrorState, ControllerError> {
+                match self {
+                    $(RhcLaw::$name(c) => c.input(t, estimate),)*
+                }
+            }
+
+            fn solver_status(&self) -> Option<&Status> {
+                match self {
+                    $(RhcLaw::$name(c) => c.solver_status(),)*
+                }
+            }
+
+            fn period(&self) -> Option<f64> {
+                match self {
+                    $(RhcLaw::$name(c) => c.period(),)*
+                }
+            }
+        }
+    };
+}
+
+pvfc::kernels::visual_servo_models!(loop_models);
+
+impl Default for Model {
+    /// The paper's model.
+    fn default() -> Self {
+        Model::visual_servo
+    }
+}
+
+impl ModelParams {
+    /// The paper's weights among these parameters, by name (the paper's model: all of
+    /// them); the name of the first one the model lacks otherwise.
+    pub fn paper_weights(&self) -> Result<Weights, &'static str> {
+        let named = self.named();
+        let mut w = [0.0; visual_servo::NP];
+        for (value, wanted) in w.iter_mut().zip(visual_servo::PARAMETER_NAMES) {
+            *value = named
+                .iter()
+                .find(|(name, _)| *name == wanted)
+                .map(|&(_, v)| v)
+                .ok_or(wanted)?;
+        }
+        Ok(Weights::from_array(&w))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_list_is_the_generated_models_with_the_loop_layout() {
+        let names: Vec<&str> = Model::ALL.iter().map(|m| m.name()).collect();
+        assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
+        assert_eq!(Model::default(), Model::visual_servo);
+    }
+
+    #[test]
+    fn paper_weights_are_taken_by_name() {
+        let depth = pvfc::kernels::visual_servo_depth::Params {
+            q_pc: 1.0,
+            q_rc: 2.0,
+            q_pe: 3.0,
+            q_re: 4.0,
+            r: core::array::from_fn(|k| 10.0 + k as f64),
+            rho: 5.0,
+            q_dz: 6.0,
+        };
+        let w = ModelParams::visual_servo_depth(depth)
+            .paper_weights()
+            .unwrap();
+        assert_eq!(
+            (w.q_pc, w.q_rc, w.q_pe, w.q_re, w.rho),
+            (1.0, 2.0, 3.0, 4.0, 5.0)
+        );
+        assert_eq!(w.r, depth.r);
+    }
+}

@@ -1,0 +1,131 @@
+//! A scenario file chooses the generated model its receding-horizon law runs
+//! (`controller.model`), with that model's parameters as `[weights]`: here the derivations'
+//! `visual_servo_depth`, the paper's model with an extra weight `q_dz` on the depth of the
+//! control error.
+
+use std::path::PathBuf;
+
+use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, run};
+
+fn base() -> String {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-simulation.toml");
+    std::fs::read_to_string(path).unwrap()
+}
+
+/// `text` with `from` replaced by `to` once.
+fn sub(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "{from:?} not in the file");
+    text.replacen(from, to, 1)
+}
+
+/// The paper's simulation, started 25 cm further from the target plane than the target
+/// (so the control error has a depth to weigh), under the receding-horizon law with the
+/// constant target; with `model` and `extra` (`[weights]` lines) when given.
+fn deep_start(model: Option<&str>, extra: &str) -> String {
+    let mut t = sub(&base(), "p = [0.2, 0.2, -1.35]", "p = [0.2, 0.2, -1.6]");
+    t = sub(&t, "p = [0.2, 0.2, -1.35]", "p = [0.2, 0.2, -1.6]");
+    t = sub(&t, "\nrho = ", &format!("\n{extra}\nrho = "));
+    if let Some(m) = model {
+        t = sub(
+            &t,
+            "law = \"rhc\"",
+            &format!("model = \"{m}\"\nlaw = \"rhc\""),
+        );
+    }
+    t
+}
+
+fn load(text: &str) -> Result<Scenario, String> {
+    let constant = Overrides {
+        law: Some(LawKind::Rhc),
+        planner: Some(false),
+        ..Overrides::default()
+    };
+    Scenario::from_toml(text, "test.toml", &constant).map_err(|e| e.to_string())
+}
+
+fn simulate(text: &str) -> RunResult {
+    run(&load(text).unwrap(), &mut |_| {}).unwrap()
+}
+
+/// `integral |p_ec,z| dt` of a run: the depth of the true control error over time.
+fn depth_error(r: &RunResult, dt: f64) -> f64 {
+    r.samples.iter().map(|s| s.x[2].abs() * dt).sum()
+}
+
+#[test]
+fn the_depth_model_runs_from_a_scenario_file_and_its_weight_acts() {
+    let paper = simulate(&deep_start(None, ""));
+    let off = simulate(&deep_start(Some("visual_servo_depth"), "q_dz = 0.0"));
+    let on = simulate(&deep_start(Some("visual_servo_depth"), "q_dz = 100.0"));
+    // With its weight at zero the model's cost is the paper's: the same run to rounding.
+    for (a, b) in [
+        (paper.summary.cost_final, off.summary.cost_final),
+        (
+            paper.summary.final_position_error,
+            off.summary.final_position_error,
+        ),
+        (paper.summary.max_abs_eta, off.summary.max_abs_eta),
+    ] {
+        assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} against {b}");
+    }
+    // Weighted, the depth error shrinks faster: by 14 % over the 1.5 s.
+    let dt = 0.002;
+    let (without, with) = (depth_error(&off, dt), depth_error(&on, dt));
+    assert!(with < 0.9 * without, "{with} against {without}");
+    assert!(on.summary.final_position_error < off.summary.final_position_error);
+    // It is the model's solver that ran: its initial solve already gives another input.
+    assert_ne!(on.samples[0].u, off.samples[0].u);
+}
+
+#[test]
+fn the_model_and_its_weights_are_checked_by_name() {
+    let expect = |text: &str, fragments: &[&str]| {
+        let e = load(text).expect_err("accepted");
+        for f in fragments {
+            assert!(e.contains(f), "{f:?} not in {e}");
+        }
+        assert!(!e.contains('\n'), "{e}");
+    };
+    // The paper's model has no q_dz.
+    expect(
+        &deep_start(None, "q_dz = 1.0"),
+        &["weights.q_dz", "unknown field"],
+    );
+    // The depth model needs it.
+    expect(
+        &deep_start(Some("visual_servo_depth"), ""),
+        &["weights.q_dz", "missing"],
+    );
+    expect(
+        &deep_start(Some("visual_servo_depth"), "q_dz = -1.0"),
+        &["weights.q_dz", "-1"],
+    );
+    // A name the loop cannot run: an unknown model, or one of another layout.
+    for name in ["visual_servo_deep", "lq"] {
+        expect(
+            &deep_start(Some(name), ""),
+            &[
+                "controller.model",
+                name,
+                "expected `visual_servo` or `visual_servo_depth`",
+            ],
+        );
+    }
+    // Theorem 1 is the paper cost's; for another model it is not claimed.
+    let sc = load(&deep_start(Some("visual_servo_depth"), "q_dz = 1.0")).unwrap();
+    assert!(
+        sc.warnings
+            .iter()
+            .any(|w| w.contains("Theorem 1") && w.contains("visual_servo_depth")),
+        "{:?}",
+        sc.warnings
+    );
+    assert!(
+        !load(&deep_start(None, ""))
+            .unwrap()
+            .warnings
+            .iter()
+            .any(|w| w.contains("not checked")),
+    );
+}
