@@ -49,7 +49,12 @@ def test_every_key_of_every_file_reads_by_its_name(path: Path) -> None:
     # the file omits loads only when its derivation gives it a default, so a weight added to
     # the model with one is allowed here without naming it.
     extra = set(dict(flatten(sc.to_dict()))) - set(dict(flatten(written)))
-    defaults = {"planner.pose_weight", "plant.max_linear_speed", "plant.max_angular_speed"}
+    defaults = {
+        "planner.pose_weight",
+        "plant.max_linear_speed",
+        "plant.max_angular_speed",
+        "controller.model",
+    }
     assert {k for k in extra if not k.startswith("weights.")} <= defaults
 
 
