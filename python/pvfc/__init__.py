@@ -346,7 +346,27 @@ def sweep(scenario: Scenario, samples: int, *, seed: int = 0) -> SweepResult:
     the result does not depend on the number of threads.
 
     Raises ``ValueError`` if the scenario has no ``[sweep]`` table or its ranges give no
-    valid start; Ctrl-C stops it with ``KeyboardInterrupt``.
+    valid start.
+
+    Ctrl-C stops it as it stops ``pvfc sweep``: no new run starts, the runs under way end,
+    and ``KeyboardInterrupt`` is raised with the samples that had finished as its
+    ``partial``: the :class:`SweepResult` of the first ``k`` samples whose runs all
+    finished, the same rows as ``sweep(scenario, k, seed=seed)`` gives, with
+    ``report["interrupted"]`` true and ``report["samples_requested"]`` the ``samples``
+    asked for (``partial`` is ``None`` when no sample had finished, and the whole sweep,
+    not flagged, when the last run ended as the signal came). An exception raised
+    by a signal handler of one's own (say for SIGTERM) stops it in the same way and carries
+    the same ``partial``.
     """
-    raw = _native.sweep(scenario, samples, seed)
+    try:
+        raw = _native.sweep(scenario, samples, seed)
+    except BaseException as e:
+        part = getattr(e, "_partial", None)
+        if part is not None or isinstance(e, KeyboardInterrupt):
+            setattr(e, "partial", None if part is None else _sweep_result(part))
+        raise
+    return _sweep_result(raw)
+
+
+def _sweep_result(raw: Dict[str, Any]) -> SweepResult:
     return SweepResult(report=raw["report"], table=raw["table"], csv=raw["csv"])

@@ -295,7 +295,10 @@ pub fn reproduce<'py>(
 /// Runs a sweep (`pvfc sweep`) of `samples` samples with seed `seed` on rayon's threads and
 /// returns its `sweep.json` as a dict with the table (`sweep.md`) and the CSV. The sweep
 /// runs on a thread of its own while this thread looks at Python's signal handlers, so
-/// Ctrl-C stops it with `KeyboardInterrupt`.
+/// Ctrl-C stops it with `KeyboardInterrupt`; as with the program, the samples that had
+/// finished (the longest prefix of them) are kept, and go with the exception as its
+/// `_partial` (the same dict, flagged `interrupted`), which `pvfc.sweep` turns into its
+/// `partial`. None finished: no `_partial`.
 #[pyfunction]
 #[pyo3(
     signature = (scenario, samples, seed = None),
@@ -325,7 +328,8 @@ pub fn sweep<'py>(
         std::thread::scope(|scope| {
             let worker = scope.spawn(|| {
                 catch_unwind(AssertUnwindSafe(|| {
-                    sweep::sweep(&sc, seed, samples, &|| stop.load(Ordering::Relaxed), &|| {})
+                    let stop = || stop.load(Ordering::Relaxed);
+                    sweep::sweep_until_stopped(&sc, seed, samples, &stop, &|| {})
                 }))
             });
             let mut raised = None;
@@ -341,14 +345,32 @@ pub fn sweep<'py>(
             (worker.join(), raised)
         })
     });
-    let sw = match result {
-        Ok(Ok(Ok(sw))) => sw,
-        Ok(Ok(Err(SweepError::Interrupted))) if raised.is_some() => {
-            return Err(raised.unwrap_or_else(|| runtime_error("interrupted")));
+    let sw = match (result, raised) {
+        // Stopped by a signal: the exception its handler raised is raised, with the
+        // samples that finished (all of them when the signal came as the last run ended).
+        // Attaching them cannot replace that exception: should it fail (a handler's own
+        // exception refusing attributes), the exception goes without them.
+        (Ok(Ok(Ok(sw))), Some(e)) => {
+            if let Ok(d) = sweep_dict(py, &sw) {
+                let _ = e.value(py).setattr("_partial", d);
+            }
+            return Err(e);
         }
-        Ok(Ok(Err(e))) => return Err(refused(e)),
-        Ok(Err(p)) | Err(p) => return Err(internal_error("sweep", p)),
+        (Ok(Ok(Err(SweepError::Interrupted))), Some(e)) => return Err(e),
+        // Only a signal sets `stop`; a sweep cut short otherwise is refused whole.
+        (Ok(Ok(Ok(sw))), None) if sw.interrupted() => {
+            return Err(refused(SweepError::Interrupted));
+        }
+        (Ok(Ok(Ok(sw))), None) => sw,
+        (Ok(Ok(Err(e))), _) => return Err(refused(e)),
+        (Ok(Err(p)) | Err(p), _) => return Err(internal_error("sweep", p)),
     };
+    sweep_dict(py, &sw)
+}
+
+/// The pieces `pvfc.SweepResult` is built from: `sweep.json` as a dict, `sweep.md` and
+/// `sweep.csv`.
+fn sweep_dict<'py>(py: Python<'py>, sw: &pvfc_sim::sweep::Sweep) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item(
         "report",

@@ -5,6 +5,8 @@ from __future__ import annotations
 import _thread
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
 import threading
@@ -209,6 +211,82 @@ def test_ctrl_c_stops_a_run() -> None:
             pvfc.simulate(sc, keep_every=1000)
     finally:
         timer.cancel()
+
+
+def _sweep_stopped_by(fire, error, sc: pvfc.Scenario, samples: int, seed: int):
+    """The exception `error` of `pvfc.sweep` stopped by `fire` from a timer thread: after
+    one second, or two or four if no sample had finished by then (a loaded machine)."""
+    for delay in (1.0, 2.0, 4.0):
+        timer = threading.Timer(delay, fire)
+        timer.start()
+        try:
+            with pytest.raises(error) as e:
+                pvfc.sweep(sc, samples, seed=seed)
+        finally:
+            timer.cancel()
+        if e.value.partial is not None:
+            break
+    return e.value
+
+
+def _check_kept_prefix(part, sc: pvfc.Scenario, samples: int, seed: int) -> None:
+    """`part` is the sweep of its first K samples (0 < K < samples), flagged as stopped."""
+    assert part is not None, "no sample finished in 4 s"
+    report = dict(part.report)
+    assert report.pop("interrupted") is True
+    assert report.pop("samples_requested") == samples
+    k = report["samples"]
+    assert 1 <= k < samples
+    assert len(part.csv.strip().splitlines()) == 1 + 6 * k
+    whole = pvfc.sweep(sc, k, seed=seed)
+    assert part.csv == whole.csv
+    assert whole.report["interrupted"] is False
+    assert whole.report["samples_requested"] == k
+    assert report == {n: v for n, v in whole.report.items() if n not in ("interrupted", "samples_requested")}
+    first, rest = part.table.split("\n\n", 1)
+    assert first.startswith(f"interrupted: {k} of {samples} samples finished")
+    assert rest == whole.table
+
+
+def test_ctrl_c_keeps_the_samples_a_sweep_finished() -> None:
+    """As `pvfc sweep` on SIGINT: KeyboardInterrupt still, with the finished prefix as its
+    `partial`, the same rows as a sweep of that many samples."""
+    sc = pvfc.load_scenario(PAPER)
+    # Tens of samples a second on two cores: 20000 take minutes, far more than the delay.
+    e = _sweep_stopped_by(_thread.interrupt_main, KeyboardInterrupt, sc, 20000, 7)
+    _check_kept_prefix(e.partial, sc, 20000, 7)
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_a_signal_handlers_exception_keeps_them_too() -> None:
+    sc = pvfc.load_scenario(PAPER)
+
+    def handler(signum, frame):
+        raise _Stop()
+
+    old = signal.signal(signal.SIGUSR1, handler)
+    try:
+        e = _sweep_stopped_by(lambda: os.kill(os.getpid(), signal.SIGUSR1), _Stop, sc, 20000, 8)
+    finally:
+        signal.signal(signal.SIGUSR1, old)
+    _check_kept_prefix(e.partial, sc, 20000, 8)
+
+
+def test_ctrl_c_before_any_sample_finished_keeps_none() -> None:
+    sc = pvfc.load_scenario(PAPER)
+    # Each run 600 s of simulated time: seconds per sample, stopped after 0.3 s.
+    sc.update({"time.duration": 600.0})
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as e:
+            pvfc.sweep(sc, 4, seed=7)
+    finally:
+        timer.cancel()
+    assert e.value.partial is None
 
 
 def test_sweep_matches_itself_and_counts_every_scheme() -> None:
