@@ -614,16 +614,28 @@ fn parse<'t>(
         toml::de::ValueDeserializer::from(weights),
         &mut track,
     );
-    let params = file.controller.model.read_params(table).map_err(|e| {
+    let model = file.controller.model;
+    let params = model.read_params(table).map_err(|e| {
         let at = track.path().to_string();
-        located(
+        let mut error = located(
             if at == "." {
                 "weights".into()
             } else {
                 format!("weights.{at}")
             },
             &e,
-        )
+        );
+        // Which keys [weights] has is the model's: say which model a key was missing from
+        // or unknown to (after the deserializer's own words, which list the names).
+        if let ScenarioError::Key { reason, .. } = &mut error {
+            let whose = format!("the parameters of controller.model = {}", model.name());
+            if reason.starts_with("missing") {
+                *reason = format!("missing: one of {whose} (docs/notes/scenarios.md)");
+            } else if reason.starts_with("unknown field") {
+                reason.push_str(&format!(" ({whose})"));
+            }
+        }
+        error
     })?;
     let file = file.with_weights(params);
     // Serialized through JSON, not TOML: a TOML value holds integers up to 2^63 - 1 only,
