@@ -27,10 +27,41 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
         let (name, kind) = (&e.model, &e.kind);
         quote!(crate::Model { name: #name, kind: #kind, kernels: #m::KERNELS })
     });
-    let loop_models = loop_models(&models).map(|e| {
+    let chosen: Vec<&Export> = loop_models(&models).collect();
+    let loop_models = chosen.iter().map(|e| {
         let m = format_ident!("{}", e.model);
         let t = format_ident!("{}", type_name(&e.model));
         quote!(#m => #m::#t)
+    });
+    // Each of them to the paper model's parameters, field by field: what a program takes
+    // from any of them for the paper's own uses (a default gain, a reported cost).
+    let base = format_ident!("{}", LOOP_MODEL);
+    let base_fields: Vec<_> = models
+        .iter()
+        .find(|e| e.model == LOOP_MODEL)
+        .map(|e| {
+            e.parameters
+                .iter()
+                .map(|c| format_ident!("{}", c.name))
+                .collect()
+        })
+        .unwrap_or_default();
+    let to_base = chosen.iter().filter(|e| e.model != LOOP_MODEL).map(|e| {
+        let m = format_ident!("{}", e.model);
+        let fields = &base_fields;
+        let text = format!(
+            " The `{LOOP_MODEL}` parameters among those of `{}`, by name.",
+            e.model
+        );
+        quote! {
+            #[doc = #text]
+            impl From<#m::Params> for #base::Params {
+                #[inline]
+                fn from(p: #m::Params) -> Self {
+                    Self { #(#fields: p.#fields),* }
+                }
+            }
+        }
     });
     let head = header("the exports in `generated/export/`");
     let tokens = quote! {
@@ -45,16 +76,19 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
         pub const MODELS: &[crate::Model] = &[#(#table),*];
 
         /// Calls `callback! { name => module::Type, .. }` with every optimal-control model
-        /// whose states and inputs are the `visual_servo` model's, block for block: the
-        /// models a control loop that builds that state from poses can run. A program
-        /// offers each of them by name through this list, so a model added to the
-        /// derivations needs no glue there either.
+        /// whose states and inputs are the `visual_servo` model's, block for block, and
+        /// whose parameters include its parameters: the models a control loop that builds
+        /// that state from poses can run, each convertible to the `visual_servo`
+        /// parameters (`From`). A program offers each of them by name through this list,
+        /// so a model added to the derivations needs no glue there either.
         #[macro_export]
         macro_rules! visual_servo_models {
             ($callback:ident) => {
                 $callback! { #(#loop_models),* }
             };
         }
+
+        #(#to_base)*
     };
     unparse(tokens, "generated/src/gen/mod.rs")
 }
@@ -63,25 +97,26 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
 const LOOP_MODEL: &str = "visual_servo";
 
 /// The optimal-control models with [`LOOP_MODEL`]'s states and inputs (names and sizes, in
-/// order), that model first among them when present, the others by name.
+/// order) and its parameter blocks among theirs, that model first among them when present,
+/// the others by name.
 fn loop_models<'a>(models: &[&'a Export]) -> impl Iterator<Item = &'a Export> {
-    let layout = |e: &Export| {
-        let blocks = |v: &[crate::export::Component]| {
-            v.iter()
-                .map(|c| (c.name.clone(), c.size))
-                .collect::<Vec<_>>()
-        };
-        (blocks(&e.states), blocks(&e.inputs))
+    let blocks = |v: &[crate::export::Component]| {
+        v.iter()
+            .map(|c| (c.name.clone(), c.size))
+            .collect::<Vec<_>>()
     };
-    let base = models
-        .iter()
-        .find(|e| e.model == LOOP_MODEL)
-        .map(|e| layout(e));
-    let mut chosen: Vec<&'a Export> = models
-        .iter()
-        .copied()
-        .filter(|e| e.kind == "ocp" && Some(layout(e)) == base)
-        .collect();
+    let base = models.iter().find(|e| e.model == LOOP_MODEL);
+    let fits = |e: &Export| {
+        base.is_some_and(|b| {
+            e.kind == "ocp"
+                && blocks(&e.states) == blocks(&b.states)
+                && blocks(&e.inputs) == blocks(&b.inputs)
+                && blocks(&b.parameters)
+                    .iter()
+                    .all(|p| blocks(&e.parameters).contains(p))
+        })
+    };
+    let mut chosen: Vec<&'a Export> = models.iter().copied().filter(|e| fits(e)).collect();
     chosen.sort_by_key(|e| (e.model != LOOP_MODEL, e.model.clone()));
     chosen.into_iter()
 }

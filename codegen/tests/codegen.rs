@@ -492,3 +492,49 @@ fn math_module_defines_every_function_the_emitter_calls() {
         assert!(defined, "math.rs does not define `{name}`");
     }
 }
+
+/// The models the visual-servo loop can run are those with its states and inputs and its
+/// parameters among theirs; each other one gets a conversion to its parameters.
+#[test]
+fn the_loop_models_are_those_with_the_paper_layout_and_weights() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/export");
+    let read = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap();
+    let load = |text: &str, name: &str| Export::parse(text, name).unwrap();
+    // The depth model with its `rho` renamed: the paper's weights are no longer among its
+    // parameters, so the loop cannot take them from it.
+    let depth = read("visual_servo_depth.json");
+    let mut renamed: serde_json::Value = serde_json::from_str(&depth).unwrap();
+    renamed["model"] = "no_rho".into();
+    for p in renamed["parameters"].as_array_mut().unwrap() {
+        if p["name"] == "rho" {
+            p["name"] = "rho_t".into();
+        }
+    }
+    let exports = vec![
+        load(&read("lq.json"), "lq.json"),
+        load(&depth, "visual_servo_depth.json"),
+        load(&renamed.to_string(), "no_rho.json"),
+        load(&read("visual_servo.json"), "visual_servo.json"),
+    ];
+    let source = codegen::root::models_module(&exports).unwrap();
+    let list = source
+        .split("$callback ! {")
+        .nth(1)
+        .and_then(|rest| rest.split('}').next())
+        .unwrap();
+    let listed: Vec<&str> = list.split_whitespace().collect();
+    assert_eq!(
+        listed,
+        [
+            "visual_servo",
+            "=>",
+            "visual_servo::VisualServo,",
+            "visual_servo_depth",
+            "=>",
+            "visual_servo_depth::VisualServoDepth"
+        ],
+        "{source}"
+    );
+    assert_eq!(source.matches("impl From<").count(), 1, "{source}");
+    assert!(source.contains("impl From<visual_servo_depth::Params> for visual_servo::Params"));
+}

@@ -256,7 +256,7 @@ fn gain_name(sc: &Scenario, k: &[f64; 12]) -> String {
     if k.iter().all(|&v| v == 1.0) {
         return "I".into();
     }
-    let w = &sc.weights;
+    let w = &sc.weights();
     let default: Vec<f64> = w.r.iter().map(|r| w.rho / (2.0 * r)).collect();
     if k.iter()
         .zip(&default)

@@ -5,15 +5,15 @@
 //! model added to the derivations with that layout is a name a scenario file can give,
 //! with its own parameters as `[weights]`, after `cargo xtask regen` and nothing else.
 //!
-//! What does not depend on the model keeps the paper's weights ([`Weights`]), taken from
-//! the model's parameters by name: the passivity law's default gain, the reported cost
-//! (29) and the Theorem 1 check. A model that lacks one of those names cannot be chosen.
+//! What does not depend on the model keeps the paper's weights ([`Weights`]), which every
+//! listed model's parameters include (the generator lists only those, with the conversion):
+//! the passivity law's default gain and the reported cost (29).
 
 use serde::{Deserialize, Serialize};
 
 use pvfc::cgmres::{Settings, StartReport, Status};
 use pvfc::controller::{ControlLaw, ControllerError, RecedingHorizonController, Weights};
-use pvfc::kernels::{ParameterError, Parameters, parameter_problems, visual_servo};
+use pvfc::kernels::{ParameterError, Parameters, parameter_problems};
 use pvfc::observer::Estimate;
 use pvfc::se3::ErrorState;
 
@@ -92,16 +92,6 @@ macro_rules! loop_models {
                 }
             }
 
-            /// The parameters by name, in the model's vector order.
-            fn named(&self) -> Vec<(&'static str, f64)> {
-                match self {
-                    $(ModelParams::$name(p) => pvfc::kernels::$module::PARAMETER_NAMES
-                        .into_iter()
-                        .zip(p.to_array())
-                        .collect(),)*
-                }
-            }
-
             /// Every parameter outside the domain its derivation declares, by name.
             pub fn problems(&self) -> Vec<ParameterError> {
                 match self {
@@ -111,6 +101,14 @@ macro_rules! loop_models {
                         &pvfc::kernels::$module::PARAMETER_DOMAINS,
                     )
                     .collect(),)*
+                }
+            }
+
+            /// The paper's weights among these parameters (all of them for the paper's
+            /// model): the generated conversion, field by field.
+            pub fn paper_weights(&self) -> Weights {
+                match self {
+                    $(ModelParams::$name(p) => Weights::from(*p),)*
                 }
             }
 
@@ -168,23 +166,6 @@ impl Default for Model {
     }
 }
 
-impl ModelParams {
-    /// The paper's weights among these parameters, by name (the paper's model: all of
-    /// them); the name of the first one the model lacks otherwise.
-    pub fn paper_weights(&self) -> Result<Weights, &'static str> {
-        let named = self.named();
-        let mut w = [0.0; visual_servo::NP];
-        for (value, wanted) in w.iter_mut().zip(visual_servo::PARAMETER_NAMES) {
-            *value = named
-                .iter()
-                .find(|(name, _)| *name == wanted)
-                .map(|&(_, v)| v)
-                .ok_or(wanted)?;
-        }
-        Ok(Weights::from_array(&w))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,9 +188,7 @@ mod tests {
             rho: 5.0,
             q_dz: 6.0,
         };
-        let w = ModelParams::visual_servo_depth(depth)
-            .paper_weights()
-            .unwrap();
+        let w = ModelParams::visual_servo_depth(depth).paper_weights();
         assert_eq!(
             (w.q_pc, w.q_rc, w.q_pe, w.q_re, w.rho),
             (1.0, 2.0, 3.0, 4.0, 5.0)

@@ -415,10 +415,8 @@ pub struct Scenario {
     pub duration: f64,
     /// Cost interval `I`.
     pub cost_interval: f64,
-    /// The paper's weights among the model's parameters (by name): the passivity law's
-    /// default gain and the reported cost (29).
-    pub weights: Weights,
-    /// The parameters of the model the receding-horizon law runs (`controller.model`).
+    /// The parameters of the model the receding-horizon law runs (`controller.model`): the
+    /// file's `[weights]`.
     pub parameters: ModelParams,
     /// Law.
     pub law: LawKind,
@@ -963,17 +961,6 @@ impl Scenario {
             crate::sweep::check(sw, &err)?;
         }
 
-        let model = file.controller.model;
-        let weights = file.weights.paper_weights().map_err(|missing| {
-            err(
-                "controller.model",
-                model.name().into(),
-                format!(
-                    "the model has no parameter `{missing}`, which the passivity law, the \
-                     cost (29) and the Theorem 1 check take from the paper's weights"
-                ),
-            )
-        })?;
         let c = &file.camera;
         let problem = ProblemConfig {
             points: c.points.clone(),
@@ -1022,7 +1009,6 @@ impl Scenario {
             dt: t.dt,
             duration: t.duration,
             cost_interval: t.cost_interval,
-            weights,
             parameters: file.weights,
             law: file.controller.law,
             passivity_gain: file.controller.passivity_gain,
@@ -1034,6 +1020,12 @@ impl Scenario {
             sweep: file.sweep,
             warnings: warnings.iter().map(ValidationWarning::to_string).collect(),
         })
+    }
+
+    /// The paper's weights among the model's parameters: the passivity law's default gain
+    /// and the reported cost (29).
+    pub fn weights(&self) -> Weights {
+        self.parameters.paper_weights()
     }
 
     /// A copy with another law, planner setting or horizon (used by `pvfc reproduce`); the

@@ -374,7 +374,7 @@ pub fn run_until_failure(
         LawKind::Passivity => Law::Passivity(
             match sc.passivity_gain {
                 Some(k) => PassivityController::with_gain(k),
-                None => PassivityController::from_weights(&sc.weights),
+                None => PassivityController::from_weights(&sc.weights()),
             }
             .map_err(at_start)?,
         ),
@@ -411,7 +411,7 @@ pub fn run_until_failure(
     let mut directions = (0usize, 0usize);
     let mut commanded = SpeedMax::default();
     let report_every = (steps / 100).max(1);
-    let w = &sc.weights;
+    let w = &sc.weights();
 
     // The true errors at the end of one period are those at the start of the next, so each
     // instant is evaluated once.

@@ -535,7 +535,7 @@ fn cost_matches_an_independent_sum_over_the_recorded_signals() {
         short(LawKind::Passivity, false, 1.5),
     );
     let r = run(&sc, &mut |_| {}).unwrap();
-    let w = &sc.weights;
+    let w = &sc.weights();
     let phi = |r: &[f64]| 1.0 - (1.0 - (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).min(1.0)).sqrt();
     let sq = |p: &[f64]| p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
     let mut cost = 0.0;

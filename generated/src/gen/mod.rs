@@ -36,14 +36,29 @@ pub const MODELS: &[crate::Model] = &[
     },
 ];
 /// Calls `callback! { name => module::Type, .. }` with every optimal-control model
-/// whose states and inputs are the `visual_servo` model's, block for block: the
-/// models a control loop that builds that state from poses can run. A program
-/// offers each of them by name through this list, so a model added to the
-/// derivations needs no glue there either.
+/// whose states and inputs are the `visual_servo` model's, block for block, and
+/// whose parameters include its parameters: the models a control loop that builds
+/// that state from poses can run, each convertible to the `visual_servo`
+/// parameters (`From`). A program offers each of them by name through this list,
+/// so a model added to the derivations needs no glue there either.
 #[macro_export]
 macro_rules! visual_servo_models {
     ($callback:ident) => {
         $callback ! { visual_servo => visual_servo::VisualServo, visual_servo_depth =>
         visual_servo_depth::VisualServoDepth }
     };
+}
+/// The `visual_servo` parameters among those of `visual_servo_depth`, by name.
+impl From<visual_servo_depth::Params> for visual_servo::Params {
+    #[inline]
+    fn from(p: visual_servo_depth::Params) -> Self {
+        Self {
+            q_pc: p.q_pc,
+            q_rc: p.q_rc,
+            q_pe: p.q_pe,
+            q_re: p.q_re,
+            r: p.r,
+            rho: p.rho,
+        }
+    }
 }
