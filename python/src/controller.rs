@@ -16,6 +16,7 @@ use pvfc::kernels::visual_servo::{NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::se3::{self, Pose};
+use pvfc_sim::model::Model;
 
 use crate::args::{self, num};
 use crate::convert;
@@ -286,11 +287,20 @@ impl Controller {
     }
 
     /// The controller a scenario's receding-horizon runs use: its `[weights]`, its `[rhc]`
-    /// settings and its `time.dt`.
+    /// settings and its `time.dt`. The controller runs the paper's model, so a scenario
+    /// that chooses another (`controller.model`) is refused rather than run on the wrong one.
     #[staticmethod]
     fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
         let sc = &scenario.borrow().checked;
-        Self::build(py, sc.rhc, &sc.weights, "rhc")
+        let model = sc.parameters.model();
+        if model != Model::visual_servo {
+            return Err(value_error(format!(
+                "controller.model = {}: pvfc.Controller runs the paper's model \
+                 (visual_servo) only; pvfc.simulate runs this scenario on its model",
+                model.name()
+            )));
+        }
+        Self::build(py, sc.rhc, &sc.weights(), "rhc")
     }
 
     /// One control period: the input `u` (12 values) to apply over `[t, t + dt)` for the

@@ -127,6 +127,9 @@ pub struct Summary {
     pub scenario: String,
     /// `"passivity"` or `"rhc"`.
     pub controller: String,
+    /// The model the receding-horizon law runs (`controller.model`; the paper's,
+    /// `"visual_servo"`, unless the file names another); `null` for the passivity law.
+    pub model: Option<String>,
     /// `"on"` (proposed) or `"off"` (constant target, ref. \[13\]).
     pub planner: String,
     /// RHC final horizon (s); `null` for the passivity law.
@@ -549,6 +552,7 @@ pub fn run_until_failure(
     let mut summary = Summary {
         scenario: sc.name.clone(),
         controller: sc.law.name().to_string(),
+        model: (sc.law == LawKind::Rhc).then(|| sc.parameters.model().name().to_string()),
         planner: if sc.planner.is_some() { "on" } else { "off" }.to_string(),
         horizon: (sc.law == LawKind::Rhc).then_some(sc.rhc.tf),
         cost_planned: cost_planned.value,

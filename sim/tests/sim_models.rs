@@ -74,6 +74,9 @@ fn the_depth_model_runs_from_a_scenario_file_and_its_weight_acts() {
     let (without, with) = (depth_error(&off, dt), depth_error(&on, dt));
     assert!(with < 0.9 * without, "{with} against {without}");
     assert!(on.summary.final_position_error < off.summary.final_position_error);
+    // The summary says which model ran.
+    assert_eq!(paper.summary.model.as_deref(), Some("visual_servo"));
+    assert_eq!(on.summary.model.as_deref(), Some("visual_servo_depth"));
     // It is the model's solver that ran: its initial solve already gives another input.
     assert_ne!(on.samples[0].u, off.samples[0].u);
 }
