@@ -378,7 +378,8 @@ const ROTATION_DEFECT_MAX: f64 = 1e-9;
 /// Checks a configuration; on success returns the warnings.
 ///
 /// The camera, the weights, the passivity gain and the planner settings are checked by the
-/// library's own rules ([`CameraModel::problems`], [`parameter_problems`],
+/// library's own rules ([`CameraModel::problems`],
+/// [`parameter_problems`](pvfc::kernels::parameter_problems),
 /// [`PassivityController::gain_problems`], [`PlannerConfig::problems`]), every problem they
 /// name mapped to its scenario-file key, so a rule changed there is changed here. What only
 /// a scenario has is checked here: the poses, the control period, the gain count against
