@@ -1,6 +1,6 @@
 //! The model a scenario's receding-horizon law runs (`controller.model`): any generated
-//! model whose states and inputs are the `visual_servo` model's, the state the control loop
-//! builds from poses. The list comes from the kernels crate
+//! model whose states and inputs are the `visual_servo` model's (the state the control loop
+//! builds from poses) and whose parameters include its. The list comes from the kernels crate
 //! (`pvfc::kernels::visual_servo_models!`, emitted by the generator from the exports), so a
 //! model added to the derivations with that layout is a name a scenario file can give,
 //! with its own parameters as `[weights]`, after `cargo xtask regen` and nothing else.
@@ -178,7 +178,7 @@ mod tests {
     }
 
     #[test]
-    fn paper_weights_are_taken_by_name() {
+    fn paper_weights_are_the_generated_conversion() {
         let depth = pvfc::kernels::visual_servo_depth::Params {
             q_pc: 1.0,
             q_rc: 2.0,
