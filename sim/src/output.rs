@@ -11,9 +11,10 @@
 //!    (write access to it and to every folder below it; also checked when the staging
 //!    folder is created, so that a run is not wasted on it): a destination that cannot be
 //!    replaced fails here, unchanged. It then completes the staging folder with the
-//!    destination's entries whose names are not being replaced: hard links for files (no
-//!    data copied; the old folder's names still point at the same data), copies for
-//!    anything else (folders, symlinks), and gives it the old folder's mode. The
+//!    destination's entries whose names are not being replaced, at every level (a folder
+//!    both have, such as `scenarios/`, keeps the old one's other entries): hard links for
+//!    files (no data copied; the old folder's names still point at the same data), copies
+//!    for anything else (folders, symlinks), and gives it the old folder's mode. The
 //!    destination is not touched by this.
 //! 3. It then swaps the two folders in one step: `renameat2(RENAME_EXCHANGE)` on Linux,
 //!    atomic on the file systems that have it (ext4, xfs, btrfs, tmpfs). Where the exchange
@@ -330,12 +331,7 @@ impl Staging {
                 // Everything that can fail comes before the swap, which is the one step that
                 // changes the destination; after it only the old folder's removal is left.
                 check_removable(&self.dest).map_err(|e| cannot_replace(&shown, e))?;
-                for entry in fs::read_dir(&self.dest).map_err(|e| context(&shown, e))? {
-                    let entry = entry.map_err(|e| context(&shown, e))?;
-                    if !new.contains(&entry.file_name()) {
-                        carry_over(&entry.path(), &self.dir.join(entry.file_name()))?;
-                    }
-                }
+                complete(&self.dest, &self.dir)?;
                 // The new folder keeps the old one's mode (who may read it).
                 fs::set_permissions(&self.dir, m.permissions()).map_err(|e| context(&shown, e))?;
                 swap(&self.dir, &self.dest).map_err(|e| context(&shown, e))?;
@@ -382,6 +378,29 @@ impl Drop for Staging {
             let _ = fs::remove_dir_all(&self.dir);
         }
     }
+}
+
+/// Completes staged folder `new` with the entries of old folder `old` that it does not
+/// have, at every level: where both have a folder of one name (`scenarios/`), the old one's
+/// other entries are carried into the new one, so a run that writes some files there does
+/// not remove a user's other files beside them. An old entry whose name the new set uses
+/// otherwise (a file where there was a folder, or the reverse) is replaced.
+fn complete(old: &Path, new: &Path) -> io::Result<()> {
+    for entry in fs::read_dir(old).map_err(|e| context(old, e))? {
+        let entry = entry.map_err(|e| context(old, e))?;
+        let target = new.join(entry.file_name());
+        match fs::symlink_metadata(&target) {
+            Err(e) if e.kind() == io::ErrorKind::NotFound => carry_over(&entry.path(), &target)?,
+            Err(e) => return Err(context(&target, e)),
+            Ok(staged) => {
+                let was = entry.file_type().map_err(|e| context(&entry.path(), e))?;
+                if staged.is_dir() && was.is_dir() {
+                    complete(&entry.path(), &target)?;
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Puts an old entry into the new folder without touching the old one: a hard link for a
@@ -487,21 +506,37 @@ mod tests {
     }
 
     #[test]
-    fn names_with_folders_are_staged_and_replace_the_old_folder_whole() {
+    fn names_with_folders_are_staged_and_keep_the_old_folders_other_files() {
         let root = scratch("nested");
         let out = root.join("out");
-        fs::create_dir_all(out.join("scenarios")).unwrap();
+        fs::create_dir_all(out.join("scenarios/notes")).unwrap();
         fs::write(out.join("scenarios/old.toml"), "old").unwrap();
+        fs::write(out.join("scenarios/a.toml"), "old a").unwrap();
+        fs::write(out.join("scenarios/notes/n.md"), "n").unwrap();
+        // A folder where the new set has a file is replaced by the file.
+        fs::create_dir_all(out.join("summary.json")).unwrap();
         let s = Staging::new(&out).unwrap();
         s.write("provenance.json", b"{}").unwrap();
+        s.write("summary.json", b"{}").unwrap();
         s.write("scenarios/a.toml", b"a").unwrap();
         s.write("scenarios/b.toml", b"b").unwrap();
         // Files are counted, not the folder that holds two of them.
-        assert_eq!(s.commit().unwrap(), 3);
+        assert_eq!(s.commit().unwrap(), 4);
+        // A user's files beside the copies are kept (a user's own scenarios folder).
         assert_eq!(
             listing(&out.join("scenarios")),
-            [("a.toml".into(), "a".into()), ("b.toml".into(), "b".into())]
+            [
+                ("a.toml".into(), "a".into()),
+                ("b.toml".into(), "b".into()),
+                ("notes".into(), "<dir>".into()),
+                ("old.toml".into(), "old".into())
+            ]
         );
+        assert_eq!(
+            fs::read_to_string(out.join("scenarios/notes/n.md")).unwrap(),
+            "n"
+        );
+        assert!(out.join("summary.json").is_file());
         fs::remove_dir_all(&root).unwrap();
     }
 

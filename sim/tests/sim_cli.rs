@@ -434,6 +434,35 @@ fn a_folder_of_another_command_gets_a_warning() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+#[test]
+fn a_project_folder_as_out_keeps_the_users_scenarios() {
+    // `--out PROJECT` where PROJECT/scenarios holds the user's own files: the run's copy of
+    // the file it read goes beside them, nothing of theirs is removed.
+    let dir = scratch("project");
+    let project = dir.join("proj");
+    let own = project.join("scenarios");
+    std::fs::create_dir_all(&own).unwrap();
+    let text = std::fs::read_to_string(scenario("paper-simulation.toml")).unwrap();
+    std::fs::write(own.join("paper-simulation.toml"), &text).unwrap();
+    std::fs::write(own.join("mine.toml"), "# mine").unwrap();
+    std::fs::write(own.join("NOTES.md"), "notes").unwrap();
+    let o = pvfc(&[
+        "simulate",
+        own.join("paper-simulation.toml").to_str().unwrap(),
+        "--duration",
+        "0.01",
+        "--out",
+        project.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| std::fs::read_to_string(own.join(f)).unwrap();
+    assert_eq!(read("mine.toml"), "# mine");
+    assert_eq!(read("NOTES.md"), "notes");
+    assert_eq!(read("paper-simulation.toml"), text);
+    assert!(project.join("summary.json").is_file());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A CSV's lines without its wall-time column `update_us`.
 fn without_wall_time(text: &str) -> Vec<String> {
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
