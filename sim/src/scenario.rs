@@ -981,7 +981,7 @@ impl Scenario {
             planner: Some(file.planner),
             ..problem.clone()
         };
-        let warnings = validation::validate(&problem)
+        let mut warnings = validation::validate(&problem)
             .and_then(|w| validation::validate(&with_planner).map(|_| w))
             .map_err(|errs| ScenarioError::Validation {
                 path: path.to_string(),
@@ -991,6 +991,14 @@ impl Scenario {
                     .map(|e| located(e.key(), e.to_string()))
                     .collect(),
             })?;
+        // Only a run of the receding-horizon law uses the model (the passivity law is the
+        // paper's, on the paper's weights).
+        let model = file.weights.model();
+        if model != Model::visual_servo && file.controller.law == LawKind::Rhc {
+            warnings.push(ValidationWarning::Theorem1NotChecked {
+                model: model.name(),
+            });
+        }
         let camera =
             CameraModel::new(&c.points, c.intrinsics[0], c.intrinsics[1], c.fov).map_err(|e| {
                 ScenarioError::Validation {

@@ -557,7 +557,11 @@ pub fn run_until_failure(
         horizon: (sc.law == LawKind::Rhc).then_some(sc.rhc.tf),
         cost_planned: cost_planned.value,
         cost_final: cost_final.value,
-        cost_interval: sc.cost_interval,
+        // A stopped run's cost covers only the periods before the failure.
+        cost_interval: match failure {
+            Some(_) => sc.cost_interval.min(periods as f64 * dt),
+            None => sc.cost_interval,
+        },
         duration: periods as f64 * dt,
         max_abs_eta: fov.max(),
         seconds_outside_fov: fov.seconds_any_outside,

@@ -55,6 +55,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::model::Model;
 use crate::output::Files;
 use crate::scenario::{LawKind, PoseSpec, Scenario, ScenarioError, ScenarioFile};
 use crate::sensor::NoiseGenerator;
@@ -988,6 +989,8 @@ pub fn schemes(cfg: &SweepConfig) -> Vec<Scheme> {
 pub struct Sweep {
     /// Scenario name.
     pub scenario: String,
+    /// The model the receding-horizon schemes ran (`controller.model`).
+    pub model: Model,
     /// The sweep's seed.
     pub seed: u64,
     /// The `[sweep]` table.
@@ -1060,6 +1063,7 @@ pub fn sweep_until_stopped(
     }
     let mut sw = Sweep {
         scenario: sc.name.clone(),
+        model: sc.parameters.model(),
         seed,
         config: cfg,
         schemes,
@@ -1432,6 +1436,7 @@ impl Sweep {
         #[derive(Serialize)]
         struct Out<'a> {
             scenario: &'a str,
+            model: &'a str,
             seed: u64,
             samples: usize,
             samples_requested: usize,
@@ -1444,6 +1449,7 @@ impl Sweep {
         }
         let out = Out {
             scenario: &self.scenario,
+            model: self.model.name(),
             seed: self.seed,
             samples: self.draws.samples.len(),
             samples_requested: self.samples_requested,

@@ -344,8 +344,9 @@ pub enum ValidationWarning {
         /// The angle in radians.
         theta: f64,
     },
-    /// A model other than the paper's: Theorem 1's condition on the weights is the paper
-    /// cost's, so it is not checked for this one.
+    /// The receding-horizon law on a model other than the paper's: Theorem 1's condition on
+    /// the weights is the paper cost's, so it is not checked for this one (a scenario's
+    /// check adds this when its law is the receding-horizon one).
     Theorem1NotChecked {
         /// The model's name.
         model: &'static str,
@@ -435,7 +436,6 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         errors.push(not_positive("time.dt".into(), c.dt));
     }
     // Theorem 1 is the paper's, on the paper's cost: another model's is its own to show.
-    let paper_model = matches!(c.parameters, ModelParams::visual_servo(_));
     if let ModelParams::visual_servo(w) = &c.parameters
         && w.to_array().iter().all(|v| v.is_finite())
     {
@@ -511,11 +511,6 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         if theta > FRAC_PI_2 + ANGLE_SLACK {
             warnings.push(ValidationWarning::LargeInitialRotation { field, theta });
         }
-    }
-    if !paper_model {
-        warnings.push(ValidationWarning::Theorem1NotChecked {
-            model: c.parameters.model().name(),
-        });
     }
     Ok(warnings)
 }

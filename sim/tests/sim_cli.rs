@@ -540,9 +540,9 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     let kept = without_wall_time(&read(&partial, "timeseries.csv"));
     assert_eq!(kept.len(), 1 + 87, "header and 87 periods");
     assert_eq!(kept, without_wall_time(&read(&whole, "timeseries.csv")));
-    // Every figure but the failure's, the wall times and the cost interval (the file's,
-    // against the shorter run's clipped one: the cost integrates to the end either way).
-    let differ = ["outcome", "failure", "failure_time", "cost_interval"];
+    // Every figure but the failure's and the wall times (the cost interval too: both are
+    // clipped to the periods run).
+    let differ = ["outcome", "failure", "failure_time"];
     let fields = s.as_object().unwrap();
     assert_eq!(fields.len(), w.as_object().unwrap().len());
     for (key, value) in fields {

@@ -124,6 +124,18 @@ fn the_model_and_its_weights_are_checked_by_name() {
         "{:?}",
         sc.warnings
     );
+    // The passivity law does not run the model: no warning for it.
+    let passivity = Overrides {
+        law: Some(LawKind::Passivity),
+        ..Overrides::default()
+    };
+    let text = deep_start(Some("visual_servo_depth"), "q_dz = 1.0");
+    let sc = Scenario::from_toml(&text, "test.toml", &passivity).unwrap();
+    assert!(
+        !sc.warnings.iter().any(|w| w.contains("not checked")),
+        "{:?}",
+        sc.warnings
+    );
     assert!(
         !load(&deep_start(None, ""))
             .unwrap()
@@ -131,4 +143,17 @@ fn the_model_and_its_weights_are_checked_by_name() {
             .iter()
             .any(|w| w.contains("not checked")),
     );
+}
+
+#[test]
+fn a_sweep_names_the_model_it_ran() {
+    let text = deep_start(Some("visual_servo_depth"), "q_dz = 1.0");
+    let short = Overrides {
+        duration: Some(0.02),
+        ..Overrides::default()
+    };
+    let sc = Scenario::from_toml(&text, "test.toml", &short).unwrap();
+    let sw = pvfc_sim::sweep::sweep(&sc, 1, 1, &|| false, &|| {}).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&sw.json()).unwrap();
+    assert_eq!(json["model"], "visual_servo_depth");
 }
