@@ -122,3 +122,33 @@ fn interrupted_runs_leave_the_old_or_the_complete_new_set() {
     assert!(outcomes.iter().any(|o| o.3), "{outcomes:?}");
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn sighup_stops_a_run_and_leaves_nothing_behind() {
+    // A closed terminal sends SIGHUP: the run stops as for SIGINT (exit 128 + 1), the
+    // output folder is as it was and its staging folder (the streamed CSV) is removed.
+    let root = std::env::temp_dir().join(format!("pvfc-hup-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let out = root.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("mine.txt"), "keep").unwrap();
+    let old = snapshot(&out);
+    let sim = scenario("paper-simulation.toml");
+    let args = [
+        "simulate",
+        sim.as_str(),
+        "--controller",
+        "passivity",
+        "--duration",
+        "600",
+    ];
+    let code = interrupt(&args, &out, "HUP", Duration::from_millis(700));
+    assert_eq!(code, Some(129));
+    assert_eq!(snapshot(&out), old);
+    let beside: Vec<_> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside, ["out"], "left beside the folder");
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -15,9 +15,9 @@
 //!
 //! Errors (bad file, bad value, bad command line, a point crossing the image plane, a solver
 //! failure) are one line on stderr and a non-zero exit: 2 for a rejected scenario or command
-//! line, 1 for a run or write failure, 128 + the signal's number (130, 143) when SIGINT or
-//! SIGTERM stopped it. The output folder changes only when everything has been written: it
-//! then holds the complete new set, otherwise exactly its old contents (see
+//! line, 1 for a run or write failure, 128 + the signal's number (130, 143, 129) when
+//! SIGINT, SIGTERM or SIGHUP stopped it. The output folder changes only when everything has
+//! been written: it then holds the complete new set, otherwise exactly its old contents (see
 //! `pvfc_sim::output`). Two exceptions keep work that would otherwise be lost. A `simulate`
 //! run that fails after its first period writes the set of the periods before the failure
 //! (its summary names the failure) and still exits 1. A `sweep` stopped by a signal keeps
@@ -211,7 +211,13 @@ impl Signals {
     /// the signal, so that a run stops at its next period and removes what it staged.
     fn install() -> Self {
         let flag = Arc::new(AtomicUsize::new(0));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // SIGHUP too: a closed terminal or ssh session sends it, and a long run killed by
+        // it would leave its staging folder (gigabytes of CSV) behind.
+        for sig in [
+            signal_hook::consts::SIGINT,
+            signal_hook::consts::SIGTERM,
+            signal_hook::consts::SIGHUP,
+        ] {
             // Without the handler a signal still ends the program, only less tidily.
             let _ = signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize);
         }
@@ -239,6 +245,7 @@ impl Signals {
 /// The name of a caught signal.
 fn signal_name(sig: usize) -> &'static str {
     match sig {
+        1 => "SIGHUP",
         2 => "SIGINT",
         15 => "SIGTERM",
         _ => "a signal",
