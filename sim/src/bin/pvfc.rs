@@ -139,7 +139,7 @@ enum Command {
     Sweep {
         /// Scenario file (TOML) with a [sweep] table, e.g. scenarios/paper-simulation.toml.
         scenario: PathBuf,
-        /// Number of samples (each runs every scheme). SIGINT or SIGTERM keeps the first
+        /// Number of samples (each runs every scheme). SIGINT, SIGTERM or SIGHUP keeps the first
         /// samples whose runs all finished.
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=pvfc_sim::sweep::MAX_SAMPLES as u64))]
         samples: Option<u64>,
