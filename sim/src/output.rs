@@ -41,7 +41,6 @@
 //! into a flag that stops the run ([`crate::simulator::Recording::stop`]), so the staging
 //! folder is removed by the same drop on the way out.
 
-use std::collections::HashSet;
 use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
@@ -305,15 +304,11 @@ impl Staging {
     /// [`Staging::commit`], also reporting an old folder that could not be removed.
     pub fn commit_report(mut self) -> io::Result<Committed> {
         let shown = self.shown.clone();
-        let new: HashSet<_> = fs::read_dir(&self.dir)
-            .map_err(|e| context(&shown, e))?
-            .map(|e| e.map(|e| e.file_name()))
-            .collect::<io::Result<_>>()
-            .map_err(|e| context(&shown, e))?;
         let mut written = 0;
-        for name in &new {
+        for entry in fs::read_dir(&self.dir).map_err(|e| context(&shown, e))? {
+            let name = entry.map_err(|e| context(&shown, e))?.file_name();
             written +=
-                sync_tree(&self.dir.join(name)).map_err(|e| context(&shown.join(name), e))?;
+                sync_tree(&self.dir.join(&name)).map_err(|e| context(&shown.join(&name), e))?;
         }
         let mut leftover = None;
         match fs::symlink_metadata(&self.dest) {

@@ -664,35 +664,33 @@ fn parse<'t>(
 /// A key error of the deserializer, located: `at_key` is the path it reports (`.` for the
 /// top level), `e` its error (message and span).
 fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error) -> ScenarioError {
+    let mut key = (at_key != ".").then_some(at_key);
+    let message = e.message().trim().to_string();
+    let span = e.span();
+    let mut value = span.as_ref().and_then(|s| src.snippet(s));
+    let mut reason = message.clone();
+    if let Some(field) = message
+        .strip_prefix("missing field `")
+        .and_then(|r| r.strip_suffix('`'))
     {
-        let mut key = (at_key != ".").then_some(at_key);
-        let message = e.message().trim().to_string();
-        let span = e.span();
-        let mut value = span.as_ref().and_then(|s| src.snippet(s));
-        let mut reason = message.clone();
-        if let Some(field) = message
-            .strip_prefix("missing field `")
-            .and_then(|r| r.strip_suffix('`'))
-        {
-            key = Some(match key {
-                Some(table) => format!("{table}.{field}"),
-                None => field.to_string(),
-            });
-            value = None;
-            reason = "missing: every key is required except the optional limits \
-                      (docs/notes/scenarios.md)"
-                .into();
-        } else if message.starts_with("unknown field") {
-            // The span is the key itself: repeating it as a value says nothing.
-            value = None;
-        }
-        ScenarioError::Key {
-            path: path.to_string(),
-            at: span.map(|s| src.line_column(s.start)),
-            key,
-            value,
-            reason,
-        }
+        key = Some(match key {
+            Some(table) => format!("{table}.{field}"),
+            None => field.to_string(),
+        });
+        value = None;
+        reason = "missing: every key is required except the optional limits \
+                  (docs/notes/scenarios.md)"
+            .into();
+    } else if message.starts_with("unknown field") {
+        // The span is the key itself: repeating it as a value says nothing.
+        value = None;
+    }
+    ScenarioError::Key {
+        path: path.to_string(),
+        at: span.map(|s| src.line_column(s.start)),
+        key,
+        value,
+        reason,
     }
 }
 

@@ -406,9 +406,8 @@ pub struct Draws {
 }
 
 impl Draws {
-    /// The samples `0..k` with their rejections: what [`draw_samples`] gives for `k`.
-    pub fn prefix(&self, k: usize) -> Draws {
-        let samples = self.samples[..k.min(self.samples.len())].to_vec();
+    /// Samples in index order, with their rejections summed by reason.
+    fn of(samples: Vec<SampleDraw>) -> Draws {
         let mut rejected = BTreeMap::new();
         for d in &samples {
             for (r, n) in &d.rejected {
@@ -416,6 +415,11 @@ impl Draws {
             }
         }
         Draws { samples, rejected }
+    }
+
+    /// The samples `0..k` with their rejections: what [`draw_samples`] gives for `k`.
+    pub fn prefix(&self, k: usize) -> Draws {
+        Draws::of(self.samples[..k.min(self.samples.len())].to_vec())
     }
 }
 
@@ -497,16 +501,10 @@ pub(crate) fn problem(
 /// Draws the accepted samples `0..n` of a sweep (see the module documentation).
 pub fn draw_samples(sc: &Scenario, seed: u64, n: usize) -> Result<Draws, SweepError> {
     config(sc)?;
-    let mut rejected = BTreeMap::new();
-    let mut samples = Vec::with_capacity(n);
-    for index in 0..n {
-        let s = draw_sample(sc, seed, index)?;
-        for (r, k) in &s.rejected {
-            *rejected.entry(r.clone()).or_insert(0) += k;
-        }
-        samples.push(s);
-    }
-    Ok(Draws { samples, rejected })
+    let samples = (0..n)
+        .map(|index| draw_sample(sc, seed, index))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Draws::of(samples))
 }
 
 /// Draws sample `index` of a sweep with seed `seed` from its own stream, as

@@ -244,10 +244,11 @@ impl Signals {
 
 /// The name of a caught signal.
 fn signal_name(sig: usize) -> &'static str {
-    match sig {
-        1 => "SIGHUP",
-        2 => "SIGINT",
-        15 => "SIGTERM",
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    match sig as i32 {
+        SIGHUP => "SIGHUP",
+        SIGINT => "SIGINT",
+        SIGTERM => "SIGTERM",
         _ => "a signal",
     }
 }
