@@ -1,6 +1,7 @@
 /*
  * pvfc.h: the C interface to the stabilizing predictive visual feedback controller
- * (C/GMRES on the visual motion error system of Murao et al.), on the paper's model.
+ * (C/GMRES on the visual motion error system of Murao et al.), on the paper's model or on
+ * another generated model of its states and inputs, chosen by name.
  *
  * Build: `cargo build --release -p pvfc-capi` gives target/release/libpvfc_capi.a and
  * libpvfc_capi.so. Link the static library with `-lm -lpthread -ldl` (see the README).
@@ -10,7 +11,8 @@
  * Use: fill a PvfcSettings with pvfc_settings_default(), a PvfcWeights, create a
  * controller with pvfc_controller_new(), then every control period call
  * pvfc_controller_update(ctrl, t, x, u, &status) and apply u; pvfc_controller_free() at
- * the end.
+ * the end. pvfc_controller_new_model() creates one on another model by name, with its
+ * parameters as an array (pvfc_model_parameter_name() gives their order).
  *
  * State x, PVFC_NX doubles: [p_ec (3), q_ec (4), p_ee (3), q_ee (4)], the control
  * error g_ec = g_cd^-1 g_co and the estimation error g_ee = gbar^-1 g_co, each a position
@@ -193,8 +195,9 @@ typedef enum PvfcStartMethod {
 } PvfcStartMethod;
 
 /**
- * A controller: the C/GMRES solver on the paper's model with every buffer it will ever
- * use. Opaque; created by `pvfc_controller_new`, released by `pvfc_controller_free`.
+ * A controller: the C/GMRES solver on the paper's model, or on the model it was created
+ * for, with every buffer it will ever use. Opaque; created by `pvfc_controller_new` or
+ * `pvfc_controller_new_model`, released by `pvfc_controller_free`.
  */
 typedef struct PvfcController PvfcController;
 
@@ -471,6 +474,103 @@ enum PvfcStatus pvfc_controller_new(const struct PvfcSettings *settings,
                                     struct PvfcController **out);
 
 /**
+ * The number of models a controller can run: the paper's (`visual_servo`, index 0) and
+ * every other generated model with its states and inputs and the paper's weights among
+ * its parameters.
+ */
+size_t pvfc_model_count(void);
+
+/**
+ * Writes to `*out` the name of the model `index` (below `pvfc_model_count()`): a static
+ * string, for `pvfc_controller_new_model`.
+ *
+ * # Safety
+ *
+ * `out` is NULL or valid for a write of a pointer.
+ */
+enum PvfcStatus pvfc_model_name(size_t index, const char **out);
+
+/**
+ * Writes to `*out` the number of parameters of the model `model` (the length of the
+ * `params` array of `pvfc_controller_new_model`).
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `out` is NULL or valid for writes.
+ */
+enum PvfcStatus pvfc_model_parameter_count(const char *model, size_t *out);
+
+/**
+ * Writes to `*out` the name of the parameter `index` of the model `model`, one per scalar
+ * in the order of the `params` array (`"r[0]"` for the first of a block): a static string.
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `out` is NULL or valid for a write of a
+ * pointer.
+ */
+enum PvfcStatus pvfc_model_parameter_name(const char *model, size_t index, const char **out);
+
+/**
+ * Creates a controller on the model named `model` (see `pvfc_model_name`; `"visual_servo"`
+ * is the paper's and gives the controller of `pvfc_controller_new`), with its `n_params`
+ * parameters in the order of `pvfc_model_parameter_name`, and stores it in `*out` (NULL on
+ * failure). Release it with `pvfc_controller_free`; every other call works on it as on the
+ * paper's, but `pvfc_controller_set_weights` (use `pvfc_controller_set_params`).
+ *
+ * Fails with `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of
+ * parameters than the model has, `PVFC_STATUS_INVALID_SETTINGS`,
+ * `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter outside its domain, or
+ * `PVFC_STATUS_ALLOCATION`.
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `settings` is NULL or valid for reads;
+ * `params` is NULL or valid for reads of `n_params` doubles; `out` is NULL or valid for a
+ * write of a pointer.
+ */
+enum PvfcStatus pvfc_controller_new_model(const char *model,
+                                          const struct PvfcSettings *settings,
+                                          const double *params,
+                                          size_t n_params,
+                                          struct PvfcController **out);
+
+/**
+ * Writes to `*out` the name of the model the controller runs (a static string).
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller; `out` is NULL or valid for a write of a pointer.
+ */
+enum PvfcStatus pvfc_controller_model(const struct PvfcController *ctrl, const char **out);
+
+/**
+ * Writes the controller's `n` parameters to `params` (in the order of
+ * `pvfc_model_parameter_name`); `n` must be the model's number of parameters
+ * (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, nothing written).
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller; `params` is NULL or valid for writes of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_params(const struct PvfcController *ctrl, double *params, size_t n);
+
+/**
+ * Changes the controller's parameters between updates (the continuation then tracks the
+ * new optimum): `n` values in the order of `pvfc_model_parameter_name`, for a controller of
+ * any model. Another count is `PVFC_STATUS_INVALID_ARGUMENT`, a value outside its domain
+ * `PVFC_STATUS_INVALID_WEIGHTS`; either leaves the old parameters.
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller used by no other thread meanwhile; `params` is NULL
+ * or valid for reads of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_set_params(struct PvfcController *ctrl,
+                                           const double *params,
+                                           size_t n);
+
+/**
  * Releases a controller. NULL is allowed (nothing happens).
  *
  * # Safety
@@ -557,6 +657,8 @@ enum PvfcStatus pvfc_controller_reset(struct PvfcController *ctrl);
 /**
  * Changes the weights between updates; the continuation then tracks the new optimum.
  * A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+ * For a controller of the paper's model only (`PVFC_STATUS_INVALID_ARGUMENT` for another,
+ * whose parameters `pvfc_controller_set_params` sets).
  *
  * # Safety
  *

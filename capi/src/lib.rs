@@ -1,7 +1,8 @@
 //! The C interface to the controller library on the paper's model
-//! (`pvfc::kernels::visual_servo`): the C/GMRES solver behind an opaque handle, built once
-//! from a plain settings struct and the weights, then updated every control period with the
-//! time and the packed state to give the input.
+//! (`pvfc::kernels::visual_servo`), or on another generated model of its states and inputs
+//! chosen by name: the C/GMRES solver behind an opaque handle, built once from a plain
+//! settings struct and the weights, then updated every control period with the time and
+//! the packed state to give the input.
 //!
 //! The header `capi/include/pvfc.h` is generated from this file and from the generated
 //! weights struct by `cargo xtask regen` (cbindgen, configured by `capi/cbindgen.toml`), so
@@ -29,13 +30,14 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
 use pvfc::cgmres::{
-    Cgmres, JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod, StartReport,
-    Status,
+    JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod, StartReport, Status,
 };
-use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
+use pvfc::kernels::visual_servo::{NU, NX, Params, VisualServo};
 use pvfc::kernels::{Num, OcpModel, Parameters, StateError};
+use pvfc::loop_model::{LoopModel, LoopSolver};
 
 mod message;
+mod names;
 
 #[cfg(test)]
 mod tests;
@@ -140,6 +142,7 @@ impl PvfcStatus {
             },
             SolverError::InvalidArgument { .. } => Self::InvalidArgument,
             SolverError::InvalidParameter(_) => Self::InvalidWeights,
+            SolverError::ParameterCount { .. } => Self::InvalidArgument,
             SolverError::InvalidState(_) => Self::InvalidState,
             SolverError::TimeWentBackwards { .. } => Self::TimeWentBackwards,
             SolverError::Allocation { .. } => Self::Allocation,
@@ -539,10 +542,11 @@ impl From<StartReport> for PvfcStartReport {
     }
 }
 
-/// A controller: the C/GMRES solver on the paper's model with every buffer it will ever
-/// use. Opaque; created by `pvfc_controller_new`, released by `pvfc_controller_free`.
+/// A controller: the C/GMRES solver on the paper's model, or on the model it was created
+/// for, with every buffer it will ever use. Opaque; created by `pvfc_controller_new` or
+/// `pvfc_controller_new_model`, released by `pvfc_controller_free`.
 pub struct PvfcController {
-    solver: Cgmres<VisualServo, NX, NU, NP>,
+    solver: Box<dyn LoopSolver>,
     /// Set when a panic was caught inside an update: updates are refused until a reset.
     poisoned: bool,
 }
@@ -567,6 +571,19 @@ enum Failure {
     Input { name: &'static str, value: f64 },
     /// No start report exists.
     NoStartReport,
+    /// A model name that is not valid UTF-8 or names no model.
+    UnknownModel(String),
+    /// An index past the end of a list.
+    Index {
+        name: &'static str,
+        index: usize,
+        len: usize,
+    },
+    /// A call that takes the paper's weights struct on a controller of another model.
+    NotThePapersModel {
+        model: &'static str,
+        instead: &'static str,
+    },
 }
 
 impl Failure {
@@ -578,6 +595,9 @@ impl Failure {
             Self::State(_) => PvfcStatus::InvalidState,
             Self::Input { .. } => PvfcStatus::InvalidArgument,
             Self::NoStartReport => PvfcStatus::Unavailable,
+            Self::UnknownModel(_) | Self::Index { .. } | Self::NotThePapersModel { .. } => {
+                PvfcStatus::InvalidArgument
+            }
         }
     }
 }
@@ -602,6 +622,19 @@ impl fmt::Display for Failure {
             Self::NoStartReport => f.write_str(
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
+            ),
+            Self::UnknownModel(name) => write!(
+                f,
+                "argument `model` = \"{name}\": no such model; the models are {}",
+                LoopModel::names()
+            ),
+            Self::Index { name, index, len } => {
+                write!(f, "argument `{name}` = {index}: must be below {len}")
+            }
+            Self::NotThePapersModel { model, instead } => write!(
+                f,
+                "the controller runs the model `{model}`, whose parameters are not the paper's \
+                 weights struct: use {instead}"
             ),
         }
     }
@@ -697,7 +730,9 @@ pub unsafe extern "C" fn pvfc_controller_new(
         let settings = unsafe { read_settings(settings) }?;
         // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
         let weights = unsafe { read(weights, "weights") }?;
-        let solver = Cgmres::new(settings, weights.to_array()).map_err(Failure::Solver)?;
+        let solver = LoopModel::paper()
+            .solver(settings, &weights.to_array())
+            .map_err(Failure::Solver)?;
         let controller = Box::new(PvfcController {
             solver,
             poisoned: false,
@@ -705,6 +740,254 @@ pub unsafe extern "C" fn pvfc_controller_new(
         // SAFETY: as above.
         unsafe { out.write(Box::into_raw(controller)) };
         Ok(())
+    })
+}
+
+/// The number of models a controller can run: the paper's (`visual_servo`, index 0) and
+/// every other generated model with its states and inputs and the paper's weights among
+/// its parameters.
+#[unsafe(no_mangle)]
+pub extern "C" fn pvfc_model_count() -> usize {
+    LoopModel::all().len()
+}
+
+/// Writes to `*out` the name of the model `index` (below `pvfc_model_count()`): a static
+/// string, for `pvfc_controller_new_model`.
+///
+/// # Safety
+///
+/// `out` is NULL or valid for a write of a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_model_name(index: usize, out: *mut *const c_char) -> PvfcStatus {
+    guard("pvfc_model_name", || {
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let names = names::models();
+        let name = names.get(index).ok_or(Failure::Index {
+            name: "index",
+            index,
+            len: names.len(),
+        })?;
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(name.model.as_ptr()) };
+        Ok(())
+    })
+}
+
+/// Writes to `*out` the number of parameters of the model `model` (the length of the
+/// `params` array of `pvfc_controller_new_model`).
+///
+/// # Safety
+///
+/// `model` is NULL or a NUL-terminated string; `out` is NULL or valid for writes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_model_parameter_count(
+    model: *const c_char,
+    out: *mut usize,
+) -> PvfcStatus {
+    guard("pvfc_model_parameter_count", || {
+        // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
+        let model = unsafe { model_named(model) }?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(model.parameter_count()) };
+        Ok(())
+    })
+}
+
+/// Writes to `*out` the name of the parameter `index` of the model `model`, one per scalar
+/// in the order of the `params` array (`"r[0]"` for the first of a block): a static string.
+///
+/// # Safety
+///
+/// `model` is NULL or a NUL-terminated string; `out` is NULL or valid for a write of a
+/// pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_model_parameter_name(
+    model: *const c_char,
+    index: usize,
+    out: *mut *const c_char,
+) -> PvfcStatus {
+    guard("pvfc_model_parameter_name", || {
+        // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
+        let model = unsafe { model_named(model) }?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let names = &names::of(model).parameters;
+        let name = names.get(index).ok_or(Failure::Index {
+            name: "index",
+            index,
+            len: names.len(),
+        })?;
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(name.as_ptr()) };
+        Ok(())
+    })
+}
+
+/// The model of a C string argument `model`.
+///
+/// # Safety
+///
+/// `model` is NULL or a NUL-terminated string.
+unsafe fn model_named(model: *const c_char) -> Result<&'static LoopModel, Failure> {
+    if model.is_null() {
+        return Err(Failure::Null("model"));
+    }
+    // SAFETY: non-NULL and NUL-terminated by the caller's guarantee.
+    let name = unsafe { CStr::from_ptr(model) };
+    name.to_str()
+        .ok()
+        .and_then(LoopModel::named)
+        .ok_or_else(|| Failure::UnknownModel(name.to_string_lossy().into_owned()))
+}
+
+/// `n` doubles at `p`, after a NULL check.
+///
+/// # Safety
+///
+/// `p` is NULL or valid for reads of `n` doubles.
+unsafe fn doubles<'a>(p: *const f64, n: usize, name: &'static str) -> Result<&'a [f64], Failure> {
+    if p.is_null() {
+        return Err(Failure::Null(name));
+    }
+    // SAFETY: non-NULL, valid for reads of `n` doubles by the caller's guarantee.
+    Ok(unsafe { std::slice::from_raw_parts(p, n) })
+}
+
+/// Creates a controller on the model named `model` (see `pvfc_model_name`; `"visual_servo"`
+/// is the paper's and gives the controller of `pvfc_controller_new`), with its `n_params`
+/// parameters in the order of `pvfc_model_parameter_name`, and stores it in `*out` (NULL on
+/// failure). Release it with `pvfc_controller_free`; every other call works on it as on the
+/// paper's, but `pvfc_controller_set_weights` (use `pvfc_controller_set_params`).
+///
+/// Fails with `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of
+/// parameters than the model has, `PVFC_STATUS_INVALID_SETTINGS`,
+/// `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter outside its domain, or
+/// `PVFC_STATUS_ALLOCATION`.
+///
+/// # Safety
+///
+/// `model` is NULL or a NUL-terminated string; `settings` is NULL or valid for reads;
+/// `params` is NULL or valid for reads of `n_params` doubles; `out` is NULL or valid for a
+/// write of a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_new_model(
+    model: *const c_char,
+    settings: *const PvfcSettings,
+    params: *const f64,
+    n_params: usize,
+    out: *mut *mut PvfcController,
+) -> PvfcStatus {
+    guard("pvfc_controller_new_model", || {
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(ptr::null_mut()) };
+        // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
+        let model = unsafe { model_named(model) }?;
+        if settings.is_null() {
+            return Err(Failure::Null("settings"));
+        }
+        // SAFETY: non-NULL, valid for reads by the caller's guarantee.
+        let settings = unsafe { read_settings(settings) }?;
+        // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
+        let params = unsafe { doubles(params, n_params, "params") }?;
+        let solver = model.solver(settings, params).map_err(Failure::Solver)?;
+        let controller = Box::new(PvfcController {
+            solver,
+            poisoned: false,
+        });
+        // SAFETY: as above.
+        unsafe { out.write(Box::into_raw(controller)) };
+        Ok(())
+    })
+}
+
+/// Writes to `*out` the name of the model the controller runs (a static string).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `out` is NULL or valid for a write of a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_model(
+    ctrl: *const PvfcController,
+    out: *mut *const c_char,
+) -> PvfcStatus {
+    guard("pvfc_controller_model", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let model = LoopModel::named(ctrl.solver.model_name())
+            .ok_or_else(|| Failure::UnknownModel(ctrl.solver.model_name().to_string()))?;
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(names::of(model).model.as_ptr()) };
+        Ok(())
+    })
+}
+
+/// Writes the controller's `n` parameters to `params` (in the order of
+/// `pvfc_model_parameter_name`); `n` must be the model's number of parameters
+/// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, nothing written).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `params` is NULL or valid for writes of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_params(
+    ctrl: *const PvfcController,
+    params: *mut f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_params", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if params.is_null() {
+            return Err(Failure::Null("params"));
+        }
+        let p = ctrl.solver.params();
+        if p.len() != n {
+            return Err(Failure::Solver(SolverError::ParameterCount {
+                model: ctrl.solver.model_name(),
+                expected: p.len(),
+                given: n,
+            }));
+        }
+        // SAFETY: non-NULL, valid for writes of `n` doubles (caller's guarantee), and `n`
+        // is the source's length.
+        unsafe { ptr::copy_nonoverlapping(p.as_ptr(), params, n) };
+        Ok(())
+    })
+}
+
+/// Changes the controller's parameters between updates (the continuation then tracks the
+/// new optimum): `n` values in the order of `pvfc_model_parameter_name`, for a controller of
+/// any model. Another count is `PVFC_STATUS_INVALID_ARGUMENT`, a value outside its domain
+/// `PVFC_STATUS_INVALID_WEIGHTS`; either leaves the old parameters.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `params` is NULL
+/// or valid for reads of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_set_params(
+    ctrl: *mut PvfcController,
+    params: *const f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_set_params", || {
+        // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        // SAFETY: NULL or valid for reads of `n` doubles (caller's guarantee).
+        let params = unsafe { doubles(params, n, "params") }?;
+        ctrl.solver.set_params(params).map_err(Failure::Solver)
     })
 }
 
@@ -883,6 +1166,8 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
 
 /// Changes the weights between updates; the continuation then tracks the new optimum.
 /// A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+/// For a controller of the paper's model only (`PVFC_STATUS_INVALID_ARGUMENT` for another,
+/// whose parameters `pvfc_controller_set_params` sets).
 ///
 /// # Safety
 ///
@@ -898,6 +1183,12 @@ pub unsafe extern "C" fn pvfc_controller_set_weights(
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
         // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
         let weights = unsafe { read(weights, "weights") }?;
+        if ctrl.solver.model_name() != VisualServo::NAME {
+            return Err(Failure::NotThePapersModel {
+                model: ctrl.solver.model_name(),
+                instead: "pvfc_controller_set_params",
+            });
+        }
         ctrl.solver
             .set_params(&weights.to_array())
             .map_err(Failure::Solver)

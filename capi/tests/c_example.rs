@@ -1,7 +1,8 @@
 //! The C and C++ examples (`capi/examples/paper_start.{c,cpp}`) compiled with gcc and g++
 //! against the static library and run: 1,000 updates of the paper's simulation start, every
 //! input equal to the bit to the Rust controller's on the same closed loop, computed here
-//! with the controller library directly.
+//! with the controller library directly. The same for `model_choice.c`, a controller on a
+//! model chosen by name with its parameters filled by name.
 //!
 //! Where the static library comes from: the package's library has the crate types
 //! `staticlib`, `cdylib` and `rlib`, so the one rustc invocation that writes the rlib this
@@ -20,9 +21,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use pvfc::cgmres::{Cgmres, Settings};
-use pvfc::kernels::visual_servo::{NP, NU, NX, Params, RequiredParams, VisualServo};
+use pvfc::cgmres::Settings;
+use pvfc::kernels::visual_servo::{NU, NX, Params, RequiredParams, VisualServo};
+use pvfc::kernels::visual_servo_depth;
 use pvfc::kernels::{OcpModel, Parameters};
+use pvfc::loop_model::{LoopModel, LoopSolver};
 
 const STEPS: usize = 1000;
 const DT: f64 = 0.002;
@@ -142,16 +145,26 @@ struct Run {
     start: [f64; 2],
 }
 
-/// The examples' loop in Rust, on the controller library itself.
+/// The paper example's loop in Rust, on the controller library itself.
 fn rust_run() -> Run {
     let p = paper_weights().to_array();
-    let mut solver = Cgmres::<VisualServo, NX, NU, NP>::new(Settings::new(0.04, DT), p).unwrap();
+    let solver = LoopModel::paper()
+        .solver(Settings::new(0.04, DT), &p)
+        .unwrap();
+    rust_loop(solver, 0.0, STEPS)
+}
+
+/// The examples' loop in Rust from the paper's start with the depth `z` added to `p_ec`,
+/// for `steps` updates.
+fn rust_loop(mut solver: Box<dyn LoopSolver>, z: f64, steps: usize) -> Run {
+    // The state equation reads no parameter: the examples pass zeros.
+    let p = [0.0; pvfc::kernels::visual_servo::NP];
     let c = (0.5_f64).sqrt();
     let mut x = [
-        0.51, -0.42, 0.0, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+        0.51, -0.42, z, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
     ];
     let mut updates = Vec::new();
-    for k in 0..STEPS {
+    for k in 0..steps {
         let t = k as f64 * DT;
         let status = solver.update(t, &x).unwrap();
         let u = *solver.u0();
@@ -182,6 +195,13 @@ fn numbers(fields: &[&str]) -> Vec<f64> {
 /// Reads an example's output back (the numbers were printed with `%.17g`, which parses to
 /// the same doubles).
 fn parse(text: &str) -> (Run, String) {
+    let (run, error, _) = parse_with_models(text);
+    (run, error)
+}
+
+/// [`parse`], and the names of the `model NAME` lines.
+fn parse_with_models(text: &str) -> (Run, String, Vec<String>) {
+    let mut models = Vec::new();
     let mut updates = Vec::new();
     let mut x = None;
     let mut start = None;
@@ -209,6 +229,7 @@ fn parse(text: &str) -> (Run, String) {
                 start = Some([numbers(&fields[2..3])[0], numbers(&fields[4..5])[0]]);
             }
             "error" => error = Some(fields[1..].join(" ")),
+            "model" => models.push(fields[1..].join(" ")),
             other => panic!("unexpected line `{other} ...`"),
         }
     }
@@ -217,7 +238,7 @@ fn parse(text: &str) -> (Run, String) {
         x: x.expect("the state line"),
         start: start.expect("the start line"),
     };
-    (run, error.expect("the error line"))
+    (run, error.expect("the error line"), models)
 }
 
 fn bits_equal(a: &[f64], b: &[f64]) -> bool {
@@ -237,19 +258,7 @@ fn c_example_gives_the_rust_controllers_inputs_to_the_bit() {
     let (c, error) = parse(&run(&exe));
     let rust = rust_run();
     assert_eq!(c.updates.len(), STEPS);
-    let mut max_diff = 0.0_f64;
-    let mut first_mismatch = None;
-    for (k, (cu, ru)) in c.updates.iter().zip(&rust.updates).enumerate() {
-        let same = bits_equal(&cu.u, &ru.u)
-            && cu.t.to_bits() == ru.t.to_bits()
-            && cu.optimality.to_bits() == ru.optimality.to_bits();
-        if !same && first_mismatch.is_none() {
-            first_mismatch = Some(k);
-        }
-        for (a, b) in cu.u.iter().zip(&ru.u) {
-            max_diff = max_diff.max((a - b).abs());
-        }
-    }
+    let (first_mismatch, max_diff) = first_difference(&c.updates, &rust.updates);
     assert_eq!(
         first_mismatch, None,
         "C and Rust differ from update {first_mismatch:?} on (largest input difference {max_diff:e})"
@@ -266,6 +275,85 @@ fn c_example_gives_the_rust_controllers_inputs_to_the_bit() {
     assert!(
         error.starts_with("PVFC_STATUS_INVALID_STATE pvfc_controller_update: ")
             && error.contains("q_ec"),
+        "{error}"
+    );
+}
+
+/// The first update that differs between two runs in time, optimality or input, bit for
+/// bit, and the largest input difference.
+fn first_difference(a: &[Update], b: &[Update]) -> (Option<usize>, f64) {
+    let mut max_diff = 0.0_f64;
+    let mut first = None;
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        let same = bits_equal(&x.u, &y.u)
+            && x.t.to_bits() == y.t.to_bits()
+            && x.optimality.to_bits() == y.optimality.to_bits();
+        if !same && first.is_none() {
+            first = Some(k);
+        }
+        for (p, q) in x.u.iter().zip(&y.u) {
+            max_diff = max_diff.max((p - q).abs());
+        }
+    }
+    (first, max_diff)
+}
+
+#[test]
+fn model_choice_example_runs_the_chosen_model_to_the_bit() {
+    const STEPS_DEPTH: usize = 300;
+    let exe = compile(
+        "c-model-choice",
+        "gcc",
+        "-std=c99",
+        "model_choice.c",
+        &static_library(),
+        &[],
+    );
+    let (c, error, models) = parse_with_models(&run(&exe));
+    let names: Vec<&str> = LoopModel::all().iter().map(|m| m.name).collect();
+    assert_eq!(models, names);
+    // The Rust side builds the depth model's parameters from its named struct, so the C
+    // example's fill by name is checked against the derivation's order.
+    let w = paper_weights();
+    let p = visual_servo_depth::Params::from(visual_servo_depth::RequiredParams {
+        q_pc: w.q_pc,
+        q_rc: w.q_rc,
+        q_pe: w.q_pe,
+        q_re: w.q_re,
+        r: w.r,
+        rho: w.rho,
+        q_dz: 50.0,
+    })
+    .to_array();
+    let model = LoopModel::named("visual_servo_depth").unwrap();
+    let settings = Settings::new(0.04, DT);
+    let rust = rust_loop(model.solver(settings, &p).unwrap(), 0.25, STEPS_DEPTH);
+    assert_eq!(c.updates.len(), STEPS_DEPTH);
+    let (first, max_diff) = first_difference(&c.updates, &rust.updates);
+    assert_eq!(
+        first, None,
+        "C and Rust differ from update {first:?} on (largest input difference {max_diff:e})"
+    );
+    assert!(bits_equal(&c.x, &rust.x));
+    assert!(bits_equal(&c.start, &rust.start));
+    // The depth model's law, not the paper's: on the paper's model the same loop differs.
+    let paper = rust_loop(
+        LoopModel::paper().solver(settings, &w.to_array()).unwrap(),
+        0.25,
+        STEPS_DEPTH,
+    );
+    assert!(first_difference(&c.updates, &paper.updates).0.is_some());
+    assert!(
+        c.x[2].abs() < paper.x[2].abs() - 0.01,
+        "the depth weight closes the depth error faster (by more than 1 cm in 0.6 s): {} \
+         against {}",
+        c.x[2],
+        paper.x[2]
+    );
+    assert!(
+        error.starts_with("PVFC_STATUS_INVALID_ARGUMENT pvfc_controller_set_weights: ")
+            && error.contains("visual_servo_depth")
+            && error.contains("pvfc_controller_set_params"),
         "{error}"
     );
 }

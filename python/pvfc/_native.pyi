@@ -28,6 +28,7 @@ STATE_NAMES: List[str]
 INPUT_NAMES: List[str]
 #: Names of the flat parameter array (the weights).
 PARAMETER_NAMES: List[str]
+MODELS: List[str]
 #: Names accepted by builtin_scenario.
 BUILTIN_SCENARIOS: List[str]
 
@@ -145,10 +146,14 @@ class Status:
 
 @final
 class Controller:
-    """C/GMRES on the paper's model: `u = update(t, X)`, X in R^NX, u in R^NU."""
+    """C/GMRES on the paper's model or another of `MODELS`: `u = update(t, X)`, X in R^NX, u in R^NU."""
 
     def __new__(
-        cls, weights: Mapping[str, Any], settings: Mapping[str, Any], dt: float
+        cls,
+        weights: Mapping[str, Any],
+        settings: Mapping[str, Any],
+        dt: float,
+        model: Optional[str] = None,
     ) -> Controller: ...
     @staticmethod
     def from_scenario(scenario: Scenario) -> Controller: ...
@@ -168,6 +173,8 @@ class Controller:
     def horizon_at(self, t: float) -> float: ...
     @property
     def settings(self) -> Dict[str, Any]: ...
+    @property
+    def model(self) -> str: ...
     @property
     def weights(self) -> Dict[str, Any]: ...
     @weights.setter

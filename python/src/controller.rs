@@ -1,5 +1,5 @@
-//! `pvfc.Controller`: the C/GMRES solver on the paper's model for a user's own loop, and
-//! the helpers around it (the state layout, `pack_state`, an in-process reference run).
+//! `pvfc.Controller`: the C/GMRES solver on the paper's model, or on any model of its state
+//! layout chosen by name, for a user's own loop, and the helpers around it (the state layout, `pack_state`, an in-process reference run).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::LazyLock;
@@ -12,11 +12,12 @@ use serde::Deserialize;
 
 use pvfc::cgmres::{Settings, SettingsError, SolverError as RustSolverError, StartReport, Status};
 use pvfc::controller::{VisualServoSolver, Weights};
+use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::kernels::visual_servo::{NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::se3::{self, Pose};
-use pvfc_sim::model::Model;
+use pvfc_sim::model::{Model, ModelParams};
 
 use crate::args::{self, num};
 use crate::convert;
@@ -26,7 +27,22 @@ use crate::scenario::PyScenario;
 
 /// Deserialises a Python mapping into a serde type, errors naming `prefix.key`.
 fn from_mapping<T: for<'de> Deserialize<'de>>(value: toml::Value, prefix: &str) -> PyResult<T> {
-    serde_path_to_error::deserialize(value).map_err(|e| {
+    from_mapping_by(value, prefix, |d| T::deserialize(d))
+}
+
+/// Deserialises a Python mapping by `read` (a type's `deserialize`, or a reader chosen at
+/// run time such as a model's parameters), errors naming `prefix.key`.
+fn from_mapping_by<T>(
+    value: toml::Value,
+    prefix: &str,
+    read: impl FnOnce(
+        serde_path_to_error::Deserializer<'_, '_, toml::Value>,
+    ) -> Result<T, toml::de::Error>,
+) -> PyResult<T> {
+    let mut track = serde_path_to_error::Track::new();
+    let read = read(serde_path_to_error::Deserializer::new(value, &mut track));
+    read.map_err(|e| serde_path_to_error::Error::new(track.path(), e))
+        .map_err(|e| {
         let path = e.path().to_string();
         let key = if path == "." {
             prefix.to_string()
@@ -66,13 +82,39 @@ fn weights_from(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
     from_mapping(toml::Value::Table(mapping(obj, "weights")?), "weights")
 }
 
+/// A model's parameters from a mapping, by the names of its generated parameter struct.
+fn params_from(model: Model, table: toml::Table) -> PyResult<ModelParams> {
+    from_mapping_by(toml::Value::Table(table), "weights", |d| model.read_params(d))
+}
+
 /// `current` with the weights a mapping names replaced: the getter returns a dict, so a
 /// user naturally sets one key (`ctl.weights = {"rho": 2.0}`) and means the others to stay.
-fn weights_over(current: &Weights, obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
-    let mut table = toml::Table::try_from(*current)
+fn weights_over(current: &ModelParams, obj: &Bound<'_, PyAny>) -> PyResult<ModelParams> {
+    let mut table = toml::Table::try_from(current)
         .map_err(|e| runtime_error(format!("internal error (weights): {e}")))?;
     table.extend(mapping(obj, "weights")?);
-    from_mapping(toml::Value::Table(table), "weights")
+    params_from(current.model(), table)
+}
+
+/// The model of a name (`model=` of `pvfc.Controller`), the error listing the names.
+fn model_named(obj: &Bound<'_, PyAny>) -> PyResult<Model> {
+    let name: String = obj.extract().map_err(|_| {
+        type_error(format!(
+            "model: expected a model's name (a str), got {}",
+            args::type_name(obj)
+        ))
+    })?;
+    Model::ALL
+        .iter()
+        .copied()
+        .find(|m| m.name() == name)
+        .ok_or_else(|| {
+            value_error(format!(
+                "model = {name:?}: no such model; the models of the loop's state are {} \
+                 (pvfc.MODELS)",
+                LoopModel::names()
+            ))
+        })
 }
 
 /// A settings error as the `ValueError` of every other bad setting: `settings.<key> =
@@ -216,13 +258,16 @@ fn state_array(state: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; NX]> {
     args::real_vector::<NX>(state, name, &EXPECTED)
 }
 
-/// The receding-horizon controller of the paper's model (C/GMRES on `visual_servo`), for
+/// The receding-horizon controller (C/GMRES) of the paper's model, `visual_servo`, or of
+/// another generated model with its states and inputs (`model=`, one of `pvfc.MODELS`), for
 /// a simulator or robot loop of one's own: each `update(t, X)` takes the prediction state
 /// `X = [p_ec, q_ec, p_ee, q_ee]` (14 values, quaternions scalar first) and returns the
 /// input `u = [u_c; u_e]` (12 values, m/s and rad/s) to hold over the coming period.
 #[pyclass(module = "pvfc", name = "Controller")]
 pub struct Controller {
-    solver: VisualServoSolver,
+    solver: Box<dyn LoopSolver>,
+    /// The model the solver runs, whose parameter struct reads and shows the weights.
+    model: Model,
     /// The status of the last successful update since creation or `reset()`, kept here so
     /// that `status` still has it after a failed update (the solver's own is all zero
     /// before the first update, which Python shows as None instead).
@@ -235,11 +280,12 @@ impl Controller {
     fn build(
         py: Python<'_>,
         settings: Settings,
-        weights: &Weights,
+        params: &ModelParams,
         prefix: &str,
     ) -> PyResult<Self> {
-        let p = weights.to_array();
-        let solver = catch_unwind(|| VisualServoSolver::new(settings, p))
+        let model = params.model();
+        let p = params.to_vec();
+        let solver = catch_unwind(|| model.loop_model().solver(settings, &p))
             .map_err(|e| internal_error("building the controller", e))?
             .map_err(|e| match e {
                 // The workspace check of `new` (e.g. `n = 2**62`) is a bad setting like
@@ -249,16 +295,24 @@ impl Controller {
             })?;
         Ok(Self {
             solver,
+            model,
             last_status: None,
         })
+    }
+
+    /// The solver's parameters as the model's parameter struct.
+    fn params(&self) -> PyResult<ModelParams> {
+        self.model
+            .params_from(self.solver.params())
+            .ok_or_else(|| runtime_error("internal error (weights): the solver's model is not its own"))
     }
 
     fn guarded<T>(
         &mut self,
         py: Python<'_>,
-        f: impl FnOnce(&mut VisualServoSolver) -> Result<T, RustSolverError>,
+        f: impl FnOnce(&mut dyn LoopSolver) -> Result<T, RustSolverError>,
     ) -> PyResult<T> {
-        match catch_unwind(AssertUnwindSafe(|| f(&mut self.solver))) {
+        match catch_unwind(AssertUnwindSafe(|| f(self.solver.as_mut()))) {
             Ok(Ok(v)) => Ok(v),
             Ok(Err(e)) => Err(solver_error(py, &e)),
             Err(p) => Err(internal_error("the controller", p)),
@@ -268,39 +322,33 @@ impl Controller {
 
 #[pymethods]
 impl Controller {
-    /// Builds the solver once, with all its memory: `weights` by name (`q_pc`, `q_rc`,
-    /// `q_pe`, `q_re`, `r` (12), `rho`), `settings` by the scenario file's `[rhc]` names
-    /// (`horizon` required; the others default as `Settings::new` documents), `dt` the
-    /// control period in seconds.
+    /// Builds the solver once, with all its memory: `weights` by name (for the paper's
+    /// model `q_pc`, `q_rc`, `q_pe`, `q_re`, `r` (12), `rho`; another model's are those of
+    /// its parameter struct, e.g. `q_dz` too), `settings` by the scenario file's `[rhc]`
+    /// names (`horizon` required; the others default as `Settings::new` documents), `dt`
+    /// the control period in seconds, `model` the name of the model (`pvfc.MODELS`).
     #[new]
-    #[pyo3(signature = (weights, settings, dt))]
+    #[pyo3(signature = (weights, settings, dt, model = None))]
     fn new(
         py: Python<'_>,
         weights: &Bound<'_, PyAny>,
         settings: &Bound<'_, PyAny>,
         dt: &Bound<'_, PyAny>,
+        model: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let dt = args::real(dt, "dt", " (s)")?;
-        let weights = weights_from(weights)?;
+        let model = model.map(model_named).transpose()?.unwrap_or_default();
+        let params = params_from(model, mapping(weights, "weights")?)?;
         let settings = settings_from(settings, dt)?;
-        Self::build(py, settings, &weights, "settings")
+        Self::build(py, settings, &params, "settings")
     }
 
-    /// The controller a scenario's receding-horizon runs use: its `[weights]`, its `[rhc]`
-    /// settings and its `time.dt`. The controller runs the paper's model, so a scenario
-    /// that chooses another (`controller.model`) is refused rather than run on the wrong one.
+    /// The controller a scenario's receding-horizon runs use: its model
+    /// (`controller.model`), its `[weights]`, its `[rhc]` settings and its `time.dt`.
     #[staticmethod]
     fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
         let sc = &scenario.borrow().checked;
-        let model = sc.parameters.model();
-        if model != Model::visual_servo {
-            return Err(value_error(format!(
-                "controller.model = {}: pvfc.Controller runs the paper's model \
-                 (visual_servo) only; pvfc.simulate runs this scenario on its model",
-                model.name()
-            )));
-        }
-        Self::build(py, sc.rhc, &sc.weights(), "rhc")
+        Self::build(py, sc.rhc, &sc.parameters, "rhc")
     }
 
     /// One control period: the input `u` (12 values) to apply over `[t, t + dt)` for the
@@ -382,10 +430,16 @@ impl Controller {
         settings_to_py(py, self.solver.settings())
     }
 
-    /// The weights, by name.
+    /// The name of the model the controller runs (one of `pvfc.MODELS`).
+    #[getter]
+    fn model(&self) -> &'static str {
+        self.model.name()
+    }
+
+    /// The weights (the model's parameters), by name.
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let t = toml::Table::try_from(Weights::from_array(self.solver.params()))
+        let t = toml::Table::try_from(self.params()?)
             .map_err(|e| runtime_error(format!("internal error (weights): {e}")))?;
         convert::table_to_py(py, &t)
     }
@@ -395,8 +449,8 @@ impl Controller {
     /// others.
     #[setter]
     fn set_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
-        let w = weights_over(&Weights::from_array(self.solver.params()), weights)?;
-        self.guarded(py, |s| s.set_params(&w.to_array()))
+        let w = weights_over(&self.params()?, weights)?;
+        self.guarded(py, |s| s.set_params(&w.to_vec()))
     }
 
     /// Control period (s).
@@ -409,6 +463,7 @@ impl Controller {
     fn copy(&self) -> Self {
         Self {
             solver: self.solver.clone(),
+            model: self.model,
             last_status: self.last_status,
         }
     }
@@ -424,7 +479,8 @@ impl Controller {
     fn __repr__(&self) -> String {
         let s = self.solver.settings();
         format!(
-            "<pvfc.Controller horizon={} s, n={}, dt={} s, {}>",
+            "<pvfc.Controller model={}, horizon={} s, n={}, dt={} s, {}>",
+            self.model.name(),
             num(s.tf),
             s.n,
             num(s.dt),

@@ -44,7 +44,8 @@ create_exception!(
      after which the controller needs `reset()` and until then raises `\"NeedsReset\"`; \
      `\"Allocation\"` (settings too large for the machine); `\"EmptyModel\"` (never for \
      the paper's model); `\"InvalidArgument\"` (never from the calls this package \
-     exposes). Bad settings and weights (`\"InvalidSettings\"`, `\"InvalidParameter\"`: \
+     exposes); `\"ParameterCount\"` (never from this package, which reads weights by \
+     name). Bad settings and weights (`\"InvalidSettings\"`, `\"InvalidParameter\"`: \
      a weight outside its domain) raise `ValueError` naming the key instead."
 );
 
@@ -185,6 +186,7 @@ fn kind(e: &RustSolverError) -> &'static str {
         RustSolverError::NonFiniteInput { .. } => "NonFiniteInput",
         RustSolverError::InvalidArgument { .. } => "InvalidArgument",
         RustSolverError::InvalidParameter(_) => "InvalidParameter",
+        RustSolverError::ParameterCount { .. } => "ParameterCount",
         RustSolverError::InvalidState(_) => "InvalidState",
         RustSolverError::TimeWentBackwards { .. } => "TimeWentBackwards",
         RustSolverError::Allocation { .. } => "Allocation",

@@ -48,6 +48,13 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("INPUT_NAMES", INPUT_NAMES.to_vec())?;
     m.add("PARAMETER_NAMES", PARAMETER_NAMES.to_vec())?;
     m.add(
+        "MODELS",
+        pvfc::loop_model::LoopModel::all()
+            .iter()
+            .map(|m| m.name)
+            .collect::<Vec<_>>(),
+    )?;
+    m.add(
         "BUILTIN_SCENARIOS",
         scenario::BUILTIN.map(|(n, _)| n).to_vec(),
     )?;

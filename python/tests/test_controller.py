@@ -370,7 +370,7 @@ def test_settings_errors_are_value_errors_naming_the_key(weights) -> None:
 
 def test_reprs_print_large_and_small_times_compactly(weights) -> None:
     ctl = pvfc.Controller(weights, {"horizon": 1e300, "alpha": 0.0}, 1e-300)
-    assert repr(ctl) == "<pvfc.Controller horizon=1e300 s, n=10, dt=1e-300 s, not started>"
+    assert repr(ctl) == "<pvfc.Controller model=visual_servo, horizon=1e300 s, n=10, dt=1e-300 s, not started>"
     ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
     ctl.update(1e300, X0)
     r = repr(ctl.status)

@@ -3,6 +3,9 @@ Python as from a file: the depth model's extra weight is a key of `[weights]` be
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 import pvfc
@@ -39,7 +42,7 @@ def test_the_depth_model_runs_from_python_and_its_weight_acts() -> None:
     assert any("Theorem 1" in w for w in depth(1.0).warnings)
 
 
-def test_a_model_change_needs_its_weights_and_the_controller_refuses_it() -> None:
+def test_a_model_change_needs_its_weights() -> None:
     sc = pvfc.load_scenario(PAPER)
     with pytest.raises(pvfc.ScenarioError) as e:
         sc.controller.model = "visual_servo_depth"
@@ -48,6 +51,106 @@ def test_a_model_change_needs_its_weights_and_the_controller_refuses_it() -> Non
         sc.controller.model = "lq"
     assert e.value.key == "controller.model"
     assert sc.controller.model == "visual_servo", "a refused change leaves the scenario as it was"
-    # pvfc.Controller runs the paper's model: a scenario with another is refused, not run on it.
-    with pytest.raises(ValueError, match="controller.model = visual_servo_depth"):
-        pvfc.Controller.from_scenario(depth(1.0))
+
+
+# The paper's simulation start (README): g_ec 0.66 m and a quarter turn away, and 25 cm of
+# depth more, so that the depth weight has an error to act on; an exact estimate.
+C = math.sqrt(0.5)
+X0 = [0.51, -0.42, 0.25, C, 0.0, 0.0, -C, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+DT = 0.002
+SETTINGS = {"horizon": 0.04}
+
+
+def closed_loop(ctl: pvfc.Controller, steps: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """The controller in a loop that integrates the models' state equation (the models share
+    it: only their costs differ) by `X <- X + dt f(X, u)`: the states it saw and the inputs
+    it gave."""
+    x = np.array(X0)
+    xs, us = [], []
+    for k in range(steps):
+        u = ctl.update(k * DT, x)
+        xs.append(x.copy())
+        us.append(u)
+        x = x + DT * _f(x, u)
+    return np.array(xs), np.array(us)
+
+
+def _f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The visual motion error system (9) of the packed state, written out here from its
+    equations (docs/notes/model.md) rather than taken from the kernels: for each block's
+    body velocity (v, w), p' = -v + p x w and q' = -1/2 [0; w] * q (quaternion product,
+    scalar first)."""
+    dx = np.zeros(14)
+    for b, (p0, q0, u0) in enumerate([(0, 3, 0), (7, 10, 6)]):
+        p, q = x[p0 : p0 + 3], x[q0 : q0 + 4]
+        v, w = u[u0 : u0 + 3], u[u0 + 3 : u0 + 6]
+        dx[p0 : p0 + 3] = -v + np.cross(p, w)
+        s, vec = q[0], q[1:]
+        dx[q0] = 0.5 * np.dot(w, vec)
+        dx[q0 + 1 : q0 + 4] = -0.5 * (s * w + np.cross(w, vec))
+    return dx
+
+
+def test_a_controller_on_the_depth_model_from_its_name_and_weights() -> None:
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    off = pvfc.Controller({**paper, "q_dz": 0.0}, SETTINGS, DT, model="visual_servo_depth")
+    on = pvfc.Controller({**paper, "q_dz": 100.0}, SETTINGS, DT, model="visual_servo_depth")
+    base = pvfc.Controller(paper, SETTINGS, DT)
+    assert (off.model, base.model) == ("visual_servo_depth", "visual_servo")
+    assert on.weights["q_dz"] == 100.0 and "q_dz" not in base.weights
+    assert "model=visual_servo_depth" in repr(on)
+    xs_base, us_base = closed_loop(base)
+    xs_off, us_off = closed_loop(off)
+    xs_on, us_on = closed_loop(on)
+    # With the weight off the depth model's cost is the paper's: the same inputs.
+    np.testing.assert_allclose(us_off, us_base, rtol=0, atol=1e-12 * np.abs(us_base).max())
+    # With it on, the depth error (p_ec's z) is driven down faster.
+    assert abs(xs_on[-1, 2]) < 0.9 * abs(xs_off[-1, 2])
+    assert np.abs(xs_on[:, 2]).sum() < np.abs(xs_off[:, 2]).sum()
+    # Either loop closes the error: a working controller, not a quiet one.
+    assert np.linalg.norm(xs_on[-1, :3]) < 0.6 * np.linalg.norm(xs_on[0, :3])
+    # Setting the weight back to zero by name keeps the others and gives the paper's
+    # inputs again, from the same iterate as a copy that keeps it on.
+    kept = on.copy()
+    assert kept.model == "visual_servo_depth"
+    on.weights = {"q_dz": 0.0}
+    assert on.weights == {**paper, "q_dz": 0.0}
+    assert kept.weights["q_dz"] == 100.0, "a copy is independent"
+
+
+def test_a_scenarios_controller_runs_its_model() -> None:
+    """The controller of a scenario that chooses the depth model is that model's, with the
+    scenario's weights: its inputs on the same states equal those of the controller built by
+    name (and differ from the paper model's, whose cost lacks the depth term)."""
+    sc = depth(100.0)
+    ctl = pvfc.Controller.from_scenario(sc)
+    assert ctl.model == "visual_servo_depth" and ctl.weights["q_dz"] == 100.0
+    settings = sc.rhc.to_dict()
+    by_name = pvfc.Controller(sc.weights.to_dict(), settings, DT, model="visual_servo_depth")
+    paper = pvfc.Controller(pvfc.load_scenario(PAPER).weights.to_dict(), settings, DT)
+    xs, us = closed_loop(by_name, 50)
+    got = np.array([ctl.update(k * DT, x) for k, x in enumerate(xs)])
+    np.testing.assert_array_equal(got, us)
+    other = np.array([paper.update(k * DT, x) for k, x in enumerate(xs)])
+    assert np.abs(other - us).max() > 1e-6 * np.abs(us).max()
+
+
+@pytest.mark.parametrize(
+    "model, weights, error, message",
+    [
+        ("lq", {}, ValueError, r"^model = \"lq\": no such model; the models of the loop's state are visual_servo, visual_servo_depth \(pvfc.MODELS\)$"),
+        (3, {}, TypeError, r"^model: expected a model's name \(a str\), got int$"),
+        ("visual_servo_depth", {}, ValueError, r"^weights.q_dz: missing$"),
+        ("visual_servo_depth", {"q_dz": -1.0}, ValueError, r"q_dz"),
+        ("visual_servo", {"q_dz": 1.0}, ValueError, r"^weights.q_dz: unknown field `q_dz`, expected one of `q_pc`, `q_rc`, `q_pe`, `q_re`, `r`, `rho`$"),
+    ],
+    ids=["unknown", "not-a-str", "missing-weight", "negative-weight", "weight-of-another-model"],
+)
+def test_bad_models_and_their_weights_are_refused_by_name(model, weights, error, message) -> None:
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    with pytest.raises(error, match=message):
+        pvfc.Controller({**paper, **weights}, SETTINGS, DT, model=model)
+
+
+def test_the_models_list() -> None:
+    assert pvfc.MODELS == ["visual_servo", "visual_servo_depth"]

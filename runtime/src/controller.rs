@@ -26,6 +26,7 @@ use pvfc_kernels::{Num, OcpModel, ParameterError, Parameters};
 
 use crate::camera::{CameraModel, DEFAULT_CAPACITY, Features};
 use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
+use crate::loop_model::{LoopModel, LoopSolver};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
 use crate::se3::{ErrorState, PackedState, Pose, Twist};
@@ -329,14 +330,28 @@ fn check_positive(
 pub type VisualServoSolver = Cgmres<VisualServo, NX, NU, { visual_servo::NP }>;
 
 /// Receding-horizon law: C/GMRES on a generated model with the visual-servo state and
-/// input layout (`M` = the paper's `visual_servo` by default; any model derived with the
-/// same `X` and `u`, e.g. one with an extra cost term, runs unchanged). Each call takes the
-/// packed state `X` of the estimate, advances the continuation by one period and applies
-/// `u_0` of the updated input sequence.
-#[derive(Clone, Debug)]
-pub struct RecedingHorizonController<M = VisualServo, const NP: usize = { visual_servo::NP }> {
-    solver: Cgmres<M, NX, NU, NP>,
+/// input layout. `S` is the solver: the paper's `visual_servo` by default, any model
+/// derived with the same `X` and `u` (e.g. one with an extra cost term) through
+/// [`for_model`](RecedingHorizonController::for_model), or a model chosen by name at run
+/// time through [`on`](RecedingHorizonController::on) (`S = dyn LoopSolver`). Each call
+/// takes the packed state `X` of the estimate, advances the continuation by one period and
+/// applies `u_0` of the updated input sequence.
+#[derive(Debug)]
+pub struct RecedingHorizonController<S: LoopSolver + ?Sized = VisualServoSolver> {
+    solver: Box<S>,
     last: Status,
+}
+
+impl<S: LoopSolver + ?Sized> Clone for RecedingHorizonController<S>
+where
+    Box<S>: Clone,
+{
+    fn clone(&self) -> Self {
+        Self {
+            solver: self.solver.clone(),
+            last: self.last,
+        }
+    }
 }
 
 impl RecedingHorizonController {
@@ -347,14 +362,39 @@ impl RecedingHorizonController {
     }
 }
 
-impl<M: OcpModel<NX, NU, NP>, const NP: usize> RecedingHorizonController<M, NP> {
+impl<M, const NP: usize> RecedingHorizonController<Cgmres<M, NX, NU, NP>>
+where
+    M: OcpModel<NX, NU, NP> + Clone + fmt::Debug + Send + Sync + 'static,
+{
     /// The law on any model `M` of the visual-servo layout, with its named parameters
-    /// (`RecedingHorizonController::<OtherModel, { other::NP }>::for_model(..)`).
+    /// (`RecedingHorizonController::<Cgmres<OtherModel, NX, NU, { other::NP }>>::for_model(..)`).
     pub fn for_model(settings: Settings, params: &M::Params) -> Result<Self, ControllerError> {
-        Ok(Self {
-            solver: Cgmres::new(settings, params.to_array())?,
+        Ok(Self::with_solver(Box::new(Cgmres::new(
+            settings,
+            params.to_array(),
+        )?)))
+    }
+}
+
+impl RecedingHorizonController<dyn LoopSolver> {
+    /// The law on a model chosen at run time, with its parameters in the order of
+    /// [`LoopModel::parameter_names`].
+    pub fn on(
+        model: &LoopModel,
+        settings: Settings,
+        params: &[f64],
+    ) -> Result<Self, ControllerError> {
+        Ok(Self::with_solver(model.solver(settings, params)?))
+    }
+}
+
+impl<S: LoopSolver + ?Sized> RecedingHorizonController<S> {
+    /// The law on a solver already built.
+    pub fn with_solver(solver: Box<S>) -> Self {
+        Self {
+            solver,
             last: Status::default(),
-        })
+        }
     }
 
     /// Health of the last update; `optimality` (`|F|`) must be reported every step.
@@ -370,12 +410,12 @@ impl<M: OcpModel<NX, NU, NP>, const NP: usize> RecedingHorizonController<M, NP> 
     }
 
     /// The underlying solver (for its settings, the full input sequence or a refine).
-    pub fn solver(&self) -> &Cgmres<M, NX, NU, NP> {
+    pub fn solver(&self) -> &S {
         &self.solver
     }
 
     /// The underlying solver, mutably.
-    pub fn solver_mut(&mut self) -> &mut Cgmres<M, NX, NU, NP> {
+    pub fn solver_mut(&mut self) -> &mut S {
         &mut self.solver
     }
 
@@ -385,7 +425,7 @@ impl<M: OcpModel<NX, NU, NP>, const NP: usize> RecedingHorizonController<M, NP> 
     }
 }
 
-impl<M: OcpModel<NX, NU, NP>, const NP: usize> ControlLaw for RecedingHorizonController<M, NP> {
+impl<S: LoopSolver + ?Sized> ControlLaw for RecedingHorizonController<S> {
     fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
         self.last = self.solver.update(t, &estimate.state)?;
         let u = ErrorState::from(*self.solver.u0());

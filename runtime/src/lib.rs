@@ -22,6 +22,7 @@ pub use pvfc_kernels as kernels;
 pub mod camera;
 pub mod cgmres;
 pub mod controller;
+pub mod loop_model;
 pub mod navigation;
 pub mod observer;
 pub mod planner;

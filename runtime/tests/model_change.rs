@@ -9,10 +9,12 @@
 
 mod paper;
 
-use pvfc::cgmres::Settings;
+use pvfc::cgmres::{Cgmres, Settings};
 use pvfc::controller::{RecedingHorizonController, Reference, VisualFeedbackLoop};
+use pvfc::kernels::visual_servo::{NU, NX};
 use pvfc::kernels::visual_servo_depth::{self, NP, VisualServoDepth};
 use pvfc::kernels::{OcpModel, Parameters};
+use pvfc::loop_model::LoopModel;
 use pvfc::nalgebra::Vector3;
 use pvfc::observer::VisualMotionObserver;
 use pvfc::se3::{self, Pose};
@@ -64,8 +66,8 @@ fn run<L: pvfc::controller::ControlLaw>(law: L, steps: usize) -> (Vec<[f64; 12]>
     (inputs, target().inverse_compose(&g_co).p[2].abs())
 }
 
-fn depth_law(q_dz: f64) -> RecedingHorizonController<VisualServoDepth, NP> {
-    RecedingHorizonController::<VisualServoDepth, NP>::for_model(
+fn depth_law(q_dz: f64) -> RecedingHorizonController<Cgmres<VisualServoDepth, NX, NU, NP>> {
+    RecedingHorizonController::<Cgmres<VisualServoDepth, NX, NU, NP>>::for_model(
         Settings::new(0.04, DT),
         &depth_params(q_dz),
     )
@@ -121,4 +123,19 @@ fn a_positive_new_weight_closes_the_depth_error_faster() {
         gain_without > 0.0 && gain_with > 2.0 * gain_without,
         "depth error {initial} -> {with:e} with q_dz = 50, -> {without:e} without"
     );
+}
+
+/// The model chosen by its name at run time (what a configuration file or a binding does)
+/// is the same law as the model named by its type: the same inputs, bit for bit, with the
+/// new weight on.
+#[test]
+fn the_model_chosen_by_name_is_the_model_chosen_by_type() {
+    let steps = 300;
+    let by_type = run(depth_law(50.0), steps);
+    let model = LoopModel::named("visual_servo_depth").unwrap();
+    let p = depth_params(50.0).to_array();
+    let by_name = RecedingHorizonController::on(model, Settings::new(0.04, DT), &p).unwrap();
+    assert_eq!(run(by_name, steps), by_type);
+    // And not the paper's model: its law differs with this weight on.
+    assert_ne!(run(depth_law(0.0), steps).0, by_type.0);
 }

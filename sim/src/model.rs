@@ -4,6 +4,9 @@
 //! (`pvfc::kernels::visual_servo_models!`, emitted by the generator from the exports), so a
 //! model added to the derivations with that layout is a name a scenario file can give,
 //! with its own parameters as `[weights]`, after `cargo xtask regen` and nothing else.
+//! [`Model`] and [`ModelParams`] are the file's side (names, typed parameters with serde);
+//! the law runs on the library's [`LoopModel`] of the same name, behind its object-safe
+//! solver.
 //!
 //! What does not depend on the model keeps the paper's weights ([`Weights`]), which every
 //! listed model's parameters include (the generator lists only those, with the conversion):
@@ -11,11 +14,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use pvfc::cgmres::{Settings, StartReport, Status};
-use pvfc::controller::{ControlLaw, ControllerError, RecedingHorizonController, Weights};
+use pvfc::cgmres::Settings;
+use pvfc::controller::{ControllerError, RecedingHorizonController, Weights};
 use pvfc::kernels::{ParameterError, Parameters, parameter_problems};
-use pvfc::observer::Estimate;
-use pvfc::se3::ErrorState;
+use pvfc::loop_model::{LoopModel, LoopSolver};
 
 macro_rules! loop_models {
     ($($name:ident => $module:ident :: $ty:ident),* $(,)?) => {
@@ -42,23 +44,6 @@ macro_rules! loop_models {
             )*
         }
 
-        /// The receding-horizon law on a [`Model`].
-        #[allow(non_camel_case_types)]
-        #[derive(Clone, Debug)]
-        pub enum RhcLaw {
-            $(
-                #[doc = concat!("The law on the `", stringify!($name), "` model.")]
-                $name(
-                    Box<
-                        RecedingHorizonController<
-                            pvfc::kernels::$module::$ty,
-                            { pvfc::kernels::$module::NP },
-                        >,
-                    >,
-                ),
-            )*
-        }
-
         impl Model {
             /// Every model, the paper's first.
             pub const ALL: &[Model] = &[$(Model::$name),*];
@@ -68,6 +53,22 @@ macro_rules! loop_models {
                 match self {
                     $(Model::$name => stringify!($name),)*
                 }
+            }
+
+            /// Parameters of this model from a slice in the kernels' order (`None` for a
+            /// slice of another length).
+            pub fn params_from(self, p: &[f64]) -> Option<ModelParams> {
+                Some(match self {
+                    $(Model::$name => ModelParams::$name(
+                        pvfc::kernels::$module::Params::from_array(p.try_into().ok()?),
+                    ),)*
+                })
+            }
+
+            /// The library's description of the model, which builds its solver: the two
+            /// lists are made from the same generated list, in its order (tested).
+            pub fn loop_model(self) -> &'static LoopModel {
+                &LoopModel::all()[self as usize]
             }
 
             /// Reads a `[weights]` table as this model's parameters: unknown, missing and
@@ -112,45 +113,10 @@ macro_rules! loop_models {
                 }
             }
 
-            /// The receding-horizon law on this model with these parameters.
-            pub fn law(&self, settings: Settings) -> Result<RhcLaw, ControllerError> {
-                Ok(match self {
-                    $(ModelParams::$name(p) => RhcLaw::$name(Box::new(
-                        RecedingHorizonController::for_model(settings, p)?,
-                    )),)*
-                })
-            }
-        }
-
-        impl RhcLaw {
-            /// What the initial solve found (see [`RecedingHorizonController::start_report`]).
-            pub fn start_report(&self) -> Option<&StartReport> {
+            /// The parameters in the kernels' order.
+            pub fn to_vec(&self) -> Vec<f64> {
                 match self {
-                    $(RhcLaw::$name(c) => c.start_report(),)*
-                }
-            }
-        }
-
-        impl ControlLaw for RhcLaw {
-            fn input(
-                &mut self,
-                t: f64,
-                estimate: &Estimate,
-            ) -> Result<ErrorState, ControllerError> {
-                match self {
-                    $(RhcLaw::$name(c) => c.input(t, estimate),)*
-                }
-            }
-
-            fn solver_status(&self) -> Option<&Status> {
-                match self {
-                    $(RhcLaw::$name(c) => c.solver_status(),)*
-                }
-            }
-
-            fn period(&self) -> Option<f64> {
-                match self {
-                    $(RhcLaw::$name(c) => c.period(),)*
+                    $(ModelParams::$name(p) => p.to_array().to_vec(),)*
                 }
             }
         }
@@ -158,6 +124,16 @@ macro_rules! loop_models {
 }
 
 pvfc::kernels::visual_servo_models!(loop_models);
+
+/// The receding-horizon law on a [`Model`] chosen by the scenario file.
+pub type RhcLaw = RecedingHorizonController<dyn LoopSolver>;
+
+impl ModelParams {
+    /// The receding-horizon law on this model with these parameters.
+    pub fn law(&self, settings: Settings) -> Result<RhcLaw, ControllerError> {
+        RecedingHorizonController::on(self.model().loop_model(), settings, &self.to_vec())
+    }
+}
 
 impl Default for Model {
     /// The paper's model.
@@ -175,6 +151,9 @@ mod tests {
         let names: Vec<&str> = Model::ALL.iter().map(|m| m.name()).collect();
         assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
         assert_eq!(Model::default(), Model::visual_servo);
+        for &m in Model::ALL {
+            assert_eq!(m.loop_model().name, m.name());
+        }
     }
 
     #[test]

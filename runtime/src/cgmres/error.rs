@@ -51,6 +51,17 @@ pub enum SolverError {
     /// the model's `PARAMETER_NAMES` ([`OcpModel::check_params`](pvfc_kernels::OcpModel::check_params)).
     /// The solver's parameters are left untouched.
     InvalidParameter(ParameterError),
+    /// A slice of parameters for a model chosen at run time
+    /// ([`LoopSolver`](crate::loop_model::LoopSolver)) holds another number of values than
+    /// the model has parameters. Nothing was built or changed.
+    ParameterCount {
+        /// The model's name.
+        model: &'static str,
+        /// How many parameters it has.
+        expected: usize,
+        /// How many were given.
+        given: usize,
+    },
     /// A state the model refuses ([`OcpModel::check_state`](pvfc_kernels::OcpModel::check_state)):
     /// a non-finite component or a unit quaternion that is (nearly) zero, named. The
     /// solver's state is left untouched.
@@ -147,6 +158,15 @@ impl fmt::Display for SolverError {
                 Num(*value)
             ),
             Self::InvalidParameter(e) => write!(f, "C/GMRES {e}"),
+            Self::ParameterCount {
+                model,
+                expected,
+                given,
+            } => write!(
+                f,
+                "C/GMRES parameters: {given} values given, the model `{model}` has {expected} \
+                 (its parameter names, in order)"
+            ),
             Self::InvalidState(e) => write!(f, "C/GMRES: {e}"),
             Self::TimeWentBackwards { t, previous } => write!(
                 f,

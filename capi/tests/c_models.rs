@@ -1,0 +1,348 @@
+//! The C interface's model choice, called from Rust exactly as C calls it: the list of
+//! models and their parameter names agree with the library's; a controller created by name
+//! on the paper's model is the controller of `pvfc_controller_new`, bit for bit; one on the
+//! depth model runs that model's law; and every bad name, index, count, pointer or
+//! parameter is refused with its status and a one-line message naming the function, the
+//! argument and the value, leaving the controller as it was.
+#![allow(unsafe_code)]
+
+use std::ffi::{CStr, c_char};
+use std::mem::MaybeUninit;
+use std::ptr;
+
+use pvfc::kernels::Parameters;
+use pvfc::kernels::visual_servo::{NU, NX, Params};
+use pvfc::kernels::visual_servo_depth;
+use pvfc::loop_model::LoopModel;
+use pvfc_capi::*;
+
+fn message() -> String {
+    // SAFETY: never NULL, NUL-terminated, this thread's buffer.
+    unsafe { CStr::from_ptr(pvfc_last_error_message()) }
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
+fn settings() -> PvfcSettings {
+    let mut s = MaybeUninit::uninit();
+    // SAFETY: valid for writes.
+    assert_eq!(
+        unsafe { pvfc_settings_default(0.04, 0.002, s.as_mut_ptr()) },
+        PvfcStatus::Ok
+    );
+    // SAFETY: written above.
+    unsafe { s.assume_init() }
+}
+
+fn weights() -> Params {
+    pvfc_tests::paper_weights("paper-simulation")
+}
+
+/// The depth model's parameters: the paper's weights and `q_dz`.
+fn depth_params(q_dz: f64) -> [f64; visual_servo_depth::NP] {
+    let w = weights();
+    visual_servo_depth::Params::from(visual_servo_depth::RequiredParams {
+        q_pc: w.q_pc,
+        q_rc: w.q_rc,
+        q_pe: w.q_pe,
+        q_re: w.q_re,
+        r: w.r,
+        rho: w.rho,
+        q_dz,
+    })
+    .to_array()
+}
+
+fn c_str(p: *const c_char) -> &'static str {
+    // SAFETY: the interface's static strings are NUL-terminated and live forever.
+    unsafe { CStr::from_ptr(p) }.to_str().unwrap()
+}
+
+/// A controller freed at the end of the test.
+struct Controller(*mut PvfcController);
+
+impl Drop for Controller {
+    fn drop(&mut self) {
+        // SAFETY: created by the interface, freed once.
+        unsafe { pvfc_controller_free(self.0) };
+    }
+}
+
+fn new_model(model: &CStr, params: &[f64]) -> Result<Controller, (PvfcStatus, String)> {
+    let mut ctrl = ptr::dangling_mut();
+    // SAFETY: valid pointers; `params` holds `params.len()` doubles.
+    let code = unsafe {
+        pvfc_controller_new_model(
+            model.as_ptr(),
+            &settings(),
+            params.as_ptr(),
+            params.len(),
+            &mut ctrl,
+        )
+    };
+    match code {
+        PvfcStatus::Ok => Ok(Controller(ctrl)),
+        status => {
+            assert!(ctrl.is_null(), "a failed construction writes NULL");
+            Err((status, message()))
+        }
+    }
+}
+
+impl Controller {
+    fn params(&self, n: usize) -> Result<Vec<f64>, (PvfcStatus, String)> {
+        let mut p = vec![f64::NAN; n];
+        // SAFETY: a live controller, `p` valid for `n` writes.
+        match unsafe { pvfc_controller_params(self.0, p.as_mut_ptr(), n) } {
+            PvfcStatus::Ok => Ok(p),
+            status => Err((status, message())),
+        }
+    }
+
+    fn set_params(&self, p: &[f64]) -> Result<(), (PvfcStatus, String)> {
+        // SAFETY: a live controller, `p` valid for its length.
+        match unsafe { pvfc_controller_set_params(self.0, p.as_ptr(), p.len()) } {
+            PvfcStatus::Ok => Ok(()),
+            status => Err((status, message())),
+        }
+    }
+
+    fn model(&self) -> &'static str {
+        let mut name = ptr::null();
+        // SAFETY: a live controller, `name` valid for a write.
+        assert_eq!(
+            unsafe { pvfc_controller_model(self.0, &mut name) },
+            PvfcStatus::Ok
+        );
+        c_str(name)
+    }
+
+    /// `steps` updates from the paper's start with 25 cm of depth, the loop closed by the
+    /// model's Euler step; the inputs.
+    fn run(&self, steps: usize) -> Vec<[f64; NU]> {
+        let c = std::f64::consts::FRAC_1_SQRT_2;
+        let mut x = [
+            0.51, -0.42, 0.25, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+        ];
+        let w = weights();
+        (0..steps)
+            .map(|k| {
+                let mut u = [0.0; NU];
+                let mut dx = [0.0; NX];
+                // SAFETY: a live controller and arrays of the documented lengths.
+                unsafe {
+                    let t = k as f64 * 0.002;
+                    let code = pvfc_controller_update(
+                        self.0,
+                        t,
+                        x.as_ptr(),
+                        u.as_mut_ptr(),
+                        ptr::null_mut(),
+                    );
+                    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+                    assert_eq!(
+                        pvfc_model_f(&w, x.as_ptr(), u.as_ptr(), dx.as_mut_ptr()),
+                        PvfcStatus::Ok
+                    );
+                }
+                x.iter_mut().zip(&dx).for_each(|(xi, d)| *xi += 0.002 * d);
+                u
+            })
+            .collect()
+    }
+}
+
+#[test]
+fn the_lists_are_the_librarys() {
+    let models = LoopModel::all();
+    assert_eq!(pvfc_model_count(), models.len());
+    for (i, m) in models.iter().enumerate() {
+        let mut name = ptr::null();
+        // SAFETY: valid for a write.
+        assert_eq!(unsafe { pvfc_model_name(i, &mut name) }, PvfcStatus::Ok);
+        assert_eq!(c_str(name), m.name);
+        let mut n = 0;
+        // SAFETY: a NUL-terminated name (the one just read) and a valid `out`.
+        assert_eq!(
+            unsafe { pvfc_model_parameter_count(name, &mut n) },
+            PvfcStatus::Ok
+        );
+        assert_eq!(n, m.parameter_names.len());
+        for (k, want) in m.parameter_names.iter().enumerate() {
+            let mut p = ptr::null();
+            // SAFETY: as above.
+            let code = unsafe { pvfc_model_parameter_name(name, k, &mut p) };
+            assert_eq!(code, PvfcStatus::Ok);
+            assert_eq!(c_str(p), *want);
+        }
+    }
+    // The paper's model is first, and the depth model's new parameter is named last.
+    let mut p = ptr::null();
+    // SAFETY: a NUL-terminated literal and a valid `out`.
+    let code = unsafe {
+        pvfc_model_parameter_name(
+            c"visual_servo_depth".as_ptr(),
+            visual_servo_depth::NP - 1,
+            &mut p,
+        )
+    };
+    assert_eq!((code, c_str(p)), (PvfcStatus::Ok, "q_dz"));
+    assert_eq!(models[0].name, "visual_servo");
+}
+
+#[test]
+fn by_name_the_papers_model_is_pvfc_controller_new() {
+    let mut ctrl = ptr::null_mut();
+    // SAFETY: valid pointers.
+    assert_eq!(
+        unsafe { pvfc_controller_new(&settings(), &weights(), &mut ctrl) },
+        PvfcStatus::Ok
+    );
+    let classic = Controller(ctrl);
+    let by_name = new_model(c"visual_servo", &weights().to_array()).unwrap();
+    assert_eq!(
+        (classic.model(), by_name.model()),
+        ("visual_servo", "visual_servo")
+    );
+    let bits =
+        |us: Vec<[f64; NU]>| -> Vec<u64> { us.iter().flatten().map(|v| v.to_bits()).collect() };
+    assert_eq!(bits(classic.run(200)), bits(by_name.run(200)));
+    // The paper's weights struct still works on it.
+    let mut w = weights();
+    w.rho = 2.0;
+    // SAFETY: a live controller and a valid struct.
+    assert_eq!(
+        unsafe { pvfc_controller_set_weights(by_name.0, &w) },
+        PvfcStatus::Ok
+    );
+    assert_eq!(by_name.params(w.to_array().len()).unwrap(), w.to_array());
+}
+
+#[test]
+fn the_depth_models_controller_runs_its_law_and_its_parameters() {
+    let on = new_model(c"visual_servo_depth", &depth_params(50.0)).unwrap();
+    let off = new_model(c"visual_servo_depth", &depth_params(0.0)).unwrap();
+    let paper = new_model(c"visual_servo", &weights().to_array()).unwrap();
+    assert_eq!(on.model(), "visual_servo_depth");
+    // With q_dz = 0 its cost is the paper's: the same inputs to rounding; with it on, others.
+    let (u_on, u_off, u_paper) = (on.run(100), off.run(100), paper.run(100));
+    let max_diff = |a: &[[f64; NU]], b: &[[f64; NU]]| {
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(max_diff(&u_off, &u_paper) < 1e-12);
+    assert!(max_diff(&u_on, &u_paper) > 1e-3);
+    // Parameters read back and changed by count, in the derivation's order.
+    let n = visual_servo_depth::NP;
+    assert_eq!(on.params(n).unwrap(), depth_params(50.0));
+    on.set_params(&depth_params(7.0)).unwrap();
+    assert_eq!(on.params(n).unwrap()[n - 1], 7.0);
+}
+
+#[test]
+fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
+    let all = "visual_servo, visual_servo_depth";
+    let e = new_model(c"lq", &[1.0; 3]).err().unwrap();
+    assert_eq!(
+        e,
+        (
+            PvfcStatus::InvalidArgument,
+            format!(
+                "pvfc_controller_new_model: argument `model` = \"lq\": no such model; the models are {all}"
+            )
+        )
+    );
+    // Not UTF-8: named lossily, refused the same way.
+    let e = new_model(c"\xff", &[1.0; 3]).err().unwrap();
+    assert_eq!(e.0, PvfcStatus::InvalidArgument);
+    assert!(e.1.contains("`model` = \"\u{fffd}\""), "{}", e.1);
+    let e = new_model(c"visual_servo_depth", &weights().to_array())
+        .err()
+        .unwrap();
+    assert_eq!(
+        e,
+        (
+            PvfcStatus::InvalidArgument,
+            "pvfc_controller_new_model: C/GMRES parameters: 17 values given, the model \
+             `visual_servo_depth` has 18 (its parameter names, in order)"
+                .to_string()
+        )
+    );
+    let e = new_model(c"visual_servo_depth", &depth_params(-1.0))
+        .err()
+        .unwrap();
+    assert_eq!(e.0, PvfcStatus::InvalidWeights);
+    assert!(e.1.contains("q_dz") && e.1.contains("-1"), "{}", e.1);
+
+    // NULLs, each named.
+    let mut ctrl = ptr::null_mut();
+    let p = depth_params(1.0);
+    // SAFETY: NULL where the interface checks for it, valid pointers elsewhere.
+    unsafe {
+        let code =
+            pvfc_controller_new_model(ptr::null(), &settings(), p.as_ptr(), p.len(), &mut ctrl);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        assert!(message().contains("`model`"));
+        let name = c"visual_servo_depth".as_ptr();
+        let code = pvfc_controller_new_model(name, &settings(), ptr::null(), p.len(), &mut ctrl);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        assert!(message().contains("`params`"));
+        let code = pvfc_controller_new_model(name, ptr::null(), p.as_ptr(), p.len(), &mut ctrl);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        assert!(message().contains("`settings`"));
+        assert_eq!(pvfc_model_name(0, ptr::null_mut()), PvfcStatus::NullPointer);
+        assert_eq!(
+            pvfc_model_parameter_count(name, ptr::null_mut()),
+            PvfcStatus::NullPointer
+        );
+    }
+    assert!(ctrl.is_null());
+
+    // Indices past the end.
+    let mut out = ptr::null();
+    // SAFETY: valid `out`.
+    assert_eq!(
+        unsafe { pvfc_model_name(2, &mut out) },
+        PvfcStatus::InvalidArgument
+    );
+    assert_eq!(
+        message(),
+        "pvfc_model_name: argument `index` = 2: must be below 2"
+    );
+    // SAFETY: a NUL-terminated literal and a valid `out`.
+    let code = unsafe { pvfc_model_parameter_name(c"visual_servo".as_ptr(), 17, &mut out) };
+    assert_eq!(code, PvfcStatus::InvalidArgument);
+    assert_eq!(
+        message(),
+        "pvfc_model_parameter_name: argument `index` = 17: must be below 17"
+    );
+    assert!(out.is_null(), "nothing written on failure");
+
+    // On a live controller: a wrong count, a bad value and the paper's struct change nothing.
+    let ctrl = new_model(c"visual_servo_depth", &depth_params(5.0)).unwrap();
+    let before = ctrl.params(18).unwrap();
+    assert_eq!(
+        ctrl.set_params(&[1.0; 17]).unwrap_err().0,
+        PvfcStatus::InvalidArgument
+    );
+    assert_eq!(
+        ctrl.set_params(&depth_params(f64::NAN)).unwrap_err().0,
+        PvfcStatus::InvalidWeights
+    );
+    // SAFETY: a live controller and a valid struct.
+    let code = unsafe { pvfc_controller_set_weights(ctrl.0, &weights()) };
+    assert_eq!(code, PvfcStatus::InvalidArgument);
+    assert_eq!(
+        message(),
+        "pvfc_controller_set_weights: the controller runs the model `visual_servo_depth`, whose \
+         parameters are not the paper's weights struct: use pvfc_controller_set_params"
+    );
+    let e = ctrl.params(17).unwrap_err();
+    assert_eq!(e.0, PvfcStatus::InvalidArgument);
+    assert!(e.1.starts_with("pvfc_controller_params: C/GMRES parameters: 17 values given"));
+    assert_eq!(ctrl.params(18).unwrap(), before);
+}
