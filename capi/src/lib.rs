@@ -718,29 +718,47 @@ pub unsafe extern "C" fn pvfc_controller_new(
     out: *mut *mut PvfcController,
 ) -> PvfcStatus {
     guard("pvfc_controller_new", || {
-        if out.is_null() {
-            return Err(Failure::Null("out"));
-        }
-        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
-        unsafe { out.write(ptr::null_mut()) };
-        if settings.is_null() {
-            return Err(Failure::Null("settings"));
-        }
-        // SAFETY: non-NULL, valid for reads by the caller's guarantee.
-        let settings = unsafe { read_settings(settings) }?;
-        // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
-        let weights = unsafe { read(weights, "weights") }?;
-        let solver = LoopModel::paper()
-            .solver(settings, &weights.to_array())
-            .map_err(Failure::Solver)?;
-        let controller = Box::new(PvfcController {
-            solver,
-            poisoned: false,
-        });
-        // SAFETY: as above.
-        unsafe { out.write(Box::into_raw(controller)) };
-        Ok(())
+        let build = |settings| {
+            // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
+            let weights = unsafe { read(weights, "weights") }?;
+            LoopModel::paper()
+                .solver(settings, &weights.to_array())
+                .map_err(Failure::Solver)
+        };
+        // SAFETY: the caller's guarantees for `out` and `settings`.
+        unsafe { create(out, settings, build) }
     })
+}
+
+/// What both constructors do around building the solver: `*out` is NULL until the
+/// controller exists, the settings are read through the checks of C's enum fields, and the
+/// solver `build` makes from them becomes the controller stored in `*out`.
+///
+/// # Safety
+///
+/// `out` is NULL or valid for a write of a pointer; `settings` is NULL or valid for reads.
+unsafe fn create(
+    out: *mut *mut PvfcController,
+    settings: *const PvfcSettings,
+    build: impl FnOnce(Settings) -> Result<Box<dyn LoopSolver>, Failure>,
+) -> Result<(), Failure> {
+    if out.is_null() {
+        return Err(Failure::Null("out"));
+    }
+    // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+    unsafe { out.write(ptr::null_mut()) };
+    if settings.is_null() {
+        return Err(Failure::Null("settings"));
+    }
+    // SAFETY: non-NULL, valid for reads by the caller's guarantee.
+    let settings = unsafe { read_settings(settings) }?;
+    let controller = Box::new(PvfcController {
+        solver: build(settings)?,
+        poisoned: false,
+    });
+    // SAFETY: as above.
+    unsafe { out.write(Box::into_raw(controller)) };
+    Ok(())
 }
 
 /// The number of models a controller can run: the paper's (`visual_servo`, index 0) and
@@ -884,28 +902,15 @@ pub unsafe extern "C" fn pvfc_controller_new_model(
     out: *mut *mut PvfcController,
 ) -> PvfcStatus {
     guard("pvfc_controller_new_model", || {
-        if out.is_null() {
-            return Err(Failure::Null("out"));
-        }
-        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
-        unsafe { out.write(ptr::null_mut()) };
-        // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
-        let model = unsafe { model_named(model) }?;
-        if settings.is_null() {
-            return Err(Failure::Null("settings"));
-        }
-        // SAFETY: non-NULL, valid for reads by the caller's guarantee.
-        let settings = unsafe { read_settings(settings) }?;
-        // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
-        let params = unsafe { doubles(params, n_params, "params") }?;
-        let solver = model.solver(settings, params).map_err(Failure::Solver)?;
-        let controller = Box::new(PvfcController {
-            solver,
-            poisoned: false,
-        });
-        // SAFETY: as above.
-        unsafe { out.write(Box::into_raw(controller)) };
-        Ok(())
+        let build = |settings| {
+            // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
+            let model = unsafe { model_named(model) }?;
+            // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
+            let params = unsafe { doubles(params, n_params, "params") }?;
+            model.solver(settings, params).map_err(Failure::Solver)
+        };
+        // SAFETY: the caller's guarantees for `out` and `settings`.
+        unsafe { create(out, settings, build) }
     })
 }
 

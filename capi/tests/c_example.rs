@@ -23,7 +23,6 @@ use std::process::Command;
 
 use pvfc::cgmres::Settings;
 use pvfc::kernels::visual_servo::{NU, NX, Params, RequiredParams, VisualServo};
-use pvfc::kernels::visual_servo_depth;
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::{LoopModel, LoopSolver};
 
@@ -315,16 +314,7 @@ fn model_choice_example_runs_the_chosen_model_to_the_bit() {
     // The Rust side builds the depth model's parameters from its named struct, so the C
     // example's fill by name is checked against the derivation's order.
     let w = paper_weights();
-    let p = visual_servo_depth::Params::from(visual_servo_depth::RequiredParams {
-        q_pc: w.q_pc,
-        q_rc: w.q_rc,
-        q_pe: w.q_pe,
-        q_re: w.q_re,
-        r: w.r,
-        rho: w.rho,
-        q_dz: 50.0,
-    })
-    .to_array();
+    let p = pvfc_tests::depth_params(50.0).to_array();
     let model = LoopModel::named("visual_servo_depth").unwrap();
     let settings = Settings::new(0.04, DT);
     let rust = rust_loop(model.solver(settings, &p).unwrap(), 0.25, STEPS_DEPTH);

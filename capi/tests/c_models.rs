@@ -39,19 +39,9 @@ fn weights() -> Params {
     pvfc_tests::paper_weights("paper-simulation")
 }
 
-/// The depth model's parameters: the paper's weights and `q_dz`.
+/// The depth model's parameters as the C interface takes them.
 fn depth_params(q_dz: f64) -> [f64; visual_servo_depth::NP] {
-    let w = weights();
-    visual_servo_depth::Params::from(visual_servo_depth::RequiredParams {
-        q_pc: w.q_pc,
-        q_rc: w.q_rc,
-        q_pe: w.q_pe,
-        q_re: w.q_re,
-        r: w.r,
-        rho: w.rho,
-        q_dz,
-    })
-    .to_array()
+    pvfc_tests::depth_params(q_dz).to_array()
 }
 
 fn c_str(p: *const c_char) -> &'static str {

@@ -30,19 +30,7 @@ fn target() -> Pose {
     Pose::from_rotation_vector(Vector3::new(-0.22, -0.31, -1.35), Vector3::zeros())
 }
 
-/// The depth model's parameters: the paper's weights, by name, plus `q_dz`.
-fn depth_params(q_dz: f64) -> visual_servo_depth::Params {
-    let w = paper::weights();
-    visual_servo_depth::Params::from(visual_servo_depth::RequiredParams {
-        q_pc: w.q_pc,
-        q_rc: w.q_rc,
-        q_pe: w.q_pe,
-        q_re: w.q_re,
-        r: w.r,
-        rho: w.rho,
-        q_dz,
-    })
-}
+use pvfc_tests::depth_params;
 
 /// Closed loop (exact projection, exact plant) for `steps` periods with the law `law`;
 /// returns the inputs applied and the depth error of `g_cd_f^-1 g_co` at the end.

@@ -44,6 +44,25 @@ pub fn paper_weights(scenario: &str) -> pvfc_kernels::visual_servo::Params {
         .unwrap_or_else(|e| panic!("{}: [weights]: {e}", path.display()))
 }
 
+/// The depth model's parameters (`visual_servo_depth`, the paper's model with the cost
+/// term `q_dz p_ec,z^2`): the paper's simulation weights, by name through the generated
+/// conversion's fields, and `q_dz`. The tests of every interface that chooses that model
+/// build its parameters here.
+pub fn depth_params(q_dz: f64) -> pvfc_kernels::visual_servo_depth::Params {
+    let w = paper_weights("paper-simulation");
+    pvfc_kernels::visual_servo_depth::Params::from(
+        pvfc_kernels::visual_servo_depth::RequiredParams {
+            q_pc: w.q_pc,
+            q_rc: w.q_rc,
+            q_pe: w.q_pe,
+            q_re: w.q_re,
+            r: w.r,
+            rho: w.rho,
+            q_dz,
+        },
+    )
+}
+
 use nalgebra::{Matrix3, Vector3};
 use std::path::{Path, PathBuf};
 
