@@ -26,3 +26,38 @@ def test_figure5_example(tmp_path: Path) -> None:
     assert p.returncode == 0, p.stderr
     assert out.stat().st_size > 10_000
     assert "max |eta| 0.834 with the planner, 1.085 with the constant target" in p.stdout
+
+
+def test_depth_weight_example(tmp_path: Path) -> None:
+    """The study of the depth weight: the larger q_dz, the smaller the depth error, both
+    integrated over the run and at its end, while the paper's cost (29), which does not
+    weigh depth on its own, grows; with q_dz = 0 the run is the paper model's."""
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "depth.png"
+    p = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "python" / "examples" / "depth_weight.py"),
+            "--q-dz", "0", "100", "1000",
+            "--out", str(out),
+        ],
+        cwd=str(tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    assert out.stat().st_size > 10_000
+    rows = [line.split() for line in p.stdout.splitlines()[1:] if line.split()[0].replace(".", "").isdigit()]
+    q_dz, integrated, final, _eta, cost = (list(map(float, col)) for col in zip(*rows))
+    assert q_dz == [0.0, 100.0, 1000.0]
+    assert integrated[0] > integrated[1] > integrated[2]
+    assert final[0] > final[1] > final[2]
+    assert cost[0] < cost[1] < cost[2]
+    # q_dz = 0 is the paper's model: the same cost (29) as a run of it from the same start.
+    import pvfc
+
+    paper = pvfc.builtin_scenario("paper-simulation")
+    start = [0.2, 0.2, -1.6]
+    paper.update({"controller.planner": False, "initial.g_co.p": start, "initial.g_bar.p": start})
+    assert cost[0] == pytest.approx(pvfc.simulate(paper).summary["cost_final"], abs=1e-4)
