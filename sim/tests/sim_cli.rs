@@ -277,6 +277,92 @@ fn command_line_errors_are_one_line_with_exit_2() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A numeric option's bad value, negative ones included (which clap took for an unknown
+/// flag), is one line that names the option, the value as given and what it must be.
+#[test]
+fn numeric_options_name_the_option_the_value_and_the_reason() {
+    let s = scenario("paper-simulation.toml");
+    let dir = scratch("numeric");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let seed = "must be a seed, a whole number from 0 to 18446744073709551615";
+    let index = "must be a sample index, a whole number from 0 to 999999";
+    let count = "must be a number of samples, a whole number from 1 to 1000000";
+    let threads = "must be a number of worker threads, a whole number from 1 to 1024";
+    let seconds = "must be a number of seconds";
+    let sweep = |extra: &[&'static str]| {
+        let mut a = vec!["sweep", s.as_str()];
+        a.extend_from_slice(extra);
+        a
+    };
+    let simulate = |extra: &[&'static str]| {
+        let mut a = vec!["simulate", s.as_str()];
+        a.extend_from_slice(extra);
+        a
+    };
+    for (args, line) in [
+        (
+            sweep(&["--seed", "1", "--sample", "-1"]),
+            format!("--sample -1: {index}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--sample", "2.5"]),
+            format!("--sample 2.5: {index}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--sample", "1000000"]),
+            format!("--sample 1000000: {index}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "-3"]),
+            format!("--samples -3: {count}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "0"]),
+            format!("--samples 0: {count}"),
+        ),
+        (
+            sweep(&["--seed", "-1", "--samples", "2"]),
+            format!("--seed -1: {seed}"),
+        ),
+        (
+            sweep(&["--seed", "1.5", "--sample", "2"]),
+            format!("--seed 1.5: {seed}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "2", "--threads", "-2"]),
+            format!("--threads -2: {threads}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "2", "--duration", "soon"]),
+            format!("--duration soon: {seconds}"),
+        ),
+        (simulate(&["--seed", "-7"]), format!("--seed -7: {seed}")),
+        (simulate(&["--seed", "1e3"]), format!("--seed 1e3: {seed}")),
+        (
+            simulate(&["--horizon", "long"]),
+            format!("--horizon long: {seconds}"),
+        ),
+        (
+            vec!["assumptions", s.as_str(), "--threads", "0"],
+            format!("--threads 0: {threads}"),
+        ),
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out", o]);
+        let head = format!("pvfc: error: {line}");
+        expect_rejected(&a, 2, &[&head, "pvfc --help"], &out);
+    }
+    // A negative number of seconds reaches the scenario's check, which names the key too.
+    expect_rejected(
+        &["simulate", &s, "--duration", "-1", "--out", o],
+        2,
+        &["time.duration (--duration) = -1: must be a finite number > 0"],
+        &out,
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn out_at_or_below_a_file_is_a_command_line_error() {
     let dir = scratch("outfile");

@@ -802,7 +802,7 @@ fn a_bad_sample_is_one_line_naming_the_option() {
         &[
             "sweep", &sim, "--seed", "1", "--sample", "1000000", "--out", out,
         ],
-        &["--sample", "1000000", "not in 0..1000000"],
+        &["--sample 1000000: must be a sample index, a whole number from 0 to 999999"],
     );
     one_line_2(
         &[

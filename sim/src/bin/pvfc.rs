@@ -80,6 +80,39 @@ macro_rules! say_err {
 /// every period.
 const FIGURE_SAMPLES: usize = 5000;
 
+/// Most samples of a sweep (`--samples`), and one more than the largest `--sample`.
+const MAX_SAMPLES: u64 = pvfc_sim::sweep::MAX_SAMPLES as u64;
+
+/// Most worker threads (`--threads`): far beyond any machine this runs on, small enough
+/// that a typo cannot ask for a thread per sample.
+const MAX_THREADS: u64 = 1024;
+
+/// The parser of a whole-number option whose values are `min` to `max`. Every other text
+/// (negative, fractional, too large, not a number) gets one reason, `must be WHAT, a whole
+/// number from MIN to MAX`, which [`clap_line`] prints after the option and the value:
+/// clap's own would say `invalid digit found in string`, and without
+/// `allow_negative_numbers` a `-1` would not even reach it (it reads as an unknown flag).
+fn whole(
+    what: &'static str,
+    min: u64,
+    max: u64,
+) -> impl Fn(&str) -> Result<u64, String> + Clone + Send + Sync + 'static {
+    move |text: &str| {
+        text.parse::<u64>()
+            .ok()
+            .filter(|v| (min..=max).contains(v))
+            .ok_or_else(|| format!("must be {what}, a whole number from {min} to {max}"))
+    }
+}
+
+/// The parser of an option in seconds: any number reaches the scenario's checks, which
+/// name the option beside its key (`time.duration (--duration) = -1: ...`); text that is no
+/// number is refused here.
+fn seconds(text: &str) -> Result<f64, String> {
+    text.parse::<f64>()
+        .map_err(|_| "must be a number of seconds, e.g. 1.5".to_string())
+}
+
 #[derive(Parser)]
 #[command(
     name = "pvfc",
@@ -116,13 +149,13 @@ enum Command {
         #[arg(long, value_enum)]
         planner: Option<OnOff>,
         /// Receding-horizon final horizon T in seconds (default: the file's).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
         horizon: Option<f64>,
         /// Simulated time in seconds (default: the file's; the cost interval is clipped to it).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
         duration: Option<f64>,
         /// Pixel-noise seed (default: the file's).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a seed", 0, u64::MAX))]
         seed: Option<u64>,
         /// Output folder.
         #[arg(long, default_value = "out")]
@@ -141,23 +174,23 @@ enum Command {
         scenario: PathBuf,
         /// Number of samples (each runs every scheme). SIGINT, SIGTERM or SIGHUP keeps the first
         /// samples whose runs all finished.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=pvfc_sim::sweep::MAX_SAMPLES as u64))]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a number of samples", 1, MAX_SAMPLES))]
         samples: Option<u64>,
         /// Write the scenario files of sample I (0-based, as in sweep.csv) instead of running
         /// the sweep.
-        #[arg(long, value_name = "I", value_parser = clap::value_parser!(u64).range(0..pvfc_sim::sweep::MAX_SAMPLES as u64))]
+        #[arg(long, value_name = "I", allow_negative_numbers = true, value_parser = whole("a sample index", 0, MAX_SAMPLES - 1))]
         sample: Option<u64>,
         /// Seed of the samples' draws (sample i uses a seed derived from this and i).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a seed", 0, u64::MAX))]
         seed: u64,
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Worker threads (default: one per core); the results do not depend on it.
-        #[arg(long, conflicts_with = "sample", value_parser = clap::value_parser!(u64).range(1..=1024))]
+        #[arg(long, conflicts_with = "sample", allow_negative_numbers = true, value_parser = whole("a number of worker threads", 1, MAX_THREADS))]
         threads: Option<u64>,
         /// Simulated time of each run in seconds (default: the file's).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
         duration: Option<f64>,
     },
     /// The paper's table under each of its unstated assumptions, one at a time, from the
@@ -169,7 +202,7 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Worker threads (default: one per core); the results do not depend on it.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a number of worker threads", 1, MAX_THREADS))]
         threads: Option<u64>,
     },
     /// Run every comparison of the paper's Sections 4 and 5; write Tables 1 and 2, the CSVs
@@ -276,6 +309,9 @@ fn clap_line(e: &clap::Error) -> String {
                 --help)"
             .into();
     }
+    if let Some(line) = value_line(e) {
+        return format!("{line} (see pvfc --help)");
+    }
     let rendered = e.render().to_string();
     let parts: Vec<&str> = rendered
         .lines()
@@ -293,6 +329,31 @@ fn clap_line(e: &clap::Error) -> String {
     }
     let message = message.strip_prefix("error: ").unwrap_or(&message);
     format!("{message} (see pvfc --help)")
+}
+
+/// A value an option's parser refused, as the project's errors say it: `--OPTION VALUE:
+/// REASON` (clap's own line is `invalid value 'VALUE' for '--OPTION <NAME>': REASON`).
+/// `None` for every other error.
+fn value_line(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue};
+    if e.kind() != ErrorKind::ValueValidation {
+        return None;
+    }
+    let (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) = (
+        e.get(ContextKind::InvalidArg),
+        e.get(ContextKind::InvalidValue),
+    ) else {
+        return None;
+    };
+    let reason = std::error::Error::source(e)?;
+    // `--sample <I>`: the option without its value's name.
+    let option = arg.split(' ').next().unwrap_or(arg);
+    let value = if value.is_empty() {
+        "\"\"".to_string()
+    } else {
+        text::snippet(value)
+    };
+    Some(format!("{option} {value}: {reason}"))
 }
 
 fn main() -> ExitCode {
