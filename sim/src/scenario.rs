@@ -944,8 +944,8 @@ impl Scenario {
                     "reproduce.paper_rhc_costs",
                     text::nums(&rep.paper_rhc_costs),
                     format!(
-                        "has {} entries but reproduce.horizons has {}",
-                        rep.paper_rhc_costs.len(),
+                        "has {} but reproduce.horizons has {}",
+                        text::count(rep.paper_rhc_costs.len(), "entry", "entries"),
                         rep.horizons.len()
                     ),
                 ));

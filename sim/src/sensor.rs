@@ -10,6 +10,8 @@ use pvfc::se3::Pose;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
+use crate::text;
+
 /// Frames the latency buffer may hold: far beyond any real camera (a 1 s latency at 1 kHz),
 /// small enough that a mistyped latency cannot request an absurd allocation.
 pub const MAX_PENDING_FRAMES: f64 = 1e5;
@@ -54,7 +56,8 @@ impl core::fmt::Display for SensorError {
             SensorError::Camera(e) => write!(f, "{e}"),
             SensorError::LatencyBufferFull { time, capacity } => write!(
                 f,
-                "camera latency buffer of {capacity} frames full at t = {time} s"
+                "camera latency buffer of {} full at t = {time} s",
+                text::count(*capacity, "frame", "frames")
             ),
             SensorError::Parameter {
                 field,

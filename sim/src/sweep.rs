@@ -1302,22 +1302,24 @@ impl Sweep {
             let k = self.draws.samples.len();
             let _ = writeln!(
                 t,
-                "interrupted: {k} of {} samples finished; rerun with --samples {k} --seed {} \
+                "interrupted: {k} of {} {} finished; rerun with --samples {k} --seed {} \
                  to repeat exactly these\n",
-                self.samples_requested, self.seed
+                self.samples_requested,
+                text::noun(self.samples_requested, "sample", "samples"),
+                self.seed
             );
         }
         let rejected: usize = self.draws.rejected.values().sum();
         let _ = writeln!(
             t,
-            "Sweep of `{}`: {} samples, seed {}, {} s per run; {} draws rejected and redrawn. \
+            "Sweep of `{}`: {}, seed {}, {} s per run; {} rejected and redrawn. \
              Success: completed, max |eta| < 1 at every period, no stall, final error below \
              {} mm and {} deg.\n",
             self.scenario,
-            self.draws.samples.len(),
+            text::count(self.draws.samples.len(), "sample", "samples"),
             self.seed,
             self.duration,
-            rejected,
+            text::count(rejected, "draw", "draws"),
             text::num(1e3 * self.config.position_tolerance),
             text::num(self.config.rotation_tolerance_deg),
         );

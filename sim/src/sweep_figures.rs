@@ -10,6 +10,7 @@ use plotters::style::RGBColor;
 use crate::figures::{INK, Key, Line, Mark, PALETTE, Panel, Shape, render};
 use crate::scenario::LawKind;
 use crate::sweep::{Outcome, ReferenceKind, Scheme, Sweep};
+use crate::text;
 
 /// Histogram bins of `log10` of a final error: quarter decades over the whole decades the
 /// values span.
@@ -51,9 +52,9 @@ pub fn figures(s: &Sweep) -> Vec<(String, String)> {
 
 fn title(s: &Sweep, what: &str) -> String {
     format!(
-        "{what}: sweep of {}, {} samples, seed {}",
+        "{what}: sweep of {}, {}, seed {}",
         s.scenario,
-        s.draws.samples.len(),
+        text::count(s.draws.samples.len(), "sample", "samples"),
         s.seed
     )
 }
@@ -101,13 +102,16 @@ fn success_rate(s: &Sweep) -> String {
                     _ => String::new(),
                 };
                 Key::Note(format!(
-                    "{}: {} {:.1} %{range} ({} of {} runs succeed, {} leave the FOV)",
+                    "{}: {} {:.1} %{range} ({} of {} {} {}, {} {} the FOV)",
                     k + 1,
                     r.scheme,
                     100.0 * rate(k),
                     r.successes,
                     r.runs,
-                    r.fov_violations
+                    text::noun(r.runs, "run", "runs"),
+                    text::noun(r.successes, "succeeds", "succeed"),
+                    r.fov_violations,
+                    text::noun(r.fov_violations, "leaves", "leave")
                 ))
             })
             .collect();

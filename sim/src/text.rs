@@ -69,6 +69,19 @@ pub fn one_line(message: &str) -> String {
     out
 }
 
+/// `n` with the noun that goes with it, `1 sample` or `0 samples`: a count printed to the
+/// user reads as written English for every `n`, one included (a sweep of one sample, one
+/// thread, a file with one entry).
+pub fn count(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", noun(n, one, many))
+}
+
+/// The noun of a count of `n`, for a count written apart from it (`3 of 1000 samples`
+/// takes the noun of the 1000): `one` for a count of one, else `many`.
+pub fn noun<'a>(n: usize, one: &'a str, many: &'a str) -> &'a str {
+    if n == 1 { one } else { many }
+}
+
 /// A number in a results table: `0`, four decimals for magnitudes from 1e-3 to below 1e4,
 /// else exponent form with `exp_digits` decimals. A NaN or infinite value is `non_finite`
 /// when given, else as Rust prints it in exponent form (`NaN`, `inf`).
@@ -106,6 +119,14 @@ mod tests {
         assert_eq!(num(f64::NAN), "NaN");
         assert_eq!(num(1e-300).parse::<f64>().unwrap(), 1e-300);
         assert!(nums(&[1e300; 13]).len() < 80);
+    }
+
+    #[test]
+    fn counts_of_one_are_singular() {
+        assert_eq!(count(1, "sample", "samples"), "1 sample");
+        assert_eq!(count(0, "sample", "samples"), "0 samples");
+        assert_eq!(count(2, "entry", "entries"), "2 entries");
+        assert_eq!(noun(1000, "run", "runs"), "runs");
     }
 
     #[test]

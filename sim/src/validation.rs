@@ -31,7 +31,7 @@ use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
 use pvfc::se3::Pose;
 
 use crate::model::ModelParams;
-use crate::text::num;
+use crate::text::{self, num};
 
 /// The parts of a configuration the components depend on. Sizes are dynamic here because the
 /// numbers come from a file: a wrong count is a validation error, not a type error.
@@ -200,8 +200,9 @@ impl fmt::Display for ValidationError {
                 max,
             } => write!(
                 f,
-                "{field} has {got} entries; {min} to {max} are supported ({min}: the fewest \
-                 that fix a pose; {max}: the controller's capacity)"
+                "{field} has {}; {min} to {max} are supported ({min}: the fewest \
+                 that fix a pose; {max}: the controller's capacity)",
+                text::count(*got, "entry", "entries")
             ),
             E::GainCount {
                 field,
@@ -209,8 +210,9 @@ impl fmt::Display for ValidationError {
                 got,
             } => write!(
                 f,
-                "{field} has {got} entries, {expected} required (two per point of \
-                 camera.points; or one number for every coordinate)"
+                "{field} has {}, {expected} required (two per point of \
+                 camera.points; or one number for every coordinate)",
+                text::count(*got, "entry", "entries")
             ),
             E::EmptyFov { field, min, max } => {
                 write!(

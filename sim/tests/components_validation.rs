@@ -256,6 +256,10 @@ fn point_and_gain_counts_are_checked_against_the_capacity_and_each_other() {
     rejects(&c, &[&format!("camera.points has 17 entries; {supported}")]);
     c.points.truncate(16);
     assert!(validate(&c).is_ok(), "{:?}", validate(&c));
+    // A count of one in words.
+    let mut c = paper();
+    c.points.truncate(1);
+    rejects(&c, &[&format!("camera.points has 1 entry; {supported}")]);
     let mut c = paper();
     c.planner.as_mut().unwrap().gains = Gains::PerFeature(Features::repeat(3, 0.1));
     rejects(

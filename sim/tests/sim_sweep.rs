@@ -960,3 +960,77 @@ fn scenario_files_read_back_as_written() {
     }
     assert!(n >= 4, "{n} scenarios");
 }
+
+/// Every count of one that a sweep prints or writes, in words: `1 sample`, not `1 samples`.
+/// A sweep of one sample of one scheme (the constant target under the passivity law) on one
+/// thread, and the export of one sample.
+#[test]
+fn counts_of_one_are_singular_in_what_a_sweep_prints_and_writes() {
+    let dir = scratch("singular");
+    let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
+    let one_scheme = text
+        .replacen(
+            "references = [\"constant\", \"image\", \"hybrid\"]",
+            "references = [\"constant\"]",
+            1,
+        )
+        .replacen(
+            "laws = [\"passivity\", \"rhc\"]",
+            "laws = [\"passivity\"]",
+            1,
+        );
+    assert_ne!(one_scheme, text);
+    let file = dir.join("one.toml");
+    std::fs::write(&file, one_scheme).unwrap();
+    let f = file.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let common = ["--seed", "1", "--duration", "0.004", "--out", o];
+    let mut args = vec!["sweep", f, "--samples", "1", "--threads", "1"];
+    args.extend(common);
+    let run = pvfc(&args);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert!(stdout.contains("pvfc: 1 sample (1 run) in "), "{stdout}");
+    assert!(stdout.contains(" s on 1 thread: "), "{stdout}");
+    assert!(stderr.contains("(1/1 run)"), "{stderr}");
+    let md = std::fs::read_to_string(out.join("sweep.md")).unwrap();
+    assert!(
+        md.contains("Sweep of `paper-simulation`: 1 sample, seed 1, 0.004 s per run; 0 draws"),
+        "{md}"
+    );
+    let svg = std::fs::read_to_string(out.join("success_rate.svg")).unwrap();
+    assert!(svg.contains("1 sample, seed 1"), "success_rate.svg");
+    assert!(
+        svg.contains("of 1 run succeed") && svg.contains("0 leave the FOV"),
+        "success_rate.svg"
+    );
+    let mut args = vec!["sweep", f, "--sample", "0"];
+    args.extend(common);
+    let export = pvfc(&args);
+    assert!(
+        export.status.success(),
+        "{}",
+        String::from_utf8_lossy(&export.stderr)
+    );
+    let exported = String::from_utf8_lossy(&export.stdout).into_owned();
+    assert!(
+        exported.contains(": 1 scenario file (1 scheme); wrote "),
+        "{exported}"
+    );
+    // Nowhere a plural after a count of one.
+    let plural = [
+        "samples", "runs", "schemes", "threads", "files", "draws", "periods",
+    ];
+    for text in [&stdout, &stderr, &md, &svg, &exported] {
+        for word in plural {
+            assert!(!text.contains(&format!(" 1 {word}")), "1 {word} in {text}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -534,8 +534,9 @@ struct Meter {
     bar: ProgressBar,
     /// What the plain lines call the run.
     label: String,
-    /// Units of the plain lines (`runs`), or none for a fraction-only meter.
-    unit: Option<&'static str>,
+    /// Units of the plain lines, singular and plural (`run`, `runs`), or none for a
+    /// fraction-only meter.
+    unit: Option<(&'static str, &'static str)>,
     total: u64,
     done: AtomicU64,
     /// Tenths reported by plain lines so far; `None` on a terminal.
@@ -544,7 +545,12 @@ struct Meter {
 }
 
 impl Meter {
-    fn new(total: u64, label: String, unit: Option<&'static str>, message: String) -> Self {
+    fn new(
+        total: u64,
+        label: String,
+        unit: Option<(&'static str, &'static str)>,
+        message: String,
+    ) -> Self {
         let bar = bar(total);
         let tenths = bar.is_hidden().then(|| AtomicU64::new(0));
         bar.set_message(message);
@@ -581,7 +587,11 @@ impl Meter {
         let now = (done.min(self.total) * 10 / self.total).min(10);
         if now > tenths.fetch_max(now, Ordering::Relaxed) {
             let count = match self.unit {
-                Some(unit) => format!(" ({done}/{} {unit})", self.total),
+                Some((one, many)) => format!(
+                    " ({done}/{} {})",
+                    self.total,
+                    text::noun(self.total as usize, one, many)
+                ),
                 None => String::new(),
             };
             say_err!(
@@ -668,10 +678,10 @@ fn simulate(
     } else {
         if let Some(e) = &s.failure {
             say!(
-                "{}: stopped after {} of {} periods: {e}",
+                "{}: stopped after {} of {}: {e}",
                 s.scenario,
                 periods(s, &scenario),
-                scenario.steps()
+                text::count(scenario.steps(), "period", "periods")
             );
         }
         say!(
@@ -714,7 +724,7 @@ fn simulate(
             say!("  GMRES directions per update {mean:.2} mean, {most} most");
         }
         say!("  outcome: {}", verdict(&scenario, s));
-        say!("  wrote {written} files to {}", out.display());
+        say!("  wrote {} to {}", files_count(written), out.display());
     }
     match failure {
         None => Ok(()),
@@ -729,6 +739,11 @@ fn simulate(
             ))
         }
     }
+}
+
+/// `N files`, `1 file`: what a command says it wrote.
+fn files_count(written: usize) -> String {
+    text::count(written, "file", "files")
 }
 
 /// Periods a run completed (all of them, or those before its failure).
@@ -858,10 +873,10 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     say!("{}", rep.table1);
     say!("{}", rep.table2);
     say!(
-        "pvfc: {} runs in {:.1} s; wrote {} files to {}",
-        rep.summaries.len(),
+        "pvfc: {} in {:.1} s; wrote {} to {}",
+        text::count(rep.summaries.len(), "run", "runs"),
         started.elapsed().as_secs_f64(),
-        written,
+        files_count(written),
         out.display()
     );
     Ok(())
@@ -912,12 +927,13 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
     let meter = Meter::new(
         runs as u64,
         format!("{}: sweep", scenario.name),
-        Some("runs"),
+        Some(("run", "runs")),
         format!(
-            "{}: {} samples x {} schemes, {threads} threads",
+            "{}: {} x {}, {}",
             scenario.name,
-            args.samples,
-            runs / args.samples.max(1)
+            text::count(args.samples, "sample", "samples"),
+            text::count(runs / args.samples.max(1), "scheme", "schemes"),
+            text::count(threads, "thread", "threads")
         ),
     );
     let stop = signals.stop();
@@ -958,9 +974,12 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
     let written = commit_now(staging)?;
     say_text(file_text(&files, "sweep.md"));
     say!(
-        "pvfc: {kept} samples ({kept_runs} runs) in {wall:.1} s on {threads} threads: {:.1} \
-         samples/s; wrote {written} files to {}",
+        "pvfc: {} ({}) in {wall:.1} s on {}: {:.1} samples/s; wrote {} to {}",
+        text::count(kept, "sample", "samples"),
+        text::count(kept_runs, "run", "runs"),
+        text::count(threads, "thread", "threads"),
         kept as f64 / wall,
+        files_count(written),
         out.display()
     );
     let sig = signals.caught();
@@ -968,8 +987,9 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         return Err(Failure {
             code: signal_code(sig),
             message: format!(
-                "interrupted by {}: kept the {kept} finished samples of {} in {}",
+                "interrupted by {}: kept the {kept} finished {} of {} in {}",
                 signal_name(sig),
+                text::noun(kept, "sample", "samples"),
                 args.samples,
                 out.display()
             ),
@@ -1030,10 +1050,10 @@ fn sweep_sample(
         say!("{}", out.join(name).display());
     }
     say!(
-        "pvfc: sample {index} of seed {seed}: {} scenario files ({} schemes); wrote {written} \
-         files to {}",
-        names.len(),
-        schemes.len(),
+        "pvfc: sample {index} of seed {seed}: {} ({}); wrote {} to {}",
+        text::count(names.len(), "scenario file", "scenario files"),
+        text::count(schemes.len(), "scheme", "schemes"),
+        files_count(written),
         out.display()
     );
     Ok(())
@@ -1056,7 +1076,7 @@ fn assumptions(
     let meter = Meter::new(
         plan.run_count() as u64,
         format!("{}: assumptions", scenario.name),
-        Some("runs"),
+        Some(("run", "runs")),
         format!("{}: assumption study", scenario.name),
     );
     let stop = signals.stop();
@@ -1074,9 +1094,10 @@ fn assumptions(
     let written = write_out(staging, &files, signals)?;
     say_text(file_text(&files, "assumptions.md"));
     say!(
-        "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
-        plan.run_count(),
+        "pvfc: {} in {:.1} s; wrote {} to {}",
+        text::count(plan.run_count(), "run", "runs"),
         started.elapsed().as_secs_f64(),
+        files_count(written),
         out.display()
     );
     Ok(())
