@@ -37,7 +37,10 @@
 //! ([`Staging::stale`] lists them).
 //!
 //! A `Staging` that is dropped without a commit (an error, an early return, a panic)
-//! removes its folder. Signals are not handled here: the program turns SIGINT and SIGTERM
+//! removes its folder, and the destination's parent folders it created (a run into
+//! `new/deep/out` that fails leaves no `new/`). Its errors name the destination as the
+//! caller gave it first, `DEST: REASON` (a file: `DEST: cannot write NAME: REASON`), never
+//! the staging folder; the caller adds the option or argument that named it. Signals are not handled here: the program turns SIGINT and SIGTERM
 //! into a flag that stops the run ([`crate::simulator::Recording::stop`]), so the staging
 //! folder is removed by the same drop on the way out.
 
@@ -109,6 +112,10 @@ pub struct Staging {
     shown: PathBuf,
     dir: PathBuf,
     stale: Vec<PathBuf>,
+    /// The outermost of the destination's parent folders that [`Staging::new`] created
+    /// (they did not exist), removed with the staging folder when the set is never
+    /// committed, so that a failed run leaves no empty folders behind either.
+    created: Option<PathBuf>,
     done: bool,
 }
 
@@ -243,25 +250,42 @@ impl Staging {
             // A link to a folder: the folder is the destination, the link stays.
             dest = fs::canonicalize(&dest).map_err(|e| context(&shown, e))?;
         }
+        let created = dest.parent().and_then(outermost_missing);
         if let Some(parent) = dest.parent() {
-            fs::create_dir_all(parent).map_err(|e| context(&shown, e))?;
+            fs::create_dir_all(parent).map_err(|e| {
+                let what = format!("cannot create its folder {}: {e}", parent.display());
+                io::Error::new(e.kind(), format!("{}: {what}", shown.display()))
+            })?;
         }
-        if fs::metadata(&dest).is_ok_and(|m| m.is_dir()) {
-            check_removable(&dest).map_err(|e| cannot_replace(&shown, e))?;
+        // From here on a failure removes what was created (the drop of `staging`).
+        let mut staging = Self {
+            dest,
+            shown,
+            dir: PathBuf::new(),
+            stale: Vec::new(),
+            created,
+            done: false,
+        };
+        staging.prepare()?;
+        Ok(staging)
+    }
+
+    /// The rest of [`Staging::new`] once the destination's parent exists: the check that an
+    /// existing destination can be replaced, the stale folders' removal and the staging
+    /// folder itself.
+    fn prepare(&mut self) -> io::Result<()> {
+        let (dest, shown) = (&self.dest, &self.shown);
+        if fs::metadata(dest).is_ok_and(|m| m.is_dir()) {
+            check_removable(dest).map_err(|e| cannot_replace(shown, e))?;
         }
-        let stale = remove_stale(&dest)?;
-        let dir = beside(&dest, "new")?;
+        self.stale = remove_stale(dest).map_err(|e| context(shown, e))?;
+        let dir = beside(dest, "new").map_err(|e| context(shown, e))?;
         fs::create_dir(&dir).map_err(|e| {
             let what = format!("cannot create a folder beside it to stage the output in: {e}");
             io::Error::new(e.kind(), format!("{}: {what}", shown.display()))
         })?;
-        Ok(Self {
-            dest,
-            shown,
-            dir,
-            stale,
-            done: false,
-        })
+        self.dir = dir;
+        Ok(())
     }
 
     /// Stale staging folders of this destination that [`Staging::new`] removed: left by
@@ -280,14 +304,26 @@ impl Staging {
         self.shown.join(name)
     }
 
+    /// The error of output file `name` that could not be written: `DEST: cannot write
+    /// NAME: REASON`, the destination as the caller gave it first, as in every error of
+    /// the staging (the caller adds the option that named it, e.g. `--out `).
+    pub fn file_error(&self, name: &str, e: impl core::fmt::Display) -> String {
+        format!("{}: cannot write {name}: {e}", self.shown.display())
+    }
+
+    /// [`Staging::file_error`] as an I/O error of the same kind.
+    fn io_file_error(&self, name: &str, e: io::Error) -> io::Error {
+        io::Error::new(e.kind(), self.file_error(name, &e))
+    }
+
     /// Writes one file into the staging folder; a `name` with folders (`scenarios/a.toml`)
     /// creates them.
     pub fn write(&self, name: &str, data: &[u8]) -> io::Result<()> {
         let path = self.path(name);
         if let Some(parent) = path.parent() {
-            fs::create_dir_all(parent).map_err(|e| context(&self.shown(name), e))?;
+            fs::create_dir_all(parent).map_err(|e| self.io_file_error(name, e))?;
         }
-        fs::write(path, data).map_err(|e| context(&self.shown(name), e))
+        fs::write(path, data).map_err(|e| self.io_file_error(name, e))
     }
 
     /// Writes several files into the staging folder.
@@ -307,8 +343,8 @@ impl Staging {
         let mut written = 0;
         for entry in fs::read_dir(&self.dir).map_err(|e| context(&shown, e))? {
             let name = entry.map_err(|e| context(&shown, e))?.file_name();
-            written +=
-                sync_tree(&self.dir.join(&name)).map_err(|e| context(&shown.join(&name), e))?;
+            written += sync_tree(&self.dir.join(&name))
+                .map_err(|e| self.io_file_error(&name.to_string_lossy(), e))?;
         }
         let mut leftover = None;
         match fs::symlink_metadata(&self.dest) {
@@ -326,7 +362,10 @@ impl Staging {
                 // Everything that can fail comes before the swap, which is the one step that
                 // changes the destination; after it only the old folder's removal is left.
                 check_removable(&self.dest).map_err(|e| cannot_replace(&shown, e))?;
-                complete(&self.dest, &self.dir)?;
+                complete(&self.dest, &self.dir).map_err(|e| {
+                    let what = format!("cannot keep its files of other names: {e}");
+                    io::Error::new(e.kind(), format!("{}: {what}", shown.display()))
+                })?;
                 // The new folder keeps the old one's mode (who may read it).
                 fs::set_permissions(&self.dir, m.permissions()).map_err(|e| context(&shown, e))?;
                 swap(&self.dir, &self.dest).map_err(|e| context(&shown, e))?;
@@ -369,10 +408,31 @@ fn cannot_replace(shown: &Path, e: io::Error) -> io::Error {
 
 impl Drop for Staging {
     fn drop(&mut self) {
-        if !self.done {
+        if self.done {
+            return;
+        }
+        if !self.dir.as_os_str().is_empty() {
             let _ = fs::remove_dir_all(&self.dir);
         }
+        // The parent folders this staging created, innermost first, each only if empty (a
+        // concurrent run may have put something there meanwhile).
+        if let (Some(top), Some(parent)) = (&self.created, self.dest.parent()) {
+            for folder in parent.ancestors() {
+                if fs::remove_dir(folder).is_err() || folder == top.as_path() {
+                    break;
+                }
+            }
+        }
     }
+}
+
+/// The outermost folder of `path` and its ancestors that does not exist (what
+/// `create_dir_all(path)` would create first), `None` when `path` exists.
+fn outermost_missing(path: &Path) -> Option<PathBuf> {
+    path.ancestors()
+        .take_while(|p| !p.as_os_str().is_empty() && fs::symlink_metadata(p).is_err())
+        .last()
+        .map(Path::to_path_buf)
 }
 
 /// Completes staged folder `new` with the entries of old folder `old` that it does not
@@ -552,7 +612,10 @@ mod tests {
         let s = Staging::new(&out).unwrap();
         s.write("a.txt", b"new").unwrap();
         fs::create_dir(s.path("summary.json")).unwrap();
-        assert!(s.write("summary.json", b"{}").is_err());
+        let e = s.write("summary.json", b"{}").unwrap_err().to_string();
+        // Named by the destination as given, then the file.
+        let head = format!("{}: cannot write summary.json: ", out.display());
+        assert!(e.starts_with(&head), "{e}");
         drop(s);
         assert_eq!(
             listing(&out),
@@ -562,6 +625,31 @@ mod tests {
             ]
         );
         assert_eq!(listing(&root).len(), 1, "{:?}", listing(&root));
+        fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn folders_made_for_a_set_that_is_never_committed_are_removed() {
+        let root = scratch("parents");
+        let out = root.join("made/for/it/out");
+        let s = Staging::new(&out).unwrap();
+        assert!(root.join("made/for/it").is_dir());
+        drop(s);
+        assert_eq!(listing(&root), [], "the folders it made are gone");
+        // Folders that were there stay, and so does one given something meanwhile.
+        fs::create_dir_all(root.join("kept")).unwrap();
+        let s = Staging::new(&root.join("kept/new/out")).unwrap();
+        fs::write(root.join("kept/new/mine.txt"), "mine").unwrap();
+        drop(s);
+        assert_eq!(
+            listing(&root.join("kept/new")),
+            [("mine.txt".into(), "mine".into())]
+        );
+        // A committed set keeps them.
+        let s = Staging::new(&root.join("made/out")).unwrap();
+        s.write("a.txt", b"a").unwrap();
+        s.commit().unwrap();
+        assert!(root.join("made/out/a.txt").is_file());
         fs::remove_dir_all(&root).unwrap();
     }
 

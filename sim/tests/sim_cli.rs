@@ -173,6 +173,18 @@ fn bad_files_and_failing_runs_exit_non_zero_and_write_nothing() {
         &["3 steps within one advance"],
         &out,
     );
+    // Nor are the folders created for an --out below folders that did not exist.
+    let deep = dir.join("new/deep/out");
+    expect_rejected(
+        &["simulate", &stuck, "--out", deep.to_str().unwrap()],
+        1,
+        &["3 steps within one advance"],
+        &deep,
+    );
+    assert!(
+        !dir.join("new").exists(),
+        "the folders made for it are removed"
+    );
     let missing = dir.join("missing.toml").display().to_string();
     expect_rejected(
         &["simulate", &missing, "--out", o],
@@ -827,6 +839,11 @@ fn an_output_folder_that_cannot_be_replaced_is_left_unchanged() {
     let errors: Vec<&str> = e.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(errors.len(), 1, "{e}");
     assert!(errors[0].contains("left unchanged"), "{e}");
+    let head = format!(
+        "pvfc: error: --out {}: cannot replace the folder",
+        out.display()
+    );
+    assert!(errors[0].starts_with(&head), "{e}");
     assert!(!errors[0].contains(".pvfc-"), "names the user's path: {e}");
     assert_eq!(now, before, "the old folder is unchanged");
     assert_eq!(mode_after, mode_locked, "and keeps its mode");
@@ -877,12 +894,25 @@ fn out_paths_that_are_links_the_current_folder_or_no_folder_name() {
     }
     assert_eq!(names(&dir), ["dangling", "link", "real", "sub"]);
     assert!(names(&sub).is_empty());
-    // A place no folder can be made: the user's path is named, not the staging folder.
-    let o = run(&dir, "/proc/pvfc-test-out");
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("/proc/pvfc-test-out: cannot create"), "{e}");
-    assert!(!e.contains(".pvfc-"), "{e}");
+    // A place no folder can be made: the option and the user's path are named, not the
+    // staging folder.
+    for (out, reason) in [
+        ("/proc/pvfc-test-out", "cannot create a folder beside it"),
+        (
+            "/proc/pvfc-test-out/deeper/out",
+            "cannot create its folder /proc/pvfc-test-out/deeper: ",
+        ),
+    ] {
+        let o = run(&dir, out);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(
+            e.starts_with(&format!("pvfc: error: --out {out}: {reason}")),
+            "{e}"
+        );
+        assert!(!e.contains(".pvfc-"), "{e}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -442,13 +442,20 @@ fn destination_error(message: String) -> Failure {
     fail(2, format!("--out {message}"))
 }
 
+/// An output folder that could not be created, written or replaced (exit 1): `--out
+/// PATH: REASON`, from the staging's message, which names the folder as given first
+/// (`pvfc_sim::output`); the folder is left as it was.
+fn out_failure(message: impl std::fmt::Display) -> Failure {
+    fail(1, format!("--out {message}"))
+}
+
 /// The staging folder of `out`, created before a run so that an output folder that cannot
 /// be written or replaced fails at once rather than after the run; says on stderr which
 /// stale staging folders (of runs killed outright) it removed, and warns when `out` holds
 /// another command's output, whose files of other names would stay beside this run's
 /// without their record.
 fn stage(out: &Path) -> Result<Staging, Failure> {
-    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+    let staging = Staging::new(out).map_err(out_failure)?;
     if let (Some(before), Some(now)) = (
         provenance::earlier_command(out),
         provenance::command_name(&provenance::command_line()),
@@ -491,7 +498,7 @@ fn commit(staging: Staging, signals: &Signals) -> Result<usize, Failure> {
 /// Moves the staged set into place, signal or not: for the finished samples of an
 /// interrupted sweep, which are kept on purpose. Returns the number of files written.
 fn commit_now(staging: Staging) -> Result<usize, Failure> {
-    let done = staging.commit_report().map_err(|e| fail(1, e))?;
+    let done = staging.commit_report().map_err(out_failure)?;
     if let Some(left) = done.leftover {
         say_err!(
             "pvfc: warning: the new output is in place but the old folder could not be \
@@ -505,7 +512,7 @@ fn commit_now(staging: Staging) -> Result<usize, Failure> {
 /// Writes `files` into `staging` and moves them into place, unless a signal came meanwhile.
 /// Returns the number of files written.
 fn write_out(staging: Staging, files: &Files, signals: &Signals) -> Result<usize, Failure> {
-    staging.write_all(files).map_err(|e| fail(1, e))?;
+    staging.write_all(files).map_err(out_failure)?;
     commit(staging, signals)
 }
 
@@ -636,13 +643,13 @@ fn simulate(
     }
     signals.check()?;
     let staging = stage(out)?;
-    let csv_shown = staging.shown("timeseries.csv");
+    let write_err =
+        |e: &dyn std::fmt::Display| out_failure(staging.file_error("timeseries.csv", e));
     let mut csv = std::fs::File::create(staging.path("timeseries.csv"))
         .map(|f| BufWriter::with_capacity(1 << 16, f))
-        .map_err(|e| fail(1, format!("{}: {e}", csv_shown.display())))?;
-    let write_err = |e: std::io::Error| fail(1, format!("{}: {e}", csv_shown.display()));
+        .map_err(|e| write_err(&e))?;
     csv.write_all(csv_header(scenario.camera.point_count()).as_bytes())
-        .map_err(write_err)?;
+        .map_err(|e| write_err(&e))?;
     let meter = Meter::new(1000, scenario.name.clone(), None, scenario.name.clone());
     let stop = signals.stop();
     let recording = Recording {
@@ -656,20 +663,21 @@ fn simulate(
     meter.finish();
     let Run { result: r, failure } = match result {
         Err(SimError::Interrupted { .. }) => return Err(interrupted(signals.caught())),
+        Err(SimError::Write(e)) => return Err(write_err(&e)),
         Err(e) => return Err(fail(1, format!("{}: {e}", scenario.name))),
         Ok(run) => run,
     };
     // A time series that could not be written is no record of the run.
-    if let Some(e @ SimError::Write(_)) = &failure {
-        return Err(fail(1, format!("{}: {e}", scenario.name)));
+    if let Some(SimError::Write(e)) = &failure {
+        return Err(write_err(e));
     }
     csv.into_inner()
-        .map_err(|e| write_err(e.into_error()))?
+        .map_err(|e| write_err(e.error()))?
         .sync_all()
-        .map_err(write_err)?;
+        .map_err(|e| write_err(&e))?;
     let mut files = simulate_files(&scenario, &r);
     files.extend(provenance_files(vec![input], None));
-    staging.write_all(&files).map_err(|e| fail(1, e))?;
+    staging.write_all(&files).map_err(out_failure)?;
     let written = commit(staging, signals)?;
     let s = &r.summary;
     if json {
@@ -970,7 +978,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
     files.extend(provenance_files(vec![input], None));
-    staging.write_all(&files).map_err(|e| fail(1, e))?;
+    staging.write_all(&files).map_err(out_failure)?;
     let written = commit_now(staging)?;
     say_text(file_text(&files, "sweep.md"));
     say!(
