@@ -61,7 +61,11 @@ impl fmt::Display for SimError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             SimError::Camera(e) => write!(f, "camera: {e}"),
-            SimError::Controller { time, source } => write!(f, "at t = {time} s: {source}"),
+            // The time once: the failure's own when it states one, else the period's.
+            SimError::Controller { source, .. } if states_time(source) => write!(f, "{source}"),
+            SimError::Controller { time, source } => {
+                write!(f, "at t = {} s: {source}", text::num(*time))
+            }
             SimError::Planner(e) => write!(f, "{e}"),
             SimError::Write(e) => write!(f, "writing the time series: {e}"),
             SimError::Interrupted { time } => write!(f, "interrupted at t = {time} s"),
@@ -70,6 +74,28 @@ impl fmt::Display for SimError {
 }
 
 impl std::error::Error for SimError {}
+
+/// Whether a controller failure's message already says when it happened (`C/GMRES diverged
+/// at t = 0.87: ...`, `planner at t = 0.0012 s: ...`), so that [`SimError`]'s message does
+/// not say it a second time, possibly as another number (the planner's time lies inside
+/// the period that failed).
+fn states_time(e: &ControllerError) -> bool {
+    use pvfc::cgmres::SolverError as S;
+    match e {
+        ControllerError::Solver(s) => matches!(
+            s,
+            S::Diverged { .. } | S::NonFinite { .. } | S::TimeWentBackwards { .. }
+        ),
+        ControllerError::Planner(p) => matches!(
+            p,
+            PlannerError::Jacobian { .. }
+                | PlannerError::StepSizeUnderflow { .. }
+                | PlannerError::TooManySteps { .. }
+        ),
+        ControllerError::TimeWentBackwards { .. } => true,
+        _ => false,
+    }
+}
 
 /// The law of a run, chosen by the scenario: one type for the loop.
 #[derive(Clone, Debug)]
@@ -615,4 +641,37 @@ pub fn run_until_failure(
         },
         failure,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pvfc::cgmres::SolverError;
+
+    #[test]
+    fn a_controller_failure_states_its_time_once() {
+        let at = |source| SimError::Controller { time: 0.87, source }.to_string();
+        let diverged = at(ControllerError::Solver(SolverError::Diverged {
+            residual: 0.2,
+            bound: 0.19,
+            t: 0.87,
+        }));
+        assert_eq!(diverged.matches("t = ").count(), 1, "{diverged}");
+        assert!(diverged.contains("diverged at t = 0.87"), "{diverged}");
+        let planner = at(ControllerError::Planner(PlannerError::TooManySteps {
+            time: 0.8712,
+            steps: 3,
+        }));
+        assert_eq!(planner.matches("t = ").count(), 1, "{planner}");
+        assert!(planner.contains("planner at t = 0.8712 s"), "{planner}");
+        // A failure that does not say when: the period's time in front.
+        let input = at(ControllerError::NonFiniteInput {
+            index: 3,
+            value: f64::NAN,
+        });
+        assert!(
+            input.starts_with("at t = 0.87 s: controller: input u[3]"),
+            "{input}"
+        );
+    }
 }

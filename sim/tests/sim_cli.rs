@@ -600,11 +600,15 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     for needle in ["diverged at t = 0.87", "the 87 periods before it are in"] {
         assert!(last.contains(needle), "{needle:?} not in {last}");
     }
+    // The failure's time once, not also in front of the solver's own words.
+    assert_eq!(last.matches("t = ").count(), 1, "{last}");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("stopped after 87 of 1500 periods") && stdout.contains("solver_failure"),
         "{stdout}"
     );
+    let first = stdout.lines().next().unwrap_or_default();
+    assert_eq!(first.matches("t = ").count(), 1, "{first}");
     for f in [
         "image.svg",
         "errors.svg",
@@ -621,6 +625,11 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     assert_eq!(s["outcome"], "solver_failure");
     assert_eq!(s["failure_time"], 0.87);
     assert!(s["failure"].as_str().unwrap().contains("diverged"), "{s}");
+    assert_eq!(
+        s["failure"].as_str().unwrap().matches("t = ").count(),
+        1,
+        "{s}"
+    );
     // What it kept is what a run that ends at the failure's period computes by itself.
     let o = pvfc(&[
         "simulate",
