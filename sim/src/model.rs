@@ -20,9 +20,9 @@ use pvfc::se3::ErrorState;
 macro_rules! loop_models {
     ($($name:ident => $module:ident :: $ty:ident),* $(,)?) => {
         /// A model the control loop can run, by its name in the derivations (a scenario's
-        /// `controller.model`).
+        /// `controller.model`, read as a string only: see the `Deserialize` impl).
         #[allow(non_camel_case_types)]
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
         pub enum Model {
             $(
                 #[doc = concat!("The generated `", stringify!($name), "` model.")]
@@ -62,6 +62,9 @@ macro_rules! loop_models {
         impl Model {
             /// Every model, the paper's first.
             pub const ALL: &[Model] = &[$(Model::$name),*];
+
+            /// Every model's name, in the order of [`Model::ALL`].
+            pub const NAMES: &[&str] = &[$(stringify!($name)),*];
 
             /// The model's name, as in the derivations and the scenario file.
             pub fn name(self) -> &'static str {
@@ -159,6 +162,44 @@ macro_rules! loop_models {
 
 pvfc::kernels::visual_servo_models!(loop_models);
 
+/// A model is named by a string, `model = "visual_servo_depth"`, and by nothing else. The
+/// derived impl of an enum would also take serde's externally tagged form of a unit
+/// variant, a table `model = { visual_servo = {} }`, which no one means to write and which
+/// then reads as a model; here a table, a number or an array is refused with the names.
+impl<'de> Deserialize<'de> for Model {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        /// Reads a model's name.
+        struct Name;
+
+        impl serde::de::Visitor<'_> for Name {
+            type Value = Model;
+
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("a model's name as a string: ")?;
+                for (i, name) in Model::NAMES.iter().enumerate() {
+                    let sep = match i {
+                        0 => "",
+                        i if i + 1 == Model::NAMES.len() => " or ",
+                        _ => ", ",
+                    };
+                    write!(f, "{sep}`{name}`")?;
+                }
+                Ok(())
+            }
+
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Model, E> {
+                Model::ALL
+                    .iter()
+                    .copied()
+                    .find(|m| m.name() == v)
+                    .ok_or_else(|| E::unknown_variant(v, Model::NAMES))
+            }
+        }
+
+        d.deserialize_str(Name)
+    }
+}
+
 impl Default for Model {
     /// The paper's model.
     fn default() -> Self {
@@ -174,6 +215,7 @@ mod tests {
     fn the_list_is_the_generated_models_with_the_loop_layout() {
         let names: Vec<&str> = Model::ALL.iter().map(|m| m.name()).collect();
         assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
+        assert_eq!(Model::NAMES, names);
         assert_eq!(Model::default(), Model::visual_servo);
     }
 

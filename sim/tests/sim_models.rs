@@ -115,6 +115,27 @@ fn the_model_and_its_weights_are_checked_by_name() {
             ],
         );
     }
+    // A name is a string: serde's table form of an enum's unit variant, or any other type,
+    // is refused with the names, even where the table names a model that exists.
+    for value in [
+        "{ visual_servo = {} }",
+        "{ visual_servo_depth = {} }",
+        "3",
+        "[\"visual_servo\"]",
+    ] {
+        let text = sub(
+            &deep_start(None, ""),
+            "law = \"rhc\"",
+            &format!("model = {value}\nlaw = \"rhc\""),
+        );
+        expect(
+            &text,
+            &[
+                &format!("controller.model = {value}: invalid type"),
+                "expected a model's name as a string: `visual_servo` or `visual_servo_depth`",
+            ],
+        );
+    }
     // Theorem 1 is the paper cost's; for another model it is not claimed.
     let sc = load(&deep_start(Some("visual_servo_depth"), "q_dz = 1.0")).unwrap();
     assert!(
