@@ -12,6 +12,7 @@ use core::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::model::Model;
 use crate::output::Files;
 use crate::scenario::{LawKind, PaperTable, Scenario};
 use crate::sweep::{self, Outcome, ReferenceKind, RunRecord, SweepError, Tolerances, problem};
@@ -72,6 +73,8 @@ pub struct Plan {
     jobs: Vec<Job>,
     tol: Tolerances,
     scenario: String,
+    /// The model the receding-horizon rows run (the file's `controller.model`).
+    model: Model,
 }
 
 /// The completed study.
@@ -248,6 +251,7 @@ pub fn plan(sc: &Scenario) -> Result<Plan, SweepError> {
         jobs,
         tol: Tolerances::of(cfg),
         scenario: sc.name.clone(),
+        model: sc.parameters.model(),
     })
 }
 
@@ -359,6 +363,13 @@ impl Study {
             p.scenario,
             p.planner.name()
         );
+        // Which model gave the receding-horizon rows, said whichever it is: a table of
+        // another model's runs beside the paper's numbers must not pass for the paper's.
+        let _ = writeln!(
+            t,
+            "Model of the receding-horizon rows: {}; the passivity law runs no model.\n",
+            p.model.described()
+        );
         t.push_str("| assumption | value |");
         for r in &p.rows {
             let _ = write!(t, " {} |", r.label());
@@ -440,11 +451,13 @@ impl Study {
         #[derive(Serialize)]
         struct Out<'a> {
             scenario: &'a str,
+            model: &'a str,
             runs: Vec<Line<'a>>,
             not_run: Vec<Skipped<'a>>,
         }
         let out = Out {
             scenario: &self.plan.scenario,
+            model: self.plan.model.name(),
             runs: self.lines(),
             not_run: self
                 .plan

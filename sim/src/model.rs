@@ -207,6 +207,28 @@ impl Default for Model {
     }
 }
 
+impl Model {
+    /// Whether this is the paper's model, the one its tables were computed with.
+    pub fn is_papers(self) -> bool {
+        self == Model::default()
+    }
+
+    /// The model as a table's text names it: `` `visual_servo` (the paper's) ``, or
+    /// `` `visual_servo_depth` (controller.model; the paper's is `visual_servo`) ``, so that
+    /// a table of another model's runs cannot pass for the paper's.
+    pub fn described(self) -> String {
+        if self.is_papers() {
+            format!("`{}` (the paper's)", self.name())
+        } else {
+            format!(
+                "`{}` (controller.model; the paper's is `{}`)",
+                self.name(),
+                Model::default().name()
+            )
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,6 +239,18 @@ mod tests {
         assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
         assert_eq!(Model::NAMES, names);
         assert_eq!(Model::default(), Model::visual_servo);
+    }
+
+    #[test]
+    fn a_model_is_described_against_the_papers() {
+        assert_eq!(
+            Model::visual_servo.described(),
+            "`visual_servo` (the paper's)"
+        );
+        assert_eq!(
+            Model::visual_servo_depth.described(),
+            "`visual_servo_depth` (controller.model; the paper's is `visual_servo`)"
+        );
     }
 
     #[test]

@@ -140,10 +140,17 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
     let mut t = String::new();
     let paper = base.paper.as_ref();
     let name = paper.map_or("Table", |p| p.table.as_str());
+    let model = base.parameters.model();
     let _ = writeln!(
         t,
-        "# {name}: integral cost (29) over I = {} s, scenario `{}`\n",
-        base.cost_interval, base.name
+        "# {name}: integral cost (29) over I = {} s, scenario `{}`{}\n",
+        base.cost_interval,
+        base.name,
+        if model.is_papers() {
+            String::new()
+        } else {
+            format!(", model `{}`", model.name())
+        }
     );
     let _ = writeln!(t, "{}\n", base.description);
     t.push_str(
@@ -204,8 +211,10 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
          {} s period. \"vs g_cd(t)\" uses the planned pose (the controller's objective), \"vs \
          g_cd_f\" the final one (the task); with the constant target both are the same. \
          FOV figures are on the true (noise-free) image; abs(eta) = 1 is the FOV edge. \
-         Final errors are those of g_cd_f^-1 g_co at t = {} s.",
-        base.dt, base.duration
+         Final errors are those of g_cd_f^-1 g_co at t = {} s.{}",
+        base.dt,
+        base.duration,
+        model_note(base, "The receding-horizon rows run").unwrap_or_default()
     );
     if let Some(r) = find(results, &base.name, LawKind::Rhc, true, Some(base.rhc.tf)) {
         let _ = writeln!(
@@ -216,6 +225,15 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
         );
     }
     t
+}
+
+/// The sentence of a table on a scenario whose receding-horizon law runs another model than
+/// the paper's, ` WHO the model NAME (...).` (`who`: `The receding-horizon rows run`);
+/// `None` for the paper's model, so that the paper's scenarios' tables stay as they were,
+/// byte for byte.
+fn model_note(sc: &Scenario, who: &str) -> Option<String> {
+    let model = sc.parameters.model();
+    (!model.is_papers()).then(|| format!(" {who} the model {}.", model.described()))
 }
 
 /// The Table 1 footnote of one coplanar-square run: the planner's outcome and the task error.
@@ -236,12 +254,13 @@ fn coplanar_line(c: &Scenario, s: &Summary) -> String {
     };
     format!(
         "\nCoplanar square (`{}`, {mode} planner): planner status `{}` (phi = {}), final error \
-         against g_cd_f {final_error}, max abs(eta) {:.3}; planner_stalled = {}.\n",
+         against g_cd_f {final_error}, max abs(eta) {:.3}; planner_stalled = {}.{}\n",
         c.name,
         s.planner_status,
         s.planner_phi.map_or("-".into(), g),
         s.max_abs_eta,
-        s.planner_stalled
+        s.planner_stalled,
+        model_note(c, "Its receding-horizon law ran").unwrap_or_default()
     )
 }
 

@@ -992,7 +992,7 @@ impl Scenario {
         // Only a run of the receding-horizon law uses the model (the passivity law is the
         // paper's, on the paper's weights).
         let model = file.weights.model();
-        if model != Model::visual_servo && file.controller.law == LawKind::Rhc {
+        if !model.is_papers() && file.controller.law == LawKind::Rhc {
             warnings.push(ValidationWarning::Theorem1NotChecked {
                 model: model.name(),
             });

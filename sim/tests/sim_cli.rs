@@ -216,6 +216,12 @@ fn reproduce_writes_tables_and_figures() {
     }
     let t1 = std::fs::read_to_string(out.join("table1.md")).unwrap();
     let t2 = std::fs::read_to_string(out.join("table2.md")).unwrap();
+    // The tables checked in under docs/ are what reproduce writes, byte for byte.
+    let docs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs");
+    for (name, text) in [("table1.md", &t1), ("table2.md", &t2)] {
+        let committed = std::fs::read_to_string(docs.join(name)).unwrap();
+        assert!(text == &committed, "{name} differs from docs/{name}");
+    }
     // The paper's numbers stand beside this project's, one row per scheme.
     for n in ["10.3159", "0.5826", "0.5813", "0.5799"] {
         assert!(t1.contains(n), "{n} not in table 1");

@@ -178,3 +178,73 @@ fn a_sweep_names_the_model_it_ran() {
     let json: serde_json::Value = serde_json::from_str(&sw.json()).unwrap();
     assert_eq!(json["model"], "visual_servo_depth");
 }
+
+/// The paper's simulation file with the depth model: `controller.model` and its weight.
+fn depth_file() -> String {
+    let t = sub(
+        &base(),
+        "law = \"rhc\"",
+        "model = \"visual_servo_depth\"\nlaw = \"rhc\"",
+    );
+    sub(&t, "\nrho = ", "\nq_dz = 1.0\nrho = ")
+}
+
+/// A scenario file's text as `reproduce` and `assumptions` read it, shortened.
+fn short(text: &str) -> Scenario {
+    let o = Overrides {
+        duration: Some(0.02),
+        ..Overrides::default()
+    };
+    Scenario::from_toml(text, "test.toml", &o).unwrap()
+}
+
+#[test]
+fn the_assumption_study_names_the_model_it_ran() {
+    let sc = short(&depth_file());
+    let plan = pvfc_sim::assumptions::plan(&sc).unwrap();
+    let study = plan.run(&|| false, &|| {}).unwrap();
+    let table = study.table();
+    let line = "Model of the receding-horizon rows: `visual_servo_depth` (controller.model; the \
+                paper's is `visual_servo`)";
+    assert!(table.contains(line), "{table}");
+    let files: std::collections::BTreeMap<String, Vec<u8>> = study.files().into_iter().collect();
+    let json: serde_json::Value = serde_json::from_slice(&files["assumptions.json"]).unwrap();
+    assert_eq!(json["model"], "visual_servo_depth");
+}
+
+#[test]
+fn reproduce_names_a_model_that_is_not_the_papers() {
+    let read = |f: &str| {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios")
+            .join(f);
+        short(&std::fs::read_to_string(path).unwrap())
+    };
+    let coplanar = [
+        read("coplanar-square.toml"),
+        read("coplanar-square-hybrid.toml"),
+    ];
+    let rep = pvfc_sim::reproduce::reproduce(
+        &short(&depth_file()),
+        &read("paper-experiment.toml"),
+        &coplanar,
+        &|| false,
+        &mut |_| {},
+    )
+    .unwrap();
+    let head = rep.table1.lines().next().unwrap_or_default();
+    assert!(
+        head.ends_with("scenario `paper-simulation`, model `visual_servo_depth`"),
+        "{head}"
+    );
+    assert!(
+        rep.table1.contains(
+            "The receding-horizon rows run the model `visual_servo_depth` (controller.model; \
+             the paper's is `visual_servo`)."
+        ),
+        "{}",
+        rep.table1
+    );
+    // The experiment runs the paper's model: its table says nothing of models.
+    assert!(!rep.table2.contains("model"), "{}", rep.table2);
+}

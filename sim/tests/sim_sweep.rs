@@ -380,9 +380,13 @@ fn the_assumption_study_lists_every_variant() {
         "| combined | gbar(0).p = [0, 0, -1], K = I, alpha = 0.1 |",
         "| rhc.alpha [1/s] | 100 | = |",
         "| initial estimate gbar(0) | p = [0, 0, -1.35]",
+        "Model of the receding-horizon rows: `visual_servo` (the paper's)",
     ] {
         assert!(table.contains(needle), "{needle} not in\n{table}");
     }
+    let json: serde_json::Value =
+        serde_json::from_slice(&as_map(a.files())["assumptions.json"]).unwrap();
+    assert_eq!(json["model"], "visual_servo");
 }
 
 /// Waits for `child` to exit, at most `limit`.
