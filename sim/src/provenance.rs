@@ -224,30 +224,87 @@ impl Provenance {
     }
 }
 
-/// The command a `command_line` record names: `pvfc SUBCOMMAND` for the program (whose
-/// first argument is its path), the call itself for Python's (`pvfc.reproduce`).
-pub fn command_name(line: &[String]) -> Option<String> {
+/// What decides the names of the files a command writes, from its command line: the
+/// command (`simulate`, `reproduce`, `sweep`, `assumptions`; Python's `pvfc.reproduce`
+/// writes what `reproduce` does), and for `sweep` whether it ran the sweep or wrote the
+/// files of one sample, which are named by it (`sweep --sample 3 --seed 1`). The other
+/// options change what the files hold, not their names, so a second command of the same
+/// kind into a folder replaces every file of the first. `None` for a line that names no
+/// command.
+pub fn output_kind(line: &[String]) -> Option<String> {
     let first = line.first()?;
-    if first.starts_with("pvfc.") {
-        return Some(first.clone());
+    if let Some(call) = first.strip_prefix("pvfc.") {
+        return Some(call.to_string());
     }
-    line.get(1).map(|sub| format!("pvfc {sub}"))
+    let command = line.get(1)?;
+    let value = |option: &str| -> Option<&str> {
+        let at = line.iter().position(|a| a == option);
+        match at {
+            Some(i) => line.get(i + 1).map(String::as_str),
+            None => line
+                .iter()
+                .find_map(|a| a.strip_prefix(option)?.strip_prefix('=')),
+        }
+    };
+    Some(match (command.as_str(), value("--sample")) {
+        ("sweep", Some(index)) => format!(
+            "sweep --sample {index} --seed {}",
+            value("--seed").unwrap_or("?")
+        ),
+        _ => command.clone(),
+    })
 }
 
-/// The command that wrote output folder `out`, from its `provenance.json`; `None` when it
-/// has none or it names no command. Files of other names are kept when a folder is
-/// replaced (`crate::output`), so a second command's set lands beside the first's, whose
-/// record it replaces: the caller warns when the two commands differ.
-pub fn earlier_command(out: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(out.join("provenance.json")).ok()?;
-    let record: serde_json::Value = serde_json::from_str(&text).ok()?;
-    let line: Vec<String> = record
-        .get("command_line")?
-        .as_array()?
-        .iter()
-        .filter_map(|a| a.as_str().map(str::to_string))
-        .collect();
-    command_name(&line)
+/// What the `provenance.json` of an output folder says of the command that wrote it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Earlier {
+    /// Its command line as recorded, the program's path shortened to `pvfc`.
+    pub command: String,
+    /// What its files' names depend on ([`output_kind`]).
+    pub kind: String,
+    /// Its copies of the scenario files read (`scenarios/NAME`).
+    pub copies: Vec<String>,
+}
+
+impl Earlier {
+    /// The record of output folder `out`; `None` when it has no `provenance.json`, or one
+    /// that names no command.
+    pub fn read(out: &Path) -> Option<Self> {
+        let text = std::fs::read_to_string(out.join("provenance.json")).ok()?;
+        let record: serde_json::Value = serde_json::from_str(&text).ok()?;
+        let line: Vec<String> = record
+            .get("command_line")?
+            .as_array()?
+            .iter()
+            .filter_map(|a| a.as_str().map(str::to_string))
+            .collect();
+        let kind = output_kind(&line)?;
+        let copies = record
+            .get("scenarios")
+            .and_then(|s| s.as_array())
+            .into_iter()
+            .flatten()
+            .filter_map(|s| s.get("copy")?.as_str().map(str::to_string))
+            .collect();
+        let mut shown = line;
+        if !shown[0].starts_with("pvfc.") {
+            shown[0] = PROGRAM.to_string();
+        }
+        Some(Self {
+            command: shown.join(" "),
+            kind,
+            copies,
+        })
+    }
+
+    /// Whether a command of `kind` that copies `copies` writes another set than this
+    /// record's: another kind of command (a sample's seed counts too: its files under the
+    /// same names are then another draw's), or a scenario copy of another name. The folder
+    /// keeps files of other names (`crate::output`) while the record is replaced, so the
+    /// earlier set's files that the new one does not replace would no longer be described.
+    pub fn differs(&self, kind: &str, copies: &[&str]) -> bool {
+        self.kind != kind || self.copies.iter().any(|c| !copies.contains(&c.as_str()))
+    }
 }
 
 /// The program's command line, each argument as text (a non-UTF-8 one lossily).
@@ -272,6 +329,28 @@ mod tests {
             sha256_hex(b""),
             "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
         );
+    }
+
+    fn line(args: &[&str]) -> Vec<String> {
+        args.iter().map(|a| a.to_string()).collect()
+    }
+
+    #[test]
+    fn the_kind_of_an_output_is_its_command_and_a_sweeps_sample() {
+        let kind = |args: &[&str]| output_kind(&line(args));
+        assert_eq!(
+            kind(&["/bin/pvfc", "simulate", "a.toml", "--seed", "3"]).unwrap(),
+            "simulate"
+        );
+        assert_eq!(kind(&["pvfc", "reproduce"]).unwrap(), "reproduce");
+        assert_eq!(kind(&["pvfc.reproduce", "out=x"]).unwrap(), "reproduce");
+        let full = ["pvfc", "sweep", "a.toml", "--samples", "9", "--seed", "1"];
+        assert_eq!(kind(&full).unwrap(), "sweep");
+        let one = ["pvfc", "sweep", "a.toml", "--seed", "1", "--sample", "3"];
+        assert_eq!(kind(&one).unwrap(), "sweep --sample 3 --seed 1");
+        let joined = ["pvfc", "sweep", "a.toml", "--seed=2", "--sample=3"];
+        assert_eq!(kind(&joined).unwrap(), "sweep --sample 3 --seed 2");
+        assert_eq!(kind(&["pvfc"]), None);
     }
 
     #[test]

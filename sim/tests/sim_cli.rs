@@ -523,7 +523,8 @@ fn a_folder_of_another_command_gets_a_warning() {
         .find(|l| l.contains("warning"))
         .unwrap_or_default();
     assert!(
-        warning.contains("holds the output of `pvfc reproduce`")
+        warning.contains("holds the output of `pvfc reproduce --out out` (its provenance.json)")
+            && warning.contains("keeps its files of other names")
             && warning.contains("give another --out"),
         "{e}"
     );
@@ -535,6 +536,85 @@ fn a_folder_of_another_command_gets_a_warning() {
         "{}",
         stderr(&o)
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The warning of a folder of another kind of output compares what decides the files'
+/// names, not the subcommand alone: a sweep's files and one sample's, two samples' (or two
+/// seeds'), another scenario's copy. A command of the same kind replaces every file and is
+/// not warned.
+#[test]
+fn the_warning_of_another_output_compares_what_names_the_files() {
+    let dir = scratch("kinds");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let s = scenario("paper-simulation.toml");
+    let run = |args: &[&str]| {
+        let mut a = args.to_vec();
+        a.extend(["--out", o]);
+        let r = pvfc(&a);
+        assert!(r.status.success(), "{args:?}: {}", stderr(&r));
+        let warnings: Vec<String> = stderr(&r)
+            .lines()
+            .filter(|l| l.starts_with("pvfc: warning: --out"))
+            .map(str::to_string)
+            .collect();
+        assert!(warnings.len() <= 1, "{warnings:?}");
+        warnings.into_iter().next()
+    };
+    let sweep = [
+        "sweep",
+        &s,
+        "--duration",
+        "0.004",
+        "--seed",
+        "1",
+        "--samples",
+        "1",
+    ];
+    let sample = |i: &'static str, seed: &'static str| {
+        vec![
+            "sweep",
+            s.as_str(),
+            "--duration",
+            "0.004",
+            "--seed",
+            seed,
+            "--sample",
+            i,
+        ]
+    };
+    assert_eq!(run(&sweep), None, "a new folder");
+    // One sample's files into a sweep's folder, then the reverse.
+    let w = run(&sample("3", "1")).expect("a sample's files beside a sweep's");
+    assert!(
+        w.contains("holds the output of `pvfc sweep ") && w.contains("--samples 1 --out"),
+        "{w}"
+    );
+    assert!(w.contains("keeps its files of other names"), "{w}");
+    assert_eq!(run(&sample("3", "1")), None, "the same sample again");
+    let w = run(&sample("4", "1")).expect("another sample's files");
+    assert!(w.contains("--seed 1 --sample 3 --out"), "{w}");
+    let w = run(&sample("4", "2")).expect("another seed's draw");
+    assert!(w.contains("--seed 1 --sample 4 --out"), "{w}");
+    assert!(run(&sweep).is_some(), "a sweep into a sample's folder");
+    // Another sweep (its seed and count do not change the names) is not warned.
+    let mut other = sweep.to_vec();
+    other[5] = "9";
+    assert_eq!(run(&other), None);
+    // A simulate of another scenario file leaves the first file's copy.
+    let copy = dir.join("copy.toml");
+    std::fs::copy(&s, &copy).unwrap();
+    let simulate = ["simulate", &s, "--duration", "0.002"];
+    assert!(run(&simulate).is_some(), "simulate into a sweep's folder");
+    assert_eq!(run(&simulate), None);
+    let w = run(&["simulate", copy.to_str().unwrap(), "--duration", "0.002"])
+        .expect("another scenario's copy");
+    assert!(
+        w.contains("paper-simulation.toml --duration 0.002 --out"),
+        "{w}"
+    );
+    assert!(out.join("scenarios/paper-simulation.toml").is_file());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -452,21 +452,25 @@ fn out_failure(message: impl std::fmt::Display) -> Failure {
 /// The staging folder of `out`, created before a run so that an output folder that cannot
 /// be written or replaced fails at once rather than after the run; says on stderr which
 /// stale staging folders (of runs killed outright) it removed, and warns when `out` holds
-/// another command's output, whose files of other names would stay beside this run's
-/// without their record.
-fn stage(out: &Path) -> Result<Staging, Failure> {
+/// the output of another kind of command ([`provenance::Earlier::differs`]: a sweep's
+/// sample files beside a sweep's, two samples' files, another scenario's copy), whose
+/// files of other names would stay beside this run's without their record. `inputs` are
+/// the scenario files this run copies.
+fn stage(out: &Path, inputs: &[&Input]) -> Result<Staging, Failure> {
     let staging = Staging::new(out).map_err(out_failure)?;
+    let copies: Vec<&str> = inputs.iter().map(|i| i.copy.as_str()).collect();
     if let (Some(before), Some(now)) = (
-        provenance::earlier_command(out),
-        provenance::command_name(&provenance::command_line()),
-    ) && before != now
+        provenance::Earlier::read(out),
+        provenance::output_kind(&provenance::command_line()),
+    ) && before.differs(&now, &copies)
     {
         say_err!(
-            "pvfc: warning: --out {} holds the output of `{}`: this run replaces its files \
-             of the same names, provenance.json among them, and keeps the others, which no \
-             record then describes; give another --out to keep the two apart",
+            "pvfc: warning: --out {} holds the output of `{}` (its provenance.json): this \
+             run replaces its files of the same names, provenance.json among them, and keeps \
+             its files of other names, which no record then describes; give another --out \
+             to keep the two apart",
             text::one_line(&out.display().to_string()),
-            text::one_line(&before)
+            text::one_line(&before.command)
         );
     }
     if !staging.stale().is_empty() {
@@ -642,7 +646,7 @@ fn simulate(
         ));
     }
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
     let write_err =
         |e: &dyn std::fmt::Display| out_failure(staging.file_error("timeseries.csv", e));
     let mut csv = std::fs::File::create(staging.path("timeseries.csv"))
@@ -855,7 +859,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
         .map_err(|_| fail(1, "internal error: four scenarios expected"))?;
     let cop = [cop, hyb];
-    let staging = stage(out)?;
+    let staging = stage(out, &inputs.iter().collect::<Vec<_>>())?;
     let started = Instant::now();
     let pb = bar(1000);
     let hidden = pb.is_hidden();
@@ -931,7 +935,7 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
     let pool = pool(args.threads)?;
     let threads = pool.current_num_threads();
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
     let meter = Meter::new(
         runs as u64,
         format!("{}: sweep", scenario.name),
@@ -1050,9 +1054,9 @@ fn sweep_sample(
     let mut files =
         sweep::sample_files(&file, &d, &schemes, seed, &args).map_err(|e| fail(1, e))?;
     let names: Vec<String> = files.iter().map(|(n, _)| n.clone()).collect();
-    files.extend(provenance_files(vec![input], None));
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
+    files.extend(provenance_files(vec![input], None));
     let written = write_out(staging, &files, signals)?;
     for name in &names {
         say!("{}", out.join(name).display());
@@ -1080,7 +1084,7 @@ fn assumptions(
     let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(threads)?;
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
     let meter = Meter::new(
         plan.run_count() as u64,
         format!("{}: assumptions", scenario.name),
