@@ -42,6 +42,8 @@ pub(crate) const PALETTE: [RGBColor; 8] = [
 ];
 pub(crate) const INK: RGBColor = RGBColor(0x22, 0x22, 0x22);
 const GRID: RGBColor = RGBColor(0xdd, 0xdd, 0xdd);
+/// The line where a run that failed stopped: a dark red no series has.
+const STOP: RGBColor = RGBColor(0xb2, 0x18, 0x2b);
 
 /// Drawing units per pixel shown. `plotters` places everything on whole units, so the
 /// figures are drawn at twice their size and the SVG says the size to show (its `viewBox`
@@ -50,6 +52,8 @@ const S: i32 = 2;
 
 // Layout, in drawing units (half pixels).
 const FIG_TITLE_H: u32 = 34 * S as u32;
+/// The line under the title of a run that failed.
+const SUBTITLE_H: u32 = 22 * S as u32;
 const CAPTION_H: i32 = 26 * S;
 const Y_AREA: u32 = 86 * S as u32;
 const X_AREA: u32 = 50 * S as u32;
@@ -215,6 +219,12 @@ pub(crate) struct Panel {
     pub(crate) x_step: Option<f64>,
     /// Legend groups; each starts a new row.
     pub(crate) legend: Vec<Vec<Key>>,
+    /// Times on the horizontal (time) axis where a run stopped, each drawn as a dashed
+    /// vertical line ([`annotate`]).
+    pub(crate) stops: Vec<f64>,
+    /// A note written across the chart, for data too short to draw a line ([`annotate`]);
+    /// the samples there are then drawn as dots.
+    pub(crate) note: Option<String>,
 }
 
 /// A short number (the end time in the legend).
@@ -567,7 +577,17 @@ impl Panel {
         };
         let fov_x = self.fov.map(|f| (f.x_min, f.x_max));
         let fov_y = self.fov.map(|f| (f.y_min, f.y_max));
-        let xs = union(extent(pts().map(|p| p.0)), fov_x);
+        // A stop, and with too few samples for a line their times too (a value a log axis
+        // cannot show, such as |x| = 0 at the start, still has its time on the axis).
+        let too_few_times = self
+            .lines
+            .iter()
+            .flat_map(|l| l.points.iter().map(|p| p.0))
+            .filter(|_| self.note.is_some());
+        let xs = union(
+            union(extent(pts().map(|p| p.0)), fov_x),
+            extent(self.stops.iter().copied().chain(too_few_times)),
+        );
         let ys = union(extent(pts().map(|p| p.1)), fov_y);
         let xr = self
             .x_range
@@ -742,7 +762,110 @@ impl Panel {
         for m in self.marks.iter().filter(|m| inside(&m.at)) {
             draw_mark(chart.plotting_area(), m.at, m.shape, m.color)?;
         }
+        for &t in self.stops.iter().filter(|&&t| t >= xr.0 && t <= xr.1) {
+            chart.draw_series(DashedLineSeries::new(
+                [(t, yr.0), (t, yr.1)],
+                DASH.0,
+                DASH.1,
+                STOP.stroke_width(LINE_WIDTH),
+            ))?;
+        }
+        if let Some(note) = &self.note {
+            // Too few samples for a line: each one a dot, and the note across the chart.
+            for line in &self.lines {
+                for p in line.points.iter().filter(|p| inside(p)) {
+                    draw_mark(chart.plotting_area(), *p, Shape::Dot, line.color)?;
+                }
+            }
+            // At the top of the chart: a single sample's value sits mid-height on a time
+            // axis, and an image's points lie inside the FOV, below its margin.
+            let area = chart.plotting_area().strip_coord_spec();
+            let (w, _) = area.dim_in_pixel();
+            area.draw(&Text::new(
+                note.as_str(),
+                (w as i32 / 2, 8 * S),
+                font(13.0).pos(Pos::new(HPos::Center, VPos::Top)),
+            ))?;
+        }
         Ok(())
+    }
+}
+
+/// Where a run that failed stopped: the time of its failing period and its outcome
+/// (`solver_failure`, ...); `None` for a run that completed.
+fn stop_of(r: &RunResult) -> Option<(f64, &'static str)> {
+    let s = &r.summary;
+    Some((s.failure_time?, s.outcome.map_or("failure", |o| o.name())))
+}
+
+/// `stopped at t = T s: OUTCOME`, what the figures of a run that failed say of it.
+fn stop_text((t, outcome): (f64, &str)) -> String {
+    format!("stopped at t = {} s: {outcome}", num(t))
+}
+
+/// The line under a figure's title for the runs that failed, `stopped at t = T s:
+/// OUTCOME` (each distinct stop once): the figure shows only the periods before the failure
+/// and must not pass for a whole run. `None` when every run completed.
+fn stop_line(runs: &[&RunResult]) -> Option<String> {
+    let mut said: Vec<String> = Vec::new();
+    for text in runs.iter().filter_map(|r| stop_of(r)).map(stop_text) {
+        if !said.contains(&text) {
+            said.push(text);
+        }
+    }
+    (!said.is_empty()).then(|| said.join("; "))
+}
+
+/// Renders a figure of `runs` ([`render`]), its panels [`annotate`]d and, under the title,
+/// the [`stop_line`] of the runs that failed.
+fn render_runs(
+    title: &str,
+    runs: &[&RunResult],
+    panels: &mut [Panel],
+    time_axis: bool,
+    (cols, panel_w, panel_h): (usize, u32, u32),
+) -> String {
+    annotate(panels, runs, time_axis);
+    render_with(
+        title,
+        stop_line(runs).as_deref(),
+        panels,
+        cols,
+        panel_w,
+        panel_h,
+    )
+}
+
+/// Marks on the panels of a figure of `runs` what their data alone would not show: on a
+/// time axis (`time_axis`), a dashed vertical line where a run that failed stopped, with a
+/// legend entry in panels that have a legend; and when no run has two samples (a run that
+/// failed in its second period), a note instead of an empty chart.
+fn annotate(panels: &mut [Panel], runs: &[&RunResult], time_axis: bool) {
+    let stops: Vec<(f64, &'static str)> = runs.iter().filter_map(|r| stop_of(r)).collect();
+    let most = runs.iter().map(|r| r.samples.len()).max().unwrap_or(0);
+    let note = match runs.iter().find_map(|r| r.samples.first()) {
+        _ if most >= 2 => None,
+        Some(first) => Some(format!(
+            "only {}, at t = {} s: too few for a line",
+            crate::text::count(most, "sample", "samples"),
+            num(first.t)
+        )),
+        None => Some("no samples: nothing to draw".to_string()),
+    };
+    for p in panels.iter_mut() {
+        p.note.clone_from(&note);
+        if !time_axis {
+            continue;
+        }
+        p.stops = stops.iter().map(|s| s.0).collect();
+        if !p.legend.is_empty() && !stops.is_empty() {
+            p.legend.push(
+                stops
+                    .iter()
+                    .map(|&s| Key::line(format!("run {}", stop_text(s)), STOP, true))
+                    .collect(),
+            );
+        }
     }
 }
 
@@ -755,11 +878,25 @@ pub(crate) fn render(
     panel_w: u32,
     panel_h: u32,
 ) -> String {
+    render_with(title, None, panels, cols, panel_w, panel_h)
+}
+
+/// [`render`] with a second line under the title, in the colour of a stop (what the figure
+/// of a run that failed says of it).
+fn render_with(
+    title: &str,
+    subtitle: Option<&str>,
+    panels: &[Panel],
+    cols: usize,
+    panel_w: u32,
+    panel_h: u32,
+) -> String {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
+    let head_h = FIG_TITLE_H + subtitle.map_or(0, |_| SUBTITLE_H);
     let shown = (
         cols as u32 * panel_w,
-        FIG_TITLE_H / S as u32 + rows as u32 * panel_h,
+        head_h / S as u32 + rows as u32 * panel_h,
     );
     let size = (S as u32 * shown.0, S as u32 * shown.1);
     let panel = (S as u32 * panel_w, S as u32 * panel_h);
@@ -767,12 +904,21 @@ pub(crate) fn render(
     let drawn = (|| -> DrawResult {
         let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
         root.fill(&WHITE)?;
-        let (head, body) = root.split_vertically(FIG_TITLE_H);
+        let (head, body) = root.split_vertically(head_h);
         head.draw(&Text::new(
             title,
             (size.0 as i32 / 2, 8 * S),
             bold(17.0).pos(Pos::new(HPos::Center, VPos::Top)),
         ))?;
+        if let Some(line) = subtitle {
+            head.draw(&Text::new(
+                line,
+                (size.0 as i32 / 2, FIG_TITLE_H as i32),
+                bold(14.0)
+                    .color(&STOP)
+                    .pos(Pos::new(HPos::Center, VPos::Top)),
+            ))?;
+        }
         for (i, p) in panels.iter().enumerate() {
             let (r, c) = ((i / cols) as u32, (i % cols) as u32);
             let at = ((c * panel.0) as i32, (r * panel.1) as i32);
@@ -843,7 +989,8 @@ pub fn fig4(title: &str, runs: &[(&str, &RunResult)]) -> String {
         keys.push(Key::line(run_description(label, r), color, dashed));
     }
     p.legend = vec![keys];
-    render(title, &[p], 1, 760, 520)
+    let all: Vec<&RunResult> = runs.iter().map(|(_, r)| *r).collect();
+    render_runs(title, &all, &mut [p], true, (1, 760, 520))
 }
 
 /// The marker legend of an image plot; `end` is the last sample's time.
@@ -1032,13 +1179,13 @@ pub fn fig5(title: &str, fov: &Fov, proposed: &RunResult, previous: &RunResult) 
             Key::line("constant target, ref. [13]", INK, true),
         ],
     );
-    render(title, &[p], 1, 660, 880)
+    render_runs(title, &[proposed, previous], &mut [p], false, (1, 660, 880))
 }
 
 /// Image trajectories of one run with the FOV rectangle.
 pub fn image(title: &str, fov: &Fov, run: &RunResult) -> String {
     let p = image_panel("Image feature trajectories", fov, &[(run, false)], run);
-    render(title, &[p], 1, 660, 840)
+    render_runs(title, &[run], &mut [p], false, (1, 660, 840))
 }
 
 /// Figure 10: image trajectories of ref. \[13\] (top) and of the proposed scheme (bottom).
@@ -1050,7 +1197,8 @@ pub fn fig10(title: &str, fov: &Fov, previous: &RunResult, proposed: &RunResult)
         previous,
     );
     let bottom = image_panel("Proposed (planner)", fov, &[(proposed, false)], proposed);
-    render(title, &[top, bottom], 1, 760, 540)
+    let runs = [previous, proposed];
+    render_runs(title, &runs, &mut [top, bottom], false, (1, 760, 540))
 }
 
 /// The axis label of component `k` (0..6) of a `[p; r]` pose error: position in metres,
@@ -1085,7 +1233,7 @@ fn triple(
 /// Figure 6: the pose error `e(g_cd_f^-1 g_co) = [p; sin(theta) xi]` against the final
 /// desired pose.
 pub fn fig6(title: &str, run: &RunResult) -> String {
-    let panels = [
+    let mut panels = [
         (0, "p", "Position error p of g_cd_f^-1 g_co", "p [m]"),
         (
             3,
@@ -1105,7 +1253,7 @@ pub fn fig6(title: &str, run: &RunResult) -> String {
             ..Panel::default()
         }
     });
-    render(title, &panels, 2, 580, 440)
+    render_runs(title, &[run], &mut panels, true, (2, 580, 440))
 }
 
 /// Figure 8: pose control error `e_c` (left column) and estimation error `e_e` (right), as
@@ -1137,7 +1285,7 @@ pub fn fig8(title: &str, run: &RunResult) -> String {
             });
         }
     }
-    render(title, &panels, 2, 580, 230)
+    render_runs(title, &[run], &mut panels, true, (2, 580, 230))
 }
 
 /// Figure 9: the estimated relative pose `gbar` (solid, in colour) against the planned
@@ -1185,7 +1333,7 @@ pub fn fig9(title: &str, run: &RunResult) -> String {
             ..Panel::default()
         });
     }
-    render(title, &panels, 2, 580, 440)
+    render_runs(title, &[run], &mut panels, true, (2, 580, 440))
 }
 
 #[cfg(test)]
@@ -1261,6 +1409,63 @@ mod tests {
         for svg in all(&fake()) {
             valid(&svg);
             assert!(svg.contains("<polyline"), "no line drawn");
+        }
+    }
+
+    /// `fake()` as a run that failed at t = 2 s, the period after its last sample.
+    fn stopped(samples: usize) -> RunResult {
+        let mut r = fake();
+        r.samples.truncate(samples);
+        r.summary.failure_time = Some(2.0);
+        r.summary.outcome = Some(crate::sweep::Outcome::SolverFailure);
+        r
+    }
+
+    /// The SVG colour of the stop line, as plotters writes it.
+    const STOP_STROKE: &str = "stroke=\"#B2182B\"";
+
+    #[test]
+    fn the_figures_of_a_failed_run_mark_where_it_stopped() {
+        let svgs = all(&stopped(20));
+        for svg in &svgs {
+            valid(svg);
+            assert!(
+                svg.contains(">\nstopped at t = 2 s: solver_failure\n</text>"),
+                "no stop under the title"
+            );
+        }
+        // The time plots (Figures 4, 6, 8, 9) draw the stop as a line at t = 2 s and, where
+        // they have a legend, name it there.
+        for i in [0, 2, 3, 4] {
+            assert!(svgs[i].contains(STOP_STROKE), "no stop line in figure {i}");
+        }
+        for svg in [&svgs[0], &svgs[2], &svgs[4]] {
+            assert!(
+                svg.contains("run stopped at t = 2 s: solver_failure"),
+                "no key"
+            );
+        }
+        // A run that completed has none of it.
+        for svg in all(&fake()) {
+            assert!(!svg.contains("stopped at") && !svg.contains(STOP_STROKE));
+        }
+    }
+
+    #[test]
+    fn a_run_of_one_sample_has_a_note_and_its_values_as_dots() {
+        let note = "only 1 sample, at t = 0 s: too few for a line";
+        for svg in all(&stopped(1)) {
+            valid(&svg);
+            assert!(svg.contains(note), "no note");
+            assert!(svg.contains("<circle"), "no dot");
+        }
+        for svg in all(&fake()) {
+            assert!(!svg.contains("too few for a line"));
+        }
+        // And one without a sample at all (which no run writes) says so, drawn as ever.
+        for svg in all(&stopped(0)) {
+            valid(&svg);
+            assert!(svg.contains("no samples: nothing to draw"));
         }
     }
 

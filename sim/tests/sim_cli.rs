@@ -730,6 +730,18 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     assert!(w["failure"].is_null() && w["failure_time"].is_null(), "{w}");
     // paper-experiment.toml has no [sweep] tolerances: a completed run in view is not judged.
     assert!(w["outcome"].is_null(), "{w}");
+    // Every figure of the failed run says where it stopped; the whole run's do not.
+    for f in [
+        "state_norm.svg",
+        "image.svg",
+        "pose_error.svg",
+        "errors.svg",
+        "poses.svg",
+    ] {
+        let mark = "stopped at t = 0.87 s: solver_failure";
+        assert!(read(&partial, f).contains(mark), "{f}: no mark");
+        assert!(!read(&whole, f).contains("stopped at"), "{f}: a mark");
+    }
     let kept = without_wall_time(&read(&partial, "timeseries.csv"));
     assert_eq!(kept.len(), 1 + 87, "header and 87 periods");
     assert_eq!(kept, without_wall_time(&read(&whole, "timeseries.csv")));
