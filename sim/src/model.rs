@@ -22,9 +22,9 @@ use pvfc::loop_model::{LoopModel, LoopSolver};
 macro_rules! loop_models {
     ($($name:ident => $module:ident :: $ty:ident),* $(,)?) => {
         /// A model the control loop can run, by its name in the derivations (a scenario's
-        /// `controller.model`).
+        /// `controller.model`, read as a string only: see the `Deserialize` impl).
         #[allow(non_camel_case_types)]
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
         pub enum Model {
             $(
                 #[doc = concat!("The generated `", stringify!($name), "` model.")]
@@ -47,6 +47,9 @@ macro_rules! loop_models {
         impl Model {
             /// Every model, the paper's first.
             pub const ALL: &[Model] = &[$(Model::$name),*];
+
+            /// Every model's name, in the order of [`Model::ALL`].
+            pub const NAMES: &[&str] = &[$(stringify!($name)),*];
 
             /// The model's name, as in the derivations and the scenario file.
             pub fn name(self) -> &'static str {
@@ -135,10 +138,70 @@ impl ModelParams {
     }
 }
 
+/// A model is named by a string, `model = "visual_servo_depth"`, and by nothing else. The
+/// derived impl of an enum would also take serde's externally tagged form of a unit
+/// variant, a table `model = { visual_servo = {} }`, which no one means to write and which
+/// then reads as a model; here a table, a number or an array is refused with the names.
+impl<'de> Deserialize<'de> for Model {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        /// Reads a model's name.
+        struct Name;
+
+        impl serde::de::Visitor<'_> for Name {
+            type Value = Model;
+
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("a model's name as a string: ")?;
+                for (i, name) in Model::NAMES.iter().enumerate() {
+                    let sep = match i {
+                        0 => "",
+                        i if i + 1 == Model::NAMES.len() => " or ",
+                        _ => ", ",
+                    };
+                    write!(f, "{sep}`{name}`")?;
+                }
+                Ok(())
+            }
+
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Model, E> {
+                Model::ALL
+                    .iter()
+                    .copied()
+                    .find(|m| m.name() == v)
+                    .ok_or_else(|| E::unknown_variant(v, Model::NAMES))
+            }
+        }
+
+        d.deserialize_str(Name)
+    }
+}
+
 impl Default for Model {
     /// The paper's model.
     fn default() -> Self {
         Model::visual_servo
+    }
+}
+
+impl Model {
+    /// Whether this is the paper's model, the one its tables were computed with.
+    pub fn is_papers(self) -> bool {
+        self == Model::default()
+    }
+
+    /// The model as a table's text names it: `` `visual_servo` (the paper's) ``, or
+    /// `` `visual_servo_depth` (controller.model; the paper's is `visual_servo`) ``, so that
+    /// a table of another model's runs cannot pass for the paper's.
+    pub fn described(self) -> String {
+        if self.is_papers() {
+            format!("`{}` (the paper's)", self.name())
+        } else {
+            format!(
+                "`{}` (controller.model; the paper's is `{}`)",
+                self.name(),
+                Model::default().name()
+            )
+        }
     }
 }
 
@@ -150,10 +213,23 @@ mod tests {
     fn the_list_is_the_generated_models_with_the_loop_layout() {
         let names: Vec<&str> = Model::ALL.iter().map(|m| m.name()).collect();
         assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
+        assert_eq!(Model::NAMES, names);
         assert_eq!(Model::default(), Model::visual_servo);
         for &m in Model::ALL {
             assert_eq!(m.loop_model().name, m.name());
         }
+    }
+
+    #[test]
+    fn a_model_is_described_against_the_papers() {
+        assert_eq!(
+            Model::visual_servo.described(),
+            "`visual_servo` (the paper's)"
+        );
+        assert_eq!(
+            Model::visual_servo_depth.described(),
+            "`visual_servo_depth` (controller.model; the paper's is `visual_servo`)"
+        );
     }
 
     #[test]

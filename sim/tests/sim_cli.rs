@@ -173,6 +173,18 @@ fn bad_files_and_failing_runs_exit_non_zero_and_write_nothing() {
         &["3 steps within one advance"],
         &out,
     );
+    // Nor are the folders created for an --out below folders that did not exist.
+    let deep = dir.join("new/deep/out");
+    expect_rejected(
+        &["simulate", &stuck, "--out", deep.to_str().unwrap()],
+        1,
+        &["3 steps within one advance"],
+        &deep,
+    );
+    assert!(
+        !dir.join("new").exists(),
+        "the folders made for it are removed"
+    );
     let missing = dir.join("missing.toml").display().to_string();
     expect_rejected(
         &["simulate", &missing, "--out", o],
@@ -204,6 +216,12 @@ fn reproduce_writes_tables_and_figures() {
     }
     let t1 = std::fs::read_to_string(out.join("table1.md")).unwrap();
     let t2 = std::fs::read_to_string(out.join("table2.md")).unwrap();
+    // The tables checked in under docs/ are what reproduce writes, byte for byte.
+    let docs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs");
+    for (name, text) in [("table1.md", &t1), ("table2.md", &t2)] {
+        let committed = std::fs::read_to_string(docs.join(name)).unwrap();
+        assert!(text == &committed, "{name} differs from docs/{name}");
+    }
     // The paper's numbers stand beside this project's, one row per scheme.
     for n in ["10.3159", "0.5826", "0.5813", "0.5799"] {
         assert!(t1.contains(n), "{n} not in table 1");
@@ -274,6 +292,92 @@ fn command_line_errors_are_one_line_with_exit_2() {
         assert_eq!(o.status.code(), Some(0), "{flag}");
         assert!(!o.stdout.is_empty(), "{flag}");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A numeric option's bad value, negative ones included (which clap took for an unknown
+/// flag), is one line that names the option, the value as given and what it must be.
+#[test]
+fn numeric_options_name_the_option_the_value_and_the_reason() {
+    let s = scenario("paper-simulation.toml");
+    let dir = scratch("numeric");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let seed = "must be a seed, a whole number from 0 to 18446744073709551615";
+    let index = "must be a sample index, a whole number from 0 to 999999";
+    let count = "must be a number of samples, a whole number from 1 to 1000000";
+    let threads = "must be a number of worker threads, a whole number from 1 to 1024";
+    let seconds = "must be a number of seconds";
+    let sweep = |extra: &[&'static str]| {
+        let mut a = vec!["sweep", s.as_str()];
+        a.extend_from_slice(extra);
+        a
+    };
+    let simulate = |extra: &[&'static str]| {
+        let mut a = vec!["simulate", s.as_str()];
+        a.extend_from_slice(extra);
+        a
+    };
+    for (args, line) in [
+        (
+            sweep(&["--seed", "1", "--sample", "-1"]),
+            format!("--sample -1: {index}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--sample", "2.5"]),
+            format!("--sample 2.5: {index}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--sample", "1000000"]),
+            format!("--sample 1000000: {index}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "-3"]),
+            format!("--samples -3: {count}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "0"]),
+            format!("--samples 0: {count}"),
+        ),
+        (
+            sweep(&["--seed", "-1", "--samples", "2"]),
+            format!("--seed -1: {seed}"),
+        ),
+        (
+            sweep(&["--seed", "1.5", "--sample", "2"]),
+            format!("--seed 1.5: {seed}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "2", "--threads", "-2"]),
+            format!("--threads -2: {threads}"),
+        ),
+        (
+            sweep(&["--seed", "1", "--samples", "2", "--duration", "soon"]),
+            format!("--duration soon: {seconds}"),
+        ),
+        (simulate(&["--seed", "-7"]), format!("--seed -7: {seed}")),
+        (simulate(&["--seed", "1e3"]), format!("--seed 1e3: {seed}")),
+        (
+            simulate(&["--horizon", "long"]),
+            format!("--horizon long: {seconds}"),
+        ),
+        (
+            vec!["assumptions", s.as_str(), "--threads", "0"],
+            format!("--threads 0: {threads}"),
+        ),
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out", o]);
+        let head = format!("pvfc: error: {line}");
+        expect_rejected(&a, 2, &[&head, "pvfc --help"], &out);
+    }
+    // A negative number of seconds reaches the scenario's check, which names the key too.
+    expect_rejected(
+        &["simulate", &s, "--duration", "-1", "--out", o],
+        2,
+        &["time.duration (--duration) = -1: must be a finite number > 0"],
+        &out,
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -419,7 +523,8 @@ fn a_folder_of_another_command_gets_a_warning() {
         .find(|l| l.contains("warning"))
         .unwrap_or_default();
     assert!(
-        warning.contains("holds the output of `pvfc reproduce`")
+        warning.contains("holds the output of `pvfc reproduce --out out` (its provenance.json)")
+            && warning.contains("keeps its files of other names")
             && warning.contains("give another --out"),
         "{e}"
     );
@@ -431,6 +536,85 @@ fn a_folder_of_another_command_gets_a_warning() {
         "{}",
         stderr(&o)
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The warning of a folder of another kind of output compares what decides the files'
+/// names, not the subcommand alone: a sweep's files and one sample's, two samples' (or two
+/// seeds'), another scenario's copy. A command of the same kind replaces every file and is
+/// not warned.
+#[test]
+fn the_warning_of_another_output_compares_what_names_the_files() {
+    let dir = scratch("kinds");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let s = scenario("paper-simulation.toml");
+    let run = |args: &[&str]| {
+        let mut a = args.to_vec();
+        a.extend(["--out", o]);
+        let r = pvfc(&a);
+        assert!(r.status.success(), "{args:?}: {}", stderr(&r));
+        let warnings: Vec<String> = stderr(&r)
+            .lines()
+            .filter(|l| l.starts_with("pvfc: warning: --out"))
+            .map(str::to_string)
+            .collect();
+        assert!(warnings.len() <= 1, "{warnings:?}");
+        warnings.into_iter().next()
+    };
+    let sweep = [
+        "sweep",
+        &s,
+        "--duration",
+        "0.004",
+        "--seed",
+        "1",
+        "--samples",
+        "1",
+    ];
+    let sample = |i: &'static str, seed: &'static str| {
+        vec![
+            "sweep",
+            s.as_str(),
+            "--duration",
+            "0.004",
+            "--seed",
+            seed,
+            "--sample",
+            i,
+        ]
+    };
+    assert_eq!(run(&sweep), None, "a new folder");
+    // One sample's files into a sweep's folder, then the reverse.
+    let w = run(&sample("3", "1")).expect("a sample's files beside a sweep's");
+    assert!(
+        w.contains("holds the output of `pvfc sweep ") && w.contains("--samples 1 --out"),
+        "{w}"
+    );
+    assert!(w.contains("keeps its files of other names"), "{w}");
+    assert_eq!(run(&sample("3", "1")), None, "the same sample again");
+    let w = run(&sample("4", "1")).expect("another sample's files");
+    assert!(w.contains("--seed 1 --sample 3 --out"), "{w}");
+    let w = run(&sample("4", "2")).expect("another seed's draw");
+    assert!(w.contains("--seed 1 --sample 4 --out"), "{w}");
+    assert!(run(&sweep).is_some(), "a sweep into a sample's folder");
+    // Another sweep (its seed and count do not change the names) is not warned.
+    let mut other = sweep.to_vec();
+    other[5] = "9";
+    assert_eq!(run(&other), None);
+    // A simulate of another scenario file leaves the first file's copy.
+    let copy = dir.join("copy.toml");
+    std::fs::copy(&s, &copy).unwrap();
+    let simulate = ["simulate", &s, "--duration", "0.002"];
+    assert!(run(&simulate).is_some(), "simulate into a sweep's folder");
+    assert_eq!(run(&simulate), None);
+    let w = run(&["simulate", copy.to_str().unwrap(), "--duration", "0.002"])
+        .expect("another scenario's copy");
+    assert!(
+        w.contains("paper-simulation.toml --duration 0.002 --out"),
+        "{w}"
+    );
+    assert!(out.join("scenarios/paper-simulation.toml").is_file());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -502,11 +686,15 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     for needle in ["diverged at t = 0.87", "the 87 periods before it are in"] {
         assert!(last.contains(needle), "{needle:?} not in {last}");
     }
+    // The failure's time once, not also in front of the solver's own words.
+    assert_eq!(last.matches("t = ").count(), 1, "{last}");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("stopped after 87 of 1500 periods") && stdout.contains("solver_failure"),
         "{stdout}"
     );
+    let first = stdout.lines().next().unwrap_or_default();
+    assert_eq!(first.matches("t = ").count(), 1, "{first}");
     for f in [
         "image.svg",
         "errors.svg",
@@ -523,6 +711,11 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     assert_eq!(s["outcome"], "solver_failure");
     assert_eq!(s["failure_time"], 0.87);
     assert!(s["failure"].as_str().unwrap().contains("diverged"), "{s}");
+    assert_eq!(
+        s["failure"].as_str().unwrap().matches("t = ").count(),
+        1,
+        "{s}"
+    );
     // What it kept is what a run that ends at the failure's period computes by itself.
     let o = pvfc(&[
         "simulate",
@@ -537,6 +730,18 @@ fn a_run_that_fails_after_its_first_period_keeps_the_periods_before() {
     assert!(w["failure"].is_null() && w["failure_time"].is_null(), "{w}");
     // paper-experiment.toml has no [sweep] tolerances: a completed run in view is not judged.
     assert!(w["outcome"].is_null(), "{w}");
+    // Every figure of the failed run says where it stopped; the whole run's do not.
+    for f in [
+        "state_norm.svg",
+        "image.svg",
+        "pose_error.svg",
+        "errors.svg",
+        "poses.svg",
+    ] {
+        let mark = "stopped at t = 0.87 s: solver_failure";
+        assert!(read(&partial, f).contains(mark), "{f}: no mark");
+        assert!(!read(&whole, f).contains("stopped at"), "{f}: a mark");
+    }
     let kept = without_wall_time(&read(&partial, "timeseries.csv"));
     assert_eq!(kept.len(), 1 + 87, "header and 87 periods");
     assert_eq!(kept, without_wall_time(&read(&whole, "timeseries.csv")));
@@ -741,6 +946,11 @@ fn an_output_folder_that_cannot_be_replaced_is_left_unchanged() {
     let errors: Vec<&str> = e.lines().filter(|l| l.contains("error")).collect();
     assert_eq!(errors.len(), 1, "{e}");
     assert!(errors[0].contains("left unchanged"), "{e}");
+    let head = format!(
+        "pvfc: error: --out {}: cannot replace the folder",
+        out.display()
+    );
+    assert!(errors[0].starts_with(&head), "{e}");
     assert!(!errors[0].contains(".pvfc-"), "names the user's path: {e}");
     assert_eq!(now, before, "the old folder is unchanged");
     assert_eq!(mode_after, mode_locked, "and keeps its mode");
@@ -791,12 +1001,25 @@ fn out_paths_that_are_links_the_current_folder_or_no_folder_name() {
     }
     assert_eq!(names(&dir), ["dangling", "link", "real", "sub"]);
     assert!(names(&sub).is_empty());
-    // A place no folder can be made: the user's path is named, not the staging folder.
-    let o = run(&dir, "/proc/pvfc-test-out");
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("/proc/pvfc-test-out: cannot create"), "{e}");
-    assert!(!e.contains(".pvfc-"), "{e}");
+    // A place no folder can be made: the option and the user's path are named, not the
+    // staging folder.
+    for (out, reason) in [
+        ("/proc/pvfc-test-out", "cannot create a folder beside it"),
+        (
+            "/proc/pvfc-test-out/deeper/out",
+            "cannot create its folder /proc/pvfc-test-out/deeper: ",
+        ),
+    ] {
+        let o = run(&dir, out);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(
+            e.starts_with(&format!("pvfc: error: --out {out}: {reason}")),
+            "{e}"
+        );
+        assert!(!e.contains(".pvfc-"), "{e}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

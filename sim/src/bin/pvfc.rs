@@ -80,6 +80,39 @@ macro_rules! say_err {
 /// every period.
 const FIGURE_SAMPLES: usize = 5000;
 
+/// Most samples of a sweep (`--samples`), and one more than the largest `--sample`.
+const MAX_SAMPLES: u64 = pvfc_sim::sweep::MAX_SAMPLES as u64;
+
+/// Most worker threads (`--threads`): far beyond any machine this runs on, small enough
+/// that a typo cannot ask for a thread per sample.
+const MAX_THREADS: u64 = 1024;
+
+/// The parser of a whole-number option whose values are `min` to `max`. Every other text
+/// (negative, fractional, too large, not a number) gets one reason, `must be WHAT, a whole
+/// number from MIN to MAX`, which [`clap_line`] prints after the option and the value:
+/// clap's own would say `invalid digit found in string`, and without
+/// `allow_negative_numbers` a `-1` would not even reach it (it reads as an unknown flag).
+fn whole(
+    what: &'static str,
+    min: u64,
+    max: u64,
+) -> impl Fn(&str) -> Result<u64, String> + Clone + Send + Sync + 'static {
+    move |text: &str| {
+        text.parse::<u64>()
+            .ok()
+            .filter(|v| (min..=max).contains(v))
+            .ok_or_else(|| format!("must be {what}, a whole number from {min} to {max}"))
+    }
+}
+
+/// The parser of an option in seconds: any number reaches the scenario's checks, which
+/// name the option beside its key (`time.duration (--duration) = -1: ...`); text that is no
+/// number is refused here.
+fn seconds(text: &str) -> Result<f64, String> {
+    text.parse::<f64>()
+        .map_err(|_| "must be a number of seconds, e.g. 1.5".to_string())
+}
+
 #[derive(Parser)]
 #[command(
     name = "pvfc",
@@ -116,13 +149,13 @@ enum Command {
         #[arg(long, value_enum)]
         planner: Option<OnOff>,
         /// Receding-horizon final horizon T in seconds (default: the file's).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
         horizon: Option<f64>,
         /// Simulated time in seconds (default: the file's; the cost interval is clipped to it).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
         duration: Option<f64>,
         /// Pixel-noise seed (default: the file's).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a seed", 0, u64::MAX))]
         seed: Option<u64>,
         /// Output folder.
         #[arg(long, default_value = "out")]
@@ -141,23 +174,23 @@ enum Command {
         scenario: PathBuf,
         /// Number of samples (each runs every scheme). SIGINT, SIGTERM or SIGHUP keeps the first
         /// samples whose runs all finished.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=pvfc_sim::sweep::MAX_SAMPLES as u64))]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a number of samples", 1, MAX_SAMPLES))]
         samples: Option<u64>,
         /// Write the scenario files of sample I (0-based, as in sweep.csv) instead of running
         /// the sweep.
-        #[arg(long, value_name = "I", value_parser = clap::value_parser!(u64).range(0..pvfc_sim::sweep::MAX_SAMPLES as u64))]
+        #[arg(long, value_name = "I", allow_negative_numbers = true, value_parser = whole("a sample index", 0, MAX_SAMPLES - 1))]
         sample: Option<u64>,
         /// Seed of the samples' draws (sample i uses a seed derived from this and i).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a seed", 0, u64::MAX))]
         seed: u64,
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Worker threads (default: one per core); the results do not depend on it.
-        #[arg(long, conflicts_with = "sample", value_parser = clap::value_parser!(u64).range(1..=1024))]
+        #[arg(long, conflicts_with = "sample", allow_negative_numbers = true, value_parser = whole("a number of worker threads", 1, MAX_THREADS))]
         threads: Option<u64>,
         /// Simulated time of each run in seconds (default: the file's).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
         duration: Option<f64>,
     },
     /// The paper's table under each of its unstated assumptions, one at a time, from the
@@ -169,7 +202,7 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Worker threads (default: one per core); the results do not depend on it.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a number of worker threads", 1, MAX_THREADS))]
         threads: Option<u64>,
     },
     /// Run every comparison of the paper's Sections 4 and 5; write Tables 1 and 2, the CSVs
@@ -276,6 +309,9 @@ fn clap_line(e: &clap::Error) -> String {
                 --help)"
             .into();
     }
+    if let Some(line) = value_line(e) {
+        return format!("{line} (see pvfc --help)");
+    }
     let rendered = e.render().to_string();
     let parts: Vec<&str> = rendered
         .lines()
@@ -293,6 +329,31 @@ fn clap_line(e: &clap::Error) -> String {
     }
     let message = message.strip_prefix("error: ").unwrap_or(&message);
     format!("{message} (see pvfc --help)")
+}
+
+/// A value an option's parser refused, as the project's errors say it: `--OPTION VALUE:
+/// REASON` (clap's own line is `invalid value 'VALUE' for '--OPTION <NAME>': REASON`).
+/// `None` for every other error.
+fn value_line(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue};
+    if e.kind() != ErrorKind::ValueValidation {
+        return None;
+    }
+    let (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) = (
+        e.get(ContextKind::InvalidArg),
+        e.get(ContextKind::InvalidValue),
+    ) else {
+        return None;
+    };
+    let reason = std::error::Error::source(e)?;
+    // `--sample <I>`: the option without its value's name.
+    let option = arg.split(' ').next().unwrap_or(arg);
+    let value = if value.is_empty() {
+        "\"\"".to_string()
+    } else {
+        text::snippet(value)
+    };
+    Some(format!("{option} {value}: {reason}"))
 }
 
 fn main() -> ExitCode {
@@ -381,24 +442,35 @@ fn destination_error(message: String) -> Failure {
     fail(2, format!("--out {message}"))
 }
 
+/// An output folder that could not be created, written or replaced (exit 1): `--out
+/// PATH: REASON`, from the staging's message, which names the folder as given first
+/// (`pvfc_sim::output`); the folder is left as it was.
+fn out_failure(message: impl std::fmt::Display) -> Failure {
+    fail(1, format!("--out {message}"))
+}
+
 /// The staging folder of `out`, created before a run so that an output folder that cannot
 /// be written or replaced fails at once rather than after the run; says on stderr which
 /// stale staging folders (of runs killed outright) it removed, and warns when `out` holds
-/// another command's output, whose files of other names would stay beside this run's
-/// without their record.
-fn stage(out: &Path) -> Result<Staging, Failure> {
-    let staging = Staging::new(out).map_err(|e| fail(1, e))?;
+/// the output of another kind of command ([`provenance::Earlier::differs`]: a sweep's
+/// sample files beside a sweep's, two samples' files, another scenario's copy), whose
+/// files of other names would stay beside this run's without their record. `inputs` are
+/// the scenario files this run copies.
+fn stage(out: &Path, inputs: &[&Input]) -> Result<Staging, Failure> {
+    let staging = Staging::new(out).map_err(out_failure)?;
+    let copies: Vec<&str> = inputs.iter().map(|i| i.copy.as_str()).collect();
     if let (Some(before), Some(now)) = (
-        provenance::earlier_command(out),
-        provenance::command_name(&provenance::command_line()),
-    ) && before != now
+        provenance::Earlier::read(out),
+        provenance::output_kind(&provenance::command_line()),
+    ) && before.differs(&now, &copies)
     {
         say_err!(
-            "pvfc: warning: --out {} holds the output of `{}`: this run replaces its files \
-             of the same names, provenance.json among them, and keeps the others, which no \
-             record then describes; give another --out to keep the two apart",
+            "pvfc: warning: --out {} holds the output of `{}` (its provenance.json): this \
+             run replaces its files of the same names, provenance.json among them, and keeps \
+             its files of other names, which no record then describes; give another --out \
+             to keep the two apart",
             text::one_line(&out.display().to_string()),
-            text::one_line(&before)
+            text::one_line(&before.command)
         );
     }
     if !staging.stale().is_empty() {
@@ -430,7 +502,7 @@ fn commit(staging: Staging, signals: &Signals) -> Result<usize, Failure> {
 /// Moves the staged set into place, signal or not: for the finished samples of an
 /// interrupted sweep, which are kept on purpose. Returns the number of files written.
 fn commit_now(staging: Staging) -> Result<usize, Failure> {
-    let done = staging.commit_report().map_err(|e| fail(1, e))?;
+    let done = staging.commit_report().map_err(out_failure)?;
     if let Some(left) = done.leftover {
         say_err!(
             "pvfc: warning: the new output is in place but the old folder could not be \
@@ -444,7 +516,7 @@ fn commit_now(staging: Staging) -> Result<usize, Failure> {
 /// Writes `files` into `staging` and moves them into place, unless a signal came meanwhile.
 /// Returns the number of files written.
 fn write_out(staging: Staging, files: &Files, signals: &Signals) -> Result<usize, Failure> {
-    staging.write_all(files).map_err(|e| fail(1, e))?;
+    staging.write_all(files).map_err(out_failure)?;
     commit(staging, signals)
 }
 
@@ -473,8 +545,9 @@ struct Meter {
     bar: ProgressBar,
     /// What the plain lines call the run.
     label: String,
-    /// Units of the plain lines (`runs`), or none for a fraction-only meter.
-    unit: Option<&'static str>,
+    /// Units of the plain lines, singular and plural (`run`, `runs`), or none for a
+    /// fraction-only meter.
+    unit: Option<(&'static str, &'static str)>,
     total: u64,
     done: AtomicU64,
     /// Tenths reported by plain lines so far; `None` on a terminal.
@@ -483,7 +556,12 @@ struct Meter {
 }
 
 impl Meter {
-    fn new(total: u64, label: String, unit: Option<&'static str>, message: String) -> Self {
+    fn new(
+        total: u64,
+        label: String,
+        unit: Option<(&'static str, &'static str)>,
+        message: String,
+    ) -> Self {
         let bar = bar(total);
         let tenths = bar.is_hidden().then(|| AtomicU64::new(0));
         bar.set_message(message);
@@ -520,7 +598,11 @@ impl Meter {
         let now = (done.min(self.total) * 10 / self.total).min(10);
         if now > tenths.fetch_max(now, Ordering::Relaxed) {
             let count = match self.unit {
-                Some(unit) => format!(" ({done}/{} {unit})", self.total),
+                Some((one, many)) => format!(
+                    " ({done}/{} {})",
+                    self.total,
+                    text::noun(self.total as usize, one, many)
+                ),
                 None => String::new(),
             };
             say_err!(
@@ -564,14 +646,14 @@ fn simulate(
         ));
     }
     signals.check()?;
-    let staging = stage(out)?;
-    let csv_shown = staging.shown("timeseries.csv");
+    let staging = stage(out, &[&input])?;
+    let write_err =
+        |e: &dyn std::fmt::Display| out_failure(staging.file_error("timeseries.csv", e));
     let mut csv = std::fs::File::create(staging.path("timeseries.csv"))
         .map(|f| BufWriter::with_capacity(1 << 16, f))
-        .map_err(|e| fail(1, format!("{}: {e}", csv_shown.display())))?;
-    let write_err = |e: std::io::Error| fail(1, format!("{}: {e}", csv_shown.display()));
+        .map_err(|e| write_err(&e))?;
     csv.write_all(csv_header(scenario.camera.point_count()).as_bytes())
-        .map_err(write_err)?;
+        .map_err(|e| write_err(&e))?;
     let meter = Meter::new(1000, scenario.name.clone(), None, scenario.name.clone());
     let stop = signals.stop();
     let recording = Recording {
@@ -585,20 +667,21 @@ fn simulate(
     meter.finish();
     let Run { result: r, failure } = match result {
         Err(SimError::Interrupted { .. }) => return Err(interrupted(signals.caught())),
+        Err(SimError::Write(e)) => return Err(write_err(&e)),
         Err(e) => return Err(fail(1, format!("{}: {e}", scenario.name))),
         Ok(run) => run,
     };
     // A time series that could not be written is no record of the run.
-    if let Some(e @ SimError::Write(_)) = &failure {
-        return Err(fail(1, format!("{}: {e}", scenario.name)));
+    if let Some(SimError::Write(e)) = &failure {
+        return Err(write_err(e));
     }
     csv.into_inner()
-        .map_err(|e| write_err(e.into_error()))?
+        .map_err(|e| write_err(e.error()))?
         .sync_all()
-        .map_err(write_err)?;
+        .map_err(|e| write_err(&e))?;
     let mut files = simulate_files(&scenario, &r);
     files.extend(provenance_files(vec![input], None));
-    staging.write_all(&files).map_err(|e| fail(1, e))?;
+    staging.write_all(&files).map_err(out_failure)?;
     let written = commit(staging, signals)?;
     let s = &r.summary;
     if json {
@@ -607,10 +690,10 @@ fn simulate(
     } else {
         if let Some(e) = &s.failure {
             say!(
-                "{}: stopped after {} of {} periods: {e}",
+                "{}: stopped after {} of {}: {e}",
                 s.scenario,
                 periods(s, &scenario),
-                scenario.steps()
+                text::count(scenario.steps(), "period", "periods")
             );
         }
         say!(
@@ -653,7 +736,7 @@ fn simulate(
             say!("  GMRES directions per update {mean:.2} mean, {most} most");
         }
         say!("  outcome: {}", verdict(&scenario, s));
-        say!("  wrote {written} files to {}", out.display());
+        say!("  wrote {} to {}", files_count(written), out.display());
     }
     match failure {
         None => Ok(()),
@@ -668,6 +751,11 @@ fn simulate(
             ))
         }
     }
+}
+
+/// `N files`, `1 file`: what a command says it wrote.
+fn files_count(written: usize) -> String {
+    text::count(written, "file", "files")
 }
 
 /// Periods a run completed (all of them, or those before its failure).
@@ -771,7 +859,7 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
         .map_err(|_| fail(1, "internal error: four scenarios expected"))?;
     let cop = [cop, hyb];
-    let staging = stage(out)?;
+    let staging = stage(out, &inputs.iter().collect::<Vec<_>>())?;
     let started = Instant::now();
     let pb = bar(1000);
     let hidden = pb.is_hidden();
@@ -797,10 +885,10 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     say!("{}", rep.table1);
     say!("{}", rep.table2);
     say!(
-        "pvfc: {} runs in {:.1} s; wrote {} files to {}",
-        rep.summaries.len(),
+        "pvfc: {} in {:.1} s; wrote {} to {}",
+        text::count(rep.summaries.len(), "run", "runs"),
         started.elapsed().as_secs_f64(),
-        written,
+        files_count(written),
         out.display()
     );
     Ok(())
@@ -847,16 +935,17 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
     let pool = pool(args.threads)?;
     let threads = pool.current_num_threads();
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
     let meter = Meter::new(
         runs as u64,
         format!("{}: sweep", scenario.name),
-        Some("runs"),
+        Some(("run", "runs")),
         format!(
-            "{}: {} samples x {} schemes, {threads} threads",
+            "{}: {} x {}, {}",
             scenario.name,
-            args.samples,
-            runs / args.samples.max(1)
+            text::count(args.samples, "sample", "samples"),
+            text::count(runs / args.samples.max(1), "scheme", "schemes"),
+            text::count(threads, "thread", "threads")
         ),
     );
     let stop = signals.stop();
@@ -893,13 +982,16 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         (serde_json::to_string_pretty(&timing).unwrap_or_default() + "\n").into_bytes(),
     ));
     files.extend(provenance_files(vec![input], None));
-    staging.write_all(&files).map_err(|e| fail(1, e))?;
+    staging.write_all(&files).map_err(out_failure)?;
     let written = commit_now(staging)?;
     say_text(file_text(&files, "sweep.md"));
     say!(
-        "pvfc: {kept} samples ({kept_runs} runs) in {wall:.1} s on {threads} threads: {:.1} \
-         samples/s; wrote {written} files to {}",
+        "pvfc: {} ({}) in {wall:.1} s on {}: {:.1} samples/s; wrote {} to {}",
+        text::count(kept, "sample", "samples"),
+        text::count(kept_runs, "run", "runs"),
+        text::count(threads, "thread", "threads"),
         kept as f64 / wall,
+        files_count(written),
         out.display()
     );
     let sig = signals.caught();
@@ -907,8 +999,9 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         return Err(Failure {
             code: signal_code(sig),
             message: format!(
-                "interrupted by {}: kept the {kept} finished samples of {} in {}",
+                "interrupted by {}: kept the {kept} finished {} of {} in {}",
                 signal_name(sig),
+                text::noun(kept, "sample", "samples"),
                 args.samples,
                 out.display()
             ),
@@ -961,18 +1054,18 @@ fn sweep_sample(
     let mut files =
         sweep::sample_files(&file, &d, &schemes, seed, &args).map_err(|e| fail(1, e))?;
     let names: Vec<String> = files.iter().map(|(n, _)| n.clone()).collect();
-    files.extend(provenance_files(vec![input], None));
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
+    files.extend(provenance_files(vec![input], None));
     let written = write_out(staging, &files, signals)?;
     for name in &names {
         say!("{}", out.join(name).display());
     }
     say!(
-        "pvfc: sample {index} of seed {seed}: {} scenario files ({} schemes); wrote {written} \
-         files to {}",
-        names.len(),
-        schemes.len(),
+        "pvfc: sample {index} of seed {seed}: {} ({}); wrote {} to {}",
+        text::count(names.len(), "scenario file", "scenario files"),
+        text::count(schemes.len(), "scheme", "schemes"),
+        files_count(written),
         out.display()
     );
     Ok(())
@@ -991,11 +1084,11 @@ fn assumptions(
     let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
     let pool = pool(threads)?;
     signals.check()?;
-    let staging = stage(out)?;
+    let staging = stage(out, &[&input])?;
     let meter = Meter::new(
         plan.run_count() as u64,
         format!("{}: assumptions", scenario.name),
-        Some("runs"),
+        Some(("run", "runs")),
         format!("{}: assumption study", scenario.name),
     );
     let stop = signals.stop();
@@ -1013,9 +1106,10 @@ fn assumptions(
     let written = write_out(staging, &files, signals)?;
     say_text(file_text(&files, "assumptions.md"));
     say!(
-        "pvfc: {} runs in {:.1} s; wrote {written} files to {}",
-        plan.run_count(),
+        "pvfc: {} in {:.1} s; wrote {} to {}",
+        text::count(plan.run_count(), "run", "runs"),
         started.elapsed().as_secs_f64(),
+        files_count(written),
         out.display()
     );
     Ok(())
