@@ -571,7 +571,7 @@ enum Failure {
     Input { name: &'static str, value: f64 },
     /// No start report exists.
     NoStartReport,
-    /// A model name that is not valid UTF-8 or names no model.
+    /// A model name that is not valid UTF-8 or names no model (its bytes, lossily).
     UnknownModel(String),
     /// An index past the end of a list.
     Index {
@@ -623,11 +623,21 @@ impl fmt::Display for Failure {
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
             ),
-            Self::UnknownModel(name) => write!(
-                f,
-                "argument `model` = \"{name}\": no such model; the models are {}",
-                LoopModel::names()
-            ),
+            Self::UnknownModel(name) => {
+                // Escaped (a newline or a quote of C's string stays inside the one line) and
+                // cut, so that the reason and the list fit the message buffer after a name
+                // of any length.
+                match name.char_indices().nth(MODEL_NAME_SHOWN) {
+                    Some((cut, _)) => write!(
+                        f,
+                        "argument `model` = {:?}... ({} characters)",
+                        &name[..cut],
+                        name.chars().count()
+                    )?,
+                    None => write!(f, "argument `model` = {name:?}")?,
+                }
+                write!(f, ": no such model; the models are {}", LoopModel::names())
+            }
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
             }
@@ -639,6 +649,9 @@ impl fmt::Display for Failure {
         }
     }
 }
+
+/// The characters of a name that names no model its message shows.
+const MODEL_NAME_SHOWN: usize = 64;
 
 /// Runs an entry point's body: no panic escapes, and a failure becomes its status code with
 /// the message kept for `pvfc_last_error_message`.
@@ -864,16 +877,32 @@ unsafe fn model_named(model: *const c_char) -> Result<&'static LoopModel, Failur
         .ok_or_else(|| Failure::UnknownModel(name.to_string_lossy().into_owned()))
 }
 
-/// `n` doubles at `p`, after a NULL check.
+/// The `n` parameters of `model` at `p`, after a NULL check and a check that `n` is the
+/// model's number of parameters. The count is checked before any slice is formed: a slice
+/// of a count C made up (`SIZE_MAX`) is undefined behaviour, and in a build with debug
+/// assertions an abort that no guard catches.
 ///
 /// # Safety
 ///
 /// `p` is NULL or valid for reads of `n` doubles.
-unsafe fn doubles<'a>(p: *const f64, n: usize, name: &'static str) -> Result<&'a [f64], Failure> {
+unsafe fn parameters<'a>(
+    p: *const f64,
+    n: usize,
+    model: &'static str,
+    expected: usize,
+) -> Result<&'a [f64], Failure> {
     if p.is_null() {
-        return Err(Failure::Null(name));
+        return Err(Failure::Null("params"));
     }
-    // SAFETY: non-NULL, valid for reads of `n` doubles by the caller's guarantee.
+    if n != expected {
+        return Err(Failure::Solver(SolverError::ParameterCount {
+            model,
+            expected,
+            given: n,
+        }));
+    }
+    // SAFETY: non-NULL, valid for reads of `n` doubles by the caller's guarantee, and `n`
+    // is a model's number of parameters, far below `isize::MAX / 8`.
     Ok(unsafe { std::slice::from_raw_parts(p, n) })
 }
 
@@ -906,7 +935,8 @@ pub unsafe extern "C" fn pvfc_controller_new_model(
             // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
             let model = unsafe { model_named(model) }?;
             // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
-            let params = unsafe { doubles(params, n_params, "params") }?;
+            let params =
+                unsafe { parameters(params, n_params, model.name, model.parameter_count()) }?;
             model.solver(settings, params).map_err(Failure::Solver)
         };
         // SAFETY: the caller's guarantees for `out` and `settings`.
@@ -991,7 +1021,14 @@ pub unsafe extern "C" fn pvfc_controller_set_params(
         // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
         // SAFETY: NULL or valid for reads of `n` doubles (caller's guarantee).
-        let params = unsafe { doubles(params, n, "params") }?;
+        let params = unsafe {
+            parameters(
+                params,
+                n,
+                ctrl.solver.model_name(),
+                ctrl.solver.parameter_names().len(),
+            )
+        }?;
         ctrl.solver.set_params(params).map_err(Failure::Solver)
     })
 }

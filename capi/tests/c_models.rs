@@ -6,7 +6,7 @@
 //! argument and the value, leaving the controller as it was.
 #![allow(unsafe_code)]
 
-use std::ffi::{CStr, c_char};
+use std::ffi::{CStr, CString, c_char};
 use std::mem::MaybeUninit;
 use std::ptr;
 
@@ -335,4 +335,126 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
     assert_eq!(e.0, PvfcStatus::InvalidArgument);
     assert!(e.1.starts_with("pvfc_controller_params: C/GMRES parameters: 17 values given"));
     assert_eq!(ctrl.params(18).unwrap(), before);
+}
+
+/// A controller on `model` by name with `n` parameters read from `p`; the status and the
+/// message, after checking that a refusal wrote NULL.
+///
+/// # Safety
+///
+/// `p` holds `n` doubles, or `n` is a count the interface refuses before reading.
+unsafe fn new_counted(model: &CStr, p: &[f64], n: usize) -> (PvfcStatus, String) {
+    let mut ctrl = ptr::dangling_mut();
+    // SAFETY: valid pointers; `p` as the caller guarantees.
+    let code =
+        unsafe { pvfc_controller_new_model(model.as_ptr(), &settings(), p.as_ptr(), n, &mut ctrl) };
+    if code == PvfcStatus::Ok {
+        drop(Controller(ctrl));
+        return (code, String::new());
+    }
+    assert!(ctrl.is_null(), "a failed construction writes NULL");
+    (code, message())
+}
+
+/// Counts no array can hold (`SIZE_MAX`, or more bytes than an address space): each is
+/// refused by the model's count before the array is read. A slice of such a count is
+/// undefined behaviour, and with debug assertions an abort no guard catches.
+const IMPOSSIBLE_COUNTS: [usize; 3] = [usize::MAX, usize::MAX / 8, isize::MAX as usize / 8 + 1];
+
+#[test]
+fn a_count_no_array_holds_is_refused_before_reading() {
+    let p = depth_params(1.0);
+    for n in IMPOSSIBLE_COUNTS {
+        // SAFETY: `n` is refused before reading (what is tested).
+        let got = unsafe { new_counted(c"visual_servo_depth", &p, n) };
+        assert_eq!(
+            got,
+            (
+                PvfcStatus::InvalidArgument,
+                format!(
+                    "pvfc_controller_new_model: C/GMRES parameters: {n} values given, the \
+                     model `visual_servo_depth` has 18 (its parameter names, in order)"
+                )
+            )
+        );
+    }
+    // On a running controller: refused, and it runs on as its twin that never saw the call.
+    let ctrl = new_model(c"visual_servo_depth", &depth_params(5.0)).unwrap();
+    let twin = new_model(c"visual_servo_depth", &depth_params(5.0)).unwrap();
+    let bits =
+        |us: Vec<[f64; NU]>| -> Vec<u64> { us.iter().flatten().map(|v| v.to_bits()).collect() };
+    let (mut a, mut b) = (bits(ctrl.run(20)), bits(twin.run(20)));
+    assert_eq!(a, b);
+    for n in IMPOSSIBLE_COUNTS {
+        let p = depth_params(50.0);
+        // SAFETY: a live controller; `n` is refused before reading (what is tested).
+        let code = unsafe { pvfc_controller_set_params(ctrl.0, p.as_ptr(), n) };
+        assert_eq!(code, PvfcStatus::InvalidArgument);
+        assert_eq!(
+            message(),
+            format!(
+                "pvfc_controller_set_params: C/GMRES parameters: {n} values given, the model \
+                 `visual_servo_depth` has 18 (its parameter names, in order)"
+            )
+        );
+    }
+    assert_eq!(ctrl.params(18).unwrap(), depth_params(5.0));
+    // One more update each, later than the runs' and from their start state.
+    let c = std::f64::consts::FRAC_1_SQRT_2;
+    let x = [
+        0.51, -0.42, 0.25, c, 0.0, 0.0, -c, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0,
+    ];
+    for (ctrl, out) in [(&ctrl, &mut a), (&twin, &mut b)] {
+        let mut u = [0.0; NU];
+        // SAFETY: a live controller and arrays of the documented lengths.
+        let code = unsafe {
+            pvfc_controller_update(ctrl.0, 0.1, x.as_ptr(), u.as_mut_ptr(), ptr::null_mut())
+        };
+        assert_eq!(code, PvfcStatus::Ok, "{}", message());
+        out.extend(u.map(f64::to_bits));
+    }
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_name_of_no_model_is_shown_escaped_on_one_line_and_cut() {
+    let all = "visual_servo, visual_servo_depth";
+    let p = depth_params(1.0);
+    let long = CString::new("x".repeat(5000)).unwrap();
+    let cases: [(&CStr, String); 4] = [
+        (
+            c"visual_servo\ndepth",
+            r#""visual_servo\ndepth""#.to_string(),
+        ),
+        (c"visual_\"servo", r#""visual_\"servo""#.to_string()),
+        (c"visual_servo\t", r#""visual_servo\t""#.to_string()),
+        (
+            &long,
+            format!("\"{}\"... (5000 characters)", "x".repeat(64)),
+        ),
+    ];
+    for (name, shown) in cases {
+        let want = |function: &str| {
+            format!("{function}: argument `model` = {shown}: no such model; the models are {all}")
+        };
+        // SAFETY: `p` holds its length.
+        let got = unsafe { new_counted(name, &p, p.len()) };
+        assert_eq!(
+            got,
+            (
+                PvfcStatus::InvalidArgument,
+                want("pvfc_controller_new_model")
+            )
+        );
+        let (mut n, mut out) = (0, ptr::null());
+        // SAFETY: a NUL-terminated name, valid `out`s.
+        unsafe {
+            let code = pvfc_model_parameter_count(name.as_ptr(), &mut n);
+            assert_eq!(code, PvfcStatus::InvalidArgument);
+            assert_eq!(message(), want("pvfc_model_parameter_count"));
+            let code = pvfc_model_parameter_name(name.as_ptr(), 0, &mut out);
+            assert_eq!(code, PvfcStatus::InvalidArgument);
+            assert_eq!(message(), want("pvfc_model_parameter_name"));
+        }
+    }
 }
