@@ -12,9 +12,9 @@ use serde::Deserialize;
 
 use pvfc::cgmres::{Settings, SettingsError, SolverError as RustSolverError, StartReport, Status};
 use pvfc::controller::{VisualServoSolver, Weights};
-use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::kernels::visual_servo::{NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
+use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::se3::{self, Pose};
 use pvfc_sim::model::{Model, ModelParams};
@@ -43,22 +43,22 @@ fn from_mapping_by<T>(
     let read = read(serde_path_to_error::Deserializer::new(value, &mut track));
     read.map_err(|e| serde_path_to_error::Error::new(track.path(), e))
         .map_err(|e| {
-        let path = e.path().to_string();
-        let key = if path == "." {
-            prefix.to_string()
-        } else {
-            format!("{prefix}.{path}")
-        };
-        let message = e.inner().message().trim().to_string();
-        let message = match message
-            .strip_prefix("missing field `")
-            .and_then(|r| r.strip_suffix('`'))
-        {
-            Some(field) => return value_error(format!("{key}.{field}: missing")),
-            None => message,
-        };
-        value_error(format!("{key}: {message}"))
-    })
+            let path = e.path().to_string();
+            let key = if path == "." {
+                prefix.to_string()
+            } else {
+                format!("{prefix}.{path}")
+            };
+            let message = e.inner().message().trim().to_string();
+            let message = match message
+                .strip_prefix("missing field `")
+                .and_then(|r| r.strip_suffix('`'))
+            {
+                Some(field) => return value_error(format!("{key}.{field}: missing")),
+                None => message,
+            };
+            value_error(format!("{key}: {message}"))
+        })
 }
 
 fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
@@ -84,7 +84,9 @@ fn weights_from(obj: &Bound<'_, PyAny>) -> PyResult<Weights> {
 
 /// A model's parameters from a mapping, by the names of its generated parameter struct.
 fn params_from(model: Model, table: toml::Table) -> PyResult<ModelParams> {
-    from_mapping_by(toml::Value::Table(table), "weights", |d| model.read_params(d))
+    from_mapping_by(toml::Value::Table(table), "weights", |d| {
+        model.read_params(d)
+    })
 }
 
 /// `current` with the weights a mapping names replaced: the getter returns a dict, so a
@@ -302,9 +304,9 @@ impl Controller {
 
     /// The solver's parameters as the model's parameter struct.
     fn params(&self) -> PyResult<ModelParams> {
-        self.model
-            .params_from(self.solver.params())
-            .ok_or_else(|| runtime_error("internal error (weights): the solver's model is not its own"))
+        self.model.params_from(self.solver.params()).ok_or_else(|| {
+            runtime_error("internal error (weights): the solver's model is not its own")
+        })
     }
 
     fn guarded<T>(
