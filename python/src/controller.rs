@@ -7,7 +7,7 @@ use std::sync::LazyLock;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyString};
 use serde::Deserialize;
 
 use pvfc::cgmres::{Settings, SettingsError, SolverError as RustSolverError, StartReport, Status};
@@ -91,28 +91,70 @@ fn params_from(model: Model, table: toml::Table) -> PyResult<ModelParams> {
 
 /// `current` with the weights a mapping names replaced: the getter returns a dict, so a
 /// user naturally sets one key (`ctl.weights = {"rho": 2.0}`) and means the others to stay.
+/// A key set to None is refused: elsewhere None omits a key, which here would keep its
+/// value without a word (`ctl.weights = {"q_dz": None}` meaning to turn it off).
 fn weights_over(current: &ModelParams, obj: &Bound<'_, PyAny>) -> PyResult<ModelParams> {
+    if let Some(key) = key_set_to_none(obj)? {
+        return Err(value_error(format!(
+            "weights.{key} = None: a controller's weights cannot be omitted (the keys not \
+             given keep their values; give a number)"
+        )));
+    }
     let mut table = toml::Table::try_from(current)
         .map_err(|e| runtime_error(format!("internal error (weights): {e}")))?;
     table.extend(mapping(obj, "weights")?);
     params_from(current.model(), table)
 }
 
+/// The first key of a dict (or of another object with `items()`) whose value is None,
+/// escaped for a message.
+fn key_set_to_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
+    let items = match obj.cast::<PyDict>() {
+        Ok(d) => d.items().into_any(),
+        Err(_) if obj.hasattr("items")? => obj.call_method0("items")?,
+        Err(_) => return Ok(None),
+    };
+    for pair in items.try_iter()? {
+        let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair?.extract()?;
+        if v.is_none() {
+            return Ok(Some(pvfc_sim::text::escape(&k.str()?.to_string_lossy())));
+        }
+    }
+    Ok(None)
+}
+
+/// The characters of a name that names no model its message shows.
+const MODEL_NAME_SHOWN: usize = 64;
+
 /// The model of a name (`model=` of `pvfc.Controller`), the error listing the names.
 fn model_named(obj: &Bound<'_, PyAny>) -> PyResult<Model> {
-    let name: String = obj.extract().map_err(|_| {
-        type_error(format!(
-            "model: expected a model's name (a str), got {}",
-            args::type_name(obj)
-        ))
-    })?;
+    // Lossily: a str that is no UTF-8 (a lone surrogate) is a name of no model, not a
+    // "got str" type error.
+    let name = obj
+        .cast::<PyString>()
+        .map_err(|_| {
+            type_error(format!(
+                "model: expected a model's name (a str), got {}",
+                args::type_name(obj)
+            ))
+        })?
+        .to_string_lossy();
     Model::ALL
         .iter()
         .copied()
         .find(|m| m.name() == name)
         .ok_or_else(|| {
+            // Escaped, and cut so that the reason follows a name of any length.
+            let shown = match name.char_indices().nth(MODEL_NAME_SHOWN) {
+                Some((cut, _)) => format!(
+                    "{:?}... ({} characters)",
+                    &name[..cut],
+                    name.chars().count()
+                ),
+                None => format!("{name:?}"),
+            };
             value_error(format!(
-                "model = {name:?}: no such model; the models of the loop's state are {} \
+                "model = {shown}: no such model; the models of the loop's state are {} \
                  (pvfc.MODELS)",
                 LoopModel::names()
             ))
@@ -448,7 +490,7 @@ impl Controller {
 
     /// Changes the weights between updates (the continuation then tracks the new optimum).
     /// Only the weights the mapping names change: `ctl.weights = {"rho": 2.0}` keeps the
-    /// others.
+    /// others. A weight set to None is refused (a controller's weights have no default).
     #[setter]
     fn set_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
         let w = weights_over(&self.params()?, weights)?;
@@ -476,6 +518,17 @@ impl Controller {
 
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
         self.copy()
+    }
+
+    /// Refused with the way out: a pickle could only rebuild the controller without its
+    /// running iterate, whose next update would silently solve the initial problem again.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(type_error(format!(
+            "pvfc.Controller (model {}) cannot be pickled: it holds the solver's running \
+             iterate; pickle its scenario (pvfc.Controller.from_scenario) or its weights, \
+             settings, dt and model, and build it again (copy() copies it, iterate included)",
+            self.model.name()
+        )))
     }
 
     fn __repr__(&self) -> String {

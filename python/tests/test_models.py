@@ -154,3 +154,83 @@ def test_bad_models_and_their_weights_are_refused_by_name(model, weights, error,
 
 def test_the_models_list() -> None:
     assert pvfc.MODELS == ["visual_servo", "visual_servo_depth"]
+
+
+def _depth_controller(q_dz: float = 5.0) -> pvfc.Controller:
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    return pvfc.Controller({**paper, "q_dz": q_dz}, SETTINGS, DT, model="visual_servo_depth")
+
+
+def test_a_name_of_no_model_is_refused_as_one_and_shown_cut() -> None:
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    models = "visual_servo, visual_servo_depth"
+    # A str that is no UTF-8 (a lone surrogate) is still a str: a name of no model.
+    with pytest.raises(ValueError, match=r"^model = \".*\": no such model; "):
+        pvfc.Controller(paper, SETTINGS, DT, model="\udcff")
+    with pytest.raises(ValueError) as e:
+        pvfc.Controller(paper, SETTINGS, DT, model="x" * 5000)
+    assert str(e.value) == (
+        f'model = "{"x" * 64}"... (5000 characters): no such model; the models of the '
+        f"loop's state are {models} (pvfc.MODELS)"
+    )
+    with pytest.raises(ValueError) as e:
+        pvfc.Controller(paper, SETTINGS, DT, model="visual_servo\n")
+    assert str(e.value).startswith('model = "visual_servo\\n": no such model;')
+
+
+@pytest.mark.parametrize(
+    "change, error, message",
+    [
+        ({"zz": 1.0}, ValueError, r"^weights.zz: unknown field `zz`"),
+        ({"q_dz": 1.0, "zz": 1.0}, ValueError, r"^weights.zz: unknown field"),
+        ({"q_dz": -1.0}, ValueError, r"^weights: C/GMRES parameter `q_dz` \(p\[17\]\) = -1: must be finite and >= 0$"),
+        ({"q_dz": math.nan}, ValueError, r"`q_dz` \(p\[17\]\) = NaN"),
+        ({"rho": 0.0}, ValueError, r"`rho` \(p\[16\]\) = 0: must be finite and > 0$"),
+        ({"r": [1.0] * 11}, ValueError, r"^weights.r: invalid length 11"),
+        ({"q_dz": "1"}, ValueError, r"^weights.q_dz: invalid type"),
+        ({"q_dz": None}, ValueError, r"^weights.q_dz = None: a controller's weights cannot be omitted"),
+        ({"q_dz": 2.0, "rho": None}, ValueError, r"^weights.rho = None"),
+        (None, TypeError, r"^weights: expected a mapping"),
+    ],
+    ids=["unknown", "unknown-beside-good", "negative", "nan", "zero-rho", "short-r", "str", "none", "none-beside-good", "not-a-mapping"],
+)
+def test_a_refused_weights_change_on_the_depth_model_changes_nothing(change, error, message) -> None:
+    """The weights stay, and the controller answers its next update as a copy made before
+    the refused change, bit for bit."""
+    ctl = _depth_controller()
+    ctl.update(0.0, X0)
+    twin = ctl.copy()
+    before = ctl.weights
+    with pytest.raises(error, match=message):
+        ctl.weights = change
+    assert ctl.weights == before
+    np.testing.assert_array_equal(ctl.update(DT, X0), twin.update(DT, X0))
+
+
+def test_none_for_a_weight_is_refused_on_the_papers_model_too() -> None:
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    ctl = pvfc.Controller(paper, SETTINGS, DT)
+    with pytest.raises(ValueError, match=r"^weights.rho = None: "):
+        ctl.weights = {"rho": None}
+    assert ctl.weights == paper
+
+
+def test_copies_keep_the_model_and_a_pickle_is_refused_with_the_way_out() -> None:
+    import copy
+    import pickle
+
+    ctl = _depth_controller(7.0)
+    ctl.update(0.0, X0)
+    for other in (ctl.copy(), copy.copy(ctl), copy.deepcopy(ctl)):
+        assert other.model == "visual_servo_depth" and other.weights == ctl.weights
+        np.testing.assert_array_equal(other.update(DT, X0), ctl.copy().update(DT, X0))
+    with pytest.raises(TypeError, match=r"^pvfc.Controller \(model visual_servo_depth\) cannot be pickled: .*from_scenario"):
+        pickle.dumps(ctl)
+
+
+def test_a_scenario_switched_back_to_the_papers_model_gives_its_controller() -> None:
+    sc = depth(3.0)
+    assert pvfc.Controller.from_scenario(sc).model == "visual_servo_depth"
+    sc.update({"controller.model": "visual_servo", "weights.q_dz": None})
+    ctl = pvfc.Controller.from_scenario(sc)
+    assert ctl.model == "visual_servo" and "q_dz" not in ctl.weights
