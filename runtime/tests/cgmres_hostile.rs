@@ -284,3 +284,29 @@ fn hostile_settings_parameters_states_and_times_never_panic() {
         "failures",
     ]);
 }
+
+/// Krylov sizes beyond the number of unknowns (`N NU` = 120 here) are capped there, as
+/// their documentation says, in every start and in the updates: `usize::MAX` runs exactly
+/// the solver of the cap, bit for bit. (The minimising start's conjugate-gradient budget,
+/// 20 times `init_kmax`, overflowed and panicked in debug builds before the cap.)
+#[test]
+fn krylov_sizes_beyond_the_unknowns_are_capped_there() {
+    let run = |kmax: usize, start: StartMethod| -> Vec<u64> {
+        let mut s = Settings::new(0.04, 0.002);
+        s.start = start;
+        (s.kmax, s.init_kmax) = (kmax, kmax);
+        let mut solver = VsSolver::new(s, *P_SIM).unwrap();
+        let mut x = sim_initial_state();
+        let mut bits = Vec::new();
+        for k in 0..20 {
+            solver.update(k as f64 * 0.002, &x).unwrap();
+            let u = *solver.u0();
+            bits.extend(u.iter().map(|v| v.to_bits()));
+            x = plant(&x, &u, 0.002);
+        }
+        bits
+    };
+    for start in [StartMethod::Minimize, StartMethod::Newton] {
+        assert_eq!(run(usize::MAX, start), run(10 * NU, start), "{start:?}");
+    }
+}

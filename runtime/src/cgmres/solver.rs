@@ -280,7 +280,17 @@ where
         self.last_t = t0;
         let dtau = self.horizon(t0) / self.settings.n as f64;
         let s = self.settings;
-        let prob = problem(&s, &self.p, x0, dtau, t0, s.init_tol, s.init_max_iter);
+        let unknowns = s.n * NU;
+        let prob = problem(
+            &s,
+            unknowns,
+            &self.p,
+            x0,
+            dtau,
+            t0,
+            s.init_tol,
+            s.init_max_iter,
+        );
         let result = start::solve::<M, NX, NU, NP>(
             &prob,
             self.settings.start,
@@ -346,7 +356,8 @@ where
         max_iter: usize,
     ) -> Result<NewtonReport, SolverError> {
         let dtau = self.horizon(t) / self.settings.n as f64;
-        let prob = problem(&self.settings, &self.p, x, dtau, t, tol, max_iter);
+        let unknowns = self.settings.n * NU;
+        let prob = problem(&self.settings, unknowns, &self.p, x, dtau, t, tol, max_iter);
         let result =
             newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres);
         self.adopt(result, x, dtau)
@@ -947,9 +958,13 @@ fn checked_residual<const NU: usize>(
     Ok((optimality, total))
 }
 
-/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit.
+/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit,
+/// for `unknowns = N NU` inputs: `init_kmax` is capped there, as the workspace is sized
+/// ([`Settings::init_kmax`]), so that no budget computed from it overflows.
+#[allow(clippy::too_many_arguments)]
 fn problem<'a, const NX: usize, const NP: usize>(
     s: &Settings,
+    unknowns: usize,
     p: &'a [f64; NP],
     x: &'a [f64; NX],
     dtau: f64,
@@ -963,7 +978,7 @@ fn problem<'a, const NX: usize, const NP: usize>(
         dtau,
         h: s.h,
         t,
-        kmax: s.init_kmax,
+        kmax: s.init_kmax.min(unknowns),
         tol,
         max_iter,
         line_search: s.newton_line_search,
