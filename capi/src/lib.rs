@@ -623,21 +623,12 @@ impl fmt::Display for Failure {
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
             ),
-            Self::UnknownModel(name) => {
-                // Escaped (a newline or a quote of C's string stays inside the one line) and
-                // cut, so that the reason and the list fit the message buffer after a name
-                // of any length.
-                match name.char_indices().nth(MODEL_NAME_SHOWN) {
-                    Some((cut, _)) => write!(
-                        f,
-                        "argument `model` = {:?}... ({} characters)",
-                        &name[..cut],
-                        name.chars().count()
-                    )?,
-                    None => write!(f, "argument `model` = {name:?}")?,
-                }
-                write!(f, ": no such model; the models are {}", LoopModel::names())
-            }
+            Self::UnknownModel(name) => write!(
+                f,
+                "argument `model` = {}: no such model; the models are {}",
+                LoopModel::shown_name(name),
+                LoopModel::names()
+            ),
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
             }
@@ -649,9 +640,6 @@ impl fmt::Display for Failure {
         }
     }
 }
-
-/// The characters of a name that names no model its message shows.
-const MODEL_NAME_SHOWN: usize = 64;
 
 /// Runs an entry point's body: no panic escapes, and a failure becomes its status code with
 /// the message kept for `pvfc_last_error_message`.

@@ -123,9 +123,6 @@ fn key_set_to_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
     Ok(None)
 }
 
-/// The characters of a name that names no model its message shows.
-const MODEL_NAME_SHOWN: usize = 64;
-
 /// The model of a name (`model=` of `pvfc.Controller`), the error listing the names.
 fn model_named(obj: &Bound<'_, PyAny>) -> PyResult<Model> {
     // Lossily: a str that is no UTF-8 (a lone surrogate) is a name of no model, not a
@@ -144,18 +141,10 @@ fn model_named(obj: &Bound<'_, PyAny>) -> PyResult<Model> {
         .copied()
         .find(|m| m.name() == name)
         .ok_or_else(|| {
-            // Escaped, and cut so that the reason follows a name of any length.
-            let shown = match name.char_indices().nth(MODEL_NAME_SHOWN) {
-                Some((cut, _)) => format!(
-                    "{:?}... ({} characters)",
-                    &name[..cut],
-                    name.chars().count()
-                ),
-                None => format!("{name:?}"),
-            };
             value_error(format!(
-                "model = {shown}: no such model; the models of the loop's state are {} \
+                "model = {}: no such model; the models of the loop's state are {} \
                  (pvfc.MODELS)",
+                LoopModel::shown_name(&name),
                 LoopModel::names()
             ))
         })

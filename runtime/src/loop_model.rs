@@ -218,6 +218,30 @@ impl LoopModel {
         (self.build)(settings, params)
     }
 
+    /// A name given for a model, as an error message shows it: quoted and escaped, so that
+    /// a newline or a quote stays inside the one line, and cut after 64 characters with
+    /// its length, so that the reason and the list of names follow a name of any length.
+    pub fn shown_name(name: &str) -> impl fmt::Display + '_ {
+        /// The characters of a name the message shows.
+        const SHOWN: usize = 64;
+        struct Shown<'a>(&'a str);
+        impl fmt::Display for Shown<'_> {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                let name = self.0;
+                match name.char_indices().nth(SHOWN) {
+                    Some((cut, _)) => write!(
+                        f,
+                        "{:?}... ({} characters)",
+                        &name[..cut],
+                        name.chars().count()
+                    ),
+                    None => write!(f, "{name:?}"),
+                }
+            }
+        }
+        Shown(name)
+    }
+
     /// The names of every model, for an error that lists the choices (`"visual_servo,
     /// visual_servo_depth"`).
     pub fn names() -> impl fmt::Display {
@@ -252,6 +276,16 @@ mod tests {
         assert_eq!(depth.parameter_count(), visual_servo_depth::NP);
         assert_eq!(depth.parameter_names, VisualServoDepth::PARAMETER_NAMES);
         assert!(LoopModel::named("lq").is_none(), "lq has another state");
+        assert_eq!(
+            alloc::format!("{}", LoopModel::shown_name("a\nb\"")),
+            "\"a\\nb\\\"\""
+        );
+        let long = "x".repeat(100);
+        let shown = alloc::format!("{}", LoopModel::shown_name(&long));
+        assert_eq!(
+            shown,
+            alloc::format!("{:?}... (100 characters)", &long[..64])
+        );
         assert_eq!(
             alloc::format!("{}", LoopModel::names()),
             "visual_servo, visual_servo_depth"
