@@ -207,6 +207,26 @@ impl fmt::Display for ControllerError {
     }
 }
 
+impl ControllerError {
+    /// The time the message states, if any: the solver's or the planner's
+    /// ([`SolverError::time`], [`PlannerError::time`]) or the loop's own refused time, so
+    /// that a caller that reports when a period failed says it once. Exhaustive.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            ControllerError::Solver(e) => e.time(),
+            ControllerError::Planner(e) => e.time(),
+            ControllerError::TimeWentBackwards { t, .. } => Some(*t),
+            ControllerError::Parameter { .. }
+            | ControllerError::Weight(_)
+            | ControllerError::PeriodMismatch { .. }
+            | ControllerError::Observer(_)
+            | ControllerError::NonFiniteInput { .. }
+            | ControllerError::NonFiniteVelocity { .. }
+            | ControllerError::OutOfOrder { .. } => None,
+        }
+    }
+}
+
 impl core::error::Error for ControllerError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
@@ -669,6 +689,8 @@ mod tests {
     use std::string::ToString;
 
     use super::*;
+    use crate::camera::CameraError;
+    use crate::cgmres::StartMethod;
 
     fn weights() -> Weights {
         Weights::from(RequiredWeights {
@@ -768,5 +790,59 @@ mod tests {
         assert_eq!(report.method, crate::cgmres::StartMethod::Newton);
         rhc.reset();
         assert!(rhc.start_report().is_none());
+    }
+
+    /// An error states a time exactly when its message says `t = `, written as the time
+    /// it gives: the rule the simulator relies on not to repeat the time.
+    #[test]
+    fn the_time_an_error_gives_is_the_one_its_message_states() {
+        let t = 0.875;
+        let errors = [
+            ControllerError::Solver(SolverError::Diverged {
+                residual: 2e6,
+                bound: 1e6,
+                t,
+            }),
+            ControllerError::Solver(SolverError::NonFinite { stage: "GMRES", t }),
+            ControllerError::Solver(SolverError::TimeWentBackwards { t, previous: 1.0 }),
+            ControllerError::Solver(SolverError::NeedsReset),
+            ControllerError::Solver(SolverError::SaddleStart {
+                method: StartMethod::Newton,
+                cost: 1.0,
+                residual: 1e-12,
+                min_eigenvalue: -1.0,
+                iterations: 3,
+            }),
+            ControllerError::Planner(PlannerError::TooManySteps { time: t, steps: 9 }),
+            ControllerError::Planner(PlannerError::StepSizeUnderflow {
+                time: t,
+                step: 1e-20,
+            }),
+            ControllerError::Planner(PlannerError::Jacobian {
+                time: t,
+                source: CameraError::PointCount {
+                    got: 2,
+                    min: 3,
+                    capacity: 16,
+                },
+            }),
+            ControllerError::Planner(PlannerError::GainCount {
+                got: 3,
+                expected: 8,
+            }),
+            ControllerError::TimeWentBackwards { t, previous: 1.0 },
+            ControllerError::NonFiniteInput {
+                index: 2,
+                value: f64::NAN,
+            },
+        ];
+        for e in &errors {
+            let message = e.to_string();
+            assert_eq!(e.time().is_some(), message.contains("t = "), "{message}");
+            if let Some(time) = e.time() {
+                assert!(message.contains(&alloc::format!("t = {time}")), "{message}");
+            }
+        }
+        assert_eq!(errors.iter().filter(|e| e.time().is_some()).count(), 7);
     }
 }

@@ -464,6 +464,21 @@ pub enum PlannerError {
     },
 }
 
+impl PlannerError {
+    /// The planner time the message states (`planner at t = 0.0012 s: ...`), which lies
+    /// inside the control period that failed. Exhaustive, as the message's cases.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            PlannerError::Jacobian { time, .. }
+            | PlannerError::StepSizeUnderflow { time, .. }
+            | PlannerError::TooManySteps { time, .. } => Some(*time),
+            PlannerError::OutsideFov { .. }
+            | PlannerError::Parameter { .. }
+            | PlannerError::GainCount { .. } => None,
+        }
+    }
+}
+
 impl fmt::Display for PlannerError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

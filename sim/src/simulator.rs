@@ -62,7 +62,7 @@ impl fmt::Display for SimError {
         match self {
             SimError::Camera(e) => write!(f, "camera: {e}"),
             // The time once: the failure's own when it states one, else the period's.
-            SimError::Controller { source, .. } if states_time(source) => write!(f, "{source}"),
+            SimError::Controller { source, .. } if source.time().is_some() => write!(f, "{source}"),
             SimError::Controller { time, source } => {
                 write!(f, "at t = {} s: {source}", text::num(*time))
             }
@@ -74,28 +74,6 @@ impl fmt::Display for SimError {
 }
 
 impl std::error::Error for SimError {}
-
-/// Whether a controller failure's message already says when it happened (`C/GMRES diverged
-/// at t = 0.87: ...`, `planner at t = 0.0012 s: ...`), so that [`SimError`]'s message does
-/// not say it a second time, possibly as another number (the planner's time lies inside
-/// the period that failed).
-fn states_time(e: &ControllerError) -> bool {
-    use pvfc::cgmres::SolverError as S;
-    match e {
-        ControllerError::Solver(s) => matches!(
-            s,
-            S::Diverged { .. } | S::NonFinite { .. } | S::TimeWentBackwards { .. }
-        ),
-        ControllerError::Planner(p) => matches!(
-            p,
-            PlannerError::Jacobian { .. }
-                | PlannerError::StepSizeUnderflow { .. }
-                | PlannerError::TooManySteps { .. }
-        ),
-        ControllerError::TimeWentBackwards { .. } => true,
-        _ => false,
-    }
-}
 
 /// The law of a run, chosen by the scenario: one type for the loop.
 #[derive(Clone, Debug)]

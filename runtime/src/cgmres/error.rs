@@ -131,6 +131,30 @@ pub enum SolverError {
     NeedsReset,
 }
 
+impl SolverError {
+    /// The time of the update that failed, where the message states it (`C/GMRES diverged
+    /// at t = 0.87: ...`), so that a caller that reports the time itself does not repeat
+    /// it. Exhaustive: a new kind of error decides here, beside its message.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            Self::TimeWentBackwards { t, .. }
+            | Self::NonFinite { t, .. }
+            | Self::Diverged { t, .. } => Some(*t),
+            Self::InvalidSettings(_)
+            | Self::EmptyModel { .. }
+            | Self::NonFiniteInput { .. }
+            | Self::InvalidArgument { .. }
+            | Self::InvalidParameter(_)
+            | Self::ParameterCount { .. }
+            | Self::InvalidState(_)
+            | Self::Allocation { .. }
+            | Self::InitialSolveFailed { .. }
+            | Self::SaddleStart { .. }
+            | Self::NeedsReset => None,
+        }
+    }
+}
+
 impl fmt::Display for SolverError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
