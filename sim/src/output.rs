@@ -40,9 +40,11 @@
 //! removes its folder, and the destination's parent folders it created (a run into
 //! `new/deep/out` that fails leaves no `new/`). Its errors name the destination as the
 //! caller gave it first, `DEST: REASON` (a file: `DEST: cannot write NAME: REASON`), never
-//! the staging folder; the caller adds the option or argument that named it. Signals are not handled here: the program turns SIGINT and SIGTERM
-//! into a flag that stops the run ([`crate::simulator::Recording::stop`]), so the staging
-//! folder is removed by the same drop on the way out.
+//! the staging folder; the caller adds the option or argument that named it.
+//!
+//! Signals are not handled here: the program turns SIGINT, SIGTERM and SIGHUP into a flag
+//! that stops the run ([`crate::simulator::Recording::stop`]), so the staging folder is
+//! removed by the same drop on the way out.
 
 use std::fs;
 use std::io;
