@@ -72,8 +72,10 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_NULL_POINTER = 1,
   /**
-   * An argument is out of range in a way no code below names (a non-finite input `u`
-   * of `pvfc_model_f`).
+   * An argument is out of range in a way no code below names: a non-finite input `u`
+   * of `pvfc_model_f`, a model name that names no model, a parameter array of another
+   * length than the model's, an index past a list's end, or the paper's weights struct
+   * for a controller of another model. Nothing was changed.
    */
   PVFC_STATUS_INVALID_ARGUMENT = 2,
   /**

@@ -51,8 +51,10 @@ pub enum PvfcStatus {
     Ok = 0,
     /// A required pointer argument is NULL. Nothing was changed.
     NullPointer = 1,
-    /// An argument is out of range in a way no code below names (a non-finite input `u`
-    /// of `pvfc_model_f`).
+    /// An argument is out of range in a way no code below names: a non-finite input `u`
+    /// of `pvfc_model_f`, a model name that names no model, a parameter array of another
+    /// length than the model's, an index past a list's end, or the paper's weights struct
+    /// for a controller of another model. Nothing was changed.
     InvalidArgument = 2,
     /// A settings field is out of range, or an enum field holds no value of its enum.
     InvalidSettings = 3,
