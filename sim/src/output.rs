@@ -72,8 +72,8 @@ pub fn check_destination(out: &Path) -> Result<(), String> {
     }
     if out.file_name().is_none() {
         return Err(format!(
-            "{shown}: ends in `/`, `.` or `..`, so it names no folder of its own; give the \
-             output folder's name, e.g. out"
+            "{shown}: ends in `..`, so it names no folder of its own; give the output \
+             folder's name, e.g. out"
         ));
     }
     if let Ok(m) = fs::symlink_metadata(out)

@@ -10,7 +10,7 @@
 //! [`PlantConfig`], the optional `[sweep]` the sweep's [`SweepConfig`] (all through serde),
 //! so a field added to one of them is a key of the file at once and the two cannot drift; `[rhc]` is the solver's [`Settings`] (its `tf` is
 //! spelled `horizon`, its `dt` is `time.dt`). The schema is strict: unknown keys
-//! are errors, every key is required except the few genuinely optional limits, and an array
+//! are errors, every key is required but those docs/notes/scenarios.md lists as optional, and an array
 //! with more elements than its type holds is an error (serde's fixed-size arrays stop
 //! reading at their length, so the parsed document is compared with what serde read).
 //!
@@ -678,12 +678,12 @@ fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error)
             None => field.to_string(),
         });
         value = None;
-        reason = "missing: every key is required except the optional limits \
-                  (docs/notes/scenarios.md)"
-            .into();
+        reason = "missing: a required key (docs/notes/scenarios.md lists the optional ones)".into();
     } else if message.starts_with("unknown field") {
         // The span is the key itself: repeating it as a value says nothing.
         value = None;
+    } else if let Some(plain) = plain_expectation(&message) {
+        reason = plain.into();
     }
     ScenarioError::Key {
         path: path.to_string(),
@@ -692,6 +692,25 @@ fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error)
         value,
         reason,
     }
+}
+
+/// What a value of a number or boolean key must be, in words, for serde's `invalid type:
+/// ..., expected u64` and `invalid value: ..., expected usize`: the Rust type names mean
+/// nothing to a reader of the file (the key and the value are shown beside the reason).
+fn plain_expectation(message: &str) -> Option<&'static str> {
+    if !(message.starts_with("invalid type: ") || message.starts_with("invalid value: ")) {
+        return None;
+    }
+    let (_, expected) = message.rsplit_once(", expected ")?;
+    Some(match expected {
+        "f64" | "f32" => "must be a number",
+        "u64" => "must be a whole number from 0 to 18446744073709551615 (2^64 - 1)",
+        "usize" => "must be a whole number >= 0",
+        "u32" => "must be a whole number from 0 to 4294967295 (2^32 - 1)",
+        "i64" | "isize" => "must be a whole number",
+        "a boolean" | "bool" => "must be true or false",
+        _ => return None,
+    })
 }
 
 /// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
@@ -1049,5 +1068,35 @@ impl Scenario {
     /// Number of control periods simulated.
     pub fn steps(&self) -> usize {
         (self.duration / self.dt).round() as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::plain_expectation;
+
+    #[test]
+    fn serdes_primitive_expectations_are_said_in_words() {
+        assert_eq!(
+            plain_expectation("invalid type: floating point `2.5`, expected usize"),
+            Some("must be a whole number >= 0")
+        );
+        assert_eq!(
+            plain_expectation("invalid type: integer `18446744073709551616` as i128, expected u64"),
+            Some("must be a whole number from 0 to 18446744073709551615 (2^64 - 1)")
+        );
+        assert_eq!(
+            plain_expectation("invalid type: string \"x\", expected f64"),
+            Some("must be a number")
+        );
+        // Other expectations keep serde's words, which name a shape, not a Rust type.
+        assert_eq!(
+            plain_expectation("invalid length 2, expected an array of length 3"),
+            None
+        );
+        assert_eq!(
+            plain_expectation("invalid type: string \"x\", expected a sequence"),
+            None
+        );
     }
 }

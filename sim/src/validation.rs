@@ -179,13 +179,13 @@ impl fmt::Display for ValidationError {
         use ValidationError as E;
         match self {
             E::NonFinite { field, value } => {
-                write!(f, "{field} = {} is not a finite number", num(*value))
+                write!(f, "{field} = {}: not a finite number", num(*value))
             }
             E::NotPositive { field, value } => {
-                write!(f, "{field} = {} must be positive", num(*value))
+                write!(f, "{field} = {}: must be positive", num(*value))
             }
             E::Negative { field, value } => {
-                write!(f, "{field} = {} must not be negative", num(*value))
+                write!(f, "{field} = {}: must not be negative", num(*value))
             }
             E::Parameter {
                 field,

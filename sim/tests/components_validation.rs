@@ -224,21 +224,21 @@ fn non_positive_weights_and_gains_are_rejected() {
     rejects(
         &c,
         &[
-            "weights.r[2] = 0 must be positive",
-            "weights.rho = -1 must be positive",
-            "weights.q_rc = -0.5 must not be negative",
-            "camera.intrinsics[1] (ly) = -1000 must be positive",
-            "controller.passivity_gain[4] = 0 must be positive",
-            "time.dt = 0 must be positive",
-            "planner.k_cd = 0 must be positive",
-            "planner.kappa = -2 must be positive",
-            "planner.ks[3] = -0.1 must be positive",
+            "weights.r[2] = 0: must be positive",
+            "weights.rho = -1: must be positive",
+            "weights.q_rc = -0.5: must not be negative",
+            "camera.intrinsics[1] (ly) = -1000: must be positive",
+            "controller.passivity_gain[4] = 0: must be positive",
+            "time.dt = 0: must be positive",
+            "planner.k_cd = 0: must be positive",
+            "planner.kappa = -2: must be positive",
+            "planner.ks[3] = -0.1: must be positive",
         ],
     );
     // One gain for every coordinate is named without an index.
     let mut c = paper();
     c.planner.as_mut().unwrap().gains = Gains::Uniform(f64::NAN);
-    rejects(&c, &["planner.ks = NaN is not a finite number"]);
+    rejects(&c, &["planner.ks = NaN: not a finite number"]);
 }
 
 #[test]
@@ -280,10 +280,10 @@ fn non_finite_numbers_are_rejected() {
     rejects(
         &c,
         &[
-            "camera.points[1][2] = NaN is not a finite number",
-            "weights.r[11] = inf is not a finite number",
-            "camera.fov.y_max = -inf is not a finite number",
-            "initial.g_co.p[2] = NaN is not a finite number",
+            "camera.points[1][2] = NaN: not a finite number",
+            "weights.r[11] = inf: not a finite number",
+            "camera.fov.y_max = -inf: not a finite number",
+            "initial.g_co.p[2] = NaN: not a finite number",
         ],
     );
 }

@@ -50,7 +50,10 @@ fn line_of(text: &str, needle: &str) -> usize {
 #[test]
 fn keys_after_a_multi_line_array_are_named_by_their_table() {
     let t = sub("seed = 1\n", "seed = 1.5\n");
-    let m = reject(&t, &["sensor.seed = 1.5", "expected u64"]);
+    let m = reject(
+        &t,
+        &["sensor.seed = 1.5: must be a whole number from 0 to 18446744073709551615"],
+    );
     assert!(
         m.starts_with(&format!("test.toml:{}:", line_of(&t, "seed = 1.5"))),
         "{m}"
@@ -170,7 +173,7 @@ fn extra_array_elements_are_rejected_with_key_value_and_count() {
 fn wrong_types_name_the_key_and_the_value() {
     reject(
         &sub("dt = 0.002", "dt = \"fast\""),
-        &["time.dt = \"fast\"", "expected f64"],
+        &["time.dt = \"fast\": must be a number"],
     );
     reject(
         &sub("[-0.05, -0.05, 0.0],", "[-0.05, \"x\", 0.0],"),
@@ -182,7 +185,7 @@ fn wrong_types_name_the_key_and_the_value() {
     );
     reject(
         &sub("planner = true ", "planner = 1 "),
-        &["controller.planner = 1", "expected a boolean"],
+        &["controller.planner = 1: must be true or false"],
     );
 }
 
@@ -482,17 +485,17 @@ fn every_camera_and_planner_problem_is_named_at_its_key() {
     let expected = [
         (
             "camera.points[1][1]",
-            "camera.points[1][1] = NaN is not a finite number",
+            "camera.points[1][1] = NaN: not a finite number",
             "    [-0.05, ",
         ),
         (
             "camera.intrinsics[0]",
-            "camera.intrinsics[0] (lx) = -1000 must be positive",
+            "camera.intrinsics[0] (lx) = -1000: must be positive",
             "intrinsics = [",
         ),
         (
             "camera.intrinsics[1]",
-            "camera.intrinsics[1] = NaN is not a finite number",
+            "camera.intrinsics[1] = NaN: not a finite number",
             "intrinsics = [-1000.0, ",
         ),
         (
@@ -502,17 +505,17 @@ fn every_camera_and_planner_problem_is_named_at_its_key() {
         ),
         (
             "camera.fov.y_max",
-            "camera.fov.y_max = inf is not a finite number",
+            "camera.fov.y_max = inf: not a finite number",
             "y_max = ",
         ),
         (
             "planner.k_cd",
-            "planner.k_cd = 0 must be positive",
+            "planner.k_cd = 0: must be positive",
             "k_cd = ",
         ),
         (
             "planner.ks[2]",
-            "planner.ks[2] = -0.1 must be positive",
+            "planner.ks[2] = -0.1: must be positive",
             "ks = [0.1, 0.1, ",
         ),
         (
