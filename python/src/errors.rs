@@ -141,9 +141,15 @@ pub fn scenario_error(py: Python<'_>, mut e: RustScenarioError, from_python: boo
             set("line", at.map_or_else(none, |a| n(a.0)));
             set("column", at.map_or_else(none, |a| n(a.1)));
             set("key", first.map_or_else(none, |p| s(&p.key)));
-            set("value", none());
+            // The first problem's value and reason apart when it checks one number; else
+            // no value, and every message as the reason.
+            let parts = first.and_then(|p| p.value_and_reason.as_ref());
+            set("value", parts.map_or_else(none, |(v, _)| s(v)));
             let messages: Vec<String> = errors.iter().map(|p| p.message.clone()).collect();
-            set("reason", s(&messages.join("; ")));
+            match parts {
+                Some((_, reason)) if errors.len() == 1 => set("reason", s(reason)),
+                _ => set("reason", s(&messages.join("; "))),
+            }
             set("errors", list(&messages));
         }
     }

@@ -111,6 +111,17 @@ def test_a_rejected_change_is_the_cli_message_and_changes_nothing(sc: pvfc.Scena
     )
     assert e.value.line is None and e.value.path == LABEL
     assert sc.to_toml() == before
+    # A problem check (a weight's sign, a planner gain) gives its parts the same way, and
+    # its message has the same form.
+    with pytest.raises(pvfc.ScenarioError) as e:
+        sc.weights.rho = -1
+    assert str(e.value) == f"{LABEL}: weights.rho = -1: must be positive"
+    assert (e.value.key, e.value.value, e.value.reason) == ("weights.rho", "-1", "must be positive")
+    with pytest.raises(pvfc.ScenarioError) as e:
+        sc.update({"planner.ks": [1.0, 1.0, -0.1, 1.0, 1.0, 1.0, 1.0, 1.0], "weights.rho": -2})
+    assert e.value.key == "weights.rho" and e.value.value == "-2"
+    assert len(e.value.errors) == 2 and e.value.reason == "; ".join(e.value.errors)
+    assert sc.to_toml() == before
 
     with pytest.raises(pvfc.ScenarioError, match=r"rhc\.n = 10\.5: must be a whole number >= 0$"):
         sc.rhc.n = 10.5

@@ -336,6 +336,9 @@ pub struct Problem {
     pub at: Option<(usize, usize)>,
     /// The one-line message, which names the key itself.
     pub message: String,
+    /// The value and the reason apart, for a check of one number (`-1`, `must be
+    /// positive`; [`ValidationError::value_and_reason`](crate::validation::ValidationError::value_and_reason)).
+    pub value_and_reason: Option<(String, String)>,
 }
 
 impl fmt::Display for Problem {
@@ -811,6 +814,7 @@ impl Scenario {
                 .and_then(|s| Some(s.line_column(s.span_of(&key)?.start))),
             key,
             message,
+            value_and_reason: None,
         };
         let positive = |key: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
@@ -1005,7 +1009,10 @@ impl Scenario {
                 errors: errs
                     .0
                     .iter()
-                    .map(|e| located(e.key(), e.to_string()))
+                    .map(|e| Problem {
+                        value_and_reason: e.value_and_reason(),
+                        ..located(e.key(), e.to_string())
+                    })
                     .collect(),
             })?;
         // Only a run of the receding-horizon law uses the model (the passivity law is the

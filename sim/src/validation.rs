@@ -178,20 +178,13 @@ impl fmt::Display for ValidationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use ValidationError as E;
         match self {
-            E::NonFinite { field, value } => {
-                write!(f, "{field} = {}: not a finite number", num(*value))
+            E::NonFinite { field, .. }
+            | E::NotPositive { field, .. }
+            | E::Negative { field, .. }
+            | E::Parameter { field, .. } => {
+                let (value, reason) = self.value_and_reason().unwrap_or_default();
+                write!(f, "{field} = {value}: {reason}")
             }
-            E::NotPositive { field, value } => {
-                write!(f, "{field} = {}: must be positive", num(*value))
-            }
-            E::Negative { field, value } => {
-                write!(f, "{field} = {}: must not be negative", num(*value))
-            }
-            E::Parameter {
-                field,
-                value,
-                requirement,
-            } => write!(f, "{field} = {}: {requirement}", num(*value)),
             E::Other { message, .. } => f.write_str(message),
             E::PointCount {
                 field,
@@ -287,6 +280,23 @@ impl fmt::Display for ValidationError {
 impl std::error::Error for ValidationError {}
 
 impl ValidationError {
+    /// The value and the reason of an error about one number (`-1`, `must be positive`),
+    /// as its message gives them after the key: the parts a binding reports apart.
+    /// `None` for the errors about points, poses or several values.
+    pub fn value_and_reason(&self) -> Option<(String, String)> {
+        use ValidationError as E;
+        let (value, reason) = match self {
+            E::NonFinite { value, .. } => (value, "not a finite number"),
+            E::NotPositive { value, .. } => (value, "must be positive"),
+            E::Negative { value, .. } => (value, "must not be negative"),
+            E::Parameter {
+                value, requirement, ..
+            } => (value, *requirement),
+            _ => return None,
+        };
+        Some((num(*value), reason.to_string()))
+    }
+
     /// The scenario-file key whose value the error is about, for its line and column:
     /// the field itself, or for the geometry checks the point or table concerned.
     pub fn key(&self) -> String {
