@@ -715,14 +715,16 @@ fn simulate(
             s.seconds_outside_fov
         );
         say!(
-            "  {} {:.3} mm, {:.4} deg; max |F| {:.3e}; planner {}",
+            "  {} {} mm, {} deg; max |F| {:.3e}; planner {}",
             if s.failure.is_some() {
                 "error when it stopped"
             } else {
                 "final error"
             },
-            1e3 * s.final_position_error,
-            s.final_rotation_error_deg,
+            // Four decimals, or exponent form below 1e-3, so that a converged run's 4e-6 mm
+            // does not print as 0.000 mm.
+            text::table_num(1e3 * s.final_position_error, 2, None),
+            text::table_num(s.final_rotation_error_deg, 2, None),
             s.max_residual,
             s.planner_status
         );
