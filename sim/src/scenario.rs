@@ -8,11 +8,12 @@
 //! parameter struct, `[planner]` the library's [`PlannerConfig`], `camera.fov` its [`Fov`],
 //! `[sensor]` the simulated camera's [`CameraConfig`], `[plant]` the robot's
 //! [`PlantConfig`], the optional `[sweep]` the sweep's [`SweepConfig`] (all through serde),
-//! so a field added to one of them is a key of the file at once and the two cannot drift; `[rhc]` is the solver's [`Settings`] (its `tf` is
-//! spelled `horizon`, its `dt` is `time.dt`). The schema is strict: unknown keys
-//! are errors, every key is required but those docs/notes/scenarios.md lists as optional, and an array
-//! with more elements than its type holds is an error (serde's fixed-size arrays stop
-//! reading at their length, so the parsed document is compared with what serde read).
+//! so a field added to one of them is a key of the file at once and the two cannot drift;
+//! `[rhc]` is the solver's [`Settings`] (its `tf` is spelled `horizon`, its `dt` is
+//! `time.dt`). The schema is strict: unknown keys are errors, every key is required but
+//! those docs/notes/scenarios.md lists as optional, and an array with more elements than
+//! its type holds is an error (serde's fixed-size arrays stop reading at their length, so
+//! the parsed document is compared with what serde read).
 //!
 //! Errors are one line: the file, the line and column from the TOML parser's spans, the
 //! full key path (from `serde_path_to_error`; a missing key is named with its table), the
