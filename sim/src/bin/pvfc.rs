@@ -145,7 +145,7 @@ enum Command {
         /// Control law (default: the file's).
         #[arg(long, value_enum)]
         controller: Option<Controller>,
-        /// Navigation-function planner on (proposed) or off (constant target, ref. [13]) (default: the file's).
+        /// Navigation-function planner: on (proposed) or off (constant target, ref. [13]); default: the file's.
         #[arg(long, value_enum)]
         planner: Option<OnOff>,
         /// Receding-horizon final horizon T in seconds (default: the file's).
