@@ -838,7 +838,9 @@ pub unsafe extern "C" fn pvfc_model_parameter_name(
         if out.is_null() {
             return Err(Failure::Null("out"));
         }
-        let names = &names::of(model).parameters;
+        let names = &names::of(model.name)
+            .ok_or_else(|| Failure::UnknownModel(model.name.to_string()))?
+            .parameters;
         let name = names.get(index).ok_or(Failure::Index {
             name: "index",
             index,
@@ -950,10 +952,10 @@ pub unsafe extern "C" fn pvfc_controller_model(
         if out.is_null() {
             return Err(Failure::Null("out"));
         }
-        let model = LoopModel::named(ctrl.solver.model_name())
-            .ok_or_else(|| Failure::UnknownModel(ctrl.solver.model_name().to_string()))?;
+        let name = ctrl.solver.model_name();
+        let names = names::of(name).ok_or_else(|| Failure::UnknownModel(name.to_string()))?;
         // SAFETY: non-NULL, valid for writes by the caller's guarantee.
-        unsafe { out.write(names::of(model).model.as_ptr()) };
+        unsafe { out.write(names.model.as_ptr()) };
         Ok(())
     })
 }

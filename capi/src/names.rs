@@ -35,13 +35,10 @@ pub(crate) fn models() -> &'static [Names] {
     &NAMES
 }
 
-/// The names of `model`, one of [`LoopModel::all`].
-pub(crate) fn of(model: &LoopModel) -> &'static Names {
-    let i = LoopModel::all()
-        .iter()
-        .position(|m| m.name == model.name)
-        .unwrap_or_default();
-    &NAMES[i]
+/// The names of the model called `name`, `None` for a name of no model.
+pub(crate) fn of(name: &str) -> Option<&'static Names> {
+    let i = LoopModel::all().iter().position(|m| m.name == name)?;
+    NAMES.get(i)
 }
 
 #[cfg(test)]
@@ -54,7 +51,7 @@ mod tests {
             assert_eq!(n.model.to_str().unwrap(), m.name);
             let params: Vec<&str> = n.parameters.iter().map(|p| p.to_str().unwrap()).collect();
             assert_eq!(params, m.parameter_names);
-            assert!(std::ptr::eq(of(m), n));
+            assert!(std::ptr::eq(of(m.name).unwrap(), n));
         }
     }
 }

@@ -136,18 +136,14 @@ fn model_named(obj: &Bound<'_, PyAny>) -> PyResult<Model> {
             ))
         })?
         .to_string_lossy();
-    Model::ALL
-        .iter()
-        .copied()
-        .find(|m| m.name() == name)
-        .ok_or_else(|| {
-            value_error(format!(
-                "model = {}: no such model; the models of the loop's state are {} \
+    Model::named(&name).ok_or_else(|| {
+        value_error(format!(
+            "model = {}: no such model; the models of the loop's state are {} \
                  (pvfc.MODELS)",
-                LoopModel::shown_name(&name),
-                LoopModel::names()
-            ))
-        })
+            LoopModel::shown_name(&name),
+            LoopModel::names()
+        ))
+    })
 }
 
 /// A settings error as the `ValueError` of every other bad setting: `settings.<key> =

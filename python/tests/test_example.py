@@ -1,4 +1,4 @@
-"""The README's example script runs and writes its figure."""
+"""The example scripts run and write their figures."""
 
 from __future__ import annotations
 
@@ -11,21 +11,28 @@ import pytest
 from conftest import REPO
 
 
-def test_figure5_example(tmp_path: Path) -> None:
-    """Run from a folder other than the repository's: with no --scenario the example uses
-    the built-in copy of the paper's scenario, not a path relative to the working folder."""
-    pytest.importorskip("matplotlib")
-    out = tmp_path / "figure5.png"
+def run_example(name: str, folder: Path, *args: str) -> str:
+    """Runs `python/examples/NAME` from `folder` (not the repository's) and returns what it
+    printed, after checking that it succeeded."""
     p = subprocess.run(
-        [sys.executable, str(REPO / "python" / "examples" / "figure5.py"), "--out", str(out)],
-        cwd=str(tmp_path),
+        [sys.executable, str(REPO / "python" / "examples" / name), *args],
+        cwd=str(folder),
         capture_output=True,
         text=True,
         timeout=600,
     )
     assert p.returncode == 0, p.stderr
+    return p.stdout
+
+
+def test_figure5_example(tmp_path: Path) -> None:
+    """Run from a folder other than the repository's: with no --scenario the example uses
+    the built-in copy of the paper's scenario, not a path relative to the working folder."""
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "figure5.png"
+    stdout = run_example("figure5.py", tmp_path, "--out", str(out))
     assert out.stat().st_size > 10_000
-    assert "max |eta| 0.834 with the planner, 1.085 with the constant target" in p.stdout
+    assert "max |eta| 0.834 with the planner, 1.085 with the constant target" in stdout
 
 
 def test_depth_weight_example(tmp_path: Path) -> None:
@@ -34,21 +41,9 @@ def test_depth_weight_example(tmp_path: Path) -> None:
     weigh depth on its own, grows; with q_dz = 0 the run is the paper model's."""
     pytest.importorskip("matplotlib")
     out = tmp_path / "depth.png"
-    p = subprocess.run(
-        [
-            sys.executable,
-            str(REPO / "python" / "examples" / "depth_weight.py"),
-            "--q-dz", "0", "100", "1000",
-            "--out", str(out),
-        ],
-        cwd=str(tmp_path),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert p.returncode == 0, p.stderr
+    stdout = run_example("depth_weight.py", tmp_path, "--q-dz", "0", "100", "1000", "--out", str(out))
     assert out.stat().st_size > 10_000
-    rows = [line.split() for line in p.stdout.splitlines()[1:] if line.split()[0].replace(".", "").isdigit()]
+    rows = [line.split() for line in stdout.splitlines()[1:] if line.split()[0].replace(".", "").isdigit()]
     q_dz, integrated, final, _eta, cost = (list(map(float, col)) for col in zip(*rows))
     assert q_dz == [0.0, 100.0, 1000.0]
     assert integrated[0] > integrated[1] > integrated[2]

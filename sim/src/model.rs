@@ -58,6 +58,11 @@ macro_rules! loop_models {
                 }
             }
 
+            /// The model of that name, if there is one.
+            pub fn named(name: &str) -> Option<Model> {
+                Model::ALL.iter().copied().find(|m| m.name() == name)
+            }
+
             /// Parameters of this model from a slice in the kernels' order (`None` for a
             /// slice of another length).
             pub fn params_from(self, p: &[f64]) -> Option<ModelParams> {
@@ -164,11 +169,7 @@ impl<'de> Deserialize<'de> for Model {
             }
 
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Model, E> {
-                Model::ALL
-                    .iter()
-                    .copied()
-                    .find(|m| m.name() == v)
-                    .ok_or_else(|| E::unknown_variant(v, Model::NAMES))
+                Model::named(v).ok_or_else(|| E::unknown_variant(v, Model::NAMES))
             }
         }
 
