@@ -7,15 +7,18 @@
 //! and the robot's kinematic limits), [`simulator`] (the library's control loop closed
 //! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
 //! and field-of-view statistics), [`figures`] (the paper's figures, drawn with `plotters`),
-//! [`model`] (the generated models a scenario's receding-horizon law can run),
-//! [`reproduce`] (all comparisons of Sections 4 and 5 and their tables), [`output`] (an
-//! output folder that is never half-written), [`provenance`] (where an output folder came
-//! from: `provenance.json` and copies of the scenario files), [`text`] (one-line messages), [`sweep`]
-//! (Monte Carlo field-of-view studies), [`assumptions`] (the study of the paper's unstated
-//! assumptions) and [`sweep_figures`] (the sweeps' figures, with the same plotting code).
+//! [`model`] (the generated models a scenario's receding-horizon law can run), [`keypath`]
+//! (dotted keys into a scenario's TOML document), [`reproduce`] (all comparisons of
+//! Sections 4 and 5 and their tables), [`output`] (an output folder that is never
+//! half-written), [`provenance`] (where an output folder came from: `provenance.json` and
+//! copies of the scenario files), [`text`] (one-line messages), [`sweep`] (Monte Carlo
+//! field-of-view studies), [`assumptions`] (the study of the paper's unstated assumptions),
+//! [`study`] (grids of values over any scenario key) and [`sweep_figures`] (the sweeps'
+//! figures, with the same plotting code).
 
 pub mod assumptions;
 pub mod figures;
+pub mod keypath;
 pub mod metrics;
 pub mod model;
 pub mod output;
@@ -26,6 +29,7 @@ pub mod reproduce;
 pub mod scenario;
 pub mod sensor;
 pub mod simulator;
+pub mod study;
 pub mod sweep;
 pub mod sweep_figures;
 pub mod text;

@@ -7,6 +7,8 @@
 //! pvfc sweep SCENARIO --samples N --seed S [--out DIR] [--threads N] [--duration S]
 //! pvfc sweep SCENARIO --sample I --seed S [--out DIR] [--duration S]
 //! pvfc assumptions SCENARIO [--out DIR] [--threads N]
+//! pvfc study SCENARIO --set KEY=V1,V2,... [--set KEY=...] [--out DIR] [--threads N]
+//!            [--duration S]
 //! ```
 //!
 //! `sweep --sample I` runs nothing: it writes sample I's scenario file per scheme
@@ -25,13 +27,15 @@
 //! writes their complete output set flagged as interrupted (`sweep.json`: `"interrupted":
 //! true`, `"samples_requested"`; `sweep.md`: a first line saying so), says `pvfc:
 //! interrupted by SIGINT: kept the K finished samples of N in DIR`, and still exits with
-//! 128 plus the signal's number; with no finished sample it leaves the folder as it was.
+//! 128 plus the signal's number; with no finished sample it leaves the folder as it was. A
+//! `study` stopped so keeps its finished points likewise (`study.md`'s first line says how
+//! many of the grid's points it lists).
 //! Every output folder also gets `provenance.json` and a copy of each scenario file read
 //! under `scenarios/` (see `pvfc_sim::provenance`).
 //!
 //! Progress goes to stderr: a bar on a terminal; otherwise (a pipe, a log, where no bar is
-//! drawn) a plain line at every tenth of a `simulate`, `sweep` or `assumptions` run and one
-//! line per run of `reproduce`, so a long run in a log shows how far it got.
+//! drawn) a plain line at every tenth of a `simulate`, `sweep`, `assumptions` or `study`
+//! run and one line per run of `reproduce`, so a long run in a log shows how far it got.
 //!
 //! Text on stdout and stderr is written without ever panicking: a reader that went away
 //! (`pvfc sweep .. 2>&1 | head -1`) must not throw away the study, whose results are the
@@ -53,6 +57,7 @@ use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{FILES, Progress, distinct_names, reproduce, scenarios_folder};
 use pvfc_sim::simulator::{Recording, Run, SimError, Summary, run_until_failure};
+use pvfc_sim::study::Setting;
 use pvfc_sim::sweep::Outcome;
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
 
@@ -103,6 +108,12 @@ fn whole(
             .filter(|v| (min..=max).contains(v))
             .ok_or_else(|| format!("must be {what}, a whole number from {min} to {max}"))
     }
+}
+
+/// The parser of `--set KEY=V1,V2,...` ([`Setting::parse`]): its reason follows the option
+/// and the argument in the error line ([`value_line`]).
+fn study_setting(text: &str) -> Result<Setting, String> {
+    Setting::parse(text)
 }
 
 /// The parser of an option in seconds: any number reaches the scenario's checks, which
@@ -205,6 +216,28 @@ enum Command {
         #[arg(long, allow_negative_numbers = true, value_parser = whole("a number of worker threads", 1, MAX_THREADS))]
         threads: Option<u64>,
     },
+    /// Parameter study: one run of the file per point of the grid of --set values (the first
+    /// --set varies slowest); write study.csv and study.md.
+    Study {
+        /// Scenario file (TOML), e.g. scenarios/paper-simulation.toml.
+        scenario: PathBuf,
+        /// A dotted key of the scenario file and its values, comma-separated TOML values (a
+        /// word for a string), e.g. weights.q_dz=0,10,100 or controller.law=passivity,rhc;
+        /// repeat for a grid. Every point is checked as a file would be before any runs.
+        /// SIGINT, SIGTERM or SIGHUP keeps the points that finished.
+        #[arg(long = "set", value_name = "KEY=V1,V2,...", required = true, value_parser = study_setting)]
+        set: Vec<Setting>,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Worker threads (default: one per core); the results do not depend on it.
+        #[arg(long, allow_negative_numbers = true, value_parser = whole("a number of worker threads", 1, MAX_THREADS))]
+        threads: Option<u64>,
+        /// Simulated time of each run in seconds (default: the file's; the cost interval is
+        /// clipped to it).
+        #[arg(long, allow_negative_numbers = true, value_parser = seconds)]
+        duration: Option<f64>,
+    },
     /// Run every comparison of the paper's Sections 4 and 5; write Tables 1 and 2, the CSVs
     /// and Figures 4, 5, 6, 8, 9, 10.
     Reproduce {
@@ -305,8 +338,8 @@ fn interrupted(sig: usize) -> Failure {
 /// flag) without its `error: ` prefix and its usage block.
 fn clap_line(e: &clap::Error) -> String {
     if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
-        return "a subcommand is required: simulate, reproduce, sweep or assumptions (see pvfc \
-                --help)"
+        return "a subcommand is required: simulate, reproduce, sweep, assumptions or study (see \
+                pvfc --help)"
             .into();
     }
     if let Some(line) = value_line(e) {
@@ -426,6 +459,19 @@ fn main() -> ExitCode {
             out,
             threads,
         } => assumptions(&scenario, &out, threads, &signals),
+        Command::Study {
+            scenario,
+            set,
+            out,
+            threads,
+            duration,
+        } => study(
+            &scenario,
+            set,
+            StudyArgs { threads, duration },
+            &out,
+            &signals,
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -996,15 +1042,34 @@ fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<
         files_count(written),
         out.display()
     );
+    kept_after_signal(
+        signals,
+        sw.interrupted(),
+        (kept, args.samples),
+        ("sample", "samples"),
+        out,
+    )
+}
+
+/// The end of a command that keeps its finished work when a signal stops it (`sweep`,
+/// `study`), after that work was written: a signal caught (or a stop seen by the runs,
+/// `interrupted`) is a failure with the signal's exit code that says what was kept, `kept`
+/// of `requested` units (`units`: singular and plural) in `out`; otherwise success.
+fn kept_after_signal(
+    signals: &Signals,
+    interrupted: bool,
+    (kept, requested): (usize, usize),
+    units: (&str, &str),
+    out: &Path,
+) -> Result<(), Failure> {
     let sig = signals.caught();
-    if sig != 0 || sw.interrupted() {
+    if sig != 0 || interrupted {
         return Err(Failure {
             code: signal_code(sig),
             message: format!(
-                "interrupted by {}: kept the {kept} finished {} of {} in {}",
+                "interrupted by {}: kept the {kept} finished {} of {requested} in {}",
                 signal_name(sig),
-                text::noun(kept, "sample", "samples"),
-                args.samples,
+                text::noun(kept, units.0, units.1),
                 out.display()
             ),
             error: false,
@@ -1115,4 +1180,81 @@ fn assumptions(
         out.display()
     );
     Ok(())
+}
+
+/// The options of `pvfc study` besides the grid and the output folder.
+struct StudyArgs {
+    threads: Option<u64>,
+    duration: Option<f64>,
+}
+
+/// `pvfc study`: every point of the grid checked ([`pvfc_sim::study::plan`]) before the
+/// output folder is staged, then run as `assumptions` runs its study, with the finished
+/// points kept on a signal as `sweep` keeps its samples.
+fn study(
+    path: &Path,
+    settings: Vec<Setting>,
+    args: StudyArgs,
+    out: &Path,
+    signals: &Signals,
+) -> Result<(), Failure> {
+    use pvfc_sim::study;
+    use pvfc_sim::sweep::SweepError;
+    check_destination(out).map_err(destination_error)?;
+    let overrides = Overrides {
+        duration: args.duration,
+        ..Overrides::default()
+    };
+    let (base, input) = read_scenario(path, &overrides)?;
+    let shown = path.display().to_string();
+    let text = std::str::from_utf8(&input.bytes).map_err(|e| fail(2, format!("{shown}: {e}")))?;
+    let plan = study::plan(&base, text, &shown, settings, &overrides).map_err(|e| fail(2, e))?;
+    for w in plan.warnings() {
+        say_err!("pvfc: warning: {}", text::one_line(w));
+    }
+    let pool = pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    signals.check()?;
+    let staging = stage(out, &[&input])?;
+    let meter = Meter::new(
+        plan.run_count() as u64,
+        format!("{}: study", plan.scenario()),
+        Some(("run", "runs")),
+        format!(
+            "{}: {}, {}",
+            plan.scenario(),
+            text::count(plan.run_count(), "point", "points"),
+            text::count(threads, "thread", "threads")
+        ),
+    );
+    let stop = signals.stop();
+    let started = Instant::now();
+    let result = pool.install(|| plan.run(&stop, &|| meter.inc()));
+    meter.finish();
+    let st = match result {
+        Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
+        Err(e) => return Err(fail(1, e)),
+        Ok(s) => s,
+    };
+    // From here on a signal does not discard the points that finished (as in `sweep`).
+    let mut files = st.files();
+    files.extend(provenance_files(vec![input], None));
+    staging.write_all(&files).map_err(out_failure)?;
+    let written = commit_now(staging)?;
+    say_text(file_text(&files, "study.md"));
+    say!(
+        "pvfc: {} in {:.1} s on {}; wrote {} to {}",
+        text::count(st.finished(), "point", "points"),
+        started.elapsed().as_secs_f64(),
+        text::count(threads, "thread", "threads"),
+        files_count(written),
+        out.display()
+    );
+    kept_after_signal(
+        signals,
+        st.interrupted(),
+        (st.finished(), st.requested()),
+        ("point", "points"),
+        out,
+    )
 }

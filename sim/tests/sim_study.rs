@@ -1,0 +1,277 @@
+//! `pvfc study` end to end: a grid's rows in the documented order with the numbers of
+//! `pvfc simulate` run on the same values (the independent check), the depth weight of the
+//! `visual_servo_depth` model lowering the final error, hostile `--set` arguments refused on
+//! one line with nothing written, and the same bytes for one and two worker threads.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn pvfc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(args)
+        .output()
+        .expect("pvfc runs")
+}
+
+fn scenario(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// A fresh folder under the system temp dir for one test.
+fn scratch(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pvfc-study-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The cells of one CSV line: a quoted cell may hold commas, `""` is a quote in it.
+fn cells(line: &str) -> Vec<String> {
+    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+/// `study.csv` as its header and rows of cells.
+fn read_csv(out: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(out.join("study.csv")).unwrap();
+    let mut lines = text.lines().map(cells);
+    let header = lines.next().expect("a header");
+    (header, lines.collect())
+}
+
+/// The cell of column `name` in `row`.
+fn cell<'a>(header: &[String], row: &'a [String], name: &str) -> &'a str {
+    let i = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    &row[i]
+}
+
+fn number(header: &[String], row: &[String], name: &str) -> f64 {
+    cell(header, row, name)
+        .parse()
+        .unwrap_or_else(|_| panic!("{name}: not a number"))
+}
+
+const DURATION: &str = "0.06";
+
+#[test]
+fn a_grid_has_the_numbers_of_simulate_for_each_point() {
+    let dir = scratch("grid");
+    let out = dir.join("out");
+    let file = scenario("paper-simulation.toml");
+    let o = pvfc(&[
+        "study",
+        &file,
+        "--set",
+        "rhc.horizon=0.04,0.4",
+        "--set",
+        "controller.planner=true,false",
+        "--duration",
+        DURATION,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = read_csv(&out);
+    assert_eq!(
+        header[..3],
+        ["rhc.horizon", "controller.planner", "outcome"]
+    );
+    // The first --set varies slowest.
+    let keys: Vec<(&str, &str)> = rows.iter().map(|r| (&*r[0], &*r[1])).collect();
+    assert_eq!(
+        keys,
+        [
+            ("0.04", "true"),
+            ("0.04", "false"),
+            ("0.4", "true"),
+            ("0.4", "false")
+        ]
+    );
+    for row in &rows {
+        let planner = if row[1] == "true" { "on" } else { "off" };
+        let sim = pvfc(&[
+            "simulate",
+            &file,
+            "--horizon",
+            &row[0],
+            "--planner",
+            planner,
+            "--duration",
+            DURATION,
+            "--json",
+            "--out",
+            dir.join("simulate").to_str().unwrap(),
+        ]);
+        assert!(sim.status.success(), "{}", stderr(&sim));
+        let s: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+        for key in [
+            "final_position_error",
+            "final_rotation_error_deg",
+            "cost_planned",
+            "cost_final",
+            "max_abs_eta",
+            "seconds_outside_fov",
+            "max_residual",
+        ] {
+            assert_eq!(
+                number(&header, row, key),
+                s[key].as_f64().unwrap(),
+                "{key} at {row:?}"
+            );
+        }
+        assert_eq!(
+            cell(&header, row, "outcome"),
+            s["outcome"].as_str().unwrap()
+        );
+        assert_eq!(cell(&header, row, "failure"), "");
+    }
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("2 keys varied"), "{md}");
+    assert!(md.contains("4 points"), "{md}");
+    assert!(out.join("provenance.json").is_file());
+    assert!(out.join("scenarios/paper-simulation.toml").is_file());
+}
+
+#[test]
+fn a_depth_weight_lowers_the_final_error_of_a_deeper_start() {
+    let dir = scratch("depth");
+    let out = dir.join("out");
+    // The paper's start 25 cm deeper along the optical axis, the constant target: the
+    // control error is then mostly depth, which q_dz weighs on its own.
+    let o = pvfc(&[
+        "study",
+        &scenario("paper-simulation.toml"),
+        "--set",
+        "controller.model=visual_servo_depth",
+        "--set",
+        "controller.planner=false",
+        "--set",
+        "initial.g_co.p=[0.2, 0.2, -1.6]",
+        "--set",
+        "initial.g_bar.p=[0.2, 0.2, -1.6]",
+        "--set",
+        "weights.q_dz=0,1000",
+        "--duration",
+        "0.3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = read_csv(&out);
+    assert_eq!(rows.len(), 2);
+    let error = |i: usize| number(&header, &rows[i], "final_position_error");
+    assert_eq!(cell(&header, &rows[0], "weights.q_dz"), "0");
+    assert_eq!(cell(&header, &rows[1], "weights.q_dz"), "1000");
+    assert!(
+        error(1) < 0.9 * error(0),
+        "final position error {} m with q_dz = 1000, {} m with q_dz = 0",
+        error(1),
+        error(0)
+    );
+}
+
+#[test]
+fn hostile_settings_are_one_line_errors_and_write_nothing() {
+    let dir = scratch("hostile");
+    let out = dir.join("out");
+    let file = scenario("paper-simulation.toml");
+    // Each: the --set arguments, then what the one error line must name (key, value,
+    // reason).
+    let cases: [(&[&str], &[&str]); 8] = [
+        (&["rhc.foo=1"], &["rhc.foo", "unknown field"]),
+        (
+            &["weights.q_zz=1"],
+            &["weights.q_zz", "unknown field", "visual_servo"],
+        ),
+        (&["rhc.n=2.5"], &["rhc.n", "2.5", "must be a whole number"]),
+        (&["weights.rho=-1"], &["weights.rho", "-1", "must be"]),
+        (&["rhc.n="], &["rhc.n", "no values"]),
+        (&["rhc.n=10", "rhc.n=20"], &["rhc.n=20", "given twice"]),
+        (&["rhc.n"], &["rhc.n", "no `=`"]),
+        (&["weights.rho=1\n2"], &["weights.rho", "1 2", "one line"]),
+    ];
+    for (sets, words) in cases {
+        let mut args = vec!["study", &file];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        args.extend(["--duration", DURATION, "--out", out.to_str().unwrap()]);
+        let o = pvfc(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{sets:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{sets:?}: {err}");
+        assert!(err.starts_with("pvfc: error: "), "{sets:?}: {err}");
+        for w in words {
+            assert!(err.contains(w), "{sets:?}: `{w}` not in {err}");
+        }
+        assert!(!out.exists(), "{sets:?} wrote {}", out.display());
+    }
+    // A bad value anywhere in the grid runs nothing, the first points included.
+    let o = pvfc(&[
+        "study",
+        &file,
+        "--set",
+        "rhc.kmax=5,10,0",
+        "--duration",
+        DURATION,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("rhc.kmax = 0"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_bytes() {
+    let dir = scratch("threads");
+    let run = |threads: &str| {
+        let out = dir.join(format!("out{threads}"));
+        let o = pvfc(&[
+            "study",
+            &scenario("paper-simulation.toml"),
+            "--set",
+            "rhc.n=5,10",
+            "--set",
+            "controller.law=passivity,rhc",
+            "--duration",
+            DURATION,
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let read = |name: &str| std::fs::read(out.join(name)).unwrap();
+        (read("study.csv"), read("study.md"))
+    };
+    let one = run("1");
+    let two = run("2");
+    assert_eq!(String::from_utf8_lossy(&one.0).lines().count(), 5);
+    assert!(one.0 == two.0, "study.csv differs between 1 and 2 threads");
+    assert!(one.1 == two.1, "study.md differs between 1 and 2 threads");
+}
