@@ -82,13 +82,7 @@ pub fn runtime_error(message: impl AsRef<str>) -> PyErr {
 /// dropped, as the program drops them for a command-line value.
 pub fn scenario_error(py: Python<'_>, mut e: RustScenarioError, from_python: bool) -> PyErr {
     if from_python {
-        match &mut e {
-            RustScenarioError::Key { at, .. } => *at = None,
-            RustScenarioError::Validation { errors, .. } => {
-                errors.iter_mut().for_each(|p| p.at = None);
-            }
-            RustScenarioError::Io { .. } => {}
-        }
+        e = e.without_positions();
     }
     let err = ScenarioError::new_err(e.to_string());
     let set = |name: &str, v: Bound<'_, PyAny>| {

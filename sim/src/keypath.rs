@@ -18,10 +18,11 @@ pub enum Step {
     Index(usize),
 }
 
-/// Parses `camera.points[1][2]` into its steps. The error is one line naming the key:
-/// ``key `KEY`: REASON``.
+/// Parses `camera.points[1][2]` into its steps. The error names the key as given, ``key
+/// `KEY`: REASON`` (its callers print messages through [`crate::text::one_line`], which
+/// escapes what a key from the command line or Python may hold).
 pub fn parse(key: &str) -> Result<Vec<Step>, String> {
-    let bad = |why: &str| format!("key `{}`: {why}", crate::text::snippet(key));
+    let bad = |why: &str| format!("key `{key}`: {why}");
     let mut steps = Vec::new();
     for segment in key.split('.') {
         let (name, mut rest) = match segment.find('[') {

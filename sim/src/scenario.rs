@@ -396,6 +396,22 @@ impl fmt::Display for ScenarioError {
 
 impl std::error::Error for ScenarioError {}
 
+impl ScenarioError {
+    /// The same error without its lines and columns: for a document that is not the user's
+    /// text (a file edited by `pvfc study --set` or from Python, then written out again),
+    /// where they would point into the regenerated text.
+    pub fn without_positions(mut self) -> Self {
+        match &mut self {
+            ScenarioError::Key { at, .. } => *at = None,
+            ScenarioError::Validation { errors, .. } => {
+                errors.iter_mut().for_each(|p| p.at = None);
+            }
+            ScenarioError::Io { .. } => {}
+        }
+        self
+    }
+}
+
 /// A checked scenario, ready to run.
 #[derive(Clone, Debug)]
 pub struct Scenario {

@@ -26,7 +26,7 @@ use core::fmt::Write as _;
 
 use crate::keypath::{self, Step};
 use crate::output::Files;
-use crate::scenario::{Overrides, Scenario, ScenarioError, ScenarioFile, parse_file};
+use crate::scenario::{Overrides, Scenario, ScenarioFile, parse_file};
 use crate::sweep::{self, Outcome, RunRecord, SweepError, Tolerances};
 use crate::text;
 
@@ -261,17 +261,6 @@ fn check_grid(settings: &[Setting], overrides: &Overrides) -> Result<usize, Stri
     Ok(total)
 }
 
-/// A scenario error of a point without its line and column: they would point into the
-/// regenerated text, not into the user's file.
-fn without_positions(mut e: ScenarioError) -> ScenarioError {
-    match &mut e {
-        ScenarioError::Key { at, .. } => *at = None,
-        ScenarioError::Validation { errors, .. } => errors.iter_mut().for_each(|p| p.at = None),
-        ScenarioError::Io { .. } => {}
-    }
-    e
-}
-
 /// Plans a study of scenario text `text` (read from `path`, which labels the errors; `base`
 /// is that text loaded with `overrides`, which gives the name and the tolerances): every
 /// point loaded and checked, with `overrides` (the command line's `--duration`) applied to
@@ -305,7 +294,7 @@ pub fn plan(
         let edited_text = toml::to_string(&edited)
             .map_err(|e| format!("{label}: cannot write the scenario as TOML: {e}"))?;
         let scenario = Scenario::from_toml(&edited_text, &label, overrides)
-            .map_err(|e| without_positions(e).to_string())?;
+            .map_err(|e| e.without_positions().to_string())?;
         points.push(Point { values, scenario });
     }
     Ok(Plan {

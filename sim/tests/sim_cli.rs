@@ -8,19 +8,10 @@ use std::process::{Command, Output};
 use pvfc_tests::folder_files as snapshot;
 
 fn pvfc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(args)
-        .output()
-        .expect("pvfc runs")
+    pvfc_tests::run(env!("CARGO_BIN_EXE_pvfc"), args)
 }
 
-fn scenario(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name)
-        .display()
-        .to_string()
-}
+use pvfc_tests::{scenario_file as scenario, stderr_text as stderr};
 
 /// A run of 0.02 s of the paper's simulation into `out`, for the tests of the output folder.
 fn short_run(out: &Path) -> Output {
@@ -36,14 +27,7 @@ fn short_run(out: &Path) -> Output {
 
 /// A fresh folder under the system temp dir for one test.
 fn scratch(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pvfc-cli-{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    pvfc_tests::scratch("cli", test)
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! folder holds either its old contents or the complete new set (with the old files of other
 //! names), and nothing temporary is left beside it.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -12,13 +12,7 @@ use pvfc_tests::folder_files as snapshot;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
-fn scenario(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name)
-        .display()
-        .to_string()
-}
+use pvfc_tests::scenario_file as scenario;
 
 /// Runs `args` with `--out out`, sends `signal` after `delay`, waits for the end.
 fn interrupt(args: &[&str], out: &Path, signal: &str, delay: Duration) -> Option<i32> {

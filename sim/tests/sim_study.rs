@@ -4,33 +4,16 @@
 //! one line with nothing written, and the same bytes for one and two worker threads.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+use pvfc_tests::{scenario_file as scenario, stderr_text as stderr};
 
 fn pvfc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(args)
-        .output()
-        .expect("pvfc runs")
+    pvfc_tests::run(env!("CARGO_BIN_EXE_pvfc"), args)
 }
 
-fn scenario(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios")
-        .join(name)
-        .display()
-        .to_string()
-}
-
-/// A fresh folder under the system temp dir for one test.
 fn scratch(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pvfc-study-{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    pvfc_tests::scratch("study", test)
 }
 
 /// The cells of one CSV line: a quoted cell may hold commas, `""` is a quote in it.

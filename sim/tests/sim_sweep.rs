@@ -166,17 +166,11 @@ fn draws_outside_the_domain_are_redrawn_and_counted() {
 }
 
 fn pvfc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(args)
-        .output()
-        .expect("pvfc runs")
+    pvfc_tests::run(env!("CARGO_BIN_EXE_pvfc"), args)
 }
 
 fn scratch(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pvfc-sweep-{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    pvfc_tests::scratch("sweep", test)
 }
 
 /// Every file of `dir` and its folders (`scenarios/NAME`) by name.
@@ -184,9 +178,7 @@ fn folder(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     pvfc_tests::folder_files(dir).into_iter().collect()
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use pvfc_tests::stderr_text as stderr;
 
 #[test]
 fn the_command_writes_the_same_files_with_one_and_two_threads() {

@@ -182,6 +182,39 @@ pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `program args` run in the current folder, its output captured (the command-line tests'
+/// `pvfc(args)`, with `env!("CARGO_BIN_EXE_pvfc")`).
+pub fn run(program: &str, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(program)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("{program} does not run: {e}"))
+}
+
+/// The path of a scenario file shipped in the workspace's `scenarios/`, as an argument.
+pub fn scenario_file(name: &str) -> String {
+    workspace_root()
+        .join("scenarios")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// A fresh, empty folder `pvfc-GROUP-TEST-PID` under the system temp dir for one test's
+/// files: `group` names the test file, so tests of several files running at once never
+/// share one.
+pub fn scratch(group: &str, test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pvfc-{group}-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A run's stderr as text, for messages and assertions.
+pub fn stderr_text(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
 /// xorshift64* with a Box-Muller normal: reproducible across platforms and runs.
 pub struct Rng(u64);
 

@@ -58,7 +58,7 @@ use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{FILES, Progress, distinct_names, reproduce, scenarios_folder};
 use pvfc_sim::simulator::{Recording, Run, SimError, Summary, run_until_failure};
 use pvfc_sim::study::Setting;
-use pvfc_sim::sweep::Outcome;
+use pvfc_sim::sweep::{Outcome, SweepError};
 use pvfc_sim::{LawKind, Overrides, RunResult, Scenario, figures, text};
 
 /// `println!` that ignores a failed write (a closed pipe) instead of panicking.
@@ -971,7 +971,7 @@ fn load_scenario(path: &Path, overrides: &Overrides) -> Result<(Scenario, Input)
 }
 
 fn sweep(path: &Path, args: SweepArgs, out: &Path, signals: &Signals) -> Result<(), Failure> {
-    use pvfc_sim::sweep::{self, SweepError};
+    use pvfc_sim::sweep;
     check_destination(out).map_err(destination_error)?;
     let overrides = Overrides {
         duration: args.duration,
@@ -1088,7 +1088,7 @@ fn sweep_sample(
     out: &Path,
     signals: &Signals,
 ) -> Result<(), Failure> {
-    use pvfc_sim::sweep::{self, SweepError};
+    use pvfc_sim::sweep;
     check_destination(out).map_err(destination_error)?;
     let overrides = Overrides {
         duration,
@@ -1145,7 +1145,6 @@ fn assumptions(
     signals: &Signals,
 ) -> Result<(), Failure> {
     use pvfc_sim::assumptions as study;
-    use pvfc_sim::sweep::SweepError;
     check_destination(out).map_err(destination_error)?;
     let (scenario, input) = load_scenario(path, &Overrides::default())?;
     let plan = study::plan(&scenario).map_err(|e| fail(2, format!("{}: {e}", path.display())))?;
@@ -1158,15 +1157,8 @@ fn assumptions(
         Some(("run", "runs")),
         format!("{}: assumption study", scenario.name),
     );
-    let stop = signals.stop();
     let started = Instant::now();
-    let result = pool.install(|| plan.run(&stop, &|| meter.inc()));
-    meter.finish();
-    let st = match result {
-        Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
-        Err(e) => return Err(fail(1, e)),
-        Ok(s) => s,
-    };
+    let st = run_on_pool(&pool, &meter, signals, |stop, done| plan.run(stop, done))?;
     signals.check()?;
     let mut files = st.files();
     files.extend(provenance_files(vec![input], None));
@@ -1180,6 +1172,29 @@ fn assumptions(
         out.display()
     );
     Ok(())
+}
+
+/// Runs a study's runs on `pool`: `run` gets the question a run asks before every period
+/// (has a signal come?) and the call after each run, which advances `meter`. A stop that
+/// left nothing to keep is the signal's failure, any other error a failure with exit 1.
+fn run_on_pool<T, R>(
+    pool: &rayon::ThreadPool,
+    meter: &Meter,
+    signals: &Signals,
+    run: R,
+) -> Result<T, Failure>
+where
+    T: Send,
+    R: FnOnce(&(dyn Fn() -> bool + Sync), &(dyn Fn() + Sync)) -> Result<T, SweepError> + Send,
+{
+    let stop = signals.stop();
+    let result = pool.install(|| run(&stop, &|| meter.inc()));
+    meter.finish();
+    match result {
+        Err(SweepError::Interrupted) => Err(interrupted(signals.caught())),
+        Err(e) => Err(fail(1, e)),
+        Ok(s) => Ok(s),
+    }
 }
 
 /// The options of `pvfc study` besides the grid and the output folder.
@@ -1199,7 +1214,6 @@ fn study(
     signals: &Signals,
 ) -> Result<(), Failure> {
     use pvfc_sim::study;
-    use pvfc_sim::sweep::SweepError;
     check_destination(out).map_err(destination_error)?;
     let overrides = Overrides {
         duration: args.duration,
@@ -1227,15 +1241,8 @@ fn study(
             text::count(threads, "thread", "threads")
         ),
     );
-    let stop = signals.stop();
     let started = Instant::now();
-    let result = pool.install(|| plan.run(&stop, &|| meter.inc()));
-    meter.finish();
-    let st = match result {
-        Err(SweepError::Interrupted) => return Err(interrupted(signals.caught())),
-        Err(e) => return Err(fail(1, e)),
-        Ok(s) => s,
-    };
+    let st = run_on_pool(&pool, &meter, signals, |stop, done| plan.run(stop, done))?;
     // From here on a signal does not discard the points that finished (as in `sweep`).
     let mut files = st.files();
     files.extend(provenance_files(vec![input], None));
