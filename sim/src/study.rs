@@ -102,8 +102,16 @@ fn parse_value(text: &str) -> Result<Value, String> {
         .parse::<toml::Table>()
         .ok()
         .and_then(|mut t| t.remove("v"));
+    let digits = text.strip_prefix(['+', '-']).unwrap_or(text);
     let toml = match parsed {
         Some(v) => v,
+        // A whole number TOML could not hold, not a word: said so, rather than passed on
+        // as a string for the reader to call "not a whole number".
+        None if !digits.is_empty() && digits.chars().all(|c| c.is_ascii_digit()) => {
+            return Err(format!(
+                "{text} is beyond the integers of a TOML document (-2^63 to 2^63 - 1)"
+            ));
+        }
         None if bare_word(text) => toml::Value::String(text.to_string()),
         None => {
             return Err(format!(
@@ -276,8 +284,12 @@ pub fn plan(
     let total = check_grid(&settings, overrides)?;
     let file: ScenarioFile =
         parse_file(text, path, &Overrides::default()).map_err(|e| e.to_string())?;
-    let doc = toml::Table::try_from(&file)
-        .map_err(|e| format!("{path}: cannot be edited by --set: {e}"))?;
+    let doc = toml::Table::try_from(&file).map_err(|e| {
+        format!(
+            "{path}: cannot be edited by --set: {e} (a TOML document holds integers up to \
+                 2^63 - 1)"
+        )
+    })?;
     let sizes: Vec<usize> = settings.iter().map(|s| s.values.len()).collect();
     let mut points = Vec::with_capacity(total);
     for values in grid(&sizes) {
@@ -578,6 +590,11 @@ mod tests {
                 .contains("not a TOML value")
         );
         assert!(Setting::parse("=1").unwrap_err().contains("no key"));
+        assert!(
+            Setting::parse("sensor.seed=18446744073709551615")
+                .unwrap_err()
+                .contains("beyond the integers")
+        );
     }
 
     #[test]
