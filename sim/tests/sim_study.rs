@@ -137,6 +137,7 @@ fn a_grid_has_the_numbers_of_simulate_for_each_point() {
     assert!(md.contains("4 points"), "{md}");
     assert!(out.join("provenance.json").is_file());
     assert!(out.join("scenarios/paper-simulation.toml").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -175,6 +176,7 @@ fn a_depth_weight_lowers_the_final_error_of_a_deeper_start() {
         error(1),
         error(0)
     );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -185,7 +187,7 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
     // Each: the --set arguments, then what the one error line must name (key, value,
     // reason).
     let cases: [(&[&str], &[&str]); 8] = [
-        (&["rhc.foo=1"], &["rhc.foo", "unknown field"]),
+        (&["rhc.foo=1"], &["rhc.foo=1", "rhc.foo", "unknown field"]),
         (
             &["weights.q_zz=1"],
             &["weights.q_zz", "unknown field", "visual_servo"],
@@ -227,6 +229,7 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("rhc.kmax = 0"), "{}", stderr(&o));
     assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -257,4 +260,74 @@ fn one_and_two_threads_give_the_same_bytes() {
     assert_eq!(String::from_utf8_lossy(&one.0).lines().count(), 5);
     assert!(one.0 == two.0, "study.csv differs between 1 and 2 threads");
     assert!(one.1 == two.1, "study.md differs between 1 and 2 threads");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGINT once a tenth of the points ran: exit 130, and the folder holds the points that
+/// finished, in grid order, each row the same as a study of that point alone, `study.md`
+/// saying how many of the grid's points it lists.
+#[test]
+fn sigint_keeps_the_finished_points() {
+    use std::process::{Command, Stdio};
+    let dir = scratch("sigint");
+    let out = dir.join("out");
+    let file = scenario("paper-simulation.toml");
+    let seeds: Vec<String> = (0..400).map(|i| i.to_string()).collect();
+    let grid = format!("sensor.seed={}", seeds.join(","));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(["study", &file, "--set", &grid, "--duration", "0.3"])
+        .args(["--threads", "1", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (status, seen) = pvfc_tests::sigint_at_line(
+        &mut child,
+        "pvfc: paper-simulation: study: 10% (",
+        std::time::Duration::from_secs(300),
+    );
+    assert_eq!(status.code(), Some(130), "{seen:?}");
+    let last = seen.last().cloned().unwrap_or_default();
+    let kept: usize = last
+        .strip_prefix("pvfc: interrupted by SIGINT: kept the ")
+        .and_then(|r| r.split(' ').next())
+        .and_then(|k| k.parse().ok())
+        .unwrap_or_else(|| panic!("{seen:?}"));
+    assert!((40..400).contains(&kept), "{kept}");
+    assert_eq!(
+        last,
+        format!(
+            "pvfc: interrupted by SIGINT: kept the {kept} finished points of 400 in {}",
+            out.display()
+        )
+    );
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(
+        md.starts_with(&format!(
+            "interrupted: {kept} of 400 points finished; the others are not listed\n"
+        )),
+        "{md}"
+    );
+    let (header, rows) = read_csv(&out);
+    assert_eq!(rows.len(), kept);
+    let listed: Vec<u64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert!(listed.windows(2).all(|w| w[0] < w[1]), "{listed:?}");
+    // A kept row is the point's run, whatever else was stopped.
+    let alone = dir.join("alone");
+    let one = format!("sensor.seed={}", listed[0]);
+    let o = pvfc(&[
+        "study",
+        &file,
+        "--set",
+        &one,
+        "--duration",
+        "0.3",
+        "--out",
+        alone.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header_alone, rows_alone) = read_csv(&alone);
+    assert_eq!(header_alone, header);
+    assert_eq!(rows_alone[0], rows[0]);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -382,24 +382,7 @@ fn the_assumption_study_lists_every_variant() {
 }
 
 /// Waits for `child` to exit, at most `limit`.
-fn wait_for(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
-    let started = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(started.elapsed() < limit, "pvfc did not stop");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-fn sigint(child: &std::process::Child) {
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-}
+use pvfc_tests::{sigint, wait_for};
 
 /// A signal before the first sample's runs all finished keeps nothing: the folder is as it
 /// was. The runs are 60 s long (seconds each in this build) and the signal comes as soon
@@ -457,7 +440,6 @@ fn sigint_before_a_sample_finished_leaves_the_folder_unchanged() {
 /// prefix of samples, flagged, the same files as a sweep of that many samples.
 #[test]
 fn sigint_keeps_the_finished_samples_as_a_shorter_sweep_would_write_them() {
-    use std::io::BufRead as _;
     let dir = scratch("sigint-keep");
     let out = dir.join("out");
     let file = path("paper-simulation.toml").display().to_string();
@@ -476,28 +458,11 @@ fn sigint_keeps_the_finished_samples_as_a_shorter_sweep_would_write_them() {
         .spawn()
         .unwrap();
     // The progress lines come at every tenth of the 1800 runs; signal at the first.
-    let (lines_tx, lines) = std::sync::mpsc::channel();
-    let stderr_pipe = child.stderr.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stderr_pipe).lines() {
-            let _ = lines_tx.send(line.unwrap());
-        }
-    });
-    let mut seen = Vec::new();
-    loop {
-        let line = lines
-            .recv_timeout(Duration::from_secs(300))
-            .expect("a progress line");
-        let first_tenth = line.starts_with("pvfc: paper-simulation: sweep: 10% (");
-        seen.push(line);
-        if first_tenth {
-            break;
-        }
-    }
-    sigint(&child);
-    let status = wait_for(&mut child, Duration::from_secs(120));
-    reader.join().unwrap();
-    seen.extend(lines.try_iter());
+    let (status, seen) = pvfc_tests::sigint_at_line(
+        &mut child,
+        "pvfc: paper-simulation: sweep: 10% (",
+        Duration::from_secs(300),
+    );
     assert_eq!(status.code(), Some(130), "{seen:?}");
     let last = seen.last().cloned().unwrap_or_default();
     let kept: usize = last

@@ -210,6 +210,65 @@ pub fn scratch(group: &str, test: &str) -> PathBuf {
     d
 }
 
+/// Waits for `child` to end, failing the test after `limit`.
+pub fn wait_for(
+    child: &mut std::process::Child,
+    limit: std::time::Duration,
+) -> std::process::ExitStatus {
+    let started = std::time::Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(started.elapsed() < limit, "the program did not stop");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// Sends SIGINT to `child`.
+pub fn sigint(child: &std::process::Child) {
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// Reads the stderr of `child` (spawned with it piped) until a line starts with `prefix`,
+/// sends SIGINT, and waits for the end (each within `limit`): the exit status and every
+/// line of stderr. For the tests of what a command keeps when a signal stops it part-way
+/// (its progress lines say how far it got).
+pub fn sigint_at_line(
+    child: &mut std::process::Child,
+    prefix: &str,
+    limit: std::time::Duration,
+) -> (std::process::ExitStatus, Vec<String>) {
+    use std::io::BufRead as _;
+    let (lines_tx, lines) = std::sync::mpsc::channel();
+    let pipe = child.stderr.take().expect("stderr piped");
+    let reader = std::thread::spawn(move || {
+        for line in std::io::BufReader::new(pipe).lines() {
+            let _ = lines_tx.send(line.unwrap());
+        }
+    });
+    let mut seen = Vec::new();
+    loop {
+        let line = lines
+            .recv_timeout(limit)
+            .unwrap_or_else(|_| panic!("no line `{prefix}...` in {seen:?}"));
+        let found = line.starts_with(prefix);
+        seen.push(line);
+        if found {
+            break;
+        }
+    }
+    sigint(child);
+    let status = wait_for(child, limit);
+    reader.join().unwrap();
+    seen.extend(lines.try_iter());
+    (status, seen)
+}
+
 /// A run's stderr as text, for messages and assertions.
 pub fn stderr_text(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
