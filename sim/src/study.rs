@@ -28,6 +28,7 @@ use crate::keypath::{self, Step};
 use crate::output::Files;
 use crate::scenario::{Overrides, Scenario, ScenarioFile, parse_file};
 use crate::sweep::{self, Outcome, RunRecord, SweepError, Tolerances};
+use crate::sweep_figures::{self, StudyPoint};
 use crate::text;
 
 /// Most points of a grid: far beyond any study run by hand (each point is a full run), small
@@ -546,12 +547,65 @@ impl Study {
         t
     }
 
-    /// The output files: `study.csv` and `study.md`.
+    /// The figures: for each key whose values are all numbers, `final_error_KEY.svg`, the
+    /// final errors of the finished points against its value ([`sweep_figures::against_key`]);
+    /// none for a key of words, booleans or arrays.
+    fn figures(&self) -> Files {
+        let p = &self.plan;
+        p.settings
+            .iter()
+            .enumerate()
+            .filter_map(|(k, set)| {
+                let numbers: Vec<f64> = set
+                    .values
+                    .iter()
+                    .map(|v| match v.toml {
+                        toml::Value::Integer(i) => Some(i as f64),
+                        toml::Value::Float(f) => Some(f),
+                        _ => None,
+                    })
+                    .collect::<Option<_>>()?;
+                let points: Vec<StudyPoint<'_>> = self
+                    .rows()
+                    .map(|(point, r)| StudyPoint {
+                        value: numbers[point.values[k]],
+                        outcome: (r.outcome, self.outcome_name(r)),
+                        position: r.final_position_error,
+                        rotation_deg: r.final_rotation_error_deg,
+                    })
+                    .collect();
+                let title = format!(
+                    "Final errors against {}: study of {}, {}",
+                    set.key,
+                    p.scenario,
+                    text::count(points.len(), "point", "points")
+                );
+                // A file name of the key: its letters, digits, `.` and `_`, all else `_`.
+                let stem: String = set
+                    .key
+                    .chars()
+                    .map(|c| {
+                        if c.is_ascii_alphanumeric() || c == '.' {
+                            c
+                        } else {
+                            '_'
+                        }
+                    })
+                    .collect();
+                let svg = sweep_figures::against_key(&title, &set.key, &points);
+                Some((format!("final_error_{stem}.svg"), svg.into_bytes()))
+            })
+            .collect()
+    }
+
+    /// The output files: `study.csv`, `study.md` and the figures ([`Study::figures`]).
     pub fn files(&self) -> Files {
-        vec![
+        let mut files = vec![
             ("study.csv".into(), self.csv().into_bytes()),
             ("study.md".into(), self.table().into_bytes()),
-        ]
+        ];
+        files.extend(self.figures());
+        files
     }
 }
 

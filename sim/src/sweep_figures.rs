@@ -1,5 +1,6 @@
 //! Figures of a sweep ([`crate::sweep`]): the success rate per scheme, histograms of the
-//! final errors, and the start of every sample against its outcome.
+//! final errors, and the start of every sample against its outcome; and of a parameter
+//! study ([`crate::study`]): the final errors against a key's value, marked the same way.
 //!
 //! Drawn with the paper figures' plotting code ([`crate::figures`]'s panels, lines, marks
 //! and legends on `plotters`), so they look alike and identical sweeps give identical
@@ -333,4 +334,67 @@ fn start_outcome(s: &Sweep) -> String {
         .collect();
     let cols = if panels.len() > 4 { 3 } else { 2 };
     render(&title(s, "Start against outcome"), &panels, cols, 560, 480)
+}
+
+/// One point of a study's figure ([`against_key`]).
+pub(crate) struct StudyPoint<'a> {
+    /// The key's value.
+    pub(crate) value: f64,
+    /// The run's outcome (its marker) and its name as the study writes it.
+    pub(crate) outcome: (Outcome, &'a str),
+    /// Final position error (m).
+    pub(crate) position: f64,
+    /// Final rotation error (degrees).
+    pub(crate) rotation_deg: f64,
+}
+
+/// `pvfc study`'s figure for one numeric key: every point's final position and rotation
+/// errors against the key's value (log scale; a zero or a failed run's error is not drawn),
+/// marked by outcome as in the sweep's start-outcome figure. Points that differ only in the
+/// other keys share a column.
+pub(crate) fn against_key(title: &str, key: &str, points: &[StudyPoint<'_>]) -> String {
+    let mut names: Vec<(Outcome, &str, usize)> = Vec::new();
+    for p in points {
+        match names.iter_mut().find(|(_, n, _)| *n == p.outcome.1) {
+            Some(entry) => entry.2 += 1,
+            None => names.push((p.outcome.0, p.outcome.1, 1)),
+        }
+    }
+    let legend: Vec<Key> = names
+        .iter()
+        .map(|&(o, name, n)| {
+            let (shape, color) = marker_style(o);
+            Key::Mark {
+                text: format!("{} {n}", name.replace('_', " ")),
+                shape,
+                color,
+            }
+        })
+        .collect();
+    let panel = |what: &str, unit: &str, get: &dyn Fn(&StudyPoint<'_>) -> f64| Panel {
+        title: what.into(),
+        x_label: key.into(),
+        y_label: format!("final error [{unit}]"),
+        marks: points
+            .iter()
+            .map(|p| {
+                let (shape, color) = marker_style(p.outcome.0);
+                Mark {
+                    at: (p.value, get(p)),
+                    shape,
+                    color,
+                }
+            })
+            .collect(),
+        log_y: true,
+        legend: vec![legend.clone()],
+        ..Panel::default()
+    };
+    let panels = [
+        panel("Final position error |p(g_cd_f^-1 g_co)|", "mm", &|p| {
+            1e3 * p.position
+        }),
+        panel("Final rotation error", "deg", &|p| p.rotation_deg),
+    ];
+    render(title, &panels, 2, 560, 480)
 }

@@ -1,7 +1,8 @@
 //! `pvfc study` end to end: a grid's rows in the documented order with the numbers of
 //! `pvfc simulate` run on the same values (the independent check), the depth weight of the
 //! `visual_servo_depth` model lowering the final error, hostile `--set` arguments refused on
-//! one line with nothing written, and the same bytes for one and two worker threads.
+//! one line with nothing written, the same bytes for one and two worker threads, and the
+//! finished points kept on SIGINT.
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -190,7 +191,7 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
         (&["rhc.foo=1"], &["rhc.foo=1", "rhc.foo", "unknown field"]),
         (
             &["weights.q_zz=1"],
-            &["weights.q_zz", "unknown field", "visual_servo"],
+            &["weights.q_zz=1", "unknown field", "visual_servo"],
         ),
         (&["rhc.n=2.5"], &["rhc.n", "2.5", "must be a whole number"]),
         (&["weights.rho=-1"], &["weights.rho", "-1", "must be"]),
@@ -253,13 +254,20 @@ fn one_and_two_threads_give_the_same_bytes() {
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
         let read = |name: &str| std::fs::read(out.join(name)).unwrap();
-        (read("study.csv"), read("study.md"))
+        // A figure for the numeric key only, none for the law's words.
+        assert!(!out.join("final_error_controller.law.svg").exists());
+        (
+            read("study.csv"),
+            read("study.md"),
+            read("final_error_rhc.n.svg"),
+        )
     };
     let one = run("1");
     let two = run("2");
     assert_eq!(String::from_utf8_lossy(&one.0).lines().count(), 5);
     assert!(one.0 == two.0, "study.csv differs between 1 and 2 threads");
     assert!(one.1 == two.1, "study.md differs between 1 and 2 threads");
+    assert!(one.2 == two.2, "the figure differs between 1 and 2 threads");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

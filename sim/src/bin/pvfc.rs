@@ -217,7 +217,7 @@ enum Command {
         threads: Option<u64>,
     },
     /// Parameter study: one run of the file per point of the grid of --set values (the first
-    /// --set varies slowest); write study.csv and study.md.
+    /// --set varies slowest); write study.csv, study.md and a figure per numeric key.
     Study {
         /// Scenario file (TOML), e.g. scenarios/paper-simulation.toml.
         scenario: PathBuf,
