@@ -225,9 +225,11 @@ impl Provenance {
 }
 
 /// What decides the names of the files a command writes, from its command line: the
-/// command (`simulate`, `reproduce`, `sweep`, `assumptions`; Python's `pvfc.reproduce`
-/// writes what `reproduce` does), and for `sweep` whether it ran the sweep or wrote the
-/// files of one sample, which are named by it (`sweep --sample 3 --seed 1`). The other
+/// command (`simulate`, `reproduce`, `sweep`, `assumptions`, `study`; Python's
+/// `pvfc.reproduce` writes what `reproduce` does), for `sweep` whether it ran the sweep or
+/// wrote the files of one sample, which are named by it (`sweep --sample 3 --seed 1`), and
+/// for `study` its keys, which name its figures (`study --set rhc.n --set weights.q_dz`,
+/// the values left out: they change what the files hold). The other
 /// options change what the files hold, not their names, so a second command of the same
 /// kind into a folder replaces every file of the first. `None` for a line that names no
 /// command.
@@ -251,6 +253,22 @@ pub fn output_kind(line: &[String]) -> Option<String> {
             "sweep --sample {index} --seed {}",
             value("--seed").unwrap_or("?")
         ),
+        ("study", _) => {
+            let mut kind = command.clone();
+            let mut args = line.iter().skip(2);
+            while let Some(a) = args.next() {
+                let set = match a.strip_prefix("--set") {
+                    Some("") => args.next().map(String::as_str),
+                    Some(joined) => joined.strip_prefix('='),
+                    None => None,
+                };
+                if let Some(set) = set {
+                    let key = set.split_once('=').map_or(set, |(k, _)| k);
+                    kind.push_str(&format!(" --set {}", key.trim()));
+                }
+            }
+            kind
+        }
         _ => command.clone(),
     })
 }
@@ -350,6 +368,15 @@ mod tests {
         assert_eq!(kind(&one).unwrap(), "sweep --sample 3 --seed 1");
         let joined = ["pvfc", "sweep", "a.toml", "--seed=2", "--sample=3"];
         assert_eq!(kind(&joined).unwrap(), "sweep --sample 3 --seed 2");
+        let study = [
+            "pvfc",
+            "study",
+            "a.toml",
+            "--set",
+            "rhc.n=1,2",
+            "--set=rhc.kmax=3",
+        ];
+        assert_eq!(kind(&study).unwrap(), "study --set rhc.n --set rhc.kmax");
         assert_eq!(kind(&["pvfc"]), None);
     }
 
