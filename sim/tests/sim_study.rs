@@ -61,23 +61,33 @@ fn number(header: &[String], row: &[String], name: &str) -> f64 {
 
 const DURATION: &str = "0.06";
 
+/// `pvfc study` of the paper's simulation: `--set S` for each of `sets`, then `options`,
+/// then `--out out`.
+fn study_args(sets: &[&str], options: &[&str], out: &Path) -> Vec<String> {
+    let mut args = vec!["study".to_string(), scenario("paper-simulation.toml")];
+    for s in sets {
+        args.extend(["--set".to_string(), s.to_string()]);
+    }
+    args.extend(options.iter().map(|o| o.to_string()));
+    args.extend(["--out".to_string(), out.display().to_string()]);
+    args
+}
+
+fn study(sets: &[&str], options: &[&str], out: &Path) -> Output {
+    let args = study_args(sets, options, out);
+    pvfc(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
 #[test]
 fn a_grid_has_the_numbers_of_simulate_for_each_point() {
     let dir = scratch("grid");
     let out = dir.join("out");
     let file = scenario("paper-simulation.toml");
-    let o = pvfc(&[
-        "study",
-        &file,
-        "--set",
-        "rhc.horizon=0.04,0.4",
-        "--set",
-        "controller.planner=true,false",
-        "--duration",
-        DURATION,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = study(
+        &["rhc.horizon=0.04,0.4", "controller.planner=true,false"],
+        &["--duration", DURATION],
+        &out,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let (header, rows) = read_csv(&out);
     assert_eq!(
@@ -147,24 +157,17 @@ fn a_depth_weight_lowers_the_final_error_of_a_deeper_start() {
     let out = dir.join("out");
     // The paper's start 25 cm deeper along the optical axis, the constant target: the
     // control error is then mostly depth, which q_dz weighs on its own.
-    let o = pvfc(&[
-        "study",
-        &scenario("paper-simulation.toml"),
-        "--set",
-        "controller.model=visual_servo_depth",
-        "--set",
-        "controller.planner=false",
-        "--set",
-        "initial.g_co.p=[0.2, 0.2, -1.6]",
-        "--set",
-        "initial.g_bar.p=[0.2, 0.2, -1.6]",
-        "--set",
-        "weights.q_dz=0,1000",
-        "--duration",
-        "0.3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = study(
+        &[
+            "controller.model=visual_servo_depth",
+            "controller.planner=false",
+            "initial.g_co.p=[0.2, 0.2, -1.6]",
+            "initial.g_bar.p=[0.2, 0.2, -1.6]",
+            "weights.q_dz=0,1000",
+        ],
+        &["--duration", "0.3"],
+        &out,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let (header, rows) = read_csv(&out);
     assert_eq!(rows.len(), 2);
@@ -184,7 +187,6 @@ fn a_depth_weight_lowers_the_final_error_of_a_deeper_start() {
 fn hostile_settings_are_one_line_errors_and_write_nothing() {
     let dir = scratch("hostile");
     let out = dir.join("out");
-    let file = scenario("paper-simulation.toml");
     // Each: the --set arguments, then what the one error line must name (key, value,
     // reason).
     let cases: [(&[&str], &[&str]); 8] = [
@@ -201,12 +203,7 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
         (&["weights.rho=1\n2"], &["weights.rho", "1 2", "one line"]),
     ];
     for (sets, words) in cases {
-        let mut args = vec!["study", &file];
-        for s in sets {
-            args.extend(["--set", s]);
-        }
-        args.extend(["--duration", DURATION, "--out", out.to_str().unwrap()]);
-        let o = pvfc(&args);
+        let o = study(sets, &["--duration", DURATION], &out);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{sets:?}: {err}");
         assert_eq!(err.lines().count(), 1, "{sets:?}: {err}");
@@ -217,16 +214,7 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
         assert!(!out.exists(), "{sets:?} wrote {}", out.display());
     }
     // A bad value anywhere in the grid runs nothing, the first points included.
-    let o = pvfc(&[
-        "study",
-        &file,
-        "--set",
-        "rhc.kmax=5,10,0",
-        "--duration",
-        DURATION,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = study(&["rhc.kmax=5,10,0"], &["--duration", DURATION], &out);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("rhc.kmax = 0"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -238,20 +226,11 @@ fn one_and_two_threads_give_the_same_bytes() {
     let dir = scratch("threads");
     let run = |threads: &str| {
         let out = dir.join(format!("out{threads}"));
-        let o = pvfc(&[
-            "study",
-            &scenario("paper-simulation.toml"),
-            "--set",
-            "rhc.n=5,10",
-            "--set",
-            "controller.law=passivity,rhc",
-            "--duration",
-            DURATION,
-            "--threads",
-            threads,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = study(
+            &["rhc.n=5,10", "controller.law=passivity,rhc"],
+            &["--duration", DURATION, "--threads", threads],
+            &out,
+        );
         assert!(o.status.success(), "{}", stderr(&o));
         let read = |name: &str| std::fs::read(out.join(name)).unwrap();
         // A figure for the numeric key only, none for the law's words.
@@ -276,31 +255,18 @@ fn one_and_two_threads_give_the_same_bytes() {
 /// saying how many of the grid's points it lists.
 #[test]
 fn sigint_keeps_the_finished_points() {
-    use std::process::{Command, Stdio};
     let dir = scratch("sigint");
     let out = dir.join("out");
-    let file = scenario("paper-simulation.toml");
     let seeds: Vec<String> = (0..400).map(|i| i.to_string()).collect();
     let grid = format!("sensor.seed={}", seeds.join(","));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(["study", &file, "--set", &grid, "--duration", "0.3"])
-        .args(["--threads", "1", "--out", out.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (status, seen) = pvfc_tests::sigint_at_line(
-        &mut child,
+    let (status, seen, kept) = pvfc_tests::sigint_at_line(
+        env!("CARGO_BIN_EXE_pvfc"),
+        &study_args(&[&grid], &["--duration", "0.3", "--threads", "1"], &out),
         "pvfc: paper-simulation: study: 10% (",
         std::time::Duration::from_secs(300),
     );
     assert_eq!(status.code(), Some(130), "{seen:?}");
     let last = seen.last().cloned().unwrap_or_default();
-    let kept: usize = last
-        .strip_prefix("pvfc: interrupted by SIGINT: kept the ")
-        .and_then(|r| r.split(' ').next())
-        .and_then(|k| k.parse().ok())
-        .unwrap_or_else(|| panic!("{seen:?}"));
     assert!((40..400).contains(&kept), "{kept}");
     assert_eq!(
         last,
@@ -323,16 +289,7 @@ fn sigint_keeps_the_finished_points() {
     // A kept row is the point's run, whatever else was stopped.
     let alone = dir.join("alone");
     let one = format!("sensor.seed={}", listed[0]);
-    let o = pvfc(&[
-        "study",
-        &file,
-        "--set",
-        &one,
-        "--duration",
-        "0.3",
-        "--out",
-        alone.to_str().unwrap(),
-    ]);
+    let o = study(&[&one], &["--duration", "0.3"], &alone);
     assert!(o.status.success(), "{}", stderr(&o));
     let (header_alone, rows_alone) = read_csv(&alone);
     assert_eq!(header_alone, header);

@@ -451,25 +451,15 @@ fn sigint_keeps_the_finished_samples_as_a_shorter_sweep_would_write_them() {
         a.push(out.display().to_string());
         a
     };
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(args("300", &out))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     // The progress lines come at every tenth of the 1800 runs; signal at the first.
-    let (status, seen) = pvfc_tests::sigint_at_line(
-        &mut child,
+    let (status, seen, kept) = pvfc_tests::sigint_at_line(
+        env!("CARGO_BIN_EXE_pvfc"),
+        &args("300", &out),
         "pvfc: paper-simulation: sweep: 10% (",
         Duration::from_secs(300),
     );
     assert_eq!(status.code(), Some(130), "{seen:?}");
     let last = seen.last().cloned().unwrap_or_default();
-    let kept: usize = last
-        .strip_prefix("pvfc: interrupted by SIGINT: kept the ")
-        .and_then(|r| r.split(' ').next())
-        .and_then(|k| k.parse().ok())
-        .unwrap_or_else(|| panic!("{seen:?}"));
     assert_eq!(
         last,
         format!(

@@ -234,16 +234,25 @@ pub fn sigint(child: &std::process::Child) {
     assert!(status.success());
 }
 
-/// Reads the stderr of `child` (spawned with it piped) until a line starts with `prefix`,
-/// sends SIGINT, and waits for the end (each within `limit`): the exit status and every
-/// line of stderr. For the tests of what a command keeps when a signal stops it part-way
-/// (its progress lines say how far it got).
+/// Runs `program args`, reads its stderr until a line starts with `prefix`, sends SIGINT,
+/// and waits for the end (each within `limit`): the exit status, every line of stderr, and
+/// the count K of the last line `pvfc: interrupted by SIGINT: kept the K ...` (a failed
+/// assertion without one). For the tests of what a command keeps when a signal stops it
+/// part-way (its progress lines say how far it got).
 pub fn sigint_at_line(
-    child: &mut std::process::Child,
+    program: &str,
+    args: &[String],
     prefix: &str,
     limit: std::time::Duration,
-) -> (std::process::ExitStatus, Vec<String>) {
+) -> (std::process::ExitStatus, Vec<String>, usize) {
     use std::io::BufRead as _;
+    let mut child = std::process::Command::new(program)
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{program} does not run: {e}"));
+    let child = &mut child;
     let (lines_tx, lines) = std::sync::mpsc::channel();
     let pipe = child.stderr.take().expect("stderr piped");
     let reader = std::thread::spawn(move || {
@@ -266,7 +275,13 @@ pub fn sigint_at_line(
     let status = wait_for(child, limit);
     reader.join().unwrap();
     seen.extend(lines.try_iter());
-    (status, seen)
+    let kept = seen
+        .last()
+        .and_then(|l| l.strip_prefix("pvfc: interrupted by SIGINT: kept the "))
+        .and_then(|r| r.split(' ').next())
+        .and_then(|k| k.parse().ok())
+        .unwrap_or_else(|| panic!("no line saying what was kept: {seen:?}"));
+    (status, seen, kept)
 }
 
 /// A run's stderr as text, for messages and assertions.
