@@ -598,7 +598,8 @@ impl Study {
             .collect()
     }
 
-    /// The output files: `study.csv`, `study.md` and the figures ([`Study::figures`]).
+    /// The output files: `study.csv`, `study.md` and a figure per numeric key,
+    /// `final_error_KEY.svg`.
     pub fn files(&self) -> Files {
         let mut files = vec![
             ("study.csv".into(), self.csv().into_bytes()),
