@@ -182,6 +182,113 @@ pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `program args` run in the current folder, its output captured (the command-line tests'
+/// `pvfc(args)`, with `env!("CARGO_BIN_EXE_pvfc")`).
+pub fn run(program: &str, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(program)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("{program} does not run: {e}"))
+}
+
+/// The path of a scenario file shipped in the workspace's `scenarios/`, as an argument.
+pub fn scenario_file(name: &str) -> String {
+    workspace_root()
+        .join("scenarios")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// A fresh, empty folder `pvfc-GROUP-TEST-PID` under the system temp dir for one test's
+/// files: `group` names the test file, so tests of several files running at once never
+/// share one.
+pub fn scratch(group: &str, test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pvfc-{group}-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Waits for `child` to end, failing the test after `limit`.
+pub fn wait_for(
+    child: &mut std::process::Child,
+    limit: std::time::Duration,
+) -> std::process::ExitStatus {
+    let started = std::time::Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(started.elapsed() < limit, "the program did not stop");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// Sends SIGINT to `child`.
+pub fn sigint(child: &std::process::Child) {
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// Runs `program args`, reads its stderr until a line starts with `prefix`, sends SIGINT,
+/// and waits for the end (each within `limit`): the exit status, every line of stderr, and
+/// the count K of the last line `pvfc: interrupted by SIGINT: kept the K ...` (a failed
+/// assertion without one). For the tests of what a command keeps when a signal stops it
+/// part-way (its progress lines say how far it got).
+pub fn sigint_at_line(
+    program: &str,
+    args: &[String],
+    prefix: &str,
+    limit: std::time::Duration,
+) -> (std::process::ExitStatus, Vec<String>, usize) {
+    use std::io::BufRead as _;
+    let mut child = std::process::Command::new(program)
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{program} does not run: {e}"));
+    let child = &mut child;
+    let (lines_tx, lines) = std::sync::mpsc::channel();
+    let pipe = child.stderr.take().expect("stderr piped");
+    let reader = std::thread::spawn(move || {
+        for line in std::io::BufReader::new(pipe).lines() {
+            let _ = lines_tx.send(line.unwrap());
+        }
+    });
+    let mut seen = Vec::new();
+    loop {
+        let line = lines
+            .recv_timeout(limit)
+            .unwrap_or_else(|_| panic!("no line `{prefix}...` in {seen:?}"));
+        let found = line.starts_with(prefix);
+        seen.push(line);
+        if found {
+            break;
+        }
+    }
+    sigint(child);
+    let status = wait_for(child, limit);
+    reader.join().unwrap();
+    seen.extend(lines.try_iter());
+    let kept = seen
+        .last()
+        .and_then(|l| l.strip_prefix("pvfc: interrupted by SIGINT: kept the "))
+        .and_then(|r| r.split(' ').next())
+        .and_then(|k| k.parse().ok())
+        .unwrap_or_else(|| panic!("no line saying what was kept: {seen:?}"));
+    (status, seen, kept)
+}
+
+/// A run's stderr as text, for messages and assertions.
+pub fn stderr_text(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
 /// xorshift64* with a Box-Muller normal: reproducible across platforms and runs.
 pub struct Rng(u64);
 
