@@ -156,16 +156,12 @@ impl<'de> Deserialize<'de> for Model {
             type Value = Model;
 
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                f.write_str("a model's name as a string: ")?;
-                for (i, name) in Model::NAMES.iter().enumerate() {
-                    let sep = match i {
-                        0 => "",
-                        i if i + 1 == Model::NAMES.len() => " or ",
-                        _ => ", ",
-                    };
-                    write!(f, "{sep}`{name}`")?;
-                }
-                Ok(())
+                let quoted: Vec<String> = Model::NAMES.iter().map(|n| format!("`{n}`")).collect();
+                write!(
+                    f,
+                    "a model's name as a string: {}",
+                    crate::text::either(&quoted)
+                )
             }
 
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Model, E> {

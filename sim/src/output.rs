@@ -128,7 +128,8 @@ pub struct Committed {
     pub written: usize,
     /// The old folder, when it could not be removed after the new set took its place
     /// (the new set is complete; the leftover is removed by a later run once this process
-    /// has ended, see [`Staging::new`]): its path and why.
+    /// has ended, see [`Staging::new`]): one line naming `--out`, where the old contents
+    /// are and why they stayed.
     pub leftover: Option<String>,
 }
 
@@ -374,7 +375,12 @@ impl Staging {
                 self.done = true;
                 // The staging name now holds the old folder.
                 if let Err(e) = fs::remove_dir_all(&self.dir) {
-                    leftover = Some(format!("{}: {e}", self.dir.display()));
+                    leftover = Some(format!(
+                        "--out {}: the new output is in place but its old contents, moved to \
+                         {}, could not be removed (a later run removes them): {e}",
+                        shown.display(),
+                        self.dir.display()
+                    ));
                 }
             }
         }

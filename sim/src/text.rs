@@ -76,6 +76,21 @@ pub fn count(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", noun(n, one, many))
 }
 
+/// Choices as written English, `a`, `a or b`, `a, b or c`: the values an option or key
+/// takes, in the one-line errors.
+pub fn either<S: AsRef<str>>(choices: &[S]) -> String {
+    let mut out = String::new();
+    for (i, c) in choices.iter().enumerate() {
+        out.push_str(match i {
+            0 => "",
+            i if i + 1 == choices.len() => " or ",
+            _ => ", ",
+        });
+        out.push_str(c.as_ref());
+    }
+    out
+}
+
 /// The noun of a count of `n`, for a count written apart from it (`3 of 1000 samples`
 /// takes the noun of the 1000): `one` for a count of one, else `many`.
 pub fn noun<'a>(n: usize, one: &'a str, many: &'a str) -> &'a str {
@@ -107,6 +122,14 @@ pub fn csv_quoted(s: &str, quote_empty: bool) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn choices_read_as_english() {
+        assert_eq!(either::<&str>(&[]), "");
+        assert_eq!(either(&["on"]), "on");
+        assert_eq!(either(&["on", "off"]), "on or off");
+        assert_eq!(either(&["a", "b", "c"]), "a, b or c");
+    }
 
     #[test]
     fn numbers_are_compact_and_exact() {

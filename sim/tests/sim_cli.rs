@@ -257,7 +257,7 @@ fn command_line_errors_are_one_line_with_exit_2() {
         (vec!["simulate", &s, "--seed", "x"], "--seed"),
         (
             vec!["simulate", &s, "--controller", "pid"],
-            "passivity, rhc",
+            "passivity or rhc",
         ),
         (vec!["simulate", &s, "--seed", "1", "--seed", "2"], "--seed"),
         (vec!["simulate", &s, "--horizon"], "--horizon"),
@@ -349,12 +349,34 @@ fn numeric_options_name_the_option_the_value_and_the_reason() {
             vec!["assumptions", s.as_str(), "--threads", "0"],
             format!("--threads 0: {threads}"),
         ),
+        // The choice options in the same form, with their choices in words.
+        (
+            simulate(&["--controller", "pid"]),
+            "--controller pid: must be passivity or rhc".into(),
+        ),
+        (
+            simulate(&["--planner", "OFF"]),
+            "--planner OFF: must be on or off".into(),
+        ),
+        (
+            simulate(&["--controller="]),
+            "--controller needs a value: passivity or rhc".into(),
+        ),
     ] {
         let mut a = args.clone();
         a.extend(["--out", o]);
         let head = format!("pvfc: error: {line}");
         expect_rejected(&a, 2, &[&head, "pvfc --help"], &out);
     }
+    // Text beginning with `-` after a numeric option is an unknown flag to clap, whose tip
+    // (`use '-- -x'`) would pass a positional value, not the option's: left out.
+    let o2 = pvfc(&["sweep", &s, "--samples", "2", "--seed", "-x", "--out", o]);
+    assert_eq!(o2.status.code(), Some(2));
+    assert_eq!(
+        stderr(&o2).trim_end(),
+        "pvfc: error: unexpected argument '-x' found (see pvfc --help)"
+    );
+    assert!(!out.exists());
     // A negative number of seconds reaches the scenario's check, which names the key too.
     expect_rejected(
         &["simulate", &s, "--duration", "-1", "--out", o],

@@ -97,6 +97,8 @@ const MAX_THREADS: u64 = 1024;
 /// number from MIN to MAX`, which [`clap_line`] prints after the option and the value:
 /// clap's own would say `invalid digit found in string`, and without
 /// `allow_negative_numbers` a `-1` would not even reach it (it reads as an unknown flag).
+/// (Other text beginning with `-` still reads as a flag: `allow_hyphen_values` would take
+/// `--seed --out` as a seed, and a missing value would then be reported as the next flag.)
 fn whole(
     what: &'static str,
     min: u64,
@@ -351,6 +353,10 @@ fn clap_line(e: &clap::Error) -> String {
         .map(str::trim)
         .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
         .filter(|l| !l.is_empty())
+        // clap's tip for an unknown argument that begins with `-`, "to pass '-x' as a
+        // value, use '-- -x'", passes a positional value, and no argument of pvfc takes one
+        // that begins with `-`: after an option it would mislead.
+        .filter(|l| !(l.starts_with("tip: to pass") && l.contains("as a value, use '--")))
         .collect();
     // A line that ends in `:` introduces the next one (clap's list of missing arguments).
     let mut message = String::new();
@@ -365,22 +371,31 @@ fn clap_line(e: &clap::Error) -> String {
 }
 
 /// A value an option's parser refused, as the project's errors say it: `--OPTION VALUE:
-/// REASON` (clap's own line is `invalid value 'VALUE' for '--OPTION <NAME>': REASON`).
-/// `None` for every other error.
+/// REASON` (clap's own line is `invalid value 'VALUE' for '--OPTION <NAME>': REASON`, and
+/// for a value outside an option's choices `...; [possible values: A, B]`). `None` for
+/// every other error.
 fn value_line(e: &clap::Error) -> Option<String> {
     use clap::error::{ContextKind, ContextValue};
-    if e.kind() != ErrorKind::ValueValidation {
-        return None;
-    }
     let (Some(ContextValue::String(arg)), Some(ContextValue::String(value))) = (
         e.get(ContextKind::InvalidArg),
         e.get(ContextKind::InvalidValue),
     ) else {
         return None;
     };
-    let reason = std::error::Error::source(e)?;
     // `--sample <I>`: the option without its value's name.
     let option = arg.split(' ').next().unwrap_or(arg);
+    let reason = match (e.kind(), e.get(ContextKind::ValidValue)) {
+        (ErrorKind::ValueValidation, _) => std::error::Error::source(e)?.to_string(),
+        (ErrorKind::InvalidValue, Some(ContextValue::Strings(choices))) if !choices.is_empty() => {
+            let choices = text::either(choices);
+            if value.is_empty() {
+                // clap's "a value is required" comes as an empty value too.
+                return Some(format!("{option} needs a value: {choices}"));
+            }
+            format!("must be {choices}")
+        }
+        _ => return None,
+    };
     let value = if value.is_empty() {
         "\"\"".to_string()
     } else {
@@ -550,11 +565,7 @@ fn commit(staging: Staging, signals: &Signals) -> Result<usize, Failure> {
 fn commit_now(staging: Staging) -> Result<usize, Failure> {
     let done = staging.commit_report().map_err(out_failure)?;
     if let Some(left) = done.leftover {
-        say_err!(
-            "pvfc: warning: the new output is in place but the old folder could not be \
-             removed (a later run removes it): {}",
-            text::one_line(&left)
-        );
+        say_err!("pvfc: warning: {}", text::one_line(&left));
     }
     Ok(done.written)
 }
