@@ -183,6 +183,73 @@ fn a_depth_weight_lowers_the_final_error_of_a_deeper_start() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A noise seed above 2^63 - 1, which a TOML value cannot hold (half of the files `pvfc
+/// sweep --sample` writes have one), is studied with its noise: each point's numbers are
+/// those of `pvfc simulate` on the same file, and another seed gives other numbers.
+#[test]
+fn a_seed_beyond_a_toml_integer_is_studied_with_its_noise() {
+    let dir = scratch("bigseed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(scenario("paper-experiment.toml")).unwrap();
+    assert!(
+        text.contains("\nseed = 2013 "),
+        "the experiment's seed line moved"
+    );
+    let file = |seed: &str| {
+        let path = dir.join(format!("seed-{seed}.toml"));
+        std::fs::write(
+            &path,
+            text.replace("\nseed = 2013 ", &format!("\nseed = {seed} ")),
+        )
+        .unwrap();
+        path.display().to_string()
+    };
+    let final_error = |path: &str| {
+        let out = dir.join("out");
+        let o = pvfc(&[
+            "study",
+            path,
+            "--set",
+            "rhc.horizon=0.04,0.1",
+            "--duration",
+            "0.2",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let (header, rows) = read_csv(&out);
+        let simulated: Vec<f64> = rows
+            .iter()
+            .map(|row| {
+                let sim = pvfc(&[
+                    "simulate",
+                    path,
+                    "--horizon",
+                    &row[0],
+                    "--duration",
+                    "0.2",
+                    "--json",
+                    "--out",
+                    dir.join("simulate").to_str().unwrap(),
+                ]);
+                assert!(sim.status.success(), "{}", stderr(&sim));
+                let s: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+                s["final_position_error"].as_f64().unwrap()
+            })
+            .collect();
+        let studied: Vec<f64> = rows
+            .iter()
+            .map(|r| number(&header, r, "final_position_error"))
+            .collect();
+        assert_eq!(studied, simulated, "{path}");
+        studied
+    };
+    let big = final_error(&file("18446744073709551615"));
+    let other = final_error(&file("7"));
+    assert!(big != other, "the seed changed nothing: {big:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn hostile_settings_are_one_line_errors_and_write_nothing() {
     let dir = scratch("hostile");
