@@ -168,14 +168,19 @@ impl Setting {
         })
     }
 
-    /// Whether the setting's key is `key` or lies below it.
-    fn is_under(&self, key: &str) -> bool {
-        self.key == key
-            || self
-                .key
-                .strip_prefix(key)
-                .is_some_and(|r| r.starts_with(['.', '[']))
+    /// Whether the setting gives `key`: the key itself, a key below it or a table above it
+    /// (`sensor = {...}` gives `sensor.seed`).
+    fn touches(&self, key: &str) -> bool {
+        below(&self.key, key) || below(key, &self.key)
     }
+}
+
+/// Whether the dotted key `key` is `base` or lies below it.
+fn below(key: &str, base: &str) -> bool {
+    key == base
+        || key
+            .strip_prefix(base)
+            .is_some_and(|r| r.starts_with(['.', '[']))
 }
 
 /// One point of the grid: the index of its value of each setting, and its scenario.
@@ -219,10 +224,7 @@ fn check_grid(settings: &[Setting], overrides: &Overrides) -> Result<usize, Stri
         return Err("no --set: give at least one KEY=V1,V2,...".into());
     }
     for (i, s) in settings.iter().enumerate() {
-        if let Some(other) = settings[..i]
-            .iter()
-            .find(|o| o.is_under(&s.key) || s.is_under(&o.key))
-        {
+        if let Some(other) = settings[..i].iter().find(|o| o.touches(&s.key)) {
             return Err(format!(
                 "--set {}={}: given twice (also as --set {}={}); give one list per key",
                 s.key,
@@ -231,7 +233,7 @@ fn check_grid(settings: &[Setting], overrides: &Overrides) -> Result<usize, Stri
                 text::snippet(&other.list)
             ));
         }
-        if s.is_under("sweep") {
+        if s.touches("sweep") {
             return Err(format!(
                 "--set {}={}: the [sweep] table configures pvfc sweep and the study's tolerances, \
                  one set for the whole grid; edit it in the file",
@@ -240,7 +242,7 @@ fn check_grid(settings: &[Setting], overrides: &Overrides) -> Result<usize, Stri
             ));
         }
         if overrides.duration.is_some()
-            && (s.is_under("time.duration") || s.is_under("time.cost_interval"))
+            && (s.touches("time.duration") || s.touches("time.cost_interval"))
         {
             return Err(format!(
                 "--set {}={} and --duration: --duration sets time.duration and clips \
@@ -289,7 +291,7 @@ pub fn plan(
     // the files `pvfc sweep --sample` writes have a larger one): the seed is carried past
     // the document by the reader's own seed override, unless a --set gives it.
     let mut overrides = *overrides;
-    if !settings.iter().any(|s| s.is_under("sensor.seed")) {
+    if !settings.iter().any(|s| s.touches("sensor.seed")) {
         overrides.seed = Some(file.sensor.seed);
         file.sensor.seed = 0;
     }
@@ -690,5 +692,16 @@ mod tests {
                 .contains("101 x 101")
         );
         assert!(check_grid(&[set("sweep.position_tolerance=1")], &o).is_err());
+        // A table above a key gives it too.
+        let d = Overrides {
+            duration: Some(1.0),
+            ..Overrides::default()
+        };
+        assert!(check_grid(&[set("time={duration = 2}")], &d).is_err());
+        assert!(check_grid(&[set("time.dt=0.001")], &d).is_ok());
+        assert!(set("sensor={seed = 1}").touches("sensor.seed"));
+        assert!(set("sensor.seed=1").touches("sensor.seed"));
+        assert!(!set("sensor.noise_std=1").touches("sensor.seed"));
+        assert!(!set("sensor.seeds=1").touches("sensor.seed"));
     }
 }
