@@ -24,11 +24,11 @@ except ImportError as missing:  # one line, not a traceback: the fix is always t
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from pvfc import camera, lq, visual_servo, visual_servo_depth  # noqa: E402
+from pvfc import camera, lq, visual_servo, visual_servo_depth, visual_servo_integral  # noqa: E402
 from pvfc.ocp import sample_tangents  # noqa: E402
 from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # noqa: E402
 
-MODELS = [visual_servo, visual_servo_depth, lq, camera]
+MODELS = [visual_servo, visual_servo_depth, visual_servo_integral, lq, camera]
 FIXTURE_POINTS = 24
 SEED = 20130101
 REFERENCE_SCHEMA = "pvfc-reference"

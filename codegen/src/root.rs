@@ -28,10 +28,15 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
         quote!(crate::Model { name: #name, kind: #kind, kernels: #m::KERNELS })
     });
     let chosen: Vec<&Export> = loop_models(&models).collect();
+    let base_states = models
+        .iter()
+        .find(|e| e.model == LOOP_MODEL)
+        .map_or(0, |e| state_count(e));
     let loop_models = chosen.iter().map(|e| {
         let m = format_ident!("{}", e.model);
         let t = format_ident!("{}", type_name(&e.model));
-        quote!(#m => #m::#t)
+        let extra = proc_macro2::Literal::usize_unsuffixed(state_count(e) - base_states);
+        quote!(#m => #m::#t [#extra])
     });
     // Each of them to the paper model's parameters, field by field: what a program takes
     // from any of them for the paper's own uses (a default gain, a reported cost).
@@ -75,12 +80,15 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
         /// Every model in this crate.
         pub const MODELS: &[crate::Model] = &[#(#table),*];
 
-        /// Calls `callback! { name => module::Type, .. }` with every optimal-control model
-        /// whose states and inputs are the `visual_servo` model's, block for block, and
-        /// whose parameters include its parameters: the models a control loop that builds
-        /// that state from poses can run, each convertible to the `visual_servo`
-        /// parameters (`From`). A program offers each of them by name through this list,
-        /// so a model added to the derivations needs no glue there either.
+        /// Calls `callback! { name => module::Type [k], .. }` with every optimal-control
+        /// model whose states begin with the `visual_servo` model's, block for block,
+        /// whose inputs are its inputs and whose parameters include its parameters: the
+        /// models a control loop that builds that state from poses can run, each
+        /// convertible to the `visual_servo` parameters (`From`). `k` is the number of
+        /// states after the measured ones (0 for a model of the same states), which the
+        /// loop keeps itself by the model's own rate. A program offers each of them by
+        /// name through this list, so a model added to the derivations needs no glue there
+        /// either.
         #[macro_export]
         macro_rules! visual_servo_models {
             ($callback:ident) => {
@@ -96,9 +104,16 @@ pub fn models_module(exports: &[Export]) -> Result<String> {
 /// The model whose state and input layout the visual-servo control loop builds.
 const LOOP_MODEL: &str = "visual_servo";
 
-/// The optimal-control models with [`LOOP_MODEL`]'s states and inputs (names and sizes, in
-/// order) and its parameter blocks among theirs, that model first among them when present,
-/// the others by name.
+/// The number of scalars of a model's state.
+fn state_count(e: &Export) -> usize {
+    e.states.iter().map(|c| c.size).sum()
+}
+
+/// The optimal-control models whose states begin with [`LOOP_MODEL`]'s (names and sizes, in
+/// order; any further blocks are states the loop keeps itself), with its inputs and its
+/// parameter blocks among theirs, that model first among them when present, the others by
+/// name. A block inserted before the loop's, or another input, is not listed: the loop
+/// would then measure or apply the wrong values.
 fn loop_models<'a>(models: &[&'a Export]) -> impl Iterator<Item = &'a Export> {
     let blocks = |v: &[crate::export::Component]| {
         v.iter()
@@ -109,7 +124,7 @@ fn loop_models<'a>(models: &[&'a Export]) -> impl Iterator<Item = &'a Export> {
     let fits = |e: &Export| {
         base.is_some_and(|b| {
             e.kind == "ocp"
-                && blocks(&e.states) == blocks(&b.states)
+                && blocks(&e.states).starts_with(&blocks(&b.states))
                 && blocks(&e.inputs) == blocks(&b.inputs)
                 && blocks(&b.parameters)
                     .iter()

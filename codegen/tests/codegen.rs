@@ -493,8 +493,9 @@ fn math_module_defines_every_function_the_emitter_calls() {
     }
 }
 
-/// The models the visual-servo loop can run are those with its states and inputs and its
-/// parameters among theirs; each other one gets a conversion to its parameters.
+/// The models the visual-servo loop can run are those whose states begin with its states,
+/// with its inputs and its parameters among theirs, each listed with the number of states
+/// after the loop's; each other one gets a conversion to its parameters.
 #[test]
 fn the_loop_models_are_those_with_the_paper_layout_and_weights() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../generated/export");
@@ -510,10 +511,20 @@ fn the_loop_models_are_those_with_the_paper_layout_and_weights() {
             p["name"] = "rho_t".into();
         }
     }
+    // The integral model with its extra block moved before the paper's: the loop would
+    // measure the wrong values, so it is not listed (the layout decides, not the name).
+    let integral = read("visual_servo_integral.json");
+    let mut first: serde_json::Value = serde_json::from_str(&integral).unwrap();
+    first["model"] = "z_first".into();
+    let states = first["states"].as_array_mut().unwrap();
+    let z = states.pop().unwrap();
+    states.insert(0, z);
     let exports = vec![
         load(&read("lq.json"), "lq.json"),
         load(&depth, "visual_servo_depth.json"),
         load(&renamed.to_string(), "no_rho.json"),
+        load(&first.to_string(), "z_first.json"),
+        load(&integral, "visual_servo_integral.json"),
         load(&read("visual_servo.json"), "visual_servo.json"),
     ];
     let source = codegen::root::models_module(&exports).unwrap();
@@ -528,13 +539,17 @@ fn the_loop_models_are_those_with_the_paper_layout_and_weights() {
         [
             "visual_servo",
             "=>",
-            "visual_servo::VisualServo,",
+            "visual_servo::VisualServo[0],",
             "visual_servo_depth",
             "=>",
-            "visual_servo_depth::VisualServoDepth"
+            "visual_servo_depth::VisualServoDepth[0],",
+            "visual_servo_integral",
+            "=>",
+            "visual_servo_integral::VisualServoIntegral[3]"
         ],
         "{source}"
     );
-    assert_eq!(source.matches("impl From<").count(), 1, "{source}");
+    assert_eq!(source.matches("impl From<").count(), 2, "{source}");
     assert!(source.contains("impl From<visual_servo_depth::Params> for visual_servo::Params"));
+    assert!(source.contains("impl From<visual_servo_integral::Params> for visual_servo::Params"));
 }

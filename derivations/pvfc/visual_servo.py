@@ -51,17 +51,35 @@ def error_vector(p, q):
     return ca.vertcat(p, 2 * q[0] * q[1:4] / ca.sumsqr(q))
 
 
-def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_servo", doc=None):
+def build(
+    _options,
+    extra_stage_cost=None,
+    extra_parameters=(),
+    extra_states=(),
+    extra_rates=None,
+    name="visual_servo",
+    doc=None,
+):
     """The model; `extra_stage_cost(x_blocks, u_blocks, p_blocks)` and `extra_parameters`
-    let a variant add a cost term without copying this file (see visual_servo_depth.py)."""
+    let a variant add a cost term without copying this file (see visual_servo_depth.py).
+
+    `extra_states` are state blocks after the paper's four, with the rates
+    `extra_rates(x_blocks, u_blocks, p_blocks)` (one vector of their total size): states
+    the control loop does not measure but keeps itself by integrating this generated
+    rate, so a model that only appends states runs in the loop with no code
+    (visual_servo_integral.py). Blocks before the paper's, or other inputs, would change
+    what the loop measures and applies."""
+    states = STATES + list(extra_states)
     params = PARAMETERS + list(extra_parameters)
-    x, xb = vector("x", STATES)
+    x, xb = vector("x", states)
     u, ub = vector("u", INPUTS)
     p, pb = vector("p", params)
 
     dp_c, dq_c = pose_error_rates(xb["p_ec"], xb["q_ec"], ub["u_c"])
     dp_e, dq_e = pose_error_rates(xb["p_ee"], xb["q_ee"], ub["u_e"])
     f = ca.vertcat(dp_c, dq_c, dp_e, dq_e)
+    if extra_states:
+        f = ca.vertcat(f, extra_rates(xb, ub, pb))
 
     stage_cost = (
         pb["q_pc"] * ca.sumsqr(xb["p_ec"])
@@ -75,7 +93,7 @@ def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_ser
     terminal_cost = pb["rho"] * (
         ca.sumsqr(xb["p_ec"]) / 2 + quat_phi(xb["q_ec"]) + ca.sumsqr(xb["p_ee"]) / 2 + quat_phi(xb["q_ee"])
     )
-    x_doc = layout_doc("state", STATES) + " (positions in m, quaternions scalar first)"
+    x_doc = layout_doc("state", states) + " (positions in m, quaternions scalar first)"
     u_doc = layout_doc("input", INPUTS) + ", each (v, w) in m/s and rad/s"
     p_doc = layout_doc("parameters", params)
     kernels = ocp_kernels(
@@ -101,8 +119,8 @@ def build(_options, extra_stage_cost=None, extra_parameters=(), name="visual_ser
         "of Murao et al. (2013), on a state whose rotations are unit quaternions.",
         constants={"NX": x.shape[0], "NU": u.shape[0], "NP": p.shape[0]},
         kernels=kernels,
-        sampler=lambda rng: sample_point(rng, STATES, INPUTS, p.shape[0]),
-        states=STATES,
+        sampler=lambda rng: sample_point(rng, states, INPUTS, p.shape[0]),
+        states=states,
         inputs=INPUTS,
         parameters=params,
     )

@@ -26,7 +26,7 @@ use pvfc_kernels::{Num, OcpModel, ParameterError, Parameters};
 
 use crate::camera::{CameraModel, DEFAULT_CAPACITY, Features};
 use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
-use crate::loop_model::{LoopModel, LoopSolver};
+use crate::loop_model::{Augmented, LoopModel, LoopSolver};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
 use crate::se3::{ErrorState, PackedState, Pose, Twist};
@@ -352,8 +352,10 @@ pub type VisualServoSolver = Cgmres<VisualServo, NX, NU, { visual_servo::NP }>;
 /// Receding-horizon law: C/GMRES on a generated model with the visual-servo state and
 /// input layout. `S` is the solver: the paper's `visual_servo` by default, any model
 /// derived with the same `X` and `u` (e.g. one with an extra cost term) through
-/// [`for_model`](RecedingHorizonController::for_model), or a model chosen by name at run
-/// time through [`on`](RecedingHorizonController::on) (`S = dyn LoopSolver`). Each call
+/// [`for_model`](RecedingHorizonController::for_model), one whose state continues after `X`
+/// with states the law keeps itself (`S = Augmented<..>`, e.g. integral action), or a model
+/// chosen by name at run time through [`on`](RecedingHorizonController::on)
+/// (`S = dyn LoopSolver`). Each call
 /// takes the packed state `X` of the estimate, advances the continuation by one period and
 /// applies `u_0` of the updated input sequence.
 #[derive(Debug)]
@@ -390,6 +392,20 @@ where
     /// (`RecedingHorizonController::<Cgmres<OtherModel, NX, NU, { other::NP }>>::for_model(..)`).
     pub fn for_model(settings: Settings, params: &M::Params) -> Result<Self, ControllerError> {
         Ok(Self::with_solver(Box::new(Cgmres::new(
+            settings,
+            params.to_array(),
+        )?)))
+    }
+}
+
+impl<M, const NXF: usize, const NP: usize> RecedingHorizonController<Augmented<M, NXF, NP>>
+where
+    M: OcpModel<NXF, NU, NP> + Clone + fmt::Debug + Send + Sync + 'static,
+{
+    /// The law on a model `M` whose state is the loop's followed by states the law keeps
+    /// itself ([`Augmented`]), with its named parameters and those states at zero.
+    pub fn for_model(settings: Settings, params: &M::Params) -> Result<Self, ControllerError> {
+        Ok(Self::with_solver(Box::new(Augmented::new(
             settings,
             params.to_array(),
         )?)))

@@ -1,16 +1,35 @@
 //! The models the control loop can run, chosen by name at run time.
 //!
 //! The loop builds the packed state `X = [p_ec, q_ec, p_ee, q_ee]` from poses and applies
-//! `u = [u_c; u_e]`, so it can run any generated model with those states and inputs. The
-//! generator lists every such model (`pvfc::kernels::visual_servo_models!`); this module
-//! turns that list into [`LoopModel`]s, each able to build a C/GMRES solver behind one
-//! object-safe interface, [`LoopSolver`]. A program that takes the model from a
-//! configuration file or a foreign caller (the C and Python bindings, the simulator's
-//! scenario files) picks it with [`LoopModel::named`] and never names a model type, so a
-//! model added to the derivations reaches it after `cargo xtask regen` with no code.
+//! `u = [u_c; u_e]`, so it can run any generated model whose state begins with those 14
+//! values and whose input is that `u`. The generator lists every such model
+//! (`pvfc::kernels::visual_servo_models!`); this module turns that list into
+//! [`LoopModel`]s, each able to build a C/GMRES solver behind one object-safe interface,
+//! [`LoopSolver`]. A program that takes the model from a configuration file or a foreign
+//! caller (the C and Python bindings, the simulator's scenario files) picks it with
+//! [`LoopModel::named`] and never names a model type, so a model added to the derivations
+//! reaches it after `cargo xtask regen` with no code.
+//!
+//! # States the loop does not measure
+//!
+//! A model may append `k > 0` states after the loop's 14 (the integral of the position
+//! error in `visual_servo_integral`, for integral action). Nothing measures them, so the
+//! law keeps them itself: [`Augmented`] wraps the solver on the whole state, hands it the
+//! measured 14 values followed by its own `k`, and between updates advances those `k` by
+//! the model's generated rate `f` (its last `k` components) with the input it applied held,
+//! one explicit Euler step over the elapsed time. That is the solver's own prediction of
+//! the first stage (its forward sweep is `x_{i+1} = x_i + f(x_i, u_i) dtau`), so the law
+//! keeps them exactly as the plan it optimised assumed; no dynamics are written by hand,
+//! and a change of the model's rate reaches the loop on regeneration. They start at zero
+//! unless the caller sets them ([`LoopSolver::set_extra_state`]) and return to zero on
+//! [`reset`](LoopSolver::reset).
+//!
+//! A model that inserts a state block before the loop's, or changes the input, is not
+//! listed: the loop would measure or apply the wrong values, and running it needs code that
+//! builds its state.
 //!
 //! A program that knows its model at compile time keeps the monomorphic
-//! [`Cgmres`], which is also a [`LoopSolver`]; the boxed form costs
+//! [`Cgmres`] (or [`Augmented`]), which is also a [`LoopSolver`]; the boxed form costs
 //! one indirect call per update and allocates nothing more after it is built.
 
 use alloc::boxed::Box;
@@ -19,11 +38,14 @@ use core::fmt;
 use pvfc_kernels::visual_servo::{NU, NX};
 use pvfc_kernels::{Domain, OcpModel};
 
-use crate::cgmres::{Cgmres, Settings, SolverError, StartMethod, StartReport, Status};
+use crate::cgmres::{
+    Cgmres, Settings, SolverError, StartMethod, StartReport, Status, axpy, check_finite,
+};
 
 /// A C/GMRES solver on a model of the loop's state and input layout, whatever the model:
 /// the solver's interface with the parameters as a slice (their number is the model's).
-/// Each method is the [`Cgmres`] method of the same name.
+/// Each method is the [`Cgmres`] method of the same name; `x` is always the loop's 14
+/// measured states (see [`extra_state`](Self::extra_state) for a model of more).
 pub trait LoopSolver: Send + Sync + fmt::Debug {
     /// The model's name in the derivations (`"visual_servo"`, ...).
     fn model_name(&self) -> &'static str;
@@ -34,9 +56,12 @@ pub trait LoopSolver: Send + Sync + fmt::Debug {
     fn settings(&self) -> &Settings;
     /// How the next initial solve is done (see [`Cgmres::set_start`]).
     fn set_start(&mut self, method: StartMethod, accept_saddle: bool);
-    /// Solves the initial problem at `t0` (see [`Cgmres::initialize`]).
+    /// Solves the initial problem at `t0` (see [`Cgmres::initialize`]), with the extra
+    /// states at their current value.
     fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError>;
-    /// One continuation update (see [`Cgmres::update`]); allocates nothing.
+    /// One continuation update (see [`Cgmres::update`]); allocates nothing. A time that is
+    /// not finite or before the previous update's, or a state the model refuses, is an
+    /// error that changes nothing (the extra states included).
     fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError>;
     /// The input of the last successful update.
     fn u0(&self) -> &[f64; NU];
@@ -56,10 +81,35 @@ pub trait LoopSolver: Send + Sync + fmt::Debug {
     fn horizon(&self, t: f64) -> f64;
     /// Whether an initial solution exists and updates continue from it.
     fn is_initialized(&self) -> bool;
-    /// Forgets the iterate.
+    /// Forgets the iterate (and sets the extra states to zero).
     fn reset(&mut self);
     /// An independent copy, boxed (a trait object cannot be `Clone`).
     fn boxed_clone(&self) -> Box<dyn LoopSolver>;
+    /// The model's states after the loop's 14, which the solver keeps itself (see the
+    /// [module documentation](self)), as of the last update: empty for a model of the
+    /// loop's states.
+    fn extra_state(&self) -> &[f64] {
+        &[]
+    }
+    /// Sets the extra states (one value each, finite), from which the next update advances
+    /// them. A slice of another length is [`SolverError::InvalidArgument`], a non-finite
+    /// value [`SolverError::NonFiniteInput`]; either leaves them as they were.
+    fn set_extra_state(&mut self, z: &[f64]) -> Result<(), SolverError> {
+        check_extra_state(0, z)
+    }
+}
+
+/// Refuses extra states of another length than `expected` or with a non-finite value.
+fn check_extra_state(expected: usize, z: &[f64]) -> Result<(), SolverError> {
+    if z.len() != expected {
+        return Err(SolverError::InvalidArgument {
+            name: "extra_state (its length)",
+            value: z.len() as f64,
+            requirement: "must hold one value per state of the model after the loop's 14 \
+                          (the length of extra_state())",
+        });
+    }
+    check_finite("extra_state", z)
 }
 
 /// The parameters of a slice as the model's array, or the error naming both lengths.
@@ -74,57 +124,171 @@ fn parameter_array<'a, const NP: usize>(
     })
 }
 
+/// The [`LoopSolver`] methods that are the solver's own on either form, given `$inner`, a
+/// path to the function that gives the [`Cgmres`] (`&self` to `&Cgmres`) and `$inner_mut`
+/// its mutable twin.
+macro_rules! solver_methods {
+    ($inner:path, $inner_mut:path) => {
+        fn model_name(&self) -> &'static str {
+            M::NAME
+        }
+        fn parameter_names(&self) -> &'static [&'static str] {
+            const { &M::PARAMETER_NAMES }
+        }
+        fn settings(&self) -> &Settings {
+            $inner(self).settings()
+        }
+        fn set_start(&mut self, method: StartMethod, accept_saddle: bool) {
+            $inner_mut(self).set_start(method, accept_saddle);
+        }
+        fn u0(&self) -> &[f64; NU] {
+            $inner(self).u0()
+        }
+        fn solution(&self) -> &[[f64; NU]] {
+            $inner(self).solution()
+        }
+        fn status(&self) -> &Status {
+            $inner(self).status()
+        }
+        fn start_report(&self) -> Option<&StartReport> {
+            $inner(self).start_report()
+        }
+        fn params(&self) -> &[f64] {
+            $inner(self).params()
+        }
+        fn set_params(&mut self, p: &[f64]) -> Result<(), SolverError> {
+            $inner_mut(self).set_params(parameter_array(M::NAME, p)?)
+        }
+        fn horizon(&self, t: f64) -> f64 {
+            $inner(self).horizon(t)
+        }
+        fn is_initialized(&self) -> bool {
+            $inner(self).is_initialized()
+        }
+        fn boxed_clone(&self) -> Box<dyn LoopSolver> {
+            Box::new(self.clone())
+        }
+    };
+}
+
 impl<M, const NP: usize> LoopSolver for Cgmres<M, NX, NU, NP>
 where
     M: OcpModel<NX, NU, NP> + Clone + fmt::Debug + Send + Sync + 'static,
 {
-    fn model_name(&self) -> &'static str {
-        M::NAME
-    }
-    fn parameter_names(&self) -> &'static [&'static str] {
-        const { &M::PARAMETER_NAMES }
-    }
-    fn settings(&self) -> &Settings {
-        Cgmres::settings(self)
-    }
-    fn set_start(&mut self, method: StartMethod, accept_saddle: bool) {
-        Cgmres::set_start(self, method, accept_saddle);
-    }
+    solver_methods!(core::convert::identity, core::convert::identity);
+
     fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
         Cgmres::initialize(self, t0, x0)
     }
     fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
         Cgmres::update(self, t, x)
     }
-    fn u0(&self) -> &[f64; NU] {
-        Cgmres::u0(self)
-    }
-    fn solution(&self) -> &[[f64; NU]] {
-        Cgmres::solution(self)
-    }
-    fn status(&self) -> &Status {
-        Cgmres::status(self)
-    }
-    fn start_report(&self) -> Option<&StartReport> {
-        Cgmres::start_report(self)
-    }
-    fn params(&self) -> &[f64] {
-        Cgmres::params(self)
-    }
-    fn set_params(&mut self, p: &[f64]) -> Result<(), SolverError> {
-        Cgmres::set_params(self, parameter_array(M::NAME, p)?)
-    }
-    fn horizon(&self, t: f64) -> f64 {
-        Cgmres::horizon(self, t)
-    }
-    fn is_initialized(&self) -> bool {
-        Cgmres::is_initialized(self)
-    }
     fn reset(&mut self) {
         Cgmres::reset(self);
     }
-    fn boxed_clone(&self) -> Box<dyn LoopSolver> {
-        Box::new(self.clone())
+}
+
+/// The solver on a model whose state is the loop's 14 measured values followed by
+/// `NXF - 14` it keeps itself (see the [module documentation](self)): a [`LoopSolver`]
+/// like [`Cgmres`] on a model of the loop's states, so that the law, the simulator and the
+/// bindings run such a model by name.
+#[derive(Debug, Clone)]
+pub struct Augmented<M, const NXF: usize, const NP: usize> {
+    solver: Cgmres<M, NXF, NU, NP>,
+    /// The model's state of the last initial solve or update: the measured values given
+    /// then and the extra states now (zero after construction and reset).
+    x: [f64; NXF],
+    /// The time of the last initial solve or update and the input it made available,
+    /// which the extra states are advanced with to the next update; `None` before the
+    /// first.
+    held: Option<(f64, [f64; NU])>,
+}
+
+impl<M, const NXF: usize, const NP: usize> Augmented<M, NXF, NP>
+where
+    M: OcpModel<NXF, NU, NP>,
+{
+    /// Validates the settings and parameters and builds the solver, with the extra states
+    /// at zero. A model of no more states than the loop's does not compile.
+    pub fn new(settings: Settings, p: [f64; NP]) -> Result<Self, SolverError> {
+        const { assert!(NXF > NX, "an augmented model has states after the loop's") };
+        Ok(Self {
+            solver: Cgmres::new(settings, p)?,
+            x: [0.0; NXF],
+            held: None,
+        })
+    }
+
+    /// The solver on the whole state.
+    pub fn solver(&self) -> &Cgmres<M, NXF, NU, NP> {
+        &self.solver
+    }
+
+    fn solver_mut(&mut self) -> &mut Cgmres<M, NXF, NU, NP> {
+        &mut self.solver
+    }
+
+    /// The model's whole state at the last initial solve or update: the measured values
+    /// then, followed by the extra states now.
+    pub fn state(&self) -> &[f64; NXF] {
+        &self.x
+    }
+
+    /// The model's state at `t` from the measured `x`: the extra states advanced from the
+    /// last update by one Euler step of the model's rate with the input then made
+    /// available, held over `t - t_prev` (the solver's own prediction of its first stage).
+    /// A refused `t` gives a state the solver then refuses or never sees.
+    fn state_at(&self, t: f64, x: &[f64; NX]) -> [f64; NXF] {
+        let mut full = self.x;
+        if let Some((t_prev, u)) = &self.held {
+            let mut rate = [0.0; NXF];
+            M::f(&self.x, u, self.solver.params(), &mut rate);
+            axpy(t - t_prev, &rate[NX..], &mut full[NX..]);
+        }
+        full[..NX].copy_from_slice(x);
+        full
+    }
+
+    /// Keeps the state the solver accepted at `t` and the input it made available.
+    fn adopt(&mut self, t: f64, full: [f64; NXF]) {
+        self.x = full;
+        self.held = Some((t, *self.solver.u0()));
+    }
+}
+
+impl<M, const NXF: usize, const NP: usize> LoopSolver for Augmented<M, NXF, NP>
+where
+    M: OcpModel<NXF, NU, NP> + Clone + fmt::Debug + Send + Sync + 'static,
+{
+    solver_methods!(Self::solver, Self::solver_mut);
+
+    fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
+        let mut full = self.x;
+        full[..NX].copy_from_slice(x0);
+        let report = self.solver.initialize(t0, &full)?;
+        self.adopt(t0, full);
+        Ok(report)
+    }
+    fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        // The solver checks the time and the whole state before it changes anything, and
+        // nothing here changes before it accepts them.
+        let full = self.state_at(t, x);
+        let status = self.solver.update(t, &full)?;
+        self.adopt(t, full);
+        Ok(status)
+    }
+    fn reset(&mut self) {
+        self.solver.reset();
+        self.x = [0.0; NXF];
+        self.held = None;
+    }
+    fn extra_state(&self) -> &[f64] {
+        &self.x[NX..]
+    }
+    fn set_extra_state(&mut self, z: &[f64]) -> Result<(), SolverError> {
+        check_extra_state(NXF - NX, z)?;
+        self.x[NX..].copy_from_slice(z);
+        Ok(())
     }
 }
 
@@ -143,6 +307,9 @@ pub struct LoopModel {
     pub parameter_names: &'static [&'static str],
     /// The values each parameter may take, in the same order.
     pub parameter_domains: &'static [Domain],
+    /// The names of its states after the loop's 14, which its solver keeps itself
+    /// ([`LoopSolver::extra_state`]; empty for a model of the loop's states).
+    pub extra_state_names: &'static [&'static str],
     build: BuildSolver,
 }
 
@@ -154,6 +321,7 @@ impl fmt::Debug for LoopModel {
         f.debug_struct("LoopModel")
             .field("name", &self.name)
             .field("parameter_names", &self.parameter_names)
+            .field("extra_state_names", &self.extra_state_names)
             .finish_non_exhaustive()
     }
 }
@@ -170,15 +338,49 @@ where
     Ok(Box::new(Cgmres::<M, NX, NU, NP>::new(settings, *p)?))
 }
 
+/// Builds the [`Augmented`] solver of model `M`, of `NXF` states, from a slice of
+/// parameters.
+fn build_augmented<M, const NXF: usize, const NP: usize>(
+    settings: Settings,
+    p: &[f64],
+) -> Result<Box<dyn LoopSolver>, SolverError>
+where
+    M: OcpModel<NXF, NU, NP> + Clone + fmt::Debug + Send + Sync + 'static,
+{
+    let p = parameter_array::<NP>(M::NAME, p)?;
+    Ok(Box::new(Augmented::<M, NXF, NP>::new(settings, *p)?))
+}
+
+/// The builder of a listed model: [`build`] for one of the loop's states (`0` extra),
+/// [`build_augmented`] for one of more.
+macro_rules! builder {
+    ($module:ident :: $ty:ident [0]) => {
+        build::<pvfc_kernels::$module::$ty, { pvfc_kernels::$module::NP }>
+    };
+    ($module:ident :: $ty:ident [$extra:literal]) => {
+        build_augmented::<
+            pvfc_kernels::$module::$ty,
+            { pvfc_kernels::$module::NX },
+            { pvfc_kernels::$module::NP },
+        >
+    };
+}
+
+// The count is taken as a token tree, not a literal: a forwarded `literal` fragment is
+// opaque, and `builder!` could not tell `0` from another count.
 macro_rules! loop_models {
-    ($($name:ident => $module:ident :: $ty:ident),* $(,)?) => {
+    ($($name:ident => $module:ident :: $ty:ident [$extra:tt]),* $(,)?) => {
         /// Every model of the generator's list, the paper's first.
         const LOOP_MODELS: &[LoopModel] = &[$(
             LoopModel {
                 name: stringify!($name),
                 parameter_names: &pvfc_kernels::$module::PARAMETER_NAMES,
                 parameter_domains: &pvfc_kernels::$module::PARAMETER_DOMAINS,
-                build: build::<pvfc_kernels::$module::$ty, { pvfc_kernels::$module::NP }>,
+                extra_state_names: pvfc_kernels::$module::STATE_NAMES
+                    .as_slice()
+                    .split_at(NX)
+                    .1,
+                build: builder!($module :: $ty [$extra]),
             },
         )*];
     };
@@ -270,7 +472,14 @@ mod tests {
     #[test]
     fn the_list_is_the_generators_with_the_papers_first() {
         let names: alloc::vec::Vec<&str> = LoopModel::all().iter().map(|m| m.name).collect();
-        assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
+        assert_eq!(
+            names,
+            [
+                "visual_servo",
+                "visual_servo_depth",
+                "visual_servo_integral"
+            ]
+        );
         assert_eq!(LoopModel::paper().name, VisualServo::NAME);
         let depth = LoopModel::named("visual_servo_depth").unwrap();
         assert_eq!(depth.parameter_count(), visual_servo_depth::NP);
@@ -288,8 +497,11 @@ mod tests {
         );
         assert_eq!(
             alloc::format!("{}", LoopModel::names()),
-            "visual_servo, visual_servo_depth"
+            "visual_servo, visual_servo_depth, visual_servo_integral"
         );
+        assert!(depth.extra_state_names.is_empty());
+        let integral = LoopModel::named("visual_servo_integral").unwrap();
+        assert_eq!(integral.extra_state_names, ["z[0]", "z[1]", "z[2]"]);
     }
 
     #[test]

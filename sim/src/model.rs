@@ -20,7 +20,7 @@ use pvfc::kernels::{ParameterError, Parameters, parameter_problems};
 use pvfc::loop_model::{LoopModel, LoopSolver};
 
 macro_rules! loop_models {
-    ($($name:ident => $module:ident :: $ty:ident),* $(,)?) => {
+    ($($name:ident => $module:ident :: $ty:ident [$extra:literal]),* $(,)?) => {
         /// A model the control loop can run, by its name in the derivations (a scenario's
         /// `controller.model`, read as a string only: see the `Deserialize` impl).
         #[allow(non_camel_case_types)]
@@ -213,7 +213,14 @@ mod tests {
     #[test]
     fn the_list_is_the_generated_models_with_the_loop_layout() {
         let names: Vec<&str> = Model::ALL.iter().map(|m| m.name()).collect();
-        assert_eq!(names, ["visual_servo", "visual_servo_depth"]);
+        assert_eq!(
+            names,
+            [
+                "visual_servo",
+                "visual_servo_depth",
+                "visual_servo_integral"
+            ]
+        );
         assert_eq!(Model::NAMES, names);
         assert_eq!(Model::default(), Model::visual_servo);
         for &m in Model::ALL {

@@ -63,6 +63,26 @@ pub fn depth_params(q_dz: f64) -> pvfc_kernels::visual_servo_depth::Params {
     )
 }
 
+/// The integral-action model's parameters (`visual_servo_integral`, the paper's model with
+/// the states `z = int p_ec dt` and the cost term `q_iz |z|^2`): the paper's simulation
+/// weights, through the generated conversion from the required ones (every other
+/// parameter at its default), and `q_iz`.
+pub fn integral_params(q_iz: f64) -> pvfc_kernels::visual_servo_integral::Params {
+    let w = paper_weights("paper-simulation");
+    let mut p = pvfc_kernels::visual_servo_integral::Params::from(
+        pvfc_kernels::visual_servo_integral::RequiredParams {
+            q_pc: w.q_pc,
+            q_rc: w.q_rc,
+            q_pe: w.q_pe,
+            q_re: w.q_re,
+            r: w.r,
+            rho: w.rho,
+        },
+    );
+    p.q_iz = q_iz;
+    p
+}
+
 use nalgebra::{Matrix3, Vector3};
 use std::path::{Path, PathBuf};
 

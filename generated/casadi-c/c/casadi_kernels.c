@@ -73,8 +73,23 @@ extern "C" {
 #define casadi_f46 CASADI_PREFIX(f46)
 #define casadi_f47 CASADI_PREFIX(f47)
 #define casadi_f48 CASADI_PREFIX(f48)
+#define casadi_f49 CASADI_PREFIX(f49)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f50 CASADI_PREFIX(f50)
+#define casadi_f51 CASADI_PREFIX(f51)
+#define casadi_f52 CASADI_PREFIX(f52)
+#define casadi_f53 CASADI_PREFIX(f53)
+#define casadi_f54 CASADI_PREFIX(f54)
+#define casadi_f55 CASADI_PREFIX(f55)
+#define casadi_f56 CASADI_PREFIX(f56)
+#define casadi_f57 CASADI_PREFIX(f57)
+#define casadi_f58 CASADI_PREFIX(f58)
+#define casadi_f59 CASADI_PREFIX(f59)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f60 CASADI_PREFIX(f60)
+#define casadi_f61 CASADI_PREFIX(f61)
+#define casadi_f62 CASADI_PREFIX(f62)
+#define casadi_f63 CASADI_PREFIX(f63)
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
@@ -82,6 +97,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -124,12 +140,13 @@ static const casadi_int casadi_s2[3] = {17, 1, 1};
 static const casadi_int casadi_s3[3] = {1, 1, 1};
 static const casadi_int casadi_s4[3] = {74, 1, 1};
 static const casadi_int casadi_s5[3] = {18, 1, 1};
-static const casadi_int casadi_s6[3] = {2, 1, 1};
-static const casadi_int casadi_s7[3] = {5, 1, 1};
-static const casadi_int casadi_s8[3] = {3, 1, 1};
-static const casadi_int casadi_s9[3] = {3, 3, 1};
-static const casadi_int casadi_s10[3] = {2, 6, 1};
-static const casadi_int casadi_s11[3] = {6, 1, 1};
+static const casadi_int casadi_s6[3] = {77, 1, 1};
+static const casadi_int casadi_s7[3] = {2, 1, 1};
+static const casadi_int casadi_s8[3] = {5, 1, 1};
+static const casadi_int casadi_s9[3] = {3, 1, 1};
+static const casadi_int casadi_s10[3] = {3, 3, 1};
+static const casadi_int casadi_s11[3] = {2, 6, 1};
+static const casadi_int casadi_s12[3] = {6, 1, 1};
 
 /* visual_servo_f:(x[14],u[12],p[17])->(dx[14]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -10072,8 +10089,5116 @@ CASADI_SYMBOL_EXPORT int visual_servo_depth_error_vector_work_bytes(casadi_int *
   return 0;
 }
 
-/* lq_f:(x[2],u,p[5])->(dx[2]) */
+/* visual_servo_integral_f:(x[17],u[12],p[18])->(dx[17]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=arg[1]? arg[1][5] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=arg[1]? arg[1][4] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a02=(a02-a05);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a05=(a03*a02);
+  a06=arg[0]? arg[0][0] : 0;
+  a07=(a06*a01);
+  a05=(a05-a07);
+  a07=arg[1]? arg[1][1] : 0;
+  a05=(a05-a07);
+  if (res[0]!=0) res[0][1]=a05;
+  a05=(a06*a04);
+  a07=(a00*a02);
+  a05=(a05-a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a05=(a05-a07);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=-5.0000000000000000e-01;
+  a07=arg[0]? arg[0][4] : 0;
+  a08=(a02*a07);
+  a09=arg[0]? arg[0][5] : 0;
+  a10=(a04*a09);
+  a08=(a08+a10);
+  a10=arg[0]? arg[0][6] : 0;
+  a11=(a01*a10);
+  a08=(a08+a11);
+  a08=(a05*a08);
+  a08=(-a08);
+  if (res[0]!=0) res[0][3]=a08;
+  a08=arg[0]? arg[0][3] : 0;
+  a11=(a08*a02);
+  a12=(a04*a10);
+  a13=(a01*a09);
+  a12=(a12-a13);
+  a11=(a11+a12);
+  a11=(a05*a11);
+  if (res[0]!=0) res[0][4]=a11;
+  a11=(a08*a04);
+  a12=(a01*a07);
+  a10=(a02*a10);
+  a12=(a12-a10);
+  a11=(a11+a12);
+  a11=(a05*a11);
+  if (res[0]!=0) res[0][5]=a11;
+  a08=(a08*a01);
+  a02=(a02*a09);
+  a04=(a04*a07);
+  a02=(a02-a04);
+  a08=(a08+a02);
+  a08=(a05*a08);
+  if (res[0]!=0) res[0][6]=a08;
+  a08=arg[0]? arg[0][8] : 0;
+  a02=arg[1]? arg[1][11] : 0;
+  a04=(a08*a02);
+  a07=arg[0]? arg[0][9] : 0;
+  a09=arg[1]? arg[1][10] : 0;
+  a01=(a07*a09);
+  a04=(a04-a01);
+  a01=arg[1]? arg[1][6] : 0;
+  a04=(a04-a01);
+  if (res[0]!=0) res[0][7]=a04;
+  a04=arg[1]? arg[1][9] : 0;
+  a07=(a07*a04);
+  a01=arg[0]? arg[0][7] : 0;
+  a11=(a01*a02);
+  a07=(a07-a11);
+  a11=arg[1]? arg[1][7] : 0;
+  a07=(a07-a11);
+  if (res[0]!=0) res[0][8]=a07;
+  a01=(a01*a09);
+  a08=(a08*a04);
+  a01=(a01-a08);
+  a08=arg[1]? arg[1][8] : 0;
+  a01=(a01-a08);
+  if (res[0]!=0) res[0][9]=a01;
+  a01=arg[0]? arg[0][11] : 0;
+  a08=(a04*a01);
+  a07=arg[0]? arg[0][12] : 0;
+  a11=(a09*a07);
+  a08=(a08+a11);
+  a11=arg[0]? arg[0][13] : 0;
+  a12=(a02*a11);
+  a08=(a08+a12);
+  a08=(a05*a08);
+  a08=(-a08);
+  if (res[0]!=0) res[0][10]=a08;
+  a08=arg[0]? arg[0][10] : 0;
+  a12=(a08*a04);
+  a10=(a09*a11);
+  a13=(a02*a07);
+  a10=(a10-a13);
+  a12=(a12+a10);
+  a12=(a05*a12);
+  if (res[0]!=0) res[0][11]=a12;
+  a12=(a08*a09);
+  a10=(a02*a01);
+  a11=(a04*a11);
+  a10=(a10-a11);
+  a12=(a12+a10);
+  a12=(a05*a12);
+  if (res[0]!=0) res[0][12]=a12;
+  a08=(a08*a02);
+  a04=(a04*a07);
+  a09=(a09*a01);
+  a04=(a04-a09);
+  a08=(a08+a04);
+  a05=(a05*a08);
+  if (res[0]!=0) res[0][13]=a05;
+  if (res[0]!=0) res[0][14]=a06;
+  if (res[0]!=0) res[0][15]=a00;
+  if (res[0]!=0) res[0][16]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_f_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_f_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_l:(x[17],u[12],p[18])->(l) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[2]? arg[2][0] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a1=casadi_sq(a1);
+  a2=arg[0]? arg[0][1] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a2=arg[0]? arg[0][2] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a0=(a0*a1);
+  a1=arg[2]? arg[2][1] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a2=casadi_sq(a2);
+  a3=arg[0]? arg[0][5] : 0;
+  a3=casadi_sq(a3);
+  a4=(a2+a3);
+  a5=arg[0]? arg[0][6] : 0;
+  a5=casadi_sq(a5);
+  a4=(a4+a5);
+  a4=(2.*a4);
+  a6=arg[0]? arg[0][3] : 0;
+  a6=casadi_sq(a6);
+  a6=(a6+a2);
+  a6=(a6+a3);
+  a6=(a6+a5);
+  a4=(a4/a6);
+  a1=(a1*a4);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][2] : 0;
+  a4=arg[0]? arg[0][7] : 0;
+  a4=casadi_sq(a4);
+  a6=arg[0]? arg[0][8] : 0;
+  a6=casadi_sq(a6);
+  a4=(a4+a6);
+  a6=arg[0]? arg[0][9] : 0;
+  a6=casadi_sq(a6);
+  a4=(a4+a6);
+  a1=(a1*a4);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][3] : 0;
+  a4=arg[0]? arg[0][11] : 0;
+  a4=casadi_sq(a4);
+  a6=arg[0]? arg[0][12] : 0;
+  a6=casadi_sq(a6);
+  a5=(a4+a6);
+  a3=arg[0]? arg[0][13] : 0;
+  a3=casadi_sq(a3);
+  a5=(a5+a3);
+  a5=(2.*a5);
+  a2=arg[0]? arg[0][10] : 0;
+  a2=casadi_sq(a2);
+  a2=(a2+a4);
+  a2=(a2+a6);
+  a2=(a2+a3);
+  a5=(a5/a2);
+  a1=(a1*a5);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][4] : 0;
+  a5=arg[1]? arg[1][0] : 0;
+  a5=casadi_sq(a5);
+  a1=(a1*a5);
+  a5=arg[2]? arg[2][5] : 0;
+  a2=arg[1]? arg[1][1] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][6] : 0;
+  a2=arg[1]? arg[1][2] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][7] : 0;
+  a2=arg[1]? arg[1][3] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][8] : 0;
+  a2=arg[1]? arg[1][4] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][9] : 0;
+  a2=arg[1]? arg[1][5] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][10] : 0;
+  a2=arg[1]? arg[1][6] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][11] : 0;
+  a2=arg[1]? arg[1][7] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][12] : 0;
+  a2=arg[1]? arg[1][8] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][13] : 0;
+  a2=arg[1]? arg[1][9] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][14] : 0;
+  a2=arg[1]? arg[1][10] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a5=arg[2]? arg[2][15] : 0;
+  a2=arg[1]? arg[1][11] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5*a2);
+  a1=(a1+a5);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][17] : 0;
+  a5=arg[0]? arg[0][14] : 0;
+  a5=casadi_sq(a5);
+  a2=arg[0]? arg[0][15] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5+a2);
+  a2=arg[0]? arg[0][16] : 0;
+  a2=casadi_sq(a2);
+  a5=(a5+a2);
+  a1=(a1*a5);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_l_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_l_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_l_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_l_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_l_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_l_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_l_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_l_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_l_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "l";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_l_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_l_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_l_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_terminal:(x[17],p[18])->(terminal) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[1]? arg[1][16] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a1=casadi_sq(a1);
+  a2=arg[0]? arg[0][1] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a2=arg[0]? arg[0][2] : 0;
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a2=2.;
+  a1=(a1/a2);
+  a3=arg[0]? arg[0][4] : 0;
+  a3=casadi_sq(a3);
+  a4=arg[0]? arg[0][5] : 0;
+  a4=casadi_sq(a4);
+  a5=(a3+a4);
+  a6=arg[0]? arg[0][6] : 0;
+  a6=casadi_sq(a6);
+  a5=(a5+a6);
+  a5=(2.*a5);
+  a7=arg[0]? arg[0][3] : 0;
+  a7=casadi_sq(a7);
+  a7=(a7+a3);
+  a7=(a7+a4);
+  a7=(a7+a6);
+  a5=(a5/a7);
+  a1=(a1+a5);
+  a5=arg[0]? arg[0][7] : 0;
+  a5=casadi_sq(a5);
+  a7=arg[0]? arg[0][8] : 0;
+  a7=casadi_sq(a7);
+  a5=(a5+a7);
+  a7=arg[0]? arg[0][9] : 0;
+  a7=casadi_sq(a7);
+  a5=(a5+a7);
+  a5=(a5/a2);
+  a1=(a1+a5);
+  a5=arg[0]? arg[0][11] : 0;
+  a5=casadi_sq(a5);
+  a2=arg[0]? arg[0][12] : 0;
+  a2=casadi_sq(a2);
+  a7=(a5+a2);
+  a6=arg[0]? arg[0][13] : 0;
+  a6=casadi_sq(a6);
+  a7=(a7+a6);
+  a7=(2.*a7);
+  a4=arg[0]? arg[0][10] : 0;
+  a4=casadi_sq(a4);
+  a4=(a4+a5);
+  a4=(a4+a2);
+  a4=(a4+a6);
+  a7=(a7/a4);
+  a1=(a1+a7);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_terminal_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_terminal_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_terminal_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_terminal_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_terminal_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_terminal_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_terminal_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_terminal_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_terminal_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "terminal";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_terminal_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_terminal_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_terminal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_terminal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_phix:(x[17],p[18])->(phix[17]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(2.*a00);
+  a01=5.0000000000000000e-01;
+  a02=arg[1]? arg[1][16] : 0;
+  a01=(a01*a02);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a03=(2.*a00);
+  a04=arg[0]? arg[0][4] : 0;
+  a05=casadi_sq(a04);
+  a06=arg[0]? arg[0][5] : 0;
+  a07=casadi_sq(a06);
+  a08=(a05+a07);
+  a09=arg[0]? arg[0][6] : 0;
+  a10=casadi_sq(a09);
+  a08=(a08+a10);
+  a08=(2.*a08);
+  a00=casadi_sq(a00);
+  a00=(a00+a05);
+  a00=(a00+a07);
+  a00=(a00+a10);
+  a08=(a08/a00);
+  a08=(a08/a00);
+  a08=(a08*a02);
+  a03=(a03*a08);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a04=(2.*a04);
+  a00=(a02/a00);
+  a00=(2.*a00);
+  a03=(a04*a00);
+  a04=(a04*a08);
+  a03=(a03-a04);
+  if (res[0]!=0) res[0][4]=a03;
+  a06=(2.*a06);
+  a03=(a06*a00);
+  a06=(a06*a08);
+  a03=(a03-a06);
+  if (res[0]!=0) res[0][5]=a03;
+  a09=(2.*a09);
+  a00=(a09*a00);
+  a09=(a09*a08);
+  a00=(a00-a09);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=arg[0]? arg[0][7] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][7]=a00;
+  a00=arg[0]? arg[0][8] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][8]=a00;
+  a00=arg[0]? arg[0][9] : 0;
+  a00=(2.*a00);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][9]=a00;
+  a00=arg[0]? arg[0][10] : 0;
+  a01=(2.*a00);
+  a09=arg[0]? arg[0][11] : 0;
+  a08=casadi_sq(a09);
+  a03=arg[0]? arg[0][12] : 0;
+  a06=casadi_sq(a03);
+  a04=(a08+a06);
+  a10=arg[0]? arg[0][13] : 0;
+  a07=casadi_sq(a10);
+  a04=(a04+a07);
+  a04=(2.*a04);
+  a00=casadi_sq(a00);
+  a00=(a00+a08);
+  a00=(a00+a06);
+  a00=(a00+a07);
+  a04=(a04/a00);
+  a04=(a04/a00);
+  a04=(a04*a02);
+  a01=(a01*a04);
+  a01=(-a01);
+  if (res[0]!=0) res[0][10]=a01;
+  a09=(2.*a09);
+  a02=(a02/a00);
+  a02=(2.*a02);
+  a00=(a09*a02);
+  a09=(a09*a04);
+  a00=(a00-a09);
+  if (res[0]!=0) res[0][11]=a00;
+  a03=(2.*a03);
+  a00=(a03*a02);
+  a03=(a03*a04);
+  a00=(a00-a03);
+  if (res[0]!=0) res[0][12]=a00;
+  a10=(2.*a10);
+  a02=(a10*a02);
+  a10=(a10*a04);
+  a02=(a02-a10);
+  if (res[0]!=0) res[0][13]=a02;
+  a02=0.;
+  if (res[0]!=0) res[0][14]=a02;
+  if (res[0]!=0) res[0][15]=a02;
+  if (res[0]!=0) res[0][16]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_phix_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_phix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_phix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_phix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_phix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_phix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_phix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_phix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "phix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_phix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_phix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_hamiltonian:(x[17],u[12],lmd[17],p[18])->(h) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=casadi_sq(a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=casadi_sq(a03);
+  a02=(a02+a04);
+  a04=arg[0]? arg[0][2] : 0;
+  a05=casadi_sq(a04);
+  a02=(a02+a05);
+  a00=(a00*a02);
+  a02=arg[3]? arg[3][1] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a06=casadi_sq(a05);
+  a07=arg[0]? arg[0][5] : 0;
+  a08=casadi_sq(a07);
+  a09=(a06+a08);
+  a10=arg[0]? arg[0][6] : 0;
+  a11=casadi_sq(a10);
+  a09=(a09+a11);
+  a09=(2.*a09);
+  a12=arg[0]? arg[0][3] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13+a06);
+  a13=(a13+a08);
+  a13=(a13+a11);
+  a09=(a09/a13);
+  a02=(a02*a09);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][2] : 0;
+  a09=arg[0]? arg[0][7] : 0;
+  a13=casadi_sq(a09);
+  a11=arg[0]? arg[0][8] : 0;
+  a08=casadi_sq(a11);
+  a13=(a13+a08);
+  a08=arg[0]? arg[0][9] : 0;
+  a06=casadi_sq(a08);
+  a13=(a13+a06);
+  a02=(a02*a13);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][3] : 0;
+  a13=arg[0]? arg[0][11] : 0;
+  a06=casadi_sq(a13);
+  a14=arg[0]? arg[0][12] : 0;
+  a15=casadi_sq(a14);
+  a16=(a06+a15);
+  a17=arg[0]? arg[0][13] : 0;
+  a18=casadi_sq(a17);
+  a16=(a16+a18);
+  a16=(2.*a16);
+  a19=arg[0]? arg[0][10] : 0;
+  a20=casadi_sq(a19);
+  a20=(a20+a06);
+  a20=(a20+a15);
+  a20=(a20+a18);
+  a16=(a16/a20);
+  a02=(a02*a16);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][4] : 0;
+  a16=arg[1]? arg[1][0] : 0;
+  a20=casadi_sq(a16);
+  a02=(a02*a20);
+  a20=arg[3]? arg[3][5] : 0;
+  a18=arg[1]? arg[1][1] : 0;
+  a15=casadi_sq(a18);
+  a20=(a20*a15);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][6] : 0;
+  a15=arg[1]? arg[1][2] : 0;
+  a06=casadi_sq(a15);
+  a20=(a20*a06);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][7] : 0;
+  a06=arg[1]? arg[1][3] : 0;
+  a21=casadi_sq(a06);
+  a20=(a20*a21);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][8] : 0;
+  a21=arg[1]? arg[1][4] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][9] : 0;
+  a22=arg[1]? arg[1][5] : 0;
+  a23=casadi_sq(a22);
+  a20=(a20*a23);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][10] : 0;
+  a23=arg[1]? arg[1][6] : 0;
+  a24=casadi_sq(a23);
+  a20=(a20*a24);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][11] : 0;
+  a24=arg[1]? arg[1][7] : 0;
+  a25=casadi_sq(a24);
+  a20=(a20*a25);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][12] : 0;
+  a25=arg[1]? arg[1][8] : 0;
+  a26=casadi_sq(a25);
+  a20=(a20*a26);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][13] : 0;
+  a26=arg[1]? arg[1][9] : 0;
+  a27=casadi_sq(a26);
+  a20=(a20*a27);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][14] : 0;
+  a27=arg[1]? arg[1][10] : 0;
+  a28=casadi_sq(a27);
+  a20=(a20*a28);
+  a02=(a02+a20);
+  a20=arg[3]? arg[3][15] : 0;
+  a28=arg[1]? arg[1][11] : 0;
+  a29=casadi_sq(a28);
+  a20=(a20*a29);
+  a02=(a02+a20);
+  a00=(a00+a02);
+  a02=arg[3]? arg[3][17] : 0;
+  a20=arg[0]? arg[0][14] : 0;
+  a20=casadi_sq(a20);
+  a29=arg[0]? arg[0][15] : 0;
+  a29=casadi_sq(a29);
+  a20=(a20+a29);
+  a29=arg[0]? arg[0][16] : 0;
+  a29=casadi_sq(a29);
+  a20=(a20+a29);
+  a02=(a02*a20);
+  a00=(a00+a02);
+  a02=arg[2]? arg[2][0] : 0;
+  a20=(a03*a22);
+  a29=(a04*a21);
+  a20=(a20-a29);
+  a20=(a20-a16);
+  a02=(a02*a20);
+  a20=arg[2]? arg[2][1] : 0;
+  a16=(a04*a06);
+  a29=(a01*a22);
+  a16=(a16-a29);
+  a16=(a16-a18);
+  a20=(a20*a16);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][2] : 0;
+  a16=(a01*a21);
+  a18=(a03*a06);
+  a16=(a16-a18);
+  a16=(a16-a15);
+  a20=(a20*a16);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][3] : 0;
+  a16=-5.0000000000000000e-01;
+  a15=(a06*a05);
+  a18=(a21*a07);
+  a15=(a15+a18);
+  a18=(a22*a10);
+  a15=(a15+a18);
+  a15=(a16*a15);
+  a20=(a20*a15);
+  a02=(a02-a20);
+  a20=arg[2]? arg[2][4] : 0;
+  a15=(a12*a06);
+  a18=(a21*a10);
+  a29=(a22*a07);
+  a18=(a18-a29);
+  a15=(a15+a18);
+  a15=(a16*a15);
+  a20=(a20*a15);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][5] : 0;
+  a15=(a12*a21);
+  a18=(a22*a05);
+  a10=(a06*a10);
+  a18=(a18-a10);
+  a15=(a15+a18);
+  a15=(a16*a15);
+  a20=(a20*a15);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][6] : 0;
+  a12=(a12*a22);
+  a06=(a06*a07);
+  a21=(a21*a05);
+  a06=(a06-a21);
+  a12=(a12+a06);
+  a12=(a16*a12);
+  a20=(a20*a12);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][7] : 0;
+  a12=(a11*a28);
+  a06=(a08*a27);
+  a12=(a12-a06);
+  a12=(a12-a23);
+  a20=(a20*a12);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][8] : 0;
+  a08=(a08*a26);
+  a12=(a09*a28);
+  a08=(a08-a12);
+  a08=(a08-a24);
+  a20=(a20*a08);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][9] : 0;
+  a09=(a09*a27);
+  a11=(a11*a26);
+  a09=(a09-a11);
+  a09=(a09-a25);
+  a20=(a20*a09);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][10] : 0;
+  a09=(a26*a13);
+  a25=(a27*a14);
+  a09=(a09+a25);
+  a25=(a28*a17);
+  a09=(a09+a25);
+  a09=(a16*a09);
+  a20=(a20*a09);
+  a02=(a02-a20);
+  a20=arg[2]? arg[2][11] : 0;
+  a09=(a19*a26);
+  a25=(a27*a17);
+  a11=(a28*a14);
+  a25=(a25-a11);
+  a09=(a09+a25);
+  a09=(a16*a09);
+  a20=(a20*a09);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][12] : 0;
+  a09=(a19*a27);
+  a25=(a28*a13);
+  a17=(a26*a17);
+  a25=(a25-a17);
+  a09=(a09+a25);
+  a09=(a16*a09);
+  a20=(a20*a09);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][13] : 0;
+  a19=(a19*a28);
+  a26=(a26*a14);
+  a27=(a27*a13);
+  a26=(a26-a27);
+  a19=(a19+a26);
+  a16=(a16*a19);
+  a20=(a20*a16);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][14] : 0;
+  a20=(a20*a01);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][15] : 0;
+  a20=(a20*a03);
+  a02=(a02+a20);
+  a20=arg[2]? arg[2][16] : 0;
+  a20=(a20*a04);
+  a02=(a02+a20);
+  a00=(a00+a02);
+  if (res[0]!=0) res[0][0]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f34(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hamiltonian_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hamiltonian_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hamiltonian_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hamiltonian_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hamiltonian_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hamiltonian_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_hamiltonian_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hamiltonian_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hamiltonian_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hamiltonian_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hamiltonian_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hamiltonian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_hx:(x[17],u[12],lmd[17],p[18])->(hx[17]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[2]? arg[2][14] : 0;
+  a01=arg[1]? arg[1][4] : 0;
+  a02=arg[2]? arg[2][2] : 0;
+  a03=(a01*a02);
+  a00=(a00+a03);
+  a03=arg[1]? arg[1][5] : 0;
+  a04=arg[2]? arg[2][1] : 0;
+  a05=(a03*a04);
+  a00=(a00-a05);
+  a05=arg[0]? arg[0][0] : 0;
+  a05=(2.*a05);
+  a06=arg[3]? arg[3][0] : 0;
+  a05=(a05*a06);
+  a00=(a00+a05);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[2]? arg[2][15] : 0;
+  a05=arg[1]? arg[1][3] : 0;
+  a02=(a05*a02);
+  a00=(a00-a02);
+  a02=arg[2]? arg[2][0] : 0;
+  a07=(a03*a02);
+  a00=(a00+a07);
+  a07=arg[0]? arg[0][1] : 0;
+  a07=(2.*a07);
+  a07=(a07*a06);
+  a00=(a00+a07);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[2]? arg[2][16] : 0;
+  a04=(a05*a04);
+  a00=(a00+a04);
+  a02=(a01*a02);
+  a00=(a00-a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a02=(2.*a02);
+  a02=(a02*a06);
+  a00=(a00+a02);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=-5.0000000000000000e-01;
+  a02=arg[2]? arg[2][6] : 0;
+  a02=(a00*a02);
+  a06=(a03*a02);
+  a04=arg[2]? arg[2][5] : 0;
+  a04=(a00*a04);
+  a07=(a01*a04);
+  a06=(a06+a07);
+  a07=arg[2]? arg[2][4] : 0;
+  a07=(a00*a07);
+  a08=(a05*a07);
+  a06=(a06+a08);
+  a08=arg[0]? arg[0][3] : 0;
+  a09=(2.*a08);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=casadi_sq(a10);
+  a12=arg[0]? arg[0][5] : 0;
+  a13=casadi_sq(a12);
+  a14=(a11+a13);
+  a15=arg[0]? arg[0][6] : 0;
+  a16=casadi_sq(a15);
+  a14=(a14+a16);
+  a14=(2.*a14);
+  a08=casadi_sq(a08);
+  a08=(a08+a11);
+  a08=(a08+a13);
+  a08=(a08+a16);
+  a14=(a14/a08);
+  a14=(a14/a08);
+  a16=arg[3]? arg[3][1] : 0;
+  a14=(a14*a16);
+  a09=(a09*a14);
+  a06=(a06-a09);
+  if (res[0]!=0) res[0][3]=a06;
+  a06=(a03*a04);
+  a09=(a01*a02);
+  a06=(a06-a09);
+  a09=arg[2]? arg[2][3] : 0;
+  a09=(a00*a09);
+  a13=(a05*a09);
+  a06=(a06-a13);
+  a10=(2.*a10);
+  a13=(a10*a14);
+  a06=(a06-a13);
+  a16=(a16/a08);
+  a16=(2.*a16);
+  a10=(a10*a16);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][4]=a06;
+  a02=(a05*a02);
+  a06=(a03*a07);
+  a02=(a02-a06);
+  a06=(a01*a09);
+  a02=(a02-a06);
+  a12=(2.*a12);
+  a06=(a12*a14);
+  a02=(a02-a06);
+  a12=(a12*a16);
+  a02=(a02+a12);
+  if (res[0]!=0) res[0][5]=a02;
+  a01=(a01*a07);
+  a05=(a05*a04);
+  a01=(a01-a05);
+  a03=(a03*a09);
+  a01=(a01-a03);
+  a15=(2.*a15);
+  a14=(a15*a14);
+  a01=(a01-a14);
+  a15=(a15*a16);
+  a01=(a01+a15);
+  if (res[0]!=0) res[0][6]=a01;
+  a01=arg[1]? arg[1][10] : 0;
+  a15=arg[2]? arg[2][9] : 0;
+  a16=(a01*a15);
+  a14=arg[1]? arg[1][11] : 0;
+  a03=arg[2]? arg[2][8] : 0;
+  a09=(a14*a03);
+  a16=(a16-a09);
+  a09=arg[0]? arg[0][7] : 0;
+  a09=(2.*a09);
+  a05=arg[3]? arg[3][2] : 0;
+  a09=(a09*a05);
+  a16=(a16+a09);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=arg[2]? arg[2][7] : 0;
+  a09=(a14*a16);
+  a04=arg[1]? arg[1][9] : 0;
+  a15=(a04*a15);
+  a09=(a09-a15);
+  a15=arg[0]? arg[0][8] : 0;
+  a15=(2.*a15);
+  a15=(a15*a05);
+  a09=(a09+a15);
+  if (res[0]!=0) res[0][8]=a09;
+  a03=(a04*a03);
+  a16=(a01*a16);
+  a03=(a03-a16);
+  a16=arg[0]? arg[0][9] : 0;
+  a16=(2.*a16);
+  a16=(a16*a05);
+  a03=(a03+a16);
+  if (res[0]!=0) res[0][9]=a03;
+  a03=arg[2]? arg[2][13] : 0;
+  a03=(a00*a03);
+  a16=(a14*a03);
+  a05=arg[2]? arg[2][12] : 0;
+  a05=(a00*a05);
+  a09=(a01*a05);
+  a16=(a16+a09);
+  a09=arg[2]? arg[2][11] : 0;
+  a09=(a00*a09);
+  a15=(a04*a09);
+  a16=(a16+a15);
+  a15=arg[0]? arg[0][10] : 0;
+  a07=(2.*a15);
+  a02=arg[0]? arg[0][11] : 0;
+  a12=casadi_sq(a02);
+  a06=arg[0]? arg[0][12] : 0;
+  a10=casadi_sq(a06);
+  a08=(a12+a10);
+  a13=arg[0]? arg[0][13] : 0;
+  a11=casadi_sq(a13);
+  a08=(a08+a11);
+  a08=(2.*a08);
+  a15=casadi_sq(a15);
+  a15=(a15+a12);
+  a15=(a15+a10);
+  a15=(a15+a11);
+  a08=(a08/a15);
+  a08=(a08/a15);
+  a11=arg[3]? arg[3][3] : 0;
+  a08=(a08*a11);
+  a07=(a07*a08);
+  a16=(a16-a07);
+  if (res[0]!=0) res[0][10]=a16;
+  a16=(a14*a05);
+  a07=(a01*a03);
+  a16=(a16-a07);
+  a07=arg[2]? arg[2][10] : 0;
+  a00=(a00*a07);
+  a07=(a04*a00);
+  a16=(a16-a07);
+  a02=(2.*a02);
+  a07=(a02*a08);
+  a16=(a16-a07);
+  a11=(a11/a15);
+  a11=(2.*a11);
+  a02=(a02*a11);
+  a16=(a16+a02);
+  if (res[0]!=0) res[0][11]=a16;
+  a03=(a04*a03);
+  a16=(a14*a09);
+  a03=(a03-a16);
+  a16=(a01*a00);
+  a03=(a03-a16);
+  a06=(2.*a06);
+  a16=(a06*a08);
+  a03=(a03-a16);
+  a06=(a06*a11);
+  a03=(a03+a06);
+  if (res[0]!=0) res[0][12]=a03;
+  a01=(a01*a09);
+  a04=(a04*a05);
+  a01=(a01-a04);
+  a14=(a14*a00);
+  a01=(a01-a14);
+  a13=(2.*a13);
+  a08=(a13*a08);
+  a01=(a01-a08);
+  a13=(a13*a11);
+  a01=(a01+a13);
+  if (res[0]!=0) res[0][13]=a01;
+  a01=arg[0]? arg[0][14] : 0;
+  a01=(2.*a01);
+  a13=arg[3]? arg[3][17] : 0;
+  a01=(a01*a13);
+  if (res[0]!=0) res[0][14]=a01;
+  a01=arg[0]? arg[0][15] : 0;
+  a01=(2.*a01);
+  a01=(a01*a13);
+  if (res[0]!=0) res[0][15]=a01;
+  a01=arg[0]? arg[0][16] : 0;
+  a01=(2.*a01);
+  a01=(a01*a13);
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hx_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hx_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hx_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hx_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hx_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hx_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_hx_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hx_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hx_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hx_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hx_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hx_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_hu:(x[17],u[12],lmd[17],p[18])->(hu[12]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][0] : 0;
+  a00=(2.*a00);
+  a01=arg[3]? arg[3][4] : 0;
+  a00=(a00*a01);
+  a01=arg[2]? arg[2][0] : 0;
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1]? arg[1][1] : 0;
+  a00=(2.*a00);
+  a02=arg[3]? arg[3][5] : 0;
+  a00=(a00*a02);
+  a02=arg[2]? arg[2][1] : 0;
+  a00=(a00-a02);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[1]? arg[1][2] : 0;
+  a00=(2.*a00);
+  a03=arg[3]? arg[3][6] : 0;
+  a00=(a00*a03);
+  a03=arg[2]? arg[2][2] : 0;
+  a00=(a00-a03);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  a04=-5.0000000000000000e-01;
+  a05=arg[2]? arg[2][6] : 0;
+  a05=(a04*a05);
+  a06=(a00*a05);
+  a07=arg[0]? arg[0][6] : 0;
+  a08=arg[2]? arg[2][5] : 0;
+  a08=(a04*a08);
+  a09=(a07*a08);
+  a06=(a06-a09);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=arg[2]? arg[2][4] : 0;
+  a10=(a04*a10);
+  a11=(a09*a10);
+  a06=(a06+a11);
+  a11=arg[0]? arg[0][4] : 0;
+  a12=arg[2]? arg[2][3] : 0;
+  a12=(a04*a12);
+  a13=(a11*a12);
+  a06=(a06-a13);
+  a13=arg[0]? arg[0][1] : 0;
+  a14=(a13*a03);
+  a06=(a06-a14);
+  a14=arg[0]? arg[0][2] : 0;
+  a15=(a14*a02);
+  a06=(a06+a15);
+  a15=arg[1]? arg[1][3] : 0;
+  a15=(2.*a15);
+  a16=arg[3]? arg[3][7] : 0;
+  a15=(a15*a16);
+  a06=(a06+a15);
+  if (res[0]!=0) res[0][3]=a06;
+  a06=(a09*a08);
+  a15=(a11*a05);
+  a06=(a06-a15);
+  a15=(a07*a10);
+  a06=(a06+a15);
+  a15=(a00*a12);
+  a06=(a06-a15);
+  a15=arg[0]? arg[0][0] : 0;
+  a03=(a15*a03);
+  a06=(a06+a03);
+  a14=(a14*a01);
+  a06=(a06-a14);
+  a14=arg[1]? arg[1][4] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][8] : 0;
+  a14=(a14*a03);
+  a06=(a06+a14);
+  if (res[0]!=0) res[0][4]=a06;
+  a09=(a09*a05);
+  a11=(a11*a08);
+  a09=(a09+a11);
+  a00=(a00*a10);
+  a09=(a09-a00);
+  a07=(a07*a12);
+  a09=(a09-a07);
+  a15=(a15*a02);
+  a09=(a09-a15);
+  a13=(a13*a01);
+  a09=(a09+a13);
+  a13=arg[1]? arg[1][5] : 0;
+  a13=(2.*a13);
+  a01=arg[3]? arg[3][9] : 0;
+  a13=(a13*a01);
+  a09=(a09+a13);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=arg[1]? arg[1][6] : 0;
+  a09=(2.*a09);
+  a13=arg[3]? arg[3][10] : 0;
+  a09=(a09*a13);
+  a13=arg[2]? arg[2][7] : 0;
+  a09=(a09-a13);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=arg[1]? arg[1][7] : 0;
+  a09=(2.*a09);
+  a01=arg[3]? arg[3][11] : 0;
+  a09=(a09*a01);
+  a01=arg[2]? arg[2][8] : 0;
+  a09=(a09-a01);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=arg[1]? arg[1][8] : 0;
+  a09=(2.*a09);
+  a15=arg[3]? arg[3][12] : 0;
+  a09=(a09*a15);
+  a15=arg[2]? arg[2][9] : 0;
+  a09=(a09-a15);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=arg[0]? arg[0][12] : 0;
+  a02=arg[2]? arg[2][13] : 0;
+  a02=(a04*a02);
+  a07=(a09*a02);
+  a12=arg[0]? arg[0][13] : 0;
+  a00=arg[2]? arg[2][12] : 0;
+  a00=(a04*a00);
+  a10=(a12*a00);
+  a07=(a07-a10);
+  a10=arg[0]? arg[0][10] : 0;
+  a11=arg[2]? arg[2][11] : 0;
+  a11=(a04*a11);
+  a08=(a10*a11);
+  a07=(a07+a08);
+  a08=arg[0]? arg[0][11] : 0;
+  a05=arg[2]? arg[2][10] : 0;
+  a04=(a04*a05);
+  a05=(a08*a04);
+  a07=(a07-a05);
+  a05=arg[0]? arg[0][8] : 0;
+  a06=(a05*a15);
+  a07=(a07-a06);
+  a06=arg[0]? arg[0][9] : 0;
+  a14=(a06*a01);
+  a07=(a07+a14);
+  a14=arg[1]? arg[1][9] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][13] : 0;
+  a14=(a14*a03);
+  a07=(a07+a14);
+  if (res[0]!=0) res[0][9]=a07;
+  a07=(a10*a00);
+  a14=(a08*a02);
+  a07=(a07-a14);
+  a14=(a12*a11);
+  a07=(a07+a14);
+  a14=(a09*a04);
+  a07=(a07-a14);
+  a14=arg[0]? arg[0][7] : 0;
+  a15=(a14*a15);
+  a07=(a07+a15);
+  a06=(a06*a13);
+  a07=(a07-a06);
+  a06=arg[1]? arg[1][10] : 0;
+  a06=(2.*a06);
+  a15=arg[3]? arg[3][14] : 0;
+  a06=(a06*a15);
+  a07=(a07+a06);
+  if (res[0]!=0) res[0][10]=a07;
+  a10=(a10*a02);
+  a08=(a08*a00);
+  a10=(a10+a08);
+  a09=(a09*a11);
+  a10=(a10-a09);
+  a12=(a12*a04);
+  a10=(a10-a12);
+  a14=(a14*a01);
+  a10=(a10-a14);
+  a05=(a05*a13);
+  a10=(a10+a05);
+  a05=arg[1]? arg[1][11] : 0;
+  a05=(2.*a05);
+  a13=arg[3]? arg[3][15] : 0;
+  a05=(a05*a13);
+  a10=(a10+a05);
+  if (res[0]!=0) res[0][11]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hu_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hu_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hu_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hu_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hu_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hu_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_hu_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hu_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hu_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hu_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hu_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hu_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_stage:(x[17],u[12],lmd[17],p[18])->(dx[17],hx[17],hu[12]) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46;
+  a00=arg[0]? arg[0][1] : 0;
+  a01=arg[1]? arg[1][5] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=arg[1]? arg[1][4] : 0;
+  a05=(a03*a04);
+  a02=(a02-a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a02=(a02-a05);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a06=(a03*a02);
+  a07=arg[0]? arg[0][0] : 0;
+  a08=(a07*a01);
+  a06=(a06-a08);
+  a08=arg[1]? arg[1][1] : 0;
+  a06=(a06-a08);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=(a07*a04);
+  a09=(a00*a02);
+  a06=(a06-a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a06=(a06-a09);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=-5.0000000000000000e-01;
+  a10=arg[0]? arg[0][4] : 0;
+  a11=(a02*a10);
+  a12=arg[0]? arg[0][5] : 0;
+  a13=(a04*a12);
+  a11=(a11+a13);
+  a13=arg[0]? arg[0][6] : 0;
+  a14=(a01*a13);
+  a11=(a11+a14);
+  a11=(a06*a11);
+  a11=(-a11);
+  if (res[0]!=0) res[0][3]=a11;
+  a11=arg[0]? arg[0][3] : 0;
+  a14=(a11*a02);
+  a15=(a04*a13);
+  a16=(a01*a12);
+  a15=(a15-a16);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  if (res[0]!=0) res[0][4]=a14;
+  a14=(a11*a04);
+  a15=(a01*a10);
+  a16=(a02*a13);
+  a15=(a15-a16);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=(a11*a01);
+  a15=(a02*a12);
+  a16=(a04*a10);
+  a15=(a15-a16);
+  a14=(a14+a15);
+  a14=(a06*a14);
+  if (res[0]!=0) res[0][6]=a14;
+  a14=arg[0]? arg[0][8] : 0;
+  a15=arg[1]? arg[1][11] : 0;
+  a16=(a14*a15);
+  a17=arg[0]? arg[0][9] : 0;
+  a18=arg[1]? arg[1][10] : 0;
+  a19=(a17*a18);
+  a16=(a16-a19);
+  a19=arg[1]? arg[1][6] : 0;
+  a16=(a16-a19);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=arg[1]? arg[1][9] : 0;
+  a20=(a17*a16);
+  a21=arg[0]? arg[0][7] : 0;
+  a22=(a21*a15);
+  a20=(a20-a22);
+  a22=arg[1]? arg[1][7] : 0;
+  a20=(a20-a22);
+  if (res[0]!=0) res[0][8]=a20;
+  a20=(a21*a18);
+  a23=(a14*a16);
+  a20=(a20-a23);
+  a23=arg[1]? arg[1][8] : 0;
+  a20=(a20-a23);
+  if (res[0]!=0) res[0][9]=a20;
+  a20=arg[0]? arg[0][11] : 0;
+  a24=(a16*a20);
+  a25=arg[0]? arg[0][12] : 0;
+  a26=(a18*a25);
+  a24=(a24+a26);
+  a26=arg[0]? arg[0][13] : 0;
+  a27=(a15*a26);
+  a24=(a24+a27);
+  a24=(a06*a24);
+  a24=(-a24);
+  if (res[0]!=0) res[0][10]=a24;
+  a24=arg[0]? arg[0][10] : 0;
+  a27=(a24*a16);
+  a28=(a18*a26);
+  a29=(a15*a25);
+  a28=(a28-a29);
+  a27=(a27+a28);
+  a27=(a06*a27);
+  if (res[0]!=0) res[0][11]=a27;
+  a27=(a24*a18);
+  a28=(a15*a20);
+  a29=(a16*a26);
+  a28=(a28-a29);
+  a27=(a27+a28);
+  a27=(a06*a27);
+  if (res[0]!=0) res[0][12]=a27;
+  a27=(a24*a15);
+  a28=(a16*a25);
+  a29=(a18*a20);
+  a28=(a28-a29);
+  a27=(a27+a28);
+  a27=(a06*a27);
+  if (res[0]!=0) res[0][13]=a27;
+  if (res[0]!=0) res[0][14]=a07;
+  if (res[0]!=0) res[0][15]=a00;
+  if (res[0]!=0) res[0][16]=a03;
+  a27=arg[2]? arg[2][14] : 0;
+  a28=arg[2]? arg[2][2] : 0;
+  a29=(a04*a28);
+  a27=(a27+a29);
+  a29=arg[2]? arg[2][1] : 0;
+  a30=(a01*a29);
+  a27=(a27-a30);
+  a30=(2.*a07);
+  a31=arg[3]? arg[3][0] : 0;
+  a30=(a30*a31);
+  a27=(a27+a30);
+  if (res[1]!=0) res[1][0]=a27;
+  a27=arg[2]? arg[2][15] : 0;
+  a30=(a02*a28);
+  a27=(a27-a30);
+  a30=arg[2]? arg[2][0] : 0;
+  a32=(a01*a30);
+  a27=(a27+a32);
+  a32=(2.*a00);
+  a32=(a32*a31);
+  a27=(a27+a32);
+  if (res[1]!=0) res[1][1]=a27;
+  a27=arg[2]? arg[2][16] : 0;
+  a32=(a02*a29);
+  a27=(a27+a32);
+  a32=(a04*a30);
+  a27=(a27-a32);
+  a32=(2.*a03);
+  a32=(a32*a31);
+  a27=(a27+a32);
+  if (res[1]!=0) res[1][2]=a27;
+  a27=arg[2]? arg[2][6] : 0;
+  a27=(a06*a27);
+  a32=(a01*a27);
+  a31=arg[2]? arg[2][5] : 0;
+  a31=(a06*a31);
+  a33=(a04*a31);
+  a32=(a32+a33);
+  a33=arg[2]? arg[2][4] : 0;
+  a33=(a06*a33);
+  a34=(a02*a33);
+  a32=(a32+a34);
+  a34=(2.*a11);
+  a35=casadi_sq(a10);
+  a36=casadi_sq(a12);
+  a37=(a35+a36);
+  a38=casadi_sq(a13);
+  a37=(a37+a38);
+  a37=(2.*a37);
+  a39=casadi_sq(a11);
+  a39=(a39+a35);
+  a39=(a39+a36);
+  a39=(a39+a38);
+  a37=(a37/a39);
+  a37=(a37/a39);
+  a38=arg[3]? arg[3][1] : 0;
+  a37=(a37*a38);
+  a34=(a34*a37);
+  a32=(a32-a34);
+  if (res[1]!=0) res[1][3]=a32;
+  a32=(a01*a31);
+  a34=(a04*a27);
+  a32=(a32-a34);
+  a34=arg[2]? arg[2][3] : 0;
+  a34=(a06*a34);
+  a36=(a02*a34);
+  a32=(a32-a36);
+  a36=(2.*a10);
+  a35=(a36*a37);
+  a32=(a32-a35);
+  a38=(a38/a39);
+  a38=(2.*a38);
+  a36=(a36*a38);
+  a32=(a32+a36);
+  if (res[1]!=0) res[1][4]=a32;
+  a32=(a02*a27);
+  a36=(a01*a33);
+  a32=(a32-a36);
+  a36=(a04*a34);
+  a32=(a32-a36);
+  a36=(2.*a12);
+  a39=(a36*a37);
+  a32=(a32-a39);
+  a36=(a36*a38);
+  a32=(a32+a36);
+  if (res[1]!=0) res[1][5]=a32;
+  a32=(a04*a33);
+  a36=(a02*a31);
+  a32=(a32-a36);
+  a36=(a01*a34);
+  a32=(a32-a36);
+  a36=(2.*a13);
+  a37=(a36*a37);
+  a32=(a32-a37);
+  a36=(a36*a38);
+  a32=(a32+a36);
+  if (res[1]!=0) res[1][6]=a32;
+  a32=arg[2]? arg[2][9] : 0;
+  a36=(a18*a32);
+  a38=arg[2]? arg[2][8] : 0;
+  a37=(a15*a38);
+  a36=(a36-a37);
+  a37=(2.*a21);
+  a39=arg[3]? arg[3][2] : 0;
+  a37=(a37*a39);
+  a36=(a36+a37);
+  if (res[1]!=0) res[1][7]=a36;
+  a36=arg[2]? arg[2][7] : 0;
+  a37=(a15*a36);
+  a35=(a16*a32);
+  a37=(a37-a35);
+  a35=(2.*a14);
+  a35=(a35*a39);
+  a37=(a37+a35);
+  if (res[1]!=0) res[1][8]=a37;
+  a37=(a16*a38);
+  a35=(a18*a36);
+  a37=(a37-a35);
+  a35=(2.*a17);
+  a35=(a35*a39);
+  a37=(a37+a35);
+  if (res[1]!=0) res[1][9]=a37;
+  a37=arg[2]? arg[2][13] : 0;
+  a37=(a06*a37);
+  a35=(a15*a37);
+  a39=arg[2]? arg[2][12] : 0;
+  a39=(a06*a39);
+  a40=(a18*a39);
+  a35=(a35+a40);
+  a40=arg[2]? arg[2][11] : 0;
+  a40=(a06*a40);
+  a41=(a16*a40);
+  a35=(a35+a41);
+  a41=(2.*a24);
+  a42=casadi_sq(a20);
+  a43=casadi_sq(a25);
+  a44=(a42+a43);
+  a45=casadi_sq(a26);
+  a44=(a44+a45);
+  a44=(2.*a44);
+  a46=casadi_sq(a24);
+  a46=(a46+a42);
+  a46=(a46+a43);
+  a46=(a46+a45);
+  a44=(a44/a46);
+  a44=(a44/a46);
+  a45=arg[3]? arg[3][3] : 0;
+  a44=(a44*a45);
+  a41=(a41*a44);
+  a35=(a35-a41);
+  if (res[1]!=0) res[1][10]=a35;
+  a35=(a15*a39);
+  a41=(a18*a37);
+  a35=(a35-a41);
+  a41=arg[2]? arg[2][10] : 0;
+  a06=(a06*a41);
+  a41=(a16*a06);
+  a35=(a35-a41);
+  a41=(2.*a20);
+  a43=(a41*a44);
+  a35=(a35-a43);
+  a45=(a45/a46);
+  a45=(2.*a45);
+  a41=(a41*a45);
+  a35=(a35+a41);
+  if (res[1]!=0) res[1][11]=a35;
+  a35=(a16*a37);
+  a41=(a15*a40);
+  a35=(a35-a41);
+  a41=(a18*a06);
+  a35=(a35-a41);
+  a41=(2.*a25);
+  a46=(a41*a44);
+  a35=(a35-a46);
+  a41=(a41*a45);
+  a35=(a35+a41);
+  if (res[1]!=0) res[1][12]=a35;
+  a35=(a18*a40);
+  a41=(a16*a39);
+  a35=(a35-a41);
+  a41=(a15*a06);
+  a35=(a35-a41);
+  a41=(2.*a26);
+  a44=(a41*a44);
+  a35=(a35-a44);
+  a41=(a41*a45);
+  a35=(a35+a41);
+  if (res[1]!=0) res[1][13]=a35;
+  a35=arg[0]? arg[0][14] : 0;
+  a35=(2.*a35);
+  a41=arg[3]? arg[3][17] : 0;
+  a35=(a35*a41);
+  if (res[1]!=0) res[1][14]=a35;
+  a35=arg[0]? arg[0][15] : 0;
+  a35=(2.*a35);
+  a35=(a35*a41);
+  if (res[1]!=0) res[1][15]=a35;
+  a35=arg[0]? arg[0][16] : 0;
+  a35=(2.*a35);
+  a35=(a35*a41);
+  if (res[1]!=0) res[1][16]=a35;
+  a05=(2.*a05);
+  a35=arg[3]? arg[3][4] : 0;
+  a05=(a05*a35);
+  a05=(a05-a30);
+  if (res[2]!=0) res[2][0]=a05;
+  a08=(2.*a08);
+  a05=arg[3]? arg[3][5] : 0;
+  a08=(a08*a05);
+  a08=(a08-a29);
+  if (res[2]!=0) res[2][1]=a08;
+  a09=(2.*a09);
+  a08=arg[3]? arg[3][6] : 0;
+  a09=(a09*a08);
+  a09=(a09-a28);
+  if (res[2]!=0) res[2][2]=a09;
+  a09=(a12*a27);
+  a08=(a13*a31);
+  a09=(a09-a08);
+  a08=(a11*a33);
+  a09=(a09+a08);
+  a08=(a10*a34);
+  a09=(a09-a08);
+  a08=(a00*a28);
+  a09=(a09-a08);
+  a08=(a03*a29);
+  a09=(a09+a08);
+  a02=(2.*a02);
+  a08=arg[3]? arg[3][7] : 0;
+  a02=(a02*a08);
+  a09=(a09+a02);
+  if (res[2]!=0) res[2][3]=a09;
+  a09=(a11*a31);
+  a02=(a10*a27);
+  a09=(a09-a02);
+  a02=(a13*a33);
+  a09=(a09+a02);
+  a02=(a12*a34);
+  a09=(a09-a02);
+  a28=(a07*a28);
+  a09=(a09+a28);
+  a03=(a03*a30);
+  a09=(a09-a03);
+  a04=(2.*a04);
+  a03=arg[3]? arg[3][8] : 0;
+  a04=(a04*a03);
+  a09=(a09+a04);
+  if (res[2]!=0) res[2][4]=a09;
+  a11=(a11*a27);
+  a10=(a10*a31);
+  a11=(a11+a10);
+  a12=(a12*a33);
+  a11=(a11-a12);
+  a13=(a13*a34);
+  a11=(a11-a13);
+  a07=(a07*a29);
+  a11=(a11-a07);
+  a00=(a00*a30);
+  a11=(a11+a00);
+  a01=(2.*a01);
+  a00=arg[3]? arg[3][9] : 0;
+  a01=(a01*a00);
+  a11=(a11+a01);
+  if (res[2]!=0) res[2][5]=a11;
+  a19=(2.*a19);
+  a11=arg[3]? arg[3][10] : 0;
+  a19=(a19*a11);
+  a19=(a19-a36);
+  if (res[2]!=0) res[2][6]=a19;
+  a22=(2.*a22);
+  a19=arg[3]? arg[3][11] : 0;
+  a22=(a22*a19);
+  a22=(a22-a38);
+  if (res[2]!=0) res[2][7]=a22;
+  a23=(2.*a23);
+  a22=arg[3]? arg[3][12] : 0;
+  a23=(a23*a22);
+  a23=(a23-a32);
+  if (res[2]!=0) res[2][8]=a23;
+  a23=(a25*a37);
+  a22=(a26*a39);
+  a23=(a23-a22);
+  a22=(a24*a40);
+  a23=(a23+a22);
+  a22=(a20*a06);
+  a23=(a23-a22);
+  a22=(a14*a32);
+  a23=(a23-a22);
+  a22=(a17*a38);
+  a23=(a23+a22);
+  a16=(2.*a16);
+  a22=arg[3]? arg[3][13] : 0;
+  a16=(a16*a22);
+  a23=(a23+a16);
+  if (res[2]!=0) res[2][9]=a23;
+  a23=(a24*a39);
+  a16=(a20*a37);
+  a23=(a23-a16);
+  a16=(a26*a40);
+  a23=(a23+a16);
+  a16=(a25*a06);
+  a23=(a23-a16);
+  a32=(a21*a32);
+  a23=(a23+a32);
+  a17=(a17*a36);
+  a23=(a23-a17);
+  a18=(2.*a18);
+  a17=arg[3]? arg[3][14] : 0;
+  a18=(a18*a17);
+  a23=(a23+a18);
+  if (res[2]!=0) res[2][10]=a23;
+  a24=(a24*a37);
+  a20=(a20*a39);
+  a24=(a24+a20);
+  a25=(a25*a40);
+  a24=(a24-a25);
+  a26=(a26*a06);
+  a24=(a24-a26);
+  a21=(a21*a38);
+  a24=(a24-a21);
+  a14=(a14*a36);
+  a24=(a24+a14);
+  a15=(2.*a15);
+  a14=arg[3]? arg[3][15] : 0;
+  a15=(a15*a14);
+  a24=(a24+a15);
+  if (res[2]!=0) res[2][11]=a24;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f37(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_stage_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_stage_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_stage_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_stage_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_stage_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_stage_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_stage_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_stage_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_stage_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dx";
+    case 1: return "hx";
+    case 2: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_stage_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_stage_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_stage_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_costate:(x[17],u[12],lmd[17],p[18])->(hx[17],hu[12]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40;
+  a00=arg[2]? arg[2][14] : 0;
+  a01=arg[1]? arg[1][4] : 0;
+  a02=arg[2]? arg[2][2] : 0;
+  a03=(a01*a02);
+  a00=(a00+a03);
+  a03=arg[1]? arg[1][5] : 0;
+  a04=arg[2]? arg[2][1] : 0;
+  a05=(a03*a04);
+  a00=(a00-a05);
+  a05=arg[0]? arg[0][0] : 0;
+  a06=(2.*a05);
+  a07=arg[3]? arg[3][0] : 0;
+  a06=(a06*a07);
+  a00=(a00+a06);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[2]? arg[2][15] : 0;
+  a06=arg[1]? arg[1][3] : 0;
+  a08=(a06*a02);
+  a00=(a00-a08);
+  a08=arg[2]? arg[2][0] : 0;
+  a09=(a03*a08);
+  a00=(a00+a09);
+  a09=arg[0]? arg[0][1] : 0;
+  a10=(2.*a09);
+  a10=(a10*a07);
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[2]? arg[2][16] : 0;
+  a10=(a06*a04);
+  a00=(a00+a10);
+  a10=(a01*a08);
+  a00=(a00-a10);
+  a10=arg[0]? arg[0][2] : 0;
+  a11=(2.*a10);
+  a11=(a11*a07);
+  a00=(a00+a11);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=-5.0000000000000000e-01;
+  a11=arg[2]? arg[2][6] : 0;
+  a11=(a00*a11);
+  a07=(a03*a11);
+  a12=arg[2]? arg[2][5] : 0;
+  a12=(a00*a12);
+  a13=(a01*a12);
+  a07=(a07+a13);
+  a13=arg[2]? arg[2][4] : 0;
+  a13=(a00*a13);
+  a14=(a06*a13);
+  a07=(a07+a14);
+  a14=arg[0]? arg[0][3] : 0;
+  a15=(2.*a14);
+  a16=arg[0]? arg[0][4] : 0;
+  a17=casadi_sq(a16);
+  a18=arg[0]? arg[0][5] : 0;
+  a19=casadi_sq(a18);
+  a20=(a17+a19);
+  a21=arg[0]? arg[0][6] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20+a22);
+  a20=(2.*a20);
+  a23=casadi_sq(a14);
+  a23=(a23+a17);
+  a23=(a23+a19);
+  a23=(a23+a22);
+  a20=(a20/a23);
+  a20=(a20/a23);
+  a22=arg[3]? arg[3][1] : 0;
+  a20=(a20*a22);
+  a15=(a15*a20);
+  a07=(a07-a15);
+  if (res[0]!=0) res[0][3]=a07;
+  a07=(a03*a12);
+  a15=(a01*a11);
+  a07=(a07-a15);
+  a15=arg[2]? arg[2][3] : 0;
+  a15=(a00*a15);
+  a19=(a06*a15);
+  a07=(a07-a19);
+  a19=(2.*a16);
+  a17=(a19*a20);
+  a07=(a07-a17);
+  a22=(a22/a23);
+  a22=(2.*a22);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][4]=a07;
+  a07=(a06*a11);
+  a19=(a03*a13);
+  a07=(a07-a19);
+  a19=(a01*a15);
+  a07=(a07-a19);
+  a19=(2.*a18);
+  a23=(a19*a20);
+  a07=(a07-a23);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][5]=a07;
+  a07=(a01*a13);
+  a19=(a06*a12);
+  a07=(a07-a19);
+  a19=(a03*a15);
+  a07=(a07-a19);
+  a19=(2.*a21);
+  a20=(a19*a20);
+  a07=(a07-a20);
+  a19=(a19*a22);
+  a07=(a07+a19);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=arg[1]? arg[1][10] : 0;
+  a19=arg[2]? arg[2][9] : 0;
+  a22=(a07*a19);
+  a20=arg[1]? arg[1][11] : 0;
+  a23=arg[2]? arg[2][8] : 0;
+  a17=(a20*a23);
+  a22=(a22-a17);
+  a17=arg[0]? arg[0][7] : 0;
+  a24=(2.*a17);
+  a25=arg[3]? arg[3][2] : 0;
+  a24=(a24*a25);
+  a22=(a22+a24);
+  if (res[0]!=0) res[0][7]=a22;
+  a22=arg[2]? arg[2][7] : 0;
+  a24=(a20*a22);
+  a26=arg[1]? arg[1][9] : 0;
+  a27=(a26*a19);
+  a24=(a24-a27);
+  a27=arg[0]? arg[0][8] : 0;
+  a28=(2.*a27);
+  a28=(a28*a25);
+  a24=(a24+a28);
+  if (res[0]!=0) res[0][8]=a24;
+  a24=(a26*a23);
+  a28=(a07*a22);
+  a24=(a24-a28);
+  a28=arg[0]? arg[0][9] : 0;
+  a29=(2.*a28);
+  a29=(a29*a25);
+  a24=(a24+a29);
+  if (res[0]!=0) res[0][9]=a24;
+  a24=arg[2]? arg[2][13] : 0;
+  a24=(a00*a24);
+  a29=(a20*a24);
+  a25=arg[2]? arg[2][12] : 0;
+  a25=(a00*a25);
+  a30=(a07*a25);
+  a29=(a29+a30);
+  a30=arg[2]? arg[2][11] : 0;
+  a30=(a00*a30);
+  a31=(a26*a30);
+  a29=(a29+a31);
+  a31=arg[0]? arg[0][10] : 0;
+  a32=(2.*a31);
+  a33=arg[0]? arg[0][11] : 0;
+  a34=casadi_sq(a33);
+  a35=arg[0]? arg[0][12] : 0;
+  a36=casadi_sq(a35);
+  a37=(a34+a36);
+  a38=arg[0]? arg[0][13] : 0;
+  a39=casadi_sq(a38);
+  a37=(a37+a39);
+  a37=(2.*a37);
+  a40=casadi_sq(a31);
+  a40=(a40+a34);
+  a40=(a40+a36);
+  a40=(a40+a39);
+  a37=(a37/a40);
+  a37=(a37/a40);
+  a39=arg[3]? arg[3][3] : 0;
+  a37=(a37*a39);
+  a32=(a32*a37);
+  a29=(a29-a32);
+  if (res[0]!=0) res[0][10]=a29;
+  a29=(a20*a25);
+  a32=(a07*a24);
+  a29=(a29-a32);
+  a32=arg[2]? arg[2][10] : 0;
+  a00=(a00*a32);
+  a32=(a26*a00);
+  a29=(a29-a32);
+  a32=(2.*a33);
+  a36=(a32*a37);
+  a29=(a29-a36);
+  a39=(a39/a40);
+  a39=(2.*a39);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][11]=a29;
+  a29=(a26*a24);
+  a32=(a20*a30);
+  a29=(a29-a32);
+  a32=(a07*a00);
+  a29=(a29-a32);
+  a32=(2.*a35);
+  a40=(a32*a37);
+  a29=(a29-a40);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][12]=a29;
+  a29=(a07*a30);
+  a32=(a26*a25);
+  a29=(a29-a32);
+  a32=(a20*a00);
+  a29=(a29-a32);
+  a32=(2.*a38);
+  a37=(a32*a37);
+  a29=(a29-a37);
+  a32=(a32*a39);
+  a29=(a29+a32);
+  if (res[0]!=0) res[0][13]=a29;
+  a29=arg[0]? arg[0][14] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][17] : 0;
+  a29=(a29*a32);
+  if (res[0]!=0) res[0][14]=a29;
+  a29=arg[0]? arg[0][15] : 0;
+  a29=(2.*a29);
+  a29=(a29*a32);
+  if (res[0]!=0) res[0][15]=a29;
+  a29=arg[0]? arg[0][16] : 0;
+  a29=(2.*a29);
+  a29=(a29*a32);
+  if (res[0]!=0) res[0][16]=a29;
+  a29=arg[1]? arg[1][0] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][4] : 0;
+  a29=(a29*a32);
+  a29=(a29-a08);
+  if (res[1]!=0) res[1][0]=a29;
+  a29=arg[1]? arg[1][1] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][5] : 0;
+  a29=(a29*a32);
+  a29=(a29-a04);
+  if (res[1]!=0) res[1][1]=a29;
+  a29=arg[1]? arg[1][2] : 0;
+  a29=(2.*a29);
+  a32=arg[3]? arg[3][6] : 0;
+  a29=(a29*a32);
+  a29=(a29-a02);
+  if (res[1]!=0) res[1][2]=a29;
+  a29=(a18*a11);
+  a32=(a21*a12);
+  a29=(a29-a32);
+  a32=(a14*a13);
+  a29=(a29+a32);
+  a32=(a16*a15);
+  a29=(a29-a32);
+  a32=(a09*a02);
+  a29=(a29-a32);
+  a32=(a10*a04);
+  a29=(a29+a32);
+  a06=(2.*a06);
+  a32=arg[3]? arg[3][7] : 0;
+  a06=(a06*a32);
+  a29=(a29+a06);
+  if (res[1]!=0) res[1][3]=a29;
+  a29=(a14*a12);
+  a06=(a16*a11);
+  a29=(a29-a06);
+  a06=(a21*a13);
+  a29=(a29+a06);
+  a06=(a18*a15);
+  a29=(a29-a06);
+  a02=(a05*a02);
+  a29=(a29+a02);
+  a10=(a10*a08);
+  a29=(a29-a10);
+  a01=(2.*a01);
+  a10=arg[3]? arg[3][8] : 0;
+  a01=(a01*a10);
+  a29=(a29+a01);
+  if (res[1]!=0) res[1][4]=a29;
+  a14=(a14*a11);
+  a16=(a16*a12);
+  a14=(a14+a16);
+  a18=(a18*a13);
+  a14=(a14-a18);
+  a21=(a21*a15);
+  a14=(a14-a21);
+  a05=(a05*a04);
+  a14=(a14-a05);
+  a09=(a09*a08);
+  a14=(a14+a09);
+  a03=(2.*a03);
+  a09=arg[3]? arg[3][9] : 0;
+  a03=(a03*a09);
+  a14=(a14+a03);
+  if (res[1]!=0) res[1][5]=a14;
+  a14=arg[1]? arg[1][6] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][10] : 0;
+  a14=(a14*a03);
+  a14=(a14-a22);
+  if (res[1]!=0) res[1][6]=a14;
+  a14=arg[1]? arg[1][7] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][11] : 0;
+  a14=(a14*a03);
+  a14=(a14-a23);
+  if (res[1]!=0) res[1][7]=a14;
+  a14=arg[1]? arg[1][8] : 0;
+  a14=(2.*a14);
+  a03=arg[3]? arg[3][12] : 0;
+  a14=(a14*a03);
+  a14=(a14-a19);
+  if (res[1]!=0) res[1][8]=a14;
+  a14=(a35*a24);
+  a03=(a38*a25);
+  a14=(a14-a03);
+  a03=(a31*a30);
+  a14=(a14+a03);
+  a03=(a33*a00);
+  a14=(a14-a03);
+  a03=(a27*a19);
+  a14=(a14-a03);
+  a03=(a28*a23);
+  a14=(a14+a03);
+  a26=(2.*a26);
+  a03=arg[3]? arg[3][13] : 0;
+  a26=(a26*a03);
+  a14=(a14+a26);
+  if (res[1]!=0) res[1][9]=a14;
+  a14=(a31*a25);
+  a26=(a33*a24);
+  a14=(a14-a26);
+  a26=(a38*a30);
+  a14=(a14+a26);
+  a26=(a35*a00);
+  a14=(a14-a26);
+  a19=(a17*a19);
+  a14=(a14+a19);
+  a28=(a28*a22);
+  a14=(a14-a28);
+  a07=(2.*a07);
+  a28=arg[3]? arg[3][14] : 0;
+  a07=(a07*a28);
+  a14=(a14+a07);
+  if (res[1]!=0) res[1][10]=a14;
+  a31=(a31*a24);
+  a33=(a33*a25);
+  a31=(a31+a33);
+  a35=(a35*a30);
+  a31=(a31-a35);
+  a38=(a38*a00);
+  a31=(a31-a38);
+  a17=(a17*a23);
+  a31=(a31-a17);
+  a27=(a27*a22);
+  a31=(a31+a27);
+  a20=(2.*a20);
+  a27=arg[3]? arg[3][15] : 0;
+  a20=(a20*a27);
+  a31=(a31+a20);
+  if (res[1]!=0) res[1][11]=a31;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f38(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_costate_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_costate_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_costate_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_costate_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_costate_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hx";
+    case 1: return "hu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_costate_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_costate_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_f_jvp:(x[17],u[12],p[18],dx[17],du[12])->(df[17]) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[3]? arg[3][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[4]? arg[4][5] : 0;
+  a05=(a03*a04);
+  a02=(a02+a05);
+  a05=arg[1]? arg[1][4] : 0;
+  a06=arg[3]? arg[3][2] : 0;
+  a07=(a05*a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=arg[4]? arg[4][4] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a02=(a02-a07);
+  a07=arg[4]? arg[4][0] : 0;
+  a02=(a02-a07);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][3] : 0;
+  a07=(a02*a06);
+  a10=arg[4]? arg[4][3] : 0;
+  a08=(a08*a10);
+  a07=(a07+a08);
+  a08=arg[3]? arg[3][0] : 0;
+  a11=(a00*a08);
+  a12=arg[0]? arg[0][0] : 0;
+  a13=(a12*a04);
+  a11=(a11+a13);
+  a07=(a07-a11);
+  a11=arg[4]? arg[4][1] : 0;
+  a07=(a07-a11);
+  if (res[0]!=0) res[0][1]=a07;
+  a07=(a05*a08);
+  a12=(a12*a09);
+  a07=(a07+a12);
+  a12=(a02*a01);
+  a03=(a03*a10);
+  a12=(a12+a03);
+  a07=(a07-a12);
+  a12=arg[4]? arg[4][2] : 0;
+  a07=(a07-a12);
+  if (res[0]!=0) res[0][2]=a07;
+  a07=-5.0000000000000000e-01;
+  a12=arg[0]? arg[0][4] : 0;
+  a03=(a12*a10);
+  a11=arg[3]? arg[3][4] : 0;
+  a13=(a02*a11);
+  a03=(a03+a13);
+  a13=arg[0]? arg[0][5] : 0;
+  a14=(a13*a09);
+  a15=arg[3]? arg[3][5] : 0;
+  a16=(a05*a15);
+  a14=(a14+a16);
+  a03=(a03+a14);
+  a14=arg[0]? arg[0][6] : 0;
+  a16=(a14*a04);
+  a17=arg[3]? arg[3][6] : 0;
+  a18=(a00*a17);
+  a16=(a16+a18);
+  a03=(a03+a16);
+  a03=(a07*a03);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=arg[3]? arg[3][3] : 0;
+  a16=(a02*a03);
+  a18=arg[0]? arg[0][3] : 0;
+  a19=(a18*a10);
+  a16=(a16+a19);
+  a19=(a14*a09);
+  a20=(a05*a17);
+  a19=(a19+a20);
+  a20=(a13*a04);
+  a21=(a00*a15);
+  a20=(a20+a21);
+  a19=(a19-a20);
+  a16=(a16+a19);
+  a16=(a07*a16);
+  if (res[0]!=0) res[0][4]=a16;
+  a16=(a05*a03);
+  a19=(a18*a09);
+  a16=(a16+a19);
+  a19=(a12*a04);
+  a20=(a00*a11);
+  a19=(a19+a20);
+  a14=(a14*a10);
+  a17=(a02*a17);
+  a14=(a14+a17);
+  a19=(a19-a14);
+  a16=(a16+a19);
+  a16=(a07*a16);
+  if (res[0]!=0) res[0][5]=a16;
+  a00=(a00*a03);
+  a18=(a18*a04);
+  a00=(a00+a18);
+  a13=(a13*a10);
+  a02=(a02*a15);
+  a13=(a13+a02);
+  a12=(a12*a09);
+  a05=(a05*a11);
+  a12=(a12+a05);
+  a13=(a13-a12);
+  a00=(a00+a13);
+  a00=(a07*a00);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=arg[1]? arg[1][11] : 0;
+  a13=arg[3]? arg[3][8] : 0;
+  a12=(a00*a13);
+  a05=arg[0]? arg[0][8] : 0;
+  a11=arg[4]? arg[4][11] : 0;
+  a09=(a05*a11);
+  a12=(a12+a09);
+  a09=arg[1]? arg[1][10] : 0;
+  a02=arg[3]? arg[3][9] : 0;
+  a15=(a09*a02);
+  a10=arg[0]? arg[0][9] : 0;
+  a18=arg[4]? arg[4][10] : 0;
+  a04=(a10*a18);
+  a15=(a15+a04);
+  a12=(a12-a15);
+  a15=arg[4]? arg[4][6] : 0;
+  a12=(a12-a15);
+  if (res[0]!=0) res[0][7]=a12;
+  a12=arg[1]? arg[1][9] : 0;
+  a02=(a12*a02);
+  a15=arg[4]? arg[4][9] : 0;
+  a10=(a10*a15);
+  a02=(a02+a10);
+  a10=arg[3]? arg[3][7] : 0;
+  a04=(a00*a10);
+  a03=arg[0]? arg[0][7] : 0;
+  a16=(a03*a11);
+  a04=(a04+a16);
+  a02=(a02-a04);
+  a04=arg[4]? arg[4][7] : 0;
+  a02=(a02-a04);
+  if (res[0]!=0) res[0][8]=a02;
+  a10=(a09*a10);
+  a03=(a03*a18);
+  a10=(a10+a03);
+  a13=(a12*a13);
+  a05=(a05*a15);
+  a13=(a13+a05);
+  a10=(a10-a13);
+  a13=arg[4]? arg[4][8] : 0;
+  a10=(a10-a13);
+  if (res[0]!=0) res[0][9]=a10;
+  a10=arg[0]? arg[0][11] : 0;
+  a13=(a10*a15);
+  a05=arg[3]? arg[3][11] : 0;
+  a03=(a12*a05);
+  a13=(a13+a03);
+  a03=arg[0]? arg[0][12] : 0;
+  a02=(a03*a18);
+  a04=arg[3]? arg[3][12] : 0;
+  a16=(a09*a04);
+  a02=(a02+a16);
+  a13=(a13+a02);
+  a02=arg[0]? arg[0][13] : 0;
+  a16=(a02*a11);
+  a19=arg[3]? arg[3][13] : 0;
+  a14=(a00*a19);
+  a16=(a16+a14);
+  a13=(a13+a16);
+  a13=(a07*a13);
+  a13=(-a13);
+  if (res[0]!=0) res[0][10]=a13;
+  a13=arg[3]? arg[3][10] : 0;
+  a16=(a12*a13);
+  a14=arg[0]? arg[0][10] : 0;
+  a17=(a14*a15);
+  a16=(a16+a17);
+  a17=(a02*a18);
+  a20=(a09*a19);
+  a17=(a17+a20);
+  a20=(a03*a11);
+  a21=(a00*a04);
+  a20=(a20+a21);
+  a17=(a17-a20);
+  a16=(a16+a17);
+  a16=(a07*a16);
+  if (res[0]!=0) res[0][11]=a16;
+  a16=(a09*a13);
+  a17=(a14*a18);
+  a16=(a16+a17);
+  a17=(a10*a11);
+  a20=(a00*a05);
+  a17=(a17+a20);
+  a02=(a02*a15);
+  a19=(a12*a19);
+  a02=(a02+a19);
+  a17=(a17-a02);
+  a16=(a16+a17);
+  a16=(a07*a16);
+  if (res[0]!=0) res[0][12]=a16;
+  a00=(a00*a13);
+  a14=(a14*a11);
+  a00=(a00+a14);
+  a03=(a03*a15);
+  a12=(a12*a04);
+  a03=(a03+a12);
+  a10=(a10*a18);
+  a09=(a09*a05);
+  a10=(a10+a09);
+  a03=(a03-a10);
+  a00=(a00+a03);
+  a07=(a07*a00);
+  if (res[0]!=0) res[0][13]=a07;
+  if (res[0]!=0) res[0][14]=a08;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_f_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_f_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_f_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_f_jvp_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_f_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_f_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_f_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "dx";
+    case 4: return "du";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_f_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_f_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s5;
+    case 3: return casadi_s2;
+    case 4: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_f_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_f_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_costate_jvp:(x[17],u[12],lmd[17],p[18],dx[17],du[12],dlmd[17])->(dhx[17],dhu[12]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72;
+  a00=arg[6]? arg[6][14] : 0;
+  a01=arg[2]? arg[2][2] : 0;
+  a02=arg[5]? arg[5][4] : 0;
+  a03=(a01*a02);
+  a04=arg[1]? arg[1][4] : 0;
+  a05=arg[6]? arg[6][2] : 0;
+  a06=(a04*a05);
+  a03=(a03+a06);
+  a00=(a00+a03);
+  a03=arg[2]? arg[2][1] : 0;
+  a06=arg[5]? arg[5][5] : 0;
+  a07=(a03*a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[6]? arg[6][1] : 0;
+  a10=(a08*a09);
+  a07=(a07+a10);
+  a00=(a00-a07);
+  a07=arg[3]? arg[3][0] : 0;
+  a10=arg[4]? arg[4][0] : 0;
+  a11=(2.*a10);
+  a11=(a07*a11);
+  a00=(a00+a11);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[6]? arg[6][15] : 0;
+  a11=arg[5]? arg[5][3] : 0;
+  a12=(a01*a11);
+  a13=arg[1]? arg[1][3] : 0;
+  a14=(a13*a05);
+  a12=(a12+a14);
+  a00=(a00-a12);
+  a12=arg[2]? arg[2][0] : 0;
+  a14=(a12*a06);
+  a15=arg[6]? arg[6][0] : 0;
+  a16=(a08*a15);
+  a14=(a14+a16);
+  a00=(a00+a14);
+  a14=arg[4]? arg[4][1] : 0;
+  a16=(2.*a14);
+  a16=(a07*a16);
+  a00=(a00+a16);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[6]? arg[6][16] : 0;
+  a16=(a03*a11);
+  a17=(a13*a09);
+  a16=(a16+a17);
+  a00=(a00+a16);
+  a16=(a12*a02);
+  a17=(a04*a15);
+  a16=(a16+a17);
+  a00=(a00-a16);
+  a16=arg[4]? arg[4][2] : 0;
+  a17=(2.*a16);
+  a07=(a07*a17);
+  a00=(a00+a07);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=-5.0000000000000000e-01;
+  a07=arg[2]? arg[2][6] : 0;
+  a07=(a00*a07);
+  a17=(a07*a06);
+  a18=arg[6]? arg[6][6] : 0;
+  a18=(a00*a18);
+  a19=(a08*a18);
+  a17=(a17+a19);
+  a19=arg[2]? arg[2][5] : 0;
+  a19=(a00*a19);
+  a20=(a19*a02);
+  a21=arg[6]? arg[6][5] : 0;
+  a21=(a00*a21);
+  a22=(a04*a21);
+  a20=(a20+a22);
+  a17=(a17+a20);
+  a20=arg[2]? arg[2][4] : 0;
+  a20=(a00*a20);
+  a22=(a20*a11);
+  a23=arg[6]? arg[6][4] : 0;
+  a23=(a00*a23);
+  a24=(a13*a23);
+  a22=(a22+a24);
+  a17=(a17+a22);
+  a22=arg[0]? arg[0][4] : 0;
+  a24=casadi_sq(a22);
+  a25=arg[0]? arg[0][5] : 0;
+  a26=casadi_sq(a25);
+  a27=(a24+a26);
+  a28=arg[0]? arg[0][6] : 0;
+  a29=casadi_sq(a28);
+  a27=(a27+a29);
+  a27=(2.*a27);
+  a30=arg[0]? arg[0][3] : 0;
+  a31=casadi_sq(a30);
+  a31=(a31+a24);
+  a31=(a31+a26);
+  a31=(a31+a29);
+  a27=(a27/a31);
+  a27=(a27/a31);
+  a29=arg[3]? arg[3][1] : 0;
+  a26=(a27*a29);
+  a24=arg[4]? arg[4][3] : 0;
+  a32=(2.*a24);
+  a32=(a26*a32);
+  a33=(2.*a30);
+  a34=(2.*a22);
+  a35=arg[4]? arg[4][4] : 0;
+  a36=(a34*a35);
+  a37=(2.*a25);
+  a38=arg[4]? arg[4][5] : 0;
+  a39=(a37*a38);
+  a40=(a36+a39);
+  a41=(2.*a28);
+  a42=arg[4]? arg[4][6] : 0;
+  a43=(a41*a42);
+  a40=(a40+a43);
+  a40=(2.*a40);
+  a40=(a40/a31);
+  a44=(a33*a24);
+  a44=(a44+a36);
+  a44=(a44+a39);
+  a44=(a44+a43);
+  a43=(a27*a44);
+  a40=(a40-a43);
+  a40=(a40/a31);
+  a27=(a27/a31);
+  a27=(a27*a44);
+  a40=(a40-a27);
+  a40=(a29*a40);
+  a33=(a33*a40);
+  a32=(a32+a33);
+  a17=(a17-a32);
+  if (res[0]!=0) res[0][3]=a17;
+  a17=(a19*a06);
+  a32=(a08*a21);
+  a17=(a17+a32);
+  a32=(a07*a02);
+  a33=(a04*a18);
+  a32=(a32+a33);
+  a17=(a17-a32);
+  a32=arg[2]? arg[2][3] : 0;
+  a32=(a00*a32);
+  a33=(a32*a11);
+  a27=arg[6]? arg[6][3] : 0;
+  a27=(a00*a27);
+  a43=(a13*a27);
+  a33=(a33+a43);
+  a17=(a17-a33);
+  a33=(2.*a35);
+  a43=(a26*a33);
+  a39=(a34*a40);
+  a43=(a43+a39);
+  a17=(a17-a43);
+  a29=(a29/a31);
+  a43=(2.*a29);
+  a33=(a43*a33);
+  a29=(a29/a31);
+  a29=(a29*a44);
+  a29=(-a29);
+  a29=(2.*a29);
+  a34=(a34*a29);
+  a33=(a33+a34);
+  a17=(a17+a33);
+  if (res[0]!=0) res[0][4]=a17;
+  a17=(a07*a11);
+  a33=(a13*a18);
+  a17=(a17+a33);
+  a33=(a20*a06);
+  a34=(a08*a23);
+  a33=(a33+a34);
+  a17=(a17-a33);
+  a33=(a32*a02);
+  a34=(a04*a27);
+  a33=(a33+a34);
+  a17=(a17-a33);
+  a33=(2.*a38);
+  a34=(a26*a33);
+  a44=(a37*a40);
+  a34=(a34+a44);
+  a17=(a17-a34);
+  a33=(a43*a33);
+  a37=(a37*a29);
+  a33=(a33+a37);
+  a17=(a17+a33);
+  if (res[0]!=0) res[0][5]=a17;
+  a17=(a20*a02);
+  a04=(a04*a23);
+  a17=(a17+a04);
+  a04=(a19*a11);
+  a13=(a13*a21);
+  a04=(a04+a13);
+  a17=(a17-a04);
+  a04=(a32*a06);
+  a08=(a08*a27);
+  a04=(a04+a08);
+  a17=(a17-a04);
+  a04=(2.*a42);
+  a26=(a26*a04);
+  a40=(a41*a40);
+  a26=(a26+a40);
+  a17=(a17-a26);
+  a43=(a43*a04);
+  a41=(a41*a29);
+  a43=(a43+a41);
+  a17=(a17+a43);
+  if (res[0]!=0) res[0][6]=a17;
+  a17=arg[2]? arg[2][9] : 0;
+  a43=arg[5]? arg[5][10] : 0;
+  a41=(a17*a43);
+  a29=arg[1]? arg[1][10] : 0;
+  a04=arg[6]? arg[6][9] : 0;
+  a26=(a29*a04);
+  a41=(a41+a26);
+  a26=arg[2]? arg[2][8] : 0;
+  a40=arg[5]? arg[5][11] : 0;
+  a08=(a26*a40);
+  a13=arg[1]? arg[1][11] : 0;
+  a33=arg[6]? arg[6][8] : 0;
+  a37=(a13*a33);
+  a08=(a08+a37);
+  a41=(a41-a08);
+  a08=arg[3]? arg[3][2] : 0;
+  a37=arg[4]? arg[4][7] : 0;
+  a34=(2.*a37);
+  a34=(a08*a34);
+  a41=(a41+a34);
+  if (res[0]!=0) res[0][7]=a41;
+  a41=arg[2]? arg[2][7] : 0;
+  a34=(a41*a40);
+  a44=arg[6]? arg[6][7] : 0;
+  a31=(a13*a44);
+  a34=(a34+a31);
+  a31=arg[5]? arg[5][9] : 0;
+  a39=(a17*a31);
+  a36=arg[1]? arg[1][9] : 0;
+  a45=(a36*a04);
+  a39=(a39+a45);
+  a34=(a34-a39);
+  a39=arg[4]? arg[4][8] : 0;
+  a45=(2.*a39);
+  a45=(a08*a45);
+  a34=(a34+a45);
+  if (res[0]!=0) res[0][8]=a34;
+  a34=(a26*a31);
+  a45=(a36*a33);
+  a34=(a34+a45);
+  a45=(a41*a43);
+  a46=(a29*a44);
+  a45=(a45+a46);
+  a34=(a34-a45);
+  a45=arg[4]? arg[4][9] : 0;
+  a46=(2.*a45);
+  a08=(a08*a46);
+  a34=(a34+a08);
+  if (res[0]!=0) res[0][9]=a34;
+  a34=arg[2]? arg[2][13] : 0;
+  a34=(a00*a34);
+  a08=(a34*a40);
+  a46=arg[6]? arg[6][13] : 0;
+  a46=(a00*a46);
+  a47=(a13*a46);
+  a08=(a08+a47);
+  a47=arg[2]? arg[2][12] : 0;
+  a47=(a00*a47);
+  a48=(a47*a43);
+  a49=arg[6]? arg[6][12] : 0;
+  a49=(a00*a49);
+  a50=(a29*a49);
+  a48=(a48+a50);
+  a08=(a08+a48);
+  a48=arg[2]? arg[2][11] : 0;
+  a48=(a00*a48);
+  a50=(a48*a31);
+  a51=arg[6]? arg[6][11] : 0;
+  a51=(a00*a51);
+  a52=(a36*a51);
+  a50=(a50+a52);
+  a08=(a08+a50);
+  a50=arg[0]? arg[0][11] : 0;
+  a52=casadi_sq(a50);
+  a53=arg[0]? arg[0][12] : 0;
+  a54=casadi_sq(a53);
+  a55=(a52+a54);
+  a56=arg[0]? arg[0][13] : 0;
+  a57=casadi_sq(a56);
+  a55=(a55+a57);
+  a55=(2.*a55);
+  a58=arg[0]? arg[0][10] : 0;
+  a59=casadi_sq(a58);
+  a59=(a59+a52);
+  a59=(a59+a54);
+  a59=(a59+a57);
+  a55=(a55/a59);
+  a55=(a55/a59);
+  a57=arg[3]? arg[3][3] : 0;
+  a54=(a55*a57);
+  a52=arg[4]? arg[4][10] : 0;
+  a60=(2.*a52);
+  a60=(a54*a60);
+  a61=(2.*a58);
+  a62=(2.*a50);
+  a63=arg[4]? arg[4][11] : 0;
+  a64=(a62*a63);
+  a65=(2.*a53);
+  a66=arg[4]? arg[4][12] : 0;
+  a67=(a65*a66);
+  a68=(a64+a67);
+  a69=(2.*a56);
+  a70=arg[4]? arg[4][13] : 0;
+  a71=(a69*a70);
+  a68=(a68+a71);
+  a68=(2.*a68);
+  a68=(a68/a59);
+  a72=(a61*a52);
+  a72=(a72+a64);
+  a72=(a72+a67);
+  a72=(a72+a71);
+  a71=(a55*a72);
+  a68=(a68-a71);
+  a68=(a68/a59);
+  a55=(a55/a59);
+  a55=(a55*a72);
+  a68=(a68-a55);
+  a68=(a57*a68);
+  a61=(a61*a68);
+  a60=(a60+a61);
+  a08=(a08-a60);
+  if (res[0]!=0) res[0][10]=a08;
+  a08=(a47*a40);
+  a60=(a13*a49);
+  a08=(a08+a60);
+  a60=(a34*a43);
+  a61=(a29*a46);
+  a60=(a60+a61);
+  a08=(a08-a60);
+  a60=arg[2]? arg[2][10] : 0;
+  a60=(a00*a60);
+  a61=(a60*a31);
+  a55=arg[6]? arg[6][10] : 0;
+  a00=(a00*a55);
+  a55=(a36*a00);
+  a61=(a61+a55);
+  a08=(a08-a61);
+  a61=(2.*a63);
+  a55=(a54*a61);
+  a71=(a62*a68);
+  a55=(a55+a71);
+  a08=(a08-a55);
+  a57=(a57/a59);
+  a55=(2.*a57);
+  a61=(a55*a61);
+  a57=(a57/a59);
+  a57=(a57*a72);
+  a57=(-a57);
+  a57=(2.*a57);
+  a62=(a62*a57);
+  a61=(a61+a62);
+  a08=(a08+a61);
+  if (res[0]!=0) res[0][11]=a08;
+  a08=(a34*a31);
+  a61=(a36*a46);
+  a08=(a08+a61);
+  a61=(a48*a40);
+  a62=(a13*a51);
+  a61=(a61+a62);
+  a08=(a08-a61);
+  a61=(a60*a43);
+  a62=(a29*a00);
+  a61=(a61+a62);
+  a08=(a08-a61);
+  a61=(2.*a66);
+  a62=(a54*a61);
+  a72=(a65*a68);
+  a62=(a62+a72);
+  a08=(a08-a62);
+  a61=(a55*a61);
+  a65=(a65*a57);
+  a61=(a61+a65);
+  a08=(a08+a61);
+  if (res[0]!=0) res[0][12]=a08;
+  a08=(a48*a43);
+  a29=(a29*a51);
+  a08=(a08+a29);
+  a29=(a47*a31);
+  a36=(a36*a49);
+  a29=(a29+a36);
+  a08=(a08-a29);
+  a29=(a60*a40);
+  a13=(a13*a00);
+  a29=(a29+a13);
+  a08=(a08-a29);
+  a29=(2.*a70);
+  a54=(a54*a29);
+  a68=(a69*a68);
+  a54=(a54+a68);
+  a08=(a08-a54);
+  a55=(a55*a29);
+  a69=(a69*a57);
+  a55=(a55+a69);
+  a08=(a08+a55);
+  if (res[0]!=0) res[0][13]=a08;
+  a08=arg[3]? arg[3][17] : 0;
+  a55=arg[4]? arg[4][14] : 0;
+  a55=(2.*a55);
+  a55=(a08*a55);
+  if (res[0]!=0) res[0][14]=a55;
+  a55=arg[4]? arg[4][15] : 0;
+  a55=(2.*a55);
+  a55=(a08*a55);
+  if (res[0]!=0) res[0][15]=a55;
+  a55=arg[4]? arg[4][16] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  if (res[0]!=0) res[0][16]=a08;
+  a08=arg[3]? arg[3][4] : 0;
+  a55=arg[5]? arg[5][0] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a15);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=arg[3]? arg[3][5] : 0;
+  a55=arg[5]? arg[5][1] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a09);
+  if (res[1]!=0) res[1][1]=a08;
+  a08=arg[3]? arg[3][6] : 0;
+  a55=arg[5]? arg[5][2] : 0;
+  a55=(2.*a55);
+  a08=(a08*a55);
+  a08=(a08-a05);
+  if (res[1]!=0) res[1][2]=a08;
+  a08=(a07*a38);
+  a55=(a25*a18);
+  a08=(a08+a55);
+  a55=(a19*a42);
+  a69=(a28*a21);
+  a55=(a55+a69);
+  a08=(a08-a55);
+  a55=(a20*a24);
+  a69=(a30*a23);
+  a55=(a55+a69);
+  a08=(a08+a55);
+  a55=(a32*a35);
+  a69=(a22*a27);
+  a55=(a55+a69);
+  a08=(a08-a55);
+  a55=(a01*a14);
+  a69=arg[0]? arg[0][1] : 0;
+  a57=(a69*a05);
+  a55=(a55+a57);
+  a08=(a08-a55);
+  a55=(a03*a16);
+  a57=arg[0]? arg[0][2] : 0;
+  a29=(a57*a09);
+  a55=(a55+a29);
+  a08=(a08+a55);
+  a55=arg[3]? arg[3][7] : 0;
+  a11=(2.*a11);
+  a55=(a55*a11);
+  a08=(a08+a55);
+  if (res[1]!=0) res[1][3]=a08;
+  a08=(a19*a24);
+  a55=(a30*a21);
+  a08=(a08+a55);
+  a55=(a07*a35);
+  a11=(a22*a18);
+  a55=(a55+a11);
+  a08=(a08-a55);
+  a55=(a20*a42);
+  a11=(a28*a23);
+  a55=(a55+a11);
+  a08=(a08+a55);
+  a55=(a32*a38);
+  a11=(a25*a27);
+  a55=(a55+a11);
+  a08=(a08-a55);
+  a01=(a01*a10);
+  a55=arg[0]? arg[0][0] : 0;
+  a05=(a55*a05);
+  a01=(a01+a05);
+  a08=(a08+a01);
+  a16=(a12*a16);
+  a57=(a57*a15);
+  a16=(a16+a57);
+  a08=(a08-a16);
+  a16=arg[3]? arg[3][8] : 0;
+  a02=(2.*a02);
+  a16=(a16*a02);
+  a08=(a08+a16);
+  if (res[1]!=0) res[1][4]=a08;
+  a07=(a07*a24);
+  a30=(a30*a18);
+  a07=(a07+a30);
+  a19=(a19*a35);
+  a22=(a22*a21);
+  a19=(a19+a22);
+  a07=(a07+a19);
+  a20=(a20*a38);
+  a25=(a25*a23);
+  a20=(a20+a25);
+  a07=(a07-a20);
+  a32=(a32*a42);
+  a28=(a28*a27);
+  a32=(a32+a28);
+  a07=(a07-a32);
+  a03=(a03*a10);
+  a55=(a55*a09);
+  a03=(a03+a55);
+  a07=(a07-a03);
+  a12=(a12*a14);
+  a69=(a69*a15);
+  a12=(a12+a69);
+  a07=(a07+a12);
+  a12=arg[3]? arg[3][9] : 0;
+  a06=(2.*a06);
+  a12=(a12*a06);
+  a07=(a07+a12);
+  if (res[1]!=0) res[1][5]=a07;
+  a07=arg[3]? arg[3][10] : 0;
+  a12=arg[5]? arg[5][6] : 0;
+  a12=(2.*a12);
+  a07=(a07*a12);
+  a07=(a07-a44);
+  if (res[1]!=0) res[1][6]=a07;
+  a07=arg[3]? arg[3][11] : 0;
+  a12=arg[5]? arg[5][7] : 0;
+  a12=(2.*a12);
+  a07=(a07*a12);
+  a07=(a07-a33);
+  if (res[1]!=0) res[1][7]=a07;
+  a07=arg[3]? arg[3][12] : 0;
+  a12=arg[5]? arg[5][8] : 0;
+  a12=(2.*a12);
+  a07=(a07*a12);
+  a07=(a07-a04);
+  if (res[1]!=0) res[1][8]=a07;
+  a07=(a34*a66);
+  a12=(a53*a46);
+  a07=(a07+a12);
+  a12=(a47*a70);
+  a06=(a56*a49);
+  a12=(a12+a06);
+  a07=(a07-a12);
+  a12=(a48*a52);
+  a06=(a58*a51);
+  a12=(a12+a06);
+  a07=(a07+a12);
+  a12=(a60*a63);
+  a06=(a50*a00);
+  a12=(a12+a06);
+  a07=(a07-a12);
+  a12=(a17*a39);
+  a06=arg[0]? arg[0][8] : 0;
+  a69=(a06*a04);
+  a12=(a12+a69);
+  a07=(a07-a12);
+  a12=(a26*a45);
+  a69=arg[0]? arg[0][9] : 0;
+  a15=(a69*a33);
+  a12=(a12+a15);
+  a07=(a07+a12);
+  a12=arg[3]? arg[3][13] : 0;
+  a31=(2.*a31);
+  a12=(a12*a31);
+  a07=(a07+a12);
+  if (res[1]!=0) res[1][9]=a07;
+  a07=(a47*a52);
+  a12=(a58*a49);
+  a07=(a07+a12);
+  a12=(a34*a63);
+  a31=(a50*a46);
+  a12=(a12+a31);
+  a07=(a07-a12);
+  a12=(a48*a70);
+  a31=(a56*a51);
+  a12=(a12+a31);
+  a07=(a07+a12);
+  a12=(a60*a66);
+  a31=(a53*a00);
+  a12=(a12+a31);
+  a07=(a07-a12);
+  a17=(a17*a37);
+  a12=arg[0]? arg[0][7] : 0;
+  a04=(a12*a04);
+  a17=(a17+a04);
+  a07=(a07+a17);
+  a45=(a41*a45);
+  a69=(a69*a44);
+  a45=(a45+a69);
+  a07=(a07-a45);
+  a45=arg[3]? arg[3][14] : 0;
+  a43=(2.*a43);
+  a45=(a45*a43);
+  a07=(a07+a45);
+  if (res[1]!=0) res[1][10]=a07;
+  a34=(a34*a52);
+  a58=(a58*a46);
+  a34=(a34+a58);
+  a47=(a47*a63);
+  a50=(a50*a49);
+  a47=(a47+a50);
+  a34=(a34+a47);
+  a48=(a48*a66);
+  a53=(a53*a51);
+  a48=(a48+a53);
+  a34=(a34-a48);
+  a60=(a60*a70);
+  a56=(a56*a00);
+  a60=(a60+a56);
+  a34=(a34-a60);
+  a26=(a26*a37);
+  a12=(a12*a33);
+  a26=(a26+a12);
+  a34=(a34-a26);
+  a41=(a41*a39);
+  a06=(a06*a44);
+  a41=(a41+a06);
+  a34=(a34+a41);
+  a41=arg[3]? arg[3][15] : 0;
+  a40=(2.*a40);
+  a41=(a41*a40);
+  a34=(a34+a41);
+  if (res[1]!=0) res[1][11]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_costate_jvp_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_costate_jvp_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_costate_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_costate_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_costate_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_costate_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    case 4: return casadi_s2;
+    case 5: return casadi_s1;
+    case 6: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_costate_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_hessian:(x[17],u[12],lmd[17],p[18])->(hzz[77]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[3]? arg[3][0] : 0;
+  a00=(2.*a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[2]? arg[2][2] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[2]? arg[2][1] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  if (res[0]!=0) res[0][3]=a00;
+  a01=(-a01);
+  if (res[0]!=0) res[0][4]=a01;
+  a01=arg[2]? arg[2][0] : 0;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a02;
+  a01=(-a01);
+  if (res[0]!=0) res[0][8]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a01);
+  a00=arg[0]? arg[0][5] : 0;
+  a03=casadi_sq(a00);
+  a04=(a02+a03);
+  a05=arg[0]? arg[0][6] : 0;
+  a06=casadi_sq(a05);
+  a04=(a04+a06);
+  a04=(2.*a04);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08+a02);
+  a08=(a08+a03);
+  a08=(a08+a06);
+  a04=(a04/a08);
+  a04=(a04/a08);
+  a06=arg[3]? arg[3][1] : 0;
+  a03=(a04*a06);
+  a03=(2.*a03);
+  a07=(2.*a07);
+  a02=(a04*a07);
+  a02=(a02/a08);
+  a09=(a04/a08);
+  a10=(a09*a07);
+  a02=(a02+a10);
+  a02=(a06*a02);
+  a02=(a07*a02);
+  a02=(a03-a02);
+  a02=(-a02);
+  if (res[0]!=0) res[0][9]=a02;
+  a02=4.;
+  a10=(a02*a01);
+  a10=(a10/a08);
+  a01=(2.*a01);
+  a11=(a04*a01);
+  a10=(a10-a11);
+  a10=(a10/a08);
+  a11=(a09*a01);
+  a10=(a10-a11);
+  a10=(a06*a10);
+  a11=(a07*a10);
+  a11=(-a11);
+  if (res[0]!=0) res[0][10]=a11;
+  a11=(a02*a00);
+  a11=(a11/a08);
+  a00=(2.*a00);
+  a12=(a04*a00);
+  a11=(a11-a12);
+  a11=(a11/a08);
+  a12=(a09*a00);
+  a11=(a11-a12);
+  a11=(a06*a11);
+  a12=(a07*a11);
+  a12=(-a12);
+  if (res[0]!=0) res[0][11]=a12;
+  a12=(a02*a05);
+  a12=(a12/a08);
+  a05=(2.*a05);
+  a04=(a04*a05);
+  a12=(a12-a04);
+  a12=(a12/a08);
+  a09=(a09*a05);
+  a12=(a12-a09);
+  a12=(a06*a12);
+  a07=(a07*a12);
+  a07=(-a07);
+  if (res[0]!=0) res[0][12]=a07;
+  a07=-5.0000000000000000e-01;
+  a09=arg[2]? arg[2][4] : 0;
+  a09=(a07*a09);
+  if (res[0]!=0) res[0][13]=a09;
+  a04=arg[2]? arg[2][5] : 0;
+  a04=(a07*a04);
+  if (res[0]!=0) res[0][14]=a04;
+  a13=arg[2]? arg[2][6] : 0;
+  a13=(a07*a13);
+  if (res[0]!=0) res[0][15]=a13;
+  a06=(a06/a08);
+  a14=(a02*a06);
+  a06=(a06/a08);
+  a08=(a06*a01);
+  a08=(-a08);
+  a08=(2.*a08);
+  a08=(a01*a08);
+  a08=(a14+a08);
+  a10=(a01*a10);
+  a10=(a03+a10);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][16]=a08;
+  a08=(a06*a00);
+  a08=(-a08);
+  a08=(2.*a08);
+  a10=(a01*a08);
+  a15=(a01*a11);
+  a10=(a10-a15);
+  if (res[0]!=0) res[0][17]=a10;
+  a06=(a06*a05);
+  a06=(-a06);
+  a06=(2.*a06);
+  a10=(a01*a06);
+  a01=(a01*a12);
+  a10=(a10-a01);
+  if (res[0]!=0) res[0][18]=a10;
+  a10=arg[2]? arg[2][3] : 0;
+  a10=(a07*a10);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  a01=(-a13);
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a04;
+  a08=(a00*a08);
+  a08=(a14+a08);
+  a11=(a00*a11);
+  a11=(a03+a11);
+  a08=(a08-a11);
+  if (res[0]!=0) res[0][22]=a08;
+  a08=(a00*a06);
+  a00=(a00*a12);
+  a08=(a08-a00);
+  if (res[0]!=0) res[0][23]=a08;
+  if (res[0]!=0) res[0][24]=a13;
+  if (res[0]!=0) res[0][25]=a10;
+  a13=(-a09);
+  if (res[0]!=0) res[0][26]=a13;
+  a06=(a05*a06);
+  a14=(a14+a06);
+  a05=(a05*a12);
+  a03=(a03+a05);
+  a14=(a14-a03);
+  if (res[0]!=0) res[0][27]=a14;
+  a04=(-a04);
+  if (res[0]!=0) res[0][28]=a04;
+  if (res[0]!=0) res[0][29]=a09;
+  if (res[0]!=0) res[0][30]=a10;
+  a10=arg[3]? arg[3][2] : 0;
+  a10=(2.*a10);
+  if (res[0]!=0) res[0][31]=a10;
+  a09=arg[2]? arg[2][9] : 0;
+  if (res[0]!=0) res[0][32]=a09;
+  a04=arg[2]? arg[2][8] : 0;
+  a14=(-a04);
+  if (res[0]!=0) res[0][33]=a14;
+  if (res[0]!=0) res[0][34]=a10;
+  a09=(-a09);
+  if (res[0]!=0) res[0][35]=a09;
+  a09=arg[2]? arg[2][7] : 0;
+  if (res[0]!=0) res[0][36]=a09;
+  if (res[0]!=0) res[0][37]=a10;
+  if (res[0]!=0) res[0][38]=a04;
+  a09=(-a09);
+  if (res[0]!=0) res[0][39]=a09;
+  a09=arg[0]? arg[0][11] : 0;
+  a04=casadi_sq(a09);
+  a10=arg[0]? arg[0][12] : 0;
+  a14=casadi_sq(a10);
+  a03=(a04+a14);
+  a05=arg[0]? arg[0][13] : 0;
+  a12=casadi_sq(a05);
+  a03=(a03+a12);
+  a03=(2.*a03);
+  a06=arg[0]? arg[0][10] : 0;
+  a13=casadi_sq(a06);
+  a13=(a13+a04);
+  a13=(a13+a14);
+  a13=(a13+a12);
+  a03=(a03/a13);
+  a03=(a03/a13);
+  a12=arg[3]? arg[3][3] : 0;
+  a14=(a03*a12);
+  a14=(2.*a14);
+  a06=(2.*a06);
+  a04=(a03*a06);
+  a04=(a04/a13);
+  a08=(a03/a13);
+  a00=(a08*a06);
+  a04=(a04+a00);
+  a04=(a12*a04);
+  a04=(a06*a04);
+  a04=(a14-a04);
+  a04=(-a04);
+  if (res[0]!=0) res[0][40]=a04;
+  a04=(a02*a09);
+  a04=(a04/a13);
+  a09=(2.*a09);
+  a00=(a03*a09);
+  a04=(a04-a00);
+  a04=(a04/a13);
+  a00=(a08*a09);
+  a04=(a04-a00);
+  a04=(a12*a04);
+  a00=(a06*a04);
+  a00=(-a00);
+  if (res[0]!=0) res[0][41]=a00;
+  a00=(a02*a10);
+  a00=(a00/a13);
+  a10=(2.*a10);
+  a11=(a03*a10);
+  a00=(a00-a11);
+  a00=(a00/a13);
+  a11=(a08*a10);
+  a00=(a00-a11);
+  a00=(a12*a00);
+  a11=(a06*a00);
+  a11=(-a11);
+  if (res[0]!=0) res[0][42]=a11;
+  a11=(a02*a05);
+  a11=(a11/a13);
+  a05=(2.*a05);
+  a03=(a03*a05);
+  a11=(a11-a03);
+  a11=(a11/a13);
+  a08=(a08*a05);
+  a11=(a11-a08);
+  a11=(a12*a11);
+  a06=(a06*a11);
+  a06=(-a06);
+  if (res[0]!=0) res[0][43]=a06;
+  a06=arg[2]? arg[2][11] : 0;
+  a06=(a07*a06);
+  if (res[0]!=0) res[0][44]=a06;
+  a08=arg[2]? arg[2][12] : 0;
+  a08=(a07*a08);
+  if (res[0]!=0) res[0][45]=a08;
+  a03=arg[2]? arg[2][13] : 0;
+  a03=(a07*a03);
+  if (res[0]!=0) res[0][46]=a03;
+  a12=(a12/a13);
+  a02=(a02*a12);
+  a12=(a12/a13);
+  a13=(a12*a09);
+  a13=(-a13);
+  a13=(2.*a13);
+  a13=(a09*a13);
+  a13=(a02+a13);
+  a04=(a09*a04);
+  a04=(a14+a04);
+  a13=(a13-a04);
+  if (res[0]!=0) res[0][47]=a13;
+  a13=(a12*a10);
+  a13=(-a13);
+  a13=(2.*a13);
+  a04=(a09*a13);
+  a01=(a09*a00);
+  a04=(a04-a01);
+  if (res[0]!=0) res[0][48]=a04;
+  a12=(a12*a05);
+  a12=(-a12);
+  a12=(2.*a12);
+  a04=(a09*a12);
+  a09=(a09*a11);
+  a04=(a04-a09);
+  if (res[0]!=0) res[0][49]=a04;
+  a04=arg[2]? arg[2][10] : 0;
+  a07=(a07*a04);
+  a07=(-a07);
+  if (res[0]!=0) res[0][50]=a07;
+  a04=(-a03);
+  if (res[0]!=0) res[0][51]=a04;
+  if (res[0]!=0) res[0][52]=a08;
+  a13=(a10*a13);
+  a13=(a02+a13);
+  a00=(a10*a00);
+  a00=(a14+a00);
+  a13=(a13-a00);
+  if (res[0]!=0) res[0][53]=a13;
+  a13=(a10*a12);
+  a10=(a10*a11);
+  a13=(a13-a10);
+  if (res[0]!=0) res[0][54]=a13;
+  if (res[0]!=0) res[0][55]=a03;
+  if (res[0]!=0) res[0][56]=a07;
+  a03=(-a06);
+  if (res[0]!=0) res[0][57]=a03;
+  a12=(a05*a12);
+  a02=(a02+a12);
+  a05=(a05*a11);
+  a14=(a14+a05);
+  a02=(a02-a14);
+  if (res[0]!=0) res[0][58]=a02;
+  a08=(-a08);
+  if (res[0]!=0) res[0][59]=a08;
+  if (res[0]!=0) res[0][60]=a06;
+  if (res[0]!=0) res[0][61]=a07;
+  a07=arg[3]? arg[3][17] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][62]=a07;
+  if (res[0]!=0) res[0][63]=a07;
+  if (res[0]!=0) res[0][64]=a07;
+  a07=arg[3]? arg[3][4] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][65]=a07;
+  a07=arg[3]? arg[3][5] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][66]=a07;
+  a07=arg[3]? arg[3][6] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][67]=a07;
+  a07=arg[3]? arg[3][7] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][68]=a07;
+  a07=arg[3]? arg[3][8] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][69]=a07;
+  a07=arg[3]? arg[3][9] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][70]=a07;
+  a07=arg[3]? arg[3][10] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][71]=a07;
+  a07=arg[3]? arg[3][11] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][72]=a07;
+  a07=arg[3]? arg[3][12] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][73]=a07;
+  a07=arg[3]? arg[3][13] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][74]=a07;
+  a07=arg[3]? arg[3][14] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][75]=a07;
+  a07=arg[3]? arg[3][15] : 0;
+  a07=(2.*a07);
+  if (res[0]!=0) res[0][76]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hessian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hessian_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hessian_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hessian_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_hessian_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hessian_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_hessian_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_hessian_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hessian_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "lmd";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_hessian_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "hzz";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hessian_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_hessian_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hessian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_hessian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_costate_tangent:(x[17],u[12],p[18],hzz[77],dx[17],du[12],dlmd[17])->(dhx[17],dhu[12]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=arg[4]? arg[4][0] : 0;
+  a00=(a00*a01);
+  a02=arg[3]? arg[3][1] : 0;
+  a03=arg[5]? arg[5][4] : 0;
+  a04=(a02*a03);
+  a00=(a00+a04);
+  a04=arg[3]? arg[3][2] : 0;
+  a05=arg[5]? arg[5][5] : 0;
+  a06=(a04*a05);
+  a00=(a00+a06);
+  a06=arg[6]? arg[6][14] : 0;
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[6]? arg[6][2] : 0;
+  a09=(a07*a08);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[6]? arg[6][1] : 0;
+  a11=(a09*a10);
+  a06=(a06-a11);
+  a00=(a00+a06);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[3]? arg[3][3] : 0;
+  a06=arg[4]? arg[4][1] : 0;
+  a00=(a00*a06);
+  a11=arg[3]? arg[3][4] : 0;
+  a12=arg[5]? arg[5][3] : 0;
+  a13=(a11*a12);
+  a00=(a00+a13);
+  a13=arg[3]? arg[3][5] : 0;
+  a14=(a13*a05);
+  a00=(a00+a14);
+  a14=arg[6]? arg[6][15] : 0;
+  a15=arg[1]? arg[1][3] : 0;
+  a16=(a15*a08);
+  a14=(a14-a16);
+  a16=arg[6]? arg[6][0] : 0;
+  a17=(a09*a16);
+  a14=(a14+a17);
+  a00=(a00+a14);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[3]? arg[3][6] : 0;
+  a14=arg[4]? arg[4][2] : 0;
+  a00=(a00*a14);
+  a17=arg[3]? arg[3][7] : 0;
+  a18=(a17*a12);
+  a00=(a00+a18);
+  a18=arg[3]? arg[3][8] : 0;
+  a19=(a18*a03);
+  a00=(a00+a19);
+  a19=arg[6]? arg[6][16] : 0;
+  a20=(a15*a10);
+  a19=(a19+a20);
+  a20=(a07*a16);
+  a19=(a19-a20);
+  a00=(a00+a19);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[3]? arg[3][9] : 0;
+  a19=arg[4]? arg[4][3] : 0;
+  a00=(a00*a19);
+  a20=arg[3]? arg[3][10] : 0;
+  a21=arg[4]? arg[4][4] : 0;
+  a22=(a20*a21);
+  a00=(a00+a22);
+  a22=arg[3]? arg[3][11] : 0;
+  a23=arg[4]? arg[4][5] : 0;
+  a24=(a22*a23);
+  a00=(a00+a24);
+  a24=arg[3]? arg[3][12] : 0;
+  a25=arg[4]? arg[4][6] : 0;
+  a26=(a24*a25);
+  a00=(a00+a26);
+  a26=arg[3]? arg[3][13] : 0;
+  a27=(a26*a12);
+  a00=(a00+a27);
+  a27=arg[3]? arg[3][14] : 0;
+  a28=(a27*a03);
+  a00=(a00+a28);
+  a28=arg[3]? arg[3][15] : 0;
+  a29=(a28*a05);
+  a00=(a00+a29);
+  a29=-5.0000000000000000e-01;
+  a30=arg[6]? arg[6][6] : 0;
+  a30=(a29*a30);
+  a31=(a09*a30);
+  a32=arg[6]? arg[6][5] : 0;
+  a32=(a29*a32);
+  a33=(a07*a32);
+  a31=(a31+a33);
+  a33=arg[6]? arg[6][4] : 0;
+  a33=(a29*a33);
+  a34=(a15*a33);
+  a31=(a31+a34);
+  a00=(a00+a31);
+  if (res[0]!=0) res[0][3]=a00;
+  a20=(a20*a19);
+  a00=arg[3]? arg[3][16] : 0;
+  a00=(a00*a21);
+  a20=(a20+a00);
+  a00=arg[3]? arg[3][17] : 0;
+  a31=(a00*a23);
+  a20=(a20+a31);
+  a31=arg[3]? arg[3][18] : 0;
+  a34=(a31*a25);
+  a20=(a20+a34);
+  a34=arg[3]? arg[3][19] : 0;
+  a35=(a34*a12);
+  a20=(a20+a35);
+  a35=arg[3]? arg[3][20] : 0;
+  a36=(a35*a03);
+  a20=(a20+a36);
+  a36=arg[3]? arg[3][21] : 0;
+  a37=(a36*a05);
+  a20=(a20+a37);
+  a37=(a09*a32);
+  a38=(a07*a30);
+  a37=(a37-a38);
+  a38=arg[6]? arg[6][3] : 0;
+  a38=(a29*a38);
+  a39=(a15*a38);
+  a37=(a37-a39);
+  a20=(a20+a37);
+  if (res[0]!=0) res[0][4]=a20;
+  a22=(a22*a19);
+  a00=(a00*a21);
+  a22=(a22+a00);
+  a00=arg[3]? arg[3][22] : 0;
+  a00=(a00*a23);
+  a22=(a22+a00);
+  a00=arg[3]? arg[3][23] : 0;
+  a20=(a00*a25);
+  a22=(a22+a20);
+  a20=arg[3]? arg[3][24] : 0;
+  a37=(a20*a12);
+  a22=(a22+a37);
+  a37=arg[3]? arg[3][25] : 0;
+  a39=(a37*a03);
+  a22=(a22+a39);
+  a39=arg[3]? arg[3][26] : 0;
+  a40=(a39*a05);
+  a22=(a22+a40);
+  a40=(a15*a30);
+  a41=(a09*a33);
+  a40=(a40-a41);
+  a41=(a07*a38);
+  a40=(a40-a41);
+  a22=(a22+a40);
+  if (res[0]!=0) res[0][5]=a22;
+  a24=(a24*a19);
+  a31=(a31*a21);
+  a24=(a24+a31);
+  a00=(a00*a23);
+  a24=(a24+a00);
+  a00=arg[3]? arg[3][27] : 0;
+  a00=(a00*a25);
+  a24=(a24+a00);
+  a00=arg[3]? arg[3][28] : 0;
+  a31=(a00*a12);
+  a24=(a24+a31);
+  a31=arg[3]? arg[3][29] : 0;
+  a22=(a31*a03);
+  a24=(a24+a22);
+  a22=arg[3]? arg[3][30] : 0;
+  a40=(a22*a05);
+  a24=(a24+a40);
+  a07=(a07*a33);
+  a15=(a15*a32);
+  a07=(a07-a15);
+  a09=(a09*a38);
+  a07=(a07-a09);
+  a24=(a24+a07);
+  if (res[0]!=0) res[0][6]=a24;
+  a24=arg[3]? arg[3][31] : 0;
+  a07=arg[4]? arg[4][7] : 0;
+  a24=(a24*a07);
+  a09=arg[3]? arg[3][32] : 0;
+  a15=arg[5]? arg[5][10] : 0;
+  a40=(a09*a15);
+  a24=(a24+a40);
+  a40=arg[3]? arg[3][33] : 0;
+  a41=arg[5]? arg[5][11] : 0;
+  a42=(a40*a41);
+  a24=(a24+a42);
+  a42=arg[1]? arg[1][10] : 0;
+  a43=arg[6]? arg[6][9] : 0;
+  a44=(a42*a43);
+  a45=arg[1]? arg[1][11] : 0;
+  a46=arg[6]? arg[6][8] : 0;
+  a47=(a45*a46);
+  a44=(a44-a47);
+  a24=(a24+a44);
+  if (res[0]!=0) res[0][7]=a24;
+  a24=arg[3]? arg[3][34] : 0;
+  a44=arg[4]? arg[4][8] : 0;
+  a24=(a24*a44);
+  a47=arg[3]? arg[3][35] : 0;
+  a48=arg[5]? arg[5][9] : 0;
+  a49=(a47*a48);
+  a24=(a24+a49);
+  a49=arg[3]? arg[3][36] : 0;
+  a50=(a49*a41);
+  a24=(a24+a50);
+  a50=arg[6]? arg[6][7] : 0;
+  a51=(a45*a50);
+  a52=arg[1]? arg[1][9] : 0;
+  a53=(a52*a43);
+  a51=(a51-a53);
+  a24=(a24+a51);
+  if (res[0]!=0) res[0][8]=a24;
+  a24=arg[3]? arg[3][37] : 0;
+  a51=arg[4]? arg[4][9] : 0;
+  a24=(a24*a51);
+  a53=arg[3]? arg[3][38] : 0;
+  a54=(a53*a48);
+  a24=(a24+a54);
+  a54=arg[3]? arg[3][39] : 0;
+  a55=(a54*a15);
+  a24=(a24+a55);
+  a55=(a52*a46);
+  a56=(a42*a50);
+  a55=(a55-a56);
+  a24=(a24+a55);
+  if (res[0]!=0) res[0][9]=a24;
+  a24=arg[3]? arg[3][40] : 0;
+  a55=arg[4]? arg[4][10] : 0;
+  a24=(a24*a55);
+  a56=arg[3]? arg[3][41] : 0;
+  a57=arg[4]? arg[4][11] : 0;
+  a58=(a56*a57);
+  a24=(a24+a58);
+  a58=arg[3]? arg[3][42] : 0;
+  a59=arg[4]? arg[4][12] : 0;
+  a60=(a58*a59);
+  a24=(a24+a60);
+  a60=arg[3]? arg[3][43] : 0;
+  a61=arg[4]? arg[4][13] : 0;
+  a62=(a60*a61);
+  a24=(a24+a62);
+  a62=arg[3]? arg[3][44] : 0;
+  a63=(a62*a48);
+  a24=(a24+a63);
+  a63=arg[3]? arg[3][45] : 0;
+  a64=(a63*a15);
+  a24=(a24+a64);
+  a64=arg[3]? arg[3][46] : 0;
+  a65=(a64*a41);
+  a24=(a24+a65);
+  a65=arg[6]? arg[6][13] : 0;
+  a65=(a29*a65);
+  a66=(a45*a65);
+  a67=arg[6]? arg[6][12] : 0;
+  a67=(a29*a67);
+  a68=(a42*a67);
+  a66=(a66+a68);
+  a68=arg[6]? arg[6][11] : 0;
+  a68=(a29*a68);
+  a69=(a52*a68);
+  a66=(a66+a69);
+  a24=(a24+a66);
+  if (res[0]!=0) res[0][10]=a24;
+  a56=(a56*a55);
+  a24=arg[3]? arg[3][47] : 0;
+  a24=(a24*a57);
+  a56=(a56+a24);
+  a24=arg[3]? arg[3][48] : 0;
+  a66=(a24*a59);
+  a56=(a56+a66);
+  a66=arg[3]? arg[3][49] : 0;
+  a69=(a66*a61);
+  a56=(a56+a69);
+  a69=arg[3]? arg[3][50] : 0;
+  a70=(a69*a48);
+  a56=(a56+a70);
+  a70=arg[3]? arg[3][51] : 0;
+  a71=(a70*a15);
+  a56=(a56+a71);
+  a71=arg[3]? arg[3][52] : 0;
+  a72=(a71*a41);
+  a56=(a56+a72);
+  a72=(a45*a67);
+  a73=(a42*a65);
+  a72=(a72-a73);
+  a73=arg[6]? arg[6][10] : 0;
+  a29=(a29*a73);
+  a73=(a52*a29);
+  a72=(a72-a73);
+  a56=(a56+a72);
+  if (res[0]!=0) res[0][11]=a56;
+  a58=(a58*a55);
+  a24=(a24*a57);
+  a58=(a58+a24);
+  a24=arg[3]? arg[3][53] : 0;
+  a24=(a24*a59);
+  a58=(a58+a24);
+  a24=arg[3]? arg[3][54] : 0;
+  a56=(a24*a61);
+  a58=(a58+a56);
+  a56=arg[3]? arg[3][55] : 0;
+  a72=(a56*a48);
+  a58=(a58+a72);
+  a72=arg[3]? arg[3][56] : 0;
+  a73=(a72*a15);
+  a58=(a58+a73);
+  a73=arg[3]? arg[3][57] : 0;
+  a74=(a73*a41);
+  a58=(a58+a74);
+  a74=(a52*a65);
+  a75=(a45*a68);
+  a74=(a74-a75);
+  a75=(a42*a29);
+  a74=(a74-a75);
+  a58=(a58+a74);
+  if (res[0]!=0) res[0][12]=a58;
+  a60=(a60*a55);
+  a66=(a66*a57);
+  a60=(a60+a66);
+  a24=(a24*a59);
+  a60=(a60+a24);
+  a24=arg[3]? arg[3][58] : 0;
+  a24=(a24*a61);
+  a60=(a60+a24);
+  a24=arg[3]? arg[3][59] : 0;
+  a66=(a24*a48);
+  a60=(a60+a66);
+  a66=arg[3]? arg[3][60] : 0;
+  a58=(a66*a15);
+  a60=(a60+a58);
+  a58=arg[3]? arg[3][61] : 0;
+  a74=(a58*a41);
+  a60=(a60+a74);
+  a42=(a42*a68);
+  a52=(a52*a67);
+  a42=(a42-a52);
+  a45=(a45*a29);
+  a42=(a42-a45);
+  a60=(a60+a42);
+  if (res[0]!=0) res[0][13]=a60;
+  a60=arg[3]? arg[3][62] : 0;
+  a42=arg[4]? arg[4][14] : 0;
+  a60=(a60*a42);
+  if (res[0]!=0) res[0][14]=a60;
+  a60=arg[3]? arg[3][63] : 0;
+  a42=arg[4]? arg[4][15] : 0;
+  a60=(a60*a42);
+  if (res[0]!=0) res[0][15]=a60;
+  a60=arg[3]? arg[3][64] : 0;
+  a42=arg[4]? arg[4][16] : 0;
+  a60=(a60*a42);
+  if (res[0]!=0) res[0][16]=a60;
+  a60=arg[3]? arg[3][65] : 0;
+  a42=arg[5]? arg[5][0] : 0;
+  a60=(a60*a42);
+  a60=(a60-a16);
+  if (res[1]!=0) res[1][0]=a60;
+  a60=arg[3]? arg[3][66] : 0;
+  a42=arg[5]? arg[5][1] : 0;
+  a60=(a60*a42);
+  a60=(a60-a10);
+  if (res[1]!=0) res[1][1]=a60;
+  a60=arg[3]? arg[3][67] : 0;
+  a42=arg[5]? arg[5][2] : 0;
+  a60=(a60*a42);
+  a60=(a60-a08);
+  if (res[1]!=0) res[1][2]=a60;
+  a11=(a11*a06);
+  a17=(a17*a14);
+  a11=(a11+a17);
+  a26=(a26*a19);
+  a11=(a11+a26);
+  a34=(a34*a21);
+  a11=(a11+a34);
+  a20=(a20*a23);
+  a11=(a11+a20);
+  a00=(a00*a25);
+  a11=(a11+a00);
+  a00=arg[3]? arg[3][68] : 0;
+  a00=(a00*a12);
+  a11=(a11+a00);
+  a00=arg[0]? arg[0][5] : 0;
+  a12=(a00*a30);
+  a20=arg[0]? arg[0][6] : 0;
+  a34=(a20*a32);
+  a12=(a12-a34);
+  a34=arg[0]? arg[0][3] : 0;
+  a26=(a34*a33);
+  a12=(a12+a26);
+  a26=arg[0]? arg[0][4] : 0;
+  a17=(a26*a38);
+  a12=(a12-a17);
+  a17=arg[0]? arg[0][1] : 0;
+  a60=(a17*a08);
+  a12=(a12-a60);
+  a60=arg[0]? arg[0][2] : 0;
+  a42=(a60*a10);
+  a12=(a12+a42);
+  a11=(a11+a12);
+  if (res[1]!=0) res[1][3]=a11;
+  a02=(a02*a01);
+  a18=(a18*a14);
+  a02=(a02+a18);
+  a27=(a27*a19);
+  a02=(a02+a27);
+  a35=(a35*a21);
+  a02=(a02+a35);
+  a37=(a37*a23);
+  a02=(a02+a37);
+  a31=(a31*a25);
+  a02=(a02+a31);
+  a31=arg[3]? arg[3][69] : 0;
+  a31=(a31*a03);
+  a02=(a02+a31);
+  a31=(a34*a32);
+  a03=(a26*a30);
+  a31=(a31-a03);
+  a03=(a20*a33);
+  a31=(a31+a03);
+  a03=(a00*a38);
+  a31=(a31-a03);
+  a03=arg[0]? arg[0][0] : 0;
+  a08=(a03*a08);
+  a31=(a31+a08);
+  a60=(a60*a16);
+  a31=(a31-a60);
+  a02=(a02+a31);
+  if (res[1]!=0) res[1][4]=a02;
+  a04=(a04*a01);
+  a13=(a13*a06);
+  a04=(a04+a13);
+  a28=(a28*a19);
+  a04=(a04+a28);
+  a36=(a36*a21);
+  a04=(a04+a36);
+  a39=(a39*a23);
+  a04=(a04+a39);
+  a22=(a22*a25);
+  a04=(a04+a22);
+  a22=arg[3]? arg[3][70] : 0;
+  a22=(a22*a05);
+  a04=(a04+a22);
+  a34=(a34*a30);
+  a26=(a26*a32);
+  a34=(a34+a26);
+  a00=(a00*a33);
+  a34=(a34-a00);
+  a20=(a20*a38);
+  a34=(a34-a20);
+  a03=(a03*a10);
+  a34=(a34-a03);
+  a17=(a17*a16);
+  a34=(a34+a17);
+  a04=(a04+a34);
+  if (res[1]!=0) res[1][5]=a04;
+  a04=arg[3]? arg[3][71] : 0;
+  a34=arg[5]? arg[5][6] : 0;
+  a04=(a04*a34);
+  a04=(a04-a50);
+  if (res[1]!=0) res[1][6]=a04;
+  a04=arg[3]? arg[3][72] : 0;
+  a34=arg[5]? arg[5][7] : 0;
+  a04=(a04*a34);
+  a04=(a04-a46);
+  if (res[1]!=0) res[1][7]=a04;
+  a04=arg[3]? arg[3][73] : 0;
+  a34=arg[5]? arg[5][8] : 0;
+  a04=(a04*a34);
+  a04=(a04-a43);
+  if (res[1]!=0) res[1][8]=a04;
+  a47=(a47*a44);
+  a53=(a53*a51);
+  a47=(a47+a53);
+  a62=(a62*a55);
+  a47=(a47+a62);
+  a69=(a69*a57);
+  a47=(a47+a69);
+  a56=(a56*a59);
+  a47=(a47+a56);
+  a24=(a24*a61);
+  a47=(a47+a24);
+  a24=arg[3]? arg[3][74] : 0;
+  a24=(a24*a48);
+  a47=(a47+a24);
+  a24=arg[0]? arg[0][12] : 0;
+  a48=(a24*a65);
+  a56=arg[0]? arg[0][13] : 0;
+  a69=(a56*a67);
+  a48=(a48-a69);
+  a69=arg[0]? arg[0][10] : 0;
+  a62=(a69*a68);
+  a48=(a48+a62);
+  a62=arg[0]? arg[0][11] : 0;
+  a53=(a62*a29);
+  a48=(a48-a53);
+  a53=arg[0]? arg[0][8] : 0;
+  a04=(a53*a43);
+  a48=(a48-a04);
+  a04=arg[0]? arg[0][9] : 0;
+  a34=(a04*a46);
+  a48=(a48+a34);
+  a47=(a47+a48);
+  if (res[1]!=0) res[1][9]=a47;
+  a09=(a09*a07);
+  a54=(a54*a51);
+  a09=(a09+a54);
+  a63=(a63*a55);
+  a09=(a09+a63);
+  a70=(a70*a57);
+  a09=(a09+a70);
+  a72=(a72*a59);
+  a09=(a09+a72);
+  a66=(a66*a61);
+  a09=(a09+a66);
+  a66=arg[3]? arg[3][75] : 0;
+  a66=(a66*a15);
+  a09=(a09+a66);
+  a66=(a69*a67);
+  a15=(a62*a65);
+  a66=(a66-a15);
+  a15=(a56*a68);
+  a66=(a66+a15);
+  a15=(a24*a29);
+  a66=(a66-a15);
+  a15=arg[0]? arg[0][7] : 0;
+  a43=(a15*a43);
+  a66=(a66+a43);
+  a04=(a04*a50);
+  a66=(a66-a04);
+  a09=(a09+a66);
+  if (res[1]!=0) res[1][10]=a09;
+  a40=(a40*a07);
+  a49=(a49*a44);
+  a40=(a40+a49);
+  a64=(a64*a55);
+  a40=(a40+a64);
+  a71=(a71*a57);
+  a40=(a40+a71);
+  a73=(a73*a59);
+  a40=(a40+a73);
+  a58=(a58*a61);
+  a40=(a40+a58);
+  a58=arg[3]? arg[3][76] : 0;
+  a58=(a58*a41);
+  a40=(a40+a58);
+  a69=(a69*a65);
+  a62=(a62*a67);
+  a69=(a69+a62);
+  a24=(a24*a68);
+  a69=(a69-a24);
+  a56=(a56*a29);
+  a69=(a69-a56);
+  a15=(a15*a46);
+  a69=(a69-a15);
+  a53=(a53*a50);
+  a69=(a69+a53);
+  a40=(a40+a69);
+  if (res[1]!=0) res[1][11]=a40;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_tangent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_tangent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_tangent_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_tangent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_costate_tangent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_costate_tangent_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_costate_tangent_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_costate_tangent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_costate_tangent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "hzz";
+    case 4: return "dx";
+    case 5: return "du";
+    case 6: return "dlmd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_costate_tangent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dhx";
+    case 1: return "dhu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_costate_tangent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    case 2: return casadi_s5;
+    case 3: return casadi_s6;
+    case 4: return casadi_s2;
+    case 5: return casadi_s1;
+    case 6: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_costate_tangent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_tangent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_costate_tangent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_phix_jvp:(x[17],p[18],dx[17])->(dphix[17]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][16] : 0;
+  a00=(a00*a01);
+  a02=arg[2]? arg[2][0] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[2]? arg[2][1] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[2]? arg[2][2] : 0;
+  a02=(2.*a02);
+  a02=(a00*a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=casadi_sq(a02);
+  a04=arg[0]? arg[0][5] : 0;
+  a05=casadi_sq(a04);
+  a06=(a03+a05);
+  a07=arg[0]? arg[0][6] : 0;
+  a08=casadi_sq(a07);
+  a06=(a06+a08);
+  a06=(2.*a06);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10+a03);
+  a10=(a10+a05);
+  a10=(a10+a08);
+  a06=(a06/a10);
+  a06=(a06/a10);
+  a08=(a06*a01);
+  a05=arg[2]? arg[2][3] : 0;
+  a03=(2.*a05);
+  a03=(a08*a03);
+  a09=(2.*a09);
+  a02=(2.*a02);
+  a11=arg[2]? arg[2][4] : 0;
+  a12=(a02*a11);
+  a04=(2.*a04);
+  a13=arg[2]? arg[2][5] : 0;
+  a14=(a04*a13);
+  a15=(a12+a14);
+  a07=(2.*a07);
+  a16=arg[2]? arg[2][6] : 0;
+  a17=(a07*a16);
+  a15=(a15+a17);
+  a15=(2.*a15);
+  a15=(a15/a10);
+  a05=(a09*a05);
+  a05=(a05+a12);
+  a05=(a05+a14);
+  a05=(a05+a17);
+  a17=(a06*a05);
+  a15=(a15-a17);
+  a15=(a15/a10);
+  a06=(a06/a10);
+  a06=(a06*a05);
+  a15=(a15-a06);
+  a15=(a01*a15);
+  a09=(a09*a15);
+  a03=(a03+a09);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=(a01/a10);
+  a09=(2.*a03);
+  a11=(2.*a11);
+  a06=(a09*a11);
+  a03=(a03/a10);
+  a03=(a03*a05);
+  a03=(-a03);
+  a03=(2.*a03);
+  a05=(a02*a03);
+  a06=(a06+a05);
+  a11=(a08*a11);
+  a02=(a02*a15);
+  a11=(a11+a02);
+  a06=(a06-a11);
+  if (res[0]!=0) res[0][4]=a06;
+  a13=(2.*a13);
+  a06=(a09*a13);
+  a11=(a04*a03);
+  a06=(a06+a11);
+  a13=(a08*a13);
+  a04=(a04*a15);
+  a13=(a13+a04);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][5]=a06;
+  a16=(2.*a16);
+  a09=(a09*a16);
+  a03=(a07*a03);
+  a09=(a09+a03);
+  a08=(a08*a16);
+  a07=(a07*a15);
+  a08=(a08+a07);
+  a09=(a09-a08);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=arg[2]? arg[2][7] : 0;
+  a09=(2.*a09);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=arg[2]? arg[2][8] : 0;
+  a09=(2.*a09);
+  a09=(a00*a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=arg[2]? arg[2][9] : 0;
+  a09=(2.*a09);
+  a00=(a00*a09);
+  if (res[0]!=0) res[0][9]=a00;
+  a00=arg[0]? arg[0][11] : 0;
+  a09=casadi_sq(a00);
+  a08=arg[0]? arg[0][12] : 0;
+  a07=casadi_sq(a08);
+  a15=(a09+a07);
+  a16=arg[0]? arg[0][13] : 0;
+  a03=casadi_sq(a16);
+  a15=(a15+a03);
+  a15=(2.*a15);
+  a06=arg[0]? arg[0][10] : 0;
+  a13=casadi_sq(a06);
+  a13=(a13+a09);
+  a13=(a13+a07);
+  a13=(a13+a03);
+  a15=(a15/a13);
+  a15=(a15/a13);
+  a03=(a15*a01);
+  a07=arg[2]? arg[2][10] : 0;
+  a09=(2.*a07);
+  a09=(a03*a09);
+  a06=(2.*a06);
+  a00=(2.*a00);
+  a04=arg[2]? arg[2][11] : 0;
+  a11=(a00*a04);
+  a08=(2.*a08);
+  a02=arg[2]? arg[2][12] : 0;
+  a05=(a08*a02);
+  a10=(a11+a05);
+  a16=(2.*a16);
+  a17=arg[2]? arg[2][13] : 0;
+  a14=(a16*a17);
+  a10=(a10+a14);
+  a10=(2.*a10);
+  a10=(a10/a13);
+  a07=(a06*a07);
+  a07=(a07+a11);
+  a07=(a07+a05);
+  a07=(a07+a14);
+  a14=(a15*a07);
+  a10=(a10-a14);
+  a10=(a10/a13);
+  a15=(a15/a13);
+  a15=(a15*a07);
+  a10=(a10-a15);
+  a10=(a01*a10);
+  a06=(a06*a10);
+  a09=(a09+a06);
+  a09=(-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  a01=(a01/a13);
+  a09=(2.*a01);
+  a04=(2.*a04);
+  a06=(a09*a04);
+  a01=(a01/a13);
+  a01=(a01*a07);
+  a01=(-a01);
+  a01=(2.*a01);
+  a07=(a00*a01);
+  a06=(a06+a07);
+  a04=(a03*a04);
+  a00=(a00*a10);
+  a04=(a04+a00);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][11]=a06;
+  a02=(2.*a02);
+  a06=(a09*a02);
+  a04=(a08*a01);
+  a06=(a06+a04);
+  a02=(a03*a02);
+  a08=(a08*a10);
+  a02=(a02+a08);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][12]=a06;
+  a17=(2.*a17);
+  a09=(a09*a17);
+  a01=(a16*a01);
+  a09=(a09+a01);
+  a03=(a03*a17);
+  a16=(a16*a10);
+  a03=(a03+a16);
+  a09=(a09-a03);
+  if (res[0]!=0) res[0][13]=a09;
+  a09=0.;
+  if (res[0]!=0) res[0][14]=a09;
+  if (res[0]!=0) res[0][15]=a09;
+  if (res[0]!=0) res[0][16]=a09;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_jvp_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_phix_jvp_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_phix_jvp_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_phix_jvp_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_phix_jvp_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_phix_jvp_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_phix_jvp_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_phix_jvp_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    case 2: return "dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_phix_jvp_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dphix";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_phix_jvp_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s5;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_phix_jvp_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_jvp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_phix_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* visual_servo_integral_error_vector:(x[17])->(e[12]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  a1=(2.*a0);
+  a2=arg[0]? arg[0][4] : 0;
+  a3=(a1*a2);
+  a0=casadi_sq(a0);
+  a2=casadi_sq(a2);
+  a0=(a0+a2);
+  a2=arg[0]? arg[0][5] : 0;
+  a4=casadi_sq(a2);
+  a0=(a0+a4);
+  a4=arg[0]? arg[0][6] : 0;
+  a5=casadi_sq(a4);
+  a0=(a0+a5);
+  a3=(a3/a0);
+  if (res[0]!=0) res[0][3]=a3;
+  a2=(a1*a2);
+  a2=(a2/a0);
+  if (res[0]!=0) res[0][4]=a2;
+  a1=(a1*a4);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][5]=a1;
+  a1=arg[0]? arg[0][7] : 0;
+  if (res[0]!=0) res[0][6]=a1;
+  a1=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][7]=a1;
+  a1=arg[0]? arg[0][9] : 0;
+  if (res[0]!=0) res[0][8]=a1;
+  a1=arg[0]? arg[0][10] : 0;
+  a0=(2.*a1);
+  a4=arg[0]? arg[0][11] : 0;
+  a2=(a0*a4);
+  a1=casadi_sq(a1);
+  a4=casadi_sq(a4);
+  a1=(a1+a4);
+  a4=arg[0]? arg[0][12] : 0;
+  a3=casadi_sq(a4);
+  a1=(a1+a3);
+  a3=arg[0]? arg[0][13] : 0;
+  a5=casadi_sq(a3);
+  a1=(a1+a5);
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][9]=a2;
+  a4=(a0*a4);
+  a4=(a4/a1);
+  if (res[0]!=0) res[0][10]=a4;
+  a0=(a0*a3);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][11]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_error_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_error_vector_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_error_vector_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_error_vector_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void visual_servo_integral_error_vector_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_error_vector_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int visual_servo_integral_error_vector_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real visual_servo_integral_error_vector_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_error_vector_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* visual_servo_integral_error_vector_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "e";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_error_vector_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* visual_servo_integral_error_vector_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_error_vector_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int visual_servo_integral_error_vector_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* lq_f:(x[2],u,p[5])->(dx[2]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -10083,7 +15208,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_checkout(void) {
@@ -10127,16 +15252,16 @@ CASADI_SYMBOL_EXPORT const char* lq_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s7;
+    case 2: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -10158,7 +15283,7 @@ CASADI_SYMBOL_EXPORT int lq_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_l:(x[2],u,p[5])->(l) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -10181,7 +15306,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_l(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_l_checkout(void) {
@@ -10225,9 +15350,9 @@ CASADI_SYMBOL_EXPORT const char* lq_l_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_l_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s7;
+    case 2: return casadi_s8;
     default: return 0;
   }
 }
@@ -10256,7 +15381,7 @@ CASADI_SYMBOL_EXPORT int lq_l_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 /* lq_terminal:(x[2],p[5])->(terminal) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][3] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -10274,7 +15399,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_terminal_checkout(void) {
@@ -10317,8 +15442,8 @@ CASADI_SYMBOL_EXPORT const char* lq_terminal_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_terminal_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -10347,7 +15472,7 @@ CASADI_SYMBOL_EXPORT int lq_terminal_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* lq_phix:(x[2],p[5])->(phix[2]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -10366,7 +15491,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_checkout(void) {
@@ -10409,15 +15534,15 @@ CASADI_SYMBOL_EXPORT const char* lq_phix_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -10439,7 +15564,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 /* lq_hamiltonian:(x[2],u,lmd[2],p[5])->(h) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -10468,7 +15593,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f49(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hamiltonian_checkout(void) {
@@ -10513,10 +15638,10 @@ CASADI_SYMBOL_EXPORT const char* lq_hamiltonian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hamiltonian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
     default: return 0;
   }
 }
@@ -10545,7 +15670,7 @@ CASADI_SYMBOL_EXPORT int lq_hamiltonian_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* lq_hx:(x[2],u,lmd[2],p[5])->(hx[2]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -10566,7 +15691,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hx_checkout(void) {
@@ -10611,17 +15736,17 @@ CASADI_SYMBOL_EXPORT const char* lq_hx_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hx_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hx_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -10643,7 +15768,7 @@ CASADI_SYMBOL_EXPORT int lq_hx_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_hu:(x[2],u,lmd[2],p[5])->(hu) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[2]? arg[2][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -10658,7 +15783,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hu_checkout(void) {
@@ -10703,10 +15828,10 @@ CASADI_SYMBOL_EXPORT const char* lq_hu_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hu_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
     default: return 0;
   }
 }
@@ -10735,7 +15860,7 @@ CASADI_SYMBOL_EXPORT int lq_hu_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 /* lq_stage:(x[2],u,lmd[2],p[5])->(dx[2],hx[2],hu) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -10766,7 +15891,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_stage_checkout(void) {
@@ -10813,18 +15938,18 @@ CASADI_SYMBOL_EXPORT const char* lq_stage_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_stage_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_stage_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s6;
+    case 0: return casadi_s7;
+    case 1: return casadi_s7;
     case 2: return casadi_s3;
     default: return 0;
   }
@@ -10847,7 +15972,7 @@ CASADI_SYMBOL_EXPORT int lq_stage_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* lq_costate:(x[2],u,lmd[2],p[5])->(hx[2],hu) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -10876,7 +16001,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f53(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_checkout(void) {
@@ -10922,17 +16047,17 @@ CASADI_SYMBOL_EXPORT const char* lq_costate_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -10955,7 +16080,7 @@ CASADI_SYMBOL_EXPORT int lq_costate_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 /* lq_f_jvp:(x[2],u,p[5],dx[2],du)->(df[2]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[3]? arg[3][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -10965,7 +16090,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f54(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_f_jvp_checkout(void) {
@@ -11011,10 +16136,10 @@ CASADI_SYMBOL_EXPORT const char* lq_f_jvp_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s7;
-    case 3: return casadi_s6;
+    case 2: return casadi_s8;
+    case 3: return casadi_s7;
     case 4: return casadi_s3;
     default: return 0;
   }
@@ -11022,7 +16147,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_f_jvp_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -11044,7 +16169,7 @@ CASADI_SYMBOL_EXPORT int lq_f_jvp_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 }
 
 /* lq_costate_jvp:(x[2],u,lmd[2],p[5],dx[2],du,dlmd[2])->(dhx[2],dhu) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=5.0000000000000000e-01;
   a1=arg[3]? arg[3][0] : 0;
@@ -11073,7 +16198,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_jvp_checkout(void) {
@@ -11122,20 +16247,20 @@ CASADI_SYMBOL_EXPORT const char* lq_costate_jvp_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_jvp_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
-    case 4: return casadi_s6;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
+    case 4: return casadi_s7;
     case 5: return casadi_s3;
-    case 6: return casadi_s6;
+    case 6: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_jvp_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -11158,7 +16283,7 @@ CASADI_SYMBOL_EXPORT int lq_costate_jvp_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* lq_hessian:(x[2],u,lmd[2],p[5])->(hzz[3]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=arg[3]? arg[3][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -11170,7 +16295,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_hessian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_hessian_checkout(void) {
@@ -11215,17 +16340,17 @@ CASADI_SYMBOL_EXPORT const char* lq_hessian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hessian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
-    case 3: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_hessian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -11247,7 +16372,7 @@ CASADI_SYMBOL_EXPORT int lq_hessian_work_bytes(casadi_int *sz_arg, casadi_int* s
 }
 
 /* lq_costate_tangent:(x[2],u,p[5],hzz[3],dx[2],du,dlmd[2])->(dhx[2],dhu) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[4]? arg[4][0] : 0;
@@ -11269,7 +16394,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_tangent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_costate_tangent_checkout(void) {
@@ -11318,20 +16443,20 @@ CASADI_SYMBOL_EXPORT const char* lq_costate_tangent_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_tangent_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
-    case 2: return casadi_s7;
-    case 3: return casadi_s8;
-    case 4: return casadi_s6;
+    case 2: return casadi_s8;
+    case 3: return casadi_s9;
+    case 4: return casadi_s7;
     case 5: return casadi_s3;
-    case 6: return casadi_s6;
+    case 6: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_costate_tangent_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -11354,7 +16479,7 @@ CASADI_SYMBOL_EXPORT int lq_costate_tangent_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* lq_phix_jvp:(x[2],p[5],dx[2])->(dphix[2]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=5.0000000000000000e-01;
   a1=arg[1]? arg[1][3] : 0;
@@ -11373,7 +16498,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_jvp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int lq_phix_jvp_checkout(void) {
@@ -11417,16 +16542,16 @@ CASADI_SYMBOL_EXPORT const char* lq_phix_jvp_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_jvp_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
-    case 2: return casadi_s6;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
+    case 2: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* lq_phix_jvp_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -11448,7 +16573,7 @@ CASADI_SYMBOL_EXPORT int lq_phix_jvp_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* camera_point_projection:(rotation[3x3],position[3],point[3],intrinsics[2])->(feature[2]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[3]? arg[3][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -11495,7 +16620,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_point_projection(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f59(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_point_projection_checkout(void) {
@@ -11540,17 +16665,17 @@ CASADI_SYMBOL_EXPORT const char* camera_point_projection_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_point_projection_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s8;
-    case 2: return casadi_s8;
-    case 3: return casadi_s6;
+    case 0: return casadi_s10;
+    case 1: return casadi_s9;
+    case 2: return casadi_s9;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_point_projection_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -11572,7 +16697,7 @@ CASADI_SYMBOL_EXPORT int camera_point_projection_work_bytes(casadi_int *sz_arg, 
 }
 
 /* camera_point_jacobian:(rotation[3x3],position[3],point[3],intrinsics[2])->(jacobian[2x6]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[3]? arg[3][0] : 0;
@@ -11707,7 +16832,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_point_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f60(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_point_jacobian_checkout(void) {
@@ -11752,17 +16877,17 @@ CASADI_SYMBOL_EXPORT const char* camera_point_jacobian_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_point_jacobian_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s8;
-    case 2: return casadi_s8;
-    case 3: return casadi_s6;
+    case 0: return casadi_s10;
+    case 1: return casadi_s9;
+    case 2: return casadi_s9;
+    case 3: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_point_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -11784,7 +16909,7 @@ CASADI_SYMBOL_EXPORT int camera_point_jacobian_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* camera_nav_term:(feature,final_feature,bounds[2],kappa,gain)->(s,weighted,slope) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][0] : 0;
   a0=(2.*a0);
@@ -11831,7 +16956,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_term(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_term_checkout(void) {
@@ -11881,7 +17006,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* camera_nav_term_sparsity_in(casadi_int i)
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
-    case 2: return casadi_s6;
+    case 2: return casadi_s7;
     case 3: return casadi_s3;
     case 4: return casadi_s3;
     default: return 0;
@@ -11914,7 +17039,7 @@ CASADI_SYMBOL_EXPORT int camera_nav_term_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* camera_nav_map:(phibar)->(phi,phi_phibar) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][0] : 0;
   a1=1.;
@@ -11929,7 +17054,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_nav_map_checkout(void) {
@@ -12002,7 +17127,7 @@ CASADI_SYMBOL_EXPORT int camera_nav_map_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* camera_pose_energy:(rotation[3x3],position[3],final_rotation[3x3],final_position[3])->(energy,gradient[6]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -12160,7 +17285,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int camera_pose_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int camera_pose_energy_checkout(void) {
@@ -12206,10 +17331,10 @@ CASADI_SYMBOL_EXPORT const char* camera_pose_energy_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* camera_pose_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s8;
-    case 2: return casadi_s9;
-    case 3: return casadi_s8;
+    case 0: return casadi_s10;
+    case 1: return casadi_s9;
+    case 2: return casadi_s10;
+    case 3: return casadi_s9;
     default: return 0;
   }
 }
@@ -12217,7 +17342,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* camera_pose_energy_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* camera_pose_energy_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
-    case 1: return casadi_s11;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }

@@ -4517,6 +4517,1385 @@ pub mod visual_servo_depth {
         },
     ];
 }
+/// CasADi's C code for the `visual_servo_integral` model.
+pub mod visual_servo_integral {
+    /// `visual_servo_integral_f` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::f`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn f(x: &[f64; 17], u: &[f64; 12], p: &[f64; 18], dx: &mut [f64; 17]) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr()];
+        let res = [dx.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_f(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_l` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::l`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn l(x: &[f64; 17], u: &[f64; 12], p: &[f64; 18], l: &mut [f64; 1]) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr()];
+        let res = [l.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_l(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_terminal` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::terminal`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn terminal(x: &[f64; 17], p: &[f64; 18], terminal: &mut [f64; 1]) {
+        let arg = [x.as_ptr(), p.as_ptr()];
+        let res = [terminal.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_terminal(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_phix` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::phix`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn phix(x: &[f64; 17], p: &[f64; 18], phix: &mut [f64; 17]) {
+        let arg = [x.as_ptr(), p.as_ptr()];
+        let res = [phix.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_phix(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_hamiltonian` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::hamiltonian`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hamiltonian(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        h: &mut [f64; 1],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [h.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_hamiltonian(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_hx` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::hx`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hx(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        hx: &mut [f64; 17],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hx.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_hx(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_hu` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::hu`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hu(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_hu(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_stage` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::stage`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn stage(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        dx: &mut [f64; 17],
+        hx: &mut [f64; 17],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [dx.as_mut_ptr(), hx.as_mut_ptr(), hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_stage(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_costate` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::costate`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        hx: &mut [f64; 17],
+        hu: &mut [f64; 12],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hx.as_mut_ptr(), hu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_costate(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_f_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::f_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn f_jvp(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        p: &[f64; 18],
+        dx: &[f64; 17],
+        du: &[f64; 12],
+        df: &mut [f64; 17],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), p.as_ptr(), dx.as_ptr(), du.as_ptr()];
+        let res = [df.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_f_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_costate_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::costate_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_jvp(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        dx: &[f64; 17],
+        du: &[f64; 12],
+        dlmd: &[f64; 17],
+        dhx: &mut [f64; 17],
+        dhu: &mut [f64; 12],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            lmd.as_ptr(),
+            p.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_costate_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_hessian` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::hessian`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn hessian(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        lmd: &[f64; 17],
+        p: &[f64; 18],
+        hzz: &mut [f64; 77],
+    ) {
+        let arg = [x.as_ptr(), u.as_ptr(), lmd.as_ptr(), p.as_ptr()];
+        let res = [hzz.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_hessian(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_costate_tangent` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::costate_tangent`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn costate_tangent(
+        x: &[f64; 17],
+        u: &[f64; 12],
+        p: &[f64; 18],
+        hzz: &[f64; 77],
+        dx: &[f64; 17],
+        du: &[f64; 12],
+        dlmd: &[f64; 17],
+        dhx: &mut [f64; 17],
+        dhu: &mut [f64; 12],
+    ) {
+        let arg = [
+            x.as_ptr(),
+            u.as_ptr(),
+            p.as_ptr(),
+            hzz.as_ptr(),
+            dx.as_ptr(),
+            du.as_ptr(),
+            dlmd.as_ptr(),
+        ];
+        let res = [dhx.as_mut_ptr(), dhu.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_costate_tangent(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_phix_jvp` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::phix_jvp`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn phix_jvp(
+        x: &[f64; 17],
+        p: &[f64; 18],
+        dx: &[f64; 17],
+        dphix: &mut [f64; 17],
+    ) {
+        let arg = [x.as_ptr(), p.as_ptr(), dx.as_ptr()];
+        let res = [dphix.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_phix_jvp(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    /// `visual_servo_integral_error_vector` from CasADi's C code generator: the reference for `pvfc_kernels::visual_servo_integral::error_vector`.
+    ///
+    /// The C function reads exactly the input lengths and writes exactly the output lengths of its CasADi signature, which are these array lengths, and needs no work vectors (`work_sizes_are_zero` tests that).
+    #[inline]
+    pub fn error_vector(x: &[f64; 17], e: &mut [f64; 12]) {
+        let arg = [x.as_ptr()];
+        let res = [e.as_mut_ptr()];
+        let status = unsafe {
+            super::ffi::visual_servo_integral_error_vector(
+                arg.as_ptr(),
+                res.as_ptr(),
+                core::ptr::null_mut(),
+                core::ptr::null_mut(),
+                0,
+            )
+        };
+        debug_assert_eq!(status, 0);
+    }
+    ///Slice form of [`f`] for the kernel table.
+    fn eval_f(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::f",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dx] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::f",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::f", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::f", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::f", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "visual_servo_integral::f", "dx")?;
+        self::f(x, u, p, dx);
+        Ok(())
+    }
+    ///Slice form of [`l`] for the kernel table.
+    fn eval_l(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::l",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [l] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::l",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::l", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::l", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::l", "p")?;
+        let l = pvfc_kernels::fixed_mut(l, "visual_servo_integral::l", "l")?;
+        self::l(x, u, p, l);
+        Ok(())
+    }
+    ///Slice form of [`terminal`] for the kernel table.
+    fn eval_terminal(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::terminal",
+                what: "inputs",
+                expected: 2,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [terminal] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::terminal",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::terminal", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::terminal", "p")?;
+        let terminal = pvfc_kernels::fixed_mut(
+            terminal,
+            "visual_servo_integral::terminal",
+            "terminal",
+        )?;
+        self::terminal(x, p, terminal);
+        Ok(())
+    }
+    ///Slice form of [`phix`] for the kernel table.
+    fn eval_phix(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::phix",
+                what: "inputs",
+                expected: 2,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [phix] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::phix",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::phix", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::phix", "p")?;
+        let phix = pvfc_kernels::fixed_mut(phix, "visual_servo_integral::phix", "phix")?;
+        self::phix(x, p, phix);
+        Ok(())
+    }
+    ///Slice form of [`hamiltonian`] for the kernel table.
+    fn eval_hamiltonian(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hamiltonian",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [h] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hamiltonian",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::hamiltonian", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::hamiltonian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::hamiltonian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::hamiltonian", "p")?;
+        let h = pvfc_kernels::fixed_mut(h, "visual_servo_integral::hamiltonian", "h")?;
+        self::hamiltonian(x, u, lmd, p, h);
+        Ok(())
+    }
+    ///Slice form of [`hx`] for the kernel table.
+    fn eval_hx(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hx",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hx] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hx",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::hx", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::hx", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::hx", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::hx", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_integral::hx", "hx")?;
+        self::hx(x, u, lmd, p, hx);
+        Ok(())
+    }
+    ///Slice form of [`hu`] for the kernel table.
+    fn eval_hu(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hu",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hu",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::hu", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::hu", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::hu", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::hu", "p")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_integral::hu", "hu")?;
+        self::hu(x, u, lmd, p, hu);
+        Ok(())
+    }
+    ///Slice form of [`stage`] for the kernel table.
+    fn eval_stage(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::stage",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dx, hx, hu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::stage",
+                what: "outputs",
+                expected: 3,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::stage", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::stage", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::stage", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::stage", "p")?;
+        let dx = pvfc_kernels::fixed_mut(dx, "visual_servo_integral::stage", "dx")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_integral::stage", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_integral::stage", "hu")?;
+        self::stage(x, u, lmd, p, dx, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`costate`] for the kernel table.
+    fn eval_costate(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::costate",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hx, hu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::costate",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::costate", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::costate", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::costate", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::costate", "p")?;
+        let hx = pvfc_kernels::fixed_mut(hx, "visual_servo_integral::costate", "hx")?;
+        let hu = pvfc_kernels::fixed_mut(hu, "visual_servo_integral::costate", "hu")?;
+        self::costate(x, u, lmd, p, hx, hu);
+        Ok(())
+    }
+    ///Slice form of [`f_jvp`] for the kernel table.
+    fn eval_f_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, dx, du] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::f_jvp",
+                what: "inputs",
+                expected: 5,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [df] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::f_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::f_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::f_jvp", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::f_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_integral::f_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo_integral::f_jvp", "du")?;
+        let df = pvfc_kernels::fixed_mut(df, "visual_servo_integral::f_jvp", "df")?;
+        self::f_jvp(x, u, p, dx, du, df);
+        Ok(())
+    }
+    ///Slice form of [`costate_jvp`] for the kernel table.
+    fn eval_costate_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::costate_jvp",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::costate_jvp",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::costate_jvp", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::costate_jvp", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::costate_jvp", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::costate_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_integral::costate_jvp", "dx")?;
+        let du = pvfc_kernels::fixed(du, "visual_servo_integral::costate_jvp", "du")?;
+        let dlmd = pvfc_kernels::fixed(
+            dlmd,
+            "visual_servo_integral::costate_jvp",
+            "dlmd",
+        )?;
+        let dhx = pvfc_kernels::fixed_mut(
+            dhx,
+            "visual_servo_integral::costate_jvp",
+            "dhx",
+        )?;
+        let dhu = pvfc_kernels::fixed_mut(
+            dhu,
+            "visual_servo_integral::costate_jvp",
+            "dhu",
+        )?;
+        self::costate_jvp(x, u, lmd, p, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`hessian`] for the kernel table.
+    fn eval_hessian(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, lmd, p] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hessian",
+                what: "inputs",
+                expected: 4,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [hzz] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::hessian",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::hessian", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::hessian", "u")?;
+        let lmd = pvfc_kernels::fixed(lmd, "visual_servo_integral::hessian", "lmd")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::hessian", "p")?;
+        let hzz = pvfc_kernels::fixed_mut(hzz, "visual_servo_integral::hessian", "hzz")?;
+        self::hessian(x, u, lmd, p, hzz);
+        Ok(())
+    }
+    ///Slice form of [`costate_tangent`] for the kernel table.
+    fn eval_costate_tangent(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, u, p, hzz, dx, du, dlmd] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::costate_tangent",
+                what: "inputs",
+                expected: 7,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dhx, dhu] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::costate_tangent",
+                what: "outputs",
+                expected: 2,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::costate_tangent", "x")?;
+        let u = pvfc_kernels::fixed(u, "visual_servo_integral::costate_tangent", "u")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::costate_tangent", "p")?;
+        let hzz = pvfc_kernels::fixed(
+            hzz,
+            "visual_servo_integral::costate_tangent",
+            "hzz",
+        )?;
+        let dx = pvfc_kernels::fixed(
+            dx,
+            "visual_servo_integral::costate_tangent",
+            "dx",
+        )?;
+        let du = pvfc_kernels::fixed(
+            du,
+            "visual_servo_integral::costate_tangent",
+            "du",
+        )?;
+        let dlmd = pvfc_kernels::fixed(
+            dlmd,
+            "visual_servo_integral::costate_tangent",
+            "dlmd",
+        )?;
+        let dhx = pvfc_kernels::fixed_mut(
+            dhx,
+            "visual_servo_integral::costate_tangent",
+            "dhx",
+        )?;
+        let dhu = pvfc_kernels::fixed_mut(
+            dhu,
+            "visual_servo_integral::costate_tangent",
+            "dhu",
+        )?;
+        self::costate_tangent(x, u, p, hzz, dx, du, dlmd, dhx, dhu);
+        Ok(())
+    }
+    ///Slice form of [`phix_jvp`] for the kernel table.
+    fn eval_phix_jvp(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x, p, dx] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::phix_jvp",
+                what: "inputs",
+                expected: 3,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [dphix] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::phix_jvp",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::phix_jvp", "x")?;
+        let p = pvfc_kernels::fixed(p, "visual_servo_integral::phix_jvp", "p")?;
+        let dx = pvfc_kernels::fixed(dx, "visual_servo_integral::phix_jvp", "dx")?;
+        let dphix = pvfc_kernels::fixed_mut(
+            dphix,
+            "visual_servo_integral::phix_jvp",
+            "dphix",
+        )?;
+        self::phix_jvp(x, p, dx, dphix);
+        Ok(())
+    }
+    ///Slice form of [`error_vector`] for the kernel table.
+    fn eval_error_vector(
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+    ) -> Result<(), pvfc_kernels::ArgError> {
+        let [x] = inputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::error_vector",
+                what: "inputs",
+                expected: 1,
+                got: inputs.len(),
+            });
+        };
+        let got = outputs.len();
+        let [e] = outputs else {
+            return Err(pvfc_kernels::ArgError::Count {
+                kernel: "visual_servo_integral::error_vector",
+                what: "outputs",
+                expected: 1,
+                got,
+            });
+        };
+        let x = pvfc_kernels::fixed(x, "visual_servo_integral::error_vector", "x")?;
+        let e = pvfc_kernels::fixed_mut(e, "visual_servo_integral::error_vector", "e")?;
+        self::error_vector(x, e);
+        Ok(())
+    }
+    /// Every kernel of this model with its argument shapes, callable with slices.
+    pub const KERNELS: &[pvfc_kernels::Kernel] = &[
+        pvfc_kernels::Kernel {
+            name: "f",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            flops: 74,
+            eval: eval_f,
+        },
+        pvfc_kernels::Kernel {
+            name: "l",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "l",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 82,
+            eval: eval_l,
+        },
+        pvfc_kernels::Kernel {
+            name: "terminal",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "terminal",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 38,
+            eval: eval_terminal,
+        },
+        pvfc_kernels::Kernel {
+            name: "phix",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "phix",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            flops: 73,
+            eval: eval_phix,
+        },
+        pvfc_kernels::Kernel {
+            name: "hamiltonian",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "h",
+                    rows: 1,
+                    cols: 1,
+                },
+            ],
+            flops: 188,
+            eval: eval_hamiltonian,
+        },
+        pvfc_kernels::Kernel {
+            name: "hx",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hx",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            flops: 159,
+            eval: eval_hx,
+        },
+        pvfc_kernels::Kernel {
+            name: "hu",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 110,
+            eval: eval_hu,
+        },
+        pvfc_kernels::Kernel {
+            name: "stage",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 335,
+            eval: eval_stage,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 261,
+            eval: eval_costate,
+        },
+        pvfc_kernels::Kernel {
+            name: "f_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "df",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            flops: 146,
+            eval: eval_f_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 493,
+            eval: eval_costate_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "hessian",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "lmd",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 77,
+                    cols: 1,
+                },
+            ],
+            flops: 223,
+            eval: eval_hessian,
+        },
+        pvfc_kernels::Kernel {
+            name: "costate_tangent",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "u",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "hzz",
+                    rows: 77,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "du",
+                    rows: 12,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dlmd",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dhx",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dhu",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 382,
+            eval: eval_costate_tangent,
+        },
+        pvfc_kernels::Kernel {
+            name: "phix_jvp",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "p",
+                    rows: 18,
+                    cols: 1,
+                },
+                pvfc_kernels::Arg {
+                    name: "dx",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "dphix",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            flops: 153,
+            eval: eval_phix_jvp,
+        },
+        pvfc_kernels::Kernel {
+            name: "error_vector",
+            inputs: &[
+                pvfc_kernels::Arg {
+                    name: "x",
+                    rows: 17,
+                    cols: 1,
+                },
+            ],
+            outputs: &[
+                pvfc_kernels::Arg {
+                    name: "e",
+                    rows: 12,
+                    cols: 1,
+                },
+            ],
+            flops: 28,
+            eval: eval_error_vector,
+        },
+    ];
+}
 /// Every model, as in `pvfc_kernels::MODELS`, evaluated by CasADi's C code.
 pub const MODELS: &[pvfc_kernels::Model] = &[
     pvfc_kernels::Model {
@@ -4538,6 +5917,11 @@ pub const MODELS: &[pvfc_kernels::Model] = &[
         name: "visual_servo_depth",
         kind: "ocp",
         kernels: visual_servo_depth::KERNELS,
+    },
+    pvfc_kernels::Model {
+        name: "visual_servo_integral",
+        kind: "ocp",
+        kernels: visual_servo_integral::KERNELS,
     },
 ];
 /// Signature of CasADi's `<name>_work` size queries.
@@ -4604,6 +5988,39 @@ pub const WORK_SIZES: &[(&str, WorkFn)] = &[
     (
         "visual_servo_depth_error_vector",
         ffi::visual_servo_depth_error_vector_work as WorkFn,
+    ),
+    ("visual_servo_integral_f", ffi::visual_servo_integral_f_work as WorkFn),
+    ("visual_servo_integral_l", ffi::visual_servo_integral_l_work as WorkFn),
+    (
+        "visual_servo_integral_terminal",
+        ffi::visual_servo_integral_terminal_work as WorkFn,
+    ),
+    ("visual_servo_integral_phix", ffi::visual_servo_integral_phix_work as WorkFn),
+    (
+        "visual_servo_integral_hamiltonian",
+        ffi::visual_servo_integral_hamiltonian_work as WorkFn,
+    ),
+    ("visual_servo_integral_hx", ffi::visual_servo_integral_hx_work as WorkFn),
+    ("visual_servo_integral_hu", ffi::visual_servo_integral_hu_work as WorkFn),
+    ("visual_servo_integral_stage", ffi::visual_servo_integral_stage_work as WorkFn),
+    ("visual_servo_integral_costate", ffi::visual_servo_integral_costate_work as WorkFn),
+    ("visual_servo_integral_f_jvp", ffi::visual_servo_integral_f_jvp_work as WorkFn),
+    (
+        "visual_servo_integral_costate_jvp",
+        ffi::visual_servo_integral_costate_jvp_work as WorkFn,
+    ),
+    ("visual_servo_integral_hessian", ffi::visual_servo_integral_hessian_work as WorkFn),
+    (
+        "visual_servo_integral_costate_tangent",
+        ffi::visual_servo_integral_costate_tangent_work as WorkFn,
+    ),
+    (
+        "visual_servo_integral_phix_jvp",
+        ffi::visual_servo_integral_phix_jvp_work as WorkFn,
+    ),
+    (
+        "visual_servo_integral_error_vector",
+        ffi::visual_servo_integral_error_vector_work as WorkFn,
     ),
 ];
 /// `(sz_iw, sz_w)` of a C kernel.
@@ -5246,6 +6663,201 @@ mod ffi {
             mem: i32,
         ) -> i32;
         pub fn visual_servo_depth_error_vector_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_f(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_f_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_l(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_l_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_terminal(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_terminal_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_phix(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_phix_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_hamiltonian(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_hamiltonian_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_hx(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_hx_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_hu(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_hu_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_stage(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_stage_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_costate(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_costate_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_f_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_f_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_costate_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_costate_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_hessian(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_hessian_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_costate_tangent(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_costate_tangent_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_phix_jvp(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_phix_jvp_work(
+            sz_arg: *mut i64,
+            sz_res: *mut i64,
+            sz_iw: *mut i64,
+            sz_w: *mut i64,
+        ) -> i32;
+        pub fn visual_servo_integral_error_vector(
+            arg: *const *const f64,
+            res: *const *mut f64,
+            iw: *mut i64,
+            w: *mut f64,
+            mem: i32,
+        ) -> i32;
+        pub fn visual_servo_integral_error_vector_work(
             sz_arg: *mut i64,
             sz_res: *mut i64,
             sz_iw: *mut i64,

@@ -12,6 +12,8 @@ pub mod lq;
 pub mod visual_servo;
 /// The visual-servo model with an extra depth weight q_dz p_ec,z^2 in the stage cost: the example of a model change that flows through regeneration without glue.
 pub mod visual_servo_depth;
+/// The visual-servo model with integral action: states z with dz/dt = p_ec after the paper's, and the stage cost term q_iz |z|^2: the example of a model that adds a state and still runs in the control loop without glue.
+pub mod visual_servo_integral;
 /// Every model in this crate.
 pub const MODELS: &[crate::Model] = &[
     crate::Model {
@@ -34,24 +36,47 @@ pub const MODELS: &[crate::Model] = &[
         kind: "ocp",
         kernels: visual_servo_depth::KERNELS,
     },
+    crate::Model {
+        name: "visual_servo_integral",
+        kind: "ocp",
+        kernels: visual_servo_integral::KERNELS,
+    },
 ];
-/// Calls `callback! { name => module::Type, .. }` with every optimal-control model
-/// whose states and inputs are the `visual_servo` model's, block for block, and
-/// whose parameters include its parameters: the models a control loop that builds
-/// that state from poses can run, each convertible to the `visual_servo`
-/// parameters (`From`). A program offers each of them by name through this list,
-/// so a model added to the derivations needs no glue there either.
+/// Calls `callback! { name => module::Type [k], .. }` with every optimal-control
+/// model whose states begin with the `visual_servo` model's, block for block,
+/// whose inputs are its inputs and whose parameters include its parameters: the
+/// models a control loop that builds that state from poses can run, each
+/// convertible to the `visual_servo` parameters (`From`). `k` is the number of
+/// states after the measured ones (0 for a model of the same states), which the
+/// loop keeps itself by the model's own rate. A program offers each of them by
+/// name through this list, so a model added to the derivations needs no glue there
+/// either.
 #[macro_export]
 macro_rules! visual_servo_models {
     ($callback:ident) => {
-        $callback ! { visual_servo => visual_servo::VisualServo, visual_servo_depth =>
-        visual_servo_depth::VisualServoDepth }
+        $callback ! { visual_servo => visual_servo::VisualServo[0], visual_servo_depth =>
+        visual_servo_depth::VisualServoDepth[0], visual_servo_integral =>
+        visual_servo_integral::VisualServoIntegral[3] }
     };
 }
 /// The `visual_servo` parameters among those of `visual_servo_depth`, by name.
 impl From<visual_servo_depth::Params> for visual_servo::Params {
     #[inline]
     fn from(p: visual_servo_depth::Params) -> Self {
+        Self {
+            q_pc: p.q_pc,
+            q_rc: p.q_rc,
+            q_pe: p.q_pe,
+            q_re: p.q_re,
+            r: p.r,
+            rho: p.rho,
+        }
+    }
+}
+/// The `visual_servo` parameters among those of `visual_servo_integral`, by name.
+impl From<visual_servo_integral::Params> for visual_servo::Params {
+    #[inline]
+    fn from(p: visual_servo_integral::Params) -> Self {
         Self {
             q_pc: p.q_pc,
             q_rc: p.q_rc,

@@ -59,5 +59,7 @@ mod vector;
 pub use error::SolverError;
 pub use newton::NewtonReport;
 pub use settings::{JacobianPoint, Products, Settings, SettingsError, Shooting};
+pub(crate) use solver::check_finite;
 pub use solver::{Cgmres, Status};
 pub use start::{StartMethod, StartReport};
+pub(crate) use vector::axpy;

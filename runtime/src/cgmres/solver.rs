@@ -995,7 +995,7 @@ fn perturb<const NU: usize>(out: &mut [[f64; NU]], u: &[[f64; NU]], du: &[[f64; 
     );
 }
 
-fn check_finite(what: &'static str, v: &[f64]) -> Result<(), SolverError> {
+pub(crate) fn check_finite(what: &'static str, v: &[f64]) -> Result<(), SolverError> {
     match v.iter().position(|a| !a.is_finite()) {
         Some(index) => Err(SolverError::NonFiniteInput {
             what,
