@@ -227,13 +227,14 @@ fn check_ocp<M: OcpModel<NX, NU, NP>, const NX: usize, const NU: usize, const NP
     }
 }
 
-/// Random points of the visual-servo state layout (both visual-servo models share it), with
-/// `NP` random positive parameters.
-fn visual_servo_points<const NP: usize>(seed: u64) -> Vec<Point<VS_NX, VS_NU, NP>> {
+/// Random points of the visual-servo state layout (every visual-servo model's state begins
+/// with it; any states after its 14 are drawn at the scale of the positions), with `NP`
+/// random positive parameters.
+fn visual_servo_points<const NX: usize, const NP: usize>(seed: u64) -> Vec<Point<NX, VS_NU, NP>> {
     let mut rng = Rng::new(seed);
     (0..SAMPLES)
         .map(|_| {
-            let mut x = [0.0; VS_NX];
+            let mut x = [0.0; NX];
             x[0..3].copy_from_slice(&rng.normals::<3>(0.3));
             // Non-unit quaternions too: the kernels are exact for any q != 0.
             let s1 = rng.range(0.7, 1.3);
@@ -241,6 +242,9 @@ fn visual_servo_points<const NP: usize>(seed: u64) -> Vec<Point<VS_NX, VS_NU, NP
             x[7..10].copy_from_slice(&rng.normals::<3>(0.3));
             let s2 = rng.range(0.7, 1.3);
             x[10..14].copy_from_slice(&rng.unit_quaternion().map(|c| c * s2));
+            for v in &mut x[VS_NX..] {
+                *v = rng.normals::<1>(0.3)[0];
+            }
             Point {
                 x,
                 u: rng.normals(1.0),
@@ -254,14 +258,45 @@ fn visual_servo_points<const NP: usize>(seed: u64) -> Vec<Point<VS_NX, VS_NU, NP
 #[test]
 fn visual_servo_derivatives_match_finite_differences() {
     use pvfc_kernels::visual_servo::{NP, VisualServo};
-    check_ocp::<VisualServo, VS_NX, VS_NU, NP>(&visual_servo_points(7));
+    check_ocp::<VisualServo, VS_NX, VS_NU, NP>(&visual_servo_points::<VS_NX, NP>(7));
 }
 
 #[test]
 fn visual_servo_depth_derivatives_match_finite_differences() {
     // The model-change example: one more parameter and cost term, the same checks.
     use pvfc_kernels::visual_servo_depth::{NP, VisualServoDepth};
-    check_ocp::<VisualServoDepth, VS_NX, VS_NU, NP>(&visual_servo_points(11));
+    check_ocp::<VisualServoDepth, VS_NX, VS_NU, NP>(&visual_servo_points::<VS_NX, NP>(11));
+}
+
+#[test]
+fn visual_servo_integral_derivatives_match_finite_differences() {
+    // The example of a model that appends states: the integral z of p_ec after the paper's
+    // 14, one more parameter and cost term, the same checks on the whole state.
+    use pvfc_kernels::visual_servo::{self, VisualServo};
+    use pvfc_kernels::visual_servo_integral::{NP, NX, VisualServoIntegral};
+    let points = visual_servo_points::<NX, NP>(13);
+    check_ocp::<VisualServoIntegral, NX, VS_NU, NP>(&points);
+    // And the model is the derivation's: the paper's on its states, dz/dt = p_ec, and the
+    // stage cost the paper's plus q_iz |z|^2 (q_iz the last parameter), the terminal cost
+    // the paper's.
+    for (k, Point { x, u, p, .. }) in points.iter().enumerate() {
+        let x14: [f64; VS_NX] = x[..VS_NX].try_into().unwrap();
+        let p_paper: [f64; visual_servo::NP] = p[..visual_servo::NP].try_into().unwrap();
+        let (mut dx, mut dx14) = ([0.0; NX], [0.0; VS_NX]);
+        VisualServoIntegral::f(x, u, p, &mut dx);
+        VisualServo::f(&x14, u, &p_paper, &mut dx14);
+        assert!(relative_error(&dx[..VS_NX], &dx14, 1.0) < 1e-14, "f at {k}");
+        assert_eq!(dx[VS_NX..], x[..3], "dz/dt = p_ec at {k}");
+        let z2: f64 = x[VS_NX..].iter().map(|z| z * z).sum();
+        let l = VisualServo::l(&x14, u, &p_paper) + p[NP - 1] * z2;
+        let li = VisualServoIntegral::l(x, u, p);
+        assert!((li - l).abs() <= 1e-13 * (1.0 + l.abs()), "l at {k}: {li} vs {l}");
+        let (ti, t) = (
+            VisualServoIntegral::terminal(x, p),
+            VisualServo::terminal(&x14, &p_paper),
+        );
+        assert!((ti - t).abs() <= 1e-13 * (1.0 + t.abs()), "F at {k}: {ti} vs {t}");
+    }
 }
 
 #[test]
@@ -279,7 +314,12 @@ fn lq_derivatives_match_finite_differences() {
 }
 
 /// The `ocp` models the tests above check, by name.
-const CHECKED_OCP_MODELS: [&str; 3] = ["lq", "visual_servo", "visual_servo_depth"];
+const CHECKED_OCP_MODELS: [&str; 4] = [
+    "lq",
+    "visual_servo",
+    "visual_servo_depth",
+    "visual_servo_integral",
+];
 
 /// Every `ocp` model the generator emits has its test above: a model added to the
 /// derivations fails here, by name, until it gets one (each test is one call of
