@@ -290,12 +290,18 @@ fn visual_servo_integral_derivatives_match_finite_differences() {
         let z2: f64 = x[VS_NX..].iter().map(|z| z * z).sum();
         let l = VisualServo::l(&x14, u, &p_paper) + p[NP - 1] * z2;
         let li = VisualServoIntegral::l(x, u, p);
-        assert!((li - l).abs() <= 1e-13 * (1.0 + l.abs()), "l at {k}: {li} vs {l}");
+        assert!(
+            (li - l).abs() <= 1e-13 * (1.0 + l.abs()),
+            "l at {k}: {li} vs {l}"
+        );
         let (ti, t) = (
             VisualServoIntegral::terminal(x, p),
             VisualServo::terminal(&x14, &p_paper),
         );
-        assert!((ti - t).abs() <= 1e-13 * (1.0 + t.abs()), "F at {k}: {ti} vs {t}");
+        assert!(
+            (ti - t).abs() <= 1e-13 * (1.0 + t.abs()),
+            "F at {k}: {ti} vs {t}"
+        );
     }
 }
 

@@ -124,6 +124,7 @@ fn good_params(name: &str) -> Vec<f64> {
     match name {
         "visual_servo" => paper_weights().to_array().to_vec(),
         "visual_servo_depth" => pvfc_tests::depth_params(3.0).to_array().to_vec(),
+        "visual_servo_integral" => pvfc_tests::integral_params(3.0).to_array().to_vec(),
         other => panic!("a new model `{other}`: give it valid parameters here"),
     }
 }

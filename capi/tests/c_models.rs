@@ -233,9 +233,38 @@ fn the_depth_models_controller_runs_its_law_and_its_parameters() {
     assert_eq!(on.params(n).unwrap()[n - 1], 7.0);
 }
 
+/// A model that appends states to the loop's is reached by name as well: the integral-action
+/// model, whose controller keeps its integral itself, so C gives the 14 measured states as
+/// for any model. With `q_iz = 0` its law is the paper's; with it on, another; a reset
+/// starts the integral again.
+#[test]
+fn the_integral_models_controller_runs_by_name_on_the_measured_states() {
+    let integral = |q_iz: f64| {
+        let p = pvfc_tests::integral_params(q_iz).to_array();
+        new_model(c"visual_servo_integral", &p).unwrap()
+    };
+    let (on, off) = (integral(1500.0), integral(0.0));
+    let paper = new_model(c"visual_servo", &weights().to_array()).unwrap();
+    assert_eq!(on.model(), "visual_servo_integral");
+    let (u_on, u_off, u_paper) = (on.run(300), off.run(300), paper.run(300));
+    let max_diff = |a: &[[f64; NU]], b: &[[f64; NU]]| {
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(max_diff(&u_off, &u_paper) <= 1e-12);
+    assert!(max_diff(&u_on, &u_paper) > 1e-4);
+    // After a reset the controller is a new one's, its integral at zero again.
+    // SAFETY: a live controller.
+    assert_eq!(unsafe { pvfc_controller_reset(on.0) }, PvfcStatus::Ok);
+    assert_eq!(on.run(50), integral(1500.0).run(50));
+}
+
 #[test]
 fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
-    let all = "visual_servo, visual_servo_depth";
+    let all = "visual_servo, visual_servo_depth, visual_servo_integral";
     let e = new_model(c"lq", &[1.0; 3]).err().unwrap();
     assert_eq!(
         e,
@@ -296,12 +325,12 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
     let mut out = ptr::null();
     // SAFETY: valid `out`.
     assert_eq!(
-        unsafe { pvfc_model_name(2, &mut out) },
+        unsafe { pvfc_model_name(3, &mut out) },
         PvfcStatus::InvalidArgument
     );
     assert_eq!(
         message(),
-        "pvfc_model_name: argument `index` = 2: must be below 2"
+        "pvfc_model_name: argument `index` = 3: must be below 3"
     );
     // SAFETY: a NUL-terminated literal and a valid `out`.
     let code = unsafe { pvfc_model_parameter_name(c"visual_servo".as_ptr(), 17, &mut out) };
@@ -418,7 +447,7 @@ fn a_count_no_array_holds_is_refused_before_reading() {
 
 #[test]
 fn a_name_of_no_model_is_shown_escaped_on_one_line_and_cut() {
-    let all = "visual_servo, visual_servo_depth";
+    let all = "visual_servo, visual_servo_depth, visual_servo_integral";
     let p = depth_params(1.0);
     let long = CString::new("x".repeat(5000)).unwrap();
     let cases: [(&CStr, String); 4] = [

@@ -81,6 +81,30 @@ fn the_depth_model_runs_from_a_scenario_file_and_its_weight_acts() {
     assert_ne!(on.samples[0].u, off.samples[0].u);
 }
 
+/// A model that appends states to the paper's runs from a scenario file too: the
+/// integral-action model, whose law keeps `z = int p_ec dt` itself. Its weight `q_iz` has a
+/// default (0), at which the run is the paper's; the file may give it.
+#[test]
+fn the_integral_model_runs_from_a_scenario_file() {
+    let paper = simulate(&deep_start(None, ""));
+    let off = simulate(&deep_start(Some("visual_servo_integral"), ""));
+    let on = simulate(&deep_start(Some("visual_servo_integral"), "q_iz = 1500.0"));
+    for (a, b) in [
+        (paper.summary.cost_final, off.summary.cost_final),
+        (
+            paper.summary.final_position_error,
+            off.summary.final_position_error,
+        ),
+    ] {
+        assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} against {b}");
+    }
+    assert_eq!(on.summary.model.as_deref(), Some("visual_servo_integral"));
+    // Weighted, the integral of the error acts on the inputs once the horizon has grown.
+    let last = on.samples.len() - 1;
+    assert_ne!(on.samples[last].u, off.samples[last].u);
+    assert!(on.summary.max_abs_eta < 1.0);
+}
+
 #[test]
 fn the_model_and_its_weights_are_checked_by_name() {
     let expect = |text: &str, fragments: &[&str]| {
@@ -111,7 +135,7 @@ fn the_model_and_its_weights_are_checked_by_name() {
             &[
                 "controller.model",
                 name,
-                "expected `visual_servo` or `visual_servo_depth`",
+                "expected one of `visual_servo`, `visual_servo_depth`, `visual_servo_integral`",
             ],
         );
     }
@@ -132,7 +156,8 @@ fn the_model_and_its_weights_are_checked_by_name() {
             &text,
             &[
                 &format!("controller.model = {value}: invalid type"),
-                "expected a model's name as a string: `visual_servo` or `visual_servo_depth`",
+                "expected a model's name as a string: `visual_servo`, `visual_servo_depth` or \
+                 `visual_servo_integral`",
             ],
         );
     }
