@@ -154,17 +154,14 @@ fn the_extra_states_are_the_euler_integral_of_the_position_error() {
     // p_ec dt over the periods before it.
     let mut z = [0.0f64; 3];
     for p in &r.p_ec[..steps - 1] {
-        for i in 0..3 {
-            z[i] += DT * p[i];
+        for (zi, pi) in z.iter_mut().zip(p) {
+            *zi += DT * pi;
         }
     }
-    for i in 0..3 {
-        let scale = z[i].abs().max(1e-6);
+    for (i, (kept, integrated)) in r.extra.iter().zip(&z).enumerate() {
         assert!(
-            (r.extra[i] - z[i]).abs() <= 1e-12 * scale.max(1.0),
-            "z[{i}] = {} kept, {} integrated here",
-            r.extra[i],
-            z[i]
+            (kept - integrated).abs() <= 1e-12,
+            "z[{i}] = {kept} kept, {integrated} integrated here"
         );
     }
     assert!(z[0].hypot(z[1]) > 1e-3, "a run that moves: z = {z:?}");
