@@ -11,6 +11,7 @@ use pvfc::cgmres::Settings;
 use pvfc::controller::{
     PassivityController, RecedingHorizonController, Reference, VisualFeedbackLoop,
 };
+use pvfc::kernels::Parameters;
 use pvfc::observer::VisualMotionObserver;
 use pvfc::planner::{Planner, PlannerConfig, PlannerMode};
 use pvfc::se3;
@@ -96,6 +97,23 @@ fn loop_steps_do_not_allocate() {
         run_loop(rhc, &camera(), 200),
         0,
         "receding horizon + constant target"
+    );
+    // A model chosen by name whose law keeps states the loop does not measure (the
+    // integral-action model): advancing them allocates nothing either.
+    let integral = pvfc_tests::integral_params(1500.0).to_array();
+    let model = pvfc::loop_model::LoopModel::named("visual_servo_integral").unwrap();
+    let augmented = VisualFeedbackLoop::new(
+        camera(),
+        VisualMotionObserver::new(g_co0()),
+        Reference::Constant(g_cd_f()),
+        RecedingHorizonController::on(model, Settings::new(0.04, DT), &integral).unwrap(),
+        DT,
+    )
+    .unwrap();
+    assert_eq!(
+        run_loop(augmented, &camera(), 200),
+        0,
+        "receding horizon on visual_servo_integral + constant target"
     );
     // The counter works: a deliberate allocation is seen.
     assert_eq!(allocations(|| drop(std::hint::black_box(vec![1u8; 16]))), 1);
