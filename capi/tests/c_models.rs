@@ -143,6 +143,15 @@ impl Controller {
     }
 }
 
+/// The largest difference between two runs' inputs.
+fn max_diff(a: &[[f64; NU]], b: &[[f64; NU]]) -> f64 {
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn the_lists_are_the_librarys() {
     let models = LoopModel::all();
@@ -217,13 +226,6 @@ fn the_depth_models_controller_runs_its_law_and_its_parameters() {
     assert_eq!(on.model(), "visual_servo_depth");
     // With q_dz = 0 its cost is the paper's: the same inputs to rounding; with it on, others.
     let (u_on, u_off, u_paper) = (on.run(100), off.run(100), paper.run(100));
-    let max_diff = |a: &[[f64; NU]], b: &[[f64; NU]]| {
-        a.iter()
-            .flatten()
-            .zip(b.iter().flatten())
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
     assert!(max_diff(&u_off, &u_paper) < 1e-12);
     assert!(max_diff(&u_on, &u_paper) > 1e-3);
     // Parameters read back and changed by count, in the derivation's order.
@@ -247,13 +249,6 @@ fn the_integral_models_controller_runs_by_name_on_the_measured_states() {
     let paper = new_model(c"visual_servo", &weights().to_array()).unwrap();
     assert_eq!(on.model(), "visual_servo_integral");
     let (u_on, u_off, u_paper) = (on.run(300), off.run(300), paper.run(300));
-    let max_diff = |a: &[[f64; NU]], b: &[[f64; NU]]| {
-        a.iter()
-            .flatten()
-            .zip(b.iter().flatten())
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
     assert!(max_diff(&u_off, &u_paper) <= 1e-12);
     assert!(max_diff(&u_on, &u_paper) > 1e-4);
     // After a reset the controller is a new one's, its integral at zero again.

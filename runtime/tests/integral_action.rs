@@ -17,14 +17,12 @@ mod paper;
 
 use pvfc::camera::CameraModel;
 use pvfc::cgmres::{Settings, SolverError};
-use pvfc::controller::{
-    ControlLaw, ControllerError, RecedingHorizonController, Reference, VisualFeedbackLoop,
-};
+use pvfc::controller::{ControlLaw, ControllerError, RecedingHorizonController};
 use pvfc::kernels::Parameters;
 use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::nalgebra::Vector3;
 use pvfc::observer::VisualMotionObserver;
-use pvfc::se3::{self, Pose, Twist};
+use pvfc::se3::{Pose, Twist};
 use pvfc_tests::integral_params;
 
 const DT: f64 = 0.002;
@@ -71,39 +69,24 @@ struct Run {
 /// camera velocity plus `bias` (an actuator offset that neither the model nor the
 /// observer knows: the loop commits the commanded velocity).
 fn run(law: RecedingHorizonController<dyn LoopSolver>, steps: usize, bias: Twist) -> Run {
-    let camera: CameraModel = paper::camera();
-    let mut lp = VisualFeedbackLoop::new(
-        camera.clone(),
-        VisualMotionObserver::new(g_co0()),
-        Reference::Constant(target()),
-        law,
-        DT,
-    )
-    .unwrap();
-    let mut g_co = g_co0();
-    let mut run = Run {
-        inputs: Vec::with_capacity(steps),
-        p_ec: Vec::with_capacity(steps),
-        extra: Vec::new(),
-        final_error: Pose::identity(),
-        max_eta: 0.0,
-    };
-    for k in 0..steps {
-        let f = camera.project(&g_co);
-        run.max_eta = run.max_eta.max(camera.fov().max_abs_eta(&f));
-        let out = lp.step(k as f64 * DT, &f).unwrap();
-        run.inputs.push(out.u.into());
-        run.p_ec.push([
+    let fov = *paper::camera().fov();
+    let (mut inputs, mut p_ec, mut max_eta) = (Vec::new(), Vec::new(), 0.0f64);
+    let (lp, g_co) = paper::closed_loop(law, g_co0(), target(), steps, bias, |out, f| {
+        max_eta = max_eta.max(fov.max_abs_eta(f));
+        inputs.push(out.u.into());
+        p_ec.push([
             out.estimate.state[0],
             out.estimate.state[1],
             out.estimate.state[2],
         ]);
-        // The camera's motion over the period, V_wc held: g_co <- exp(-V dt) g_co.
-        g_co = se3::exp(&(-(out.v_wc + bias) * DT)).compose(&g_co);
+    });
+    Run {
+        inputs,
+        p_ec,
+        extra: lp.law().solver().extra_state().to_vec(),
+        final_error: target().inverse_compose(&g_co),
+        max_eta,
     }
-    run.extra = lp.law().solver().extra_state().to_vec();
-    run.final_error = target().inverse_compose(&g_co);
-    run
 }
 
 fn max_abs_difference(a: &[[f64; 12]], b: &[[f64; 12]]) -> f64 {

@@ -10,14 +10,13 @@
 mod paper;
 
 use pvfc::cgmres::{Cgmres, Settings};
-use pvfc::controller::{RecedingHorizonController, Reference, VisualFeedbackLoop};
+use pvfc::controller::RecedingHorizonController;
 use pvfc::kernels::visual_servo::{NU, NX};
 use pvfc::kernels::visual_servo_depth::{self, NP, VisualServoDepth};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::LoopModel;
 use pvfc::nalgebra::Vector3;
-use pvfc::observer::VisualMotionObserver;
-use pvfc::se3::{self, Pose};
+use pvfc::se3::{Pose, Twist};
 
 const DT: f64 = 0.002;
 
@@ -35,22 +34,10 @@ use pvfc_tests::depth_params;
 /// Closed loop (exact projection, exact plant) for `steps` periods with the law `law`;
 /// returns the inputs applied and the depth error of `g_cd_f^-1 g_co` at the end.
 fn run<L: pvfc::controller::ControlLaw>(law: L, steps: usize) -> (Vec<[f64; 12]>, f64) {
-    let camera = paper::camera();
-    let mut lp = VisualFeedbackLoop::new(
-        camera.clone(),
-        VisualMotionObserver::new(g_co0()),
-        Reference::Constant(target()),
-        law,
-        DT,
-    )
-    .unwrap();
-    let mut g_co = g_co0();
     let mut inputs = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let out = lp.step(k as f64 * DT, &camera.project(&g_co)).unwrap();
-        inputs.push(out.u.into());
-        g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
-    }
+    let (_, g_co) = paper::closed_loop(law, g_co0(), target(), steps, Twist::zeros(), |out, _| {
+        inputs.push(out.u.into())
+    });
     (inputs, target().inverse_compose(&g_co).p[2].abs())
 }
 

@@ -30,57 +30,42 @@ pub const HOSTILE_NUMBERS: [f64; 10] = [
 /// model's derivation needs no edit here (it fails, naming the key, until the scenario
 /// files give it a value, or it takes its documented default).
 pub fn paper_weights(scenario: &str) -> pvfc_kernels::visual_servo::Params {
+    weights_with(scenario, &[])
+}
+
+/// The `[weights]` table of a shipped scenario file with the values `extra` added by name,
+/// as the parameters `T` of a model (a key of no parameter of `T`, or one `T` needs and
+/// neither gives, fails naming it).
+fn weights_with<T: serde::de::DeserializeOwned>(scenario: &str, extra: &[(&str, f64)]) -> T {
     let path = workspace_root().join(format!("scenarios/{scenario}.toml"));
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("{}: cannot read: {e}", path.display()));
     let table: toml::Table =
         toml::from_str(&text).unwrap_or_else(|e| panic!("{}: not TOML: {e}", path.display()));
-    let weights = table
-        .get("weights")
-        .unwrap_or_else(|| panic!("{}: no [weights] table", path.display()))
-        .clone();
+    let mut weights = match table.get("weights") {
+        Some(toml::Value::Table(w)) => w.clone(),
+        _ => panic!("{}: no [weights] table", path.display()),
+    };
+    for (key, value) in extra {
+        weights.insert((*key).to_string(), toml::Value::Float(*value));
+    }
     weights
         .try_into()
         .unwrap_or_else(|e| panic!("{}: [weights]: {e}", path.display()))
 }
 
 /// The depth model's parameters (`visual_servo_depth`, the paper's model with the cost
-/// term `q_dz p_ec,z^2`): the paper's simulation weights, by name through the generated
-/// conversion's fields, and `q_dz`. The tests of every interface that chooses that model
-/// build its parameters here.
+/// term `q_dz p_ec,z^2`): the paper's simulation weights, by name, and `q_dz`. The tests of
+/// every interface that chooses that model build its parameters here.
 pub fn depth_params(q_dz: f64) -> pvfc_kernels::visual_servo_depth::Params {
-    let w = paper_weights("paper-simulation");
-    pvfc_kernels::visual_servo_depth::Params::from(
-        pvfc_kernels::visual_servo_depth::RequiredParams {
-            q_pc: w.q_pc,
-            q_rc: w.q_rc,
-            q_pe: w.q_pe,
-            q_re: w.q_re,
-            r: w.r,
-            rho: w.rho,
-            q_dz,
-        },
-    )
+    weights_with("paper-simulation", &[("q_dz", q_dz)])
 }
 
 /// The integral-action model's parameters (`visual_servo_integral`, the paper's model with
 /// the states `z = int p_ec dt` and the cost term `q_iz |z|^2`): the paper's simulation
-/// weights, through the generated conversion from the required ones (every other
-/// parameter at its default), and `q_iz`.
+/// weights, by name, and `q_iz`.
 pub fn integral_params(q_iz: f64) -> pvfc_kernels::visual_servo_integral::Params {
-    let w = paper_weights("paper-simulation");
-    let mut p = pvfc_kernels::visual_servo_integral::Params::from(
-        pvfc_kernels::visual_servo_integral::RequiredParams {
-            q_pc: w.q_pc,
-            q_rc: w.q_rc,
-            q_pe: w.q_pe,
-            q_re: w.q_re,
-            r: w.r,
-            rho: w.rho,
-        },
-    );
-    p.q_iz = q_iz;
-    p
+    weights_with("paper-simulation", &[("q_iz", q_iz)])
 }
 
 use nalgebra::{Matrix3, Vector3};

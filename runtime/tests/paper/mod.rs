@@ -85,3 +85,37 @@ pub fn reference(planned: bool) -> pvfc::controller::Reference {
         pvfc::controller::Reference::Constant(g_cd_f())
     }
 }
+
+/// Closes the loop on the simulation's camera (exact projection) for `steps` periods from
+/// `g_co0` to the constant target `target`, with the law `law`: the plant executes the
+/// commanded camera velocity plus `bias` (an offset the loop does not know: it commits
+/// the commanded velocity), `g_co <- exp(-(V_wc + bias) dt) g_co`. `each` sees every
+/// period's output and the image it was computed from. Returns the loop and the final true
+/// pose `g_co`.
+pub fn closed_loop<L: pvfc::controller::ControlLaw>(
+    law: L,
+    g_co0: Pose,
+    target: Pose,
+    steps: usize,
+    bias: pvfc::se3::Twist,
+    mut each: impl FnMut(&pvfc::controller::StepOutput, &pvfc::camera::Features),
+) -> (pvfc::controller::VisualFeedbackLoop<L>, Pose) {
+    let camera = camera();
+    let dt = 0.002;
+    let mut lp = pvfc::controller::VisualFeedbackLoop::new(
+        camera.clone(),
+        pvfc::observer::VisualMotionObserver::new(g_co0),
+        pvfc::controller::Reference::Constant(target),
+        law,
+        dt,
+    )
+    .unwrap();
+    let mut g_co = g_co0;
+    for k in 0..steps {
+        let f = camera.project(&g_co);
+        let out = lp.step(k as f64 * dt, &f).unwrap();
+        each(&out, &f);
+        g_co = pvfc::se3::exp(&(-(out.v_wc + bias) * dt)).compose(&g_co);
+    }
+    (lp, g_co)
+}
