@@ -138,7 +138,7 @@ def test_a_scenarios_controller_runs_its_model() -> None:
 @pytest.mark.parametrize(
     "model, weights, error, message",
     [
-        ("lq", {}, ValueError, r"^model = \"lq\": no such model; the models of the loop's state are visual_servo, visual_servo_depth \(pvfc.MODELS\)$"),
+        ("lq", {}, ValueError, r"^model = \"lq\": no such model; the models of the loop's state are visual_servo, visual_servo_depth, visual_servo_integral \(pvfc.MODELS\)$"),
         (3, {}, TypeError, r"^model: expected a model's name \(a str\), got int$"),
         ("visual_servo_depth", {}, ValueError, r"^weights.q_dz: missing$"),
         ("visual_servo_depth", {"q_dz": -1.0}, ValueError, r"q_dz"),
@@ -153,7 +153,27 @@ def test_bad_models_and_their_weights_are_refused_by_name(model, weights, error,
 
 
 def test_the_models_list() -> None:
-    assert pvfc.MODELS == ["visual_servo", "visual_servo_depth"]
+    assert pvfc.MODELS == ["visual_servo", "visual_servo_depth", "visual_servo_integral"]
+
+
+def test_the_integral_model_runs_by_name_on_the_measured_state() -> None:
+    """The integral-action model appends the states z = int p_ec dt to the paper's; its
+    controller keeps them itself, so it takes the same 14 values. Its weight q_iz has a
+    default (0), at which its inputs are the paper's; with it on they differ, and a reset
+    starts the integral again (the inputs after it are a new controller's)."""
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    base = pvfc.Controller(paper, SETTINGS, DT)
+    off = pvfc.Controller(paper, SETTINGS, DT, model="visual_servo_integral")
+    on = pvfc.Controller({**paper, "q_iz": 1500.0}, SETTINGS, DT, model="visual_servo_integral")
+    assert off.model == "visual_servo_integral" and off.weights["q_iz"] == 0.0
+    _, us_base = closed_loop(base)
+    _, us_off = closed_loop(off)
+    _, us_on = closed_loop(on)
+    np.testing.assert_allclose(us_off, us_base, rtol=0, atol=1e-12)
+    assert np.abs(us_on - us_base).max() > 1e-4
+    on.reset()
+    fresh = pvfc.Controller({**paper, "q_iz": 1500.0}, SETTINGS, DT, model="visual_servo_integral")
+    np.testing.assert_array_equal(closed_loop(on, 50)[1], closed_loop(fresh, 50)[1])
 
 
 def _depth_controller(q_dz: float = 5.0) -> pvfc.Controller:
@@ -163,7 +183,7 @@ def _depth_controller(q_dz: float = 5.0) -> pvfc.Controller:
 
 def test_a_name_of_no_model_is_refused_as_one_and_shown_cut() -> None:
     paper = pvfc.load_scenario(PAPER).weights.to_dict()
-    models = "visual_servo, visual_servo_depth"
+    models = "visual_servo, visual_servo_depth, visual_servo_integral"
     # A str that is no UTF-8 (a lone surrogate) is still a str: a name of no model.
     with pytest.raises(ValueError, match=r"^model = \".*\": no such model; "):
         pvfc.Controller(paper, SETTINGS, DT, model="\udcff")
