@@ -573,6 +573,41 @@ enum PvfcStatus pvfc_controller_set_params(struct PvfcController *ctrl,
                                            size_t n);
 
 /**
+ * Writes to `*n` the number of the controller's extra states: the model's states after the
+ * 14 measured ones, which the controller keeps itself (3 for `visual_servo_integral`'s
+ * integral of the position error, 0 for a model of the paper's states).
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller; `n` is NULL or valid for a write.
+ */
+enum PvfcStatus pvfc_controller_extra_state_count(const struct PvfcController *ctrl, size_t *n);
+
+/**
+ * Writes the controller's `n` extra states (see `pvfc_controller_extra_state_count`) as of
+ * its last update to `z`: zero before the first and after a reset.
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller; `z` is NULL or valid for writes of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_extra_state(const struct PvfcController *ctrl, double *z, size_t n);
+
+/**
+ * Sets the controller's `n` extra states (see `pvfc_controller_extra_state_count`), from
+ * which its next update advances them. Another count is `PVFC_STATUS_INVALID_ARGUMENT`, a
+ * value that is not finite too; either leaves them as they were.
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller used by no other thread meanwhile; `z` is NULL or
+ * valid for reads of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_set_extra_state(struct PvfcController *ctrl,
+                                                const double *z,
+                                                size_t n);
+
+/**
  * Releases a controller. NULL is allowed (nothing happens).
  *
  * # Safety

@@ -1025,6 +1025,100 @@ pub unsafe extern "C" fn pvfc_controller_set_params(
     })
 }
 
+/// Writes to `*n` the number of the controller's extra states: the model's states after the
+/// 14 measured ones, which the controller keeps itself (3 for `visual_servo_integral`'s
+/// integral of the position error, 0 for a model of the paper's states).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `n` is NULL or valid for a write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_extra_state_count(
+    ctrl: *const PvfcController,
+    n: *mut usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_extra_state_count", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if n.is_null() {
+            return Err(Failure::Null("n"));
+        }
+        // SAFETY: non-NULL, valid for a write (caller's guarantee).
+        unsafe { n.write(ctrl.solver.extra_state().len()) };
+        Ok(())
+    })
+}
+
+/// The extra states' values as `pvfc_controller_extra_state` and
+/// `pvfc_controller_set_extra_state` take them: `n` must be their number
+/// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, naming the count).
+fn extra_state_count(ctrl: &PvfcController, n: usize) -> Result<(), Failure> {
+    let expected = ctrl.solver.extra_state().len();
+    if n == expected {
+        Ok(())
+    } else {
+        Err(Failure::Solver(SolverError::InvalidArgument {
+            name: "n (the number of extra states)",
+            value: n as f64,
+            requirement: "must be pvfc_controller_extra_state_count's",
+        }))
+    }
+}
+
+/// Writes the controller's `n` extra states (see `pvfc_controller_extra_state_count`) as of
+/// its last update to `z`: zero before the first and after a reset.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `z` is NULL or valid for writes of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_extra_state(
+    ctrl: *const PvfcController,
+    z: *mut f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_extra_state", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        if z.is_null() {
+            return Err(Failure::Null("z"));
+        }
+        extra_state_count(ctrl, n)?;
+        // SAFETY: non-NULL, valid for writes of `n` doubles (caller's guarantee), and `n`
+        // is the source's length.
+        unsafe { ptr::copy_nonoverlapping(ctrl.solver.extra_state().as_ptr(), z, n) };
+        Ok(())
+    })
+}
+
+/// Sets the controller's `n` extra states (see `pvfc_controller_extra_state_count`), from
+/// which its next update advances them. Another count is `PVFC_STATUS_INVALID_ARGUMENT`, a
+/// value that is not finite too; either leaves them as they were.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `z` is NULL or
+/// valid for reads of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_set_extra_state(
+    ctrl: *mut PvfcController,
+    z: *const f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_set_extra_state", || {
+        // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        if z.is_null() {
+            return Err(Failure::Null("z"));
+        }
+        extra_state_count(ctrl, n)?;
+        // SAFETY: non-NULL, valid for reads of `n` doubles (caller's guarantee), and `n` is
+        // the model's number of extra states, a handful.
+        let z = unsafe { std::slice::from_raw_parts(z, n) };
+        ctrl.solver.set_extra_state(z).map_err(Failure::Solver)
+    })
+}
+
 /// Releases a controller. NULL is allowed (nothing happens).
 ///
 /// # Safety

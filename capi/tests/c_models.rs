@@ -98,6 +98,31 @@ impl Controller {
         }
     }
 
+    fn extra_state_count(&self) -> usize {
+        let mut n = usize::MAX;
+        // SAFETY: a live controller, `n` valid for a write.
+        let code = unsafe { pvfc_controller_extra_state_count(self.0, &mut n) };
+        assert_eq!(code, PvfcStatus::Ok);
+        n
+    }
+
+    fn extra_state(&self, n: usize) -> Result<Vec<f64>, (PvfcStatus, String)> {
+        let mut z = vec![f64::NAN; n];
+        // SAFETY: a live controller, `z` valid for `n` writes.
+        match unsafe { pvfc_controller_extra_state(self.0, z.as_mut_ptr(), n) } {
+            PvfcStatus::Ok => Ok(z),
+            status => Err((status, message())),
+        }
+    }
+
+    fn set_extra_state(&self, z: &[f64]) -> Result<(), (PvfcStatus, String)> {
+        // SAFETY: a live controller, `z` valid for its length.
+        match unsafe { pvfc_controller_set_extra_state(self.0, z.as_ptr(), z.len()) } {
+            PvfcStatus::Ok => Ok(()),
+            status => Err((status, message())),
+        }
+    }
+
     fn model(&self) -> &'static str {
         let mut name = ptr::null();
         // SAFETY: a live controller, `name` valid for a write.
@@ -251,10 +276,48 @@ fn the_integral_models_controller_runs_by_name_on_the_measured_states() {
     let (u_on, u_off, u_paper) = (on.run(300), off.run(300), paper.run(300));
     assert!(max_diff(&u_off, &u_paper) <= 1e-12);
     assert!(max_diff(&u_on, &u_paper) > 1e-4);
+    // The integral it kept: three values, the paper's model none.
+    assert_eq!(on.extra_state_count(), 3);
+    assert_eq!(paper.extra_state_count(), 0);
+    let z = on.extra_state(3).unwrap();
+    assert!(z.iter().any(|v| v.abs() > 1e-3), "{z:?}");
     // After a reset the controller is a new one's, its integral at zero again.
     // SAFETY: a live controller.
     assert_eq!(unsafe { pvfc_controller_reset(on.0) }, PvfcStatus::Ok);
+    assert_eq!(on.extra_state(3).unwrap(), [0.0; 3]);
     assert_eq!(on.run(50), integral(1500.0).run(50));
+    // Set, and refused: another count or a value that is not finite changes nothing.
+    let ctrl = integral(1500.0);
+    ctrl.set_extra_state(&[0.01, -0.02, 0.0]).unwrap();
+    assert_eq!(ctrl.extra_state(3).unwrap(), [0.01, -0.02, 0.0]);
+    let e = ctrl.set_extra_state(&[1.0; 2]).unwrap_err();
+    assert_eq!(e.0, PvfcStatus::InvalidArgument);
+    assert!(
+        e.1.starts_with("pvfc_controller_set_extra_state: ") && e.1.contains("= 2"),
+        "{}",
+        e.1
+    );
+    let e = ctrl.set_extra_state(&[0.0, f64::NAN, 0.0]).unwrap_err();
+    assert_eq!(e.0, PvfcStatus::InvalidArgument);
+    assert!(
+        e.1.contains("extra_state[1]") && e.1.contains("NaN"),
+        "{}",
+        e.1
+    );
+    assert_eq!(
+        ctrl.extra_state(2).unwrap_err().0,
+        PvfcStatus::InvalidArgument
+    );
+    assert_eq!(ctrl.extra_state(3).unwrap(), [0.01, -0.02, 0.0]);
+    // SAFETY: NULL where the interface checks for it.
+    unsafe {
+        let code = pvfc_controller_extra_state(ctrl.0, ptr::null_mut(), 3);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        let code = pvfc_controller_set_extra_state(ptr::null_mut(), [0.0; 3].as_ptr(), 3);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        let code = pvfc_controller_extra_state_count(ctrl.0, ptr::null_mut());
+        assert_eq!(code, PvfcStatus::NullPointer);
+    }
 }
 
 #[test]

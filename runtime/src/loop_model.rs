@@ -106,7 +106,7 @@ fn check_extra_state(expected: usize, z: &[f64]) -> Result<(), SolverError> {
             name: "extra_state (its length)",
             value: z.len() as f64,
             requirement: "must hold one value per state of the model after the loop's 14 \
-                          (the length of extra_state())",
+                          measured ones",
         });
     }
     check_finite("extra_state", z)
