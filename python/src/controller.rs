@@ -482,6 +482,30 @@ impl Controller {
         self.guarded(py, |s| s.set_params(&w.to_vec()))
     }
 
+    /// The states the controller keeps itself, as of its last update: the model's states
+    /// after the 14 measured ones (`visual_servo_integral`'s integral of the position
+    /// error; none for a model of the paper's states). Zero before the first update and
+    /// after `reset()`.
+    #[getter]
+    fn extra_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.solver.extra_state())
+    }
+
+    /// Sets the states the controller keeps itself (as many as it has, finite), from which
+    /// its next update advances them; a refused value changes nothing.
+    #[setter]
+    fn set_extra_state(&mut self, py: Python<'_>, z: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.solver.extra_state().len();
+        let expected = format!(
+            "the {n} real values of the states the model `{}` keeps after the measured 14, \
+             shape ({n},)",
+            self.model.name()
+        );
+        let z = args::real_array(z, "extra_state", &[n], &expected)?;
+        let z = z.try_readonly()?.as_slice()?.to_vec();
+        self.guarded(py, |s| s.set_extra_state(&z))
+    }
+
     /// Control period (s).
     #[getter]
     fn dt(&self) -> f64 {

@@ -171,9 +171,24 @@ def test_the_integral_model_runs_by_name_on_the_measured_state() -> None:
     _, us_on = closed_loop(on)
     np.testing.assert_allclose(us_off, us_base, rtol=0, atol=1e-12)
     assert np.abs(us_on - us_base).max() > 1e-4
+    # The integral it kept is the Euler sum of the position errors it was given (dz/dt =
+    # p_ec), up to the last update; the paper's model keeps none.
+    kept = pvfc.Controller({**paper, "q_iz": 1500.0}, SETTINGS, DT, model="visual_servo_integral")
+    xs, _ = closed_loop(kept, 100)
+    np.testing.assert_allclose(kept.extra_state, DT * xs[:-1, :3].sum(axis=0), rtol=0, atol=1e-12)
+    assert base.extra_state.shape == (0,)
     on.reset()
+    assert (on.extra_state == 0).all()
     fresh = pvfc.Controller({**paper, "q_iz": 1500.0}, SETTINGS, DT, model="visual_servo_integral")
     np.testing.assert_array_equal(closed_loop(on, 50)[1], closed_loop(fresh, 50)[1])
+    # Set, and refused: another length or a value that is not finite changes nothing.
+    on.extra_state = [0.01, -0.02, 0.0]
+    np.testing.assert_array_equal(on.extra_state, [0.01, -0.02, 0.0])
+    with pytest.raises(ValueError, match=r"^extra_state: expected the 3 real values"):
+        on.extra_state = [1.0, 2.0]
+    with pytest.raises(pvfc.SolverError, match=r"extra_state\[1\]"):
+        on.extra_state = [0.0, math.nan, 0.0]
+    np.testing.assert_array_equal(on.extra_state, [0.01, -0.02, 0.0])
 
 
 def _depth_controller(q_dz: float = 5.0) -> pvfc.Controller:
