@@ -98,6 +98,31 @@ impl Controller {
         }
     }
 
+    fn extra_state_count(&self) -> usize {
+        let mut n = usize::MAX;
+        // SAFETY: a live controller, `n` valid for a write.
+        let code = unsafe { pvfc_controller_extra_state_count(self.0, &mut n) };
+        assert_eq!(code, PvfcStatus::Ok);
+        n
+    }
+
+    fn extra_state(&self, n: usize) -> Result<Vec<f64>, (PvfcStatus, String)> {
+        let mut z = vec![f64::NAN; n];
+        // SAFETY: a live controller, `z` valid for `n` writes.
+        match unsafe { pvfc_controller_extra_state(self.0, z.as_mut_ptr(), n) } {
+            PvfcStatus::Ok => Ok(z),
+            status => Err((status, message())),
+        }
+    }
+
+    fn set_extra_state(&self, z: &[f64]) -> Result<(), (PvfcStatus, String)> {
+        // SAFETY: a live controller, `z` valid for its length.
+        match unsafe { pvfc_controller_set_extra_state(self.0, z.as_ptr(), z.len()) } {
+            PvfcStatus::Ok => Ok(()),
+            status => Err((status, message())),
+        }
+    }
+
     fn model(&self) -> &'static str {
         let mut name = ptr::null();
         // SAFETY: a live controller, `name` valid for a write.
@@ -141,6 +166,15 @@ impl Controller {
             })
             .collect()
     }
+}
+
+/// The largest difference between two runs' inputs.
+fn max_diff(a: &[[f64; NU]], b: &[[f64; NU]]) -> f64 {
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -217,13 +251,6 @@ fn the_depth_models_controller_runs_its_law_and_its_parameters() {
     assert_eq!(on.model(), "visual_servo_depth");
     // With q_dz = 0 its cost is the paper's: the same inputs to rounding; with it on, others.
     let (u_on, u_off, u_paper) = (on.run(100), off.run(100), paper.run(100));
-    let max_diff = |a: &[[f64; NU]], b: &[[f64; NU]]| {
-        a.iter()
-            .flatten()
-            .zip(b.iter().flatten())
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
     assert!(max_diff(&u_off, &u_paper) < 1e-12);
     assert!(max_diff(&u_on, &u_paper) > 1e-3);
     // Parameters read back and changed by count, in the derivation's order.
@@ -233,9 +260,69 @@ fn the_depth_models_controller_runs_its_law_and_its_parameters() {
     assert_eq!(on.params(n).unwrap()[n - 1], 7.0);
 }
 
+/// A model that appends states to the loop's is reached by name as well: the integral-action
+/// model, whose controller keeps its integral itself, so C gives the 14 measured states as
+/// for any model. With `q_iz = 0` its law is the paper's; with it on, another; a reset
+/// starts the integral again.
+#[test]
+fn the_integral_models_controller_runs_by_name_on_the_measured_states() {
+    let integral = |q_iz: f64| {
+        let p = pvfc_tests::integral_params(q_iz).to_array();
+        new_model(c"visual_servo_integral", &p).unwrap()
+    };
+    let (on, off) = (integral(1500.0), integral(0.0));
+    let paper = new_model(c"visual_servo", &weights().to_array()).unwrap();
+    assert_eq!(on.model(), "visual_servo_integral");
+    let (u_on, u_off, u_paper) = (on.run(300), off.run(300), paper.run(300));
+    assert!(max_diff(&u_off, &u_paper) <= 1e-12);
+    assert!(max_diff(&u_on, &u_paper) > 1e-4);
+    // The integral it kept: three values, the paper's model none.
+    assert_eq!(on.extra_state_count(), 3);
+    assert_eq!(paper.extra_state_count(), 0);
+    let z = on.extra_state(3).unwrap();
+    assert!(z.iter().any(|v| v.abs() > 1e-3), "{z:?}");
+    // After a reset the controller is a new one's, its integral at zero again.
+    // SAFETY: a live controller.
+    assert_eq!(unsafe { pvfc_controller_reset(on.0) }, PvfcStatus::Ok);
+    assert_eq!(on.extra_state(3).unwrap(), [0.0; 3]);
+    assert_eq!(on.run(50), integral(1500.0).run(50));
+    // Set, and refused: another count or a value that is not finite changes nothing.
+    let ctrl = integral(1500.0);
+    ctrl.set_extra_state(&[0.01, -0.02, 0.0]).unwrap();
+    assert_eq!(ctrl.extra_state(3).unwrap(), [0.01, -0.02, 0.0]);
+    let e = ctrl.set_extra_state(&[1.0; 2]).unwrap_err();
+    assert_eq!(e.0, PvfcStatus::InvalidArgument);
+    assert!(
+        e.1.starts_with("pvfc_controller_set_extra_state: ") && e.1.contains("= 2"),
+        "{}",
+        e.1
+    );
+    let e = ctrl.set_extra_state(&[0.0, f64::NAN, 0.0]).unwrap_err();
+    assert_eq!(e.0, PvfcStatus::InvalidArgument);
+    assert!(
+        e.1.contains("extra_state[1]") && e.1.contains("NaN"),
+        "{}",
+        e.1
+    );
+    assert_eq!(
+        ctrl.extra_state(2).unwrap_err().0,
+        PvfcStatus::InvalidArgument
+    );
+    assert_eq!(ctrl.extra_state(3).unwrap(), [0.01, -0.02, 0.0]);
+    // SAFETY: NULL where the interface checks for it.
+    unsafe {
+        let code = pvfc_controller_extra_state(ctrl.0, ptr::null_mut(), 3);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        let code = pvfc_controller_set_extra_state(ptr::null_mut(), [0.0; 3].as_ptr(), 3);
+        assert_eq!(code, PvfcStatus::NullPointer);
+        let code = pvfc_controller_extra_state_count(ctrl.0, ptr::null_mut());
+        assert_eq!(code, PvfcStatus::NullPointer);
+    }
+}
+
 #[test]
 fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
-    let all = "visual_servo, visual_servo_depth";
+    let all = "visual_servo, visual_servo_depth, visual_servo_integral";
     let e = new_model(c"lq", &[1.0; 3]).err().unwrap();
     assert_eq!(
         e,
@@ -296,12 +383,12 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
     let mut out = ptr::null();
     // SAFETY: valid `out`.
     assert_eq!(
-        unsafe { pvfc_model_name(2, &mut out) },
+        unsafe { pvfc_model_name(3, &mut out) },
         PvfcStatus::InvalidArgument
     );
     assert_eq!(
         message(),
-        "pvfc_model_name: argument `index` = 2: must be below 2"
+        "pvfc_model_name: argument `index` = 3: must be below 3"
     );
     // SAFETY: a NUL-terminated literal and a valid `out`.
     let code = unsafe { pvfc_model_parameter_name(c"visual_servo".as_ptr(), 17, &mut out) };
@@ -418,7 +505,7 @@ fn a_count_no_array_holds_is_refused_before_reading() {
 
 #[test]
 fn a_name_of_no_model_is_shown_escaped_on_one_line_and_cut() {
-    let all = "visual_servo, visual_servo_depth";
+    let all = "visual_servo, visual_servo_depth, visual_servo_integral";
     let p = depth_params(1.0);
     let long = CString::new("x".repeat(5000)).unwrap();
     let cases: [(&CStr, String); 4] = [
