@@ -38,10 +38,21 @@ pub struct PlantConfig {
     pub max_angular_speed: f64,
     /// Velocity fed to the observer.
     pub observer_velocity: ObserverVelocity,
+    /// A constant twist `[v_x, v_y, v_z, w_x, w_y, w_z]` (m/s, rad/s) the robot executes on
+    /// top of every command, after its projection and limits: a miscalibrated or drifting
+    /// base. Nothing in the controller knows it (the observer is fed the velocity without
+    /// it), so it is the disturbance that integral action removes and the paper's law
+    /// leaves a steady error under. Omitted in a file: zero, and not written back.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub velocity_offset: [f64; 6],
 }
 
 fn unlimited() -> f64 {
     f64::INFINITY
+}
+
+fn is_zero(v: &[f64; 6]) -> bool {
+    v.iter().all(|&x| x == 0.0)
 }
 
 /// The relative pose and the robot's kinematic limits.
@@ -95,7 +106,14 @@ impl Plant {
         v
     }
 
-    /// Moves the pose over `dt` with the executed velocity `v` held constant.
+    /// The velocity the camera really moves with for the executed command `v`: `v` plus
+    /// the plant's [`velocity_offset`](PlantConfig::velocity_offset).
+    pub fn actual(&self, v: &Twist) -> Twist {
+        v + Twist::from(self.config.velocity_offset)
+    }
+
+    /// Moves the pose over `dt` with the actual velocity `v` ([`actual`](Self::actual))
+    /// held constant.
     pub fn propagate(&mut self, v: &Twist, dt: f64) {
         self.g_co = se3::exp(&(-v * dt)).compose(&self.g_co);
         self.steps += 1;
@@ -116,6 +134,7 @@ mod tests {
                 max_linear_speed: vmax,
                 max_angular_speed: wmax,
                 observer_velocity: ObserverVelocity::Applied,
+                velocity_offset: [0.0; 6],
             },
             Pose::identity(),
         )
@@ -129,6 +148,21 @@ mod tests {
         assert!((v[0] / v[2] - 0.75).abs() < 1e-15, "direction kept");
         assert!(((v[0] * v[0] + v[2] * v[2]).sqrt() - 0.5).abs() < 1e-15);
         assert_eq!(v[4], -1.0);
+    }
+
+    #[test]
+    fn the_offset_is_added_after_the_limits() {
+        let mut p = plant([true, false, true, false, true, false], 0.5, 1.0);
+        p.config.velocity_offset = [0.01, 0.02, 0.0, 0.0, 0.0, -0.03];
+        let v = p.executed(&Twist::new(0.6, 0.3, 0.8, 2.0, -3.0, 0.7));
+        let a = p.actual(&v);
+        assert_eq!(
+            (a[1], a[5]),
+            (0.02, -0.03),
+            "offset on unactuated components too"
+        );
+        assert_eq!(a[0], v[0] + 0.01);
+        assert_eq!(a[4], -1.0);
     }
 
     #[test]

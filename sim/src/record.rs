@@ -27,7 +27,8 @@ pub struct Sample {
     pub u: [f64; 12],
     /// Camera velocity commanded by (16).
     pub v_wc: [f64; 6],
-    /// Camera velocity the plant executed.
+    /// Camera velocity the plant executed: the command after its projection and limits,
+    /// plus the plant's `velocity_offset`.
     pub v_applied: [f64; 6],
     /// True features `f(g_co)` (px), two per point.
     pub f: Features,

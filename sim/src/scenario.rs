@@ -944,6 +944,13 @@ impl Scenario {
                 return Err(value_err(key, v, "must be > 0 (omit the key for no limit)"));
             }
         }
+        if let Some(v) = pl.velocity_offset.iter().find(|v| !v.is_finite()) {
+            return Err(value_err(
+                "plant.velocity_offset",
+                *v,
+                "must be finite (omit the key for no offset)",
+            ));
+        }
         if pl.actuated.iter().all(|a| !a) {
             return Err(err(
                 "plant.actuated",

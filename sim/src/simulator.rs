@@ -454,7 +454,8 @@ pub fn run_until_failure(
                 ObserverVelocity::Commanded => out.v_wc,
             };
             lp.commit(&v_obs).map_err(ctl)?;
-            plant.propagate(&v_exec, dt);
+            let v_actual = plant.actual(&v_exec);
+            plant.propagate(&v_actual, dt);
 
             // True errors at both ends of the period.
             let end = TrueErrors::at(
@@ -504,7 +505,7 @@ pub fn run_until_failure(
                         x_norm: x.norm(),
                         u: arr(out.u.as_slice()),
                         v_wc: arr(out.v_wc.as_slice()),
-                        v_applied: arr(v_exec.as_slice()),
+                        v_applied: arr(v_actual.as_slice()),
                         f: f_true,
                         f_meas,
                         g_cd: pose6(&out.g_cd),

@@ -105,6 +105,55 @@ fn the_integral_model_runs_from_a_scenario_file() {
     assert!(on.summary.max_abs_eta < 1.0);
 }
 
+/// `plant.velocity_offset`, a drift of the robot the controller does not know, leaves the
+/// paper's law (with the planner, as the paper runs it, over 4 s) a steady position error
+/// of millimetres; the integral-action model with a large `q_iz` removes most of it, with
+/// every feature in view. The offset itself is what moves the paper's run: without it the
+/// same run ends far closer.
+#[test]
+fn integral_action_removes_the_steady_error_of_a_velocity_offset() {
+    let file = |model: &str, q_iz: &str, offset: &str| {
+        let mut t = sub(&base(), "duration = 1.5", "duration = 4.0");
+        t = sub(
+            &t,
+            "observer_velocity = \"applied\"",
+            &format!("observer_velocity = \"applied\"\nvelocity_offset = {offset}"),
+        );
+        t = sub(&t, "\nrho = ", &format!("\n{q_iz}\nrho = "));
+        t = sub(
+            &t,
+            "law = \"rhc\"",
+            &format!("model = \"{model}\"\nlaw = \"rhc\""),
+        );
+        let sc = Scenario::from_toml(&t, "offset.toml", &Overrides::default()).unwrap();
+        run(&sc, &mut |_| {}).unwrap().summary
+    };
+    let drift = "[0.01, -0.01, 0.0, 0.0, 0.0, 0.0]";
+    let none = file("visual_servo", "", "[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]");
+    let paper = file("visual_servo", "", drift);
+    let integral = file("visual_servo_integral", "q_iz = 3000.0", drift);
+    let (e0, e1, e2) = (
+        none.final_position_error,
+        paper.final_position_error,
+        integral.final_position_error,
+    );
+    assert!(e1 > 2e-3 && e1 > 10.0 * e0, "offset {e1} m, none {e0} m");
+    assert!(e2 < e1 / 5.0, "integral action {e2} m, paper's law {e1} m");
+    assert!(integral.max_abs_eta < 1.0 && paper.max_abs_eta < 1.0);
+    // A non-finite offset is refused by name.
+    let bad = sub(
+        &base(),
+        "observer_velocity = \"applied\"",
+        "observer_velocity = \"applied\"\nvelocity_offset = [0.0, nan, 0.0, 0.0, 0.0, 0.0]",
+    );
+    let e = Scenario::from_toml(&bad, "bad.toml", &Overrides::default()).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("plant.velocity_offset = NaN: must be finite"),
+        "{e}"
+    );
+}
+
 #[test]
 fn the_model_and_its_weights_are_checked_by_name() {
     let expect = |text: &str, fragments: &[&str]| {
