@@ -53,6 +53,7 @@ def test_every_key_of_every_file_reads_by_its_name(path: Path) -> None:
         "planner.pose_weight",
         "plant.max_linear_speed",
         "plant.max_angular_speed",
+        "plant.velocity_offset",
         "controller.model",
     }
     assert {k for k in extra if not k.startswith("weights.")} <= defaults
@@ -71,6 +72,7 @@ def test_values_by_attribute_and_by_key(sc: pvfc.Scenario) -> None:
     assert sc.sensor.frame_rate is None
     assert sc.controller.passivity_gain is None
     assert sc.plant.max_linear_speed == float("inf")  # a default of the schema
+    assert sc.plant.velocity_offset == [0.0] * 6  # another
     assert "frame_rate" in dir(sc.sensor)
     assert {"rhc", "weights", "camera", "sensor"} <= set(dir(sc))
     assert sc.steps == 750

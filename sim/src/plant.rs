@@ -42,17 +42,13 @@ pub struct PlantConfig {
     /// top of every command, after its projection and limits: a miscalibrated or drifting
     /// base. Nothing in the controller knows it (the observer is fed the velocity without
     /// it), so it is the disturbance that integral action removes and the paper's law
-    /// leaves a steady error under. Omitted in a file: zero, and not written back.
-    #[serde(default, skip_serializing_if = "is_zero")]
+    /// leaves a steady error under. Omitted in a file: zero.
+    #[serde(default)]
     pub velocity_offset: [f64; 6],
 }
 
 fn unlimited() -> f64 {
     f64::INFINITY
-}
-
-fn is_zero(v: &[f64; 6]) -> bool {
-    v.iter().all(|&x| x == 0.0)
 }
 
 /// The relative pose and the robot's kinematic limits.
