@@ -112,12 +112,6 @@ fn whole(
     }
 }
 
-/// The parser of `--set KEY=V1,V2,...` ([`Setting::parse`]): its reason follows the option
-/// and the argument in the error line ([`value_line`]).
-fn study_setting(text: &str) -> Result<Setting, String> {
-    Setting::parse(text)
-}
-
 /// The parser of an option in seconds: any number reaches the scenario's checks, which
 /// name the option beside its key (`time.duration (--duration) = -1: ...`); text that is no
 /// number is refused here.
@@ -227,7 +221,7 @@ enum Command {
         /// word for a string), e.g. weights.q_dz=0,10,100 or controller.law=passivity,rhc;
         /// repeat for a grid. Every point is checked as a file would be before any runs.
         /// SIGINT, SIGTERM or SIGHUP keeps the points that finished.
-        #[arg(long = "set", value_name = "KEY=V1,V2,...", required = true, value_parser = study_setting)]
+        #[arg(long = "set", value_name = "KEY=V1,V2,...", required = true, value_parser = Setting::parse)]
         set: Vec<Setting>,
         /// Output folder.
         #[arg(long, default_value = "out")]
