@@ -103,9 +103,17 @@ impl Plant {
     }
 
     /// The velocity the camera really moves with for the executed command `v`: `v` plus
-    /// the plant's [`velocity_offset`](PlantConfig::velocity_offset).
+    /// the plant's [`velocity_offset`](PlantConfig::velocity_offset). A zero component
+    /// leaves the command's bits as they are (`-0.0 + 0.0` would be `+0.0`), so a file
+    /// without an offset runs exactly as before the key existed.
     pub fn actual(&self, v: &Twist) -> Twist {
-        v + Twist::from(self.config.velocity_offset)
+        let mut a = *v;
+        for (ai, &o) in a.iter_mut().zip(&self.config.velocity_offset) {
+            if o != 0.0 {
+                *ai += o;
+            }
+        }
+        a
     }
 
     /// Moves the pose over `dt` with the actual velocity `v` ([`actual`](Self::actual))
@@ -159,6 +167,15 @@ mod tests {
         );
         assert_eq!(a[0], v[0] + 0.01);
         assert_eq!(a[4], -1.0);
+        // No offset: the command's bits, negative zeros included.
+        p.config.velocity_offset = [0.0; 6];
+        let z = Twist::new(-0.0, 0.0, -0.0, 0.1, -0.0, 0.0);
+        let a = p.actual(&z);
+        assert!(
+            a.iter()
+                .zip(z.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
     }
 
     #[test]
