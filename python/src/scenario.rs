@@ -52,20 +52,48 @@ fn internal(what: &str, e: impl std::fmt::Display) -> PyErr {
     runtime_error(format!("internal error ({what}): {e}"))
 }
 
-/// Loads checked scenario text: the checked scenario and the canonical document.
+/// The key whose values may exceed a TOML document's integers.
+const SEED: &str = "sensor.seed";
+
+/// A checked scenario's canonical document, and its noise seed when the document cannot
+/// hold it: a TOML value holds integers up to 2^63 - 1, a seed goes to 2^64 - 1 (half of
+/// the files `pvfc sweep --sample` writes have a larger one). Such a seed is kept beside
+/// the document, which holds 0 in its place; every value shown to Python and the text
+/// written out show the seed ([`PyScenario::with_seed`], [`PyScenario::to_toml`]).
+struct Checked {
+    scenario: Scenario,
+    doc: toml::Table,
+    big_seed: Option<u64>,
+}
+
+/// Loads checked scenario text, with `seed` (a seed kept beside the document) in place of
+/// the text's when given.
 fn check_text(
     py: Python<'_>,
     text: &str,
     label: &str,
     from_python: bool,
-) -> PyResult<(Scenario, toml::Table)> {
-    let checked = catch_unwind(|| Scenario::from_toml(text, label, &Overrides::default()))
+    seed: Option<u64>,
+) -> PyResult<Checked> {
+    let overrides = Overrides {
+        seed,
+        ..Overrides::default()
+    };
+    let scenario = catch_unwind(|| Scenario::from_toml(text, label, &overrides))
         .map_err(|p| internal_error("reading a scenario", p))?
         .map_err(|e| scenario_error(py, e, from_python))?;
-    let file: ScenarioFile = parse_file(text, label, &Overrides::default())
+    let mut file: ScenarioFile = parse_file(text, label, &overrides)
         .map_err(|e| internal("re-reading a checked scenario", e))?;
+    let big_seed = (i64::try_from(file.sensor.seed).is_err()).then_some(file.sensor.seed);
+    if big_seed.is_some() {
+        file.sensor.seed = 0;
+    }
     let doc = toml::Table::try_from(&file).map_err(|e| internal("serialising a scenario", e))?;
-    Ok((checked, doc))
+    Ok(Checked {
+        scenario,
+        doc,
+        big_seed,
+    })
 }
 
 /// A scenario: every parameter of a run, by the scenario file's key names.
@@ -82,23 +110,48 @@ fn check_text(
 pub struct PyScenario {
     label: String,
     doc: toml::Table,
+    /// The noise seed when the document cannot hold it ([`Checked`]).
+    big_seed: Option<u64>,
     /// The checked scenario the simulator runs.
     pub checked: Scenario,
 }
 
 impl PyScenario {
     fn from_text(py: Python<'_>, text: &str, label: &str, from_python: bool) -> PyResult<Self> {
-        let (checked, doc) = check_text(py, text, label, from_python)?;
+        let c = check_text(py, text, label, from_python, None)?;
         Ok(Self {
             label: label.to_string(),
-            doc,
-            checked,
+            doc: c.doc,
+            big_seed: c.big_seed,
+            checked: c.scenario,
         })
+    }
+
+    /// `obj`, the Python value of the document at `prefix` (a canonical dotted key, `""`
+    /// for the whole), with the seed kept beside the document put in.
+    fn with_seed<'py>(&self, prefix: &str, obj: Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let Some(seed) = self.big_seed else {
+            return Ok(obj);
+        };
+        let py = obj.py();
+        match prefix {
+            SEED => Ok(seed.into_pyobject(py)?.into_any()),
+            "sensor" => {
+                obj.set_item("seed", seed)?;
+                Ok(obj)
+            }
+            "" => {
+                obj.get_item("sensor")?.set_item("seed", seed)?;
+                Ok(obj)
+            }
+            _ => Ok(obj),
+        }
     }
 
     /// Applies edits `(key, value or None)` together, or none of them.
     fn apply(&mut self, py: Python<'_>, edits: Vec<(String, Option<toml::Value>)>) -> PyResult<()> {
         let mut doc = self.doc.clone();
+        let edits_keys: Vec<String> = edits.iter().map(|(k, _)| k.clone()).collect();
         for (key, value) in edits {
             let steps = convert::parse_path(&key)?;
             convert::set(&mut doc, &steps, value).map_err(|reason| {
@@ -116,9 +169,16 @@ impl PyScenario {
             })?;
         }
         let text = toml::to_string(&doc).map_err(|e| internal("writing a scenario", e))?;
-        let (checked, doc) = check_text(py, &text, &self.label, true)?;
-        self.doc = doc;
-        self.checked = checked;
+        // The seed kept beside the document stays unless an edit gives the seed.
+        let seed = self.big_seed.filter(|_| {
+            !edits_keys
+                .iter()
+                .any(|k| pvfc_sim::keypath::overlaps(k, SEED))
+        });
+        let c = check_text(py, &text, &self.label, true, seed)?;
+        self.doc = c.doc;
+        self.big_seed = c.big_seed;
+        self.checked = c.scenario;
         Ok(())
     }
 
@@ -204,7 +264,9 @@ fn lookup<'py>(slf: &Bound<'py, PyScenario>, key: &str) -> PyResult<Found<'py>> 
     let this = slf.borrow();
     match convert::get(&this.doc, &steps) {
         Some(toml::Value::Table(_)) => Ok(Found::Table(convert::describe(&steps))),
-        Some(v) => Ok(Found::Value(convert::to_py(py, v)?)),
+        Some(v) => Ok(Found::Value(
+            this.with_seed(&convert::describe(&steps), convert::to_py(py, v)?)?,
+        )),
         None if this.schema_has(&steps) => Ok(Found::Omitted),
         None => Err(key_error(format!(
             "`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)"
@@ -439,12 +501,24 @@ impl PyScenario {
 
     /// The whole scenario as a nested dict of the file's tables (a copy).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        convert::table_to_py(py, &self.doc)
+        let d = convert::table_to_py(py, &self.doc)?;
+        Ok(self.with_seed("", d.into_any())?.cast_into::<PyDict>()?)
     }
 
     /// The scenario as TOML text (the file's keys and values; comments are not kept).
     fn to_toml(&self) -> PyResult<String> {
-        toml::to_string(&self.doc).map_err(|e| internal("writing a scenario", e))
+        let text = toml::to_string(&self.doc).map_err(|e| internal("writing a scenario", e))?;
+        let Some(seed) = self.big_seed else {
+            return Ok(text);
+        };
+        // The seed the document cannot hold, written by the scenario types' own writer.
+        let overrides = Overrides {
+            seed: Some(seed),
+            ..Overrides::default()
+        };
+        let file = parse_file(&text, &self.label, &overrides)
+            .map_err(|e| internal("re-reading a checked scenario", e))?;
+        pvfc_sim::scenario::to_toml(&file).map_err(|e| internal("writing a scenario", e))
     }
 
     /// The top-level keys present (tables and values).
@@ -457,6 +531,7 @@ impl PyScenario {
         Self {
             label: self.label.clone(),
             doc: self.doc.clone(),
+            big_seed: self.big_seed,
             checked: self.checked.clone(),
         }
     }
@@ -477,9 +552,10 @@ impl PyScenario {
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other
-            .cast::<PyScenario>()
-            .is_ok_and(|o| o.borrow().doc == self.doc)
+        other.cast::<PyScenario>().is_ok_and(|o| {
+            let o = o.borrow();
+            o.doc == self.doc && o.big_seed == self.big_seed
+        })
     }
 
     fn __dir__(&self) -> Vec<String> {
@@ -590,9 +666,13 @@ impl Section {
 
     /// `(key, value)` pairs of this table (values as plain Python values, tables as dicts).
     fn items<'py>(&self, py: Python<'py>) -> PyResult<Vec<(String, Bound<'py, PyAny>)>> {
+        let sc = self.bound(py).borrow();
         self.table(py)?
             .iter()
-            .map(|(k, v)| Ok((k.clone(), convert::to_py(py, v)?)))
+            .map(|(k, v)| {
+                let value = sc.with_seed(&join(&self.prefix, k), convert::to_py(py, v)?)?;
+                Ok((k.clone(), value))
+            })
             .collect()
     }
 
@@ -609,7 +689,11 @@ impl Section {
 
     /// This table as a dict (a copy).
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        convert::table_to_py(py, &self.table(py)?)
+        let d = convert::table_to_py(py, &self.table(py)?)?;
+        let sc = self.bound(py).borrow();
+        Ok(sc
+            .with_seed(&self.prefix, d.into_any())?
+            .cast_into::<PyDict>()?)
     }
 
     fn __eq__(&self, py: Python<'_>, other: &Bound<'_, PyAny>) -> PyResult<bool> {

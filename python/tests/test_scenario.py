@@ -181,6 +181,39 @@ def test_copies_round_trips_and_pickles(sc: pvfc.Scenario) -> None:
     assert sc.rhc == sc.rhc.to_dict() and sc.rhc != other.rhc
 
 
+def test_a_seed_beyond_a_toml_integer_reads_edits_writes_and_runs(cli, tmp_path: Path) -> None:
+    """A noise seed above 2^63 - 1 (half of the files `pvfc sweep --sample` writes): shown
+    as the file's everywhere, kept through edits, copies, pickles and the TOML text, and run
+    with its noise as `pvfc simulate` runs the file."""
+    text = (SCENARIOS / "paper-experiment.toml").read_text()
+    assert "\nseed = 2013 " in text
+    big = 2**64 - 1
+    path = tmp_path / "big-seed.toml"
+    path.write_text(text.replace("\nseed = 2013 ", f"\nseed = {big} "))
+    sc = pvfc.load_scenario(path)
+    assert sc.sensor.seed == big and sc["sensor.seed"] == big
+    assert sc.to_dict()["sensor"]["seed"] == big
+    assert sc.sensor.to_dict()["seed"] == big and dict(sc.sensor.items())["seed"] == big
+    sc.rhc.horizon = 0.1  # an edit elsewhere keeps the seed
+    assert sc.sensor.seed == big
+    assert pvfc.Scenario.from_toml(sc.to_toml()) == sc
+    assert pickle.loads(pickle.dumps(sc)) == sc and sc.copy() == sc
+    assert f"seed = {big}" in sc.to_toml()
+    sc.sensor.seed = 7  # a seed the document holds replaces it
+    assert sc.sensor.seed == 7 and sc.to_dict()["sensor"]["seed"] == 7
+    sc.sensor.seed = 2**63 - 1
+    assert sc.sensor.seed == 2**63 - 1
+    # Run with its noise: the CLI's numbers, and others than another seed's.
+    run = pvfc.simulate(pvfc.load_scenario(path), duration=0.2)
+    expected = cli.simulate(path, tmp_path / "out", "--duration", "0.2")
+    assert run.summary["final_position_error"] == expected["final_position_error"]
+    other = pvfc.load_scenario(path)
+    other.sensor.seed = 7
+    assert pvfc.simulate(other, duration=0.2).summary["final_position_error"] != (
+        run.summary["final_position_error"]
+    )
+
+
 def test_builtin_scenarios_equal_the_files() -> None:
     assert sorted(pvfc.BUILTIN_SCENARIOS) == sorted(p.stem for p in SCENARIOS.glob("*.toml"))
     for name in pvfc.BUILTIN_SCENARIOS:

@@ -48,6 +48,18 @@ pub fn parse(key: &str) -> Result<Vec<Step>, String> {
     Ok(steps)
 }
 
+/// Whether setting the dotted key `a` gives the dotted key `b` or what lies below it: `a`
+/// is `b`, lies below it, or is a table above it (`sensor` gives `sensor.seed`).
+pub fn overlaps(a: &str, b: &str) -> bool {
+    let below = |key: &str, base: &str| {
+        key == base
+            || key
+                .strip_prefix(base)
+                .is_some_and(|r| r.starts_with(['.', '[']))
+    };
+    below(a, b) || below(b, a)
+}
+
 /// The value at a path, `None` when a step is absent.
 pub fn get<'a>(table: &'a toml::Table, steps: &[Step]) -> Option<&'a toml::Value> {
     let (first, rest) = steps.split_first()?;

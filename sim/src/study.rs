@@ -171,16 +171,8 @@ impl Setting {
     /// Whether the setting gives `key`: the key itself, a key below it or a table above it
     /// (`sensor = {...}` gives `sensor.seed`).
     fn touches(&self, key: &str) -> bool {
-        below(&self.key, key) || below(key, &self.key)
+        keypath::overlaps(&self.key, key)
     }
-}
-
-/// Whether the dotted key `key` is `base` or lies below it.
-fn below(key: &str, base: &str) -> bool {
-    key == base
-        || key
-            .strip_prefix(base)
-            .is_some_and(|r| r.starts_with(['.', '[']))
 }
 
 /// One point of the grid: the index of its value of each setting, and its scenario.
