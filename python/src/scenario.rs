@@ -248,6 +248,36 @@ impl PyScenario {
     }
 }
 
+/// `data` (a scenario's dict) with a `sensor.seed` beyond a TOML integer taken out, and that
+/// seed, so that `to_dict()` of such a scenario reads back ([`Checked`]); anything else as
+/// it is, for the usual conversion and its errors.
+fn without_big_seed<'py>(data: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Option<u64>)> {
+    let unchanged = || Ok((data.clone(), None));
+    let Ok(d) = data.cast::<PyDict>() else {
+        return unchanged();
+    };
+    let Some(sensor) = d.get_item("sensor")? else {
+        return unchanged();
+    };
+    let Ok(sensor) = sensor.cast::<PyDict>() else {
+        return unchanged();
+    };
+    let Some(seed) = sensor.get_item("seed")? else {
+        return unchanged();
+    };
+    if !seed.is_exact_instance_of::<pyo3::types::PyInt>() || seed.extract::<i64>().is_ok() {
+        return unchanged();
+    }
+    let Ok(big) = seed.extract::<u64>() else {
+        return unchanged();
+    };
+    let sensor = sensor.copy()?;
+    sensor.set_item("seed", 0)?;
+    let d = d.copy()?;
+    d.set_item("sensor", sensor)?;
+    Ok((d.into_any(), Some(big)))
+}
+
 /// What a key path holds.
 enum Found<'py> {
     /// A table: a live section.
@@ -393,11 +423,18 @@ impl PyScenario {
     #[staticmethod]
     #[pyo3(signature = (data, label = "<dict>"))]
     fn from_dict(py: Python<'_>, data: &Bound<'_, PyAny>, label: &str) -> PyResult<Self> {
-        let Some(toml::Value::Table(t)) = convert::from_py(data, "scenario")? else {
+        let (data, seed) = without_big_seed(data)?;
+        let Some(toml::Value::Table(t)) = convert::from_py(&data, "scenario")? else {
             return Err(type_error("a scenario is a dict of tables"));
         };
         let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
-        Self::from_text(py, &text, label, true)
+        let c = check_text(py, &text, label, true, seed)?;
+        Ok(Self {
+            label: label.to_string(),
+            doc: c.doc,
+            big_seed: c.big_seed,
+            checked: c.scenario,
+        })
     }
 
     /// Where the scenario came from (its file's path, or the label given).

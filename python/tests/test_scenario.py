@@ -197,6 +197,7 @@ def test_a_seed_beyond_a_toml_integer_reads_edits_writes_and_runs(cli, tmp_path:
     sc.rhc.horizon = 0.1  # an edit elsewhere keeps the seed
     assert sc.sensor.seed == big
     assert pvfc.Scenario.from_toml(sc.to_toml()) == sc
+    assert pvfc.Scenario.from_dict(sc.to_dict()) == sc
     assert pickle.loads(pickle.dumps(sc)) == sc and sc.copy() == sc
     assert f"seed = {big}" in sc.to_toml()
     sc.sensor.seed = 7  # a seed the document holds replaces it
