@@ -16,6 +16,7 @@ use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
+use pvfc_sim::keypath::{self, Document, SEED};
 use pvfc_sim::scenario::{ScenarioFile, parse_file, read_text};
 use pvfc_sim::{Overrides, Scenario, ScenarioError as RustScenarioError};
 
@@ -52,14 +53,9 @@ fn internal(what: &str, e: impl std::fmt::Display) -> PyErr {
     runtime_error(format!("internal error ({what}): {e}"))
 }
 
-/// The key whose values may exceed a TOML document's integers.
-const SEED: &str = "sensor.seed";
-
-/// A checked scenario's canonical document, and its noise seed when the document cannot
-/// hold it: a TOML value holds integers up to 2^63 - 1, a seed goes to 2^64 - 1 (half of
-/// the files `pvfc sweep --sample` writes have a larger one). Such a seed is kept beside
-/// the document, which holds 0 in its place; every value shown to Python and the text
-/// written out show the seed ([`PyScenario::with_seed`], [`PyScenario::to_toml`]).
+/// A checked scenario and its canonical document. A noise seed the document cannot hold is
+/// kept beside it ([`Document`]); every value shown to Python and the text written out show
+/// the seed ([`PyScenario::with_seed`], [`PyScenario::to_toml`]).
 struct Checked {
     scenario: Scenario,
     doc: toml::Table,
@@ -82,16 +78,13 @@ fn check_text(
     let scenario = catch_unwind(|| Scenario::from_toml(text, label, &overrides))
         .map_err(|p| internal_error("reading a scenario", p))?
         .map_err(|e| scenario_error(py, e, from_python))?;
-    let mut file: ScenarioFile = parse_file(text, label, &overrides)
+    let file: ScenarioFile = parse_file(text, label, &overrides)
         .map_err(|e| internal("re-reading a checked scenario", e))?;
-    let big_seed = (i64::try_from(file.sensor.seed).is_err()).then_some(file.sensor.seed);
-    if big_seed.is_some() {
-        file.sensor.seed = 0;
-    }
-    let doc = toml::Table::try_from(&file).map_err(|e| internal("serialising a scenario", e))?;
+    let Document { table, big_seed } =
+        keypath::document(&file).map_err(|e| internal("serialising a scenario", e))?;
     Ok(Checked {
         scenario,
-        doc,
+        doc: table,
         big_seed,
     })
 }
@@ -119,12 +112,16 @@ pub struct PyScenario {
 impl PyScenario {
     fn from_text(py: Python<'_>, text: &str, label: &str, from_python: bool) -> PyResult<Self> {
         let c = check_text(py, text, label, from_python, None)?;
-        Ok(Self {
+        Ok(Self::from_checked(label, c))
+    }
+
+    fn from_checked(label: &str, c: Checked) -> Self {
+        Self {
             label: label.to_string(),
             doc: c.doc,
             big_seed: c.big_seed,
             checked: c.scenario,
-        })
+        }
     }
 
     /// `obj`, the Python value of the document at `prefix` (a canonical dotted key, `""`
@@ -151,7 +148,8 @@ impl PyScenario {
     /// Applies edits `(key, value or None)` together, or none of them.
     fn apply(&mut self, py: Python<'_>, edits: Vec<(String, Option<toml::Value>)>) -> PyResult<()> {
         let mut doc = self.doc.clone();
-        let edits_keys: Vec<String> = edits.iter().map(|(k, _)| k.clone()).collect();
+        // The seed kept beside the document stays unless an edit gives the seed.
+        let gives_seed = edits.iter().any(|(k, _)| keypath::overlaps(k, SEED));
         for (key, value) in edits {
             let steps = convert::parse_path(&key)?;
             convert::set(&mut doc, &steps, value).map_err(|reason| {
@@ -169,12 +167,7 @@ impl PyScenario {
             })?;
         }
         let text = toml::to_string(&doc).map_err(|e| internal("writing a scenario", e))?;
-        // The seed kept beside the document stays unless an edit gives the seed.
-        let seed = self.big_seed.filter(|_| {
-            !edits_keys
-                .iter()
-                .any(|k| pvfc_sim::keypath::overlaps(k, SEED))
-        });
+        let seed = self.big_seed.filter(|_| !gives_seed);
         let c = check_text(py, &text, &self.label, true, seed)?;
         self.doc = c.doc;
         self.big_seed = c.big_seed;
@@ -429,12 +422,7 @@ impl PyScenario {
         };
         let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
         let c = check_text(py, &text, label, true, seed)?;
-        Ok(Self {
-            label: label.to_string(),
-            doc: c.doc,
-            big_seed: c.big_seed,
-            checked: c.scenario,
-        })
+        Ok(Self::from_checked(label, c))
     }
 
     /// Where the scenario came from (its file's path, or the label given).

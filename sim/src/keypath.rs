@@ -3,11 +3,46 @@
 //! `pvfc study`'s `--set` and the Python package's `Scenario`.
 //!
 //! The document is the serde types' own serialisation of a [`ScenarioFile`]
-//! (`toml::Table::try_from`), so every key of the schema is reachable by its file name and
-//! no field is mirrored here; an edited document is checked by loading it again
+//! ([`document`], with a noise seed beyond a TOML integer kept beside it), so every key of
+//! the schema is reachable by its file name and no field is mirrored here; an edited document is checked by loading it again
 //! ([`crate::Scenario::from_toml`] on its text), never by code of its own.
 //!
 //! [`ScenarioFile`]: crate::scenario::ScenarioFile
+
+use crate::scenario::ScenarioFile;
+
+/// The key whose values may exceed a TOML document's integers.
+pub const SEED: &str = "sensor.seed";
+
+/// A scenario file as its editable TOML document.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Document {
+    /// The document: the serde types' own serialisation of the file.
+    pub table: toml::Table,
+    /// The noise seed when the document cannot hold it. A TOML value holds integers up to
+    /// 2^63 - 1, a seed goes to 2^64 - 1 (half of the files `pvfc sweep --sample` writes
+    /// have a larger one): such a seed is kept here and the document holds 0 in its place.
+    /// An edited document is read again with it as the reader's seed override
+    /// (`Overrides::seed`), unless the edit gives the seed ([`overlaps`] with [`SEED`]).
+    pub big_seed: Option<u64>,
+}
+
+/// The editable document of a parsed file (see [`Document`]).
+pub fn document(file: &ScenarioFile) -> Result<Document, String> {
+    let big_seed = i64::try_from(file.sensor.seed)
+        .is_err()
+        .then_some(file.sensor.seed);
+    let table = match big_seed {
+        Some(_) => {
+            let mut file = file.clone();
+            file.sensor.seed = 0;
+            toml::Table::try_from(&file)
+        }
+        None => toml::Table::try_from(file),
+    }
+    .map_err(|e| e.to_string())?;
+    Ok(Document { table, big_seed })
+}
 
 /// One step of a key path: a table key or an array index.
 #[derive(Clone, Debug, PartialEq, Eq)]

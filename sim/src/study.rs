@@ -277,23 +277,17 @@ pub fn plan(
     overrides: &Overrides,
 ) -> Result<Plan, String> {
     let total = check_grid(&settings, overrides)?;
-    let mut file: ScenarioFile =
+    let file: ScenarioFile =
         parse_file(text, path, &Overrides::default()).map_err(|e| e.to_string())?;
-    // A TOML value holds integers up to 2^63 - 1, a noise seed goes to 2^64 - 1 (half of
-    // the files `pvfc sweep --sample` writes have a larger one): the seed is carried past
-    // the document by the reader's own seed override, unless a --set gives it.
+    let keypath::Document {
+        table: doc,
+        big_seed,
+    } = keypath::document(&file).map_err(|e| format!("{path}: cannot be edited by --set: {e}"))?;
     let mut overrides = *overrides;
-    if !settings.iter().any(|s| s.touches("sensor.seed")) {
-        overrides.seed = Some(file.sensor.seed);
-        file.sensor.seed = 0;
+    if !settings.iter().any(|s| s.touches(keypath::SEED)) {
+        overrides.seed = overrides.seed.or(big_seed);
     }
     let overrides = &overrides;
-    let doc = toml::Table::try_from(&file).map_err(|e| {
-        format!(
-            "{path}: cannot be edited by --set: {e} (a TOML document holds integers up to \
-                 2^63 - 1)"
-        )
-    })?;
     let sizes: Vec<usize> = settings.iter().map(|s| s.values.len()).collect();
     let mut points = Vec::with_capacity(total);
     for values in grid(&sizes) {

@@ -280,17 +280,7 @@ where
         self.last_t = t0;
         let dtau = self.horizon(t0) / self.settings.n as f64;
         let s = self.settings;
-        let unknowns = s.n * NU;
-        let prob = problem(
-            &s,
-            unknowns,
-            &self.p,
-            x0,
-            dtau,
-            t0,
-            s.init_tol,
-            s.init_max_iter,
-        );
+        let prob = problem::<NX, NU, NP>(&s, &self.p, x0, dtau, t0, s.init_tol, s.init_max_iter);
         let result = start::solve::<M, NX, NU, NP>(
             &prob,
             self.settings.start,
@@ -356,8 +346,7 @@ where
         max_iter: usize,
     ) -> Result<NewtonReport, SolverError> {
         let dtau = self.horizon(t) / self.settings.n as f64;
-        let unknowns = self.settings.n * NU;
-        let prob = problem(&self.settings, unknowns, &self.p, x, dtau, t, tol, max_iter);
+        let prob = problem::<NX, NU, NP>(&self.settings, &self.p, x, dtau, t, tol, max_iter);
         let result =
             newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres);
         self.adopt(result, x, dtau)
@@ -958,13 +947,11 @@ fn checked_residual<const NU: usize>(
     Ok((optimality, total))
 }
 
-/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit,
-/// for `unknowns = N NU` inputs: `init_kmax` is capped there, as the workspace is sized
+/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit.
+/// `init_kmax` is capped at the `N NU` unknowns, as the workspace is sized
 /// ([`Settings::init_kmax`]), so that no budget computed from it overflows.
-#[allow(clippy::too_many_arguments)]
-fn problem<'a, const NX: usize, const NP: usize>(
+fn problem<'a, const NX: usize, const NU: usize, const NP: usize>(
     s: &Settings,
-    unknowns: usize,
     p: &'a [f64; NP],
     x: &'a [f64; NX],
     dtau: f64,
@@ -978,7 +965,7 @@ fn problem<'a, const NX: usize, const NP: usize>(
         dtau,
         h: s.h,
         t,
-        kmax: s.init_kmax.min(unknowns),
+        kmax: s.init_kmax.min(s.n * NU),
         tol,
         max_iter,
         line_search: s.newton_line_search,

@@ -49,7 +49,7 @@ use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use clap::error::ErrorKind;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use pvfc_sim::output::{Files, Staging, check_destination};
@@ -334,9 +334,14 @@ fn interrupted(sig: usize) -> Failure {
 /// flag) without its `error: ` prefix and its usage block.
 fn clap_line(e: &clap::Error) -> String {
     if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
-        return "a subcommand is required: simulate, reproduce, sweep, assumptions or study (see \
-                pvfc --help)"
-            .into();
+        let names: Vec<String> = Cli::command()
+            .get_subcommands()
+            .map(|c| c.get_name().to_string())
+            .collect();
+        return format!(
+            "a subcommand is required: {} (see pvfc --help)",
+            text::either(&names)
+        );
     }
     if let Some(line) = value_line(e) {
         return format!("{line} (see pvfc --help)");
