@@ -544,6 +544,40 @@ impl Study {
         t
     }
 
+    /// The points' series in the figure of key `k`: one per combination of the values of
+    /// the other keys that vary (those given more than one value), numbered in the
+    /// grid's order, with a label naming that combination (`controller.planner = true,
+    /// rhc.n = 20`). With no other varied key, every point is in the one series `0`,
+    /// labelled by nothing.
+    fn series_apart_from(&self, k: usize) -> (impl Fn(&Point) -> usize + '_, Vec<String>) {
+        let settings = &self.plan.settings;
+        let others: Vec<usize> = (0..settings.len())
+            .filter(|&o| o != k && settings[o].values.len() > 1)
+            .collect();
+        // Mixed radix over the other varied keys, the first slowest (the grid's order).
+        let sizes: Vec<usize> = others.iter().map(|&o| settings[o].values.len()).collect();
+        let labels: Vec<String> = grid(&sizes)
+            .iter()
+            .map(|combo| {
+                let parts: Vec<String> = others
+                    .iter()
+                    .zip(combo)
+                    .map(|(&o, &v)| {
+                        format!("{} = {}", settings[o].key, settings[o].values[v].shown)
+                    })
+                    .collect();
+                parts.join(", ")
+            })
+            .collect();
+        let index = move |point: &Point| {
+            others
+                .iter()
+                .zip(&sizes)
+                .fold(0, |acc, (&o, &n)| acc * n + point.values[o])
+        };
+        (index, labels)
+    }
+
     /// The figures: for each key whose values are all numbers, `final_error_KEY.svg`, the
     /// final errors of the finished points against its value ([`sweep_figures::against_key`]);
     /// none for a key of words, booleans or arrays.
@@ -562,10 +596,12 @@ impl Study {
                         _ => None,
                     })
                     .collect::<Option<_>>()?;
+                let (series, labels) = self.series_apart_from(k);
                 let points: Vec<StudyPoint<'_>> = self
                     .rows()
                     .map(|(point, r)| StudyPoint {
                         value: numbers[point.values[k]],
+                        series: series(point),
                         outcome: (r.outcome, self.outcome_name(r)),
                         position: r.final_position_error,
                         rotation_deg: r.final_rotation_error_deg,
@@ -589,7 +625,7 @@ impl Study {
                         }
                     })
                     .collect();
-                let svg = sweep_figures::against_key(&title, &set.key, &points);
+                let svg = sweep_figures::against_key(&title, &set.key, &points, &labels);
                 Some((format!("final_error_{stem}.svg"), svg.into_bytes()))
             })
             .collect()

@@ -336,10 +336,21 @@ fn start_outcome(s: &Sweep) -> String {
     render(&title(s, "Start against outcome"), &panels, cols, 560, 480)
 }
 
+/// The colours of a study figure's series: first those no outcome marker has
+/// ([`marker_style`]), then the others.
+const SERIES_COLORS: [usize; 8] = [3, 5, 6, 7, 0, 1, 2, 4];
+
+/// The most combinations of the other keys a study figure draws as lines of their own:
+/// one per colour of the palette.
+const MAX_SERIES: usize = SERIES_COLORS.len();
+
 /// One point of a study's figure ([`against_key`]).
 pub(crate) struct StudyPoint<'a> {
     /// The key's value.
     pub(crate) value: f64,
+    /// Which combination of the other varied keys' values the point has (an index into
+    /// [`against_key`]'s labels).
+    pub(crate) series: usize,
     /// The run's outcome (its marker) and its name as the study writes it.
     pub(crate) outcome: (Outcome, &'a str),
     /// Final position error (m).
@@ -351,8 +362,16 @@ pub(crate) struct StudyPoint<'a> {
 /// `pvfc study`'s figure for one numeric key: every point's final position and rotation
 /// errors against the key's value (log scale; a zero or a failed run's error is not drawn),
 /// marked by outcome as in the sweep's start-outcome figure. Points that differ only in the
-/// other keys share a column.
-pub(crate) fn against_key(title: &str, key: &str, points: &[StudyPoint<'_>]) -> String {
+/// other keys share a column; when other keys vary, a thin line per combination of their
+/// values (`labels`, one per series) joins its points in the key's order, so that each
+/// column's points can be told apart, up to [`MAX_SERIES`] combinations (more would be
+/// colours no one can tell apart: the legend then says how many share each column).
+pub(crate) fn against_key(
+    title: &str,
+    key: &str,
+    points: &[StudyPoint<'_>],
+    labels: &[String],
+) -> String {
     let mut names: Vec<(Outcome, &str, usize)> = Vec::new();
     for p in points {
         match names.iter_mut().find(|(_, n, _)| *n == p.outcome.1) {
@@ -371,10 +390,48 @@ pub(crate) fn against_key(title: &str, key: &str, points: &[StudyPoint<'_>]) -> 
             }
         })
         .collect();
+    let joined = labels.len() > 1 && labels.len() <= MAX_SERIES;
+    let mut legend = vec![legend];
+    if joined {
+        legend.push(
+            labels
+                .iter()
+                .enumerate()
+                .map(|(i, l)| Key::line(l.clone(), PALETTE[SERIES_COLORS[i]], false))
+                .collect(),
+        );
+    } else if labels.len() > 1 {
+        legend.push(vec![Key::Note(format!(
+            "{} combinations of the other keys share each column",
+            labels.len()
+        ))]);
+    }
+    // A series' line through the points a log axis can show, in the key's order.
+    let series_lines = |get: &dyn Fn(&StudyPoint<'_>) -> f64| -> Vec<Line> {
+        if !joined {
+            return Vec::new();
+        }
+        (0..labels.len())
+            .map(|i| {
+                let mut at: Vec<(f64, f64)> = points
+                    .iter()
+                    .filter(|p| p.series == i)
+                    .map(|p| (p.value, get(p)))
+                    .filter(|&(_, y)| y > 0.0 && y.is_finite())
+                    .collect();
+                at.sort_by(|a, b| a.0.total_cmp(&b.0));
+                Line {
+                    width: 1,
+                    ..Line::new(at, PALETTE[SERIES_COLORS[i]])
+                }
+            })
+            .collect()
+    };
     let panel = |what: &str, unit: &str, get: &dyn Fn(&StudyPoint<'_>) -> f64| Panel {
         title: what.into(),
         x_label: key.into(),
         y_label: format!("final error [{unit}]"),
+        lines: series_lines(get),
         marks: points
             .iter()
             .map(|p| {
@@ -387,7 +444,7 @@ pub(crate) fn against_key(title: &str, key: &str, points: &[StudyPoint<'_>]) -> 
             })
             .collect(),
         log_y: true,
-        legend: vec![legend.clone()],
+        legend: legend.clone(),
         ..Panel::default()
     };
     let panels = [
@@ -397,4 +454,47 @@ pub(crate) fn against_key(title: &str, key: &str, points: &[StudyPoint<'_>]) -> 
         panel("Final rotation error", "deg", &|p| p.rotation_deg),
     ];
     render(title, &panels, 2, 560, 480)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn points(series: usize) -> Vec<StudyPoint<'static>> {
+        (0..series)
+            .flat_map(|i| {
+                (1..=3).map(move |v| StudyPoint {
+                    value: f64::from(v),
+                    series: i,
+                    outcome: (Outcome::Success, "success"),
+                    position: 1e-3 * f64::from(v) * (i as f64 + 1.0),
+                    rotation_deg: 0.1,
+                })
+            })
+            .collect()
+    }
+
+    /// The stroke of series `i`'s line, as the SVG writes it.
+    fn stroke(i: usize) -> String {
+        let RGBColor(r, g, b) = PALETTE[SERIES_COLORS[i]];
+        format!("stroke=\"#{r:02X}{g:02X}{b:02X}\"")
+    }
+
+    #[test]
+    fn each_combination_of_the_other_keys_is_a_line_with_its_label() {
+        let labels = vec!["rhc.n = 5".to_string(), "rhc.n = 10".to_string()];
+        let svg = against_key("t", "weights.rho", &points(2), &labels);
+        for (i, label) in labels.iter().enumerate() {
+            assert!(svg.contains(label.as_str()), "{label} not in the legend");
+            assert!(svg.contains(&stroke(i)), "no line of series {i}");
+        }
+        // One series: no series lines, no labels.
+        let svg = against_key("t", "weights.rho", &points(1), &[String::new()]);
+        assert!(!svg.contains(&stroke(0)) && !svg.contains(&stroke(1)));
+        // More combinations than colours: no lines; the legend says how many share a column.
+        let many: Vec<String> = (0..=MAX_SERIES).map(|i| format!("rhc.n = {i}")).collect();
+        let svg = against_key("t", "weights.rho", &points(many.len()), &many);
+        assert!(svg.contains("9 combinations of the other keys share each column"));
+        assert!(!svg.contains("rhc.n = 0"));
+    }
 }

@@ -311,6 +311,11 @@ fn one_and_two_threads_give_the_same_bytes() {
     let one = run("1");
     let two = run("2");
     assert_eq!(String::from_utf8_lossy(&one.0).lines().count(), 5);
+    // The other key's points are told apart: a line and a legend entry per law.
+    let figure = String::from_utf8_lossy(&one.2);
+    for law in ["controller.law = passivity", "controller.law = rhc"] {
+        assert!(figure.contains(law), "`{law}` not in the figure's legend");
+    }
     assert!(one.0 == two.0, "study.csv differs between 1 and 2 threads");
     assert!(one.1 == two.1, "study.md differs between 1 and 2 threads");
     assert!(one.2 == two.2, "the figure differs between 1 and 2 threads");
