@@ -575,6 +575,13 @@ enum Failure {
     NoStartReport,
     /// A model name that is not valid UTF-8 or names no model (its bytes, lossily).
     UnknownModel(String),
+    /// A count of another value than the one it must have.
+    Count {
+        name: &'static str,
+        given: usize,
+        expected: usize,
+        what: &'static str,
+    },
     /// An index past the end of a list.
     Index {
         name: &'static str,
@@ -597,9 +604,10 @@ impl Failure {
             Self::State(_) => PvfcStatus::InvalidState,
             Self::Input { .. } => PvfcStatus::InvalidArgument,
             Self::NoStartReport => PvfcStatus::Unavailable,
-            Self::UnknownModel(_) | Self::Index { .. } | Self::NotThePapersModel { .. } => {
-                PvfcStatus::InvalidArgument
-            }
+            Self::UnknownModel(_)
+            | Self::Count { .. }
+            | Self::Index { .. }
+            | Self::NotThePapersModel { .. } => PvfcStatus::InvalidArgument,
         }
     }
 }
@@ -631,6 +639,12 @@ impl fmt::Display for Failure {
                 LoopModel::shown_name(name),
                 LoopModel::names()
             ),
+            Self::Count {
+                name,
+                given,
+                expected,
+                what,
+            } => write!(f, "argument `{name}` = {given}: must be {expected}, {what}"),
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
             }
@@ -1051,17 +1065,19 @@ pub unsafe extern "C" fn pvfc_controller_extra_state_count(
 
 /// The extra states' values as `pvfc_controller_extra_state` and
 /// `pvfc_controller_set_extra_state` take them: `n` must be their number
-/// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, naming the count).
+/// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, naming the count as given, to the unit:
+/// `SIZE_MAX` is 18446744073709551615, not a rounded double).
 fn extra_state_count(ctrl: &PvfcController, n: usize) -> Result<(), Failure> {
     let expected = ctrl.solver.extra_state().len();
     if n == expected {
         Ok(())
     } else {
-        Err(Failure::Solver(SolverError::InvalidArgument {
-            name: "n (the number of extra states)",
-            value: n as f64,
-            requirement: "must be pvfc_controller_extra_state_count's",
-        }))
+        Err(Failure::Count {
+            name: "n",
+            given: n,
+            expected,
+            what: "the number of extra states (pvfc_controller_extra_state_count)",
+        })
     }
 }
 

@@ -504,6 +504,52 @@ fn a_count_no_array_holds_is_refused_before_reading() {
 }
 
 #[test]
+fn an_extra_state_count_is_refused_as_given_to_the_unit() {
+    // Counts a double does not hold exactly (shown rounded they would name another
+    // number), and `SIZE_MAX` and its like, which no array holds: each refused by the
+    // count before the array is read or written, the states unchanged.
+    let ctrl = new_model(
+        c"visual_servo_integral",
+        &pvfc_tests::integral_params(1500.0).to_array(),
+    )
+    .unwrap();
+    let z = [0.01, -0.02, 0.03];
+    ctrl.set_extra_state(&z).unwrap();
+    let counts = [2, 4, (1 << 53) + 1]
+        .into_iter()
+        .chain(IMPOSSIBLE_COUNTS)
+        .collect::<Vec<usize>>();
+    for n in counts {
+        let want = |function: &str| {
+            format!(
+                "{function}: argument `n` = {n}: must be 3, the number of extra states \
+                 (pvfc_controller_extra_state_count)"
+            )
+        };
+        let mut out = [f64::NAN; 3];
+        // SAFETY: a live controller and arrays of 3; `n` is refused before they are read or
+        // written (what is tested).
+        let (set, get) = unsafe {
+            (
+                pvfc_controller_set_extra_state(ctrl.0, [9.0; 3].as_ptr(), n),
+                pvfc_controller_extra_state(ctrl.0, out.as_mut_ptr(), n),
+            )
+        };
+        assert_eq!(get, PvfcStatus::InvalidArgument);
+        assert_eq!(message(), want("pvfc_controller_extra_state"));
+        assert_eq!(set, PvfcStatus::InvalidArgument);
+        assert!(out.iter().all(|v| v.is_nan()), "nothing written");
+        assert_eq!(ctrl.extra_state(3).unwrap(), z);
+    }
+    let e = ctrl.set_extra_state(&[1.0; 2]).unwrap_err();
+    assert_eq!(
+        e.1,
+        "pvfc_controller_set_extra_state: argument `n` = 2: must be 3, the number of extra \
+         states (pvfc_controller_extra_state_count)"
+    );
+}
+
+#[test]
 fn a_name_of_no_model_is_shown_escaped_on_one_line_and_cut() {
     let all = "visual_servo, visual_servo_depth, visual_servo_integral";
     let p = depth_params(1.0);
