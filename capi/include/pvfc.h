@@ -449,7 +449,7 @@ extern "C" {
  * The paper's simulation uses `tf = 0.04`, `dt = 0.002`.
  *
  * Returns `PVFC_STATUS_INVALID_SETTINGS` (with `*out` still filled) when `tf` or `dt` is
- * not finite and positive.
+ * not finite and positive, or `dt` is so small that `zeta = 1/dt` is infinite.
  *
  * # Safety
  *

@@ -30,7 +30,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
 use pvfc::cgmres::{
-    JacobianPoint, Products, Settings, Shooting, SolverError, StartMethod, StartReport, Status,
+    JacobianPoint, Products, Settings, SettingsError, Shooting, SolverError, StartMethod,
+    StartReport, Status,
 };
 use pvfc::kernels::visual_servo::{NU, NX, Params, VisualServo};
 use pvfc::kernels::{Num, OcpModel, Parameters, StateError};
@@ -575,6 +576,8 @@ enum Failure {
     NoStartReport,
     /// A model name that is not valid UTF-8 or names no model (its bytes, lossily).
     UnknownModel(String),
+    /// An argument `dt` of `pvfc_settings_default` whose default `zeta = 1 / dt` is refused.
+    DefaultZeta { dt: f64, error: SettingsError },
     /// A count of another value than the one it must have.
     Count {
         name: &'static str,
@@ -599,7 +602,7 @@ impl Failure {
     fn status(&self) -> PvfcStatus {
         match self {
             Self::Null(_) => PvfcStatus::NullPointer,
-            Self::Choice { .. } => PvfcStatus::InvalidSettings,
+            Self::Choice { .. } | Self::DefaultZeta { .. } => PvfcStatus::InvalidSettings,
             Self::Solver(e) => PvfcStatus::of(e),
             Self::State(_) => PvfcStatus::InvalidState,
             Self::Input { .. } => PvfcStatus::InvalidArgument,
@@ -624,6 +627,13 @@ impl fmt::Display for Failure {
                 }
                 Ok(())
             }
+            Self::DefaultZeta { dt, error } => write!(
+                f,
+                "argument `dt` = {}: its default setting `zeta` = 1/dt = {}: {} (set zeta)",
+                Num(*dt),
+                Num(error.value),
+                error.requirement
+            ),
             Self::Solver(e) => write!(f, "{e}"),
             Self::State(e) => write!(f, "{e}"),
             Self::Input { name, value } => {
@@ -692,7 +702,7 @@ unsafe fn read<T: Copy>(p: *const T, name: &'static str) -> Result<T, Failure> {
 /// The paper's simulation uses `tf = 0.04`, `dt = 0.002`.
 ///
 /// Returns `PVFC_STATUS_INVALID_SETTINGS` (with `*out` still filled) when `tf` or `dt` is
-/// not finite and positive.
+/// not finite and positive, or `dt` is so small that `zeta = 1/dt` is infinite.
 ///
 /// # Safety
 ///
@@ -710,9 +720,12 @@ pub unsafe extern "C" fn pvfc_settings_default(
         let settings = Settings::new(tf, dt);
         // SAFETY: non-NULL, valid for writes by the caller's guarantee.
         unsafe { out.write(settings.into()) };
-        settings
-            .validate()
-            .map_err(|e| Failure::Solver(SolverError::InvalidSettings(e)))
+        settings.validate().map_err(|e| match e.field {
+            // A finite positive `dt` whose default `zeta = 1 / dt` is not (a subnormal
+            // `dt`): named by the argument, not by a field the caller never set.
+            "zeta" if dt.is_finite() && dt > 0.0 => Failure::DefaultZeta { dt, error: e },
+            _ => Failure::Solver(SolverError::InvalidSettings(e)),
+        })
     })
 }
 

@@ -136,6 +136,22 @@ fn default_settings_are_the_rust_defaults() {
     );
     // SAFETY: filled even so, as documented.
     assert_eq!(unsafe { out.assume_init() }.tf, -1.0);
+
+    // A finite positive `dt` whose default `zeta = 1/dt` is infinite: named as the argument
+    // given, not as a field the caller never set; a controller takes it with `zeta` set.
+    // SAFETY: valid for writes.
+    let code = unsafe { pvfc_settings_default(0.04, 5e-324, out.as_mut_ptr()) };
+    assert_eq!(code, PvfcStatus::InvalidSettings);
+    assert_eq!(
+        message(),
+        "pvfc_settings_default: argument `dt` = 5e-324: its default setting `zeta` = 1/dt = \
+         inf: must be finite and > 0 (set zeta)"
+    );
+    // SAFETY: filled even so, as documented.
+    let mut s = unsafe { out.assume_init() };
+    assert_eq!((s.dt, s.zeta), (5e-324, f64::INFINITY));
+    s.zeta = 500.0;
+    drop(Controller::new(&s, &weights()).expect("zeta set"));
 }
 
 /// Calls `$call` (unsafe) and checks its status and the message it left.
