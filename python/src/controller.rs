@@ -68,7 +68,12 @@ fn mapping(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Table> {
             args::type_name(obj)
         ))
     };
-    if obj.is_none() {
+    // What the conversion takes as a table: a dict, a scenario section (`to_dict`) or
+    // another mapping (`items`). Anything else is refused here, before the conversion
+    // would name it as a value it cannot take.
+    let table_like =
+        obj.is_instance_of::<PyDict>() || obj.hasattr("to_dict")? || obj.hasattr("items")?;
+    if obj.is_none() || !table_like {
         return Err(refused());
     }
     match convert::from_py(obj, what)? {
@@ -180,12 +185,23 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
     };
     let mut table = toml::Table::try_from(Settings::new(horizon, dt))
         .map_err(|e| runtime_error(format!("internal error (settings): {e}")))?;
+    let zeta_given = given.contains_key("zeta");
     for (k, v) in given {
         table.insert(k, v);
     }
     let mut s: Settings = from_mapping(toml::Value::Table(table), "settings")?;
     s.dt = dt;
-    s.validate().map_err(|e| settings_error(&e, "settings"))?;
+    s.validate().map_err(|e| match e.field {
+        // The default `zeta = 1 / dt` of a positive `dt` can still be infinite (a
+        // subnormal `dt`): the value to change is `dt`, or `zeta` given.
+        "zeta" if !zeta_given && dt.is_finite() && dt > 0.0 => value_error(format!(
+            "dt = {}: its default settings.zeta = 1/dt = {}: {} (give settings.zeta)",
+            num(dt),
+            num(e.value),
+            e.requirement
+        )),
+        _ => settings_error(&e, "settings"),
+    })?;
     Ok(s)
 }
 
@@ -502,7 +518,9 @@ impl Controller {
             self.model.name()
         );
         let z = args::real_array(z, "extra_state", &[n], &expected)?;
-        let z = z.try_readonly()?.as_slice()?.to_vec();
+        // `iter` walks the values in logical order, whatever the strides: `as_slice` would
+        // refuse a strided view, such as every other value of a longer array.
+        let z: Vec<f64> = z.try_readonly()?.as_array().iter().copied().collect();
         self.guarded(py, |s| s.set_extra_state(&z))
     }
 

@@ -124,8 +124,9 @@ fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<t
         }
         return value_from_py(d.as_any(), what, depth + 1);
     }
+    // Said of a scenario's value and of a controller's weight or setting alike.
     Err(type_error(format!(
-        "{what}: cannot store a {} in a scenario (bool, int, float, str, list, dict or a NumPy array)",
+        "{what}: a {} is not a value (bool, int, float, str, list, dict or a NumPy array)",
         obj.get_type().name()?
     )))
 }

@@ -339,6 +339,22 @@ def test_scalar_arguments_are_named(weights) -> None:
     ctl.update(np.float32(0.002), X0)
 
 
+@pytest.mark.parametrize("given", [{1.0}, b"rho", object(), range(3), (x for x in ())], ids=["set", "bytes", "object", "range", "generator"])
+def test_weights_and_settings_that_are_no_mapping_are_refused_as_such(weights, given) -> None:
+    """Not "cannot store ... in a scenario": a controller's arguments are no scenario."""
+    kind = type(given).__name__
+    with pytest.raises(TypeError, match=rf"^weights: expected a mapping of names to values \(a dict\), got {kind}$"):
+        pvfc.Controller(given, {"horizon": 0.04}, 0.002)
+    with pytest.raises(TypeError, match=rf"^settings: expected a mapping of names to values \(a dict\), got {kind}$"):
+        pvfc.Controller(weights, given, 0.002)
+    ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    with pytest.raises(TypeError, match=rf"^weights: expected a mapping of names to values \(a dict\), got {kind}$"):
+        ctl.weights = given
+    assert ctl.weights == weights
+    with pytest.raises(TypeError, match=rf"^weights\.rho: a {kind} is not a value \(bool, int, float, str, list, dict or a NumPy array\)$"):
+        pvfc.Controller({**weights, "rho": given}, {"horizon": 0.04}, 0.002)
+
+
 def test_horizon_at_refuses_a_time_that_is_not_finite(weights) -> None:
     ctl = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
     ctl.update(0.0, X0)
@@ -366,6 +382,16 @@ def test_settings_errors_are_value_errors_naming_the_key(weights) -> None:
     assert not isinstance(e.value, pvfc.SolverError)
     with pytest.raises(ValueError, match=r"^settings\.h = -1e300: must be finite and > 0$"):
         pvfc.Controller(weights, {"horizon": 0.04, "h": -1e300}, 0.002)
+
+
+def test_a_dt_whose_default_zeta_is_infinite_is_named(weights) -> None:
+    """dt = 5e-324 is finite and > 0, but its default zeta = 1/dt is not: the message names
+    the argument given, not a setting the caller never set; a zeta given is taken."""
+    with pytest.raises(ValueError, match=r"^dt = 5e-324: its default settings\.zeta = 1/dt = inf: must be finite and > 0 \(give settings\.zeta\)$"):
+        pvfc.Controller(weights, {"horizon": 0.04}, 5e-324)
+    with pytest.raises(ValueError, match=r"^settings\.zeta = inf: must be finite and > 0$"):
+        pvfc.Controller(weights, {"horizon": 0.04, "zeta": math.inf}, 0.002)
+    assert pvfc.Controller(weights, {"horizon": 0.04, "zeta": 500.0}, 5e-324).settings["zeta"] == 500.0
 
 
 def test_reprs_print_large_and_small_times_compactly(weights) -> None:

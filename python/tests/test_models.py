@@ -191,6 +191,25 @@ def test_the_integral_model_runs_by_name_on_the_measured_state() -> None:
     np.testing.assert_array_equal(on.extra_state, [0.01, -0.02, 0.0])
 
 
+def test_extra_state_takes_any_real_array_of_its_shape_and_a_copy_of_it_is_kept() -> None:
+    """A strided view (every other value of a longer array), a Fortran-ordered or a
+    big-endian array is as good as a list; the controller keeps its own copy, so a change
+    to the array given, or to the one returned, changes nothing in it."""
+    paper = pvfc.load_scenario(PAPER).weights.to_dict()
+    ctl = pvfc.Controller({**paper, "q_iz": 1500.0}, SETTINGS, DT, model="visual_servo_integral")
+    given = np.array([0.01, 9.0, -0.02, 9.0, 0.03, 9.0])[::2]
+    assert not given.flags.c_contiguous
+    ctl.extra_state = given
+    np.testing.assert_array_equal(ctl.extra_state, [0.01, -0.02, 0.03])
+    given[:] = 5.0
+    ctl.extra_state[:] = 7.0
+    np.testing.assert_array_equal(ctl.extra_state, [0.01, -0.02, 0.03])
+    ctl.extra_state = np.array([0.04, 0.05, 0.06], dtype=">f8")
+    np.testing.assert_array_equal(ctl.extra_state, [0.04, 0.05, 0.06])
+    ctl.extra_state = np.arange(3.0)[::-1]
+    np.testing.assert_array_equal(ctl.extra_state, [2.0, 1.0, 0.0])
+
+
 def _depth_controller(q_dz: float = 5.0) -> pvfc.Controller:
     paper = pvfc.load_scenario(PAPER).weights.to_dict()
     return pvfc.Controller({**paper, "q_dz": q_dz}, SETTINGS, DT, model="visual_servo_depth")
