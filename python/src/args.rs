@@ -25,7 +25,7 @@ pub fn num(v: f64) -> String {
 }
 
 /// The value as the error message shows it: its `repr`, cut to keep the message short.
-fn shown(obj: &Bound<'_, PyAny>) -> String {
+pub fn shown(obj: &Bound<'_, PyAny>) -> String {
     let text = obj
         .repr()
         .map(|r| r.to_string())

@@ -20,6 +20,7 @@ use pvfc_sim::keypath::{self, Document, SEED};
 use pvfc_sim::scenario::{ScenarioFile, parse_file, read_text};
 use pvfc_sim::{Overrides, Scenario, ScenarioError as RustScenarioError};
 
+use crate::args;
 use crate::convert::{self, Step};
 use crate::errors::{attribute_error, key_error, runtime_error, type_error, value_error};
 use crate::errors::{internal_error, scenario_error};
@@ -506,11 +507,23 @@ impl PyScenario {
         let mut add = |mapping: &Bound<'_, PyAny>| -> PyResult<()> {
             let items = if let Ok(d) = mapping.cast::<PyDict>() {
                 d.items().into_any()
-            } else {
+            } else if mapping.hasattr("items")? {
                 mapping.call_method0("items")?
+            } else {
+                return Err(type_error(format!(
+                    "changes: expected a mapping of dotted keys to values (a dict), got {}",
+                    args::type_name(mapping)
+                )));
             };
             for pair in items.try_iter()? {
-                let (k, v): (String, Bound<'_, PyAny>) = pair?.extract()?;
+                let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair?.extract()?;
+                let k: String = k.extract().map_err(|_| {
+                    type_error(format!(
+                        "changes: keys are dotted names (str), got {} {}",
+                        args::type_name(&k),
+                        args::shown(&k)
+                    ))
+                })?;
                 merged_edits(k, &v, &mut edits, 0)?;
             }
             Ok(())

@@ -281,3 +281,21 @@ def test_update_merges_a_dict_into_its_table(sc: pvfc.Scenario) -> None:
     with pytest.raises(pvfc.ScenarioError, match=r"rhc\.\w+: missing"):
         sc.rhc = {"horizon": 0.2}
     assert sc.rhc.horizon == 0.5
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        (5, r"^changes: expected a mapping of dotted keys to values \(a dict\), got int$"),
+        ("rhc.horizon", r"^changes: expected a mapping of dotted keys to values \(a dict\), got str$"),
+        ([("rhc.horizon", 0.2)], r"^changes: expected a mapping of dotted keys to values \(a dict\), got list$"),
+        ({1: 0.2}, r"^changes: keys are dotted names \(str\), got int 1$"),
+        ({"rhc.horizon": 0.2, b"rhc.n": 5}, r"^changes: keys are dotted names \(str\), got bytes b'rhc\.n'$"),
+    ],
+    ids=["int", "str", "pairs", "int-key", "bytes-key"],
+)
+def test_update_refuses_what_is_no_mapping_of_keys_by_name(sc: pvfc.Scenario, changes, message) -> None:
+    before = sc.to_dict()
+    with pytest.raises(TypeError, match=message):
+        sc.update(changes)
+    assert sc.to_dict() == before
