@@ -23,6 +23,7 @@ Rust message. Symbols, units and every output field: ``docs/notes/glossary.md``.
 
 from __future__ import annotations
 
+import numbers
 import os
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Union
@@ -226,6 +227,10 @@ _SIGNAL_FIELDS = (
 )
 
 
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def _planner_value(planner: Union[bool, str]) -> bool:
     if isinstance(planner, (bool, np.bool_)):
         return bool(planner)
@@ -272,7 +277,9 @@ def simulate(
     if duration is not None:
         changes["time.duration"] = duration
         interval = sc["time.cost_interval"]
-        if isinstance(duration, (int, float)) and duration < interval:
+        # Any real number (NumPy's too), not a bool: a duration that is none is refused by
+        # its own key, not by a cost interval set to it.
+        if _is_real(duration) and duration < interval:
             changes["time.cost_interval"] = duration
     if seed is not None:
         changes["sensor.seed"] = seed

@@ -129,6 +129,22 @@ def test_overrides_change_a_copy(paper: pvfc.Scenario) -> None:
     assert paper.time.duration == 1.5
 
 
+@pytest.mark.parametrize("duration", [np.float64(0.5), np.float32(0.5), np.int64(1), 1], ids=["float64", "float32", "int64", "int"])
+def test_a_shorter_duration_clips_the_cost_interval_whatever_its_number_type(paper, duration) -> None:
+    """The clip of `time.cost_interval` to a shorter duration, which `duration=0.5` gets,
+    holds for every real number type: not "time.cost_interval = 1.5: exceeds time.duration",
+    a key the caller never set."""
+    r = pvfc.simulate(paper, duration=duration)
+    assert r.summary["duration"] == r.summary["cost_interval"] == float(duration)
+    assert paper.time.duration == 1.5 and paper.time.cost_interval == 1.5
+
+
+def test_a_duration_that_is_no_number_is_refused_by_its_own_key(paper) -> None:
+    for duration in (True, np.bool_(True)):
+        with pytest.raises(pvfc.ScenarioError, match=r"time\.duration = true: must be a number"):
+            pvfc.simulate(paper, duration=duration)
+
+
 def test_keep_every_thins_the_arrays_not_the_summary(paper, run) -> None:
     r = pvfc.simulate(paper, keep_every=10)
     assert r.t.shape == (76,)  # every 10th period and the last
