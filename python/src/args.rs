@@ -48,7 +48,7 @@ pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
 }
 
 /// Whether the object is a NumPy scalar of the given abstract type (`integer`, `floating`).
-fn is_numpy_scalar(obj: &Bound<'_, PyAny>, abstract_type: &str) -> bool {
+pub fn is_numpy_scalar(obj: &Bound<'_, PyAny>, abstract_type: &str) -> bool {
     let Ok(numpy) = obj.py().import("numpy") else {
         return false;
     };

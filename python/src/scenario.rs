@@ -146,11 +146,26 @@ impl PyScenario {
         }
     }
 
-    /// Applies edits `(key, value or None)` together, or none of them.
-    fn apply(&mut self, py: Python<'_>, edits: Vec<(String, Option<toml::Value>)>) -> PyResult<()> {
+    /// Applies edits `(key, value or None)` together, or none of them. `big_seed`: the edit
+    /// (by index) that gives the noise seed a value above a TOML integer, whose value in
+    /// the edits is a placeholder ([`seed_beyond_toml`]).
+    fn apply(
+        &mut self,
+        py: Python<'_>,
+        edits: Vec<(String, Option<toml::Value>)>,
+        big_seed: Option<(usize, u64)>,
+    ) -> PyResult<()> {
         let mut doc = self.doc.clone();
-        // The seed kept beside the document stays unless an edit gives the seed.
+        // The seed kept beside the document stays unless an edit gives the seed; a large
+        // seed given stays unless a later edit gives the seed again.
         let gives_seed = edits.iter().any(|(k, _)| keypath::overlaps(k, SEED));
+        let given = big_seed
+            .filter(|&(i, _)| {
+                !edits[i + 1..]
+                    .iter()
+                    .any(|(k, _)| keypath::overlaps(k, SEED))
+            })
+            .map(|(_, seed)| seed);
         for (key, value) in edits {
             let steps = convert::parse_path(&key)?;
             convert::set(&mut doc, &steps, value).map_err(|reason| {
@@ -168,7 +183,7 @@ impl PyScenario {
             })?;
         }
         let text = toml::to_string(&doc).map_err(|e| internal("writing a scenario", e))?;
-        let seed = self.big_seed.filter(|_| !gives_seed);
+        let seed = given.or(self.big_seed.filter(|_| !gives_seed));
         let c = check_text(py, &text, &self.label, true, seed)?;
         self.doc = c.doc;
         self.big_seed = c.big_seed;
@@ -339,18 +354,45 @@ fn get_attr<'py>(
     }
 }
 
+/// A whole number above a TOML integer (2^63 - 1) and up to 2^64 - 1 given for the noise
+/// seed `key`, which a file may hold (half of those `pvfc sweep --sample` writes) and
+/// `pvfc simulate --seed` takes: kept beside the document ([`Checked`]), its value there a
+/// placeholder. `None` for any other key or value, which converts as usual.
+fn seed_beyond_toml(key: &str, value: &Bound<'_, PyAny>) -> Option<u64> {
+    let is_seed = convert::parse_path(key).is_ok_and(|steps| convert::describe(&steps) == SEED);
+    let integer = !value.is_instance_of::<pyo3::types::PyBool>()
+        && (value.is_instance_of::<pyo3::types::PyInt>()
+            || args::is_numpy_scalar(value, "integer"));
+    if !is_seed || !integer || value.extract::<i64>().is_ok() {
+        return None;
+    }
+    value.extract::<u64>().ok()
+}
+
+/// The placeholder of a seed kept beside the document.
+const SEED_PLACEHOLDER: toml::Value = toml::Value::Integer(0);
+
 fn set_item(slf: &Bound<'_, PyScenario>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    if let Some(seed) = seed_beyond_toml(key, value) {
+        let edit = (key.to_string(), Some(SEED_PLACEHOLDER));
+        return slf
+            .borrow_mut()
+            .apply(slf.py(), vec![edit], Some((0, seed)));
+    }
     let v = convert::from_py(value, key)?;
-    slf.borrow_mut().apply(slf.py(), vec![(key.to_string(), v)])
+    slf.borrow_mut()
+        .apply(slf.py(), vec![(key.to_string(), v)], None)
 }
 
 /// The edits of `update` for one `key = value`: a dict value (a table) becomes one edit
 /// per key it names, recursively, so that it merges into the table there instead of
-/// replacing it; `None` in it omits that key. Every other value is one edit.
+/// replacing it; `None` in it omits that key. Every other value is one edit. A seed above
+/// a TOML integer is a placeholder edit whose index and seed go to `big_seed`.
 fn merged_edits(
     key: String,
     value: &Bound<'_, PyAny>,
     edits: &mut Vec<(String, Option<toml::Value>)>,
+    big_seed: &mut Option<(usize, u64)>,
     depth: usize,
 ) -> PyResult<()> {
     if depth > 32 {
@@ -361,8 +403,13 @@ fn merged_edits(
             let k: String = k
                 .extract()
                 .map_err(|_| type_error(format!("{key}: table keys are strings")))?;
-            merged_edits(join(&key, &k), &v, edits, depth + 1)?;
+            merged_edits(join(&key, &k), &v, edits, big_seed, depth + 1)?;
         }
+        return Ok(());
+    }
+    if let Some(seed) = seed_beyond_toml(&key, value) {
+        *big_seed = Some((edits.len(), seed));
+        edits.push((key, Some(SEED_PLACEHOLDER)));
         return Ok(());
     }
     // A section or another mapping: as the table it converts to.
@@ -455,7 +502,7 @@ impl PyScenario {
 
     fn __delattr__(slf: &Bound<'_, Self>, name: &str) -> PyResult<()> {
         slf.borrow_mut()
-            .apply(slf.py(), vec![(name.to_string(), None)])
+            .apply(slf.py(), vec![(name.to_string(), None)], None)
     }
 
     fn __getitem__<'py>(slf: &Bound<'py, Self>, key: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -468,7 +515,7 @@ impl PyScenario {
 
     fn __delitem__(slf: &Bound<'_, Self>, key: &str) -> PyResult<()> {
         slf.borrow_mut()
-            .apply(slf.py(), vec![(key.to_string(), None)])
+            .apply(slf.py(), vec![(key.to_string(), None)], None)
     }
 
     fn __contains__(&self, key: &str) -> PyResult<bool> {
@@ -504,6 +551,7 @@ impl PyScenario {
         kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<()> {
         let mut edits = Vec::new();
+        let mut big_seed = None;
         let mut add = |mapping: &Bound<'_, PyAny>| -> PyResult<()> {
             let items = if let Ok(d) = mapping.cast::<PyDict>() {
                 d.items().into_any()
@@ -524,7 +572,7 @@ impl PyScenario {
                         args::shown(&k)
                     ))
                 })?;
-                merged_edits(k, &v, &mut edits, 0)?;
+                merged_edits(k, &v, &mut edits, &mut big_seed, 0)?;
             }
             Ok(())
         };
@@ -534,7 +582,7 @@ impl PyScenario {
         if let Some(k) = kwargs {
             add(k.as_any())?;
         }
-        slf.borrow_mut().apply(slf.py(), edits)
+        slf.borrow_mut().apply(slf.py(), edits, big_seed)
     }
 
     /// The whole scenario as a nested dict of the file's tables (a copy).
@@ -666,7 +714,7 @@ impl Section {
     fn __delattr__(&self, py: Python<'_>, name: &str) -> PyResult<()> {
         let sc = self.bound(py);
         sc.borrow_mut()
-            .apply(py, vec![(join(&self.prefix, name), None)])
+            .apply(py, vec![(join(&self.prefix, name), None)], None)
     }
 
     fn __getitem__<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -680,7 +728,7 @@ impl Section {
     fn __delitem__(&self, py: Python<'_>, key: &str) -> PyResult<()> {
         let sc = self.bound(py);
         sc.borrow_mut()
-            .apply(py, vec![(join(&self.prefix, key), None)])
+            .apply(py, vec![(join(&self.prefix, key), None)], None)
     }
 
     fn __contains__(&self, py: Python<'_>, key: &str) -> PyResult<bool> {

@@ -215,6 +215,35 @@ def test_a_seed_beyond_a_toml_integer_reads_edits_writes_and_runs(cli, tmp_path:
     )
 
 
+def test_a_seed_beyond_a_toml_integer_is_set_from_python_as_the_cli_takes_it(cli, tmp_path: Path) -> None:
+    """`simulate(seed=2**64 - 1)` runs as `pvfc simulate --seed 18446744073709551615` (it was
+    refused: "sensor.seed: integer ... does not fit a TOML integer"), and the seed is set
+    by attribute, key and update, from a Python or a NumPy integer; the last edit of the
+    seed wins; a number beyond 2^64 - 1 is still refused and changes nothing."""
+    big = 2**64 - 1
+    path = SCENARIOS / "paper-experiment.toml"
+    run = pvfc.simulate(path, seed=big, duration=0.2)
+    expected = cli.simulate(path, tmp_path / "out", "--seed", str(big), "--duration", "0.2")
+    assert run.summary["seed"] == big
+    assert run.summary["final_position_error"] == expected["final_position_error"]
+    assert pvfc.simulate(path, seed=7, duration=0.2).summary["final_position_error"] != (
+        run.summary["final_position_error"]
+    )
+    sc = pvfc.load_scenario(path)
+    sc.sensor.seed = big
+    assert sc.sensor.seed == big and f"seed = {big}" in sc.to_toml()
+    assert pickle.loads(pickle.dumps(sc)) == sc
+    sc["sensor.seed"] = np.uint64(2**63)
+    assert sc["sensor.seed"] == 2**63
+    sc.update({"sensor.seed": big, "sensor": {"seed": 5}})
+    assert sc.sensor.seed == 5
+    sc.update({"sensor": {"seed": 5}, "sensor.seed": big})
+    assert sc.sensor.seed == big
+    with pytest.raises(ValueError, match=r"sensor\.seed"):
+        sc.sensor.seed = 2**64
+    assert sc.sensor.seed == big
+
+
 def test_builtin_scenarios_equal_the_files() -> None:
     assert sorted(pvfc.BUILTIN_SCENARIOS) == sorted(p.stem for p in SCENARIOS.glob("*.toml"))
     for name in pvfc.BUILTIN_SCENARIOS:
