@@ -25,7 +25,7 @@ pub fn num(v: f64) -> String {
 }
 
 /// The value as the error message shows it: its `repr`, cut to keep the message short.
-fn shown(obj: &Bound<'_, PyAny>) -> String {
+pub fn shown(obj: &Bound<'_, PyAny>) -> String {
     let text = obj
         .repr()
         .map(|r| r.to_string())
@@ -48,7 +48,7 @@ pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
 }
 
 /// Whether the object is a NumPy scalar of the given abstract type (`integer`, `floating`).
-fn is_numpy_scalar(obj: &Bound<'_, PyAny>, abstract_type: &str) -> bool {
+pub fn is_numpy_scalar(obj: &Bound<'_, PyAny>, abstract_type: &str) -> bool {
     let Ok(numpy) = obj.py().import("numpy") else {
         return false;
     };
