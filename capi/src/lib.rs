@@ -631,7 +631,7 @@ impl fmt::Display for Failure {
                 f,
                 "argument `dt` = {}: its default setting `zeta` = 1/dt = {}: {} (set zeta)",
                 Num(*dt),
-                Num(error.value),
+                error.value,
                 error.requirement
             ),
             Self::Solver(e) => write!(f, "{e}"),

@@ -161,7 +161,7 @@ fn settings_error(e: &SettingsError, prefix: &str) -> PyErr {
         "dt" => "dt".to_string(),
         f => format!("{prefix}.{f}"),
     };
-    value_error(format!("{key} = {}: {}", num(e.value), e.requirement))
+    value_error(format!("{key} = {}: {}", e.value, e.requirement))
 }
 
 /// Solver settings: `Settings::new(horizon, dt)`'s defaults under the keys given (the
@@ -197,7 +197,7 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
         "zeta" if !zeta_given && dt.is_finite() && dt > 0.0 => value_error(format!(
             "dt = {}: its default settings.zeta = 1/dt = {}: {} (give settings.zeta)",
             num(dt),
-            num(e.value),
+            e.value,
             e.requirement
         )),
         _ => settings_error(&e, "settings"),

@@ -13,7 +13,7 @@ mod cgmres_common;
 use cgmres_common::{
     BOTH, LQ_P, SCHEMES, dist, lq_loop_inputs, lq_riccati, lq_settings as settings, plant,
 };
-use pvfc::cgmres::{Cgmres, JacobianPoint, Settings, Shooting, SolverError};
+use pvfc::cgmres::{Cgmres, JacobianPoint, SettingValue, Settings, Shooting, SolverError};
 use pvfc::kernels::lq::Lq;
 use pvfc::kernels::{Domain, Num, ParameterError, StateError};
 
@@ -258,12 +258,17 @@ fn settings_are_validated_with_field_and_value() {
     for (field, s, value) in cases {
         let e = s.validate().unwrap_err();
         assert_eq!(e.field, field);
-        assert_eq!(e.value, value);
+        // Counts as counts, shown to the unit; reals as the library prints numbers.
+        let (expected, shown) = match field {
+            "n" | "kmax" | "init_max_iter" | "init_kmax" => (
+                SettingValue::Count(value as usize),
+                (value as usize).to_string(),
+            ),
+            _ => (SettingValue::Real(value), Num(value).to_string()),
+        };
+        assert_eq!(e.value, expected);
         let msg = e.to_string();
-        assert!(
-            msg.contains(field) && msg.contains(&Num(value).to_string()),
-            "{msg}"
-        );
+        assert!(msg.contains(field) && msg.contains(&shown), "{msg}");
         match LqSolver::new(s, LQ_P) {
             Err(SolverError::InvalidSettings(e2)) => assert_eq!(e2, e),
             other => panic!("{field}: {other:?}"),
@@ -285,7 +290,7 @@ fn settings_are_validated_with_field_and_value() {
     .validate()
     .unwrap_err();
     assert_eq!(nan.field, "h");
-    assert!(nan.value.is_nan());
+    assert!(matches!(nan.value, SettingValue::Real(v) if v.is_nan()));
     // A bad parameter is named by the model: the LQ model's p[1] is its weight `q2`.
     let e = LqSolver::new(good, [1.0, f64::NAN, 1.0, 1.0, 1.0])
         .err()

@@ -39,7 +39,7 @@ use crate::sweep::SweepConfig;
 use crate::text;
 use crate::validation::{self, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov};
-use pvfc::cgmres::Settings;
+use pvfc::cgmres::{SettingValue, Settings};
 use pvfc::controller::Weights;
 use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
@@ -983,7 +983,11 @@ impl Scenario {
                 "dt" => "time.dt".to_string(),
                 f => format!("rhc.{f}"),
             };
-            return Err(value_err(&key, e.value, e.requirement));
+            let value = match e.value {
+                SettingValue::Count(n) => n.to_string(),
+                SettingValue::Real(v) => text::num(v),
+            };
+            return Err(err(&key, value, e.requirement.into()));
         }
         if let Some(rep) = &file.reproduce {
             if rep.horizons.len() != rep.paper_rhc_costs.len() {

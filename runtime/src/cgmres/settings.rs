@@ -207,7 +207,7 @@ impl Settings {
         if self.alpha.is_nan() || self.alpha < 0.0 || self.alpha.is_infinite() {
             return Err(SettingsError::new(
                 "alpha",
-                self.alpha,
+                SettingValue::Real(self.alpha),
                 "must be finite and >= 0",
             ));
         }
@@ -218,7 +218,7 @@ impl Settings {
         if !(self.gmres_rtol >= 0.0 && self.gmres_rtol < 1.0) {
             return Err(SettingsError::new(
                 "gmres_rtol",
-                self.gmres_rtol,
+                SettingValue::Real(self.gmres_rtol),
                 "must be >= 0 and < 1",
             ));
         }
@@ -228,7 +228,7 @@ impl Settings {
         if self.divergence_bound.is_nan() || self.divergence_bound <= 0.0 {
             return Err(SettingsError::new(
                 "divergence_bound",
-                self.divergence_bound,
+                SettingValue::Real(self.divergence_bound),
                 "must be > 0 (infinity disables the check)",
             ));
         }
@@ -249,7 +249,7 @@ impl Settings {
             Some(len) if len <= limit => Ok(()),
             _ => Err(SettingsError::new(
                 "n",
-                self.n as f64,
+                SettingValue::Count(self.n),
                 "too large: the workspace size overflows",
             )),
         }
@@ -262,7 +262,7 @@ fn at_least_one(field: &'static str, value: usize) -> Result<(), SettingsError> 
     } else {
         Err(SettingsError::new(
             field,
-            value as f64,
+            SettingValue::Count(value),
             "must be at least 1",
         ))
     }
@@ -272,24 +272,46 @@ fn positive_finite(field: &'static str, value: f64) -> Result<(), SettingsError>
     if value > 0.0 && value.is_finite() {
         Ok(())
     } else {
-        Err(SettingsError::new(field, value, "must be finite and > 0"))
+        Err(SettingsError::new(
+            field,
+            SettingValue::Real(value),
+            "must be finite and > 0",
+        ))
     }
 }
 
-/// A rejected setting. The value is carried as `f64` (exact for every count a workspace
-/// could hold) so one type serves both integer and real fields.
+/// The value of a rejected setting, as the field holds it: a count is shown to the unit
+/// (`usize::MAX` is 18446744073709551615, which an `f64` would round to 1.8446744073709552e19).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SettingValue {
+    /// A count field's value (`n`, `kmax`, `init_max_iter`, `init_kmax`).
+    Count(usize),
+    /// A real field's value.
+    Real(f64),
+}
+
+impl fmt::Display for SettingValue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Count(n) => write!(f, "{n}"),
+            Self::Real(v) => write!(f, "{}", Num(*v)),
+        }
+    }
+}
+
+/// A rejected setting.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SettingsError {
     /// Name of the offending [`Settings`] field.
     pub field: &'static str,
     /// The rejected value.
-    pub value: f64,
+    pub value: SettingValue,
     /// What the field must satisfy.
     pub requirement: &'static str,
 }
 
 impl SettingsError {
-    fn new(field: &'static str, value: f64, requirement: &'static str) -> Self {
+    fn new(field: &'static str, value: SettingValue, requirement: &'static str) -> Self {
         Self {
             field,
             value,
@@ -303,11 +325,45 @@ impl fmt::Display for SettingsError {
         write!(
             f,
             "invalid C/GMRES setting `{}` = {}: {}",
-            self.field,
-            Num(self.value),
-            self.requirement
+            self.field, self.value, self.requirement
         )
     }
 }
 
 impl core::error::Error for SettingsError {}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use std::string::ToString;
+
+    use super::*;
+
+    /// A count is shown as given, to the unit; a real value as the library prints numbers.
+    #[test]
+    fn a_rejected_value_is_shown_as_the_field_holds_it() {
+        let mut s = Settings::new(0.04, 0.002);
+        s.n = usize::MAX / 12 + 1;
+        let e = s.check_workspace(14, 12).unwrap_err();
+        assert_eq!(e.value, SettingValue::Count(usize::MAX / 12 + 1));
+        let shown = (usize::MAX / 12 + 1).to_string();
+        assert_eq!(
+            e.to_string(),
+            std::format!(
+                "invalid C/GMRES setting `n` = {shown}: too large: the workspace size overflows"
+            )
+        );
+        s.n = 10;
+        s.kmax = 0;
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "invalid C/GMRES setting `kmax` = 0: must be at least 1"
+        );
+        s.kmax = 10;
+        s.tf = -1e-300;
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "invalid C/GMRES setting `tf` = -1e-300: must be finite and > 0"
+        );
+    }
+}
