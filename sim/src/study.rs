@@ -47,7 +47,9 @@ pub struct Value {
 /// One `--set KEY=V1,V2,...`: a dotted key of the scenario file and its values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Setting {
-    /// The key as given (`weights.q_dz`, `camera.points[1]`).
+    /// The key as printed in the outputs (`weights.q_dz`, `camera.points[1]`): as given, but
+    /// with each index in its plain form (`p[02]` is `p[2]`), so that two spellings of one
+    /// key are found to be one key given twice, and a figure's name stays short.
     pub key: String,
     /// The list as given, after the `=`, for the messages.
     list: String,
@@ -161,7 +163,7 @@ impl Setting {
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
-            key: key.to_string(),
+            key: keypath::describe(&steps),
             list: list.trim().to_string(),
             steps,
             values,

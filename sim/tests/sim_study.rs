@@ -288,6 +288,35 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// An array index may be written with leading zeros (`p[02]` is `p[2]`): it names the
+/// same element, so two spellings of one key are one key given twice (else the later list
+/// silently replaced the earlier one, whose column then showed values that never ran), and
+/// the key's figure is named by the short spelling (300 zeros made a name too long to
+/// write, after every run).
+#[test]
+fn an_index_with_leading_zeros_is_the_same_key() {
+    let dir = scratch("zeros");
+    let out = dir.join("out");
+    let o = study(
+        &["initial.g_co.p[2]=-1.35,-1.3", "initial.g_co.p[02]=-1.4"],
+        &["--duration", DURATION],
+        &out,
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("given twice"), "{err}");
+    assert!(err.contains("initial.g_co.p[2]=-1.35,-1.3"), "{err}");
+    assert!(!out.exists());
+    let zeros = format!("initial.g_co.p[{}2]=-1.35,-1.3", "0".repeat(300));
+    let o = study(&[&zeros], &["--duration", "0.004"], &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("final_error_initial.g_co.p_2_.svg").is_file());
+    let (header, _) = read_csv(&out);
+    assert_eq!(header[0], "initial.g_co.p[2]");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn one_and_two_threads_give_the_same_bytes() {
     let dir = scratch("threads");
