@@ -50,7 +50,7 @@ impl Row {
     fn label(&self) -> String {
         match self.horizon {
             None => "passivity".into(),
-            Some(h) => format!("RHC T = {h} s"),
+            Some(h) => format!("RHC T = {} s", text::num(h)),
         }
     }
 }

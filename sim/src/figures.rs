@@ -953,7 +953,7 @@ fn channel(samples: &[Sample], get: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> 
 fn run_description(label: &str, r: &RunResult) -> String {
     let s = &r.summary;
     let law = match (s.controller.as_str(), s.horizon) {
-        ("rhc", Some(h)) => format!("RHC, T = {h} s"),
+        ("rhc", Some(h)) => format!("RHC, T = {} s", crate::text::num(h)),
         ("rhc", None) => "RHC".to_string(),
         ("passivity", _) => "passivity-based law".to_string(),
         _ => return label.to_string(),

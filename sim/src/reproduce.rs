@@ -42,7 +42,7 @@ fn job(base: &Scenario, law: LawKind, planner: bool, horizon: Option<f64>) -> Jo
     let scenario = base.variant(law, planner, horizon);
     let t = match law {
         LawKind::Passivity => String::new(),
-        LawKind::Rhc => format!("_T{}", scenario.rhc.tf),
+        LawKind::Rhc => format!("_T{}", text::num(scenario.rhc.tf)),
     };
     let p = if planner { "planner" } else { "constant" };
     Job {
@@ -165,7 +165,7 @@ fn table(base: &Scenario, results: &[(Job, RunResult)]) -> String {
     )];
     for (h, c) in paper.into_iter().flat_map(|p| p.rhc()) {
         rows.push((
-            format!("Receding horizon control (T = {h} s)"),
+            format!("Receding horizon control (T = {} s)", text::num(h)),
             Some(c),
             LawKind::Rhc,
             Some(h),
@@ -363,8 +363,8 @@ pub fn reproduce(
         .ok_or_else(|| missing("experiment rhc planner"))?;
     let exp_off = find(&results, &experiment.name, LawKind::Rhc, false, e_h)
         .ok_or_else(|| missing("experiment rhc constant"))?;
-    let sh = simulation.rhc.tf;
-    let eh = experiment.rhc.tf;
+    let sh = text::num(simulation.rhc.tf);
+    let eh = text::num(experiment.rhc.tf);
     let figs = [
         (
             "fig4.svg",

@@ -733,19 +733,34 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
     })
 }
 
+/// Longest scenario name, in bytes: a file name has at most 255, and `pvfc reproduce` adds
+/// at most 42 to the name (`_rhc_T` with the horizon as [`text::num`] writes it, at most 23
+/// characters, and `_constant.csv`).
+pub const MAX_NAME_BYTES: usize = 200;
+
 /// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
 /// `NAME_law_..._planner.csv` inside the output folder, so a name must be a plain file-name
 /// stem; a `/`, `\` or `..` would write elsewhere, a control character would reach the
-/// terminal in every line that prints the name.
-pub fn name_problem(name: &str) -> Option<&'static str> {
+/// terminal in every line that prints the name, and a longer name than
+/// [`MAX_NAME_BYTES`] would fail the write of the first CSV, after every run.
+pub fn name_problem(name: &str) -> Option<String> {
     if name.is_empty() {
-        Some("must not be empty: it is the stem of output file names")
+        Some("must not be empty: it is the stem of output file names".into())
+    } else if name.len() > MAX_NAME_BYTES {
+        Some(format!(
+            "is {} bytes; at most {MAX_NAME_BYTES} (it is the stem of output file names, \
+             which have at most 255)",
+            name.len()
+        ))
     } else if name.contains(['/', '\\']) {
-        Some("must be a plain file-name stem (it names output files): no `/` or `\\`")
+        Some("must be a plain file-name stem (it names output files): no `/` or `\\`".into())
     } else if name.contains("..") {
-        Some("must be a plain file-name stem (it names output files): no `..`")
+        Some("must be a plain file-name stem (it names output files): no `..`".into())
     } else if name.chars().any(char::is_control) {
-        Some("must be a plain file-name stem (it names output files): no NUL or control characters")
+        Some(
+            "must be a plain file-name stem (it names output files): no NUL or control characters"
+                .into(),
+        )
     } else {
         None
     }
@@ -821,7 +836,7 @@ impl Scenario {
             }
         };
         if let Some(reason) = name_problem(&file.name) {
-            return Err(err("name", format!("{:?}", file.name), reason.into()));
+            return Err(err("name", format!("{:?}", file.name), reason));
         }
         let value_err =
             |key: &str, value: f64, reason: &str| err(key, text::num(value), reason.into());

@@ -419,6 +419,18 @@ fn a_name_must_be_a_plain_file_name_stem() {
         );
         assert!(m.starts_with(&format!("test.toml:{line}:8: ")), "{m}");
     }
+    // A file name has at most 255 bytes, and reproduce adds up to 43 to the name.
+    let long = "\u{e9}".repeat(101);
+    let m = reject(
+        &sub("name = \"paper-simulation\"", &format!("name = \"{long}\"")),
+        &["name = ", "202 bytes", "at most 200"],
+    );
+    assert!(m.starts_with(&format!("test.toml:{line}:8: ")), "{m}");
+    let t = sub(
+        "name = \"paper-simulation\"",
+        &format!("name = \"{}\"", "a".repeat(200)),
+    );
+    assert!(Scenario::from_toml(&t, "test.toml", &Overrides::default()).is_ok());
     // Spaces and dots inside a name are file-name characters.
     let t = sub("name = \"paper-simulation\"", "name = \"paper sim.v2\"");
     assert!(Scenario::from_toml(&t, "test.toml", &Overrides::default()).is_ok());

@@ -893,6 +893,64 @@ fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// The four scenario files of `reproduce` in `dir`, each shortened to `duration` s (its
+/// cost interval too), with `edit` applied to paper-simulation.toml.
+fn short_reproduce_inputs(dir: &Path, duration: &str, edit: impl Fn(String) -> String) {
+    std::fs::create_dir_all(dir).unwrap();
+    for f in pvfc_sim::reproduce::FILES {
+        let text = std::fs::read_to_string(scenario(f)).unwrap();
+        let mut text: String = text
+            .lines()
+            .map(|l| match l.split_once(" = ") {
+                Some(("duration" | "cost_interval", _)) => {
+                    format!("{} = {duration}\n", &l[..l.find(' ').unwrap()])
+                }
+                _ => format!("{l}\n"),
+            })
+            .collect();
+        if f == "paper-simulation.toml" {
+            text = edit(text);
+        }
+        std::fs::write(dir.join(f), text).unwrap();
+    }
+}
+
+/// `pvfc reproduce` names a CSV by the scenario's name and the horizon: a name at its longest
+/// and a horizon with the longest text still give names that can be written (a horizon of
+/// 1e-300 was written as 302 digits, which no file name holds, after every run).
+#[test]
+fn reproduce_writes_the_csvs_of_a_long_name_and_a_tiny_horizon() {
+    let dir = scratch("long-names");
+    let (sc, out) = (dir.join("sc"), dir.join("out"));
+    let name = "n".repeat(200);
+    short_reproduce_inputs(&sc, "0.02", |t| {
+        t.replacen("\"paper-simulation\"", &format!("\"{name}\""), 1)
+            .replacen(
+                "horizons = [0.04, 0.4, 1.0]",
+                "horizons = [2.2250738585072014e-308]",
+                1,
+            )
+            .replacen(
+                "paper_rhc_costs = [0.5826, 0.5813, 0.5799]",
+                "paper_rhc_costs = [0.5]",
+                1,
+            )
+    });
+    let o = pvfc(&[
+        "reproduce",
+        "--scenarios",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = format!("{name}_rhc_T2.2250738585072014e-308_constant.csv");
+    assert!(out.join(&csv).is_file(), "{csv} missing");
+    let t1 = std::fs::read_to_string(out.join("table1.md")).unwrap();
+    assert!(t1.contains("(T = 2.2250738585072014e-308 s)"), "{t1}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Whether this process runs as root (its new files are owned by uid 0).
 fn is_root(dir: &Path) -> bool {
     use std::os::unix::fs::MetadataExt as _;

@@ -757,7 +757,8 @@ fn simulate(
             s.scenario,
             s.controller,
             s.planner,
-            s.horizon.map_or(String::new(), |h| format!(", T = {h} s"))
+            s.horizon
+                .map_or(String::new(), |h| format!(", T = {} s", text::num(h)))
         );
         say!(
             "  cost (29) over {} s: {:.4e} vs g_cd(t), {:.4e} vs g_cd_f",
