@@ -305,12 +305,66 @@ pub fn distinct_names(inputs: &[(&str, &Scenario)]) -> Result<(), String> {
     Ok(())
 }
 
+/// Most control periods [`reproduce`] keeps in memory over all its runs. It keeps every
+/// period of every run (its figures are drawn from all of them and its CSVs written from
+/// them): a sample of about 1.2 kB and a CSV row of 0.7 to 1.3 kB each, so this bounds its
+/// memory to about 1 to 2 GB. The shipped files need 24 000; a longer run is one for `pvfc
+/// simulate`, which streams its CSV and keeps a bounded number of samples.
+pub const MAX_KEPT_PERIODS: usize = 500_000;
+
+/// Every run of a reproduction, in order: each table's jobs ([`table_jobs`]), then each of
+/// `coplanar` as its file says.
+fn all_jobs(simulation: &Scenario, experiment: &Scenario, coplanar: &[Scenario]) -> Vec<Job> {
+    let mut jobs = table_jobs(simulation);
+    jobs.extend(table_jobs(experiment));
+    for c in coplanar {
+        jobs.push(job(c, LawKind::Rhc, true, Some(c.rhc.tf)));
+    }
+    jobs
+}
+
+/// Refuses, before anything runs, inputs whose runs would keep more than
+/// [`MAX_KEPT_PERIODS`] periods in memory (long durations, many `reproduce.horizons`),
+/// naming the scenario whose runs keep the most; the arguments are those of [`reproduce`].
+pub fn check_size(
+    simulation: &Scenario,
+    experiment: &Scenario,
+    coplanar: &[Scenario],
+) -> Result<(), String> {
+    let jobs = all_jobs(simulation, experiment, coplanar);
+    let total: usize = jobs.iter().map(|j| j.scenario.steps()).sum();
+    if total <= MAX_KEPT_PERIODS {
+        return Ok(());
+    }
+    let mut inputs: Vec<&Scenario> = vec![simulation, experiment];
+    inputs.extend(coplanar);
+    let runs = |s: &Scenario| jobs.iter().filter(|j| j.scenario.name == s.name).count();
+    let most = inputs
+        .into_iter()
+        .max_by_key(|s| runs(s) * s.steps())
+        .unwrap_or(simulation);
+    Err(format!(
+        "reproduce keeps every period of its runs in memory (their CSVs and figures are made \
+         from them), at most {MAX_KEPT_PERIODS} in all, and these files' {} have {total}; \
+         {}'s {} have the most, {} periods each (time.duration = {} s at time.dt = {} s): \
+         shorten its time.duration (or list fewer reproduce.horizons), or run it with pvfc \
+         simulate, which streams its CSV",
+        text::count(jobs.len(), "run", "runs"),
+        most.name,
+        text::count(runs(most), "run", "runs"),
+        most.steps(),
+        text::num(most.duration),
+        text::num(most.dt)
+    ))
+}
+
 /// Runs everything. `simulation` and `experiment` are the two tables' scenario files; the
 /// laws, horizons and planner settings are taken from them and varied as the tables need.
 /// Each of `coplanar` (the coplanar square with the paper's planner, then with the hybrid
 /// one) is run once as its file says (RHC, planner on) and reported under Table 1. Every
 /// run keeps every sample in memory (the figures are drawn from all of them; the paper's
-/// runs are 750 and 1500 periods); `stop` is asked before every period.
+/// runs are 750 and 1500 periods; [`check_size`] bounds them all); `stop` is asked before
+/// every period.
 pub fn reproduce(
     simulation: &Scenario,
     experiment: &Scenario,
@@ -318,11 +372,7 @@ pub fn reproduce(
     stop: &dyn Fn() -> bool,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Reproduction, ReproduceError> {
-    let mut jobs = table_jobs(simulation);
-    jobs.extend(table_jobs(experiment));
-    for c in coplanar {
-        jobs.push(job(c, LawKind::Rhc, true, Some(c.rhc.tf)));
-    }
+    let jobs = all_jobs(simulation, experiment, coplanar);
     let total = jobs.len();
     let mut results: Vec<(Job, RunResult)> = Vec::with_capacity(total);
     for (i, j) in jobs.into_iter().enumerate() {

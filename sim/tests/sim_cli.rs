@@ -951,6 +951,56 @@ fn reproduce_writes_the_csvs_of_a_long_name_and_a_tiny_horizon() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `pvfc reproduce` keeps every period of its runs in memory: a file whose runs would keep
+/// more than the bound is refused before anything runs (a 2000 s simulation, 1e6 periods
+/// in each of its 8 runs, ran on to many gigabytes instead).
+#[test]
+fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
+    use std::time::{Duration, Instant};
+    let dir = scratch("too-long");
+    let (sc, out) = (dir.join("sc"), dir.join("out"));
+    short_reproduce_inputs(&sc, "0.02", |t| {
+        t.replacen("duration = 0.02\n", "duration = 2000\n", 1)
+    });
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(["reproduce", "--scenarios"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if started.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("reproduce of a 2000 s simulation still running after 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut e = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut e).unwrap();
+    assert_eq!(status.code(), Some(2), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    for n in [
+        "pvfc: error: --scenarios ",
+        "paper-simulation",
+        "8 runs",
+        "1000000 periods",
+        "time.duration = 2000",
+        "at most 500000",
+    ] {
+        assert!(e.contains(n), "{n:?} not in {e}");
+    }
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Whether this process runs as root (its new files are owned by uid 0).
 fn is_root(dir: &Path) -> bool {
     use std::os::unix::fs::MetadataExt as _;

@@ -55,7 +55,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
-use pvfc_sim::reproduce::{FILES, Progress, distinct_names, reproduce, scenarios_folder};
+use pvfc_sim::reproduce::{
+    FILES, Progress, check_size, distinct_names, reproduce, scenarios_folder,
+};
 use pvfc_sim::simulator::{Recording, Run, SimError, Summary, run_until_failure};
 use pvfc_sim::study::Setting;
 use pvfc_sim::sweep::{Outcome, SweepError};
@@ -918,6 +920,8 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
         .map_err(|_| fail(1, "internal error: four scenarios expected"))?;
     let cop = [cop, hyb];
+    check_size(&sim, &exp, &cop)
+        .map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
     let staging = stage(out, &inputs.iter().collect::<Vec<_>>())?;
     let started = Instant::now();
     let pb = bar(1000);
