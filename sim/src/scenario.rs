@@ -56,6 +56,13 @@ const MAX_STEPS: f64 = 1e6;
 /// (the paper's problems need tens), small enough that a typo cannot request gigabytes.
 const MAX_WORKSPACE: usize = 10_000;
 
+/// Most values of the solver's Krylov basis (`k + 1` vectors of `rhc.n` times the model's
+/// 12 inputs, `k` the larger of `rhc.kmax` and `rhc.init_kmax` up to that length): 200 MB,
+/// far beyond any useful horizon (the shipped files' basis is 49 kB), since each key within
+/// [`MAX_WORKSPACE`] still lets two of them together ask for gigabytes, and the time of a
+/// control period grows with the basis as well.
+const MAX_KRYLOV_VALUES: usize = 25_000_000;
+
 /// Relative slack on "a whole number of control periods": `duration / dt` may differ from
 /// an integer by rounding of the two decimal numbers, never by a fraction of a period.
 const WHOLE_PERIODS_SLACK: f64 = 1e-6;
@@ -738,6 +745,34 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
 /// characters, and `_constant.csv`).
 pub const MAX_NAME_BYTES: usize = 200;
 
+/// Checks the size of the solver's Krylov basis against [`MAX_KRYLOV_VALUES`] (each size
+/// is within [`MAX_WORKSPACE`]); the error is the key that sized it, its value and why.
+fn krylov_size(r: &Settings) -> Result<(), (&'static str, usize, String)> {
+    let length = r.n * pvfc::kernels::visual_servo::NU;
+    let (key, k) = if r.init_kmax > r.kmax {
+        ("rhc.init_kmax", r.init_kmax)
+    } else {
+        ("rhc.kmax", r.kmax)
+    };
+    let values = (k.min(length) + 1) * length;
+    if values <= MAX_KRYLOV_VALUES {
+        return Ok(());
+    }
+    Err((
+        key,
+        k,
+        format!(
+            "with rhc.n = {} the solver's Krylov basis is {} vectors of {length} values ({:.1} \
+             GB); at most {} values ({} MB): lower {key} or rhc.n",
+            r.n,
+            k.min(length) + 1,
+            values as f64 * 8e-9,
+            text::num(MAX_KRYLOV_VALUES as f64),
+            MAX_KRYLOV_VALUES * 8 / 1_000_000
+        ),
+    ))
+}
+
 /// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
 /// `NAME_law_..._planner.csv` inside the output folder, so a name must be a plain file-name
 /// stem; a `/`, `\` or `..` would write elsewhere, a control character would reach the
@@ -988,6 +1023,7 @@ impl Scenario {
                 ));
             }
         }
+        krylov_size(r).map_err(|(key, value, reason)| err(key, value.to_string(), reason))?;
         let settings = Settings {
             dt: t.dt,
             ..file.rhc

@@ -366,6 +366,19 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     // Sizes that would exhaust memory are refused before anything is allocated.
     let m = reject(&sub("n = 10 ", "n = 100000000 "));
     assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");
+    // Each size within its bound, but together a Krylov basis of 10001 vectors of
+    // 10000 x 12 values (9.6 GB), and hours per control period: refused, naming the key
+    // that sized it beside the other.
+    let big = sub("n = 10 ", "n = 10000 ").replacen("kmax = 10 ", "kmax = 10000 ", 1);
+    let m = reject(&big);
+    for f in ["rhc.kmax = 10000", "rhc.n = 10000", "9.6 GB", "at most"] {
+        assert!(m.contains(f), "{f:?} not in {m}");
+    }
+    let m = reject(&sub("n = 10 ", "n = 10000 ").replacen("init_kmax = 50", "init_kmax = 5000", 1));
+    assert!(m.contains("rhc.init_kmax = 5000"), "{m}");
+    // The same horizon with the shipped Krylov dimensions is a workspace of 49 MB.
+    let long = sub("n = 10 ", "n = 10000 ");
+    assert!(Scenario::from_toml(&long, "test.toml", &Overrides::default()).is_ok());
     let m = reject(&sub("duration = 1.5 ", "duration = 1e9 "));
     assert!(m.contains("time.duration"), "{m}");
     // Wrong array length.
