@@ -56,6 +56,12 @@ const MAX_STEPS: f64 = 1e6;
 /// (the paper's problems need tens), small enough that a typo cannot request gigabytes.
 const MAX_WORKSPACE: usize = 10_000;
 
+/// Largest `planner.max_steps_per_advance`: five times the shipped files' budget, about a
+/// second of integration (and a few seconds unoptimised) in one control period at most. A
+/// stop (Ctrl-C) is seen between periods, so a budget of 2^63 - 1 let a stiff plan (`k_cd
+/// = 1e15`) keep one period for minutes, deaf to it.
+const MAX_PLANNER_STEPS: usize = 1_000_000;
+
 /// Most values of the solver's Krylov basis (`k + 1` vectors of `rhc.n` times the model's
 /// 12 inputs, `k` the larger of `rhc.kmax` and `rhc.init_kmax` up to that length): 200 MB,
 /// far beyond any useful horizon (the shipped files' basis is 49 kB), since each key within
@@ -1022,6 +1028,17 @@ impl Scenario {
                     format!("sizes a solver workspace or loop; at most {MAX_WORKSPACE}"),
                 ));
             }
+        }
+        let steps = file.planner.max_steps_per_advance;
+        if steps > MAX_PLANNER_STEPS {
+            return Err(err(
+                "planner.max_steps_per_advance",
+                steps.to_string(),
+                format!(
+                    "at most {MAX_PLANNER_STEPS}: one control period's plan may take that \
+                     many integrator steps, and a stop (Ctrl-C) is seen only between periods"
+                ),
+            ));
         }
         krylov_size(r).map_err(|(key, value, reason)| err(key, value.to_string(), reason))?;
         let settings = Settings {

@@ -379,6 +379,24 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     // The same horizon with the shipped Krylov dimensions is a workspace of 49 MB.
     let long = sub("n = 10 ", "n = 10000 ");
     assert!(Scenario::from_toml(&long, "test.toml", &Overrides::default()).is_ok());
+    // A step budget of 2^63 - 1 let one control period's plan run on for minutes (k_cd =
+    // 1e15), deaf to Ctrl-C, which is seen between periods.
+    let m = reject(&sub(
+        "max_steps_per_advance = 200000",
+        "max_steps_per_advance = 9223372036854775807",
+    ));
+    for f in [
+        "test.toml:",
+        "planner.max_steps_per_advance = 9223372036854775807",
+        "at most 1000000",
+    ] {
+        assert!(m.contains(f), "{f:?} not in {m}");
+    }
+    let most = sub(
+        "max_steps_per_advance = 200000",
+        "max_steps_per_advance = 1000000",
+    );
+    assert!(Scenario::from_toml(&most, "test.toml", &Overrides::default()).is_ok());
     let m = reject(&sub("duration = 1.5 ", "duration = 1e9 "));
     assert!(m.contains("time.duration"), "{m}");
     // Wrong array length.
