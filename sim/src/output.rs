@@ -14,8 +14,8 @@
 //!    destination's entries whose names are not being replaced, at every level (a folder
 //!    both have, such as `scenarios/`, keeps the old one's other entries): hard links for
 //!    files (no data copied; the old folder's names still point at the same data), copies
-//!    for anything else (folders, symlinks), and gives it the old folder's mode. The
-//!    destination is not touched by this.
+//!    for anything else (folders, symlinks), and gives it and every folder below it the
+//!    old one's mode. The destination is not touched by this.
 //! 3. It then swaps the two folders in one step: `renameat2(RENAME_EXCHANGE)` on Linux,
 //!    atomic on the file systems that have it (ext4, xfs, btrfs, tmpfs). Where the exchange
 //!    is not available, two renames (old aside as `.NAME.pvfc-PID.old`, new into place) with
@@ -459,6 +459,7 @@ fn complete(old: &Path, new: &Path) -> io::Result<()> {
                 let was = entry.file_type().map_err(|e| context(&entry.path(), e))?;
                 if staged.is_dir() && was.is_dir() {
                     complete(&entry.path(), &target)?;
+                    keep_mode(&entry.path(), &target)?;
                 }
             }
         }
@@ -466,8 +467,18 @@ fn complete(old: &Path, new: &Path) -> io::Result<()> {
     Ok(())
 }
 
+/// Gives staged folder `new` the mode of old folder `old`, once `new` is complete (a mode
+/// without write access would stop its filling): a folder made anew would otherwise have
+/// the default mode, and a user's private folder in the output would become readable by
+/// all.
+fn keep_mode(old: &Path, new: &Path) -> io::Result<()> {
+    let m = fs::symlink_metadata(old).map_err(|e| context(old, e))?;
+    fs::set_permissions(new, m.permissions()).map_err(|e| context(new, e))
+}
+
 /// Puts an old entry into the new folder without touching the old one: a hard link for a
-/// file, a copy of the link for a symlink, a recursive carry-over for a folder.
+/// file, a copy of the link for a symlink, a recursive carry-over for a folder (with its
+/// mode, [`keep_mode`]).
 fn carry_over(from: &Path, to: &Path) -> io::Result<()> {
     let m = fs::symlink_metadata(from)?;
     let result = if m.is_dir() {
@@ -476,7 +487,7 @@ fn carry_over(from: &Path, to: &Path) -> io::Result<()> {
                 let e = e?;
                 carry_over(&e.path(), &to.join(e.file_name()))?;
             }
-            Ok(())
+            keep_mode(from, to)
         })
     } else if m.file_type().is_symlink() {
         copy_symlink(from, to)

@@ -822,6 +822,41 @@ fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The folders of an output folder keep their modes through a run, at every level: a
+/// user's private folder kept beside the outputs (and `scenarios/`, which the run writes
+/// into) came back as 755, readable by everyone.
+#[test]
+fn a_run_keeps_the_modes_of_the_folders_it_carries_over() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = scratch("modes");
+    let out = dir.join("out");
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o7777;
+    let set = |p: &Path, m: u32| {
+        std::fs::create_dir_all(p).unwrap();
+        std::fs::set_permissions(p, std::fs::Permissions::from_mode(m)).unwrap();
+    };
+    set(&out.join("mine/deep"), 0o700);
+    set(&out.join("mine"), 0o700);
+    set(&out.join("scenarios"), 0o750);
+    std::fs::write(out.join("mine/deep/notes.txt"), "mine").unwrap();
+    let o = short_run(&out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("summary.json").is_file());
+    for (folder, m) in [("mine", 0o700), ("mine/deep", 0o700), ("scenarios", 0o750)] {
+        assert_eq!(
+            mode(&out.join(folder)),
+            m,
+            "{folder}: {:o}",
+            mode(&out.join(folder))
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("mine/deep/notes.txt")).unwrap(),
+        "mine"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `pvfc args` run from folder `cwd`.
 fn pvfc_in(cwd: &Path, args: &[&str]) -> Output {
     pvfc_tests::run_in(env!("CARGO_BIN_EXE_pvfc"), cwd, args)
