@@ -286,9 +286,11 @@ pub struct Earlier {
 
 impl Earlier {
     /// The record of output folder `out`; `None` when it has no `provenance.json`, or one
-    /// that names no command.
+    /// that names no command. The record is read as a scenario file is ([`read_text`]: a
+    /// regular file of at most 1 MiB), since anything may have that name: a FIFO would
+    /// block the run before it began, a link to `/dev/zero` fill the memory.
     pub fn read(out: &Path) -> Option<Self> {
-        let text = std::fs::read_to_string(out.join("provenance.json")).ok()?;
+        let text = read_text(&out.join("provenance.json")).ok()?;
         let record: serde_json::Value = serde_json::from_str(&text).ok()?;
         let line: Vec<String> = record
             .get("command_line")?

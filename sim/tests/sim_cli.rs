@@ -986,22 +986,12 @@ fn reproduce_writes_the_csvs_of_a_long_name_and_a_tiny_horizon() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `pvfc reproduce` keeps every period of its runs in memory: a file whose runs would keep
-/// more than the bound is refused before anything runs (a 2000 s simulation, 1e6 periods
-/// in each of its 8 runs, ran on to many gigabytes instead).
-#[test]
-fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
+/// `pvfc args`, killed if it has not ended after `seconds` (a failure of the test): its
+/// exit status and stderr.
+fn pvfc_within(args: &[&str], seconds: u64) -> (std::process::ExitStatus, String) {
     use std::time::{Duration, Instant};
-    let dir = scratch("too-long");
-    let (sc, out) = (dir.join("sc"), dir.join("out"));
-    short_reproduce_inputs(&sc, "0.02", |t| {
-        t.replacen("duration = 0.02\n", "duration = 2000\n", 1)
-    });
     let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(["reproduce", "--scenarios"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(&out)
+        .args(args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -1011,15 +1001,79 @@ fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        if started.elapsed() > Duration::from_secs(60) {
+        if started.elapsed() > Duration::from_secs(seconds) {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("reproduce of a 2000 s simulation still running after 60 s");
+            panic!("pvfc {args:?} still running after {seconds} s");
         }
         std::thread::sleep(Duration::from_millis(20));
     };
     let mut e = String::new();
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut e).unwrap();
+    (status, e)
+}
+
+/// The record of an earlier output in `--out` is read only when it is a small regular
+/// file: a FIFO named provenance.json blocked the run before it began, for ever, and
+/// SIGINT could not stop it; a link to /dev/zero filled the memory.
+#[test]
+fn an_earlier_record_that_is_no_file_does_not_stop_a_run() {
+    let dir = scratch("record");
+    for (name, make) in [("fifo", "mkfifo" as &str), ("zero", "ln")] {
+        let out = dir.join(name);
+        std::fs::create_dir_all(&out).unwrap();
+        let record = out.join("provenance.json");
+        let made = match make {
+            "mkfifo" => Command::new("mkfifo").arg(&record).status().unwrap(),
+            _ => Command::new("ln")
+                .arg("-s")
+                .arg("/dev/zero")
+                .arg(&record)
+                .status()
+                .unwrap(),
+        };
+        assert!(made.success());
+        let (status, e) = pvfc_within(
+            &[
+                "simulate",
+                &scenario("paper-simulation.toml"),
+                "--duration",
+                "0.02",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            60,
+        );
+        assert!(status.success(), "{name}: {e}");
+        assert!(
+            std::fs::symlink_metadata(&record).unwrap().is_file(),
+            "{name}"
+        );
+        assert!(out.join("summary.json").is_file(), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `pvfc reproduce` keeps every period of its runs in memory: a file whose runs would keep
+/// more than the bound is refused before anything runs (a 2000 s simulation, 1e6 periods
+/// in each of its 8 runs, ran on to many gigabytes instead).
+#[test]
+fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
+    let dir = scratch("too-long");
+    let (sc, out) = (dir.join("sc"), dir.join("out"));
+    short_reproduce_inputs(&sc, "0.02", |t| {
+        t.replacen("duration = 0.02\n", "duration = 2000\n", 1)
+    });
+    let (status, e) = pvfc_within(
+        &[
+            "reproduce",
+            "--scenarios",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        60,
+    );
     assert_eq!(status.code(), Some(2), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "{e}");
     for n in [
