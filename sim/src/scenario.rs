@@ -56,6 +56,19 @@ const MAX_STEPS: f64 = 1e6;
 /// (the paper's problems need tens), small enough that a typo cannot request gigabytes.
 const MAX_WORKSPACE: usize = 10_000;
 
+/// Largest `planner.max_steps_per_advance`: five times the shipped files' budget, about a
+/// second of integration (and a few seconds unoptimised) in one control period at most. A
+/// stop (Ctrl-C) is seen between periods, so a budget of 2^63 - 1 let a stiff plan (`k_cd
+/// = 1e15`) keep one period for minutes, deaf to it.
+const MAX_PLANNER_STEPS: usize = 1_000_000;
+
+/// Most values of the solver's Krylov basis (`k + 1` vectors of `rhc.n` times the model's
+/// 12 inputs, `k` the larger of `rhc.kmax` and `rhc.init_kmax` up to that length): 200 MB,
+/// far beyond any useful horizon (the shipped files' basis is 49 kB), since each key within
+/// [`MAX_WORKSPACE`] still lets two of them together ask for gigabytes, and the time of a
+/// control period grows with the basis as well.
+const MAX_KRYLOV_VALUES: usize = 25_000_000;
+
 /// Relative slack on "a whole number of control periods": `duration / dt` may differ from
 /// an integer by rounding of the two decimal numbers, never by a fraction of a period.
 const WHOLE_PERIODS_SLACK: f64 = 1e-6;
@@ -733,19 +746,62 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
     })
 }
 
+/// Longest scenario name, in bytes: a file name has at most 255, and `pvfc reproduce` adds
+/// at most 42 to the name (`_rhc_T` with the horizon as [`text::num`] writes it, at most 23
+/// characters, and `_constant.csv`).
+pub const MAX_NAME_BYTES: usize = 200;
+
+/// Checks the size of the solver's Krylov basis against [`MAX_KRYLOV_VALUES`] (each size
+/// is within [`MAX_WORKSPACE`]); the error is the key that sized it, its value and why.
+fn krylov_size(r: &Settings) -> Result<(), (&'static str, usize, String)> {
+    let length = r.n * pvfc::kernels::visual_servo::NU;
+    let (key, k) = if r.init_kmax > r.kmax {
+        ("rhc.init_kmax", r.init_kmax)
+    } else {
+        ("rhc.kmax", r.kmax)
+    };
+    let values = (k.min(length) + 1) * length;
+    if values <= MAX_KRYLOV_VALUES {
+        return Ok(());
+    }
+    Err((
+        key,
+        k,
+        format!(
+            "with rhc.n = {} the solver's Krylov basis is {} vectors of {length} values ({:.1} \
+             GB); at most {} values ({} MB): lower {key} or rhc.n",
+            r.n,
+            k.min(length) + 1,
+            values as f64 * 8e-9,
+            text::num(MAX_KRYLOV_VALUES as f64),
+            MAX_KRYLOV_VALUES * 8 / 1_000_000
+        ),
+    ))
+}
+
 /// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
 /// `NAME_law_..._planner.csv` inside the output folder, so a name must be a plain file-name
 /// stem; a `/`, `\` or `..` would write elsewhere, a control character would reach the
-/// terminal in every line that prints the name.
-pub fn name_problem(name: &str) -> Option<&'static str> {
+/// terminal in every line that prints the name, and a longer name than
+/// [`MAX_NAME_BYTES`] would fail the write of the first CSV, after every run.
+pub fn name_problem(name: &str) -> Option<String> {
     if name.is_empty() {
-        Some("must not be empty: it is the stem of output file names")
+        Some("must not be empty: it is the stem of output file names".into())
+    } else if name.len() > MAX_NAME_BYTES {
+        Some(format!(
+            "is {} bytes; at most {MAX_NAME_BYTES} (it is the stem of output file names, \
+             which have at most 255)",
+            name.len()
+        ))
     } else if name.contains(['/', '\\']) {
-        Some("must be a plain file-name stem (it names output files): no `/` or `\\`")
+        Some("must be a plain file-name stem (it names output files): no `/` or `\\`".into())
     } else if name.contains("..") {
-        Some("must be a plain file-name stem (it names output files): no `..`")
+        Some("must be a plain file-name stem (it names output files): no `..`".into())
     } else if name.chars().any(char::is_control) {
-        Some("must be a plain file-name stem (it names output files): no NUL or control characters")
+        Some(
+            "must be a plain file-name stem (it names output files): no NUL or control characters"
+                .into(),
+        )
     } else {
         None
     }
@@ -821,7 +877,7 @@ impl Scenario {
             }
         };
         if let Some(reason) = name_problem(&file.name) {
-            return Err(err("name", format!("{:?}", file.name), reason.into()));
+            return Err(err("name", format!("{:?}", file.name), reason));
         }
         let value_err =
             |key: &str, value: f64, reason: &str| err(key, text::num(value), reason.into());
@@ -973,6 +1029,18 @@ impl Scenario {
                 ));
             }
         }
+        let steps = file.planner.max_steps_per_advance;
+        if steps > MAX_PLANNER_STEPS {
+            return Err(err(
+                "planner.max_steps_per_advance",
+                steps.to_string(),
+                format!(
+                    "at most {MAX_PLANNER_STEPS}: one control period's plan may take that \
+                     many integrator steps, and a stop (Ctrl-C) is seen only between periods"
+                ),
+            ));
+        }
+        krylov_size(r).map_err(|(key, value, reason)| err(key, value.to_string(), reason))?;
         let settings = Settings {
             dt: t.dt,
             ..file.rhc

@@ -822,6 +822,41 @@ fn a_failed_run_leaves_the_old_folder_and_a_good_one_keeps_other_files() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The folders of an output folder keep their modes through a run, at every level: a
+/// user's private folder kept beside the outputs (and `scenarios/`, which the run writes
+/// into) came back as 755, readable by everyone.
+#[test]
+fn a_run_keeps_the_modes_of_the_folders_it_carries_over() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = scratch("modes");
+    let out = dir.join("out");
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o7777;
+    let set = |p: &Path, m: u32| {
+        std::fs::create_dir_all(p).unwrap();
+        std::fs::set_permissions(p, std::fs::Permissions::from_mode(m)).unwrap();
+    };
+    set(&out.join("mine/deep"), 0o700);
+    set(&out.join("mine"), 0o700);
+    set(&out.join("scenarios"), 0o750);
+    std::fs::write(out.join("mine/deep/notes.txt"), "mine").unwrap();
+    let o = short_run(&out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("summary.json").is_file());
+    for (folder, m) in [("mine", 0o700), ("mine/deep", 0o700), ("scenarios", 0o750)] {
+        assert_eq!(
+            mode(&out.join(folder)),
+            m,
+            "{folder}: {:o}",
+            mode(&out.join(folder))
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("mine/deep/notes.txt")).unwrap(),
+        "mine"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `pvfc args` run from folder `cwd`.
 fn pvfc_in(cwd: &Path, args: &[&str]) -> Output {
     pvfc_tests::run_in(env!("CARGO_BIN_EXE_pvfc"), cwd, args)
@@ -891,6 +926,168 @@ fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
     }
     assert!(!out.exists());
     std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// The four scenario files of `reproduce` in `dir`, each shortened to `duration` s (its
+/// cost interval too), with `edit` applied to paper-simulation.toml.
+fn short_reproduce_inputs(dir: &Path, duration: &str, edit: impl Fn(String) -> String) {
+    std::fs::create_dir_all(dir).unwrap();
+    for f in pvfc_sim::reproduce::FILES {
+        let text = std::fs::read_to_string(scenario(f)).unwrap();
+        let mut text: String = text
+            .lines()
+            .map(|l| match l.split_once(" = ") {
+                Some(("duration" | "cost_interval", _)) => {
+                    format!("{} = {duration}\n", &l[..l.find(' ').unwrap()])
+                }
+                _ => format!("{l}\n"),
+            })
+            .collect();
+        if f == "paper-simulation.toml" {
+            text = edit(text);
+        }
+        std::fs::write(dir.join(f), text).unwrap();
+    }
+}
+
+/// `pvfc reproduce` names a CSV by the scenario's name and the horizon: a name at its longest
+/// and a horizon with the longest text still give names that can be written (a horizon of
+/// 1e-300 was written as 302 digits, which no file name holds, after every run).
+#[test]
+fn reproduce_writes_the_csvs_of_a_long_name_and_a_tiny_horizon() {
+    let dir = scratch("long-names");
+    let (sc, out) = (dir.join("sc"), dir.join("out"));
+    let name = "n".repeat(200);
+    short_reproduce_inputs(&sc, "0.02", |t| {
+        t.replacen("\"paper-simulation\"", &format!("\"{name}\""), 1)
+            .replacen(
+                "horizons = [0.04, 0.4, 1.0]",
+                "horizons = [2.2250738585072014e-308]",
+                1,
+            )
+            .replacen(
+                "paper_rhc_costs = [0.5826, 0.5813, 0.5799]",
+                "paper_rhc_costs = [0.5]",
+                1,
+            )
+    });
+    let o = pvfc(&[
+        "reproduce",
+        "--scenarios",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = format!("{name}_rhc_T2.2250738585072014e-308_constant.csv");
+    assert!(out.join(&csv).is_file(), "{csv} missing");
+    let t1 = std::fs::read_to_string(out.join("table1.md")).unwrap();
+    assert!(t1.contains("(T = 2.2250738585072014e-308 s)"), "{t1}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `pvfc args`, killed if it has not ended after `seconds` (a failure of the test): its
+/// exit status and stderr.
+fn pvfc_within(args: &[&str], seconds: u64) -> (std::process::ExitStatus, String) {
+    use std::time::{Duration, Instant};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if started.elapsed() > Duration::from_secs(seconds) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("pvfc {args:?} still running after {seconds} s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut e = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut e).unwrap();
+    (status, e)
+}
+
+/// The record of an earlier output in `--out` is read only when it is a small regular
+/// file: a FIFO named provenance.json blocked the run before it began, for ever, and
+/// SIGINT could not stop it; a link to /dev/zero filled the memory.
+#[test]
+fn an_earlier_record_that_is_no_file_does_not_stop_a_run() {
+    let dir = scratch("record");
+    for (name, make) in [("fifo", "mkfifo" as &str), ("zero", "ln")] {
+        let out = dir.join(name);
+        std::fs::create_dir_all(&out).unwrap();
+        let record = out.join("provenance.json");
+        let made = match make {
+            "mkfifo" => Command::new("mkfifo").arg(&record).status().unwrap(),
+            _ => Command::new("ln")
+                .arg("-s")
+                .arg("/dev/zero")
+                .arg(&record)
+                .status()
+                .unwrap(),
+        };
+        assert!(made.success());
+        let (status, e) = pvfc_within(
+            &[
+                "simulate",
+                &scenario("paper-simulation.toml"),
+                "--duration",
+                "0.02",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            60,
+        );
+        assert!(status.success(), "{name}: {e}");
+        assert!(
+            std::fs::symlink_metadata(&record).unwrap().is_file(),
+            "{name}"
+        );
+        assert!(out.join("summary.json").is_file(), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `pvfc reproduce` keeps every period of its runs in memory: a file whose runs would keep
+/// more than the bound is refused before anything runs (a 2000 s simulation, 1e6 periods
+/// in each of its 8 runs, ran on to many gigabytes instead).
+#[test]
+fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
+    let dir = scratch("too-long");
+    let (sc, out) = (dir.join("sc"), dir.join("out"));
+    short_reproduce_inputs(&sc, "0.02", |t| {
+        t.replacen("duration = 0.02\n", "duration = 2000\n", 1)
+    });
+    let (status, e) = pvfc_within(
+        &[
+            "reproduce",
+            "--scenarios",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        60,
+    );
+    assert_eq!(status.code(), Some(2), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    for n in [
+        "pvfc: error: --scenarios ",
+        "paper-simulation",
+        "8 runs",
+        "1000000 periods",
+        "time.duration = 2000",
+        "at most 500000",
+    ] {
+        assert!(e.contains(n), "{n:?} not in {e}");
+    }
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Whether this process runs as root (its new files are owned by uid 0).

@@ -366,6 +366,37 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     // Sizes that would exhaust memory are refused before anything is allocated.
     let m = reject(&sub("n = 10 ", "n = 100000000 "));
     assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");
+    // Each size within its bound, but together a Krylov basis of 10001 vectors of
+    // 10000 x 12 values (9.6 GB), and hours per control period: refused, naming the key
+    // that sized it beside the other.
+    let big = sub("n = 10 ", "n = 10000 ").replacen("kmax = 10 ", "kmax = 10000 ", 1);
+    let m = reject(&big);
+    for f in ["rhc.kmax = 10000", "rhc.n = 10000", "9.6 GB", "at most"] {
+        assert!(m.contains(f), "{f:?} not in {m}");
+    }
+    let m = reject(&sub("n = 10 ", "n = 10000 ").replacen("init_kmax = 50", "init_kmax = 5000", 1));
+    assert!(m.contains("rhc.init_kmax = 5000"), "{m}");
+    // The same horizon with the shipped Krylov dimensions is a workspace of 49 MB.
+    let long = sub("n = 10 ", "n = 10000 ");
+    assert!(Scenario::from_toml(&long, "test.toml", &Overrides::default()).is_ok());
+    // A step budget of 2^63 - 1 let one control period's plan run on for minutes (k_cd =
+    // 1e15), deaf to Ctrl-C, which is seen between periods.
+    let m = reject(&sub(
+        "max_steps_per_advance = 200000",
+        "max_steps_per_advance = 9223372036854775807",
+    ));
+    for f in [
+        "test.toml:",
+        "planner.max_steps_per_advance = 9223372036854775807",
+        "at most 1000000",
+    ] {
+        assert!(m.contains(f), "{f:?} not in {m}");
+    }
+    let most = sub(
+        "max_steps_per_advance = 200000",
+        "max_steps_per_advance = 1000000",
+    );
+    assert!(Scenario::from_toml(&most, "test.toml", &Overrides::default()).is_ok());
     let m = reject(&sub("duration = 1.5 ", "duration = 1e9 "));
     assert!(m.contains("time.duration"), "{m}");
     // Wrong array length.
