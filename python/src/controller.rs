@@ -18,6 +18,7 @@ use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::se3::{self, Pose};
 use pvfc_sim::model::{Model, ModelParams};
+use pvfc_sim::scenario::solver_size_problem;
 
 use crate::args::{self, num};
 use crate::convert;
@@ -202,6 +203,11 @@ fn settings_from(obj: &Bound<'_, PyAny>, dt: f64) -> PyResult<Settings> {
         )),
         _ => settings_error(&e, "settings"),
     })?;
+    // The size limits of a scenario file's `[rhc]`, so that a typo cannot reserve gigabytes
+    // here either.
+    if let Some((key, value, reason)) = solver_size_problem(&s, "settings") {
+        return Err(value_error(format!("{key} = {value}: {reason}")));
+    }
     Ok(s)
 }
 

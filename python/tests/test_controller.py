@@ -373,11 +373,11 @@ def test_a_nan_time_is_a_solver_error_that_changes_nothing(weights) -> None:
 
 
 def test_settings_errors_are_value_errors_naming_the_key(weights) -> None:
-    """`validate` refuses n = 0 and the solver's workspace check n = 2**62: both are a bad
-    setting, so both are the same ValueError."""
+    """`validate` refuses n = 0 and the size limit n = 2**62 (shown to the unit): both are a
+    bad setting, so both are the same ValueError."""
     with pytest.raises(ValueError, match=r"^settings\.n = 0: must be at least 1$"):
         pvfc.Controller(weights, {"horizon": 0.04, "n": 0}, 0.002)
-    with pytest.raises(ValueError, match=r"^settings\.n = 4\.611686018427388e18: ") as e:
+    with pytest.raises(ValueError, match=r"^settings\.n = 4611686018427387904: sizes a solver workspace or loop; at most 10000$") as e:
         pvfc.Controller(weights, {"horizon": 0.04, "n": 2**62}, 0.002)
     assert not isinstance(e.value, pvfc.SolverError)
     with pytest.raises(ValueError, match=r"^settings\.h = -1e300: must be finite and > 0$"):
@@ -392,6 +392,17 @@ def test_a_dt_whose_default_zeta_is_infinite_is_named(weights) -> None:
     with pytest.raises(ValueError, match=r"^settings\.zeta = inf: must be finite and > 0$"):
         pvfc.Controller(weights, {"horizon": 0.04, "zeta": math.inf}, 0.002)
     assert pvfc.Controller(weights, {"horizon": 0.04, "zeta": 500.0}, 5e-324).settings["zeta"] == 500.0
+
+
+def test_a_solver_too_large_to_build_is_refused_as_in_a_scenario_file(weights) -> None:
+    """The size limits of a scenario's [rhc] hold for a controller's settings: one size above
+    10000, or two within it whose Krylov basis would be gigabytes, are refused by key before
+    anything is reserved."""
+    with pytest.raises(ValueError, match=r"^settings\.n = 1000000: sizes a solver workspace or loop; at most 10000$"):
+        pvfc.Controller(weights, {"horizon": 0.04, "n": 10**6}, 0.002)
+    with pytest.raises(ValueError, match=r"^settings\.kmax = 10000: with settings\.n = 10000 the solver's Krylov basis is 10001 vectors of 120000 values \(9\.6 GB\)"):
+        pvfc.Controller(weights, {"horizon": 0.04, "n": 10000, "kmax": 10000}, 0.002)
+    assert pvfc.Controller(weights, {"horizon": 0.04, "n": 10000, "kmax": 10}, 0.002).settings["n"] == 10000
 
 
 def test_reprs_print_large_and_small_times_compactly(weights) -> None:

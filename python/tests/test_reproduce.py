@@ -77,3 +77,18 @@ def test_reproduce_refuses_two_scenarios_of_one_name(tmp_path: Path) -> None:
     ):
         pvfc.reproduce(tmp_path / "out", scenarios=folder)
     assert not (tmp_path / "out").exists()
+
+
+def test_reproduce_refuses_runs_it_cannot_keep_in_memory(tmp_path: Path) -> None:
+    # reproduce keeps every period of its runs for their CSVs and figures: a simulation of
+    # 2000 s (a million periods in each of its runs) is refused before any run, as by the CLI.
+    folder = tmp_path / "scenarios"
+    shutil.copytree(SCENARIOS, folder)
+    simulation = folder / "paper-simulation.toml"
+    text = simulation.read_text()
+    longer = re.sub(r"(?m)^duration = 1\.5 ", "duration = 2000.0 ", text, count=1)
+    assert longer != text
+    simulation.write_text(longer)
+    with pytest.raises(ValueError, match=r"^scenarios: reproduce keeps every period of its runs in memory.*paper-simulation's .*time\.duration = 2000 s"):
+        pvfc.reproduce(tmp_path / "out", scenarios=folder)
+    assert not (tmp_path / "out").exists()

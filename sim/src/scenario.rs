@@ -751,25 +751,42 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
 /// characters, and `_constant.csv`).
 pub const MAX_NAME_BYTES: usize = 200;
 
-/// Checks the size of the solver's Krylov basis against [`MAX_KRYLOV_VALUES`] (each size
-/// is within [`MAX_WORKSPACE`]); the error is the key that sized it, its value and why.
-fn krylov_size(r: &Settings) -> Result<(), (&'static str, usize, String)> {
+/// Why the solver of settings `r` is too large to build, if it is: a size above
+/// [`MAX_WORKSPACE`], or a Krylov basis above [`MAX_KRYLOV_VALUES`] (each size within the
+/// first). The error is the key that sized it (under `table`: `rhc` for a scenario file,
+/// `settings` for the Python controller's), its value and why. Shared by every reader of
+/// solver settings, so that one limit holds wherever a user can give them.
+pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, String)> {
+    for (key, v) in [
+        ("n", r.n),
+        ("kmax", r.kmax),
+        ("init_kmax", r.init_kmax),
+        ("init_max_iter", r.init_max_iter),
+    ] {
+        if v > MAX_WORKSPACE {
+            return Some((
+                format!("{table}.{key}"),
+                v,
+                format!("sizes a solver workspace or loop; at most {MAX_WORKSPACE}"),
+            ));
+        }
+    }
     let length = r.n * pvfc::kernels::visual_servo::NU;
     let (key, k) = if r.init_kmax > r.kmax {
-        ("rhc.init_kmax", r.init_kmax)
+        ("init_kmax", r.init_kmax)
     } else {
-        ("rhc.kmax", r.kmax)
+        ("kmax", r.kmax)
     };
     let values = (k.min(length) + 1) * length;
     if values <= MAX_KRYLOV_VALUES {
-        return Ok(());
+        return None;
     }
-    Err((
-        key,
+    Some((
+        format!("{table}.{key}"),
         k,
         format!(
-            "with rhc.n = {} the solver's Krylov basis is {} vectors of {length} values ({:.1} \
-             GB); at most {} values ({} MB): lower {key} or rhc.n",
+            "with {table}.n = {} the solver's Krylov basis is {} vectors of {length} values \
+             ({:.1} GB); at most {} values ({} MB): lower {table}.{key} or {table}.n",
             r.n,
             k.min(length) + 1,
             values as f64 * 8e-9,
@@ -1015,19 +1032,8 @@ impl Scenario {
             ));
         }
         let r = &file.rhc;
-        for (key, v) in [
-            ("rhc.n", r.n),
-            ("rhc.kmax", r.kmax),
-            ("rhc.init_kmax", r.init_kmax),
-            ("rhc.init_max_iter", r.init_max_iter),
-        ] {
-            if v > MAX_WORKSPACE {
-                return Err(err(
-                    key,
-                    v.to_string(),
-                    format!("sizes a solver workspace or loop; at most {MAX_WORKSPACE}"),
-                ));
-            }
+        if let Some((key, value, reason)) = solver_size_problem(r, "rhc") {
+            return Err(err(&key, value.to_string(), reason));
         }
         let steps = file.planner.max_steps_per_advance;
         if steps > MAX_PLANNER_STEPS {
@@ -1040,7 +1046,6 @@ impl Scenario {
                 ),
             ));
         }
-        krylov_size(r).map_err(|(key, value, reason)| err(key, value.to_string(), reason))?;
         let settings = Settings {
             dt: t.dt,
             ..file.rhc
