@@ -292,3 +292,84 @@ fn set_extra_states_are_where_the_law_starts() {
         assert!((kept - given).abs() < 1e-15, "{kept} against {given}");
     }
 }
+
+/// The first input of the law at the target with `z` set, against the same problem written
+/// out here: linearised at the target, the lateral channel is the double integrator `dz/dt
+/// = p`, `dp/dt = -u` (the model's `dp_ec/dt = -u_v + p_ec x u_w` at rest) over ten Euler
+/// stages of `dtau = T / 10`, with the stage cost `(q_iz z^2 + q_pc p^2 + r_1 u^2) dtau`
+/// and the terminal cost `rho p_N^2 / 2`: a quadratic in the ten inputs, minimised by one
+/// linear solve. Its first input is `K_z z_0 + K_p p_0`, both gains positive (a positive
+/// `u` lowers `p`). The law applies the first input of its sequence after the continuation step at the same
+/// time (docs/notes/cgmres.md, "Which input a period applies"), which the solver predicts
+/// from the state one period on, `p = -dt u`: so `u = K_z z (1 - dt K_p)` to first order.
+#[test]
+fn the_integral_reaches_the_input_with_the_gain_of_its_linear_problem() {
+    use pvfc::nalgebra::{SMatrix, SVector};
+    const N: usize = 10;
+    let q_iz = 1000.0;
+    let params = integral_params(q_iz);
+    let (q_pc, r, rho) = (params.q_pc, params.r[0], params.rho);
+    let dtau = HORIZON / N as f64;
+    // The first optimal input from (z0, p0): the states are affine in the inputs,
+    // p_i = p0 + a_p[i] . u and z_i = z0 + i dtau p0 + a_z[i] . u.
+    let first_input = |z0: f64, p0: f64| -> f64 {
+        let mut a_p = [[0.0; N]; N + 1];
+        let mut a_z = [[0.0; N]; N + 1];
+        for i in 0..N {
+            a_p[i + 1] = a_p[i];
+            a_p[i + 1][i] -= dtau;
+            for k in 0..N {
+                a_z[i + 1][k] = a_z[i][k] + dtau * a_p[i][k];
+            }
+        }
+        let mut h = SMatrix::<f64, N, N>::identity() * (2.0 * dtau * r);
+        let mut g = SVector::<f64, N>::zeros();
+        for i in 0..N {
+            let (z_c, p_c) = (z0 + i as f64 * dtau * p0, p0);
+            for k in 0..N {
+                g[k] += 2.0 * dtau * (q_iz * z_c * a_z[i][k] + q_pc * p_c * a_p[i][k]);
+                for l in 0..N {
+                    h[(k, l)] +=
+                        2.0 * dtau * (q_iz * a_z[i][k] * a_z[i][l] + q_pc * a_p[i][k] * a_p[i][l]);
+                }
+            }
+        }
+        for k in 0..N {
+            g[k] += rho * p0 * a_p[N][k];
+            for l in 0..N {
+                h[(k, l)] += rho * a_p[N][k] * a_p[N][l];
+            }
+        }
+        -h.lu().solve(&g).unwrap()[0]
+    };
+    let (k_z, k_p) = (first_input(1.0, 0.0), first_input(0.0, 1.0));
+    assert!(k_z > 0.0 && k_p > 0.0, "{k_z} {k_p}");
+    let expected = k_z * (1.0 - DT * k_p);
+
+    // The law at the target, its horizon fixed at T, with z = (z0, 0, 0).
+    let model = LoopModel::named("visual_servo_integral").unwrap();
+    let settings = Settings {
+        alpha: 0.0,
+        ..Settings::new(HORIZON, DT)
+    };
+    let mut solver = model.solver(settings, &params.to_array()).unwrap();
+    let z0 = 1e-6;
+    solver.set_extra_state(&[z0, 0.0, 0.0]).unwrap();
+    let mut at_target = [0.0; 14];
+    at_target[3] = 1.0;
+    at_target[10] = 1.0;
+    solver.update(0.0, &at_target).unwrap();
+    let u = solver.u0();
+    let gain = u[0] / z0;
+    assert!(
+        (gain / expected - 1.0).abs() < 1e-3,
+        "gain {gain} against {expected} (K_z {k_z}, K_p {k_p})"
+    );
+    // Only the lateral channel of the camera moves, to first order.
+    for (i, ui) in u.iter().enumerate().skip(1) {
+        assert!(
+            ui.abs() < 1e-9 * u[0].abs().max(1e-300) + 1e-15,
+            "u[{i}] = {ui}"
+        );
+    }
+}

@@ -751,9 +751,8 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
 /// characters, and `_constant.csv`).
 pub const MAX_NAME_BYTES: usize = 200;
 
-/// Why the solver of settings `r` is too large to build, if it is: a size above
-/// [`MAX_WORKSPACE`], or a Krylov basis above [`MAX_KRYLOV_VALUES`] (each size within the
-/// first). The error is the key that sized it (under `table`: `rhc` for a scenario file,
+/// Why the solver of settings `r` is too large to build, if it is: a size above 10000, or
+/// a Krylov basis above 2.5e7 values (each size within the first). The error is the key that sized it (under `table`: `rhc` for a scenario file,
 /// `settings` for the Python controller's), its value and why. Shared by every reader of
 /// solver settings, so that one limit holds wherever a user can give them.
 pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, String)> {
