@@ -612,6 +612,19 @@ impl PyScenario {
         self.doc.keys().cloned().collect()
     }
 
+    /// The top-level keys, as [`keys`](Self::keys) lists them: without it, `for k in sc`
+    /// fell back to the sequence protocol and asked `sc[0]`, a key that is no str.
+    fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        PyList::new(py, self.doc.keys())?
+            .try_iter()
+            .map(Bound::into_any)
+    }
+
+    /// The number of top-level keys present.
+    fn __len__(&self) -> usize {
+        self.doc.len()
+    }
+
     /// An independent copy.
     fn copy(&self) -> Self {
         Self {

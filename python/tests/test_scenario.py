@@ -328,3 +328,15 @@ def test_update_refuses_what_is_no_mapping_of_keys_by_name(sc: pvfc.Scenario, ch
     with pytest.raises(TypeError, match=message):
         sc.update(changes)
     assert sc.to_dict() == before
+
+
+def test_a_scenario_iterates_over_its_top_level_keys(sc: pvfc.Scenario) -> None:
+    # Without __iter__, `for k in sc` asked sc[0] (the sequence protocol) and failed with
+    # "'int' object is not an instance of 'str'".
+    keys = sc.keys()
+    assert "rhc" in keys and "weights" in keys
+    assert list(sc) == keys
+    assert len(sc) == len(keys)
+    assert {k: sc[k] for k in sc}["rhc"]["horizon"] == sc.rhc.horizon
+    del sc["sweep"]
+    assert "sweep" not in list(sc) and len(sc) == len(keys) - 1
