@@ -752,9 +752,10 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
 pub const MAX_NAME_BYTES: usize = 200;
 
 /// Why the solver of settings `r` is too large to build, if it is: a size above 10000, or
-/// a Krylov basis above 2.5e7 values (each size within the first). The error is the key that sized it (under `table`: `rhc` for a scenario file,
-/// `settings` for the Python controller's), its value and why. Shared by every reader of
-/// solver settings, so that one limit holds wherever a user can give them.
+/// sizes each within that whose Krylov basis has more than 2.5e7 values. The error is the
+/// key that sized it (under `table`: `rhc` for a scenario file, `settings` for the Python
+/// controller's), its value and why. Shared by every reader of solver settings, so that
+/// one limit holds wherever a user can give them.
 pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, String)> {
     for (key, v) in [
         ("n", r.n),
