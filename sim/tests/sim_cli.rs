@@ -872,31 +872,13 @@ fn names(dir: &Path) -> Vec<String> {
     v
 }
 
-/// A copy of the four scenario files of `reproduce` in `dir`, with `edit` applied to
-/// coplanar-square.toml.
-fn reproduce_inputs(dir: &Path, edit: impl Fn(String) -> String) {
-    std::fs::create_dir_all(dir).unwrap();
-    for f in [
-        "paper-simulation.toml",
-        "paper-experiment.toml",
-        "coplanar-square.toml",
-        "coplanar-square-hybrid.toml",
-    ] {
-        let mut text = std::fs::read_to_string(scenario(f)).unwrap();
-        if f == "coplanar-square.toml" {
-            text = edit(text);
-        }
-        std::fs::write(dir.join(f), text).unwrap();
-    }
-}
-
 #[test]
 fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
     let root = scratch("names");
     let work = root.join("a/b");
     let sc = work.join("sc");
     let out = work.join("out");
-    reproduce_inputs(&sc, |t| {
+    reproduce_inputs(&sc, None, "coplanar-square.toml", |t| {
         t.replacen("\"coplanar-square\"", "\"../../evil\"", 1)
     });
     let o = pvfc_in(&work, &["reproduce", "--scenarios", "sc", "--out", "out"]);
@@ -910,7 +892,7 @@ fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
     assert_eq!(names(&root), ["a"], "nothing written outside --out");
     assert!(!out.exists());
     // Two files of one name: the runs and CSVs of one would replace the other's.
-    reproduce_inputs(&sc, |t| {
+    reproduce_inputs(&sc, None, "coplanar-square.toml", |t| {
         t.replacen("\"coplanar-square\"", "\"paper-simulation\"", 1)
     });
     let o = pvfc_in(&work, &["reproduce", "--scenarios", "sc", "--out", "out"]);
@@ -928,22 +910,30 @@ fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// The four scenario files of `reproduce` in `dir`, each shortened to `duration` s (its
-/// cost interval too), with `edit` applied to paper-simulation.toml.
-fn short_reproduce_inputs(dir: &Path, duration: &str, edit: impl Fn(String) -> String) {
+/// A copy of the four scenario files of `reproduce` in `dir`, each shortened to `duration`
+/// s (its cost interval too) when one is given, with `edit` applied to the file `edited`.
+fn reproduce_inputs(
+    dir: &Path,
+    duration: Option<&str>,
+    edited: &str,
+    edit: impl Fn(String) -> String,
+) {
     std::fs::create_dir_all(dir).unwrap();
     for f in pvfc_sim::reproduce::FILES {
         let text = std::fs::read_to_string(scenario(f)).unwrap();
-        let mut text: String = text
-            .lines()
-            .map(|l| match l.split_once(" = ") {
-                Some(("duration" | "cost_interval", _)) => {
-                    format!("{} = {duration}\n", &l[..l.find(' ').unwrap()])
-                }
-                _ => format!("{l}\n"),
-            })
-            .collect();
-        if f == "paper-simulation.toml" {
+        let mut text: String = match duration {
+            None => text,
+            Some(duration) => text
+                .lines()
+                .map(|l| match l.split_once(" = ") {
+                    Some(("duration" | "cost_interval", _)) => {
+                        format!("{} = {duration}\n", &l[..l.find(' ').unwrap()])
+                    }
+                    _ => format!("{l}\n"),
+                })
+                .collect(),
+        };
+        if f == edited {
             text = edit(text);
         }
         std::fs::write(dir.join(f), text).unwrap();
@@ -958,7 +948,7 @@ fn reproduce_writes_the_csvs_of_a_long_name_and_a_tiny_horizon() {
     let dir = scratch("long-names");
     let (sc, out) = (dir.join("sc"), dir.join("out"));
     let name = "n".repeat(200);
-    short_reproduce_inputs(&sc, "0.02", |t| {
+    reproduce_inputs(&sc, Some("0.02"), "paper-simulation.toml", |t| {
         t.replacen("\"paper-simulation\"", &format!("\"{name}\""), 1)
             .replacen(
                 "horizons = [0.04, 0.4, 1.0]",
@@ -1061,7 +1051,7 @@ fn an_earlier_record_that_is_no_file_does_not_stop_a_run() {
 fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
     let dir = scratch("too-long");
     let (sc, out) = (dir.join("sc"), dir.join("out"));
-    short_reproduce_inputs(&sc, "0.02", |t| {
+    reproduce_inputs(&sc, Some("0.02"), "paper-simulation.toml", |t| {
         t.replacen("duration = 0.02\n", "duration = 2000\n", 1)
     });
     let (status, e) = pvfc_within(
