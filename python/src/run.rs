@@ -18,8 +18,7 @@ use pvfc_sim::output::{Staging, check_destination};
 use pvfc_sim::provenance::{COPIES, FolderChoice, Input, Provenance, read_scenario};
 use pvfc_sim::record::{Sample, csv_header};
 use pvfc_sim::reproduce::{
-    FILES, ReproduceError, check_size, distinct_names, reproduce as rust_reproduce,
-    scenarios_folder,
+    FILES, ReproduceError, check_inputs, reproduce as rust_reproduce, scenarios_folder,
 };
 use pvfc_sim::simulator::{Recording, Run, RunResult, SimError, run_until_failure};
 use pvfc_sim::{Overrides, Scenario};
@@ -239,8 +238,7 @@ pub fn reproduce<'py>(
     let dir = folder.as_ref().map(|(d, _)| d.as_path());
     let (scenarios, inputs): (Vec<Scenario>, Vec<Input>) =
         reproduce_inputs(py, dir)?.into_iter().unzip();
-    let named: Vec<(&str, &Scenario)> = FILES.iter().copied().zip(&scenarios).collect();
-    distinct_names(&named).map_err(|m| value_error(format!("scenarios: {m}")))?;
+    check_inputs(&scenarios).map_err(|m| value_error(format!("scenarios: {m}")))?;
     let warnings: Vec<String> = scenarios
         .iter()
         .flat_map(|s| s.warnings.iter().cloned())
@@ -252,7 +250,6 @@ pub fn reproduce<'py>(
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
         .map_err(|_| runtime_error("internal error: four scenarios expected"))?;
     let coplanar = [cop, hyb];
-    check_size(&sim, &exp, &coplanar).map_err(|m| value_error(format!("scenarios: {m}")))?;
     let (result, raised) = detached(py, "reproduce", |watch| {
         let stop = || watch.stop();
         rust_reproduce(&sim, &exp, &coplanar, &stop, &mut |_| {})

@@ -289,10 +289,23 @@ pub fn scenarios_folder(given: Option<&Path>) -> Option<(PathBuf, FolderChoice)>
         .then_some((local, FolderChoice::CurrentFolder))
 }
 
+/// The checks of [`reproduce`]'s inputs that no single file can fail, made before anything
+/// runs: `scenarios` are the files of [`FILES`], in that order. Two of one scenario name
+/// are refused (`distinct_names`), and so are runs too long to keep in memory
+/// (`check_size`). Every caller makes both with this one call.
+pub fn check_inputs(scenarios: &[Scenario]) -> Result<(), String> {
+    let named: Vec<(&str, &Scenario)> = FILES.iter().copied().zip(scenarios).collect();
+    distinct_names(&named)?;
+    match scenarios {
+        [simulation, experiment, coplanar @ ..] => check_size(simulation, experiment, coplanar),
+        _ => Ok(()),
+    }
+}
+
 /// Refuses reproduce inputs (file name, scenario) of which two share a scenario name: the
 /// runs, their CSVs and the tables' rows are told apart by it, so one would overwrite the
 /// other's. The error names both files.
-pub fn distinct_names(inputs: &[(&str, &Scenario)]) -> Result<(), String> {
+fn distinct_names(inputs: &[(&str, &Scenario)]) -> Result<(), String> {
     for (i, (a, first)) in inputs.iter().enumerate() {
         if let Some((b, _)) = inputs[i + 1..].iter().find(|(_, s)| s.name == first.name) {
             return Err(format!(
@@ -326,7 +339,7 @@ fn all_jobs(simulation: &Scenario, experiment: &Scenario, coplanar: &[Scenario])
 /// Refuses, before anything runs, inputs whose runs would keep more than
 /// [`MAX_KEPT_PERIODS`] periods in memory (long durations, many `reproduce.horizons`),
 /// naming the scenario whose runs keep the most; the arguments are those of [`reproduce`].
-pub fn check_size(
+fn check_size(
     simulation: &Scenario,
     experiment: &Scenario,
     coplanar: &[Scenario],
@@ -363,7 +376,7 @@ pub fn check_size(
 /// Each of `coplanar` (the coplanar square with the paper's planner, then with the hybrid
 /// one) is run once as its file says (RHC, planner on) and reported under Table 1. Every
 /// run keeps every sample in memory (the figures are drawn from all of them; the paper's
-/// runs are 750 and 1500 periods; [`check_size`] bounds them all); `stop` is asked before
+/// runs are 750 and 1500 periods; [`check_inputs`] bounds them all); `stop` is asked before
 /// every period.
 pub fn reproduce(
     simulation: &Scenario,

@@ -55,9 +55,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
-use pvfc_sim::reproduce::{
-    FILES, Progress, check_size, distinct_names, reproduce, scenarios_folder,
-};
+use pvfc_sim::reproduce::{FILES, Progress, check_inputs, reproduce, scenarios_folder};
 use pvfc_sim::simulator::{Recording, Run, SimError, Summary, run_until_failure};
 use pvfc_sim::study::Setting;
 use pvfc_sim::sweep::{Outcome, SweepError};
@@ -912,16 +910,13 @@ fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Res
         .collect::<Result<Vec<_>, _>>()?
         .into_iter()
         .unzip();
-    let named: Vec<(&str, &Scenario)> = FILES.iter().copied().zip(&scenarios).collect();
-    distinct_names(&named).map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
+    check_inputs(&scenarios).map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
     for w in scenarios.iter().flat_map(|s| &s.warnings) {
         say_err!("pvfc: warning: {}", text::one_line(w));
     }
     let [sim, exp, cop, hyb] = <[Scenario; 4]>::try_from(scenarios)
         .map_err(|_| fail(1, "internal error: four scenarios expected"))?;
     let cop = [cop, hyb];
-    check_size(&sim, &exp, &cop)
-        .map_err(|m| fail(2, format!("--scenarios {}: {m}", dir.display())))?;
     let staging = stage(out, &inputs.iter().collect::<Vec<_>>())?;
     let started = Instant::now();
     let pb = bar(1000);
