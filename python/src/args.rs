@@ -39,6 +39,51 @@ pub fn shown(obj: &Bound<'_, PyAny>) -> String {
     }
 }
 
+/// A Python `str` as Rust text, `None` for an object of another type (the caller says what
+/// it wanted instead). A `str` that UTF-8 cannot hold, one with a lone surrogate such as
+/// `"\ud800"` (Python allows them, no scenario file or Rust string can hold them), is
+/// refused naming `what`: PyO3's own conversion raises a bare `UnicodeEncodeError` naming no
+/// key, and a `str` is no type error.
+pub fn text(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Option<String>> {
+    let Ok(s) = obj.cast::<PyString>() else {
+        return Ok(None);
+    };
+    match s.to_str() {
+        Ok(t) => Ok(Some(t.to_owned())),
+        Err(_) => Err(value_error(format!(
+            "{what}: {}: not valid Unicode text (it holds a lone surrogate)",
+            shown(obj)
+        ))),
+    }
+}
+
+/// The key of a scenario's or a section's item (`sc["rhc.n"]`, `"n" in sc.rhc`): a `str`,
+/// through [`text`]. PyO3's own `&str` says "'int' object is not an instance of 'str'" for
+/// `sc[5]` and raises a bare `UnicodeEncodeError` for a lone surrogate, naming no key.
+pub struct Key(String);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Key {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        text(&obj, "key")?.map(Key).ok_or_else(|| {
+            type_error(format!(
+                "key: expected a dotted name (a str), got {} {}",
+                type_name(&obj),
+                shown(&obj)
+            ))
+        })
+    }
+}
+
+impl core::ops::Deref for Key {
+    type Target = str;
+
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
 /// The name of an object's Python type, for messages.
 pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type()

@@ -3,6 +3,7 @@
 //! A scenario lives on the Python side as the serde types' own TOML document, so every key
 //! the schema has is reachable by its file name with no field mirrored here.
 
+use crate::args;
 use crate::errors::{key_error, type_error, value_error};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -80,15 +81,14 @@ fn value_from_py(obj: &Bound<'_, PyAny>, what: &str, depth: usize) -> PyResult<t
     if let Ok(f) = obj.cast::<PyFloat>() {
         return Ok(toml::Value::Float(f.value()));
     }
-    if let Ok(s) = obj.cast::<PyString>() {
-        return Ok(toml::Value::String(s.to_str()?.to_string()));
+    if let Some(s) = args::text(obj, what)? {
+        return Ok(toml::Value::String(s));
     }
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, v) in d.iter() {
-            let k: String = k
-                .extract()
-                .map_err(|_| type_error(format!("{what}: table keys are strings")))?;
+            let k = args::text(&k, &format!("{what}: a key"))?
+                .ok_or_else(|| type_error(format!("{what}: table keys are strings")))?;
             // The key as the message shows it: a control character escaped, not printed.
             let sub = format!("{what}.{}", pvfc_sim::text::escape(&k));
             // None inside a table omits that key, as at the top.

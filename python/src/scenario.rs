@@ -400,9 +400,8 @@ fn merged_edits(
     }
     if let Ok(d) = value.cast::<PyDict>() {
         for (k, v) in d.iter() {
-            let k: String = k
-                .extract()
-                .map_err(|_| type_error(format!("{key}: table keys are strings")))?;
+            let k = args::text(&k, &format!("{key}: a key"))?
+                .ok_or_else(|| type_error(format!("{key}: table keys are strings")))?;
             merged_edits(join(&key, &k), &v, edits, big_seed, depth + 1)?;
         }
         return Ok(());
@@ -505,20 +504,28 @@ impl PyScenario {
             .apply(slf.py(), vec![(name.to_string(), None)], None)
     }
 
-    fn __getitem__<'py>(slf: &Bound<'py, Self>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn __getitem__<'py>(slf: &Bound<'py, Self>, key: args::Key) -> PyResult<Bound<'py, PyAny>> {
+        let key: &str = &key;
         get_item(slf, key)
     }
 
-    fn __setitem__(slf: &Bound<'_, Self>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn __setitem__(
+        slf: &Bound<'_, Self>,
+        key: args::Key,
+        value: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let key: &str = &key;
         set_item(slf, key, value)
     }
 
-    fn __delitem__(slf: &Bound<'_, Self>, key: &str) -> PyResult<()> {
+    fn __delitem__(slf: &Bound<'_, Self>, key: args::Key) -> PyResult<()> {
+        let key: &str = &key;
         slf.borrow_mut()
             .apply(slf.py(), vec![(key.to_string(), None)], None)
     }
 
-    fn __contains__(&self, key: &str) -> PyResult<bool> {
+    fn __contains__(&self, key: args::Key) -> PyResult<bool> {
+        let key: &str = &key;
         let steps = convert::parse_path(key)?;
         Ok(convert::get(&self.doc, &steps).is_some())
     }
@@ -565,7 +572,7 @@ impl PyScenario {
             };
             for pair in items.try_iter()? {
                 let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = pair?.extract()?;
-                let k: String = k.extract().map_err(|_| {
+                let k = args::text(&k, "changes: a key")?.ok_or_else(|| {
                     type_error(format!(
                         "changes: keys are dotted names (str), got {} {}",
                         args::type_name(&k),
@@ -730,21 +737,30 @@ impl Section {
             .apply(py, vec![(join(&self.prefix, name), None)], None)
     }
 
-    fn __getitem__<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn __getitem__<'py>(&self, py: Python<'py>, key: args::Key) -> PyResult<Bound<'py, PyAny>> {
+        let key: &str = &key;
         get_item(self.bound(py), &join(&self.prefix, key))
     }
 
-    fn __setitem__(&self, py: Python<'_>, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn __setitem__(
+        &self,
+        py: Python<'_>,
+        key: args::Key,
+        value: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let key: &str = &key;
         set_item(self.bound(py), &join(&self.prefix, key), value)
     }
 
-    fn __delitem__(&self, py: Python<'_>, key: &str) -> PyResult<()> {
+    fn __delitem__(&self, py: Python<'_>, key: args::Key) -> PyResult<()> {
+        let key: &str = &key;
         let sc = self.bound(py);
         sc.borrow_mut()
             .apply(py, vec![(join(&self.prefix, key), None)], None)
     }
 
-    fn __contains__(&self, py: Python<'_>, key: &str) -> PyResult<bool> {
+    fn __contains__(&self, py: Python<'_>, key: args::Key) -> PyResult<bool> {
+        let key: &str = &key;
         Ok(self.table(py)?.contains_key(key))
     }
 

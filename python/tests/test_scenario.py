@@ -340,3 +340,36 @@ def test_a_scenario_iterates_over_its_top_level_keys(sc: pvfc.Scenario) -> None:
     assert {k: sc[k] for k in sc}["rhc"]["horizon"] == sc.rhc.horizon
     del sc["sweep"]
     assert "sweep" not in list(sc) and len(sc) == len(keys) - 1
+
+
+LONE_SURROGATE = "\ud800"
+
+
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (lambda sc: sc[LONE_SURROGATE], ValueError, r"^key: '\\ud800': not valid Unicode text \(it holds a lone surrogate\)"),
+        (lambda sc: sc.__setitem__(LONE_SURROGATE, 1), ValueError, r"^key: '\\ud800': not valid Unicode"),
+        (lambda sc: sc.__delitem__(LONE_SURROGATE), ValueError, r"^key: '\\ud800': not valid Unicode"),
+        (lambda sc: LONE_SURROGATE in sc, ValueError, r"^key: '\\ud800': not valid Unicode"),
+        (lambda sc: sc.rhc[LONE_SURROGATE], ValueError, r"^key: '\\ud800': not valid Unicode"),
+        (lambda sc: LONE_SURROGATE in sc.rhc, ValueError, r"^key: '\\ud800': not valid Unicode"),
+        (lambda sc: sc.update({LONE_SURROGATE: 1}), ValueError, r"^changes: a key: '\\ud800': not valid Unicode"),
+        (lambda sc: sc.update({"rhc": {LONE_SURROGATE: 1}}), ValueError, r"^rhc: a key: '\\ud800': not valid Unicode"),
+        (lambda sc: sc.update({"name": "a" + LONE_SURROGATE}), ValueError, r"^name: 'a\\ud800': not valid Unicode"),
+        (lambda sc: sc.__setitem__("sweep.seed", [LONE_SURROGATE]), ValueError, r"^sweep\.seed\[0\]: '\\ud800': not valid Unicode"),
+        (lambda sc: sc[5], TypeError, r"^key: expected a dotted name \(a str\), got int 5"),
+        (lambda sc: sc.rhc[None], TypeError, r"^key: expected a dotted name \(a str\), got NoneType None"),
+    ],
+    ids=["get", "set", "del", "in", "section-get", "section-in", "update-key", "nested-key", "value", "list-item", "int-key", "none-key"],
+)
+def test_a_key_or_text_python_allows_and_no_file_can_hold_is_refused_by_name(sc: pvfc.Scenario, call, error, message) -> None:
+    # A lone surrogate is a legal Python str that UTF-8 cannot encode: PyO3's own
+    # conversion raised a bare UnicodeEncodeError naming no key, and update() called it
+    # "keys are dotted names (str), got str".
+    before = sc.to_dict()
+    with pytest.raises(error, match=message) as caught:
+        call(sc)
+    assert not isinstance(caught.value, UnicodeError)
+    assert "\n" not in str(caught.value)
+    assert sc.to_dict() == before
