@@ -358,12 +358,18 @@ impl Controller {
         })
     }
 
-    fn guarded<T>(
+    /// Runs `f` on the solver with the interpreter released (`Python::detach`), so that
+    /// other Python threads (a camera callback, a GUI, a ROS node's spinner) run during an
+    /// update or a start; the inputs are copied out of Python objects before, the results
+    /// turned into Python objects after. Releasing and taking back the interpreter costs
+    /// at most about 1 % of a call (BENCHMARKS.md).
+    fn guarded<T: Send>(
         &mut self,
         py: Python<'_>,
-        f: impl FnOnce(&mut dyn LoopSolver) -> Result<T, RustSolverError>,
+        f: impl FnOnce(&mut dyn LoopSolver) -> Result<T, RustSolverError> + Send,
     ) -> PyResult<T> {
-        match catch_unwind(AssertUnwindSafe(|| f(self.solver.as_mut()))) {
+        let solver = self.solver.as_mut();
+        match py.detach(|| catch_unwind(AssertUnwindSafe(|| f(solver)))) {
             Ok(Ok(v)) => Ok(v),
             Ok(Err(e)) => Err(solver_error(py, &e)),
             Err(p) => Err(internal_error("the controller", p)),
@@ -406,7 +412,9 @@ impl Controller {
     /// measured or estimated state `X` (14 values). The first call (and the first after
     /// `reset()`) solves the initial problem. Raises `pvfc.SolverError` on divergence, a
     /// non-finite value, a saddle start, an invalid state or a time before the previous
-    /// update; after such an error call `reset()`.
+    /// update; after such an error call `reset()`. Other Python threads run while the
+    /// solver works; a call from another thread on this controller meanwhile raises
+    /// `RuntimeError` and changes nothing.
     fn update<'py>(
         &mut self,
         py: Python<'py>,

@@ -412,3 +412,41 @@ def test_reprs_print_large_and_small_times_compactly(weights) -> None:
     ctl.update(1e300, X0)
     r = repr(ctl.status)
     assert r.startswith("Status(t=1e300, horizon=0, optimality=") and len(r) < 120, r
+
+
+def test_an_update_lets_other_threads_run_and_keeps_its_controller_to_itself(weights) -> None:
+    # Another thread reads `initialized` in a loop. While an update holds the controller
+    # it is borrowed, and only a thread that runs during the update can see that
+    # ("Already borrowed"): with the interpreter held through the update no other thread
+    # ever runs then, and this test fails after its updates, never hanging.
+    import threading
+
+    ctl = pvfc.Controller(weights, {"horizon": 0.04, "n": 200}, 0.002)
+    ctl.update(0.0, X0)
+    twin = ctl.copy()
+    seen = threading.Event()
+    done = threading.Event()
+
+    def reader() -> None:
+        while not done.is_set():
+            try:
+                ctl.initialized
+            except RuntimeError as e:
+                assert "borrowed" in str(e)
+                seen.set()
+                return
+
+    thread = threading.Thread(target=reader)
+    thread.start()
+    try:
+        k = 0
+        while not seen.is_set() and k < 3000:
+            k += 1
+            u = ctl.update(0.002 * k, X0)
+            np.testing.assert_array_equal(u, twin.update(0.002 * k, X0))
+    finally:
+        done.set()
+        thread.join()
+    assert seen.is_set(), f"no other thread ran during {k} updates"
+    # The reader's refused calls changed nothing: the controller still equals its twin.
+    np.testing.assert_array_equal(ctl.update(0.002 * (k + 1), X0), twin.update(0.002 * (k + 1), X0))
