@@ -121,12 +121,8 @@ fn model_name() -> impl Strategy<Value = Vec<u8>> {
 
 /// Valid parameters of the model `name`, each model's own (its names and domains).
 fn good_params(name: &str) -> Vec<f64> {
-    match name {
-        "visual_servo" => paper_weights().to_array().to_vec(),
-        "visual_servo_depth" => pvfc_tests::depth_params(3.0).to_array().to_vec(),
-        "visual_servo_integral" => pvfc_tests::integral_params(3.0).to_array().to_vec(),
-        other => panic!("a new model `{other}`: give it valid parameters here"),
-    }
+    let m = LoopModel::named(name).expect("a model of the list");
+    pvfc_tests::params_by_name(m.parameter_names, m.parameter_domains, 3.0)
 }
 
 /// How the controller is made.

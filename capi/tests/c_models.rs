@@ -320,9 +320,17 @@ fn the_integral_models_controller_runs_by_name_on_the_measured_states() {
     }
 }
 
+/// The names of every model the loop runs as the messages list them, the paper's first: a
+/// model added to the derivations needs no edit here.
+fn model_names() -> String {
+    let names: Vec<&str> = LoopModel::all().iter().map(|m| m.name).collect();
+    assert_eq!(names[0], "visual_servo");
+    names.join(", ")
+}
+
 #[test]
 fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
-    let all = "visual_servo, visual_servo_depth, visual_servo_integral";
+    let all = model_names();
     let e = new_model(c"lq", &[1.0; 3]).err().unwrap();
     assert_eq!(
         e,
@@ -551,7 +559,7 @@ fn an_extra_state_count_is_refused_as_given_to_the_unit() {
 
 #[test]
 fn a_name_of_no_model_is_shown_escaped_on_one_line_and_cut() {
-    let all = "visual_servo, visual_servo_depth, visual_servo_integral";
+    let all = model_names();
     let p = depth_params(1.0);
     let long = CString::new("x".repeat(5000)).unwrap();
     let cases: [(&CStr, String); 4] = [

@@ -153,7 +153,11 @@ def test_bad_models_and_their_weights_are_refused_by_name(model, weights, error,
 
 
 def test_the_models_list() -> None:
-    assert pvfc.MODELS == ["visual_servo", "visual_servo_depth", "visual_servo_integral"]
+    # The shipped models in their order, the paper's first, each once; a model added to
+    # the derivations joins without an edit here.
+    shipped = ["visual_servo", "visual_servo_depth", "visual_servo_integral"]
+    assert pvfc.MODELS[0] == "visual_servo" and len(set(pvfc.MODELS)) == len(pvfc.MODELS)
+    assert [m for m in pvfc.MODELS if m in shipped] == shipped
 
 
 def test_the_integral_model_runs_by_name_on_the_measured_state() -> None:
@@ -217,7 +221,7 @@ def _depth_controller(q_dz: float = 5.0) -> pvfc.Controller:
 
 def test_a_name_of_no_model_is_refused_as_one_and_shown_cut() -> None:
     paper = pvfc.load_scenario(PAPER).weights.to_dict()
-    models = "visual_servo, visual_servo_depth, visual_servo_integral"
+    models = ", ".join(pvfc.MODELS)
     # A str that is no UTF-8 (a lone surrogate) is still a str: a name of no model.
     with pytest.raises(ValueError, match=r"^model = \".*\": no such model; "):
         pvfc.Controller(paper, SETTINGS, DT, model="\udcff")

@@ -471,15 +471,25 @@ mod tests {
 
     #[test]
     fn the_list_is_the_generators_with_the_papers_first() {
+        // The shipped models in their order, the paper's first, each name once; a model
+        // added to the derivations joins the list without an edit here (the generator's
+        // own test checks which layouts are listed).
         let names: alloc::vec::Vec<&str> = LoopModel::all().iter().map(|m| m.name).collect();
-        assert_eq!(
-            names,
-            [
-                "visual_servo",
-                "visual_servo_depth",
-                "visual_servo_integral"
-            ]
+        let shipped = [
+            "visual_servo",
+            "visual_servo_depth",
+            "visual_servo_integral",
+        ];
+        let positions = shipped.map(|s| names.iter().position(|n| *n == s));
+        assert_eq!(positions[0], Some(0), "{names:?}");
+        assert!(
+            positions.is_sorted() && positions.iter().all(Option::is_some),
+            "{names:?}"
         );
+        for (i, n) in names.iter().enumerate() {
+            assert!(!names[..i].contains(n), "{n} twice in {names:?}");
+            assert_eq!(LoopModel::named(n).map(|m| m.name), Some(*n));
+        }
         assert_eq!(LoopModel::paper().name, VisualServo::NAME);
         let depth = LoopModel::named("visual_servo_depth").unwrap();
         assert_eq!(depth.parameter_count(), visual_servo_depth::NP);

@@ -208,15 +208,13 @@ mod tests {
 
     #[test]
     fn the_list_is_the_generated_models_with_the_loop_layout() {
+        // The control loop's list, in its order (the runtime's test checks what it holds).
         let names: Vec<&str> = Model::ALL.iter().map(|m| m.name()).collect();
-        assert_eq!(
-            names,
-            [
-                "visual_servo",
-                "visual_servo_depth",
-                "visual_servo_integral"
-            ]
-        );
+        let loop_names: Vec<&str> = pvfc::loop_model::LoopModel::all()
+            .iter()
+            .map(|m| m.name)
+            .collect();
+        assert_eq!(names, loop_names);
         assert_eq!(Model::NAMES, names);
         assert_eq!(Model::default(), Model::visual_servo);
         for &m in Model::ALL {

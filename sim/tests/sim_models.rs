@@ -177,15 +177,27 @@ fn the_model_and_its_weights_are_checked_by_name() {
         &deep_start(Some("visual_servo_depth"), "q_dz = -1.0"),
         &["weights.q_dz", "-1"],
     );
+    // The names as the messages list them: every model the loop runs, the paper's first
+    // (so a model added to the derivations needs no edit here).
+    let quoted: Vec<String> = pvfc::loop_model::LoopModel::all()
+        .iter()
+        .map(|m| format!("`{}`", m.name))
+        .collect();
+    assert!(
+        quoted.len() >= 3 && quoted[0] == "`visual_servo`",
+        "{quoted:?}"
+    );
+    let one_of = format!("expected one of {}", quoted.join(", "));
+    let (last, rest) = quoted.split_last().unwrap();
+    let as_string = format!(
+        "expected a model's name as a string: {} or {last}",
+        rest.join(", ")
+    );
     // A name the loop cannot run: an unknown model, or one of another layout.
     for name in ["visual_servo_deep", "lq"] {
         expect(
             &deep_start(Some(name), ""),
-            &[
-                "controller.model",
-                name,
-                "expected one of `visual_servo`, `visual_servo_depth`, `visual_servo_integral`",
-            ],
+            &["controller.model", name, &one_of],
         );
     }
     // A name is a string: serde's table form of an enum's unit variant, or any other type,
@@ -205,8 +217,7 @@ fn the_model_and_its_weights_are_checked_by_name() {
             &text,
             &[
                 &format!("controller.model = {value}: invalid type"),
-                "expected a model's name as a string: `visual_servo`, `visual_servo_depth` or \
-                 `visual_servo_integral`",
+                &as_string,
             ],
         );
     }

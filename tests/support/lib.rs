@@ -54,6 +54,29 @@ fn weights_with<T: serde::de::DeserializeOwned>(scenario: &str, extra: &[(&str, 
         .unwrap_or_else(|e| panic!("{}: [weights]: {e}", path.display()))
 }
 
+/// Valid parameters of any model the control loop runs, given its parameters' names and
+/// domains (`LoopModel::parameter_names`, `parameter_domains`): the paper's simulation
+/// weights for the names the paper's model has, and `extra` for each other name (1 where
+/// its domain refuses `extra`). A test that runs every model takes them from here, so a
+/// model added to the derivations needs no entry in it; for the shipped models they are
+/// [`depth_params`] and [`integral_params`] of `extra`.
+pub fn params_by_name(names: &[&str], domains: &[pvfc_kernels::Domain], extra: f64) -> Vec<f64> {
+    use pvfc_kernels::Parameters;
+    use pvfc_kernels::visual_servo::PARAMETER_NAMES as PAPER_NAMES;
+    let paper = paper_weights("paper-simulation").to_array();
+    names
+        .iter()
+        .zip(domains)
+        .map(
+            |(name, domain)| match PAPER_NAMES.iter().position(|p| p == name) {
+                Some(i) => paper[i],
+                None if domain.admits(extra) => extra,
+                None => 1.0,
+            },
+        )
+        .collect()
+}
+
 /// The depth model's parameters (`visual_servo_depth`, the paper's model with the cost
 /// term `q_dz p_ec,z^2`): the paper's simulation weights, by name, and `q_dz`. The tests of
 /// every interface that chooses that model build its parameters here.
@@ -397,4 +420,34 @@ pub fn relative_error(a: &[f64], b: &[f64], floor: f64) -> f64 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
         / scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pvfc_kernels::Parameters;
+
+    #[test]
+    fn parameters_by_name_are_each_shipped_models_own() {
+        use pvfc_kernels::visual_servo_integral as integral;
+        use pvfc_kernels::{visual_servo as paper, visual_servo_depth as depth};
+        let by_name =
+            |names: &[&str], domains: &[pvfc_kernels::Domain]| params_by_name(names, domains, 3.0);
+        assert_eq!(
+            by_name(&paper::PARAMETER_NAMES, &paper::PARAMETER_DOMAINS),
+            paper_weights("paper-simulation").to_array()
+        );
+        assert_eq!(
+            by_name(&depth::PARAMETER_NAMES, &depth::PARAMETER_DOMAINS),
+            depth_params(3.0).to_array()
+        );
+        assert_eq!(
+            by_name(&integral::PARAMETER_NAMES, &integral::PARAMETER_DOMAINS),
+            integral_params(3.0).to_array()
+        );
+        // A name of no paper weight whose domain refuses `extra` takes 1.
+        let positive = [pvfc_kernels::Domain::Positive];
+        assert_eq!(params_by_name(&["q_new"], &positive, -2.0), [1.0]);
+        assert_eq!(params_by_name(&["q_new"], &positive, 2.0), [2.0]);
+    }
 }
