@@ -125,7 +125,7 @@ def test_a_rejected_change_is_the_cli_message_and_changes_nothing(sc: pvfc.Scena
     assert len(e.value.errors) == 2 and e.value.reason == "; ".join(e.value.errors)
     assert sc.to_toml() == before
 
-    with pytest.raises(pvfc.ScenarioError, match=r"rhc\.n = 10\.5: must be a whole number >= 0$"):
+    with pytest.raises(pvfc.ScenarioError, match=r"rhc\.n = 10\.5: must be a whole number$"):
         sc.rhc.n = 10.5
     with pytest.raises(pvfc.ScenarioError, match=r"sensor\.bogus: unknown field `bogus`, expected one of `noise_std`"):
         sc.sensor.bogus = 1

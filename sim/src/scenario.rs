@@ -730,14 +730,19 @@ fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error)
 /// What a value of a number or boolean key must be, in words, for serde's `invalid type:
 /// ..., expected u64` and `invalid value: ..., expected usize`: the Rust type names mean
 /// nothing to a reader of the file (the key and the value are shown beside the reason).
+/// A count given as a fraction is told only that it must be whole: its key's own range
+/// (`rhc.n` at least 1) is checked after parsing, so "`>= 0`" would send `2.5` to `0`,
+/// which that check refuses next.
 fn plain_expectation(message: &str) -> Option<&'static str> {
-    if !(message.starts_with("invalid type: ") || message.starts_with("invalid value: ")) {
+    let wrong_type = message.starts_with("invalid type: ");
+    if !(wrong_type || message.starts_with("invalid value: ")) {
         return None;
     }
     let (_, expected) = message.rsplit_once(", expected ")?;
     Some(match expected {
         "f64" | "f32" => "must be a number",
         "u64" => "must be a whole number from 0 to 18446744073709551615 (2^64 - 1)",
+        "usize" if wrong_type => "must be a whole number",
         "usize" => "must be a whole number >= 0",
         "u32" => "must be a whole number from 0 to 4294967295 (2^32 - 1)",
         "i64" | "isize" => "must be a whole number",
@@ -952,7 +957,7 @@ impl Scenario {
                 &format!(
                     "is {} control periods of time.dt = {} s, not a whole number; a run \
                      covers whole periods (e.g. {} or {} s)",
-                    text::num(periods),
+                    text::quotient(periods),
                     text::num(t.dt),
                     text::num(periods.floor().max(1.0) * t.dt),
                     text::num(periods.ceil() * t.dt)
@@ -1187,6 +1192,10 @@ mod tests {
     fn serdes_primitive_expectations_are_said_in_words() {
         assert_eq!(
             plain_expectation("invalid type: floating point `2.5`, expected usize"),
+            Some("must be a whole number")
+        );
+        assert_eq!(
+            plain_expectation("invalid value: integer `-1`, expected usize"),
             Some("must be a whole number >= 0")
         );
         assert_eq!(

@@ -20,6 +20,15 @@ pub fn num(v: f64) -> String {
     pvfc::kernels::Num(v).to_string()
 }
 
+/// `v` rounded to 12 significant digits, then as [`num`] prints it: for a quotient computed
+/// in floating point, whose last digits are its rounding (`0.0031 / 0.002` is
+/// `1.5499999999999998`, shown `1.55`). Twelve digits keep any difference above `1e-11`
+/// relative, finer than the checks that print such quotients.
+pub fn quotient(v: f64) -> String {
+    let rounded: f64 = format!("{v:.11e}").parse().unwrap_or(v);
+    num(rounded)
+}
+
 /// `[a, b, ...]` with [`num`] for each entry.
 pub fn nums(v: &[f64]) -> String {
     let mut s = String::from("[");
@@ -129,6 +138,17 @@ mod tests {
         assert_eq!(either(&["on"]), "on");
         assert_eq!(either(&["on", "off"]), "on or off");
         assert_eq!(either(&["a", "b", "c"]), "a, b or c");
+    }
+
+    #[test]
+    fn a_quotient_is_shown_without_its_rounding() {
+        assert_eq!(format!("{}", 0.0031 / 0.002), "1.5499999999999998");
+        assert_eq!(quotient(0.0031 / 0.002), "1.55");
+        assert_eq!(quotient(1.5005 / 0.002), "750.25");
+        // A difference above 1e-11 relative stays visible, whole numbers stay whole.
+        assert_eq!(quotient(3.0 + 3e-9), "3.000000003");
+        assert_eq!(quotient(750.0), "750");
+        assert_eq!(quotient(1e300 / 3.0), "3.33333333333e299");
     }
 
     #[test]

@@ -283,6 +283,11 @@ fn duration_must_be_a_whole_number_of_periods() {
         &sub("duration = 1.5 ", "duration = 1.5005 "),
         &["time.duration = 1.5005", "not a whole number"],
     );
+    // 0.0031 / 0.002 is 1.5499999999999998 in floating point: shown as the 1.55 it is.
+    reject(
+        &sub("duration = 1.5 ", "duration = 0.0031 "),
+        &["time.duration = 0.0031: is 1.55 control periods of time.dt = 0.002 s"],
+    );
     // Rounding of decimal numbers is not a fraction of a period.
     let o = Overrides {
         duration: Some(0.3),
