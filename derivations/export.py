@@ -15,7 +15,11 @@ import os
 import random
 import sys
 
-INSTALL = "python3 -m venv .venv && .venv/bin/pip install -r derivations/requirements.txt"
+# `cargo xtask regen` runs $PVFC_PYTHON, else .venv/bin/python, else python3: name both ways.
+INSTALL = (
+    "python3 -m venv .venv && .venv/bin/pip install -r derivations/requirements.txt "
+    "(cargo xtask regen then uses .venv; or set PVFC_PYTHON to an interpreter that has it)"
+)
 
 try:
     import casadi as ca
