@@ -388,15 +388,16 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
     assert!(ctrl.is_null());
 
     // Indices past the end.
+    let count = LoopModel::all().len();
     let mut out = ptr::null();
     // SAFETY: valid `out`.
     assert_eq!(
-        unsafe { pvfc_model_name(3, &mut out) },
+        unsafe { pvfc_model_name(count, &mut out) },
         PvfcStatus::InvalidArgument
     );
     assert_eq!(
         message(),
-        "pvfc_model_name: argument `index` = 3: must be below 3"
+        format!("pvfc_model_name: argument `index` = {count}: must be below {count}")
     );
     // SAFETY: a NUL-terminated literal and a valid `out`.
     let code = unsafe { pvfc_model_parameter_name(c"visual_servo".as_ptr(), 17, &mut out) };

@@ -507,7 +507,8 @@ mod tests {
         );
         assert_eq!(
             alloc::format!("{}", LoopModel::names()),
-            "visual_servo, visual_servo_depth, visual_servo_integral"
+            names.join(", "),
+            "the list as messages show it"
         );
         assert!(depth.extra_state_names.is_empty());
         let integral = LoopModel::named("visual_servo_integral").unwrap();
