@@ -4,6 +4,7 @@ Python as from a file: the depth model's extra weight is a key of `[weights]` be
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -138,7 +139,7 @@ def test_a_scenarios_controller_runs_its_model() -> None:
 @pytest.mark.parametrize(
     "model, weights, error, message",
     [
-        ("lq", {}, ValueError, r"^model = \"lq\": no such model; the models of the loop's state are visual_servo, visual_servo_depth, visual_servo_integral \(pvfc.MODELS\)$"),
+        ("lq", {}, ValueError, rf"^model = \"lq\": no such model; the models of the loop's state are {re.escape(', '.join(pvfc.MODELS))} \(pvfc.MODELS\)$"),
         (3, {}, TypeError, r"^model: expected a model's name \(a str\), got int$"),
         ("visual_servo_depth", {}, ValueError, r"^weights.q_dz: missing$"),
         ("visual_servo_depth", {"q_dz": -1.0}, ValueError, r"q_dz"),
