@@ -1337,3 +1337,35 @@ fn closed_stdout_and_stderr_do_not_stop_a_run() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_shipped_scenario_named_from_another_folder_is_pointed_to() {
+    // Run from a folder without scenarios/: the README's `pvfc simulate
+    // scenarios/paper-simulation.toml` said only "No such file or directory".
+    let dir = scratch("shipped-elsewhere");
+    let shipped = Path::new(&scenario("paper-simulation.toml"))
+        .canonicalize()
+        .unwrap();
+    let o = pvfc_in(
+        &dir,
+        &["simulate", "scenarios/paper-simulation.toml", "--out", "o"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert_eq!(
+        e.trim_end(),
+        format!(
+            "pvfc: error: scenarios/paper-simulation.toml: cannot read: No such file or \
+             directory (os error 2); the shipped file is {}",
+            shipped.display()
+        )
+    );
+    assert_eq!(names(&dir), Vec::<String>::new(), "nothing written");
+    // No hint for a name the build tree has no file of, or one outside its scenarios.
+    for name in ["scenarios/nope.toml", "scenarios/../Cargo.toml"] {
+        let o = pvfc_in(&dir, &["simulate", name, "--out", "o"]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(!stderr(&o).contains("shipped"), "{}", stderr(&o));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

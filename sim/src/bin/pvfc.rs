@@ -898,7 +898,24 @@ fn provenance_files(inputs: Vec<Input>, folder: Option<(PathBuf, FolderChoice)>)
 /// Reads and checks scenario file `path`, keeping its bytes for the output's provenance
 /// ([`provenance::read_scenario`]). A rejected file is a failure with exit code 2.
 fn read_scenario(path: &Path, overrides: &Overrides) -> Result<(Scenario, Input), Failure> {
-    provenance::read_scenario(path, overrides).map_err(|e| fail(2, e))
+    provenance::read_scenario(path, overrides).map_err(|e| match shipped_instead(path) {
+        Some(shipped) => fail(2, format!("{e}; the shipped file is {}", shipped.display())),
+        None => fail(2, e),
+    })
+}
+
+/// The shipped scenario file that a relative `path` missing from the current folder names,
+/// if the build tree has it: `pvfc simulate scenarios/paper-simulation.toml` run from
+/// another folder then says where the file is, rather than only that it is not here. Not
+/// read in its place: which file a run reads stays the one the user named.
+fn shipped_instead(path: &Path) -> Option<PathBuf> {
+    if path.is_absolute() || path.exists() {
+        return None;
+    }
+    let tree = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let shipped = tree.join(path).canonicalize().ok()?;
+    let scenarios = tree.join("scenarios").canonicalize().ok()?;
+    (shipped.starts_with(scenarios) && shipped.is_file()).then_some(shipped)
 }
 
 fn reproduce_all(out: &Path, scenarios: Option<&Path>, signals: &Signals) -> Result<(), Failure> {
