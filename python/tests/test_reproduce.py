@@ -61,16 +61,23 @@ def test_reproduce_reports_a_bad_scenario_folder(tmp_path: Path) -> None:
     assert not (tmp_path / "out").exists()
 
 
+def scenarios_with(tmp_path: Path, file: str, pattern: str, replacement: str) -> Path:
+    """A copy of the shipped scenarios under `tmp_path` with the first match of `pattern`
+    in `file` replaced (the edit must change the file)."""
+    folder = tmp_path / "scenarios"
+    shutil.copytree(SCENARIOS, folder)
+    edited = folder / file
+    text = edited.read_text()
+    changed = re.sub(pattern, replacement, text, count=1)
+    assert changed != text
+    edited.write_text(changed)
+    return folder
+
+
 def test_reproduce_refuses_two_scenarios_of_one_name(tmp_path: Path) -> None:
     # The runs and their CSVs are named by the scenario's name: a second one of the same
     # name would overwrite the first's files.
-    folder = tmp_path / "scenarios"
-    shutil.copytree(SCENARIOS, folder)
-    hybrid = folder / "coplanar-square-hybrid.toml"
-    text = hybrid.read_text()
-    renamed = re.sub(r'(?m)^name = ".*"$', 'name = "coplanar-square"', text, count=1)
-    assert renamed != text
-    hybrid.write_text(renamed)
+    folder = scenarios_with(tmp_path, "coplanar-square-hybrid.toml", r'(?m)^name = ".*"$', 'name = "coplanar-square"')
     with pytest.raises(
         ValueError,
         match=r'^scenarios: coplanar-square\.toml and coplanar-square-hybrid\.toml both have name = "coplanar-square"',
@@ -82,13 +89,7 @@ def test_reproduce_refuses_two_scenarios_of_one_name(tmp_path: Path) -> None:
 def test_reproduce_refuses_runs_it_cannot_keep_in_memory(tmp_path: Path) -> None:
     # reproduce keeps every period of its runs for their CSVs and figures: a simulation of
     # 2000 s (a million periods in each of its runs) is refused before any run, as by the CLI.
-    folder = tmp_path / "scenarios"
-    shutil.copytree(SCENARIOS, folder)
-    simulation = folder / "paper-simulation.toml"
-    text = simulation.read_text()
-    longer = re.sub(r"(?m)^duration = 1\.5 ", "duration = 2000.0 ", text, count=1)
-    assert longer != text
-    simulation.write_text(longer)
+    folder = scenarios_with(tmp_path, "paper-simulation.toml", r"(?m)^duration = 1\.5 ", "duration = 2000.0 ")
     with pytest.raises(ValueError, match=r"^scenarios: reproduce keeps every period of its runs in memory.*paper-simulation's .*time\.duration = 2000 s"):
         pvfc.reproduce(tmp_path / "out", scenarios=folder)
     assert not (tmp_path / "out").exists()

@@ -15,14 +15,19 @@ use pvfc_tests::{scenario_file as scenario, stderr_text as stderr};
 
 /// A run of 0.02 s of the paper's simulation into `out`, for the tests of the output folder.
 fn short_run(out: &Path) -> Output {
-    pvfc(&[
-        "simulate",
-        &scenario("paper-simulation.toml"),
-        "--duration",
-        "0.02",
-        "--out",
-        out.to_str().unwrap(),
-    ])
+    pvfc(&short_run_args(out).each_ref().map(String::as_str))
+}
+
+/// The arguments of [`short_run`].
+fn short_run_args(out: &Path) -> [String; 6] {
+    [
+        "simulate".into(),
+        scenario("paper-simulation.toml"),
+        "--duration".into(),
+        "0.02".into(),
+        "--out".into(),
+        out.to_str().unwrap().into(),
+    ]
 }
 
 /// A fresh folder under the system temp dir for one test.
@@ -95,14 +100,25 @@ fn simulate_json_and_outputs() {
 
 fn expect_rejected(args: &[&str], code: i32, needles: &[&str], out: &Path) {
     let o = pvfc(args);
-    assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
-    let e = stderr(&o);
+    refused_in_one_line(o.status, &stderr(&o), code, needles, out);
+    assert!(o.stdout.is_empty());
+}
+
+/// A refusal as every command makes it: exit `code`, one line of stderr holding each of
+/// `needles`, and nothing at `out`.
+fn refused_in_one_line(
+    status: std::process::ExitStatus,
+    e: &str,
+    code: i32,
+    needles: &[&str],
+    out: &Path,
+) {
+    assert_eq!(status.code(), Some(code), "{e}");
     assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
     for n in needles {
         assert!(e.contains(n), "{n:?} not in {e}");
     }
     assert!(!out.exists(), "nothing may be written on failure");
-    assert!(o.stdout.is_empty());
 }
 
 #[test]
@@ -896,17 +912,17 @@ fn reproduce_refuses_a_name_that_leaves_the_folder_or_is_used_twice() {
         t.replacen("\"coplanar-square\"", "\"paper-simulation\"", 1)
     });
     let o = pvfc_in(&work, &["reproduce", "--scenarios", "sc", "--out", "out"]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-    for n in [
-        "--scenarios sc",
-        "paper-simulation.toml and coplanar-square.toml",
-        "name = \"paper-simulation\"",
-    ] {
-        assert!(e.contains(n), "{n:?} not in {e}");
-    }
-    assert!(!out.exists());
+    refused_in_one_line(
+        o.status,
+        &stderr(&o),
+        2,
+        &[
+            "--scenarios sc",
+            "paper-simulation.toml and coplanar-square.toml",
+            "name = \"paper-simulation\"",
+        ],
+        &out,
+    );
     std::fs::remove_dir_all(&root).unwrap();
 }
 
@@ -979,28 +995,8 @@ fn reproduce_writes_the_csvs_of_a_long_name_and_a_tiny_horizon() {
 /// `pvfc args`, killed if it has not ended after `seconds` (a failure of the test): its
 /// exit status and stderr.
 fn pvfc_within(args: &[&str], seconds: u64) -> (std::process::ExitStatus, String) {
-    use std::time::{Duration, Instant};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .args(args)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if started.elapsed() > Duration::from_secs(seconds) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("pvfc {args:?} still running after {seconds} s");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let mut e = String::new();
-    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut e).unwrap();
-    (status, e)
+    pvfc_tests::run_within(Command::new(env!("CARGO_BIN_EXE_pvfc")).args(args), seconds)
+        .unwrap_or_else(|| panic!("pvfc {args:?} still running after {seconds} s"))
 }
 
 /// The record of an earlier output in `--out` is read only when it is a small regular
@@ -1023,17 +1019,7 @@ fn an_earlier_record_that_is_no_file_does_not_stop_a_run() {
                 .unwrap(),
         };
         assert!(made.success());
-        let (status, e) = pvfc_within(
-            &[
-                "simulate",
-                &scenario("paper-simulation.toml"),
-                "--duration",
-                "0.02",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            60,
-        );
+        let (status, e) = pvfc_within(&short_run_args(&out).each_ref().map(String::as_str), 60);
         assert!(status.success(), "{name}: {e}");
         assert!(
             std::fs::symlink_metadata(&record).unwrap().is_file(),
@@ -1064,19 +1050,20 @@ fn reproduce_refuses_runs_it_cannot_keep_in_memory() {
         ],
         60,
     );
-    assert_eq!(status.code(), Some(2), "{e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
-    for n in [
-        "pvfc: error: --scenarios ",
-        "paper-simulation",
-        "8 runs",
-        "1000000 periods",
-        "time.duration = 2000",
-        "at most 500000",
-    ] {
-        assert!(e.contains(n), "{n:?} not in {e}");
-    }
-    assert!(!out.exists());
+    refused_in_one_line(
+        status,
+        &e,
+        2,
+        &[
+            "pvfc: error: --scenarios ",
+            "paper-simulation",
+            "8 runs",
+            "1000000 periods",
+            "time.duration = 2000",
+            "at most 500000",
+        ],
+        &out,
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

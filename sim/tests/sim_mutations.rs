@@ -6,8 +6,7 @@
 //! `PVFC_MUTATION_CASES=2000 PVFC_MUTATION_SEED=7` runs a longer hunt.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
@@ -155,32 +154,20 @@ fn check(dir: &Path, case: usize, file: &str, m: &Mutation) -> Result<(), TestCa
     let mutated = apply(&base, m);
     std::fs::write(&input, &mutated).unwrap();
     let out = case_dir.join("out");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pvfc"))
-        .arg("simulate")
-        .arg(&input)
-        .args(["--duration", "0.02", "--json", "--out"])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if started.elapsed() > Duration::from_secs(60) {
-            let _ = child.kill();
-            let _ = child.wait();
-            return Err(TestCaseError::fail(format!(
-                "{file} {m:?}: no exit after 60 s:\n{}",
-                String::from_utf8_lossy(&mutated)
-            )));
-        }
-        std::thread::sleep(Duration::from_millis(5));
+    let run = pvfc_tests::run_within(
+        Command::new(env!("CARGO_BIN_EXE_pvfc"))
+            .arg("simulate")
+            .arg(&input)
+            .args(["--duration", "0.02", "--json", "--out"])
+            .arg(&out),
+        60,
+    );
+    let Some((status, stderr)) = run else {
+        return Err(TestCaseError::fail(format!(
+            "{file} {m:?}: no exit after 60 s:\n{}",
+            String::from_utf8_lossy(&mutated)
+        )));
     };
-    let mut stderr = String::new();
-    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
     let code = status.code();
     let context = || format!("{file} {m:?}: exit {code:?}, stderr {stderr:?}");
     prop_assert!(matches!(code, Some(0..=2)), "{}", context());

@@ -210,6 +210,37 @@ pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Runs `command` (its stdout discarded, its stderr captured) and waits at most `seconds`
+/// for it: its exit status and stderr, or `None` after killing it when it ran longer (a
+/// hang, which the command-line tests report as a failure of their own words).
+pub fn run_within(
+    command: &mut std::process::Command,
+    seconds: u64,
+) -> Option<(std::process::ExitStatus, String)> {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let mut child = command
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{command:?} does not run: {e}"));
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if started.elapsed() > Duration::from_secs(seconds) {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    Some((status, stderr))
+}
+
 /// `program args` run in the current folder, its output captured (the command-line tests'
 /// `pvfc(args)`, with `env!("CARGO_BIN_EXE_pvfc")`).
 pub fn run(program: &str, args: &[&str]) -> std::process::Output {
