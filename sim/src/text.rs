@@ -29,6 +29,18 @@ pub fn quotient(v: f64) -> String {
     num(rounded)
 }
 
+/// Two computed values that a message compares (`a > b`), each as [`quotient`] shows it,
+/// unless rounding would show them equal: then both in full ([`num`]), so that the line
+/// never reads `0.01 > 0.01`.
+pub fn compared(a: f64, b: f64) -> (String, String) {
+    let (ra, rb) = (quotient(a), quotient(b));
+    if ra == rb && a != b {
+        (num(a), num(b))
+    } else {
+        (ra, rb)
+    }
+}
+
 /// `[a, b, ...]` with [`num`] for each entry.
 pub fn nums(v: &[f64]) -> String {
     let mut s = String::from("[");
@@ -149,6 +161,22 @@ mod tests {
         assert_eq!(quotient(3.0 + 3e-9), "3.000000003");
         assert_eq!(quotient(750.0), "750");
         assert_eq!(quotient(1e300 / 3.0), "3.33333333333e299");
+    }
+
+    #[test]
+    fn compared_values_lose_their_rounding_but_never_their_order() {
+        // 4 * 0.03 and 0.1^2 as floating point computes them.
+        assert_eq!(
+            compared(4.0 * 0.03, 0.1 * 0.1),
+            ("0.12".into(), "0.01".into())
+        );
+        // Apart only past the twelfth digit: shown in full, so the two still differ.
+        let (a, b) = compared(0.01 + 1e-15, 0.01);
+        assert_eq!((a.as_str(), b.as_str()), ("0.010000000000001", "0.01"));
+        assert_eq!(
+            compared(0.1 * 0.1, 0.1 * 0.1),
+            ("0.01".into(), "0.01".into())
+        );
     }
 
     #[test]

@@ -222,16 +222,16 @@ impl fmt::Display for ValidationError {
             E::Theorem1 { violations } => {
                 write!(f, "Theorem 1 condition rho^2 >= 4 q r fails for")?;
                 for (i, v) in violations.iter().enumerate() {
+                    // Products of the file's values: shown without their rounding digits.
+                    let (product, rho_squared) = text::compared(v.product, v.rho_squared);
                     write!(
                         f,
-                        "{}({} = {}, r_{} = {}): 4 q r = {} > rho^2 = {}",
+                        "{}({} = {}, r_{} = {}): 4 q r = {product} > rho^2 = {rho_squared}",
                         if i == 0 { " " } else { "; " },
                         v.q_name,
                         num(v.q),
                         v.r_index,
                         num(v.r),
-                        num(v.product),
-                        num(v.rho_squared)
                     )?;
                 }
                 Ok(())

@@ -403,8 +403,13 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     let m = reject(&sub("r = [0.105, 0.105, 15.0,", "r = [0.105, 15.0,"));
     assert!(m.contains("weights.r"), "{m}");
     // Theorem 1's condition, checked at load (validation.rs).
+    // rho^2 is 0.010000000000000002 in floating point; the message shows 0.01.
     let m = reject(&sub("rho = 1.0", "rho = 0.1"));
     assert!(m.contains("Theorem 1"), "{m}");
+    assert!(
+        m.contains(" > rho^2 = 0.01;") && !m.contains("0.0100000"),
+        "{m}"
+    );
     // The cost interval cannot exceed the run.
     let m = reject(&sub("cost_interval = 1.5", "cost_interval = 2.5"));
     assert!(m.contains("time.cost_interval") && m.contains("2.5"), "{m}");
