@@ -710,11 +710,14 @@ enum PvfcStatus pvfc_controller_set_weights(struct PvfcController *ctrl,
  * signature; `f` reads none of them): the same generated kernel the controller predicts
  * with, for a simulated plant or a prediction on the C side. Allocates nothing.
  *
- * Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component
- * or a zero quaternion) and every component of `u` for finiteness
- * (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u[3]`), since either would otherwise
- * come back as a NaN derivative with `PVFC_STATUS_OK`. Not checked: the weights, which `f`
- * does not read. `dx` is written only on success.
+ * Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component,
+ * or a quaternion of norm below 1e-6 or above 1e6), every component of `u` for finiteness
+ * (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u_e[1]`), and the result: a state or
+ * input finite but too large for the kernel (a position of 1e200 m, a velocity of
+ * `DBL_MAX`) whose derivative overflows is `PVFC_STATUS_INVALID_ARGUMENT` naming the
+ * derivative's component and the largest component given. So `PVFC_STATUS_OK` always
+ * comes with a finite `dx`. Not checked: the weights, which `f` does not read. `dx` is
+ * written only on success. Any thread may call it at any time.
  *
  * # Safety
  *

@@ -572,6 +572,15 @@ enum Failure {
     State(StateError),
     /// The model refused a non-finite input component outside any solver (`pvfc_model_f`).
     Input { name: &'static str, value: f64 },
+    /// A finite state and input too large for the model: its derivative came out
+    /// non-finite (`pvfc_model_f`). Named by the first such component of `dx` and by the
+    /// largest component of `x` and `u` in magnitude.
+    Derivative {
+        name: &'static str,
+        value: f64,
+        largest: &'static str,
+        largest_value: f64,
+    },
     /// No start report exists.
     NoStartReport,
     /// A model name that is not valid UTF-8 or names no model (its bytes, lossily).
@@ -605,7 +614,7 @@ impl Failure {
             Self::Choice { .. } | Self::DefaultZeta { .. } => PvfcStatus::InvalidSettings,
             Self::Solver(e) => PvfcStatus::of(e),
             Self::State(_) => PvfcStatus::InvalidState,
-            Self::Input { .. } => PvfcStatus::InvalidArgument,
+            Self::Input { .. } | Self::Derivative { .. } => PvfcStatus::InvalidArgument,
             Self::NoStartReport => PvfcStatus::Unavailable,
             Self::UnknownModel(_)
             | Self::Count { .. }
@@ -639,6 +648,18 @@ impl fmt::Display for Failure {
             Self::Input { name, value } => {
                 write!(f, "input component {name} = {} is not finite", Num(*value))
             }
+            Self::Derivative {
+                name,
+                value,
+                largest,
+                largest_value,
+            } => write!(
+                f,
+                "the derivative of state component {name} = {} is not finite: the state and \
+                 input are too large for the model (the largest in magnitude is {largest} = {})",
+                Num(*value),
+                Num(*largest_value)
+            ),
             Self::NoStartReport => f.write_str(
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
@@ -1356,11 +1377,14 @@ pub unsafe extern "C" fn pvfc_controller_set_weights(
 /// signature; `f` reads none of them): the same generated kernel the controller predicts
 /// with, for a simulated plant or a prediction on the C side. Allocates nothing.
 ///
-/// Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component
-/// or a zero quaternion) and every component of `u` for finiteness
-/// (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u[3]`), since either would otherwise
-/// come back as a NaN derivative with `PVFC_STATUS_OK`. Not checked: the weights, which `f`
-/// does not read. `dx` is written only on success.
+/// Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component,
+/// or a quaternion of norm below 1e-6 or above 1e6), every component of `u` for finiteness
+/// (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u_e[1]`), and the result: a state or
+/// input finite but too large for the kernel (a position of 1e200 m, a velocity of
+/// `DBL_MAX`) whose derivative overflows is `PVFC_STATUS_INVALID_ARGUMENT` naming the
+/// derivative's component and the largest component given. So `PVFC_STATUS_OK` always
+/// comes with a finite `dx`. Not checked: the weights, which `f` does not read. `dx` is
+/// written only on success. Any thread may call it at any time.
 ///
 /// # Safety
 ///
@@ -1392,6 +1416,22 @@ pub unsafe extern "C" fn pvfc_model_f(
         }
         let mut out = [0.0; NX];
         VisualServo::f(&x, &u, &weights.to_array(), &mut out);
+        // Finite but huge components (a position of 1e200 m, a velocity of DBL_MAX) pass
+        // both checks and overflow in the kernel: refused rather than returned as a
+        // derivative of infinities and NaNs with `PVFC_STATUS_OK`.
+        if let Some((index, &value)) = out.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            let named = VisualServo::STATE_NAMES.iter().zip(&x);
+            let (largest, &largest_value) = named
+                .chain(VisualServo::INPUT_NAMES.iter().zip(&u))
+                .reduce(|a, b| if b.1.abs() > a.1.abs() { b } else { a })
+                .expect("the model has states");
+            return Err(Failure::Derivative {
+                name: VisualServo::STATE_NAMES[index],
+                value,
+                largest,
+                largest_value,
+            });
+        }
         // SAFETY: non-NULL, valid for writes of NX doubles (caller's guarantee).
         unsafe { dx.cast::<[f64; NX]>().write(out) };
         Ok(())

@@ -622,6 +622,32 @@ fn model_f_is_the_generated_kernel() {
         );
         assert_eq!(dx, [7.0; NX]);
     }
+    // Finite values too large for the kernel: the derivative would overflow to infinities
+    // and NaNs, which came back with PVFC_STATUS_OK. Refused, naming a component of `dx`
+    // and the largest value given, and `dx` left as it was.
+    let mut huge_x = x;
+    huge_x[0] = 1e300;
+    let big = [f64::MAX; NU];
+    dx = [7.0; NX];
+    fails!(
+        pvfc_model_f(&weights(), huge_x.as_ptr(), big.as_ptr(), dx.as_mut_ptr()),
+        PvfcStatus::InvalidArgument,
+        "pvfc_model_f: the derivative of state component p_ec[0] = -inf is not finite: the \
+         state and input are too large for the model (the largest in magnitude is u_c[0] = \
+         1.7976931348623157e308)"
+    );
+    assert_eq!(dx, [7.0; NX]);
+    let mut far = x;
+    far[0..3].fill(1e300);
+    let big_u = [1e300; NU];
+    fails!(
+        pvfc_model_f(&weights(), far.as_ptr(), big_u.as_ptr(), dx.as_mut_ptr()),
+        PvfcStatus::InvalidArgument,
+        "pvfc_model_f: the derivative of state component p_ec[0] = NaN is not finite: the \
+         state and input are too large for the model (the largest in magnitude is p_ec[0] = \
+         1e300)"
+    );
+    assert_eq!(dx, [7.0; NX]);
 }
 
 #[test]
