@@ -59,6 +59,20 @@
 #define PVFC_NX 14
 
 /**
+ * The most bytes a controller's workspace may take: 1 GiB. `pvfc_controller_new` and
+ * `pvfc_controller_new_model` refuse settings whose workspace would be larger with
+ * `PVFC_STATUS_INVALID_SETTINGS`, naming `n`, `kmax`, `init_kmax` and the byte count, before
+ * allocating anything, rather than zero-filling gigabytes (until the machine's memory is
+ * gone) for a controller whose every update would take far longer than a control period.
+ * The workspace is dominated by two Krylov bases of `N * PVFC_NU` doubles, one of
+ * `min(max(kmax, init_kmax), N * PVFC_NU) + 1` vectors and one of
+ * `min(init_kmax, N * PVFC_NU) + 1`, plus about 3 KiB per horizon step: with the default
+ * Krylov dimensions (10 and 50) `N` up to about 82,000 fits; the paper's `N = 10` takes
+ * about 190 KiB.
+ */
+#define PVFC_MAX_WORKSPACE_BYTES 1073741824
+
+/**
  * Result of a call. 0 is success; every other code comes with a message from
  * `pvfc_last_error_message()`.
  */
@@ -79,7 +93,9 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_INVALID_ARGUMENT = 2,
   /**
-   * A settings field is out of range, or an enum field holds no value of its enum.
+   * A settings field is out of range, an enum field holds no value of its enum, or `n`,
+   * `kmax` and `init_kmax` together need a workspace above `PVFC_MAX_WORKSPACE_BYTES`.
+   * Nothing was created.
    */
   PVFC_STATUS_INVALID_SETTINGS = 3,
   /**
@@ -101,7 +117,9 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_INVALID_STATE = 7,
   /**
-   * A workspace buffer could not be allocated (settings too large for the machine).
+   * A workspace buffer could not be allocated: the machine has less memory free than
+   * settings within `PVFC_MAX_WORKSPACE_BYTES` need (settings above it are
+   * `PVFC_STATUS_INVALID_SETTINGS`). Nothing was created.
    */
   PVFC_STATUS_ALLOCATION = 8,
   /**
@@ -210,7 +228,9 @@ typedef struct PvfcController PvfcController;
  */
 typedef struct PvfcSettings {
   /**
-   * Discretisation steps `N` over the horizon (>= 1). Default 10.
+   * Discretisation steps `N` over the horizon (>= 1). Default 10. Its workspace, with
+   * `kmax` and `init_kmax`, must fit in `PVFC_MAX_WORKSPACE_BYTES` (`N` up to about
+   * 80,000 with the default Krylov dimensions).
    */
   size_t n;
   /**
@@ -239,7 +259,8 @@ typedef struct PvfcSettings {
   /**
    * Krylov dimension of the continuation's GMRES (>= 1). Default 10. A value above the
    * number of unknowns `n * PVFC_NU` is accepted and capped at it (GMRES has no further
-   * direction to add), for either shooting.
+   * direction to add), for either shooting. The workspace grows with the capped value
+   * squared: see `PVFC_MAX_WORKSPACE_BYTES`.
    */
   size_t kmax;
   /**
@@ -258,7 +279,8 @@ typedef struct PvfcSettings {
   size_t init_max_iter;
   /**
    * Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
-   * Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it.
+   * Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it, and counts in
+   * the workspace (`PVFC_MAX_WORKSPACE_BYTES`).
    */
   size_t init_kmax;
   /**
@@ -462,9 +484,12 @@ enum PvfcStatus pvfc_settings_default(double tf, double dt, struct PvfcSettings 
  * ever use, and stores it in `*out` (NULL on failure). Release it with
  * `pvfc_controller_free`.
  *
- * Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
+ * Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+ * `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field (or `n`, `kmax` and
+ * `init_kmax` when their workspace is above `PVFC_MAX_WORKSPACE_BYTES`),
  * `PVFC_STATUS_INVALID_WEIGHTS` naming a weight outside its domain, or
- * `PVFC_STATUS_ALLOCATION`.
+ * `PVFC_STATUS_ALLOCATION`. Any thread may call it; the settings and weights are copied,
+ * not kept.
  *
  * # Safety
  *
@@ -520,10 +545,12 @@ enum PvfcStatus pvfc_model_parameter_name(const char *model, size_t index, const
  * failure). Release it with `pvfc_controller_free`; every other call works on it as on the
  * paper's, but `pvfc_controller_set_weights` (use `pvfc_controller_set_params`).
  *
- * Fails with `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of
- * parameters than the model has, `PVFC_STATUS_INVALID_SETTINGS`,
- * `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter outside its domain, or
- * `PVFC_STATUS_ALLOCATION`.
+ * Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+ * `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of parameters
+ * than the model has, `PVFC_STATUS_INVALID_SETTINGS` (as `pvfc_controller_new`, the
+ * workspace counted on this model), `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter
+ * outside its domain, or `PVFC_STATUS_ALLOCATION`. The settings and parameters are
+ * copied, not kept.
  *
  * # Safety
  *

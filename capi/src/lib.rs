@@ -57,7 +57,9 @@ pub enum PvfcStatus {
     /// length than the model's, an index past a list's end, or the paper's weights struct
     /// for a controller of another model. Nothing was changed.
     InvalidArgument = 2,
-    /// A settings field is out of range, or an enum field holds no value of its enum.
+    /// A settings field is out of range, an enum field holds no value of its enum, or `n`,
+    /// `kmax` and `init_kmax` together need a workspace above `PVFC_MAX_WORKSPACE_BYTES`.
+    /// Nothing was created.
     InvalidSettings = 3,
     /// A weight is outside its domain: not finite, or a negative state weight, or an input
     /// or terminal weight that is not > 0 (the weights' doc comments). Nothing was changed.
@@ -69,7 +71,9 @@ pub enum PvfcStatus {
     /// The state is refused: a component is not finite, or a quaternion's norm is below
     /// 1e-6 or above 1e6. The controller is unchanged.
     InvalidState = 7,
-    /// A workspace buffer could not be allocated (settings too large for the machine).
+    /// A workspace buffer could not be allocated: the machine has less memory free than
+    /// settings within `PVFC_MAX_WORKSPACE_BYTES` need (settings above it are
+    /// `PVFC_STATUS_INVALID_SETTINGS`). Nothing was created.
     Allocation = 8,
     /// The iteration produced a NaN or an infinity. The controller needs a reset.
     NonFinite = 9,
@@ -268,6 +272,18 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
     Newton = "PVFC_START_METHOD_NEWTON",
 });
 
+/// The most bytes a controller's workspace may take: 1 GiB. `pvfc_controller_new` and
+/// `pvfc_controller_new_model` refuse settings whose workspace would be larger with
+/// `PVFC_STATUS_INVALID_SETTINGS`, naming `n`, `kmax`, `init_kmax` and the byte count, before
+/// allocating anything, rather than zero-filling gigabytes (until the machine's memory is
+/// gone) for a controller whose every update would take far longer than a control period.
+/// The workspace is dominated by two Krylov bases of `N * PVFC_NU` doubles, one of
+/// `min(max(kmax, init_kmax), N * PVFC_NU) + 1` vectors and one of
+/// `min(init_kmax, N * PVFC_NU) + 1`, plus about 3 KiB per horizon step: with the default
+/// Krylov dimensions (10 and 50) `N` up to about 82,000 fits; the paper's `N = 10` takes
+/// about 190 KiB.
+pub const PVFC_MAX_WORKSPACE_BYTES: usize = 1_073_741_824;
+
 // A field added to `pvfc::cgmres::Settings` is a compile error in `From<Settings>` below and
 // in `read_settings` until it is mirrored: add it here (a number, a `bool` read with
 // `flag!`, or a `#[repr(C)]` enum with a `CEnum` impl read with `choice!`), add it to those
@@ -278,7 +294,9 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PvfcSettings {
-    /// Discretisation steps `N` over the horizon (>= 1). Default 10.
+    /// Discretisation steps `N` over the horizon (>= 1). Default 10. Its workspace, with
+    /// `kmax` and `init_kmax`, must fit in `PVFC_MAX_WORKSPACE_BYTES` (`N` up to about
+    /// 80,000 with the default Krylov dimensions).
     pub n: usize,
     /// Final horizon length `T_f` in s (> 0).
     pub tf: f64,
@@ -295,7 +313,8 @@ pub struct PvfcSettings {
     pub h: f64,
     /// Krylov dimension of the continuation's GMRES (>= 1). Default 10. A value above the
     /// number of unknowns `n * PVFC_NU` is accepted and capped at it (GMRES has no further
-    /// direction to add), for either shooting.
+    /// direction to add), for either shooting. The workspace grows with the capped value
+    /// squared: see `PVFC_MAX_WORKSPACE_BYTES`.
     pub kmax: usize,
     /// Relative tolerance of the continuation's GMRES (>= 0, < 1): an update stops adding
     /// directions once its linear residual has fallen by this factor. Default 0 (always
@@ -306,7 +325,8 @@ pub struct PvfcSettings {
     /// Iteration limit of the initial solve (>= 1). Default 50.
     pub init_max_iter: usize,
     /// Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
-    /// Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it.
+    /// Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it, and counts in
+    /// the workspace (`PVFC_MAX_WORKSPACE_BYTES`).
     pub init_kmax: usize,
     /// `|F|` above which an update reports divergence (> 0; `INFINITY` disables the check).
     /// Default 1e6.
@@ -374,6 +394,74 @@ impl From<Settings> for PvfcSettings {
             start: start.into(),
             accept_saddle,
         }
+    }
+}
+
+/// Each listed model's name, states (measured and extra), inputs and stored Hessian
+/// nonzeros per stage: what its solver's workspace is sized by.
+macro_rules! model_shapes {
+    ($($name:ident => $module:ident :: $ty:ident [$extra:tt]),* $(,)?) => {
+        const MODEL_SHAPES: &[(&str, usize, usize, usize)] = &[$(
+            (
+                stringify!($name),
+                pvfc::kernels::$module::NX,
+                pvfc::kernels::$module::NU,
+                <pvfc::kernels::$module::$ty as OcpModel<
+                    { pvfc::kernels::$module::NX },
+                    { pvfc::kernels::$module::NU },
+                    { pvfc::kernels::$module::NP },
+                >>::NH,
+            ),
+        )*];
+    };
+}
+pvfc::kernels::visual_servo_models!(model_shapes);
+
+/// The bytes the solver of the model `model` allocates for the settings `s` (an upper
+/// bound, checked against a counting allocator by `tests/workspace_bound.rs`), `None` if
+/// the count overflows a `usize` or `model` is no listed model. Its terms follow the
+/// buffers of `pvfc::cgmres`: the continuation's GMRES (basis of `k + 1` vectors of the
+/// unknowns padded to 8, Hessenberg matrix, rotations), the curvature check's Lanczos
+/// basis and projections, and per horizon step 15 vectors of inputs, 11 of states and the
+/// stage's stored Hessian.
+#[doc(hidden)]
+pub fn workspace_bytes(model: &str, s: &PvfcSettings) -> Option<usize> {
+    let &(_, nx, nu, nh) = MODEL_SHAPES.iter().find(|m| m.0 == model)?;
+    let n = s.n;
+    let dim = n.checked_mul(nu)?;
+    let k = s.kmax.max(s.init_kmax).min(dim).max(1);
+    let kl = s.init_kmax.min(dim).max(1);
+    let stride = dim.checked_next_multiple_of(8)?;
+    let gmres = (k + 1)
+        .checked_mul(stride.checked_add(k)?)?
+        .checked_add(k.checked_mul(4)?)?
+        .checked_add(8)?;
+    let lanczos = (kl + 1)
+        .checked_mul(dim)?
+        .checked_add(kl.checked_mul(kl)?.checked_mul(2)?)?
+        .checked_add(kl.checked_mul(2)?)?;
+    let per_stage = 15 * nu + 11 * nx + nh;
+    let stages = n.checked_add(1)?.checked_mul(per_stage)?;
+    let doubles = gmres.checked_add(lanczos)?.checked_add(stages)?;
+    // The controller, the solver's struct and the extra states: a few KiB at most.
+    doubles.checked_mul(size_of::<f64>())?.checked_add(4096)
+}
+
+/// Refuses settings whose workspace on `model` exceeds [`PVFC_MAX_WORKSPACE_BYTES`] (or
+/// cannot be counted), after the solver's own checks of every field so that a field out
+/// of range is named first.
+fn check_workspace(model: &str, s: &Settings) -> Result<(), Failure> {
+    s.validate()
+        .map_err(|e| Failure::Solver(SolverError::InvalidSettings(e)))?;
+    let c = PvfcSettings::from(*s);
+    match workspace_bytes(model, &c) {
+        Some(bytes) if bytes <= PVFC_MAX_WORKSPACE_BYTES => Ok(()),
+        bytes => Err(Failure::Workspace {
+            n: s.n,
+            kmax: s.kmax,
+            init_kmax: s.init_kmax,
+            bytes,
+        }),
     }
 }
 
@@ -600,6 +688,14 @@ enum Failure {
         index: usize,
         len: usize,
     },
+    /// Settings whose workspace is above [`PVFC_MAX_WORKSPACE_BYTES`] (`None`: its byte
+    /// count overflows a `usize`).
+    Workspace {
+        n: usize,
+        kmax: usize,
+        init_kmax: usize,
+        bytes: Option<usize>,
+    },
     /// A call that takes the paper's weights struct on a controller of another model.
     NotThePapersModel {
         model: &'static str,
@@ -611,7 +707,9 @@ impl Failure {
     fn status(&self) -> PvfcStatus {
         match self {
             Self::Null(_) => PvfcStatus::NullPointer,
-            Self::Choice { .. } | Self::DefaultZeta { .. } => PvfcStatus::InvalidSettings,
+            Self::Choice { .. } | Self::DefaultZeta { .. } | Self::Workspace { .. } => {
+                PvfcStatus::InvalidSettings
+            }
             Self::Solver(e) => PvfcStatus::of(e),
             Self::State(_) => PvfcStatus::InvalidState,
             Self::Input { .. } | Self::Derivative { .. } => PvfcStatus::InvalidArgument,
@@ -678,6 +776,27 @@ impl fmt::Display for Failure {
             } => write!(f, "argument `{name}` = {given}: must be {expected}, {what}"),
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
+            }
+            Self::Workspace {
+                n,
+                kmax,
+                init_kmax,
+                bytes,
+            } => {
+                write!(
+                    f,
+                    "invalid settings `n` = {n}, `kmax` = {kmax}, `init_kmax` = {init_kmax}: the \
+                     workspace would take "
+                )?;
+                match bytes {
+                    Some(b) => write!(f, "{b} bytes")?,
+                    None => f.write_str("more bytes than a size_t counts")?,
+                }
+                write!(
+                    f,
+                    ", above PVFC_MAX_WORKSPACE_BYTES = {PVFC_MAX_WORKSPACE_BYTES} (reduce n, or \
+                     kmax and init_kmax)"
+                )
             }
             Self::NotThePapersModel { model, instead } => write!(
                 f,
@@ -754,9 +873,12 @@ pub unsafe extern "C" fn pvfc_settings_default(
 /// ever use, and stores it in `*out` (NULL on failure). Release it with
 /// `pvfc_controller_free`.
 ///
-/// Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
+/// Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+/// `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field (or `n`, `kmax` and
+/// `init_kmax` when their workspace is above `PVFC_MAX_WORKSPACE_BYTES`),
 /// `PVFC_STATUS_INVALID_WEIGHTS` naming a weight outside its domain, or
-/// `PVFC_STATUS_ALLOCATION`.
+/// `PVFC_STATUS_ALLOCATION`. Any thread may call it; the settings and weights are copied,
+/// not kept.
 ///
 /// # Safety
 ///
@@ -772,7 +894,9 @@ pub unsafe extern "C" fn pvfc_controller_new(
         let build = |settings| {
             // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
             let weights = unsafe { read(weights, "weights") }?;
-            LoopModel::paper()
+            let model = LoopModel::paper();
+            check_workspace(model.name, &settings)?;
+            model
                 .solver(settings, &weights.to_array())
                 .map_err(Failure::Solver)
         };
@@ -952,10 +1076,12 @@ unsafe fn parameters<'a>(
 /// failure). Release it with `pvfc_controller_free`; every other call works on it as on the
 /// paper's, but `pvfc_controller_set_weights` (use `pvfc_controller_set_params`).
 ///
-/// Fails with `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of
-/// parameters than the model has, `PVFC_STATUS_INVALID_SETTINGS`,
-/// `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter outside its domain, or
-/// `PVFC_STATUS_ALLOCATION`.
+/// Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+/// `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of parameters
+/// than the model has, `PVFC_STATUS_INVALID_SETTINGS` (as `pvfc_controller_new`, the
+/// workspace counted on this model), `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter
+/// outside its domain, or `PVFC_STATUS_ALLOCATION`. The settings and parameters are
+/// copied, not kept.
 ///
 /// # Safety
 ///
@@ -977,6 +1103,7 @@ pub unsafe extern "C" fn pvfc_controller_new_model(
             // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
             let params =
                 unsafe { parameters(params, n_params, model.name, model.parameter_count()) }?;
+            check_workspace(model.name, &settings)?;
             model.solver(settings, params).map_err(Failure::Solver)
         };
         // SAFETY: the caller's guarantees for `out` and `settings`.

@@ -322,10 +322,15 @@ fn bad_settings_are_named() {
                 .into()
         )
     );
+    // A horizon whose workspace (some 650 GB) is above PVFC_MAX_WORKSPACE_BYTES is refused
+    // by its settings, before the allocator is asked (workspace_bound.rs tests the cap).
     let (code, text) = with(|s| s.n = 50_000_000);
-    assert_eq!(code, PvfcStatus::Allocation, "{text}");
+    assert_eq!(code, invalid, "{text}");
     assert!(
-        text.starts_with("pvfc_controller_new: C/GMRES workspace: cannot allocate"),
+        text.starts_with(
+            "pvfc_controller_new: invalid settings `n` = 50000000, `kmax` = 10, `init_kmax` = 50: \
+             the workspace would take "
+        ),
         "{text}"
     );
 
