@@ -23,8 +23,21 @@
  * Errors: every function that can fail returns a PvfcStatus, PVFC_STATUS_OK (0) on
  * success; otherwise pvfc_last_error_message() names the function, the argument and the
  * value. NULL pointers are checked; no Rust panic crosses into C (PVFC_STATUS_PANIC).
- * pvfc_controller_update() allocates nothing, also when it fails. A controller may move
- * between threads but must not be used by two threads at once.
+ * pvfc_controller_update() allocates nothing, also when it fails. The message is per
+ * thread; each function's comment names the codes it returns beyond NULL_POINTER and
+ * PANIC, and what a failure leaves.
+ *
+ * Threads: a controller may move between threads but must not be used by two threads at
+ * once (not even two readers). The functions that take no controller (the settings
+ * default, the model lists, pvfc_model_f, pvfc_status_name) may be called from any thread
+ * at any time.
+ *
+ * Strings: every const char * the interface returns is owned by the library; never free
+ * it. The names are static (valid while the library is loaded); the error message is the
+ * thread's and changes at its next failing call.
+ *
+ * ABI: use this header with the library of the same build. The structs carry no version
+ * field, so a PvfcSettings or PvfcWeights of an older header is read past its end.
  */
 
 #ifndef PVFC_H
@@ -509,7 +522,8 @@ size_t pvfc_model_count(void);
 
 /**
  * Writes to `*out` the name of the model `index` (below `pvfc_model_count()`): a static
- * string, for `pvfc_controller_new_model`.
+ * string, for `pvfc_controller_new_model`. An index past the end is
+ * `PVFC_STATUS_INVALID_ARGUMENT`, `*out` untouched.
  *
  * # Safety
  *
@@ -519,7 +533,8 @@ enum PvfcStatus pvfc_model_name(size_t index, const char **out);
 
 /**
  * Writes to `*out` the number of parameters of the model `model` (the length of the
- * `params` array of `pvfc_controller_new_model`).
+ * `params` array of `pvfc_controller_new_model`). A name of no model is
+ * `PVFC_STATUS_INVALID_ARGUMENT` listing the models, `*out` untouched.
  *
  * # Safety
  *
@@ -530,6 +545,8 @@ enum PvfcStatus pvfc_model_parameter_count(const char *model, size_t *out);
 /**
  * Writes to `*out` the name of the parameter `index` of the model `model`, one per scalar
  * in the order of the `params` array (`"r[0]"` for the first of a block): a static string.
+ * A name of no model or an index past the end is `PVFC_STATUS_INVALID_ARGUMENT`, `*out`
+ * untouched.
  *
  * # Safety
  *
@@ -635,12 +652,14 @@ enum PvfcStatus pvfc_controller_set_extra_state(struct PvfcController *ctrl,
                                                 size_t n);
 
 /**
- * Releases a controller. NULL is allowed (nothing happens).
+ * Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
+ * Strings the interface returned stay valid (they are static). Freeing a controller
+ * twice is undefined behaviour, as for `free`.
  *
  * # Safety
  *
- * `ctrl` is NULL or a controller from `pvfc_controller_new` not yet freed; it must not be
- * used afterwards.
+ * `ctrl` is NULL or a controller from `pvfc_controller_new` or `pvfc_controller_new_model`
+ * not yet freed and used by no other thread meanwhile; it must not be used afterwards.
  */
 void pvfc_controller_free(struct PvfcController *ctrl);
 
@@ -657,8 +676,22 @@ void pvfc_controller_free(struct PvfcController *ctrl);
  * m/s and rad/s.
  *
  * `status` may be NULL; otherwise it receives the update's health (log `optimality`).
- * On failure `u` is set to zero (a stop) and `status` is not written; the error codes say
- * whether the controller is unchanged (time, state) or needs `pvfc_controller_reset`.
+ * On failure `u` (when not NULL) is set to zero (a stop) and `status` is not written.
+ * The codes, and what each leaves:
+ * - `PVFC_STATUS_NULL_POINTER` (`ctrl`, `x` or `u`), `PVFC_STATUS_INVALID_TIME`,
+ *   `PVFC_STATUS_TIME_WENT_BACKWARDS`, `PVFC_STATUS_INVALID_STATE`: refused before
+ *   anything is computed; the controller is unchanged and the next good update continues.
+ * - `PVFC_STATUS_NON_FINITE`, `PVFC_STATUS_DIVERGED`, `PVFC_STATUS_INITIAL_SOLVE_FAILED`,
+ *   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
+ *   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
+ *   but lies far outside the model's range (a position of 1e20 m) ends here too.
+ * - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.
+ *
+ * `pvfc_controller_input` and `pvfc_controller_status` keep the last successful update's
+ * values after any failure. The first update (after creation or a reset) runs the
+ * initial solve, up to `init_max_iter` iterations of up to `init_kmax` products each: it
+ * can take many control periods (milliseconds for the paper's settings), so run it before
+ * the loop must keep time.
  *
  * # Safety
  *
@@ -709,8 +742,10 @@ enum PvfcStatus pvfc_controller_start_report(const struct PvfcController *ctrl,
 
 /**
  * Forgets the iterate and every trace of a failure: the next update solves the initial
- * problem again, at its own time (which may then be earlier than before). Allocates
- * nothing.
+ * problem again, at its own time (which may then be earlier than before). The input and
+ * status read as zero, the start report is `PVFC_STATUS_UNAVAILABLE` and the extra states
+ * are zero until then; the weights or parameters and the settings are kept. Allocates
+ * nothing; fails only with `PVFC_STATUS_NULL_POINTER`.
  *
  * # Safety
  *
@@ -720,7 +755,8 @@ enum PvfcStatus pvfc_controller_reset(struct PvfcController *ctrl);
 
 /**
  * Changes the weights between updates; the continuation then tracks the new optimum.
- * A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+ * A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` naming it and leaves the old
+ * ones. Allowed also on a controller that needs a reset (the reset keeps them).
  * For a controller of the paper's model only (`PVFC_STATUS_INVALID_ARGUMENT` for another,
  * whose parameters `pvfc_controller_set_params` sets).
  *

@@ -945,7 +945,8 @@ pub extern "C" fn pvfc_model_count() -> usize {
 }
 
 /// Writes to `*out` the name of the model `index` (below `pvfc_model_count()`): a static
-/// string, for `pvfc_controller_new_model`.
+/// string, for `pvfc_controller_new_model`. An index past the end is
+/// `PVFC_STATUS_INVALID_ARGUMENT`, `*out` untouched.
 ///
 /// # Safety
 ///
@@ -969,7 +970,8 @@ pub unsafe extern "C" fn pvfc_model_name(index: usize, out: *mut *const c_char) 
 }
 
 /// Writes to `*out` the number of parameters of the model `model` (the length of the
-/// `params` array of `pvfc_controller_new_model`).
+/// `params` array of `pvfc_controller_new_model`). A name of no model is
+/// `PVFC_STATUS_INVALID_ARGUMENT` listing the models, `*out` untouched.
 ///
 /// # Safety
 ///
@@ -993,6 +995,8 @@ pub unsafe extern "C" fn pvfc_model_parameter_count(
 
 /// Writes to `*out` the name of the parameter `index` of the model `model`, one per scalar
 /// in the order of the `params` array (`"r[0]"` for the first of a block): a static string.
+/// A name of no model or an index past the end is `PVFC_STATUS_INVALID_ARGUMENT`, `*out`
+/// untouched.
 ///
 /// # Safety
 ///
@@ -1296,12 +1300,14 @@ pub unsafe extern "C" fn pvfc_controller_set_extra_state(
     })
 }
 
-/// Releases a controller. NULL is allowed (nothing happens).
+/// Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
+/// Strings the interface returned stay valid (they are static). Freeing a controller
+/// twice is undefined behaviour, as for `free`.
 ///
 /// # Safety
 ///
-/// `ctrl` is NULL or a controller from `pvfc_controller_new` not yet freed; it must not be
-/// used afterwards.
+/// `ctrl` is NULL or a controller from `pvfc_controller_new` or `pvfc_controller_new_model`
+/// not yet freed and used by no other thread meanwhile; it must not be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
     if ctrl.is_null() {
@@ -1327,8 +1333,22 @@ pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
 /// m/s and rad/s.
 ///
 /// `status` may be NULL; otherwise it receives the update's health (log `optimality`).
-/// On failure `u` is set to zero (a stop) and `status` is not written; the error codes say
-/// whether the controller is unchanged (time, state) or needs `pvfc_controller_reset`.
+/// On failure `u` (when not NULL) is set to zero (a stop) and `status` is not written.
+/// The codes, and what each leaves:
+/// - `PVFC_STATUS_NULL_POINTER` (`ctrl`, `x` or `u`), `PVFC_STATUS_INVALID_TIME`,
+///   `PVFC_STATUS_TIME_WENT_BACKWARDS`, `PVFC_STATUS_INVALID_STATE`: refused before
+///   anything is computed; the controller is unchanged and the next good update continues.
+/// - `PVFC_STATUS_NON_FINITE`, `PVFC_STATUS_DIVERGED`, `PVFC_STATUS_INITIAL_SOLVE_FAILED`,
+///   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
+///   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
+///   but lies far outside the model's range (a position of 1e20 m) ends here too.
+/// - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.
+///
+/// `pvfc_controller_input` and `pvfc_controller_status` keep the last successful update's
+/// values after any failure. The first update (after creation or a reset) runs the
+/// initial solve, up to `init_max_iter` iterations of up to `init_kmax` products each: it
+/// can take many control periods (milliseconds for the paper's settings), so run it before
+/// the loop must keep time.
 ///
 /// # Safety
 ///
@@ -1452,8 +1472,10 @@ pub unsafe extern "C" fn pvfc_controller_start_report(
 }
 
 /// Forgets the iterate and every trace of a failure: the next update solves the initial
-/// problem again, at its own time (which may then be earlier than before). Allocates
-/// nothing.
+/// problem again, at its own time (which may then be earlier than before). The input and
+/// status read as zero, the start report is `PVFC_STATUS_UNAVAILABLE` and the extra states
+/// are zero until then; the weights or parameters and the settings are kept. Allocates
+/// nothing; fails only with `PVFC_STATUS_NULL_POINTER`.
 ///
 /// # Safety
 ///
@@ -1470,7 +1492,8 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
 }
 
 /// Changes the weights between updates; the continuation then tracks the new optimum.
-/// A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+/// A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` naming it and leaves the old
+/// ones. Allowed also on a controller that needs a reset (the reset keeps them).
 /// For a controller of the paper's model only (`PVFC_STATUS_INVALID_ARGUMENT` for another,
 /// whose parameters `pvfc_controller_set_params` sets).
 ///
