@@ -544,6 +544,34 @@ fn a_solver_failure_needs_a_reset_and_the_reset_recovers() {
     assert!(ctrl.start_report().unwrap().is_minimum);
 }
 
+/// A first update whose initial solve succeeds but whose step then fails (here a bound
+/// no residual keeps) is a failed update: no update has succeeded, so the input reads zero,
+/// as the header says, not the initial solve's input, which the solver already holds.
+#[test]
+fn a_first_update_that_fails_after_its_initial_solve_leaves_the_input_zero() {
+    let mut s = default_settings(0.04, 0.002);
+    s.divergence_bound = 1e-300;
+    let ctrl = Controller::new(&s, &weights()).unwrap();
+    let (code, u) = ctrl.update(0.0, &x0());
+    assert_eq!(code, PvfcStatus::Diverged, "{}", message());
+    assert_eq!(u, [0.0; NU]);
+    assert!(
+        ctrl.start_report().is_ok(),
+        "the initial solve itself converged"
+    );
+    assert_eq!(ctrl.input(), [0.0; NU]);
+    let mut status = PvfcSolverStatus {
+        t: 7.0,
+        ..Default::default()
+    };
+    // SAFETY: a live controller, a valid out pointer.
+    assert_eq!(
+        unsafe { pvfc_controller_status(ctrl.0, &mut status) },
+        PvfcStatus::Ok
+    );
+    assert_eq!(status, PvfcSolverStatus::default());
+}
+
 #[test]
 fn start_reports_and_saddles() {
     let ctrl = Controller::paper();
