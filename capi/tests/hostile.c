@@ -1,0 +1,265 @@
+/* A C program that misuses the interface as careless or hostile C does: NULL for every
+ * pointer, zeroed and garbage settings structs, enum codes out of range, NaN, infinities
+ * and huge values in every numeric field, counts that lie, calls after a failed update, a
+ * reset then an earlier update, sizes past the workspace cap. Every call must return the
+ * documented code (never PVFC_STATUS_PANIC) with a message that names the function and,
+ * for a refused field or argument, that field and its value. Compiled and run by
+ * c_hostile_program.rs with gcc's address and undefined-behaviour sanitizers; prints
+ * "ok N" and exits 0, or names the first broken check and exits 1. */
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "pvfc.h"
+
+static int checks;
+
+static void fail(const char *what, const char *why) {
+    fprintf(stderr, "FAILED: %s: %s (message: %s)\n", what, why, pvfc_last_error_message());
+    exit(1);
+}
+
+/* `code` must be `want`; on failure the message must start with `function` and contain
+ * each of the NULL-terminated `parts`. */
+static void expect(const char *what, PvfcStatus code, PvfcStatus want, const char *function,
+                   const char *const *parts) {
+    checks++;
+    if (code != want) {
+        char why[160];
+        snprintf(why, sizeof why, "%s, not %s", pvfc_status_name((int)code),
+                 pvfc_status_name((int)want));
+        fail(what, why);
+    }
+    if (code == PVFC_STATUS_OK) return;
+    const char *m = pvfc_last_error_message();
+    if (strncmp(m, function, strlen(function)) != 0) fail(what, "message does not name the function");
+    if (strchr(m, '\n')) fail(what, "message of more than one line");
+    for (; parts && *parts; parts++)
+        if (!strstr(m, *parts)) fail(what, *parts);
+}
+
+#define PARTS(...) ((const char *const[]){__VA_ARGS__, NULL})
+
+static const PvfcWeights W = {.q_pc = 0.003, .q_rc = 0.001, .q_pe = 0.0003, .q_re = 0.0001,
+                              .r = {0.105, 0.105, 15, 15, 15, 0.105, 300, 300, 30, 30, 30, 300},
+                              .rho = 1.0};
+static const double X0[PVFC_NX] = {0.51, -0.42, 0, 0.7071067811865476, 0, 0, -0.7071067811865476,
+                                   0, 0, 0, 1, 0, 0, 0};
+
+static PvfcSettings defaults(void) {
+    PvfcSettings s;
+    if (pvfc_settings_default(0.04, 0.002, &s) != PVFC_STATUS_OK) fail("defaults", "refused");
+    return s;
+}
+
+/* pvfc_controller_new must refuse `s` with INVALID_SETTINGS naming `field`, leaving NULL. */
+static void refused(const char *what, const PvfcSettings *s, const char *field, const char *value) {
+    PvfcController *c = (PvfcController *)&checks; /* not NULL: the call must write NULL */
+    expect(what, pvfc_controller_new(s, &W, &c), PVFC_STATUS_INVALID_SETTINGS,
+           "pvfc_controller_new: ", PARTS(field, value));
+    if (c != NULL) fail(what, "*out not NULL after a refusal");
+}
+
+int main(void) {
+    PvfcSettings s;
+    PvfcController *c = NULL;
+    double u[PVFC_NU], x[PVFC_NX], dx[PVFC_NX];
+    PvfcSolverStatus st;
+
+    /* Zeroed and garbage structs: refused by the first bad field, never read as UB. */
+    memset(&s, 0, sizeof s);
+    refused("zeroed settings", &s, "`n`", "= 0");
+    memset(&s, 0xff, sizeof s);
+    refused("0xff settings", &s, "`shooting`", "= 4294967295");
+    memset(&s, 0xab, sizeof s);
+    refused("0xab settings", &s, "`shooting`", "= 2880154539");
+
+    /* Enum codes out of range, as C can store them. */
+    s = defaults(); *(unsigned *)&s.jacobian_at = 2;
+    refused("jacobian_at = 2", &s, "`jacobian_at` = 2", "PVFC_JACOBIAN_POINT_SHIFTED (1)");
+    s = defaults(); *(unsigned *)&s.products = 99;
+    refused("products = 99", &s, "`products` = 99", "PVFC_PRODUCTS_EXACT (1)");
+    s = defaults(); *(unsigned *)&s.start = UINT32_MAX;
+    refused("start = UINT32_MAX", &s, "`start` = 4294967295", "PVFC_START_METHOD_NEWTON (1)");
+
+    /* NaN and infinities in every real field, negatives where refused. */
+    static const struct { const char *name; size_t off; } reals[] = {
+        {"`tf`", offsetof(PvfcSettings, tf)}, {"`alpha`", offsetof(PvfcSettings, alpha)},
+        {"`dt`", offsetof(PvfcSettings, dt)}, {"`zeta`", offsetof(PvfcSettings, zeta)},
+        {"`h`", offsetof(PvfcSettings, h)}, {"`gmres_rtol`", offsetof(PvfcSettings, gmres_rtol)},
+        {"`init_tol`", offsetof(PvfcSettings, init_tol)},
+        {"`divergence_bound`", offsetof(PvfcSettings, divergence_bound)}};
+    for (size_t i = 0; i < sizeof reals / sizeof *reals; i++) {
+        const double bad[] = {NAN, -INFINITY, -1.0};
+        const char *shown[] = {"= NaN", "= -inf", "= -1"};
+        for (size_t k = 0; k < 3; k++) {
+            s = defaults();
+            memcpy((char *)&s + reals[i].off, &bad[k], sizeof(double));
+            refused(reals[i].name, &s, reals[i].name, shown[k]);
+        }
+        if (strcmp(reals[i].name, "`divergence_bound`") != 0) { /* INFINITY disables it */
+            s = defaults();
+            double inf = INFINITY;
+            memcpy((char *)&s + reals[i].off, &inf, sizeof inf);
+            refused(reals[i].name, &s, reals[i].name, "= inf");
+        }
+    }
+    s = defaults(); s.gmres_rtol = DBL_MAX;
+    refused("gmres_rtol = DBL_MAX", &s, "`gmres_rtol`", "= 1.7976931348623157e308");
+
+    /* Counts: zero, and sizes past the workspace cap (or past what a size_t counts). */
+    s = defaults(); s.init_max_iter = 0;
+    refused("init_max_iter = 0", &s, "`init_max_iter`", "= 0");
+    s = defaults(); s.kmax = 0;
+    refused("kmax = 0", &s, "`kmax`", "= 0");
+    s = defaults(); s.n = SIZE_MAX;
+    refused("n = SIZE_MAX", &s, "`n` = 18446744073709551615", "PVFC_MAX_WORKSPACE_BYTES");
+    s = defaults(); s.n = 1000000;
+    refused("n = 1e6", &s, "`n` = 1000000", "PVFC_MAX_WORKSPACE_BYTES = 1073741824");
+    s = defaults(); s.n = 2000; s.kmax = SIZE_MAX; s.init_kmax = SIZE_MAX;
+    refused("kmax = init_kmax = SIZE_MAX", &s, "`init_kmax` = 18446744073709551615",
+            "PVFC_MAX_WORKSPACE_BYTES");
+    /* A huge Krylov dimension on a small horizon is capped at the unknowns, not refused. */
+    s = defaults(); s.kmax = SIZE_MAX; s.init_kmax = SIZE_MAX;
+    expect("kmax = SIZE_MAX, n = 10", pvfc_controller_new(&s, &W, &c), PVFC_STATUS_OK, "", NULL);
+    expect("its first update", pvfc_controller_update(c, 0.0, X0, u, NULL), PVFC_STATUS_OK, "", NULL);
+    pvfc_controller_free(c);
+
+    /* Weights: NaN, infinite, negative, zero where > 0 is required. */
+    PvfcWeights w = W; w.q_rc = -1.0;
+    s = defaults();
+    expect("q_rc = -1", pvfc_controller_new(&s, &w, &c), PVFC_STATUS_INVALID_WEIGHTS,
+           "pvfc_controller_new: ", PARTS("`q_rc`", "= -1"));
+    w = W; w.r[11] = 0.0;
+    expect("r[11] = 0", pvfc_controller_new(&s, &w, &c), PVFC_STATUS_INVALID_WEIGHTS,
+           "pvfc_controller_new: ", PARTS("`r[11]`", "= 0"));
+
+    /* NULL for every pointer of a constructor. */
+    expect("settings NULL", pvfc_controller_new(NULL, &W, &c), PVFC_STATUS_NULL_POINTER,
+           "pvfc_controller_new: ", PARTS("`settings`"));
+    expect("weights NULL", pvfc_controller_new(&s, NULL, &c), PVFC_STATUS_NULL_POINTER,
+           "pvfc_controller_new: ", PARTS("`weights`"));
+    expect("out NULL", pvfc_controller_new(&s, &W, NULL), PVFC_STATUS_NULL_POINTER,
+           "pvfc_controller_new: ", PARTS("`out`"));
+    expect("model NULL", pvfc_controller_new_model(NULL, &s, &W.q_pc, PVFC_NP, &c),
+           PVFC_STATUS_NULL_POINTER, "pvfc_controller_new_model: ", PARTS("`model`"));
+
+    /* Lengths that lie: refused by the count before the array is read (the array here is
+     * PVFC_NP doubles; SIZE_MAX would be read far past it). */
+    const double *p = &W.q_pc;
+    expect("n_params = SIZE_MAX", pvfc_controller_new_model("visual_servo", &s, p, SIZE_MAX, &c),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_new_model: ",
+           PARTS("18446744073709551615", "17"));
+    expect("n_params = 0", pvfc_controller_new_model("visual_servo", &s, p, 0, &c),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_new_model: ", PARTS("0 values"));
+    const char *name = NULL;
+    expect("model index SIZE_MAX", pvfc_model_name(SIZE_MAX, &name), PVFC_STATUS_INVALID_ARGUMENT,
+           "pvfc_model_name: ", PARTS("`index` = 18446744073709551615"));
+    if (name != NULL) fail("model index SIZE_MAX", "*out written");
+    expect("parameter index", pvfc_model_parameter_name("visual_servo", PVFC_NP, &name),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_parameter_name: ", PARTS("`index` = 17"));
+    expect("unknown model", pvfc_model_parameter_count("visual_servo\n", &(size_t){0}),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_parameter_count: ", PARTS("\\n", "visual_servo"));
+
+    /* A controller, then hostile updates. */
+    s = defaults();
+    s.divergence_bound = 0.01;
+    expect("new", pvfc_controller_new(&s, &W, &c), PVFC_STATUS_OK, "", NULL);
+    double params[PVFC_NP];
+    expect("params SIZE_MAX", pvfc_controller_params(c, params, SIZE_MAX),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_params: ", PARTS("18446744073709551615"));
+    expect("set_params SIZE_MAX", pvfc_controller_set_params(c, params, SIZE_MAX),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_set_params: ", PARTS("18446744073709551615"));
+    expect("extra state SIZE_MAX", pvfc_controller_extra_state(c, params, SIZE_MAX),
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_extra_state: ",
+           PARTS("`n` = 18446744073709551615"));
+    PvfcStartReport r;
+    expect("start report before any", pvfc_controller_start_report(c, &r), PVFC_STATUS_UNAVAILABLE,
+           "pvfc_controller_start_report: ", NULL);
+    const double times[] = {NAN, INFINITY, -INFINITY};
+    const char *shown_t[] = {"`t` = NaN", "`t` = inf", "`t` = -inf"};
+    for (int i = 0; i < 3; i++)
+        expect("bad time", pvfc_controller_update(c, times[i], X0, u, &st), PVFC_STATUS_INVALID_TIME,
+               "pvfc_controller_update: ", PARTS(shown_t[i]));
+    expect("x NULL", pvfc_controller_update(c, 0.0, NULL, u, &st), PVFC_STATUS_NULL_POINTER,
+           "pvfc_controller_update: ", PARTS("`x`"));
+    expect("u NULL", pvfc_controller_update(c, 0.0, X0, NULL, &st), PVFC_STATUS_NULL_POINTER,
+           "pvfc_controller_update: ", PARTS("`u`"));
+    expect("ctrl NULL", pvfc_controller_update(NULL, 0.0, X0, u, &st), PVFC_STATUS_NULL_POINTER,
+           "pvfc_controller_update: ", PARTS("`ctrl`"));
+    expect("first update", pvfc_controller_update(c, 0.0, X0, u, &st), PVFC_STATUS_OK, "", NULL);
+    double good[PVFC_NU];
+    memcpy(good, u, sizeof u);
+    for (int k = 0; k < PVFC_NX; k++) {
+        memcpy(x, X0, sizeof x);
+        x[k] = NAN;
+        expect("NaN state", pvfc_controller_update(c, 0.002, x, u, &st), PVFC_STATUS_INVALID_STATE,
+               "pvfc_controller_update: ", PARTS("= NaN is not finite"));
+        for (int i = 0; i < PVFC_NU; i++)
+            if (u[i] != 0.0) fail("NaN state", "u not zeroed on failure");
+    }
+    memcpy(x, X0, sizeof x);
+    x[3] = x[4] = x[5] = x[6] = 0.0;
+    expect("zero quaternion", pvfc_controller_update(c, 0.002, x, u, &st), PVFC_STATUS_INVALID_STATE,
+           "pvfc_controller_update: ", PARTS("q_ec", "norm 0"));
+    x[3] = 1e300;
+    expect("huge quaternion", pvfc_controller_update(c, 0.002, x, u, &st), PVFC_STATUS_INVALID_STATE,
+           "pvfc_controller_update: ", PARTS("q_ec", "1e300"));
+    expect("back in time", pvfc_controller_update(c, -1.0, X0, u, &st),
+           PVFC_STATUS_TIME_WENT_BACKWARDS, "pvfc_controller_update: ", PARTS("t = -1", "t = 0"));
+    /* The refusals left it running: the input is still the first update's. */
+    expect("input", pvfc_controller_input(c, u), PVFC_STATUS_OK, "", NULL);
+    if (memcmp(u, good, sizeof u) != 0) fail("input", "changed by refused updates");
+
+    /* A jump of the state diverges; then every update needs a reset. */
+    memcpy(x, X0, sizeof x);
+    x[0] = -0.8; x[1] = 0.9; x[2] = 0.4;
+    expect("jump", pvfc_controller_update(c, 0.002, x, u, &st), PVFC_STATUS_DIVERGED,
+           "pvfc_controller_update: ", PARTS("diverged", "t = 0.002"));
+    expect("after failure", pvfc_controller_update(c, 0.004, X0, u, &st), PVFC_STATUS_NEEDS_RESET,
+           "pvfc_controller_update: ", PARTS("reset"));
+    expect("input after failure", pvfc_controller_input(c, u), PVFC_STATUS_OK, "", NULL);
+    if (memcmp(u, good, sizeof u) != 0) fail("input after failure", "not the last good input");
+    expect("weights while failed", pvfc_controller_set_weights(c, &W), PVFC_STATUS_OK, "", NULL);
+    /* Reset, then an update earlier than any before: a fresh start. */
+    expect("reset", pvfc_controller_reset(c), PVFC_STATUS_OK, "", NULL);
+    expect("input after reset", pvfc_controller_input(c, u), PVFC_STATUS_OK, "", NULL);
+    for (int i = 0; i < PVFC_NU; i++)
+        if (u[i] != 0.0) fail("input after reset", "not zero");
+    expect("update after reset", pvfc_controller_update(c, -5.0, X0, u, &st), PVFC_STATUS_OK, "", NULL);
+    for (int i = 0; i < PVFC_NU; i++) /* the same start, up to rounding in other times */
+        if (!(fabs(u[i] - good[i]) <= 1e-9 * (1.0 + fabs(good[i]))))
+            fail("update after reset", "not the fresh start's input");
+    /* x and u may overlap. */
+    double both[PVFC_NX];
+    memcpy(both, X0, sizeof both);
+    PvfcStatus q = pvfc_controller_update(c, -4.998, both, both, &st);
+    if (q == PVFC_STATUS_PANIC) fail("overlap", "panic");
+    pvfc_controller_free(c);
+    pvfc_controller_free(NULL);
+
+    /* The model's f: huge but finite values whose derivative overflows are refused. */
+    memcpy(x, X0, sizeof x);
+    for (int i = 0; i < PVFC_NU; i++) u[i] = DBL_MAX;
+    memset(dx, 0, sizeof dx);
+    expect("f overflow", pvfc_model_f(&W, x, u, dx), PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_f: ",
+           PARTS("not finite", "u_c[0] = 1.7976931348623157e308"));
+    for (int i = 0; i < PVFC_NX; i++)
+        if (dx[i] != 0.0) fail("f overflow", "dx written");
+    u[5] = INFINITY;
+    expect("f inf input", pvfc_model_f(&W, x, u, dx), PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_f: ",
+           PARTS("u_c[5] = inf"));
+    expect("f NULL dx", pvfc_model_f(&W, x, u, NULL), PVFC_STATUS_NULL_POINTER, "pvfc_model_f: ",
+           PARTS("`dx`"));
+
+    /* Codes that are none. */
+    if (strcmp(pvfc_status_name(-1), "PVFC_STATUS_UNKNOWN") != 0 ||
+        strcmp(pvfc_status_name(16), "PVFC_STATUS_UNKNOWN") != 0)
+        fail("status name", "not PVFC_STATUS_UNKNOWN");
+    printf("ok %d\n", checks);
+    return 0;
+}
