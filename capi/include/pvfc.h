@@ -23,8 +23,21 @@
  * Errors: every function that can fail returns a PvfcStatus, PVFC_STATUS_OK (0) on
  * success; otherwise pvfc_last_error_message() names the function, the argument and the
  * value. NULL pointers are checked; no Rust panic crosses into C (PVFC_STATUS_PANIC).
- * pvfc_controller_update() allocates nothing, also when it fails. A controller may move
- * between threads but must not be used by two threads at once.
+ * pvfc_controller_update() allocates nothing, also when it fails. The message is per
+ * thread; each function's comment names the codes it returns beyond NULL_POINTER and
+ * PANIC, and what a failure leaves.
+ *
+ * Threads: a controller may move between threads but must not be used by two threads at
+ * once (not even two readers). The functions that take no controller (the settings
+ * default, the model lists, pvfc_model_f, pvfc_status_name) may be called from any thread
+ * at any time.
+ *
+ * Strings: every const char * the interface returns is owned by the library; never free
+ * it. The names are static (valid while the library is loaded); the error message is the
+ * thread's and changes at its next failing call.
+ *
+ * ABI: use this header with the library of the same build. The structs carry no version
+ * field, so a PvfcSettings or PvfcWeights of an older header is read past its end.
  */
 
 #ifndef PVFC_H
@@ -59,6 +72,20 @@
 #define PVFC_NX 14
 
 /**
+ * The most bytes a controller's workspace may take: 1 GiB. `pvfc_controller_new` and
+ * `pvfc_controller_new_model` refuse settings whose workspace would be larger with
+ * `PVFC_STATUS_INVALID_SETTINGS`, naming `n`, `kmax`, `init_kmax` and the byte count, before
+ * allocating anything, rather than zero-filling gigabytes (until the machine's memory is
+ * gone) for a controller whose every update would take far longer than a control period.
+ * The workspace is dominated by two Krylov bases of `N * PVFC_NU` doubles, one of
+ * `min(max(kmax, init_kmax), N * PVFC_NU) + 1` vectors and one of
+ * `min(init_kmax, N * PVFC_NU) + 1`, plus about 3 KiB per horizon step: with the default
+ * Krylov dimensions (10 and 50) `N` up to about 82,000 fits; the paper's `N = 10` takes
+ * about 190 KiB.
+ */
+#define PVFC_MAX_WORKSPACE_BYTES 1073741824
+
+/**
  * Result of a call. 0 is success; every other code comes with a message from
  * `pvfc_last_error_message()`.
  */
@@ -79,7 +106,9 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_INVALID_ARGUMENT = 2,
   /**
-   * A settings field is out of range, or an enum field holds no value of its enum.
+   * A settings field is out of range, an enum field holds no value of its enum, or `n`,
+   * `kmax` and `init_kmax` together need a workspace above `PVFC_MAX_WORKSPACE_BYTES`.
+   * Nothing was created.
    */
   PVFC_STATUS_INVALID_SETTINGS = 3,
   /**
@@ -101,7 +130,9 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_INVALID_STATE = 7,
   /**
-   * A workspace buffer could not be allocated (settings too large for the machine).
+   * A workspace buffer could not be allocated: the machine has less memory free than
+   * settings within `PVFC_MAX_WORKSPACE_BYTES` need (settings above it are
+   * `PVFC_STATUS_INVALID_SETTINGS`). Nothing was created.
    */
   PVFC_STATUS_ALLOCATION = 8,
   /**
@@ -210,7 +241,9 @@ typedef struct PvfcController PvfcController;
  */
 typedef struct PvfcSettings {
   /**
-   * Discretisation steps `N` over the horizon (>= 1). Default 10.
+   * Discretisation steps `N` over the horizon (>= 1). Default 10. Its workspace, with
+   * `kmax` and `init_kmax`, must fit in `PVFC_MAX_WORKSPACE_BYTES` (`N` up to about
+   * 80,000 with the default Krylov dimensions).
    */
   size_t n;
   /**
@@ -239,7 +272,8 @@ typedef struct PvfcSettings {
   /**
    * Krylov dimension of the continuation's GMRES (>= 1). Default 10. A value above the
    * number of unknowns `n * PVFC_NU` is accepted and capped at it (GMRES has no further
-   * direction to add), for either shooting.
+   * direction to add), for either shooting. The workspace grows with the capped value
+   * squared: see `PVFC_MAX_WORKSPACE_BYTES`.
    */
   size_t kmax;
   /**
@@ -258,7 +292,8 @@ typedef struct PvfcSettings {
   size_t init_max_iter;
   /**
    * Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
-   * Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it.
+   * Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it, and counts in
+   * the workspace (`PVFC_MAX_WORKSPACE_BYTES`).
    */
   size_t init_kmax;
   /**
@@ -462,9 +497,12 @@ enum PvfcStatus pvfc_settings_default(double tf, double dt, struct PvfcSettings 
  * ever use, and stores it in `*out` (NULL on failure). Release it with
  * `pvfc_controller_free`.
  *
- * Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
+ * Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+ * `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field (or `n`, `kmax` and
+ * `init_kmax` when their workspace is above `PVFC_MAX_WORKSPACE_BYTES`),
  * `PVFC_STATUS_INVALID_WEIGHTS` naming a weight outside its domain, or
- * `PVFC_STATUS_ALLOCATION`.
+ * `PVFC_STATUS_ALLOCATION`. Any thread may call it; the settings and weights are copied,
+ * not kept.
  *
  * # Safety
  *
@@ -484,7 +522,8 @@ size_t pvfc_model_count(void);
 
 /**
  * Writes to `*out` the name of the model `index` (below `pvfc_model_count()`): a static
- * string, for `pvfc_controller_new_model`.
+ * string, for `pvfc_controller_new_model`. An index past the end is
+ * `PVFC_STATUS_INVALID_ARGUMENT`, `*out` untouched.
  *
  * # Safety
  *
@@ -494,7 +533,8 @@ enum PvfcStatus pvfc_model_name(size_t index, const char **out);
 
 /**
  * Writes to `*out` the number of parameters of the model `model` (the length of the
- * `params` array of `pvfc_controller_new_model`).
+ * `params` array of `pvfc_controller_new_model`). A name of no model is
+ * `PVFC_STATUS_INVALID_ARGUMENT` listing the models, `*out` untouched.
  *
  * # Safety
  *
@@ -505,6 +545,8 @@ enum PvfcStatus pvfc_model_parameter_count(const char *model, size_t *out);
 /**
  * Writes to `*out` the name of the parameter `index` of the model `model`, one per scalar
  * in the order of the `params` array (`"r[0]"` for the first of a block): a static string.
+ * A name of no model or an index past the end is `PVFC_STATUS_INVALID_ARGUMENT`, `*out`
+ * untouched.
  *
  * # Safety
  *
@@ -520,10 +562,12 @@ enum PvfcStatus pvfc_model_parameter_name(const char *model, size_t index, const
  * failure). Release it with `pvfc_controller_free`; every other call works on it as on the
  * paper's, but `pvfc_controller_set_weights` (use `pvfc_controller_set_params`).
  *
- * Fails with `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of
- * parameters than the model has, `PVFC_STATUS_INVALID_SETTINGS`,
- * `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter outside its domain, or
- * `PVFC_STATUS_ALLOCATION`.
+ * Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+ * `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of parameters
+ * than the model has, `PVFC_STATUS_INVALID_SETTINGS` (as `pvfc_controller_new`, the
+ * workspace counted on this model), `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter
+ * outside its domain, or `PVFC_STATUS_ALLOCATION`. The settings and parameters are
+ * copied, not kept.
  *
  * # Safety
  *
@@ -608,12 +652,14 @@ enum PvfcStatus pvfc_controller_set_extra_state(struct PvfcController *ctrl,
                                                 size_t n);
 
 /**
- * Releases a controller. NULL is allowed (nothing happens).
+ * Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
+ * Strings the interface returned stay valid (they are static). Freeing a controller
+ * twice is undefined behaviour, as for `free`.
  *
  * # Safety
  *
- * `ctrl` is NULL or a controller from `pvfc_controller_new` not yet freed; it must not be
- * used afterwards.
+ * `ctrl` is NULL or a controller from `pvfc_controller_new` or `pvfc_controller_new_model`
+ * not yet freed and used by no other thread meanwhile; it must not be used afterwards.
  */
 void pvfc_controller_free(struct PvfcController *ctrl);
 
@@ -630,8 +676,22 @@ void pvfc_controller_free(struct PvfcController *ctrl);
  * m/s and rad/s.
  *
  * `status` may be NULL; otherwise it receives the update's health (log `optimality`).
- * On failure `u` is set to zero (a stop) and `status` is not written; the error codes say
- * whether the controller is unchanged (time, state) or needs `pvfc_controller_reset`.
+ * On failure `u` (when not NULL) is set to zero (a stop) and `status` is not written.
+ * The codes, and what each leaves:
+ * - `PVFC_STATUS_NULL_POINTER` (`ctrl`, `x` or `u`), `PVFC_STATUS_INVALID_TIME`,
+ *   `PVFC_STATUS_TIME_WENT_BACKWARDS`, `PVFC_STATUS_INVALID_STATE`: refused before
+ *   anything is computed; the controller is unchanged and the next good update continues.
+ * - `PVFC_STATUS_NON_FINITE`, `PVFC_STATUS_DIVERGED`, `PVFC_STATUS_INITIAL_SOLVE_FAILED`,
+ *   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
+ *   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
+ *   but lies far outside the model's range (a position of 1e20 m) ends here too.
+ * - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.
+ *
+ * `pvfc_controller_input` and `pvfc_controller_status` keep the last successful update's
+ * values after any failure. The first update (after creation or a reset) runs the
+ * initial solve, up to `init_max_iter` iterations of up to `init_kmax` products each: it
+ * can take many control periods (milliseconds for the paper's settings), so run it before
+ * the loop must keep time.
  *
  * # Safety
  *
@@ -682,8 +742,10 @@ enum PvfcStatus pvfc_controller_start_report(const struct PvfcController *ctrl,
 
 /**
  * Forgets the iterate and every trace of a failure: the next update solves the initial
- * problem again, at its own time (which may then be earlier than before). Allocates
- * nothing.
+ * problem again, at its own time (which may then be earlier than before). The input and
+ * status read as zero, the start report is `PVFC_STATUS_UNAVAILABLE` and the extra states
+ * are zero until then; the weights or parameters and the settings are kept. Allocates
+ * nothing; fails only with `PVFC_STATUS_NULL_POINTER`.
  *
  * # Safety
  *
@@ -693,7 +755,8 @@ enum PvfcStatus pvfc_controller_reset(struct PvfcController *ctrl);
 
 /**
  * Changes the weights between updates; the continuation then tracks the new optimum.
- * A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+ * A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` naming it and leaves the old
+ * ones. Allowed also on a controller that needs a reset (the reset keeps them).
  * For a controller of the paper's model only (`PVFC_STATUS_INVALID_ARGUMENT` for another,
  * whose parameters `pvfc_controller_set_params` sets).
  *
@@ -710,11 +773,14 @@ enum PvfcStatus pvfc_controller_set_weights(struct PvfcController *ctrl,
  * signature; `f` reads none of them): the same generated kernel the controller predicts
  * with, for a simulated plant or a prediction on the C side. Allocates nothing.
  *
- * Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component
- * or a zero quaternion) and every component of `u` for finiteness
- * (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u[3]`), since either would otherwise
- * come back as a NaN derivative with `PVFC_STATUS_OK`. Not checked: the weights, which `f`
- * does not read. `dx` is written only on success.
+ * Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component,
+ * or a quaternion of norm below 1e-6 or above 1e6), every component of `u` for finiteness
+ * (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u_e[1]`), and the result: a state or
+ * input finite but too large for the kernel (a position of 1e200 m, a velocity of
+ * `DBL_MAX`) whose derivative overflows is `PVFC_STATUS_INVALID_ARGUMENT` naming the
+ * derivative's component and the largest component given. So `PVFC_STATUS_OK` always
+ * comes with a finite `dx`. Not checked: the weights, which `f` does not read. `dx` is
+ * written only on success. Any thread may call it at any time.
  *
  * # Safety
  *

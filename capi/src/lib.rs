@@ -57,7 +57,9 @@ pub enum PvfcStatus {
     /// length than the model's, an index past a list's end, or the paper's weights struct
     /// for a controller of another model. Nothing was changed.
     InvalidArgument = 2,
-    /// A settings field is out of range, or an enum field holds no value of its enum.
+    /// A settings field is out of range, an enum field holds no value of its enum, or `n`,
+    /// `kmax` and `init_kmax` together need a workspace above `PVFC_MAX_WORKSPACE_BYTES`.
+    /// Nothing was created.
     InvalidSettings = 3,
     /// A weight is outside its domain: not finite, or a negative state weight, or an input
     /// or terminal weight that is not > 0 (the weights' doc comments). Nothing was changed.
@@ -69,7 +71,9 @@ pub enum PvfcStatus {
     /// The state is refused: a component is not finite, or a quaternion's norm is below
     /// 1e-6 or above 1e6. The controller is unchanged.
     InvalidState = 7,
-    /// A workspace buffer could not be allocated (settings too large for the machine).
+    /// A workspace buffer could not be allocated: the machine has less memory free than
+    /// settings within `PVFC_MAX_WORKSPACE_BYTES` need (settings above it are
+    /// `PVFC_STATUS_INVALID_SETTINGS`). Nothing was created.
     Allocation = 8,
     /// The iteration produced a NaN or an infinity. The controller needs a reset.
     NonFinite = 9,
@@ -268,6 +272,18 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
     Newton = "PVFC_START_METHOD_NEWTON",
 });
 
+/// The most bytes a controller's workspace may take: 1 GiB. `pvfc_controller_new` and
+/// `pvfc_controller_new_model` refuse settings whose workspace would be larger with
+/// `PVFC_STATUS_INVALID_SETTINGS`, naming `n`, `kmax`, `init_kmax` and the byte count, before
+/// allocating anything, rather than zero-filling gigabytes (until the machine's memory is
+/// gone) for a controller whose every update would take far longer than a control period.
+/// The workspace is dominated by two Krylov bases of `N * PVFC_NU` doubles, one of
+/// `min(max(kmax, init_kmax), N * PVFC_NU) + 1` vectors and one of
+/// `min(init_kmax, N * PVFC_NU) + 1`, plus about 3 KiB per horizon step: with the default
+/// Krylov dimensions (10 and 50) `N` up to about 82,000 fits; the paper's `N = 10` takes
+/// about 190 KiB.
+pub const PVFC_MAX_WORKSPACE_BYTES: usize = 1_073_741_824;
+
 // A field added to `pvfc::cgmres::Settings` is a compile error in `From<Settings>` below and
 // in `read_settings` until it is mirrored: add it here (a number, a `bool` read with
 // `flag!`, or a `#[repr(C)]` enum with a `CEnum` impl read with `choice!`), add it to those
@@ -278,7 +294,9 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PvfcSettings {
-    /// Discretisation steps `N` over the horizon (>= 1). Default 10.
+    /// Discretisation steps `N` over the horizon (>= 1). Default 10. Its workspace, with
+    /// `kmax` and `init_kmax`, must fit in `PVFC_MAX_WORKSPACE_BYTES` (`N` up to about
+    /// 80,000 with the default Krylov dimensions).
     pub n: usize,
     /// Final horizon length `T_f` in s (> 0).
     pub tf: f64,
@@ -295,7 +313,8 @@ pub struct PvfcSettings {
     pub h: f64,
     /// Krylov dimension of the continuation's GMRES (>= 1). Default 10. A value above the
     /// number of unknowns `n * PVFC_NU` is accepted and capped at it (GMRES has no further
-    /// direction to add), for either shooting.
+    /// direction to add), for either shooting. The workspace grows with the capped value
+    /// squared: see `PVFC_MAX_WORKSPACE_BYTES`.
     pub kmax: usize,
     /// Relative tolerance of the continuation's GMRES (>= 0, < 1): an update stops adding
     /// directions once its linear residual has fallen by this factor. Default 0 (always
@@ -306,7 +325,8 @@ pub struct PvfcSettings {
     /// Iteration limit of the initial solve (>= 1). Default 50.
     pub init_max_iter: usize,
     /// Krylov dimension of the initial solve and of its curvature check (>= 1). Default 50.
-    /// Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it.
+    /// Like `kmax`, a value above `n * PVFC_NU` is accepted and capped at it, and counts in
+    /// the workspace (`PVFC_MAX_WORKSPACE_BYTES`).
     pub init_kmax: usize,
     /// `|F|` above which an update reports divergence (> 0; `INFINITY` disables the check).
     /// Default 1e6.
@@ -374,6 +394,74 @@ impl From<Settings> for PvfcSettings {
             start: start.into(),
             accept_saddle,
         }
+    }
+}
+
+/// Each listed model's name, states (measured and extra), inputs and stored Hessian
+/// nonzeros per stage: what its solver's workspace is sized by.
+macro_rules! model_shapes {
+    ($($name:ident => $module:ident :: $ty:ident [$extra:tt]),* $(,)?) => {
+        const MODEL_SHAPES: &[(&str, usize, usize, usize)] = &[$(
+            (
+                stringify!($name),
+                pvfc::kernels::$module::NX,
+                pvfc::kernels::$module::NU,
+                <pvfc::kernels::$module::$ty as OcpModel<
+                    { pvfc::kernels::$module::NX },
+                    { pvfc::kernels::$module::NU },
+                    { pvfc::kernels::$module::NP },
+                >>::NH,
+            ),
+        )*];
+    };
+}
+pvfc::kernels::visual_servo_models!(model_shapes);
+
+/// The bytes the solver of the model `model` allocates for the settings `s` (an upper
+/// bound, checked against a counting allocator by `tests/workspace_bound.rs`), `None` if
+/// the count overflows a `usize` or `model` is no listed model. Its terms follow the
+/// buffers of `pvfc::cgmres`: the continuation's GMRES (basis of `k + 1` vectors of the
+/// unknowns padded to 8, Hessenberg matrix, rotations), the curvature check's Lanczos
+/// basis and projections, and per horizon step 15 vectors of inputs, 11 of states and the
+/// stage's stored Hessian.
+#[doc(hidden)]
+pub fn workspace_bytes(model: &str, s: &PvfcSettings) -> Option<usize> {
+    let &(_, nx, nu, nh) = MODEL_SHAPES.iter().find(|m| m.0 == model)?;
+    let n = s.n;
+    let dim = n.checked_mul(nu)?;
+    let k = s.kmax.max(s.init_kmax).min(dim).max(1);
+    let kl = s.init_kmax.min(dim).max(1);
+    let stride = dim.checked_next_multiple_of(8)?;
+    let gmres = (k + 1)
+        .checked_mul(stride.checked_add(k)?)?
+        .checked_add(k.checked_mul(4)?)?
+        .checked_add(8)?;
+    let lanczos = (kl + 1)
+        .checked_mul(dim)?
+        .checked_add(kl.checked_mul(kl)?.checked_mul(2)?)?
+        .checked_add(kl.checked_mul(2)?)?;
+    let per_stage = 15 * nu + 11 * nx + nh;
+    let stages = n.checked_add(1)?.checked_mul(per_stage)?;
+    let doubles = gmres.checked_add(lanczos)?.checked_add(stages)?;
+    // The controller, the solver's struct and the extra states: a few KiB at most.
+    doubles.checked_mul(size_of::<f64>())?.checked_add(4096)
+}
+
+/// Refuses settings whose workspace on `model` exceeds [`PVFC_MAX_WORKSPACE_BYTES`] (or
+/// cannot be counted), after the solver's own checks of every field so that a field out
+/// of range is named first.
+fn check_workspace(model: &str, s: &Settings) -> Result<(), Failure> {
+    s.validate()
+        .map_err(|e| Failure::Solver(SolverError::InvalidSettings(e)))?;
+    let c = PvfcSettings::from(*s);
+    match workspace_bytes(model, &c) {
+        Some(bytes) if bytes <= PVFC_MAX_WORKSPACE_BYTES => Ok(()),
+        bytes => Err(Failure::Workspace {
+            n: s.n,
+            kmax: s.kmax,
+            init_kmax: s.init_kmax,
+            bytes,
+        }),
     }
 }
 
@@ -552,6 +640,11 @@ pub struct PvfcController {
     solver: Box<dyn LoopSolver>,
     /// Set when a panic was caught inside an update: updates are refused until a reset.
     poisoned: bool,
+    /// The input of the last successful update (zero before the first and after a reset):
+    /// what `pvfc_controller_input` reads. Kept here because the solver's own `u0` already
+    /// holds the initial solve's input when the first update fails after that solve (its
+    /// step diverging, say), though no update has succeeded.
+    input: [f64; NU],
 }
 
 /// Why a call failed, with what the message says.
@@ -572,6 +665,15 @@ enum Failure {
     State(StateError),
     /// The model refused a non-finite input component outside any solver (`pvfc_model_f`).
     Input { name: &'static str, value: f64 },
+    /// A finite state and input too large for the model: its derivative came out
+    /// non-finite (`pvfc_model_f`). Named by the first such component of `dx` and by the
+    /// largest component of `x` and `u` in magnitude.
+    Derivative {
+        name: &'static str,
+        value: f64,
+        largest: &'static str,
+        largest_value: f64,
+    },
     /// No start report exists.
     NoStartReport,
     /// A model name that is not valid UTF-8 or names no model (its bytes, lossily).
@@ -591,6 +693,14 @@ enum Failure {
         index: usize,
         len: usize,
     },
+    /// Settings whose workspace is above [`PVFC_MAX_WORKSPACE_BYTES`] (`None`: its byte
+    /// count overflows a `usize`).
+    Workspace {
+        n: usize,
+        kmax: usize,
+        init_kmax: usize,
+        bytes: Option<usize>,
+    },
     /// A call that takes the paper's weights struct on a controller of another model.
     NotThePapersModel {
         model: &'static str,
@@ -602,10 +712,12 @@ impl Failure {
     fn status(&self) -> PvfcStatus {
         match self {
             Self::Null(_) => PvfcStatus::NullPointer,
-            Self::Choice { .. } | Self::DefaultZeta { .. } => PvfcStatus::InvalidSettings,
+            Self::Choice { .. } | Self::DefaultZeta { .. } | Self::Workspace { .. } => {
+                PvfcStatus::InvalidSettings
+            }
             Self::Solver(e) => PvfcStatus::of(e),
             Self::State(_) => PvfcStatus::InvalidState,
-            Self::Input { .. } => PvfcStatus::InvalidArgument,
+            Self::Input { .. } | Self::Derivative { .. } => PvfcStatus::InvalidArgument,
             Self::NoStartReport => PvfcStatus::Unavailable,
             Self::UnknownModel(_)
             | Self::Count { .. }
@@ -639,6 +751,18 @@ impl fmt::Display for Failure {
             Self::Input { name, value } => {
                 write!(f, "input component {name} = {} is not finite", Num(*value))
             }
+            Self::Derivative {
+                name,
+                value,
+                largest,
+                largest_value,
+            } => write!(
+                f,
+                "the derivative of state component {name} = {} is not finite: the state and \
+                 input are too large for the model (the largest in magnitude is {largest} = {})",
+                Num(*value),
+                Num(*largest_value)
+            ),
             Self::NoStartReport => f.write_str(
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
@@ -657,6 +781,27 @@ impl fmt::Display for Failure {
             } => write!(f, "argument `{name}` = {given}: must be {expected}, {what}"),
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
+            }
+            Self::Workspace {
+                n,
+                kmax,
+                init_kmax,
+                bytes,
+            } => {
+                write!(
+                    f,
+                    "invalid settings `n` = {n}, `kmax` = {kmax}, `init_kmax` = {init_kmax}: the \
+                     workspace would take "
+                )?;
+                match bytes {
+                    Some(b) => write!(f, "{b} bytes")?,
+                    None => f.write_str("more bytes than a size_t counts")?,
+                }
+                write!(
+                    f,
+                    ", above PVFC_MAX_WORKSPACE_BYTES = {PVFC_MAX_WORKSPACE_BYTES} (reduce n, or \
+                     kmax and init_kmax)"
+                )
             }
             Self::NotThePapersModel { model, instead } => write!(
                 f,
@@ -733,9 +878,12 @@ pub unsafe extern "C" fn pvfc_settings_default(
 /// ever use, and stores it in `*out` (NULL on failure). Release it with
 /// `pvfc_controller_free`.
 ///
-/// Fails with `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field,
+/// Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+/// `PVFC_STATUS_INVALID_SETTINGS` naming the first bad field (or `n`, `kmax` and
+/// `init_kmax` when their workspace is above `PVFC_MAX_WORKSPACE_BYTES`),
 /// `PVFC_STATUS_INVALID_WEIGHTS` naming a weight outside its domain, or
-/// `PVFC_STATUS_ALLOCATION`.
+/// `PVFC_STATUS_ALLOCATION`. Any thread may call it; the settings and weights are copied,
+/// not kept.
 ///
 /// # Safety
 ///
@@ -751,7 +899,9 @@ pub unsafe extern "C" fn pvfc_controller_new(
         let build = |settings| {
             // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
             let weights = unsafe { read(weights, "weights") }?;
-            LoopModel::paper()
+            let model = LoopModel::paper();
+            check_workspace(model.name, &settings)?;
+            model
                 .solver(settings, &weights.to_array())
                 .map_err(Failure::Solver)
         };
@@ -785,6 +935,7 @@ unsafe fn create(
     let controller = Box::new(PvfcController {
         solver: build(settings)?,
         poisoned: false,
+        input: [0.0; NU],
     });
     // SAFETY: as above.
     unsafe { out.write(Box::into_raw(controller)) };
@@ -800,7 +951,8 @@ pub extern "C" fn pvfc_model_count() -> usize {
 }
 
 /// Writes to `*out` the name of the model `index` (below `pvfc_model_count()`): a static
-/// string, for `pvfc_controller_new_model`.
+/// string, for `pvfc_controller_new_model`. An index past the end is
+/// `PVFC_STATUS_INVALID_ARGUMENT`, `*out` untouched.
 ///
 /// # Safety
 ///
@@ -824,7 +976,8 @@ pub unsafe extern "C" fn pvfc_model_name(index: usize, out: *mut *const c_char) 
 }
 
 /// Writes to `*out` the number of parameters of the model `model` (the length of the
-/// `params` array of `pvfc_controller_new_model`).
+/// `params` array of `pvfc_controller_new_model`). A name of no model is
+/// `PVFC_STATUS_INVALID_ARGUMENT` listing the models, `*out` untouched.
 ///
 /// # Safety
 ///
@@ -848,6 +1001,8 @@ pub unsafe extern "C" fn pvfc_model_parameter_count(
 
 /// Writes to `*out` the name of the parameter `index` of the model `model`, one per scalar
 /// in the order of the `params` array (`"r[0]"` for the first of a block): a static string.
+/// A name of no model or an index past the end is `PVFC_STATUS_INVALID_ARGUMENT`, `*out`
+/// untouched.
 ///
 /// # Safety
 ///
@@ -931,10 +1086,12 @@ unsafe fn parameters<'a>(
 /// failure). Release it with `pvfc_controller_free`; every other call works on it as on the
 /// paper's, but `pvfc_controller_set_weights` (use `pvfc_controller_set_params`).
 ///
-/// Fails with `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of
-/// parameters than the model has, `PVFC_STATUS_INVALID_SETTINGS`,
-/// `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter outside its domain, or
-/// `PVFC_STATUS_ALLOCATION`.
+/// Fails, with `*out` NULL and nothing left allocated, with `PVFC_STATUS_NULL_POINTER`,
+/// `PVFC_STATUS_INVALID_ARGUMENT` for an unknown model or another number of parameters
+/// than the model has, `PVFC_STATUS_INVALID_SETTINGS` (as `pvfc_controller_new`, the
+/// workspace counted on this model), `PVFC_STATUS_INVALID_WEIGHTS` naming a parameter
+/// outside its domain, or `PVFC_STATUS_ALLOCATION`. The settings and parameters are
+/// copied, not kept.
 ///
 /// # Safety
 ///
@@ -956,6 +1113,7 @@ pub unsafe extern "C" fn pvfc_controller_new_model(
             // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
             let params =
                 unsafe { parameters(params, n_params, model.name, model.parameter_count()) }?;
+            check_workspace(model.name, &settings)?;
             model.solver(settings, params).map_err(Failure::Solver)
         };
         // SAFETY: the caller's guarantees for `out` and `settings`.
@@ -1148,12 +1306,14 @@ pub unsafe extern "C" fn pvfc_controller_set_extra_state(
     })
 }
 
-/// Releases a controller. NULL is allowed (nothing happens).
+/// Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
+/// Strings the interface returned stay valid (they are static). Freeing a controller
+/// twice is undefined behaviour, as for `free`.
 ///
 /// # Safety
 ///
-/// `ctrl` is NULL or a controller from `pvfc_controller_new` not yet freed; it must not be
-/// used afterwards.
+/// `ctrl` is NULL or a controller from `pvfc_controller_new` or `pvfc_controller_new_model`
+/// not yet freed and used by no other thread meanwhile; it must not be used afterwards.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
     if ctrl.is_null() {
@@ -1179,8 +1339,22 @@ pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
 /// m/s and rad/s.
 ///
 /// `status` may be NULL; otherwise it receives the update's health (log `optimality`).
-/// On failure `u` is set to zero (a stop) and `status` is not written; the error codes say
-/// whether the controller is unchanged (time, state) or needs `pvfc_controller_reset`.
+/// On failure `u` (when not NULL) is set to zero (a stop) and `status` is not written.
+/// The codes, and what each leaves:
+/// - `PVFC_STATUS_NULL_POINTER` (`ctrl`, `x` or `u`), `PVFC_STATUS_INVALID_TIME`,
+///   `PVFC_STATUS_TIME_WENT_BACKWARDS`, `PVFC_STATUS_INVALID_STATE`: refused before
+///   anything is computed; the controller is unchanged and the next good update continues.
+/// - `PVFC_STATUS_NON_FINITE`, `PVFC_STATUS_DIVERGED`, `PVFC_STATUS_INITIAL_SOLVE_FAILED`,
+///   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
+///   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
+///   but lies far outside the model's range (a position of 1e20 m) ends here too.
+/// - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.
+///
+/// `pvfc_controller_input` and `pvfc_controller_status` keep the last successful update's
+/// values after any failure. The first update (after creation or a reset) runs the
+/// initial solve, up to `init_max_iter` iterations of up to `init_kmax` products each: it
+/// can take many control periods (milliseconds for the paper's settings), so run it before
+/// the loop must keep time.
 ///
 /// # Safety
 ///
@@ -1208,8 +1382,9 @@ pub unsafe extern "C" fn pvfc_controller_update(
             return Err(Failure::Solver(SolverError::NeedsReset));
         }
         let st = ctrl.solver.update(t, &x).map_err(Failure::Solver)?;
+        ctrl.input = *ctrl.solver.u0();
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
-        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
+        unsafe { u.cast::<[f64; NU]>().write(ctrl.input) };
         if !status.is_null() {
             // SAFETY: non-NULL, valid for writes (caller's guarantee).
             unsafe { status.write(st.into()) };
@@ -1249,7 +1424,7 @@ pub unsafe extern "C" fn pvfc_controller_input(
             return Err(Failure::Null("u"));
         }
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
-        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
+        unsafe { u.cast::<[f64; NU]>().write(ctrl.input) };
         Ok(())
     })
 }
@@ -1304,8 +1479,10 @@ pub unsafe extern "C" fn pvfc_controller_start_report(
 }
 
 /// Forgets the iterate and every trace of a failure: the next update solves the initial
-/// problem again, at its own time (which may then be earlier than before). Allocates
-/// nothing.
+/// problem again, at its own time (which may then be earlier than before). The input and
+/// status read as zero, the start report is `PVFC_STATUS_UNAVAILABLE` and the extra states
+/// are zero until then; the weights or parameters and the settings are kept. Allocates
+/// nothing; fails only with `PVFC_STATUS_NULL_POINTER`.
 ///
 /// # Safety
 ///
@@ -1317,12 +1494,14 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
         ctrl.solver.reset();
         ctrl.poisoned = false;
+        ctrl.input = [0.0; NU];
         Ok(())
     })
 }
 
 /// Changes the weights between updates; the continuation then tracks the new optimum.
-/// A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` and leaves the old ones.
+/// A weight outside its domain is `PVFC_STATUS_INVALID_WEIGHTS` naming it and leaves the old
+/// ones. Allowed also on a controller that needs a reset (the reset keeps them).
 /// For a controller of the paper's model only (`PVFC_STATUS_INVALID_ARGUMENT` for another,
 /// whose parameters `pvfc_controller_set_params` sets).
 ///
@@ -1356,11 +1535,14 @@ pub unsafe extern "C" fn pvfc_controller_set_weights(
 /// signature; `f` reads none of them): the same generated kernel the controller predicts
 /// with, for a simulated plant or a prediction on the C side. Allocates nothing.
 ///
-/// Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component
-/// or a zero quaternion) and every component of `u` for finiteness
-/// (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u[3]`), since either would otherwise
-/// come back as a NaN derivative with `PVFC_STATUS_OK`. Not checked: the weights, which `f`
-/// does not read. `dx` is written only on success.
+/// Checked: the state as by an update (`PVFC_STATUS_INVALID_STATE`: a non-finite component,
+/// or a quaternion of norm below 1e-6 or above 1e6), every component of `u` for finiteness
+/// (`PVFC_STATUS_INVALID_ARGUMENT` naming it, e.g. `u_e[1]`), and the result: a state or
+/// input finite but too large for the kernel (a position of 1e200 m, a velocity of
+/// `DBL_MAX`) whose derivative overflows is `PVFC_STATUS_INVALID_ARGUMENT` naming the
+/// derivative's component and the largest component given. So `PVFC_STATUS_OK` always
+/// comes with a finite `dx`. Not checked: the weights, which `f` does not read. `dx` is
+/// written only on success. Any thread may call it at any time.
 ///
 /// # Safety
 ///
@@ -1392,6 +1574,22 @@ pub unsafe extern "C" fn pvfc_model_f(
         }
         let mut out = [0.0; NX];
         VisualServo::f(&x, &u, &weights.to_array(), &mut out);
+        // Finite but huge components (a position of 1e200 m, a velocity of DBL_MAX) pass
+        // both checks and overflow in the kernel: refused rather than returned as a
+        // derivative of infinities and NaNs with `PVFC_STATUS_OK`.
+        if let Some((index, &value)) = out.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            let named = VisualServo::STATE_NAMES.iter().zip(&x);
+            let (largest, &largest_value) = named
+                .chain(VisualServo::INPUT_NAMES.iter().zip(&u))
+                .reduce(|a, b| if b.1.abs() > a.1.abs() { b } else { a })
+                .expect("the model has states");
+            return Err(Failure::Derivative {
+                name: VisualServo::STATE_NAMES[index],
+                value,
+                largest,
+                largest_value,
+            });
+        }
         // SAFETY: non-NULL, valid for writes of NX doubles (caller's guarantee).
         unsafe { dx.cast::<[f64; NX]>().write(out) };
         Ok(())

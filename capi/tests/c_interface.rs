@@ -322,10 +322,15 @@ fn bad_settings_are_named() {
                 .into()
         )
     );
+    // A horizon whose workspace (some 650 GB) is above PVFC_MAX_WORKSPACE_BYTES is refused
+    // by its settings, before the allocator is asked (workspace_bound.rs tests the cap).
     let (code, text) = with(|s| s.n = 50_000_000);
-    assert_eq!(code, PvfcStatus::Allocation, "{text}");
+    assert_eq!(code, invalid, "{text}");
     assert!(
-        text.starts_with("pvfc_controller_new: C/GMRES workspace: cannot allocate"),
+        text.starts_with(
+            "pvfc_controller_new: invalid settings `n` = 50000000, `kmax` = 10, `init_kmax` = 50: \
+             the workspace would take "
+        ),
         "{text}"
     );
 
@@ -539,6 +544,34 @@ fn a_solver_failure_needs_a_reset_and_the_reset_recovers() {
     assert!(ctrl.start_report().unwrap().is_minimum);
 }
 
+/// A first update whose initial solve succeeds but whose step then fails (here a bound
+/// no residual keeps) is a failed update: no update has succeeded, so the input reads zero,
+/// as the header says, not the initial solve's input, which the solver already holds.
+#[test]
+fn a_first_update_that_fails_after_its_initial_solve_leaves_the_input_zero() {
+    let mut s = default_settings(0.04, 0.002);
+    s.divergence_bound = 1e-300;
+    let ctrl = Controller::new(&s, &weights()).unwrap();
+    let (code, u) = ctrl.update(0.0, &x0());
+    assert_eq!(code, PvfcStatus::Diverged, "{}", message());
+    assert_eq!(u, [0.0; NU]);
+    assert!(
+        ctrl.start_report().is_ok(),
+        "the initial solve itself converged"
+    );
+    assert_eq!(ctrl.input(), [0.0; NU]);
+    let mut status = PvfcSolverStatus {
+        t: 7.0,
+        ..Default::default()
+    };
+    // SAFETY: a live controller, a valid out pointer.
+    assert_eq!(
+        unsafe { pvfc_controller_status(ctrl.0, &mut status) },
+        PvfcStatus::Ok
+    );
+    assert_eq!(status, PvfcSolverStatus::default());
+}
+
 #[test]
 fn start_reports_and_saddles() {
     let ctrl = Controller::paper();
@@ -622,6 +655,32 @@ fn model_f_is_the_generated_kernel() {
         );
         assert_eq!(dx, [7.0; NX]);
     }
+    // Finite values too large for the kernel: the derivative would overflow to infinities
+    // and NaNs, which came back with PVFC_STATUS_OK. Refused, naming a component of `dx`
+    // and the largest value given, and `dx` left as it was.
+    let mut huge_x = x;
+    huge_x[0] = 1e300;
+    let big = [f64::MAX; NU];
+    dx = [7.0; NX];
+    fails!(
+        pvfc_model_f(&weights(), huge_x.as_ptr(), big.as_ptr(), dx.as_mut_ptr()),
+        PvfcStatus::InvalidArgument,
+        "pvfc_model_f: the derivative of state component p_ec[0] = -inf is not finite: the \
+         state and input are too large for the model (the largest in magnitude is u_c[0] = \
+         1.7976931348623157e308)"
+    );
+    assert_eq!(dx, [7.0; NX]);
+    let mut far = x;
+    far[0..3].fill(1e300);
+    let big_u = [1e300; NU];
+    fails!(
+        pvfc_model_f(&weights(), far.as_ptr(), big_u.as_ptr(), dx.as_mut_ptr()),
+        PvfcStatus::InvalidArgument,
+        "pvfc_model_f: the derivative of state component p_ec[0] = NaN is not finite: the \
+         state and input are too large for the model (the largest in magnitude is p_ec[0] = \
+         1e300)"
+    );
+    assert_eq!(dx, [7.0; NX]);
 }
 
 #[test]
