@@ -640,11 +640,6 @@ pub struct PvfcController {
     solver: Box<dyn LoopSolver>,
     /// Set when a panic was caught inside an update: updates are refused until a reset.
     poisoned: bool,
-    /// The input of the last successful update (zero before the first and after a reset):
-    /// what `pvfc_controller_input` reads. Kept here because the solver's own `u0` already
-    /// holds the initial solve's input when the first update fails after that solve (its
-    /// step diverging, say), though no update has succeeded.
-    input: [f64; NU],
 }
 
 /// Why a call failed, with what the message says.
@@ -935,7 +930,6 @@ unsafe fn create(
     let controller = Box::new(PvfcController {
         solver: build(settings)?,
         poisoned: false,
-        input: [0.0; NU],
     });
     // SAFETY: as above.
     unsafe { out.write(Box::into_raw(controller)) };
@@ -1382,9 +1376,8 @@ pub unsafe extern "C" fn pvfc_controller_update(
             return Err(Failure::Solver(SolverError::NeedsReset));
         }
         let st = ctrl.solver.update(t, &x).map_err(Failure::Solver)?;
-        ctrl.input = *ctrl.solver.u0();
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
-        unsafe { u.cast::<[f64; NU]>().write(ctrl.input) };
+        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
         if !status.is_null() {
             // SAFETY: non-NULL, valid for writes (caller's guarantee).
             unsafe { status.write(st.into()) };
@@ -1424,7 +1417,7 @@ pub unsafe extern "C" fn pvfc_controller_input(
             return Err(Failure::Null("u"));
         }
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
-        unsafe { u.cast::<[f64; NU]>().write(ctrl.input) };
+        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
         Ok(())
     })
 }
@@ -1494,7 +1487,6 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
         ctrl.solver.reset();
         ctrl.poisoned = false;
-        ctrl.input = [0.0; NU];
         Ok(())
     })
 }

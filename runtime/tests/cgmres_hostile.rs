@@ -310,3 +310,30 @@ fn krylov_sizes_beyond_the_unknowns_are_capped_there() {
         assert_eq!(run(usize::MAX, start), run(10 * NU, start), "{start:?}");
     }
 }
+
+/// `u0` is the input of the last successful update, zero before the first: a first update
+/// whose initial solve converges but whose step then fails (here every residual is above
+/// `divergence_bound`) leaves it zero, not the initial solve's input, in both shootings,
+/// where the same first update under the usual bound gives a nonzero input.
+#[test]
+fn a_first_update_that_fails_after_its_initial_solve_leaves_u0_zero() {
+    for shooting in [Shooting::Single, Shooting::Multiple] {
+        let mut s = Settings::new(0.04, 0.002);
+        s.shooting = shooting;
+        s.divergence_bound = 1e-300;
+        let mut solver = VsSolver::new(s, *P_SIM).unwrap();
+        let x = sim_initial_state();
+        let e = solver.update(0.0, &x).unwrap_err();
+        assert!(matches!(e, SolverError::Diverged { .. }), "{e}");
+        let start = solver
+            .start_report()
+            .expect("the initial solve itself converged");
+        assert!(start.is_minimum, "{shooting:?}");
+        assert_eq!(solver.u0(), &[0.0; NU], "{shooting:?}");
+
+        s.divergence_bound = 1e6;
+        let mut good = VsSolver::new(s, *P_SIM).unwrap();
+        good.update(0.0, &x).unwrap();
+        assert!(good.u0().iter().any(|v| *v != 0.0), "{shooting:?}");
+    }
+}

@@ -231,7 +231,9 @@ where
 
     /// Input `u_0` to apply over the coming period: the first element of the sequence `U`
     /// as updated by the last successful update, i.e. after `U <- U + dU dt` (as autogenu
-    /// does), not of the sequence the update started from; zero before the first update.
+    /// does), not of the sequence the update started from; zero before the first update,
+    /// also after a first update whose step failed once its initial solve had converged
+    /// (an explicit [`initialize`](Self::initialize) sets it to the initial solve's input).
     /// Errors never overwrite it with a non-finite value.
     pub fn u0(&self) -> &[f64; NU] {
         &self.u0
@@ -568,7 +570,12 @@ where
         }
         M::check_state(x)?;
         if self.phase == Phase::Uninitialized {
+            // The initial solve sets `u0` to its own input, but no update has succeeded
+            // until the step below does (which alone writes `u0`): a step that fails or
+            // panics after it leaves `u0` zero.
+            let u0_before = self.u0;
             self.initialize(t, x)?;
+            self.u0 = u0_before;
         }
         // Failed until the step completes: a step that fails, or panics half-way through the
         // iterate (a binding may catch the panic and call again), leaves a solver that asks
