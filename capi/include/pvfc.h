@@ -72,7 +72,8 @@
 #define PVFC_NX 14
 
 /**
- * The most bytes a controller's workspace may take: 1 GiB. `pvfc_controller_new` and
+ * The most bytes a controller's workspace may take: 1 GiB, the Rust library's limit
+ * (`pvfc::cgmres::MAX_WORKSPACE_BYTES`). `pvfc_controller_new` and
  * `pvfc_controller_new_model` refuse settings whose workspace would be larger with
  * `PVFC_STATUS_INVALID_SETTINGS`, naming `n`, `kmax`, `init_kmax` and the byte count, before
  * allocating anything, rather than zero-filling gigabytes (until the machine's memory is

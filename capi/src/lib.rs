@@ -152,6 +152,7 @@ impl PvfcStatus {
             SolverError::ParameterCount { .. } => Self::InvalidArgument,
             SolverError::InvalidState(_) => Self::InvalidState,
             SolverError::TimeWentBackwards { .. } => Self::TimeWentBackwards,
+            SolverError::Workspace { .. } => Self::InvalidSettings,
             SolverError::Allocation { .. } => Self::Allocation,
             SolverError::NonFinite { .. } => Self::NonFinite,
             SolverError::Diverged { .. } => Self::Diverged,
@@ -272,7 +273,8 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
     Newton = "PVFC_START_METHOD_NEWTON",
 });
 
-/// The most bytes a controller's workspace may take: 1 GiB. `pvfc_controller_new` and
+/// The most bytes a controller's workspace may take: 1 GiB, the Rust library's limit
+/// (`pvfc::cgmres::MAX_WORKSPACE_BYTES`). `pvfc_controller_new` and
 /// `pvfc_controller_new_model` refuse settings whose workspace would be larger with
 /// `PVFC_STATUS_INVALID_SETTINGS`, naming `n`, `kmax`, `init_kmax` and the byte count, before
 /// allocating anything, rather than zero-filling gigabytes (until the machine's memory is
@@ -283,6 +285,8 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
 /// Krylov dimensions (10 and 50) `N` up to about 82,000 fits; the paper's `N = 10` takes
 /// about 190 KiB.
 pub const PVFC_MAX_WORKSPACE_BYTES: usize = 1_073_741_824;
+// A literal for cbindgen, the library's limit in value.
+const _: () = assert!(PVFC_MAX_WORKSPACE_BYTES == pvfc::cgmres::MAX_WORKSPACE_BYTES);
 
 // A field added to `pvfc::cgmres::Settings` is a compile error in `From<Settings>` below and
 // in `read_settings` until it is mirrored: add it here (a number, a `bool` read with
@@ -394,74 +398,6 @@ impl From<Settings> for PvfcSettings {
             start: start.into(),
             accept_saddle,
         }
-    }
-}
-
-/// Each listed model's name, states (measured and extra), inputs and stored Hessian
-/// nonzeros per stage: what its solver's workspace is sized by.
-macro_rules! model_shapes {
-    ($($name:ident => $module:ident :: $ty:ident [$extra:tt]),* $(,)?) => {
-        const MODEL_SHAPES: &[(&str, usize, usize, usize)] = &[$(
-            (
-                stringify!($name),
-                pvfc::kernels::$module::NX,
-                pvfc::kernels::$module::NU,
-                <pvfc::kernels::$module::$ty as OcpModel<
-                    { pvfc::kernels::$module::NX },
-                    { pvfc::kernels::$module::NU },
-                    { pvfc::kernels::$module::NP },
-                >>::NH,
-            ),
-        )*];
-    };
-}
-pvfc::kernels::visual_servo_models!(model_shapes);
-
-/// The bytes the solver of the model `model` allocates for the settings `s` (an upper
-/// bound, checked against a counting allocator by `tests/workspace_bound.rs`), `None` if
-/// the count overflows a `usize` or `model` is no listed model. Its terms follow the
-/// buffers of `pvfc::cgmres`: the continuation's GMRES (basis of `k + 1` vectors of the
-/// unknowns padded to 8, Hessenberg matrix, rotations), the curvature check's Lanczos
-/// basis and projections, and per horizon step 15 vectors of inputs, 11 of states and the
-/// stage's stored Hessian.
-#[doc(hidden)]
-pub fn workspace_bytes(model: &str, s: &PvfcSettings) -> Option<usize> {
-    let &(_, nx, nu, nh) = MODEL_SHAPES.iter().find(|m| m.0 == model)?;
-    let n = s.n;
-    let dim = n.checked_mul(nu)?;
-    let k = s.kmax.max(s.init_kmax).min(dim).max(1);
-    let kl = s.init_kmax.min(dim).max(1);
-    let stride = dim.checked_next_multiple_of(8)?;
-    let gmres = (k + 1)
-        .checked_mul(stride.checked_add(k)?)?
-        .checked_add(k.checked_mul(4)?)?
-        .checked_add(8)?;
-    let lanczos = (kl + 1)
-        .checked_mul(dim)?
-        .checked_add(kl.checked_mul(kl)?.checked_mul(2)?)?
-        .checked_add(kl.checked_mul(2)?)?;
-    let per_stage = 15 * nu + 11 * nx + nh;
-    let stages = n.checked_add(1)?.checked_mul(per_stage)?;
-    let doubles = gmres.checked_add(lanczos)?.checked_add(stages)?;
-    // The controller, the solver's struct and the extra states: a few KiB at most.
-    doubles.checked_mul(size_of::<f64>())?.checked_add(4096)
-}
-
-/// Refuses settings whose workspace on `model` exceeds [`PVFC_MAX_WORKSPACE_BYTES`] (or
-/// cannot be counted), after the solver's own checks of every field so that a field out
-/// of range is named first.
-fn check_workspace(model: &str, s: &Settings) -> Result<(), Failure> {
-    s.validate()
-        .map_err(|e| Failure::Solver(SolverError::InvalidSettings(e)))?;
-    let c = PvfcSettings::from(*s);
-    match workspace_bytes(model, &c) {
-        Some(bytes) if bytes <= PVFC_MAX_WORKSPACE_BYTES => Ok(()),
-        bytes => Err(Failure::Workspace {
-            n: s.n,
-            kmax: s.kmax,
-            init_kmax: s.init_kmax,
-            bytes,
-        }),
     }
 }
 
@@ -688,14 +624,6 @@ enum Failure {
         index: usize,
         len: usize,
     },
-    /// Settings whose workspace is above [`PVFC_MAX_WORKSPACE_BYTES`] (`None`: its byte
-    /// count overflows a `usize`).
-    Workspace {
-        n: usize,
-        kmax: usize,
-        init_kmax: usize,
-        bytes: Option<usize>,
-    },
     /// A call that takes the paper's weights struct on a controller of another model.
     NotThePapersModel {
         model: &'static str,
@@ -707,9 +635,7 @@ impl Failure {
     fn status(&self) -> PvfcStatus {
         match self {
             Self::Null(_) => PvfcStatus::NullPointer,
-            Self::Choice { .. } | Self::DefaultZeta { .. } | Self::Workspace { .. } => {
-                PvfcStatus::InvalidSettings
-            }
+            Self::Choice { .. } | Self::DefaultZeta { .. } => PvfcStatus::InvalidSettings,
             Self::Solver(e) => PvfcStatus::of(e),
             Self::State(_) => PvfcStatus::InvalidState,
             Self::Input { .. } | Self::Derivative { .. } => PvfcStatus::InvalidArgument,
@@ -776,27 +702,6 @@ impl fmt::Display for Failure {
             } => write!(f, "argument `{name}` = {given}: must be {expected}, {what}"),
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
-            }
-            Self::Workspace {
-                n,
-                kmax,
-                init_kmax,
-                bytes,
-            } => {
-                write!(
-                    f,
-                    "invalid settings `n` = {n}, `kmax` = {kmax}, `init_kmax` = {init_kmax}: the \
-                     workspace would take "
-                )?;
-                match bytes {
-                    Some(b) => write!(f, "{b} bytes")?,
-                    None => f.write_str("more bytes than a size_t counts")?,
-                }
-                write!(
-                    f,
-                    ", above PVFC_MAX_WORKSPACE_BYTES = {PVFC_MAX_WORKSPACE_BYTES} (reduce n, or \
-                     kmax and init_kmax)"
-                )
             }
             Self::NotThePapersModel { model, instead } => write!(
                 f,
@@ -894,9 +799,7 @@ pub unsafe extern "C" fn pvfc_controller_new(
         let build = |settings| {
             // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
             let weights = unsafe { read(weights, "weights") }?;
-            let model = LoopModel::paper();
-            check_workspace(model.name, &settings)?;
-            model
+            LoopModel::paper()
                 .solver(settings, &weights.to_array())
                 .map_err(Failure::Solver)
         };
@@ -1107,7 +1010,6 @@ pub unsafe extern "C" fn pvfc_controller_new_model(
             // SAFETY: NULL or valid for reads of `n_params` doubles (caller's guarantee).
             let params =
                 unsafe { parameters(params, n_params, model.name, model.parameter_count()) }?;
-            check_workspace(model.name, &settings)?;
             model.solver(settings, params).map_err(Failure::Solver)
         };
         // SAFETY: the caller's guarantees for `out` and `settings`.

@@ -328,7 +328,7 @@ fn bad_settings_are_named() {
     assert_eq!(code, invalid, "{text}");
     assert!(
         text.starts_with(
-            "pvfc_controller_new: invalid settings `n` = 50000000, `kmax` = 10, `init_kmax` = 50: \
+            "pvfc_controller_new: invalid C/GMRES settings `n` = 50000000, `kmax` = 10, `init_kmax` = 50: \
              the workspace would take "
         ),
         "{text}"

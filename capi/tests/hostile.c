@@ -117,12 +117,12 @@ int main(void) {
     s = defaults(); s.kmax = 0;
     refused("kmax = 0", &s, "`kmax`", "= 0");
     s = defaults(); s.n = SIZE_MAX;
-    refused("n = SIZE_MAX", &s, "`n` = 18446744073709551615", "PVFC_MAX_WORKSPACE_BYTES");
+    refused("n = SIZE_MAX", &s, "`n` = 18446744073709551615", "the limit of 1073741824 bytes");
     s = defaults(); s.n = 1000000;
-    refused("n = 1e6", &s, "`n` = 1000000", "PVFC_MAX_WORKSPACE_BYTES = 1073741824");
+    refused("n = 1e6", &s, "`n` = 1000000", "the limit of 1073741824 bytes");
     s = defaults(); s.n = 2000; s.kmax = SIZE_MAX; s.init_kmax = SIZE_MAX;
     refused("kmax = init_kmax = SIZE_MAX", &s, "`init_kmax` = 18446744073709551615",
-            "PVFC_MAX_WORKSPACE_BYTES");
+            "the limit of 1073741824 bytes");
     /* A huge Krylov dimension on a small horizon is capped at the unknowns, not refused. */
     s = defaults(); s.kmax = SIZE_MAX; s.init_kmax = SIZE_MAX;
     expect("kmax = SIZE_MAX, n = 10", pvfc_controller_new(&s, &W, &c), PVFC_STATUS_OK, "", NULL);

@@ -1,5 +1,6 @@
-//! The workspace cap of the C interface (`PVFC_MAX_WORKSPACE_BYTES`): the count the
-//! constructors check, `workspace_bytes`, is an upper bound of what a controller really
+//! The workspace cap of the C interface (`PVFC_MAX_WORKSPACE_BYTES`, the library's
+//! `MAX_WORKSPACE_BYTES`): the count the constructors check, `LoopModel::workspace_bytes`,
+//! is an upper bound of what a controller really
 //! allocates, and a close one, on every listed model, for either shooting and either kind
 //! of products, across horizons and Krylov dimensions; settings above the cap are refused
 //! by name before anything is allocated, and settings just below it are built.
@@ -14,6 +15,7 @@ use std::ffi::{CStr, CString};
 use std::mem::MaybeUninit;
 use std::ptr;
 
+use pvfc::cgmres::Settings;
 use pvfc::loop_model::LoopModel;
 use pvfc_capi::*;
 
@@ -82,6 +84,13 @@ fn settings() -> PvfcSettings {
     unsafe { s.assume_init() }
 }
 
+/// The library's count of the workspace of `s` on `model`.
+fn workspace_bytes(model: &LoopModel, s: &PvfcSettings) -> Option<usize> {
+    let mut r = Settings::new(s.tf, s.dt);
+    (r.n, r.kmax, r.init_kmax) = (s.n, s.kmax, s.init_kmax);
+    model.workspace_bytes(&r)
+}
+
 /// Creates a controller on `model` by name (every parameter 1, which every domain
 /// admits) and frees it; its status and the bytes its creation allocated.
 fn create(model: &LoopModel, s: &PvfcSettings) -> (PvfcStatus, usize) {
@@ -120,7 +129,7 @@ fn the_counted_workspace_bounds_what_a_controller_allocates() {
                     (s.shooting, s.products) = (shooting, products);
                     let (code, actual) = create(model, &s);
                     assert_eq!(code, PvfcStatus::Ok, "{}", message());
-                    let counted = workspace_bytes(model.name, &s).unwrap();
+                    let counted = workspace_bytes(model, &s).unwrap();
                     let what = format!(
                         "{} {shooting:?} {products:?} n = {n}, kmax = {kmax}, init_kmax = \
                          {init_kmax}: counted {counted} bytes, allocated {actual}",
@@ -143,7 +152,7 @@ fn settings_above_the_cap_are_refused_by_name_without_allocating() {
     // used to zero-fill (and the first update then took seconds).
     let mut s = settings();
     s.n = 100_000;
-    let counted = workspace_bytes(paper.name, &s).unwrap();
+    let counted = workspace_bytes(paper, &s).unwrap();
     assert!(counted > PVFC_MAX_WORKSPACE_BYTES);
     let mut ctrl = ptr::dangling_mut();
     let mut code = PvfcStatus::Ok;
@@ -157,9 +166,9 @@ fn settings_above_the_cap_are_refused_by_name_without_allocating() {
     assert_eq!(
         message(),
         format!(
-            "pvfc_controller_new: invalid settings `n` = 100000, `kmax` = 10, `init_kmax` = 50: \
-             the workspace would take {counted} bytes, above PVFC_MAX_WORKSPACE_BYTES = \
-             1073741824 (reduce n, or kmax and init_kmax)"
+            "pvfc_controller_new: invalid C/GMRES settings `n` = 100000, `kmax` = 10, \
+             `init_kmax` = 50: the workspace would take {counted} bytes, above the limit of \
+             1073741824 bytes (1 GiB, MAX_WORKSPACE_BYTES): reduce n, or kmax and init_kmax"
         )
     );
     // By name too, and for a Krylov dimension that makes a small horizon large: n = 1000
@@ -173,8 +182,8 @@ fn settings_above_the_cap_are_refused_by_name_without_allocating() {
         let text = message();
         assert!(
             text.starts_with(
-                "pvfc_controller_new_model: invalid settings `n` = 1000, `kmax` = 12000, \
-                 `init_kmax` = 50: the workspace would take "
+                "pvfc_controller_new_model: invalid C/GMRES settings `n` = 1000, `kmax` = \
+                 12000, `init_kmax` = 50: the workspace would take "
             ),
             "{text}"
         );
@@ -182,14 +191,14 @@ fn settings_above_the_cap_are_refused_by_name_without_allocating() {
     // A count that overflows a size_t is refused the same way.
     let mut s = settings();
     (s.n, s.kmax) = (usize::MAX / 12, usize::MAX);
-    assert_eq!(workspace_bytes(paper.name, &s), None);
+    assert_eq!(workspace_bytes(paper, &s), None);
     // SAFETY: valid pointers.
     let code = unsafe { pvfc_controller_new(&s, &weights, &mut ctrl) };
     assert_eq!(code, PvfcStatus::InvalidSettings);
     assert!(
         message().ends_with(
-            "the workspace would take more bytes than a size_t counts, above \
-             PVFC_MAX_WORKSPACE_BYTES = 1073741824 (reduce n, or kmax and init_kmax)"
+            "the workspace would take more bytes than a usize counts, above the limit of \
+             1073741824 bytes (1 GiB, MAX_WORKSPACE_BYTES): reduce n, or kmax and init_kmax"
         ),
         "{}",
         message()
@@ -216,7 +225,7 @@ fn settings_just_below_the_cap_are_built() {
     while hi - lo > 1 {
         let mid = lo + (hi - lo) / 2;
         s.n = mid;
-        if workspace_bytes(paper.name, &s).unwrap() <= PVFC_MAX_WORKSPACE_BYTES {
+        if workspace_bytes(paper, &s).unwrap() <= PVFC_MAX_WORKSPACE_BYTES {
             lo = mid;
         } else {
             hi = mid;

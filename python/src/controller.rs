@@ -342,6 +342,9 @@ impl Controller {
                 // The workspace check of `new` (e.g. `n = 2**62`) is a bad setting like
                 // any `validate` finds.
                 RustSolverError::InvalidSettings(s) => settings_error(&s, prefix),
+                // Above the library's workspace limit: the package's own size limits
+                // (`solver_size_problem`) refuse such settings first, by key.
+                e @ RustSolverError::Workspace { .. } => value_error(e.to_string()),
                 e => solver_error(py, &e),
             })?;
         Ok(Self {

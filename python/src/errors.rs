@@ -45,8 +45,10 @@ create_exception!(
      `\"Allocation\"` (settings too large for the machine); `\"EmptyModel\"` (never for \
      the paper's model); `\"InvalidArgument\"` (never from the calls this package \
      exposes); `\"ParameterCount\"` (never from this package, which reads weights by \
-     name). Bad settings and weights (`\"InvalidSettings\"`, `\"InvalidParameter\"`: \
-     a weight outside its domain) raise `ValueError` naming the key instead."
+     name). Bad settings and weights (`\"InvalidSettings\"`, `\"Workspace\"`: a \
+     workspace above the library's 1 GiB limit, which the package's own size limits refuse \
+     first, `\"InvalidParameter\"`: a weight outside its domain) raise `ValueError` naming \
+     the key instead."
 );
 
 /// The package's plain exceptions, each message made one line of bounded length
@@ -189,6 +191,7 @@ fn kind(e: &RustSolverError) -> &'static str {
         RustSolverError::ParameterCount { .. } => "ParameterCount",
         RustSolverError::InvalidState(_) => "InvalidState",
         RustSolverError::TimeWentBackwards { .. } => "TimeWentBackwards",
+        RustSolverError::Workspace { .. } => "Workspace",
         RustSolverError::Allocation { .. } => "Allocation",
         RustSolverError::NonFinite { .. } => "NonFinite",
         RustSolverError::Diverged { .. } => "Diverged",

@@ -311,6 +311,10 @@ pub struct LoopModel {
     /// ([`LoopSolver::extra_state`]; empty for a model of the loop's states).
     pub extra_state_names: &'static [&'static str],
     build: BuildSolver,
+    /// All its states (the loop's and the extra ones) and its stored Hessian nonzeros per
+    /// stage ([`OcpModel::NH`]): what, with the settings, sizes its solver's workspace.
+    states: usize,
+    hessian_nonzeros: usize,
 }
 
 /// How a [`LoopModel`] builds its solver from settings and a slice of parameters.
@@ -381,6 +385,12 @@ macro_rules! loop_models {
                     .split_at(NX)
                     .1,
                 build: builder!($module :: $ty [$extra]),
+                states: pvfc_kernels::$module::NX,
+                hessian_nonzeros: <pvfc_kernels::$module::$ty as OcpModel<
+                    { pvfc_kernels::$module::NX },
+                    { pvfc_kernels::$module::NU },
+                    { pvfc_kernels::$module::NP },
+                >>::NH,
             },
         )*];
     };
@@ -407,6 +417,14 @@ impl LoopModel {
     /// The number of its parameters.
     pub fn parameter_count(&self) -> usize {
         self.parameter_names.len()
+    }
+
+    /// The bytes its solver with `settings` allocates
+    /// ([`Settings::workspace_bytes`](crate::cgmres::Settings::workspace_bytes) on its
+    /// dimensions): [`solver`](Self::solver) refuses settings above
+    /// [`MAX_WORKSPACE_BYTES`](crate::cgmres::MAX_WORKSPACE_BYTES).
+    pub fn workspace_bytes(&self, settings: &Settings) -> Option<usize> {
+        settings.workspace_bytes(self.states, NU, self.hessian_nonzeros)
     }
 
     /// Validates the settings and the parameters (one per

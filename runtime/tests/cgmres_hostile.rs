@@ -337,3 +337,49 @@ fn a_first_update_that_fails_after_its_initial_solve_leaves_u0_zero() {
         assert!(good.u0().iter().any(|v| *v != 0.0), "{shooting:?}");
     }
 }
+
+/// Settings whose workspace is above `MAX_WORKSPACE_BYTES` (1 GiB) are refused by the
+/// constructor, naming the sizes and the bytes, where `n = 100000` used to zero-fill some
+/// 1.3 GB; a count past what a `usize` holds is refused the same way; the paper's sizes
+/// are far inside.
+#[test]
+fn a_workspace_above_the_limit_is_refused_by_its_sizes() {
+    use pvfc::cgmres::MAX_WORKSPACE_BYTES;
+    let mut s = Settings::new(0.04, 0.002);
+    let paper = s.workspace_bytes(
+        NX,
+        NU,
+        <VisualServo as pvfc::kernels::OcpModel<NX, NU, NP>>::NH,
+    );
+    assert!(paper.is_some_and(|b| b < 256 * 1024), "{paper:?}");
+    s.n = 100_000;
+    let e = VsSolver::new(s, *P_SIM).unwrap_err();
+    let SolverError::Workspace {
+        bytes: Some(bytes), ..
+    } = e
+    else {
+        panic!("{e}");
+    };
+    assert!(
+        bytes > MAX_WORKSPACE_BYTES && bytes < 2 * MAX_WORKSPACE_BYTES,
+        "{bytes}"
+    );
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "invalid C/GMRES settings `n` = 100000, `kmax` = 10, `init_kmax` = 50: the \
+             workspace would take {bytes} bytes, above the limit of 1073741824 bytes (1 GiB, \
+             MAX_WORKSPACE_BYTES): reduce n, or kmax and init_kmax"
+        )
+    );
+    (s.n, s.kmax) = (usize::MAX / 12, usize::MAX);
+    let e = VsSolver::new(s, *P_SIM).unwrap_err();
+    assert!(
+        matches!(e, SolverError::Workspace { bytes: None, .. }),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("more bytes than a usize counts"),
+        "{e}"
+    );
+}

@@ -274,13 +274,13 @@ fn settings_are_validated_with_field_and_value() {
             other => panic!("{field}: {other:?}"),
         }
     }
-    // A horizon whose workspace cannot be addressed is an error, not a panic.
+    // A horizon whose workspace cannot be counted is an error, not a panic.
     let huge = Settings {
         n: usize::MAX / 2,
         ..good
     };
     match LqSolver::new(huge, LQ_P) {
-        Err(SolverError::InvalidSettings(e)) => assert_eq!(e.field, "n"),
+        Err(SolverError::Workspace { n, bytes: None, .. }) => assert_eq!(n, usize::MAX / 2),
         other => panic!("{:?}", other.map(|_| ())),
     }
     let nan = Settings {
@@ -494,26 +494,23 @@ fn an_update_before_the_previous_one_is_rejected() {
     }
 }
 
-/// A horizon too long for the machine is an error naming the bytes, not an aborted process
-/// (50 million steps: the Krylov basis alone would be 51 x 5e7 doubles, 20 GB, and the
-/// visual-servo model's 12 inputs make it 245 GB).
+/// A horizon far too long is refused by its sizes before anything is allocated, not an
+/// aborted process (50 million steps: the Krylov basis alone would be 51 x 5e7 doubles, 20
+/// GB, and the visual-servo model's 12 inputs make it 245 GB).
 #[test]
-fn a_workspace_too_large_to_allocate_is_an_error() {
+fn a_workspace_far_too_large_is_refused_before_allocating() {
     use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
-    // With overcommit forced on (`vm.overcommit_memory = 1`) the kernel grants any size and
-    // the zero fill would be killed instead; the fallible path is then not testable.
-    if std::fs::read_to_string("/proc/sys/vm/overcommit_memory").is_ok_and(|m| m.trim() == "1") {
-        eprintln!("skipped: vm.overcommit_memory = 1 grants every allocation");
-        return;
-    }
     let mut s = Settings::new(1.0, 0.01);
     s.n = 50_000_000;
     let e = Cgmres::<VisualServo, NX, NU, NP>::new(s, [1.0; NP]).unwrap_err();
     match e {
-        SolverError::Allocation { bytes } => assert!(bytes > 100_000_000_000, "{bytes}"),
+        SolverError::Workspace {
+            n: 50_000_000,
+            bytes: Some(bytes),
+            ..
+        } => assert!(bytes > 100_000_000_000, "{bytes}"),
         other => panic!("{other:?}"),
     }
-    assert!(e.to_string().contains("cannot allocate"), "{e}");
 }
 
 /// `refine`'s own arguments are checked before anything runs: a negative or NaN tolerance

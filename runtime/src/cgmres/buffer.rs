@@ -17,3 +17,20 @@ pub(crate) fn filled<T: Copy>(len: usize, value: T) -> Result<Vec<T>, SolverErro
     v.resize(len, value);
     Ok(v)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A buffer the allocator cannot give is an error naming its bytes, not an abort (the
+    /// solver's settings limit keeps its buffers far smaller; this is the path left for a
+    /// machine short of memory).
+    #[test]
+    fn a_buffer_that_cannot_be_allocated_is_an_error() {
+        let len = usize::MAX / 8;
+        match filled(len, 0.0f64) {
+            Err(SolverError::Allocation { bytes }) => assert_eq!(bytes, usize::MAX - 7),
+            other => panic!("{:?}", other.map(|v| v.len())),
+        }
+    }
+}

@@ -4,7 +4,7 @@ use core::fmt;
 
 use pvfc_kernels::{Num, ParameterError, StateError};
 
-use super::settings::SettingsError;
+use super::settings::{MAX_WORKSPACE_BYTES, SettingsError};
 use super::start::StartMethod;
 
 /// Why a solver could not be built or an update could not produce an input.
@@ -73,6 +73,18 @@ pub enum SolverError {
         t: f64,
         /// The previous update's time.
         previous: f64,
+    },
+    /// The settings' workspace ([`Settings::workspace_bytes`](super::Settings::workspace_bytes))
+    /// is above [`MAX_WORKSPACE_BYTES`](super::MAX_WORKSPACE_BYTES); nothing was allocated.
+    Workspace {
+        /// Horizon steps.
+        n: usize,
+        /// Krylov dimension of the continuation.
+        kmax: usize,
+        /// Krylov dimension of the initial solve.
+        init_kmax: usize,
+        /// The workspace's bytes (`None`: more than a `usize` counts).
+        bytes: Option<usize>,
     },
     /// A workspace buffer could not be allocated (settings too large for the machine).
     Allocation {
@@ -147,6 +159,7 @@ impl SolverError {
             | Self::InvalidParameter(_)
             | Self::ParameterCount { .. }
             | Self::InvalidState(_)
+            | Self::Workspace { .. }
             | Self::Allocation { .. }
             | Self::InitialSolveFailed { .. }
             | Self::SaddleStart { .. }
@@ -198,6 +211,27 @@ impl fmt::Display for SolverError {
                 Num(*t),
                 Num(*previous)
             ),
+            Self::Workspace {
+                n,
+                kmax,
+                init_kmax,
+                bytes,
+            } => {
+                write!(
+                    f,
+                    "invalid C/GMRES settings `n` = {n}, `kmax` = {kmax}, `init_kmax` = \
+                     {init_kmax}: the workspace would take "
+                )?;
+                match bytes {
+                    Some(b) => write!(f, "{b} bytes")?,
+                    None => f.write_str("more bytes than a usize counts")?,
+                }
+                write!(
+                    f,
+                    ", above the limit of {MAX_WORKSPACE_BYTES} bytes (1 GiB, MAX_WORKSPACE_BYTES): reduce n, \
+                     or kmax and init_kmax"
+                )
+            }
             Self::Allocation { bytes } => write!(
                 f,
                 "C/GMRES workspace: cannot allocate a buffer of {bytes} bytes (reduce n, kmax or init_kmax)"

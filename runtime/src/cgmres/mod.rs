@@ -58,7 +58,9 @@ mod vector;
 
 pub use error::SolverError;
 pub use newton::NewtonReport;
-pub use settings::{JacobianPoint, Products, SettingValue, Settings, SettingsError, Shooting};
+pub use settings::{
+    JacobianPoint, MAX_WORKSPACE_BYTES, Products, SettingValue, Settings, SettingsError, Shooting,
+};
 pub(crate) use solver::check_finite;
 pub use solver::{Cgmres, Status};
 pub use start::{StartMethod, StartReport};

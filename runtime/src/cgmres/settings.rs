@@ -236,23 +236,48 @@ impl Settings {
     }
 }
 
+/// The most bytes a solver's workspace may take: 1 GiB. [`Cgmres::new`](super::Cgmres::new)
+/// refuses settings whose workspace ([`Settings::workspace_bytes`]) would be larger, before
+/// allocating anything ([`SolverError::Workspace`](super::SolverError::Workspace)): such a
+/// solver's every update would take far longer than any control period, and zero-filling
+/// it could exhaust the machine's memory, which ends the process instead of returning an
+/// error. With the default Krylov dimensions (10 and 50) the paper's model fits horizons up
+/// to about 82,000 steps; its `N = 10` takes about 190 KiB.
+pub const MAX_WORKSPACE_BYTES: usize = 1 << 30;
+
 impl Settings {
-    /// Rejects horizons whose workspace for a model with `nx` states and `nu` inputs cannot
-    /// even be addressed (the largest buffer is the Krylov basis, `(kmax + 1) N nu` values),
-    /// so that absurd settings give an error rather than a capacity-overflow panic.
-    pub(crate) fn check_workspace(&self, nx: usize, nu: usize) -> Result<(), SettingsError> {
-        let dim = self.n.checked_mul(nu.max(nx));
-        let k = self.kmax.max(self.init_kmax).min(dim.unwrap_or(usize::MAX));
-        let basis = dim.and_then(|d| d.checked_mul(k.saturating_add(1)));
-        let limit = isize::MAX as usize / core::mem::size_of::<f64>();
-        match basis {
-            Some(len) if len <= limit => Ok(()),
-            _ => Err(SettingsError::new(
-                "n",
-                SettingValue::Count(self.n),
-                "too large: the workspace size overflows",
-            )),
-        }
+    /// The bytes a solver with these settings allocates for a model of `nx` states, `nu`
+    /// inputs and `nh` stored Hessian nonzeros per stage ([`OcpModel::NH`]), an upper bound
+    /// within a hundredth and 8 KiB (checked against a counting allocator by the tests);
+    /// `None` if the count overflows a `usize`. Its terms follow the buffers the
+    /// constructors allocate: the continuation's GMRES (a basis of `k + 1` vectors of the
+    /// `N nu` unknowns padded to 8, the Hessenberg matrix, the rotations), the curvature
+    /// check's Lanczos basis and projections, and per horizon step 15 vectors of inputs, 11
+    /// of states and the stage's stored Hessian.
+    ///
+    /// [`OcpModel::NH`]: pvfc_kernels::OcpModel::NH
+    pub fn workspace_bytes(&self, nx: usize, nu: usize, nh: usize) -> Option<usize> {
+        let n = self.n;
+        let dim = n.checked_mul(nu)?;
+        let k = self.kmax.max(self.init_kmax).min(dim).max(1);
+        let kl = self.init_kmax.min(dim).max(1);
+        let stride = dim.checked_next_multiple_of(8)?;
+        let gmres = (k + 1)
+            .checked_mul(stride.checked_add(k)?)?
+            .checked_add(k.checked_mul(4)?)?
+            .checked_add(8)?;
+        let lanczos = (kl + 1)
+            .checked_mul(dim)?
+            .checked_add(kl.checked_mul(kl)?.checked_mul(2)?)?
+            .checked_add(kl.checked_mul(2)?)?;
+        let per_stage = nu
+            .checked_mul(15)?
+            .checked_add(nx.checked_mul(11)?)?
+            .checked_add(nh)?;
+        let stages = n.checked_add(1)?.checked_mul(per_stage)?;
+        let doubles = gmres.checked_add(lanczos)?.checked_add(stages)?;
+        // The solver's own struct and the model's extra states: a few KiB at most.
+        doubles.checked_mul(size_of::<f64>())?.checked_add(4096)
     }
 }
 
@@ -343,16 +368,15 @@ mod tests {
     #[test]
     fn a_rejected_value_is_shown_as_the_field_holds_it() {
         let mut s = Settings::new(0.04, 0.002);
-        s.n = usize::MAX / 12 + 1;
-        let e = s.check_workspace(14, 12).unwrap_err();
-        assert_eq!(e.value, SettingValue::Count(usize::MAX / 12 + 1));
+        let e = SettingsError::new("n", SettingValue::Count(usize::MAX / 12 + 1), "too large");
         let shown = (usize::MAX / 12 + 1).to_string();
         assert_eq!(
             e.to_string(),
-            std::format!(
-                "invalid C/GMRES setting `n` = {shown}: too large: the workspace size overflows"
-            )
+            std::format!("invalid C/GMRES setting `n` = {shown}: too large")
         );
+        // A workspace that overflows a usize is counted as none.
+        s.n = usize::MAX / 12 + 1;
+        assert_eq!(s.workspace_bytes(14, 12, 74), None);
         s.n = 10;
         s.kmax = 0;
         assert_eq!(

@@ -12,7 +12,7 @@ use super::exact::{self, Base, Injection, Tangent};
 use super::gmres::{Gmres, GmresReport, Stop};
 use super::multiple;
 use super::newton::{self, NewtonReport, Problem};
-use super::settings::{JacobianPoint, Products, Settings, Shooting};
+use super::settings::{JacobianPoint, MAX_WORKSPACE_BYTES, Products, Settings, Shooting};
 use super::single::{self, ForwardDifference, add_scaled};
 use super::start::{self, StartMethod, StartReport, StartWork};
 use super::vector::norm;
@@ -136,7 +136,17 @@ where
         if NX == 0 || NU == 0 {
             return Err(SolverError::EmptyModel { nx: NX, nu: NU });
         }
-        settings.check_workspace(NX, NU)?;
+        match settings.workspace_bytes(NX, NU, M::NH) {
+            Some(bytes) if bytes <= MAX_WORKSPACE_BYTES => {}
+            bytes => {
+                return Err(SolverError::Workspace {
+                    n: settings.n,
+                    kmax: settings.kmax,
+                    init_kmax: settings.init_kmax,
+                    bytes,
+                });
+            }
+        }
         M::check_params(&p)?;
         let n = settings.n;
         // The Krylov bases are by far the largest buffers ((init_)kmax + 1 vectors of
