@@ -44,6 +44,13 @@ pub fn document(file: &ScenarioFile) -> Result<Document, String> {
     Ok(Document { table, big_seed })
 }
 
+/// Most steps (names and indices) of a key path: far beyond the schema's deepest key
+/// (`sweep.assumptions.combinations[0].g_bar.p[2]` has 7), small enough that the nested
+/// tables an edit creates on its way (and their writing, reading and freeing, each
+/// recursive) stay far from the stack's end: a `--set` key of 5000 names aborted the program
+/// with a stack overflow.
+pub const MAX_STEPS: usize = 32;
+
 /// One step of a key path: a table key or an array index.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Step {
@@ -78,6 +85,14 @@ pub fn parse(key: &str) -> Result<Vec<Step>, String> {
                 .map_err(|_| bad("an index is a non-negative integer"))?;
             steps.push(Step::Index(index));
             rest = &rest[close + 1..];
+        }
+        if steps.len() > MAX_STEPS {
+            let parts = key.split('.').count() + key.matches('[').count();
+            return Err(format!(
+                "key `{}`: {parts} names and indices; a scenario key has at most \
+                 {MAX_STEPS} (the schema's deepest has 7)",
+                crate::text::snippet(key)
+            ));
         }
     }
     Ok(steps)

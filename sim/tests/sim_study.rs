@@ -288,6 +288,43 @@ fn hostile_settings_are_one_line_errors_and_write_nothing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A key of thousands of names (`a.a.a...`, or as many indices) is refused on one line:
+/// the edit created a table per name, and writing, reading and freeing that document
+/// recursed once per level, so 5000 names overflowed the stack and aborted the program
+/// (SIGABRT, no message).
+#[test]
+fn a_key_of_thousands_of_names_is_refused_not_a_stack_overflow() {
+    let dir = scratch("deep-key");
+    let out = dir.join("out");
+    let names = vec!["a"; 20_000].join(".");
+    let indices = format!("camera.points{}", "[0]".repeat(20_000));
+    for key in [
+        names,
+        format!("weights.{}", vec!["q"; 20_000].join(".")),
+        indices,
+    ] {
+        let o = study(&[&format!("{key}=1")], &["--duration", DURATION], &out);
+        let err = stderr(&o);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{}",
+            pvfc_sim::text::snippet(&err)
+        );
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.starts_with("pvfc: error: --set "), "{err}");
+        assert!(
+            err.contains("names and indices; a scenario key has at most 32"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    // The schema's deepest keys still read.
+    let o = study(&["initial.g_co.p[2]=-1.35"], &["--duration", "0.004"], &out);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// An array index may be written with leading zeros (`p[02]` is `p[2]`): it names the
 /// same element, so two spellings of one key are one key given twice (else the later list
 /// silently replaced the earlier one, whose column then showed values that never ran), and
