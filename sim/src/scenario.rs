@@ -69,6 +69,14 @@ const MAX_PLANNER_STEPS: usize = 1_000_000;
 /// control period grows with the basis as well.
 const MAX_KRYLOV_VALUES: usize = 25_000_000;
 
+/// Most entries of each list of runs a file gives (`reproduce.horizons`, each list of
+/// `[sweep.assumptions]`): far beyond any table (the paper's have 3 and 4 horizons, the
+/// shipped study 8 values at most), small enough that the copies a command makes stay
+/// small. Every run of `pvfc reproduce` and `pvfc assumptions`, and every point of `pvfc
+/// study`, holds a copy of the scenario with its lists, so that a list of 150 000 entries (a
+/// 600 kB file) asked for hundreds of gigabytes before the first run.
+pub const MAX_LIST_ENTRIES: usize = 100;
+
 /// Relative slack on "a whole number of control periods": `duration / dt` may differ from
 /// an integer by rounding of the two decimal numbers, never by a fraction of a period.
 const WHOLE_PERIODS_SLACK: f64 = 1e-6;
@@ -756,6 +764,12 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
 /// characters, and `_constant.csv`).
 pub const MAX_NAME_BYTES: usize = 200;
 
+/// Longest `description` and `reproduce.table`, in bytes: a line of the outputs (the
+/// shipped files' are below 100). Every run and every point of `pvfc study` holds a copy of
+/// the scenario, so a description of 1 MB in a study of 10 000 points asked for 10 GB
+/// before the first run.
+pub const MAX_LINE_BYTES: usize = 1000;
+
 /// Why the solver of settings `r` is too large to build, if it is: a size above 10000, or
 /// sizes each within that whose Krylov basis has more than 2.5e7 values. The error is the
 /// key that sized it (under `table`: `rhc` for a scenario file, `settings` for the Python
@@ -799,6 +813,15 @@ pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, 
             MAX_KRYLOV_VALUES * 8 / 1_000_000
         ),
     ))
+}
+
+/// The reason refusing a list of `len` entries, each of which is `what`, for more than
+/// [`MAX_LIST_ENTRIES`].
+pub(crate) fn list_too_long(len: usize, what: &str) -> String {
+    format!(
+        "has {len} entries; at most {MAX_LIST_ENTRIES} (each is {what}, and every run \
+         holds a copy of the file's lists)"
+    )
 }
 
 /// Why `name` cannot be a scenario's name, if it cannot: `pvfc reproduce` names its CSVs
@@ -900,6 +923,23 @@ impl Scenario {
         };
         if let Some(reason) = name_problem(&file.name) {
             return Err(err("name", format!("{:?}", file.name), reason));
+        }
+        let tables = file.reproduce.as_ref().map(|r| r.table.as_str());
+        for (key, line) in [
+            ("description", Some(file.description.as_str())),
+            ("reproduce.table", tables),
+        ] {
+            if let Some(line) = line.filter(|l| l.len() > MAX_LINE_BYTES) {
+                return Err(err(
+                    key,
+                    format!("\"{}\"", text::snippet(line)),
+                    format!(
+                        "is {} bytes; at most {MAX_LINE_BYTES} (a line of the outputs, and a copy \
+                         of it goes with every run and every point of pvfc study)",
+                        line.len()
+                    ),
+                ));
+            }
         }
         let value_err =
             |key: &str, value: f64, reason: &str| err(key, text::num(value), reason.into());
@@ -1077,6 +1117,13 @@ impl Scenario {
                         text::count(rep.paper_rhc_costs.len(), "entry", "entries"),
                         rep.horizons.len()
                     ),
+                ));
+            }
+            if rep.horizons.len() > MAX_LIST_ENTRIES {
+                return Err(err(
+                    "reproduce.horizons",
+                    text::nums(&rep.horizons),
+                    list_too_long(rep.horizons.len(), "two runs of pvfc reproduce"),
                 ));
             }
             for &h in &rep.horizons {

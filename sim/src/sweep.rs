@@ -57,7 +57,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::Model;
 use crate::output::Files;
-use crate::scenario::{LawKind, PoseSpec, Scenario, ScenarioError, ScenarioFile};
+use crate::scenario::{
+    LawKind, MAX_LINE_BYTES, MAX_LIST_ENTRIES, PoseSpec, Scenario, ScenarioError, ScenarioFile,
+    list_too_long,
+};
 use crate::sensor::NoiseGenerator;
 use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
 use crate::sweep_figures;
@@ -288,6 +291,22 @@ pub(crate) fn check(
         radius("sweep.points.z", p.z, 1e3, "m")?;
     }
     if let Some(a) = &s.assumptions {
+        let run = "a variant of pvfc assumptions, the paper's table run again";
+        for (key, len, value) in [
+            ("g_bar", a.g_bar.len(), None),
+            ("passivity_gains", a.passivity_gains.len(), None),
+            ("intrinsics", a.intrinsics.len(), Some(&a.intrinsics)),
+            ("alpha", a.alpha.len(), Some(&a.alpha)),
+            ("combinations", a.combinations.len(), None),
+        ] {
+            if len > MAX_LIST_ENTRIES {
+                return Err(err(
+                    &format!("sweep.assumptions.{key}"),
+                    value.map_or_else(|| format!("[{len} entries]"), |v| text::nums(v)),
+                    list_too_long(len, run),
+                ));
+            }
+        }
         for (i, spec) in a.g_bar.iter().enumerate() {
             for k in 0..3 {
                 finite(&format!("sweep.assumptions.g_bar[{i}].p[{k}]"), spec.p[k])?;
@@ -623,13 +642,24 @@ pub fn sample_file(file: &ScenarioFile, d: &SampleDraw, scheme: Scheme, seed: u6
     let mut f = file.clone();
     let label = format!("{}-{}", scheme.reference.name(), scheme.law.name());
     f.name = format!("{}-sample-{}-{label}", file.name, d.index);
-    f.description = format!(
-        "sample {} of the sweep of `{}` with seed {seed}, scheme {}: {}",
+    let head = format!(
+        "sample {} of the sweep of `{}` with seed {seed}, scheme {}: ",
         d.index,
         file.name,
         scheme.label(),
-        file.description
     );
+    // Within the longest description a file may have, so that the sample file reads back:
+    // the file's own is shortened (at a character) when the two together would not fit.
+    let room = MAX_LINE_BYTES.saturating_sub(head.len());
+    f.description = if file.description.len() <= room {
+        head + &file.description
+    } else {
+        let cut = (0..=room.saturating_sub(3))
+            .rev()
+            .find(|&i| file.description.is_char_boundary(i))
+            .unwrap_or(0);
+        format!("{head}{}...", &file.description[..cut])
+    };
     f.camera.points = d.points.clone();
     f.sensor.seed = d.noise_seed;
     f.initial.g_co = d.g_co0_spec;

@@ -579,3 +579,97 @@ fn every_camera_and_planner_problem_is_named_at_its_key() {
         assert!(m.contains(message), "{message:?} not in {m}");
     }
 }
+
+/// A list whose every entry is a run (`reproduce.horizons`, the lists of
+/// `[sweep.assumptions]`) has at most 100 entries: every run of `pvfc reproduce` and `pvfc
+/// assumptions` held a copy of the scenario with its lists, so 150 000 entries of
+/// `sweep.assumptions.alpha` (a 600 kB file) made `pvfc assumptions` allocate about 180 GB
+/// and 60 000 horizons made `pvfc reproduce` abort out of memory before any run.
+#[test]
+fn lists_of_runs_have_at_most_a_hundred_entries() {
+    let list = |v: &str, n: usize| format!("[{}]", vec![v; n].join(", "));
+    let horizons = |n: usize| {
+        sub(
+            "horizons = [0.04, 0.4, 1.0]\npaper_rhc_costs = [0.5826, 0.5813, 0.5799]",
+            &format!(
+                "horizons = {}\npaper_rhc_costs = {}",
+                list("0.04", n),
+                list("0.5", n)
+            ),
+        )
+    };
+    let t = horizons(150_000);
+    let m = reject(
+        &t,
+        &[
+            "reproduce.horizons = [0.04, 0.04",
+            "has 150000 entries; at most 100",
+            "two runs of pvfc reproduce",
+        ],
+    );
+    assert!(
+        m.starts_with(&format!(
+            "test.toml:{}:",
+            line_of(&t, "horizons = [0.04, 0.04")
+        )),
+        "{m}"
+    );
+    Scenario::from_toml(&horizons(100), "ok.toml", &Overrides::default()).unwrap();
+    let shipped = "alpha = [0.1, 0.3, 1.0, 3.0, 30.0, 100.0]";
+    reject(
+        &sub(shipped, &format!("alpha = {}", list("1.0", 150_000))),
+        &[
+            "sweep.assumptions.alpha = [1, 1",
+            "has 150000 entries; at most 100",
+            "a variant of pvfc assumptions",
+        ],
+    );
+    let pose = "{ p = [0.0, 0.0, -1.35], xi_theta = [0.0, 0.0, 0.0] }";
+    reject(
+        &sub(
+            "g_bar = [ ",
+            &format!("g_bar = [{} ", vec![pose; 101].join(", ") + ","),
+        ),
+        &["sweep.assumptions.g_bar = [103 entries]", "has 103 entries"],
+    );
+    Scenario::from_toml(
+        &sub(shipped, &format!("alpha = {}", list("1.0", 100))),
+        "ok.toml",
+        &Overrides::default(),
+    )
+    .unwrap();
+}
+
+/// `description` and `reproduce.table` are lines of the outputs, at most 1000 bytes: every
+/// point of `pvfc study` holds a copy of the scenario, so a 1 MB description in a study of
+/// 10 000 points asked for 10 GB (it ran out of a 4 GB limit while checking the points).
+#[test]
+fn a_description_or_table_name_has_at_most_a_thousand_bytes() {
+    let long = "x".repeat(1_000_001);
+    let t = sub("description = \"", &format!("description = \"{long}"));
+    let m = reject(
+        &t,
+        &[
+            "description = \"xxxxxxxx",
+            "is 1000081 bytes; at most 1000",
+            "every point of pvfc study",
+        ],
+    );
+    assert!(m.starts_with("test.toml:7:"), "{m}");
+    reject(
+        &sub("table = \"Table 1\"", &format!("table = \"{long}\"")),
+        &["reproduce.table = \"xxx", "is 1000001 bytes; at most 1000"],
+    );
+    let fits = format!("description = \"{}\"\n", "é".repeat(500));
+    let text = base();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("description = "))
+        .unwrap();
+    Scenario::from_toml(
+        &text.replacen(line, fits.trim_end(), 1),
+        "ok.toml",
+        &Overrides::default(),
+    )
+    .unwrap();
+}

@@ -734,6 +734,45 @@ fn an_exported_sample_reruns_its_row_of_the_sweep() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A sample file of a file whose description has the longest length accepted still reads
+/// back: its description (the sample's words, then the file's) is shortened to fit.
+#[test]
+fn a_sample_of_the_longest_description_reads_back() {
+    let dir = scratch("sample-description");
+    let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("description = "))
+        .unwrap();
+    let file = dir.join("long.toml");
+    let long = format!("description = \"{}\"", "é".repeat(500));
+    std::fs::write(&file, text.replacen(line, &long, 1)).unwrap();
+    let export = dir.join("sample");
+    let o = pvfc(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--seed",
+        "1",
+        "--sample",
+        "0",
+        "--out",
+        export.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sc = Scenario::load(
+        &export.join("sample-0-image-rhc.toml"),
+        &Overrides::default(),
+    )
+    .unwrap();
+    assert!(
+        sc.description
+            .starts_with("sample 0 of the sweep of `paper-simulation`")
+    );
+    assert!(sc.description.ends_with("éé..."), "{}", sc.description);
+    assert!(sc.description.len() <= 1000);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_bad_sample_is_one_line_naming_the_option() {
     let dir = scratch("bad-sample");
