@@ -169,6 +169,24 @@ def test_unknown_keys_read_as_errors(sc: pvfc.Scenario) -> None:
     assert sc.get("sensor.frame_rate", 30) == 30
 
 
+def test_a_key_of_thousands_of_names_is_a_key_error(sc: pvfc.Scenario) -> None:
+    """A key path of 20 000 names nested a table per name, whose writing, reading and
+    freeing recursed per level: the interpreter aborted with a stack overflow. It is a
+    KeyError naming the count now, for reading, setting and updating alike."""
+    key = ".".join(["a"] * 20_000)
+    match = "names and indices; a scenario key has at most 32"
+    with pytest.raises(KeyError, match=match):
+        sc[key]
+    with pytest.raises(KeyError, match=match):
+        sc[key] = 1
+    with pytest.raises(KeyError, match=match):
+        sc.update({key: 1})
+    with pytest.raises(KeyError, match=match):
+        sc["weights"]["q" + "[0]" * 20_000] = 1
+    assert sc.get(key, 5) == 5
+    assert sc.weights.rho == 1.0
+
+
 def test_copies_round_trips_and_pickles(sc: pvfc.Scenario) -> None:
     other = sc.copy()
     other.rhc.horizon = 1.0
