@@ -58,8 +58,8 @@ use serde::{Deserialize, Serialize};
 use crate::model::Model;
 use crate::output::Files;
 use crate::scenario::{
-    LawKind, MAX_LINE_BYTES, MAX_LIST_ENTRIES, PoseSpec, Scenario, ScenarioError, ScenarioFile,
-    list_too_long,
+    LawKind, MAX_LINE_BYTES, MAX_LIST_ENTRIES, MAX_NAME_BYTES, PoseSpec, Scenario, ScenarioError,
+    ScenarioFile, list_too_long,
 };
 use crate::sensor::NoiseGenerator;
 use crate::simulator::{Recording, RunResult, SimError, Summary, run_recorded};
@@ -641,24 +641,24 @@ fn sample_scenario(base: &Scenario, d: &SampleDraw) -> Scenario {
 pub fn sample_file(file: &ScenarioFile, d: &SampleDraw, scheme: Scheme, seed: u64) -> ScenarioFile {
     let mut f = file.clone();
     let label = format!("{}-{}", scheme.reference.name(), scheme.law.name());
-    f.name = format!("{}-sample-{}-{label}", file.name, d.index);
+    // Within the longest name a file may have, so that the sample file reads back: the
+    // file's own is shortened (at a character) when the two together would not fit.
+    let tail = format!("-sample-{}-{label}", d.index);
+    let stem = text::prefix(&file.name, MAX_NAME_BYTES.saturating_sub(tail.len()));
+    f.name = format!("{stem}{tail}");
     let head = format!(
         "sample {} of the sweep of `{}` with seed {seed}, scheme {}: ",
         d.index,
         file.name,
         scheme.label(),
     );
-    // Within the longest description a file may have, so that the sample file reads back:
-    // the file's own is shortened (at a character) when the two together would not fit.
+    // Likewise within the longest description.
     let room = MAX_LINE_BYTES.saturating_sub(head.len());
     f.description = if file.description.len() <= room {
         head + &file.description
     } else {
-        let cut = (0..=room.saturating_sub(3))
-            .rev()
-            .find(|&i| file.description.is_char_boundary(i))
-            .unwrap_or(0);
-        format!("{head}{}...", &file.description[..cut])
+        let cut = text::prefix(&file.description, room.saturating_sub(3));
+        format!("{head}{cut}...")
     };
     f.camera.points = d.points.clone();
     f.sensor.seed = d.noise_seed;

@@ -29,6 +29,15 @@ pub fn quotient(v: f64) -> String {
     num(rounded)
 }
 
+/// The longest start of `s` of at most `max_bytes` bytes that ends on a character.
+pub fn prefix(s: &str, max_bytes: usize) -> &str {
+    let end = (0..=max_bytes.min(s.len()))
+        .rev()
+        .find(|&i| s.is_char_boundary(i))
+        .unwrap_or(0);
+    &s[..end]
+}
+
 /// Two computed values that a message compares (`a > b`), each as [`quotient`] shows it,
 /// unless rounding would show them equal: then both in full ([`num`]), so that the line
 /// never reads `0.01 > 0.01`.
@@ -161,6 +170,14 @@ mod tests {
         assert_eq!(quotient(3.0 + 3e-9), "3.000000003");
         assert_eq!(quotient(750.0), "750");
         assert_eq!(quotient(1e300 / 3.0), "3.33333333333e299");
+    }
+
+    #[test]
+    fn a_prefix_ends_on_a_character() {
+        assert_eq!(prefix("aéb", 2), "a");
+        assert_eq!(prefix("aéb", 3), "aé");
+        assert_eq!(prefix("aéb", 99), "aéb");
+        assert_eq!(prefix("é", 0), "");
     }
 
     #[test]

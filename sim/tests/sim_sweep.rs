@@ -737,16 +737,26 @@ fn an_exported_sample_reruns_its_row_of_the_sweep() {
 /// A sample file of a file whose description has the longest length accepted still reads
 /// back: its description (the sample's words, then the file's) is shortened to fit.
 #[test]
-fn a_sample_of_the_longest_description_reads_back() {
+fn a_sample_of_the_longest_name_and_description_reads_back() {
     let dir = scratch("sample-description");
     let text = std::fs::read_to_string(path("paper-simulation.toml")).unwrap();
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("description = "))
-        .unwrap();
+    let line = |key: &str| {
+        text.lines()
+            .find(|l| l.starts_with(&format!("{key} = ")))
+            .unwrap()
+    };
     let file = dir.join("long.toml");
-    let long = format!("description = \"{}\"", "é".repeat(500));
-    std::fs::write(&file, text.replacen(line, &long, 1)).unwrap();
+    // 200 bytes, the most a name may have, and 1000 of description.
+    let name = format!("n{}", "é".repeat(99) + "x");
+    assert_eq!(name.len(), 200);
+    let edited = text
+        .replacen(
+            line("description"),
+            &format!("description = \"{}\"", "é".repeat(500)),
+            1,
+        )
+        .replacen(line("name"), &format!("name = \"{name}\""), 1);
+    std::fs::write(&file, edited).unwrap();
     let export = dir.join("sample");
     let o = pvfc(&[
         "sweep",
@@ -766,10 +776,19 @@ fn a_sample_of_the_longest_description_reads_back() {
     .unwrap();
     assert!(
         sc.description
-            .starts_with("sample 0 of the sweep of `paper-simulation`")
+            .starts_with(&format!("sample 0 of the sweep of `{name}`")),
+        "{}",
+        sc.description
     );
     assert!(sc.description.ends_with("éé..."), "{}", sc.description);
     assert!(sc.description.len() <= 1000);
+    // The name is shortened at a character to leave room for what marks the sample.
+    assert!(sc.name.ends_with("éé-sample-0-image-rhc"), "{}", sc.name);
+    assert!(
+        sc.name.starts_with("né") && sc.name.len() <= 200,
+        "{}",
+        sc.name
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
