@@ -396,11 +396,11 @@ def test_a_dt_whose_default_zeta_is_infinite_is_named(weights) -> None:
 
 def test_a_solver_too_large_to_build_is_refused_as_in_a_scenario_file(weights) -> None:
     """The size limits of a scenario's [rhc] hold for a controller's settings: one size above
-    10000, or two within it whose Krylov basis would be gigabytes, are refused by key before
+    10000, or two within it whose workspace would be gigabytes, are refused by key before
     anything is reserved."""
     with pytest.raises(ValueError, match=r"^settings\.n = 1000000: sizes a solver workspace or loop; at most 10000$"):
         pvfc.Controller(weights, {"horizon": 0.04, "n": 10**6}, 0.002)
-    with pytest.raises(ValueError, match=r"^settings\.kmax = 10000: with settings\.n = 10000 the solver's Krylov basis is 10001 vectors of 120000 values \(9\.6 GB\)"):
+    with pytest.raises(ValueError, match=r"^settings\.kmax = 10000: with settings\.n = 10000 the solver's workspace is 10\.5 GB; at most 200 MB: lower settings\.kmax or settings\.n$"):
         pvfc.Controller(weights, {"horizon": 0.04, "n": 10000, "kmax": 10000}, 0.002)
     assert pvfc.Controller(weights, {"horizon": 0.04, "n": 10000, "kmax": 10}, 0.002).settings["n"] == 10000
 

@@ -41,6 +41,7 @@ use crate::validation::{self, ProblemConfig, ValidationWarning};
 use pvfc::camera::{CameraModel, Fov};
 use pvfc::cgmres::{SettingValue, Settings};
 use pvfc::controller::Weights;
+use pvfc::loop_model::LoopModel;
 use pvfc::planner::PlannerConfig;
 use pvfc::se3::Pose;
 
@@ -62,12 +63,13 @@ const MAX_WORKSPACE: usize = 10_000;
 /// = 1e15`) keep one period for minutes, deaf to it.
 const MAX_PLANNER_STEPS: usize = 1_000_000;
 
-/// Most values of the solver's Krylov basis (`k + 1` vectors of `rhc.n` times the model's
-/// 12 inputs, `k` the larger of `rhc.kmax` and `rhc.init_kmax` up to that length): 200 MB,
-/// far beyond any useful horizon (the shipped files' basis is 49 kB), since each key within
-/// [`MAX_WORKSPACE`] still lets two of them together ask for gigabytes, and the time of a
-/// control period grows with the basis as well.
-const MAX_KRYLOV_VALUES: usize = 25_000_000;
+/// Most bytes of the solver's workspace (`Settings::workspace_bytes`, on the listed model
+/// that needs most): 200 MB, far beyond any useful horizon (the shipped files' is about
+/// 190 kB) and a fifth of the library's own limit, since each key within
+/// [`MAX_WORKSPACE`] still lets two of them together ask for gigabytes (the Krylov bases
+/// and the curvature check's projections grow with the square of `rhc.init_kmax`), and the
+/// time of a control period grows with the workspace as well.
+const MAX_SOLVER_BYTES: usize = 200_000_000;
 
 /// Most entries of each list of runs a file gives (`reproduce.horizons`, each list of
 /// `[sweep.assumptions]`): far beyond any table (the paper's have 3 and 4 horizons, the
@@ -766,10 +768,10 @@ pub const MAX_NAME_BYTES: usize = 200;
 pub const MAX_LINE_BYTES: usize = 1000;
 
 /// Why the solver of settings `r` is too large to build, if it is: a size above 10000, or
-/// sizes each within that whose Krylov basis has more than 2.5e7 values. The error is the
-/// key that sized it (under `table`: `rhc` for a scenario file, `settings` for the Python
-/// controller's), its value and why. Shared by every reader of solver settings, so that
-/// one limit holds wherever a user can give them.
+/// sizes each within that whose workspace is above 200 MB on some listed model. The error
+/// is the key that sized it (under `table`: `rhc` for a scenario file, `settings` for the
+/// Python controller's), its value and why. Shared by every reader of solver settings, so
+/// that one limit holds wherever a user can give them.
 pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, String)> {
     for (key, v) in [
         ("n", r.n),
@@ -785,27 +787,29 @@ pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, 
             ));
         }
     }
-    let length = r.n * pvfc::kernels::visual_servo::NU;
+    // Each size is at most 10000 here, so no count overflows.
+    let bytes = LoopModel::all()
+        .iter()
+        .filter_map(|m| m.workspace_bytes(r))
+        .max()
+        .unwrap_or(usize::MAX);
+    if bytes <= MAX_SOLVER_BYTES {
+        return None;
+    }
     let (key, k) = if r.init_kmax > r.kmax {
         ("init_kmax", r.init_kmax)
     } else {
         ("kmax", r.kmax)
     };
-    let values = (k.min(length) + 1) * length;
-    if values <= MAX_KRYLOV_VALUES {
-        return None;
-    }
     Some((
         format!("{table}.{key}"),
         k,
         format!(
-            "with {table}.n = {} the solver's Krylov basis is {} vectors of {length} values \
-             ({:.1} GB); at most {} values ({} MB): lower {table}.{key} or {table}.n",
+            "with {table}.n = {} the solver's workspace is {:.1} GB; at most {} MB: lower \
+             {table}.{key} or {table}.n",
             r.n,
-            k.min(length) + 1,
-            values as f64 * 8e-9,
-            text::num(MAX_KRYLOV_VALUES as f64),
-            MAX_KRYLOV_VALUES * 8 / 1_000_000
+            bytes as f64 * 1e-9,
+            MAX_SOLVER_BYTES / 1_000_000
         ),
     ))
 }

@@ -367,15 +367,27 @@ fn bad_scenario_files_are_rejected_with_key_value_and_reason() {
     let m = reject(&sub("n = 10 ", "n = 100000000 "));
     assert!(m.contains("rhc.n") && m.contains("100000000"), "{m}");
     // Each size within its bound, but together a Krylov basis of 10001 vectors of
-    // 10000 x 12 values (9.6 GB), and hours per control period: refused, naming the key
-    // that sized it beside the other.
+    // 10000 x 12 values (9.6 GB) and its Hessenberg matrix (0.8 GB), and hours per control
+    // period: refused, naming the key that sized it beside the other.
     let big = sub("n = 10 ", "n = 10000 ").replacen("kmax = 10 ", "kmax = 10000 ", 1);
     let m = reject(&big);
-    for f in ["rhc.kmax = 10000", "rhc.n = 10000", "9.6 GB", "at most"] {
+    for f in [
+        "rhc.kmax = 10000",
+        "rhc.n = 10000",
+        "10.5 GB",
+        "at most 200 MB",
+    ] {
         assert!(m.contains(f), "{f:?} not in {m}");
     }
     let m = reject(&sub("n = 10 ", "n = 10000 ").replacen("init_kmax = 50", "init_kmax = 5000", 1));
     assert!(m.contains("rhc.init_kmax = 5000"), "{m}");
+    // A Krylov basis of 4901 vectors of 417 x 12 values is 196 MB, but the whole workspace
+    // (two such bases, the Hessenberg matrix, the curvature check's two 4900 x 4900
+    // matrices) about 0.97 GB: refused (the Krylov basis alone was counted, and accepted).
+    let m = reject(&sub("n = 10 ", "n = 417 ").replacen("init_kmax = 50", "init_kmax = 4900", 1));
+    for f in ["rhc.init_kmax = 4900", "rhc.n = 417", "workspace is 1.0 GB"] {
+        assert!(m.contains(f), "{f:?} not in {m}");
+    }
     // The same horizon with the shipped Krylov dimensions is a workspace of 49 MB.
     let long = sub("n = 10 ", "n = 10000 ");
     assert!(Scenario::from_toml(&long, "test.toml", &Overrides::default()).is_ok());
