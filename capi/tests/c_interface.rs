@@ -5,7 +5,6 @@
 //! report, the settings' defaults and the model's `f` mirror the Rust library.
 #![allow(unsafe_code)]
 
-use std::ffi::CStr;
 use std::mem::MaybeUninit;
 use std::ptr;
 
@@ -14,24 +13,8 @@ use pvfc::kernels::visual_servo::{NP, NU, NX, Params, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc_capi::*;
 
-fn message() -> String {
-    // SAFETY: never NULL, NUL-terminated, this thread's buffer.
-    unsafe { CStr::from_ptr(pvfc_last_error_message()) }
-        .to_str()
-        .unwrap()
-        .to_owned()
-}
-
-fn default_settings(tf: f64, dt: f64) -> PvfcSettings {
-    let mut s = MaybeUninit::uninit();
-    // SAFETY: `s` is valid for writes.
-    assert_eq!(
-        unsafe { pvfc_settings_default(tf, dt, s.as_mut_ptr()) },
-        PvfcStatus::Ok
-    );
-    // SAFETY: written by the call above.
-    unsafe { s.assume_init() }
-}
+mod common;
+use common::{default_settings, message};
 
 fn weights() -> Params {
     pvfc_tests::paper_weights("paper-simulation")

@@ -7,7 +7,6 @@
 #![allow(unsafe_code)]
 
 use std::ffi::{CStr, CString, c_char};
-use std::mem::MaybeUninit;
 use std::ptr;
 
 use pvfc::kernels::Parameters;
@@ -16,24 +15,8 @@ use pvfc::kernels::visual_servo_depth;
 use pvfc::loop_model::LoopModel;
 use pvfc_capi::*;
 
-fn message() -> String {
-    // SAFETY: never NULL, NUL-terminated, this thread's buffer.
-    unsafe { CStr::from_ptr(pvfc_last_error_message()) }
-        .to_str()
-        .unwrap()
-        .to_owned()
-}
-
-fn settings() -> PvfcSettings {
-    let mut s = MaybeUninit::uninit();
-    // SAFETY: valid for writes.
-    assert_eq!(
-        unsafe { pvfc_settings_default(0.04, 0.002, s.as_mut_ptr()) },
-        PvfcStatus::Ok
-    );
-    // SAFETY: written above.
-    unsafe { s.assume_init() }
-}
+mod common;
+use common::{message, settings};
 
 fn weights() -> Params {
     pvfc_tests::paper_weights("paper-simulation")

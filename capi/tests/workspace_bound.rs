@@ -11,13 +11,15 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::ffi::{CStr, CString};
-use std::mem::MaybeUninit;
+use std::ffi::CString;
 use std::ptr;
 
 use pvfc::cgmres::Settings;
 use pvfc::loop_model::LoopModel;
 use pvfc_capi::*;
+
+mod common;
+use common::{message, settings};
 
 struct CountingBytes;
 
@@ -63,25 +65,6 @@ fn bytes_allocated(f: impl FnOnce()) -> usize {
     f();
     ARMED.with(|a| a.set(false));
     BYTES.with(|b| b.get())
-}
-
-fn message() -> String {
-    // SAFETY: never NULL, NUL-terminated, this thread's buffer.
-    unsafe { CStr::from_ptr(pvfc_last_error_message()) }
-        .to_str()
-        .unwrap()
-        .to_owned()
-}
-
-fn settings() -> PvfcSettings {
-    let mut s = MaybeUninit::uninit();
-    // SAFETY: valid for writes.
-    assert_eq!(
-        unsafe { pvfc_settings_default(0.04, 0.002, s.as_mut_ptr()) },
-        PvfcStatus::Ok
-    );
-    // SAFETY: written above.
-    unsafe { s.assume_init() }
 }
 
 /// The library's count of the workspace of `s` on `model`.
