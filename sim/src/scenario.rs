@@ -65,7 +65,7 @@ const MAX_PLANNER_STEPS: usize = 1_000_000;
 
 /// Most bytes of the solver's workspace (`Settings::workspace_bytes`, on the listed model
 /// that needs most): 200 MB, far beyond any useful horizon (the shipped files' is about
-/// 190 kB) and a fifth of the library's own limit, since each key within
+/// 200 kB) and a fifth of the library's own limit, since each key within
 /// [`MAX_WORKSPACE`] still lets two of them together ask for gigabytes (the Krylov bases
 /// and the curvature check's projections grow with the square of `rhc.init_kmax`), and the
 /// time of a control period grows with the workspace as well.
