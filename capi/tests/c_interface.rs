@@ -529,7 +529,8 @@ fn a_solver_failure_needs_a_reset_and_the_reset_recovers() {
 
 /// A first update whose initial solve succeeds but whose step then fails (here a bound
 /// no residual keeps) is a failed update: no update has succeeded, so the input reads zero,
-/// as the header says, not the initial solve's input, which the solver already holds.
+/// as the header says, not the initial solve's input (which the solver's `u0` held until
+/// the update kept it back).
 #[test]
 fn a_first_update_that_fails_after_its_initial_solve_leaves_the_input_zero() {
     let mut s = default_settings(0.04, 0.002);
