@@ -167,6 +167,12 @@ typedef enum PvfcStatus {
    * A controller it happened in refuses updates until it is reset.
    */
   PVFC_STATUS_PANIC = 15,
+  /**
+   * The function set by `pvfc_controller_set_stop` asked the initial solve of the first
+   * update to stop before it had finished. The controller is as `pvfc_controller_reset`
+   * leaves it (no reset is needed): the next update solves the initial problem again.
+   */
+  PVFC_STATUS_STOPPED = 16,
 } PvfcStatus;
 
 /**
@@ -474,6 +480,15 @@ typedef struct PvfcStartReport {
   size_t saddle_escapes;
 } PvfcStartReport;
 
+/**
+ * A function the initial solve of a controller's first update calls between its
+ * iterations, with the data pointer given to `pvfc_controller_set_stop`: nonzero asks it
+ * to stop (`PVFC_STATUS_STOPPED`). It is called on the thread that calls the update, often
+ * (up to every few microseconds), so it should only read a flag, e.g. a
+ * `volatile sig_atomic_t` set by a signal handler, or compare a clock with a deadline.
+ */
+typedef int (*PvfcStopFunction)(void *data);
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -686,13 +701,15 @@ void pvfc_controller_free(struct PvfcController *ctrl);
  *   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
  *   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
  *   but lies far outside the model's range (a position of 1e20 m) ends here too.
+ * - `PVFC_STATUS_STOPPED`: the function set by `pvfc_controller_set_stop` stopped the
+ *   initial solve; the controller is as a reset leaves it and the next update starts again.
  * - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.
  *
  * `pvfc_controller_input` and `pvfc_controller_status` keep the last successful update's
  * values after any failure. The first update (after creation or a reset) runs the
  * initial solve, up to `init_max_iter` iterations of up to `init_kmax` products each: it
  * can take many control periods (milliseconds for the paper's settings), so run it before
- * the loop must keep time.
+ * the loop must keep time; `pvfc_controller_set_stop` lets a program end it early.
  *
  * # Safety
  *
@@ -753,6 +770,26 @@ enum PvfcStatus pvfc_controller_start_report(const struct PvfcController *ctrl,
  * `ctrl` is NULL or a live controller used by no other thread meanwhile.
  */
 enum PvfcStatus pvfc_controller_reset(struct PvfcController *ctrl);
+
+/**
+ * Sets the function that the initial solve of the first update (after creation or a
+ * reset) calls between its iterations, and the data it is called with; NULL removes it.
+ * The initial solve can run for seconds or minutes within the settings' limits (many
+ * `init_max_iter` iterations on a long horizon); once `stop(data)` returns nonzero it ends
+ * and the update returns `PVFC_STATUS_STOPPED`, so that a program asked to end (a signal,
+ * a deadline) does not wait for it. Continuation updates never call it (their work is
+ * fixed). Kept by `pvfc_controller_reset`. Allocates nothing; fails only with
+ * `PVFC_STATUS_NULL_POINTER`.
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller used by no other thread meanwhile; `stop`, when not
+ * NULL, may be called with `data` by every later update of `ctrl` on the thread calling
+ * it, until it is replaced, so both must stay valid that long.
+ */
+enum PvfcStatus pvfc_controller_set_stop(struct PvfcController *ctrl,
+                                         PvfcStopFunction stop,
+                                         void *data);
 
 /**
  * Changes the weights between updates; the continuation then tracks the new optimum.

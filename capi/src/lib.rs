@@ -24,7 +24,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 #![warn(clippy::undocumented_unsafe_blocks)]
 
-use std::ffi::{CStr, c_char, c_int};
+use std::ffi::{CStr, c_char, c_int, c_void};
 use std::fmt;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
@@ -92,11 +92,15 @@ pub enum PvfcStatus {
     /// A Rust panic was caught at the boundary: a bug, please report it with the message.
     /// A controller it happened in refuses updates until it is reset.
     Panic = 15,
+    /// The function set by `pvfc_controller_set_stop` asked the initial solve of the first
+    /// update to stop before it had finished. The controller is as `pvfc_controller_reset`
+    /// leaves it (no reset is needed): the next update solves the initial problem again.
+    Stopped = 16,
 }
 
 impl PvfcStatus {
     /// Every code, in order.
-    const ALL: [PvfcStatus; 16] = [
+    const ALL: [PvfcStatus; 17] = [
         Self::Ok,
         Self::NullPointer,
         Self::InvalidArgument,
@@ -113,6 +117,7 @@ impl PvfcStatus {
         Self::NeedsReset,
         Self::Unavailable,
         Self::Panic,
+        Self::Stopped,
     ];
 
     /// The header's name of the code.
@@ -134,6 +139,7 @@ impl PvfcStatus {
             Self::NeedsReset => c"PVFC_STATUS_NEEDS_RESET",
             Self::Unavailable => c"PVFC_STATUS_UNAVAILABLE",
             Self::Panic => c"PVFC_STATUS_PANIC",
+            Self::Stopped => c"PVFC_STATUS_STOPPED",
         }
     }
 
@@ -158,6 +164,7 @@ impl PvfcStatus {
             SolverError::Diverged { .. } => Self::Diverged,
             SolverError::InitialSolveFailed { .. } => Self::InitialSolveFailed,
             SolverError::SaddleStart { .. } => Self::SaddleStart,
+            SolverError::Stopped { .. } => Self::Stopped,
             SolverError::NeedsReset => Self::NeedsReset,
         }
     }
@@ -576,7 +583,19 @@ pub struct PvfcController {
     solver: Box<dyn LoopSolver>,
     /// Set when a panic was caught inside an update: updates are refused until a reset.
     poisoned: bool,
+    /// The caller's stop function and its data (`pvfc_controller_set_stop`).
+    stop: Option<(StopFunction, *mut c_void)>,
 }
+
+/// A function the initial solve of a controller's first update calls between its
+/// iterations, with the data pointer given to `pvfc_controller_set_stop`: nonzero asks it
+/// to stop (`PVFC_STATUS_STOPPED`). It is called on the thread that calls the update, often
+/// (up to every few microseconds), so it should only read a flag, e.g. a
+/// `volatile sig_atomic_t` set by a signal handler, or compare a clock with a deadline.
+pub type PvfcStopFunction = Option<unsafe extern "C" fn(data: *mut c_void) -> c_int>;
+
+/// The non-NULL [`PvfcStopFunction`].
+type StopFunction = unsafe extern "C" fn(data: *mut c_void) -> c_int;
 
 /// Why a call failed, with what the message says.
 #[derive(Debug)]
@@ -833,6 +852,7 @@ unsafe fn create(
     let controller = Box::new(PvfcController {
         solver: build(settings)?,
         poisoned: false,
+        stop: None,
     });
     // SAFETY: as above.
     unsafe { out.write(Box::into_raw(controller)) };
@@ -1244,13 +1264,15 @@ pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
 ///   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
 ///   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
 ///   but lies far outside the model's range (a position of 1e20 m) ends here too.
+/// - `PVFC_STATUS_STOPPED`: the function set by `pvfc_controller_set_stop` stopped the
+///   initial solve; the controller is as a reset leaves it and the next update starts again.
 /// - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.
 ///
 /// `pvfc_controller_input` and `pvfc_controller_status` keep the last successful update's
 /// values after any failure. The first update (after creation or a reset) runs the
 /// initial solve, up to `init_max_iter` iterations of up to `init_kmax` products each: it
 /// can take many control periods (milliseconds for the paper's settings), so run it before
-/// the loop must keep time.
+/// the loop must keep time; `pvfc_controller_set_stop` lets a program end it early.
 ///
 /// # Safety
 ///
@@ -1277,7 +1299,15 @@ pub unsafe extern "C" fn pvfc_controller_update(
         if ctrl.poisoned {
             return Err(Failure::Solver(SolverError::NeedsReset));
         }
-        let st = ctrl.solver.update(t, &x).map_err(Failure::Solver)?;
+        let st = match ctrl.stop {
+            // SAFETY: the caller's function, called with its own data as
+            // `pvfc_controller_set_stop` documents.
+            Some((f, data)) => ctrl
+                .solver
+                .update_with_stop(t, &x, &|| unsafe { f(data) } != 0),
+            None => ctrl.solver.update(t, &x),
+        }
+        .map_err(Failure::Solver)?;
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
         unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
         if !status.is_null() {
@@ -1389,6 +1419,34 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
         ctrl.solver.reset();
         ctrl.poisoned = false;
+        Ok(())
+    })
+}
+
+/// Sets the function that the initial solve of the first update (after creation or a
+/// reset) calls between its iterations, and the data it is called with; NULL removes it.
+/// The initial solve can run for seconds or minutes within the settings' limits (many
+/// `init_max_iter` iterations on a long horizon); once `stop(data)` returns nonzero it ends
+/// and the update returns `PVFC_STATUS_STOPPED`, so that a program asked to end (a signal,
+/// a deadline) does not wait for it. Continuation updates never call it (their work is
+/// fixed). Kept by `pvfc_controller_reset`. Allocates nothing; fails only with
+/// `PVFC_STATUS_NULL_POINTER`.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `stop`, when not
+/// NULL, may be called with `data` by every later update of `ctrl` on the thread calling
+/// it, until it is replaced, so both must stay valid that long.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_set_stop(
+    ctrl: *mut PvfcController,
+    stop: PvfcStopFunction,
+    data: *mut c_void,
+) -> PvfcStatus {
+    guard("pvfc_controller_set_stop", || {
+        // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        ctrl.stop = stop.map(|f| (f, data));
         Ok(())
     })
 }

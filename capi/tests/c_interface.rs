@@ -727,3 +727,68 @@ fn exact_products_are_the_rust_solvers() {
     }
     assert!(largest_gap > 1e-9 && largest_gap < 1e-4, "{largest_gap}");
 }
+
+/// The data of `stop_after`: how many times it was asked, and at which question it says
+/// to stop.
+struct StopCount {
+    asked: usize,
+    after: usize,
+}
+
+/// A C stop function over a `StopCount`.
+unsafe extern "C" fn stop_after(data: *mut std::ffi::c_void) -> std::ffi::c_int {
+    // SAFETY: the test passes a live `StopCount` used by nothing else meanwhile.
+    let count = unsafe { &mut *data.cast::<StopCount>() };
+    count.asked += 1;
+    std::ffi::c_int::from(count.asked >= count.after)
+}
+
+#[test]
+fn a_stop_function_ends_the_initial_solve_and_the_next_update_starts_again() {
+    // A fixed 1 s horizon: a start of some iterations.
+    let mut s = default_settings(1.0, 0.002);
+    s.alpha = 0.0;
+    let fresh = Controller::new(&s, &weights()).unwrap();
+    let (code, expected) = fresh.update(0.0, &x0());
+    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+
+    let ctrl = Controller::new(&s, &weights()).unwrap();
+    let mut count = StopCount { asked: 0, after: 3 };
+    let data = (&raw mut count).cast::<std::ffi::c_void>();
+    // SAFETY: a live controller; `count` outlives every update below.
+    let set = unsafe { pvfc_controller_set_stop(ctrl.0, Some(stop_after), data) };
+    assert_eq!(set, PvfcStatus::Ok);
+    let (code, u) = ctrl.update(0.0, &x0());
+    assert_eq!(code, PvfcStatus::Stopped, "{}", message());
+    assert_eq!(count.asked, 3);
+    assert_eq!(u, [0.0; NU]);
+    assert!(message().contains("stopped by its caller"), "{}", message());
+    assert_eq!(ctrl.start_report().unwrap_err(), PvfcStatus::Unavailable);
+    // No reset needed; a stop that never says so changes nothing.
+    count = StopCount {
+        asked: 0,
+        after: usize::MAX,
+    };
+    let (code, u) = ctrl.update(0.0, &x0());
+    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+    assert_eq!(bits(&u), bits(&expected));
+    assert!(count.asked > 3, "asked {} times", count.asked);
+    // Continuation updates never ask.
+    let asked = count.asked;
+    assert_eq!(ctrl.update(0.002, &x0()).0, PvfcStatus::Ok);
+    assert_eq!(count.asked, asked);
+    // NULL removes it; a NULL controller is named.
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { pvfc_controller_set_stop(ctrl.0, None, ptr::null_mut()) },
+        PvfcStatus::Ok
+    );
+    // SAFETY: NULL is refused before anything is read.
+    let code = unsafe { pvfc_controller_set_stop(ptr::null_mut(), None, ptr::null_mut()) };
+    assert_eq!(code, PvfcStatus::NullPointer);
+    assert!(
+        message().contains("pvfc_controller_set_stop"),
+        "{}",
+        message()
+    );
+}

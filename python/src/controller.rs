@@ -25,6 +25,7 @@ use crate::convert;
 use crate::errors::{internal_error, solver_error};
 use crate::errors::{runtime_error, type_error, value_error};
 use crate::scenario::PyScenario;
+use crate::signals::SignalWatch;
 
 /// Deserialises a Python mapping into a serde type, errors naming `prefix.key`.
 fn from_mapping<T: for<'de> Deserialize<'de>>(value: toml::Value, prefix: &str) -> PyResult<T> {
@@ -365,17 +366,25 @@ impl Controller {
     /// other Python threads (a camera callback, a GUI, a ROS node's spinner) run during an
     /// update or a start; the inputs are copied out of Python objects before, the results
     /// turned into Python objects after. Releasing and taking back the interpreter costs
-    /// at most about 1 % of a call (BENCHMARKS.md).
+    /// at most about 1 % of a call (BENCHMARKS.md). `f` gets the question an initial solve
+    /// asks between its iterations, which looks at Python's signal handlers: an exception
+    /// they raise (Ctrl-C's `KeyboardInterrupt`) stops the solve and is raised here.
     fn guarded<T: Send>(
         &mut self,
         py: Python<'_>,
-        f: impl FnOnce(&mut dyn LoopSolver) -> Result<T, RustSolverError> + Send,
+        f: impl FnOnce(&mut dyn LoopSolver, &dyn Fn() -> bool) -> Result<T, RustSolverError> + Send,
     ) -> PyResult<T> {
         let solver = self.solver.as_mut();
-        match py.detach(|| catch_unwind(AssertUnwindSafe(|| f(solver)))) {
-            Ok(Ok(v)) => Ok(v),
-            Ok(Err(e)) => Err(solver_error(py, &e)),
-            Err(p) => Err(internal_error("the controller", p)),
+        let out = py.detach(|| {
+            let watch = SignalWatch::new();
+            let out = catch_unwind(AssertUnwindSafe(|| f(solver, &|| watch.stop())));
+            (out, watch.into_raised())
+        });
+        match out {
+            (Ok(Ok(v)), _) => Ok(v),
+            (Ok(Err(RustSolverError::Stopped { .. })), Some(raised)) => Err(raised),
+            (Ok(Err(e)), _) => Err(solver_error(py, &e)),
+            (Err(p), _) => Err(internal_error("the controller", p)),
         }
     }
 }
@@ -417,7 +426,9 @@ impl Controller {
     /// non-finite value, a saddle start, an invalid state or a time before the previous
     /// update; after such an error call `reset()`. Other Python threads run while the
     /// solver works; a call from another thread on this controller meanwhile raises
-    /// `RuntimeError` and changes nothing.
+    /// `RuntimeError` and changes nothing. Ctrl-C during the initial solve raises
+    /// `KeyboardInterrupt` within a few milliseconds and leaves the controller as `reset()`
+    /// does.
     fn update<'py>(
         &mut self,
         py: Python<'py>,
@@ -427,8 +438,8 @@ impl Controller {
         // A non-finite `t` is the solver's to refuse (SolverError, kind NonFiniteInput).
         let t = args::real(t, "t", " (s)")?;
         let x = state_array(state, "state")?;
-        let (u, status) = self.guarded(py, |s| {
-            let status = s.update(t, &x)?;
+        let (u, status) = self.guarded(py, |s, stop| {
+            let status = s.update_with_stop(t, &x, stop)?;
             Ok((*s.u0(), status))
         })?;
         self.last_status = Some(status);
@@ -512,7 +523,7 @@ impl Controller {
     #[setter]
     fn set_weights(&mut self, py: Python<'_>, weights: &Bound<'_, PyAny>) -> PyResult<()> {
         let w = weights_over(&self.params()?, weights)?;
-        self.guarded(py, |s| s.set_params(&w.to_vec()))
+        self.guarded(py, |s, _| s.set_params(&w.to_vec()))
     }
 
     /// The states the controller keeps itself, as of its last update: the model's states
@@ -538,7 +549,7 @@ impl Controller {
         // `iter` walks the values in logical order, whatever the strides: `as_slice` would
         // refuse a strided view, such as every other value of a longer array.
         let z: Vec<f64> = z.try_readonly()?.as_array().iter().copied().collect();
-        self.guarded(py, |s| s.set_extra_state(&z))
+        self.guarded(py, |s, _| s.set_extra_state(&z))
     }
 
     /// Control period (s).

@@ -45,7 +45,8 @@ create_exception!(
      `\"Allocation\"` (settings too large for the machine); `\"EmptyModel\"` (never for \
      the paper's model); `\"InvalidArgument\"` (never from the calls this package \
      exposes); `\"ParameterCount\"` (never from this package, which reads weights by \
-     name). Bad settings and weights (`\"InvalidSettings\"`, `\"Workspace\"`: a \
+     name); `\"Stopped\"` (never: a signal handler's exception, such as Ctrl-C's \
+     `KeyboardInterrupt`, that stops an initial solve is raised instead). Bad settings and weights (`\"InvalidSettings\"`, `\"Workspace\"`: a \
      workspace above the library's 1 GiB limit, which the package's own size limits refuse \
      first, `\"InvalidParameter\"`: a weight outside its domain) raise `ValueError` naming \
      the key instead."
@@ -197,6 +198,7 @@ fn kind(e: &RustSolverError) -> &'static str {
         RustSolverError::Diverged { .. } => "Diverged",
         RustSolverError::InitialSolveFailed { .. } => "InitialSolveFailed",
         RustSolverError::SaddleStart { .. } => "SaddleStart",
+        RustSolverError::Stopped { .. } => "Stopped",
         RustSolverError::NeedsReset => "NeedsReset",
     }
 }

@@ -19,6 +19,7 @@ pub mod convert;
 pub mod errors;
 pub mod run;
 pub mod scenario;
+mod signals;
 
 /// The extension module.
 #[pymodule]

@@ -2,10 +2,9 @@
 //! reproduction written to a folder.
 //!
 //! Both run with the interpreter released (other Python threads go on) and look at
-//! Python's signal handlers every few milliseconds, so Ctrl-C stops a run with
+//! Python's signal handlers every few milliseconds (`signals`), so Ctrl-C stops a run with
 //! `KeyboardInterrupt` as it stops the `pvfc` program, leaving no file behind.
 
-use std::cell::{Cell, RefCell};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
@@ -27,44 +26,7 @@ use crate::args;
 use crate::errors::{internal_error, scenario_error, simulation_error};
 use crate::errors::{runtime_error, value_error};
 use crate::scenario::{BUILTIN, PyScenario};
-
-/// Periods between two looks at Python's signal handlers (a few milliseconds of run).
-const SIGNAL_EVERY: usize = 256;
-
-/// A `stop` closure for a run: every `SIGNAL_EVERY` calls it attaches to the interpreter
-/// and runs the signal handlers; an exception they raise (KeyboardInterrupt) stops the run
-/// and is kept to be raised afterwards.
-struct SignalWatch {
-    calls: Cell<usize>,
-    raised: RefCell<Option<PyErr>>,
-}
-
-impl SignalWatch {
-    fn new() -> Self {
-        Self {
-            calls: Cell::new(0),
-            raised: RefCell::new(None),
-        }
-    }
-
-    fn stop(&self) -> bool {
-        if self.raised.borrow().is_some() {
-            return true;
-        }
-        let n = self.calls.get() + 1;
-        self.calls.set(n);
-        if !n.is_multiple_of(SIGNAL_EVERY) {
-            return false;
-        }
-        match Python::attach(|py| py.check_signals()) {
-            Ok(()) => false,
-            Err(e) => {
-                *self.raised.borrow_mut() = Some(e);
-                true
-            }
-        }
-    }
-}
+use crate::signals::SignalWatch;
 
 /// Runs `f` with the interpreter released and a panic turned into an error value.
 fn detached<T: Send>(
@@ -75,7 +37,7 @@ fn detached<T: Send>(
     py.detach(|| {
         let watch = SignalWatch::new();
         let out = catch_unwind(AssertUnwindSafe(|| f(&watch)));
-        let raised = watch.raised.into_inner();
+        let raised = watch.into_raised();
         out.map(|v| (v, raised))
     })
     .map_err(|p| internal_error(what, p))

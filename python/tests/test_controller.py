@@ -450,3 +450,25 @@ def test_an_update_lets_other_threads_run_and_keeps_its_controller_to_itself(wei
     assert seen.is_set(), f"no other thread ran during {k} updates"
     # The reader's refused calls changed nothing: the controller still equals its twin.
     np.testing.assert_array_equal(ctl.update(0.002 * (k + 1), X0), twin.update(0.002 * (k + 1), X0))
+
+
+def test_ctrl_c_stops_a_long_initial_solve(weights) -> None:
+    """Ctrl-C during the first update's initial solve (here about 3 s: 2000 stages over a
+    fixed 10 s horizon, 300-direction Krylov spaces) raises KeyboardInterrupt within it, and
+    the controller is as reset() leaves it. Before the solver asked for a stop between its
+    iterations, the update finished the solve and the KeyboardInterrupt came after it, on a
+    started controller."""
+    import _thread
+    import threading
+
+    ctl = pvfc.Controller(weights, {"horizon": 10.0, "alpha": 0.0, "n": 2000, "init_kmax": 300}, 0.002)
+    timer = threading.Timer(0.2, _thread.interrupt_main)
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            ctl.update(0.0, X0)
+    finally:
+        timer.cancel()
+    assert not ctl.initialized
+    assert ctl.status is None
+    assert ctl.start_report is None

@@ -260,7 +260,21 @@ impl From<PlannerError> for ControllerError {
 /// (the receding-horizon solver does), hence `&mut self`.
 pub trait ControlLaw {
     /// Input `u = [u_c; u_e]` for the current estimate at time `t`.
-    fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError>;
+    fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
+        self.input_with_stop(t, estimate, &|| false)
+    }
+
+    /// [`input`](Self::input), a law whose input can take long (a receding-horizon law's
+    /// initial solve) asking `stop` meanwhile and ending with an error once it says so
+    /// ([`SolverError::Stopped`]); a law that never takes long ignores it. The required
+    /// method, so that a law wrapping another cannot drop the question by forwarding
+    /// `input` alone.
+    fn input_with_stop(
+        &mut self,
+        t: f64,
+        estimate: &Estimate,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<ErrorState, ControllerError>;
 
     /// The optimisation's health after the last input, for laws that solve one (`None`
     /// for a static law).
@@ -325,7 +339,12 @@ impl PassivityController {
 }
 
 impl ControlLaw for PassivityController {
-    fn input(&mut self, _t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
+    fn input_with_stop(
+        &mut self,
+        _t: f64,
+        estimate: &Estimate,
+        _stop: &dyn Fn() -> bool,
+    ) -> Result<ErrorState, ControllerError> {
         Ok(self.apply(&estimate.x))
     }
 }
@@ -462,8 +481,13 @@ impl<S: LoopSolver + ?Sized> RecedingHorizonController<S> {
 }
 
 impl<S: LoopSolver + ?Sized> ControlLaw for RecedingHorizonController<S> {
-    fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
-        self.last = self.solver.update(t, &estimate.state)?;
+    fn input_with_stop(
+        &mut self,
+        t: f64,
+        estimate: &Estimate,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<ErrorState, ControllerError> {
+        self.last = self.solver.update_with_stop(t, &estimate.state, stop)?;
         let u = ErrorState::from(*self.solver.u0());
         if let Some((index, &value)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(ControllerError::NonFiniteInput { index, value });
@@ -638,6 +662,18 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// reference over the period and form `V_wc` by (16). The caller applies `v_wc` (or
     /// what its robot can of it) for `dt`, then calls [`commit`](Self::commit).
     pub fn command(&mut self, t: f64, f: &Features<P>) -> Result<StepOutput<P>, ControllerError> {
+        self.command_with_stop(t, f, &|| false)
+    }
+
+    /// [`command`](Self::command), the law asking `stop` while its input takes long (see
+    /// [`ControlLaw::input_with_stop`]: the receding-horizon law's initial solve). A stopped
+    /// command changes nothing of the loop; the law is as its error says.
+    pub fn command_with_stop(
+        &mut self,
+        t: f64,
+        f: &Features<P>,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<StepOutput<P>, ControllerError> {
         if self.pending.is_some() {
             return Err(ControllerError::OutOfOrder {
                 called: "command",
@@ -652,7 +688,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
         }
         let g_cd = *self.reference.pose();
         let (estimate, f_bar) = self.observer.estimate_errors(&self.camera, f, &g_cd)?;
-        let u = self.law.input(t, &estimate)?;
+        let u = self.law.input_with_stop(t, &estimate, stop)?;
         let (v_cd, planner) = self.reference.advance(self.dt)?;
         let (u_c, u_e) = split_input(&u);
         let v_wc = camera_velocity(&g_cd, &u_c, &v_cd);

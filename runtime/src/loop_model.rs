@@ -58,11 +58,32 @@ pub trait LoopSolver: Send + Sync + fmt::Debug {
     fn set_start(&mut self, method: StartMethod, accept_saddle: bool);
     /// Solves the initial problem at `t0` (see [`Cgmres::initialize`]), with the extra
     /// states at their current value.
-    fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError>;
+    fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
+        self.initialize_with_stop(t0, x0, &|| false)
+    }
+    /// [`initialize`](Self::initialize), ending early with [`SolverError::Stopped`] once
+    /// `stop` returns `true` (see [`Cgmres::initialize_with_stop`]); the extra states are
+    /// then kept as they were.
+    fn initialize_with_stop(
+        &mut self,
+        t0: f64,
+        x0: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<StartReport, SolverError>;
     /// One continuation update (see [`Cgmres::update`]); allocates nothing. A time that is
     /// not finite or before the previous update's, or a state the model refuses, is an
     /// error that changes nothing (the extra states included).
-    fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError>;
+    fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        self.update_with_stop(t, x, &|| false)
+    }
+    /// [`update`](Self::update), its initial solve (if it runs one) asking `stop` (see
+    /// [`Cgmres::update_with_stop`]).
+    fn update_with_stop(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Status, SolverError>;
     /// The input of the last successful update.
     fn u0(&self) -> &[f64; NU];
     /// The whole input sequence of the current iterate.
@@ -177,11 +198,21 @@ where
 {
     solver_methods!(core::convert::identity, core::convert::identity);
 
-    fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
-        Cgmres::initialize(self, t0, x0)
+    fn initialize_with_stop(
+        &mut self,
+        t0: f64,
+        x0: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<StartReport, SolverError> {
+        Cgmres::initialize_with_stop(self, t0, x0, stop)
     }
-    fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
-        Cgmres::update(self, t, x)
+    fn update_with_stop(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Status, SolverError> {
+        Cgmres::update_with_stop(self, t, x, stop)
     }
     fn reset(&mut self) {
         Cgmres::reset(self);
@@ -262,18 +293,28 @@ where
 {
     solver_methods!(Self::solver, Self::solver_mut);
 
-    fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
+    fn initialize_with_stop(
+        &mut self,
+        t0: f64,
+        x0: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<StartReport, SolverError> {
         let mut full = self.x;
         full[..NX].copy_from_slice(x0);
-        let report = self.solver.initialize(t0, &full)?;
+        let report = self.solver.initialize_with_stop(t0, &full, stop)?;
         self.adopt(t0, full);
         Ok(report)
     }
-    fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+    fn update_with_stop(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Status, SolverError> {
         // The solver checks the time and the whole state before it changes anything, and
         // nothing here changes before it accepts them.
         let full = self.state_at(t, x);
-        let status = self.solver.update(t, &full)?;
+        let status = self.solver.update_with_stop(t, &full, stop)?;
         self.adopt(t, full);
         Ok(status)
     }

@@ -16,7 +16,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use pvfc::camera::Features;
-use pvfc::cgmres::{StartReport, Status};
+use pvfc::cgmres::{SolverError, StartReport, Status};
 use pvfc::controller::{
     ControlLaw, ControllerError, PassivityController, Reference, VisualFeedbackLoop, error_state,
     stage_cost,
@@ -93,10 +93,15 @@ impl Law {
 }
 
 impl ControlLaw for Law {
-    fn input(&mut self, t: f64, estimate: &Estimate) -> Result<ErrorState, ControllerError> {
+    fn input_with_stop(
+        &mut self,
+        t: f64,
+        estimate: &Estimate,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<ErrorState, ControllerError> {
         match self {
-            Law::Passivity(c) => c.input(t, estimate),
-            Law::Rhc(c) => c.input(t, estimate),
+            Law::Passivity(c) => c.input_with_stop(t, estimate, stop),
+            Law::Rhc(c) => c.input_with_stop(t, estimate, stop),
         }
     }
 
@@ -282,7 +287,8 @@ pub struct Recording<'a> {
     /// Keep every `keep_every`-th sample in memory, and the last (1: all of them; 0: none,
     /// and without a CSV no sample is even assembled: the summary alone, as a sweep needs).
     pub keep_every: usize,
-    /// Asked before every period; `true` stops the run with [`SimError::Interrupted`].
+    /// Asked before every period and during the receding-horizon law's initial solve;
+    /// `true` stops the run with [`SimError::Interrupted`].
     pub stop: &'a dyn Fn() -> bool,
 }
 
@@ -444,7 +450,16 @@ pub fn run_until_failure(
 
             // The controller's work of one period, timed: observer, law, reference, (16).
             let t0 = Instant::now();
-            let out = lp.command(t, &f_meas).map_err(ctl)?;
+            // The stop is asked during the law's initial solve too, which a heavy start can
+            // make last minutes.
+            let out = lp
+                .command_with_stop(t, &f_meas, recording.stop)
+                .map_err(|e| match e {
+                    ControllerError::Solver(SolverError::Stopped { .. }) => {
+                        SimError::Interrupted { time: t }
+                    }
+                    e => ctl(e),
+                })?;
             let update_us = t0.elapsed().as_secs_f64() * 1e6;
 
             commanded.add(&out.v_wc);

@@ -2,6 +2,7 @@
 //! folder holds either its old contents or the complete new set (with the old files of other
 //! names), and nothing temporary is left beside it.
 
+use std::cell::Cell;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -12,6 +13,8 @@ use pvfc_tests::folder_files as snapshot;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
+use pvfc_sim::simulator::{Recording, SimError, run_until_failure};
+use pvfc_sim::{LawKind, Overrides, Scenario};
 use pvfc_tests::scenario_file as scenario;
 
 /// Runs `args` with `--out out`, sends `signal` after `delay`, waits for the end.
@@ -145,4 +148,45 @@ fn sighup_stops_a_run_and_leaves_nothing_behind() {
         .collect();
     assert_eq!(beside, ["out"], "left beside the folder");
     std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// The run's `stop` is asked during the receding-horizon law's initial solve, not only
+/// between periods: a stop that says so at its third question ends a one-period run
+/// (whose start, on the fixed 1 s horizon, takes some iterations) at `t = 0`. Before the
+/// solver asked, the run asked once, before its only period, and finished.
+#[test]
+fn a_run_is_stopped_within_its_initial_solve() {
+    let text = std::fs::read_to_string(scenario("paper-simulation.toml"))
+        .unwrap()
+        .replace("alpha = 10.0", "alpha = 0.0");
+    assert!(text.contains("alpha = 0.0"));
+    let o = Overrides {
+        law: Some(LawKind::Rhc),
+        planner: Some(false),
+        horizon: Some(1.0),
+        duration: Some(0.002),
+        ..Overrides::default()
+    };
+    let sc = Scenario::from_toml(&text, "alpha0.toml", &o).unwrap();
+    assert_eq!(sc.steps(), 1);
+    let asked = Cell::new(0);
+    let stop = || {
+        asked.set(asked.get() + 1);
+        asked.get() >= 3
+    };
+    match run_until_failure(&sc, Recording::summary_only(&stop), &mut |_| {}) {
+        Err(SimError::Interrupted { time }) => assert_eq!(time, 0.0),
+        Ok(_) => panic!("not stopped: the run finished"),
+        Err(e) => panic!("not stopped: {e}"),
+    }
+    assert_eq!(asked.get(), 3);
+    // Never saying so, the same run finishes, having asked many times.
+    let never = Cell::new(0);
+    let count = || {
+        never.set(never.get() + 1);
+        false
+    };
+    let run = run_until_failure(&sc, Recording::summary_only(&count), &mut |_| {}).unwrap();
+    assert!(run.failure.is_none());
+    assert!(never.get() > 3, "asked {} times", never.get());
 }

@@ -139,6 +139,15 @@ pub enum SolverError {
         /// Iterations of the start.
         iterations: usize,
     },
+    /// The caller's `stop` ([`Cgmres::update_with_stop`](super::Cgmres::update_with_stop),
+    /// [`Cgmres::initialize_with_stop`](super::Cgmres::initialize_with_stop)) asked the
+    /// initial solve to end before it had finished. Not a failure of the solve: the solver
+    /// is left as [`reset`](super::Cgmres::reset) leaves it (the parameters kept), so the
+    /// next update solves the initial problem again.
+    Stopped {
+        /// Time of the initial solve.
+        t: f64,
+    },
     /// A previous update failed; call [`reset`](super::Cgmres::reset) first.
     NeedsReset,
 }
@@ -151,7 +160,8 @@ impl SolverError {
         match self {
             Self::TimeWentBackwards { t, .. }
             | Self::NonFinite { t, .. }
-            | Self::Diverged { t, .. } => Some(*t),
+            | Self::Diverged { t, .. }
+            | Self::Stopped { t } => Some(*t),
             Self::InvalidSettings(_)
             | Self::EmptyModel { .. }
             | Self::NonFiniteInput { .. }
@@ -276,6 +286,12 @@ impl fmt::Display for SolverError {
                  not a minimum: J = {cost:e}, |F| = {residual:e}, smallest eigenvalue of the \
                  symmetric part of F_U {min_eigenvalue:e}, after {iterations} iterations; the \
                  continuation would track the saddle (setting accept_saddle runs it anyway)"
+            ),
+            Self::Stopped { t } => write!(
+                f,
+                "C/GMRES initial solve at t = {} stopped by its caller before it finished; the \
+                 solver is reset, so the next update solves the initial problem again",
+                Num(*t)
             ),
             Self::NeedsReset => write!(
                 f,

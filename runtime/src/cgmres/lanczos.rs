@@ -39,6 +39,15 @@ pub(crate) struct Curvature {
     pub(crate) steps: usize,
 }
 
+/// Why [`Lanczos::smallest`] gave no curvature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum LanczosEnd {
+    /// A product, or the eigenvalues of the projection, were not finite.
+    NonFinite,
+    /// The caller's `stop` said so.
+    Stopped,
+}
+
 /// Preallocated Lanczos workspace for a fixed dimension and maximal Krylov dimension.
 #[derive(Debug, Clone)]
 pub(crate) struct Lanczos {
@@ -73,7 +82,8 @@ impl Lanczos {
 
     /// Runs up to `k` directions (capped at the workspace's `kmax`) from a fixed
     /// pseudo-random start, and writes the unit Ritz vector of the smallest Ritz value into
-    /// `ritz`. `None` when a product is not finite.
+    /// `ritz`. Ends early, before a product, once `stop` says so (the basis grows by one
+    /// product per direction, up to `init_kmax` of them on the whole horizon).
     ///
     /// The start is pseudo-random rather than structured (all ones, the gradient) so that
     /// it is not orthogonal, by some symmetry of the problem, to the eigenvector sought; it
@@ -83,7 +93,8 @@ impl Lanczos {
         op: &mut A,
         k: usize,
         ritz: &mut [f64],
-    ) -> Option<Curvature> {
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Curvature, LanczosEnd> {
         let (dim, ld) = (self.dim, self.kmax);
         let k = k.min(ld).max(1);
         self.proj.iter_mut().for_each(|a| *a = 0.0);
@@ -93,12 +104,15 @@ impl Lanczos {
         unscale(v0, n0);
         let mut m = 0;
         for j in 0..k {
+            if stop() {
+                return Err(LanczosEnd::Stopped);
+            }
             let (done, rest) = self.basis.split_at_mut((j + 1) * dim);
             let w = &mut rest[..dim];
             op.apply(&done[j * dim..], w);
             let norm_aw = norm(w);
             if !norm_aw.is_finite() {
-                return None;
+                return Err(LanczosEnd::NonFinite);
             }
             let col = &mut self.proj[j * ld..(j + 1) * ld];
             for _pass in 0..2 {
@@ -129,7 +143,7 @@ impl Lanczos {
             m,
             ld,
         ) {
-            return None;
+            return Err(LanczosEnd::NonFinite);
         }
         let diag = |i: usize| self.values[i];
         let (mut imin, mut max_abs) = (0, 0.0_f64);
@@ -146,7 +160,7 @@ impl Lanczos {
             dim,
             ritz,
         );
-        Some(Curvature {
+        Ok(Curvature {
             min: diag(imin),
             max_abs,
             steps: m,
@@ -391,7 +405,7 @@ mod tests {
         let mut l = Lanczos::new(3, 3).unwrap();
         let mut ritz = [0.0; 3];
         let c = l
-            .smallest(&mut Dense { a: &a, n: 3 }, 3, &mut ritz)
+            .smallest(&mut Dense { a: &a, n: 3 }, 3, &mut ritz, &|| false)
             .unwrap();
         let exact = -1.0 - 2f64.sqrt();
         assert!((c.min - exact).abs() < 1e-14, "{c:?}");
@@ -412,7 +426,7 @@ mod tests {
         let mut ritz = [0.0; 2];
         let c = Lanczos::new(2, 2)
             .unwrap()
-            .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz)
+            .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz, &|| false)
             .unwrap();
         assert!((c.min + 0.5).abs() < 1e-14, "{c:?}");
     }
@@ -497,9 +511,34 @@ mod tests {
     fn non_finite_products_are_reported() {
         let a = [f64::NAN, 0.0, 0.0, 1.0];
         let mut ritz = [0.0; 2];
+        let c =
+            Lanczos::new(2, 2)
+                .unwrap()
+                .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz, &|| false);
+        assert_eq!(c, Err(LanczosEnd::NonFinite));
+    }
+
+    #[test]
+    fn a_stop_ends_it_before_the_next_product() {
+        let a = [2.0, 0.0, 0.0, 1.0];
+        let mut ritz = [0.0; 2];
+        struct Counted<'a>(Dense<'a>, usize);
+        impl LinearOperator for Counted<'_> {
+            fn apply(&mut self, v: &[f64], out: &mut [f64]) {
+                self.1 += 1;
+                self.0.apply(v, out);
+            }
+        }
+        let mut counted = Counted(Dense { a: &a, n: 2 }, 0);
+        let asked = core::cell::Cell::new(0);
+        let stop = || {
+            asked.set(asked.get() + 1);
+            asked.get() == 2
+        };
         let c = Lanczos::new(2, 2)
             .unwrap()
-            .smallest(&mut Dense { a: &a, n: 2 }, 2, &mut ritz);
-        assert!(c.is_none());
+            .smallest(&mut counted, 2, &mut ritz, &stop);
+        assert_eq!(c, Err(LanczosEnd::Stopped));
+        assert_eq!((asked.get(), counted.1), (2, 1));
     }
 }

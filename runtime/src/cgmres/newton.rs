@@ -59,6 +59,21 @@ pub(crate) struct Problem<'a, const NX: usize, const NP: usize> {
     /// Backtrack on `|F|` ([`Settings::newton_line_search`](super::Settings)); `false` takes
     /// every step in full.
     pub(crate) line_search: bool,
+    /// The caller's question, asked before every iteration and every inner restart: should
+    /// the solve stop ([`SolverError::Stopped`])? A solve within the settings' limits can
+    /// still run for minutes, and a program that is asked to end must not wait for it.
+    pub(crate) stop: &'a dyn Fn() -> bool,
+}
+
+impl<const NX: usize, const NP: usize> Problem<'_, NX, NP> {
+    /// [`SolverError::Stopped`] if the caller's `stop` says so.
+    pub(crate) fn check_stop(&self) -> Result<(), SolverError> {
+        if (self.stop)() {
+            Err(SolverError::Stopped { t: self.t })
+        } else {
+            Ok(())
+        }
+    }
 }
 
 /// Inexact Newton forcing: the inner solve of a step at residual `r` stops at `min(0.1, r)
@@ -90,6 +105,7 @@ where
         ..NewtonReport::default()
     };
     while r > prob.tol {
+        prob.check_stop()?;
         if report.iterations >= prob.max_iter {
             return Err(SolverError::InitialSolveFailed {
                 iterations: report.iterations,
@@ -115,7 +131,10 @@ where
                     residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, xs, f)
                 },
             };
-            for _ in 0..MAX_RESTARTS {
+            for restart in 0..MAX_RESTARTS {
+                if restart > 0 {
+                    prob.check_stop()?;
+                }
                 let rep = gmres.solve(
                     &mut op,
                     &w.b,

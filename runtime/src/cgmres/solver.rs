@@ -286,13 +286,37 @@ where
     /// [`start_report`](Self::start_report). A start at a saddle is
     /// [`SolverError::SaddleStart`] unless [`Settings::accept_saddle`] is set.
     pub fn initialize(&mut self, t0: f64, x0: &[f64; NX]) -> Result<StartReport, SolverError> {
+        self.initialize_with_stop(t0, x0, &|| false)
+    }
+
+    /// [`initialize`](Self::initialize), asking `stop` before every iteration of the solve
+    /// (and every inner restart or conjugate-gradient product): once it returns `true` the
+    /// solve ends with [`SolverError::Stopped`] and the solver is left as
+    /// [`reset`](Self::reset) leaves it. An initial solve within the settings' limits can
+    /// take minutes (thousands of iterations on a long horizon); this is how a program that
+    /// is asked to end (a signal, a deadline) ends it. `stop` is asked only by the initial
+    /// solve.
+    pub fn initialize_with_stop(
+        &mut self,
+        t0: f64,
+        x0: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<StartReport, SolverError> {
         check_finite("t", &[t0])?;
         M::check_state(x0)?;
         self.t0 = t0;
         self.last_t = t0;
         let dtau = self.horizon(t0) / self.settings.n as f64;
         let s = self.settings;
-        let prob = problem::<NX, NU, NP>(&s, &self.p, x0, dtau, t0, s.init_tol, s.init_max_iter);
+        let prob = problem::<NX, NU, NP>(
+            &s,
+            &self.p,
+            x0,
+            dtau,
+            t0,
+            (s.init_tol, s.init_max_iter),
+            stop,
+        );
         let result = start::solve::<M, NX, NU, NP>(
             &prob,
             self.settings.start,
@@ -301,7 +325,15 @@ where
             &mut self.gmres,
             &mut self.start_work,
         );
-        let report = self.adopt(result, x0, dtau)?;
+        let report = match self.adopt(result, x0, dtau) {
+            Ok(report) => report,
+            Err(e @ SolverError::Stopped { .. }) => {
+                // Asked for, not a failure: nothing half-solved is kept.
+                self.reset();
+                return Err(e);
+            }
+            Err(e) => return Err(e),
+        };
         self.start_report = Some(report);
         if !report.is_minimum && !self.settings.accept_saddle {
             self.phase = Phase::Failed;
@@ -358,7 +390,15 @@ where
         max_iter: usize,
     ) -> Result<NewtonReport, SolverError> {
         let dtau = self.horizon(t) / self.settings.n as f64;
-        let prob = problem::<NX, NU, NP>(&self.settings, &self.p, x, dtau, t, tol, max_iter);
+        let prob = problem::<NX, NU, NP>(
+            &self.settings,
+            &self.p,
+            x,
+            dtau,
+            t,
+            (tol, max_iter),
+            &|| false,
+        );
         let result =
             newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres);
         self.adopt(result, x, dtau)
@@ -568,6 +608,18 @@ where
     /// check refuses ([`SolverError::InvalidState`]: a non-finite component or a zero
     /// quaternion, named).
     pub fn update(&mut self, t: f64, x: &[f64; NX]) -> Result<Status, SolverError> {
+        self.update_with_stop(t, x, &|| false)
+    }
+
+    /// [`update`](Self::update), with the initial solve it may run first asking `stop`
+    /// as [`initialize_with_stop`](Self::initialize_with_stop) does; the continuation step
+    /// itself (a fixed amount of work) never asks it.
+    pub fn update_with_stop(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Status, SolverError> {
         if self.phase == Phase::Failed {
             return Err(SolverError::NeedsReset);
         }
@@ -584,7 +636,7 @@ where
             // until the step below does (which alone writes `u0`): a step that fails or
             // panics after it leaves `u0` zero.
             let u0_before = self.u0;
-            self.initialize(t, x)?;
+            self.initialize_with_stop(t, x, stop)?;
             self.u0 = u0_before;
         }
         // Failed until the step completes: a step that fails, or panics half-way through the
@@ -964,8 +1016,8 @@ fn checked_residual<const NU: usize>(
     Ok((optimality, total))
 }
 
-/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit.
-/// `init_kmax` is capped at the `N NU` unknowns, as the workspace is sized
+/// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit,
+/// asking `stop` between iterations. `init_kmax` is capped at the `N NU` unknowns, as the workspace is sized
 /// ([`Settings::init_kmax`]), so that no budget computed from it overflows.
 fn problem<'a, const NX: usize, const NU: usize, const NP: usize>(
     s: &Settings,
@@ -973,8 +1025,8 @@ fn problem<'a, const NX: usize, const NU: usize, const NP: usize>(
     x: &'a [f64; NX],
     dtau: f64,
     t: f64,
-    tol: f64,
-    max_iter: usize,
+    (tol, max_iter): (f64, usize),
+    stop: &'a dyn Fn() -> bool,
 ) -> Problem<'a, NX, NP> {
     Problem {
         p,
@@ -986,6 +1038,7 @@ fn problem<'a, const NX: usize, const NU: usize, const NP: usize>(
         tol,
         max_iter,
         line_search: s.newton_line_search,
+        stop,
     }
 }
 

@@ -17,7 +17,7 @@ use pvfc_kernels::OcpModel;
 use super::buffer::filled;
 use super::error::SolverError;
 use super::gmres::Gmres;
-use super::lanczos::{Curvature, Lanczos};
+use super::lanczos::{Curvature, Lanczos, LanczosEnd};
 use super::newton::{self, Problem};
 use super::single::{CentralDifference, merit, residual};
 use super::solver::Workspace;
@@ -240,9 +240,12 @@ where
         },
     };
     sw.lanczos
-        .smallest(&mut op, prob.kmax, &mut sw.ritz)
-        .ok_or(SolverError::NonFinite {
-            stage: "the curvature check",
-            t: prob.t,
+        .smallest(&mut op, prob.kmax, &mut sw.ritz, prob.stop)
+        .map_err(|end| match end {
+            LanczosEnd::NonFinite => SolverError::NonFinite {
+                stage: "the curvature check",
+                t: prob.t,
+            },
+            LanczosEnd::Stopped => SolverError::Stopped { t: prob.t },
         })
 }

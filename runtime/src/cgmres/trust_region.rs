@@ -104,6 +104,7 @@ where
     let mut radius = None;
     let mut rejections = 0;
     while r > prob.tol {
+        prob.check_stop()?;
         if report.iterations >= prob.max_iter {
             return Err(SolverError::InitialSolveFailed {
                 iterations: report.iterations,
@@ -131,10 +132,22 @@ where
                     .ok_or_else(|| non_finite("the trust-region Hessian product"))?,
             };
             let budget = MAX_RESTARTS * prob.kmax;
-            let step = steihaug(&mut op, g, delta, forcing(r), budget, &mut w.step, cg)
-                .ok_or_else(|| non_finite("the trust-region Hessian product"))?;
+            let step = steihaug(
+                &mut op,
+                g,
+                delta,
+                forcing(r),
+                budget,
+                &mut w.step,
+                cg,
+                prob.stop,
+            )
+            .ok_or_else(|| non_finite("the trust-region Hessian product"))?;
             (step, delta)
         };
+        if step.stopped {
+            return Err(SolverError::Stopped { t: prob.t });
+        }
         report.cg_iterations += step.iterations;
         report.iterations += 1;
 
@@ -290,15 +303,18 @@ struct CgStep {
     boundary: bool,
     /// CG iterations (products) used.
     iterations: usize,
+    /// Whether the caller's `stop` ended it.
+    stopped: bool,
 }
 
 /// Conjugate gradients on `min g.s + s.Hs/2` over `|s| <= radius` from `s = 0`, into `s`:
 /// stops at the boundary (crossed by a CG step, or reached along a direction of
-/// non-positive curvature), at `|g + H s| <= tol`, or after `max_iter` products. `None` when
-/// a product is not finite.
+/// non-positive curvature), at `|g + H s| <= tol`, after `max_iter` products, or when
+/// `stop` says so after a product (`stopped`). `None` when a product is not finite.
 ///
 /// Products are taken on unit vectors and scaled, so that the difference step `h` always
 /// moves the inputs by `h`: the CG directions' lengths range over orders of magnitude.
+#[allow(clippy::too_many_arguments)]
 fn steihaug<A: LinearOperator>(
     op: &mut A,
     g: &[f64],
@@ -307,6 +323,7 @@ fn steihaug<A: LinearOperator>(
     max_iter: usize,
     s: &mut [f64],
     cg: &mut CgWork,
+    stop: &dyn Fn() -> bool,
 ) -> Option<CgStep> {
     let CgWork { r, d, hd, unit } = cg;
     s.iter_mut().for_each(|x| *x = 0.0);
@@ -339,17 +356,20 @@ fn steihaug<A: LinearOperator>(
                 pred: -model,
                 boundary: true,
                 iterations: k + 1,
+                stopped: false,
             });
         }
         axpy(alpha, d, s);
         axpy(alpha, hd, r);
         model += alpha * rd + 0.5 * alpha * alpha * kappa;
         let rr_new = dot(r, r);
-        if sqrt(rr_new) <= tol || k + 1 == max_iter {
+        let stopped = sqrt(rr_new) > tol && k + 1 < max_iter && stop();
+        if sqrt(rr_new) <= tol || k + 1 == max_iter || stopped {
             return Some(CgStep {
                 pred: -model,
                 boundary: false,
                 iterations: k + 1,
+                stopped,
             });
         }
         let beta = rr_new / rr;
@@ -408,6 +428,7 @@ mod tests {
             10,
             &mut s,
             &mut cg,
+            &|| false,
         )
         .unwrap();
         // H s = -g: s = -(1/11) [3 -1; -1 4] [1; 2] = (-1/11, -7/11).
@@ -432,6 +453,7 @@ mod tests {
             10,
             &mut s,
             &mut cg,
+            &|| false,
         )
         .unwrap();
         assert!(st.boundary);
