@@ -46,10 +46,11 @@ create_exception!(
      the paper's model); `\"InvalidArgument\"` (never from the calls this package \
      exposes); `\"ParameterCount\"` (never from this package, which reads weights by \
      name); `\"Stopped\"` (never: a signal handler's exception, such as Ctrl-C's \
-     `KeyboardInterrupt`, that stops an initial solve is raised instead). Bad settings and weights (`\"InvalidSettings\"`, `\"Workspace\"`: a \
-     workspace above the library's 1 GiB limit, which the package's own size limits refuse \
-     first, `\"InvalidParameter\"`: a weight outside its domain) raise `ValueError` naming \
-     the key instead."
+     `KeyboardInterrupt`, that stops an initial solve is raised instead). Bad settings \
+     and weights (`\"InvalidSettings\"`, `\"Workspace\"`: a workspace above the \
+     library's 1 GiB limit, which the package's own size limits refuse first, \
+     `\"InvalidParameter\"`: a weight outside its domain) raise `ValueError` naming the \
+     key instead."
 );
 
 /// The package's plain exceptions, each message made one line of bounded length
