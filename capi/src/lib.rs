@@ -1263,7 +1263,8 @@ pub unsafe extern "C" fn pvfc_controller_free(ctrl: *mut PvfcController) {
 /// - `PVFC_STATUS_NON_FINITE`, `PVFC_STATUS_DIVERGED`, `PVFC_STATUS_INITIAL_SOLVE_FAILED`,
 ///   `PVFC_STATUS_SADDLE_START`: the solver failed; every later update answers
 ///   `PVFC_STATUS_NEEDS_RESET` until `pvfc_controller_reset`. A state that passes the checks
-///   but lies far outside the model's range (a position of 1e20 m) ends here too.
+///   but lies far outside the model's range (a position of 1e20 m) ends here too, and the
+///   message then names the state's largest component (`p_ec[0] = 1e20`).
 /// - `PVFC_STATUS_STOPPED`: the function set by `pvfc_controller_set_stop` stopped the
 ///   initial solve; the controller is as a reset leaves it and the next update starts again.
 /// - `PVFC_STATUS_PANIC`: a bug; the controller refuses updates until it is reset.

@@ -854,8 +854,13 @@ mod tests {
                 residual: 2e6,
                 bound: 1e6,
                 t,
+                state: None,
             }),
-            ControllerError::Solver(SolverError::NonFinite { stage: "GMRES", t }),
+            ControllerError::Solver(SolverError::NonFinite {
+                stage: "GMRES",
+                t,
+                state: None,
+            }),
             ControllerError::Solver(SolverError::TimeWentBackwards { t, previous: 1.0 }),
             ControllerError::Solver(SolverError::NeedsReset),
             ControllerError::Solver(SolverError::SaddleStart {

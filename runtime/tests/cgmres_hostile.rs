@@ -383,3 +383,41 @@ fn a_workspace_above_the_limit_is_refused_by_its_sizes() {
         "{e}"
     );
 }
+
+/// A finite state far outside the model's range passes the state check and fails in the
+/// solve: the failure's message names the state's largest component, so that a sensor's
+/// glitch (a position of 1e20 m, a jump to 1e5 m) is seen as the cause. Measured with the
+/// paper's settings: the first update at 1e20 m fails its initial solve, a later update at
+/// 1e5 m exceeds the divergence bound, one at 1e200 m overflows.
+#[test]
+fn a_failure_at_a_state_far_outside_the_models_range_names_its_largest_component() {
+    let s = Settings::new(0.04, 0.002);
+    let x = sim_initial_state();
+    let at = |v: f64| {
+        let mut y = x;
+        y[0] = -v;
+        y
+    };
+    let mut first = VsSolver::new(s, *P_SIM).unwrap();
+    let e = first.update(0.0, &at(1e20)).unwrap_err();
+    assert!(matches!(e, SolverError::InitialSolveFailed { .. }), "{e}");
+    assert!(
+        e.to_string()
+            .ends_with("; the state's largest component is p_ec[0] = -1e20"),
+        "{e}"
+    );
+    for (v, shown) in [(1e5, "-100000"), (1e200, "-1e200")] {
+        let mut later = VsSolver::new(s, *P_SIM).unwrap();
+        later.update(0.0, &x).unwrap();
+        let e = later.update(0.002, &at(v)).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SolverError::Diverged { .. } | SolverError::NonFinite { .. }
+            ),
+            "{e}"
+        );
+        let tail = format!("; the state's largest component is p_ec[0] = {shown}");
+        assert!(e.to_string().ends_with(&tail), "{e}");
+    }
+}

@@ -649,6 +649,7 @@ mod tests {
             residual: 0.2,
             bound: 0.19,
             t: 0.87,
+            state: None,
         }));
         assert_eq!(diverged.matches("t = ").count(), 1, "{diverged}");
         assert!(diverged.contains("diverged at t = 0.87"), "{diverged}");

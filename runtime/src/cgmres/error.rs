@@ -97,6 +97,8 @@ pub enum SolverError {
         stage: &'static str,
         /// Time of the update.
         t: f64,
+        /// The state's largest component (see [`LargestState`]).
+        state: Option<LargestState>,
     },
     /// The residual exceeded [`Settings::divergence_bound`](super::Settings::divergence_bound).
     Diverged {
@@ -106,6 +108,8 @@ pub enum SolverError {
         bound: f64,
         /// Time of the update.
         t: f64,
+        /// The state's largest component (see [`LargestState`]).
+        state: Option<LargestState>,
     },
     /// The initial solve (either start method) or a refine did not reach its tolerance.
     InitialSolveFailed {
@@ -119,6 +123,8 @@ pub enum SolverError {
         /// merit (the trust region shrank to nothing), rather than running out of
         /// iterations.
         stalled: bool,
+        /// The state's largest component (see [`LargestState`]).
+        state: Option<LargestState>,
     },
     /// The initial solve converged, but to a saddle of the discretised cost, not a
     /// minimum: the symmetric part of `F_U` has a clearly negative eigenvalue. The
@@ -152,7 +158,52 @@ pub enum SolverError {
     NeedsReset,
 }
 
+/// The component of the largest magnitude of the state a solve failed at, which the
+/// messages of [`SolverError::NonFinite`], [`SolverError::Diverged`] and
+/// [`SolverError::InitialSolveFailed`] name: a state far outside the model's range (a
+/// position of 1e20 m, a sensor's glitch) passes the state check, being finite, and fails
+/// only in the solve, and this is what says so. Set by the solver's public calls (`None` in
+/// an error built elsewhere).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LargestState {
+    /// The component's name, e.g. `"p_ec[0]"`.
+    pub name: &'static str,
+    /// Its value.
+    pub value: f64,
+}
+
+impl LargestState {
+    /// The component of `x` of the largest magnitude (the first of equals), named by
+    /// `names`; `None` for an empty state.
+    pub fn of<const NX: usize>(x: &[f64; NX], names: &[&'static str; NX]) -> Option<Self> {
+        let i = (0..NX).fold(None, |best: Option<usize>, i| match best {
+            Some(b) if x[b].abs() >= x[i].abs() => Some(b),
+            _ => Some(i),
+        })?;
+        Some(Self {
+            name: names[i],
+            value: x[i],
+        })
+    }
+}
+
 impl SolverError {
+    /// This error with `state` as the state it failed at, if it is one of the failures
+    /// that name it ([`LargestState`]) and has none yet.
+    pub(crate) fn at_state(mut self, state: Option<LargestState>) -> Self {
+        match &mut self {
+            Self::NonFinite { state: s, .. }
+            | Self::Diverged { state: s, .. }
+            | Self::InitialSolveFailed { state: s, .. }
+                if s.is_none() =>
+            {
+                *s = state;
+            }
+            _ => {}
+        }
+        self
+    }
+
     /// The time of the update that failed, where the message states it (`C/GMRES diverged
     /// at t = 0.87: ...`), so that a caller that reports the time itself does not repeat
     /// it. Exhaustive: a new kind of error decides here, beside its message.
@@ -246,23 +297,34 @@ impl fmt::Display for SolverError {
                 f,
                 "C/GMRES workspace: cannot allocate a buffer of {bytes} bytes (reduce n, kmax or init_kmax)"
             ),
-            Self::NonFinite { stage, t } => {
+            Self::NonFinite { stage, t, state } => {
                 write!(
                     f,
                     "C/GMRES produced a non-finite value in {stage} at t = {}",
                     Num(*t)
-                )
+                )?;
+                write_state(f, state)
             }
-            Self::Diverged { residual, bound, t } => write!(
-                f,
-                "C/GMRES diverged at t = {}: residual |F| = {residual:e} exceeds the bound {bound:e}",
-                Num(*t)
-            ),
+            Self::Diverged {
+                residual,
+                bound,
+                t,
+                state,
+            } => {
+                write!(
+                    f,
+                    "C/GMRES diverged at t = {}: residual |F| = {residual:e} exceeds the bound \
+                     {bound:e}",
+                    Num(*t)
+                )?;
+                write_state(f, state)
+            }
             Self::InitialSolveFailed {
                 iterations,
                 residual,
                 tolerance,
                 stalled,
+                state,
             } => {
                 write!(
                     f,
@@ -272,7 +334,7 @@ impl fmt::Display for SolverError {
                 if *stalled {
                     write!(f, "; no step decreased it any further")?;
                 }
-                Ok(())
+                write_state(f, state)
             }
             Self::SaddleStart {
                 method,
@@ -298,6 +360,18 @@ impl fmt::Display for SolverError {
                 "C/GMRES solver is in a failed state; call reset() before updating again"
             ),
         }
+    }
+}
+
+/// The end of a failure's message that names the state's largest component.
+fn write_state(f: &mut fmt::Formatter<'_>, state: &Option<LargestState>) -> fmt::Result {
+    match state {
+        Some(LargestState { name, value }) => write!(
+            f,
+            "; the state's largest component is {name} = {}",
+            Num(*value)
+        ),
+        None => Ok(()),
     }
 }
 
@@ -327,5 +401,42 @@ impl From<ParameterError> for SolverError {
 impl From<StateError> for SolverError {
     fn from(e: StateError) -> Self {
         Self::InvalidState(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_largest_component_is_the_first_of_the_largest_magnitude() {
+        let names = ["a", "b", "c", "d"];
+        let of = |x: [f64; 4]| LargestState::of(&x, &names).map(|l| (l.name, l.value));
+        assert_eq!(of([1.0, -3.0, 2.0, 3.0]), Some(("b", -3.0)));
+        assert_eq!(of([0.0; 4]), Some(("a", 0.0)));
+        assert_eq!(LargestState::of(&[], &[]), None);
+        // Named only by the failures caused at a state, and only once.
+        let e = SolverError::NeedsReset.at_state(of_state());
+        assert_eq!(e, SolverError::NeedsReset);
+        let first = Some(LargestState {
+            name: "a",
+            value: 1.0,
+        });
+        let e = SolverError::Diverged {
+            residual: 2.0,
+            bound: 1.0,
+            t: 0.5,
+            state: None,
+        }
+        .at_state(first)
+        .at_state(of_state());
+        assert!(matches!(e, SolverError::Diverged { state, .. } if state == first));
+    }
+
+    fn of_state() -> Option<LargestState> {
+        Some(LargestState {
+            name: "z",
+            value: 9.0,
+        })
     }
 }

@@ -56,7 +56,7 @@ mod start;
 mod trust_region;
 mod vector;
 
-pub use error::SolverError;
+pub use error::{LargestState, SolverError};
 pub use newton::NewtonReport;
 pub use settings::{
     JacobianPoint, MAX_WORKSPACE_BYTES, Products, SettingValue, Settings, SettingsError, Shooting,

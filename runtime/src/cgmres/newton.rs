@@ -94,7 +94,11 @@ pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
 where
     M: OcpModel<NX, NU, NP>,
 {
-    let non_finite = |stage| SolverError::NonFinite { stage, t: prob.t };
+    let non_finite = |stage| SolverError::NonFinite {
+        stage,
+        t: prob.t,
+        state: None,
+    };
     residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, &mut w.xs, &mut w.f1);
     let mut r = norm(w.f1.as_flattened());
     if !r.is_finite() {
@@ -112,6 +116,7 @@ where
                 residual: r,
                 tolerance: prob.tol,
                 stalled: false,
+                state: None,
             });
         }
         for (bi, fi) in w.b.iter_mut().zip(w.f1.as_flattened()) {
@@ -187,6 +192,7 @@ where
                 residual: r,
                 tolerance: prob.tol,
                 stalled: true,
+                state: None,
             });
         }
         if s < 1.0 {

@@ -7,7 +7,7 @@ use core::marker::PhantomData;
 use pvfc_kernels::{OcpModel, math};
 
 use super::buffer::filled;
-use super::error::SolverError;
+use super::error::{LargestState, SolverError};
 use super::exact::{self, Base, Injection, Tangent};
 use super::gmres::{Gmres, GmresReport, Stop};
 use super::multiple;
@@ -332,7 +332,7 @@ where
                 self.reset();
                 return Err(e);
             }
-            Err(e) => return Err(e),
+            Err(e) => return Err(e.at_state(largest::<M, NX, NU, NP>(x0))),
         };
         self.start_report = Some(report);
         if !report.is_minimum && !self.settings.accept_saddle {
@@ -402,6 +402,7 @@ where
         let result =
             newton::solve::<M, NX, NU, NP>(&prob, &mut self.u, &mut self.work, &mut self.gmres);
         self.adopt(result, x, dtau)
+            .map_err(|e| e.at_state(largest::<M, NX, NU, NP>(x)))
     }
 
     /// Ends a solve at `(x, dtau)` that left its inputs in `self.u`: on success, gives
@@ -643,7 +644,9 @@ where
         // iterate (a binding may catch the panic and call again), leaves a solver that asks
         // for a reset.
         self.phase = Phase::Failed;
-        let status = self.step(t, x)?;
+        let status = self
+            .step(t, x)
+            .map_err(|e| e.at_state(largest::<M, NX, NU, NP>(x)))?;
         self.phase = Phase::Running;
         self.status = status;
         self.last_t = t;
@@ -829,6 +832,7 @@ where
                 return Err(SolverError::NonFinite {
                     stage: "the updated states and costates",
                     t: status.t,
+                    state: None,
                 });
             }
             core::mem::swap(&mut self.xs, &mut w.xs_p);
@@ -944,7 +948,11 @@ fn checked_inputs<const NU: usize>(
     u_try: &mut [[f64; NU]],
     t: f64,
 ) -> Result<(), SolverError> {
-    let non_finite = |stage| SolverError::NonFinite { stage, t };
+    let non_finite = |stage| SolverError::NonFinite {
+        stage,
+        t,
+        state: None,
+    };
     if !rep.residual.is_finite() || !du.as_flattened().iter().all(|d| d.is_finite()) {
         return Err(non_finite("the GMRES step"));
     }
@@ -1004,6 +1012,7 @@ fn checked_residual<const NU: usize>(
         return Err(SolverError::NonFinite {
             stage: "the residual",
             t,
+            state: None,
         });
     }
     if total > s.divergence_bound {
@@ -1011,6 +1020,7 @@ fn checked_residual<const NU: usize>(
             residual: total,
             bound: s.divergence_bound,
             t,
+            state: None,
         });
     }
     Ok((optimality, total))
@@ -1040,6 +1050,16 @@ fn problem<'a, const NX: usize, const NU: usize, const NP: usize>(
         line_search: s.newton_line_search,
         stop,
     }
+}
+
+/// The largest component of the state `x` of model `M`, which a failure's message names.
+fn largest<M, const NX: usize, const NU: usize, const NP: usize>(
+    x: &[f64; NX],
+) -> Option<LargestState>
+where
+    M: OcpModel<NX, NU, NP>,
+{
+    LargestState::of(x, &M::STATE_NAMES)
 }
 
 /// `out = u + s du` over a whole input sequence.

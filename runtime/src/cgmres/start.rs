@@ -190,6 +190,7 @@ where
         return Err(SolverError::NonFinite {
             stage: "the initial solution's cost",
             t: prob.t,
+            state: None,
         });
     }
     Ok(StartReport {
@@ -245,6 +246,7 @@ where
             LanczosEnd::NonFinite => SolverError::NonFinite {
                 stage: "the curvature check",
                 t: prob.t,
+                state: None,
             },
             LanczosEnd::Stopped => SolverError::Stopped { t: prob.t },
         })

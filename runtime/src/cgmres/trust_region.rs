@@ -90,7 +90,11 @@ pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
 where
     M: OcpModel<NX, NU, NP>,
 {
-    let non_finite = |stage| SolverError::NonFinite { stage, t: prob.t };
+    let non_finite = |stage| SolverError::NonFinite {
+        stage,
+        t: prob.t,
+        state: None,
+    };
     residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, &mut w.xs, &mut w.f1);
     let mut r = norm(w.f1.as_flattened());
     let mut m = merit::<M, NX, NU, NP>(prob.p, prob.dtau, u, &w.xs);
@@ -111,6 +115,7 @@ where
                 residual: r,
                 tolerance: prob.tol,
                 stalled: false,
+                state: None,
             });
         }
         let (step, delta) = {
@@ -184,6 +189,7 @@ where
                     residual: r,
                     tolerance: prob.tol,
                     stalled: true,
+                    state: None,
                 });
             }
         }
