@@ -28,7 +28,12 @@ except ImportError as missing:  # one line, not a traceback: the fix is always t
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from pvfc import camera, lq, visual_servo, visual_servo_depth, visual_servo_integral  # noqa: E402
+from pvfc.model import DerivationError  # noqa: E402
+
+try:  # a block is checked where the derivation defines it, some at import
+    from pvfc import camera, lq, visual_servo, visual_servo_depth, visual_servo_integral  # noqa: E402
+except DerivationError as e:
+    sys.exit(f"error: {e}")
 from pvfc.ocp import sample_tangents  # noqa: E402
 from pvfc.tape import SCHEMA, SCHEMA_VERSION, evaluate, instructions, number  # noqa: E402
 
@@ -199,6 +204,13 @@ def write_casadi_c(models, out_dir):
 
 
 def main():
+    try:
+        export()
+    except DerivationError as e:  # one line naming the model and what is wrong
+        sys.exit(f"error: {e}")
+
+
+def export():
     check_pinned_casadi()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="directory for the <model>.json files")
