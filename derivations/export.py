@@ -11,6 +11,7 @@ byte-deterministic: fixed sampling seeds, fixed key order, shortest round-trip f
 """
 
 import argparse
+import math
 import os
 import random
 import sys
@@ -80,9 +81,19 @@ def vector_json(values):
     return "[" + ", ".join(number(v) for v in values) + "]"
 
 
-def fixture_json(fn, kernel, point, indent):
-    """One fixture: the kernel's inputs at `point` and CasADi's outputs there, on one line."""
+def fixture_json(fn, kernel, point, indent, where="", index=0):
+    """One fixture: the kernel's inputs at `point` and CasADi's outputs there, on one line.
+    A non-finite output is an error: no kernel test can pass on it, and at a sampled point
+    inside the model's domain it is a defect of the derivation."""
     outs = evaluate(fn, kernel, point)
+    for arg, values in zip(kernel.outputs, outs):
+        bad = next((k for k, v in enumerate(values) if not math.isfinite(v)), None)
+        if bad is not None:
+            raise DerivationError(
+                f"{where}kernel {kernel.name}: output {arg.name}[{bad}] is {values[bad]} at fixture point {index} "
+                "(a sqrt or log of a negative value, a division by zero or an overflow in the derivation "
+                "at a point its sampler draws)"
+            )
     ins = [point[a.name] for a in kernel.inputs]
     return indent + '{"inputs": [%s], "outputs": [%s]}' % (
         ", ".join(vector_json(v) for v in ins),
@@ -121,10 +132,19 @@ def model_json(model):
         components_json("parameters", model.parameters),
         '  "functions": [',
     ]
+    rough = non_smooth_operations(model)
+    if rough:
+        print(
+            f"warning: model {model.name}: its kernels use {', '.join(rough)}, which are not differentiable "
+            "everywhere; C/GMRES needs f, l and F twice continuously differentiable (README, Changing the model)",
+            file=sys.stderr,
+        )
     for index, kernel in enumerate(model.kernels):
         fn = kernel.function()
         tape = instructions(fn)
-        fixtures = [fixture_json(fn, kernel, point, "        ") for point in points]
+        fixtures = [
+            fixture_json(fn, kernel, point, "        ", f"model {model.name}, ", k) for k, point in enumerate(points)
+        ]
         lines += [
             "    {",
             f'      "name": "{kernel.name}",',
@@ -144,14 +164,31 @@ def model_json(model):
     return "\n".join(lines)
 
 
+# CasADi operations with a kink, a jump or a branch. Their derivatives exist almost
+# everywhere (CasADi differentiates fabs to sign and sign to 0), so every kernel test
+# passes at random points while the Newton steps of the solver meet the discontinuity.
+NON_SMOOTH = (
+    "FABS", "SIGN", "FLOOR", "CEIL", "FMIN", "FMAX", "FMOD", "REMAINDER", "COPYSIGN",
+    "IF_ELSE_ZERO", "LT", "LE", "EQ", "NE", "AND", "OR", "NOT",
+)
+
+
+def non_smooth_operations(model):
+    """The non-smooth operations of an "ocp" model's kernels, in NON_SMOOTH's order."""
+    if model.kind != "ocp":
+        return []
+    used = {r["op"] for kernel in model.kernels for r in instructions(kernel.function())}
+    return [op.lower() for op in NON_SMOOTH if op in used]
+
+
 def reference_json(n):
     """Schema `pvfc-reference` v1 (SCHEMA.md): one function's arguments and its fixtures."""
     kernel, sampler = camera.reference(n)
     fn = kernel.function()
     rng = random.Random(f"{SEED}-camera-reference-{n}")
     fixtures = []
-    for _ in range(camera.REFERENCE_FIXTURES):
-        fixtures.append(fixture_json(fn, kernel, sampler(rng), "    "))
+    for k in range(camera.REFERENCE_FIXTURES):
+        fixtures.append(fixture_json(fn, kernel, sampler(rng), "    ", f"reference {n} points, ", k))
     lines = [
         "{",
         f'  "schema": "{REFERENCE_SCHEMA}",',

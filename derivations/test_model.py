@@ -1,5 +1,5 @@
 """Unit tests of the mistakes a model change makes: each is one line naming the derivation's
-file and line, the bad name or value and the reason.
+file and line (or the model and kernel), the bad name or value and the reason.
 
     .venv/bin/python -m unittest discover -s derivations -p 'test_*.py'
 """
@@ -10,8 +10,12 @@ import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import casadi as ca  # noqa: E402
+
+import export  # noqa: E402
 from pvfc import lq, visual_servo  # noqa: E402
-from pvfc.model import Component, DerivationError, vector  # noqa: E402
+from pvfc.model import Component, DerivationError, Model, vector  # noqa: E402
+from pvfc.ocp import ocp_kernels  # noqa: E402
 
 HERE = os.path.basename(__file__)
 
@@ -48,6 +52,38 @@ class Blocks(unittest.TestCase):
             str(caught.exception), rf"^{HERE}:\d+: p has no block 'q_dzz'; its blocks are q1, q2, r, s1, s2$"
         )
         self.assertIs(blocks.get("q_dzz"), None)  # lookups that ask whether a block exists still can
+
+
+def tiny_ocp(stage):
+    """A one-state model with the stage cost `stage(x, u, p)`."""
+    states = [Component("s", 1, "")]
+    inputs = [Component("v", 1, "")]
+    params = [Component("w", 1, "", kind="nonnegative")]
+    x, xb = vector("x", states)
+    u, ub = vector("u", inputs)
+    p, pb = vector("p", params)
+    kernels = ocp_kernels(x, u, p, u, stage(xb["s"], ub["v"], pb["w"]) + u * u, x * x, "x", "u", "p")
+    return Model("tiny", "ocp", "", {"NX": 1, "NU": 1, "NP": 1}, kernels, None, states=states, inputs=inputs, parameters=params)
+
+
+class Export(unittest.TestCase):
+    def test_a_non_finite_fixture_names_the_model_the_kernel_and_the_point(self):
+        model = tiny_ocp(lambda s, _v, w: w * ca.sqrt(s))
+        kernel = next(k for k in model.kernels if k.name == "l")
+        point = {"x": [-0.5], "u": [0.1], "p": [1.0]}
+        with self.assertRaisesRegex(
+            DerivationError, r"^model tiny, kernel l: output l\[0\] is nan at fixture point 3 \(a sqrt or log of a negative"
+        ):
+            export.fixture_json(kernel.function(), kernel, point, "", "model tiny, ", 3)
+        point["x"] = [0.5]
+        self.assertIn('"outputs"', export.fixture_json(kernel.function(), kernel, point, ""))
+
+    def test_non_smooth_operations_are_listed(self):
+        self.assertEqual(export.non_smooth_operations(tiny_ocp(lambda s, _v, w: w * ca.fabs(s))), ["fabs", "sign"])
+        self.assertEqual(export.non_smooth_operations(tiny_ocp(lambda s, _v, w: w * ca.fmax(s, 0))), ["fmax", "le"])
+        self.assertEqual(export.non_smooth_operations(tiny_ocp(lambda s, _v, w: w * s * s)), [])
+        for module in (visual_servo, lq):
+            self.assertEqual(export.non_smooth_operations(module.build({})), [], module.__name__)
 
 
 if __name__ == "__main__":
