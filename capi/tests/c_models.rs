@@ -10,7 +10,7 @@ use std::ffi::{CStr, CString, c_char};
 use std::ptr;
 
 use pvfc::kernels::Parameters;
-use pvfc::kernels::visual_servo::{NU, NX, Params};
+use pvfc::kernels::visual_servo::{NP, NU, NX, Params};
 use pvfc::kernels::visual_servo_depth;
 use pvfc::loop_model::LoopModel;
 use pvfc_capi::*;
@@ -21,6 +21,10 @@ use common::{message, settings};
 fn weights() -> Params {
     pvfc_tests::paper_weights("paper-simulation")
 }
+
+/// The parameter counts, from the generated models: a block added to a derivation
+/// changes them with no edit here.
+const DEPTH_NP: usize = visual_servo_depth::NP;
 
 /// The depth model's parameters as the C interface takes them.
 fn depth_params(q_dz: f64) -> [f64; visual_servo_depth::NP] {
@@ -335,9 +339,10 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
         e,
         (
             PvfcStatus::InvalidArgument,
-            "pvfc_controller_new_model: C/GMRES parameters: 17 values given, the model \
-             `visual_servo_depth` has 18 (its parameter names, in order)"
-                .to_string()
+            format!(
+                "pvfc_controller_new_model: C/GMRES parameters: {NP} values given, the model \
+                 `visual_servo_depth` has {DEPTH_NP} (its parameter names, in order)"
+            )
         )
     );
     let e = new_model(c"visual_servo_depth", &depth_params(-1.0))
@@ -383,19 +388,19 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
         format!("pvfc_model_name: argument `index` = {count}: must be below {count}")
     );
     // SAFETY: a NUL-terminated literal and a valid `out`.
-    let code = unsafe { pvfc_model_parameter_name(c"visual_servo".as_ptr(), 17, &mut out) };
+    let code = unsafe { pvfc_model_parameter_name(c"visual_servo".as_ptr(), NP, &mut out) };
     assert_eq!(code, PvfcStatus::InvalidArgument);
     assert_eq!(
         message(),
-        "pvfc_model_parameter_name: argument `index` = 17: must be below 17"
+        format!("pvfc_model_parameter_name: argument `index` = {NP}: must be below {NP}")
     );
     assert!(out.is_null(), "nothing written on failure");
 
     // On a live controller: a wrong count, a bad value and the paper's struct change nothing.
     let ctrl = new_model(c"visual_servo_depth", &depth_params(5.0)).unwrap();
-    let before = ctrl.params(18).unwrap();
+    let before = ctrl.params(DEPTH_NP).unwrap();
     assert_eq!(
-        ctrl.set_params(&[1.0; 17]).unwrap_err().0,
+        ctrl.set_params(&[1.0; DEPTH_NP - 1]).unwrap_err().0,
         PvfcStatus::InvalidArgument
     );
     assert_eq!(
@@ -410,10 +415,17 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
         "pvfc_controller_set_weights: the controller runs the model `visual_servo_depth`, whose \
          parameters are not the paper's weights struct: use pvfc_controller_set_params"
     );
-    let e = ctrl.params(17).unwrap_err();
+    let e = ctrl.params(DEPTH_NP - 1).unwrap_err();
     assert_eq!(e.0, PvfcStatus::InvalidArgument);
-    assert!(e.1.starts_with("pvfc_controller_params: C/GMRES parameters: 17 values given"));
-    assert_eq!(ctrl.params(18).unwrap(), before);
+    let given = DEPTH_NP - 1;
+    assert!(
+        e.1.starts_with(&format!(
+            "pvfc_controller_params: C/GMRES parameters: {given} values given"
+        )),
+        "{}",
+        e.1
+    );
+    assert_eq!(ctrl.params(DEPTH_NP).unwrap(), before);
 }
 
 /// A controller on `model` by name with `n` parameters read from `p`; the status and the
@@ -452,7 +464,7 @@ fn a_count_no_array_holds_is_refused_before_reading() {
                 PvfcStatus::InvalidArgument,
                 format!(
                     "pvfc_controller_new_model: C/GMRES parameters: {n} values given, the \
-                     model `visual_servo_depth` has 18 (its parameter names, in order)"
+                     model `visual_servo_depth` has {DEPTH_NP} (its parameter names, in order)"
                 )
             )
         );
@@ -473,11 +485,11 @@ fn a_count_no_array_holds_is_refused_before_reading() {
             message(),
             format!(
                 "pvfc_controller_set_params: C/GMRES parameters: {n} values given, the model \
-                 `visual_servo_depth` has 18 (its parameter names, in order)"
+                 `visual_servo_depth` has {DEPTH_NP} (its parameter names, in order)"
             )
         );
     }
-    assert_eq!(ctrl.params(18).unwrap(), depth_params(5.0));
+    assert_eq!(ctrl.params(DEPTH_NP).unwrap(), depth_params(5.0));
     // One more update each, later than the runs' and from their start state.
     let c = std::f64::consts::FRAC_1_SQRT_2;
     let x = [

@@ -43,6 +43,9 @@ static void expect(const char *what, PvfcStatus code, PvfcStatus want, const cha
 }
 
 #define PARTS(...) ((const char *const[]){__VA_ARGS__, NULL})
+/* PVFC_NP as a string literal, so that the messages' counts follow the generated header. */
+#define STRINGIFY_(x) #x
+#define STRINGIFY(x) STRINGIFY_(x)
 
 static const PvfcWeights W = {.q_pc = 0.003, .q_rc = 0.001, .q_pe = 0.0003, .q_re = 0.0001,
                               .r = {0.105, 0.105, 15, 15, 15, 0.105, 300, 300, 30, 30, 30, 300},
@@ -153,7 +156,7 @@ int main(void) {
     const double *p = &W.q_pc;
     expect("n_params = SIZE_MAX", pvfc_controller_new_model("visual_servo", &s, p, SIZE_MAX, &c),
            PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_new_model: ",
-           PARTS("18446744073709551615", "17"));
+           PARTS("18446744073709551615", STRINGIFY(PVFC_NP)));
     expect("n_params = 0", pvfc_controller_new_model("visual_servo", &s, p, 0, &c),
            PVFC_STATUS_INVALID_ARGUMENT, "pvfc_controller_new_model: ", PARTS("0 values"));
     const char *name = NULL;
@@ -161,7 +164,7 @@ int main(void) {
            "pvfc_model_name: ", PARTS("`index` = 18446744073709551615"));
     if (name != NULL) fail("model index SIZE_MAX", "*out written");
     expect("parameter index", pvfc_model_parameter_name("visual_servo", PVFC_NP, &name),
-           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_parameter_name: ", PARTS("`index` = 17"));
+           PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_parameter_name: ", PARTS("`index` = " STRINGIFY(PVFC_NP)));
     expect("unknown model", pvfc_model_parameter_count("visual_servo\n", &(size_t){0}),
            PVFC_STATUS_INVALID_ARGUMENT, "pvfc_model_parameter_count: ", PARTS("\\n", "visual_servo"));
 

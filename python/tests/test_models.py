@@ -242,8 +242,9 @@ def test_a_name_of_no_model_is_refused_as_one_and_shown_cut() -> None:
     [
         ({"zz": 1.0}, ValueError, r"^weights.zz: unknown field `zz`"),
         ({"q_dz": 1.0, "zz": 1.0}, ValueError, r"^weights.zz: unknown field"),
-        ({"q_dz": -1.0}, ValueError, r"^weights: C/GMRES parameter `q_dz` \(p\[17\]\) = -1: must be finite and >= 0$"),
-        ({"q_dz": math.nan}, ValueError, r"`q_dz` \(p\[17\]\) = NaN"),
+        # q_dz's index follows the paper's blocks, which a derivation may extend.
+        ({"q_dz": -1.0}, ValueError, r"^weights: C/GMRES parameter `q_dz` \(p\[\d+\]\) = -1: must be finite and >= 0$"),
+        ({"q_dz": math.nan}, ValueError, r"`q_dz` \(p\[\d+\]\) = NaN"),
         ({"rho": 0.0}, ValueError, r"`rho` \(p\[16\]\) = 0: must be finite and > 0$"),
         ({"r": [1.0] * 11}, ValueError, r"^weights.r: invalid length 11"),
         ({"q_dz": "1"}, ValueError, r"^weights.q_dz: invalid type"),

@@ -236,15 +236,19 @@ mod tests {
 
     #[test]
     fn paper_weights_are_the_generated_conversion() {
-        let depth = pvfc::kernels::visual_servo_depth::Params {
-            q_pc: 1.0,
-            q_rc: 2.0,
-            q_pe: 3.0,
-            q_re: 4.0,
-            r: core::array::from_fn(|k| 10.0 + k as f64),
-            rho: 5.0,
-            q_dz: 6.0,
-        };
+        // Through `RequiredParams`, as README asks of every test: a block added to the
+        // paper's model with a default then needs no edit here.
+        let depth = pvfc::kernels::visual_servo_depth::Params::from(
+            pvfc::kernels::visual_servo_depth::RequiredParams {
+                q_pc: 1.0,
+                q_rc: 2.0,
+                q_pe: 3.0,
+                q_re: 4.0,
+                r: core::array::from_fn(|k| 10.0 + k as f64),
+                rho: 5.0,
+                q_dz: 6.0,
+            },
+        );
         let w = ModelParams::visual_servo_depth(depth).paper_weights();
         assert_eq!(
             (w.q_pc, w.q_rc, w.q_pe, w.q_re, w.rho),
