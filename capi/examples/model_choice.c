@@ -2,8 +2,10 @@
  * A controller on a model chosen by name: the depth model `visual_servo_depth`, whose cost
  * adds q_dz times the squared depth of the control error to the paper's, from a start 25 cm
  * deeper than the paper's, with q_dz = 50. The parameters are filled by name, so the
- * program keeps working when a derivation adds or reorders parameters: the paper's weights
- * for the names they share, q_dz for the new one.
+ * program keeps working when a derivation reorders parameters: the paper's weights for the
+ * names they share, q_dz for the new one. A parameter a derivation adds, even one with a
+ * default (the C interface does not give the defaults), needs its value in parameter():
+ * until then the program ends with "no value for the parameter NAME".
  *
  * Prints the models the library offers ("model NAME"), then, as paper_start.c does, one
  * line per update "u K T OPTIMALITY U0 .. U11", the state after the run "x X0 .. X13", the
