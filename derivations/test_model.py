@@ -49,7 +49,7 @@ class Blocks(unittest.TestCase):
             blocks["q_dzz"]
         self.assertIsInstance(caught.exception, DerivationError)
         self.assertRegex(
-            str(caught.exception), rf"^{HERE}:\d+: p has no block 'q_dzz'; its blocks are q1, q2, r, s1, s2$"
+            str(caught.exception), rf"^(?:.*/)?{HERE}:\d+: p has no block 'q_dzz'; its blocks are q1, q2, r, s1, s2$"
         )
         self.assertIs(blocks.get("q_dzz"), None)  # lookups that ask whether a block exists still can
 
