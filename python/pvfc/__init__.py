@@ -227,8 +227,15 @@ _SIGNAL_FIELDS = (
 )
 
 
-def _is_real(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+def _real_value(value: Any) -> Optional[float]:
+    """The number a real value stands for: a real number (NumPy's too) or a 0-d array of
+    an integer or float dtype, which a scenario key takes alike; None for anything else
+    (a bool, a string, an array of more values), which the key's own check refuses."""
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
+        return float(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+        return float(value)
+    return None
 
 
 def _planner_value(planner: Union[bool, str]) -> bool:
@@ -277,9 +284,10 @@ def simulate(
     if duration is not None:
         changes["time.duration"] = duration
         interval = sc["time.cost_interval"]
-        # Any real number (NumPy's too), not a bool: a duration that is none is refused by
-        # its own key, not by a cost interval set to it.
-        if _is_real(duration) and duration < interval:
+        # Any real number (NumPy's too, a 0-d array as well), not a bool: a duration that
+        # is none is refused by its own key, not by a cost interval set to it.
+        value = _real_value(duration)
+        if value is not None and value < interval:
             changes["time.cost_interval"] = duration
     if seed is not None:
         changes["sensor.seed"] = seed

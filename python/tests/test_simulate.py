@@ -129,7 +129,11 @@ def test_overrides_change_a_copy(paper: pvfc.Scenario) -> None:
     assert paper.time.duration == 1.5
 
 
-@pytest.mark.parametrize("duration", [np.float64(0.5), np.float32(0.5), np.int64(1), 1], ids=["float64", "float32", "int64", "int"])
+@pytest.mark.parametrize(
+    "duration",
+    [np.float64(0.5), np.float32(0.5), np.int64(1), 1, np.array(0.5), np.array(1)],
+    ids=["float64", "float32", "int64", "int", "0-d-float-array", "0-d-int-array"],
+)
 def test_a_shorter_duration_clips_the_cost_interval_whatever_its_number_type(paper, duration) -> None:
     """The clip of `time.cost_interval` to a shorter duration, which `duration=0.5` gets,
     holds for every real number type: not "time.cost_interval = 1.5: exceeds time.duration",
