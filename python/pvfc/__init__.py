@@ -291,6 +291,9 @@ def simulate(
             changes["time.cost_interval"] = duration
     if seed is not None:
         changes["sensor.seed"] = seed
+    if keep_every is None:
+        # The extension's own default, which would take None as 1 without a word.
+        raise TypeError("keep_every = None: must be an integer at least 1, not NoneType")
     if changes:
         sc = sc.copy()
         sc.update(changes)
@@ -375,6 +378,13 @@ def sweep(scenario: Scenario, samples: int, *, seed: int = 0) -> SweepResult:
     by a signal handler of one's own (say for SIGTERM) stops it in the same way and carries
     the same ``partial``.
     """
+    if seed is None:
+        # The extension would take None as its default 0: a caller who passes None for "a
+        # fresh random seed" (NumPy's default_rng(None)) would get seed 0 without a word.
+        raise TypeError(
+            "seed = None: must be an integer 0 to 2**64 - 1, not NoneType (a sweep's samples "
+            "come from a fixed seed; pass one, e.g. secrets.randbits(64), for a new draw)"
+        )
     try:
         raw = _native.sweep(scenario, samples, seed)
     except BaseException as e:

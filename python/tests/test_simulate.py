@@ -357,8 +357,15 @@ def test_sweep_without_a_sweep_table_is_a_value_error() -> None:
         (lambda sc: pvfc.sweep(sc, "3"), TypeError, r"^samples = '3': must be an integer 1 to \d+, not str$"),
         (lambda sc: pvfc.sweep(sc, 3, seed=-1), ValueError, r"^seed = -1: must be 0 to 2\*\*64 - 1$"),
         (lambda sc: pvfc.sweep(sc, 3, seed=2**64), ValueError, r"^seed = 18446744073709551616: must be 0 to 2\*\*64 - 1$"),
+        # None is no seed: not a fresh random one (as NumPy's default_rng(None) would be),
+        # and not the default 0 without a word.
+        (lambda sc: pvfc.sweep(sc, 3, seed=None), TypeError, r"^seed = None: must be an integer 0 to 2\*\*64 - 1, not NoneType"),
+        (lambda sc: pvfc.simulate(sc, keep_every=None), TypeError, r"^keep_every = None: must be an integer at least 1, not NoneType$"),
     ],
-    ids=["keep-zero", "keep-negative", "keep-str", "keep-float", "samples-negative", "samples-str", "seed-negative", "seed-too-large"],
+    ids=[
+        "keep-zero", "keep-negative", "keep-str", "keep-float", "samples-negative", "samples-str",
+        "seed-negative", "seed-too-large", "seed-none", "keep-none",
+    ],
 )
 def test_count_arguments_are_named(paper, call, error, message) -> None:
     with pytest.raises(error, match=message):
