@@ -93,13 +93,43 @@ Array = npt.NDArray[np.float64]
 _IMAGE_SIGNALS = ("f", "f_meas")
 
 
+def _shown(value: Any) -> str:
+    """A value as a message shows it: its repr on one line, cut short."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _path(value: Any, name: str, what: str) -> str:
+    """``os.fspath(value)`` as text, a ``TypeError`` naming ``name`` when it is no path
+    (``os.fspath``'s own message names no argument)."""
+    try:
+        path = os.fspath(value)
+    except TypeError:
+        raise TypeError(
+            f"{name} = {_shown(value)}: expected {what} (a str or os.PathLike), "
+            f"not {type(value).__name__}"
+        ) from None
+    return os.fsdecode(path)
+
+
+def _scenario(value: Any, name: str) -> Scenario:
+    """A scenario argument, refused by name when it is no :class:`Scenario`."""
+    if not isinstance(value, Scenario):
+        hint = " (pvfc.Scenario.from_dict builds one)" if isinstance(value, dict) else ""
+        raise TypeError(
+            f"{name}: expected a pvfc.Scenario (pvfc.load_scenario reads a file), "
+            f"got {type(value).__name__}{hint}"
+        )
+    return value
+
+
 def load_scenario(path: PathLike) -> Scenario:
     """Reads and checks a scenario file, as ``pvfc simulate FILE`` does.
 
     Raises :class:`ScenarioError` (a ``ValueError``) with the program's one-line message,
     ``file:line:column: key = value: reason``, and the parts as attributes.
     """
-    return Scenario.load(os.fspath(path))
+    return Scenario.load(_path(path, "path", "a scenario file's path"))
 
 
 @dataclass(frozen=True)
@@ -273,7 +303,16 @@ def simulate(
     first period failed), whose summary names the failure (``failure``, ``failure_time``,
     ``outcome``), as ``pvfc simulate`` writes them. ``KeyboardInterrupt`` stops it.
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if isinstance(scenario, Scenario):
+        sc = scenario
+    elif isinstance(scenario, (str, bytes, os.PathLike)):
+        sc = load_scenario(scenario)
+    else:
+        hint = " (pvfc.Scenario.from_dict builds one)" if isinstance(scenario, dict) else ""
+        raise TypeError(
+            "scenario: expected a pvfc.Scenario or a scenario file's path, "
+            f"got {type(scenario).__name__}{hint}"
+        )
     changes: Dict[str, Any] = {}
     if controller is not None:
         changes["controller.law"] = controller
@@ -333,7 +372,8 @@ def reproduce(out: PathLike = "out", *, scenarios: Optional[PathLike] = None) ->
     are kept).
     """
     raw = _native.reproduce(
-        os.fspath(out), None if scenarios is None else os.fspath(scenarios)
+        _path(out, "out", "the output folder's path"),
+        None if scenarios is None else _path(scenarios, "scenarios", "a folder's path"),
     )
     return Reproduction(
         table1=raw["table1"],
@@ -385,6 +425,7 @@ def sweep(scenario: Scenario, samples: int, *, seed: int = 0) -> SweepResult:
             "seed = None: must be an integer 0 to 2**64 - 1, not NoneType (a sweep's samples "
             "come from a fixed seed; pass one, e.g. secrets.randbits(64), for a new draw)"
         )
+    scenario = _scenario(scenario, "scenario")
     try:
         raw = _native.sweep(scenario, samples, seed)
     except BaseException as e:

@@ -415,7 +415,15 @@ impl Controller {
     /// The controller a scenario's receding-horizon runs use: its model
     /// (`controller.model`), its `[weights]`, its `[rhc]` settings and its `time.dt`.
     #[staticmethod]
-    fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
+    fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> PyResult<Self> {
+        // Taken as an object: PyO3's own refusal ("'str' object is not an instance of
+        // 'Scenario'") names no argument and no way to get one.
+        let scenario = scenario.cast::<PyScenario>().map_err(|_| {
+            type_error(format!(
+                "scenario: expected a pvfc.Scenario (pvfc.load_scenario reads a file), got {}",
+                args::type_name(scenario)
+            ))
+        })?;
         let sc = &scenario.borrow().checked;
         Self::build(py, sc.rhc, &sc.parameters, "rhc")
     }

@@ -1,0 +1,42 @@
+"""Arguments of the wrong kind, as users pass them: each is refused with a one-line error
+that names the argument and what it needed, never a message of Python's or PyO3's own
+that names neither (`expected str, bytes or os.PathLike object, not NoneType`)."""
+
+from __future__ import annotations
+
+import pytest
+
+import pvfc
+from conftest import PAPER
+
+
+@pytest.fixture(scope="module")
+def paper() -> pvfc.Scenario:
+    return pvfc.load_scenario(PAPER)
+
+
+def _one_line(e: pytest.ExceptionInfo) -> str:
+    text = str(e.value)
+    assert "\n" not in text, text
+    return text
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda sc: pvfc.load_scenario(None), r"^path = None: expected a scenario file's path \(a str or os\.PathLike\), not NoneType$"),
+        (lambda sc: pvfc.load_scenario(5), r"^path = 5: expected a scenario file's path"),
+        (lambda sc: pvfc.simulate(None), r"^scenario: expected a pvfc\.Scenario or a scenario file's path, got NoneType$"),
+        (lambda sc: pvfc.simulate(sc.to_dict()), r"^scenario: expected a pvfc\.Scenario or a scenario file's path, got dict \(pvfc\.Scenario\.from_dict builds one\)$"),
+        (lambda sc: pvfc.sweep(str(PAPER), 2), r"^scenario: expected a pvfc\.Scenario \(pvfc\.load_scenario reads a file\), got str$"),
+        (lambda sc: pvfc.Controller.from_scenario(None), r"^scenario: expected a pvfc\.Scenario \(pvfc\.load_scenario reads a file\), got NoneType$"),
+        (lambda sc: pvfc.Controller.from_scenario(str(PAPER)), r"^scenario: expected a pvfc\.Scenario .*, got str$"),
+        (lambda sc: pvfc.reproduce(None), r"^out = None: expected the output folder's path \(a str or os\.PathLike\), not NoneType$"),
+        (lambda sc: pvfc.reproduce("out", scenarios=5), r"^scenarios = 5: expected a folder's path"),
+    ],
+    ids=["load-none", "load-int", "simulate-none", "simulate-dict", "sweep-path", "from-scenario-none", "from-scenario-path", "reproduce-none", "reproduce-scenarios-int"],
+)
+def test_a_scenario_or_path_argument_of_another_type_is_named(paper, call, message) -> None:
+    with pytest.raises(TypeError, match=message) as e:
+        call(paper)
+    _one_line(e)
