@@ -76,6 +76,12 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Key {
     }
 }
 
+impl From<String> for Key {
+    fn from(key: String) -> Self {
+        Key(key)
+    }
+}
+
 impl core::ops::Deref for Key {
     type Target = str;
 

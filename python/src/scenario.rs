@@ -287,6 +287,27 @@ fn without_big_seed<'py>(data: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny
     Ok((d.into_any(), Some(big)))
 }
 
+/// A `str` argument as Rust text, refused naming `name` and what it is (`what`) when it is
+/// another type or holds a lone surrogate: PyO3's own `&str` says "'NoneType' object is not
+/// an instance of 'str'" or raises a bare `UnicodeEncodeError`, naming no argument.
+fn str_argument(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<String> {
+    args::text(obj, name)?.ok_or_else(|| {
+        type_error(format!(
+            "{name}: expected {what} (a str), got {} {}",
+            args::type_name(obj),
+            args::shown(obj)
+        ))
+    })
+}
+
+/// The `label` argument (what names a scenario in errors), `default` when not given.
+fn label_argument(obj: Option<&Bound<'_, PyAny>>, default: &str) -> PyResult<String> {
+    match obj {
+        Some(l) => str_argument(l, "label", "a name for the scenario's errors"),
+        None => Ok(default.to_string()),
+    }
+}
+
 /// What a key path holds.
 enum Found<'py> {
     /// A table: a live section.
@@ -454,18 +475,40 @@ impl PyScenario {
 
     /// Parses and checks scenario text; `label` names it in errors.
     #[staticmethod]
-    #[pyo3(signature = (text, label = "<string>"))]
-    fn from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<Self> {
-        Self::from_text(py, text, label, false)
+    #[pyo3(signature = (text, label = None), text_signature = "(text, label='<string>')")]
+    fn from_toml(
+        py: Python<'_>,
+        text: &Bound<'_, PyAny>,
+        label: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let text = str_argument(text, "text", "a scenario file's TOML text")?;
+        let label = label_argument(label, "<string>")?;
+        Self::from_text(py, &text, &label, false)
     }
 
     /// Builds a scenario from a nested dict of the file's tables (as `to_dict()` returns).
     #[staticmethod]
-    #[pyo3(signature = (data, label = "<dict>"))]
-    fn from_dict(py: Python<'_>, data: &Bound<'_, PyAny>, label: &str) -> PyResult<Self> {
+    #[pyo3(signature = (data, label = None), text_signature = "(data, label='<dict>')")]
+    fn from_dict(
+        py: Python<'_>,
+        data: &Bound<'_, PyAny>,
+        label: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let label = label_argument(label, "<dict>")?;
+        let label = label.as_str();
+        let refused = || {
+            type_error(format!(
+                "data: expected a dict of the scenario file's tables (as to_dict() returns), \
+                 got {}",
+                args::type_name(data)
+            ))
+        };
+        if data.is_none() {
+            return Err(refused());
+        }
         let (data, seed) = without_big_seed(data)?;
         let Some(toml::Value::Table(t)) = convert::from_py(&data, "scenario")? else {
-            return Err(type_error("a scenario is a dict of tables"));
+            return Err(refused());
         };
         let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
         let c = check_text(py, &text, label, true, seed)?;
@@ -534,9 +577,10 @@ impl PyScenario {
     #[pyo3(signature = (key, default = None))]
     fn get<'py>(
         slf: &Bound<'py, Self>,
-        key: &str,
+        key: args::Key,
         default: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let key: &str = &key;
         let py = slf.py();
         let default = || default.clone().unwrap_or_else(|| py.None().into_bound(py));
         match lookup(slf, key) {
@@ -796,10 +840,11 @@ impl Section {
     fn get<'py>(
         &self,
         py: Python<'py>,
-        key: &str,
+        key: args::Key,
         default: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        PyScenario::get(self.bound(py), &join(&self.prefix, key), default)
+        let key = args::Key::from(join(&self.prefix, &key));
+        PyScenario::get(self.bound(py), key, default)
     }
 
     /// This table as a dict (a copy).
@@ -847,7 +892,13 @@ pub fn _scenario_from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<
 
 /// One of the shipped scenario files, compiled into the package.
 #[pyfunction]
-pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<PyScenario> {
+pub fn builtin_scenario(py: Python<'_>, name: &Bound<'_, PyAny>) -> PyResult<PyScenario> {
+    let name = str_argument(
+        name,
+        "name",
+        "a built-in scenario's name (pvfc.BUILTIN_SCENARIOS)",
+    )?;
+    let name = pvfc_sim::text::escape(&name);
     let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
         key_error(format!(
             "no built-in scenario `{name}`; there are {}",

@@ -40,3 +40,35 @@ def test_a_scenario_or_path_argument_of_another_type_is_named(paper, call, messa
     with pytest.raises(TypeError, match=message) as e:
         call(paper)
     _one_line(e)
+
+
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (lambda sc: sc.get(5), TypeError, r"^key: expected a dotted name \(a str\), got int 5"),
+        (lambda sc: sc.get("\ud800"), ValueError, r"^key: '\\ud800': not valid Unicode text"),
+        (lambda sc: sc.rhc.get(None), TypeError, r"^key: expected a dotted name \(a str\), got NoneType None"),
+        (lambda sc: sc.rhc.get("\ud800"), ValueError, r"^key: '\\ud800': not valid Unicode text"),
+        (lambda sc: pvfc.builtin_scenario(None), TypeError, r"^name: expected a built-in scenario's name \(pvfc\.BUILTIN_SCENARIOS\) \(a str\), got NoneType None"),
+        (lambda sc: pvfc.builtin_scenario("\ud800"), ValueError, r"^name: '\\ud800': not valid Unicode text"),
+        (lambda sc: pvfc.Scenario.from_toml(None), TypeError, r"^text: expected a scenario file's TOML text \(a str\), got NoneType None"),
+        (lambda sc: pvfc.Scenario.from_toml(b"name = 'x'"), TypeError, r"^text: expected .*, got bytes b"),
+        (lambda sc: pvfc.Scenario.from_toml(sc.to_toml(), label=5), TypeError, r"^label: expected .*, got int 5"),
+        (lambda sc: pvfc.Scenario.from_dict(None), TypeError, r"^data: expected a dict of the scenario file's tables \(as to_dict\(\) returns\), got NoneType$"),
+        (lambda sc: pvfc.Scenario.from_dict([1]), TypeError, r"^data: expected a dict .*, got list$"),
+    ],
+    ids=["get-int", "get-surrogate", "section-get-none", "section-get-surrogate", "builtin-none", "builtin-surrogate", "from-toml-none", "from-toml-bytes", "from-toml-label", "from-dict-none", "from-dict-list"],
+)
+def test_a_text_argument_of_another_type_is_named(paper, call, error, message) -> None:
+    with pytest.raises(error, match=message) as e:
+        call(paper)
+    _one_line(e)
+
+
+def test_the_text_arguments_still_take_text(paper) -> None:
+    assert paper.get("rhc.horizon") == paper.rhc.get("horizon") == 0.04
+    assert paper.get("no.such.key", 7) == 7
+    assert pvfc.Scenario.from_toml(paper.to_toml(), label="x.toml").path == "x.toml"
+    assert pvfc.Scenario.from_toml(paper.to_toml()).path == "<string>"
+    assert pvfc.Scenario.from_dict(paper.to_dict()).path == "<dict>"
+    assert pvfc.builtin_scenario("paper-simulation") == paper
