@@ -199,6 +199,15 @@ def reproduce(out: _PathLike, scenarios: Optional[_PathLike] = None) -> Dict[str
 def sweep(scenario: Scenario, samples: int, seed: int = 0) -> Dict[str, Any]: ...
 def _scenario_from_toml(text: str, label: str) -> Scenario: ...
 def _sample_blocks(points: int) -> List[Tuple[str, int]]: ...
+def _status(
+    t: float,
+    horizon: float,
+    optimality: float,
+    defect: float,
+    residual: float,
+    gmres_residual: float,
+    gmres_iterations: int,
+) -> Status: ...
 def _reference_loop(
     weights: Mapping[str, Any],
     settings: Mapping[str, Any],

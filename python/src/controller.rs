@@ -262,8 +262,61 @@ impl From<&Status> for PyStatus {
     }
 }
 
+/// Rebuilds a pickled or copied [`PyStatus`] from its fields, in their order.
+#[pyfunction]
+pub fn _status(
+    t: f64,
+    horizon: f64,
+    optimality: f64,
+    defect: f64,
+    residual: f64,
+    gmres_residual: f64,
+    gmres_iterations: usize,
+) -> PyStatus {
+    PyStatus {
+        t,
+        horizon,
+        optimality,
+        defect,
+        residual,
+        gmres_residual,
+        gmres_iterations,
+    }
+}
+
+/// The fields of a [`PyStatus`], in the order [`_status`] takes them.
+type StatusFields = (f64, f64, f64, f64, f64, f64, usize);
+
 #[pymethods]
 impl PyStatus {
+    /// Pickles (and copies) as its fields: a status is a plain record of numbers, which a
+    /// log kept across processes or a `copy.copy` holds.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, StatusFields)> {
+        let rebuild = py.import("pvfc._native")?.getattr("_status")?;
+        // No `..`: a field added to the status is a compile error here.
+        let &PyStatus {
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual,
+            gmres_residual,
+            gmres_iterations,
+        } = self;
+        Ok((
+            rebuild,
+            (
+                t,
+                horizon,
+                optimality,
+                defect,
+                residual,
+                gmres_residual,
+                gmres_iterations,
+            ),
+        ))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Status(t={}, horizon={}, optimality={:e}, residual={:e}, gmres_iterations={})",

@@ -40,6 +40,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::_sample_blocks, m)?)?;
     m.add_function(wrap_pyfunction!(controller::pack_state, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_reference_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::_status, m)?)?;
     m.add("NX", NX)?;
     m.add("NU", NU)?;
     m.add("NP", NP)?;

@@ -472,3 +472,22 @@ def test_ctrl_c_stops_a_long_initial_solve(weights) -> None:
     assert not ctl.initialized
     assert ctl.status is None
     assert ctl.start_report is None
+
+
+def test_a_status_copies_and_pickles() -> None:
+    """A status is a record of numbers: `copy.copy` and pickle (a log sent between
+    processes) keep every field; they raised "cannot pickle 'pvfc.Status' object"."""
+    import copy
+    import pickle
+
+    sc = pvfc.builtin_scenario("paper-simulation")
+    ctl = pvfc.Controller.from_scenario(sc)
+    x = pvfc.pack_state(np.eye(4), np.eye(4))
+    x[:3] = [0.1, -0.05, 0.2]
+    ctl.update(0.0, x)
+    s = ctl.status
+    fields = ("t", "horizon", "optimality", "defect", "residual", "gmres_residual", "gmres_iterations")
+    for other in (copy.copy(s), copy.deepcopy(s), pickle.loads(pickle.dumps(s))):
+        assert isinstance(other, pvfc.Status)
+        assert [getattr(other, f) for f in fields] == [getattr(s, f) for f in fields]
+        assert repr(other) == repr(s)
