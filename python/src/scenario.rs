@@ -71,6 +71,7 @@ fn check_text(
     label: &str,
     from_python: bool,
     seed: Option<u64>,
+    doc: Option<&toml::Table>,
 ) -> PyResult<Checked> {
     let overrides = Overrides {
         seed,
@@ -78,7 +79,7 @@ fn check_text(
     };
     let scenario = catch_unwind(|| Scenario::from_toml(text, label, &overrides))
         .map_err(|p| internal_error("reading a scenario", p))?
-        .map_err(|e| scenario_error(py, e, from_python))?;
+        .map_err(|e| scenario_error(py, inline_value(e, doc), from_python))?;
     let file: ScenarioFile = parse_file(text, label, &overrides)
         .map_err(|e| internal("re-reading a checked scenario", e))?;
     let Document { table, big_seed } =
@@ -88,6 +89,34 @@ fn check_text(
         doc: table,
         big_seed,
     })
+}
+
+/// `e` with its value written inline when it is a table of `doc`, the document the text was
+/// written from: the loader shows a value as the text at its place, and `toml` writes a
+/// table given from Python (`sc["weights.rho"] = {"a": 1}`) as a header of its own, so the
+/// message read `weights.rho = [weights.rho]: must be a number`. Inline it reads as a file
+/// with `rho = { a = 1 }` gives it.
+fn inline_value(mut e: RustScenarioError, doc: Option<&toml::Table>) -> RustScenarioError {
+    if let (
+        RustScenarioError::Key {
+            key: Some(key),
+            value: Some(value),
+            ..
+        },
+        Some(doc),
+    ) = (&mut e, doc)
+        && let Ok(steps) = convert::parse_path(key)
+        && let Some(v) = convert::get(doc, &steps)
+        && match v {
+            toml::Value::Table(_) => true,
+            // An array of tables, written as `[[key]]` headers; other arrays are inline.
+            toml::Value::Array(a) => !a.is_empty() && a.iter().all(toml::Value::is_table),
+            _ => false,
+        }
+    {
+        *value = v.to_string();
+    }
+    e
 }
 
 /// A scenario: every parameter of a run, by the scenario file's key names.
@@ -112,7 +141,7 @@ pub struct PyScenario {
 
 impl PyScenario {
     fn from_text(py: Python<'_>, text: &str, label: &str, from_python: bool) -> PyResult<Self> {
-        let c = check_text(py, text, label, from_python, None)?;
+        let c = check_text(py, text, label, from_python, None, None)?;
         Ok(Self::from_checked(label, c))
     }
 
@@ -184,7 +213,7 @@ impl PyScenario {
         }
         let text = toml::to_string(&doc).map_err(|e| internal("writing a scenario", e))?;
         let seed = given.or(self.big_seed.filter(|_| !gives_seed));
-        let c = check_text(py, &text, &self.label, true, seed)?;
+        let c = check_text(py, &text, &self.label, true, seed, Some(&doc))?;
         self.doc = c.doc;
         self.big_seed = c.big_seed;
         self.checked = c.scenario;
@@ -511,7 +540,7 @@ impl PyScenario {
             return Err(refused());
         };
         let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
-        let c = check_text(py, &text, label, true, seed)?;
+        let c = check_text(py, &text, label, true, seed, Some(&t))?;
         Ok(Self::from_checked(label, c))
     }
 

@@ -72,3 +72,21 @@ def test_the_text_arguments_still_take_text(paper) -> None:
     assert pvfc.Scenario.from_toml(paper.to_toml()).path == "<string>"
     assert pvfc.Scenario.from_dict(paper.to_dict()).path == "<dict>"
     assert pvfc.builtin_scenario("paper-simulation") == paper
+
+
+@pytest.mark.parametrize(
+    "key, value, shown",
+    [
+        ("weights.rho", {"a": 1}, r"weights\.rho = \{ a = 1 \}: must be a number"),
+        ("rhc.horizon", {"x": 0.5, "y": "z"}, r'rhc\.horizon = \{ x = 0\.5, y = "z" \}: must be a number'),
+        ("weights.rho", [{"a": 1}], r"weights\.rho = \[\{ a = 1 \}\]: must be a number"),
+    ],
+    ids=["table", "table-of-two", "array-of-tables"],
+)
+def test_a_table_given_for_a_value_is_shown_as_given(paper, key, value, shown) -> None:
+    """The message shows the table as a file would hold it inline, not the header
+    `[weights.rho]` of the text the scenario is checked as."""
+    sc = paper.copy()
+    with pytest.raises(pvfc.ScenarioError, match=shown) as e:
+        sc[key] = value
+    assert "[weights.rho]" not in _one_line(e) and sc == paper
