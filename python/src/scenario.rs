@@ -434,6 +434,33 @@ fn set_item(slf: &Bound<'_, PyScenario>, key: &str, value: &Bound<'_, PyAny>) ->
         .apply(slf.py(), vec![(key.to_string(), v)], None)
 }
 
+/// `del sc[key]` (`attribute`: `del sc.key`): the key omitted. A key absent from the document
+/// is refused unless the schema has it (an optional key already omitted, which stays so):
+/// the loader would pass the document unchanged, so that `del sc.sensor.frame_rat`, a typo,
+/// did nothing without a word.
+fn del_item(slf: &Bound<'_, PyScenario>, key: &str, attribute: bool) -> PyResult<()> {
+    let steps = convert::parse_path(key)?;
+    {
+        let this = slf.borrow();
+        // An element past an array's end is the loader's to name ("index 9 is past the end").
+        let indexed = steps.iter().any(|s| matches!(s, Step::Index(_)));
+        if !indexed && convert::get(&this.doc, &steps).is_none() {
+            if this.schema_has(&steps) {
+                return Ok(());
+            }
+            let message =
+                format!("`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)");
+            return Err(if attribute {
+                attribute_error(message)
+            } else {
+                key_error(message)
+            });
+        }
+    }
+    slf.borrow_mut()
+        .apply(slf.py(), vec![(key.to_string(), None)], None)
+}
+
 /// The edits of `update` for one `key = value`: a dict value (a table) becomes one edit
 /// per key it names, recursively, so that it merges into the table there instead of
 /// replacing it; `None` in it omits that key. Every other value is one edit. A seed above
@@ -572,8 +599,7 @@ impl PyScenario {
     }
 
     fn __delattr__(slf: &Bound<'_, Self>, name: &str) -> PyResult<()> {
-        slf.borrow_mut()
-            .apply(slf.py(), vec![(name.to_string(), None)], None)
+        del_item(slf, name, true)
     }
 
     fn __getitem__<'py>(slf: &Bound<'py, Self>, key: args::Key) -> PyResult<Bound<'py, PyAny>> {
@@ -591,9 +617,7 @@ impl PyScenario {
     }
 
     fn __delitem__(slf: &Bound<'_, Self>, key: args::Key) -> PyResult<()> {
-        let key: &str = &key;
-        slf.borrow_mut()
-            .apply(slf.py(), vec![(key.to_string(), None)], None)
+        del_item(slf, &key, false)
     }
 
     fn __contains__(&self, key: args::Key) -> PyResult<bool> {
@@ -805,9 +829,7 @@ impl Section {
     }
 
     fn __delattr__(&self, py: Python<'_>, name: &str) -> PyResult<()> {
-        let sc = self.bound(py);
-        sc.borrow_mut()
-            .apply(py, vec![(join(&self.prefix, name), None)], None)
+        del_item(self.bound(py), &join(&self.prefix, name), true)
     }
 
     fn __getitem__<'py>(&self, py: Python<'py>, key: args::Key) -> PyResult<Bound<'py, PyAny>> {
@@ -826,10 +848,7 @@ impl Section {
     }
 
     fn __delitem__(&self, py: Python<'_>, key: args::Key) -> PyResult<()> {
-        let key: &str = &key;
-        let sc = self.bound(py);
-        sc.borrow_mut()
-            .apply(py, vec![(join(&self.prefix, key), None)], None)
+        del_item(self.bound(py), &join(&self.prefix, &key), false)
     }
 
     fn __contains__(&self, py: Python<'_>, key: args::Key) -> PyResult<bool> {

@@ -90,3 +90,32 @@ def test_a_table_given_for_a_value_is_shown_as_given(paper, key, value, shown) -
     with pytest.raises(pvfc.ScenarioError, match=shown) as e:
         sc[key] = value
     assert "[weights.rho]" not in _one_line(e) and sc == paper
+
+
+@pytest.mark.parametrize(
+    "delete, error",
+    [
+        (lambda sc: delattr(sc.sensor, "frame_rat"), AttributeError),
+        (lambda sc: delattr(sc, "bogus"), AttributeError),
+        (lambda sc: sc.__delitem__("rhc.bogus"), KeyError),
+        (lambda sc: sc.rhc.__delitem__("bogus"), KeyError),
+    ],
+    ids=["section-attribute", "scenario-attribute", "scenario-item", "section-item"],
+)
+def test_deleting_a_key_the_schema_does_not_have_is_refused(paper, delete, error) -> None:
+    """`del sc.sensor.frame_rat` (a typo) did nothing without a word."""
+    sc = paper.copy()
+    with pytest.raises(error, match=r"is not a key of the scenario schema"):
+        delete(sc)
+    assert sc == paper
+
+
+def test_deleting_an_optional_key_omits_it_once_and_again(paper) -> None:
+    sc = paper.copy()
+    sc.sensor.frame_rate = 30.0
+    del sc.sensor.frame_rate
+    assert sc.sensor.frame_rate is None and "frame_rate" not in sc.sensor
+    del sc["sensor.frame_rate"]  # already omitted: stays so
+    assert sc == paper
+    with pytest.raises(pvfc.ScenarioError, match=r"index 9 is past the end"):
+        del sc["camera.points[9]"]
