@@ -109,6 +109,12 @@ def _path(value: Any, name: str, what: str) -> str:
             f"{name} = {_shown(value)}: expected {what} (a str or os.PathLike), "
             f"not {type(value).__name__}"
         ) from None
+    try:
+        os.fsencode(path)
+    except UnicodeError:
+        # A lone surrogate ("\ud800"), which no file name holds: the extension would raise a
+        # bare UnicodeEncodeError naming no argument.
+        raise ValueError(f"{name} = {_shown(value)}: not a file name (it holds a lone surrogate)") from None
     return os.fsdecode(path)
 
 

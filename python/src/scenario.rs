@@ -329,6 +329,27 @@ fn str_argument(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<Stri
     })
 }
 
+/// A path argument (a `str`, `bytes` or `os.PathLike`), refused naming `name` and what it
+/// is (`what`): PyO3's own `PathBuf` says "expected str, bytes or os.PathLike object, not
+/// NoneType", naming no argument, and raises a bare `UnicodeEncodeError` for a `str` with a
+/// lone surrogate, which no file name can hold.
+pub fn path_argument(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<PathBuf> {
+    obj.extract::<PathBuf>().map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyUnicodeError>(obj.py()) {
+            value_error(format!(
+                "{name} = {}: not a file name (it holds a lone surrogate)",
+                args::shown(obj)
+            ))
+        } else {
+            type_error(format!(
+                "{name} = {}: expected {what} (a str or os.PathLike), not {}",
+                args::shown(obj),
+                args::type_name(obj)
+            ))
+        }
+    })
+}
+
 /// The `label` argument (what names a scenario in errors), `default` when not given.
 fn label_argument(obj: Option<&Bound<'_, PyAny>>, default: &str) -> PyResult<String> {
     match obj {
@@ -523,7 +544,8 @@ fn join(prefix: &str, key: &str) -> String {
 impl PyScenario {
     /// Reads and checks a scenario file, as `pvfc simulate FILE` does.
     #[staticmethod]
-    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    fn load(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let path = path_argument(path, "path", "a scenario file's path")?;
         let label = path.display().to_string();
         let text = read_text(&path).map_err(|e| scenario_error(py, e, false))?;
         Self::from_text(py, &text, &label, false)

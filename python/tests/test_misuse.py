@@ -119,3 +119,22 @@ def test_deleting_an_optional_key_omits_it_once_and_again(paper) -> None:
     assert sc == paper
     with pytest.raises(pvfc.ScenarioError, match=r"index 9 is past the end"):
         del sc["camera.points[9]"]
+
+
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (lambda: pvfc.Scenario.load(None), TypeError, r"^path = None: expected a scenario file's path \(a str or os\.PathLike\), not NoneType$"),
+        (lambda: pvfc.Scenario.load(5), TypeError, r"^path = 5: expected a scenario file's path"),
+        (lambda: pvfc.Scenario.load("\ud800"), ValueError, r"^path = '\\ud800': not a file name \(it holds a lone surrogate\)$"),
+        (lambda: pvfc.load_scenario("\ud800"), ValueError, r"^path = '\\ud800': not a file name \(it holds a lone surrogate\)$"),
+        (lambda: pvfc.simulate("\ud800"), ValueError, r"^path = '\\ud800': not a file name"),
+        (lambda: pvfc.reproduce("\ud800"), ValueError, r"^out = '\\ud800': not a file name \(it holds a lone surrogate\)$"),
+    ],
+    ids=["load-none", "load-int", "load-surrogate", "load-scenario-surrogate", "simulate-surrogate", "reproduce-surrogate"],
+)
+def test_a_path_argument_that_is_no_file_name_is_named(call, error, message) -> None:
+    with pytest.raises(error, match=message) as e:
+        call()
+    assert type(e.value) is error  # not UnicodeEncodeError, which names no argument
+    _one_line(e)
