@@ -109,9 +109,25 @@ pub fn is_numpy_scalar(obj: &Bound<'_, PyAny>, abstract_type: &str) -> bool {
         .unwrap_or(false)
 }
 
-/// A real number: a Python `int` or `float` or a NumPy integer or float scalar. A `bool`,
-/// a string (even a numeric one) or a complex number is refused, naming `name`.
+/// The number a 0-d NumPy array of one of `kinds` (dtype kind characters: `iu` integers,
+/// `f` floats) holds, as a Python number; `None` for any other object. A scenario key and a
+/// controller setting take such an array as the number it holds (`np.array(0.5)`, what
+/// `np.asarray` and many reductions give), so the numbers taken as arguments do too.
+fn zero_d_item<'py>(obj: &Bound<'py, PyAny>, kinds: &[u8]) -> Option<Bound<'py, PyAny>> {
+    let a = obj.cast::<PyUntypedArray>().ok()?;
+    if a.ndim() != 0 || !kinds.contains(&a.dtype().kind()) {
+        return None;
+    }
+    a.call_method0("item").ok()
+}
+
+/// A real number: a Python `int` or `float`, a NumPy integer or float scalar, or a 0-d
+/// NumPy array of an integer or float dtype. A `bool`, a string (even a numeric one) or a
+/// complex number is refused, naming `name`.
 pub fn real(obj: &Bound<'_, PyAny>, name: &str, unit: &str) -> PyResult<f64> {
+    if let Some(item) = zero_d_item(obj, b"iuf") {
+        return real(&item, name, unit);
+    }
     let refused = || {
         type_error(format!(
             "{name} = {}: must be a real number{unit}, not {}",
@@ -144,8 +160,9 @@ pub fn finite_real(obj: &Bound<'_, PyAny>, name: &str, unit: &str) -> PyResult<f
     Ok(v)
 }
 
-/// An integer in `lo..=hi`: a Python `int` or a NumPy integer (not a `bool`, a float or a
-/// string). `requirement` is what the message says it must be, e.g. `at least 1`.
+/// An integer in `lo..=hi`: a Python `int`, a NumPy integer or a 0-d NumPy array of an
+/// integer dtype (not a `bool`, a float or a string). `requirement` is what the message says
+/// it must be, e.g. `at least 1`.
 pub fn integer(
     obj: &Bound<'_, PyAny>,
     name: &str,
@@ -153,6 +170,9 @@ pub fn integer(
     hi: u64,
     requirement: &str,
 ) -> PyResult<u64> {
+    if let Some(item) = zero_d_item(obj, b"iu") {
+        return integer(&item, name, lo, hi, requirement);
+    }
     if obj.is_instance_of::<PyBool>()
         || !(obj.is_instance_of::<PyInt>() || is_numpy_scalar(obj, "integer"))
     {

@@ -138,3 +138,28 @@ def test_a_path_argument_that_is_no_file_name_is_named(call, error, message) -> 
         call()
     assert type(e.value) is error  # not UnicodeEncodeError, which names no argument
     _one_line(e)
+
+
+def test_a_0d_array_is_the_number_it_holds(paper) -> None:
+    """`np.array(0.002)` as `dt`, `t` or a count: the number it holds, as a scenario key
+    and a controller setting take it, not "must be a real number (s), not ndarray"."""
+    import numpy as np
+
+    weights = paper.weights.to_dict()
+    a = pvfc.Controller(weights, {"horizon": 0.04}, np.array(0.002))
+    b = pvfc.Controller(weights, {"horizon": 0.04}, 0.002)
+    assert a.dt == b.dt == 0.002
+    x = pvfc.pack_state(np.eye(4), np.eye(4))
+    x[:3] = [0.1, -0.05, 0.2]
+    np.testing.assert_array_equal(a.update(np.array(0.0), x), b.update(0.0, x))
+    np.testing.assert_array_equal(a.update(np.array(0.002), x), b.update(0.002, x))
+    assert a.horizon_at(np.array(1)) == b.horizon_at(1)
+    r = pvfc.simulate(paper, duration=0.02, keep_every=np.array(5))
+    assert r.t.shape == pvfc.simulate(paper, duration=0.02, keep_every=5).t.shape
+    # Still refused: a 0-d bool or str array, a 0-d float array for a count, NaN.
+    with pytest.raises(TypeError, match=r"^dt = array\(True\): must be a real number \(s\), not ndarray$"):
+        pvfc.Controller(weights, {"horizon": 0.04}, np.array(True))
+    with pytest.raises(TypeError, match=r"^keep_every = array\(2\.\): must be an integer at least 1, not ndarray$"):
+        pvfc.simulate(paper, keep_every=np.array(2.0))
+    with pytest.raises(ValueError, match=r"^dt = NaN: must be finite and > 0$"):
+        pvfc.Controller(weights, {"horizon": 0.04}, np.array(np.nan))
