@@ -163,3 +163,19 @@ def test_a_0d_array_is_the_number_it_holds(paper) -> None:
         pvfc.simulate(paper, keep_every=np.array(2.0))
     with pytest.raises(ValueError, match=r"^dt = NaN: must be finite and > 0$"):
         pvfc.Controller(weights, {"horizon": 0.04}, np.array(np.nan))
+
+
+def test_a_scenario_holding_nan_equals_itself_its_copy_and_its_pickle(paper) -> None:
+    """`reproduce.paper_passivity_cost` takes NaN; the scenario then compared unequal to
+    itself (`sc == sc` was False), to its copy and to its pickle."""
+    import math
+    import pickle
+
+    sc = paper.copy()
+    sc["reproduce.paper_passivity_cost"] = math.nan
+    assert sc == sc
+    assert sc == sc.copy() == pickle.loads(pickle.dumps(sc)) == pvfc.Scenario.from_toml(sc.to_toml())
+    assert sc != paper
+    other = sc.copy()
+    other["reproduce.paper_passivity_cost"] = 1.0
+    assert other != sc
