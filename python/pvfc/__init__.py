@@ -93,13 +93,49 @@ Array = npt.NDArray[np.float64]
 _IMAGE_SIGNALS = ("f", "f_meas")
 
 
+def _shown(value: Any) -> str:
+    """A value as a message shows it: its repr on one line, cut short."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _path(value: Any, name: str, what: str) -> str:
+    """``os.fspath(value)`` as text, a ``TypeError`` naming ``name`` when it is no path
+    (``os.fspath``'s own message names no argument)."""
+    try:
+        path = os.fspath(value)
+    except TypeError:
+        raise TypeError(
+            f"{name} = {_shown(value)}: expected {what} (a str or os.PathLike), "
+            f"not {type(value).__name__}"
+        ) from None
+    try:
+        os.fsencode(path)
+    except UnicodeError:
+        # A lone surrogate ("\ud800"), which no file name holds: the extension would raise a
+        # bare UnicodeEncodeError naming no argument.
+        raise ValueError(f"{name} = {_shown(value)}: not a file name (it holds a lone surrogate)") from None
+    return os.fsdecode(path)
+
+
+def _scenario(value: Any, name: str) -> Scenario:
+    """A scenario argument, refused by name when it is no :class:`Scenario`."""
+    if not isinstance(value, Scenario):
+        hint = " (pvfc.Scenario.from_dict builds one)" if isinstance(value, dict) else ""
+        raise TypeError(
+            f"{name}: expected a pvfc.Scenario (pvfc.load_scenario reads a file), "
+            f"got {type(value).__name__}{hint}"
+        )
+    return value
+
+
 def load_scenario(path: PathLike) -> Scenario:
     """Reads and checks a scenario file, as ``pvfc simulate FILE`` does.
 
     Raises :class:`ScenarioError` (a ``ValueError``) with the program's one-line message,
     ``file:line:column: key = value: reason``, and the parts as attributes.
     """
-    return Scenario.load(os.fspath(path))
+    return Scenario.load(_path(path, "path", "a scenario file's path"))
 
 
 @dataclass(frozen=True)
@@ -227,8 +263,15 @@ _SIGNAL_FIELDS = (
 )
 
 
-def _is_real(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+def _real_value(value: Any) -> Optional[float]:
+    """The number a real value stands for: a real number (NumPy's too) or a 0-d array of
+    an integer or float dtype, which a scenario key takes alike; None for anything else
+    (a bool, a string, an array of more values), which the key's own check refuses."""
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
+        return float(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+        return float(value)
+    return None
 
 
 def _planner_value(planner: Union[bool, str]) -> bool:
@@ -266,7 +309,16 @@ def simulate(
     first period failed), whose summary names the failure (``failure``, ``failure_time``,
     ``outcome``), as ``pvfc simulate`` writes them. ``KeyboardInterrupt`` stops it.
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if isinstance(scenario, Scenario):
+        sc = scenario
+    elif isinstance(scenario, (str, bytes, os.PathLike)):
+        sc = load_scenario(scenario)
+    else:
+        hint = " (pvfc.Scenario.from_dict builds one)" if isinstance(scenario, dict) else ""
+        raise TypeError(
+            "scenario: expected a pvfc.Scenario or a scenario file's path, "
+            f"got {type(scenario).__name__}{hint}"
+        )
     changes: Dict[str, Any] = {}
     if controller is not None:
         changes["controller.law"] = controller
@@ -277,12 +329,16 @@ def simulate(
     if duration is not None:
         changes["time.duration"] = duration
         interval = sc["time.cost_interval"]
-        # Any real number (NumPy's too), not a bool: a duration that is none is refused by
-        # its own key, not by a cost interval set to it.
-        if _is_real(duration) and duration < interval:
+        # Any real number (NumPy's too, a 0-d array as well), not a bool: a duration that
+        # is none is refused by its own key, not by a cost interval set to it.
+        value = _real_value(duration)
+        if value is not None and value < interval:
             changes["time.cost_interval"] = duration
     if seed is not None:
         changes["sensor.seed"] = seed
+    if keep_every is None:
+        # The extension's own default, which would take None as 1 without a word.
+        raise TypeError("keep_every = None: must be an integer at least 1, not NoneType")
     if changes:
         sc = sc.copy()
         sc.update(changes)
@@ -322,7 +378,8 @@ def reproduce(out: PathLike = "out", *, scenarios: Optional[PathLike] = None) ->
     are kept).
     """
     raw = _native.reproduce(
-        os.fspath(out), None if scenarios is None else os.fspath(scenarios)
+        _path(out, "out", "the output folder's path"),
+        None if scenarios is None else _path(scenarios, "scenarios", "a folder's path"),
     )
     return Reproduction(
         table1=raw["table1"],
@@ -367,6 +424,14 @@ def sweep(scenario: Scenario, samples: int, *, seed: int = 0) -> SweepResult:
     by a signal handler of one's own (say for SIGTERM) stops it in the same way and carries
     the same ``partial``.
     """
+    if seed is None:
+        # The extension would take None as its default 0: a caller who passes None for "a
+        # fresh random seed" (NumPy's default_rng(None)) would get seed 0 without a word.
+        raise TypeError(
+            "seed = None: must be an integer 0 to 2**64 - 1, not NoneType (a sweep's samples "
+            "come from a fixed seed; pass one, e.g. secrets.randbits(64), for a new draw)"
+        )
+    scenario = _scenario(scenario, "scenario")
     try:
         raw = _native.sweep(scenario, samples, seed)
     except BaseException as e:

@@ -262,8 +262,61 @@ impl From<&Status> for PyStatus {
     }
 }
 
+/// Rebuilds a pickled or copied [`PyStatus`] from its fields, in their order.
+#[pyfunction]
+pub fn _status(
+    t: f64,
+    horizon: f64,
+    optimality: f64,
+    defect: f64,
+    residual: f64,
+    gmres_residual: f64,
+    gmres_iterations: usize,
+) -> PyStatus {
+    PyStatus {
+        t,
+        horizon,
+        optimality,
+        defect,
+        residual,
+        gmres_residual,
+        gmres_iterations,
+    }
+}
+
+/// The fields of a [`PyStatus`], in the order [`_status`] takes them.
+type StatusFields = (f64, f64, f64, f64, f64, f64, usize);
+
 #[pymethods]
 impl PyStatus {
+    /// Pickles (and copies) as its fields: a status is a plain record of numbers, which a
+    /// log kept across processes or a `copy.copy` holds.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, StatusFields)> {
+        let rebuild = py.import("pvfc._native")?.getattr("_status")?;
+        // No `..`: a field added to the status is a compile error here.
+        let &PyStatus {
+            t,
+            horizon,
+            optimality,
+            defect,
+            residual,
+            gmres_residual,
+            gmres_iterations,
+        } = self;
+        Ok((
+            rebuild,
+            (
+                t,
+                horizon,
+                optimality,
+                defect,
+                residual,
+                gmres_residual,
+                gmres_iterations,
+            ),
+        ))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Status(t={}, horizon={}, optimality={:e}, residual={:e}, gmres_iterations={})",
@@ -415,7 +468,15 @@ impl Controller {
     /// The controller a scenario's receding-horizon runs use: its model
     /// (`controller.model`), its `[weights]`, its `[rhc]` settings and its `time.dt`.
     #[staticmethod]
-    fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyScenario>) -> PyResult<Self> {
+    fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> PyResult<Self> {
+        // Taken as an object: PyO3's own refusal ("'str' object is not an instance of
+        // 'Scenario'") names no argument and no way to get one.
+        let scenario = scenario.cast::<PyScenario>().map_err(|_| {
+            type_error(format!(
+                "scenario: expected a pvfc.Scenario (pvfc.load_scenario reads a file), got {}",
+                args::type_name(scenario)
+            ))
+        })?;
         let sc = &scenario.borrow().checked;
         Self::build(py, sc.rhc, &sc.parameters, "rhc")
     }

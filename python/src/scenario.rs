@@ -71,6 +71,7 @@ fn check_text(
     label: &str,
     from_python: bool,
     seed: Option<u64>,
+    doc: Option<&toml::Table>,
 ) -> PyResult<Checked> {
     let overrides = Overrides {
         seed,
@@ -78,7 +79,7 @@ fn check_text(
     };
     let scenario = catch_unwind(|| Scenario::from_toml(text, label, &overrides))
         .map_err(|p| internal_error("reading a scenario", p))?
-        .map_err(|e| scenario_error(py, e, from_python))?;
+        .map_err(|e| scenario_error(py, inline_value(e, doc), from_python))?;
     let file: ScenarioFile = parse_file(text, label, &overrides)
         .map_err(|e| internal("re-reading a checked scenario", e))?;
     let Document { table, big_seed } =
@@ -88,6 +89,34 @@ fn check_text(
         doc: table,
         big_seed,
     })
+}
+
+/// `e` with its value written inline when it is a table of `doc`, the document the text was
+/// written from: the loader shows a value as the text at its place, and `toml` writes a
+/// table given from Python (`sc["weights.rho"] = {"a": 1}`) as a header of its own, so the
+/// message read `weights.rho = [weights.rho]: must be a number`. Inline it reads as a file
+/// with `rho = { a = 1 }` gives it.
+fn inline_value(mut e: RustScenarioError, doc: Option<&toml::Table>) -> RustScenarioError {
+    if let (
+        RustScenarioError::Key {
+            key: Some(key),
+            value: Some(value),
+            ..
+        },
+        Some(doc),
+    ) = (&mut e, doc)
+        && let Ok(steps) = convert::parse_path(key)
+        && let Some(v) = convert::get(doc, &steps)
+        && match v {
+            toml::Value::Table(_) => true,
+            // An array of tables, written as `[[key]]` headers; other arrays are inline.
+            toml::Value::Array(a) => !a.is_empty() && a.iter().all(toml::Value::is_table),
+            _ => false,
+        }
+    {
+        *value = v.to_string();
+    }
+    e
 }
 
 /// A scenario: every parameter of a run, by the scenario file's key names.
@@ -112,7 +141,7 @@ pub struct PyScenario {
 
 impl PyScenario {
     fn from_text(py: Python<'_>, text: &str, label: &str, from_python: bool) -> PyResult<Self> {
-        let c = check_text(py, text, label, from_python, None)?;
+        let c = check_text(py, text, label, from_python, None, None)?;
         Ok(Self::from_checked(label, c))
     }
 
@@ -184,7 +213,7 @@ impl PyScenario {
         }
         let text = toml::to_string(&doc).map_err(|e| internal("writing a scenario", e))?;
         let seed = given.or(self.big_seed.filter(|_| !gives_seed));
-        let c = check_text(py, &text, &self.label, true, seed)?;
+        let c = check_text(py, &text, &self.label, true, seed, Some(&doc))?;
         self.doc = c.doc;
         self.big_seed = c.big_seed;
         self.checked = c.scenario;
@@ -287,6 +316,69 @@ fn without_big_seed<'py>(data: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny
     Ok((d.into_any(), Some(big)))
 }
 
+/// A `str` argument as Rust text, refused naming `name` and what it is (`what`) when it is
+/// another type or holds a lone surrogate: PyO3's own `&str` says "'NoneType' object is not
+/// an instance of 'str'" or raises a bare `UnicodeEncodeError`, naming no argument.
+fn str_argument(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<String> {
+    args::text(obj, name)?.ok_or_else(|| {
+        type_error(format!(
+            "{name}: expected {what} (a str), got {} {}",
+            args::type_name(obj),
+            args::shown(obj)
+        ))
+    })
+}
+
+/// A path argument (a `str`, `bytes` or `os.PathLike`), refused naming `name` and what it
+/// is (`what`): PyO3's own `PathBuf` says "expected str, bytes or os.PathLike object, not
+/// NoneType", naming no argument, and raises a bare `UnicodeEncodeError` for a `str` with a
+/// lone surrogate, which no file name can hold.
+pub fn path_argument(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<PathBuf> {
+    obj.extract::<PathBuf>().map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyUnicodeError>(obj.py()) {
+            value_error(format!(
+                "{name} = {}: not a file name (it holds a lone surrogate)",
+                args::shown(obj)
+            ))
+        } else {
+            type_error(format!(
+                "{name} = {}: expected {what} (a str or os.PathLike), not {}",
+                args::shown(obj),
+                args::type_name(obj)
+            ))
+        }
+    })
+}
+
+/// The `label` argument (what names a scenario in errors), `default` when not given.
+fn label_argument(obj: Option<&Bound<'_, PyAny>>, default: &str) -> PyResult<String> {
+    match obj {
+        Some(l) => str_argument(l, "label", "a name for the scenario's errors"),
+        None => Ok(default.to_string()),
+    }
+}
+
+/// Whether two documents hold the same values, a NaN the same as a NaN: a key that takes
+/// NaN (`reproduce.paper_passivity_cost`) made a scenario unequal to itself, its copy and
+/// its pickle under the tables' own `==`.
+fn same_table(a: &toml::Table, b: &toml::Table) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .all(|(k, v)| b.get(k).is_some_and(|w| same_value(v, w)))
+}
+
+fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
+    use toml::Value::{Array, Float, Table};
+    match (a, b) {
+        (Float(x), Float(y)) => x == y || (x.is_nan() && y.is_nan()),
+        (Table(x), Table(y)) => same_table(x, y),
+        (Array(x), Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(v, w)| same_value(v, w))
+        }
+        _ => a == b,
+    }
+}
+
 /// What a key path holds.
 enum Found<'py> {
     /// A table: a live section.
@@ -384,6 +476,33 @@ fn set_item(slf: &Bound<'_, PyScenario>, key: &str, value: &Bound<'_, PyAny>) ->
         .apply(slf.py(), vec![(key.to_string(), v)], None)
 }
 
+/// `del sc[key]` (`attribute`: `del sc.key`): the key omitted. A key absent from the document
+/// is refused unless the schema has it (an optional key already omitted, which stays so):
+/// the loader would pass the document unchanged, so that `del sc.sensor.frame_rat`, a typo,
+/// did nothing without a word.
+fn del_item(slf: &Bound<'_, PyScenario>, key: &str, attribute: bool) -> PyResult<()> {
+    let steps = convert::parse_path(key)?;
+    {
+        let this = slf.borrow();
+        // An element past an array's end is the loader's to name ("index 9 is past the end").
+        let indexed = steps.iter().any(|s| matches!(s, Step::Index(_)));
+        if !indexed && convert::get(&this.doc, &steps).is_none() {
+            if this.schema_has(&steps) {
+                return Ok(());
+            }
+            let message =
+                format!("`{key}` is not a key of the scenario schema (docs/notes/scenarios.md)");
+            return Err(if attribute {
+                attribute_error(message)
+            } else {
+                key_error(message)
+            });
+        }
+    }
+    slf.borrow_mut()
+        .apply(slf.py(), vec![(key.to_string(), None)], None)
+}
+
 /// The edits of `update` for one `key = value`: a dict value (a table) becomes one edit
 /// per key it names, recursively, so that it merges into the table there instead of
 /// replacing it; `None` in it omits that key. Every other value is one edit. A seed above
@@ -446,7 +565,8 @@ fn join(prefix: &str, key: &str) -> String {
 impl PyScenario {
     /// Reads and checks a scenario file, as `pvfc simulate FILE` does.
     #[staticmethod]
-    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    fn load(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let path = path_argument(path, "path", "a scenario file's path")?;
         let label = path.display().to_string();
         let text = read_text(&path).map_err(|e| scenario_error(py, e, false))?;
         Self::from_text(py, &text, &label, false)
@@ -454,21 +574,43 @@ impl PyScenario {
 
     /// Parses and checks scenario text; `label` names it in errors.
     #[staticmethod]
-    #[pyo3(signature = (text, label = "<string>"))]
-    fn from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<Self> {
-        Self::from_text(py, text, label, false)
+    #[pyo3(signature = (text, label = None), text_signature = "(text, label='<string>')")]
+    fn from_toml(
+        py: Python<'_>,
+        text: &Bound<'_, PyAny>,
+        label: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let text = str_argument(text, "text", "a scenario file's TOML text")?;
+        let label = label_argument(label, "<string>")?;
+        Self::from_text(py, &text, &label, false)
     }
 
     /// Builds a scenario from a nested dict of the file's tables (as `to_dict()` returns).
     #[staticmethod]
-    #[pyo3(signature = (data, label = "<dict>"))]
-    fn from_dict(py: Python<'_>, data: &Bound<'_, PyAny>, label: &str) -> PyResult<Self> {
+    #[pyo3(signature = (data, label = None), text_signature = "(data, label='<dict>')")]
+    fn from_dict(
+        py: Python<'_>,
+        data: &Bound<'_, PyAny>,
+        label: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let label = label_argument(label, "<dict>")?;
+        let label = label.as_str();
+        let refused = || {
+            type_error(format!(
+                "data: expected a dict of the scenario file's tables (as to_dict() returns), \
+                 got {}",
+                args::type_name(data)
+            ))
+        };
+        if data.is_none() {
+            return Err(refused());
+        }
         let (data, seed) = without_big_seed(data)?;
         let Some(toml::Value::Table(t)) = convert::from_py(&data, "scenario")? else {
-            return Err(type_error("a scenario is a dict of tables"));
+            return Err(refused());
         };
         let text = toml::to_string(&t).map_err(|e| internal("writing a scenario", e))?;
-        let c = check_text(py, &text, label, true, seed)?;
+        let c = check_text(py, &text, label, true, seed, Some(&t))?;
         Ok(Self::from_checked(label, c))
     }
 
@@ -500,8 +642,7 @@ impl PyScenario {
     }
 
     fn __delattr__(slf: &Bound<'_, Self>, name: &str) -> PyResult<()> {
-        slf.borrow_mut()
-            .apply(slf.py(), vec![(name.to_string(), None)], None)
+        del_item(slf, name, true)
     }
 
     fn __getitem__<'py>(slf: &Bound<'py, Self>, key: args::Key) -> PyResult<Bound<'py, PyAny>> {
@@ -519,9 +660,7 @@ impl PyScenario {
     }
 
     fn __delitem__(slf: &Bound<'_, Self>, key: args::Key) -> PyResult<()> {
-        let key: &str = &key;
-        slf.borrow_mut()
-            .apply(slf.py(), vec![(key.to_string(), None)], None)
+        del_item(slf, &key, false)
     }
 
     fn __contains__(&self, key: args::Key) -> PyResult<bool> {
@@ -534,9 +673,10 @@ impl PyScenario {
     #[pyo3(signature = (key, default = None))]
     fn get<'py>(
         slf: &Bound<'py, Self>,
-        key: &str,
+        key: args::Key,
         default: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let key: &str = &key;
         let py = slf.py();
         let default = || default.clone().unwrap_or_else(|| py.None().into_bound(py));
         match lookup(slf, key) {
@@ -660,7 +800,7 @@ impl PyScenario {
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other.cast::<PyScenario>().is_ok_and(|o| {
             let o = o.borrow();
-            o.doc == self.doc && o.big_seed == self.big_seed
+            same_table(&o.doc, &self.doc) && o.big_seed == self.big_seed
         })
     }
 
@@ -732,9 +872,7 @@ impl Section {
     }
 
     fn __delattr__(&self, py: Python<'_>, name: &str) -> PyResult<()> {
-        let sc = self.bound(py);
-        sc.borrow_mut()
-            .apply(py, vec![(join(&self.prefix, name), None)], None)
+        del_item(self.bound(py), &join(&self.prefix, name), true)
     }
 
     fn __getitem__<'py>(&self, py: Python<'py>, key: args::Key) -> PyResult<Bound<'py, PyAny>> {
@@ -753,10 +891,7 @@ impl Section {
     }
 
     fn __delitem__(&self, py: Python<'_>, key: args::Key) -> PyResult<()> {
-        let key: &str = &key;
-        let sc = self.bound(py);
-        sc.borrow_mut()
-            .apply(py, vec![(join(&self.prefix, key), None)], None)
+        del_item(self.bound(py), &join(&self.prefix, &key), false)
     }
 
     fn __contains__(&self, py: Python<'_>, key: args::Key) -> PyResult<bool> {
@@ -796,10 +931,11 @@ impl Section {
     fn get<'py>(
         &self,
         py: Python<'py>,
-        key: &str,
+        key: args::Key,
         default: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        PyScenario::get(self.bound(py), &join(&self.prefix, key), default)
+        let key = args::Key::from(join(&self.prefix, &key));
+        PyScenario::get(self.bound(py), key, default)
     }
 
     /// This table as a dict (a copy).
@@ -847,7 +983,13 @@ pub fn _scenario_from_toml(py: Python<'_>, text: &str, label: &str) -> PyResult<
 
 /// One of the shipped scenario files, compiled into the package.
 #[pyfunction]
-pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<PyScenario> {
+pub fn builtin_scenario(py: Python<'_>, name: &Bound<'_, PyAny>) -> PyResult<PyScenario> {
+    let name = str_argument(
+        name,
+        "name",
+        "a built-in scenario's name (pvfc.BUILTIN_SCENARIOS)",
+    )?;
+    let name = pvfc_sim::text::escape(&name);
     let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
         key_error(format!(
             "no built-in scenario `{name}`; there are {}",
