@@ -102,7 +102,8 @@ pub struct Settings {
     /// part of the serialised table (see the type's docs); 0 after deserialising.
     #[cfg_attr(feature = "serde", serde(skip))]
     pub dt: f64,
-    /// Stabilisation rate `zeta` of the residual dynamics `dF/dt = -zeta F` (> 0); `1/dt` is
+    /// Stabilisation rate `zeta` of the residual dynamics `dF/dt = -zeta F` (> 0, and below
+    /// `2/dt`: an update's Euler step multiplies the residual by `1 - zeta dt`); `1/dt` is
     /// the usual choice.
     pub zeta: f64,
     /// Forward-difference step `h` of the matrix-free Jacobian products (> 0): of every
@@ -213,6 +214,18 @@ impl Settings {
         }
         positive_finite("dt", self.dt)?;
         positive_finite("zeta", self.zeta)?;
+        // Each update holds the rate over the period, `U <- U + dU dt`, so to first order
+        // the residual goes `F <- (1 - zeta dt) F`: it decays only while zeta dt < 2. Beyond,
+        // every update amplifies |F| (zeta = 1e300 at dt = 2 ms gave inputs of 1e282 on the
+        // first update, with no error: the divergence check sees |F| before the step).
+        if self.zeta * self.dt >= 2.0 {
+            return Err(SettingsError::new(
+                "zeta",
+                SettingValue::Real(self.zeta),
+                "must be below 2/dt: an update's Euler step over the period multiplies the \
+                 residual by 1 - zeta dt, which does not decay once zeta dt >= 2",
+            ));
+        }
         positive_finite("h", self.h)?;
         at_least_one("kmax", self.kmax)?;
         if !(self.gmres_rtol >= 0.0 && self.gmres_rtol < 1.0) {
@@ -384,6 +397,17 @@ mod tests {
             "invalid C/GMRES setting `kmax` = 0: must be at least 1"
         );
         s.kmax = 10;
+        // zeta dt = 1 (the default, deadbeat) and just below 2 are taken, 2 is not.
+        s.zeta = 1.999 / s.dt;
+        assert_eq!(s.validate(), Ok(()));
+        s.zeta = 2.0 / s.dt;
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "invalid C/GMRES setting `zeta` = 1000: must be below 2/dt: an update's Euler step \
+             over the period multiplies the residual by 1 - zeta dt, which does not decay once \
+             zeta dt >= 2"
+        );
+        s.zeta = 1.0 / s.dt;
         s.tf = -1e-300;
         assert_eq!(
             s.validate().unwrap_err().to_string(),
