@@ -358,27 +358,6 @@ fn label_argument(obj: Option<&Bound<'_, PyAny>>, default: &str) -> PyResult<Str
     }
 }
 
-/// Whether two documents hold the same values, a NaN the same as a NaN: a key that takes
-/// NaN (`reproduce.paper_passivity_cost`) made a scenario unequal to itself, its copy and
-/// its pickle under the tables' own `==`.
-fn same_table(a: &toml::Table, b: &toml::Table) -> bool {
-    a.len() == b.len()
-        && a.iter()
-            .all(|(k, v)| b.get(k).is_some_and(|w| same_value(v, w)))
-}
-
-fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
-    use toml::Value::{Array, Float, Table};
-    match (a, b) {
-        (Float(x), Float(y)) => x == y || (x.is_nan() && y.is_nan()),
-        (Table(x), Table(y)) => same_table(x, y),
-        (Array(x), Array(y)) => {
-            x.len() == y.len() && x.iter().zip(y).all(|(v, w)| same_value(v, w))
-        }
-        _ => a == b,
-    }
-}
-
 /// What a key path holds.
 enum Found<'py> {
     /// A table: a live section.
@@ -800,7 +779,7 @@ impl PyScenario {
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other.cast::<PyScenario>().is_ok_and(|o| {
             let o = o.borrow();
-            same_table(&o.doc, &self.doc) && o.big_seed == self.big_seed
+            o.doc == self.doc && o.big_seed == self.big_seed
         })
     }
 

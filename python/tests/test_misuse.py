@@ -165,17 +165,14 @@ def test_a_0d_array_is_the_number_it_holds(paper) -> None:
         pvfc.Controller(weights, {"horizon": 0.04}, np.array(np.nan))
 
 
-def test_a_scenario_holding_nan_equals_itself_its_copy_and_its_pickle(paper) -> None:
-    """`reproduce.paper_passivity_cost` takes NaN; the scenario then compared unequal to
-    itself (`sc == sc` was False), to its copy and to its pickle."""
+def test_the_papers_costs_are_refused_as_nan_and_the_scenario_kept(paper) -> None:
+    """`reproduce.paper_passivity_cost` and `paper_rhc_costs` took NaN, the only keys that
+    did, and such a scenario compared unequal to itself; the loader now refuses a paper's
+    cost that is not a finite number >= 0, and the scenario is as it was."""
     import math
-    import pickle
 
     sc = paper.copy()
-    sc["reproduce.paper_passivity_cost"] = math.nan
-    assert sc == sc
-    assert sc == sc.copy() == pickle.loads(pickle.dumps(sc)) == pvfc.Scenario.from_toml(sc.to_toml())
-    assert sc != paper
-    other = sc.copy()
-    other["reproduce.paper_passivity_cost"] = 1.0
-    assert other != sc
+    for key in ("reproduce.paper_passivity_cost", "reproduce.paper_rhc_costs[1]"):
+        with pytest.raises(ValueError, match=r"must be a finite number >= 0$"):
+            sc[key] = math.nan
+    assert sc == paper and sc == sc

@@ -1128,6 +1128,12 @@ impl Scenario {
             for &h in &rep.horizons {
                 positive("reproduce.horizons", h)?;
             }
+            // The paper's costs, printed beside the runs' and compared with them: a cost
+            // (29) is finite and never negative, and a NaN would show as a paper's value.
+            non_negative("reproduce.paper_passivity_cost", rep.paper_passivity_cost)?;
+            for &c in &rep.paper_rhc_costs {
+                non_negative("reproduce.paper_rhc_costs", c)?;
+            }
         }
 
         if let Some(sw) = &file.sweep {

@@ -673,3 +673,29 @@ fn a_description_or_table_name_has_at_most_a_thousand_bytes() {
     )
     .unwrap();
 }
+
+/// The paper's costs in `[reproduce]` are printed beside the runs' and compared with them:
+/// a NaN, an infinity or a negative cost was accepted (found by the Python review: a
+/// scenario then even compared unequal to itself) and is now refused at its key.
+#[test]
+fn the_papers_costs_are_finite_and_not_negative() {
+    for bad in ["nan", "inf", "-1.0"] {
+        reject(
+            &sub(
+                "paper_passivity_cost = 10.3159",
+                &format!("paper_passivity_cost = {bad}"),
+            ),
+            &[
+                "reproduce.paper_passivity_cost",
+                "must be a finite number >= 0",
+            ],
+        );
+        reject(
+            &sub(
+                "paper_rhc_costs = [0.5826, 0.5813, 0.5799]",
+                &format!("paper_rhc_costs = [0.5826, {bad}, 0.5799]"),
+            ),
+            &["reproduce.paper_rhc_costs", "must be a finite number >= 0"],
+        );
+    }
+}
