@@ -594,7 +594,9 @@ pub struct PvfcController {
 /// `volatile sig_atomic_t` set by a signal handler, or compare a clock with a deadline.
 pub type PvfcStopFunction = Option<unsafe extern "C" fn(data: *mut c_void) -> c_int>;
 
-/// The non-NULL [`PvfcStopFunction`].
+/// The non-NULL [`PvfcStopFunction`], as the controller keeps it. The public alias spells
+/// the pointer type out, the form the header's nullable function pointer is generated
+/// from.
 type StopFunction = unsafe extern "C" fn(data: *mut c_void) -> c_int;
 
 /// Why a call failed, with what the message says.

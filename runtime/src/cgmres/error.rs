@@ -188,6 +188,16 @@ impl LargestState {
 }
 
 impl SolverError {
+    /// [`NonFinite`](Self::NonFinite) at `stage` of the solve at `t`, its state named later
+    /// by [`at_state`](Self::at_state).
+    pub(crate) fn non_finite(stage: &'static str, t: f64) -> Self {
+        Self::NonFinite {
+            stage,
+            t,
+            state: None,
+        }
+    }
+
     /// This error with `state` as the state it failed at, if it is one of the failures
     /// that name it ([`LargestState`]) and has none yet.
     pub(crate) fn at_state(mut self, state: Option<LargestState>) -> Self {

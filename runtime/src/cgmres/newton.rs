@@ -69,10 +69,15 @@ impl<const NX: usize, const NP: usize> Problem<'_, NX, NP> {
     /// [`SolverError::Stopped`] if the caller's `stop` says so.
     pub(crate) fn check_stop(&self) -> Result<(), SolverError> {
         if (self.stop)() {
-            Err(SolverError::Stopped { t: self.t })
+            Err(self.stopped())
         } else {
             Ok(())
         }
+    }
+
+    /// The error of a solve its caller's `stop` ended.
+    pub(crate) fn stopped(&self) -> SolverError {
+        SolverError::Stopped { t: self.t }
     }
 }
 
@@ -94,11 +99,7 @@ pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
 where
     M: OcpModel<NX, NU, NP>,
 {
-    let non_finite = |stage| SolverError::NonFinite {
-        stage,
-        t: prob.t,
-        state: None,
-    };
+    let non_finite = |stage| SolverError::non_finite(stage, prob.t);
     residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, &mut w.xs, &mut w.f1);
     let mut r = norm(w.f1.as_flattened());
     if !r.is_finite() {

@@ -829,11 +829,10 @@ where
         if self.settings.shooting == Shooting::Multiple {
             let finite = |v: &Vec<[f64; NX]>| v.as_flattened().iter().all(|a| a.is_finite());
             if !finite(&w.xs_p) || !finite(&w.lmds_p) {
-                return Err(SolverError::NonFinite {
-                    stage: "the updated states and costates",
-                    t: status.t,
-                    state: None,
-                });
+                return Err(SolverError::non_finite(
+                    "the updated states and costates",
+                    status.t,
+                ));
             }
             core::mem::swap(&mut self.xs, &mut w.xs_p);
             core::mem::swap(&mut self.lmds, &mut w.lmds_p);
@@ -948,11 +947,7 @@ fn checked_inputs<const NU: usize>(
     u_try: &mut [[f64; NU]],
     t: f64,
 ) -> Result<(), SolverError> {
-    let non_finite = |stage| SolverError::NonFinite {
-        stage,
-        t,
-        state: None,
-    };
+    let non_finite = |stage| SolverError::non_finite(stage, t);
     if !rep.residual.is_finite() || !du.as_flattened().iter().all(|d| d.is_finite()) {
         return Err(non_finite("the GMRES step"));
     }
@@ -1009,11 +1004,7 @@ fn checked_residual<const NU: usize>(
         math::hypot(optimality, defect)
     };
     if !total.is_finite() {
-        return Err(SolverError::NonFinite {
-            stage: "the residual",
-            t,
-            state: None,
-        });
+        return Err(SolverError::non_finite("the residual", t));
     }
     if total > s.divergence_bound {
         return Err(SolverError::Diverged {
@@ -1027,8 +1018,9 @@ fn checked_residual<const NU: usize>(
 }
 
 /// The data of a Newton-type solve at `(t, x)` with the given tolerance and iteration limit,
-/// asking `stop` between iterations. `init_kmax` is capped at the `N NU` unknowns, as the workspace is sized
-/// ([`Settings::init_kmax`]), so that no budget computed from it overflows.
+/// asking `stop` between iterations. `init_kmax` is capped at the `N NU` unknowns, as the
+/// workspace is sized ([`Settings::init_kmax`]), so that no budget computed from it
+/// overflows.
 fn problem<'a, const NX: usize, const NU: usize, const NP: usize>(
     s: &Settings,
     p: &'a [f64; NP],

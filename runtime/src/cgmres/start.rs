@@ -187,11 +187,10 @@ where
     let residual = norm(w.f1.as_flattened());
     let cost = merit::<M, NX, NU, NP>(prob.p, prob.dtau, u, &w.xs).cost;
     if !residual.is_finite() || !cost.is_finite() {
-        return Err(SolverError::NonFinite {
-            stage: "the initial solution's cost",
-            t: prob.t,
-            state: None,
-        });
+        return Err(SolverError::non_finite(
+            "the initial solution's cost",
+            prob.t,
+        ));
     }
     Ok(StartReport {
         method,
@@ -243,11 +242,7 @@ where
     sw.lanczos
         .smallest(&mut op, prob.kmax, &mut sw.ritz, prob.stop)
         .map_err(|end| match end {
-            LanczosEnd::NonFinite => SolverError::NonFinite {
-                stage: "the curvature check",
-                t: prob.t,
-                state: None,
-            },
-            LanczosEnd::Stopped => SolverError::Stopped { t: prob.t },
+            LanczosEnd::NonFinite => SolverError::non_finite("the curvature check", prob.t),
+            LanczosEnd::Stopped => prob.stopped(),
         })
 }

@@ -90,11 +90,7 @@ pub(crate) fn solve<M, const NX: usize, const NU: usize, const NP: usize>(
 where
     M: OcpModel<NX, NU, NP>,
 {
-    let non_finite = |stage| SolverError::NonFinite {
-        stage,
-        t: prob.t,
-        state: None,
-    };
+    let non_finite = |stage| SolverError::non_finite(stage, prob.t);
     residual::<M, NX, NU, NP>(prob.p, prob.x0, prob.dtau, u, &mut w.xs, &mut w.f1);
     let mut r = norm(w.f1.as_flattened());
     let mut m = merit::<M, NX, NU, NP>(prob.p, prob.dtau, u, &w.xs);
@@ -151,7 +147,7 @@ where
             (step, delta)
         };
         if step.stopped {
-            return Err(SolverError::Stopped { t: prob.t });
+            return Err(prob.stopped());
         }
         report.cg_iterations += step.iterations;
         report.iterations += 1;
@@ -369,8 +365,9 @@ fn steihaug<A: LinearOperator>(
         axpy(alpha, hd, r);
         model += alpha * rd + 0.5 * alpha * alpha * kappa;
         let rr_new = dot(r, r);
-        let stopped = sqrt(rr_new) > tol && k + 1 < max_iter && stop();
-        if sqrt(rr_new) <= tol || k + 1 == max_iter || stopped {
+        let done = sqrt(rr_new) <= tol || k + 1 == max_iter;
+        let stopped = !done && stop();
+        if done || stopped {
             return Some(CgStep {
                 pred: -model,
                 boundary: false,
