@@ -668,6 +668,51 @@ enum PvfcStatus pvfc_controller_set_extra_state(struct PvfcController *ctrl,
                                                 size_t n);
 
 /**
+ * Writes the controller's whole input sequence `U = (u_0 .. u_{N-1})` of its current
+ * iterate to `u`, stage by stage (`PVFC_NU` doubles each): zero before the first update and
+ * after a reset, unless an initial guess was set. A run's last sequence is a guess for a
+ * later start (`pvfc_controller_set_initial_guess`). `n` must be `N * PVFC_NU`
+ * (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, nothing written).
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_solution(const struct PvfcController *ctrl, double *u, size_t n);
+
+/**
+ * Writes the input sequence the controller's initial solves start from (`N * PVFC_NU`
+ * doubles, stage by stage; zero unless `pvfc_controller_set_initial_guess` set it) to `u`.
+ * `n` must be `N * PVFC_NU` (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, nothing written).
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_initial_guess(const struct PvfcController *ctrl,
+                                              double *u,
+                                              size_t n);
+
+/**
+ * Sets the input sequence every later initial solve starts from, in place of zero: `n =
+ * PVFC_NU` doubles for one input at every stage, or `n = N * PVFC_NU` for one per stage,
+ * stage by stage. A start near the solution wanted (a previous run's
+ * `pvfc_controller_solution`, an offline plan) needs fewer iterations and may reach a
+ * minimum that a start from zero misses. Before the first update the iterate becomes the
+ * guess at once; on a running controller the guess waits for the next start, after
+ * `pvfc_controller_reset`, which keeps it. Another `n`, or a value that is not finite, is
+ * `PVFC_STATUS_INVALID_ARGUMENT` and leaves the guess as it was.
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller used by no other thread meanwhile; `u` is NULL or
+ * valid for reads of `n` doubles.
+ */
+enum PvfcStatus pvfc_controller_set_initial_guess(struct PvfcController *ctrl,
+                                                  const double *u,
+                                                  size_t n);
+
+/**
  * Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
  * Strings the interface returned stay valid (they are static). Freeing a controller
  * twice is undefined behaviour, as for `free`.

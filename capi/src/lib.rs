@@ -639,6 +639,12 @@ enum Failure {
         expected: usize,
         what: &'static str,
     },
+    /// An initial guess of neither one input nor one per stage.
+    GuessLength {
+        given: usize,
+        /// The horizon's stages, `N`.
+        stages: usize,
+    },
     /// An index past the end of a list.
     Index {
         name: &'static str,
@@ -663,6 +669,7 @@ impl Failure {
             Self::NoStartReport => PvfcStatus::Unavailable,
             Self::UnknownModel(_)
             | Self::Count { .. }
+            | Self::GuessLength { .. }
             | Self::Index { .. }
             | Self::NotThePapersModel { .. } => PvfcStatus::InvalidArgument,
         }
@@ -721,6 +728,12 @@ impl fmt::Display for Failure {
                 expected,
                 what,
             } => write!(f, "argument `{name}` = {given}: must be {expected}, {what}"),
+            Self::GuessLength { given, stages } => write!(
+                f,
+                "argument `n` = {given}: must be PVFC_NU = {NU} (one input for every stage) or \
+                 N * PVFC_NU = {} (one per stage, N = {stages})",
+                stages.saturating_mul(NU)
+            ),
             Self::Index { name, index, len } => {
                 write!(f, "argument `{name}` = {index}: must be below {len}")
             }
@@ -1221,6 +1234,128 @@ pub unsafe extern "C" fn pvfc_controller_set_extra_state(
         // the model's number of extra states, a handful.
         let z = unsafe { std::slice::from_raw_parts(z, n) };
         ctrl.solver.set_extra_state(z).map_err(Failure::Solver)
+    })
+}
+
+/// The count of a whole input sequence as `pvfc_controller_solution` and
+/// `pvfc_controller_initial_guess` write it: `n` must be `N * PVFC_NU`
+/// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise).
+fn sequence_count(ctrl: &PvfcController, n: usize) -> Result<(), Failure> {
+    let expected = ctrl.solver.settings().n * NU;
+    if n == expected {
+        Ok(())
+    } else {
+        Err(Failure::Count {
+            name: "n",
+            given: n,
+            expected,
+            what: "N * PVFC_NU, one input per stage of the horizon",
+        })
+    }
+}
+
+/// Writes `sequence`, `n` doubles of whole stages, to `u` after the NULL and count checks.
+///
+/// # Safety
+///
+/// `u` is NULL or valid for writes of `n` doubles.
+unsafe fn write_sequence(
+    ctrl: &PvfcController,
+    sequence: &[[f64; NU]],
+    u: *mut f64,
+    n: usize,
+) -> Result<(), Failure> {
+    if u.is_null() {
+        return Err(Failure::Null("u"));
+    }
+    sequence_count(ctrl, n)?;
+    let values = sequence.as_flattened();
+    // SAFETY: non-NULL, valid for writes of `n` doubles (caller's guarantee), and `n` is
+    // the source's length (`N` stages of `PVFC_NU`).
+    unsafe { ptr::copy_nonoverlapping(values.as_ptr(), u, n) };
+    Ok(())
+}
+
+/// Writes the controller's whole input sequence `U = (u_0 .. u_{N-1})` of its current
+/// iterate to `u`, stage by stage (`PVFC_NU` doubles each): zero before the first update and
+/// after a reset, unless an initial guess was set. A run's last sequence is a guess for a
+/// later start (`pvfc_controller_set_initial_guess`). `n` must be `N * PVFC_NU`
+/// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, nothing written).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_solution(
+    ctrl: *const PvfcController,
+    u: *mut f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_solution", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        // SAFETY: NULL or valid for writes of `n` doubles (caller's guarantee).
+        unsafe { write_sequence(ctrl, ctrl.solver.solution(), u, n) }
+    })
+}
+
+/// Writes the input sequence the controller's initial solves start from (`N * PVFC_NU`
+/// doubles, stage by stage; zero unless `pvfc_controller_set_initial_guess` set it) to `u`.
+/// `n` must be `N * PVFC_NU` (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, nothing written).
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller; `u` is NULL or valid for writes of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_initial_guess(
+    ctrl: *const PvfcController,
+    u: *mut f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_initial_guess", || {
+        // SAFETY: NULL or a live controller (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
+        // SAFETY: NULL or valid for writes of `n` doubles (caller's guarantee).
+        unsafe { write_sequence(ctrl, ctrl.solver.initial_guess(), u, n) }
+    })
+}
+
+/// Sets the input sequence every later initial solve starts from, in place of zero: `n =
+/// PVFC_NU` doubles for one input at every stage, or `n = N * PVFC_NU` for one per stage,
+/// stage by stage. A start near the solution wanted (a previous run's
+/// `pvfc_controller_solution`, an offline plan) needs fewer iterations and may reach a
+/// minimum that a start from zero misses. Before the first update the iterate becomes the
+/// guess at once; on a running controller the guess waits for the next start, after
+/// `pvfc_controller_reset`, which keeps it. Another `n`, or a value that is not finite, is
+/// `PVFC_STATUS_INVALID_ARGUMENT` and leaves the guess as it was.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `u` is NULL or
+/// valid for reads of `n` doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_set_initial_guess(
+    ctrl: *mut PvfcController,
+    u: *const f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_set_initial_guess", || {
+        // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        if u.is_null() {
+            return Err(Failure::Null("u"));
+        }
+        let stages = ctrl.solver.settings().n;
+        if n != NU && n != stages * NU {
+            return Err(Failure::GuessLength { given: n, stages });
+        }
+        // SAFETY: non-NULL, valid for reads of `n` doubles (caller's guarantee); `n` is at
+        // most the horizon's `N * PVFC_NU`, whose buffers the controller holds.
+        let values = unsafe { std::slice::from_raw_parts(u, n) };
+        let (guess, _) = values.as_chunks::<NU>();
+        ctrl.solver
+            .set_initial_guess(guess)
+            .map_err(Failure::Solver)
     })
 }
 

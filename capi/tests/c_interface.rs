@@ -792,3 +792,138 @@ fn a_stop_function_ends_the_initial_solve_and_the_next_update_starts_again() {
         message()
     );
 }
+
+/// `n` doubles from one of the sequence getters, or its status and message.
+fn sequence(
+    getter: unsafe extern "C" fn(*const PvfcController, *mut f64, usize) -> PvfcStatus,
+    ctrl: &Controller,
+    n: usize,
+) -> Result<Vec<f64>, (PvfcStatus, String)> {
+    let mut u = vec![f64::NAN; n];
+    // SAFETY: a live controller and a buffer of `n` doubles.
+    match unsafe { getter(ctrl.0, u.as_mut_ptr(), n) } {
+        PvfcStatus::Ok => Ok(u),
+        status => Err((status, message())),
+    }
+}
+
+/// Sets the guess from `u`, giving its status and message.
+fn set_guess(ctrl: &Controller, u: &[f64]) -> (PvfcStatus, String) {
+    // SAFETY: a live controller and `u.len()` doubles.
+    let code = unsafe { pvfc_controller_set_initial_guess(ctrl.0, u.as_ptr(), u.len()) };
+    (code, message())
+}
+
+#[test]
+fn an_initial_guess_from_a_previous_solution_shortens_the_start_and_survives_resets() {
+    // A fixed 1 s horizon: a start of some iterations from zero.
+    let mut s = default_settings(1.0, 0.002);
+    s.alpha = 0.0;
+    let len = s.n * NU;
+    let from_zero = Controller::new(&s, &weights()).unwrap();
+    assert_eq!(
+        sequence(pvfc_controller_solution, &from_zero, len).unwrap(),
+        vec![0.0; len]
+    );
+    assert_eq!(
+        from_zero.update(0.0, &x0()).0,
+        PvfcStatus::Ok,
+        "{}",
+        message()
+    );
+    let zero_iterations = from_zero.start_report().unwrap().iterations;
+    let previous = sequence(pvfc_controller_solution, &from_zero, len).unwrap();
+
+    let guessed = Controller::new(&s, &weights()).unwrap();
+    assert_eq!(
+        set_guess(&guessed, &previous).0,
+        PvfcStatus::Ok,
+        "{}",
+        message()
+    );
+    assert_eq!(
+        sequence(pvfc_controller_initial_guess, &guessed, len).unwrap(),
+        previous
+    );
+    assert_eq!(
+        sequence(pvfc_controller_solution, &guessed, len).unwrap(),
+        previous
+    );
+    let (code, u) = guessed.update(0.0, &x0());
+    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+    let iterations = guessed.start_report().unwrap().iterations;
+    assert!(
+        iterations < zero_iterations,
+        "{iterations} iterations from the guess, {zero_iterations} from zero"
+    );
+    let first = from_zero.input();
+    for (a, b) in u.iter().zip(&first) {
+        assert!((a - b).abs() < 1e-6, "{u:?} against {first:?}");
+    }
+    // A reset returns to the guess, not to zero.
+    guessed.reset();
+    assert_eq!(
+        sequence(pvfc_controller_solution, &guessed, len).unwrap(),
+        previous
+    );
+    // One input for every stage.
+    let one: Vec<f64> = (0..NU).map(|j| 0.01 * j as f64).collect();
+    assert_eq!(set_guess(&guessed, &one).0, PvfcStatus::Ok, "{}", message());
+    let filled = sequence(pvfc_controller_initial_guess, &guessed, len).unwrap();
+    assert!(filled.chunks(NU).all(|stage| stage == one.as_slice()));
+
+    // Refused, leaving the guess as it was.
+    let invalid = PvfcStatus::InvalidArgument;
+    assert_eq!(
+        set_guess(&guessed, &previous[..5]),
+        (
+            invalid,
+            format!(
+                "pvfc_controller_set_initial_guess: argument `n` = 5: must be PVFC_NU = 12 (one \
+                 input for every stage) or N * PVFC_NU = {len} (one per stage, N = {})",
+                s.n
+            )
+        )
+    );
+    let mut bad = previous.clone();
+    bad[NU + 3] = f64::INFINITY;
+    assert_eq!(
+        set_guess(&guessed, &bad),
+        (
+            invalid,
+            format!(
+                "pvfc_controller_set_initial_guess: C/GMRES input `initial_guess[{}]` = inf is \
+                 not finite",
+                NU + 3
+            )
+        )
+    );
+    assert_eq!(
+        sequence(pvfc_controller_initial_guess, &guessed, len).unwrap(),
+        filled
+    );
+    assert_eq!(
+        sequence(pvfc_controller_solution, &guessed, NU).unwrap_err(),
+        (
+            invalid,
+            format!(
+                "pvfc_controller_solution: argument `n` = 12: must be {len}, N * PVFC_NU, one \
+                 input per stage of the horizon"
+            )
+        )
+    );
+    // SAFETY: NULL is refused before anything is read.
+    let code = unsafe { pvfc_controller_set_initial_guess(guessed.0, ptr::null(), NU) };
+    assert_eq!(code, PvfcStatus::NullPointer);
+    assert_eq!(
+        message(),
+        "pvfc_controller_set_initial_guess: argument `u` is NULL"
+    );
+    // SAFETY: as above.
+    let code = unsafe { pvfc_controller_initial_guess(ptr::null(), ptr::null_mut(), 0) };
+    assert_eq!(code, PvfcStatus::NullPointer);
+    assert_eq!(
+        message(),
+        "pvfc_controller_initial_guess: argument `ctrl` is NULL"
+    );
+}

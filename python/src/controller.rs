@@ -351,6 +351,11 @@ fn start_report_to_py<'py>(py: Python<'py>, r: &StartReport) -> PyResult<Bound<'
     Ok(d)
 }
 
+/// An input sequence, `NU` per stage, as a NumPy array of shape `(stages, NU)`.
+fn sequence_array<'py>(py: Python<'py>, u: &[[f64; NU]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    PyArray1::from_slice(py, u.as_flattened()).reshape([u.len(), NU])
+}
+
 /// The prediction state of the paper's model from any real array-like, named `name`.
 fn state_array(state: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; NX]> {
     // The sizes come from the generated model, so the message follows a model change.
@@ -543,12 +548,43 @@ impl Controller {
         PyArray1::from_slice(py, self.solver.u0())
     }
 
-    /// The whole input sequence `U` over the horizon, shape `(n, 12)`.
+    /// The whole input sequence `U` over the horizon, shape `(n, 12)`: zero before the
+    /// first update and after `reset()`, unless `initial_guess` was set.
     #[getter]
     fn solution<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let u = self.solver.solution();
-        let flat: Vec<f64> = u.iter().flatten().copied().collect();
-        PyArray1::from_vec(py, flat).reshape([u.len(), NU])
+        sequence_array(py, self.solver.solution())
+    }
+
+    /// The input sequence every initial solve starts from, shape `(n, 12)`: zero unless
+    /// set. Setting it to one input, shape `(12,)`, puts that input at every stage; shape
+    /// `(n, 12)` gives one per stage (a previous run's `solution`, an offline plan). A
+    /// start near the solution wanted needs fewer iterations and may reach a minimum that
+    /// a start from zero misses. Before the first update the solution becomes the guess at
+    /// once; on a running controller the guess waits for the next start, after `reset()`,
+    /// which keeps it. A value of another shape or not finite is refused and changes
+    /// nothing.
+    #[getter]
+    fn initial_guess<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        sequence_array(py, self.solver.initial_guess())
+    }
+
+    #[setter]
+    fn set_initial_guess(&mut self, py: Python<'_>, u: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.solver.settings().n;
+        let expected = format!(
+            "one input of {NU} real values for every stage, shape ({NU},), or one per stage, \
+             shape ({n}, {NU})"
+        );
+        // One dimension means the one input; anything else is read as the sequence, whose
+        // shape check then names what was given.
+        let ndim = py.import("numpy")?.call_method1("ndim", (u,));
+        let one = ndim.and_then(|d| d.extract::<usize>()).ok() == Some(1);
+        let shape: &[usize] = if one { &[NU] } else { &[n, NU] };
+        let u = args::real_array(u, "initial_guess", shape, &expected)?;
+        // `iter` walks the values in logical order, whatever the strides.
+        let values: Vec<f64> = u.try_readonly()?.as_array().iter().copied().collect();
+        let (stages, _) = values.as_chunks::<NU>();
+        self.guarded(py, |s, _| s.set_initial_guess(stages))
     }
 
     /// Horizon length `T(t)` at time `t` (s), measured from the initial solve.

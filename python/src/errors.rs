@@ -37,7 +37,8 @@ create_exception!(
     SolverError,
     PyRuntimeError,
     "A C/GMRES update or construction failed. The message is the solver's; attribute `kind` \
-     names the Rust variant, one of: `\"NonFiniteInput\"` (a NaN or infinite time `t`), \
+     names the Rust variant, one of: `\"NonFiniteInput\"` (a NaN or infinite time `t`, or value \
+     set as `extra_state` or `initial_guess`), \
      `\"InvalidState\"` (a non-finite state component, or a quaternion of norm below 1e-6 \
      or above 1e6) and `\"TimeWentBackwards\"`, which leave the controller as it was; \
      `\"NonFinite\"`, `\"Diverged\"`, `\"InitialSolveFailed\"` and `\"SaddleStart\"`, \

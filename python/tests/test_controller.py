@@ -491,3 +491,40 @@ def test_a_status_copies_and_pickles() -> None:
         assert isinstance(other, pvfc.Status)
         assert [getattr(other, f) for f in fields] == [getattr(s, f) for f in fields]
         assert repr(other) == repr(s)
+
+
+def test_an_initial_guess_from_a_previous_solution_shortens_the_start(weights) -> None:
+    """A fixed 1 s horizon, a start of some iterations from zero; from the previous run's
+    solution it takes fewer and reaches the same input. The guess is kept through resets,
+    one input fills every stage, and a bad one changes nothing."""
+    settings = {"horizon": 1.0, "alpha": 0.0}
+    first = pvfc.Controller(weights, settings, 0.002)
+    np.testing.assert_array_equal(first.initial_guess, np.zeros((10, 12)))
+    u_first = first.update(0.0, X0)
+    previous = first.solution
+
+    ctl = pvfc.Controller(weights, settings, 0.002)
+    ctl.initial_guess = previous
+    np.testing.assert_array_equal(ctl.solution, previous)
+    u = ctl.update(0.0, X0)
+    assert ctl.start_report["iterations"] < first.start_report["iterations"]
+    np.testing.assert_allclose(u, u_first, atol=1e-6)
+    ctl.reset()
+    np.testing.assert_array_equal(ctl.solution, previous)
+
+    one = np.linspace(0.0, 0.11, 12)
+    ctl.initial_guess = one
+    np.testing.assert_array_equal(ctl.initial_guess, np.tile(one, (10, 1)))
+    with pytest.raises(ValueError, match=r"^initial_guess: expected one input of 12 real values "
+                       r"for every stage, shape \(12,\), or one per stage, shape \(10, 12\), got "
+                       r"shape \(9, 12\)$"):
+        ctl.initial_guess = previous[:9]
+    with pytest.raises(ValueError, match=r"^initial_guess: expected .*, got shape \(11,\)$"):
+        ctl.initial_guess = one[:11]
+    bad = previous.copy()
+    bad[2, 5] = np.nan
+    with pytest.raises(pvfc.SolverError, match=r"`initial_guess\[29\]` = NaN is not finite"):
+        ctl.initial_guess = bad
+    with pytest.raises(TypeError, match=r"^initial_guess: expected .*, got NoneType None$"):
+        ctl.initial_guess = None
+    np.testing.assert_array_equal(ctl.initial_guess, np.tile(one, (10, 1)))

@@ -88,6 +88,11 @@ pub trait LoopSolver: Send + Sync + fmt::Debug {
     fn u0(&self) -> &[f64; NU];
     /// The whole input sequence of the current iterate.
     fn solution(&self) -> &[[f64; NU]];
+    /// Sets the input sequence later initial solves start from (see
+    /// [`Cgmres::set_initial_guess`]: one input for every stage, or one per stage).
+    fn set_initial_guess(&mut self, u: &[[f64; NU]]) -> Result<(), SolverError>;
+    /// The input sequence initial solves start from (see [`Cgmres::initial_guess`]).
+    fn initial_guess(&self) -> &[[f64; NU]];
     /// Status of the last successful update.
     fn status(&self) -> &Status;
     /// What the last initial solve found.
@@ -167,6 +172,12 @@ macro_rules! solver_methods {
         }
         fn solution(&self) -> &[[f64; NU]] {
             $inner(self).solution()
+        }
+        fn set_initial_guess(&mut self, u: &[[f64; NU]]) -> Result<(), SolverError> {
+            $inner_mut(self).set_initial_guess(u)
+        }
+        fn initial_guess(&self) -> &[[f64; NU]] {
+            $inner(self).initial_guess()
         }
         fn status(&self) -> &Status {
             $inner(self).status()

@@ -265,7 +265,7 @@ impl Settings {
     /// `None` if the count overflows a `usize`. Its terms follow the buffers the
     /// constructors allocate: the continuation's GMRES (a basis of `k + 1` vectors of the
     /// `N nu` unknowns padded to 8, the Hessenberg matrix, the rotations), the curvature
-    /// check's Lanczos basis and projections, and per horizon step 15 vectors of inputs, 11
+    /// check's Lanczos basis and projections, and per horizon step 16 vectors of inputs, 11
     /// of states and the stage's stored Hessian.
     ///
     /// [`OcpModel::NH`]: pvfc_kernels::OcpModel::NH
@@ -284,7 +284,7 @@ impl Settings {
             .checked_add(kl.checked_mul(kl)?.checked_mul(2)?)?
             .checked_add(kl.checked_mul(2)?)?;
         let per_stage = nu
-            .checked_mul(15)?
+            .checked_mul(16)?
             .checked_add(nx.checked_mul(11)?)?
             .checked_add(nh)?;
         let stages = n.checked_add(1)?.checked_mul(per_stage)?;

@@ -112,6 +112,9 @@ pub struct Cgmres<M, const NX: usize, const NU: usize, const NP: usize> {
     last_t: f64,
     u: Vec<[f64; NU]>,
     du: Vec<[f64; NU]>,
+    /// Where every initial solve starts from: zero unless
+    /// [`set_initial_guess`](Self::set_initial_guess) gave one.
+    guess: Vec<[f64; NU]>,
     xs: Vec<[f64; NX]>,
     lmds: Vec<[f64; NX]>,
     ex: Vec<[f64; NX]>,
@@ -162,6 +165,7 @@ where
             last_t: f64::NEG_INFINITY,
             u: filled(n, [0.0; NU])?,
             du: filled(n, [0.0; NU])?,
+            guess: filled(n, [0.0; NU])?,
             xs: filled(n + 1, [0.0; NX])?,
             lmds: filled(n + 1, [0.0; NX])?,
             ex: filled(n + 1, [0.0; NX])?,
@@ -259,13 +263,55 @@ where
         &self.status
     }
 
+    /// Sets the input sequence every later initial solve starts from, in place of zero:
+    /// one input for every stage (`u.len() == 1`) or one per stage (`u.len() == N`). A
+    /// solve started near the solution wanted (a previous run's [`solution`](Self::solution),
+    /// an offline plan) needs fewer iterations, and may reach a minimum that a start from
+    /// zero does not. Before the first update the iterate becomes the guess at once; on a
+    /// running solver the guess waits for the next start, after [`reset`](Self::reset),
+    /// and the running iterate is left alone. The guess is kept through resets (setting
+    /// it to zero restores the default). Never allocates.
+    ///
+    /// # Errors
+    ///
+    /// [`SolverError::InvalidArgument`] when `u` has neither 1 nor `N` stages, and
+    /// [`SolverError::NonFiniteInput`] naming the first value that is not finite (as
+    /// `initial_guess[k]`, counting stage by stage); either leaves the solver unchanged.
+    pub fn set_initial_guess(&mut self, u: &[[f64; NU]]) -> Result<(), SolverError> {
+        let n = self.settings.n;
+        if u.len() != 1 && u.len() != n {
+            return Err(SolverError::InvalidArgument {
+                name: "initial_guess (its stages)",
+                value: u.len() as f64,
+                requirement: "must hold one input for every stage or one per stage \
+                              (Settings::n)",
+            });
+        }
+        check_finite("initial_guess", u.as_flattened())?;
+        if let [one] = u {
+            self.guess.iter_mut().for_each(|a| *a = *one);
+        } else {
+            self.guess.copy_from_slice(u);
+        }
+        if self.phase == Phase::Uninitialized {
+            self.u.copy_from_slice(&self.guess);
+        }
+        Ok(())
+    }
+
+    /// The input sequence initial solves start from (`N` stages): zero unless
+    /// [`set_initial_guess`](Self::set_initial_guess) gave one.
+    pub fn initial_guess(&self) -> &[[f64; NU]] {
+        &self.guess
+    }
+
     /// Forgets the iterate, its rate and every defect, so that nothing from a failed or
-    /// finished run can leak into the next; the next update solves the initial problem again.
+    /// finished run can leak into the next; the next update solves the initial problem again,
+    /// from the [initial guess](Self::set_initial_guess) (zero unless one was set).
     pub fn reset(&mut self) {
-        let zero_u = |v: &mut Vec<[f64; NU]>| v.iter_mut().for_each(|a| *a = [0.0; NU]);
         let zero_x = |v: &mut Vec<[f64; NX]>| v.iter_mut().for_each(|a| *a = [0.0; NX]);
-        zero_u(&mut self.u);
-        zero_u(&mut self.du);
+        self.u.copy_from_slice(&self.guess);
+        self.du.iter_mut().for_each(|a| *a = [0.0; NU]);
         zero_x(&mut self.xs);
         zero_x(&mut self.lmds);
         zero_x(&mut self.ex);
@@ -278,7 +324,8 @@ where
         self.phase = Phase::Uninitialized;
     }
 
-    /// Solves `F(U, x0, t0) = 0` from the current `U` (zero after construction or reset)
+    /// Solves `F(U, x0, t0) = 0` from the current `U` (after construction or reset, the
+    /// [initial guess](Self::set_initial_guess), zero unless one was set)
     /// by the method of [`Settings::start`], checks the curvature there, and makes `t0` the
     /// origin of the horizon growth. With `alpha > 0` the horizon at `t0` is zero and this
     /// is the pointwise problem `H_u(x0, u, F_x(x0)) = 0` at every stage (the minimising
