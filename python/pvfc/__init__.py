@@ -93,49 +93,13 @@ Array = npt.NDArray[np.float64]
 _IMAGE_SIGNALS = ("f", "f_meas")
 
 
-def _shown(value: Any) -> str:
-    """A value as a message shows it: its repr on one line, cut short."""
-    text = " ".join(repr(value).split())
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _path(value: Any, name: str, what: str) -> str:
-    """``os.fspath(value)`` as text, a ``TypeError`` naming ``name`` when it is no path
-    (``os.fspath``'s own message names no argument)."""
-    try:
-        path = os.fspath(value)
-    except TypeError:
-        raise TypeError(
-            f"{name} = {_shown(value)}: expected {what} (a str or os.PathLike), "
-            f"not {type(value).__name__}"
-        ) from None
-    try:
-        os.fsencode(path)
-    except UnicodeError:
-        # A lone surrogate ("\ud800"), which no file name holds: the extension would raise a
-        # bare UnicodeEncodeError naming no argument.
-        raise ValueError(f"{name} = {_shown(value)}: not a file name (it holds a lone surrogate)") from None
-    return os.fsdecode(path)
-
-
-def _scenario(value: Any, name: str) -> Scenario:
-    """A scenario argument, refused by name when it is no :class:`Scenario`."""
-    if not isinstance(value, Scenario):
-        hint = " (pvfc.Scenario.from_dict builds one)" if isinstance(value, dict) else ""
-        raise TypeError(
-            f"{name}: expected a pvfc.Scenario (pvfc.load_scenario reads a file), "
-            f"got {type(value).__name__}{hint}"
-        )
-    return value
-
-
 def load_scenario(path: PathLike) -> Scenario:
     """Reads and checks a scenario file, as ``pvfc simulate FILE`` does.
 
     Raises :class:`ScenarioError` (a ``ValueError``) with the program's one-line message,
     ``file:line:column: key = value: reason``, and the parts as attributes.
     """
-    return Scenario.load(_path(path, "path", "a scenario file's path"))
+    return Scenario.load(path)
 
 
 @dataclass(frozen=True)
@@ -377,10 +341,7 @@ def reproduce(out: PathLike = "out", *, scenarios: Optional[PathLike] = None) ->
     step: it holds either its old contents or the complete new set (files of other names
     are kept).
     """
-    raw = _native.reproduce(
-        _path(out, "out", "the output folder's path"),
-        None if scenarios is None else _path(scenarios, "scenarios", "a folder's path"),
-    )
+    raw = _native.reproduce(out, scenarios)
     return Reproduction(
         table1=raw["table1"],
         table2=raw["table2"],
@@ -431,7 +392,6 @@ def sweep(scenario: Scenario, samples: int, *, seed: int = 0) -> SweepResult:
             "seed = None: must be an integer 0 to 2**64 - 1, not NoneType (a sweep's samples "
             "come from a fixed seed; pass one, e.g. secrets.randbits(64), for a new draw)"
         )
-    scenario = _scenario(scenario, "scenario")
     try:
         raw = _native.sweep(scenario, samples, seed)
     except BaseException as e:

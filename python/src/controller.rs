@@ -24,7 +24,7 @@ use crate::args::{self, num};
 use crate::convert;
 use crate::errors::{internal_error, solver_error};
 use crate::errors::{runtime_error, type_error, value_error};
-use crate::scenario::PyScenario;
+use crate::scenario::scenario_argument;
 use crate::signals::SignalWatch;
 
 /// Deserialises a Python mapping into a serde type, errors naming `prefix.key`.
@@ -474,14 +474,7 @@ impl Controller {
     /// (`controller.model`), its `[weights]`, its `[rhc]` settings and its `time.dt`.
     #[staticmethod]
     fn from_scenario(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> PyResult<Self> {
-        // Taken as an object: PyO3's own refusal ("'str' object is not an instance of
-        // 'Scenario'") names no argument and no way to get one.
-        let scenario = scenario.cast::<PyScenario>().map_err(|_| {
-            type_error(format!(
-                "scenario: expected a pvfc.Scenario (pvfc.load_scenario reads a file), got {}",
-                args::type_name(scenario)
-            ))
-        })?;
+        let scenario = scenario_argument(scenario, "scenario")?;
         let sc = &scenario.borrow().checked;
         Self::build(py, sc.rhc, &sc.parameters, "rhc")
     }

@@ -25,7 +25,7 @@ use pvfc_sim::{Overrides, Scenario};
 use crate::args;
 use crate::errors::{internal_error, scenario_error, simulation_error};
 use crate::errors::{runtime_error, value_error};
-use crate::scenario::{BUILTIN, PyScenario};
+use crate::scenario::{BUILTIN, path_argument, scenario_argument};
 use crate::signals::SignalWatch;
 
 /// Runs `f` with the interpreter released and a panic turned into an error value.
@@ -58,9 +58,10 @@ fn json_to_py<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound
 #[pyo3(signature = (scenario, keep_every = None), text_signature = "(scenario, keep_every=1)")]
 pub fn run<'py>(
     py: Python<'py>,
-    scenario: &Bound<'py, PyScenario>,
+    scenario: &Bound<'py, PyAny>,
     keep_every: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_argument(scenario, "scenario")?;
     let keep_every = match keep_every {
         Some(k) => args::count(k, "keep_every", 1, usize::MAX, "at least 1")?,
         None => 1,
@@ -191,9 +192,14 @@ fn reproduce_inputs(py: Python<'_>, dir: Option<&Path>) -> PyResult<Vec<(Scenari
 #[pyo3(signature = (out, scenarios = None))]
 pub fn reproduce<'py>(
     py: Python<'py>,
-    out: PathBuf,
-    scenarios: Option<PathBuf>,
+    out: &Bound<'py, PyAny>,
+    scenarios: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let out = path_argument(out, "out", "the output folder's path")?;
+    let scenarios = scenarios
+        .filter(|d| !d.is_none())
+        .map(|d| path_argument(d, "scenarios", "a folder's path"))
+        .transpose()?;
     check_destination(&out).map_err(|m| value_error(format!("out {m}")))?;
     let given = scenarios.as_ref().map(|d| d.display().to_string());
     let folder = scenarios_folder(scenarios.as_deref());
@@ -267,10 +273,11 @@ pub fn reproduce<'py>(
 )]
 pub fn sweep<'py>(
     py: Python<'py>,
-    scenario: &Bound<'py, PyScenario>,
+    scenario: &Bound<'py, PyAny>,
     samples: &Bound<'py, PyAny>,
     seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_argument(scenario, "scenario")?;
     use std::sync::atomic::{AtomicBool, Ordering};
 
     use pvfc_sim::sweep::{self, SweepError};

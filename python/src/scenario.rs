@@ -350,6 +350,27 @@ pub fn path_argument(obj: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult
     })
 }
 
+/// A scenario argument named `name`, refused by name when it is no `pvfc.Scenario` (with a
+/// hint for a dict, which `Scenario.from_dict` turns into one): PyO3's own refusal
+/// ("'str' object is not an instance of 'Scenario'") names no argument and no way to get
+/// one. Every entry point that takes a scenario takes it through here.
+pub fn scenario_argument<'a, 'py>(
+    obj: &'a Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<&'a Bound<'py, PyScenario>> {
+    obj.cast::<PyScenario>().map_err(|_| {
+        let hint = if obj.is_instance_of::<pyo3::types::PyDict>() {
+            " (pvfc.Scenario.from_dict builds one)"
+        } else {
+            ""
+        };
+        type_error(format!(
+            "{name}: expected a pvfc.Scenario (pvfc.load_scenario reads a file), got {}{hint}",
+            args::type_name(obj)
+        ))
+    })
+}
+
 /// The `label` argument (what names a scenario in errors), `default` when not given.
 fn label_argument(obj: Option<&Bound<'_, PyAny>>, default: &str) -> PyResult<String> {
     match obj {

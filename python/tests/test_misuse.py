@@ -31,10 +31,12 @@ def _one_line(e: pytest.ExceptionInfo) -> str:
         (lambda sc: pvfc.sweep(str(PAPER), 2), r"^scenario: expected a pvfc\.Scenario \(pvfc\.load_scenario reads a file\), got str$"),
         (lambda sc: pvfc.Controller.from_scenario(None), r"^scenario: expected a pvfc\.Scenario \(pvfc\.load_scenario reads a file\), got NoneType$"),
         (lambda sc: pvfc.Controller.from_scenario(str(PAPER)), r"^scenario: expected a pvfc\.Scenario .*, got str$"),
+        (lambda sc: pvfc.sweep(sc.to_dict(), 2), r"^scenario: expected a pvfc\.Scenario \(pvfc\.load_scenario reads a file\), got dict \(pvfc\.Scenario\.from_dict builds one\)$"),
+        (lambda sc: pvfc._native.run(None), r"^scenario: expected a pvfc\.Scenario \(pvfc\.load_scenario reads a file\), got NoneType$"),
         (lambda sc: pvfc.reproduce(None), r"^out = None: expected the output folder's path \(a str or os\.PathLike\), not NoneType$"),
         (lambda sc: pvfc.reproduce("out", scenarios=5), r"^scenarios = 5: expected a folder's path"),
     ],
-    ids=["load-none", "load-int", "simulate-none", "simulate-dict", "sweep-path", "from-scenario-none", "from-scenario-path", "reproduce-none", "reproduce-scenarios-int"],
+    ids=["load-none", "load-int", "simulate-none", "simulate-dict", "sweep-path", "from-scenario-none", "from-scenario-path", "sweep-dict", "native-run-none", "reproduce-none", "reproduce-scenarios-int"],
 )
 def test_a_scenario_or_path_argument_of_another_type_is_named(paper, call, message) -> None:
     with pytest.raises(TypeError, match=message) as e:
