@@ -23,6 +23,7 @@
 
 use core::fmt;
 use core::ops::Range;
+use std::borrow::Cow;
 use std::io::Read as _;
 use std::path::Path;
 
@@ -721,7 +722,7 @@ fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error)
         // The span is the key itself: repeating it as a value says nothing.
         value = None;
     } else if let Some(plain) = plain_expectation(&message) {
-        reason = plain.into();
+        reason = plain.into_owned();
     }
     ScenarioError::Key {
         path: path.to_string(),
@@ -732,19 +733,20 @@ fn type_error(path: &str, src: &Source<'_>, at_key: String, e: &toml::de::Error)
     }
 }
 
-/// What a value of a number or boolean key must be, in words, for serde's `invalid type:
-/// ..., expected u64` and `invalid value: ..., expected usize`: the Rust type names mean
-/// nothing to a reader of the file (the key and the value are shown beside the reason).
-/// A count given as a fraction is told only that it must be whole: its key's own range
-/// (`rhc.n` at least 1) is checked after parsing, so "`>= 0`" would send `2.5` to `0`,
-/// which that check refuses next.
-fn plain_expectation(message: &str) -> Option<&'static str> {
+/// What a value must be, in words, for serde's `invalid type: ..., expected u64` and
+/// `invalid value: ..., expected usize`: the Rust type names mean nothing to a reader of
+/// the file, and serde's own account of the value given is left out, since the key and the
+/// value as written are shown beside the reason (serde writes `1e300` given for a table as
+/// its 301 digits). A count given as a fraction is told only that it must be whole: its
+/// key's own range (`rhc.n` at least 1) is checked after parsing, so "`>= 0`" would send
+/// `2.5` to `0`, which that check refuses next.
+fn plain_expectation(message: &str) -> Option<Cow<'static, str>> {
     let wrong_type = message.starts_with("invalid type: ");
     if !(wrong_type || message.starts_with("invalid value: ")) {
         return None;
     }
     let (_, expected) = message.rsplit_once(", expected ")?;
-    Some(match expected {
+    let plain = match expected {
         "f64" | "f32" => "must be a number",
         "u64" => "must be a whole number from 0 to 18446744073709551615 (2^64 - 1)",
         "usize" if wrong_type => "must be a whole number",
@@ -752,8 +754,18 @@ fn plain_expectation(message: &str) -> Option<&'static str> {
         "u32" => "must be a whole number from 0 to 4294967295 (2^32 - 1)",
         "i64" | "isize" => "must be a whole number",
         "a boolean" | "bool" => "must be true or false",
-        _ => return None,
-    })
+        // The shapes, for a value of another type only: an invalid value of the right
+        // type keeps serde's words, which say what is wrong with it.
+        _ if !wrong_type => return None,
+        "a string" => "must be a string",
+        "a sequence" => "must be a list",
+        _ if expected.starts_with("struct ") => "must be a table",
+        _ => {
+            let length = expected.strip_prefix("an array of length ")?;
+            return Some(format!("must be a list of {length} values").into());
+        }
+    };
+    Some(plain.into())
 }
 
 /// Longest scenario name, in bytes: a file name has at most 255, and `pvfc reproduce` adds
@@ -1242,29 +1254,48 @@ mod tests {
 
     #[test]
     fn serdes_primitive_expectations_are_said_in_words() {
+        let plain = |m: &str| plain_expectation(m).map(|p| p.into_owned());
+        let some = |m: &str| Some(m.to_string());
         assert_eq!(
-            plain_expectation("invalid type: floating point `2.5`, expected usize"),
-            Some("must be a whole number")
+            plain("invalid type: floating point `2.5`, expected usize"),
+            some("must be a whole number")
         );
         assert_eq!(
-            plain_expectation("invalid value: integer `-1`, expected usize"),
-            Some("must be a whole number >= 0")
+            plain("invalid value: integer `-1`, expected usize"),
+            some("must be a whole number >= 0")
         );
         assert_eq!(
-            plain_expectation("invalid type: integer `18446744073709551616` as i128, expected u64"),
-            Some("must be a whole number from 0 to 18446744073709551615 (2^64 - 1)")
+            plain("invalid type: integer `18446744073709551616` as i128, expected u64"),
+            some("must be a whole number from 0 to 18446744073709551615 (2^64 - 1)")
         );
         assert_eq!(
-            plain_expectation("invalid type: string \"x\", expected f64"),
-            Some("must be a number")
+            plain("invalid type: string \"x\", expected f64"),
+            some("must be a number")
         );
-        // Other expectations keep serde's words, which name a shape, not a Rust type.
+        // A value of another type than a table, list or string is told the shape.
         assert_eq!(
-            plain_expectation("invalid length 2, expected an array of length 3"),
+            plain("invalid type: floating point `1000000000.0`, expected struct PoseSpec"),
+            some("must be a table")
+        );
+        assert_eq!(
+            plain("invalid type: string \"x\", expected a sequence"),
+            some("must be a list")
+        );
+        assert_eq!(
+            plain("invalid type: integer `1`, expected an array of length 3"),
+            some("must be a list of 3 values")
+        );
+        assert_eq!(
+            plain("invalid type: integer `5`, expected a string"),
+            some("must be a string")
+        );
+        // Other messages keep serde's words: a length, an invalid value of the right type.
+        assert_eq!(
+            plain("invalid length 2, expected an array of length 3"),
             None
         );
         assert_eq!(
-            plain_expectation("invalid type: string \"x\", expected a sequence"),
+            plain("invalid value: string \"x\", expected a sequence"),
             None
         );
     }

@@ -699,3 +699,29 @@ fn the_papers_costs_are_finite_and_not_negative() {
         );
     }
 }
+
+/// A value of another type than the table, list or string a key holds is told the shape
+/// it must have, with the value as written: serde's account named a Rust type (`expected
+/// struct PoseSpec`) and wrote `1e300` out as its 301 digits (found by the Python review).
+#[test]
+fn a_value_where_a_table_list_or_string_belongs_is_told_the_shape() {
+    // The pose's table replaced by a number.
+    let text = base();
+    let start = text.find("[target.g_cd]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap();
+    let table = &text[start..end];
+    let m = reject(
+        &sub(table, "[target]\ng_cd = 1e300\n"),
+        &["target.g_cd = 1e300: must be a table"],
+    );
+    assert!(!m.contains("000000") && !m.contains("struct"), "{m}");
+    let points = text.lines().find(|l| l.starts_with("points = ")).unwrap();
+    reject(
+        &sub(points, "points = 5\nunused_points = ["),
+        &["camera.points = 5: must be a list"],
+    );
+    reject(
+        &sub("name = \"paper-simulation\"", "name = 5"),
+        &["name = 5: must be a string"],
+    );
+}
