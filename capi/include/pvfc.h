@@ -713,6 +713,29 @@ enum PvfcStatus pvfc_controller_set_initial_guess(struct PvfcController *ctrl,
                                                   size_t n);
 
 /**
+ * Writes to `out` the states the controller's current input sequence predicts over the
+ * horizon from the measured state `x` (`PVFC_NX` doubles) at time `t`: `N + 1` states of
+ * `PVFC_NX` doubles, `x` first, each next one an Euler step of the model over the
+ * horizon's step `T(t) / N` (the model the controller optimises). After an update at `t`
+ * the sequence is the one advanced for the next period. For looking ahead: where the plan
+ * takes the camera, whether the image features stay in view along it. `n` must be `(N +
+ * 1) * PVFC_NX` (`PVFC_STATUS_INVALID_ARGUMENT` otherwise); that, a refused `t`
+ * (`PVFC_STATUS_INVALID_TIME`) or `x` (`PVFC_STATUS_INVALID_STATE`) write nothing. Never
+ * allocates, and leaves the controller as it was.
+ *
+ * # Safety
+ *
+ * `ctrl` is NULL or a live controller used by no other thread meanwhile; `x` is NULL or
+ * valid for reads of `PVFC_NX` doubles; `out` is NULL or valid for writes of `n` doubles,
+ * not overlapping `x`.
+ */
+enum PvfcStatus pvfc_controller_predicted_states(struct PvfcController *ctrl,
+                                                 double t,
+                                                 const double *x,
+                                                 double *out,
+                                                 size_t n);
+
+/**
  * Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
  * Strings the interface returned stay valid (they are static). Freeing a controller
  * twice is undefined behaviour, as for `free`.

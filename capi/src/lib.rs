@@ -1359,6 +1359,55 @@ pub unsafe extern "C" fn pvfc_controller_set_initial_guess(
     })
 }
 
+/// Writes to `out` the states the controller's current input sequence predicts over the
+/// horizon from the measured state `x` (`PVFC_NX` doubles) at time `t`: `N + 1` states of
+/// `PVFC_NX` doubles, `x` first, each next one an Euler step of the model over the
+/// horizon's step `T(t) / N` (the model the controller optimises). After an update at `t`
+/// the sequence is the one advanced for the next period. For looking ahead: where the plan
+/// takes the camera, whether the image features stay in view along it. `n` must be `(N +
+/// 1) * PVFC_NX` (`PVFC_STATUS_INVALID_ARGUMENT` otherwise); that, a refused `t`
+/// (`PVFC_STATUS_INVALID_TIME`) or `x` (`PVFC_STATUS_INVALID_STATE`) write nothing. Never
+/// allocates, and leaves the controller as it was.
+///
+/// # Safety
+///
+/// `ctrl` is NULL or a live controller used by no other thread meanwhile; `x` is NULL or
+/// valid for reads of `PVFC_NX` doubles; `out` is NULL or valid for writes of `n` doubles,
+/// not overlapping `x`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_controller_predicted_states(
+    ctrl: *mut PvfcController,
+    t: f64,
+    x: *const f64,
+    out: *mut f64,
+    n: usize,
+) -> PvfcStatus {
+    guard("pvfc_controller_predicted_states", || {
+        // SAFETY: NULL or a live controller not used elsewhere meanwhile (caller's guarantee).
+        let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
+        // SAFETY: NULL or valid for reads of NX doubles.
+        let x = unsafe { read(x.cast::<[f64; NX]>(), "x") }?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let points = ctrl.solver.settings().n + 1;
+        if n != points * NX {
+            return Err(Failure::Count {
+                name: "n",
+                given: n,
+                expected: points * NX,
+                what: "(N + 1) * PVFC_NX, one state per point of the horizon",
+            });
+        }
+        // SAFETY: non-NULL, valid for writes of `n = points * NX` doubles (caller's
+        // guarantee); `[f64; NX]` has the alignment of `f64`.
+        let out = unsafe { std::slice::from_raw_parts_mut(out.cast::<[f64; NX]>(), points) };
+        ctrl.solver
+            .predicted_states(t, &x, out)
+            .map_err(Failure::Solver)
+    })
+}
+
 /// Releases a controller and every buffer it holds. NULL is allowed (nothing happens).
 /// Strings the interface returned stay valid (they are static). Freeing a controller
 /// twice is undefined behaviour, as for `free`.

@@ -927,3 +927,65 @@ fn an_initial_guess_from_a_previous_solution_shortens_the_start_and_survives_res
         "pvfc_controller_initial_guess: argument `ctrl` is NULL"
     );
 }
+
+#[test]
+fn the_predicted_states_are_the_rust_solvers_and_a_wrong_count_writes_nothing() {
+    let mut s = default_settings(1.0, 0.002);
+    s.alpha = 0.0;
+    let ctrl = Controller::new(&s, &weights()).unwrap();
+    assert_eq!(ctrl.update(0.0, &x0()).0, PvfcStatus::Ok, "{}", message());
+    let mut rs = Settings::new(1.0, 0.002);
+    rs.alpha = 0.0;
+    assert_eq!(PvfcSettings::from(rs), s);
+    let mut rust = Cgmres::<VisualServo, NX, NU, NP>::new(rs, weights().to_array()).unwrap();
+    rust.update(0.0, &x0()).unwrap();
+    let expected = rust
+        .predicted_states(0.002, &x0())
+        .unwrap()
+        .as_flattened()
+        .to_vec();
+    let len = (s.n + 1) * NX;
+    let mut out = vec![f64::NAN; len];
+    // SAFETY: a live controller, `x` of NX doubles and `out` of `len`.
+    let code = unsafe {
+        pvfc_controller_predicted_states(ctrl.0, 0.002, x0().as_ptr(), out.as_mut_ptr(), len)
+    };
+    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+    assert_eq!(bits(&out), bits(&expected));
+    // The plan moves the camera towards the target.
+    let p = |k: usize| {
+        out[k * NX..k * NX + 3]
+            .iter()
+            .map(|v| v * v)
+            .sum::<f64>()
+            .sqrt()
+    };
+    assert!(p(s.n) < 0.7 * p(0), "{} -> {}", p(0), p(s.n));
+
+    let mut untouched = vec![7.0; len];
+    fails!(
+        pvfc_controller_predicted_states(ctrl.0, 0.002, x0().as_ptr(), untouched.as_mut_ptr(), NX),
+        PvfcStatus::InvalidArgument,
+        format!(
+            "pvfc_controller_predicted_states: argument `n` = 14: must be {len}, (N + 1) * \
+             PVFC_NX, one state per point of the horizon"
+        )
+    );
+    fails!(
+        pvfc_controller_predicted_states(
+            ctrl.0,
+            f64::NAN,
+            x0().as_ptr(),
+            untouched.as_mut_ptr(),
+            len
+        ),
+        PvfcStatus::InvalidTime,
+        "pvfc_controller_predicted_states: C/GMRES input `t` = NaN is not finite"
+    );
+    fails!(
+        pvfc_controller_predicted_states(ctrl.0, 0.0, x0().as_ptr(), ptr::null_mut(), len),
+        PvfcStatus::NullPointer,
+        "pvfc_controller_predicted_states: argument `out` is NULL"
+    );
+    assert!(untouched.iter().all(|v| *v == 7.0));
+}

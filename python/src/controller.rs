@@ -505,6 +505,25 @@ impl Controller {
         Ok(PyArray1::from_slice(py, &u))
     }
 
+    /// The states the current input sequence predicts over the horizon from the state
+    /// `state` (14 values) at time `t` (s), shape `(n + 1, 14)`: `state` first, each next
+    /// one an Euler step of the model over the horizon's step `T(t) / n` (the model the
+    /// controller optimises). After an update at `t` the sequence is the one advanced for
+    /// the next period. For looking ahead: where the plan takes the camera, whether the
+    /// image features stay in view along it. Changes nothing.
+    fn predicted_states<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let t = args::real(t, "t", " (s)")?;
+        let x = state_array(state, "state")?;
+        let mut out = vec![[0.0; NX]; self.solver.settings().n + 1];
+        self.guarded(py, |s, _| s.predicted_states(t, &x, &mut out))?;
+        PyArray1::from_slice(py, out.as_flattened()).reshape([out.len(), NX])
+    }
+
     /// Forgets the iterate: the next `update` solves the initial problem again (needed
     /// after a failed update); `status` is None again until it succeeds.
     fn reset(&mut self) {

@@ -528,3 +528,22 @@ def test_an_initial_guess_from_a_previous_solution_shortens_the_start(weights) -
     with pytest.raises(TypeError, match=r"^initial_guess: expected .*, got NoneType None$"):
         ctl.initial_guess = None
     np.testing.assert_array_equal(ctl.initial_guess, np.tile(one, (10, 1)))
+
+
+def test_the_predicted_states_roll_the_plan_out_through_the_model(weights) -> None:
+    """The prediction starts at the state given; with no plan yet (zero inputs: neither the
+    camera nor the target moves) it stays there; after the start it takes the camera
+    towards the target. (The Rust tests check it against a rollout of the model.)"""
+    settings = {"horizon": 1.0, "alpha": 0.0}
+    ctl = pvfc.Controller(weights, settings, 0.002)
+    still = ctl.predicted_states(0.0, X0)
+    np.testing.assert_array_equal(still, np.tile(X0, (11, 1)))
+    ctl.update(0.0, X0)
+    xs = ctl.predicted_states(0.002, X0)
+    assert xs.shape == (11, 14) and xs.dtype == np.float64
+    np.testing.assert_array_equal(xs[0], X0)
+    assert np.linalg.norm(xs[-1, :3]) < 0.7 * np.linalg.norm(xs[0, :3])
+    with pytest.raises(pvfc.SolverError, match=r"`t` = NaN is not finite"):
+        ctl.predicted_states(math.nan, X0)
+    with pytest.raises(ValueError, match=r"^state: expected the 14 real values"):
+        ctl.predicted_states(0.0, X0[:5])

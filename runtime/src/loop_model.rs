@@ -88,6 +88,17 @@ pub trait LoopSolver: Send + Sync + fmt::Debug {
     fn u0(&self) -> &[f64; NU];
     /// The whole input sequence of the current iterate.
     fn solution(&self) -> &[[f64; NU]];
+    /// Writes to `out` (`N + 1` states) the loop's 14 states of the trajectory the current
+    /// input sequence predicts from the measured `x` at `t` (see
+    /// [`Cgmres::predicted_states`]; a model's extra states are advanced to `t` as an update
+    /// would advance them, and left out). Another length of `out` is
+    /// [`SolverError::InvalidArgument`]; that and a refused `t` or `x` write nothing.
+    fn predicted_states(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        out: &mut [[f64; NX]],
+    ) -> Result<(), SolverError>;
     /// Sets the input sequence later initial solves start from (see
     /// [`Cgmres::set_initial_guess`]: one input for every stage, or one per stage).
     fn set_initial_guess(&mut self, u: &[[f64; NU]]) -> Result<(), SolverError>;
@@ -136,6 +147,19 @@ fn check_extra_state(expected: usize, z: &[f64]) -> Result<(), SolverError> {
         });
     }
     check_finite("extra_state", z)
+}
+
+/// Refuses a buffer for a predicted trajectory of another length than `n + 1` states.
+fn check_prediction_length(n: usize, len: usize) -> Result<(), SolverError> {
+    if len == n + 1 {
+        Ok(())
+    } else {
+        Err(SolverError::InvalidArgument {
+            name: "out (its states)",
+            value: len as f64,
+            requirement: "must hold N + 1 states, one per point of the horizon (Settings::n + 1)",
+        })
+    }
 }
 
 /// The parameters of a slice as the model's array, or the error naming both lengths.
@@ -227,6 +251,16 @@ where
     }
     fn reset(&mut self) {
         Cgmres::reset(self);
+    }
+    fn predicted_states(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        out: &mut [[f64; NX]],
+    ) -> Result<(), SolverError> {
+        check_prediction_length(self.settings().n, out.len())?;
+        out.copy_from_slice(Cgmres::predicted_states(self, t, x)?);
+        Ok(())
     }
 }
 
@@ -333,6 +367,20 @@ where
         self.solver.reset();
         self.x = [0.0; NXF];
         self.held = None;
+    }
+    fn predicted_states(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        out: &mut [[f64; NX]],
+    ) -> Result<(), SolverError> {
+        check_prediction_length(self.solver.settings().n, out.len())?;
+        let full = self.state_at(t, x);
+        let states = self.solver.predicted_states(t, &full)?;
+        for (o, s) in out.iter_mut().zip(states) {
+            o.copy_from_slice(&s[..NX]);
+        }
+        Ok(())
     }
     fn extra_state(&self) -> &[f64] {
         &self.x[NX..]

@@ -494,12 +494,35 @@ where
     /// `|F(U, x, t)|` of the current iterate by single shooting, whatever the method: the
     /// true optimality of the inputs, for monitoring and tests.
     pub fn optimality_at(&mut self, t: f64, x: &[f64; NX]) -> Result<f64, SolverError> {
+        self.sweep_at(t, x)?;
+        Ok(norm(self.work.f1.as_flattened()))
+    }
+
+    /// The states the current input sequence predicts over the horizon from `(t, x)`: `N +
+    /// 1` states, `x_0 = x` and `x_{i+1} = x_i + f(x_i, u_i) dtau` with `dtau = T(t) / N`,
+    /// the forward sweep of single shooting, which is the model the solver optimises. After
+    /// an update at `t` the sequence is the one advanced for the next period (see
+    /// [`u0`](Self::u0)). For looking ahead: where the plan takes the state, whether a
+    /// constraint the cost only discourages (the camera's field of view) holds along it.
+    /// Never allocates; the slice borrows the solver's workspace until its next call.
+    ///
+    /// # Errors
+    ///
+    /// A non-finite `t` or a state the model refuses; the solver is left unchanged.
+    pub fn predicted_states(&mut self, t: f64, x: &[f64; NX]) -> Result<&[[f64; NX]], SolverError> {
+        self.sweep_at(t, x)?;
+        Ok(&self.work.xs)
+    }
+
+    /// Single shooting's sweep of the current iterate from `(t, x)`, after the checks of
+    /// `t` and `x`: the states in `work.xs`, the residual in `work.f1`.
+    fn sweep_at(&mut self, t: f64, x: &[f64; NX]) -> Result<(), SolverError> {
         check_finite("t", &[t])?;
         M::check_state(x)?;
         let dtau = self.horizon(t) / self.settings.n as f64;
         let w = &mut self.work;
         single::residual::<M, NX, NU, NP>(&self.p, x, dtau, &self.u, &mut w.xs, &mut w.f1);
-        Ok(norm(w.f1.as_flattened()))
+        Ok(())
     }
 
     /// The residual the update drives to zero, of any input sequence `u` (`N` stages) at
