@@ -113,7 +113,9 @@ def model_json(model):
             point.update(sample_tangents(trng, nx, nu))
         # costate_tangent reads the Hessian nonzeros of its point: the fixtures give it
         # those of the same point, so that it must reproduce costate_jvp's fixture.
-        hessian = next(k for k in model.kernels if k.name == "hessian")
+        hessian = next((k for k in model.kernels if k.name == "hessian"), None)
+        if hessian is None:
+            raise DerivationError(f"model {model.name}: kind 'ocp' needs a kernel 'hessian' (ocp_kernels makes it)")
         fn = hessian.function()
         for point in points:
             point["hzz"] = evaluate(fn, hessian, point)[0]

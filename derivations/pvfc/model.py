@@ -19,6 +19,20 @@ class Arg:
     symbol: ca.SX
     doc: str
 
+    def __post_init__(self):
+        # The name becomes a Rust parameter and a JSON string: refused here, at the
+        # derivation's line, rather than by CasADi's traceback or the generator.
+        problem = identifier_problem(self.name)
+        if problem is None and re.fullmatch(r"t[0-9]+", self.name):
+            problem = "names t<N> are the generator's temporaries"
+        if problem:
+            raise DerivationError(f"{derivation_site()}Arg {self.name!r}: {problem}")
+        rows, cols = self.symbol.shape
+        if rows * cols == 0:
+            raise DerivationError(
+                f"{derivation_site()}Arg {self.name!r}: shape {rows}x{cols}, an argument needs at least one element"
+            )
+
 
 @dataclass
 class Kernel:
@@ -28,6 +42,21 @@ class Kernel:
     doc: str
     inputs: List[Arg]
     outputs: List[Arg]  # Arg.symbol holds the output expression here
+
+    def __post_init__(self):
+        problem = identifier_problem(self.name)
+        if problem:
+            raise DerivationError(f"{derivation_site()}Kernel {self.name!r}: {problem}")
+        if not self.outputs:
+            raise DerivationError(f"{derivation_site()}Kernel {self.name!r}: no outputs, a kernel needs at least one")
+        seen = set()
+        for a in list(self.inputs) + list(self.outputs):
+            if a.name in seen:
+                raise DerivationError(
+                    f"{derivation_site()}Kernel {self.name!r}: argument {a.name!r} is named twice "
+                    "(its inputs and outputs need a name each)"
+                )
+            seen.add(a.name)
 
     def function(self, name=None) -> ca.Function:
         # Outputs are densified so that every output entry is an explicit instruction:
@@ -60,8 +89,12 @@ class Component:
     kind: str = "real"
     # Parameters only: the value a scenario file may omit (None: the key is required).
     default: Optional[float] = None
+    # `file:line: ` of the derivation's line that made the block, for the model's checks
+    # of where the block is used.
+    site: str = field(default="", init=False, repr=False, compare=False)
 
     def __post_init__(self):
+        self.site = derivation_site()
         # Checked here, where the traceback points at the derivation's line, rather than
         # only by the generator, whose message names an export file that is not written.
         problem = identifier_problem(self.name)
@@ -108,6 +141,9 @@ def derivation_site():
 # As the generator's (codegen/src/export.rs): the kinds it knows, and the Rust keywords
 # that cannot be a field of the generated parameter struct.
 COMPONENT_KINDS = ("real", "unit_quaternion", "nonnegative", "positive")
+MODEL_KINDS = ("ocp", "camera")
+# Constants the generator emits in every model module itself.
+RESERVED_CONSTANTS = ("STATE_NAMES", "INPUT_NAMES", "PARAMETER_NAMES", "PARAMETER_DOMAINS", "KERNELS")
 RUST_KEYWORDS = frozenset(
     "as async await break const continue crate dyn else enum extern false fn for gen if impl in "
     "let loop match mod move mut pub ref return self Self static struct super trait true type "
@@ -180,3 +216,79 @@ class Model:
     states: List[Component] = field(default_factory=list)
     inputs: List[Component] = field(default_factory=list)
     parameters: List[Component] = field(default_factory=list)
+
+    def __post_init__(self):
+        # What the generator would refuse, refused here with the line of this Model(...)
+        # (or of the Component at fault) rather than by the generator, which can only name
+        # the model.
+        site = derivation_site()
+        problem = identifier_problem(self.name)
+        if problem:
+            raise DerivationError(f"{site}Model {self.name!r}: {problem}")
+        where = f"{site}model {self.name}: "
+        if self.kind not in MODEL_KINDS:
+            raise DerivationError(f"{where}kind {self.kind!r}, expected one of {', '.join(MODEL_KINDS)}")
+        for key, value in self.constants.items():
+            if not (isinstance(key, str) and re.fullmatch(r"[A-Z][A-Z0-9_]*", key)):
+                raise DerivationError(f"{where}constant {key!r}: the name is not SCREAMING_SNAKE_CASE (A-Z, 0-9, _; starting with a letter)")
+            if key in RESERVED_CONSTANTS:
+                raise DerivationError(f"{where}constant {key!r}: the generator emits a constant of that name itself")
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise DerivationError(f"{where}constant {key} = {value!r}, expected an integer >= 0")
+        for key, value in self.options.items():
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise DerivationError(f"{where}option {key!r} = {value!r}, expected an integer")
+        if not self.kernels:
+            raise DerivationError(f"{where}no kernels")
+        names = set()
+        for k in self.kernels:
+            if k.name in names:
+                raise DerivationError(f"{where}kernel {k.name!r} is there twice (each kernel needs its own name)")
+            names.add(k.name)
+        for vector_name, blocks in (("states", self.states), ("inputs", self.inputs), ("parameters", self.parameters)):
+            seen = set()
+            for c in blocks:
+                block = f"{c.site}Component {c.name!r}"
+                if c.name in seen:
+                    raise DerivationError(f"{block}: a second block of that name in the {vector_name} of model {self.name}")
+                seen.add(c.name)
+                if c.kind == "unit_quaternion" and vector_name != "states":
+                    raise DerivationError(
+                        f"{block}: kind 'unit_quaternion' is for state blocks, and it is one of the {vector_name} of model {self.name}"
+                    )
+                if c.kind in ("nonnegative", "positive") and vector_name != "parameters":
+                    raise DerivationError(
+                        f"{block}: kind {c.kind!r} is for parameter blocks, and it is one of the {vector_name} of model {self.name}"
+                    )
+                if c.default is not None and vector_name != "parameters":
+                    raise DerivationError(
+                        f"{block}: a default is for parameter blocks, and it is one of the {vector_name} of model {self.name}"
+                    )
+        if self.kind == "ocp":
+            self._check_layout(where)
+
+    def _check_layout(self, where):
+        """An ocp model's NX, NU and NP against its blocks, and its blocks against the
+        arguments x, u and p of its kernel `f`."""
+        f = next((k for k in self.kernels if k.name == "f"), None)
+        for constant, vector_name, blocks, arg in (
+            ("NX", "states", self.states, 0),
+            ("NU", "inputs", self.inputs, 1),
+            ("NP", "parameters", self.parameters, 2),
+        ):
+            total = sum(c.size for c in blocks)
+            listed = ", ".join(c.name for c in blocks) or "none"
+            scalars = f"{total} scalar" + ("" if total == 1 else "s")
+            if constant not in self.constants:
+                raise DerivationError(f"{where}kind 'ocp' needs the constant {constant} (its {vector_name} have {scalars})")
+            if self.constants[constant] != total:
+                raise DerivationError(
+                    f"{where}constant {constant} = {self.constants[constant]}, but its {vector_name} ({listed}) have {scalars}"
+                )
+            if f is not None and len(f.inputs) == 3:
+                rows, cols = f.inputs[arg].symbol.shape
+                if rows * cols != total:
+                    raise DerivationError(
+                        f"{where}its {vector_name} ({listed}) have {scalars}, but kernel f's {f.inputs[arg].name} has "
+                        f"{rows * cols}: every scalar of x, u and p belongs to one block"
+                    )
