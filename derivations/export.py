@@ -101,7 +101,15 @@ def fixture_json(fn, kernel, point, indent, where="", index=0):
     )
 
 
-def model_json(model):
+def derivation_of(module):
+    """The file that defines `module`, relative to the repository root and with `/`, as the
+    export's `derivation` (the same text wherever the export runs from)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return os.path.relpath(os.path.abspath(module.__file__), root).replace(os.sep, "/")
+
+
+def model_json(model, derivation):
+    """The export of `model`; `derivation` is the file the generator's errors name."""
     rng = random.Random(f"{SEED}-{model.name}")
     points = [model.sampler(rng) for _ in range(FIXTURE_POINTS)]
     if model.kind == "ocp":
@@ -125,6 +133,7 @@ def model_json(model):
         f'  "schema_version": {SCHEMA_VERSION},',
         f'  "casadi_version": "{ca.__version__}",',
         f'  "model": "{model.name}",',
+        f'  "derivation": {quote(derivation)},',
         f'  "kind": "{model.kind}",',
         f'  "doc": {quote(model.doc)},',
         '  "options": {' + ", ".join(f'"{k}": {v}' for k, v in sorted(model.options.items())) + "},",
@@ -256,12 +265,13 @@ def export():
     parser.add_argument("--c-out", help="also write CasADi's own C code for every kernel here (benchmark reference)")
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    models = [module.build({}) for module in MODELS]
+    built = [(module.build({}), derivation_of(module)) for module in MODELS]
+    models = [model for model, _ in built]
     if args.c_out:
         write_casadi_c(models, args.c_out)
-    for model in models:
+    for model, derivation in built:
         path = os.path.join(args.out, model.name + ".json")
-        write_atomically(path, model_json(model))
+        write_atomically(path, model_json(model, derivation))
         print(f"exported {path} ({len(model.kernels)} functions)", file=sys.stderr)
     reference_dir = os.path.join(args.out, "reference")
     os.makedirs(reference_dir, exist_ok=True)

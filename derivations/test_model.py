@@ -163,7 +163,14 @@ class Models(unittest.TestCase):
         kernels = [k for k in tiny_parts()["kernels"] if k.name != "hessian"]
         model = tiny_ocp(kernels=kernels, sampler=tiny_sampler)
         with self.assertRaisesRegex(DerivationError, r"^model tiny: kind 'ocp' needs a kernel 'hessian' \(ocp_kernels makes it\)$"):
-            export.model_json(model)
+            export.model_json(model, "derivations/test_model.py")
+
+    def test_the_export_names_its_derivation_file(self):
+        # The generator's errors on a fresh export name this file, not the export.
+        self.assertEqual(export.derivation_of(lq), "derivations/pvfc/lq.py")
+        model = tiny_ocp(sampler=tiny_sampler)
+        text = export.model_json(model, "derivations/pvfc/tiny.py")
+        self.assertIn('\n  "model": "tiny",\n  "derivation": "derivations/pvfc/tiny.py",\n', text)
 
 
 class Export(unittest.TestCase):

@@ -516,13 +516,14 @@ fn ocp_signatures(
     ]
 }
 
-fn ocp_impl(export: &Export, source: &str) -> Result<TokenStream> {
+fn ocp_impl(export: &Export) -> Result<TokenStream> {
+    let source = export.location();
     let missing = |name: &str| {
         CodegenError::invalid(
             source,
             None,
             None,
-            format!("kind \"ocp\" needs a function `{name}`"),
+            format!("kind \"ocp\" needs a kernel `{name}`"),
         )
     };
     let f = export.function("f").ok_or_else(|| missing("f"))?;
@@ -903,7 +904,7 @@ pub(crate) fn kernel_table(export: &Export, krate: &TokenStream) -> Result<Token
         let name = &f.name;
         let (ins, outs) = (arg_table(&f.inputs, krate), arg_table(&f.outputs, krate));
         let eval = format_ident!("eval_{}", f.name);
-        let flops = len_lit(Tape::from_function(f, &export.model)?.flops());
+        let flops = len_lit(Tape::from_function(f, export.location())?.flops());
         entries.push(quote!(#krate::Kernel { name: #name, inputs: #ins, outputs: #outs, flops: #flops, eval: #eval }));
     }
     Ok(quote! {
@@ -924,8 +925,8 @@ pub fn header(what: &str) -> TokenStream {
     quote!(#(#![doc = #lines])*)
 }
 
-/// The complete source of `generated/src/gen/<model>.rs`. `source` labels the export in errors
-/// and in the header (a path relative to the workspace root).
+/// The complete source of `generated/src/gen/<model>.rs`. `source` names the export in the
+/// header (a path relative to the workspace root); errors name [`Export::location`].
 pub fn model_source(export: &Export, source: &str) -> Result<String> {
     let mut items = Vec::new();
     for (name, value) in &export.constants {
@@ -938,11 +939,11 @@ pub fn model_source(export: &Export, source: &str) -> Result<String> {
         items.push(quote!(#[doc = #text] pub const #id: usize = #v;));
     }
     for function in &export.functions {
-        let tape = Tape::from_function(function, source)?;
+        let tape = Tape::from_function(function, export.location())?;
         items.push(kernel_fn(function, &tape));
     }
     if export.kind == "ocp" {
-        items.push(ocp_impl(export, source)?);
+        items.push(ocp_impl(export)?);
     }
     items.push(kernel_table(export, &quote!(crate))?);
     let head = header(&format!(

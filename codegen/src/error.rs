@@ -1,5 +1,7 @@
-//! One error type for the whole generator: every message names the file, the function and,
-//! for tape problems, the instruction index, so a broken export can be found by reading it.
+//! One error type for the whole generator: every message is one line naming the export (for
+//! a fresh export the model and its derivation file, which the user edited; for a file, the
+//! file, its model and derivation), the kernel and, for tape problems, the instruction
+//! index, then the bad value and the reason.
 
 use std::fmt;
 
@@ -8,16 +10,16 @@ use std::fmt;
 pub enum CodegenError {
     /// The export file could not be read or parsed as the schema.
     Parse {
-        /// File (or label) that failed.
+        /// The export that failed ([`crate::Export::location`]).
         source: String,
         /// What the JSON parser said.
         message: String,
     },
     /// The export parsed but violates the schema.
     Invalid {
-        /// File (or label) that failed.
+        /// The export that failed ([`crate::Export::location`]).
         source: String,
-        /// Function name, when the problem is inside one.
+        /// Kernel name, when the problem is inside one.
         function: Option<String>,
         /// Instruction index, when the problem is one instruction.
         instruction: Option<usize>,
@@ -70,7 +72,7 @@ impl fmt::Display for CodegenError {
             } => {
                 write!(f, "{source}")?;
                 if let Some(func) = function {
-                    write!(f, ": function `{func}`")?;
+                    write!(f, ", kernel `{func}`")?;
                 }
                 if let Some(k) = instruction {
                     write!(f, ", instruction {k}")?;

@@ -11,7 +11,7 @@ use crate::tape::Tape;
 /// The schema name every export must carry.
 pub const SCHEMA: &str = "pvfc-tape";
 /// The only schema version this generator reads.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// A JSON number, or one of the strings "inf", "-inf", "nan" (JSON has no non-finite numbers).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -179,6 +179,9 @@ pub struct Export {
     pub casadi_version: String,
     /// Model name; becomes the Rust module name.
     pub model: String,
+    /// The derivation the model was exported from, relative to the workspace root
+    /// (`derivations/pvfc/lq.py`): what the generator's errors name.
+    pub derivation: String,
     /// "ocp" (implements `OcpModel`) or "camera" (free functions only).
     pub kind: String,
     /// Description for the module doc comment.
@@ -198,20 +201,65 @@ pub struct Export {
     pub parameters: Vec<Component>,
     /// The functions.
     pub functions: Vec<Function>,
+    /// Where the export came from, as the generator's errors name it (set by
+    /// [`Export::parse`] and [`Export::parse_fresh`]).
+    #[serde(skip)]
+    location: String,
 }
 
 /// The model kinds the generator knows.
 pub const KINDS: [&str; 2] = ["ocp", "camera"];
 
+/// The constants every model module gets from the generator itself, which an export's
+/// `constants` may not name.
+pub const RESERVED_CONSTANTS: [&str; 5] = [
+    "STATE_NAMES",
+    "INPUT_NAMES",
+    "PARAMETER_NAMES",
+    "PARAMETER_DOMAINS",
+    "KERNELS",
+];
+
 impl Export {
-    /// Parses and validates an export; `source` names it in errors.
+    /// Parses and validates an export read from the file `source`; errors name the file,
+    /// and the model and derivation it holds.
     pub fn parse(text: &str, source: &str) -> Result<Export> {
-        let export: Export = serde_json::from_str(text).map_err(|e| CodegenError::Parse {
-            source: source.to_string(),
+        Export::parse_as(text, source, false)
+    }
+
+    /// Parses and validates an export that `derivations/export.py` has just written to a
+    /// scratch directory, `label` being the file it would become: errors name the model and
+    /// its derivation file, which the user edited, and not the export, which is not written.
+    pub fn parse_fresh(text: &str, label: &str) -> Result<Export> {
+        Export::parse_as(text, label, true)
+    }
+
+    fn parse_as(text: &str, file: &str, fresh: bool) -> Result<Export> {
+        // The model and the derivation are read first on their own, so that an export that
+        // does not parse as the schema is named by them too.
+        let value: Option<serde_json::Value> = serde_json::from_str(text).ok();
+        let field = |key: &str| {
+            value
+                .as_ref()
+                .and_then(|v| v.get(key))
+                .and_then(|v| v.as_str())
+                .map(str::to_string)
+        };
+        let location = location(file, field("model"), field("derivation"), fresh);
+        let mut export: Export = serde_json::from_str(text).map_err(|e| CodegenError::Parse {
+            source: location.clone(),
             message: e.to_string(),
         })?;
-        export.validate(source)?;
+        export.location = location;
+        export.validate(&export.location)?;
         Ok(export)
+    }
+
+    /// How the generator's errors name this export: `derivations/pvfc/lq.py: model lq` for
+    /// a fresh export, `generated/export/lq.json (model lq, from derivations/pvfc/lq.py)`
+    /// for a file.
+    pub fn location(&self) -> &str {
+        &self.location
     }
 
     /// Reads, parses and validates an export file.
@@ -253,14 +301,24 @@ impl Export {
             ));
         }
         for name in self.constants.keys() {
-            if name.is_empty()
+            if !name.starts_with(|c: char| c.is_ascii_uppercase())
                 || !name
                     .chars()
                     .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
             {
                 return Err(bad(
                     None,
-                    format!("constant name {name:?} is not SCREAMING_SNAKE_CASE"),
+                    format!(
+                        "constant {name:?}: the name is not SCREAMING_SNAKE_CASE (A-Z, 0-9, _; starting with a letter)"
+                    ),
+                ));
+            }
+            if RESERVED_CONSTANTS.contains(&name.as_str()) {
+                return Err(bad(
+                    None,
+                    format!(
+                        "constant {name:?}: the generator emits a constant of that name itself"
+                    ),
                 ));
             }
         }
@@ -272,13 +330,19 @@ impl Export {
             check_components(field, blocks).map_err(|m| bad(None, m))?;
         }
         if self.functions.is_empty() {
-            return Err(bad(None, "field `functions` is empty".to_string()));
+            return Err(bad(
+                None,
+                "field `functions` is empty: no kernels".to_string(),
+            ));
         }
         let mut seen = std::collections::BTreeSet::new();
         for function in &self.functions {
             let fname = Some(function.name.as_str());
             if !seen.insert(function.name.as_str()) {
-                return Err(bad(fname, "function name used twice".to_string()));
+                return Err(bad(
+                    fname,
+                    "a second kernel of that name (each kernel needs its own name)".to_string(),
+                ));
             }
             check_identifier(&function.name)
                 .map_err(|m| bad(fname, format!("field `name`: {m}")))?;
@@ -312,7 +376,10 @@ impl Export {
                 }
             }
             if function.outputs.is_empty() {
-                return Err(bad(fname, "function has no outputs".to_string()));
+                return Err(bad(
+                    fname,
+                    "no outputs, a kernel needs at least one".to_string(),
+                ));
             }
             for (k, fixture) in function.fixtures.iter().enumerate() {
                 check_shapes(&function.inputs, &fixture.inputs)
@@ -322,6 +389,22 @@ impl Export {
             Tape::from_function(function, source)?;
         }
         Ok(())
+    }
+}
+
+/// The generator's name for an export in its errors (see [`Export::location`]).
+fn location(file: &str, model: Option<String>, derivation: Option<String>, fresh: bool) -> String {
+    match (model, derivation, fresh) {
+        (Some(model), Some(derivation), true) => format!("{derivation}: model {model}"),
+        (Some(model), None, true) => {
+            format!("model {model} (as derivations/export.py exported it)")
+        }
+        (None, _, true) => format!("{file} (as derivations/export.py exported it, not written)"),
+        (Some(model), Some(derivation), false) => {
+            format!("{file} (model {model}, from {derivation})")
+        }
+        (Some(model), None, false) => format!("{file} (model {model})"),
+        (None, _, false) => file.to_string(),
     }
 }
 

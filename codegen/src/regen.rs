@@ -121,10 +121,25 @@ pub fn read_dir_files(dir: &Path, ext: &str, label_dir: &Path) -> Result<FileSet
     Ok(files)
 }
 
-/// Generates `generated/src/*.rs` and the CasADi C bindings from the export files (keyed by
-/// their workspace-relative path; only the `.json` tapes directly in `generated/export/` are
-/// read, so the reference fixtures and the C code are ignored).
+/// Where a set of exports comes from, which decides how the generator's errors name them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Origin {
+    /// The files in `generated/export/`: errors name the file (and its model and derivation).
+    CheckedIn,
+    /// What `derivations/export.py` has just written to a scratch directory: errors name the
+    /// model and its derivation file, since the export file is not written.
+    Fresh,
+}
+
+/// Generates `generated/src/*.rs` and the CasADi C bindings from the checked-in export files
+/// (keyed by their workspace-relative path; only the `.json` tapes directly in
+/// `generated/export/` are read, so the reference fixtures and the C code are ignored).
 pub fn generate(exports: &FileSet) -> Result<FileSet> {
+    generate_as(exports, Origin::CheckedIn)
+}
+
+/// [`generate`] for exports of the given origin.
+pub fn generate_as(exports: &FileSet, origin: Origin) -> Result<FileSet> {
     let mut parsed = Vec::new();
     let mut out = FileSet::new();
     for (path, text) in exports.iter().filter(|(p, _)| {
@@ -132,7 +147,10 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
             && p.parent() == Some(Path::new(EXPORT_DIR))
     }) {
         let label = path.display().to_string();
-        let export = Export::parse(text, &label)?;
+        let export = match origin {
+            Origin::CheckedIn => Export::parse(text, &label)?,
+            Origin::Fresh => Export::parse_fresh(text, &label)?,
+        };
         out.insert(
             Path::new(SRC_DIR).join(format!("{}.rs", export.model)),
             model_source(&export, &label)?,
@@ -147,11 +165,11 @@ pub fn generate(exports: &FileSet) -> Result<FileSet> {
     Ok(out)
 }
 
-/// Everything the generator writes: [`generate`]'s Rust and the C interface's header
+/// Everything the generator writes: [`generate_as`]'s Rust and the C interface's header
 /// (which also reads the interface's hand-written source and cbindgen configuration under
 /// `root`).
-pub fn generate_all(root: &Path, exports: &FileSet) -> Result<FileSet> {
-    let mut sources = generate(exports)?;
+pub fn generate_all(root: &Path, exports: &FileSet, origin: Origin) -> Result<FileSet> {
+    let mut sources = generate_as(exports, origin)?;
     let header = c_header(root, &sources)?;
     sources.extend(header);
     Ok(sources)
@@ -219,7 +237,7 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
         }
         // The Rust level is checked against the checked-in exports, so a hand edit of a
         // generated .rs file is reported as such even when the derivations are current.
-        let sources = generate_all(root, &checked_in_exports)?;
+        let sources = generate_all(root, &checked_in_exports, Origin::CheckedIn)?;
         for (dir, ext) in GENERATOR_OUTPUTS {
             stale.extend(stale_files(root, &sources, dir, ext)?);
         }
@@ -232,7 +250,12 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
             list.join("\n")
         )));
     }
-    let sources = generate_all(root, &fresh_exports)?;
+    let origin = if options.skip_export {
+        Origin::CheckedIn
+    } else {
+        Origin::Fresh
+    };
+    let sources = generate_all(root, &fresh_exports, origin)?;
     let mut changed = 0;
     for (dir, ext) in EXPORT_OUTPUTS {
         changed += write_files(root, &fresh_exports, dir, ext)?;

@@ -171,7 +171,8 @@ pub struct Tape {
 }
 
 impl Tape {
-    /// Types and validates the tape of `function`; `source` names the file in errors.
+    /// Types and validates the tape of `function`; `source` names the export in errors
+    /// ([`crate::Export::location`]).
     pub fn from_function(function: &Function, source: &str) -> Result<Tape> {
         let fname = function.name.as_str();
         let mut written = vec![false; function.work_size];
@@ -299,7 +300,9 @@ impl Tape {
                             b: read(raw.inputs[1])?,
                         }
                     } else {
-                        return Err(err(format!("unsupported operation `{name}`")));
+                        return Err(err(format!(
+                            "operation `{name}` is not one the generator emits (derivations/SCHEMA.md lists those it does)"
+                        )));
                     }
                 }
             };

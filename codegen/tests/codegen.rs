@@ -2,13 +2,13 @@
 //! the error for each kind of broken export.
 
 use codegen::emit::model_source;
-use codegen::regen::{FileSet, generate};
+use codegen::regen::{FileSet, Origin, generate, generate_as};
 use codegen::{CodegenError, Export};
 
 /// y = a0 a1 + sin(a0), z = (-0.5 a1, 2.5). Slot 0 is reused by CasADi-style allocation.
 const SMALL: &str = r#"{
-  "schema": "pvfc-tape", "schema_version": 2, "casadi_version": "3.8.2",
-  "model": "small", "kind": "camera", "doc": "A small test model.",
+  "schema": "pvfc-tape", "schema_version": 3, "casadi_version": "3.8.2",
+  "model": "small", "derivation": "derivations/pvfc/small.py", "kind": "camera", "doc": "A small test model.",
   "options": {}, "constants": {"N_A": 2},
   "functions": [{
     "name": "g", "doc": "Test function.",
@@ -77,8 +77,8 @@ fn small_tape_becomes_the_expected_ssa_function() {
 /// q = (a0 / a1, (a0 / a1) / a1, 1 / a1, a1 / a0): three divisions by the value a1 (one
 /// through a renaming ASSIGN, one of them `1 / a1`), one by a0.
 const DIVISIONS: &str = r#"{
-  "schema": "pvfc-tape", "schema_version": 2, "casadi_version": "3.8.2",
-  "model": "div", "kind": "camera", "doc": "Divisions.",
+  "schema": "pvfc-tape", "schema_version": 3, "casadi_version": "3.8.2",
+  "model": "div", "derivation": "derivations/pvfc/div.py", "kind": "camera", "doc": "Divisions.",
   "options": {}, "constants": {},
   "functions": [{
     "name": "q", "doc": "Quotients.",
@@ -125,8 +125,8 @@ fn repeated_divisors_become_one_reciprocal() {
 /// y = (a0 a1 - a1, a0 - a1 a1, a0 a1, a0 a1 + a0, a0 a1 + a1 a1): products read once by a
 /// sum in either operand position, one read twice, and a sum of two products.
 const PRODUCTS: &str = r#"{
-  "schema": "pvfc-tape", "schema_version": 2, "casadi_version": "3.8.2",
-  "model": "prod", "kind": "camera", "doc": "Products.",
+  "schema": "pvfc-tape", "schema_version": 3, "casadi_version": "3.8.2",
+  "model": "prod", "derivation": "derivations/pvfc/prod.py", "kind": "camera", "doc": "Products.",
   "options": {}, "constants": {},
   "functions": [{
     "name": "m", "doc": "Multiply-adds.",
@@ -209,7 +209,9 @@ fn missing_field_is_named() {
     let text = SMALL.replace(r#""work_size": 3,"#, "");
     let message = error_of(&text);
     assert!(
-        message.starts_with("bad.json: missing field `work_size`"),
+        message.starts_with(
+            "bad.json (model small, from derivations/pvfc/small.py): missing field `work_size`"
+        ),
         "{message}"
     );
 }
@@ -219,7 +221,7 @@ fn unknown_operation_names_function_instruction_and_op() {
     let text = SMALL.replace(r#""op": "SIN""#, r#""op": "ERFINV""#);
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`, instruction 3: unsupported operation `ERFINV`"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 3: operation `ERFINV` is not one the generator emits (derivations/SCHEMA.md lists those it does)"
     );
 }
 
@@ -234,7 +236,7 @@ fn bad_constant_is_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`, instruction 9: CONST without a `value`"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 9: CONST without a `value`"
     );
 }
 
@@ -253,7 +255,7 @@ fn wrong_shapes_are_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`: fixture 0: argument `z` has 1 values, its shape 2x1 needs 2"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`: fixture 0: argument `z` has 1 values, its shape 2x1 needs 2"
     );
     let text = SMALL.replace(
         r#"{"op": "INPUT", "in": [0, 1], "out": [1]}"#,
@@ -261,7 +263,7 @@ fn wrong_shapes_are_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`, instruction 1: element 2 of input `a` out of range (length 2)"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 1: element 2 of input `a` out of range (length 2)"
     );
     let text = SMALL.replace(
         r#"{"op": "MUL", "in": [0, 1], "out": [2]}"#,
@@ -269,7 +271,7 @@ fn wrong_shapes_are_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`, instruction 2: operation `MUL` needs 2 input and 1 output indices, found [0] and [2]"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 2: operation `MUL` needs 2 input and 1 output indices, found [0] and [2]"
     );
 }
 
@@ -281,7 +283,7 @@ fn broken_data_flow_is_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`, instruction 4: reads work slot 7, outside work_size 3"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 4: reads work slot 7, outside work_size 3"
     );
     let text = SMALL.replace(
         r#"{"op": "OUTPUT", "in": [0], "out": [1, 1]}"#,
@@ -289,7 +291,7 @@ fn broken_data_flow_is_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`, instruction 10: element 0 of output `z` written twice"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 10: element 0 of output `z` written twice"
     );
     let text = SMALL.replace(
         r#",
@@ -298,16 +300,16 @@ fn broken_data_flow_is_rejected() {
     );
     assert_eq!(
         error_of(&text),
-        "bad.json: function `g`: element 1 of output `z` is never written (outputs must be dense)"
+        "bad.json (model small, from derivations/pvfc/small.py), kernel `g`: element 1 of output `z` is never written (outputs must be dense)"
     );
 }
 
 #[test]
 fn schema_version_and_names_are_checked() {
-    let message = error_of(&SMALL.replace(r#""schema_version": 2"#, r#""schema_version": 1"#));
+    let message = error_of(&SMALL.replace(r#""schema_version": 3"#, r#""schema_version": 1"#));
     assert_eq!(
         message,
-        "bad.json: field `schema_version` is 1, this generator reads 2"
+        "bad.json (model small, from derivations/pvfc/small.py): field `schema_version` is 1, this generator reads 3"
     );
     let message = error_of(&SMALL.replace(r#""name": "a""#, r#""name": "t3""#));
     assert!(
@@ -318,13 +320,106 @@ fn schema_version_and_names_are_checked() {
     assert!(message.contains("is a Rust keyword"), "{message}");
 }
 
+/// What `cargo xtask regen` generates from is what the derivations have just exported to a
+/// scratch directory: its errors name the model and the derivation file the user edited,
+/// and not `generated/export/<model>.json`, which is not written (or holds the old export).
+#[test]
+fn errors_on_a_fresh_export_name_the_model_and_its_derivation() {
+    let label = "generated/export/small.json";
+    let fresh = |text: String| {
+        let exports: FileSet = [(std::path::PathBuf::from(label), text)].into();
+        match generate_as(&exports, Origin::Fresh) {
+            Ok(_) => panic!("export accepted"),
+            Err(e) => e.to_string(),
+        }
+    };
+    // A problem in a kernel's tape: the kernel, the instruction, the operation, why.
+    let message = fresh(SMALL.replace(r#""op": "SIN""#, r#""op": "ERFINV""#));
+    assert_eq!(
+        message,
+        "derivations/pvfc/small.py: model small, kernel `g`, instruction 3: operation `ERFINV` is not one the generator emits (derivations/SCHEMA.md lists those it does)"
+    );
+    // Found while emitting, after the export parsed.
+    let message = fresh(SMALL.replace(r#""kind": "camera""#, r#""kind": "ocp""#));
+    assert_eq!(
+        message,
+        "derivations/pvfc/small.py: model small: kind \"ocp\" needs a kernel `f`"
+    );
+    // An export that does not parse as the schema is named by its model and derivation too.
+    let message = fresh(SMALL.replace(r#""work_size": 3,"#, ""));
+    assert!(
+        message.starts_with("derivations/pvfc/small.py: model small: missing field `work_size`"),
+        "{message}"
+    );
+    // A block layout, in the checked-in LQ export as if just exported.
+    let blocks = [block("q1", 1, "null"), block("q2", 1, "null")].join(", ");
+    let export = Export::parse_fresh(&lq_with_parameters(&blocks), "generated/export/lq.json")
+        .expect("the layout is checked when the Rust is emitted");
+    let message = model_source(&export, "generated/export/lq.json")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        message,
+        "derivations/pvfc/lq.py: model lq: `parameters` describes 2 scalars but the kernels take 5: every scalar of an ocp model's x, u and p must belong to a named block"
+    );
+    // The same errors on the checked-in files name the file, with its model and derivation.
+    let exports: FileSet = [(
+        std::path::PathBuf::from(label),
+        SMALL.replace(r#""op": "SIN""#, r#""op": "ERFINV""#),
+    )]
+    .into();
+    let message = generate(&exports).unwrap_err().to_string();
+    assert!(
+        message.starts_with(
+            "generated/export/small.json (model small, from derivations/pvfc/small.py), kernel `g`, instruction 3: "
+        ),
+        "{message}"
+    );
+}
+
+#[test]
+fn constant_names_start_with_a_letter_and_are_not_the_generators_own() {
+    for (name, reason) in [
+        (
+            "1N",
+            "the name is not SCREAMING_SNAKE_CASE (A-Z, 0-9, _; starting with a letter)",
+        ),
+        (
+            "_",
+            "the name is not SCREAMING_SNAKE_CASE (A-Z, 0-9, _; starting with a letter)",
+        ),
+        (
+            "n_a",
+            "the name is not SCREAMING_SNAKE_CASE (A-Z, 0-9, _; starting with a letter)",
+        ),
+        (
+            "KERNELS",
+            "the generator emits a constant of that name itself",
+        ),
+        (
+            "STATE_NAMES",
+            "the generator emits a constant of that name itself",
+        ),
+    ] {
+        let text = SMALL.replace(r#"{"N_A": 2}"#, &format!(r#"{{"{name}": 2}}"#));
+        assert_eq!(
+            error_of(&text),
+            format!(
+                "bad.json (model small, from derivations/pvfc/small.py): constant \"{name}\": {reason}"
+            )
+        );
+    }
+    let text = SMALL.replace(r#"{"N_A": 2}"#, r#"{"N2_": 2}"#);
+    Export::parse(&text, "ok.json").unwrap();
+}
+
 #[test]
 fn ocp_kind_requires_the_solver_kernels() {
     let text = SMALL.replace(r#""kind": "camera""#, r#""kind": "ocp""#);
     let export = Export::parse(&text, "x").unwrap();
     match model_source(&export, "x") {
         Err(CodegenError::Invalid { message, .. }) => {
-            assert_eq!(message, "kind \"ocp\" needs a function `f`")
+            assert_eq!(message, "kind \"ocp\" needs a kernel `f`")
         }
         other => panic!("{other:?}"),
     }

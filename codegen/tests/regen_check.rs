@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use codegen::c_header::c_header;
 use codegen::regen::{
-    FileSet, RegenOptions, generate, generate_all, read_dir_files, regen, stale_files,
+    FileSet, Origin, RegenOptions, generate, generate_all, read_dir_files, regen, stale_files,
 };
 
 fn workspace_root() -> PathBuf {
@@ -120,7 +120,7 @@ fn hand_edits_extra_and_missing_files_are_named() {
 
 /// The C interface's header as `regen` produces it from the checked-in exports.
 fn generated_with_header() -> FileSet {
-    generate_all(&workspace_root(), &checked_in_exports()).unwrap()
+    generate_all(&workspace_root(), &checked_in_exports(), Origin::CheckedIn).unwrap()
 }
 
 #[test]

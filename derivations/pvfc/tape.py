@@ -1,11 +1,11 @@
-"""CasADi function -> the JSON tape of schema `pvfc-tape` version 2 (see SCHEMA.md)."""
+"""CasADi function -> the JSON tape of schema `pvfc-tape` version 3 (see SCHEMA.md)."""
 
 import math
 
 import casadi as ca
 
 SCHEMA = "pvfc-tape"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 # CasADi's operation codes by number; the tape stores names so that it does not depend
 # on CasADi's internal numbering.
