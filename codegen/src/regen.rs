@@ -1,7 +1,8 @@
 //! `cargo xtask regen`: run the Python export, generate the Rust and the C interface's
 //! header, and either write them into `generated/` and `capi/include/` or (with `--check`)
-//! compare them with what is checked in. Everything is produced in memory first, so a
-//! failure at any step leaves the checked-in files untouched.
+//! compare them with what is checked in. Everything is produced in memory and compared
+//! first, and the files are staged before any is replaced, so a failure at any step leaves
+//! the checked-in files untouched.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -201,20 +202,71 @@ pub fn stale_files(root: &Path, expected: &FileSet, dir: &str, ext: &str) -> Res
     Ok(stale)
 }
 
-fn write_files(root: &Path, files: &FileSet, dir: &str, ext: &str) -> Result<usize> {
-    let stale = stale_files(root, files, dir, ext)?;
-    std::fs::create_dir_all(root.join(dir))
-        .map_err(|e| CodegenError::io(format!("creating {dir}"), e))?;
-    for path in &stale {
-        let full = root.join(path);
-        match files.get(path) {
-            Some(text) => std::fs::write(&full, text)
-                .map_err(|e| CodegenError::io(format!("writing {}", full.display()), e))?,
-            None => std::fs::remove_file(&full)
-                .map_err(|e| CodegenError::io(format!("removing {}", full.display()), e))?,
+/// Each stale file of `dir` (`ext`) with its new text, `None` for a file to remove.
+fn changes<'a>(
+    root: &Path,
+    files: &'a FileSet,
+    dir: &str,
+    ext: &str,
+) -> Result<Vec<(PathBuf, Option<&'a String>)>> {
+    Ok(stale_files(root, files, dir, ext)?
+        .into_iter()
+        .map(|path| {
+            let text = files.get(&path);
+            (path, text)
+        })
+        .collect())
+}
+
+/// The scratch file a new text is staged in beside `full`: hidden, and with an extension no
+/// directory of `regen` manages, so a left-over one is never read as generated.
+fn staged_path(full: &Path) -> PathBuf {
+    let name = full.file_name().expect("a generated file has a name");
+    full.with_file_name(format!(".{}.regen-tmp", name.to_string_lossy()))
+}
+
+/// Writes and removes `changes` under `root` so that a failure leaves every file as it was:
+/// every new text is first written to a scratch file beside its target (all removed again
+/// when one fails), and only then are they renamed over their targets and the files to
+/// remove removed.
+fn apply(root: &Path, changes: &[(PathBuf, Option<&String>)]) -> Result<()> {
+    let mut staged: Vec<(PathBuf, PathBuf)> = Vec::new();
+    let mut stage = || -> Result<()> {
+        for (path, text) in changes {
+            let Some(text) = text else { continue };
+            let full = root.join(path);
+            let dir = full.parent().expect("a generated file is in a directory");
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CodegenError::io(format!("creating {}", dir.display()), e))?;
+            let scratch = staged_path(&full);
+            std::fs::write(&scratch, text)
+                .map_err(|e| CodegenError::io(format!("writing {}", scratch.display()), e))?;
+            staged.push((scratch, full));
+        }
+        Ok(())
+    };
+    if let Err(e) = stage() {
+        for (scratch, _) in &staged {
+            let _ = std::fs::remove_file(scratch);
+        }
+        return Err(e);
+    }
+    for (scratch, full) in &staged {
+        std::fs::rename(scratch, full).map_err(|e| {
+            CodegenError::io(
+                format!("renaming {} to {}", scratch.display(), full.display()),
+                e,
+            )
+        })?;
+    }
+    for (path, text) in changes {
+        if text.is_none() {
+            let full = root.join(path);
+            std::fs::remove_file(&full)
+                .map_err(|e| CodegenError::io(format!("removing {}", full.display()), e))?;
         }
     }
-    Ok(stale.len())
+    Ok(())
 }
 
 /// Runs the regeneration; returns a human-readable summary.
@@ -256,14 +308,18 @@ pub fn regen(root: &Path, options: &RegenOptions) -> Result<String> {
         Origin::Fresh
     };
     let sources = generate_all(root, &fresh_exports, origin)?;
-    let mut changed = 0;
+    // Every directory is compared before any file is written, so that a failure to read
+    // one leaves all of them as they were.
+    let mut all = Vec::new();
     for (dir, ext) in EXPORT_OUTPUTS {
-        changed += write_files(root, &fresh_exports, dir, ext)?;
+        all.extend(changes(root, &fresh_exports, dir, ext)?);
     }
     for (dir, ext) in GENERATOR_OUTPUTS {
-        changed += write_files(root, &sources, dir, ext)?;
+        all.extend(changes(root, &sources, dir, ext)?);
     }
+    apply(root, &all)?;
     Ok(format!(
-        "regenerated generated/ and {HEADER_DIR}/: {changed} files changed"
+        "regenerated generated/ and {HEADER_DIR}/: {} files changed",
+        all.len()
     ))
 }

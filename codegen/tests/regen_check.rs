@@ -253,3 +253,90 @@ fn regen_check_names_a_stale_header() {
     assert!(error.contains("  capi/include/pvfc.h\n"), "{error}");
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// A scratch copy of everything `regen --skip-export` reads and writes.
+fn scratch_workspace(name: &str) -> PathBuf {
+    let root = std::env::temp_dir().join(format!("pvfc-regen-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let ws = workspace_root();
+    let mut files = checked_in_exports();
+    files.extend(generated_with_header());
+    for rel in ["capi/src/lib.rs", "capi/cbindgen.toml"] {
+        files.insert(
+            PathBuf::from(rel),
+            std::fs::read_to_string(ws.join(rel)).unwrap(),
+        );
+    }
+    for (path, text) in &files {
+        let full = root.join(path);
+        std::fs::create_dir_all(full.parent().unwrap()).unwrap();
+        std::fs::write(full, text).unwrap();
+    }
+    root
+}
+
+/// The files under `dir` whose name ends in `.regen-tmp`.
+fn scratch_files_left(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with(".regen-tmp"))
+        .collect()
+}
+
+/// A regen that fails after generating leaves every file as it was: before, it wrote the
+/// stale files of each directory in turn, so a directory it could not read (here one named
+/// like a header) failed it with the kernels of the directories before it already rewritten.
+#[test]
+fn a_failed_regen_leaves_the_files_as_they_were() {
+    let root = scratch_workspace("atomic");
+    let write = RegenOptions {
+        check: false,
+        skip_export: true,
+    };
+    let summary = regen(&root, &write).unwrap();
+    assert!(summary.contains(": 0 files changed"), "{summary}");
+
+    let gen_dir = root.join("generated/src/gen");
+    let edited = |name: &str| {
+        let path = gen_dir.join(name);
+        let text = std::fs::read_to_string(&path).unwrap() + "// hand edit\n";
+        std::fs::write(&path, &text).unwrap();
+        (path, text)
+    };
+    let (camera, camera_text) = edited("camera.rs");
+    let (lq, lq_text) = edited("lq.rs");
+
+    // A directory the generator cannot read as a file: reading the header directory fails,
+    // after the kernels' directory has been compared.
+    let blocker = root.join("capi/include/broken.h");
+    std::fs::create_dir(&blocker).unwrap();
+    let error = regen(&root, &write).unwrap_err().to_string();
+    assert!(error.starts_with("reading "), "{error}");
+    let unchanged = |path: &Path, text: &str| std::fs::read_to_string(path).unwrap() == text;
+    assert!(unchanged(&camera, &camera_text), "camera.rs was rewritten");
+    assert!(unchanged(&lq, &lq_text), "lq.rs was rewritten");
+    std::fs::remove_dir(&blocker).unwrap();
+
+    // A file that cannot be written (its scratch file's name taken by a directory) after
+    // another was staged: neither target changes, and no scratch file is left.
+    let taken = gen_dir.join(".lq.rs.regen-tmp");
+    std::fs::create_dir(&taken).unwrap();
+    let error = regen(&root, &write).unwrap_err().to_string();
+    assert!(error.starts_with("writing "), "{error}");
+    assert!(unchanged(&camera, &camera_text), "camera.rs was rewritten");
+    assert!(unchanged(&lq, &lq_text), "lq.rs was rewritten");
+    std::fs::remove_dir(&taken).unwrap();
+    assert_eq!(scratch_files_left(&gen_dir), Vec::<PathBuf>::new());
+
+    // With nothing in the way the same regen mends both.
+    let summary = regen(&root, &write).unwrap();
+    assert!(summary.contains(": 2 files changed"), "{summary}");
+    assert!(
+        !std::fs::read_to_string(&camera)
+            .unwrap()
+            .contains("hand edit")
+    );
+    assert_eq!(scratch_files_left(&gen_dir), Vec::<PathBuf>::new());
+    std::fs::remove_dir_all(&root).unwrap();
+}
