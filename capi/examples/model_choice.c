@@ -3,8 +3,9 @@
  * adds q_dz times the squared depth of the control error to the paper's, from a start 25 cm
  * deeper than the paper's, with q_dz = 50. The parameters are filled by name, so the
  * program keeps working when a derivation reorders parameters: the paper's weights for the
- * names they share, q_dz for the new one. A parameter a derivation adds, even one with a
- * default (the C interface does not give the defaults), needs its value in parameter():
+ * names they share, q_dz for the new one, and for any other name its default from the
+ * derivation (pvfc_model_parameter_default). So a parameter a derivation adds with a
+ * default needs no edit here; one without a default needs its value in parameter(), and
  * until then the program ends with "no value for the parameter NAME".
  *
  * Prints the models the library offers ("model NAME"), then, as paper_start.c does, one
@@ -31,8 +32,9 @@ static void require(PvfcStatus status, const char *call) {
     }
 }
 
-/* The value of the parameter `name`: the paper's weights (Section 4), and q_dz. */
-static double parameter(const char *name) {
+/* The value of the parameter `index`, named `name`, of `model`: the paper's weights
+ * (Section 4), q_dz, and otherwise the model's default. */
+static double parameter(const char *model, size_t index, const char *name) {
     static const double r[12] = {0.105, 0.105, 15.0, 15.0, 15.0, 0.105,
                                  300.0, 300.0, 30.0, 30.0, 30.0, 300.0};
     int k;
@@ -43,6 +45,8 @@ static double parameter(const char *name) {
     if (strcmp(name, "rho") == 0) return 1.0;
     if (strcmp(name, "q_dz") == 0) return 50.0;
     if (sscanf(name, "r[%d]", &k) == 1 && k >= 0 && k < 12) return r[k];
+    double value;
+    if (pvfc_model_parameter_default(model, index, &value) == PVFC_STATUS_OK) return value;
     fprintf(stderr, "no value for the parameter %s\n", name);
     exit(1);
 }
@@ -67,7 +71,7 @@ int main(void) {
     for (size_t i = 0; i < n; i++) {
         const char *name = NULL;
         require(pvfc_model_parameter_name(model, i, &name), "pvfc_model_parameter_name");
-        params[i] = parameter(name);
+        params[i] = parameter(model, i, name);
     }
 
     PvfcSettings settings;

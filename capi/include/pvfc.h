@@ -159,7 +159,8 @@ typedef enum PvfcStatus {
    */
   PVFC_STATUS_NEEDS_RESET = 13,
   /**
-   * What was asked for does not exist yet (a start report before any initial solve).
+   * What was asked for does not exist (a start report before any initial solve, the
+   * default of a parameter that has none).
    */
   PVFC_STATUS_UNAVAILABLE = 14,
   /**
@@ -489,6 +490,11 @@ typedef struct PvfcStartReport {
  */
 typedef int (*PvfcStopFunction)(void *data);
 
+/**
+ * The value each parameter of the `visual_servo` model takes when a configuration omits its block, in the order of [`PARAMETER_NAMES`]; `None` for a parameter every caller must give (its block has no default in the derivation).
+ */
+#define PARAMETER_DEFAULTS { None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, }
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -570,6 +576,22 @@ enum PvfcStatus pvfc_model_parameter_count(const char *model, size_t *out);
  * pointer.
  */
 enum PvfcStatus pvfc_model_parameter_name(const char *model, size_t index, const char **out);
+
+/**
+ * Writes to `*out` the default of the parameter `index` of the model `model` (in the order
+ * of `pvfc_model_parameter_name`): the value its derivation gives a parameter a
+ * configuration may omit. A parameter every caller must give has none:
+ * `PVFC_STATUS_UNAVAILABLE`, `*out` untouched. A program that fills the parameters by name
+ * can take every one it does not know from here, and so keeps working when a derivation
+ * adds a parameter with a default. A name of no model or an index past the end is
+ * `PVFC_STATUS_INVALID_ARGUMENT`.
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `out` is NULL or valid for a write of a
+ * double.
+ */
+enum PvfcStatus pvfc_model_parameter_default(const char *model, size_t index, double *out);
 
 /**
  * Creates a controller on the model named `model` (see `pvfc_model_name`; `"visual_servo"`

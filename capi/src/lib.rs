@@ -87,7 +87,8 @@ pub enum PvfcStatus {
     SaddleStart = 12,
     /// A previous update failed; call `pvfc_controller_reset` before updating again.
     NeedsReset = 13,
-    /// What was asked for does not exist yet (a start report before any initial solve).
+    /// What was asked for does not exist (a start report before any initial solve, the
+    /// default of a parameter that has none).
     Unavailable = 14,
     /// A Rust panic was caught at the boundary: a bug, please report it with the message.
     /// A controller it happened in refuses updates until it is reset.
@@ -628,6 +629,11 @@ enum Failure {
     },
     /// No start report exists.
     NoStartReport,
+    /// A parameter without a default was asked for its default.
+    NoDefault {
+        model: &'static str,
+        name: &'static str,
+    },
     /// A model name that is not valid UTF-8 or names no model (its bytes, lossily).
     UnknownModel(String),
     /// An argument `dt` of `pvfc_settings_default` whose default `zeta = 1 / dt` is refused.
@@ -666,7 +672,7 @@ impl Failure {
             Self::Solver(e) => PvfcStatus::of(e),
             Self::State(_) => PvfcStatus::InvalidState,
             Self::Input { .. } | Self::Derivative { .. } => PvfcStatus::InvalidArgument,
-            Self::NoStartReport => PvfcStatus::Unavailable,
+            Self::NoStartReport | Self::NoDefault { .. } => PvfcStatus::Unavailable,
             Self::UnknownModel(_)
             | Self::Count { .. }
             | Self::GuessLength { .. }
@@ -715,6 +721,11 @@ impl fmt::Display for Failure {
             Self::NoStartReport => f.write_str(
                 "no start report: no initial solve has converged since the controller was \
                  created or reset",
+            ),
+            Self::NoDefault { model, name } => write!(
+                f,
+                "parameter `{name}` of the model `{model}` has no default: every caller must \
+                 give it"
             ),
             Self::UnknownModel(name) => write!(
                 f,
@@ -962,6 +973,46 @@ pub unsafe extern "C" fn pvfc_model_parameter_name(
         })?;
         // SAFETY: non-NULL, valid for writes by the caller's guarantee.
         unsafe { out.write(name.as_ptr()) };
+        Ok(())
+    })
+}
+
+/// Writes to `*out` the default of the parameter `index` of the model `model` (in the order
+/// of `pvfc_model_parameter_name`): the value its derivation gives a parameter a
+/// configuration may omit. A parameter every caller must give has none:
+/// `PVFC_STATUS_UNAVAILABLE`, `*out` untouched. A program that fills the parameters by name
+/// can take every one it does not know from here, and so keeps working when a derivation
+/// adds a parameter with a default. A name of no model or an index past the end is
+/// `PVFC_STATUS_INVALID_ARGUMENT`.
+///
+/// # Safety
+///
+/// `model` is NULL or a NUL-terminated string; `out` is NULL or valid for a write of a
+/// double.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_model_parameter_default(
+    model: *const c_char,
+    index: usize,
+    out: *mut f64,
+) -> PvfcStatus {
+    guard("pvfc_model_parameter_default", || {
+        // SAFETY: NULL or a NUL-terminated string (caller's guarantee).
+        let model = unsafe { model_named(model) }?;
+        if out.is_null() {
+            return Err(Failure::Null("out"));
+        }
+        let defaults = model.parameter_defaults;
+        let default = defaults.get(index).ok_or(Failure::Index {
+            name: "index",
+            index,
+            len: defaults.len(),
+        })?;
+        let value = default.ok_or(Failure::NoDefault {
+            model: model.name,
+            name: model.parameter_names[index],
+        })?;
+        // SAFETY: non-NULL, valid for writes by the caller's guarantee.
+        unsafe { out.write(value) };
         Ok(())
     })
 }

@@ -595,3 +595,59 @@ fn a_name_of_no_model_is_shown_escaped_on_one_line_and_cut() {
         }
     }
 }
+
+/// The default of parameter `index` of `model`, or its status and message.
+fn parameter_default(model: &CStr, index: usize) -> Result<f64, (PvfcStatus, String)> {
+    let mut out = f64::NAN;
+    // SAFETY: a NUL-terminated name and a double to write.
+    match unsafe { pvfc_model_parameter_default(model.as_ptr(), index, &mut out) } {
+        PvfcStatus::Ok => Ok(out),
+        status => {
+            assert!(out.is_nan(), "written on failure");
+            Err((status, message()))
+        }
+    }
+}
+
+#[test]
+fn a_parameter_with_a_default_gives_it_and_one_without_says_it_must_be_given() {
+    // The integral model's derivation gives its integral weight `q_iz` the default 0; every
+    // weight of the paper's model is required.
+    let integral = c"visual_servo_integral";
+    let names = &LoopModel::named("visual_servo_integral")
+        .unwrap()
+        .parameter_names;
+    let q_iz = names.iter().position(|n| *n == "q_iz").unwrap();
+    assert_eq!(parameter_default(integral, q_iz), Ok(0.0));
+    assert_eq!(
+        parameter_default(integral, 0),
+        Err((
+            PvfcStatus::Unavailable,
+            "pvfc_model_parameter_default: parameter `q_pc` of the model \
+             `visual_servo_integral` has no default: every caller must give it"
+                .to_string()
+        ))
+    );
+    for k in 0..NP {
+        let e = parameter_default(c"visual_servo", k).unwrap_err();
+        assert_eq!(e.0, PvfcStatus::Unavailable, "{k}: {}", e.1);
+    }
+    assert_eq!(
+        parameter_default(c"visual_servo", NP),
+        Err((
+            PvfcStatus::InvalidArgument,
+            format!("pvfc_model_parameter_default: argument `index` = {NP}: must be below {NP}")
+        ))
+    );
+    assert_eq!(
+        parameter_default(c"no_such_model", 0).unwrap_err().0,
+        PvfcStatus::InvalidArgument
+    );
+    // SAFETY: NULL is refused before anything is written.
+    let code = unsafe { pvfc_model_parameter_default(integral.as_ptr(), q_iz, ptr::null_mut()) };
+    assert_eq!(code, PvfcStatus::NullPointer);
+    assert_eq!(
+        message(),
+        "pvfc_model_parameter_default: argument `out` is NULL"
+    );
+}

@@ -607,6 +607,7 @@ fn ocp_impl(export: &Export) -> Result<TokenStream> {
         names(&export.parameters),
     );
     let domains = parameter_domains(&export.parameters);
+    let defaults = parameter_defaults(&export.parameters);
     let quaternions = quaternion_checks(&export.states);
     let check_state = if quaternions.is_empty() {
         quote!()
@@ -637,6 +638,9 @@ fn ocp_impl(export: &Export) -> Result<TokenStream> {
     let doc_domains = format!(
         " The values each parameter of the `{model}` model may take, in the order of [`PARAMETER_NAMES`] (the kinds of the derivation's parameter blocks)."
     );
+    let doc_defaults = format!(
+        " The value each parameter of the `{model}` model takes when a configuration omits its block, in the order of [`PARAMETER_NAMES`]; `None` for a parameter every caller must give (its block has no default in the derivation)."
+    );
     let (f_jvp_inline, costate_jvp_inline) = (inline_attr("f_jvp"), inline_attr("costate_jvp"));
     let costate_tangent_inline = inline_attr("costate_tangent");
     let nh_lit = len_lit(nh);
@@ -649,6 +653,8 @@ fn ocp_impl(export: &Export) -> Result<TokenStream> {
         pub const PARAMETER_NAMES: [&str; NP] = [#(#param_names),*];
         #[doc = #doc_domains]
         pub const PARAMETER_DOMAINS: [crate::Domain; NP] = [#(#domains),*];
+        #[doc = #doc_defaults]
+        pub const PARAMETER_DEFAULTS: [Option<f64>; NP] = [#(#defaults),*];
 
         #params
 
@@ -747,6 +753,24 @@ fn parameter_domains(parameters: &[Component]) -> Vec<TokenStream> {
                 .map_or("Real", |(_, variant)| variant);
             let variant = ident(variant);
             std::iter::repeat_n(quote!(crate::Domain::#variant), c.size)
+        })
+        .collect()
+}
+
+/// Each parameter's default, `Some(value)` or `None`, one per scalar: a block's default
+/// holds for every scalar of the block.
+fn parameter_defaults(parameters: &[Component]) -> Vec<TokenStream> {
+    parameters
+        .iter()
+        .flat_map(|c| {
+            let value = match c.default {
+                Some(Number(v)) => {
+                    let lit = float_tokens(v);
+                    quote!(Some(#lit))
+                }
+                None => quote!(None),
+            };
+            std::iter::repeat_n(value, c.size)
         })
         .collect()
 }

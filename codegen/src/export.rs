@@ -212,11 +212,12 @@ pub const KINDS: [&str; 2] = ["ocp", "camera"];
 
 /// The constants every model module gets from the generator itself, which an export's
 /// `constants` may not name.
-pub const RESERVED_CONSTANTS: [&str; 5] = [
+pub const RESERVED_CONSTANTS: [&str; 6] = [
     "STATE_NAMES",
     "INPUT_NAMES",
     "PARAMETER_NAMES",
     "PARAMETER_DOMAINS",
+    "PARAMETER_DEFAULTS",
     "KERNELS",
 ];
 

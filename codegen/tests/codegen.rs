@@ -648,3 +648,30 @@ fn the_loop_models_are_those_with_the_paper_layout_and_weights() {
     assert!(source.contains("impl From<visual_servo_depth::Params> for visual_servo::Params"));
     assert!(source.contains("impl From<visual_servo_integral::Params> for visual_servo::Params"));
 }
+
+/// The derivations refuse what the generator would, from their own copies of its lists
+/// (`derivations/pvfc/model.py`): each copy must equal the generator's, or a name the
+/// generator refuses (a constant it emits itself) would pass the derivation's check.
+#[test]
+fn the_derivations_lists_of_kinds_and_reserved_names_are_the_generators() {
+    let model = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../derivations/pvfc/model.py"),
+    )
+    .unwrap();
+    let tuple = |name: &str| -> Vec<String> {
+        let line = model
+            .lines()
+            .find(|l| l.starts_with(&format!("{name} = (")))
+            .unwrap_or_else(|| panic!("{name} not in model.py"));
+        let inner = line.split_once('(').unwrap().1.rsplit_once(')').unwrap().0;
+        inner
+            .split(',')
+            .map(|s| s.trim().trim_matches('"').to_string())
+            .filter(|s| !s.is_empty())
+            .collect()
+    };
+    use codegen::export::{COMPONENT_KINDS, KINDS, RESERVED_CONSTANTS};
+    assert_eq!(tuple("COMPONENT_KINDS"), COMPONENT_KINDS);
+    assert_eq!(tuple("MODEL_KINDS"), KINDS);
+    assert_eq!(tuple("RESERVED_CONSTANTS"), RESERVED_CONSTANTS);
+}

@@ -143,7 +143,7 @@ def derivation_site():
 COMPONENT_KINDS = ("real", "unit_quaternion", "nonnegative", "positive")
 MODEL_KINDS = ("ocp", "camera")
 # Constants the generator emits in every model module itself.
-RESERVED_CONSTANTS = ("STATE_NAMES", "INPUT_NAMES", "PARAMETER_NAMES", "PARAMETER_DOMAINS", "KERNELS")
+RESERVED_CONSTANTS = ("STATE_NAMES", "INPUT_NAMES", "PARAMETER_NAMES", "PARAMETER_DOMAINS", "PARAMETER_DEFAULTS", "KERNELS")
 RUST_KEYWORDS = frozenset(
     "as async await break const continue crate dyn else enum extern false fn for gen if impl in "
     "let loop match mod move mut pub ref return self Self static struct super trait true type "

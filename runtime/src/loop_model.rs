@@ -407,6 +407,9 @@ pub struct LoopModel {
     pub parameter_names: &'static [&'static str],
     /// The values each parameter may take, in the same order.
     pub parameter_domains: &'static [Domain],
+    /// Each parameter's value when a configuration omits it, in the same order; `None` for
+    /// one every caller must give.
+    pub parameter_defaults: &'static [Option<f64>],
     /// The names of its states after the loop's 14, which its solver keeps itself
     /// ([`LoopSolver::extra_state`]; empty for a model of the loop's states).
     pub extra_state_names: &'static [&'static str],
@@ -480,6 +483,7 @@ macro_rules! loop_models {
                 name: stringify!($name),
                 parameter_names: &pvfc_kernels::$module::PARAMETER_NAMES,
                 parameter_domains: &pvfc_kernels::$module::PARAMETER_DOMAINS,
+                parameter_defaults: &pvfc_kernels::$module::PARAMETER_DEFAULTS,
                 extra_state_names: pvfc_kernels::$module::STATE_NAMES
                     .as_slice()
                     .split_at(NX)

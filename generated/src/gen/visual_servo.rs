@@ -2335,6 +2335,26 @@ pub const PARAMETER_DOMAINS: [crate::Domain; NP] = [
     crate::Domain::Positive,
     crate::Domain::Positive,
 ];
+/// The value each parameter of the `visual_servo` model takes when a configuration omits its block, in the order of [`PARAMETER_NAMES`]; `None` for a parameter every caller must give (its block has no default in the derivation).
+pub const PARAMETER_DEFAULTS: [Option<f64>; NP] = [
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+    None,
+];
 /// Named parameters of the `visual_servo` model, in the order of the kernels' `p` (see [`PARAMETER_NAMES`]).
 ///
 /// With the `serde` feature it (de)serialises as a table of these fields: unknown keys are
