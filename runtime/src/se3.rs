@@ -40,10 +40,17 @@ pub type Quaternion = Vector4<f64>;
 /// closed forms would divide tiny differences of nearly equal numbers.
 const SMALL_ANGLE: f64 = 0.1;
 
-/// Rigid transformation `g = (R, p)` acting as `g q = R q + p`.
+/// Rigid transformation `g = (R, p)` acting as `g q = R q + p`, `p` in metres.
 ///
-/// `r` is expected to be a rotation matrix; the constructors below produce one, and the
-/// validation module checks poses that come from user data.
+/// `r` is expected to be a rotation matrix. [`Pose::identity`], [`Pose::from_rotation_vector`],
+/// [`exp`] and the compositions produce one; [`Pose::new`] and the public fields take what
+/// they are given. No constructor of this library that takes a pose (the observer's, the
+/// reference's) checks it: a non-finite pose is found only later, under another name (a
+/// non-finite estimated feature, a state component `p_ec[0]` of the solver), and a matrix
+/// that is not a rotation is used as it is. A pose that comes from outside (a robot's
+/// forward kinematics, a file, a first estimate) is the application's to check, with
+/// [`Pose::is_finite`] and [`Pose::orthonormality_defect`] (the simulator refuses its
+/// scenario files' poses by the same two tests), or to repair with [`Pose::renormalize`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
     /// Rotation part `R` (orthonormal, det +1).
@@ -67,12 +74,17 @@ impl Pose {
         }
     }
 
-    /// Builds a pose from its two parts; no orthonormality check (see the validation module).
+    /// Builds a pose from its two parts, as given: neither `r`'s orthonormality nor the
+    /// finiteness of either part is checked (see the type's documentation).
     pub fn new(r: Matrix3<f64>, p: Vector3<f64>) -> Self {
         Self { r, p }
     }
 
-    /// Builds `(exp(hat(xi_theta)), p)`: the paper gives orientations as `xi * theta`.
+    /// Builds `(exp(hat(xi_theta)), p)` from the translation `p` (m), given **first**, and
+    /// the rotation vector `xi_theta` (unit axis `xi` times the angle `theta` in rad), as the
+    /// paper gives orientations: `Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35),
+    /// Vector3::new(0.0, 0.0, FRAC_PI_2))` is the translation `(0.2, 0.2, -1.35)` m with a
+    /// quarter turn about `z`.
     pub fn from_rotation_vector(p: Vector3<f64>, xi_theta: Vector3<f64>) -> Self {
         Self {
             r: exp_so3(&xi_theta),
