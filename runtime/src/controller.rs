@@ -521,9 +521,14 @@ pub fn split_input(u: &ErrorState) -> (Twist, Twist) {
 /// The desired relative pose `g_cd(t)`, for a camera of up to `P` points.
 #[derive(Clone, Debug)]
 pub enum Reference<const P: usize = DEFAULT_CAPACITY> {
-    /// Constant target `g_cd = g_cd_f`, `V_cd = 0` (the scheme of ref. \[13\]).
+    /// Constant target `g_cd = g_cd_f`, `V_cd = 0` (the scheme of ref. \[13\]). The pose is
+    /// not checked (see [`Pose`]): a non-finite one is refused at the first period as the
+    /// solver's non-finite state `p_ec`, the control error it makes.
     Constant(Pose),
-    /// Planned by the navigation function (the proposed scheme).
+    /// Planned by the navigation function (the proposed scheme): `Planner::new(camera,
+    /// g_bar0, g_cd_f, config)` with the loop's camera and the observer's initial estimate
+    /// `g_bar0` as the start, `g_cd(0) = gbar(0)` (docs/notes/planner.md). The loop does not
+    /// compare the planner's camera with its own: give both the same.
     Planned(Box<Planner<P>>),
 }
 
@@ -573,7 +578,11 @@ pub struct StepOutput<const P: usize = DEFAULT_CAPACITY> {
     pub u: ErrorState,
     /// `V_cd` held over the period.
     pub v_cd: Twist,
-    /// Camera velocity `V_wc` (eq. (16)) to hold over the period.
+    /// Camera velocity `V_wc` (eq. (16)) to hold over the period: the camera's body velocity
+    /// `[v; w]`, linear part first, in m/s and rad/s, expressed in the camera frame
+    /// (docs/notes/conventions.md). With a static target it moves the relative pose by
+    /// `dg_co/dt = -V_wc^ g_co`, so a camera that executes it exactly for `dt` is at
+    /// `se3::exp(&(-v_wc * dt)).compose(&g_co)` at the period's end.
     pub v_wc: Twist,
     /// The planner's report at the end of the period (planner mode only).
     pub planner: Option<PlannerReport>,
@@ -585,6 +594,11 @@ pub struct StepOutput<const P: usize = DEFAULT_CAPACITY> {
 /// advance, camera velocity (16)) then [`commit`](Self::commit) (the observer advanced with
 /// the camera velocity the robot actually executed). [`step`](Self::step) does both with
 /// the commanded velocity. The loop owns the period `dt`; times must not go backwards.
+///
+/// The time `t` of a period is the law's clock (the receding-horizon solver's horizon grows
+/// with it from the first period's `t`) and is checked only not to go back: the observer
+/// and the reference advance by `dt` at every period whatever the difference of two
+/// periods' times. Call it once per period of `dt`, with `t` advancing by `dt`.
 ///
 /// The camera has `n` points up to the capacity `P` ([`DEFAULT_CAPACITY`] unless named), so
 /// one program runs targets of any count; a period allocates nothing.
