@@ -14,10 +14,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use pvfc::DynRecedingHorizonController;
 use pvfc::cgmres::Settings;
 use pvfc::controller::{ControllerError, RecedingHorizonController, Weights};
 use pvfc::kernels::{ParameterError, Parameters, parameter_problems};
-use pvfc::loop_model::{LoopModel, LoopSolver};
+use pvfc::loop_model::LoopModel;
 
 macro_rules! loop_models {
     ($($name:ident => $module:ident :: $ty:ident [$extra:literal]),* $(,)?) => {
@@ -133,12 +134,9 @@ macro_rules! loop_models {
 
 pvfc::kernels::visual_servo_models!(loop_models);
 
-/// The receding-horizon law on a [`Model`] chosen by the scenario file.
-pub type RhcLaw = RecedingHorizonController<dyn LoopSolver>;
-
 impl ModelParams {
     /// The receding-horizon law on this model with these parameters.
-    pub fn law(&self, settings: Settings) -> Result<RhcLaw, ControllerError> {
+    pub fn law(&self, settings: Settings) -> Result<DynRecedingHorizonController, ControllerError> {
         RecedingHorizonController::on(self.model().loop_model(), settings, &self.to_vec())
     }
 }

@@ -26,13 +26,13 @@ use pvfc::planner::{Planner, PlannerError, PlannerStatus};
 use pvfc::se3::{self, ErrorState, PackedState, Pose, Twist};
 
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
-use crate::model::RhcLaw;
 use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
 use crate::scenario::{LawKind, Scenario};
 use crate::sensor::{Camera, SensorError};
 use crate::sweep::{Outcome, Tolerances};
 use crate::text;
+use pvfc::DynRecedingHorizonController;
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,7 +79,7 @@ impl std::error::Error for SimError {}
 #[derive(Clone, Debug)]
 enum Law {
     Passivity(PassivityController),
-    Rhc(RhcLaw),
+    Rhc(DynRecedingHorizonController),
 }
 
 impl Law {
