@@ -368,8 +368,13 @@ impl Fov {
         }
     }
 
-    /// Signed distance in pixels from one feature to the nearest edge; negative outside.
+    /// Signed distance in pixels from one feature to the nearest edge; negative outside,
+    /// and `-inf` for a feature with a NaN coordinate, which is nowhere in the image
+    /// (`f64::min` would drop the NaN and measure the other coordinate alone).
     pub fn point_margin(&self, fx: f64, fy: f64) -> f64 {
+        if fx.is_nan() || fy.is_nan() {
+            return f64::NEG_INFINITY;
+        }
         let mx = (fx - self.x_min).min(self.x_max - fx);
         let my = (fy - self.y_min).min(self.y_max - fy);
         mx.min(my)
@@ -399,9 +404,16 @@ impl Fov {
         })
     }
 
-    /// `max |eta|`: 1 on the FOV boundary, 0 at its centre.
+    /// `max |eta|`: 1 on the FOV boundary, 0 at its centre; `inf` when a coordinate is NaN
+    /// (as [`Fov::point_margin`], such a feature is outside).
     pub fn max_abs_eta<const P: usize>(&self, f: &Features<P>) -> f64 {
-        self.etas(f).fold(0.0, |m, e| m.max(e.abs()))
+        self.etas(f).fold(0.0, |m, e| {
+            if e.is_nan() {
+                f64::INFINITY
+            } else {
+                m.max(e.abs())
+            }
+        })
     }
 }
 
@@ -902,6 +914,25 @@ mod tests {
     }
 
     const COUNTS: [usize; 5] = [3, 4, 5, 8, 16];
+
+    /// A feature with a NaN coordinate is nowhere in the image: outside, whatever its other
+    /// coordinate (`f64::min` dropped the NaN, so a NaN image counted as in view, with
+    /// margin inf and max |eta| 0; found by the Rust-user review).
+    #[test]
+    fn a_feature_with_a_nan_coordinate_is_outside_the_field_of_view() {
+        let camera = model(4);
+        let visible = camera.project(&pose());
+        assert!(camera.in_fov(&visible));
+        for k in [0, 1, 6, 7] {
+            let mut f = visible;
+            f[k] = f64::NAN;
+            assert!(!camera.in_fov(&f), "coordinate {k}");
+            assert_eq!(FOV.margin(&f), f64::NEG_INFINITY, "coordinate {k}");
+            assert_eq!(FOV.max_abs_eta(&f), f64::INFINITY, "coordinate {k}");
+        }
+        assert_eq!(FOV.point_margin(0.0, f64::NAN), f64::NEG_INFINITY);
+        assert_eq!(FOV.point_margin(0.0, 0.0), 240.0);
+    }
 
     #[test]
     fn a_camera_that_cannot_see_a_pose_is_refused_by_name() {

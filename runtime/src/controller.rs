@@ -29,7 +29,7 @@ use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
 use crate::loop_model::{Augmented, LoopModel, LoopSolver};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
-use crate::se3::{ErrorState, PackedState, Pose, Twist};
+use crate::se3::{ErrorState, PackedState, Pose, PoseError, Twist};
 
 /// The weights of the cost (13)-(14) of the paper's model: `q_pc, q_rc, q_pe, q_re`, the
 /// diagonal `r` of `R` (ordered as `u = [u_c; u_e]`, each `[v; w]`) and `rho`. This is the
@@ -113,6 +113,18 @@ pub enum ControllerError {
     },
     /// A weight is outside its domain (the model's `PARAMETER_DOMAINS`).
     Weight(ParameterError),
+    /// A pose given to the loop is not a pose ([`Pose::check`]): the observer's initial
+    /// estimate or a constant reference.
+    InvalidPose {
+        /// Which pose.
+        which: &'static str,
+        /// What is wrong with it.
+        error: PoseError,
+    },
+    /// The planner of a [`Reference::Planned`] was built on another camera model than the
+    /// loop's (points, intrinsics or field of view): it would plan for a target the loop
+    /// does not see.
+    PlannerCamera,
     /// The loop's period is not the law's own.
     PeriodMismatch {
         /// The loop's period (s).
@@ -180,6 +192,13 @@ impl fmt::Display for ControllerError {
                 Num(*dt),
                 Num(*law_dt)
             ),
+            ControllerError::InvalidPose { which, error } => {
+                write!(f, "control loop: {which} {error}")
+            }
+            ControllerError::PlannerCamera => f.write_str(
+                "control loop: the planner's camera model is not the loop's (points, intrinsics \
+                 or field of view differ): build the planner with the loop's camera",
+            ),
             ControllerError::Solver(e) => write!(f, "receding-horizon controller: {e}"),
             ControllerError::Observer(e) => write!(f, "{e}"),
             ControllerError::Planner(e) => write!(f, "{e}"),
@@ -219,6 +238,8 @@ impl ControllerError {
             ControllerError::Parameter { .. }
             | ControllerError::Weight(_)
             | ControllerError::PeriodMismatch { .. }
+            | ControllerError::InvalidPose { .. }
+            | ControllerError::PlannerCamera
             | ControllerError::Observer(_)
             | ControllerError::NonFiniteInput { .. }
             | ControllerError::NonFiniteVelocity { .. }
@@ -521,14 +542,13 @@ pub fn split_input(u: &ErrorState) -> (Twist, Twist) {
 /// The desired relative pose `g_cd(t)`, for a camera of up to `P` points.
 #[derive(Clone, Debug)]
 pub enum Reference<const P: usize = DEFAULT_CAPACITY> {
-    /// Constant target `g_cd = g_cd_f`, `V_cd = 0` (the scheme of ref. \[13\]). The pose is
-    /// not checked (see [`Pose`]): a non-finite one is refused at the first period as the
-    /// solver's non-finite state `p_ec`, the control error it makes.
+    /// Constant target `g_cd = g_cd_f`, `V_cd = 0` (the scheme of ref. \[13\]).
+    /// [`VisualFeedbackLoop::new`] refuses a pose that [`Pose::check`] refuses.
     Constant(Pose),
     /// Planned by the navigation function (the proposed scheme): `Planner::new(camera,
     /// g_bar0, g_cd_f, config)` with the loop's camera and the observer's initial estimate
-    /// `g_bar0` as the start, `g_cd(0) = gbar(0)` (docs/notes/planner.md). The loop does not
-    /// compare the planner's camera with its own: give both the same.
+    /// `g_bar0` as the start, `g_cd(0) = gbar(0)` (docs/notes/planner.md).
+    /// [`VisualFeedbackLoop::new`] refuses a planner built on another camera.
     Planned(Box<Planner<P>>),
 }
 
@@ -616,7 +636,9 @@ pub struct VisualFeedbackLoop<L: ControlLaw, const P: usize = DEFAULT_CAPACITY> 
 
 impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// Assembles the loop for control period `dt` (finite, > 0, and the law's own period
-    /// if it has one: the receding-horizon law's `Settings::dt`).
+    /// if it has one: the receding-horizon law's `Settings::dt`). Refused as well: an
+    /// observer's estimate or a constant reference that is not a pose ([`Pose::check`]),
+    /// and a planner built on another camera than `camera`.
     pub fn new(
         camera: CameraModel<P>,
         observer: VisualMotionObserver,
@@ -625,6 +647,18 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
         dt: f64,
     ) -> Result<Self, ControllerError> {
         check_positive("dt", None, dt)?;
+        let pose = |which, g: &Pose| {
+            g.check()
+                .map_err(|error| ControllerError::InvalidPose { which, error })
+        };
+        pose("the observer's estimate g_bar", observer.estimate())?;
+        match &reference {
+            Reference::Constant(g) => pose("the constant reference g_cd", g)?,
+            Reference::Planned(planner) if *planner.camera() != camera => {
+                return Err(ControllerError::PlannerCamera);
+            }
+            Reference::Planned(_) => {}
+        }
         if let Some(law_dt) = law.period()
             && law_dt != dt
         {

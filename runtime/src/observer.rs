@@ -115,9 +115,11 @@ pub struct VisualMotionObserver {
 const RENORMALIZE_EVERY: u64 = 1000;
 
 impl VisualMotionObserver {
-    /// Starts from the initial estimate `gbar(0)`, as given: it is not checked (see
-    /// [`Pose`]); a non-finite one is refused by the first estimate, as a non-finite
-    /// estimated feature ([`ObserverError::NonFiniteFeature`]).
+    /// Starts from the initial estimate `gbar(0)`, as given: the loop that takes the
+    /// observer checks it ([`Pose::check`], in
+    /// [`VisualFeedbackLoop::new`](crate::controller::VisualFeedbackLoop::new)); used
+    /// alone, a non-finite one is refused by the first estimate, as a non-finite estimated
+    /// feature ([`ObserverError::NonFiniteFeature`]).
     pub fn new(g_bar0: Pose) -> Self {
         Self {
             g_bar: g_bar0,

@@ -46,7 +46,7 @@ use crate::camera::{
     CameraError, CameraModel, DEFAULT_CAPACITY, Features, ImageJacobian, normal_solve,
 };
 use crate::navigation::{HybridNavigation, NavigationFunction};
-use crate::se3::{self, Pose, Twist};
+use crate::se3::{self, Pose, PoseError, Twist};
 
 mod dormand_prince;
 
@@ -416,6 +416,14 @@ pub struct PlannerReport {
 /// Errors of the planner.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PlannerError {
+    /// The starting or final pose is not a pose ([`Pose::check`]): an entry not finite, or a
+    /// rotation part that is not a rotation.
+    InvalidPose {
+        /// Which pose (`"start"` or `"final"`).
+        which: &'static str,
+        /// What is wrong with it.
+        error: PoseError,
+    },
     /// The starting or final pose puts a feature on or outside the FOV, where the navigation
     /// function is not defined.
     OutsideFov {
@@ -472,7 +480,8 @@ impl PlannerError {
             PlannerError::Jacobian { time, .. }
             | PlannerError::StepSizeUnderflow { time, .. }
             | PlannerError::TooManySteps { time, .. } => Some(*time),
-            PlannerError::OutsideFov { .. }
+            PlannerError::InvalidPose { .. }
+            | PlannerError::OutsideFov { .. }
             | PlannerError::Parameter { .. }
             | PlannerError::GainCount { .. } => None,
         }
@@ -482,10 +491,20 @@ impl PlannerError {
 impl fmt::Display for PlannerError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            PlannerError::OutsideFov { which, margin } => write!(
+            PlannerError::InvalidPose { which, error } => {
+                write!(f, "planner: the {which} pose {error}")
+            }
+            // A feature that is not a number (a point on the camera's plane) is outside
+            // by an infinite margin.
+            PlannerError::OutsideFov { which, margin } if margin.is_finite() => write!(
                 f,
                 "planner: the {which} pose has a feature {:.3} px outside the field of view",
                 -margin
+            ),
+            PlannerError::OutsideFov { which, .. } => write!(
+                f,
+                "planner: the {which} pose has a feature that is not a finite position in the \
+                 image (a point in the camera's plane), outside the field of view"
             ),
             PlannerError::Jacobian { time, source } => {
                 write!(f, "planner at t = {time} s: {source}")
@@ -632,6 +651,10 @@ impl<const P: usize> Planner<P> {
         config: PlannerConfig<P>,
     ) -> Result<Self, PlannerError> {
         config.validate()?;
+        for (which, g) in [("start", &g_start), ("final", &g_final)] {
+            g.check()
+                .map_err(|error| PlannerError::InvalidPose { which, error })?;
+        }
         let gains = config.gains.for_points(camera.point_count())?;
         let f_final = camera.project(&g_final);
         // `for_points` gave the gains the camera's count, the count of its final image.
@@ -714,6 +737,11 @@ impl<const P: usize> Planner<P> {
         planner.step = (0.01 * scale).clamp(1e-9, 1e-3);
         planner.update_status();
         Ok(planner)
+    }
+
+    /// The camera model the planner plans for.
+    pub fn camera(&self) -> &CameraModel<P> {
+        &self.camera
     }
 
     /// Desired pose `g_cd(t)`.

@@ -16,13 +16,49 @@
 //! the closed forms switch to Taylor series where the textbook expressions lose precision
 //! (near `theta = 0`) or become ill-conditioned (near `theta = pi` for the logarithm).
 
+use core::fmt;
 use core::ops::Mul;
 
 use nalgebra::{
     IsometryMatrix3, Matrix3, Matrix6, Rotation3, SVector, Translation3, UnitQuaternion, Vector3,
     Vector4, Vector6,
 };
-use pvfc_kernels::math;
+use pvfc_kernels::{Num, math};
+
+/// The largest [`Pose::orthonormality_defect`] [`Pose::check`] accepts: a rotation
+/// computed in double precision is within about `1e-15`, one written to 10 digits within
+/// about `1e-10`, and a reflection (`det R = -1`) is 2 away.
+pub const ROTATION_DEFECT_MAX: f64 = 1e-9;
+
+/// Why [`Pose::check`] refuses a pose; the caller's message names the pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PoseError {
+    /// An entry of `r` or `p` is NaN or infinite.
+    NotFinite,
+    /// `r` is not a rotation matrix: its [`Pose::orthonormality_defect`], above
+    /// [`ROTATION_DEFECT_MAX`].
+    NotARotation {
+        /// `max |R^T R - I| + |det R - 1|`.
+        defect: f64,
+    },
+}
+
+impl fmt::Display for PoseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PoseError::NotFinite => f.write_str("has an entry that is not finite"),
+            PoseError::NotARotation { defect } => write!(
+                f,
+                "has a rotation part that is not a rotation matrix (|R^T R - I| + |det R - 1| \
+                 = {}, above {})",
+                Num(*defect),
+                Num(ROTATION_DEFECT_MAX)
+            ),
+        }
+    }
+}
+
+impl core::error::Error for PoseError {}
 
 /// A twist or body velocity `[v; w]`, linear part first.
 pub type Twist = Vector6<f64>;
@@ -44,13 +80,12 @@ const SMALL_ANGLE: f64 = 0.1;
 ///
 /// `r` is expected to be a rotation matrix. [`Pose::identity`], [`Pose::from_rotation_vector`],
 /// [`exp`] and the compositions produce one; [`Pose::new`] and the public fields take what
-/// they are given. No constructor of this library that takes a pose (the observer's, the
-/// reference's) checks it: a non-finite pose is found only later, under another name (a
-/// non-finite estimated feature, a state component `p_ec[0]` of the solver), and a matrix
-/// that is not a rotation is used as it is. A pose that comes from outside (a robot's
-/// forward kinematics, a file, a first estimate) is the application's to check, with
-/// [`Pose::is_finite`] and [`Pose::orthonormality_defect`] (the simulator refuses its
-/// scenario files' poses by the same two tests), or to repair with [`Pose::renormalize`].
+/// they are given. [`Pose::check`] tells whether a pose is one (finite, and `r` a rotation
+/// within [`ROTATION_DEFECT_MAX`]); the planner's constructor (start and goal) and the
+/// loop's ([`VisualFeedbackLoop::new`](crate::controller::VisualFeedbackLoop::new): the
+/// observer's estimate, a constant reference) refuse a pose it refuses, by name, and so do
+/// the simulator's scenario files. A pose handed over later ([`VisualMotionObserver::set_estimate`](crate::observer::VisualMotionObserver::set_estimate))
+/// is the application's to check, or to repair with [`Pose::renormalize`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
     /// Rotation part `R` (orthonormal, det +1).
@@ -194,6 +229,21 @@ impl Pose {
     /// True when every entry of `r` and `p` is a finite number.
     pub fn is_finite(&self) -> bool {
         self.r.iter().chain(self.p.iter()).all(|x| x.is_finite())
+    }
+
+    /// Checks that the pose can be used as one: every entry finite, and `r` a rotation
+    /// within [`ROTATION_DEFECT_MAX`]. The library's constructors that take a pose from
+    /// their caller (the planner's start and goal, the loop's constant reference) and the
+    /// simulator's scenario files refuse a pose by this test.
+    pub fn check(&self) -> Result<(), PoseError> {
+        if !self.is_finite() {
+            return Err(PoseError::NotFinite);
+        }
+        let defect = self.orthonormality_defect();
+        if defect > ROTATION_DEFECT_MAX {
+            return Err(PoseError::NotARotation { defect });
+        }
+        Ok(())
     }
 
     /// Re-orthonormalises `r` (polar projection by a few Newton steps on `R (3I - R^T R)/2`),

@@ -28,7 +28,7 @@ use pvfc::controller::{
 };
 use pvfc::kernels::{Domain, ParameterError, Parameters};
 use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
-use pvfc::se3::Pose;
+use pvfc::se3::{Pose, ROTATION_DEFECT_MAX};
 
 use crate::model::ModelParams;
 use crate::text::{self, num};
@@ -384,9 +384,6 @@ impl fmt::Display for ValidationWarning {
 
 /// Slack on `|theta| <= pi/2`: the paper's own constant-target start has exactly pi/2.
 const ANGLE_SLACK: f64 = 1e-9;
-/// Largest accepted orthonormality defect of a given rotation: far above rounding of a
-/// matrix built from angles, far below any deliberate error.
-const ROTATION_DEFECT_MAX: f64 = 1e-9;
 
 /// Checks a configuration; on success returns the warnings.
 ///
