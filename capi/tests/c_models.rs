@@ -341,7 +341,7 @@ fn bad_names_indices_counts_and_parameters_are_refused_by_name() {
             PvfcStatus::InvalidArgument,
             format!(
                 "pvfc_controller_new_model: C/GMRES parameters: {NP} values given, the model \
-                 `visual_servo_depth` has {DEPTH_NP} (its parameter names, in order)"
+                 `visual_servo_depth` has {DEPTH_NP}, one per name of its parameter list, in that order"
             )
         )
     );
@@ -464,7 +464,7 @@ fn a_count_no_array_holds_is_refused_before_reading() {
                 PvfcStatus::InvalidArgument,
                 format!(
                     "pvfc_controller_new_model: C/GMRES parameters: {n} values given, the \
-                     model `visual_servo_depth` has {DEPTH_NP} (its parameter names, in order)"
+                     model `visual_servo_depth` has {DEPTH_NP}, one per name of its parameter list, in that order"
                 )
             )
         );
@@ -485,7 +485,7 @@ fn a_count_no_array_holds_is_refused_before_reading() {
             message(),
             format!(
                 "pvfc_controller_set_params: C/GMRES parameters: {n} values given, the model \
-                 `visual_servo_depth` has {DEPTH_NP} (its parameter names, in order)"
+                 `visual_servo_depth` has {DEPTH_NP}, one per name of its parameter list, in that order"
             )
         );
     }

@@ -542,7 +542,7 @@ impl fmt::Display for CameraError {
             ),
             CameraError::Intrinsic { name, value } => write!(
                 f,
-                "camera: intrinsic {name} = {} must be finite and > 0",
+                "camera: intrinsic `{name}` = {}: must be finite and > 0",
                 Num(*value)
             ),
             CameraError::Fov { axis, min, max } => write!(
@@ -965,7 +965,7 @@ mod tests {
         let e = build(&points, -1000.0, 900.0, FOV).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "camera: intrinsic lx = -1000 must be finite and > 0"
+            "camera: intrinsic `lx` = -1000: must be finite and > 0"
         );
         let inverted = Fov {
             x_min: FOV.x_max,

@@ -178,11 +178,11 @@ impl fmt::Display for ControllerError {
                 index,
                 value,
             } => {
-                write!(f, "controller: {field}")?;
+                write!(f, "controller: `{field}")?;
                 if let Some(i) = index {
                     write!(f, "[{i}]")?;
                 }
-                write!(f, " = {} must be finite and > 0", Num(*value))
+                write!(f, "` = {}: must be finite and > 0", Num(*value))
             }
             ControllerError::Weight(e) => write!(f, "controller: weight {e}"),
             ControllerError::PeriodMismatch { dt, law_dt } => write!(
@@ -836,7 +836,7 @@ mod tests {
         ]);
         assert_eq!(
             e.unwrap_err().to_string(),
-            "controller: gain[2] = -2 must be finite and > 0"
+            "controller: `gain[2]` = -2: must be finite and > 0"
         );
         assert!(PassivityController::with_gain([1.0; 12]).is_ok());
         assert!(PassivityController::with_gain([f64::NAN; 12]).is_err());

@@ -7,8 +7,8 @@ mod cgmres_common;
 
 use cgmres_common::{BOTH, P_SIM, sim_initial_state};
 use pvfc::cgmres::{Cgmres, Settings, SolverError};
-use pvfc::kernels::OcpModel;
 use pvfc::kernels::visual_servo::{NP, NU, NX, VisualServo};
+use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::{LoopModel, LoopSolver};
 
 type VsSolver = Cgmres<VisualServo, NX, NU, NP>;
@@ -67,7 +67,8 @@ fn the_prediction_is_the_models_rollout_of_the_plan_and_heads_to_the_target() {
         );
         assert!(end < 0.7 * start, "{shooting:?}: |p_ec| {start} -> {end}");
         // Reading it changes nothing: the next update is a fresh solver's.
-        let mut twin = VsSolver::new(s, *P_SIM).unwrap();
+        let named = pvfc::kernels::visual_servo::Params::from_array(&P_SIM);
+        let mut twin = VsSolver::with_params(s, &named).unwrap();
         twin.update(0.0, &x).unwrap();
         assert_eq!(solver.update(t, &x).unwrap(), twin.update(t, &x).unwrap());
         assert_eq!(solver.solution(), twin.solution());

@@ -272,8 +272,8 @@ impl fmt::Display for SolverError {
                 given,
             } => write!(
                 f,
-                "C/GMRES parameters: {given} values given, the model `{model}` has {expected} \
-                 (its parameter names, in order)"
+                "C/GMRES parameters: {given} values given, the model `{model}` has {expected}, \
+                 one per name of its parameter list, in that order"
             ),
             Self::InvalidState(e) => write!(f, "C/GMRES: {e}"),
             Self::TimeWentBackwards { t, previous } => write!(

@@ -4,7 +4,7 @@
 use alloc::vec::Vec;
 use core::marker::PhantomData;
 
-use pvfc_kernels::{OcpModel, math};
+use pvfc_kernels::{OcpModel, Parameters, math};
 
 use super::buffer::filled;
 use super::error::{LargestState, SolverError};
@@ -178,6 +178,13 @@ where
             status: Status::default(),
             model: PhantomData,
         })
+    }
+
+    /// [`new`](Self::new) with the model's named parameters (its generated `Params`, e.g.
+    /// the paper's [`Weights`](crate::controller::Weights)), so that a caller need not
+    /// import the `Parameters` trait for `to_array`.
+    pub fn with_params(settings: Settings, params: &M::Params) -> Result<Self, SolverError> {
+        Self::new(settings, params.to_array())
     }
 
     /// The settings the solver was built with (fixed: they size the workspace).
