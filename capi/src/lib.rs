@@ -1415,8 +1415,8 @@ pub unsafe extern "C" fn pvfc_controller_set_initial_guess(
 /// `PVFC_NX` doubles, `x` first, each next one an Euler step of the model over the
 /// horizon's step `T(t) / N` (the model the controller optimises). After an update at `t`
 /// the sequence is the one advanced for the next period. For looking ahead: where the plan
-/// takes the camera, whether the image features stay in view along it. `n` must be `(N +
-/// 1) * PVFC_NX` (`PVFC_STATUS_INVALID_ARGUMENT` otherwise); that, a refused `t`
+/// takes the camera, whether the image features stay in view along it. `n` must be
+/// `(N + 1) * PVFC_NX` (`PVFC_STATUS_INVALID_ARGUMENT` otherwise); that, a refused `t`
 /// (`PVFC_STATUS_INVALID_TIME`) or `x` (`PVFC_STATUS_INVALID_STATE`) write nothing. Never
 /// allocates, and leaves the controller as it was.
 ///
