@@ -92,7 +92,9 @@ fn parts(planned: bool, s: Settings) -> (Vec<[f64; 4]>, Vec<usize>) {
         let t3 = Instant::now();
         let (u_c, u_e) = split_input(&u);
         let v_wc = camera_velocity(&g_cd, &u_c, &v_cd);
-        observer.propagate(&v_wc, &u_e, DT);
+        observer
+            .propagate(&v_wc, &u_e, DT)
+            .expect("finite velocities");
         let t4 = Instant::now();
         let d = |a: Instant, b: Instant| (b - a).as_secs_f64();
         times.push([d(t0, t1), d(t1, t2), d(t2, t3), d(t3, t4)]);

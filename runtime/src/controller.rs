@@ -762,14 +762,19 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 expected: "command",
             });
         };
-        if let Some((index, &value)) = v_wc_executed
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite())
-        {
-            return Err(ControllerError::NonFiniteVelocity { index, value });
-        }
-        self.observer.propagate(v_wc_executed, &u_e, self.dt);
+        // The observer checks the motion and leaves its estimate on a refusal. The period
+        // is checked by `new` and `u_e` is a finite input of the law's, so only the
+        // executed velocity can be refused here, and it is named as the loop's argument.
+        self.observer
+            .propagate(v_wc_executed, &u_e, self.dt)
+            .map_err(|e| match e {
+                ObserverError::InvalidMotion {
+                    what: "V_wc",
+                    index,
+                    value,
+                } => ControllerError::NonFiniteVelocity { index, value },
+                e => ControllerError::Observer(e),
+            })?;
         self.pending = None;
         Ok(())
     }

@@ -6,6 +6,8 @@
 
 use core::fmt;
 
+use pvfc_kernels::Num;
+
 use nalgebra::Vector3;
 
 use crate::camera::{CameraError, CameraModel, Features, pseudo_inverse_apply};
@@ -34,6 +36,17 @@ pub enum ObserverError {
         /// `2n`.
         expected: usize,
     },
+    /// A motion handed to [`VisualMotionObserver::propagate`] is not finite (a velocity
+    /// component) or not a period (`dt` not finite and > 0). The estimate is left as it
+    /// was.
+    InvalidMotion {
+        /// `"V_wc"`, `"u_e"` or `"dt"`.
+        what: &'static str,
+        /// Index of the component (0 for `dt`).
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
 }
 
 impl fmt::Display for ObserverError {
@@ -53,6 +66,18 @@ impl fmt::Display for ObserverError {
                 f,
                 "observer: {got} measured feature values, {expected} expected (two per point)"
             ),
+            ObserverError::InvalidMotion {
+                what: "dt", value, ..
+            } => write!(
+                f,
+                "observer: period `dt` = {}: must be finite and > 0",
+                Num(*value)
+            ),
+            ObserverError::InvalidMotion { what, index, value } => write!(
+                f,
+                "observer: velocity `{what}[{index}]` = {}: must be finite",
+                Num(*value)
+            ),
         }
     }
 }
@@ -61,7 +86,9 @@ impl core::error::Error for ObserverError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             ObserverError::Jacobian(e) => Some(e),
-            ObserverError::NonFiniteFeature { .. } | ObserverError::FeatureCount { .. } => None,
+            ObserverError::NonFiniteFeature { .. }
+            | ObserverError::FeatureCount { .. }
+            | ObserverError::InvalidMotion { .. } => None,
         }
     }
 }
@@ -139,7 +166,22 @@ impl VisualMotionObserver {
 
     /// Advances `gbar` over a period `dt` with `V_wc` and `u_e` held constant:
     /// `gbar <- exp(-V_wc^ dt) gbar exp(u_e^ dt)`, the exact solution of (5) under ZOH.
-    pub fn propagate(&mut self, v_wc: &Twist, u_e: &Twist, dt: f64) {
+    /// A velocity component that is not finite, or a `dt` that is not finite and > 0, is
+    /// [`ObserverError::InvalidMotion`] and leaves the estimate as it was (it would have
+    /// made every later estimate NaN).
+    pub fn propagate(&mut self, v_wc: &Twist, u_e: &Twist, dt: f64) -> Result<(), ObserverError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ObserverError::InvalidMotion {
+                what: "dt",
+                index: 0,
+                value: dt,
+            });
+        }
+        for (what, v) in [("V_wc", v_wc), ("u_e", u_e)] {
+            if let Some((index, &value)) = v.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(ObserverError::InvalidMotion { what, index, value });
+            }
+        }
         let left = se3::exp(&(-v_wc * dt));
         let right = se3::exp(&(u_e * dt));
         self.g_bar = left.compose(&self.g_bar.compose(&right));
@@ -147,6 +189,7 @@ impl VisualMotionObserver {
         if self.steps.is_multiple_of(RENORMALIZE_EVERY) {
             self.g_bar.renormalize();
         }
+        Ok(())
     }
 
     /// Estimation error from an image: `e_e = J^+(gbar) (f - f(gbar))`, eq. (8), and the
@@ -229,6 +272,46 @@ mod tests {
         );
     }
 
+    /// A NaN velocity or period made the estimate NaN for good, silently (found by the
+    /// Rust-user review); it is refused by name, and the estimate kept.
+    #[test]
+    fn a_motion_that_is_not_finite_is_refused_and_the_estimate_kept() {
+        extern crate std;
+        use std::string::ToString;
+        let g0 =
+            Pose::from_rotation_vector(Vector3::new(0.1, 0.2, -1.3), Vector3::new(0.1, 0.0, 0.3));
+        let mut obs = VisualMotionObserver::new(g0);
+        let v = Twist::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2);
+        let mut bad = v;
+        bad[4] = f64::NAN;
+        let e = obs.propagate(&bad, &Twist::zeros(), 0.002).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "observer: velocity `V_wc[4]` = NaN: must be finite"
+        );
+        let e = obs.propagate(&v, &bad, 0.002).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "observer: velocity `u_e[4]` = NaN: must be finite"
+        );
+        for dt in [0.0, -0.002, f64::NAN, f64::INFINITY] {
+            let e = obs.propagate(&v, &Twist::zeros(), dt).unwrap_err();
+            assert!(
+                matches!(e, ObserverError::InvalidMotion { what: "dt", .. }),
+                "{e:?}"
+            );
+        }
+        assert_eq!(
+            obs.propagate(&v, &Twist::zeros(), f64::NAN)
+                .unwrap_err()
+                .to_string(),
+            "observer: period `dt` = NaN: must be finite and > 0"
+        );
+        assert_eq!(*obs.estimate(), g0);
+        obs.propagate(&v, &Twist::zeros(), 0.002).unwrap();
+        assert_ne!(*obs.estimate(), g0);
+    }
+
     #[test]
     fn zoh_propagation_is_the_flow_of_eq5() {
         // With V_wc and u_e constant, Lie-Euler steps of (5) (gbar <- gbar exp(Vbar dt),
@@ -239,7 +322,7 @@ mod tests {
         let v = Twist::new(0.1, -0.2, 0.05, 0.3, -0.1, 0.2);
         let u = Twist::new(-0.05, 0.02, 0.1, 0.0, 0.2, -0.1);
         let mut exact = VisualMotionObserver::new(g0);
-        exact.propagate(&v, &u, 0.5);
+        exact.propagate(&v, &u, 0.5).unwrap();
         let gap = |n: usize| {
             let h = 0.5 / n as f64;
             let mut g = g0;

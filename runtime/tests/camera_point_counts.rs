@@ -333,7 +333,7 @@ fn observer_converges_for_every_count() {
                 let (e_e, _) = obs
                     .estimation_error(&camera, &camera.project(&g_co))
                     .unwrap();
-                obs.propagate(&Twist::zeros(), &(e_e * 10.0), 0.01);
+                obs.propagate(&Twist::zeros(), &(e_e * 10.0), 0.01).unwrap();
             }
             let err = se3::log(&obs.estimate().inverse_compose(&g_co)).norm();
             assert!(err < 1e-10, "{n} points, height {height}: error {err:e}");

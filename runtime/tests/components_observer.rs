@@ -36,7 +36,7 @@ fn run(mut v_wc: impl FnMut(f64) -> Twist, noise_std: f64, steps: usize) -> Vec<
         f.iter_mut().for_each(|v| *v += noise_std * rng.normal());
         let (e_e, _) = obs.estimation_error(&model, &f).unwrap();
         let v = v_wc(t);
-        obs.propagate(&v, &(e_e * K_E), DT);
+        obs.propagate(&v, &(e_e * K_E), DT).unwrap();
         g_co = se3::exp(&(-v * DT)).compose(&g_co);
         errs.push(se3::log(&obs.estimate().inverse_compose(&g_co)).norm());
     }
