@@ -104,7 +104,9 @@ pub trait LoopSolver: Send + Sync + fmt::Debug {
     fn set_initial_guess(&mut self, u: &[[f64; NU]]) -> Result<(), SolverError>;
     /// The input sequence initial solves start from (see [`Cgmres::initial_guess`]).
     fn initial_guess(&self) -> &[[f64; NU]];
-    /// Status of the last successful update.
+    /// Status of the last successful update. Before the first (and after a reset) it is
+    /// all zero, `optimality` 0 included, which is no solve's: ask
+    /// [`is_initialized`](Self::is_initialized) first.
     fn status(&self) -> &Status;
     /// What the last initial solve found.
     fn start_report(&self) -> Option<&StartReport>;

@@ -265,7 +265,9 @@ where
         &self.u
     }
 
-    /// Status of the last successful update.
+    /// Status of the last successful update. Before the first (and after a reset) it is
+    /// all zero, `optimality` 0 included, which is no solve's: ask
+    /// [`is_initialized`](Self::is_initialized) first.
     pub fn status(&self) -> &Status {
         &self.status
     }
