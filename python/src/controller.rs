@@ -16,7 +16,7 @@ use pvfc::kernels::visual_servo::{NU, NX, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::nalgebra::{Matrix3, Vector3};
-use pvfc::se3::{self, Pose, ROTATION_DEFECT_MAX};
+use pvfc::se3::{self, Pose, PoseError};
 use pvfc_sim::model::{Model, ModelParams};
 use pvfc_sim::scenario::solver_size_problem;
 
@@ -742,9 +742,9 @@ fn pose_from(m: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
             bottom.map(num).join(", ")
         )));
     }
-    // `|R^T R - I| + |det R - 1|`: a reflection (det -1) is at least 2 away.
-    let defect = g.orthonormality_defect();
-    if defect > ROTATION_DEFECT_MAX {
+    // The library's test of a pose; its entries are finite here, so only the rotation can
+    // fail it (`|R^T R - I| + |det R - 1|`: a reflection, det -1, is 2 away).
+    if let Err(PoseError::NotARotation { defect }) = g.check() {
         return Err(value_error(format!(
             "{what}: the upper-left 3 x 3 block is not a rotation (|R^T R - I| + |det R - 1| = \
              {defect:e}, det {})",

@@ -28,7 +28,7 @@ use pvfc::controller::{
 };
 use pvfc::kernels::{Domain, ParameterError, Parameters};
 use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
-use pvfc::se3::{Pose, ROTATION_DEFECT_MAX};
+use pvfc::se3::{Pose, PoseError};
 
 use crate::model::ModelParams;
 use crate::text::{self, num};
@@ -454,9 +454,10 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         }
     }
     if poses_ok {
+        // The library's test of a pose; its entries are finite here, so only the rotation
+        // can fail it.
         for (name, g) in poses {
-            let defect = g.orthonormality_defect();
-            if defect.is_nan() || defect > ROTATION_DEFECT_MAX {
+            if let Err(PoseError::NotARotation { defect }) = g.check() {
                 errors.push(ValidationError::NotARotation {
                     field: name,
                     defect,

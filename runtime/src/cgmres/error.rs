@@ -176,10 +176,7 @@ impl LargestState {
     /// The component of `x` of the largest magnitude (the first of equals), named by
     /// `names`; `None` for an empty state.
     pub fn of<const NX: usize>(x: &[f64; NX], names: &[&'static str; NX]) -> Option<Self> {
-        let i = (0..NX).fold(None, |best: Option<usize>, i| match best {
-            Some(b) if x[b].abs() >= x[i].abs() => Some(b),
-            _ => Some(i),
-        })?;
+        let i = (0..NX).reduce(|best, i| if x[i].abs() > x[best].abs() { i } else { best })?;
         Some(Self {
             name: names[i],
             value: x[i],
