@@ -29,13 +29,56 @@ use std::fmt;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
+use pvfc::camera::CameraError;
 use pvfc::cgmres::{
     JacobianPoint, Products, Settings, SettingsError, Shooting, SolverError, StartMethod,
     StartReport, Status,
 };
+use pvfc::controller::{ControllerError, RecedingHorizonController};
 use pvfc::kernels::visual_servo::{NU, NX, Params, VisualServo};
 use pvfc::kernels::{Num, OcpModel, Parameters, StateError};
 use pvfc::loop_model::{LoopModel, LoopSolver};
+use pvfc::observer::ObserverError;
+use pvfc::planner::PlannerError;
+use pvfc::se3::PoseError;
+
+// Field readers of a struct written by C, through a raw pointer `$s` to it, so that no Rust
+// value with an invalid bit pattern (an enum or bool field C filled with something else) is
+// ever formed. Each expands to an unsafe read: the caller guarantees `$s` is non-NULL,
+// aligned and valid for reads of its struct (any bytes).
+
+/// A number field, valid for every bit pattern.
+macro_rules! number {
+    ($s:ident, $field:ident) => {
+        // SAFETY: the caller guarantees `$s` is valid for reads; the field is a number,
+        // valid for every bit pattern.
+        unsafe { (&raw const (*$s).$field).read() }
+    };
+}
+
+/// A `bool` field, read as the byte it is (asserted): any nonzero byte is true.
+macro_rules! flag {
+    ($s:ident, $field:ident) => {
+        // SAFETY: as above; a `bool` field is one byte (asserted), read as `u8`.
+        unsafe { (&raw const (*$s).$field).cast::<u8>().read() != 0 }
+    };
+}
+
+/// An enum field of the C enum `$enum` ([`CEnum`]), read as the `u32` it is (asserted) and
+/// decoded, its Rust original returned; a value of no variant is [`Failure::Choice`].
+macro_rules! choice {
+    ($s:ident, $field:ident, $enum:ty) => {{
+        // SAFETY: as above; an enum field has the size of a `u32` (asserted), read as one.
+        let code = unsafe { (&raw const (*$s).$field).cast::<u32>().read() };
+        <$enum>::decode(code)
+            .ok_or(Failure::Choice {
+                field: stringify!($field),
+                code,
+                names: <$enum>::NAMES,
+            })?
+            .into()
+    }};
+}
 
 mod message;
 mod names;
@@ -97,11 +140,34 @@ pub enum PvfcStatus {
     /// update to stop before it had finished. The controller is as `pvfc_controller_reset`
     /// leaves it (no reset is needed): the next update solves the initial problem again.
     Stopped = 16,
+    /// The camera struct of `pvfc_loop_new` or `pvfc_camera_project` is refused: a point
+    /// count outside 3 to `PVFC_MAX_POINTS`, a point that is not finite, points (nearly)
+    /// on one line, an intrinsic that is not finite and > 0, or a field of view that is not
+    /// finite with `min < max` on each axis. Nothing was created or written.
+    InvalidCamera = 17,
+    /// A pose is refused: an entry that is not finite, a rotation part that is not a
+    /// rotation matrix (`|R^T R - I| + |det R - 1|` above 1e-9), or, for a planner's start
+    /// or goal, an image with a feature outside the field of view. Nothing was changed.
+    InvalidPose = 18,
+    /// A planner settings field is out of range, or its `mode` holds no value of its enum.
+    /// Nothing was created.
+    InvalidPlannerSettings = 19,
+    /// `pvfc_loop_command` and `pvfc_loop_commit` were not called in turn (a command while
+    /// one awaits its commit, a commit without a command). The loop is unchanged.
+    OutOfOrder = 20,
+    /// The planner could not advance the plan over the period (its integrator's step
+    /// underflowed, it needed more steps than `max_steps_per_advance`, or the image
+    /// Jacobian at the planned pose is singular). The loop cannot go on: free it.
+    PlannerFailed = 21,
+    /// The observer could not extract the estimation error from the image: the image
+    /// Jacobian at its estimate is singular, or the image it predicts is not finite (the
+    /// estimate has a point at zero depth). The loop is unchanged.
+    ObserverFailed = 22,
 }
 
 impl PvfcStatus {
     /// Every code, in order.
-    const ALL: [PvfcStatus; 17] = [
+    const ALL: [PvfcStatus; 23] = [
         Self::Ok,
         Self::NullPointer,
         Self::InvalidArgument,
@@ -119,6 +185,12 @@ impl PvfcStatus {
         Self::Unavailable,
         Self::Panic,
         Self::Stopped,
+        Self::InvalidCamera,
+        Self::InvalidPose,
+        Self::InvalidPlannerSettings,
+        Self::OutOfOrder,
+        Self::PlannerFailed,
+        Self::ObserverFailed,
     ];
 
     /// The header's name of the code.
@@ -141,6 +213,12 @@ impl PvfcStatus {
             Self::Unavailable => c"PVFC_STATUS_UNAVAILABLE",
             Self::Panic => c"PVFC_STATUS_PANIC",
             Self::Stopped => c"PVFC_STATUS_STOPPED",
+            Self::InvalidCamera => c"PVFC_STATUS_INVALID_CAMERA",
+            Self::InvalidPose => c"PVFC_STATUS_INVALID_POSE",
+            Self::InvalidPlannerSettings => c"PVFC_STATUS_INVALID_PLANNER_SETTINGS",
+            Self::OutOfOrder => c"PVFC_STATUS_OUT_OF_ORDER",
+            Self::PlannerFailed => c"PVFC_STATUS_PLANNER_FAILED",
+            Self::ObserverFailed => c"PVFC_STATUS_OBSERVER_FAILED",
         }
     }
 
@@ -167,6 +245,47 @@ impl PvfcStatus {
             SolverError::SaddleStart { .. } => Self::SaddleStart,
             SolverError::Stopped { .. } => Self::Stopped,
             SolverError::NeedsReset => Self::NeedsReset,
+        }
+    }
+
+    /// The code of a loop's error. Exhaustive, like [`PvfcStatus::of`].
+    fn of_loop(e: &ControllerError) -> Self {
+        match e {
+            ControllerError::Parameter { .. } => Self::InvalidSettings,
+            ControllerError::Weight(_) => Self::InvalidWeights,
+            ControllerError::InvalidPose { .. } => Self::InvalidPose,
+            ControllerError::PlannerCamera | ControllerError::PeriodMismatch { .. } => {
+                Self::InvalidArgument
+            }
+            ControllerError::Solver(e) => Self::of(e),
+            ControllerError::Observer(e) => match e {
+                ObserverError::Jacobian(_)
+                | ObserverError::NonFiniteFeature {
+                    measured: false, ..
+                } => Self::ObserverFailed,
+                ObserverError::NonFiniteFeature { measured: true, .. }
+                | ObserverError::FeatureCount { .. }
+                | ObserverError::InvalidMotion { .. } => Self::InvalidArgument,
+            },
+            ControllerError::Planner(e) => Self::of_planner(e),
+            ControllerError::NonFiniteInput { .. } => Self::NonFinite,
+            ControllerError::NonFiniteVelocity { .. } => Self::InvalidArgument,
+            ControllerError::TimeWentBackwards { t, .. } if !t.is_finite() => Self::InvalidTime,
+            ControllerError::TimeWentBackwards { .. } => Self::TimeWentBackwards,
+            ControllerError::OutOfOrder { .. } => Self::OutOfOrder,
+        }
+    }
+
+    /// The code of a planner's error: its settings, its start and goal, or its advance.
+    fn of_planner(e: &PlannerError) -> Self {
+        match e {
+            PlannerError::InvalidPose { .. } | PlannerError::OutsideFov { .. } => Self::InvalidPose,
+            PlannerError::Parameter { .. } | PlannerError::GainCount { .. } => {
+                Self::InvalidPlannerSettings
+            }
+            PlannerError::Jacobian { .. }
+            | PlannerError::StepSizeUnderflow { .. }
+            | PlannerError::TooManySteps { .. } => Self::PlannerFailed,
         }
     }
 }
@@ -280,6 +399,10 @@ mirror_enum!(PvfcStartMethod <=> StartMethod {
     Minimize = "PVFC_START_METHOD_MINIMIZE",
     Newton = "PVFC_START_METHOD_NEWTON",
 });
+
+// Declared here, after the field readers and `mirror_enum!`, which it uses: a `macro_rules!`
+// macro is in scope only below its definition.
+pub mod visual_loop;
 
 /// The most bytes a controller's workspace may take: 1 GiB, the Rust library's limit
 /// (`pvfc::cgmres::MAX_WORKSPACE_BYTES`). `pvfc_controller_new` and
@@ -417,51 +540,25 @@ impl From<Settings> for PvfcSettings {
 ///
 /// `s` is non-NULL, aligned and valid for reads of a `PvfcSettings` (any bytes).
 unsafe fn read_settings(s: *const PvfcSettings) -> Result<Settings, Failure> {
-    macro_rules! number {
-        ($field:ident) => {
-            // SAFETY: the caller guarantees `s` is valid for reads; the field is a number,
-            // valid for every bit pattern.
-            unsafe { (&raw const (*s).$field).read() }
-        };
-    }
-    macro_rules! flag {
-        ($field:ident) => {
-            // SAFETY: as above; a `bool` field is one byte (asserted), read as `u8`.
-            unsafe { (&raw const (*s).$field).cast::<u8>().read() != 0 }
-        };
-    }
-    macro_rules! choice {
-        ($field:ident, $enum:ty) => {{
-            // SAFETY: as above; an enum field has the size of a `u32` (asserted), read as one.
-            let code = unsafe { (&raw const (*s).$field).cast::<u32>().read() };
-            <$enum>::decode(code)
-                .ok_or(Failure::Choice {
-                    field: stringify!($field),
-                    code,
-                    names: <$enum>::NAMES,
-                })?
-                .into()
-        }};
-    }
     Ok(Settings {
-        n: number!(n),
-        tf: number!(tf),
-        alpha: number!(alpha),
-        dt: number!(dt),
-        zeta: number!(zeta),
-        h: number!(h),
-        kmax: number!(kmax),
-        gmres_rtol: number!(gmres_rtol),
-        init_tol: number!(init_tol),
-        init_max_iter: number!(init_max_iter),
-        init_kmax: number!(init_kmax),
-        divergence_bound: number!(divergence_bound),
-        shooting: choice!(shooting, PvfcShooting),
-        jacobian_at: choice!(jacobian_at, PvfcJacobianPoint),
-        products: choice!(products, PvfcProducts),
-        newton_line_search: flag!(newton_line_search),
-        start: choice!(start, PvfcStartMethod),
-        accept_saddle: flag!(accept_saddle),
+        n: number!(s, n),
+        tf: number!(s, tf),
+        alpha: number!(s, alpha),
+        dt: number!(s, dt),
+        zeta: number!(s, zeta),
+        h: number!(s, h),
+        kmax: number!(s, kmax),
+        gmres_rtol: number!(s, gmres_rtol),
+        init_tol: number!(s, init_tol),
+        init_max_iter: number!(s, init_max_iter),
+        init_kmax: number!(s, init_kmax),
+        divergence_bound: number!(s, divergence_bound),
+        shooting: choice!(s, shooting, PvfcShooting),
+        jacobian_at: choice!(s, jacobian_at, PvfcJacobianPoint),
+        products: choice!(s, products, PvfcProducts),
+        newton_line_search: flag!(s, newton_line_search),
+        start: choice!(s, start, PvfcStartMethod),
+        accept_saddle: flag!(s, accept_saddle),
     })
 }
 
@@ -581,7 +678,9 @@ impl From<StartReport> for PvfcStartReport {
 /// for, with every buffer it will ever use. Opaque; created by `pvfc_controller_new` or
 /// `pvfc_controller_new_model`, released by `pvfc_controller_free`.
 pub struct PvfcController {
-    solver: Box<dyn LoopSolver>,
+    /// The receding-horizon law on the solver: what `pvfc_controller_update` updates
+    /// directly and what a loop (`pvfc_loop_new`) asks for its input.
+    law: RecedingHorizonController<dyn LoopSolver>,
     /// Set when a panic was caught inside an update: updates are refused until a reset.
     poisoned: bool,
     /// The caller's stop function and its data (`pvfc_controller_set_stop`).
@@ -662,6 +761,21 @@ enum Failure {
         model: &'static str,
         instead: &'static str,
     },
+    /// The visual feedback loop refused a call or failed in it (`pvfc_loop_*`).
+    Loop(ControllerError),
+    /// A camera struct the camera model refuses.
+    Camera(CameraError),
+    /// A pose that puts a point at a depth of zero or one that is not finite: it has no
+    /// image.
+    Depth { point: usize, depth: f64 },
+    /// A pose argument that is not a pose.
+    Pose {
+        /// The argument's name.
+        argument: &'static str,
+        error: PoseError,
+    },
+    /// The planner refused its settings, its start or its goal.
+    Planner(PlannerError),
 }
 
 impl Failure {
@@ -678,6 +792,10 @@ impl Failure {
             | Self::GuessLength { .. }
             | Self::Index { .. }
             | Self::NotThePapersModel { .. } => PvfcStatus::InvalidArgument,
+            Self::Loop(e) => PvfcStatus::of_loop(e),
+            Self::Camera(_) => PvfcStatus::InvalidCamera,
+            Self::Pose { .. } | Self::Depth { .. } => PvfcStatus::InvalidPose,
+            Self::Planner(e) => PvfcStatus::of_planner(e),
         }
     }
 }
@@ -753,6 +871,15 @@ impl fmt::Display for Failure {
                 "the controller runs the model `{model}`, whose parameters are not the paper's \
                  weights struct: use {instead}"
             ),
+            Self::Loop(e) => write!(f, "{e}"),
+            Self::Camera(e) => write!(f, "camera: {e}"),
+            Self::Pose { argument, error } => write!(f, "argument `{argument}` {error}"),
+            Self::Depth { point, depth } => write!(
+                f,
+                "argument `g_co` puts point {point} at depth {}: it has no image",
+                Num(*depth)
+            ),
+            Self::Planner(e) => write!(f, "{e}"),
         }
     }
 }
@@ -876,7 +1003,7 @@ unsafe fn create(
     // SAFETY: non-NULL, valid for reads by the caller's guarantee.
     let settings = unsafe { read_settings(settings) }?;
     let controller = Box::new(PvfcController {
-        solver: build(settings)?,
+        law: RecedingHorizonController::with_solver(build(settings)?),
         poisoned: false,
         stop: None,
     });
@@ -1119,7 +1246,7 @@ pub unsafe extern "C" fn pvfc_controller_model(
         if out.is_null() {
             return Err(Failure::Null("out"));
         }
-        let name = ctrl.solver.model_name();
+        let name = ctrl.law.solver().model_name();
         let names = names::of(name).ok_or_else(|| Failure::UnknownModel(name.to_string()))?;
         // SAFETY: non-NULL, valid for writes by the caller's guarantee.
         unsafe { out.write(names.model.as_ptr()) };
@@ -1146,10 +1273,10 @@ pub unsafe extern "C" fn pvfc_controller_params(
         if params.is_null() {
             return Err(Failure::Null("params"));
         }
-        let p = ctrl.solver.params();
+        let p = ctrl.law.solver().params();
         if p.len() != n {
             return Err(Failure::Solver(SolverError::ParameterCount {
-                model: ctrl.solver.model_name(),
+                model: ctrl.law.solver().model_name(),
                 expected: p.len(),
                 given: n,
             }));
@@ -1184,11 +1311,14 @@ pub unsafe extern "C" fn pvfc_controller_set_params(
             parameters(
                 params,
                 n,
-                ctrl.solver.model_name(),
-                ctrl.solver.parameter_names().len(),
+                ctrl.law.solver().model_name(),
+                ctrl.law.solver().parameter_names().len(),
             )
         }?;
-        ctrl.solver.set_params(params).map_err(Failure::Solver)
+        ctrl.law
+            .solver_mut()
+            .set_params(params)
+            .map_err(Failure::Solver)
     })
 }
 
@@ -1211,7 +1341,7 @@ pub unsafe extern "C" fn pvfc_controller_extra_state_count(
             return Err(Failure::Null("n"));
         }
         // SAFETY: non-NULL, valid for a write (caller's guarantee).
-        unsafe { n.write(ctrl.solver.extra_state().len()) };
+        unsafe { n.write(ctrl.law.solver().extra_state().len()) };
         Ok(())
     })
 }
@@ -1221,7 +1351,7 @@ pub unsafe extern "C" fn pvfc_controller_extra_state_count(
 /// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise, naming the count as given, to the unit:
 /// `SIZE_MAX` is 18446744073709551615, not a rounded double).
 fn extra_state_count(ctrl: &PvfcController, n: usize) -> Result<(), Failure> {
-    let expected = ctrl.solver.extra_state().len();
+    let expected = ctrl.law.solver().extra_state().len();
     if n == expected {
         Ok(())
     } else {
@@ -1255,7 +1385,7 @@ pub unsafe extern "C" fn pvfc_controller_extra_state(
         extra_state_count(ctrl, n)?;
         // SAFETY: non-NULL, valid for writes of `n` doubles (caller's guarantee), and `n`
         // is the source's length.
-        unsafe { ptr::copy_nonoverlapping(ctrl.solver.extra_state().as_ptr(), z, n) };
+        unsafe { ptr::copy_nonoverlapping(ctrl.law.solver().extra_state().as_ptr(), z, n) };
         Ok(())
     })
 }
@@ -1284,7 +1414,10 @@ pub unsafe extern "C" fn pvfc_controller_set_extra_state(
         // SAFETY: non-NULL, valid for reads of `n` doubles (caller's guarantee), and `n` is
         // the model's number of extra states, a handful.
         let z = unsafe { std::slice::from_raw_parts(z, n) };
-        ctrl.solver.set_extra_state(z).map_err(Failure::Solver)
+        ctrl.law
+            .solver_mut()
+            .set_extra_state(z)
+            .map_err(Failure::Solver)
     })
 }
 
@@ -1292,7 +1425,7 @@ pub unsafe extern "C" fn pvfc_controller_set_extra_state(
 /// `pvfc_controller_initial_guess` write it: `n` must be `N * PVFC_NU`
 /// (`PVFC_STATUS_INVALID_ARGUMENT` otherwise).
 fn sequence_count(ctrl: &PvfcController, n: usize) -> Result<(), Failure> {
-    let expected = ctrl.solver.settings().n * NU;
+    let expected = ctrl.law.solver().settings().n * NU;
     if n == expected {
         Ok(())
     } else {
@@ -1346,7 +1479,7 @@ pub unsafe extern "C" fn pvfc_controller_solution(
         // SAFETY: NULL or a live controller (caller's guarantee).
         let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
         // SAFETY: NULL or valid for writes of `n` doubles (caller's guarantee).
-        unsafe { write_sequence(ctrl, ctrl.solver.solution(), u, n) }
+        unsafe { write_sequence(ctrl, ctrl.law.solver().solution(), u, n) }
     })
 }
 
@@ -1367,7 +1500,7 @@ pub unsafe extern "C" fn pvfc_controller_initial_guess(
         // SAFETY: NULL or a live controller (caller's guarantee).
         let ctrl = unsafe { ctrl.as_ref() }.ok_or(Failure::Null("ctrl"))?;
         // SAFETY: NULL or valid for writes of `n` doubles (caller's guarantee).
-        unsafe { write_sequence(ctrl, ctrl.solver.initial_guess(), u, n) }
+        unsafe { write_sequence(ctrl, ctrl.law.solver().initial_guess(), u, n) }
     })
 }
 
@@ -1396,7 +1529,7 @@ pub unsafe extern "C" fn pvfc_controller_set_initial_guess(
         if u.is_null() {
             return Err(Failure::Null("u"));
         }
-        let stages = ctrl.solver.settings().n;
+        let stages = ctrl.law.solver().settings().n;
         if n != NU && n != stages * NU {
             return Err(Failure::GuessLength { given: n, stages });
         }
@@ -1404,7 +1537,8 @@ pub unsafe extern "C" fn pvfc_controller_set_initial_guess(
         // most the horizon's `N * PVFC_NU`, whose buffers the controller holds.
         let values = unsafe { std::slice::from_raw_parts(u, n) };
         let (guess, _) = values.as_chunks::<NU>();
-        ctrl.solver
+        ctrl.law
+            .solver_mut()
             .set_initial_guess(guess)
             .map_err(Failure::Solver)
     })
@@ -1441,7 +1575,7 @@ pub unsafe extern "C" fn pvfc_controller_predicted_states(
         if out.is_null() {
             return Err(Failure::Null("out"));
         }
-        let points = ctrl.solver.settings().n + 1;
+        let points = ctrl.law.solver().settings().n + 1;
         if n != points * NX {
             return Err(Failure::Count {
                 name: "n",
@@ -1453,7 +1587,8 @@ pub unsafe extern "C" fn pvfc_controller_predicted_states(
         // SAFETY: non-NULL, valid for writes of `n = points * NX` doubles (caller's
         // guarantee); `[f64; NX]` has the alignment of `f64`.
         let out = unsafe { std::slice::from_raw_parts_mut(out.cast::<[f64; NX]>(), points) };
-        ctrl.solver
+        ctrl.law
+            .solver_mut()
             .predicted_states(t, &x, out)
             .map_err(Failure::Solver)
     })
@@ -1537,17 +1672,16 @@ pub unsafe extern "C" fn pvfc_controller_update(
         if ctrl.poisoned {
             return Err(Failure::Solver(SolverError::NeedsReset));
         }
+        let solver = ctrl.law.solver_mut();
         let st = match ctrl.stop {
             // SAFETY: the caller's function, called with its own data as
             // `pvfc_controller_set_stop` documents.
-            Some((f, data)) => ctrl
-                .solver
-                .update_with_stop(t, &x, &|| unsafe { f(data) } != 0),
-            None => ctrl.solver.update(t, &x),
+            Some((f, data)) => solver.update_with_stop(t, &x, &|| unsafe { f(data) } != 0),
+            None => solver.update(t, &x),
         }
         .map_err(Failure::Solver)?;
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
-        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
+        unsafe { u.cast::<[f64; NU]>().write(*ctrl.law.solver().u0()) };
         if !status.is_null() {
             // SAFETY: non-NULL, valid for writes (caller's guarantee).
             unsafe { status.write(st.into()) };
@@ -1587,7 +1721,7 @@ pub unsafe extern "C" fn pvfc_controller_input(
             return Err(Failure::Null("u"));
         }
         // SAFETY: non-NULL, valid for writes of NU doubles (caller's guarantee).
-        unsafe { u.cast::<[f64; NU]>().write(*ctrl.solver.u0()) };
+        unsafe { u.cast::<[f64; NU]>().write(*ctrl.law.solver().u0()) };
         Ok(())
     })
 }
@@ -1610,7 +1744,7 @@ pub unsafe extern "C" fn pvfc_controller_status(
             return Err(Failure::Null("out"));
         }
         // SAFETY: non-NULL, valid for writes (caller's guarantee).
-        unsafe { out.write((*ctrl.solver.status()).into()) };
+        unsafe { out.write((*ctrl.law.solver().status()).into()) };
         Ok(())
     })
 }
@@ -1634,7 +1768,11 @@ pub unsafe extern "C" fn pvfc_controller_start_report(
         if out.is_null() {
             return Err(Failure::Null("out"));
         }
-        let report = ctrl.solver.start_report().ok_or(Failure::NoStartReport)?;
+        let report = ctrl
+            .law
+            .solver()
+            .start_report()
+            .ok_or(Failure::NoStartReport)?;
         // SAFETY: non-NULL, valid for writes (caller's guarantee).
         unsafe { out.write((*report).into()) };
         Ok(())
@@ -1655,7 +1793,7 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
     guard("pvfc_controller_reset", || {
         // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
-        ctrl.solver.reset();
+        ctrl.law.solver_mut().reset();
         ctrl.poisoned = false;
         Ok(())
     })
@@ -1709,13 +1847,14 @@ pub unsafe extern "C" fn pvfc_controller_set_weights(
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
         // SAFETY: NULL or valid for reads; `Params` is plain `f64`s.
         let weights = unsafe { read(weights, "weights") }?;
-        if ctrl.solver.model_name() != VisualServo::NAME {
+        if ctrl.law.solver().model_name() != VisualServo::NAME {
             return Err(Failure::NotThePapersModel {
-                model: ctrl.solver.model_name(),
+                model: ctrl.law.solver().model_name(),
                 instead: "pvfc_controller_set_params",
             });
         }
-        ctrl.solver
+        ctrl.law
+            .solver_mut()
             .set_params(&weights.to_array())
             .map_err(Failure::Solver)
     })

@@ -2,7 +2,8 @@
 //! against the static library and run: 1,000 updates of the paper's simulation start, every
 //! input equal to the bit to the Rust controller's on the same closed loop, computed here
 //! with the controller library directly. The same for `model_choice.c`, a controller on a
-//! model chosen by name with its parameters filled by name.
+//! model chosen by name with its parameters filled by name. `visual_servo.c` runs the whole
+//! visual feedback loop through C with its own camera plant, compared with the Rust loop.
 //!
 //! Where the static library comes from: the package's library has the crate types
 //! `staticlib`, `cdylib` and `rlib`, so the one rustc invocation that writes the rlib this
@@ -25,6 +26,8 @@ use pvfc::cgmres::Settings;
 use pvfc::kernels::visual_servo::{NU, NX, Params, RequiredParams, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::{LoopModel, LoopSolver};
+
+mod paper_loop;
 
 const STEPS: usize = 1000;
 const DT: f64 = 0.002;
@@ -425,4 +428,70 @@ fn shared_library_has_a_soname() {
         "unexpected SONAME: {}",
         soname[0]
     );
+}
+
+/// `visual_servo.c` run (with `constant` for the constant target): its first velocity and
+/// its last line's numbers (distance and angle to the goal, smallest margin, plan status).
+fn visual_servo_run(exe: &Path, planned: bool) -> ([f64; 6], [f64; 4]) {
+    let mut command = Command::new(exe);
+    if !planned {
+        command.arg("constant");
+    }
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = String::from_utf8(output.stdout).unwrap();
+    let line = |tag: &str| -> Vec<f64> {
+        let line = text.lines().find(|l| l.starts_with(tag)).expect(tag);
+        numbers(&line.split(' ').skip(1).collect::<Vec<_>>())
+    };
+    (
+        line("v0 ").try_into().unwrap(),
+        line("final ").try_into().unwrap(),
+    )
+}
+
+#[test]
+fn visual_servo_example_servos_the_camera_as_the_rust_loop_does() {
+    use paper_loop::{advance, error_to_goal, rust_camera, rust_loop, start};
+    let exe = compile(
+        "c-visual-servo",
+        "gcc",
+        "-std=c99",
+        "visual_servo.c",
+        &static_library(),
+        &[],
+    );
+    for planned in [true, false] {
+        let (v0, [p, theta, margin, plan]) = visual_servo_run(&exe, planned);
+        // The same loop in Rust, with the library's SE(3) exponential as the plant.
+        let mut lp = rust_loop(planned);
+        let camera = rust_camera();
+        let mut g_co = start();
+        let mut min_margin = f64::INFINITY;
+        let mut first = None;
+        for k in 0..750 {
+            let f = camera.project(&g_co);
+            min_margin = min_margin.min(camera.fov().margin(&f));
+            let out = lp.step(k as f64 * DT, &f).unwrap();
+            first.get_or_insert(out.v_wc);
+            g_co = advance(&g_co, &out.v_wc);
+        }
+        // Before the plants differ, the bits agree; after 750 periods, the C plant's
+        // exponential (written in the example) leaves rounding-level differences.
+        let v_rust: [f64; 6] = first.unwrap().into();
+        assert!(bits_equal(&v0, &v_rust), "{v0:?} {v_rust:?}");
+        let (p_rust, theta_rust) = error_to_goal(&g_co);
+        assert!((p - p_rust).abs() < 1e-9, "{p} {p_rust}");
+        assert!((theta - theta_rust).abs() < 1e-9, "{theta} {theta_rust}");
+        assert!((margin - min_margin).abs() < 1e-6, "{margin} {min_margin}");
+        assert_eq!(plan, if planned { 1.0 } else { 0.0 }, "moving, or no plan");
+        // And it servoed: within 1 % of the start's 52 cm, the plan keeping every feature
+        // in view where the constant target lets one leave.
+        assert!(p < 5e-3, "{p}");
+        assert_eq!(margin > 0.0, planned, "{margin}");
+    }
 }

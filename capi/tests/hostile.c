@@ -261,7 +261,7 @@ int main(void) {
 
     /* Codes that are none. */
     if (strcmp(pvfc_status_name(-1), "PVFC_STATUS_UNKNOWN") != 0 ||
-        strcmp(pvfc_status_name(PVFC_STATUS_STOPPED + 1), "PVFC_STATUS_UNKNOWN") != 0)
+        strcmp(pvfc_status_name(PVFC_STATUS_OBSERVER_FAILED + 1), "PVFC_STATUS_UNKNOWN") != 0)
         fail("status name", "not PVFC_STATUS_UNKNOWN");
     printf("ok %d\n", checks);
     return 0;

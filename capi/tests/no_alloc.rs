@@ -136,3 +136,78 @@ fn updates_and_their_failures_do_not_allocate() {
     // SAFETY: created above, freed once.
     unsafe { pvfc_controller_free(ctrl) };
 }
+
+#[test]
+fn the_loops_periods_and_their_refusals_do_not_allocate() {
+    use pvfc_capi::visual_loop::*;
+    let weights = pvfc_tests::paper_weights("paper-simulation");
+    let mut settings = MaybeUninit::uninit();
+    let mut planner = MaybeUninit::uninit();
+    let (mut ctrl, mut lp) = (ptr::null_mut(), ptr::null_mut());
+    let mut points = [[0.0; 3]; PVFC_MAX_POINTS];
+    points[..4].copy_from_slice(&[
+        [0.05, 0.05, 0.0],
+        [-0.05, 0.05, 0.0],
+        [-0.05, -0.05, 0.0],
+        [0.05, -0.05, 0.05],
+    ]);
+    let camera = PvfcCamera {
+        point_count: 4,
+        points,
+        lx: 1000.0,
+        ly: 1000.0,
+        fov: PvfcFov {
+            x_min: -240.0,
+            x_max: 240.0,
+            y_min: -320.0,
+            y_max: 320.0,
+        },
+    };
+    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let g_co = PvfcPose {
+        rotation: identity,
+        position: [0.2, 0.2, -1.35],
+    };
+    let goal = PvfcPose {
+        rotation: [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+        position: [-0.22, -0.31, -1.35],
+    };
+    // SAFETY: valid pointers; the loop takes over the controller and is freed at the end.
+    unsafe {
+        pvfc_settings_default(0.04, 0.002, settings.as_mut_ptr());
+        pvfc_planner_settings_default(planner.as_mut_ptr());
+        assert_eq!(
+            pvfc_controller_new(settings.as_ptr(), &weights, &mut ctrl),
+            PvfcStatus::Ok
+        );
+        assert_eq!(
+            pvfc_loop_new(&camera, &g_co, &goal, planner.as_ptr(), ctrl, &mut lp),
+            PvfcStatus::Ok
+        );
+    }
+    // The camera stays still: its image is the same at every period.
+    let mut f = [0.0; 8];
+    let mut out = MaybeUninit::<PvfcLoopOutput>::uninit();
+    let mut codes = Vec::with_capacity(16);
+    // SAFETY: as above.
+    let count = allocations(|| unsafe {
+        pvfc_camera_project(&camera, &g_co, f.as_mut_ptr(), f.len());
+        for k in 0..200 {
+            let t = k as f64 * 0.002;
+            assert_eq!(
+                pvfc_loop_command(lp, t, f.as_ptr(), f.len(), out.as_mut_ptr()),
+                PvfcStatus::Ok
+            );
+            assert_eq!(pvfc_loop_commit(lp, [0.0; 6].as_ptr()), PvfcStatus::Ok);
+        }
+        codes.push(pvfc_loop_commit(lp, [0.0; 6].as_ptr()));
+        codes.push(pvfc_loop_command(lp, 1.0, f.as_ptr(), 6, out.as_mut_ptr()));
+        codes.push(pvfc_loop_step(lp, 0.0, f.as_ptr(), 8, out.as_mut_ptr()));
+        codes.push(pvfc_loop_step(lp, 1.0, f.as_ptr(), 8, out.as_mut_ptr()));
+    });
+    assert_eq!(count, 0, "allocations");
+    use PvfcStatus::*;
+    assert_eq!(codes, [OutOfOrder, InvalidArgument, TimeWentBackwards, Ok]);
+    // SAFETY: created above, freed once (with its controller).
+    unsafe { pvfc_loop_free(lp) };
+}

@@ -204,7 +204,11 @@ fn regen_check_names_a_stale_header() {
     let ws = workspace_root();
     let mut files = checked_in_exports();
     files.extend(generated_with_header());
-    for rel in ["capi/src/lib.rs", "capi/cbindgen.toml"] {
+    for rel in [
+        "capi/src/lib.rs",
+        "capi/src/visual_loop.rs",
+        "capi/cbindgen.toml",
+    ] {
         files.insert(
             PathBuf::from(rel),
             std::fs::read_to_string(ws.join(rel)).unwrap(),
@@ -261,7 +265,11 @@ fn scratch_workspace(name: &str) -> PathBuf {
     let ws = workspace_root();
     let mut files = checked_in_exports();
     files.extend(generated_with_header());
-    for rel in ["capi/src/lib.rs", "capi/cbindgen.toml"] {
+    for rel in [
+        "capi/src/lib.rs",
+        "capi/src/visual_loop.rs",
+        "capi/cbindgen.toml",
+    ] {
         files.insert(
             PathBuf::from(rel),
             std::fs::read_to_string(ws.join(rel)).unwrap(),

@@ -1,0 +1,557 @@
+//! The visual feedback loop through C (`pvfc_loop_*`), called from Rust exactly as C calls
+//! it: on the paper's simulation it commands the same camera velocities as the Rust
+//! library's loop to the bit, with the planner and with the constant target; it takes the
+//! camera to the goal, with every feature in view when it plans; every refused call names what it refuses
+//! and leaves the loop (or the controller it was to take over) as it was.
+#![allow(unsafe_code)]
+
+use std::ffi::c_void;
+use std::mem::MaybeUninit;
+use std::ptr;
+
+use pvfc::camera::Features;
+use pvfc::nalgebra::{Matrix3, Vector3};
+use pvfc::se3::{Pose, Twist};
+use pvfc_capi::visual_loop::*;
+use pvfc_capi::*;
+
+mod common;
+mod paper_loop;
+use common::{message, settings};
+use paper_loop::{DT, FOV, POINTS, advance, error_to_goal, goal, rust_camera, rust_loop, start};
+
+fn c_camera() -> PvfcCamera {
+    let mut points = [[0.0; 3]; PVFC_MAX_POINTS];
+    points[..POINTS.len()].copy_from_slice(&POINTS);
+    PvfcCamera {
+        point_count: POINTS.len(),
+        points,
+        lx: 1000.0,
+        ly: 1000.0,
+        fov: PvfcFov {
+            x_min: FOV[0],
+            x_max: FOV[1],
+            y_min: FOV[2],
+            y_max: FOV[3],
+        },
+    }
+}
+
+fn c_pose(g: &Pose) -> PvfcPose {
+    PvfcPose {
+        rotation: std::array::from_fn(|i| std::array::from_fn(|j| g.r[(i, j)])),
+        position: [g.p[0], g.p[1], g.p[2]],
+    }
+}
+
+fn rust_pose(g: &PvfcPose) -> Pose {
+    Pose::new(
+        Matrix3::from_fn(|i, j| g.rotation[i][j]),
+        Vector3::from(g.position),
+    )
+}
+
+fn planner_settings() -> PvfcPlannerSettings {
+    let mut s = MaybeUninit::uninit();
+    // SAFETY: valid for writes.
+    assert_eq!(
+        unsafe { pvfc_planner_settings_default(s.as_mut_ptr()) },
+        PvfcStatus::Ok
+    );
+    // SAFETY: written above.
+    unsafe { s.assume_init() }
+}
+
+fn new_controller() -> *mut PvfcController {
+    let weights = pvfc_tests::paper_weights("paper-simulation");
+    let mut ctrl = ptr::null_mut();
+    // SAFETY: valid pointers.
+    assert_eq!(
+        unsafe { pvfc_controller_new(&settings(), &weights, &mut ctrl) },
+        PvfcStatus::Ok
+    );
+    ctrl
+}
+
+/// A C loop, freed at the end of the test.
+struct Loop(*mut PvfcLoop);
+
+impl Loop {
+    fn new(planned: bool) -> Self {
+        let planner = planner_settings();
+        let mut lp = ptr::null_mut();
+        // SAFETY: valid pointers; the loop takes over the controller.
+        let code = unsafe {
+            pvfc_loop_new(
+                &c_camera(),
+                &c_pose(&start()),
+                &c_pose(&goal()),
+                if planned { &planner } else { ptr::null() },
+                new_controller(),
+                &mut lp,
+            )
+        };
+        assert_eq!(code, PvfcStatus::Ok, "{}", message());
+        Self(lp)
+    }
+
+    /// One command at `t` with the image `f`: the status and the output.
+    fn command(&self, t: f64, f: &[f64]) -> (PvfcStatus, PvfcLoopOutput) {
+        let mut out = MaybeUninit::<PvfcLoopOutput>::uninit();
+        // SAFETY: a live loop, `f.len()` values and an output to write.
+        let code = unsafe { pvfc_loop_command(self.0, t, f.as_ptr(), f.len(), out.as_mut_ptr()) };
+        // SAFETY: written on success and zero-filled on failure.
+        (code, unsafe { out.assume_init() })
+    }
+
+    fn commit(&self, v: &[f64; 6]) -> PvfcStatus {
+        // SAFETY: a live loop and 6 values.
+        unsafe { pvfc_loop_commit(self.0, v.as_ptr()) }
+    }
+
+    fn step(&self, t: f64, f: &[f64]) -> PvfcLoopOutput {
+        let mut out = MaybeUninit::<PvfcLoopOutput>::uninit();
+        // SAFETY: as in `command`.
+        let code = unsafe { pvfc_loop_step(self.0, t, f.as_ptr(), f.len(), out.as_mut_ptr()) };
+        assert_eq!(code, PvfcStatus::Ok, "t = {t}: {}", message());
+        // SAFETY: written on success.
+        unsafe { out.assume_init() }
+    }
+}
+
+impl Drop for Loop {
+    fn drop(&mut self) {
+        // SAFETY: made by `pvfc_loop_new`, freed once.
+        unsafe { pvfc_loop_free(self.0) };
+    }
+}
+
+/// The image of `g_co` through the C camera.
+fn c_image(g_co: &Pose) -> Vec<f64> {
+    let mut f = vec![f64::NAN; 2 * POINTS.len()];
+    // SAFETY: valid pointers, `f.len()` values to write.
+    let code = unsafe { pvfc_camera_project(&c_camera(), &c_pose(g_co), f.as_mut_ptr(), f.len()) };
+    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+    f
+}
+
+#[test]
+fn the_c_loop_commands_the_rust_loops_velocities_to_the_bit() {
+    for planned in [true, false] {
+        let c = Loop::new(planned);
+        let mut rust = rust_loop(planned);
+        let camera = rust_camera();
+        let (mut g_c, mut g_rust) = (start(), start());
+        for k in 0..150 {
+            let t = k as f64 * DT;
+            let out = c.step(t, &c_image(&g_c));
+            let f = camera.project(&g_rust);
+            let expected = rust.step(t, &f).unwrap();
+            let v_rust: [f64; 6] = expected.v_wc.into();
+            assert_eq!(out.v_wc, v_rust, "planned {planned}, period {k}");
+            assert_eq!(out.state, expected.estimate.state, "period {k}");
+            assert_eq!(rust_pose(&out.g_cd), expected.g_cd, "period {k}");
+            assert_eq!(
+                out.status.optimality,
+                rust.law().status().optimality,
+                "period {k}"
+            );
+            assert_eq!(out.plan == PvfcPlanStatus::None, !planned);
+            g_c = advance(&g_c, &Twist::from(out.v_wc));
+            g_rust = advance(&g_rust, &expected.v_wc);
+        }
+        assert_eq!(g_c, g_rust);
+        // The poses the loop reports are the Rust loop's.
+        let mut pose = MaybeUninit::uninit();
+        // SAFETY: a live loop and a pose to write.
+        assert_eq!(
+            unsafe { pvfc_loop_estimate(c.0, pose.as_mut_ptr()) },
+            PvfcStatus::Ok
+        );
+        // SAFETY: written above.
+        assert_eq!(
+            rust_pose(&unsafe { pose.assume_init() }),
+            *rust.observer().estimate()
+        );
+        // SAFETY: as above.
+        assert_eq!(
+            unsafe { pvfc_loop_reference(c.0, pose.as_mut_ptr()) },
+            PvfcStatus::Ok
+        );
+        // SAFETY: written above.
+        assert_eq!(
+            rust_pose(&unsafe { pose.assume_init() }),
+            *rust.reference().pose()
+        );
+    }
+}
+
+#[test]
+fn the_c_loop_takes_the_camera_to_the_goal_and_its_plan_keeps_every_feature_in_view() {
+    // The paper's simulation through C alone: images from pvfc_camera_project, velocities
+    // from pvfc_loop_command, executed and committed.
+    for planned in [true, false] {
+        let c = Loop::new(planned);
+        let camera = rust_camera();
+        let mut g_co = start();
+        let (p0, theta0) = error_to_goal(&g_co);
+        let mut min_margin = f64::INFINITY;
+        let mut last = None;
+        for k in 0..750 {
+            let t = k as f64 * DT;
+            let f = c_image(&g_co);
+            min_margin = min_margin.min(
+                camera
+                    .fov()
+                    .margin(&Features::<16>::from_slice(&f).unwrap()),
+            );
+            let (code, out) = c.command(t, &f);
+            assert_eq!(code, PvfcStatus::Ok, "{}", message());
+            g_co = advance(&g_co, &Twist::from(out.v_wc));
+            assert_eq!(c.commit(&out.v_wc), PvfcStatus::Ok);
+            last = Some(out);
+        }
+        let (p, theta) = error_to_goal(&g_co);
+        // From 52 cm and a quarter turn to within 1 % of both in the paper's 1.5 s.
+        assert!(p0 > 0.5 && theta0 > 1.5, "{p0} {theta0}");
+        assert!(p < 0.01 * p0, "planned {planned}: {p} m from the goal");
+        assert!(theta < 0.01 * theta0, "planned {planned}: {theta} rad");
+        // The paper's point: the plan keeps every feature in view, the constant target
+        // (ref. [13]) does not on this start.
+        assert_eq!(
+            min_margin > 0.0,
+            planned,
+            "planned {planned}: margin {min_margin} px"
+        );
+        if planned {
+            let out = last.unwrap();
+            // Within a millimetre of the goal the plan is still descending (phi ~ 3e-9,
+            // above converged_phi = 1e-12), not stalled.
+            assert_eq!(out.plan, PvfcPlanStatus::Moving, "{out:?}");
+            assert!(out.plan_phi < 1e-8, "{out:?}");
+            assert!(out.plan_fov_margin > 0.0);
+        }
+    }
+}
+
+/// `pvfc_loop_new` with one argument replaced: the status and the message.
+fn refused_new(
+    camera: &PvfcCamera,
+    g_bar0: &PvfcPose,
+    g_cd_final: &PvfcPose,
+    planner: Option<&PvfcPlannerSettings>,
+) -> (PvfcStatus, String) {
+    let ctrl = new_controller();
+    let mut lp = ptr::dangling_mut();
+    // SAFETY: valid pointers.
+    let code = unsafe {
+        pvfc_loop_new(
+            camera,
+            g_bar0,
+            g_cd_final,
+            planner.map_or(ptr::null(), |p| p),
+            ctrl,
+            &mut lp,
+        )
+    };
+    let text = message();
+    assert!(lp.is_null(), "{text}");
+    // The controller is still the caller's, and whole: it updates, and it is freed here.
+    let x = pvfc::se3::pack_state(&Pose::identity(), &Pose::identity());
+    let mut u = [f64::NAN; 12];
+    // SAFETY: a live controller the loop did not take.
+    unsafe {
+        assert_eq!(
+            pvfc_controller_update(ctrl, 0.0, x.as_ptr(), u.as_mut_ptr(), ptr::null_mut()),
+            PvfcStatus::Ok
+        );
+        pvfc_controller_free(ctrl);
+    }
+    assert_eq!(u, [0.0; 12], "the controller at the equilibrium rests");
+    (code, text)
+}
+
+#[test]
+fn a_refused_loop_names_its_argument_and_leaves_the_controller_to_the_caller() {
+    let (camera, g_bar0, g_cd) = (c_camera(), c_pose(&start()), c_pose(&goal()));
+    let planner = planner_settings();
+    let with_camera = |edit: &dyn Fn(&mut PvfcCamera)| {
+        let mut c = camera;
+        edit(&mut c);
+        refused_new(&c, &g_bar0, &g_cd, None)
+    };
+    let cases: Vec<((PvfcStatus, String), PvfcStatus, &str)> = vec![
+        (
+            with_camera(&|c| c.point_count = 2),
+            PvfcStatus::InvalidCamera,
+            "pvfc_loop_new: camera: 2 points given; 3 to 16 are supported",
+        ),
+        (
+            with_camera(&|c| c.point_count = 17),
+            PvfcStatus::InvalidCamera,
+            "pvfc_loop_new: camera: 17 points given; 3 to 16 are supported",
+        ),
+        (
+            with_camera(&|c| c.points[1][2] = f64::NAN),
+            PvfcStatus::InvalidCamera,
+            "pvfc_loop_new: camera: ",
+        ),
+        (
+            with_camera(&|c| c.lx = 0.0),
+            PvfcStatus::InvalidCamera,
+            "pvfc_loop_new: camera: ",
+        ),
+        (
+            with_camera(&|c| c.fov.x_max = -300.0),
+            PvfcStatus::InvalidCamera,
+            "pvfc_loop_new: camera: ",
+        ),
+        (
+            refused_new(
+                &camera,
+                &PvfcPose {
+                    rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.1]],
+                    ..g_bar0
+                },
+                &g_cd,
+                None,
+            ),
+            PvfcStatus::InvalidPose,
+            "pvfc_loop_new: argument `g_bar0` has a rotation part that is not a rotation matrix",
+        ),
+        (
+            refused_new(
+                &camera,
+                &g_bar0,
+                &PvfcPose {
+                    position: [0.0, f64::NAN, -1.0],
+                    ..g_cd
+                },
+                None,
+            ),
+            PvfcStatus::InvalidPose,
+            "pvfc_loop_new: argument `g_cd_final` has an entry that is not finite",
+        ),
+        (
+            refused_new(
+                &camera,
+                &g_bar0,
+                &PvfcPose {
+                    position: [2.0, 0.0, -1.35],
+                    ..g_cd
+                },
+                Some(&planner),
+            ),
+            PvfcStatus::InvalidPose,
+            "pvfc_loop_new: planner: the final pose has a feature",
+        ),
+        (
+            refused_new(
+                &camera,
+                &g_bar0,
+                &g_cd,
+                Some(&PvfcPlannerSettings {
+                    k_cd: -1.0,
+                    ..planner
+                }),
+            ),
+            PvfcStatus::InvalidPlannerSettings,
+            "pvfc_loop_new: planner: ",
+        ),
+        (
+            refused_new(
+                &camera,
+                &g_bar0,
+                &g_cd,
+                Some(&PvfcPlannerSettings {
+                    max_linear_speed: f64::NAN,
+                    ..planner
+                }),
+            ),
+            PvfcStatus::InvalidPlannerSettings,
+            "max_linear_speed",
+        ),
+    ];
+    for ((code, text), expected, start) in cases {
+        assert_eq!(code, expected, "{text}");
+        assert!(text.contains(start), "{text:?} lacks {start:?}");
+    }
+    // A mode that is no variant is refused by name, read as an integer.
+    let mut bad_mode = MaybeUninit::<PvfcPlannerSettings>::uninit();
+    // SAFETY: a whole struct written, then its mode field overwritten with a u32.
+    unsafe {
+        bad_mode.as_mut_ptr().write(planner);
+        (&raw mut (*bad_mode.as_mut_ptr()).mode)
+            .cast::<u32>()
+            .write(7);
+    }
+    let ctrl = new_controller();
+    let mut lp = ptr::null_mut();
+    // SAFETY: valid pointers; `bad_mode` is read field by field.
+    let code = unsafe { pvfc_loop_new(&camera, &g_bar0, &g_cd, bad_mode.as_ptr(), ctrl, &mut lp) };
+    assert_eq!(code, PvfcStatus::InvalidSettings, "{}", message());
+    assert_eq!(
+        message(),
+        "pvfc_loop_new: invalid setting `mode` = 7: must be one of PVFC_PLANNER_MODE_IMAGE \
+         (0), PVFC_PLANNER_MODE_HYBRID (1)"
+    );
+    // SAFETY: still the caller's.
+    unsafe { pvfc_controller_free(ctrl) };
+    // NULL arguments.
+    for (i, name) in ["camera", "g_bar0", "g_cd_final", "ctrl", "out"]
+        .iter()
+        .enumerate()
+    {
+        let ctrl = if i == 3 {
+            ptr::null_mut()
+        } else {
+            new_controller()
+        };
+        let mut lp = ptr::null_mut();
+        // SAFETY: valid or NULL pointers.
+        let code = unsafe {
+            pvfc_loop_new(
+                if i == 0 { ptr::null() } else { &camera },
+                if i == 1 { ptr::null() } else { &g_bar0 },
+                if i == 2 { ptr::null() } else { &g_cd },
+                ptr::null(),
+                ctrl,
+                if i == 4 { ptr::null_mut() } else { &mut lp },
+            )
+        };
+        assert_eq!(code, PvfcStatus::NullPointer);
+        assert_eq!(
+            message(),
+            format!("pvfc_loop_new: argument `{name}` is NULL")
+        );
+        // SAFETY: the controller is still the caller's (NULL is ignored).
+        unsafe { pvfc_controller_free(ctrl) };
+    }
+}
+
+/// A call on the loop, with its code and what it wrote.
+type Call<'a> = dyn Fn() -> (PvfcStatus, PvfcLoopOutput) + 'a;
+
+#[test]
+fn refused_periods_leave_the_loop_as_a_twin_that_never_saw_them() {
+    let (lp, twin) = (Loop::new(true), Loop::new(true));
+    let f0 = c_image(&start());
+    let out = lp.step(0.0, &f0);
+    assert_eq!(twin.step(0.0, &f0).v_wc, out.v_wc);
+    let g1 = advance(&start(), &Twist::from(out.v_wc));
+    let f1 = c_image(&g1);
+    let mut nan = f1.clone();
+    nan[3] = f64::NAN;
+    let refusals: [(&Call, PvfcStatus, &str); 5] = [
+        (
+            &|| lp.command(DT, &f1[..6]),
+            PvfcStatus::InvalidArgument,
+            "pvfc_loop_command: argument `n` = 6: must be 8, two feature values per point of \
+             the camera",
+        ),
+        (
+            &|| lp.command(DT, &nan),
+            PvfcStatus::InvalidArgument,
+            "pvfc_loop_command: ",
+        ),
+        (
+            &|| lp.command(-DT, &f1),
+            PvfcStatus::TimeWentBackwards,
+            "pvfc_loop_command: ",
+        ),
+        (
+            &|| lp.command(f64::NAN, &f1),
+            PvfcStatus::InvalidTime,
+            "pvfc_loop_command: ",
+        ),
+        (
+            &|| (lp.commit(&out.v_wc), out),
+            PvfcStatus::OutOfOrder,
+            "pvfc_loop_commit: ",
+        ),
+    ];
+    for (call, expected, text) in refusals {
+        let (code, written) = call();
+        assert_eq!(code, expected, "{}", message());
+        assert!(message().starts_with(text), "{}", message());
+        if expected != PvfcStatus::OutOfOrder {
+            assert_eq!(written.v_wc, [0.0; 6], "a refused command writes a stop");
+        }
+    }
+    // A command awaiting its commit refuses a second command and a NaN velocity.
+    let (code, pending) = lp.command(DT, &f1);
+    assert_eq!(code, PvfcStatus::Ok);
+    assert_eq!(lp.command(DT, &f1).0, PvfcStatus::OutOfOrder);
+    assert_eq!(
+        message(),
+        "pvfc_loop_command: control loop: command() called where commit() was due (command and commit alternate)"
+    );
+    let mut v = pending.v_wc;
+    v[4] = f64::INFINITY;
+    assert_eq!(lp.commit(&v), PvfcStatus::InvalidArgument, "{}", message());
+    assert_eq!(lp.commit(&pending.v_wc), PvfcStatus::Ok);
+    // The twin, which saw none of it, commands the same from here on.
+    assert_eq!(twin.step(DT, &f1).v_wc, pending.v_wc);
+    let g2 = advance(&g1, &Twist::from(pending.v_wc));
+    assert_eq!(
+        lp.step(2.0 * DT, &c_image(&g2)),
+        twin.step(2.0 * DT, &c_image(&g2))
+    );
+}
+
+extern "C" fn always_stop(_data: *mut c_void) -> std::ffi::c_int {
+    1
+}
+
+#[test]
+fn the_loops_controller_is_reachable_and_its_stop_ends_the_first_command() {
+    let lp = Loop::new(true);
+    // SAFETY: a live loop.
+    let ctrl = unsafe { pvfc_loop_controller(lp.0) };
+    assert!(!ctrl.is_null());
+    // SAFETY: the loop's controller, used between loop calls.
+    unsafe { pvfc_controller_set_stop(ctrl, Some(always_stop), ptr::null_mut()) };
+    let f0 = c_image(&start());
+    let (code, out) = lp.command(0.0, &f0);
+    assert_eq!(code, PvfcStatus::Stopped, "{}", message());
+    assert_eq!(out.v_wc, [0.0; 6]);
+    // SAFETY: as above.
+    unsafe { pvfc_controller_set_stop(ctrl, None, ptr::null_mut()) };
+    let out = lp.step(0.0, &f0);
+    // The status the output carries is the controller's own.
+    let mut status = PvfcSolverStatus::default();
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { pvfc_controller_status(ctrl, &mut status) },
+        PvfcStatus::Ok
+    );
+    assert_eq!(out.status, status);
+    let mut u = [f64::NAN; 12];
+    // SAFETY: as above.
+    unsafe { pvfc_controller_input(ctrl, u.as_mut_ptr()) };
+    assert_eq!(u, out.u);
+    // SAFETY: NULL is answered with NULL.
+    assert!(unsafe { pvfc_loop_controller(ptr::null_mut()) }.is_null());
+}
+
+#[test]
+fn the_camera_projects_as_the_rust_camera_and_refuses_what_has_no_image() {
+    let g = goal();
+    let f = c_image(&g);
+    assert_eq!(f, rust_camera().project(&g).to_vec());
+    let mut out = [7.0; 8];
+    let flat = Pose::from_rotation_vector(Vector3::new(0.0, 0.0, 0.0), Vector3::zeros());
+    // SAFETY: valid pointers.
+    let code =
+        unsafe { pvfc_camera_project(&c_camera(), &c_pose(&flat), out.as_mut_ptr(), out.len()) };
+    assert_eq!(code, PvfcStatus::InvalidPose);
+    assert_eq!(
+        message(),
+        "pvfc_camera_project: argument `g_co` puts point 0 at depth 0: it has no image"
+    );
+    assert_eq!(out, [7.0; 8], "nothing written");
+    // SAFETY: as above.
+    let code = unsafe { pvfc_camera_project(&c_camera(), &c_pose(&g), out.as_mut_ptr(), 9) };
+    assert_eq!(code, PvfcStatus::InvalidArgument);
+    assert_eq!(out, [7.0; 8], "nothing written");
+}
