@@ -2,7 +2,8 @@
 //! (`pvfc::kernels::visual_servo`), or on another generated model of its states and inputs
 //! chosen by name: the C/GMRES solver behind an opaque handle, built once from a plain
 //! settings struct and the weights, then updated every control period with the time and
-//! the packed state to give the input.
+//! the packed state to give the input; and the whole visual feedback loop around it, from
+//! the measured image to the camera velocity ([`visual_loop`]).
 //!
 //! The header `capi/include/pvfc.h` is generated from this file and from the generated
 //! weights struct by `cargo xtask regen` (cbindgen, configured by `capi/cbindgen.toml`), so
