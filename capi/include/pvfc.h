@@ -1388,6 +1388,21 @@ enum PvfcStatus pvfc_loop_commit(struct PvfcLoop *lp, const double *v_wc);
 enum PvfcStatus pvfc_loop_estimate(const struct PvfcLoop *lp, struct PvfcPose *out);
 
 /**
+ * Replaces the observer's estimate `gbar` of `g_co` with `*g_bar` (re-initialisation after
+ * the target was lost, or after an executed motion that left an estimate with no image:
+ * `PVFC_STATUS_OBSERVER_FAILED`). Fails, the estimate kept, with
+ * `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose) or
+ * `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it chose was for the
+ * old estimate). Allocates nothing.
+ *
+ * # Safety
+ *
+ * `lp` is NULL or a live loop used by no other thread meanwhile; `g_bar` is NULL or valid
+ * for reads of a `PvfcPose`.
+ */
+enum PvfcStatus pvfc_loop_set_estimate(struct PvfcLoop *lp, const struct PvfcPose *g_bar);
+
+/**
  * Writes to `*out` the current desired relative pose `g_cd` (the plan's at the end of the
  * last command, or the constant target).
  *

@@ -693,6 +693,31 @@ pub unsafe extern "C" fn pvfc_loop_estimate(lp: *const PvfcLoop, out: *mut PvfcP
     }
 }
 
+/// Replaces the observer's estimate `gbar` of `g_co` with `*g_bar` (re-initialisation after
+/// the target was lost, or after an executed motion that left an estimate with no image:
+/// `PVFC_STATUS_OBSERVER_FAILED`). Fails, the estimate kept, with
+/// `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose) or
+/// `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it chose was for the
+/// old estimate). Allocates nothing.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop used by no other thread meanwhile; `g_bar` is NULL or valid
+/// for reads of a `PvfcPose`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_loop_set_estimate(
+    lp: *mut PvfcLoop,
+    g_bar: *const PvfcPose,
+) -> PvfcStatus {
+    guard("pvfc_loop_set_estimate", || {
+        // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
+        let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
+        // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
+        let g_bar = unsafe { read(g_bar, "g_bar") }?.checked("g_bar")?;
+        lp.inner.set_estimate(g_bar).map_err(Failure::Loop)
+    })
+}
+
 /// Writes to `*out` the current desired relative pose `g_cd` (the plan's at the end of the
 /// last command, or the constant target).
 ///

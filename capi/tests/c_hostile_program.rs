@@ -1,7 +1,7 @@
-//! `hostile.c`, a C program that misuses the interface (NULLs, zeroed and garbage settings,
-//! enum codes out of range, NaN, infinities and huge values in every numeric field, counts
-//! that lie, calls after a failed update, a reset then an earlier update, sizes past the
-//! workspace cap), compiled with gcc against this build's static library under the
+//! `hostile.c`, a C program that misuses the interface and its loop (NULLs, zeroed and
+//! garbage structs, enum codes out of range, NaN, infinities and huge values in every
+//! numeric field, counts that lie, calls after a failed update or out of turn, a reset then
+//! an earlier update, sizes past the workspace cap), compiled with gcc against this build's static library under the
 //! address and undefined-behaviour sanitizers and run: it checks every code and message
 //! itself and must print `ok N`. Without the sanitizers' runtime (a gcc without libasan or
 //! libubsan) it is compiled and run without them, and says so.

@@ -1,9 +1,11 @@
 /* A C program that misuses the interface as careless or hostile C does: NULL for every
  * pointer, zeroed and garbage settings structs, enum codes out of range, NaN, infinities
  * and huge values in every numeric field, counts that lie, calls after a failed update, a
- * reset then an earlier update, sizes past the workspace cap. Every call must return the
- * documented code (never PVFC_STATUS_PANIC) with a message that names the function and,
- * for a refused field or argument, that field and its value. Compiled and run by
+ * reset then an earlier update, sizes past the workspace cap; for the loop, garbage and
+ * zeroed cameras, poses and planner settings, odd values in each of their fields, images
+ * and velocities, calls out of turn, and an executed motion that loses the estimate.
+ * Every call must return the documented code (never PVFC_STATUS_PANIC) with a message that
+ * names the function and, for a refused field or argument, that field and its value. Compiled and run by
  * c_hostile_program.rs with gcc's address and undefined-behaviour sanitizers; prints
  * "ok N" and exits 0, or names the first broken check and exits 1. */
 #include <float.h>
@@ -258,6 +260,180 @@ int main(void) {
            PARTS("u_c[5] = inf"));
     expect("f NULL dx", pvfc_model_f(&W, x, u, NULL), PVFC_STATUS_NULL_POINTER, "pvfc_model_f: ",
            PARTS("`dx`"));
+
+    /* The loop: garbage, zeroed, NaN, infinite and huge cameras, poses, planner settings,
+     * images and velocities; calls out of turn. */
+    {
+        const PvfcCamera cam = {
+            .point_count = 4,
+            .points = {{0.05, 0.05, 0.0}, {-0.05, 0.05, 0.0}, {-0.05, -0.05, 0.0},
+                       {0.05, -0.05, 0.05}},
+            .lx = 1000.0, .ly = 1000.0,
+            .fov = {.x_min = -240.0, .x_max = 240.0, .y_min = -320.0, .y_max = 320.0}};
+        const PvfcPose start = {.rotation = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}},
+                                .position = {0.2, 0.2, -1.35}};
+        const PvfcPose goal = {.rotation = {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
+                               .position = {-0.22, -0.31, -1.35}};
+        PvfcPlannerSettings plan;
+        expect("planner defaults", pvfc_planner_settings_default(&plan), PVFC_STATUS_OK, "", NULL);
+        expect("planner defaults NULL", pvfc_planner_settings_default(NULL),
+               PVFC_STATUS_NULL_POINTER, "pvfc_planner_settings_default: ", PARTS("`out`"));
+        PvfcSettings s = defaults();
+        PvfcController *ctrl = NULL;
+        expect("loop controller", pvfc_controller_new(&s, &W, &ctrl), PVFC_STATUS_OK, "", NULL);
+        PvfcLoop *lp = (PvfcLoop *)&checks; /* garbage, to be overwritten with NULL */
+
+        PvfcCamera bad;
+        memset(&bad, 0xff, sizeof bad);
+        expect("garbage camera", pvfc_loop_new(&bad, &start, &goal, &plan, ctrl, &lp),
+               PVFC_STATUS_INVALID_CAMERA, "pvfc_loop_new: ", PARTS("points given"));
+        if (lp != NULL) fail("garbage camera", "out not NULL");
+        memset(&bad, 0, sizeof bad);
+        expect("zero camera", pvfc_loop_new(&bad, &start, &goal, &plan, ctrl, &lp),
+               PVFC_STATUS_INVALID_CAMERA, "pvfc_loop_new: ", PARTS("0 points given"));
+        const double odd[3] = {NAN, INFINITY, -DBL_MAX};
+        for (int v = 0; v < 3; v++) {
+            /* Every double of the camera after its count, in turn. */
+            double *fields = (double *)((char *)&bad + offsetof(PvfcCamera, points));
+            const size_t n = (sizeof bad - offsetof(PvfcCamera, points)) / sizeof(double);
+            for (size_t i = 0; i < n; i++) {
+                bad = cam;
+                fields[i] = odd[v];
+                PvfcStatus code = pvfc_loop_new(&bad, &start, &goal, &plan, ctrl, &lp);
+                checks++;
+                /* A point past the count is not read; an odd value elsewhere is refused. */
+                if (i >= 3 * 4 && i < 3 * PVFC_MAX_POINTS) {
+                    if (code != PVFC_STATUS_OK) fail("unread point", pvfc_status_name((int)code));
+                    /* The loop took the controller: take it back by freeing the loop. */
+                    pvfc_loop_free(lp);
+                    expect("loop controller again", pvfc_controller_new(&s, &W, &ctrl),
+                           PVFC_STATUS_OK, "", NULL);
+                } else if (code != PVFC_STATUS_INVALID_CAMERA && code != PVFC_STATUS_INVALID_POSE) {
+                    fail("odd camera value", pvfc_status_name((int)code));
+                }
+            }
+        }
+        PvfcPose pose;
+        for (int v = 0; v < 2; v++)
+            for (size_t i = 0; i < 12; i++) {
+                pose = start;
+                ((double *)&pose)[i] = odd[v];
+                expect("odd g_bar0", pvfc_loop_new(&cam, &pose, &goal, NULL, ctrl, &lp),
+                       PVFC_STATUS_INVALID_POSE, "pvfc_loop_new: ", PARTS("`g_bar0`", "not finite"));
+                expect("odd goal", pvfc_loop_new(&cam, &start, &pose, &plan, ctrl, &lp),
+                       PVFC_STATUS_INVALID_POSE, "pvfc_loop_new: ",
+                       PARTS("`g_cd_final`", "not finite"));
+            }
+        for (size_t i = 0; i < 9; i++) { /* a huge entry of the rotation is no rotation */
+            pose = start;
+            ((double *)&pose)[i] = -DBL_MAX;
+            expect("huge rotation", pvfc_loop_new(&cam, &pose, &goal, &plan, ctrl, &lp),
+                   PVFC_STATUS_INVALID_POSE, "pvfc_loop_new: ", PARTS("`g_bar0`", "not a rotation"));
+        }
+        /* A goal of finite but absurd depth images every point at the centre of the view. */
+        pose = goal;
+        pose.position[2] = -DBL_MAX;
+        {
+            expect("far goal", pvfc_loop_new(&cam, &start, &pose, &plan, ctrl, &lp),
+                   PVFC_STATUS_OK, "", NULL);
+            double f0[8];
+            PvfcLoopOutput o;
+            expect("far goal image", pvfc_camera_project(&cam, &start, f0, 8), PVFC_STATUS_OK, "",
+                   NULL);
+            for (int k = 0; k < 3; k++) {
+                PvfcStatus code = pvfc_loop_step(lp, 0.002 * k, f0, 8, &o);
+                checks++;
+                if (code == PVFC_STATUS_PANIC) fail("far goal step", "panic");
+            }
+            pvfc_loop_free(lp);
+            expect("loop controller again", pvfc_controller_new(&s, &W, &ctrl), PVFC_STATUS_OK,
+                   "", NULL);
+        }
+        memset(&pose, 0, sizeof pose);
+        expect("zero pose", pvfc_loop_new(&cam, &start, &pose, NULL, ctrl, &lp),
+               PVFC_STATUS_INVALID_POSE, "pvfc_loop_new: ", PARTS("`g_cd_final`", "not a rotation"));
+        PvfcPlannerSettings bad_plan;
+        memset(&bad_plan, 0xff, sizeof bad_plan);
+        expect("garbage planner", pvfc_loop_new(&cam, &start, &goal, &bad_plan, ctrl, &lp),
+               PVFC_STATUS_INVALID_SETTINGS, "pvfc_loop_new: ", PARTS("`mode`"));
+        memset(&bad_plan, 0, sizeof bad_plan);
+        expect("zero planner", pvfc_loop_new(&cam, &start, &goal, &bad_plan, ctrl, &lp),
+               PVFC_STATUS_INVALID_PLANNER_SETTINGS, "pvfc_loop_new: ", PARTS("k_cd"));
+        expect("NULL out", pvfc_loop_new(&cam, &start, &goal, &plan, ctrl, NULL),
+               PVFC_STATUS_NULL_POINTER, "pvfc_loop_new: ", PARTS("`out`"));
+        /* The controller survived every refusal: a loop takes it now. */
+        expect("loop", pvfc_loop_new(&cam, &start, &goal, &plan, ctrl, &lp), PVFC_STATUS_OK, "",
+               NULL);
+        double f[8], v6[6] = {0};
+        PvfcLoopOutput out;
+        expect("project", pvfc_camera_project(&cam, &start, f, 8), PVFC_STATUS_OK, "", NULL);
+        expect("project NULL", pvfc_camera_project(&cam, &start, NULL, 8), PVFC_STATUS_NULL_POINTER,
+               "pvfc_camera_project: ", PARTS("`features`"));
+        expect("commit first", pvfc_loop_commit(lp, v6), PVFC_STATUS_OUT_OF_ORDER,
+               "pvfc_loop_commit: ", PARTS("commit()"));
+        expect("lying count", pvfc_loop_command(lp, 0.0, f, 7, &out), PVFC_STATUS_INVALID_ARGUMENT,
+               "pvfc_loop_command: ", PARTS("`n` = 7"));
+        expect("huge count", pvfc_loop_command(lp, 0.0, f, SIZE_MAX, &out),
+               PVFC_STATUS_INVALID_ARGUMENT, "pvfc_loop_command: ", PARTS("`n`"));
+        expect("NULL loop", pvfc_loop_command(NULL, 0.0, f, 8, &out), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_command: ", PARTS("`lp`"));
+        expect("NULL out", pvfc_loop_command(lp, 0.0, f, 8, NULL), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_command: ", PARTS("`out`"));
+        const double odd_f[4] = {NAN, INFINITY, DBL_MAX, 1e300};
+        for (int v = 0; v < 4; v++)
+            for (int i = 0; i < 8; i++) {
+                double g[8];
+                memcpy(g, f, sizeof g);
+                g[i] = odd_f[v];
+                PvfcStatus code = pvfc_loop_command(lp, 0.0, g, 8, &out);
+                checks++;
+                if (code == PVFC_STATUS_PANIC || code == PVFC_STATUS_OK)
+                    fail("odd feature", pvfc_status_name((int)code));
+                if (out.v_wc[0] != 0.0 || out.v_wc[5] != 0.0) fail("odd feature", "no stop");
+                /* A finite but absurd image may reach the solver and fail it. */
+                pvfc_controller_reset(pvfc_loop_controller(lp));
+            }
+        expect("command", pvfc_loop_command(lp, 0.0, f, 8, &out), PVFC_STATUS_OK, "", NULL);
+        expect("command twice", pvfc_loop_command(lp, 0.0, f, 8, &out), PVFC_STATUS_OUT_OF_ORDER,
+               "pvfc_loop_command: ", PARTS("commit()"));
+        for (int v = 0; v < 2; v++)
+            for (int i = 0; i < 6; i++) {
+                memcpy(v6, out.v_wc, sizeof v6);
+                v6[i] = odd[v];
+                expect("odd velocity", pvfc_loop_commit(lp, v6), PVFC_STATUS_INVALID_ARGUMENT,
+                       "pvfc_loop_commit: ", PARTS("V_wc[", "is not finite"));
+            }
+        expect("commit", pvfc_loop_commit(lp, out.v_wc), PVFC_STATUS_OK, "", NULL);
+        expect("commit NULL", pvfc_loop_commit(lp, NULL), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_commit: ", PARTS("`v_wc`"));
+        expect("estimate NULL", pvfc_loop_estimate(lp, NULL), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_estimate: ", PARTS("`out`"));
+        expect("reference NULL", pvfc_loop_reference(NULL, &pose), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_reference: ", PARTS("`lp`"));
+        expect("step NaN time", pvfc_loop_step(lp, NAN, f, 8, &out), PVFC_STATUS_INVALID_TIME,
+               "pvfc_loop_step: ", PARTS("NaN"));
+        /* A finite but absurd executed velocity leaves an estimate with no image; a new
+         * estimate repairs it. */
+        expect("command before huge commit", pvfc_loop_command(lp, 0.004, f, 8, &out),
+               PVFC_STATUS_OK, "", NULL);
+        for (int i = 0; i < 6; i++) v6[i] = -DBL_MAX;
+        expect("huge commit", pvfc_loop_commit(lp, v6), PVFC_STATUS_OK, "", NULL);
+        PvfcStatus lost = pvfc_loop_command(lp, 0.006, f, 8, &out);
+        checks++;
+        if (lost != PVFC_STATUS_OBSERVER_FAILED) fail("lost estimate", pvfc_status_name((int)lost));
+        pose = start;
+        pose.position[0] = NAN;
+        expect("set NaN estimate", pvfc_loop_set_estimate(lp, &pose), PVFC_STATUS_INVALID_POSE,
+               "pvfc_loop_set_estimate: ", PARTS("`g_bar`", "not finite"));
+        expect("set estimate", pvfc_loop_set_estimate(lp, &start), PVFC_STATUS_OK, "", NULL);
+        expect("command after repair", pvfc_loop_command(lp, 0.006, f, 8, &out), PVFC_STATUS_OK,
+               "", NULL);
+        expect("set estimate while pending", pvfc_loop_set_estimate(lp, &start),
+               PVFC_STATUS_OUT_OF_ORDER, "pvfc_loop_set_estimate: ", PARTS("commit"));
+        if (pvfc_loop_controller(NULL) != NULL) fail("controller of NULL", "not NULL");
+        pvfc_loop_free(lp);
+        pvfc_loop_free(NULL);
+    }
 
     /* Codes that are none. */
     if (strcmp(pvfc_status_name(-1), "PVFC_STATUS_UNKNOWN") != 0 ||

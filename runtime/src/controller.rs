@@ -690,6 +690,28 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
         &self.observer
     }
 
+    /// Replaces the observer's estimate `gbar` of `g_co` (re-initialisation after the target
+    /// was lost, or after a motion that left an estimate with no image). Refused, the
+    /// estimate kept: a pose that [`Pose::check`] refuses, and a call between a
+    /// [`command`](Self::command) and its [`commit`](Self::commit), whose `u_e` was chosen
+    /// for the estimate it would replace.
+    pub fn set_estimate(&mut self, g_bar: Pose) -> Result<(), ControllerError> {
+        if self.pending.is_some() {
+            return Err(ControllerError::OutOfOrder {
+                called: "set_estimate",
+                expected: "commit",
+            });
+        }
+        g_bar
+            .check()
+            .map_err(|error| ControllerError::InvalidPose {
+                which: "the observer's estimate g_bar",
+                error,
+            })?;
+        self.observer.set_estimate(g_bar);
+        Ok(())
+    }
+
     /// The reference.
     pub fn reference(&self) -> &Reference<P> {
         &self.reference

@@ -4,7 +4,8 @@
 //! loop's. Before, a NaN goal passed the planner's field-of-view check (a NaN image counted
 //! as in view) and the planner then blamed the start; a NaN constant reference surfaced at
 //! the first period as the solver's state `p_ec[0]`; a 3-point planner ran in a 4-point
-//! loop (found by the Rust-user review).
+//! loop (found by the Rust-user review). A new estimate handed to the loop later is checked
+//! the same way.
 
 mod paper;
 
@@ -155,4 +156,36 @@ fn the_loop_refuses_a_planner_built_on_another_camera() {
     assert!(build(camera(), g_co0(), Reference::Planned(Box::new(other))).is_err());
     let same = planner(g_co0(), g_cd_f()).unwrap();
     build(camera(), g_co0(), Reference::Planned(Box::new(same))).unwrap();
+}
+
+#[test]
+fn a_new_estimate_is_checked_and_waits_for_the_commit() {
+    let mut lp = build(camera(), g_co0(), Reference::Constant(g_cd_f())).unwrap();
+    let e = lp.set_estimate(nan_pose()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "control loop: the observer's estimate g_bar has an entry that is not finite"
+    );
+    assert_eq!(*lp.observer().estimate(), g_co0(), "kept");
+    let f = camera().project(&g_co0());
+    let out = lp.command(0.0, &f).unwrap();
+    let e = lp.set_estimate(g_cd_f()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ControllerError::OutOfOrder {
+                called: "set_estimate",
+                expected: "commit"
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(*lp.observer().estimate(), g_co0(), "kept");
+    lp.commit(&out.v_wc).unwrap();
+    // Set at the goal, the estimate is the goal, and the next period starts from it: a
+    // camera measured at the goal then needs no motion.
+    lp.set_estimate(g_cd_f()).unwrap();
+    assert_eq!(*lp.observer().estimate(), g_cd_f());
+    let at_goal = lp.command(DT, &camera().project(&g_cd_f())).unwrap();
+    assert!(at_goal.v_wc.norm() < 1e-12, "{}", at_goal.v_wc);
 }
