@@ -590,7 +590,7 @@ typedef int (*PvfcStopFunction)(void *data);
 
 /**
  * Gains and numerical settings of the navigation-function planner (the Rust
- * `pvfc::planner::PlannerConfig`, with one gain `ks` for every feature). Fill it with
+ * `pvfc::planner::PlannerConfig`). Fill it with
  * `pvfc_planner_settings_default`, then change fields; `pvfc_loop_new` checks every field
  * and names the first bad one.
  */
@@ -604,9 +604,20 @@ typedef struct PvfcPlannerSettings {
    */
   double kappa;
   /**
-   * `K_s = ks I` of eq. (33), the image error's weight (> 0). Default 0.1.
+   * `K_s = ks I` of eq. (33), the image error's weight (> 0), when `ks_count` is 0.
+   * Default 0.1.
    */
   double ks;
+  /**
+   * 0 (the default) for `ks` on every image coordinate; otherwise `2 n`, the number of
+   * `ks_per_feature` values read, `n` the camera's points.
+   */
+  size_t ks_count;
+  /**
+   * The diagonal of `K_s` coordinate by coordinate, `(k_x1, k_y1, k_x2, ...)`, each > 0;
+   * read only where `ks_count` says.
+   */
+  double ks_per_feature[PVFC_MAX_FEATURES];
   /**
    * Relative tolerance of the integrator's local error per step (> 0). Default 1e-8.
    */

@@ -40,7 +40,7 @@ use pvfc::kernels::visual_servo::{NU, NX, Params, VisualServo};
 use pvfc::kernels::{Num, OcpModel, Parameters, StateError};
 use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::observer::ObserverError;
-use pvfc::planner::PlannerError;
+use pvfc::planner::{ParameterProblem, PlannerError};
 use pvfc::se3::PoseError;
 
 // Field readers of a struct written by C, through a raw pointer `$s` to it, so that no Rust
@@ -777,6 +777,10 @@ enum Failure {
     },
     /// The planner refused its settings, its start or its goal.
     Planner(PlannerError),
+    /// A planner settings field out of range, named as C names it.
+    PlannerSetting(ParameterProblem),
+    /// A count of per-feature planner gains that is neither 0 nor two per point.
+    GainCount { given: usize, expected: usize },
 }
 
 impl Failure {
@@ -797,6 +801,7 @@ impl Failure {
             Self::Camera(_) => PvfcStatus::InvalidCamera,
             Self::Pose { .. } | Self::Depth { .. } => PvfcStatus::InvalidPose,
             Self::Planner(e) => PvfcStatus::of_planner(e),
+            Self::PlannerSetting(_) | Self::GainCount { .. } => PvfcStatus::InvalidPlannerSettings,
         }
     }
 }
@@ -881,6 +886,19 @@ impl fmt::Display for Failure {
                 Num(*depth)
             ),
             Self::Planner(e) => write!(f, "{e}"),
+            Self::PlannerSetting(p) => {
+                // The struct's names: a per-feature gain is an element of `ks_per_feature`.
+                match (p.field, p.index) {
+                    ("ks", Some(i)) => write!(f, "invalid planner setting `ks_per_feature[{i}]`"),
+                    (field, _) => write!(f, "invalid planner setting `{field}`"),
+                }?;
+                write!(f, " = {}: {}", Num(p.value), p.requirement)
+            }
+            Self::GainCount { given, expected } => write!(
+                f,
+                "invalid planner setting `ks_count` = {given}: must be 0 (`ks` for every \
+                 coordinate) or {expected} (two gains per point of the camera)"
+            ),
         }
     }
 }

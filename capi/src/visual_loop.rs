@@ -149,7 +149,7 @@ mirror_enum!(PvfcPlannerMode <=> PlannerMode {
 });
 
 /// Gains and numerical settings of the navigation-function planner (the Rust
-/// `pvfc::planner::PlannerConfig`, with one gain `ks` for every feature). Fill it with
+/// `pvfc::planner::PlannerConfig`). Fill it with
 /// `pvfc_planner_settings_default`, then change fields; `pvfc_loop_new` checks every field
 /// and names the first bad one.
 #[repr(C)]
@@ -159,8 +159,15 @@ pub struct PvfcPlannerSettings {
     pub k_cd: f64,
     /// `kappa` of eq. (31), the navigation function's exponent (> 0). Default 2.
     pub kappa: f64,
-    /// `K_s = ks I` of eq. (33), the image error's weight (> 0). Default 0.1.
+    /// `K_s = ks I` of eq. (33), the image error's weight (> 0), when `ks_count` is 0.
+    /// Default 0.1.
     pub ks: f64,
+    /// 0 (the default) for `ks` on every image coordinate; otherwise `2 n`, the number of
+    /// `ks_per_feature` values read, `n` the camera's points.
+    pub ks_count: usize,
+    /// The diagonal of `K_s` coordinate by coordinate, `(k_x1, k_y1, k_x2, ...)`, each > 0;
+    /// read only where `ks_count` says.
+    pub ks_per_feature: [f64; PVFC_MAX_FEATURES],
     /// Relative tolerance of the integrator's local error per step (> 0). Default 1e-8.
     pub rtol: f64,
     /// Absolute tolerance of the local error per step, m and rad (> 0). Default 1e-10.
@@ -188,15 +195,20 @@ pub struct PvfcPlannerSettings {
 impl From<PlannerConfig> for PvfcPlannerSettings {
     fn from(c: PlannerConfig) -> Self {
         let limit = |v: Option<f64>| v.unwrap_or(f64::INFINITY);
+        let mut ks_per_feature = [0.0; PVFC_MAX_FEATURES];
+        let (ks, ks_count) = match c.gains {
+            Gains::Uniform(k) => (k, 0),
+            Gains::PerFeature(k) => {
+                ks_per_feature[..k.len()].copy_from_slice(&k);
+                (0.0, k.len())
+            }
+        };
         Self {
             k_cd: c.k_cd,
             kappa: c.kappa,
-            ks: match c.gains {
-                Gains::Uniform(k) => k,
-                // The default configuration has one gain; a per-feature one cannot reach
-                // this conversion.
-                Gains::PerFeature(k) => k[0],
-            },
+            ks,
+            ks_count,
+            ks_per_feature,
             rtol: c.rtol,
             atol: c.atol,
             max_steps_per_advance: c.max_steps_per_advance,
@@ -210,18 +222,37 @@ impl From<PlannerConfig> for PvfcPlannerSettings {
     }
 }
 
-/// Reads a planner settings struct written by C, field by field (its `mode` may hold any
-/// integer). The values are checked by the planner.
+/// Reads a planner settings struct written by C for a camera of `points` points, field by
+/// field (its `mode` may hold any integer), and checks it: the first value out of range
+/// (the planner's own checks, named by the struct's fields) or a count of per-feature gains
+/// that is not the camera's.
 ///
 /// # Safety
 ///
 /// `s` is non-NULL, aligned and valid for reads of a `PvfcPlannerSettings` (any bytes).
-unsafe fn read_planner_settings(s: *const PvfcPlannerSettings) -> Result<PlannerConfig, Failure> {
+unsafe fn read_planner_settings(
+    s: *const PvfcPlannerSettings,
+    points: usize,
+) -> Result<PlannerConfig, Failure> {
     let limit = |v: f64| (v != f64::INFINITY).then_some(v);
-    Ok(PlannerConfig {
+    let gains = match number!(s, ks_count) {
+        0 => Gains::Uniform(number!(s, ks)),
+        n if n == 2 * points => {
+            let values: [f64; PVFC_MAX_FEATURES] = number!(s, ks_per_feature);
+            let gains = Features::from_slice(&values[..n]).map_err(Failure::Camera)?;
+            Gains::PerFeature(gains)
+        }
+        given => {
+            return Err(Failure::GainCount {
+                given,
+                expected: 2 * points,
+            });
+        }
+    };
+    let config = PlannerConfig {
         k_cd: number!(s, k_cd),
         kappa: number!(s, kappa),
-        gains: Gains::Uniform(number!(s, ks)),
+        gains,
         rtol: number!(s, rtol),
         atol: number!(s, atol),
         max_steps_per_advance: number!(s, max_steps_per_advance),
@@ -231,7 +262,11 @@ unsafe fn read_planner_settings(s: *const PvfcPlannerSettings) -> Result<Planner
         pose_weight: number!(s, pose_weight),
         max_linear_speed: limit(number!(s, max_linear_speed)),
         max_angular_speed: limit(number!(s, max_angular_speed)),
-    })
+    };
+    match config.problems().next() {
+        Some(problem) => Err(Failure::PlannerSetting(problem)),
+        None => Ok(config),
+    }
 }
 
 /// Where the plan stands after a period.
@@ -485,7 +520,7 @@ pub unsafe extern "C" fn pvfc_loop_new(
             Reference::Constant(g_cd_final)
         } else {
             // SAFETY: non-NULL, valid for reads (any bytes) by the caller's guarantee.
-            let config = unsafe { read_planner_settings(planner) }?;
+            let config = unsafe { read_planner_settings(planner, model.point_count()) }?;
             let plan = Planner::new(model.clone(), g_bar0, g_cd_final, config)
                 .map_err(Failure::Planner)?;
             Reference::Planned(Box::new(plan))

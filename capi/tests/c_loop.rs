@@ -11,6 +11,7 @@ use std::ptr;
 
 use pvfc::camera::Features;
 use pvfc::nalgebra::{Matrix3, Vector3};
+use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::{Pose, Twist};
 use pvfc_capi::visual_loop::*;
 use pvfc_capi::*;
@@ -18,7 +19,9 @@ use pvfc_capi::*;
 mod common;
 mod paper_loop;
 use common::{message, settings};
-use paper_loop::{DT, FOV, POINTS, advance, error_to_goal, goal, rust_camera, rust_loop, start};
+use paper_loop::{
+    DT, FOV, POINTS, advance, error_to_goal, goal, rust_camera, rust_loop, rust_loop_with, start,
+};
 
 fn c_camera() -> PvfcCamera {
     let mut points = [[0.0; 3]; PVFC_MAX_POINTS];
@@ -78,7 +81,11 @@ struct Loop(*mut PvfcLoop);
 
 impl Loop {
     fn new(planned: bool) -> Self {
-        let planner = planner_settings();
+        Self::with(planned.then(planner_settings))
+    }
+
+    /// A loop with these planner settings, or the constant target for `None`.
+    fn with(planner: Option<PvfcPlannerSettings>) -> Self {
         let mut lp = ptr::null_mut();
         // SAFETY: valid pointers; the loop takes over the controller.
         let code = unsafe {
@@ -86,7 +93,7 @@ impl Loop {
                 &c_camera(),
                 &c_pose(&start()),
                 &c_pose(&goal()),
-                if planned { &planner } else { ptr::null() },
+                planner.as_ref().map_or(ptr::null(), |p| p),
                 new_controller(),
                 &mut lp,
             )
@@ -356,7 +363,7 @@ fn a_refused_loop_names_its_argument_and_leaves_the_controller_to_the_caller() {
                 }),
             ),
             PvfcStatus::InvalidPlannerSettings,
-            "pvfc_loop_new: planner: ",
+            "pvfc_loop_new: invalid planner setting `k_cd` = -1: must be finite and > 0",
         ),
         (
             refused_new(
@@ -369,7 +376,8 @@ fn a_refused_loop_names_its_argument_and_leaves_the_controller_to_the_caller() {
                 }),
             ),
             PvfcStatus::InvalidPlannerSettings,
-            "max_linear_speed",
+            "pvfc_loop_new: invalid planner setting `max_linear_speed` = NaN: must be finite \
+             and > 0",
         ),
     ];
     for ((code, text), expected, start) in cases {
@@ -554,4 +562,66 @@ fn the_camera_projects_as_the_rust_camera_and_refuses_what_has_no_image() {
     let code = unsafe { pvfc_camera_project(&c_camera(), &c_pose(&g), out.as_mut_ptr(), 9) };
     assert_eq!(code, PvfcStatus::InvalidArgument);
     assert_eq!(out, [7.0; 8], "nothing written");
+}
+
+#[test]
+fn per_feature_planner_gains_are_the_rust_planners() {
+    // Twice the gain on the x coordinates: another plan than the uniform gain's, the same
+    // as the Rust planner's with the same gains.
+    let gains: Vec<f64> = (0..8).map(|j| if j % 2 == 0 { 0.2 } else { 0.1 }).collect();
+    let mut settings = planner_settings();
+    settings.ks_count = gains.len();
+    settings.ks_per_feature[..gains.len()].copy_from_slice(&gains);
+    let (c, uniform) = (Loop::with(Some(settings)), Loop::new(true));
+    let config = PlannerConfig {
+        gains: Gains::PerFeature(Features::from_slice(&gains).unwrap()),
+        ..PlannerConfig::default()
+    };
+    let mut rust = rust_loop_with(Some(config));
+    let f = c_image(&start());
+    let mut differs = false;
+    for k in 0..20 {
+        let t = k as f64 * DT;
+        let out = c.step(t, &f);
+        let expected = rust.step(t, &Features::from_slice(&f).unwrap()).unwrap();
+        assert_eq!(out.v_wc, <[f64; 6]>::from(expected.v_wc), "period {k}");
+        differs |= uniform.step(t, &f).v_wc != out.v_wc;
+    }
+    assert!(differs, "the per-feature gains were not read");
+    // A count that is not two per point, and a gain out of range, are refused by name.
+    let mut lp = ptr::null_mut();
+    for (count, value, expected) in [
+        (
+            6,
+            0.1,
+            "pvfc_loop_new: invalid planner setting `ks_count` = 6: must be 0 (`ks` for every \
+             coordinate) or 8 (two gains per point of the camera)",
+        ),
+        (
+            8,
+            -1.0,
+            "pvfc_loop_new: invalid planner setting `ks_per_feature[3]` = -1: must be finite \
+             and > 0",
+        ),
+    ] {
+        let mut bad = settings;
+        bad.ks_count = count;
+        bad.ks_per_feature[3] = value;
+        let ctrl = new_controller();
+        // SAFETY: valid pointers; the controller stays the caller's on failure.
+        let code = unsafe {
+            pvfc_loop_new(
+                &c_camera(),
+                &c_pose(&start()),
+                &c_pose(&goal()),
+                &bad,
+                ctrl,
+                &mut lp,
+            )
+        };
+        assert_eq!(code, PvfcStatus::InvalidPlannerSettings, "{}", message());
+        assert!(message().starts_with(expected), "{}", message());
+        // SAFETY: still the caller's.
+        unsafe { pvfc_controller_free(ctrl) };
+    }
 }

@@ -58,9 +58,16 @@ pub fn advance(g_co: &Pose, v_wc: &Twist) -> Pose {
 /// The Rust library's loop of the paper's simulation: its camera, start and goal, the
 /// planner's default settings or the constant target, the controller's default settings.
 pub fn rust_loop(planned: bool) -> VisualFeedbackLoop<RecedingHorizonController> {
+    rust_loop_with(planned.then(PlannerConfig::default))
+}
+
+/// [`rust_loop`] with these planner settings, or the constant target for `None`.
+pub fn rust_loop_with(
+    planner: Option<PlannerConfig>,
+) -> VisualFeedbackLoop<RecedingHorizonController> {
     let camera = rust_camera();
-    let reference = if planned {
-        let plan = Planner::new(camera.clone(), start(), goal(), PlannerConfig::default());
+    let reference = if let Some(config) = planner {
+        let plan = Planner::new(camera.clone(), start(), goal(), config);
         Reference::Planned(Box::new(plan.unwrap()))
     } else {
         Reference::Constant(goal())
