@@ -4,9 +4,10 @@
 //! One job per module: [`scenario`] (TOML files and their checks), [`validation`] (the
 //! problem checks a configuration must pass before it runs), [`sensor`] (the camera as a
 //! sensor: noise, frame hold, latency, depth watchdog), [`plant`] (the true relative pose
-//! and the robot's kinematic limits), [`simulator`] (the library's control loop closed
-//! around sensor and plant), [`record`] (the time series and CSV), [`metrics`] (cost (29)
-//! and field-of-view statistics), [`figures`] (the paper's figures, drawn with `plotters`),
+//! and the robot's kinematic limits), [`control`] (a scenario's control loop, minus sensor
+//! and plant), [`simulator`] (the library's control loop closed around sensor and plant),
+//! [`record`] (the time series and CSV), [`metrics`] (cost (29) and field-of-view
+//! statistics), [`figures`] (the paper's figures, drawn with `plotters`),
 //! [`model`] (the generated models a scenario's receding-horizon law can run), [`keypath`]
 //! (dotted keys into a scenario's TOML document), [`reproduce`] (all comparisons of
 //! Sections 4 and 5 and their tables), [`output`] (an output folder that is never
@@ -17,6 +18,7 @@
 //! figures, with the same plotting code).
 
 pub mod assumptions;
+pub mod control;
 pub mod figures;
 pub mod keypath;
 pub mod metrics;

@@ -7,7 +7,11 @@
 //! the velocity the scenario says the observer knows (executed or commanded) -> the plant
 //! is propagated exactly under zero-order hold -> the cost (29) is accumulated with the
 //! true errors. An application embedding the controller runs exactly this loop, so the
-//! paper's tables come from the code an application links.
+//! paper's tables come from the code an application links; the loop itself is built by
+//! [`visual_loop`], the builder the Python package uses too.
+//!
+//! [`VisualFeedbackLoop::command`]: pvfc::controller::VisualFeedbackLoop::command
+//! [`VisualFeedbackLoop::commit`]: pvfc::controller::VisualFeedbackLoop::commit
 
 use core::fmt;
 use std::io;
@@ -16,15 +20,12 @@ use std::time::Instant;
 use serde::Serialize;
 
 use pvfc::camera::Features;
-use pvfc::cgmres::{SolverError, StartReport, Status};
-use pvfc::controller::{
-    ControlLaw, ControllerError, PassivityController, Reference, VisualFeedbackLoop, error_state,
-    stage_cost,
-};
-use pvfc::observer::{Estimate, VisualMotionObserver};
-use pvfc::planner::{Planner, PlannerError, PlannerStatus};
-use pvfc::se3::{self, ErrorState, PackedState, Pose, Twist};
+use pvfc::cgmres::SolverError;
+use pvfc::controller::{ControlLaw, ControllerError, error_state, stage_cost};
+use pvfc::planner::{PlannerError, PlannerStatus};
+use pvfc::se3::{self, PackedState, Pose, Twist};
 
+use crate::control::visual_loop;
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
 use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
@@ -32,7 +33,6 @@ use crate::scenario::{LawKind, Scenario};
 use crate::sensor::{Camera, SensorError};
 use crate::sweep::{Outcome, Tolerances};
 use crate::text;
-use pvfc::DynRecedingHorizonController;
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -74,51 +74,6 @@ impl fmt::Display for SimError {
 }
 
 impl std::error::Error for SimError {}
-
-/// The law of a run, chosen by the scenario: one type for the loop.
-#[derive(Clone, Debug)]
-enum Law {
-    Passivity(PassivityController),
-    Rhc(DynRecedingHorizonController),
-}
-
-impl Law {
-    /// What the receding-horizon law's initial solve found (`None` for passivity).
-    fn start_report(&self) -> Option<&StartReport> {
-        match self {
-            Law::Passivity(_) => None,
-            Law::Rhc(c) => c.start_report(),
-        }
-    }
-}
-
-impl ControlLaw for Law {
-    fn input_with_stop(
-        &mut self,
-        t: f64,
-        estimate: &Estimate,
-        stop: &dyn Fn() -> bool,
-    ) -> Result<ErrorState, ControllerError> {
-        match self {
-            Law::Passivity(c) => c.input_with_stop(t, estimate, stop),
-            Law::Rhc(c) => c.input_with_stop(t, estimate, stop),
-        }
-    }
-
-    fn solver_status(&self) -> Option<&Status> {
-        match self {
-            Law::Passivity(c) => c.solver_status(),
-            Law::Rhc(c) => c.solver_status(),
-        }
-    }
-
-    fn period(&self) -> Option<f64> {
-        match self {
-            Law::Passivity(c) => c.period(),
-            Law::Rhc(c) => c.period(),
-        }
-    }
-}
 
 /// One line of per-point FOV figures.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -382,32 +337,10 @@ pub fn run_until_failure(
     let model = sc.camera.clone();
     let dt = sc.dt;
     let steps = sc.steps();
-    let at_start = |source| SimError::Controller { time: 0.0, source };
-    let law = match sc.law {
-        LawKind::Passivity => Law::Passivity(
-            match sc.passivity_gain {
-                Some(k) => PassivityController::with_gain(k),
-                None => PassivityController::from_weights(&sc.weights()),
-            }
-            .map_err(at_start)?,
-        ),
-        LawKind::Rhc => Law::Rhc(sc.parameters.law(sc.rhc).map_err(at_start)?),
-    };
-    let reference = match &sc.planner {
-        Some(cfg) => Reference::Planned(Box::new(
-            Planner::new(model.clone(), sc.g_bar0, sc.g_cd_f, *cfg).map_err(SimError::Planner)?,
-        )),
-        None => Reference::Constant(sc.g_cd_f),
-    };
+    // The loop is the scenario's controller as anyone else builds it; the sensor, after it,
+    // is the simulation's alone.
+    let mut lp = visual_loop(sc)?;
     let mut sensor = Camera::new(model.clone(), sc.sensor, dt).map_err(SimError::Camera)?;
-    let mut lp = VisualFeedbackLoop::new(
-        model.clone(),
-        VisualMotionObserver::new(sc.g_bar0),
-        reference,
-        law,
-        dt,
-    )
-    .map_err(at_start)?;
     let mut plant = Plant::new(sc.plant, sc.g_co0);
     let f_final = model.project(&sc.g_cd_f);
 

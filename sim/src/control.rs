@@ -1,0 +1,105 @@
+//! The controller a scenario describes: the library's [`VisualFeedbackLoop`] built from
+//! the file's camera, initial estimate, reference, law and period, without the plant, the
+//! sensor or the true pose.
+//!
+//! One builder for every caller: the simulator closes this loop around its sensor and
+//! plant ([`crate::simulator`]), and the Python package hands it to a user who closes it
+//! around a camera of their own (`pvfc.VisualFeedbackLoop.from_scenario`). A loop built
+//! twice would be a loop that can drift from the one whose tables the paper's reproduction
+//! checks.
+
+use pvfc::DynRecedingHorizonController;
+use pvfc::cgmres::{StartReport, Status};
+use pvfc::controller::{
+    ControlLaw, ControllerError, PassivityController, Reference, VisualFeedbackLoop,
+};
+use pvfc::observer::{Estimate, VisualMotionObserver};
+use pvfc::planner::Planner;
+use pvfc::se3::ErrorState;
+
+use crate::scenario::{LawKind, Scenario};
+use crate::simulator::SimError;
+
+/// The law of a scenario (`controller.law`): one type for the loop whichever the file
+/// chose.
+#[derive(Clone, Debug)]
+pub enum Law {
+    /// `u = K x`, with the file's `passivity_gain` or `K = (rho/2) diag(r)^-1`.
+    Passivity(PassivityController),
+    /// C/GMRES on the file's model (`controller.model`) with its `[rhc]` settings.
+    Rhc(DynRecedingHorizonController),
+}
+
+impl Law {
+    /// What the receding-horizon law's initial solve found (`None` for passivity, and
+    /// before the first period).
+    pub fn start_report(&self) -> Option<&StartReport> {
+        match self {
+            Law::Passivity(_) => None,
+            Law::Rhc(c) => c.start_report(),
+        }
+    }
+}
+
+impl ControlLaw for Law {
+    fn input_with_stop(
+        &mut self,
+        t: f64,
+        estimate: &Estimate,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<ErrorState, ControllerError> {
+        match self {
+            Law::Passivity(c) => c.input_with_stop(t, estimate, stop),
+            Law::Rhc(c) => c.input_with_stop(t, estimate, stop),
+        }
+    }
+
+    fn solver_status(&self) -> Option<&Status> {
+        match self {
+            Law::Passivity(c) => c.solver_status(),
+            Law::Rhc(c) => c.solver_status(),
+        }
+    }
+
+    fn period(&self) -> Option<f64> {
+        match self {
+            Law::Passivity(c) => c.period(),
+            Law::Rhc(c) => c.period(),
+        }
+    }
+}
+
+/// A scenario's control loop: its camera model (points, intrinsics, FOV), the observer
+/// started at `initial.g_bar`, the reference (the planner with `[planner]` from `g_bar(0)`
+/// to `target.g_cd`, or that target held constant), the law and `time.dt`.
+///
+/// Errors as the simulator reports them before its first period: a law or loop refused
+/// as a [`SimError::Controller`] at time 0, a planner as a [`SimError::Planner`].
+pub fn visual_loop(sc: &Scenario) -> Result<VisualFeedbackLoop<Law>, SimError> {
+    let at_start = |source| SimError::Controller { time: 0.0, source };
+    let law = match sc.law {
+        LawKind::Passivity => Law::Passivity(
+            match sc.passivity_gain {
+                Some(k) => PassivityController::with_gain(k),
+                None => PassivityController::from_weights(&sc.weights()),
+            }
+            .map_err(at_start)?,
+        ),
+        LawKind::Rhc => Law::Rhc(sc.parameters.law(sc.rhc).map_err(at_start)?),
+    };
+    let reference = match &sc.planner {
+        Some(cfg) => Reference::Planned(Box::new(
+            Planner::new(sc.camera.clone(), sc.g_bar0, sc.g_cd_f, *cfg)
+                .map_err(SimError::Planner)?,
+        )),
+        None => Reference::Constant(sc.g_cd_f),
+    };
+    VisualFeedbackLoop::new(
+        sc.camera.clone(),
+        VisualMotionObserver::new(sc.g_bar0),
+        reference,
+        law,
+        sc.dt,
+    )
+    .map_err(at_start)
+}
