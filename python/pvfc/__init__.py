@@ -13,7 +13,9 @@ symbolically derived kernels. This package runs the Rust library and simulator i
   array;
 * :func:`reproduce` writes the paper's tables and figures, as ``pvfc reproduce`` does;
 * :class:`Controller` is the C/GMRES controller of the paper's model for a loop of one's
-  own: ``u = ctl.update(t, X)``.
+  own: ``u = ctl.update(t, X)``;
+* :class:`VisualFeedbackLoop` is a scenario's whole controller (observer, planner, law,
+  camera velocity) for a camera of one's own: ``v_wc = loop.step(t, features).v_wc``.
 
 Errors: :class:`ScenarioError` (a ``ValueError``) for a rejected scenario or value,
 :class:`SimulationError` for a run that stopped (a point crossing the image plane, the
@@ -44,12 +46,14 @@ from ._native import (
     PARAMETER_NAMES,
     STATE_NAMES,
     Controller,
+    LoopOutput,
     Scenario,
     ScenarioError,
     Section,
     SimulationError,
     SolverError,
     Status,
+    VisualFeedbackLoop,
     __version__,
     _scenario_from_toml,
     builtin_scenario,
@@ -68,6 +72,7 @@ __all__ = [
     "PARAMETER_NAMES",
     "STATE_NAMES",
     "Controller",
+    "LoopOutput",
     "Reproduction",
     "SweepResult",
     "Scenario",
@@ -77,6 +82,7 @@ __all__ = [
     "SimulationResult",
     "SolverError",
     "Status",
+    "VisualFeedbackLoop",
     "__version__",
     "builtin_scenario",
     "load_scenario",

@@ -329,7 +329,11 @@ impl PyStatus {
     }
 }
 
-fn start_report_to_py<'py>(py: Python<'py>, r: &StartReport) -> PyResult<Bound<'py, PyDict>> {
+/// The initial solve's report as a dict (`Controller.start_report`).
+pub(crate) fn start_report_to_py<'py>(
+    py: Python<'py>,
+    r: &StartReport,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let method = toml::Value::try_from(r.method)
         .ok()
@@ -717,7 +721,8 @@ impl Controller {
 /// translation would be dropped without a word).
 const BOTTOM_ROW_TOLERANCE: f64 = 1e-12;
 
-fn pose_from(m: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
+/// A pose argument (a 4 x 4 homogeneous transform), refused by name when it is not one.
+pub(crate) fn pose_from(m: &Bound<'_, PyAny>, what: &str) -> PyResult<Pose> {
     let a = args::real_matrix4(
         m,
         what,

@@ -3,7 +3,8 @@
 //! The Python layer (`python/pvfc/__init__.py`) builds the public API on these pieces:
 //! [`scenario`] (scenario documents edited by key path and checked by the simulator's
 //! loader), [`run`] (one simulation as a NumPy table, the paper's reproduction),
-//! [`controller`] (the C/GMRES solver of the paper's model), [`errors`] (the exceptions)
+//! [`controller`] (the C/GMRES solver of the paper's model), [`visual_loop`] (the whole
+//! control loop of a scenario minus its plant), [`errors`] (the exceptions)
 //! [`convert`] (Python values to and from TOML values) and [`args`] (numbers and arrays
 //! from Python, refused by name when they are not real). No panic crosses into Python:
 //! every call into the library is guarded and a panic becomes a `RuntimeError`.
@@ -20,6 +21,7 @@ pub mod errors;
 pub mod run;
 pub mod scenario;
 mod signals;
+pub mod visual_loop;
 
 /// The extension module.
 #[pymodule]
@@ -32,6 +34,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scenario::Section>()?;
     m.add_class::<controller::Controller>()?;
     m.add_class::<controller::PyStatus>()?;
+    m.add_class::<visual_loop::PyVisualLoop>()?;
+    m.add_class::<visual_loop::LoopOutput>()?;
     m.add_function(wrap_pyfunction!(scenario::builtin_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::_scenario_from_toml, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
