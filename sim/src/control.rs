@@ -103,3 +103,48 @@ pub fn visual_loop(sc: &Scenario) -> Result<VisualFeedbackLoop<Law>, SimError> {
     )
     .map_err(at_start)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Overrides;
+    use pvfc::nalgebra::Vector3;
+    use pvfc::se3::Pose;
+
+    const PAPER: &str = include_str!("../../scenarios/paper-simulation.toml");
+
+    /// Each piece of the loop is the file's: the simulator and the Python package agree
+    /// with each other through this one builder, so only a test of its own sees a piece
+    /// taken from the wrong key.
+    #[test]
+    fn the_loop_is_the_scenarios_controller() {
+        let mut sc = Scenario::from_toml(PAPER, "paper-simulation.toml", &Overrides::default())
+            .expect("the paper's scenario");
+        // An estimate away from the true start (the file's are equal), so that taking one
+        // for the other shows.
+        sc.g_bar0 = Pose::from_rotation_vector(Vector3::new(0.1, 0.2, -1.3), Vector3::zeros());
+        let lp = visual_loop(&sc).expect("the loop");
+        assert_eq!(lp.observer().estimate(), &sc.g_bar0);
+        assert_eq!(lp.camera(), &sc.camera);
+        assert_eq!(lp.period(), sc.dt);
+        let Law::Rhc(rhc) = lp.law() else {
+            panic!("controller.law = \"rhc\" built {:?}", lp.law())
+        };
+        assert_eq!(*rhc.solver().settings(), sc.rhc);
+        let planner = lp.reference().planner().expect("controller.planner = true");
+        // The plan starts at the estimate, g_cd(0) = gbar(0), and ends at the target.
+        assert_eq!(planner.pose(), &sc.g_bar0);
+        assert_eq!(planner.final_pose(), &sc.g_cd_f);
+        assert_eq!(Some(*planner.config()), sc.planner);
+
+        sc.law = LawKind::Passivity;
+        sc.passivity_gain = Some([2.0; 12]);
+        sc.planner = None;
+        let lp = visual_loop(&sc).expect("the loop");
+        let Law::Passivity(k) = lp.law() else {
+            panic!("controller.law = \"passivity\" built {:?}", lp.law())
+        };
+        assert_eq!(k.gain().as_slice(), &[2.0; 12]);
+        assert!(matches!(lp.reference(), Reference::Constant(g) if *g == sc.g_cd_f));
+    }
+}
