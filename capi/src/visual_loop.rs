@@ -437,11 +437,7 @@ pub unsafe extern "C" fn pvfc_camera_project(
             return Err(Failure::Null("features"));
         }
         feature_count(&model, n)?;
-        if let Some((point, depth)) = model
-            .depths(&g_co)
-            .enumerate()
-            .find(|(_, d)| !(*d != 0.0 && d.is_finite()))
-        {
+        if let Some((point, depth)) = model.point_without_image(&g_co) {
             return Err(Failure::Depth { point, depth });
         }
         let f = model.project(&g_co);

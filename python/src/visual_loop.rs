@@ -355,11 +355,7 @@ impl PyVisualLoop {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let g = pose_from(g_co, "g_co")?;
         let camera = self.inner.camera();
-        if let Some((point, depth)) = camera
-            .depths(&g)
-            .enumerate()
-            .find(|(_, d)| !(*d != 0.0 && d.is_finite()))
-        {
+        if let Some((point, depth)) = camera.point_without_image(&g) {
             return Err(value_error(format!(
                 "g_co: point {point} is at depth {depth:e} m, on the camera's plane: it has no \
                  image"
@@ -368,10 +364,22 @@ impl PyVisualLoop {
         image_array(py, &camera.project(&g))
     }
 
-    /// The observer's estimate `gbar` of the relative pose `g_co`, 4 x 4.
+    /// The observer's estimate `gbar` of the relative pose `g_co`, 4 x 4. Set it to
+    /// re-initialise the observer (after the target was lost, or after a motion that left
+    /// an estimate with no image); refused between a `command` and its `commit`
+    /// (`RuntimeError`: the input commanded was chosen for the old estimate).
     #[getter]
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         pose_array(py, self.inner.observer().estimate())
+    }
+
+    #[setter]
+    fn set_estimate(&mut self, py: Python<'_>, g_bar: &Bound<'_, PyAny>) -> PyResult<()> {
+        // The pose is checked here (finite, a rotation), so only the order can be refused.
+        let g = pose_from(g_bar, "estimate")?;
+        self.inner
+            .set_estimate(g)
+            .map_err(|e| self.error(py, f64::NAN, e, None))
     }
 
     /// The reference pose `g_cd` now (the next period's), 4 x 4.

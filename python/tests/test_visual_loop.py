@@ -445,3 +445,34 @@ def test_a_period_lets_other_threads_run_and_keeps_its_loop_to_itself(paper) -> 
     f = loop.project(g)
     t = (k + 1) * loop.dt
     np.testing.assert_array_equal(loop.step(t, f).v_wc, twin.step(t, f).v_wc)
+
+
+def test_a_new_estimate_is_checked_and_waits_for_the_commit(paper) -> None:
+    """`estimate` set re-initialises the observer: a pose that is none is refused, so is a
+    new estimate while a command awaits its commit, and each refusal keeps the old one; set
+    at the true pose after a wrong start, the next period's state is the true error."""
+    sc = paper.copy()
+    sc.update({"controller.planner": False})
+    loop = pvfc.VisualFeedbackLoop.from_scenario(sc)
+    g_co = pose(sc["initial.g_co"])
+    before = loop.estimate
+    bad = g_co.copy()
+    bad[0, 3] = np.nan
+    with pytest.raises(ValueError, match="estimate: not finite"):
+        loop.estimate = bad
+    np.testing.assert_array_equal(loop.estimate, before)
+    out = loop.command(0.0, loop.project(g_co))
+    moved = g_co.copy()
+    moved[2, 3] -= 0.1
+    with pytest.raises(RuntimeError, match="set_estimate\\(\\) called where commit\\(\\) was due"):
+        loop.estimate = moved
+    np.testing.assert_array_equal(loop.estimate, before)
+    loop.commit(out.v_wc)
+    # The observer believes the target 10 cm farther than it is; the estimate set to the
+    # truth, it is the truth, and the estimation error it then sees is zero.
+    loop.estimate = moved
+    np.testing.assert_array_equal(loop.estimate, moved)
+    loop.estimate = g_co
+    np.testing.assert_array_equal(loop.estimate, g_co)
+    out = loop.command(sc["time.dt"], loop.project(g_co))
+    np.testing.assert_allclose(out.X[7:10], 0.0, atol=1e-12)

@@ -829,17 +829,23 @@ impl<const P: usize> CameraModel<P> {
         f
     }
 
+    /// The first point that `g_co` puts at a depth of zero or one that is not finite, with
+    /// that depth: such a point has no image (its features would not be finite).
+    pub fn point_without_image(&self, g_co: &Pose) -> Option<(usize, f64)> {
+        self.depths(g_co)
+            .enumerate()
+            .find(|(_, depth)| !(*depth != 0.0 && depth.is_finite()))
+    }
+
     /// Projection with the depths checked to be non-zero and finite features.
     pub fn project_checked(&self, g_co: &Pose, time: f64) -> Result<Features<P>, CameraError> {
-        for (point, depth) in self.depths(g_co).enumerate() {
-            if !(depth != 0.0 && depth.is_finite()) {
-                return Err(CameraError::Depth {
-                    point,
-                    time,
-                    depth,
-                    initial_sign: 0.0,
-                });
-            }
+        if let Some((point, depth)) = self.point_without_image(g_co) {
+            return Err(CameraError::Depth {
+                point,
+                time,
+                depth,
+                initial_sign: 0.0,
+            });
         }
         Ok(self.project(g_co))
     }
