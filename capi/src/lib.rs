@@ -779,6 +779,12 @@ enum Failure {
     Planner(PlannerError),
     /// A planner settings field out of range, named as C names it.
     PlannerSetting(ParameterProblem),
+    /// An enum field of the planner settings holds no value of its enum.
+    PlannerChoice {
+        field: &'static str,
+        code: u32,
+        names: &'static [&'static str],
+    },
     /// A count of per-feature planner gains that is neither 0 nor two per point.
     GainCount { given: usize, expected: usize },
 }
@@ -801,7 +807,9 @@ impl Failure {
             Self::Camera(_) => PvfcStatus::InvalidCamera,
             Self::Pose { .. } | Self::Depth { .. } => PvfcStatus::InvalidPose,
             Self::Planner(e) => PvfcStatus::of_planner(e),
-            Self::PlannerSetting(_) | Self::GainCount { .. } => PvfcStatus::InvalidPlannerSettings,
+            Self::PlannerSetting(_) | Self::PlannerChoice { .. } | Self::GainCount { .. } => {
+                PvfcStatus::InvalidPlannerSettings
+            }
         }
     }
 }
@@ -812,11 +820,14 @@ impl fmt::Display for Failure {
             Self::Null(arg) => write!(f, "argument `{arg}` is NULL"),
             Self::Choice { field, code, names } => {
                 write!(f, "invalid setting `{field}` = {code}: must be one of")?;
-                for (i, name) in names.iter().enumerate() {
-                    let sep = if i == 0 { " " } else { ", " };
-                    write!(f, "{sep}{name} ({i})")?;
-                }
-                Ok(())
+                choices(f, names)
+            }
+            Self::PlannerChoice { field, code, names } => {
+                write!(
+                    f,
+                    "invalid planner setting `{field}` = {code}: must be one of"
+                )?;
+                choices(f, names)
             }
             Self::DefaultZeta { dt, error } => write!(
                 f,
@@ -878,6 +889,14 @@ impl fmt::Display for Failure {
                  weights struct: use {instead}"
             ),
             Self::Loop(e) => write!(f, "{e}"),
+            // Some of the camera module's messages name the camera themselves: once is
+            // enough ("camera: camera: intrinsic ..." before).
+            Self::Camera(
+                e @ (CameraError::NonFinitePoint { .. }
+                | CameraError::Intrinsic { .. }
+                | CameraError::Fov { .. }
+                | CameraError::CollinearPoints { .. }),
+            ) => write!(f, "{e}"),
             Self::Camera(e) => write!(f, "camera: {e}"),
             Self::Pose { argument, error } => write!(f, "argument `{argument}` {error}"),
             Self::Depth { point, depth } => write!(
@@ -901,6 +920,15 @@ impl fmt::Display for Failure {
             ),
         }
     }
+}
+
+/// The names of an enum's values with their codes, each code its index: ` A (0), B (1)`.
+fn choices(f: &mut fmt::Formatter<'_>, names: &[&str]) -> fmt::Result {
+    for (i, name) in names.iter().enumerate() {
+        let sep = if i == 0 { " " } else { ", " };
+        write!(f, "{sep}{name} ({i})")?;
+    }
+    Ok(())
 }
 
 /// Runs an entry point's body: no panic escapes, and a failure becomes its status code with

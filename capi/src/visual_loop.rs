@@ -258,7 +258,10 @@ unsafe fn read_planner_settings(
         max_steps_per_advance: number!(s, max_steps_per_advance),
         converged_phi: number!(s, converged_phi),
         stall_rate: number!(s, stall_rate),
-        mode: choice!(s, mode, PvfcPlannerMode),
+        // An enum field like the solver settings' (`choice!`), but refused as a planner
+        // setting: `PVFC_STATUS_INVALID_PLANNER_SETTINGS`, as the struct's fields are.
+        // SAFETY: as above.
+        mode: unsafe { planner_mode(s) }?,
         pose_weight: number!(s, pose_weight),
         max_linear_speed: limit(number!(s, max_linear_speed)),
         max_angular_speed: limit(number!(s, max_angular_speed)),
@@ -267,6 +270,25 @@ unsafe fn read_planner_settings(
         Some(problem) => Err(Failure::PlannerSetting(problem)),
         None => Ok(config),
     }
+}
+
+/// The `mode` field of a planner settings struct written by C, read as the integer it may
+/// be.
+///
+/// # Safety
+///
+/// As for `read_planner_settings`.
+unsafe fn planner_mode(s: *const PvfcPlannerSettings) -> Result<PlannerMode, Failure> {
+    // SAFETY: non-NULL, aligned, valid for reads (caller's guarantee); an enum field has
+    // the size of a `u32` (asserted), read as one.
+    let code = unsafe { (&raw const (*s).mode).cast::<u32>().read() };
+    PvfcPlannerMode::decode(code)
+        .map(Into::into)
+        .ok_or(Failure::PlannerChoice {
+            field: "mode",
+            code,
+            names: PvfcPlannerMode::NAMES,
+        })
 }
 
 /// Where the plan stands after a period.

@@ -299,19 +299,29 @@ fn a_refused_loop_names_its_argument_and_leaves_the_controller_to_the_caller() {
             "pvfc_loop_new: camera: 17 points given; 3 to 16 are supported",
         ),
         (
+            // Named once ("camera: camera: object point 1 ..." before).
             with_camera(&|c| c.points[1][2] = f64::NAN),
             PvfcStatus::InvalidCamera,
-            "pvfc_loop_new: camera: ",
+            "pvfc_loop_new: camera: object point 1 has coordinate z = NaN (not finite)",
         ),
         (
             with_camera(&|c| c.lx = 0.0),
             PvfcStatus::InvalidCamera,
-            "pvfc_loop_new: camera: ",
+            "pvfc_loop_new: camera: intrinsic `lx` = 0: must be finite and > 0",
         ),
         (
             with_camera(&|c| c.fov.x_max = -300.0),
             PvfcStatus::InvalidCamera,
-            "pvfc_loop_new: camera: ",
+            "pvfc_loop_new: camera: field of view along x has minimum -240 and maximum -300: \
+             both must be finite with minimum < maximum",
+        ),
+        (
+            with_camera(&|c| {
+                c.point_count = 3;
+                c.points[2] = [0.0, 0.05, 0.0];
+            }),
+            PvfcStatus::InvalidCamera,
+            "pvfc_loop_new: camera: the object points are collinear or coincide",
         ),
         (
             refused_new(
@@ -397,11 +407,14 @@ fn a_refused_loop_names_its_argument_and_leaves_the_controller_to_the_caller() {
     let mut lp = ptr::null_mut();
     // SAFETY: valid pointers; `bad_mode` is read field by field.
     let code = unsafe { pvfc_loop_new(&camera, &g_bar0, &g_cd, bad_mode.as_ptr(), ctrl, &mut lp) };
-    assert_eq!(code, PvfcStatus::InvalidSettings, "{}", message());
+    // The planner settings' code, as every other field of the struct (the header's
+    // `PVFC_STATUS_INVALID_PLANNER_SETTINGS`: 'or its `mode` holds no value of its enum'),
+    // not the solver settings' INVALID_SETTINGS.
+    assert_eq!(code, PvfcStatus::InvalidPlannerSettings, "{}", message());
     assert_eq!(
         message(),
-        "pvfc_loop_new: invalid setting `mode` = 7: must be one of PVFC_PLANNER_MODE_IMAGE \
-         (0), PVFC_PLANNER_MODE_HYBRID (1)"
+        "pvfc_loop_new: invalid planner setting `mode` = 7: must be one of \
+         PVFC_PLANNER_MODE_IMAGE (0), PVFC_PLANNER_MODE_HYBRID (1)"
     );
     // SAFETY: still the caller's.
     unsafe { pvfc_controller_free(ctrl) };
