@@ -201,8 +201,10 @@ typedef enum PvfcStatus {
   PVFC_STATUS_INVALID_CAMERA = 17,
   /**
    * A pose is refused: an entry that is not finite, a rotation part that is not a
-   * rotation matrix (`|R^T R - I| + |det R - 1|` above 1e-9), or, for a planner's start
-   * or goal, an image with a feature outside the field of view. Nothing was changed.
+   * rotation matrix (`|R^T R - I| + |det R - 1|` above 1e-9), a point of the target at
+   * depth zero (no image), a loop's pose with points on both sides of the image plane or
+   * on the other side than the loop's other poses, or, for a planner's start or goal, an
+   * image with a feature outside the field of view. Nothing was changed.
    */
   PVFC_STATUS_INVALID_POSE = 18,
   /**
@@ -688,6 +690,15 @@ typedef struct PvfcFov {
  * of the points `g_co p_oi = (x_i, y_i, z_i)` (eq. (4)), and the field of view the planner
  * keeps them in. The paper's simulation: 4 points (a 10 cm square with one corner lifted 5
  * cm), `lx = ly = 1000` px, the view `(-240, 240) x (-320, 320)` px.
+ *
+ * Image coordinates are centred on the optical axis, with no principal point, skew or
+ * distortion: a calibrated camera's pixel `(u, v)`, undistorted, with principal point
+ * `(c_x, c_y)` and focal lengths `f_x, f_y` in pixels, is `f = (u - c_x, v - c_y)` with
+ * `lx = f_x`, `ly = f_y`; a `W x H` image's view is `(-c_x, W - c_x) x (-c_y, H - c_y)`.
+ * The depth `z_i` may be positive (the usual camera frame: `z` along the optical axis
+ * towards the scene) or negative (the paper's frame: its target at `z = -1.35` m, where a
+ * point at positive `x` is imaged at negative `f_x`), one sign for the whole target at
+ * every pose (docs/notes/conventions.md).
  */
 typedef struct PvfcCamera {
   /**
@@ -1282,10 +1293,16 @@ enum PvfcStatus pvfc_camera_project(const struct PvfcCamera *camera,
  * `pvfc_controller_reset`; updating it other than through the loop would move the
  * solver's clock past the loop's. The camera, poses and settings are copied.
  *
+ * The depth sign: the target's points may lie at negative camera `z` (the paper's
+ * convention: its target at `z = -1.35` m) or at positive `z` (the common one), but on one
+ * side for the whole target, at `g_bar0` and at `g_cd_final` alike (a goal on the other
+ * side would put the target behind the camera, reached through it).
+ *
  * Fails, with `*out` NULL and `ctrl` still the caller's, unchanged, with
  * `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_CAMERA`, `PVFC_STATUS_INVALID_POSE`
- * (naming the pose: not a pose, or a planner's start or goal whose image leaves the
- * view), `PVFC_STATUS_INVALID_PLANNER_SETTINGS` (naming the field) or
+ * (naming the pose: not a pose, a point at depth zero, points on both sides of the image
+ * plane or on the other side than at `g_bar0`, or a planner's start or goal whose image
+ * leaves the view), `PVFC_STATUS_INVALID_PLANNER_SETTINGS` (naming the field) or
  * `PVFC_STATUS_ALLOCATION`.
  *
  * # Safety
@@ -1402,7 +1419,9 @@ enum PvfcStatus pvfc_loop_estimate(const struct PvfcLoop *lp, struct PvfcPose *o
  * Replaces the observer's estimate `gbar` of `g_co` with `*g_bar` (re-initialisation after
  * the target was lost, or after an executed motion that left an estimate with no image:
  * `PVFC_STATUS_OBSERVER_FAILED`). Fails, the estimate kept, with
- * `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose) or
+ * `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose, a point at depth
+ * zero, or a point on the other side of the image plane than at the loop's `g_bar0` and
+ * `g_cd_final`) or
  * `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it chose was for the
  * old estimate). Allocates nothing.
  *

@@ -147,8 +147,10 @@ pub enum PvfcStatus {
     /// finite with `min < max` on each axis. Nothing was created or written.
     InvalidCamera = 17,
     /// A pose is refused: an entry that is not finite, a rotation part that is not a
-    /// rotation matrix (`|R^T R - I| + |det R - 1|` above 1e-9), or, for a planner's start
-    /// or goal, an image with a feature outside the field of view. Nothing was changed.
+    /// rotation matrix (`|R^T R - I| + |det R - 1|` above 1e-9), a point of the target at
+    /// depth zero (no image), a loop's pose with points on both sides of the image plane or
+    /// on the other side than the loop's other poses, or, for a planner's start or goal, an
+    /// image with a feature outside the field of view. Nothing was changed.
     InvalidPose = 18,
     /// A planner settings field is out of range, or its `mode` holds no value of its enum.
     /// Nothing was created.
@@ -766,9 +768,22 @@ enum Failure {
     Loop(ControllerError),
     /// A camera struct the camera model refuses.
     Camera(CameraError),
-    /// A pose that puts a point at a depth of zero or one that is not finite: it has no
-    /// image.
-    Depth { point: usize, depth: f64 },
+    /// A pose argument that puts a point at a depth of zero or one that is not finite: it
+    /// has no image.
+    Depth {
+        argument: &'static str,
+        point: usize,
+        depth: f64,
+    },
+    /// A pose argument that puts a point on the other side of the image plane than
+    /// `against` (a description of the poses that fixed the target's depth sign `sign`).
+    DepthSide {
+        argument: &'static str,
+        point: usize,
+        depth: f64,
+        against: &'static str,
+        sign: f64,
+    },
     /// A pose argument that is not a pose.
     Pose {
         /// The argument's name.
@@ -805,7 +820,9 @@ impl Failure {
             | Self::NotThePapersModel { .. } => PvfcStatus::InvalidArgument,
             Self::Loop(e) => PvfcStatus::of_loop(e),
             Self::Camera(_) => PvfcStatus::InvalidCamera,
-            Self::Pose { .. } | Self::Depth { .. } => PvfcStatus::InvalidPose,
+            Self::Pose { .. } | Self::Depth { .. } | Self::DepthSide { .. } => {
+                PvfcStatus::InvalidPose
+            }
             Self::Planner(e) => PvfcStatus::of_planner(e),
             Self::PlannerSetting(_) | Self::PlannerChoice { .. } | Self::GainCount { .. } => {
                 PvfcStatus::InvalidPlannerSettings
@@ -899,10 +916,29 @@ impl fmt::Display for Failure {
             ) => write!(f, "{e}"),
             Self::Camera(e) => write!(f, "camera: {e}"),
             Self::Pose { argument, error } => write!(f, "argument `{argument}` {error}"),
-            Self::Depth { point, depth } => write!(
+            Self::Depth {
+                argument,
+                point,
+                depth,
+            } => write!(
                 f,
-                "argument `g_co` puts point {point} at depth {}: it has no image",
+                "argument `{argument}` puts point {point} at depth {}: it has no image",
                 Num(*depth)
+            ),
+            Self::DepthSide {
+                argument,
+                point,
+                depth,
+                against,
+                sign,
+            } => write!(
+                f,
+                "argument `{argument}` puts point {point} at depth {}, on the other side of the \
+                 image plane than {against} (depth sign {}): a camera cannot see the whole \
+                 target at both; every pose of a loop has one depth sign for every point \
+                 (docs/notes/conventions.md, 'Depth sign')",
+                Num(*depth),
+                if *sign < 0.0 { "-" } else { "+" }
             ),
             Self::Planner(e) => write!(f, "{e}"),
             Self::PlannerSetting(p) => {

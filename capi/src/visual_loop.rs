@@ -83,6 +83,15 @@ pub struct PvfcFov {
 /// of the points `g_co p_oi = (x_i, y_i, z_i)` (eq. (4)), and the field of view the planner
 /// keeps them in. The paper's simulation: 4 points (a 10 cm square with one corner lifted 5
 /// cm), `lx = ly = 1000` px, the view `(-240, 240) x (-320, 320)` px.
+///
+/// Image coordinates are centred on the optical axis, with no principal point, skew or
+/// distortion: a calibrated camera's pixel `(u, v)`, undistorted, with principal point
+/// `(c_x, c_y)` and focal lengths `f_x, f_y` in pixels, is `f = (u - c_x, v - c_y)` with
+/// `lx = f_x`, `ly = f_y`; a `W x H` image's view is `(-c_x, W - c_x) x (-c_y, H - c_y)`.
+/// The depth `z_i` may be positive (the usual camera frame: `z` along the optical axis
+/// towards the scene) or negative (the paper's frame: its target at `z = -1.35` m, where a
+/// point at positive `x` is imaged at negative `f_x`), one sign for the whole target at
+/// every pose (docs/notes/conventions.md).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PvfcCamera {
@@ -407,6 +416,9 @@ impl ControlLaw for LoopLaw {
 /// Opaque; created by `pvfc_loop_new`, released by `pvfc_loop_free`.
 pub struct PvfcLoop {
     inner: VisualFeedbackLoop<LoopLaw>,
+    /// The sign of every point's depth at `g_bar0` and `g_cd_final`, which a new estimate
+    /// must keep.
+    depth_sign: f64,
 }
 
 /// Fills `*out` with the default planner settings, the paper's simulation's: `k_cd = 6e6`,
@@ -464,7 +476,11 @@ pub unsafe extern "C" fn pvfc_camera_project(
             .enumerate()
             .find(|(_, d)| !(*d != 0.0 && d.is_finite()))
         {
-            return Err(Failure::Depth { point, depth });
+            return Err(Failure::Depth {
+                argument: "g_co",
+                point,
+                depth,
+            });
         }
         let f = model.project(&g_co);
         // SAFETY: non-NULL, valid for writes of `n` doubles (caller's guarantee), and `n`
@@ -472,6 +488,41 @@ pub unsafe extern "C" fn pvfc_camera_project(
         unsafe { ptr::copy_nonoverlapping(f.as_ptr(), features, n) };
         Ok(())
     })
+}
+
+/// The depth sign (-1 or 1) of every point of the camera's target at the pose `g` given as
+/// `argument`: refused when a point has a depth of zero or one that is not finite (it has
+/// no image), or lies on the other side of the image plane than its point 0 or, when
+/// `against` is given, than `(description, sign)` (a camera that sees some points sees
+/// none behind it, docs/notes/conventions.md).
+fn depth_sign(
+    camera: &CameraModel,
+    g: &Pose,
+    argument: &'static str,
+    against: Option<(&'static str, f64)>,
+) -> Result<f64, Failure> {
+    let mut fixed = against;
+    for (point, depth) in camera.depths(g).enumerate() {
+        if !(depth != 0.0 && depth.is_finite()) {
+            return Err(Failure::Depth {
+                argument,
+                point,
+                depth,
+            });
+        }
+        let (description, sign) = *fixed.get_or_insert(("its point 0", depth.signum()));
+        if depth.signum() != sign {
+            return Err(Failure::DepthSide {
+                argument,
+                point,
+                depth,
+                against: description,
+                sign,
+            });
+        }
+    }
+    // A camera has at least one point.
+    Ok(fixed.map_or(1.0, |(_, sign)| sign))
 }
 
 /// `n` must be the camera's feature count, two per point.
@@ -506,10 +557,16 @@ fn feature_count(camera: &CameraModel, n: usize) -> Result<(), Failure> {
 /// `pvfc_controller_reset`; updating it other than through the loop would move the
 /// solver's clock past the loop's. The camera, poses and settings are copied.
 ///
+/// The depth sign: the target's points may lie at negative camera `z` (the paper's
+/// convention: its target at `z = -1.35` m) or at positive `z` (the common one), but on one
+/// side for the whole target, at `g_bar0` and at `g_cd_final` alike (a goal on the other
+/// side would put the target behind the camera, reached through it).
+///
 /// Fails, with `*out` NULL and `ctrl` still the caller's, unchanged, with
 /// `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_CAMERA`, `PVFC_STATUS_INVALID_POSE`
-/// (naming the pose: not a pose, or a planner's start or goal whose image leaves the
-/// view), `PVFC_STATUS_INVALID_PLANNER_SETTINGS` (naming the field) or
+/// (naming the pose: not a pose, a point at depth zero, points on both sides of the image
+/// plane or on the other side than at `g_bar0`, or a planner's start or goal whose image
+/// leaves the view), `PVFC_STATUS_INVALID_PLANNER_SETTINGS` (naming the field) or
 /// `PVFC_STATUS_ALLOCATION`.
 ///
 /// # Safety
@@ -538,6 +595,15 @@ pub unsafe extern "C" fn pvfc_loop_new(
         let g_bar0 = unsafe { read(g_bar0, "g_bar0") }?.checked("g_bar0")?;
         // SAFETY: as above.
         let g_cd_final = unsafe { read(g_cd_final, "g_cd_final") }?.checked("g_cd_final")?;
+        // The target on one side of the image plane at the estimate, and on the same side at
+        // the goal: a goal behind the camera would be approached through the target.
+        let sign = depth_sign(&model, &g_bar0, "g_bar0", None)?;
+        depth_sign(
+            &model,
+            &g_cd_final,
+            "g_cd_final",
+            Some(("`g_bar0` puts the target", sign)),
+        )?;
         let reference = if planner.is_null() {
             Reference::Constant(g_cd_final)
         } else {
@@ -562,7 +628,12 @@ pub unsafe extern "C" fn pvfc_loop_new(
         let inner =
             VisualFeedbackLoop::new(model, observer, reference, law, dt).map_err(Failure::Loop)?;
         // SAFETY: as above.
-        unsafe { out.write(Box::into_raw(Box::new(PvfcLoop { inner }))) };
+        unsafe {
+            out.write(Box::into_raw(Box::new(PvfcLoop {
+                inner,
+                depth_sign: sign,
+            })))
+        };
         Ok(())
     })
 }
@@ -753,7 +824,9 @@ pub unsafe extern "C" fn pvfc_loop_estimate(lp: *const PvfcLoop, out: *mut PvfcP
 /// Replaces the observer's estimate `gbar` of `g_co` with `*g_bar` (re-initialisation after
 /// the target was lost, or after an executed motion that left an estimate with no image:
 /// `PVFC_STATUS_OBSERVER_FAILED`). Fails, the estimate kept, with
-/// `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose) or
+/// `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose, a point at depth
+/// zero, or a point on the other side of the image plane than at the loop's `g_bar0` and
+/// `g_cd_final`) or
 /// `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it chose was for the
 /// old estimate). Allocates nothing.
 ///
@@ -771,6 +844,15 @@ pub unsafe extern "C" fn pvfc_loop_set_estimate(
         let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
         // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
         let g_bar = unsafe { read(g_bar, "g_bar") }?.checked("g_bar")?;
+        depth_sign(
+            lp.inner.camera(),
+            &g_bar,
+            "g_bar",
+            Some((
+                "the loop's `g_bar0` and `g_cd_final` put the target",
+                lp.depth_sign,
+            )),
+        )?;
         lp.inner.set_estimate(g_bar).map_err(Failure::Loop)
     })
 }

@@ -638,3 +638,127 @@ fn per_feature_planner_gains_are_the_rust_planners() {
         unsafe { pvfc_controller_free(ctrl) };
     }
 }
+
+/// The target must lie on one side of the image plane at every pose of a loop: a goal
+/// written at `z = +1.35` m for a target seen at `z = -1.35` m (the paper's convention
+/// against the usual one) was accepted before, and the constant target's loop then drove
+/// the camera towards the target's plane, through which it would have reached the goal. An
+/// estimate with a point at depth zero was accepted too, and every command refused.
+#[test]
+fn a_pose_that_puts_the_target_behind_the_camera_is_refused() {
+    let (camera, g_bar0, g_cd) = (c_camera(), c_pose(&start()), c_pose(&goal()));
+    let planner = planner_settings();
+    let at_z = |g: &PvfcPose, z: f64| PvfcPose {
+        position: [g.position[0], g.position[1], z],
+        ..*g
+    };
+    // The paper's points (POINTS): a square at z = 0 with point 3 lifted 5 cm, so at a
+    // camera z of -0.025 points 0 to 2 are at depth -0.025 and point 3 at +0.025 (exactly).
+    let straddling = at_z(&g_bar0, -0.025);
+    for planned in [None, Some(&planner)] {
+        let cases = [
+            (
+                refused_new(&camera, &g_bar0, &at_z(&g_cd, 1.35), planned),
+                "pvfc_loop_new: argument `g_cd_final` puts point 0 at depth 1.35, on the other \
+                 side of the image plane than `g_bar0` puts the target (depth sign -): a camera \
+                 cannot see the whole target at both",
+            ),
+            (
+                refused_new(&camera, &at_z(&g_bar0, 1.35), &g_cd, planned),
+                "pvfc_loop_new: argument `g_cd_final` puts point 0 at depth -1.35, on the other \
+                 side of the image plane than `g_bar0` puts the target (depth sign +)",
+            ),
+            (
+                refused_new(&camera, &straddling, &g_cd, planned),
+                "pvfc_loop_new: argument `g_bar0` puts point 3 at depth 0.025, on the other side \
+                 of the image plane than its point 0 (depth sign -)",
+            ),
+            (
+                refused_new(&camera, &at_z(&g_bar0, 0.0), &g_cd, planned),
+                "pvfc_loop_new: argument `g_bar0` puts point 0 at depth 0: it has no image",
+            ),
+        ];
+        for ((code, text), expected) in cases {
+            assert_eq!(code, PvfcStatus::InvalidPose, "{text}");
+            assert!(
+                text.starts_with(expected),
+                "{text:?} is not {expected:?}..."
+            );
+        }
+    }
+    // Either sign is accepted when the whole loop keeps it: the paper's run mirrored to
+    // positive depth (points, estimate and goal turned half a turn about x).
+    let half_turn_x = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
+    let flip = |g: &PvfcPose| PvfcPose {
+        rotation: std::array::from_fn(|i| {
+            std::array::from_fn(|j| (0..3).map(|k| half_turn_x[i][k] * g.rotation[k][j]).sum())
+        }),
+        position: std::array::from_fn(|i| half_turn_x[i][i] * g.position[i]),
+    };
+    let (mirrored0, mirrored_goal) = (flip(&g_bar0), flip(&g_cd));
+    assert!(mirrored0.position[2] > 0.0 && mirrored_goal.position[2] > 0.0);
+    let mut lp = ptr::null_mut();
+    // SAFETY: valid pointers; the loop takes over the controller.
+    let code = unsafe {
+        pvfc_loop_new(
+            &camera,
+            &mirrored0,
+            &mirrored_goal,
+            &planner,
+            new_controller(),
+            &mut lp,
+        )
+    };
+    assert_eq!(code, PvfcStatus::Ok, "{}", message());
+    let mirrored = Loop(lp);
+    // A new estimate keeps the loop's sign, and the estimate is kept when it is refused.
+    let lp = Loop::new(false);
+    let mut before = MaybeUninit::<PvfcPose>::uninit();
+    // SAFETY: a live loop and a pose to write.
+    assert_eq!(
+        unsafe { pvfc_loop_estimate(lp.0, before.as_mut_ptr()) },
+        PvfcStatus::Ok
+    );
+    for (g_bar, expected) in [
+        (
+            at_z(&g_bar0, 1.35),
+            "pvfc_loop_set_estimate: argument `g_bar` puts point 0 at depth 1.35, on the other \
+             side of the image plane than the loop's `g_bar0` and `g_cd_final` put the target \
+             (depth sign -)",
+        ),
+        (
+            straddling,
+            "pvfc_loop_set_estimate: argument `g_bar` puts point 3 at depth 0.025, on the other \
+             side of the image plane than the loop's",
+        ),
+        (
+            at_z(&g_bar0, 0.0),
+            "pvfc_loop_set_estimate: argument `g_bar` puts point 0 at depth 0: it has no image",
+        ),
+    ] {
+        // SAFETY: a live loop and a pose.
+        let code = unsafe { pvfc_loop_set_estimate(lp.0, &g_bar) };
+        let text = message();
+        assert_eq!(code, PvfcStatus::InvalidPose, "{text}");
+        assert!(
+            text.starts_with(expected),
+            "{text:?} is not {expected:?}..."
+        );
+        let mut after = MaybeUninit::<PvfcPose>::uninit();
+        // SAFETY: as above.
+        assert_eq!(
+            unsafe { pvfc_loop_estimate(lp.0, after.as_mut_ptr()) },
+            PvfcStatus::Ok
+        );
+        // SAFETY: both written.
+        let (before, after) = unsafe { (before.assume_init(), after.assume_init()) };
+        assert_eq!(after, before);
+    }
+    // SAFETY: a live loop of positive depth and a pose on its side.
+    assert_eq!(
+        unsafe { pvfc_loop_set_estimate(mirrored.0, &mirrored_goal) },
+        PvfcStatus::Ok,
+        "{}",
+        message()
+    );
+}
