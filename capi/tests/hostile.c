@@ -359,7 +359,8 @@ int main(void) {
                PARTS("`ks_count` = 18446744073709551615"));
         bad_plan.ks_count = 0;
         expect("garbage mode", pvfc_loop_new(&cam, &start, &goal, &bad_plan, ctrl, &lp),
-               PVFC_STATUS_INVALID_SETTINGS, "pvfc_loop_new: ", PARTS("`mode`"));
+               PVFC_STATUS_INVALID_PLANNER_SETTINGS, "pvfc_loop_new: ",
+               PARTS("invalid planner setting `mode`"));
         memset(&bad_plan, 0, sizeof bad_plan);
         expect("zero planner", pvfc_loop_new(&cam, &start, &goal, &bad_plan, ctrl, &lp),
                PVFC_STATUS_INVALID_PLANNER_SETTINGS, "pvfc_loop_new: ", PARTS("k_cd"));
