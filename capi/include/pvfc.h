@@ -795,11 +795,6 @@ typedef struct PvfcLoopOutput {
   double plan_fov_margin;
 } PvfcLoopOutput;
 
-/**
- * The value each parameter of the `visual_servo` model takes when a configuration omits its block, in the order of [`PARAMETER_NAMES`]; `None` for a parameter every caller must give (its block has no default in the derivation).
- */
-#define PARAMETER_DEFAULTS { None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, }
-
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
