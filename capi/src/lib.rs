@@ -30,7 +30,7 @@ use std::fmt;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
 
-use pvfc::camera::CameraError;
+use pvfc::camera::{CameraError, DepthError};
 use pvfc::cgmres::{
     JacobianPoint, Products, Settings, SettingsError, Shooting, SolverError, StartMethod,
     StartReport, Status,
@@ -256,7 +256,9 @@ impl PvfcStatus {
         match e {
             ControllerError::Parameter { .. } => Self::InvalidSettings,
             ControllerError::Weight(_) => Self::InvalidWeights,
-            ControllerError::InvalidPose { .. } => Self::InvalidPose,
+            ControllerError::InvalidPose { .. } | ControllerError::Depth { .. } => {
+                Self::InvalidPose
+            }
             ControllerError::PlannerCamera | ControllerError::PeriodMismatch { .. } => {
                 Self::InvalidArgument
             }
@@ -768,21 +770,11 @@ enum Failure {
     Loop(ControllerError),
     /// A camera struct the camera model refuses.
     Camera(CameraError),
-    /// A pose argument that puts a point at a depth of zero or one that is not finite: it
-    /// has no image.
+    /// A pose argument that does not show the whole target on the loop's side of the image
+    /// plane (the camera model's [`DepthError`]).
     Depth {
         argument: &'static str,
-        point: usize,
-        depth: f64,
-    },
-    /// A pose argument that puts a point on the other side of the image plane than
-    /// `against` (a description of the poses that fixed the target's depth sign `sign`).
-    DepthSide {
-        argument: &'static str,
-        point: usize,
-        depth: f64,
-        against: &'static str,
-        sign: f64,
+        error: DepthError,
     },
     /// A pose argument that is not a pose.
     Pose {
@@ -820,9 +812,7 @@ impl Failure {
             | Self::NotThePapersModel { .. } => PvfcStatus::InvalidArgument,
             Self::Loop(e) => PvfcStatus::of_loop(e),
             Self::Camera(_) => PvfcStatus::InvalidCamera,
-            Self::Pose { .. } | Self::Depth { .. } | Self::DepthSide { .. } => {
-                PvfcStatus::InvalidPose
-            }
+            Self::Pose { .. } | Self::Depth { .. } => PvfcStatus::InvalidPose,
             Self::Planner(e) => PvfcStatus::of_planner(e),
             Self::PlannerSetting(_) | Self::PlannerChoice { .. } | Self::GainCount { .. } => {
                 PvfcStatus::InvalidPlannerSettings
@@ -916,30 +906,7 @@ impl fmt::Display for Failure {
             ) => write!(f, "{e}"),
             Self::Camera(e) => write!(f, "camera: {e}"),
             Self::Pose { argument, error } => write!(f, "argument `{argument}` {error}"),
-            Self::Depth {
-                argument,
-                point,
-                depth,
-            } => write!(
-                f,
-                "argument `{argument}` puts point {point} at depth {}: it has no image",
-                Num(*depth)
-            ),
-            Self::DepthSide {
-                argument,
-                point,
-                depth,
-                against,
-                sign,
-            } => write!(
-                f,
-                "argument `{argument}` puts point {point} at depth {}, on the other side of the \
-                 image plane than {against} (depth sign {}): a camera cannot see the whole \
-                 target at both; every pose of a loop has one depth sign for every point \
-                 (docs/notes/conventions.md, 'Depth sign')",
-                Num(*depth),
-                if *sign < 0.0 { "-" } else { "+" }
-            ),
+            Self::Depth { argument, error } => write!(f, "argument `{argument}` {error}"),
             Self::Planner(e) => write!(f, "{e}"),
             Self::PlannerSetting(p) => {
                 // The struct's names: a per-feature gain is an element of `ks_per_feature`.

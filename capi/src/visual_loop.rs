@@ -13,7 +13,9 @@
 
 use std::ptr;
 
-use pvfc::camera::{CameraError, CameraModel, DEFAULT_CAPACITY, Features, Fov, MIN_POINTS};
+use pvfc::camera::{
+    CameraError, CameraModel, DEFAULT_CAPACITY, DepthError, Features, Fov, MIN_POINTS,
+};
 use pvfc::cgmres::{SolverError, Status};
 use pvfc::controller::{ControlLaw, ControllerError, Reference, StepOutput, VisualFeedbackLoop};
 use pvfc::kernels::visual_servo::{NU, NX};
@@ -416,9 +418,6 @@ impl ControlLaw for LoopLaw {
 /// Opaque; created by `pvfc_loop_new`, released by `pvfc_loop_free`.
 pub struct PvfcLoop {
     inner: VisualFeedbackLoop<LoopLaw>,
-    /// The sign of every point's depth at `g_bar0` and `g_cd_final`, which a new estimate
-    /// must keep.
-    depth_sign: f64,
 }
 
 /// Fills `*out` with the default planner settings, the paper's simulation's: `k_cd = 6e6`,
@@ -474,8 +473,7 @@ pub unsafe extern "C" fn pvfc_camera_project(
         if let Some((point, depth)) = model.point_without_image(&g_co) {
             return Err(Failure::Depth {
                 argument: "g_co",
-                point,
-                depth,
+                error: DepthError::NoImage { point, depth },
             });
         }
         let f = model.project(&g_co);
@@ -484,41 +482,6 @@ pub unsafe extern "C" fn pvfc_camera_project(
         unsafe { ptr::copy_nonoverlapping(f.as_ptr(), features, n) };
         Ok(())
     })
-}
-
-/// The depth sign (-1 or 1) of every point of the camera's target at the pose `g` given as
-/// `argument`: refused when a point has a depth of zero or one that is not finite (it has
-/// no image), or lies on the other side of the image plane than its point 0 or, when
-/// `against` is given, than `(description, sign)` (a camera that sees some points sees
-/// none behind it, docs/notes/conventions.md).
-fn depth_sign(
-    camera: &CameraModel,
-    g: &Pose,
-    argument: &'static str,
-    against: Option<(&'static str, f64)>,
-) -> Result<f64, Failure> {
-    let mut fixed = against;
-    for (point, depth) in camera.depths(g).enumerate() {
-        if !(depth != 0.0 && depth.is_finite()) {
-            return Err(Failure::Depth {
-                argument,
-                point,
-                depth,
-            });
-        }
-        let (description, sign) = *fixed.get_or_insert(("its point 0", depth.signum()));
-        if depth.signum() != sign {
-            return Err(Failure::DepthSide {
-                argument,
-                point,
-                depth,
-                against: description,
-                sign,
-            });
-        }
-    }
-    // A camera has at least one point.
-    Ok(fixed.map_or(1.0, |(_, sign)| sign))
 }
 
 /// `n` must be the camera's feature count, two per point.
@@ -593,13 +556,12 @@ pub unsafe extern "C" fn pvfc_loop_new(
         let g_cd_final = unsafe { read(g_cd_final, "g_cd_final") }?.checked("g_cd_final")?;
         // The target on one side of the image plane at the estimate, and on the same side at
         // the goal: a goal behind the camera would be approached through the target.
-        let sign = depth_sign(&model, &g_bar0, "g_bar0", None)?;
-        depth_sign(
-            &model,
-            &g_cd_final,
-            "g_cd_final",
-            Some(("`g_bar0` puts the target", sign)),
-        )?;
+        // The loop checks both too, naming them as Rust does; C's names are the arguments'.
+        let depth = |argument| move |error| Failure::Depth { argument, error };
+        let sign = model.depth_sign(&g_bar0, None).map_err(depth("g_bar0"))?;
+        model
+            .depth_sign(&g_cd_final, Some((sign, "`g_bar0` puts the target")))
+            .map_err(depth("g_cd_final"))?;
         let reference = if planner.is_null() {
             Reference::Constant(g_cd_final)
         } else {
@@ -624,12 +586,7 @@ pub unsafe extern "C" fn pvfc_loop_new(
         let inner =
             VisualFeedbackLoop::new(model, observer, reference, law, dt).map_err(Failure::Loop)?;
         // SAFETY: as above.
-        unsafe {
-            out.write(Box::into_raw(Box::new(PvfcLoop {
-                inner,
-                depth_sign: sign,
-            })))
-        };
+        unsafe { out.write(Box::into_raw(Box::new(PvfcLoop { inner }))) };
         Ok(())
     })
 }
@@ -840,15 +797,14 @@ pub unsafe extern "C" fn pvfc_loop_set_estimate(
         let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
         // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
         let g_bar = unsafe { read(g_bar, "g_bar") }?.checked("g_bar")?;
-        depth_sign(
-            lp.inner.camera(),
-            &g_bar,
-            "g_bar",
-            Some((
-                "the loop's `g_bar0` and `g_cd_final` put the target",
-                lp.depth_sign,
-            )),
-        )?;
+        let against = "the loop's `g_bar0` and `g_cd_final` put the target";
+        lp.inner
+            .camera()
+            .depth_sign(&g_bar, Some((lp.inner.depth_sign(), against)))
+            .map_err(|error| Failure::Depth {
+                argument: "g_bar",
+                error,
+            })?;
         lp.inner.set_estimate(g_bar).map_err(Failure::Loop)
     })
 }

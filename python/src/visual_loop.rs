@@ -233,7 +233,8 @@ impl PyVisualLoop {
             (e @ ControllerError::OutOfOrder { .. }, _) => runtime_error(e.to_string()),
             (
                 e @ (ControllerError::TimeWentBackwards { .. }
-                | ControllerError::NonFiniteVelocity { .. }),
+                | ControllerError::NonFiniteVelocity { .. }
+                | ControllerError::Depth { .. }),
                 _,
             ) => value_error(e.to_string()),
             (ControllerError::Observer(e @ ObserverError::NonFiniteFeature { .. }), _) => {
@@ -367,7 +368,9 @@ impl PyVisualLoop {
     /// The observer's estimate `gbar` of the relative pose `g_co`, 4 x 4. Set it to
     /// re-initialise the observer (after the target was lost, or after a motion that left
     /// an estimate with no image); refused between a `command` and its `commit`
-    /// (`RuntimeError`: the input commanded was chosen for the old estimate).
+    /// (`RuntimeError`: the input commanded was chosen for the old estimate), and, as a
+    /// `ValueError`, a pose that puts a point at depth zero or on the other side of the
+    /// image plane than the loop's initial estimate and goal.
     #[getter]
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         pose_array(py, self.inner.observer().estimate())

@@ -468,6 +468,10 @@ def test_a_new_estimate_is_checked_and_waits_for_the_commit(paper) -> None:
         loop.estimate = moved
     np.testing.assert_array_equal(loop.estimate, before)
     loop.commit(out.v_wc)
+    # The target on the other side of the image plane: a camera cannot see it there.
+    behind = np.diag([-1.0, 1.0, -1.0, 1.0]) @ g_co
+    with pytest.raises(ValueError, match="on the other side of the image plane"):
+        loop.estimate = behind
     # The observer believes the target 10 cm farther than it is; the estimate set to the
     # truth, it is the truth, and the estimation error it then sees is zero.
     loop.estimate = moved

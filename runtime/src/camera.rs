@@ -421,6 +421,60 @@ fn normalise(v: f64, lo: f64, hi: f64) -> f64 {
     2.0 * v / (hi - lo) - (hi + lo) / (hi - lo)
 }
 
+/// Why a pose cannot show the whole target ([`CameraModel::depth_sign`]): a camera sees a
+/// point only on one side of its image plane, the same for every point of a run
+/// (docs/notes/conventions.md, "Depth sign"). Its message completes a sentence whose
+/// subject is the pose ("the goal puts point 3 at depth 0.025, ...").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DepthError {
+    /// A point at depth zero or at one that is not finite: it has no image.
+    NoImage {
+        /// The point, from 0.
+        point: usize,
+        /// Its depth (camera-frame `z`, m).
+        depth: f64,
+    },
+    /// A point on the other side of the image plane than the sign required.
+    OtherSide {
+        /// The point, from 0.
+        point: usize,
+        /// Its depth (m).
+        depth: f64,
+        /// The sign required, -1 or 1.
+        sign: f64,
+        /// Where the sign comes from: the pose's own point 0, or the poses given before.
+        against: &'static str,
+    },
+}
+
+impl fmt::Display for DepthError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            DepthError::NoImage { point, depth } => write!(
+                f,
+                "puts point {point} at depth {}: it has no image",
+                Num(depth)
+            ),
+            DepthError::OtherSide {
+                point,
+                depth,
+                sign,
+                against,
+            } => write!(
+                f,
+                "puts point {point} at depth {}, on the other side of the image plane than \
+                 {against} (depth sign {}): a camera cannot see the whole target at both; every \
+                 pose of a loop has one depth sign for every point (docs/notes/conventions.md, \
+                 'Depth sign')",
+                Num(depth),
+                if sign < 0.0 { "-" } else { "+" }
+            ),
+        }
+    }
+}
+
+impl core::error::Error for DepthError {}
+
 /// Errors of the camera model.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CameraError {
@@ -835,6 +889,34 @@ impl<const P: usize> CameraModel<P> {
         self.depths(g_co)
             .enumerate()
             .find(|(_, depth)| !(*depth != 0.0 && depth.is_finite()))
+    }
+
+    /// The depth sign (-1 or 1) of the whole target at `g_co`: every point at a finite,
+    /// non-zero depth of one sign, that of `required` when given (`(sign, where it comes
+    /// from)`, named in the error), else that of point 0. The first point that breaks it
+    /// is the error.
+    pub fn depth_sign(
+        &self,
+        g_co: &Pose,
+        required: Option<(f64, &'static str)>,
+    ) -> Result<f64, DepthError> {
+        let mut fixed = required;
+        for (point, depth) in self.depths(g_co).enumerate() {
+            if !(depth != 0.0 && depth.is_finite()) {
+                return Err(DepthError::NoImage { point, depth });
+            }
+            let (sign, against) = *fixed.get_or_insert((depth.signum(), "its point 0"));
+            if depth.signum() != sign {
+                return Err(DepthError::OtherSide {
+                    point,
+                    depth,
+                    sign,
+                    against,
+                });
+            }
+        }
+        // A camera has at least MIN_POINTS points, so the sign was fixed.
+        Ok(fixed.map_or(1.0, |(sign, _)| sign))
     }
 
     /// Projection with the depths checked to be non-zero and finite features.

@@ -24,7 +24,7 @@ use core::fmt;
 use pvfc_kernels::visual_servo::{self, NU, NX, VisualServo};
 use pvfc_kernels::{Num, OcpModel, ParameterError, Parameters};
 
-use crate::camera::{CameraModel, DEFAULT_CAPACITY, Features};
+use crate::camera::{CameraModel, DEFAULT_CAPACITY, DepthError, Features};
 use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
 use crate::loop_model::{Augmented, LoopModel, LoopSolver};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
@@ -121,6 +121,15 @@ pub enum ControllerError {
         /// What is wrong with it.
         error: PoseError,
     },
+    /// A pose given to the loop cannot show the whole target: a point at depth zero, or
+    /// points on two sides of the image plane, or on another side than at the loop's
+    /// other poses (the observer's initial estimate, the goal).
+    Depth {
+        /// Which pose.
+        which: &'static str,
+        /// What is wrong with it.
+        error: DepthError,
+    },
     /// The planner of a [`Reference::Planned`] was built on another camera model than the
     /// loop's (points, intrinsics or field of view): it would plan for a target the loop
     /// does not see.
@@ -195,6 +204,9 @@ impl fmt::Display for ControllerError {
             ControllerError::InvalidPose { which, error } => {
                 write!(f, "control loop: {which} {error}")
             }
+            ControllerError::Depth { which, error } => {
+                write!(f, "control loop: {which} {error}")
+            }
             ControllerError::PlannerCamera => f.write_str(
                 "control loop: the planner's camera model is not the loop's (points, intrinsics \
                  or field of view differ): build the planner with the loop's camera",
@@ -239,6 +251,7 @@ impl ControllerError {
             | ControllerError::Weight(_)
             | ControllerError::PeriodMismatch { .. }
             | ControllerError::InvalidPose { .. }
+            | ControllerError::Depth { .. }
             | ControllerError::PlannerCamera
             | ControllerError::Observer(_)
             | ControllerError::NonFiniteInput { .. }
@@ -632,13 +645,19 @@ pub struct VisualFeedbackLoop<L: ControlLaw, const P: usize = DEFAULT_CAPACITY> 
     previous: Option<f64>,
     /// `u_e` of a commanded period awaiting its commit.
     pending: Option<Twist>,
+    /// The side of the image plane (-1 or 1) the target lies on at every pose the loop was
+    /// given: its depth sign.
+    depth_sign: f64,
 }
 
 impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// Assembles the loop for control period `dt` (finite, > 0, and the law's own period
     /// if it has one: the receding-horizon law's `Settings::dt`). Refused as well: an
     /// observer's estimate or a constant reference that is not a pose ([`Pose::check`]),
-    /// and a planner built on another camera than `camera`.
+    /// a planner built on another camera than `camera`, and an estimate or a goal (the
+    /// constant reference, the planner's final pose) that does not show the whole target
+    /// on one side of the image plane, the same at both ([`CameraModel::depth_sign`]: a
+    /// goal on the other side would be approached through the target).
     pub fn new(
         camera: CameraModel<P>,
         observer: VisualMotionObserver,
@@ -659,6 +678,20 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             }
             Reference::Planned(_) => {}
         }
+        let estimate = "the observer's estimate g_bar";
+        let depth_sign = camera
+            .depth_sign(observer.estimate(), None)
+            .map_err(|error| ControllerError::Depth {
+                which: estimate,
+                error,
+            })?;
+        let (which, goal) = match &reference {
+            Reference::Constant(g) => ("the constant reference g_cd", g),
+            Reference::Planned(planner) => ("the planner's final pose", planner.final_pose()),
+        };
+        camera
+            .depth_sign(goal, Some((depth_sign, "the observer's estimate")))
+            .map_err(|error| ControllerError::Depth { which, error })?;
         if let Some(law_dt) = law.period()
             && law_dt != dt
         {
@@ -672,7 +705,14 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             dt,
             previous: None,
             pending: None,
+            depth_sign,
         })
+    }
+
+    /// The side of the image plane (-1 or 1) the target lies on at the loop's poses: its
+    /// depth sign ([`CameraModel::depth_sign`]), which every new estimate must keep.
+    pub fn depth_sign(&self) -> f64 {
+        self.depth_sign
     }
 
     /// The control period.
@@ -692,7 +732,9 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
 
     /// Replaces the observer's estimate `gbar` of `g_co` (re-initialisation after the target
     /// was lost, or after a motion that left an estimate with no image). Refused, the
-    /// estimate kept: a pose that [`Pose::check`] refuses, and a call between a
+    /// estimate kept: a pose that [`Pose::check`] refuses, one that does not put the whole
+    /// target on the loop's side of the image plane ([`depth_sign`](Self::depth_sign)),
+    /// and a call between a
     /// [`command`](Self::command) and its [`commit`](Self::commit), whose `u_e` was chosen
     /// for the estimate it would replace.
     pub fn set_estimate(&mut self, g_bar: Pose) -> Result<(), ControllerError> {
@@ -702,12 +744,14 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 expected: "commit",
             });
         }
+        let which = "the observer's estimate g_bar";
         g_bar
             .check()
-            .map_err(|error| ControllerError::InvalidPose {
-                which: "the observer's estimate g_bar",
-                error,
-            })?;
+            .map_err(|error| ControllerError::InvalidPose { which, error })?;
+        let against = "the loop's initial estimate and goal";
+        self.camera
+            .depth_sign(&g_bar, Some((self.depth_sign, against)))
+            .map_err(|error| ControllerError::Depth { which, error })?;
         self.observer.set_estimate(g_bar);
         Ok(())
     }

@@ -189,3 +189,63 @@ fn a_new_estimate_is_checked_and_waits_for_the_commit() {
     let at_goal = lp.command(DT, &camera().project(&g_cd_f())).unwrap();
     assert!(at_goal.v_wc.norm() < 1e-12, "{}", at_goal.v_wc);
 }
+
+/// `g` seen from the other side of the image plane: the target's depths negated.
+fn mirrored(g: &Pose) -> Pose {
+    let flip = Matrix3::from_diagonal(&pvfc::nalgebra::Vector3::new(-1.0, 1.0, -1.0));
+    Pose::new(flip * g.r, flip * g.p)
+}
+
+#[test]
+fn every_pose_of_a_loop_shows_the_target_on_one_side_of_the_image_plane() {
+    // The paper's target is at negative depth; its goal mirrored to positive depth would
+    // be approached through the target's plane (found by the C-user review).
+    assert!(camera().depths(&g_co0()).all(|d| d < 0.0));
+    let e = build(camera(), g_co0(), Reference::Constant(mirrored(&g_cd_f()))).unwrap_err();
+    assert!(
+        e.to_string().starts_with(
+            "control loop: the constant reference g_cd puts point 0 at depth 1.35, on the \
+             other side of the image plane than the observer's estimate (depth sign -)"
+        ),
+        "{e}"
+    );
+    let plan = Planner::new(
+        camera(),
+        mirrored(&g_co0()),
+        mirrored(&g_cd_f()),
+        PlannerConfig::paper_simulation(),
+    )
+    .unwrap();
+    let e = build(camera(), g_co0(), Reference::Planned(Box::new(plan))).unwrap_err();
+    assert!(matches!(
+        e,
+        ControllerError::Depth {
+            which: "the planner's final pose",
+            ..
+        }
+    ));
+    // Mirrored as a whole, the run is one a camera can see.
+    let mut lp = build(
+        camera(),
+        mirrored(&g_co0()),
+        Reference::Constant(mirrored(&g_cd_f())),
+    )
+    .unwrap();
+    assert_eq!(lp.depth_sign(), 1.0);
+    // A new estimate keeps the side, and a point at depth zero has no image.
+    let e = lp.set_estimate(g_co0()).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("than the loop's initial estimate and goal (depth sign +)"),
+        "{e}"
+    );
+    let mut flat = g_co0();
+    flat.p[2] = 0.0;
+    let e = lp.set_estimate(flat).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "control loop: the observer's estimate g_bar puts point 0 at depth 0: it has no image"
+    );
+    assert_eq!(*lp.observer().estimate(), mirrored(&g_co0()), "kept");
+    lp.set_estimate(mirrored(&g_cd_f())).unwrap();
+}

@@ -549,10 +549,14 @@ fn overrides_reach_the_run() {
 }
 
 #[test]
-fn a_point_crossing_the_image_plane_stops_the_run() {
-    // Start (bypassing the load-time checks) with the camera 2 cm in front of the target's
-    // plane, so the lifted point (5 cm out of it) is behind the camera; the constant-target
-    // law then pulls the camera back to 1.35 m and that point's depth must change sign.
+fn a_start_with_a_point_behind_the_camera_is_refused_before_any_period() {
+    // Start (bypassing the load-time checks, which refuse it too) with the camera 2 cm in
+    // front of the target's plane, so the lifted point (5 cm out of it) is behind the
+    // camera. The loop refuses the estimate: it does not show the whole target on one
+    // side of the image plane (VisualFeedbackLoop::new). Until the loop checked this, the
+    // run started and the sensor's depth watchdog stopped it once the law had pulled the
+    // camera back and that point's depth changed sign; the watchdog itself is the sensor's
+    // unit test depth_sign_change_is_an_error_naming_point_and_time.
     let mut sc = load(
         "paper-simulation.toml",
         short(LawKind::Passivity, false, 1.5),
@@ -564,10 +568,18 @@ fn a_point_crossing_the_image_plane_stops_the_run() {
     sc.g_co0 = start;
     sc.g_bar0 = start;
     match run(&sc, &mut |_| {}) {
-        Err(pvfc_sim::SimError::Camera(pvfc_sim::sensor::SensorError::Camera(
-            pvfc::camera::CameraError::Depth { point, .. },
-        ))) => assert_eq!(point, 3),
-        other => panic!("expected a depth error, got {:?}", other.map(|r| r.summary)),
+        Err(pvfc_sim::SimError::Controller {
+            time,
+            source:
+                pvfc::controller::ControllerError::Depth {
+                    which: "the observer's estimate g_bar",
+                    error: pvfc::camera::DepthError::OtherSide { point, .. },
+                },
+        }) => assert_eq!((time, point), (0.0, 3)),
+        other => panic!(
+            "expected the loop's depth refusal, got {:?}",
+            other.map(|r| r.summary)
+        ),
     }
 }
 
