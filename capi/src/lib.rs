@@ -66,13 +66,17 @@ macro_rules! flag {
 }
 
 /// An enum field of the C enum `$enum` ([`CEnum`]), read as the `u32` it is (asserted) and
-/// decoded, its Rust original returned; a value of no variant is [`Failure::Choice`].
+/// decoded, its Rust original returned; a value of no variant is [`Failure::Choice`] (a
+/// solver setting), or the failure named last (`PlannerChoice`: a planner setting).
 macro_rules! choice {
-    ($s:ident, $field:ident, $enum:ty) => {{
+    ($s:ident, $field:ident, $enum:ty) => {
+        choice!($s, $field, $enum, Choice)
+    };
+    ($s:ident, $field:ident, $enum:ty, $failure:ident) => {{
         // SAFETY: as above; an enum field has the size of a `u32` (asserted), read as one.
         let code = unsafe { (&raw const (*$s).$field).cast::<u32>().read() };
         <$enum>::decode(code)
-            .ok_or(Failure::Choice {
+            .ok_or(Failure::$failure {
                 field: stringify!($field),
                 code,
                 names: <$enum>::NAMES,

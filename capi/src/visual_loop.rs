@@ -269,10 +269,9 @@ unsafe fn read_planner_settings(
         max_steps_per_advance: number!(s, max_steps_per_advance),
         converged_phi: number!(s, converged_phi),
         stall_rate: number!(s, stall_rate),
-        // An enum field like the solver settings' (`choice!`), but refused as a planner
-        // setting: `PVFC_STATUS_INVALID_PLANNER_SETTINGS`, as the struct's fields are.
-        // SAFETY: as above.
-        mode: unsafe { planner_mode(s) }?,
+        // Refused as a planner setting (`PVFC_STATUS_INVALID_PLANNER_SETTINGS`), as the
+        // struct's other fields are.
+        mode: choice!(s, mode, PvfcPlannerMode, PlannerChoice),
         pose_weight: number!(s, pose_weight),
         max_linear_speed: limit(number!(s, max_linear_speed)),
         max_angular_speed: limit(number!(s, max_angular_speed)),
@@ -281,25 +280,6 @@ unsafe fn read_planner_settings(
         Some(problem) => Err(Failure::PlannerSetting(problem)),
         None => Ok(config),
     }
-}
-
-/// The `mode` field of a planner settings struct written by C, read as the integer it may
-/// be.
-///
-/// # Safety
-///
-/// As for `read_planner_settings`.
-unsafe fn planner_mode(s: *const PvfcPlannerSettings) -> Result<PlannerMode, Failure> {
-    // SAFETY: non-NULL, aligned, valid for reads (caller's guarantee); an enum field has
-    // the size of a `u32` (asserted), read as one.
-    let code = unsafe { (&raw const (*s).mode).cast::<u32>().read() };
-    PvfcPlannerMode::decode(code)
-        .map(Into::into)
-        .ok_or(Failure::PlannerChoice {
-            field: "mode",
-            code,
-            names: PvfcPlannerMode::NAMES,
-        })
 }
 
 /// Where the plan stands after a period.
@@ -576,8 +556,9 @@ pub unsafe extern "C" fn pvfc_loop_new(
         }
         // Every argument is checked: from here the controller is the loop's. The loop's
         // own checks (its period against the law's, the estimate's and the constant
-        // target's poses, the planner's camera) all hold by construction, so `new`
-        // cannot refuse and so cannot drop the controller it was handed.
+        // target's poses, their depth sign, the planner's camera) were all made above or
+        // hold by construction, so `new` cannot refuse and so cannot drop the controller
+        // it was handed.
         // SAFETY: a live controller made by `Box::into_raw` in `create`, not owned by a
         // loop (the caller's guarantee), so this is its one owner.
         let law = LoopLaw(unsafe { Box::from_raw(ctrl) });

@@ -734,9 +734,8 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// was lost, or after a motion that left an estimate with no image). Refused, the
     /// estimate kept: a pose that [`Pose::check`] refuses, one that does not put the whole
     /// target on the loop's side of the image plane ([`depth_sign`](Self::depth_sign)),
-    /// and a call between a
-    /// [`command`](Self::command) and its [`commit`](Self::commit), whose `u_e` was chosen
-    /// for the estimate it would replace.
+    /// and a call between a [`command`](Self::command) and its [`commit`](Self::commit),
+    /// whose `u_e` was chosen for the estimate it would replace.
     pub fn set_estimate(&mut self, g_bar: Pose) -> Result<(), ControllerError> {
         if self.pending.is_some() {
             return Err(ControllerError::OutOfOrder {
