@@ -739,6 +739,31 @@ pub unsafe extern "C" fn pvfc_loop_commit(lp: *mut PvfcLoop, v_wc: *const f64) -
     })
 }
 
+/// A period without an image (a lost frame), in place of a command and its commit: the
+/// observer dead-reckons the camera velocity `v_wc` (6 doubles, `(v, w)`) the robot
+/// executed over the period, with no image to correct it by; the reference and the
+/// controller wait for the next image. Pass zero when the robot stopped for the period: the
+/// loop is then as it was. The next command comes with the next image, at its own time.
+///
+/// Fails with `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_ARGUMENT` (a component that
+/// is not finite, named) or `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit), each
+/// leaving the loop unchanged. Allocates nothing.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop used by no other thread meanwhile; `v_wc` is NULL or valid
+/// for reads of 6 doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_loop_skip(lp: *mut PvfcLoop, v_wc: *const f64) -> PvfcStatus {
+    guard("pvfc_loop_skip", || {
+        // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
+        let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
+        // SAFETY: NULL or valid for reads of 6 doubles (caller's guarantee); copied.
+        let v = unsafe { read(v_wc.cast::<[f64; 6]>(), "v_wc") }?;
+        lp.inner.skip(&Twist::from(v)).map_err(Failure::Loop)
+    })
+}
+
 /// Writes to `*out` the observer's current estimate `gbar` of `g_co` (after the last
 /// commit).
 ///

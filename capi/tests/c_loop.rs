@@ -762,3 +762,58 @@ fn a_pose_that_puts_the_target_behind_the_camera_is_refused() {
         message()
     );
 }
+
+#[test]
+fn a_lost_frame_is_dead_reckoned_as_the_rust_loop_does() {
+    let (c, mut rust) = (Loop::new(true), rust_loop(true));
+    let camera = rust_camera();
+    let mut g = start();
+    let mut v = [0.0; 6];
+    for k in 0..10 {
+        let out = c.step(k as f64 * DT, &c_image(&g));
+        rust.step(k as f64 * DT, &camera.project(&g)).unwrap();
+        v = out.v_wc;
+        g = advance(&g, &Twist::from(v));
+    }
+    // Two frames lost while the robot keeps its velocity: the estimate is the Rust loop's
+    // to the bit, and it follows the camera.
+    for _ in 0..2 {
+        g = advance(&g, &Twist::from(v));
+        // SAFETY: a live loop and 6 values.
+        assert_eq!(unsafe { pvfc_loop_skip(c.0, v.as_ptr()) }, PvfcStatus::Ok);
+        rust.skip(&Twist::from(v)).unwrap();
+    }
+    let mut pose = MaybeUninit::uninit();
+    // SAFETY: a live loop and a pose to write.
+    assert_eq!(
+        unsafe { pvfc_loop_estimate(c.0, pose.as_mut_ptr()) },
+        PvfcStatus::Ok
+    );
+    // SAFETY: written above.
+    let estimate = rust_pose(&unsafe { pose.assume_init() });
+    assert_eq!(estimate, *rust.observer().estimate());
+    assert!((estimate.p - g.p).norm() < 1e-12, "{} {}", estimate.p, g.p);
+    // The next period commands the Rust loop's velocity.
+    let out = c.step(10.0 * DT, &c_image(&g));
+    let expected = rust.step(10.0 * DT, &camera.project(&g)).unwrap();
+    assert_eq!(out.v_wc, <[f64; 6]>::from(expected.v_wc));
+    // Out of turn, of no velocity and of NULL, refused by name.
+    let (code, _) = c.command(11.0 * DT, &c_image(&g));
+    assert_eq!(code, PvfcStatus::Ok);
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { pvfc_loop_skip(c.0, v.as_ptr()) },
+        PvfcStatus::OutOfOrder
+    );
+    assert_eq!(
+        message(),
+        "pvfc_loop_skip: control loop: skip() called where commit() was due (command and \
+         commit alternate)"
+    );
+    // SAFETY: NULL pointers are refused.
+    assert_eq!(
+        unsafe { pvfc_loop_skip(c.0, ptr::null()) },
+        PvfcStatus::NullPointer
+    );
+    assert_eq!(message(), "pvfc_loop_skip: argument `v_wc` is NULL");
+}

@@ -204,10 +204,14 @@ fn the_loops_periods_and_their_refusals_do_not_allocate() {
         codes.push(pvfc_loop_command(lp, 1.0, f.as_ptr(), 6, out.as_mut_ptr()));
         codes.push(pvfc_loop_step(lp, 0.0, f.as_ptr(), 8, out.as_mut_ptr()));
         codes.push(pvfc_loop_step(lp, 1.0, f.as_ptr(), 8, out.as_mut_ptr()));
+        codes.push(pvfc_loop_skip(lp, [0.0; 6].as_ptr()));
     });
     assert_eq!(count, 0, "allocations");
     use PvfcStatus::*;
-    assert_eq!(codes, [OutOfOrder, InvalidArgument, TimeWentBackwards, Ok]);
+    assert_eq!(
+        codes,
+        [OutOfOrder, InvalidArgument, TimeWentBackwards, Ok, Ok]
+    );
     // SAFETY: created above, freed once (with its controller).
     unsafe { pvfc_loop_free(lp) };
 }

@@ -224,6 +224,28 @@ impl PyVisualLoop {
         Features::from_slice(&values).map_err(|e| value_error(format!("features: {e}")))
     }
 
+    /// `apply` (a commit or a skip) with the executed velocity `v_wc` (6 real values).
+    fn executed(
+        &mut self,
+        v_wc: &Bound<'_, PyAny>,
+        apply: fn(&mut VisualFeedbackLoop<Law>, &Twist) -> Result<(), ControllerError>,
+    ) -> PyResult<()> {
+        let v = args::real_vector::<6>(
+            v_wc,
+            "v_wc",
+            "the camera velocity [v; w] the robot executed, 6 real values (m/s, rad/s), \
+             shape (6,)",
+        )?;
+        let py = v_wc.py();
+        let lp = &mut self.inner;
+        match catch_unwind(AssertUnwindSafe(|| apply(lp, &Twist::from(v)))) {
+            Ok(Ok(())) => Ok(()),
+            // The time is only that of a failure no commit or skip can have (see `error`).
+            Ok(Err(e)) => Err(self.error(py, f64::NAN, e, None)),
+            Err(p) => Err(internal_error("the visual feedback loop", p)),
+        }
+    }
+
     /// A refused or failed period as the package's exception (see the class's docs).
     /// `raised`: what a signal handler raised while the law's initial solve asked to stop.
     fn error(&self, py: Python<'_>, t: f64, e: ControllerError, raised: Option<PyErr>) -> PyErr {
@@ -319,20 +341,16 @@ impl PyVisualLoop {
     /// The second half of a period: advances the observer over `dt` with the camera
     /// velocity `v_wc` (6 values, m/s and rad/s) the robot executed.
     fn commit(&mut self, v_wc: &Bound<'_, PyAny>) -> PyResult<()> {
-        let v = args::real_vector::<6>(
-            v_wc,
-            "v_wc",
-            "the camera velocity [v; w] the robot executed, 6 real values (m/s, rad/s), \
-             shape (6,)",
-        )?;
-        let py = v_wc.py();
-        let lp = &mut self.inner;
-        match catch_unwind(AssertUnwindSafe(|| lp.commit(&Twist::from(v)))) {
-            Ok(Ok(())) => Ok(()),
-            // The time is only that of a failure no commit can have (see `error`).
-            Ok(Err(e)) => Err(self.error(py, f64::NAN, e, None)),
-            Err(p) => Err(internal_error("the visual feedback loop", p)),
-        }
+        self.executed(v_wc, VisualFeedbackLoop::commit)
+    }
+
+    /// A period without an image (a lost frame), in place of `command` and `commit`: the
+    /// observer dead-reckons the camera velocity `v_wc` (6 values) the robot executed over
+    /// `dt`, with no image to correct it by; the reference and the law wait for the next
+    /// image. Zero for a robot that stopped leaves the loop as it was. Refused between a
+    /// `command` and its `commit` (`RuntimeError`).
+    fn skip(&mut self, v_wc: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.executed(v_wc, VisualFeedbackLoop::skip)
     }
 
     /// A whole period with the commanded velocity executed: `command(t, features)` then

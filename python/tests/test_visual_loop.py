@@ -480,3 +480,29 @@ def test_a_new_estimate_is_checked_and_waits_for_the_commit(paper) -> None:
     np.testing.assert_array_equal(loop.estimate, g_co)
     out = loop.command(sc["time.dt"], loop.project(g_co))
     np.testing.assert_allclose(out.X[7:10], 0.0, atol=1e-12)
+
+
+def test_a_lost_frame_is_dead_reckoned(paper) -> None:
+    """`skip(v_wc)`: the camera moved for three periods without images and the estimate
+    followed it (an exact observer and plant, to rounding), where it would otherwise have
+    stayed behind; out of turn it is refused."""
+    sc = paper.copy()
+    sc.update({"controller.planner": False, "controller.law": "passivity"})
+    loop = pvfc.VisualFeedbackLoop.from_scenario(sc)
+    g = pose(sc["initial.g_co"])
+    out = None
+    for k in range(10):
+        out = loop.step(k * loop.dt, loop.project(g))
+        g = se3_exp(-out.v_wc * loop.dt) @ g
+    before = loop.estimate
+    for _ in range(3):
+        g = se3_exp(-out.v_wc * loop.dt) @ g
+        loop.skip(out.v_wc)
+    assert np.abs(before - g).max() > 1e-4
+    np.testing.assert_allclose(loop.estimate, g, atol=1e-12)
+    pending = loop.command(10 * loop.dt, loop.project(g))
+    with pytest.raises(RuntimeError, match="skip\\(\\) called where commit\\(\\) was due"):
+        loop.skip(pending.v_wc)
+    loop.commit(pending.v_wc)
+    with pytest.raises(ValueError, match="not finite"):
+        loop.skip([0.0, 0.0, float("nan"), 0.0, 0.0, 0.0])

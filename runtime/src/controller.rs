@@ -827,11 +827,34 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 expected: "command",
             });
         };
+        self.propagate(v_wc_executed, &u_e)?;
+        self.pending = None;
+        Ok(())
+    }
+
+    /// A period without an image (a lost frame), in place of a command and its commit: the
+    /// observer dead-reckons the camera velocity the robot executed over `dt` (its own
+    /// input `u_e` zero, there being no image to correct the estimate by), while the
+    /// reference and the law wait for the next image. A robot that stopped for the period
+    /// passes zero, and the loop is as it was. Refused, the loop unchanged: a call between
+    /// a command and its commit, and a velocity that is not finite.
+    pub fn skip(&mut self, v_wc_executed: &Twist) -> Result<(), ControllerError> {
+        if self.pending.is_some() {
+            return Err(ControllerError::OutOfOrder {
+                called: "skip",
+                expected: "commit",
+            });
+        }
+        self.propagate(v_wc_executed, &Twist::zeros())
+    }
+
+    /// The observer advanced over `dt` by the executed velocity and its input `u_e`.
+    fn propagate(&mut self, v_wc_executed: &Twist, u_e: &Twist) -> Result<(), ControllerError> {
         // The observer checks the motion and leaves its estimate on a refusal. The period
-        // is checked by `new` and `u_e` is a finite input of the law's, so only the
+        // is checked by `new` and `u_e` is a finite input of the law's or zero, so only the
         // executed velocity can be refused here, and it is named as the loop's argument.
         self.observer
-            .propagate(v_wc_executed, &u_e, self.dt)
+            .propagate(v_wc_executed, u_e, self.dt)
             .map_err(|e| match e {
                 ObserverError::InvalidMotion {
                     what: "V_wc",
@@ -839,9 +862,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                     value,
                 } => ControllerError::NonFiniteVelocity { index, value },
                 e => ControllerError::Observer(e),
-            })?;
-        self.pending = None;
-        Ok(())
+            })
     }
 
     /// One whole period with the commanded velocity executed: [`command`](Self::command)
