@@ -1435,9 +1435,8 @@ enum PvfcStatus pvfc_loop_estimate(const struct PvfcLoop *lp, struct PvfcPose *o
  * `PVFC_STATUS_OBSERVER_FAILED`). Fails, the estimate kept, with
  * `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose, a point at depth
  * zero, or a point on the other side of the image plane than at the loop's `g_bar0` and
- * `g_cd_final`) or
- * `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it chose was for the
- * old estimate). Allocates nothing.
+ * `g_cd_final`) or `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it
+ * chose was for the old estimate). Allocates nothing.
  *
  * # Safety
  *

@@ -730,13 +730,8 @@ unsafe fn period(
 /// for reads of 6 doubles.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pvfc_loop_commit(lp: *mut PvfcLoop, v_wc: *const f64) -> PvfcStatus {
-    guard("pvfc_loop_commit", || {
-        // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
-        let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
-        // SAFETY: NULL or valid for reads of 6 doubles (caller's guarantee); copied.
-        let v = unsafe { read(v_wc.cast::<[f64; 6]>(), "v_wc") }?;
-        lp.inner.commit(&Twist::from(v)).map_err(Failure::Loop)
-    })
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe { executed("pvfc_loop_commit", lp, v_wc, VisualFeedbackLoop::commit) }
 }
 
 /// A period without an image (a lost frame), in place of a command and its commit: the
@@ -755,12 +750,28 @@ pub unsafe extern "C" fn pvfc_loop_commit(lp: *mut PvfcLoop, v_wc: *const f64) -
 /// for reads of 6 doubles.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pvfc_loop_skip(lp: *mut PvfcLoop, v_wc: *const f64) -> PvfcStatus {
-    guard("pvfc_loop_skip", || {
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe { executed("pvfc_loop_skip", lp, v_wc, VisualFeedbackLoop::skip) }
+}
+
+/// `apply` (the loop's commit or skip) with the executed velocity `v_wc`.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop used by no other thread meanwhile; `v_wc` is NULL or valid
+/// for reads of 6 doubles.
+unsafe fn executed(
+    function: &'static str,
+    lp: *mut PvfcLoop,
+    v_wc: *const f64,
+    apply: fn(&mut VisualFeedbackLoop<LoopLaw>, &Twist) -> Result<(), ControllerError>,
+) -> PvfcStatus {
+    guard(function, || {
         // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
         let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
         // SAFETY: NULL or valid for reads of 6 doubles (caller's guarantee); copied.
         let v = unsafe { read(v_wc.cast::<[f64; 6]>(), "v_wc") }?;
-        lp.inner.skip(&Twist::from(v)).map_err(Failure::Loop)
+        apply(&mut lp.inner, &Twist::from(v)).map_err(Failure::Loop)
     })
 }
 
@@ -785,9 +796,8 @@ pub unsafe extern "C" fn pvfc_loop_estimate(lp: *const PvfcLoop, out: *mut PvfcP
 /// `PVFC_STATUS_OBSERVER_FAILED`). Fails, the estimate kept, with
 /// `PVFC_STATUS_NULL_POINTER`, `PVFC_STATUS_INVALID_POSE` (not a pose, a point at depth
 /// zero, or a point on the other side of the image plane than at the loop's `g_bar0` and
-/// `g_cd_final`) or
-/// `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it chose was for the
-/// old estimate). Allocates nothing.
+/// `g_cd_final`) or `PVFC_STATUS_OUT_OF_ORDER` (a command awaits its commit: the input it
+/// chose was for the old estimate). Allocates nothing.
 ///
 /// # Safety
 ///

@@ -20,32 +20,9 @@ mod common;
 mod paper_loop;
 use common::{message, settings};
 use paper_loop::{
-    DT, FOV, POINTS, advance, error_to_goal, goal, rust_camera, rust_loop, rust_loop_with, start,
+    DT, POINTS, advance, c_camera, c_pose, error_to_goal, goal, rust_camera, rust_loop,
+    rust_loop_with, start,
 };
-
-fn c_camera() -> PvfcCamera {
-    let mut points = [[0.0; 3]; PVFC_MAX_POINTS];
-    points[..POINTS.len()].copy_from_slice(&POINTS);
-    PvfcCamera {
-        point_count: POINTS.len(),
-        points,
-        lx: 1000.0,
-        ly: 1000.0,
-        fov: PvfcFov {
-            x_min: FOV[0],
-            x_max: FOV[1],
-            y_min: FOV[2],
-            y_max: FOV[3],
-        },
-    }
-}
-
-fn c_pose(g: &Pose) -> PvfcPose {
-    PvfcPose {
-        rotation: std::array::from_fn(|i| std::array::from_fn(|j| g.r[(i, j)])),
-        position: [g.p[0], g.p[1], g.p[2]],
-    }
-}
 
 fn rust_pose(g: &PvfcPose) -> Pose {
     Pose::new(

@@ -621,6 +621,9 @@ pub struct StepOutput<const P: usize = DEFAULT_CAPACITY> {
     pub planner: Option<PlannerReport>,
 }
 
+/// How the loop's errors name the observer's estimate.
+const ESTIMATE: &str = "the observer's estimate g_bar";
+
 /// The control loop minus the plant: observer, reference and a law, one period at a time.
 ///
 /// A period is [`command`](Self::command) (estimate from the image, input, reference
@@ -672,7 +675,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             g.check()
                 .map_err(|error| ControllerError::InvalidPose { which, error })
         };
-        pose("the observer's estimate g_bar", observer.estimate())?;
+        pose(ESTIMATE, observer.estimate())?;
         match &reference {
             Reference::Constant(g) => pose("the constant reference g_cd", g)?,
             Reference::Planned(planner) if *planner.camera() != camera => {
@@ -680,11 +683,10 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             }
             Reference::Planned(_) => {}
         }
-        let estimate = "the observer's estimate g_bar";
         let depth_sign = camera
             .depth_sign(observer.estimate(), None)
             .map_err(|error| ControllerError::Depth {
-                which: estimate,
+                which: ESTIMATE,
                 error,
             })?;
         let (which, goal) = match &reference {
@@ -745,14 +747,19 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 expected: "commit",
             });
         }
-        let which = "the observer's estimate g_bar";
         g_bar
             .check()
-            .map_err(|error| ControllerError::InvalidPose { which, error })?;
+            .map_err(|error| ControllerError::InvalidPose {
+                which: ESTIMATE,
+                error,
+            })?;
         let against = "the loop's initial estimate and goal";
         self.camera
             .depth_sign(&g_bar, Some((self.depth_sign, against)))
-            .map_err(|error| ControllerError::Depth { which, error })?;
+            .map_err(|error| ControllerError::Depth {
+                which: ESTIMATE,
+                error,
+            })?;
         self.observer.set_estimate(g_bar);
         Ok(())
     }

@@ -1,5 +1,6 @@
-//! The paper's simulation as the Rust library's visual feedback loop runs it, for the tests
-//! of the loop through C (`c_loop`, `c_example`). Apart from `common`, whose users include a
+//! The paper's simulation as the Rust library's visual feedback loop runs it, and its
+//! camera and poses as C gives them, for the tests of the loop through C (`c_loop`,
+//! `c_example`) and the `loop_period` example. Apart from `common`, whose users include a
 //! test with its own global allocator: this module links the support library, which has one.
 #![allow(dead_code)]
 
@@ -10,6 +11,7 @@ use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::observer::VisualMotionObserver;
 use pvfc::planner::{Planner, PlannerConfig};
 use pvfc::se3::{self, Pose, Twist};
+use pvfc_capi::visual_loop::{PVFC_MAX_POINTS, PvfcCamera, PvfcFov, PvfcPose};
 
 /// The paper's control period, s.
 pub const DT: f64 = 0.002;
@@ -82,4 +84,30 @@ pub fn rust_loop_with(
 pub fn error_to_goal(g_co: &Pose) -> (f64, f64) {
     let e = goal().inverse_compose(g_co);
     (e.p.norm(), e.rotation_angle())
+}
+
+/// The paper's camera as C gives it.
+pub fn c_camera() -> PvfcCamera {
+    let mut points = [[0.0; 3]; PVFC_MAX_POINTS];
+    points[..POINTS.len()].copy_from_slice(&POINTS);
+    PvfcCamera {
+        point_count: POINTS.len(),
+        points,
+        lx: 1000.0,
+        ly: 1000.0,
+        fov: PvfcFov {
+            x_min: FOV[0],
+            x_max: FOV[1],
+            y_min: FOV[2],
+            y_max: FOV[3],
+        },
+    }
+}
+
+/// A pose as C gives it.
+pub fn c_pose(g: &Pose) -> PvfcPose {
+    PvfcPose {
+        rotation: std::array::from_fn(|i| std::array::from_fn(|j| g.r[(i, j)])),
+        position: [g.p[0], g.p[1], g.p[2]],
+    }
 }
