@@ -1446,6 +1446,26 @@ enum PvfcStatus pvfc_loop_estimate(const struct PvfcLoop *lp, struct PvfcPose *o
 enum PvfcStatus pvfc_loop_set_estimate(struct PvfcLoop *lp, const struct PvfcPose *g_bar);
 
 /**
+ * Moves the loop's goal `g_cd_final` to `*goal` during a run (the next waypoint of a tour).
+ * A constant target becomes `*goal` at once: the error jumps by the move, and the
+ * controller takes it as a disturbance. A plan is replaced by a new plan with the same
+ * settings from the desired pose it had reached (`pvfc_loop_reference`), so the reference
+ * does not jump; the new plan's time and figures start afresh. The controller keeps its
+ * solution.
+ *
+ * Refused, the loop unchanged: `PVFC_STATUS_OUT_OF_ORDER` between `pvfc_loop_command` and
+ * its commit; `PVFC_STATUS_INVALID_POSE` for a goal that is not a pose, that puts the
+ * target on the other side of the image plane than the loop's poses, or (with a planner)
+ * whose image leaves the field of view.
+ *
+ * # Safety
+ *
+ * `lp` is NULL or a live loop used by no other thread meanwhile; `goal` is NULL or valid
+ * for reads of a `PvfcPose`.
+ */
+enum PvfcStatus pvfc_loop_set_goal(struct PvfcLoop *lp, const struct PvfcPose *goal);
+
+/**
  * Writes to `*out` the current desired relative pose `g_cd` (the plan's at the end of the
  * last command, or the constant target).
  *
@@ -1454,6 +1474,16 @@ enum PvfcStatus pvfc_loop_set_estimate(struct PvfcLoop *lp, const struct PvfcPos
  * `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `PvfcPose`.
  */
 enum PvfcStatus pvfc_loop_reference(const struct PvfcLoop *lp, struct PvfcPose *out);
+
+/**
+ * Writes to `*out` the loop's goal `g_cd_final`: the one given to `pvfc_loop_new`, or the
+ * last one `pvfc_loop_set_goal` accepted.
+ *
+ * # Safety
+ *
+ * `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `PvfcPose`.
+ */
+enum PvfcStatus pvfc_loop_goal(const struct PvfcLoop *lp, struct PvfcPose *out);
 
 #ifdef __cplusplus
 }  // extern "C"

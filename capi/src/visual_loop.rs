@@ -400,6 +400,20 @@ pub struct PvfcLoop {
     inner: VisualFeedbackLoop<LoopLaw>,
 }
 
+impl PvfcLoop {
+    /// Refuses a new pose `argument` that does not put the target on the loop's side of the
+    /// image plane. The loop checks it too, naming it as Rust does; here it is named as the
+    /// C argument.
+    fn checked_side(&self, g: &Pose, argument: &'static str) -> Result<(), Failure> {
+        let against = "the loop's `g_bar0` and `g_cd_final` put the target";
+        self.inner
+            .camera()
+            .depth_sign(g, Some((self.inner.depth_sign(), against)))
+            .map(|_| ())
+            .map_err(|error| Failure::Depth { argument, error })
+    }
+}
+
 /// Fills `*out` with the default planner settings, the paper's simulation's: `k_cd = 6e6`,
 /// `kappa = 2`, `ks = 0.1`, the image mode, no speed limits (each field's comment gives its
 /// default).
@@ -813,15 +827,39 @@ pub unsafe extern "C" fn pvfc_loop_set_estimate(
         let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
         // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
         let g_bar = unsafe { read(g_bar, "g_bar") }?.checked("g_bar")?;
-        let against = "the loop's `g_bar0` and `g_cd_final` put the target";
-        lp.inner
-            .camera()
-            .depth_sign(&g_bar, Some((lp.inner.depth_sign(), against)))
-            .map_err(|error| Failure::Depth {
-                argument: "g_bar",
-                error,
-            })?;
+        lp.checked_side(&g_bar, "g_bar")?;
         lp.inner.set_estimate(g_bar).map_err(Failure::Loop)
+    })
+}
+
+/// Moves the loop's goal `g_cd_final` to `*goal` during a run (the next waypoint of a tour).
+/// A constant target becomes `*goal` at once: the error jumps by the move, and the
+/// controller takes it as a disturbance. A plan is replaced by a new plan with the same
+/// settings from the desired pose it had reached (`pvfc_loop_reference`), so the reference
+/// does not jump; the new plan's time and figures start afresh. The controller keeps its
+/// solution.
+///
+/// Refused, the loop unchanged: `PVFC_STATUS_OUT_OF_ORDER` between `pvfc_loop_command` and
+/// its commit; `PVFC_STATUS_INVALID_POSE` for a goal that is not a pose, that puts the
+/// target on the other side of the image plane than the loop's poses, or (with a planner)
+/// whose image leaves the field of view.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop used by no other thread meanwhile; `goal` is NULL or valid
+/// for reads of a `PvfcPose`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_loop_set_goal(
+    lp: *mut PvfcLoop,
+    goal: *const PvfcPose,
+) -> PvfcStatus {
+    guard("pvfc_loop_set_goal", || {
+        // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
+        let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
+        // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
+        let goal = unsafe { read(goal, "goal") }?.checked("goal")?;
+        lp.checked_side(&goal, "goal")?;
+        lp.inner.set_goal(goal).map_err(Failure::Loop)
     })
 }
 
@@ -838,6 +876,18 @@ pub unsafe extern "C" fn pvfc_loop_reference(
 ) -> PvfcStatus {
     // SAFETY: the caller's guarantees, passed on.
     unsafe { write_pose("pvfc_loop_reference", lp, out, |lp| *lp.reference().pose()) }
+}
+
+/// Writes to `*out` the loop's goal `g_cd_final`: the one given to `pvfc_loop_new`, or the
+/// last one `pvfc_loop_set_goal` accepted.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `PvfcPose`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_loop_goal(lp: *const PvfcLoop, out: *mut PvfcPose) -> PvfcStatus {
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe { write_pose("pvfc_loop_goal", lp, out, |lp| *lp.reference().goal()) }
 }
 
 /// A pose of the loop written to `*out`.

@@ -10,6 +10,7 @@ use std::mem::MaybeUninit;
 use std::ptr;
 
 use pvfc::camera::Features;
+use pvfc::controller::VisualFeedbackLoop;
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::{Pose, Twist};
@@ -793,4 +794,108 @@ fn a_lost_frame_is_dead_reckoned_as_the_rust_loop_does() {
         PvfcStatus::NullPointer
     );
     assert_eq!(message(), "pvfc_loop_skip: argument `v_wc` is NULL");
+}
+
+/// The loop's goal, by `pvfc_loop_goal`.
+fn goal_of(c: &Loop) -> Pose {
+    let mut pose = MaybeUninit::uninit();
+    // SAFETY: a live loop and a pose to write.
+    assert_eq!(
+        unsafe { pvfc_loop_goal(c.0, pose.as_mut_ptr()) },
+        PvfcStatus::Ok
+    );
+    // SAFETY: written above.
+    rust_pose(&unsafe { pose.assume_init() })
+}
+
+#[test]
+fn a_new_goal_is_the_rust_loops_and_a_refused_one_is_named() {
+    // A second waypoint: closer, back across the image, an eighth of a turn and a tilt.
+    let g_2 = Pose::from_rotation_vector(
+        Vector3::new(0.12, -0.08, -1.1),
+        Vector3::new(0.1, -0.05, std::f64::consts::FRAC_PI_4),
+    );
+    let camera = rust_camera();
+    // Periods `from..to` of the C loop and the Rust loop side by side: the same velocities.
+    let run = |c: &Loop, rust: &mut VisualFeedbackLoop<_>, from: usize, to: usize, g: &mut Pose| {
+        for k in from..to {
+            let t = k as f64 * DT;
+            let out = c.step(t, &c_image(g));
+            let expected = rust.step(t, &camera.project(g)).unwrap();
+            assert_eq!(out.v_wc, <[f64; 6]>::from(expected.v_wc), "period {k}");
+            *g = advance(g, &Twist::from(out.v_wc));
+        }
+    };
+    for planned in [true, false] {
+        let (c, mut rust) = (Loop::new(planned), rust_loop(planned));
+        let mut g = start();
+        run(&c, &mut rust, 0, 100, &mut g);
+        // SAFETY: a live loop and a pose to read.
+        assert_eq!(
+            unsafe { pvfc_loop_set_goal(c.0, &c_pose(&g_2)) },
+            PvfcStatus::Ok,
+            "{}",
+            message()
+        );
+        rust.set_goal(g_2).unwrap();
+        assert_eq!(goal_of(&c), g_2);
+        run(&c, &mut rust, 100, 200, &mut g);
+        assert_eq!(
+            rust.reference().planner().map(|p| *p.final_pose()),
+            planned.then_some(g_2)
+        );
+    }
+    let c = Loop::new(true);
+    let set = |g: &PvfcPose| {
+        // SAFETY: a live loop and a pose to read.
+        let code = unsafe { pvfc_loop_set_goal(c.0, g) };
+        (code, message())
+    };
+    let mut nan = c_pose(&g_2);
+    nan.position[2] = f64::NAN;
+    let (code, text) = set(&nan);
+    assert_eq!(code, PvfcStatus::InvalidPose);
+    assert!(
+        text.starts_with("pvfc_loop_set_goal: argument `goal` "),
+        "{text}"
+    );
+    let mut mirrored = c_pose(&g_2);
+    mirrored.position[2] = 1.1;
+    let (code, text) = set(&mirrored);
+    assert_eq!(code, PvfcStatus::InvalidPose);
+    assert!(
+        text.starts_with("pvfc_loop_set_goal: argument `goal` "),
+        "{text}"
+    );
+    assert!(text.contains("`g_bar0` and `g_cd_final`"), "{text}");
+    let aside = Pose::from_rotation_vector(Vector3::new(0.6, 0.0, -1.35), Vector3::zeros());
+    let (code, text) = set(&c_pose(&aside));
+    assert_eq!(code, PvfcStatus::InvalidPose);
+    assert!(
+        text.contains("final pose has a feature") && text.contains("outside the field of view"),
+        "{text}"
+    );
+    // SAFETY: NULL pointers are refused.
+    assert_eq!(
+        unsafe { pvfc_loop_set_goal(c.0, ptr::null()) },
+        PvfcStatus::NullPointer
+    );
+    assert_eq!(message(), "pvfc_loop_set_goal: argument `goal` is NULL");
+    let (code, out) = c.command(0.0, &c_image(&start()));
+    assert_eq!(code, PvfcStatus::Ok);
+    let (code, text) = set(&c_pose(&g_2));
+    assert_eq!(code, PvfcStatus::OutOfOrder);
+    assert_eq!(
+        text,
+        "pvfc_loop_set_goal: control loop: set_goal() called where commit() was due (command \
+         and commit alternate)"
+    );
+    assert_eq!(c.commit(&out.v_wc), PvfcStatus::Ok);
+    // After every refusal the loop is a twin that never saw them.
+    assert_eq!(goal_of(&c), goal());
+    let mut twin = rust_loop(true);
+    let first = twin.step(0.0, &camera.project(&start())).unwrap();
+    assert_eq!(out.v_wc, <[f64; 6]>::from(first.v_wc));
+    let mut g = advance(&start(), &first.v_wc);
+    run(&c, &mut twin, 1, 100, &mut g);
 }

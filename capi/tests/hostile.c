@@ -435,6 +435,25 @@ int main(void) {
                "", NULL);
         expect("set estimate while pending", pvfc_loop_set_estimate(lp, &start),
                PVFC_STATUS_OUT_OF_ORDER, "pvfc_loop_set_estimate: ", PARTS("commit"));
+        expect("set goal while pending", pvfc_loop_set_goal(lp, &start),
+               PVFC_STATUS_OUT_OF_ORDER, "pvfc_loop_set_goal: ", PARTS("commit"));
+        expect("commit before goals", pvfc_loop_commit(lp, out.v_wc), PVFC_STATUS_OK, "", NULL);
+        expect("set goal NULL", pvfc_loop_set_goal(lp, NULL), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_set_goal: ", PARTS("`goal`"));
+        /* Odd values in every field of a goal: refused by name, never a panic. */
+        const double odd_goal[3] = {NAN, INFINITY, DBL_MAX};
+        for (int v = 0; v < 3; v++)
+            for (int i = 0; i < 12; i++) {
+                PvfcPose g = start;
+                if (i < 9) g.rotation[i / 3][i % 3] = odd_goal[v];
+                else g.position[i - 9] = odd_goal[v];
+                PvfcStatus code = pvfc_loop_set_goal(lp, &g);
+                checks++;
+                if (code != PVFC_STATUS_INVALID_POSE) fail("odd goal", pvfc_status_name((int)code));
+            }
+        expect("set goal", pvfc_loop_set_goal(lp, &start), PVFC_STATUS_OK, "", NULL);
+        expect("command after goal", pvfc_loop_command(lp, 0.008, f, 8, &out), PVFC_STATUS_OK,
+               "", NULL);
         if (pvfc_loop_controller(NULL) != NULL) fail("controller of NULL", "not NULL");
         pvfc_loop_free(lp);
         pvfc_loop_free(NULL);

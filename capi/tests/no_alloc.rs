@@ -205,12 +205,29 @@ fn the_loops_periods_and_their_refusals_do_not_allocate() {
         codes.push(pvfc_loop_step(lp, 0.0, f.as_ptr(), 8, out.as_mut_ptr()));
         codes.push(pvfc_loop_step(lp, 1.0, f.as_ptr(), 8, out.as_mut_ptr()));
         codes.push(pvfc_loop_skip(lp, [0.0; 6].as_ptr()));
+        // A new goal (a new plan, in the old plan's place) and a refused one.
+        codes.push(pvfc_loop_set_goal(lp, &g_co));
+        let nowhere = PvfcPose {
+            position: [f64::NAN; 3],
+            ..g_co
+        };
+        codes.push(pvfc_loop_set_goal(lp, &nowhere));
+        codes.push(pvfc_loop_step(lp, 2.0, f.as_ptr(), 8, out.as_mut_ptr()));
     });
     assert_eq!(count, 0, "allocations");
     use PvfcStatus::*;
     assert_eq!(
         codes,
-        [OutOfOrder, InvalidArgument, TimeWentBackwards, Ok, Ok]
+        [
+            OutOfOrder,
+            InvalidArgument,
+            TimeWentBackwards,
+            Ok,
+            Ok,
+            Ok,
+            InvalidPose,
+            Ok
+        ]
     );
     // SAFETY: created above, freed once (with its controller).
     unsafe { pvfc_loop_free(lp) };

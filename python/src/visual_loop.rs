@@ -17,7 +17,7 @@ use pvfc::camera::Features;
 use pvfc::cgmres::{SolverError as RustSolverError, Status};
 use pvfc::controller::{ControlLaw, ControllerError, StepOutput, VisualFeedbackLoop};
 use pvfc::observer::ObserverError;
-use pvfc::planner::{PlannerReport, PlannerStatus};
+use pvfc::planner::{PlannerError, PlannerReport, PlannerStatus};
 use pvfc::se3::{Pose, Twist};
 use pvfc_sim::control::{Law, visual_loop};
 use pvfc_sim::simulator::SimError;
@@ -256,7 +256,8 @@ impl PyVisualLoop {
             (
                 e @ (ControllerError::TimeWentBackwards { .. }
                 | ControllerError::NonFiniteVelocity { .. }
-                | ControllerError::Depth { .. }),
+                | ControllerError::Depth { .. }
+                | ControllerError::Planner(PlannerError::OutsideFov { .. })),
                 _,
             ) => value_error(e.to_string()),
             (ControllerError::Observer(e @ ObserverError::NonFiniteFeature { .. }), _) => {
@@ -400,6 +401,27 @@ impl PyVisualLoop {
         let g = pose_from(g_bar, "estimate")?;
         self.inner
             .set_estimate(g)
+            .map_err(|e| self.error(py, f64::NAN, e, None))
+    }
+
+    /// The goal `g_cd_f`, 4 x 4: the constant target, or the plan's final pose. Set it to
+    /// move the goal during a run (the next waypoint of a tour): a constant target becomes
+    /// the new goal at once, and a plan is replaced by a new plan with the same settings
+    /// from the reference pose `g_cd` it had reached, so the reference does not jump. The
+    /// law keeps its solution. Refused, the loop unchanged: between a `command` and its
+    /// `commit` (`RuntimeError`), and, as a `ValueError`, a pose that puts a point at depth
+    /// zero or on the other side of the image plane than the loop's poses, or (with a
+    /// planner) whose image leaves the field of view.
+    #[getter]
+    fn goal<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        pose_array(py, self.inner.reference().goal())
+    }
+
+    #[setter]
+    fn set_goal(&mut self, py: Python<'_>, goal: &Bound<'_, PyAny>) -> PyResult<()> {
+        let g = pose_from(goal, "goal")?;
+        self.inner
+            .set_goal(g)
             .map_err(|e| self.error(py, f64::NAN, e, None))
     }
 

@@ -506,3 +506,43 @@ def test_a_lost_frame_is_dead_reckoned(paper) -> None:
     loop.commit(pending.v_wc)
     with pytest.raises(ValueError, match="not finite"):
         loop.skip([0.0, 0.0, float("nan"), 0.0, 0.0, 0.0])
+
+
+def test_a_tour_of_two_goals_keeps_every_feature_in_view(paper) -> None:
+    """`goal` set after the first goal is reached: the new plan starts at the reference the
+    old one had reached (no jump), the camera reaches the second goal, and every feature
+    stays in view on both legs; a goal outside the view, behind the image plane or set out
+    of turn is refused and the goal kept."""
+    sc = paper.copy()
+    loop = pvfc.VisualFeedbackLoop.from_scenario(sc)
+    g = pose(sc["initial.g_co"])
+    first = pose(sc["target.g_cd"])
+    np.testing.assert_array_equal(loop.goal, first)
+    second = pose({"p": [0.12, -0.08, -1.1], "xi_theta": [0.1, -0.05, math.pi / 4]})
+    x_max, y_max = 240.0, 320.0
+    worst = 0.0
+    for leg, goal in enumerate([first, second]):
+        if leg == 1:
+            g_cd = loop.g_cd
+            loop.goal = goal
+            np.testing.assert_array_equal(loop.goal, goal)
+            np.testing.assert_array_equal(loop.g_cd, g_cd)
+            assert np.abs(g[:3, 3] - goal[:3, 3]).max() > 0.1
+        for k in range(750):
+            f = loop.project(g)
+            worst = max(worst, np.abs(f[:, 0]).max() / x_max, np.abs(f[:, 1]).max() / y_max)
+            out = loop.step((750 * leg + k) * loop.dt, f)
+            g = se3_exp(-out.v_wc * loop.dt) @ g
+        np.testing.assert_allclose(g[:3, 3], goal[:3, 3], atol=1e-3)
+        assert rotation_angle(goal[:3, :3].T @ g[:3, :3]) < 1e-3
+    assert worst < 1.0, worst
+    aside = pose({"p": [0.6, 0.0, -1.35], "xi_theta": [0.0, 0.0, 0.0]})
+    with pytest.raises(ValueError, match="outside the field of view"):
+        loop.goal = aside
+    with pytest.raises(ValueError, match="on the other side of the image plane"):
+        loop.goal = np.diag([-1.0, 1.0, -1.0, 1.0]) @ second
+    pending = loop.command(1500 * loop.dt, loop.project(g))
+    with pytest.raises(RuntimeError, match="set_goal\\(\\) called where commit\\(\\) was due"):
+        loop.goal = first
+    loop.commit(pending.v_wc)
+    np.testing.assert_array_equal(loop.goal, second)

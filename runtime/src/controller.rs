@@ -574,6 +574,14 @@ impl<const P: usize> Reference<P> {
         }
     }
 
+    /// The goal `g_cd_f`: the constant target, or the plan's final pose.
+    pub fn goal(&self) -> &Pose {
+        match self {
+            Reference::Constant(g) => g,
+            Reference::Planned(p) => p.final_pose(),
+        }
+    }
+
     /// The planner, if any.
     pub fn planner(&self) -> Option<&Planner<P>> {
         match self {
@@ -623,6 +631,9 @@ pub struct StepOutput<const P: usize = DEFAULT_CAPACITY> {
 
 /// How the loop's errors name the observer's estimate.
 const ESTIMATE: &str = "the observer's estimate g_bar";
+/// How the loop's errors name the poses that fixed its depth sign, against which a new
+/// estimate or goal is checked.
+const LOOP_SIDE: &str = "the loop's initial estimate and goal";
 
 /// The control loop minus the plant: observer, reference and a law, one period at a time.
 ///
@@ -689,12 +700,15 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 which: ESTIMATE,
                 error,
             })?;
-        let (which, goal) = match &reference {
-            Reference::Constant(g) => ("the constant reference g_cd", g),
-            Reference::Planned(planner) => ("the planner's final pose", planner.final_pose()),
+        let which = match &reference {
+            Reference::Constant(_) => "the constant reference g_cd",
+            Reference::Planned(_) => "the planner's final pose",
         };
         camera
-            .depth_sign(goal, Some((depth_sign, "the observer's estimate")))
+            .depth_sign(
+                reference.goal(),
+                Some((depth_sign, "the observer's estimate")),
+            )
             .map_err(|error| ControllerError::Depth { which, error })?;
         if let Some(law_dt) = law.period()
             && law_dt != dt
@@ -753,14 +767,49 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 which: ESTIMATE,
                 error,
             })?;
-        let against = "the loop's initial estimate and goal";
         self.camera
-            .depth_sign(&g_bar, Some((self.depth_sign, against)))
+            .depth_sign(&g_bar, Some((self.depth_sign, LOOP_SIDE)))
             .map_err(|error| ControllerError::Depth {
                 which: ESTIMATE,
                 error,
             })?;
         self.observer.set_estimate(g_bar);
+        Ok(())
+    }
+
+    /// Moves the goal `g_cd_f` to `goal` during a run: the next waypoint of a tour, or a
+    /// target whose desired pose changed. A constant reference becomes `goal` at once, so
+    /// the error state jumps by the move and the law takes it as it would a disturbance (a
+    /// large move is better planned). A plan is replaced by a new plan with the same camera
+    /// and settings from the desired pose `g_cd` it had reached to `goal`, so the reference
+    /// continues without a jump; the new plan's time and its figures (the smallest margin,
+    /// the speeds seen) start afresh. The law keeps its solution. Allocates nothing.
+    ///
+    /// Refused, the loop unchanged: a call between a [`command`](Self::command) and its
+    /// [`commit`](Self::commit) (the period's `V_cd` was taken from the reference it would
+    /// replace), a `goal` that [`Pose::check`] refuses or that does not put the whole target
+    /// on the loop's side of the image plane ([`depth_sign`](Self::depth_sign)), and a goal
+    /// the planner refuses ([`Planner::new`]: its image outside the field of view).
+    pub fn set_goal(&mut self, goal: Pose) -> Result<(), ControllerError> {
+        const GOAL: &str = "the new goal g_cd_f";
+        if self.pending.is_some() {
+            return Err(ControllerError::OutOfOrder {
+                called: "set_goal",
+                expected: "commit",
+            });
+        }
+        goal.check()
+            .map_err(|error| ControllerError::InvalidPose { which: GOAL, error })?;
+        self.camera
+            .depth_sign(&goal, Some((self.depth_sign, LOOP_SIDE)))
+            .map_err(|error| ControllerError::Depth { which: GOAL, error })?;
+        match &mut self.reference {
+            Reference::Constant(g) => *g = goal,
+            // In the plan's own box: a new goal allocates nothing.
+            Reference::Planned(plan) => {
+                **plan = Planner::new(plan.camera().clone(), *plan.pose(), goal, *plan.config())?;
+            }
+        }
         Ok(())
     }
 
