@@ -696,6 +696,15 @@ pub struct PvfcController {
     stop: Option<(StopFunction, *mut c_void)>,
 }
 
+impl PvfcController {
+    /// Forgets the solver's iterate, so that the next update solves afresh, and clears a
+    /// caught panic's poison: `pvfc_controller_reset`, and the reset of a loop's law.
+    fn reset(&mut self) {
+        self.law.reset();
+        self.poisoned = false;
+    }
+}
+
 /// A function the initial solve of a controller's first update calls between its
 /// iterations, with the data pointer given to `pvfc_controller_set_stop`: nonzero asks it
 /// to stop (`PVFC_STATUS_STOPPED`). It is called on the thread that calls the update, often
@@ -1847,8 +1856,7 @@ pub unsafe extern "C" fn pvfc_controller_reset(ctrl: *mut PvfcController) -> Pvf
     guard("pvfc_controller_reset", || {
         // SAFETY: NULL or a live controller not used elsewhere (caller's guarantee).
         let ctrl = unsafe { ctrl.as_mut() }.ok_or(Failure::Null("ctrl"))?;
-        ctrl.law.solver_mut().reset();
-        ctrl.poisoned = false;
+        ctrl.reset();
         Ok(())
     })
 }

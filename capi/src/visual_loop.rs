@@ -392,6 +392,10 @@ impl ControlLaw for LoopLaw {
     fn period(&self) -> Option<f64> {
         self.0.law.period()
     }
+
+    fn reset(&mut self) {
+        self.0.reset();
+    }
 }
 
 /// A visual feedback loop: camera, observer, reference and the controller it took over.

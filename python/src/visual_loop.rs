@@ -188,8 +188,8 @@ impl LoopOutput {
 /// finite (`ValueError`); a time before the previous period's or not finite
 /// (`ValueError`); a velocity of another shape or not finite (`ValueError`); `command`
 /// twice or `commit` before `command` (`RuntimeError`). A failure of the period itself
-/// raises `pvfc.SolverError` (the solver diverged, ...: the loop cannot go on, build a new
-/// one) or `pvfc.SimulationError` of kind `"controller"` (the observer's or planner's
+/// raises `pvfc.SolverError` (the solver diverged, ...: hold the robot, then `reset()` so
+/// that the next command solves afresh, or build a new loop) or `pvfc.SimulationError` of kind `"controller"` (the observer's or planner's
 /// failure, the message the `pvfc` program prints for it). Other Python threads run while
 /// the loop works; Ctrl-C during the receding-horizon law's initial solve raises
 /// `KeyboardInterrupt` within a few milliseconds and changes nothing of the loop.
@@ -363,6 +363,16 @@ impl PyVisualLoop {
         features: &Bound<'_, PyAny>,
     ) -> PyResult<LoopOutput> {
         self.run_period(py, t, features, true)
+    }
+
+    /// Makes the law forget its solution, so that the next `command` runs the
+    /// receding-horizon law's initial solve again: after a `pvfc.SolverError`, which
+    /// leaves the law refusing every later command until it is reset, or after a jump the
+    /// continuation should not follow. The observer's estimate and the plan are kept, and
+    /// `start_report` is None until the next command. The passivity law has nothing to
+    /// forget. A command awaiting its commit keeps its input for the commit.
+    fn reset(&mut self) {
+        self.inner.law_mut().reset();
     }
 
     /// The image `f(g_co)` (eq. (4)) of the camera's points at the relative pose `g_co`

@@ -546,3 +546,37 @@ def test_a_tour_of_two_goals_keeps_every_feature_in_view(paper) -> None:
         loop.goal = first
     loop.commit(pending.v_wc)
     np.testing.assert_array_equal(loop.goal, second)
+
+
+def test_reset_lets_the_law_solve_again_after_a_failure(paper) -> None:
+    """A constant goal moved far is a jump of the error that the continuation does not
+    follow within a tight divergence bound: the command raises `pvfc.SolverError`, and the
+    law refuses every later one until `reset()`, after which the next command solves
+    afresh at the new goal and the camera gets there; the estimate is kept throughout."""
+    sc = paper.copy()
+    sc.update({"controller.planner": False, "rhc.divergence_bound": 1e-3})
+    loop = pvfc.VisualFeedbackLoop.from_scenario(sc)
+    g = pose(sc["initial.g_co"])
+    k = 0
+    for k in range(300):
+        out = loop.step(k * loop.dt, loop.project(g))
+        g = se3_exp(-out.v_wc * loop.dt) @ g
+    assert loop.start_report is not None
+    goal = pose({"p": [0.12, -0.08, -1.35], "xi_theta": [0.0, 0.0, math.pi / 4]})
+    loop.goal = goal
+    t = 300 * loop.dt
+    with pytest.raises(pvfc.SolverError, match="diverged"):
+        loop.command(t, loop.project(g))
+    with pytest.raises(pvfc.SolverError, match="reset"):
+        loop.command(t, loop.project(g))
+    estimate = loop.estimate
+    loop.reset()
+    assert loop.start_report is None
+    np.testing.assert_array_equal(loop.estimate, estimate)
+    before = np.abs(goal[:3, 3] - g[:3, 3]).max()
+    for k in range(300, 1500):
+        out = loop.step(k * loop.dt, loop.project(g))
+        g = se3_exp(-out.v_wc * loop.dt) @ g
+    assert loop.start_report is not None
+    after = np.abs(goal[:3, 3] - g[:3, 3]).max()
+    assert before > 0.1 and after < 0.01 * before, (before, after)

@@ -322,6 +322,13 @@ pub trait ControlLaw {
     fn period(&self) -> Option<f64> {
         None
     }
+
+    /// Forgets what the law carries from one input to the next (the receding-horizon
+    /// solver's iterate), so that the next input starts afresh: after a failure, or after a
+    /// jump of the state that the continuation should not follow. A static law has nothing
+    /// to forget. Required, like [`input_with_stop`](Self::input_with_stop), so that a law
+    /// wrapping another cannot leave the inner one unreset by a default that does nothing.
+    fn reset(&mut self);
 }
 
 /// Passivity-based law `u = K x` with a positive diagonal `K`.
@@ -381,6 +388,8 @@ impl ControlLaw for PassivityController {
     ) -> Result<ErrorState, ControllerError> {
         Ok(self.apply(&estimate.x))
     }
+
+    fn reset(&mut self) {}
 }
 
 fn check_positive(
@@ -535,6 +544,10 @@ impl<S: LoopSolver + ?Sized> ControlLaw for RecedingHorizonController<S> {
 
     fn solver_status(&self) -> Option<&Status> {
         Some(&self.last)
+    }
+
+    fn reset(&mut self) {
+        self.solver.reset();
     }
 }
 

@@ -67,6 +67,13 @@ impl ControlLaw for Law {
             Law::Rhc(c) => c.period(),
         }
     }
+
+    fn reset(&mut self) {
+        match self {
+            Law::Passivity(c) => c.reset(),
+            Law::Rhc(c) => c.reset(),
+        }
+    }
 }
 
 /// A scenario's control loop: its camera model (points, intrinsics, FOV), the observer
