@@ -1448,7 +1448,9 @@ enum PvfcStatus pvfc_loop_set_estimate(struct PvfcLoop *lp, const struct PvfcPos
 /**
  * Moves the loop's goal `g_cd_final` to `*goal` during a run (the next waypoint of a tour).
  * A constant target becomes `*goal` at once: the error jumps by the move, and the
- * controller takes it as a disturbance. A plan is replaced by a new plan with the same
+ * controller takes it as a disturbance (after a large move,
+ * `pvfc_controller_reset(pvfc_loop_controller(lp))` makes the next command solve afresh
+ * at the new goal). A plan is replaced by a new plan with the same
  * settings from the desired pose it had reached (`pvfc_loop_reference`), so the reference
  * does not jump; the new plan's time and figures start afresh. The controller keeps its
  * solution.

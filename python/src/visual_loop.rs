@@ -416,7 +416,8 @@ impl PyVisualLoop {
 
     /// The goal `g_cd_f`, 4 x 4: the constant target, or the plan's final pose. Set it to
     /// move the goal during a run (the next waypoint of a tour): a constant target becomes
-    /// the new goal at once, and a plan is replaced by a new plan with the same settings
+    /// the new goal at once (after a large move, `reset()` makes the next command solve
+    /// afresh there), and a plan is replaced by a new plan with the same settings
     /// from the reference pose `g_cd` it had reached, so the reference does not jump. The
     /// law keeps its solution. Refused, the loop unchanged: between a `command` and its
     /// `commit` (`RuntimeError`), and, as a `ValueError`, a pose that puts a point at depth

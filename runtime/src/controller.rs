@@ -793,7 +793,8 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// Moves the goal `g_cd_f` to `goal` during a run: the next waypoint of a tour, or a
     /// target whose desired pose changed. A constant reference becomes `goal` at once, so
     /// the error state jumps by the move and the law takes it as it would a disturbance (a
-    /// large move is better planned). A plan is replaced by a new plan with the same camera
+    /// large move is better planned, or followed by `law_mut().reset()`, so that the next
+    /// command solves afresh at the new goal). A plan is replaced by a new plan with the same camera
     /// and settings from the desired pose `g_cd` it had reached to `goal`, so the reference
     /// continues without a jump; the new plan's time and its figures (the smallest margin,
     /// the speeds seen) start afresh. The law keeps its solution. Allocates nothing.
