@@ -3,7 +3,8 @@
 //! constant target) a seeded sequence of periods mixes good ones (the true plant's image,
 //! the commanded velocity executed) with hostile ones: a feature replaced by NaN, an
 //! infinity, a huge or a zero value; a time that is NaN or in the past; an executed velocity
-//! with a non-finite component; `commit` without `command` and `command` twice. Checked:
+//! with a non-finite component; `commit` without `command` and `command` twice; a new goal
+//! (`set_goal`) that is a pose, or one with an entry replaced by such a number. Checked:
 //! every error prints as one line; a refused call (bad features, time or velocity, calls out
 //! of order) leaves the loop exactly as it was, so its next good period gives, to the bit,
 //! the velocity of a twin loop that never saw the refused call; an accepted odd image gives
@@ -71,6 +72,18 @@ enum Period {
     CommitFirst,
     /// `command` twice.
     CommandTwice,
+    /// A new goal before the period: a pose the loop takes (`None`), or that pose with
+    /// entry `i` (modulo 12: the rotation's nine, then the translation's three) replaced.
+    Goal(Option<(usize, f64)>),
+}
+
+/// The goal `Period::Goal` moves to: 25 cm closer, back across the image, an eighth of a
+/// turn and a tilt.
+fn new_goal() -> Pose {
+    Pose::from_rotation_vector(
+        pvfc::nalgebra::Vector3::new(0.12, -0.08, -1.1),
+        pvfc::nalgebra::Vector3::new(0.1, -0.05, core::f64::consts::FRAC_PI_4),
+    )
 }
 
 fn period() -> impl Strategy<Value = Period> {
@@ -82,6 +95,7 @@ fn period() -> impl Strategy<Value = Period> {
         1 => (0..6_usize, number()).prop_map(|(i, v)| Period::Velocity(i, v)),
         1 => Just(Period::CommitFirst),
         1 => Just(Period::CommandTwice),
+        1 => prop::option::of((0..usize::MAX, number())).prop_map(Period::Goal),
     ]
 }
 
@@ -93,6 +107,9 @@ fn refused(e: &ControllerError) -> bool {
             | ControllerError::NonFiniteVelocity { .. }
             | ControllerError::TimeWentBackwards { .. }
             | ControllerError::OutOfOrder { .. }
+            | ControllerError::InvalidPose { .. }
+            | ControllerError::Depth { .. }
+            | ControllerError::Planner(PlannerError::OutsideFov { .. })
     )
 }
 
@@ -133,7 +150,6 @@ impl<L: ControlLaw + Clone> Case<L> {
 fn check<L: ControlLaw + Clone>(
     mut case: Case<L>,
     periods: &[Period],
-    reset: impl Fn(&mut L),
 ) -> Result<(), TestCaseError> {
     let mut twin = case.lp.clone();
     for (k, period) in periods.iter().enumerate() {
@@ -179,6 +195,23 @@ fn check<L: ControlLaw + Clone>(
                 }
                 Err(e) => Some(Err(e)),
             },
+            Period::Goal(entry) => {
+                let mut goal = new_goal();
+                if let Some((i, v)) = entry {
+                    match i % 12 {
+                        j @ 0..9 => goal.r[(j / 3, j % 3)] = *v,
+                        j => goal.p[j - 9] = *v,
+                    }
+                }
+                match case.lp.set_goal(goal) {
+                    Ok(()) => {
+                        SEEN.add(ACCEPTED_ODD);
+                        twin = case.lp.clone();
+                        None
+                    }
+                    Err(e) => Some(Err(e)),
+                }
+            }
             Period::CommitFirst => match case.lp.commit(&Twist::zeros()) {
                 Ok(()) => return Err(TestCaseError::fail("a commit before command was taken")),
                 Err(e) => Some(Err(e)),
@@ -217,7 +250,7 @@ fn check<L: ControlLaw + Clone>(
                         SEEN.add(REFUSED);
                     } else {
                         SEEN.add(FAILED);
-                        reset(case.lp.law_mut());
+                        case.lp.law_mut().reset();
                         let after = case.lp.step(t, &f);
                         if let Err(e) = &after {
                             one_line("after reset", e)?;
@@ -284,10 +317,10 @@ fn hostile_images_times_velocities_and_call_orders_never_panic() {
     let result = runner.run(&strategy, |(rhc, planned, periods)| {
         if rhc {
             let law = RecedingHorizonController::new(Settings::new(0.04, DT), &weights()).unwrap();
-            check(new_case(law, planned), &periods, |law| law.reset())
+            check(new_case(law, planned), &periods)
         } else {
             let law = PassivityController::from_weights(&weights()).unwrap();
-            check(new_case(law, planned), &periods, |_| {})
+            check(new_case(law, planned), &periods)
         }
     });
     if let Err(e) = result {
