@@ -871,9 +871,12 @@ fn a_new_goal_is_the_rust_loops_and_a_refused_one_is_named() {
     let aside = Pose::from_rotation_vector(Vector3::new(0.6, 0.0, -1.35), Vector3::zeros());
     let (code, text) = set(&c_pose(&aside));
     assert_eq!(code, PvfcStatus::InvalidPose);
-    assert!(
-        text.contains("final pose has a feature") && text.contains("outside the field of view"),
-        "{text}"
+    // Named as the goal just given (point 3: 1000 * 0.65 / 1.30 = 500 px, 260 px past the
+    // view's edge at 240 px), not as the planner's "final pose".
+    assert_eq!(
+        text,
+        "pvfc_loop_set_goal: planner: the new goal pose has a feature 260.000 px outside the \
+         field of view"
     );
     // SAFETY: NULL pointers are refused.
     assert_eq!(

@@ -537,8 +537,13 @@ def test_a_tour_of_two_goals_keeps_every_feature_in_view(paper) -> None:
         assert rotation_angle(goal[:3, :3].T @ g[:3, :3]) < 1e-3
     assert worst < 1.0, worst
     aside = pose({"p": [0.6, 0.0, -1.35], "xi_theta": [0.0, 0.0, 0.0]})
-    with pytest.raises(ValueError, match="outside the field of view"):
+    # Named as the goal just given (point 3, lifted towards the camera: 1000 * 0.65 / 1.30
+    # = 500 px, 260 px past the view's edge at 240 px), not as the planner's "final pose".
+    with pytest.raises(ValueError) as refused:
         loop.goal = aside
+    assert str(refused.value) == (
+        "planner: the new goal pose has a feature 260.000 px outside the field of view"
+    )
     with pytest.raises(ValueError, match="on the other side of the image plane"):
         loop.goal = np.diag([-1.0, 1.0, -1.0, 1.0]) @ second
     pending = loop.command(1500 * loop.dt, loop.project(g))

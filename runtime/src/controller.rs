@@ -803,7 +803,8 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// [`commit`](Self::commit) (the period's `V_cd` was taken from the reference it would
     /// replace), a `goal` that [`Pose::check`] refuses or that does not put the whole target
     /// on the loop's side of the image plane ([`depth_sign`](Self::depth_sign)), and a goal
-    /// the planner refuses ([`Planner::new`]: its image outside the field of view).
+    /// the planner refuses ([`Planner::new`]: its image outside the field of view,
+    /// [`PlannerError::OutsideFov`] with `which` `"new goal"`).
     pub fn set_goal(&mut self, goal: Pose) -> Result<(), ControllerError> {
         const GOAL: &str = "the new goal g_cd_f";
         if self.pending.is_some() {
@@ -821,7 +822,20 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             Reference::Constant(g) => *g = goal,
             // In the plan's own box: a new goal allocates nothing.
             Reference::Planned(plan) => {
-                **plan = Planner::new(plan.camera().clone(), *plan.pose(), goal, *plan.config())?;
+                let config = *plan.config();
+                **plan = Planner::new(plan.camera().clone(), *plan.pose(), goal, config)
+                    // The planner's final pose is the goal just given: its message says so
+                    // ("the final pose" would not tell which call's pose it was).
+                    .map_err(|e| match e {
+                        PlannerError::OutsideFov {
+                            which: "final",
+                            margin,
+                        } => PlannerError::OutsideFov {
+                            which: "new goal",
+                            margin,
+                        },
+                        e => e,
+                    })?;
             }
         }
         Ok(())

@@ -427,7 +427,10 @@ pub enum PlannerError {
     /// The starting or final pose puts a feature on or outside the FOV, where the navigation
     /// function is not defined.
     OutsideFov {
-        /// Which pose (`"start"` or `"final"`).
+        /// Which pose: `"start"` or `"final"` ([`Planner::new`]), `"queried"`
+        /// ([`Planner::velocity_at`]), `"new goal"` (the goal
+        /// [`VisualFeedbackLoop::set_goal`](crate::controller::VisualFeedbackLoop::set_goal)
+        /// was given).
         which: &'static str,
         /// Its FOV margin in pixels.
         margin: f64,

@@ -182,9 +182,19 @@ fn a_refused_goal_changes_nothing() {
     assert!(
         matches!(
             e,
-            ControllerError::Planner(PlannerError::OutsideFov { which: "final", .. })
+            ControllerError::Planner(PlannerError::OutsideFov {
+                which: "new goal",
+                ..
+            })
         ),
         "{e:?}"
+    );
+    // The message names the goal just given, not the planner's "final pose". The farthest
+    // out is point 3, lifted 5 cm towards the camera: x = 0.65 m at depth 1.30 m, imaged at
+    // 1000 * 0.65 / 1.30 = 500 px from the centre, 260 px past the view's edge at 240 px.
+    assert_eq!(
+        e.to_string(),
+        "planner: the new goal pose has a feature 260.000 px outside the field of view"
     );
     // After every refusal, the loop is its twin that never saw them.
     assert_eq!(*lp.reference().pose(), *twin.reference().pose());
