@@ -215,7 +215,10 @@ typedef enum PvfcStatus {
   PVFC_STATUS_INVALID_PLANNER_SETTINGS = 19,
   /**
    * `pvfc_loop_command` and `pvfc_loop_commit` were not called in turn (a command while
-   * one awaits its commit, a commit without a command). The loop is unchanged.
+   * one awaits its commit, a commit without a command), or a call that must come between
+   * a commit and the next command came while a command awaits its commit
+   * (`pvfc_loop_skip`, `pvfc_loop_set_estimate`, `pvfc_loop_set_goal`). The loop is
+   * unchanged.
    */
   PVFC_STATUS_OUT_OF_ORDER = 20,
   /**

@@ -160,7 +160,10 @@ pub enum PvfcStatus {
     /// Nothing was created.
     InvalidPlannerSettings = 19,
     /// `pvfc_loop_command` and `pvfc_loop_commit` were not called in turn (a command while
-    /// one awaits its commit, a commit without a command). The loop is unchanged.
+    /// one awaits its commit, a commit without a command), or a call that must come between
+    /// a commit and the next command came while a command awaits its commit
+    /// (`pvfc_loop_skip`, `pvfc_loop_set_estimate`, `pvfc_loop_set_goal`). The loop is
+    /// unchanged.
     OutOfOrder = 20,
     /// The planner could not advance the plan over the period (its integrator's step
     /// underflowed, it needed more steps than `max_steps_per_advance`, or the image

@@ -442,8 +442,9 @@ impl PyVisualLoop {
         pose_array(py, self.inner.reference().pose())
     }
 
-    /// The planner's report as of its last advance (a dict, as `LoopOutput.planner`), None
-    /// for a constant target.
+    /// The planner's report as of its last advance (a dict, as `LoopOutput.planner`), or as
+    /// of its start after a new `goal` (time 0, its figures from the start alone); None for
+    /// a constant target.
     #[getter]
     fn planner<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         self.inner

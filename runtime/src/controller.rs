@@ -300,9 +300,8 @@ pub trait ControlLaw {
 
     /// [`input`](Self::input), a law whose input can take long (a receding-horizon law's
     /// initial solve) asking `stop` meanwhile and ending with an error once it says so
-    /// ([`SolverError::Stopped`]); a law that never takes long ignores it. The required
-    /// method, so that a law wrapping another cannot drop the question by forwarding
-    /// `input` alone.
+    /// ([`SolverError::Stopped`]); a law that never takes long ignores it. Required, so
+    /// that a law wrapping another cannot drop the question by forwarding `input` alone.
     fn input_with_stop(
         &mut self,
         t: f64,
