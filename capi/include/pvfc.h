@@ -21,7 +21,9 @@
  * pvfc_loop_new(), then every period call pvfc_loop_command(lp, t, features, n, &out),
  * have the robot execute out.v_wc for dt and report what it executed with
  * pvfc_loop_commit(lp, v_wc) (pvfc_loop_skip(lp, v_wc) in their place for a period without
- * an image); pvfc_loop_free() frees the loop and its controller.
+ * an image); between a commit and the next command, pvfc_loop_set_goal(lp, &goal) moves
+ * the goal (the next waypoint of a tour); pvfc_loop_free() frees the loop and its
+ * controller.
  *
  * State x, PVFC_NX doubles: [p_ec (3), q_ec (4), p_ee (3), q_ee (4)], the control
  * error g_ec = g_cd^-1 g_co and the estimation error g_ee = gbar^-1 g_co, each a position

@@ -652,9 +652,10 @@ const LOOP_SIDE: &str = "the loop's initial estimate and goal";
 /// A period is [`command`](Self::command) (estimate from the image, input, reference
 /// advance, camera velocity (16)) then [`commit`](Self::commit) (the observer advanced with
 /// the camera velocity the robot actually executed). [`step`](Self::step) does both with
-/// the commanded velocity; [`skip`](Self::skip) stands for a period without an image, and
-/// [`set_estimate`](Self::set_estimate) re-initialises the observer. The loop owns the
-/// period `dt`; times must not go backwards.
+/// the commanded velocity; [`skip`](Self::skip) stands for a period without an image,
+/// [`set_estimate`](Self::set_estimate) re-initialises the observer, and
+/// [`set_goal`](Self::set_goal) moves the goal between periods (a tour of waypoints). The
+/// loop owns the period `dt`; times must not go backwards.
 ///
 /// The time `t` of a period is the law's clock (the receding-horizon solver's horizon grows
 /// with it from the first period's `t`) and is checked only not to go back: the observer
