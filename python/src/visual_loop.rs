@@ -189,10 +189,11 @@ impl LoopOutput {
 /// (`ValueError`); a velocity of another shape or not finite (`ValueError`); `command`
 /// twice or `commit` before `command` (`RuntimeError`). A failure of the period itself
 /// raises `pvfc.SolverError` (the solver diverged, ...: hold the robot, then `reset()` so
-/// that the next command solves afresh, or build a new loop) or `pvfc.SimulationError` of kind `"controller"` (the observer's or planner's
-/// failure, the message the `pvfc` program prints for it). Other Python threads run while
-/// the loop works; Ctrl-C during the receding-horizon law's initial solve raises
-/// `KeyboardInterrupt` within a few milliseconds and changes nothing of the loop.
+/// that the next command solves afresh, or build a new loop) or `pvfc.SimulationError` of
+/// kind `"controller"` (the observer's or planner's failure, the message the `pvfc` program
+/// prints for it). Other Python threads run while the loop works; Ctrl-C during the
+/// receding-horizon law's initial solve raises `KeyboardInterrupt` within a few
+/// milliseconds and changes nothing of the loop.
 #[pyclass(module = "pvfc", name = "VisualFeedbackLoop")]
 pub struct PyVisualLoop {
     inner: VisualFeedbackLoop<Law>,
@@ -417,12 +418,12 @@ impl PyVisualLoop {
     /// The goal `g_cd_f`, 4 x 4: the constant target, or the plan's final pose. Set it to
     /// move the goal during a run (the next waypoint of a tour): a constant target becomes
     /// the new goal at once (after a large move, `reset()` makes the next command solve
-    /// afresh there), and a plan is replaced by a new plan with the same settings
-    /// from the reference pose `g_cd` it had reached, so the reference does not jump. The
-    /// law keeps its solution. Refused, the loop unchanged: between a `command` and its
-    /// `commit` (`RuntimeError`), and, as a `ValueError`, a pose that puts a point at depth
-    /// zero or on the other side of the image plane than the loop's poses, or (with a
-    /// planner) whose image leaves the field of view.
+    /// afresh there), and a plan is replaced by a new plan with the same settings from the
+    /// reference pose `g_cd` it had reached, so the reference does not jump. The law keeps
+    /// its solution. Refused, the loop unchanged: between a `command` and its `commit`
+    /// (`RuntimeError`), and, as a `ValueError`, a pose that puts a point at depth zero or
+    /// on the other side of the image plane than the loop's poses, or (with a planner)
+    /// whose image leaves the field of view.
     #[getter]
     fn goal<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         pose_array(py, self.inner.reference().goal())

@@ -794,10 +794,11 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// target whose desired pose changed. A constant reference becomes `goal` at once, so
     /// the error state jumps by the move and the law takes it as it would a disturbance (a
     /// large move is better planned, or followed by `law_mut().reset()`, so that the next
-    /// command solves afresh at the new goal). A plan is replaced by a new plan with the same camera
-    /// and settings from the desired pose `g_cd` it had reached to `goal`, so the reference
-    /// continues without a jump; the new plan's time and its figures (the smallest margin,
-    /// the speeds seen) start afresh. The law keeps its solution. Allocates nothing.
+    /// command solves afresh at the new goal). A plan is replaced by a new plan with the
+    /// same camera and settings from the desired pose `g_cd` it had reached to `goal`, so
+    /// the reference continues without a jump; the new plan's time and its figures (the
+    /// smallest margin, the speeds seen) start afresh. The law keeps its solution.
+    /// Allocates nothing.
     ///
     /// Refused, the loop unchanged: a call between a [`command`](Self::command) and its
     /// [`commit`](Self::commit) (the period's `V_cd` was taken from the reference it would
