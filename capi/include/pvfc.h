@@ -21,7 +21,9 @@
  * pvfc_loop_new(), then every period call pvfc_loop_command(lp, t, features, n, &out),
  * have the robot execute out.v_wc for dt and report what it executed with
  * pvfc_loop_commit(lp, v_wc) (pvfc_loop_skip(lp, v_wc) in their place for a period without
- * an image); pvfc_loop_free() frees the loop and its controller.
+ * an image); between a commit and the next command, pvfc_loop_set_goal(lp, &goal) moves
+ * the goal (the next waypoint of a tour); pvfc_loop_free() frees the loop and its
+ * controller.
  *
  * State x, PVFC_NX doubles: [p_ec (3), q_ec (4), p_ee (3), q_ee (4)], the control
  * error g_ec = g_cd^-1 g_co and the estimation error g_ee = gbar^-1 g_co, each a position
@@ -215,7 +217,10 @@ typedef enum PvfcStatus {
   PVFC_STATUS_INVALID_PLANNER_SETTINGS = 19,
   /**
    * `pvfc_loop_command` and `pvfc_loop_commit` were not called in turn (a command while
-   * one awaits its commit, a commit without a command). The loop is unchanged.
+   * one awaits its commit, a commit without a command), or a call that must come between
+   * a commit and the next command came while a command awaits its commit
+   * (`pvfc_loop_skip`, `pvfc_loop_set_estimate`, `pvfc_loop_set_goal`). The loop is
+   * unchanged.
    */
   PVFC_STATUS_OUT_OF_ORDER = 20,
   /**
@@ -1446,14 +1451,13 @@ enum PvfcStatus pvfc_loop_estimate(const struct PvfcLoop *lp, struct PvfcPose *o
 enum PvfcStatus pvfc_loop_set_estimate(struct PvfcLoop *lp, const struct PvfcPose *g_bar);
 
 /**
- * Moves the loop's goal `g_cd_final` to `*goal` during a run (the next waypoint of a tour).
- * A constant target becomes `*goal` at once: the error jumps by the move, and the
+ * Moves the loop's goal `g_cd_final` to `*goal` during a run (the next waypoint of a
+ * tour). A constant target becomes `*goal` at once: the error jumps by the move, and the
  * controller takes it as a disturbance (after a large move,
- * `pvfc_controller_reset(pvfc_loop_controller(lp))` makes the next command solve afresh
- * at the new goal). A plan is replaced by a new plan with the same
- * settings from the desired pose it had reached (`pvfc_loop_reference`), so the reference
- * does not jump; the new plan's time and figures start afresh. The controller keeps its
- * solution.
+ * `pvfc_controller_reset(pvfc_loop_controller(lp))` makes the next command solve afresh at
+ * the new goal). A plan is replaced by a new plan with the same settings from the desired
+ * pose it had reached (`pvfc_loop_reference`), so the reference does not jump; the new
+ * plan's time and figures start afresh. The controller keeps its solution.
  *
  * Refused, the loop unchanged: `PVFC_STATUS_OUT_OF_ORDER` between `pvfc_loop_command` and
  * its commit; `PVFC_STATUS_INVALID_POSE` for a goal that is not a pose, that puts the

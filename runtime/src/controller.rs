@@ -300,9 +300,8 @@ pub trait ControlLaw {
 
     /// [`input`](Self::input), a law whose input can take long (a receding-horizon law's
     /// initial solve) asking `stop` meanwhile and ending with an error once it says so
-    /// ([`SolverError::Stopped`]); a law that never takes long ignores it. The required
-    /// method, so that a law wrapping another cannot drop the question by forwarding
-    /// `input` alone.
+    /// ([`SolverError::Stopped`]); a law that never takes long ignores it. Required, so
+    /// that a law wrapping another cannot drop the question by forwarding `input` alone.
     fn input_with_stop(
         &mut self,
         t: f64,
@@ -653,9 +652,10 @@ const LOOP_SIDE: &str = "the loop's initial estimate and goal";
 /// A period is [`command`](Self::command) (estimate from the image, input, reference
 /// advance, camera velocity (16)) then [`commit`](Self::commit) (the observer advanced with
 /// the camera velocity the robot actually executed). [`step`](Self::step) does both with
-/// the commanded velocity; [`skip`](Self::skip) stands for a period without an image, and
-/// [`set_estimate`](Self::set_estimate) re-initialises the observer. The loop owns the
-/// period `dt`; times must not go backwards.
+/// the commanded velocity; [`skip`](Self::skip) stands for a period without an image,
+/// [`set_estimate`](Self::set_estimate) re-initialises the observer, and
+/// [`set_goal`](Self::set_goal) moves the goal between periods (a tour of waypoints). The
+/// loop owns the period `dt`; times must not go backwards.
 ///
 /// The time `t` of a period is the law's clock (the receding-horizon solver's horizon grows
 /// with it from the first period's `t`) and is checked only not to go back: the observer
@@ -794,16 +794,18 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// target whose desired pose changed. A constant reference becomes `goal` at once, so
     /// the error state jumps by the move and the law takes it as it would a disturbance (a
     /// large move is better planned, or followed by `law_mut().reset()`, so that the next
-    /// command solves afresh at the new goal). A plan is replaced by a new plan with the same camera
-    /// and settings from the desired pose `g_cd` it had reached to `goal`, so the reference
-    /// continues without a jump; the new plan's time and its figures (the smallest margin,
-    /// the speeds seen) start afresh. The law keeps its solution. Allocates nothing.
+    /// command solves afresh at the new goal). A plan is replaced by a new plan with the
+    /// same camera and settings from the desired pose `g_cd` it had reached to `goal`, so
+    /// the reference continues without a jump; the new plan's time and its figures (the
+    /// smallest margin, the speeds seen) start afresh. The law keeps its solution.
+    /// Allocates nothing.
     ///
     /// Refused, the loop unchanged: a call between a [`command`](Self::command) and its
     /// [`commit`](Self::commit) (the period's `V_cd` was taken from the reference it would
     /// replace), a `goal` that [`Pose::check`] refuses or that does not put the whole target
     /// on the loop's side of the image plane ([`depth_sign`](Self::depth_sign)), and a goal
-    /// the planner refuses ([`Planner::new`]: its image outside the field of view).
+    /// the planner refuses ([`Planner::new`]: its image outside the field of view,
+    /// [`PlannerError::OutsideFov`] with `which` `"new goal"`).
     pub fn set_goal(&mut self, goal: Pose) -> Result<(), ControllerError> {
         const GOAL: &str = "the new goal g_cd_f";
         if self.pending.is_some() {
@@ -821,7 +823,20 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             Reference::Constant(g) => *g = goal,
             // In the plan's own box: a new goal allocates nothing.
             Reference::Planned(plan) => {
-                **plan = Planner::new(plan.camera().clone(), *plan.pose(), goal, *plan.config())?;
+                let config = *plan.config();
+                **plan = Planner::new(plan.camera().clone(), *plan.pose(), goal, config)
+                    // The planner's final pose is the goal just given: its message says so
+                    // ("the final pose" would not tell which call's pose it was).
+                    .map_err(|e| match e {
+                        PlannerError::OutsideFov {
+                            which: "final",
+                            margin,
+                        } => PlannerError::OutsideFov {
+                            which: "new goal",
+                            margin,
+                        },
+                        e => e,
+                    })?;
             }
         }
         Ok(())
