@@ -237,11 +237,21 @@ impl PyVisualLoop {
             "the camera velocity [v; w] the robot executed, 6 real values (m/s, rad/s), \
              shape (6,)",
         )?;
-        let py = v_wc.py();
+        self.between_periods(v_wc.py(), |lp| apply(lp, &Twist::from(v)))
+    }
+
+    /// A call of the loop between two commands (a commit, a skip, a new estimate or goal),
+    /// its refusal as the package's exception and a panic as an internal error, never
+    /// unwinding into Python.
+    fn between_periods(
+        &mut self,
+        py: Python<'_>,
+        call: impl FnOnce(&mut VisualFeedbackLoop<Law>) -> Result<(), ControllerError>,
+    ) -> PyResult<()> {
         let lp = &mut self.inner;
-        match catch_unwind(AssertUnwindSafe(|| apply(lp, &Twist::from(v)))) {
+        match catch_unwind(AssertUnwindSafe(|| call(lp))) {
             Ok(Ok(())) => Ok(()),
-            // The time is only that of a failure no commit or skip can have (see `error`).
+            // The time is only that of a failure no such call can have (see `error`).
             Ok(Err(e)) => Err(self.error(py, f64::NAN, e, None)),
             Err(p) => Err(internal_error("the visual feedback loop", p)),
         }
@@ -410,9 +420,7 @@ impl PyVisualLoop {
     fn set_estimate(&mut self, py: Python<'_>, g_bar: &Bound<'_, PyAny>) -> PyResult<()> {
         // The pose is checked here (finite, a rotation), so only the order can be refused.
         let g = pose_from(g_bar, "estimate")?;
-        self.inner
-            .set_estimate(g)
-            .map_err(|e| self.error(py, f64::NAN, e, None))
+        self.between_periods(py, |lp| lp.set_estimate(g))
     }
 
     /// The goal `g_cd_f`, 4 x 4: the constant target, or the plan's final pose. Set it to
@@ -432,9 +440,7 @@ impl PyVisualLoop {
     #[setter]
     fn set_goal(&mut self, py: Python<'_>, goal: &Bound<'_, PyAny>) -> PyResult<()> {
         let g = pose_from(goal, "goal")?;
-        self.inner
-            .set_goal(g)
-            .map_err(|e| self.error(py, f64::NAN, e, None))
+        self.between_periods(py, |lp| lp.set_goal(g))
     }
 
     /// The reference pose `g_cd` now (the next period's), 4 x 4.
