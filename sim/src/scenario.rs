@@ -148,7 +148,24 @@ pub struct Initial {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Target {
-    /// Final desired relative pose `g_cd_f`.
+    /// Final desired relative pose `g_cd_f`: the goal from the start, and the run's only
+    /// one without waypoints.
+    pub g_cd: PoseSpec,
+    /// `[[target.waypoints]]`: goals that replace it during the run, in time order;
+    /// omitted: none (and left out when written, so a file without them reads and writes
+    /// as before).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub waypoints: Vec<Waypoint>,
+}
+
+/// One entry of `[[target.waypoints]]`: at time `at` the goal moves to `g_cd`, a tour of
+/// poses in one run (the loop's `set_goal`).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    /// Time of the move (s): after the start, before the end, on a control period.
+    pub at: f64,
+    /// The new goal, a pose as `target.g_cd` is written.
     pub g_cd: PoseSpec,
 }
 
@@ -451,8 +468,11 @@ pub struct Scenario {
     pub g_co0: Pose,
     /// `gbar(0)`.
     pub g_bar0: Pose,
-    /// `g_cd_f`.
+    /// `g_cd_f`: the goal from the start.
     pub g_cd_f: Pose,
+    /// The goals that replace it during the run (`target.waypoints`): each time, on a
+    /// control period and strictly increasing, with its checked pose.
+    pub waypoints: Vec<(f64, Pose)>,
     /// Control period.
     pub dt: f64,
     /// Simulated time, a whole number of periods.
@@ -826,6 +846,26 @@ pub fn solver_size_problem(r: &Settings, table: &str) -> Option<(String, usize, 
     ))
 }
 
+/// Why `span` (s) is not a whole number of control periods `dt`, if it is not: `span /
+/// dt` may differ from an integer by the rounding of the two decimal numbers, never by a
+/// fraction of a period. `why` says what needs whole periods; the reason suggests the two
+/// nearest spans that are. One rule for every time that must fall on a period
+/// (`time.duration`, `target.waypoints[i].at`).
+pub(crate) fn not_whole_periods(span: f64, dt: f64, why: &str) -> Option<String> {
+    let periods = span / dt;
+    let steps = periods.round();
+    ((periods - steps).abs() > WHOLE_PERIODS_SLACK * steps.max(1.0)).then(|| {
+        format!(
+            "is {} control periods of time.dt = {} s, not a whole number; {why} (e.g. {} or \
+             {} s)",
+            text::quotient(periods),
+            text::num(dt),
+            text::num(periods.floor().max(1.0) * dt),
+            text::num(periods.ceil() * dt)
+        )
+    })
+}
+
 /// The reason refusing a list of `len` entries, each of which is `what`, for more than
 /// [`MAX_LIST_ENTRIES`].
 pub(crate) fn list_too_long(len: usize, what: &str) -> String {
@@ -1001,19 +1041,8 @@ impl Scenario {
                 ),
             ));
         }
-        if (periods - steps).abs() > WHOLE_PERIODS_SLACK * steps.max(1.0) {
-            return Err(value_err(
-                "time.duration",
-                t.duration,
-                &format!(
-                    "is {} control periods of time.dt = {} s, not a whole number; a run \
-                     covers whole periods (e.g. {} or {} s)",
-                    text::quotient(periods),
-                    text::num(t.dt),
-                    text::num(periods.floor().max(1.0) * t.dt),
-                    text::num(periods.ceil() * t.dt)
-                ),
-            ));
+        if let Some(reason) = not_whole_periods(t.duration, t.dt, "a run covers whole periods") {
+            return Err(value_err("time.duration", t.duration, &reason));
         }
         if t.cost_interval > t.duration * (1.0 + 1e-12) {
             return Err(value_err(
@@ -1152,6 +1181,15 @@ impl Scenario {
             crate::sweep::check(sw, &err)?;
         }
 
+        let waypoints = &file.target.waypoints;
+        if waypoints.len() > MAX_LIST_ENTRIES {
+            return Err(err(
+                "target.waypoints",
+                format!("[{} tables]", waypoints.len()),
+                list_too_long(waypoints.len(), "a goal the run moves to"),
+            ));
+        }
+
         let c = &file.camera;
         let problem = ProblemConfig {
             points: c.points.clone(),
@@ -1163,7 +1201,9 @@ impl Scenario {
             g_co0: file.initial.g_co.pose(),
             g_bar0: file.initial.g_bar.pose(),
             g_cd_f: file.target.g_cd.pose(),
+            waypoints: waypoints.iter().map(|w| (w.at, w.g_cd.pose())).collect(),
             dt: t.dt,
+            duration: t.duration,
         };
         // The planner's settings are checked even when it is off, so that switching it on
         // from the command line cannot meet a bad file value for the first time mid-run;
@@ -1208,6 +1248,7 @@ impl Scenario {
             g_co0: problem.g_co0,
             g_bar0: problem.g_bar0,
             g_cd_f: problem.g_cd_f,
+            waypoints: problem.waypoints,
             dt: t.dt,
             duration: t.duration,
             cost_interval: t.cost_interval,

@@ -513,7 +513,9 @@ pub(crate) fn problem(
         g_co0,
         g_bar0,
         g_cd_f: sc.g_cd_f,
+        waypoints: sc.waypoints.clone(),
         dt: sc.dt,
+        duration: sc.duration,
     }
 }
 

@@ -13,11 +13,12 @@
 //!
 //! Depth sign: every point must lie on one side of the image plane, the side of
 //! `camera.points[0]` at `initial.g_co`, at every pose the configuration defines (the start
-//! `initial.g_co`, the estimate `initial.g_bar`, the target `target.g_cd`). A point behind
-//! the camera cannot be seen, and the observer, the planner and the law all project every
-//! point, so a mixed-sign target is meaningless. Which side is free: the projection, the
-//! image Jacobian and the navigation function hold for either sign (the paper's scenarios
-//! put the target at negative depth, docs/notes/conventions.md).
+//! `initial.g_co`, the estimate `initial.g_bar`, the target `target.g_cd`, every waypoint
+//! `target.waypoints[i].g_cd`). A point behind the camera cannot be seen, and the
+//! observer, the planner and the law all project every point, so a mixed-sign target is
+//! meaningless. Which side is free: the projection, the image Jacobian and the navigation
+//! function hold for either sign (the paper's scenarios put the target at negative depth,
+//! docs/notes/conventions.md).
 
 use core::f64::consts::FRAC_PI_2;
 use core::fmt;
@@ -31,6 +32,7 @@ use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
 use pvfc::se3::{Pose, PoseError};
 
 use crate::model::ModelParams;
+use crate::scenario::not_whole_periods;
 use crate::text::{self, num};
 
 /// The parts of a configuration the components depend on. Sizes are dynamic here because the
@@ -57,8 +59,13 @@ pub struct ProblemConfig {
     pub g_bar0: Pose,
     /// Final desired pose `g_cd_f`.
     pub g_cd_f: Pose,
+    /// The goals that replace `g_cd_f` during the run (`target.waypoints`), each with its
+    /// time (s): every pose checked as `g_cd_f` is, every time against the run's periods.
+    pub waypoints: Vec<(f64, Pose)>,
     /// Control period (s).
     pub dt: f64,
+    /// Simulated time (s), which every waypoint's time must be below.
+    pub duration: f64,
 }
 
 /// A configuration error.
@@ -84,6 +91,16 @@ pub enum ValidationError {
         field: String,
         /// Value.
         value: f64,
+    },
+    /// A time that does not fit the run's periods (a waypoint's `at` at or after the end,
+    /// between two periods, or not after the one before it).
+    Time {
+        /// Field.
+        field: String,
+        /// Value (s).
+        value: f64,
+        /// What it must satisfy, with the values it is compared with.
+        requirement: String,
     },
     /// A planner setting out of range, in the library's words (`must be finite and > 0`,
     /// `must be at least 1`).
@@ -135,7 +152,7 @@ pub enum ValidationError {
     /// A pose whose rotation part is not a rotation.
     NotARotation {
         /// Field.
-        field: &'static str,
+        field: String,
         /// `max |R^T R - I| + |det R - 1|`.
         defect: f64,
     },
@@ -153,7 +170,7 @@ pub enum ValidationError {
     /// the start.
     Depth {
         /// Pose key.
-        pose: &'static str,
+        pose: String,
         /// Point index.
         point: usize,
         /// Depth `z` (m).
@@ -164,7 +181,7 @@ pub enum ValidationError {
     /// A point's feature outside the field of view.
     OutsideFov {
         /// Pose field.
-        pose: &'static str,
+        pose: String,
         /// Point index.
         point: usize,
         /// Feature `fx`.
@@ -181,6 +198,7 @@ impl fmt::Display for ValidationError {
             E::NonFinite { field, .. }
             | E::NotPositive { field, .. }
             | E::Negative { field, .. }
+            | E::Time { field, .. }
             | E::Parameter { field, .. } => {
                 let (value, reason) = self.value_and_reason().unwrap_or_default();
                 write!(f, "{field} = {value}: {reason}")
@@ -292,6 +310,9 @@ impl ValidationError {
             E::Parameter {
                 value, requirement, ..
             } => (value, *requirement),
+            E::Time {
+                value, requirement, ..
+            } => (value, requirement.as_str()),
             _ => return None,
         };
         Some((num(*value), reason.to_string()))
@@ -306,11 +327,11 @@ impl ValidationError {
             E::NonFinite { field, .. }
             | E::NotPositive { field, .. }
             | E::Negative { field, .. } => field.split(' ').next().unwrap_or(field).to_string(),
-            E::Parameter { field, .. } => field.clone(),
+            E::Parameter { field, .. } | E::Time { field, .. } => field.clone(),
             E::Other { key, .. } => key.clone(),
             E::PointCount { field, .. } | E::GainCount { field, .. } => (*field).to_string(),
             E::EmptyFov { field, .. } => format!("{field}_min"),
-            E::NotARotation { field, .. } => (*field).to_string(),
+            E::NotARotation { field, .. } => field.clone(),
             E::Theorem1 { .. } => "weights.rho".to_string(),
             E::CollinearPoints { .. } => "camera.points".to_string(),
             E::Depth { point, .. } | E::OutsideFov { point, .. } => {
@@ -422,13 +443,19 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
             });
         }
     }
-    let poses = [
+    let fixed = [
         ("initial.g_co", &c.g_co0),
         ("initial.g_bar", &c.g_bar0),
         ("target.g_cd", &c.g_cd_f),
     ];
+    let waypoints = c.waypoints.iter().enumerate();
+    let poses: Vec<(String, &Pose)> = fixed
+        .into_iter()
+        .map(|(name, g)| (name.to_string(), g))
+        .chain(waypoints.map(|(i, (_, g))| (format!("target.waypoints[{i}].g_cd"), g)))
+        .collect();
     let mut poses_ok = true;
-    for (name, g) in poses {
+    for (name, g) in &poses {
         let rotation = g.r.iter().enumerate();
         for (i, &value) in rotation.filter(|(_, v)| !v.is_finite()) {
             let field = format!("{name}.r[{}][{}]", i % 3, i / 3);
@@ -444,6 +471,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     if !(c.dt.is_finite() && c.dt > 0.0) {
         errors.push(not_positive("time.dt".into(), c.dt));
     }
+    errors.extend(waypoint_time_errors(&c.waypoints, c.dt, c.duration));
     // Theorem 1 is the paper's, on the paper's cost: another model's is its own to show.
     if let ModelParams::visual_servo(w) = &c.parameters
         && w.to_array().iter().all(|v| v.is_finite())
@@ -456,10 +484,10 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     if poses_ok {
         // The library's test of a pose; its entries are finite here, so only the rotation
         // can fail it.
-        for (name, g) in poses {
+        for (name, g) in &poses {
             if let Err(PoseError::NotARotation { defect }) = g.check() {
                 errors.push(ValidationError::NotARotation {
-                    field: name,
+                    field: name.clone(),
                     defect,
                 });
                 poses_ok = false;
@@ -474,12 +502,12 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         // Every pose is checked, the estimate too: the observer projects every point from
         // the first period on, and the plan starts there.
         let reference = camera.depth(&c.g_co0, 0);
-        for (pose, g) in poses {
+        for (pose, g) in &poses {
             let mut depth_ok = true;
             for (point, depth) in camera.depths(g).enumerate() {
                 if depth == 0.0 || depth.signum() != reference.signum() || reference == 0.0 {
                     errors.push(ValidationError::Depth {
-                        pose,
+                        pose: pose.clone(),
                         point,
                         depth,
                         reference,
@@ -496,7 +524,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
                 let margin = c.fov.point_margin(fx, fy);
                 if margin.is_nan() || margin <= 0.0 {
                     errors.push(ValidationError::OutsideFov {
-                        pose,
+                        pose: pose.clone(),
                         point,
                         fx,
                         fy,
@@ -523,6 +551,48 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
         }
     }
     Ok(warnings)
+}
+
+/// The problems of the waypoints' times, under `target.waypoints[i].at`: each must be
+/// finite and positive (a goal at the start is `target.g_cd`), below `duration` (a move
+/// at the end would never act), on a control period of `dt` (the loop moves the goal
+/// between two periods), and after the one before it (the list is the tour's order).
+fn waypoint_time_errors(waypoints: &[(f64, Pose)], dt: f64, duration: f64) -> Vec<ValidationError> {
+    let mut errors = Vec::new();
+    // The last finite time and its index: a non-finite one is refused by itself.
+    let mut before: Option<(usize, f64)> = None;
+    for (i, &(at, _)) in waypoints.iter().enumerate() {
+        let field = format!("target.waypoints[{i}].at");
+        let time = |requirement: String| ValidationError::Time {
+            field: field.clone(),
+            value: at,
+            requirement,
+        };
+        if !(at.is_finite() && at > 0.0) {
+            errors.push(not_positive(field.clone(), at));
+        } else if at >= duration {
+            errors.push(time(format!(
+                "must be below time.duration = {} s: the goal would move after the run",
+                num(duration)
+            )));
+        } else if let Some(reason) = (dt.is_finite() && dt > 0.0)
+            .then(|| not_whole_periods(at, dt, "the goal moves at the start of a period"))
+            .flatten()
+        {
+            errors.push(time(reason));
+        }
+        if let Some((j, b)) = before.filter(|&(_, b)| at <= b) {
+            errors.push(time(format!(
+                "must be after target.waypoints[{j}].at = {} s: the waypoints are listed in \
+                 the order the run reaches them",
+                num(b)
+            )));
+        }
+        if at.is_finite() {
+            before = Some((i, at));
+        }
+    }
+    errors
 }
 
 /// A value that must be finite and `> 0` and is not, in the problem checks' words: not a

@@ -64,7 +64,9 @@ fn paper() -> ProblemConfig {
             Vector3::new(-0.22, -0.31, -1.35),
             Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
         ),
+        waypoints: Vec::new(),
         dt: 0.002,
+        duration: 1.5,
     }
 }
 
@@ -163,10 +165,7 @@ fn depth_across_the_image_plane_is_rejected() {
     );
     assert!(e.iter().all(|e| matches!(
         e,
-        ValidationError::Depth {
-            pose: "target.g_cd",
-            ..
-        }
+        ValidationError::Depth { pose, .. } if pose == "target.g_cd"
     )));
     // One point behind the camera at the start, the others in front.
     let mut c = paper();
@@ -174,11 +173,7 @@ fn depth_across_the_image_plane_is_rejected() {
     let e = rejects(&c, &["initial.g_co: camera.points[1] has depth 8.65 m"]);
     assert!(e.iter().any(|e| matches!(
         e,
-        ValidationError::Depth {
-            pose: "initial.g_co",
-            point: 1,
-            ..
-        }
+        ValidationError::Depth { pose, point: 1, .. } if pose == "initial.g_co"
     )));
 }
 
@@ -298,5 +293,110 @@ fn empty_fov_and_bad_rotations_are_rejected() {
     rejects(
         &c,
         &["initial.g_bar: rotation part is not a rotation matrix"],
+    );
+}
+
+/// The paper's configuration with two waypoints: `g_2` at 1.5 s, the start again at 3 s, in
+/// a run of 4.5 s.
+fn tour() -> ProblemConfig {
+    let mut c = paper();
+    let g_2 = Pose::from_rotation_vector(
+        Vector3::new(0.12, -0.08, -1.1),
+        Vector3::new(0.1, -0.05, core::f64::consts::FRAC_PI_4),
+    );
+    c.waypoints = vec![(1.5, g_2), (3.0, c.g_co0)];
+    c.duration = 4.5;
+    c
+}
+
+#[test]
+fn every_waypoint_gets_the_checks_of_the_target() {
+    validate(&tour()).expect("the tour is valid");
+    let mut c = tour();
+    c.waypoints[1].1.r = Matrix3::identity() * 1.01;
+    let e = rejects(
+        &c,
+        &["target.waypoints[1].g_cd: rotation part is not a rotation matrix"],
+    );
+    assert_eq!(e.len(), 1, "{e:?}");
+    assert_eq!(e[0].key(), "target.waypoints[1].g_cd");
+    let mut c = tour();
+    c.waypoints[0].1.p[1] = f64::INFINITY;
+    rejects(
+        &c,
+        &["target.waypoints[0].g_cd.p[1] = inf: not a finite number"],
+    );
+    let mut c = tour();
+    c.waypoints[0].1.p[1] = -0.6;
+    let e = rejects(
+        &c,
+        &[
+            "target.waypoints[0].g_cd: camera.points[",
+            "outside the field of view",
+        ],
+    );
+    assert!(e.iter().all(|e| matches!(
+        e,
+        ValidationError::OutsideFov { pose, .. } if pose == "target.waypoints[0].g_cd"
+    )));
+    let mut c = tour();
+    c.waypoints[1].1.p[2] = 1.35;
+    rejects(
+        &c,
+        &["target.waypoints[1].g_cd: camera.points[0] has depth 1.35 m there, on the other side"],
+    );
+}
+
+/// The tour with its waypoints at `times`, rejected with every fragment: its errors.
+fn times_rejected(times: [f64; 2], fragments: &[&str]) -> Vec<ValidationError> {
+    let mut c = tour();
+    c.waypoints[0].0 = times[0];
+    c.waypoints[1].0 = times[1];
+    rejects(&c, fragments)
+}
+
+#[test]
+fn waypoint_times_are_checked_against_the_run() {
+    let e = times_rejected(
+        [0.0, 4.5],
+        &[
+            "target.waypoints[0].at = 0: must be positive",
+            "target.waypoints[1].at = 4.5: must be below time.duration = 4.5 s",
+        ],
+    );
+    assert_eq!(e.len(), 2, "{e:?}");
+    assert_eq!(e[1].key(), "target.waypoints[1].at");
+    assert_eq!(
+        e[1].value_and_reason(),
+        Some((
+            "4.5".to_string(),
+            "must be below time.duration = 4.5 s: the goal would move after the run".to_string()
+        ))
+    );
+    // Out of order and off a period: each reported, the order against the one before.
+    let e = times_rejected(
+        [3.001, 3.0],
+        &[
+            "target.waypoints[0].at = 3.001: is 1500.5 control periods",
+            "target.waypoints[1].at = 3: must be after target.waypoints[0].at = 3.001 s",
+        ],
+    );
+    assert_eq!(e.len(), 2, "{e:?}");
+    // A non-finite time is refused by itself, and the next is compared with the last
+    // finite one.
+    let e = times_rejected(
+        [f64::NAN, 3.0],
+        &["target.waypoints[0].at = NaN: not a finite number"],
+    );
+    assert_eq!(e.len(), 1, "{e:?}");
+    let mut c = tour();
+    let g = c.g_co0;
+    c.waypoints = vec![(1.0, g), (f64::NAN, g), (0.5, g)];
+    rejects(
+        &c,
+        &[
+            "target.waypoints[1].at = NaN: not a finite number",
+            "target.waypoints[2].at = 0.5: must be after target.waypoints[0].at = 1 s",
+        ],
     );
 }

@@ -1,6 +1,7 @@
 //! Every rejection of a scenario file names the full key path, the value as written and the
 //! reason, on one line with the file position; numbers are compact and control characters
-//! escaped. Each test changes the shipped `paper-simulation.toml` in one place.
+//! escaped. Each test changes the shipped `paper-simulation.toml` in one place (those of
+//! `[[target.waypoints]]`, `waypoints-tour.toml`).
 
 use std::path::PathBuf;
 
@@ -12,15 +13,24 @@ fn path(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The text of a shipped scenario file.
+fn shipped(name: &str) -> String {
+    std::fs::read_to_string(path(name)).unwrap()
+}
+
 fn base() -> String {
-    std::fs::read_to_string(path("paper-simulation.toml")).unwrap()
+    shipped("paper-simulation.toml")
+}
+
+/// `text` with `from` replaced by `to` once.
+fn replaced(text: String, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "{from:?} not in the file");
+    text.replacen(from, to, 1)
 }
 
 /// The shipped file with `from` replaced by `to` once.
 fn sub(from: &str, to: &str) -> String {
-    let b = base();
-    assert!(b.contains(from), "{from:?} not in the file");
-    b.replacen(from, to, 1)
+    replaced(base(), from, to)
 }
 
 /// The one-line message of a rejected text, checked to contain every fragment.
@@ -723,5 +733,176 @@ fn a_value_where_a_table_list_or_string_belongs_is_told_the_shape() {
     reject(
         &sub("name = \"paper-simulation\"", "name = 5"),
         &["name = 5: must be a string"],
+    );
+}
+
+/// The shipped `waypoints-tour.toml`, for the checks of its `[[target.waypoints]]`.
+fn tour_text() -> String {
+    shipped("waypoints-tour.toml")
+}
+
+/// The tour's file with `from` replaced by `to` once.
+fn tour_sub(from: &str, to: &str) -> String {
+    replaced(tour_text(), from, to)
+}
+
+/// `LINE:COL` (1-based) of byte `i` of `text`.
+fn position(text: &str, i: usize) -> String {
+    let line = text[..i].matches('\n').count() + 1;
+    let column = i - text[..i].rfind('\n').map_or(0, |n| n + 1) + 1;
+    format!("{line}:{column}")
+}
+
+/// Where the value of the last `at = VALUE` line of `text` is, as an error names it
+/// first: `test.toml:LINE:COL:`.
+fn at_value(text: &str, value: &str) -> String {
+    let i = text.rfind(&format!("at = {value}\n")).unwrap() + "at = ".len();
+    format!("test.toml:{}:", position(text, i))
+}
+
+const FIRST_AT: &str = "at = 1.5\n";
+const SECOND_AT: &str = "at = 3.0\n";
+const G_2: &str = "g_cd = { p = [0.12, -0.08, -1.1], xi_theta = [0.1, -0.05, 0.7853981633974483] }";
+
+#[test]
+fn a_waypoint_time_must_be_after_the_start_and_before_the_end() {
+    for (value, reason) in [
+        ("0.0", "target.waypoints[0].at = 0: must be positive"),
+        ("-1.5", "target.waypoints[0].at = -1.5: must be positive"),
+        ("nan", "target.waypoints[0].at = NaN: not a finite number"),
+        ("inf", "target.waypoints[0].at = inf: not a finite number"),
+        (
+            "4.5",
+            "target.waypoints[0].at = 4.5: must be below time.duration = 4.5 s: the goal \
+             would move after the run",
+        ),
+    ] {
+        let t = tour_sub(FIRST_AT, &format!("at = {value}\n"));
+        let m = reject(&t, &[reason]);
+        // Located at the value, as the other checked keys are.
+        assert!(m.starts_with(&at_value(&t, value)), "{m}");
+    }
+}
+
+#[test]
+fn a_waypoint_time_must_fall_on_a_control_period() {
+    let t = tour_sub(FIRST_AT, "at = 1.501\n");
+    let m = reject(
+        &t,
+        &[
+            "target.waypoints[0].at = 1.501: is 750.5 control periods of time.dt = 0.002 s, \
+           not a whole number; the goal moves at the start of a period (e.g. 1.5 or 1.502 s)",
+        ],
+    );
+    assert!(m.starts_with(&at_value(&t, "1.501")), "{m}");
+    // Within the rounding of two decimals it is a period (as for time.duration).
+    let near = tour_sub(FIRST_AT, "at = 1.5000000001\n");
+    let sc = Scenario::from_toml(&near, "test.toml", &Overrides::default()).unwrap();
+    assert_eq!(sc.waypoints[0].0, 1.5000000001);
+}
+
+#[test]
+fn waypoint_times_must_increase_along_the_list() {
+    for (second, shown) in [("1.5", "1.5"), ("1.0", "1")] {
+        let t = tour_sub(SECOND_AT, &format!("at = {second}\n"));
+        let m = reject(
+            &t,
+            &[&format!(
+                "target.waypoints[1].at = {shown}: must be after target.waypoints[0].at = \
+                 1.5 s: the waypoints are listed in the order the run reaches them"
+            )],
+        );
+        assert!(m.starts_with(&at_value(&t, second)), "{m}");
+    }
+}
+
+#[test]
+fn every_waypoint_problem_is_listed_at_once() {
+    // A time at the start and a pose with a non-finite coordinate: two problems, one line,
+    // each with its own position.
+    let t = tour_sub(FIRST_AT, "at = 0.0\n").replacen(
+        G_2,
+        "g_cd = { p = [nan, -0.08, -1.1], xi_theta = [0.1, -0.05, 0.7] }",
+        1,
+    );
+    let m = reject(
+        &t,
+        &[
+            "target.waypoints[0].at = 0: must be positive",
+            "target.waypoints[0].g_cd.p[0] = NaN: not a finite number",
+        ],
+    );
+    // Each problem with the line and column of its own value.
+    let zero = at_value(&t, "0.0");
+    let zero = &zero["test.toml:".len()..];
+    assert!(m.contains(&format!("{zero} target.waypoints[0].at")), "{m}");
+    let nan = position(&t, t.find("[nan").unwrap() + 1);
+    assert!(
+        m.contains(&format!("{nan}: target.waypoints[0].g_cd.p[0]")),
+        "{m}"
+    );
+    // The poses are projected once every one is finite (as target.g_cd is): a goal out of
+    // view and one behind the camera.
+    let t = tour_sub(
+        "g_cd = { p = [0.2, 0.2, -1.35], xi_theta = [0.0, 0.0, 0.0] }",
+        "g_cd = { p = [0.2, 0.2, 1.35], xi_theta = [0.0, 0.0, 0.0] }",
+    )
+    .replacen(
+        G_2,
+        "g_cd = { p = [0.9, -0.08, -1.1], xi_theta = [0.1, -0.05, 0.7] }",
+        1,
+    );
+    reject(
+        &t,
+        &[
+            "target.waypoints[0].g_cd: camera.points[0] projects to (",
+            "px, outside the field of view",
+            "target.waypoints[1].g_cd: camera.points[0] has depth 1.35 m there, on the other \
+             side of the image plane than camera.points[0] at the start (depth -1.35 m at \
+             initial.g_co)",
+        ],
+    );
+}
+
+#[test]
+fn a_waypoint_has_exactly_its_two_keys() {
+    let t = tour_sub(FIRST_AT, "at = 1.5\nspeed = 1.0\n");
+    reject(&t, &["target.waypoints[0].speed", "unknown field"]);
+    let t = tour_sub(&format!("{FIRST_AT}{G_2}"), FIRST_AT);
+    reject(&t, &["target.waypoints[0].g_cd: missing"]);
+    let t = tour_sub(FIRST_AT, "at = \"1.5\"\n");
+    reject(&t, &["target.waypoints[0].at = \"1.5\": must be a number"]);
+}
+
+#[test]
+fn at_most_a_hundred_waypoints() {
+    let t = tour_text();
+    let one = "\n[[target.waypoints]]\nat = 3.0\ng_cd = { p = [0.2, 0.2, -1.35], xi_theta = [0.0, 0.0, 0.0] }\n";
+    let start = t.find("\n[time]").unwrap();
+    let many = format!("{}{}{}", &t[..start], one.repeat(100), &t[start..]);
+    let m = reject(
+        &many,
+        &[
+            "target.waypoints = [102 tables]: has 102 entries; at most 100 (each is a goal the \
+           run moves to",
+        ],
+    );
+    assert!(m.starts_with("test.toml:"), "{m}");
+}
+
+#[test]
+fn a_file_with_waypoints_writes_and_reads_back_the_same() {
+    let file = pvfc_sim::scenario::parse_file(&tour_text(), "t", &Overrides::default()).unwrap();
+    let text = pvfc_sim::scenario::to_toml(&file).unwrap();
+    assert_eq!(text.matches("[[target.waypoints]]").count(), 2, "{text}");
+    let again = pvfc_sim::scenario::parse_file(&text, "t", &Overrides::default()).unwrap();
+    assert_eq!(again.target.waypoints, file.target.waypoints);
+    // A file without waypoints writes none.
+    let file = pvfc_sim::scenario::parse_file(&base(), "p", &Overrides::default()).unwrap();
+    assert!(file.target.waypoints.is_empty());
+    assert!(
+        !pvfc_sim::scenario::to_toml(&file)
+            .unwrap()
+            .contains("waypoints")
     );
 }
