@@ -1372,6 +1372,7 @@ mod tests {
             summary: crate::simulator::Summary::default(),
             samples,
             f_final: Features::zeros(points),
+            goal_images: vec![(0.0, Features::zeros(points))],
         }
     }
 

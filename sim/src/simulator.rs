@@ -19,13 +19,13 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use pvfc::camera::Features;
+use pvfc::camera::{CameraModel, Features};
 use pvfc::cgmres::SolverError;
-use pvfc::controller::{ControlLaw, ControllerError, error_state, stage_cost};
-use pvfc::planner::{PlannerError, PlannerStatus};
+use pvfc::controller::{ControlLaw, ControllerError, VisualFeedbackLoop, error_state, stage_cost};
+use pvfc::planner::{Planner, PlannerError, PlannerStatus};
 use pvfc::se3::{self, PackedState, Pose, Twist};
 
-use crate::control::visual_loop;
+use crate::control::{Law, visual_loop};
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
 use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
@@ -84,6 +84,21 @@ pub struct PointFov {
     pub seconds_outside: f64,
 }
 
+/// One goal's stretch of a run with waypoints: from the time the goal took over to the
+/// next move (or the run's end), and how near the camera came to it there.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Leg {
+    /// Time the goal took over (s): 0 for `target.g_cd`, else its waypoint's `at`.
+    pub start: f64,
+    /// Time the leg ended (s): the next waypoint's `at`, or the end of the run (or of the
+    /// periods before its failure).
+    pub end: f64,
+    /// `|p|` of `g^-1 g_co` at the leg's end, `g` the leg's goal (m).
+    pub position_error: f64,
+    /// Rotation angle of `g^-1 g_co` at the leg's end (degrees).
+    pub rotation_error_deg: f64,
+}
+
 /// The figures of one run (the JSON of `pvfc simulate --json`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Summary {
@@ -100,7 +115,8 @@ pub struct Summary {
     pub horizon: Option<f64>,
     /// Cost (29) over `[0, I]` against the planned `g_cd(t)`.
     pub cost_planned: f64,
-    /// Cost (29) over `[0, I]` against the task `g_cd_f`.
+    /// Cost (29) over `[0, I]` against the task `g_cd_f` (with waypoints, the goal in force
+    /// at each instant).
     pub cost_final: f64,
     /// Cost interval `I` (s).
     pub cost_interval: f64,
@@ -112,10 +128,16 @@ pub struct Summary {
     pub seconds_outside_fov: f64,
     /// Per-point FOV figures.
     pub points: Vec<PointFov>,
-    /// `|p|` of `g_cd_f^-1 g_co` at the end (m).
+    /// `|p|` of `g_cd_f^-1 g_co` at the end (m); with waypoints, `g_cd_f` is the last goal
+    /// the run moved to.
     pub final_position_error: f64,
     /// Rotation angle of `g_cd_f^-1 g_co` at the end (degrees).
     pub final_rotation_error_deg: f64,
+    /// With waypoints, each goal's leg in order, the last one's errors the final ones: a
+    /// waypoint the run passed without reaching shows here, not in the final errors.
+    /// Empty (and left out of the JSON) without waypoints, whose one leg is the whole run.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub legs: Vec<Leg>,
     /// The receding-horizon law's initial solve: the discretised horizon cost `J` there
     /// (`null` for the passivity law).
     pub start_cost: Option<f64>,
@@ -152,7 +174,8 @@ pub struct Summary {
     /// `"image"` or `"hybrid"`: the potential the planner descended (`null` without it).
     pub planner_mode: Option<String>,
     /// Largest linear speed (m/s) of the camera velocity the plan asked for,
-    /// `Ad_{g_cd} V_cd` at the planner's accepted steps (`null` without the planner).
+    /// `Ad_{g_cd} V_cd` at the planner's accepted steps, over every goal's plan (`null`
+    /// without the planner). The planner's status, stall and `phi` are the last plan's.
     pub max_planned_speed: Option<f64>,
     /// Largest angular speed (rad/s) of the planned camera velocity (`null` without it).
     pub max_planned_angular_speed: Option<f64>,
@@ -185,8 +208,11 @@ pub struct RunResult {
     /// The samples kept: every period with [`run`], every [`Recording::keep_every`]-th and
     /// the last with [`run_recorded`] (none with [`Recording::summary_only`]).
     pub samples: Vec<Sample>,
-    /// The final desired image `f(g_cd_f)`.
+    /// The final desired image `f(g_cd_f)`: the last goal's, with waypoints.
     pub f_final: Features,
+    /// Every goal the run had, in order: the time it took over and its image `f(g)` (one
+    /// entry, `(0, f_final)`, without waypoints), for marking each in the image plots.
+    pub goal_images: Vec<(f64, Features)>,
 }
 
 /// The true pose errors at one instant and their state costs (13) against the planned and
@@ -210,6 +236,92 @@ impl TrueErrors {
     }
 }
 
+/// The leg of the goal `goal` that took over at `start`, ended at `end` with the camera at
+/// `g_co`.
+fn leg(start: f64, end: f64, goal: &Pose, g_co: &Pose) -> Leg {
+    let e = goal.inverse_compose(g_co);
+    Leg {
+        start,
+        end,
+        position_error: e.p.norm(),
+        rotation_error_deg: e.rotation_angle().to_degrees(),
+    }
+}
+
+/// A run's goals: the waypoints still to come, each with the period it acts at, and what
+/// the run keeps of the goals it had (their legs, their images, the speeds their plans saw,
+/// which a new plan starts afresh).
+struct Tour {
+    waypoints: Vec<(usize, f64, Pose)>,
+    next: usize,
+    legs: Vec<Leg>,
+    goal_images: Vec<(f64, Features)>,
+    earlier_plans: SpeedMax,
+    camera: CameraModel,
+}
+
+impl Tour {
+    fn new(sc: &Scenario) -> Self {
+        let n = sc.waypoints.len();
+        let mut goal_images = Vec::with_capacity(n + 1);
+        goal_images.push((0.0, sc.camera.project(&sc.g_cd_f)));
+        Self {
+            waypoints: (sc.waypoints.iter())
+                .map(|&(at, g)| ((at / sc.dt).round() as usize, at, g))
+                .collect(),
+            next: 0,
+            legs: Vec::with_capacity(n + 1),
+            goal_images,
+            earlier_plans: SpeedMax::default(),
+            camera: sc.camera.clone(),
+        }
+    }
+
+    /// Moves the loop's goal if a waypoint acts at period `k`, the camera at `g_co`, before
+    /// that period's command (the goal moves between two periods, as an application moves
+    /// it); whether it moved. Refused, the loop is unchanged and nothing is recorded: the
+    /// run ends on the old goal's leg.
+    fn move_goal(
+        &mut self,
+        k: usize,
+        lp: &mut VisualFeedbackLoop<Law>,
+        g_co: &Pose,
+    ) -> Result<bool, ControllerError> {
+        let Some(&(_, at, goal)) = self.waypoints.get(self.next).filter(|w| w.0 == k) else {
+            return Ok(false);
+        };
+        let ended = leg(self.started(), at, lp.reference().goal(), g_co);
+        let mut speeds = self.earlier_plans;
+        speeds.add_plan(lp.reference().planner());
+        lp.set_goal(goal)?;
+        self.next += 1;
+        self.earlier_plans = speeds;
+        self.legs.push(ended);
+        self.goal_images.push((at, self.camera.project(&goal)));
+        Ok(true)
+    }
+
+    /// When the goal in force took over.
+    fn started(&self) -> f64 {
+        self.goal_images.last().map_or(0.0, |g| g.0)
+    }
+
+    /// The legs (with the last one's, to `end` with the camera at `g_co`, when the run had
+    /// waypoints), the goals' images and the speeds of the plans before the last.
+    fn end(
+        mut self,
+        lp: &VisualFeedbackLoop<Law>,
+        g_co: &Pose,
+        end: f64,
+    ) -> (Vec<Leg>, Vec<(f64, Features)>, SpeedMax) {
+        if !self.waypoints.is_empty() {
+            let last = leg(self.started(), end, lp.reference().goal(), g_co);
+            self.legs.push(last);
+        }
+        (self.legs, self.goal_images, self.earlier_plans)
+    }
+}
+
 /// Largest linear and angular speed of a sequence of twists `[v; w]`.
 #[derive(Clone, Copy, Debug, Default)]
 struct SpeedMax {
@@ -221,6 +333,16 @@ impl SpeedMax {
     fn add(&mut self, v: &Twist) {
         self.linear = self.linear.max(v.fixed_rows::<3>(0).norm());
         self.angular = self.angular.max(v.fixed_rows::<3>(3).norm());
+    }
+
+    /// Takes in the speeds a plan saw, before a new goal replaces it (each plan's figures
+    /// start afresh).
+    fn add_plan<const P: usize>(&mut self, plan: Option<&Planner<P>>) {
+        if let Some(p) = plan {
+            let r = p.report();
+            self.linear = self.linear.max(r.max_linear_speed_seen);
+            self.angular = self.angular.max(r.max_angular_speed_seen);
+        }
     }
 }
 
@@ -342,7 +464,7 @@ pub fn run_until_failure(
     let mut lp = visual_loop(sc)?;
     let mut sensor = Camera::new(model.clone(), sc.sensor, dt).map_err(SimError::Camera)?;
     let mut plant = Plant::new(sc.plant, sc.g_co0);
-    let f_final = model.project(&sc.g_cd_f);
+    let mut tour = Tour::new(sc);
 
     let mut samples = Vec::with_capacity(match keep_every {
         0 => 0,
@@ -364,7 +486,7 @@ pub fn run_until_failure(
     let mut start = TrueErrors::at(
         lp.reference().pose(),
         lp.observer().estimate(),
-        &sc.g_cd_f,
+        lp.reference().goal(),
         plant.pose(),
     );
     // Periods completed; the loop's `?` ends the periods, not the function.
@@ -376,10 +498,19 @@ pub fn run_until_failure(
                 return Err(SimError::Interrupted { time: t });
             }
             let g_co = *plant.pose();
+            let ctl = |source| SimError::Controller { time: t, source };
+            if tour.move_goal(k, &mut lp, &g_co).map_err(ctl)? {
+                // The period starts against the new goal; the reference did not move.
+                start = TrueErrors::at(
+                    lp.reference().pose(),
+                    lp.observer().estimate(),
+                    lp.reference().goal(),
+                    &g_co,
+                );
+            }
             let f_meas = sensor.measure(t, &g_co).map_err(SimError::Camera)?;
             let f_true = model.project(&g_co);
             let g_bar = *lp.observer().estimate();
-            let ctl = |source| SimError::Controller { time: t, source };
 
             // The controller's work of one period, timed: observer, law, reference, (16).
             let t0 = Instant::now();
@@ -409,7 +540,7 @@ pub fn run_until_failure(
             let end = TrueErrors::at(
                 lp.reference().pose(),
                 lp.observer().estimate(),
-                &sc.g_cd_f,
+                lp.reference().goal(),
                 plant.pose(),
             );
             // Cost (29) of the period, the input held: l(x, u) at both ends (see metrics).
@@ -482,15 +613,18 @@ pub fn run_until_failure(
         other => other,
     };
 
-    let g_err = sc.g_cd_f.inverse_compose(plant.pose());
+    let g_err = lp.reference().goal().inverse_compose(plant.pose());
+    let (legs, goal_images, earlier_plans) = tour.end(&lp, plant.pose(), periods as f64 * dt);
     let (planned, planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
         None => (None, "off", None, None),
         Some(p) => {
             let r = p.report();
+            let mut speeds = earlier_plans;
+            speeds.add_plan(Some(p));
             let planned = Some((
                 p.config().mode.name().to_string(),
-                r.max_linear_speed_seen,
-                r.max_angular_speed_seen,
+                speeds.linear,
+                speeds.angular,
             ));
             let (status, since) = match r.status {
                 PlannerStatus::Moving => ("moving", None),
@@ -529,6 +663,7 @@ pub fn run_until_failure(
             .collect(),
         final_position_error: g_err.p.norm(),
         final_rotation_error_deg: g_err.rotation_angle().to_degrees(),
+        legs,
         start_cost: start_report.map(|r| r.cost),
         start_min_eigenvalue: start_report.map(|r| r.min_eigenvalue),
         start_is_minimum: start_report.map(|r| r.is_minimum),
@@ -564,7 +699,10 @@ pub fn run_until_failure(
         result: RunResult {
             summary,
             samples,
-            f_final,
+            f_final: goal_images
+                .last()
+                .map_or_else(|| model.project(&sc.g_cd_f), |g| g.1),
+            goal_images,
         },
         failure,
     })

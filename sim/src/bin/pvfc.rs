@@ -785,6 +785,17 @@ fn simulate(
             s.max_residual,
             s.planner_status
         );
+        // A tour: how near each goal the camera came before the next one took over.
+        for (j, leg) in s.legs.iter().enumerate() {
+            say!(
+                "  goal {} from t = {} s: {} mm, {} deg at t = {} s",
+                j + 1,
+                text::num(leg.start),
+                text::table_num(1e3 * leg.position_error, 2, None),
+                text::table_num(leg.rotation_error_deg, 2, None),
+                text::num(leg.end)
+            );
+        }
         say!(
             "  update (wall time) {:.1} us median, {:.1} us 99th percentile, {:.1} us max",
             s.median_update_us,
