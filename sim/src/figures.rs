@@ -131,6 +131,9 @@ pub(crate) enum Shape {
     Square,
     /// Cross (goal).
     Cross,
+    /// Cross with a number beside it (goal `k` of a run with waypoints), so that goals
+    /// drawn in one colour can be told apart on the chart and in the legend.
+    NumberedCross(usize),
 }
 
 /// One line of a panel.
@@ -560,6 +563,15 @@ where
             &(EmptyElement::at(at) + PathElement::new(outline(5 * S), color.stroke_width(4))),
         ),
         Shape::Cross => area.draw(&Cross::new(at, 5 * S, color.stroke_width(4))),
+        Shape::NumberedCross(k) => {
+            area.draw(&Cross::new(at.clone(), 5 * S, color.stroke_width(4)))?;
+            // Right of the cross and centred on it, so that in the legend the number stays
+            // on its own row.
+            let style = bold(11.0)
+                .color(&color)
+                .pos(Pos::new(HPos::Left, VPos::Center));
+            area.draw(&(EmptyElement::at(at) + Text::new(k.to_string(), (7 * S, 0), style)))
+        }
     }
 }
 
@@ -993,12 +1005,14 @@ pub fn fig4(title: &str, runs: &[(&str, &RunResult)]) -> String {
     render_runs(title, &all, &mut [p], true, (1, 760, 520))
 }
 
-/// The marker legend of an image plot; `end` is the last sample's time.
-fn marker_keys(end: Option<f64>) -> Vec<Key> {
+/// The marker legend of an image plot; `end` is the last sample's time, `goals` the
+/// times the goals took over (one goal: the cross of `f(g_cd_f)`; several: one numbered
+/// cross each, with its time).
+fn marker_keys(end: Option<f64>, goals: &[f64]) -> Vec<Key> {
     let end = end.map_or("f at the end".to_string(), |t| {
         format!("f({} s), end", num(t))
     });
-    vec![
+    let mut keys = vec![
         Key::Mark {
             text: "f(0), start".into(),
             shape: Shape::Dot,
@@ -1009,12 +1023,31 @@ fn marker_keys(end: Option<f64>) -> Vec<Key> {
             shape: Shape::Square,
             color: INK,
         },
-        Key::Mark {
+    ];
+    if goals.len() <= 1 {
+        keys.push(Key::Mark {
             text: "f(g_cd_f), goal".into(),
             shape: Shape::Cross,
             color: INK,
-        },
-    ]
+        });
+    } else {
+        keys.extend(goals.iter().enumerate().map(|(j, &t)| Key::Mark {
+            text: format!("goal {} (t = {} s)", j + 1, num(t)),
+            shape: goal_shape(j, goals.len()),
+            color: INK,
+        }));
+    }
+    keys
+}
+
+/// The mark of goal `j` of `count`: a plain cross for a run's only goal, a numbered one
+/// among several.
+fn goal_shape(j: usize, count: usize) -> Shape {
+    if count <= 1 {
+        Shape::Cross
+    } else {
+        Shape::NumberedCross(j + 1)
+    }
 }
 
 /// The view of an image plot: the FOV with a margin, widened to the data, but by no more
@@ -1111,13 +1144,17 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
             lines.push(if dashed { l.dashed() } else { l });
         }
     }
-    for i in 0..n {
-        marks.push(Mark {
-            at: (goal.f_final[2 * i], goal.f_final[2 * i + 1]),
-            shape: Shape::Cross,
-            color: PALETTE[6],
-        });
+    let goals = &goal.goal_images;
+    for (j, (_, f)) in goals.iter().enumerate() {
+        for i in 0..n {
+            marks.push(Mark {
+                at: (f[2 * i], f[2 * i + 1]),
+                shape: goal_shape(j, goals.len()),
+                color: PALETTE[6],
+            });
+        }
     }
+    let goal_times: Vec<f64> = goals.iter().map(|g| g.0).collect();
     let all: Vec<&RunResult> = runs.iter().map(|(r, _)| *r).collect();
     let (xr, yr) = image_view(fov, &all);
     let points = (0..n.min(PALETTE.len()))
@@ -1151,13 +1188,13 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
         legend: if widened {
             vec![
                 points,
-                marker_keys(end),
+                marker_keys(end, &goal_times),
                 vec![Key::Note(
                     "a wide line runs under a later point's line along the same path".into(),
                 )],
             ]
         } else {
-            vec![points, marker_keys(end)]
+            vec![points, marker_keys(end, &goal_times)]
         },
         ..Panel::default()
     }
@@ -1525,6 +1562,33 @@ mod tests {
         let svg = fig5("5", &fov, &r, &r);
         for text in ["proposed (planner)", "constant target, ref. [13]"] {
             assert!(svg.contains(text), "legend lacks {text}");
+        }
+    }
+
+    #[test]
+    fn every_goal_of_a_tour_is_marked_and_named() {
+        let mut r = fake();
+        let image_of = |v: f64| Features::repeat(4, v);
+        r.goal_images = vec![
+            (0.0, image_of(10.0)),
+            (1.5, image_of(50.0)),
+            (3.0, image_of(90.0)),
+        ];
+        let fov = fov();
+        for svg in [fig5("5", &fov, &r, &r), image("i", &fov, &r)] {
+            valid(&svg);
+            for text in ["goal 1 (t = 0 s)", "goal 2 (t = 1.5 s)", "goal 3 (t = 3 s)"] {
+                assert!(svg.contains(text), "legend lacks {text}");
+            }
+            assert!(
+                !svg.contains("f(g_cd_f), goal"),
+                "a tour has no single goal"
+            );
+            // Each goal's number beside each of its four crosses, and beside its legend key.
+            for k in ["1", "2", "3"] {
+                let numbers = svg.matches(&format!(">\n{k}\n</text>")).count();
+                assert!(numbers >= 5, "goal {k}: {numbers} numbers");
+            }
         }
     }
 
