@@ -323,6 +323,18 @@ impl Overrides {
         }
     }
 
+    /// `message` with `time.duration`, where a check compares a value with it (a
+    /// waypoint's time), named as the flag that set it, if one did: the value compared
+    /// with is then the flag's, not the file's.
+    fn name_duration_flag(&self, message: &str) -> String {
+        match self.flag_for("time.duration") {
+            Some(flag) => {
+                message.replace("time.duration = ", &format!("time.duration ({flag}) = "))
+            }
+            None => message.to_string(),
+        }
+    }
+
     /// The command-line flag that set `key`, if one did: an error in that value is the
     /// flag's, not the file's, so it gets no file position.
     fn flag_for(&self, key: &str) -> Option<&'static str> {
@@ -1220,8 +1232,10 @@ impl Scenario {
                     .0
                     .iter()
                     .map(|e| Problem {
-                        value_and_reason: e.value_and_reason(),
-                        ..located(e.key(), e.to_string())
+                        value_and_reason: e
+                            .value_and_reason()
+                            .map(|(v, r)| (v, overrides.name_duration_flag(&r))),
+                        ..located(e.key(), overrides.name_duration_flag(&e.to_string()))
                     })
                     .collect(),
             })?;

@@ -273,12 +273,17 @@ fn latency_must_be_below_the_duration() {
     );
 }
 
+/// The overrides of `--duration D`.
+fn duration_flag(d: f64) -> Overrides {
+    Overrides {
+        duration: Some(d),
+        ..Overrides::default()
+    }
+}
+
 #[test]
 fn duration_must_be_a_whole_number_of_periods() {
-    let o = Overrides {
-        duration: Some(0.003),
-        ..Overrides::default()
-    };
+    let o = duration_flag(0.003);
     let m = rejected(
         &base(),
         &o,
@@ -782,6 +787,20 @@ fn a_waypoint_time_must_be_after_the_start_and_before_the_end() {
         // Located at the value, as the other checked keys are.
         assert!(m.starts_with(&at_value(&t, value)), "{m}");
     }
+}
+
+#[test]
+fn a_waypoint_after_a_shortened_run_names_the_flag() {
+    let m = rejected(
+        &tour_text(),
+        &duration_flag(1.0),
+        &[
+            "target.waypoints[0].at = 1.5: must be below time.duration (--duration) = 1 s",
+            "target.waypoints[1].at = 3: must be below time.duration (--duration) = 1 s",
+        ],
+    );
+    // The waypoints' times are the file's: at their values' places.
+    assert!(m.starts_with(&at_value(&tour_text(), "1.5")), "{m}");
 }
 
 #[test]
