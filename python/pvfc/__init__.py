@@ -28,7 +28,7 @@ from __future__ import annotations
 import numbers
 import os
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Union
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -155,8 +155,13 @@ class SimulationResult:
     update_us: Array
     #: Navigation function ``phi(f(g_cd))`` (NaN without the planner), shape (K,).
     phi: Array
-    #: The final desired image ``f(g_cd_f)`` (px), shape (points, 2).
+    #: The final desired image ``f(g_cd_f)`` (px), shape (points, 2): the last goal's,
+    #: with ``[[target.waypoints]]``.
     f_final: Array
+    #: Every goal of the run in order, as ``(t, image)``: the time it took over (s; 0 for
+    #: ``target.g_cd``) and its image ``f(g)`` (px), shape (points, 2). One entry without
+    #: waypoints.
+    goal_images: List[Tuple[float, Array]]
     #: The field of view (px): ``x_min``, ``x_max``, ``y_min``, ``y_max``.
     fov: Dict[str, float]
     #: Control period (s).
@@ -202,6 +207,9 @@ def _result(raw: Dict[str, Any]) -> SimulationResult:
     return SimulationResult(
         summary=raw["summary"],
         f_final=f_final.reshape(-1, 2),
+        goal_images=[
+            (float(t), np.asarray(f, dtype=np.float64).reshape(-1, 2)) for t, f in raw["goal_images"]
+        ],
         fov={"x_min": x_min, "x_max": x_max, "y_min": y_min, "y_max": y_max},
         dt=raw["dt"],
         name=raw["name"],

@@ -135,6 +135,11 @@ fn result_dict<'py>(py: Python<'py>, sc: &Scenario, r: &RunResult) -> PyResult<B
     }
     out.set_item("blocks", spans)?;
     out.set_item("f_final", PyArray1::from_slice(py, r.f_final.as_slice()))?;
+    let goals = PyList::empty(py);
+    for (t, f) in &r.goal_images {
+        goals.append((*t, PyArray1::from_slice(py, f.as_slice())))?;
+    }
+    out.set_item("goal_images", goals)?;
     let fov = sc.camera.fov();
     out.set_item("fov", (fov.x_min, fov.x_max, fov.y_min, fov.y_max))?;
     out.set_item("dt", sc.dt)?;

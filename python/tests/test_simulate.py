@@ -375,3 +375,22 @@ def test_count_arguments_are_named(paper, call, error, message) -> None:
 def test_numpy_integers_are_counts(paper) -> None:
     r = pvfc.simulate(paper, keep_every=np.int64(250))
     assert r.t.shape == (4,)
+
+
+def test_a_tour_marks_each_goal_and_reaches_it() -> None:
+    """`[[target.waypoints]]` (scenarios/waypoints-tour.toml): the result lists every goal
+    with the time it took over and its image, the last one `f_final`; the summary's legs
+    say each was reached, and the image just before each move is that goal's image."""
+    sc = pvfc.load_scenario(PAPER.parent / "waypoints-tour.toml")
+    run = pvfc.simulate(sc)
+    times = [t for t, _ in run.goal_images]
+    assert times == [0.0, 1.5, 3.0]
+    np.testing.assert_array_equal(run.goal_images[-1][1], run.f_final)
+    legs = run.summary["legs"]
+    assert [(leg["start"], leg["end"]) for leg in legs] == [(0.0, 1.5), (1.5, 3.0), (3.0, 4.5)]
+    for leg, (t, image) in zip(legs, run.goal_images):
+        assert leg["position_error"] < 1e-3 and leg["rotation_error_deg"] < 0.1, leg
+        last = int(round(leg["end"] / run.dt)) - 1
+        assert np.abs(run.f[last] - image).max() < 1.0, (t, np.abs(run.f[last] - image).max())
+    # The goals are apart: a run that ignored the moves would end far from the second.
+    assert np.abs(run.goal_images[1][1] - run.goal_images[0][1]).max() > 50.0
