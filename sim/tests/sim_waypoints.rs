@@ -1,7 +1,7 @@
 //! Waypoints (`[[target.waypoints]]`) in runs: the tour of `waypoints-tour.toml` reaches
 //! each of its three goals with every feature in view, the goal moves at its period
 //! without a jump of the reference, and a move the loop refuses stops the run there (the
-//! file's checks are in scenario_waypoints.rs).
+//! file's checks are in scenario_errors.rs and components_validation.rs).
 
 use std::path::PathBuf;
 
