@@ -1457,7 +1457,8 @@ enum PvfcStatus pvfc_loop_set_estimate(struct PvfcLoop *lp, const struct PvfcPos
  * `pvfc_controller_reset(pvfc_loop_controller(lp))` makes the next command solve afresh at
  * the new goal). A plan is replaced by a new plan with the same settings from the desired
  * pose it had reached (`pvfc_loop_reference`), so the reference does not jump; the new
- * plan's time and figures start afresh. The controller keeps its solution.
+ * plan's time and figures start afresh. The controller keeps its solution. The goal in
+ * force, given again entry for entry (a goal republished every period), changes nothing.
  *
  * Refused, the loop unchanged: `PVFC_STATUS_OUT_OF_ORDER` between `pvfc_loop_command` and
  * its commit; `PVFC_STATUS_INVALID_POSE` for a goal that is not a pose, that puts the

@@ -842,7 +842,8 @@ pub unsafe extern "C" fn pvfc_loop_set_estimate(
 /// `pvfc_controller_reset(pvfc_loop_controller(lp))` makes the next command solve afresh at
 /// the new goal). A plan is replaced by a new plan with the same settings from the desired
 /// pose it had reached (`pvfc_loop_reference`), so the reference does not jump; the new
-/// plan's time and figures start afresh. The controller keeps its solution.
+/// plan's time and figures start afresh. The controller keeps its solution. The goal in
+/// force, given again entry for entry (a goal republished every period), changes nothing.
 ///
 /// Refused, the loop unchanged: `PVFC_STATUS_OUT_OF_ORDER` between `pvfc_loop_command` and
 /// its commit; `PVFC_STATUS_INVALID_POSE` for a goal that is not a pose, that puts the

@@ -523,6 +523,10 @@ def test_a_tour_of_two_goals_keeps_every_feature_in_view(paper) -> None:
     worst = 0.0
     for leg, goal in enumerate([first, second]):
         if leg == 1:
+            # The goal in force set again is no new goal: the plan goes on.
+            planned_for = loop.planner["time"]
+            loop.goal = loop.goal
+            assert loop.planner["time"] == planned_for > 1.0
             g_cd = loop.g_cd
             loop.goal = goal
             np.testing.assert_array_equal(loop.goal, goal)

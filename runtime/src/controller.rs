@@ -797,8 +797,9 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// command solves afresh at the new goal). A plan is replaced by a new plan with the
     /// same camera and settings from the desired pose `g_cd` it had reached to `goal`, so
     /// the reference continues without a jump; the new plan's time and its figures (the
-    /// smallest margin, the speeds seen) start afresh. The law keeps its solution.
-    /// Allocates nothing.
+    /// smallest margin, the speeds seen) start afresh. The law keeps its solution. The goal
+    /// in force, given again entry for entry, changes nothing (the plan goes on). Allocates
+    /// nothing.
     ///
     /// Refused, the loop unchanged: a call between a [`command`](Self::command) and its
     /// [`commit`](Self::commit) (the period's `V_cd` was taken from the reference it would
@@ -813,6 +814,11 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 called: "set_goal",
                 expected: "commit",
             });
+        }
+        // A goal republished unchanged (a node that sends it every period) is no new goal:
+        // restarting the plan would restart its figures and its stiff start for nothing.
+        if goal == *self.reference.goal() {
+            return Ok(());
         }
         goal.check()
             .map_err(|error| ControllerError::InvalidPose { which: GOAL, error })?;

@@ -143,6 +143,26 @@ fn a_constant_goal_moves_at_once() {
 }
 
 #[test]
+fn the_goal_in_force_given_again_changes_nothing() {
+    let mut lp = looped(rhc(), true);
+    let mut g_co = g_co0();
+    run(&mut lp, &mut g_co, 0.0, 100, |_| 0.0);
+    let time = lp.reference().planner().unwrap().time();
+    assert!(time > 0.1, "{time}");
+    let mut twin = lp.clone();
+    // A program that republishes its goal every period: the plan goes on (a new plan
+    // would restart at time 0, with another step size and its figures afresh).
+    for k in 100..200 {
+        lp.set_goal(g_cd_f()).unwrap();
+        let f = camera().project(&g_co);
+        let a = lp.step(k as f64 * DT, &f).unwrap();
+        assert_eq!(a, twin.step(k as f64 * DT, &f).unwrap(), "period {k}");
+        g_co = se3::exp(&(-a.v_wc * DT)).compose(&g_co);
+    }
+    assert!(lp.reference().planner().unwrap().time() > time);
+}
+
+#[test]
 fn a_refused_goal_changes_nothing() {
     let mut lp = looped(rhc(), true);
     let mut twin = lp.clone();
