@@ -208,7 +208,8 @@ def _result(raw: Dict[str, Any]) -> SimulationResult:
         summary=raw["summary"],
         f_final=f_final.reshape(-1, 2),
         goal_images=[
-            (float(t), np.asarray(f, dtype=np.float64).reshape(-1, 2)) for t, f in raw["goal_images"]
+            (float(t), np.asarray(f, dtype=np.float64).reshape(-1, 2))
+            for t, f in raw["goal_images"]
         ],
         fov={"x_min": x_min, "x_max": x_max, "y_min": y_min, "y_max": y_max},
         dt=raw["dt"],

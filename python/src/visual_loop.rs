@@ -428,10 +428,11 @@ impl PyVisualLoop {
     /// the new goal at once (after a large move, `reset()` makes the next command solve
     /// afresh there), and a plan is replaced by a new plan with the same settings from the
     /// reference pose `g_cd` it had reached, so the reference does not jump. The law keeps
-    /// its solution; the goal in force, set again unchanged, changes nothing. Refused, the loop unchanged: between a `command` and its `commit`
-    /// (`RuntimeError`), and, as a `ValueError`, a pose that puts a point at depth zero or
-    /// on the other side of the image plane than the loop's poses, or (with a planner)
-    /// whose image leaves the field of view.
+    /// its solution; the goal in force, set again unchanged, changes nothing. Refused, the
+    /// loop unchanged: between a `command` and its `commit` (`RuntimeError`), and, as a
+    /// `ValueError`, a pose that puts a point at depth zero or on the other side of the
+    /// image plane than the loop's poses, or (with a planner) whose image leaves the field
+    /// of view.
     #[getter]
     fn goal<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         pose_array(py, self.inner.reference().goal())
