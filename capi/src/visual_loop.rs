@@ -21,7 +21,7 @@ use pvfc::controller::{ControlLaw, ControllerError, Reference, StepOutput, Visua
 use pvfc::kernels::visual_servo::{NU, NX};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::observer::{Estimate, VisualMotionObserver};
-use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerMode, PlannerStatus};
+use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerError, PlannerMode, PlannerStatus};
 use pvfc::se3::{ErrorState, Pose, Twist};
 
 use crate::{CEnum, Failure, PvfcController, PvfcSolverStatus, PvfcStatus, guard, read};
@@ -565,8 +565,21 @@ pub unsafe extern "C" fn pvfc_loop_new(
         } else {
             // SAFETY: non-NULL, valid for reads (any bytes) by the caller's guarantee.
             let config = unsafe { read_planner_settings(planner, model.point_count()) }?;
-            let plan = Planner::new(model.clone(), g_bar0, g_cd_final, config)
-                .map_err(Failure::Planner)?;
+            let plan = Planner::new(model.clone(), g_bar0, g_cd_final, config).map_err(|e| {
+                // The planner's start and final poses are the arguments `g_bar0` and
+                // `g_cd_final`: its message names them so.
+                Failure::Planner(match e {
+                    PlannerError::OutsideFov { which, margin } => PlannerError::OutsideFov {
+                        which: if which == "start" {
+                            "`g_bar0`"
+                        } else {
+                            "`g_cd_final`"
+                        },
+                        margin,
+                    },
+                    e => e,
+                })
+            })?;
             Reference::Planned(Box::new(plan))
         };
         if ctrl.is_null() {

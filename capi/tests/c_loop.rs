@@ -338,7 +338,24 @@ fn a_refused_loop_names_its_argument_and_leaves_the_controller_to_the_caller() {
                 Some(&planner),
             ),
             PvfcStatus::InvalidPose,
-            "pvfc_loop_new: planner: the final pose has a feature",
+            // The lifted point (0.05, -0.05, 0.05), turned a quarter about z and moved by
+            // (2, 0, -1.35), is at (2.05, 0.05, -1.3): f_x = 1000 * 2.05 / -1.3 = -1576.923
+            // px, 1336.923 px beyond the view's -240.
+            "pvfc_loop_new: planner: the `g_cd_final` pose has a feature 1336.923 px outside \
+             the field of view",
+        ),
+        (
+            refused_new(
+                &camera,
+                &PvfcPose {
+                    position: [-2.0, 0.0, -1.35],
+                    ..g_bar0
+                },
+                &g_cd,
+                Some(&planner),
+            ),
+            PvfcStatus::InvalidPose,
+            "pvfc_loop_new: planner: the `g_bar0` pose has a feature",
         ),
         (
             refused_new(
