@@ -8,7 +8,7 @@
  *
  * Prints "v0 V0 .. V5" (the first period's camera velocity), then "final P THETA MARGIN
  * PLAN": the distance in m and the angle in rad between the camera's last relative pose
- * and the goal, the smallest distance in px of a feature to the edge of the view over the
+ * and the (last) goal, the smallest distance in px of a feature to the edge of the view over the
  * run, and the plan's status. Numbers with %.17g. capi/tests/c_example.rs compiles it with
  * gcc against the static library and compares them with the Rust library's loop.
  *
@@ -17,6 +17,9 @@
  *       target/release/libpvfc_capi.a -lm -lpthread -ldl -o visual_servo
  * Run with the argument `constant` for the constant target (no planner), which lets
  * features leave the view on this start: ./visual_servo constant
+ * With the argument `tour`, the loop is given a second goal once the first is reached
+ * (pvfc_loop_set_goal after 1.5 s: a new plan from where the reference stands), and the
+ * camera servos there for 1.5 s more; "final" is then against the second goal.
  */
 #include <math.h>
 #include <stdio.h>
@@ -98,8 +101,10 @@ static double margin(const PvfcFov *fov, const double *f, int points) {
 
 int main(int argc, char **argv) {
     const double dt = 0.002;
-    const int steps = 750; /* the paper's 1.5 s */
+    const int leg = 750; /* the paper's 1.5 s */
     const int planned = !(argc > 1 && strcmp(argv[1], "constant") == 0);
+    const int tour = argc > 1 && strcmp(argv[1], "tour") == 0;
+    const int steps = tour ? 2 * leg : leg;
 
     /* The controller of Section 4: T_f = 0.04 s, dt = 2 ms, the paper's weights. */
     PvfcSettings settings;
@@ -129,6 +134,10 @@ int main(int argc, char **argv) {
     PvfcPose g_co = {.rotation = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, .position = {0.2, 0.2, -1.35}};
     const PvfcPose goal = {.rotation = {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
                            .position = {-0.22, -0.31, -1.35}};
+    /* A tour's second goal: 25 cm closer, back across the image, an eighth of a turn. */
+    const double c = 0.70710678118654752, sn = 0.70710678118654752;
+    const PvfcPose second = {.rotation = {{c, -sn, 0}, {sn, c, 0}, {0, 0, 1}},
+                             .position = {0.12, -0.08, -1.1}};
     PvfcPlannerSettings planner;
     require(pvfc_planner_settings_default(&planner), "pvfc_planner_settings_default");
 
@@ -140,6 +149,8 @@ int main(int argc, char **argv) {
     double min_margin = INFINITY;
     PvfcLoopOutput out;
     for (int k = 0; k < steps; k++) {
+        /* Between a commit and the next command, the goal may move. */
+        if (tour && k == leg) require(pvfc_loop_set_goal(lp, &second), "pvfc_loop_set_goal");
         require(pvfc_camera_project(&camera, &g_co, f, 8), "pvfc_camera_project");
         const double m = margin(&camera.fov, f, 4);
         min_margin = m < min_margin ? m : min_margin;
@@ -155,18 +166,19 @@ int main(int argc, char **argv) {
         require(pvfc_loop_commit(lp, out.v_wc), "pvfc_loop_commit");
     }
 
-    /* The error to the goal: goal^-1 g_co = (R_g^T R, R_g^T (p - p_g)). */
+    /* The error to the (last) goal: goal^-1 g_co = (R_g^T R, R_g^T (p - p_g)). */
+    const PvfcPose *last = tour ? &second : &goal;
     double e[3][3], dp[3], ep[3];
     for (int i = 0; i < 3; i++) {
-        dp[i] = g_co.position[i] - goal.position[i];
+        dp[i] = g_co.position[i] - last->position[i];
         for (int j = 0; j < 3; j++)
-            e[i][j] = goal.rotation[0][i] * g_co.rotation[0][j] +
-                      goal.rotation[1][i] * g_co.rotation[1][j] +
-                      goal.rotation[2][i] * g_co.rotation[2][j];
+            e[i][j] = last->rotation[0][i] * g_co.rotation[0][j] +
+                      last->rotation[1][i] * g_co.rotation[1][j] +
+                      last->rotation[2][i] * g_co.rotation[2][j];
     }
     for (int i = 0; i < 3; i++)
-        ep[i] = goal.rotation[0][i] * dp[0] + goal.rotation[1][i] * dp[1] +
-                goal.rotation[2][i] * dp[2];
+        ep[i] = last->rotation[0][i] * dp[0] + last->rotation[1][i] * dp[1] +
+                last->rotation[2][i] * dp[2];
     const double s = 0.5 * sqrt((e[2][1] - e[1][2]) * (e[2][1] - e[1][2]) +
                                 (e[0][2] - e[2][0]) * (e[0][2] - e[2][0]) +
                                 (e[1][0] - e[0][1]) * (e[1][0] - e[0][1]));

@@ -3,7 +3,8 @@
 //! input equal to the bit to the Rust controller's on the same closed loop, computed here
 //! with the controller library directly. The same for `model_choice.c`, a controller on a
 //! model chosen by name with its parameters filled by name. `visual_servo.c` runs the whole
-//! visual feedback loop through C with its own camera plant, compared with the Rust loop.
+//! visual feedback loop through C with its own camera plant, and a tour of two goals with
+//! `pvfc_loop_set_goal`, compared with the Rust loop.
 //!
 //! Where the static library comes from: the package's library has the crate types
 //! `staticlib`, `cdylib` and `rlib`, so the one rustc invocation that writes the rlib this
@@ -19,6 +20,7 @@
 //! `x += dt * dx`, which gcc is told not to fuse (`-ffp-contract=off`), exactly as Rust
 //! computes it; everything else is the same Rust code in both runs.
 
+use std::f64::consts::FRAC_1_SQRT_2;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -26,6 +28,9 @@ use pvfc::cgmres::Settings;
 use pvfc::kernels::visual_servo::{NU, NX, Params, RequiredParams, VisualServo};
 use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::{LoopModel, LoopSolver};
+use pvfc::nalgebra::{Matrix3, Vector3};
+use pvfc::planner::PlannerStatus;
+use pvfc::se3::Pose;
 
 mod paper_loop;
 
@@ -430,13 +435,12 @@ fn shared_library_has_a_soname() {
     );
 }
 
-/// `visual_servo.c` run (with `constant` for the constant target): its first velocity and
-/// its last line's numbers (distance and angle to the goal, smallest margin, plan status).
-fn visual_servo_run(exe: &Path, planned: bool) -> ([f64; 6], [f64; 4]) {
+/// `visual_servo.c` run with its argument (`constant` for the constant target, `tour` for
+/// a second goal after 1.5 s, none for the paper's run): its first velocity and its last
+/// line's numbers (distance and angle to the last goal, smallest margin, plan status).
+fn visual_servo_run(exe: &Path, mode: Option<&str>) -> ([f64; 6], [f64; 4]) {
     let mut command = Command::new(exe);
-    if !planned {
-        command.arg("constant");
-    }
+    command.args(mode);
     let output = command.output().unwrap();
     assert!(
         output.status.success(),
@@ -466,7 +470,8 @@ fn visual_servo_example_servos_the_camera_as_the_rust_loop_does() {
         &[],
     );
     for planned in [true, false] {
-        let (v0, [p, theta, margin, plan]) = visual_servo_run(&exe, planned);
+        let (v0, [p, theta, margin, plan]) =
+            visual_servo_run(&exe, (!planned).then_some("constant"));
         // The same loop in Rust, with the library's SE(3) exponential as the plant.
         let mut lp = rust_loop(planned);
         let camera = rust_camera();
@@ -494,4 +499,55 @@ fn visual_servo_example_servos_the_camera_as_the_rust_loop_does() {
         assert!(p < 5e-3, "{p}");
         assert_eq!(margin > 0.0, planned, "{margin}");
     }
+}
+
+#[test]
+fn visual_servo_example_tours_two_goals_as_the_rust_loop_does() {
+    use paper_loop::{advance, rust_camera, rust_loop, start};
+    let exe = compile(
+        "c-visual-servo-tour",
+        "gcc",
+        "-std=c99",
+        "visual_servo.c",
+        &static_library(),
+        &[],
+    );
+    let (_, [p, theta, margin, plan]) = visual_servo_run(&exe, Some("tour"));
+    // The example's second goal, entry for entry (its 0.70710678118654752 reads as this
+    // double).
+    let (c, s) = (FRAC_1_SQRT_2, FRAC_1_SQRT_2);
+    let second = Pose::new(
+        Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+        Vector3::new(0.12, -0.08, -1.1),
+    );
+    let mut lp = rust_loop(true);
+    let camera = rust_camera();
+    let mut g_co = start();
+    let mut min_margin = f64::INFINITY;
+    let (leg, mut before) = (750, f64::NAN);
+    for k in 0..2 * leg {
+        if k == leg {
+            before = second.inverse_compose(&g_co).p.norm();
+            lp.set_goal(second).unwrap();
+        }
+        let f = camera.project(&g_co);
+        min_margin = min_margin.min(camera.fov().margin(&f));
+        let out = lp.step(k as f64 * DT, &f).unwrap();
+        g_co = advance(&g_co, &out.v_wc);
+    }
+    let e = second.inverse_compose(&g_co);
+    assert!((p - e.p.norm()).abs() < 1e-9, "{p} {}", e.p.norm());
+    assert!((theta - e.rotation_angle()).abs() < 1e-9, "{theta}");
+    assert!((margin - min_margin).abs() < 1e-6, "{margin} {min_margin}");
+    let status = lp.reference().planner().unwrap().report().status;
+    let expected = match status {
+        PlannerStatus::Moving => 1.0,
+        PlannerStatus::Converged => 2.0,
+        PlannerStatus::Stalled { .. } => 3.0,
+    };
+    assert_eq!(plan, expected, "{status:?}");
+    // It went there: from 48 cm off at the switch to 0.04 mm (measured), every feature in
+    // view (40 px from the edge at the closest, measured).
+    assert!(before > 0.3 && p < 1e-3, "{before} -> {p}");
+    assert!(margin > 0.0, "{margin}");
 }
