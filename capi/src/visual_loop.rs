@@ -21,7 +21,7 @@ use pvfc::controller::{ControlLaw, ControllerError, Reference, StepOutput, Visua
 use pvfc::kernels::visual_servo::{NU, NX};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::observer::{Estimate, VisualMotionObserver};
-use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerError, PlannerMode, PlannerStatus};
+use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerMode, PlannerStatus};
 use pvfc::se3::{ErrorState, Pose, Twist};
 
 use crate::{CEnum, Failure, PvfcController, PvfcSolverStatus, PvfcStatus, guard, read};
@@ -565,21 +565,10 @@ pub unsafe extern "C" fn pvfc_loop_new(
         } else {
             // SAFETY: non-NULL, valid for reads (any bytes) by the caller's guarantee.
             let config = unsafe { read_planner_settings(planner, model.point_count()) }?;
-            let plan = Planner::new(model.clone(), g_bar0, g_cd_final, config).map_err(|e| {
-                // The planner's start and final poses are the arguments `g_bar0` and
-                // `g_cd_final`: its message names them so.
-                Failure::Planner(match e {
-                    PlannerError::OutsideFov { which, margin } => PlannerError::OutsideFov {
-                        which: if which == "start" {
-                            "`g_bar0`"
-                        } else {
-                            "`g_cd_final`"
-                        },
-                        margin,
-                    },
-                    e => e,
-                })
-            })?;
+            // The planner's start and final poses are the arguments `g_bar0` and
+            // `g_cd_final`: its message names them so.
+            let plan = Planner::new(model.clone(), g_bar0, g_cd_final, config)
+                .map_err(|e| Failure::Planner(e.with_pose_names("`g_bar0`", "`g_cd_final`")))?;
             Reference::Planned(Box::new(plan))
         };
         if ctrl.is_null() {
@@ -839,13 +828,39 @@ pub unsafe extern "C" fn pvfc_loop_set_estimate(
     lp: *mut PvfcLoop,
     g_bar: *const PvfcPose,
 ) -> PvfcStatus {
-    guard("pvfc_loop_set_estimate", || {
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe {
+        given_pose(
+            "pvfc_loop_set_estimate",
+            lp,
+            g_bar,
+            "g_bar",
+            VisualFeedbackLoop::set_estimate,
+        )
+    }
+}
+
+/// `apply` (the loop's new estimate or goal) with the pose argument `argument` at `g`,
+/// checked as a pose and for the loop's side of the image plane, named as C names it.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop used by no other thread meanwhile; `g` is NULL or valid for
+/// reads of a `PvfcPose`.
+unsafe fn given_pose(
+    function: &'static str,
+    lp: *mut PvfcLoop,
+    g: *const PvfcPose,
+    argument: &'static str,
+    apply: fn(&mut VisualFeedbackLoop<LoopLaw>, Pose) -> Result<(), ControllerError>,
+) -> PvfcStatus {
+    guard(function, || {
         // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
         let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
         // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
-        let g_bar = unsafe { read(g_bar, "g_bar") }?.checked("g_bar")?;
-        lp.checked_side(&g_bar, "g_bar")?;
-        lp.inner.set_estimate(g_bar).map_err(Failure::Loop)
+        let g = unsafe { read(g, argument) }?.checked(argument)?;
+        lp.checked_side(&g, argument)?;
+        apply(&mut lp.inner, g).map_err(Failure::Loop)
     })
 }
 
@@ -872,14 +887,16 @@ pub unsafe extern "C" fn pvfc_loop_set_goal(
     lp: *mut PvfcLoop,
     goal: *const PvfcPose,
 ) -> PvfcStatus {
-    guard("pvfc_loop_set_goal", || {
-        // SAFETY: NULL or a live loop not used elsewhere meanwhile (caller's guarantee).
-        let lp = unsafe { lp.as_mut() }.ok_or(Failure::Null("lp"))?;
-        // SAFETY: NULL or valid for reads; plain numbers (caller's guarantee).
-        let goal = unsafe { read(goal, "goal") }?.checked("goal")?;
-        lp.checked_side(&goal, "goal")?;
-        lp.inner.set_goal(goal).map_err(Failure::Loop)
-    })
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe {
+        given_pose(
+            "pvfc_loop_set_goal",
+            lp,
+            goal,
+            "goal",
+            VisualFeedbackLoop::set_goal,
+        )
+    }
 }
 
 /// Writes to `*out` the current desired relative pose `g_cd` (the plan's at the end of the

@@ -768,12 +768,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// and a call between a [`command`](Self::command) and its [`commit`](Self::commit),
     /// whose `u_e` was chosen for the estimate it would replace.
     pub fn set_estimate(&mut self, g_bar: Pose) -> Result<(), ControllerError> {
-        if self.pending.is_some() {
-            return Err(ControllerError::OutOfOrder {
-                called: "set_estimate",
-                expected: "commit",
-            });
-        }
+        self.between_periods("set_estimate")?;
         g_bar
             .check()
             .map_err(|error| ControllerError::InvalidPose {
@@ -809,12 +804,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// [`PlannerError::OutsideFov`] with `which` `"new goal"`).
     pub fn set_goal(&mut self, goal: Pose) -> Result<(), ControllerError> {
         const GOAL: &str = "the new goal g_cd_f";
-        if self.pending.is_some() {
-            return Err(ControllerError::OutOfOrder {
-                called: "set_goal",
-                expected: "commit",
-            });
-        }
+        self.between_periods("set_goal")?;
         // A goal republished unchanged (a node that sends it every period) is no new goal:
         // restarting the plan would restart its figures and its stiff start for nothing.
         if goal == *self.reference.goal() {
@@ -833,16 +823,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
                 **plan = Planner::new(plan.camera().clone(), *plan.pose(), goal, config)
                     // The planner's final pose is the goal just given: its message says so
                     // ("the final pose" would not tell which call's pose it was).
-                    .map_err(|e| match e {
-                        PlannerError::OutsideFov {
-                            which: "final",
-                            margin,
-                        } => PlannerError::OutsideFov {
-                            which: "new goal",
-                            margin,
-                        },
-                        e => e,
-                    })?;
+                    .map_err(|e| e.with_pose_names("start", "new goal"))?;
             }
         }
         Ok(())
@@ -880,12 +861,7 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
         f: &Features<P>,
         stop: &dyn Fn() -> bool,
     ) -> Result<StepOutput<P>, ControllerError> {
-        if self.pending.is_some() {
-            return Err(ControllerError::OutOfOrder {
-                called: "command",
-                expected: "commit",
-            });
-        }
+        self.between_periods("command")?;
         let previous = self.previous.unwrap_or(f64::NEG_INFINITY);
         // Also false for a NaN time, which is as unusable as one in the past.
         let forward = t.is_finite() && t >= previous;
@@ -932,13 +908,20 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// passes zero, and the loop is as it was. Refused, the loop unchanged: a call between
     /// a command and its commit, and a velocity that is not finite.
     pub fn skip(&mut self, v_wc_executed: &Twist) -> Result<(), ControllerError> {
-        if self.pending.is_some() {
-            return Err(ControllerError::OutOfOrder {
-                called: "skip",
-                expected: "commit",
-            });
-        }
+        self.between_periods("skip")?;
         self.propagate(v_wc_executed, &Twist::zeros())
+    }
+
+    /// Refuses `called`, a call that must come between a commit and the next command, while
+    /// a command awaits its commit.
+    fn between_periods(&self, called: &'static str) -> Result<(), ControllerError> {
+        match self.pending {
+            Some(_) => Err(ControllerError::OutOfOrder {
+                called,
+                expected: "commit",
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The observer advanced over `dt` by the executed velocity and its input `u_e`.

@@ -476,6 +476,28 @@ pub enum PlannerError {
 }
 
 impl PlannerError {
+    /// The error with its start and final poses named as the caller knows them (the
+    /// arguments of a C call, a new goal): [`InvalidPose`](Self::InvalidPose) and
+    /// [`OutsideFov`](Self::OutsideFov) of [`Planner::new`] say `"start"` and `"final"`.
+    pub fn with_pose_names(self, start: &'static str, last: &'static str) -> Self {
+        let name = |which| match which {
+            "start" => start,
+            "final" => last,
+            other => other,
+        };
+        match self {
+            Self::InvalidPose { which, error } => Self::InvalidPose {
+                which: name(which),
+                error,
+            },
+            Self::OutsideFov { which, margin } => Self::OutsideFov {
+                which: name(which),
+                margin,
+            },
+            e => e,
+        }
+    }
+
     /// The planner time the message states (`planner at t = 0.0012 s: ...`), which lies
     /// inside the control period that failed. Exhaustive, as the message's cases.
     pub fn time(&self) -> Option<f64> {
