@@ -29,7 +29,7 @@ use crate::cgmres::{Cgmres, Settings, SolverError, StartReport, Status};
 use crate::loop_model::{Augmented, LoopModel, LoopSolver};
 use crate::observer::{Estimate, ObserverError, VisualMotionObserver};
 use crate::planner::{Planner, PlannerError, PlannerReport};
-use crate::se3::{ErrorState, PackedState, Pose, PoseError, Twist};
+use crate::se3::{ErrorState, PackedState, Pose, PoseDistance, PoseError, Twist};
 
 /// The weights of the cost (13)-(14) of the paper's model: `q_pc, q_rc, q_pe, q_re`, the
 /// diagonal `r` of `R` (ordered as `u = [u_c; u_e]`, each `[v; w]`) and `rho`. This is the
@@ -827,6 +827,15 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
             }
         }
         Ok(())
+    }
+
+    /// How far the camera is from the goal by what the loop knows: the distance from the
+    /// goal `g_cd_f` to the observer's estimate `gbar` ([`PoseDistance::between`]). Between
+    /// periods the estimate is the one the next command starts from. A tour moves on
+    /// ([`set_goal`](Self::set_goal)) once this is within its tolerance; the true distance
+    /// is the plant's, which the loop does not see.
+    pub fn goal_distance(&self) -> PoseDistance {
+        PoseDistance::between(self.reference.goal(), self.observer.estimate())
     }
 
     /// The reference.

@@ -116,7 +116,7 @@ pub mod prelude {
     pub use crate::loop_model::{LoopModel, LoopSolver};
     pub use crate::observer::VisualMotionObserver;
     pub use crate::planner::{Planner, PlannerConfig};
-    pub use crate::se3::{Pose, Twist};
+    pub use crate::se3::{Pose, PoseDistance, Twist};
     pub use pvfc_kernels::{OcpModel, Parameters};
 }
 

@@ -312,6 +312,34 @@ pub fn phi(r: &Matrix3<f64>) -> f64 {
     0.5 * (3.0 - r.trace())
 }
 
+/// How far one pose is from another, in the two figures a tolerance is stated in: the
+/// translation norm and the rotation angle of `a^-1 b`, as the simulator states a final
+/// error. It is what a tour asks before it moves on
+/// ([`VisualFeedbackLoop::goal_distance`](crate::controller::VisualFeedbackLoop::goal_distance)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseDistance {
+    /// `|p|` of `a^-1 b` (m).
+    pub position: f64,
+    /// Rotation angle of `a^-1 b` (rad, in `[0, pi]`).
+    pub rotation: f64,
+}
+
+impl PoseDistance {
+    /// The distance from `a` to `b`.
+    pub fn between(a: &Pose, b: &Pose) -> Self {
+        let e = a.inverse_compose(b);
+        Self {
+            position: e.p.norm(),
+            rotation: e.rotation_angle(),
+        }
+    }
+
+    /// Whether both figures are at most `tolerance`'s (a NaN figure is not within any).
+    pub fn within(&self, tolerance: &PoseDistance) -> bool {
+        self.position <= tolerance.position && self.rotation <= tolerance.rotation
+    }
+}
+
 /// Rotation angle in `[0, pi]`, from `atan2(|sk(R)^vee|, (tr R - 1)/2)`, which stays accurate
 /// at both ends where `acos` of the trace alone would not.
 pub fn rotation_angle(r: &Matrix3<f64>) -> f64 {
@@ -473,6 +501,42 @@ mod tests {
     use core::f64::consts::PI;
     use nalgebra::Matrix4;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_pose_distance_is_the_translation_in_the_first_frame_and_the_relative_angle() {
+        // a turned a quarter about z at the origin, b at (0.3, 0.4, 0.12) turned a third of
+        // a turn about z: a^-1 b's translation is a's transpose of (0.3, 0.4, 0.12), norm
+        // 0.5142; the relative rotation is pi/3 - pi/2 about z, angle pi/6.
+        let a = Pose::from_rotation_vector(Vector3::zeros(), Vector3::new(0.0, 0.0, PI / 2.0));
+        let b = Pose::from_rotation_vector(
+            Vector3::new(0.3, 0.4, 0.12),
+            Vector3::new(0.0, 0.0, PI / 3.0),
+        );
+        let d = PoseDistance::between(&a, &b);
+        assert_relative_eq!(d.position, (0.25f64 + 0.0144).sqrt(), epsilon = 1e-15);
+        assert_relative_eq!(d.rotation, PI / 6.0, epsilon = 1e-15);
+        let tight = PoseDistance {
+            position: 0.52,
+            rotation: 0.53,
+        };
+        assert!(d.within(&tight));
+        assert!(!d.within(&PoseDistance {
+            position: 0.5,
+            ..tight
+        }));
+        assert!(
+            !d.within(&PoseDistance {
+                rotation: 0.52,
+                ..tight
+            }),
+            "pi/6 = 0.5236"
+        );
+        let nan = PoseDistance {
+            position: f64::NAN,
+            rotation: 0.0,
+        };
+        assert!(!nan.within(&tight), "a NaN distance is within no tolerance");
+    }
 
     fn vec3(range: f64) -> impl Strategy<Value = Vector3<f64>> {
         prop::array::uniform3(-range..range).prop_map(Vector3::from)

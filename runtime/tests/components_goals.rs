@@ -12,7 +12,7 @@ use pvfc::controller::{
 };
 use pvfc::observer::VisualMotionObserver;
 use pvfc::planner::PlannerError;
-use pvfc::se3::{self, Pose};
+use pvfc::se3::{self, Pose, PoseDistance};
 
 use paper::{camera, g_cd_f, g_co0, weights};
 
@@ -232,4 +232,71 @@ fn a_refused_goal_changes_nothing() {
         assert_eq!(a, b, "period {k}");
         g_co = se3::exp(&(-a.v_wc * DT)).compose(&g_co);
     }
+}
+
+/// The loop's distance to its goal is the estimate's: before any period, from the paper's
+/// exact initial estimate `(0.2, 0.2, -1.35)` to the goal `(-0.22, -0.31, -1.35)` turned a
+/// quarter about the optical axis, `|(-0.42, -0.51, 0)|` = 0.6607 m and a quarter turn.
+#[test]
+fn the_goal_distance_is_the_estimates_distance_to_the_goal() {
+    let mut lp = looped(rhc(), true);
+    let d = lp.goal_distance();
+    assert!((d.position - 0.4365f64.sqrt()).abs() < 1e-15, "{d:?}");
+    assert!(
+        (d.rotation - core::f64::consts::FRAC_PI_2).abs() < 1e-15,
+        "{d:?}"
+    );
+    // A wrong estimate moves it; the true pose does not enter.
+    let estimate = Pose::from_rotation_vector(
+        Vector3::new(-0.22, -0.31, -1.3),
+        Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
+    );
+    lp.set_estimate(estimate).unwrap();
+    let d = lp.goal_distance();
+    assert!(
+        (d.position - 0.05).abs() < 1e-15 && d.rotation < 1e-15,
+        "{d:?}"
+    );
+    // A new goal: measured against it.
+    lp.set_goal(g_2()).unwrap();
+    let far = lp.goal_distance();
+    assert!((far.position - g_2().inverse_compose(&estimate).p.norm()).abs() < 1e-15);
+}
+
+/// A tour that moves on when the camera is there by the loop's estimate: the switch comes
+/// as soon as the distance is within the tolerance, when the true camera is as close (the
+/// image is exact, so the estimate converges on the pose), and well before the 1.5 s a
+/// timed tour gives the first leg.
+#[test]
+fn a_tour_moves_on_when_the_loop_reaches_each_goal() {
+    let tolerance = PoseDistance {
+        position: 1e-3,
+        rotation: 0.1f64.to_radians(),
+    };
+    let mut lp = looped(rhc(), true);
+    let mut g_co = g_co0();
+    let goals = [g_2(), g_cd_f()];
+    let mut switches = Vec::new();
+    for k in 0..3000 {
+        if switches.len() < goals.len() && lp.goal_distance().within(&tolerance) {
+            let true_distance = PoseDistance::between(lp.reference().goal(), &g_co);
+            assert!(
+                true_distance.within(&PoseDistance {
+                    position: 1.01e-3,
+                    rotation: tolerance.rotation * 1.01
+                }),
+                "period {k}: {true_distance:?}"
+            );
+            lp.set_goal(goals[switches.len()]).unwrap();
+            switches.push(k);
+        }
+        let f = camera().project(&g_co);
+        assert!(camera().fov().max_abs_eta(&f) < 1.0, "period {k} in view");
+        let out = lp.step(k as f64 * DT, &f).unwrap();
+        g_co = se3::exp(&(-out.v_wc * DT)).compose(&g_co);
+    }
+    eprintln!("switched at periods {switches:?}");
+    assert_eq!(switches.len(), 2, "both goals taken: {switches:?}");
+    assert!(switches[0] > 100 && switches[0] < 750, "{switches:?}");
+    assert!(error_to(&g_cd_f(), &g_co) < 1e-3, "back at the first goal");
 }
