@@ -17,9 +17,11 @@
  *       target/release/libpvfc_capi.a -lm -lpthread -ldl -o visual_servo
  * Run with the argument `constant` for the constant target (no planner), which lets
  * features leave the view on this start: ./visual_servo constant
- * With the argument `tour`, the loop is given a second goal once the first is reached
- * (pvfc_loop_set_goal after 1.5 s: a new plan from where the reference stands), and the
- * camera servos there for 1.5 s more; "final" is then against the second goal.
+ * With the argument `tour`, the loop is given a second goal once the first is reached:
+ * once pvfc_loop_goal_distance (the loop's estimate against its goal) is within 1 mm and
+ * 0.1 degree, pvfc_loop_set_goal makes a new plan from where the reference stands. The
+ * run takes 3 s in all; "switch" prints the period of the move and "final" is then against
+ * the second goal.
  */
 #include <math.h>
 #include <stdio.h>
@@ -105,6 +107,9 @@ int main(int argc, char **argv) {
     const int planned = !(argc > 1 && strcmp(argv[1], "constant") == 0);
     const int tour = argc > 1 && strcmp(argv[1], "tour") == 0;
     const int steps = tour ? 2 * leg : leg;
+    /* A tour moves on once the loop's estimate is this close to the goal. */
+    const PvfcPoseDistance reached = {.position = 1e-3, .rotation = 0.1 * 3.14159265358979323846 / 180.0};
+    int switched = -1;
 
     /* The controller of Section 4: T_f = 0.04 s, dt = 2 ms, the paper's weights. */
     PvfcSettings settings;
@@ -150,7 +155,15 @@ int main(int argc, char **argv) {
     PvfcLoopOutput out;
     for (int k = 0; k < steps; k++) {
         /* Between a commit and the next command, the goal may move. */
-        if (tour && k == leg) require(pvfc_loop_set_goal(lp, &second), "pvfc_loop_set_goal");
+        if (tour && switched < 0) {
+            PvfcPoseDistance d;
+            require(pvfc_loop_goal_distance(lp, &d), "pvfc_loop_goal_distance");
+            if (d.position <= reached.position && d.rotation <= reached.rotation) {
+                require(pvfc_loop_set_goal(lp, &second), "pvfc_loop_set_goal");
+                switched = k;
+                printf("switch %d\n", k);
+            }
+        }
         require(pvfc_camera_project(&camera, &g_co, f, 8), "pvfc_camera_project");
         const double m = margin(&camera.fov, f, 4);
         min_margin = m < min_margin ? m : min_margin;

@@ -22,7 +22,8 @@
  * have the robot execute out.v_wc for dt and report what it executed with
  * pvfc_loop_commit(lp, v_wc) (pvfc_loop_skip(lp, v_wc) in their place for a period without
  * an image); between a commit and the next command, pvfc_loop_set_goal(lp, &goal) moves
- * the goal (the next waypoint of a tour); pvfc_loop_free() frees the loop and its
+ * the goal (the next waypoint of a tour, once pvfc_loop_goal_distance() says the loop's
+ * estimate is close enough to the last); pvfc_loop_free() frees the loop and its
  * controller.
  *
  * State x, PVFC_NX doubles: [p_ec (3), q_ec (4), p_ee (3), q_ee (4)], the control
@@ -801,6 +802,21 @@ typedef struct PvfcLoopOutput {
   double plan_fov_margin;
 } PvfcLoopOutput;
 
+/**
+ * How far one pose is from another: the translation norm and the rotation angle of `a^-1
+ * b` (`pvfc_loop_goal_distance`: from the goal to the loop's estimate).
+ */
+typedef struct PvfcPoseDistance {
+  /**
+   * `|p|` of `a^-1 b`, in m.
+   */
+  double position;
+  /**
+   * The rotation angle of `a^-1 b`, in rad (0 to pi).
+   */
+  double rotation;
+} PvfcPoseDistance;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -1491,6 +1507,19 @@ enum PvfcStatus pvfc_loop_reference(const struct PvfcLoop *lp, struct PvfcPose *
  * `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `PvfcPose`.
  */
 enum PvfcStatus pvfc_loop_goal(const struct PvfcLoop *lp, struct PvfcPose *out);
+
+/**
+ * Writes to `*out` how far the camera is from the goal by what the loop knows: the
+ * distance from the goal `g_cd_final` to the observer's estimate `g_bar` (the translation
+ * norm and rotation angle of `g_cd_final^-1 g_bar`). Between periods the estimate is the
+ * one the next command starts from, so a tour calls `pvfc_loop_set_goal` with its next
+ * goal once both figures are within its tolerance.
+ *
+ * # Safety
+ *
+ * `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `PvfcPoseDistance`.
+ */
+enum PvfcStatus pvfc_loop_goal_distance(const struct PvfcLoop *lp, struct PvfcPoseDistance *out);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -22,7 +22,7 @@ use pvfc::kernels::visual_servo::{NU, NX};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::observer::{Estimate, VisualMotionObserver};
 use pvfc::planner::{Gains, Planner, PlannerConfig, PlannerMode, PlannerStatus};
-use pvfc::se3::{ErrorState, Pose, Twist};
+use pvfc::se3::{ErrorState, Pose, PoseDistance, Twist};
 
 use crate::{CEnum, Failure, PvfcController, PvfcSolverStatus, PvfcStatus, guard, read};
 
@@ -62,6 +62,26 @@ impl From<&Pose> for PvfcPose {
         Self {
             rotation: std::array::from_fn(|i| std::array::from_fn(|j| g.r[(i, j)])),
             position: g.p.into(),
+        }
+    }
+}
+
+/// How far one pose is from another: the translation norm and the rotation angle of `a^-1
+/// b` (`pvfc_loop_goal_distance`: from the goal to the loop's estimate).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PvfcPoseDistance {
+    /// `|p|` of `a^-1 b`, in m.
+    pub position: f64,
+    /// The rotation angle of `a^-1 b`, in rad (0 to pi).
+    pub rotation: f64,
+}
+
+impl From<PoseDistance> for PvfcPoseDistance {
+    fn from(d: PoseDistance) -> Self {
+        Self {
+            position: d.position,
+            rotation: d.rotation,
         }
     }
 }
@@ -926,6 +946,24 @@ pub unsafe extern "C" fn pvfc_loop_goal(lp: *const PvfcLoop, out: *mut PvfcPose)
     unsafe { write_pose("pvfc_loop_goal", lp, out, |lp| *lp.reference().goal()) }
 }
 
+/// Writes to `*out` how far the camera is from the goal by what the loop knows: the
+/// distance from the goal `g_cd_final` to the observer's estimate `g_bar` (the translation
+/// norm and rotation angle of `g_cd_final^-1 g_bar`). Between periods the estimate is the
+/// one the next command starts from, so a tour calls `pvfc_loop_set_goal` with its next
+/// goal once both figures are within its tolerance.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `PvfcPoseDistance`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pvfc_loop_goal_distance(
+    lp: *const PvfcLoop,
+    out: *mut PvfcPoseDistance,
+) -> PvfcStatus {
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe { write_out("pvfc_loop_goal_distance", lp, out, |lp| lp.goal_distance()) }
+}
+
 /// A pose of the loop written to `*out`.
 ///
 /// # Safety
@@ -937,6 +975,21 @@ unsafe fn write_pose(
     out: *mut PvfcPose,
     pose: impl FnOnce(&VisualFeedbackLoop<LoopLaw>) -> Pose,
 ) -> PvfcStatus {
+    // SAFETY: the caller's guarantees, passed on.
+    unsafe { write_out(function, lp, out, |lp| PvfcPose::from(&pose(lp))) }
+}
+
+/// A figure of the loop, as its C struct, written to `*out`.
+///
+/// # Safety
+///
+/// `lp` is NULL or a live loop; `out` is NULL or valid for writes of a `C`.
+unsafe fn write_out<T, C: From<T>>(
+    function: &'static str,
+    lp: *const PvfcLoop,
+    out: *mut C,
+    value: impl FnOnce(&VisualFeedbackLoop<LoopLaw>) -> T,
+) -> PvfcStatus {
     guard(function, || {
         // SAFETY: NULL or a live loop (caller's guarantee).
         let lp = unsafe { lp.as_ref() }.ok_or(Failure::Null("lp"))?;
@@ -944,7 +997,7 @@ unsafe fn write_pose(
             return Err(Failure::Null("out"));
         }
         // SAFETY: non-NULL, valid for writes (caller's guarantee).
-        unsafe { out.write((&pose(&lp.inner)).into()) };
+        unsafe { out.write(value(&lp.inner).into()) };
         Ok(())
     })
 }

@@ -30,7 +30,7 @@ use pvfc::kernels::{OcpModel, Parameters};
 use pvfc::loop_model::{LoopModel, LoopSolver};
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::planner::PlannerStatus;
-use pvfc::se3::Pose;
+use pvfc::se3::{Pose, PoseDistance};
 
 mod paper_loop;
 
@@ -436,9 +436,8 @@ fn shared_library_has_a_soname() {
 }
 
 /// `visual_servo.c` run with its argument (`constant` for the constant target, `tour` for
-/// a second goal after 1.5 s, none for the paper's run): its first velocity and its last
-/// line's numbers (distance and angle to the last goal, smallest margin, plan status).
-fn visual_servo_run(exe: &Path, mode: Option<&str>) -> ([f64; 6], [f64; 4]) {
+/// a second goal once the first is reached, none for the paper's run): its output.
+fn visual_servo_output(exe: &Path, mode: Option<&str>) -> String {
     let mut command = Command::new(exe);
     command.args(mode);
     let output = command.output().unwrap();
@@ -447,14 +446,22 @@ fn visual_servo_run(exe: &Path, mode: Option<&str>) -> ([f64; 6], [f64; 4]) {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    let text = String::from_utf8(output.stdout).unwrap();
-    let line = |tag: &str| -> Vec<f64> {
-        let line = text.lines().find(|l| l.starts_with(tag)).expect(tag);
-        numbers(&line.split(' ').skip(1).collect::<Vec<_>>())
-    };
+    String::from_utf8(output.stdout).unwrap()
+}
+
+/// The numbers of the line of `text` that starts with `tag`.
+fn tagged(text: &str, tag: &str) -> Vec<f64> {
+    let line = text.lines().find(|l| l.starts_with(tag)).expect(tag);
+    numbers(&line.split(' ').skip(1).collect::<Vec<_>>())
+}
+
+/// `visual_servo.c` run as [`visual_servo_output`]: its first velocity and its last line's
+/// numbers (distance and angle to the last goal, smallest margin, plan status).
+fn visual_servo_run(exe: &Path, mode: Option<&str>) -> ([f64; 6], [f64; 4]) {
+    let text = visual_servo_output(exe, mode);
     (
-        line("v0 ").try_into().unwrap(),
-        line("final ").try_into().unwrap(),
+        tagged(&text, "v0 ").try_into().unwrap(),
+        tagged(&text, "final ").try_into().unwrap(),
     )
 }
 
@@ -512,7 +519,9 @@ fn visual_servo_example_tours_two_goals_as_the_rust_loop_does() {
         &static_library(),
         &[],
     );
-    let (_, [p, theta, margin, plan]) = visual_servo_run(&exe, Some("tour"));
+    let text = visual_servo_output(&exe, Some("tour"));
+    let [p, theta, margin, plan] = tagged(&text, "final ").try_into().unwrap();
+    let switched = tagged(&text, "switch ");
     // The example's second goal, entry for entry (its 0.70710678118654752 reads as this
     // double).
     let (c, s) = (FRAC_1_SQRT_2, FRAC_1_SQRT_2);
@@ -524,11 +533,17 @@ fn visual_servo_example_tours_two_goals_as_the_rust_loop_does() {
     let camera = rust_camera();
     let mut g_co = start();
     let mut min_margin = f64::INFINITY;
-    let (leg, mut before) = (750, f64::NAN);
-    for k in 0..2 * leg {
-        if k == leg {
+    // The example's tolerance, 1 mm and 0.1 degree, on the loop's own distance.
+    let reached = PoseDistance {
+        position: 1e-3,
+        rotation: 0.1f64.to_radians(),
+    };
+    let (mut switch, mut before) = (None, f64::NAN);
+    for k in 0..1500 {
+        if switch.is_none() && lp.goal_distance().within(&reached) {
             before = second.inverse_compose(&g_co).p.norm();
             lp.set_goal(second).unwrap();
+            switch = Some(k);
         }
         let f = camera.project(&g_co);
         min_margin = min_margin.min(camera.fov().margin(&f));
@@ -546,6 +561,10 @@ fn visual_servo_example_tours_two_goals_as_the_rust_loop_does() {
         PlannerStatus::Stalled { .. } => 3.0,
     };
     assert_eq!(plan, expected, "{status:?}");
+    // It moved on at the Rust loop's period, before the 1.5 s of the first leg's timed run.
+    let switch = switch.expect("the Rust loop reached the first goal");
+    assert_eq!(switched, [switch as f64]);
+    assert!(switch < 750, "{switch}");
     // It went there: from 48 cm off at the switch to 0.04 mm (measured), every feature in
     // view (40 px from the edge at the closest, measured).
     assert!(before > 0.3 && p < 1e-3, "{before} -> {p}");

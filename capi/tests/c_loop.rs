@@ -13,7 +13,7 @@ use pvfc::camera::Features;
 use pvfc::controller::VisualFeedbackLoop;
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::planner::{Gains, PlannerConfig};
-use pvfc::se3::{Pose, Twist};
+use pvfc::se3::{Pose, PoseDistance, Twist};
 use pvfc_capi::visual_loop::*;
 use pvfc_capi::*;
 
@@ -825,6 +825,53 @@ fn goal_of(c: &Loop) -> Pose {
     rust_pose(&unsafe { pose.assume_init() })
 }
 
+/// The loop's distance to its goal, by `pvfc_loop_goal_distance`, as the library's type.
+fn goal_distance_of(c: &Loop) -> PoseDistance {
+    let mut d = MaybeUninit::<PvfcPoseDistance>::uninit();
+    // SAFETY: a live loop and a distance to write.
+    assert_eq!(
+        unsafe { pvfc_loop_goal_distance(c.0, d.as_mut_ptr()) },
+        PvfcStatus::Ok
+    );
+    // SAFETY: written above.
+    let d = unsafe { d.assume_init() };
+    PoseDistance {
+        position: d.position,
+        rotation: d.rotation,
+    }
+}
+
+#[test]
+fn the_goal_distance_is_the_estimates_distance_to_the_goal() {
+    let c = Loop::new(true);
+    // From the exact start estimate (0.2, 0.2, -1.35) to the goal (-0.22, -0.31, -1.35)
+    // turned a quarter about the optical axis: |(-0.42, -0.51, 0)| and a quarter turn.
+    let d = goal_distance_of(&c);
+    assert!((d.position - 0.4365f64.sqrt()).abs() < 1e-15, "{d:?}");
+    assert!(
+        (d.rotation - std::f64::consts::FRAC_PI_2).abs() < 1e-15,
+        "{d:?}"
+    );
+    // NULL pointers are refused by name, and nothing is written.
+    let mut out = PvfcPoseDistance {
+        position: -1.0,
+        rotation: -1.0,
+    };
+    // SAFETY: NULL is refused.
+    assert_eq!(
+        unsafe { pvfc_loop_goal_distance(ptr::null(), &mut out) },
+        PvfcStatus::NullPointer
+    );
+    assert_eq!(message(), "pvfc_loop_goal_distance: argument `lp` is NULL");
+    assert_eq!(out.position, -1.0);
+    // SAFETY: NULL is refused.
+    assert_eq!(
+        unsafe { pvfc_loop_goal_distance(c.0, ptr::null_mut()) },
+        PvfcStatus::NullPointer
+    );
+    assert_eq!(message(), "pvfc_loop_goal_distance: argument `out` is NULL");
+}
+
 #[test]
 fn a_new_goal_is_the_rust_loops_and_a_refused_one_is_named() {
     // A second waypoint: closer, back across the image, an eighth of a turn and a tilt.
@@ -856,7 +903,13 @@ fn a_new_goal_is_the_rust_loops_and_a_refused_one_is_named() {
         );
         rust.set_goal(g_2).unwrap();
         assert_eq!(goal_of(&c), g_2);
+        assert_eq!(
+            goal_distance_of(&c),
+            rust.goal_distance(),
+            "the new goal's distance"
+        );
         run(&c, &mut rust, 100, 200, &mut g);
+        assert_eq!(goal_distance_of(&c), rust.goal_distance());
         assert_eq!(
             rust.reference().planner().map(|p| *p.final_pose()),
             planned.then_some(g_2)

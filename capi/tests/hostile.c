@@ -314,6 +314,7 @@ int main(void) {
             }
         }
         PvfcPose pose;
+        PvfcPoseDistance distance;
         for (int v = 0; v < 2; v++)
             for (size_t i = 0; i < 12; i++) {
                 pose = start;
@@ -413,6 +414,10 @@ int main(void) {
                "pvfc_loop_commit: ", PARTS("`v_wc`"));
         expect("estimate NULL", pvfc_loop_estimate(lp, NULL), PVFC_STATUS_NULL_POINTER,
                "pvfc_loop_estimate: ", PARTS("`out`"));
+        expect("goal distance NULL", pvfc_loop_goal_distance(lp, NULL), PVFC_STATUS_NULL_POINTER,
+               "pvfc_loop_goal_distance: ", PARTS("`out`"));
+        expect("goal distance of NULL", pvfc_loop_goal_distance(NULL, &distance),
+               PVFC_STATUS_NULL_POINTER, "pvfc_loop_goal_distance: ", PARTS("`lp`"));
         expect("reference NULL", pvfc_loop_reference(NULL, &pose), PVFC_STATUS_NULL_POINTER,
                "pvfc_loop_reference: ", PARTS("`lp`"));
         expect("step NaN time", pvfc_loop_step(lp, NAN, f, 8, &out), PVFC_STATUS_INVALID_TIME,

@@ -213,6 +213,9 @@ fn the_loops_periods_and_their_refusals_do_not_allocate() {
         };
         codes.push(pvfc_loop_set_goal(lp, &nowhere));
         codes.push(pvfc_loop_step(lp, 2.0, f.as_ptr(), 8, out.as_mut_ptr()));
+        // The figure a tour moves on by.
+        let mut distance = MaybeUninit::uninit();
+        codes.push(pvfc_loop_goal_distance(lp, distance.as_mut_ptr()));
     });
     assert_eq!(count, 0, "allocations");
     use PvfcStatus::*;
@@ -226,6 +229,7 @@ fn the_loops_periods_and_their_refusals_do_not_allocate() {
             Ok,
             Ok,
             InvalidPose,
+            Ok,
             Ok
         ]
     );
