@@ -444,6 +444,16 @@ impl PyVisualLoop {
         self.between_periods(py, |lp| lp.set_goal(g))
     }
 
+    /// How far the camera is from the goal by what the loop knows: `(position, rotation)`,
+    /// the translation norm (m) and rotation angle (rad) of `goal^-1 estimate`. Between
+    /// periods the estimate is the one the next command starts from, so a tour sets the
+    /// next `goal` once both are within its tolerance.
+    #[getter]
+    fn goal_distance(&self) -> (f64, f64) {
+        let d = self.inner.goal_distance();
+        (d.position, d.rotation)
+    }
+
     /// The reference pose `g_cd` now (the next period's), 4 x 4.
     #[getter]
     fn g_cd<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {

@@ -508,6 +508,37 @@ def test_a_lost_frame_is_dead_reckoned(paper) -> None:
         loop.skip([0.0, 0.0, float("nan"), 0.0, 0.0, 0.0])
 
 
+def test_goal_distance_says_when_a_tour_moves_on(paper) -> None:
+    """`goal_distance` is the estimate's distance to the goal: at the start, from the exact
+    estimate (0.2, 0.2, -1.35) to the goal (-0.22, -0.31, -1.35) turned a quarter about the
+    optical axis, |(-0.42, -0.51, 0)| and a quarter turn. A tour that sets the next goal
+    once it is within 1 mm and 0.1 degree moves on when the camera is there, sooner than
+    the timed tour's 1.5 s, and reaches the second goal."""
+    sc = paper.copy()
+    loop = pvfc.VisualFeedbackLoop.from_scenario(sc)
+    position, rotation = loop.goal_distance
+    assert abs(position - math.sqrt(0.42**2 + 0.51**2)) < 1e-15
+    assert abs(rotation - math.pi / 2) < 1e-15
+    g = pose(sc["initial.g_co"])
+    second = pose({"p": [0.12, -0.08, -1.1], "xi_theta": [0.1, -0.05, math.pi / 4]})
+    switched = None
+    for k in range(1500):
+        position, rotation = loop.goal_distance
+        if switched is None and position <= 1e-3 and rotation <= math.radians(0.1):
+            goal = loop.goal
+            # The true camera is as close (an exact image: the estimate is the pose).
+            assert np.abs(g[:3, 3] - goal[:3, 3]).max() < 1.01e-3
+            assert rotation_angle(goal[:3, :3].T @ g[:3, :3]) < math.radians(0.101)
+            loop.goal = second
+            switched = k
+        out = loop.step(k * loop.dt, loop.project(g))
+        g = se3_exp(-out.v_wc * loop.dt) @ g
+    assert switched is not None and 100 < switched < 750, switched
+    np.testing.assert_allclose(g[:3, 3], second[:3, 3], atol=1e-3)
+    position, _ = loop.goal_distance
+    assert position < 1e-3
+
+
 def test_a_tour_of_two_goals_keeps_every_feature_in_view(paper) -> None:
     """`goal` set after the first goal is reached: the new plan starts at the reference the
     old one had reached (no jump), the camera reaches the second goal, and every feature
