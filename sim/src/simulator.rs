@@ -23,7 +23,7 @@ use pvfc::camera::{CameraModel, Features};
 use pvfc::cgmres::SolverError;
 use pvfc::controller::{ControlLaw, ControllerError, VisualFeedbackLoop, error_state, stage_cost};
 use pvfc::planner::{Planner, PlannerError, PlannerStatus};
-use pvfc::se3::{self, PackedState, Pose, Twist};
+use pvfc::se3::{self, PackedState, Pose, PoseDistance, Twist};
 
 use crate::control::{Law, visual_loop};
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
@@ -239,12 +239,12 @@ impl TrueErrors {
 /// The leg of the goal `goal` that took over at `start`, ended at `end` with the camera at
 /// `g_co`.
 fn leg(start: f64, end: f64, goal: &Pose, g_co: &Pose) -> Leg {
-    let e = goal.inverse_compose(g_co);
+    let e = PoseDistance::between(goal, g_co);
     Leg {
         start,
         end,
-        position_error: e.p.norm(),
-        rotation_error_deg: e.rotation_angle().to_degrees(),
+        position_error: e.position,
+        rotation_error_deg: e.rotation.to_degrees(),
     }
 }
 
@@ -613,7 +613,7 @@ pub fn run_until_failure(
         other => other,
     };
 
-    let g_err = lp.reference().goal().inverse_compose(plant.pose());
+    let g_err = PoseDistance::between(lp.reference().goal(), plant.pose());
     let (legs, goal_images, earlier_plans) = tour.end(&lp, plant.pose(), periods as f64 * dt);
     let (planned, planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
         None => (None, "off", None, None),
@@ -661,8 +661,8 @@ pub fn run_until_failure(
                 seconds_outside,
             })
             .collect(),
-        final_position_error: g_err.p.norm(),
-        final_rotation_error_deg: g_err.rotation_angle().to_degrees(),
+        final_position_error: g_err.position,
+        final_rotation_error_deg: g_err.rotation.to_degrees(),
         legs,
         start_cost: start_report.map(|r| r.cost),
         start_min_eigenvalue: start_report.map(|r| r.min_eigenvalue),
