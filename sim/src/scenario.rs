@@ -44,7 +44,7 @@ use pvfc::cgmres::{SettingValue, Settings};
 use pvfc::controller::Weights;
 use pvfc::loop_model::LoopModel;
 use pvfc::planner::PlannerConfig;
-use pvfc::se3::Pose;
+use pvfc::se3::{Pose, PoseDistance};
 
 /// Largest scenario file read: far beyond any real scenario (a few kB), and checked before
 /// reading, so a device or a huge file cannot exhaust memory.
@@ -151,22 +151,92 @@ pub struct Target {
     /// Final desired relative pose `g_cd_f`: the goal from the start, and the run's only
     /// one without waypoints.
     pub g_cd: PoseSpec,
-    /// `[[target.waypoints]]`: goals that replace it during the run, in time order;
-    /// omitted: none (and left out when written, so a file without them reads and writes
+    /// `[[target.waypoints]]`: goals that replace it during the run, in the order the run
+    /// takes them; omitted: none (and left out when written, so a file without them reads and writes
     /// as before).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub waypoints: Vec<Waypoint>,
 }
 
-/// One entry of `[[target.waypoints]]`: at time `at` the goal moves to `g_cd`, a tour of
-/// poses in one run (the loop's `set_goal`).
+/// One entry of `[[target.waypoints]]`: the goal moves to `g_cd` (the loop's `set_goal`, a
+/// tour of poses in one run) at time `at`, or once the goal in force is reached within
+/// `reached_within`. A file gives exactly one of the two (the problem checks refuse both or
+/// neither); the one omitted is left out when written, so a file reads and writes as before.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Waypoint {
     /// Time of the move (s): after the start, before the end, on a control period.
-    pub at: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at: Option<f64>,
+    /// How near the goal in force the loop's estimate must come before the goal moves.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reached_within: Option<ReachTolerance>,
     /// The new goal, a pose as `target.g_cd` is written.
     pub g_cd: PoseSpec,
+}
+
+/// `reached_within` of a waypoint as written: the two figures of a
+/// [`PoseDistance`], the rotation in degrees as every angle a person states in a file
+/// (the final errors are reported in degrees too).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReachTolerance {
+    /// Largest distance between the positions (m).
+    pub position: f64,
+    /// Largest rotation angle between the two poses (degrees, at most 180).
+    pub rotation_deg: f64,
+}
+
+impl ReachTolerance {
+    /// The tolerance as the loop's distance states it, the rotation in radians.
+    pub fn distance(&self) -> PoseDistance {
+        PoseDistance {
+            position: self.position,
+            rotation: self.rotation_deg.to_radians(),
+        }
+    }
+}
+
+impl Waypoint {
+    /// The entry as a run takes it. An entry that gives both `at` and `reached_within` (or
+    /// neither) is refused by the problem checks, which see it here as its time (or as a
+    /// goal never reached), so that its pose is still checked under its own index.
+    pub fn next_goal(&self) -> NextGoal {
+        let take_over = match (self.at, self.reached_within) {
+            (Some(at), _) => TakeOver::At(at),
+            (None, Some(r)) => TakeOver::Reached(r.distance()),
+            (None, None) => TakeOver::Reached(PoseDistance {
+                position: f64::NAN,
+                rotation: f64::NAN,
+            }),
+        };
+        NextGoal {
+            take_over,
+            g_cd: self.g_cd.pose(),
+        }
+    }
+}
+
+/// When a waypoint's goal takes over from the goal in force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TakeOver {
+    /// At this time (s), on a control period: the move is planned in advance.
+    At(f64),
+    /// At the first period at which the loop's distance to the goal in force (by its
+    /// estimate, [`VisualFeedbackLoop::goal_distance`]) is within this one, the rotation
+    /// in radians: the tour moves on when it gets there, however long that takes.
+    ///
+    /// [`VisualFeedbackLoop::goal_distance`]: pvfc::controller::VisualFeedbackLoop::goal_distance
+    Reached(PoseDistance),
+}
+
+/// A goal of a tour after the first (`target.g_cd`): when it takes over, and the pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NextGoal {
+    /// When the goal moves here.
+    pub take_over: TakeOver,
+    /// The goal from then on.
+    pub g_cd: Pose,
 }
 
 /// `[time]`.
@@ -482,9 +552,10 @@ pub struct Scenario {
     pub g_bar0: Pose,
     /// `g_cd_f`: the goal from the start.
     pub g_cd_f: Pose,
-    /// The goals that replace it during the run (`target.waypoints`): each time, on a
-    /// control period and strictly increasing, with its checked pose.
-    pub waypoints: Vec<(f64, Pose)>,
+    /// The goals that replace it during the run (`target.waypoints`), in the order they
+    /// are taken, each with its checked pose: the timed ones first, on control periods and
+    /// strictly increasing, then those taken once the goal before is reached.
+    pub waypoints: Vec<NextGoal>,
     /// Control period.
     pub dt: f64,
     /// Simulated time, a whole number of periods.
@@ -1213,7 +1284,7 @@ impl Scenario {
             g_co0: file.initial.g_co.pose(),
             g_bar0: file.initial.g_bar.pose(),
             g_cd_f: file.target.g_cd.pose(),
-            waypoints: waypoints.iter().map(|w| (w.at, w.g_cd.pose())).collect(),
+            waypoints: waypoints.iter().map(Waypoint::next_goal).collect(),
             dt: t.dt,
             duration: t.duration,
         };
@@ -1224,21 +1295,32 @@ impl Scenario {
             planner: Some(file.planner),
             ..problem.clone()
         };
-        let mut warnings = validation::validate(&problem)
-            .and_then(|w| validation::validate(&with_planner).map(|_| w))
-            .map_err(|errs| ScenarioError::Validation {
-                path: path.to_string(),
-                errors: errs
-                    .0
-                    .iter()
-                    .map(|e| Problem {
-                        value_and_reason: e
-                            .value_and_reason()
-                            .map(|(v, r)| (v, overrides.name_duration_flag(&r))),
-                        ..located(e.key(), overrides.name_duration_flag(&e.to_string()))
-                    })
-                    .collect(),
-            })?;
+        let checked = validation::validate(&problem)
+            .and_then(|w| validation::validate(&with_planner).map(|_| w));
+        // What only the file states of each waypoint (which of `at` and `reached_within`
+        // it gives, the tolerance in its degrees), listed after the problem checks.
+        let entry_errors = validation::waypoint_entry_errors(waypoints);
+        let checked = match checked {
+            Ok(w) if entry_errors.is_empty() => Ok(w),
+            Ok(_) => Err(validation::ValidationErrors(entry_errors)),
+            Err(mut errs) => {
+                errs.0.extend(entry_errors);
+                Err(errs)
+            }
+        };
+        let mut warnings = checked.map_err(|errs| ScenarioError::Validation {
+            path: path.to_string(),
+            errors: errs
+                .0
+                .iter()
+                .map(|e| Problem {
+                    value_and_reason: e
+                        .value_and_reason()
+                        .map(|(v, r)| (v, overrides.name_duration_flag(&r))),
+                    ..located(e.key(), overrides.name_duration_flag(&e.to_string()))
+                })
+                .collect(),
+        })?;
         // Only a run of the receding-horizon law uses the model (the passivity law is the
         // paper's, on the paper's weights).
         let model = file.weights.model();

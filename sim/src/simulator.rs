@@ -29,7 +29,7 @@ use crate::control::{Law, visual_loop};
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
 use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
-use crate::scenario::{LawKind, Scenario};
+use crate::scenario::{LawKind, NextGoal, Scenario, TakeOver};
 use crate::sensor::{Camera, SensorError};
 use crate::sweep::{Outcome, Tolerances};
 use crate::text;
@@ -88,10 +88,11 @@ pub struct PointFov {
 /// next move (or the run's end), and how near the camera came to it there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Leg {
-    /// Time the goal took over (s): 0 for `target.g_cd`, else its waypoint's `at`.
+    /// Time the goal took over (s): 0 for `target.g_cd`, else the period its waypoint was
+    /// taken at (its `at`, or when the goal before it was reached).
     pub start: f64,
-    /// Time the leg ended (s): the next waypoint's `at`, or the end of the run (or of the
-    /// periods before its failure).
+    /// Time the leg ended (s): when the next waypoint was taken, or the end of the run (or
+    /// of the periods before its failure).
     pub end: f64,
     /// `|p|` of `g^-1 g_co` at the leg's end, `g` the leg's goal (m).
     pub position_error: f64,
@@ -248,12 +249,13 @@ fn leg(start: f64, end: f64, goal: &Pose, g_co: &Pose) -> Leg {
     }
 }
 
-/// A run's goals: the waypoints still to come, each with the period it acts at, and what
-/// the run keeps of the goals it had (their legs, their images, the speeds their plans saw,
-/// which a new plan starts afresh).
+/// A run's goals: the waypoints, the next one to take, and what the run keeps of the goals
+/// it had (their legs, their images, the speeds their plans saw, which a new plan starts
+/// afresh).
 struct Tour {
-    waypoints: Vec<(usize, f64, Pose)>,
+    waypoints: Vec<NextGoal>,
     next: usize,
+    dt: f64,
     legs: Vec<Leg>,
     goal_images: Vec<(f64, Features)>,
     earlier_plans: SpeedMax,
@@ -266,10 +268,9 @@ impl Tour {
         let mut goal_images = Vec::with_capacity(n + 1);
         goal_images.push((0.0, sc.camera.project(&sc.g_cd_f)));
         Self {
-            waypoints: (sc.waypoints.iter())
-                .map(|&(at, g)| ((at / sc.dt).round() as usize, at, g))
-                .collect(),
+            waypoints: sc.waypoints.clone(),
             next: 0,
+            dt: sc.dt,
             legs: Vec::with_capacity(n + 1),
             goal_images,
             earlier_plans: SpeedMax::default(),
@@ -277,19 +278,37 @@ impl Tour {
         }
     }
 
-    /// Moves the loop's goal if a waypoint acts at period `k`, the camera at `g_co`, before
-    /// that period's command (the goal moves between two periods, as an application moves
-    /// it); whether it moved. Refused, the loop is unchanged and nothing is recorded: the
-    /// run ends on the old goal's leg.
+    /// Whether the next waypoint is due at period `k`: its time falls on it, or the loop's
+    /// estimate is within its tolerance of the goal in force (between periods, as the
+    /// next command will see it).
+    fn due(&self, w: &NextGoal, k: usize, lp: &VisualFeedbackLoop<Law>) -> bool {
+        match w.take_over {
+            TakeOver::At(at) => (at / self.dt).round() as usize == k,
+            TakeOver::Reached(tolerance) => lp.goal_distance().within(&tolerance),
+        }
+    }
+
+    /// Moves the loop's goal if the next waypoint is due at period `k`, the camera at
+    /// `g_co`, before that period's command (the goal moves between two periods, as an
+    /// application moves it); whether it moved. At most one waypoint is taken a period: the
+    /// one after it is looked at from the next period on, so every leg has a period at
+    /// least. Refused, the loop is unchanged and nothing is recorded: the run ends on the
+    /// old goal's leg.
     fn move_goal(
         &mut self,
         k: usize,
         lp: &mut VisualFeedbackLoop<Law>,
         g_co: &Pose,
     ) -> Result<bool, ControllerError> {
-        let Some(&(_, at, goal)) = self.waypoints.get(self.next).filter(|w| w.0 == k) else {
+        let Some(&next) = self
+            .waypoints
+            .get(self.next)
+            .filter(|w| self.due(w, k, &*lp))
+        else {
             return Ok(false);
         };
+        // The time it takes over is the period's, whatever the entry says.
+        let (at, goal) = (k as f64 * self.dt, next.g_cd);
         let ended = leg(self.started(), at, lp.reference().goal(), g_co);
         let mut speeds = self.earlier_plans;
         speeds.add_plan(lp.reference().planner());

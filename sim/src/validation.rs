@@ -32,7 +32,7 @@ use pvfc::planner::{Gains, ParameterProblem, PlannerConfig};
 use pvfc::se3::{Pose, PoseError};
 
 use crate::model::ModelParams;
-use crate::scenario::not_whole_periods;
+use crate::scenario::{NextGoal, TakeOver, Waypoint, not_whole_periods};
 use crate::text::{self, num};
 
 /// The parts of a configuration the components depend on. Sizes are dynamic here because the
@@ -59,9 +59,10 @@ pub struct ProblemConfig {
     pub g_bar0: Pose,
     /// Final desired pose `g_cd_f`.
     pub g_cd_f: Pose,
-    /// The goals that replace `g_cd_f` during the run (`target.waypoints`), each with its
-    /// time (s): every pose checked as `g_cd_f` is, every time against the run's periods.
-    pub waypoints: Vec<(f64, Pose)>,
+    /// The goals that replace `g_cd_f` during the run (`target.waypoints`), each with when
+    /// it takes over: every pose checked as `g_cd_f` is, every time against the run's
+    /// periods.
+    pub waypoints: Vec<NextGoal>,
     /// Control period (s).
     pub dt: f64,
     /// Simulated time (s), which every waypoint's time must be below.
@@ -101,6 +102,24 @@ pub enum ValidationError {
         value: f64,
         /// What it must satisfy, with the values it is compared with.
         requirement: String,
+    },
+    /// A value above the largest it may have (a waypoint's `reached_within.rotation_deg`
+    /// beyond a half turn).
+    TooLarge {
+        /// Field.
+        field: String,
+        /// Value.
+        value: f64,
+        /// What it must satisfy, and why.
+        requirement: &'static str,
+    },
+    /// A waypoint that gives both `at` and `reached_within`, or neither: it must say in one
+    /// way when its goal takes over.
+    WaypointWhen {
+        /// Its index in `target.waypoints`.
+        index: usize,
+        /// Both given (else neither).
+        both: bool,
     },
     /// A planner setting out of range, in the library's words (`must be finite and > 0`,
     /// `must be at least 1`).
@@ -199,10 +218,22 @@ impl fmt::Display for ValidationError {
             | E::NotPositive { field, .. }
             | E::Negative { field, .. }
             | E::Time { field, .. }
+            | E::TooLarge { field, .. }
             | E::Parameter { field, .. } => {
                 let (value, reason) = self.value_and_reason().unwrap_or_default();
                 write!(f, "{field} = {value}: {reason}")
             }
+            E::WaypointWhen { index, both: true } => write!(
+                f,
+                "target.waypoints[{index}]: gives both at and reached_within; a waypoint is \
+                 taken at its time or once the goal before it is reached, so give one of them"
+            ),
+            E::WaypointWhen { index, both: false } => write!(
+                f,
+                "target.waypoints[{index}]: gives neither at nor reached_within; give the time \
+                 the goal moves (at = S) or how near the goal before it the loop's estimate \
+                 must come (reached_within = {{ position = M, rotation_deg = DEG }})"
+            ),
             E::Other { message, .. } => f.write_str(message),
             E::PointCount {
                 field,
@@ -309,6 +340,9 @@ impl ValidationError {
             E::Negative { value, .. } => (value, "must not be negative"),
             E::Parameter {
                 value, requirement, ..
+            }
+            | E::TooLarge {
+                value, requirement, ..
             } => (value, *requirement),
             E::Time {
                 value, requirement, ..
@@ -327,7 +361,10 @@ impl ValidationError {
             E::NonFinite { field, .. }
             | E::NotPositive { field, .. }
             | E::Negative { field, .. } => field.split(' ').next().unwrap_or(field).to_string(),
-            E::Parameter { field, .. } | E::Time { field, .. } => field.clone(),
+            E::Parameter { field, .. } | E::Time { field, .. } | E::TooLarge { field, .. } => {
+                field.clone()
+            }
+            E::WaypointWhen { index, .. } => format!("target.waypoints[{index}]"),
             E::Other { key, .. } => key.clone(),
             E::PointCount { field, .. } | E::GainCount { field, .. } => (*field).to_string(),
             E::EmptyFov { field, .. } => format!("{field}_min"),
@@ -452,7 +489,7 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
     let poses: Vec<(String, &Pose)> = fixed
         .into_iter()
         .map(|(name, g)| (name.to_string(), g))
-        .chain(waypoints.map(|(i, (_, g))| (format!("target.waypoints[{i}].g_cd"), g)))
+        .chain(waypoints.map(|(i, w)| (format!("target.waypoints[{i}].g_cd"), &w.g_cd)))
         .collect();
     let mut poses_ok = true;
     for (name, g) in &poses {
@@ -556,12 +593,20 @@ pub fn validate(c: &ProblemConfig) -> Result<Vec<ValidationWarning>, ValidationE
 /// The problems of the waypoints' times, under `target.waypoints[i].at`: each must be
 /// finite and positive (a goal at the start is `target.g_cd`), below `duration` (a move
 /// at the end would never act), on a control period of `dt` (the loop moves the goal
-/// between two periods), and after the one before it (the list is the tour's order).
-fn waypoint_time_errors(waypoints: &[(f64, Pose)], dt: f64, duration: f64) -> Vec<ValidationError> {
+/// between two periods), and after the timed one before it (the list is the tour's order).
+/// A waypoint taken when reached has no time to check.
+fn waypoint_time_errors(waypoints: &[NextGoal], dt: f64, duration: f64) -> Vec<ValidationError> {
     let mut errors = Vec::new();
     // The last finite time and its index: a non-finite one is refused by itself.
     let mut before: Option<(usize, f64)> = None;
-    for (i, &(at, _)) in waypoints.iter().enumerate() {
+    let times = waypoints
+        .iter()
+        .enumerate()
+        .filter_map(|(i, w)| match w.take_over {
+            TakeOver::At(at) => Some((i, at)),
+            TakeOver::Reached(_) => None,
+        });
+    for (i, at) in times {
         let field = format!("target.waypoints[{i}].at");
         let time = |requirement: String| ValidationError::Time {
             field: field.clone(),
@@ -590,6 +635,58 @@ fn waypoint_time_errors(waypoints: &[(f64, Pose)], dt: f64, duration: f64) -> Ve
         }
         if at.is_finite() {
             before = Some((i, at));
+        }
+    }
+    errors
+}
+
+/// The problems only a scenario file's waypoints can have, in the file's own terms (a
+/// [`NextGoal`] cannot state them): an entry that gives both `at` and `reached_within` or
+/// neither; a `reached_within` figure that is not finite and positive, or a rotation beyond
+/// 180 degrees (no two poses are farther apart); and an `at` after a `reached_within`
+/// entry, whose time could come before that entry is taken (the tour takes its entries in
+/// order).
+pub(crate) fn waypoint_entry_errors(waypoints: &[Waypoint]) -> Vec<ValidationError> {
+    let mut errors = Vec::new();
+    // The first entry taken when reached (given without a time).
+    let mut first_reached: Option<usize> = None;
+    for (i, w) in waypoints.iter().enumerate() {
+        match (w.at, w.reached_within) {
+            (Some(_), Some(_)) | (None, None) => errors.push(ValidationError::WaypointWhen {
+                index: i,
+                both: w.at.is_some(),
+            }),
+            (Some(at), None) => {
+                if let Some(j) = first_reached {
+                    errors.push(ValidationError::Time {
+                        field: format!("target.waypoints[{i}].at"),
+                        value: at,
+                        requirement: format!(
+                            "comes after target.waypoints[{j}].reached_within, and this time \
+                             could come before that waypoint is taken: list the timed \
+                             waypoints before every reached_within one"
+                        ),
+                    });
+                }
+            }
+            (None, Some(_)) => {
+                first_reached.get_or_insert(i);
+            }
+        }
+        if let Some(r) = w.reached_within {
+            let field = |name: &str| format!("target.waypoints[{i}].reached_within.{name}");
+            if !(r.position.is_finite() && r.position > 0.0) {
+                errors.push(not_positive(field("position"), r.position));
+            }
+            if !(r.rotation_deg.is_finite() && r.rotation_deg > 0.0) {
+                errors.push(not_positive(field("rotation_deg"), r.rotation_deg));
+            } else if r.rotation_deg > 180.0 {
+                errors.push(ValidationError::TooLarge {
+                    field: field("rotation_deg"),
+                    value: r.rotation_deg,
+                    requirement: "must be at most 180: no rotation is farther than a half turn",
+                });
+            }
         }
     }
     errors

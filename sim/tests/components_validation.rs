@@ -6,6 +6,7 @@ use pvfc::controller::{RequiredWeights, Theorem1Violation, Weights, theorem1_vio
 use pvfc::planner::{Gains, PlannerConfig};
 use pvfc::se3::Pose;
 use pvfc_sim::model::ModelParams;
+use pvfc_sim::scenario::{NextGoal, TakeOver};
 use pvfc_sim::validation::{ProblemConfig, ValidationError, ValidationWarning, validate};
 
 fn check_theorem1(w: &Weights) -> Vec<Theorem1Violation> {
@@ -296,6 +297,14 @@ fn empty_fov_and_bad_rotations_are_rejected() {
     );
 }
 
+/// A waypoint taken at time `t`.
+fn at(t: f64, g_cd: Pose) -> NextGoal {
+    NextGoal {
+        take_over: TakeOver::At(t),
+        g_cd,
+    }
+}
+
 /// The paper's configuration with two waypoints: `g_2` at 1.5 s, the start again at 3 s, in
 /// a run of 4.5 s.
 fn tour() -> ProblemConfig {
@@ -304,7 +313,7 @@ fn tour() -> ProblemConfig {
         Vector3::new(0.12, -0.08, -1.1),
         Vector3::new(0.1, -0.05, core::f64::consts::FRAC_PI_4),
     );
-    c.waypoints = vec![(1.5, g_2), (3.0, c.g_co0)];
+    c.waypoints = vec![at(1.5, g_2), at(3.0, c.g_co0)];
     c.duration = 4.5;
     c
 }
@@ -313,7 +322,7 @@ fn tour() -> ProblemConfig {
 fn every_waypoint_gets_the_checks_of_the_target() {
     validate(&tour()).expect("the tour is valid");
     let mut c = tour();
-    c.waypoints[1].1.r = Matrix3::identity() * 1.01;
+    c.waypoints[1].g_cd.r = Matrix3::identity() * 1.01;
     let e = rejects(
         &c,
         &["target.waypoints[1].g_cd: rotation part is not a rotation matrix"],
@@ -321,13 +330,13 @@ fn every_waypoint_gets_the_checks_of_the_target() {
     assert_eq!(e.len(), 1, "{e:?}");
     assert_eq!(e[0].key(), "target.waypoints[1].g_cd");
     let mut c = tour();
-    c.waypoints[0].1.p[1] = f64::INFINITY;
+    c.waypoints[0].g_cd.p[1] = f64::INFINITY;
     rejects(
         &c,
         &["target.waypoints[0].g_cd.p[1] = inf: not a finite number"],
     );
     let mut c = tour();
-    c.waypoints[0].1.p[1] = -0.6;
+    c.waypoints[0].g_cd.p[1] = -0.6;
     let e = rejects(
         &c,
         &[
@@ -340,7 +349,7 @@ fn every_waypoint_gets_the_checks_of_the_target() {
         ValidationError::OutsideFov { pose, .. } if pose == "target.waypoints[0].g_cd"
     )));
     let mut c = tour();
-    c.waypoints[1].1.p[2] = 1.35;
+    c.waypoints[1].g_cd.p[2] = 1.35;
     rejects(
         &c,
         &["target.waypoints[1].g_cd: camera.points[0] has depth 1.35 m there, on the other side"],
@@ -350,8 +359,8 @@ fn every_waypoint_gets_the_checks_of_the_target() {
 /// The tour with its waypoints at `times`, rejected with every fragment: its errors.
 fn times_rejected(times: [f64; 2], fragments: &[&str]) -> Vec<ValidationError> {
     let mut c = tour();
-    c.waypoints[0].0 = times[0];
-    c.waypoints[1].0 = times[1];
+    c.waypoints[0].take_over = TakeOver::At(times[0]);
+    c.waypoints[1].take_over = TakeOver::At(times[1]);
     rejects(&c, fragments)
 }
 
@@ -391,7 +400,7 @@ fn waypoint_times_are_checked_against_the_run() {
     assert_eq!(e.len(), 1, "{e:?}");
     let mut c = tour();
     let g = c.g_co0;
-    c.waypoints = vec![(1.0, g), (f64::NAN, g), (0.5, g)];
+    c.waypoints = vec![at(1.0, g), at(f64::NAN, g), at(0.5, g)];
     rejects(
         &c,
         &[

@@ -1,10 +1,12 @@
 //! Every rejection of a scenario file names the full key path, the value as written and the
 //! reason, on one line with the file position; numbers are compact and control characters
 //! escaped. Each test changes the shipped `paper-simulation.toml` in one place (those of
-//! `[[target.waypoints]]`, `waypoints-tour.toml`).
+//! `[[target.waypoints]]`, `waypoints-tour.toml` and `waypoints-reached.toml`).
 
 use std::path::PathBuf;
 
+use pvfc::se3::PoseDistance;
+use pvfc_sim::scenario::TakeOver;
 use pvfc_sim::{Overrides, Scenario, run};
 
 fn path(name: &str) -> PathBuf {
@@ -817,7 +819,7 @@ fn a_waypoint_time_must_fall_on_a_control_period() {
     // Within the rounding of two decimals it is a period (as for time.duration).
     let near = tour_sub(FIRST_AT, "at = 1.5000000001\n");
     let sc = Scenario::from_toml(&near, "test.toml", &Overrides::default()).unwrap();
-    assert_eq!(sc.waypoints[0].0, 1.5000000001);
+    assert_eq!(sc.waypoints[0].take_over, TakeOver::At(1.5000000001));
 }
 
 #[test]
@@ -884,7 +886,7 @@ fn every_waypoint_problem_is_listed_at_once() {
 }
 
 #[test]
-fn a_waypoint_has_exactly_its_two_keys() {
+fn a_waypoint_has_only_its_own_keys() {
     let t = tour_sub(FIRST_AT, "at = 1.5\nspeed = 1.0\n");
     reject(&t, &["target.waypoints[0].speed", "unknown field"]);
     let t = tour_sub(&format!("{FIRST_AT}{G_2}"), FIRST_AT);
@@ -924,4 +926,229 @@ fn a_file_with_waypoints_writes_and_reads_back_the_same() {
             .unwrap()
             .contains("waypoints")
     );
+}
+
+/// The shipped `waypoints-reached.toml`, for the checks of `reached_within`.
+fn reached_text() -> String {
+    shipped("waypoints-reached.toml")
+}
+
+/// The reached tour's file with its `n`-th (0-based) `reached_within` line replaced by `to`.
+fn reached_sub(n: usize, to: &str) -> String {
+    let t = reached_text();
+    let (i, _) = t
+        .match_indices(REACHED)
+        .nth(n)
+        .expect("a reached_within line");
+    format!("{}{to}{}", &t[..i], &t[i + REACHED.len()..])
+}
+
+const REACHED: &str = "reached_within = { position = 0.001, rotation_deg = 0.1 }";
+
+/// `test.toml:LINE:COL:` of the `n`-th occurrence of `needle` in `text`, plus `offset` bytes.
+fn at_nth(text: &str, needle: &str, n: usize, offset: usize) -> String {
+    let (i, _) = text.match_indices(needle).nth(n).unwrap();
+    format!("test.toml:{}:", position(text, i + offset))
+}
+
+#[test]
+fn the_reached_tour_reads_as_two_goals_taken_when_reached() {
+    let sc = Scenario::from_toml(&reached_text(), "test.toml", &Overrides::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let tolerance = TakeOver::Reached(PoseDistance {
+        position: 0.001,
+        rotation: 0.1f64.to_radians(),
+    });
+    let whens: Vec<TakeOver> = sc.waypoints.iter().map(|w| w.take_over).collect();
+    assert_eq!(whens, [tolerance, tolerance]);
+    // The goals are the timed tour's.
+    let timed = Scenario::from_toml(&tour_text(), "t.toml", &Overrides::default()).unwrap();
+    let goals = |s: &Scenario| s.waypoints.iter().map(|w| w.g_cd).collect::<Vec<_>>();
+    assert_eq!(goals(&sc), goals(&timed));
+    assert_eq!(sc.g_cd_f, timed.g_cd_f);
+}
+
+#[test]
+fn a_waypoint_gives_either_a_time_or_a_tolerance() {
+    // Both: the entry is named, at its table's header.
+    let t = reached_sub(0, &format!("at = 1.5\n{REACHED}"));
+    let m = reject(
+        &t,
+        &[
+            "target.waypoints[0]: gives both at and reached_within; a waypoint is taken at its \
+           time or once the goal before it is reached, so give one of them",
+        ],
+    );
+    assert!(
+        m.starts_with(&at_nth(&t, "[[target.waypoints]]", 0, 0)),
+        "{m}"
+    );
+    // Neither.
+    let t = reached_sub(1, "");
+    let m = reject(
+        &t,
+        &[
+            "target.waypoints[1]: gives neither at nor reached_within; give the time the goal \
+           moves (at = S) or how near the goal before it the loop's estimate must come \
+           (reached_within = { position = M, rotation_deg = DEG })",
+        ],
+    );
+    assert_eq!(m.matches("target.waypoints").count(), 1, "{m}");
+    assert!(
+        m.starts_with(&at_nth(&t, "[[target.waypoints]]", 1, 0)),
+        "{m}"
+    );
+}
+
+#[test]
+fn a_reached_tolerance_is_positive_and_at_most_a_half_turn() {
+    for (to, reason) in [
+        (
+            "position = -1.0, rotation_deg = 0.1",
+            "target.waypoints[1].reached_within.position = -1: must be positive",
+        ),
+        (
+            "position = 0.0, rotation_deg = 0.1",
+            "target.waypoints[1].reached_within.position = 0: must be positive",
+        ),
+        (
+            "position = nan, rotation_deg = 0.1",
+            "target.waypoints[1].reached_within.position = NaN: not a finite number",
+        ),
+        (
+            "position = inf, rotation_deg = 0.1",
+            "target.waypoints[1].reached_within.position = inf: not a finite number",
+        ),
+        (
+            "position = 0.001, rotation_deg = 0.0",
+            "target.waypoints[1].reached_within.rotation_deg = 0: must be positive",
+        ),
+        (
+            "position = 0.001, rotation_deg = -inf",
+            "target.waypoints[1].reached_within.rotation_deg = -inf: not a finite number",
+        ),
+        (
+            "position = 0.001, rotation_deg = 180.5",
+            "target.waypoints[1].reached_within.rotation_deg = 180.5: must be at most 180: no \
+             rotation is farther than a half turn",
+        ),
+    ] {
+        let t = reached_sub(1, &format!("reached_within = {{ {to} }}"));
+        let m = reject(&t, &[reason]);
+        // At the figure's own value.
+        let key = if reason.contains(".position") {
+            "position = "
+        } else {
+            "rotation_deg = "
+        };
+        let value = t.rfind(&format!("{{ {to}")).unwrap() + 2;
+        let i = value + t[value..].find(key).unwrap() + key.len();
+        assert!(
+            m.starts_with(&format!("test.toml:{}:", position(&t, i))),
+            "{m}"
+        );
+    }
+    // A half turn is any rotation: accepted.
+    let t = reached_sub(
+        1,
+        "reached_within = { position = 0.001, rotation_deg = 180.0 }",
+    );
+    Scenario::from_toml(&t, "test.toml", &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+    // Its figures are its only keys, both required.
+    let t = reached_sub(0, "reached_within = { position = 0.001, rotation = 0.1 }");
+    reject(
+        &t,
+        &[
+            "target.waypoints[0].reached_within.rotation",
+            "unknown field",
+        ],
+    );
+    let t = reached_sub(0, "reached_within = { position = 0.001 }");
+    reject(
+        &t,
+        &["target.waypoints[0].reached_within.rotation_deg: missing"],
+    );
+}
+
+#[test]
+fn a_timed_waypoint_after_a_reached_one_is_refused() {
+    // The timed tour's first waypoint taken when reached, its second still at 3 s.
+    let t = tour_sub(FIRST_AT, &format!("{REACHED}\n"));
+    let m = reject(
+        &t,
+        &[
+            "target.waypoints[1].at = 3: comes after target.waypoints[0].reached_within, and \
+           this time could come before that waypoint is taken: list the timed waypoints before \
+           every reached_within one",
+        ],
+    );
+    assert!(m.starts_with(&at_value(&t, "3.0")), "{m}");
+    // The other way round, a timed goal and then one taken when reached, is a tour.
+    let t = tour_sub(SECOND_AT, &format!("{REACHED}\n"));
+    let sc = Scenario::from_toml(&t, "test.toml", &Overrides::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sc.waypoints[0].take_over, TakeOver::At(1.5));
+    assert!(matches!(sc.waypoints[1].take_over, TakeOver::Reached(_)));
+}
+
+#[test]
+fn every_reached_within_problem_is_listed_with_the_others() {
+    // Neither key in the first entry, a negative tolerance in the second, and a pose out
+    // of view: three problems, one line, each at its own place.
+    let t = reached_sub(0, "")
+        .replacen(
+            REACHED,
+            "reached_within = { position = -1.0, rotation_deg = 0.1 }",
+            1,
+        )
+        .replacen(
+            G_2,
+            "g_cd = { p = [0.9, -0.08, -1.1], xi_theta = [0.1, -0.05, 0.7] }",
+            1,
+        );
+    let m = reject(
+        &t,
+        &[
+            "target.waypoints[0].g_cd: camera.points[0] projects to (",
+            "target.waypoints[0]: gives neither at nor reached_within",
+            "target.waypoints[1].reached_within.position = -1: must be positive",
+        ],
+    );
+    let minus = position(&t, t.find("-1.0").unwrap());
+    assert!(
+        m.contains(&format!(
+            "{minus}: target.waypoints[1].reached_within.position"
+        )),
+        "{m}"
+    );
+}
+
+#[test]
+fn a_file_with_reached_waypoints_writes_and_reads_back_the_same() {
+    let read = |text: &str| pvfc_sim::scenario::parse_file(text, "t", &Overrides::default());
+    // The reached tour, and a tour of one timed goal and one taken when reached.
+    let mixed = tour_sub(SECOND_AT, &format!("{REACHED}\n"));
+    for text in [reached_text(), mixed] {
+        let file = read(&text).unwrap();
+        let written = pvfc_sim::scenario::to_toml(&file).unwrap();
+        let again = read(&written).unwrap_or_else(|e| panic!("{e}\n{written}"));
+        assert_eq!(again.target.waypoints, file.target.waypoints);
+        // The key a waypoint omits stays omitted: one at for each timed waypoint, one
+        // reached_within for each of the others.
+        let timed = file
+            .target
+            .waypoints
+            .iter()
+            .filter(|w| w.at.is_some())
+            .count();
+        let reached = file.target.waypoints.len() - timed;
+        let at_lines = written.lines().filter(|l| l.starts_with("at = ")).count();
+        assert_eq!(at_lines, timed, "{written}");
+        assert_eq!(
+            written.matches("reached_within").count(),
+            reached,
+            "{written}"
+        );
+        Scenario::from_toml(&written, "t", &Overrides::default()).unwrap();
+    }
 }

@@ -1,12 +1,15 @@
 //! Waypoints (`[[target.waypoints]]`) in runs: the tour of `waypoints-tour.toml` reaches
 //! each of its three goals with every feature in view, the goal moves at its period
-//! without a jump of the reference, and a move the loop refuses stops the run there (the
-//! file's checks are in scenario_errors.rs and components_validation.rs).
+//! without a jump of the reference, and a move the loop refuses stops the run there; the
+//! tour of `waypoints-reached.toml` takes each goal at the first period the loop's estimate
+//! is within 1 mm and 0.1 deg of the one before (the file's checks are in
+//! scenario_errors.rs and components_validation.rs).
 
 use std::path::PathBuf;
 
-use nalgebra::Vector3;
-use pvfc::se3::Pose;
+use nalgebra::{Vector3, Vector6};
+use pvfc::se3::{Pose, PoseDistance};
+use pvfc_sim::scenario::{NextGoal, TakeOver};
 use pvfc_sim::simulator::{Recording, run_until_failure};
 use pvfc_sim::{Overrides, Scenario, SimError, run};
 
@@ -16,9 +19,28 @@ fn path(name: &str) -> PathBuf {
         .join(name)
 }
 
+fn load(name: &str) -> Scenario {
+    Scenario::load(&path(name), &Overrides::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
 fn tour() -> Scenario {
-    Scenario::load(&path("waypoints-tour.toml"), &Overrides::default())
-        .unwrap_or_else(|e| panic!("{e}"))
+    load("waypoints-tour.toml")
+}
+
+/// The tour whose goals are taken when reached.
+fn reached() -> Scenario {
+    load("waypoints-reached.toml")
+}
+
+/// The file's tolerance, 1 mm and 0.1 deg, written out here.
+const WITHIN_M: f64 = 1e-3;
+const WITHIN_DEG: f64 = 0.1;
+
+/// `|p|` (m) and rotation angle (degrees) of `g^-1 h`, worked out here.
+fn distance(g: &Pose, h: &Pose) -> (f64, f64) {
+    let e = g.inverse_compose(h);
+    let cos = ((e.r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
+    (e.p.norm(), cos.acos().to_degrees())
 }
 
 /// The tour's goals as the file gives them, written out here: the paper's goal, the
@@ -152,10 +174,10 @@ fn a_goal_the_loop_refuses_stops_the_run_at_its_time() {
     sc.duration = 0.4;
     sc.cost_interval = 0.4;
     // Behind the camera: the loop refuses it (the file's checks would have, too).
-    sc.waypoints = vec![(
-        0.2,
-        Pose::from_rotation_vector(Vector3::new(0.0, 0.0, 1.2), Vector3::zeros()),
-    )];
+    sc.waypoints = vec![NextGoal {
+        take_over: TakeOver::At(0.2),
+        g_cd: Pose::from_rotation_vector(Vector3::new(0.0, 0.0, 1.2), Vector3::zeros()),
+    }];
     let stop = || false;
     let r = run_until_failure(&sc, Recording::all(&stop), &mut |_| {}).unwrap();
     let failure = r.failure.expect("a refused goal stops the run");
@@ -180,4 +202,102 @@ fn a_goal_the_loop_refuses_stops_the_run_at_its_time() {
     assert!((s.legs[0].end - 0.2).abs() < 1e-12, "{:?}", s.legs);
     assert_eq!(r.result.goal_images.len(), 1);
     assert_eq!(r.result.f_final, sc.camera.project(&sc.g_cd_f));
+}
+
+/// The periods at which the reached tour moved its goal, from its legs (each a period).
+fn switch_periods(sc: &Scenario, legs: &[pvfc_sim::simulator::Leg]) -> Vec<usize> {
+    legs[1..]
+        .iter()
+        .map(|leg| {
+            let k = (leg.start / sc.dt).round() as usize;
+            assert!((k as f64 * sc.dt - leg.start).abs() < 1e-12, "{leg:?}");
+            k
+        })
+        .collect()
+}
+
+#[test]
+fn the_reached_tour_takes_each_goal_at_the_first_period_the_loop_is_there() {
+    let sc = reached();
+    assert_eq!(sc.waypoints.len(), 2);
+    let r = run(&sc, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let s = &r.summary;
+    assert_eq!(s.duration, 3.5);
+    assert_eq!(s.legs.len(), 3, "{:?}", s.legs);
+    let goals = goals();
+    let switches = switch_periods(&sc, &s.legs);
+    // Measured: periods 656 and 1174 (1.312 s and 2.348 s), where the timed tour waits
+    // until 1.5 s and 3 s; the true camera then 0.997 mm and 0.091 deg, 0.746 mm and
+    // 0.099 deg from the goal it left.
+    eprintln!("switched at periods {switches:?}");
+    let mut from = 0;
+    for (j, &k) in switches.iter().enumerate() {
+        let (before, after) = (&goals[j].1, &goals[j + 1].1);
+        assert!(s.legs[j + 1].start < goals[j + 1].0, "{:?}", s.legs);
+        assert_eq!(s.legs[j].end, s.legs[j + 1].start);
+        // The estimate each period's check saw is the sample's (read before the command):
+        // within the tolerance of the goal in force at the switch, and at no period of
+        // the leg before it.
+        let within = |g: &Pose, k: usize| {
+            let (p, deg) = distance(g, &pose6(&r.samples[k].g_bar));
+            p <= WITHIN_M && deg <= WITHIN_DEG
+        };
+        assert!(within(before, k), "period {k}");
+        if let Some(early) = (from..k).find(|&i| within(before, i)) {
+            panic!("goal {} was reached at period {early}, taken at {k}", j + 1);
+        }
+        // The true camera is as close then (exact images, an exact start).
+        let (p, deg) = distance(before, &pose6(&r.samples[k].g_co));
+        assert!(
+            p < 1.01 * WITHIN_M && deg < 1.01 * WITHIN_DEG,
+            "period {k}: {p} m, {deg} deg"
+        );
+        // The period of the switch is against the new goal, the one before against the
+        // old one: the move came before that period's command.
+        let e_f = |g: &Pose, k: usize| {
+            let expected = g.inverse_compose(&pose6(&r.samples[k].g_co)).error_vector();
+            (Vector6::from_row_slice(&r.samples[k].e_f) - expected).norm()
+        };
+        assert!(
+            e_f(before, k - 1) < 1e-9 && e_f(after, k) < 1e-9,
+            "period {k}"
+        );
+        from = k;
+    }
+    // Each goal's image is marked from the time it took over.
+    let images: Vec<f64> = r.goal_images.iter().map(|g| g.0).collect();
+    let starts: Vec<f64> = s.legs.iter().map(|l| l.start).collect();
+    assert_eq!(images, starts);
+    // Measured: 0.42 mm and 0.045 deg from the start pose at 3.5 s, max |eta| 0.834.
+    let (p, deg) = distance(&sc.g_co0, &pose6(&r.samples.last().unwrap().g_co));
+    assert!(p < 1e-3 && deg < 0.1, "{p} m, {deg} deg");
+    assert!(s.final_position_error < 1e-3, "{}", s.final_position_error);
+    assert!(
+        s.final_rotation_error_deg < 0.1,
+        "{}",
+        s.final_rotation_error_deg
+    );
+    assert!(s.max_abs_eta < 1.0, "{}", s.max_abs_eta);
+    assert_eq!(s.seconds_outside_fov, 0.0);
+}
+
+#[test]
+fn a_tolerance_met_at_the_start_takes_one_goal_a_period() {
+    let mut sc = reached();
+    sc.duration = 0.02;
+    sc.cost_interval = 0.02;
+    // Any pose is within 10 m and a half turn of the goal: each waypoint is taken as soon
+    // as it is looked at, the first before the first command.
+    let anywhere = TakeOver::Reached(PoseDistance {
+        position: 10.0,
+        rotation: core::f64::consts::PI,
+    });
+    for w in &mut sc.waypoints {
+        w.take_over = anywhere;
+    }
+    let r = run(&sc, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let s = &r.summary;
+    let spans: Vec<(f64, f64)> = s.legs.iter().map(|l| (l.start, l.end)).collect();
+    assert_eq!(spans, [(0.0, 0.0), (0.0, 0.002), (0.002, 0.02)]);
+    assert_eq!(r.goal_images.len(), 3);
 }
