@@ -1007,8 +1007,9 @@ pub fn fig4(title: &str, runs: &[(&str, &RunResult)]) -> String {
 
 /// The marker legend of an image plot; `end` is the last sample's time, `goals` the
 /// times the goals took over (one goal: the cross of `f(g_cd_f)`; several: one numbered
-/// cross each, with its time).
-fn marker_keys(end: Option<f64>, goals: &[f64]) -> Vec<Key> {
+/// cross each, with its time), `not_taken` the waypoints the run never took (numbered on
+/// after them, named in a note and not marked: the camera never went there).
+fn marker_keys(end: Option<f64>, goals: &[f64], not_taken: usize) -> Vec<Key> {
     let end = end.map_or("f at the end".to_string(), |t| {
         format!("f({} s), end", num(t))
     });
@@ -1024,7 +1025,8 @@ fn marker_keys(end: Option<f64>, goals: &[f64]) -> Vec<Key> {
             color: INK,
         },
     ];
-    if goals.len() <= 1 {
+    let count = goals.len() + not_taken;
+    if count <= 1 {
         keys.push(Key::Mark {
             text: "f(g_cd_f), goal".into(),
             shape: Shape::Cross,
@@ -1033,9 +1035,22 @@ fn marker_keys(end: Option<f64>, goals: &[f64]) -> Vec<Key> {
     } else {
         keys.extend(goals.iter().enumerate().map(|(j, &t)| Key::Mark {
             text: format!("goal {} (t = {} s)", j + 1, num(t)),
-            shape: goal_shape(j, goals.len()),
+            shape: goal_shape(j, count),
             color: INK,
         }));
+    }
+    let first = goals.len() + 1;
+    match not_taken {
+        0 => {}
+        1 => keys.push(Key::Note(format!("goal {first} never taken, not marked"))),
+        2 => keys.push(Key::Note(format!(
+            "goals {first} and {} never taken, not marked",
+            first + 1
+        ))),
+        n => keys.push(Key::Note(format!(
+            "goals {first} to {} never taken, not marked",
+            first + n - 1
+        ))),
     }
     keys
 }
@@ -1144,12 +1159,14 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
             lines.push(if dashed { l.dashed() } else { l });
         }
     }
+    // Only the goals the run took are marked, numbered among all of the tour's.
     let goals = &goal.goal_images;
+    let not_taken = goal.summary.waypoints_not_taken;
     for (j, (_, f)) in goals.iter().enumerate() {
         for i in 0..n {
             marks.push(Mark {
                 at: (f[2 * i], f[2 * i + 1]),
-                shape: goal_shape(j, goals.len()),
+                shape: goal_shape(j, goals.len() + not_taken),
                 color: PALETTE[6],
             });
         }
@@ -1188,13 +1205,13 @@ fn image_panel(title: &str, fov: &Fov, runs: &[(&RunResult, bool)], goal: &RunRe
         legend: if widened {
             vec![
                 points,
-                marker_keys(end, &goal_times),
+                marker_keys(end, &goal_times, not_taken),
                 vec![Key::Note(
                     "a wide line runs under a later point's line along the same path".into(),
                 )],
             ]
         } else {
-            vec![points, marker_keys(end, &goal_times)]
+            vec![points, marker_keys(end, &goal_times, not_taken)]
         },
         ..Panel::default()
     }
@@ -1590,6 +1607,36 @@ mod tests {
                 assert!(numbers >= 5, "goal {k}: {numbers} numbers");
             }
         }
+    }
+
+    #[test]
+    fn a_tour_marks_only_the_goals_it_took_and_names_the_others() {
+        let fov = fov();
+        let image_of = |v: f64| Features::repeat(4, v);
+        let mut r = fake();
+        r.goal_images = vec![(0.0, image_of(10.0)), (1.2, image_of(50.0))];
+        r.summary.waypoints_not_taken = 1;
+        let svg = image("i", &fov, &r);
+        valid(&svg);
+        for text in [
+            "goal 1 (t = 0 s)",
+            "goal 2 (t = 1.2 s)",
+            "goal 3 never taken, not marked",
+        ] {
+            assert!(svg.contains(text), "legend lacks {text}");
+        }
+        assert!(!svg.contains(">\n3\n</text>"), "goal 3 is not marked");
+        // One goal taken of four: numbered as a tour's first, the rest named together.
+        r.goal_images.truncate(1);
+        r.summary.waypoints_not_taken = 3;
+        let svg = image("i", &fov, &r);
+        valid(&svg);
+        assert!(svg.contains("goal 1 (t = 0 s)"), "a numbered goal 1");
+        assert!(svg.contains("goals 2 to 4 never taken, not marked"));
+        assert!(
+            !svg.contains("f(g_cd_f), goal"),
+            "a tour has no single goal"
+        );
     }
 
     #[test]

@@ -139,6 +139,12 @@ pub struct Summary {
     /// Empty (and left out of the JSON) without waypoints, whose one leg is the whole run.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub legs: Vec<Leg>,
+    /// Waypoints the run never took, the last ones of the list: a goal before them never
+    /// reached within its tolerance (or the run stopped before their time). Such a run is
+    /// not a success, however near its last goal it ended. Left out of the JSON when 0, so
+    /// the summary of a run that took every waypoint (or had none) is as it was.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub waypoints_not_taken: usize,
     /// The receding-horizon law's initial solve: the discretised horizon cost `J` there
     /// (`null` for the passivity law).
     pub start_cost: Option<f64>,
@@ -237,6 +243,11 @@ impl TrueErrors {
     }
 }
 
+/// Whether a count is 0: a field serde leaves out then.
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
 /// The leg of the goal `goal` that took over at `start`, ended at `end` with the camera at
 /// `g_co`.
 fn leg(start: f64, end: f64, goal: &Pose, g_co: &Pose) -> Leg {
@@ -326,19 +337,28 @@ impl Tour {
     }
 
     /// The legs (with the last one's, to `end` with the camera at `g_co`, when the run had
-    /// waypoints), the goals' images and the speeds of the plans before the last.
-    fn end(
-        mut self,
-        lp: &VisualFeedbackLoop<Law>,
-        g_co: &Pose,
-        end: f64,
-    ) -> (Vec<Leg>, Vec<(f64, Features)>, SpeedMax) {
+    /// waypoints), the goals' images, the speeds of the plans before the last and the
+    /// number of waypoints never taken.
+    fn end(mut self, lp: &VisualFeedbackLoop<Law>, g_co: &Pose, end: f64) -> TourEnd {
         if !self.waypoints.is_empty() {
             let last = leg(self.started(), end, lp.reference().goal(), g_co);
             self.legs.push(last);
         }
-        (self.legs, self.goal_images, self.earlier_plans)
+        TourEnd {
+            legs: self.legs,
+            goal_images: self.goal_images,
+            earlier_plans: self.earlier_plans,
+            not_taken: self.waypoints.len() - self.next,
+        }
     }
+}
+
+/// What a run keeps of its tour ([`Tour::end`]).
+struct TourEnd {
+    legs: Vec<Leg>,
+    goal_images: Vec<(f64, Features)>,
+    earlier_plans: SpeedMax,
+    not_taken: usize,
 }
 
 /// Largest linear and angular speed of a sequence of twists `[v; w]`.
@@ -633,7 +653,12 @@ pub fn run_until_failure(
     };
 
     let g_err = PoseDistance::between(lp.reference().goal(), plant.pose());
-    let (legs, goal_images, earlier_plans) = tour.end(&lp, plant.pose(), periods as f64 * dt);
+    let TourEnd {
+        legs,
+        goal_images,
+        earlier_plans,
+        not_taken,
+    } = tour.end(&lp, plant.pose(), periods as f64 * dt);
     let (planned, planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
         None => (None, "off", None, None),
         Some(p) => {
@@ -683,6 +708,7 @@ pub fn run_until_failure(
         final_position_error: g_err.position,
         final_rotation_error_deg: g_err.rotation.to_degrees(),
         legs,
+        waypoints_not_taken: not_taken,
         start_cost: start_report.map(|r| r.cost),
         start_min_eigenvalue: start_report.map(|r| r.min_eigenvalue),
         start_is_minimum: start_report.map(|r| r.is_minimum),

@@ -28,7 +28,8 @@
 //! failure), every feature stayed inside the field of view at every control period
 //! (`max |eta| < 1` on the true image), a planner did not stall, and at the end of the run
 //! the pose error against `g_cd_f` is below `sweep.position_tolerance` (m) and
-//! `sweep.rotation_tolerance_deg`. A run that fails several criteria is listed under the
+//! `sweep.rotation_tolerance_deg`, every waypoint of a tour taken (a run that never got
+//! past a goal is not converged, however near it ended). A run that fails several criteria is listed under the
 //! first of: failure, FOV violation, stall, not converged; the report also counts each
 //! criterion on its own.
 //!
@@ -730,7 +731,8 @@ pub fn sample_files(
 pub enum Outcome {
     /// Every criterion met.
     Success,
-    /// Completed in view without a stall, but outside the tolerances at the end.
+    /// Completed in view without a stall, but outside the tolerances at the end, or with a
+    /// waypoint never taken.
     NotConverged,
     /// The planner stalled (and the run kept every feature in view).
     Stall,
@@ -822,20 +824,26 @@ fn fov_kept(s: &Summary) -> bool {
     s.max_abs_eta < 1.0 && s.seconds_outside_fov == 0.0
 }
 
-/// The pose error at the end of a run within the tolerances.
+/// Every waypoint taken, and the pose error at the end of a run within the tolerances: a
+/// tour that never got past a goal has not done its task, however near the goal it stayed.
 fn converged(s: &Summary, tol: Tolerances) -> bool {
-    s.final_position_error < tol.position && s.final_rotation_error_deg < tol.rotation_deg
+    s.waypoints_not_taken == 0
+        && s.final_position_error < tol.position
+        && s.final_rotation_error_deg < tol.rotation_deg
 }
 
 impl Outcome {
     /// The outcome of a run that completed, by the first criterion it fails; `None` when
-    /// it kept every feature in view without a stall and there are no tolerances to judge
-    /// its convergence by.
+    /// it kept every feature in view without a stall, took every waypoint and there are no
+    /// tolerances to judge its convergence by. A waypoint never taken makes it
+    /// `not_converged` with or without tolerances: the tour did not get there.
     pub fn of_completed(s: &Summary, tol: Option<Tolerances>) -> Option<Outcome> {
         if !fov_kept(s) {
             Some(Outcome::FovViolation)
         } else if s.planner_stalled {
             Some(Outcome::Stall)
+        } else if s.waypoints_not_taken > 0 {
+            Some(Outcome::NotConverged)
         } else {
             let tol = tol?;
             Some(if converged(s, tol) {

@@ -2,7 +2,8 @@
 //! each of its three goals with every feature in view, the goal moves at its period
 //! without a jump of the reference, and a move the loop refuses stops the run there; the
 //! tour of `waypoints-reached.toml` takes each goal at the first period the loop's estimate
-//! is within 1 mm and 0.1 deg of the one before (the file's checks are in
+//! is within 1 mm and 0.1 deg of the one before, and a tolerance never met leaves the
+//! later waypoints untaken, counted, and the run not converged (the file's checks are in
 //! scenario_errors.rs and components_validation.rs).
 
 use std::path::PathBuf;
@@ -11,6 +12,7 @@ use nalgebra::{Vector3, Vector6};
 use pvfc::se3::{Pose, PoseDistance};
 use pvfc_sim::scenario::{NextGoal, TakeOver};
 use pvfc_sim::simulator::{Recording, run_until_failure};
+use pvfc_sim::sweep::{Outcome, RunRecord, Tolerances};
 use pvfc_sim::{Overrides, Scenario, SimError, run};
 
 fn path(name: &str) -> PathBuf {
@@ -223,6 +225,7 @@ fn the_reached_tour_takes_each_goal_at_the_first_period_the_loop_is_there() {
     let r = run(&sc, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
     let s = &r.summary;
     assert_eq!(s.duration, 3.5);
+    assert_eq!(s.waypoints_not_taken, 0);
     assert_eq!(s.legs.len(), 3, "{:?}", s.legs);
     let goals = goals();
     let switches = switch_periods(&sc, &s.legs);
@@ -279,6 +282,70 @@ fn the_reached_tour_takes_each_goal_at_the_first_period_the_loop_is_there() {
     );
     assert!(s.max_abs_eta < 1.0, "{}", s.max_abs_eta);
     assert_eq!(s.seconds_outside_fov, 0.0);
+    // Every waypoint taken: nothing more in the JSON than a timed tour has.
+    let json = serde_json::to_value(s).unwrap();
+    assert!(json.get("waypoints_not_taken").is_none(), "{json}");
+}
+
+/// The `[sweep]` tolerances of `paper-simulation.toml`: 2 mm and 0.5 deg.
+fn judged(mut sc: Scenario) -> Scenario {
+    sc.sweep = load("paper-simulation.toml").sweep;
+    sc
+}
+
+/// The reached tour asking the paper's goal for 1 nm: never met in 2 s.
+fn never_reached() -> Scenario {
+    let mut sc = judged(reached());
+    sc.duration = 2.0;
+    sc.cost_interval = 2.0;
+    sc.waypoints[0].take_over = TakeOver::Reached(PoseDistance {
+        position: 1e-9,
+        rotation: WITHIN_DEG.to_radians(),
+    });
+    sc
+}
+
+#[test]
+fn a_tolerance_never_met_leaves_the_later_waypoints_untaken_and_the_run_not_converged() {
+    let sc = never_reached();
+    let r = run(&sc, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let s = &r.summary;
+    // At no period was the estimate within 1 nm of the paper's goal.
+    let first = goals()[0].1;
+    for (k, sample) in r.samples.iter().enumerate() {
+        let (p, deg) = distance(&first, &pose6(&sample.g_bar));
+        assert!(p > 1e-9 || deg > WITHIN_DEG, "period {k}: {p} m, {deg} deg");
+    }
+    assert_eq!(s.waypoints_not_taken, 2);
+    assert_eq!(s.legs.len(), 1, "{:?}", s.legs);
+    assert_eq!((s.legs[0].start, s.legs[0].end), (0.0, 2.0));
+    // The camera is at the paper's goal well within the sweep's 2 mm and 0.5 deg (measured
+    // 0.011 mm and 0.0016 deg), and in view: only the tour left undone judges it.
+    let (p, deg) = distance(&first, &pose6(&r.samples.last().unwrap().g_co));
+    assert!(p < 0.5e-3 && deg < 0.1, "{p} m, {deg} deg");
+    assert!(s.final_position_error < 2e-3 && s.final_rotation_error_deg < 0.5);
+    assert!(s.max_abs_eta < 1.0 && s.seconds_outside_fov == 0.0 && !s.planner_stalled);
+    assert_eq!(s.outcome, Some(Outcome::NotConverged));
+    let json = serde_json::to_value(s).unwrap();
+    assert_eq!(json["waypoints_not_taken"], 2, "{json}");
+    assert_eq!(json["outcome"], "not_converged", "{json}");
+    // A sweep's record of the run says so too: not converged.
+    let tolerances = Tolerances::of(sc.sweep.as_ref().unwrap());
+    let record = RunRecord::new(&Ok(r.clone()), tolerances);
+    assert_eq!(record.outcome, Outcome::NotConverged);
+    assert!(!record.converged, "{record:?}");
+    // Only the goal taken is marked, and it is the final one.
+    assert_eq!(r.goal_images.len(), 1);
+    assert_eq!(r.f_final, sc.camera.project(&first));
+    // The same tour with its own tolerance, judged alike: a success.
+    let done = run(&judged(reached()), &mut |_| {}).unwrap().summary;
+    assert_eq!(done.waypoints_not_taken, 0);
+    assert_eq!(done.outcome, Some(Outcome::Success));
+    // Without [sweep] tolerances an untaken waypoint is still not converged.
+    let mut unjudged = sc.clone();
+    unjudged.sweep = None;
+    let s = run(&unjudged, &mut |_| {}).unwrap().summary;
+    assert_eq!(s.outcome, Some(Outcome::NotConverged));
 }
 
 #[test]
@@ -297,7 +364,54 @@ fn a_tolerance_met_at_the_start_takes_one_goal_a_period() {
     }
     let r = run(&sc, &mut |_| {}).unwrap_or_else(|e| panic!("{e}"));
     let s = &r.summary;
+    assert_eq!(s.waypoints_not_taken, 0);
     let spans: Vec<(f64, f64)> = s.legs.iter().map(|l| (l.start, l.end)).collect();
     assert_eq!(spans, [(0.0, 0.0), (0.0, 0.002), (0.002, 0.02)]);
     assert_eq!(r.goal_images.len(), 3);
+}
+
+#[test]
+fn simulate_names_the_waypoints_never_taken() {
+    let dir = pvfc_tests::scratch("waypoints", "never-taken");
+    let file = dir.join("never.toml");
+    let text = std::fs::read_to_string(path("waypoints-reached.toml"))
+        .unwrap()
+        .replacen("position = 0.001,", "position = 1e-9,", 1);
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = pvfc_tests::run(
+        env!("CARGO_BIN_EXE_pvfc"),
+        &[
+            "simulate",
+            file.to_str().unwrap(),
+            "--duration",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for line in [
+        "  goal 1 from t = 0 s: ",
+        "  goal 2 never taken (target.waypoints[0]): the estimate never came within 1e-9 m \
+         and 0.1 deg of goal 1\n",
+        "  goal 3 never taken (target.waypoints[1]): it comes after target.waypoints[0]\n",
+        "  outcome: not_converged (in view throughout, no stall; 2 waypoints never taken)\n",
+    ] {
+        assert!(stdout.contains(line), "{stdout} lacks {line:?}");
+    }
+    assert!(!stdout.contains("  goal 2 from"), "{stdout}");
+    // The image marks the one goal taken and names the others.
+    let svg = std::fs::read_to_string(out.join("image.svg")).unwrap();
+    assert!(svg.contains("goal 1 (t = 0 s)"), "a numbered goal 1");
+    assert!(svg.contains("goals 2 and 3 never taken, not marked"));
+    assert!(!svg.contains("goal 2 (t ="));
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"waypoints_not_taken\": 2"), "{summary}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

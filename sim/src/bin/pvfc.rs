@@ -56,6 +56,7 @@ use pvfc_sim::output::{Files, Staging, check_destination};
 use pvfc_sim::provenance::{self, FolderChoice, Input, Provenance};
 use pvfc_sim::record::csv_header;
 use pvfc_sim::reproduce::{FILES, Progress, check_inputs, reproduce, scenarios_folder};
+use pvfc_sim::scenario::TakeOver;
 use pvfc_sim::simulator::{Recording, Run, SimError, Summary, run_until_failure};
 use pvfc_sim::study::Setting;
 use pvfc_sim::sweep::{Outcome, SweepError};
@@ -796,6 +797,9 @@ fn simulate(
                 text::num(leg.end)
             );
         }
+        for line in not_taken(&scenario, s) {
+            say!("  {line}");
+        }
         say!(
             "  update (wall time) {:.1} us median, {:.1} us 99th percentile, {:.1} us max",
             s.median_update_us,
@@ -833,11 +837,43 @@ fn periods(s: &Summary, scenario: &Scenario) -> usize {
     (s.duration / scenario.dt).round() as usize
 }
 
+/// One line for each waypoint a run never took (the last `waypoints_not_taken` of the
+/// list): the first with why (its goal before never came within its tolerance, or the run
+/// stopped before its time), each later one waiting for it.
+fn not_taken(scenario: &Scenario, s: &Summary) -> Vec<String> {
+    let all = scenario.waypoints.len();
+    let first = all.saturating_sub(s.waypoints_not_taken);
+    let waypoints = scenario.waypoints.iter().enumerate().skip(first);
+    waypoints
+        .map(|(i, w)| {
+            // Goal 1 is target.g_cd, so waypoint i is goal i + 2.
+            let why = match w.take_over {
+                _ if i > first => format!("it comes after target.waypoints[{first}]"),
+                TakeOver::Reached(tolerance) => format!(
+                    "the estimate never came within {} m and {} deg of goal {}",
+                    text::num(tolerance.position),
+                    text::num(tolerance.rotation.to_degrees()),
+                    i + 1
+                ),
+                TakeOver::At(at) => {
+                    format!("due at t = {} s, after the run stopped", text::num(at))
+                }
+            };
+            format!("goal {} never taken (target.waypoints[{i}]): {why}", i + 2)
+        })
+        .collect()
+}
+
 /// The outcome line of `simulate`: the sweep's criteria applied to the run, with the
 /// tolerances it was judged by, or what could not be judged without them.
 fn verdict(scenario: &Scenario, s: &Summary) -> String {
     match (s.outcome, &scenario.sweep) {
         (Some(o), _) if o.is_failure() => o.name().to_string(),
+        (Some(o @ Outcome::NotConverged), _) if s.waypoints_not_taken > 0 => format!(
+            "{} (in view throughout, no stall; {} never taken)",
+            o.name(),
+            text::count(s.waypoints_not_taken, "waypoint", "waypoints")
+        ),
         (Some(o), Some(cfg)) if matches!(o, Outcome::Success | Outcome::NotConverged) => format!(
             "{} (in view throughout, no stall; final error against {} m and {} deg, the \
              file's [sweep] tolerances)",
