@@ -302,9 +302,10 @@ impl Tour {
     /// Moves the loop's goal if the next waypoint is due at period `k`, the camera at
     /// `g_co`, before that period's command (the goal moves between two periods, as an
     /// application moves it); whether it moved. At most one waypoint is taken a period: the
-    /// one after it is looked at from the next period on, so every leg has a period at
-    /// least. Refused, the loop is unchanged and nothing is recorded: the run ends on the
-    /// old goal's leg.
+    /// one after it is looked at from the next period on, so every waypoint's goal is
+    /// commanded for a period at least (`target.g_cd` for none, if the first waypoint is
+    /// met at the start). Refused, the loop is unchanged and nothing is recorded: the run
+    /// ends on the old goal's leg.
     fn move_goal(
         &mut self,
         k: usize,
