@@ -23,13 +23,13 @@ use pvfc::camera::{CameraModel, Features};
 use pvfc::cgmres::SolverError;
 use pvfc::controller::{ControlLaw, ControllerError, VisualFeedbackLoop, error_state, stage_cost};
 use pvfc::planner::{Planner, PlannerError, PlannerStatus};
-use pvfc::se3::{self, PackedState, Pose, Twist};
+use pvfc::se3::{self, PackedState, Pose, PoseDistance, Twist};
 
 use crate::control::{Law, visual_loop};
 use crate::metrics::{CostIntegral, FovStats, UpdateTimes};
 use crate::plant::{ObserverVelocity, Plant};
 use crate::record::{Sample, write_row};
-use crate::scenario::{LawKind, Scenario};
+use crate::scenario::{LawKind, NextGoal, Scenario, TakeOver};
 use crate::sensor::{Camera, SensorError};
 use crate::sweep::{Outcome, Tolerances};
 use crate::text;
@@ -88,10 +88,11 @@ pub struct PointFov {
 /// next move (or the run's end), and how near the camera came to it there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Leg {
-    /// Time the goal took over (s): 0 for `target.g_cd`, else its waypoint's `at`.
+    /// Time the goal took over (s): 0 for `target.g_cd`, else the period its waypoint was
+    /// taken at (its `at`, or when the goal before it was reached).
     pub start: f64,
-    /// Time the leg ended (s): the next waypoint's `at`, or the end of the run (or of the
-    /// periods before its failure).
+    /// Time the leg ended (s): when the next waypoint was taken, or the end of the run (or
+    /// of the periods before its failure).
     pub end: f64,
     /// `|p|` of `g^-1 g_co` at the leg's end, `g` the leg's goal (m).
     pub position_error: f64,
@@ -138,6 +139,12 @@ pub struct Summary {
     /// Empty (and left out of the JSON) without waypoints, whose one leg is the whole run.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub legs: Vec<Leg>,
+    /// Waypoints the run never took, the last ones of the list: a goal before them never
+    /// reached within its tolerance (or the run stopped before their time). Such a run is
+    /// not a success, however near its last goal it ended. Left out of the JSON when 0, so
+    /// the summary of a run that took every waypoint (or had none) is as it was.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub waypoints_not_taken: usize,
     /// The receding-horizon law's initial solve: the discretised horizon cost `J` there
     /// (`null` for the passivity law).
     pub start_cost: Option<f64>,
@@ -236,24 +243,30 @@ impl TrueErrors {
     }
 }
 
+/// Whether a count is 0: a field serde leaves out then.
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
 /// The leg of the goal `goal` that took over at `start`, ended at `end` with the camera at
 /// `g_co`.
 fn leg(start: f64, end: f64, goal: &Pose, g_co: &Pose) -> Leg {
-    let e = goal.inverse_compose(g_co);
+    let e = PoseDistance::between(goal, g_co);
     Leg {
         start,
         end,
-        position_error: e.p.norm(),
-        rotation_error_deg: e.rotation_angle().to_degrees(),
+        position_error: e.position,
+        rotation_error_deg: e.rotation.to_degrees(),
     }
 }
 
-/// A run's goals: the waypoints still to come, each with the period it acts at, and what
-/// the run keeps of the goals it had (their legs, their images, the speeds their plans saw,
-/// which a new plan starts afresh).
+/// A run's goals: the waypoints, the next one to take, and what the run keeps of the goals
+/// it had (their legs, their images, the speeds their plans saw, which a new plan starts
+/// afresh).
 struct Tour {
-    waypoints: Vec<(usize, f64, Pose)>,
+    waypoints: Vec<NextGoal>,
     next: usize,
+    dt: f64,
     legs: Vec<Leg>,
     goal_images: Vec<(f64, Features)>,
     earlier_plans: SpeedMax,
@@ -266,10 +279,9 @@ impl Tour {
         let mut goal_images = Vec::with_capacity(n + 1);
         goal_images.push((0.0, sc.camera.project(&sc.g_cd_f)));
         Self {
-            waypoints: (sc.waypoints.iter())
-                .map(|&(at, g)| ((at / sc.dt).round() as usize, at, g))
-                .collect(),
+            waypoints: sc.waypoints.clone(),
             next: 0,
+            dt: sc.dt,
             legs: Vec::with_capacity(n + 1),
             goal_images,
             earlier_plans: SpeedMax::default(),
@@ -277,19 +289,38 @@ impl Tour {
         }
     }
 
-    /// Moves the loop's goal if a waypoint acts at period `k`, the camera at `g_co`, before
-    /// that period's command (the goal moves between two periods, as an application moves
-    /// it); whether it moved. Refused, the loop is unchanged and nothing is recorded: the
-    /// run ends on the old goal's leg.
+    /// Whether the next waypoint is due at period `k`: its time falls on it, or the loop's
+    /// estimate is within its tolerance of the goal in force (between periods, as the
+    /// next command will see it).
+    fn due(&self, w: &NextGoal, k: usize, lp: &VisualFeedbackLoop<Law>) -> bool {
+        match w.take_over {
+            TakeOver::At(at) => (at / self.dt).round() as usize == k,
+            TakeOver::Reached(tolerance) => lp.goal_distance().within(&tolerance),
+        }
+    }
+
+    /// Moves the loop's goal if the next waypoint is due at period `k`, the camera at
+    /// `g_co`, before that period's command (the goal moves between two periods, as an
+    /// application moves it); whether it moved. At most one waypoint is taken a period: the
+    /// one after it is looked at from the next period on, so every waypoint's goal is
+    /// commanded for a period at least (`target.g_cd` for none, if the first waypoint is
+    /// met at the start). Refused, the loop is unchanged and nothing is recorded: the run
+    /// ends on the old goal's leg.
     fn move_goal(
         &mut self,
         k: usize,
         lp: &mut VisualFeedbackLoop<Law>,
         g_co: &Pose,
     ) -> Result<bool, ControllerError> {
-        let Some(&(_, at, goal)) = self.waypoints.get(self.next).filter(|w| w.0 == k) else {
+        let Some(&next) = self
+            .waypoints
+            .get(self.next)
+            .filter(|w| self.due(w, k, &*lp))
+        else {
             return Ok(false);
         };
+        // The time it takes over is the period's, whatever the entry says.
+        let (at, goal) = (k as f64 * self.dt, next.g_cd);
         let ended = leg(self.started(), at, lp.reference().goal(), g_co);
         let mut speeds = self.earlier_plans;
         speeds.add_plan(lp.reference().planner());
@@ -307,19 +338,28 @@ impl Tour {
     }
 
     /// The legs (with the last one's, to `end` with the camera at `g_co`, when the run had
-    /// waypoints), the goals' images and the speeds of the plans before the last.
-    fn end(
-        mut self,
-        lp: &VisualFeedbackLoop<Law>,
-        g_co: &Pose,
-        end: f64,
-    ) -> (Vec<Leg>, Vec<(f64, Features)>, SpeedMax) {
+    /// waypoints), the goals' images, the speeds of the plans before the last and the
+    /// number of waypoints never taken.
+    fn end(mut self, lp: &VisualFeedbackLoop<Law>, g_co: &Pose, end: f64) -> TourEnd {
         if !self.waypoints.is_empty() {
             let last = leg(self.started(), end, lp.reference().goal(), g_co);
             self.legs.push(last);
         }
-        (self.legs, self.goal_images, self.earlier_plans)
+        TourEnd {
+            legs: self.legs,
+            goal_images: self.goal_images,
+            earlier_plans: self.earlier_plans,
+            not_taken: self.waypoints.len() - self.next,
+        }
     }
+}
+
+/// What a run keeps of its tour ([`Tour::end`]).
+struct TourEnd {
+    legs: Vec<Leg>,
+    goal_images: Vec<(f64, Features)>,
+    earlier_plans: SpeedMax,
+    not_taken: usize,
 }
 
 /// Largest linear and angular speed of a sequence of twists `[v; w]`.
@@ -613,8 +653,13 @@ pub fn run_until_failure(
         other => other,
     };
 
-    let g_err = lp.reference().goal().inverse_compose(plant.pose());
-    let (legs, goal_images, earlier_plans) = tour.end(&lp, plant.pose(), periods as f64 * dt);
+    let g_err = PoseDistance::between(lp.reference().goal(), plant.pose());
+    let TourEnd {
+        legs,
+        goal_images,
+        earlier_plans,
+        not_taken,
+    } = tour.end(&lp, plant.pose(), periods as f64 * dt);
     let (planned, planner_status, stalled_since, planner_phi) = match lp.reference().planner() {
         None => (None, "off", None, None),
         Some(p) => {
@@ -661,9 +706,10 @@ pub fn run_until_failure(
                 seconds_outside,
             })
             .collect(),
-        final_position_error: g_err.p.norm(),
-        final_rotation_error_deg: g_err.rotation_angle().to_degrees(),
+        final_position_error: g_err.position,
+        final_rotation_error_deg: g_err.rotation.to_degrees(),
         legs,
+        waypoints_not_taken: not_taken,
         start_cost: start_report.map(|r| r.cost),
         start_min_eigenvalue: start_report.map(|r| r.min_eigenvalue),
         start_is_minimum: start_report.map(|r| r.is_minimum),
