@@ -27,7 +27,7 @@ use crate::errors::{internal_error, scenario_error};
 
 /// The shipped scenario files, compiled in so that `pvfc.builtin_scenario` and
 /// `pvfc.reproduce` work wherever the package is installed.
-pub const BUILTIN: [(&str, &str); 6] = [
+pub const BUILTIN: [(&str, &str); 7] = [
     (
         "paper-simulation",
         include_str!("../../scenarios/paper-simulation.toml"),
@@ -47,6 +47,10 @@ pub const BUILTIN: [(&str, &str); 6] = [
     (
         "planar-marker-8",
         include_str!("../../scenarios/planar-marker-8.toml"),
+    ),
+    (
+        "waypoints-reached",
+        include_str!("../../scenarios/waypoints-reached.toml"),
     ),
     (
         "waypoints-tour",
