@@ -61,6 +61,8 @@ pub enum End {
     Refused(ErrorKind),
     /// The stop flag was raised; the client was told (`shutdown`).
     Stopped,
+    /// A reply could not be written within the idle timeout: the client reads no replies.
+    Unread,
     /// Reading or writing failed (the client reset the connection, a write timed out).
     Io(io::Error),
 }
@@ -211,7 +213,10 @@ impl Server {
                     );
                 }
                 if let Err(e) = (&*stream).write_all(&out) {
-                    return End::Io(e);
+                    return match e.kind() {
+                        IoKind::WouldBlock | IoKind::TimedOut => End::Unread,
+                        _ => End::Io(e),
+                    };
                 }
                 *requests += 1;
                 pending.drain(..=end);

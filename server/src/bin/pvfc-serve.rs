@@ -121,6 +121,10 @@ fn main() -> ExitCode {
             End::Closed => "closed by the client".to_owned(),
             End::Refused(kind) => format!("closed after a refusal ({kind})"),
             End::Stopped => "closed: the server is stopping".to_owned(),
+            End::Unread => format!(
+                "closed: a reply could not be written within {} s (the client reads no replies)",
+                args.idle_timeout
+            ),
             End::Io(e) => format!("ended: {e}"),
         };
         say(format_args!("{peer}: {} requests, {how}", c.requests));
