@@ -19,15 +19,18 @@ use pvfc_server::{Limits, Server};
 use pvfc_sim::control::visual_loop;
 use pvfc_sim::{Overrides, Scenario};
 
-fn summary(name: &str, us: &mut [f64]) {
-    us.sort_by(f64::total_cmp);
-    let at = |q: f64| us[((us.len() - 1) as f64 * q).round() as usize];
+/// Prints the statistics of `(microseconds, period of its run)` samples.
+fn summary(name: &str, samples: &mut [(f64, usize)]) {
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+    let (largest, k) = at(1.0);
     println!(
-        "{name:>10}: {} periods, median {:.1} us, 90th percentile {:.1} us, largest {:.1} us",
-        us.len(),
-        at(0.5),
-        at(0.9),
-        at(1.0)
+        "{name:>10}: {} periods, median {:.1} us, 90th percentile {:.1} us, largest {:.1} us \
+         (period {k} of its run)",
+        samples.len(),
+        at(0.5).0,
+        at(0.9).0,
+        largest,
     );
 }
 
@@ -51,7 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let f = sc.camera.project(&g_co);
             let t0 = Instant::now();
             let out = lp.step(k as f64 * dt, &f)?;
-            local.push(t0.elapsed().as_secs_f64() * 1e6);
+            local.push((t0.elapsed().as_secs_f64() * 1e6, k));
             g_co = se3::exp(&(-out.v_wc * dt)).compose(&g_co);
         }
     }
@@ -86,7 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .iter()
                     .filter_map(serde_json::Value::as_f64)
                     .collect();
-                socket.push(t0.elapsed().as_secs_f64() * 1e6);
+                socket.push((t0.elapsed().as_secs_f64() * 1e6, k));
                 let v_wc = Twist::from_column_slice(&v);
                 g_co = se3::exp(&(-v_wc * dt)).compose(&g_co);
             }
