@@ -146,8 +146,9 @@
 //! (the loop's `command`, `commit`, `skip`, `set_goal`) allocates nothing, as in-process;
 //! the loop, with its solver workspace, is allocated once per connection. Requests are
 //! answered on one thread, one at a time; replies go out with `TCP_NODELAY`, so a
-//! request-reply round trip costs no Nagle delay (README's measurement: tens of µs over
-//! loopback beside the period's own computation).
+//! request-reply round trip costs no Nagle delay (README's measurement, with
+//! `examples/round_trip.rs`: a median `step` of 44 µs over loopback against 12 µs
+//! in-process, on a shared 2-core machine).
 //!
 //! # Embedding
 //!
