@@ -170,8 +170,10 @@ impl Server {
         stream.set_nonblocking(false)?;
         // Replies are small and the client waits for each: no Nagle delay.
         stream.set_nodelay(true)?;
+        // Reads and writes wait in slices of POLL, so that the stop flag is seen while a
+        // client sends nothing or reads nothing.
         stream.set_read_timeout(Some(POLL))?;
-        stream.set_write_timeout(Some(self.limits.idle_timeout))
+        stream.set_write_timeout(Some(POLL))
     }
 
     /// Reads lines and answers them until the connection ends.
@@ -179,7 +181,7 @@ impl Server {
         let mut session = match Session::new(&self.scenario, &self.info) {
             Ok(s) => s,
             // Built once in `bind`, and built the same way again: not expected.
-            Err(e) => return self.refuse(stream, ErrorKind::Internal, loop_failed(&e)),
+            Err(e) => return self.refuse(stream, stop, ErrorKind::Internal, loop_failed(&e)),
         };
         let max = self.limits.max_line_bytes;
         let mut pending: Vec<u8> = Vec::with_capacity(CHUNK);
@@ -191,9 +193,12 @@ impl Server {
         loop {
             // Every complete line in what has arrived, in order.
             while let Some(at) = pending[scanned..].iter().position(|&b| b == b'\n') {
+                if stop() {
+                    return self.stopped(stream);
+                }
                 let end = scanned + at;
                 if end > max {
-                    return self.refuse(stream, ErrorKind::LineTooLong, too_long(max));
+                    return self.refuse(stream, stop, ErrorKind::LineTooLong, too_long(max));
                 }
                 let mut line = &pending[..end];
                 if let [rest @ .., b'\r'] = line {
@@ -206,17 +211,15 @@ impl Server {
                 if answered.is_err() {
                     return self.refuse(
                         stream,
+                        stop,
                         ErrorKind::Internal,
                         "the server failed on this request (a bug; it was logged): closing \
                          the connection"
                             .to_owned(),
                     );
                 }
-                if let Err(e) = (&*stream).write_all(&out) {
-                    return match e.kind() {
-                        IoKind::WouldBlock | IoKind::TimedOut => End::Unread,
-                        _ => End::Io(e),
-                    };
+                if let Err(end) = self.send(stream, &out, stop) {
+                    return end;
                 }
                 *requests += 1;
                 pending.drain(..=end);
@@ -225,7 +228,7 @@ impl Server {
             }
             scanned = pending.len();
             if pending.len() > max {
-                return self.refuse(stream, ErrorKind::LineTooLong, too_long(max));
+                return self.refuse(stream, stop, ErrorKind::LineTooLong, too_long(max));
             }
             if stop() {
                 return self.stopped(stream);
@@ -235,7 +238,7 @@ impl Server {
                     "no complete request line within {} s: closing the connection",
                     self.limits.idle_timeout.as_secs_f64()
                 );
-                return self.refuse(stream, ErrorKind::Timeout, message);
+                return self.refuse(stream, stop, ErrorKind::Timeout, message);
             }
             match (&*stream).read(&mut chunk) {
                 Ok(0) if pending.is_empty() => return End::Closed,
@@ -245,7 +248,7 @@ impl Server {
                          newline): the line is not run",
                         pending.len()
                     );
-                    return self.refuse(stream, ErrorKind::IncompleteLine, message);
+                    return self.refuse(stream, stop, ErrorKind::IncompleteLine, message);
                 }
                 Ok(n) => pending.extend_from_slice(&chunk[..n]),
                 Err(e) if waiting(&e) => {}
@@ -254,13 +257,47 @@ impl Server {
         }
     }
 
+    /// Writes a reply whole, within the idle timeout: [`End::Unread`] past it (the client
+    /// reads no replies), [`End::Stopped`] if the stop flag is raised meanwhile.
+    fn send(
+        &self,
+        stream: &TcpStream,
+        mut bytes: &[u8],
+        stop: &dyn Fn() -> bool,
+    ) -> Result<(), End> {
+        let until = Instant::now() + self.limits.idle_timeout;
+        while !bytes.is_empty() {
+            match (&*stream).write(bytes) {
+                Ok(0) => return Err(End::Io(IoKind::WriteZero.into())),
+                Ok(n) => bytes = &bytes[n..],
+                Err(e) if waiting(&e) => {
+                    if stop() {
+                        return Err(End::Stopped);
+                    }
+                    if Instant::now() >= until {
+                        return Err(End::Unread);
+                    }
+                }
+                Err(e) => return Err(End::Io(e)),
+            }
+        }
+        Ok(())
+    }
+
     /// Tells the client why the connection ends, then closes it.
-    fn refuse(&self, stream: &TcpStream, kind: ErrorKind, message: String) -> End {
+    fn refuse(
+        &self,
+        stream: &TcpStream,
+        stop: &dyn Fn() -> bool,
+        kind: ErrorKind,
+        message: String,
+    ) -> End {
         let mut out = Vec::new();
         closing(&mut out, kind, message);
-        // The client may be gone (an incomplete line's end): nothing more to do then.
+        // The client may be gone (an incomplete line's end), or reads nothing (the write
+        // waits one POLL): nothing more to do then.
         let _ = (&*stream).write_all(&out);
-        linger(stream);
+        linger(stream, stop);
         End::Refused(kind)
     }
 
@@ -322,16 +359,16 @@ fn transient(e: &io::Error) -> bool {
 }
 
 /// Ends the connection after a refusal: no more writes, and what the client still sends is
-/// read and dropped (at most [`DRAIN_BYTES`] for [`DRAIN_TIME`]), so that its unread bytes
+/// read and dropped (at most [`DRAIN_BYTES`] for [`DRAIN_TIME`], or until the stop flag), so that its unread bytes
 /// do not turn the close into a reset that could discard the refusal before it is read.
-fn linger(stream: &TcpStream) {
+fn linger(stream: &TcpStream, stop: &dyn Fn() -> bool) {
     if stream.shutdown(Shutdown::Write).is_err() {
         return;
     }
     let until = Instant::now() + DRAIN_TIME;
     let mut sink = [0u8; 8192];
     let mut drained = 0;
-    while Instant::now() < until && drained < DRAIN_BYTES {
+    while Instant::now() < until && drained < DRAIN_BYTES && !stop() {
         match (&*stream).read(&mut sink) {
             Ok(0) => break,
             Ok(n) => drained += n,

@@ -399,3 +399,33 @@ fn sigint_stops_a_long_initial_solve() {
     assert_eq!(server.wait(Duration::from_secs(10)).code(), Some(0));
     let _ = std::fs::remove_file(&path);
 }
+
+/// SIGINT while the server is blocked writing to a client that reads no replies (the
+/// default idle timeout, 60 s, would hold it a minute): it ends within seconds, exit 0.
+#[test]
+fn sigint_ends_the_server_while_a_client_reads_no_replies() {
+    let mut server = Serve::paper(&[]);
+    let c = server.connect();
+    let mut writer = c.stream.try_clone().unwrap();
+    let flood = std::thread::spawn(move || {
+        let request = b"{\"info\": null}\n".repeat(20_000);
+        let _ = std::io::Write::write_all(&mut writer, &request);
+    });
+    // Long enough for the replies to fill the socket buffers.
+    std::thread::sleep(Duration::from_millis(1500));
+    let signalled = std::time::Instant::now();
+    server.signal("INT");
+    assert_eq!(server.wait(Duration::from_secs(5)).code(), Some(0));
+    assert!(
+        signalled.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        signalled.elapsed()
+    );
+    let stderr = server.stderr();
+    assert!(
+        stderr.contains("requests, closed: the server is stopping"),
+        "{stderr}"
+    );
+    drop(c);
+    flood.join().unwrap();
+}
