@@ -317,6 +317,7 @@ pub fn phi(r: &Matrix3<f64>) -> f64 {
 /// error. It is what a tour asks before it moves on
 /// ([`VisualFeedbackLoop::goal_distance`](crate::controller::VisualFeedbackLoop::goal_distance)).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PoseDistance {
     /// `|p|` of `a^-1 b` (m).
     pub position: f64,

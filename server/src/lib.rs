@@ -97,7 +97,8 @@
 //! `description`, `dt`, `points` (the count; `features` has twice as many values), `law`
 //! (`"rhc"` or `"passivity"`), `model`, `planner` (true or false), `camera`
 //! (`intrinsics`, `fov`, `points`: what a client needs to simulate the image), `g_bar0`,
-//! `g_cd_f`, `waypoints` (`[{"at": s, "g_cd": POSE}]`, not applied), `g_co0`, `duration`
+//! `g_cd_f`, `waypoints` (`[{"at": s, "g_cd": POSE}]`, or `"reached_within": {"position": m,
+//! "rotation": rad}` in place of `at`; not applied), `g_co0`, `duration`
 //! and `steps` (the true start and the length of `pvfc simulate`'s run, for a client that
 //! simulates the camera), and the server's `max_line_bytes` and `idle_timeout` (s).
 //!

@@ -6,6 +6,7 @@ use pvfc::controller::{ControlLaw, ControllerError, StepOutput, VisualFeedbackLo
 use pvfc::planner::{PlannerReport, PlannerStatus};
 use pvfc::se3::PoseDistance;
 use pvfc_sim::control::{Law, visual_loop};
+use pvfc_sim::scenario::TakeOver;
 use pvfc_sim::{Scenario, SimError};
 use serde::Serialize;
 
@@ -96,8 +97,13 @@ impl From<&Fov> for FovInfo {
 /// One of the scenario's later goals.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct WaypointInfo {
-    /// When the simulator moves the goal (s).
-    pub at: f64,
+    /// When the simulator moves the goal (s), for a timed waypoint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub at: Option<f64>,
+    /// For a waypoint the simulator takes once the goal before it is reached: how near the
+    /// loop's `goal_distance` must come (`position` in m, `rotation` in rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reached_within: Option<PoseDistance>,
     /// The goal.
     pub g_cd: PoseOut,
 }
@@ -125,9 +131,16 @@ impl Info {
             waypoints: sc
                 .waypoints
                 .iter()
-                .map(|(at, g)| WaypointInfo {
-                    at: *at,
-                    g_cd: g.into(),
+                .map(|w| {
+                    let (at, reached_within) = match w.take_over {
+                        TakeOver::At(at) => (Some(at), None),
+                        TakeOver::Reached(tolerance) => (None, Some(tolerance)),
+                    };
+                    WaypointInfo {
+                        at,
+                        reached_within,
+                        g_cd: (&w.g_cd).into(),
+                    }
                 })
                 .collect(),
             g_co0: (&sc.g_co0).into(),
@@ -214,21 +227,6 @@ impl From<&PlannerReport> for PlannerOut {
     }
 }
 
-#[derive(Serialize)]
-struct DistanceOut {
-    position: f64,
-    rotation: f64,
-}
-
-impl From<PoseDistance> for DistanceOut {
-    fn from(d: PoseDistance) -> Self {
-        Self {
-            position: d.position,
-            rotation: d.rotation,
-        }
-    }
-}
-
 /// One client's loop, built afresh from the scenario, as `pvfc simulate` builds it
 /// ([`visual_loop`]).
 pub struct Session<'a> {
@@ -283,7 +281,7 @@ impl<'a> Session<'a> {
             Request::SetGoal(g) => done(out, self.lp.set_goal(*g)),
             Request::Goal => write_ok(out, &PoseOut::from(self.lp.reference().goal())),
             Request::Estimate => write_ok(out, &PoseOut::from(self.lp.observer().estimate())),
-            Request::GoalDistance => write_ok(out, &DistanceOut::from(self.lp.goal_distance())),
+            Request::GoalDistance => write_ok(out, &self.lp.goal_distance()),
             Request::Reset => {
                 self.lp.law_mut().reset();
                 write_ok(out, &());

@@ -11,7 +11,8 @@ use pvfc::camera::Features;
 use pvfc::controller::ControlLaw;
 use pvfc::nalgebra::Vector3;
 use pvfc::se3::{self, Pose, PoseDistance, Twist};
-use pvfc_server::PROTOCOL_VERSION;
+use pvfc_server::{Info, Limits, PROTOCOL_VERSION};
+use pvfc_sim::{Overrides, Scenario};
 
 /// The paper's 750 periods over the socket: every velocity, input, reference and report is
 /// the in-process loop's to the bit, and the camera reaches the goal.
@@ -428,4 +429,24 @@ fn sigint_ends_the_server_while_a_client_reads_no_replies() {
     );
     drop(c);
     flood.join().unwrap();
+}
+
+/// `info` lists a scenario's waypoints as the file states them (the server does not apply
+/// them): `waypoints-reached.toml`'s two, each taken once the goal before is within 1 mm
+/// and 0.1 degree, the rotation in radians as `goal_distance` gives it; no `at`.
+#[test]
+fn info_lists_waypoints_taken_on_reaching_with_their_tolerance() {
+    let path = paper_path().with_file_name("waypoints-reached.toml");
+    let sc = Scenario::load(&path, &Overrides::default()).unwrap();
+    let info = serde_json::to_value(Info::new(&sc, &Limits::default())).unwrap();
+    let waypoints = info["waypoints"].as_array().unwrap();
+    assert_eq!(waypoints.len(), 2);
+    for w in waypoints {
+        assert!(w.get("at").is_none(), "{w}");
+        assert_eq!(w["reached_within"]["position"], 1e-3);
+        assert_eq!(w["reached_within"]["rotation"], 0.1f64.to_radians());
+    }
+    // The last goal is the start pose, as the file writes it.
+    let start = Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros());
+    assert_eq!(pose_of(&waypoints[1]["g_cd"]), start);
 }
