@@ -203,8 +203,9 @@ impl PvfcStatus {
         Self::ObserverFailed,
     ];
 
-    /// The header's name of the code.
-    fn name(self) -> &'static CStr {
+    /// The header's name of the code (`PVFC_STATUS_OUT_OF_ORDER`); other layers over the
+    /// library (the TCP service) name their refusals by it.
+    pub fn name(self) -> &'static CStr {
         match self {
             Self::Ok => c"PVFC_STATUS_OK",
             Self::NullPointer => c"PVFC_STATUS_NULL_POINTER",
@@ -258,8 +259,9 @@ impl PvfcStatus {
         }
     }
 
-    /// The code of a loop's error. Exhaustive, like [`PvfcStatus::of`].
-    fn of_loop(e: &ControllerError) -> Self {
+    /// The code of a loop's error. Exhaustive, like [`PvfcStatus::of`]: the one
+    /// classification of the library's refusals, which the TCP service reuses.
+    pub fn of_loop(e: &ControllerError) -> Self {
         match e {
             ControllerError::Parameter { .. } => Self::InvalidSettings,
             ControllerError::Weight(_) => Self::InvalidWeights,

@@ -6,14 +6,13 @@
 //! refused, in one line.
 
 use core::fmt;
+use std::borrow::Cow;
 
 use pvfc::camera::{CameraError, DEFAULT_CAPACITY, Features};
-use pvfc::cgmres::SolverError;
 use pvfc::controller::ControllerError;
 use pvfc::nalgebra::{Matrix3, Vector3};
-use pvfc::observer::ObserverError;
-use pvfc::planner::PlannerError;
 use pvfc::se3::{Pose, Twist};
+use pvfc_capi::PvfcStatus;
 use serde::Serialize;
 use serde_json::{Map, Value};
 
@@ -85,8 +84,9 @@ pub enum Request {
 
 /// What went wrong, as a reply's `error.kind` names it.
 ///
-/// The protocol's own kinds come first; the others are the library's refusals, named as the
-/// C interface's status codes are (`out_of_order` is `PVFC_STATUS_OUT_OF_ORDER`).
+/// The protocol's own kinds, and the library's refusals classified as the C interface
+/// classifies them ([`PvfcStatus::of_loop`]), named by its status codes in lower case
+/// (`out_of_order` is `PVFC_STATUS_OUT_OF_ORDER`): one classification for both layers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ErrorKind {
     /// The line is not JSON (or holds a number beyond `f64`, or nesting deeper than 128).
@@ -104,44 +104,15 @@ pub enum ErrorKind {
     Shutdown,
     /// A bug: the server caught a panic. The connection is closed; the server goes on.
     Internal,
-    /// Calls out of turn (command and commit alternate).
-    OutOfOrder,
-    /// A time before the previous period's.
-    TimeWentBackwards,
-    /// A time that is not a finite number.
-    InvalidTime,
-    /// A pose that is not a pose, on the other side of the image plane, or (with a plan)
-    /// whose image leaves the view.
-    InvalidPose,
-    /// Another argument the loop refuses (a feature count, a velocity).
-    InvalidArgument,
-    /// A state the solver refuses.
-    InvalidState,
-    /// A computed input or residual that is not finite.
-    NonFinite,
-    /// The solver's residual passed its divergence bound.
-    Diverged,
-    /// The initial solve did not converge.
-    InitialSolveFailed,
-    /// The initial solve ended at a saddle of the horizon cost.
-    SaddleStart,
-    /// The solver failed before and waits for `{"reset": null}`.
-    NeedsReset,
-    /// The initial solve was stopped (the server is stopping).
-    Stopped,
-    /// The observer could not estimate (a degenerate image Jacobian, an estimate with no
-    /// image): give a new estimate.
-    ObserverFailed,
-    /// The planner failed during a period.
-    PlannerFailed,
-    /// A setting of the scenario refused (not reachable once the server started).
-    InvalidSettings,
+    /// A refusal of the library's: out of order, a time going back, a pose it refuses, a
+    /// solver, observer or planner failure, ...
+    Library(PvfcStatus),
 }
 
 impl ErrorKind {
     /// The name in replies.
-    pub fn name(self) -> &'static str {
-        match self {
+    pub fn name(self) -> Cow<'static, str> {
+        Cow::Borrowed(match self {
             ErrorKind::InvalidJson => "invalid_json",
             ErrorKind::InvalidRequest => "invalid_request",
             ErrorKind::LineTooLong => "line_too_long",
@@ -149,94 +120,23 @@ impl ErrorKind {
             ErrorKind::Timeout => "timeout",
             ErrorKind::Shutdown => "shutdown",
             ErrorKind::Internal => "internal",
-            ErrorKind::OutOfOrder => "out_of_order",
-            ErrorKind::TimeWentBackwards => "time_went_backwards",
-            ErrorKind::InvalidTime => "invalid_time",
-            ErrorKind::InvalidPose => "invalid_pose",
-            ErrorKind::InvalidArgument => "invalid_argument",
-            ErrorKind::InvalidState => "invalid_state",
-            ErrorKind::NonFinite => "non_finite",
-            ErrorKind::Diverged => "diverged",
-            ErrorKind::InitialSolveFailed => "initial_solve_failed",
-            ErrorKind::SaddleStart => "saddle_start",
-            ErrorKind::NeedsReset => "needs_reset",
-            ErrorKind::Stopped => "stopped",
-            ErrorKind::ObserverFailed => "observer_failed",
-            ErrorKind::PlannerFailed => "planner_failed",
-            ErrorKind::InvalidSettings => "invalid_settings",
-        }
+            ErrorKind::Library(status) => {
+                let name = status.name().to_str().unwrap_or("PVFC_STATUS_UNNAMED");
+                let name = name.strip_prefix("PVFC_STATUS_").unwrap_or(name);
+                return Cow::Owned(name.to_ascii_lowercase());
+            }
+        })
     }
 
     /// The kind of a loop's refusal.
     pub fn of(e: &ControllerError) -> Self {
-        match e {
-            ControllerError::Parameter { .. }
-            | ControllerError::Weight(_)
-            | ControllerError::PlannerCamera
-            | ControllerError::PeriodMismatch { .. } => ErrorKind::InvalidSettings,
-            ControllerError::InvalidPose { .. } | ControllerError::Depth { .. } => {
-                ErrorKind::InvalidPose
-            }
-            ControllerError::Solver(e) => Self::of_solver(e),
-            ControllerError::Observer(e) => match e {
-                ObserverError::Jacobian(_)
-                | ObserverError::NonFiniteFeature {
-                    measured: false, ..
-                } => ErrorKind::ObserverFailed,
-                ObserverError::NonFiniteFeature { measured: true, .. }
-                | ObserverError::FeatureCount { .. }
-                | ObserverError::InvalidMotion { .. } => ErrorKind::InvalidArgument,
-            },
-            ControllerError::Planner(e) => match e {
-                PlannerError::InvalidPose { .. } | PlannerError::OutsideFov { .. } => {
-                    ErrorKind::InvalidPose
-                }
-                PlannerError::Parameter { .. } | PlannerError::GainCount { .. } => {
-                    ErrorKind::InvalidSettings
-                }
-                PlannerError::Jacobian { .. }
-                | PlannerError::StepSizeUnderflow { .. }
-                | PlannerError::TooManySteps { .. } => ErrorKind::PlannerFailed,
-            },
-            ControllerError::NonFiniteInput { .. } => ErrorKind::NonFinite,
-            ControllerError::NonFiniteVelocity { .. } => ErrorKind::InvalidArgument,
-            ControllerError::TimeWentBackwards { t, .. } if !t.is_finite() => {
-                ErrorKind::InvalidTime
-            }
-            ControllerError::TimeWentBackwards { .. } => ErrorKind::TimeWentBackwards,
-            ControllerError::OutOfOrder { .. } => ErrorKind::OutOfOrder,
-        }
-    }
-
-    fn of_solver(e: &SolverError) -> Self {
-        match e {
-            SolverError::InvalidSettings(_)
-            | SolverError::EmptyModel { .. }
-            | SolverError::InvalidParameter(_)
-            | SolverError::ParameterCount { .. }
-            | SolverError::Workspace { .. }
-            | SolverError::Allocation { .. } => ErrorKind::InvalidSettings,
-            SolverError::NonFiniteInput { what, .. } => match *what {
-                "t" => ErrorKind::InvalidTime,
-                "x" => ErrorKind::InvalidState,
-                _ => ErrorKind::InvalidArgument,
-            },
-            SolverError::InvalidArgument { .. } => ErrorKind::InvalidArgument,
-            SolverError::InvalidState(_) => ErrorKind::InvalidState,
-            SolverError::TimeWentBackwards { .. } => ErrorKind::TimeWentBackwards,
-            SolverError::NonFinite { .. } => ErrorKind::NonFinite,
-            SolverError::Diverged { .. } => ErrorKind::Diverged,
-            SolverError::InitialSolveFailed { .. } => ErrorKind::InitialSolveFailed,
-            SolverError::SaddleStart { .. } => ErrorKind::SaddleStart,
-            SolverError::Stopped { .. } => ErrorKind::Stopped,
-            SolverError::NeedsReset => ErrorKind::NeedsReset,
-        }
+        ErrorKind::Library(PvfcStatus::of_loop(e))
     }
 }
 
 impl fmt::Display for ErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+        f.write_str(&self.name())
     }
 }
 
@@ -625,7 +525,7 @@ pub fn write_ok<T: Serialize + ?Sized>(out: &mut Vec<u8>, payload: &T) {
 pub fn write_error(out: &mut Vec<u8>, refusal: &Refusal) {
     #[derive(Serialize)]
     struct Body<'a> {
-        kind: &'static str,
+        kind: Cow<'static, str>,
         message: &'a str,
     }
     #[derive(Serialize)]
