@@ -259,7 +259,7 @@ impl PvfcStatus {
         }
     }
 
-    /// The code of a loop's error. Exhaustive, like [`PvfcStatus::of`]: the one
+    /// The code of a loop's error. Exhaustive, like the solver errors' `of`: the one
     /// classification of the library's refusals, which the TCP service reuses.
     pub fn of_loop(e: &ControllerError) -> Self {
         match e {
