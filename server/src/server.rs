@@ -191,16 +191,19 @@ impl Server {
         let mut chunk = vec![0u8; CHUNK];
         let mut deadline = Instant::now() + self.limits.idle_timeout;
         loop {
-            // Every complete line in what has arrived, in order.
+            // Every complete line in what has arrived, in order; `start` is where the next
+            // begins. The answered lines are dropped together after the last, so that many
+            // short pipelined lines do not move the rest of the buffer once each.
+            let mut start = 0;
             while let Some(at) = pending[scanned..].iter().position(|&b| b == b'\n') {
                 if stop() {
                     return self.stopped(stream);
                 }
                 let end = scanned + at;
-                if end > max {
+                if end - start > max {
                     return self.refuse(stream, stop, ErrorKind::LineTooLong, too_long(max));
                 }
-                let mut line = &pending[..end];
+                let mut line = &pending[start..end];
                 if let [rest @ .., b'\r'] = line {
                     line = rest;
                 }
@@ -222,10 +225,11 @@ impl Server {
                     return end;
                 }
                 *requests += 1;
-                pending.drain(..=end);
-                scanned = 0;
+                start = end + 1;
+                scanned = start;
                 deadline = Instant::now() + self.limits.idle_timeout;
             }
+            pending.drain(..start);
             scanned = pending.len();
             if pending.len() > max {
                 return self.refuse(stream, stop, ErrorKind::LineTooLong, too_long(max));

@@ -450,3 +450,44 @@ fn info_lists_waypoints_taken_on_reaching_with_their_tolerance() {
     let start = Pose::from_rotation_vector(Vector3::new(0.2, 0.2, -1.35), Vector3::zeros());
     assert_eq!(pose_of(&waypoints[1]["g_cd"]), start);
 }
+
+/// Requests sent ahead of their replies, far more than one read of the server's takes (so
+/// that lines straddle its reads): every line is answered, once, in order. The writer is a
+/// thread of its own, since a client that writes all before reading would fill both
+/// directions' buffers.
+#[test]
+fn pipelined_requests_are_answered_in_order() {
+    let server = Serve::paper(&[]);
+    let mut client = server.connect();
+    let (ask, bad) = (r#"{"goal_distance": null}"#, r#"{"no_such_request": 1}"#);
+    let lines = 20_000;
+    let mut text = String::new();
+    for i in 0..lines {
+        text.push_str(if i % 3 == 2 { bad } else { ask });
+        text.push_str(if i % 2 == 0 { "\n" } else { "\r\n" });
+    }
+    assert!(text.len() > 4 * 64 * 1024, "{} bytes", text.len());
+    let mut writer = client.stream.try_clone().unwrap();
+    let sending = std::thread::spawn(move || {
+        use std::io::Write;
+        writer.write_all(text.as_bytes()).unwrap();
+    });
+    let start = 0.4365f64.sqrt();
+    for i in 0..lines {
+        let reply = client.reply().expect("a reply to every line");
+        if i % 3 == 2 {
+            let (kind, _) = error_of(&reply).unwrap_or_else(|| panic!("line {i}: {reply}"));
+            assert_eq!(kind, "invalid_request", "line {i}");
+        } else {
+            let position = reply["ok"]["position"].as_f64();
+            assert!(
+                position.is_some_and(|p| (p - start).abs() < 1e-15),
+                "line {i}: {reply}"
+            );
+        }
+    }
+    sending.join().unwrap();
+    // Nothing more: the next request gets its own reply, not a late one of the above.
+    let info = client.ok(r#"{"info": null}"#);
+    assert_eq!(info["protocol"], PROTOCOL_VERSION, "{info}");
+}
