@@ -731,10 +731,12 @@ unsafe fn period(
         let values = unsafe { std::slice::from_raw_parts(features, n) };
         let f = Features::from_slice(values).map_err(Failure::Camera)?;
         let g_bar = *lp.inner.observer().estimate();
-        let step = lp.inner.command(t, &f).map_err(Failure::Loop)?;
-        if commit {
-            lp.inner.commit(&step.v_wc).map_err(Failure::Loop)?;
+        let step = if commit {
+            lp.inner.step(t, &f)
+        } else {
+            lp.inner.command(t, &f)
         }
+        .map_err(Failure::Loop)?;
         let status = lp.inner.law().solver_status().copied().unwrap_or_default();
         // SAFETY: non-NULL, valid for writes (caller's guarantee).
         unsafe { out.write(PvfcLoopOutput::of(&step, &g_bar, &status)) };

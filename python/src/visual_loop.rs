@@ -296,11 +296,12 @@ impl PyVisualLoop {
         let (out, raised) = py.detach(|| {
             let watch = SignalWatch::new();
             let out = catch_unwind(AssertUnwindSafe(|| {
-                let out = lp.command_with_stop(t, &f, &|| watch.stop())?;
+                let stop = || watch.stop();
                 if step {
-                    lp.commit(&out.v_wc)?;
+                    lp.step_with_stop(t, &f, &stop)
+                } else {
+                    lp.command_with_stop(t, &f, &stop)
                 }
-                Ok(out)
             }));
             (out, watch.into_raised())
         });

@@ -953,7 +953,18 @@ impl<L: ControlLaw, const P: usize> VisualFeedbackLoop<L, P> {
     /// One whole period with the commanded velocity executed: [`command`](Self::command)
     /// then [`commit`](Self::commit) with its `v_wc`.
     pub fn step(&mut self, t: f64, f: &Features<P>) -> Result<StepOutput<P>, ControllerError> {
-        let out = self.command(t, f)?;
+        self.step_with_stop(t, f, &|| false)
+    }
+
+    /// [`step`](Self::step), the law asking `stop` as in
+    /// [`command_with_stop`](Self::command_with_stop) (a stopped period commits nothing).
+    pub fn step_with_stop(
+        &mut self,
+        t: f64,
+        f: &Features<P>,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<StepOutput<P>, ControllerError> {
+        let out = self.command_with_stop(t, f, stop)?;
         self.commit(&out.v_wc)?;
         Ok(out)
     }

@@ -13,6 +13,7 @@ use pvfc::controller::ControllerError;
 use pvfc::nalgebra::{Matrix3, Vector3};
 use pvfc::se3::{Pose, Twist};
 use pvfc_capi::PvfcStatus;
+use pvfc_sim::scenario::PoseSpec;
 use serde::Serialize;
 use serde_json::{Map, Value};
 
@@ -430,7 +431,6 @@ fn pose(request: &str, arg: &Value) -> Result<Pose, Refusal> {
         &mut p,
         "the translation, m",
     )?;
-    let p = Vector3::from(p);
     match (fields.get("r"), fields.get("xi_theta")) {
         (Some(_), Some(_)) => Err(Refusal::request(format!(
             "{request}: both \"r\" and \"xi_theta\": give the rotation one way"
@@ -440,14 +440,15 @@ fn pose(request: &str, arg: &Value) -> Result<Pose, Refusal> {
              \"xi_theta\" (the rotation vector, rad)"
         ))),
         (None, Some(v)) => {
-            let mut w = [0.0; 3];
+            let mut xi_theta = [0.0; 3];
             numbers(
                 &Path::new(request, "xi_theta"),
                 v,
-                &mut w,
+                &mut xi_theta,
                 "the rotation vector, rad",
             )?;
-            Ok(Pose::from_rotation_vector(p, Vector3::from(w)))
+            // As the scenario reader turns a file's pose into one.
+            Ok(PoseSpec { p, xi_theta }.pose())
         }
         (Some(v), None) => {
             let path = Path::new(request, "r");
@@ -474,7 +475,7 @@ fn pose(request: &str, arg: &Value) -> Result<Pose, Refusal> {
                     r[(i, j)] = x;
                 }
             }
-            Ok(Pose::new(r, p))
+            Ok(Pose::new(r, Vector3::from(p)))
         }
     }
 }

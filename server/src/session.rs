@@ -1,6 +1,6 @@
 //! One client's control loop: a request line in, one reply line out.
 
-use pvfc::camera::{Features, Fov};
+use pvfc::camera::Fov;
 use pvfc::cgmres::Status;
 use pvfc::controller::{ControlLaw, ControllerError, StepOutput, VisualFeedbackLoop};
 use pvfc::planner::{PlannerReport, PlannerStatus};
@@ -271,7 +271,7 @@ impl<'a> Session<'a> {
                 Ok(period) => self.write_period(out, &period),
                 Err(e) => refused(out, e),
             },
-            Request::Step { t, features } => match self.step(*t, features, stop) {
+            Request::Step { t, features } => match self.lp.step_with_stop(*t, features, stop) {
                 Ok(period) => self.write_period(out, &period),
                 Err(e) => refused(out, e),
             },
@@ -288,19 +288,6 @@ impl<'a> Session<'a> {
             }
             Request::Info => write_ok(out, self.info),
         }
-    }
-
-    /// A command and its commit with the commanded velocity, as
-    /// [`VisualFeedbackLoop::step`] (which has no stop).
-    fn step(
-        &mut self,
-        t: f64,
-        features: &Features,
-        stop: &dyn Fn() -> bool,
-    ) -> Result<StepOutput, ControllerError> {
-        let period = self.lp.command_with_stop(t, features, stop)?;
-        self.lp.commit(&period.v_wc)?;
-        Ok(period)
     }
 
     fn write_period(&self, out: &mut Vec<u8>, p: &StepOutput) {
